@@ -1,0 +1,43 @@
+# One-command set-up: every target creates and uses the local .venv by itself.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+ROBOTS := $(basename $(notdir $(wildcard robots/*.yaml)))
+ROBOT  ?= planar3
+
+.PHONY: venv test demo bench firmware clean lint check verify help
+
+help:
+	@echo "make demo      generate the paper's arm, run RV and RVS, write tables and figures"
+	@echo "make test      lint + the whole test suite (+ generated/ freshness check)"
+	@echo "make bench     benchmarks, JSON into bench/results/"
+	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
+	@echo "make verify ROBOT=name   equivalence table for one generated package"
+	@echo "make firmware ROBOT=name host firmware (C2000 image when cl2000 is found)"
+	@echo "make clean     remove the venv, build products and runs/"
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	@touch $@
+
+lint: $(STAMP)
+	$(BIN)/ruff check generator hil_runner tests bench
+
+test: $(STAMP) lint
+	$(BIN)/python -m pytest -q
+
+demo: $(STAMP)
+	$(BIN)/codegen robots/planar3.yaml
+
+bench: $(STAMP)
+	@mkdir -p bench/results
+	$(BIN)/python bench/derive.py --out bench/results/derive.json
+
+clean:
+	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -1,0 +1,112 @@
+"""Rigid-body dynamics of the spec'd arm: standard parameters, M, C, G, F, energy.
+
+CONTROLLERS.md, "Notation": M(q) q_ddot + C(q, q_dot) q_dot + G(q) = tau, C from
+Christoffel symbols. All of M, C, G come from one recursive Newton-Euler pass in the
+Slotine-Li form (``newton_euler``): tau(q, q_dot, v, w) = M w + C v + G, so
+M = d tau / d w, C = d tau / d v and G = tau(q, 0, 0, 0): the derivatives are exact
+because tau is linear in v and w.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .frames import exact
+from .kinematics import Kinematics
+from .newton_euler import (
+    PARAM_NAMES,
+    numeric_force,
+    regressor_force,
+    slotine_li_recursion,
+    spatial_inertia,
+)
+from .spec import RobotSpec
+
+
+def standard_parameters(spec: RobotSpec) -> np.ndarray:
+    """n x 10 true standard parameters [m, h, I_o] about each link frame's origin.
+
+    h = m c; I_o = I_c + m (c^T c 1 - c c^T) (parallel axis). The payload, a point
+    mass known to the plant, is lumped into the last link (CONTROLLERS.md: m3, I3,
+    lc3 include the payload).
+    """
+    out = np.zeros((spec.n, 10))
+    for i, link in enumerate(spec.links):
+        bodies = [(link.mass, np.array(link.com), np.array(link.inertia))]
+        if spec.payload is not None and i == spec.n - 1 and spec.payload.mass > 0:
+            bodies.append((spec.payload.mass, np.array(spec.payload.position), np.zeros((3, 3))))
+        m, h, I_o = 0.0, np.zeros(3), np.zeros((3, 3))
+        for mass, c, I_c in bodies:
+            m += mass
+            h += mass * c
+            I_o += I_c + mass * (c @ c * np.eye(3) - np.outer(c, c))
+        out[i] = [m, *h, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
+    return out
+
+
+def standard_symbols(n: int) -> list[list[sp.Symbol]]:
+    """Symbols m_j, hx_j, ..., Izz_j for j = 1..n (about the link frame origin)."""
+    return [[sp.Symbol(f"{name}_{j}", real=True) for name in PARAM_NAMES]
+            for j in range(1, n + 1)]
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
+    q_ddot_r: sp.Matrix  # n x 1 reference acceleration (w)
+    Y_full: sp.Matrix  # n x 10n regressor of the standard parameters (lengths symbolic)
+    M: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+    F: sp.Matrix  # friction F(q_dot)
+    tau: sp.Matrix  # M q_ddot_r + C q_dot_r + G (no friction), true parameters
+    potential: sp.Expr  # P(q), true parameters: G = dP/dq
+    kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
+
+
+def gravity_vector(spec: RobotSpec) -> sp.Matrix:
+    return sp.Matrix([exact(g) for g in spec.gravity])
+
+
+def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
+    """Regressor of the standard parameters and the true M, C, G, F, energy."""
+    n = spec.n
+    q, q_dot = kin.q, kin.q_dot
+    v = sp.Matrix(sp.symbols(f"q_dot_r1:{n + 1}", real=True))
+    w = sp.Matrix(sp.symbols(f"q_ddot_r1:{n + 1}", real=True))
+    g = gravity_vector(spec)
+
+    Y_full = slotine_li_recursion(kin.frames, q, q_dot, v, w, g,
+                                  lambda i, a, vel, u: regressor_force(a, vel, u))
+
+    # The plant's true dynamics: the same recursion with numeric inertias, and the
+    # uncertain lengths at their true values (the plant knows its own arm).
+    true_lengths = {kin.lengths[name]: exact(val) for name, val in
+                    spec.kinematic_values().items() if name in spec.uncertain}
+    frames_true = [type(f)(f.pre.subs(true_lengths), f.revolute, f.axis, f.offset,
+                           f.post.subs(true_lengths)) for f in kin.frames]
+    params = standard_parameters(spec)
+    inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
+    tau = slotine_li_recursion(frames_true, q, q_dot, v, w, g,
+                               lambda i, a, vel, u: numeric_force(inertias[i], a, vel, u))
+    tau = sp.Matrix(tau[:, 0])
+    M = tau.jacobian(w)
+    C = tau.jacobian(v)
+    G = tau.subs({**{s: 0 for s in v}, **{s: 0 for s in w}, **{s: 0 for s in q_dot}})
+
+    F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
+                   * sp.sign(q_dot[i]) for i, link in enumerate(spec.links)])
+
+    # P(q) = -g^T sum_j (m_j p_j + R_j h_j): the work gravity does on every link's COM
+    potential = sp.Integer(0)
+    for j, pose in enumerate(kin.link_poses):
+        pose = pose.subs(true_lengths)
+        m_j = sp.Float(float(params[j, 0]))
+        h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
+        potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
+    kinetic = (q_dot.T * M * q_dot)[0, 0] / 2
+    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, M=M, C=C, G=G, F=F, tau=tau,
+                    potential=potential, kinetic=kinetic)

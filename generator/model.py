@@ -1,0 +1,72 @@
+"""RobotModel: everything the symbolic engine derives for one spec, in one place.
+
+The model is constant (derived once from the spec); numeric state lives elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from .base_parameters import BaseParameterSet, find_base_parameters
+from .dynamics import Dynamics, derive_dynamics, standard_parameters
+from .kinematics import Kinematics, derive_kinematics
+from .spec import RobotSpec
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    spec: RobotSpec
+    kin: Kinematics
+    dyn: Dynamics
+    base: BaseParameterSet
+
+    # -- the notation of CONTROLLERS.md
+    @property
+    def q(self) -> sp.Matrix:
+        return self.kin.q
+
+    @property
+    def q_dot(self) -> sp.Matrix:
+        return self.kin.q_dot
+
+    @property
+    def q_dot_r(self) -> sp.Matrix:
+        return self.dyn.q_dot_r
+
+    @property
+    def q_ddot_r(self) -> sp.Matrix:
+        return self.dyn.q_ddot_r
+
+    @property
+    def a_k(self) -> sp.Matrix:
+        return self.kin.a_k
+
+    @property
+    def A_K(self) -> np.ndarray:
+        """True values of the uncertain kinematic parameters."""
+        values = self.spec.kinematic_values()
+        return np.array([values[name] for name in self.spec.uncertain])
+
+    @property
+    def A_D(self) -> np.ndarray:
+        """True values of the base dynamic parameters."""
+        return self.base.values
+
+    @property
+    def Y_d(self) -> sp.Matrix:
+        return self.base.Y_d
+
+    @property
+    def standard_parameters(self) -> np.ndarray:
+        return standard_parameters(self.spec)
+
+
+def build_model(spec: RobotSpec) -> RobotModel:
+    """Derive kinematics, dynamics and the base-parameter regressor of ``spec``."""
+    kin = derive_kinematics(spec)
+    dyn = derive_dynamics(spec, kin)
+    base = find_base_parameters(spec, kin, dyn)
+    return RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)

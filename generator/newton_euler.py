@@ -1,0 +1,141 @@
+"""Recursive Newton-Euler in spatial vectors, in the Slotine-Li form.
+
+One recursion serves two purposes:
+
+- with symbolic link parameters it yields the regressor Y_full(q, q_dot, v, w) of the
+  standard inertial parameters, column by column (6 x 10 blocks per link);
+- with numeric link parameters it yields tau = M(q) w + C(q, q_dot) v + G(q) directly,
+  the cheap recursive path to the products the controllers and the plant need.
+
+Spatial conventions (Featherstone): motion vectors [omega; v], force vectors [n; f],
+all in body (link-frame) coordinates; X_i maps frame i-1 motion to frame i.
+
+Christoffel consistency. For v != q_dot the body term cannot be the usual v x* I v;
+the body factorisation (Echeandia & Wensing 2021, "Numerical methods to compute the
+Coriolis matrix and Christoffel symbols for rigid-body systems")
+
+    B(v) u = 1/2 [ v x* (I u) + u x* (I v) - I (v x u) ]
+
+with the reference acceleration a_i = X_i a_{i-1} + S_i w_i + v_i x S_i q_dot_r_i (the
+world-frame J_dot v: the joint axis is carried by the actual motion)
+gives exactly the C built from Christoffel symbols of M, so M_dot - 2C is skew. The
+test suite checks this against an independent Lagrange derivation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import sympy as sp
+
+from .frames import JointFrame
+
+PARAM_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
+
+
+def skew(p: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
+
+
+def crm(m: sp.Matrix) -> sp.Matrix:
+    """Spatial motion cross product matrix: crm(m) y = m x y."""
+    w, v = skew(m[:3, 0]), skew(m[3:, 0])
+    return sp.Matrix(sp.BlockMatrix([[w, sp.zeros(3)], [v, w]]).as_explicit())
+
+
+def crf(m: sp.Matrix) -> sp.Matrix:
+    """Spatial force cross product: crf(m) f = m x* f = -crm(m)^T f."""
+    w, v = skew(m[:3, 0]), skew(m[3:, 0])
+    return sp.Matrix(sp.BlockMatrix([[w, v], [sp.zeros(3), w]]).as_explicit())
+
+
+def plucker(T: sp.Matrix) -> sp.Matrix:
+    """Motion transform X_{B<-A} from B's pose T (4x4) expressed in A."""
+    R, p = T[:3, :3], T[:3, 3]
+    Rt = R.T
+    return sp.Matrix(sp.BlockMatrix([[Rt, sp.zeros(3)], [-Rt * skew(p), Rt]]).as_explicit())
+
+
+def inertia_regressor(x: sp.Matrix) -> sp.Matrix:
+    """K(x) with I x = K(x) pi, pi = [m, h, Ixx, Ixy, Ixz, Iyy, Iyz, Izz] about the origin.
+
+    n = I_o omega + h x v,  f = m v + omega x h.
+    """
+    wx, wy, wz, vx, vy, vz = x
+    return sp.Matrix([
+        # m    hx    hy    hz   Ixx Ixy Ixz Iyy Iyz Izz
+        [0, 0, vz, -vy, wx, wy, wz, 0, 0, 0],
+        [0, -vz, 0, vx, 0, wx, 0, wy, wz, 0],
+        [0, vy, -vx, 0, 0, 0, wx, 0, wy, wz],
+        [vx, 0, -wz, wy, 0, 0, 0, 0, 0, 0],
+        [vy, wz, 0, -wx, 0, 0, 0, 0, 0, 0],
+        [vz, -wy, wx, 0, 0, 0, 0, 0, 0, 0],
+    ])
+
+
+def spatial_inertia(pi: Sequence[sp.Expr]) -> sp.Matrix:
+    """6x6 spatial inertia about the frame origin from the 10 standard parameters."""
+    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = pi
+    I_o = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    H = skew(sp.Matrix([hx, hy, hz]))
+    return sp.Matrix(sp.BlockMatrix([[I_o, H], [H.T, m * sp.eye(3)]]).as_explicit())
+
+
+def motion_subspace(frame: JointFrame) -> sp.Matrix:
+    """S_i in body coordinates: the joint axis carried through the constant ``post``."""
+    joint = (sp.Matrix.vstack(frame.axis, sp.zeros(3, 1)) if frame.revolute
+             else sp.Matrix.vstack(sp.zeros(3, 1), frame.axis))
+    return plucker(frame.post) * joint
+
+
+def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.Matrix,
+                         v: sp.Matrix, w: sp.Matrix, gravity: sp.Matrix,
+                         body_force: Callable[[int, sp.Matrix, sp.Matrix, sp.Matrix],
+                                              sp.Matrix]) -> sp.Matrix:
+    """tau-like rows: S_i^T (sum of body forces outboard of joint i, in frame i).
+
+    ``body_force(i, a_i, v_i, u_i)`` returns link i's force (6 x k: a regressor block
+    or a 6 x 1 numeric force). Returns the n x K stack, K = total columns.
+    """
+    n = len(frames)
+    zero = sp.zeros(6, 1)
+    v_prev, u_prev = zero, zero
+    a_prev = sp.Matrix.vstack(sp.zeros(3, 1), -gravity)  # base accelerates against gravity
+    Xs, Ss, forces = [], [], []
+    for i, frame in enumerate(frames):
+        X = plucker(frame.transform(q[i]))
+        S = motion_subspace(frame)
+        v_i = X * v_prev + S * q_dot[i]
+        y = X * u_prev
+        u_i = y + S * v[i]
+        # world-frame J_dot: the axis S_i moves with the actual velocity v_i
+        a_i = X * a_prev + S * w[i] + crm(v_i) * (S * v[i])
+        Xs.append(X)
+        Ss.append(S)
+        forces.append(body_force(i, a_i, v_i, u_i))
+        v_prev, u_prev, a_prev = v_i, u_i, a_i
+    widths = [f.shape[1] for f in forces]
+    offsets = [sum(widths[:i]) for i in range(n)]
+    total = sum(widths)
+    rows = sp.zeros(n, total)
+    F = sp.zeros(6, total)
+    for i in reversed(range(n)):
+        if i + 1 < n:
+            F = sp.Matrix(Xs[i + 1].T * F)
+        F[:, offsets[i]:offsets[i] + widths[i]] += forces[i]
+        rows[i, :] = Ss[i].T * F
+    return rows
+
+
+def regressor_force(a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
+    """Link force as a 6x10 regressor: K(a) + B(v) u in regressor form."""
+    half = sp.Rational(1, 2)
+    return (inertia_regressor(a)
+            + half * (crf(v) * inertia_regressor(u) + crf(u) * inertia_regressor(v))
+            - half * inertia_regressor(crm(v) * u))
+
+
+def numeric_force(I: sp.Matrix, a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
+    """Link force I a + B(v) u with a numeric spatial inertia."""
+    half = sp.Rational(1, 2)
+    return I * a + half * (crf(v) * (I * u) + crf(u) * (I * v)) - half * (I * (crm(v) * u))
