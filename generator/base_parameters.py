@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from fractions import Fraction
 
 import casadi as ca
 import numpy as np
@@ -126,18 +125,54 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics) -> list[_Candid
     return cands
 
 
-def _kind(column: sp.Matrix, kin: Kinematics, dyn: Dynamics) -> str:
-    syms = column.free_symbols
-    if syms <= set(kin.q):
-        return "gravity"
-    if syms & set(kin.q_dot) and not syms & (set(dyn.q_dot_r) | set(dyn.q_ddot_r)):
-        return "friction"
-    rest = column.subs({**{s: 0 for s in dyn.q_dot_r}, **{s: 0 for s in dyn.q_ddot_r}})
-    return "inertia" if all(e == 0 for e in rest) else "mixed"
+def _rationalise(beta: float) -> sp.Rational:
+    """The shortest decimal within 1e-10 of a fitted coefficient.
+
+    Coefficients are polynomials of degree <= 2 in the spec's decimal lengths (a2**2 =
+    0.18645124), so the shortest decimal that fits is the exact value; a fit that is
+    not exact is caught by ``_prove``.
+    """
+    beta = float(beta)
+    for places in range(16):
+        rounded = round(beta, places)
+        if abs(rounded - beta) <= 1e-10 * max(1.0, abs(beta)):
+            return sp.Rational(repr(rounded)) if rounded != int(rounded) else sp.Integer(int(rounded))
+    return sp.Rational(repr(beta))
+
+
+def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -> list[str]:
+    """gravity: the column depends on q alone; inertia: it vanishes at v = w = 0.
+
+    Decided numerically on the candidate function: a symbolic substitution over the
+    regressor's trees costs seconds per column on a 6-DOF arm.
+    """
+    count = 6
+    q = rng.uniform(-np.pi, np.pi, (n, count))
+    rand = [rng.uniform(-np.pi, np.pi, (n, count)) for _ in range(3)]
+    zero = np.zeros((n, count))
+    batch = fn.map(count)
+
+    def cols(*args: np.ndarray) -> np.ndarray:
+        out = np.array(batch(*[ca.DM(a) for a in args]))
+        return out.reshape(n, -1, count, order="F")[:, keep, :]
+
+    full = cols(q, *rand)
+    only_q = cols(q, zero, zero, zero)
+    no_ref = cols(q, rand[0], zero, zero)
+    kinds = []
+    for c in range(len(keep)):
+        scale = max(1e-300, float(np.max(np.abs(full[:, c, :]))))
+        if np.max(np.abs(full[:, c, :] - only_q[:, c, :])) <= 1e-12 * scale:
+            kinds.append("gravity")
+        elif np.max(np.abs(no_ref[:, c, :])) <= 1e-12 * scale:
+            kinds.append("inertia")
+        else:
+            kinds.append("mixed")
+    return kinds
 
 
 def _sample(columns: list[sp.Matrix], kin: Kinematics, dyn: Dynamics, rng: np.random.Generator,
-            count: int) -> np.ndarray:
+            count: int) -> tuple[np.ndarray, ca.Function]:
     """Stack the columns evaluated at ``count`` random states: (count*n) x ncols."""
     n = kin.q.shape[0]
     mat = sp.Matrix.hstack(*columns)
@@ -148,7 +183,7 @@ def _sample(columns: list[sp.Matrix], kin: Kinematics, dyn: Dynamics, rng: np.ra
     out = fn.map(count)(*[ca.DM(states[i]) for i in range(4)])
     # map() concatenates the per-sample n x ncols blocks horizontally
     Y = np.array(out).reshape(n, len(columns), count, order="F")
-    return Y.transpose(2, 0, 1).reshape(count * n, len(columns))
+    return Y.transpose(2, 0, 1).reshape(count * n, len(columns)), fn
 
 
 def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
@@ -159,7 +194,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
                               PARAM_ORDER.get(c.pname, 10), str(c.parameter)))
     rng = np.random.default_rng(seed)
     samples = max(12, 3 * len(cands) // max(1, spec.n) + 8)
-    W = _sample([c.column for c in cands], kin, dyn, rng, samples)
+    W, fn = _sample([c.column for c in cands], kin, dyn, rng, samples)
     norms = np.linalg.norm(W, axis=0)
     keep: list[int] = []
     basis = np.zeros((W.shape[0], 0))
@@ -175,6 +210,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     drop = [i for i in range(len(cands)) if i not in keep]
     beta = np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop else np.zeros((len(keep), 0))
 
+    kinds = _kinds(fn, keep, spec.n, rng)
     g_norm = sp.sqrt(sum(exact(x) ** 2 for x in spec.gravity))
     params = []
     for r, idx in enumerate(keep):
@@ -185,11 +221,11 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
             b = beta[r, d_pos]
             if abs(b) < 1e-12:
                 continue
-            frac = Fraction(b).limit_denominator(10**12)
-            formula += sp.Rational(frac.numerator, frac.denominator) * cands[d_idx].parameter
-            value += float(frac) * cands[d_idx].value
+            coef = _rationalise(b)
+            formula += coef * cands[d_idx].parameter
+            value += float(coef) * cands[d_idx].value
         column = c.column
-        kind = "friction" if c.pname in ("fv", "fc") else _kind(column, kin, dyn)
+        kind = "friction" if c.pname in ("fv", "fc") else kinds[r]
         if kind == "gravity" and g_norm != 0:
             column = column / g_norm
             formula = g_norm * formula

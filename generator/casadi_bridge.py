@@ -63,7 +63,7 @@ class SympyToCasadi:
             base, exponent = args
             e = node.args[1]
             if e == 2:
-                return ca.sq(base)
+                return base * base
             if e == sp.Rational(1, 2):
                 return ca.sqrt(base)
             if e == -1:
