@@ -1,0 +1,84 @@
+"""The kernel set: every numeric function the controllers, plant and tests need.
+
+Each kernel is a named SymPy expression with named inputs; ``casadi_functions``
+turns them into ``casadi.Function`` objects (``<robot>_<kernel>``), which are what
+code generation prints and what tests evaluate. The list is the one place that says
+which kernels exist, with which arguments, in which order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from .casadi_bridge import to_casadi_function
+from .model import RobotModel
+
+
+@dataclass(frozen=True)
+class Kernel:
+    name: str  # without the robot prefix
+    doc: str
+    inputs: tuple[tuple[str, sp.Matrix], ...]
+    outputs: tuple[tuple[str, sp.Matrix], ...]
+
+
+def kernel_list(model: RobotModel) -> list[Kernel]:
+    """Kernels of CONTROLLERS.md's notation, for the controller and for the plant."""
+    kin, dyn = model.kin, model.dyn
+    q, q_dot, v, a_k = kin.q, kin.q_dot, kin.v, kin.a_k
+    q_dot_r, q_ddot_r = dyn.q_dot_r, dyn.q_ddot_r
+    true_k = {s: sp.Float(float(val)) for s, val in zip(a_k, model.A_K, strict=True)}
+    Y_d = model.Y_d
+    a_d = sp.Matrix(sp.symbols(f"a_d1:{len(model.A_D) + 1}", real=True))
+    q_ddot = dyn.q_ddot
+    tau_id = Y_d.subs({**dict(zip(q_dot_r, q_dot, strict=True)),
+                       **dict(zip(q_ddot_r, q_ddot, strict=True))})
+    return [
+        Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
+               (("x", kin.x),)),
+        Kernel("jacobian", "task Jacobian J(q; a_k)", (("q", q), ("a_k", a_k)),
+               (("J", kin.J),)),
+        Kernel("jacobian_dot", "time derivative J_dot(q, q_dot; a_k)",
+               (("q", q), ("q_dot", q_dot), ("a_k", a_k)), (("J_dot", kin.J_dot),)),
+        Kernel("jacobian_dot_v", "product J_dot(q, q_dot; a_k) v",
+               (("q", q), ("q_dot", q_dot), ("a_k", a_k), ("v", v)),
+               (("J_dot_v", kin.J_dot * v),)),
+        Kernel("regressor_k", "kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)",
+               (("q", q), ("v", v)), (("Y_k", kin.Y_k), ("y_0", kin.y_0))),
+        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),)),
+        Kernel("coriolis", "Coriolis matrix C(q, q_dot) (Christoffel)",
+               (("q", q), ("q_dot", q_dot)), (("C", dyn.C),)),
+        Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),)),
+        Kernel("friction", "friction torque F(q_dot)", (("q_dot", q_dot),), (("F", dyn.F),)),
+        Kernel("regressor_d", "Slotine-Li regressor: Y_d a_d = M w + C v + G + F",
+               (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r)),
+               (("Y_d", Y_d),)),
+        Kernel("regressor_id", "inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, "
+               "q_dot, q_dot, q_ddot)", (("q", q), ("q_dot", q_dot), ("q_ddot", q_ddot)),
+               (("H", tau_id),)),
+        Kernel("regressor_d_a", "product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d",
+               (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r),
+                ("a_d", a_d)), (("tau", Y_d * a_d),)),
+        Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
+               "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
+                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),)),
+        Kernel("inverse_dynamics_std", "true tau = M q_ddot + C q_dot + G + F (standard "
+               "recursive Newton-Euler, v = q_dot)", (("q", q), ("q_dot", q_dot),
+                                                      ("q_ddot", q_ddot)),
+               (("tau", dyn.tau_id + dyn.F),)),
+        Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
+               (("x", kin.x.subs(true_k)),)),
+        Kernel("energy", "kinetic and potential energy of the plant",
+               (("q", q), ("q_dot", q_dot)),
+               (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
+    ]
+
+
+def casadi_functions(model: RobotModel) -> dict[str, ca.Function]:
+    """``casadi.Function`` per kernel, named ``<robot>_<kernel>``."""
+    prefix = model.spec.name
+    return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs)
+            for k in kernel_list(model)}

@@ -1,0 +1,56 @@
+"""Shared fixtures: models and their CasADi kernels, built once per session."""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from generator.kernels import casadi_functions
+from generator.model import RobotModel, build_model
+from generator.spec import load_spec, parse_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+SHIPPED = sorted(p.stem for p in (ROOT / "robots").glob("*.yaml"))
+
+
+@functools.lru_cache(maxsize=None)
+def model_of(name: str) -> RobotModel:
+    return build_model(load_spec(ROOT / "robots" / f"{name}.yaml"))
+
+
+@functools.lru_cache(maxsize=None)
+def kernels_of(name: str):
+    return casadi_functions(model_of(name))
+
+
+def call(fn, *args) -> list[np.ndarray]:
+    """Evaluate a casadi.Function on numpy vectors; dense numpy outputs."""
+    out = fn(*[np.asarray(a, float).reshape(-1, 1) for a in args])
+    out = out if isinstance(out, tuple) else (out,)
+    return [np.array(o) for o in out]
+
+
+def planar_spec_text(joints: str, lengths, masses, name: str = "arm",
+                     friction: float = 0.0, uncertain: bool = True) -> str:
+    """A planar arm spec as YAML: 'R'/'P' per joint, rods, gravity along -y."""
+    links = []
+    for i, (j, l, m) in enumerate(zip(joints, lengths, masses, strict=True), start=1):
+        links.append(
+            f"  - {{name: l{i}, joint: {'revolute' if j == 'R' else 'prismatic'}, "
+            f"length: {l}, mass: {m}, inertia: rod, "
+            f"friction: {{viscous: {friction}, coulomb: {friction / 2}}}}}")
+    task = "[x, y, phi]" if joints.count("R") >= 1 and len(joints) >= 3 else "[x, y]"
+    unc = ", ".join(f"l{i}" for i in range(1, len(joints) + 1)) if uncertain else ""
+    return (f"name: {name}\nconvention: planar\ngravity: [0, -9.81, 0]\nlinks:\n"
+            + "\n".join(links) + f"\ntask: {task}\nkinematics: {{uncertain: [{unc}]}}\n")
+
+
+@pytest.fixture(params=SHIPPED)
+def robot(request) -> str:
+    return request.param
+
+
+__all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED"]
