@@ -1,0 +1,89 @@
+"""``codegen``: robot spec -> verified C kernels, numpy plant and manifest.
+
+Exit codes: 0 done; 1 ``--check`` found stale files; 2 bad input (spec, paths).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .package import PackageError, diff_package, render_package, write_package
+from .spec import SpecError, load_spec
+
+
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("spec", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Output directory (default: generated/<name>/).")
+@click.option("--precision", type=click.Choice(["double", "float", "both"]), default="both",
+              show_default=True, help="Which C builds to emit: double (host), float (C2000).")
+@click.option("--check", is_flag=True,
+              help="Regenerate in memory and exit 1 naming every file that differs from --out.")
+@click.option("--verbose", "-v", is_flag=True, help="Report each step and its time.")
+def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: bool) -> None:
+    """Derive the model of SPEC (a robots/*.yaml file) and emit its package.
+
+    The package holds kernels.c/.h (double), kernels_float.c/.h (float, no double
+    arithmetic), plant.py (numpy plant) and manifest.json. Output is written
+    atomically: a failed run leaves any existing package untouched.
+    """
+    try:
+        robot = load_spec(spec)
+    except SpecError as exc:
+        click.echo(f"codegen: {spec} is not a valid robot spec:", err=True)
+        for problem in exc.problems:
+            click.echo(f"  {problem}", err=True)
+        sys.exit(2)
+    out = out if out is not None else Path("generated") / robot.name
+    click.echo(f"codegen: {robot.name} ({robot.n} joints, task {', '.join(robot.task)})",
+               err=True)
+    from .model import build_model  # heavy imports after the cheap validation
+
+    t0 = time.perf_counter()
+    with click.progressbar(length=2, label="  deriving and emitting", file=sys.stderr,
+                           show_eta=False) as bar:
+        model = build_model(robot)
+        bar.update(1)
+        files = render_package(model, precision)
+        bar.update(1)
+    if verbose:
+        click.echo(f"  {len(model.A_D)} base parameters, {len(model.A_K)} kinematic "
+                   f"parameters; {time.perf_counter() - t0:.1f} s", err=True)
+    if check:
+        stale = diff_package(files, out)
+        if stale:
+            click.echo(f"codegen --check: {out} is stale; these files differ:", err=True)
+            for rel in stale:
+                click.echo(f"  {out / rel}", err=True)
+            click.echo(f"  regenerate with: codegen {spec} --out {out}", err=True)
+            sys.exit(1)
+        click.echo(f"codegen --check: {out} is up to date ({len(files)} files)", err=True)
+        return
+    try:
+        write_package(files, out)
+    except PackageError as exc:
+        click.echo(f"codegen: {exc}", err=True)
+        sys.exit(2)
+    click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
+
+
+def check_all(robots_dir: Path = Path("robots"), generated: Path = Path("generated")) -> int:
+    """Exit status of ``--check`` over every shipped spec (used by ``make check``)."""
+    status = 0
+    for spec in sorted(robots_dir.glob("*.yaml")):
+        robot = load_spec(spec)
+        from .model import build_model
+
+        stale = diff_package(render_package(build_model(robot)), generated / robot.name)
+        for rel in stale:
+            click.echo(f"stale: {generated / robot.name / rel}", err=True)
+        status |= bool(stale)
+    return status
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,123 @@
+"""CasADi's C for embedded targets: options, and the passes that make it portable.
+
+CasADi prints double literals and ``sin``/``sqrt`` even with ``casadi_real=float``
+(TARGET.md): on a C28x under EABI each becomes a software double operation. The
+passes here run on CasADi's text, line by line, and are tested on their own:
+
+- ``float_pass``: ``1.5e+00`` -> ``1.5e+00f``, ``sin(`` -> ``sinf(``, default
+  ``casadi_real`` float, so a float build holds no double arithmetic;
+- ``unused_parameter_pass``: ``(void)p;`` for every parameter of every function
+  definition, so ``-Wextra -Werror`` accepts CasADi's fixed signatures;
+- ``prefix_pass``: CasADi's file-scope helpers (``_sign``, ``_casadi_version``) carry
+  the robot's name, so two generated files link into one image without clashes.
+
+Options (one place): ``casadi_int`` = ``int`` (16 bits on the C28x; sparsity and
+work sizes here are small), header on, no main, no mex, ``avoid_stack`` = True:
+intermediates live in the caller's ``w[]`` (static, sized by ``NAME_SZ_W``) instead of
+hundreds of stack locals, because the C28x stack is a small RAM block.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+import casadi as ca
+
+CODEGEN_OPTIONS = {
+    "with_header": True,
+    "casadi_int": "int",
+    "main": False,
+    "mex": False,
+    "avoid_stack": True,
+    "indent": 2,
+}
+
+_FLOAT_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+_MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "fabs", "exp", "log",
+         "tanh", "floor", "ceil", "fmin", "fmax", "pow", "fmod", "sinh", "cosh")
+_MATH_CALL = re.compile(r"\b(" + "|".join(_MATH) + r")\s*\(")
+_FUNC_DEF = re.compile(r"^(?!\s)(?:[\w\*]+\s+)+\**(\w+)\(([^()]*)\)\s*\{\s*$")
+
+
+def _is_comment(line: str) -> bool:
+    s = line.lstrip()
+    return s.startswith("/*") or s.startswith("*") or s.startswith("//")
+
+
+def float_pass(text: str) -> str:
+    """Single-precision C: f-suffixed literals, float math calls, float casadi_real."""
+    out = []
+    for line in text.splitlines(keepends=True):
+        if _is_comment(line) or line.lstrip().startswith("#include"):
+            out.append(line)
+            continue
+        if line.strip() == "#define casadi_real double":
+            out.append(line.replace("double", "float"))
+            continue
+        line = _FLOAT_LITERAL.sub(lambda m: m.group(1) + "f", line)
+        line = _MATH_CALL.sub(lambda m: m.group(1) + "f(", line)
+        out.append(line)
+    return "".join(out)
+
+
+def unused_parameter_pass(text: str) -> str:
+    """Cast every parameter of a multi-line function definition to void."""
+    out = []
+    for line in text.splitlines(keepends=True):
+        out.append(line)
+        match = _FUNC_DEF.match(line)
+        if not match or match.group(2).strip() in ("", "void"):
+            continue
+        for param in match.group(2).split(","):
+            name = re.findall(r"\w+", param)[-1]
+            out.append(f"  (void){name};\n")
+    return "".join(out)
+
+
+def prefix_pass(text: str, prefix: str) -> str:
+    """Give CasADi's global helper symbols the robot's prefix."""
+    text = text.replace("#define CASADI_PREFIX(ID) _ ## ID",
+                        f"#define CASADI_PREFIX(ID) {prefix}_casadi_ ## ID")
+    for sym in ("_casadi_version", "_casadi_int_size", "_casadi_real_size"):
+        text = re.sub(rf"(?<!\w){sym}\b", f"{prefix}{sym}", text)
+    return text
+
+
+def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str
+               ) -> tuple[str, str]:
+    """CasADi C source and header text for ``functions`` (double precision)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{basename}.c", CODEGEN_OPTIONS)
+        for fn in functions:
+            cg.add(fn)
+        cg.generate(str(Path(tmp)) + "/")
+        source = (Path(tmp) / f"{basename}.c").read_text()
+        header = (Path(tmp) / f"{basename}.h").read_text()
+    source = unused_parameter_pass(prefix_pass(source, prefix))
+    header = prefix_pass(header, prefix)
+    return source, header
+
+
+def to_float(source: str, header: str, basename: str, float_basename: str) -> tuple[str, str]:
+    """The float build of a generated pair (header renamed alongside)."""
+    source = source.replace(f'#include "{basename}.h"', f'#include "{float_basename}.h"')
+    return float_pass(source), float_pass(header)
+
+
+def operation_counts_from_c(source: str) -> dict[str, int]:
+    """Count arithmetic in emitted C statements (after CasADi's CSE): what the target runs."""
+    counts = {"mul": 0, "add": 0, "div": 0, "sqrt": 0, "trig": 0}
+    for line in source.splitlines():
+        s = line.strip()
+        if _is_comment(s) or not re.match(r"^(w\[\d+\]|a\d+|res\[\d+\]\[\d+\])\s*=", s):
+            continue
+        rhs = s.split("=", 1)[1]
+        counts["mul"] += len(re.findall(r"\*(?!\s*\))", rhs)) + len(re.findall(r"casadi_sq", rhs))
+        counts["add"] += len(re.findall(r"(?<=[\w\)\]])\s*[+-]\s*(?=[\w\(])", rhs))
+        counts["div"] += rhs.count("/")
+        counts["sqrt"] += len(re.findall(r"\bsqrtf?\(", rhs))
+        counts["trig"] += len(re.findall(r"\b(?:sin|cos|tan|atan2|atan|asin|acos)f?\(", rhs))
+    return counts

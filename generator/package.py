@@ -1,0 +1,182 @@
+"""The generated package ``generated/<name>/``: rendering (pure) and atomic writing.
+
+``render_package`` returns every file as bytes in memory; ``write_package`` moves a
+complete temp dir into place, so a failed run leaves nothing half-written and an
+existing package is replaced only by a complete new one; ``diff_package`` is what
+``codegen --check`` reports.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import sympy as sp
+
+from .emit_c import CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
+from .kernels import Kernel, casadi_functions, kernel_list
+from .model import RobotModel
+from .plant_printer import print_function
+
+TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
+MARKER = "manipgen"  # manifest["generator"]: a directory holding it is ours to replace
+PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
+    ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
+    ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
+    ("gravity", "gravity", 0, "G(q), the gravity torque."),
+    ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
+    ("fk", "fk_true", 0, "x = f(q; A_K), task coordinates."),
+    ("regressor_d", "regressor_d", 0, "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
+    ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
+)
+
+
+def version() -> str:
+    try:
+        return metadata.version("manipgen")
+    except metadata.PackageNotFoundError:  # running from a source tree
+        return "0.1.0"
+
+
+def _env() -> jinja2.Environment:
+    # StrictUndefined: a missing variable is an error, never an empty string
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                              autoescape=False)
+
+
+def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
+    spec = model.spec
+    true_k = {s: sp.Float(float(v)) for s, v in zip(model.a_k, model.A_K, strict=True)}
+    funcs = []
+    for pname, kname, idx, doc in PLANT_FUNCTIONS:
+        k = kernels[kname]
+        inputs = [(("qd" if n == "q_dot" else "qd_r" if n == "q_dot_r" else
+                    "qdd_r" if n == "q_ddot_r" else n), s) for n, s in k.inputs]
+        funcs.append(print_function(pname, doc, inputs, k.outputs[idx][1],
+                                    vector=k.outputs[idx][1].shape[1] == 1
+                                    and pname not in ("regressor_d", "regressor_k")))
+    jac = kernels["jacobian"]
+    funcs.append(print_function("jacobian", "J(q; A_K), the task Jacobian.", [("q", model.q)],
+                                jac.outputs[0][1].subs(true_k), vector=False))
+    lim = [lk.limits for lk in spec.links]
+    return _env().get_template("plant.py.j2").render(
+        robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
+        m=spec.m, joint_names=[lk.name for lk in spec.links], task_names=list(spec.task),
+        a_d_names=list(model.base.names), a_k_names=list(spec.uncertain),
+        a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
+        position_limits=[list(x.position) if x.position else None for x in lim],
+        velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
+        functions=funcs)
+
+
+def _kernel_entry(fn: ca.Function, k: Kernel, source: str) -> dict:
+    sz_arg, sz_res, sz_iw, sz_w = fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w()
+    body = source.split(f"/* {fn.name()}:", 1)[1].split("\n}\n", 1)[0] if \
+        f"/* {fn.name()}:" in source else ""
+    return {
+        "name": fn.name(),
+        "doc": k.doc,
+        "inputs": [{"name": n, "shape": [s.shape[0], 1]} for n, s in k.inputs],
+        "outputs": [{"name": n, "shape": list(m.shape)} for n, m in k.outputs],
+        "work": {"arg": sz_arg, "res": sz_res, "iw": sz_iw, "w": sz_w},
+        "ops": operation_counts_from_c(body),
+    }
+
+
+def render_package(model: RobotModel, precision: str = "both") -> dict[str, bytes]:
+    """Every file of the package, in memory. ``precision``: double | float | both."""
+    spec = model.spec
+    klist = kernel_list(model)
+    kernels = {k.name: k for k in klist}
+    fns = casadi_functions(model)
+    source, header = generate_c(fns.values(), "kernels", spec.name)
+    files: dict[str, bytes] = {}
+    if precision in ("double", "both"):
+        files["kernels.c"] = source.encode()
+        files["kernels.h"] = header.encode()
+    if precision in ("float", "both"):
+        fsrc, fhdr = to_float(source, header, "kernels", "kernels_float")
+        files["kernels_float.c"] = fsrc.encode()
+        files["kernels_float.h"] = fhdr.encode()
+    files["plant.py"] = _plant(model, kernels).encode()
+    manifest = {
+        "generator": MARKER,
+        "robot": spec.name,
+        "spec_file": Path(spec.path).name,
+        "spec_sha256": spec.sha256,
+        "versions": {"manipgen": version(), "sympy": sp.__version__, "casadi": ca.__version__},
+        "precision": precision,
+        "n": spec.n,
+        "task": list(spec.task),
+        "joints": [{"name": lk.name, "type": lk.joint,
+                    "position_limits": list(lk.limits.position) if lk.limits.position else None,
+                    "velocity_limit": lk.limits.velocity, "torque_limit": lk.limits.torque}
+                   for lk in spec.links],
+        "codegen_options": CODEGEN_OPTIONS,
+        "a_k": [{"name": nm, "value": float(v)} for nm, v in zip(spec.uncertain, model.A_K,
+                                                                 strict=True)],
+        "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
+                 "value": p.value} for p in model.base.parameters],
+        "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
+    }
+    files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    return files
+
+
+class PackageError(Exception):
+    """A package cannot be written where asked; the message says why and what to do."""
+
+
+def is_ours(directory: Path) -> bool:
+    try:
+        return json.loads((directory / "manifest.json").read_text()).get("generator") == MARKER
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_package(files: dict[str, bytes], out: Path) -> None:
+    """Write atomically: a complete temp dir is renamed into place."""
+    out = Path(out)
+    if out.exists() and not (out.is_dir() and (is_ours(out) or not any(out.iterdir()))):
+        raise PackageError(f"{out} exists and is not a package made by codegen; refusing to "
+                           "overwrite it: choose another --out or move it away")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    tmp.chmod(0o755)  # mkdtemp makes 0700; a package is an ordinary readable folder
+    old = None
+    try:
+        for rel, data in sorted(files.items()):
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            old.rmdir()
+            os.rename(out, old)
+        os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.rename(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def diff_package(files: dict[str, bytes], out: Path) -> list[str]:
+    """Files that differ from (or are missing in, or extra in) the package on disk."""
+    out = Path(out)
+    differ = [rel for rel, data in sorted(files.items())
+              if not (out / rel).is_file() or (out / rel).read_bytes() != data]
+    if out.is_dir():
+        on_disk = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()
+                   and "__pycache__" not in p.parts and p.suffix not in (".so", ".o")}
+        differ += sorted(on_disk - set(files))
+    return differ
