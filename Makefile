@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 ROBOTS := $(basename $(notdir $(wildcard robots/*.yaml)))
 ROBOT  ?= planar3
 
-.PHONY: venv test demo bench firmware clean lint check verify help
+.PHONY: venv toolchains test demo bench firmware clean lint check verify help
 
 help:
 	@echo "make demo      generate the paper's arm, run RV and RVS, write tables and figures"
@@ -25,14 +25,26 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[dev]'
 	@touch $@
 
+# 16-bit-int stand-ins for the C28x (TARGET.md), from Debian, installed when missing
+toolchains:
+	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null; then \
+	  echo "installing clang, gcc-avr, avr-libc (stand-in cross compilers) ..."; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
+	    clang gcc-avr avr-libc >/dev/null; fi
+
 lint: $(STAMP)
 	$(BIN)/ruff check generator hil_runner tests bench
 
-test: $(STAMP) lint
+test: $(STAMP) toolchains lint
 	$(BIN)/python -m pytest -q
 
+check: $(STAMP)
+	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done
+
 demo: $(STAMP)
-	$(BIN)/codegen robots/planar3.yaml
+	$(BIN)/codegen robots/planar3.yaml -v
+	$(BIN)/python -m generator.report generated/planar3
 
 bench: $(STAMP)
 	@mkdir -p bench/results

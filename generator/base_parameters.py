@@ -136,7 +136,9 @@ def _rationalise(beta: float) -> sp.Rational:
     for places in range(16):
         rounded = round(beta, places)
         if abs(rounded - beta) <= 1e-10 * max(1.0, abs(beta)):
-            return sp.Rational(repr(rounded)) if rounded != int(rounded) else sp.Integer(int(rounded))
+            if rounded == int(rounded):
+                return sp.Integer(int(rounded))
+            return sp.Rational(repr(rounded))
     return sp.Rational(repr(beta))
 
 
@@ -208,7 +210,8 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
             keep.append(idx)
             basis = np.column_stack([basis, resid / np.linalg.norm(resid)])
     drop = [i for i in range(len(cands)) if i not in keep]
-    beta = np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop else np.zeros((len(keep), 0))
+    beta = (np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop
+            else np.zeros((len(keep), 0)))
 
     kinds = _kinds(fn, keep, spec.n, rng)
     g_norm = sp.sqrt(sum(exact(x) ** 2 for x in spec.gravity))

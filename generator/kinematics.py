@@ -40,8 +40,7 @@ def _planar_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matri
     poses = []
     angle = sp.Integer(0)
     origin = sp.Matrix([0, 0, 0])
-    for i, (frame, link) in enumerate(zip(joint_frames(spec, lengths), spec.links,
-                                          strict=True), start=1):
+    for i, frame in enumerate(joint_frames(spec, lengths), start=1):
         if i > 1:
             origin = origin + rot_z(angle)[:3, :3] * sp.Matrix([lengths[f"l{i - 1}"], 0, 0])
         if frame.revolute:
@@ -51,7 +50,6 @@ def _planar_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matri
         pose = rot_z(angle)
         pose[:3, 3] = origin
         poses.append(pose)
-    del link
     return poses
 
 

@@ -32,7 +32,8 @@ PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
     ("gravity", "gravity", 0, "G(q), the gravity torque."),
     ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
     ("fk", "fk_true", 0, "x = f(q; A_K), task coordinates."),
-    ("regressor_d", "regressor_d", 0, "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
+    ("regressor_d", "regressor_d", 0,
+     "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
     ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
 )
 
@@ -46,9 +47,11 @@ def version() -> str:
 
 def _env() -> jinja2.Environment:
     # StrictUndefined: a missing variable is an error, never an empty string
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
-                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                              autoescape=False)
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                             autoescape=False)
+    env.filters["pyrepr"] = repr  # Python literals (None, floats at full precision)
+    return env
 
 
 def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:

@@ -16,12 +16,12 @@ ROOT = Path(__file__).resolve().parent.parent
 SHIPPED = sorted(p.stem for p in (ROOT / "robots").glob("*.yaml"))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def model_of(name: str) -> RobotModel:
     return build_model(load_spec(ROOT / "robots" / f"{name}.yaml"))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def kernels_of(name: str):
     return casadi_functions(model_of(name))
 
@@ -31,6 +31,13 @@ def call(fn, *args) -> list[np.ndarray]:
     out = fn(*[np.asarray(a, float).reshape(-1, 1) for a in args])
     out = out if isinstance(out, tuple) else (out,)
     return [np.array(o) for o in out]
+
+
+@functools.cache
+def kernel_list_of(name: str):
+    from generator.kernels import kernel_list
+
+    return kernel_list(model_of(name))
 
 
 def planar_spec_text(joints: str, lengths, masses, name: str = "arm",

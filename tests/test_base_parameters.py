@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import oracle
 import pytest
+from conftest import call, model_of, planar_spec_text
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import oracle
-from conftest import call, model_of, planar_spec_text
 from generator.kernels import casadi_functions
 from generator.model import build_model
 from generator.spec import load_spec, parse_spec
@@ -53,7 +53,8 @@ def test_known_lengths_shrink_the_set_to_six(tmp_path):
     rng = np.random.default_rng(0)
     q, qd, v, w = rng.uniform(-2, 2, (4, 3))
     (Y,) = call(k["regressor_d"], q, qd, v, w)
-    rhs = call(k["mass"], q)[0] @ w + call(k["coriolis"], q, qd)[0] @ v + call(k["gravity"], q)[0].ravel()
+    rhs = (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, qd)[0] @ v
+           + call(k["gravity"], q)[0].ravel())
     np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-12)
 
 

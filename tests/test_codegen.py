@@ -13,19 +13,17 @@ import os
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 from click.testing import CliRunner
+from conftest import ROOT, SHIPPED, call, kernel_list_of, kernels_of, model_of
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ROOT, SHIPPED, call, kernels_of, model_of
 from generator.cli import main
 from generator.compiled import CompiledKernels
-from generator.kernels import kernel_list
 from generator.package import PackageError, render_package, write_package
 
 # Float bound: each kernel is a sum of products of O(1) trig values and parameters;
@@ -63,7 +61,7 @@ def _inputs(kernel, rng, scale_q=np.pi, scale_v=20.0):
 def test_every_kernel_compiled_equals_casadi(compiled, seed, singular):
     name, cdbl, cflt = compiled
     rng = np.random.default_rng(seed)
-    for k in kernel_list(model_of(name)):
+    for k in kernel_list_of(name):
         scales = _output_scales(name, k)
         args = _inputs(k, rng)
         if singular:  # near-singular poses: q at 0 and pi (J loses rank on planar arms)
@@ -96,9 +94,8 @@ def _output_scales(name, kernel) -> list[float]:
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_sympy_numeric_equals_casadi(name):
-    m = model_of(name)
     rng = np.random.default_rng(5)
-    for k in kernel_list(m):
+    for k in kernel_list_of(name):
         if k.name in ("coriolis", "inverse_dynamics", "energy") and name == "puma560":
             continue  # lambdify of these trees costs minutes; the C path covers them
         syms = [s for _, mat in k.inputs for s in mat]
@@ -120,6 +117,7 @@ def test_plant_py_equals_kernels(name):
     k = kernels_of(name)
     m = model_of(name)
     rng = np.random.default_rng(9)
+    assert ns["A_D_NAMES"] == list(m.base.names)
     n = m.spec.n
     batch = rng.uniform(-3, 3, (4, 5, n))  # leading batch axis of 5
     q, qd, v, w = batch
@@ -132,7 +130,8 @@ def test_plant_py_equals_kernels(name):
         close(ns["friction"](qd)[i], call(k["friction"], qd[i])[0].ravel())
         close(ns["fk"](q)[i], call(k["fk_true"], q[i])[0].ravel())
         close(ns["jacobian"](q)[i], call(k["jacobian"], q[i], m.A_K)[0])
-        close(ns["regressor_d"](q, qd, v, w)[i], call(k["regressor_d"], q[i], qd[i], v[i], w[i])[0])
+        close(ns["regressor_d"](q, qd, v, w)[i],
+              call(k["regressor_d"], q[i], qd[i], v[i], w[i])[0])
         close(ns["regressor_k"](q, v)[i], call(k["regressor_k"], q[i], v[i])[0])
         tau = rng.uniform(-1, 1, n)
         M = call(k["mass"], q[i])[0]
@@ -234,7 +233,8 @@ def test_byte_identical_under_different_hash_seeds(tmp_path):
     script = ("import hashlib,sys; from generator.spec import load_spec; "
               "from generator.model import build_model; from generator.package import "
               "render_package; f=render_package(build_model(load_spec('robots/scara4.yaml'))); "
-              "print(hashlib.sha256(b''.join(k.encode()+v for k,v in sorted(f.items()))).hexdigest())")
+              "print(hashlib.sha256(b''.join(k.encode()+v for k,v in "
+              "sorted(f.items()))).hexdigest())")
     digests = set()
     for seed in ("0", "12345"):
         env = dict(os.environ, PYTHONHASHSEED=seed)
@@ -246,7 +246,8 @@ def test_byte_identical_under_different_hash_seeds(tmp_path):
 
 def test_manifest_describes_kernels_and_parameters():
     man = json.loads((ROOT / "generated/planar3/manifest.json").read_text())
-    assert man["spec_sha256"] == hashlib.sha256((ROOT / "robots/planar3.yaml").read_bytes()).hexdigest()
+    spec_bytes = (ROOT / "robots/planar3.yaml").read_bytes()
+    assert man["spec_sha256"] == hashlib.sha256(spec_bytes).hexdigest()
     names = {k["name"] for k in man["kernels"]}
     assert {"planar3_fk", "planar3_jacobian", "planar3_mass", "planar3_regressor_d"} <= names
     assert [p["name"] for p in man["a_d"]] == [f"a{i}" for i in range(1, 10)]

@@ -7,12 +7,11 @@ difference, an energy balance, or the separate Lagrange derivation in ``oracle``
 from __future__ import annotations
 
 import numpy as np
+import oracle
 import pytest
+from conftest import call, kernels_of, model_of
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-import oracle
-from conftest import call, kernels_of, model_of
 
 SETTINGS = settings(max_examples=25, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -57,7 +56,8 @@ def test_slotine_li_regressor(robot, data):
     """Y_d(q, q_dot, v, w) a_d = M w + C v + G + F, also for v != q_dot."""
     m, k = model_of(robot), kernels_of(robot)
     n = m.spec.n
-    q, q_dot, v, w = vec(data, n), vec(data, n, -20, 20), vec(data, n, -20, 20), vec(data, n, -50, 50)
+    q, q_dot = vec(data, n), vec(data, n, -20, 20)
+    v, w = vec(data, n, -20, 20), vec(data, n, -50, 50)
     (Y,) = call(k["regressor_d"], q, q_dot, v, w)
     rhs = (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, q_dot)[0] @ v
            + call(k["gravity"], q)[0].ravel() + call(k["friction"], q_dot)[0].ravel())

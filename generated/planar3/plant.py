@@ -7,13 +7,13 @@ The plant uses the true parameters: A_D (base dynamic) and A_K (kinematic).
 
 import numpy as np
 
-NAME = "planar3"
+NAME = 'planar3'
 N = 3
 M_TASK = 3
-JOINT_NAMES = ["link1", "link2", "link3"]
-TASK_NAMES = ["x", "y", "phi"]
-A_D_NAMES = ["a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9"]
-A_K_NAMES = ["l1", "l2", "l3"]
+JOINT_NAMES = ['link1', 'link2', 'link3']
+TASK_NAMES = ['x', 'y', 'phi']
+A_D_NAMES = ['a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8', 'a9']
+A_K_NAMES = ['l1', 'l2', 'l3']
 A_D = np.array([0.004293, 0.0016405200000000003, 0.0025568333333333337, 0.0024381, 0.0024840000000000005, 0.0017388000000000004, 0.49000950000000004, 0.2657529, 0.27075600000000005])
 A_K = np.array([0.09, 0.063, 0.115])
 POSITION_LIMITS = [[-3.1416, 3.1416], [-3.1416, 3.1416], [-3.1416, 3.1416]]

@@ -7,18 +7,18 @@ The plant uses the true parameters: A_D (base dynamic) and A_K (kinematic).
 
 import numpy as np
 
-NAME = "puma560"
+NAME = 'puma560'
 N = 6
 M_TASK = 3
-JOINT_NAMES = ["waist", "shoulder", "elbow", "wrist1", "wrist2", "wrist3"]
-TASK_NAMES = ["x", "y", "z"]
-A_D_NAMES = ["a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "a10", "a11", "a12", "a13", "a14", "a15", "a16", "a17", "a18", "a19", "a20", "a21", "a22"]
-A_K_NAMES = ["tool_z"]
+JOINT_NAMES = ['waist', 'shoulder', 'elbow', 'wrist1', 'wrist2', 'wrist3']
+TASK_NAMES = ['x', 'y', 'z']
+A_D_NAMES = ['a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8', 'a9', 'a10', 'a11', 'a12', 'a13', 'a14', 'a15', 'a16', 'a17', 'a18', 'a19', 'a20', 'a21', 'a22']
+A_K_NAMES = ['tool_z']
 A_D = np.array([-1.5297575219999993, -0.3191922305, -0.00054216, -0.00024216, 4e-05, 1.6760103219999998, 0.0, 0.2013327671250001, 0.35816200550000005, 0.0018421599999999998, 0.00064216, 0.037980719999999996, 0.0, -0.6903913435000002, 0.006820799999999999, -0.023751, 0.0047376, 3.7955899999999994, 0.025374999999999998, 0.10439999999999999, 0.8913300000000001, 0.0028799999999999997])
 A_K = np.array([0.1])
 POSITION_LIMITS = [[-2.7925, 2.7925], [-0.7854, 3.927], [-3.927, 0.7854], [-1.9199, 2.9671], [-1.7453, 1.7453], [-4.6426, 4.6426]]
-VELOCITY_LIMITS = [null, null, null, null, null, null]
-TORQUE_LIMITS = [null, null, null, null, null, null]
+VELOCITY_LIMITS = [None, None, None, None, None, None]
+TORQUE_LIMITS = [None, None, None, None, None, None]
 
 
 def mass_matrix(q):

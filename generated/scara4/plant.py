@@ -7,13 +7,13 @@ The plant uses the true parameters: A_D (base dynamic) and A_K (kinematic).
 
 import numpy as np
 
-NAME = "scara4"
+NAME = 'scara4'
 N = 4
 M_TASK = 3
-JOINT_NAMES = ["arm1", "arm2", "quill", "tool_roll"]
-TASK_NAMES = ["x", "y", "z"]
-A_D_NAMES = ["a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "a10", "a11", "a12", "a13"]
-A_K_NAMES = ["a1", "a2", "tool_z"]
+JOINT_NAMES = ['arm1', 'arm2', 'quill', 'tool_roll']
+TASK_NAMES = ['x', 'y', 'z']
+A_D_NAMES = ['a1', 'a2', 'a3', 'a4', 'a5', 'a6', 'a7', 'a8', 'a9', 'a10', 'a11', 'a12', 'a13']
+A_K_NAMES = ['a1', 'a2', 'tool_z']
 A_D = np.array([0.9887499999999999, 0.3055, 0.0003, 0.42, 2.0, 0.3, 0.5, 0.2, 0.3, 1.0, 2.0, 0.02, 0.05])
 A_K = np.array([0.35, 0.3, 0.05])
 POSITION_LIMITS = [[-2.618, 2.618], [-2.53, 2.53], [0.0, 0.2], [-6.28, 6.28]]
