@@ -95,3 +95,43 @@ def test_random_planar_arms(joints, lengths, masses, friction):
 def test_uncertain_lengths_never_appear_in_Y_d(name):
     m = model_of(name)
     assert not m.Y_d.free_symbols & set(m.a_k)
+
+
+MDH_ARM = """
+name: mdh3
+convention: mdh
+gravity: [0.0, 0.0, -9.81]
+links:
+  - {joint: revolute, a: 0.0, alpha: 0, d: 0.1, mass: 1.0, com: [0.0, 0.0, 0.05],
+     inertia: {xx: 0.01, yy: 0.01, zz: 0.005}}
+  - {joint: revolute, a: 0.05, alpha: -90deg, d: 0.0, mass: 2.0, com: [0.15, 0.01, 0.0],
+     inertia: {xx: 0.004, yy: 0.02, zz: 0.02, xy: 0.001}}
+  - {joint: prismatic, a: 0.3, alpha: pi/2, d: 0.05, mass: 0.5, com: [0.0, 0.0, -0.1],
+     inertia: {xx: 0.003, yy: 0.003, zz: 0.0005}, friction: {viscous: 0.1}}
+tool: {offset: [0.0, 0.0, 0.04]}
+task: [x, y, z]
+kinematics: {uncertain: [a2, tool_z]}
+"""
+
+
+def test_modified_dh_arm_agrees_with_the_oracle():
+    """Craig's convention, a prismatic joint and an uncertain length in the dynamics."""
+    spec = parse_spec(MDH_ARM, "mdh3.yaml")
+    m = build_model(spec)
+    k = casadi_functions(m)
+    assert not m.Y_d.free_symbols & set(m.a_k)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q, qd, v, w = rng.uniform(-2, 2, (4, 3))
+        np.testing.assert_allclose(call(k["fk_true"], q)[0].ravel(), oracle.task(spec, q),
+                                   atol=1e-12)
+        M = call(k["mass"], q)[0]
+        np.testing.assert_allclose(M, oracle.mass_matrix(spec, q), atol=1e-12)
+        np.testing.assert_allclose(call(k["gravity"], q)[0].ravel(), oracle.gravity(spec, q),
+                                   atol=1e-7)
+        np.testing.assert_allclose(call(k["coriolis"], q, qd)[0],
+                                   oracle.coriolis(spec, q, qd), atol=1e-7)
+        (Y,) = call(k["regressor_d"], q, qd, v, w)
+        rhs = (M @ w + call(k["coriolis"], q, qd)[0] @ v + call(k["gravity"], q)[0].ravel()
+               + call(k["friction"], qd)[0].ravel())
+        np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-10 * max(1, np.abs(rhs).max()))
