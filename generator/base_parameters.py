@@ -142,6 +142,16 @@ def _rationalise(beta: float) -> sp.Rational:
     return sp.Rational(repr(beta))
 
 
+def _evaluate(fn: ca.Function, args: list[np.ndarray], n: int) -> np.ndarray:
+    """Candidate columns at a batch of states: args are (n, count); result (n, ncols, count).
+
+    ``map()`` concatenates the per-sample n x ncols blocks horizontally.
+    """
+    count = args[0].shape[1]
+    out = np.array(fn.map(count)(*[ca.DM(a) for a in args]))
+    return out.reshape(n, -1, count, order="F")
+
+
 def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -> list[str]:
     """gravity: the column depends on q alone; inertia: it vanishes at v = w = 0.
 
@@ -152,15 +162,9 @@ def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -
     q = rng.uniform(-np.pi, np.pi, (n, count))
     rand = [rng.uniform(-np.pi, np.pi, (n, count)) for _ in range(3)]
     zero = np.zeros((n, count))
-    batch = fn.map(count)
-
-    def cols(*args: np.ndarray) -> np.ndarray:
-        out = np.array(batch(*[ca.DM(a) for a in args]))
-        return out.reshape(n, -1, count, order="F")[:, keep, :]
-
-    full = cols(q, *rand)
-    only_q = cols(q, zero, zero, zero)
-    no_ref = cols(q, rand[0], zero, zero)
+    full = _evaluate(fn, [q, *rand], n)[:, keep, :]
+    only_q = _evaluate(fn, [q, zero, zero, zero], n)[:, keep, :]
+    no_ref = _evaluate(fn, [q, rand[0], zero, zero], n)[:, keep, :]
     kinds = []
     for c in range(len(keep)):
         scale = max(1e-300, float(np.max(np.abs(full[:, c, :]))))
@@ -182,9 +186,7 @@ def _sample(columns: list[sp.Matrix], kin: Kinematics, dyn: Dynamics, rng: np.ra
                                       ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
                             [("Y", mat)])
     states = rng.uniform(-np.pi, np.pi, size=(4, n, count))
-    out = fn.map(count)(*[ca.DM(states[i]) for i in range(4)])
-    # map() concatenates the per-sample n x ncols blocks horizontally
-    Y = np.array(out).reshape(n, len(columns), count, order="F")
+    Y = _evaluate(fn, list(states), n)
     return Y.transpose(2, 0, 1).reshape(count * n, len(columns)), fn
 
 

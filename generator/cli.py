@@ -71,19 +71,5 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
 
 
-def check_all(robots_dir: Path = Path("robots"), generated: Path = Path("generated")) -> int:
-    """Exit status of ``--check`` over every shipped spec (used by ``make check``)."""
-    status = 0
-    for spec in sorted(robots_dir.glob("*.yaml")):
-        robot = load_spec(spec)
-        from .model import build_model
-
-        stale = diff_package(render_package(build_model(robot)), generated / robot.name)
-        for rel in stale:
-            click.echo(f"stale: {generated / robot.name / rel}", err=True)
-        status |= bool(stale)
-    return status
-
-
 if __name__ == "__main__":  # pragma: no cover
     main()

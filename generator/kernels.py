@@ -77,8 +77,13 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
     ]
 
 
-def casadi_functions(model: RobotModel) -> dict[str, ca.Function]:
-    """``casadi.Function`` per kernel, named ``<robot>_<kernel>``."""
+def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None
+                     ) -> dict[str, ca.Function]:
+    """``casadi.Function`` per kernel, named ``<robot>_<kernel>``.
+
+    Pass ``kernels`` when the caller already holds ``kernel_list(model)``: building the
+    list substitutes into the regressor, seconds of SymPy work on a 6-DOF arm.
+    """
     prefix = model.spec.name
     return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs)
-            for k in kernel_list(model)}
+            for k in (kernel_list(model) if kernels is None else kernels)}

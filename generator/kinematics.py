@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .frames import joint_frames, length_symbols, rot_z, tool_point, trans
+from .frames import JointFrame, joint_frames, length_symbols, rot_z, tool_point, trans
 from .spec import RobotSpec
 
 
@@ -31,7 +31,7 @@ class Kinematics:
     y_0: sp.Matrix  # m x 1
 
 
-def _planar_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matrix]:
+def _planar_poses(frames: list[JointFrame], lengths: dict, q: sp.Matrix) -> list[sp.Matrix]:
     """Planar chains compose angles by addition: R(q1) R(q2) = R(q1 + q2).
 
     Building poses from the summed angle keeps cos(q1 + q2) as one term instead of
@@ -40,7 +40,7 @@ def _planar_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matri
     poses = []
     angle = sp.Integer(0)
     origin = sp.Matrix([0, 0, 0])
-    for i, frame in enumerate(joint_frames(spec, lengths), start=1):
+    for i, frame in enumerate(frames, start=1):
         if i > 1:
             origin = origin + rot_z(angle)[:3, :3] * sp.Matrix([lengths[f"l{i - 1}"], 0, 0])
         if frame.revolute:
@@ -53,22 +53,22 @@ def _planar_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matri
     return poses
 
 
-def link_poses(spec: RobotSpec, lengths: dict, q: sp.Matrix) -> list[sp.Matrix]:
+def link_poses(spec: RobotSpec, frames: list[JointFrame], lengths: dict,
+               q: sp.Matrix) -> list[sp.Matrix]:
     """World pose (4x4) of every link frame."""
     if spec.convention == "planar":
-        return _planar_poses(spec, lengths, q)
+        return _planar_poses(frames, lengths, q)
     poses = []
     pose = sp.eye(4)
-    for i, frame in enumerate(joint_frames(spec, lengths)):
+    for i, frame in enumerate(frames):
         pose = pose * frame.transform(q[i])
         poses.append(pose)
     return poses
 
 
-def planar_orientation(spec: RobotSpec, q: sp.Matrix, lengths: dict) -> sp.Expr:
+def planar_orientation(frames: list[JointFrame], q: sp.Matrix) -> sp.Expr:
     """phi = sum of revolute angles (with offsets): the planar tool's heading."""
-    return sum((q[i] + f.offset for i, f in enumerate(joint_frames(spec, lengths))
-                if f.revolute), sp.Integer(0))
+    return sum((q[i] + f.offset for i, f in enumerate(frames) if f.revolute), sp.Integer(0))
 
 
 def derive_kinematics(spec: RobotSpec) -> Kinematics:
@@ -79,13 +79,14 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
     v = sp.Matrix(sp.symbols(f"v1:{n + 1}", real=True))
     lengths = length_symbols(spec)
     a_k = sp.Matrix([lengths[name] for name in spec.uncertain])
-    poses = link_poses(spec, lengths, q)
+    frames = joint_frames(spec, lengths)
+    poses = link_poses(spec, frames, lengths, q)
     tip = poses[-1] * tool_point(spec, lengths)
 
     coords = []
     for coord in spec.task:
         if coord == "phi":
-            coords.append(planar_orientation(spec, q, lengths))
+            coords.append(planar_orientation(frames, q))
         else:
             coords.append(tip["xyz".index(coord)])
     x = sp.Matrix(coords)
@@ -104,7 +105,7 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
         Y_k = sp.zeros(len(coords), 0)
         y_0 = Jv
     return Kinematics(q=q, q_dot=q_dot, v=v, a_k=a_k, lengths=lengths,
-                      frames=joint_frames(spec, lengths), link_poses=poses, x=x, J=J,
+                      frames=frames, link_poses=poses, x=x, J=J,
                       J_dot=J_dot, Y_k=Y_k, y_0=y_0)
 
 

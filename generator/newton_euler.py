@@ -106,8 +106,7 @@ def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.M
         X = plucker(frame.transform(q[i]))
         S = motion_subspace(frame)
         v_i = X * v_prev + S * q_dot[i]
-        y = X * u_prev
-        u_i = y + S * v[i]
+        u_i = X * u_prev + S * v[i]
         # world-frame J_dot: the axis S_i moves with the actual velocity v_i
         a_i = X * a_prev + S * w[i] + crm(v_i) * (S * v[i])
         Xs.append(X)

@@ -98,7 +98,7 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     spec = model.spec
     klist = kernel_list(model)
     kernels = {k.name: k for k in klist}
-    fns = casadi_functions(model)
+    fns = casadi_functions(model, klist)
     source, header = generate_c(fns.values(), "kernels", spec.name)
     files: dict[str, bytes] = {}
     if precision in ("double", "both"):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 CONVENTIONS = ("planar", "dh", "mdh")
@@ -156,9 +157,8 @@ def _line_map(node: yaml.Node, path: tuple = (), out: dict | None = None,
             if key in seen:
                 dup.append((path + (key,), key_node.start_mark.line + 1))
             seen.add(key)
-            out[path + (key,)] = key_node.start_mark.line + 1
             _line_map(value_node, path + (key,), out, dup)
-            out[path + (key,)] = key_node.start_mark.line + 1
+            out[path + (key,)] = key_node.start_mark.line + 1  # point at the key, not its value
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             _line_map(item, path + (i,), out, dup)
@@ -533,8 +533,6 @@ def _validate_inertia(raw: Any, path: tuple, convention: str, mass: float | None
     tensor = ((vals["xx"], vals["xy"], vals["xz"]),
               (vals["xy"], vals["yy"], vals["yz"]),
               (vals["xz"], vals["yz"], vals["zz"]))
-    import numpy as np
-
     eig = np.linalg.eigvalsh(np.array(tensor))
     scale = max(1e-300, float(np.max(np.abs(eig))))
     if eig[0] < -1e-12 * scale:
