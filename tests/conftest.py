@@ -33,6 +33,13 @@ def call(fn, *args) -> list[np.ndarray]:
     return [np.array(o) for o in out]
 
 
+def slotine_li_rhs(k: dict, q, q_dot, v, w) -> np.ndarray:
+    """M(q) w + C(q, q_dot) v + G(q) + F(q_dot) from the separate M, C, G, F kernels:
+    the truth every Y_d a_d is checked against."""
+    return (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, q_dot)[0] @ v
+            + call(k["gravity"], q)[0].ravel() + call(k["friction"], q_dot)[0].ravel())
+
+
 @functools.cache
 def kernel_list_of(name: str):
     from generator.kernels import kernel_list

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import oracle
 import pytest
-from conftest import call, model_of, planar_spec_text
+from conftest import call, model_of, planar_spec_text, slotine_li_rhs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -53,9 +53,7 @@ def test_known_lengths_shrink_the_set_to_six(tmp_path):
     rng = np.random.default_rng(0)
     q, qd, v, w = rng.uniform(-2, 2, (4, 3))
     (Y,) = call(k["regressor_d"], q, qd, v, w)
-    rhs = (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, qd)[0] @ v
-           + call(k["gravity"], q)[0].ravel())
-    np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-12)
+    np.testing.assert_allclose(Y @ m.A_D, slotine_li_rhs(k, q, qd, v, w), atol=1e-12)
 
 
 def test_base_parameter_formulas_read_as_physics():
@@ -80,8 +78,7 @@ def test_random_planar_arms(joints, lengths, masses, friction):
         q, qd, v, w = rng.uniform(-2, 2, (4, n))
         (Y,) = call(k["regressor_d"], q, qd, v, w)
         M = call(k["mass"], q)[0]
-        rhs = (M @ w + call(k["coriolis"], q, qd)[0] @ v + call(k["gravity"], q)[0].ravel()
-               + call(k["friction"], qd)[0].ravel())
+        rhs = slotine_li_rhs(k, q, qd, v, w)
         np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-10 * max(1, np.abs(rhs).max()))
         np.testing.assert_allclose(M, oracle.mass_matrix(spec, q), atol=1e-12)
         np.testing.assert_allclose(call(k["coriolis"], q, qd)[0], oracle.coriolis(spec, q, qd),
@@ -132,6 +129,5 @@ def test_modified_dh_arm_agrees_with_the_oracle():
         np.testing.assert_allclose(call(k["coriolis"], q, qd)[0],
                                    oracle.coriolis(spec, q, qd), atol=1e-7)
         (Y,) = call(k["regressor_d"], q, qd, v, w)
-        rhs = (M @ w + call(k["coriolis"], q, qd)[0] @ v + call(k["gravity"], q)[0].ravel()
-               + call(k["friction"], qd)[0].ravel())
+        rhs = slotine_li_rhs(k, q, qd, v, w)
         np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-10 * max(1, np.abs(rhs).max()))

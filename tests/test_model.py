@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import oracle
 import pytest
-from conftest import call, kernels_of, model_of
+from conftest import call, kernels_of, model_of, slotine_li_rhs
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -59,8 +59,7 @@ def test_slotine_li_regressor(robot, data):
     q, q_dot = vec(data, n), vec(data, n, -20, 20)
     v, w = vec(data, n, -20, 20), vec(data, n, -50, 50)
     (Y,) = call(k["regressor_d"], q, q_dot, v, w)
-    rhs = (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, q_dot)[0] @ v
-           + call(k["gravity"], q)[0].ravel() + call(k["friction"], q_dot)[0].ravel())
+    rhs = slotine_li_rhs(k, q, q_dot, v, w)
     close(Y @ m.A_D, rhs)
     (tau,) = call(k["inverse_dynamics"], q, q_dot, v, w)
     close(tau.ravel(), rhs)
