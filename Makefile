@@ -42,9 +42,15 @@ test: $(STAMP) toolchains lint
 check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done
 
+# The paper's reproduction: codegen, SIL runs of RV, RVS and the printed gains, compare.
 demo: $(STAMP)
 	$(BIN)/codegen robots/planar3.yaml -v
-	$(BIN)/python -m generator.report generated/planar3
+	$(BIN)/hil-run sil --controller rv  --scenario scenarios/paper.yaml --out runs/paper-rv --force
+	$(BIN)/hil-run sil --controller rvs --scenario scenarios/paper.yaml --out runs/paper-rvs --force
+	$(BIN)/hil-run sil --controller rv  --scenario scenarios/paper-literal.yaml \
+	  --out runs/paper-literal-rv --force
+	$(BIN)/hil-run compare runs/paper-rv runs/paper-rvs runs/paper-literal-rv --out runs/paper --force
+	@echo "tables: runs/paper/tables.md  claims: runs/paper/claims.md  figures: runs/paper/*.png"
 
 bench: $(STAMP)
 	@mkdir -p bench/results

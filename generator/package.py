@@ -19,10 +19,12 @@ import casadi as ca
 import jinja2
 import sympy as sp
 
+from . import controller
 from .emit_c import CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
 from .kernels import Kernel, casadi_functions, kernel_list
 from .model import RobotModel
 from .plant_printer import print_function
+from .plant_step import SUBSTEPS, plant_step_function
 
 TEMPLATES = Path(__file__).resolve().parent.parent / "templates"
 MARKER = "manipgen"  # manifest["generator"]: a directory holding it is ours to replace
@@ -31,11 +33,16 @@ PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
     ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
     ("gravity", "gravity", 0, "G(q), the gravity torque."),
     ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
-    ("fk", "fk_true", 0, "x = f(q; A_K), task coordinates."),
+    ("fk", "fk", 0, "x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."),
+    ("jacobian", "jacobian", 0, "J(q; a_k), the task Jacobian (a_k defaults to A_K)."),
+    ("jacobian_dot", "jacobian_dot", 0,
+     "J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."),
     ("regressor_d", "regressor_d", 0,
      "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
     ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
+    ("kinematic_offset", "regressor_k", 1, "y_0(q, v): the part of J v free of a_k."),
 )
+_PLANT_ARG = {"q_dot": "qd", "q_dot_r": "qd_r", "q_ddot_r": "qdd_r"}
 
 
 def version() -> str:
@@ -51,23 +58,21 @@ def _env() -> jinja2.Environment:
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
                              autoescape=False)
     env.filters["pyrepr"] = repr  # Python literals (None, floats at full precision)
+    env.filters["sz"] = lambda x: max(1, int(x))  # C has no zero-length arrays
     return env
 
 
 def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
     spec = model.spec
-    true_k = {s: sp.Float(float(v)) for s, v in zip(model.a_k, model.A_K, strict=True)}
     funcs = []
     for pname, kname, idx, doc in PLANT_FUNCTIONS:
         k = kernels[kname]
-        inputs = [(("qd" if n == "q_dot" else "qd_r" if n == "q_dot_r" else
-                    "qdd_r" if n == "q_ddot_r" else n), s) for n, s in k.inputs]
-        funcs.append(print_function(pname, doc, inputs, k.outputs[idx][1],
-                                    vector=k.outputs[idx][1].shape[1] == 1
-                                    and pname not in ("regressor_d", "regressor_k")))
-    jac = kernels["jacobian"]
-    funcs.append(print_function("jacobian", "J(q; A_K), the task Jacobian.", [("q", model.q)],
-                                jac.outputs[0][1].subs(true_k), vector=False))
+        out = k.outputs[idx][1]
+        inputs = [(_PLANT_ARG.get(n, n), s) for n, s in k.inputs]
+        # a_k last in every kernel signature, so it can default to the plant's truth
+        funcs.append(print_function(pname, doc, inputs, out, defaults={"a_k": "A_K"},
+                                    vector=out.shape[1] == 1 and kname != "regressor_d"
+                                    and pname != "regressor_k"))
     lim = [lk.limits for lk in spec.links]
     return _env().get_template("plant.py.j2").render(
         robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
@@ -76,7 +81,7 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
         position_limits=[list(x.position) if x.position else None for x in lim],
         velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
-        functions=funcs)
+        functions=funcs, substeps=SUBSTEPS)
 
 
 def _kernel_entry(fn: ca.Function, k: Kernel, source: str) -> dict:
@@ -109,6 +114,19 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
         files["kernels_float.c"] = fsrc.encode()
         files["kernels_float.h"] = fhdr.encode()
     files["plant.py"] = _plant(model, kernels).encode()
+    env, p = _env(), len(model.A_D)
+    for prec in ("double", "float"):
+        if precision in (prec, "both"):
+            c_src, c_hdr = controller.render_controller(env, spec, p, fns, version(), prec)
+            stem = "controller" if prec == "double" else "controller_float"
+            files[f"{stem}.c"] = c_src.encode()
+            files[f"{stem}.h"] = c_hdr.encode()
+    # the host plant: double only, it never runs on the target
+    step = plant_step_function(spec.name, fns["mass"], fns["inverse_dynamics_std"],
+                               fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
+    step_src, step_hdr = generate_c([step], "plant_step", f"{spec.name}_plant")
+    files["plant_step.c"] = step_src.encode()
+    files["plant_step.h"] = step_hdr.encode()
     manifest = {
         "generator": MARKER,
         "robot": spec.name,
@@ -128,6 +146,12 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
         "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
                  "value": p.value} for p in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
+        "controller": controller.manifest_entry(spec, p),
+        "plant_step": {"name": step.name(), "substeps": SUBSTEPS,
+                       "inputs": ["state", "tau", "ts"], "outputs": ["state_next", "x", "x_dot"],
+                       "state": "[q; q_dot]",
+                       "work": {"arg": step.sz_arg(), "res": step.sz_res(),
+                                "iw": step.sz_iw(), "w": step.sz_w()}},
     }
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     return files

@@ -27,11 +27,19 @@ class PyFunction:
 
 
 def print_function(name: str, doc: str, inputs: list[tuple[str, sp.Matrix]],
-                   output: sp.Matrix, vector: bool) -> PyFunction:
-    """A numpy function computing ``output`` from the named input vectors."""
+                   output: sp.Matrix, vector: bool, defaults: dict[str, str] | None = None
+                   ) -> PyFunction:
+    """A numpy function computing ``output`` from the named input vectors.
+
+    ``defaults`` maps an argument to the module-level name it defaults to (``None`` in
+    the signature, so no array is shared as a mutable default).
+    """
     printer = _Printer({"fully_qualified_modules": True})
+    defaults = defaults or {}
     lines = []
     for arg, syms in inputs:
+        if arg in defaults:
+            lines.append(f"{arg} = {defaults[arg]} if {arg} is None else {arg}")
         lines.append(f"{arg} = np.asarray({arg}, dtype=float)")
         for i, s in enumerate(syms):
             lines.append(f"{s} = {arg}[..., {i}]")
@@ -51,4 +59,5 @@ def print_function(name: str, doc: str, inputs: list[tuple[str, sp.Matrix]],
         lines.append(f"out{where} = {printer.doprint(expr)}")
     lines.append("return out")
     body = "\n".join("    " + line for line in lines)
-    return PyFunction(name=name, args=tuple(a for a, _ in inputs), doc=doc, body=body)
+    args = tuple(f"{a}=None" if a in defaults else a for a, _ in inputs)
+    return PyFunction(name=name, args=args, doc=doc, body=body)

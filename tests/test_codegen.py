@@ -150,16 +150,17 @@ WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wco
         "-Wfloat-conversion", "-Wsign-conversion", "-Werror", "-c", "-o", os.devnull]
 
 
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
 @pytest.mark.parametrize("target", sorted(STAND_INS))
 @pytest.mark.parametrize("name", SHIPPED)
-def test_float_build_cross_compiles_for_16_bit_int_targets(name, target):
+def test_float_build_cross_compiles_for_16_bit_int_targets(name, target, stem):
     cmd = list(STAND_INS[target])
     if shutil.which(cmd[0]) is None:
         pytest.fail(f"{cmd[0]} missing: run `make toolchains` (the Makefile installs it)")
     if target == "msp430":
         res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True)
         cmd += ["-isystem", res.stdout.strip() + "/include"]
-    src = ROOT / "generated" / name / "kernels_float.c"
+    src = ROOT / "generated" / name / f"{stem}.c"
     out = subprocess.run(cmd + WARN + [str(src)], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[:2000]
 
@@ -173,9 +174,11 @@ def test_host_build_is_warning_free(name, precision):
     assert out.returncode == 0, out.stderr[:2000]
 
 
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
 @pytest.mark.parametrize("name", SHIPPED)
-def test_float_build_has_no_double_arithmetic(name):
-    text = (ROOT / "generated" / name / "kernels_float.c").read_text()
+def test_float_build_has_no_double_arithmetic(name, stem):
+    text = (ROOT / "generated" / name / f"{stem}.c").read_text()
+    text += (ROOT / "generated" / name / f"{stem}.h").read_text()
     code = [ln for ln in text.splitlines() if not ln.lstrip().startswith(("/*", "*"))]
     import re
 

@@ -188,18 +188,90 @@ def friction(qd):
     return out
 
 
-def fk(q):
-    """x = f(q; A_K), task coordinates."""
+def fk(q, a_k=None):
+    """x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."""
     q = np.asarray(q, dtype=float)
     q1 = q[..., 0]
     q2 = q[..., 1]
     q3 = q[..., 2]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    l1 = a_k[..., 0]
+    l2 = a_k[..., 1]
+    l3 = a_k[..., 2]
     x0 = q1 + q2
     x1 = q3 + x0
     out = np.zeros(q.shape[:-1] + (3,))
-    out[..., 0] = 0.09*np.cos(q1) + 0.063*np.cos(x0) + 0.115*np.cos(x1)
-    out[..., 1] = 0.09*np.sin(q1) + 0.063*np.sin(x0) + 0.115*np.sin(x1)
+    out[..., 0] = l1*np.cos(q1) + l2*np.cos(x0) + l3*np.cos(x1)
+    out[..., 1] = l1*np.sin(q1) + l2*np.sin(x0) + l3*np.sin(x1)
     out[..., 2] = x1
+    return out
+
+
+def jacobian(q, a_k=None):
+    """J(q; a_k), the task Jacobian (a_k defaults to A_K)."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    l1 = a_k[..., 0]
+    l2 = a_k[..., 1]
+    l3 = a_k[..., 2]
+    x0 = q1 + q2
+    x1 = q3 + x0
+    x2 = l3*np.sin(x1)
+    x3 = l2*np.sin(x0) + x2
+    x4 = l3*np.cos(x1)
+    x5 = l2*np.cos(x0) + x4
+    out = np.zeros(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = -l1*np.sin(q1) - x3
+    out[..., 0, 1] = -x3
+    out[..., 0, 2] = -x2
+    out[..., 1, 0] = l1*np.cos(q1) + x5
+    out[..., 1, 1] = x5
+    out[..., 1, 2] = x4
+    out[..., 2, 0] = 1
+    out[..., 2, 1] = 1
+    out[..., 2, 2] = 1
+    return out
+
+
+def jacobian_dot(q, qd, a_k=None):
+    """J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    qd = np.asarray(qd, dtype=float)
+    q_dot1 = qd[..., 0]
+    q_dot2 = qd[..., 1]
+    q_dot3 = qd[..., 2]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    l1 = a_k[..., 0]
+    l2 = a_k[..., 1]
+    l3 = a_k[..., 2]
+    x0 = q1 + q2
+    x1 = q3 + x0
+    x2 = l3*np.cos(x1)
+    x3 = l2*np.cos(x0) + x2
+    x4 = -x3
+    x5 = q_dot3*x2
+    x6 = q_dot2*x4 - x5
+    x7 = l3*np.sin(x1)
+    x8 = l2*np.sin(x0) + x7
+    x9 = -x8
+    x10 = q_dot3*x7
+    x11 = q_dot2*x9 - x10
+    out = np.zeros(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = q_dot1*(-l1*np.cos(q1) - x3) + x6
+    out[..., 0, 1] = q_dot1*x4 + x6
+    out[..., 0, 2] = -q_dot1*x2 - q_dot2*x2 - x5
+    out[..., 1, 0] = q_dot1*(-l1*np.sin(q1) - x8) + x11
+    out[..., 1, 1] = q_dot1*x9 + x11
+    out[..., 1, 2] = -q_dot1*x7 - q_dot2*x7 - x10
     return out
 
 
@@ -299,28 +371,18 @@ def regressor_k(q, v):
     return out
 
 
-def jacobian(q):
-    """J(q; A_K), the task Jacobian."""
+def kinematic_offset(q, v):
+    """y_0(q, v): the part of J v free of a_k."""
     q = np.asarray(q, dtype=float)
     q1 = q[..., 0]
     q2 = q[..., 1]
     q3 = q[..., 2]
-    x0 = q1 + q2
-    x1 = q3 + x0
-    x2 = 0.115*np.sin(x1)
-    x3 = x2 + 0.063*np.sin(x0)
-    x4 = 0.115*np.cos(x1)
-    x5 = x4 + 0.063*np.cos(x0)
-    out = np.zeros(q.shape[:-1] + (3, 3))
-    out[..., 0, 0] = -x3 - 0.09*np.sin(q1)
-    out[..., 0, 1] = -x3
-    out[..., 0, 2] = -x2
-    out[..., 1, 0] = x5 + 0.09*np.cos(q1)
-    out[..., 1, 1] = x5
-    out[..., 1, 2] = x4
-    out[..., 2, 0] = 1
-    out[..., 2, 1] = 1
-    out[..., 2, 2] = 1
+    v = np.asarray(v, dtype=float)
+    v1 = v[..., 0]
+    v2 = v[..., 1]
+    v3 = v[..., 2]
+    out = np.zeros(q.shape[:-1] + (3,))
+    out[..., 2] = v1 + v2 + v3
     return out
 
 
@@ -329,3 +391,25 @@ def forward_dynamics(q, qd, tau):
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
     rhs = tau - np.einsum("...ij,...j->...i", coriolis(q, qd), qd) - gravity(q) - friction(qd)
     return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+
+
+def derivative(x, tau):
+    """State derivative of x = [q, qd] under the torque tau."""
+    q, qd = x[..., :N], x[..., N:]
+    return np.concatenate([qd, forward_dynamics(q, qd, tau)], axis=-1)
+
+
+def step(x, tau, ts, substeps=10):
+    """x = [q, qd] after ts seconds of constant tau (zero-order hold): RK4 at ts/substeps.
+
+    The compiled plant_step kernel integrates the same way; the two agree to rounding.
+    """
+    x = np.asarray(x, dtype=float)
+    h = ts / substeps
+    for _ in range(substeps):
+        k1 = derivative(x, tau)
+        k2 = derivative(x + 0.5 * h * k1, tau)
+        k3 = derivative(x + 0.5 * h * k2, tau)
+        k4 = derivative(x + h * k3, tau)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

@@ -1315,8 +1315,8 @@ def friction(qd):
     return out
 
 
-def fk(q):
-    """x = f(q; A_K), task coordinates."""
+def fk(q, a_k=None):
+    """x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."""
     q = np.asarray(q, dtype=float)
     q1 = q[..., 0]
     q2 = q[..., 1]
@@ -1324,6 +1324,9 @@ def fk(q):
     q4 = q[..., 3]
     q5 = q[..., 4]
     q6 = q[..., 5]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    tool_z = a_k[..., 0]
     x0 = np.sin(q1)
     x1 = np.cos(q1)
     x2 = np.cos(q2)
@@ -1336,17 +1339,217 @@ def fk(q):
     x9 = x7*x8
     x10 = x2*x4
     x11 = x1*x10
-    x12 = np.cos(q5)
-    x13 = x3*x7
-    x14 = np.sin(q4)
-    x15 = np.cos(q4)
-    x16 = 0.1*np.sin(q5)
-    x17 = x0*x5
-    x18 = x0*x10
+    x12 = x2*x7
+    x13 = np.cos(q5)
+    x14 = x3*x7
+    x15 = np.sin(q5)
+    x16 = np.sin(q4)
+    x17 = np.cos(q4)
+    x18 = x0*x5
+    x19 = x0*x10
     out = np.zeros(q.shape[:-1] + (3,))
-    out[..., 0] = (3001/20000)*x0 + (203/10000)*x1*x2*x7 + (2159/5000)*x1*x2 - x1*x9 - 2159/5000*x11 + 0.1*x12*(-x1*x13 - x11) - x16*(-x0*x14 + x15*(x1*x2*x7 - x6)) - 203/10000*x6
-    out[..., 1] = (203/10000)*x0*x2*x7 + (2159/5000)*x0*x2 - x0*x9 - 3001/20000*x1 + 0.1*x12*(-x0*x13 - x18) - x16*(x1*x14 + x15*(x0*x2*x7 - x17)) - 203/10000*x17 - 2159/5000*x18
-    out[..., 2] = (203/10000)*x10 + 0.1*x12*(x2*x7 - x5) + (203/10000)*x13 - x15*x16*(x10 + x13) + (2159/5000)*x2*x7 - x4*x8 + x8
+    out[..., 0] = tool_z*(x13*(-x1*x14 - x11) - x15*(-x0*x16 + x17*(x1*x2*x7 - x6))) + (3001/20000)*x0 + (203/10000)*x1*x12 + (2159/5000)*x1*x2 - x1*x9 - 2159/5000*x11 - 203/10000*x6
+    out[..., 1] = tool_z*(x13*(-x0*x14 - x19) - x15*(x1*x16 + x17*(x0*x2*x7 - x18))) + (203/10000)*x0*x2*x7 + (2159/5000)*x0*x2 - x0*x9 - 3001/20000*x1 - 203/10000*x18 - 2159/5000*x19
+    out[..., 2] = tool_z*(x13*(x2*x7 - x5) - x15*x17*(x10 + x14)) + (203/10000)*x10 + (2159/5000)*x12 + (203/10000)*x14 - x4*x8 + x8
+    return out
+
+
+def jacobian(q, a_k=None):
+    """J(q; a_k), the task Jacobian (a_k defaults to A_K)."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    q4 = q[..., 3]
+    q5 = q[..., 4]
+    q6 = q[..., 5]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    tool_z = a_k[..., 0]
+    x0 = np.cos(q1)
+    x1 = np.sin(q1)
+    x2 = np.cos(q2)
+    x3 = (2159/5000)*x2
+    x4 = x1*x3
+    x5 = np.sin(q2)
+    x6 = np.sin(q3)
+    x7 = x5*x6
+    x8 = x1*x7
+    x9 = np.cos(q3)
+    x10 = x5*x9
+    x11 = x1*x10
+    x12 = x2*x9
+    x13 = x1*x12
+    x14 = np.cos(q5)
+    x15 = x2*x6
+    x16 = x1*x15
+    x17 = x11 + x16
+    x18 = np.sin(q5)
+    x19 = np.sin(q4)
+    x20 = x0*x19
+    x21 = np.cos(q4)
+    x22 = -x13 + x8
+    x23 = (2159/5000)*x5
+    x24 = x0*x10
+    x25 = x0*x15
+    x26 = x0*x3
+    x27 = x0*x7
+    x28 = x0*x12
+    x29 = x27 - x28
+    x30 = -x24 - x25
+    x31 = x18*x30
+    x32 = -tool_z*(x14*x29 - x21*x31) - 2159/5000*x0*x5*x6 + (203/10000)*x24 + (203/10000)*x25 + x26*x9
+    x33 = -x29
+    x34 = tool_z*x18
+    x35 = -x1*x19 + x21*x33
+    x36 = -x17*x18
+    x37 = -tool_z*(x14*x22 - x21*x36) - 2159/5000*x1*x5*x6 + (203/10000)*x11 + (203/10000)*x16 + x4*x9
+    x38 = -x22
+    x39 = (203/10000)*x7
+    x40 = (2159/5000)*x10
+    x41 = x3*x6
+    x42 = x10 + x15
+    x43 = x18*(x2*x9 - x7)
+    x44 = -x14*x42 - x21*x43
+    out = np.zeros(q.shape[:-1] + (3, 6))
+    out[..., 0, 0] = tool_z*(x14*x17 - x18*(-x20 + x21*x22)) + (3001/20000)*x0 + (2159/5000)*x11 - 203/10000*x13 + x4*x6 - x4 + (203/10000)*x8
+    out[..., 0, 1] = -x0*x23 - x32
+    out[..., 0, 2] = -x32
+    out[..., 0, 3] = -x34*(-x1*x21 - x19*x33)
+    out[..., 0, 4] = tool_z*(-x14*x35 - x31)
+    out[..., 1, 0] = tool_z*(x14*x30 - x18*x35) + (3001/20000)*x1 - 2159/5000*x24 - x26*x6 + x26 - 203/10000*x27 + (203/10000)*x28
+    out[..., 1, 1] = -x1*x23 - x37
+    out[..., 1, 2] = -x37
+    out[..., 1, 3] = -x34*(x0*x21 - x19*x38)
+    out[..., 1, 4] = tool_z*(-x14*(x20 + x21*x38) - x36)
+    out[..., 2, 1] = tool_z*x44 + (203/10000)*x12 + x3 - x39 - x40 - x41
+    out[..., 2, 2] = tool_z*x44 + (203/10000)*x2*x9 - x39 - x40 - x41
+    out[..., 2, 3] = x19*x34*x42
+    out[..., 2, 4] = tool_z*(-x14*x21*x42 - x43)
+    return out
+
+
+def jacobian_dot(q, qd, a_k=None):
+    """J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    q4 = q[..., 3]
+    q5 = q[..., 4]
+    q6 = q[..., 5]
+    qd = np.asarray(qd, dtype=float)
+    q_dot1 = qd[..., 0]
+    q_dot2 = qd[..., 1]
+    q_dot3 = qd[..., 2]
+    q_dot4 = qd[..., 3]
+    q_dot5 = qd[..., 4]
+    q_dot6 = qd[..., 5]
+    a_k = A_K if a_k is None else a_k
+    a_k = np.asarray(a_k, dtype=float)
+    tool_z = a_k[..., 0]
+    x0 = np.sin(q5)
+    x1 = np.cos(q1)
+    x2 = np.cos(q4)
+    x3 = x1*x2
+    x4 = np.sin(q4)
+    x5 = np.sin(q1)
+    x6 = np.sin(q2)
+    x7 = np.sin(q3)
+    x8 = x6*x7
+    x9 = x5*x8
+    x10 = np.cos(q2)
+    x11 = np.cos(q3)
+    x12 = -x10*x11*x5 + x9
+    x13 = x0*(-x12*x4 - x3)
+    x14 = q_dot4*tool_z
+    x15 = x11*x6
+    x16 = x15*x5
+    x17 = x10*x7
+    x18 = x17*x5
+    x19 = x16 + x18
+    x20 = x0*x19
+    x21 = np.cos(q5)
+    x22 = x1*x4
+    x23 = x12*x2
+    x24 = -x22 + x23
+    x25 = -x20 - x21*x24
+    x26 = q_dot5*tool_z
+    x27 = (2159/5000)*x6
+    x28 = x27*x5
+    x29 = x10*x11
+    x30 = x29*x5
+    x31 = -x12
+    x32 = tool_z*(-x2*x20 + x21*x31) + (203/10000)*x16 + (203/10000)*x18 - x28*x7 + (2159/5000)*x30
+    x33 = x28 + x32
+    x34 = (2159/5000)*x10
+    x35 = -x1*x34
+    x36 = x1*x15
+    x37 = x1*x17
+    x38 = x36 + x37
+    x39 = -x21*x38
+    x40 = x1*x8
+    x41 = x1*x29
+    x42 = x40 - x41
+    x43 = x2*x42
+    x44 = x1*x27
+    x45 = x11*x44 + (2159/5000)*x37 + (203/10000)*x40 - 203/10000*x41
+    x46 = tool_z*(-x0*x43 - x39) + x45
+    x47 = -x38
+    x48 = x21*x47
+    x49 = -x0*x42 - x2*x48
+    x50 = x0*x47
+    x51 = q_dot3*x46 + x14*x4*x50 + x26*x49
+    x52 = -x42
+    x53 = x2*x52 - x4*x5
+    x54 = x0*x14
+    x55 = q_dot1*tool_z
+    x56 = -x2*x5 - x4*x52
+    x57 = x21*x56
+    x58 = tool_z*x49
+    x59 = -x21*x53 - x50
+    x60 = -tool_z*(-x2*x50 + x21*x42) - 2159/5000*x1*x6*x7 + (203/10000)*x36 + (203/10000)*x37 + (2159/5000)*x41
+    x61 = -x60
+    x62 = -x44 - x60
+    x63 = -x34*x5
+    x64 = -x19*x21
+    x65 = x11*x28 + (2159/5000)*x18 - 203/10000*x30 + (203/10000)*x9
+    x66 = tool_z*(-x0*x23 - x64) + x65
+    x67 = -x19
+    x68 = x21*x67
+    x69 = -x0*x12 - x2*x68
+    x70 = q_dot3*x66 + x26*x69 + x4*x54*x67
+    x71 = x21*(x3 - x31*x4)
+    x72 = x2*x31 + x22
+    x73 = tool_z*x69
+    x74 = -x29 + x8
+    x75 = x15 + x17
+    x76 = -x0*x75
+    x77 = -tool_z*(-x2*x76 + x21*x74) + (203/10000)*x15 + (203/10000)*x17 + (2159/5000)*x29 - 2159/5000*x6*x7
+    x78 = -x77
+    x79 = -x74
+    x80 = x21*x79
+    x81 = -x2*x80 - x76
+    x82 = x4*x79
+    x83 = q_dot3*x78 + x26*x81 + x54*x82
+    x84 = x21*x4*x75
+    x85 = tool_z*x0*x82
+    x86 = tool_z*x81
+    out = np.zeros(q.shape[:-1] + (3, 6))
+    out[..., 0, 0] = q_dot1*(tool_z*(-x0*(x4*x5 + x43) - x39) + x35 + x45 - 3001/20000*x5) + q_dot2*x33 + q_dot3*x32 - x13*x14 + x25*x26
+    out[..., 0, 1] = q_dot1*x33 + q_dot2*(x35 + x46) + x51
+    out[..., 0, 2] = q_dot1*x32 + q_dot2*x46 + x51
+    out[..., 0, 3] = q_dot2*tool_z*x0*x4*x47 + q_dot3*tool_z*x0*x4*x47 - x13*x55 - x26*x57 + x53*x54
+    out[..., 0, 4] = q_dot2*x58 + q_dot3*x58 - x14*x57 + x25*x55 + x26*(x0*x53 - x48)
+    out[..., 1, 0] = q_dot1*(tool_z*(-x0*x24 - x64) + (3001/20000)*x1 + x63 + x65) + q_dot2*x62 + q_dot3*x61 + x26*x59 - x54*x56
+    out[..., 1, 1] = q_dot1*x62 + q_dot2*(x63 + x66) + x70
+    out[..., 1, 2] = q_dot1*x61 + q_dot2*x66 + x70
+    out[..., 1, 3] = q_dot2*tool_z*x0*x4*x67 + q_dot3*tool_z*x0*x4*x67 - x0*x55*x56 - x26*x71 + x54*x72
+    out[..., 1, 4] = q_dot2*x73 + q_dot3*x73 - x14*x71 + x26*(x0*x72 - x68) + x55*x59
+    out[..., 2, 1] = q_dot2*(-x27 - x77) + x83
+    out[..., 2, 2] = q_dot2*x78 + x83
+    out[..., 2, 3] = q_dot2*x85 + q_dot3*x85 + x0*x14*x2*x75 + x26*x84
+    out[..., 2, 4] = q_dot2*x86 + q_dot3*x86 + x14*x84 + x26*(x0*x2*x75 - x80)
     return out
 
 
@@ -1824,8 +2027,8 @@ def regressor_k(q, v):
     return out
 
 
-def jacobian(q):
-    """J(q; A_K), the task Jacobian."""
+def kinematic_offset(q, v):
+    """y_0(q, v): the part of J v free of a_k."""
     q = np.asarray(q, dtype=float)
     q1 = q[..., 0]
     q2 = q[..., 1]
@@ -1833,62 +2036,38 @@ def jacobian(q):
     q4 = q[..., 3]
     q5 = q[..., 4]
     q6 = q[..., 5]
-    x0 = np.cos(q1)
-    x1 = np.sin(q1)
-    x2 = np.cos(q2)
-    x3 = (2159/5000)*x2
-    x4 = x1*x3
-    x5 = np.sin(q2)
-    x6 = np.sin(q3)
-    x7 = x5*x6
-    x8 = x1*x7
-    x9 = np.cos(q3)
-    x10 = x5*x9
-    x11 = x1*x10
-    x12 = x2*x9
-    x13 = x1*x12
-    x14 = x2*x6
-    x15 = x1*x14
-    x16 = x11 + x15
-    x17 = np.cos(q5)
-    x18 = 0.1*x17
-    x19 = np.sin(q4)
-    x20 = x0*x19
-    x21 = np.cos(q4)
-    x22 = -x13 + x8
-    x23 = 0.1*np.sin(q5)
-    x24 = (2159/5000)*x5
-    x25 = x0*x10
-    x26 = x0*x14
-    x27 = x0*x3
-    x28 = x0*x7
-    x29 = -x0*x12 + x28
-    x30 = -x25 - x26
-    x31 = x23*x30
-    x32 = -2159/5000*x0*x5*x6 - 0.1*x17*x29 + x21*x31 + (203/10000)*x25 + (203/10000)*x26 + x27*x9
-    x33 = -x29
-    x34 = -x1*x19 + x21*x33
-    x35 = -x16*x23
-    x36 = -2159/5000*x1*x5*x6 + (203/10000)*x11 + (203/10000)*x15 - 0.1*x17*x22 + x21*x35 + x4*x9
-    x37 = -x22
-    x38 = x10 + x14
-    x39 = x23*(x2*x9 - x7)
-    x40 = (2159/5000)*x10 + 0.1*x17*x38 - 203/10000*x2*x9 + x21*x39 + x3*x6 + (203/10000)*x7
-    out = np.zeros(q.shape[:-1] + (3, 6))
-    out[..., 0, 0] = (3001/20000)*x0 + (2159/5000)*x11 - 203/10000*x13 + x16*x18 - x23*(-x20 + x21*x22) + x4*x6 - x4 + (203/10000)*x8
-    out[..., 0, 1] = -x0*x24 - x32
-    out[..., 0, 2] = -x32
-    out[..., 0, 3] = -x23*(-x1*x21 - x19*x33)
-    out[..., 0, 4] = -x18*x34 - x31
-    out[..., 1, 0] = (203/10000)*x0*x2*x9 + (2159/5000)*x0*x2 + (3001/20000)*x1 + 0.1*x17*x30 - x23*x34 - 2159/5000*x25 - x27*x6 - 203/10000*x28
-    out[..., 1, 1] = -x1*x24 - x36
-    out[..., 1, 2] = -x36
-    out[..., 1, 3] = -x23*(x0*x21 - x19*x37)
-    out[..., 1, 4] = -x18*(x20 + x21*x37) - x35
-    out[..., 2, 1] = (2159/5000)*x2 - x40
-    out[..., 2, 2] = -x40
-    out[..., 2, 3] = x19*x23*x38
-    out[..., 2, 4] = -x18*x21*x38 - x39
+    v = np.asarray(v, dtype=float)
+    v1 = v[..., 0]
+    v2 = v[..., 1]
+    v3 = v[..., 2]
+    v4 = v[..., 3]
+    v5 = v[..., 4]
+    v6 = v[..., 5]
+    x0 = np.sin(q2)
+    x1 = np.sin(q3)
+    x2 = np.cos(q1)
+    x3 = np.cos(q3)
+    x4 = (203/10000)*x3
+    x5 = x0*x4
+    x6 = np.cos(q2)
+    x7 = (203/10000)*x1
+    x8 = x6*x7
+    x9 = (2159/5000)*x6
+    x10 = x2*x9
+    x11 = -2159/5000*x0*x1*x2 + x10*x3 + x2*x5 + x2*x8
+    x12 = (2159/5000)*x0
+    x13 = x12*x2
+    x14 = np.sin(q1)
+    x15 = x14*x9
+    x16 = x0*x7
+    x17 = x12*x14
+    x18 = x4*x6
+    x19 = -2159/5000*x0*x1*x14 + x14*x5 + x14*x8 + x15*x3
+    x20 = x1*x9 + x12*x3 + x16 - 203/10000*x3*x6
+    out = np.zeros(q.shape[:-1] + (3,))
+    out[..., 0] = v1*(x1*x15 + x14*x16 - x14*x18 - x15 + x17*x3 + (3001/20000)*x2) + v2*(-x11 - x13) - v3*x11
+    out[..., 1] = v1*(-x1*x10 + x10 - x13*x3 + (3001/20000)*x14 - x16*x2 + x18*x2) + v2*(-x17 - x19) - v3*x19
+    out[..., 2] = v2*(-x20 + (2159/5000)*x6) - v3*x20
     return out
 
 
@@ -1897,3 +2076,25 @@ def forward_dynamics(q, qd, tau):
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
     rhs = tau - np.einsum("...ij,...j->...i", coriolis(q, qd), qd) - gravity(q) - friction(qd)
     return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+
+
+def derivative(x, tau):
+    """State derivative of x = [q, qd] under the torque tau."""
+    q, qd = x[..., :N], x[..., N:]
+    return np.concatenate([qd, forward_dynamics(q, qd, tau)], axis=-1)
+
+
+def step(x, tau, ts, substeps=10):
+    """x = [q, qd] after ts seconds of constant tau (zero-order hold): RK4 at ts/substeps.
+
+    The compiled plant_step kernel integrates the same way; the two agree to rounding.
+    """
+    x = np.asarray(x, dtype=float)
+    h = ts / substeps
+    for _ in range(substeps):
+        k1 = derivative(x, tau)
+        k2 = derivative(x + 0.5 * h * k1, tau)
+        k3 = derivative(x + 0.5 * h * k2, tau)
+        k4 = derivative(x + h * k3, tau)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

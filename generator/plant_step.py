@@ -1,0 +1,53 @@
+"""The compiled plant step: RK4 over one control period, as one CasADi C kernel.
+
+A per-step Python plant costs tens of microseconds per derivative; the closed loop
+at 200x real time needs the whole period (``SUBSTEPS`` RK4 substeps under a
+zero-order-held torque) in C. The forward dynamics is q_ddot = M(q)^-1 (tau - h),
+with h = tau_id(q, q_dot, 0) = C q_dot + G + F from the recursive Newton-Euler
+kernel, so the plant integrates the same physics the tests check against Lagrange.
+CasADi's ``fold`` keeps the substep loop a C loop instead of unrolling it tenfold.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+SUBSTEPS = 10  # CONTROLLERS.md: RK4 at Ts/10
+
+
+def plant_step_function(name: str, mass: ca.Function, inverse_dynamics_std: ca.Function,
+                        fk_true: ca.Function, jacobian: ca.Function, a_k_true,
+                        n: int) -> ca.Function:
+    """``<name>_plant_step(state, tau, ts) -> (state_next, x, x_dot)``.
+
+    state = [q; q_dot]; x = f(q; A_K) and x_dot = J(q; A_K) q_dot are the task-space
+    sensor readings at state_next, so one call per period serves the whole loop.
+    """
+    q, q_dot, tau, h = ca.SX.sym("q", n), ca.SX.sym("q_dot", n), ca.SX.sym("tau", n), \
+        ca.SX.sym("h")
+    bias = inverse_dynamics_std(q, q_dot, ca.SX.zeros(n))
+    # M is SPD and small: CasADi's SX solve expands a QR into plain arithmetic
+    q_ddot = ca.solve(mass(q), tau - bias)
+    fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau], [q_ddot], {"cse": True})
+
+    x = ca.SX.sym("x", 2 * n)
+
+    def f(x: ca.SX) -> ca.SX:
+        return ca.vertcat(x[n:], fd(x[:n], x[n:], tau))
+
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    substep = ca.Function(f"{name}_rk4_substep", [x, tau, h],
+                          [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], {"cse": True})
+    z = ca.SX.sym("z", 2 * n)
+    sensors = ca.Function(f"{name}_task_sensors", [z],
+                          [fk_true(z[:n]), ca.mtimes(jacobian(z[:n], a_k_true), z[n:])],
+                          {"cse": True})
+    X, T, TS = ca.MX.sym("state", 2 * n), ca.MX.sym("tau", n), ca.MX.sym("ts")
+    loop = substep.fold(SUBSTEPS)
+    x_next = loop(X, ca.repmat(T, 1, SUBSTEPS), ca.repmat(TS / SUBSTEPS, 1, SUBSTEPS))
+    p, p_dot = sensors(x_next)
+    return ca.Function(f"{name}_plant_step", [X, T, TS], [x_next, p, p_dot],
+                       ["state", "tau", "ts"], ["state_next", "x", "x_dot"])

@@ -1,0 +1,178 @@
+"""Build a generated package's C as shared libraries and call it through ctypes.
+
+Two bindings, both laid out from ``manifest.json`` and checked against the C's own
+``sizeof``: ``Controller`` (the ``<robot>_ctrl_*`` API of controller.h) and
+``PlantStep`` (the CasADi-convention ``<robot>_plant_step`` kernel).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+
+from .package import Package, RunnerError
+
+CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wpedantic",
+          "-Wconversion", "-Wfloat-conversion", "-Wdouble-promotion", "-Werror"]
+_CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ctypes.c_uint32}
+
+
+def build_library(pkg: Package, sources: list[str], tag: str,
+                  build_dir: Path | None = None) -> Path:
+    """Compile ``sources`` (package-relative) into one .so, cached by their content."""
+    if shutil.which("cc") is None:
+        raise RunnerError("no C compiler (cc) on PATH: install gcc (Debian: apt install gcc)")
+    missing = [s for s in sources if not (pkg.path / s).is_file()]
+    if missing:
+        raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
+                          f"`codegen --precision both`")
+    digest = hashlib.sha256()
+    for s in sources:
+        digest.update((pkg.path / s).read_bytes())
+    digest.update(" ".join(CFLAGS).encode())
+    build = Path(build_dir) if build_dir else Path("build")
+    build.mkdir(parents=True, exist_ok=True)
+    lib = build / f"lib{pkg.name}_{tag}_{digest.hexdigest()[:16]}.so"
+    if not lib.exists():
+        tmp = lib.with_name(lib.name + ".tmp")
+        proc = subprocess.run(["cc", *CFLAGS, "-I", str(pkg.path), "-o", str(tmp),
+                               *[str(pkg.path / s) for s in sources], "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RunnerError(f"compiling {', '.join(sources)} failed:\n{proc.stderr}")
+        tmp.rename(lib)
+    return lib
+
+
+def _struct(name: str, fields: list[dict], real, head: list | None = None):
+    layout = list(head or [])
+    for f in fields:
+        base = real if f["ctype"] == "real" else _CTYPE[f["ctype"]]
+        layout.append((f["name"], base * max(1, f["count"]) if f["array"] else base))
+    return type(name, (ctypes.Structure,), {"_fields_": layout})
+
+
+class Controller:
+    """ctypes binding of ``<robot>_ctrl_*`` in the ``precision`` build."""
+
+    def __init__(self, pkg: Package, precision: str = "double", build_dir: Path | None = None):
+        stem = "controller" if precision == "double" else "controller_float"
+        kern = "kernels" if precision == "double" else "kernels_float"
+        self.pkg, self.precision = pkg, precision
+        self.lib = ctypes.CDLL(str(build_library(pkg, [f"{stem}.c", f"{kern}.c"],
+                                                 f"ctrl_{precision}", build_dir)))
+        self.real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self.dtype = np.float64 if precision == "double" else np.float32
+        layout = pkg.manifest["controller"]
+        self.Config = _struct("Config", layout["config_fields"], self.real)
+        self.State = _struct("State", layout["state_fields"], self.real,
+                             head=[("cfg", self.Config)])
+        lib, r = self.lib, self.name
+        getattr(lib, f"{r}_ctrl_sizeof_config").restype = ctypes.c_uint32
+        getattr(lib, f"{r}_ctrl_sizeof_state").restype = ctypes.c_uint32
+        size_cfg = getattr(lib, f"{r}_ctrl_sizeof_config")()
+        if size_cfg != ctypes.sizeof(self.Config):
+            raise RunnerError(f"controller config layout mismatch ({size_cfg} vs "
+                              f"{ctypes.sizeof(self.Config)} bytes): regenerate the package")
+        self._buf = ctypes.create_string_buffer(getattr(lib, f"{r}_ctrl_sizeof_state")())
+        self.state = self.State.from_buffer(self._buf)
+        real_p = ctypes.POINTER(self.real)
+        self._init = getattr(lib, f"{r}_ctrl_init")
+        self._init.restype = ctypes.c_uint16
+        self._step = getattr(lib, f"{r}_ctrl_step")
+        self._step.restype = ctypes.c_uint16
+        self._step.argtypes = [ctypes.c_void_p, self.real] + [real_p] * 8
+        self._reset = getattr(lib, f"{r}_ctrl_reset")
+        self._io = [np.zeros(k, self.dtype) for k in (pkg.n, pkg.n, pkg.m, pkg.m, pkg.m, pkg.m,
+                                                      pkg.m, pkg.n)]
+        self._ptrs = [a.ctypes.data_as(real_p) for a in self._io]
+        self._views: dict[str, np.ndarray] = {}
+        self._snap: np.ndarray | None = None
+        self._ref = ctypes.byref(self._buf)
+
+    @property
+    def name(self) -> str:
+        return self.pkg.name
+
+    def init(self, config) -> int:
+        """Load a ``ControllerConfig``; returns the C's flags (0, or FAULT_CONFIG)."""
+        cfg = self.Config()
+        for fname, _ in self.Config._fields_:
+            value = getattr(config, fname)
+            slot = getattr(cfg, fname)
+            if isinstance(slot, ctypes.Array):
+                flat = np.asarray(value, dtype=float).ravel(order="F")
+                for i, v in enumerate(flat):
+                    slot[i] = v
+            else:
+                setattr(cfg, fname, type(slot)(value) if isinstance(slot, int) else float(value))
+        return int(self._init(ctypes.byref(self._buf), ctypes.byref(cfg)))
+
+    def reset(self) -> None:
+        self._reset(ctypes.byref(self._buf))
+
+    def step(self, t: float, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d) -> tuple[np.ndarray,
+                                                                                   int]:
+        """tau and the flags of this step."""
+        io = self._io
+        io[0][:], io[1][:], io[2][:], io[3][:] = q, q_dot, x, x_dot
+        io[4][:], io[5][:], io[6][:] = x_d, x_dot_d, x_ddot_d
+        flags = self._step(self._ref, t, *self._ptrs)
+        return io[7].astype(np.float64), int(flags)
+
+    def snapshot(self) -> np.ndarray:
+        """[a_d_hat, a_k_hat, s]: adjacent in the state struct, so one view serves."""
+        if self._snap is None:
+            p, nk, n = len(self.pkg.a_d_names), len(self.pkg.a_k_names), self.pkg.n
+            start = ctypes.addressof(self.state) + self.State.a_d_hat.offset
+            self._snap = np.ctypeslib.as_array((self.real * (p + nk + n)).from_address(start))
+        return self._snap
+
+    def read(self, name: str) -> np.ndarray:
+        """A readable state field (a_d_hat, a_k_hat, s, q_dot_r, ...), a live view."""
+        view = self._views.get(name)
+        if view is None:
+            field = getattr(self.state, name)
+            if not isinstance(field, ctypes.Array):
+                return field  # int for the integer fields, float for cond
+            view = self._views[name] = np.ctypeslib.as_array(field)
+        return view
+
+
+class PlantStep:
+    """ctypes binding of ``<robot>_plant_step(state, tau, ts) -> (state_next, x, x_dot)``."""
+
+    def __init__(self, pkg: Package, build_dir: Path | None = None):
+        self.lib = ctypes.CDLL(str(build_library(pkg, ["plant_step.c"], "plant", build_dir)))
+        entry = pkg.manifest["plant_step"]
+        self.fn = getattr(self.lib, entry["name"])
+        self.fn.restype = ctypes.c_int
+        work = entry["work"]
+        n = pkg.n
+        self.x = np.zeros(2 * n)
+        self.tau = np.zeros(n)
+        self.ts = np.zeros(1)
+        m = pkg.m
+        self.out = [np.zeros(2 * n), np.zeros(m), np.zeros(m)]
+        dp = ctypes.POINTER(ctypes.c_double)
+        self.arg = (dp * max(3, work["arg"]))(self.x.ctypes.data_as(dp),
+                                               self.tau.ctypes.data_as(dp),
+                                               self.ts.ctypes.data_as(dp))
+        self.res = (dp * max(3, work["res"]))(*[o.ctypes.data_as(dp) for o in self.out])
+        self.iw = (ctypes.c_int * max(1, work["iw"]))()
+        self.w = (ctypes.c_double * max(1, work["w"]))()
+
+    def __call__(self, state: np.ndarray, tau: np.ndarray, ts: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """state after ts under constant tau, and the task x, x_dot there."""
+        self.x[:] = state
+        self.tau[:] = tau
+        self.ts[0] = ts
+        if self.fn(self.arg, self.res, self.iw, self.w, 0) != 0:
+            raise RunnerError("plant_step kernel reported an error")
+        return self.out[0].copy(), self.out[1].copy(), self.out[2].copy()

@@ -1,0 +1,172 @@
+"""Tables (Markdown, pasteable) and figures (PNG) of one run or of several side by side.
+
+The analogues of the paper's Tables 1-3 and Figures 4-7; one run is a comparison
+of one, so ``hil-run sil`` and ``hil-run compare`` share every function here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import paper
+
+
+def _label(s: dict) -> str:
+    return f"{s['controller'].upper()} ({s['scenario']}, {s['mode']}, {s['precision']})"
+
+
+def _short(s: dict) -> str:
+    return s.get("label") or f"{s['controller'].upper()} {s['scenario']}"
+
+
+def tables(runs: list[dict]) -> str:
+    """Tables 1-3 for ``runs`` (summary dicts), with the paper's columns where they apply."""
+    task = runs[0]["task"]
+    out = ["# Closed-loop results", ""]
+    for s in runs:
+        div = s["diverged"]
+        state = (f"**diverged** at t = {div['time']:.3f} s ({div['reason']})"
+                 if div["diverged"] else "converged run, no divergence")
+        out.append(f"- {_short(s)}: {_label(s)}, robot {s['robot']}, Ts = {s['ts'] * 1e3:g} ms"
+                   f", {state}")
+    out.append("")
+    papers = [(s, paper.applies(s["robot"], s["controller"], s["scenario"])) for s in runs]
+
+    def table(title: str, key: str, names: list[str], unit: str, paper_rows) -> None:
+        # one sub-table per coordinate/joint: runs side by side, the paper's beside each
+        digits = 4 if unit == "N m" else 6
+        for i, name in enumerate(names):
+            out.extend([f"## {title}: {name}", ""])
+            head = ["t (s)"]
+            for s, has_paper in papers:
+                head.append(_short(s))
+                if has_paper:
+                    head.append(f"paper {s['controller'].upper()}")
+            out.append("| " + " | ".join(head) + " |")
+            out.append("|" + "---|" * len(head))
+            for r in range(max(len(s["per_second"]) for s in runs)):
+                cells = [str(r + 1)]
+                for s, has_paper in papers:
+                    ps = s["per_second"]
+                    cells.append(f"{ps[r][key][i]:.{digits}f}" if r < len(ps) else "-")
+                    if has_paper:
+                        cells.append(f"{paper_rows[s['controller']][r][i]:.4f}")
+                out.append("| " + " | ".join(cells) + " |")
+            out.append("")
+
+    units = ["m" if t in ("x", "y", "z") else "rad" for t in task]
+    table("Table 1: absolute task error |x - x_d| at each second", "task_error",
+          [f"{t} ({u})" for t, u in zip(task, units, strict=True)], "m", paper.TABLE1_ERROR)
+    table("Table 2: torque magnitude |tau| at each second", "torque",
+          [f"joint {i + 1} (N m)" for i in range(len(runs[0]["per_second"][0]["torque"]))]
+          if runs[0]["per_second"] else [], "N m", paper.TABLE2_TORQUE)
+    out.extend(["## Table 3: means of the per-second samples", ""])
+    head = ["run"] + [f"{t} err" for t in task] + ["position err (m)"] + \
+        [f"J{i + 1} torque" for i in range(len(runs[0]["average"].get("torque", [])))] + \
+        ["RMS pos err 5-10 s (m)", "final pos err (m)", "faults"]
+    out.append("| " + " | ".join(head) + " |")
+    out.append("|" + "---|" * len(head))
+    for s, has_paper in papers:
+        a = s["average"]
+        faults = ", ".join(f"{k} {v['steps']}" for k, v in s["faults"].items()) or "none"
+        if a:
+            rms = s["rms_position_error_5_10"]
+            out.append("| " + " | ".join(
+                [_short(s)] + [f"{v:.6f}" for v in a["task_error"]]
+                + [f"{a['position_error']:.6f}"] + [f"{v:.4f}" for v in a["torque"]]
+                + [f"{rms:.6f}" if rms is not None else "-",
+                   f"{s['final_position_error']:.6f}", faults]) + " |")
+        else:
+            why = (f"diverged at t = {s['diverged']['time']:.3f} s" if s["diverged"]["diverged"]
+                   else "shorter than 1 s")
+            out.append("| " + " | ".join([_short(s), f"{why}: no per-second samples"]
+                                         + ["-"] * (len(head) - 3) + [faults]) + " |")
+        if has_paper:
+            p3 = paper.TABLE3_AVERAGE[s["controller"]]
+            out.append("| " + " | ".join(
+                [f"paper {s['controller'].upper()}"] + [f"{v:.4f}" for v in p3["error"]]
+                + ["-"] + [f"{v:.4f}" for v in p3["torque"]] + ["-", "-", "-"]) + " |")
+    out.append("")
+    return "\n".join(out)
+
+
+def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
+    """Figures 4-7 analogues for (summary, log arrays) pairs; returns the file names."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, no screen
+    import matplotlib.pyplot as plt
+
+    task = runs[0][0]["task"]
+    names = []
+
+    def save(fig, name: str) -> None:
+        fig.tight_layout()
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+        names.append(name)
+
+    # Figure 4: the task plane
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    s0, a0 = runs[0]
+    ax.plot(a0["x_d"][:, 0], a0["x_d"][:, 1], "k--", lw=1.5, label="desired x_d")
+    for s, a in runs:
+        ax.plot(a["x"][:, 0], a["x"][:, 1], lw=1, label=_short(s))
+    ax.set_xlabel(f"{task[0]} (m)")
+    ax.set_ylabel(f"{task[1]} (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title("End-effector path in the task plane")
+    ax.legend(fontsize=8)
+    save(fig, "fig4_tracking.png")
+
+    # Figure 5/6: task errors
+    fig, axes = plt.subplots(len(task), 1, figsize=(7, 2.2 * len(task)), sharex=True)
+    for i, axi in enumerate(np.atleast_1d(axes)):
+        for s, a in runs:
+            axi.plot(a["t"], a["x"][:, i] - a["x_d"][:, i], lw=1, label=_short(s))
+        axi.set_ylabel(f"{task[i]} - {task[i]}_d")
+        axi.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    fig.suptitle("Task-space tracking errors")
+    save(fig, "fig5_task_errors.png")
+
+    # Figure 7: torques
+    n = runs[0][1]["tau"].shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n), sharex=True)
+    for i, axi in enumerate(np.atleast_1d(axes)):
+        for s, a in runs:
+            axi.plot(a["t"], a["tau"][:, i], lw=1, label=_short(s))
+        axi.set_ylabel(f"tau{i + 1} (N m)")
+        axi.grid(alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=8)
+    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
+    fig.suptitle("Joint torques")
+    save(fig, "fig6_torques.png")
+
+    # parameter estimates relative to the truth
+    fig, (ad, ak) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for s, a in runs:
+        truth_d = np.array(s["truth"]["a_d"])
+        truth_k = np.array(s["truth"]["a_k"])
+        ratio_d = a["a_d_hat"] / np.where(truth_d == 0, 1, truth_d)
+        ratio_k = a["a_k_hat"] / np.where(truth_k == 0, 1, truth_k)
+        for j in range(ratio_d.shape[1]):
+            ad.plot(a["t"], ratio_d[:, j], lw=0.8,
+                    label=f"{_short(s)} {s['truth']['a_d_names'][j]}" if len(runs) == 1 else
+                    (_short(s) if j == 0 else None))
+        for j in range(ratio_k.shape[1]):
+            ak.plot(a["t"], ratio_k[:, j], lw=1, label=f"{_short(s)} "
+                    f"{s['truth']['a_k_names'][j]}")
+    ad.set_ylabel("a_d_hat / a_d")
+    ak.set_ylabel("a_k_hat / a_k")
+    ak.set_xlabel("t (s)")
+    ad.legend(fontsize=7, ncol=3)
+    ak.legend(fontsize=7, ncol=2)
+    ad.grid(alpha=0.3)
+    ak.grid(alpha=0.3)
+    fig.suptitle("Parameter estimates (1 = true value)")
+    save(fig, "fig7_estimates.png")
+    return names

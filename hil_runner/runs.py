@@ -1,0 +1,72 @@
+"""One closed-loop run end to end: loop, summary, log, tables, figures into runs/NAME/.
+
+Shared by ``sil``, ``pil`` and ``hil``: they differ only in the controller object.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import report
+from .loop import Log, run
+from .metrics import summarise
+from .output import save_json, write_run
+from .package import Package
+from .scenario import Scenario
+
+
+def truth(pkg: Package) -> dict:
+    return {"a_d": [float(v) for v in pkg.plant.A_D], "a_k": [float(v) for v in pkg.plant.A_K],
+            "a_d_names": pkg.a_d_names, "a_k_names": pkg.a_k_names}
+
+
+def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: float,
+                label: str, quiet: bool = False, measurement_hook=None) -> tuple[Log, float]:
+    """Run with a progress bar on stderr; returns the log and the wall time."""
+    steps = int(round(duration / scenario.ts))
+    t0 = time.perf_counter()
+    if quiet:
+        log = run(pkg, scenario, controller, plant, duration,
+                  measurement_hook=measurement_hook)
+    else:
+        with click.progressbar(length=steps, label=f"  {label}", file=sys.stderr,
+                               show_eta=False) as bar:
+            log = run(pkg, scenario, controller, plant, duration, progress=bar.update,
+                      measurement_hook=measurement_hook)
+            bar.update(steps - bar.pos)
+    return log, time.perf_counter() - t0
+
+
+def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: str,
+           mode: str, precision: str, out: Path, force: bool, extra: dict) -> dict:
+    """Summarise and write the run folder atomically; returns the summary."""
+    summary = summarise(pkg, scenario, log, controller, mode, precision, extra={
+        "wall_time": wall, "real_time_factor": (log.steps * scenario.ts) / wall if wall else None,
+        "truth": truth(pkg), **extra})
+
+    def fill(tmp: Path) -> None:
+        arrays = log.arrays()
+        np.savez_compressed(tmp / "log.npz", **arrays)
+        summary["figures"] = report.figures([(summary, arrays)], tmp)
+        save_json(tmp / "summary.json", summary)
+        (tmp / "tables.md").write_text(report.tables([summary]))
+
+    write_run(out, force, fill)
+    return summary
+
+
+def one_line(s: dict) -> str:
+    div = s["diverged"]
+    state = (f"DIVERGED at t = {div['time']:.3f} s ({div['reason']})" if div["diverged"]
+             else f"final position error {s['final_position_error'] * 1e3:.4f} mm, mean "
+                  f"{s['mean_position_error'] * 1e3:.4f} mm over the run")
+    faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"
+    rtf = s.get("real_time_factor")
+    speed = f", {rtf:.0f}x real time" if rtf else ""
+    return f"{s['controller'].upper()} {s['scenario']} ({s['mode']}, {s['precision']}): " \
+           f"{state}; {faults}{speed}"
