@@ -55,6 +55,8 @@ demo: $(STAMP)
 bench: $(STAMP)
 	@mkdir -p bench/results
 	$(BIN)/python bench/derive.py --out bench/results/derive.json
+	$(BIN)/python bench/kernels.py --out bench/results/kernels.json
+	$(BIN)/python bench/sil.py --out bench/results/sil.json
 
 clean:
 	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis

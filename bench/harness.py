@@ -1,0 +1,43 @@
+"""Shared helpers of the C benchmarks: build bench/c/bench.c, run it, count instructions."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILD = ROOT / "build" / "bench"
+
+
+def harness() -> Path:
+    """The dlopen timing harness, built once (-O2, host compiler)."""
+    BUILD.mkdir(parents=True, exist_ok=True)
+    exe = BUILD / "bench"
+    src = ROOT / "bench" / "c" / "bench.c"
+    if not exe.exists() or exe.stat().st_mtime < src.stat().st_mtime:
+        subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-o", str(exe), str(src),
+                        "-ldl"], check=True)
+    return exe
+
+
+def run_json(args: list[str], env: dict | None = None) -> dict:
+    out = subprocess.run([str(harness()), *args], capture_output=True, text=True, check=True,
+                         env={**os.environ, **(env or {})})
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def instructions(args: list[str], env: dict | None = None) -> int | None:
+    """Total instructions of one harness run under callgrind (None without valgrind)."""
+    if shutil.which("valgrind") is None:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={tmp}/cg",
+                              str(harness()), *args], capture_output=True, text=True,
+                             env={**os.environ, **(env or {})})
+        m = re.search(r"Collected\s*:\s*(\d+)", out.stderr)
+        return int(m.group(1)) if m else None
