@@ -19,7 +19,7 @@ import casadi as ca
 import jinja2
 import sympy as sp
 
-from . import controller
+from . import controller, firmware
 from .emit_c import CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
 from .kernels import Kernel, casadi_functions, kernel_list
 from .model import RobotModel
@@ -121,6 +121,8 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
             stem = "controller" if prec == "double" else "controller_float"
             files[f"{stem}.c"] = c_src.encode()
             files[f"{stem}.h"] = c_hdr.encode()
+    for rel, text in firmware.render_firmware(env, spec, p, version()).items():
+        files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
     step = plant_step_function(spec.name, fns["mass"], fns["inverse_dynamics_std"],
                                fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
@@ -147,6 +149,7 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
                  "value": p.value} for p in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
         "controller": controller.manifest_entry(spec, p),
+        "protocol": firmware.manifest_entry(spec, p),
         "plant_step": {"name": step.name(), "substeps": SUBSTEPS,
                        "inputs": ["state", "tau", "ts"], "outputs": ["state_next", "x", "x_dot"],
                        "state": "[q; q_dot]",

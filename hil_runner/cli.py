@@ -52,6 +52,8 @@ def main() -> None:
 
     \b
     sil      controller compiled as a shared library (ctypes), plant in C or Python
+    pil      host-built firmware on a pseudo-terminal, the real wire protocol
+    hil      the board's firmware over a serial port, real-time pacing
     compare  side-by-side tables, figures and the paper's claims for several runs
 
     Reads only generated/<name>/ (manifest.json, C sources, plant.py), never the
@@ -112,6 +114,121 @@ def sil(robot, controller, scenario, duration, out, force, quiet, precision, pla
                      {"plant": plant_kind})
     click.echo(one_line(summary))
     click.echo(f"hil-run: wrote {out}/ (summary.json, log.npz, tables.md, figures)", err=True)
+
+
+def _inject_option(fn):
+    fn = click.option("--inject", default="", metavar="KIND=P,...",
+                      help="Fault injection on the link, both ways: drop, corrupt, duplicate, "
+                           "reorder, garbage (fractions of frames), e.g. drop=0.01,corrupt=0.01."
+                      )(fn)
+    fn = click.option("--seed", type=int, default=0, show_default=True,
+                      help="Seed of the fault injection.")(fn)
+    fn = click.option("--timeout", type=click.FloatRange(min=0.001), default=0.05,
+                      show_default=True, help="Seconds to wait for each answer before a retry.")(fn)
+    return fn
+
+
+def _parse_inject(text: str) -> dict[str, float]:
+    kinds = ("drop", "corrupt", "duplicate", "reorder", "garbage")
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, _, value = item.partition("=")
+        try:
+            p = float(value)
+        except ValueError:
+            p = -1.0
+        if key not in kinds or not 0.0 <= p <= 0.5:
+            raise RunnerError(f"--inject {item!r}: expected KIND=P with KIND one of "
+                              f"{', '.join(kinds)} and 0 <= P <= 0.5")
+        out[key] = p
+    return out
+
+
+def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
+               seed, timeout, pace, fw_stop=None):
+    """Shared by pil and hil: hello, config, the loop, counters from both ends."""
+    from .link import FaultInjector, LinkError, RemoteController
+    from .runs import closed_loop, finish, one_line
+
+    faults = _parse_inject(inject)
+    link = FaultInjector(transport, seed=seed, **faults) if faults else transport
+    remote = RemoteController(pkg, link, timeout=timeout, pace=pace)
+    try:
+        info = remote.hello()
+        remote.configure(sc.configs[controller])
+        log, wall = closed_loop(pkg, sc, remote, None, duration, f"{mode.upper()} {controller} "
+                                f"{sc.name}", quiet, plant_kind="c")
+        fw_stats = remote.stats()
+    except LinkError:
+        transport.close()
+        if fw_stop:
+            fw_stop()
+        raise
+    transport.close()
+    fw_log = fw_stop() if fw_stop else ""
+    extra = {"plant": "c", "link": {"firmware": info, "runner_counts": dict(remote.counts),
+                                    "firmware_counts": fw_stats,
+                                    "injected": dict(getattr(link, "injected", {})),
+                                    "requested_faults": faults, **remote.latency_summary()}}
+    if fw_log.strip():
+        extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
+    summary = finish(pkg, sc, log, wall, controller, mode, "float", out, force, extra)
+    click.echo(one_line(summary))
+    lat = extra["link"].get("round_trip_us")
+    if lat:
+        click.echo(f"  round trip: mean {lat['mean']:.0f} us, p99 {lat['p99']:.0f} us; "
+                   f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
+                   f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
+                   f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
+    click.echo(f"hil-run: wrote {out}/", err=True)
+
+
+@main.command()
+@common_options
+@_inject_option
+@click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=40,
+              show_default=True, help="Firmware watchdog: periods without a valid "
+              "measurement before the safe torque (0: off).")
+@_guard
+def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout,
+        watchdog_periods):
+    """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
+    with the real wire protocol. Results equal the float SIL run (same float controller,
+    float32 on the wire)."""
+    from . import hostfw
+    from .link import FdTransport, LinkError
+
+    pkg, sc, out = _setup(robot, scenario, controller, "pil", out, force)
+    fw = hostfw.start(pkg, sc.ts, watchdog_periods)
+    try:
+        _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
+                   FdTransport(fw.fd), "pil", inject, seed, timeout, None, fw.stop)
+    except LinkError as exc:
+        _fail(exc, 1)
+
+
+@main.command()
+@common_options
+@_inject_option
+@click.option("--port", required=True, help="Serial device of the board, e.g. /dev/ttyACM0.")
+@click.option("--baud", type=int, default=115200, show_default=True, help="Baud rate.")
+@click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
+@_guard
+def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout, port,
+        baud, no_pace):
+    """Hardware in the loop: the board's firmware over a serial port, paced in real time.
+
+    The runner is the plant; the board runs the controller. Errors name the fix: a
+    missing port, no permission, no answer, a wrong protocol version or robot."""
+    from .link import LinkError, SerialTransport
+
+    pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
+    try:
+        transport = SerialTransport(port, baud)
+        _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet, transport,
+                   "hil", inject, seed, timeout, None if no_pace else sc.ts)
+    except LinkError as exc:
+        _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
 
 
 @main.command()

@@ -17,14 +17,17 @@ import numpy as np
 
 from .package import Package, RunnerError
 
-CFLAGS = ["-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Wpedantic",
-          "-Wconversion", "-Wfloat-conversion", "-Wdouble-promotion", "-Werror"]
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+          "-Wfloat-conversion", "-Wdouble-promotion", "-Werror"]
+FIRMWARE_SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/hal_posix.c",
+                    "controller_float.c", "kernels_float.c"]
 _CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ctypes.c_uint32}
 
 
 def build_library(pkg: Package, sources: list[str], tag: str,
-                  build_dir: Path | None = None) -> Path:
-    """Compile ``sources`` (package-relative) into one .so, cached by their content."""
+                  build_dir: Path | None = None, executable: bool = False) -> Path:
+    """Compile ``sources`` (package-relative) into one .so (or an executable), cached by
+    their content, so an edited or regenerated package is always rebuilt."""
     if shutil.which("cc") is None:
         raise RunnerError("no C compiler (cc) on PATH: install gcc (Debian: apt install gcc)")
     missing = [s for s in sources if not (pkg.path / s).is_file()]
@@ -37,10 +40,12 @@ def build_library(pkg: Package, sources: list[str], tag: str,
     digest.update(" ".join(CFLAGS).encode())
     build = Path(build_dir) if build_dir else Path("build")
     build.mkdir(parents=True, exist_ok=True)
-    lib = build / f"lib{pkg.name}_{tag}_{digest.hexdigest()[:16]}.so"
+    stem = f"{pkg.name}_{tag}_{digest.hexdigest()[:16]}"
+    lib = build / (stem if executable else f"lib{stem}.so")
     if not lib.exists():
         tmp = lib.with_name(lib.name + ".tmp")
-        proc = subprocess.run(["cc", *CFLAGS, "-I", str(pkg.path), "-o", str(tmp),
+        link = [] if executable else ["-fPIC", "-shared"]
+        proc = subprocess.run(["cc", *CFLAGS, *link, "-I", str(pkg.path), "-o", str(tmp),
                                *[str(pkg.path / s) for s in sources], "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
@@ -55,6 +60,11 @@ def _struct(name: str, fields: list[dict], real, head: list | None = None):
         base = real if f["ctype"] == "real" else _CTYPE[f["ctype"]]
         layout.append((f["name"], base * max(1, f["count"]) if f["array"] else base))
     return type(name, (ctypes.Structure,), {"_fields_": layout})
+
+
+def build_firmware(pkg: Package, build_dir: Path | None = None) -> Path:
+    """The POSIX host firmware of ``pkg`` (float build, as on the C2000)."""
+    return build_library(pkg, FIRMWARE_SOURCES, "firmware", build_dir, executable=True)
 
 
 class Controller:
