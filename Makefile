@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 ROBOTS := $(basename $(notdir $(wildcard robots/*.yaml)))
 ROBOT  ?= planar3
 
-.PHONY: venv toolchains test demo bench firmware clean lint check verify help
+.PHONY: venv toolchains test demo bench firmware fuzz clean lint check verify help
 
 help:
 	@echo "make demo      generate the paper's arm, run RV and RVS, write tables and figures"
@@ -14,7 +14,8 @@ help:
 	@echo "make bench     benchmarks, JSON into bench/results/"
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
-	@echo "make firmware ROBOT=name host firmware (C2000 image when cl2000 is found)"
+	@echo "make firmware ROBOT=name host firmware (C2000 image when CGT and C2000WARE are set)"
+	@echo "make fuzz ROBOT=name     libFuzzer on the firmware decoder (FUZZ_SECONDS=300)"
 	@echo "make clean     remove the venv, build products and runs/"
 
 venv: $(STAMP)
@@ -27,11 +28,12 @@ $(STAMP): pyproject.toml
 
 # 16-bit-int stand-ins for the C28x (TARGET.md), from Debian, installed when missing
 toolchains:
-	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null; then \
-	  echo "installing clang, gcc-avr, avr-libc (stand-in cross compilers) ..."; \
+	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null || \
+	    ! ls "$$(clang -print-resource-dir 2>/dev/null)"/lib/linux/libclang_rt.fuzzer-*.a >/dev/null 2>&1; then \
+	  echo "installing clang, libFuzzer runtime, gcc-avr, avr-libc (stand-ins, fuzzing) ..."; \
 	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
-	    clang gcc-avr avr-libc >/dev/null; fi
+	    clang libclang-rt-dev gcc-avr avr-libc >/dev/null; fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check generator hil_runner tests bench
@@ -52,11 +54,31 @@ demo: $(STAMP)
 	$(BIN)/hil-run compare runs/paper-rv runs/paper-rvs runs/paper-literal-rv --out runs/paper --force
 	@echo "tables: runs/paper/tables.md  claims: runs/paper/claims.md  figures: runs/paper/*.png"
 
-bench: $(STAMP)
+bench: $(STAMP) toolchains
 	@mkdir -p bench/results
 	$(BIN)/python bench/derive.py --out bench/results/derive.json
 	$(BIN)/python bench/kernels.py --out bench/results/kernels.json
 	$(BIN)/python bench/sil.py --out bench/results/sil.json
+	$(BIN)/python bench/target.py --out bench/results/target.json
+	$(BIN)/python bench/pil.py --out bench/results/pil.json
+
+# Host firmware always; the F2837xD image when TI's tools are given:
+#   make firmware ROBOT=planar3 CGT=/opt/ti/ti-cgt-c2000_22.6.1.LTS C2000WARE=/opt/ti/C2000Ware_5_02_00_00
+CGT       ?=
+C2000WARE ?=
+FW_OUT    := $(CURDIR)/build/firmware/$(ROBOT)
+firmware: $(STAMP)
+	@if [ ! -f generated/$(ROBOT)/manifest.json ]; then \
+	  if [ -f robots/$(ROBOT).yaml ]; then $(BIN)/codegen robots/$(ROBOT).yaml; \
+	  else echo "firmware: no generated/$(ROBOT)/ and no robots/$(ROBOT).yaml: run codegen on your spec first"; exit 2; fi; fi
+	$(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware host OUT=$(FW_OUT)
+	@$(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware c2000 OUT=$(FW_OUT) CGT=$(CGT) C2000WARE=$(C2000WARE)
+	@echo "firmware: host build $(FW_OUT)/firmware_host"
+
+# libFuzzer (ASan + UBSan) on the firmware's receive path, FUZZ_SECONDS long
+FUZZ_SECONDS ?= 300
+fuzz: $(STAMP) toolchains
+	$(BIN)/python -m hil_runner.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
 
 clean:
 	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis

@@ -147,25 +147,23 @@ def _parse_inject(text: str) -> dict[str, float]:
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
                seed, timeout, pace, fw_stop=None):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
-    from .link import FaultInjector, LinkError, RemoteController
+    from .link import FaultInjector, RemoteController
     from .runs import closed_loop, finish, one_line
 
-    faults = _parse_inject(inject)
+    faults = inject
     link = FaultInjector(transport, seed=seed, **faults) if faults else transport
     remote = RemoteController(pkg, link, timeout=timeout, pace=pace)
+    fw_log = ""
     try:
         info = remote.hello()
         remote.configure(sc.configs[controller])
         log, wall = closed_loop(pkg, sc, remote, None, duration, f"{mode.upper()} {controller} "
                                 f"{sc.name}", quiet, plant_kind="c")
         fw_stats = remote.stats()
-    except LinkError:
+    finally:  # whatever happened: close the link, stop the firmware, no orphan process
         transport.close()
         if fw_stop:
-            fw_stop()
-        raise
-    transport.close()
-    fw_log = fw_stop() if fw_stop else ""
+            fw_log = fw_stop()
     extra = {"plant": "c", "link": {"firmware": info, "runner_counts": dict(remote.counts),
                                     "firmware_counts": fw_stats,
                                     "injected": dict(getattr(link, "injected", {})),
@@ -199,10 +197,11 @@ def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     from .link import FdTransport, LinkError
 
     pkg, sc, out = _setup(robot, scenario, controller, "pil", out, force)
+    faults = _parse_inject(inject)
     fw = hostfw.start(pkg, sc.ts, watchdog_periods)
     try:
         _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
-                   FdTransport(fw.fd), "pil", inject, seed, timeout, None, fw.stop)
+                   FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop)
     except LinkError as exc:
         _fail(exc, 1)
 
@@ -223,10 +222,11 @@ def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     from .link import LinkError, SerialTransport
 
     pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
+    faults = _parse_inject(inject)
     try:
         transport = SerialTransport(port, baud)
         _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet, transport,
-                   "hil", inject, seed, timeout, None if no_pace else sc.ts)
+                   "hil", faults, seed, timeout, None if no_pace else sc.ts)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
 

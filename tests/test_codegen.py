@@ -150,7 +150,8 @@ WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wco
         "-Wfloat-conversion", "-Wsign-conversion", "-Werror", "-c", "-o", os.devnull]
 
 
-@pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float", "firmware/firmware",
+                                  "firmware/protocol"])
 @pytest.mark.parametrize("target", sorted(STAND_INS))
 @pytest.mark.parametrize("name", SHIPPED)
 def test_float_build_cross_compiles_for_16_bit_int_targets(name, target, stem):
@@ -209,14 +210,15 @@ def test_check_catches_a_hand_edit(tmp_path):
 def test_existing_package_survives_a_failed_run(tmp_path):
     out = tmp_path / "planar3"
     shutil.copytree(ROOT / "generated" / "planar3", out)
-    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    before = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     bad = tmp_path / "bad.yaml"
     bad.write_text((ROOT / "robots/planar3.yaml").read_text().replace("mass: 0.15", "mass: -1"))
     assert CliRunner().invoke(main, [str(bad), "--out", str(out)]).exit_code == 2
     # a failure in the middle of writing: a file path that collides with a directory
     with pytest.raises(OSError):
         write_package({"a": b"1", "a/b": b"2", "manifest.json": b"{}"}, out)
-    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*")
+            if p.is_file()} == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", "planar3"]
 
 

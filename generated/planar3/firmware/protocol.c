@@ -32,6 +32,10 @@ uint16_t proto_cobs_encode(const uint16_t* in, uint16_t len, uint16_t* out) {
       if (code == 0xFFu) {
         out[code_at] = code;
         code = 1;
+        if (read == len) { /* a full block ends the input: no empty block after it */
+          out[write++] = 0;
+          return write;
+        }
         code_at = write++;
       }
     }
