@@ -62,6 +62,10 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/target.py --out bench/results/target.json
 	$(BIN)/python bench/pil.py --out bench/results/pil.json
 
+# Per-kernel worst errors of a generated package against its spec (exit 1 on a mismatch)
+verify: $(STAMP)
+	$(BIN)/codegen verify generated/$(ROBOT)
+
 # Host firmware always; the F2837xD image when TI's tools are given:
 #   make firmware ROBOT=planar3 CGT=/opt/ti/ti-cgt-c2000_22.6.1.LTS C2000WARE=/opt/ti/C2000Ware_5_02_00_00
 CGT       ?=

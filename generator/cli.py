@@ -27,6 +27,8 @@ from .spec import SpecError, load_spec
 def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: bool) -> None:
     """Derive the model of SPEC (a robots/*.yaml file) and emit its package.
 
+    `codegen verify DIR` checks a generated package against its spec instead.
+
     The package holds kernels.c/.h (double), kernels_float.c/.h (float, no double
     arithmetic), plant.py (numpy plant) and manifest.json. Output is written
     atomically: a failed run leaves any existing package untouched.
@@ -71,5 +73,15 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
 
 
+def entry() -> None:
+    """Console script: ``codegen verify DIR ...`` or ``codegen SPEC ...``."""
+    if len(sys.argv) > 1 and sys.argv[1] == "verify":
+        from .verify import main as verify_main
+
+        verify_main(sys.argv[2:])
+    else:
+        main()
+
+
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    entry()

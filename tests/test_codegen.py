@@ -7,6 +7,7 @@ within FLOAT_BOUND of the output scale.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -25,14 +26,10 @@ from hypothesis import strategies as st
 from generator.cli import main
 from generator.compiled import CompiledKernels
 from generator.package import PackageError, render_package, write_package
-
-# Float bound: each kernel is a sum of products of O(1) trig values and parameters;
-# float rounding (eps = 6e-8) through ~10^2-10^3 operations of CSE'd code stays below
-# 1e-5 of the output's scale (measured worst: see the closing note). States span
-# |q_dot| <= 20 rad/s, so outputs quadratic in q_dot reach 400x their static scale.
-FLOAT_BOUND = 1e-5
+from generator.verify import FLOAT_BOUND, output_scales, sample_inputs
 
 
+# FLOAT_BOUND (1e-5 of the output scale) is derived in generator/verify.py's docstring.
 @pytest.fixture(scope="module", params=SHIPPED)
 def compiled(request, tmp_path_factory):
     name = request.param
@@ -41,29 +38,14 @@ def compiled(request, tmp_path_factory):
     return (name, CompiledKernels(pkg, "double", build), CompiledKernels(pkg, "float", build))
 
 
-def _inputs(kernel, rng, scale_q=np.pi, scale_v=20.0):
-    vals = []
-    for name, syms in kernel.inputs:
-        n = syms.shape[0]
-        if name == "q":
-            vals.append(rng.uniform(-scale_q, scale_q, n))
-        elif name == "a_k":
-            vals.append(np.abs(rng.uniform(0.05, 0.5, n)))
-        elif name == "a_d":
-            vals.append(rng.uniform(0, 1, n))
-        else:
-            vals.append(rng.uniform(-scale_v, scale_v, n))
-    return vals
-
-
 @settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
 @given(seed=st.integers(0, 2**31), singular=st.booleans())
 def test_every_kernel_compiled_equals_casadi(compiled, seed, singular):
     name, cdbl, cflt = compiled
     rng = np.random.default_rng(seed)
     for k in kernel_list_of(name):
-        scales = _output_scales(name, k)
-        args = _inputs(k, rng)
+        scales = _scales(name, k.name)
+        args = sample_inputs(k, rng)
         if singular:  # near-singular poses: q at 0 and pi (J loses rank on planar arms)
             args[0] = np.round(args[0] / np.pi) * np.pi + rng.uniform(-1e-9, 1e-9, len(args[0]))
         ref = call(kernels_of(name)[k.name], *args)
@@ -74,22 +56,10 @@ def test_every_kernel_compiled_equals_casadi(compiled, seed, singular):
             assert np.max(np.abs(f - r), initial=0) <= FLOAT_BOUND * scale, k.name
 
 
-_SCALES: dict = {}
-
-
-def _output_scales(name, kernel) -> list[float]:
-    """A kernel's output scale: the largest |entry| over 32 random states.
-
-    Float error is judged against this, not against one sample's value: a potential
-    energy that cancels to ~0 at one pose still carries rounding of its O(1) terms.
-    """
-    key = (name, kernel.name)
-    if key not in _SCALES:
-        rng = np.random.default_rng(0)
-        outs = [call(kernels_of(name)[kernel.name], *_inputs(kernel, rng)) for _ in range(32)]
-        _SCALES[key] = [max(1e-12, max(float(np.max(np.abs(o[i]), initial=0.0)) for o in outs))
-                        for i in range(len(kernel.outputs))]
-    return _SCALES[key]
+@functools.cache
+def _scales(name: str, kernel_name: str) -> list[float]:
+    k = next(k for k in kernel_list_of(name) if k.name == kernel_name)
+    return output_scales(kernels_of(name)[kernel_name], k)
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -99,7 +69,7 @@ def test_sympy_numeric_equals_casadi(name):
         if k.name in ("coriolis", "inverse_dynamics", "energy") and name == "puma560":
             continue  # lambdify of these trees costs minutes; the C path covers them
         syms = [s for _, mat in k.inputs for s in mat]
-        args = _inputs(k, rng)
+        args = sample_inputs(k, rng)
         flat = np.concatenate([a for a in args]) if args else np.zeros(0)
         for (oname, expr), ref in zip(k.outputs, call(kernels_of(name)[k.name], *args),
                                       strict=True):

@@ -1,0 +1,55 @@
+"""``codegen verify``: passes on a true package, fails on a wrong one, refuses a stale one."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+
+from conftest import ROOT
+
+CODEGEN = [sys.executable, "-c", "from generator.cli import entry; entry()"]
+
+
+def _verify(*args: str):
+    return subprocess.run([*CODEGEN, "verify", *args], capture_output=True, text=True,
+                          cwd=ROOT)
+
+
+def test_verify_passes_on_a_shipped_package():
+    res = _verify("generated/planar3", "--samples", "16")
+    assert res.returncode == 0, res.stderr
+    rows = [ln for ln in res.stdout.splitlines() if ln.startswith("| planar3_")]
+    assert len(rows) == 16 and all(ln.endswith("| yes |") for ln in rows)
+
+
+def test_verify_catches_a_wrong_constant_in_the_c(tmp_path):
+    pkg = tmp_path / "planar3"
+    shutil.copytree(ROOT / "generated" / "planar3", pkg)
+    src = (pkg / "kernels.c").read_text()
+    # change one literal of the mass kernel's body: the kind of drift a hand edit causes
+    body_start = src.index("/* planar3_mass:")
+    m = re.search(r"(\d+\.\d+e[+-]\d+)", src[body_start:])
+    assert m
+    at = body_start + m.start()
+    wrong = src[:at] + "7.7e-01" + src[at + len(m.group(1)):]
+    (pkg / "kernels.c").write_text(wrong)
+    res = _verify(str(pkg), "--spec", "robots/planar3.yaml", "--samples", "8")
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert "MISMATCH" in res.stderr and "planar3_mass" in res.stderr
+    assert "| planar3_mass |" in res.stdout and "**NO**" in res.stdout
+
+
+def test_verify_refuses_a_package_from_another_spec(tmp_path):
+    spec = tmp_path / "planar3.yaml"
+    spec.write_text((ROOT / "robots/planar3.yaml").read_text().replace("mass: 0.15",
+                                                                       "mass: 0.16"))
+    res = _verify("generated/planar3", "--spec", str(spec))
+    assert res.returncode == 2 and "regenerate" in res.stderr
+
+
+def test_verify_on_a_non_package_is_a_clear_error(tmp_path):
+    res = _verify(str(tmp_path))
+    assert res.returncode == 2 and "not a generated package" in res.stderr
+    assert "Traceback" not in res.stderr
