@@ -99,12 +99,18 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics) -> list[_Candid
         for k, pname in enumerate(PARAM_NAMES):
             if pi_true[j, k] == 0.0:
                 continue  # a known zero of the spec, not estimated
-            col = dyn.Y_full[:, 10 * j + k]
+            # partial derivatives by monomial prefix: d/dl1 serves l1 and l1*l2 alike
+            derivs: dict[tuple, list] = {(): list(dyn.Y_full[:, 10 * j + k])}
             for mono, factor in _length_monomials(L_dyn):
-                part = col
-                for s in mono:
-                    part = part.diff(s)
-                part = (part.subs(zero_L) * factor) if L_dyn else part
+                # Taylor coefficient of the monomial: entry-wise diff, then lengths -> 0
+                # (plain Expr.diff and xreplace: Matrix.diff and subs cost 5x more here)
+                for cut in range(1, len(mono) + 1):
+                    if mono[:cut] not in derivs:
+                        derivs[mono[:cut]] = [e.diff(mono[cut - 1])
+                                              for e in derivs[mono[:cut - 1]]]
+                part = derivs[tuple(mono)]
+                part = sp.Matrix([e.xreplace(zero_L) * factor for e in part]) if L_dyn \
+                    else sp.Matrix(part)
                 if all(e == 0 for e in part):
                     continue
                 mu = sp.Mul(*mono)
@@ -268,7 +274,7 @@ def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterS
     a_d = sp.Matrix([p.formula.subs(values) for p in base.parameters])
     lhs = base.Y_d * a_d if len(a_d) else sp.zeros(spec.n, 1)
     # the standard-parameter regressor itself, lengths at random values, plus friction
-    rhs = dyn.Y_full.subs({s: values[s] for s in lengths}) * sp.Matrix(pi_vec)
+    rhs = dyn.Y_full.xreplace({s: sp.Float(values[s]) for s in lengths}) * sp.Matrix(pi_vec)
     for c in cands:
         if c.pname in ("fv", "fc"):
             rhs += c.column * c.parameter.subs(values)

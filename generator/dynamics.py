@@ -18,6 +18,7 @@ from .frames import exact
 from .kinematics import Kinematics
 from .newton_euler import (
     PARAM_NAMES,
+    joint_transforms,
     numeric_force,
     regressor_force,
     slotine_li_recursion,
@@ -93,9 +94,12 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
     params = standard_parameters(spec)
     inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
 
+    transforms = joint_transforms(frames_true, q)
+
     def recursion(q_dot_in, v_in, w_in, g_in) -> sp.Matrix:
         rows = slotine_li_recursion(frames_true, q, q_dot_in, v_in, w_in, g_in,
-                                    lambda i, a, vel, u: numeric_force(inertias[i], a, vel, u))
+                                    lambda i, a, vel, u: numeric_force(inertias[i], a, vel, u),
+                                    transforms)
         # one column per link's contribution; the torque is their sum
         return sp.Matrix([sum(rows[i, :]) for i in range(n)])
 

@@ -37,23 +37,28 @@ def skew(p: sp.Matrix) -> sp.Matrix:
     return sp.Matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
 
 
+def blocks(a: sp.Matrix, b: sp.Matrix, c: sp.Matrix, d: sp.Matrix) -> sp.Matrix:
+    """[[a, b], [c, d]] as one explicit matrix (BlockMatrix.as_explicit is far slower)."""
+    return sp.Matrix.vstack(sp.Matrix.hstack(a, b), sp.Matrix.hstack(c, d))
+
+
 def crm(m: sp.Matrix) -> sp.Matrix:
     """Spatial motion cross product matrix: crm(m) y = m x y."""
     w, v = skew(m[:3, 0]), skew(m[3:, 0])
-    return sp.Matrix(sp.BlockMatrix([[w, sp.zeros(3)], [v, w]]).as_explicit())
+    return blocks(w, sp.zeros(3), v, w)
 
 
 def crf(m: sp.Matrix) -> sp.Matrix:
     """Spatial force cross product: crf(m) f = m x* f = -crm(m)^T f."""
     w, v = skew(m[:3, 0]), skew(m[3:, 0])
-    return sp.Matrix(sp.BlockMatrix([[w, v], [sp.zeros(3), w]]).as_explicit())
+    return blocks(w, v, sp.zeros(3), w)
 
 
 def plucker(T: sp.Matrix) -> sp.Matrix:
     """Motion transform X_{B<-A} from B's pose T (4x4) expressed in A."""
     R, p = T[:3, :3], T[:3, 3]
     Rt = R.T
-    return sp.Matrix(sp.BlockMatrix([[Rt, sp.zeros(3)], [-Rt * skew(p), Rt]]).as_explicit())
+    return blocks(Rt, sp.zeros(3), -Rt * skew(p), Rt)
 
 
 def inertia_regressor(x: sp.Matrix) -> sp.Matrix:
@@ -78,7 +83,7 @@ def spatial_inertia(pi: Sequence[sp.Expr]) -> sp.Matrix:
     m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = pi
     I_o = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     H = skew(sp.Matrix([hx, hy, hz]))
-    return sp.Matrix(sp.BlockMatrix([[I_o, H], [H.T, m * sp.eye(3)]]).as_explicit())
+    return blocks(I_o, H, H.T, m * sp.eye(3))
 
 
 def motion_subspace(frame: JointFrame) -> sp.Matrix:
@@ -88,10 +93,19 @@ def motion_subspace(frame: JointFrame) -> sp.Matrix:
     return plucker(frame.post) * joint
 
 
+def joint_transforms(frames: Sequence[JointFrame], q: sp.Matrix
+                     ) -> tuple[list[sp.Matrix], list[sp.Matrix]]:
+    """X_i (Plucker transform of joint i) and S_i: shared by every pass of the recursion."""
+    return ([plucker(f.transform(q[i])) for i, f in enumerate(frames)],
+            [motion_subspace(f) for f in frames])
+
+
 def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.Matrix,
                          v: sp.Matrix, w: sp.Matrix, gravity: sp.Matrix,
                          body_force: Callable[[int, sp.Matrix, sp.Matrix, sp.Matrix],
-                                              sp.Matrix]) -> sp.Matrix:
+                                              sp.Matrix],
+                         transforms: tuple[list[sp.Matrix], list[sp.Matrix]] | None = None
+                         ) -> sp.Matrix:
     """tau-like rows: S_i^T (sum of body forces outboard of joint i, in frame i).
 
     ``body_force(i, a_i, v_i, u_i)`` returns link i's force (6 x k: a regressor block
@@ -101,16 +115,14 @@ def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.M
     zero = sp.zeros(6, 1)
     v_prev, u_prev = zero, zero
     a_prev = sp.Matrix.vstack(sp.zeros(3, 1), -gravity)  # base accelerates against gravity
-    Xs, Ss, forces = [], [], []
-    for i, frame in enumerate(frames):
-        X = plucker(frame.transform(q[i]))
-        S = motion_subspace(frame)
+    Xs, Ss = transforms if transforms is not None else joint_transforms(frames, q)
+    forces = []
+    for i in range(n):
+        X, S = Xs[i], Ss[i]
         v_i = X * v_prev + S * q_dot[i]
         u_i = X * u_prev + S * v[i]
         # world-frame J_dot: the axis S_i moves with the actual velocity v_i
         a_i = X * a_prev + S * w[i] + crm(v_i) * (S * v[i])
-        Xs.append(X)
-        Ss.append(S)
         forces.append(body_force(i, a_i, v_i, u_i))
         v_prev, u_prev, a_prev = v_i, u_i, a_i
     widths = [f.shape[1] for f in forces]
