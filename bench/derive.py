@@ -47,7 +47,7 @@ def measure(spec) -> dict:
     model = RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)
     ops = {}
     for k in kernel_list(model):
-        fn = to_casadi_function(k.name, k.inputs, k.outputs)
+        fn = to_casadi_function(k.name, k.inputs, k.outputs, k.build)
         ops[k.name] = operation_counts(fn)
     t4 = time.perf_counter()
     return {"robot": spec.name, "n": spec.n, "base_parameters": len(base.parameters),

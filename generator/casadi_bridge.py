@@ -83,14 +83,21 @@ class SympyToCasadi:
 
 
 def to_casadi_function(name: str, inputs: Sequence[tuple[str, sp.Matrix]],
-                       outputs: Sequence[tuple[str, sp.Matrix]]) -> ca.Function:
-    """One ``casadi.Function`` with named dense inputs and outputs."""
+                       outputs: Sequence[tuple[str, sp.Matrix]], build=None) -> ca.Function:
+    """One ``casadi.Function`` with named dense inputs and outputs.
+
+    ``build(sx_inputs) -> sx_outputs`` replaces the translation of ``outputs`` (whose
+    names and shapes still apply) when a kernel has a cheaper algorithm of its own."""
     sx_inputs, mapping = [], {}
     for in_name, symbols in inputs:
         sx = ca.SX.sym(in_name, symbols.shape[0], symbols.shape[1] if symbols.shape[0] else 1)
         for i, s in enumerate(symbols):
             mapping[s] = sx[i]
         sx_inputs.append(sx)
+    if build is not None:
+        sx_outputs = [ca.densify(o) for o in build(sx_inputs)]
+        return ca.Function(name, sx_inputs, sx_outputs, [n for n, _ in inputs],
+                           [n for n, _ in outputs], {"cse": True})
     tr = SympyToCasadi(mapping)
     sx_outputs = []
     for _, mat in outputs:

@@ -55,6 +55,15 @@ def standard_symbols(n: int) -> list[list[sp.Symbol]]:
 
 
 @dataclass(frozen=True)
+class PlantRecursion:
+    """What a numeric recursion needs: the true frames, spatial inertias, gravity."""
+
+    frames: tuple
+    inertias: tuple  # 6 x 6 numpy arrays about each link frame's origin
+    gravity: np.ndarray
+
+
+@dataclass(frozen=True)
 class Dynamics:
     q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
     q_ddot_r: sp.Matrix  # n x 1 reference acceleration (w)
@@ -68,6 +77,7 @@ class Dynamics:
     tau_id: sp.Matrix  # M q_ddot + C q_dot + G (no friction), true parameters
     potential: sp.Expr  # P(q), true parameters: G = dP/dq
     kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
+    plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
 
 
 def gravity_vector(spec: RobotSpec) -> sp.Matrix:
@@ -127,6 +137,9 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
         h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
         potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
     kinetic = (q_dot.T * M * q_dot)[0, 0] / 2
+    plant = PlantRecursion(frames=tuple(frames_true),
+                           inertias=tuple(np.array(I, dtype=float) for I in inertias),
+                           gravity=np.array([float(x) for x in g]))
     return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, M=M, C=C, G=G, F=F, tau=tau,
                     q_ddot=q_ddot, tau_id=tau_id,
-                    potential=potential, kinetic=kinetic)
+                    potential=potential, kinetic=kinetic, plant=plant)

@@ -8,12 +8,14 @@ which kernels exist, with which arguments, in which order.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
 import sympy as sp
 
 from .casadi_bridge import to_casadi_function
+from .casadi_recursion import recursion_sx
 from .model import RobotModel
 
 
@@ -22,7 +24,10 @@ class Kernel:
     name: str  # without the robot prefix
     doc: str
     inputs: tuple[tuple[str, sp.Matrix], ...]
-    outputs: tuple[tuple[str, sp.Matrix], ...]
+    outputs: tuple[tuple[str, sp.Matrix], ...]  # SymPy: the truth tests evaluate
+    # optional: build the CasADi outputs directly from the SX inputs instead of
+    # translating ``outputs`` (same values, a cheaper algorithm)
+    build: Callable[[list[ca.SX]], list[ca.SX]] | None = None
 
 
 def kernel_list(model: RobotModel) -> list[Kernel]:
@@ -64,17 +69,33 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                 ("a_d", a_d)), (("tau", Y_d * a_d),)),
         Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
                "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
-                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),)),
+                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),),
+               build=_recursive(model, slotine_li=True)),
         Kernel("inverse_dynamics_std", "true tau = M q_ddot + C q_dot + G + F (standard "
                "recursive Newton-Euler, v = q_dot)", (("q", q), ("q_dot", q_dot),
                                                       ("q_ddot", q_ddot)),
-               (("tau", dyn.tau_id + dyn.F),)),
+               (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
         Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
                (("x", kin.x.subs(true_k)),)),
         Kernel("energy", "kinetic and potential energy of the plant",
                (("q", q), ("q_dot", q_dot)),
                (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
     ]
+
+
+def _recursive(model: RobotModel, slotine_li: bool):
+    """SX builder of tau + F by the numeric recursion (generator.casadi_recursion)."""
+    plant, dyn, q_sym = model.dyn.plant, model.dyn, model.q
+    friction = to_casadi_function("friction", (("q_dot", model.q_dot),), (("F", dyn.F),))
+
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        if slotine_li:
+            q, q_dot, v, w = args
+        else:
+            (q, q_dot, w), v = args, None
+        tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym)
+        return [tau + friction(q_dot)]
+    return build if plant is not None else None
 
 
 def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None
@@ -85,5 +106,5 @@ def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None
     list substitutes into the regressor, seconds of SymPy work on a 6-DOF arm.
     """
     prefix = model.spec.name
-    return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs)
+    return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs, k.build)
             for k in (kernel_list(model) if kernels is None else kernels)}

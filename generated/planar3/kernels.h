@@ -250,7 +250,7 @@ int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define planar3_inverse_dynamics_SZ_ARG 4
 #define planar3_inverse_dynamics_SZ_RES 1
 #define planar3_inverse_dynamics_SZ_IW 0
-#define planar3_inverse_dynamics_SZ_W 54
+#define planar3_inverse_dynamics_SZ_W 42
 int planar3_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_inverse_dynamics_std_checkout(void);
 void planar3_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define planar3_inverse_dynamics_std_SZ_ARG 3
 #define planar3_inverse_dynamics_std_SZ_RES 1
 #define planar3_inverse_dynamics_std_SZ_IW 0
-#define planar3_inverse_dynamics_std_SZ_W 40
+#define planar3_inverse_dynamics_std_SZ_W 29
 int planar3_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_fk_true_checkout(void);
 void planar3_fk_true_release(int mem);

@@ -250,7 +250,7 @@ int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define puma560_inverse_dynamics_SZ_ARG 4
 #define puma560_inverse_dynamics_SZ_RES 1
 #define puma560_inverse_dynamics_SZ_IW 0
-#define puma560_inverse_dynamics_SZ_W 181
+#define puma560_inverse_dynamics_SZ_W 213
 int puma560_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_std_checkout(void);
 void puma560_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define puma560_inverse_dynamics_std_SZ_ARG 3
 #define puma560_inverse_dynamics_std_SZ_RES 1
 #define puma560_inverse_dynamics_std_SZ_IW 0
-#define puma560_inverse_dynamics_std_SZ_W 134
+#define puma560_inverse_dynamics_std_SZ_W 143
 int puma560_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_fk_true_checkout(void);
 void puma560_fk_true_release(int mem);

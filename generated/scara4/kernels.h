@@ -250,7 +250,7 @@ int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define scara4_inverse_dynamics_SZ_ARG 4
 #define scara4_inverse_dynamics_SZ_RES 1
 #define scara4_inverse_dynamics_SZ_IW 0
-#define scara4_inverse_dynamics_SZ_W 58
+#define scara4_inverse_dynamics_SZ_W 50
 int scara4_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_inverse_dynamics_std_checkout(void);
 void scara4_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define scara4_inverse_dynamics_std_SZ_ARG 3
 #define scara4_inverse_dynamics_std_SZ_RES 1
 #define scara4_inverse_dynamics_std_SZ_IW 0
-#define scara4_inverse_dynamics_std_SZ_W 42
+#define scara4_inverse_dynamics_std_SZ_W 36
 int scara4_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_fk_true_checkout(void);
 void scara4_fk_true_release(int mem);

@@ -1,0 +1,92 @@
+"""The numeric Newton-Euler recursion built directly in CasADi SX, for the plant's
+inverse dynamics kernels.
+
+Why not translate SymPy's tau: SymPy distributes every numeric factor over sums
+(2.0 (a + b) becomes 2.0 a + 2.0 b) and multiplies numeric 6 x 6 inertias into
+symbolic vectors entry by entry, so the translated tree of the PUMA's inverse dynamics
+costs 1154 mul. Built in SX, the recursion keeps its factored form (constants fold, 0
+and 1 vanish at construction, CSE shares the rest): the operation count of a
+hand-written recursive Newton-Euler. The SymPy tau stays the truth it is tested
+against (SymPy numeric == CasADi in tests/test_codegen.py and ``codegen verify``).
+
+Same conventions and equations as ``newton_euler``: spatial vectors [omega; v] in
+link coordinates, a_i = X_i a_{i-1} + S_i w_i + v_i x S_i v_r_i, body force
+I a + 1/2 [v x* (I u) + u x* (I v) - I (v x u)], which is v x* I v when u = v.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from .casadi_bridge import SympyToCasadi
+from .frames import JointFrame
+from .newton_euler import motion_subspace
+
+
+def _skew(p) -> ca.SX:
+    return ca.vertcat(ca.horzcat(0, -p[2], p[1]), ca.horzcat(p[2], 0, -p[0]),
+                      ca.horzcat(-p[1], p[0], 0))
+
+
+def _crm(m: ca.SX) -> ca.SX:
+    w, v = _skew(m[:3]), _skew(m[3:])
+    return ca.vertcat(ca.horzcat(w, ca.SX.zeros(3, 3)), ca.horzcat(v, w))
+
+
+def _crf(m: ca.SX) -> ca.SX:
+    return -_crm(m).T
+
+
+def _plucker(T: ca.SX) -> ca.SX:
+    """X_{B<-A} from B's pose T (4 x 4) in A, as in newton_euler.plucker."""
+    Rt = T[:3, :3].T
+    return ca.vertcat(ca.horzcat(Rt, ca.SX.zeros(3, 3)),
+                      ca.horzcat(-ca.mtimes(Rt, _skew(T[:3, 3])), Rt))
+
+
+def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray],
+                 gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
+                 q_symbols: sp.Matrix) -> ca.SX:
+    """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot)."""
+    n = len(frames)
+    tr = SympyToCasadi({q_symbols[i]: q[i] for i in range(n)})
+    v_prev = u_prev = ca.SX.zeros(6, 1)
+    a_prev = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
+    Xs, Ss, forces = [], [], []
+    for i, frame in enumerate(frames):
+        T_sym = frame.transform(q_symbols[i])
+        T = ca.SX.zeros(4, 4)
+        for r in range(4):
+            for c in range(4):
+                T[r, c] = tr(T_sym[r, c])
+        X = _plucker(T)
+        S = ca.DM(np.array(motion_subspace(frame), dtype=float))
+        v_i = ca.mtimes(X, v_prev) + S * q_dot[i]
+        if v is None:
+            u_i = v_i
+            a_i = ca.mtimes(X, a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * q_dot[i])
+        else:
+            u_i = ca.mtimes(X, u_prev) + S * v[i]
+            a_i = ca.mtimes(X, a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * v[i])
+        I = ca.DM(inertias[i])
+        Iv = ca.mtimes(I, v_i)
+        if v is None:
+            f = ca.mtimes(I, a_i) + ca.mtimes(_crf(v_i), Iv)
+        else:
+            Iu = ca.mtimes(I, u_i)
+            f = (ca.mtimes(I, a_i) + 0.5 * (ca.mtimes(_crf(v_i), Iu) + ca.mtimes(_crf(u_i), Iv))
+                 - 0.5 * ca.mtimes(I, ca.mtimes(_crm(v_i), u_i)))
+        Xs.append(X)
+        Ss.append(S)
+        forces.append(f)
+        v_prev, u_prev, a_prev = v_i, u_i, a_i
+    tau = [None] * n
+    F = ca.SX.zeros(6, 1)
+    for i in reversed(range(n)):
+        F = forces[i] + (ca.mtimes(Xs[i + 1].T, F) if i + 1 < n else 0)
+        tau[i] = ca.mtimes(Ss[i].T, F)
+    return ca.vertcat(*tau)
