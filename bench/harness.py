@@ -31,8 +31,19 @@ def run_json(args: list[str], env: dict | None = None) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+_LIBM = re.compile(r"__(?:sin|cos|sincos|tan|atan|atan2|ieee754|exp|log)\w*|libm\.so")
+
+
 def instructions(args: list[str], env: dict | None = None) -> int | None:
     """Total instructions of one harness run under callgrind (None without valgrind)."""
+    prof = instruction_profile(args, env)
+    return None if prof is None else prof["total"]
+
+
+def instruction_profile(args: list[str], env: dict | None = None) -> dict | None:
+    """{"total", "libm"}: instructions of one harness run under callgrind, and the part
+    spent in libm (sin, cos, sincos, atan2, ...), from callgrind_annotate's per-function
+    table. None without valgrind."""
     if shutil.which("valgrind") is None:
         return None
     with tempfile.TemporaryDirectory() as tmp:
@@ -40,4 +51,13 @@ def instructions(args: list[str], env: dict | None = None) -> int | None:
                               str(harness()), *args], capture_output=True, text=True,
                              env={**os.environ, **(env or {})})
         m = re.search(r"Collected\s*:\s*(\d+)", out.stderr)
-        return int(m.group(1)) if m else None
+        if not m:
+            return None
+        table = subprocess.run(["callgrind_annotate", "--threshold=100", f"{tmp}/cg"],
+                               capture_output=True, text=True).stdout
+        libm = 0
+        for line in table.splitlines():
+            cost = re.match(r"\s*([\d,]+)\s", line)
+            if cost and ":" in line and _LIBM.search(line.split(":", 1)[1]):
+                libm += int(cost.group(1).replace(",", ""))
+        return {"total": int(m.group(1)), "libm": libm}

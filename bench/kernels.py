@@ -5,7 +5,9 @@ and instructions per call from callgrind (machine-independent), for each package
 
 ns/call: the kernel is called in a tight C loop (bench/c/bench.c) with random inputs,
 about 0.2 s per kernel (at most 1e6 calls). Instructions: callgrind total of N calls
-minus that of N/10 calls, divided by 0.9 N, so set-up cancels out.
+minus that of N/10 calls, divided by 0.9 N, so set-up cancels out; split into the
+kernel's own code and libm (sin/cos/sincos/atan2), and compared with the issue's
+reference numbers for a native C++ rigid-body library (ratio = reference / ours).
 """
 
 from __future__ import annotations
@@ -20,10 +22,14 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from harness import instructions, run_json  # noqa: E402
+from harness import instruction_profile, run_json  # noqa: E402
 
 from hil_runner.clib import build_library  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
+
+# issue 3: a native C++ rigid-body library (-O3, AVX2), instructions per call
+REFERENCE = {"planar3": {"mass": 2000, "gravity": 1800, "coriolis": 5600, "regressor_d": 5300},
+             "puma560": {"mass": 4700, "coriolis": 11900, "regressor_d": 20400}}
 
 
 def bench_package(path: Path, with_callgrind: bool) -> dict:
@@ -39,11 +45,23 @@ def bench_package(path: Path, with_callgrind: bool) -> dict:
             entry = out["kernels"].setdefault(name, {"ops": k["ops"]})
             entry[f"ns_{precision}"] = res["ns_per_call"]
             if with_callgrind:
-                hi = instructions(["kernel", str(lib), name, "2000", real])
-                lo = instructions(["kernel", str(lib), name, "200", real])
+                hi = instruction_profile(["kernel", str(lib), name, "2000", real])
+                lo = instruction_profile(["kernel", str(lib), name, "200", real])
                 if hi is not None and lo is not None:
                     # calls include 10% warm-up: 2200 vs 220 calls in total
-                    entry[f"instructions_{precision}"] = round((hi - lo) / 1980.0, 1)
+                    total = (hi["total"] - lo["total"]) / 1980.0
+                    libm = (hi["libm"] - lo["libm"]) / 1980.0
+                    entry[f"instructions_{precision}"] = round(total, 1)
+                    entry[f"instructions_{precision}_libm"] = round(libm, 1)
+                    entry[f"instructions_{precision}_own"] = round(total - libm, 1)
+        short = pkg.name
+        for kname, ref in REFERENCE.get(short, {}).items():
+            entry = out["kernels"].get(f"{short}_{kname}")
+            if entry and "instructions_double" in entry:
+                entry["reference_instructions"] = ref
+                entry["ratio_total"] = round(ref / entry["instructions_double"], 2)
+                entry["ratio_own"] = round(ref / max(1.0, entry["instructions_double_own"]), 2)
+                entry["target_10x_met"] = entry["ratio_total"] >= 10
     return out
 
 
@@ -61,8 +79,12 @@ def main() -> None:
     args.out.write_text(json.dumps(results, indent=2) + "\n")
     for p in results["packages"]:
         for name, e in p["kernels"].items():
-            print(f"{name:40s} {e['ns_double']:9.1f} ns (double) {e['ns_float']:9.1f} ns "
-                  f"(float)  {e.get('instructions_double', '-')} instr")
+            print(f"{name:34s} {e['ns_double']:8.1f} ns (double) {e['ns_float']:8.1f} ns "
+                  f"(float)  {e.get('instructions_double', '-')} instr "
+                  f"({e.get('instructions_double_libm', '-')} in libm)"
+                  + (f"  vs reference {e['reference_instructions']}: {e['ratio_total']}x "
+                     f"({e['ratio_own']}x without libm)" if "reference_instructions" in e
+                     else ""))
 
 
 if __name__ == "__main__":

@@ -169,6 +169,8 @@ class RemoteController:
         self.latency: list[float] = []
         self.step_time_us: list[float] = []
         self._snap = np.zeros(len(pkg.a_d_names) + len(pkg.a_k_names) + pkg.n)
+        self.watchdog_bit = next(f["bit"] for f in pkg.manifest["controller"]["faults"]
+                                 if f["name"] == "WATCHDOG")
         self._next = None
 
     # -- framing
@@ -199,6 +201,10 @@ class RemoteController:
                 for f in self._frames(deadline - time.monotonic()):
                     if f.type == P.TYPES["NACK"]:
                         reason, about = struct.unpack("<II", f.payload[:8])
+                        if reason == 4:
+                            raise LinkError(f"the firmware speaks another protocol version "
+                                            f"(it got v{about} from us and refused it): build "
+                                            f"and flash the firmware of {self.pkg.path}")
                         raise LinkError(f"the firmware refused {P.NAMES.get(about, about)}: "
                                         f"{P.NACK_REASONS.get(reason, reason)}")
                     if f.seq == seq and f.type in want:
@@ -207,7 +213,7 @@ class RemoteController:
                         got[f.type] = f
                     elif f.type == P.TYPES["COMMAND"] and len(f.payload) >= 4 * \
                             (self.pkg.n + 1) and struct.unpack_from(
-                                "<I", f.payload, 4 * self.pkg.n)[0] & 0x0080:
+                                "<I", f.payload, 4 * self.pkg.n)[0] & self.watchdog_bit:
                         self.counts["watchdog_commands"] += 1
                     else:
                         self.counts["rx_stale"] += 1  # an answer to an earlier request

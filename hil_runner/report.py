@@ -121,30 +121,26 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
     ax.legend(fontsize=8)
     save(fig, "fig4_tracking.png")
 
-    # Figure 5/6: task errors
-    fig, axes = plt.subplots(len(task), 1, figsize=(7, 2.2 * len(task)), sharex=True)
-    for i, axi in enumerate(np.atleast_1d(axes)):
-        for s, a in runs:
-            axi.plot(a["t"], a["x"][:, i] - a["x_d"][:, i], lw=1, label=_short(s))
-        axi.set_ylabel(f"{task[i]} - {task[i]}_d")
-        axi.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
-    fig.suptitle("Task-space tracking errors")
-    save(fig, "fig5_task_errors.png")
+    def stacked(rows: int, series, ylabel, title: str, name: str, height: float) -> None:
+        """One panel per coordinate (or joint), every run in each panel."""
+        fig, axes = plt.subplots(rows, 1, figsize=(7, height * rows), sharex=True)
+        axes = np.atleast_1d(axes)
+        for i, axi in enumerate(axes):
+            for s, a in runs:
+                axi.plot(a["t"], series(a, i), lw=1, label=_short(s))
+            axi.set_ylabel(ylabel(i))
+            axi.grid(alpha=0.3)
+        axes[0].legend(fontsize=8)
+        axes[-1].set_xlabel("t (s)")
+        fig.suptitle(title)
+        save(fig, name)
 
-    # Figure 7: torques
-    n = runs[0][1]["tau"].shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(7, 2.0 * n), sharex=True)
-    for i, axi in enumerate(np.atleast_1d(axes)):
-        for s, a in runs:
-            axi.plot(a["t"], a["tau"][:, i], lw=1, label=_short(s))
-        axi.set_ylabel(f"tau{i + 1} (N m)")
-        axi.grid(alpha=0.3)
-    np.atleast_1d(axes)[0].legend(fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("t (s)")
-    fig.suptitle("Joint torques")
-    save(fig, "fig6_torques.png")
+    # Figures 5/6: task errors; Figure 7: torques
+    stacked(len(task), lambda a, i: a["x"][:, i] - a["x_d"][:, i],
+            lambda i: f"{task[i]} - {task[i]}_d", "Task-space tracking errors",
+            "fig5_task_errors.png", 2.2)
+    stacked(runs[0][1]["tau"].shape[1], lambda a, i: a["tau"][:, i], lambda i: f"tau{i + 1} (N m)",
+            "Joint torques", "fig6_torques.png", 2.0)
 
     # parameter estimates relative to the truth
     fig, (ad, ak) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -153,8 +149,10 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         truth_k = np.array(s["truth"]["a_k"])
         ratio_d = a["a_d_hat"] / np.where(truth_d == 0, 1, truth_d)
         ratio_k = a["a_k_hat"] / np.where(truth_k == 0, 1, truth_k)
+        # one run: a colour per parameter; several: a colour per run, so runs compare
+        colour = None if len(runs) == 1 else f"C{runs.index((s, a)) % 10}"
         for j in range(ratio_d.shape[1]):
-            ad.plot(a["t"], ratio_d[:, j], lw=0.8,
+            ad.plot(a["t"], ratio_d[:, j], lw=0.8, color=colour,
                     label=f"{_short(s)} {s['truth']['a_d_names'][j]}" if len(runs) == 1 else
                     (_short(s) if j == 0 else None))
         for j in range(ratio_k.shape[1]):

@@ -204,3 +204,32 @@ def test_bad_inject_option_is_a_clear_error(tmp_path):
     res = CliRunner().invoke(main, ["pil", "--robot", str(PKG), "--inject", "explode=0.1",
                                     "-q", "--out", str(tmp_path / "p")])
     assert res.exit_code == 2 and "--inject" in res.output
+
+
+def test_firmware_of_another_protocol_version_is_named(tmp_path):
+    """A peer that NACKs our version (as a v2 firmware would): the message says to
+    rebuild and flash, and hil exits 2 without writing a run."""
+    import threading
+
+    master, slave = os.openpty()
+    stop = threading.Event()
+
+    def peer():
+        d = P.Deframer()
+        while not stop.is_set():
+            for chunk in d.feed(FdTransport(master).read(0.05)):
+                f = P.decode(chunk)
+                os.write(master, P.encode(P.TYPES["NACK"], f.seq, struct.pack("<II", 4, 1)))
+
+    th = threading.Thread(target=peer, daemon=True)
+    th.start()
+    try:
+        res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", os.ttyname(slave),
+                                        "-q", "--out", str(tmp_path / "h")])
+    finally:
+        stop.set()
+        th.join()
+        os.close(master)
+        os.close(slave)
+    assert res.exit_code == 2 and "another protocol version" in res.output
+    assert not (tmp_path / "h").exists()
