@@ -166,18 +166,23 @@ def test_wrong_robot_firmware_is_refused(tmp_path):
         fw.stop()
 
 
-def test_hil_command_over_a_pty_serial_port(pkg, tmp_path):
-    """CI's HIL path: pyserial on a pty whose other end is the host firmware, paced."""
-    fw = hostfw.start(pkg, 0.005, give_port=True)
+def test_hil_command_over_a_pty_serial_port(pkg, runs, tmp_path):
+    """CI's HIL path: pyserial on a pty whose other end is the host firmware in real-time
+    mode (the step runs on its Ts tick, as on the board), the runner paced at Ts. The
+    runner waits for each command before it integrates, so the loop is the float SIL
+    loop: same numbers, only later in wall time."""
+    fw = hostfw.start(pkg, 0.005, realtime=True, give_port=True)
     try:
         res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", fw.port,
                                         "--duration", "0.3", "-q", "--out", str(tmp_path / "h")])
     finally:
         fw.stop()
     assert res.exit_code == 0, res.output
-    s = json.loads((tmp_path / "h" / "summary.json").read_text())
+    s, log = _load(tmp_path / "h")
     assert s["mode"] == "hil" and s["steps"] == 60
     assert 0.25 < s["wall_time"] < 3.0  # paced at Ts: about 0.3 s of real time
+    _, sil = _load(runs["sil"])
+    np.testing.assert_array_equal(log["tau"], sil["tau"][:60])
 
 
 def test_hil_missing_port_is_a_clear_error(tmp_path):

@@ -22,7 +22,7 @@ static uint16_t tx[PROTO_MAX_ENCODED];
 static uint16_t cache[2][PROTO_MAX_ENCODED];
 static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
-static int configured, have_last, watchdog_tripped;
+static int configured, have_last, watchdog_tripped, tick_driven;
 static uint16_t last_seq;
 static uint32_t last_rx_us, ts_us_, watchdog_us;
 
@@ -136,11 +136,40 @@ static int unpack_config(const proto_frame_t* f) {
   return 1;
 }
 
-static void measurement(const proto_frame_t* f) {
-  static real in[1 + 2 * N + 5 * M];
+/* the control step on the latest measurement `in`, and its two replies */
+static real in[1 + 2 * N + 5 * M];
+static uint16_t in_seq;
+static int in_pending;
+
+static void control_step(void) {
   real tau[N];
   uint16_t i, flags, k = 0;
   uint32_t t0, t1;
+  t0 = hal_time_us();
+  flags = planar3_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
+                          in + 1 + 2 * N + M, in + 1 + 2 * N + 2 * M, in + 1 + 2 * N + 3 * M,
+                          in + 1 + 2 * N + 4 * M, tau);
+  t1 = hal_time_us();
+  hal_apply_torque(tau, N);
+  stats[FW_STAT_STEPS]++;
+  if (watchdog_tripped) flags = (uint16_t)(flags | PLANAR3_FAULT_WATCHDOG);
+  watchdog_tripped = 0;
+  in_pending = 0;
+  /* COMMAND: tau, flags | latched << 16, step time [us] */
+  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)tau[i]);
+  proto_put_u32(payload + 4u * k++, (uint32_t)flags | ((uint32_t)ctrl.latched << 16));
+  proto_put_f32(payload + 4u * k++, (float)(uint32_t)(t1 - t0));
+  send_frame(PROTO_COMMAND, in_seq, (uint16_t)(4u * k), 0);
+  /* TELEMETRY: a_d_hat, a_k_hat, s */
+  k = 0;
+  for (i = 0; i < NA; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
+  for (i = 0; i < NK; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
+  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
+  send_frame(PROTO_TELEMETRY, in_seq, (uint16_t)(4u * k), 1);
+}
+
+static void measurement(const proto_frame_t* f) {
+  uint16_t i;
   if (!configured) {
     reply_status(PROTO_NACK, f->seq, PROTO_NACK_NOT_CONFIGURED, PROTO_MEASUREMENT);
     return;
@@ -152,10 +181,14 @@ static void measurement(const proto_frame_t* f) {
   }
   if (have_last) {
     int16_t ahead = (int16_t)(uint16_t)(f->seq - last_seq);
-    if (ahead == 0) { /* a retry: the runner lost our reply; resend it, do not step twice */
+    if (ahead == 0) {
+      /* a retry: our reply was lost; resend it (or, tick-driven and not yet stepped,
+       * let the tick answer), never step twice */
       stats[FW_STAT_RX_DUPLICATES]++;
-      hal_send(cache[0], cache_len[0]);
-      hal_send(cache[1], cache_len[1]);
+      if (!in_pending) {
+        hal_send(cache[0], cache_len[0]);
+        hal_send(cache[1], cache_len[1]);
+      }
       last_rx_us = hal_time_us();
       return;
     }
@@ -165,29 +198,12 @@ static void measurement(const proto_frame_t* f) {
     }
   }
   for (i = 0; i < 1u + 2u * N + 5u * M; ++i) in[i] = (real)proto_get_f32(f->payload + 4u * i);
-  t0 = hal_time_us();
-  flags = planar3_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
-                          in + 1 + 2 * N + M, in + 1 + 2 * N + 2 * M, in + 1 + 2 * N + 3 * M,
-                          in + 1 + 2 * N + 4 * M, tau);
-  t1 = hal_time_us();
-  hal_apply_torque(tau, N);
-  stats[FW_STAT_STEPS]++;
-  if (watchdog_tripped) flags = (uint16_t)(flags | PLANAR3_FAULT_WATCHDOG);
-  watchdog_tripped = 0;
+  in_seq = f->seq;
+  in_pending = 1;
   have_last = 1;
   last_seq = f->seq;
-  last_rx_us = t1;
-  /* COMMAND: tau, flags | latched << 16, step time [us] */
-  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)tau[i]);
-  proto_put_u32(payload + 4u * k++, (uint32_t)flags | ((uint32_t)ctrl.latched << 16));
-  proto_put_f32(payload + 4u * k++, (float)(uint32_t)(t1 - t0));
-  send_frame(PROTO_COMMAND, f->seq, (uint16_t)(4u * k), 0);
-  /* TELEMETRY: a_d_hat, a_k_hat, s */
-  k = 0;
-  for (i = 0; i < NA; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
-  for (i = 0; i < NK; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
-  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
-  send_frame(PROTO_TELEMETRY, f->seq, (uint16_t)(4u * k), 1);
+  last_rx_us = hal_time_us();
+  if (!tick_driven) control_step(); /* lock-step: answer at once */
 }
 
 static void stats_reply(uint16_t seq) {
@@ -237,7 +253,7 @@ static void handle(const uint16_t* buf, uint16_t len) {
       } else {
         uint16_t status = planar3_ctrl_init(&ctrl, &cfg);
         configured = status == 0;
-        have_last = 0;
+        have_last = in_pending = 0;
         reply_status(PROTO_ACK, f.seq, status, PROTO_CONFIG);
       }
       break;
@@ -246,7 +262,7 @@ static void handle(const uint16_t* buf, uint16_t len) {
       break;
     case PROTO_RESET:
       if (configured) planar3_ctrl_reset(&ctrl);
-      have_last = 0;
+      have_last = in_pending = 0;
       reply_status(PROTO_ACK, f.seq, configured ? 0u : PROTO_NACK_NOT_CONFIGURED, PROTO_RESET);
       break;
     case PROTO_STATS:
@@ -258,11 +274,12 @@ static void handle(const uint16_t* buf, uint16_t len) {
   }
 }
 
-void fw_init(uint32_t ts_us, uint16_t watchdog_periods) {
+void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   uint16_t i;
   proto_rx_init(&rx);
   for (i = 0; i < FW_N_STATS; ++i) stats[i] = 0;
-  configured = have_last = watchdog_tripped = 0;
+  configured = have_last = watchdog_tripped = in_pending = 0;
+  tick_driven = tick_driven_steps;
   ts_us_ = ts_us;
   watchdog_us = ts_us * (uint32_t)watchdog_periods;
   last_rx_us = hal_time_us();
@@ -280,6 +297,9 @@ void fw_receive(uint16_t octet) {
 
 void fw_tick(uint32_t now_us) {
   hal_heartbeat();
+  /* tick-driven (the board's timer interrupt, or --realtime): the step runs here, on
+   * the latest measurement received since the last tick */
+  if (tick_driven && in_pending && configured) control_step();
   /* watchdog: running, and no valid measurement for watchdog_periods periods: safe
    * (zero) torque and one unsolicited COMMAND with FAULT_WATCHDOG, once per outage */
   if (configured && have_last && !watchdog_tripped && watchdog_us > 0u &&

@@ -24,7 +24,7 @@ int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   size_t i;
-  fw_init(5000u, 4u);
+  fw_init(5000u, 4u, (int)(size & 1u)); /* both step modes */
   for (i = 0; i < size; ++i) {
     fw_receive(data[i]);
     if ((i & 63u) == 0u) fw_tick(clock_us);

@@ -4,7 +4,8 @@
  * CPU Timer 0 interrupts at 1/Ts (the control tick: watchdog and heartbeat); CPU Timer 1
  * runs free as the microsecond clock; SCI-A (GPIO42 TX / GPIO43 RX: the LaunchPad's USB
  * virtual COM port) carries the protocol at FW_BAUD; LED1 (GPIO31) is the heartbeat.
- * Measurements are handled in the background loop as their frames complete.
+ * Frames are decoded in the background loop as they complete; the control step runs on
+ * each CPU-timer tick with the latest measurement.
  * Build: firmware/Makefile target `c2000` (cl2000 --float_support=fpu32 --tmu_support=tmu0
  * --float_operations_allowed=32). Not compiled on hosts without TI's compiler.
  */
@@ -87,7 +88,7 @@ void main(void) {
   Interrupt_initVectorTable();
   init_sci();
   init_timers();
-  fw_init(FW_TS_US, FW_WATCHDOG_PERIODS);
+  fw_init(FW_TS_US, FW_WATCHDOG_PERIODS, 1); /* steps on the CPU-timer tick */
   EINT;
   ERTM;
   for (;;) {

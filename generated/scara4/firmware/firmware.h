@@ -27,9 +27,12 @@ void hal_heartbeat(void);                            /* toggled every tick */
 #define FW_STAT_TX_FRAMES 11
 #define FW_N_STATS 12
 
-void fw_init(uint32_t ts_us, uint16_t watchdog_periods);
+/* tick_driven_steps: 0 lock-step (PIL: a step answers each measurement at once);
+ * 1 the step runs in fw_tick on the latest measurement (the board's timer interrupt) */
+void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
-void fw_tick(uint32_t now_us);     /* every control period: watchdog and heartbeat */
+void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
+                                      heartbeat */
 uint32_t fw_stat(uint16_t which);
 
 #endif

@@ -5,8 +5,8 @@
  *            [--watchdog-periods 40] [--realtime] [--fault-drop P --seed S]
  *
  * Lock-step (default): a step runs on each measurement; the tick (every Ts) runs the
- * watchdog. --realtime additionally paces the loop at Ts with the heartbeat, like the
- * board's CPU-timer interrupt. --fault-drop drops a fraction P of outgoing frames
+ * watchdog. --realtime: the step runs on the tick (every Ts, on the latest measurement),
+ * like the board's CPU-timer interrupt. --fault-drop drops a fraction P of outgoing frames
  * (the runner's retries and the duplicate cache are then exercised from this side).
  * Exits 0 when the other end closes the link, 2 on bad arguments or an unusable port.
  */
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   signal(SIGINT, on_signal);
   signal(SIGPIPE, SIG_IGN);
   ts_us = (uint32_t)(ts * 1e6 + 0.5);
-  fw_init(ts_us, (uint16_t)periods);
+  fw_init(ts_us, (uint16_t)periods, realtime);
   next_tick = hal_time_us() + ts_us;
   while (!stop) {
     struct pollfd p;
