@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 import sympy as sp
 
 from .casadi_bridge import to_casadi_function
@@ -53,10 +54,12 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("J_dot_v", kin.J_dot * v),)),
         Kernel("regressor_k", "kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)",
                (("q", q), ("v", v)), (("Y_k", kin.Y_k), ("y_0", kin.y_0))),
-        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),)),
+        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),),
+               build=_recursive_term(model, "M")),
         Kernel("coriolis", "Coriolis matrix C(q, q_dot) (Christoffel)",
-               (("q", q), ("q_dot", q_dot)), (("C", dyn.C),)),
-        Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),)),
+               (("q", q), ("q_dot", q_dot)), (("C", dyn.C),), build=_recursive_term(model, "C")),
+        Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),),
+               build=_recursive_term(model, "G")),
         Kernel("friction", "friction torque F(q_dot)", (("q_dot", q_dot),), (("F", dyn.F),)),
         Kernel("regressor_d", "Slotine-Li regressor: Y_d a_d = M w + C v + G + F",
                (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r)),
@@ -96,6 +99,30 @@ def _recursive(model: RobotModel, slotine_li: bool):
         tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym)
         return [tau + friction(q_dot)]
     return build if plant is not None else None
+
+
+def _recursive_term(model: RobotModel, term: str):
+    """SX builder of M, C or G from the numeric recursion: tau(q, q_dot, v, w) is linear
+    in v, w and g, so M = d tau/d w (q_dot = 0, g = 0), C = d tau/d v (w = 0, g = 0) and
+    G = tau(q, 0, 0, 0); CasADi differentiates the recursion's graph exactly."""
+    plant, q_sym, n = model.dyn.plant, model.q, model.spec.n
+    if plant is None:
+        return None
+    no_g = np.zeros(3)
+
+    def build(args: list[ca.SX]) -> list[ca.SX]:
+        q, zero = args[0], ca.SX.zeros(n, 1)
+        if term == "M":
+            w = ca.SX.sym("w", n)
+            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, zero, None, w, q_sym)
+            return [ca.jacobian(tau, w)]
+        if term == "C":
+            v = ca.SX.sym("v", n)
+            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, args[1], v, zero, q_sym)
+            return [ca.jacobian(tau, v)]
+        return [recursion_sx(plant.frames, plant.inertias, plant.gravity, q, zero, None, zero,
+                             q_sym)]
+    return build
 
 
 def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None

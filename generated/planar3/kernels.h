@@ -124,7 +124,7 @@ int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define planar3_mass_SZ_ARG 1
 #define planar3_mass_SZ_RES 1
 #define planar3_mass_SZ_IW 0
-#define planar3_mass_SZ_W 16
+#define planar3_mass_SZ_W 19
 int planar3_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_coriolis_checkout(void);
 void planar3_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define planar3_coriolis_SZ_ARG 2
 #define planar3_coriolis_SZ_RES 1
 #define planar3_coriolis_SZ_IW 0
-#define planar3_coriolis_SZ_W 33
+#define planar3_coriolis_SZ_W 41
 int planar3_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_gravity_checkout(void);
 void planar3_gravity_release(int mem);
@@ -160,7 +160,7 @@ int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define planar3_gravity_SZ_ARG 1
 #define planar3_gravity_SZ_RES 1
 #define planar3_gravity_SZ_IW 0
-#define planar3_gravity_SZ_W 16
+#define planar3_gravity_SZ_W 15
 int planar3_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_friction_checkout(void);
 void planar3_friction_release(int mem);

@@ -124,7 +124,7 @@ int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define scara4_mass_SZ_ARG 1
 #define scara4_mass_SZ_RES 1
 #define scara4_mass_SZ_IW 0
-#define scara4_mass_SZ_W 16
+#define scara4_mass_SZ_W 20
 int scara4_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_coriolis_checkout(void);
 void scara4_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define scara4_coriolis_SZ_ARG 2
 #define scara4_coriolis_SZ_RES 1
 #define scara4_coriolis_SZ_IW 0
-#define scara4_coriolis_SZ_W 51
+#define scara4_coriolis_SZ_W 44
 int scara4_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_gravity_checkout(void);
 void scara4_gravity_release(int mem);
