@@ -48,7 +48,7 @@ def _plucker(T: ca.SX) -> ca.SX:
                       ca.horzcat(-ca.mtimes(Rt, _skew(T[:3, 3])), Rt))
 
 
-def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray],
+def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
                  gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
                  q_symbols: sp.Matrix) -> ca.SX:
     """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot)."""
@@ -72,7 +72,7 @@ def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray],
         else:
             u_i = ca.mtimes(X, u_prev) + S * v[i]
             a_i = ca.mtimes(X, a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * v[i])
-        I = ca.DM(inertias[i])
+        I = inertias[i] if isinstance(inertias[i], ca.SX) else ca.DM(inertias[i])
         Iv = ca.mtimes(I, v_i)
         if v is None:
             f = ca.mtimes(I, a_i) + ca.mtimes(_crf(v_i), Iv)

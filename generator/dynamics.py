@@ -56,11 +56,38 @@ def standard_symbols(n: int) -> list[list[sp.Symbol]]:
 
 @dataclass(frozen=True)
 class PlantRecursion:
-    """What a numeric recursion needs: the true frames, spatial inertias, gravity."""
+    """What a numeric recursion needs: the true frames, spatial inertias, gravity, and
+    the spatial inertia of 1 kg at the payload point (for a plant with another payload)."""
 
     frames: tuple
     inertias: tuple  # 6 x 6 numpy arrays about each link frame's origin
     gravity: np.ndarray
+    payload_unit: np.ndarray | None = None  # 6 x 6, last link frame
+    payload_mass: float = 0.0  # the spec's payload, already inside inertias[-1]
+
+
+@dataclass(frozen=True)
+class PayloadTerms:
+    """The dynamics of 1 kg at the payload point, from its point Jacobian J_p (3 x n):
+    M_u = J_p^T J_p, C_u = J_p^T J_p_dot (Christoffel-consistent for a point mass),
+    G_u = -J_p^T g. A plant with payload m adds (m - spec mass) times these."""
+
+    M: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+
+
+def payload_terms(spec: RobotSpec, kin: Kinematics, true_lengths: dict) -> PayloadTerms | None:
+    if spec.payload is None:
+        return None
+    pose = kin.link_poses[-1].subs(true_lengths)
+    c = sp.Matrix([sp.Float(x) for x in spec.payload.position])
+    p = pose[:3, :3] * c + pose[:3, 3]
+    J_p = p.jacobian(kin.q)
+    J_p_dot = sp.zeros(*J_p.shape)
+    for j in range(spec.n):
+        J_p_dot += J_p.diff(kin.q[j]) * kin.q_dot[j]
+    return PayloadTerms(M=J_p.T * J_p, C=J_p.T * J_p_dot, G=-J_p.T * gravity_vector(spec))
 
 
 @dataclass(frozen=True)
@@ -78,6 +105,7 @@ class Dynamics:
     potential: sp.Expr  # P(q), true parameters: G = dP/dq
     kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
     plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
+    payload: PayloadTerms | None = None  # per kg of payload (plant option)
 
 
 def gravity_vector(spec: RobotSpec) -> sp.Matrix:
@@ -137,9 +165,18 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
         h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
         potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
     kinetic = (q_dot.T * M * q_dot)[0, 0] / 2
+    unit = None
+    if spec.payload is not None:
+        c = np.array(spec.payload.position, dtype=float)
+        I_o = c @ c * np.eye(3) - np.outer(c, c)
+        unit = np.array(spatial_inertia([sp.Float(x) for x in (
+            1.0, *c, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2])]),
+            dtype=float)
     plant = PlantRecursion(frames=tuple(frames_true),
                            inertias=tuple(np.array(I, dtype=float) for I in inertias),
-                           gravity=np.array([float(x) for x in g]))
+                           gravity=np.array([float(x) for x in g]), payload_unit=unit,
+                           payload_mass=spec.payload.mass if spec.payload else 0.0)
     return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, M=M, C=C, G=G, F=F, tau=tau,
                     q_ddot=q_ddot, tau_id=tau_id,
-                    potential=potential, kinetic=kinetic, plant=plant)
+                    potential=potential, kinetic=kinetic, plant=plant,
+                    payload=payload_terms(spec, kin, true_lengths))

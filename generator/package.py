@@ -73,6 +73,16 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         funcs.append(print_function(pname, doc, inputs, out, defaults={"a_k": "A_K"},
                                     vector=out.shape[1] == 1 and kname != "regressor_d"
                                     and pname != "regressor_k"))
+    pay = model.dyn.payload
+    if pay is not None:
+        qd_in = [("q", model.q), ("qd", model.q_dot)]
+        funcs += [
+            print_function("payload_mass_matrix", "M_u(q) of 1 kg at the payload point.",
+                           [("q", model.q)], pay.M, vector=False),
+            print_function("payload_coriolis", "C_u(q, qd) of 1 kg at the payload point.",
+                           qd_in, pay.C, vector=False),
+            print_function("payload_gravity", "G_u(q) of 1 kg at the payload point.",
+                           [("q", model.q)], pay.G, vector=True)]
     lim = [lk.limits for lk in spec.links]
     return _env().get_template("plant.py.j2").render(
         robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
@@ -81,7 +91,8 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
         position_limits=[list(x.position) if x.position else None for x in lim],
         velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
-        functions=funcs, substeps=SUBSTEPS)
+        functions=funcs, substeps=SUBSTEPS, has_payload=pay is not None,
+        payload_mass=spec.payload.mass if spec.payload else 0.0)
 
 
 def _kernel_entry(fn: ca.Function, k: Kernel, source: str) -> dict:
@@ -124,7 +135,7 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     for rel, text in firmware.render_firmware(env, spec, p, version()).items():
         files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
-    step = plant_step_function(spec.name, fns["mass"], fns["inverse_dynamics_std"],
+    step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
                                fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
     step_src, step_hdr = generate_c([step], "plant_step", f"{spec.name}_plant")
     files["plant_step.c"] = step_src.encode()
@@ -148,10 +159,13 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
         "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
                  "value": p.value} for p in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
+        "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
+                    if spec.payload else None),
         "controller": controller.manifest_entry(spec, p),
         "protocol": firmware.manifest_entry(spec, p),
         "plant_step": {"name": step.name(), "substeps": SUBSTEPS,
-                       "inputs": ["state", "tau", "ts"], "outputs": ["state_next", "x", "x_dot"],
+                       "inputs": ["state", "tau", "ts", "payload_delta"],
+                       "outputs": ["state_next", "x", "x_dot"],
                        "state": "[q; q_dot]",
                        "work": {"arg": step.sz_arg(), "res": step.sz_res(),
                                 "iw": step.sz_iw(), "w": step.sz_w()}},

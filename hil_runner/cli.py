@@ -106,7 +106,9 @@ def sil(robot, controller, scenario, duration, out, force, quiet, precision, pla
     if ctrl.init(sc.configs[controller]):
         raise RunnerError(f"the controller rejected the config of {scenario} (a gain, period "
                           "or bound is non-finite or out of range)")
-    plant = PlantStep(pkg) if plant_kind == "c" else PythonPlant(pkg.plant)
+    dm = sc.plant.payload_delta
+    plant = PlantStep(pkg, payload_delta=dm) if plant_kind == "c" else \
+        PythonPlant(pkg.plant, payload_delta=dm)
     duration = duration or sc.duration
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet)

@@ -155,9 +155,10 @@ class Controller:
 
 
 class PlantStep:
-    """ctypes binding of ``<robot>_plant_step(state, tau, ts) -> (state_next, x, x_dot)``."""
+    """ctypes binding of ``<robot>_plant_step(state, tau, ts, payload_delta) ->
+    (state_next, x, x_dot)``; ``payload_delta``: kg added to the spec's payload."""
 
-    def __init__(self, pkg: Package, build_dir: Path | None = None):
+    def __init__(self, pkg: Package, build_dir: Path | None = None, payload_delta: float = 0.0):
         self.lib = ctypes.CDLL(str(build_library(pkg, ["plant_step.c"], "plant", build_dir)))
         entry = pkg.manifest["plant_step"]
         self.fn = getattr(self.lib, entry["name"])
@@ -167,12 +168,14 @@ class PlantStep:
         self.x = np.zeros(2 * n)
         self.tau = np.zeros(n)
         self.ts = np.zeros(1)
+        self.dm = np.array([float(payload_delta)])
         m = pkg.m
         self.out = [np.zeros(2 * n), np.zeros(m), np.zeros(m)]
         dp = ctypes.POINTER(ctypes.c_double)
-        self.arg = (dp * max(3, work["arg"]))(self.x.ctypes.data_as(dp),
+        self.arg = (dp * max(4, work["arg"]))(self.x.ctypes.data_as(dp),
                                                self.tau.ctypes.data_as(dp),
-                                               self.ts.ctypes.data_as(dp))
+                                               self.ts.ctypes.data_as(dp),
+                                               self.dm.ctypes.data_as(dp))
         self.res = (dp * max(3, work["res"]))(*[o.ctypes.data_as(dp) for o in self.out])
         self.iw = (ctypes.c_int * max(1, work["iw"]))()
         self.w = (ctypes.c_double * max(1, work["w"]))()

@@ -54,12 +54,12 @@ def position_axes(pkg: Package) -> list[int]:
 class PythonPlant:
     """plant.py's RK4 step and sensors: the readable reference path."""
 
-    def __init__(self, plant):
-        self.plant = plant
+    def __init__(self, plant, payload_delta: float = 0.0):
+        self.plant, self.payload_delta = plant, payload_delta
 
     def __call__(self, state, tau, ts):
         p = self.plant
-        nxt = p.step(state, tau, ts)
+        nxt = p.step(state, tau, ts, payload_delta=self.payload_delta)
         q, qd = nxt[: p.N], nxt[p.N:]
         return nxt, p.fk(q), p.jacobian(q) @ qd
 

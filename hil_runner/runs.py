@@ -33,7 +33,7 @@ def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: f
     if plant is None:
         from .clib import PlantStep
 
-        plant = PlantStep(pkg)
+        plant = PlantStep(pkg, payload_delta=scenario.plant.payload_delta)
     steps = int(round(duration / scenario.ts))
     t0 = time.perf_counter()
     if quiet:
@@ -53,7 +53,9 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
     """Summarise and write the run folder atomically; returns the summary."""
     summary = summarise(pkg, scenario, log, controller, mode, precision, extra={
         "wall_time": wall, "real_time_factor": (log.steps * scenario.ts) / wall if wall else None,
-        "truth": truth(pkg), **extra})
+        "truth": truth(pkg),
+        "plant_payload_kg": (float(pkg.manifest["payload"]["mass"]) + scenario.plant.payload_delta
+                             if pkg.manifest.get("payload") else None), **extra})
 
     def fill(tmp: Path) -> None:
         arrays = log.arrays()

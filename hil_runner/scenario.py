@@ -84,6 +84,7 @@ class PlantOptions:
     encoder_counts: int | None = None  # counts per revolution (quantises q)
     torque_limits: np.ndarray | None = None
     seed: int = 0
+    payload_delta: float = 0.0  # kg added to the spec's payload (the controller is not told)
 
 
 @dataclass
@@ -413,12 +414,21 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
         r.problems.append(f"{r.where(('plant', 'encoder_counts'))}: expected a positive "
                           f"integer (counts per revolution), got {counts!r}")
         counts = None
+    payload_delta = 0.0
     if r.get(("plant", "payload")) is not None:
-        r.problems.append(f"{r.where(('plant', 'payload'))}: the plant's payload is the "
-                          "spec's; to change it, edit robots/<name>.yaml and regenerate")
+        spec_payload = pkg.manifest.get("payload")
+        mass = r.number(("plant", "payload"))
+        if spec_payload is None:
+            r.problems.append(f"{r.where(('plant', 'payload'))}: {pkg.name}'s spec has no "
+                              "payload point: add `payload:` to robots/<name>.yaml first")
+        elif math.isfinite(mass) and mass < 0:
+            r.problems.append(f"{r.where(('plant', 'payload'))}: a mass in kg >= 0, got "
+                              f"{mass!r}")
+        elif math.isfinite(mass):
+            payload_delta = mass - float(spec_payload["mass"])
     opts = PlantOptions(noise=noise, encoder_counts=counts,
                         torque_limits=None if tl is None else tau_max,
-                        seed=int(r.get(("plant", "seed"), 0)))
+                        seed=int(r.get(("plant", "seed"), 0)), payload_delta=payload_delta)
 
     if r.problems:
         raise ScenarioError(r.problems)

@@ -87,6 +87,53 @@ def test_compiled_plant_step_equals_plant_py(pkg, build):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
 
 
+def test_payload_option_agrees_between_plant_paths_and_with_a_spec_without_payload(
+        pkg, build):
+    """Two derivations of a changed payload: the SX recursion with the last inertia moved
+    (compiled step) and the point-mass terms J_p^T J_p ... (plant.py); and removing the
+    whole payload must give the dynamics of the same arm specified without one."""
+    from conftest import ROOT as root
+
+    from generator.kernels import casadi_functions
+    from generator.model import build_model
+    from generator.spec import parse_spec
+
+    p = pkg.plant
+    rng = np.random.default_rng(4)
+    for dm in (0.25, -p.PAYLOAD_MASS):
+        c, py = PlantStep(pkg, build, payload_delta=dm), PythonPlant(p, payload_delta=dm)
+        for _ in range(50):
+            state = np.concatenate([rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3)])
+            tau = rng.uniform(-1, 1, 3)
+            for a, b in zip(c(state, tau, 0.005), py(state, tau, 0.005), strict=True):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+    text = (root / "robots" / "planar3.yaml").read_text()
+    bare = "\n".join(ln for ln in text.splitlines() if not ln.startswith("payload"))
+    assert bare != text
+    k = casadi_functions(build_model(parse_spec(bare, "bare.yaml")))
+    for _ in range(10):
+        q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3)
+        dm = -p.PAYLOAD_MASS
+        np.testing.assert_allclose(p.mass_matrix(q) + dm * p.payload_mass_matrix(q),
+                                   np.array(k["mass"](q)), atol=1e-14)
+        np.testing.assert_allclose(p.coriolis(q, qd) + dm * p.payload_coriolis(q, qd),
+                                   np.array(k["coriolis"](q, qd)), atol=1e-13)
+        np.testing.assert_allclose(p.gravity(q) + dm * p.payload_gravity(q),
+                                   np.array(k["gravity"](q)).ravel(), atol=1e-13)
+
+
+def test_rv_adapts_to_a_heavier_payload(pkg, scenario, build):
+    """The plant carries 0.20 kg instead of 0.10; the controller is not told. (At 0.25 kg
+    the initial error saturates the 2 N m joints within 0.1 s and the run diverges.)"""
+    sc = dataclasses.replace(scenario, plant=dataclasses.replace(scenario.plant,
+                                                                 payload_delta=0.10))
+    c = Controller(pkg, "double", build)
+    c.init(scenario.configs["rv"])
+    log = run(pkg, sc, c, PlantStep(pkg, build, payload_delta=0.10), sc.duration)
+    e = np.linalg.norm(log.x[:, :2] - log.x_d[:, :2], axis=1)
+    assert not log.diverged and e[-200:].max() < 1e-3
+
+
 def test_plant_step_matches_a_fine_independent_integration(pkg, build):
     """The RK4 step against scipy's adaptive integrator on plant.forward_dynamics."""
     from scipy.integrate import solve_ivp

@@ -115,7 +115,7 @@ BAD = [
     ("trajectory:\n  center: [0.5, 0.5]\n  radius: 0.01\n", "out of reach"),
     ("safety:\n  safe_mode: panic\n", "unknown safe mode"),
     ("trajectory:\n  hold: {theta: 1}\n", "unknown task coordinate"),
-    ("plant:\n  payload: 0.2\n", "payload is the spec's"),
+    ("plant:\n  payload: -0.2\n", "a mass in kg >= 0"),
     ("colour: red\n", "unknown key"),
 ]
 

@@ -19,6 +19,7 @@ A_K = np.array([0.09, 0.063, 0.115])
 POSITION_LIMITS = [[-3.1416, 3.1416], [-3.1416, 3.1416], [-3.1416, 3.1416]]
 VELOCITY_LIMITS = [20.0, 20.0, 20.0]
 TORQUE_LIMITS = [2.0, 2.0, 2.0]
+PAYLOAD_MASS = 0.1  # kg, inside A_D and the functions below
 
 
 def mass_matrix(q):
@@ -386,20 +387,117 @@ def kinematic_offset(q, v):
     return out
 
 
-def forward_dynamics(q, qd, tau):
-    """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd))."""
+def payload_mass_matrix(q):
+    """M_u(q) of 1 kg at the payload point."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    x0 = q1 + q2
+    x1 = q3 + x0
+    x2 = np.sin(x1)
+    x3 = 0.115*x2
+    x4 = x3 + (63/1000)*np.sin(x0)
+    x5 = -x4 - 9/100*np.sin(q1)
+    x6 = np.cos(x1)
+    x7 = 0.115*x6 + (63/1000)*np.cos(x0)
+    x8 = x7 + (9/100)*np.cos(q1)
+    x9 = -x4
+    x10 = x5*x9 + x7*x8
+    x11 = -x3*x5 + 0.115*x6*x8
+    x12 = -x3*x9 + 0.115*x6*x7
+    out = np.zeros(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = x5**2 + x8**2
+    out[..., 0, 1] = x10
+    out[..., 0, 2] = x11
+    out[..., 1, 0] = x10
+    out[..., 1, 1] = x7**2 + x9**2
+    out[..., 1, 2] = x12
+    out[..., 2, 0] = x11
+    out[..., 2, 1] = x12
+    out[..., 2, 2] = 0.013225*x2**2 + 0.013225*x6**2
+    return out
+
+
+def payload_coriolis(q, qd):
+    """C_u(q, qd) of 1 kg at the payload point."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    qd = np.asarray(qd, dtype=float)
+    q_dot1 = qd[..., 0]
+    q_dot2 = qd[..., 1]
+    q_dot3 = qd[..., 2]
+    x0 = q1 + q2
+    x1 = q3 + x0
+    x2 = 0.115*np.cos(x1)
+    x3 = x2 + (63/1000)*np.cos(x0)
+    x4 = x3 + (9/100)*np.cos(q1)
+    x5 = 0.115*np.sin(x1)
+    x6 = x5 + (63/1000)*np.sin(x0)
+    x7 = -x6 - 9/100*np.sin(q1)
+    x8 = -x6
+    x9 = q_dot3*x5
+    x10 = q_dot2*x8 - x9
+    x11 = q_dot1*x7 + x10
+    x12 = -x3
+    x13 = q_dot3*x2
+    x14 = q_dot2*x12 - x13
+    x15 = -q_dot1*x4 + x14
+    x16 = q_dot1*x8 + x10
+    x17 = q_dot1*x12 + x14
+    x18 = -q_dot1*x5 - q_dot2*x5 - x9
+    x19 = -q_dot1*x2 - q_dot2*x2 - x13
+    out = np.zeros(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = x11*x4 + x15*x7
+    out[..., 0, 1] = x16*x4 + x17*x7
+    out[..., 0, 2] = x18*x4 + x19*x7
+    out[..., 1, 0] = x11*x3 + x15*x8
+    out[..., 1, 1] = x16*x3 + x17*x8
+    out[..., 1, 2] = x18*x3 + x19*x8
+    out[..., 2, 0] = x11*x2 - x15*x5
+    out[..., 2, 1] = x16*x2 - x17*x5
+    out[..., 2, 2] = x18*x2 - x19*x5
+    return out
+
+
+def payload_gravity(q):
+    """G_u(q) of 1 kg at the payload point."""
+    q = np.asarray(q, dtype=float)
+    q1 = q[..., 0]
+    q2 = q[..., 1]
+    q3 = q[..., 2]
+    x0 = q1 + q2
+    x1 = 1.12815*np.cos(q3 + x0)
+    x2 = x1 + (61803/100000)*np.cos(x0)
+    out = np.zeros(q.shape[:-1] + (3,))
+    out[..., 0] = x2 + (8829/10000)*np.cos(q1)
+    out[..., 1] = x2
+    out[..., 2] = x1
+    return out
+
+
+def forward_dynamics(q, qd, tau, payload_delta=0.0):
+    """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd)), with payload_delta kg added
+    to the payload (a point mass: its terms are linear in the mass)."""
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
-    rhs = tau - np.einsum("...ij,...j->...i", coriolis(q, qd), qd) - gravity(q) - friction(qd)
-    return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+    M, C, G = mass_matrix(q), coriolis(q, qd), gravity(q)
+    if payload_delta:
+        M = M + payload_delta * payload_mass_matrix(q)
+        C = C + payload_delta * payload_coriolis(q, qd)
+        G = G + payload_delta * payload_gravity(q)
+    rhs = tau - np.einsum("...ij,...j->...i", C, qd) - G - friction(qd)
+    return np.linalg.solve(M, rhs[..., None])[..., 0]
 
 
-def derivative(x, tau):
+def derivative(x, tau, payload_delta=0.0):
     """State derivative of x = [q, qd] under the torque tau."""
     q, qd = x[..., :N], x[..., N:]
-    return np.concatenate([qd, forward_dynamics(q, qd, tau)], axis=-1)
+    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta)], axis=-1)
 
 
-def step(x, tau, ts, substeps=10):
+def step(x, tau, ts, substeps=10, payload_delta=0.0):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold): RK4 at ts/substeps.
 
     The compiled plant_step kernel integrates the same way; the two agree to rounding.
@@ -407,9 +505,9 @@ def step(x, tau, ts, substeps=10):
     x = np.asarray(x, dtype=float)
     h = ts / substeps
     for _ in range(substeps):
-        k1 = derivative(x, tau)
-        k2 = derivative(x + 0.5 * h * k1, tau)
-        k3 = derivative(x + 0.5 * h * k2, tau)
-        k4 = derivative(x + h * k3, tau)
+        k1 = derivative(x, tau, payload_delta)
+        k2 = derivative(x + 0.5 * h * k1, tau, payload_delta)
+        k3 = derivative(x + 0.5 * h * k2, tau, payload_delta)
+        k4 = derivative(x + h * k3, tau, payload_delta)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x

@@ -31,10 +31,10 @@ const casadi_int* planar3_plant_step_sparsity_in(casadi_int i);
 const casadi_int* planar3_plant_step_sparsity_out(casadi_int i);
 int planar3_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_plant_step_SZ_ARG 9
+#define planar3_plant_step_SZ_ARG 12
 #define planar3_plant_step_SZ_RES 5
 #define planar3_plant_step_SZ_IW 0
-#define planar3_plant_step_SZ_W 153
+#define planar3_plant_step_SZ_W 163
 void plant_step_casadi_version(int* major, int* minor, int* patch);
 int plant_step_casadi_int_size(void);
 int plant_step_casadi_real_size(void);

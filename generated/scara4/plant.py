@@ -19,6 +19,7 @@ A_K = np.array([0.35, 0.3, 0.05])
 POSITION_LIMITS = [[-2.618, 2.618], [-2.53, 2.53], [0.0, 0.2], [-6.28, 6.28]]
 VELOCITY_LIMITS = [6.0, 6.0, 1.0, 12.0]
 TORQUE_LIMITS = [40.0, 20.0, 100.0, 2.0]
+PAYLOAD_MASS = 0.0  # kg, inside A_D and the functions below
 
 
 def mass_matrix(q):
@@ -368,20 +369,24 @@ def kinematic_offset(q, v):
     return out
 
 
-def forward_dynamics(q, qd, tau):
-    """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd))."""
+def forward_dynamics(q, qd, tau, payload_delta=0.0):
+    """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd)), with payload_delta kg added
+    to the payload (a point mass: its terms are linear in the mass)."""
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
-    rhs = tau - np.einsum("...ij,...j->...i", coriolis(q, qd), qd) - gravity(q) - friction(qd)
-    return np.linalg.solve(mass_matrix(q), rhs[..., None])[..., 0]
+    M, C, G = mass_matrix(q), coriolis(q, qd), gravity(q)
+    if payload_delta:
+        raise ValueError("this robot's spec has no payload to change")
+    rhs = tau - np.einsum("...ij,...j->...i", C, qd) - G - friction(qd)
+    return np.linalg.solve(M, rhs[..., None])[..., 0]
 
 
-def derivative(x, tau):
+def derivative(x, tau, payload_delta=0.0):
     """State derivative of x = [q, qd] under the torque tau."""
     q, qd = x[..., :N], x[..., N:]
-    return np.concatenate([qd, forward_dynamics(q, qd, tau)], axis=-1)
+    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta)], axis=-1)
 
 
-def step(x, tau, ts, substeps=10):
+def step(x, tau, ts, substeps=10, payload_delta=0.0):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold): RK4 at ts/substeps.
 
     The compiled plant_step kernel integrates the same way; the two agree to rounding.
@@ -389,9 +394,9 @@ def step(x, tau, ts, substeps=10):
     x = np.asarray(x, dtype=float)
     h = ts / substeps
     for _ in range(substeps):
-        k1 = derivative(x, tau)
-        k2 = derivative(x + 0.5 * h * k1, tau)
-        k3 = derivative(x + 0.5 * h * k2, tau)
-        k4 = derivative(x + h * k3, tau)
+        k1 = derivative(x, tau, payload_delta)
+        k2 = derivative(x + 0.5 * h * k1, tau, payload_delta)
+        k3 = derivative(x + 0.5 * h * k2, tau, payload_delta)
+        k4 = derivative(x + h * k3, tau, payload_delta)
         x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x

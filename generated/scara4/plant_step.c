@@ -94,7 +94,7 @@ static const casadi_int casadi_s3[3] = {3, 1, 1};
 
 static const casadi_real casadi_zeros[8] = {0.};
 
-/* scara4_rk4_substep:(i0[8],i1[4],i2)->(o0[8]) */
+/* scara4_rk4_substep:(i0[8],i1[4],i2,i3)->(o0[8]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1336,118 +1336,148 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* fold_scara4_rk4_substep:(i0[8],i1[4x10],i2[1x10])->(o0[8]) */
+/* fold_scara4_rk4_substep:(i0[8],i1[4x10],i2[1x10],i3[1x10])->(o0[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real **res1=res+1, *w0=w+74, *w1=w+82, w2, *w3=w+86;
-  const casadi_real **arg1=arg+3, *wr0;
+  casadi_real **res1=res+1, *w0=w+74, *w1=w+82, w2, w3, *w4=w+86;
+  const casadi_real **arg1=arg+4, *wr0;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   /* #1: @1 = input[1][0] */
   casadi_copy(arg[1], 4, w1);
   /* #2: @2 = input[2][0] */
   w2 = arg[2] ? arg[2][0] : 0;
-  /* #3: @3 = scara4_rk4_substep(@0, @1, @2) */
+  /* #3: @3 = input[3][0] */
+  w3 = arg[3] ? arg[3][0] : 0;
+  /* #4: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
   arg1[0]=wr0;
   arg1[1]=w1;
   arg1[2]=(&w2);
-  res1[0]=w3;
+  arg1[3]=(&w3);
+  res1[0]=w4;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #4: @1 = input[1][1] */
+  /* #5: @1 = input[1][1] */
   casadi_copy(arg[1] ? arg[1]+4 : 0, 4, w1);
-  /* #5: @2 = input[2][1] */
+  /* #6: @2 = input[2][1] */
   w2 = arg[2] ? arg[2][1] : 0;
-  /* #6: @0 = scara4_rk4_substep(@3, @1, @2) */
-  arg1[0]=w3;
+  /* #7: @3 = input[3][1] */
+  w3 = arg[3] ? arg[3][1] : 0;
+  /* #8: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
+  arg1[3]=(&w3);
   res1[0]=w0;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #7: @1 = input[1][2] */
+  /* #9: @1 = input[1][2] */
   casadi_copy(arg[1] ? arg[1]+8 : 0, 4, w1);
-  /* #8: @2 = input[2][2] */
+  /* #10: @2 = input[2][2] */
   w2 = arg[2] ? arg[2][2] : 0;
-  /* #9: @3 = scara4_rk4_substep(@0, @1, @2) */
+  /* #11: @3 = input[3][2] */
+  w3 = arg[3] ? arg[3][2] : 0;
+  /* #12: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
-  res1[0]=w3;
+  arg1[3]=(&w3);
+  res1[0]=w4;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #10: @1 = input[1][3] */
+  /* #13: @1 = input[1][3] */
   casadi_copy(arg[1] ? arg[1]+12 : 0, 4, w1);
-  /* #11: @2 = input[2][3] */
+  /* #14: @2 = input[2][3] */
   w2 = arg[2] ? arg[2][3] : 0;
-  /* #12: @0 = scara4_rk4_substep(@3, @1, @2) */
-  arg1[0]=w3;
+  /* #15: @3 = input[3][3] */
+  w3 = arg[3] ? arg[3][3] : 0;
+  /* #16: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
+  arg1[3]=(&w3);
   res1[0]=w0;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @1 = input[1][4] */
+  /* #17: @1 = input[1][4] */
   casadi_copy(arg[1] ? arg[1]+16 : 0, 4, w1);
-  /* #14: @2 = input[2][4] */
+  /* #18: @2 = input[2][4] */
   w2 = arg[2] ? arg[2][4] : 0;
-  /* #15: @3 = scara4_rk4_substep(@0, @1, @2) */
+  /* #19: @3 = input[3][4] */
+  w3 = arg[3] ? arg[3][4] : 0;
+  /* #20: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
-  res1[0]=w3;
+  arg1[3]=(&w3);
+  res1[0]=w4;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #16: @1 = input[1][5] */
+  /* #21: @1 = input[1][5] */
   casadi_copy(arg[1] ? arg[1]+20 : 0, 4, w1);
-  /* #17: @2 = input[2][5] */
+  /* #22: @2 = input[2][5] */
   w2 = arg[2] ? arg[2][5] : 0;
-  /* #18: @0 = scara4_rk4_substep(@3, @1, @2) */
-  arg1[0]=w3;
+  /* #23: @3 = input[3][5] */
+  w3 = arg[3] ? arg[3][5] : 0;
+  /* #24: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
+  arg1[3]=(&w3);
   res1[0]=w0;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #19: @1 = input[1][6] */
+  /* #25: @1 = input[1][6] */
   casadi_copy(arg[1] ? arg[1]+24 : 0, 4, w1);
-  /* #20: @2 = input[2][6] */
+  /* #26: @2 = input[2][6] */
   w2 = arg[2] ? arg[2][6] : 0;
-  /* #21: @3 = scara4_rk4_substep(@0, @1, @2) */
+  /* #27: @3 = input[3][6] */
+  w3 = arg[3] ? arg[3][6] : 0;
+  /* #28: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
-  res1[0]=w3;
+  arg1[3]=(&w3);
+  res1[0]=w4;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #22: @1 = input[1][7] */
+  /* #29: @1 = input[1][7] */
   casadi_copy(arg[1] ? arg[1]+28 : 0, 4, w1);
-  /* #23: @2 = input[2][7] */
+  /* #30: @2 = input[2][7] */
   w2 = arg[2] ? arg[2][7] : 0;
-  /* #24: @0 = scara4_rk4_substep(@3, @1, @2) */
-  arg1[0]=w3;
+  /* #31: @3 = input[3][7] */
+  w3 = arg[3] ? arg[3][7] : 0;
+  /* #32: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
+  arg1[3]=(&w3);
   res1[0]=w0;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #25: @1 = input[1][8] */
+  /* #33: @1 = input[1][8] */
   casadi_copy(arg[1] ? arg[1]+32 : 0, 4, w1);
-  /* #26: @2 = input[2][8] */
+  /* #34: @2 = input[2][8] */
   w2 = arg[2] ? arg[2][8] : 0;
-  /* #27: @3 = scara4_rk4_substep(@0, @1, @2) */
+  /* #35: @3 = input[3][8] */
+  w3 = arg[3] ? arg[3][8] : 0;
+  /* #36: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
-  res1[0]=w3;
+  arg1[3]=(&w3);
+  res1[0]=w4;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #28: @1 = input[1][9] */
+  /* #37: @1 = input[1][9] */
   casadi_copy(arg[1] ? arg[1]+36 : 0, 4, w1);
-  /* #29: @2 = input[2][9] */
+  /* #38: @2 = input[2][9] */
   w2 = arg[2] ? arg[2][9] : 0;
-  /* #30: @0 = scara4_rk4_substep(@3, @1, @2) */
-  arg1[0]=w3;
+  /* #39: @3 = input[3][9] */
+  w3 = arg[3] ? arg[3][9] : 0;
+  /* #40: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
+  arg1[3]=(&w3);
   res1[0]=w0;
   if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #31: output[0][0] = @0 */
+  /* #41: output[0][0] = @0 */
   casadi_copy(w0, 8, res[0]);
   return 0;
 }
@@ -1509,7 +1539,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* scara4_plant_step:(state[8],tau[4],ts)->(state_next[8],x[3],x_dot[3]) */
+/* scara4_plant_step:(state[8],tau[4],ts,payload_delta)->(state_next[8],x[3],x_dot[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1517,8 +1547,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_int i;
-  casadi_real **res1=res+3, *w1=w+95, *w2=w+99, w3, w4, *w5=w+139, *w6=w+149, *w7=w+157, *w8=w+160;
-  const casadi_real **arg1=arg+3, *wr0;
+  casadi_real **res1=res+3, *w1=w+96, *w2=w+100, w3, w4, *w5=w+140, *w6=w+150, *w7=w+160, *w8=w+168, *w9=w+171;
+  const casadi_real **arg1=arg+4, *wr0;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
   /* #1: @1 = input[1][0] */
@@ -1537,23 +1567,30 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0;i<10;++i) {
     casadi_copy((&w3), 1, w5+ i*1);
   }
-  /* #7: @6 = fold_scara4_rk4_substep(@0, @2, @5) */
+  /* #7: @3 = input[3][0] */
+  w3 = arg[3] ? arg[3][0] : 0;
+  /* #8: @6 = repmat(@3, 10) */
+  for (i=0;i<10;++i) {
+    casadi_copy((&w3), 1, w6+ i*1);
+  }
+  /* #9: @7 = fold_scara4_rk4_substep(@0, @2, @5, @6) */
   arg1[0]=wr0;
   arg1[1]=w2;
   arg1[2]=w5;
-  res1[0]=w6;
-  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
-  /* #8: output[0][0] = @6 */
-  casadi_copy(w6, 8, res[0]);
-  /* #9: {@7, @8} = scara4_task_sensors(@6) */
-  arg1[0]=w6;
+  arg1[3]=w6;
   res1[0]=w7;
-  res1[1]=w8;
+  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
+  /* #10: output[0][0] = @7 */
+  casadi_copy(w7, 8, res[0]);
+  /* #11: {@8, @9} = scara4_task_sensors(@7) */
+  arg1[0]=w7;
+  res1[0]=w8;
+  res1[1]=w9;
   if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[1][0] = @7 */
-  casadi_copy(w7, 3, res[1]);
-  /* #11: output[2][0] = @8 */
-  casadi_copy(w8, 3, res[2]);
+  /* #12: output[1][0] = @8 */
+  casadi_copy(w8, 3, res[1]);
+  /* #13: output[2][0] = @9 */
+  casadi_copy(w9, 3, res[2]);
   return 0;
 }
 
@@ -1580,7 +1617,7 @@ CASADI_SYMBOL_EXPORT void scara4_plant_step_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_plant_step_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_step_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_step_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_plant_step_n_out(void) { return 3;}
 
@@ -1597,6 +1634,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_plant_step_name_in(casadi_int i) {
     case 0: return "state";
     case 1: return "tau";
     case 2: return "ts";
+    case 3: return "payload_delta";
     default: return 0;
   }
 }
@@ -1617,6 +1655,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_step_sparsity_in(casadi_int 
     case 0: return casadi_s0;
     case 1: return casadi_s1;
     case 2: return casadi_s2;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
@@ -1636,10 +1675,10 @@ CASADI_SYMBOL_EXPORT int scara4_plant_step_work(casadi_int *sz_arg, casadi_int* 
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 9;
+  if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 163;
+  if (sz_w) *sz_w = 174;
   return 0;
 }
 
@@ -1648,10 +1687,10 @@ CASADI_SYMBOL_EXPORT int scara4_plant_step_work_bytes(casadi_int *sz_arg, casadi
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 9*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 163*sizeof(casadi_real);
+  if (sz_w) *sz_w = 174*sizeof(casadi_real);
   return 0;
 }
 
