@@ -82,7 +82,6 @@ def step_inputs(pkg, scenario, log) -> np.ndarray:
 def host_step_time(pkg, scenario, law: str, precision: str, inputs: np.ndarray,
                    callgrind: bool) -> dict:
     ctrl = Controller(pkg, precision)
-    cfg = ctrl.Config()
     # the ctypes struct doubles as the C config: fill it through the binding, dump its bytes
     ctrl.init(scenario.configs[law])
     cfg = ctrl.state.cfg
