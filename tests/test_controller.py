@@ -341,3 +341,19 @@ def test_controller_builds_for_every_shipped_robot(tmp_path):
                    "-c", str(base / f"{stem}.c"), "-o", str(tmp_path / f"{name}_{stem}.o")]
             proc = subprocess.run(cmd, capture_output=True, text=True)
             assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("kind", ["rv", "rvs"])
+def test_redundant_arm_c_equals_oracle_and_tracks(build, kind):
+    """SCARA (n = 4, position task m = 3): the right-inverse path J^T (J J^T)^-1 of the C
+    against the oracle's, step by step, and the circle tracked to a millimetre."""
+    pkg = load_package(ROOT / "generated" / "scara4")
+    sc = load_scenario(ROOT / "scenarios" / "scara4-circle.yaml", pkg)
+    c = Controller(pkg, "double", build)
+    assert c.init(sc.configs[kind]) == 0
+    both = Lockstep(c, ReferenceController(pkg.plant, sc.configs[kind]))
+    log = run(pkg, sc, both, PlantStep(pkg, build), 3.0)
+    assert both.tau_err < 1e-9 and both.est_err < 1e-9, (both.tau_err, both.est_err)
+    assert not both.flag_mismatch
+    e = np.linalg.norm(log.x - log.x_d, axis=1)
+    assert not log.diverged and e[-500:].max() < 1e-3, e[-500:].max()
