@@ -28,7 +28,7 @@ $(OUT)/fuzz_receive: $(CORE) fuzz_receive.c firmware.h protocol.h
 	  -o $@ $(CORE) fuzz_receive.c -lm
 
 C2000_FLAGS := -v28 -ml -mt --float_support=fpu32 --tmu_support=tmu0 --fp_mode=relaxed \
-  --float_operations_allowed=32 --abi=eabi -O2 --define=CPU1 --define=_LAUNCHXL_F28379D \
+  --float_operations_allowed=32 --abi=eabi -O2 --gen_func_subsections=on --define=CPU1 --define=_LAUNCHXL_F28379D \
   --diag_warning=225 --display_error_number
 
 c2000:
