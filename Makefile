@@ -81,8 +81,10 @@ firmware: $(STAMP)
 
 # libFuzzer (ASan + UBSan) on the firmware's receive path, FUZZ_SECONDS long
 FUZZ_SECONDS ?= 300
+FUZZ_EXAMPLES ?= 20000
 fuzz: $(STAMP) toolchains
 	$(BIN)/python -m hil_runner.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
+	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q tests/test_protocol.py -k python_
 
 clean:
 	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis

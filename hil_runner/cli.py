@@ -88,17 +88,30 @@ def _guard(fn):
     return wrapper
 
 
+def _plant_option(fn):
+    return click.option("--plant", "plant_kind", type=click.Choice(["c", "python"]), default="c",
+                        show_default=True,
+                        help="Compiled RK4 plant step (fast) or plant.py (readable).")(fn)
+
+
+def _plant(pkg, sc, plant_kind: str):
+    from .clib import PlantStep
+    from .loop import PythonPlant
+
+    dm = sc.plant.payload_delta
+    return PlantStep(pkg, payload_delta=dm) if plant_kind == "c" else \
+        PythonPlant(pkg.plant, payload_delta=dm)
+
+
 @main.command()
 @common_options
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double",
               show_default=True, help="Controller build: double (host) or float (C2000's).")
-@click.option("--plant", "plant_kind", type=click.Choice(["c", "python"]), default="c",
-              show_default=True, help="Compiled RK4 plant step (fast) or plant.py (readable).")
+@_plant_option
 @_guard
 def sil(robot, controller, scenario, duration, out, force, quiet, precision, plant_kind):
     """Software in the loop: the generated controller via ctypes against the plant."""
-    from .clib import Controller, PlantStep
-    from .loop import PythonPlant
+    from .clib import Controller
     from .runs import closed_loop, finish, one_line
 
     pkg, sc, out = _setup(robot, scenario, controller, "sil", out, force)
@@ -106,9 +119,7 @@ def sil(robot, controller, scenario, duration, out, force, quiet, precision, pla
     if ctrl.init(sc.configs[controller]):
         raise RunnerError(f"the controller rejected the config of {scenario} (a gain, period "
                           "or bound is non-finite or out of range)")
-    dm = sc.plant.payload_delta
-    plant = PlantStep(pkg, payload_delta=dm) if plant_kind == "c" else \
-        PythonPlant(pkg.plant, payload_delta=dm)
+    plant = _plant(pkg, sc, plant_kind)
     duration = duration or sc.duration
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet)
@@ -147,7 +158,7 @@ def _parse_inject(text: str) -> dict[str, float]:
 
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
-               seed, timeout, pace, fw_stop=None):
+               seed, timeout, pace, fw_stop=None, plant_kind="c"):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
     from .link import FaultInjector, RemoteController
     from .runs import closed_loop, finish, one_line
@@ -159,14 +170,14 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
     try:
         info = remote.hello()
         remote.configure(sc.configs[controller])
-        log, wall = closed_loop(pkg, sc, remote, None, duration, f"{mode.upper()} {controller} "
-                                f"{sc.name}", quiet, plant_kind="c")
+        log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
+                                f"{mode.upper()} {controller} {sc.name}", quiet)
         fw_stats = remote.stats()
     finally:  # whatever happened: close the link, stop the firmware, no orphan process
         transport.close()
         if fw_stop:
             fw_log = fw_stop()
-    extra = {"plant": "c", "link": {"firmware": info, "runner_counts": dict(remote.counts),
+    extra = {"plant": plant_kind, "link": {"firmware": info, "runner_counts": dict(remote.counts),
                                     "firmware_counts": fw_stats,
                                     "injected": dict(getattr(link, "injected", {})),
                                     "requested_faults": faults, **remote.latency_summary()}}
@@ -186,12 +197,13 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
 @main.command()
 @common_options
 @_inject_option
+@_plant_option
 @click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=40,
               show_default=True, help="Firmware watchdog: periods without a valid "
               "measurement before the safe torque (0: off).")
 @_guard
 def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout,
-        watchdog_periods):
+        plant_kind, watchdog_periods):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -203,7 +215,7 @@ def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     fw = hostfw.start(pkg, sc.ts, watchdog_periods)
     try:
         _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
-                   FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop)
+                   FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop, plant_kind)
     except LinkError as exc:
         _fail(exc, 1)
 
@@ -211,12 +223,13 @@ def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
 @main.command()
 @common_options
 @_inject_option
+@_plant_option
 @click.option("--port", required=True, help="Serial device of the board, e.g. /dev/ttyACM0.")
 @click.option("--baud", type=int, default=115200, show_default=True, help="Baud rate.")
 @click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
 @_guard
-def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout, port,
-        baud, no_pace):
+def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout,
+        plant_kind, port, baud, no_pace):
     """Hardware in the loop: the board's firmware over a serial port, paced in real time.
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
@@ -228,7 +241,7 @@ def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     try:
         transport = SerialTransport(port, baud)
         _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet, transport,
-                   "hil", faults, seed, timeout, None if no_pace else sc.ts)
+                   "hil", faults, seed, timeout, None if no_pace else sc.ts, None, plant_kind)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
 

@@ -26,14 +26,8 @@ def truth(pkg: Package) -> dict:
 
 
 def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: float,
-                label: str, quiet: bool = False, measurement_hook=None,
-                plant_kind: str | None = None) -> tuple[Log, float]:
-    """Run with a progress bar on stderr; returns the log and the wall time.
-    ``plant`` None: the compiled plant step of ``pkg`` (``plant_kind`` "c")."""
-    if plant is None:
-        from .clib import PlantStep
-
-        plant = PlantStep(pkg, payload_delta=scenario.plant.payload_delta)
+                label: str, quiet: bool = False, measurement_hook=None) -> tuple[Log, float]:
+    """Run with a progress bar on stderr; returns the log and the wall time."""
     steps = int(round(duration / scenario.ts))
     t0 = time.perf_counter()
     if quiet:

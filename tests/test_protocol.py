@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import binascii
 import json
+import os
 import shutil
 import struct
 import subprocess
@@ -17,6 +18,8 @@ from hypothesis import strategies as st
 
 from hil_runner import protocol as P
 
+# make fuzz raises this for a long run; make test keeps the bounded smoke run
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "300"))
 VECTORS = json.loads((ROOT / "tests" / "protocol_vectors.json").read_text())
 FW = ROOT / "generated" / "planar3" / "firmware"
 
@@ -99,7 +102,7 @@ def test_c_rejects_what_python_rejects(c_proto):
     assert c_proto(f"parse {good.hex()}")[0].startswith("4 2 ")
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=EXAMPLES, deadline=None)
 @given(st.binary(max_size=2000))
 def test_python_decoder_never_fails_on_garbage(data):
     """Any byte soup: only FrameError, and chunks never contain the delimiter."""
@@ -112,7 +115,7 @@ def test_python_decoder_never_fails_on_garbage(data):
             pass
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=EXAMPLES, deadline=None)
 @given(st.integers(0, 255), st.integers(0, 0xFFFF), st.binary(max_size=700),
        st.binary(max_size=50))
 def test_python_round_trip_and_resync_after_garbage(type_, seq, payload, garbage):
