@@ -5,7 +5,7 @@ The model is constant (derived once from the spec); numeric state lives elsewher
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import sympy as sp
@@ -13,6 +13,7 @@ import sympy as sp
 from .base_parameters import BaseParameterSet, find_base_parameters
 from .dynamics import Dynamics, derive_dynamics, standard_parameters
 from .kinematics import Kinematics, derive_kinematics
+from .regroup import regrouped_inertias
 from .spec import RobotSpec
 
 
@@ -69,4 +70,8 @@ def build_model(spec: RobotSpec) -> RobotModel:
     kin = derive_kinematics(spec)
     dyn = derive_dynamics(spec, kin)
     base = find_base_parameters(spec, kin, dyn)
+    if dyn.plant is not None:
+        # the plant's numeric recursion in regrouped inertias: same tau, fewer operations
+        inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q)
+        dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))
     return RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)

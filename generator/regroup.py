@@ -1,0 +1,94 @@
+"""Regrouped link inertias for the plant's numeric recursion: the same tau, fewer ops.
+
+tau = Y_full(q, ...) pi depends on the standard parameters pi only through the base
+parameters a_d = B pi (base_parameters: Y_full pi = Y_d a_d for every pi whose
+known-zero entries are zero). So any pi' with B pi' = B pi, supported where pi may be
+nonzero, gives the plant's tau exactly, and a pi' with only p nonzero entries (p =
+len(a_d), 21 of 60 on the PUMA) makes the recursion cheaper: zero inertia entries fold
+away in CasADi. This is the numeric counterpart of computing inverse dynamics in base
+parameters (Khalil's regrouping, as in OpenSYMORO).
+
+Which p entries: greedy independent columns of B in a fixed order, tried for the
+natural order and a few seeded shuffles, keeping the one whose inverse dynamics has the
+fewest operations. The values come from SymPy's own arithmetic (no BLAS), so the
+emitted constants are the same on every machine.
+"""
+
+from __future__ import annotations
+
+import random
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from .casadi_bridge import operation_counts
+from .casadi_recursion import recursion_sx
+from .dynamics import standard_parameters, standard_symbols
+from .frames import exact
+from .newton_euler import spatial_inertia
+
+TRIALS = 12
+
+
+def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
+    return [np.array(spatial_inertia([sp.Float(float(x)) for x in pi[10 * j:10 * j + 10]]),
+                     dtype=float) for j in range(n)]
+
+
+def _cost(plant, inertias: list[np.ndarray], q_sym: sp.Matrix, n: int) -> int:
+    q, qd, w = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("w", n)
+    tau = recursion_sx(plant.frames, inertias, plant.gravity, q, qd, None, w, q_sym)
+    ops = operation_counts(ca.Function("tau", [q, qd, w], [tau], {"cse": True}))
+    return ops["mul"] + ops["add"]
+
+
+def _greedy(B: np.ndarray, order: list[int], rank: int) -> list[int]:
+    cols: list[int] = []
+    for c in order:
+        trial = cols + [c]
+        if np.linalg.matrix_rank(B[:, trial], tol=1e-9 * max(1.0, np.abs(B).max())) == \
+                len(trial):
+            cols = trial
+            if len(cols) == rank:
+                break
+    return cols
+
+
+def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.ndarray, ...]:
+    """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops."""
+    n = spec.n
+    syms = [s for row in standard_symbols(n) for s in row]
+    lengths = {kin.lengths[k]: exact(v) for k, v in spec.kinematic_values().items()
+               if k in spec.uncertain}
+    params = [p for p in base.parameters if p.kind != "friction"]
+    if not params:
+        return plant.inertias
+    B_exact = sp.Matrix([[sp.diff(p.formula, s).subs(lengths) for s in syms] for p in params])
+    B = np.array(B_exact, dtype=float)
+    pi = standard_parameters(spec).ravel()
+    allowed = [i for i in range(10 * n) if pi[i] != 0.0]
+    # with the lengths numeric the rank can be below p (planar3: 6 of 9): r entries do
+    rank = np.linalg.matrix_rank(B[:, allowed], tol=1e-9 * max(1.0, np.abs(B).max()))
+    a = B @ pi
+    rng = random.Random(0)
+    orders = [allowed] + [rng.sample(allowed, len(allowed)) for _ in range(TRIALS - 1)]
+    best_cols, best_cost = None, None
+    for order in orders:
+        cols = _greedy(B, order, rank)
+        trial = np.zeros(10 * n)
+        trial[cols] = np.linalg.lstsq(B[:, cols], a, rcond=None)[0]
+        cost = _cost(plant, _inertias(trial, n), q_sym, n)
+        if best_cost is None or cost < best_cost:
+            best_cols, best_cost = cols, cost
+    # the chosen system solved in SymPy's arithmetic: machine-independent constants;
+    # r independent rows of B make it square (the others follow: a is in B's range)
+    rows = _greedy(B[:, best_cols].T, list(range(len(params))), rank)
+    target = B_exact[rows, :] * sp.Matrix([sp.Float(float(x), 30) for x in pi])
+    sol = B_exact[rows, best_cols].LUsolve(target)
+    regrouped = np.zeros(10 * n)
+    regrouped[best_cols] = [float(x) for x in sol]
+    if not np.allclose(B @ regrouped, a, rtol=1e-12, atol=1e-15):
+        raise AssertionError("regrouped inertias do not reproduce the base parameters; this "
+                             "is a generator bug, please report it with the spec")
+    return tuple(_inertias(regrouped, n))
