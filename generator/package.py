@@ -132,8 +132,9 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
             stem = "controller" if prec == "double" else "controller_float"
             files[f"{stem}.c"] = c_src.encode()
             files[f"{stem}.h"] = c_hdr.encode()
-    for rel, text in firmware.render_firmware(env, spec, p, version()).items():
-        files[rel] = text.encode()
+    if precision in ("float", "both"):  # the firmware is the float build's
+        for rel, text in firmware.render_firmware(env, spec, p, version()).items():
+            files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
     step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
                                fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
