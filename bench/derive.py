@@ -13,6 +13,7 @@ import json
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,6 +25,7 @@ from generator.dynamics import derive_dynamics  # noqa: E402
 from generator.kernels import kernel_list  # noqa: E402
 from generator.kinematics import derive_kinematics  # noqa: E402
 from generator.model import RobotModel  # noqa: E402
+from generator.regroup import regrouped_inertias  # noqa: E402
 from generator.spec import load_spec, parse_spec  # noqa: E402
 
 
@@ -43,6 +45,9 @@ def measure(spec) -> dict:
     dyn = derive_dynamics(spec, kin)
     t2 = time.perf_counter()
     base = find_base_parameters(spec, kin, dyn)
+    # as build_model does: the plant recursion in regrouped inertias
+    dyn = replace(dyn, plant=replace(dyn.plant, inertias=regrouped_inertias(
+        spec, kin, base, dyn.plant, kin.q)))
     t3 = time.perf_counter()
     model = RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)
     ops = {}
