@@ -20,10 +20,17 @@ _UNARY = {
 
 
 class SympyToCasadi:
-    """Translator with a memo; one instance per function keeps sharing maximal."""
+    """Translator with a memo; one instance per function keeps sharing maximal.
 
-    def __init__(self, symbols: dict[sp.Symbol, ca.SX]):
+    ``trig`` maps a joint symbol q_i to SX nodes (cos q_i, sin q_i) given as inputs: then
+    sin and cos of any sum of joint angles and constants are built by the angle-addition
+    formulas from them, and the kernel calls no libm trig at all (the caller computes
+    each sin q_i, cos q_i once per control step and shares them across kernels)."""
+
+    def __init__(self, symbols: dict[sp.Symbol, ca.SX],
+                 trig: dict[sp.Symbol, tuple[ca.SX, ca.SX]] | None = None):
         self.memo: dict[sp.Expr, ca.SX] = dict(symbols)
+        self.trig = trig or {}
 
     def __call__(self, expr: sp.Expr) -> ca.SX:
         memo = self.memo
@@ -40,12 +47,43 @@ class SympyToCasadi:
                 continue
             if node.is_Symbol:
                 raise KeyError(f"symbol {node} is not an input of this function")
+            if self.trig and isinstance(node, (sp.sin, sp.cos)):
+                cs = self._angle(node.args[0])
+                if cs is not None:
+                    memo[node] = cs[0] if isinstance(node, sp.cos) else cs[1]
+                    continue
             if not ready:
                 stack.append((node, True))
                 stack.extend((arg, False) for arg in node.args if arg not in memo)
                 continue
             memo[node] = self._combine(node, [memo[a] for a in node.args])
         return memo[expr]
+
+    def _angle(self, arg: sp.Expr) -> tuple[ca.SX, ca.SX] | None:
+        """(cos, sin) of arg = sum of +-k q_i and a constant, by angle addition; None
+        when arg is anything else (then sin/cos are translated as calls)."""
+        terms = []
+        for t in sp.Add.make_args(arg):
+            coeff, rest = t.as_coeff_Mul()
+            if rest in self.trig and coeff.is_Integer and coeff != 0:
+                terms.append((str(rest), int(coeff), rest))
+            elif t.is_Number or t.is_NumberSymbol or (t.is_Mul and t.is_number):
+                terms.append(("", 0, t))
+            else:
+                return None
+        c, s = ca.SX(1.0), ca.SX(0.0)
+        for _, k, t in sorted(terms, key=lambda x: (x[0], x[1])):
+            if k == 0:
+                tc, ts = ca.SX(float(sp.cos(t))), ca.SX(float(sp.sin(t)))
+            else:
+                tc, ts = self.trig[t]
+                for _ in range(abs(k) - 1):  # cos/sin of k q from q
+                    tc, ts = tc * self.trig[t][0] - ts * self.trig[t][1], \
+                        ts * self.trig[t][0] + tc * self.trig[t][1]
+                if k < 0:
+                    ts = -ts
+            c, s = c * tc - s * ts, s * tc + c * ts
+        return c, s
 
     @staticmethod
     def _combine(node: sp.Expr, args: list) -> ca.SX:
@@ -94,11 +132,17 @@ def to_casadi_function(name: str, inputs: Sequence[tuple[str, sp.Matrix]],
         for i, s in enumerate(symbols):
             mapping[s] = sx[i]
         sx_inputs.append(sx)
+    names = [n for n, _ in inputs]
+    trig = None
+    if "q" in names and "cs" in names:  # cs = [cos q; sin q], see SympyToCasadi
+        q_syms, cs = inputs[names.index("q")][1], sx_inputs[names.index("cs")]
+        n = q_syms.shape[0]
+        trig = {q_syms[i]: (cs[i], cs[n + i]) for i in range(n)}
     if build is not None:
-        sx_outputs = [ca.densify(o) for o in build(sx_inputs)]
+        sx_outputs = [ca.densify(o) for o in build(sx_inputs, trig)]
         return ca.Function(name, sx_inputs, sx_outputs, [n for n, _ in inputs],
                            [n for n, _ in outputs], {"cse": True})
-    tr = SympyToCasadi(mapping)
+    tr = SympyToCasadi(mapping, trig)
     sx_outputs = []
     for _, mat in outputs:
         rows, cols = mat.shape

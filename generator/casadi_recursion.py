@@ -50,10 +50,11 @@ def _plucker(T: ca.SX) -> ca.SX:
 
 def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
                  gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
-                 q_symbols: sp.Matrix) -> ca.SX:
-    """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot)."""
+                 q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
+    """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot).
+    ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi)."""
     n = len(frames)
-    tr = SympyToCasadi({q_symbols[i]: q[i] for i in range(n)})
+    tr = SympyToCasadi({q_symbols[i]: q[i] for i in range(n)}, trig)
     v_prev = u_prev = ca.SX.zeros(6, 1)
     a_prev = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
     Xs, Ss, forces = [], [], []

@@ -26,9 +26,9 @@ class Kernel:
     doc: str
     inputs: tuple[tuple[str, sp.Matrix], ...]
     outputs: tuple[tuple[str, sp.Matrix], ...]  # SymPy: the truth tests evaluate
-    # optional: build the CasADi outputs directly from the SX inputs instead of
-    # translating ``outputs`` (same values, a cheaper algorithm)
-    build: Callable[[list[ca.SX]], list[ca.SX]] | None = None
+    # optional: build the CasADi outputs directly from the SX inputs (and the trig map
+    # of the cs input) instead of translating ``outputs`` (same values, cheaper)
+    build: Callable[[list[ca.SX], dict | None], list[ca.SX]] | None = None
 
 
 def kernel_list(model: RobotModel) -> list[Kernel]:
@@ -42,7 +42,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
     q_ddot = dyn.q_ddot
     tau_id = Y_d.subs({**dict(zip(q_dot_r, q_dot, strict=True)),
                        **dict(zip(q_ddot_r, q_ddot, strict=True))})
-    return [
+    kernels = [
         Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
                (("x", kin.x),)),
         Kernel("jacobian", "task Jacobian J(q; a_k)", (("q", q), ("a_k", a_k)),
@@ -84,6 +84,19 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("q", q), ("q_dot", q_dot)),
                (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
     ]
+    # every kernel of q also takes cs = [cos q; sin q]: computed once per control step by
+    # the caller, so no kernel calls libm trig (and the C28x's TMU does it once)
+    cs = sp.Matrix(sp.symbols(f"cos_q1:{kin.q.shape[0] + 1}", real=True)
+                   + sp.symbols(f"sin_q1:{kin.q.shape[0] + 1}", real=True))
+    out = []
+    for k in kernels:
+        names = [n for n, _ in k.inputs]
+        if "q" in names:
+            i = names.index("q") + 1
+            k = Kernel(k.name, k.doc, k.inputs[:i] + (("cs", cs),) + k.inputs[i:], k.outputs,
+                       k.build)
+        out.append(k)
+    return out
 
 
 def _recursive(model: RobotModel, slotine_li: bool):
@@ -91,12 +104,13 @@ def _recursive(model: RobotModel, slotine_li: bool):
     plant, dyn, q_sym = model.dyn.plant, model.dyn, model.q
     friction = to_casadi_function("friction", (("q_dot", model.q_dot),), (("F", dyn.F),))
 
-    def build(args: list[ca.SX]) -> list[ca.SX]:
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
         if slotine_li:
-            q, q_dot, v, w = args
+            q, _cs, q_dot, v, w = args
         else:
-            (q, q_dot, w), v = args, None
-        tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym)
+            (q, _cs, q_dot, w), v = args, None
+        tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym,
+                           trig)
         return [tau + friction(q_dot)]
     return build if plant is not None else None
 
@@ -110,18 +124,19 @@ def _recursive_term(model: RobotModel, term: str):
         return None
     no_g = np.zeros(3)
 
-    def build(args: list[ca.SX]) -> list[ca.SX]:
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
         q, zero = args[0], ca.SX.zeros(n, 1)
         if term == "M":
             w = ca.SX.sym("w", n)
-            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, zero, None, w, q_sym)
+            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, zero, None, w, q_sym, trig)
             return [ca.jacobian(tau, w)]
         if term == "C":
             v = ca.SX.sym("v", n)
-            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, args[1], v, zero, q_sym)
+            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, args[2], v, zero, q_sym,
+                               trig)
             return [ca.jacobian(tau, v)]
         return [recursion_sx(plant.frames, plant.inertias, plant.gravity, q, zero, None, zero,
-                             q_sym)]
+                             q_sym, trig)]
     return build
 
 

@@ -68,7 +68,8 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
     for pname, kname, idx, doc in PLANT_FUNCTIONS:
         k = kernels[kname]
         out = k.outputs[idx][1]
-        inputs = [(_PLANT_ARG.get(n, n), s) for n, s in k.inputs]
+        # plant.py takes q alone and does its own trig: no cs argument
+        inputs = [(_PLANT_ARG.get(n, n), s) for n, s in k.inputs if n != "cs"]
         # a_k last in every kernel signature, so it can default to the plant's truth
         funcs.append(print_function(pname, doc, inputs, out, defaults={"a_k": "A_K"},
                                     vector=out.shape[1] == 1 and kname != "regressor_d"

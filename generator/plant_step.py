@@ -56,8 +56,9 @@ def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fun
     substep = ca.Function(f"{name}_rk4_substep", [x, tau, h, dm],
                           [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], {"cse": True})
     z = ca.SX.sym("z", 2 * n)
+    cs = ca.vertcat(ca.cos(z[:n]), ca.sin(z[:n]))  # the kernels' cs input
     sensors = ca.Function(f"{name}_task_sensors", [z],
-                          [fk_true(z[:n]), ca.mtimes(jacobian(z[:n], a_k_true), z[n:])],
+                          [fk_true(z[:n], cs), ca.mtimes(jacobian(z[:n], cs, a_k_true), z[n:])],
                           {"cse": True})
     X, T, TS, DM = ca.MX.sym("state", 2 * n), ca.MX.sym("tau", n), ca.MX.sym("ts"), \
         ca.MX.sym("payload_delta")

@@ -42,6 +42,8 @@ def sample_inputs(kernel, rng: np.random.Generator, singular: bool = False,
             if singular:
                 q = np.round(q / np.pi) * np.pi + rng.uniform(-1e-9, 1e-9, n)
             vals.append(q)
+        elif name == "cs":  # follows q: [cos q; sin q]
+            vals.append(np.concatenate([np.cos(vals[0]), np.sin(vals[0])]))
         elif name == "a_k":
             vals.append(np.abs(rng.uniform(0.05, 0.5, n)))
         elif name == "a_d":
@@ -51,7 +53,18 @@ def sample_inputs(kernel, rng: np.random.Generator, singular: bool = False,
     return vals
 
 
+def with_cs(fn, args) -> list:
+    """Insert cs = [cos q; sin q] after q when the kernel takes it and it was left out."""
+    names = [fn.name_in(i) for i in range(fn.n_in())]
+    if "cs" in names and len(args) == len(names) - 1:
+        q = np.asarray(args[names.index("q")], float).ravel()
+        args = list(args)
+        args.insert(names.index("cs"), np.concatenate([np.cos(q), np.sin(q)]))
+    return list(args)
+
+
 def evaluate(fn, *args) -> list[np.ndarray]:
+    args = with_cs(fn, args)
     out = fn(*[np.asarray(a, float).reshape(-1, 1) for a in args])
     out = out if isinstance(out, tuple) else (out,)
     return [np.array(o) for o in out]
@@ -143,7 +156,7 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
                 if worst_p is not None:
                     named = {n: a for (n, _), a in zip(k.inputs, args, strict=True)}
                     for pname, idx in by_kernel[k.name]:
-                        pargs = [named[n] for n, _ in k.inputs]
+                        pargs = [named[n] for n, _ in k.inputs if n != "cs"]
                         val = np.asarray(getattr(plant, pname)(*pargs))
                         r = ref[idx].reshape(val.shape) if val.size == ref[idx].size else ref[idx]
                         worst_p = max(worst_p, float(np.max(np.abs(val - r), initial=0)) /

@@ -27,10 +27,11 @@ def kernels_of(name: str):
 
 
 def call(fn, *args) -> list[np.ndarray]:
-    """Evaluate a casadi.Function on numpy vectors; dense numpy outputs."""
-    out = fn(*[np.asarray(a, float).reshape(-1, 1) for a in args])
-    out = out if isinstance(out, tuple) else (out,)
-    return [np.array(o) for o in out]
+    """Evaluate a casadi.Function on numpy vectors; dense numpy outputs. A kernel's cs
+    input (cos q, sin q) is filled in from q when left out."""
+    from generator.verify import evaluate
+
+    return evaluate(fn, *args)
 
 
 def slotine_li_rhs(k: dict, q, q_dot, v, w) -> np.ndarray:

@@ -45,9 +45,8 @@ def test_every_kernel_compiled_equals_casadi(compiled, seed, singular):
     rng = np.random.default_rng(seed)
     for k in kernel_list_of(name):
         scales = _scales(name, k.name)
-        args = sample_inputs(k, rng)
-        if singular:  # near-singular poses: q at 0 and pi (J loses rank on planar arms)
-            args[0] = np.round(args[0] / np.pi) * np.pi + rng.uniform(-1e-9, 1e-9, len(args[0]))
+        # singular: near-singular poses, q at 0 and pi (J loses rank on planar arms)
+        args = sample_inputs(k, rng, singular=singular)
         ref = call(kernels_of(name)[k.name], *args)
         got = cdbl(k.name, *args)
         gotf = cflt(k.name, *args)

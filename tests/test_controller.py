@@ -12,7 +12,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, call
 
 from hil_runner.clib import Controller, PlantStep
 from hil_runner.loop import PythonPlant, run
@@ -115,11 +115,11 @@ def test_payload_option_agrees_between_plant_paths_and_with_a_spec_without_paylo
         q, qd = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3)
         dm = -p.PAYLOAD_MASS
         np.testing.assert_allclose(p.mass_matrix(q) + dm * p.payload_mass_matrix(q),
-                                   np.array(k["mass"](q)), atol=1e-14)
+                                   call(k["mass"], q)[0], atol=1e-14)
         np.testing.assert_allclose(p.coriolis(q, qd) + dm * p.payload_coriolis(q, qd),
-                                   np.array(k["coriolis"](q, qd)), atol=1e-13)
+                                   call(k["coriolis"], q, qd)[0], atol=1e-13)
         np.testing.assert_allclose(p.gravity(q) + dm * p.payload_gravity(q),
-                                   np.array(k["gravity"](q)).ravel(), atol=1e-13)
+                                   call(k["gravity"], q)[0].ravel(), atol=1e-13)
 
 
 def test_rv_adapts_to_a_heavier_payload(pkg, scenario, build):

@@ -5,6 +5,8 @@
  * integer converted to planar3_real, so a float build holds no double arithmetic;
  * no assumption on CHAR_BIT (the C28x has 16-bit chars).
  */
+#include <math.h>
+
 #include "controller.h"
 
 #define N  PLANAR3_N
@@ -113,9 +115,19 @@ static int invert(real* A_inv, const real* A, real* lu, int k) {
 
 /* ---- generated kernels, called with the workspace kept in the controller state ---- */
 
+/* cs = [cos q; sin q], once per step: every kernel reads it instead of calling trig */
+static void trig(real* cs, const real* q) {
+  int i;
+  for (i = 0; i < N; ++i) {
+    cs[i] = cos(q[i]);
+    cs[N + i] = sin(q[i]);
+  }
+}
+
 static void k_jacobian(planar3_ctrl_t* c, const real* q, const real* a_k, real* J) {
   c->arg[0] = q;
-  c->arg[1] = a_k;
+  c->arg[1] = c->cs;
+  c->arg[2] = a_k;
   c->res[0] = J;
   (void)planar3_jacobian(c->arg, c->res, c->iw, c->w, 0);
 }
@@ -123,8 +135,9 @@ static void k_jacobian(planar3_ctrl_t* c, const real* q, const real* a_k, real* 
 static void k_jacobian_dot(planar3_ctrl_t* c, const real* q, const real* q_dot,
                            const real* a_k, real* J_dot) {
   c->arg[0] = q;
-  c->arg[1] = q_dot;
-  c->arg[2] = a_k;
+  c->arg[1] = c->cs;
+  c->arg[2] = q_dot;
+  c->arg[3] = a_k;
   c->res[0] = J_dot;
   (void)planar3_jacobian_dot(c->arg, c->res, c->iw, c->w, 0);
 }
@@ -132,16 +145,18 @@ static void k_jacobian_dot(planar3_ctrl_t* c, const real* q, const real* q_dot,
 static void k_jacobian_dot_v(planar3_ctrl_t* c, const real* q, const real* q_dot,
                              const real* a_k, const real* v, real* out) {
   c->arg[0] = q;
-  c->arg[1] = q_dot;
-  c->arg[2] = a_k;
-  c->arg[3] = v;
+  c->arg[1] = c->cs;
+  c->arg[2] = q_dot;
+  c->arg[3] = a_k;
+  c->arg[4] = v;
   c->res[0] = out;
   (void)planar3_jacobian_dot_v(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static void k_regressor_k(planar3_ctrl_t* c, const real* q, const real* v) {
   c->arg[0] = q;
-  c->arg[1] = v;
+  c->arg[1] = c->cs;
+  c->arg[2] = v;
   c->res[0] = c->Y_k;
   c->res[1] = c->y_0;
   (void)planar3_regressor_k(c->arg, c->res, c->iw, c->w, 0);
@@ -150,9 +165,10 @@ static void k_regressor_k(planar3_ctrl_t* c, const real* q, const real* v) {
 static void k_regressor_d(planar3_ctrl_t* c, const real* q, const real* q_dot,
                           const real* q_dot_r, const real* q_ddot_r) {
   c->arg[0] = q;
-  c->arg[1] = q_dot;
-  c->arg[2] = q_dot_r;
-  c->arg[3] = q_ddot_r;
+  c->arg[1] = c->cs;
+  c->arg[2] = q_dot;
+  c->arg[3] = q_dot_r;
+  c->arg[4] = q_ddot_r;
   c->res[0] = c->Y;
   (void)planar3_regressor_d(c->arg, c->res, c->iw, c->w, 0);
 }
@@ -229,6 +245,7 @@ static uint16_t saturate(planar3_ctrl_t* c, real* tau) {
 static void safe_torque(planar3_ctrl_t* c, const real* q, real* tau) {
   int i;
   if (c->cfg.safe_mode == PLANAR3_SAFE_GRAVITY && all_finite(q, N)) {
+    trig(c->cs, q);
     k_regressor_d(c, q, c->zero_n, c->zero_n, c->zero_n);
     mat_vec(tau, c->Y, N, NA, c->a_d_good);
     if (all_finite(tau, N)) {
@@ -394,6 +411,7 @@ uint16_t planar3_ctrl_step(planar3_ctrl_t* c, real t, const real* q, const real*
     c->dx[i] = x[i] - x_d[i];
     c->dx_dot[i] = x_dot[i] - x_dot_d[i];
   }
+  trig(c->cs, q);
   k_jacobian(c, q, c->a_k_hat, c->J);
   flags |= jhat_inverse(c);
 

@@ -91,10 +91,11 @@ typedef struct {
   planar3_real v[3], u[3];
   planar3_real a_d_dot[9], a_k_dot[3], zk[3], zd[9];
   planar3_real zero_n[3], zero_k[3];
-  const planar3_real* arg[4];
+  planar3_real cs[6];   /* [cos q; sin q] of this step */
+  const planar3_real* arg[5];
   planar3_real* res[2];
   casadi_int iw[1];
-  planar3_real w[18];
+  planar3_real w[20];
 } planar3_ctrl_t;
 
 /* Check cfg and start from its initial estimates. Returns 0, or PLANAR3_FAULT_CONFIG

@@ -31,10 +31,10 @@ const casadi_int* planar3_fk_sparsity_in(casadi_int i);
 const casadi_int* planar3_fk_sparsity_out(casadi_int i);
 int planar3_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_fk_SZ_ARG 2
+#define planar3_fk_SZ_ARG 3
 #define planar3_fk_SZ_RES 1
 #define planar3_fk_SZ_IW 0
-#define planar3_fk_SZ_W 8
+#define planar3_fk_SZ_W 11
 int planar3_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_checkout(void);
 void planar3_jacobian_release(int mem);
@@ -49,10 +49,10 @@ const casadi_int* planar3_jacobian_sparsity_in(casadi_int i);
 const casadi_int* planar3_jacobian_sparsity_out(casadi_int i);
 int planar3_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_jacobian_SZ_ARG 2
+#define planar3_jacobian_SZ_ARG 3
 #define planar3_jacobian_SZ_RES 1
 #define planar3_jacobian_SZ_IW 0
-#define planar3_jacobian_SZ_W 9
+#define planar3_jacobian_SZ_W 12
 int planar3_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_dot_checkout(void);
 void planar3_jacobian_dot_release(int mem);
@@ -67,10 +67,10 @@ const casadi_int* planar3_jacobian_dot_sparsity_in(casadi_int i);
 const casadi_int* planar3_jacobian_dot_sparsity_out(casadi_int i);
 int planar3_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_jacobian_dot_SZ_ARG 3
+#define planar3_jacobian_dot_SZ_ARG 4
 #define planar3_jacobian_dot_SZ_RES 1
 #define planar3_jacobian_dot_SZ_IW 0
-#define planar3_jacobian_dot_SZ_W 14
+#define planar3_jacobian_dot_SZ_W 16
 int planar3_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_dot_v_checkout(void);
 void planar3_jacobian_dot_v_release(int mem);
@@ -85,10 +85,10 @@ const casadi_int* planar3_jacobian_dot_v_sparsity_in(casadi_int i);
 const casadi_int* planar3_jacobian_dot_v_sparsity_out(casadi_int i);
 int planar3_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_jacobian_dot_v_SZ_ARG 4
+#define planar3_jacobian_dot_v_SZ_ARG 5
 #define planar3_jacobian_dot_v_SZ_RES 1
 #define planar3_jacobian_dot_v_SZ_IW 0
-#define planar3_jacobian_dot_v_SZ_W 18
+#define planar3_jacobian_dot_v_SZ_W 20
 int planar3_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_regressor_k_checkout(void);
 void planar3_regressor_k_release(int mem);
@@ -103,10 +103,10 @@ const casadi_int* planar3_regressor_k_sparsity_in(casadi_int i);
 const casadi_int* planar3_regressor_k_sparsity_out(casadi_int i);
 int planar3_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_regressor_k_SZ_ARG 2
+#define planar3_regressor_k_SZ_ARG 3
 #define planar3_regressor_k_SZ_RES 2
 #define planar3_regressor_k_SZ_IW 0
-#define planar3_regressor_k_SZ_W 7
+#define planar3_regressor_k_SZ_W 10
 int planar3_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_mass_checkout(void);
 void planar3_mass_release(int mem);
@@ -121,7 +121,7 @@ const casadi_int* planar3_mass_sparsity_in(casadi_int i);
 const casadi_int* planar3_mass_sparsity_out(casadi_int i);
 int planar3_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_mass_SZ_ARG 1
+#define planar3_mass_SZ_ARG 2
 #define planar3_mass_SZ_RES 1
 #define planar3_mass_SZ_IW 0
 #define planar3_mass_SZ_W 12
@@ -139,7 +139,7 @@ const casadi_int* planar3_coriolis_sparsity_in(casadi_int i);
 const casadi_int* planar3_coriolis_sparsity_out(casadi_int i);
 int planar3_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_coriolis_SZ_ARG 2
+#define planar3_coriolis_SZ_ARG 3
 #define planar3_coriolis_SZ_RES 1
 #define planar3_coriolis_SZ_IW 0
 #define planar3_coriolis_SZ_W 23
@@ -157,10 +157,10 @@ const casadi_int* planar3_gravity_sparsity_in(casadi_int i);
 const casadi_int* planar3_gravity_sparsity_out(casadi_int i);
 int planar3_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_gravity_SZ_ARG 1
+#define planar3_gravity_SZ_ARG 2
 #define planar3_gravity_SZ_RES 1
 #define planar3_gravity_SZ_IW 0
-#define planar3_gravity_SZ_W 10
+#define planar3_gravity_SZ_W 9
 int planar3_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_friction_checkout(void);
 void planar3_friction_release(int mem);
@@ -193,7 +193,7 @@ const casadi_int* planar3_regressor_d_sparsity_in(casadi_int i);
 const casadi_int* planar3_regressor_d_sparsity_out(casadi_int i);
 int planar3_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_regressor_d_SZ_ARG 4
+#define planar3_regressor_d_SZ_ARG 5
 #define planar3_regressor_d_SZ_RES 1
 #define planar3_regressor_d_SZ_IW 0
 #define planar3_regressor_d_SZ_W 18
@@ -211,7 +211,7 @@ const casadi_int* planar3_regressor_id_sparsity_in(casadi_int i);
 const casadi_int* planar3_regressor_id_sparsity_out(casadi_int i);
 int planar3_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_regressor_id_SZ_ARG 3
+#define planar3_regressor_id_SZ_ARG 4
 #define planar3_regressor_id_SZ_RES 1
 #define planar3_regressor_id_SZ_IW 0
 #define planar3_regressor_id_SZ_W 18
@@ -229,7 +229,7 @@ const casadi_int* planar3_regressor_d_a_sparsity_in(casadi_int i);
 const casadi_int* planar3_regressor_d_a_sparsity_out(casadi_int i);
 int planar3_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_regressor_d_a_SZ_ARG 5
+#define planar3_regressor_d_a_SZ_ARG 6
 #define planar3_regressor_d_a_SZ_RES 1
 #define planar3_regressor_d_a_SZ_IW 0
 #define planar3_regressor_d_a_SZ_W 28
@@ -247,7 +247,7 @@ const casadi_int* planar3_inverse_dynamics_sparsity_in(casadi_int i);
 const casadi_int* planar3_inverse_dynamics_sparsity_out(casadi_int i);
 int planar3_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_inverse_dynamics_SZ_ARG 4
+#define planar3_inverse_dynamics_SZ_ARG 5
 #define planar3_inverse_dynamics_SZ_RES 1
 #define planar3_inverse_dynamics_SZ_IW 0
 #define planar3_inverse_dynamics_SZ_W 30
@@ -265,7 +265,7 @@ const casadi_int* planar3_inverse_dynamics_std_sparsity_in(casadi_int i);
 const casadi_int* planar3_inverse_dynamics_std_sparsity_out(casadi_int i);
 int planar3_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_inverse_dynamics_std_SZ_ARG 3
+#define planar3_inverse_dynamics_std_SZ_ARG 4
 #define planar3_inverse_dynamics_std_SZ_RES 1
 #define planar3_inverse_dynamics_std_SZ_IW 0
 #define planar3_inverse_dynamics_std_SZ_W 25
@@ -283,10 +283,10 @@ const casadi_int* planar3_fk_true_sparsity_in(casadi_int i);
 const casadi_int* planar3_fk_true_sparsity_out(casadi_int i);
 int planar3_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_fk_true_SZ_ARG 1
+#define planar3_fk_true_SZ_ARG 2
 #define planar3_fk_true_SZ_RES 1
 #define planar3_fk_true_SZ_IW 0
-#define planar3_fk_true_SZ_W 8
+#define planar3_fk_true_SZ_W 11
 int planar3_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_energy_checkout(void);
 void planar3_energy_release(int mem);
@@ -301,10 +301,10 @@ const casadi_int* planar3_energy_sparsity_in(casadi_int i);
 const casadi_int* planar3_energy_sparsity_out(casadi_int i);
 int planar3_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int planar3_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define planar3_energy_SZ_ARG 2
+#define planar3_energy_SZ_ARG 3
 #define planar3_energy_SZ_RES 2
 #define planar3_energy_SZ_IW 0
-#define planar3_energy_SZ_W 24
+#define planar3_energy_SZ_W 22
 void kernels_casadi_version(int* major, int* minor, int* patch);
 int kernels_casadi_int_size(void);
 int kernels_casadi_real_size(void);

@@ -50,6 +50,7 @@ extern "C" {
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
+#define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -82,45 +83,58 @@ CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(cas
 CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 3, 1};
-static const casadi_int casadi_s2[3] = {3, 9, 1};
-static const casadi_int casadi_s3[3] = {9, 1, 1};
-static const casadi_int casadi_s4[3] = {1, 1, 1};
+static const casadi_int casadi_s1[3] = {6, 1, 1};
+static const casadi_int casadi_s2[3] = {3, 3, 1};
+static const casadi_int casadi_s3[3] = {3, 9, 1};
+static const casadi_int casadi_s4[3] = {9, 1, 1};
+static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* planar3_fk:(q[3],a_k[3])->(x[3]) */
+/* planar3_fk:(q[3],cs[6],a_k[3])->(x[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=cosf(w[1]);
-  w[2]=(w[0]*w[2]);
-  w[3]=arg[1]? arg[1][1] : 0;
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[4]=(w[1]+w[4]);
-  w[5]=cosf(w[4]);
-  w[5]=(w[3]*w[5]);
-  w[2]=(w[2]+w[5]);
-  w[5]=arg[1]? arg[1][2] : 0;
-  w[6]=arg[0]? arg[0][2] : 0;
-  w[6]=(w[4]+w[6]);
-  w[7]=cosf(w[6]);
-  w[7]=(w[5]*w[7]);
-  w[2]=(w[2]+w[7]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][0] : 0;
+  w[2]=(w[0]*w[1]);
+  w[3]=arg[2]? arg[2][1] : 0;
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[1]*w[4]);
+  w[6]=arg[1]? arg[1][3] : 0;
+  w[7]=arg[1]? arg[1][4] : 0;
+  w[8]=(w[6]*w[7]);
+  w[5]=(w[5]-w[8]);
+  w[8]=(w[3]*w[5]);
+  w[2]=(w[2]+w[8]);
+  w[8]=arg[2]? arg[2][2] : 0;
+  w[9]=arg[1]? arg[1][2] : 0;
+  w[10]=(w[5]*w[9]);
+  w[4]=(w[6]*w[4]);
+  w[1]=(w[1]*w[7]);
+  w[4]=(w[4]+w[1]);
+  w[1]=arg[1]? arg[1][5] : 0;
+  w[7]=(w[4]*w[1]);
+  w[10]=(w[10]-w[7]);
+  w[10]=(w[8]*w[10]);
+  w[2]=(w[2]+w[10]);
   if (res[0]!=0) res[0][0]=w[2];
-  w[1]=sinf(w[1]);
-  w[0]=(w[0]*w[1]);
-  w[4]=sinf(w[4]);
+  w[0]=(w[0]*w[6]);
   w[3]=(w[3]*w[4]);
   w[0]=(w[0]+w[3]);
-  w[3]=sinf(w[6]);
-  w[5]=(w[5]*w[3]);
-  w[0]=(w[0]+w[5]);
+  w[4]=(w[4]*w[9]);
+  w[5]=(w[5]*w[1]);
+  w[4]=(w[4]+w[5]);
+  w[8]=(w[8]*w[4]);
+  w[0]=(w[0]+w[8]);
   if (res[0]!=0) res[0][1]=w[0];
-  if (res[0]!=0) res[0][2]=w[6];
+  w[0]=arg[0]? arg[0][0] : 0;
+  w[8]=arg[0]? arg[0][1] : 0;
+  w[0]=(w[0]+w[8]);
+  w[8]=arg[0]? arg[0][2] : 0;
+  w[0]=(w[0]+w[8]);
+  if (res[0]!=0) res[0][2]=w[0];
   return 0;
 }
 
@@ -147,7 +161,7 @@ CASADI_SYMBOL_EXPORT void planar3_fk_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_fk_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_fk_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_fk_n_out(void) { return 1;}
 
@@ -162,7 +176,8 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "a_k";
+    case 1: return "cs";
+    case 2: return "a_k";
     default: return 0;
   }
 }
@@ -179,7 +194,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -197,10 +213,10 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work(casadi_int *sz_arg, casadi_int* sz_res,
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8;
+  if (sz_w) *sz_w = 11;
   return 0;
 }
 
@@ -209,58 +225,65 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* s
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8*sizeof(casadi_real);
+  if (sz_w) *sz_w = 11*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_jacobian:(q[3],a_k[3])->(J[3x3]) */
+/* planar3_jacobian:(q[3],cs[6],a_k[3])->(J[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=sinf(w[1]);
-  w[2]=(w[0]*w[2]);
-  w[3]=arg[1]? arg[1][1] : 0;
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[4]=(w[1]+w[4]);
-  w[5]=sinf(w[4]);
-  w[5]=(w[3]*w[5]);
-  w[2]=(w[2]+w[5]);
-  w[6]=arg[1]? arg[1][2] : 0;
-  w[7]=arg[0]? arg[0][2] : 0;
-  w[7]=(w[4]+w[7]);
-  w[8]=sinf(w[7]);
-  w[8]=(w[6]*w[8]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][3] : 0;
+  w[2]=(w[0]*w[1]);
+  w[3]=arg[2]? arg[2][1] : 0;
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[1]*w[4]);
+  w[6]=arg[1]? arg[1][0] : 0;
+  w[7]=arg[1]? arg[1][4] : 0;
+  w[8]=(w[6]*w[7]);
+  w[5]=(w[5]+w[8]);
+  w[8]=(w[3]*w[5]);
   w[2]=(w[2]+w[8]);
+  w[9]=arg[2]? arg[2][2] : 0;
+  w[10]=arg[1]? arg[1][2] : 0;
+  w[11]=(w[5]*w[10]);
+  w[4]=(w[6]*w[4]);
+  w[1]=(w[1]*w[7]);
+  w[4]=(w[4]-w[1]);
+  w[1]=arg[1]? arg[1][5] : 0;
+  w[7]=(w[4]*w[1]);
+  w[11]=(w[11]+w[7]);
+  w[11]=(w[9]*w[11]);
+  w[2]=(w[2]+w[11]);
   w[2]=(-w[2]);
   if (res[0]!=0) res[0][0]=w[2];
-  w[1]=cosf(w[1]);
-  w[0]=(w[0]*w[1]);
-  w[4]=cosf(w[4]);
+  w[0]=(w[0]*w[6]);
   w[3]=(w[3]*w[4]);
   w[0]=(w[0]+w[3]);
-  w[7]=cosf(w[7]);
-  w[6]=(w[6]*w[7]);
-  w[0]=(w[0]+w[6]);
+  w[4]=(w[4]*w[10]);
+  w[5]=(w[5]*w[1]);
+  w[4]=(w[4]-w[5]);
+  w[9]=(w[9]*w[4]);
+  w[0]=(w[0]+w[9]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=1.f;
   if (res[0]!=0) res[0][2]=w[0];
-  w[5]=(w[5]+w[8]);
-  w[5]=(-w[5]);
-  if (res[0]!=0) res[0][3]=w[5];
-  w[3]=(w[3]+w[6]);
+  w[8]=(w[8]+w[11]);
+  w[8]=(-w[8]);
+  if (res[0]!=0) res[0][3]=w[8];
+  w[3]=(w[3]+w[9]);
   if (res[0]!=0) res[0][4]=w[3];
   if (res[0]!=0) res[0][5]=w[0];
-  w[8]=(-w[8]);
-  if (res[0]!=0) res[0][6]=w[8];
-  if (res[0]!=0) res[0][7]=w[6];
+  w[11]=(-w[11]);
+  if (res[0]!=0) res[0][6]=w[11];
+  if (res[0]!=0) res[0][7]=w[9];
   if (res[0]!=0) res[0][8]=w[0];
   return 0;
 }
@@ -288,7 +311,7 @@ CASADI_SYMBOL_EXPORT void planar3_jacobian_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_n_out(void) { return 1;}
 
@@ -303,7 +326,8 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "a_k";
+    case 1: return "cs";
+    case 2: return "a_k";
     default: return 0;
   }
 }
@@ -320,7 +344,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_in(casadi_int i
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -328,7 +353,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -338,10 +363,10 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_work(casadi_int *sz_arg, casadi_int* s
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 9;
+  if (sz_w) *sz_w = 12;
   return 0;
 }
 
@@ -350,89 +375,96 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_work_bytes(casadi_int *sz_arg, casadi_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 9*sizeof(casadi_real);
+  if (sz_w) *sz_w = 12*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_jacobian_dot:(q[3],q_dot[3],a_k[3])->(J_dot[3x3]) */
+/* planar3_jacobian_dot:(q[3],cs[6],q_dot[3],a_k[3])->(J_dot[3x3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[2]? arg[2][0] : 0;
-  w[2]=arg[0]? arg[0][0] : 0;
-  w[3]=cosf(w[2]);
-  w[3]=(w[1]*w[3]);
-  w[4]=arg[2]? arg[2][1] : 0;
-  w[5]=arg[0]? arg[0][1] : 0;
-  w[5]=(w[2]+w[5]);
-  w[6]=cosf(w[5]);
-  w[6]=(w[4]*w[6]);
-  w[3]=(w[3]+w[6]);
-  w[7]=arg[2]? arg[2][2] : 0;
-  w[8]=arg[0]? arg[0][2] : 0;
-  w[8]=(w[5]+w[8]);
-  w[9]=cosf(w[8]);
-  w[10]=(w[7]*w[9]);
-  w[3]=(w[3]+w[10]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[3]? arg[3][0] : 0;
+  w[2]=arg[1]? arg[1][0] : 0;
+  w[3]=(w[1]*w[2]);
+  w[4]=arg[3]? arg[3][1] : 0;
+  w[5]=arg[1]? arg[1][1] : 0;
+  w[6]=(w[2]*w[5]);
+  w[7]=arg[1]? arg[1][3] : 0;
+  w[8]=arg[1]? arg[1][4] : 0;
+  w[9]=(w[7]*w[8]);
+  w[6]=(w[6]-w[9]);
+  w[9]=(w[4]*w[6]);
+  w[3]=(w[3]+w[9]);
+  w[10]=arg[3]? arg[3][2] : 0;
+  w[11]=arg[1]? arg[1][2] : 0;
+  w[12]=(w[6]*w[11]);
+  w[5]=(w[7]*w[5]);
+  w[2]=(w[2]*w[8]);
+  w[5]=(w[5]+w[2]);
+  w[2]=arg[1]? arg[1][5] : 0;
+  w[8]=(w[5]*w[2]);
+  w[12]=(w[12]-w[8]);
+  w[8]=(w[10]*w[12]);
+  w[3]=(w[3]+w[8]);
   w[3]=(w[0]*w[3]);
-  w[11]=arg[1]? arg[1][1] : 0;
-  w[6]=(w[6]+w[10]);
-  w[10]=(w[11]*w[6]);
-  w[3]=(w[3]+w[10]);
-  w[12]=arg[1]? arg[1][2] : 0;
-  w[12]=(w[7]*w[12]);
-  w[13]=(w[12]*w[9]);
-  w[3]=(w[3]+w[13]);
+  w[13]=arg[2]? arg[2][1] : 0;
+  w[9]=(w[9]+w[8]);
+  w[8]=(w[13]*w[9]);
+  w[3]=(w[3]+w[8]);
+  w[14]=arg[2]? arg[2][2] : 0;
+  w[14]=(w[10]*w[14]);
+  w[15]=(w[14]*w[12]);
+  w[3]=(w[3]+w[15]);
   w[3]=(-w[3]);
   if (res[0]!=0) res[0][0]=w[3];
-  w[2]=sinf(w[2]);
-  w[1]=(w[1]*w[2]);
-  w[5]=sinf(w[5]);
+  w[1]=(w[1]*w[7]);
   w[4]=(w[4]*w[5]);
   w[1]=(w[1]+w[4]);
-  w[8]=sinf(w[8]);
-  w[5]=(w[7]*w[8]);
-  w[1]=(w[1]+w[5]);
+  w[5]=(w[5]*w[11]);
+  w[6]=(w[6]*w[2]);
+  w[5]=(w[5]+w[6]);
+  w[6]=(w[10]*w[5]);
+  w[1]=(w[1]+w[6]);
   w[1]=(w[0]*w[1]);
-  w[4]=(w[4]+w[5]);
-  w[5]=(w[11]*w[4]);
-  w[1]=(w[1]+w[5]);
-  w[12]=(w[12]*w[8]);
-  w[1]=(w[1]+w[12]);
+  w[4]=(w[4]+w[6]);
+  w[6]=(w[13]*w[4]);
+  w[1]=(w[1]+w[6]);
+  w[14]=(w[14]*w[5]);
+  w[1]=(w[1]+w[14]);
   w[1]=(-w[1]);
   if (res[0]!=0) res[0][1]=w[1];
   w[1]=0.f;
   if (res[0]!=0) res[0][2]=w[1];
-  w[6]=(w[0]*w[6]);
-  w[6]=(w[6]+w[10]);
-  w[6]=(w[6]+w[13]);
-  w[6]=(-w[6]);
-  if (res[0]!=0) res[0][3]=w[6];
+  w[9]=(w[0]*w[9]);
+  w[9]=(w[9]+w[8]);
+  w[9]=(w[9]+w[15]);
+  w[9]=(-w[9]);
+  if (res[0]!=0) res[0][3]=w[9];
   w[4]=(w[0]*w[4]);
-  w[4]=(w[4]+w[5]);
-  w[4]=(w[4]+w[12]);
+  w[4]=(w[4]+w[6]);
+  w[4]=(w[4]+w[14]);
   w[4]=(-w[4]);
   if (res[0]!=0) res[0][4]=w[4];
   if (res[0]!=0) res[0][5]=w[1];
-  w[0]=(w[7]*w[0]);
-  w[4]=(w[0]*w[9]);
-  w[7]=(w[7]*w[11]);
-  w[9]=(w[7]*w[9]);
-  w[4]=(w[4]+w[9]);
-  w[4]=(w[4]+w[13]);
+  w[0]=(w[10]*w[0]);
+  w[4]=(w[0]*w[12]);
+  w[10]=(w[10]*w[13]);
+  w[12]=(w[10]*w[12]);
+  w[4]=(w[4]+w[12]);
+  w[4]=(w[4]+w[15]);
   w[4]=(-w[4]);
   if (res[0]!=0) res[0][6]=w[4];
-  w[0]=(w[0]*w[8]);
-  w[7]=(w[7]*w[8]);
-  w[0]=(w[0]+w[7]);
-  w[0]=(w[0]+w[12]);
+  w[0]=(w[0]*w[5]);
+  w[10]=(w[10]*w[5]);
+  w[0]=(w[0]+w[10]);
+  w[0]=(w[0]+w[14]);
   w[0]=(-w[0]);
   if (res[0]!=0) res[0][7]=w[0];
   if (res[0]!=0) res[0][8]=w[1];
@@ -462,7 +494,7 @@ CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_n_out(void) { return 1;}
 
@@ -477,8 +509,9 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "a_k";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "a_k";
     default: return 0;
   }
 }
@@ -495,8 +528,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_in(casadi_i
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -504,7 +538,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_in(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -514,10 +548,10 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 14;
+  if (sz_w) *sz_w = 16;
   return 0;
 }
 
@@ -526,91 +560,98 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work_bytes(casadi_int *sz_arg, cas
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 14*sizeof(casadi_real);
+  if (sz_w) *sz_w = 16*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_jacobian_dot_v:(q[3],q_dot[3],a_k[3],v[3])->(J_dot_v[3]) */
+/* planar3_jacobian_dot_v:(q[3],cs[6],q_dot[3],a_k[3],v[3])->(J_dot_v[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[3]? arg[3][0] : 0;
-  w[1]=arg[1]? arg[1][0] : 0;
-  w[2]=arg[2]? arg[2][0] : 0;
-  w[3]=arg[0]? arg[0][0] : 0;
-  w[4]=cosf(w[3]);
-  w[4]=(w[2]*w[4]);
-  w[5]=arg[2]? arg[2][1] : 0;
-  w[6]=arg[0]? arg[0][1] : 0;
-  w[6]=(w[3]+w[6]);
-  w[7]=cosf(w[6]);
-  w[7]=(w[5]*w[7]);
-  w[4]=(w[4]+w[7]);
-  w[8]=arg[2]? arg[2][2] : 0;
-  w[9]=arg[0]? arg[0][2] : 0;
-  w[9]=(w[6]+w[9]);
-  w[10]=cosf(w[9]);
-  w[11]=(w[8]*w[10]);
-  w[4]=(w[4]+w[11]);
+  w[0]=arg[4]? arg[4][0] : 0;
+  w[1]=arg[2]? arg[2][0] : 0;
+  w[2]=arg[3]? arg[3][0] : 0;
+  w[3]=arg[1]? arg[1][0] : 0;
+  w[4]=(w[2]*w[3]);
+  w[5]=arg[3]? arg[3][1] : 0;
+  w[6]=arg[1]? arg[1][1] : 0;
+  w[7]=(w[3]*w[6]);
+  w[8]=arg[1]? arg[1][3] : 0;
+  w[9]=arg[1]? arg[1][4] : 0;
+  w[10]=(w[8]*w[9]);
+  w[7]=(w[7]-w[10]);
+  w[10]=(w[5]*w[7]);
+  w[4]=(w[4]+w[10]);
+  w[11]=arg[3]? arg[3][2] : 0;
+  w[12]=arg[1]? arg[1][2] : 0;
+  w[13]=(w[7]*w[12]);
+  w[6]=(w[8]*w[6]);
+  w[3]=(w[3]*w[9]);
+  w[6]=(w[6]+w[3]);
+  w[3]=arg[1]? arg[1][5] : 0;
+  w[9]=(w[6]*w[3]);
+  w[13]=(w[13]-w[9]);
+  w[9]=(w[11]*w[13]);
+  w[4]=(w[4]+w[9]);
   w[4]=(w[1]*w[4]);
-  w[12]=arg[1]? arg[1][1] : 0;
-  w[7]=(w[7]+w[11]);
-  w[11]=(w[12]*w[7]);
-  w[4]=(w[4]+w[11]);
-  w[13]=arg[1]? arg[1][2] : 0;
-  w[13]=(w[8]*w[13]);
-  w[14]=(w[13]*w[10]);
-  w[4]=(w[4]+w[14]);
-  w[4]=(w[0]*w[4]);
-  w[15]=arg[3]? arg[3][1] : 0;
-  w[7]=(w[1]*w[7]);
-  w[7]=(w[7]+w[11]);
-  w[7]=(w[7]+w[14]);
-  w[7]=(w[15]*w[7]);
-  w[4]=(w[4]+w[7]);
-  w[7]=arg[3]? arg[3][2] : 0;
-  w[11]=(w[8]*w[1]);
-  w[16]=(w[11]*w[10]);
-  w[17]=(w[8]*w[12]);
-  w[10]=(w[17]*w[10]);
-  w[16]=(w[16]+w[10]);
-  w[16]=(w[16]+w[14]);
-  w[16]=(w[7]*w[16]);
+  w[14]=arg[2]? arg[2][1] : 0;
+  w[10]=(w[10]+w[9]);
+  w[9]=(w[14]*w[10]);
+  w[4]=(w[4]+w[9]);
+  w[15]=arg[2]? arg[2][2] : 0;
+  w[15]=(w[11]*w[15]);
+  w[16]=(w[15]*w[13]);
   w[4]=(w[4]+w[16]);
+  w[4]=(w[0]*w[4]);
+  w[17]=arg[4]? arg[4][1] : 0;
+  w[10]=(w[1]*w[10]);
+  w[10]=(w[10]+w[9]);
+  w[10]=(w[10]+w[16]);
+  w[10]=(w[17]*w[10]);
+  w[4]=(w[4]+w[10]);
+  w[10]=arg[4]? arg[4][2] : 0;
+  w[9]=(w[11]*w[1]);
+  w[18]=(w[9]*w[13]);
+  w[19]=(w[11]*w[14]);
+  w[13]=(w[19]*w[13]);
+  w[18]=(w[18]+w[13]);
+  w[18]=(w[18]+w[16]);
+  w[18]=(w[10]*w[18]);
+  w[4]=(w[4]+w[18]);
   w[4]=(-w[4]);
   if (res[0]!=0) res[0][0]=w[4];
-  w[3]=sinf(w[3]);
-  w[2]=(w[2]*w[3]);
-  w[6]=sinf(w[6]);
+  w[2]=(w[2]*w[8]);
   w[5]=(w[5]*w[6]);
   w[2]=(w[2]+w[5]);
-  w[9]=sinf(w[9]);
-  w[8]=(w[8]*w[9]);
-  w[2]=(w[2]+w[8]);
+  w[6]=(w[6]*w[12]);
+  w[7]=(w[7]*w[3]);
+  w[6]=(w[6]+w[7]);
+  w[11]=(w[11]*w[6]);
+  w[2]=(w[2]+w[11]);
   w[2]=(w[1]*w[2]);
-  w[5]=(w[5]+w[8]);
-  w[12]=(w[12]*w[5]);
-  w[2]=(w[2]+w[12]);
-  w[13]=(w[13]*w[9]);
-  w[2]=(w[2]+w[13]);
+  w[5]=(w[5]+w[11]);
+  w[14]=(w[14]*w[5]);
+  w[2]=(w[2]+w[14]);
+  w[15]=(w[15]*w[6]);
+  w[2]=(w[2]+w[15]);
   w[0]=(w[0]*w[2]);
   w[1]=(w[1]*w[5]);
-  w[1]=(w[1]+w[12]);
-  w[1]=(w[1]+w[13]);
-  w[15]=(w[15]*w[1]);
-  w[0]=(w[0]+w[15]);
-  w[11]=(w[11]*w[9]);
-  w[17]=(w[17]*w[9]);
-  w[11]=(w[11]+w[17]);
-  w[11]=(w[11]+w[13]);
-  w[7]=(w[7]*w[11]);
-  w[0]=(w[0]+w[7]);
+  w[1]=(w[1]+w[14]);
+  w[1]=(w[1]+w[15]);
+  w[17]=(w[17]*w[1]);
+  w[0]=(w[0]+w[17]);
+  w[9]=(w[9]*w[6]);
+  w[19]=(w[19]*w[6]);
+  w[9]=(w[9]+w[19]);
+  w[9]=(w[9]+w[15]);
+  w[10]=(w[10]*w[9]);
+  w[0]=(w[0]+w[10]);
   w[0]=(-w[0]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=0.f;
@@ -641,7 +682,7 @@ CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_v_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_v_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_v_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_v_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_v_n_out(void) { return 1;}
 
@@ -656,9 +697,10 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_v_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "a_k";
-    case 3: return "v";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "a_k";
+    case 4: return "v";
     default: return 0;
   }
 }
@@ -675,9 +717,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_v_sparsity_in(casadi
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -695,10 +738,10 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work(casadi_int *sz_arg, casadi_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 18;
+  if (sz_w) *sz_w = 20;
   return 0;
 }
 
@@ -707,69 +750,76 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work_bytes(casadi_int *sz_arg, c
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 18*sizeof(casadi_real);
+  if (sz_w) *sz_w = 20*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_regressor_k:(q[3],v[3])->(Y_k[3x3],y_0[3]) */
+/* planar3_regressor_k:(q[3],cs[6],v[3])->(Y_k[3x3],y_0[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=sinf(w[1]);
-  w[2]=(w[0]*w[2]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][3] : 0;
+  w[2]=(w[0]*w[1]);
   w[2]=(-w[2]);
   if (res[0]!=0) res[0][0]=w[2];
-  w[2]=cosf(w[1]);
-  w[2]=(w[0]*w[2]);
-  if (res[0]!=0) res[0][1]=w[2];
-  w[2]=0.f;
-  if (res[0]!=0) res[0][2]=w[2];
-  w[3]=arg[0]? arg[0][1] : 0;
-  w[1]=(w[1]+w[3]);
-  w[3]=sinf(w[1]);
-  w[4]=(w[0]*w[3]);
-  w[5]=arg[1]? arg[1][1] : 0;
-  w[3]=(w[5]*w[3]);
-  w[4]=(w[4]+w[3]);
-  w[4]=(-w[4]);
-  if (res[0]!=0) res[0][3]=w[4];
-  w[4]=cosf(w[1]);
-  w[3]=(w[0]*w[4]);
-  w[4]=(w[5]*w[4]);
-  w[3]=(w[3]+w[4]);
-  if (res[0]!=0) res[0][4]=w[3];
-  if (res[0]!=0) res[0][5]=w[2];
-  w[3]=arg[0]? arg[0][2] : 0;
-  w[1]=(w[1]+w[3]);
-  w[3]=sinf(w[1]);
-  w[4]=(w[0]*w[3]);
-  w[6]=(w[5]*w[3]);
-  w[4]=(w[4]+w[6]);
-  w[6]=arg[1]? arg[1][2] : 0;
-  w[3]=(w[6]*w[3]);
-  w[4]=(w[4]+w[3]);
-  w[4]=(-w[4]);
-  if (res[0]!=0) res[0][6]=w[4];
-  w[1]=cosf(w[1]);
-  w[4]=(w[0]*w[1]);
-  w[3]=(w[5]*w[1]);
-  w[4]=(w[4]+w[3]);
-  w[1]=(w[6]*w[1]);
-  w[4]=(w[4]+w[1]);
-  if (res[0]!=0) res[0][7]=w[4];
-  if (res[0]!=0) res[0][8]=w[2];
-  if (res[1]!=0) res[1][0]=w[2];
-  if (res[1]!=0) res[1][1]=w[2];
-  w[0]=(w[0]+w[5]);
-  w[0]=(w[0]+w[6]);
+  w[2]=arg[1]? arg[1][0] : 0;
+  w[3]=(w[0]*w[2]);
+  if (res[0]!=0) res[0][1]=w[3];
+  w[3]=0.f;
+  if (res[0]!=0) res[0][2]=w[3];
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[1]*w[4]);
+  w[6]=arg[1]? arg[1][4] : 0;
+  w[7]=(w[2]*w[6]);
+  w[5]=(w[5]+w[7]);
+  w[7]=(w[0]*w[5]);
+  w[8]=arg[2]? arg[2][1] : 0;
+  w[9]=(w[8]*w[5]);
+  w[7]=(w[7]+w[9]);
+  w[7]=(-w[7]);
+  if (res[0]!=0) res[0][3]=w[7];
+  w[2]=(w[2]*w[4]);
+  w[1]=(w[1]*w[6]);
+  w[2]=(w[2]-w[1]);
+  w[1]=(w[0]*w[2]);
+  w[6]=(w[8]*w[2]);
+  w[1]=(w[1]+w[6]);
+  if (res[0]!=0) res[0][4]=w[1];
+  if (res[0]!=0) res[0][5]=w[3];
+  w[1]=arg[1]? arg[1][2] : 0;
+  w[6]=(w[5]*w[1]);
+  w[4]=arg[1]? arg[1][5] : 0;
+  w[7]=(w[2]*w[4]);
+  w[6]=(w[6]+w[7]);
+  w[7]=(w[0]*w[6]);
+  w[9]=(w[8]*w[6]);
+  w[7]=(w[7]+w[9]);
+  w[9]=arg[2]? arg[2][2] : 0;
+  w[6]=(w[9]*w[6]);
+  w[7]=(w[7]+w[6]);
+  w[7]=(-w[7]);
+  if (res[0]!=0) res[0][6]=w[7];
+  w[2]=(w[2]*w[1]);
+  w[5]=(w[5]*w[4]);
+  w[2]=(w[2]-w[5]);
+  w[5]=(w[0]*w[2]);
+  w[4]=(w[8]*w[2]);
+  w[5]=(w[5]+w[4]);
+  w[2]=(w[9]*w[2]);
+  w[5]=(w[5]+w[2]);
+  if (res[0]!=0) res[0][7]=w[5];
+  if (res[0]!=0) res[0][8]=w[3];
+  if (res[1]!=0) res[1][0]=w[3];
+  if (res[1]!=0) res[1][1]=w[3];
+  w[0]=(w[0]+w[8]);
+  w[0]=(w[0]+w[9]);
   if (res[1]!=0) res[1][2]=w[0];
   return 0;
 }
@@ -797,7 +847,7 @@ CASADI_SYMBOL_EXPORT void planar3_regressor_k_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_regressor_k_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_k_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_k_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_k_n_out(void) { return 2;}
 
@@ -812,7 +862,8 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_k_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "v";
+    case 1: return "cs";
+    case 2: return "v";
     default: return 0;
   }
 }
@@ -830,7 +881,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_in(casadi_in
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -838,7 +890,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_in(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     case 1: return casadi_s0;
     default: return 0;
   }
@@ -849,10 +901,10 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_k_work(casadi_int *sz_arg, casadi_int
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 7;
+  if (sz_w) *sz_w = 10;
   return 0;
 }
 
@@ -861,14 +913,14 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_k_work_bytes(casadi_int *sz_arg, casa
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 7*sizeof(casadi_real);
+  if (sz_w) *sz_w = 10*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_mass:(q[3])->(M[3x3]) */
+/* planar3_mass:(q[3],cs[6])->(M[3x3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -878,57 +930,55 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[0]=4.2929999999999999e-03f;
   w[1]=1.6405200000000001e-03f;
   w[2]=-2.4380999999999999e-03f;
-  w[3]=arg[0]? arg[0][1] : 0;
-  w[4]=cosf(w[3]);
-  w[2]=(w[2]*w[4]);
+  w[3]=arg[1]? arg[1][1] : 0;
+  w[2]=(w[2]*w[3]);
   w[2]=(w[1]-w[2]);
-  w[5]=2.5568333333333337e-03f;
-  w[6]=2.7600000000000006e-02f;
-  w[7]=arg[0]? arg[0][2] : 0;
-  w[8]=sinf(w[7]);
-  w[9]=-8.9999999999999997e-02f;
-  w[3]=sinf(w[3]);
-  w[3]=(w[9]*w[3]);
-  w[10]=(w[8]*w[3]);
-  w[11]=-6.3000000000000000e-02f;
-  w[7]=cosf(w[7]);
-  w[11]=(w[11]*w[7]);
-  w[10]=(w[10]-w[11]);
-  w[9]=(w[9]*w[4]);
-  w[4]=(w[7]*w[9]);
-  w[10]=(w[10]-w[4]);
-  w[10]=(w[6]*w[10]);
-  w[10]=(w[5]+w[10]);
-  w[4]=-1.7388000000000004e-03f;
-  w[4]=(w[4]*w[7]);
-  w[11]=(w[10]-w[4]);
-  w[2]=(w[2]+w[11]);
-  w[8]=(w[6]*w[8]);
-  w[3]=(w[3]*w[8]);
-  w[8]=(w[2]+w[3]);
-  w[11]=2.7089999999999999e-02f;
-  w[6]=(w[6]*w[7]);
-  w[11]=(w[11]+w[6]);
-  w[11]=(w[9]*w[11]);
-  w[8]=(w[8]-w[11]);
-  w[0]=(w[0]+w[8]);
+  w[4]=2.5568333333333337e-03f;
+  w[5]=2.7600000000000006e-02f;
+  w[6]=arg[1]? arg[1][5] : 0;
+  w[7]=-8.9999999999999997e-02f;
+  w[8]=arg[1]? arg[1][4] : 0;
+  w[8]=(w[7]*w[8]);
+  w[9]=(w[6]*w[8]);
+  w[10]=-6.3000000000000000e-02f;
+  w[11]=arg[1]? arg[1][2] : 0;
+  w[10]=(w[10]*w[11]);
+  w[9]=(w[9]-w[10]);
+  w[7]=(w[7]*w[3]);
+  w[3]=(w[11]*w[7]);
+  w[9]=(w[9]-w[3]);
+  w[9]=(w[5]*w[9]);
+  w[9]=(w[4]+w[9]);
+  w[3]=-1.7388000000000004e-03f;
+  w[3]=(w[3]*w[11]);
+  w[10]=(w[9]-w[3]);
+  w[2]=(w[2]+w[10]);
+  w[6]=(w[5]*w[6]);
+  w[8]=(w[8]*w[6]);
+  w[6]=(w[2]+w[8]);
+  w[10]=2.7089999999999999e-02f;
+  w[5]=(w[5]*w[11]);
+  w[10]=(w[10]+w[5]);
+  w[10]=(w[7]*w[10]);
+  w[6]=(w[6]-w[10]);
+  w[0]=(w[0]+w[6]);
   if (res[0]!=0) res[0][0]=w[0];
   if (res[0]!=0) res[0][1]=w[2];
-  if (res[0]!=0) res[0][2]=w[10];
-  w[10]=(w[5]-w[4]);
-  w[4]=(w[10]-w[4]);
-  w[1]=(w[1]+w[4]);
-  w[4]=(w[1]+w[3]);
-  w[4]=(w[4]-w[11]);
-  if (res[0]!=0) res[0][3]=w[4];
+  if (res[0]!=0) res[0][2]=w[9];
+  w[9]=(w[4]-w[3]);
+  w[3]=(w[9]-w[3]);
+  w[1]=(w[1]+w[3]);
+  w[3]=(w[1]+w[8]);
+  w[3]=(w[3]-w[10]);
+  if (res[0]!=0) res[0][3]=w[3];
   if (res[0]!=0) res[0][4]=w[1];
-  if (res[0]!=0) res[0][5]=w[10];
-  w[3]=(w[10]+w[3]);
-  w[9]=(w[9]*w[6]);
-  w[3]=(w[3]-w[9]);
-  if (res[0]!=0) res[0][6]=w[3];
-  if (res[0]!=0) res[0][7]=w[10];
-  if (res[0]!=0) res[0][8]=w[5];
+  if (res[0]!=0) res[0][5]=w[9];
+  w[8]=(w[9]+w[8]);
+  w[7]=(w[7]*w[5]);
+  w[8]=(w[8]-w[7]);
+  if (res[0]!=0) res[0][6]=w[8];
+  if (res[0]!=0) res[0][7]=w[9];
+  if (res[0]!=0) res[0][8]=w[4];
   return 0;
 }
 
@@ -955,7 +1005,7 @@ CASADI_SYMBOL_EXPORT void planar3_mass_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_mass_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_mass_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_mass_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_mass_n_out(void) { return 1;}
 
@@ -970,6 +1020,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_mass_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -986,6 +1037,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -993,7 +1045,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1003,7 +1055,7 @@ CASADI_SYMBOL_EXPORT int planar3_mass_work(casadi_int *sz_arg, casadi_int* sz_re
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 12;
@@ -1015,14 +1067,14 @@ CASADI_SYMBOL_EXPORT int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int*
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 12*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_coriolis:(q[3],q_dot[3])->(C[3x3]) */
+/* planar3_coriolis:(q[3],cs[6],q_dot[3])->(C[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1030,99 +1082,97 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   w[0]=-6.3000000000000000e-02f;
-  w[1]=arg[0]? arg[0][2] : 0;
-  w[2]=sinf(w[1]);
-  w[0]=(w[0]*w[2]);
-  w[3]=2.7600000000000006e-02f;
-  w[4]=arg[1]? arg[1][0] : 0;
-  w[5]=arg[1]? arg[1][1] : 0;
+  w[1]=arg[1]? arg[1][5] : 0;
+  w[0]=(w[0]*w[1]);
+  w[2]=2.7600000000000006e-02f;
+  w[3]=arg[2]? arg[2][0] : 0;
+  w[4]=arg[2]? arg[2][1] : 0;
+  w[4]=(w[3]+w[4]);
+  w[5]=arg[2]? arg[2][2] : 0;
   w[5]=(w[4]+w[5]);
-  w[6]=arg[1]? arg[1][2] : 0;
-  w[6]=(w[5]+w[6]);
-  w[7]=(w[3]*w[6]);
-  w[8]=(w[0]*w[7]);
-  w[9]=5.0000000000000000e-01f;
-  w[10]=(w[0]*w[5]);
-  w[1]=cosf(w[1]);
+  w[6]=(w[2]*w[5]);
+  w[7]=(w[0]*w[6]);
+  w[8]=5.0000000000000000e-01f;
+  w[9]=(w[0]*w[4]);
+  w[10]=arg[1]? arg[1][2] : 0;
   w[11]=-8.9999999999999997e-02f;
-  w[12]=arg[0]? arg[0][1] : 0;
-  w[13]=sinf(w[12]);
-  w[13]=(w[11]*w[13]);
-  w[14]=(w[13]*w[4]);
-  w[15]=(w[1]*w[14]);
-  w[10]=(w[10]+w[15]);
-  w[12]=cosf(w[12]);
-  w[11]=(w[11]*w[12]);
-  w[4]=(w[11]*w[4]);
-  w[4]=(w[2]*w[4]);
-  w[10]=(w[10]+w[4]);
-  w[12]=(w[3]*w[10]);
-  w[16]=(w[1]*w[13]);
+  w[12]=arg[1]? arg[1][4] : 0;
+  w[12]=(w[11]*w[12]);
+  w[13]=(w[12]*w[3]);
+  w[14]=(w[10]*w[13]);
+  w[9]=(w[9]+w[14]);
+  w[15]=arg[1]? arg[1][1] : 0;
+  w[11]=(w[11]*w[15]);
+  w[3]=(w[11]*w[3]);
+  w[3]=(w[1]*w[3]);
+  w[9]=(w[9]+w[3]);
+  w[15]=(w[2]*w[9]);
+  w[16]=(w[10]*w[12]);
   w[16]=(w[0]+w[16]);
-  w[17]=(w[2]*w[11]);
+  w[17]=(w[1]*w[11]);
   w[16]=(w[16]+w[17]);
-  w[17]=(w[7]*w[16]);
-  w[17]=(w[12]+w[17]);
-  w[17]=(w[9]*w[17]);
+  w[17]=(w[6]*w[16]);
+  w[17]=(w[15]+w[17]);
+  w[17]=(w[8]*w[17]);
   w[18]=1.3800000000000003e-02f;
-  w[16]=(w[6]*w[16]);
-  w[16]=(w[10]-w[16]);
+  w[16]=(w[5]*w[16]);
+  w[16]=(w[9]-w[16]);
   w[16]=(w[18]*w[16]);
   w[17]=(w[17]+w[16]);
-  w[16]=(w[8]-w[17]);
+  w[16]=(w[7]-w[17]);
   w[19]=2.7089999999999999e-02f;
-  w[20]=(w[19]*w[14]);
-  w[19]=(w[19]*w[5]);
-  w[21]=(w[19]*w[13]);
+  w[20]=(w[19]*w[13]);
+  w[19]=(w[19]*w[4]);
+  w[21]=(w[19]*w[12]);
   w[21]=(w[20]+w[21]);
-  w[21]=(w[9]*w[21]);
+  w[21]=(w[8]*w[21]);
   w[22]=1.3545000000000000e-02f;
-  w[5]=(w[5]*w[13]);
-  w[5]=(w[14]-w[5]);
-  w[5]=(w[22]*w[5]);
-  w[21]=(w[21]+w[5]);
+  w[4]=(w[4]*w[12]);
+  w[4]=(w[13]-w[4]);
+  w[4]=(w[22]*w[4]);
+  w[21]=(w[21]+w[4]);
   w[16]=(w[16]-w[21]);
-  w[1]=(w[1]*w[7]);
-  w[19]=(w[19]+w[1]);
-  w[19]=(w[13]*w[19]);
+  w[10]=(w[10]*w[6]);
+  w[19]=(w[19]+w[10]);
+  w[19]=(w[12]*w[19]);
   w[21]=(w[16]+w[19]);
-  w[2]=(w[2]*w[7]);
-  w[11]=(w[11]*w[2]);
+  w[1]=(w[1]*w[6]);
+  w[11]=(w[11]*w[1]);
   w[21]=(w[21]+w[11]);
   if (res[0]!=0) res[0][0]=w[21];
   if (res[0]!=0) res[0][1]=w[16];
   w[17]=(-w[17]);
   if (res[0]!=0) res[0][2]=w[17];
-  w[22]=(w[22]*w[14]);
+  w[22]=(w[22]*w[13]);
   w[20]=(w[20]-w[22]);
   w[20]=(w[20]-w[22]);
-  w[4]=(w[4]+w[15]);
-  w[3]=(w[3]*w[4]);
-  w[7]=(w[7]*w[0]);
-  w[7]=(w[12]+w[7]);
-  w[9]=(w[9]*w[7]);
-  w[3]=(w[3]-w[9]);
+  w[3]=(w[3]+w[14]);
+  w[2]=(w[2]*w[3]);
   w[6]=(w[6]*w[0]);
-  w[6]=(w[10]-w[6]);
-  w[6]=(w[18]*w[6]);
-  w[3]=(w[3]-w[6]);
-  w[6]=(w[3]+w[8]);
-  w[20]=(w[20]+w[6]);
+  w[6]=(w[15]+w[6]);
+  w[8]=(w[8]*w[6]);
+  w[2]=(w[2]-w[8]);
+  w[5]=(w[5]*w[0]);
+  w[5]=(w[9]-w[5]);
+  w[5]=(w[18]*w[5]);
+  w[2]=(w[2]-w[5]);
+  w[5]=(w[2]+w[7]);
+  w[20]=(w[20]+w[5]);
   w[19]=(w[20]+w[19]);
   w[19]=(w[19]+w[11]);
   if (res[0]!=0) res[0][3]=w[19];
   if (res[0]!=0) res[0][4]=w[20];
-  if (res[0]!=0) res[0][5]=w[3];
-  w[18]=(w[18]*w[10]);
-  w[12]=(w[12]-w[18]);
-  w[12]=(w[12]-w[18]);
-  w[8]=(w[12]+w[8]);
-  w[13]=(w[13]*w[1]);
-  w[13]=(w[8]+w[13]);
-  w[13]=(w[13]+w[11]);
-  if (res[0]!=0) res[0][6]=w[13];
-  if (res[0]!=0) res[0][7]=w[8];
-  if (res[0]!=0) res[0][8]=w[12];
+  if (res[0]!=0) res[0][5]=w[2];
+  w[18]=(w[18]*w[9]);
+  w[15]=(w[15]-w[18]);
+  w[15]=(w[15]-w[18]);
+  w[7]=(w[15]+w[7]);
+  w[12]=(w[12]*w[10]);
+  w[12]=(w[7]+w[12]);
+  w[12]=(w[12]+w[11]);
+  if (res[0]!=0) res[0][6]=w[12];
+  if (res[0]!=0) res[0][7]=w[7];
+  if (res[0]!=0) res[0][8]=w[15];
   return 0;
 }
 
@@ -1149,7 +1199,7 @@ CASADI_SYMBOL_EXPORT void planar3_coriolis_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_coriolis_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_coriolis_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_coriolis_n_out(void) { return 1;}
 
@@ -1164,7 +1214,8 @@ CASADI_SYMBOL_EXPORT const char* planar3_coriolis_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
+    case 1: return "cs";
+    case 2: return "q_dot";
     default: return 0;
   }
 }
@@ -1181,7 +1232,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_in(casadi_int i
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -1189,7 +1241,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_in(casadi_int i
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -1199,7 +1251,7 @@ CASADI_SYMBOL_EXPORT int planar3_coriolis_work(casadi_int *sz_arg, casadi_int* s
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 23;
@@ -1211,14 +1263,14 @@ CASADI_SYMBOL_EXPORT int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 23*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_gravity:(q[3])->(G[3]) */
+/* planar3_gravity:(q[3],cs[6])->(G[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1226,37 +1278,34 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   w[0]=4.9000950000000004e-01f;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=cosf(w[1]);
-  w[0]=(w[0]*w[2]);
-  w[3]=2.7089999999999999e-02f;
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[5]=cosf(w[4]);
-  w[6]=9.8100000000000005e+00f;
-  w[2]=(w[6]*w[2]);
-  w[7]=(w[5]*w[2]);
-  w[4]=sinf(w[4]);
-  w[1]=sinf(w[1]);
-  w[6]=(w[6]*w[1]);
-  w[1]=(w[4]*w[6]);
-  w[7]=(w[7]-w[1]);
-  w[3]=(w[3]*w[7]);
-  w[1]=2.7600000000000006e-02f;
-  w[8]=arg[0]? arg[0][2] : 0;
-  w[9]=cosf(w[8]);
-  w[9]=(w[9]*w[7]);
-  w[8]=sinf(w[8]);
-  w[5]=(w[5]*w[6]);
-  w[4]=(w[4]*w[2]);
-  w[5]=(w[5]+w[4]);
+  w[1]=arg[1]? arg[1][0] : 0;
+  w[0]=(w[0]*w[1]);
+  w[2]=2.7089999999999999e-02f;
+  w[3]=arg[1]? arg[1][1] : 0;
+  w[4]=9.8100000000000005e+00f;
+  w[1]=(w[4]*w[1]);
+  w[5]=(w[3]*w[1]);
+  w[6]=arg[1]? arg[1][4] : 0;
+  w[7]=arg[1]? arg[1][3] : 0;
+  w[4]=(w[4]*w[7]);
+  w[7]=(w[6]*w[4]);
+  w[5]=(w[5]-w[7]);
+  w[2]=(w[2]*w[5]);
+  w[7]=2.7600000000000006e-02f;
+  w[8]=arg[1]? arg[1][2] : 0;
   w[8]=(w[8]*w[5]);
-  w[9]=(w[9]-w[8]);
-  w[1]=(w[1]*w[9]);
-  w[3]=(w[3]+w[1]);
-  w[0]=(w[0]+w[3]);
+  w[5]=arg[1]? arg[1][5] : 0;
+  w[3]=(w[3]*w[4]);
+  w[6]=(w[6]*w[1]);
+  w[3]=(w[3]+w[6]);
+  w[5]=(w[5]*w[3]);
+  w[8]=(w[8]-w[5]);
+  w[7]=(w[7]*w[8]);
+  w[2]=(w[2]+w[7]);
+  w[0]=(w[0]+w[2]);
   if (res[0]!=0) res[0][0]=w[0];
-  if (res[0]!=0) res[0][1]=w[3];
-  if (res[0]!=0) res[0][2]=w[1];
+  if (res[0]!=0) res[0][1]=w[2];
+  if (res[0]!=0) res[0][2]=w[7];
   return 0;
 }
 
@@ -1283,7 +1332,7 @@ CASADI_SYMBOL_EXPORT void planar3_gravity_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_gravity_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_gravity_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_gravity_n_out(void) { return 1;}
 
@@ -1298,6 +1347,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_gravity_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -1314,6 +1364,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_gravity_sparsity_in(casadi_int i)
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -1331,10 +1382,10 @@ CASADI_SYMBOL_EXPORT int planar3_gravity_work(casadi_int *sz_arg, casadi_int* sz
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 10;
+  if (sz_w) *sz_w = 9;
   return 0;
 }
 
@@ -1343,10 +1394,10 @@ CASADI_SYMBOL_EXPORT int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 10*sizeof(casadi_real);
+  if (sz_w) *sz_w = 9*sizeof(casadi_real);
   return 0;
 }
 
@@ -1454,152 +1505,149 @@ CASADI_SYMBOL_EXPORT int planar3_friction_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* planar3_regressor_d:(q[3],q_dot[3],q_dot_r[3],q_ddot_r[3])->(Y_d[3x9]) */
+/* planar3_regressor_d:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(Y_d[3x9]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[3]? arg[3][0] : 0;
+  w[0]=arg[4]? arg[4][0] : 0;
   if (res[0]!=0) res[0][0]=w[0];
   w[1]=0.f;
   if (res[0]!=0) res[0][1]=w[1];
   if (res[0]!=0) res[0][2]=w[1];
-  w[2]=arg[3]? arg[3][1] : 0;
+  w[2]=arg[4]? arg[4][1] : 0;
   w[2]=(w[0]+w[2]);
   if (res[0]!=0) res[0][3]=w[2];
   if (res[0]!=0) res[0][4]=w[2];
   if (res[0]!=0) res[0][5]=w[1];
-  w[3]=arg[3]? arg[3][2] : 0;
+  w[3]=arg[4]? arg[4][2] : 0;
   w[3]=(w[2]+w[3]);
   if (res[0]!=0) res[0][6]=w[3];
   if (res[0]!=0) res[0][7]=w[3];
   if (res[0]!=0) res[0][8]=w[3];
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[5]=cosf(w[4]);
-  w[6]=(w[0]*w[5]);
-  w[7]=(w[2]*w[5]);
-  w[7]=(w[6]+w[7]);
-  w[8]=5.0000000000000000e-01f;
-  w[9]=arg[1]? arg[1][0] : 0;
-  w[10]=arg[1]? arg[1][1] : 0;
-  w[10]=(w[9]+w[10]);
-  w[11]=(w[8]*w[10]);
-  w[12]=arg[2]? arg[2][0] : 0;
-  w[13]=arg[2]? arg[2][1] : 0;
-  w[12]=(w[12]+w[13]);
-  w[11]=(w[11]*w[12]);
-  w[14]=(w[8]*w[12]);
-  w[14]=(w[14]*w[10]);
-  w[11]=(w[11]+w[14]);
-  w[4]=sinf(w[4]);
-  w[11]=(w[11]*w[4]);
-  w[7]=(w[7]-w[11]);
-  w[11]=(w[9]*w[12]);
-  w[11]=(w[11]*w[4]);
-  w[7]=(w[7]+w[11]);
-  w[13]=(w[9]*w[13]);
-  w[14]=(w[13]*w[4]);
-  w[7]=(w[7]-w[14]);
-  if (res[0]!=0) res[0][9]=w[7];
-  w[11]=(w[6]+w[11]);
-  w[11]=(w[11]-w[14]);
-  if (res[0]!=0) res[0][10]=w[11];
-  if (res[0]!=0) res[0][11]=w[1];
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[0]*w[4]);
+  w[6]=(w[2]*w[4]);
+  w[6]=(w[5]+w[6]);
+  w[7]=5.0000000000000000e-01f;
+  w[8]=arg[2]? arg[2][0] : 0;
+  w[9]=arg[2]? arg[2][1] : 0;
+  w[9]=(w[8]+w[9]);
+  w[10]=(w[7]*w[9]);
+  w[11]=arg[3]? arg[3][0] : 0;
+  w[12]=arg[3]? arg[3][1] : 0;
+  w[11]=(w[11]+w[12]);
+  w[10]=(w[10]*w[11]);
+  w[13]=(w[7]*w[11]);
+  w[13]=(w[13]*w[9]);
+  w[10]=(w[10]+w[13]);
+  w[13]=arg[1]? arg[1][4] : 0;
+  w[10]=(w[10]*w[13]);
+  w[6]=(w[6]-w[10]);
+  w[10]=(w[8]*w[11]);
+  w[10]=(w[10]*w[13]);
+  w[6]=(w[6]+w[10]);
+  w[12]=(w[8]*w[12]);
+  w[14]=(w[12]*w[13]);
   w[6]=(w[6]-w[14]);
-  w[14]=arg[0]? arg[0][2] : 0;
-  w[11]=cosf(w[14]);
-  w[6]=(w[6]*w[11]);
-  w[7]=arg[2]? arg[2][2] : 0;
-  w[15]=(w[9]*w[5]);
-  w[14]=sinf(w[14]);
-  w[15]=(w[15]*w[14]);
-  w[9]=(w[9]*w[11]);
-  w[9]=(w[9]*w[4]);
-  w[15]=(w[15]+w[9]);
-  w[9]=(w[7]*w[15]);
-  w[6]=(w[6]-w[9]);
-  w[9]=arg[1]? arg[1][2] : 0;
-  w[9]=(w[10]+w[9]);
-  w[16]=(w[8]*w[9]);
-  w[12]=(w[12]+w[7]);
-  w[16]=(w[16]*w[12]);
-  w[17]=(w[8]*w[12]);
-  w[17]=(w[17]*w[9]);
-  w[16]=(w[16]+w[17]);
-  w[17]=(w[16]*w[11]);
-  w[9]=(w[3]*w[14]);
-  w[17]=(w[17]+w[9]);
-  w[17]=(w[17]*w[4]);
-  w[17]=(w[6]-w[17]);
-  w[3]=(w[3]*w[11]);
-  w[16]=(w[16]*w[14]);
-  w[9]=(w[3]-w[16]);
-  w[9]=(w[9]*w[5]);
-  w[17]=(w[17]+w[9]);
-  w[8]=(w[8]*w[15]);
-  w[8]=(w[8]*w[12]);
-  w[17]=(w[17]+w[8]);
-  w[0]=(w[0]*w[4]);
-  w[13]=(w[13]*w[5]);
-  w[0]=(w[0]+w[13]);
-  w[0]=(w[0]*w[14]);
-  w[17]=(w[17]-w[0]);
-  w[13]=-5.0000000000000000e-01f;
-  w[13]=(w[13]*w[15]);
-  w[13]=(w[13]*w[12]);
-  w[17]=(w[17]-w[13]);
-  if (res[0]!=0) res[0][12]=w[17];
+  if (res[0]!=0) res[0][9]=w[6];
+  w[10]=(w[5]+w[10]);
+  w[10]=(w[10]-w[14]);
+  if (res[0]!=0) res[0][10]=w[10];
+  if (res[0]!=0) res[0][11]=w[1];
+  w[5]=(w[5]-w[14]);
+  w[14]=arg[1]? arg[1][2] : 0;
+  w[5]=(w[5]*w[14]);
+  w[10]=arg[3]? arg[3][2] : 0;
+  w[6]=(w[8]*w[4]);
+  w[15]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[15]);
+  w[8]=(w[8]*w[14]);
+  w[8]=(w[8]*w[13]);
   w[6]=(w[6]+w[8]);
-  w[6]=(w[6]-w[0]);
-  w[6]=(w[6]-w[13]);
-  if (res[0]!=0) res[0][13]=w[6];
-  if (res[0]!=0) res[0][14]=w[6];
-  w[2]=(w[2]*w[11]);
+  w[8]=(w[10]*w[6]);
+  w[5]=(w[5]-w[8]);
+  w[8]=arg[2]? arg[2][2] : 0;
+  w[8]=(w[9]+w[8]);
+  w[16]=(w[7]*w[8]);
+  w[11]=(w[11]+w[10]);
+  w[16]=(w[16]*w[11]);
+  w[17]=(w[7]*w[11]);
+  w[17]=(w[17]*w[8]);
+  w[16]=(w[16]+w[17]);
+  w[17]=(w[16]*w[14]);
+  w[8]=(w[3]*w[15]);
+  w[17]=(w[17]+w[8]);
+  w[17]=(w[17]*w[13]);
+  w[17]=(w[5]-w[17]);
+  w[3]=(w[3]*w[14]);
+  w[16]=(w[16]*w[15]);
+  w[8]=(w[3]-w[16]);
+  w[8]=(w[8]*w[4]);
+  w[17]=(w[17]+w[8]);
+  w[7]=(w[7]*w[6]);
+  w[7]=(w[7]*w[11]);
+  w[17]=(w[17]+w[7]);
+  w[0]=(w[0]*w[13]);
+  w[12]=(w[12]*w[4]);
+  w[0]=(w[0]+w[12]);
+  w[0]=(w[0]*w[15]);
+  w[17]=(w[17]-w[0]);
+  w[12]=-5.0000000000000000e-01f;
+  w[12]=(w[12]*w[6]);
+  w[12]=(w[12]*w[11]);
+  w[17]=(w[17]-w[12]);
+  if (res[0]!=0) res[0][12]=w[17];
+  w[5]=(w[5]+w[7]);
+  w[5]=(w[5]-w[0]);
+  w[5]=(w[5]-w[12]);
+  if (res[0]!=0) res[0][13]=w[5];
+  if (res[0]!=0) res[0][14]=w[5];
+  w[2]=(w[2]*w[14]);
   w[16]=(w[2]-w[16]);
   w[16]=(w[16]+w[3]);
-  w[12]=(w[10]*w[12]);
-  w[12]=(w[12]*w[14]);
-  w[16]=(w[16]+w[12]);
-  w[7]=(w[7]*w[10]);
-  w[7]=(w[7]*w[14]);
-  w[16]=(w[16]-w[7]);
+  w[11]=(w[9]*w[11]);
+  w[11]=(w[11]*w[15]);
+  w[16]=(w[16]+w[11]);
+  w[10]=(w[10]*w[9]);
+  w[10]=(w[10]*w[15]);
+  w[16]=(w[16]-w[10]);
   if (res[0]!=0) res[0][15]=w[16];
   if (res[0]!=0) res[0][16]=w[16];
-  w[2]=(w[2]+w[12]);
-  w[2]=(w[2]-w[7]);
+  w[2]=(w[2]+w[11]);
+  w[2]=(w[2]-w[10]);
   if (res[0]!=0) res[0][17]=w[2];
-  w[2]=arg[0]? arg[0][0] : 0;
-  w[7]=cosf(w[2]);
-  if (res[0]!=0) res[0][18]=w[7];
+  w[2]=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][18]=w[2];
   if (res[0]!=0) res[0][19]=w[1];
   if (res[0]!=0) res[0][20]=w[1];
-  w[12]=(w[7]*w[5]);
-  w[2]=sinf(w[2]);
-  w[16]=(w[2]*w[4]);
-  w[12]=(w[12]-w[16]);
-  if (res[0]!=0) res[0][21]=w[12];
-  if (res[0]!=0) res[0][22]=w[12];
+  w[10]=(w[2]*w[4]);
+  w[11]=arg[1]? arg[1][3] : 0;
+  w[16]=(w[11]*w[13]);
+  w[10]=(w[10]-w[16]);
+  if (res[0]!=0) res[0][21]=w[10];
+  if (res[0]!=0) res[0][22]=w[10];
   if (res[0]!=0) res[0][23]=w[1];
   w[1]=-1.0193679918450560e-01f;
-  w[12]=9.8100000000000005e+00f;
-  w[7]=(w[12]*w[7]);
-  w[16]=(w[7]*w[4]);
-  w[12]=(w[12]*w[5]);
-  w[12]=(w[12]*w[2]);
-  w[16]=(w[16]+w[12]);
+  w[10]=9.8100000000000005e+00f;
+  w[2]=(w[10]*w[2]);
+  w[16]=(w[2]*w[13]);
+  w[10]=(w[10]*w[4]);
+  w[10]=(w[10]*w[11]);
+  w[16]=(w[16]+w[10]);
   w[1]=(w[1]*w[16]);
-  w[1]=(w[1]*w[14]);
-  w[14]=1.0193679918450560e-01f;
+  w[1]=(w[1]*w[15]);
+  w[15]=1.0193679918450560e-01f;
   w[16]=-9.8100000000000005e+00f;
-  w[16]=(w[16]*w[2]);
-  w[16]=(w[16]*w[4]);
-  w[7]=(w[7]*w[5]);
-  w[16]=(w[16]+w[7]);
-  w[14]=(w[14]*w[16]);
-  w[14]=(w[14]*w[11]);
-  w[1]=(w[1]+w[14]);
+  w[16]=(w[16]*w[11]);
+  w[16]=(w[16]*w[13]);
+  w[2]=(w[2]*w[4]);
+  w[16]=(w[16]+w[2]);
+  w[15]=(w[15]*w[16]);
+  w[15]=(w[15]*w[14]);
+  w[1]=(w[1]+w[15]);
   if (res[0]!=0) res[0][24]=w[1];
   if (res[0]!=0) res[0][25]=w[1];
   if (res[0]!=0) res[0][26]=w[1];
@@ -1629,7 +1677,7 @@ CASADI_SYMBOL_EXPORT void planar3_regressor_d_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_regressor_d_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_n_out(void) { return 1;}
 
@@ -1644,9 +1692,10 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
     default: return 0;
   }
 }
@@ -1663,9 +1712,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_in(casadi_in
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -1673,7 +1723,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_in(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -1683,7 +1733,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_work(casadi_int *sz_arg, casadi_int
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 18;
@@ -1695,146 +1745,143 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_work_bytes(casadi_int *sz_arg, casa
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 18*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_regressor_id:(q[3],q_dot[3],q_ddot[3])->(H[3x9]) */
+/* planar3_regressor_id:(q[3],cs[6],q_dot[3],q_ddot[3])->(H[3x9]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[2]? arg[2][0] : 0;
+  w[0]=arg[3]? arg[3][0] : 0;
   if (res[0]!=0) res[0][0]=w[0];
   w[1]=0.f;
   if (res[0]!=0) res[0][1]=w[1];
   if (res[0]!=0) res[0][2]=w[1];
-  w[2]=arg[2]? arg[2][1] : 0;
+  w[2]=arg[3]? arg[3][1] : 0;
   w[2]=(w[0]+w[2]);
   if (res[0]!=0) res[0][3]=w[2];
   if (res[0]!=0) res[0][4]=w[2];
   if (res[0]!=0) res[0][5]=w[1];
-  w[3]=arg[2]? arg[2][2] : 0;
+  w[3]=arg[3]? arg[3][2] : 0;
   w[3]=(w[2]+w[3]);
   if (res[0]!=0) res[0][6]=w[3];
   if (res[0]!=0) res[0][7]=w[3];
   if (res[0]!=0) res[0][8]=w[3];
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[5]=cosf(w[4]);
-  w[6]=(w[0]*w[5]);
-  w[7]=(w[2]*w[5]);
-  w[7]=(w[6]+w[7]);
-  w[8]=arg[1]? arg[1][0] : 0;
-  w[9]=arg[1]? arg[1][1] : 0;
-  w[10]=(w[8]+w[9]);
-  w[11]=(w[8]*w[10]);
-  w[4]=sinf(w[4]);
-  w[11]=(w[11]*w[4]);
-  w[7]=(w[7]+w[11]);
-  w[12]=casadi_sq(w[10]);
-  w[12]=(w[12]*w[4]);
-  w[7]=(w[7]-w[12]);
-  w[9]=(w[8]*w[9]);
-  w[12]=(w[9]*w[4]);
-  w[7]=(w[7]-w[12]);
-  if (res[0]!=0) res[0][9]=w[7];
-  w[11]=(w[6]+w[11]);
-  w[11]=(w[11]-w[12]);
-  if (res[0]!=0) res[0][10]=w[11];
-  if (res[0]!=0) res[0][11]=w[1];
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[0]*w[4]);
+  w[6]=(w[2]*w[4]);
+  w[6]=(w[5]+w[6]);
+  w[7]=arg[2]? arg[2][0] : 0;
+  w[8]=arg[2]? arg[2][1] : 0;
+  w[9]=(w[7]+w[8]);
+  w[10]=(w[7]*w[9]);
+  w[11]=arg[1]? arg[1][4] : 0;
+  w[10]=(w[10]*w[11]);
+  w[6]=(w[6]+w[10]);
+  w[12]=casadi_sq(w[9]);
+  w[12]=(w[12]*w[11]);
   w[6]=(w[6]-w[12]);
-  w[12]=arg[0]? arg[0][2] : 0;
-  w[11]=cosf(w[12]);
-  w[6]=(w[6]*w[11]);
-  w[7]=arg[1]? arg[1][2] : 0;
-  w[13]=(w[8]*w[5]);
-  w[12]=sinf(w[12]);
-  w[13]=(w[13]*w[12]);
-  w[8]=(w[8]*w[11]);
-  w[8]=(w[8]*w[4]);
-  w[13]=(w[13]+w[8]);
-  w[8]=(w[7]*w[13]);
-  w[6]=(w[6]-w[8]);
-  w[8]=(w[3]*w[11]);
-  w[14]=(w[10]+w[7]);
+  w[8]=(w[7]*w[8]);
+  w[12]=(w[8]*w[11]);
+  w[6]=(w[6]-w[12]);
+  if (res[0]!=0) res[0][9]=w[6];
+  w[10]=(w[5]+w[10]);
+  w[10]=(w[10]-w[12]);
+  if (res[0]!=0) res[0][10]=w[10];
+  if (res[0]!=0) res[0][11]=w[1];
+  w[5]=(w[5]-w[12]);
+  w[12]=arg[1]? arg[1][2] : 0;
+  w[5]=(w[5]*w[12]);
+  w[10]=arg[2]? arg[2][2] : 0;
+  w[6]=(w[7]*w[4]);
+  w[13]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[13]);
+  w[7]=(w[7]*w[12]);
+  w[7]=(w[7]*w[11]);
+  w[6]=(w[6]+w[7]);
+  w[7]=(w[10]*w[6]);
+  w[5]=(w[5]-w[7]);
+  w[7]=(w[3]*w[12]);
+  w[14]=(w[9]+w[10]);
   w[15]=casadi_sq(w[14]);
-  w[16]=(w[15]*w[12]);
-  w[17]=(w[8]-w[16]);
-  w[17]=(w[17]*w[5]);
-  w[17]=(w[6]+w[17]);
-  w[3]=(w[3]*w[12]);
-  w[15]=(w[15]*w[11]);
+  w[16]=(w[15]*w[13]);
+  w[17]=(w[7]-w[16]);
+  w[17]=(w[17]*w[4]);
+  w[17]=(w[5]+w[17]);
+  w[3]=(w[3]*w[13]);
+  w[15]=(w[15]*w[12]);
   w[3]=(w[3]+w[15]);
-  w[3]=(w[3]*w[4]);
+  w[3]=(w[3]*w[11]);
   w[17]=(w[17]-w[3]);
   w[3]=5.0000000000000000e-01f;
-  w[3]=(w[3]*w[13]);
+  w[3]=(w[3]*w[6]);
   w[3]=(w[3]*w[14]);
   w[17]=(w[17]+w[3]);
-  w[0]=(w[0]*w[4]);
-  w[9]=(w[9]*w[5]);
-  w[0]=(w[0]+w[9]);
-  w[0]=(w[0]*w[12]);
+  w[0]=(w[0]*w[11]);
+  w[8]=(w[8]*w[4]);
+  w[0]=(w[0]+w[8]);
+  w[0]=(w[0]*w[13]);
   w[17]=(w[17]-w[0]);
-  w[9]=-5.0000000000000000e-01f;
-  w[9]=(w[9]*w[13]);
-  w[9]=(w[9]*w[14]);
-  w[17]=(w[17]-w[9]);
+  w[8]=-5.0000000000000000e-01f;
+  w[8]=(w[8]*w[6]);
+  w[8]=(w[8]*w[14]);
+  w[17]=(w[17]-w[8]);
   if (res[0]!=0) res[0][12]=w[17];
-  w[6]=(w[6]+w[3]);
-  w[6]=(w[6]-w[0]);
-  w[6]=(w[6]-w[9]);
-  if (res[0]!=0) res[0][13]=w[6];
-  if (res[0]!=0) res[0][14]=w[6];
-  w[2]=(w[2]*w[11]);
-  w[8]=(w[2]+w[8]);
-  w[14]=(w[10]*w[14]);
-  w[14]=(w[14]*w[12]);
-  w[8]=(w[8]+w[14]);
-  w[8]=(w[8]-w[16]);
-  w[7]=(w[7]*w[10]);
-  w[7]=(w[7]*w[12]);
-  w[8]=(w[8]-w[7]);
-  if (res[0]!=0) res[0][15]=w[8];
-  if (res[0]!=0) res[0][16]=w[8];
+  w[5]=(w[5]+w[3]);
+  w[5]=(w[5]-w[0]);
+  w[5]=(w[5]-w[8]);
+  if (res[0]!=0) res[0][13]=w[5];
+  if (res[0]!=0) res[0][14]=w[5];
+  w[2]=(w[2]*w[12]);
+  w[7]=(w[2]+w[7]);
+  w[14]=(w[9]*w[14]);
+  w[14]=(w[14]*w[13]);
+  w[7]=(w[7]+w[14]);
+  w[7]=(w[7]-w[16]);
+  w[10]=(w[10]*w[9]);
+  w[10]=(w[10]*w[13]);
+  w[7]=(w[7]-w[10]);
+  if (res[0]!=0) res[0][15]=w[7];
+  if (res[0]!=0) res[0][16]=w[7];
   w[2]=(w[2]+w[14]);
-  w[2]=(w[2]-w[7]);
+  w[2]=(w[2]-w[10]);
   if (res[0]!=0) res[0][17]=w[2];
-  w[2]=arg[0]? arg[0][0] : 0;
-  w[7]=cosf(w[2]);
-  if (res[0]!=0) res[0][18]=w[7];
+  w[2]=arg[1]? arg[1][0] : 0;
+  if (res[0]!=0) res[0][18]=w[2];
   if (res[0]!=0) res[0][19]=w[1];
   if (res[0]!=0) res[0][20]=w[1];
-  w[14]=(w[7]*w[5]);
-  w[2]=sinf(w[2]);
-  w[8]=(w[2]*w[4]);
-  w[14]=(w[14]-w[8]);
-  if (res[0]!=0) res[0][21]=w[14];
-  if (res[0]!=0) res[0][22]=w[14];
+  w[10]=(w[2]*w[4]);
+  w[14]=arg[1]? arg[1][3] : 0;
+  w[7]=(w[14]*w[11]);
+  w[10]=(w[10]-w[7]);
+  if (res[0]!=0) res[0][21]=w[10];
+  if (res[0]!=0) res[0][22]=w[10];
   if (res[0]!=0) res[0][23]=w[1];
   w[1]=-1.0193679918450560e-01f;
-  w[14]=9.8100000000000005e+00f;
-  w[7]=(w[14]*w[7]);
-  w[8]=(w[7]*w[4]);
-  w[14]=(w[14]*w[5]);
-  w[14]=(w[14]*w[2]);
-  w[8]=(w[8]+w[14]);
-  w[1]=(w[1]*w[8]);
-  w[1]=(w[1]*w[12]);
-  w[12]=1.0193679918450560e-01f;
-  w[8]=-9.8100000000000005e+00f;
-  w[8]=(w[8]*w[2]);
-  w[8]=(w[8]*w[4]);
-  w[7]=(w[7]*w[5]);
-  w[8]=(w[8]+w[7]);
-  w[12]=(w[12]*w[8]);
-  w[12]=(w[12]*w[11]);
-  w[1]=(w[1]+w[12]);
+  w[10]=9.8100000000000005e+00f;
+  w[2]=(w[10]*w[2]);
+  w[7]=(w[2]*w[11]);
+  w[10]=(w[10]*w[4]);
+  w[10]=(w[10]*w[14]);
+  w[7]=(w[7]+w[10]);
+  w[1]=(w[1]*w[7]);
+  w[1]=(w[1]*w[13]);
+  w[13]=1.0193679918450560e-01f;
+  w[7]=-9.8100000000000005e+00f;
+  w[7]=(w[7]*w[14]);
+  w[7]=(w[7]*w[11]);
+  w[2]=(w[2]*w[4]);
+  w[7]=(w[7]+w[2]);
+  w[13]=(w[13]*w[7]);
+  w[13]=(w[13]*w[12]);
+  w[1]=(w[1]+w[13]);
   if (res[0]!=0) res[0][24]=w[1];
   if (res[0]!=0) res[0][25]=w[1];
   if (res[0]!=0) res[0][26]=w[1];
@@ -1864,7 +1911,7 @@ CASADI_SYMBOL_EXPORT void planar3_regressor_id_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_regressor_id_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_id_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_id_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_id_n_out(void) { return 1;}
 
@@ -1879,8 +1926,9 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_id_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_ddot";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_ddot";
     default: return 0;
   }
 }
@@ -1897,8 +1945,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_in(casadi_i
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -1906,7 +1955,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_in(casadi_i
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -1916,7 +1965,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_id_work(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 18;
@@ -1928,174 +1977,171 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_id_work_bytes(casadi_int *sz_arg, cas
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 18*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_regressor_d_a:(q[3],q_dot[3],q_dot_r[3],q_ddot_r[3],a_d[9])->(tau[3]) */
+/* planar3_regressor_d_a:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3],a_d[9])->(tau[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[4]? arg[4][0] : 0;
-  w[1]=arg[3]? arg[3][0] : 0;
+  w[0]=arg[5]? arg[5][0] : 0;
+  w[1]=arg[4]? arg[4][0] : 0;
   w[0]=(w[0]*w[1]);
-  w[2]=arg[4]? arg[4][1] : 0;
-  w[3]=arg[3]? arg[3][1] : 0;
+  w[2]=arg[5]? arg[5][1] : 0;
+  w[3]=arg[4]? arg[4][1] : 0;
   w[3]=(w[1]+w[3]);
   w[2]=(w[2]*w[3]);
   w[0]=(w[0]+w[2]);
-  w[4]=arg[4]? arg[4][2] : 0;
-  w[5]=arg[3]? arg[3][2] : 0;
+  w[4]=arg[5]? arg[5][2] : 0;
+  w[5]=arg[4]? arg[4][2] : 0;
   w[5]=(w[3]+w[5]);
   w[4]=(w[4]*w[5]);
   w[0]=(w[0]+w[4]);
-  w[6]=arg[4]? arg[4][3] : 0;
-  w[7]=arg[0]? arg[0][1] : 0;
-  w[8]=cosf(w[7]);
-  w[9]=(w[1]*w[8]);
-  w[10]=(w[3]*w[8]);
-  w[10]=(w[9]+w[10]);
-  w[11]=5.0000000000000000e-01f;
-  w[12]=arg[1]? arg[1][0] : 0;
-  w[13]=arg[1]? arg[1][1] : 0;
-  w[13]=(w[12]+w[13]);
-  w[14]=(w[11]*w[13]);
-  w[15]=arg[2]? arg[2][0] : 0;
-  w[16]=arg[2]? arg[2][1] : 0;
-  w[15]=(w[15]+w[16]);
-  w[14]=(w[14]*w[15]);
-  w[17]=(w[11]*w[15]);
-  w[17]=(w[17]*w[13]);
-  w[14]=(w[14]+w[17]);
-  w[7]=sinf(w[7]);
-  w[14]=(w[14]*w[7]);
-  w[10]=(w[10]-w[14]);
-  w[14]=(w[12]*w[15]);
-  w[14]=(w[14]*w[7]);
-  w[10]=(w[10]+w[14]);
-  w[16]=(w[12]*w[16]);
-  w[17]=(w[16]*w[7]);
-  w[10]=(w[10]-w[17]);
-  w[10]=(w[6]*w[10]);
-  w[0]=(w[0]+w[10]);
-  w[10]=arg[4]? arg[4][4] : 0;
-  w[18]=(w[9]-w[17]);
-  w[19]=arg[0]? arg[0][2] : 0;
-  w[20]=cosf(w[19]);
-  w[18]=(w[18]*w[20]);
-  w[21]=arg[2]? arg[2][2] : 0;
-  w[22]=(w[12]*w[8]);
-  w[19]=sinf(w[19]);
-  w[22]=(w[22]*w[19]);
-  w[12]=(w[12]*w[20]);
-  w[12]=(w[12]*w[7]);
-  w[22]=(w[22]+w[12]);
-  w[12]=(w[21]*w[22]);
-  w[18]=(w[18]-w[12]);
-  w[12]=arg[1]? arg[1][2] : 0;
-  w[12]=(w[13]+w[12]);
-  w[23]=(w[11]*w[12]);
-  w[15]=(w[15]+w[21]);
-  w[23]=(w[23]*w[15]);
-  w[24]=(w[11]*w[15]);
-  w[24]=(w[24]*w[12]);
+  w[6]=arg[5]? arg[5][3] : 0;
+  w[7]=arg[1]? arg[1][1] : 0;
+  w[8]=(w[1]*w[7]);
+  w[9]=(w[3]*w[7]);
+  w[9]=(w[8]+w[9]);
+  w[10]=5.0000000000000000e-01f;
+  w[11]=arg[2]? arg[2][0] : 0;
+  w[12]=arg[2]? arg[2][1] : 0;
+  w[12]=(w[11]+w[12]);
+  w[13]=(w[10]*w[12]);
+  w[14]=arg[3]? arg[3][0] : 0;
+  w[15]=arg[3]? arg[3][1] : 0;
+  w[14]=(w[14]+w[15]);
+  w[13]=(w[13]*w[14]);
+  w[16]=(w[10]*w[14]);
+  w[16]=(w[16]*w[12]);
+  w[13]=(w[13]+w[16]);
+  w[16]=arg[1]? arg[1][4] : 0;
+  w[13]=(w[13]*w[16]);
+  w[9]=(w[9]-w[13]);
+  w[13]=(w[11]*w[14]);
+  w[13]=(w[13]*w[16]);
+  w[9]=(w[9]+w[13]);
+  w[15]=(w[11]*w[15]);
+  w[17]=(w[15]*w[16]);
+  w[9]=(w[9]-w[17]);
+  w[9]=(w[6]*w[9]);
+  w[0]=(w[0]+w[9]);
+  w[9]=arg[5]? arg[5][4] : 0;
+  w[18]=(w[8]-w[17]);
+  w[19]=arg[1]? arg[1][2] : 0;
+  w[18]=(w[18]*w[19]);
+  w[20]=arg[3]? arg[3][2] : 0;
+  w[21]=(w[11]*w[7]);
+  w[22]=arg[1]? arg[1][5] : 0;
+  w[21]=(w[21]*w[22]);
+  w[11]=(w[11]*w[19]);
+  w[11]=(w[11]*w[16]);
+  w[21]=(w[21]+w[11]);
+  w[11]=(w[20]*w[21]);
+  w[18]=(w[18]-w[11]);
+  w[11]=arg[2]? arg[2][2] : 0;
+  w[11]=(w[12]+w[11]);
+  w[23]=(w[10]*w[11]);
+  w[14]=(w[14]+w[20]);
+  w[23]=(w[23]*w[14]);
+  w[24]=(w[10]*w[14]);
+  w[24]=(w[24]*w[11]);
   w[23]=(w[23]+w[24]);
-  w[24]=(w[23]*w[20]);
-  w[12]=(w[5]*w[19]);
-  w[24]=(w[24]+w[12]);
-  w[24]=(w[24]*w[7]);
-  w[24]=(w[18]-w[24]);
-  w[5]=(w[5]*w[20]);
-  w[23]=(w[23]*w[19]);
-  w[12]=(w[5]-w[23]);
-  w[12]=(w[12]*w[8]);
-  w[24]=(w[24]+w[12]);
-  w[11]=(w[11]*w[22]);
-  w[11]=(w[11]*w[15]);
+  w[24]=(w[23]*w[19]);
+  w[11]=(w[5]*w[22]);
   w[24]=(w[24]+w[11]);
-  w[1]=(w[1]*w[7]);
-  w[16]=(w[16]*w[8]);
-  w[1]=(w[1]+w[16]);
-  w[1]=(w[1]*w[19]);
+  w[24]=(w[24]*w[16]);
+  w[24]=(w[18]-w[24]);
+  w[5]=(w[5]*w[19]);
+  w[23]=(w[23]*w[22]);
+  w[11]=(w[5]-w[23]);
+  w[11]=(w[11]*w[7]);
+  w[24]=(w[24]+w[11]);
+  w[10]=(w[10]*w[21]);
+  w[10]=(w[10]*w[14]);
+  w[24]=(w[24]+w[10]);
+  w[1]=(w[1]*w[16]);
+  w[15]=(w[15]*w[7]);
+  w[1]=(w[1]+w[15]);
+  w[1]=(w[1]*w[22]);
   w[24]=(w[24]-w[1]);
-  w[16]=-5.0000000000000000e-01f;
-  w[16]=(w[16]*w[22]);
-  w[16]=(w[16]*w[15]);
-  w[24]=(w[24]-w[16]);
-  w[24]=(w[10]*w[24]);
+  w[15]=-5.0000000000000000e-01f;
+  w[15]=(w[15]*w[21]);
+  w[15]=(w[15]*w[14]);
+  w[24]=(w[24]-w[15]);
+  w[24]=(w[9]*w[24]);
   w[0]=(w[0]+w[24]);
-  w[24]=arg[4]? arg[4][5] : 0;
-  w[3]=(w[3]*w[20]);
+  w[24]=arg[5]? arg[5][5] : 0;
+  w[3]=(w[3]*w[19]);
   w[23]=(w[3]-w[23]);
   w[23]=(w[23]+w[5]);
-  w[15]=(w[13]*w[15]);
-  w[15]=(w[15]*w[19]);
-  w[23]=(w[23]+w[15]);
-  w[21]=(w[21]*w[13]);
-  w[21]=(w[21]*w[19]);
-  w[23]=(w[23]-w[21]);
+  w[14]=(w[12]*w[14]);
+  w[14]=(w[14]*w[22]);
+  w[23]=(w[23]+w[14]);
+  w[20]=(w[20]*w[12]);
+  w[20]=(w[20]*w[22]);
+  w[23]=(w[23]-w[20]);
   w[23]=(w[24]*w[23]);
   w[0]=(w[0]+w[23]);
-  w[13]=arg[4]? arg[4][6] : 0;
-  w[5]=arg[0]? arg[0][0] : 0;
-  w[22]=cosf(w[5]);
-  w[13]=(w[13]*w[22]);
-  w[0]=(w[0]+w[13]);
-  w[13]=arg[4]? arg[4][7] : 0;
-  w[12]=(w[22]*w[8]);
-  w[5]=sinf(w[5]);
-  w[25]=(w[5]*w[7]);
-  w[12]=(w[12]-w[25]);
-  w[13]=(w[13]*w[12]);
-  w[0]=(w[0]+w[13]);
-  w[12]=arg[4]? arg[4][8] : 0;
+  w[12]=arg[5]? arg[5][6] : 0;
+  w[5]=arg[1]? arg[1][0] : 0;
+  w[12]=(w[12]*w[5]);
+  w[0]=(w[0]+w[12]);
+  w[12]=arg[5]? arg[5][7] : 0;
+  w[21]=(w[5]*w[7]);
+  w[11]=arg[1]? arg[1][3] : 0;
+  w[25]=(w[11]*w[16]);
+  w[21]=(w[21]-w[25]);
+  w[12]=(w[12]*w[21]);
+  w[0]=(w[0]+w[12]);
+  w[21]=arg[5]? arg[5][8] : 0;
   w[25]=-1.0193679918450560e-01f;
   w[26]=9.8100000000000005e+00f;
-  w[22]=(w[26]*w[22]);
-  w[27]=(w[22]*w[7]);
-  w[26]=(w[26]*w[8]);
-  w[26]=(w[26]*w[5]);
+  w[5]=(w[26]*w[5]);
+  w[27]=(w[5]*w[16]);
+  w[26]=(w[26]*w[7]);
+  w[26]=(w[26]*w[11]);
   w[27]=(w[27]+w[26]);
   w[25]=(w[25]*w[27]);
-  w[25]=(w[25]*w[19]);
-  w[19]=1.0193679918450560e-01f;
+  w[25]=(w[25]*w[22]);
+  w[22]=1.0193679918450560e-01f;
   w[27]=-9.8100000000000005e+00f;
-  w[27]=(w[27]*w[5]);
-  w[27]=(w[27]*w[7]);
-  w[22]=(w[22]*w[8]);
-  w[27]=(w[27]+w[22]);
-  w[19]=(w[19]*w[27]);
-  w[19]=(w[19]*w[20]);
-  w[25]=(w[25]+w[19]);
-  w[12]=(w[12]*w[25]);
-  w[0]=(w[0]+w[12]);
+  w[27]=(w[27]*w[11]);
+  w[27]=(w[27]*w[16]);
+  w[5]=(w[5]*w[7]);
+  w[27]=(w[27]+w[5]);
+  w[22]=(w[22]*w[27]);
+  w[22]=(w[22]*w[19]);
+  w[25]=(w[25]+w[22]);
+  w[21]=(w[21]*w[25]);
+  w[0]=(w[0]+w[21]);
   if (res[0]!=0) res[0][0]=w[0];
   w[2]=(w[2]+w[4]);
-  w[9]=(w[9]+w[14]);
-  w[9]=(w[9]-w[17]);
-  w[6]=(w[6]*w[9]);
+  w[8]=(w[8]+w[13]);
+  w[8]=(w[8]-w[17]);
+  w[6]=(w[6]*w[8]);
   w[2]=(w[2]+w[6]);
-  w[18]=(w[18]+w[11]);
+  w[18]=(w[18]+w[10]);
   w[18]=(w[18]-w[1]);
-  w[18]=(w[18]-w[16]);
-  w[10]=(w[10]*w[18]);
-  w[2]=(w[2]+w[10]);
+  w[18]=(w[18]-w[15]);
+  w[9]=(w[9]*w[18]);
+  w[2]=(w[2]+w[9]);
   w[2]=(w[2]+w[23]);
-  w[2]=(w[2]+w[13]);
   w[2]=(w[2]+w[12]);
+  w[2]=(w[2]+w[21]);
   if (res[0]!=0) res[0][1]=w[2];
-  w[4]=(w[4]+w[10]);
-  w[3]=(w[3]+w[15]);
-  w[3]=(w[3]-w[21]);
+  w[4]=(w[4]+w[9]);
+  w[3]=(w[3]+w[14]);
+  w[3]=(w[3]-w[20]);
   w[24]=(w[24]*w[3]);
   w[4]=(w[4]+w[24]);
-  w[4]=(w[4]+w[12]);
+  w[4]=(w[4]+w[21]);
   if (res[0]!=0) res[0][2]=w[4];
   return 0;
 }
@@ -2123,7 +2169,7 @@ CASADI_SYMBOL_EXPORT void planar3_regressor_d_a_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_regressor_d_a_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_a_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_a_n_in(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_a_n_out(void) { return 1;}
 
@@ -2138,10 +2184,11 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_a_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
-    case 4: return "a_d";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
+    case 5: return "a_d";
     default: return 0;
   }
 }
@@ -2158,10 +2205,11 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_a_sparsity_in(casadi_
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
-    case 4: return casadi_s3;
+    case 4: return casadi_s0;
+    case 5: return casadi_s4;
     default: return 0;
   }
 }
@@ -2179,7 +2227,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 5;
+  if (sz_arg) *sz_arg = 6;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 28;
@@ -2191,14 +2239,14 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work_bytes(casadi_int *sz_arg, ca
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 28*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_inverse_dynamics:(q[3],q_dot[3],q_dot_r[3],q_ddot_r[3])->(tau[3]) */
+/* planar3_inverse_dynamics:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(tau[3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2206,143 +2254,140 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   w[0]=4.2929999999999999e-03f;
-  w[1]=arg[3]? arg[3][0] : 0;
+  w[1]=arg[4]? arg[4][0] : 0;
   w[0]=(w[0]*w[1]);
   w[2]=4.9000950000000004e-01f;
-  w[3]=arg[0]? arg[0][0] : 0;
-  w[4]=cosf(w[3]);
-  w[2]=(w[2]*w[4]);
+  w[3]=arg[1]? arg[1][0] : 0;
+  w[2]=(w[2]*w[3]);
   w[0]=(w[0]+w[2]);
   w[2]=1.6405200000000001e-03f;
-  w[5]=arg[3]? arg[3][1] : 0;
-  w[5]=(w[1]+w[5]);
-  w[2]=(w[2]*w[5]);
-  w[6]=2.7089999999999999e-02f;
-  w[7]=arg[0]? arg[0][1] : 0;
-  w[8]=cosf(w[7]);
-  w[9]=9.8100000000000005e+00f;
-  w[4]=(w[9]*w[4]);
-  w[10]=(w[8]*w[4]);
-  w[11]=-8.9999999999999997e-02f;
-  w[12]=(w[11]*w[8]);
-  w[13]=(w[12]*w[1]);
-  w[7]=sinf(w[7]);
-  w[3]=sinf(w[3]);
-  w[9]=(w[9]*w[3]);
-  w[3]=(w[7]*w[9]);
-  w[13]=(w[13]+w[3]);
-  w[10]=(w[10]-w[13]);
-  w[11]=(w[11]*w[7]);
-  w[13]=arg[1]? arg[1][0] : 0;
-  w[3]=(w[11]*w[13]);
-  w[14]=arg[2]? arg[2][1] : 0;
-  w[15]=(w[3]*w[14]);
-  w[10]=(w[10]+w[15]);
-  w[15]=(w[6]*w[10]);
+  w[4]=arg[4]? arg[4][1] : 0;
+  w[4]=(w[1]+w[4]);
+  w[2]=(w[2]*w[4]);
+  w[5]=2.7089999999999999e-02f;
+  w[6]=arg[1]? arg[1][1] : 0;
+  w[7]=9.8100000000000005e+00f;
+  w[3]=(w[7]*w[3]);
+  w[8]=(w[6]*w[3]);
+  w[9]=-8.9999999999999997e-02f;
+  w[10]=(w[9]*w[6]);
+  w[11]=(w[10]*w[1]);
+  w[12]=arg[1]? arg[1][4] : 0;
+  w[13]=arg[1]? arg[1][3] : 0;
+  w[7]=(w[7]*w[13]);
+  w[13]=(w[12]*w[7]);
+  w[11]=(w[11]+w[13]);
+  w[8]=(w[8]-w[11]);
+  w[9]=(w[9]*w[12]);
+  w[11]=arg[2]? arg[2][0] : 0;
+  w[13]=(w[9]*w[11]);
+  w[14]=arg[3]? arg[3][1] : 0;
+  w[15]=(w[13]*w[14]);
+  w[8]=(w[8]+w[15]);
+  w[15]=(w[5]*w[8]);
   w[2]=(w[2]+w[15]);
   w[15]=5.0000000000000000e-01f;
-  w[16]=arg[2]? arg[2][0] : 0;
+  w[16]=arg[3]? arg[3][0] : 0;
   w[17]=(w[16]+w[14]);
-  w[18]=(w[6]*w[17]);
-  w[19]=(w[3]*w[18]);
-  w[20]=(w[11]*w[16]);
-  w[21]=arg[1]? arg[1][1] : 0;
-  w[21]=(w[13]+w[21]);
-  w[22]=(w[6]*w[21]);
+  w[18]=(w[5]*w[17]);
+  w[19]=(w[13]*w[18]);
+  w[20]=(w[9]*w[16]);
+  w[21]=arg[2]? arg[2][1] : 0;
+  w[21]=(w[11]+w[21]);
+  w[22]=(w[5]*w[21]);
   w[23]=(w[20]*w[22]);
   w[19]=(w[19]+w[23]);
   w[19]=(w[15]*w[19]);
   w[2]=(w[2]-w[19]);
   w[19]=1.3545000000000000e-02f;
-  w[23]=(w[3]*w[17]);
+  w[23]=(w[13]*w[17]);
   w[24]=(w[21]*w[20]);
   w[23]=(w[23]-w[24]);
   w[19]=(w[19]*w[23]);
   w[2]=(w[2]-w[19]);
   w[19]=2.5568333333333337e-03f;
-  w[23]=arg[3]? arg[3][2] : 0;
-  w[23]=(w[5]+w[23]);
+  w[23]=arg[4]? arg[4][2] : 0;
+  w[23]=(w[4]+w[23]);
   w[19]=(w[19]*w[23]);
   w[24]=2.7600000000000006e-02f;
-  w[25]=arg[0]? arg[0][2] : 0;
-  w[26]=cosf(w[25]);
-  w[10]=(w[26]*w[10]);
-  w[27]=-6.3000000000000000e-02f;
-  w[28]=(w[27]*w[26]);
-  w[29]=(w[28]*w[5]);
-  w[25]=sinf(w[25]);
-  w[8]=(w[8]*w[9]);
-  w[1]=(w[11]*w[1]);
-  w[8]=(w[8]-w[1]);
-  w[7]=(w[7]*w[4]);
-  w[8]=(w[8]+w[7]);
-  w[13]=(w[12]*w[13]);
-  w[14]=(w[13]*w[14]);
-  w[8]=(w[8]-w[14]);
+  w[25]=arg[1]? arg[1][2] : 0;
   w[8]=(w[25]*w[8]);
-  w[29]=(w[29]+w[8]);
-  w[10]=(w[10]-w[29]);
-  w[27]=(w[27]*w[25]);
-  w[29]=(w[27]*w[21]);
-  w[3]=(w[26]*w[3]);
-  w[29]=(w[29]+w[3]);
+  w[26]=-6.3000000000000000e-02f;
+  w[27]=(w[26]*w[25]);
+  w[28]=(w[27]*w[4]);
+  w[29]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[7]);
+  w[1]=(w[9]*w[1]);
+  w[6]=(w[6]-w[1]);
+  w[12]=(w[12]*w[3]);
+  w[6]=(w[6]+w[12]);
+  w[11]=(w[10]*w[11]);
+  w[14]=(w[11]*w[14]);
+  w[6]=(w[6]-w[14]);
+  w[6]=(w[29]*w[6]);
+  w[28]=(w[28]+w[6]);
+  w[8]=(w[8]-w[28]);
+  w[26]=(w[26]*w[29]);
+  w[28]=(w[26]*w[21]);
   w[13]=(w[25]*w[13]);
-  w[29]=(w[29]+w[13]);
-  w[13]=arg[2]? arg[2][2] : 0;
-  w[3]=(w[29]*w[13]);
-  w[10]=(w[10]+w[3]);
-  w[10]=(w[24]*w[10]);
-  w[19]=(w[19]+w[10]);
-  w[13]=(w[17]+w[13]);
-  w[10]=(w[24]*w[13]);
-  w[3]=(w[29]*w[10]);
-  w[8]=(w[27]*w[17]);
-  w[20]=(w[26]*w[20]);
-  w[8]=(w[8]+w[20]);
-  w[16]=(w[12]*w[16]);
-  w[16]=(w[25]*w[16]);
-  w[8]=(w[8]+w[16]);
-  w[16]=arg[1]? arg[1][2] : 0;
+  w[28]=(w[28]+w[13]);
+  w[11]=(w[29]*w[11]);
+  w[28]=(w[28]+w[11]);
+  w[11]=arg[3]? arg[3][2] : 0;
+  w[13]=(w[28]*w[11]);
+  w[8]=(w[8]+w[13]);
+  w[8]=(w[24]*w[8]);
+  w[19]=(w[19]+w[8]);
+  w[11]=(w[17]+w[11]);
+  w[8]=(w[24]*w[11]);
+  w[13]=(w[28]*w[8]);
+  w[6]=(w[26]*w[17]);
+  w[20]=(w[25]*w[20]);
+  w[6]=(w[6]+w[20]);
+  w[16]=(w[10]*w[16]);
+  w[16]=(w[29]*w[16]);
+  w[6]=(w[6]+w[16]);
+  w[16]=arg[2]? arg[2][2] : 0;
   w[16]=(w[21]+w[16]);
   w[20]=(w[24]*w[16]);
-  w[14]=(w[8]*w[20]);
-  w[3]=(w[3]+w[14]);
-  w[3]=(w[15]*w[3]);
-  w[19]=(w[19]-w[3]);
-  w[3]=1.3800000000000003e-02f;
-  w[29]=(w[29]*w[13]);
-  w[8]=(w[16]*w[8]);
-  w[29]=(w[29]-w[8]);
-  w[3]=(w[3]*w[29]);
-  w[19]=(w[19]-w[3]);
-  w[16]=(w[16]*w[10]);
-  w[13]=(w[13]*w[20]);
-  w[16]=(w[16]+w[13]);
+  w[14]=(w[6]*w[20]);
+  w[13]=(w[13]+w[14]);
+  w[13]=(w[15]*w[13]);
+  w[19]=(w[19]-w[13]);
+  w[13]=1.3800000000000003e-02f;
+  w[28]=(w[28]*w[11]);
+  w[6]=(w[16]*w[6]);
+  w[28]=(w[28]-w[6]);
+  w[13]=(w[13]*w[28]);
+  w[19]=(w[19]-w[13]);
+  w[16]=(w[16]*w[8]);
+  w[11]=(w[11]*w[20]);
+  w[16]=(w[16]+w[11]);
   w[16]=(w[15]*w[16]);
-  w[27]=(w[27]*w[16]);
-  w[27]=(w[19]+w[27]);
+  w[26]=(w[26]*w[16]);
+  w[26]=(w[19]+w[26]);
   w[24]=(w[24]*w[23]);
-  w[28]=(w[28]*w[24]);
-  w[27]=(w[27]-w[28]);
-  w[2]=(w[2]+w[27]);
+  w[27]=(w[27]*w[24]);
+  w[26]=(w[26]-w[27]);
+  w[2]=(w[2]+w[26]);
   w[21]=(w[21]*w[18]);
   w[17]=(w[17]*w[22]);
   w[21]=(w[21]+w[17]);
   w[15]=(w[15]*w[21]);
-  w[21]=(w[26]*w[16]);
-  w[17]=(w[25]*w[24]);
+  w[21]=(w[25]*w[16]);
+  w[17]=(w[29]*w[24]);
   w[21]=(w[21]+w[17]);
   w[15]=(w[15]+w[21]);
-  w[11]=(w[11]*w[15]);
-  w[11]=(w[2]+w[11]);
-  w[6]=(w[6]*w[5]);
-  w[26]=(w[26]*w[24]);
-  w[25]=(w[25]*w[16]);
-  w[26]=(w[26]-w[25]);
-  w[6]=(w[6]+w[26]);
-  w[12]=(w[12]*w[6]);
-  w[11]=(w[11]-w[12]);
-  w[0]=(w[0]+w[11]);
+  w[9]=(w[9]*w[15]);
+  w[9]=(w[2]+w[9]);
+  w[5]=(w[5]*w[4]);
+  w[25]=(w[25]*w[24]);
+  w[29]=(w[29]*w[16]);
+  w[25]=(w[25]-w[29]);
+  w[5]=(w[5]+w[25]);
+  w[10]=(w[10]*w[5]);
+  w[9]=(w[9]-w[10]);
+  w[0]=(w[0]+w[9]);
   if (res[0]!=0) res[0][0]=w[0];
   if (res[0]!=0) res[0][1]=w[2];
   if (res[0]!=0) res[0][2]=w[19];
@@ -2372,7 +2417,7 @@ CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_n_out(void) { return 1;}
 
@@ -2387,9 +2432,10 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_name_in(casadi_int i) 
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
     default: return 0;
   }
 }
@@ -2406,9 +2452,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_sparsity_in(casa
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -2426,7 +2473,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work(casadi_int *sz_arg, casad
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 30;
@@ -2438,14 +2485,14 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg,
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 30*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_inverse_dynamics_std:(q[3],q_dot[3],q_ddot[3])->(tau[3]) */
+/* planar3_inverse_dynamics_std:(q[3],cs[6],q_dot[3],q_ddot[3])->(tau[3]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2453,104 +2500,101 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   w[0]=4.2929999999999999e-03f;
-  w[1]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[3]? arg[3][0] : 0;
   w[0]=(w[0]*w[1]);
   w[2]=4.9000950000000004e-01f;
-  w[3]=arg[0]? arg[0][0] : 0;
-  w[4]=cosf(w[3]);
-  w[2]=(w[2]*w[4]);
+  w[3]=arg[1]? arg[1][0] : 0;
+  w[2]=(w[2]*w[3]);
   w[0]=(w[0]+w[2]);
   w[2]=1.6405200000000001e-03f;
-  w[5]=arg[2]? arg[2][1] : 0;
-  w[5]=(w[1]+w[5]);
-  w[2]=(w[2]*w[5]);
-  w[6]=2.7089999999999999e-02f;
-  w[7]=arg[0]? arg[0][1] : 0;
-  w[8]=cosf(w[7]);
-  w[9]=9.8100000000000005e+00f;
-  w[4]=(w[9]*w[4]);
-  w[10]=(w[8]*w[4]);
-  w[11]=-8.9999999999999997e-02f;
-  w[12]=(w[11]*w[8]);
-  w[13]=(w[12]*w[1]);
-  w[7]=sinf(w[7]);
-  w[3]=sinf(w[3]);
-  w[9]=(w[9]*w[3]);
-  w[3]=(w[7]*w[9]);
-  w[13]=(w[13]+w[3]);
-  w[10]=(w[10]-w[13]);
-  w[11]=(w[11]*w[7]);
-  w[13]=arg[1]? arg[1][0] : 0;
-  w[3]=(w[11]*w[13]);
-  w[14]=arg[1]? arg[1][1] : 0;
-  w[15]=(w[3]*w[14]);
-  w[10]=(w[10]+w[15]);
-  w[15]=(w[6]*w[10]);
+  w[4]=arg[3]? arg[3][1] : 0;
+  w[4]=(w[1]+w[4]);
+  w[2]=(w[2]*w[4]);
+  w[5]=2.7089999999999999e-02f;
+  w[6]=arg[1]? arg[1][1] : 0;
+  w[7]=9.8100000000000005e+00f;
+  w[3]=(w[7]*w[3]);
+  w[8]=(w[6]*w[3]);
+  w[9]=-8.9999999999999997e-02f;
+  w[10]=(w[9]*w[6]);
+  w[11]=(w[10]*w[1]);
+  w[12]=arg[1]? arg[1][4] : 0;
+  w[13]=arg[1]? arg[1][3] : 0;
+  w[7]=(w[7]*w[13]);
+  w[13]=(w[12]*w[7]);
+  w[11]=(w[11]+w[13]);
+  w[8]=(w[8]-w[11]);
+  w[9]=(w[9]*w[12]);
+  w[11]=arg[2]? arg[2][0] : 0;
+  w[13]=(w[9]*w[11]);
+  w[14]=arg[2]? arg[2][1] : 0;
+  w[15]=(w[13]*w[14]);
+  w[8]=(w[8]+w[15]);
+  w[15]=(w[5]*w[8]);
   w[2]=(w[2]+w[15]);
-  w[15]=(w[13]+w[14]);
-  w[16]=(w[6]*w[15]);
-  w[17]=(w[3]*w[16]);
+  w[15]=(w[11]+w[14]);
+  w[16]=(w[5]*w[15]);
+  w[17]=(w[13]*w[16]);
   w[2]=(w[2]-w[17]);
   w[17]=2.5568333333333337e-03f;
-  w[18]=arg[2]? arg[2][2] : 0;
-  w[18]=(w[5]+w[18]);
+  w[18]=arg[3]? arg[3][2] : 0;
+  w[18]=(w[4]+w[18]);
   w[17]=(w[17]*w[18]);
   w[19]=2.7600000000000006e-02f;
-  w[20]=arg[0]? arg[0][2] : 0;
-  w[21]=cosf(w[20]);
-  w[10]=(w[21]*w[10]);
-  w[22]=-6.3000000000000000e-02f;
-  w[23]=(w[22]*w[21]);
-  w[24]=(w[23]*w[5]);
-  w[20]=sinf(w[20]);
-  w[8]=(w[8]*w[9]);
-  w[1]=(w[11]*w[1]);
-  w[8]=(w[8]-w[1]);
-  w[7]=(w[7]*w[4]);
-  w[8]=(w[8]+w[7]);
-  w[13]=(w[12]*w[13]);
-  w[14]=(w[13]*w[14]);
-  w[8]=(w[8]-w[14]);
+  w[20]=arg[1]? arg[1][2] : 0;
   w[8]=(w[20]*w[8]);
-  w[24]=(w[24]+w[8]);
-  w[10]=(w[10]-w[24]);
-  w[22]=(w[22]*w[20]);
-  w[24]=(w[22]*w[15]);
-  w[3]=(w[21]*w[3]);
-  w[24]=(w[24]+w[3]);
+  w[21]=-6.3000000000000000e-02f;
+  w[22]=(w[21]*w[20]);
+  w[23]=(w[22]*w[4]);
+  w[24]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[7]);
+  w[1]=(w[9]*w[1]);
+  w[6]=(w[6]-w[1]);
+  w[12]=(w[12]*w[3]);
+  w[6]=(w[6]+w[12]);
+  w[11]=(w[10]*w[11]);
+  w[14]=(w[11]*w[14]);
+  w[6]=(w[6]-w[14]);
+  w[6]=(w[24]*w[6]);
+  w[23]=(w[23]+w[6]);
+  w[8]=(w[8]-w[23]);
+  w[21]=(w[21]*w[24]);
+  w[23]=(w[21]*w[15]);
   w[13]=(w[20]*w[13]);
-  w[24]=(w[24]+w[13]);
-  w[13]=arg[1]? arg[1][2] : 0;
-  w[3]=(w[24]*w[13]);
-  w[10]=(w[10]+w[3]);
-  w[10]=(w[19]*w[10]);
-  w[17]=(w[17]+w[10]);
-  w[13]=(w[15]+w[13]);
-  w[10]=(w[19]*w[13]);
-  w[24]=(w[24]*w[10]);
-  w[17]=(w[17]-w[24]);
-  w[13]=(w[13]*w[10]);
-  w[22]=(w[22]*w[13]);
-  w[22]=(w[17]+w[22]);
+  w[23]=(w[23]+w[13]);
+  w[11]=(w[24]*w[11]);
+  w[23]=(w[23]+w[11]);
+  w[11]=arg[2]? arg[2][2] : 0;
+  w[13]=(w[23]*w[11]);
+  w[8]=(w[8]+w[13]);
+  w[8]=(w[19]*w[8]);
+  w[17]=(w[17]+w[8]);
+  w[11]=(w[15]+w[11]);
+  w[8]=(w[19]*w[11]);
+  w[23]=(w[23]*w[8]);
+  w[17]=(w[17]-w[23]);
+  w[11]=(w[11]*w[8]);
+  w[21]=(w[21]*w[11]);
+  w[21]=(w[17]+w[21]);
   w[19]=(w[19]*w[18]);
-  w[23]=(w[23]*w[19]);
-  w[22]=(w[22]-w[23]);
-  w[2]=(w[2]+w[22]);
+  w[22]=(w[22]*w[19]);
+  w[21]=(w[21]-w[22]);
+  w[2]=(w[2]+w[21]);
   w[15]=(w[15]*w[16]);
-  w[16]=(w[21]*w[13]);
-  w[22]=(w[20]*w[19]);
-  w[16]=(w[16]+w[22]);
+  w[16]=(w[20]*w[11]);
+  w[21]=(w[24]*w[19]);
+  w[16]=(w[16]+w[21]);
   w[15]=(w[15]+w[16]);
-  w[11]=(w[11]*w[15]);
-  w[11]=(w[2]+w[11]);
-  w[6]=(w[6]*w[5]);
-  w[21]=(w[21]*w[19]);
-  w[20]=(w[20]*w[13]);
-  w[21]=(w[21]-w[20]);
-  w[6]=(w[6]+w[21]);
-  w[12]=(w[12]*w[6]);
-  w[11]=(w[11]-w[12]);
-  w[0]=(w[0]+w[11]);
+  w[9]=(w[9]*w[15]);
+  w[9]=(w[2]+w[9]);
+  w[5]=(w[5]*w[4]);
+  w[20]=(w[20]*w[19]);
+  w[24]=(w[24]*w[11]);
+  w[20]=(w[20]-w[24]);
+  w[5]=(w[5]+w[20]);
+  w[10]=(w[10]*w[5]);
+  w[9]=(w[9]-w[10]);
+  w[0]=(w[0]+w[9]);
   if (res[0]!=0) res[0][0]=w[0];
   if (res[0]!=0) res[0][1]=w[2];
   if (res[0]!=0) res[0][2]=w[17];
@@ -2580,7 +2624,7 @@ CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_std_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_std_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_std_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_std_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_std_n_out(void) { return 1;}
 
@@ -2595,8 +2639,9 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_std_name_in(casadi_int
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_ddot";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_ddot";
     default: return 0;
   }
 }
@@ -2613,8 +2658,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_std_sparsity_in(
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -2632,7 +2678,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work(casadi_int *sz_arg, c
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 25;
@@ -2644,14 +2690,14 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 25*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_fk_true:(q[3])->(x[3]) */
+/* planar3_fk_true:(q[3],cs[6])->(x[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2659,32 +2705,44 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   w[0]=6.3000000000000000e-02f;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=arg[0]? arg[0][1] : 0;
-  w[2]=(w[1]+w[2]);
-  w[3]=cosf(w[2]);
-  w[3]=(w[0]*w[3]);
-  w[4]=8.9999999999999997e-02f;
-  w[5]=cosf(w[1]);
-  w[5]=(w[4]*w[5]);
-  w[3]=(w[3]+w[5]);
-  w[5]=1.1500000000000000e-01f;
-  w[6]=arg[0]? arg[0][2] : 0;
-  w[6]=(w[2]+w[6]);
-  w[7]=cosf(w[6]);
-  w[7]=(w[5]*w[7]);
-  w[3]=(w[3]+w[7]);
-  if (res[0]!=0) res[0][0]=w[3];
-  w[2]=sinf(w[2]);
+  w[1]=arg[1]? arg[1][0] : 0;
+  w[2]=arg[1]? arg[1][1] : 0;
+  w[3]=(w[1]*w[2]);
+  w[4]=arg[1]? arg[1][3] : 0;
+  w[5]=arg[1]? arg[1][4] : 0;
+  w[6]=(w[4]*w[5]);
+  w[3]=(w[3]-w[6]);
+  w[6]=(w[0]*w[3]);
+  w[7]=8.9999999999999997e-02f;
+  w[8]=(w[7]*w[1]);
+  w[6]=(w[6]+w[8]);
+  w[8]=1.1500000000000000e-01f;
+  w[9]=arg[1]? arg[1][2] : 0;
+  w[10]=(w[3]*w[9]);
+  w[2]=(w[4]*w[2]);
+  w[1]=(w[1]*w[5]);
+  w[2]=(w[2]+w[1]);
+  w[1]=arg[1]? arg[1][5] : 0;
+  w[5]=(w[2]*w[1]);
+  w[10]=(w[10]-w[5]);
+  w[10]=(w[8]*w[10]);
+  w[6]=(w[6]+w[10]);
+  if (res[0]!=0) res[0][0]=w[6];
   w[0]=(w[0]*w[2]);
-  w[1]=sinf(w[1]);
-  w[4]=(w[4]*w[1]);
-  w[0]=(w[0]+w[4]);
-  w[4]=sinf(w[6]);
-  w[5]=(w[5]*w[4]);
-  w[0]=(w[0]+w[5]);
+  w[7]=(w[7]*w[4]);
+  w[0]=(w[0]+w[7]);
+  w[2]=(w[2]*w[9]);
+  w[3]=(w[3]*w[1]);
+  w[2]=(w[2]+w[3]);
+  w[8]=(w[8]*w[2]);
+  w[0]=(w[0]+w[8]);
   if (res[0]!=0) res[0][1]=w[0];
-  if (res[0]!=0) res[0][2]=w[6];
+  w[0]=arg[0]? arg[0][0] : 0;
+  w[8]=arg[0]? arg[0][1] : 0;
+  w[0]=(w[0]+w[8]);
+  w[8]=arg[0]? arg[0][2] : 0;
+  w[0]=(w[0]+w[8]);
+  if (res[0]!=0) res[0][2]=w[0];
   return 0;
 }
 
@@ -2711,7 +2769,7 @@ CASADI_SYMBOL_EXPORT void planar3_fk_true_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_fk_true_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_true_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_fk_true_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_fk_true_n_out(void) { return 1;}
 
@@ -2726,6 +2784,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_true_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -2742,6 +2801,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_true_sparsity_in(casadi_int i)
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -2759,10 +2819,10 @@ CASADI_SYMBOL_EXPORT int planar3_fk_true_work(casadi_int *sz_arg, casadi_int* sz
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 8;
+  if (sz_w) *sz_w = 11;
   return 0;
 }
 
@@ -2771,14 +2831,14 @@ CASADI_SYMBOL_EXPORT int planar3_fk_true_work_bytes(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 8*sizeof(casadi_real);
+  if (sz_w) *sz_w = 11*sizeof(casadi_real);
   return 0;
 }
 
-/* planar3_energy:(q[3],q_dot[3])->(T,P) */
+/* planar3_energy:(q[3],cs[6],q_dot[3])->(T,P) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2786,149 +2846,152 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   w[0]=5.0000000000000000e-01f;
-  w[1]=arg[1]? arg[1][0] : 0;
+  w[1]=arg[2]? arg[2][0] : 0;
   w[2]=(w[0]*w[1]);
   w[3]=3.0941333333333338e-03f;
   w[4]=8.0999999999999996e-04f;
-  w[5]=arg[0]? arg[0][1] : 0;
-  w[6]=sinf(w[5]);
-  w[7]=casadi_sq(w[6]);
-  w[4]=(w[4]*w[7]);
+  w[5]=arg[1]? arg[1][4] : 0;
+  w[6]=casadi_sq(w[5]);
+  w[4]=(w[4]*w[6]);
   w[3]=(w[3]+w[4]);
   w[4]=1.7388000000000004e-03f;
-  w[7]=arg[0]? arg[0][2] : 0;
-  w[8]=cosf(w[7]);
-  w[4]=(w[4]*w[8]);
+  w[6]=arg[1]? arg[1][2] : 0;
+  w[4]=(w[4]*w[6]);
   w[3]=(w[3]+w[4]);
-  w[9]=2.8350000000000001e-04f;
-  w[10]=cosf(w[5]);
-  w[9]=(w[9]*w[10]);
-  w[3]=(w[3]+w[9]);
-  w[11]=8.9999999999999997e-02f;
-  w[12]=3.1500000000000000e-03f;
-  w[13]=8.9999999999999993e-03f;
-  w[13]=(w[13]*w[10]);
+  w[7]=2.8350000000000001e-04f;
+  w[8]=arg[1]? arg[1][1] : 0;
+  w[7]=(w[7]*w[8]);
+  w[3]=(w[3]+w[7]);
+  w[9]=8.9999999999999997e-02f;
+  w[10]=3.1500000000000000e-03f;
+  w[11]=8.9999999999999993e-03f;
+  w[11]=(w[11]*w[8]);
+  w[10]=(w[10]+w[11]);
+  w[10]=(w[9]*w[10]);
+  w[10]=(w[10]*w[8]);
+  w[3]=(w[3]+w[10]);
+  w[10]=2.3939999999999999e-02f;
+  w[11]=arg[1]? arg[1][5] : 0;
+  w[12]=(w[10]*w[11]);
+  w[13]=3.4200000000000001e-02f;
+  w[14]=(w[13]*w[8]);
+  w[15]=(w[14]*w[11]);
+  w[12]=(w[12]+w[15]);
+  w[13]=(w[13]*w[6]);
+  w[13]=(w[13]*w[5]);
   w[12]=(w[12]+w[13]);
-  w[12]=(w[11]*w[12]);
-  w[12]=(w[12]*w[10]);
-  w[3]=(w[3]+w[12]);
-  w[12]=2.3939999999999999e-02f;
-  w[13]=sinf(w[7]);
-  w[14]=(w[12]*w[13]);
-  w[15]=3.4200000000000001e-02f;
-  w[16]=(w[15]*w[10]);
-  w[17]=(w[16]*w[13]);
+  w[13]=(w[12]*w[6]);
+  w[15]=2.7600000000000006e-02f;
+  w[16]=(w[10]*w[6]);
+  w[15]=(w[15]+w[16]);
+  w[14]=(w[14]*w[6]);
+  w[14]=(w[15]+w[14]);
+  w[17]=-3.4200000000000001e-02f;
+  w[17]=(w[17]*w[5]);
+  w[17]=(w[17]*w[11]);
   w[14]=(w[14]+w[17]);
-  w[15]=(w[15]*w[8]);
-  w[15]=(w[15]*w[6]);
-  w[14]=(w[14]+w[15]);
-  w[15]=(w[14]*w[8]);
-  w[17]=2.7600000000000006e-02f;
-  w[18]=(w[12]*w[8]);
-  w[17]=(w[17]+w[18]);
-  w[16]=(w[16]*w[8]);
-  w[16]=(w[17]+w[16]);
-  w[19]=-3.4200000000000001e-02f;
-  w[19]=(w[19]*w[6]);
-  w[19]=(w[19]*w[13]);
-  w[16]=(w[16]+w[19]);
-  w[19]=(w[16]*w[13]);
-  w[15]=(w[15]-w[19]);
-  w[15]=(w[11]*w[15]);
-  w[15]=(w[15]*w[6]);
-  w[3]=(w[3]+w[15]);
-  w[15]=(w[14]*w[13]);
-  w[19]=(w[16]*w[8]);
-  w[15]=(w[15]+w[19]);
-  w[15]=(w[11]*w[15]);
-  w[15]=(w[15]*w[10]);
-  w[3]=(w[3]+w[15]);
-  w[15]=6.3000000000000000e-02f;
-  w[14]=(w[15]*w[14]);
-  w[14]=(w[14]*w[13]);
+  w[17]=(w[14]*w[11]);
+  w[13]=(w[13]-w[17]);
+  w[13]=(w[9]*w[13]);
+  w[13]=(w[13]*w[5]);
+  w[3]=(w[3]+w[13]);
+  w[13]=(w[12]*w[11]);
+  w[17]=(w[14]*w[6]);
+  w[13]=(w[13]+w[17]);
+  w[13]=(w[9]*w[13]);
+  w[13]=(w[13]*w[8]);
+  w[3]=(w[3]+w[13]);
+  w[13]=6.3000000000000000e-02f;
+  w[12]=(w[13]*w[12]);
+  w[12]=(w[12]*w[11]);
+  w[3]=(w[3]+w[12]);
+  w[14]=(w[13]*w[14]);
+  w[14]=(w[14]*w[6]);
   w[3]=(w[3]+w[14]);
-  w[16]=(w[15]*w[16]);
-  w[16]=(w[16]*w[8]);
-  w[3]=(w[3]+w[16]);
-  w[19]=2.4840000000000005e-03f;
-  w[19]=(w[19]*w[10]);
-  w[19]=(w[19]*w[8]);
-  w[3]=(w[3]+w[19]);
-  w[20]=-2.4840000000000005e-03f;
-  w[20]=(w[20]*w[6]);
-  w[20]=(w[20]*w[13]);
-  w[3]=(w[3]+w[20]);
+  w[17]=2.4840000000000005e-03f;
+  w[17]=(w[17]*w[8]);
+  w[17]=(w[17]*w[6]);
+  w[3]=(w[3]+w[17]);
+  w[18]=-2.4840000000000005e-03f;
+  w[18]=(w[18]*w[5]);
+  w[18]=(w[18]*w[11]);
+  w[3]=(w[3]+w[18]);
   w[3]=(w[1]*w[3]);
-  w[21]=arg[1]? arg[1][1] : 0;
-  w[22]=2.6891333333333338e-03f;
-  w[22]=(w[22]+w[4]);
-  w[9]=(w[22]+w[9]);
-  w[14]=(w[9]+w[14]);
-  w[14]=(w[14]+w[16]);
-  w[14]=(w[14]+w[19]);
-  w[14]=(w[14]+w[20]);
-  w[14]=(w[21]*w[14]);
-  w[3]=(w[3]+w[14]);
-  w[14]=arg[1]? arg[1][2] : 0;
-  w[16]=2.5568333333333337e-03f;
-  w[4]=(w[16]+w[4]);
-  w[19]=(w[4]+w[19]);
-  w[19]=(w[19]+w[20]);
-  w[20]=(w[14]*w[19]);
-  w[3]=(w[3]+w[20]);
+  w[19]=arg[2]? arg[2][1] : 0;
+  w[20]=2.6891333333333338e-03f;
+  w[20]=(w[20]+w[4]);
+  w[7]=(w[20]+w[7]);
+  w[12]=(w[7]+w[12]);
+  w[12]=(w[12]+w[14]);
+  w[12]=(w[12]+w[17]);
+  w[12]=(w[12]+w[18]);
+  w[12]=(w[19]*w[12]);
+  w[3]=(w[3]+w[12]);
+  w[12]=arg[2]? arg[2][2] : 0;
+  w[14]=2.5568333333333337e-03f;
+  w[4]=(w[14]+w[4]);
+  w[17]=(w[4]+w[17]);
+  w[17]=(w[17]+w[18]);
+  w[18]=(w[12]*w[17]);
+  w[3]=(w[3]+w[18]);
   w[2]=(w[2]*w[3]);
-  w[3]=(w[0]*w[21]);
-  w[20]=1.5082200000000000e-03f;
-  w[23]=casadi_sq(w[13]);
-  w[20]=(w[20]*w[23]);
-  w[9]=(w[9]+w[20]);
-  w[12]=(w[12]*w[23]);
-  w[23]=(w[17]*w[8]);
-  w[12]=(w[12]+w[23]);
-  w[12]=(w[11]*w[12]);
-  w[12]=(w[12]*w[10]);
-  w[9]=(w[9]+w[12]);
-  w[18]=(w[18]*w[13]);
-  w[13]=(w[17]*w[13]);
-  w[18]=(w[18]-w[13]);
-  w[11]=(w[11]*w[18]);
-  w[11]=(w[11]*w[6]);
-  w[9]=(w[9]+w[11]);
-  w[15]=(w[15]*w[17]);
-  w[15]=(w[15]*w[8]);
-  w[9]=(w[9]+w[15]);
-  w[9]=(w[1]*w[9]);
-  w[22]=(w[22]+w[20]);
-  w[22]=(w[22]+w[15]);
-  w[22]=(w[21]*w[22]);
-  w[9]=(w[9]+w[22]);
-  w[22]=(w[14]*w[4]);
-  w[9]=(w[9]+w[22]);
-  w[3]=(w[3]*w[9]);
+  w[3]=(w[0]*w[19]);
+  w[18]=1.5082200000000000e-03f;
+  w[21]=casadi_sq(w[11]);
+  w[18]=(w[18]*w[21]);
+  w[7]=(w[7]+w[18]);
+  w[10]=(w[10]*w[21]);
+  w[21]=(w[15]*w[6]);
+  w[10]=(w[10]+w[21]);
+  w[10]=(w[9]*w[10]);
+  w[10]=(w[10]*w[8]);
+  w[7]=(w[7]+w[10]);
+  w[16]=(w[16]*w[11]);
+  w[10]=(w[15]*w[11]);
+  w[16]=(w[16]-w[10]);
+  w[9]=(w[9]*w[16]);
+  w[9]=(w[9]*w[5]);
+  w[7]=(w[7]+w[9]);
+  w[13]=(w[13]*w[15]);
+  w[13]=(w[13]*w[6]);
+  w[7]=(w[7]+w[13]);
+  w[7]=(w[1]*w[7]);
+  w[20]=(w[20]+w[18]);
+  w[20]=(w[20]+w[13]);
+  w[20]=(w[19]*w[20]);
+  w[7]=(w[7]+w[20]);
+  w[20]=(w[12]*w[4]);
+  w[7]=(w[7]+w[20]);
+  w[3]=(w[3]*w[7]);
   w[2]=(w[2]+w[3]);
+  w[0]=(w[0]*w[12]);
+  w[14]=(w[14]*w[12]);
+  w[1]=(w[1]*w[17]);
+  w[14]=(w[14]+w[1]);
+  w[19]=(w[19]*w[4]);
+  w[14]=(w[14]+w[19]);
   w[0]=(w[0]*w[14]);
-  w[16]=(w[16]*w[14]);
-  w[1]=(w[1]*w[19]);
-  w[16]=(w[16]+w[1]);
-  w[21]=(w[21]*w[4]);
-  w[16]=(w[16]+w[21]);
-  w[0]=(w[0]*w[16]);
   w[2]=(w[2]+w[0]);
   if (res[0]!=0) res[0][0]=w[2];
   w[2]=4.9000949999999999e-01f;
-  w[0]=arg[0]? arg[0][0] : 0;
-  w[16]=sinf(w[0]);
-  w[2]=(w[2]*w[16]);
-  w[16]=2.6575290000000001e-01f;
-  w[0]=(w[0]+w[5]);
-  w[5]=sinf(w[0]);
-  w[16]=(w[16]*w[5]);
-  w[2]=(w[2]+w[16]);
-  w[16]=2.7075600000000005e-01f;
-  w[0]=(w[0]+w[7]);
-  w[0]=sinf(w[0]);
-  w[16]=(w[16]*w[0]);
-  w[2]=(w[2]+w[16]);
+  w[0]=arg[1]? arg[1][3] : 0;
+  w[2]=(w[2]*w[0]);
+  w[14]=2.6575290000000001e-01f;
+  w[19]=(w[0]*w[8]);
+  w[4]=arg[1]? arg[1][0] : 0;
+  w[1]=(w[4]*w[5]);
+  w[19]=(w[19]+w[1]);
+  w[14]=(w[14]*w[19]);
+  w[2]=(w[2]+w[14]);
+  w[14]=2.7075600000000005e-01f;
+  w[19]=(w[19]*w[6]);
+  w[4]=(w[4]*w[8]);
+  w[0]=(w[0]*w[5]);
+  w[4]=(w[4]-w[0]);
+  w[4]=(w[4]*w[11]);
+  w[19]=(w[19]+w[4]);
+  w[14]=(w[14]*w[19]);
+  w[2]=(w[2]+w[14]);
   if (res[1]!=0) res[1][0]=w[2];
   return 0;
 }
@@ -2956,7 +3019,7 @@ CASADI_SYMBOL_EXPORT void planar3_energy_incref(void) {
 CASADI_SYMBOL_EXPORT void planar3_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_energy_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_energy_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int planar3_energy_n_out(void) { return 2;}
 
@@ -2971,7 +3034,8 @@ CASADI_SYMBOL_EXPORT const char* planar3_energy_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
+    case 1: return "cs";
+    case 2: return "q_dot";
     default: return 0;
   }
 }
@@ -2989,7 +3053,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_in(casadi_int i) 
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -2997,8 +3062,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s4;
-    case 1: return casadi_s4;
+    case 0: return casadi_s5;
+    case 1: return casadi_s5;
     default: return 0;
   }
 }
@@ -3008,10 +3073,10 @@ CASADI_SYMBOL_EXPORT int planar3_energy_work(casadi_int *sz_arg, casadi_int* sz_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 24;
+  if (sz_w) *sz_w = 22;
   return 0;
 }
 
@@ -3020,10 +3085,10 @@ CASADI_SYMBOL_EXPORT int planar3_energy_work_bytes(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 24*sizeof(casadi_real);
+  if (sz_w) *sz_w = 22*sizeof(casadi_real);
   return 0;
 }
 

@@ -91,10 +91,11 @@ typedef struct {
   puma560_real v[6], u[6];
   puma560_real a_d_dot[22], a_k_dot[1], zk[1], zd[22];
   puma560_real zero_n[6], zero_k[1];
-  const puma560_real* arg[4];
+  puma560_real cs[12];   /* [cos q; sin q] of this step */
+  const puma560_real* arg[5];
   puma560_real* res[2];
   casadi_int iw[1];
-  puma560_real w[133];
+  puma560_real w[135];
 } puma560_ctrl_t;
 
 /* Check cfg and start from its initial estimates. Returns 0, or PUMA560_FAULT_CONFIG

@@ -31,7 +31,7 @@ const casadi_int* puma560_fk_sparsity_in(casadi_int i);
 const casadi_int* puma560_fk_sparsity_out(casadi_int i);
 int puma560_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_fk_SZ_ARG 2
+#define puma560_fk_SZ_ARG 3
 #define puma560_fk_SZ_RES 1
 #define puma560_fk_SZ_IW 0
 #define puma560_fk_SZ_W 20
@@ -49,7 +49,7 @@ const casadi_int* puma560_jacobian_sparsity_in(casadi_int i);
 const casadi_int* puma560_jacobian_sparsity_out(casadi_int i);
 int puma560_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_jacobian_SZ_ARG 2
+#define puma560_jacobian_SZ_ARG 3
 #define puma560_jacobian_SZ_RES 1
 #define puma560_jacobian_SZ_IW 0
 #define puma560_jacobian_SZ_W 38
@@ -67,7 +67,7 @@ const casadi_int* puma560_jacobian_dot_sparsity_in(casadi_int i);
 const casadi_int* puma560_jacobian_dot_sparsity_out(casadi_int i);
 int puma560_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_jacobian_dot_SZ_ARG 3
+#define puma560_jacobian_dot_SZ_ARG 4
 #define puma560_jacobian_dot_SZ_RES 1
 #define puma560_jacobian_dot_SZ_IW 0
 #define puma560_jacobian_dot_SZ_W 59
@@ -85,7 +85,7 @@ const casadi_int* puma560_jacobian_dot_v_sparsity_in(casadi_int i);
 const casadi_int* puma560_jacobian_dot_v_sparsity_out(casadi_int i);
 int puma560_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_jacobian_dot_v_SZ_ARG 4
+#define puma560_jacobian_dot_v_SZ_ARG 5
 #define puma560_jacobian_dot_v_SZ_RES 1
 #define puma560_jacobian_dot_v_SZ_IW 0
 #define puma560_jacobian_dot_v_SZ_W 54
@@ -103,7 +103,7 @@ const casadi_int* puma560_regressor_k_sparsity_in(casadi_int i);
 const casadi_int* puma560_regressor_k_sparsity_out(casadi_int i);
 int puma560_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_regressor_k_SZ_ARG 2
+#define puma560_regressor_k_SZ_ARG 3
 #define puma560_regressor_k_SZ_RES 2
 #define puma560_regressor_k_SZ_IW 0
 #define puma560_regressor_k_SZ_W 27
@@ -121,7 +121,7 @@ const casadi_int* puma560_mass_sparsity_in(casadi_int i);
 const casadi_int* puma560_mass_sparsity_out(casadi_int i);
 int puma560_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_mass_SZ_ARG 1
+#define puma560_mass_SZ_ARG 2
 #define puma560_mass_SZ_RES 1
 #define puma560_mass_SZ_IW 0
 #define puma560_mass_SZ_W 61
@@ -139,7 +139,7 @@ const casadi_int* puma560_coriolis_sparsity_in(casadi_int i);
 const casadi_int* puma560_coriolis_sparsity_out(casadi_int i);
 int puma560_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_coriolis_SZ_ARG 2
+#define puma560_coriolis_SZ_ARG 3
 #define puma560_coriolis_SZ_RES 1
 #define puma560_coriolis_SZ_IW 0
 #define puma560_coriolis_SZ_W 166
@@ -157,7 +157,7 @@ const casadi_int* puma560_gravity_sparsity_in(casadi_int i);
 const casadi_int* puma560_gravity_sparsity_out(casadi_int i);
 int puma560_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_gravity_SZ_ARG 1
+#define puma560_gravity_SZ_ARG 2
 #define puma560_gravity_SZ_RES 1
 #define puma560_gravity_SZ_IW 0
 #define puma560_gravity_SZ_W 27
@@ -193,10 +193,10 @@ const casadi_int* puma560_regressor_d_sparsity_in(casadi_int i);
 const casadi_int* puma560_regressor_d_sparsity_out(casadi_int i);
 int puma560_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_regressor_d_SZ_ARG 4
+#define puma560_regressor_d_SZ_ARG 5
 #define puma560_regressor_d_SZ_RES 1
 #define puma560_regressor_d_SZ_IW 0
-#define puma560_regressor_d_SZ_W 133
+#define puma560_regressor_d_SZ_W 135
 int puma560_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_id_checkout(void);
 void puma560_regressor_id_release(int mem);
@@ -211,10 +211,10 @@ const casadi_int* puma560_regressor_id_sparsity_in(casadi_int i);
 const casadi_int* puma560_regressor_id_sparsity_out(casadi_int i);
 int puma560_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_regressor_id_SZ_ARG 3
+#define puma560_regressor_id_SZ_ARG 4
 #define puma560_regressor_id_SZ_RES 1
 #define puma560_regressor_id_SZ_IW 0
-#define puma560_regressor_id_SZ_W 102
+#define puma560_regressor_id_SZ_W 104
 int puma560_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_d_a_checkout(void);
 void puma560_regressor_d_a_release(int mem);
@@ -229,10 +229,10 @@ const casadi_int* puma560_regressor_d_a_sparsity_in(casadi_int i);
 const casadi_int* puma560_regressor_d_a_sparsity_out(casadi_int i);
 int puma560_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_regressor_d_a_SZ_ARG 5
+#define puma560_regressor_d_a_SZ_ARG 6
 #define puma560_regressor_d_a_SZ_RES 1
 #define puma560_regressor_d_a_SZ_IW 0
-#define puma560_regressor_d_a_SZ_W 185
+#define puma560_regressor_d_a_SZ_W 186
 int puma560_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_checkout(void);
 void puma560_inverse_dynamics_release(int mem);
@@ -247,7 +247,7 @@ const casadi_int* puma560_inverse_dynamics_sparsity_in(casadi_int i);
 const casadi_int* puma560_inverse_dynamics_sparsity_out(casadi_int i);
 int puma560_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_inverse_dynamics_SZ_ARG 4
+#define puma560_inverse_dynamics_SZ_ARG 5
 #define puma560_inverse_dynamics_SZ_RES 1
 #define puma560_inverse_dynamics_SZ_IW 0
 #define puma560_inverse_dynamics_SZ_W 164
@@ -265,7 +265,7 @@ const casadi_int* puma560_inverse_dynamics_std_sparsity_in(casadi_int i);
 const casadi_int* puma560_inverse_dynamics_std_sparsity_out(casadi_int i);
 int puma560_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_inverse_dynamics_std_SZ_ARG 3
+#define puma560_inverse_dynamics_std_SZ_ARG 4
 #define puma560_inverse_dynamics_std_SZ_RES 1
 #define puma560_inverse_dynamics_std_SZ_IW 0
 #define puma560_inverse_dynamics_std_SZ_W 111
@@ -283,7 +283,7 @@ const casadi_int* puma560_fk_true_sparsity_in(casadi_int i);
 const casadi_int* puma560_fk_true_sparsity_out(casadi_int i);
 int puma560_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_fk_true_SZ_ARG 1
+#define puma560_fk_true_SZ_ARG 2
 #define puma560_fk_true_SZ_RES 1
 #define puma560_fk_true_SZ_IW 0
 #define puma560_fk_true_SZ_W 21
@@ -301,10 +301,10 @@ const casadi_int* puma560_energy_sparsity_in(casadi_int i);
 const casadi_int* puma560_energy_sparsity_out(casadi_int i);
 int puma560_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int puma560_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define puma560_energy_SZ_ARG 2
+#define puma560_energy_SZ_ARG 3
 #define puma560_energy_SZ_RES 2
 #define puma560_energy_SZ_IW 0
-#define puma560_energy_SZ_W 103
+#define puma560_energy_SZ_W 105
 void kernels_casadi_version(int* major, int* minor, int* patch);
 int kernels_casadi_int_size(void);
 int kernels_casadi_real_size(void);

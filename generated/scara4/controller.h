@@ -91,7 +91,8 @@ typedef struct {
   scara4_real v[4], u[4];
   scara4_real a_d_dot[13], a_k_dot[3], zk[3], zd[13];
   scara4_real zero_n[4], zero_k[3];
-  const scara4_real* arg[4];
+  scara4_real cs[8];   /* [cos q; sin q] of this step */
+  const scara4_real* arg[5];
   scara4_real* res[2];
   casadi_int iw[1];
   scara4_real w[13];

@@ -53,6 +53,7 @@ extern "C" {
 #define casadi_s5 CASADI_PREFIX(s5)
 #define casadi_s6 CASADI_PREFIX(s6)
 #define casadi_s7 CASADI_PREFIX(s7)
+#define casadi_s8 CASADI_PREFIX(s8)
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
@@ -88,49 +89,48 @@ CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(cas
 CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
-static const casadi_int casadi_s2[3] = {3, 4, 1};
-static const casadi_int casadi_s3[3] = {3, 3, 1};
-static const casadi_int casadi_s4[3] = {4, 4, 1};
-static const casadi_int casadi_s5[3] = {4, 13, 1};
-static const casadi_int casadi_s6[3] = {13, 1, 1};
-static const casadi_int casadi_s7[3] = {1, 1, 1};
+static const casadi_int casadi_s1[3] = {8, 1, 1};
+static const casadi_int casadi_s2[3] = {3, 1, 1};
+static const casadi_int casadi_s3[3] = {3, 4, 1};
+static const casadi_int casadi_s4[3] = {3, 3, 1};
+static const casadi_int casadi_s5[3] = {4, 4, 1};
+static const casadi_int casadi_s6[3] = {4, 13, 1};
+static const casadi_int casadi_s7[3] = {13, 1, 1};
+static const casadi_int casadi_s8[3] = {1, 1, 1};
 
-/* scara4_fk:(q[4],a_k[3])->(x[3]) */
+/* scara4_fk:(q[4],cs[8],a_k[3])->(x[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=cosf(w[1]);
-  w[3]=(w[0]*w[2]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][0] : 0;
+  w[2]=(w[0]*w[1]);
+  w[3]=arg[2]? arg[2][1] : 0;
+  w[1]=(w[3]*w[1]);
   w[4]=arg[1]? arg[1][1] : 0;
-  w[2]=(w[4]*w[2]);
-  w[5]=arg[0]? arg[0][1] : 0;
-  w[6]=cosf(w[5]);
-  w[7]=(w[2]*w[6]);
-  w[3]=(w[3]+w[7]);
-  w[1]=sinf(w[1]);
-  w[7]=(w[4]*w[1]);
-  w[5]=sinf(w[5]);
-  w[7]=(w[7]*w[5]);
-  w[3]=(w[3]-w[7]);
-  if (res[0]!=0) res[0][0]=w[3];
-  w[0]=(w[0]*w[1]);
-  w[2]=(w[2]*w[5]);
-  w[0]=(w[0]+w[2]);
-  w[4]=(w[4]*w[6]);
-  w[4]=(w[4]*w[1]);
-  w[0]=(w[0]+w[4]);
+  w[5]=(w[1]*w[4]);
+  w[2]=(w[2]+w[5]);
+  w[5]=arg[1]? arg[1][4] : 0;
+  w[6]=(w[3]*w[5]);
+  w[7]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[7]);
+  w[2]=(w[2]-w[6]);
+  if (res[0]!=0) res[0][0]=w[2];
+  w[0]=(w[0]*w[5]);
+  w[1]=(w[1]*w[7]);
+  w[0]=(w[0]+w[1]);
+  w[3]=(w[3]*w[4]);
+  w[3]=(w[3]*w[5]);
+  w[0]=(w[0]+w[3]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=4.0000000000000002e-01f;
-  w[4]=arg[0]? arg[0][2] : 0;
-  w[0]=(w[0]-w[4]);
-  w[4]=arg[1]? arg[1][2] : 0;
-  w[0]=(w[0]-w[4]);
+  w[3]=arg[0]? arg[0][2] : 0;
+  w[0]=(w[0]-w[3]);
+  w[3]=arg[2]? arg[2][2] : 0;
+  w[0]=(w[0]-w[3]);
   if (res[0]!=0) res[0][2]=w[0];
   return 0;
 }
@@ -158,7 +158,7 @@ CASADI_SYMBOL_EXPORT void scara4_fk_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_fk_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_fk_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_fk_n_out(void) { return 1;}
 
@@ -173,7 +173,8 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "a_k";
+    case 1: return "cs";
+    case 2: return "a_k";
     default: return 0;
   }
 }
@@ -191,6 +192,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
@@ -198,7 +200,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -208,7 +210,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_work(casadi_int *sz_arg, casadi_int* sz_res, 
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 8;
@@ -220,50 +222,48 @@ CASADI_SYMBOL_EXPORT int scara4_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 8*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_jacobian:(q[4],a_k[3])->(J[3x4]) */
+/* scara4_jacobian:(q[4],cs[8],a_k[3])->(J[3x4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=sinf(w[1]);
-  w[3]=(w[0]*w[2]);
-  w[4]=arg[1]? arg[1][1] : 0;
-  w[1]=cosf(w[1]);
-  w[5]=(w[4]*w[1]);
-  w[6]=arg[0]? arg[0][1] : 0;
-  w[7]=sinf(w[6]);
-  w[8]=(w[5]*w[7]);
-  w[3]=(w[3]+w[8]);
-  w[6]=cosf(w[6]);
-  w[9]=(w[4]*w[6]);
-  w[9]=(w[9]*w[2]);
-  w[3]=(w[3]+w[9]);
-  w[3]=(-w[3]);
-  if (res[0]!=0) res[0][0]=w[3];
-  w[0]=(w[0]*w[1]);
-  w[5]=(w[5]*w[6]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][4] : 0;
+  w[2]=(w[0]*w[1]);
+  w[3]=arg[2]? arg[2][1] : 0;
+  w[4]=arg[1]? arg[1][0] : 0;
+  w[5]=(w[3]*w[4]);
+  w[6]=arg[1]? arg[1][5] : 0;
+  w[7]=(w[5]*w[6]);
+  w[2]=(w[2]+w[7]);
+  w[8]=arg[1]? arg[1][1] : 0;
+  w[9]=(w[3]*w[8]);
+  w[9]=(w[9]*w[1]);
+  w[2]=(w[2]+w[9]);
+  w[2]=(-w[2]);
+  if (res[0]!=0) res[0][0]=w[2];
+  w[0]=(w[0]*w[4]);
+  w[5]=(w[5]*w[8]);
   w[0]=(w[0]+w[5]);
-  w[4]=(w[4]*w[2]);
-  w[4]=(w[4]*w[7]);
-  w[0]=(w[0]-w[4]);
+  w[3]=(w[3]*w[1]);
+  w[3]=(w[3]*w[6]);
+  w[0]=(w[0]-w[3]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=0.f;
   if (res[0]!=0) res[0][2]=w[0];
-  w[8]=(w[8]+w[9]);
-  w[8]=(-w[8]);
-  if (res[0]!=0) res[0][3]=w[8];
-  w[5]=(w[5]-w[4]);
+  w[7]=(w[7]+w[9]);
+  w[7]=(-w[7]);
+  if (res[0]!=0) res[0][3]=w[7];
+  w[5]=(w[5]-w[3]);
   if (res[0]!=0) res[0][4]=w[5];
   if (res[0]!=0) res[0][5]=w[0];
   if (res[0]!=0) res[0][6]=w[0];
@@ -299,7 +299,7 @@ CASADI_SYMBOL_EXPORT void scara4_jacobian_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_n_out(void) { return 1;}
 
@@ -314,7 +314,8 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "a_k";
+    case 1: return "cs";
+    case 2: return "a_k";
     default: return 0;
   }
 }
@@ -332,6 +333,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_in(casadi_int i)
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s1;
+    case 2: return casadi_s2;
     default: return 0;
   }
 }
@@ -339,7 +341,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -349,7 +351,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_work(casadi_int *sz_arg, casadi_int* sz
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 10;
@@ -361,70 +363,68 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_work_bytes(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 10*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_jacobian_dot:(q[4],q_dot[4],a_k[3])->(J_dot[3x4]) */
+/* scara4_jacobian_dot:(q[4],cs[8],q_dot[4],a_k[3])->(J_dot[3x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[2]? arg[2][1] : 0;
-  w[2]=arg[0]? arg[0][0] : 0;
-  w[3]=sinf(w[2]);
-  w[4]=(w[1]*w[3]);
-  w[5]=arg[0]? arg[0][1] : 0;
-  w[6]=sinf(w[5]);
-  w[4]=(w[4]*w[6]);
-  w[7]=arg[2]? arg[2][0] : 0;
-  w[2]=cosf(w[2]);
-  w[8]=(w[7]*w[2]);
-  w[8]=(w[4]-w[8]);
-  w[2]=(w[1]*w[2]);
-  w[5]=cosf(w[5]);
-  w[9]=(w[2]*w[5]);
-  w[8]=(w[8]-w[9]);
-  w[8]=(w[0]*w[8]);
-  w[10]=arg[1]? arg[1][1] : 0;
-  w[4]=(w[4]-w[9]);
-  w[9]=(w[10]*w[4]);
-  w[8]=(w[8]+w[9]);
-  if (res[0]!=0) res[0][0]=w[8];
-  w[7]=(w[7]*w[3]);
-  w[2]=(w[2]*w[6]);
-  w[7]=(w[7]+w[2]);
-  w[1]=(w[1]*w[5]);
-  w[1]=(w[1]*w[3]);
-  w[7]=(w[7]+w[1]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[3]? arg[3][1] : 0;
+  w[2]=arg[1]? arg[1][4] : 0;
+  w[3]=(w[1]*w[2]);
+  w[4]=arg[1]? arg[1][5] : 0;
+  w[3]=(w[3]*w[4]);
+  w[5]=arg[3]? arg[3][0] : 0;
+  w[6]=arg[1]? arg[1][0] : 0;
+  w[7]=(w[5]*w[6]);
+  w[7]=(w[3]-w[7]);
+  w[6]=(w[1]*w[6]);
+  w[8]=arg[1]? arg[1][1] : 0;
+  w[9]=(w[6]*w[8]);
+  w[7]=(w[7]-w[9]);
   w[7]=(w[0]*w[7]);
-  w[2]=(w[2]+w[1]);
-  w[10]=(w[10]*w[2]);
-  w[7]=(w[7]+w[10]);
-  w[7]=(-w[7]);
-  if (res[0]!=0) res[0][1]=w[7];
-  w[7]=0.f;
-  if (res[0]!=0) res[0][2]=w[7];
-  w[4]=(w[0]*w[4]);
-  w[4]=(w[4]+w[9]);
-  if (res[0]!=0) res[0][3]=w[4];
-  w[0]=(w[0]*w[2]);
+  w[10]=arg[2]? arg[2][1] : 0;
+  w[3]=(w[3]-w[9]);
+  w[9]=(w[10]*w[3]);
+  w[7]=(w[7]+w[9]);
+  if (res[0]!=0) res[0][0]=w[7];
+  w[5]=(w[5]*w[2]);
+  w[6]=(w[6]*w[4]);
+  w[5]=(w[5]+w[6]);
+  w[1]=(w[1]*w[8]);
+  w[1]=(w[1]*w[2]);
+  w[5]=(w[5]+w[1]);
+  w[5]=(w[0]*w[5]);
+  w[6]=(w[6]+w[1]);
+  w[10]=(w[10]*w[6]);
+  w[5]=(w[5]+w[10]);
+  w[5]=(-w[5]);
+  if (res[0]!=0) res[0][1]=w[5];
+  w[5]=0.f;
+  if (res[0]!=0) res[0][2]=w[5];
+  w[3]=(w[0]*w[3]);
+  w[3]=(w[3]+w[9]);
+  if (res[0]!=0) res[0][3]=w[3];
+  w[0]=(w[0]*w[6]);
   w[0]=(w[0]+w[10]);
   w[0]=(-w[0]);
   if (res[0]!=0) res[0][4]=w[0];
-  if (res[0]!=0) res[0][5]=w[7];
-  if (res[0]!=0) res[0][6]=w[7];
-  if (res[0]!=0) res[0][7]=w[7];
-  if (res[0]!=0) res[0][8]=w[7];
-  if (res[0]!=0) res[0][9]=w[7];
-  if (res[0]!=0) res[0][10]=w[7];
-  if (res[0]!=0) res[0][11]=w[7];
+  if (res[0]!=0) res[0][5]=w[5];
+  if (res[0]!=0) res[0][6]=w[5];
+  if (res[0]!=0) res[0][7]=w[5];
+  if (res[0]!=0) res[0][8]=w[5];
+  if (res[0]!=0) res[0][9]=w[5];
+  if (res[0]!=0) res[0][10]=w[5];
+  if (res[0]!=0) res[0][11]=w[5];
   return 0;
 }
 
@@ -451,7 +451,7 @@ CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_n_out(void) { return 1;}
 
@@ -466,8 +466,9 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "a_k";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "a_k";
     default: return 0;
   }
 }
@@ -484,8 +485,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_in(casadi_in
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    case 2: return casadi_s1;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
     default: return 0;
   }
 }
@@ -493,7 +495,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_in(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s2;
+    case 0: return casadi_s3;
     default: return 0;
   }
 }
@@ -503,7 +505,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work(casadi_int *sz_arg, casadi_int
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 11;
@@ -515,61 +517,59 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work_bytes(casadi_int *sz_arg, casa
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 11*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_jacobian_dot_v:(q[4],q_dot[4],a_k[3],v[4])->(J_dot_v[3]) */
+/* scara4_jacobian_dot_v:(q[4],cs[8],q_dot[4],a_k[3],v[4])->(J_dot_v[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[3]? arg[3][0] : 0;
-  w[1]=arg[1]? arg[1][0] : 0;
-  w[2]=arg[2]? arg[2][1] : 0;
-  w[3]=arg[0]? arg[0][0] : 0;
-  w[4]=sinf(w[3]);
-  w[5]=(w[2]*w[4]);
-  w[6]=arg[0]? arg[0][1] : 0;
-  w[7]=sinf(w[6]);
-  w[5]=(w[5]*w[7]);
-  w[8]=arg[2]? arg[2][0] : 0;
-  w[3]=cosf(w[3]);
-  w[9]=(w[8]*w[3]);
-  w[9]=(w[5]-w[9]);
-  w[3]=(w[2]*w[3]);
-  w[6]=cosf(w[6]);
-  w[10]=(w[3]*w[6]);
-  w[9]=(w[9]-w[10]);
-  w[9]=(w[1]*w[9]);
-  w[11]=arg[1]? arg[1][1] : 0;
-  w[5]=(w[5]-w[10]);
-  w[10]=(w[11]*w[5]);
-  w[9]=(w[9]+w[10]);
-  w[9]=(w[0]*w[9]);
-  w[12]=arg[3]? arg[3][1] : 0;
-  w[5]=(w[1]*w[5]);
-  w[5]=(w[5]+w[10]);
-  w[5]=(w[12]*w[5]);
-  w[9]=(w[9]+w[5]);
-  if (res[0]!=0) res[0][0]=w[9];
-  w[8]=(w[8]*w[4]);
-  w[3]=(w[3]*w[7]);
-  w[8]=(w[8]+w[3]);
-  w[2]=(w[2]*w[6]);
-  w[2]=(w[2]*w[4]);
-  w[8]=(w[8]+w[2]);
+  w[0]=arg[4]? arg[4][0] : 0;
+  w[1]=arg[2]? arg[2][0] : 0;
+  w[2]=arg[3]? arg[3][1] : 0;
+  w[3]=arg[1]? arg[1][4] : 0;
+  w[4]=(w[2]*w[3]);
+  w[5]=arg[1]? arg[1][5] : 0;
+  w[4]=(w[4]*w[5]);
+  w[6]=arg[3]? arg[3][0] : 0;
+  w[7]=arg[1]? arg[1][0] : 0;
+  w[8]=(w[6]*w[7]);
+  w[8]=(w[4]-w[8]);
+  w[7]=(w[2]*w[7]);
+  w[9]=arg[1]? arg[1][1] : 0;
+  w[10]=(w[7]*w[9]);
+  w[8]=(w[8]-w[10]);
   w[8]=(w[1]*w[8]);
-  w[3]=(w[3]+w[2]);
-  w[11]=(w[11]*w[3]);
-  w[8]=(w[8]+w[11]);
-  w[0]=(w[0]*w[8]);
-  w[1]=(w[1]*w[3]);
+  w[11]=arg[2]? arg[2][1] : 0;
+  w[4]=(w[4]-w[10]);
+  w[10]=(w[11]*w[4]);
+  w[8]=(w[8]+w[10]);
+  w[8]=(w[0]*w[8]);
+  w[12]=arg[4]? arg[4][1] : 0;
+  w[4]=(w[1]*w[4]);
+  w[4]=(w[4]+w[10]);
+  w[4]=(w[12]*w[4]);
+  w[8]=(w[8]+w[4]);
+  if (res[0]!=0) res[0][0]=w[8];
+  w[6]=(w[6]*w[3]);
+  w[7]=(w[7]*w[5]);
+  w[6]=(w[6]+w[7]);
+  w[2]=(w[2]*w[9]);
+  w[2]=(w[2]*w[3]);
+  w[6]=(w[6]+w[2]);
+  w[6]=(w[1]*w[6]);
+  w[7]=(w[7]+w[2]);
+  w[11]=(w[11]*w[7]);
+  w[6]=(w[6]+w[11]);
+  w[0]=(w[0]*w[6]);
+  w[1]=(w[1]*w[7]);
   w[1]=(w[1]+w[11]);
   w[12]=(w[12]*w[1]);
   w[0]=(w[0]+w[12]);
@@ -603,7 +603,7 @@ CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_v_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_v_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_v_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_v_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_v_n_out(void) { return 1;}
 
@@ -618,9 +618,10 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_v_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "a_k";
-    case 3: return "v";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "a_k";
+    case 4: return "v";
     default: return 0;
   }
 }
@@ -637,9 +638,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_in(casadi_
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
-    case 2: return casadi_s1;
-    case 3: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -647,7 +649,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_in(casadi_
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -657,7 +659,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 13;
@@ -669,48 +671,46 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work_bytes(casadi_int *sz_arg, ca
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 13*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_regressor_k:(q[4],v[4])->(Y_k[3x3],y_0[3]) */
+/* scara4_regressor_k:(q[4],cs[8],v[4])->(Y_k[3x3],y_0[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][0] : 0;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=sinf(w[1]);
+  w[0]=arg[2]? arg[2][0] : 0;
+  w[1]=arg[1]? arg[1][4] : 0;
+  w[2]=(w[0]*w[1]);
+  w[2]=(-w[2]);
+  if (res[0]!=0) res[0][0]=w[2];
+  w[2]=arg[1]? arg[1][0] : 0;
   w[3]=(w[0]*w[2]);
-  w[3]=(-w[3]);
-  if (res[0]!=0) res[0][0]=w[3];
-  w[1]=cosf(w[1]);
-  w[3]=(w[0]*w[1]);
   if (res[0]!=0) res[0][1]=w[3];
   w[3]=0.f;
   if (res[0]!=0) res[0][2]=w[3];
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[5]=sinf(w[4]);
-  w[6]=(w[1]*w[5]);
-  w[4]=cosf(w[4]);
-  w[7]=(w[4]*w[2]);
-  w[6]=(w[6]+w[7]);
-  w[7]=(w[0]*w[6]);
-  w[8]=arg[1]? arg[1][1] : 0;
-  w[6]=(w[8]*w[6]);
-  w[7]=(w[7]+w[6]);
+  w[4]=arg[1]? arg[1][5] : 0;
+  w[5]=(w[2]*w[4]);
+  w[6]=arg[1]? arg[1][1] : 0;
+  w[7]=(w[6]*w[1]);
+  w[5]=(w[5]+w[7]);
+  w[7]=(w[0]*w[5]);
+  w[8]=arg[2]? arg[2][1] : 0;
+  w[5]=(w[8]*w[5]);
+  w[7]=(w[7]+w[5]);
   w[7]=(-w[7]);
   if (res[0]!=0) res[0][3]=w[7];
+  w[2]=(w[2]*w[6]);
   w[1]=(w[1]*w[4]);
-  w[2]=(w[2]*w[5]);
-  w[1]=(w[1]-w[2]);
-  w[0]=(w[0]*w[1]);
-  w[8]=(w[8]*w[1]);
+  w[2]=(w[2]-w[1]);
+  w[0]=(w[0]*w[2]);
+  w[8]=(w[8]*w[2]);
   w[0]=(w[0]+w[8]);
   if (res[0]!=0) res[0][4]=w[0];
   if (res[0]!=0) res[0][5]=w[3];
@@ -719,7 +719,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][8]=w[3];
   if (res[1]!=0) res[1][0]=w[3];
   if (res[1]!=0) res[1][1]=w[3];
-  w[3]=arg[1]? arg[1][2] : 0;
+  w[3]=arg[2]? arg[2][2] : 0;
   w[3]=(-w[3]);
   if (res[1]!=0) res[1][2]=w[3];
   return 0;
@@ -748,7 +748,7 @@ CASADI_SYMBOL_EXPORT void scara4_regressor_k_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_regressor_k_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_k_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_k_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_k_n_out(void) { return 2;}
 
@@ -763,7 +763,8 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_k_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "v";
+    case 1: return "cs";
+    case 2: return "v";
     default: return 0;
   }
 }
@@ -781,7 +782,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_in(casadi_int
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -789,8 +791,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s3;
-    case 1: return casadi_s1;
+    case 0: return casadi_s4;
+    case 1: return casadi_s2;
     default: return 0;
   }
 }
@@ -800,7 +802,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_k_work(casadi_int *sz_arg, casadi_int*
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 9;
@@ -812,14 +814,14 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_k_work_bytes(casadi_int *sz_arg, casad
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 9*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_mass:(q[4])->(M[4x4]) */
+/* scara4_mass:(q[4],cs[8])->(M[4x4]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -828,35 +830,34 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   w[0]=3.4999999999999998e-01f;
   w[1]=1.4250000000000000e+00f;
-  w[2]=arg[0]? arg[0][1] : 0;
-  w[3]=sinf(w[2]);
-  w[4]=4.f;
-  w[5]=(w[0]*w[3]);
-  w[2]=cosf(w[2]);
+  w[2]=arg[1]? arg[1][5] : 0;
+  w[3]=4.f;
+  w[4]=(w[0]*w[2]);
+  w[5]=arg[1]? arg[1][1] : 0;
   w[6]=2.9999999999999999e-01f;
-  w[7]=(w[6]*w[3]);
-  w[8]=(w[2]*w[7]);
-  w[6]=(w[6]*w[2]);
-  w[9]=(w[3]*w[6]);
+  w[7]=(w[6]*w[2]);
+  w[8]=(w[5]*w[7]);
+  w[6]=(w[6]*w[5]);
+  w[9]=(w[2]*w[6]);
   w[8]=(w[8]-w[9]);
-  w[5]=(w[5]-w[8]);
-  w[5]=(w[4]*w[5]);
-  w[9]=(w[3]*w[5]);
-  w[3]=(w[3]*w[7]);
-  w[6]=(w[2]*w[6]);
-  w[3]=(w[3]+w[6]);
-  w[6]=(w[0]*w[2]);
-  w[6]=(w[3]+w[6]);
-  w[4]=(w[4]*w[6]);
-  w[7]=(w[2]*w[4]);
+  w[4]=(w[4]-w[8]);
+  w[4]=(w[3]*w[4]);
+  w[9]=(w[2]*w[4]);
+  w[2]=(w[2]*w[7]);
+  w[6]=(w[5]*w[6]);
+  w[2]=(w[2]+w[6]);
+  w[6]=(w[0]*w[5]);
+  w[6]=(w[2]+w[6]);
+  w[3]=(w[3]*w[6]);
+  w[7]=(w[5]*w[3]);
   w[9]=(w[9]+w[7]);
   w[1]=(w[1]+w[9]);
   w[0]=(w[0]*w[1]);
   w[1]=5.4199999999999991e-02f;
-  w[8]=(w[8]*w[5]);
+  w[8]=(w[8]*w[4]);
   w[8]=(w[1]+w[8]);
-  w[4]=(w[3]*w[4]);
-  w[8]=(w[8]-w[4]);
+  w[3]=(w[2]*w[3]);
+  w[8]=(w[8]-w[3]);
   w[0]=(w[0]-w[8]);
   if (res[0]!=0) res[0][0]=w[0];
   w[0]=-5.4199999999999991e-02f;
@@ -868,21 +869,21 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][2]=w[0];
   w[6]=-2.9999999999999997e-04f;
   if (res[0]!=0) res[0][3]=w[6];
-  w[4]=-4.1999999999999998e-01f;
-  w[4]=(w[4]*w[2]);
-  w[8]=(w[8]*w[3]);
+  w[3]=-4.1999999999999998e-01f;
+  w[3]=(w[3]*w[5]);
+  w[8]=(w[8]*w[2]);
   w[1]=(w[1]+w[8]);
-  w[4]=(w[4]+w[1]);
-  w[4]=(-w[4]);
-  if (res[0]!=0) res[0][4]=w[4];
-  w[4]=3.0580000000000002e-01f;
-  if (res[0]!=0) res[0][5]=w[4];
+  w[3]=(w[3]+w[1]);
+  w[3]=(-w[3]);
+  if (res[0]!=0) res[0][4]=w[3];
+  w[3]=3.0580000000000002e-01f;
+  if (res[0]!=0) res[0][5]=w[3];
   if (res[0]!=0) res[0][6]=w[0];
   if (res[0]!=0) res[0][7]=w[6];
   if (res[0]!=0) res[0][8]=w[0];
   if (res[0]!=0) res[0][9]=w[0];
-  w[4]=2.f;
-  if (res[0]!=0) res[0][10]=w[4];
+  w[3]=2.f;
+  if (res[0]!=0) res[0][10]=w[3];
   if (res[0]!=0) res[0][11]=w[0];
   if (res[0]!=0) res[0][12]=w[6];
   if (res[0]!=0) res[0][13]=w[6];
@@ -915,7 +916,7 @@ CASADI_SYMBOL_EXPORT void scara4_mass_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_mass_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_mass_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_mass_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_mass_n_out(void) { return 1;}
 
@@ -930,6 +931,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_mass_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -946,6 +948,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -953,7 +956,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -963,7 +966,7 @@ CASADI_SYMBOL_EXPORT int scara4_mass_work(casadi_int *sz_arg, casadi_int* sz_res
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 10;
@@ -975,14 +978,14 @@ CASADI_SYMBOL_EXPORT int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* 
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 10*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_coriolis:(q[4],q_dot[4])->(C[4x4]) */
+/* scara4_coriolis:(q[4],cs[8],q_dot[4])->(C[4x4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -990,70 +993,69 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   w[0]=3.4999999999999998e-01f;
-  w[1]=arg[0]? arg[0][1] : 0;
-  w[2]=sinf(w[1]);
-  w[3]=5.0000000000000000e-01f;
-  w[4]=arg[1]? arg[1][0] : 0;
-  w[5]=arg[1]? arg[1][1] : 0;
-  w[6]=(w[4]+w[5]);
-  w[7]=2.9999999999999999e-01f;
-  w[8]=(w[7]*w[2]);
-  w[9]=(w[2]*w[8]);
-  w[1]=cosf(w[1]);
-  w[7]=(w[7]*w[1]);
-  w[10]=(w[1]*w[7]);
-  w[9]=(w[9]+w[10]);
-  w[10]=(w[0]*w[1]);
-  w[10]=(w[9]+w[10]);
+  w[1]=arg[1]? arg[1][5] : 0;
+  w[2]=5.0000000000000000e-01f;
+  w[3]=arg[2]? arg[2][0] : 0;
+  w[4]=arg[2]? arg[2][1] : 0;
+  w[5]=(w[3]+w[4]);
+  w[6]=2.9999999999999999e-01f;
+  w[7]=(w[6]*w[1]);
+  w[8]=(w[1]*w[7]);
+  w[9]=arg[1]? arg[1][1] : 0;
+  w[6]=(w[6]*w[9]);
+  w[10]=(w[9]*w[6]);
+  w[8]=(w[8]+w[10]);
+  w[10]=(w[0]*w[9]);
+  w[10]=(w[8]+w[10]);
   w[11]=(-w[10]);
   w[11]=(2.f*w[11]);
-  w[12]=(w[6]*w[11]);
+  w[12]=(w[5]*w[11]);
   w[13]=-2.9999999999999999e-01f;
-  w[5]=(w[13]*w[5]);
-  w[14]=(w[9]*w[4]);
-  w[15]=(w[0]*w[4]);
-  w[16]=(w[1]*w[15]);
+  w[4]=(w[13]*w[4]);
+  w[14]=(w[8]*w[3]);
+  w[15]=(w[0]*w[3]);
+  w[16]=(w[9]*w[15]);
   w[14]=(w[14]+w[16]);
-  w[5]=(w[5]-w[14]);
-  w[14]=(2.f*w[5]);
+  w[4]=(w[4]-w[14]);
+  w[14]=(2.f*w[4]);
   w[12]=(w[12]+w[14]);
-  w[12]=(w[3]*w[12]);
-  w[16]=(w[6]*w[10]);
-  w[16]=(w[16]+w[5]);
+  w[12]=(w[2]*w[12]);
+  w[16]=(w[5]*w[10]);
+  w[16]=(w[16]+w[4]);
   w[12]=(w[12]+w[16]);
   w[12]=(2.f*w[12]);
-  w[16]=(w[2]*w[12]);
-  w[17]=(w[0]*w[2]);
-  w[8]=(w[1]*w[8]);
-  w[7]=(w[2]*w[7]);
-  w[8]=(w[8]-w[7]);
-  w[17]=(w[17]-w[8]);
-  w[7]=(2.f*w[17]);
-  w[18]=(w[6]*w[7]);
-  w[15]=(w[2]*w[15]);
-  w[4]=(w[8]*w[4]);
-  w[15]=(w[15]-w[4]);
-  w[4]=(2.f*w[15]);
-  w[18]=(w[18]+w[4]);
-  w[18]=(w[3]*w[18]);
-  w[19]=(w[6]*w[17]);
+  w[16]=(w[1]*w[12]);
+  w[17]=(w[0]*w[1]);
+  w[7]=(w[9]*w[7]);
+  w[6]=(w[1]*w[6]);
+  w[7]=(w[7]-w[6]);
+  w[17]=(w[17]-w[7]);
+  w[6]=(2.f*w[17]);
+  w[18]=(w[5]*w[6]);
+  w[15]=(w[1]*w[15]);
+  w[3]=(w[7]*w[3]);
+  w[15]=(w[15]-w[3]);
+  w[3]=(2.f*w[15]);
+  w[18]=(w[18]+w[3]);
+  w[18]=(w[2]*w[18]);
+  w[19]=(w[5]*w[17]);
   w[19]=(w[15]-w[19]);
   w[18]=(w[18]+w[19]);
   w[19]=(2.f*w[18]);
-  w[1]=(w[1]*w[19]);
-  w[16]=(w[16]+w[1]);
+  w[9]=(w[9]*w[19]);
+  w[16]=(w[16]+w[9]);
   w[16]=(w[0]*w[16]);
   w[15]=(w[15]*w[11]);
-  w[7]=(w[5]*w[7]);
-  w[15]=(w[15]-w[7]);
+  w[6]=(w[4]*w[6]);
+  w[15]=(w[15]-w[6]);
   w[17]=(w[14]*w[17]);
-  w[4]=(w[4]*w[10]);
-  w[17]=(w[17]+w[4]);
+  w[3]=(w[3]*w[10]);
+  w[17]=(w[17]+w[3]);
   w[15]=(w[15]+w[17]);
-  w[12]=(w[8]*w[12]);
+  w[12]=(w[7]*w[12]);
   w[12]=(w[15]+w[12]);
-  w[9]=(w[9]*w[19]);
-  w[12]=(w[12]-w[9]);
+  w[8]=(w[8]*w[19]);
+  w[12]=(w[12]-w[8]);
   w[16]=(w[16]-w[12]);
   if (res[0]!=0) res[0][0]=w[16];
   w[16]=-5.9999999999999998e-01f;
@@ -1064,19 +1066,19 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[18]=0.f;
   if (res[0]!=0) res[0][2]=w[18];
   if (res[0]!=0) res[0][3]=w[18];
-  w[13]=(w[13]*w[6]);
-  w[13]=(w[13]-w[5]);
-  w[5]=(2.f*w[13]);
-  w[16]=(w[16]*w[6]);
+  w[13]=(w[13]*w[5]);
+  w[13]=(w[13]-w[4]);
+  w[4]=(2.f*w[13]);
+  w[16]=(w[16]*w[5]);
   w[16]=(w[16]+w[14]);
-  w[3]=(w[3]*w[16]);
-  w[5]=(w[5]+w[3]);
-  w[5]=(w[5]-w[13]);
-  w[5]=(2.f*w[5]);
-  w[2]=(w[2]*w[5]);
-  w[0]=(w[0]*w[2]);
-  w[8]=(w[8]*w[5]);
-  w[0]=(w[0]-w[8]);
+  w[2]=(w[2]*w[16]);
+  w[4]=(w[4]+w[2]);
+  w[4]=(w[4]-w[13]);
+  w[4]=(2.f*w[4]);
+  w[1]=(w[1]*w[4]);
+  w[0]=(w[0]*w[1]);
+  w[7]=(w[7]*w[4]);
+  w[0]=(w[0]-w[7]);
   if (res[0]!=0) res[0][4]=w[0];
   if (res[0]!=0) res[0][5]=w[18];
   if (res[0]!=0) res[0][6]=w[18];
@@ -1115,7 +1117,7 @@ CASADI_SYMBOL_EXPORT void scara4_coriolis_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_coriolis_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_coriolis_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_coriolis_n_out(void) { return 1;}
 
@@ -1130,7 +1132,8 @@ CASADI_SYMBOL_EXPORT const char* scara4_coriolis_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
+    case 1: return "cs";
+    case 2: return "q_dot";
     default: return 0;
   }
 }
@@ -1147,7 +1150,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_in(casadi_int i)
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -1155,7 +1159,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s4;
+    case 0: return casadi_s5;
     default: return 0;
   }
 }
@@ -1165,7 +1169,7 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work(casadi_int *sz_arg, casadi_int* sz
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 20;
@@ -1177,14 +1181,14 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_i
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 20*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_gravity:(q[4])->(G[4]) */
+/* scara4_gravity:(q[4],cs[8])->(G[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1223,7 +1227,7 @@ CASADI_SYMBOL_EXPORT void scara4_gravity_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_gravity_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_gravity_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_gravity_n_out(void) { return 1;}
 
@@ -1238,6 +1242,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_gravity_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -1254,6 +1259,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_gravity_sparsity_in(casadi_int i) 
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -1271,7 +1277,7 @@ CASADI_SYMBOL_EXPORT int scara4_gravity_work(casadi_int *sz_arg, casadi_int* sz_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 2;
@@ -1283,7 +1289,7 @@ CASADI_SYMBOL_EXPORT int scara4_gravity_work_bytes(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 2*sizeof(casadi_real);
@@ -1418,26 +1424,26 @@ CASADI_SYMBOL_EXPORT int scara4_friction_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* scara4_regressor_d:(q[4],q_dot[4],q_dot_r[4],q_ddot_r[4])->(Y_d[4x13]) */
+/* scara4_regressor_d:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(Y_d[4x13]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[3]? arg[3][0] : 0;
+  w[0]=arg[4]? arg[4][0] : 0;
   if (res[0]!=0) res[0][0]=w[0];
   w[1]=0.f;
   if (res[0]!=0) res[0][1]=w[1];
   if (res[0]!=0) res[0][2]=w[1];
   if (res[0]!=0) res[0][3]=w[1];
-  w[2]=arg[3]? arg[3][1] : 0;
+  w[2]=arg[4]? arg[4][1] : 0;
   w[3]=(w[0]+w[2]);
   if (res[0]!=0) res[0][4]=w[3];
   if (res[0]!=0) res[0][5]=w[3];
   if (res[0]!=0) res[0][6]=w[1];
   if (res[0]!=0) res[0][7]=w[1];
-  w[4]=arg[3]? arg[3][3] : 0;
+  w[4]=arg[4]? arg[4][3] : 0;
   w[5]=(w[3]-w[4]);
   if (res[0]!=0) res[0][8]=w[5];
   if (res[0]!=0) res[0][9]=w[5];
@@ -1445,83 +1451,82 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[4]=(w[4]-w[0]);
   w[4]=(w[4]-w[2]);
   if (res[0]!=0) res[0][11]=w[4];
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[2]=cosf(w[4]);
-  w[0]=(w[0]*w[2]);
-  w[5]=5.0000000000000000e-01f;
-  w[6]=arg[1]? arg[1][0] : 0;
-  w[7]=arg[1]? arg[1][1] : 0;
-  w[8]=(w[6]+w[7]);
-  w[9]=(w[5]*w[8]);
-  w[10]=arg[2]? arg[2][0] : 0;
-  w[11]=arg[2]? arg[2][1] : 0;
-  w[10]=(w[10]+w[11]);
-  w[9]=(w[9]*w[10]);
-  w[5]=(w[5]*w[10]);
-  w[5]=(w[5]*w[8]);
-  w[9]=(w[9]+w[5]);
-  w[4]=sinf(w[4]);
-  w[9]=(w[9]*w[4]);
-  w[9]=(w[0]-w[9]);
-  w[3]=(w[3]*w[2]);
-  w[9]=(w[9]+w[3]);
-  w[11]=(w[6]*w[11]);
-  w[11]=(w[11]*w[4]);
-  w[9]=(w[9]-w[11]);
-  w[10]=(w[6]*w[10]);
-  w[10]=(w[10]*w[4]);
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[0]=(w[0]*w[4]);
+  w[2]=5.0000000000000000e-01f;
+  w[5]=arg[2]? arg[2][0] : 0;
+  w[6]=arg[2]? arg[2][1] : 0;
+  w[7]=(w[5]+w[6]);
+  w[8]=(w[2]*w[7]);
+  w[9]=arg[3]? arg[3][0] : 0;
+  w[10]=arg[3]? arg[3][1] : 0;
   w[9]=(w[9]+w[10]);
-  if (res[0]!=0) res[0][12]=w[9];
-  w[0]=(w[0]-w[11]);
-  w[0]=(w[0]+w[10]);
+  w[8]=(w[8]*w[9]);
+  w[2]=(w[2]*w[9]);
+  w[2]=(w[2]*w[7]);
+  w[8]=(w[8]+w[2]);
+  w[2]=arg[1]? arg[1][5] : 0;
+  w[8]=(w[8]*w[2]);
+  w[8]=(w[0]-w[8]);
+  w[3]=(w[3]*w[4]);
+  w[8]=(w[8]+w[3]);
+  w[10]=(w[5]*w[10]);
+  w[10]=(w[10]*w[2]);
+  w[8]=(w[8]-w[10]);
+  w[9]=(w[5]*w[9]);
+  w[9]=(w[9]*w[2]);
+  w[8]=(w[8]+w[9]);
+  if (res[0]!=0) res[0][12]=w[8];
+  w[0]=(w[0]-w[10]);
+  w[0]=(w[0]+w[9]);
   if (res[0]!=0) res[0][13]=w[0];
   if (res[0]!=0) res[0][14]=w[1];
   if (res[0]!=0) res[0][15]=w[1];
   if (res[0]!=0) res[0][16]=w[1];
   if (res[0]!=0) res[0][17]=w[1];
   w[0]=-9.8100000000000005e+00f;
-  w[10]=arg[3]? arg[3][2] : 0;
-  w[0]=(w[0]+w[10]);
+  w[9]=arg[4]? arg[4][2] : 0;
+  w[0]=(w[0]+w[9]);
   if (res[0]!=0) res[0][18]=w[0];
   if (res[0]!=0) res[0][19]=w[1];
-  w[0]=casadi_sign(w[6]);
+  w[0]=casadi_sign(w[5]);
   if (res[0]!=0) res[0][20]=w[0];
   if (res[0]!=0) res[0][21]=w[1];
   if (res[0]!=0) res[0][22]=w[1];
   if (res[0]!=0) res[0][23]=w[1];
-  if (res[0]!=0) res[0][24]=w[6];
+  if (res[0]!=0) res[0][24]=w[5];
   if (res[0]!=0) res[0][25]=w[1];
   if (res[0]!=0) res[0][26]=w[1];
   if (res[0]!=0) res[0][27]=w[1];
   if (res[0]!=0) res[0][28]=w[1];
-  w[6]=casadi_sign(w[7]);
-  if (res[0]!=0) res[0][29]=w[6];
+  w[5]=casadi_sign(w[6]);
+  if (res[0]!=0) res[0][29]=w[5];
   if (res[0]!=0) res[0][30]=w[1];
   if (res[0]!=0) res[0][31]=w[1];
   if (res[0]!=0) res[0][32]=w[1];
-  if (res[0]!=0) res[0][33]=w[7];
+  if (res[0]!=0) res[0][33]=w[6];
   if (res[0]!=0) res[0][34]=w[1];
   if (res[0]!=0) res[0][35]=w[1];
   if (res[0]!=0) res[0][36]=w[1];
   if (res[0]!=0) res[0][37]=w[1];
-  w[7]=arg[1]? arg[1][2] : 0;
-  w[6]=casadi_sign(w[7]);
-  if (res[0]!=0) res[0][38]=w[6];
+  w[6]=arg[2]? arg[2][2] : 0;
+  w[5]=casadi_sign(w[6]);
+  if (res[0]!=0) res[0][38]=w[5];
   if (res[0]!=0) res[0][39]=w[1];
   if (res[0]!=0) res[0][40]=w[1];
   if (res[0]!=0) res[0][41]=w[1];
-  if (res[0]!=0) res[0][42]=w[7];
+  if (res[0]!=0) res[0][42]=w[6];
   if (res[0]!=0) res[0][43]=w[1];
   if (res[0]!=0) res[0][44]=w[1];
   if (res[0]!=0) res[0][45]=w[1];
   if (res[0]!=0) res[0][46]=w[1];
-  w[7]=arg[1]? arg[1][3] : 0;
-  w[6]=casadi_sign(w[7]);
-  if (res[0]!=0) res[0][47]=w[6];
+  w[6]=arg[2]? arg[2][3] : 0;
+  w[5]=casadi_sign(w[6]);
+  if (res[0]!=0) res[0][47]=w[5];
   if (res[0]!=0) res[0][48]=w[1];
   if (res[0]!=0) res[0][49]=w[1];
   if (res[0]!=0) res[0][50]=w[1];
-  if (res[0]!=0) res[0][51]=w[7];
+  if (res[0]!=0) res[0][51]=w[6];
   return 0;
 }
 
@@ -1548,7 +1553,7 @@ CASADI_SYMBOL_EXPORT void scara4_regressor_d_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_regressor_d_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_n_out(void) { return 1;}
 
@@ -1563,9 +1568,10 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
     default: return 0;
   }
 }
@@ -1582,9 +1588,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_in(casadi_int
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -1592,7 +1599,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_in(casadi_int
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1602,10 +1609,10 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_work(casadi_int *sz_arg, casadi_int*
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 12;
+  if (sz_w) *sz_w = 11;
   return 0;
 }
 
@@ -1614,33 +1621,33 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_work_bytes(casadi_int *sz_arg, casad
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 12*sizeof(casadi_real);
+  if (sz_w) *sz_w = 11*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_regressor_id:(q[4],q_dot[4],q_ddot[4])->(H[4x13]) */
+/* scara4_regressor_id:(q[4],cs[8],q_dot[4],q_ddot[4])->(H[4x13]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[2]? arg[2][0] : 0;
+  w[0]=arg[3]? arg[3][0] : 0;
   if (res[0]!=0) res[0][0]=w[0];
   w[1]=0.f;
   if (res[0]!=0) res[0][1]=w[1];
   if (res[0]!=0) res[0][2]=w[1];
   if (res[0]!=0) res[0][3]=w[1];
-  w[2]=arg[2]? arg[2][1] : 0;
+  w[2]=arg[3]? arg[3][1] : 0;
   w[3]=(w[0]+w[2]);
   if (res[0]!=0) res[0][4]=w[3];
   if (res[0]!=0) res[0][5]=w[3];
   if (res[0]!=0) res[0][6]=w[1];
   if (res[0]!=0) res[0][7]=w[1];
-  w[4]=arg[2]? arg[2][3] : 0;
+  w[4]=arg[3]? arg[3][3] : 0;
   w[5]=(w[3]-w[4]);
   if (res[0]!=0) res[0][8]=w[5];
   if (res[0]!=0) res[0][9]=w[5];
@@ -1648,75 +1655,74 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[4]=(w[4]-w[0]);
   w[4]=(w[4]-w[2]);
   if (res[0]!=0) res[0][11]=w[4];
-  w[4]=arg[0]? arg[0][1] : 0;
-  w[2]=cosf(w[4]);
-  w[0]=(w[0]*w[2]);
-  w[3]=(w[3]*w[2]);
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[0]=(w[0]*w[4]);
+  w[3]=(w[3]*w[4]);
   w[3]=(w[0]+w[3]);
-  w[2]=arg[1]? arg[1][0] : 0;
-  w[5]=arg[1]? arg[1][1] : 0;
-  w[6]=(w[2]+w[5]);
-  w[7]=casadi_sq(w[6]);
-  w[4]=sinf(w[4]);
-  w[7]=(w[7]*w[4]);
-  w[3]=(w[3]-w[7]);
-  w[7]=(w[2]*w[5]);
-  w[7]=(w[7]*w[4]);
-  w[3]=(w[3]-w[7]);
-  w[6]=(w[2]*w[6]);
-  w[6]=(w[6]*w[4]);
-  w[3]=(w[3]+w[6]);
+  w[4]=arg[2]? arg[2][0] : 0;
+  w[2]=arg[2]? arg[2][1] : 0;
+  w[5]=(w[4]+w[2]);
+  w[6]=casadi_sq(w[5]);
+  w[7]=arg[1]? arg[1][5] : 0;
+  w[6]=(w[6]*w[7]);
+  w[3]=(w[3]-w[6]);
+  w[6]=(w[4]*w[2]);
+  w[6]=(w[6]*w[7]);
+  w[3]=(w[3]-w[6]);
+  w[5]=(w[4]*w[5]);
+  w[5]=(w[5]*w[7]);
+  w[3]=(w[3]+w[5]);
   if (res[0]!=0) res[0][12]=w[3];
-  w[0]=(w[0]-w[7]);
-  w[0]=(w[0]+w[6]);
+  w[0]=(w[0]-w[6]);
+  w[0]=(w[0]+w[5]);
   if (res[0]!=0) res[0][13]=w[0];
   if (res[0]!=0) res[0][14]=w[1];
   if (res[0]!=0) res[0][15]=w[1];
   if (res[0]!=0) res[0][16]=w[1];
   if (res[0]!=0) res[0][17]=w[1];
   w[0]=-9.8100000000000005e+00f;
-  w[6]=arg[2]? arg[2][2] : 0;
-  w[0]=(w[0]+w[6]);
+  w[5]=arg[3]? arg[3][2] : 0;
+  w[0]=(w[0]+w[5]);
   if (res[0]!=0) res[0][18]=w[0];
   if (res[0]!=0) res[0][19]=w[1];
-  w[0]=casadi_sign(w[2]);
+  w[0]=casadi_sign(w[4]);
   if (res[0]!=0) res[0][20]=w[0];
   if (res[0]!=0) res[0][21]=w[1];
   if (res[0]!=0) res[0][22]=w[1];
   if (res[0]!=0) res[0][23]=w[1];
-  if (res[0]!=0) res[0][24]=w[2];
+  if (res[0]!=0) res[0][24]=w[4];
   if (res[0]!=0) res[0][25]=w[1];
   if (res[0]!=0) res[0][26]=w[1];
   if (res[0]!=0) res[0][27]=w[1];
   if (res[0]!=0) res[0][28]=w[1];
-  w[2]=casadi_sign(w[5]);
-  if (res[0]!=0) res[0][29]=w[2];
+  w[4]=casadi_sign(w[2]);
+  if (res[0]!=0) res[0][29]=w[4];
   if (res[0]!=0) res[0][30]=w[1];
   if (res[0]!=0) res[0][31]=w[1];
   if (res[0]!=0) res[0][32]=w[1];
-  if (res[0]!=0) res[0][33]=w[5];
+  if (res[0]!=0) res[0][33]=w[2];
   if (res[0]!=0) res[0][34]=w[1];
   if (res[0]!=0) res[0][35]=w[1];
   if (res[0]!=0) res[0][36]=w[1];
   if (res[0]!=0) res[0][37]=w[1];
-  w[5]=arg[1]? arg[1][2] : 0;
-  w[2]=casadi_sign(w[5]);
-  if (res[0]!=0) res[0][38]=w[2];
+  w[2]=arg[2]? arg[2][2] : 0;
+  w[4]=casadi_sign(w[2]);
+  if (res[0]!=0) res[0][38]=w[4];
   if (res[0]!=0) res[0][39]=w[1];
   if (res[0]!=0) res[0][40]=w[1];
   if (res[0]!=0) res[0][41]=w[1];
-  if (res[0]!=0) res[0][42]=w[5];
+  if (res[0]!=0) res[0][42]=w[2];
   if (res[0]!=0) res[0][43]=w[1];
   if (res[0]!=0) res[0][44]=w[1];
   if (res[0]!=0) res[0][45]=w[1];
   if (res[0]!=0) res[0][46]=w[1];
-  w[5]=arg[1]? arg[1][3] : 0;
-  w[2]=casadi_sign(w[5]);
-  if (res[0]!=0) res[0][47]=w[2];
+  w[2]=arg[2]? arg[2][3] : 0;
+  w[4]=casadi_sign(w[2]);
+  if (res[0]!=0) res[0][47]=w[4];
   if (res[0]!=0) res[0][48]=w[1];
   if (res[0]!=0) res[0][49]=w[1];
   if (res[0]!=0) res[0][50]=w[1];
-  if (res[0]!=0) res[0][51]=w[5];
+  if (res[0]!=0) res[0][51]=w[2];
   return 0;
 }
 
@@ -1743,7 +1749,7 @@ CASADI_SYMBOL_EXPORT void scara4_regressor_id_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_regressor_id_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_id_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_id_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_id_n_out(void) { return 1;}
 
@@ -1758,8 +1764,9 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_id_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_ddot";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_ddot";
     default: return 0;
   }
 }
@@ -1776,8 +1783,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_in(casadi_in
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -1785,7 +1793,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_in(casadi_in
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s5;
+    case 0: return casadi_s6;
     default: return 0;
   }
 }
@@ -1795,7 +1803,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_id_work(casadi_int *sz_arg, casadi_int
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 8;
@@ -1807,103 +1815,102 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_id_work_bytes(casadi_int *sz_arg, casa
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 8*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_regressor_d_a:(q[4],q_dot[4],q_dot_r[4],q_ddot_r[4],a_d[13])->(tau[4]) */
+/* scara4_regressor_d_a:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4],a_d[13])->(tau[4]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[4]? arg[4][0] : 0;
-  w[1]=arg[3]? arg[3][0] : 0;
+  w[0]=arg[5]? arg[5][0] : 0;
+  w[1]=arg[4]? arg[4][0] : 0;
   w[0]=(w[0]*w[1]);
-  w[2]=arg[4]? arg[4][1] : 0;
-  w[3]=arg[3]? arg[3][1] : 0;
+  w[2]=arg[5]? arg[5][1] : 0;
+  w[3]=arg[4]? arg[4][1] : 0;
   w[4]=(w[1]+w[3]);
   w[2]=(w[2]*w[4]);
   w[0]=(w[0]+w[2]);
-  w[5]=arg[4]? arg[4][2] : 0;
-  w[6]=arg[3]? arg[3][3] : 0;
+  w[5]=arg[5]? arg[5][2] : 0;
+  w[6]=arg[4]? arg[4][3] : 0;
   w[7]=(w[4]-w[6]);
   w[7]=(w[5]*w[7]);
   w[0]=(w[0]+w[7]);
-  w[8]=arg[4]? arg[4][3] : 0;
-  w[9]=arg[0]? arg[0][1] : 0;
-  w[10]=cosf(w[9]);
-  w[11]=(w[1]*w[10]);
-  w[12]=5.0000000000000000e-01f;
-  w[13]=arg[1]? arg[1][0] : 0;
-  w[14]=arg[1]? arg[1][1] : 0;
-  w[15]=(w[13]+w[14]);
-  w[16]=(w[12]*w[15]);
-  w[17]=arg[2]? arg[2][0] : 0;
-  w[18]=arg[2]? arg[2][1] : 0;
-  w[17]=(w[17]+w[18]);
-  w[16]=(w[16]*w[17]);
-  w[12]=(w[12]*w[17]);
-  w[12]=(w[12]*w[15]);
-  w[16]=(w[16]+w[12]);
-  w[9]=sinf(w[9]);
-  w[16]=(w[16]*w[9]);
-  w[16]=(w[11]-w[16]);
-  w[4]=(w[4]*w[10]);
-  w[16]=(w[16]+w[4]);
-  w[18]=(w[13]*w[18]);
-  w[18]=(w[18]*w[9]);
-  w[16]=(w[16]-w[18]);
-  w[17]=(w[13]*w[17]);
-  w[17]=(w[17]*w[9]);
+  w[8]=arg[5]? arg[5][3] : 0;
+  w[9]=arg[1]? arg[1][1] : 0;
+  w[10]=(w[1]*w[9]);
+  w[11]=5.0000000000000000e-01f;
+  w[12]=arg[2]? arg[2][0] : 0;
+  w[13]=arg[2]? arg[2][1] : 0;
+  w[14]=(w[12]+w[13]);
+  w[15]=(w[11]*w[14]);
+  w[16]=arg[3]? arg[3][0] : 0;
+  w[17]=arg[3]? arg[3][1] : 0;
   w[16]=(w[16]+w[17]);
-  w[16]=(w[8]*w[16]);
-  w[0]=(w[0]+w[16]);
-  w[16]=arg[4]? arg[4][5] : 0;
-  w[9]=casadi_sign(w[13]);
-  w[16]=(w[16]*w[9]);
-  w[0]=(w[0]+w[16]);
-  w[16]=arg[4]? arg[4][6] : 0;
-  w[16]=(w[16]*w[13]);
-  w[0]=(w[0]+w[16]);
+  w[15]=(w[15]*w[16]);
+  w[11]=(w[11]*w[16]);
+  w[11]=(w[11]*w[14]);
+  w[15]=(w[15]+w[11]);
+  w[11]=arg[1]? arg[1][5] : 0;
+  w[15]=(w[15]*w[11]);
+  w[15]=(w[10]-w[15]);
+  w[4]=(w[4]*w[9]);
+  w[15]=(w[15]+w[4]);
+  w[17]=(w[12]*w[17]);
+  w[17]=(w[17]*w[11]);
+  w[15]=(w[15]-w[17]);
+  w[16]=(w[12]*w[16]);
+  w[16]=(w[16]*w[11]);
+  w[15]=(w[15]+w[16]);
+  w[15]=(w[8]*w[15]);
+  w[0]=(w[0]+w[15]);
+  w[15]=arg[5]? arg[5][5] : 0;
+  w[11]=casadi_sign(w[12]);
+  w[15]=(w[15]*w[11]);
+  w[0]=(w[0]+w[15]);
+  w[15]=arg[5]? arg[5][6] : 0;
+  w[15]=(w[15]*w[12]);
+  w[0]=(w[0]+w[15]);
   if (res[0]!=0) res[0][0]=w[0];
   w[2]=(w[2]+w[7]);
-  w[11]=(w[11]-w[18]);
-  w[11]=(w[11]+w[17]);
-  w[8]=(w[8]*w[11]);
+  w[10]=(w[10]-w[17]);
+  w[10]=(w[10]+w[16]);
+  w[8]=(w[8]*w[10]);
   w[2]=(w[2]+w[8]);
-  w[8]=arg[4]? arg[4][7] : 0;
-  w[11]=casadi_sign(w[14]);
-  w[8]=(w[8]*w[11]);
+  w[8]=arg[5]? arg[5][7] : 0;
+  w[10]=casadi_sign(w[13]);
+  w[8]=(w[8]*w[10]);
   w[2]=(w[2]+w[8]);
-  w[8]=arg[4]? arg[4][8] : 0;
-  w[8]=(w[8]*w[14]);
+  w[8]=arg[5]? arg[5][8] : 0;
+  w[8]=(w[8]*w[13]);
   w[2]=(w[2]+w[8]);
   if (res[0]!=0) res[0][1]=w[2];
-  w[2]=arg[4]? arg[4][9] : 0;
-  w[8]=arg[1]? arg[1][2] : 0;
-  w[14]=casadi_sign(w[8]);
-  w[2]=(w[2]*w[14]);
-  w[14]=arg[4]? arg[4][10] : 0;
-  w[14]=(w[14]*w[8]);
-  w[2]=(w[2]+w[14]);
-  w[14]=arg[4]? arg[4][4] : 0;
+  w[2]=arg[5]? arg[5][9] : 0;
+  w[8]=arg[2]? arg[2][2] : 0;
+  w[13]=casadi_sign(w[8]);
+  w[2]=(w[2]*w[13]);
+  w[13]=arg[5]? arg[5][10] : 0;
+  w[13]=(w[13]*w[8]);
+  w[2]=(w[2]+w[13]);
+  w[13]=arg[5]? arg[5][4] : 0;
   w[8]=-9.8100000000000005e+00f;
-  w[11]=arg[3]? arg[3][2] : 0;
-  w[8]=(w[8]+w[11]);
-  w[14]=(w[14]*w[8]);
-  w[2]=(w[2]+w[14]);
+  w[10]=arg[4]? arg[4][2] : 0;
+  w[8]=(w[8]+w[10]);
+  w[13]=(w[13]*w[8]);
+  w[2]=(w[2]+w[13]);
   if (res[0]!=0) res[0][2]=w[2];
-  w[2]=arg[4]? arg[4][11] : 0;
-  w[14]=arg[1]? arg[1][3] : 0;
-  w[8]=casadi_sign(w[14]);
+  w[2]=arg[5]? arg[5][11] : 0;
+  w[13]=arg[2]? arg[2][3] : 0;
+  w[8]=casadi_sign(w[13]);
   w[2]=(w[2]*w[8]);
-  w[8]=arg[4]? arg[4][12] : 0;
-  w[8]=(w[8]*w[14]);
+  w[8]=arg[5]? arg[5][12] : 0;
+  w[8]=(w[8]*w[13]);
   w[2]=(w[2]+w[8]);
   w[6]=(w[6]-w[1]);
   w[6]=(w[6]-w[3]);
@@ -1936,7 +1943,7 @@ CASADI_SYMBOL_EXPORT void scara4_regressor_d_a_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_regressor_d_a_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_a_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_a_n_in(void) { return 6;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_a_n_out(void) { return 1;}
 
@@ -1951,10 +1958,11 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_a_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
-    case 4: return "a_d";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
+    case 5: return "a_d";
     default: return 0;
   }
 }
@@ -1971,10 +1979,11 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_a_sparsity_in(casadi_i
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
-    case 4: return casadi_s6;
+    case 4: return casadi_s0;
+    case 5: return casadi_s7;
     default: return 0;
   }
 }
@@ -1992,10 +2001,10 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 5;
+  if (sz_arg) *sz_arg = 6;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 19;
+  if (sz_w) *sz_w = 18;
   return 0;
 }
 
@@ -2004,14 +2013,14 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work_bytes(casadi_int *sz_arg, cas
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 19*sizeof(casadi_real);
+  if (sz_w) *sz_w = 18*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_inverse_dynamics:(q[4],q_dot[4],q_dot_r[4],q_ddot_r[4])->(tau[4]) */
+/* scara4_inverse_dynamics:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(tau[4]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2020,42 +2029,41 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   w[0]=3.4999999999999998e-01f;
   w[1]=1.4250000000000000e+00f;
-  w[2]=arg[3]? arg[3][0] : 0;
+  w[2]=arg[4]? arg[4][0] : 0;
   w[1]=(w[1]*w[2]);
-  w[3]=arg[0]? arg[0][1] : 0;
-  w[4]=sinf(w[3]);
-  w[3]=cosf(w[3]);
-  w[5]=arg[1]? arg[1][0] : 0;
+  w[3]=arg[1]? arg[1][5] : 0;
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=arg[2]? arg[2][0] : 0;
   w[6]=(w[0]*w[5]);
-  w[7]=arg[2]? arg[2][0] : 0;
+  w[7]=arg[3]? arg[3][0] : 0;
   w[8]=(w[6]*w[7]);
   w[9]=(w[0]*w[7]);
   w[10]=(w[5]*w[9]);
   w[8]=(w[8]-w[10]);
-  w[10]=(w[3]*w[8]);
+  w[10]=(w[4]*w[8]);
   w[11]=2.9999999999999999e-01f;
-  w[12]=(w[11]*w[4]);
-  w[13]=(w[3]*w[12]);
-  w[14]=(w[11]*w[3]);
-  w[15]=(w[4]*w[14]);
+  w[12]=(w[11]*w[3]);
+  w[13]=(w[4]*w[12]);
+  w[14]=(w[11]*w[4]);
+  w[15]=(w[3]*w[14]);
   w[13]=(w[13]-w[15]);
   w[15]=(w[13]*w[2]);
   w[10]=(w[10]-w[15]);
   w[15]=(w[0]*w[2]);
-  w[16]=(w[4]*w[15]);
+  w[16]=(w[3]*w[15]);
   w[10]=(w[10]+w[16]);
-  w[16]=arg[1]? arg[1][1] : 0;
+  w[16]=arg[2]? arg[2][1] : 0;
   w[17]=(w[5]+w[16]);
   w[18]=-2.9999999999999999e-01f;
-  w[19]=arg[2]? arg[2][1] : 0;
+  w[19]=arg[3]? arg[3][1] : 0;
   w[20]=(w[18]*w[19]);
   w[21]=(w[17]*w[20]);
   w[22]=(w[18]*w[16]);
-  w[12]=(w[4]*w[12]);
-  w[14]=(w[3]*w[14]);
+  w[12]=(w[3]*w[12]);
+  w[14]=(w[4]*w[14]);
   w[12]=(w[12]+w[14]);
   w[14]=(w[12]*w[5]);
-  w[23]=(w[3]*w[6]);
+  w[23]=(w[4]*w[6]);
   w[14]=(w[14]+w[23]);
   w[22]=(w[22]-w[14]);
   w[14]=(w[22]*w[19]);
@@ -2064,7 +2072,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[10]=(2.f*w[10]);
   w[21]=5.0000000000000000e-01f;
   w[14]=(w[12]*w[7]);
-  w[23]=(w[3]*w[9]);
+  w[23]=(w[4]*w[9]);
   w[14]=(w[14]+w[23]);
   w[20]=(w[20]-w[14]);
   w[14]=(2.f*w[20]);
@@ -2080,25 +2088,25 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[23]=(w[23]-w[26]);
   w[10]=(w[10]-w[23]);
   w[10]=(2.f*w[10]);
-  w[23]=(w[4]*w[10]);
-  w[8]=(w[4]*w[8]);
+  w[23]=(w[3]*w[10]);
+  w[8]=(w[3]*w[8]);
   w[26]=(w[12]*w[2]);
   w[8]=(w[8]-w[26]);
-  w[15]=(w[3]*w[15]);
+  w[15]=(w[4]*w[15]);
   w[8]=(w[8]-w[15]);
-  w[15]=arg[3]? arg[3][1] : 0;
+  w[15]=arg[4]? arg[4][1] : 0;
   w[18]=(w[18]*w[15]);
   w[8]=(w[8]+w[18]);
-  w[6]=(w[4]*w[6]);
+  w[6]=(w[3]*w[6]);
   w[18]=(w[13]*w[5]);
   w[6]=(w[6]-w[18]);
   w[19]=(w[6]*w[19]);
   w[8]=(w[8]+w[19]);
   w[8]=(2.f*w[8]);
-  w[4]=(w[4]*w[9]);
+  w[3]=(w[3]*w[9]);
   w[7]=(w[13]*w[7]);
-  w[4]=(w[4]-w[7]);
-  w[7]=(2.f*w[4]);
+  w[3]=(w[3]-w[7]);
+  w[7]=(2.f*w[3]);
   w[9]=(w[17]*w[7]);
   w[19]=(2.f*w[6]);
   w[18]=(w[24]*w[19]);
@@ -2106,32 +2114,32 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[9]=(w[21]*w[9]);
   w[8]=(w[8]-w[9]);
   w[24]=(w[6]*w[24]);
-  w[17]=(w[17]*w[4]);
+  w[17]=(w[17]*w[3]);
   w[24]=(w[24]-w[17]);
   w[8]=(w[8]-w[24]);
   w[24]=(2.f*w[8]);
-  w[3]=(w[3]*w[24]);
-  w[23]=(w[23]-w[3]);
+  w[4]=(w[4]*w[24]);
+  w[23]=(w[23]-w[4]);
   w[1]=(w[1]+w[23]);
   w[0]=(w[0]*w[1]);
   w[6]=(w[6]*w[14]);
   w[22]=(w[22]*w[7]);
   w[6]=(w[6]-w[22]);
-  w[4]=(w[4]*w[25]);
+  w[3]=(w[3]*w[25]);
   w[20]=(w[20]*w[19]);
-  w[4]=(w[4]-w[20]);
-  w[6]=(w[6]+w[4]);
+  w[3]=(w[3]-w[20]);
+  w[6]=(w[6]+w[3]);
   w[6]=(w[21]*w[6]);
-  w[4]=-5.4499999999999993e-02f;
+  w[3]=-5.4499999999999993e-02f;
   w[2]=(w[2]+w[15]);
-  w[4]=(w[4]*w[2]);
-  w[4]=(w[6]-w[4]);
+  w[3]=(w[3]*w[2]);
+  w[3]=(w[6]-w[3]);
   w[15]=2.9999999999999997e-04f;
-  w[20]=arg[3]? arg[3][3] : 0;
+  w[20]=arg[4]? arg[4][3] : 0;
   w[20]=(w[20]-w[2]);
   w[15]=(w[15]*w[20]);
-  w[4]=(w[4]+w[15]);
-  w[6]=(w[6]+w[4]);
+  w[3]=(w[3]+w[15]);
+  w[6]=(w[6]+w[3]);
   w[13]=(w[13]*w[10]);
   w[13]=(w[6]+w[13]);
   w[12]=(w[12]*w[24]);
@@ -2154,17 +2162,17 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[0]=(w[0]+w[6]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=-9.8100000000000005e+00f;
-  w[6]=arg[3]? arg[3][2] : 0;
+  w[6]=arg[4]? arg[4][2] : 0;
   w[0]=(w[0]+w[6]);
   w[0]=(2.f*w[0]);
-  w[6]=arg[1]? arg[1][2] : 0;
+  w[6]=arg[2]? arg[2][2] : 0;
   w[11]=casadi_sign(w[6]);
   w[6]=(2.f*w[6]);
   w[11]=(w[11]+w[6]);
   w[0]=(w[0]+w[11]);
   if (res[0]!=0) res[0][2]=w[0];
   w[0]=5.0000000000000003e-02f;
-  w[11]=arg[1]? arg[1][3] : 0;
+  w[11]=arg[2]? arg[2][3] : 0;
   w[0]=(w[0]*w[11]);
   w[6]=2.0000000000000000e-02f;
   w[11]=casadi_sign(w[11]);
@@ -2198,7 +2206,7 @@ CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_n_in(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_n_out(void) { return 1;}
 
@@ -2213,9 +2221,10 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_dot_r";
-    case 3: return "q_ddot_r";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_dot_r";
+    case 4: return "q_ddot_r";
     default: return 0;
   }
 }
@@ -2232,9 +2241,10 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_sparsity_in(casad
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
+    case 4: return casadi_s0;
     default: return 0;
   }
 }
@@ -2252,7 +2262,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work(casadi_int *sz_arg, casadi
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
+  if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 27;
@@ -2264,14 +2274,14 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, 
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 27*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_inverse_dynamics_std:(q[4],q_dot[4],q_ddot[4])->(tau[4]) */
+/* scara4_inverse_dynamics_std:(q[4],cs[8],q_dot[4],q_ddot[4])->(tau[4]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2280,79 +2290,78 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)mem;
   w[0]=3.4999999999999998e-01f;
   w[1]=1.4250000000000000e+00f;
-  w[2]=arg[2]? arg[2][0] : 0;
+  w[2]=arg[3]? arg[3][0] : 0;
   w[1]=(w[1]*w[2]);
-  w[3]=arg[0]? arg[0][1] : 0;
-  w[4]=sinf(w[3]);
-  w[5]=(w[0]*w[2]);
-  w[6]=(w[4]*w[5]);
-  w[3]=cosf(w[3]);
+  w[3]=arg[1]? arg[1][5] : 0;
+  w[4]=(w[0]*w[2]);
+  w[5]=(w[3]*w[4]);
+  w[6]=arg[1]? arg[1][1] : 0;
   w[7]=2.9999999999999999e-01f;
-  w[8]=(w[7]*w[4]);
-  w[9]=(w[3]*w[8]);
-  w[10]=(w[7]*w[3]);
-  w[11]=(w[4]*w[10]);
+  w[8]=(w[7]*w[3]);
+  w[9]=(w[6]*w[8]);
+  w[10]=(w[7]*w[6]);
+  w[11]=(w[3]*w[10]);
   w[9]=(w[9]-w[11]);
   w[11]=(w[9]*w[2]);
-  w[6]=(w[6]-w[11]);
-  w[11]=arg[1]? arg[1][0] : 0;
-  w[12]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[5]-w[11]);
+  w[11]=arg[2]? arg[2][0] : 0;
+  w[12]=arg[2]? arg[2][1] : 0;
   w[13]=(w[11]+w[12]);
   w[14]=-2.9999999999999999e-01f;
   w[15]=(w[14]*w[12]);
   w[16]=(w[13]*w[15]);
-  w[8]=(w[4]*w[8]);
-  w[10]=(w[3]*w[10]);
+  w[8]=(w[3]*w[8]);
+  w[10]=(w[6]*w[10]);
   w[8]=(w[8]+w[10]);
   w[10]=(w[8]*w[11]);
   w[17]=(w[0]*w[11]);
-  w[18]=(w[3]*w[17]);
+  w[18]=(w[6]*w[17]);
   w[10]=(w[10]+w[18]);
   w[15]=(w[15]-w[10]);
   w[10]=(w[15]*w[12]);
   w[16]=(w[16]-w[10]);
-  w[6]=(w[6]+w[16]);
-  w[6]=(2.f*w[6]);
+  w[5]=(w[5]+w[16]);
+  w[5]=(2.f*w[5]);
   w[16]=(2.f*w[15]);
   w[10]=(w[13]*w[16]);
-  w[6]=(w[6]+w[10]);
-  w[6]=(2.f*w[6]);
-  w[10]=(w[4]*w[6]);
-  w[18]=arg[2]? arg[2][1] : 0;
+  w[5]=(w[5]+w[10]);
+  w[5]=(2.f*w[5]);
+  w[10]=(w[3]*w[5]);
+  w[18]=arg[3]? arg[3][1] : 0;
   w[14]=(w[14]*w[18]);
   w[19]=(w[8]*w[2]);
-  w[5]=(w[3]*w[5]);
-  w[19]=(w[19]+w[5]);
+  w[4]=(w[6]*w[4]);
+  w[19]=(w[19]+w[4]);
   w[14]=(w[14]-w[19]);
-  w[4]=(w[4]*w[17]);
+  w[3]=(w[3]*w[17]);
   w[17]=(w[9]*w[11]);
-  w[4]=(w[4]-w[17]);
-  w[17]=(w[4]*w[12]);
+  w[3]=(w[3]-w[17]);
+  w[17]=(w[3]*w[12]);
   w[14]=(w[14]+w[17]);
   w[14]=(2.f*w[14]);
-  w[17]=(2.f*w[4]);
+  w[17]=(2.f*w[3]);
   w[13]=(w[13]*w[17]);
   w[14]=(w[14]-w[13]);
   w[13]=(2.f*w[14]);
-  w[3]=(w[3]*w[13]);
-  w[10]=(w[10]-w[3]);
+  w[6]=(w[6]*w[13]);
+  w[10]=(w[10]-w[6]);
   w[1]=(w[1]+w[10]);
   w[0]=(w[0]*w[1]);
-  w[4]=(w[4]*w[16]);
+  w[3]=(w[3]*w[16]);
   w[15]=(w[15]*w[17]);
-  w[4]=(w[4]-w[15]);
+  w[3]=(w[3]-w[15]);
   w[15]=-5.4499999999999993e-02f;
   w[2]=(w[2]+w[18]);
   w[15]=(w[15]*w[2]);
-  w[15]=(w[4]-w[15]);
+  w[15]=(w[3]-w[15]);
   w[18]=2.9999999999999997e-04f;
-  w[17]=arg[2]? arg[2][3] : 0;
+  w[17]=arg[3]? arg[3][3] : 0;
   w[17]=(w[17]-w[2]);
   w[18]=(w[18]*w[17]);
   w[15]=(w[15]+w[18]);
-  w[4]=(w[4]+w[15]);
-  w[9]=(w[9]*w[6]);
-  w[9]=(w[4]+w[9]);
+  w[3]=(w[3]+w[15]);
+  w[9]=(w[9]*w[5]);
+  w[9]=(w[3]+w[9]);
   w[8]=(w[8]*w[13]);
   w[9]=(w[9]+w[8]);
   w[0]=(w[0]-w[9]);
@@ -2365,31 +2374,31 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   if (res[0]!=0) res[0][0]=w[0];
   w[0]=-5.9999999999999998e-01f;
   w[0]=(w[0]*w[14]);
-  w[0]=(w[0]-w[4]);
-  w[4]=2.0000000000000001e-01f;
+  w[0]=(w[0]-w[3]);
+  w[3]=2.0000000000000001e-01f;
   w[14]=casadi_sign(w[12]);
-  w[4]=(w[4]*w[14]);
+  w[3]=(w[3]*w[14]);
   w[7]=(w[7]*w[12]);
-  w[4]=(w[4]+w[7]);
-  w[0]=(w[0]+w[4]);
+  w[3]=(w[3]+w[7]);
+  w[0]=(w[0]+w[3]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=-9.8100000000000005e+00f;
-  w[4]=arg[2]? arg[2][2] : 0;
-  w[0]=(w[0]+w[4]);
+  w[3]=arg[3]? arg[3][2] : 0;
+  w[0]=(w[0]+w[3]);
   w[0]=(2.f*w[0]);
-  w[4]=arg[1]? arg[1][2] : 0;
-  w[7]=casadi_sign(w[4]);
-  w[4]=(2.f*w[4]);
-  w[7]=(w[7]+w[4]);
+  w[3]=arg[2]? arg[2][2] : 0;
+  w[7]=casadi_sign(w[3]);
+  w[3]=(2.f*w[3]);
+  w[7]=(w[7]+w[3]);
   w[0]=(w[0]+w[7]);
   if (res[0]!=0) res[0][2]=w[0];
   w[0]=5.0000000000000003e-02f;
-  w[7]=arg[1]? arg[1][3] : 0;
+  w[7]=arg[2]? arg[2][3] : 0;
   w[0]=(w[0]*w[7]);
-  w[4]=2.0000000000000000e-02f;
+  w[3]=2.0000000000000000e-02f;
   w[7]=casadi_sign(w[7]);
-  w[4]=(w[4]*w[7]);
-  w[0]=(w[0]+w[4]);
+  w[3]=(w[3]*w[7]);
+  w[0]=(w[0]+w[3]);
   w[18]=(w[18]+w[0]);
   if (res[0]!=0) res[0][3]=w[18];
   return 0;
@@ -2418,7 +2427,7 @@ CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_std_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_std_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_std_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_std_n_in(void) { return 4;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_std_n_out(void) { return 1;}
 
@@ -2433,8 +2442,9 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_std_name_in(casadi_int 
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
-    case 2: return "q_ddot";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "q_ddot";
     default: return 0;
   }
 }
@@ -2451,8 +2461,9 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_std_sparsity_in(c
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
     case 2: return casadi_s0;
+    case 3: return casadi_s0;
     default: return 0;
   }
 }
@@ -2470,7 +2481,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work(casadi_int *sz_arg, ca
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3;
+  if (sz_arg) *sz_arg = 4;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 20;
@@ -2482,14 +2493,14 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_a
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 20*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_fk_true:(q[4])->(x[3]) */
+/* scara4_fk_true:(q[4],cs[8])->(x[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2497,32 +2508,30 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   (void)w;
   (void)mem;
   w[0]=3.4999999999999998e-01f;
-  w[1]=arg[0]? arg[0][0] : 0;
-  w[2]=cosf(w[1]);
-  w[3]=(w[0]*w[2]);
-  w[4]=2.9999999999999999e-01f;
-  w[2]=(w[4]*w[2]);
-  w[5]=arg[0]? arg[0][1] : 0;
-  w[6]=cosf(w[5]);
-  w[7]=(w[2]*w[6]);
-  w[3]=(w[3]+w[7]);
-  w[7]=-2.9999999999999999e-01f;
-  w[1]=sinf(w[1]);
-  w[7]=(w[7]*w[1]);
-  w[5]=sinf(w[5]);
-  w[7]=(w[7]*w[5]);
-  w[3]=(w[3]+w[7]);
-  if (res[0]!=0) res[0][0]=w[3];
-  w[0]=(w[0]*w[1]);
-  w[2]=(w[2]*w[5]);
-  w[0]=(w[0]+w[2]);
-  w[4]=(w[4]*w[6]);
-  w[4]=(w[4]*w[1]);
-  w[0]=(w[0]+w[4]);
+  w[1]=arg[1]? arg[1][0] : 0;
+  w[2]=(w[0]*w[1]);
+  w[3]=2.9999999999999999e-01f;
+  w[1]=(w[3]*w[1]);
+  w[4]=arg[1]? arg[1][1] : 0;
+  w[5]=(w[1]*w[4]);
+  w[2]=(w[2]+w[5]);
+  w[5]=-2.9999999999999999e-01f;
+  w[6]=arg[1]? arg[1][4] : 0;
+  w[5]=(w[5]*w[6]);
+  w[7]=arg[1]? arg[1][5] : 0;
+  w[5]=(w[5]*w[7]);
+  w[2]=(w[2]+w[5]);
+  if (res[0]!=0) res[0][0]=w[2];
+  w[0]=(w[0]*w[6]);
+  w[1]=(w[1]*w[7]);
+  w[0]=(w[0]+w[1]);
+  w[3]=(w[3]*w[4]);
+  w[3]=(w[3]*w[6]);
+  w[0]=(w[0]+w[3]);
   if (res[0]!=0) res[0][1]=w[0];
   w[0]=3.5000000000000003e-01f;
-  w[4]=arg[0]? arg[0][2] : 0;
-  w[0]=(w[0]-w[4]);
+  w[3]=arg[0]? arg[0][2] : 0;
+  w[0]=(w[0]-w[3]);
   if (res[0]!=0) res[0][2]=w[0];
   return 0;
 }
@@ -2550,7 +2559,7 @@ CASADI_SYMBOL_EXPORT void scara4_fk_true_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_fk_true_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_true_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_fk_true_n_in(void) { return 2;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_fk_true_n_out(void) { return 1;}
 
@@ -2565,6 +2574,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_true_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
+    case 1: return "cs";
     default: return 0;
   }
 }
@@ -2581,6 +2591,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_in(casadi_int i) 
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
+    case 1: return casadi_s1;
     default: return 0;
   }
 }
@@ -2588,7 +2599,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
+    case 0: return casadi_s2;
     default: return 0;
   }
 }
@@ -2598,7 +2609,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_true_work(casadi_int *sz_arg, casadi_int* sz_
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1;
+  if (sz_arg) *sz_arg = 2;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 8;
@@ -2610,144 +2621,148 @@ CASADI_SYMBOL_EXPORT int scara4_fk_true_work_bytes(casadi_int *sz_arg, casadi_in
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 8*sizeof(casadi_real);
   return 0;
 }
 
-/* scara4_energy:(q[4],q_dot[4])->(T,P) */
+/* scara4_energy:(q[4],cs[8],q_dot[4])->(T,P) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  w[0]=arg[1]? arg[1][2] : 0;
+  w[0]=arg[2]? arg[2][2] : 0;
   w[0]=casadi_sq(w[0]);
   w[1]=5.0000000000000000e-01f;
-  w[2]=arg[1]? arg[1][0] : 0;
+  w[2]=arg[2]? arg[2][0] : 0;
   w[3]=(w[1]*w[2]);
   w[4]=-2.9999999999999997e-04f;
-  w[5]=arg[1]? arg[1][3] : 0;
+  w[5]=arg[2]? arg[2][3] : 0;
   w[6]=(w[4]*w[5]);
   w[7]=3.7955000000000000e-01f;
   w[8]=4.9374999999999991e-01f;
-  w[9]=arg[0]? arg[0][1] : 0;
-  w[10]=sinf(w[9]);
-  w[11]=casadi_sq(w[10]);
-  w[8]=(w[8]*w[11]);
+  w[9]=arg[1]? arg[1][5] : 0;
+  w[10]=casadi_sq(w[9]);
+  w[8]=(w[8]*w[10]);
   w[7]=(w[7]+w[8]);
   w[8]=-1.7999999999999999e-01f;
-  w[9]=cosf(w[9]);
-  w[12]=casadi_sq(w[9]);
+  w[11]=arg[1]? arg[1][1] : 0;
+  w[12]=casadi_sq(w[11]);
   w[8]=(w[8]*w[12]);
   w[7]=(w[7]+w[8]);
   w[8]=-2.0999999999999999e-01f;
-  w[8]=(w[8]*w[9]);
+  w[8]=(w[8]*w[11]);
   w[7]=(w[7]+w[8]);
   w[8]=-2.9999999999999999e-01f;
-  w[13]=-3.4999999999999998e-01f;
-  w[14]=(w[13]*w[9]);
-  w[15]=(w[8]*w[12]);
-  w[14]=(w[14]+w[15]);
-  w[15]=(w[8]*w[11]);
-  w[14]=(w[14]+w[15]);
-  w[14]=(w[1]*w[14]);
-  w[15]=arg[0]? arg[0][3] : 0;
-  w[16]=cosf(w[15]);
-  w[17]=(w[14]*w[16]);
+  w[13]=(w[8]*w[12]);
+  w[14]=(w[8]*w[10]);
+  w[15]=(w[13]+w[14]);
+  w[16]=-3.4999999999999998e-01f;
+  w[17]=(w[16]*w[11]);
+  w[17]=(w[17]+w[13]);
+  w[17]=(w[17]+w[14]);
+  w[17]=(w[1]*w[17]);
+  w[14]=arg[1]? arg[1][3] : 0;
+  w[13]=(w[17]*w[14]);
   w[18]=-1.7499999999999999e-01f;
-  w[18]=(w[18]*w[10]);
-  w[15]=sinf(w[15]);
-  w[18]=(w[18]*w[15]);
-  w[17]=(w[17]+w[18]);
-  w[18]=(w[17]*w[16]);
-  w[14]=(w[14]*w[15]);
-  w[19]=1.7499999999999999e-01f;
-  w[19]=(w[19]*w[16]);
-  w[19]=(w[19]*w[10]);
-  w[14]=(w[14]+w[19]);
-  w[19]=(w[14]*w[15]);
-  w[18]=(w[18]+w[19]);
-  w[19]=(w[8]*w[18]);
-  w[7]=(w[7]+w[19]);
-  w[19]=-5.2499999999999991e-01f;
-  w[19]=(w[19]*w[9]);
-  w[20]=-4.4999999999999996e-01f;
-  w[21]=(w[20]*w[12]);
-  w[19]=(w[19]+w[21]);
-  w[20]=(w[20]*w[11]);
-  w[19]=(w[19]+w[20]);
-  w[20]=(w[8]*w[19]);
+  w[18]=(w[18]*w[9]);
+  w[19]=arg[1]? arg[1][7] : 0;
+  w[18]=(w[18]*w[19]);
+  w[13]=(w[13]+w[18]);
+  w[18]=(w[13]*w[14]);
+  w[17]=(w[17]*w[19]);
+  w[20]=1.7499999999999999e-01f;
+  w[20]=(w[20]*w[14]);
+  w[20]=(w[20]*w[9]);
+  w[17]=(w[17]+w[20]);
+  w[20]=(w[17]*w[19]);
+  w[18]=(w[18]+w[20]);
+  w[20]=(w[15]*w[18]);
   w[7]=(w[7]+w[20]);
-  w[20]=5.9999999999999998e-01f;
-  w[21]=-1.3999999999999999e+00f;
-  w[21]=(w[21]*w[9]);
-  w[20]=(w[20]+w[21]);
-  w[21]=-1.2000000000000000e+00f;
+  w[20]=-5.2499999999999991e-01f;
+  w[20]=(w[20]*w[11]);
+  w[21]=-4.4999999999999996e-01f;
   w[22]=(w[21]*w[12]);
   w[20]=(w[20]+w[22]);
-  w[21]=(w[21]*w[11]);
+  w[21]=(w[21]*w[10]);
   w[20]=(w[20]+w[21]);
-  w[21]=(w[8]*w[20]);
+  w[21]=(w[15]*w[20]);
   w[7]=(w[7]+w[21]);
-  w[18]=(w[13]*w[18]);
-  w[18]=(w[18]*w[9]);
+  w[21]=5.9999999999999998e-01f;
+  w[22]=-1.3999999999999999e+00f;
+  w[22]=(w[22]*w[11]);
+  w[21]=(w[21]+w[22]);
+  w[22]=-1.2000000000000000e+00f;
+  w[23]=(w[22]*w[12]);
+  w[21]=(w[21]+w[23]);
+  w[22]=(w[22]*w[10]);
+  w[21]=(w[21]+w[22]);
+  w[22]=(w[15]*w[21]);
+  w[7]=(w[7]+w[22]);
+  w[18]=(w[16]*w[18]);
+  w[18]=(w[18]*w[11]);
   w[7]=(w[7]+w[18]);
-  w[19]=(w[13]*w[19]);
-  w[19]=(w[19]*w[9]);
-  w[7]=(w[7]+w[19]);
-  w[13]=(w[13]*w[20]);
-  w[13]=(w[13]*w[9]);
-  w[7]=(w[7]+w[13]);
-  w[13]=3.4999999999999998e-01f;
-  w[20]=(w[14]*w[16]);
-  w[19]=(w[17]*w[15]);
-  w[20]=(w[20]-w[19]);
-  w[13]=(w[13]*w[20]);
-  w[13]=(w[13]*w[10]);
-  w[7]=(w[7]+w[13]);
+  w[20]=(w[16]*w[20]);
+  w[20]=(w[20]*w[11]);
+  w[7]=(w[7]+w[20]);
+  w[21]=(w[16]*w[21]);
+  w[21]=(w[21]*w[11]);
+  w[7]=(w[7]+w[21]);
+  w[21]=3.4999999999999998e-01f;
+  w[20]=(w[17]*w[14]);
+  w[18]=(w[13]*w[19]);
+  w[20]=(w[20]-w[18]);
+  w[21]=(w[21]*w[20]);
+  w[21]=(w[21]*w[9]);
+  w[7]=(w[7]+w[21]);
   w[7]=(w[2]*w[7]);
   w[7]=(w[6]+w[7]);
-  w[13]=arg[1]? arg[1][1] : 0;
-  w[10]=-5.4199999999999991e-02f;
+  w[21]=arg[2]? arg[2][1] : 0;
+  w[9]=-5.4199999999999991e-02f;
   w[20]=3.1499999999999995e-01f;
   w[12]=(w[20]*w[12]);
-  w[10]=(w[10]+w[12]);
-  w[20]=(w[20]*w[11]);
-  w[10]=(w[10]+w[20]);
+  w[9]=(w[9]+w[12]);
+  w[20]=(w[20]*w[10]);
+  w[9]=(w[9]+w[20]);
   w[20]=3.6749999999999994e-01f;
-  w[20]=(w[20]*w[9]);
-  w[10]=(w[10]+w[20]);
-  w[17]=(w[8]*w[17]);
-  w[17]=(w[17]*w[16]);
-  w[17]=(w[10]+w[17]);
-  w[8]=(w[8]*w[14]);
-  w[8]=(w[8]*w[15]);
-  w[17]=(w[17]+w[8]);
-  w[17]=(w[13]*w[17]);
-  w[7]=(w[7]+w[17]);
+  w[20]=(w[20]*w[11]);
+  w[9]=(w[9]+w[20]);
+  w[13]=(w[8]*w[13]);
+  w[13]=(w[13]*w[14]);
+  w[13]=(w[9]+w[13]);
+  w[8]=(w[8]*w[17]);
+  w[8]=(w[8]*w[19]);
+  w[13]=(w[13]+w[8]);
+  w[13]=(w[21]*w[13]);
+  w[7]=(w[7]+w[13]);
   w[3]=(w[3]*w[7]);
   w[0]=(w[0]+w[3]);
-  w[3]=(w[1]*w[13]);
-  w[7]=4.4999999999999998e-02f;
-  w[10]=(w[10]+w[7]);
-  w[17]=5.2499999999999998e-02f;
-  w[17]=(w[17]*w[9]);
-  w[10]=(w[10]+w[17]);
-  w[10]=(w[2]*w[10]);
-  w[6]=(w[6]+w[10]);
-  w[10]=2.6079999999999998e-01f;
-  w[16]=casadi_sq(w[16]);
-  w[16]=(w[7]*w[16]);
-  w[10]=(w[10]+w[16]);
-  w[15]=casadi_sq(w[15]);
-  w[7]=(w[7]*w[15]);
-  w[10]=(w[10]+w[7]);
-  w[10]=(w[13]*w[10]);
-  w[6]=(w[6]+w[10]);
+  w[3]=(w[1]*w[21]);
+  w[7]=-1.4999999999999999e-01f;
+  w[14]=casadi_sq(w[14]);
+  w[13]=(w[7]*w[14]);
+  w[19]=casadi_sq(w[19]);
+  w[7]=(w[7]*w[19]);
+  w[13]=(w[13]+w[7]);
+  w[15]=(w[15]*w[13]);
+  w[9]=(w[9]+w[15]);
+  w[16]=(w[16]*w[13]);
+  w[16]=(w[16]*w[11]);
+  w[9]=(w[9]+w[16]);
+  w[9]=(w[2]*w[9]);
+  w[6]=(w[6]+w[9]);
+  w[9]=2.6079999999999998e-01f;
+  w[16]=4.4999999999999998e-02f;
+  w[14]=(w[16]*w[14]);
+  w[9]=(w[9]+w[14]);
+  w[16]=(w[16]*w[19]);
+  w[9]=(w[9]+w[16]);
+  w[9]=(w[21]*w[9]);
+  w[6]=(w[6]+w[9]);
   w[3]=(w[3]*w[6]);
   w[0]=(w[0]+w[3]);
   w[1]=(w[1]*w[5]);
@@ -2755,7 +2770,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   w[3]=(w[3]*w[5]);
   w[2]=(w[4]*w[2]);
   w[3]=(w[3]+w[2]);
-  w[4]=(w[4]*w[13]);
+  w[4]=(w[4]*w[21]);
   w[3]=(w[3]+w[4]);
   w[1]=(w[1]*w[3]);
   w[0]=(w[0]+w[1]);
@@ -2792,7 +2807,7 @@ CASADI_SYMBOL_EXPORT void scara4_energy_incref(void) {
 CASADI_SYMBOL_EXPORT void scara4_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_energy_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_energy_n_in(void) { return 3;}
 
 CASADI_SYMBOL_EXPORT casadi_int scara4_energy_n_out(void) { return 2;}
 
@@ -2807,7 +2822,8 @@ CASADI_SYMBOL_EXPORT const char* scara4_energy_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
-    case 1: return "q_dot";
+    case 1: return "cs";
+    case 2: return "q_dot";
     default: return 0;
   }
 }
@@ -2825,7 +2841,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
     default: return 0;
   }
 }
@@ -2833,8 +2850,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s7;
-    case 1: return casadi_s7;
+    case 0: return casadi_s8;
+    case 1: return casadi_s8;
     default: return 0;
   }
 }
@@ -2844,10 +2861,10 @@ CASADI_SYMBOL_EXPORT int scara4_energy_work(casadi_int *sz_arg, casadi_int* sz_r
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2;
+  if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 23;
+  if (sz_w) *sz_w = 24;
   return 0;
 }
 
@@ -2856,10 +2873,10 @@ CASADI_SYMBOL_EXPORT int scara4_energy_work_bytes(casadi_int *sz_arg, casadi_int
   (void)sz_res;
   (void)sz_iw;
   (void)sz_w;
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 23*sizeof(casadi_real);
+  if (sz_w) *sz_w = 24*sizeof(casadi_real);
   return 0;
 }
 
