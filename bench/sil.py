@@ -46,8 +46,9 @@ CALLS = {"rv": {"jacobian": 1, "regressor_k": 1, "jacobian_dot_v": 1, "regressor
 def own_ops(law: str, n: int, m: int, p: int, nk: int) -> dict[str, int]:
     """Arithmetic of controller.c outside the kernels (dense loops, worst case)."""
     gj = m * m * (2 * m)  # Gauss-Jordan on [J | I]: per pivot, m rows x 2m columns
+    # trig: cos q and sin q once per step, shared by every kernel (the cs input)
     ops = {"mul": gj + m * m * n, "add": gj + m * m * n + 2 * m * m, "div": 2 * m * m,
-           "sqrt": 0, "trig": 0}
+           "sqrt": 0, "trig": 2 * n}
     matvec = 2 * n * m + m * nk + nk * nk + m * nk + n * n + 2 * n * p + p * p
     if law == "rvs":
         matvec += 3 * m * m + 3 * n * m + 2 * m * n
