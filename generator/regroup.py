@@ -28,7 +28,7 @@ from .dynamics import standard_parameters, standard_symbols
 from .frames import exact
 from .newton_euler import spatial_inertia
 
-TRIALS = 12
+TRIALS = 6
 
 
 def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
