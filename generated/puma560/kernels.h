@@ -124,7 +124,7 @@ int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define puma560_mass_SZ_ARG 2
 #define puma560_mass_SZ_RES 1
 #define puma560_mass_SZ_IW 0
-#define puma560_mass_SZ_W 61
+#define puma560_mass_SZ_W 63
 int puma560_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_coriolis_checkout(void);
 void puma560_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_coriolis_SZ_ARG 3
 #define puma560_coriolis_SZ_RES 1
 #define puma560_coriolis_SZ_IW 0
-#define puma560_coriolis_SZ_W 166
+#define puma560_coriolis_SZ_W 163
 int puma560_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_gravity_checkout(void);
 void puma560_gravity_release(int mem);
@@ -160,7 +160,7 @@ int puma560_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define puma560_gravity_SZ_ARG 2
 #define puma560_gravity_SZ_RES 1
 #define puma560_gravity_SZ_IW 0
-#define puma560_gravity_SZ_W 27
+#define puma560_gravity_SZ_W 18
 int puma560_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_friction_checkout(void);
 void puma560_friction_release(int mem);
@@ -250,7 +250,7 @@ int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define puma560_inverse_dynamics_SZ_ARG 5
 #define puma560_inverse_dynamics_SZ_RES 1
 #define puma560_inverse_dynamics_SZ_IW 0
-#define puma560_inverse_dynamics_SZ_W 164
+#define puma560_inverse_dynamics_SZ_W 161
 int puma560_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_std_checkout(void);
 void puma560_inverse_dynamics_std_release(int mem);
