@@ -121,6 +121,9 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     sol = B_exact[rows, best_cols].LUsolve(target)
     regrouped = np.zeros(10 * n)
     regrouped[best_cols] = [float(x) for x in sol]
+    # exact arithmetic leaves 1e-30-size residues where the float solve had exact zeros:
+    # snap them, or CasADi cannot fold the terms they multiply
+    regrouped[np.abs(regrouped) < 1e-12 * max(1.0, np.abs(regrouped).max())] = 0.0
     if not np.allclose(B @ regrouped, a, rtol=1e-12, atol=1e-15):
         raise AssertionError("regrouped inertias do not reproduce the base parameters; this "
                              "is a generator bug, please report it with the spec")
