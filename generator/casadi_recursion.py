@@ -91,3 +91,13 @@ def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | c
         F = forces[i] + (ca.mtimes(Xs[i + 1].T, F) if i + 1 < n else 0)
         tau[i] = ca.mtimes(Ss[i].T, F)
     return ca.vertcat(*tau)
+
+
+def mass_matrix_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
+                   q: ca.SX, q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
+    """M(q) = d tau / d w of the recursion at q_dot = 0, g = 0 (tau is linear in w)."""
+    n = len(frames)
+    w = ca.SX.sym("w", n)
+    tau = recursion_sx(frames, inertias, np.zeros(3), q, ca.SX.zeros(n, 1), None, w,
+                       q_symbols, trig)
+    return ca.jacobian(tau, w)

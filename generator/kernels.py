@@ -16,7 +16,7 @@ import numpy as np
 import sympy as sp
 
 from .casadi_bridge import to_casadi_function
-from .casadi_recursion import recursion_sx
+from .casadi_recursion import mass_matrix_sx, recursion_sx
 from .model import RobotModel
 
 
@@ -127,9 +127,7 @@ def _recursive_term(model: RobotModel, term: str):
     def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
         q, zero = args[0], ca.SX.zeros(n, 1)
         if term == "M":
-            w = ca.SX.sym("w", n)
-            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, zero, None, w, q_sym, trig)
-            return [ca.jacobian(tau, w)]
+            return [mass_matrix_sx(plant.frames, plant.inertias, q, q_sym, trig)]
         if term == "C":
             v = ca.SX.sym("v", n)
             tau = recursion_sx(plant.frames, plant.inertias, no_g, q, args[2], v, zero, q_sym,

@@ -13,10 +13,9 @@ substep loop a C loop instead of unrolling it tenfold.
 from __future__ import annotations
 
 import casadi as ca
-import numpy as np
 import sympy as sp
 
-from .casadi_recursion import recursion_sx
+from .casadi_recursion import mass_matrix_sx, recursion_sx
 
 SUBSTEPS = 10  # CONTROLLERS.md: RK4 at Ts/10
 
@@ -35,9 +34,7 @@ def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fun
     inertias = list(plant.inertias)
     if plant.payload_unit is not None:
         inertias[-1] = ca.DM(plant.inertias[-1]) + dm * ca.DM(plant.payload_unit)
-    w = ca.SX.sym("w", n)
-    M = ca.jacobian(recursion_sx(plant.frames, inertias, np.zeros(3), q, ca.SX.zeros(n, 1),
-                                 None, w, q_symbols), w)
+    M = mass_matrix_sx(plant.frames, inertias, q, q_symbols)
     bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
                         ca.SX.zeros(n, 1), q_symbols) + friction(q_dot)
     # M is SPD and small: CasADi's SX solve expands a QR into plain arithmetic
