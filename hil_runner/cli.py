@@ -257,6 +257,7 @@ def compare(runs, out, force):
     """Side-by-side tables and figures of RUNS (run folders), and the paper's claims."""
     from . import claims, report
     from .output import load_run, save_json, write_run
+    from .runs import one_line
 
     loaded = [load_run(r) for r in runs]
     checked = claims.check(loaded)
@@ -271,7 +272,6 @@ def compare(runs, out, force):
 
     write_run(out, force, fill)
     for s, _ in loaded:
-        from .runs import one_line
         click.echo(one_line(s))
     if checked:
         click.echo("The paper's claims:")

@@ -64,8 +64,7 @@ class SerialTransport:
         except serial.SerialException as exc:
             errno_ = getattr(exc, "errno", None)
             text = str(exc)
-            if errno_ == 2 or "No such file" in text or "could not open port" in text and \
-                    "No such file" in text:
+            if errno_ == 2 or "No such file" in text:
                 raise LinkError(f"no serial port {port}: is the board plugged in? (look for "
                                 "/dev/ttyACM* or /dev/ttyUSB*)") from exc
             if errno_ == 13 or "Permission denied" in text:

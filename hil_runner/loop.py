@@ -94,17 +94,19 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     ts = scenario.ts
     steps = int(round(duration / ts))
     nk, p = len(pkg.a_k_names), len(pkg.a_d_names)
+    # one row of [a_d_hat, a_k_hat, s] per step (the controller's snapshot); the log's
+    # three fields are views of it
+    estimates = np.zeros((steps, p + nk + n))
     log = Log(t=np.zeros(steps), q=np.zeros((steps, n)), q_dot=np.zeros((steps, n)),
               x=np.zeros((steps, m)), x_dot=np.zeros((steps, m)), x_d=np.zeros((steps, m)),
               tau=np.zeros((steps, n)), flags=np.zeros(steps, np.uint16),
-              a_d_hat=np.zeros((steps, p)), a_k_hat=np.zeros((steps, nk)),
-              s=np.zeros((steps, n)), steps=0)
+              a_d_hat=estimates[:, :p], a_k_hat=estimates[:, p:p + nk],
+              s=estimates[:, p + nk:], steps=0)
     pos = position_axes(pkg)
     sensors = Sensors(scenario)
     state = np.concatenate([scenario.q0, scenario.q_dot0])
     _, x, x_dot = plant(state, np.zeros(n), 0.0)  # sensors at t = 0 (a zero-length step)
     torque_limits = scenario.plant.torque_limits
-    estimates = np.zeros((steps, p + nk + n))
     for k in range(steps):
         t = k * ts
         q, q_dot = state[:n], state[n:]
@@ -118,7 +120,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
             tau = np.clip(tau, -torque_limits, torque_limits)
         log.t[k], log.q[k], log.q_dot[k], log.x[k], log.x_dot[k] = t, q, q_dot, x, x_dot
         log.x_d[k], log.tau[k], log.flags[k] = x_d, tau, flags
-        estimates[k] = controller.snapshot()  # [a_d_hat, a_k_hat, s]
+        estimates[k] = controller.snapshot()
         log.steps = k + 1
         err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
         # one scalar test: a sum is finite only if every term is
@@ -133,6 +135,4 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
         state, x, x_dot = plant(state, np.asarray(tau, float), ts)
         if progress is not None and (k + 1) % 100 == 0:
             progress(100)
-    log.a_d_hat, log.a_k_hat, log.s = (estimates[:, :p], estimates[:, p:p + nk],
-                                       estimates[:, p + nk:])
     return log

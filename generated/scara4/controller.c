@@ -177,50 +177,49 @@ static void k_regressor_d(scara4_ctrl_t* c, const real* q, const real* q_dot,
 
 /* Jinv = J_hat^-1 (M == N) or J_hat^T (J_hat J_hat^T)^-1 (M < N); past the singularity
  * bound the damped inverse J^T (J J^T + mu^2 I)^-1, whose norm stays below 1/(2 mu). */
+/* A = J_hat J_hat^T + mu2 I */
+static void gram(real* A, const real* J, real mu2) {
+  int r, cc, k;
+  for (r = 0; r < M; ++r)
+    for (cc = 0; cc < M; ++cc) {
+      real acc = r == cc ? mu2 : (real)0;
+      for (k = 0; k < N; ++k) acc += AT(J, r, k, M) * AT(J, cc, k, M);
+      AT(A, r, cc, M) = acc;
+    }
+}
+
+/* Jinv = J_hat^T A_inv */
+static void transpose_times(real* Jinv, const real* J, const real* A_inv) {
+  int r, cc, k;
+  for (r = 0; r < N; ++r)
+    for (cc = 0; cc < M; ++cc) {
+      real acc = (real)0;
+      for (k = 0; k < M; ++k) acc += AT(J, k, r, M) * AT(A_inv, k, cc, M);
+      AT(Jinv, r, cc, N) = acc;
+    }
+}
+
 static uint16_t jhat_inverse(scara4_ctrl_t* c) {
   int ok, i;
   real cond;
-  for (i = 0; i < M * M; ++i) c->A[i] = (real)0;
-  {
-    int r, cc, k;
-    for (r = 0; r < M; ++r)
-      for (cc = 0; cc < M; ++cc) {
-        real acc = (real)0;
-        for (k = 0; k < N; ++k) acc += AT(c->J, r, k, M) * AT(c->J, cc, k, M);
-        AT(c->A, r, cc, M) = acc;
-      }
-  }
   if (M == N) {
     ok = invert(c->Jinv, c->J, c->lu, N);
     cond = ok ? norm1(c->J, M, N) * norm1(c->Jinv, N, M) : (real)0;
   } else {
     /* cond(J J^T) = cond(J)^2, so its bound is cond_max^2 (no sqrt needed) */
+    gram(c->A, c->J, (real)0);
     ok = invert(c->A_inv, c->A, c->lu, M);
     cond = ok ? norm1(c->A, M, M) * norm1(c->A_inv, M, M) : (real)0;
-    if (ok) {
-      int r, cc, k;
-      for (r = 0; r < N; ++r)
-        for (cc = 0; cc < M; ++cc) {
-          real acc = (real)0;
-          for (k = 0; k < M; ++k) acc += AT(c->J, k, r, M) * AT(c->A_inv, k, cc, M);
-          AT(c->Jinv, r, cc, N) = acc;
-        }
-    }
+    if (ok) transpose_times(c->Jinv, c->J, c->A_inv);
   }
   c->cond = cond;
   if (ok && finite_(cond) && cond <= (M == N ? c->cfg.cond_max : c->cfg.cond_max * c->cfg.cond_max))
     return 0;
-  for (i = 0; i < M; ++i) AT(c->A, i, i, M) += c->cfg.damping * c->cfg.damping;
+  gram(c->A, c->J, c->cfg.damping * c->cfg.damping);
   if (!invert(c->A_inv, c->A, c->lu, M)) {
     for (i = 0; i < N * M; ++i) c->Jinv[i] = (real)0;
   } else {
-    int r, cc, k;
-    for (r = 0; r < N; ++r)
-      for (cc = 0; cc < M; ++cc) {
-        real acc = (real)0;
-        for (k = 0; k < M; ++k) acc += AT(c->J, k, r, M) * AT(c->A_inv, k, cc, M);
-        AT(c->Jinv, r, cc, N) = acc;
-      }
+    transpose_times(c->Jinv, c->J, c->A_inv);
   }
   return SCARA4_FAULT_SINGULAR;
 }

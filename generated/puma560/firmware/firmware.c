@@ -24,7 +24,7 @@ static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
 static int configured, have_last, watchdog_tripped, tick_driven;
 static uint16_t last_seq;
-static uint32_t last_rx_us, ts_us_, watchdog_us;
+static uint32_t last_rx_us, watchdog_us;
 
 uint32_t fw_stat(uint16_t which) { return which < FW_N_STATS ? stats[which] : 0u; }
 
@@ -141,6 +141,16 @@ static real in[1 + 2 * N + 5 * M];
 static uint16_t in_seq;
 static int in_pending;
 
+/* COMMAND: tau, flags | latched << 16, step time [us]; slot 0 caches it for retries */
+static void send_command(const real* tau, uint16_t flags, float step_us, uint16_t seq,
+                         int slot) {
+  uint16_t i, k = 0;
+  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)tau[i]);
+  proto_put_u32(payload + 4u * k++, (uint32_t)flags | ((uint32_t)ctrl.latched << 16));
+  proto_put_f32(payload + 4u * k++, step_us);
+  send_frame(PROTO_COMMAND, seq, (uint16_t)(4u * k), slot);
+}
+
 static void control_step(void) {
   real tau[N];
   uint16_t i, flags, k = 0;
@@ -155,13 +165,8 @@ static void control_step(void) {
   if (watchdog_tripped) flags = (uint16_t)(flags | PUMA560_FAULT_WATCHDOG);
   watchdog_tripped = 0;
   in_pending = 0;
-  /* COMMAND: tau, flags | latched << 16, step time [us] */
-  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)tau[i]);
-  proto_put_u32(payload + 4u * k++, (uint32_t)flags | ((uint32_t)ctrl.latched << 16));
-  proto_put_f32(payload + 4u * k++, (float)(uint32_t)(t1 - t0));
-  send_frame(PROTO_COMMAND, in_seq, (uint16_t)(4u * k), 0);
+  send_command(tau, flags, (float)(uint32_t)(t1 - t0), in_seq, 0);
   /* TELEMETRY: a_d_hat, a_k_hat, s */
-  k = 0;
   for (i = 0; i < NA; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
   for (i = 0; i < NK; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
   for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
@@ -280,7 +285,6 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   for (i = 0; i < FW_N_STATS; ++i) stats[i] = 0;
   configured = have_last = watchdog_tripped = in_pending = 0;
   tick_driven = tick_driven_steps;
-  ts_us_ = ts_us;
   watchdog_us = ts_us * (uint32_t)watchdog_periods;
   last_rx_us = hal_time_us();
 }
@@ -305,17 +309,12 @@ void fw_tick(uint32_t now_us) {
   if (configured && have_last && !watchdog_tripped && watchdog_us > 0u &&
       (uint32_t)(now_us - last_rx_us) > watchdog_us) {
     real zero[N];
-    uint16_t i, k = 0;
+    uint16_t i;
     for (i = 0; i < N; ++i) zero[i] = (real)0;
     hal_apply_torque(zero, N);
     watchdog_tripped = 1;
     stats[FW_STAT_WATCHDOG_TRIPS]++;
     ctrl.latched = (uint16_t)(ctrl.latched | PUMA560_FAULT_WATCHDOG);
-    for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, 0.0f);
-    proto_put_u32(payload + 4u * k++,
-                  (uint32_t)PUMA560_FAULT_WATCHDOG | ((uint32_t)ctrl.latched << 16));
-    proto_put_f32(payload + 4u * k++, 0.0f);
-    send_frame(PROTO_COMMAND, last_seq, (uint16_t)(4u * k), -1);
+    send_command(zero, PUMA560_FAULT_WATCHDOG, 0.0f, last_seq, -1);
   }
-  (void)ts_us_;
 }
