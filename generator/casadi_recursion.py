@@ -48,31 +48,76 @@ def _plucker(T: ca.SX) -> ca.SX:
                       ca.horzcat(-ca.mtimes(Rt, _skew(T[:3, 3])), Rt))
 
 
+class JointTransform:
+    """X_{i<-i-1} of a joint kept as its factors X(post) X(motion(q)) X(pre).
+
+    Why factors: a frame is pre * motion(q) * post (frames.py) with constant pre and
+    post, so each factor is either constant (its zeros and ones fold away) or a
+    rotation about z (4 products per 3-vector). Applied one after the other, X m
+    costs about 12 products instead of the 27 of the multiplied-out matrix, whose
+    entries are products of the joint's cosines with the constant offsets.
+
+    ``poses`` keeps each factor's pose (R, p) in the frame before it, and whether it is
+    the joint's rotation about z, for the inertia transforms of ``composite_sx``.
+    """
+
+    def __init__(self, frame: JointFrame, tr: SympyToCasadi, q_symbol: sp.Symbol):
+        parts = ((frame.pre, False), (frame.motion(q_symbol), frame.revolute),
+                 (frame.post, False))
+        self.factors: list[ca.SX] = []  # Plucker matrices, applied first to last
+        self.poses: list[tuple[ca.SX, ca.SX, bool]] = []  # (R, p, rotation about z)
+        for T_sym, about_z in parts:
+            if T_sym == sp.eye(4):
+                continue
+            T = ca.SX.zeros(4, 4)
+            for r in range(4):
+                for c in range(4):
+                    T[r, c] = tr(T_sym[r, c])
+            self.factors.append(_plucker(T))
+            self.poses.append((T[:3, :3], T[:3, 3], about_z))
+
+    def motion(self, m: ca.SX) -> ca.SX:
+        """X m for a motion vector (or the columns of a matrix)."""
+        for X in self.factors:
+            m = ca.mtimes(X, m)
+        return m
+
+    def force_back(self, f: ca.SX) -> ca.SX:
+        """X^T f: a force in frame i carried back to frame i-1."""
+        for X in reversed(self.factors):
+            f = ca.mtimes(X.T, f)
+        return f
+
+
+def joint_transforms_sx(frames: Sequence[JointFrame], q: ca.SX, q_symbols: sp.Matrix,
+                        trig: dict | None = None) -> tuple[list[JointTransform], list[ca.DM]]:
+    """X_i and S_i of every joint (as newton_euler.joint_transforms, in SX)."""
+    n = len(frames)
+    tr = SympyToCasadi({q_symbols[i]: q[i] for i in range(n)}, trig)
+    Xs = [JointTransform(f, tr, q_symbols[i]) for i, f in enumerate(frames)]
+    Ss = [ca.DM(np.array(motion_subspace(f), dtype=float)) for f in frames]
+    return Xs, Ss
+
+
 def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
                  gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
                  q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
     """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot).
     ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi)."""
     n = len(frames)
-    tr = SympyToCasadi({q_symbols[i]: q[i] for i in range(n)}, trig)
+    Xs, Ss = joint_transforms_sx(frames, q, q_symbols, trig)
     v_prev = u_prev = ca.SX.zeros(6, 1)
     a_prev = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
-    Xs, Ss, forces = [], [], []
-    for i, frame in enumerate(frames):
-        T_sym = frame.transform(q_symbols[i])
-        T = ca.SX.zeros(4, 4)
-        for r in range(4):
-            for c in range(4):
-                T[r, c] = tr(T_sym[r, c])
-        X = _plucker(T)
-        S = ca.DM(np.array(motion_subspace(frame), dtype=float))
-        v_i = ca.mtimes(X, v_prev) + S * q_dot[i]
+    forces = []
+    for i in range(n):
+        X, S = Xs[i], Ss[i]
+        v_i = X.motion(v_prev) + S * q_dot[i]
         if v is None:
             u_i = v_i
-            a_i = ca.mtimes(X, a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * q_dot[i])
+            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * q_dot[i])
         else:
-            u_i = ca.mtimes(X, u_prev) + S * v[i]
-            a_i = ca.mtimes(X, a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * v[i])
+            u_i = X.motion(u_prev) + S * v[i]
+            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * v[i])
         I = inertias[i] if isinstance(inertias[i], ca.SX) else ca.DM(inertias[i])
         Iv = ca.mtimes(I, v_i)
         if v is None:
@@ -81,23 +126,11 @@ def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | c
             Iu = ca.mtimes(I, u_i)
             f = (ca.mtimes(I, a_i) + 0.5 * (ca.mtimes(_crf(v_i), Iu) + ca.mtimes(_crf(u_i), Iv))
                  - 0.5 * ca.mtimes(I, ca.mtimes(_crm(v_i), u_i)))
-        Xs.append(X)
-        Ss.append(S)
         forces.append(f)
         v_prev, u_prev, a_prev = v_i, u_i, a_i
     tau = [None] * n
     F = ca.SX.zeros(6, 1)
     for i in reversed(range(n)):
-        F = forces[i] + (ca.mtimes(Xs[i + 1].T, F) if i + 1 < n else 0)
+        F = forces[i] + (Xs[i + 1].force_back(F) if i + 1 < n else 0)
         tau[i] = ca.mtimes(Ss[i].T, F)
     return ca.vertcat(*tau)
-
-
-def mass_matrix_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
-                   q: ca.SX, q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
-    """M(q) = d tau / d w of the recursion at q_dot = 0, g = 0 (tau is linear in w)."""
-    n = len(frames)
-    w = ca.SX.sym("w", n)
-    tau = recursion_sx(frames, inertias, np.zeros(3), q, ca.SX.zeros(n, 1), None, w,
-                       q_symbols, trig)
-    return ca.jacobian(tau, w)

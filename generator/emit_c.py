@@ -12,9 +12,15 @@ passes here run on CasADi's text, line by line, and are tested on their own:
   the robot's name, so two generated files link into one image without clashes.
 
 Options (one place): ``casadi_int`` = ``int`` (16 bits on the C28x; sparsity and
-work sizes here are small), header on, no main, no mex, ``avoid_stack`` = True:
-intermediates live in the caller's ``w[]`` (static, sized by ``NAME_SZ_W``) instead of
-hundreds of stack locals, because the C28x stack is a small RAM block.
+work sizes here are small), header on, no main, no mex, and ``avoid_stack`` by build:
+
+- float (the C28x build): True. Intermediates live in the caller's ``w[]`` (static,
+  sized by ``NAME_SZ_W``) instead of hundreds of stack locals, because the C28x stack
+  is a small RAM block.
+- double (the host build: SIL, tests, benchmarks): False. Intermediates are locals, so
+  the compiler keeps them in registers; through ``w[]`` every one is a store and a
+  load, since ``w`` may alias the inputs and outputs (PUMA Coriolis matrix: 1249
+  instead of 2900 instructions per call at -O3 -mavx2 -mfma).
 """
 
 from __future__ import annotations
@@ -31,9 +37,9 @@ CODEGEN_OPTIONS = {
     "casadi_int": "int",
     "main": False,
     "mex": False,
-    "avoid_stack": True,
     "indent": 2,
 }
+AVOID_STACK = {"double": False, "float": True}
 
 _FLOAT_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
 _MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "fabs", "exp", "log",
@@ -86,11 +92,13 @@ def prefix_pass(text: str, prefix: str) -> str:
     return text
 
 
-def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str
-               ) -> tuple[str, str]:
-    """CasADi C source and header text for ``functions`` (double precision)."""
+def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
+               build: str = "double") -> tuple[str, str]:
+    """CasADi C source and header text for ``functions`` (double precision), laid out
+    for ``build`` (double: host, float: target; see AVOID_STACK), before ``to_float``."""
     with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{basename}.c", CODEGEN_OPTIONS)
+        cg = ca.CodeGenerator(f"{basename}.c", {**CODEGEN_OPTIONS,
+                                                "avoid_stack": AVOID_STACK[build]})
         for fn in functions:
             cg.add(fn)
         cg.generate(str(Path(tmp)) + "/")

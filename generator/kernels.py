@@ -12,11 +12,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
 import sympy as sp
 
 from .casadi_bridge import to_casadi_function
-from .casadi_recursion import mass_matrix_sx, recursion_sx
+from .casadi_recursion import recursion_sx
+from .composite_sx import coriolis_composite, mass_matrix_crba
 from .model import RobotModel
 
 
@@ -116,23 +116,19 @@ def _recursive(model: RobotModel, slotine_li: bool):
 
 
 def _recursive_term(model: RobotModel, term: str):
-    """SX builder of M, C or G from the numeric recursion: tau(q, q_dot, v, w) is linear
-    in v, w and g, so M = d tau/d w (q_dot = 0, g = 0), C = d tau/d v (w = 0, g = 0) and
-    G = tau(q, 0, 0, 0); CasADi differentiates the recursion's graph exactly."""
+    """SX builder of M, C or G of the plant's numeric dynamics: M and C by the
+    composite-rigid-body recursions of ``composite_sx`` (the same tau = M w + C v + G
+    regrouped per link), G = tau(q, 0, 0, 0) of the Newton-Euler recursion."""
     plant, q_sym, n = model.dyn.plant, model.q, model.spec.n
     if plant is None:
         return None
-    no_g = np.zeros(3)
 
     def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
         q, zero = args[0], ca.SX.zeros(n, 1)
         if term == "M":
-            return [mass_matrix_sx(plant.frames, plant.inertias, q, q_sym, trig)]
+            return [mass_matrix_crba(plant.frames, plant.inertias, q, q_sym, trig)]
         if term == "C":
-            v = ca.SX.sym("v", n)
-            tau = recursion_sx(plant.frames, plant.inertias, no_g, q, args[2], v, zero, q_sym,
-                               trig)
-            return [ca.jacobian(tau, v)]
+            return [coriolis_composite(plant.frames, plant.inertias, q, args[2], q_sym, trig)]
         return [recursion_sx(plant.frames, plant.inertias, plant.gravity, q, zero, None, zero,
                              q_sym, trig)]
     return build

@@ -20,7 +20,7 @@ import jinja2
 import sympy as sp
 
 from . import controller, firmware
-from .emit_c import CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
+from .emit_c import AVOID_STACK, CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
 from .kernels import Kernel, casadi_functions, kernel_list
 from .model import RobotModel
 from .plant_printer import print_function
@@ -116,13 +116,14 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     klist = kernel_list(model)
     kernels = {k.name: k for k in klist}
     fns = casadi_functions(model, klist)
-    source, header = generate_c(fns.values(), "kernels", spec.name)
+    source, header = generate_c(fns.values(), "kernels", spec.name, "double")
     files: dict[str, bytes] = {}
     if precision in ("double", "both"):
         files["kernels.c"] = source.encode()
         files["kernels.h"] = header.encode()
     if precision in ("float", "both"):
-        fsrc, fhdr = to_float(source, header, "kernels", "kernels_float")
+        fsrc, fhdr = to_float(*generate_c(fns.values(), "kernels", spec.name, "float"),
+                              "kernels", "kernels_float")
         files["kernels_float.c"] = fsrc.encode()
         files["kernels_float.h"] = fhdr.encode()
     files["plant.py"] = _plant(model, kernels).encode()
@@ -155,7 +156,8 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
                     "position_limits": list(lk.limits.position) if lk.limits.position else None,
                     "velocity_limit": lk.limits.velocity, "torque_limit": lk.limits.torque}
                    for lk in spec.links],
-        "codegen_options": CODEGEN_OPTIONS,
+        "codegen_options": {build: {**CODEGEN_OPTIONS, "avoid_stack": avoid}
+                            for build, avoid in AVOID_STACK.items()},
         "a_k": [{"name": nm, "value": float(v)} for nm, v in zip(spec.uncertain, model.A_K,
                                                                  strict=True)],
         "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),

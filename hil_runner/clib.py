@@ -25,9 +25,12 @@ _CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ct
 
 
 def build_library(pkg: Package, sources: list[str], tag: str,
-                  build_dir: Path | None = None, executable: bool = False) -> Path:
+                  build_dir: Path | None = None, executable: bool = False,
+                  extra_cflags: list[str] | None = None) -> Path:
     """Compile ``sources`` (package-relative) into one .so (or an executable), cached by
-    their content, so an edited or regenerated package is always rebuilt."""
+    their content and flags, so an edited or regenerated package is always rebuilt.
+    ``extra_cflags`` go after CFLAGS (the benchmarks' -O3 -mavx2 build)."""
+    flags = [*CFLAGS, *(extra_cflags or [])]
     if shutil.which("cc") is None:
         raise RunnerError("no C compiler (cc) on PATH: install gcc (Debian: apt install gcc)")
     missing = [s for s in sources if not (pkg.path / s).is_file()]
@@ -37,7 +40,7 @@ def build_library(pkg: Package, sources: list[str], tag: str,
     digest = hashlib.sha256()
     for s in sources:
         digest.update((pkg.path / s).read_bytes())
-    digest.update(" ".join(CFLAGS).encode())
+    digest.update(" ".join(flags).encode())
     build = Path(build_dir) if build_dir else Path("build")
     build.mkdir(parents=True, exist_ok=True)
     stem = f"{pkg.name}_{tag}_{digest.hexdigest()[:16]}"
@@ -45,7 +48,7 @@ def build_library(pkg: Package, sources: list[str], tag: str,
     if not lib.exists():
         tmp = lib.with_name(lib.name + ".tmp")
         link = [] if executable else ["-fPIC", "-shared"]
-        proc = subprocess.run(["cc", *CFLAGS, *link, "-I", str(pkg.path), "-o", str(tmp),
+        proc = subprocess.run(["cc", *flags, *link, "-I", str(pkg.path), "-o", str(tmp),
                                *[str(pkg.path / s) for s in sources], "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:

@@ -34,7 +34,7 @@ int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define planar3_fk_SZ_ARG 3
 #define planar3_fk_SZ_RES 1
 #define planar3_fk_SZ_IW 0
-#define planar3_fk_SZ_W 11
+#define planar3_fk_SZ_W 0
 int planar3_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_checkout(void);
 void planar3_jacobian_release(int mem);
@@ -52,7 +52,7 @@ int planar3_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define planar3_jacobian_SZ_ARG 3
 #define planar3_jacobian_SZ_RES 1
 #define planar3_jacobian_SZ_IW 0
-#define planar3_jacobian_SZ_W 12
+#define planar3_jacobian_SZ_W 0
 int planar3_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_dot_checkout(void);
 void planar3_jacobian_dot_release(int mem);
@@ -70,7 +70,7 @@ int planar3_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define planar3_jacobian_dot_SZ_ARG 4
 #define planar3_jacobian_dot_SZ_RES 1
 #define planar3_jacobian_dot_SZ_IW 0
-#define planar3_jacobian_dot_SZ_W 16
+#define planar3_jacobian_dot_SZ_W 0
 int planar3_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_jacobian_dot_v_checkout(void);
 void planar3_jacobian_dot_v_release(int mem);
@@ -88,7 +88,7 @@ int planar3_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define planar3_jacobian_dot_v_SZ_ARG 5
 #define planar3_jacobian_dot_v_SZ_RES 1
 #define planar3_jacobian_dot_v_SZ_IW 0
-#define planar3_jacobian_dot_v_SZ_W 20
+#define planar3_jacobian_dot_v_SZ_W 0
 int planar3_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_regressor_k_checkout(void);
 void planar3_regressor_k_release(int mem);
@@ -106,7 +106,7 @@ int planar3_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define planar3_regressor_k_SZ_ARG 3
 #define planar3_regressor_k_SZ_RES 2
 #define planar3_regressor_k_SZ_IW 0
-#define planar3_regressor_k_SZ_W 10
+#define planar3_regressor_k_SZ_W 0
 int planar3_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_mass_checkout(void);
 void planar3_mass_release(int mem);
@@ -124,7 +124,7 @@ int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define planar3_mass_SZ_ARG 2
 #define planar3_mass_SZ_RES 1
 #define planar3_mass_SZ_IW 0
-#define planar3_mass_SZ_W 12
+#define planar3_mass_SZ_W 0
 int planar3_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_coriolis_checkout(void);
 void planar3_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define planar3_coriolis_SZ_ARG 3
 #define planar3_coriolis_SZ_RES 1
 #define planar3_coriolis_SZ_IW 0
-#define planar3_coriolis_SZ_W 23
+#define planar3_coriolis_SZ_W 0
 int planar3_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_gravity_checkout(void);
 void planar3_gravity_release(int mem);
@@ -160,7 +160,7 @@ int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define planar3_gravity_SZ_ARG 2
 #define planar3_gravity_SZ_RES 1
 #define planar3_gravity_SZ_IW 0
-#define planar3_gravity_SZ_W 9
+#define planar3_gravity_SZ_W 0
 int planar3_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_friction_checkout(void);
 void planar3_friction_release(int mem);
@@ -178,7 +178,7 @@ int planar3_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define planar3_friction_SZ_ARG 1
 #define planar3_friction_SZ_RES 1
 #define planar3_friction_SZ_IW 0
-#define planar3_friction_SZ_W 1
+#define planar3_friction_SZ_W 0
 int planar3_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_regressor_d_checkout(void);
 void planar3_regressor_d_release(int mem);
@@ -196,7 +196,7 @@ int planar3_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define planar3_regressor_d_SZ_ARG 5
 #define planar3_regressor_d_SZ_RES 1
 #define planar3_regressor_d_SZ_IW 0
-#define planar3_regressor_d_SZ_W 18
+#define planar3_regressor_d_SZ_W 0
 int planar3_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_regressor_id_checkout(void);
 void planar3_regressor_id_release(int mem);
@@ -214,7 +214,7 @@ int planar3_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define planar3_regressor_id_SZ_ARG 4
 #define planar3_regressor_id_SZ_RES 1
 #define planar3_regressor_id_SZ_IW 0
-#define planar3_regressor_id_SZ_W 18
+#define planar3_regressor_id_SZ_W 0
 int planar3_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_regressor_d_a_checkout(void);
 void planar3_regressor_d_a_release(int mem);
@@ -232,7 +232,7 @@ int planar3_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define planar3_regressor_d_a_SZ_ARG 6
 #define planar3_regressor_d_a_SZ_RES 1
 #define planar3_regressor_d_a_SZ_IW 0
-#define planar3_regressor_d_a_SZ_W 28
+#define planar3_regressor_d_a_SZ_W 0
 int planar3_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_inverse_dynamics_checkout(void);
 void planar3_inverse_dynamics_release(int mem);
@@ -250,7 +250,7 @@ int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define planar3_inverse_dynamics_SZ_ARG 5
 #define planar3_inverse_dynamics_SZ_RES 1
 #define planar3_inverse_dynamics_SZ_IW 0
-#define planar3_inverse_dynamics_SZ_W 30
+#define planar3_inverse_dynamics_SZ_W 0
 int planar3_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_inverse_dynamics_std_checkout(void);
 void planar3_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define planar3_inverse_dynamics_std_SZ_ARG 4
 #define planar3_inverse_dynamics_std_SZ_RES 1
 #define planar3_inverse_dynamics_std_SZ_IW 0
-#define planar3_inverse_dynamics_std_SZ_W 25
+#define planar3_inverse_dynamics_std_SZ_W 0
 int planar3_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_fk_true_checkout(void);
 void planar3_fk_true_release(int mem);
@@ -286,7 +286,7 @@ int planar3_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define planar3_fk_true_SZ_ARG 2
 #define planar3_fk_true_SZ_RES 1
 #define planar3_fk_true_SZ_IW 0
-#define planar3_fk_true_SZ_W 11
+#define planar3_fk_true_SZ_W 0
 int planar3_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_energy_checkout(void);
 void planar3_energy_release(int mem);
@@ -304,7 +304,7 @@ int planar3_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define planar3_energy_SZ_ARG 3
 #define planar3_energy_SZ_RES 2
 #define planar3_energy_SZ_IW 0
-#define planar3_energy_SZ_W 22
+#define planar3_energy_SZ_W 0
 void kernels_casadi_version(int* major, int* minor, int* patch);
 int kernels_casadi_int_size(void);
 int kernels_casadi_real_size(void);

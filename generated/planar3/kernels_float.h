@@ -124,7 +124,7 @@ int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define planar3_mass_SZ_ARG 2
 #define planar3_mass_SZ_RES 1
 #define planar3_mass_SZ_IW 0
-#define planar3_mass_SZ_W 12
+#define planar3_mass_SZ_W 11
 int planar3_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_coriolis_checkout(void);
 void planar3_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define planar3_coriolis_SZ_ARG 3
 #define planar3_coriolis_SZ_RES 1
 #define planar3_coriolis_SZ_IW 0
-#define planar3_coriolis_SZ_W 23
+#define planar3_coriolis_SZ_W 19
 int planar3_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_gravity_checkout(void);
 void planar3_gravity_release(int mem);
@@ -250,7 +250,7 @@ int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define planar3_inverse_dynamics_SZ_ARG 5
 #define planar3_inverse_dynamics_SZ_RES 1
 #define planar3_inverse_dynamics_SZ_IW 0
-#define planar3_inverse_dynamics_SZ_W 30
+#define planar3_inverse_dynamics_SZ_W 26
 int planar3_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_inverse_dynamics_std_checkout(void);
 void planar3_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define planar3_inverse_dynamics_std_SZ_ARG 4
 #define planar3_inverse_dynamics_std_SZ_RES 1
 #define planar3_inverse_dynamics_std_SZ_IW 0
-#define planar3_inverse_dynamics_std_SZ_W 25
+#define planar3_inverse_dynamics_std_SZ_W 21
 int planar3_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int planar3_fk_true_checkout(void);
 void planar3_fk_true_release(int mem);

@@ -34,7 +34,7 @@ int puma560_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz
 #define puma560_fk_SZ_ARG 3
 #define puma560_fk_SZ_RES 1
 #define puma560_fk_SZ_IW 0
-#define puma560_fk_SZ_W 20
+#define puma560_fk_SZ_W 0
 int puma560_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_jacobian_checkout(void);
 void puma560_jacobian_release(int mem);
@@ -52,7 +52,7 @@ int puma560_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_jacobian_SZ_ARG 3
 #define puma560_jacobian_SZ_RES 1
 #define puma560_jacobian_SZ_IW 0
-#define puma560_jacobian_SZ_W 38
+#define puma560_jacobian_SZ_W 0
 int puma560_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_jacobian_dot_checkout(void);
 void puma560_jacobian_dot_release(int mem);
@@ -70,7 +70,7 @@ int puma560_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define puma560_jacobian_dot_SZ_ARG 4
 #define puma560_jacobian_dot_SZ_RES 1
 #define puma560_jacobian_dot_SZ_IW 0
-#define puma560_jacobian_dot_SZ_W 59
+#define puma560_jacobian_dot_SZ_W 0
 int puma560_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_jacobian_dot_v_checkout(void);
 void puma560_jacobian_dot_v_release(int mem);
@@ -88,7 +88,7 @@ int puma560_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, ca
 #define puma560_jacobian_dot_v_SZ_ARG 5
 #define puma560_jacobian_dot_v_SZ_RES 1
 #define puma560_jacobian_dot_v_SZ_IW 0
-#define puma560_jacobian_dot_v_SZ_W 54
+#define puma560_jacobian_dot_v_SZ_W 0
 int puma560_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_k_checkout(void);
 void puma560_regressor_k_release(int mem);
@@ -106,7 +106,7 @@ int puma560_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define puma560_regressor_k_SZ_ARG 3
 #define puma560_regressor_k_SZ_RES 2
 #define puma560_regressor_k_SZ_IW 0
-#define puma560_regressor_k_SZ_W 27
+#define puma560_regressor_k_SZ_W 0
 int puma560_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_mass_checkout(void);
 void puma560_mass_release(int mem);
@@ -124,7 +124,7 @@ int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define puma560_mass_SZ_ARG 2
 #define puma560_mass_SZ_RES 1
 #define puma560_mass_SZ_IW 0
-#define puma560_mass_SZ_W 62
+#define puma560_mass_SZ_W 0
 int puma560_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_coriolis_checkout(void);
 void puma560_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_coriolis_SZ_ARG 3
 #define puma560_coriolis_SZ_RES 1
 #define puma560_coriolis_SZ_IW 0
-#define puma560_coriolis_SZ_W 160
+#define puma560_coriolis_SZ_W 0
 int puma560_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_gravity_checkout(void);
 void puma560_gravity_release(int mem);
@@ -160,7 +160,7 @@ int puma560_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define puma560_gravity_SZ_ARG 2
 #define puma560_gravity_SZ_RES 1
 #define puma560_gravity_SZ_IW 0
-#define puma560_gravity_SZ_W 18
+#define puma560_gravity_SZ_W 0
 int puma560_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_friction_checkout(void);
 void puma560_friction_release(int mem);
@@ -178,7 +178,7 @@ int puma560_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_friction_SZ_ARG 1
 #define puma560_friction_SZ_RES 1
 #define puma560_friction_SZ_IW 0
-#define puma560_friction_SZ_W 1
+#define puma560_friction_SZ_W 0
 int puma560_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_d_checkout(void);
 void puma560_regressor_d_release(int mem);
@@ -196,7 +196,7 @@ int puma560_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define puma560_regressor_d_SZ_ARG 5
 #define puma560_regressor_d_SZ_RES 1
 #define puma560_regressor_d_SZ_IW 0
-#define puma560_regressor_d_SZ_W 135
+#define puma560_regressor_d_SZ_W 0
 int puma560_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_id_checkout(void);
 void puma560_regressor_id_release(int mem);
@@ -214,7 +214,7 @@ int puma560_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define puma560_regressor_id_SZ_ARG 4
 #define puma560_regressor_id_SZ_RES 1
 #define puma560_regressor_id_SZ_IW 0
-#define puma560_regressor_id_SZ_W 104
+#define puma560_regressor_id_SZ_W 0
 int puma560_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_regressor_d_a_checkout(void);
 void puma560_regressor_d_a_release(int mem);
@@ -232,7 +232,7 @@ int puma560_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define puma560_regressor_d_a_SZ_ARG 6
 #define puma560_regressor_d_a_SZ_RES 1
 #define puma560_regressor_d_a_SZ_IW 0
-#define puma560_regressor_d_a_SZ_W 186
+#define puma560_regressor_d_a_SZ_W 0
 int puma560_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_checkout(void);
 void puma560_inverse_dynamics_release(int mem);
@@ -250,7 +250,7 @@ int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define puma560_inverse_dynamics_SZ_ARG 5
 #define puma560_inverse_dynamics_SZ_RES 1
 #define puma560_inverse_dynamics_SZ_IW 0
-#define puma560_inverse_dynamics_SZ_W 159
+#define puma560_inverse_dynamics_SZ_W 0
 int puma560_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_std_checkout(void);
 void puma560_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define puma560_inverse_dynamics_std_SZ_ARG 4
 #define puma560_inverse_dynamics_std_SZ_RES 1
 #define puma560_inverse_dynamics_std_SZ_IW 0
-#define puma560_inverse_dynamics_std_SZ_W 110
+#define puma560_inverse_dynamics_std_SZ_W 0
 int puma560_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_fk_true_checkout(void);
 void puma560_fk_true_release(int mem);
@@ -286,7 +286,7 @@ int puma560_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define puma560_fk_true_SZ_ARG 2
 #define puma560_fk_true_SZ_RES 1
 #define puma560_fk_true_SZ_IW 0
-#define puma560_fk_true_SZ_W 21
+#define puma560_fk_true_SZ_W 0
 int puma560_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_energy_checkout(void);
 void puma560_energy_release(int mem);
@@ -304,7 +304,7 @@ int puma560_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define puma560_energy_SZ_ARG 3
 #define puma560_energy_SZ_RES 2
 #define puma560_energy_SZ_IW 0
-#define puma560_energy_SZ_W 105
+#define puma560_energy_SZ_W 0
 void kernels_casadi_version(int* major, int* minor, int* patch);
 int kernels_casadi_int_size(void);
 int kernels_casadi_real_size(void);

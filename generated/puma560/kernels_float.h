@@ -124,7 +124,7 @@ int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define puma560_mass_SZ_ARG 2
 #define puma560_mass_SZ_RES 1
 #define puma560_mass_SZ_IW 0
-#define puma560_mass_SZ_W 62
+#define puma560_mass_SZ_W 34
 int puma560_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_coriolis_checkout(void);
 void puma560_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_coriolis_SZ_ARG 3
 #define puma560_coriolis_SZ_RES 1
 #define puma560_coriolis_SZ_IW 0
-#define puma560_coriolis_SZ_W 160
+#define puma560_coriolis_SZ_W 113
 int puma560_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_gravity_checkout(void);
 void puma560_gravity_release(int mem);
@@ -250,7 +250,7 @@ int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define puma560_inverse_dynamics_SZ_ARG 5
 #define puma560_inverse_dynamics_SZ_RES 1
 #define puma560_inverse_dynamics_SZ_IW 0
-#define puma560_inverse_dynamics_SZ_W 159
+#define puma560_inverse_dynamics_SZ_W 148
 int puma560_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_inverse_dynamics_std_checkout(void);
 void puma560_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define puma560_inverse_dynamics_std_SZ_ARG 4
 #define puma560_inverse_dynamics_std_SZ_RES 1
 #define puma560_inverse_dynamics_std_SZ_IW 0
-#define puma560_inverse_dynamics_std_SZ_W 110
+#define puma560_inverse_dynamics_std_SZ_W 99
 int puma560_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_fk_true_checkout(void);
 void puma560_fk_true_release(int mem);

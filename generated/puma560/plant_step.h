@@ -34,7 +34,7 @@ int puma560_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define puma560_plant_step_SZ_ARG 12
 #define puma560_plant_step_SZ_RES 5
 #define puma560_plant_step_SZ_IW 0
-#define puma560_plant_step_SZ_W 301
+#define puma560_plant_step_SZ_W 319
 void plant_step_casadi_version(int* major, int* minor, int* patch);
 int plant_step_casadi_int_size(void);
 int plant_step_casadi_real_size(void);

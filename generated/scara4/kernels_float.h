@@ -124,7 +124,7 @@ int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *s
 #define scara4_mass_SZ_ARG 2
 #define scara4_mass_SZ_RES 1
 #define scara4_mass_SZ_IW 0
-#define scara4_mass_SZ_W 10
+#define scara4_mass_SZ_W 6
 int scara4_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_coriolis_checkout(void);
 void scara4_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define scara4_coriolis_SZ_ARG 3
 #define scara4_coriolis_SZ_RES 1
 #define scara4_coriolis_SZ_IW 0
-#define scara4_coriolis_SZ_W 23
+#define scara4_coriolis_SZ_W 12
 int scara4_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_gravity_checkout(void);
 void scara4_gravity_release(int mem);
@@ -250,7 +250,7 @@ int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define scara4_inverse_dynamics_SZ_ARG 5
 #define scara4_inverse_dynamics_SZ_RES 1
 #define scara4_inverse_dynamics_SZ_IW 0
-#define scara4_inverse_dynamics_SZ_W 31
+#define scara4_inverse_dynamics_SZ_W 29
 int scara4_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_inverse_dynamics_std_checkout(void);
 void scara4_inverse_dynamics_std_release(int mem);
@@ -268,7 +268,7 @@ int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 #define scara4_inverse_dynamics_std_SZ_ARG 4
 #define scara4_inverse_dynamics_std_SZ_RES 1
 #define scara4_inverse_dynamics_std_SZ_IW 0
-#define scara4_inverse_dynamics_std_SZ_W 23
+#define scara4_inverse_dynamics_std_SZ_W 19
 int scara4_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_fk_true_checkout(void);
 void scara4_fk_true_release(int mem);
