@@ -1,5 +1,6 @@
 """The numeric Newton-Euler recursion built directly in CasADi SX, for the plant's
-inverse dynamics kernels.
+inverse dynamics and gravity kernels (M and C: ``composite_sx``, on the same joint
+transforms).
 
 Why not translate SymPy's tau: SymPy distributes every numeric factor over sums
 (2.0 (a + b) becomes 2.0 a + 2.0 b) and multiplies numeric 6 x 6 inertias into
