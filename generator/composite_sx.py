@@ -19,12 +19,13 @@ joint axis, X the joint transforms):
   I (a rigid-body inertia with zero mass: 9 numbers), and h = I v the momentum, so
   B^C_m u = 1/2 D^C_m u + 1/2 u x* h^C_m where h^C is carried back as a force. Hence
 
-      C_jk (j <= k) = S_j^(k) . F_k,
+      C_jk (j <= k) = S_j . F_k^(j),
       C_kj (j <  k) = S_j^(k) . Bt_k + S_dot_j^(k) . A_k,
       F_k  = I^C_k S_dot_k + 1/2 D^C_k S_k + 1/2 S_k x* h^C_k,
       Bt_k = 1/2 D^C_k S_k - 1/2 S_k x* h^C_k,   A_k = I^C_k S_k,
 
-  where S_j^(k), S_dot_j^(k) are S_j, S_dot_j carried out to frame k. This is the
+  where F_k^(j) is F_k carried back to frame j (as a force) and S_j^(k), S_dot_j^(k)
+  are S_j, S_dot_j carried out to frame k (as motions). This is the
   Christoffel C: the body force is Christoffel-consistent (CONTROLLERS.md, tested
   against SymPy's Christoffel symbols), and C + C^T = M_dot holds by construction
   (the symmetric parts are 1/2 D^C, the rates of I^C).
@@ -118,16 +119,20 @@ class RigidInertia:
         pose (R, p), i.e. X^T I X (parallel-axis rule):
         h' = R h + m p,  Ibar' = R Ibar R^T - (c p^T + p c^T) + 2 (p . c) 1
         + m (|p|^2 1 - p p^T), c = R h. ``about_z``: R is a rotation about z by an
-        angle with cos, sin = R[0, 0], R[1, 0]; its R Ibar R^T in double angles."""
+        angle with cos, sin = R[0, 0], R[1, 0]; its R Ibar R^T in double angles:
+        with d = Ixx - Iyy, Ixx' = Ixx - d sin^2 q - Ixy sin 2q, Iyy' = Iyy + d sin^2 q +
+        Ixy sin 2q, Ixy' = Ixy cos 2q + d sin q cos q (4 products)."""
         c = ca.mtimes(R, self.h)
         I = self.Ibar
         if about_z:
             co, si = R[0, 0], R[1, 0]
-            c2, s2 = co * co - si * si, 2 * co * si  # cos 2q, sin 2q
-            mean, half = 0.5 * (I[0, 0] + I[1, 1]), 0.5 * (I[0, 0] - I[1, 1])
-            rot = {(0, 0): mean + half * c2 - I[1, 0] * s2,
-                   (1, 1): mean - half * c2 + I[1, 0] * s2,
-                   (1, 0): half * s2 + I[1, 0] * c2,
+            sc, ss = si * co, si * si
+            s2, c2 = 2 * sc, 1 - 2 * ss  # sin 2q, cos 2q
+            d = I[0, 0] - I[1, 1]
+            d_ss, xy_s2 = d * ss, I[1, 0] * s2
+            rot = {(0, 0): I[0, 0] - d_ss - xy_s2,
+                   (1, 1): I[1, 1] + d_ss + xy_s2,
+                   (1, 0): I[1, 0] * c2 + d * sc,
                    (2, 0): co * I[2, 0] - si * I[2, 1],
                    (2, 1): si * I[2, 0] + co * I[2, 1],
                    (2, 2): I[2, 2]}
@@ -193,8 +198,11 @@ def coriolis_composite(frames: Sequence[JointFrame], inertias: Sequence[np.ndarr
     v_prev = ca.SX.zeros(6, 1)
     S_dot, half_rates, half_momenta = [], [], []
     for k in range(n):
-        v_k = Xs[k].motion(v_prev) + Ss[k] * q_dot[k]
-        S_dot.append(_motion_cross(v_k, Ss[k]))  # d/dt of the axis S_k fixed in link k
+        carried = Xs[k].motion(v_prev)
+        v_k = carried + Ss[k] * q_dot[k]
+        # d/dt of the axis S_k fixed in link k: v_k x S_k = (X v_{k-1}) x S_k, since
+        # S_k x S_k = 0 (which CasADi cannot see: a x b - b x a of other nodes)
+        S_dot.append(_motion_cross(carried, Ss[k]))
         half_rates.append(halves[k].rate(v_k))
         half_momenta.append(halves[k].times(v_k))
         v_prev = v_k
@@ -211,10 +219,17 @@ def coriolis_composite(frames: Sequence[JointFrame], inertias: Sequence[np.ndarr
         Bt.append(half_D - half_h)
         A.append(IC[k].times(Ss[k]))
         C[k, k] = ca.dot(Ss[k], I_S_dot + half_D)  # S . (S x* h) = 0
+    # above the diagonal F_k is carried back to frame j, below S_j and S_dot_j are
+    # carried out to frame k: the same sums, fewest instructions (ops and register
+    # pressure measured both ways by bench/kernels.py on the PUMA)
+    for k in range(n):
+        f = F[k]
+        for j in reversed(range(k)):
+            f = Xs[j + 1].force_back(f)
+            C[j, k] = ca.dot(Ss[j], f)
     for j in range(n):
         s, s_dot = Ss[j], S_dot[j]
         for k in range(j + 1, n):
             s, s_dot = Xs[k].motion(s), Xs[k].motion(s_dot)
-            C[j, k] = ca.dot(s, F[k])
             C[k, j] = ca.dot(s, Bt[k]) + ca.dot(s_dot, A[k])
     return C

@@ -8,8 +8,11 @@ passes here run on CasADi's text, line by line, and are tested on their own:
   ``casadi_real`` float, so a float build holds no double arithmetic;
 - ``unused_parameter_pass``: ``(void)p;`` for every parameter of every function
   definition, so ``-Wextra -Werror`` accepts CasADi's fixed signatures;
-- ``prefix_pass``: CasADi's file-scope helpers (``_sign``, ``_casadi_version``) carry
-  the robot's name, so two generated files link into one image without clashes.
+- ``prefix_pass``: CasADi's helper symbols (``CASADI_PREFIX(sq)``,
+  ``<file>_casadi_version``) carry the robot's name, and its helper functions
+  (``casadi_sq``, ``casadi_copy``, ...) get internal linkage (``static inline``), so
+  two robots' files link into one image without clashes, and a shared library calls
+  ``casadi_sq`` inline instead of through the PLT.
 
 Options (one place): ``casadi_int`` = ``int`` (16 bits on the C28x; sparsity and
 work sizes here are small), header on, no main, no mex, and ``avoid_stack`` by build:
@@ -83,13 +86,18 @@ def unused_parameter_pass(text: str) -> str:
     return "".join(out)
 
 
-def prefix_pass(text: str, prefix: str) -> str:
-    """Give CasADi's global helper symbols the robot's prefix."""
-    text = text.replace("#define CASADI_PREFIX(ID) _ ## ID",
-                        f"#define CASADI_PREFIX(ID) {prefix}_casadi_ ## ID")
-    for sym in ("_casadi_version", "_casadi_int_size", "_casadi_real_size"):
-        text = re.sub(rf"(?<!\w){sym}\b", f"{prefix}{sym}", text)
-    return text
+_PREFIX_DEFINE = re.compile(r"^(\s*#define CASADI_PREFIX\(ID\)) \w* ## ID$", re.M)
+_HELPER_DEF = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_\w+)\(", re.M)
+
+
+def prefix_pass(text: str, prefix: str, basename: str) -> str:
+    """Give CasADi's helper symbols the robot's prefix and its helper functions
+    internal linkage. CasADi names them after the file (``kernels_sq``,
+    ``kernels_casadi_version``), the same for every robot."""
+    text = _PREFIX_DEFINE.sub(rf"\1 {prefix}_ ## ID", text)
+    text = re.sub(rf"\b{basename}_casadi_(version|int_size|real_size)\b",
+                  rf"{prefix}_casadi_\1", text)
+    return _HELPER_DEF.sub(r"static inline \1 \2(", text)
 
 
 def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
@@ -104,8 +112,8 @@ def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
         cg.generate(str(Path(tmp)) + "/")
         source = (Path(tmp) / f"{basename}.c").read_text()
         header = (Path(tmp) / f"{basename}.h").read_text()
-    source = unused_parameter_pass(prefix_pass(source, prefix))
-    header = prefix_pass(header, prefix)
+    source = unused_parameter_pass(prefix_pass(source, prefix, basename))
+    header = prefix_pass(header, prefix, basename)
     return source, header
 
 

@@ -144,6 +144,28 @@ def test_host_build_is_warning_free(name, precision):
     assert out.returncode == 0, out.stderr[:2000]
 
 
+@pytest.mark.parametrize("stem", ["kernels", "kernels_float", "controller", "controller_float",
+                                  "plant_step"])
+def test_every_robot_links_into_one_image(stem, tmp_path):
+    """A user's image may hold several arms: no global symbol (CasADi's helpers, its
+    version functions, the controllers' API) may be defined by two robots' files."""
+    sources = [str(ROOT / "generated" / name / f"{stem}.c") for name in SHIPPED]
+    extra = []
+    if stem.startswith("controller"):  # the controller calls its own robot's kernels
+        kern = "kernels" if stem == "controller" else "kernels_float"
+        extra = [str(ROOT / "generated" / name / f"{kern}.c") for name in SHIPPED]
+    objects = []
+    for i, src in enumerate(sources + extra):
+        obj = tmp_path / f"{i}.o"
+        out = subprocess.run(["gcc", *WARN[:-2], "-fPIC", "-I", os.path.dirname(src), "-o",
+                              str(obj), src], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[:2000]
+        objects.append(str(obj))
+    out = subprocess.run(["gcc", "-shared", "-o", str(tmp_path / "all.so"), *objects, "-lm"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[:2000]
+
+
 @pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
 @pytest.mark.parametrize("name", SHIPPED)
 def test_float_build_has_no_double_arithmetic(name, stem):

@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) kernels_ ## ID
+  #define CASADI_PREFIX(ID) planar3_ ## ID
 #endif
 
 #include <math.h>
@@ -68,10 +68,10 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void planar3_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -79,8 +79,8 @@ CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int planar3_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int planar3_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {6, 1, 1};
@@ -1133,14 +1133,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a04);
   a00=(a00+a05);
   a06=(a06-a00);
-  a01=(a02*a01);
   a18=(2.*a18);
   a18=(a01*a18);
-  a18=(a06-a18);
-  a02=(a02*a13);
   a16=(2.*a16);
-  a16=(a02*a16);
-  a18=(a18-a16);
+  a16=(a13*a16);
+  a18=(a18+a16);
+  a18=(a02*a18);
+  a18=(a06-a18);
   if (res[0]!=0) res[0][3]=a18;
   if (res[0]!=0) res[0][4]=a06;
   a04=(a10*a04);
@@ -1148,16 +1147,17 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a07*a04);
   a12=(a12-a04);
   if (res[0]!=0) res[0][5]=a12;
-  a08=(a08*a01);
-  a02=(a11+a02);
-  a02=(a10*a02);
-  a08=(a08+a02);
   a07=(a07*a15);
-  a08=(a08*a07);
-  a08=(-a08);
-  if (res[0]!=0) res[0][6]=a08;
+  a10=(a10*a07);
   a11=(a11*a10);
-  a11=(a11*a07);
+  a08=(a08*a07);
+  a01=(a01*a08);
+  a13=(a13*a10);
+  a01=(a01+a13);
+  a02=(a02*a01);
+  a02=(a11+a02);
+  a02=(-a02);
+  if (res[0]!=0) res[0][6]=a02;
   a11=(-a11);
   if (res[0]!=0) res[0][7]=a11;
   a11=0.;

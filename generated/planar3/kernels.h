@@ -305,9 +305,9 @@ int planar3_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define planar3_energy_SZ_RES 2
 #define planar3_energy_SZ_IW 0
 #define planar3_energy_SZ_W 0
-void kernels_casadi_version(int* major, int* minor, int* patch);
-int kernels_casadi_int_size(void);
-int kernels_casadi_real_size(void);
+void planar3_casadi_version(int* major, int* minor, int* patch);
+int planar3_casadi_int_size(void);
+int planar3_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

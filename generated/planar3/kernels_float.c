@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) kernels_ ## ID
+  #define CASADI_PREFIX(ID) planar3_ ## ID
 #endif
 
 #include <math.h>
@@ -68,10 +68,10 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void planar3_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -79,8 +79,8 @@ CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int planar3_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int planar3_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {6, 1, 1};
@@ -1123,14 +1123,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[5]=(w[5]*w[4]);
   w[0]=(w[0]+w[5]);
   w[6]=(w[6]-w[0]);
-  w[1]=(w[2]*w[1]);
   w[18]=(2.f*w[18]);
   w[18]=(w[1]*w[18]);
-  w[18]=(w[6]-w[18]);
-  w[2]=(w[2]*w[13]);
   w[16]=(2.f*w[16]);
-  w[16]=(w[2]*w[16]);
-  w[18]=(w[18]-w[16]);
+  w[16]=(w[13]*w[16]);
+  w[18]=(w[18]+w[16]);
+  w[18]=(w[2]*w[18]);
+  w[18]=(w[6]-w[18]);
   if (res[0]!=0) res[0][3]=w[18];
   if (res[0]!=0) res[0][4]=w[6];
   w[4]=(w[10]*w[4]);
@@ -1138,16 +1137,17 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[4]=(w[7]*w[4]);
   w[12]=(w[12]-w[4]);
   if (res[0]!=0) res[0][5]=w[12];
-  w[8]=(w[8]*w[1]);
-  w[2]=(w[11]+w[2]);
-  w[2]=(w[10]*w[2]);
-  w[8]=(w[8]+w[2]);
   w[7]=(w[7]*w[15]);
-  w[8]=(w[8]*w[7]);
-  w[8]=(-w[8]);
-  if (res[0]!=0) res[0][6]=w[8];
+  w[10]=(w[10]*w[7]);
   w[11]=(w[11]*w[10]);
-  w[11]=(w[11]*w[7]);
+  w[8]=(w[8]*w[7]);
+  w[1]=(w[1]*w[8]);
+  w[13]=(w[13]*w[10]);
+  w[1]=(w[1]+w[13]);
+  w[2]=(w[2]*w[1]);
+  w[2]=(w[11]+w[2]);
+  w[2]=(-w[2]);
+  if (res[0]!=0) res[0][6]=w[2];
   w[11]=(-w[11]);
   if (res[0]!=0) res[0][7]=w[11];
   w[11]=0.f;

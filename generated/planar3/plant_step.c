@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) plant_step_ ## ID
+  #define CASADI_PREFIX(ID) planar3_plant_ ## ID
 #endif
 
 #include <math.h>
@@ -54,9 +54,9 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+static inline void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
   (void)x;
   (void)n;
   (void)y;
@@ -71,7 +71,7 @@ void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
 }
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void plant_step_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void planar3_plant_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -79,8 +79,8 @@ CASADI_SYMBOL_EXPORT void plant_step_casadi_version(int* major, int* minor, int*
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int plant_step_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int plant_step_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int planar3_plant_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int planar3_plant_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {6, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};

@@ -35,9 +35,9 @@ int planar3_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define planar3_plant_step_SZ_RES 5
 #define planar3_plant_step_SZ_IW 0
 #define planar3_plant_step_SZ_W 158
-void plant_step_casadi_version(int* major, int* minor, int* patch);
-int plant_step_casadi_int_size(void);
-int plant_step_casadi_real_size(void);
+void planar3_plant_casadi_version(int* major, int* minor, int* patch);
+int planar3_plant_casadi_int_size(void);
+int planar3_plant_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

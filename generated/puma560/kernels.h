@@ -305,9 +305,9 @@ int puma560_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define puma560_energy_SZ_RES 2
 #define puma560_energy_SZ_IW 0
 #define puma560_energy_SZ_W 0
-void kernels_casadi_version(int* major, int* minor, int* patch);
-int kernels_casadi_int_size(void);
-int kernels_casadi_real_size(void);
+void puma560_casadi_version(int* major, int* minor, int* patch);
+int puma560_casadi_int_size(void);
+int puma560_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -124,7 +124,7 @@ int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *
 #define puma560_mass_SZ_ARG 2
 #define puma560_mass_SZ_RES 1
 #define puma560_mass_SZ_IW 0
-#define puma560_mass_SZ_W 34
+#define puma560_mass_SZ_W 35
 int puma560_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_coriolis_checkout(void);
 void puma560_coriolis_release(int mem);
@@ -142,7 +142,7 @@ int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_i
 #define puma560_coriolis_SZ_ARG 3
 #define puma560_coriolis_SZ_RES 1
 #define puma560_coriolis_SZ_IW 0
-#define puma560_coriolis_SZ_W 113
+#define puma560_coriolis_SZ_W 108
 int puma560_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int puma560_gravity_checkout(void);
 void puma560_gravity_release(int mem);
@@ -305,9 +305,9 @@ int puma560_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int
 #define puma560_energy_SZ_RES 2
 #define puma560_energy_SZ_IW 0
 #define puma560_energy_SZ_W 105
-void kernels_casadi_version(int* major, int* minor, int* patch);
-int kernels_casadi_int_size(void);
-int kernels_casadi_real_size(void);
+void puma560_casadi_version(int* major, int* minor, int* patch);
+int puma560_casadi_int_size(void);
+int puma560_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

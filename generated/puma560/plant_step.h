@@ -35,9 +35,9 @@ int puma560_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define puma560_plant_step_SZ_RES 5
 #define puma560_plant_step_SZ_IW 0
 #define puma560_plant_step_SZ_W 319
-void plant_step_casadi_version(int* major, int* minor, int* patch);
-int plant_step_casadi_int_size(void);
-int plant_step_casadi_real_size(void);
+void puma560_plant_casadi_version(int* major, int* minor, int* patch);
+int puma560_plant_casadi_int_size(void);
+int puma560_plant_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

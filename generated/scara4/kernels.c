@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) kernels_ ## ID
+  #define CASADI_PREFIX(ID) scara4_ ## ID
 #endif
 
 #include <math.h>
@@ -72,12 +72,12 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static inline casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void scara4_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -85,8 +85,8 @@ CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int scara4_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int scara4_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {8, 1, 1};
@@ -970,6 +970,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
   a00=5.9999999999999998e-01;
   a01=arg[1]? arg[1][5] : 0;
   a02=3.4999999999999998e-01;
@@ -991,51 +992,50 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=-2.9999999999999999e-01;
   a11=(a10*a03);
   a06=(a06*a04);
-  a11=(a11-a06);
-  a06=arg[2]? arg[2][1] : 0;
-  a04=(a10*a06);
-  a11=(a11+a04);
-  a04=2.9999999999999999e-01;
-  a03=(a03+a06);
-  a04=(a04*a03);
-  a04=(a11-a04);
-  a06=(a01*a04);
-  a09=(a09+a06);
+  a06=(a11-a06);
+  a04=arg[2]? arg[2][1] : 0;
+  a12=(a10*a04);
+  a12=(a06+a12);
+  a13=2.9999999999999999e-01;
+  a03=(a03+a04);
+  a13=(a13*a03);
+  a12=(a12-a13);
+  a13=(a01*a12);
+  a09=(a09+a13);
   a09=(a02*a09);
   a07=(a07+a09);
   a07=(a07+a09);
   if (res[0]!=0) res[0][0]=a07;
-  a05=(a10*a05);
-  a08=(a05-a08);
-  a07=(a08+a05);
-  a07=(-a07);
-  if (res[0]!=0) res[0][1]=a07;
-  a07=0.;
-  if (res[0]!=0) res[0][2]=a07;
-  if (res[0]!=0) res[0][3]=a07;
+  a10=(a10*a05);
+  a08=(a10-a08);
+  a05=(a08+a10);
+  a05=(-a05);
+  if (res[0]!=0) res[0][1]=a05;
+  a05=0.;
+  if (res[0]!=0) res[0][2]=a05;
+  if (res[0]!=0) res[0][3]=a05;
+  a11=(a11-a06);
+  a11=(2.*a11);
+  a11=(a11+a12);
+  a11=(a11+a12);
+  a01=(a01*a11);
   a02=(a02*a01);
-  a10=(a10*a03);
-  a10=(a10-a11);
-  a10=(2.*a10);
-  a10=(a10+a04);
-  a10=(a10+a04);
-  a02=(a02*a10);
   a00=(a00+a08);
-  a08=(a00-a05);
+  a08=(a00-a10);
   a02=(a02-a08);
   if (res[0]!=0) res[0][4]=a02;
-  a05=(a05-a00);
-  if (res[0]!=0) res[0][5]=a05;
-  if (res[0]!=0) res[0][6]=a07;
-  if (res[0]!=0) res[0][7]=a07;
-  if (res[0]!=0) res[0][8]=a07;
-  if (res[0]!=0) res[0][9]=a07;
-  if (res[0]!=0) res[0][10]=a07;
-  if (res[0]!=0) res[0][11]=a07;
-  if (res[0]!=0) res[0][12]=a07;
-  if (res[0]!=0) res[0][13]=a07;
-  if (res[0]!=0) res[0][14]=a07;
-  if (res[0]!=0) res[0][15]=a07;
+  a10=(a10-a00);
+  if (res[0]!=0) res[0][5]=a10;
+  if (res[0]!=0) res[0][6]=a05;
+  if (res[0]!=0) res[0][7]=a05;
+  if (res[0]!=0) res[0][8]=a05;
+  if (res[0]!=0) res[0][9]=a05;
+  if (res[0]!=0) res[0][10]=a05;
+  if (res[0]!=0) res[0][11]=a05;
+  if (res[0]!=0) res[0][12]=a05;
+  if (res[0]!=0) res[0][13]=a05;
+  if (res[0]!=0) res[0][14]=a05;
+  if (res[0]!=0) res[0][15]=a05;
   return 0;
 }
 

@@ -15,7 +15,7 @@ extern "C" {
   #define _CASADI_NAMESPACE_CONCAT(NS, ID) NS ## ID
   #define CASADI_PREFIX(ID) CASADI_NAMESPACE_CONCAT(CODEGEN_PREFIX, ID)
 #else
-  #define CASADI_PREFIX(ID) kernels_ ## ID
+  #define CASADI_PREFIX(ID) scara4_ ## ID
 #endif
 
 #include <math.h>
@@ -72,12 +72,12 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static inline casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void scara4_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -85,8 +85,8 @@ CASADI_SYMBOL_EXPORT void kernels_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int kernels_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int kernels_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int scara4_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int scara4_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {8, 1, 1};
@@ -983,51 +983,50 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w[10]=-2.9999999999999999e-01f;
   w[11]=(w[10]*w[3]);
   w[6]=(w[6]*w[4]);
-  w[11]=(w[11]-w[6]);
-  w[6]=arg[2]? arg[2][1] : 0;
-  w[4]=(w[10]*w[6]);
-  w[11]=(w[11]+w[4]);
-  w[4]=2.9999999999999999e-01f;
-  w[3]=(w[3]+w[6]);
-  w[4]=(w[4]*w[3]);
-  w[4]=(w[11]-w[4]);
-  w[6]=(w[1]*w[4]);
-  w[9]=(w[9]+w[6]);
+  w[6]=(w[11]-w[6]);
+  w[4]=arg[2]? arg[2][1] : 0;
+  w[12]=(w[10]*w[4]);
+  w[12]=(w[6]+w[12]);
+  w[13]=2.9999999999999999e-01f;
+  w[3]=(w[3]+w[4]);
+  w[13]=(w[13]*w[3]);
+  w[12]=(w[12]-w[13]);
+  w[13]=(w[1]*w[12]);
+  w[9]=(w[9]+w[13]);
   w[9]=(w[2]*w[9]);
   w[7]=(w[7]+w[9]);
   w[7]=(w[7]+w[9]);
   if (res[0]!=0) res[0][0]=w[7];
-  w[5]=(w[10]*w[5]);
-  w[8]=(w[5]-w[8]);
-  w[7]=(w[8]+w[5]);
-  w[7]=(-w[7]);
-  if (res[0]!=0) res[0][1]=w[7];
-  w[7]=0.f;
-  if (res[0]!=0) res[0][2]=w[7];
-  if (res[0]!=0) res[0][3]=w[7];
+  w[10]=(w[10]*w[5]);
+  w[8]=(w[10]-w[8]);
+  w[5]=(w[8]+w[10]);
+  w[5]=(-w[5]);
+  if (res[0]!=0) res[0][1]=w[5];
+  w[5]=0.f;
+  if (res[0]!=0) res[0][2]=w[5];
+  if (res[0]!=0) res[0][3]=w[5];
+  w[11]=(w[11]-w[6]);
+  w[11]=(2.f*w[11]);
+  w[11]=(w[11]+w[12]);
+  w[11]=(w[11]+w[12]);
+  w[1]=(w[1]*w[11]);
   w[2]=(w[2]*w[1]);
-  w[10]=(w[10]*w[3]);
-  w[10]=(w[10]-w[11]);
-  w[10]=(2.f*w[10]);
-  w[10]=(w[10]+w[4]);
-  w[10]=(w[10]+w[4]);
-  w[2]=(w[2]*w[10]);
   w[0]=(w[0]+w[8]);
-  w[8]=(w[0]-w[5]);
+  w[8]=(w[0]-w[10]);
   w[2]=(w[2]-w[8]);
   if (res[0]!=0) res[0][4]=w[2];
-  w[5]=(w[5]-w[0]);
-  if (res[0]!=0) res[0][5]=w[5];
-  if (res[0]!=0) res[0][6]=w[7];
-  if (res[0]!=0) res[0][7]=w[7];
-  if (res[0]!=0) res[0][8]=w[7];
-  if (res[0]!=0) res[0][9]=w[7];
-  if (res[0]!=0) res[0][10]=w[7];
-  if (res[0]!=0) res[0][11]=w[7];
-  if (res[0]!=0) res[0][12]=w[7];
-  if (res[0]!=0) res[0][13]=w[7];
-  if (res[0]!=0) res[0][14]=w[7];
-  if (res[0]!=0) res[0][15]=w[7];
+  w[10]=(w[10]-w[0]);
+  if (res[0]!=0) res[0][5]=w[10];
+  if (res[0]!=0) res[0][6]=w[5];
+  if (res[0]!=0) res[0][7]=w[5];
+  if (res[0]!=0) res[0][8]=w[5];
+  if (res[0]!=0) res[0][9]=w[5];
+  if (res[0]!=0) res[0][10]=w[5];
+  if (res[0]!=0) res[0][11]=w[5];
+  if (res[0]!=0) res[0][12]=w[5];
+  if (res[0]!=0) res[0][13]=w[5];
+  if (res[0]!=0) res[0][14]=w[5];
+  if (res[0]!=0) res[0][15]=w[5];
   return 0;
 }
 
@@ -1109,7 +1108,7 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work(casadi_int *sz_arg, casadi_int* sz
   if (sz_arg) *sz_arg = 3;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 12;
+  if (sz_w) *sz_w = 14;
   return 0;
 }
 
@@ -1121,7 +1120,7 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_i
   if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 12*sizeof(casadi_real);
+  if (sz_w) *sz_w = 14*sizeof(casadi_real);
   return 0;
 }
 

@@ -142,7 +142,7 @@ int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define scara4_coriolis_SZ_ARG 3
 #define scara4_coriolis_SZ_RES 1
 #define scara4_coriolis_SZ_IW 0
-#define scara4_coriolis_SZ_W 12
+#define scara4_coriolis_SZ_W 14
 int scara4_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int scara4_gravity_checkout(void);
 void scara4_gravity_release(int mem);
@@ -305,9 +305,9 @@ int scara4_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define scara4_energy_SZ_RES 2
 #define scara4_energy_SZ_IW 0
 #define scara4_energy_SZ_W 24
-void kernels_casadi_version(int* major, int* minor, int* patch);
-int kernels_casadi_int_size(void);
-int kernels_casadi_real_size(void);
+void scara4_casadi_version(int* major, int* minor, int* patch);
+int scara4_casadi_int_size(void);
+int scara4_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
