@@ -106,7 +106,8 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
         if best_cost is None or cost < best_cost:
             best_cols, best_cost = cols, cost
     # and first-improvement swaps of one entry for another from the natural order (fixed
-    # order, capped): on the PUMA 303 + 216 against the shuffles' best 315 + 226
+    # order, capped): it beat the shuffles on the PUMA when it was added (303 + 216
+    # against 315 + 226 mul + add, before the factored joint transforms)
     start = _greedy(B, allowed, rank)
     x = np.zeros(10 * n)
     x[start] = np.linalg.lstsq(B[:, start], a, rcond=None)[0]
