@@ -102,11 +102,13 @@ def joint_transforms_sx(frames: Sequence[JointFrame], q: ca.SX, q_symbols: sp.Ma
 
 def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
                  gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
-                 q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
+                 q_symbols: sp.Matrix, trig: dict | None = None,
+                 transforms: tuple | None = None) -> ca.SX:
     """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot).
-    ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi)."""
+    ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi);
+    ``transforms``: joint_transforms_sx(frames, q, ...) when the caller has them."""
     n = len(frames)
-    Xs, Ss = joint_transforms_sx(frames, q, q_symbols, trig)
+    Xs, Ss = transforms or joint_transforms_sx(frames, q, q_symbols, trig)
     v_prev = u_prev = ca.SX.zeros(6, 1)
     a_prev = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
     forces = []

@@ -24,7 +24,7 @@ import numpy as np
 import sympy as sp
 
 from .casadi_bridge import operation_counts
-from .casadi_recursion import recursion_sx
+from .casadi_recursion import joint_transforms_sx, recursion_sx
 from .dynamics import standard_parameters, standard_symbols
 from .frames import exact
 from .newton_euler import spatial_inertia
@@ -38,12 +38,23 @@ def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
                      dtype=float) for j in range(n)]
 
 
-def _cost(plant, inertias: list[np.ndarray], q_sym: sp.Matrix, n: int) -> tuple[int, int]:
-    """(mul + add, mul) of the inverse dynamics: fewer operations, then fewer products."""
-    q, qd, w = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("w", n)
-    tau = recursion_sx(plant.frames, inertias, plant.gravity, q, qd, None, w, q_sym)
-    ops = operation_counts(ca.Function("tau", [q, qd, w], [tau], {"cse": True}))
-    return ops["mul"] + ops["add"], ops["mul"]
+class _InverseDynamicsCost:
+    """(mul + add, mul) of the inverse dynamics in given inertias: fewer operations,
+    then fewer products. The joint transforms are built once for every evaluation."""
+
+    def __init__(self, plant, q_sym: sp.Matrix, n: int):
+        self.plant = plant
+        self.q, self.qd, self.w = (ca.SX.sym(s, n) for s in ("q", "qd", "w"))
+        self.transforms = joint_transforms_sx(plant.frames, self.q, q_sym)
+        self.q_sym = q_sym
+
+    def __call__(self, inertias: list[np.ndarray]) -> tuple[int, int]:
+        p = self.plant
+        tau = recursion_sx(p.frames, inertias, p.gravity, self.q, self.qd, None, self.w,
+                           self.q_sym, transforms=self.transforms)
+        ops = operation_counts(ca.Function("tau", [self.q, self.qd, self.w], [tau],
+                                           {"cse": True}))
+        return ops["mul"] + ops["add"], ops["mul"]
 
 
 def _greedy(B: np.ndarray, order: list[int], rank: int) -> list[int]:
@@ -58,7 +69,7 @@ def _greedy(B: np.ndarray, order: list[int], rank: int) -> list[int]:
     return cols
 
 
-def _local_search(B, a, allowed, rank, cols, cost, plant, q_sym, n):
+def _local_search(B, a, allowed, rank, cols, cost, cost_of, n):
     evals, improved = 0, True
     tol = 1e-9 * max(1.0, np.abs(B).max())
     while improved and evals < MAX_SWAPS:
@@ -73,7 +84,7 @@ def _local_search(B, a, allowed, rank, cols, cost, plant, q_sym, n):
                 x = np.zeros(10 * n)
                 x[trial] = np.linalg.lstsq(B[:, trial], a, rcond=None)[0]
                 evals += 1
-                c_cost = _cost(plant, _inertias(x, n), q_sym, n)
+                c_cost = cost_of(_inertias(x, n))
                 if c_cost < cost:
                     cols, cost, improved = trial, c_cost, True
     return cols, cost
@@ -95,6 +106,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     # with the lengths numeric the rank can be below p (planar3: 6 of 9): r entries do
     rank = np.linalg.matrix_rank(B[:, allowed], tol=1e-9 * max(1.0, np.abs(B).max()))
     a = B @ pi
+    cost_of = _InverseDynamicsCost(plant, q_sym, n)
     rng = random.Random(0)
     orders = [allowed] + [rng.sample(allowed, len(allowed)) for _ in range(TRIALS - 1)]
     best_cols, best_cost = None, None
@@ -102,7 +114,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
         cols = _greedy(B, order, rank)
         trial = np.zeros(10 * n)
         trial[cols] = np.linalg.lstsq(B[:, cols], a, rcond=None)[0]
-        cost = _cost(plant, _inertias(trial, n), q_sym, n)
+        cost = cost_of(_inertias(trial, n))
         if best_cost is None or cost < best_cost:
             best_cols, best_cost = cols, cost
     # and first-improvement swaps of one entry for another from the natural order (fixed
@@ -112,7 +124,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     x = np.zeros(10 * n)
     x[start] = np.linalg.lstsq(B[:, start], a, rcond=None)[0]
     ls_cols, ls_cost = _local_search(B, a, allowed, rank, start,
-                                     _cost(plant, _inertias(x, n), q_sym, n), plant, q_sym, n)
+                                     cost_of(_inertias(x, n)), cost_of, n)
     if ls_cost < best_cost:
         best_cols, best_cost = ls_cols, ls_cost
     # the chosen system solved in SymPy's arithmetic: machine-independent constants;
