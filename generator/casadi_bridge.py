@@ -32,6 +32,14 @@ class SympyToCasadi:
         self.memo: dict[sp.Expr, ca.SX] = dict(symbols)
         self.trig = trig or {}
 
+    def matrix(self, mat: sp.Matrix) -> ca.SX:
+        """A SymPy matrix translated entry by entry (shared subtrees translated once)."""
+        out = ca.SX.zeros(*mat.shape)
+        for r in range(mat.shape[0]):
+            for c in range(mat.shape[1]):
+                out[r, c] = self(mat[r, c])
+        return out
+
     def __call__(self, expr: sp.Expr) -> ca.SX:
         memo = self.memo
         if expr in memo:
@@ -143,14 +151,7 @@ def to_casadi_function(name: str, inputs: Sequence[tuple[str, sp.Matrix]],
         return ca.Function(name, sx_inputs, sx_outputs, [n for n, _ in inputs],
                            [n for n, _ in outputs], {"cse": True})
     tr = SympyToCasadi(mapping, trig)
-    sx_outputs = []
-    for _, mat in outputs:
-        rows, cols = mat.shape
-        out = ca.SX.zeros(rows, cols)
-        for r in range(rows):
-            for c in range(cols):
-                out[r, c] = tr(mat[r, c])
-        sx_outputs.append(ca.densify(out))
+    sx_outputs = [ca.densify(tr.matrix(mat)) for _, mat in outputs]
     return ca.Function(name, sx_inputs, sx_outputs, [n for n, _ in inputs],
                        [n for n, _ in outputs], {"cse": True})
 

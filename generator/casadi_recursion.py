@@ -33,13 +33,15 @@ def _skew(p) -> ca.SX:
                       ca.horzcat(-p[1], p[0], 0))
 
 
-def _crm(m: ca.SX) -> ca.SX:
+def crm(m: ca.SX) -> ca.SX:
+    """m x (.) for motions, as a 6 x 6 matrix (newton_euler.crm)."""
     w, v = _skew(m[:3]), _skew(m[3:])
     return ca.vertcat(ca.horzcat(w, ca.SX.zeros(3, 3)), ca.horzcat(v, w))
 
 
-def _crf(m: ca.SX) -> ca.SX:
-    return -_crm(m).T
+def crf(m: ca.SX) -> ca.SX:
+    """m x* (.) for forces, -crm(m)^T."""
+    return -crm(m).T
 
 
 def _plucker(T: ca.SX) -> ca.SX:
@@ -70,10 +72,7 @@ class JointTransform:
         for T_sym, about_z in parts:
             if T_sym == sp.eye(4):
                 continue
-            T = ca.SX.zeros(4, 4)
-            for r in range(4):
-                for c in range(4):
-                    T[r, c] = tr(T_sym[r, c])
+            T = tr.matrix(T_sym)
             self.factors.append(_plucker(T))
             self.poses.append((T[:3, :3], T[:3, 3], about_z))
 
@@ -117,18 +116,18 @@ def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | c
         v_i = X.motion(v_prev) + S * q_dot[i]
         if v is None:
             u_i = v_i
-            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * q_dot[i])
+            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(crm(v_i), S * q_dot[i])
         else:
             u_i = X.motion(u_prev) + S * v[i]
-            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(_crm(v_i), S * v[i])
+            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(crm(v_i), S * v[i])
         I = inertias[i] if isinstance(inertias[i], ca.SX) else ca.DM(inertias[i])
         Iv = ca.mtimes(I, v_i)
         if v is None:
-            f = ca.mtimes(I, a_i) + ca.mtimes(_crf(v_i), Iv)
+            f = ca.mtimes(I, a_i) + ca.mtimes(crf(v_i), Iv)
         else:
             Iu = ca.mtimes(I, u_i)
-            f = (ca.mtimes(I, a_i) + 0.5 * (ca.mtimes(_crf(v_i), Iu) + ca.mtimes(_crf(u_i), Iv))
-                 - 0.5 * ca.mtimes(I, ca.mtimes(_crm(v_i), u_i)))
+            f = (ca.mtimes(I, a_i) + 0.5 * (ca.mtimes(crf(v_i), Iu) + ca.mtimes(crf(u_i), Iv))
+                 - 0.5 * ca.mtimes(I, ca.mtimes(crm(v_i), u_i)))
         forces.append(f)
         v_prev, u_prev, a_prev = v_i, u_i, a_i
     tau = [None] * n

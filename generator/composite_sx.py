@@ -44,23 +44,8 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
-from .casadi_recursion import JointTransform, joint_transforms_sx
+from .casadi_recursion import JointTransform, crf, crm, joint_transforms_sx
 from .frames import JointFrame
-
-
-def _cross(a: ca.SX, b: ca.SX) -> ca.SX:
-    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
-                      a[0] * b[1] - a[1] * b[0])
-
-
-def _cross_force(u: ca.SX, f: ca.SX) -> ca.SX:
-    """u x* f for a motion u = [omega; v] and a force f = [n; f]."""
-    return ca.vertcat(_cross(u[:3], f[:3]) + _cross(u[3:], f[3:]), _cross(u[:3], f[3:]))
-
-
-def _motion_cross(u: ca.SX, s: ca.SX) -> ca.SX:
-    """u x s for motions: [w x s_w; w x s_v + v x s_w]."""
-    return ca.vertcat(_cross(u[:3], s[:3]), _cross(u[:3], s[3:]) + _cross(u[3:], s[:3]))
 
 
 def _symmetric(entries: dict[tuple[int, int], ca.SX]) -> ca.SX:
@@ -100,19 +85,19 @@ class RigidInertia:
     def times(self, u: ca.SX) -> ca.SX:
         """I u = [Ibar w + h x v; m v - h x w]."""
         w, v = u[:3], u[3:]
-        return ca.vertcat(ca.mtimes(self.Ibar, w) + _cross(self.h, v),
-                          self.m * v - _cross(self.h, w))
+        return ca.vertcat(ca.mtimes(self.Ibar, w) + ca.cross(self.h, v),
+                          self.m * v - ca.cross(self.h, w))
 
     def rate(self, u: ca.SX) -> RigidInertia:
         """D(u, I) = u x* I - I u x for a body moving with u = [w; v]: mass rate 0,
         first-moment rate w x h + m v, and Ibar rate
         [w x] Ibar - Ibar [w x] - (h v^T + v h^T) + 2 (v . h) 1."""
         w, v = u[:3], u[3:]
-        W = ca.horzcat(*[_cross(w, self.Ibar[:, c]) for c in range(3)])  # [w x] Ibar
+        W = ca.horzcat(*[ca.cross(w, self.Ibar[:, c]) for c in range(3)])  # [w x] Ibar
         vh = ca.dot(v, self.h)
         J = {(r, c): W[r, c] + W[c, r] - (self.h[r] * v[c] + v[r] * self.h[c])
              + (2 * vh if r == c else 0) for r in range(3) for c in range(r + 1)}
-        return RigidInertia(ca.SX(0), _cross(w, self.h) + self.m * v, _symmetric(J))
+        return RigidInertia(ca.SX(0), ca.cross(w, self.h) + self.m * v, _symmetric(J))
 
     def in_parent(self, R: ca.SX, p: ca.SX, about_z: bool) -> RigidInertia:
         """The same inertia about the origin of a frame in which this one's frame has
@@ -168,10 +153,12 @@ def _inertias(inertias: Sequence[np.ndarray | ca.SX]) -> list[RigidInertia]:
 
 
 def mass_matrix_crba(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
-                     q: ca.SX, q_symbols: sp.Matrix, trig: dict | None = None) -> ca.SX:
-    """M(q) by the composite-rigid-body algorithm (module docstring)."""
+                     q: ca.SX, q_symbols: sp.Matrix, trig: dict | None = None,
+                     transforms: tuple | None = None) -> ca.SX:
+    """M(q) by the composite-rigid-body algorithm (module docstring); ``transforms`` as
+    in recursion_sx."""
     n = len(frames)
-    Xs, Ss = joint_transforms_sx(frames, q, q_symbols, trig)
+    Xs, Ss = transforms or joint_transforms_sx(frames, q, q_symbols, trig)
     IC = _composites(_inertias(inertias), Xs)
     M = ca.SX.zeros(n, n)
     for k in range(n):
@@ -202,7 +189,7 @@ def coriolis_composite(frames: Sequence[JointFrame], inertias: Sequence[np.ndarr
         v_k = carried + Ss[k] * q_dot[k]
         # d/dt of the axis S_k fixed in link k: v_k x S_k = (X v_{k-1}) x S_k, since
         # S_k x S_k = 0 (which CasADi cannot see: a x b - b x a of other nodes)
-        S_dot.append(_motion_cross(carried, Ss[k]))
+        S_dot.append(ca.mtimes(crm(carried), Ss[k]))
         half_rates.append(halves[k].rate(v_k))
         half_momenta.append(halves[k].times(v_k))
         v_prev = v_k
@@ -213,7 +200,7 @@ def coriolis_composite(frames: Sequence[JointFrame], inertias: Sequence[np.ndarr
     C = ca.SX.zeros(n, n)
     F, Bt, A = [], [], []
     for k in range(n):
-        half_D, half_h = half_DC[k].times(Ss[k]), _cross_force(Ss[k], half_hC[k])
+        half_D, half_h = half_DC[k].times(Ss[k]), ca.mtimes(crf(Ss[k]), half_hC[k])
         I_S_dot = IC[k].times(S_dot[k])
         F.append(I_S_dot + half_D + half_h)
         Bt.append(half_D - half_h)

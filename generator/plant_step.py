@@ -15,7 +15,7 @@ from __future__ import annotations
 import casadi as ca
 import sympy as sp
 
-from .casadi_recursion import recursion_sx
+from .casadi_recursion import joint_transforms_sx, recursion_sx
 from .composite_sx import mass_matrix_crba
 
 SUBSTEPS = 10  # CONTROLLERS.md: RK4 at Ts/10
@@ -35,9 +35,10 @@ def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fun
     inertias = list(plant.inertias)
     if plant.payload_unit is not None:
         inertias[-1] = ca.DM(plant.inertias[-1]) + dm * ca.DM(plant.payload_unit)
-    M = mass_matrix_crba(plant.frames, inertias, q, q_symbols)
+    transforms = joint_transforms_sx(plant.frames, q, q_symbols)
+    M = mass_matrix_crba(plant.frames, inertias, q, q_symbols, transforms=transforms)
     bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
-                        ca.SX.zeros(n, 1), q_symbols) + friction(q_dot)
+                        ca.SX.zeros(n, 1), q_symbols, transforms=transforms) + friction(q_dot)
     # M is SPD and small: CasADi's SX solve expands a QR into plain arithmetic
     q_ddot = ca.solve(M, tau - bias)
     fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau, dm], [q_ddot], {"cse": True})
