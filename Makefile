@@ -20,26 +20,32 @@ help:
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# the exact versions of constraints.txt: generated/ is reproducible byte for byte
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
 	@touch $@
 
-# 16-bit-int stand-ins for the C28x (TARGET.md), from Debian, installed when missing
+# 16-bit-int stand-ins for the C28x (docs/target.md) and libFuzzer, from Debian, installed
+# when missing and when we may (root, or sudo without a password); otherwise the tests
+# that need them are skipped with the reason (and fail under CI=true, which can install)
 toolchains:
 	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null || \
 	    ! ls "$$(clang -print-resource-dir 2>/dev/null)"/lib/linux/libclang_rt.fuzzer-*.a >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO="sudo -n"; \
+	  else echo "toolchains: not root and no sudo: clang, gcc-avr not installed; the tests" \
+	    "that need them will be skipped (install clang libclang-rt-dev gcc-avr avr-libc)"; exit 0; fi; \
 	  echo "installing clang, libFuzzer runtime, gcc-avr, avr-libc (stand-ins, fuzzing) ..."; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
-	    clang libclang-rt-dev gcc-avr avr-libc >/dev/null; fi
+	  ( $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
+	    clang libclang-rt-dev gcc-avr avr-libc >/dev/null ) || \
+	    echo "toolchains: apt-get failed; the tests that need clang or gcc-avr will be skipped"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check generator hil_runner tests bench
+	$(BIN)/ruff check contract generator hil_runner tests bench
 
 test: $(STAMP) toolchains lint
-	$(BIN)/python -m pytest -q
+	MANIPGEN_WERROR=1 $(BIN)/python -m pytest -q
 
 check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done

@@ -19,14 +19,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from generator.base_parameters import find_base_parameters  # noqa: E402
-from generator.casadi_bridge import operation_counts, to_casadi_function  # noqa: E402
-from generator.dynamics import derive_dynamics  # noqa: E402
-from generator.kernels import kernel_list  # noqa: E402
-from generator.kinematics import derive_kinematics  # noqa: E402
 from generator.model import RobotModel  # noqa: E402
-from generator.regroup import regrouped_inertias  # noqa: E402
+from generator.numeric.base_parameters import find_base_parameters  # noqa: E402
+from generator.numeric.casadi_bridge import operation_counts, to_casadi_function  # noqa: E402
+from generator.numeric.kernels import kernel_list  # noqa: E402
+from generator.numeric.regroup import regrouped_inertias  # noqa: E402
 from generator.spec import load_spec, parse_spec  # noqa: E402
+from generator.symbolic.dynamics import derive_dynamics  # noqa: E402
+from generator.symbolic.kinematics import derive_kinematics  # noqa: E402
 
 
 def planar_text(n: int) -> str:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import click
 
-from .package import PackageError, diff_package, render_package, write_package
+from .emit.package import PackageError, diff_package, render_package, write_package
 from .spec import SpecError, load_spec
 
 
@@ -78,7 +78,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 def entry() -> None:
     """Console script: ``codegen verify DIR ...`` or ``codegen SPEC ...``."""
     if len(sys.argv) > 1 and sys.argv[1] == "verify":
-        from .verify import main as verify_main
+        from .verify.check import main as verify_main
 
         verify_main(sys.argv[2:])
     else:

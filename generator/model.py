@@ -10,11 +10,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 import sympy as sp
 
-from .base_parameters import BaseParameterSet, find_base_parameters
-from .dynamics import Dynamics, derive_dynamics, standard_parameters
-from .kinematics import Kinematics, derive_kinematics
-from .regroup import regrouped_inertias
+from .numeric.base_parameters import BaseParameterSet, find_base_parameters
+from .numeric.regroup import regrouped_inertias
 from .spec import RobotSpec
+from .symbolic.dynamics import Dynamics, derive_dynamics, standard_parameters
+from .symbolic.kinematics import Kinematics, derive_kinematics
 
 
 @dataclass(frozen=True)

@@ -8,17 +8,14 @@ Two bindings, both laid out from ``manifest.json`` and checked against the C's o
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
+from contract.native import BuildError, CasadiKernel, build
+
 from .package import Package, RunnerError
 
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-          "-Wfloat-conversion", "-Wdouble-promotion", "-Werror"]
 FIRMWARE_SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/hal_posix.c",
                     "controller_float.c", "kernels_float.c"]
 _CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ctypes.c_uint32}
@@ -28,33 +25,19 @@ def build_library(pkg: Package, sources: list[str], tag: str,
                   build_dir: Path | None = None, executable: bool = False,
                   extra_cflags: list[str] | None = None) -> Path:
     """Compile ``sources`` (package-relative) into one .so (or an executable), cached by
-    their content and flags, so an edited or regenerated package is always rebuilt.
-    ``extra_cflags`` go after CFLAGS (the benchmarks' -O3 -mavx2 build)."""
-    flags = [*CFLAGS, *(extra_cflags or [])]
-    if shutil.which("cc") is None:
-        raise RunnerError("no C compiler (cc) on PATH: install gcc (Debian: apt install gcc)")
+    their content and flags (contract.native), so an edited or regenerated package is
+    always rebuilt. ``extra_cflags`` go after the standard flags (the benchmarks' -O3
+    -mavx2 build)."""
     missing = [s for s in sources if not (pkg.path / s).is_file()]
     if missing:
         raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
                           f"`codegen --precision both`")
-    digest = hashlib.sha256()
-    for s in sources:
-        digest.update((pkg.path / s).read_bytes())
-    digest.update(" ".join(flags).encode())
-    build = Path(build_dir) if build_dir else Path("build")
-    build.mkdir(parents=True, exist_ok=True)
-    stem = f"{pkg.name}_{tag}_{digest.hexdigest()[:16]}"
-    lib = build / (stem if executable else f"lib{stem}.so")
-    if not lib.exists():
-        tmp = lib.with_name(lib.name + ".tmp")
-        link = [] if executable else ["-fPIC", "-shared"]
-        proc = subprocess.run(["cc", *flags, *link, "-I", str(pkg.path), "-o", str(tmp),
-                               *[str(pkg.path / s) for s in sources], "-lm"],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RunnerError(f"compiling {', '.join(sources)} failed:\n{proc.stderr}")
-        tmp.rename(lib)
-    return lib
+    try:
+        return build([pkg.path / s for s in sources], Path(build_dir or "build"),
+                     f"{pkg.name}_{tag}", flags=extra_cflags or (), include=[pkg.path],
+                     executable=executable)
+    except BuildError as exc:
+        raise RunnerError(str(exc)) from None
 
 
 def _struct(name: str, fields: list[dict], real, head: list | None = None):
@@ -164,31 +147,16 @@ class PlantStep:
     def __init__(self, pkg: Package, build_dir: Path | None = None, payload_delta: float = 0.0):
         self.lib = ctypes.CDLL(str(build_library(pkg, ["plant_step.c"], "plant", build_dir)))
         entry = pkg.manifest["plant_step"]
-        self.fn = getattr(self.lib, entry["name"])
-        self.fn.restype = ctypes.c_int
-        work = entry["work"]
-        n = pkg.n
-        self.x = np.zeros(2 * n)
-        self.tau = np.zeros(n)
-        self.ts = np.zeros(1)
-        self.dm = np.array([float(payload_delta)])
-        m = pkg.m
-        self.out = [np.zeros(2 * n), np.zeros(m), np.zeros(m)]
-        dp = ctypes.POINTER(ctypes.c_double)
-        self.arg = (dp * max(4, work["arg"]))(self.x.ctypes.data_as(dp),
-                                               self.tau.ctypes.data_as(dp),
-                                               self.ts.ctypes.data_as(dp),
-                                               self.dm.ctypes.data_as(dp))
-        self.res = (dp * max(3, work["res"]))(*[o.ctypes.data_as(dp) for o in self.out])
-        self.iw = (ctypes.c_int * max(1, work["iw"]))()
-        self.w = (ctypes.c_double * max(1, work["w"]))()
+        n, m = pkg.n, pkg.m
+        self.kernel = CasadiKernel(self.lib, entry["name"], [2 * n, n, 1, 1],
+                                   [(2 * n, 1), (m, 1), (m, 1)], entry["work"])
+        self.dm = float(payload_delta)
 
     def __call__(self, state: np.ndarray, tau: np.ndarray, ts: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after ts under constant tau, and the task x, x_dot there."""
-        self.x[:] = state
-        self.tau[:] = tau
-        self.ts[0] = ts
-        if self.fn(self.arg, self.res, self.iw, self.w, 0) != 0:
-            raise RunnerError("plant_step kernel reported an error")
-        return self.out[0].copy(), self.out[1].copy(), self.out[2].copy()
+        try:
+            x, y, y_dot = self.kernel.vectors(state, tau, ts, self.dm)
+        except RuntimeError as exc:
+            raise RunnerError(f"plant_step: {exc}") from None
+        return x, y, y_dot

@@ -7,17 +7,17 @@ A folder is replaced only when it is a run folder written by hil-run and the use
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from contract.atomic import OutputError, may_write, write_dir
+
 from .package import RunnerError
 
 MARKER = "hil-run"
+WHAT = "a hil-run output folder"
 
 
 def _is_run(directory: Path) -> bool:
@@ -32,37 +32,23 @@ def _is_run(directory: Path) -> bool:
 
 def check_target(out: Path, force: bool) -> None:
     """Refuse early (before minutes of work) if ``out`` may not be written."""
-    if not out.exists():
-        return
-    if out.is_dir() and not any(out.iterdir()):
-        return
-    if not out.is_dir() or not _is_run(out):
-        raise RunnerError(f"{out} exists and is not a hil-run output folder; refusing to touch "
-                          "it: choose another --out")
-    if not force:
+    try:
+        may_write(out, _is_run, WHAT)
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
+    if out.is_dir() and any(out.iterdir()) and not force:
         raise RunnerError(f"{out} holds an earlier run; pass --force to replace it, or choose "
                           "another --out")
 
 
 def write_run(out: Path, force: bool, fill: Callable[[Path], None]) -> None:
-    """``fill(tmp)`` writes every file into a temp dir, which then replaces ``out``."""
+    """``fill(tmp)`` writes every file into a temp dir, which then replaces ``out``
+    (contract.atomic: a failed write puts the earlier run back)."""
     check_target(out, force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
-    tmp.chmod(0o755)
     try:
-        fill(tmp)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            old.rmdir()
-            os.rename(out, old)
-            os.rename(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.rename(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        write_dir(out, fill, _is_run, WHAT)
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
 
 
 def save_json(path: Path, data: dict) -> None:

@@ -7,10 +7,11 @@ name and layout comes from the manifest, so any generated robot runs.
 from __future__ import annotations
 
 import importlib.util
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+
+from contract.manifest import ManifestError, read_manifest
 
 
 class RunnerError(Exception):
@@ -68,18 +69,10 @@ class Package:
 
 
 def load_package(path: str | Path) -> Package:
+    """The package at ``path``; RunnerError naming the fix if it is not one we can run."""
     path = Path(path)
-    manifest_file = path / "manifest.json"
-    if not manifest_file.is_file():
-        raise RunnerError(f"{path} is not a generated package (no manifest.json): generate "
-                          f"one with `codegen robots/<name>.yaml` and pass "
-                          f"--robot generated/<name>")
     try:
-        manifest = json.loads(manifest_file.read_text())
-    except ValueError as exc:
-        raise RunnerError(f"{manifest_file} is not valid JSON ({exc}): regenerate the "
-                          "package with codegen") from exc
-    if manifest.get("generator") != "manipgen" or "controller" not in manifest:
-        raise RunnerError(f"{path} was not made by this version of codegen (its manifest has "
-                          "no controller section): regenerate it with codegen")
+        manifest = read_manifest(path)
+    except ManifestError as exc:
+        raise RunnerError(str(exc)) from None
     return Package(path=path, manifest=manifest)

@@ -13,11 +13,13 @@ from dataclasses import dataclass
 
 from cobs import cobs
 
-VERSION = 1
-TYPES = {"HELLO": 0x01, "CONFIG": 0x02, "MEASUREMENT": 0x03, "COMMAND": 0x04,
-         "TELEMETRY": 0x05, "RESET": 0x06, "ACK": 0x07, "NACK": 0x08, "STATS": 0x09}
+from contract.manifest import MESSAGE_TYPES, PROTOCOL_VERSION
+from contract.manifest import NACK_REASONS as NACK
+
+VERSION = PROTOCOL_VERSION
+TYPES = {t.name: t.code for t in MESSAGE_TYPES}
 NAMES = {v: k for k, v in TYPES.items()}
-NACK_REASONS = {1: "not configured", 2: "bad length", 3: "unknown type", 4: "wrong version"}
+NACK_REASONS = {r.code: r.doc for r in NACK}
 HEADER = struct.Struct("<BBHH")
 
 

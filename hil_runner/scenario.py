@@ -2,8 +2,11 @@
 
 A scenario names base parameters by name or by kind (inertia, gravity, mixed,
 friction), never by position, so it means the same thing whatever order a generated
-package lists a_d in (CONTROLLERS.md, "Parameters"). Every mistake is reported as
-``file:line: key.path: what is wrong (allowed: ...)``, all at once.
+package lists a_d in (docs/controllers.md, "Parameters"). It is read by the same strict
+loader as robot specs (``contract.located``): unknown keys at any depth, duplicate
+keys, wrong types, numbers out of range, gains that are not symmetric positive
+(semi-)definite where the law needs it, and run names that would leave ``runs/`` are
+each reported as ``file:line: key.path: what is wrong (allowed: ...)``, all at once.
 """
 
 from __future__ import annotations
@@ -12,19 +15,37 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import yaml
+
+from contract import located
+from contract.located import Checker, InputError, describe
+from contract.manifest import KINDS, SAFE_MODES
 
 from .package import Package, RunnerError
 
-CONTROLLERS = ("rv", "rvs", "baseline")
+CONTROLLERS = tuple(KINDS)
+TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
+MAX_STEPS = 20_000_000  # duration / ts: the log of a longer run does not fit in memory
+RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
+BIG = 1e30  # "no bound" for the controller's projection box and torque limits
+
+TOP_KEYS = ("name", "description", "robot", "ts", "duration", "trajectory", "initial_state",
+            "estimates", "gains", "safety", "plant", "stop")
+TRAJECTORY_KEYS = ("type", "axes", "center", "radius", "omega", "hold")
+INITIAL_KEYS = ("q", "q_guess", "q_dot")
+SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
+PROJECTION_KEYS = ("scale_min", "scale_max")
+PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed")
+NOISE_KEYS = ("q", "q_dot", "x", "x_dot")
+GAIN_KEYS = ("alpha", "beta", "K", "Gamma_k", "Gamma_d", "W", "Kp", "Kd")
 
 
 class ScenarioError(RunnerError):
     def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("\n".join(problems))
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
 
 
 @dataclass
@@ -56,7 +77,7 @@ class ControllerConfig:
 
 @dataclass
 class Circle:
-    """x_d(t): a circle in two task coordinates, the others held (CONTROLLERS.md)."""
+    """x_d(t): a circle in two task coordinates, the others held (docs/controllers.md)."""
 
     axes: tuple[int, int]
     center: tuple[float, float]
@@ -99,359 +120,331 @@ class Scenario:
     configs: dict[str, ControllerConfig]  # per controller kind
     plant: PlantOptions
     stop_position_error: float
-    faults: dict = field(default_factory=dict)  # injected faults (tests, PIL)
 
-
-_ANGLE = re.compile(r"^\s*(-?)\s*(\d*\.?\d*)\s*\*?\s*pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
-
-
-def _number(v, where: str, problems: list[str]) -> float:
-    """A finite number, or an angle written as 'pi/2', '-pi', '0.5*pi', '90deg'."""
-    if isinstance(v, bool):
-        problems.append(f"{where}: expected a number, got {v!r}")
-        return math.nan
-    if isinstance(v, (int, float)):
-        if not math.isfinite(v):
-            problems.append(f"{where}: must be finite, got {v!r}")
-        return float(v)
-    if isinstance(v, str):
-        s = v.strip()
-        try:  # YAML 1.1 reads 1.0e4 (no exponent sign) as a string
-            x = float(s)
-            if math.isfinite(x):
-                return x
-        except ValueError:
-            pass
-        if s.endswith("deg"):
-            try:
-                return math.radians(float(s[:-3]))
-            except ValueError:
-                pass
-        m = _ANGLE.match(s)
-        if m:
-            sign = -1.0 if m.group(1) else 1.0
-            k = float(m.group(2)) if m.group(2) not in ("", ".") else 1.0
-            d = float(m.group(3)) if m.group(3) else 1.0
-            return sign * k * math.pi / d
-    problems.append(f"{where}: expected a number (or an angle like pi/2, 90deg), got {v!r}")
-    return math.nan
-
-
-def _lines(text: str) -> dict[tuple, int]:
-    """Key path -> 1-based line, for located messages."""
-    out: dict[tuple, int] = {}
-
-    def walk(node, path):
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                p = path + (k.value,)
-                out[p] = k.start_mark.line + 1
-                walk(v, p)
-        elif isinstance(node, yaml.SequenceNode):
-            for i, v in enumerate(node.value):
-                out[path + (i,)] = v.start_mark.line + 1
-                walk(v, path + (i,))
-
-    try:
-        walk(yaml.compose(text), ())
-    except yaml.YAMLError:
-        pass
-    return out
 
 
 class _Reader:
-    """Typed access to the YAML tree that records located problems instead of raising."""
+    """A scenario's tables through the shared Checker: every getter reports a located
+    problem and returns NaN (or None) so that reading goes on and all are collected."""
 
-    def __init__(self, path: Path, data: dict, lines: dict[tuple, int]):
-        self.path, self.data, self.lines = path, data, lines
-        self.problems: list[str] = []
+    def __init__(self, doc: located.Document):
+        self.chk = Checker(doc)
+        self.data = doc.data if isinstance(doc.data, dict) else {}
 
-    def where(self, keys: tuple) -> str:
-        line = None
-        for cut in range(len(keys), 0, -1):
-            line = self.lines.get(keys[:cut])
-            if line:
-                break
-        dotted = ".".join(str(k) for k in keys) or "(top)"
-        return f"{self.path}:{line or 1}: {dotted}"
+    @property
+    def problems(self) -> list[str]:
+        return self.chk.problems
 
-    def get(self, keys: tuple, default=None, required: bool = False):
+    def error(self, path: tuple, message: str) -> None:
+        self.chk.error(path, message)
+
+    def table(self, path: tuple, allowed: tuple[str, ...], required: bool = False) -> dict:
+        """The mapping at ``path`` (checked for unknown keys), {} if absent or wrong."""
         node = self.data
-        for k in keys:
-            if not isinstance(node, dict) or k not in node:
+        for k in path:
+            node = node.get(k) if isinstance(node, dict) else None
+            if node is None:
                 if required:
-                    self.problems.append(f"{self.where(keys)}: missing (required)")
-                return default
-            node = node[k]
-        return node
+                    self.error(path, "required key is missing")
+                return {}
+        checked = self.chk.mapping(node, path, allowed)
+        return checked if checked is not None else {}
 
-    def number(self, keys: tuple, default=None, positive: bool = False,
-               required: bool = False) -> float:
-        v = self.get(keys, default, required)
-        if v is None:
-            return math.nan
-        x = _number(v, self.where(keys), self.problems)
-        if positive and math.isfinite(x) and x <= 0:
-            self.problems.append(f"{self.where(keys)}: must be > 0, got {v!r}")
-        return x
+    def number(self, table: dict, key: str, path: tuple, default: Any = None,
+               required: bool = False, **bounds) -> float:
+        if key not in table:
+            if required:
+                self.error(path + (key,), "required key is missing")
+                return math.nan
+            if default is None:
+                return math.nan
+        value = table.get(key, default)
+        x = self.chk.number(value, path + (key,), angle=True, **bounds)
+        return math.nan if x is None else x
 
-    def vector(self, keys: tuple, length: int, default=None, required: bool = False
-               ) -> np.ndarray:
-        v = self.get(keys, default, required)
-        if v is None:
-            return np.full(length, math.nan)
-        if not isinstance(v, list) or len(v) != length:
-            self.problems.append(f"{self.where(keys)}: expected a list of {length} numbers, "
-                                 f"got {v!r}")
-            return np.full(length, math.nan)
-        return np.array([_number(x, self.where(keys + (i,)), self.problems)
-                         for i, x in enumerate(v)])
+    def vector(self, value: Any, path: tuple, size: int) -> np.ndarray:
+        v = self.chk.vector(value, path, size, angle=True)
+        return np.full(size, math.nan) if v is None else np.array(v)
 
-    def matrix(self, keys: tuple, size: int, default=None, names: list[str] | None = None,
-               kinds: list[str] | None = None, spd: bool = True) -> np.ndarray:
-        """A size x size gain: scalar (times I), list (diagonal), list of lists (full),
-        or for parameter gains a mapping of names/kinds (diagonal)."""
-        v = self.get(keys, default)
-        where = self.where(keys)
-        allowed = "a number, a list of diagonal entries, a list of rows"
+    def gain(self, value: Any, path: tuple, size: int, need: str,
+             names: list[str] | None = None, kinds: list[str] | None = None) -> np.ndarray:
+        """A size x size gain: a number (times I), a list (the diagonal), a list of rows,
+        or for parameter gains a mapping of names/kinds (the diagonal). ``need``: "spd"
+        (symmetric positive definite) or "psd" (symmetric positive semi-definite)."""
         out = np.full((size, size), math.nan)
-        if isinstance(v, dict) and names is not None:
-            diag = self.per_parameter(keys, names, kinds or [], v)
-            out = np.diag(diag)
-        elif isinstance(v, (int, float, str)) and not isinstance(v, bool):
-            out = _number(v, where, self.problems) * np.eye(size)
-        elif isinstance(v, list) and len(v) == size and all(not isinstance(r, list) for r in v):
-            out = np.diag([_number(x, f"{where}[{i}]", self.problems) for i, x in enumerate(v)])
-        elif isinstance(v, list) and len(v) == size and all(isinstance(r, list) and len(r) == size
-                                                            for r in v):
-            out = np.array([[_number(x, f"{where}[{i}][{j}]", self.problems)
-                             for j, x in enumerate(r)] for i, r in enumerate(v)])
+        allowed = "a number, a list of diagonal entries, a list of rows"
+        if isinstance(value, dict) and names is not None:
+            out = np.diag(self.per_parameter(path, names, kinds or names, value))
+        elif isinstance(value, (int, float, str)) and not isinstance(value, bool):
+            x = self.chk.number(value, path, angle=True)
+            out = (math.nan if x is None else x) * np.eye(size)
+        elif isinstance(value, list) and len(value) == size and \
+                all(not isinstance(r, list) for r in value):
+            out = np.diag(self.vector(value, path, size))
+        elif isinstance(value, list) and len(value) == size and \
+                all(isinstance(r, list) and len(r) == size for r in value):
+            out = np.array([self.vector(r, path + (i,), size) for i, r in enumerate(value)])
         else:
             extra = ", or a mapping of parameter names/kinds" if names is not None else ""
-            self.problems.append(f"{where}: expected a {size}x{size} gain (allowed: {allowed}"
-                                 f"{extra}), got {v!r}")
+            self.error(path, f"expected a {size}x{size} gain ({allowed}{extra}), got "
+                             f"{describe(value)}")
             return out
-        if spd and np.all(np.isfinite(out)):
-            sym = np.allclose(out, out.T, rtol=1e-9, atol=1e-12)
-            if not sym or np.linalg.eigvalsh(0.5 * (out + out.T)).min() <= 0:
-                self.problems.append(f"{where}: must be symmetric positive definite")
+        if np.all(np.isfinite(out)) and size:
+            if not np.allclose(out, out.T, rtol=1e-9, atol=1e-12):
+                self.error(path, "must be symmetric")
+            else:
+                low = float(np.linalg.eigvalsh(0.5 * (out + out.T)).min())
+                if need == "spd" and low <= 0:
+                    self.error(path, f"must be positive definite (smallest eigenvalue "
+                                     f"{low:.3g})")
+                elif need == "psd" and low < -1e-12 * max(1.0, float(np.abs(out).max())):
+                    self.error(path, f"must be positive semi-definite: an adaptation gain "
+                                     f"cannot be negative (smallest eigenvalue {low:.3g})")
         return out
 
-    def per_parameter(self, keys: tuple, names: list[str], kinds: list[str], table: dict
+    def per_parameter(self, path: tuple, names: list[str], kinds: list[str], table: dict
                       ) -> np.ndarray:
         """Values per base parameter from {name: v} and {kind: v} (names win), 'default'."""
         known = set(names) | set(kinds) | {"default"}
         for k in table:
             if k not in known:
-                self.problems.append(f"{self.where(keys + (k,))}: unknown parameter or kind "
-                                     f"(allowed: {', '.join(sorted(set(names) | set(kinds)))}"
-                                     ", default)")
+                self.error(path + (k,), f"unknown parameter or kind (allowed: "
+                                        f"{', '.join(sorted(set(names) | set(kinds)))}, "
+                                        "default)")
         out = []
         for name, kind in zip(names, kinds, strict=True):
             key = name if name in table else kind if kind in table else "default"
             if key not in table:
-                self.problems.append(f"{self.where(keys)}: no value for {name} (kind {kind}): "
-                                     f"give {name}, {kind} or default")
+                self.error(path, f"no value for {name} (kind {kind}): give {name}, {kind} or "
+                                 "default")
                 out.append(math.nan)
             else:
-                out.append(_number(table[key], self.where(keys + (key,)), self.problems))
+                x = self.chk.number(table[key], path + (key,), angle=True)
+                out.append(math.nan if x is None else x)
         return np.array(out)
 
 
 def _estimates(r: _Reader, key: str, truth: np.ndarray, names: list[str], kinds: list[str]
                ) -> np.ndarray:
     """Initial estimates: {scale: s | [s...]} of the truth, or {name: value, ...}."""
-    v = r.get(("estimates", key), {"scale": 1.0})
-    if isinstance(v, dict) and set(v) == {"scale"}:
+    path = ("estimates", key)
+    table = r.data.get("estimates")
+    v = table.get(key, {"scale": 1.0}) if isinstance(table, dict) else {"scale": 1.0}
+    if isinstance(v, dict) and "scale" in v:
+        if set(v) != {"scale"}:
+            r.error(path, "give either {scale: s} or values per parameter, not both")
+            return np.full(len(truth), math.nan)
         s = v["scale"]
         if isinstance(s, list):
-            return truth * r.vector(("estimates", key, "scale"), len(truth))
-        return truth * r.number(("estimates", key, "scale"))
+            return truth * r.vector(s, path + ("scale",), len(truth))
+        return truth * r.number(v, "scale", path)
     if isinstance(v, dict):
-        return r.per_parameter(("estimates", key), names, kinds or names, v)
-    r.problems.append(f"{r.where(('estimates', key))}: expected {{scale: s}} or a mapping of "
-                      f"names to values, got {v!r}")
+        return r.per_parameter(path, names, kinds or names, v)
+    r.error(path, f"expected {{scale: s}} or a mapping of names to values, got {describe(v)}")
     return np.full(len(truth), math.nan)
 
 
 def _inverse_kinematics(plant, x_target: np.ndarray, q: np.ndarray, iters: int = 100
                         ) -> np.ndarray | None:
     """Newton on f(q; A_K) = x_target from a guess, which picks the branch."""
-    for _ in range(iters):
-        err = plant.fk(q) - x_target
-        if np.linalg.norm(err) < 1e-13:
-            return q
-        q = q - np.linalg.lstsq(plant.jacobian(q), err, rcond=None)[0]
-    return q if np.linalg.norm(plant.fk(q) - x_target) < 1e-9 else None
+    with np.errstate(all="ignore"):
+        try:
+            for _ in range(iters):
+                err = plant.fk(q) - x_target
+                if not np.all(np.isfinite(err)):
+                    return None
+                if np.linalg.norm(err) < 1e-13:
+                    return q
+                q = q - np.linalg.lstsq(plant.jacobian(q), err, rcond=None)[0]
+            return q if np.linalg.norm(plant.fk(q) - x_target) < 1e-9 else None
+        except np.linalg.LinAlgError:
+            return None
 
 
 def load_scenario(path: str | Path, pkg: Package) -> Scenario:
+    """Read and check a scenario for ``pkg``; ScenarioError lists every problem."""
     path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError([f"{path}: cannot read the scenario ({exc.strerror})"]) from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError([f"{path}: not valid YAML: {exc}"]) from exc
-    if not isinstance(data, dict):
-        raise ScenarioError([f"{path}:1: expected a mapping of scenario keys"])
-    r = _Reader(path, data, _lines(text))
-    allowed = {"name", "description", "robot", "ts", "duration", "trajectory",
-               "initial_state", "estimates", "gains", "safety", "plant", "stop", "faults"}
-    for k in data:
-        if k not in allowed:
-            r.problems.append(f"{r.where((k,))}: unknown key (allowed: "
-                              f"{', '.join(sorted(allowed))})")
+        doc = located.load(path, "scenario")
+    except InputError as exc:
+        raise ScenarioError(exc.problems) from None
+    r = _Reader(doc)
+    if r.chk.mapping(doc.data, (), TOP_KEYS) is None:
+        raise ScenarioError(r.problems)
+    data = r.data
     n, m, plant = pkg.n, pkg.m, pkg.plant
-    robot = r.get(("robot",))
-    if robot is not None and robot != pkg.name:
-        r.problems.append(f"{r.where(('robot',))}: scenario is for {robot!r}, the package is "
-                          f"{pkg.name!r}")
-    ts = r.number(("ts",), 0.005, positive=True)
-    duration = r.number(("duration",), 10.0, positive=True)
+
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not RUN_NAME.fullmatch(name) or ".." in name:
+        r.error(("name",), f"got {describe(name)}: a run name is a letter or digit, then up to "
+                           "63 letters, digits or _ . + - (no '/', no '..': it names the "
+                           "folder under runs/)")
+    r.chk.text(data.get("description"), ("description",))
+    robot = data.get("robot")
+    if "robot" in data and robot != pkg.name:
+        r.error(("robot",), f"scenario is for {describe(robot)}, the package is '{pkg.name}'")
+    ts = r.number(data, "ts", (), 0.005, minimum=TS_RANGE[0], maximum=TS_RANGE[1])
+    duration = r.number(data, "duration", (), 10.0, minimum=0.0, strict=True)
+    if math.isfinite(ts) and math.isfinite(duration) and duration / ts > MAX_STEPS:
+        r.error(("duration",), f"{duration:g} s at ts = {ts:g} s is {duration / ts:.3g} steps "
+                               f"(at most {MAX_STEPS:.3g}): shorten it or raise ts")
 
     task = list(pkg.manifest["task"])
-    tr = r.get(("trajectory",), {}, required=True) or {}
-    axes_names = tr.get("axes", task[:2]) if isinstance(tr, dict) else task[:2]
+    tp = ("trajectory",)
+    tr = r.table(tp, TRAJECTORY_KEYS, required=True)
+    if tr.get("type", "circle") != "circle":
+        r.error(tp + ("type",), f"unknown trajectory type {describe(tr.get('type'))} "
+                                "(allowed: circle)")
+    axes_names = tr.get("axes", task[:2])
     axes = []
-    for a in axes_names if isinstance(axes_names, list) else []:
-        if a in task:
-            axes.append(task.index(a))
-        else:
-            r.problems.append(f"{r.where(('trajectory', 'axes'))}: unknown task coordinate "
-                              f"{a!r} (allowed: {', '.join(task)})")
+    if not isinstance(axes_names, list) or len(axes_names) != 2:
+        r.error(tp + ("axes",), f"name two task coordinates (allowed: {', '.join(task)}), got "
+                                f"{describe(axes_names)}")
+    else:
+        for i, a in enumerate(axes_names):
+            if isinstance(a, str) and a in task:
+                axes.append(task.index(a))
+            else:
+                r.error(tp + ("axes", i), f"unknown task coordinate {describe(a)} (allowed: "
+                                          f"{', '.join(task)})")
+        if len(axes) == 2 and axes[0] == axes[1]:
+            r.error(tp + ("axes",), "the two axes must differ")
     if len(axes) != 2:
-        axes = [0, 1]
-        if not r.problems:
-            r.problems.append(f"{r.where(('trajectory', 'axes'))}: name two task coordinates")
-    if isinstance(tr, dict) and tr.get("type", "circle") != "circle":
-        r.problems.append(f"{r.where(('trajectory', 'type'))}: unknown trajectory type "
-                          f"{tr.get('type')!r} (allowed: circle)")
+        axes = [0, min(1, m - 1)]
     hold = {}
-    for k in r.get(("trajectory", "hold"), {}) or {}:
-        if k not in task:
-            r.problems.append(f"{r.where(('trajectory', 'hold', k))}: unknown task coordinate "
-                              f"(allowed: {', '.join(task)})")
-        else:
-            hold[task.index(k)] = r.number(("trajectory", "hold", k))
-    center = r.vector(("trajectory", "center"), 2, required=True)
+    hold_table = r.table(tp + ("hold",), tuple(task))
+    for k in hold_table:
+        if k in task:
+            hold[task.index(k)] = r.number(hold_table, k, tp + ("hold",))
+    center = r.vector(tr.get("center"), tp + ("center",), 2) if "center" in tr else None
+    if center is None:
+        if tr or "trajectory" in data:
+            r.error(tp + ("center",), "required key is missing")
+        center = np.full(2, math.nan)
     traj = Circle(axes=(axes[0], axes[1]), center=(center[0], center[1]),
-                  radius=r.number(("trajectory", "radius"), required=True),
-                  omega=r.number(("trajectory", "omega"), "pi"), hold=hold, m=m)
+                  radius=r.number(tr, "radius", tp, required=bool(tr), minimum=0.0),
+                  omega=r.number(tr, "omega", tp, "pi"), hold=hold, m=m)
 
     names, kinds = pkg.a_d_names, pkg.a_d_kinds
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
+    est = r.table(("estimates",), ("a_d", "a_k"))
+    del est
     a_d0 = _estimates(r, "a_d", A_D, names, kinds)
     a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [])
 
-    safety = ("safety",)
-    safe_mode = r.get(safety + ("safe_mode",), "gravity")
-    if safe_mode not in ("zero", "gravity"):
-        r.problems.append(f"{r.where(safety + ('safe_mode',))}: unknown safe mode "
-                          f"{safe_mode!r} (allowed: zero, gravity)")
-    cond_max = r.number(safety + ("cond_max",), 1.0e4, positive=True)
-    damping = r.number(safety + ("damping",), 1.0e-3, positive=True)
-    bounds = r.get(safety + ("projection",), None)
-    big = 1e30
-    a_d_min, a_d_max = np.full(len(names), -big), np.full(len(names), big)
-    a_k_min, a_k_max = np.full(len(A_K), -big), np.full(len(A_K), big)
-    if bounds is not None:
+    sp_ = ("safety",)
+    safety = r.table(sp_, SAFETY_KEYS)
+    safe_mode = safety.get("safe_mode", "gravity")
+    if r.chk.choice(safe_mode, sp_ + ("safe_mode",), tuple(SAFE_MODES)) is None:
+        safe_mode = "gravity"
+    cond_max = r.number(safety, "cond_max", sp_, 1.0e4, minimum=1.0, strict=True)
+    damping = r.number(safety, "damping", sp_, 1.0e-3, minimum=0.0, strict=True)
+    a_d_min, a_d_max = np.full(len(names), -BIG), np.full(len(names), BIG)
+    a_k_min, a_k_max = np.full(len(A_K), -BIG), np.full(len(A_K), BIG)
+    projection = "projection" in safety
+    if projection:
+        box = r.table(sp_ + ("projection",), PROJECTION_KEYS)
         # a box around the truth, as a fraction: [truth * lo, truth * hi] (sorted for signs)
-        lo = r.number(safety + ("projection", "scale_min"), 0.1)
-        hi = r.number(safety + ("projection", "scale_max"), 10.0)
+        lo = r.number(box, "scale_min", sp_ + ("projection",), 0.1)
+        hi = r.number(box, "scale_max", sp_ + ("projection",), 10.0)
+        if math.isfinite(lo) and math.isfinite(hi) and lo > hi:
+            r.error(sp_ + ("projection",), f"scale_min {lo:g} is above scale_max {hi:g}")
         a_d_min, a_d_max = np.minimum(A_D * lo, A_D * hi), np.maximum(A_D * lo, A_D * hi)
         a_k_min, a_k_max = np.minimum(A_K * lo, A_K * hi), np.maximum(A_K * lo, A_K * hi)
-    limits = pkg.torque_limits
-    tl = r.get(("plant", "torque_limits"), None)
-    tau_max = (np.array([big if x is None else x for x in limits], float) if tl is None
-               else r.vector(("plant", "torque_limits"), n))
 
+    pp = ("plant",)
+    popts = r.table(pp, PLANT_KEYS)
+    limits = pkg.torque_limits
+    tl = popts.get("torque_limits")
+    if tl is None:
+        tau_max = np.array([BIG if x is None else x for x in limits], float)
+    else:
+        tau_max = r.vector(tl, pp + ("torque_limits",), n)
+        if np.any(tau_max <= 0):
+            r.error(pp + ("torque_limits",), "torque limits must be > 0 (N m or N)")
+
+    gp = ("gains",)
+    gains = r.table(gp, (*CONTROLLERS, "K", "Gamma_d"), required=True)
     configs: dict[str, ControllerConfig] = {}
-    for key in r.get(("gains",), {}) or {}:
-        if key not in (*CONTROLLERS, "K", "Gamma_d"):
-            r.problems.append(f"{r.where(('gains', key))}: unknown key (allowed: K, Gamma_d "
-                              "shared by all; rv, rvs, baseline)")
     # gains.K and gains.Gamma_d are shared defaults; gains.<controller>.* override them
     for kind in CONTROLLERS:
-        g = ("gains", kind)
-        if r.get(g) is None:
+        if kind not in gains:
             continue
+        g = gp + (kind,)
+        law = r.table(g, GAIN_KEYS)
+        if not law and not isinstance(gains[kind], dict):
+            continue
+
+        def gain(key: str, size: int, default, need: str, params=None, kinds_=None,
+                 law=law, g=g):
+            if key in law:
+                return r.gain(law[key], g + (key,), size, need, params, kinds_)
+            if key in gains:  # the shared value, at its own path (reported once)
+                return r.gain(gains[key], gp + (key,), size, need, params, kinds_)
+            return r.gain(default, g + (key,), size, need, params, kinds_)
+
         configs[kind] = ControllerConfig(
-            kind={"rv": 0, "rvs": 1, "baseline": 2}[kind],
-            safe_mode={"zero": 0, "gravity": 1}.get(safe_mode, 1),
-            projection=int(bounds is not None), ts=ts,
-            alpha=r.number(g + ("alpha",), 1.0, positive=kind != "baseline"),
-            beta=r.number(g + ("beta",), 0.0),
+            kind=KINDS[kind], safe_mode=SAFE_MODES[safe_mode], projection=int(projection),
+            ts=ts,
+            alpha=r.number(law, "alpha", g, 1.0, minimum=0.0, strict=kind != "baseline"),
+            beta=r.number(law, "beta", g, 0.0, minimum=0.0),
             cond_max=cond_max, damping=damping,
-            K=r.matrix(g + ("K",), n, r.get(("gains", "K"), 1.0)),
-            Gamma_k=r.matrix(g + ("Gamma_k",), len(A_K), 0.0, spd=False),
-            Gamma_d=r.matrix(g + ("Gamma_d",), len(names), r.get(("gains", "Gamma_d"), 0.0),
-                             names=names, kinds=kinds, spd=False),
-            W=r.matrix(g + ("W",), m, 1.0),
-            Kp=r.matrix(g + ("Kp",), m, 0.0, spd=False),
-            Kd=r.matrix(g + ("Kd",), m, 0.0, spd=False),
+            K=gain("K", n, 1.0, "spd"),
+            Gamma_k=gain("Gamma_k", len(A_K), 0.0, "psd"),
+            Gamma_d=gain("Gamma_d", len(names), 0.0, "psd", names, kinds),
+            W=gain("W", m, 1.0, "spd"),
+            Kp=gain("Kp", m, 0.0, "psd"),
+            Kd=gain("Kd", m, 0.0, "psd"),
             a_d0=a_d0, a_k0=a_k0, a_d_min=a_d_min, a_d_max=a_d_max, a_k_min=a_k_min,
             a_k_max=a_k_max, tau_max=tau_max)
-        for key in r.get(g, {}) or {}:
-            if key not in ("alpha", "beta", "K", "Gamma_k", "Gamma_d", "W", "Kp", "Kd"):
-                r.problems.append(f"{r.where(g + (key,))}: unknown gain (allowed: alpha, "
-                                  "beta, K, Gamma_k, Gamma_d, W, Kp, Kd)")
-    if not configs:
-        r.problems.append(f"{r.where(('gains',))}: no controller gains: give gains.rv, "
-                          "gains.rvs and/or gains.baseline")
+    if not configs and "gains" in data:
+        r.error(gp, "no controller gains: give gains.rv, gains.rvs and/or gains.baseline")
 
     noise = {}
-    for k in r.get(("plant", "noise"), {}) or {}:
-        if k not in ("q", "q_dot", "x", "x_dot"):
-            r.problems.append(f"{r.where(('plant', 'noise', k))}: unknown signal (allowed: q, "
-                              "q_dot, x, x_dot)")
-        else:
-            noise[k] = r.number(("plant", "noise", k))
-    counts = r.get(("plant", "encoder_counts"), None)
-    if counts is not None and (not isinstance(counts, int) or counts <= 0):
-        r.problems.append(f"{r.where(('plant', 'encoder_counts'))}: expected a positive "
-                          f"integer (counts per revolution), got {counts!r}")
-        counts = None
+    noise_table = r.table(pp + ("noise",), NOISE_KEYS)
+    for k in noise_table:
+        if k in NOISE_KEYS:
+            noise[k] = r.number(noise_table, k, pp + ("noise",), minimum=0.0)
+    counts = popts.get("encoder_counts")
+    if counts is not None:
+        counts = r.chk.integer(counts, pp + ("encoder_counts",), minimum=1, maximum=2**31 - 1)
     payload_delta = 0.0
-    if r.get(("plant", "payload")) is not None:
+    if "payload" in popts:
         spec_payload = pkg.manifest.get("payload")
-        mass = r.number(("plant", "payload"))
+        mass = r.number(popts, "payload", pp, minimum=0.0, maximum=1e5)
         if spec_payload is None:
-            r.problems.append(f"{r.where(('plant', 'payload'))}: {pkg.name}'s spec has no "
-                              "payload point: add `payload:` to robots/<name>.yaml first")
-        elif math.isfinite(mass) and mass < 0:
-            r.problems.append(f"{r.where(('plant', 'payload'))}: a mass in kg >= 0, got "
-                              f"{mass!r}")
+            r.error(pp + ("payload",), f"{pkg.name}'s spec has no payload point: add "
+                                       "`payload:` to its spec and regenerate first")
         elif math.isfinite(mass):
             payload_delta = mass - float(spec_payload["mass"])
+    seed = popts.get("seed", 0)
+    seed = r.chk.integer(seed, pp + ("seed",), minimum=0, maximum=2**32 - 1) or 0
     opts = PlantOptions(noise=noise, encoder_counts=counts,
                         torque_limits=None if tl is None else tau_max,
-                        seed=int(r.get(("plant", "seed"), 0)), payload_delta=payload_delta)
+                        seed=seed, payload_delta=payload_delta)
 
+    ip = ("initial_state",)
+    init = r.table(ip, INITIAL_KEYS)
+    q_init = init.get("q", "ik")
+    q_guess = r.vector(init.get("q_guess", [0.1] * n), ip + ("q_guess",), n)
+    q0 = None if q_init == "ik" else r.vector(q_init, ip + ("q",), n)
+    qd_init = init.get("q_dot", "track")
+    q_dot0 = None if qd_init == "track" else r.vector(qd_init, ip + ("q_dot",), n)
+    stop = r.number(r.table(("stop",), ("position_error",)), "position_error", ("stop",), 0.5,
+                    minimum=0.0, strict=True)
     if r.problems:
         raise ScenarioError(r.problems)
 
     x_d0, x_dot_d0, _ = traj(0.0)
-    q_init = r.get(("initial_state", "q"), "ik")
-    if q_init == "ik":
-        guess = r.vector(("initial_state", "q_guess"), n, [0.1] * n)
-        q0 = _inverse_kinematics(plant, x_d0, guess)
+    if q0 is None:
+        q0 = _inverse_kinematics(plant, x_d0, q_guess)
         if q0 is None:
-            raise ScenarioError([f"{r.where(('initial_state', 'q'))}: x_d(0) = "
-                                 f"{np.round(x_d0, 6).tolist()} is out of reach from "
-                                 f"q_guess: move the trajectory or give q explicitly"])
-    else:
-        q0 = r.vector(("initial_state", "q"), n)
-    qd_init = r.get(("initial_state", "q_dot"), "track")
-    if qd_init == "track":
-        q_dot0 = np.linalg.lstsq(plant.jacobian(q0), x_dot_d0, rcond=None)[0]
-    else:
-        q_dot0 = r.vector(("initial_state", "q_dot"), n)
-    stop = r.number(("stop", "position_error"), 0.5, positive=True)
-    if r.problems:
-        raise ScenarioError(r.problems)
-    return Scenario(name=str(data.get("name", path.stem)), path=path, ts=ts, duration=duration,
-                    trajectory=traj, q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
-                    stop_position_error=stop, faults=dict(data.get("faults", {}) or {}))
+            r.error(ip + ("q",), f"x_d(0) = {np.round(x_d0, 6).tolist()} is out of reach from "
+                                 "q_guess: move the trajectory or give q explicitly")
+            raise ScenarioError(r.problems)
+    if q_dot0 is None:
+        with np.errstate(all="ignore"):
+            q_dot0 = np.linalg.lstsq(plant.jacobian(q0), x_dot_d0, rcond=None)[0]
+    return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,
+                    q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
+                    stop_position_error=stop)

@@ -1,10 +1,10 @@
-# The paper's three-link planar arm (see ../shared/design/CONTROLLERS.md).
+# The paper's three-link planar arm (docs/controllers.md, "The paper's arm").
 # Uniform rods, COM at l_i/2, I_i = m_i l_i^2 / 12 about the COM; vertical plane,
 # gravity along -y; a 0.10 kg point payload clutched at the tip, known to the plant
 # and unknown to the controller.
 name: planar3
 description: Three-link planar arm in the vertical plane (paper's arm, 0.10 kg tip payload)
-source: CONTROLLERS.md (reading of the HIL adaptive-control paper)
+source: docs/controllers.md (our reading of the HIL adaptive-control paper)
 convention: planar
 gravity: [0.0, -9.81, 0.0]
 links:

@@ -1,5 +1,5 @@
 # The paper's gains exactly as printed (K = 30, Gamma_d = 200, no task weight W), on the
-# same trajectory and estimates as scenarios/paper.yaml. CONTROLLERS.md predicts that
+# same trajectory and estimates as scenarios/paper.yaml. docs/controllers.md explains why
 # K Ts / M33 ~ 60 makes the 5 ms loop diverge: the runner must detect it and stop cleanly.
 name: paper-literal
 description: printed gains K = 30, Gamma_d = 200 (expected to diverge)

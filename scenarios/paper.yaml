@@ -1,4 +1,4 @@
-# The paper's run, read consistently (../shared/design/CONTROLLERS.md: every [R] there).
+# The paper's run, read consistently (docs/controllers.md: every [R] is a reading of ours).
 # Lengths of the paper are in lambda = 0.268/6.1856 = 0.043326 m; time is unchanged.
 name: paper
 description: RV and RVS tracking a circle with the 0.10 kg payload unknown to the controller

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from generator.kernels import casadi_functions
 from generator.model import RobotModel, build_model
+from generator.numeric.kernels import casadi_functions
 from generator.spec import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -29,7 +29,7 @@ def kernels_of(name: str):
 def call(fn, *args) -> list[np.ndarray]:
     """Evaluate a casadi.Function on numpy vectors; dense numpy outputs. A kernel's cs
     input (cos q, sin q) is filled in from q when left out."""
-    from generator.verify import evaluate
+    from generator.verify.check import evaluate
 
     return evaluate(fn, *args)
 
@@ -43,7 +43,7 @@ def slotine_li_rhs(k: dict, q, q_dot, v, w) -> np.ndarray:
 
 @functools.cache
 def kernel_list_of(name: str):
-    from generator.kernels import kernel_list
+    from generator.numeric.kernels import kernel_list
 
     return kernel_list(model_of(name))
 

@@ -54,7 +54,7 @@ static void hello(uint16_t seq) {
   proto_put_u32(payload + 4u * k++, NA);
   proto_put_u32(payload + 4u * k++, NK);
   proto_put_u32(payload + 4u * k++, 32u); /* bits of the controller's real */
-  proto_put_u32(payload + 4u * k++, 2598755273u); /* first 32 bits of the spec sha256 */
+  proto_put_u32(payload + 4u * k++, 303665868u); /* first 32 bits of the spec sha256 */
   proto_put_u32(payload + 4u * k++, PROTO_MAX_PAYLOAD);
   send_frame(PROTO_HELLO, seq, (uint16_t)(4u * k), -1);
 }

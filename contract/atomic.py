@@ -1,0 +1,71 @@
+"""All-or-nothing directory writes: a package or a run folder appears complete or not at all.
+
+``write_dir`` fills a hidden temp folder beside the target and renames it into place;
+an existing target is first renamed aside and put back if anything fails, so a failed
+or interrupted write never leaves the old folder hidden, nor half a new one. Whether a
+folder may be replaced at all is the caller's rule (``owned``): a folder the user made
+is never touched.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+
+class OutputError(Exception):
+    """The target cannot be written; the message says why and what to do."""
+
+
+def may_write(out: Path, owned: Callable[[Path], bool], what: str) -> None:
+    """Refuse early (before minutes of work) if ``out`` is something we did not make."""
+    out = Path(out)
+    if not out.exists() and not out.is_symlink():
+        return
+    if out.is_dir() and not out.is_symlink() and (not any(out.iterdir()) or owned(out)):
+        return
+    raise OutputError(f"{out} exists and is not {what}; refusing to overwrite it: choose "
+                      "another --out or move it away")
+
+
+def write_dir(out: Path, fill: Callable[[Path], None], owned: Callable[[Path], bool],
+              what: str) -> None:
+    """``fill(tmp)`` writes every file into a temp folder, which then replaces ``out``."""
+    out = Path(out)
+    may_write(out, owned, what)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    except OSError as exc:
+        raise OutputError(f"cannot write into {out.parent}: {exc.strerror or exc}") from None
+    tmp.chmod(0o755)  # mkdtemp makes 0700; outputs are ordinary readable folders
+    old: Path | None = None
+    try:
+        fill(tmp)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            old.rmdir()
+            os.rename(out, old)
+        os.rename(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.rename(old, out)  # roll back: the earlier folder is where it was
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def write_files(out: Path, files: dict[str, bytes], owned: Callable[[Path], bool],
+                what: str) -> None:
+    """``write_dir`` for a set of files known in memory (relative path -> bytes)."""
+    def fill(tmp: Path) -> None:
+        for rel, data in sorted(files.items()):
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+
+    write_dir(out, fill, owned, what)

@@ -1,0 +1,205 @@
+"""The package manifest (``generated/<name>/manifest.json``) and the vocabulary in it.
+
+The generator writes these tables into the C (headers, firmware) and into the
+manifest; the runner rebuilds struct layouts and the wire protocol from the manifest
+and checks them against the C's own ``sizeof`` and HELLO. Both sides import the
+tables from here, so there is one copy of each.
+
+Schema versions: ``SCHEMA_VERSION`` changes when a field the runner reads changes
+meaning; a package with another schema is refused with the command that remakes it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+SCHEMA_VERSION = 1
+MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's to replace
+
+# -- controllers (docs/controllers.md)
+KINDS = {"rv": 0, "rvs": 1, "baseline": 2}
+KIND_DOCS = {"rv": "reference velocity (adaptive Jacobian, eqs. 5, 6, 12)",
+             "rvs": "reference velocity with separation (J^T feedback, eqs. 14, 16)",
+             "baseline": "task-space PD + gravity, no adaptation"}
+SAFE_MODES = {"zero": 0, "gravity": 1}
+
+
+@dataclass(frozen=True)
+class Fault:
+    name: str
+    bit: int
+    doc: str
+
+
+FAULTS = (
+    Fault("INPUT", 0x0001, "non-finite measurement or reference (latches safe mode)"),
+    Fault("NUMERIC", 0x0002, "non-finite torque or adaptation rate (latches safe mode)"),
+    Fault("SINGULAR", 0x0004, "J_hat past the singularity bound: damped inverse used"),
+    Fault("SATURATED", 0x0008, "torque clipped at tau_max"),
+    Fault("PROJECTED", 0x0010, "an estimate clamped into its [min, max] box"),
+    Fault("SAFE_MODE", 0x0020, "safe torque output (a latched INPUT or NUMERIC fault)"),
+    Fault("CONFIG", 0x0040, "config rejected by init"),
+    Fault("WATCHDOG", 0x0080, "firmware: no valid measurement within the timeout"),
+)
+
+
+@dataclass(frozen=True)
+class Field:
+    """One member of a C struct; ``ctype`` "real" is the build's float or double."""
+
+    name: str
+    ctype: str  # "int32_t" | "real" | "uint16_t" | "uint32_t"
+    count: int  # logical length (0 allowed)
+    array: bool
+    doc: str
+
+    @property
+    def size(self) -> int:  # C has no zero-length arrays
+        return max(1, self.count)
+
+
+def config_fields(n: int, m: int, p: int, nk: int) -> list[Field]:
+    """The controller's config struct, in C order. Matrices are column-major."""
+    F = Field
+    return [
+        F("kind", "int32_t", 1, False, "0 RV, 1 RVS, 2 baseline"),
+        F("safe_mode", "int32_t", 1, False, "0 zero torque, 1 gravity compensation"),
+        F("projection", "int32_t", 1, False, "nonzero: clamp estimates into [min, max]"),
+        F("ts", "real", 1, False, "control period Ts [s]"),
+        F("alpha", "real", 1, False, "alpha of eq. 5 (RV) or eq. 14 (RVS)"),
+        F("beta", "real", 1, False, "beta of eq. 12 (RV)"),
+        F("cond_max", "real", 1, False, "singularity bound on cond_1(J_hat)"),
+        F("damping", "real", 1, False, "mu of the damped inverse"),
+        F("K", "real", n * n, True, "N x N gain of eq. 10"),
+        F("Gamma_k", "real", nk * nk, True, "NK x NK kinematic adaptation gain"),
+        F("Gamma_d", "real", p * p, True, "NA x NA dynamic adaptation gain"),
+        F("W", "real", m * m, True, "M x M task weight (RVS)"),
+        F("Kp", "real", m * m, True, "M x M task stiffness (baseline)"),
+        F("Kd", "real", m * m, True, "M x M task damping (baseline)"),
+        F("a_d0", "real", p, True, "initial a_d_hat"),
+        F("a_k0", "real", nk, True, "initial a_k_hat"),
+        F("a_d_min", "real", p, True, "projection box"),
+        F("a_d_max", "real", p, True, "projection box"),
+        F("a_k_min", "real", nk, True, "projection box"),
+        F("a_k_max", "real", nk, True, "projection box"),
+        F("tau_max", "real", n, True, "symmetric torque limits"),
+    ]
+
+
+def state_fields(n: int, p: int, nk: int) -> list[Field]:
+    """The readable head of the controller's state struct (after ``cfg``), in C order."""
+    F = Field
+    return [
+        F("a_d_hat", "real", p, True, "dynamic estimate"),
+        F("a_k_hat", "real", nk, True, "kinematic estimate"),
+        F("s", "real", n, True, "s = q_dot - q_dot_r"),
+        F("q_dot_r", "real", n, True, "reference joint velocity"),
+        F("q_ddot_r", "real", n, True, "its exact time derivative"),
+        F("tau", "real", n, True, "last torque"),
+        F("cond", "real", 1, False, "cond_1 of J_hat (M = N) or J_hat J_hat^T (M < N)"),
+        F("steps", "uint32_t", 1, False, "steps since init/reset"),
+        F("flags", "uint16_t", 1, False, "flags raised by the last step"),
+        F("latched", "uint16_t", 1, False, "OR of all flags since init/reset"),
+    ]
+
+
+def controller_entry(n: int, m: int, p: int, nk: int) -> dict:
+    return {
+        "kinds": KINDS,
+        "safe_modes": SAFE_MODES,
+        "faults": [asdict(f) for f in FAULTS],
+        "config_fields": [asdict(f) for f in config_fields(n, m, p, nk)],
+        "state_fields": [asdict(f) for f in state_fields(n, p, nk)],
+        "matrix_order": "column-major",
+    }
+
+
+# -- the wire protocol (docs/protocol.md)
+PROTOCOL_VERSION = 1
+DEFAULT_TS = 0.005  # s; the runner passes the scenario's Ts to the host firmware
+
+
+@dataclass(frozen=True)
+class MessageType:
+    name: str
+    code: int
+    doc: str
+
+
+MESSAGE_TYPES = (
+    MessageType("HELLO", 0x01, "runner: empty; firmware: version, n, m, p, nk, bits, hash"),
+    MessageType("CONFIG", 0x02, "runner: the controller config, 4 octets per element"),
+    MessageType("MEASUREMENT", 0x03, "runner: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d"),
+    MessageType("COMMAND", 0x04, "firmware: tau, flags | latched << 16, step time [us]"),
+    MessageType("TELEMETRY", 0x05, "firmware: a_d_hat, a_k_hat, s"),
+    MessageType("RESET", 0x06, "runner: back to the initial estimates"),
+    MessageType("ACK", 0x07, "firmware: status, type acknowledged"),
+    MessageType("NACK", 0x08, "firmware: reason, type refused"),
+    MessageType("STATS", 0x09, "runner: empty; firmware: the counters"),
+)
+NACK_REASONS = (  # first u32 of a NACK payload; the C names them PROTO_NACK_<name>
+    MessageType("NOT_CONFIGURED", 1, "not configured"),
+    MessageType("LENGTH", 2, "bad length"),
+    MessageType("UNKNOWN_TYPE", 3, "unknown type"),
+    MessageType("VERSION", 4, "wrong version"),
+)
+COUNTERS = ("rx_frames", "rx_crc_errors", "rx_cobs_errors", "rx_length_errors",
+            "rx_version_errors", "rx_unknown", "rx_duplicates", "rx_stale", "rx_overflows",
+            "watchdog_trips", "steps", "tx_frames")
+
+
+def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
+    """Octets of each payload (4 per element)."""
+    words = sum(f.count for f in config_fields(n, m, p, nk))
+    return {"CONFIG": 4 * words, "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
+            "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n), "HELLO": 32,
+            "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8}
+
+
+def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
+    sizes = payload_sizes(n, m, p, nk)
+    return {"version": PROTOCOL_VERSION, "types": {t.name: t.code for t in MESSAGE_TYPES},
+            "counters": list(COUNTERS), "payload_octets": sizes,
+            "max_payload": max(sizes.values()), "spec_hash32": spec_hash32,
+            "default_ts": DEFAULT_TS}
+
+
+# -- reading a manifest
+class ManifestError(Exception):
+    """A folder is not a package this version can use; the message says what to do."""
+
+
+REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller", "protocol",
+            "plant_step", "spec_sha256")
+
+
+def read_manifest(package: str | Path) -> dict:
+    """manifest.json of ``package``, checked for the marker, schema and required keys."""
+    package = Path(package)
+    path = package / "manifest.json"
+    remake = "make one with `codegen SPEC --out <folder>`"
+    if not path.is_file():
+        raise ManifestError(f"{package} is not a generated package (no manifest.json): "
+                            f"{remake}")
+    try:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ManifestError(f"{path} is not readable JSON ({exc}): regenerate the package "
+                            "with codegen") from None
+    if not isinstance(manifest, dict) or manifest.get("generator") != MARKER:
+        raise ManifestError(f"{package} was not made by codegen (no '{MARKER}' marker in "
+                            f"manifest.json): {remake}")
+    schema = manifest.get("schema")
+    if schema != SCHEMA_VERSION:
+        raise ManifestError(f"{package} has manifest schema {schema!r}, this version reads "
+                            f"schema {SCHEMA_VERSION}: regenerate it with "
+                            f"`codegen {package}/spec.yaml --out {package}`"
+                            if (package / "spec.yaml").is_file() else
+                            f"{package} has manifest schema {schema!r}, this version reads "
+                            f"schema {SCHEMA_VERSION}: regenerate it with codegen from its spec")
+    missing = [k for k in REQUIRED if k not in manifest]
+    if missing:
+        raise ManifestError(f"{path} lacks {', '.join(missing)}: regenerate the package")
+    return manifest

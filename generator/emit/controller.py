@@ -1,0 +1,57 @@
+"""The controller sources: RV, RVS and the baseline as C, from Jinja templates.
+
+The struct layouts are data in ``contract.manifest`` (``config_fields``,
+``state_fields``): the header template prints them, the manifest records them, and
+host bindings (ctypes, the wire protocol) rebuild the same layout from the manifest,
+checked against the C's own ``sizeof``. So the three can never drift apart silently.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+
+from contract.manifest import FAULTS, Field, config_fields, controller_entry, state_fields
+
+from ..spec import RobotSpec
+
+# kernels the control laws call (their work sizes set the controller's workspace)
+CONTROLLER_KERNELS = ("jacobian", "jacobian_dot", "jacobian_dot_v", "regressor_k",
+                      "regressor_d")
+
+
+def dims(spec: RobotSpec, p: int) -> dict[str, int]:
+    return {"n": spec.n, "m": spec.m, "p": p, "nk": len(spec.uncertain)}
+
+
+def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
+                      version: str, precision: str) -> tuple[str, str]:
+    """controller(.c, .h) text for ``precision`` (double | float)."""
+    d = dims(spec, p)
+    is_float = precision == "float"
+    stem = "controller_float" if is_float else "controller"
+    used = [fns[k] for k in CONTROLLER_KERNELS]
+    ctx = dict(
+        robot=spec.name, P=spec.name.upper(), version=version,
+        spec_file=Path(spec.path).name,
+        real="float" if is_float else "double",
+        GUARD=f"{spec.name.upper()}_{stem.upper()}_H",
+        header=f"{stem}.h", kernels_header="kernels_float.h" if is_float else "kernels.h",
+        faults=FAULTS, cos="cosf" if is_float else "cos", sin="sinf" if is_float else "sin",
+        config_fields=[_c(f, spec.name) for f in config_fields(**d)],
+        state_fields=[_c(f, spec.name) for f in state_fields(d["n"], p, d["nk"])],
+        sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
+        sz_iw=max(f.sz_iw() for f in used), sz_w=max(f.sz_w() for f in used), **d)
+    return (env.get_template("controller.c.j2").render(**ctx),
+            env.get_template("controller.h.j2").render(**ctx))
+
+
+def _c(f: Field, robot: str) -> Field:
+    """The field with its C type spelled for the robot's real type."""
+    return Field(f.name, f"{robot}_real" if f.ctype == "real" else f.ctype, f.count, f.array,
+                 f.doc)
+
+
+def manifest_entry(spec: RobotSpec, p: int) -> dict:
+    return controller_entry(**dims(spec, p))

@@ -1,0 +1,221 @@
+"""The generated package ``generated/<name>/``: rendering (pure) and atomic writing.
+
+``render_package`` returns every file as bytes in memory; ``write_package`` moves a
+complete temp dir into place, so a failed run leaves nothing half-written and an
+existing package is replaced only by a complete new one; ``diff_package`` is what
+``codegen --check`` reports.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import metadata, resources
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import sympy as sp
+
+from contract.atomic import OutputError, write_files
+from contract.manifest import MARKER, SCHEMA_VERSION
+
+from ..model import RobotModel
+from ..numeric.kernels import Kernel, casadi_functions, kernel_list
+from ..numeric.plant_step import SUBSTEPS, plant_step_function
+from . import controller, firmware
+from .c import AVOID_STACK, CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
+from .numpy_printer import print_function
+
+PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
+    ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
+    ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
+    ("gravity", "gravity", 0, "G(q), the gravity torque."),
+    ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
+    ("fk", "fk", 0, "x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."),
+    ("jacobian", "jacobian", 0, "J(q; a_k), the task Jacobian (a_k defaults to A_K)."),
+    ("jacobian_dot", "jacobian_dot", 0,
+     "J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."),
+    ("regressor_d", "regressor_d", 0,
+     "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
+    ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
+    ("kinematic_offset", "regressor_k", 1, "y_0(q, v): the part of J v free of a_k."),
+)
+_PLANT_ARG = {"q_dot": "qd", "q_dot_r": "qd_r", "q_ddot_r": "qdd_r"}
+
+
+def version() -> str:
+    try:
+        return metadata.version("manipgen")
+    except metadata.PackageNotFoundError:  # running from a source tree
+        return "0.1.0"
+
+
+def _template(name: str) -> str:
+    """A template's text from the installed package data (the top-level templates/ of
+    a source tree is mapped to ``generator.templates`` in the wheel and in editable
+    installs, see pyproject.toml)."""
+    try:
+        return resources.files("generator.templates").joinpath(name).read_text("utf-8")
+    except (FileNotFoundError, ModuleNotFoundError):
+        raise jinja2.TemplateNotFound(name) from None
+
+
+def _env() -> jinja2.Environment:
+    # StrictUndefined: a missing variable is an error, never an empty string
+    env = jinja2.Environment(loader=jinja2.FunctionLoader(_template),
+                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
+                             autoescape=False)
+    env.filters["pyrepr"] = repr  # Python literals (None, floats at full precision)
+    env.filters["sz"] = lambda x: max(1, int(x))  # C has no zero-length arrays
+    return env
+
+
+def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
+    spec = model.spec
+    funcs = []
+    for pname, kname, idx, doc in PLANT_FUNCTIONS:
+        k = kernels[kname]
+        out = k.outputs[idx][1]
+        # plant.py takes q alone and does its own trig: no cs argument
+        inputs = [(_PLANT_ARG.get(n, n), s) for n, s in k.inputs if n != "cs"]
+        # a_k last in every kernel signature, so it can default to the plant's truth
+        funcs.append(print_function(pname, doc, inputs, out, defaults={"a_k": "A_K"},
+                                    vector=out.shape[1] == 1 and kname != "regressor_d"
+                                    and pname != "regressor_k"))
+    pay = model.dyn.payload
+    if pay is not None:
+        qd_in = [("q", model.q), ("qd", model.q_dot)]
+        funcs += [
+            print_function("payload_mass_matrix", "M_u(q) of 1 kg at the payload point.",
+                           [("q", model.q)], pay.M, vector=False),
+            print_function("payload_coriolis", "C_u(q, qd) of 1 kg at the payload point.",
+                           qd_in, pay.C, vector=False),
+            print_function("payload_gravity", "G_u(q) of 1 kg at the payload point.",
+                           [("q", model.q)], pay.G, vector=True)]
+    lim = [lk.limits for lk in spec.links]
+    return _env().get_template("plant.py.j2").render(
+        robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
+        m=spec.m, joint_names=[lk.name for lk in spec.links], task_names=list(spec.task),
+        a_d_names=list(model.base.names), a_k_names=list(spec.uncertain),
+        a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
+        position_limits=[list(x.position) if x.position else None for x in lim],
+        velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
+        functions=funcs, substeps=SUBSTEPS, has_payload=pay is not None,
+        payload_mass=spec.payload.mass if spec.payload else 0.0)
+
+
+def _kernel_entry(fn: ca.Function, k: Kernel, source: str) -> dict:
+    sz_arg, sz_res, sz_iw, sz_w = fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w()
+    body = source.split(f"/* {fn.name()}:", 1)[1].split("\n}\n", 1)[0] if \
+        f"/* {fn.name()}:" in source else ""
+    return {
+        "name": fn.name(),
+        "doc": k.doc,
+        "inputs": [{"name": n, "shape": [s.shape[0], 1]} for n, s in k.inputs],
+        "outputs": [{"name": n, "shape": list(m.shape)} for n, m in k.outputs],
+        "work": {"arg": sz_arg, "res": sz_res, "iw": sz_iw, "w": sz_w},
+        "ops": operation_counts_from_c(body),
+    }
+
+
+def render_package(model: RobotModel, precision: str = "both") -> dict[str, bytes]:
+    """Every file of the package, in memory. ``precision``: double | float | both."""
+    spec = model.spec
+    klist = kernel_list(model)
+    kernels = {k.name: k for k in klist}
+    fns = casadi_functions(model, klist)
+    source, header = generate_c(fns.values(), "kernels", spec.name, "double")
+    files: dict[str, bytes] = {}
+    if precision in ("double", "both"):
+        files["kernels.c"] = source.encode()
+        files["kernels.h"] = header.encode()
+    if precision in ("float", "both"):
+        fsrc, fhdr = to_float(*generate_c(fns.values(), "kernels", spec.name, "float"),
+                              "kernels", "kernels_float")
+        files["kernels_float.c"] = fsrc.encode()
+        files["kernels_float.h"] = fhdr.encode()
+    files["plant.py"] = _plant(model, kernels).encode()
+    env, p = _env(), len(model.A_D)
+    for prec in ("double", "float"):
+        if precision in (prec, "both"):
+            c_src, c_hdr = controller.render_controller(env, spec, p, fns, version(), prec)
+            stem = "controller" if prec == "double" else "controller_float"
+            files[f"{stem}.c"] = c_src.encode()
+            files[f"{stem}.h"] = c_hdr.encode()
+    if precision in ("float", "both"):  # the firmware is the float build's
+        for rel, text in firmware.render_firmware(env, spec, p, version()).items():
+            files[rel] = text.encode()
+    # the host plant: double only, it never runs on the target
+    step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
+                               fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
+    step_src, step_hdr = generate_c([step], "plant_step", f"{spec.name}_plant")
+    files["plant_step.c"] = step_src.encode()
+    files["plant_step.h"] = step_hdr.encode()
+    manifest = {
+        "generator": MARKER,
+        "schema": SCHEMA_VERSION,
+        "robot": spec.name,
+        "spec_file": Path(spec.path).name,
+        "spec_sha256": spec.sha256,
+        "versions": {"manipgen": version(), "sympy": sp.__version__, "casadi": ca.__version__},
+        "precision": precision,
+        "n": spec.n,
+        "task": list(spec.task),
+        "joints": [{"name": lk.name, "type": lk.joint,
+                    "position_limits": list(lk.limits.position) if lk.limits.position else None,
+                    "velocity_limit": lk.limits.velocity, "torque_limit": lk.limits.torque}
+                   for lk in spec.links],
+        "codegen_options": {build: {**CODEGEN_OPTIONS, "avoid_stack": avoid}
+                            for build, avoid in AVOID_STACK.items()},
+        "a_k": [{"name": nm, "value": float(v)} for nm, v in zip(spec.uncertain, model.A_K,
+                                                                 strict=True)],
+        "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
+                 "value": p.value} for p in model.base.parameters],
+        "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
+        "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
+                    if spec.payload else None),
+        "controller": controller.manifest_entry(spec, p),
+        "protocol": firmware.manifest_entry(spec, p),
+        "plant_step": {"name": step.name(), "substeps": SUBSTEPS,
+                       "inputs": ["state", "tau", "ts", "payload_delta"],
+                       "outputs": ["state_next", "x", "x_dot"],
+                       "state": "[q; q_dot]",
+                       "work": {"arg": step.sz_arg(), "res": step.sz_res(),
+                                "iw": step.sz_iw(), "w": step.sz_w()}},
+    }
+    files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    return files
+
+
+class PackageError(Exception):
+    """A package cannot be written where asked; the message says why and what to do."""
+
+
+def is_ours(directory: Path) -> bool:
+    try:
+        return json.loads((directory / "manifest.json").read_text()).get("generator") == MARKER
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def write_package(files: dict[str, bytes], out: Path) -> None:
+    """Write atomically (contract.atomic): a complete temp dir is renamed into place, and
+    only over a folder codegen made."""
+    try:
+        write_files(Path(out), files, is_ours, "a package made by codegen")
+    except OutputError as exc:
+        raise PackageError(str(exc)) from None
+    except OSError as exc:
+        raise PackageError(f"cannot write {out}: {exc.strerror or exc}") from None
+
+
+def diff_package(files: dict[str, bytes], out: Path) -> list[str]:
+    """Files that differ from (or are missing in, or extra in) the package on disk."""
+    out = Path(out)
+    differ = [rel for rel, data in sorted(files.items())
+              if not (out / rel).is_file() or (out / rel).read_bytes() != data]
+    if out.is_dir():
+        on_disk = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()
+                   and "__pycache__" not in p.parts and p.suffix not in (".so", ".o")}
+        differ += sorted(on_disk - set(files))
+    return differ

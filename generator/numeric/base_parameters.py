@@ -1,0 +1,290 @@
+"""Base (minimal identifiable) parameters a_d and the regressor Y_d.
+
+Method: numerical grouping on random samples (Gautier's approach, made exact).
+
+1. Candidates. Y_full's column for standard parameter pi_jk is a polynomial of degree
+   <= 2 in the uncertain lengths L (kinetic energy is quadratic in link-origin
+   velocities, which are linear in L). Its Taylor coefficients at L = 0 split it into
+   columns free of L, one per monomial mu in {1, L_a, L_a L_b}; the parameter of such a
+   column is pi_jk * mu. This is how uncertain lengths leave Y_d and enter a_d
+   (CONTROLLERS.md: a4..a9 carry lengths). Standard parameters whose true value is
+   exactly zero (a COM on the link axis, a rod's axial inertia) are taken as known
+   zeros and not estimated; friction adds q_dot_i and sign(q_dot_i) columns.
+2. Selection. All candidate columns are sampled at random states; walking them in a
+   fixed preference order (fewest lengths first, then by link), a column is kept when
+   it is not in the span of those already kept (relative residual > 1e-8).
+3. Grouping. Each dropped column is a combination of kept ones, Y_drop = Y_keep beta;
+   beta is fitted on the samples and rationalised (limit_denominator 1e12). The base
+   parameter of a kept column is its own parameter plus sum beta * (dropped parameters).
+4. Proof. Y_d a_d must equal Y_full pi on fresh random states, parameters and lengths,
+   to 1e-9 relative, or generation stops with an internal error.
+
+A base column that depends on q alone is gravity-type: it is divided by |g| and its
+parameter multiplied by |g|, so a7 = g (m1 lc1 + (m2 + m3) l1) as in CONTROLLERS.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from ..spec import RobotSpec
+from ..symbolic.dynamics import Dynamics, standard_parameters, standard_symbols
+from ..symbolic.frames import exact
+from ..symbolic.kinematics import Kinematics
+from ..symbolic.newton_euler import PARAM_NAMES
+from .casadi_bridge import to_casadi_function
+
+KIND_ORDER = {"inertia": 0, "gravity": 1, "mixed": 2, "friction": 3}
+PARAM_ORDER = {"Izz": 0, "Ixx": 1, "Iyy": 2, "Ixy": 3, "Ixz": 4, "Iyz": 5, "hx": 6, "hy": 7,
+               "hz": 8, "m": 9}
+
+
+@dataclass(frozen=True)
+class BaseParameter:
+    name: str  # a1, a2, ... (stable: same spec -> same order)
+    label: str  # representative standard parameter, e.g. "l1*hx_2"
+    kind: str  # inertia | gravity | mixed | friction
+    formula: sp.Expr  # in standard parameters (about link origins) and lengths
+    value: float  # true value
+
+
+@dataclass(frozen=True)
+class BaseParameterSet:
+    Y_d: sp.Matrix  # n x p, no uncertain length inside
+    parameters: tuple[BaseParameter, ...]
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.array([p.value for p in self.parameters])
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    column: sp.Matrix  # n x 1, free of uncertain lengths
+    parameter: sp.Expr  # symbolic: pi_jk * mu (or a friction coefficient)
+    value: float
+    link: int
+    pname: str
+    degree: int
+
+
+def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, ...], sp.Expr]]:
+    """Monomials of degree <= 2 with their Taylor factor 1/mu!."""
+    out: list[tuple[tuple[sp.Symbol, ...], sp.Expr]] = [((), sp.Integer(1))]
+    out += [((s,), sp.Integer(1)) for s in lengths]
+    for a, b in itertools.combinations_with_replacement(lengths, 2):
+        out.append(((a, b), sp.Rational(1, 2) if a == b else sp.Integer(1)))
+    return out
+
+
+def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics) -> list[_Candidate]:
+    n = spec.n
+    pi_true = standard_parameters(spec)
+    pi_sym = standard_symbols(n)
+    L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
+              if name in spec.uncertain}
+    L_dyn = sorted(dyn.Y_full.free_symbols & set(L_true), key=lambda s: s.name)
+    zero_L = {s: 0 for s in L_dyn}
+    cands = []
+    for j in range(n):
+        for k, pname in enumerate(PARAM_NAMES):
+            if pi_true[j, k] == 0.0:
+                continue  # a known zero of the spec, not estimated
+            # partial derivatives by monomial prefix: d/dl1 serves l1 and l1*l2 alike
+            derivs: dict[tuple, list] = {(): list(dyn.Y_full[:, 10 * j + k])}
+            for mono, factor in _length_monomials(L_dyn):
+                # Taylor coefficient of the monomial: entry-wise diff, then lengths -> 0
+                # (plain Expr.diff and xreplace: Matrix.diff and subs cost 5x more here)
+                for cut in range(1, len(mono) + 1):
+                    if mono[:cut] not in derivs:
+                        derivs[mono[:cut]] = [e.diff(mono[cut - 1])
+                                              for e in derivs[mono[:cut - 1]]]
+                part = derivs[tuple(mono)]
+                part = sp.Matrix([e.xreplace(zero_L) * factor for e in part]) if L_dyn \
+                    else sp.Matrix(part)
+                if all(e == 0 for e in part):
+                    continue
+                mu = sp.Mul(*mono)
+                value = float(pi_true[j, k]) * float(np.prod([L_true[s] for s in mono]))
+                cands.append(_Candidate(part, pi_sym[j][k] * mu, value, j, pname, len(mono)))
+    for i, link in enumerate(spec.links):
+        e = sp.zeros(n, 1)
+        if link.viscous > 0:
+            col = e.copy()
+            col[i] = kin.q_dot[i]
+            cands.append(_Candidate(col, sp.Symbol(f"fv_{i + 1}", real=True), link.viscous, i,
+                                    "fv", 0))
+        if link.coulomb > 0:
+            col = e.copy()
+            col[i] = sp.sign(kin.q_dot[i])
+            cands.append(_Candidate(col, sp.Symbol(f"fc_{i + 1}", real=True), link.coulomb, i,
+                                    "fc", 0))
+    return cands
+
+
+def _rationalise(beta: float) -> sp.Rational:
+    """The shortest decimal within 1e-10 of a fitted coefficient.
+
+    Coefficients are polynomials of degree <= 2 in the spec's decimal lengths (a2**2 =
+    0.18645124), so the shortest decimal that fits is the exact value; a fit that is
+    not exact is caught by ``_prove``.
+    """
+    beta = float(beta)
+    for places in range(16):
+        rounded = round(beta, places)
+        if abs(rounded - beta) <= 1e-10 * max(1.0, abs(beta)):
+            if rounded == int(rounded):
+                return sp.Integer(int(rounded))
+            return sp.Rational(repr(rounded))
+    return sp.Rational(repr(beta))
+
+
+def _evaluate(fn: ca.Function, args: list[np.ndarray], n: int) -> np.ndarray:
+    """Candidate columns at a batch of states: args are (n, count); result (n, ncols, count).
+
+    ``map()`` concatenates the per-sample n x ncols blocks horizontally.
+    """
+    count = args[0].shape[1]
+    out = np.array(fn.map(count)(*[ca.DM(a) for a in args]))
+    return out.reshape(n, -1, count, order="F")
+
+
+def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -> list[str]:
+    """gravity: the column depends on q alone; inertia: it vanishes at v = w = 0.
+
+    Decided numerically on the candidate function: a symbolic substitution over the
+    regressor's trees costs seconds per column on a 6-DOF arm.
+    """
+    count = 6
+    q = rng.uniform(-np.pi, np.pi, (n, count))
+    rand = [rng.uniform(-np.pi, np.pi, (n, count)) for _ in range(3)]
+    zero = np.zeros((n, count))
+    full = _evaluate(fn, [q, *rand], n)[:, keep, :]
+    only_q = _evaluate(fn, [q, zero, zero, zero], n)[:, keep, :]
+    no_ref = _evaluate(fn, [q, rand[0], zero, zero], n)[:, keep, :]
+    kinds = []
+    for c in range(len(keep)):
+        scale = max(1e-300, float(np.max(np.abs(full[:, c, :]))))
+        if np.max(np.abs(full[:, c, :] - only_q[:, c, :])) <= 1e-12 * scale:
+            kinds.append("gravity")
+        elif np.max(np.abs(no_ref[:, c, :])) <= 1e-12 * scale:
+            kinds.append("inertia")
+        else:
+            kinds.append("mixed")
+    return kinds
+
+
+def _sample(columns: list[sp.Matrix], kin: Kinematics, dyn: Dynamics, rng: np.random.Generator,
+            count: int) -> tuple[np.ndarray, ca.Function]:
+    """Stack the columns evaluated at ``count`` random states: (count*n) x ncols."""
+    n = kin.q.shape[0]
+    mat = sp.Matrix.hstack(*columns)
+    fn = to_casadi_function("cands", [("q", kin.q), ("q_dot", kin.q_dot),
+                                      ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
+                            [("Y", mat)])
+    states = rng.uniform(-np.pi, np.pi, size=(4, n, count))
+    Y = _evaluate(fn, list(states), n)
+    return Y.transpose(2, 0, 1).reshape(count * n, len(columns)), fn
+
+
+def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
+                         seed: int = 20261213) -> BaseParameterSet:
+    """Base parameter set, Y_d and the map from standard parameters to a_d."""
+    cands = _candidates(spec, kin, dyn)
+    cands.sort(key=lambda c: (c.pname in ("fv", "fc"), c.degree, c.link,
+                              PARAM_ORDER.get(c.pname, 10), str(c.parameter)))
+    rng = np.random.default_rng(seed)
+    samples = max(12, 3 * len(cands) // max(1, spec.n) + 8)
+    W, fn = _sample([c.column for c in cands], kin, dyn, rng, samples)
+    norms = np.linalg.norm(W, axis=0)
+    keep: list[int] = []
+    basis = np.zeros((W.shape[0], 0))
+    for idx in range(len(cands)):
+        if norms[idx] == 0:
+            continue
+        col = W[:, idx] / norms[idx]
+        resid = col - basis @ (basis.T @ col)
+        resid = resid - basis @ (basis.T @ resid)  # re-orthogonalise (Gram-Schmidt twice)
+        if np.linalg.norm(resid) > 1e-8:
+            keep.append(idx)
+            basis = np.column_stack([basis, resid / np.linalg.norm(resid)])
+    drop = [i for i in range(len(cands)) if i not in keep]
+    beta = (np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop
+            else np.zeros((len(keep), 0)))
+
+    kinds = _kinds(fn, keep, spec.n, rng)
+    g_norm = sp.sqrt(sum(exact(x) ** 2 for x in spec.gravity))
+    params = []
+    for r, idx in enumerate(keep):
+        c = cands[idx]
+        formula = c.parameter
+        value = c.value
+        for d_pos, d_idx in enumerate(drop):
+            b = beta[r, d_pos]
+            if abs(b) < 1e-12:
+                continue
+            coef = _rationalise(b)
+            formula += coef * cands[d_idx].parameter
+            value += float(coef) * cands[d_idx].value
+        column = c.column
+        kind = "friction" if c.pname in ("fv", "fc") else kinds[r]
+        if kind == "gravity" and g_norm != 0:
+            column = column / g_norm
+            formula = g_norm * formula
+            value = value * float(g_norm)
+        params.append((kind, c, column, formula, value))
+
+    params.sort(key=lambda t: (KIND_ORDER[t[0]], t[1].degree, PARAM_ORDER.get(t[1].pname, 10),
+                               t[1].link, str(t[1].parameter)))
+    Y_d = sp.Matrix.hstack(*[t[2] for t in params]) if params else sp.zeros(spec.n, 0)
+    base = tuple(BaseParameter(name=f"a{i + 1}", label=str(t[1].parameter), kind=t[0],
+                               formula=t[3], value=t[4])
+                 for i, t in enumerate(params))
+    result = BaseParameterSet(Y_d=Y_d, parameters=base)
+    _prove(spec, kin, dyn, result, cands, rng)
+    return result
+
+
+def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterSet,
+           cands: list[_Candidate], rng: np.random.Generator) -> None:
+    """Y_d a_d(pi, L) == sum of candidate columns * parameters, at random pi and L."""
+    pi_true = standard_parameters(spec)
+    pi_sym = standard_symbols(spec.n)
+    lengths = sorted(dyn.Y_full.free_symbols - set(kin.q) - set(kin.q_dot) - set(dyn.q_dot_r)
+                     - set(dyn.q_ddot_r), key=lambda s: s.name)
+    values = {s: float(rng.uniform(0.5, 2.0)) for s in lengths}
+    pi_vec = []
+    for j in range(spec.n):
+        for k in range(10):
+            s = pi_sym[j][k]
+            values[s] = 0.0 if pi_true[j, k] == 0.0 else float(rng.uniform(0.5, 2.0))
+            pi_vec.append(values[s])
+    for c in cands:
+        for s in c.parameter.free_symbols:
+            values.setdefault(s, float(rng.uniform(0.5, 2.0)))
+    a_d = sp.Matrix([p.formula.subs(values) for p in base.parameters])
+    lhs = base.Y_d * a_d if len(a_d) else sp.zeros(spec.n, 1)
+    # the standard-parameter regressor itself, lengths at random values, plus friction
+    rhs = dyn.Y_full.xreplace({s: sp.Float(values[s]) for s in lengths}) * sp.Matrix(pi_vec)
+    for c in cands:
+        if c.pname in ("fv", "fc"):
+            rhs += c.column * c.parameter.subs(values)
+    diff = to_casadi_function("prove", [("q", kin.q), ("q_dot", kin.q_dot),
+                                        ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
+                              [("lhs", lhs), ("rhs", rhs)])
+    for _ in range(5):
+        args = [rng.uniform(-np.pi, np.pi, spec.n) for _ in range(4)]
+        left, right = (np.array(x).ravel() for x in diff(*args))
+        scale = max(1.0, float(np.max(np.abs(right))))
+        if np.max(np.abs(left - right)) > 1e-9 * scale:
+            raise AssertionError("base parameter grouping does not reproduce the regressor; "
+                                 "this is a generator bug, please report it with the spec")

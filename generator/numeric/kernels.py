@@ -1,0 +1,146 @@
+"""The kernel set: every numeric function the controllers, plant and tests need.
+
+Each kernel is a named SymPy expression with named inputs; ``casadi_functions``
+turns them into ``casadi.Function`` objects (``<robot>_<kernel>``), which are what
+code generation prints and what tests evaluate. The list is the one place that says
+which kernels exist, with which arguments, in which order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import sympy as sp
+
+from ..model import RobotModel
+from .casadi_bridge import to_casadi_function
+from .composite import coriolis_composite, mass_matrix_crba
+from .recursion import recursion_sx
+
+
+@dataclass(frozen=True)
+class Kernel:
+    name: str  # without the robot prefix
+    doc: str
+    inputs: tuple[tuple[str, sp.Matrix], ...]
+    outputs: tuple[tuple[str, sp.Matrix], ...]  # SymPy: the truth tests evaluate
+    # optional: build the CasADi outputs directly from the SX inputs (and the trig map
+    # of the cs input) instead of translating ``outputs`` (same values, cheaper)
+    build: Callable[[list[ca.SX], dict | None], list[ca.SX]] | None = None
+
+
+def kernel_list(model: RobotModel) -> list[Kernel]:
+    """Kernels of CONTROLLERS.md's notation, for the controller and for the plant."""
+    kin, dyn = model.kin, model.dyn
+    q, q_dot, v, a_k = kin.q, kin.q_dot, kin.v, kin.a_k
+    q_dot_r, q_ddot_r = dyn.q_dot_r, dyn.q_ddot_r
+    true_k = {s: sp.Float(float(val)) for s, val in zip(a_k, model.A_K, strict=True)}
+    Y_d = model.Y_d
+    a_d = sp.Matrix(sp.symbols(f"a_d1:{len(model.A_D) + 1}", real=True))
+    q_ddot = dyn.q_ddot
+    tau_id = Y_d.subs({**dict(zip(q_dot_r, q_dot, strict=True)),
+                       **dict(zip(q_ddot_r, q_ddot, strict=True))})
+    kernels = [
+        Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
+               (("x", kin.x),)),
+        Kernel("jacobian", "task Jacobian J(q; a_k)", (("q", q), ("a_k", a_k)),
+               (("J", kin.J),)),
+        Kernel("jacobian_dot", "time derivative J_dot(q, q_dot; a_k)",
+               (("q", q), ("q_dot", q_dot), ("a_k", a_k)), (("J_dot", kin.J_dot),)),
+        Kernel("jacobian_dot_v", "product J_dot(q, q_dot; a_k) v",
+               (("q", q), ("q_dot", q_dot), ("a_k", a_k), ("v", v)),
+               (("J_dot_v", kin.J_dot * v),)),
+        Kernel("regressor_k", "kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)",
+               (("q", q), ("v", v)), (("Y_k", kin.Y_k), ("y_0", kin.y_0))),
+        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),),
+               build=_recursive_term(model, "M")),
+        Kernel("coriolis", "Coriolis matrix C(q, q_dot) (Christoffel)",
+               (("q", q), ("q_dot", q_dot)), (("C", dyn.C),), build=_recursive_term(model, "C")),
+        Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),),
+               build=_recursive_term(model, "G")),
+        Kernel("friction", "friction torque F(q_dot)", (("q_dot", q_dot),), (("F", dyn.F),)),
+        Kernel("regressor_d", "Slotine-Li regressor: Y_d a_d = M w + C v + G + F",
+               (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r)),
+               (("Y_d", Y_d),)),
+        Kernel("regressor_id", "inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, "
+               "q_dot, q_dot, q_ddot)", (("q", q), ("q_dot", q_dot), ("q_ddot", q_ddot)),
+               (("H", tau_id),)),
+        Kernel("regressor_d_a", "product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d",
+               (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r),
+                ("a_d", a_d)), (("tau", Y_d * a_d),)),
+        Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
+               "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
+                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),),
+               build=_recursive(model, slotine_li=True)),
+        Kernel("inverse_dynamics_std", "true tau = M q_ddot + C q_dot + G + F (standard "
+               "recursive Newton-Euler, v = q_dot)", (("q", q), ("q_dot", q_dot),
+                                                      ("q_ddot", q_ddot)),
+               (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
+        Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
+               (("x", kin.x.subs(true_k)),)),
+        Kernel("energy", "kinetic and potential energy of the plant",
+               (("q", q), ("q_dot", q_dot)),
+               (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
+    ]
+    # every kernel of q also takes cs = [cos q; sin q]: computed once per control step by
+    # the caller, so no kernel calls libm trig (and the C28x's TMU does it once)
+    cs = sp.Matrix(sp.symbols(f"cos_q1:{kin.q.shape[0] + 1}", real=True)
+                   + sp.symbols(f"sin_q1:{kin.q.shape[0] + 1}", real=True))
+    out = []
+    for k in kernels:
+        names = [n for n, _ in k.inputs]
+        if "q" in names:
+            i = names.index("q") + 1
+            k = Kernel(k.name, k.doc, k.inputs[:i] + (("cs", cs),) + k.inputs[i:], k.outputs,
+                       k.build)
+        out.append(k)
+    return out
+
+
+def _recursive(model: RobotModel, slotine_li: bool):
+    """SX builder of tau + F by the numeric recursion (generator.casadi_recursion)."""
+    plant, dyn, q_sym = model.dyn.plant, model.dyn, model.q
+    friction = to_casadi_function("friction", (("q_dot", model.q_dot),), (("F", dyn.F),))
+
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
+        if slotine_li:
+            q, _cs, q_dot, v, w = args
+        else:
+            (q, _cs, q_dot, w), v = args, None
+        tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym,
+                           trig)
+        return [tau + friction(q_dot)]
+    return build if plant is not None else None
+
+
+def _recursive_term(model: RobotModel, term: str):
+    """SX builder of M, C or G of the plant's numeric dynamics: M and C by the
+    composite-rigid-body recursions of ``composite_sx`` (the same tau = M w + C v + G
+    regrouped per link), G = tau(q, 0, 0, 0) of the Newton-Euler recursion."""
+    plant, q_sym, n = model.dyn.plant, model.q, model.spec.n
+    if plant is None:
+        return None
+
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
+        q, zero = args[0], ca.SX.zeros(n, 1)
+        if term == "M":
+            return [mass_matrix_crba(plant.frames, plant.inertias, q, q_sym, trig)]
+        if term == "C":
+            return [coriolis_composite(plant.frames, plant.inertias, q, args[2], q_sym, trig)]
+        return [recursion_sx(plant.frames, plant.inertias, plant.gravity, q, zero, None, zero,
+                             q_sym, trig)]
+    return build
+
+
+def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None
+                     ) -> dict[str, ca.Function]:
+    """``casadi.Function`` per kernel, named ``<robot>_<kernel>``.
+
+    Pass ``kernels`` when the caller already holds ``kernel_list(model)``: building the
+    list substitutes into the regressor, seconds of SymPy work on a 6-DOF arm.
+    """
+    prefix = model.spec.name
+    return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs, k.build)
+            for k in (kernel_list(model) if kernels is None else kernels)}

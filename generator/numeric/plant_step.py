@@ -1,0 +1,69 @@
+"""The compiled plant step: RK4 over one control period, as one CasADi C kernel.
+
+A per-step Python plant costs tens of microseconds per derivative; the closed loop
+at 200x real time needs the whole period (``SUBSTEPS`` RK4 substeps under a
+zero-order-held torque) in C. The forward dynamics is q_ddot = M(q)^-1 (tau - h) from
+the numeric Newton-Euler recursion in SX (``casadi_recursion``): M = d tau/d w,
+h = tau(q, q_dot, 0) + F(q_dot). The last link's inertia carries the plant option
+``payload_delta`` (kg added to the spec's payload at its point), so a scenario can
+give the plant another payload without regenerating. CasADi's ``fold`` keeps the
+substep loop a C loop instead of unrolling it tenfold.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import sympy as sp
+
+from .composite import mass_matrix_crba
+from .recursion import joint_transforms_sx, recursion_sx
+
+SUBSTEPS = 10  # CONTROLLERS.md: RK4 at Ts/10
+
+
+def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
+                        fk_true: ca.Function, jacobian: ca.Function, a_k_true,
+                        n: int) -> ca.Function:
+    """``<name>_plant_step(state, tau, ts, payload_delta) -> (state_next, x, x_dot)``.
+
+    state = [q; q_dot]; x = f(q; A_K) and x_dot = J(q; A_K) q_dot are the task-space
+    sensor readings at state_next, so one call per period serves the whole loop.
+    """
+    q, q_dot, tau, h = ca.SX.sym("q", n), ca.SX.sym("q_dot", n), ca.SX.sym("tau", n), \
+        ca.SX.sym("h")
+    dm = ca.SX.sym("payload_delta")
+    inertias = list(plant.inertias)
+    if plant.payload_unit is not None:
+        inertias[-1] = ca.DM(plant.inertias[-1]) + dm * ca.DM(plant.payload_unit)
+    transforms = joint_transforms_sx(plant.frames, q, q_symbols)
+    M = mass_matrix_crba(plant.frames, inertias, q, q_symbols, transforms=transforms)
+    bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
+                        ca.SX.zeros(n, 1), q_symbols, transforms=transforms) + friction(q_dot)
+    # M is SPD and small: CasADi's SX solve expands a QR into plain arithmetic
+    q_ddot = ca.solve(M, tau - bias)
+    fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau, dm], [q_ddot], {"cse": True})
+
+    x = ca.SX.sym("x", 2 * n)
+
+    def f(x: ca.SX) -> ca.SX:
+        return ca.vertcat(x[n:], fd(x[:n], x[n:], tau, dm))
+
+    k1 = f(x)
+    k2 = f(x + h / 2 * k1)
+    k3 = f(x + h / 2 * k2)
+    k4 = f(x + h * k3)
+    substep = ca.Function(f"{name}_rk4_substep", [x, tau, h, dm],
+                          [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], {"cse": True})
+    z = ca.SX.sym("z", 2 * n)
+    cs = ca.vertcat(ca.cos(z[:n]), ca.sin(z[:n]))  # the kernels' cs input
+    sensors = ca.Function(f"{name}_task_sensors", [z],
+                          [fk_true(z[:n], cs), ca.mtimes(jacobian(z[:n], cs, a_k_true), z[n:])],
+                          {"cse": True})
+    X, T, TS, DM = ca.MX.sym("state", 2 * n), ca.MX.sym("tau", n), ca.MX.sym("ts"), \
+        ca.MX.sym("payload_delta")
+    loop = substep.fold(SUBSTEPS)
+    x_next = loop(X, ca.repmat(T, 1, SUBSTEPS), ca.repmat(TS / SUBSTEPS, 1, SUBSTEPS),
+                  ca.repmat(DM, 1, SUBSTEPS))
+    p, p_dot = sensors(x_next)
+    return ca.Function(f"{name}_plant_step", [X, T, TS, DM], [x_next, p, p_dot],
+                       ["state", "tau", "ts", "payload_delta"], ["state_next", "x", "x_dot"])

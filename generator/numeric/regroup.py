@@ -1,0 +1,143 @@
+"""Regrouped link inertias for the plant's numeric recursion: the same tau, fewer ops.
+
+tau = Y_full(q, ...) pi depends on the standard parameters pi only through the base
+parameters a_d = B pi (base_parameters: Y_full pi = Y_d a_d for every pi whose
+known-zero entries are zero). So any pi' with B pi' = B pi, supported where pi may be
+nonzero, gives the plant's tau exactly, and a pi' with only p nonzero entries (p =
+len(a_d), 21 of 60 on the PUMA) makes the recursion cheaper: zero inertia entries fold
+away in CasADi. This is the numeric counterpart of computing inverse dynamics in base
+parameters (Khalil's regrouping, as in OpenSYMORO).
+
+Which p entries: greedy independent columns of B in a fixed order, tried for the
+natural order and a few seeded shuffles, keeping the one whose inverse dynamics has the
+fewest operations, or the natural order improved by swapping one entry at a time. The
+values come from SymPy's own arithmetic (no BLAS), so the emitted constants are the same
+on every machine.
+"""
+
+from __future__ import annotations
+
+import random
+
+import casadi as ca
+import numpy as np
+import sympy as sp
+
+from ..symbolic.dynamics import standard_parameters, standard_symbols
+from ..symbolic.frames import exact
+from ..symbolic.newton_euler import spatial_inertia
+from .casadi_bridge import operation_counts
+from .recursion import joint_transforms_sx, recursion_sx
+
+TRIALS = 6
+MAX_SWAPS = 200  # evaluations of the local search (deterministic, not timed)
+
+
+def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
+    return [np.array(spatial_inertia([sp.Float(float(x)) for x in pi[10 * j:10 * j + 10]]),
+                     dtype=float) for j in range(n)]
+
+
+class _InverseDynamicsCost:
+    """(mul + add, mul) of the inverse dynamics in given inertias: fewer operations,
+    then fewer products. The joint transforms are built once for every evaluation."""
+
+    def __init__(self, plant, q_sym: sp.Matrix, n: int):
+        self.plant = plant
+        self.q, self.qd, self.w = (ca.SX.sym(s, n) for s in ("q", "qd", "w"))
+        self.transforms = joint_transforms_sx(plant.frames, self.q, q_sym)
+        self.q_sym = q_sym
+
+    def __call__(self, inertias: list[np.ndarray]) -> tuple[int, int]:
+        p = self.plant
+        tau = recursion_sx(p.frames, inertias, p.gravity, self.q, self.qd, None, self.w,
+                           self.q_sym, transforms=self.transforms)
+        ops = operation_counts(ca.Function("tau", [self.q, self.qd, self.w], [tau],
+                                           {"cse": True}))
+        return ops["mul"] + ops["add"], ops["mul"]
+
+
+def _greedy(B: np.ndarray, order: list[int], rank: int) -> list[int]:
+    cols: list[int] = []
+    for c in order:
+        trial = cols + [c]
+        if np.linalg.matrix_rank(B[:, trial], tol=1e-9 * max(1.0, np.abs(B).max())) == \
+                len(trial):
+            cols = trial
+            if len(cols) == rank:
+                break
+    return cols
+
+
+def _local_search(B, a, allowed, rank, cols, cost, cost_of, n):
+    evals, improved = 0, True
+    tol = 1e-9 * max(1.0, np.abs(B).max())
+    while improved and evals < MAX_SWAPS:
+        improved = False
+        for i in range(len(cols)):
+            for c in allowed:
+                if c in cols or evals >= MAX_SWAPS:
+                    continue
+                trial = cols[:i] + [c] + cols[i + 1:]
+                if np.linalg.matrix_rank(B[:, trial], tol=tol) < rank:
+                    continue
+                x = np.zeros(10 * n)
+                x[trial] = np.linalg.lstsq(B[:, trial], a, rcond=None)[0]
+                evals += 1
+                c_cost = cost_of(_inertias(x, n))
+                if c_cost < cost:
+                    cols, cost, improved = trial, c_cost, True
+    return cols, cost
+
+
+def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.ndarray, ...]:
+    """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops."""
+    n = spec.n
+    syms = [s for row in standard_symbols(n) for s in row]
+    lengths = {kin.lengths[k]: exact(v) for k, v in spec.kinematic_values().items()
+               if k in spec.uncertain}
+    params = [p for p in base.parameters if p.kind != "friction"]
+    if not params:
+        return plant.inertias
+    B_exact = sp.Matrix([[sp.diff(p.formula, s).subs(lengths) for s in syms] for p in params])
+    B = np.array(B_exact, dtype=float)
+    pi = standard_parameters(spec).ravel()
+    allowed = [i for i in range(10 * n) if pi[i] != 0.0]
+    # with the lengths numeric the rank can be below p (planar3: 6 of 9): r entries do
+    rank = np.linalg.matrix_rank(B[:, allowed], tol=1e-9 * max(1.0, np.abs(B).max()))
+    a = B @ pi
+    cost_of = _InverseDynamicsCost(plant, q_sym, n)
+    rng = random.Random(0)
+    orders = [allowed] + [rng.sample(allowed, len(allowed)) for _ in range(TRIALS - 1)]
+    best_cols, best_cost = None, None
+    for order in orders:
+        cols = _greedy(B, order, rank)
+        trial = np.zeros(10 * n)
+        trial[cols] = np.linalg.lstsq(B[:, cols], a, rcond=None)[0]
+        cost = cost_of(_inertias(trial, n))
+        if best_cost is None or cost < best_cost:
+            best_cols, best_cost = cols, cost
+    # and first-improvement swaps of one entry for another from the natural order (fixed
+    # order, capped): it beat the shuffles on the PUMA when it was added (303 + 216
+    # against 315 + 226 mul + add, before the factored joint transforms)
+    start = _greedy(B, allowed, rank)
+    x = np.zeros(10 * n)
+    x[start] = np.linalg.lstsq(B[:, start], a, rcond=None)[0]
+    ls_cols, ls_cost = _local_search(B, a, allowed, rank, start,
+                                     cost_of(_inertias(x, n)), cost_of, n)
+    if ls_cost < best_cost:
+        best_cols, best_cost = ls_cols, ls_cost
+    # the chosen system solved in SymPy's arithmetic: machine-independent constants;
+    # r independent rows of B make it square (the others follow: a is in B's range)
+    rows = _greedy(B[:, best_cols].T, list(range(len(params))), rank)
+    target = B_exact[rows, :] * sp.Matrix([sp.Float(float(x), 30) for x in pi])
+    sol = B_exact[rows, best_cols].LUsolve(target)
+    regrouped = np.zeros(10 * n)
+    regrouped[best_cols] = [float(x) for x in sol]
+    # exact arithmetic leaves 1e-30-size residues where the float solve had exact zeros:
+    # snap them, or CasADi cannot fold the terms they multiply
+    regrouped[np.abs(regrouped) < 1e-12 * max(1.0, np.abs(regrouped).max())] = 0.0
+    if not np.allclose(B @ regrouped, a, rtol=1e-12, atol=1e-15):
+        raise AssertionError("regrouped inertias do not reproduce the base parameters; this "
+                             "is a generator bug, please report it with the spec")
+    return tuple(_inertias(regrouped, n))

@@ -1,0 +1,438 @@
+"""Robot spec: ``robots/*.yaml`` -> a typed, validated :class:`RobotSpec`.
+
+Configuration is data, validated at the edge: the strict loader of
+``contract.located`` (shared with the runner's scenarios) turns every mistake into one
+located message ``file:line: key.path: what is wrong (allowed: ...)``, collected into
+a single :class:`SpecError`, so a user fixes a whole file in one pass. The spec format
+is described in docs/spec.md.
+
+Ranges: a number past the physical bounds below is refused here, so the symbolic and
+numeric stages only ever see arms whose numbers fit a double with room to spare.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from contract.located import (
+    Angle,
+    Checker,
+    InputError,
+    describe,
+    is_identifier,
+)
+from contract.located import load as load_yaml
+from contract.located import parse as parse_yaml
+
+CONVENTIONS = ("planar", "dh", "mdh")
+JOINT_TYPES = ("revolute", "prismatic")
+PLANAR_TASK = ("x", "y", "phi")
+SPATIAL_TASK = ("x", "y", "z")
+MAX_LINKS = 12  # beyond this the symbolic derivation takes too long to be useful
+MAX_LENGTH = 100.0  # m
+MAX_MASS = 1.0e5  # kg
+MAX_INERTIA = 1.0e5  # kg m^2
+MAX_GRAVITY = 1.0e3  # m/s^2
+TOP_KEYS = ("name", "description", "source", "convention", "gravity", "links", "tool",
+            "payload", "task", "kinematics")
+LINK_KEYS_COMMON = ("name", "joint", "mass", "com", "inertia", "friction", "limits")
+LINK_KEYS = {
+    "planar": LINK_KEYS_COMMON + ("length", "offset"),
+    "dh": LINK_KEYS_COMMON + ("a", "alpha", "d", "theta"),
+    "mdh": LINK_KEYS_COMMON + ("a", "alpha", "d", "theta"),
+}
+INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+class SpecError(InputError):
+    """All problems found in one spec file; ``str()`` gives one located line each."""
+
+
+# --------------------------------------------------------------------------- types
+
+
+@dataclass(frozen=True)
+class Limits:
+    position: tuple[float, float] | None
+    velocity: float | None
+    torque: float | None
+
+
+@dataclass(frozen=True)
+class Link:
+    """One link and the joint that moves it (joint i moves link i)."""
+
+    name: str
+    joint: str  # "revolute" | "prismatic"
+    # geometry; planar: a = length, theta = offset (angle for revolute,
+    # displacement offset for prismatic along the link's x axis)
+    a: float
+    alpha: Angle
+    d: float
+    theta: Angle
+    offset: float  # prismatic joint displacement offset (d for DH, along x for planar)
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]  # 3x3 about the COM, link frame
+    viscous: float
+    coulomb: float
+    limits: Limits
+
+
+@dataclass(frozen=True)
+class Payload:
+    mass: float
+    position: tuple[float, float, float]  # in the last link's frame
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """A validated manipulator description. Lengths in m, masses in kg, SI throughout."""
+
+    name: str
+    description: str
+    source: str
+    convention: str
+    gravity: tuple[float, float, float]
+    links: tuple[Link, ...]
+    tool: tuple[float, float, float]
+    payload: Payload | None
+    task: tuple[str, ...]
+    uncertain: tuple[str, ...]  # names of the kinematic parameters in a_k, in order
+    path: str = ""
+    sha256: str = ""
+    kinematic_names: tuple[str, ...] = field(default=())
+
+    @property
+    def n(self) -> int:
+        return len(self.links)
+
+    @property
+    def m(self) -> int:
+        return len(self.task)
+
+    def kinematic_values(self) -> dict[str, float]:
+        """True value of every named length (a_k candidates) of this arm."""
+        return kinematic_parameter_values(self.convention, self.links, self.tool)
+
+
+def kinematic_parameter_values(convention: str, links: tuple[Link, ...] | list[Link],
+                               tool: tuple[float, float, float]) -> dict[str, float]:
+    """Named lengths: planar l_i; DH a_i, d_i (revolute joints only); tool_x/y/z."""
+    values: dict[str, float] = {}
+    for i, link in enumerate(links, start=1):
+        if convention == "planar":
+            values[f"l{i}"] = link.a
+        else:
+            values[f"a{i}"] = link.a
+            if link.joint == "revolute":
+                values[f"d{i}"] = link.d
+    for axis, value in zip("xyz", tool, strict=True):
+        values[f"tool_{axis}"] = value
+    return values
+
+
+# ---------------------------------------------------------------- validation
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """Read and validate a robot spec; raises :class:`SpecError` listing every problem."""
+    try:
+        doc = load_yaml(path, "robot spec")
+    except InputError as exc:
+        raise SpecError(exc.problems) from None
+    return _checked(doc)
+
+
+def parse_spec(text: str, filename: str = "<spec>") -> RobotSpec:
+    """Validate spec text (YAML); raises :class:`SpecError`."""
+    try:
+        doc = parse_yaml(text, filename, "robot spec")
+    except InputError as exc:
+        raise SpecError(exc.problems) from None
+    return _checked(doc)
+
+
+def _checked(doc) -> RobotSpec:
+    chk = Checker(doc)
+    spec = _validate(doc.data, chk, doc.text)
+    if chk.problems or spec is None:
+        raise SpecError(chk.problems or [f"{doc.filename}:1: not a robot spec"])
+    return spec
+
+
+def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
+    top = chk.mapping(data, (), TOP_KEYS)
+    if top is None:
+        return None
+    for key in ("name", "convention", "links", "task"):
+        if key not in top:
+            chk.error((key,), "required key is missing")
+
+    name = top.get("name")
+    if "name" in top and not is_identifier(name):
+        chk.error(("name",), f"got {describe(name)}; must be a C identifier: a letter, then "
+                             "letters, digits or '_', at most 32 characters")
+        name = None
+    convention = chk.choice(top.get("convention"), ("convention",), CONVENTIONS) \
+        if "convention" in top else None
+
+    gravity = (0.0, -9.81, 0.0) if convention == "planar" else (0.0, 0.0, -9.81)
+    if "gravity" in top:
+        g = chk.vector(top["gravity"], ("gravity",), 3, minimum=-MAX_GRAVITY,
+                       maximum=MAX_GRAVITY)
+        if g is not None:
+            gravity = g
+            if convention == "planar" and g[2] != 0.0:
+                chk.error(("gravity",), "a planar arm moves in the x-y plane: gravity's z "
+                                        "component must be 0")
+
+    links: list[Link] = []
+    raw_links = top.get("links")
+    if "links" in top:
+        if not isinstance(raw_links, list) or not raw_links:
+            chk.error(("links",), f"expected a non-empty list of links, got "
+                                  f"{describe(raw_links)}")
+        elif len(raw_links) > MAX_LINKS:
+            chk.error(("links",), f"{len(raw_links)} links: this version derives arms of at "
+                                  f"most {MAX_LINKS} joints (the symbolic model grows too "
+                                  "large beyond that)")
+        elif convention is not None:
+            for i, raw in enumerate(raw_links):
+                link = _validate_link(raw, ("links", i), i, convention, chk)
+                if link is not None:
+                    links.append(link)
+            names = [lk.name for lk in links]
+            for i, nm in enumerate(names):
+                if nm in names[:i]:
+                    chk.error(("links", i, "name"), f"link name '{nm}' is used twice")
+
+    tool = (0.0, 0.0, 0.0)
+    if "tool" in top:
+        raw_tool = chk.mapping(top["tool"], ("tool",), ("offset",))
+        if raw_tool is not None and "offset" in raw_tool:
+            t = chk.vector(raw_tool["offset"], ("tool", "offset"), 3, minimum=-MAX_LENGTH,
+                           maximum=MAX_LENGTH)
+            if t is not None:
+                tool = t
+                if convention == "planar" and t[2] != 0.0:
+                    chk.error(("tool", "offset"), "a planar arm's tool offset must have z = 0")
+
+    payload = None
+    if "payload" in top:
+        raw_p = chk.mapping(top["payload"], ("payload",), ("mass", "position"))
+        if raw_p is not None:
+            mass = chk.number(raw_p.get("mass"), ("payload", "mass"), minimum=0.0,
+                              maximum=MAX_MASS)
+            pos_raw = raw_p.get("position", "tip")
+            pos = None
+            if pos_raw == "tip":
+                pos = ("tip",)
+            else:
+                pos = chk.vector(pos_raw, ("payload", "position"), 3, minimum=-MAX_LENGTH,
+                                 maximum=MAX_LENGTH)
+                if pos is None and not isinstance(pos_raw, list):
+                    chk.error(("payload", "position"), "or the word 'tip' (the tool point)")
+            if mass is not None and pos is not None:
+                payload = (mass, pos)
+
+    task: tuple[str, ...] = ()
+    if "task" in top and convention is not None:
+        allowed = PLANAR_TASK if convention == "planar" else SPATIAL_TASK
+        raw_task = top["task"]
+        if not isinstance(raw_task, list) or not raw_task:
+            chk.error(("task",), f"expected a list of task coordinates from "
+                                 f"{', '.join(allowed)}, got {describe(raw_task)}")
+        else:
+            good = [chk.choice(t, ("task", i), allowed) for i, t in enumerate(raw_task)]
+            if all(isinstance(t, str) for t in raw_task) and len(set(raw_task)) != len(raw_task):
+                chk.error(("task",), "a task coordinate is listed twice")
+            if all(g is not None for g in good):
+                task = tuple(good)  # type: ignore[arg-type]
+            if links and len(raw_task) > len(raw_links):
+                chk.error(("task",), f"{len(raw_task)} task coordinates but only "
+                                     f"{len(raw_links)} joints: the task Jacobian would be rank "
+                                     "deficient")
+
+    uncertain: tuple[str, ...] = ()
+    known = kinematic_parameter_values(convention, links, tool) if convention and links else {}
+    if "kinematics" in top:
+        raw_k = chk.mapping(top["kinematics"], ("kinematics",), ("uncertain",))
+        if raw_k is not None and "uncertain" in raw_k:
+            raw_u = raw_k["uncertain"]
+            if not isinstance(raw_u, list):
+                chk.error(("kinematics", "uncertain"), f"expected a list of kinematic parameter "
+                                                       f"names, got {describe(raw_u)}")
+            elif known and len(links) == len(raw_links):
+                for i, nm in enumerate(raw_u):
+                    if not isinstance(nm, str) or nm not in known:
+                        chk.error(("kinematics", "uncertain", i),
+                                  f"unknown kinematic parameter {describe(nm)} (allowed: "
+                                  f"{', '.join(known)})")
+                    elif nm in raw_u[:i]:
+                        chk.error(("kinematics", "uncertain", i), f"'{nm}' is listed twice")
+                uncertain = tuple(u for u in raw_u if isinstance(u, str))
+
+    description = chk.text(top.get("description"), ("description",))
+    source = chk.text(top.get("source"), ("source",))
+
+    if chk.problems or name is None or convention is None:
+        return None
+
+    if payload is not None:
+        mass, pos = payload
+        if pos == ("tip",):
+            last = links[-1]
+            tip = (last.a, 0.0, 0.0) if convention == "planar" else (0.0, 0.0, 0.0)
+            pos = tuple(t + o for t, o in zip(tip, tool, strict=True))
+        payload = Payload(mass=mass, position=pos)  # type: ignore[arg-type]
+
+    return RobotSpec(
+        name=name,
+        description=description,
+        source=source,
+        convention=convention,
+        gravity=gravity,  # type: ignore[arg-type]
+        links=tuple(links),
+        tool=tool,  # type: ignore[arg-type]
+        payload=payload,
+        task=task,
+        uncertain=uncertain,
+        path=chk.filename,
+        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        kinematic_names=tuple(known),
+    )
+
+
+def _validate_link(raw: Any, path: tuple, index: int, convention: str,
+                   chk: Checker) -> Link | None:
+    link = chk.mapping(raw, path, LINK_KEYS[convention])
+    if link is None:
+        return None
+    before = len(chk.problems)
+    for key in ("joint", "mass"):
+        if key not in link:
+            chk.error(path + (key,), "required key is missing")
+    joint = chk.choice(link.get("joint"), path + ("joint",), JOINT_TYPES) \
+        if "joint" in link else None
+    name = link.get("name", f"link{index + 1}")
+    if not is_identifier(name):
+        chk.error(path + ("name",), f"got {describe(name)}; must be an identifier")
+    mass = chk.number(link.get("mass"), path + ("mass",), minimum=0.0, maximum=MAX_MASS) \
+        if "mass" in link else None
+
+    zero = Angle(0.0, "0")
+    if convention == "planar":
+        if "length" not in link:
+            chk.error(path + ("length",), "required key is missing (the link length in m)")
+        a = chk.number(link.get("length"), path + ("length",), minimum=0.0,
+                       maximum=MAX_LENGTH) if "length" in link else None
+        alpha, d = zero, 0.0
+        offset_val: float | None = 0.0
+        theta: Angle | None = zero
+        if joint == "revolute":
+            theta = chk.angle(link.get("offset", 0.0), path + ("offset",))
+        else:
+            offset_val = chk.number(link.get("offset", 0.0), path + ("offset",),
+                                    minimum=-MAX_LENGTH, maximum=MAX_LENGTH)
+    else:
+        a = chk.number(link.get("a", 0.0), path + ("a",), minimum=-MAX_LENGTH,
+                       maximum=MAX_LENGTH)
+        alpha = chk.angle(link.get("alpha", 0.0), path + ("alpha",))
+        d = chk.number(link.get("d", 0.0), path + ("d",), minimum=-MAX_LENGTH,
+                       maximum=MAX_LENGTH)
+        theta = chk.angle(link.get("theta", 0.0), path + ("theta",))
+        offset_val = d if joint == "prismatic" else 0.0
+
+    com = (0.0, 0.0, 0.0)
+    if "com" in link:
+        c = chk.vector(link["com"], path + ("com",), 3, minimum=-MAX_LENGTH,
+                       maximum=MAX_LENGTH)
+        com = c if c is not None else com
+    elif convention == "planar" and a is not None:
+        com = (a / 2.0, 0.0, 0.0)
+
+    inertia = _validate_inertia(link.get("inertia", "point"), path + ("inertia",), convention,
+                                mass, a, chk)
+    viscous = coulomb = 0.0
+    if "friction" in link:
+        fr = chk.mapping(link["friction"], path + ("friction",), ("viscous", "coulomb"))
+        if fr is not None:
+            viscous = chk.number(fr.get("viscous", 0.0), path + ("friction", "viscous"),
+                                 minimum=0.0) or 0.0
+            coulomb = chk.number(fr.get("coulomb", 0.0), path + ("friction", "coulomb"),
+                                 minimum=0.0) or 0.0
+    limits = _validate_limits(link.get("limits", {}), path + ("limits",), chk)
+
+    if len(chk.problems) > before or None in (joint, mass, a, alpha, d, theta, offset_val,
+                                               inertia, limits):
+        return None
+    return Link(name=name, joint=joint, a=a, alpha=alpha, d=d, theta=theta,  # type: ignore
+                offset=offset_val, mass=mass, com=com, inertia=inertia,  # type: ignore
+                viscous=viscous, coulomb=coulomb, limits=limits)  # type: ignore[arg-type]
+
+
+def _validate_inertia(raw: Any, path: tuple, convention: str, mass: float | None,
+                      length: float | None, chk: Checker):
+    """Inertia about the COM in the link frame: 'point', 'rod' (planar) or six components."""
+    if raw == "point":
+        return ((0.0,) * 3,) * 3
+    if raw == "rod":
+        if convention != "planar":
+            chk.error(path, "'rod' is only defined for planar links (a slender rod along the "
+                            "link's x axis); give xx, yy, zz, xy, xz, yz instead")
+            return None
+        if mass is None or length is None:
+            return None
+        i_rod = mass * length**2 / 12.0
+        return ((0.0, 0.0, 0.0), (0.0, i_rod, 0.0), (0.0, 0.0, i_rod))
+    comp = chk.mapping(raw, path, INERTIA_KEYS)
+    if comp is None:
+        chk.error(path, "or one of the words 'point', 'rod'")
+        return None
+    vals = {}
+    for key in INERTIA_KEYS:
+        vals[key] = chk.number(comp.get(key, 0.0), path + (key,), minimum=-MAX_INERTIA,
+                               maximum=MAX_INERTIA)
+    if None in vals.values():
+        return None
+    tensor = ((vals["xx"], vals["xy"], vals["xz"]),
+              (vals["xy"], vals["yy"], vals["yz"]),
+              (vals["xz"], vals["yz"], vals["zz"]))
+    eig = np.linalg.eigvalsh(np.array(tensor))
+    scale = max(1e-300, float(np.max(np.abs(eig))))
+    if eig[0] < -1e-12 * scale:
+        chk.error(path, f"not positive semi-definite (principal moments {eig[0]:.4g}, "
+                        f"{eig[1]:.4g}, {eig[2]:.4g}); a rigid body's principal moments "
+                        "are >= 0")
+        return None
+    if eig[0] + eig[1] < eig[2] - 1e-9 * scale:
+        chk.error(path, f"violates the triangle inequality: principal moments {eig[0]:.4g} + "
+                        f"{eig[1]:.4g} < {eig[2]:.4g}; no mass distribution has this inertia")
+        return None
+    return tensor
+
+
+def _validate_limits(raw: Any, path: tuple, chk: Checker) -> Limits | None:
+    lim = chk.mapping(raw, path, ("position", "velocity", "torque"))
+    if lim is None:
+        return None
+    position = None
+    if "position" in lim:
+        p = chk.vector(lim["position"], path + ("position",), 2)
+        if p is not None:
+            if p[0] >= p[1]:
+                chk.error(path + ("position",), f"lower limit {p[0]:g} must be below upper "
+                                                f"limit {p[1]:g}")
+            else:
+                position = (p[0], p[1])
+    velocity = chk.number(lim["velocity"], path + ("velocity",), minimum=0.0, strict=True) \
+        if "velocity" in lim else None
+    torque = chk.number(lim["torque"], path + ("torque",), minimum=0.0, strict=True) \
+        if "torque" in lim else None
+    return Limits(position=position, velocity=velocity, torque=torque)

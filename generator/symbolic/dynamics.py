@@ -1,0 +1,182 @@
+"""Rigid-body dynamics of the spec'd arm: standard parameters, M, C, G, F, energy.
+
+CONTROLLERS.md, "Notation": M(q) q_ddot + C(q, q_dot) q_dot + G(q) = tau, C from
+Christoffel symbols. All of M, C, G come from one recursive Newton-Euler pass in the
+Slotine-Li form (``newton_euler``): tau(q, q_dot, v, w) = M w + C v + G, so
+M = d tau / d w, C = d tau / d v and G = tau(q, 0, 0, 0): the derivatives are exact
+because tau is linear in v and w.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from ..spec import RobotSpec
+from .frames import exact
+from .kinematics import Kinematics
+from .newton_euler import (
+    PARAM_NAMES,
+    joint_transforms,
+    numeric_force,
+    regressor_force,
+    slotine_li_recursion,
+    spatial_inertia,
+)
+
+
+def standard_parameters(spec: RobotSpec) -> np.ndarray:
+    """n x 10 true standard parameters [m, h, I_o] about each link frame's origin.
+
+    h = m c; I_o = I_c + m (c^T c 1 - c c^T) (parallel axis). The payload, a point
+    mass known to the plant, is lumped into the last link (CONTROLLERS.md: m3, I3,
+    lc3 include the payload).
+    """
+    out = np.zeros((spec.n, 10))
+    for i, link in enumerate(spec.links):
+        bodies = [(link.mass, np.array(link.com), np.array(link.inertia))]
+        if spec.payload is not None and i == spec.n - 1 and spec.payload.mass > 0:
+            bodies.append((spec.payload.mass, np.array(spec.payload.position), np.zeros((3, 3))))
+        m, h, I_o = 0.0, np.zeros(3), np.zeros((3, 3))
+        for mass, c, I_c in bodies:
+            m += mass
+            h += mass * c
+            I_o += I_c + mass * (c @ c * np.eye(3) - np.outer(c, c))
+        out[i] = [m, *h, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
+    return out
+
+
+def standard_symbols(n: int) -> list[list[sp.Symbol]]:
+    """Symbols m_j, hx_j, ..., Izz_j for j = 1..n (about the link frame origin)."""
+    return [[sp.Symbol(f"{name}_{j}", real=True) for name in PARAM_NAMES]
+            for j in range(1, n + 1)]
+
+
+@dataclass(frozen=True)
+class PlantRecursion:
+    """What a numeric recursion needs: the true frames, spatial inertias, gravity, and
+    the spatial inertia of 1 kg at the payload point (for a plant with another payload)."""
+
+    frames: tuple
+    inertias: tuple  # 6 x 6 numpy arrays about each link frame's origin
+    gravity: np.ndarray
+    payload_unit: np.ndarray | None = None  # 6 x 6, last link frame
+    payload_mass: float = 0.0  # the spec's payload, already inside inertias[-1]
+
+
+@dataclass(frozen=True)
+class PayloadTerms:
+    """The dynamics of 1 kg at the payload point, from its point Jacobian J_p (3 x n):
+    M_u = J_p^T J_p, C_u = J_p^T J_p_dot (Christoffel-consistent for a point mass),
+    G_u = -J_p^T g. A plant with payload m adds (m - spec mass) times these."""
+
+    M: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+
+
+def payload_terms(spec: RobotSpec, kin: Kinematics, true_lengths: dict) -> PayloadTerms | None:
+    if spec.payload is None:
+        return None
+    pose = kin.link_poses[-1].subs(true_lengths)
+    c = sp.Matrix([sp.Float(x) for x in spec.payload.position])
+    p = pose[:3, :3] * c + pose[:3, 3]
+    J_p = p.jacobian(kin.q)
+    J_p_dot = sp.zeros(*J_p.shape)
+    for j in range(spec.n):
+        J_p_dot += J_p.diff(kin.q[j]) * kin.q_dot[j]
+    return PayloadTerms(M=J_p.T * J_p, C=J_p.T * J_p_dot, G=-J_p.T * gravity_vector(spec))
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
+    q_ddot_r: sp.Matrix  # n x 1 reference acceleration (w)
+    Y_full: sp.Matrix  # n x 10n regressor of the standard parameters (lengths symbolic)
+    M: sp.Matrix
+    C: sp.Matrix
+    G: sp.Matrix
+    F: sp.Matrix  # friction F(q_dot)
+    tau: sp.Matrix  # M q_ddot_r + C q_dot_r + G (no friction), true parameters
+    q_ddot: sp.Matrix  # n x 1 joint accelerations
+    tau_id: sp.Matrix  # M q_ddot + C q_dot + G (no friction), true parameters
+    potential: sp.Expr  # P(q), true parameters: G = dP/dq
+    kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
+    plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
+    payload: PayloadTerms | None = None  # per kg of payload (plant option)
+
+
+def gravity_vector(spec: RobotSpec) -> sp.Matrix:
+    return sp.Matrix([exact(g) for g in spec.gravity])
+
+
+def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
+    """Regressor of the standard parameters and the true M, C, G, F, energy."""
+    n = spec.n
+    q, q_dot = kin.q, kin.q_dot
+    v = sp.Matrix(sp.symbols(f"q_dot_r1:{n + 1}", real=True))
+    w = sp.Matrix(sp.symbols(f"q_ddot_r1:{n + 1}", real=True))
+    g = gravity_vector(spec)
+
+    Y_full = slotine_li_recursion(kin.frames, q, q_dot, v, w, g,
+                                  lambda i, a, vel, u: regressor_force(a, vel, u))
+
+    # The plant's true dynamics: the same recursion with numeric inertias, and the
+    # uncertain lengths at their true values (the plant knows its own arm).
+    true_lengths = {kin.lengths[name]: exact(val) for name, val in
+                    spec.kinematic_values().items() if name in spec.uncertain}
+    frames_true = [type(f)(f.pre.subs(true_lengths), f.revolute, f.axis, f.offset,
+                           f.post.subs(true_lengths)) for f in kin.frames]
+    params = standard_parameters(spec)
+    inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
+
+    transforms = joint_transforms(frames_true, q)
+
+    def recursion(q_dot_in, v_in, w_in, g_in) -> sp.Matrix:
+        rows = slotine_li_recursion(frames_true, q, q_dot_in, v_in, w_in, g_in,
+                                    lambda i, a, vel, u: numeric_force(inertias[i], a, vel, u),
+                                    transforms)
+        # one column per link's contribution; the torque is their sum
+        return sp.Matrix([sum(rows[i, :]) for i in range(n)])
+
+    # tau is linear in (v, w, g): feeding unit vectors into the recursion gives the
+    # columns of M and C and the vector G directly, each simplified as it is built,
+    # instead of differentiating one large summed tree (64 s -> 3 s on the PUMA).
+    zero_n, zero_g = sp.zeros(n, 1), sp.zeros(3, 1)
+    unit = [sp.eye(n)[:, k] for k in range(n)]
+    M = sp.Matrix.hstack(*[recursion(zero_n, zero_n, e, zero_g) for e in unit])
+    C = sp.Matrix.hstack(*[recursion(q_dot, e, zero_n, zero_g) for e in unit])
+    G = recursion(zero_n, zero_n, zero_n, g)
+    tau = recursion(q_dot, v, w, g)
+    # standard inverse dynamics (v = q_dot, w = q_ddot): B(v) v collapses to v x* I v
+    q_ddot = sp.Matrix(sp.symbols(f"q_ddot1:{n + 1}", real=True))
+    tau_id = recursion(q_dot, q_dot, q_ddot, g)
+
+    F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
+                   * sp.sign(q_dot[i]) for i, link in enumerate(spec.links)])
+
+    # P(q) = -g^T sum_j (m_j p_j + R_j h_j): the work gravity does on every link's COM
+    potential = sp.Integer(0)
+    for j, pose in enumerate(kin.link_poses):
+        pose = pose.subs(true_lengths)
+        m_j = sp.Float(float(params[j, 0]))
+        h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
+        potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
+    kinetic = (q_dot.T * M * q_dot)[0, 0] / 2
+    unit = None
+    if spec.payload is not None:
+        c = np.array(spec.payload.position, dtype=float)
+        I_o = c @ c * np.eye(3) - np.outer(c, c)
+        unit = np.array(spatial_inertia([sp.Float(x) for x in (
+            1.0, *c, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2])]),
+            dtype=float)
+    plant = PlantRecursion(frames=tuple(frames_true),
+                           inertias=tuple(np.array(I, dtype=float) for I in inertias),
+                           gravity=np.array([float(x) for x in g]), payload_unit=unit,
+                           payload_mass=spec.payload.mass if spec.payload else 0.0)
+    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, M=M, C=C, G=G, F=F, tau=tau,
+                    q_ddot=q_ddot, tau_id=tau_id,
+                    potential=potential, kinetic=kinetic, plant=plant,
+                    payload=payload_terms(spec, kin, true_lengths))

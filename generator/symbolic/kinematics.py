@@ -1,0 +1,112 @@
+"""Task-space kinematics: x = f(q; a_k), J(q; a_k), J_dot(q, q_dot; a_k), Y_k, y_0.
+
+CONTROLLERS.md, "Notation": J(q; a_k) v = Y_k(q, v) a_k + y_0(v). Every position is a
+sum of rotations times lengths, so J is affine in a_k and the split is exact; the
+generator checks this (a nonzero second derivative is an internal error).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from ..spec import RobotSpec
+from .frames import JointFrame, joint_frames, length_symbols, rot_z, tool_point, trans
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    q: sp.Matrix  # n x 1 joint coordinates
+    q_dot: sp.Matrix  # n x 1
+    v: sp.Matrix  # n x 1, a joint-space vector multiplied by J (q_dot_r in the controllers)
+    a_k: sp.Matrix  # p_k x 1 symbols of the uncertain lengths
+    lengths: dict  # every named length -> symbol (uncertain) or exact number
+    frames: list  # JointFrame per joint
+    link_poses: list  # 4x4 world <- frame i, i = 1..n
+    x: sp.Matrix  # m x 1 task coordinates
+    J: sp.Matrix  # m x n
+    J_dot: sp.Matrix  # m x n
+    Y_k: sp.Matrix  # m x p_k
+    y_0: sp.Matrix  # m x 1
+
+
+def _planar_poses(frames: list[JointFrame], lengths: dict, q: sp.Matrix) -> list[sp.Matrix]:
+    """Planar chains compose angles by addition: R(q1) R(q2) = R(q1 + q2).
+
+    Building poses from the summed angle keeps cos(q1 + q2) as one term instead of
+    cos q1 cos q2 - sin q1 sin q2, which halves the trigonometric work downstream.
+    """
+    poses = []
+    angle = sp.Integer(0)
+    origin = sp.Matrix([0, 0, 0])
+    for i, frame in enumerate(frames, start=1):
+        if i > 1:
+            origin = origin + rot_z(angle)[:3, :3] * sp.Matrix([lengths[f"l{i - 1}"], 0, 0])
+        if frame.revolute:
+            angle = angle + q[i - 1] + frame.offset
+        else:
+            origin = origin + rot_z(angle)[:3, :3] * sp.Matrix([q[i - 1] + frame.offset, 0, 0])
+        pose = rot_z(angle)
+        pose[:3, 3] = origin
+        poses.append(pose)
+    return poses
+
+
+def link_poses(spec: RobotSpec, frames: list[JointFrame], lengths: dict,
+               q: sp.Matrix) -> list[sp.Matrix]:
+    """World pose (4x4) of every link frame."""
+    if spec.convention == "planar":
+        return _planar_poses(frames, lengths, q)
+    poses = []
+    pose = sp.eye(4)
+    for i, frame in enumerate(frames):
+        pose = pose * frame.transform(q[i])
+        poses.append(pose)
+    return poses
+
+
+def planar_orientation(frames: list[JointFrame], q: sp.Matrix) -> sp.Expr:
+    """phi = sum of revolute angles (with offsets): the planar tool's heading."""
+    return sum((q[i] + f.offset for i, f in enumerate(frames) if f.revolute), sp.Integer(0))
+
+
+def derive_kinematics(spec: RobotSpec) -> Kinematics:
+    """FK, Jacobian, its time derivative and the kinematic regressor of the task."""
+    n = spec.n
+    q = sp.Matrix(sp.symbols(f"q1:{n + 1}", real=True))
+    q_dot = sp.Matrix(sp.symbols(f"q_dot1:{n + 1}", real=True))
+    v = sp.Matrix(sp.symbols(f"v1:{n + 1}", real=True))
+    lengths = length_symbols(spec)
+    a_k = sp.Matrix([lengths[name] for name in spec.uncertain])
+    frames = joint_frames(spec, lengths)
+    poses = link_poses(spec, frames, lengths, q)
+    tip = poses[-1] * tool_point(spec, lengths)
+
+    coords = []
+    for coord in spec.task:
+        if coord == "phi":
+            coords.append(planar_orientation(frames, q))
+        else:
+            coords.append(tip["xyz".index(coord)])
+    x = sp.Matrix(coords)
+    J = x.jacobian(q)
+    # J_dot = sum_j (dJ/dq_j) q_dot_j: the total time derivative along the motion
+    J_dot = sp.zeros(*J.shape)
+    for j in range(n):
+        J_dot += J.diff(q[j]) * q_dot[j]
+    Jv = J * v
+    if len(a_k):
+        Y_k = Jv.jacobian(a_k)
+        y_0 = Jv.subs({s: 0 for s in a_k})
+        if Y_k.free_symbols & set(a_k):
+            raise AssertionError("J is not affine in a_k: an uncertain parameter is not a length")
+    else:
+        Y_k = sp.zeros(len(coords), 0)
+        y_0 = Jv
+    return Kinematics(q=q, q_dot=q_dot, v=v, a_k=a_k, lengths=lengths,
+                      frames=frames, link_poses=poses, x=x, J=J,
+                      J_dot=J_dot, Y_k=Y_k, y_0=y_0)
+
+
+__all__ = ["Kinematics", "derive_kinematics", "link_poses", "trans"]

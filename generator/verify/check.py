@@ -1,0 +1,236 @@
+"""``codegen verify DIR``: prove a generated package equal to its symbolic model.
+
+For every kernel, on random states (large velocities, and near-singular poses with
+joints at multiples of pi), compare: the CasADi Function built from the spec now,
+the package's compiled C as double (1e-12 of max(1, output scale)) and as float
+(FLOAT_BOUND of the output scale), SymPy's own numeric evaluation (lambdify, for the
+kernels small enough to lambdify quickly), and plant.py for the functions it has.
+Prints a table of worst errors; exit 0 all within bounds, 1 a mismatch, 2 bad input.
+
+Float bound: each kernel is a sum of products of O(1) trig values and parameters;
+float rounding (eps = 6e-8) through 10^2-10^3 operations of CSE'd code stays below
+1e-5 of the output's scale, where the scale is the largest |entry| over 32 random
+states (a value that cancels to ~0 at one pose still carries its terms' rounding).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+FLOAT_BOUND = 1e-5
+DOUBLE_BOUND = 1e-12
+LAMBDIFY_MAX_OPS = 4000  # larger trees take minutes to lambdify; the C path covers them
+
+
+def sample_inputs(kernel, rng: np.random.Generator, singular: bool = False,
+                  scale_q: float = np.pi, scale_v: float = 20.0) -> list[np.ndarray]:
+    """Random inputs by argument name: joint angles, positive lengths, fast velocities;
+    ``singular`` rounds q to multiples of pi (planar arms lose rank there)."""
+    vals = []
+    for name, syms in kernel.inputs:
+        n = syms.shape[0]
+        if name == "q":
+            q = rng.uniform(-scale_q, scale_q, n)
+            if singular:
+                q = np.round(q / np.pi) * np.pi + rng.uniform(-1e-9, 1e-9, n)
+            vals.append(q)
+        elif name == "cs":  # follows q: [cos q; sin q]
+            vals.append(np.concatenate([np.cos(vals[0]), np.sin(vals[0])]))
+        elif name == "a_k":
+            vals.append(np.abs(rng.uniform(0.05, 0.5, n)))
+        elif name == "a_d":
+            vals.append(rng.uniform(0, 1, n))
+        else:
+            vals.append(rng.uniform(-scale_v, scale_v, n))
+    return vals
+
+
+def with_cs(fn, args) -> list:
+    """Insert cs = [cos q; sin q] after q when the kernel takes it and it was left out."""
+    names = [fn.name_in(i) for i in range(fn.n_in())]
+    if "cs" in names and len(args) == len(names) - 1:
+        q = np.asarray(args[names.index("q")], float).ravel()
+        args = list(args)
+        args.insert(names.index("cs"), np.concatenate([np.cos(q), np.sin(q)]))
+    return list(args)
+
+
+def evaluate(fn, *args) -> list[np.ndarray]:
+    args = with_cs(fn, args)
+    out = fn(*[np.asarray(a, float).reshape(-1, 1) for a in args])
+    out = out if isinstance(out, tuple) else (out,)
+    return [np.array(o) for o in out]
+
+
+def output_scales(fn, kernel, samples: int = 32) -> list[float]:
+    rng = np.random.default_rng(0)
+    outs = [evaluate(fn, *sample_inputs(kernel, rng)) for _ in range(samples)]
+    return [max(1e-12, max(float(np.max(np.abs(o[i]), initial=0.0)) for o in outs))
+            for i in range(len(kernel.outputs))]
+
+
+@dataclass
+class Row:
+    kernel: str
+    double: float  # worst |C double - CasADi| / max(1, scale)
+    float_: float  # worst |C float - CasADi| / scale
+    sympy: float | None
+    plant: float | None
+    ok: bool
+
+
+# plant.py function -> (kernel, output index, argument names in plant order)
+PLANT = {"mass_matrix": ("mass", 0), "coriolis": ("coriolis", 0), "gravity": ("gravity", 0),
+         "friction": ("friction", 0), "fk": ("fk", 0), "jacobian": ("jacobian", 0),
+         "jacobian_dot": ("jacobian_dot", 0), "regressor_d": ("regressor_d", 0),
+         "regressor_k": ("regressor_k", 0), "kinematic_offset": ("regressor_k", 1)}
+
+
+def _plant_module(path: Path):
+    spec = importlib.util.spec_from_file_location("_verify_plant", path)
+    module = importlib.util.module_from_spec(spec)
+    assert spec.loader is not None
+    spec.loader.exec_module(module)
+    return module
+
+
+def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int = 0,
+                   progress=None) -> list[Row]:
+    from ..model import build_model
+    from ..numeric.kernels import casadi_functions, kernel_list
+    from ..spec import load_spec
+    from .compiled import CompiledKernels
+
+    manifest = json.loads((package / "manifest.json").read_text())
+    spec = load_spec(spec_path)
+    if spec.sha256 != manifest["spec_sha256"]:
+        raise ValueError(f"{package} was generated from another version of {spec_path} "
+                         f"(spec sha256 differs): regenerate it with `codegen {spec_path} "
+                         f"--out {package}`")
+    model = build_model(spec)
+    klist = kernel_list(model)
+    fns = casadi_functions(model, klist)
+    plant = _plant_module(package / "plant.py")
+    by_kernel = {}
+    for pname, (kname, idx) in PLANT.items():
+        by_kernel.setdefault(kname, []).append((pname, idx))
+    rows = []
+    with tempfile.TemporaryDirectory() as build:
+        cdbl = CompiledKernels(package, "double", build)
+        cflt = CompiledKernels(package, "float", build) if (package / "kernels_float.c").is_file() \
+            else None
+        rng = np.random.default_rng(seed)
+        for k in klist:
+            fn = fns[k.name]
+            scales = output_scales(fn, k)
+            lam = None
+            if sum(sp.count_ops(e) for _, m in k.outputs for e in m) <= LAMBDIFY_MAX_OPS:
+                syms = [s for _, m in k.inputs for s in m]
+                lam = [sp.lambdify(syms, m, modules="numpy", cse=True) for _, m in k.outputs]
+            worst_d = worst_f = 0.0
+            worst_s = 0.0 if lam else None
+            worst_p = 0.0 if k.name in by_kernel else None
+            for i in range(samples):
+                args = sample_inputs(k, rng, singular=i % 4 == 3)
+                ref = evaluate(fn, *args)
+                got = cdbl(k.name, *args)
+                gotf = cflt(k.name, *args) if cflt else ref
+                for r, g, f, scale in zip(ref, got, gotf, scales, strict=True):
+                    worst_d = max(worst_d, float(np.max(np.abs(g - r), initial=0)) /
+                                  max(1.0, scale))
+                    worst_f = max(worst_f, float(np.max(np.abs(f - r), initial=0)) / scale)
+                if lam and i < 8:
+                    flat = np.concatenate(args) if args else np.zeros(0)
+                    for f_, r, scale in zip(lam, ref, scales, strict=True):
+                        val = np.array(f_(*flat), dtype=float).reshape(r.shape)
+                        worst_s = max(worst_s, float(np.max(np.abs(val - r), initial=0)) /
+                                      max(1.0, scale))
+                if worst_p is not None:
+                    named = {n: a for (n, _), a in zip(k.inputs, args, strict=True)}
+                    for pname, idx in by_kernel[k.name]:
+                        pargs = [named[n] for n, _ in k.inputs if n != "cs"]
+                        val = np.asarray(getattr(plant, pname)(*pargs))
+                        r = ref[idx].reshape(val.shape) if val.size == ref[idx].size else ref[idx]
+                        worst_p = max(worst_p, float(np.max(np.abs(val - r), initial=0)) /
+                                      max(1.0, scales[idx]))
+            ok = worst_d <= DOUBLE_BOUND and worst_f <= FLOAT_BOUND and \
+                (worst_s is None or worst_s <= DOUBLE_BOUND) and \
+                (worst_p is None or worst_p <= DOUBLE_BOUND)
+            rows.append(Row(fn.name(), worst_d, worst_f, worst_s, worst_p, ok))
+            if progress:
+                progress(1)
+    return rows
+
+
+def table(rows: list[Row]) -> str:
+    def cell(v):
+        return "-" if v is None else f"{v:.2e}"
+    out = [f"| kernel | C double (bound {DOUBLE_BOUND:g}) | C float (bound {FLOAT_BOUND:g}) "
+           f"| SymPy numeric | plant.py | ok |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r.kernel} | {cell(r.double)} | {cell(r.float_)} | {cell(r.sympy)} | "
+                   f"{cell(r.plant)} | {'yes' if r.ok else '**NO**'} |")
+    return "\n".join(out)
+
+
+def find_spec(package: Path, manifest: dict) -> Path | None:
+    for cand in (package.parent.parent / "robots" / manifest["spec_file"],
+                 Path("robots") / manifest["spec_file"]):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def main(argv: list[str] | None = None) -> None:
+    import click
+
+    @click.command(context_settings={"help_option_names": ["-h", "--help"]})
+    @click.argument("package", type=click.Path(file_okay=False, path_type=Path))
+    @click.option("--spec", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                  help="The spec the package came from (default: robots/<spec_file>).")
+    @click.option("--samples", type=click.IntRange(4, 100000), default=64, show_default=True,
+                  help="Random states per kernel (every fourth near-singular).")
+    @click.option("--seed", type=int, default=0, show_default=True)
+    def verify(package: Path, spec: Path | None, samples: int, seed: int) -> None:
+        """Check every kernel of PACKAGE against its symbolic model; print worst errors."""
+        from ..spec import SpecError
+
+        try:
+            manifest = json.loads((package / "manifest.json").read_text())
+        except (OSError, ValueError):
+            click.echo(f"codegen verify: {package} is not a generated package (no readable "
+                       "manifest.json): make one with `codegen robots/<name>.yaml`", err=True)
+            sys.exit(2)
+        spec = spec or find_spec(package, manifest)
+        if spec is None:
+            click.echo(f"codegen verify: cannot find {manifest['spec_file']}: pass --spec",
+                       err=True)
+            sys.exit(2)
+        n = len(manifest["kernels"])
+        try:
+            with click.progressbar(length=n, label=f"  verifying {n} kernels", file=sys.stderr,
+                                   show_eta=False) as bar:
+                rows = verify_package(package, spec, samples, seed, bar.update)
+        except (ValueError, SpecError) as exc:
+            click.echo(f"codegen verify: {exc}", err=True)
+            sys.exit(2)
+        click.echo(table(rows))
+        bad = [r.kernel for r in rows if not r.ok]
+        if bad:
+            click.echo(f"codegen verify: MISMATCH in {', '.join(bad)}", err=True)
+            sys.exit(1)
+        click.echo(f"codegen verify: {package}: all {len(rows)} kernels within bounds", err=True)
+
+    verify.main(args=argv, prog_name="codegen verify", standalone_mode=True)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,1 @@
+"""Shipped scenarios (installed as hil_runner.scenarios): paper.yaml and others."""

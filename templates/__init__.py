@@ -1,0 +1,1 @@
+"""Jinja templates of the generated package (installed as generator.templates)."""

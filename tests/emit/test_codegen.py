@@ -1,0 +1,254 @@
+"""Generated packages: equivalence of every kernel, float bound, portability, CLI.
+
+Truths compared: SymPy numeric (lambdify of the model) == CasADi Function ==
+compiled C (double, ctypes) to 1e-12 relative == plant.py; compiled C (float)
+within FLOAT_BOUND of the output scale.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import sympy as sp
+from click.testing import CliRunner
+from conftest import ROOT, SHIPPED, call, kernel_list_of, kernels_of, model_of
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from generator.cli import main
+from generator.emit.package import PackageError, render_package, write_package
+from generator.verify.check import FLOAT_BOUND, output_scales, sample_inputs
+from generator.verify.compiled import CompiledKernels
+
+
+# FLOAT_BOUND (1e-5 of the output scale) is derived in generator/verify.py's docstring.
+@pytest.fixture(scope="module", params=SHIPPED)
+def compiled(request, tmp_path_factory):
+    name = request.param
+    build = tmp_path_factory.mktemp(f"build-{name}")
+    pkg = ROOT / "generated" / name
+    return (name, CompiledKernels(pkg, "double", build), CompiledKernels(pkg, "float", build))
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@given(seed=st.integers(0, 2**31), singular=st.booleans())
+def test_every_kernel_compiled_equals_casadi(compiled, seed, singular):
+    name, cdbl, cflt = compiled
+    rng = np.random.default_rng(seed)
+    for k in kernel_list_of(name):
+        scales = _scales(name, k.name)
+        # singular: near-singular poses, q at 0 and pi (J loses rank on planar arms)
+        args = sample_inputs(k, rng, singular=singular)
+        ref = call(kernels_of(name)[k.name], *args)
+        got = cdbl(k.name, *args)
+        gotf = cflt(k.name, *args)
+        for r, g, f, scale in zip(ref, got, gotf, scales, strict=True):
+            assert np.max(np.abs(g - r), initial=0) <= 1e-12 * max(1.0, scale), k.name
+            assert np.max(np.abs(f - r), initial=0) <= FLOAT_BOUND * scale, k.name
+
+
+@functools.cache
+def _scales(name: str, kernel_name: str) -> list[float]:
+    k = next(k for k in kernel_list_of(name) if k.name == kernel_name)
+    return output_scales(kernels_of(name)[kernel_name], k)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_sympy_numeric_equals_casadi(name):
+    rng = np.random.default_rng(5)
+    for k in kernel_list_of(name):
+        if k.name in ("coriolis", "inverse_dynamics", "energy") and name == "puma560":
+            continue  # lambdify of these trees costs minutes; the C path covers them
+        syms = [s for _, mat in k.inputs for s in mat]
+        args = sample_inputs(k, rng)
+        flat = np.concatenate([a for a in args]) if args else np.zeros(0)
+        for (oname, expr), ref in zip(k.outputs, call(kernels_of(name)[k.name], *args),
+                                      strict=True):
+            f = sp.lambdify(syms, expr, modules="numpy", cse=True)
+            val = np.array(f(*flat), dtype=float).reshape(ref.shape)
+            np.testing.assert_allclose(val, ref, rtol=0,
+                                       atol=1e-12 * max(1.0, np.abs(ref).max()), err_msg=oname)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_plant_py_equals_kernels(name):
+    spec_path = ROOT / "generated" / name / "plant.py"
+    ns: dict = {}
+    exec(compile(spec_path.read_text(), str(spec_path), "exec"), ns)  # noqa: S102
+    k = kernels_of(name)
+    m = model_of(name)
+    rng = np.random.default_rng(9)
+    assert ns["A_D_NAMES"] == list(m.base.names)
+    n = m.spec.n
+    batch = rng.uniform(-3, 3, (4, 5, n))  # leading batch axis of 5
+    q, qd, v, w = batch
+    for i in range(5):
+        close = lambda a, b: np.testing.assert_allclose(  # noqa: E731
+            a, b, rtol=0, atol=1e-12 * max(1.0, np.abs(b).max()))
+        close(ns["mass_matrix"](q)[i], call(k["mass"], q[i])[0])
+        close(ns["coriolis"](q, qd)[i], call(k["coriolis"], q[i], qd[i])[0])
+        close(ns["gravity"](q)[i], call(k["gravity"], q[i])[0].ravel())
+        close(ns["friction"](qd)[i], call(k["friction"], qd[i])[0].ravel())
+        close(ns["fk"](q)[i], call(k["fk_true"], q[i])[0].ravel())
+        close(ns["jacobian"](q)[i], call(k["jacobian"], q[i], m.A_K)[0])
+        close(ns["regressor_d"](q, qd, v, w)[i],
+              call(k["regressor_d"], q[i], qd[i], v[i], w[i])[0])
+        close(ns["regressor_k"](q, v)[i], call(k["regressor_k"], q[i], v[i])[0])
+        tau = rng.uniform(-1, 1, n)
+        M = call(k["mass"], q[i])[0]
+        rhs = tau - call(k["inverse_dynamics"], q[i], qd[i], qd[i], np.zeros(n))[0].ravel()
+        close(ns["forward_dynamics"](q[i], qd[i], tau), np.linalg.solve(M, rhs))
+    np.testing.assert_allclose(ns["A_D"], m.A_D)
+    np.testing.assert_allclose(ns["A_K"], m.A_K)
+
+
+STAND_INS = {
+    "msp430": ["clang", "--target=msp430", "-ffreestanding", "-nostdinc", "-isystem",
+               str(ROOT / "tests" / "c" / "include")],
+    "avr": ["avr-gcc", "-mmcu=atmega2560"],
+}
+WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wconversion",
+        "-Wfloat-conversion", "-Wsign-conversion", "-Werror", "-c", "-o", os.devnull]
+
+
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float", "firmware/firmware",
+                                  "firmware/protocol"])
+@pytest.mark.parametrize("target", sorted(STAND_INS))
+@pytest.mark.parametrize("name", SHIPPED)
+def test_float_build_cross_compiles_for_16_bit_int_targets(name, target, stem):
+    cmd = list(STAND_INS[target])
+    if shutil.which(cmd[0]) is None:
+        pytest.fail(f"{cmd[0]} missing: run `make toolchains` (the Makefile installs it)")
+    if target == "msp430":
+        res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True)
+        cmd += ["-isystem", res.stdout.strip() + "/include"]
+    src = ROOT / "generated" / name / f"{stem}.c"
+    out = subprocess.run(cmd + WARN + [str(src)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[:2000]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_host_build_is_warning_free(name, precision):
+    stem = "kernels" if precision == "double" else "kernels_float"
+    src = ROOT / "generated" / name / f"{stem}.c"
+    out = subprocess.run(["gcc", *WARN, str(src)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[:2000]
+
+
+@pytest.mark.parametrize("stem", ["kernels", "kernels_float", "controller", "controller_float",
+                                  "plant_step"])
+def test_every_robot_links_into_one_image(stem, tmp_path):
+    """A user's image may hold several arms: no global symbol (CasADi's helpers, its
+    version functions, the controllers' API) may be defined by two robots' files."""
+    sources = [str(ROOT / "generated" / name / f"{stem}.c") for name in SHIPPED]
+    extra = []
+    if stem.startswith("controller"):  # the controller calls its own robot's kernels
+        kern = "kernels" if stem == "controller" else "kernels_float"
+        extra = [str(ROOT / "generated" / name / f"{kern}.c") for name in SHIPPED]
+    objects = []
+    for i, src in enumerate(sources + extra):
+        obj = tmp_path / f"{i}.o"
+        out = subprocess.run(["gcc", *WARN[:-2], "-fPIC", "-I", os.path.dirname(src), "-o",
+                              str(obj), src], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[:2000]
+        objects.append(str(obj))
+    out = subprocess.run(["gcc", "-shared", "-o", str(tmp_path / "all.so"), *objects, "-lm"],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[:2000]
+
+
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
+@pytest.mark.parametrize("name", SHIPPED)
+def test_float_build_has_no_double_arithmetic(name, stem):
+    text = (ROOT / "generated" / name / f"{stem}.c").read_text()
+    text += (ROOT / "generated" / name / f"{stem}.h").read_text()
+    code = [ln for ln in text.splitlines() if not ln.lstrip().startswith(("/*", "*"))]
+    import re
+
+    assert not any("double" in ln for ln in code)
+    assert not any(re.search(r"(?<![\w.])\d+\.\d*(?:e[+-]?\d+)?(?![\w.f])", ln) for ln in code)
+    assert not any(re.search(r"\b(sin|cos|sqrt|atan2|fabs)\(", ln) for ln in code)
+
+
+def test_shipped_packages_are_fresh():
+    """generated/ on main is never stale: what codegen makes now is what is committed."""
+    for name in SHIPPED:
+        result = CliRunner().invoke(main, [str(ROOT / "robots" / f"{name}.yaml"), "--check",
+                                           "--out", str(ROOT / "generated" / name)])
+        assert result.exit_code == 0, result.output
+
+
+def test_check_catches_a_hand_edit(tmp_path):
+    out = tmp_path / "planar3"
+    shutil.copytree(ROOT / "generated" / "planar3", out)
+    (out / "kernels.c").write_text((out / "kernels.c").read_text() + "/* edited */\n")
+    result = CliRunner().invoke(main, [str(ROOT / "robots/planar3.yaml"), "--check", "--out",
+                                       str(out)])
+    assert result.exit_code == 1
+    assert str(out / "kernels.c") in result.output
+    assert "plant.py" not in result.output
+
+
+def test_existing_package_survives_a_failed_run(tmp_path):
+    out = tmp_path / "planar3"
+    shutil.copytree(ROOT / "generated" / "planar3", out)
+    before = {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((ROOT / "robots/planar3.yaml").read_text().replace("mass: 0.15", "mass: -1"))
+    assert CliRunner().invoke(main, [str(bad), "--out", str(out)]).exit_code == 2
+    # a failure in the middle of writing: a file path that collides with a directory
+    with pytest.raises(PackageError, match="cannot write"):
+        write_package({"a": b"1", "a/b": b"2", "manifest.json": b"{}"}, out)
+    assert {str(p.relative_to(out)): p.read_bytes() for p in out.rglob("*")
+            if p.is_file()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml", "planar3"]
+
+
+def test_refuses_to_overwrite_a_folder_it_did_not_make(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("precious")
+    result = CliRunner().invoke(main, [str(ROOT / "robots/planar3.yaml"), "--out", str(mine)])
+    assert result.exit_code == 2
+    assert "refusing to overwrite" in result.output
+    assert (mine / "notes.txt").read_text() == "precious"
+    with pytest.raises(PackageError):
+        write_package({"x": b""}, mine)
+
+
+def test_byte_identical_under_different_hash_seeds(tmp_path):
+    script = ("import hashlib,sys; from generator.spec import load_spec; "
+              "from generator.model import build_model; from generator.emit.package import "
+              "render_package; f=render_package(build_model(load_spec('robots/scara4.yaml'))); "
+              "print(hashlib.sha256(b''.join(k.encode()+v for k,v in "
+              "sorted(f.items()))).hexdigest())")
+    digests = set()
+    for seed in ("0", "12345"):
+        env = dict(os.environ, PYTHONHASHSEED=seed)
+        out = subprocess.run([sys.executable, "-c", script], cwd=ROOT, env=env,
+                             capture_output=True, text=True, check=True)
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1
+
+
+def test_manifest_describes_kernels_and_parameters():
+    man = json.loads((ROOT / "generated/planar3/manifest.json").read_text())
+    spec_bytes = (ROOT / "robots/planar3.yaml").read_bytes()
+    assert man["spec_sha256"] == hashlib.sha256(spec_bytes).hexdigest()
+    names = {k["name"] for k in man["kernels"]}
+    assert {"planar3_fk", "planar3_jacobian", "planar3_mass", "planar3_regressor_d"} <= names
+    assert [p["name"] for p in man["a_d"]] == [f"a{i}" for i in range(1, 10)]
+    reg = next(k for k in man["kernels"] if k["name"] == "planar3_regressor_d")
+    assert reg["outputs"][0]["shape"] == [3, 9]
+    assert reg["ops"]["mul"] > 0 and reg["work"]["w"] > 0
+    assert render_package(model_of("planar3"))["manifest.json"] == \
+        (ROOT / "generated/planar3/manifest.json").read_bytes()

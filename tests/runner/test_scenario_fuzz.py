@@ -1,0 +1,58 @@
+"""Property-based fuzzing of the scenario loader (same strict loader as specs): every
+hostile scenario gives the located ScenarioError, never another exception."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import ROOT
+from fuzz_yaml import CLASSICS, FUZZ, located, mutated
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hil_runner.package import load_package
+from hil_runner.scenario import Scenario, ScenarioError, load_scenario
+
+SCENARIOS = {"paper": "planar3", "paper-literal": "planar3", "scara4-circle": "scara4"}
+TEXTS = {s: (ROOT / "scenarios" / f"{s}.yaml").read_text() for s in SCENARIOS}
+PACKAGES = {r: load_package(ROOT / "generated" / r) for r in set(SCENARIOS.values())}
+counts = {"accepted": 0, "refused": 0}
+
+
+def _check(text: str, robot: str, tmp_path) -> None:
+    path = tmp_path / "fuzz.yaml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    try:
+        sc = load_scenario(path, PACKAGES[robot])
+    except ScenarioError as exc:
+        assert exc.problems
+        for problem in exc.problems:
+            assert located(problem, str(path)), problem
+        counts["refused"] += 1
+        return
+    assert isinstance(sc, Scenario)
+    assert "/" not in sc.name and ".." not in sc.name
+    counts["accepted"] += 1
+
+
+@FUZZ
+@given(data=st.data())
+def test_mutated_shipped_scenarios_give_located_errors_only(data, tmp_path_factory):
+    name = data.draw(st.sampled_from(sorted(SCENARIOS)))
+    _check(data.draw(mutated(TEXTS[name])), SCENARIOS[name], tmp_path_factory.mktemp("s"))
+
+
+@pytest.mark.parametrize("text", CLASSICS, ids=range(len(CLASSICS)))
+def test_hostile_classics_give_located_errors(text, tmp_path):
+    path = tmp_path / "fuzz.yaml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path, PACKAGES["planar3"])
+    for problem in info.value.problems:
+        assert located(problem, str(path)), problem
+
+
+def test_fuzz_reached_both_outcomes():
+    if sum(counts.values()) == 0:
+        pytest.skip("run together with the fuzz test")
+    print(f"scenario fuzz: {counts}")
+    assert counts["refused"] > 0 and counts["accepted"] > 0, counts
