@@ -366,15 +366,15 @@ class Checker:
         if not math.isfinite(x):
             self.error(path, f"expected a finite number, got {describe(value)}")
             return None
-        if abs(x) > MAX_MAGNITUDE:
-            self.error(path, f"{x:.3g} is out of range (|value| <= {MAX_MAGNITUDE:g}; SI "
-                             "units: m, kg, s, rad)")
-            return None
         if minimum is not None and (x <= minimum if strict else x < minimum):
             self.error(path, f"must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
             return None
         if maximum is not None and x > maximum:
             self.error(path, f"must be <= {maximum:g}, got {x:g}")
+            return None
+        if abs(x) > MAX_MAGNITUDE:
+            self.error(path, f"{x:.3g} is out of range (|value| <= {MAX_MAGNITUDE:g}; SI "
+                             "units: m, kg, s, rad)")
             return None
         return x
 

@@ -16,6 +16,7 @@ from .spec import SpecError, load_spec
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="manipgen", prog_name="codegen")
 @click.argument("spec", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Output directory (default: generated/<name>/).")

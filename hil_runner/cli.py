@@ -29,10 +29,12 @@ def common_options(fn):
                      default=Path("generated/planar3"), show_default=True,
                      help="Generated package (made by codegen)."),
         click.option("--controller", type=CONTROLLER, default="rv", show_default=True,
-                     help="RV, RVS (CONTROLLERS.md) or the PD + gravity baseline."),
-        click.option("--scenario", type=click.Path(dir_okay=False, path_type=Path),
-                     default=Path("scenarios/paper.yaml"), show_default=True,
-                     help="Scenario file: trajectory, gains, estimates, plant options."),
+                     help="rv: reference velocity; rvs: reference velocity with "
+                          "separation; baseline: task-space PD + gravity "
+                          "(docs/controllers.md)."),
+        click.option("--scenario", default="paper", show_default=True,
+                     help="Scenario file (trajectory, gains, estimates, plant options), or "
+                          "the name of a shipped one: paper, paper-literal, scara4-circle."),
         click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="Seconds to run (default: the scenario's)."),
         click.option("--out", type=click.Path(path_type=Path), default=None,
@@ -62,12 +64,13 @@ def main() -> None:
     """
 
 
-def _setup(robot: Path, scenario_path: Path, controller: str, mode: str, out: Path | None,
+def _setup(robot: Path, scenario_path: str,  controller: str, mode: str, out: Path | None,
            force: bool):
     from .output import check_target
-    from .scenario import load_scenario
+    from .scenario import load_scenario, resolve_scenario
 
     pkg = load_package(robot)
+    scenario_path = resolve_scenario(scenario_path)
     scenario = load_scenario(scenario_path, pkg)
     if controller not in scenario.configs:
         raise RunnerError(f"{scenario_path} has no gains for {controller} (gains.{controller}):"

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -259,6 +260,26 @@ def _inverse_kinematics(plant, x_target: np.ndarray, q: np.ndarray, iters: int =
             return q if np.linalg.norm(plant.fk(q) - x_target) < 1e-9 else None
         except np.linalg.LinAlgError:
             return None
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """The scenarios installed with hil_runner (package data), by name."""
+    folder = resources.files("hil_runner.scenarios")
+    return {p.name[:-5]: Path(str(p)) for p in folder.iterdir() if p.name.endswith(".yaml")}
+
+
+def resolve_scenario(text: str | Path) -> Path:
+    """A scenario file: a path that exists, or the name of a shipped one (``paper``)."""
+    path = Path(text)
+    if path.is_file():
+        return path
+    shipped = shipped_scenarios()
+    name = path.name[:-5] if path.name.endswith(".yaml") else path.name
+    if name in shipped and (not path.exists()) and (len(path.parts) == 1 or
+                                                    path.parent.name == "scenarios"):
+        return shipped[name]
+    raise ScenarioError([f"{text}: no such scenario file (shipped scenarios: "
+                         f"{', '.join(sorted(shipped))})"])
 
 
 def load_scenario(path: str | Path, pkg: Package) -> Scenario:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -63,9 +65,21 @@ def planar_spec_text(joints: str, lengths, masses, name: str = "arm",
             + "\n".join(links) + f"\ntask: {task}\nkinematics: {{uncertain: [{unc}]}}\n")
 
 
+def need_tool(name: str, why: str) -> None:
+    """Skip, with the reason shown, when a stand-in toolchain could not be installed (no
+    root, no sudo); under CI, which installs them (make toolchains), fail instead."""
+    if shutil.which(name) is not None:
+        return
+    if os.environ.get("CI"):
+        pytest.fail(f"{name} missing under CI: `make toolchains` should have installed it")
+    pytest.skip(f"{name} not installed ({why}): `make toolchains` installs it as root or "
+                "with sudo")
+
+
 @pytest.fixture(params=SHIPPED)
 def robot(request) -> str:
     return request.param
 
 
-__all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED"]
+__all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED",
+           "need_tool"]

@@ -138,6 +138,8 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     # snap them, or CasADi cannot fold the terms they multiply
     regrouped[np.abs(regrouped) < 1e-12 * max(1.0, np.abs(regrouped).max())] = 0.0
     if not np.allclose(B @ regrouped, a, rtol=1e-12, atol=1e-15):
-        raise AssertionError("regrouped inertias do not reproduce the base parameters; this "
-                             "is a generator bug, please report it with the spec")
+        # an arm whose numbers span many decades (1e5 kg beside 1e-9 kg) leaves the
+        # regrouped solve short of 1e-12; regrouping only saves operations, so the
+        # plant keeps its own inertias, whose tau is the same by construction
+        return plant.inertias
     return tuple(_inertias(regrouped, n))

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import sympy as sp
 from click.testing import CliRunner
-from conftest import ROOT, SHIPPED, call, kernel_list_of, kernels_of, model_of
+from conftest import ROOT, SHIPPED, call, kernel_list_of, kernels_of, model_of, need_tool
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -125,8 +125,7 @@ WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wco
 @pytest.mark.parametrize("name", SHIPPED)
 def test_float_build_cross_compiles_for_16_bit_int_targets(name, target, stem):
     cmd = list(STAND_INS[target])
-    if shutil.which(cmd[0]) is None:
-        pytest.fail(f"{cmd[0]} missing: run `make toolchains` (the Makefile installs it)")
+    need_tool(cmd[0], f"the {target} 16-bit-int stand-in for the C28x")
     if target == "msp430":
         res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True)
         cmd += ["-isystem", res.stdout.strip() + "/include"]

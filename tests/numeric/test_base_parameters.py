@@ -131,3 +131,28 @@ def test_modified_dh_arm_agrees_with_the_oracle():
         (Y,) = call(k["regressor_d"], q, qd, v, w)
         rhs = slotine_li_rhs(k, q, qd, v, w)
         np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-10 * max(1, np.abs(rhs).max()))
+
+
+@pytest.mark.parametrize("joints,lengths,masses", [
+    ("RRR", [100, 1e-6, 0.1], [1e5, 1e-9, 1.0]),
+    ("RPR", [1e-3, 50, 0.2], [1e-6, 3.0, 1e4]),
+])
+def test_numbers_spanning_many_decades_still_derive(joints, lengths, masses):
+    """Within the spec's ranges the derivation never reaches "generator bug": an arm whose
+    numbers span 14 decades keeps its own inertias where regrouping cannot reach 1e-12
+    (regrouping only saves operations), and M, C and Y_d a_d still agree with the
+    independent Lagrange oracle."""
+    spec = parse_spec(planar_spec_text(joints, lengths, masses, friction=10.0))
+    m = build_model(spec)
+    k = casadi_functions(m)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q, qd, v, w = rng.uniform(-2, 2, (4, 3))
+        rhs = slotine_li_rhs(k, q, qd, v, w)
+        scale = max(1.0, np.abs(rhs).max())
+        (Y,) = call(k["regressor_d"], q, qd, v, w)
+        np.testing.assert_allclose(Y @ m.A_D, rhs, atol=1e-9 * scale)
+        M = oracle.mass_matrix(spec, q)
+        np.testing.assert_allclose(call(k["mass"], q)[0], M, atol=1e-9 * np.abs(M).max())
+        (tau,) = call(k["inverse_dynamics"], q, qd, v, w)
+        np.testing.assert_allclose(tau.ravel(), rhs, atol=1e-9 * scale)

@@ -7,12 +7,11 @@ from __future__ import annotations
 import binascii
 import json
 import os
-import shutil
 import struct
 import subprocess
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, need_tool
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -141,8 +140,7 @@ def test_manifest_protocol_table_matches_the_python_end():
 def test_libfuzzer_smoke_on_the_c_receive_path(tmp_path):
     """A bounded run inside make test (make fuzz runs longer): no crash, no sanitizer
     report, and a real number of inputs tried."""
-    if shutil.which("clang") is None:
-        pytest.fail("clang missing: run `make toolchains`")
+    need_tool("clang", "libFuzzer")
     from hil_runner.fuzz import fuzz
     from hil_runner.package import load_package
 

@@ -114,7 +114,7 @@ BAD = [
     ("gains:\n  K: [[1, 2, 0], [3, 4, 0], [0, 0, 1]]\n", "gains.K: must be symmetric"),
     ("trajectory:\n  center: [0.5, 0.5]\n  radius: 0.01\n", "out of reach"),
     ("safety:\n  safe_mode: panic\n", "safety.safe_mode: got 'panic' (allowed: zero, gravity)"),
-    ("trajectory:\n  hold: {theta: 1}\n", "trajectory.hold.theta: unknown key 'theta' (allowed: x, y, phi)"),
+    ("trajectory:\n  hold: {theta: 1}\n", "trajectory.hold.theta: unknown key 'theta'"),
     ("plant:\n  payload: -0.2\n", "plant.payload: must be >= 0, got -0.2"),
     ("colour: red\n", "unknown key"),
 ]

@@ -80,3 +80,60 @@ def test_missing_file_is_a_clear_error(tmp_path):
     result = CliRunner().invoke(main, [str(tmp_path / "nope.yaml")])
     assert result.exit_code == 2
     assert "no such file" in result.output
+
+
+# Inputs that once escaped the located error (a bare exception, or a crash later on)
+ESCAPES = [
+    ("name: planar3", "name:", "name: got nothing; must be a C identifier"),
+    ("name: planar3", 'name: "planar3\\n"', "name: got 'planar3\\n'; must be a C identifier"),
+    ("    mass: 0.15", "    mass: 1e400", "links[0].mass: expected a finite number"),
+    ("    mass: 0.15", "    mass: " + "9" * 400, "links[0].mass: expected a finite number"),
+    ("    mass: 0.15", "    mass: 1e308", "links[0].mass: must be <= 100000, got 1e+308"),
+    ("    length: 0.09", "    length: 1e300", "links[0].length: must be <= 100, got 1e+300"),
+    ("task: [x, y, phi]", "task: [[x], y, phi]", "task[0]: got a list of 1 (allowed: x, y, phi)"),
+    ("uncertain: [l1, l2, l3]", "uncertain: [[l1], l2, l3]", "kinematics.uncertain[0]: unknown kinematic parameter a list of 1"),
+    ("    joint: revolute\n    length: 0.09", "    joint: revolute\n    length: 0.09\n    \"x\\ty\": 1", "links[0]: key 'x\\ty' contains a control character"),
+    ("description: Three-link", "description: \"Three\\x07link\"\ndesc2: x", "description: contains a control character"),
+    ("    inertia: rod\n    limits: {position: [-3.1416, 3.1416], velocity: 20.0, torque: 2.0}\n  - name: link2",
+     "    inertia: rod\n    limits: {position: [-3.1416, 3.1416], velocity: 20.0, torque: 2.0}\n    offset: 2pie\n  - name: link2",
+     "links[0].offset: expected an angle"),
+]
+
+
+@pytest.mark.parametrize("old,new,expected", ESCAPES, ids=[c[2][:40] for c in ESCAPES])
+def test_inputs_that_once_escaped_are_located(tmp_path, old, new, expected):
+    test_bad_spec_gives_located_message_and_exit_2(tmp_path, old, new, expected)
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 10)}]\n" for p, c in zip("abcdefgh", "bcdefghi",
+                                                                     strict=True)),
+     "values once aliases are expanded"),
+    ("name: " + "[" * 200 + "]" * 200 + "\n", "nested more than 32 deep"),
+    ("name: x\n" + "# padding\n" * 200_000, "too large"),
+])
+def test_alias_bombs_deep_nesting_and_huge_files_are_refused(tmp_path, text, expected):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text)
+    result = CliRunner().invoke(main, [str(bad), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2, result.output
+    assert expected in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_angle_grammar_is_one(tmp_path):
+    """'2pi', '+pi', '2*pi' and '360deg' mean the same wherever an angle is read."""
+    import math
+
+    from contract.located import parse_angle
+    for text in ("2pi", "2*pi", "+2*pi", "360deg", "+360deg"):
+        assert math.isclose(parse_angle(text).value, 2 * math.pi), text
+    for text in ("pi/0", "2pie", "pi pi", "--pi", "deg", "1e400deg", "pi/2\n\nx"):
+        assert parse_angle(text) is None, text
+    text = GOOD.read_text().replace("    mass: 0.15", "    offset: +pi/2\n    mass: 0.15", 1)
+    from generator.spec import parse_spec
+
+    spec = parse_spec(text, "x.yaml")
+    assert math.isclose(spec.links[0].theta.value, math.pi / 2)
+    assert spec.links[0].theta.text == "pi/2"  # exact for SymPy

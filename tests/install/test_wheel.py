@@ -1,0 +1,80 @@
+"""The product installed as a user gets it: a wheel in a fresh venv, outside the repo.
+
+From an empty folder: codegen on a spec, codegen verify on the result and a short
+hil-run sil on the shipped paper scenario, by name. Templates and scenarios must come
+from the wheel's package data, not from a source tree (this caught TemplateNotFound).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import venv
+
+import pytest
+from conftest import ROOT
+
+
+def _run(cmd, cwd, env, timeout=600):
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    assert proc.returncode == 0, f"{cmd} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    base = tmp_path_factory.mktemp("install")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    dist = base / "dist"
+    # the wheel from a copy of the tracked tree, so nothing of a local build leaks in
+    src = base / "src"
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
+                           check=True).stdout.decode().split("\0")
+    for rel in filter(None, files):
+        if (ROOT / rel).is_file():
+            (src / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, src / rel)
+    _run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w", str(dist),
+          str(src)], base, env)
+    wheels = list(dist.glob("manipgen-*.whl"))
+    assert len(wheels) == 1, wheels
+    env_dir = base / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    _run([str(py), "-m", "pip", "install", "--quiet", "-c", str(ROOT / "constraints.txt"),
+          str(wheels[0])], base, env)
+    empty = base / "user"
+    empty.mkdir()
+    return env_dir / "bin", empty, env
+
+
+def test_wheel_carries_templates_and_scenarios(installed):
+    bin_, cwd, env = installed
+    out = _run([str(bin_ / "python"), "-c",
+                "from importlib import resources as r; import generator, hil_runner;"
+                "print(sorted(p.name for p in r.files('generator.templates').iterdir()));"
+                "print(sorted(p.name for p in r.files('hil_runner.scenarios').iterdir()));"
+                "print(generator.__file__)"], cwd, env).stdout
+    assert "plant.py.j2" in out and "firmware" in out and "paper.yaml" in out
+    assert str(ROOT) not in out  # the installed copy, not the source tree
+
+
+def test_codegen_verify_and_sil_from_an_empty_folder(installed):
+    bin_, cwd, env = installed
+    shutil.copy(ROOT / "robots" / "planar3.yaml", cwd / "planar3.yaml")
+    assert "version" in _run([str(bin_ / "codegen"), "--version"], cwd, env).stdout
+    _run([str(bin_ / "codegen"), "planar3.yaml", "--out", "pkg"], cwd, env)
+    assert (cwd / "pkg" / "manifest.json").is_file()
+    for rel in ("kernels.c", "controller_float.c", "plant.py", "firmware/firmware.c"):
+        assert (cwd / "pkg" / rel).read_bytes() == (ROOT / "generated" / "planar3" /
+                                                    rel).read_bytes(), rel
+    verify = _run([str(bin_ / "codegen"), "verify", "pkg", "--spec", "planar3.yaml",
+                   "--samples", "4"], cwd, env)
+    assert "all" in verify.stderr and "within bounds" in verify.stderr
+    sil = _run([str(bin_ / "hil-run"), "sil", "--robot", "pkg", "--scenario", "paper",
+                "--duration", "0.5", "-q", "--out", "runs/first"], cwd, env)
+    assert "RV paper (sil, double)" in sil.stdout, sil.stdout
+    assert (cwd / "runs" / "first" / "summary.json").is_file()
