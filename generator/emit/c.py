@@ -1,7 +1,7 @@
 """CasADi's C for embedded targets: options, and the passes that make it portable.
 
 CasADi prints double literals and ``sin``/``sqrt`` even with ``casadi_real=float``
-(TARGET.md): on a C28x under EABI each becomes a software double operation. The
+(docs/target.md): on a C28x under EABI each becomes a software double operation. The
 passes here run on CasADi's text, line by line, and are tested on their own:
 
 - ``float_pass``: ``1.5e+00`` -> ``1.5e+00f``, ``sin(`` -> ``sinf(``, default
@@ -15,7 +15,8 @@ passes here run on CasADi's text, line by line, and are tested on their own:
   ``casadi_sq`` inline instead of through the PLT.
 
 Options (one place): ``casadi_int`` = ``int`` (16 bits on the C28x; sparsity and
-work sizes here are small), header on, no main, no mex, and ``avoid_stack`` by build:
+work sizes here are small), header on, no main, no mex, and ``avoid_stack`` by build
+(each build's description is in targets.py):
 
 - float (the C28x build): True. Intermediates live in the caller's ``w[]`` (static,
   sized by ``NAME_SZ_W``) instead of hundreds of stack locals, because the C28x stack
@@ -43,7 +44,6 @@ CODEGEN_OPTIONS = {
     "mex": False,
     "indent": 2,
 }
-AVOID_STACK = {"double": False, "float": True}
 
 _FLOAT_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
 _MATH = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "fabs", "exp", "log",
@@ -102,12 +102,12 @@ def prefix_pass(text: str, prefix: str, basename: str) -> str:
 
 
 def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
-               build: str = "double") -> tuple[str, str]:
-    """CasADi C source and header text for ``functions`` (double precision), laid out
-    for ``build`` (double: host, float: target; see AVOID_STACK), before ``to_float``."""
+               avoid_stack: bool = False) -> tuple[str, str]:
+    """CasADi C source and header text for ``functions`` (double precision), before a
+    target's own passes (targets.py); ``avoid_stack``: intermediates in ``w[]``."""
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{basename}.c", {**CODEGEN_OPTIONS,
-                                                "avoid_stack": AVOID_STACK[build]})
+                                                "avoid_stack": avoid_stack})
         for fn in functions:
             cg.add(fn)
         cg.generate(str(Path(tmp)) + "/")
@@ -116,12 +116,6 @@ def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
     source = unused_parameter_pass(prefix_pass(source, prefix, basename))
     header = prefix_pass(header, prefix, basename)
     return source, header
-
-
-def to_float(source: str, header: str, basename: str, float_basename: str) -> tuple[str, str]:
-    """The float build of a generated pair (header renamed alongside)."""
-    source = source.replace(f'#include "{basename}.h"', f'#include "{float_basename}.h"')
-    return float_pass(source), float_pass(header)
 
 
 def operation_counts_from_c(source: str) -> dict[str, int]:

@@ -15,6 +15,7 @@ import casadi as ca
 from contract.manifest import FAULTS, Field, config_fields, controller_entry, state_fields
 
 from ..spec import RobotSpec
+from .targets import CTarget
 
 # kernels the control laws call (their work sizes set the controller's workspace)
 CONTROLLER_KERNELS = ("jacobian", "jacobian_dot", "jacobian_dot_v", "regressor_k",
@@ -26,25 +27,24 @@ def dims(spec: RobotSpec, p: int) -> dict[str, int]:
 
 
 def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
-                      version: str, precision: str) -> tuple[str, str]:
-    """controller(.c, .h) text for ``precision`` (double | float)."""
+                      version: str, target: CTarget) -> dict[str, str]:
+    """controller{suffix}.c and .h of ``target``, by file name."""
     d = dims(spec, p)
-    is_float = precision == "float"
-    stem = "controller_float" if is_float else "controller"
+    stem = f"controller{target.suffix}"
     used = [fns[k] for k in CONTROLLER_KERNELS]
     ctx = dict(
         robot=spec.name, P=spec.name.upper(), version=version,
         spec_file=Path(spec.path).name,
-        real="float" if is_float else "double",
+        real=target.real,
         GUARD=f"{spec.name.upper()}_{stem.upper()}_H",
-        header=f"{stem}.h", kernels_header="kernels_float.h" if is_float else "kernels.h",
-        faults=FAULTS, cos="cosf" if is_float else "cos", sin="sinf" if is_float else "sin",
+        header=f"{stem}.h", kernels_header=f"kernels{target.suffix}.h",
+        faults=FAULTS, cos=target.cos, sin=target.sin,
         config_fields=[_c(f, spec.name) for f in config_fields(**d)],
         state_fields=[_c(f, spec.name) for f in state_fields(d["n"], p, d["nk"])],
         sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
         sz_iw=max(f.sz_iw() for f in used), sz_w=max(f.sz_w() for f in used), **d)
-    return (env.get_template("controller.c.j2").render(**ctx),
-            env.get_template("controller.h.j2").render(**ctx))
+    return {f"{stem}.{t.split('.')[1]}": env.get_template(t).render(**ctx)
+            for t in target.templates}
 
 
 def _c(f: Field, robot: str) -> Field:

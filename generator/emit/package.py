@@ -23,8 +23,9 @@ from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.plant_step import SUBSTEPS, plant_step_function
 from . import controller, firmware
-from .c import AVOID_STACK, CODEGEN_OPTIONS, generate_c, operation_counts_from_c, to_float
+from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
+from .targets import C_DOUBLE, C_TARGETS, NUMPY, c_targets
 
 PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
     ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
@@ -93,7 +94,7 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
             print_function("payload_gravity", "G_u(q) of 1 kg at the payload point.",
                            [("q", model.q)], pay.G, vector=True)]
     lim = [lk.limits for lk in spec.links]
-    return _env().get_template("plant.py.j2").render(
+    return _env().get_template(NUMPY.template).render(
         robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
         m=spec.m, joint_names=[lk.name for lk in spec.links], task_names=list(spec.task),
         a_d_names=list(model.base.names), a_k_names=list(spec.uncertain),
@@ -124,31 +125,27 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     klist = kernel_list(model)
     kernels = {k.name: k for k in klist}
     fns = casadi_functions(model, klist)
-    source, header = generate_c(fns.values(), "kernels", spec.name, "double")
-    files: dict[str, bytes] = {}
-    if precision in ("double", "both"):
-        files["kernels.c"] = source.encode()
-        files["kernels.h"] = header.encode()
-    if precision in ("float", "both"):
-        fsrc, fhdr = to_float(*generate_c(fns.values(), "kernels", spec.name, "float"),
-                              "kernels", "kernels_float")
-        files["kernels_float.c"] = fsrc.encode()
-        files["kernels_float.h"] = fhdr.encode()
-    files["plant.py"] = _plant(model, kernels).encode()
     env, p = _env(), len(model.A_D)
-    for prec in ("double", "float"):
-        if precision in (prec, "both"):
-            c_src, c_hdr = controller.render_controller(env, spec, p, fns, version(), prec)
-            stem = "controller" if prec == "double" else "controller_float"
-            files[f"{stem}.c"] = c_src.encode()
-            files[f"{stem}.h"] = c_hdr.encode()
-    if precision in ("float", "both"):  # the firmware is the float build's
-        for rel, text in firmware.render_firmware(env, spec, p, version()).items():
+    # the double build's text is always made: the manifest's op counts are read from it
+    source, header = C_DOUBLE.emit(fns.values(), "kernels", spec.name)
+    files: dict[str, bytes] = {}
+    for target in c_targets(precision):
+        src, hdr = (source, header) if target is C_DOUBLE else \
+            target.emit(fns.values(), "kernels", spec.name)
+        files[f"kernels{target.suffix}.c"] = src.encode()
+        files[f"kernels{target.suffix}.h"] = hdr.encode()
+    files["plant.py"] = _plant(model, kernels).encode()
+    for target in c_targets(precision):
+        for rel, text in controller.render_controller(env, spec, p, fns, version(),
+                                                      target).items():
             files[rel] = text.encode()
+        if target.firmware:
+            for rel, text in firmware.render_firmware(env, spec, p, version()).items():
+                files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
     step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
                                fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
-    step_src, step_hdr = generate_c([step], "plant_step", f"{spec.name}_plant")
+    step_src, step_hdr = C_DOUBLE.emit([step], "plant_step", f"{spec.name}_plant")
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
     manifest = {
@@ -165,8 +162,8 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
                     "position_limits": list(lk.limits.position) if lk.limits.position else None,
                     "velocity_limit": lk.limits.velocity, "torque_limit": lk.limits.torque}
                    for lk in spec.links],
-        "codegen_options": {build: {**CODEGEN_OPTIONS, "avoid_stack": avoid}
-                            for build, avoid in AVOID_STACK.items()},
+        "codegen_options": {name: {**CODEGEN_OPTIONS, "avoid_stack": t.avoid_stack}
+                            for name, t in C_TARGETS.items()},
         "a_k": [{"name": nm, "value": float(v)} for nm, v in zip(spec.uncertain, model.A_K,
                                                                  strict=True)],
         "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),

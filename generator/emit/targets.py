@@ -1,0 +1,66 @@
+"""The three emission targets, each described once: what it is for, its scalar type,
+the passes its text goes through, and the templates it fills.
+
+- ``C_DOUBLE``: the host build (SIL, tests, benchmarks), intermediates as locals;
+- ``C_FLOAT``: the C2000 build (docs/target.md): intermediates in the caller's static
+  ``w[]`` (the C28x stack is small), and ``float_pass`` so no double arithmetic is
+  left; the firmware is built on it;
+- ``NUMPY``: ``plant.py``, the readable plant, printed from SymPy (never CasADi), so
+  it is an independent path to the same numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .c import float_pass, generate_c
+
+
+@dataclass(frozen=True)
+class CTarget:
+    name: str  # "double" | "float": the --precision word
+    real: str  # the C type of a real
+    suffix: str  # kernels{suffix}.c, controller{suffix}.c
+    avoid_stack: bool  # CasADi: intermediates in w[] (True) or as locals (False)
+    passes: tuple[Callable[[str], str], ...]  # on CasADi's text, in order
+    cos: str
+    sin: str
+    templates: tuple[str, ...]  # filled per target
+    firmware: bool  # the firmware is built on this target
+
+    def emit(self, functions: Iterable[ca.Function], basename: str, prefix: str
+             ) -> tuple[str, str]:
+        """CasADi C (source, header) for ``functions``, through this target's passes;
+        the files are ``basename + suffix``."""
+        source, header = generate_c(functions, basename, prefix, self.avoid_stack)
+        if self.suffix:
+            source = source.replace(f'#include "{basename}.h"',
+                                    f'#include "{basename}{self.suffix}.h"')
+        for apply in self.passes:
+            source, header = apply(source), apply(header)
+        return source, header
+
+
+C_DOUBLE = CTarget("double", "double", "", False, (), "cos", "sin",
+                   ("controller.c.j2", "controller.h.j2"), False)
+C_FLOAT = CTarget("float", "float", "_float", True, (float_pass,), "cosf", "sinf",
+                  ("controller.c.j2", "controller.h.j2"), True)
+C_TARGETS = {t.name: t for t in (C_DOUBLE, C_FLOAT)}
+
+
+@dataclass(frozen=True)
+class PythonTarget:
+    name: str
+    dtype: str
+    template: str
+
+
+NUMPY = PythonTarget("numpy", "float64", "plant.py.j2")
+
+
+def c_targets(precision: str) -> list[CTarget]:
+    """The C targets of ``--precision`` double | float | both."""
+    return [t for t in (C_DOUBLE, C_FLOAT) if precision in (t.name, "both")]
