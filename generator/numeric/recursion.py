@@ -10,9 +10,9 @@ and 1 vanish at construction, CSE shares the rest): the operation count of a
 hand-written recursive Newton-Euler. The SymPy tau stays the truth it is tested
 against (SymPy numeric == CasADi in tests/test_codegen.py and ``codegen verify``).
 
-Same conventions and equations as ``newton_euler``: spatial vectors [omega; v] in
-link coordinates, a_i = X_i a_{i-1} + S_i w_i + v_i x S_i v_r_i, body force
-I a + 1/2 [v x* (I u) + u x* (I v) - I (v x u)], which is v x* I v when u = v.
+The algebra, the body force and both passes are ``generator.spatial``'s, the same
+code the SymPy model runs (with ``SX`` below as the algebra), so the two derivations
+differ only in their scalar type.
 """
 
 from __future__ import annotations
@@ -23,32 +23,44 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from .. import spatial
 from ..symbolic.frames import JointFrame
 from ..symbolic.newton_euler import motion_subspace
 from .casadi_bridge import SympyToCasadi
 
 
-def _skew(p) -> ca.SX:
-    return ca.vertcat(ca.horzcat(0, -p[2], p[1]), ca.horzcat(p[2], 0, -p[0]),
-                      ca.horzcat(-p[1], p[0], 0))
+class SXAlgebra(spatial.Algebra):
+    """generator.spatial's constructors for CasADi SX (constants fold at construction)."""
+
+    half = 0.5
+
+    def matrix(self, rows):
+        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+    def zeros(self, rows, cols):
+        return ca.SX.zeros(rows, cols)
+
+    def eye(self, size):
+        return ca.SX.eye(size)
+
+    def blocks(self, a, b, c, d):
+        return ca.vertcat(ca.horzcat(a, b), ca.horzcat(c, d))
+
+    def mul(self, a, b):
+        return ca.mtimes(a, b)
+
+
+SX = SXAlgebra()
 
 
 def crm(m: ca.SX) -> ca.SX:
-    """m x (.) for motions, as a 6 x 6 matrix (newton_euler.crm)."""
-    w, v = _skew(m[:3]), _skew(m[3:])
-    return ca.vertcat(ca.horzcat(w, ca.SX.zeros(3, 3)), ca.horzcat(v, w))
+    """m x (.) for motions, as a 6 x 6 matrix."""
+    return spatial.crm(SX, m)
 
 
 def crf(m: ca.SX) -> ca.SX:
     """m x* (.) for forces, -crm(m)^T."""
-    return -crm(m).T
-
-
-def _plucker(T: ca.SX) -> ca.SX:
-    """X_{B<-A} from B's pose T (4 x 4) in A, as in newton_euler.plucker."""
-    Rt = T[:3, :3].T
-    return ca.vertcat(ca.horzcat(Rt, ca.SX.zeros(3, 3)),
-                      ca.horzcat(-ca.mtimes(Rt, _skew(T[:3, 3])), Rt))
+    return spatial.crf(SX, m)
 
 
 class JointTransform:
@@ -73,7 +85,7 @@ class JointTransform:
             if T_sym == sp.eye(4):
                 continue
             T = tr.matrix(T_sym)
-            self.factors.append(_plucker(T))
+            self.factors.append(spatial.plucker(SX, T[:3, :3], T[:3, 3]))
             self.poses.append((T[:3, :3], T[:3, 3], about_z))
 
     def motion(self, m: ca.SX) -> ca.SX:
@@ -106,33 +118,15 @@ def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | c
     """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot).
     ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi);
     ``transforms``: joint_transforms_sx(frames, q, ...) when the caller has them."""
-    n = len(frames)
     Xs, Ss = transforms or joint_transforms_sx(frames, q, q_symbols, trig)
-    v_prev = u_prev = ca.SX.zeros(6, 1)
-    a_prev = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
+    a0 = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
     forces = []
-    for i in range(n):
-        X, S = Xs[i], Ss[i]
-        v_i = X.motion(v_prev) + S * q_dot[i]
-        if v is None:
-            u_i = v_i
-            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(crm(v_i), S * q_dot[i])
-        else:
-            u_i = X.motion(u_prev) + S * v[i]
-            a_i = X.motion(a_prev) + S * w[i] + ca.mtimes(crm(v_i), S * v[i])
+    for i, a_i, v_i, u_i in spatial.forward_pass(SX, Xs, Ss, q_dot, v, w, a0):
         I = inertias[i] if isinstance(inertias[i], ca.SX) else ca.DM(inertias[i])
-        Iv = ca.mtimes(I, v_i)
-        if v is None:
-            f = ca.mtimes(I, a_i) + ca.mtimes(crf(v_i), Iv)
-        else:
-            Iu = ca.mtimes(I, u_i)
-            f = (ca.mtimes(I, a_i) + 0.5 * (ca.mtimes(crf(v_i), Iu) + ca.mtimes(crf(u_i), Iv))
-                 - 0.5 * ca.mtimes(I, ca.mtimes(crm(v_i), u_i)))
-        forces.append(f)
-        v_prev, u_prev, a_prev = v_i, u_i, a_i
-    tau = [None] * n
-    F = ca.SX.zeros(6, 1)
-    for i in reversed(range(n)):
-        F = forces[i] + (Xs[i + 1].force_back(F) if i + 1 < n else 0)
+        forces.append(spatial.body_force(SX, I, a_i, v_i, None if v is None else u_i))
+    tau = [None] * len(forces)
+    for i, F in spatial.backward_pass(Xs, forces,
+                                      lambda i, f, carried: f + (0 if carried is None
+                                                                 else carried)):
         tau[i] = ca.mtimes(Ss[i].T, F)
     return ca.vertcat(*tau)

@@ -1,4 +1,5 @@
-"""Recursive Newton-Euler in spatial vectors, in the Slotine-Li form.
+"""Recursive Newton-Euler in spatial vectors, in the Slotine-Li form (SymPy side; the
+algebra and both passes are ``generator.spatial``'s, shared with the CasADi kernels).
 
 One recursion serves two purposes:
 
@@ -28,37 +29,30 @@ from collections.abc import Callable, Sequence
 
 import sympy as sp
 
+from .. import spatial
+from ..spatial import SYMPY, MatrixTransform
 from .frames import JointFrame
 
 PARAM_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 
 
 def skew(p: sp.Matrix) -> sp.Matrix:
-    return sp.Matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
-
-
-def blocks(a: sp.Matrix, b: sp.Matrix, c: sp.Matrix, d: sp.Matrix) -> sp.Matrix:
-    """[[a, b], [c, d]] as one explicit matrix (BlockMatrix.as_explicit is far slower)."""
-    return sp.Matrix.vstack(sp.Matrix.hstack(a, b), sp.Matrix.hstack(c, d))
+    return spatial.skew(SYMPY, p)
 
 
 def crm(m: sp.Matrix) -> sp.Matrix:
     """Spatial motion cross product matrix: crm(m) y = m x y."""
-    w, v = skew(m[:3, 0]), skew(m[3:, 0])
-    return blocks(w, sp.zeros(3), v, w)
+    return spatial.crm(SYMPY, m)
 
 
 def crf(m: sp.Matrix) -> sp.Matrix:
     """Spatial force cross product: crf(m) f = m x* f = -crm(m)^T f."""
-    w, v = skew(m[:3, 0]), skew(m[3:, 0])
-    return blocks(w, v, sp.zeros(3), w)
+    return spatial.crf(SYMPY, m)
 
 
 def plucker(T: sp.Matrix) -> sp.Matrix:
     """Motion transform X_{B<-A} from B's pose T (4x4) expressed in A."""
-    R, p = T[:3, :3], T[:3, 3]
-    Rt = R.T
-    return blocks(Rt, sp.zeros(3), -Rt * skew(p), Rt)
+    return spatial.plucker(SYMPY, T[:3, :3], T[:3, 3])
 
 
 def inertia_regressor(x: sp.Matrix) -> sp.Matrix:
@@ -80,10 +74,7 @@ def inertia_regressor(x: sp.Matrix) -> sp.Matrix:
 
 def spatial_inertia(pi: Sequence[sp.Expr]) -> sp.Matrix:
     """6x6 spatial inertia about the frame origin from the 10 standard parameters."""
-    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = pi
-    I_o = sp.Matrix([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    H = skew(sp.Matrix([hx, hy, hz]))
-    return blocks(I_o, H, H.T, m * sp.eye(3))
+    return spatial.spatial_inertia(SYMPY, pi)
 
 
 def motion_subspace(frame: JointFrame) -> sp.Matrix:
@@ -111,29 +102,23 @@ def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.M
     ``body_force(i, a_i, v_i, u_i)`` returns link i's force (6 x k: a regressor block
     or a 6 x 1 numeric force). Returns the n x K stack, K = total columns.
     """
-    n = len(frames)
-    zero = sp.zeros(6, 1)
-    v_prev, u_prev = zero, zero
-    a_prev = sp.Matrix.vstack(sp.zeros(3, 1), -gravity)  # base accelerates against gravity
     Xs, Ss = transforms if transforms is not None else joint_transforms(frames, q)
-    forces = []
-    for i in range(n):
-        X, S = Xs[i], Ss[i]
-        v_i = X * v_prev + S * q_dot[i]
-        u_i = X * u_prev + S * v[i]
-        # world-frame J_dot: the axis S_i moves with the actual velocity v_i
-        a_i = X * a_prev + S * w[i] + crm(v_i) * (S * v[i])
-        forces.append(body_force(i, a_i, v_i, u_i))
-        v_prev, u_prev, a_prev = v_i, u_i, a_i
+    Ts = [MatrixTransform(X) for X in Xs]
+    a0 = sp.Matrix.vstack(sp.zeros(3, 1), -gravity)  # base accelerates against gravity
+    forces = [body_force(i, a_i, v_i, u_i)
+              for i, a_i, v_i, u_i in spatial.forward_pass(SYMPY, Ts, Ss, q_dot, v, w, a0)]
     widths = [f.shape[1] for f in forces]
-    offsets = [sum(widths[:i]) for i in range(n)]
+    offsets = [sum(widths[:i]) for i in range(len(forces))]
     total = sum(widths)
-    rows = sp.zeros(n, total)
-    F = sp.zeros(6, total)
-    for i in reversed(range(n)):
-        if i + 1 < n:
-            F = sp.Matrix(Xs[i + 1].T * F)
-        F[:, offsets[i]:offsets[i] + widths[i]] += forces[i]
+
+    def add(i: int, force: sp.Matrix, carried: sp.Matrix | None) -> sp.Matrix:
+        # each link's force in its own columns: a regressor keeps the links apart
+        F = sp.zeros(6, total) if carried is None else sp.Matrix(carried)
+        F[:, offsets[i]:offsets[i] + widths[i]] += force
+        return F
+
+    rows = sp.zeros(len(forces), total)
+    for i, F in spatial.backward_pass(Ts, forces, add):
         rows[i, :] = Ss[i].T * F
     return rows
 
@@ -148,5 +133,4 @@ def regressor_force(a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
 
 def numeric_force(I: sp.Matrix, a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
     """Link force I a + B(v) u with a numeric spatial inertia."""
-    half = sp.Rational(1, 2)
-    return I * a + half * (crf(v) * (I * u) + crf(u) * (I * v)) - half * (I * (crm(v) * u))
+    return spatial.body_force(SYMPY, I, a, v, u)
