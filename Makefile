@@ -15,7 +15,8 @@ help:
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
 	@echo "make firmware ROBOT=name host firmware (C2000 image when CGT and C2000WARE are set)"
-	@echo "make fuzz ROBOT=name     libFuzzer on the firmware decoder (FUZZ_SECONDS=300)"
+	@echo "make fuzz ROBOT=name     libFuzzer on the firmware decoder (FUZZ_SECONDS=300), then"
+	@echo "                         long hypothesis passes over the Python decoder and loaders"
 	@echo "make clean     remove the venv, build products and runs/"
 
 venv: $(STAMP)
@@ -85,12 +86,16 @@ firmware: $(STAMP)
 	@$(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware c2000 OUT=$(FW_OUT) CGT=$(CGT) C2000WARE=$(C2000WARE)
 	@echo "firmware: host build $(FW_OUT)/firmware_host"
 
-# libFuzzer (ASan + UBSan) on the firmware's receive path, FUZZ_SECONDS long
+# libFuzzer (ASan + UBSan) on the firmware's receive path, FUZZ_SECONDS long; then a
+# long hypothesis pass over the Python decoder and the spec and scenario loaders
 FUZZ_SECONDS ?= 300
 FUZZ_EXAMPLES ?= 20000
 fuzz: $(STAMP) toolchains
 	$(BIN)/python -m hil_runner.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
-	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q tests/test_protocol.py -k python_
+	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/runner/test_protocol.py \
+	  -k python_
+	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/spec/test_spec_fuzz.py \
+	  tests/runner/test_scenario_fuzz.py
 
 clean:
 	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis

@@ -3,7 +3,7 @@ time on the host (double and float), and a C28x cycle estimate per step.
 
     python bench/sil.py --out bench/results/sil.json
 
-C28x cost model (TARGET.md; documented, not measured): FPU32 add/mul 1 cycle
+C28x cost model (docs/target.md; documented, not measured): FPU32 add/mul 1 cycle
 (pipelined), TMU divide and sqrt 5, sin/cos 4; each arithmetic operation is charged one
 more cycle for its load/store (the C28x has no cache, RAM is single-cycle), so
 cycles = 2 x sum(ops x cost). The op counts are the emitted C's (manifest.json) for the

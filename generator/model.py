@@ -24,7 +24,7 @@ class RobotModel:
     dyn: Dynamics
     base: BaseParameterSet
 
-    # -- the notation of CONTROLLERS.md
+    # -- the notation of docs/controllers.md
     @property
     def q(self) -> sp.Matrix:
         return self.kin.q

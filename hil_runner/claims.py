@@ -1,4 +1,4 @@
-"""Which of the paper's claims hold in our runs (CONTROLLERS.md, "What the paper claims").
+"""Which of the paper's claims hold in our runs (docs/controllers.md, "What the paper claims").
 
 Each claim is checked from run summaries and logs and reported with its numbers, so a
 reader can see why it holds or fails; none is assumed.

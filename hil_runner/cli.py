@@ -114,15 +114,11 @@ def _plant(pkg, sc, plant_kind: str):
 @_guard
 def sil(robot, controller, scenario, duration, out, force, quiet, precision, plant_kind):
     """Software in the loop: the generated controller via ctypes against the plant."""
-    from .clib import Controller
+    from .api import sil_parts
     from .runs import closed_loop, finish, one_line
 
     pkg, sc, out = _setup(robot, scenario, controller, "sil", out, force)
-    ctrl = Controller(pkg, precision)
-    if ctrl.init(sc.configs[controller]):
-        raise RunnerError(f"the controller rejected the config of {scenario} (a gain, period "
-                          "or bound is non-finite or out of range)")
-    plant = _plant(pkg, sc, plant_kind)
+    ctrl, plant = sil_parts(pkg, sc, controller, precision, plant_kind)
     duration = duration or sc.duration
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet)

@@ -1,8 +1,8 @@
-"""The paper's Tables 1-3 (../shared/paper), as printed, to sit beside our numbers.
+"""The paper's Tables 1-3 as printed (paper: docs/controllers.md), beside our numbers.
 
 Its "joint J_i error (m)" columns are the three task coordinates (x, y, phi) of the
 end effector; its torques (6-26 N m) cannot belong to a 0.5 kg arm whose gravity
-torque is about 0.4 N m (CONTROLLERS.md), so they are shown, not matched.
+torque is about 0.4 N m (docs/controllers.md), so they are shown, not matched.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The controllers again, in numpy: the oracle the generated C is tested against.
 
-Written from CONTROLLERS.md, not from controller.c: its model terms come from
+Written from docs/controllers.md, not from controller.c: its model terms come from
 plant.py (SymPy's numpy printer, not CasADi), its linear algebra from numpy (solve,
 cond, lstsq), its dJ_hat/dt from the definition. Same config, same safety rules.
 """

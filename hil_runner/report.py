@@ -94,10 +94,9 @@ def tables(runs: list[dict]) -> str:
 
 def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
     """Figures 4-7 analogues for (summary, log arrays) pairs; returns the file names."""
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only, no screen
-    import matplotlib.pyplot as plt
+    # Figure objects without pyplot: no global backend is chosen or changed, so this
+    # runs the same on a headless machine and inside a user's notebook session
+    from matplotlib.figure import Figure
 
     task = runs[0][0]["task"]
     names = []
@@ -105,11 +104,11 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
     def save(fig, name: str) -> None:
         fig.tight_layout()
         fig.savefig(out / name, dpi=110)
-        plt.close(fig)
         names.append(name)
 
     # Figure 4: the task plane
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    fig = Figure(figsize=(5.5, 5))
+    ax = fig.subplots()
     s0, a0 = runs[0]
     ax.plot(a0["x_d"][:, 0], a0["x_d"][:, 1], "k--", lw=1.5, label="desired x_d")
     for s, a in runs:
@@ -123,7 +122,8 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
 
     def stacked(rows: int, series, ylabel, title: str, name: str, height: float) -> None:
         """One panel per coordinate (or joint), every run in each panel."""
-        fig, axes = plt.subplots(rows, 1, figsize=(7, height * rows), sharex=True)
+        fig = Figure(figsize=(7, height * rows))
+        axes = fig.subplots(rows, 1, sharex=True)
         axes = np.atleast_1d(axes)
         for i, axi in enumerate(axes):
             for s, a in runs:
@@ -143,7 +143,8 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
             "Joint torques", "fig6_torques.png", 2.0)
 
     # parameter estimates relative to the truth
-    fig, (ad, ak) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig = Figure(figsize=(7, 6))
+    ad, ak = fig.subplots(2, 1, sharex=True)
     for s, a in runs:
         truth_d = np.array(s["truth"]["a_d"])
         truth_k = np.array(s["truth"]["a_k"])

@@ -7,7 +7,7 @@ Method: numerical grouping on random samples (Gautier's approach, made exact).
    velocities, which are linear in L). Its Taylor coefficients at L = 0 split it into
    columns free of L, one per monomial mu in {1, L_a, L_a L_b}; the parameter of such a
    column is pi_jk * mu. This is how uncertain lengths leave Y_d and enter a_d
-   (CONTROLLERS.md: a4..a9 carry lengths). Standard parameters whose true value is
+   (docs/controllers.md: a4..a9 carry lengths). Standard parameters whose true value is
    exactly zero (a COM on the link axis, a rod's axial inertia) are taken as known
    zeros and not estimated; friction adds q_dot_i and sign(q_dot_i) columns.
 2. Selection. All candidate columns are sampled at random states; walking them in a
@@ -20,7 +20,7 @@ Method: numerical grouping on random samples (Gautier's approach, made exact).
    to 1e-9 relative, or generation stops with an internal error.
 
 A base column that depends on q alone is gravity-type: it is divided by |g| and its
-parameter multiplied by |g|, so a7 = g (m1 lc1 + (m2 + m3) l1) as in CONTROLLERS.md.
+parameter multiplied by |g|, so a7 = g (m1 lc1 + (m2 + m3) l1) as in docs/controllers.md.
 """
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ joint axis, X the joint transforms):
 
   where F_k^(j) is F_k carried back to frame j (as a force) and S_j^(k), S_dot_j^(k)
   are S_j, S_dot_j carried out to frame k (as motions). This is the
-  Christoffel C: the body force is Christoffel-consistent (CONTROLLERS.md, tested
+  Christoffel C: the body force is Christoffel-consistent (docs/controllers.md, tested
   against SymPy's Christoffel symbols), and C + C^T = M_dot holds by construction
   (the symmetric parts are 1/2 D^C, the rates of I^C).
 

@@ -32,7 +32,7 @@ class Kernel:
 
 
 def kernel_list(model: RobotModel) -> list[Kernel]:
-    """Kernels of CONTROLLERS.md's notation, for the controller and for the plant."""
+    """Kernels of docs/controllers.md's notation, for the controller and for the plant."""
     kin, dyn = model.kin, model.dyn
     q, q_dot, v, a_k = kin.q, kin.q_dot, kin.v, kin.a_k
     q_dot_r, q_ddot_r = dyn.q_dot_r, dyn.q_ddot_r

@@ -18,7 +18,7 @@ import sympy as sp
 from .composite import mass_matrix_crba
 from .recursion import joint_transforms_sx, recursion_sx
 
-SUBSTEPS = 10  # CONTROLLERS.md: RK4 at Ts/10
+SUBSTEPS = 10  # docs/controllers.md: RK4 at Ts/10
 
 
 def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,

@@ -1,6 +1,6 @@
 """Rigid-body dynamics of the spec'd arm: standard parameters, M, C, G, F, energy.
 
-CONTROLLERS.md, "Notation": M(q) q_ddot + C(q, q_dot) q_dot + G(q) = tau, C from
+docs/controllers.md, "Notation": M(q) q_ddot + C(q, q_dot) q_dot + G(q) = tau, C from
 Christoffel symbols. All of M, C, G come from one recursive Newton-Euler pass in the
 Slotine-Li form (``newton_euler``): tau(q, q_dot, v, w) = M w + C v + G, so
 M = d tau / d w, C = d tau / d v and G = tau(q, 0, 0, 0): the derivatives are exact
@@ -31,7 +31,7 @@ def standard_parameters(spec: RobotSpec) -> np.ndarray:
     """n x 10 true standard parameters [m, h, I_o] about each link frame's origin.
 
     h = m c; I_o = I_c + m (c^T c 1 - c c^T) (parallel axis). The payload, a point
-    mass known to the plant, is lumped into the last link (CONTROLLERS.md: m3, I3,
+    mass known to the plant, is lumped into the last link (docs/controllers.md: m3, I3,
     lc3 include the payload).
     """
     out = np.zeros((spec.n, 10))

@@ -1,6 +1,6 @@
 """Task-space kinematics: x = f(q; a_k), J(q; a_k), J_dot(q, q_dot; a_k), Y_k, y_0.
 
-CONTROLLERS.md, "Notation": J(q; a_k) v = Y_k(q, v) a_k + y_0(v). Every position is a
+docs/controllers.md, "Notation": J(q; a_k) v = Y_k(q, v) a_k + y_0(v). Every position is a
 sum of rotations times lengths, so J is affine in a_k and the split is exact; the
 generator checks this (a nonzero second derivative is an internal error).
 """

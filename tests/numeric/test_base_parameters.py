@@ -1,4 +1,4 @@
-"""Base parameters: planar3 against CONTROLLERS.md, and random planar arms."""
+"""Base parameters: planar3 against docs/controllers.md, and random planar arms."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from generator.spec import load_spec, parse_spec
 
 
 def controllers_md_a_d() -> np.ndarray:
-    """a1..a9 typed from CONTROLLERS.md's formulas with the paper's numbers."""
+    """a1..a9 typed from docs/controllers.md's formulas with the paper's numbers."""
     l1, l2, l3 = 0.09, 0.063, 0.115
     m1, m2, m3, mp = 0.15, 0.10, 0.28, 0.10
     lc1, lc2, lc3 = l1 / 2, l2 / 2, l3 / 2

@@ -92,7 +92,7 @@ def test_composite_M_and_C_equal_the_newton_euler_derivatives(name):
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_M_dot_equals_C_plus_C_transpose(name):
-    """The skew-symmetry of M_dot - 2C (CONTROLLERS.md's property of the Christoffel
+    """The skew-symmetry of M_dot - 2C (docs/controllers.md's property of the Christoffel
     C), with M_dot = dM/dq q_dot by a central difference (error O(h^2))."""
     M, C, _, _, n = _functions(name)
     rng = np.random.default_rng(4)

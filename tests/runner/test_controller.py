@@ -1,6 +1,6 @@
 """The generated controllers (C, via ctypes) against the numpy oracle, and their safety.
 
-Truths: hil_runner.reference (numpy, written from CONTROLLERS.md, model terms from
+Truths: hil_runner.reference (numpy, written from docs/controllers.md, model terms from
 plant.py's SymPy printer rather than CasADi); plant.gravity for the safe torque;
 the closed-loop identity of eq. 13; limits and boxes checked on the outputs.
 """
@@ -320,7 +320,7 @@ def _derivative_mismatch(pkg, scenario, build, kind: str, ts: float) -> tuple[fl
 
 @pytest.mark.parametrize("kind", ["rv", "rvs"])
 def test_q_ddot_r_is_the_time_derivative_of_q_dot_r(pkg, scenario, build, kind):
-    """CONTROLLERS.md: q_ddot_r is the exact derivative of q_dot_r, the a_k_hat_dot term of
+    """docs/controllers.md: q_ddot_r is the exact derivative of q_dot_r, the a_k_hat_dot term of
     dJ_hat/dt included (that is what makes eq. 13 hold). Central differences of the logged
     q_dot_r against the logged q_ddot_r, early in the run while a_k_hat moves fast. The
     forward-Euler adaptation makes the mismatch O(Ts); a missing term would not shrink

@@ -1,0 +1,43 @@
+"""The docs stay true: every Python block of docs/python-api.md runs, in order, and no
+file a user reads points outside the repository."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+from conftest import ROOT
+
+
+def test_python_api_examples_run(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    text = (ROOT / "docs" / "python-api.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, re.S)
+    assert len(blocks) >= 4
+    scope: dict = {}
+    for block in blocks:
+        # write into the test's folder, not into the repository
+        block = block.replace('write_package(files, "generated/planar3")',
+                              f'write_package(files, r"{tmp_path}/pkg")')
+        block = block.replace('Path(".")', f'Path(r"{tmp_path}")')
+        exec(compile(block, "docs/python-api.md", "exec"), scope)
+    assert (tmp_path / "pkg" / "manifest.json").is_file()
+    assert (tmp_path / "fig4_tracking.png").is_file()
+    assert scope["run"].summary["final_position_error"] < 1e-3
+
+
+def test_nothing_users_read_points_outside_the_repository():
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    bad = []
+    for rel in files:
+        if rel.startswith(("tests/", ".ci/")) or not (ROOT / rel).is_file():
+            continue
+        try:
+            text = (ROOT / rel).read_text()
+        except UnicodeDecodeError:
+            continue
+        for pattern in (r"\.\./shared", r"\bCONTROLLERS\.md", r"\bTARGET\.md", r"\bDESIGN\.md"):
+            if re.search(pattern, text):
+                bad.append(f"{rel}: {pattern}")
+    assert not bad, bad
