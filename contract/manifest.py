@@ -24,6 +24,8 @@ KIND_DOCS = {"rv": "reference velocity (adaptive Jacobian, eqs. 5, 6, 12)",
              "rvs": "reference velocity with separation (J^T feedback, eqs. 14, 16)",
              "baseline": "task-space PD + gravity, no adaptation"}
 SAFE_MODES = {"zero": 0, "gravity": 1}
+SAFE_MODE_DOCS = {"zero": "tau = 0",
+                  "gravity": "tau = Y_d(q, 0, 0, 0) a_d_hat with the last good a_d_hat"}
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,11 @@ from pathlib import Path
 
 import click
 
+from contract.manifest import KINDS
+
 from .package import RunnerError, load_package
 
-CONTROLLER = click.Choice(["rv", "rvs", "baseline"])
+CONTROLLER = click.Choice(list(KINDS))
 
 
 def _fail(exc: Exception, code: int = 2) -> None:

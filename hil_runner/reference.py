@@ -11,10 +11,12 @@ from types import ModuleType
 
 import numpy as np
 
+from contract.manifest import FAULTS, KINDS
+
 from .scenario import ControllerConfig
 
-FAULT = {"INPUT": 0x1, "NUMERIC": 0x2, "SINGULAR": 0x4, "SATURATED": 0x8, "PROJECTED": 0x10,
-         "SAFE_MODE": 0x20}
+FAULT = {f.name: f.bit for f in FAULTS}  # the flag codes are the contract's; the maths is ours
+RV, RVS, BASELINE = KINDS["rv"], KINDS["rvs"], KINDS["baseline"]
 
 
 class ReferenceController:
@@ -71,14 +73,14 @@ class ReferenceController:
         flags |= f
         alpha = cfg.alpha
         J_dot = plant.jacobian_dot(q, q_dot, self.a_k_hat)  # sum_j dJ/dq_j q_dot_j
-        if cfg.kind == 2:  # baseline: task PD + gravity, fixed estimates
+        if cfg.kind == BASELINE:  # baseline: task PD + gravity, fixed estimates
             z = np.zeros(self.n)
             tau = J.T @ (-cfg.Kp @ dx - cfg.Kd @ dx_dot) + plant.regressor_d(q, z, z, z) \
                 @ self.a_d_hat
             a_d_dot, a_k_dot = np.zeros_like(self.a_d_hat), np.zeros_like(self.a_k_hat)
             self.q_dot_r, self.q_ddot_r, self.s = np.zeros(self.n), np.zeros(self.n), q_dot
         else:
-            if cfg.kind == 0:
+            if cfg.kind == RV:
                 # RV, eqs. 5, 12 [R], 6
                 q_dot_r = J_inv @ (x_dot_d - alpha * dx)
                 Y_k = plant.regressor_k(q, q_dot_r)
@@ -90,7 +92,7 @@ class ReferenceController:
                 a_k_dot = cfg.Gamma_k @ plant.regressor_k(q, q_dot).T @ dx
             # dJ_hat/dt = sum_j dJ/dq_j q_dot_j + J(q; a_k_dot) - J(q; 0)  (J affine in a_k)
             J_hat_dot = J_dot + self._J(q, a_k_dot) - self._J(q, np.zeros_like(a_k_dot))
-            if cfg.kind == 0:
+            if cfg.kind == RV:
                 q_ddot_r = J_inv @ (x_ddot_d - alpha * dx_dot - J_hat_dot @ q_dot_r)
             else:
                 q_ddot_r = (J_inv @ (x_ddot_d - J_hat_dot @ v) - alpha * J_hat_dot.T @ cfg.W @ dx

@@ -12,7 +12,16 @@ from pathlib import Path
 
 import casadi as ca
 
-from contract.manifest import FAULTS, Field, config_fields, controller_entry, state_fields
+from contract.manifest import (
+    FAULTS,
+    KINDS,
+    SAFE_MODE_DOCS,
+    SAFE_MODES,
+    Field,
+    config_fields,
+    controller_entry,
+    state_fields,
+)
 
 from ..spec import RobotSpec
 from .targets import CTarget
@@ -38,7 +47,8 @@ def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
         real=target.real,
         GUARD=f"{spec.name.upper()}_{stem.upper()}_H",
         header=f"{stem}.h", kernels_header=f"kernels{target.suffix}.h",
-        faults=FAULTS, cos=target.cos, sin=target.sin,
+        faults=FAULTS, kinds=KINDS, safe_modes=SAFE_MODES, safe_mode_docs=SAFE_MODE_DOCS,
+        cos=target.cos, sin=target.sin,
         config_fields=[_c(f, spec.name) for f in config_fields(**d)],
         state_fields=[_c(f, spec.name) for f in state_fields(d["n"], p, d["nk"])],
         sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
