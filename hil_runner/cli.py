@@ -1,12 +1,16 @@
 """``hil-run``: closed-loop validation of a generated package (SIL, PIL, HIL).
 
-Exit codes: 0 done (a diverged run is a finding, still 0); 2 bad input (package,
-scenario, paths, ports); 1 the run could not be completed (link lost, build failed).
+Exit codes (also in --help and the README): 0 done (a diverged run is a finding, still
+0 unless --fail-on-diverge); 1 the run could not be completed (link lost, firmware
+died, build failed; what was simulated is written); 2 bad input (package, scenario,
+paths, ports); 3 diverged with --fail-on-diverge; 130 SIGINT; 143 SIGTERM (both write
+what was simulated first).
 """
 
 from __future__ import annotations
 
 import functools
+import signal
 import sys
 from pathlib import Path
 
@@ -17,6 +21,29 @@ from contract.manifest import KINDS
 from .package import RunnerError, load_package
 
 CONTROLLER = click.Choice(list(KINDS))
+EXIT_DIVERGED = 3
+EXIT_CODES = """\b
+Exit codes:
+  0    done (a diverged run is a finding, still 0 without --fail-on-diverge)
+  1    the run could not be completed: link lost, firmware died, build failed
+       (what was simulated is written, marked interrupted)
+  2    bad input: package, scenario, paths, ports, options
+  3    the run diverged and --fail-on-diverge was given
+  130  SIGINT (Ctrl-C), 143 SIGTERM: what was simulated is written first"""
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001
+    from .loop import Interrupted
+
+    raise Interrupted("terminated by SIGTERM", 143)
+
+
+def _exit_code(log, summary: dict, fail_on_diverge: bool) -> int:
+    if log.interrupted:
+        return log.exit_code or 1
+    if fail_on_diverge and summary["diverged"]["diverged"]:
+        return EXIT_DIVERGED
+    return 0
 
 
 def _fail(exc: Exception, code: int = 2) -> None:
@@ -43,13 +70,15 @@ def common_options(fn):
                      help="Run folder (default: runs/<scenario>-<controller>-<mode>)."),
         click.option("--force", is_flag=True, help="Replace an earlier run in --out."),
         click.option("--quiet", "-q", is_flag=True, help="No progress bar."),
+        click.option("--fail-on-diverge", is_flag=True,
+                     help=f"Exit {EXIT_DIVERGED} when the run diverges (for CI gates)."),
     ]
     for opt in reversed(opts):
         fn = opt(fn)
     return fn
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=EXIT_CODES)
 @click.version_option(package_name="manipgen")
 def main() -> None:
     """Close the loop between a generated controller and its plant.
@@ -83,13 +112,24 @@ def _setup(robot: Path, scenario_path: str,  controller: str, mode: str, out: Pa
 
 
 def _guard(fn):
-    """Turn the runner's own errors into a message and exit 2, never a traceback."""
+    """Turn the runner's own errors into a message and exit 2, never a traceback; a
+    SIGTERM ends a run like Ctrl-C does (what was simulated is written, exit 143)."""
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        from .loop import Interrupted
+
+        try:
+            signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:  # not the main thread (tests): leave SIGTERM alone
+            pass
         try:
             return fn(*args, **kwargs)
         except RunnerError as exc:
             _fail(exc, 2)
+        except Interrupted as exc:  # before the loop started: nothing to write
+            _fail(exc, exc.exit_code)
+        except KeyboardInterrupt:
+            _fail("interrupted by SIGINT (Ctrl-C) before the run started", 130)
     return wrapper
 
 
@@ -108,13 +148,14 @@ def _plant(pkg, sc, plant_kind: str):
         PythonPlant(pkg.plant, payload_delta=dm)
 
 
-@main.command()
+@main.command(epilog=EXIT_CODES)
 @common_options
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double",
               show_default=True, help="Controller build: double (host) or float (C2000's).")
 @_plant_option
 @_guard
-def sil(robot, controller, scenario, duration, out, force, quiet, precision, plant_kind):
+def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, precision,
+        plant_kind):
     """Software in the loop: the generated controller via ctypes against the plant."""
     from .api import sil_parts
     from .runs import closed_loop, finish, one_line
@@ -125,9 +166,10 @@ def sil(robot, controller, scenario, duration, out, force, quiet, precision, pla
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet)
     summary = finish(pkg, sc, log, wall, controller, "sil", precision, out, force,
-                     {"plant": plant_kind})
+                     {"plant": plant_kind}, duration)
     click.echo(one_line(summary))
     click.echo(f"hil-run: wrote {out}/ (summary.json, log.npz, tables.md, figures)", err=True)
+    sys.exit(_exit_code(log, summary, fail_on_diverge))
 
 
 def _inject_option(fn):
@@ -159,7 +201,7 @@ def _parse_inject(text: str) -> dict[str, float]:
 
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
-               seed, timeout, pace, fw_stop=None, plant_kind="c"):
+               seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
     from .link import FaultInjector, RemoteController
     from .runs import closed_loop, finish, one_line
@@ -173,7 +215,13 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
         remote.configure(sc.configs[controller])
         log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
                                 f"{mode.upper()} {controller} {sc.name}", quiet)
-        fw_stats = remote.stats()
+        fw_stats = None
+        if not log.interrupted:  # after a lost link there is nobody to ask
+            try:
+                fw_stats = remote.stats()
+            except (RunnerError, KeyboardInterrupt) as exc:
+                log.interrupted = f"no STATS after the run: {exc}"
+                log.exit_code = 130 if isinstance(exc, KeyboardInterrupt) else 1
     finally:  # whatever happened: close the link, stop the firmware, no orphan process
         transport.close()
         if fw_stop:
@@ -184,18 +232,19 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
                                     "requested_faults": faults, **remote.latency_summary()}}
     if fw_log.strip():
         extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
-    summary = finish(pkg, sc, log, wall, controller, mode, "float", out, force, extra)
+    summary = finish(pkg, sc, log, wall, controller, mode, "float", out, force, extra, duration)
     click.echo(one_line(summary))
     lat = extra["link"].get("round_trip_us")
-    if lat:
+    if lat and fw_stats:
         click.echo(f"  round trip: mean {lat['mean']:.0f} us, p99 {lat['p99']:.0f} us; "
                    f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
     click.echo(f"hil-run: wrote {out}/", err=True)
+    return _exit_code(log, summary, fail_on_diverge)
 
 
-@main.command()
+@main.command(epilog=EXIT_CODES)
 @common_options
 @_inject_option
 @_plant_option
@@ -203,8 +252,8 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
               show_default=True, help="Firmware watchdog: periods without a valid "
               "measurement before the safe torque (0: off).")
 @_guard
-def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout,
-        plant_kind, watchdog_periods):
+def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
+        timeout, plant_kind, watchdog_periods):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -215,13 +264,15 @@ def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     faults = _parse_inject(inject)
     fw = hostfw.start(pkg, sc.ts, watchdog_periods)
     try:
-        _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
-                   FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop, plant_kind)
+        code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
+                          FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop,
+                          plant_kind, fail_on_diverge)
     except LinkError as exc:
         _fail(exc, 1)
+    sys.exit(code)
 
 
-@main.command()
+@main.command(epilog=EXIT_CODES)
 @common_options
 @_inject_option
 @_plant_option
@@ -229,8 +280,8 @@ def pil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
 @click.option("--baud", type=int, default=115200, show_default=True, help="Baud rate.")
 @click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
 @_guard
-def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, timeout,
-        plant_kind, port, baud, no_pace):
+def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
+        timeout, plant_kind, port, baud, no_pace):
     """Hardware in the loop: the board's firmware over a serial port, paced in real time.
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
@@ -241,10 +292,12 @@ def hil(robot, controller, scenario, duration, out, force, quiet, inject, seed, 
     faults = _parse_inject(inject)
     try:
         transport = SerialTransport(port, baud)
-        _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet, transport,
-                   "hil", faults, seed, timeout, None if no_pace else sc.ts, None, plant_kind)
+        code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
+                          transport, "hil", faults, seed, timeout, None if no_pace else sc.ts,
+                          None, plant_kind, fail_on_diverge)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
+    sys.exit(code)
 
 
 @main.command()

@@ -33,9 +33,12 @@ class FdTransport:
 
     def write(self, data: bytes) -> None:
         view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            view = view[n:]
+        try:
+            while view:
+                n = os.write(self.fd, view)
+                view = view[n:]
+        except OSError as exc:  # EIO: the firmware is gone
+            raise LinkError(f"the firmware closed the link ({exc.strerror})") from exc
 
     def read(self, timeout: float) -> bytes:
         ready, _, _ = select.select([self.fd], [], [], max(0.0, timeout))
@@ -158,7 +161,7 @@ class RemoteController:
     """The controller on the other end of a link, lock-step: one MEASUREMENT out, one
     COMMAND and one TELEMETRY back per period, matched by sequence number."""
 
-    def __init__(self, pkg: Package, transport, timeout: float = 0.05, retries: int = 8,
+    def __init__(self, pkg: Package, transport, timeout: float = 0.05, retries: int = 20,
                  pace: float | None = None):
         self.pkg, self.t = pkg, transport
         self.timeout, self.retries, self.pace = timeout, retries, pace
@@ -171,6 +174,11 @@ class RemoteController:
         self.watchdog_bit = next(f["bit"] for f in pkg.manifest["controller"]["faults"]
                                  if f["name"] == "WATCHDOG")
         self._next = None
+        self.rtt: float | None = None  # running mean of the round trip, s
+        sizes = pkg.manifest["protocol"]["payload_octets"]
+        # shortest payload each answer must have to be read (shorter: damaged or echoed)
+        self._min_payload = {P.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "TELEMETRY",
+                                                           "STATS", "ACK")}
 
     # -- framing
     def _send(self, type_: int, payload: bytes = b"") -> int:
@@ -188,17 +196,34 @@ class RemoteController:
                 self.counts[f"rx_{exc.kind}_errors"] += 1
 
     def _request(self, type_: int, payload: bytes, want: set[int], what: str) -> dict:
-        """Send and collect one frame of each type in ``want`` with our seq; retry."""
+        """Send and collect one frame of each type in ``want`` with our seq; retry.
+
+        What arrived is kept across attempts (COMMAND of one attempt and TELEMETRY of
+        the next make a whole answer: the firmware answers a retried seq from its
+        cache). The wait per attempt follows the measured round trip (4x its running
+        mean, at least 2 ms, at most --timeout) and doubles on each retry."""
         seq = self._send(type_, payload)
+        sent = self._frame
+        got: dict[int, P.Frame] = {}
+        echoes = 0
+        wait = self.timeout if self.rtt is None else min(self.timeout, max(0.002, 4 * self.rtt))
         for attempt in range(self.retries + 1):
             if attempt:
                 self.counts["retries"] += 1
-                self.t.write(self._frame)  # same seq: the firmware answers from its cache
-            got: dict[int, P.Frame] = {}
-            deadline = time.monotonic() + self.timeout
+                self.t.write(sent)  # same seq: the firmware answers from its cache
+                wait = min(self.timeout, 2 * wait)
+            t_send = time.monotonic()
+            deadline = t_send + wait
             while time.monotonic() < deadline:
                 for f in self._frames(deadline - time.monotonic()):
+                    if f.type == type_ and f.seq == seq and f.payload == payload and \
+                            type_ not in want:
+                        echoes += 1  # our own frame came back: a loopback, not a board
+                        continue
                     if f.type == P.TYPES["NACK"]:
+                        if len(f.payload) < 8:
+                            self.counts["rx_bad_payload"] += 1
+                            continue
                         reason, about = struct.unpack("<II", f.payload[:8])
                         if reason == 4:
                             raise LinkError(f"the firmware speaks another protocol version "
@@ -207,6 +232,12 @@ class RemoteController:
                         raise LinkError(f"the firmware refused {P.NAMES.get(about, about)}: "
                                         f"{P.NACK_REASONS.get(reason, reason)}")
                     if f.seq == seq and f.type in want:
+                        if len(f.payload) < self._min_payload.get(f.type, 0):
+                            if f.type == type_ and f.payload == payload:
+                                echoes += 1
+                            else:
+                                self.counts["rx_bad_payload"] += 1
+                            continue
                         if f.type in got:
                             self.counts["rx_duplicates"] += 1
                         got[f.type] = f
@@ -217,11 +248,17 @@ class RemoteController:
                     else:
                         self.counts["rx_stale"] += 1  # an answer to an earlier request
                 if want <= set(got):
+                    rtt = time.monotonic() - t_send
+                    self.rtt = rtt if self.rtt is None else 0.9 * self.rtt + 0.1 * rtt
                     return got
             self.counts["timeouts"] += 1
-        raise LinkError(f"no answer to {what} after {self.retries + 1} tries of "
-                        f"{self.timeout * 1e3:.0f} ms: is the firmware running, the port and "
-                        "baud rate right?")
+        if echoes:
+            raise LinkError(f"the port sends back what we write ({echoes} of our own frames "
+                            f"came back to {what}): it is a loopback or echo, not the "
+                            "firmware: check the port name and the cable")
+        raise LinkError(f"no answer to {what} after {self.retries + 1} tries (last wait "
+                        f"{wait * 1e3:.0f} ms): is the firmware running, the port and baud "
+                        "rate right?")
 
     # -- session
     def hello(self) -> dict:

@@ -4,8 +4,9 @@ One loop serves SIL (controller via ctypes), PIL and HIL (controller behind a li
 anything with ``step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d) -> (tau, flags)``
 and ``snapshot() -> [a_d_hat, a_k_hat, s]`` is a controller; anything with
 ``(state, tau, ts) -> (state_next, x, x_dot)`` is a plant. The loop stops cleanly on
-divergence (non-finite state, or the position error past the scenario's bound): a
-divergence is a finding, not a crash.
+divergence (non-finite state, or the position error grown past the scenario's bound)
+and on interruptions (SIGINT, SIGTERM, a lost link), and returns what it simulated: a
+divergence is a finding and an interruption loses nothing, neither is a crash.
 """
 
 from __future__ import annotations
@@ -16,12 +17,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .package import Package
+from .package import Package, RunnerError
 from .scenario import Scenario
+
+FIELDS = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau", "flags", "a_d_hat", "a_k_hat", "s")
+LONG_RUN_STEPS = 120_000  # beyond this (10 min at 5 ms) the log keeps a decimated middle
+HEAD_SECONDS = TAIL_SECONDS = 10.0  # kept at full rate at both ends of a long run
 
 
 @dataclass
 class Log:
+    """What a run recorded. Short runs keep every step. A long run keeps the first and
+    last ``HEAD_SECONDS``/``TAIL_SECONDS`` at full rate and every ``stride``-th step in
+    between (10 rows per second, so every whole second is kept), so memory and files stay
+    small; ``step`` gives each kept row's step number. Whole-run statistics (mean error,
+    peak torque, fault counts) are accumulated over every step, not over the kept rows.
+    """
+
     t: np.ndarray
     q: np.ndarray
     q_dot: np.ndarray
@@ -37,13 +49,109 @@ class Log:
     diverged: bool = False
     diverged_time: float | None = None
     diverged_reason: str = ""
+    interrupted: str = ""  # why the run stopped early without diverging (SIGINT, link lost)
+    exit_code: int = 0  # of an interruption: 130 SIGINT, 143 SIGTERM, 1 link lost
+    step: np.ndarray | None = None  # step number of each kept row
+    stride: int = 1
+    stats: dict = field(default_factory=dict)  # over every step (see RunStats)
     extra: dict = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        k = self.steps
-        return {name: getattr(self, name)[:k] for name in
-                ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau", "flags", "a_d_hat",
-                 "a_k_hat", "s")}
+        k = len(self.t) if self.step is not None else self.steps
+        out = {name: getattr(self, name)[:k] for name in FIELDS}
+        if self.step is not None and self.stride > 1:
+            out["step"] = self.step[:k]
+        return out
+
+
+class RunStats:
+    """Accumulated over every step of a run, whatever the log keeps."""
+
+    def __init__(self, n: int, fault_bits: list[tuple[str, int]]):
+        self.count = 0
+        self.sum_pos_err = 0.0
+        self.max_tau = np.zeros(n)
+        self.bits = fault_bits
+        self.fault_steps = dict.fromkeys((b for _, b in fault_bits), 0)
+        self.fault_first: dict[int, float] = {}
+
+    def add(self, t: float, pos_err: float, tau: np.ndarray, flags: int) -> None:
+        self.count += 1
+        self.sum_pos_err += pos_err
+        np.maximum(self.max_tau, np.abs(tau), out=self.max_tau)
+        if flags:
+            for _, bit in self.bits:
+                if flags & bit:
+                    self.fault_steps[bit] += 1
+                    self.fault_first.setdefault(bit, t)
+
+    def as_dict(self) -> dict:
+        return {"steps": self.count,
+                "mean_position_error": self.sum_pos_err / self.count if self.count else None,
+                "max_torque": self.max_tau.tolist() if self.count else None,
+                "faults": {name.lower(): {"steps": self.fault_steps[bit],
+                                          "first_time": self.fault_first[bit]}
+                           for name, bit in self.bits if self.fault_steps[bit]}}
+
+
+class Interrupted(Exception):
+    """A run stopped from outside: SIGINT (130), SIGTERM (143), a lost link (1)."""
+
+    def __init__(self, reason: str, exit_code: int):
+        self.reason, self.exit_code = reason, exit_code
+        super().__init__(reason)
+
+
+class _Recorder:
+    """Rows into a Log: kept rows (head, then every stride-th step) and a ring of the
+    last steps at full rate, merged in step order when the run ends."""
+
+    def __init__(self, steps: int, ts: float, sizes: dict[str, tuple]):
+        self.stride = 1
+        self.head = steps
+        self.tail = 0
+        if steps > LONG_RUN_STEPS:
+            per_second = max(1, int(round(1.0 / ts)))
+            self.stride = max(1, per_second // 10)
+            self.head = int(round(HEAD_SECONDS / ts))
+            self.tail = int(round(TAIL_SECONDS / ts))
+        kept = self.head + (max(0, steps - self.head) + self.stride - 1) // self.stride + 1
+        kept = min(kept, steps) if self.stride == 1 else kept
+        self.main = {k: np.zeros((kept, *shape), dtype) for k, (shape, dtype) in sizes.items()}
+        self.main_step = np.zeros(kept, np.int64)
+        self.ring = {k: np.zeros((self.tail, *shape), dtype) for k, (shape, dtype) in
+                     sizes.items()}
+        self.ring_step = np.full(self.tail, -1, np.int64)
+        self.rows = 0
+
+    def slot(self, k: int) -> tuple[dict, int] | None:
+        """Where step k's row goes in the kept rows, or None."""
+        if k < self.head or (k - self.head) % self.stride == 0:
+            i = self.rows
+            self.rows += 1
+            self.main_step[i] = k
+            return self.main, i
+        return None
+
+    def ring_slot(self, k: int) -> tuple[dict, int] | None:
+        if not self.tail:
+            return None
+        i = k % self.tail
+        self.ring_step[i] = k
+        return self.ring, i
+
+    def merged(self) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        steps = self.main_step[:self.rows]
+        arrays = {k: v[:self.rows] for k, v in self.main.items()}
+        if self.tail:
+            extra = (self.ring_step >= 0) & ~np.isin(self.ring_step, steps)
+            if extra.any():
+                steps = np.concatenate([steps, self.ring_step[extra]])
+                order = np.argsort(steps, kind="stable")
+                steps = steps[order]
+                arrays = {k: np.concatenate([v, self.ring[k][extra]])[order]
+                          for k, v in arrays.items()}
+        return arrays, steps
 
 
 def position_axes(pkg: Package) -> list[int]:
@@ -86,53 +194,92 @@ class Sensors:
         return q, q_dot, x, x_dot
 
 
+def _first_non_finite(named: dict[str, np.ndarray]) -> str:
+    for name, v in named.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            return f"{name}[{bad[0]}] = {v[bad[0]]}"
+    return ""
+
+
 def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration: float,
         progress: Callable[[int], None] | None = None,
         measurement_hook: Callable | None = None) -> Log:
-    """Run ``duration`` seconds; ``measurement_hook(k, signals) -> signals`` injects faults."""
+    """Run ``duration`` seconds; ``measurement_hook(k, signals) -> signals`` injects faults.
+
+    The run ends early, and the log keeps everything up to there, on divergence (a
+    non-finite state or torque: the last row is then the last finite state; or the
+    position error grown past ``stop.position_error`` beyond its value at t = 0), and on
+    an interruption (SIGINT, SIGTERM, a lost link: ``Interrupted``)."""
     n, m = pkg.n, pkg.m
     ts = scenario.ts
     steps = int(round(duration / ts))
     nk, p = len(pkg.a_k_names), len(pkg.a_d_names)
-    # one row of [a_d_hat, a_k_hat, s] per step (the controller's snapshot); the log's
-    # three fields are views of it
-    estimates = np.zeros((steps, p + nk + n))
-    log = Log(t=np.zeros(steps), q=np.zeros((steps, n)), q_dot=np.zeros((steps, n)),
-              x=np.zeros((steps, m)), x_dot=np.zeros((steps, m)), x_d=np.zeros((steps, m)),
-              tau=np.zeros((steps, n)), flags=np.zeros(steps, np.uint16),
-              a_d_hat=estimates[:, :p], a_k_hat=estimates[:, p:p + nk],
-              s=estimates[:, p + nk:], steps=0)
+    sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
+             "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
+             "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
+    rec = _Recorder(steps, ts, sizes)
+    stats = RunStats(n, [(f["name"], f["bit"]) for f in pkg.manifest["controller"]["faults"]])
     pos = position_axes(pkg)
     sensors = Sensors(scenario)
     state = np.concatenate([scenario.q0, scenario.q_dot0])
     _, x, x_dot = plant(state, np.zeros(n), 0.0)  # sensors at t = 0 (a zero-length step)
     torque_limits = scenario.plant.torque_limits
-    for k in range(steps):
-        t = k * ts
-        q, q_dot = state[:n], state[n:]
-        x_d, x_dot_d, x_ddot_d = scenario.trajectory(t)
-        meas = sensors(q, q_dot, x, x_dot) if sensors.active else (q, q_dot, x, x_dot)
-        signals = (t, *meas, x_d, x_dot_d, x_ddot_d)
-        if measurement_hook is not None:
-            signals = measurement_hook(k, signals)
-        tau, flags = controller.step(*signals)
-        if torque_limits is not None:  # the actuator's own limit, whatever the controller says
-            tau = np.clip(tau, -torque_limits, torque_limits)
-        log.t[k], log.q[k], log.q_dot[k], log.x[k], log.x_dot[k] = t, q, q_dot, x, x_dot
-        log.x_d[k], log.tau[k], log.flags[k] = x_d, tau, flags
-        estimates[k] = controller.snapshot()
-        log.steps = k + 1
-        err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
-        # one scalar test: a sum is finite only if every term is
-        if not math.isfinite(float(state.sum()) + float(tau.sum())) or \
-                err > scenario.stop_position_error:
-            log.diverged, log.diverged_time = True, t
-            log.diverged_reason = (
-                f"position error {err:.3g} m > {scenario.stop_position_error} m "
-                "(stop.position_error)" if err > scenario.stop_position_error
-                else "non-finite state or torque")
-            break
-        state, x, x_dot = plant(state, np.asarray(tau, float), ts)
-        if progress is not None and (k + 1) % 100 == 0:
-            progress(100)
+    diverged, div_time, reason, interrupted, code = False, None, "", "", 0
+    err0 = None
+    done = 0
+    try:
+        for k in range(steps):
+            t = k * ts
+            q, q_dot = state[:n], state[n:]
+            if not (math.isfinite(float(state.sum())) and math.isfinite(float(x.sum()))
+                    and math.isfinite(float(x_dot.sum()))):
+                diverged, div_time = True, t
+                reason = "non-finite state: " + _first_non_finite(
+                    {"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
+                break
+            x_d, x_dot_d, x_ddot_d = scenario.trajectory(t)
+            meas = sensors(q, q_dot, x, x_dot) if sensors.active else (q, q_dot, x, x_dot)
+            signals = (t, *meas, x_d, x_dot_d, x_ddot_d)
+            if measurement_hook is not None:
+                signals = measurement_hook(k, signals)
+            tau, flags = controller.step(*signals)
+            if torque_limits is not None:  # the actuator's own limit, whatever the controller
+                tau = np.clip(tau, -torque_limits, torque_limits)
+            if not math.isfinite(float(np.sum(tau))):
+                diverged, div_time = True, t
+                reason = "non-finite torque: " + _first_non_finite({"tau": np.asarray(tau)})
+                break
+            est = controller.snapshot()
+            for where in (rec.slot(k), rec.ring_slot(k)):
+                if where is not None:
+                    arr, i = where
+                    arr["t"][i], arr["q"][i], arr["q_dot"][i] = t, q, q_dot
+                    arr["x"][i], arr["x_dot"][i], arr["x_d"][i] = x, x_dot, x_d
+                    arr["tau"][i], arr["flags"][i], arr["est"][i] = tau, flags, est
+            err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
+            stats.add(t, err, tau, flags)
+            done = k + 1
+            err0 = err if err0 is None else err0
+            # growth from the start: a start far from the path is not a divergence
+            if err - err0 > scenario.stop_position_error:
+                diverged, div_time = True, t
+                reason = (f"position error {err:.3g} m, {err - err0:.3g} m above its value "
+                          f"at t = 0, > {scenario.stop_position_error} m (stop.position_error)")
+                break
+            state, x, x_dot = plant(state, np.asarray(tau, float), ts)
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(100)
+    except KeyboardInterrupt:
+        interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
+    except Interrupted as exc:
+        interrupted, code = exc.reason, exc.exit_code
+    except RunnerError as exc:  # a lost link, a dead firmware: keep what was simulated
+        interrupted, code = f"stopped: {exc}", 1
+    arrays, kept = rec.merged()
+    est = arrays.pop("est")
+    log = Log(**{k: v for k, v in arrays.items()}, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk],
+              s=est[:, p + nk:], steps=done, diverged=diverged, diverged_time=div_time,
+              diverged_reason=reason, interrupted=interrupted, exit_code=code, step=kept,
+              stride=rec.stride, stats=stats.as_dict())
     return log

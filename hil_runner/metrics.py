@@ -8,35 +8,53 @@ from .loop import Log, position_axes
 from .package import Package
 from .scenario import Scenario
 
+WINDOWS = 10  # a run longer than TABLE_ROWS seconds is summarised in this many windows
+TABLE_ROWS = 20
 
-def fault_counts(flags: np.ndarray, t: np.ndarray, faults: list[dict]) -> dict:
-    """Steps that raised each flag, and when it was first raised."""
-    out = {}
-    for f in faults:
-        hit = (flags & f["bit"]) != 0
-        if hit.any():
-            out[f["name"].lower()] = {"steps": int(hit.sum()),
-                                      "first_time": float(t[np.argmax(hit)])}
+
+def windows(per_second: list[dict], count: int = WINDOWS) -> list[dict]:
+    """The per-second samples in ``count`` equal windows: mean and max of each."""
+    if not per_second:
+        return []
+    edges = np.linspace(0, len(per_second), min(count, len(per_second)) + 1).round().astype(int)
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        rows = per_second[lo:hi]
+        pos = [r["position_error"] for r in rows]
+        out.append({"from": rows[0]["t"] - 1, "to": rows[-1]["t"],
+                    "mean_position_error": float(np.mean(pos)),
+                    "max_position_error": float(np.max(pos)),
+                    "mean_task_error": np.mean([r["task_error"] for r in rows], axis=0).tolist(),
+                    "mean_torque": np.mean([r["torque"] for r in rows], axis=0).tolist()})
     return out
 
 
 def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode: str,
-              precision: str, extra: dict | None = None) -> dict:
+              precision: str, extra: dict | None = None, duration: float | None = None
+              ) -> dict:
+    """summary.json of a run of ``duration`` s (default: the scenario's). Per-second
+    samples are the logged values at t = 1, 2, ... s; means, peak torques and fault
+    counts cover every step, also where a long run's log keeps fewer rows."""
+    duration = scenario.duration if duration is None else duration
     arr = log.arrays()
     t, err = arr["t"], np.abs(arr["x"] - arr["x_d"])
+    step = log.step if log.step is not None else np.arange(len(t))
     pos = position_axes(pkg)
     pos_err = np.linalg.norm(err[:, pos], axis=1) if pos else np.zeros(len(t))
     ts = scenario.ts
+    planned = int(round(duration / ts))
+    complete = log.steps == planned and not log.diverged and not log.interrupted
     per_second = []
-    for sec in range(1, int(np.floor(scenario.duration + 1e-9)) + 1):
+    for sec in range(1, int(np.floor(duration + 1e-9)) + 1):
         k = int(round(sec / ts))
-        if k >= len(t):  # the final sample of a full run is the last logged step
-            if log.diverged or k > len(t):
-                break
-            k = len(t) - 1
-        per_second.append({"t": sec, "task_error": err[k].tolist(),
-                           "position_error": float(pos_err[k]),
-                           "torque": np.abs(arr["tau"][k]).tolist()})
+        if k >= planned and complete:  # the final sample of a full run: the last step
+            k = planned - 1
+        i = int(np.searchsorted(step, k))
+        if i >= len(step) or step[i] != k:
+            break  # not simulated (diverged or interrupted before)
+        per_second.append({"t": sec, "task_error": err[i].tolist(),
+                           "position_error": float(pos_err[i]),
+                           "torque": np.abs(arr["tau"][i]).tolist()})
     average = {}
     if per_second:
         average = {
@@ -45,6 +63,9 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
             "torque": np.mean([s["torque"] for s in per_second], axis=0).tolist(),
         }
     window = (t >= 5.0) & (t <= 10.0)
+    stats = log.stats or {}
+    last = {"t": float(t[-1]), "q": arr["q"][-1].tolist(), "q_dot": arr["q_dot"][-1].tolist()} \
+        if len(t) else None
     summary = {
         "generator": "hil-run",
         "controller": controller,
@@ -54,19 +75,27 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "scenario": scenario.name,
         "scenario_file": str(scenario.path),
         "ts": ts,
-        "duration": scenario.duration,
+        "duration": duration,
+        "simulated": log.steps * ts,
         "steps": log.steps,
+        "logged_rows": len(t),
+        "log_stride": log.stride,
         "task": list(pkg.manifest["task"]),
         "per_second": per_second,
+        "windows": windows(per_second) if len(per_second) > TABLE_ROWS else [],
         "average": average,
         "rms_position_error_5_10": float(np.sqrt(np.mean(pos_err[window] ** 2)))
         if window.any() else None,
-        "mean_position_error": float(np.mean(pos_err)) if len(t) else None,
+        # the mean over every step of the run (the console, summary and claims use it)
+        "mean_position_error": stats.get("mean_position_error"),
         "final_position_error": float(pos_err[-1]) if len(t) else None,
-        "max_torque": np.abs(arr["tau"]).max(axis=0).tolist() if len(t) else None,
-        "faults": fault_counts(arr["flags"], t, pkg.manifest["controller"]["faults"]),
+        "max_torque": stats.get("max_torque"),
+        "faults": stats.get("faults", {}),
         "diverged": {"diverged": log.diverged, "time": log.diverged_time,
-                     "reason": log.diverged_reason},
+                     "reason": log.diverged_reason,
+                     "last_finite_state": last if log.diverged else None},
+        "interrupted": {"interrupted": bool(log.interrupted), "reason": log.interrupted,
+                        "exit_code": log.exit_code},
         "final_estimates": {
             "a_d_hat": dict(zip(pkg.a_d_names, arr["a_d_hat"][-1].tolist(), strict=True))
             if len(t) else {},

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import paper
+from .metrics import TABLE_ROWS, windows
 
 
 def _label(s: dict) -> str:
@@ -52,11 +53,16 @@ def tables(runs: list[dict]) -> str:
                     ps = s["per_second"]
                     cells.append(f"{ps[r][key][i]:.{digits}f}" if r < len(ps) else "-")
                     if has_paper:
-                        cells.append(f"{paper_rows[s['controller']][r][i]:.4f}")
+                        rows = paper_rows[s["controller"]]
+                        cells.append(f"{rows[r][i]:.4f}" if r < len(rows) else "-")
                 out.append("| " + " | ".join(cells) + " |")
             out.append("")
 
     units = ["m" if t in ("x", "y", "z") else "rad" for t in task]
+    longest = max(len(s["per_second"]) for s in runs)
+    if longest > TABLE_ROWS:  # longer than a screen: windows instead of every second
+        out.extend(_window_tables(runs, task, units))
+        return "\n".join(out)
     table("Table 1: absolute task error |x - x_d| at each second", "task_error",
           [f"{t} ({u})" for t, u in zip(task, units, strict=True)], "m", paper.TABLE1_ERROR)
     table("Table 2: torque magnitude |tau| at each second", "torque",
@@ -92,6 +98,42 @@ def tables(runs: list[dict]) -> str:
     return "\n".join(out)
 
 
+MAX_POINTS = 5000
+
+
+def _thin(arrays: dict) -> dict:
+    stride = max(1, len(arrays["t"]) // MAX_POINTS)
+    return {k: v[::stride] for k, v in arrays.items()} if stride > 1 else arrays
+
+
+def _window_tables(runs: list[dict], task: list[str], units: list[str]) -> list[str]:
+    """Tables 1-3 of a long run: the per-second samples in windows (summary.json keeps
+    every second)."""
+    out = ["## Tables 1-2 by window: means (max) of the per-second samples", ""]
+    for s in runs:
+        out.extend([f"### {_short(s)}", ""])
+        head = ["window (s)", "position err (m)", "max pos err (m)"] + \
+            [f"{t} err ({u})" for t, u in zip(task, units, strict=True)] + \
+            [f"J{i + 1} torque (N m)" for i in range(len(s["average"].get("torque", [])))]
+        out.append("| " + " | ".join(head) + " |")
+        out.append("|" + "---|" * len(head))
+        for w in s.get("windows") or windows(s["per_second"]):
+            out.append("| " + " | ".join(
+                [f"{w['from']:g}-{w['to']:g}", f"{w['mean_position_error']:.6f}",
+                 f"{w['max_position_error']:.6f}"] + [f"{v:.6f}" for v in w["mean_task_error"]]
+                + [f"{v:.4f}" for v in w["mean_torque"]]) + " |")
+        out.append("")
+    out.extend(["## Table 3: whole run", "", "| run | mean pos err over every step (m) | "
+                "final pos err (m) | faults |", "|---|---|---|---|"])
+    for s in runs:
+        faults = ", ".join(f"{k} {v['steps']}" for k, v in s["faults"].items()) or "none"
+        mean, final = s.get("mean_position_error"), s.get("final_position_error")
+        out.append(f"| {_short(s)} | {mean if mean is None else f'{mean:.6f}'} | "
+                   f"{final if final is None else f'{final:.6f}'} | {faults} |")
+    out.append("")
+    return out
+
+
 def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
     """Figures 4-7 analogues for (summary, log arrays) pairs; returns the file names."""
     # Figure objects without pyplot: no global backend is chosen or changed, so this
@@ -100,6 +142,8 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
 
     task = runs[0][0]["task"]
     names = []
+    # a figure of a long run draws at most ~MAX_POINTS points per line
+    runs = [(s, _thin(a)) for s, a in runs]
 
     def save(fig, name: str) -> None:
         fig.tight_layout()

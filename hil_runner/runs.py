@@ -5,6 +5,7 @@ Shared by ``sil``, ``pil`` and ``hil``: they differ only in the controller objec
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ import numpy as np
 from . import report
 from .loop import Log, run
 from .metrics import summarise
-from .output import save_json, write_run
+from .output import save_json, signals_deferred, write_run
 from .package import Package
 from .scenario import Scenario
 
@@ -43,9 +44,12 @@ def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: f
 
 
 def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: str,
-           mode: str, precision: str, out: Path, force: bool, extra: dict) -> dict:
-    """Summarise and write the run folder atomically; returns the summary."""
-    summary = summarise(pkg, scenario, log, controller, mode, precision, extra={
+           mode: str, precision: str, out: Path, force: bool, extra: dict,
+           duration: float | None = None) -> dict:
+    """Summarise and write the run folder atomically (signals wait until it is written);
+    returns the summary. A run that diverged or was interrupted is written as well."""
+    summary = summarise(pkg, scenario, log, controller, mode, precision, duration=duration,
+                        extra={
         "wall_time": wall, "real_time_factor": (log.steps * scenario.ts) / wall if wall else None,
         "truth": truth(pkg),
         "plant_payload_kg": (float(pkg.manifest["payload"]["mass"]) + scenario.plant.payload_delta
@@ -58,15 +62,26 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
         save_json(tmp / "summary.json", summary)
         (tmp / "tables.md").write_text(report.tables([summary]))
 
-    write_run(out, force, fill)
+    with signals_deferred() as came:
+        write_run(out, force, fill)
+    if came and not log.interrupted:  # a signal while writing: the run is complete, say so
+        log.interrupted = "interrupted while writing (the run folder is complete)"
+        log.exit_code = 130 if came[0] == signal.SIGINT else 143
     return summary
 
 
 def one_line(s: dict) -> str:
     div = s["diverged"]
-    state = (f"DIVERGED at t = {div['time']:.3f} s ({div['reason']})" if div["diverged"]
-             else f"final position error {s['final_position_error'] * 1e3:.4f} mm, mean "
-                  f"{s['mean_position_error'] * 1e3:.4f} mm over the run")
+    stop = s.get("interrupted") or {}
+    if div["diverged"]:
+        state = f"DIVERGED at t = {div['time']:.3f} s ({div['reason']})"
+    elif s.get("final_position_error") is None:
+        state = "no step simulated"
+    else:
+        state = (f"final position error {s['final_position_error'] * 1e3:.4f} mm, mean "
+                 f"{s['mean_position_error'] * 1e3:.4f} mm over every step")
+    if stop.get("interrupted"):
+        state = f"INTERRUPTED after {s.get('simulated', 0):.3f} s ({stop['reason']}); " + state
     faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"
     rtf = s.get("real_time_factor")
     speed = f", {rtf:.0f}x real time" if rtf else ""
