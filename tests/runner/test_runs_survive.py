@@ -68,8 +68,8 @@ def test_non_finite_state_is_written_as_diverged(tmp_path, mode):
 
 def test_a_heavy_payload_without_limits_is_written(tmp_path):
     out = tmp_path / "run"
-    res = _invoke("sil", "--scenario", _scenario(tmp_path, "stop:\n", "plant: {payload: 1.0e5}\nstop:\n"),
-                  "--out", str(out))
+    heavy = _scenario(tmp_path, "stop:\n", "plant: {payload: 1.0e5}\nstop:\n")
+    res = _invoke("sil", "--scenario", heavy, "--out", str(out))
     assert res.exit_code == 0, res.output
     assert _summary(out)["diverged"]["diverged"]
 
