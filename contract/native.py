@@ -124,13 +124,11 @@ class CasadiKernel:
         return [o.reshape(shape, order="F").astype(np.float64)
                 for o, shape in zip(self.outs, self.shapes, strict=True)]
 
-    def vectors(self, *args) -> list[np.ndarray]:
-        """Outputs as flat copies in the build's own precision widened to float64."""
-        for buf, a in zip(self.ins, args, strict=True):
-            buf[:] = a
+    def call(self) -> None:
+        """Evaluate on what the caller wrote into ``ins``; results are in ``outs`` (the
+        fast path of a simulation loop: no argument conversion, no allocation)."""
         if self.fn(self.arg, self.res, self.iw, self.w, 0) != 0:
             raise RuntimeError(f"kernel {self.name} returned an error")
-        return [o.copy() for o in self.outs]
 
 
 def manifest_kernel(lib: ctypes.CDLL, entry: dict, single: bool = False) -> CasadiKernel:

@@ -150,13 +150,16 @@ class PlantStep:
         n, m = pkg.n, pkg.m
         self.kernel = CasadiKernel(self.lib, entry["name"], [2 * n, n, 1, 1],
                                    [(2 * n, 1), (m, 1), (m, 1)], entry["work"])
-        self.dm = float(payload_delta)
+        self.state, self.tau, self.ts, dm = self.kernel.ins
+        dm[0] = float(payload_delta)
 
     def __call__(self, state: np.ndarray, tau: np.ndarray, ts: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after ts under constant tau, and the task x, x_dot there."""
+        self.state[:], self.tau[:], self.ts[0] = state, tau, ts
         try:
-            x, y, y_dot = self.kernel.vectors(state, tau, ts, self.dm)
+            self.kernel.call()
         except RuntimeError as exc:
             raise RunnerError(f"plant_step: {exc}") from None
-        return x, y, y_dot
+        x, y, y_dot = self.kernel.outs
+        return x.copy(), y.copy(), y_dot.copy()

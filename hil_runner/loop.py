@@ -85,6 +85,20 @@ class RunStats:
                     self.fault_steps[bit] += 1
                     self.fault_first.setdefault(bit, t)
 
+    def add_rows(self, t: np.ndarray, pos_err: np.ndarray, tau: np.ndarray,
+                 flags: np.ndarray) -> None:
+        """``add`` for many rows at once."""
+        if not len(t):
+            return
+        self.count += len(t)
+        self.sum_pos_err += float(np.sum(pos_err))
+        np.maximum(self.max_tau, np.abs(tau).max(axis=0), out=self.max_tau)
+        for _, bit in self.bits:
+            hit = (flags & bit) != 0
+            if hit.any():
+                self.fault_steps[bit] += int(hit.sum())
+                self.fault_first.setdefault(bit, float(t[np.argmax(hit)]))
+
     def as_dict(self) -> dict:
         return {"steps": self.count,
                 "mean_position_error": self.sum_pos_err / self.count if self.count else None,
@@ -228,16 +242,15 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     diverged, div_time, reason, interrupted, code = False, None, "", "", 0
     err0 = None
     done = 0
+    full = rec.stride == 1 and not rec.tail  # every step kept: write rows in place
+    main = rec.main
+    T, Q, QD, X, XD, XDES = main["t"], main["q"], main["q_dot"], main["x"], main["x_dot"], \
+        main["x_d"]
+    TAU, FLAGS, EST = main["tau"], main["flags"], main["est"]
     try:
         for k in range(steps):
             t = k * ts
             q, q_dot = state[:n], state[n:]
-            if not (math.isfinite(float(state.sum())) and math.isfinite(float(x.sum()))
-                    and math.isfinite(float(x_dot.sum()))):
-                diverged, div_time = True, t
-                reason = "non-finite state: " + _first_non_finite(
-                    {"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
-                break
             x_d, x_dot_d, x_ddot_d = scenario.trajectory(t)
             meas = sensors(q, q_dot, x, x_dot) if sensors.active else (q, q_dot, x, x_dot)
             signals = (t, *meas, x_d, x_dot_d, x_ddot_d)
@@ -246,19 +259,27 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
             tau, flags = controller.step(*signals)
             if torque_limits is not None:  # the actuator's own limit, whatever the controller
                 tau = np.clip(tau, -torque_limits, torque_limits)
-            if not math.isfinite(float(np.sum(tau))):
+            # one scalar test per step: a sum is finite only if every term is
+            if not math.isfinite(float(state.sum()) + float(x_dot.sum()) + float(tau.sum())):
                 diverged, div_time = True, t
-                reason = "non-finite torque: " + _first_non_finite({"tau": np.asarray(tau)})
+                bad = _first_non_finite({"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
+                reason = f"non-finite state: {bad}" if bad else \
+                    "non-finite torque: " + _first_non_finite({"tau": np.asarray(tau)})
                 break
-            est = controller.snapshot()
-            for where in (rec.slot(k), rec.ring_slot(k)):
-                if where is not None:
-                    arr, i = where
-                    arr["t"][i], arr["q"][i], arr["q_dot"][i] = t, q, q_dot
-                    arr["x"][i], arr["x_dot"][i], arr["x_d"][i] = x, x_dot, x_d
-                    arr["tau"][i], arr["flags"][i], arr["est"][i] = tau, flags, est
             err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
-            stats.add(t, err, tau, flags)
+            if full:
+                T[k], Q[k], QD[k], X[k], XD[k], XDES[k] = t, q, q_dot, x, x_dot, x_d
+                TAU[k], FLAGS[k], EST[k] = tau, flags, controller.snapshot()
+                rec.rows = k + 1
+            else:
+                est = controller.snapshot()
+                for where in (rec.slot(k), rec.ring_slot(k)):
+                    if where is not None:
+                        arr, i = where
+                        arr["t"][i], arr["q"][i], arr["q_dot"][i] = t, q, q_dot
+                        arr["x"][i], arr["x_dot"][i], arr["x_d"][i] = x, x_dot, x_d
+                        arr["tau"][i], arr["flags"][i], arr["est"][i] = tau, flags, est
+                stats.add(t, err, tau, flags)
             done = k + 1
             err0 = err if err0 is None else err0
             # growth from the start: a start far from the path is not a divergence
@@ -276,7 +297,12 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
         interrupted, code = exc.reason, exc.exit_code
     except RunnerError as exc:  # a lost link, a dead firmware: keep what was simulated
         interrupted, code = f"stopped: {exc}", 1
+    if full:
+        rec.main_step[:rec.rows] = np.arange(rec.rows)
     arrays, kept = rec.merged()
+    if full:  # every row is there: the whole-run statistics from them at once
+        stats.add_rows(arrays["t"], np.linalg.norm((arrays["x"] - arrays["x_d"])[:, pos],
+                                                   axis=1), arrays["tau"], arrays["flags"])
     est = arrays.pop("est")
     log = Log(**{k: v for k, v in arrays.items()}, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk],
               s=est[:, p + nk:], steps=done, diverged=diverged, diverged_time=div_time,
