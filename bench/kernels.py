@@ -70,12 +70,13 @@ def bench_package(path: Path, with_callgrind: bool) -> dict:
                                 ROOT / "build" / "bench", extra_cflags=flags)
             for k in pkg.manifest["kernels"]:
                 name = k["name"]
-                probe = run_json(["kernel", str(lib), name, "2000", real])
+                symbol = k.get("float_name", name) if precision == "float" else name
+                probe = run_json(["kernel", str(lib), symbol, "2000", real])
                 calls = int(min(1e6, max(2e4, 0.2e9 / max(probe["ns_per_call"], 1.0))))
-                res = run_json(["kernel", str(lib), name, str(calls), real])
+                res = run_json(["kernel", str(lib), symbol, str(calls), real])
                 entry = out["kernels"].setdefault(name, {"ops": k["ops"]})
                 entry[f"ns_{precision}{suffix}"] = res["ns_per_call"]
-                counts = _instructions(lib, name, real) if with_callgrind else None
+                counts = _instructions(lib, symbol, real) if with_callgrind else None
                 for part, value in (counts or {}).items():
                     entry[f"instructions_{precision}{suffix}{part}"] = value
     for kname, ref in REFERENCE.get(pkg.name, {}).items():

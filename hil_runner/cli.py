@@ -201,7 +201,8 @@ def _parse_inject(text: str) -> dict[str, float]:
 
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
-               seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False):
+               seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
+               configure=True):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
     from .link import FaultInjector, RemoteController
     from .runs import closed_loop, finish, one_line
@@ -212,7 +213,8 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
     fw_log = ""
     try:
         info = remote.hello()
-        remote.configure(sc.configs[controller])
+        if configure:  # else the firmware booted from a compiled-in config
+            remote.configure(sc.configs[controller])
         log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
                                 f"{mode.upper()} {controller} {sc.name}", quiet)
         fw_stats = None
@@ -251,9 +253,12 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
 @click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=40,
               show_default=True, help="Firmware watchdog: periods without a valid "
               "measurement before the safe torque (0: off).")
+@click.option("--boot-config", is_flag=True,
+              help="Build the firmware with the scenario's config compiled in (as "
+                   "export-config writes it) and send no CONFIG frame.")
 @_guard
 def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
-        timeout, plant_kind, watchdog_periods):
+        timeout, plant_kind, watchdog_periods, boot_config):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -262,11 +267,12 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 
     pkg, sc, out = _setup(robot, scenario, controller, "pil", out, force)
     faults = _parse_inject(inject)
-    fw = hostfw.start(pkg, sc.ts, watchdog_periods)
+    boot = _export_boot_config(pkg, sc, controller) if boot_config else None
+    fw = hostfw.start(pkg, sc.ts, watchdog_periods, boot_config=boot)
     try:
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop,
-                          plant_kind, fail_on_diverge)
+                          plant_kind, fail_on_diverge, configure=not boot_config)
     except LinkError as exc:
         _fail(exc, 1)
     sys.exit(code)
@@ -298,6 +304,61 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
     sys.exit(code)
+
+
+def _export_boot_config(pkg, sc, controller) -> Path:
+    """The scenario's config as C in a build folder keyed by its content."""
+    import hashlib
+
+    from .config_export import config_sources
+
+    files = config_sources(pkg, sc.configs[controller], sc.name, controller)
+    key = hashlib.sha256("".join(files.values()).encode()).hexdigest()[:16]
+    folder = Path("build") / f"boot-{pkg.name}-{key}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return folder / f"{pkg.name}_config.c"
+
+
+@main.command("export-config")
+@click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("generated/planar3"), show_default=True,
+              help="Generated package (made by codegen).")
+@click.option("--scenario", default="paper", show_default=True,
+              help="Scenario file, or the name of a shipped one.")
+@click.option("--controller", type=CONTROLLER, default="rv", show_default=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
+              show_default=True, help="Folder for <robot>_config.c and .h.")
+@click.option("--force", is_flag=True, help="Replace config files written before.")
+@_guard
+def export_config(robot, scenario, controller, out, force):
+    """Write the scenario's controller config as C (<robot>_config.c/.h): a const
+    <robot>_ctrl_config_t with every gain commented with its unit. Build the firmware
+    with it (make -C <package>/firmware host BOOT_CONFIG=<out>/<robot>_config.c) and it
+    boots configured; a CONFIG frame still overrides it."""
+    from .config_export import config_sources
+    from .scenario import load_scenario, resolve_scenario
+
+    pkg = load_package(robot)
+    sc = load_scenario(resolve_scenario(scenario), pkg)
+    if controller not in sc.configs:
+        raise RunnerError(f"{sc.path} has no gains for {controller}: pick one of "
+                          f"{', '.join(sc.configs)}")
+    files = config_sources(pkg, sc.configs[controller], sc.name, controller)
+    existing = [out / n for n in files if (out / n).exists()]
+    if existing and not force:
+        raise RunnerError(f"{', '.join(map(str, existing))} exist: pass --force to replace "
+                          "them, or choose another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for name, text in files.items():
+            tmp = out / f".{name}.tmp"
+            tmp.write_text(text)
+            tmp.replace(out / name)
+    except OSError as exc:
+        raise RunnerError(f"cannot write into {out}: {exc.strerror or exc}") from None
+    click.echo(f"hil-run: wrote {', '.join(str(out / n) for n in files)}", err=True)
 
 
 @main.command()

@@ -23,7 +23,8 @@ _CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ct
 
 def build_library(pkg: Package, sources: list[str], tag: str,
                   build_dir: Path | None = None, executable: bool = False,
-                  extra_cflags: list[str] | None = None) -> Path:
+                  extra_cflags: list[str] | None = None,
+                  extra_sources: list[Path] | None = None) -> Path:
     """Compile ``sources`` (package-relative) into one .so (or an executable), cached by
     their content and flags (contract.native), so an edited or regenerated package is
     always rebuilt. ``extra_cflags`` go after the standard flags (the benchmarks' -O3
@@ -33,9 +34,10 @@ def build_library(pkg: Package, sources: list[str], tag: str,
         raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
                           f"`codegen --precision both`")
     try:
-        return build([pkg.path / s for s in sources], Path(build_dir or "build"),
-                     f"{pkg.name}_{tag}", flags=extra_cflags or (), include=[pkg.path],
-                     executable=executable)
+        extra = [Path(s) for s in extra_sources or ()]
+        return build([pkg.path / s for s in sources] + extra, Path(build_dir or "build"),
+                     f"{pkg.name}_{tag}", flags=extra_cflags or (),
+                     include=[pkg.path, *{s.parent for s in extra}], executable=executable)
     except BuildError as exc:
         raise RunnerError(str(exc)) from None
 
@@ -48,9 +50,15 @@ def _struct(name: str, fields: list[dict], real, head: list | None = None):
     return type(name, (ctypes.Structure,), {"_fields_": layout})
 
 
-def build_firmware(pkg: Package, build_dir: Path | None = None) -> Path:
-    """The POSIX host firmware of ``pkg`` (float build, as on the C2000)."""
-    return build_library(pkg, FIRMWARE_SOURCES, "firmware", build_dir, executable=True)
+def build_firmware(pkg: Package, build_dir: Path | None = None,
+                   boot_config: Path | None = None) -> Path:
+    """The POSIX host firmware of ``pkg`` (float build, as on the C2000); with
+    ``boot_config`` (a ``<robot>_config.c`` of hil-run export-config) it boots
+    configured."""
+    if boot_config is None:
+        return build_library(pkg, FIRMWARE_SOURCES, "firmware", build_dir, executable=True)
+    return build_library(pkg, FIRMWARE_SOURCES, "firmware_boot", build_dir, executable=True,
+                         extra_cflags=["-DFW_BOOT_CONFIG"], extra_sources=[boot_config])
 
 
 class Controller:

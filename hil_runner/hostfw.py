@@ -33,13 +33,14 @@ class HostFirmware:
 
 
 def start(pkg: Package, ts: float, watchdog_periods: int = 40, realtime: bool = False,
-          give_port: bool = False, build_dir: Path | None = None) -> HostFirmware:
+          give_port: bool = False, build_dir: Path | None = None,
+          boot_config: Path | None = None) -> HostFirmware:
     """Build and start the firmware on a pty pair.
 
     The firmware holds one end. ``give_port=False`` (PIL): we keep the master fd.
     ``give_port=True`` (HIL over a pty): the firmware holds the master and ``port`` is
     the slave's path for pyserial, exactly as a USB serial device would be opened."""
-    exe = build_firmware(pkg, build_dir)
+    exe = build_firmware(pkg, build_dir, boot_config)
     master, slave = os.openpty()
     tty.setraw(slave)
     ours, theirs = (slave, master) if give_port else (master, slave)

@@ -21,7 +21,7 @@ extern "C" {
 #define PLANAR3_NA 9   /* base dynamic parameters a_d */
 #define PLANAR3_NK 3   /* uncertain kinematic parameters a_k */
 
-typedef casadi_real planar3_real;
+typedef float planar3_real;
 
 /* controller kinds */
 #define PLANAR3_CTRL_RV       0
@@ -94,7 +94,7 @@ typedef struct {
   planar3_real cs[6];   /* [cos q; sin q] of this step */
   const planar3_real* arg[5];
   planar3_real* res[2];
-  casadi_int iw[1];
+  int iw[1];
   planar3_real w[20];
 } planar3_ctrl_t;
 

@@ -71,7 +71,7 @@ extern "C" {
 static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void planar3_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void planar3_float_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -79,8 +79,8 @@ CASADI_SYMBOL_EXPORT void planar3_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int planar3_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int planar3_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int planar3_float_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int planar3_float_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {6, 1, 1};
@@ -89,7 +89,7 @@ static const casadi_int casadi_s3[3] = {3, 9, 1};
 static const casadi_int casadi_s4[3] = {9, 1, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* planar3_fk:(q[3],cs[6],a_k[3])->(x[3]) */
+/* planar3_float_fk:(q[3],cs[6],a_k[3])->(x[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -138,7 +138,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -147,32 +147,32 @@ CASADI_SYMBOL_EXPORT int planar3_fk(const casadi_real** arg, casadi_real** res, 
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_fk_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_fk_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_fk_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_fk_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_fk_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_fk_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -182,7 +182,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_fk_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_fk_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -190,7 +190,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_fk_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -200,7 +200,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_fk_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -208,7 +208,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -220,7 +220,7 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work(casadi_int *sz_arg, casadi_int* sz_res,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -232,7 +232,7 @@ CASADI_SYMBOL_EXPORT int planar3_fk_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* planar3_jacobian:(q[3],cs[6],a_k[3])->(J[3x3]) */
+/* planar3_float_jacobian:(q[3],cs[6],a_k[3])->(J[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -288,7 +288,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -297,32 +297,32 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian(const casadi_real** arg, casadi_real**
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_jacobian_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -332,7 +332,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J";
@@ -340,7 +340,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -350,7 +350,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -358,7 +358,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -370,7 +370,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -382,7 +382,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* planar3_jacobian_dot:(q[3],cs[6],q_dot[3],a_k[3])->(J_dot[3x3]) */
+/* planar3_float_jacobian_dot:(q[3],cs[6],q_dot[3],a_k[3])->(J_dot[3x3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -471,7 +471,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -480,32 +480,32 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot(const casadi_real** arg, casadi_re
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_dot_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_dot_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_jacobian_dot_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_jacobian_dot_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_dot_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -516,7 +516,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_dot_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot";
@@ -524,7 +524,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_dot_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -535,7 +535,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_in(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_dot_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -543,7 +543,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_sparsity_out(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -555,7 +555,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -567,7 +567,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* planar3_jacobian_dot_v:(q[3],cs[6],q_dot[3],a_k[3],v[3])->(J_dot_v[3]) */
+/* planar3_float_jacobian_dot_v:(q[3],cs[6],q_dot[3],a_k[3],v[3])->(J_dot_v[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -659,7 +659,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -668,32 +668,32 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v(const casadi_real** arg, casadi_
   return casadi_f3(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_v_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_v_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_v_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_v_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_v_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_jacobian_dot_v_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_jacobian_dot_v_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_v_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_dot_v_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_jacobian_dot_v_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_jacobian_dot_v_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_jacobian_dot_v_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_jacobian_dot_v_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_v_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_dot_v_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -705,7 +705,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_v_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_v_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_jacobian_dot_v_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot_v";
@@ -713,7 +713,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_jacobian_dot_v_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_v_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_dot_v_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -725,7 +725,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_v_sparsity_in(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_v_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_jacobian_dot_v_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -733,7 +733,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_jacobian_dot_v_sparsity_out(casad
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -745,7 +745,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -757,7 +757,7 @@ CASADI_SYMBOL_EXPORT int planar3_jacobian_dot_v_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* planar3_regressor_k:(q[3],cs[6],v[3])->(Y_k[3x3],y_0[3]) */
+/* planar3_float_regressor_k:(q[3],cs[6],v[3])->(Y_k[3x3],y_0[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -824,7 +824,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -833,32 +833,32 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_k(const casadi_real** arg, casadi_rea
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_k_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_k_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_k_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_k_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_k_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_k_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_k_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_k_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_k_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_k_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_k_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_k_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_regressor_k_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_regressor_k_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_k_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_k_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -868,7 +868,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_k_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_k_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_k_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_k";
@@ -877,7 +877,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_k_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_k_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -887,7 +887,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_k_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -896,7 +896,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_k_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -908,7 +908,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_k_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -920,7 +920,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_k_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* planar3_mass:(q[3],cs[6])->(M[3x3]) */
+/* planar3_float_mass:(q[3],cs[6])->(M[3x3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -972,7 +972,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -981,32 +981,32 @@ CASADI_SYMBOL_EXPORT int planar3_mass(const casadi_real** arg, casadi_real** res
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_mass_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_mass_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_mass_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_mass_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_mass_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_mass_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_mass_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_mass_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_mass_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_mass_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_mass_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_mass_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_mass_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_mass_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_mass_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_mass_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1015,7 +1015,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_mass_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_mass_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_mass_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "M";
@@ -1023,7 +1023,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_mass_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_mass_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1032,7 +1032,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_mass_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -1040,7 +1040,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_mass_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1052,7 +1052,7 @@ CASADI_SYMBOL_EXPORT int planar3_mass_work(casadi_int *sz_arg, casadi_int* sz_re
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1064,7 +1064,7 @@ CASADI_SYMBOL_EXPORT int planar3_mass_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* planar3_coriolis:(q[3],cs[6],q_dot[3])->(C[3x3]) */
+/* planar3_float_coriolis:(q[3],cs[6],q_dot[3])->(C[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1155,7 +1155,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1164,32 +1164,32 @@ CASADI_SYMBOL_EXPORT int planar3_coriolis(const casadi_real** arg, casadi_real**
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_coriolis_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_coriolis_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_coriolis_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_coriolis_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_coriolis_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_coriolis_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_coriolis_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_coriolis_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_coriolis_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_coriolis_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_coriolis_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_coriolis_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_coriolis_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_coriolis_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_coriolis_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1199,7 +1199,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_coriolis_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_coriolis_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_coriolis_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "C";
@@ -1207,7 +1207,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_coriolis_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_coriolis_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1217,7 +1217,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_coriolis_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -1225,7 +1225,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_coriolis_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1237,7 +1237,7 @@ CASADI_SYMBOL_EXPORT int planar3_coriolis_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1249,7 +1249,7 @@ CASADI_SYMBOL_EXPORT int planar3_coriolis_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* planar3_gravity:(q[3],cs[6])->(G[3]) */
+/* planar3_float_gravity:(q[3],cs[6])->(G[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1288,7 +1288,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1297,32 +1297,32 @@ CASADI_SYMBOL_EXPORT int planar3_gravity(const casadi_real** arg, casadi_real** 
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_gravity_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_gravity_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_gravity_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_gravity_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_gravity_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_gravity_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_gravity_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_gravity_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_gravity_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_gravity_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_gravity_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_gravity_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_gravity_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_gravity_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1331,7 +1331,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_gravity_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_gravity_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_gravity_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "G";
@@ -1339,7 +1339,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_gravity_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_gravity_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_gravity_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1348,7 +1348,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_gravity_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_gravity_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_gravity_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1356,7 +1356,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_gravity_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1368,7 +1368,7 @@ CASADI_SYMBOL_EXPORT int planar3_gravity_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1380,7 +1380,7 @@ CASADI_SYMBOL_EXPORT int planar3_gravity_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* planar3_friction:(q_dot[3])->(F[3]) */
+/* planar3_float_friction:(q_dot[3])->(F[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1394,7 +1394,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1403,32 +1403,32 @@ CASADI_SYMBOL_EXPORT int planar3_friction(const casadi_real** arg, casadi_real**
   return casadi_f8(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_friction_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_friction_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_friction_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_friction_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_friction_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_friction_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_friction_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_friction_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_friction_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_friction_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_friction_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_friction_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_friction_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_friction_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_friction_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_friction_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q_dot";
@@ -1436,7 +1436,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_friction_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_friction_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_friction_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "F";
@@ -1444,7 +1444,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_friction_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_friction_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_friction_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1452,7 +1452,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_friction_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_friction_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_friction_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1460,7 +1460,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_friction_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1472,7 +1472,7 @@ CASADI_SYMBOL_EXPORT int planar3_friction_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1484,7 +1484,7 @@ CASADI_SYMBOL_EXPORT int planar3_friction_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* planar3_regressor_d:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(Y_d[3x9]) */
+/* planar3_float_regressor_d:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(Y_d[3x9]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1633,7 +1633,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1642,32 +1642,32 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d(const casadi_real** arg, casadi_rea
   return casadi_f9(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_d_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_d_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_regressor_d_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_regressor_d_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_d_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1679,7 +1679,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_d_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_d";
@@ -1687,7 +1687,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_d_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1699,7 +1699,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_d_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -1707,7 +1707,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1719,7 +1719,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1731,7 +1731,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* planar3_regressor_id:(q[3],cs[6],q_dot[3],q_ddot[3])->(H[3x9]) */
+/* planar3_float_regressor_id:(q[3],cs[6],q_dot[3],q_ddot[3])->(H[3x9]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1867,7 +1867,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1876,32 +1876,32 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_id(const casadi_real** arg, casadi_re
   return casadi_f10(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_id_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_id_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_id_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_id_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_id_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_id_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_id_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_id_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_id_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_id_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_id_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_id_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_regressor_id_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_regressor_id_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_id_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_id_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1912,7 +1912,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_id_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_id_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_id_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "H";
@@ -1920,7 +1920,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_id_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_id_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1931,7 +1931,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_in(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_id_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -1939,7 +1939,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_id_sparsity_out(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1951,7 +1951,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_id_work(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1963,7 +1963,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_id_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* planar3_regressor_d_a:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3],a_d[9])->(tau[3]) */
+/* planar3_float_regressor_d_a:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3],a_d[9])->(tau[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2125,7 +2125,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2134,32 +2134,32 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_a(const casadi_real** arg, casadi_r
   return casadi_f11(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_a_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_a_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_a_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_a_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_a_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_regressor_d_a_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_regressor_d_a_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_a_n_in(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_d_a_n_in(void) { return 6;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_regressor_d_a_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_regressor_d_a_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_regressor_d_a_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_regressor_d_a_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_a_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_d_a_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2172,7 +2172,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_a_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_a_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_regressor_d_a_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -2180,7 +2180,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_regressor_d_a_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_a_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_d_a_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2193,7 +2193,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_a_sparsity_in(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_a_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_regressor_d_a_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2201,7 +2201,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_regressor_d_a_sparsity_out(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2213,7 +2213,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2225,7 +2225,7 @@ CASADI_SYMBOL_EXPORT int planar3_regressor_d_a_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* planar3_inverse_dynamics:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(tau[3]) */
+/* planar3_float_inverse_dynamics:(q[3],cs[6],q_dot[3],q_dot_r[3],q_ddot_r[3])->(tau[3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2368,7 +2368,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2377,32 +2377,32 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics(const casadi_real** arg, casad
   return casadi_f12(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_inverse_dynamics_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_inverse_dynamics_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_inverse_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_inverse_dynamics_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_inverse_dynamics_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2414,7 +2414,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_name_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_inverse_dynamics_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -2422,7 +2422,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_name_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_inverse_dynamics_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2434,7 +2434,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_sparsity_in(casa
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_inverse_dynamics_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2442,7 +2442,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_sparsity_out(cas
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2454,7 +2454,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work(casadi_int *sz_arg, casad
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2466,7 +2466,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* planar3_inverse_dynamics_std:(q[3],cs[6],q_dot[3],q_ddot[3])->(tau[3]) */
+/* planar3_float_inverse_dynamics_std:(q[3],cs[6],q_dot[3],q_ddot[3])->(tau[3]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2569,7 +2569,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2578,32 +2578,32 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std(const casadi_real** arg, c
   return casadi_f13(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_std_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_std_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_std_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_std_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_std_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_inverse_dynamics_std_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_inverse_dynamics_std_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_std_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_inverse_dynamics_std_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_inverse_dynamics_std_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_inverse_dynamics_std_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_inverse_dynamics_std_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_inverse_dynamics_std_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_std_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_inverse_dynamics_std_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2614,7 +2614,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_std_name_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_std_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_inverse_dynamics_std_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -2622,7 +2622,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_inverse_dynamics_std_name_out(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_std_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_inverse_dynamics_std_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2633,7 +2633,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_std_sparsity_in(
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_std_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_inverse_dynamics_std_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2641,7 +2641,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_inverse_dynamics_std_sparsity_out
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2653,7 +2653,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work(casadi_int *sz_arg, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2665,7 +2665,7 @@ CASADI_SYMBOL_EXPORT int planar3_inverse_dynamics_std_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* planar3_fk_true:(q[3],cs[6])->(x[3]) */
+/* planar3_float_fk_true:(q[3],cs[6])->(x[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2714,7 +2714,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2723,32 +2723,32 @@ CASADI_SYMBOL_EXPORT int planar3_fk_true(const casadi_real** arg, casadi_real** 
   return casadi_f14(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_true_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_true_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_true_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_true_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_true_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_true_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_fk_true_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_fk_true_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_true_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_fk_true_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_fk_true_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_fk_true_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_fk_true_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_fk_true_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_fk_true_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_fk_true_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2757,7 +2757,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_true_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_fk_true_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_fk_true_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -2765,7 +2765,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_fk_true_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_true_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_fk_true_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2774,7 +2774,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_true_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_true_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_fk_true_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2782,7 +2782,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_fk_true_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2794,7 +2794,7 @@ CASADI_SYMBOL_EXPORT int planar3_fk_true_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2806,7 +2806,7 @@ CASADI_SYMBOL_EXPORT int planar3_fk_true_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* planar3_energy:(q[3],cs[6],q_dot[3])->(T,P) */
+/* planar3_float_energy:(q[3],cs[6],q_dot[3])->(T,P) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2964,7 +2964,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int planar3_float_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2973,32 +2973,32 @@ CASADI_SYMBOL_EXPORT int planar3_energy(const casadi_real** arg, casadi_real** r
   return casadi_f15(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int planar3_energy_checkout(void) {
+CASADI_SYMBOL_EXPORT int planar3_float_energy_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_energy_release(int mem) {
+CASADI_SYMBOL_EXPORT void planar3_float_energy_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void planar3_energy_incref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_energy_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void planar3_energy_decref(void) {
+CASADI_SYMBOL_EXPORT void planar3_float_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_energy_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_energy_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int planar3_energy_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int planar3_float_energy_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real planar3_energy_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real planar3_float_energy_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_energy_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_energy_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -3008,7 +3008,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_energy_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* planar3_energy_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* planar3_float_energy_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "T";
@@ -3017,7 +3017,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_energy_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_energy_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3027,7 +3027,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_float_energy_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s5;
@@ -3036,7 +3036,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_energy_sparsity_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT int planar3_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3048,7 +3048,7 @@ CASADI_SYMBOL_EXPORT int planar3_energy_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int planar3_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int planar3_float_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;

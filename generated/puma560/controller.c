@@ -18,7 +18,7 @@
 
 typedef puma560_real real;
 
-/* sizes must fit the 16-bit ints of the C28x (casadi_int is int there) */
+/* sizes must fit the 16-bit ints of the C28x (the kernels' int work arrays) */
 typedef char puma560_check_sizes[(N * NA < 32767 && M * N < 32767) ? 1 : -1];
 
 /* NaN fails x == x; +-Inf fails (x - x) == (x - x): no libc isfinite needed */

@@ -21,7 +21,7 @@ extern "C" {
 #define PUMA560_NA 22   /* base dynamic parameters a_d */
 #define PUMA560_NK 1   /* uncertain kinematic parameters a_k */
 
-typedef casadi_real puma560_real;
+typedef float puma560_real;
 
 /* controller kinds */
 #define PUMA560_CTRL_RV       0
@@ -94,7 +94,7 @@ typedef struct {
   puma560_real cs[12];   /* [cos q; sin q] of this step */
   const puma560_real* arg[5];
   puma560_real* res[2];
-  casadi_int iw[1];
+  int iw[1];
   puma560_real w[135];
 } puma560_ctrl_t;
 

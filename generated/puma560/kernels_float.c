@@ -73,7 +73,7 @@ extern "C" {
 static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void puma560_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void puma560_float_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -81,8 +81,8 @@ CASADI_SYMBOL_EXPORT void puma560_casadi_version(int* major, int* minor, int* pa
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int puma560_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int puma560_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int puma560_float_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int puma560_float_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {6, 1, 1};
 static const casadi_int casadi_s1[3] = {12, 1, 1};
@@ -93,7 +93,7 @@ static const casadi_int casadi_s5[3] = {6, 6, 1};
 static const casadi_int casadi_s6[3] = {6, 22, 1};
 static const casadi_int casadi_s7[3] = {22, 1, 1};
 
-/* puma560_fk:(q[6],cs[12],a_k)->(x[3]) */
+/* puma560_float_fk:(q[6],cs[12],a_k)->(x[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -219,7 +219,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -228,32 +228,32 @@ CASADI_SYMBOL_EXPORT int puma560_fk(const casadi_real** arg, casadi_real** res, 
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_fk_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_fk_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_fk_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_fk_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_fk_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_fk_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_fk_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_fk_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -263,7 +263,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_fk_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_fk_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_fk_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -271,7 +271,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_fk_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_fk_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -281,7 +281,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_fk_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -289,7 +289,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -301,7 +301,7 @@ CASADI_SYMBOL_EXPORT int puma560_fk_work(casadi_int *sz_arg, casadi_int* sz_res,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -313,7 +313,7 @@ CASADI_SYMBOL_EXPORT int puma560_fk_work_bytes(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-/* puma560_jacobian:(q[6],cs[12],a_k)->(J[3x6]) */
+/* puma560_float_jacobian:(q[6],cs[12],a_k)->(J[3x6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -538,7 +538,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -547,32 +547,32 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian(const casadi_real** arg, casadi_real**
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_jacobian_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -582,7 +582,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J";
@@ -590,7 +590,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -600,7 +600,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s4;
@@ -608,7 +608,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -620,7 +620,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -632,7 +632,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* puma560_jacobian_dot:(q[6],cs[12],q_dot[6],a_k)->(J_dot[3x6]) */
+/* puma560_float_jacobian_dot:(q[6],cs[12],q_dot[6],a_k)->(J_dot[3x6]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1039,7 +1039,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1048,32 +1048,32 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot(const casadi_real** arg, casadi_re
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_dot_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_dot_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_dot_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_dot_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_jacobian_dot_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_jacobian_dot_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_dot_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1084,7 +1084,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_dot_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot";
@@ -1092,7 +1092,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_dot_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1103,7 +1103,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_sparsity_in(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_dot_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s4;
@@ -1111,7 +1111,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_sparsity_out(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1123,7 +1123,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_work(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1135,7 +1135,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* puma560_jacobian_dot_v:(q[6],cs[12],q_dot[6],a_k,v[6])->(J_dot_v[3]) */
+/* puma560_float_jacobian_dot_v:(q[6],cs[12],q_dot[6],a_k,v[6])->(J_dot_v[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1556,7 +1556,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1565,32 +1565,32 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v(const casadi_real** arg, casadi_
   return casadi_f3(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_v_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_v_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_v_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_v_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_v_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_jacobian_dot_v_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_jacobian_dot_v_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_dot_v_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_dot_v_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_jacobian_dot_v_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_jacobian_dot_v_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_jacobian_dot_v_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_jacobian_dot_v_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_v_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_dot_v_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1602,7 +1602,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_v_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_v_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_jacobian_dot_v_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot_v";
@@ -1610,7 +1610,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_jacobian_dot_v_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_v_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_dot_v_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1622,7 +1622,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_v_sparsity_in(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_v_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_jacobian_dot_v_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -1630,7 +1630,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_jacobian_dot_v_sparsity_out(casad
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1642,7 +1642,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v_work(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1654,7 +1654,7 @@ CASADI_SYMBOL_EXPORT int puma560_jacobian_dot_v_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* puma560_regressor_k:(q[6],cs[12],v[6])->(Y_k[3],y_0[3]) */
+/* puma560_float_regressor_k:(q[6],cs[12],v[6])->(Y_k[3],y_0[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1887,7 +1887,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1896,32 +1896,32 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_k(const casadi_real** arg, casadi_rea
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_k_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_k_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_k_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_k_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_k_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_k_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_k_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_k_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_k_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_k_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_k_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_k_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_regressor_k_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_regressor_k_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_k_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_k_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1931,7 +1931,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_k_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_k_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_k_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_k";
@@ -1940,7 +1940,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_k_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_k_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_k_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1950,7 +1950,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_k_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_k_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_k_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -1959,7 +1959,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_k_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1971,7 +1971,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_k_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1983,7 +1983,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_k_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* puma560_mass:(q[6],cs[12])->(M[6x6]) */
+/* puma560_float_mass:(q[6],cs[12])->(M[6x6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2269,7 +2269,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2278,32 +2278,32 @@ CASADI_SYMBOL_EXPORT int puma560_mass(const casadi_real** arg, casadi_real** res
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_mass_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_mass_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_mass_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_mass_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_mass_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_mass_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_mass_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_mass_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_mass_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_mass_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_mass_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_mass_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_mass_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_mass_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_mass_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_mass_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2312,7 +2312,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_mass_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_mass_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_mass_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "M";
@@ -2320,7 +2320,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_mass_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_mass_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_mass_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2329,7 +2329,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_mass_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_mass_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_mass_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s5;
@@ -2337,7 +2337,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_mass_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2349,7 +2349,7 @@ CASADI_SYMBOL_EXPORT int puma560_mass_work(casadi_int *sz_arg, casadi_int* sz_re
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2361,7 +2361,7 @@ CASADI_SYMBOL_EXPORT int puma560_mass_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* puma560_coriolis:(q[6],cs[12],q_dot[6])->(C[6x6]) */
+/* puma560_float_coriolis:(q[6],cs[12],q_dot[6])->(C[6x6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -3369,7 +3369,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -3378,32 +3378,32 @@ CASADI_SYMBOL_EXPORT int puma560_coriolis(const casadi_real** arg, casadi_real**
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_coriolis_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_coriolis_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_coriolis_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_coriolis_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_coriolis_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_coriolis_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_coriolis_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_coriolis_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_coriolis_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_coriolis_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_coriolis_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_coriolis_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_coriolis_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_coriolis_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_coriolis_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -3413,7 +3413,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_coriolis_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_coriolis_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_coriolis_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "C";
@@ -3421,7 +3421,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_coriolis_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_coriolis_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_coriolis_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3431,7 +3431,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_coriolis_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_coriolis_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_coriolis_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s5;
@@ -3439,7 +3439,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_coriolis_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3451,7 +3451,7 @@ CASADI_SYMBOL_EXPORT int puma560_coriolis_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3463,7 +3463,7 @@ CASADI_SYMBOL_EXPORT int puma560_coriolis_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* puma560_gravity:(q[6],cs[12])->(G[6]) */
+/* puma560_float_gravity:(q[6],cs[12])->(G[6]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -3566,7 +3566,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -3575,32 +3575,32 @@ CASADI_SYMBOL_EXPORT int puma560_gravity(const casadi_real** arg, casadi_real** 
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_gravity_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_gravity_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_gravity_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_gravity_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_gravity_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_gravity_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_gravity_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_gravity_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_gravity_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_gravity_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_gravity_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_gravity_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_gravity_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_gravity_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -3609,7 +3609,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_gravity_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_gravity_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_gravity_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "G";
@@ -3617,7 +3617,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_gravity_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_gravity_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_gravity_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3626,7 +3626,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_gravity_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_gravity_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_gravity_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3634,7 +3634,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_gravity_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3646,7 +3646,7 @@ CASADI_SYMBOL_EXPORT int puma560_gravity_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3658,7 +3658,7 @@ CASADI_SYMBOL_EXPORT int puma560_gravity_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* puma560_friction:(q_dot[6])->(F[6]) */
+/* puma560_float_friction:(q_dot[6])->(F[6]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -3675,7 +3675,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -3684,32 +3684,32 @@ CASADI_SYMBOL_EXPORT int puma560_friction(const casadi_real** arg, casadi_real**
   return casadi_f8(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_friction_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_friction_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_friction_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_friction_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_friction_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_friction_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_friction_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_friction_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_friction_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_friction_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_friction_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_friction_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_friction_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_friction_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_friction_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_friction_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q_dot";
@@ -3717,7 +3717,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_friction_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_friction_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_friction_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "F";
@@ -3725,7 +3725,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_friction_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_friction_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_friction_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3733,7 +3733,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_friction_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_friction_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_friction_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -3741,7 +3741,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_friction_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3753,7 +3753,7 @@ CASADI_SYMBOL_EXPORT int puma560_friction_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -3765,7 +3765,7 @@ CASADI_SYMBOL_EXPORT int puma560_friction_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* puma560_regressor_d:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6])->(Y_d[6x22]) */
+/* puma560_float_regressor_d:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6])->(Y_d[6x22]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -5201,7 +5201,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -5210,32 +5210,32 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d(const casadi_real** arg, casadi_rea
   return casadi_f9(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_d_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_d_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_d_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_d_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_regressor_d_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_regressor_d_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_d_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -5247,7 +5247,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_d_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_d";
@@ -5255,7 +5255,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_d_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -5267,7 +5267,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_d_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s6;
@@ -5275,7 +5275,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -5287,7 +5287,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -5299,7 +5299,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* puma560_regressor_id:(q[6],cs[12],q_dot[6],q_ddot[6])->(H[6x22]) */
+/* puma560_float_regressor_id:(q[6],cs[12],q_dot[6],q_ddot[6])->(H[6x22]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -6423,7 +6423,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -6432,32 +6432,32 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_id(const casadi_real** arg, casadi_re
   return casadi_f10(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_id_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_id_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_id_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_id_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_id_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_id_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_id_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_id_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_id_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_id_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_id_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_id_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_regressor_id_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_regressor_id_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_id_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_id_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -6468,7 +6468,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_id_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_id_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_id_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "H";
@@ -6476,7 +6476,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_id_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_id_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_id_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -6487,7 +6487,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_id_sparsity_in(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_id_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_id_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s6;
@@ -6495,7 +6495,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_id_sparsity_out(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -6507,7 +6507,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_id_work(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -6519,7 +6519,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_id_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* puma560_regressor_d_a:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6],a_d[22])->(tau[6]) */
+/* puma560_float_regressor_d_a:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6],a_d[22])->(tau[6]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -7974,7 +7974,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -7983,32 +7983,32 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d_a(const casadi_real** arg, casadi_r
   return casadi_f11(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_a_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_a_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_a_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_a_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_a_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_a_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_regressor_d_a_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_regressor_d_a_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_d_a_n_in(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_d_a_n_in(void) { return 6;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_regressor_d_a_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_regressor_d_a_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_regressor_d_a_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_regressor_d_a_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_a_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_d_a_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -8021,7 +8021,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_a_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_a_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_regressor_d_a_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -8029,7 +8029,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_regressor_d_a_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_a_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_d_a_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -8042,7 +8042,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_a_sparsity_in(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_a_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_regressor_d_a_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -8050,7 +8050,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_regressor_d_a_sparsity_out(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -8062,7 +8062,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d_a_work(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -8074,7 +8074,7 @@ CASADI_SYMBOL_EXPORT int puma560_regressor_d_a_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* puma560_inverse_dynamics:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6])->(tau[6]) */
+/* puma560_float_inverse_dynamics:(q[6],cs[12],q_dot[6],q_dot_r[6],q_ddot_r[6])->(tau[6]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -9034,7 +9034,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -9043,32 +9043,32 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics(const casadi_real** arg, casad
   return casadi_f12(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_inverse_dynamics_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_inverse_dynamics_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_inverse_dynamics_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_inverse_dynamics_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_inverse_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_inverse_dynamics_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_inverse_dynamics_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -9080,7 +9080,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_name_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_inverse_dynamics_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -9088,7 +9088,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_name_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_inverse_dynamics_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -9100,7 +9100,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_sparsity_in(casa
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_inverse_dynamics_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -9108,7 +9108,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_sparsity_out(cas
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9120,7 +9120,7 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_work(casadi_int *sz_arg, casad
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9132,7 +9132,7 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* puma560_inverse_dynamics_std:(q[6],cs[12],q_dot[6],q_ddot[6])->(tau[6]) */
+/* puma560_float_inverse_dynamics_std:(q[6],cs[12],q_dot[6],q_ddot[6])->(tau[6]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -9668,7 +9668,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -9677,32 +9677,32 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std(const casadi_real** arg, c
   return casadi_f13(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_std_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_std_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_std_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_std_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_std_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_inverse_dynamics_std_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_inverse_dynamics_std_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_inverse_dynamics_std_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_inverse_dynamics_std_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_inverse_dynamics_std_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_inverse_dynamics_std_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_inverse_dynamics_std_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_inverse_dynamics_std_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_std_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_inverse_dynamics_std_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -9713,7 +9713,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_std_name_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_std_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_inverse_dynamics_std_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -9721,7 +9721,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_inverse_dynamics_std_name_out(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_std_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_inverse_dynamics_std_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -9732,7 +9732,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_std_sparsity_in(
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_std_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_inverse_dynamics_std_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -9740,7 +9740,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_inverse_dynamics_std_sparsity_out
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9752,7 +9752,7 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std_work(casadi_int *sz_arg, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9764,7 +9764,7 @@ CASADI_SYMBOL_EXPORT int puma560_inverse_dynamics_std_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* puma560_fk_true:(q[6],cs[12])->(x[3]) */
+/* puma560_float_fk_true:(q[6],cs[12])->(x[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -9894,7 +9894,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -9903,32 +9903,32 @@ CASADI_SYMBOL_EXPORT int puma560_fk_true(const casadi_real** arg, casadi_real** 
   return casadi_f14(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_true_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_true_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_true_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_true_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_true_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_true_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_fk_true_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_fk_true_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_fk_true_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_fk_true_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_fk_true_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_fk_true_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_fk_true_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_fk_true_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_fk_true_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_fk_true_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -9937,7 +9937,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_fk_true_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_fk_true_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_fk_true_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -9945,7 +9945,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_fk_true_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_true_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_fk_true_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -9954,7 +9954,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_true_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_true_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_fk_true_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -9962,7 +9962,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_fk_true_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9974,7 +9974,7 @@ CASADI_SYMBOL_EXPORT int puma560_fk_true_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -9986,7 +9986,7 @@ CASADI_SYMBOL_EXPORT int puma560_fk_true_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* puma560_energy:(q[6],cs[12],q_dot[6])->(T,P) */
+/* puma560_float_energy:(q[6],cs[12],q_dot[6])->(T,P) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -11562,7 +11562,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int puma560_float_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -11571,32 +11571,32 @@ CASADI_SYMBOL_EXPORT int puma560_energy(const casadi_real** arg, casadi_real** r
   return casadi_f15(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int puma560_energy_checkout(void) {
+CASADI_SYMBOL_EXPORT int puma560_float_energy_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_energy_release(int mem) {
+CASADI_SYMBOL_EXPORT void puma560_float_energy_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void puma560_energy_incref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_energy_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void puma560_energy_decref(void) {
+CASADI_SYMBOL_EXPORT void puma560_float_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_energy_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_energy_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int puma560_energy_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int puma560_float_energy_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real puma560_energy_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real puma560_float_energy_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_energy_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_energy_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -11606,7 +11606,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_energy_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* puma560_energy_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* puma560_float_energy_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "T";
@@ -11615,7 +11615,7 @@ CASADI_SYMBOL_EXPORT const char* puma560_energy_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_energy_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_energy_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -11625,7 +11625,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_energy_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* puma560_energy_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* puma560_float_energy_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -11634,7 +11634,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* puma560_energy_sparsity_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT int puma560_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -11646,7 +11646,7 @@ CASADI_SYMBOL_EXPORT int puma560_energy_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int puma560_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int puma560_float_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;

@@ -5,32 +5,35 @@
  *   3) user code: owned by the user
  *
  */
+#ifndef PUMA560_PLANT_PLANT_STEP_H
+#define PUMA560_PLANT_PLANT_STEP_H
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#ifndef casadi_real
-#define casadi_real double
-#endif
-
-#ifndef casadi_int
-#define casadi_int int
-#endif
-
-int puma560_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+/* puma560_plant_step: the plant over one period Ts, RK4 in 10 substeps under a constant torque
+ *   arg[0] state (2n): [q; q_dot]
+ *   arg[1] tau (n): joint torques
+ *   arg[2] ts (1): the period, s
+ *   arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n)
+ *   res[1] x (m): task coordinates at state_next
+ *   res[2] x_dot (m) */
+int puma560_plant_step(const double** arg, double** res, int* iw, double* w, int mem);
 int puma560_plant_step_checkout(void);
 void puma560_plant_step_release(int mem);
 void puma560_plant_step_incref(void);
 void puma560_plant_step_decref(void);
-casadi_int puma560_plant_step_n_in(void);
-casadi_int puma560_plant_step_n_out(void);
-casadi_real puma560_plant_step_default_in(casadi_int i);
-const char* puma560_plant_step_name_in(casadi_int i);
-const char* puma560_plant_step_name_out(casadi_int i);
-const casadi_int* puma560_plant_step_sparsity_in(casadi_int i);
-const casadi_int* puma560_plant_step_sparsity_out(casadi_int i);
-int puma560_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int puma560_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int puma560_plant_step_n_in(void);
+int puma560_plant_step_n_out(void);
+double puma560_plant_step_default_in(int i);
+const char* puma560_plant_step_name_in(int i);
+const char* puma560_plant_step_name_out(int i);
+const int* puma560_plant_step_sparsity_in(int i);
+const int* puma560_plant_step_sparsity_out(int i);
+int puma560_plant_step_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int puma560_plant_step_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
 #define puma560_plant_step_SZ_ARG 12
 #define puma560_plant_step_SZ_RES 5
 #define puma560_plant_step_SZ_IW 0
@@ -41,3 +44,4 @@ int puma560_plant_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+#endif /* PUMA560_PLANT_PLANT_STEP_H */

@@ -21,7 +21,7 @@ extern "C" {
 #define SCARA4_NA 13   /* base dynamic parameters a_d */
 #define SCARA4_NK 3   /* uncertain kinematic parameters a_k */
 
-typedef casadi_real scara4_real;
+typedef double scara4_real;
 
 /* controller kinds */
 #define SCARA4_CTRL_RV       0
@@ -94,7 +94,7 @@ typedef struct {
   scara4_real cs[8];   /* [cos q; sin q] of this step */
   const scara4_real* arg[5];
   scara4_real* res[2];
-  casadi_int iw[1];
+  int iw[1];
   scara4_real w[13];
 } scara4_ctrl_t;
 

@@ -18,7 +18,7 @@
 
 typedef scara4_real real;
 
-/* sizes must fit the 16-bit ints of the C28x (casadi_int is int there) */
+/* sizes must fit the 16-bit ints of the C28x (the kernels' int work arrays) */
 typedef char scara4_check_sizes[(N * NA < 32767 && M * N < 32767) ? 1 : -1];
 
 /* NaN fails x == x; +-Inf fails (x - x) == (x - x): no libc isfinite needed */
@@ -130,7 +130,7 @@ static void k_jacobian(scara4_ctrl_t* c, const real* q, const real* a_k, real* J
   c->arg[1] = c->cs;
   c->arg[2] = a_k;
   c->res[0] = J;
-  (void)scara4_jacobian(c->arg, c->res, c->iw, c->w, 0);
+  (void)scara4_float_jacobian(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static void k_jacobian_dot(scara4_ctrl_t* c, const real* q, const real* q_dot,
@@ -140,7 +140,7 @@ static void k_jacobian_dot(scara4_ctrl_t* c, const real* q, const real* q_dot,
   c->arg[2] = q_dot;
   c->arg[3] = a_k;
   c->res[0] = J_dot;
-  (void)scara4_jacobian_dot(c->arg, c->res, c->iw, c->w, 0);
+  (void)scara4_float_jacobian_dot(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static void k_jacobian_dot_v(scara4_ctrl_t* c, const real* q, const real* q_dot,
@@ -151,7 +151,7 @@ static void k_jacobian_dot_v(scara4_ctrl_t* c, const real* q, const real* q_dot,
   c->arg[3] = a_k;
   c->arg[4] = v;
   c->res[0] = out;
-  (void)scara4_jacobian_dot_v(c->arg, c->res, c->iw, c->w, 0);
+  (void)scara4_float_jacobian_dot_v(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static void k_regressor_k(scara4_ctrl_t* c, const real* q, const real* v) {
@@ -160,7 +160,7 @@ static void k_regressor_k(scara4_ctrl_t* c, const real* q, const real* v) {
   c->arg[2] = v;
   c->res[0] = c->Y_k;
   c->res[1] = c->y_0;
-  (void)scara4_regressor_k(c->arg, c->res, c->iw, c->w, 0);
+  (void)scara4_float_regressor_k(c->arg, c->res, c->iw, c->w, 0);
 }
 
 static void k_regressor_d(scara4_ctrl_t* c, const real* q, const real* q_dot,
@@ -171,7 +171,7 @@ static void k_regressor_d(scara4_ctrl_t* c, const real* q, const real* q_dot,
   c->arg[3] = q_dot_r;
   c->arg[4] = q_ddot_r;
   c->res[0] = c->Y;
-  (void)scara4_regressor_d(c->arg, c->res, c->iw, c->w, 0);
+  (void)scara4_float_regressor_d(c->arg, c->res, c->iw, c->w, 0);
 }
 
 /* ---- safety (docs/controllers.md, "Safety") ---- */

@@ -77,7 +77,7 @@ static inline casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1
 static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
-CASADI_SYMBOL_EXPORT void scara4_casadi_version(int* major, int* minor, int* patch) {
+CASADI_SYMBOL_EXPORT void scara4_float_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
   (void)minor;
   (void)patch;
@@ -85,8 +85,8 @@ CASADI_SYMBOL_EXPORT void scara4_casadi_version(int* major, int* minor, int* pat
   *minor = 8;
   *patch = 2;
 }
-CASADI_SYMBOL_EXPORT int scara4_casadi_int_size(void) { return (int) sizeof(casadi_int); }
-CASADI_SYMBOL_EXPORT int scara4_casadi_real_size(void) { return (int) sizeof(casadi_real); }
+CASADI_SYMBOL_EXPORT int scara4_float_casadi_int_size(void) { return (int) sizeof(casadi_int); }
+CASADI_SYMBOL_EXPORT int scara4_float_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
 static const casadi_int casadi_s0[3] = {4, 1, 1};
 static const casadi_int casadi_s1[3] = {8, 1, 1};
@@ -98,7 +98,7 @@ static const casadi_int casadi_s6[3] = {4, 13, 1};
 static const casadi_int casadi_s7[3] = {13, 1, 1};
 static const casadi_int casadi_s8[3] = {1, 1, 1};
 
-/* scara4_fk:(q[4],cs[8],a_k[3])->(x[3]) */
+/* scara4_float_fk:(q[4],cs[8],a_k[3])->(x[3]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -135,7 +135,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -144,32 +144,32 @@ CASADI_SYMBOL_EXPORT int scara4_fk(const casadi_real** arg, casadi_real** res, c
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_fk_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_fk_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_fk_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_fk_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_fk_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_fk_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -179,7 +179,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_fk_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_fk_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -187,7 +187,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_fk_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -197,7 +197,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_fk_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -205,7 +205,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -217,7 +217,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_work(casadi_int *sz_arg, casadi_int* sz_res, 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -229,7 +229,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-/* scara4_jacobian:(q[4],cs[8],a_k[3])->(J[3x4]) */
+/* scara4_float_jacobian:(q[4],cs[8],a_k[3])->(J[3x4]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -276,7 +276,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -285,32 +285,32 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian(const casadi_real** arg, casadi_real** 
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_jacobian_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_jacobian_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -320,7 +320,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J";
@@ -328,7 +328,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -338,7 +338,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -346,7 +346,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -358,7 +358,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -370,7 +370,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* scara4_jacobian_dot:(q[4],cs[8],q_dot[4],a_k[3])->(J_dot[3x4]) */
+/* scara4_float_jacobian_dot:(q[4],cs[8],q_dot[4],a_k[3])->(J_dot[3x4]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -428,7 +428,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -437,32 +437,32 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot(const casadi_real** arg, casadi_rea
   return casadi_f2(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_dot_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_dot_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_jacobian_dot_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_jacobian_dot_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_dot_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -473,7 +473,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_dot_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot";
@@ -481,7 +481,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_dot_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -492,7 +492,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_dot_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s3;
@@ -500,7 +500,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -512,7 +512,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -524,7 +524,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* scara4_jacobian_dot_v:(q[4],cs[8],q_dot[4],a_k[3],v[4])->(J_dot_v[3]) */
+/* scara4_float_jacobian_dot_v:(q[4],cs[8],q_dot[4],a_k[3],v[4])->(J_dot_v[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -580,7 +580,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -589,32 +589,32 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v(const casadi_real** arg, casadi_r
   return casadi_f3(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_v_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_v_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_v_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_v_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_v_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_jacobian_dot_v_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_jacobian_dot_v_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_v_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_dot_v_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_jacobian_dot_v_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_jacobian_dot_v_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_jacobian_dot_v_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_jacobian_dot_v_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_v_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_dot_v_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -626,7 +626,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_v_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_v_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_jacobian_dot_v_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "J_dot_v";
@@ -634,7 +634,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_jacobian_dot_v_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_dot_v_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -646,7 +646,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_in(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_jacobian_dot_v_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -654,7 +654,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_jacobian_dot_v_sparsity_out(casadi
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -666,7 +666,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -678,7 +678,7 @@ CASADI_SYMBOL_EXPORT int scara4_jacobian_dot_v_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* scara4_regressor_k:(q[4],cs[8],v[4])->(Y_k[3x3],y_0[3]) */
+/* scara4_float_regressor_k:(q[4],cs[8],v[4])->(Y_k[3x3],y_0[3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -725,7 +725,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -734,32 +734,32 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_k(const casadi_real** arg, casadi_real
   return casadi_f4(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_k_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_k_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_k_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_k_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_k_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_k_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_k_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_k_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_k_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_k_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_k_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_k_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_regressor_k_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_regressor_k_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_k_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_k_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -769,7 +769,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_k_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_k_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_k_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_k";
@@ -778,7 +778,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_k_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_k_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -788,7 +788,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_k_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s4;
@@ -797,7 +797,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_k_sparsity_out(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -809,7 +809,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_k_work(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -821,7 +821,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_k_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* scara4_mass:(q[4],cs[8])->(M[4x4]) */
+/* scara4_float_mass:(q[4],cs[8])->(M[4x4]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -863,7 +863,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -872,32 +872,32 @@ CASADI_SYMBOL_EXPORT int scara4_mass(const casadi_real** arg, casadi_real** res,
   return casadi_f5(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_mass_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_mass_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_mass_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_mass_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_mass_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_mass_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_mass_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_mass_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_mass_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_mass_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_mass_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_mass_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_mass_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_mass_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_mass_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_mass_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -906,7 +906,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_mass_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_mass_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_mass_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "M";
@@ -914,7 +914,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_mass_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_mass_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -923,7 +923,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_mass_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s5;
@@ -931,7 +931,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_mass_sparsity_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -943,7 +943,7 @@ CASADI_SYMBOL_EXPORT int scara4_mass_work(casadi_int *sz_arg, casadi_int* sz_res
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -955,7 +955,7 @@ CASADI_SYMBOL_EXPORT int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-/* scara4_coriolis:(q[4],cs[8],q_dot[4])->(C[4x4]) */
+/* scara4_float_coriolis:(q[4],cs[8],q_dot[4])->(C[4x4]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1031,7 +1031,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1040,32 +1040,32 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis(const casadi_real** arg, casadi_real** 
   return casadi_f6(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_coriolis_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_coriolis_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_coriolis_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_coriolis_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_coriolis_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_coriolis_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_coriolis_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_coriolis_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_coriolis_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_coriolis_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_coriolis_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_coriolis_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_coriolis_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_coriolis_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_coriolis_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_coriolis_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1075,7 +1075,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_coriolis_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_coriolis_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_coriolis_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "C";
@@ -1083,7 +1083,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_coriolis_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_coriolis_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1093,7 +1093,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_coriolis_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s5;
@@ -1101,7 +1101,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_coriolis_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1113,7 +1113,7 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1125,7 +1125,7 @@ CASADI_SYMBOL_EXPORT int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* scara4_gravity:(q[4],cs[8])->(G[4]) */
+/* scara4_float_gravity:(q[4],cs[8])->(G[4]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1141,7 +1141,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1150,32 +1150,32 @@ CASADI_SYMBOL_EXPORT int scara4_gravity(const casadi_real** arg, casadi_real** r
   return casadi_f7(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_gravity_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_gravity_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_gravity_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_gravity_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_gravity_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_gravity_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_gravity_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_gravity_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_gravity_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_gravity_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_gravity_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_gravity_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_gravity_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_gravity_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_gravity_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_gravity_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1184,7 +1184,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_gravity_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_gravity_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_gravity_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "G";
@@ -1192,7 +1192,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_gravity_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_gravity_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_gravity_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1201,7 +1201,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_gravity_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_gravity_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_gravity_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1209,7 +1209,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_gravity_sparsity_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1221,7 +1221,7 @@ CASADI_SYMBOL_EXPORT int scara4_gravity_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1233,7 +1233,7 @@ CASADI_SYMBOL_EXPORT int scara4_gravity_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* scara4_friction:(q_dot[4])->(F[4]) */
+/* scara4_float_friction:(q_dot[4])->(F[4]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1271,7 +1271,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1280,32 +1280,32 @@ CASADI_SYMBOL_EXPORT int scara4_friction(const casadi_real** arg, casadi_real** 
   return casadi_f8(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_friction_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_friction_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_friction_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_friction_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_friction_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_friction_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_friction_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_friction_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_friction_n_in(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_friction_n_in(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_friction_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_friction_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_friction_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_friction_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_friction_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_friction_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q_dot";
@@ -1313,7 +1313,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_friction_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_friction_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_friction_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "F";
@@ -1321,7 +1321,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_friction_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_friction_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_friction_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1329,7 +1329,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_friction_sparsity_in(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_friction_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_friction_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1337,7 +1337,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_friction_sparsity_out(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1349,7 +1349,7 @@ CASADI_SYMBOL_EXPORT int scara4_friction_work(casadi_int *sz_arg, casadi_int* sz
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1361,7 +1361,7 @@ CASADI_SYMBOL_EXPORT int scara4_friction_work_bytes(casadi_int *sz_arg, casadi_i
   return 0;
 }
 
-/* scara4_regressor_d:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(Y_d[4x13]) */
+/* scara4_float_regressor_d:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(Y_d[4x13]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1467,7 +1467,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1476,32 +1476,32 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d(const casadi_real** arg, casadi_real
   return casadi_f9(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_d_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_d_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_regressor_d_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_regressor_d_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_d_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1513,7 +1513,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_d_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "Y_d";
@@ -1521,7 +1521,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_d_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1533,7 +1533,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_d_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s6;
@@ -1541,7 +1541,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_sparsity_out(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1553,7 +1553,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_work(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1565,7 +1565,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* scara4_regressor_id:(q[4],cs[8],q_dot[4],q_ddot[4])->(H[4x13]) */
+/* scara4_float_regressor_id:(q[4],cs[8],q_dot[4],q_ddot[4])->(H[4x13]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1663,7 +1663,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1672,32 +1672,32 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_id(const casadi_real** arg, casadi_rea
   return casadi_f10(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_id_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_id_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_id_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_id_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_id_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_id_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_id_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_id_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_id_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_id_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_id_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_id_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_regressor_id_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_regressor_id_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_id_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_id_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1708,7 +1708,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_id_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_id_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_id_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "H";
@@ -1716,7 +1716,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_id_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_id_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1727,7 +1727,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_in(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_id_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s6;
@@ -1735,7 +1735,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_id_sparsity_out(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1747,7 +1747,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_id_work(casadi_int *sz_arg, casadi_int
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1759,7 +1759,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_id_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* scara4_regressor_d_a:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4],a_d[13])->(tau[4]) */
+/* scara4_float_regressor_d_a:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4],a_d[13])->(tau[4]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1857,7 +1857,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -1866,32 +1866,32 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_a(const casadi_real** arg, casadi_re
   return casadi_f11(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_a_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_a_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_a_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_a_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_a_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_regressor_d_a_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_regressor_d_a_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_a_n_in(void) { return 6;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_d_a_n_in(void) { return 6;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_regressor_d_a_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_regressor_d_a_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_regressor_d_a_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_regressor_d_a_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_a_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_d_a_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -1904,7 +1904,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_a_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_a_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_regressor_d_a_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -1912,7 +1912,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_regressor_d_a_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_a_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_d_a_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1925,7 +1925,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_a_sparsity_in(casadi_i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_a_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_regressor_d_a_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -1933,7 +1933,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_regressor_d_a_sparsity_out(casadi_
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1945,7 +1945,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -1957,7 +1957,7 @@ CASADI_SYMBOL_EXPORT int scara4_regressor_d_a_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* scara4_inverse_dynamics:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(tau[4]) */
+/* scara4_float_inverse_dynamics:(q[4],cs[8],q_dot[4],q_dot_r[4],q_ddot_r[4])->(tau[4]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2117,7 +2117,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2126,32 +2126,32 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics(const casadi_real** arg, casadi
   return casadi_f12(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_inverse_dynamics_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_inverse_dynamics_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_inverse_dynamics_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_inverse_dynamics_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_inverse_dynamics_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2163,7 +2163,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_inverse_dynamics_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -2171,7 +2171,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_name_out(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_inverse_dynamics_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2183,7 +2183,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_sparsity_in(casad
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_inverse_dynamics_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2191,7 +2191,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_sparsity_out(casa
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2203,7 +2203,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work(casadi_int *sz_arg, casadi
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2215,7 +2215,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* scara4_inverse_dynamics_std:(q[4],cs[8],q_dot[4],q_ddot[4])->(tau[4]) */
+/* scara4_float_inverse_dynamics_std:(q[4],cs[8],q_dot[4],q_ddot[4])->(tau[4]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2328,7 +2328,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2337,32 +2337,32 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std(const casadi_real** arg, ca
   return casadi_f13(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_std_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_std_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_std_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_std_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_std_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_inverse_dynamics_std_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_inverse_dynamics_std_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_std_n_in(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_inverse_dynamics_std_n_in(void) { return 4;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_inverse_dynamics_std_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_inverse_dynamics_std_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_inverse_dynamics_std_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_inverse_dynamics_std_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_std_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_inverse_dynamics_std_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2373,7 +2373,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_std_name_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_std_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_inverse_dynamics_std_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "tau";
@@ -2381,7 +2381,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_inverse_dynamics_std_name_out(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_std_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_inverse_dynamics_std_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2392,7 +2392,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_std_sparsity_in(c
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_std_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_inverse_dynamics_std_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2400,7 +2400,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_inverse_dynamics_std_sparsity_out(
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2412,7 +2412,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work(casadi_int *sz_arg, ca
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2424,7 +2424,7 @@ CASADI_SYMBOL_EXPORT int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* scara4_fk_true:(q[4],cs[8])->(x[3]) */
+/* scara4_float_fk_true:(q[4],cs[8])->(x[3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2460,7 +2460,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2469,32 +2469,32 @@ CASADI_SYMBOL_EXPORT int scara4_fk_true(const casadi_real** arg, casadi_real** r
   return casadi_f14(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_true_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_true_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_true_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_true_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_true_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_true_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_fk_true_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_fk_true_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_true_n_in(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_fk_true_n_in(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_fk_true_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_fk_true_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_fk_true_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_fk_true_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_fk_true_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_fk_true_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2503,7 +2503,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_true_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_fk_true_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_fk_true_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "x";
@@ -2511,7 +2511,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_fk_true_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_fk_true_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2520,7 +2520,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_in(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_fk_true_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s2;
@@ -2528,7 +2528,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_fk_true_sparsity_out(casadi_int i)
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2540,7 +2540,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_true_work(casadi_int *sz_arg, casadi_int* sz_
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2552,7 +2552,7 @@ CASADI_SYMBOL_EXPORT int scara4_fk_true_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* scara4_energy:(q[4],cs[8],q_dot[4])->(T,P) */
+/* scara4_float_energy:(q[4],cs[8],q_dot[4])->(T,P) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -2708,7 +2708,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int scara4_float_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
@@ -2717,32 +2717,32 @@ CASADI_SYMBOL_EXPORT int scara4_energy(const casadi_real** arg, casadi_real** re
   return casadi_f15(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int scara4_energy_checkout(void) {
+CASADI_SYMBOL_EXPORT int scara4_float_energy_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_energy_release(int mem) {
+CASADI_SYMBOL_EXPORT void scara4_float_energy_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void scara4_energy_incref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_energy_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void scara4_energy_decref(void) {
+CASADI_SYMBOL_EXPORT void scara4_float_energy_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_energy_n_in(void) { return 3;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_energy_n_in(void) { return 3;}
 
-CASADI_SYMBOL_EXPORT casadi_int scara4_energy_n_out(void) { return 2;}
+CASADI_SYMBOL_EXPORT casadi_int scara4_float_energy_n_out(void) { return 2;}
 
-CASADI_SYMBOL_EXPORT casadi_real scara4_energy_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real scara4_float_energy_default_in(casadi_int i) {
   (void)i;
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_energy_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_energy_name_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "q";
@@ -2752,7 +2752,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_energy_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* scara4_energy_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* scara4_float_energy_name_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return "T";
@@ -2761,7 +2761,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_energy_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_energy_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s0;
@@ -2771,7 +2771,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_float_energy_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
     case 0: return casadi_s8;
@@ -2780,7 +2780,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* scara4_energy_sparsity_out(casadi_int i) 
   }
 }
 
-CASADI_SYMBOL_EXPORT int scara4_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;
@@ -2792,7 +2792,7 @@ CASADI_SYMBOL_EXPORT int scara4_energy_work(casadi_int *sz_arg, casadi_int* sz_r
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int scara4_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int scara4_float_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   (void)sz_arg;
   (void)sz_res;
   (void)sz_iw;

@@ -5,309 +5,394 @@
  *   3) user code: owned by the user
  *
  */
+#ifndef SCARA4_KERNELS_FLOAT_H
+#define SCARA4_KERNELS_FLOAT_H
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-#ifndef casadi_real
-#define casadi_real float
-#endif
-
-#ifndef casadi_int
-#define casadi_int int
-#endif
-
-int scara4_fk(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_fk_checkout(void);
-void scara4_fk_release(int mem);
-void scara4_fk_incref(void);
-void scara4_fk_decref(void);
-casadi_int scara4_fk_n_in(void);
-casadi_int scara4_fk_n_out(void);
-casadi_real scara4_fk_default_in(casadi_int i);
-const char* scara4_fk_name_in(casadi_int i);
-const char* scara4_fk_name_out(casadi_int i);
-const casadi_int* scara4_fk_sparsity_in(casadi_int i);
-const casadi_int* scara4_fk_sparsity_out(casadi_int i);
-int scara4_fk_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_fk_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_fk_SZ_ARG 3
-#define scara4_fk_SZ_RES 1
-#define scara4_fk_SZ_IW 0
-#define scara4_fk_SZ_W 8
-int scara4_jacobian(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_jacobian_checkout(void);
-void scara4_jacobian_release(int mem);
-void scara4_jacobian_incref(void);
-void scara4_jacobian_decref(void);
-casadi_int scara4_jacobian_n_in(void);
-casadi_int scara4_jacobian_n_out(void);
-casadi_real scara4_jacobian_default_in(casadi_int i);
-const char* scara4_jacobian_name_in(casadi_int i);
-const char* scara4_jacobian_name_out(casadi_int i);
-const casadi_int* scara4_jacobian_sparsity_in(casadi_int i);
-const casadi_int* scara4_jacobian_sparsity_out(casadi_int i);
-int scara4_jacobian_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_jacobian_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_jacobian_SZ_ARG 3
-#define scara4_jacobian_SZ_RES 1
-#define scara4_jacobian_SZ_IW 0
-#define scara4_jacobian_SZ_W 10
-int scara4_jacobian_dot(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_jacobian_dot_checkout(void);
-void scara4_jacobian_dot_release(int mem);
-void scara4_jacobian_dot_incref(void);
-void scara4_jacobian_dot_decref(void);
-casadi_int scara4_jacobian_dot_n_in(void);
-casadi_int scara4_jacobian_dot_n_out(void);
-casadi_real scara4_jacobian_dot_default_in(casadi_int i);
-const char* scara4_jacobian_dot_name_in(casadi_int i);
-const char* scara4_jacobian_dot_name_out(casadi_int i);
-const casadi_int* scara4_jacobian_dot_sparsity_in(casadi_int i);
-const casadi_int* scara4_jacobian_dot_sparsity_out(casadi_int i);
-int scara4_jacobian_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_jacobian_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_jacobian_dot_SZ_ARG 4
-#define scara4_jacobian_dot_SZ_RES 1
-#define scara4_jacobian_dot_SZ_IW 0
-#define scara4_jacobian_dot_SZ_W 11
-int scara4_jacobian_dot_v(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_jacobian_dot_v_checkout(void);
-void scara4_jacobian_dot_v_release(int mem);
-void scara4_jacobian_dot_v_incref(void);
-void scara4_jacobian_dot_v_decref(void);
-casadi_int scara4_jacobian_dot_v_n_in(void);
-casadi_int scara4_jacobian_dot_v_n_out(void);
-casadi_real scara4_jacobian_dot_v_default_in(casadi_int i);
-const char* scara4_jacobian_dot_v_name_in(casadi_int i);
-const char* scara4_jacobian_dot_v_name_out(casadi_int i);
-const casadi_int* scara4_jacobian_dot_v_sparsity_in(casadi_int i);
-const casadi_int* scara4_jacobian_dot_v_sparsity_out(casadi_int i);
-int scara4_jacobian_dot_v_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_jacobian_dot_v_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_jacobian_dot_v_SZ_ARG 5
-#define scara4_jacobian_dot_v_SZ_RES 1
-#define scara4_jacobian_dot_v_SZ_IW 0
-#define scara4_jacobian_dot_v_SZ_W 13
-int scara4_regressor_k(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_regressor_k_checkout(void);
-void scara4_regressor_k_release(int mem);
-void scara4_regressor_k_incref(void);
-void scara4_regressor_k_decref(void);
-casadi_int scara4_regressor_k_n_in(void);
-casadi_int scara4_regressor_k_n_out(void);
-casadi_real scara4_regressor_k_default_in(casadi_int i);
-const char* scara4_regressor_k_name_in(casadi_int i);
-const char* scara4_regressor_k_name_out(casadi_int i);
-const casadi_int* scara4_regressor_k_sparsity_in(casadi_int i);
-const casadi_int* scara4_regressor_k_sparsity_out(casadi_int i);
-int scara4_regressor_k_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_regressor_k_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_regressor_k_SZ_ARG 3
-#define scara4_regressor_k_SZ_RES 2
-#define scara4_regressor_k_SZ_IW 0
-#define scara4_regressor_k_SZ_W 9
-int scara4_mass(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_mass_checkout(void);
-void scara4_mass_release(int mem);
-void scara4_mass_incref(void);
-void scara4_mass_decref(void);
-casadi_int scara4_mass_n_in(void);
-casadi_int scara4_mass_n_out(void);
-casadi_real scara4_mass_default_in(casadi_int i);
-const char* scara4_mass_name_in(casadi_int i);
-const char* scara4_mass_name_out(casadi_int i);
-const casadi_int* scara4_mass_sparsity_in(casadi_int i);
-const casadi_int* scara4_mass_sparsity_out(casadi_int i);
-int scara4_mass_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_mass_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_mass_SZ_ARG 2
-#define scara4_mass_SZ_RES 1
-#define scara4_mass_SZ_IW 0
-#define scara4_mass_SZ_W 6
-int scara4_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_coriolis_checkout(void);
-void scara4_coriolis_release(int mem);
-void scara4_coriolis_incref(void);
-void scara4_coriolis_decref(void);
-casadi_int scara4_coriolis_n_in(void);
-casadi_int scara4_coriolis_n_out(void);
-casadi_real scara4_coriolis_default_in(casadi_int i);
-const char* scara4_coriolis_name_in(casadi_int i);
-const char* scara4_coriolis_name_out(casadi_int i);
-const casadi_int* scara4_coriolis_sparsity_in(casadi_int i);
-const casadi_int* scara4_coriolis_sparsity_out(casadi_int i);
-int scara4_coriolis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_coriolis_SZ_ARG 3
-#define scara4_coriolis_SZ_RES 1
-#define scara4_coriolis_SZ_IW 0
-#define scara4_coriolis_SZ_W 14
-int scara4_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_gravity_checkout(void);
-void scara4_gravity_release(int mem);
-void scara4_gravity_incref(void);
-void scara4_gravity_decref(void);
-casadi_int scara4_gravity_n_in(void);
-casadi_int scara4_gravity_n_out(void);
-casadi_real scara4_gravity_default_in(casadi_int i);
-const char* scara4_gravity_name_in(casadi_int i);
-const char* scara4_gravity_name_out(casadi_int i);
-const casadi_int* scara4_gravity_sparsity_in(casadi_int i);
-const casadi_int* scara4_gravity_sparsity_out(casadi_int i);
-int scara4_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_gravity_SZ_ARG 2
-#define scara4_gravity_SZ_RES 1
-#define scara4_gravity_SZ_IW 0
-#define scara4_gravity_SZ_W 2
-int scara4_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_friction_checkout(void);
-void scara4_friction_release(int mem);
-void scara4_friction_incref(void);
-void scara4_friction_decref(void);
-casadi_int scara4_friction_n_in(void);
-casadi_int scara4_friction_n_out(void);
-casadi_real scara4_friction_default_in(casadi_int i);
-const char* scara4_friction_name_in(casadi_int i);
-const char* scara4_friction_name_out(casadi_int i);
-const casadi_int* scara4_friction_sparsity_in(casadi_int i);
-const casadi_int* scara4_friction_sparsity_out(casadi_int i);
-int scara4_friction_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_friction_SZ_ARG 1
-#define scara4_friction_SZ_RES 1
-#define scara4_friction_SZ_IW 0
-#define scara4_friction_SZ_W 4
-int scara4_regressor_d(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_regressor_d_checkout(void);
-void scara4_regressor_d_release(int mem);
-void scara4_regressor_d_incref(void);
-void scara4_regressor_d_decref(void);
-casadi_int scara4_regressor_d_n_in(void);
-casadi_int scara4_regressor_d_n_out(void);
-casadi_real scara4_regressor_d_default_in(casadi_int i);
-const char* scara4_regressor_d_name_in(casadi_int i);
-const char* scara4_regressor_d_name_out(casadi_int i);
-const casadi_int* scara4_regressor_d_sparsity_in(casadi_int i);
-const casadi_int* scara4_regressor_d_sparsity_out(casadi_int i);
-int scara4_regressor_d_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_regressor_d_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_regressor_d_SZ_ARG 5
-#define scara4_regressor_d_SZ_RES 1
-#define scara4_regressor_d_SZ_IW 0
-#define scara4_regressor_d_SZ_W 11
-int scara4_regressor_id(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_regressor_id_checkout(void);
-void scara4_regressor_id_release(int mem);
-void scara4_regressor_id_incref(void);
-void scara4_regressor_id_decref(void);
-casadi_int scara4_regressor_id_n_in(void);
-casadi_int scara4_regressor_id_n_out(void);
-casadi_real scara4_regressor_id_default_in(casadi_int i);
-const char* scara4_regressor_id_name_in(casadi_int i);
-const char* scara4_regressor_id_name_out(casadi_int i);
-const casadi_int* scara4_regressor_id_sparsity_in(casadi_int i);
-const casadi_int* scara4_regressor_id_sparsity_out(casadi_int i);
-int scara4_regressor_id_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_regressor_id_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_regressor_id_SZ_ARG 4
-#define scara4_regressor_id_SZ_RES 1
-#define scara4_regressor_id_SZ_IW 0
-#define scara4_regressor_id_SZ_W 8
-int scara4_regressor_d_a(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_regressor_d_a_checkout(void);
-void scara4_regressor_d_a_release(int mem);
-void scara4_regressor_d_a_incref(void);
-void scara4_regressor_d_a_decref(void);
-casadi_int scara4_regressor_d_a_n_in(void);
-casadi_int scara4_regressor_d_a_n_out(void);
-casadi_real scara4_regressor_d_a_default_in(casadi_int i);
-const char* scara4_regressor_d_a_name_in(casadi_int i);
-const char* scara4_regressor_d_a_name_out(casadi_int i);
-const casadi_int* scara4_regressor_d_a_sparsity_in(casadi_int i);
-const casadi_int* scara4_regressor_d_a_sparsity_out(casadi_int i);
-int scara4_regressor_d_a_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_regressor_d_a_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_regressor_d_a_SZ_ARG 6
-#define scara4_regressor_d_a_SZ_RES 1
-#define scara4_regressor_d_a_SZ_IW 0
-#define scara4_regressor_d_a_SZ_W 18
-int scara4_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_inverse_dynamics_checkout(void);
-void scara4_inverse_dynamics_release(int mem);
-void scara4_inverse_dynamics_incref(void);
-void scara4_inverse_dynamics_decref(void);
-casadi_int scara4_inverse_dynamics_n_in(void);
-casadi_int scara4_inverse_dynamics_n_out(void);
-casadi_real scara4_inverse_dynamics_default_in(casadi_int i);
-const char* scara4_inverse_dynamics_name_in(casadi_int i);
-const char* scara4_inverse_dynamics_name_out(casadi_int i);
-const casadi_int* scara4_inverse_dynamics_sparsity_in(casadi_int i);
-const casadi_int* scara4_inverse_dynamics_sparsity_out(casadi_int i);
-int scara4_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_inverse_dynamics_SZ_ARG 5
-#define scara4_inverse_dynamics_SZ_RES 1
-#define scara4_inverse_dynamics_SZ_IW 0
-#define scara4_inverse_dynamics_SZ_W 29
-int scara4_inverse_dynamics_std(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_inverse_dynamics_std_checkout(void);
-void scara4_inverse_dynamics_std_release(int mem);
-void scara4_inverse_dynamics_std_incref(void);
-void scara4_inverse_dynamics_std_decref(void);
-casadi_int scara4_inverse_dynamics_std_n_in(void);
-casadi_int scara4_inverse_dynamics_std_n_out(void);
-casadi_real scara4_inverse_dynamics_std_default_in(casadi_int i);
-const char* scara4_inverse_dynamics_std_name_in(casadi_int i);
-const char* scara4_inverse_dynamics_std_name_out(casadi_int i);
-const casadi_int* scara4_inverse_dynamics_std_sparsity_in(casadi_int i);
-const casadi_int* scara4_inverse_dynamics_std_sparsity_out(casadi_int i);
-int scara4_inverse_dynamics_std_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_inverse_dynamics_std_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_inverse_dynamics_std_SZ_ARG 4
-#define scara4_inverse_dynamics_std_SZ_RES 1
-#define scara4_inverse_dynamics_std_SZ_IW 0
-#define scara4_inverse_dynamics_std_SZ_W 19
-int scara4_fk_true(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_fk_true_checkout(void);
-void scara4_fk_true_release(int mem);
-void scara4_fk_true_incref(void);
-void scara4_fk_true_decref(void);
-casadi_int scara4_fk_true_n_in(void);
-casadi_int scara4_fk_true_n_out(void);
-casadi_real scara4_fk_true_default_in(casadi_int i);
-const char* scara4_fk_true_name_in(casadi_int i);
-const char* scara4_fk_true_name_out(casadi_int i);
-const casadi_int* scara4_fk_true_sparsity_in(casadi_int i);
-const casadi_int* scara4_fk_true_sparsity_out(casadi_int i);
-int scara4_fk_true_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_fk_true_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_fk_true_SZ_ARG 2
-#define scara4_fk_true_SZ_RES 1
-#define scara4_fk_true_SZ_IW 0
-#define scara4_fk_true_SZ_W 8
-int scara4_energy(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int scara4_energy_checkout(void);
-void scara4_energy_release(int mem);
-void scara4_energy_incref(void);
-void scara4_energy_decref(void);
-casadi_int scara4_energy_n_in(void);
-casadi_int scara4_energy_n_out(void);
-casadi_real scara4_energy_default_in(casadi_int i);
-const char* scara4_energy_name_in(casadi_int i);
-const char* scara4_energy_name_out(casadi_int i);
-const casadi_int* scara4_energy_sparsity_in(casadi_int i);
-const casadi_int* scara4_energy_sparsity_out(casadi_int i);
-int scara4_energy_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int scara4_energy_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define scara4_energy_SZ_ARG 3
-#define scara4_energy_SZ_RES 2
-#define scara4_energy_SZ_IW 0
-#define scara4_energy_SZ_W 24
-void scara4_casadi_version(int* major, int* minor, int* patch);
-int scara4_casadi_int_size(void);
-int scara4_casadi_real_size(void);
+/* scara4_float_fk: task coordinates x = f(q; a_k)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] a_k (3): kinematic parameters (lengths, m)
+ *   res[0] x (3 x 1, column-major) */
+int scara4_float_fk(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_fk_checkout(void);
+void scara4_float_fk_release(int mem);
+void scara4_float_fk_incref(void);
+void scara4_float_fk_decref(void);
+int scara4_float_fk_n_in(void);
+int scara4_float_fk_n_out(void);
+float scara4_float_fk_default_in(int i);
+const char* scara4_float_fk_name_in(int i);
+const char* scara4_float_fk_name_out(int i);
+const int* scara4_float_fk_sparsity_in(int i);
+const int* scara4_float_fk_sparsity_out(int i);
+int scara4_float_fk_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_fk_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_fk_SZ_ARG 3
+#define scara4_float_fk_SZ_RES 1
+#define scara4_float_fk_SZ_IW 0
+#define scara4_float_fk_SZ_W 8
+/* scara4_float_jacobian: task Jacobian J(q; a_k)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] a_k (3): kinematic parameters (lengths, m)
+ *   res[0] J (3 x 4, column-major) */
+int scara4_float_jacobian(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_jacobian_checkout(void);
+void scara4_float_jacobian_release(int mem);
+void scara4_float_jacobian_incref(void);
+void scara4_float_jacobian_decref(void);
+int scara4_float_jacobian_n_in(void);
+int scara4_float_jacobian_n_out(void);
+float scara4_float_jacobian_default_in(int i);
+const char* scara4_float_jacobian_name_in(int i);
+const char* scara4_float_jacobian_name_out(int i);
+const int* scara4_float_jacobian_sparsity_in(int i);
+const int* scara4_float_jacobian_sparsity_out(int i);
+int scara4_float_jacobian_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_jacobian_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_jacobian_SZ_ARG 3
+#define scara4_float_jacobian_SZ_RES 1
+#define scara4_float_jacobian_SZ_IW 0
+#define scara4_float_jacobian_SZ_W 10
+/* scara4_float_jacobian_dot: time derivative J_dot(q, q_dot; a_k)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] a_k (3): kinematic parameters (lengths, m)
+ *   res[0] J_dot (3 x 4, column-major) */
+int scara4_float_jacobian_dot(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_jacobian_dot_checkout(void);
+void scara4_float_jacobian_dot_release(int mem);
+void scara4_float_jacobian_dot_incref(void);
+void scara4_float_jacobian_dot_decref(void);
+int scara4_float_jacobian_dot_n_in(void);
+int scara4_float_jacobian_dot_n_out(void);
+float scara4_float_jacobian_dot_default_in(int i);
+const char* scara4_float_jacobian_dot_name_in(int i);
+const char* scara4_float_jacobian_dot_name_out(int i);
+const int* scara4_float_jacobian_dot_sparsity_in(int i);
+const int* scara4_float_jacobian_dot_sparsity_out(int i);
+int scara4_float_jacobian_dot_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_jacobian_dot_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_jacobian_dot_SZ_ARG 4
+#define scara4_float_jacobian_dot_SZ_RES 1
+#define scara4_float_jacobian_dot_SZ_IW 0
+#define scara4_float_jacobian_dot_SZ_W 11
+/* scara4_float_jacobian_dot_v: product J_dot(q, q_dot; a_k) v
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] a_k (3): kinematic parameters (lengths, m)
+ *   arg[4] v (4): a joint-space vector
+ *   res[0] J_dot_v (3 x 1, column-major) */
+int scara4_float_jacobian_dot_v(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_jacobian_dot_v_checkout(void);
+void scara4_float_jacobian_dot_v_release(int mem);
+void scara4_float_jacobian_dot_v_incref(void);
+void scara4_float_jacobian_dot_v_decref(void);
+int scara4_float_jacobian_dot_v_n_in(void);
+int scara4_float_jacobian_dot_v_n_out(void);
+float scara4_float_jacobian_dot_v_default_in(int i);
+const char* scara4_float_jacobian_dot_v_name_in(int i);
+const char* scara4_float_jacobian_dot_v_name_out(int i);
+const int* scara4_float_jacobian_dot_v_sparsity_in(int i);
+const int* scara4_float_jacobian_dot_v_sparsity_out(int i);
+int scara4_float_jacobian_dot_v_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_jacobian_dot_v_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_jacobian_dot_v_SZ_ARG 5
+#define scara4_float_jacobian_dot_v_SZ_RES 1
+#define scara4_float_jacobian_dot_v_SZ_IW 0
+#define scara4_float_jacobian_dot_v_SZ_W 13
+/* scara4_float_regressor_k: kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] v (4): a joint-space vector
+ *   res[0] Y_k (3 x 3, column-major)
+ *   res[1] y_0 (3 x 1, column-major) */
+int scara4_float_regressor_k(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_regressor_k_checkout(void);
+void scara4_float_regressor_k_release(int mem);
+void scara4_float_regressor_k_incref(void);
+void scara4_float_regressor_k_decref(void);
+int scara4_float_regressor_k_n_in(void);
+int scara4_float_regressor_k_n_out(void);
+float scara4_float_regressor_k_default_in(int i);
+const char* scara4_float_regressor_k_name_in(int i);
+const char* scara4_float_regressor_k_name_out(int i);
+const int* scara4_float_regressor_k_sparsity_in(int i);
+const int* scara4_float_regressor_k_sparsity_out(int i);
+int scara4_float_regressor_k_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_regressor_k_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_regressor_k_SZ_ARG 3
+#define scara4_float_regressor_k_SZ_RES 2
+#define scara4_float_regressor_k_SZ_IW 0
+#define scara4_float_regressor_k_SZ_W 9
+/* scara4_float_mass: mass matrix M(q)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   res[0] M (4 x 4, column-major) */
+int scara4_float_mass(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_mass_checkout(void);
+void scara4_float_mass_release(int mem);
+void scara4_float_mass_incref(void);
+void scara4_float_mass_decref(void);
+int scara4_float_mass_n_in(void);
+int scara4_float_mass_n_out(void);
+float scara4_float_mass_default_in(int i);
+const char* scara4_float_mass_name_in(int i);
+const char* scara4_float_mass_name_out(int i);
+const int* scara4_float_mass_sparsity_in(int i);
+const int* scara4_float_mass_sparsity_out(int i);
+int scara4_float_mass_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_mass_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_mass_SZ_ARG 2
+#define scara4_float_mass_SZ_RES 1
+#define scara4_float_mass_SZ_IW 0
+#define scara4_float_mass_SZ_W 6
+/* scara4_float_coriolis: Coriolis matrix C(q, q_dot) (Christoffel)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   res[0] C (4 x 4, column-major) */
+int scara4_float_coriolis(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_coriolis_checkout(void);
+void scara4_float_coriolis_release(int mem);
+void scara4_float_coriolis_incref(void);
+void scara4_float_coriolis_decref(void);
+int scara4_float_coriolis_n_in(void);
+int scara4_float_coriolis_n_out(void);
+float scara4_float_coriolis_default_in(int i);
+const char* scara4_float_coriolis_name_in(int i);
+const char* scara4_float_coriolis_name_out(int i);
+const int* scara4_float_coriolis_sparsity_in(int i);
+const int* scara4_float_coriolis_sparsity_out(int i);
+int scara4_float_coriolis_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_coriolis_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_coriolis_SZ_ARG 3
+#define scara4_float_coriolis_SZ_RES 1
+#define scara4_float_coriolis_SZ_IW 0
+#define scara4_float_coriolis_SZ_W 14
+/* scara4_float_gravity: gravity torque G(q)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   res[0] G (4 x 1, column-major) */
+int scara4_float_gravity(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_gravity_checkout(void);
+void scara4_float_gravity_release(int mem);
+void scara4_float_gravity_incref(void);
+void scara4_float_gravity_decref(void);
+int scara4_float_gravity_n_in(void);
+int scara4_float_gravity_n_out(void);
+float scara4_float_gravity_default_in(int i);
+const char* scara4_float_gravity_name_in(int i);
+const char* scara4_float_gravity_name_out(int i);
+const int* scara4_float_gravity_sparsity_in(int i);
+const int* scara4_float_gravity_sparsity_out(int i);
+int scara4_float_gravity_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_gravity_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_gravity_SZ_ARG 2
+#define scara4_float_gravity_SZ_RES 1
+#define scara4_float_gravity_SZ_IW 0
+#define scara4_float_gravity_SZ_W 2
+/* scara4_float_friction: friction torque F(q_dot)
+ *   arg[0] q_dot (4): joint velocities
+ *   res[0] F (4 x 1, column-major) */
+int scara4_float_friction(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_friction_checkout(void);
+void scara4_float_friction_release(int mem);
+void scara4_float_friction_incref(void);
+void scara4_float_friction_decref(void);
+int scara4_float_friction_n_in(void);
+int scara4_float_friction_n_out(void);
+float scara4_float_friction_default_in(int i);
+const char* scara4_float_friction_name_in(int i);
+const char* scara4_float_friction_name_out(int i);
+const int* scara4_float_friction_sparsity_in(int i);
+const int* scara4_float_friction_sparsity_out(int i);
+int scara4_float_friction_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_friction_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_friction_SZ_ARG 1
+#define scara4_float_friction_SZ_RES 1
+#define scara4_float_friction_SZ_IW 0
+#define scara4_float_friction_SZ_W 4
+/* scara4_float_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] q_dot_r (4): reference joint velocities
+ *   arg[4] q_ddot_r (4): reference joint accelerations
+ *   res[0] Y_d (4 x 13, column-major) */
+int scara4_float_regressor_d(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_regressor_d_checkout(void);
+void scara4_float_regressor_d_release(int mem);
+void scara4_float_regressor_d_incref(void);
+void scara4_float_regressor_d_decref(void);
+int scara4_float_regressor_d_n_in(void);
+int scara4_float_regressor_d_n_out(void);
+float scara4_float_regressor_d_default_in(int i);
+const char* scara4_float_regressor_d_name_in(int i);
+const char* scara4_float_regressor_d_name_out(int i);
+const int* scara4_float_regressor_d_sparsity_in(int i);
+const int* scara4_float_regressor_d_sparsity_out(int i);
+int scara4_float_regressor_d_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_regressor_d_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_regressor_d_SZ_ARG 5
+#define scara4_float_regressor_d_SZ_RES 1
+#define scara4_float_regressor_d_SZ_IW 0
+#define scara4_float_regressor_d_SZ_W 11
+/* scara4_float_regressor_id: inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, q_dot, q_dot, q_ddot)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] q_ddot (4): q_ddot
+ *   res[0] H (4 x 13, column-major) */
+int scara4_float_regressor_id(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_regressor_id_checkout(void);
+void scara4_float_regressor_id_release(int mem);
+void scara4_float_regressor_id_incref(void);
+void scara4_float_regressor_id_decref(void);
+int scara4_float_regressor_id_n_in(void);
+int scara4_float_regressor_id_n_out(void);
+float scara4_float_regressor_id_default_in(int i);
+const char* scara4_float_regressor_id_name_in(int i);
+const char* scara4_float_regressor_id_name_out(int i);
+const int* scara4_float_regressor_id_sparsity_in(int i);
+const int* scara4_float_regressor_id_sparsity_out(int i);
+int scara4_float_regressor_id_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_regressor_id_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_regressor_id_SZ_ARG 4
+#define scara4_float_regressor_id_SZ_RES 1
+#define scara4_float_regressor_id_SZ_IW 0
+#define scara4_float_regressor_id_SZ_W 8
+/* scara4_float_regressor_d_a: product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] q_dot_r (4): reference joint velocities
+ *   arg[4] q_ddot_r (4): reference joint accelerations
+ *   arg[5] a_d (13): base dynamic parameters
+ *   res[0] tau (4 x 1, column-major) */
+int scara4_float_regressor_d_a(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_regressor_d_a_checkout(void);
+void scara4_float_regressor_d_a_release(int mem);
+void scara4_float_regressor_d_a_incref(void);
+void scara4_float_regressor_d_a_decref(void);
+int scara4_float_regressor_d_a_n_in(void);
+int scara4_float_regressor_d_a_n_out(void);
+float scara4_float_regressor_d_a_default_in(int i);
+const char* scara4_float_regressor_d_a_name_in(int i);
+const char* scara4_float_regressor_d_a_name_out(int i);
+const int* scara4_float_regressor_d_a_sparsity_in(int i);
+const int* scara4_float_regressor_d_a_sparsity_out(int i);
+int scara4_float_regressor_d_a_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_regressor_d_a_SZ_ARG 6
+#define scara4_float_regressor_d_a_SZ_RES 1
+#define scara4_float_regressor_d_a_SZ_IW 0
+#define scara4_float_regressor_d_a_SZ_W 18
+/* scara4_float_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] q_dot_r (4): reference joint velocities
+ *   arg[4] q_ddot_r (4): reference joint accelerations
+ *   res[0] tau (4 x 1, column-major) */
+int scara4_float_inverse_dynamics(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_inverse_dynamics_checkout(void);
+void scara4_float_inverse_dynamics_release(int mem);
+void scara4_float_inverse_dynamics_incref(void);
+void scara4_float_inverse_dynamics_decref(void);
+int scara4_float_inverse_dynamics_n_in(void);
+int scara4_float_inverse_dynamics_n_out(void);
+float scara4_float_inverse_dynamics_default_in(int i);
+const char* scara4_float_inverse_dynamics_name_in(int i);
+const char* scara4_float_inverse_dynamics_name_out(int i);
+const int* scara4_float_inverse_dynamics_sparsity_in(int i);
+const int* scara4_float_inverse_dynamics_sparsity_out(int i);
+int scara4_float_inverse_dynamics_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_inverse_dynamics_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_inverse_dynamics_SZ_ARG 5
+#define scara4_float_inverse_dynamics_SZ_RES 1
+#define scara4_float_inverse_dynamics_SZ_IW 0
+#define scara4_float_inverse_dynamics_SZ_W 29
+/* scara4_float_inverse_dynamics_std: true tau = M q_ddot + C q_dot + G + F (standard recursive Newton-Euler, v = q_dot)
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   arg[3] q_ddot (4): q_ddot
+ *   res[0] tau (4 x 1, column-major) */
+int scara4_float_inverse_dynamics_std(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_inverse_dynamics_std_checkout(void);
+void scara4_float_inverse_dynamics_std_release(int mem);
+void scara4_float_inverse_dynamics_std_incref(void);
+void scara4_float_inverse_dynamics_std_decref(void);
+int scara4_float_inverse_dynamics_std_n_in(void);
+int scara4_float_inverse_dynamics_std_n_out(void);
+float scara4_float_inverse_dynamics_std_default_in(int i);
+const char* scara4_float_inverse_dynamics_std_name_in(int i);
+const char* scara4_float_inverse_dynamics_std_name_out(int i);
+const int* scara4_float_inverse_dynamics_std_sparsity_in(int i);
+const int* scara4_float_inverse_dynamics_std_sparsity_out(int i);
+int scara4_float_inverse_dynamics_std_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_inverse_dynamics_std_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_inverse_dynamics_std_SZ_ARG 4
+#define scara4_float_inverse_dynamics_std_SZ_RES 1
+#define scara4_float_inverse_dynamics_std_SZ_IW 0
+#define scara4_float_inverse_dynamics_std_SZ_W 19
+/* scara4_float_fk_true: task coordinates with the plant's true a_k
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   res[0] x (3 x 1, column-major) */
+int scara4_float_fk_true(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_fk_true_checkout(void);
+void scara4_float_fk_true_release(int mem);
+void scara4_float_fk_true_incref(void);
+void scara4_float_fk_true_decref(void);
+int scara4_float_fk_true_n_in(void);
+int scara4_float_fk_true_n_out(void);
+float scara4_float_fk_true_default_in(int i);
+const char* scara4_float_fk_true_name_in(int i);
+const char* scara4_float_fk_true_name_out(int i);
+const int* scara4_float_fk_true_sparsity_in(int i);
+const int* scara4_float_fk_true_sparsity_out(int i);
+int scara4_float_fk_true_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_fk_true_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_fk_true_SZ_ARG 2
+#define scara4_float_fk_true_SZ_RES 1
+#define scara4_float_fk_true_SZ_IW 0
+#define scara4_float_fk_true_SZ_W 8
+/* scara4_float_energy: kinetic and potential energy of the plant
+ *   arg[0] q (4): joint positions
+ *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
+ *   arg[2] q_dot (4): joint velocities
+ *   res[0] T (1 x 1, column-major)
+ *   res[1] P (1 x 1, column-major) */
+int scara4_float_energy(const float** arg, float** res, int* iw, float* w, int mem);
+int scara4_float_energy_checkout(void);
+void scara4_float_energy_release(int mem);
+void scara4_float_energy_incref(void);
+void scara4_float_energy_decref(void);
+int scara4_float_energy_n_in(void);
+int scara4_float_energy_n_out(void);
+float scara4_float_energy_default_in(int i);
+const char* scara4_float_energy_name_in(int i);
+const char* scara4_float_energy_name_out(int i);
+const int* scara4_float_energy_sparsity_in(int i);
+const int* scara4_float_energy_sparsity_out(int i);
+int scara4_float_energy_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_float_energy_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_float_energy_SZ_ARG 3
+#define scara4_float_energy_SZ_RES 2
+#define scara4_float_energy_SZ_IW 0
+#define scara4_float_energy_SZ_W 24
+void scara4_float_casadi_version(int* major, int* minor, int* patch);
+int scara4_float_casadi_int_size(void);
+int scara4_float_casadi_real_size(void);
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+#endif /* SCARA4_KERNELS_FLOAT_H */

@@ -101,6 +101,37 @@ def prefix_pass(text: str, prefix: str, basename: str) -> str:
     return _HELPER_DEF.sub(r"static inline \1 \2(", text)
 
 
+_TYPE_DEFINES = re.compile(r"#ifndef casadi_(real|int)\n#define casadi_\1 \w+( \w+)*\n#endif\n\n?")
+_EXTERN_OPEN = "#ifdef __cplusplus\nextern \"C\" {\n#endif\n"
+
+
+def header_pass(text: str, guard: str, real: str, docs: dict[str, str] | None = None) -> str:
+    """A header that stands on its own: an include guard, the build's real type spelled
+    out (``casadi_real`` is a macro another header may already have defined, so mixing
+    the double and float headers in one file would silently give one of them the wrong
+    type), and a comment before each function saying what it computes and its
+    arguments in order."""
+    text = _TYPE_DEFINES.sub("", text)
+    text = re.sub(r"\bcasadi_real\b", real, text)
+    text = re.sub(r"\bcasadi_int\b", "int", text)
+    for name, doc in (docs or {}).items():
+        text = re.sub(rf"^(int {name}\(const)", f"{doc}\n\\1", text, count=1, flags=re.M)
+    head, sep, rest = text.partition(_EXTERN_OPEN)
+    if not sep:
+        return f"#ifndef {guard}\n#define {guard}\n{text}#endif /* {guard} */\n"
+    return f"{head}#ifndef {guard}\n#define {guard}\n\n{sep}{rest}#endif /* {guard} */\n"
+
+
+def rename_pass(text: str, prefix: str, new_prefix: str, names: Iterable[str]) -> str:
+    """Every exported symbol of ``names`` (and CasADi's version symbols) from
+    ``prefix`` to ``new_prefix``: the float build's kernels get names of their own, so
+    the double and the float kernels link into one image."""
+    alternatives = "|".join(sorted((re.escape(n) for n in names), key=len, reverse=True))
+    pattern = re.compile(rf"\b{re.escape(prefix)}(?=(?:{alternatives})(?:_\w+)?\b|"
+                         r"casadi_(?:version|int_size|real_size)\b)")
+    return pattern.sub(new_prefix, text)
+
+
 def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
                avoid_stack: bool = False) -> tuple[str, str]:
     """CasADi C source and header text for ``functions`` (double precision), before a

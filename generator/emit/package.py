@@ -25,8 +25,9 @@ from ..numeric.plant_step import SUBSTEPS, plant_step_function
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
-from .targets import C_DOUBLE, C_TARGETS, NUMPY, c_targets
+from .targets import C_DOUBLE, C_FLOAT, C_TARGETS, NUMPY, c_targets
 
+SPEC_COPY = "spec.yaml"
 PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
     ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
     ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
@@ -105,12 +106,30 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         payload_mass=spec.payload.mass if spec.payload else 0.0)
 
 
-def _kernel_entry(fn: ca.Function, k: Kernel, source: str) -> dict:
+ARG_DOCS = {"q": "joint positions", "cs": "[cos q; sin q], computed once per step by the "
+            "caller", "q_dot": "joint velocities", "q_dot_r": "reference joint velocities",
+            "q_ddot_r": "reference joint accelerations", "v": "a joint-space vector",
+            "w": "a joint-space acceleration", "a_k": "kinematic parameters (lengths, m)",
+            "a_d": "base dynamic parameters", "tau": "joint torques"}
+
+
+def kernel_comment(name: str, k: Kernel) -> str:
+    """What a kernel computes and its arguments in order, for its header."""
+    lines = [f"/* {name}: {k.doc}"]
+    lines += [f" *   arg[{i}] {n} ({s.shape[0]}): {ARG_DOCS.get(n, n)}"
+              for i, (n, s) in enumerate(k.inputs)]
+    lines += [f" *   res[{i}] {n} ({m.shape[0]} x {m.shape[1]}, column-major)"
+              for i, (n, m) in enumerate(k.outputs)]
+    return "\n".join(lines) + " */"
+
+
+def _kernel_entry(fn: ca.Function, k: Kernel, source: str, prefix: str) -> dict:
     sz_arg, sz_res, sz_iw, sz_w = fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w()
     body = source.split(f"/* {fn.name()}:", 1)[1].split("\n}\n", 1)[0] if \
         f"/* {fn.name()}:" in source else ""
     return {
         "name": fn.name(),
+        "float_name": fn.name().replace(f"{prefix}_", C_FLOAT.kernel_prefix(prefix), 1),
         "doc": k.doc,
         "inputs": [{"name": n, "shape": [s.shape[0], 1]} for n, s in k.inputs],
         "outputs": [{"name": n, "shape": list(m.shape)} for n, m in k.outputs],
@@ -126,12 +145,13 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     kernels = {k.name: k for k in klist}
     fns = casadi_functions(model, klist)
     env, p = _env(), len(model.A_D)
+    docs = {fns[k.name].name(): kernel_comment(fns[k.name].name(), k) for k in klist}
     # the double build's text is always made: the manifest's op counts are read from it
-    source, header = C_DOUBLE.emit(fns.values(), "kernels", spec.name)
+    source, header = C_DOUBLE.emit(fns.values(), "kernels", spec.name, docs)
     files: dict[str, bytes] = {}
     for target in c_targets(precision):
         src, hdr = (source, header) if target is C_DOUBLE else \
-            target.emit(fns.values(), "kernels", spec.name)
+            target.emit(fns.values(), "kernels", spec.name, docs)
         files[f"kernels{target.suffix}.c"] = src.encode()
         files[f"kernels{target.suffix}.h"] = hdr.encode()
     files["plant.py"] = _plant(model, kernels).encode()
@@ -145,7 +165,13 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
     # the host plant: double only, it never runs on the target
     step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
                                fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
-    step_src, step_hdr = C_DOUBLE.emit([step], "plant_step", f"{spec.name}_plant")
+    step_doc = {step.name(): (
+        f"/* {step.name()}: the plant over one period Ts, RK4 in {SUBSTEPS} substeps under a "
+        "constant torque\n *   arg[0] state (2n): [q; q_dot]\n *   arg[1] tau (n): joint "
+        "torques\n *   arg[2] ts (1): the period, s\n *   arg[3] payload_delta (1): kg added "
+        "to the spec's payload\n *   res[0] state_next (2n)\n *   res[1] x (m): task "
+        "coordinates at state_next\n *   res[2] x_dot (m) */")}
+    step_src, step_hdr = C_DOUBLE.emit([step], "plant_step", f"{spec.name}_plant", step_doc)
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
     manifest = {
@@ -154,6 +180,7 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
         "robot": spec.name,
         "spec_file": Path(spec.path).name,
         "spec_sha256": spec.sha256,
+        "spec_copy": SPEC_COPY,
         "versions": {"manipgen": version(), "sympy": sp.__version__, "casadi": ca.__version__},
         "precision": precision,
         "n": spec.n,
@@ -168,7 +195,7 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
                                                                  strict=True)],
         "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
                  "value": p.value} for p in model.base.parameters],
-        "kernels": [_kernel_entry(fns[k.name], k, source) for k in klist],
+        "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
                     if spec.payload else None),
         "controller": controller.manifest_entry(spec, p),
@@ -181,6 +208,10 @@ def render_package(model: RobotModel, precision: str = "both") -> dict[str, byte
                                 "iw": step.sz_iw(), "w": step.sz_w()}},
     }
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
+    files.update(_deliverable(env, model, manifest, fns, step, precision))
+    # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
+    # what it was made from, wherever it is copied
+    files[SPEC_COPY] = spec.text.encode("utf-8")
     return files
 
 
@@ -206,6 +237,59 @@ def write_package(files: dict[str, bytes], out: Path) -> None:
         raise PackageError(f"cannot write {out}: {exc.strerror or exc}") from None
 
 
+def _example_start(spec) -> tuple[list[float], list[float]]:
+    """A pose away from the straight-arm singularity, inside the limits, and the
+    amplitude of the example's joint path about it."""
+    q0, amp = [], []
+    for i, lk in enumerate(spec.links):
+        rev = lk.joint == "revolute"
+        q = (0.5 + 0.1 * i) * (-1) ** i if rev else 0.1
+        lim = lk.limits.position
+        if lim is not None and not lim[0] < q < lim[1]:
+            q = 0.5 * (lim[0] + lim[1])
+        q0.append(q)
+        amp.append(0.1 if rev else 0.01)
+    return q0, amp
+
+
+def _deliverable(env, model: RobotModel, manifest: dict, fns: dict, step: ca.Function,
+                 precision: str) -> dict[str, bytes]:
+    """What makes the package stand alone: README, build files and an example."""
+    spec = model.spec
+    target = C_FLOAT if precision in ("float", "both") else C_DOUBLE
+    kp = target.kernel_prefix(spec.name)
+    used = [fns[k] for k in ("mass", "fk", "jacobian", "jacobian_dot")]
+    c_name = {"q": "q", "cs": "cs", "q_dot": "qd", "a_k": "a_k"}
+    entries = {k["name"]: k for k in manifest["kernels"]}
+    ref_calls = [{"name": f"{kp}{kname}", "out": out,
+                  "args": [c_name[i["name"]] for i in entries[f"{spec.name}_{kname}"]["inputs"]]}
+                 for kname, out in (("fk", "x_d"), ("jacobian", "J"), ("jacobian_dot", "Jd"))]
+    q0, amplitude = _example_start(spec)
+    ctx = dict(
+        robot=spec.name, P=spec.name.upper(), version=version(), precision=target.name,
+        suffix=target.suffix, kp=kp, cos=target.cos, sin=target.sin, p=len(model.A_D),
+        nk=len(model.A_K), a_d=[repr(float(x)) for x in model.A_D] or ["0.0"],
+        a_k=[repr(float(x)) for x in model.A_K] or ["0.0"], q0=[repr(x) for x in q0],
+        amplitude=[repr(x) for x in amplitude],
+        tau_max=[repr(float(lk.limits.torque)) if lk.limits.torque else "1e30"
+                 for lk in spec.links],
+        sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
+        sz_iw=max(1, max(f.sz_iw() for f in used)), sz_w=max(1, max(f.sz_w() for f in used)),
+        plant_sz_iw=max(1, step.sz_iw()), plant_sz_w=max(1, step.sz_w()),
+        plant_sz_arg=max(4, step.sz_arg()), plant_sz_res=max(3, step.sz_res()),
+        ref_calls=ref_calls)
+    builds = ", ".join(t.name for t in c_targets(precision))
+    readme = env.get_template("package/README.md.j2").render(
+        m=manifest, joints=", ".join(f"{j['name']} ({j['type']})" for j in manifest["joints"]),
+        a_k_names=", ".join(a["name"] for a in manifest["a_k"]), builds=builds,
+        has_double=precision in ("double", "both"), has_float=precision in ("float", "both"),
+        suffix=target.suffix)
+    return {"README.md": readme.encode(),
+            "example_main.c": env.get_template("package/example_main.c.j2").render(**ctx).encode(),
+            "CMakeLists.txt": env.get_template("package/CMakeLists.txt.j2").render(**ctx).encode(),
+            "Makefile": env.get_template("package/Makefile.j2").render(**ctx).encode()}
+
+
 def diff_package(files: dict[str, bytes], out: Path) -> list[str]:
     """Files that differ from (or are missing in, or extra in) the package on disk."""
     out = Path(out)
@@ -213,6 +297,7 @@ def diff_package(files: dict[str, bytes], out: Path) -> list[str]:
               if not (out / rel).is_file() or (out / rel).read_bytes() != data]
     if out.is_dir():
         on_disk = {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()
-                   and "__pycache__" not in p.parts and p.suffix not in (".so", ".o")}
+                   and "__pycache__" not in p.parts and p.suffix not in (".so", ".o")
+                   and p.relative_to(out).parts[0] != "build"}
         differ += sorted(on_disk - set(files))
     return differ

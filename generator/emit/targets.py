@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .c import float_pass, generate_c
+from .c import float_pass, generate_c, header_pass, rename_pass
 
 
 @dataclass(frozen=True)
@@ -30,24 +30,40 @@ class CTarget:
     sin: str
     templates: tuple[str, ...]  # filled per target
     firmware: bool  # the firmware is built on this target
+    symbol: str  # inserted after the robot's prefix in exported names: "" or "float_"
 
-    def emit(self, functions: Iterable[ca.Function], basename: str, prefix: str
-             ) -> tuple[str, str]:
+    def kernel_prefix(self, robot: str) -> str:
+        """What this build's kernel functions are called: <robot>_mass, <robot>_float_mass."""
+        return f"{robot}_{self.symbol}"
+
+    def emit(self, functions: Iterable[ca.Function], basename: str, prefix: str,
+             docs: dict[str, str] | None = None) -> tuple[str, str]:
         """CasADi C (source, header) for ``functions``, through this target's passes;
-        the files are ``basename + suffix``."""
+        the files are ``basename + suffix``; ``docs``: a comment per function (by its
+        double-build name) for the header."""
+        functions = list(functions)
         source, header = generate_c(functions, basename, prefix, self.avoid_stack)
         if self.suffix:
             source = source.replace(f'#include "{basename}.h"',
                                     f'#include "{basename}{self.suffix}.h"')
         for apply in self.passes:
             source, header = apply(source), apply(header)
-        return source, header
+        docs = dict(docs or {})
+        if self.symbol:
+            names = [fn.name()[len(prefix) + 1:] for fn in functions]
+            new = f"{prefix}_{self.symbol}"
+            source, header = (rename_pass(t, f"{prefix}_", new, names) for t in (source, header))
+            docs = {rename_pass(k, f"{prefix}_", new, names): rename_pass(v, f"{prefix}_", new,
+                                                                          names)
+                    for k, v in docs.items()}
+        guard = f"{prefix}_{basename}{self.suffix}_H".upper()
+        return source, header_pass(header, guard, self.real, docs)
 
 
 C_DOUBLE = CTarget("double", "double", "", False, (), "cos", "sin",
-                   ("controller.c.j2", "controller.h.j2"), False)
+                   ("controller.c.j2", "controller.h.j2"), False, "")
 C_FLOAT = CTarget("float", "float", "_float", True, (float_pass,), "cosf", "sinf",
-                  ("controller.c.j2", "controller.h.j2"), True)
+                  ("controller.c.j2", "controller.h.j2"), True, "float_")
 C_TARGETS = {t.name: t for t in (C_DOUBLE, C_FLOAT)}
 
 

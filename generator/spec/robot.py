@@ -107,6 +107,7 @@ class RobotSpec:
     path: str = ""
     sha256: str = ""
     kinematic_names: tuple[str, ...] = field(default=())
+    text: str = field(default="", repr=False, compare=False)  # the file as read
 
     @property
     def n(self) -> int:
@@ -305,6 +306,7 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
         uncertain=uncertain,
         path=chk.filename,
         sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        text=text,
         kinematic_names=tuple(known),
     )
 

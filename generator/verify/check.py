@@ -112,9 +112,13 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
     manifest = json.loads((package / "manifest.json").read_text())
     spec = load_spec(spec_path)
     if spec.sha256 != manifest["spec_sha256"]:
-        raise ValueError(f"{package} was generated from another version of {spec_path} "
-                         f"(spec sha256 differs): regenerate it with `codegen {spec_path} "
-                         f"--out {package}`")
+        # never advise regenerating over the package: it may be someone's own arm
+        raise ValueError(
+            f"{spec_path} is not the spec {package} was made from (sha256 "
+            f"{spec.sha256[:12]} against the package's {manifest['spec_sha256'][:12]}): "
+            f"verify the package against its own copy (`codegen verify {package}` reads "
+            f"{package}/{manifest.get('spec_copy', 'spec.yaml')}), or generate a new package "
+            f"from {spec_path} into another folder (`codegen {spec_path} --out NEW_FOLDER`)")
     model = build_model(spec)
     klist = kernel_list(model)
     fns = casadi_functions(model, klist)
@@ -182,9 +186,17 @@ def table(rows: list[Row]) -> str:
 
 
 def find_spec(package: Path, manifest: dict) -> Path | None:
+    """The package's own copy of its spec (packages since the copy was added), else the
+    shipped spec of the same name whose hash matches."""
+    own = package / manifest.get("spec_copy", "spec.yaml")
+    if own.is_file():
+        return own
+    import hashlib
+
     for cand in (package.parent.parent / "robots" / manifest["spec_file"],
                  Path("robots") / manifest["spec_file"]):
-        if cand.is_file():
+        if cand.is_file() and hashlib.sha256(cand.read_bytes()).hexdigest() == \
+                manifest["spec_sha256"]:
             return cand
     return None
 
@@ -195,7 +207,8 @@ def main(argv: list[str] | None = None) -> None:
     @click.command(context_settings={"help_option_names": ["-h", "--help"]})
     @click.argument("package", type=click.Path(file_okay=False, path_type=Path))
     @click.option("--spec", type=click.Path(dir_okay=False, path_type=Path), default=None,
-                  help="The spec the package came from (default: robots/<spec_file>).")
+                  help="The spec the package came from (default: the package's own copy, "
+                       "spec.yaml).")
     @click.option("--samples", type=click.IntRange(4, 100000), default=64, show_default=True,
                   help="Random states per kernel (every fourth near-singular).")
     @click.option("--seed", type=int, default=0, show_default=True)
@@ -211,7 +224,8 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(2)
         spec = spec or find_spec(package, manifest)
         if spec is None:
-            click.echo(f"codegen verify: cannot find {manifest['spec_file']}: pass --spec",
+            click.echo(f"codegen verify: {package} has no copy of its spec (spec.yaml) and no "
+                       f"{manifest['spec_file']} with its sha256 was found: pass --spec",
                        err=True)
             sys.exit(2)
         n = len(manifest["kernels"])

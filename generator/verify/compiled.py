@@ -35,6 +35,9 @@ class CompiledKernels:
         full = name if name in self.kernels else f"{self.manifest['robot']}_{name}"
         fn = self._fns.get(full)
         if fn is None:
-            fn = self._fns[full] = manifest_kernel(self.lib, self.kernels[full],
+            entry = dict(self.kernels[full])
+            if self.precision == "float":  # the float build's own symbol names
+                entry["name"] = entry.get("float_name", entry["name"])
+            fn = self._fns[full] = manifest_kernel(self.lib, entry,
                                                    single=self.precision == "float")
         return fn(*args)

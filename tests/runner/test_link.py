@@ -40,6 +40,7 @@ def runs(tmp_path_factory):
     for name, args in {
         "sil": ["sil", "--precision", "float"],
         "pil": ["pil"],
+        "pil_boot": ["pil", "--boot-config"],
         "pil_faults": ["pil", "--inject", "drop=0.01,corrupt=0.01,duplicate=0.01,reorder=0.01,"
                        "garbage=0.01", "--seed", "5", "--timeout", "0.02"],
     }.items():
@@ -65,6 +66,30 @@ def test_pil_equals_float_sil(runs):
     lat = s_pil["link"]["round_trip_us"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
     assert s_pil["link"]["firmware_counts"]["steps"] == 2000
+
+
+def test_firmware_booted_from_an_exported_config_equals_float_sil(runs):
+    """The firmware built with the scenario's config compiled in (hil-run export-config)
+    runs without any CONFIG frame (a MEASUREMENT before a config is NACKed, so the run
+    would stop) and gives the float SIL run exactly."""
+    (s_sil, a), (s_boot, b) = _load(runs["sil"]), _load(runs["pil_boot"])
+    assert s_boot["steps"] == s_sil["steps"] == 2000
+    np.testing.assert_array_equal(a["tau"].astype(np.float32), b["tau"].astype(np.float32))
+    assert np.abs(a["x"] - b["x"]).max() <= 1e-9
+
+
+def test_export_config_writes_commented_c(tmp_path):
+    res = CliRunner().invoke(main, ["export-config", "--robot", str(PKG), "--out",
+                                    str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "planar3_config.c").read_text()
+    assert "const planar3_ctrl_config_t planar3_boot_config" in text
+    for unit in ("[N m s/rad]", "[1/s]", "[s]", "(unit of a_j)^2 / J"):
+        assert unit in text, unit
+    assert "#ifndef PLANAR3_CONFIG_H" in (tmp_path / "planar3_config.h").read_text()
+    again = CliRunner().invoke(main, ["export-config", "--robot", str(PKG), "--out",
+                                      str(tmp_path)])
+    assert again.exit_code == 2 and "--force" in again.output
 
 
 def test_pil_survives_injected_faults_and_counts_them(runs):

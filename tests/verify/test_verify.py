@@ -46,7 +46,9 @@ def test_verify_refuses_a_package_from_another_spec(tmp_path):
     spec.write_text((ROOT / "robots/planar3.yaml").read_text().replace("mass: 0.15",
                                                                        "mass: 0.16"))
     res = _verify("generated/planar3", "--spec", str(spec))
-    assert res.returncode == 2 and "regenerate" in res.stderr
+    assert res.returncode == 2 and "is not the spec" in res.stderr
+    # the advice never points codegen at the package itself (it may be a user's arm)
+    assert "--out generated/planar3" not in res.stderr and "another folder" in res.stderr
 
 
 def test_verify_on_a_non_package_is_a_clear_error(tmp_path):

@@ -5,6 +5,7 @@
 #define PLANAR3_FIRMWARE_H
 
 #include <stdint.h>
+#include "../controller_float.h"
 
 /* what the HAL provides */
 void hal_send(const uint16_t* octets, uint16_t len); /* octets (0..255), one per uint16_t */
@@ -30,6 +31,9 @@ void hal_heartbeat(void);                            /* toggled every tick */
 /* tick_driven_steps: 0 lock-step (PIL: a step answers each measurement at once);
  * 1 the step runs in fw_tick on the latest measurement (the board's timer interrupt) */
 void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps);
+/* start configured from a compiled-in config (hil-run export-config writes one); a
+ * CONFIG frame still replaces it. Returns the controller's init status (0: accepted) */
+uint16_t fw_boot_config(const planar3_ctrl_config_t* cfg);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
 void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
                                       heartbeat */

@@ -16,9 +16,13 @@ C2000WARE ?=
 
 host: $(OUT)/firmware_host
 
-$(OUT)/firmware_host: $(CORE) hal_posix.c firmware.h protocol.h
+# BOOT_CONFIG=<dir>/puma560_config.c (hil-run export-config): boots configured, no CONFIG frame
+BOOT_CONFIG ?=
+BOOT     := $(if $(BOOT_CONFIG),-DFW_BOOT_CONFIG -I.. -I$(dir $(BOOT_CONFIG)) $(BOOT_CONFIG),)
+
+$(OUT)/firmware_host: $(CORE) hal_posix.c firmware.h protocol.h $(BOOT_CONFIG)
 	@mkdir -p $(OUT)
-	$(CC) $(CFLAGS) -o $@ $(CORE) hal_posix.c -lm
+	$(CC) $(CFLAGS) -o $@ $(CORE) hal_posix.c $(BOOT) -lm
 
 fuzz: $(OUT)/fuzz_receive
 
@@ -40,7 +44,7 @@ c2000:
 	DL=$(C2000WARE)/driverlib/f2837xd/driverlib; DEV=$(C2000WARE)/device_support/f2837xd; \
 	$(CGT)/bin/cl2000 $(C2000_FLAGS) -I$(CGT)/include -I$$DL -I$$DEV/common/include \
 	  -I$(C2000WARE)/device_support/f2837xd/headers/include --obj_directory=$(OUT)/c2000 \
-	  $(CORE) hal_c2000.c $$DEV/common/source/device.c \
+	  $(CORE) hal_c2000.c $(BOOT) $$DEV/common/source/device.c \
 	  $$DEV/common/source/F2837xD_CodeStartBranch.asm \
 	  -z -m$(OUT)/c2000/puma560.map -o $(OUT)/c2000/puma560.out \
 	  -i$(CGT)/lib -l$$DL/ccs/Debug/driverlib.lib -llibc.a F2837xD_RAM.cmd && \

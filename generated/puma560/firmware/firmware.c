@@ -289,6 +289,12 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   last_rx_us = hal_time_us();
 }
 
+uint16_t fw_boot_config(const puma560_ctrl_config_t* cfg) {
+  uint16_t status = puma560_ctrl_init(&ctrl, cfg);
+  configured = status == 0;
+  return status;
+}
+
 void fw_receive(uint16_t octet) {
   int r = proto_rx_push(&rx, octet);
   if (r == -1) {

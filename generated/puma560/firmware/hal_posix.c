@@ -24,6 +24,9 @@
 
 #include "firmware.h"
 #include "protocol.h"
+#ifdef FW_BOOT_CONFIG
+#include "puma560_config.h" /* hil-run export-config */
+#endif
 
 static int link_fd = -1;
 static double drop_fraction = 0.0;
@@ -151,6 +154,13 @@ int main(int argc, char** argv) {
   signal(SIGPIPE, SIG_IGN);
   ts_us = (uint32_t)(ts * 1e6 + 0.5);
   fw_init(ts_us, (uint16_t)periods, realtime);
+#ifdef FW_BOOT_CONFIG
+  /* built with a const config (make host BOOT_CONFIG=<robot>_config.c): no CONFIG needed */
+  if (fw_boot_config(&puma560_boot_config) != 0) {
+    fprintf(stderr, "firmware: the compiled-in config was rejected by the controller\n");
+    return 2;
+  }
+#endif
   next_tick = hal_time_us() + ts_us;
   while (!stop) {
     struct pollfd p;

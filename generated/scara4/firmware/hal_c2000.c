@@ -14,6 +14,9 @@
 
 #include "firmware.h"
 #include "protocol.h"
+#ifdef FW_BOOT_CONFIG
+#include "scara4_config.h" /* hil-run export-config */
+#endif
 
 #ifndef FW_BAUD
 #define FW_BAUD 115200u
@@ -89,6 +92,9 @@ void main(void) {
   init_sci();
   init_timers();
   fw_init(FW_TS_US, FW_WATCHDOG_PERIODS, 1); /* steps on the CPU-timer tick */
+#ifdef FW_BOOT_CONFIG
+  (void)fw_boot_config(&scara4_boot_config); /* runs without a CONFIG frame */
+#endif
   EINT;
   ERTM;
   for (;;) {
