@@ -13,6 +13,7 @@ import sys
 import pytest
 from conftest import ROOT, SHIPPED
 
+CODEGEN = [sys.executable, "-m", "generator.cli"]
 STRICT = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
           "-Wdouble-promotion", "-Wfloat-conversion", "-Werror"]
 
@@ -138,7 +139,7 @@ def test_package_carries_its_spec_and_verify_needs_no_spec(tmp_path):
     import hashlib
 
     assert hashlib.sha256((pkg / "spec.yaml").read_bytes()).hexdigest() == man["spec_sha256"]
-    proc = subprocess.run([sys.executable, "-m", "generator.cli", "verify", str(pkg), "--samples", "4"], cwd=tmp_path,
+    proc = subprocess.run([*CODEGEN, "verify", str(pkg), "--samples", "4"], cwd=tmp_path,
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "within bounds" in proc.stderr
@@ -151,7 +152,7 @@ def test_verify_never_advises_overwriting_a_package_with_another_spec(tmp_path):
     other = tmp_path / "planar3.yaml"
     other.write_text((ROOT / "robots" / "planar3.yaml").read_text().replace(
         "mass: 0.15", "mass: 0.25", 1))
-    proc = subprocess.run([sys.executable, "-m", "generator.cli", "verify", str(pkg), "--spec", str(other), "--samples",
+    proc = subprocess.run([*CODEGEN, "verify", str(pkg), "--spec", str(other), "--samples",
                            "4"], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 2, proc.stderr
     assert f"--out {pkg}" not in proc.stderr and "another folder" in proc.stderr, proc.stderr
