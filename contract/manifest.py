@@ -160,12 +160,49 @@ def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
             "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8}
 
 
+STANDARD_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1000000,
+                  1500000, 2000000, 3000000)
+BITS_PER_OCTET = 10  # 8N1: start, 8 data, stop
+LINK_SHARE = 0.8  # of Ts a direction may use: the rest is the step and the turnaround
+
+
+def encoded_octets(payload: int) -> int:
+    """Octets on the wire of one frame: header 6 + payload + CRC 2, COBS (at most one
+    more octet per 254), the 0x00 delimiter."""
+    frame = 6 + payload + 2
+    return frame + 1 + frame // 254 + 1
+
+
+def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int) -> dict:
+    """Octets per period each way (runner -> firmware: MEASUREMENT; back: COMMAND and
+    TELEMETRY), the time they take at ``baud`` as a share of ``ts``, and the least
+    standard baud rate at which both fit in LINK_SHARE of the period."""
+    sizes = payload_sizes(n, m, p, nk)
+    out_octets = encoded_octets(sizes["MEASUREMENT"])
+    back_octets = encoded_octets(sizes["COMMAND"]) + encoded_octets(sizes["TELEMETRY"])
+    worst = max(out_octets, back_octets) * BITS_PER_OCTET
+    least = next((b for b in STANDARD_BAUDS if worst / b <= LINK_SHARE * ts), None)
+    share = {"to_firmware": out_octets * BITS_PER_OCTET / baud / ts,
+             "from_firmware": back_octets * BITS_PER_OCTET / baud / ts}
+    return {"baud": baud, "ts": ts, "octets_per_period": {"to_firmware": out_octets,
+                                                          "from_firmware": back_octets},
+            "utilisation": share, "fits": max(share.values()) <= LINK_SHARE,
+            "least_standard_baud": least}
+
+
+def default_baud(n: int, m: int, p: int, nk: int, ts: float = DEFAULT_TS) -> int:
+    """The firmware's baud rate: the least standard one whose period fits at ``ts``
+    (at least 115200, the LaunchPad's usual rate)."""
+    least = link_budget(n, m, p, nk, ts, 115200)["least_standard_baud"]
+    return max(115200, least or STANDARD_BAUDS[-1])
+
+
 def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
     sizes = payload_sizes(n, m, p, nk)
     return {"version": PROTOCOL_VERSION, "types": {t.name: t.code for t in MESSAGE_TYPES},
             "counters": list(COUNTERS), "payload_octets": sizes,
             "max_payload": max(sizes.values()), "spec_hash32": spec_hash32,
-            "default_ts": DEFAULT_TS}
+            "default_ts": DEFAULT_TS, "default_baud": default_baud(n, m, p, nk)}
 
 
 # -- reading a manifest

@@ -202,9 +202,9 @@ def _parse_inject(text: str) -> dict[str, float]:
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
                seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
-               configure=True):
+               configure=True, budget=None):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
-    from .link import FaultInjector, RemoteController
+    from .link import FaultInjector, LinkError, RemoteController
     from .runs import closed_loop, finish, one_line
 
     faults = inject
@@ -212,7 +212,17 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
     remote = RemoteController(pkg, link, timeout=timeout, pace=pace)
     fw_log = ""
     try:
-        info = remote.hello()
+        try:
+            info = remote.hello()
+        except LinkError as exc:
+            if mode == "hil" and "no answer" in str(exc) and budget:
+                raise LinkError(
+                    f"{exc} Nothing answered at {budget['baud']} baud: the board must run "
+                    f"the firmware of {pkg.path} (make firmware ROBOT={pkg.name} ...), built "
+                    f"for this rate (FW_BAUD, default "
+                    f"{pkg.manifest['protocol'].get('default_baud', 115200)}), and be reset "
+                    "after flashing") from None
+            raise
         if configure:  # else the firmware booted from a compiled-in config
             remote.configure(sc.configs[controller])
         log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
@@ -228,7 +238,10 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
         transport.close()
         if fw_stop:
             fw_log = fw_stop()
+    budget = budget or _budget(pkg, sc.ts, int(pkg.manifest["protocol"].get("default_baud",
+                                                                             115200)))
     extra = {"plant": plant_kind, "link": {"firmware": info, "runner_counts": dict(remote.counts),
+                                    "budget": budget,
                                     "firmware_counts": fw_stats,
                                     "injected": dict(getattr(link, "injected", {})),
                                     "requested_faults": faults, **remote.latency_summary()}}
@@ -283,7 +296,10 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 @_inject_option
 @_plant_option
 @click.option("--port", required=True, help="Serial device of the board, e.g. /dev/ttyACM0.")
-@click.option("--baud", type=int, default=115200, show_default=True, help="Baud rate.")
+@click.option("--baud", type=click.IntRange(min=300), default=None,
+              help="Baud rate (default: the package's firmware default, the least standard "
+                   "rate whose traffic fits the period). Refused up front when one period's "
+                   "frames do not fit 80 % of Ts at this rate.")
 @click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
 @_guard
 def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
@@ -296,14 +312,38 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 
     pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
     faults = _parse_inject(inject)
+    baud = baud or int(pkg.manifest["protocol"].get("default_baud", 115200))
+    budget = _budget(pkg, sc.ts, baud)
+    if not budget["fits"]:
+        use = budget["least_standard_baud"]
+        octets = budget["octets_per_period"]
+        raise RunnerError(
+            f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} "
+            f"to the board and {_ms(octets['from_firmware'], baud)} back, more than 80 % of "
+            f"Ts = {sc.ts * 1e3:g} ms: " + (
+                f"use --baud {use} and build the firmware with it (make firmware "
+                f"ROBOT={pkg.name} BAUD={use} ...)" if use else
+                "no standard rate is fast enough: raise Ts in the scenario"))
     try:
         transport = SerialTransport(port, baud)
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           transport, "hil", faults, seed, timeout, None if no_pace else sc.ts,
-                          None, plant_kind, fail_on_diverge)
+                          None, plant_kind, fail_on_diverge, budget=budget)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
     sys.exit(code)
+
+
+def _budget(pkg, ts: float, baud: int) -> dict:
+    from contract.manifest import link_budget
+
+    return link_budget(pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names), ts, baud)
+
+
+def _ms(octets: int, baud: int) -> str:
+    from contract.manifest import BITS_PER_OCTET
+
+    return f"{octets * BITS_PER_OCTET / baud * 1e3:.2f} ms ({octets} octets)"
 
 
 def _export_boot_config(pkg, sc, controller) -> Path:

@@ -13,6 +13,7 @@ from pathlib import Path
 from contract.manifest import (
     COUNTERS,
     DEFAULT_TS,
+    default_baud,
     MESSAGE_TYPES,
     NACK_REASONS,
     PROTOCOL_VERSION,
@@ -37,7 +38,7 @@ def render_firmware(env, spec: RobotSpec, p: int, version: str) -> dict[str, str
                config_fields=config_fields(n, m, p, nk),
                config_words=sizes["CONFIG"] // 4, spec_hash=int(spec.sha256[:8], 16),
                ts=repr(DEFAULT_TS), ts_us=int(round(DEFAULT_TS * 1e6)),
-               spec_file=Path(spec.path).name)
+               spec_file=Path(spec.path).name, baud=default_baud(n, m, p, nk))
     return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
             for name in TEMPLATES}
 

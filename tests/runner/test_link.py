@@ -263,3 +263,35 @@ def test_firmware_of_another_protocol_version_is_named(tmp_path):
         os.close(slave)
     assert res.exit_code == 2 and "another protocol version" in res.output
     assert not (tmp_path / "h").exists()
+
+
+def test_hil_refuses_a_baud_rate_too_slow_for_the_period(tmp_path):
+    """At 115200 baud one 5 ms period of planar3 needs 98 octets out and 100 back
+    (8.5 and 8.7 ms): refused before the port is opened, naming the rate that fits."""
+    res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", "/dev/nonexistent",
+                                    "--baud", "115200", "-q", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2, res.output
+    assert "98 octets" in res.output and "100 octets" in res.output
+    assert "--baud 460800" in res.output and "BAUD=460800" in res.output
+    assert not (tmp_path / "r").exists()
+
+
+def test_link_budget_of_the_default_baud_fits_every_shipped_package():
+    from contract.manifest import LINK_SHARE, link_budget
+
+    for name in ("planar3", "scara4", "puma560"):
+        man = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+        n, m = man["n"], len(man["task"])
+        b = link_budget(n, m, len(man["a_d"]), len(man["a_k"]), 0.005,
+                        man["protocol"]["default_baud"])
+        assert b["fits"] and max(b["utilisation"].values()) <= LINK_SHARE, (name, b)
+        slower = link_budget(n, m, len(man["a_d"]), len(man["a_k"]), 0.005,
+                             man["protocol"]["default_baud"] // 2)
+        assert not slower["fits"] or man["protocol"]["default_baud"] == 115200, name
+
+
+def test_run_summary_reports_link_utilisation(runs):
+    s, _ = _load(runs["pil"])
+    budget = s["link"]["budget"]
+    assert budget["octets_per_period"] == {"to_firmware": 98, "from_firmware": 100}
+    assert 0 < budget["utilisation"]["to_firmware"] < 0.8

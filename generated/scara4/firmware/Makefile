@@ -31,7 +31,10 @@ $(OUT)/fuzz_receive: $(CORE) fuzz_receive.c firmware.h protocol.h
 	$(CLANG) -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
 	  -o $@ $(CORE) fuzz_receive.c -lm
 
-C2000_FLAGS := -v28 -ml -mt --float_support=fpu32 --tmu_support=tmu0 --fp_mode=relaxed \
+# BAUD=N: another SCI rate (default 460800, the least standard one whose traffic fits a
+# 0.005 s period; hil-run hil says which a faster period needs)
+BAUD     ?=
+C2000_FLAGS := $(if $(BAUD),--define=FW_BAUD=$(BAUD)u,) -v28 -ml -mt --float_support=fpu32 --tmu_support=tmu0 --fp_mode=relaxed \
   --float_operations_allowed=32 --abi=eabi -O2 --gen_func_subsections=on --define=CPU1 --define=_LAUNCHXL_F28379D \
   --diag_warning=225 --display_error_number
 

@@ -18,8 +18,8 @@
 #include "scara4_config.h" /* hil-run export-config */
 #endif
 
-#ifndef FW_BAUD
-#define FW_BAUD 115200u
+#ifndef FW_BAUD /* the least standard rate whose traffic fits a 0.005 s period */
+#define FW_BAUD 460800u
 #endif
 #define FW_TS_US 5000u
 #define FW_WATCHDOG_PERIODS 40u
