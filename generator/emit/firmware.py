@@ -13,11 +13,11 @@ from pathlib import Path
 from contract.manifest import (
     COUNTERS,
     DEFAULT_TS,
-    default_baud,
     MESSAGE_TYPES,
     NACK_REASONS,
     PROTOCOL_VERSION,
     config_fields,
+    default_baud,
     payload_sizes,
     protocol_entry,
 )
