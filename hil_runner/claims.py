@@ -41,7 +41,7 @@ def check(runs: list[tuple[dict, dict]]) -> list[dict]:
             ok = (not s["diverged"]["diverged"]) and s["final_position_error"] < POSITION_OK
             add(f"{name} converges on the paper scenario", ok,
                 f"final position error {s['final_position_error'] * 1e3:.3f} mm, mean "
-                f"{s['average']['position_error'] * 1e3:.3f} mm, RMS 5-10 s "
+                f"{s['mean_position_error'] * 1e3:.3f} mm (per-second samples), RMS 5-10 s "
                 f"{s['rms_position_error_5_10'] * 1e3:.3f} mm")
     if rv and rvs:
         a, b = rv[0]["average"], rvs[0]["average"]

@@ -8,6 +8,8 @@ from .loop import Log, position_axes
 from .package import Package
 from .scenario import Scenario
 
+MEAN_DEFINITION = ("mean of the position error |p - p_d| sampled at t = 1, 2, ... s (the "
+                   "paper's Table 3); mean_position_error_every_step averages every step")
 WINDOWS = 10  # a run longer than TABLE_ROWS seconds is summarised in this many windows
 TABLE_ROWS = 20
 
@@ -86,8 +88,12 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "average": average,
         "rms_position_error_5_10": float(np.sqrt(np.mean(pos_err[window] ** 2)))
         if window.any() else None,
-        # the mean over every step of the run (the console, summary and claims use it)
-        "mean_position_error": stats.get("mean_position_error"),
+        # THE mean error (console, summary, tables and claims alike): the mean of the
+        # per-second samples at t = 1, 2, ... s, the paper's Table 3 definition
+        "mean_position_error": average.get("position_error"),
+        "mean_position_error_definition": MEAN_DEFINITION,
+        # the same over every control step, for runs shorter than a second or a check
+        "mean_position_error_every_step": stats.get("mean_position_error"),
         "final_position_error": float(pos_err[-1]) if len(t) else None,
         "max_torque": stats.get("max_torque"),
         "faults": stats.get("faults", {}),

@@ -42,9 +42,9 @@ def tables(runs: list[dict]) -> str:
             out.extend([f"## {title}: {name}", ""])
             head = ["t (s)"]
             for s, has_paper in papers:
-                head.append(_short(s))
+                head.append(f"ours: {_short(s)}")
                 if has_paper:
-                    head.append(f"paper {s['controller'].upper()}")
+                    head.append(f"the paper's {s['controller'].upper()} (printed)")
             out.append("| " + " | ".join(head) + " |")
             out.append("|" + "---|" * len(head))
             for r in range(max(len(s["per_second"]) for s in runs)):
@@ -80,7 +80,7 @@ def tables(runs: list[dict]) -> str:
         if a:
             rms = s["rms_position_error_5_10"]
             out.append("| " + " | ".join(
-                [_short(s)] + [f"{v:.6f}" for v in a["task_error"]]
+                [f"ours: {_short(s)}"] + [f"{v:.6f}" for v in a["task_error"]]
                 + [f"{a['position_error']:.6f}"] + [f"{v:.4f}" for v in a["torque"]]
                 + [f"{rms:.6f}" if rms is not None else "-",
                    f"{s['final_position_error']:.6f}", faults]) + " |")
@@ -92,7 +92,8 @@ def tables(runs: list[dict]) -> str:
         if has_paper:
             p3 = paper.TABLE3_AVERAGE[s["controller"]]
             out.append("| " + " | ".join(
-                [f"paper {s['controller'].upper()}"] + [f"{v:.4f}" for v in p3["error"]]
+                [f"the paper's {s['controller'].upper()} (printed)"]
+                + [f"{v:.4f}" for v in p3["error"]]
                 + ["-"] + [f"{v:.4f}" for v in p3["torque"]] + ["-", "-", "-"]) + " |")
     out.append("")
     return "\n".join(out)
@@ -150,15 +151,44 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         fig.savefig(out / name, dpi=110)
         names.append(name)
 
+    units = ["m" if t in ("x", "y", "z") else "rad" for t in task]
+    # a diverged run beside converged ones must not set the scale: the axes fit the
+    # converged runs, the diverged one is drawn as far as it stays inside, and a cross
+    # marks where it diverged (its label says when)
+    diverged = [bool(s["diverged"]["diverged"]) for s, _ in runs]
+    scaled = [i for i, d in enumerate(diverged) if not d] if any(diverged) and \
+        not all(diverged) else list(range(len(runs)))
+
+    def label(i: int) -> str:
+        s = runs[i][0]
+        return _short(s) + (f" (diverged at {s['diverged']['time']:.3f} s)" if diverged[i]
+                            else "")
+
+    def fit(axi, values: list[np.ndarray]) -> None:
+        data = np.concatenate([v[np.isfinite(v)] for v in values]) if values else []
+        if len(data):
+            lo, hi = float(np.min(data)), float(np.max(data))
+            pad = 0.05 * (hi - lo) if hi > lo else max(1e-12, 0.05 * abs(hi) or 1e-6)
+            axi.set_ylim(lo - pad, hi + pad)
+
     # Figure 4: the task plane
     fig = Figure(figsize=(5.5, 5))
     ax = fig.subplots()
     s0, a0 = runs[0]
     ax.plot(a0["x_d"][:, 0], a0["x_d"][:, 1], "k--", lw=1.5, label="desired x_d")
-    for s, a in runs:
-        ax.plot(a["x"][:, 0], a["x"][:, 1], lw=1, label=_short(s))
-    ax.set_xlabel(f"{task[0]} (m)")
-    ax.set_ylabel(f"{task[1]} (m)")
+    for i, (_, a) in enumerate(runs):
+        line, = ax.plot(a["x"][:, 0], a["x"][:, 1], lw=1, label=label(i))
+        if diverged[i] and len(a["x"]):
+            ax.plot(a["x"][-1, 0], a["x"][-1, 1], "x", color=line.get_color(), ms=8)
+    if len(scaled) < len(runs):
+        xs = [runs[i][1]["x"][:, 0] for i in scaled] + [a0["x_d"][:, 0]]
+        ys = [runs[i][1]["x"][:, 1] for i in scaled] + [a0["x_d"][:, 1]]
+        lo_x, hi_x = min(v.min() for v in xs), max(v.max() for v in xs)
+        pad = 0.1 * max(hi_x - lo_x, 1e-9)
+        ax.set_xlim(lo_x - pad, hi_x + pad)
+        fit(ax, ys)
+    ax.set_xlabel(f"{task[0]} ({units[0]})")
+    ax.set_ylabel(f"{task[1]} ({units[1]})")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_title("End-effector path in the task plane")
     ax.legend(fontsize=8)
@@ -170,8 +200,12 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         axes = fig.subplots(rows, 1, sharex=True)
         axes = np.atleast_1d(axes)
         for i, axi in enumerate(axes):
-            for s, a in runs:
-                axi.plot(a["t"], series(a, i), lw=1, label=_short(s))
+            for r, (s, a) in enumerate(runs):
+                line, = axi.plot(a["t"], series(a, i), lw=1, label=label(r))
+                if diverged[r] and len(a["t"]):
+                    axi.plot(a["t"][-1], series(a, i)[-1], "x", color=line.get_color(), ms=7)
+            if len(scaled) < len(runs):
+                fit(axi, [series(runs[r][1], i) for r in scaled])
             axi.set_ylabel(ylabel(i))
             axi.grid(alpha=0.3)
         axes[0].legend(fontsize=8)
@@ -181,7 +215,7 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
 
     # Figures 5/6: task errors; Figure 7: torques
     stacked(len(task), lambda a, i: a["x"][:, i] - a["x_d"][:, i],
-            lambda i: f"{task[i]} - {task[i]}_d", "Task-space tracking errors",
+            lambda i: f"{task[i]} - {task[i]}_d ({units[i]})", "Task-space tracking errors",
             "fig5_task_errors.png", 2.2)
     stacked(runs[0][1]["tau"].shape[1], lambda a, i: a["tau"][:, i], lambda i: f"tau{i + 1} (N m)",
             "Joint torques", "fig6_torques.png", 2.0)
@@ -189,11 +223,15 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
     # parameter estimates relative to the truth
     fig = Figure(figsize=(7, 6))
     ad, ak = fig.subplots(2, 1, sharex=True)
-    for s, a in runs:
+    fit_d, fit_k = [], []
+    for r, (s, a) in enumerate(runs):
         truth_d = np.array(s["truth"]["a_d"])
         truth_k = np.array(s["truth"]["a_k"])
         ratio_d = a["a_d_hat"] / np.where(truth_d == 0, 1, truth_d)
         ratio_k = a["a_k_hat"] / np.where(truth_k == 0, 1, truth_k)
+        if r in scaled:
+            fit_d.append(ratio_d.ravel())
+            fit_k.append(ratio_k.ravel())
         # one run: a colour per parameter; several: a colour per run, so runs compare
         colour = None if len(runs) == 1 else f"C{runs.index((s, a)) % 10}"
         for j in range(ratio_d.shape[1]):
@@ -203,8 +241,11 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         for j in range(ratio_k.shape[1]):
             ak.plot(a["t"], ratio_k[:, j], lw=1, label=f"{_short(s)} "
                     f"{s['truth']['a_k_names'][j]}")
-    ad.set_ylabel("a_d_hat / a_d")
-    ak.set_ylabel("a_k_hat / a_k")
+    if len(scaled) < len(runs):
+        fit(ad, fit_d)
+        fit(ak, fit_k)
+    ad.set_ylabel("a_d_hat / a_d (-)")
+    ak.set_ylabel("a_k_hat / a_k (-)")
     ak.set_xlabel("t (s)")
     ad.legend(fontsize=7, ncol=3)
     ak.legend(fontsize=7, ncol=2)

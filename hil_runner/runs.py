@@ -13,7 +13,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from . import report
+from . import exports, report
 from .loop import Log, run
 from .metrics import summarise
 from .output import save_json, signals_deferred, write_run
@@ -58,6 +58,9 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
     def fill(tmp: Path) -> None:
         arrays = log.arrays()
         np.savez_compressed(tmp / "log.npz", **arrays)
+        summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(tmp, arrays,
+                                                                            summary)
+        exports.write_per_second_csv(tmp / "per_second.csv", summary)
         summary["figures"] = report.figures([(summary, arrays)], tmp)
         save_json(tmp / "summary.json", summary)
         (tmp / "tables.md").write_text(report.tables([summary]))
@@ -78,8 +81,11 @@ def one_line(s: dict) -> str:
     elif s.get("final_position_error") is None:
         state = "no step simulated"
     else:
-        state = (f"final position error {s['final_position_error'] * 1e3:.4f} mm, mean "
-                 f"{s['mean_position_error'] * 1e3:.4f} mm over every step")
+        mean = s.get("mean_position_error")
+        mean_text = (f"mean {mean * 1e3:.4f} mm (per-second samples)" if mean is not None
+                     else f"mean {s['mean_position_error_every_step'] * 1e3:.4f} mm (every "
+                          "step; shorter than 1 s)")
+        state = f"final position error {s['final_position_error'] * 1e3:.4f} mm, {mean_text}"
     if stop.get("interrupted"):
         state = f"INTERRUPTED after {s.get('simulated', 0):.3f} s ({stop['reason']}); " + state
     faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"

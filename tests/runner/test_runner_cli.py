@@ -54,7 +54,8 @@ def test_sil_writes_the_run_folder(runs):
     assert np.isclose(s["average"]["position_error"],
                       np.mean([p["position_error"] for p in s["per_second"]]))
     assert s["final_position_error"] < 1e-3 and not s["diverged"]["diverged"]
-    assert "paper RV" in (d / "tables.md").read_text()
+    tables = (d / "tables.md").read_text()
+    assert "the paper's RV (printed)" in tables and "ours: RV paper" in tables
 
 
 def test_paper_literal_is_reported_diverged_cleanly(runs):
@@ -155,3 +156,39 @@ def test_regenerated_package_in_another_place_runs(tmp_path):
     res = CliRunner().invoke(main, ["sil", "--robot", str(tmp_path / "pkg"), "-q",
                                     "--duration", "0.2", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
+
+
+def test_run_writes_csv_and_mat_beside_the_npz(runs):
+    import csv
+
+    from scipy.io import loadmat
+
+    d = runs["rv"]
+    s = json.loads((d / "summary.json").read_text())
+    with open(d / "per_second.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:2] == ["t_s", "abs_err_x_m"] and len(rows) == 1 + len(s["per_second"])
+    assert float(rows[3][4]) == pytest.approx(s["per_second"][2]["position_error"], rel=1e-8)
+    mat = loadmat(d / "log.mat")
+    with np.load(d / "log.npz") as log:
+        np.testing.assert_array_equal(mat["x"], log["x"])
+        np.testing.assert_array_equal(mat["tau"], log["tau"])
+    assert float(mat["ts"].ravel()[0]) == s["ts"]
+    assert {"log.mat", "per_second.csv", "log.npz"} <= set(s["files"])
+
+
+def test_one_mean_error_everywhere(runs, tmp_path):
+    """The console, summary.json, tables and claims.md report the same mean (the
+    per-second samples, the paper's Table 3); it used to be 0.1597 mm on the console and
+    0.113 mm in the claims."""
+    s = json.loads((runs["rv"] / "summary.json").read_text())
+    mean = s["mean_position_error"]
+    assert mean == pytest.approx(np.mean([p["position_error"] for p in s["per_second"]]))
+    assert "sampled at t = 1, 2, ... s" in s["mean_position_error_definition"]
+    line = sil("--out", str(tmp_path / "again")).output
+    assert f"mean {mean * 1e3:.4f} mm (per-second samples)" in line, line
+    res = CliRunner().invoke(main, ["compare", str(runs["rv"]), str(runs["rvs"]), "--out",
+                                    str(tmp_path / "cmp")])
+    assert res.exit_code == 0, res.output
+    claims = (tmp_path / "cmp" / "claims.md").read_text()
+    assert f"mean {mean * 1e3:.3f} mm (per-second samples)" in claims, claims
