@@ -200,7 +200,7 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         axes = fig.subplots(rows, 1, sharex=True)
         axes = np.atleast_1d(axes)
         for i, axi in enumerate(axes):
-            for r, (s, a) in enumerate(runs):
+            for r, (_, a) in enumerate(runs):
                 line, = axi.plot(a["t"], series(a, i), lw=1, label=label(r))
                 if diverged[r] and len(a["t"]):
                     axi.plot(a["t"][-1], series(a, i)[-1], "x", color=line.get_color(), ms=7)
