@@ -40,8 +40,10 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
     Y_d = model.Y_d
     a_d = sp.Matrix(sp.symbols(f"a_d1:{len(model.A_D) + 1}", real=True))
     q_ddot = dyn.q_ddot
-    tau_id = Y_d.subs({**dict(zip(q_dot_r, q_dot, strict=True)),
-                       **dict(zip(q_ddot_r, q_ddot, strict=True))})
+    # symbol for symbol: xreplace rebuilds the tree once; subs would try to match every
+    # subexpression (it took 60 % of the PUMA's codegen time)
+    tau_id = Y_d.xreplace({**dict(zip(q_dot_r, q_dot, strict=True)),
+                           **dict(zip(q_ddot_r, q_ddot, strict=True))})
     kernels = [
         Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
                (("x", kin.x),)),
@@ -79,7 +81,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                                                       ("q_ddot", q_ddot)),
                (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
         Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
-               (("x", kin.x.subs(true_k)),)),
+               (("x", kin.x.xreplace(true_k)),)),
         Kernel("energy", "kinetic and potential energy of the plant",
                (("q", q), ("q_dot", q_dot)),
                (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),

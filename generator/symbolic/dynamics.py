@@ -149,10 +149,12 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
     M = sp.Matrix.hstack(*[recursion(zero_n, zero_n, e, zero_g) for e in unit])
     C = sp.Matrix.hstack(*[recursion(q_dot, e, zero_n, zero_g) for e in unit])
     G = recursion(zero_n, zero_n, zero_n, g)
-    tau = recursion(q_dot, v, w, g)
-    # standard inverse dynamics (v = q_dot, w = q_ddot): B(v) v collapses to v x* I v
+    # tau and the standard inverse dynamics (v = q_dot, w = q_ddot) from the columns: the
+    # same linear combination the recursion would build, without running it again with
+    # every input symbolic (the two costliest of its 15 runs on the PUMA)
+    tau = M * w + C * v + G
     q_ddot = sp.Matrix(sp.symbols(f"q_ddot1:{n + 1}", real=True))
-    tau_id = recursion(q_dot, q_dot, q_ddot, g)
+    tau_id = M * q_ddot + C * q_dot + G
 
     F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
                    * sp.sign(q_dot[i]) for i, link in enumerate(spec.links)])
