@@ -224,17 +224,14 @@ def test_compare_on_damaged_runs_gives_located_errors(tmp_path, one_run, damage)
     assert not (tmp_path / "cmp").exists()
 
 
-class _Echo:
-    """A loopback serial port: everything written comes back."""
+class _FakePort:
+    """A transport whose answers are whatever ``write`` put into ``out``."""
 
     def __init__(self):
-        self.buf = b""
-
-    def write(self, data):
-        self.buf += data
+        self.out = b""
 
     def read(self, timeout):
-        data, self.buf = self.buf, b""
+        data, self.out = self.out, b""
         if not data:
             time.sleep(min(timeout, 0.001))
         return data
@@ -243,18 +240,26 @@ class _Echo:
         pass
 
 
+class _Echo(_FakePort):
+    """A loopback serial port: everything written comes back."""
+
+    def write(self, data):
+        self.out += data
+
+
 def test_an_echo_port_is_named_not_crashed():
     remote = RemoteController(load_package(PKG), _Echo(), timeout=0.005, retries=3)
     with pytest.raises(LinkError, match="loopback or echo"):
         remote.hello()
 
 
-class _Alternating:
+class _Alternating(_FakePort):
     """A firmware stand-in whose answers to one MEASUREMENT are split: the first try gets
     only COMMAND back, the retry only TELEMETRY (as a wire trace showed)."""
 
     def __init__(self, pkg):
-        self.pkg, self.out, self.tries = pkg, b"", {}
+        super().__init__()
+        self.pkg, self.tries = pkg, {}
 
     def write(self, data):
         for chunk in P.Deframer().feed(data):
@@ -266,15 +271,6 @@ class _Alternating:
                                      P.pack_f32([0.5] * n) + struct.pack("<If", 0, 1.0))
             else:
                 self.out += P.encode(P.TYPES["TELEMETRY"], f.seq, P.pack_f32([0.0] * (p + nk + n)))
-
-    def read(self, timeout):
-        data, self.out = self.out, b""
-        if not data:
-            time.sleep(min(timeout, 0.001))
-        return data
-
-    def close(self):
-        pass
 
 
 def test_retries_keep_answers_that_arrived():
