@@ -46,18 +46,36 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     out = out if out is not None else Path("generated") / robot.name
     click.echo(f"codegen: {robot.name} ({robot.n} joints, task {', '.join(robot.task)})",
                err=True)
-    from .model import build_model  # heavy imports after the cheap validation
+    from .emit.package import RENDER_STEPS
+    from .model import (
+        MODEL_STEPS,
+        build_model,  # heavy imports after the cheap validation
+    )
+    from .progress import Progress
 
     t0 = time.perf_counter()
-    with click.progressbar(length=2, label="  deriving and emitting", file=sys.stderr,
-                           show_eta=False) as bar:
-        model = build_model(robot)
-        bar.update(1)
-        files = render_package(model, precision)
-        bar.update(1)
+    done: list[tuple[str, float]] = []
+    # one bar over the named steps and, within the kernel step, one tick per kernel
+    with click.progressbar(length=MODEL_STEPS + RENDER_STEPS + 16, label="  deriving",
+                           file=sys.stderr, show_eta=False) as bar:
+        live = sys.stderr.isatty()  # a log gets the bar's label once, not every step
+
+        def on_step(name: str, seconds: float) -> None:
+            done.append((name, seconds))
+            if live:
+                bar.label = f"  {name} done"
+
+        progress = Progress(on_step=on_step, on_tick=bar.update)
+        model = build_model(robot, progress)
+        if live:
+            bar.label = "  emitting"
+        files = render_package(model, precision, progress)
+        bar.update(bar.length - bar.pos)
     if verbose:
+        for name, seconds in done:
+            click.echo(f"  {seconds:7.2f} s  {name}", err=True)
         click.echo(f"  {len(model.A_D)} base parameters, {len(model.A_K)} kinematic "
-                   f"parameters; {time.perf_counter() - t0:.1f} s", err=True)
+                   f"parameters; {time.perf_counter() - t0:.1f} s in all", err=True)
     if check:
         stale = diff_package(files, out)
         if stale:

@@ -12,6 +12,7 @@ import sympy as sp
 
 from .numeric.base_parameters import BaseParameterSet, find_base_parameters
 from .numeric.regroup import regrouped_inertias
+from .progress import SILENT, Progress
 from .spec import RobotSpec
 from .symbolic.dynamics import Dynamics, derive_dynamics, standard_parameters
 from .symbolic.kinematics import Kinematics, derive_kinematics
@@ -65,13 +66,24 @@ class RobotModel:
         return standard_parameters(self.spec)
 
 
-def build_model(spec: RobotSpec) -> RobotModel:
+MODEL_STEPS = 4  # named steps of build_model, for a progress bar
+
+
+def build_model(spec: RobotSpec, progress: Progress = SILENT) -> RobotModel:
     """Derive kinematics, dynamics and the base-parameter regressor of ``spec``."""
-    kin = derive_kinematics(spec)
-    dyn = derive_dynamics(spec, kin)
-    base = find_base_parameters(spec, kin, dyn)
-    if dyn.plant is not None:
-        # the plant's numeric recursion in regrouped inertias: same tau, fewer operations
-        inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q)
-        dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))
+    with progress.step("kinematics (SymPy)"):
+        kin = derive_kinematics(spec)
+    progress.tick()
+    with progress.step("dynamics: regressor, M, C, G (SymPy)"):
+        dyn = derive_dynamics(spec, kin)
+    progress.tick()
+    with progress.step("base parameters"):
+        base = find_base_parameters(spec, kin, dyn)
+    progress.tick()
+    with progress.step("regrouped inertias"):
+        if dyn.plant is not None:
+            # the plant's numeric recursion in regrouped inertias: same tau, fewer ops
+            inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q)
+            dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))
+    progress.tick()
     return RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)

@@ -22,6 +22,7 @@ from contract.manifest import MARKER, SCHEMA_VERSION
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.plant_step import SUBSTEPS, plant_step_function
+from ..progress import SILENT, Progress
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
@@ -138,23 +139,44 @@ def _kernel_entry(fn: ca.Function, k: Kernel, source: str, prefix: str) -> dict:
     }
 
 
-def render_package(model: RobotModel, precision: str = "both") -> dict[str, bytes]:
+RENDER_STEPS = 5  # named steps of render_package besides one tick per kernel
+
+
+def render_package(model: RobotModel, precision: str = "both",
+                   progress: Progress = SILENT) -> dict[str, bytes]:
     """Every file of the package, in memory. ``precision``: double | float | both."""
     spec = model.spec
-    klist = kernel_list(model)
+    with progress.step("kernel list (SymPy)"):
+        klist = kernel_list(model)
+    progress.tick()
     kernels = {k.name: k for k in klist}
-    fns = casadi_functions(model, klist)
+    with progress.step(f"{len(klist)} kernels to CasADi"):
+        fns = casadi_functions(model, klist, tick=progress.tick)
     env, p = _env(), len(model.A_D)
     docs = {fns[k.name].name(): kernel_comment(fns[k.name].name(), k) for k in klist}
-    # the double build's text is always made: the manifest's op counts are read from it
-    source, header = C_DOUBLE.emit(fns.values(), "kernels", spec.name, docs)
+    with progress.step("C kernels (" + ", ".join(t.name for t in c_targets(precision)) + ")"):
+        # the double build's text is always made: the manifest's op counts come from it
+        source, header = C_DOUBLE.emit(fns.values(), "kernels", spec.name, docs)
+        files: dict[str, bytes] = {}
+        for target in c_targets(precision):
+            src, hdr = (source, header) if target is C_DOUBLE else \
+                target.emit(fns.values(), "kernels", spec.name, docs)
+            files[f"kernels{target.suffix}.c"] = src.encode()
+            files[f"kernels{target.suffix}.h"] = hdr.encode()
+    progress.tick()
+    with progress.step("plant.py (numpy printer)"):
+        files["plant.py"] = _plant(model, kernels).encode()
+    progress.tick()
+    with progress.step("controllers, firmware, plant step, manifest"):
+        files.update(_rest(model, precision, env, p, fns, klist, source))
+    progress.tick()
+    return files
+
+
+def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list,
+          source: str) -> dict[str, bytes]:
+    spec = model.spec
     files: dict[str, bytes] = {}
-    for target in c_targets(precision):
-        src, hdr = (source, header) if target is C_DOUBLE else \
-            target.emit(fns.values(), "kernels", spec.name, docs)
-        files[f"kernels{target.suffix}.c"] = src.encode()
-        files[f"kernels{target.suffix}.h"] = hdr.encode()
-    files["plant.py"] = _plant(model, kernels).encode()
     for target in c_targets(precision):
         for rel, text in controller.render_controller(env, spec, p, fns, version(),
                                                       target).items():

@@ -136,13 +136,17 @@ def _recursive_term(model: RobotModel, term: str):
     return build
 
 
-def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None
-                     ) -> dict[str, ca.Function]:
+def casadi_functions(model: RobotModel, kernels: list[Kernel] | None = None,
+                     tick=None) -> dict[str, ca.Function]:
     """``casadi.Function`` per kernel, named ``<robot>_<kernel>``.
 
     Pass ``kernels`` when the caller already holds ``kernel_list(model)``: building the
     list substitutes into the regressor, seconds of SymPy work on a 6-DOF arm.
     """
     prefix = model.spec.name
-    return {k.name: to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs, k.build)
-            for k in (kernel_list(model) if kernels is None else kernels)}
+    out = {}
+    for k in kernel_list(model) if kernels is None else kernels:
+        out[k.name] = to_casadi_function(f"{prefix}_{k.name}", k.inputs, k.outputs, k.build)
+        if tick:
+            tick()
+    return out

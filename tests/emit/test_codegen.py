@@ -251,3 +251,15 @@ def test_manifest_describes_kernels_and_parameters():
     assert reg["ops"]["mul"] > 0 and reg["work"]["w"] > 0
     assert render_package(model_of("planar3"))["manifest.json"] == \
         (ROOT / "generated/planar3/manifest.json").read_bytes()
+
+
+def test_verbose_names_each_step_with_its_time():
+    result = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--check", "-v",
+                                       "--out", str(ROOT / "generated" / "planar3")])
+    assert result.exit_code == 0, result.output
+    for step in ("kinematics (SymPy)", "dynamics: regressor, M, C, G (SymPy)",
+                 "base parameters", "regrouped inertias", "kernels to CasADi", "C kernels",
+                 "plant.py (numpy printer)"):
+        line = next((ln for ln in result.output.splitlines() if ln.endswith(step)), None)
+        assert line is not None, (step, result.output)
+        assert float(line.split()[0]) >= 0.0  # "  0.12 s  <step>"
