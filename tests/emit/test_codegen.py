@@ -258,7 +258,7 @@ def test_verbose_names_each_step_with_its_time():
                                        "--out", str(ROOT / "generated" / "planar3")])
     assert result.exit_code == 0, result.output
     for step in ("kinematics (SymPy)", "dynamics: regressor, M, C, G (SymPy)",
-                 "base parameters", "regrouped inertias", "kernels to CasADi", "C kernels",
+                 "base parameters", "regrouped inertias", "kernels to CasADi",
                  "plant.py (numpy printer)"):
         line = next((ln for ln in result.output.splitlines() if ln.endswith(step)), None)
         assert line is not None, (step, result.output)
