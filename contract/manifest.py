@@ -140,6 +140,7 @@ MESSAGE_TYPES = (
     MessageType("ACK", 0x07, "firmware: status, type acknowledged"),
     MessageType("NACK", 0x08, "firmware: reason, type refused"),
     MessageType("STATS", 0x09, "runner: empty; firmware: the counters"),
+    MessageType("LINK", 0x0A, "runner: telemetry every k-th step, on-target trajectory"),
 )
 NACK_REASONS = (  # first u32 of a NACK payload; the C names them PROTO_NACK_<name>
     MessageType("NOT_CONFIGURED", 1, "not configured"),
@@ -157,7 +158,8 @@ def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
     words = sum(f.count for f in config_fields(n, m, p, nk))
     return {"CONFIG": 4 * words, "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
             "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n), "HELLO": 32,
-            "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8}
+            "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8, "LINK": 4 * (8 + m),
+            "MEASUREMENT_SHORT": 4 * (1 + 2 * n + 2 * m)}
 
 
 STANDARD_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1000000,
@@ -173,21 +175,28 @@ def encoded_octets(payload: int) -> int:
     return frame + 1 + frame // 254 + 1
 
 
-def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int) -> dict:
-    """Octets per period each way (runner -> firmware: MEASUREMENT; back: COMMAND and
-    TELEMETRY), the time they take at ``baud`` as a share of ``ts``, and the least
-    standard baud rate at which both fit in LINK_SHARE of the period."""
+def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int,
+                telemetry_every: int = 1, on_target: bool = False) -> dict:
+    """Octets per period each way (runner -> firmware: MEASUREMENT, without the reference
+    when the firmware computes it, ``on_target``; back: COMMAND, and TELEMETRY in the
+    periods that carry it), the time they take at ``baud`` as a share of ``ts``, and the
+    least standard baud rate at which the worst period fits in LINK_SHARE of it. With
+    TELEMETRY every k-th period the worst period is unchanged; the mean is lower."""
     sizes = payload_sizes(n, m, p, nk)
-    out_octets = encoded_octets(sizes["MEASUREMENT"])
-    back_octets = encoded_octets(sizes["COMMAND"]) + encoded_octets(sizes["TELEMETRY"])
+    out_octets = encoded_octets(sizes["MEASUREMENT_SHORT" if on_target else "MEASUREMENT"])
+    command, telemetry = encoded_octets(sizes["COMMAND"]), encoded_octets(sizes["TELEMETRY"])
+    back_octets = command + telemetry
     worst = max(out_octets, back_octets) * BITS_PER_OCTET
     least = next((b for b in STANDARD_BAUDS if worst / b <= LINK_SHARE * ts), None)
     share = {"to_firmware": out_octets * BITS_PER_OCTET / baud / ts,
              "from_firmware": back_octets * BITS_PER_OCTET / baud / ts}
-    return {"baud": baud, "ts": ts, "octets_per_period": {"to_firmware": out_octets,
-                                                          "from_firmware": back_octets},
-            "utilisation": share, "fits": max(share.values()) <= LINK_SHARE,
-            "least_standard_baud": least}
+    mean_back = command + telemetry / max(1, telemetry_every)
+    return {"baud": baud, "ts": ts, "telemetry_every": telemetry_every, "on_target": on_target,
+            "octets_per_period": {"to_firmware": out_octets, "from_firmware": back_octets},
+            "utilisation": share,
+            "mean_utilisation": {"to_firmware": share["to_firmware"],
+                                 "from_firmware": mean_back * BITS_PER_OCTET / baud / ts},
+            "fits": max(share.values()) <= LINK_SHARE, "least_standard_baud": least}
 
 
 def default_baud(n: int, m: int, p: int, nk: int, ts: float = DEFAULT_TS) -> int:

@@ -181,6 +181,12 @@ def _inject_option(fn):
                       help="Seed of the fault injection.")(fn)
     fn = click.option("--timeout", type=click.FloatRange(min=0.001), default=0.05,
                       show_default=True, help="Seconds to wait for each answer before a retry.")(fn)
+    fn = click.option("--telemetry-every", type=click.IntRange(1, 1_000_000), default=1,
+                      show_default=True, help="The firmware sends TELEMETRY (the estimates) "
+                      "every K-th period only; the log holds them in between.")(fn)
+    fn = click.option("--on-target-trajectory", is_flag=True,
+                      help="The firmware computes the reference (the scenario's circle): "
+                           "MEASUREMENT carries only t, q, q_dot, x, x_dot.")(fn)
     return fn
 
 
@@ -202,14 +208,16 @@ def _parse_inject(text: str) -> dict[str, float]:
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
                seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
-               configure=True, budget=None):
+               configure=True, budget=None, telemetry_every=1, on_target=False):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
     from .link import FaultInjector, LinkError, RemoteController
     from .runs import closed_loop, finish, one_line
 
     faults = inject
     link = FaultInjector(transport, seed=seed, **faults) if faults else transport
-    remote = RemoteController(pkg, link, timeout=timeout, pace=pace)
+    remote = RemoteController(pkg, link, timeout=timeout, pace=pace,
+                              telemetry_every=telemetry_every,
+                              trajectory=sc.trajectory if on_target else None)
     fw_log = ""
     try:
         try:
@@ -225,6 +233,7 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
             raise
         if configure:  # else the firmware booted from a compiled-in config
             remote.configure(sc.configs[controller])
+        remote.link()
         log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
                                 f"{mode.upper()} {controller} {sc.name}", quiet)
         fw_stats = None
@@ -239,7 +248,8 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
         if fw_stop:
             fw_log = fw_stop()
     budget = budget or _budget(pkg, sc.ts, int(pkg.manifest["protocol"].get("default_baud",
-                                                                             115200)))
+                                                                             115200)),
+                               telemetry_every, on_target)
     extra = {"plant": plant_kind, "link": {"firmware": info, "runner_counts": dict(remote.counts),
                                     "budget": budget,
                                     "firmware_counts": fw_stats,
@@ -271,7 +281,8 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
                    "export-config writes it) and send no CONFIG frame.")
 @_guard
 def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
-        timeout, plant_kind, watchdog_periods, boot_config):
+        timeout, on_target_trajectory, telemetry_every, plant_kind, watchdog_periods,
+        boot_config):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -285,7 +296,8 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     try:
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop,
-                          plant_kind, fail_on_diverge, configure=not boot_config)
+                          plant_kind, fail_on_diverge, configure=not boot_config,
+                          telemetry_every=telemetry_every, on_target=on_target_trajectory)
     except LinkError as exc:
         _fail(exc, 1)
     sys.exit(code)
@@ -303,7 +315,7 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 @click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
 @_guard
 def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
-        timeout, plant_kind, port, baud, no_pace):
+        timeout, on_target_trajectory, telemetry_every, plant_kind, port, baud, no_pace):
     """Hardware in the loop: the board's firmware over a serial port, paced in real time.
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
@@ -313,7 +325,7 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
     faults = _parse_inject(inject)
     baud = baud or int(pkg.manifest["protocol"].get("default_baud", 115200))
-    budget = _budget(pkg, sc.ts, baud)
+    budget = _budget(pkg, sc.ts, baud, telemetry_every, on_target_trajectory)
     if not budget["fits"]:
         use = budget["least_standard_baud"]
         octets = budget["octets_per_period"]
@@ -328,16 +340,19 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
         transport = SerialTransport(port, baud)
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           transport, "hil", faults, seed, timeout, None if no_pace else sc.ts,
-                          None, plant_kind, fail_on_diverge, budget=budget)
+                          None, plant_kind, fail_on_diverge, budget=budget,
+                          telemetry_every=telemetry_every, on_target=on_target_trajectory)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
     sys.exit(code)
 
 
-def _budget(pkg, ts: float, baud: int) -> dict:
+def _budget(pkg, ts: float, baud: int, telemetry_every: int = 1, on_target: bool = False
+            ) -> dict:
     from contract.manifest import link_budget
 
-    return link_budget(pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names), ts, baud)
+    return link_budget(pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names), ts, baud,
+                       telemetry_every, on_target)
 
 
 def _ms(octets: int, baud: int) -> str:

@@ -60,10 +60,17 @@ def seed_corpus(pkg: Package, corpus: Path) -> int:
         "measure": P.encode(P.TYPES["MEASUREMENT"], 3, meas),
         "stats": P.encode(P.TYPES["STATS"], 4),
         "reset": P.encode(P.TYPES["RESET"], 5),
+        # LINK: telemetry every 3rd step, on-target circle in axes 0, 1
+        "link": P.encode(P.TYPES["LINK"], 6, (3).to_bytes(4, "little") + (1).to_bytes(4, "little")
+                         + (0).to_bytes(4, "little") + (1).to_bytes(4, "little")
+                         + P.pack_f32([0.1, 0.2, 0.01, 3.14] + [0.5] * m)),
     }
     session = frames["hello"] + frames["config"] + b"".join(
         P.encode(P.TYPES["MEASUREMENT"], 3 + k, meas) for k in range(4)) + frames["stats"]
     frames["session"] = session
+    short = P.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 2 * m))
+    frames["session_link"] = frames["hello"] + frames["config"] + frames["link"] + b"".join(
+        P.encode(P.TYPES["MEASUREMENT"], 7 + k, short) for k in range(4))
     for name, data in frames.items():
         (corpus / name).write_bytes(data)
     return len(frames)

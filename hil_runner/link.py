@@ -162,7 +162,7 @@ class RemoteController:
     COMMAND and one TELEMETRY back per period, matched by sequence number."""
 
     def __init__(self, pkg: Package, transport, timeout: float = 0.05, retries: int = 20,
-                 pace: float | None = None):
+                 pace: float | None = None, telemetry_every: int = 1, trajectory=None):
         self.pkg, self.t = pkg, transport
         self.timeout, self.retries, self.pace = timeout, retries, pace
         self.rx = P.Deframer()
@@ -174,6 +174,9 @@ class RemoteController:
         self.watchdog_bit = next(f["bit"] for f in pkg.manifest["controller"]["faults"]
                                  if f["name"] == "WATCHDOG")
         self._next = None
+        self.telemetry_every = max(1, int(telemetry_every))
+        self.trajectory = trajectory  # a scenario Circle: the firmware computes x_d
+        self._k = 0  # steps since LINK (the firmware counts the same)
         self.rtt: float | None = None  # running mean of the round trip, s
         sizes = pkg.manifest["protocol"]["payload_octets"]
         # shortest payload each answer must have to be read (shorter: damaged or echoed)
@@ -286,6 +289,26 @@ class RemoteController:
             raise LinkError("the firmware's controller rejected the config (a gain, period "
                             "or bound is non-finite or out of range)")
 
+    def link(self) -> None:
+        """LINK: TELEMETRY every k-th step and/or the on-target reference. Sent after
+        CONFIG only when either differs from the default (the firmware's own)."""
+        if self.telemetry_every == 1 and self.trajectory is None:
+            return
+        m, tr = self.pkg.m, self.trajectory
+        hold = [0.0] * m
+        if tr is not None:
+            for i, v in tr.hold.items():
+                hold[i] = float(v)
+        head = struct.pack("<4I", self.telemetry_every, int(tr is not None),
+                           *(tr.axes if tr is not None else (0, 1)))
+        vals = [*(tr.center if tr is not None else (0.0, 0.0)),
+                tr.radius if tr is not None else 0.0, tr.omega if tr is not None else 0.0,
+                *hold]
+        got = self._request(P.TYPES["LINK"], head + P.pack_f32(vals), {P.TYPES["ACK"]}, "LINK")
+        if struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]:
+            raise LinkError("the firmware refused the LINK settings")
+        self._k = 0
+
     def stats(self) -> dict:
         got = self._request(P.TYPES["STATS"], b"", {P.TYPES["STATS"]}, "STATS")
         payload = got[P.TYPES["STATS"]].payload
@@ -304,17 +327,23 @@ class RemoteController:
             else:
                 self.counts["late_periods"] += now - self._next > self.pace
             self._next += self.pace
-        payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
+        if self.trajectory is not None:  # the firmware computes the reference itself
+            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot])
+        else:
+            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
+        telemetry = self._k % self.telemetry_every == 0
+        want = {P.TYPES["COMMAND"], P.TYPES["TELEMETRY"]} if telemetry else {P.TYPES["COMMAND"]}
         t0 = time.perf_counter()
-        got = self._request(P.TYPES["MEASUREMENT"], payload,
-                            {P.TYPES["COMMAND"], P.TYPES["TELEMETRY"]}, "MEASUREMENT")
+        got = self._request(P.TYPES["MEASUREMENT"], payload, want, "MEASUREMENT")
+        self._k += 1
         self.latency.append(time.perf_counter() - t0)
         n = self.pkg.n
         cmd = got[P.TYPES["COMMAND"]].payload
         tau = np.array(P.unpack_f32(cmd[:4 * n]), dtype=np.float64)
         word = struct.unpack_from("<I", cmd, 4 * n)[0]
         self.step_time_us.append(struct.unpack_from("<f", cmd, 4 * n + 4)[0])
-        self._snap[:] = P.unpack_f32(got[P.TYPES["TELEMETRY"]].payload)
+        if telemetry:  # between telemetry steps the estimates hold their last value
+            self._snap[:] = P.unpack_f32(got[P.TYPES["TELEMETRY"]].payload)
         return tau, word & 0xFFFF
 
     def snapshot(self) -> np.ndarray:

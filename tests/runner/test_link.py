@@ -295,3 +295,37 @@ def test_run_summary_reports_link_utilisation(runs):
     budget = s["link"]["budget"]
     assert budget["octets_per_period"] == {"to_firmware": 98, "from_firmware": 100}
     assert 0 < budget["utilisation"]["to_firmware"] < 0.8
+
+
+def test_on_target_trajectory_and_sparse_telemetry(runs, tmp_path):
+    """LINK: the firmware computes the reference (MEASUREMENT shrinks from 98 to 62
+    octets) and sends TELEMETRY every 5th period; the run tracks the float SIL run to
+    float rounding (the reference is computed in float on the target), and the logged
+    estimates hold between telemetry periods."""
+    out = tmp_path / "k5"
+    res = CliRunner().invoke(main, ["pil", "--robot", str(PKG), "-q", "--out", str(out),
+                                    "--telemetry-every", "5", "--on-target-trajectory"])
+    assert res.exit_code == 0, res.output
+    (_, a), (s, b) = _load(runs["sil"]), _load(out)
+    assert s["steps"] == 2000
+    assert np.abs(a["tau"] - b["tau"]).max() <= 1e-5
+    assert np.abs(a["x"] - b["x"]).max() <= 1e-6
+    assert np.all(b["a_d_hat"][1:5] == b["a_d_hat"][0])
+    np.testing.assert_allclose(b["a_d_hat"][::5], a["a_d_hat"][::5], rtol=1e-5, atol=1e-9)
+    budget = s["link"]["budget"]
+    assert budget["octets_per_period"]["to_firmware"] == 62
+    assert budget["mean_utilisation"]["from_firmware"] < budget["utilisation"]["from_firmware"]
+
+
+def test_link_settings_out_of_range_are_refused(pkg):
+    from hil_runner.scenario import Circle
+
+    fw = hostfw.start(pkg, 0.005)
+    try:
+        bad = Circle(axes=(0, 7), center=(0.0, 0.0), radius=0.01, omega=1.0, hold={}, m=3)
+        remote = RemoteController(pkg, FdTransport(fw.fd), timeout=0.05, trajectory=bad)
+        remote.hello()
+        with pytest.raises(LinkError, match="refused LINK"):
+            remote.link()
+    finally:
+        fw.stop()

@@ -29,6 +29,7 @@
 #define PROTO_ACK 0x07u /* firmware: status, type acknowledged */
 #define PROTO_NACK 0x08u /* firmware: reason, type refused */
 #define PROTO_STATS 0x09u /* runner: empty; firmware: the counters */
+#define PROTO_LINK 0x0Au /* runner: telemetry every k-th step, on-target trajectory */
 
 /* NACK reasons (first u32 of a NACK payload; the second is the type it refers to) */
 #define PROTO_NACK_NOT_CONFIGURED 1u
