@@ -131,17 +131,26 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics) -> list[_Candid
     return cands
 
 
+RATIONAL_TOL = 1e-13  # relative: the fit's own rounding, far below any real rounding
+RATIONAL_PLACES = 12
+
+
 def _rationalise(beta: float) -> sp.Rational:
-    """The shortest decimal within 1e-10 of a fitted coefficient.
+    """A fitted coefficient as an exact number: the shortest decimal within the fit's
+    rounding (RATIONAL_TOL) when one of at most RATIONAL_PLACES places exists, else the
+    double itself at full precision.
 
     Coefficients are polynomials of degree <= 2 in the spec's decimal lengths (a2**2 =
-    0.18645124), so the shortest decimal that fits is the exact value; a fit that is
-    not exact is caught by ``_prove``.
+    0.18645124), so a short decimal is the exact value. A geometry with constant
+    irrational trigonometry (a tilted joint: sin(0.2)**2) has none: such a coefficient
+    used to be rounded to the shortest decimal within 1e-10 (82182717/2000000000), which
+    left Y_d a_d 1e-10 away from the plant's torques; now it keeps every digit of the
+    fit. A fit that is not exact is caught by ``_prove``.
     """
     beta = float(beta)
-    for places in range(16):
+    for places in range(RATIONAL_PLACES + 1):
         rounded = round(beta, places)
-        if abs(rounded - beta) <= 1e-10 * max(1.0, abs(beta)):
+        if abs(rounded - beta) <= RATIONAL_TOL * max(1.0, abs(beta)):
             if rounded == int(rounded):
                 return sp.Integer(int(rounded))
             return sp.Rational(repr(rounded))

@@ -156,3 +156,34 @@ def test_numbers_spanning_many_decades_still_derive(joints, lengths, masses):
         np.testing.assert_allclose(call(k["mass"], q)[0], M, atol=1e-9 * np.abs(M).max())
         (tau,) = call(k["inverse_dynamics"], q, qd, v, w)
         np.testing.assert_allclose(tau.ravel(), rhs, atol=1e-9 * scale)
+
+
+TILTED = """name: tilted
+convention: dh
+gravity: [0.0, 0.0, -9.81]
+links:
+  - {name: l1, joint: revolute, a: 0.3, alpha: 0.2, d: 0.1, theta: 0.3, mass: 2.0,
+     com: [-0.1, 0.0, 0.0], inertia: {xx: 0.01, yy: 0.02, zz: 0.02}}
+  - {name: l2, joint: revolute, a: 0.25, mass: 1.5, com: [-0.1, 0.01, 0.0],
+     inertia: {xx: 0.01, yy: 0.015, zz: 0.015}}
+  - {name: l3, joint: revolute, a: 0.1, mass: 0.5, com: [-0.05, 0.0, 0.0],
+     inertia: {xx: 0.001, yy: 0.002, zz: 0.002}}
+task: [x, y, z]
+kinematics: {uncertain: [a2, a3]}
+"""
+
+
+def test_irrational_grouping_coefficients_are_not_rounded_away():
+    """A tilted first joint (alpha = 0.2 rad) makes grouping coefficients like
+    sin(0.2)**2: rounded to the shortest decimal within 1e-10 they left Y_d a_d 1.2e-10
+    (relative) away from the plant's recursion; kept at the fit's precision it is 1e-12."""
+    m = build_model(parse_spec(TILTED))
+    k = casadi_functions(m)
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(20):
+        q, qd, v, w = rng.uniform(-2, 2, (4, 3))
+        (Y,) = call(k["regressor_d"], q, qd, v, w)
+        (tau,) = call(k["inverse_dynamics"], q, qd, v, w)
+        worst = max(worst, np.abs(Y @ m.A_D - tau.ravel()).max() / max(1, np.abs(tau).max()))
+    assert worst < 5e-12, worst
