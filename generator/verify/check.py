@@ -81,7 +81,7 @@ def output_scales(fn, kernel, samples: int = 32) -> list[float]:
 class Row:
     kernel: str
     double: float  # worst |C double - CasADi| / max(1, scale)
-    float_: float  # worst |C float - CasADi| / scale
+    float_: float | None  # worst |C float - CasADi| / scale
     sympy: float | None
     plant: float | None
     ok: bool
@@ -171,12 +171,52 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             rows.append(Row(fn.name(), worst_d, worst_f, worst_s, worst_p, ok))
             if progress:
                 progress(1)
+        rows.append(_independent_row(model, manifest, cdbl, rng, samples))
     return rows
+
+
+INDEPENDENT_BOUND = 1e-11
+
+
+def _independent_row(model, manifest: dict, cdbl, rng: np.random.Generator,
+                     samples: int) -> Row:
+    """The package's Y_d(q, q_dot, v, w) a_d (its C, its manifest's a_d) against a model
+    that shares nothing with the grouping: the Newton-Euler recursion on the spec's own
+    10 standard parameters per link (no base parameters, no regrouping) plus friction.
+    An error in the grouping coefficients (a rounded irrational, say) shows here; the
+    rows above compare each kernel with the model it was made from."""
+    import casadi as ca
+
+    from ..numeric.recursion import recursion_sx
+    from ..symbolic.dynamics import standard_parameters
+    from ..symbolic.newton_euler import spatial_inertia
+
+    spec, plant = model.spec, model.dyn.plant
+    n = spec.n
+    pi = standard_parameters(spec)
+    inertias = [np.array(spatial_inertia([sp.Float(float(x)) for x in pi[j]]), dtype=float)
+                for j in range(n)]
+    q, qd, v, w = (ca.SX.sym(s, n) for s in ("q", "qd", "v", "w"))
+    tau = recursion_sx(plant.frames, inertias, plant.gravity, q, qd, v, w, model.q)
+    fv = ca.DM([lk.viscous for lk in spec.links])
+    fc = ca.DM([lk.coulomb for lk in spec.links])
+    truth = ca.Function("truth", [q, qd, v, w], [tau + fv * qd + fc * ca.sign(qd)])
+    a_d = np.array([p["value"] for p in manifest["a_d"]])
+    worst = 0.0
+    for _ in range(samples):
+        args = [rng.uniform(-np.pi, np.pi, n)] + [rng.uniform(-5, 5, n) for _ in range(3)]
+        ref = np.array(truth(*args)).ravel()
+        cs = np.concatenate([np.cos(args[0]), np.sin(args[0])])
+        (Y,) = cdbl("regressor_d", args[0], cs, *args[1:])
+        worst = max(worst, float(np.max(np.abs(Y @ a_d - ref))) / max(1.0, np.abs(ref).max()))
+    return Row("Y_d a_d vs the spec's own recursion", worst, None, None, None,
+               worst <= INDEPENDENT_BOUND)
 
 
 def table(rows: list[Row]) -> str:
     def cell(v):
         return "-" if v is None else f"{v:.2e}"
+    # the last row: Y_d a_d against the spec's own Newton-Euler (bound INDEPENDENT_BOUND)
     out = [f"| kernel | C double (bound {DOUBLE_BOUND:g}) | C float (bound {FLOAT_BOUND:g}) "
            f"| SymPy numeric | plant.py | ok |", "|---|---|---|---|---|---|"]
     for r in rows:
@@ -241,7 +281,7 @@ def main(argv: list[str] | None = None) -> None:
         if bad:
             click.echo(f"codegen verify: MISMATCH in {', '.join(bad)}", err=True)
             sys.exit(1)
-        click.echo(f"codegen verify: {package}: all {len(rows)} kernels within bounds", err=True)
+        click.echo(f"codegen verify: {package}: all {len(rows)} checks within bounds", err=True)
 
     verify.main(args=argv, prog_name="codegen verify", standalone_mode=True)
 

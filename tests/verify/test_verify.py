@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import subprocess
@@ -55,3 +56,20 @@ def test_verify_on_a_non_package_is_a_clear_error(tmp_path):
     res = _verify(str(tmp_path))
     assert res.returncode == 2 and "not a generated package" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_verify_checks_the_grouping_against_the_spec_itself(tmp_path):
+    """The last row compares Y_d a_d with a recursion on the spec's own standard
+    parameters, so a base-parameter value off by 1e-9 (a rounded grouping coefficient)
+    is a mismatch, although every kernel still equals the model it was made from."""
+    pkg = tmp_path / "planar3"
+    shutil.copytree(ROOT / "generated" / "planar3", pkg)
+    good = _verify(str(pkg), "--samples", "4")
+    assert good.returncode == 0 and "vs the spec's own recursion" in good.stdout
+    man = json.loads((pkg / "manifest.json").read_text())
+    man["a_d"][0]["value"] *= 1 + 1e-9
+    (pkg / "manifest.json").write_text(json.dumps(man))
+    bad = _verify(str(pkg), "--samples", "4")
+    assert bad.returncode == 1, bad.stdout + bad.stderr
+    row = next(ln for ln in bad.stdout.splitlines() if "spec's own recursion" in ln)
+    assert row.rstrip().endswith("**NO** |"), row
