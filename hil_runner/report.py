@@ -189,7 +189,9 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         fit(ax, ys)
     ax.set_xlabel(f"{task[0]} ({units[0]})")
     ax.set_ylabel(f"{task[1]} ({units[1]})")
-    ax.set_aspect("equal", adjustable="datalim")
+    # fixed limits (a diverged run left out of the scale) keep their box; else the data
+    # limits adapt to the equal aspect
+    ax.set_aspect("equal", adjustable="box" if len(scaled) < len(runs) else "datalim")
     ax.set_title("End-effector path in the task plane")
     ax.legend(fontsize=8)
     save(fig, "fig4_tracking.png")
