@@ -61,6 +61,43 @@ def measure(spec) -> dict:
             "ops": ops}
 
 
+def kane_planar(n: int) -> float:
+    """The in-run anchor: sympy.physics.mechanics (Kane's method) for the same planar arm
+    of rods (mass matrix and forcing, gravity along -y), seconds of CPU. A tool users
+    would otherwise pick, timed in the same process on the same machine."""
+    import sympy as sp
+    from sympy.physics import mechanics as me
+
+    t0 = time.process_time()
+    q = me.dynamicsymbols(f"q1:{n + 1}")
+    u = me.dynamicsymbols(f"u1:{n + 1}")
+    N = me.ReferenceFrame("N")
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    g = sp.Float(9.81)
+    frames, bodies, loads = [], [], []
+    parent, joint = N, O
+    for i in range(n):
+        length = sp.Float(0.3 - 0.02 * (i + 1))
+        mass = sp.Float(1.0 - 0.1 * (i + 1))
+        A = parent.orientnew(f"A{i + 1}", "Axis", [q[i], parent.z])
+        A.set_ang_vel(parent, u[i] * parent.z)
+        com = joint.locatenew(f"C{i + 1}", length / 2 * A.x)
+        com.v2pt_theory(joint, N, A)
+        inertia = me.inertia(A, 0, mass * length**2 / 12, mass * length**2 / 12)
+        bodies.append(me.RigidBody(f"B{i + 1}", com, A, mass, (inertia, com)))
+        loads.append((com, -mass * g * N.y))
+        tip = joint.locatenew(f"P{i + 2}", length * A.x)
+        tip.v2pt_theory(joint, N, A)
+        parent, joint = A, tip
+        frames.append(A)
+    kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui
+                                                        for qi, ui in zip(q, u, strict=True)])
+    kane.kanes_equations(bodies, loads)
+    kane.mass_matrix, kane.forcing  # noqa: B018 (what is timed: both formed)
+    return time.process_time() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="bench/results/derive.json")
@@ -68,8 +105,16 @@ def main() -> None:
     args = ap.parse_args()
     results = []
     for n in range(2, args.max_n + 1):
+        t0 = time.process_time()
         results.append(measure(parse_spec(planar_text(n), f"planar{n}")))
-        print(f"planar{n}: {results[-1]['seconds']['whole_model']:.2f} s", file=sys.stderr)
+        ours = time.process_time() - t0
+        kane = kane_planar(n)
+        results[-1]["anchor"] = {"kane_cpu_s": kane, "ours_cpu_s": ours,
+                                 "ratio_ours_over_kane": ours / kane if kane else None,
+                                 "note": "Kane: M and forcing only; ours: the whole model "
+                                         "and every kernel in CasADi"}
+        print(f"planar{n}: {results[-1]['seconds']['whole_model']:.2f} s model; CPU ours "
+              f"{ours:.2f} s vs Kane {kane:.2f} s", file=sys.stderr)
     results.append(measure(load_spec(ROOT / "robots" / "puma560.yaml")))
     print(f"puma560: {results[-1]['seconds']['whole_model']:.2f} s", file=sys.stderr)
     doc = {"machine": {"python": platform.python_version(), "cpu": platform.processor(),
