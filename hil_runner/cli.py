@@ -153,20 +153,30 @@ def _plant(pkg, sc, plant_kind: str):
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double",
               show_default=True, help="Controller build: double (host) or float (C2000's).")
 @_plant_option
+@click.option("--loop", type=click.Choice(["auto", "c", "python"]), default="auto",
+              show_default=True, help="The closed loop in C (no Python per period, the same "
+              "numbers) or in Python; auto: C where it covers the run (compiled plant, no "
+              "sensor noise or encoder, up to 10 min at 5 ms).")
 @_guard
 def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, precision,
-        plant_kind):
+        plant_kind, loop):
     """Software in the loop: the generated controller via ctypes against the plant."""
     from .api import sil_parts
     from .runs import closed_loop, finish, one_line
 
     pkg, sc, out = _setup(robot, scenario, controller, "sil", out, force)
+    from .cloop import covers
+
     ctrl, plant = sil_parts(pkg, sc, controller, precision, plant_kind)
     duration = duration or sc.duration
+    in_c = loop == "c" or (loop == "auto" and covers(pkg, sc, duration, plant_kind))
+    if loop == "c" and not covers(pkg, sc, duration, plant_kind):
+        raise RunnerError("--loop c runs the compiled plant without sensor noise or encoder "
+                          "quantisation, up to 10 minutes at 5 ms: use --loop python")
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
-                            quiet)
+                            quiet, c_loop=in_c)
     summary = finish(pkg, sc, log, wall, controller, "sil", precision, out, force,
-                     {"plant": plant_kind}, duration)
+                     {"plant": plant_kind, "loop": "c" if in_c else "python"}, duration)
     click.echo(one_line(summary))
     click.echo(f"hil-run: wrote {out}/ (summary.json, log.npz, tables.md, figures)", err=True)
     sys.exit(_exit_code(log, summary, fail_on_diverge))

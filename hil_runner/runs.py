@@ -27,18 +27,29 @@ def truth(pkg: Package) -> dict:
 
 
 def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: float,
-                label: str, quiet: bool = False, measurement_hook=None) -> tuple[Log, float]:
-    """Run with a progress bar on stderr; returns the log and the wall time."""
+                label: str, quiet: bool = False, measurement_hook=None,
+                c_loop: bool = False) -> tuple[Log, float]:
+    """Run with a progress bar on stderr; returns the log and the wall time.
+    ``c_loop``: the whole loop in C (cloop.run_c: same numbers, no Python per period)."""
     steps = int(round(duration / scenario.ts))
+    if c_loop:  # built before the clock starts: the real-time factor is the loop's
+        from .cloop import load, run_c
+
+        lib = load(pkg, controller.precision)
+
+    def go(progress):
+        if c_loop:
+            return run_c(pkg, scenario, controller, duration, progress=progress, lib=lib)
+        return run(pkg, scenario, controller, plant, duration, progress=progress,
+                   measurement_hook=measurement_hook)
+
     t0 = time.perf_counter()
     if quiet:
-        log = run(pkg, scenario, controller, plant, duration,
-                  measurement_hook=measurement_hook)
+        log = go(None)
     else:
         with click.progressbar(length=steps, label=f"  {label}", file=sys.stderr,
                                show_eta=False) as bar:
-            log = run(pkg, scenario, controller, plant, duration, progress=bar.update,
-                      measurement_hook=measurement_hook)
+            log = go(bar.update)
             bar.update(steps - bar.pos)
     return log, time.perf_counter() - t0
 

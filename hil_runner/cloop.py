@@ -1,0 +1,142 @@
+"""The SIL loop in C (``c/sil_loop.c``): the same closed loop as ``loop.run`` with no
+Python call per period, for runs it covers (compiled plant, no sensor noise or encoder,
+not longer than LONG_RUN_STEPS); the numbers are the Python loop's bit for bit
+(tests/runner/test_cloop.py). Anything else runs in the Python loop.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .clib import Controller, build_library
+from .loop import LONG_RUN_STEPS, Interrupted, Log, RunStats, Sensors, position_axes
+from .package import Package, RunnerError
+from .scenario import Scenario
+
+SOURCE = Path(__file__).resolve().parent / "c" / "sil_loop.c"
+CHUNK = 2000  # steps per call: progress and Ctrl-C between calls
+MAX_DIM = 32
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int32), ("m", ctypes.c_int32), ("p", ctypes.c_int32),
+                ("nk", ctypes.c_int32), ("axis_i", ctypes.c_int32), ("axis_j", ctypes.c_int32),
+                ("cx", ctypes.c_double), ("cy", ctypes.c_double), ("radius", ctypes.c_double),
+                ("omega", ctypes.c_double), ("hold", ctypes.POINTER(ctypes.c_double)),
+                ("ts", ctypes.c_double), ("stop_position_error", ctypes.c_double),
+                ("payload_delta", ctypes.c_double),
+                ("torque_limits", ctypes.POINTER(ctypes.c_double)),
+                ("position_axes", ctypes.POINTER(ctypes.c_int32)),
+                ("n_position_axes", ctypes.c_int32),
+                ("state", ctypes.POINTER(ctypes.c_double)),
+                ("x", ctypes.POINTER(ctypes.c_double)),
+                ("x_dot", ctypes.POINTER(ctypes.c_double)),
+                ("err0", ctypes.c_double), ("have_err0", ctypes.c_int32),
+                ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double))]
+
+
+def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
+           measurement_hook=None) -> bool:
+    """Whether the C loop runs this run (else the Python loop does)."""
+    steps = int(round(duration / scenario.ts))
+    return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
+            and steps <= LONG_RUN_STEPS and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM)
+
+
+def _dp(a: np.ndarray):
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+def load(pkg: Package, precision: str, build_dir: Path | None = None) -> ctypes.CDLL:
+    """The loop built with the package's controller (``precision``) and plant step."""
+    suffix = "" if precision == "double" else "_float"
+    header = f'"controller{suffix}.h"'
+    return ctypes.CDLL(str(build_library(
+        pkg, [f"controller{suffix}.c", f"kernels{suffix}.c", "plant_step.c"],
+        f"sil_loop_{precision}", build_dir,
+        extra_cflags=[f"-DROBOT={pkg.name}", f"-DCTRL_HEADER={header}"],
+        extra_sources=[SOURCE])))
+
+
+def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: float,
+          progress=None, build_dir: Path | None = None, lib: ctypes.CDLL | None = None) -> Log:
+    """``loop.run`` for a compiled controller and plant, in C (``lib``: from ``load``)."""
+    lib = lib or load(pkg, controller.precision, build_dir)
+    n, m = pkg.n, pkg.m
+    nk, p = len(pkg.a_k_names), len(pkg.a_d_names)
+    steps = int(round(duration / scenario.ts))
+    tr = scenario.trajectory
+    hold = np.zeros(m)
+    for i, v in tr.hold.items():
+        hold[i] = v
+    pos = np.array(position_axes(pkg), dtype=np.int32)
+    limits = scenario.plant.torque_limits
+    lim = np.asarray(limits, dtype=float) if limits is not None else None
+    state = np.concatenate([scenario.q0, scenario.q_dot0]).astype(float)
+    x, x_dot, tau_out = np.zeros(m), np.zeros(m), np.zeros(n)
+    P = _Params(n=n, m=m, p=p, nk=nk, axis_i=tr.axes[0], axis_j=tr.axes[1],
+                cx=tr.center[0], cy=tr.center[1], radius=tr.radius, omega=tr.omega,
+                hold=_dp(hold), ts=scenario.ts, stop_position_error=scenario.stop_position_error,
+                payload_delta=scenario.plant.payload_delta,
+                torque_limits=_dp(lim) if lim is not None else None,
+                position_axes=pos.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
+                n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
+                err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out))
+    if lib.sil_loop_start(ctypes.byref(P)) != 0:
+        raise RunnerError("the C loop supports at most 32 joints and task coordinates")
+    logs = {"t": np.zeros(steps), "q": np.zeros((steps, n)), "q_dot": np.zeros((steps, n)),
+            "x": np.zeros((steps, m)), "x_dot": np.zeros((steps, m)),
+            "x_d": np.zeros((steps, m)), "tau": np.zeros((steps, n)),
+            "flags": np.zeros(steps, np.uint16), "est": np.zeros((steps, p + nk + n))}
+    order = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau")
+    run = lib.sil_loop_run
+    run.restype = ctypes.c_int
+    diverged, div_time, reason, interrupted, code = False, None, "", "", 0
+    try:
+        while P.k < steps:
+            status = run(ctypes.byref(P), controller._ref, min(CHUNK, steps - P.k),
+                         *[_dp(logs[k]) for k in order],
+                         logs["flags"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint16)),
+                         _dp(logs["est"]))
+            if progress is not None:
+                progress(min(CHUNK, steps))
+            if status == 1:
+                diverged, div_time = True, P.k * scenario.ts
+                q, qd = state[:n], state[n:]
+                bad = _first_non_finite({"q": q, "q_dot": qd, "x": x, "x_dot": x_dot})
+                reason = f"non-finite state: {bad}" if bad else \
+                    "non-finite torque: " + _first_non_finite({"tau": tau_out})
+                break
+            if status == 2:
+                k = P.k - 1
+                err = math.sqrt(sum((logs["x"][k, i] - logs["x_d"][k, i]) ** 2 for i in pos))
+                diverged, div_time = True, k * scenario.ts
+                reason = (f"position error {err:.3g} m, {err - P.err0:.3g} m above its value "
+                          f"at t = 0, > {scenario.stop_position_error} m (stop.position_error)")
+                break
+    except KeyboardInterrupt:
+        interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
+    except Interrupted as exc:
+        interrupted, code = exc.reason, exc.exit_code
+    done = P.k
+    arrays = {k: v[:done] for k, v in logs.items()}
+    stats = RunStats(n, [(f["name"], f["bit"]) for f in pkg.manifest["controller"]["faults"]])
+    stats.add_rows(arrays["t"], np.linalg.norm((arrays["x"] - arrays["x_d"])[:, pos], axis=1),
+                   arrays["tau"], arrays["flags"])
+    est = arrays.pop("est")
+    return Log(**arrays, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk], s=est[:, p + nk:],
+               steps=done, diverged=diverged, diverged_time=div_time, diverged_reason=reason,
+               interrupted=interrupted, exit_code=code, step=np.arange(done), stride=1,
+               stats=stats.as_dict())
+
+
+def _first_non_finite(named: dict[str, np.ndarray]) -> str:
+    for name, v in named.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            return f"{name}[{bad[0]}] = {v[bad[0]]}"
+    return ""
