@@ -37,10 +37,20 @@ class SilRun:
         return self.log.arrays()
 
 
+def make_plant(pkg: Package, sc: Scenario, plant: str = "c", build_dir: Path | None = None):
+    """The compiled RK4 plant step (``c``) or plant.py's (``python``), with the
+    scenario's payload change."""
+    from .clib import PlantStep
+
+    dm = sc.plant.payload_delta
+    return PlantStep(pkg, build_dir, payload_delta=dm) if plant == "c" else \
+        PythonPlant(pkg.plant, payload_delta=dm)
+
+
 def sil_parts(pkg: Package, sc: Scenario, controller: str, precision: str = "double",
               plant: str = "c", build_dir: Path | None = None):
     """The compiled controller, initialised from the scenario, and the plant."""
-    from .clib import Controller, PlantStep
+    from .clib import Controller
 
     if controller not in sc.configs:
         raise RunnerError(f"{sc.path} has no gains for {controller} (gains.{controller}): "
@@ -49,10 +59,7 @@ def sil_parts(pkg: Package, sc: Scenario, controller: str, precision: str = "dou
     if ctrl.init(sc.configs[controller]):
         raise RunnerError(f"the controller rejected the config of {sc.path} (a gain, period "
                           "or bound is non-finite or out of range)")
-    dm = sc.plant.payload_delta
-    step = PlantStep(pkg, build_dir, payload_delta=dm) if plant == "c" else \
-        PythonPlant(pkg.plant, payload_delta=dm)
-    return ctrl, step
+    return ctrl, make_plant(pkg, sc, plant, build_dir)
 
 
 def simulate(robot: str | Path, scenario: str | Path = "paper", controller: str = "rv", *,

@@ -139,15 +139,6 @@ def _plant_option(fn):
                         help="Compiled RK4 plant step (fast) or plant.py (readable).")(fn)
 
 
-def _plant(pkg, sc, plant_kind: str):
-    from .clib import PlantStep
-    from .loop import PythonPlant
-
-    dm = sc.plant.payload_delta
-    return PlantStep(pkg, payload_delta=dm) if plant_kind == "c" else \
-        PythonPlant(pkg.plant, payload_delta=dm)
-
-
 @main.command(epilog=EXIT_CODES)
 @common_options
 @click.option("--precision", type=click.Choice(["double", "float"]), default="double",
@@ -220,6 +211,7 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
                seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
                configure=True, budget=None, telemetry_every=1, on_target=False):
     """Shared by pil and hil: hello, config, the loop, counters from both ends."""
+    from .api import make_plant
     from .link import FaultInjector, LinkError, RemoteController
     from .runs import closed_loop, finish, one_line
 
@@ -244,7 +236,7 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
         if configure:  # else the firmware booted from a compiled-in config
             remote.configure(sc.configs[controller])
         remote.link()
-        log, wall = closed_loop(pkg, sc, remote, _plant(pkg, sc, plant_kind), duration,
+        log, wall = closed_loop(pkg, sc, remote, make_plant(pkg, sc, plant_kind), duration,
                                 f"{mode.upper()} {controller} {sc.name}", quiet)
         fw_stats = None
         if not log.interrupted:  # after a lost link there is nobody to ask

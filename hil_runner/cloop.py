@@ -13,7 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from .clib import Controller, build_library
-from .loop import LONG_RUN_STEPS, Interrupted, Log, RunStats, Sensors, position_axes
+from .loop import (
+    LONG_RUN_STEPS,
+    Interrupted,
+    Log,
+    RunStats,
+    Sensors,
+    non_finite_reason,
+    position_axes,
+)
 from .package import Package, RunnerError
 from .scenario import Scenario
 
@@ -106,10 +114,7 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 progress(min(CHUNK, steps))
             if status == 1:
                 diverged, div_time = True, P.k * scenario.ts
-                q, qd = state[:n], state[n:]
-                bad = _first_non_finite({"q": q, "q_dot": qd, "x": x, "x_dot": x_dot})
-                reason = f"non-finite state: {bad}" if bad else \
-                    "non-finite torque: " + _first_non_finite({"tau": tau_out})
+                reason = non_finite_reason(state[:n], state[n:], x, x_dot, tau_out)
                 break
             if status == 2:
                 k = P.k - 1
@@ -133,10 +138,3 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                interrupted=interrupted, exit_code=code, step=np.arange(done), stride=1,
                stats=stats.as_dict())
 
-
-def _first_non_finite(named: dict[str, np.ndarray]) -> str:
-    for name, v in named.items():
-        bad = np.flatnonzero(~np.isfinite(v))
-        if bad.size:
-            return f"{name}[{bad[0]}] = {v[bad[0]]}"
-    return ""

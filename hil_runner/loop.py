@@ -216,6 +216,13 @@ def _first_non_finite(named: dict[str, np.ndarray]) -> str:
     return ""
 
 
+def non_finite_reason(q, q_dot, x, x_dot, tau) -> str:
+    """Why a step stopped the run: the first non-finite quantity, state before torque."""
+    bad = _first_non_finite({"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
+    return f"non-finite state: {bad}" if bad else \
+        "non-finite torque: " + _first_non_finite({"tau": np.asarray(tau)})
+
+
 def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration: float,
         progress: Callable[[int], None] | None = None,
         measurement_hook: Callable | None = None) -> Log:
@@ -262,9 +269,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
             # one scalar test per step: a sum is finite only if every term is
             if not math.isfinite(float(state.sum()) + float(x_dot.sum()) + float(tau.sum())):
                 diverged, div_time = True, t
-                bad = _first_non_finite({"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
-                reason = f"non-finite state: {bad}" if bad else \
-                    "non-finite torque: " + _first_non_finite({"tau": np.asarray(tau)})
+                reason = non_finite_reason(q, q_dot, x, x_dot, tau)
                 break
             err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
             if full:
