@@ -19,6 +19,8 @@ from .loop import (
     Log,
     RunStats,
     Sensors,
+    growth_reason,
+    make_log,
     non_finite_reason,
     position_axes,
 )
@@ -120,8 +122,7 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 k = P.k - 1
                 err = math.sqrt(sum((logs["x"][k, i] - logs["x_d"][k, i]) ** 2 for i in pos))
                 diverged, div_time = True, k * scenario.ts
-                reason = (f"position error {err:.3g} m, {err - P.err0:.3g} m above its value "
-                          f"at t = 0, > {scenario.stop_position_error} m (stop.position_error)")
+                reason = growth_reason(err, P.err0, scenario.stop_position_error)
                 break
     except KeyboardInterrupt:
         interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
@@ -129,12 +130,9 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
         interrupted, code = exc.reason, exc.exit_code
     done = P.k
     arrays = {k: v[:done] for k, v in logs.items()}
-    stats = RunStats(n, [(f["name"], f["bit"]) for f in pkg.manifest["controller"]["faults"]])
-    stats.add_rows(arrays["t"], np.linalg.norm((arrays["x"] - arrays["x_d"])[:, pos], axis=1),
-                   arrays["tau"], arrays["flags"])
-    est = arrays.pop("est")
-    return Log(**arrays, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk], s=est[:, p + nk:],
-               steps=done, diverged=diverged, diverged_time=div_time, diverged_reason=reason,
-               interrupted=interrupted, exit_code=code, step=np.arange(done), stride=1,
-               stats=stats.as_dict())
+    stats = RunStats.of(pkg)
+    stats.add_log_rows(arrays, pos)
+    return make_log(arrays, p, nk, steps=done, diverged=diverged, diverged_time=div_time,
+                    diverged_reason=reason, interrupted=interrupted, exit_code=code,
+                    step=np.arange(done), stride=1, stats=stats.as_dict())
 

@@ -99,6 +99,15 @@ class RunStats:
                 self.fault_steps[bit] += int(hit.sum())
                 self.fault_first.setdefault(bit, float(t[np.argmax(hit)]))
 
+    def add_log_rows(self, arrays: dict[str, np.ndarray], pos: list[int] | np.ndarray) -> None:
+        """``add_rows`` for a run's kept rows when they are every step."""
+        self.add_rows(arrays["t"], np.linalg.norm((arrays["x"] - arrays["x_d"])[:, pos],
+                                                  axis=1), arrays["tau"], arrays["flags"])
+
+    @classmethod
+    def of(cls, pkg: Package) -> RunStats:
+        return cls(pkg.n, [(f["name"], f["bit"]) for f in pkg.manifest["controller"]["faults"]])
+
     def as_dict(self) -> dict:
         return {"steps": self.count,
                 "mean_position_error": self.sum_pos_err / self.count if self.count else None,
@@ -216,6 +225,20 @@ def _first_non_finite(named: dict[str, np.ndarray]) -> str:
     return ""
 
 
+def growth_reason(err: float, err0: float, bound: float) -> str:
+    """Why a step stopped the run: the position error grown past stop.position_error."""
+    return (f"position error {err:.3g} m, {err - err0:.3g} m above its value at t = 0, "
+            f"> {bound} m (stop.position_error)")
+
+
+def make_log(arrays: dict[str, np.ndarray], p: int, nk: int, **status) -> Log:
+    """A Log from the recorded rows; ``est`` holds [a_d_hat, a_k_hat, s] per row."""
+    arrays = dict(arrays)
+    est = arrays.pop("est")
+    return Log(**arrays, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk], s=est[:, p + nk:],
+               **status)
+
+
 def non_finite_reason(q, q_dot, x, x_dot, tau) -> str:
     """Why a step stopped the run: the first non-finite quantity, state before torque."""
     bad = _first_non_finite({"q": q, "q_dot": q_dot, "x": x, "x_dot": x_dot})
@@ -240,7 +263,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
              "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
              "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
     rec = _Recorder(steps, ts, sizes)
-    stats = RunStats(n, [(f["name"], f["bit"]) for f in pkg.manifest["controller"]["faults"]])
+    stats = RunStats.of(pkg)
     pos = position_axes(pkg)
     sensors = Sensors(scenario)
     state = np.concatenate([scenario.q0, scenario.q_dot0])
@@ -290,8 +313,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
             # growth from the start: a start far from the path is not a divergence
             if err - err0 > scenario.stop_position_error:
                 diverged, div_time = True, t
-                reason = (f"position error {err:.3g} m, {err - err0:.3g} m above its value "
-                          f"at t = 0, > {scenario.stop_position_error} m (stop.position_error)")
+                reason = growth_reason(err, err0, scenario.stop_position_error)
                 break
             state, x, x_dot = plant(state, np.asarray(tau, float), ts)
             if progress is not None and (k + 1) % 100 == 0:
@@ -306,11 +328,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
         rec.main_step[:rec.rows] = np.arange(rec.rows)
     arrays, kept = rec.merged()
     if full:  # every row is there: the whole-run statistics from them at once
-        stats.add_rows(arrays["t"], np.linalg.norm((arrays["x"] - arrays["x_d"])[:, pos],
-                                                   axis=1), arrays["tau"], arrays["flags"])
-    est = arrays.pop("est")
-    log = Log(**{k: v for k, v in arrays.items()}, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk],
-              s=est[:, p + nk:], steps=done, diverged=diverged, diverged_time=div_time,
-              diverged_reason=reason, interrupted=interrupted, exit_code=code, step=kept,
-              stride=rec.stride, stats=stats.as_dict())
-    return log
+        stats.add_log_rows(arrays, pos)
+    return make_log(arrays, p, nk, steps=done, diverged=diverged, diverged_time=div_time,
+                    diverged_reason=reason, interrupted=interrupted, exit_code=code,
+                    step=kept, stride=rec.stride, stats=stats.as_dict())

@@ -348,8 +348,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
 
     names, kinds = pkg.a_d_names, pkg.a_d_kinds
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
-    est = r.table(("estimates",), ("a_d", "a_k"))
-    del est
+    r.table(("estimates",), ("a_d", "a_k"))  # checked for unknown keys; read below
     a_d0 = _estimates(r, "a_d", A_D, names, kinds)
     a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [])
 
