@@ -71,9 +71,11 @@ def simulate(robot: str | Path, scenario: str | Path = "paper", controller: str 
     sc = load_scenario(resolve_scenario(scenario), pkg)
     ctrl, step = sil_parts(pkg, sc, controller, precision, plant,
                            Path(build_dir) if build_dir else None)
+    duration = duration or sc.duration
     t0 = time.perf_counter()
-    log = run(pkg, sc, ctrl, step, duration or sc.duration)
+    log = run(pkg, sc, ctrl, step, duration)
     wall = time.perf_counter() - t0
-    summary = summarise(pkg, sc, log, controller, "sil", precision,
+    # the summary of the run asked for (its last per-second sample is its last step)
+    summary = summarise(pkg, sc, log, controller, "sil", precision, duration=duration,
                         extra={"wall_time": wall, "plant": plant, "truth": truth(pkg)})
     return SilRun(package=pkg, scenario=sc, log=log, summary=summary)

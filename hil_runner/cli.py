@@ -63,7 +63,8 @@ def common_options(fn):
                           "(docs/controllers.md)."),
         click.option("--scenario", default="paper", show_default=True,
                      help="Scenario file (trajectory, gains, estimates, plant options), or "
-                          "the name of a shipped one: paper, paper-literal, scara4-circle."),
+                          "the name of a shipped one: paper, paper-literal, scara4-circle, "
+                          "puma560-circle."),
         click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="Seconds to run (default: the scenario's)."),
         click.option("--out", type=click.Path(path_type=Path), default=None,
@@ -88,6 +89,7 @@ def main() -> None:
     pil      host-built firmware on a pseudo-terminal, the real wire protocol
     hil      the board's firmware over a serial port, real-time pacing
     compare  side-by-side tables, figures and the paper's claims for several runs
+    sweep    robustness: many SIL runs with gains, estimates, payload, noise varied
 
     Reads only generated/<name>/ (manifest.json, C sources, plant.py), never the
     generator's internals. Every run writes runs/<name>/: log.npz, summary.json,
@@ -449,6 +451,156 @@ def compare(runs, out, force):
         click.echo("The paper's claims:")
         click.echo(claims.as_text(checked))
     click.echo(f"hil-run: wrote {out}/ (tables.md, claims.md, compare.json, figures)", err=True)
+
+
+def _controllers(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in names if t not in KINDS]
+    if not names or bad:
+        raise RunnerError(f"--controller {text!r}: name one or more of {', '.join(KINDS)}, "
+                          "separated by commas (e.g. rv,rvs)")
+    return list(dict.fromkeys(names))
+
+
+@main.command(epilog=EXIT_CODES)
+@click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("generated/planar3"), show_default=True,
+              help="Generated package (made by codegen).")
+@click.option("--controller", "controllers", default="rv,rvs", show_default=True,
+              metavar="NAMES", help="Controllers to run on every sample, comma-separated "
+              "(rv, rvs, baseline); each sees the same values.")
+@click.option("--scenario", default="paper", show_default=True,
+              help="Scenario file, or the name of a shipped one; the sweep varies its values.")
+@click.option("--vary", "varies", multiple=True, metavar="KEY=RANGE",
+              help="A value to vary (repeatable): KEY=LO:HI (uniform; a grid of --points), "
+                   "KEY=LO:HI:log (log-uniform), KEY=V1,V2,... (these values). KEY: payload, "
+                   "a_d_scale, a_k_scale, noise_q, noise_q_dot, noise_x, noise_x_dot, alpha, "
+                   "beta, K_scale, Gamma_k_scale, Gamma_d_scale, W_scale (docs/sweeps.md).")
+@click.option("--mode", type=click.Choice(["mc", "grid"]), default="mc", show_default=True,
+              help="mc: --samples random draws; grid: every combination.")
+@click.option("--samples", type=click.IntRange(1, 1_000_000), default=100, show_default=True,
+              help="Monte Carlo samples (mc mode).")
+@click.option("--points", type=click.IntRange(1, 1000), default=5, show_default=True,
+              help="Grid values per LO:HI range (grid mode).")
+@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True,
+              help="Seed of the draws and of each run's sensor noise: the same seed gives "
+                   "the same table.")
+@click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Seconds per run (default: the scenario's).")
+@click.option("--tolerance", type=click.FloatRange(min=0, min_open=True), default=1e-3,
+              show_default=True, help="A run converged: final position error below this (m) "
+              "and no divergence.")
+@click.option("--precision", type=click.Choice(["double", "float"]), default="double",
+              show_default=True, help="Controller build: double (host) or float (C2000's).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=None,
+              help="Local processes (default: one per core; 1 runs in this process).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run on a Dask distributed cluster (tcp://host:8786); its workers need "
+                   "manipgen installed and the package folder at the same path.")
+@click.option("--out", type=click.Path(path_type=Path), default=None,
+              help="Sweep folder (default: runs/sweep-<scenario>).")
+@click.option("--force", is_flag=True, help="Replace an earlier sweep in --out.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+@_guard
+def sweep(robot, controllers, scenario, varies, mode, samples, points, seed, duration,
+          tolerance, precision, workers, scheduler, out, force, quiet):
+    """Robustness sweep: many SIL runs with the scenario's values varied, in local
+    processes or on a Dask cluster. Writes runs.csv and runs.parquet (one row per run),
+    sweep.json, tables.md (convergence rates) and figures (convergence.png, errors.png,
+    stability.png). Interrupted, it writes the runs that finished."""
+    import time
+
+    from . import sweep as sw
+    from . import sweep_report
+    from .loop import Interrupted
+    from .output import check_target, save_json, signals_deferred, write_run
+    from .scenario import load_scenario, resolve_scenario
+
+    names = _controllers(controllers)
+    parsed = [sw.parse_vary(v) for v in varies]
+    if scheduler is not None:
+        sw.check_scheduler(scheduler)
+    pkg = load_package(robot)
+    sc_path = resolve_scenario(scenario).resolve()
+    sc = load_scenario(sc_path, pkg)
+    missing = [c for c in names if c not in sc.configs]
+    if missing:
+        raise RunnerError(f"{sc_path} has no gains for {', '.join(missing)}: add them, or "
+                          f"pick from {', '.join(sc.configs)}")
+    sw.check_keys(pkg, parsed, names)
+    duration = duration or sc.duration
+    out = out or Path("runs") / f"sweep-{sc.name}"
+    check_target(out, force)
+    samples_ = sw.plan(parsed, mode, samples, points, seed, names)
+    build = (Path("build")).resolve()
+    jobs = [sw.Job(sample=i, controller=c, values=tuple(v.items()), seed=s,
+                   robot=str(pkg.path.resolve()), scenario=str(sc_path), precision=precision,
+                   duration=duration, tolerance=tolerance, build_dir=str(build))
+            for i, v, s in samples_ for c in names]
+    # build the libraries once here, not once per worker at the same time
+    sw._parts(jobs[0])
+    rows: list[dict] = []
+    interrupted, code = "", 0
+    t0 = time.perf_counter()
+    where = f"Dask at {scheduler}" if scheduler else \
+        f"{workers or sw.default_workers()} process(es)"
+    click.echo(f"hil-run: {len(jobs)} runs ({len(samples_)} samples x {len(names)} "
+               f"controllers, {duration:g} s each) on {where}", err=True)
+    bar = None if quiet else click.progressbar(length=len(jobs), label="  sweep",
+                                               file=sys.stderr, show_eta=True)
+
+    def on_row(row: dict) -> None:
+        rows.append(row)
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        if bar is not None:
+            bar.__enter__()
+        sw.execute(jobs, workers or sw.default_workers(), scheduler, on_row)
+    except KeyboardInterrupt:
+        interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
+    except Interrupted as exc:
+        interrupted, code = exc.reason, exc.exit_code
+    except RunnerError:
+        raise
+    except Exception as exc:  # a worker died or the cluster went away: keep what finished
+        interrupted, code = f"stopped by {type(exc).__name__}: {exc}", 1
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    wall = time.perf_counter() - t0
+    rows.sort(key=lambda r: (r["sample"], names.index(r["controller"])))
+    keys = [v.key for v in parsed]
+    cols = sw.columns(keys)
+    meta = {"generator": "hil-run", "kind": "sweep", "name": out.name, "robot": pkg.name,
+            "package": str(pkg.path), "scenario": sc.name, "scenario_file": str(sc_path),
+            "controllers": names, "vary": [v.text() for v in parsed], "mode": mode,
+            "samples": len(samples_), "points": points if mode == "grid" else None,
+            "seed": seed, "duration": duration, "tolerance": tolerance,
+            "precision": precision, "planned": len(jobs), "completed": len(rows),
+            "interrupted": interrupted, "executor": where, "wall_time": wall,
+            "runs_per_second": len(rows) / wall if wall else None,
+            "rates": sweep_report.rates(rows, names), "columns": cols}
+
+    def fill(tmp: Path) -> None:
+        meta["files"] = sweep_report.write_table(tmp, rows, cols)
+        meta["figures"] = sweep_report.figures(rows, parsed, names, tmp)
+        (tmp / "tables.md").write_text(sweep_report.tables(meta))
+        save_json(tmp / "sweep.json", meta)
+
+    with signals_deferred():
+        write_run(out, force, fill)
+    for c, s in meta["rates"].items():
+        rate = "-" if s["convergence_rate"] is None else f"{100 * s['convergence_rate']:.1f} %"
+        click.echo(f"{c.upper()}: {s['converged']}/{s['runs']} converged ({rate}), "
+                   f"{s['diverged']} diverged, {s['rejected']} rejected")
+    done = f"{len(rows)}/{len(jobs)} runs in {wall:.1f} s"
+    if interrupted:
+        click.echo(f"hil-run: INTERRUPTED ({interrupted}) after {done}", err=True)
+    click.echo(f"hil-run: {done}; wrote {out}/ ({', '.join(meta['files'])}, sweep.json, "
+               "tables.md, figures)", err=True)
+    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -27,7 +27,7 @@ WHAT = "a hil-run output folder"
 
 
 def _is_run(directory: Path) -> bool:
-    for name in ("summary.json", "compare.json"):
+    for name in ("summary.json", "compare.json", "sweep.json"):
         try:
             if json.loads((directory / name).read_text()).get("generator") == MARKER:
                 return True

@@ -20,7 +20,8 @@ from hil_runner.scenario import load_scenario
 
 CASES = [("planar3", "paper", "rv", "double"), ("planar3", "paper", "rvs", "float"),
          ("planar3", "paper", "baseline", "double"), ("planar3", "paper-literal", "rv", "double"),
-         ("scara4", "scara4-circle", "rv", "double"), ("scara4", "scara4-circle", "rvs", "float")]
+         ("scara4", "scara4-circle", "rv", "double"), ("scara4", "scara4-circle", "rvs", "float"),
+         ("puma560", "puma560-circle", "rv", "double")]
 
 
 @pytest.mark.parametrize("robot,scenario,law,precision", CASES,
