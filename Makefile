@@ -11,8 +11,8 @@ ROBOT  ?= planar3
 help:
 	@echo "make demo      generate the paper's arm, run RV and RVS, write tables and figures"
 	@echo "make test      lint + the whole test suite (+ generated/ freshness check)"
-	@echo "make bench     benchmarks, JSON into bench/results/ (derive, kernels, sil, target,"
-	@echo "               pil with the fault-rate table, a 1 h soak)"
+	@echo "make bench     benchmarks, JSON into bench/results/ (derive, kernels, sil, sweep,"
+	@echo "               target, pil with the fault-rate table, a 1 h soak)"
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
 	@echo "make firmware ROBOT=name host firmware (C2000 image when CGT and C2000WARE are set)"
@@ -67,6 +67,7 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/derive.py --out bench/results/derive.json
 	$(BIN)/python bench/kernels.py --out bench/results/kernels.json
 	$(BIN)/python bench/sil.py --out bench/results/sil.json
+	$(BIN)/python bench/sweep.py --out bench/results/sweep.json
 	$(BIN)/python bench/target.py --out bench/results/target.json
 	$(BIN)/python bench/pil.py --out bench/results/pil.json
 	$(BIN)/python bench/soak.py --out bench/results/soak.json

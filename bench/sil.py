@@ -31,6 +31,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 from harness import instructions, run_json  # noqa: E402
 
 from hil_runner.clib import Controller, PlantStep, build_library  # noqa: E402
+from hil_runner.cloop import load as load_c_loop  # noqa: E402
+from hil_runner.cloop import run_c  # noqa: E402
 from hil_runner.loop import PythonPlant, run  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402
@@ -105,6 +107,33 @@ def host_step_time(pkg, scenario, law: str, precision: str, inputs: np.ndarray,
     return out
 
 
+def c_loop_rtf(robot: str, scenario_name: str, repeats: int = 5) -> dict:
+    """Real-time factor of the closed loop in C (best of ``repeats``), and of the Python
+    loop with the compiled plant on the same run (one repeat): their ratio is what the C
+    loop buys, measured in the same process."""
+    pkg = load_package(ROOT / "generated" / robot)
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario_name}.yaml", pkg)
+    lib = load_c_loop(pkg, "double")
+    out = {"ts": sc.ts, "duration": sc.duration}
+    for law in ("rv", "rvs"):
+        ctrl = Controller(pkg, "double")
+        best = float("inf")
+        for _ in range(repeats):
+            ctrl.init(sc.configs[law])
+            t0 = time.perf_counter()
+            run_c(pkg, sc, ctrl, sc.duration, lib=lib)
+            best = min(best, time.perf_counter() - t0)
+        ctrl.init(sc.configs[law])
+        plant = PlantStep(pkg)
+        t0 = time.perf_counter()
+        run(pkg, sc, ctrl, plant, sc.duration)
+        py = time.perf_counter() - t0
+        out[law] = {"c_loop_rtf": round(sc.duration / best, 1),
+                    "python_loop_rtf": round(sc.duration / py, 1),
+                    "c_over_python": round(py / best, 1)}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "sil.json")
@@ -147,7 +176,17 @@ def main() -> None:
         est = cycle_estimate(puma, "rv")
         est["fraction_of_1ms_period"] = est["cycles"] / (CLOCK_HZ * 1e-3)
         results["c28x_estimate"]["puma560_rv"] = est
+    results["c_loop"] = {"planar3_paper_5ms": c_loop_rtf("planar3", "paper")}
+    if (ROOT / "generated" / "puma560" / "manifest.json").is_file():
+        results["c_loop"]["puma560_circle_1kHz"] = c_loop_rtf("puma560", "puma560-circle")
+    cl = results["c_loop"]
     results["targets"] = {
+        # issue 15: the closed loop in C
+        "planar3_c_loop_ge_2000x": min(cl["planar3_paper_5ms"][k]["c_loop_rtf"]
+                                       for k in ("rv", "rvs")) >= 2000,
+        "puma560_1kHz_c_loop_ge_300x": min(cl["puma560_circle_1kHz"][k]["c_loop_rtf"]
+                                           for k in ("rv", "rvs")) >= 300
+        if "puma560_circle_1kHz" in cl else None,
         "rtf_c_plant_ge_200": results["real_time_factor"]["rv_c_plant"] >= 200,
         "planar3_rv_under_2pct_of_5ms": results["c28x_estimate"]["planar3_rv"][
             "fraction_of_5ms_period"] < 0.02,
@@ -156,7 +195,8 @@ def main() -> None:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps({k: results[k] for k in ("real_time_factor", "host_step", "targets")},
+    print(json.dumps({k: results[k] for k in ("real_time_factor", "c_loop", "host_step",
+                                              "targets")},
                      indent=1))
 
 

@@ -11,8 +11,30 @@ from pathlib import Path
 
 import click
 
+from contract.located import InputError
+
 from .emit.package import PackageError, diff_package, render_package, write_package
-from .spec import SpecError, load_spec
+from .spec import SpecError, load_spec, parse_spec
+
+
+def _split(text: str | None) -> list[str] | None:
+    return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _write_spec(path: Path, text: str) -> None:
+    """--spec-out: never over a file of the user's; atomically."""
+    if path.exists():
+        click.echo(f"codegen: {path} exists; choose another --spec-out (nothing is "
+                   "overwritten)", err=True)
+        sys.exit(2)
+    try:
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError as exc:
+        click.echo(f"codegen: cannot write {path}: {exc.strerror or exc}", err=True)
+        sys.exit(2)
+    click.echo(f"codegen: wrote {path} (the spec read from the URDF)", err=True)
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -25,8 +47,26 @@ from .spec import SpecError, load_spec
 @click.option("--check", is_flag=True,
               help="Regenerate in memory and exit 1 naming every file that differs from --out.")
 @click.option("--verbose", "-v", is_flag=True, help="Report each step and its time.")
-def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: bool) -> None:
-    """Derive the model of SPEC (a robots/*.yaml file) and emit its package.
+@click.option("--base", default=None, metavar="LINK",
+              help="URDF only: the link the arm is mounted on (default: the root link).")
+@click.option("--tip", default=None, metavar="LINK",
+              help="URDF only: the link whose origin is the tool point (default: the only "
+                   "leaf below --base).")
+@click.option("--task", default=None, metavar="COORDS",
+              help="URDF only: task coordinates, comma-separated (default: x,y,z).")
+@click.option("--uncertain", default=None, metavar="NAMES",
+              help="URDF only: kinematic parameters the controller adapts, comma-separated: "
+                   "o<i>_x, o<i>_y, o<i>_z (joint i's origin) and tool_x, tool_y, tool_z.")
+@click.option("--name", default=None, help="URDF only: the robot's name (a C identifier; "
+                                           "default: the URDF's, made one).")
+@click.option("--spec-out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="URDF only: also write the YAML spec read from it (edit it and pass it to "
+                   "codegen instead of the URDF).")
+def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: bool,
+         base: str | None, tip: str | None, task: str | None, uncertain: str | None,
+         name: str | None, spec_out: Path | None) -> None:
+    """Derive the model of SPEC (a robots/*.yaml file, or a URDF with --base/--tip)
+    and emit its package.
 
     `codegen verify DIR` checks a generated package against its spec instead.
 
@@ -36,10 +76,31 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     Makefile), plant.py (numpy plant) and manifest.json. Output is written
     atomically: a failed run leaves any existing package untouched.
     """
+    urdf_only = {"--base": base, "--tip": tip, "--task": task, "--uncertain": uncertain,
+                 "--name": name, "--spec-out": spec_out}
+    is_urdf = spec.suffix.lower() == ".urdf"
+    given = [k for k, v in urdf_only.items() if v is not None]
+    if given and not is_urdf:
+        click.echo(f"codegen: {', '.join(given)} apply to a URDF input only; {spec} is a "
+                   "spec file (put those in the spec)", err=True)
+        sys.exit(2)
     try:
-        robot = load_spec(spec)
+        if is_urdf:
+            from .spec.urdf import spec_text
+
+            text = spec_text(spec, base, tip, name, _split(task), _split(uncertain))
+            robot = parse_spec(text, f"{spec} (read as a spec)")
+            if spec_out is not None:
+                _write_spec(spec_out, text)
+        else:
+            robot = load_spec(spec)
     except SpecError as exc:
         click.echo(f"codegen: {spec} is not a valid robot spec:", err=True)
+        for problem in exc.problems:
+            click.echo(f"  {problem}", err=True)
+        sys.exit(2)
+    except InputError as exc:
+        click.echo(f"codegen: {spec} cannot be read as a URDF arm:", err=True)
         for problem in exc.problems:
             click.echo(f"  {problem}", err=True)
         sys.exit(2)

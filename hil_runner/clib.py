@@ -12,9 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from contract.native import BuildError, CasadiKernel, build
+from contract.native import BuildError, build
 
+from .loop import plant_substeps
 from .package import Package, RunnerError
+
+PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
 
 FIRMWARE_SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/hal_posix.c",
                     "controller_float.c", "kernels_float.c"]
@@ -149,25 +152,33 @@ class Controller:
 
 
 class PlantStep:
-    """ctypes binding of ``<robot>_plant_step(state, tau, ts, payload_delta) ->
-    (state_next, x, x_dot)``; ``payload_delta``: kg added to the spec's payload."""
+    """The plant over one period (c/plant.c: ``plant_substeps(ts)`` RK4 steps of the
+    package's ``<robot>_plant_substep``, then ``<robot>_plant_sensors``), bound by ctypes;
+    ``payload_delta``: kg added to the spec's payload."""
 
     def __init__(self, pkg: Package, build_dir: Path | None = None, payload_delta: float = 0.0):
-        self.lib = ctypes.CDLL(str(build_library(pkg, ["plant_step.c"], "plant", build_dir)))
-        entry = pkg.manifest["plant_step"]
-        n, m = pkg.n, pkg.m
-        self.kernel = CasadiKernel(self.lib, entry["name"], [2 * n, n, 1, 1],
-                                   [(2 * n, 1), (m, 1), (m, 1)], entry["work"])
-        self.state, self.tau, self.ts, dm = self.kernel.ins
-        dm[0] = float(payload_delta)
+        if "parts" not in pkg.manifest["plant_step"]:
+            raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
+                              "an older codegen): regenerate it")
+        self.lib = ctypes.CDLL(str(build_library(
+            pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=[f"-DROBOT={pkg.name}"],
+            extra_sources=[PLANT_SOURCE])))
+        self.fn = self.lib.sil_plant
+        self.fn.restype = ctypes.c_int32
+        self.n, m = pkg.n, pkg.m
+        self.payload_delta = float(payload_delta)
+        self.next, self.x, self.x_dot = np.zeros(2 * self.n), np.zeros(m), np.zeros(m)
+        self.state, self.tau = np.zeros(2 * self.n), np.zeros(self.n)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._ptrs = [a.ctypes.data_as(dp) for a in (self.state, self.tau)]
+        self._outs = [a.ctypes.data_as(dp) for a in (self.next, self.x, self.x_dot)]
 
     def __call__(self, state: np.ndarray, tau: np.ndarray, ts: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after ts under constant tau, and the task x, x_dot there."""
-        self.state[:], self.tau[:], self.ts[0] = state, tau, ts
-        try:
-            self.kernel.call()
-        except RuntimeError as exc:
-            raise RunnerError(f"plant_step: {exc}") from None
-        x, y, y_dot = self.kernel.outs
-        return x.copy(), y.copy(), y_dot.copy()
+        self.state[:], self.tau[:] = state, tau
+        if self.fn(*self._ptrs, ctypes.c_double(ts), ctypes.c_double(self.payload_delta),
+                   ctypes.c_int32(plant_substeps(ts)), ctypes.c_int32(self.n),
+                   *self._outs):
+            raise RunnerError(f"plant: {self.n} joints is more than c/plant.c holds (32)")
+        return self.next.copy(), self.x.copy(), self.x_dot.copy()

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .clib import Controller, build_library
+from .clib import PLANT_SOURCE, Controller, build_library
 from .loop import (
     LONG_RUN_STEPS,
     Interrupted,
@@ -22,6 +22,7 @@ from .loop import (
     growth_reason,
     make_log,
     non_finite_reason,
+    plant_substeps,
     position_axes,
 )
 from .package import Package, RunnerError
@@ -46,7 +47,8 @@ class _Params(ctypes.Structure):
                 ("x", ctypes.POINTER(ctypes.c_double)),
                 ("x_dot", ctypes.POINTER(ctypes.c_double)),
                 ("err0", ctypes.c_double), ("have_err0", ctypes.c_int32),
-                ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double))]
+                ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double)),
+                ("substeps", ctypes.c_int32)]
 
 
 def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
@@ -69,7 +71,7 @@ def load(pkg: Package, precision: str, build_dir: Path | None = None) -> ctypes.
         pkg, [f"controller{suffix}.c", f"kernels{suffix}.c", "plant_step.c"],
         f"sil_loop_{precision}", build_dir,
         extra_cflags=[f"-DROBOT={pkg.name}", f"-DCTRL_HEADER={header}"],
-        extra_sources=[SOURCE])))
+        extra_sources=[SOURCE, PLANT_SOURCE])))
 
 
 def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: float,
@@ -95,7 +97,8 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 torque_limits=_dp(lim) if lim is not None else None,
                 position_axes=pos.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                 n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
-                err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out))
+                err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
+                substeps=plant_substeps(scenario.ts))
     if lib.sil_loop_start(ctypes.byref(P)) != 0:
         raise RunnerError("the C loop supports at most 32 joints and task coordinates")
     logs = {"t": np.zeros(steps), "q": np.zeros((steps, n)), "q_dot": np.zeros((steps, n)),

@@ -182,6 +182,15 @@ def position_axes(pkg: Package) -> list[int]:
     return [i for i, t in enumerate(pkg.manifest["task"]) if t in ("x", "y", "z")]
 
 
+MAX_SUBSTEP = 5e-4  # s: the plant's RK4 step, Ts/10 at the paper's 5 ms
+
+
+def plant_substeps(ts: float) -> int:
+    """RK4 steps per period: the fewest with h = ts / N <= MAX_SUBSTEP (10 at 5 ms, 2 at
+    1 kHz, 1 from 2 kHz up); the period is split evenly so the torque stays held."""
+    return max(1, math.ceil(ts / MAX_SUBSTEP - 1e-9))
+
+
 class PythonPlant:
     """plant.py's RK4 step and sensors: the readable reference path."""
 
@@ -190,7 +199,8 @@ class PythonPlant:
 
     def __call__(self, state, tau, ts):
         p = self.plant
-        nxt = p.step(state, tau, ts, payload_delta=self.payload_delta)
+        nxt = p.step(state, tau, ts, substeps=plant_substeps(ts),
+                     payload_delta=self.payload_delta)
         q, qd = nxt[: p.N], nxt[p.N:]
         return nxt, p.fk(q), p.jacobian(q) @ qd
 

@@ -83,3 +83,16 @@ def robot(request) -> str:
 
 __all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED",
            "need_tool"]
+
+
+def blow_up_scenario(tmp_path: Path) -> Path:
+    """The paper scenario with K = 1e6 and no torque limits: the plant's state is NaN
+    after the first period (for the divergence paths of the runner)."""
+    import re
+
+    text = re.sub(r"  K: \[\[.*?\]\]\n", "  K: 1.0e6\n",
+                  (ROOT / "scenarios" / "paper.yaml").read_text(), flags=re.S)
+    text = text.replace("position_error: 0.1", "position_error: 1.0e6")
+    path = tmp_path / "blow-up.yaml"
+    path.write_text(text + "\nplant:\n  torque_limits: [1.0e9, 1.0e9, 1.0e9]\n")
+    return path

@@ -86,7 +86,7 @@ static const casadi_int casadi_s0[3] = {6, 1, 1};
 static const casadi_int casadi_s1[3] = {3, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 
-/* planar3_rk4_substep:(i0[6],i1[3],i2,i3)->(o0[6]) */
+/* planar3_plant_substep:(state[6],tau[3],h,payload_delta)->(state_next[6]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -97,9 +97,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72;
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55;
   a00=arg[0]? arg[0][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=6.;
@@ -107,756 +105,664 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=arg[0]? arg[0][3] : 0;
   a04=2.;
   a04=(a01/a04);
-  a05=1.6405200000000001e-03;
-  a06=2.5568333333333337e-03;
-  a07=1.3225000000000001e-02;
-  a08=arg[3]? arg[3][0] : 0;
-  a07=(a07*a08);
-  a06=(a06+a07);
-  a07=3.9690000000000003e-03;
-  a07=(a07*a08);
-  a07=(a06+a07);
-  a09=1.2600000000000000e-01;
-  a10=arg[0]? arg[0][2] : 0;
+  a05=arg[1]? arg[1][0] : 0;
+  a06=4.9000950000000004e-01;
+  a07=cos(a00);
+  a08=(a06*a07);
+  a09=2.7089999999999999e-02;
+  a10=arg[0]? arg[0][1] : 0;
   a11=cos(a10);
-  a12=2.7600000000000006e-02;
-  a13=1.1500000000000000e-01;
-  a13=(a13*a08);
-  a12=(a12+a13);
-  a13=(a11*a12);
-  a14=(a09*a13);
-  a14=(a07+a14);
-  a14=(a05+a14);
-  a15=(a14*a06);
-  a16=6.3000000000000000e-02;
-  a17=(a16*a13);
-  a17=(a06+a17);
-  a18=casadi_sq(a17);
-  a15=(a15-a18);
-  a18=4.2929999999999999e-03;
-  a19=8.0999999999999996e-03;
-  a19=(a19*a08);
-  a20=(a14+a19);
-  a21=1.7999999999999999e-01;
-  a22=arg[0]? arg[0][1] : 0;
-  a23=cos(a22);
-  a24=2.7089999999999999e-02;
-  a25=(a16*a08);
-  a26=(a13+a25);
-  a26=(a24+a26);
-  a26=(a23*a26);
-  a27=sin(a22);
-  a28=sin(a10);
-  a29=(a28*a12);
-  a29=(a27*a29);
-  a26=(a26-a29);
-  a30=(a21*a26);
-  a20=(a20+a30);
-  a20=(a18+a20);
-  a30=(a20*a15);
-  a31=8.9999999999999997e-02;
-  a26=(a31*a26);
-  a26=(a14+a26);
-  a32=(a26*a06);
-  a13=(a23*a13);
-  a13=(a13-a29);
-  a13=(a31*a13);
-  a13=(a17+a13);
-  a29=(a17*a13);
-  a29=(a32-a29);
-  a33=(a26*a29);
-  a30=(a30-a33);
-  a33=(a26*a17);
-  a34=(a14*a13);
-  a34=(a33-a34);
-  a35=(a13*a34);
-  a30=(a30+a35);
-  a15=(a15/a30);
-  a35=arg[1]? arg[1][0] : 0;
-  a36=4.9000950000000004e-01;
-  a37=cos(a00);
-  a38=(a36*a37);
-  a39=9.8100000000000005e+00;
-  a37=(a39*a37);
-  a40=(a23*a37);
-  a41=sin(a00);
-  a41=(a39*a41);
-  a42=(a27*a41);
-  a40=(a40-a42);
-  a42=(a31*a03);
-  a43=(a27*a42);
-  a44=arg[0]? arg[0][4] : 0;
-  a45=(a43*a44);
-  a40=(a40-a45);
-  a45=(a24*a40);
-  a46=(a03+a44);
-  a47=(a24*a46);
-  a48=(a43*a47);
-  a45=(a45+a48);
-  a48=(a11*a40);
-  a41=(a23*a41);
-  a37=(a27*a37);
-  a41=(a41+a37);
-  a42=(a23*a42);
-  a37=(a42*a44);
-  a41=(a41+a37);
-  a37=(a28*a41);
-  a48=(a48-a37);
-  a37=(a11*a43);
-  a49=(a16*a46);
-  a49=(a49+a42);
-  a42=(a28*a49);
-  a37=(a37+a42);
-  a42=arg[0]? arg[0][5] : 0;
-  a50=(a37*a42);
-  a48=(a48-a50);
-  a50=(a12*a48);
-  a51=(a46+a42);
-  a52=(a12*a51);
-  a49=(a11*a49);
-  a43=(a28*a43);
-  a49=(a49-a43);
-  a43=(a08*a49);
-  a52=(a52+a43);
-  a43=(a37*a52);
-  a37=(a08*a37);
-  a53=(a49*a37);
-  a43=(a43-a53);
-  a50=(a50+a43);
-  a41=(a11*a41);
-  a40=(a28*a40);
-  a41=(a41+a40);
-  a49=(a49*a42);
-  a41=(a41+a49);
-  a41=(a08*a41);
-  a52=(a51*a52);
-  a41=(a41-a52);
-  a52=(a28*a41);
-  a48=(a08*a48);
-  a51=(a51*a37);
-  a48=(a48+a51);
-  a51=(a11*a48);
-  a52=(a52+a51);
-  a51=(a16*a52);
-  a51=(a50+a51);
-  a45=(a45+a51);
-  a11=(a11*a41);
-  a28=(a28*a48);
-  a11=(a11-a28);
-  a46=(a46*a47);
-  a11=(a11-a46);
-  a27=(a27*a11);
-  a23=(a23*a52);
-  a27=(a27+a23);
-  a27=(a31*a27);
-  a27=(a45+a27);
-  a38=(a38+a27);
-  a38=(a35-a38);
-  a15=(a15*a38);
-  a27=(a13*a17);
-  a32=(a32-a27);
-  a32=(a32/a30);
-  a27=arg[1]? arg[1][1] : 0;
-  a45=(a27-a45);
-  a32=(a32*a45);
-  a15=(a15-a32);
-  a32=(a13*a14);
-  a33=(a33-a32);
-  a33=(a33/a30);
-  a32=arg[1]? arg[1][2] : 0;
-  a50=(a32-a50);
-  a33=(a33*a50);
-  a15=(a15+a33);
-  a33=(a04*a15);
-  a33=(a03+a33);
-  a23=(2.*a33);
-  a23=(a03+a23);
-  a52=(a04*a42);
-  a52=(a10+a52);
-  a11=cos(a52);
-  a46=(a11*a12);
-  a47=(a09*a46);
-  a47=(a07+a47);
-  a47=(a05+a47);
-  a28=(a47*a06);
-  a48=(a16*a46);
-  a48=(a06+a48);
-  a41=casadi_sq(a48);
-  a28=(a28-a41);
-  a41=(a47+a19);
-  a51=(a04*a44);
-  a51=(a22+a51);
-  a37=cos(a51);
-  a49=(a46+a25);
-  a49=(a24+a49);
-  a49=(a37*a49);
-  a51=sin(a51);
-  a52=sin(a52);
-  a40=(a52*a12);
-  a40=(a51*a40);
-  a49=(a49-a40);
-  a43=(a21*a49);
-  a41=(a41+a43);
-  a41=(a18+a41);
-  a43=(a41*a28);
-  a49=(a31*a49);
-  a49=(a47+a49);
-  a53=(a49*a06);
-  a46=(a37*a46);
-  a46=(a46-a40);
-  a46=(a31*a46);
-  a46=(a48+a46);
-  a40=(a48*a46);
-  a40=(a53-a40);
-  a54=(a49*a40);
-  a43=(a43-a54);
-  a54=(a49*a48);
-  a55=(a47*a46);
-  a55=(a54-a55);
-  a56=(a46*a55);
-  a43=(a43+a56);
-  a28=(a28/a43);
-  a56=(a04*a03);
-  a56=(a00+a56);
-  a57=cos(a56);
-  a58=(a36*a57);
-  a57=(a39*a57);
-  a59=(a37*a57);
-  a56=sin(a56);
-  a56=(a39*a56);
-  a60=(a51*a56);
-  a59=(a59-a60);
-  a60=(a31*a33);
-  a61=(a51*a60);
-  a62=(a20*a06);
-  a63=casadi_sq(a13);
-  a62=(a62-a63);
-  a62=(a62/a30);
-  a62=(a62*a45);
-  a29=(a29/a30);
-  a29=(a29*a38);
-  a62=(a62-a29);
-  a17=(a20*a17);
-  a29=(a13*a26);
-  a29=(a17-a29);
-  a29=(a29/a30);
-  a29=(a29*a50);
-  a62=(a62-a29);
-  a29=(a04*a62);
-  a29=(a44+a29);
-  a63=(a61*a29);
-  a59=(a59-a63);
-  a63=(a24*a59);
-  a64=(a33+a29);
-  a65=(a24*a64);
-  a66=(a61*a65);
-  a63=(a63+a66);
-  a66=(a11*a59);
-  a56=(a37*a56);
-  a57=(a51*a57);
-  a56=(a56+a57);
-  a60=(a37*a60);
-  a57=(a60*a29);
-  a56=(a56+a57);
-  a57=(a52*a56);
-  a66=(a66-a57);
-  a57=(a11*a61);
-  a67=(a16*a64);
-  a67=(a67+a60);
-  a60=(a52*a67);
-  a57=(a57+a60);
-  a34=(a34/a30);
-  a34=(a34*a38);
-  a13=(a26*a13);
-  a17=(a17-a13);
-  a17=(a17/a30);
-  a17=(a17*a45);
-  a34=(a34-a17);
-  a20=(a20*a14);
-  a26=casadi_sq(a26);
-  a20=(a20-a26);
-  a20=(a20/a30);
-  a20=(a20*a50);
-  a34=(a34+a20);
-  a20=(a04*a34);
-  a20=(a42+a20);
-  a50=(a57*a20);
-  a66=(a66-a50);
-  a50=(a12*a66);
-  a30=(a64+a20);
-  a26=(a12*a30);
-  a67=(a11*a67);
-  a61=(a52*a61);
-  a67=(a67-a61);
-  a61=(a08*a67);
-  a26=(a26+a61);
-  a61=(a57*a26);
-  a57=(a08*a57);
-  a14=(a67*a57);
-  a61=(a61-a14);
-  a50=(a50+a61);
-  a56=(a11*a56);
-  a59=(a52*a59);
-  a56=(a56+a59);
-  a67=(a67*a20);
-  a56=(a56+a67);
-  a56=(a08*a56);
-  a26=(a30*a26);
-  a56=(a56-a26);
-  a26=(a52*a56);
-  a66=(a08*a66);
-  a30=(a30*a57);
-  a66=(a66+a30);
-  a30=(a11*a66);
-  a26=(a26+a30);
-  a30=(a16*a26);
-  a30=(a50+a30);
-  a63=(a63+a30);
-  a11=(a11*a56);
-  a52=(a52*a66);
-  a11=(a11-a52);
-  a64=(a64*a65);
-  a11=(a11-a64);
-  a51=(a51*a11);
-  a37=(a37*a26);
-  a51=(a51+a37);
-  a51=(a31*a51);
-  a51=(a63+a51);
-  a58=(a58+a51);
-  a58=(a35-a58);
-  a28=(a28*a58);
-  a51=(a46*a48);
-  a53=(a53-a51);
-  a53=(a53/a43);
-  a63=(a27-a63);
-  a53=(a53*a63);
-  a28=(a28-a53);
-  a53=(a46*a47);
-  a54=(a54-a53);
-  a54=(a54/a43);
-  a50=(a32-a50);
-  a54=(a54*a50);
-  a28=(a28+a54);
-  a54=(a04*a28);
-  a54=(a03+a54);
-  a53=(2.*a54);
-  a23=(a23+a53);
-  a53=(a04*a20);
-  a53=(a10+a53);
-  a51=cos(a53);
-  a37=(a51*a12);
-  a26=(a09*a37);
-  a26=(a07+a26);
-  a26=(a05+a26);
-  a11=(a26*a06);
-  a64=(a16*a37);
-  a64=(a06+a64);
-  a65=casadi_sq(a64);
-  a11=(a11-a65);
-  a65=(a26+a19);
-  a52=(a04*a29);
-  a52=(a22+a52);
-  a66=cos(a52);
-  a56=(a37+a25);
-  a56=(a24+a56);
-  a56=(a66*a56);
-  a52=sin(a52);
-  a53=sin(a53);
-  a30=(a53*a12);
-  a30=(a52*a30);
-  a56=(a56-a30);
-  a57=(a21*a56);
-  a65=(a65+a57);
-  a65=(a18+a65);
-  a57=(a65*a11);
-  a56=(a31*a56);
-  a56=(a26+a56);
-  a67=(a56*a06);
-  a37=(a66*a37);
-  a37=(a37-a30);
-  a37=(a31*a37);
-  a37=(a64+a37);
-  a30=(a64*a37);
-  a30=(a67-a30);
-  a59=(a56*a30);
-  a57=(a57-a59);
-  a59=(a56*a64);
-  a61=(a26*a37);
-  a61=(a59-a61);
-  a14=(a37*a61);
-  a57=(a57+a14);
-  a11=(a11/a57);
-  a33=(a04*a33);
-  a33=(a00+a33);
-  a14=cos(a33);
-  a17=(a36*a14);
-  a14=(a39*a14);
-  a45=(a66*a14);
-  a33=sin(a33);
-  a33=(a39*a33);
-  a13=(a52*a33);
-  a45=(a45-a13);
-  a13=(a31*a54);
-  a38=(a52*a13);
-  a60=(a41*a06);
-  a68=casadi_sq(a46);
-  a60=(a60-a68);
-  a60=(a60/a43);
-  a60=(a60*a63);
-  a40=(a40/a43);
-  a40=(a40*a58);
-  a60=(a60-a40);
-  a48=(a41*a48);
-  a40=(a46*a49);
-  a40=(a48-a40);
-  a40=(a40/a43);
-  a40=(a40*a50);
-  a60=(a60-a40);
-  a40=(a04*a60);
-  a40=(a44+a40);
-  a68=(a38*a40);
-  a45=(a45-a68);
-  a68=(a24*a45);
-  a69=(a54+a40);
-  a70=(a24*a69);
-  a71=(a38*a70);
-  a68=(a68+a71);
-  a71=(a51*a45);
-  a33=(a66*a33);
-  a14=(a52*a14);
-  a33=(a33+a14);
-  a13=(a66*a13);
-  a14=(a13*a40);
-  a33=(a33+a14);
-  a14=(a53*a33);
-  a71=(a71-a14);
-  a14=(a51*a38);
-  a72=(a16*a69);
-  a72=(a72+a13);
-  a13=(a53*a72);
-  a14=(a14+a13);
-  a55=(a55/a43);
-  a55=(a55*a58);
-  a46=(a49*a46);
-  a48=(a48-a46);
-  a48=(a48/a43);
-  a48=(a48*a63);
-  a55=(a55-a48);
-  a41=(a41*a47);
-  a49=casadi_sq(a49);
-  a41=(a41-a49);
-  a41=(a41/a43);
-  a41=(a41*a50);
-  a55=(a55+a41);
-  a04=(a04*a55);
-  a04=(a42+a04);
-  a41=(a14*a04);
-  a71=(a71-a41);
-  a41=(a12*a71);
-  a50=(a69+a04);
-  a43=(a12*a50);
-  a72=(a51*a72);
-  a38=(a53*a38);
-  a72=(a72-a38);
-  a38=(a08*a72);
-  a43=(a43+a38);
-  a38=(a14*a43);
-  a14=(a08*a14);
-  a49=(a72*a14);
-  a38=(a38-a49);
-  a41=(a41+a38);
-  a33=(a51*a33);
-  a45=(a53*a45);
-  a33=(a33+a45);
-  a72=(a72*a04);
-  a33=(a33+a72);
-  a33=(a08*a33);
-  a43=(a50*a43);
-  a33=(a33-a43);
-  a43=(a53*a33);
-  a71=(a08*a71);
-  a50=(a50*a14);
-  a71=(a71+a50);
-  a50=(a51*a71);
-  a43=(a43+a50);
-  a50=(a16*a43);
-  a50=(a41+a50);
-  a68=(a68+a50);
-  a51=(a51*a33);
-  a53=(a53*a71);
-  a51=(a51-a53);
-  a69=(a69*a70);
-  a51=(a51-a69);
-  a52=(a52*a51);
-  a66=(a66*a43);
-  a52=(a52+a66);
-  a52=(a31*a52);
-  a52=(a68+a52);
-  a17=(a17+a52);
-  a17=(a35-a17);
-  a11=(a11*a17);
-  a52=(a37*a64);
-  a67=(a67-a52);
-  a67=(a67/a57);
-  a68=(a27-a68);
-  a67=(a67*a68);
-  a11=(a11-a67);
-  a67=(a37*a26);
-  a59=(a59-a67);
-  a59=(a59/a57);
-  a41=(a32-a41);
-  a59=(a59*a41);
-  a11=(a11+a59);
-  a59=(a01*a11);
-  a59=(a03+a59);
-  a23=(a23+a59);
-  a23=(a02*a23);
-  a23=(a00+a23);
-  if (res[0]!=0) res[0][0]=a23;
-  a29=(2.*a29);
-  a29=(a44+a29);
-  a23=(2.*a40);
-  a29=(a29+a23);
-  a23=(a65*a06);
-  a67=casadi_sq(a37);
-  a23=(a23-a67);
-  a23=(a23/a57);
-  a23=(a23*a68);
-  a30=(a30/a57);
-  a30=(a30*a17);
-  a23=(a23-a30);
-  a64=(a65*a64);
-  a30=(a37*a56);
-  a30=(a64-a30);
-  a30=(a30/a57);
-  a30=(a30*a41);
-  a23=(a23-a30);
-  a30=(a01*a23);
-  a30=(a44+a30);
-  a29=(a29+a30);
-  a29=(a02*a29);
-  a29=(a22+a29);
-  if (res[0]!=0) res[0][1]=a29;
-  a20=(2.*a20);
-  a20=(a42+a20);
-  a29=(2.*a04);
-  a20=(a20+a29);
-  a61=(a61/a57);
-  a61=(a61*a17);
-  a37=(a56*a37);
-  a64=(a64-a37);
-  a64=(a64/a57);
-  a64=(a64*a68);
-  a61=(a61-a64);
-  a65=(a65*a26);
-  a56=casadi_sq(a56);
-  a65=(a65-a56);
-  a65=(a65/a57);
-  a65=(a65*a41);
-  a61=(a61+a65);
-  a65=(a01*a61);
-  a65=(a42+a65);
-  a20=(a20+a65);
-  a20=(a02*a20);
-  a20=(a10+a20);
-  if (res[0]!=0) res[0][2]=a20;
-  a28=(2.*a28);
-  a15=(a15+a28);
-  a11=(2.*a11);
-  a15=(a15+a11);
-  a04=(a01*a04);
-  a10=(a10+a04);
-  a04=cos(a10);
-  a11=(a04*a12);
-  a09=(a09*a11);
-  a07=(a07+a09);
-  a05=(a05+a07);
-  a07=(a05*a06);
-  a09=(a16*a11);
-  a09=(a06+a09);
-  a28=casadi_sq(a09);
-  a07=(a07-a28);
-  a19=(a05+a19);
-  a40=(a01*a40);
-  a22=(a22+a40);
-  a40=cos(a22);
-  a25=(a11+a25);
-  a25=(a24+a25);
-  a25=(a40*a25);
-  a22=sin(a22);
-  a10=sin(a10);
-  a28=(a10*a12);
-  a28=(a22*a28);
-  a25=(a25-a28);
-  a21=(a21*a25);
-  a19=(a19+a21);
-  a18=(a18+a19);
-  a19=(a18*a07);
-  a25=(a31*a25);
-  a25=(a05+a25);
-  a21=(a25*a06);
-  a11=(a40*a11);
-  a11=(a11-a28);
-  a11=(a31*a11);
-  a11=(a09+a11);
-  a28=(a09*a11);
-  a28=(a21-a28);
-  a20=(a25*a28);
-  a19=(a19-a20);
-  a20=(a25*a09);
-  a41=(a05*a11);
-  a41=(a20-a41);
-  a57=(a11*a41);
-  a19=(a19+a57);
-  a07=(a07/a19);
-  a01=(a01*a54);
-  a00=(a00+a01);
-  a01=cos(a00);
-  a36=(a36*a01);
-  a01=(a39*a01);
-  a54=(a40*a01);
-  a00=sin(a00);
-  a39=(a39*a00);
-  a00=(a22*a39);
-  a54=(a54-a00);
-  a00=(a31*a59);
-  a57=(a22*a00);
-  a56=(a57*a30);
-  a54=(a54-a56);
-  a56=(a24*a54);
-  a59=(a59+a30);
-  a24=(a24*a59);
-  a26=(a57*a24);
-  a56=(a56+a26);
-  a26=(a04*a54);
-  a39=(a40*a39);
-  a01=(a22*a01);
-  a39=(a39+a01);
-  a00=(a40*a00);
-  a30=(a00*a30);
-  a39=(a39+a30);
-  a30=(a10*a39);
-  a26=(a26-a30);
-  a30=(a04*a57);
-  a01=(a16*a59);
-  a01=(a01+a00);
-  a00=(a10*a01);
-  a30=(a30+a00);
-  a00=(a30*a65);
-  a26=(a26-a00);
-  a00=(a12*a26);
-  a64=(a59+a65);
-  a12=(a12*a64);
-  a01=(a04*a01);
-  a57=(a10*a57);
-  a01=(a01-a57);
-  a57=(a08*a01);
-  a12=(a12+a57);
-  a57=(a30*a12);
-  a30=(a08*a30);
-  a68=(a01*a30);
-  a57=(a57-a68);
-  a00=(a00+a57);
-  a39=(a04*a39);
-  a54=(a10*a54);
-  a39=(a39+a54);
-  a01=(a01*a65);
-  a39=(a39+a01);
-  a39=(a08*a39);
-  a12=(a64*a12);
-  a39=(a39-a12);
-  a12=(a10*a39);
-  a08=(a08*a26);
-  a64=(a64*a30);
-  a08=(a08+a64);
-  a64=(a04*a08);
-  a12=(a12+a64);
-  a16=(a16*a12);
-  a16=(a00+a16);
-  a56=(a56+a16);
-  a04=(a04*a39);
-  a10=(a10*a08);
-  a04=(a04-a10);
-  a59=(a59*a24);
-  a04=(a04-a59);
-  a22=(a22*a04);
-  a40=(a40*a12);
-  a22=(a22+a40);
-  a31=(a31*a22);
-  a31=(a56+a31);
-  a36=(a36+a31);
-  a35=(a35-a36);
-  a07=(a07*a35);
-  a36=(a11*a09);
-  a21=(a21-a36);
-  a21=(a21/a19);
-  a27=(a27-a56);
-  a21=(a21*a27);
-  a07=(a07-a21);
-  a21=(a11*a05);
-  a20=(a20-a21);
-  a20=(a20/a19);
-  a32=(a32-a00);
-  a20=(a20*a32);
-  a07=(a07+a20);
+  a12=9.8100000000000005e+00;
+  a07=(a12*a07);
+  a13=(a11*a07);
+  a14=sin(a10);
+  a15=sin(a00);
+  a15=(a12*a15);
+  a16=(a14*a15);
+  a13=(a13-a16);
+  a16=8.9999999999999997e-02;
+  a17=(a16*a03);
+  a18=(a14*a17);
+  a19=arg[0]? arg[0][4] : 0;
+  a20=(a18*a19);
+  a13=(a13-a20);
+  a20=(a09*a13);
+  a21=(a03+a19);
+  a22=(a09*a21);
+  a23=(a18*a22);
+  a20=(a20+a23);
+  a23=2.7600000000000006e-02;
+  a24=1.1500000000000000e-01;
+  a25=arg[3]? arg[3][0] : 0;
+  a24=(a24*a25);
+  a23=(a23+a24);
+  a24=arg[0]? arg[0][2] : 0;
+  a26=cos(a24);
+  a27=(a26*a13);
+  a28=sin(a24);
+  a15=(a11*a15);
+  a07=(a14*a07);
   a15=(a15+a07);
-  a15=(a02*a15);
-  a03=(a03+a15);
-  if (res[0]!=0) res[0][3]=a03;
-  a60=(2.*a60);
-  a62=(a62+a60);
-  a23=(2.*a23);
-  a62=(a62+a23);
-  a06=(a18*a06);
-  a23=casadi_sq(a11);
-  a06=(a06-a23);
-  a06=(a06/a19);
-  a06=(a06*a27);
-  a28=(a28/a19);
-  a28=(a28*a35);
-  a06=(a06-a28);
-  a09=(a18*a09);
-  a28=(a11*a25);
-  a28=(a09-a28);
-  a28=(a28/a19);
-  a28=(a28*a32);
-  a06=(a06-a28);
-  a62=(a62+a06);
-  a62=(a02*a62);
-  a44=(a44+a62);
-  if (res[0]!=0) res[0][4]=a44;
-  a55=(2.*a55);
-  a34=(a34+a55);
-  a61=(2.*a61);
-  a34=(a34+a61);
-  a41=(a41/a19);
-  a41=(a41*a35);
+  a17=(a11*a17);
+  a07=(a17*a19);
+  a15=(a15+a07);
+  a07=(a28*a15);
+  a27=(a27-a07);
+  a07=(a26*a18);
+  a29=6.3000000000000000e-02;
+  a30=(a29*a21);
+  a30=(a30+a17);
+  a17=(a28*a30);
+  a07=(a07+a17);
+  a17=arg[0]? arg[0][5] : 0;
+  a31=(a07*a17);
+  a27=(a27-a31);
+  a31=(a23*a27);
+  a32=(a21+a17);
+  a33=(a23*a32);
+  a30=(a26*a30);
+  a18=(a28*a18);
+  a30=(a30-a18);
+  a18=(a25*a30);
+  a33=(a33+a18);
+  a18=(a07*a33);
+  a07=(a25*a07);
+  a34=(a30*a07);
+  a18=(a18-a34);
+  a31=(a31+a18);
+  a15=(a26*a15);
+  a13=(a28*a13);
+  a15=(a15+a13);
+  a30=(a30*a17);
+  a15=(a15+a30);
+  a15=(a25*a15);
+  a33=(a32*a33);
+  a15=(a15-a33);
+  a33=(a28*a15);
+  a27=(a25*a27);
+  a32=(a32*a07);
+  a27=(a27+a32);
+  a32=(a26*a27);
+  a33=(a33+a32);
+  a32=(a29*a33);
+  a32=(a31+a32);
+  a20=(a20+a32);
+  a15=(a26*a15);
+  a27=(a28*a27);
+  a15=(a15-a27);
+  a21=(a21*a22);
+  a15=(a15-a21);
+  a15=(a14*a15);
+  a33=(a11*a33);
+  a15=(a15+a33);
+  a15=(a16*a15);
+  a15=(a20+a15);
+  a08=(a08+a15);
+  a08=(a05-a08);
+  a15=4.2929999999999999e-03;
+  a33=1.6405200000000001e-03;
+  a21=2.5568333333333337e-03;
+  a22=1.3225000000000001e-02;
+  a22=(a22*a25);
+  a21=(a21+a22);
+  a22=3.9690000000000003e-03;
+  a22=(a22*a25);
+  a22=(a21+a22);
+  a27=1.2600000000000000e-01;
+  a26=(a26*a23);
+  a32=(a27*a26);
+  a32=(a22+a32);
+  a32=(a33+a32);
+  a07=8.0999999999999996e-03;
+  a07=(a07*a25);
+  a30=(a32+a07);
+  a13=1.7999999999999999e-01;
+  a18=(a29*a25);
+  a34=(a26+a18);
+  a34=(a09+a34);
+  a34=(a11*a34);
+  a28=(a28*a23);
+  a14=(a14*a28);
+  a34=(a34-a14);
+  a28=(a13*a34);
+  a30=(a30+a28);
+  a30=(a15+a30);
+  a28=(a08/a30);
+  a34=(a16*a34);
+  a34=(a32+a34);
+  a34=(a34/a30);
+  a35=arg[1]? arg[1][1] : 0;
+  a20=(a35-a20);
+  a36=(a34*a08);
+  a20=(a20-a36);
+  a36=casadi_sq(a34);
+  a36=(a36*a30);
+  a32=(a32-a36);
+  a36=(a20/a32);
+  a37=(a29*a26);
+  a37=(a21+a37);
+  a11=(a11*a26);
+  a11=(a11-a14);
+  a11=(a16*a11);
+  a11=(a37+a11);
+  a11=(a11/a30);
+  a14=(a11*a34);
+  a14=(a14*a30);
+  a37=(a37-a14);
+  a37=(a37/a32);
+  a14=arg[1]? arg[1][2] : 0;
+  a31=(a14-a31);
+  a08=(a11*a08);
+  a20=(a37*a20);
+  a08=(a08+a20);
+  a31=(a31-a08);
+  a08=casadi_sq(a11);
+  a08=(a08*a30);
+  a30=casadi_sq(a37);
+  a30=(a30*a32);
+  a08=(a08+a30);
+  a08=(a21-a08);
+  a31=(a31/a08);
+  a37=(a37*a31);
+  a36=(a36-a37);
+  a34=(a34*a36);
+  a11=(a11*a31);
+  a34=(a34+a11);
+  a28=(a28-a34);
+  a34=(a04*a28);
+  a34=(a03+a34);
+  a11=(2.*a34);
+  a11=(a03+a11);
+  a37=(a04*a03);
+  a37=(a00+a37);
+  a08=cos(a37);
+  a30=(a06*a08);
+  a32=(a04*a19);
+  a32=(a10+a32);
+  a20=cos(a32);
+  a08=(a12*a08);
+  a26=(a20*a08);
+  a32=sin(a32);
+  a37=sin(a37);
+  a37=(a12*a37);
+  a38=(a32*a37);
+  a26=(a26-a38);
+  a38=(a16*a34);
+  a39=(a32*a38);
+  a40=(a04*a36);
+  a40=(a19+a40);
+  a41=(a39*a40);
+  a26=(a26-a41);
+  a41=(a09*a26);
+  a42=(a34+a40);
+  a43=(a09*a42);
+  a44=(a39*a43);
+  a41=(a41+a44);
+  a44=(a04*a17);
+  a44=(a24+a44);
+  a45=cos(a44);
+  a46=(a45*a26);
+  a44=sin(a44);
+  a37=(a20*a37);
+  a08=(a32*a08);
+  a37=(a37+a08);
+  a38=(a20*a38);
+  a08=(a38*a40);
+  a37=(a37+a08);
+  a08=(a44*a37);
+  a46=(a46-a08);
+  a08=(a45*a39);
+  a47=(a29*a42);
+  a47=(a47+a38);
+  a38=(a44*a47);
+  a08=(a08+a38);
+  a38=(a04*a31);
+  a38=(a17+a38);
+  a48=(a08*a38);
+  a46=(a46-a48);
+  a48=(a23*a46);
+  a49=(a42+a38);
+  a50=(a23*a49);
+  a47=(a45*a47);
+  a39=(a44*a39);
+  a47=(a47-a39);
+  a39=(a25*a47);
+  a50=(a50+a39);
+  a39=(a08*a50);
+  a08=(a25*a08);
+  a51=(a47*a08);
+  a39=(a39-a51);
+  a48=(a48+a39);
+  a37=(a45*a37);
+  a26=(a44*a26);
+  a37=(a37+a26);
+  a47=(a47*a38);
+  a37=(a37+a47);
+  a37=(a25*a37);
+  a50=(a49*a50);
+  a37=(a37-a50);
+  a50=(a44*a37);
+  a46=(a25*a46);
+  a49=(a49*a08);
+  a46=(a46+a49);
+  a49=(a45*a46);
+  a50=(a50+a49);
+  a49=(a29*a50);
+  a49=(a48+a49);
+  a41=(a41+a49);
+  a37=(a45*a37);
+  a46=(a44*a46);
+  a37=(a37-a46);
+  a42=(a42*a43);
+  a37=(a37-a42);
+  a37=(a32*a37);
+  a50=(a20*a50);
+  a37=(a37+a50);
+  a37=(a16*a37);
+  a37=(a41+a37);
+  a30=(a30+a37);
+  a30=(a05-a30);
+  a45=(a45*a23);
+  a37=(a27*a45);
+  a37=(a22+a37);
+  a37=(a33+a37);
+  a50=(a37+a07);
+  a42=(a45+a18);
+  a42=(a09+a42);
+  a42=(a20*a42);
+  a44=(a44*a23);
+  a32=(a32*a44);
+  a42=(a42-a32);
+  a44=(a13*a42);
+  a50=(a50+a44);
+  a50=(a15+a50);
+  a44=(a30/a50);
+  a42=(a16*a42);
+  a42=(a37+a42);
+  a42=(a42/a50);
+  a41=(a35-a41);
+  a43=(a42*a30);
+  a41=(a41-a43);
+  a43=casadi_sq(a42);
+  a43=(a43*a50);
+  a37=(a37-a43);
+  a43=(a41/a37);
+  a46=(a29*a45);
+  a46=(a21+a46);
+  a20=(a20*a45);
+  a20=(a20-a32);
+  a20=(a16*a20);
+  a20=(a46+a20);
+  a20=(a20/a50);
+  a32=(a20*a42);
+  a32=(a32*a50);
+  a46=(a46-a32);
+  a46=(a46/a37);
+  a48=(a14-a48);
+  a30=(a20*a30);
+  a41=(a46*a41);
+  a30=(a30+a41);
+  a48=(a48-a30);
+  a30=casadi_sq(a20);
+  a30=(a30*a50);
+  a50=casadi_sq(a46);
+  a50=(a50*a37);
+  a30=(a30+a50);
+  a30=(a21-a30);
+  a48=(a48/a30);
+  a46=(a46*a48);
+  a43=(a43-a46);
+  a42=(a42*a43);
+  a20=(a20*a48);
+  a42=(a42+a20);
+  a44=(a44-a42);
+  a42=(a04*a44);
+  a42=(a03+a42);
+  a20=(2.*a42);
+  a11=(a11+a20);
+  a34=(a04*a34);
+  a34=(a00+a34);
+  a20=cos(a34);
+  a46=(a06*a20);
+  a30=(a04*a40);
+  a30=(a10+a30);
+  a50=cos(a30);
+  a20=(a12*a20);
+  a37=(a50*a20);
+  a30=sin(a30);
+  a34=sin(a34);
+  a34=(a12*a34);
+  a41=(a30*a34);
+  a37=(a37-a41);
+  a41=(a16*a42);
+  a32=(a30*a41);
+  a45=(a04*a43);
+  a45=(a19+a45);
+  a49=(a32*a45);
+  a37=(a37-a49);
+  a49=(a09*a37);
+  a08=(a42+a45);
+  a47=(a09*a08);
+  a26=(a32*a47);
+  a49=(a49+a26);
+  a26=(a04*a38);
+  a26=(a24+a26);
+  a39=cos(a26);
+  a51=(a39*a37);
+  a26=sin(a26);
+  a34=(a50*a34);
+  a20=(a30*a20);
+  a34=(a34+a20);
+  a41=(a50*a41);
+  a20=(a41*a45);
+  a34=(a34+a20);
+  a20=(a26*a34);
+  a51=(a51-a20);
+  a20=(a39*a32);
+  a52=(a29*a08);
+  a52=(a52+a41);
+  a41=(a26*a52);
+  a20=(a20+a41);
+  a04=(a04*a48);
+  a04=(a17+a04);
+  a41=(a20*a04);
+  a51=(a51-a41);
+  a41=(a23*a51);
+  a53=(a08+a04);
+  a54=(a23*a53);
+  a52=(a39*a52);
+  a32=(a26*a32);
+  a52=(a52-a32);
+  a32=(a25*a52);
+  a54=(a54+a32);
+  a32=(a20*a54);
+  a20=(a25*a20);
+  a55=(a52*a20);
+  a32=(a32-a55);
+  a41=(a41+a32);
+  a34=(a39*a34);
+  a37=(a26*a37);
+  a34=(a34+a37);
+  a52=(a52*a04);
+  a34=(a34+a52);
+  a34=(a25*a34);
+  a54=(a53*a54);
+  a34=(a34-a54);
+  a54=(a26*a34);
+  a51=(a25*a51);
+  a53=(a53*a20);
+  a51=(a51+a53);
+  a53=(a39*a51);
+  a54=(a54+a53);
+  a53=(a29*a54);
+  a53=(a41+a53);
+  a49=(a49+a53);
+  a34=(a39*a34);
+  a51=(a26*a51);
+  a34=(a34-a51);
+  a08=(a08*a47);
+  a34=(a34-a08);
+  a34=(a30*a34);
+  a54=(a50*a54);
+  a34=(a34+a54);
+  a34=(a16*a34);
+  a34=(a49+a34);
+  a46=(a46+a34);
+  a46=(a05-a46);
+  a39=(a39*a23);
+  a34=(a27*a39);
+  a34=(a22+a34);
+  a34=(a33+a34);
+  a54=(a34+a07);
+  a08=(a39+a18);
+  a08=(a09+a08);
+  a08=(a50*a08);
+  a26=(a26*a23);
+  a30=(a30*a26);
+  a08=(a08-a30);
+  a26=(a13*a08);
+  a54=(a54+a26);
+  a54=(a15+a54);
+  a26=(a46/a54);
+  a08=(a16*a08);
+  a08=(a34+a08);
+  a08=(a08/a54);
+  a49=(a35-a49);
+  a47=(a08*a46);
+  a49=(a49-a47);
+  a47=casadi_sq(a08);
+  a47=(a47*a54);
+  a34=(a34-a47);
+  a47=(a49/a34);
+  a51=(a29*a39);
+  a51=(a21+a51);
+  a50=(a50*a39);
+  a50=(a50-a30);
+  a50=(a16*a50);
+  a50=(a51+a50);
+  a50=(a50/a54);
+  a30=(a50*a08);
+  a30=(a30*a54);
+  a51=(a51-a30);
+  a51=(a51/a34);
+  a41=(a14-a41);
+  a46=(a50*a46);
+  a49=(a51*a49);
+  a46=(a46+a49);
+  a41=(a41-a46);
+  a46=casadi_sq(a50);
+  a46=(a46*a54);
+  a54=casadi_sq(a51);
+  a54=(a54*a34);
+  a46=(a46+a54);
+  a46=(a21-a46);
+  a41=(a41/a46);
+  a51=(a51*a41);
+  a47=(a47-a51);
+  a08=(a08*a47);
+  a50=(a50*a41);
+  a08=(a08+a50);
+  a26=(a26-a08);
+  a08=(a01*a26);
+  a08=(a03+a08);
+  a11=(a11+a08);
+  a11=(a02*a11);
+  a11=(a00+a11);
+  if (res[0]!=0) res[0][0]=a11;
+  a40=(2.*a40);
+  a40=(a19+a40);
+  a11=(2.*a45);
+  a40=(a40+a11);
+  a11=(a01*a47);
+  a11=(a19+a11);
+  a40=(a40+a11);
+  a40=(a02*a40);
+  a40=(a10+a40);
+  if (res[0]!=0) res[0][1]=a40;
+  a38=(2.*a38);
+  a38=(a17+a38);
+  a40=(2.*a04);
+  a38=(a38+a40);
+  a40=(a01*a41);
+  a40=(a17+a40);
+  a38=(a38+a40);
+  a38=(a02*a38);
+  a38=(a24+a38);
+  if (res[0]!=0) res[0][2]=a38;
+  a44=(2.*a44);
+  a28=(a28+a44);
+  a26=(2.*a26);
+  a28=(a28+a26);
+  a42=(a01*a42);
+  a00=(a00+a42);
+  a42=cos(a00);
+  a06=(a06*a42);
+  a45=(a01*a45);
+  a10=(a10+a45);
+  a45=cos(a10);
+  a42=(a12*a42);
+  a26=(a45*a42);
+  a10=sin(a10);
+  a00=sin(a00);
+  a12=(a12*a00);
+  a00=(a10*a12);
+  a26=(a26-a00);
+  a00=(a16*a08);
+  a44=(a10*a00);
+  a38=(a44*a11);
+  a26=(a26-a38);
+  a38=(a09*a26);
+  a08=(a08+a11);
+  a50=(a09*a08);
+  a51=(a44*a50);
+  a38=(a38+a51);
+  a01=(a01*a04);
+  a24=(a24+a01);
+  a01=cos(a24);
+  a04=(a01*a26);
+  a24=sin(a24);
+  a12=(a45*a12);
+  a42=(a10*a42);
+  a12=(a12+a42);
+  a00=(a45*a00);
+  a11=(a00*a11);
+  a12=(a12+a11);
+  a11=(a24*a12);
+  a04=(a04-a11);
+  a11=(a01*a44);
+  a42=(a29*a08);
+  a42=(a42+a00);
+  a00=(a24*a42);
+  a11=(a11+a00);
+  a00=(a11*a40);
+  a04=(a04-a00);
+  a00=(a23*a04);
+  a51=(a08+a40);
+  a46=(a23*a51);
+  a42=(a01*a42);
+  a44=(a24*a44);
+  a42=(a42-a44);
+  a44=(a25*a42);
+  a46=(a46+a44);
+  a44=(a11*a46);
   a11=(a25*a11);
-  a09=(a09-a11);
-  a09=(a09/a19);
-  a09=(a09*a27);
-  a41=(a41-a09);
-  a18=(a18*a05);
-  a25=casadi_sq(a25);
-  a18=(a18-a25);
-  a18=(a18/a19);
-  a18=(a18*a32);
-  a41=(a41+a18);
-  a34=(a34+a41);
-  a02=(a02*a34);
-  a42=(a42+a02);
-  if (res[0]!=0) res[0][5]=a42;
+  a54=(a42*a11);
+  a44=(a44-a54);
+  a00=(a00+a44);
+  a12=(a01*a12);
+  a26=(a24*a26);
+  a12=(a12+a26);
+  a42=(a42*a40);
+  a12=(a12+a42);
+  a12=(a25*a12);
+  a46=(a51*a46);
+  a12=(a12-a46);
+  a46=(a24*a12);
+  a25=(a25*a04);
+  a51=(a51*a11);
+  a25=(a25+a51);
+  a51=(a01*a25);
+  a46=(a46+a51);
+  a51=(a29*a46);
+  a51=(a00+a51);
+  a38=(a38+a51);
+  a12=(a01*a12);
+  a25=(a24*a25);
+  a12=(a12-a25);
+  a08=(a08*a50);
+  a12=(a12-a08);
+  a12=(a10*a12);
+  a46=(a45*a46);
+  a12=(a12+a46);
+  a12=(a16*a12);
+  a12=(a38+a12);
+  a06=(a06+a12);
+  a05=(a05-a06);
+  a01=(a01*a23);
+  a27=(a27*a01);
+  a22=(a22+a27);
+  a33=(a33+a22);
+  a07=(a33+a07);
+  a18=(a01+a18);
+  a09=(a09+a18);
+  a09=(a45*a09);
+  a24=(a24*a23);
+  a10=(a10*a24);
+  a09=(a09-a10);
+  a13=(a13*a09);
+  a07=(a07+a13);
+  a15=(a15+a07);
+  a07=(a05/a15);
+  a09=(a16*a09);
+  a09=(a33+a09);
+  a09=(a09/a15);
+  a35=(a35-a38);
+  a38=(a09*a05);
+  a35=(a35-a38);
+  a38=casadi_sq(a09);
+  a38=(a38*a15);
+  a33=(a33-a38);
+  a38=(a35/a33);
+  a29=(a29*a01);
+  a29=(a21+a29);
+  a45=(a45*a01);
+  a45=(a45-a10);
+  a16=(a16*a45);
+  a16=(a29+a16);
+  a16=(a16/a15);
+  a45=(a16*a09);
+  a45=(a45*a15);
+  a29=(a29-a45);
+  a29=(a29/a33);
+  a14=(a14-a00);
+  a05=(a16*a05);
+  a35=(a29*a35);
+  a05=(a05+a35);
+  a14=(a14-a05);
+  a05=casadi_sq(a16);
+  a05=(a05*a15);
+  a15=casadi_sq(a29);
+  a15=(a15*a33);
+  a05=(a05+a15);
+  a21=(a21-a05);
+  a14=(a14/a21);
+  a29=(a29*a14);
+  a38=(a38-a29);
+  a09=(a09*a38);
+  a16=(a16*a14);
+  a09=(a09+a16);
+  a07=(a07-a09);
+  a28=(a28+a07);
+  a28=(a02*a28);
+  a03=(a03+a28);
+  if (res[0]!=0) res[0][3]=a03;
+  a43=(2.*a43);
+  a36=(a36+a43);
+  a47=(2.*a47);
+  a36=(a36+a47);
+  a36=(a36+a38);
+  a36=(a02*a36);
+  a19=(a19+a36);
+  if (res[0]!=0) res[0][4]=a19;
+  a48=(2.*a48);
+  a31=(a31+a48);
+  a41=(2.*a41);
+  a31=(a31+a41);
+  a31=(a31+a14);
+  a02=(a02*a31);
+  a17=(a17+a02);
+  if (res[0]!=0) res[0][5]=a17;
   return 0;
 }
 
-/* fold_planar3_rk4_substep:(i0[6],i1[3x10],i2[1x10],i3[1x10])->(o0[6]) */
+/* fold_planar3_plant_substep:(state[6],tau[3x10],h[1x10],payload_delta[1x10])->(state_next[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real **res1=res+1, *w0=w+73, *w1=w+79, w2, w3, *w4=w+82;
+  casadi_real **res1=res+1, *w0=w+56, *w1=w+62, w2, w3, *w4=w+65;
   const casadi_real **arg1=arg+4;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 6, w0);
@@ -866,7 +772,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][0] : 0;
   /* #3: @3 = input[3][0] */
   w3 = arg[3] ? arg[3][0] : 0;
-  /* #4: @4 = planar3_rk4_substep(@0, @1, @2, @3) */
+  /* #4: @4 = planar3_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -879,7 +785,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][1] : 0;
   /* #7: @3 = input[3][1] */
   w3 = arg[3] ? arg[3][1] : 0;
-  /* #8: @0 = planar3_rk4_substep(@4, @1, @2, @3) */
+  /* #8: @0 = planar3_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -892,7 +798,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][2] : 0;
   /* #11: @3 = input[3][2] */
   w3 = arg[3] ? arg[3][2] : 0;
-  /* #12: @4 = planar3_rk4_substep(@0, @1, @2, @3) */
+  /* #12: @4 = planar3_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -905,7 +811,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][3] : 0;
   /* #15: @3 = input[3][3] */
   w3 = arg[3] ? arg[3][3] : 0;
-  /* #16: @0 = planar3_rk4_substep(@4, @1, @2, @3) */
+  /* #16: @0 = planar3_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -918,7 +824,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][4] : 0;
   /* #19: @3 = input[3][4] */
   w3 = arg[3] ? arg[3][4] : 0;
-  /* #20: @4 = planar3_rk4_substep(@0, @1, @2, @3) */
+  /* #20: @4 = planar3_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -931,7 +837,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][5] : 0;
   /* #23: @3 = input[3][5] */
   w3 = arg[3] ? arg[3][5] : 0;
-  /* #24: @0 = planar3_rk4_substep(@4, @1, @2, @3) */
+  /* #24: @0 = planar3_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -944,7 +850,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][6] : 0;
   /* #27: @3 = input[3][6] */
   w3 = arg[3] ? arg[3][6] : 0;
-  /* #28: @4 = planar3_rk4_substep(@0, @1, @2, @3) */
+  /* #28: @4 = planar3_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -957,7 +863,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][7] : 0;
   /* #31: @3 = input[3][7] */
   w3 = arg[3] ? arg[3][7] : 0;
-  /* #32: @0 = planar3_rk4_substep(@4, @1, @2, @3) */
+  /* #32: @0 = planar3_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -970,7 +876,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][8] : 0;
   /* #35: @3 = input[3][8] */
   w3 = arg[3] ? arg[3][8] : 0;
-  /* #36: @4 = planar3_rk4_substep(@0, @1, @2, @3) */
+  /* #36: @4 = planar3_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -983,7 +889,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][9] : 0;
   /* #39: @3 = input[3][9] */
   w3 = arg[3] ? arg[3][9] : 0;
-  /* #40: @0 = planar3_rk4_substep(@4, @1, @2, @3) */
+  /* #40: @0 = planar3_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -995,7 +901,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* planar3_task_sensors:(i0[6])->(o0[3],o1[3]) */
+/* planar3_plant_sensors:(state[6])->(x[3],x_dot[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1079,7 +985,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_int i;
-  casadi_real **res1=res+3, *w0=w+90, *w1=w+96, *w2=w+99, w3, w4, *w5=w+129, *w6=w+139, *w7=w+149, *w8=w+155;
+  casadi_real **res1=res+3, *w0=w+73, *w1=w+79, *w2=w+82, w3, w4, *w5=w+112, *w6=w+122, *w7=w+132, *w8=w+138;
   const casadi_real **arg1=arg+4;
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 6, w0);
@@ -1105,7 +1011,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0;i<10;++i) {
     casadi_copy((&w3), 1, w6+ i*1);
   }
-  /* #9: @7 = fold_planar3_rk4_substep(@0, @2, @5, @6) */
+  /* #9: @7 = fold_planar3_plant_substep(@0, @2, @5, @6) */
   arg1[0]=w0;
   arg1[1]=w2;
   arg1[2]=w5;
@@ -1114,7 +1020,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
   /* #10: output[0][0] = @7 */
   casadi_copy(w7, 6, res[0]);
-  /* #11: {@1, @8} = planar3_task_sensors(@7) */
+  /* #11: {@1, @8} = planar3_plant_sensors(@7) */
   arg1[0]=w7;
   res1[0]=w1;
   res1[1]=w8;
@@ -1210,7 +1116,7 @@ CASADI_SYMBOL_EXPORT int planar3_plant_step_work(casadi_int *sz_arg, casadi_int*
   if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 158;
+  if (sz_w) *sz_w = 141;
   return 0;
 }
 
@@ -1222,7 +1128,195 @@ CASADI_SYMBOL_EXPORT int planar3_plant_step_work_bytes(casadi_int *sz_arg, casad
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 158*sizeof(casadi_real);
+  if (sz_w) *sz_w = 141*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg;
+  (void)res;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_substep_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_substep_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_substep_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_substep_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar3_plant_substep_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state";
+    case 1: return "tau";
+    case 2: return "h";
+    case 3: return "payload_delta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_sensors(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg;
+  (void)res;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_sensors_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_sensors_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_sensors_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_sensors_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_sensors_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_sensors_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar3_plant_sensors_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_sensors_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_sensors_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "x";
+    case 1: return "x_dot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_sensors_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_sensors_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s1;
+    case 1: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_sensors_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_sensors_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

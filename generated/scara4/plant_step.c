@@ -57,9 +57,9 @@ extern "C" {
   #endif
 #endif
 
-static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
-
 static inline casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+
+static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 static inline void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
   (void)x;
@@ -94,7 +94,7 @@ static const casadi_int casadi_s3[3] = {3, 1, 1};
 
 static const casadi_real casadi_zeros[8] = {0.};
 
-/* scara4_rk4_substep:(i0[8],i1[4],i2,i3)->(o0[8]) */
+/* scara4_plant_substep:(state[8],tau[4],h,payload_delta)->(state_next[8]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -105,745 +105,531 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54;
   a00=arg[0]? arg[0][0] : 0;
   a01=arg[2]? arg[2][0] : 0;
   a02=6.;
   a02=(a01/a02);
   a03=arg[0]? arg[0][4] : 0;
   a04=2.;
-  a05=(a01/a04);
-  a06=3.0579999999999996e-01;
-  a07=4.1999999999999998e-01;
-  a08=arg[0]? arg[0][1] : 0;
-  a09=cos(a08);
-  a10=(a07*a09);
-  a10=(a06+a10);
-  a11=3.4999999999999998e-01;
-  a12=2.8250000000000002e+00;
+  a04=(a01/a04);
+  a05=arg[1]? arg[1][0] : 0;
+  a06=-2.9999999999999999e-01;
+  a07=arg[0]? arg[0][1] : 0;
+  a08=sin(a07);
+  a09=3.4999999999999998e-01;
+  a10=(a09*a03);
+  a11=(a08*a10);
+  a12=arg[0]? arg[0][5] : 0;
+  a13=(a11*a12);
+  a14=(2.*a13);
+  a15=(a03+a12);
+  a16=(2.*a11);
+  a17=(a15*a16);
+  a14=(a14-a17);
+  a17=(a06*a14);
+  a18=5.9999999999999998e-01;
+  a13=(a18*a13);
+  a19=(a18*a15);
+  a20=(a11*a19);
+  a13=(a13-a20);
+  a20=(a06*a03);
+  a21=cos(a07);
+  a10=(a21*a10);
+  a20=(a20-a10);
+  a10=(a06*a12);
+  a20=(a20+a10);
+  a22=(2.*a20);
+  a11=(a11*a22);
+  a16=(a20*a16);
+  a11=(a11-a16);
+  a13=(a13+a11);
+  a17=(a17-a13);
+  a10=(a15*a10);
+  a20=(a20*a12);
+  a10=(a10-a20);
+  a10=(2.*a10);
+  a22=(a15*a22);
+  a10=(a10+a22);
+  a15=(a15*a19);
+  a10=(a10-a15);
+  a08=(a08*a10);
+  a14=(a21*a14);
+  a08=(a08-a14);
+  a08=(a09*a08);
+  a08=(a17+a08);
+  a14=5.0000000000000000e-01;
+  a10=(a14*a03);
+  a15=2.9999999999999999e-01;
+  a19=casadi_sign(a03);
+  a19=(a15*a19);
+  a10=(a10+a19);
+  a08=(a08+a10);
+  a08=(a05-a08);
+  a10=3.0579999999999996e-01;
+  a19=4.1999999999999998e-01;
+  a22=(a19*a21);
+  a22=(a10+a22);
+  a20=2.8250000000000002e+00;
   a13=1.2000000000000000e+00;
-  a14=(a13*a09);
-  a14=(a12+a14);
-  a14=(a11*a14);
-  a14=(a10+a14);
-  a15=casadi_sq(a14);
-  a16=casadi_sq(a10);
-  a15=(a15+a16);
-  a16=8.9999999999999985e-08;
-  a15=(a15+a16);
-  a15=sqrt(a15);
-  a14=(a14/a15);
-  a17=arg[1]? arg[1][0] : 0;
-  a18=-2.9999999999999999e-01;
-  a19=sin(a08);
-  a20=(a11*a03);
-  a21=(a19*a20);
-  a22=arg[0]? arg[0][5] : 0;
-  a23=(a21*a22);
-  a24=(2.*a23);
-  a25=(a03+a22);
-  a26=(2.*a21);
-  a27=(a25*a26);
-  a24=(a24-a27);
-  a27=(a18*a24);
-  a28=5.9999999999999998e-01;
-  a23=(a28*a23);
-  a29=(a28*a25);
-  a30=(a21*a29);
-  a23=(a23-a30);
-  a30=(a18*a03);
-  a20=(a09*a20);
-  a30=(a30-a20);
-  a20=(a18*a22);
-  a30=(a30+a20);
-  a31=(2.*a30);
-  a21=(a21*a31);
-  a26=(a30*a26);
-  a21=(a21-a26);
-  a23=(a23+a21);
-  a27=(a27-a23);
-  a20=(a25*a20);
-  a30=(a30*a22);
-  a20=(a20-a30);
-  a20=(2.*a20);
-  a31=(a25*a31);
-  a20=(a20+a31);
-  a25=(a25*a29);
-  a20=(a20-a25);
-  a19=(a19*a20);
-  a09=(a09*a24);
-  a19=(a19-a09);
-  a19=(a11*a19);
-  a19=(a27+a19);
-  a09=5.0000000000000000e-01;
-  a24=(a09*a03);
-  a20=2.9999999999999999e-01;
-  a25=casadi_sign(a03);
-  a25=(a20*a25);
+  a21=(a13*a21);
+  a21=(a20+a21);
+  a21=(a09*a21);
+  a21=(a22+a21);
+  a11=(a08/a21);
+  a22=(a22/a21);
+  a16=arg[1]? arg[1][1] : 0;
+  a23=2.0000000000000001e-01;
+  a24=casadi_sign(a12);
+  a24=(a23*a24);
+  a25=(a15*a12);
   a24=(a24+a25);
-  a19=(a19+a24);
-  a19=(a17-a19);
-  a24=(a14*a19);
-  a25=(a10/a15);
-  a29=arg[1]? arg[1][1] : 0;
-  a31=2.0000000000000001e-01;
-  a30=casadi_sign(a22);
-  a30=(a31*a30);
-  a23=(a20*a22);
-  a30=(a30+a23);
-  a27=(a27+a30);
-  a27=(a29-a27);
-  a30=(a25*a27);
-  a24=(a24+a30);
-  a30=-2.9999999999999997e-04;
-  a23=(a30/a15);
-  a21=arg[1]? arg[1][3] : 0;
-  a26=5.0000000000000003e-02;
-  a32=arg[0]? arg[0][7] : 0;
-  a33=(a26*a32);
-  a34=2.0000000000000000e-02;
-  a35=casadi_sign(a32);
-  a35=(a34*a35);
-  a33=(a33+a35);
-  a33=(a21-a33);
-  a35=(a23*a33);
-  a24=(a24+a35);
-  a35=(a30*a14);
-  a36=(a30*a25);
-  a35=(a35+a36);
-  a36=2.9999999999999997e-04;
-  a37=(a36*a23);
-  a35=(a35+a37);
-  a37=(a35*a14);
-  a37=(a30-a37);
-  a38=(a10*a14);
-  a39=(a06*a25);
-  a38=(a38+a39);
-  a39=(a30*a23);
-  a38=(a38+a39);
-  a14=(a38*a14);
-  a10=(a10-a14);
-  a14=casadi_sq(a10);
-  a39=(a38*a25);
-  a39=(a06-a39);
-  a40=casadi_sq(a39);
-  a14=(a14+a40);
-  a40=(a38*a23);
-  a40=(a30-a40);
-  a41=casadi_sq(a40);
-  a14=(a14+a41);
-  a14=sqrt(a14);
-  a10=(a10/a14);
-  a41=(a37*a10);
-  a25=(a35*a25);
-  a25=(a30-a25);
-  a39=(a39/a14);
-  a42=(a25*a39);
-  a41=(a41+a42);
-  a23=(a35*a23);
-  a23=(a36-a23);
-  a40=(a40/a14);
-  a42=(a23*a40);
-  a41=(a41+a42);
-  a42=(a41*a10);
-  a37=(a37-a42);
-  a42=casadi_sq(a37);
-  a43=(a41*a39);
-  a25=(a25-a43);
-  a43=casadi_sq(a25);
-  a42=(a42+a43);
-  a43=(a41*a40);
-  a23=(a23-a43);
-  a43=casadi_sq(a23);
-  a42=(a42+a43);
-  a42=sqrt(a42);
-  a37=(a37/a42);
-  a37=(a37*a19);
-  a25=(a25/a42);
-  a25=(a25*a27);
-  a37=(a37+a25);
-  a23=(a23/a42);
-  a23=(a23*a33);
-  a37=(a37+a23);
-  a37=(a37/a42);
-  a35=(a35*a37);
-  a24=(a24-a35);
-  a10=(a10*a19);
-  a39=(a39*a27);
-  a10=(a10+a39);
-  a40=(a40*a33);
-  a10=(a10+a40);
-  a41=(a41*a37);
-  a10=(a10-a41);
-  a10=(a10/a14);
-  a38=(a38*a10);
+  a17=(a17+a24);
+  a17=(a16-a17);
+  a24=(a22*a08);
+  a17=(a17-a24);
+  a24=casadi_sq(a22);
+  a24=(a24*a21);
+  a24=(a10-a24);
+  a25=(a17/a24);
+  a26=-2.9999999999999997e-04;
+  a27=(a26/a21);
+  a28=(a27*a22);
+  a28=(a28*a21);
+  a28=(a26-a28);
+  a28=(a28/a24);
+  a29=arg[1]? arg[1][3] : 0;
+  a30=5.0000000000000003e-02;
+  a31=arg[0]? arg[0][7] : 0;
+  a32=(a30*a31);
+  a33=2.0000000000000000e-02;
+  a34=casadi_sign(a31);
+  a34=(a33*a34);
+  a32=(a32+a34);
+  a32=(a29-a32);
+  a08=(a27*a08);
+  a17=(a28*a17);
+  a08=(a08+a17);
+  a32=(a32-a08);
+  a08=2.9999999999999997e-04;
+  a17=casadi_sq(a27);
+  a17=(a17*a21);
+  a21=casadi_sq(a28);
+  a21=(a21*a24);
+  a17=(a17+a21);
+  a17=(a08-a17);
+  a32=(a32/a17);
+  a28=(a28*a32);
+  a25=(a25-a28);
+  a22=(a22*a25);
+  a27=(a27*a32);
+  a22=(a22+a27);
+  a11=(a11-a22);
+  a22=(a04*a11);
+  a22=(a03+a22);
+  a27=(2.*a22);
+  a27=(a03+a27);
+  a28=(a04*a12);
+  a28=(a07+a28);
+  a17=sin(a28);
+  a21=(a09*a22);
+  a24=(a17*a21);
+  a34=(a04*a25);
+  a34=(a12+a34);
+  a35=(a24*a34);
+  a36=(2.*a35);
+  a37=(a22+a34);
+  a38=(2.*a24);
+  a39=(a37*a38);
+  a36=(a36-a39);
+  a39=(a06*a36);
+  a35=(a18*a35);
+  a40=(a18*a37);
+  a41=(a24*a40);
+  a35=(a35-a41);
+  a41=(a06*a22);
+  a28=cos(a28);
+  a21=(a28*a21);
+  a41=(a41-a21);
+  a21=(a06*a34);
+  a41=(a41+a21);
+  a42=(2.*a41);
+  a24=(a24*a42);
+  a38=(a41*a38);
   a24=(a24-a38);
-  a24=(a24/a15);
-  a15=(a05*a24);
-  a15=(a03+a15);
-  a38=(2.*a15);
-  a38=(a03+a38);
-  a14=(a05*a22);
-  a14=(a08+a14);
-  a41=cos(a14);
-  a40=(a07*a41);
-  a40=(a06+a40);
-  a33=(a13*a41);
-  a33=(a12+a33);
-  a33=(a11*a33);
-  a33=(a40+a33);
-  a39=casadi_sq(a33);
-  a27=casadi_sq(a40);
-  a39=(a39+a27);
-  a39=(a39+a16);
-  a39=sqrt(a39);
-  a33=(a33/a39);
-  a14=sin(a14);
-  a27=(a11*a15);
-  a19=(a14*a27);
-  a35=(a05*a10);
-  a35=(a22+a35);
-  a42=(a19*a35);
-  a23=(2.*a42);
-  a25=(a15+a35);
-  a43=(2.*a19);
-  a44=(a25*a43);
-  a23=(a23-a44);
-  a44=(a18*a23);
-  a42=(a28*a42);
-  a45=(a28*a25);
-  a46=(a19*a45);
-  a42=(a42-a46);
-  a46=(a18*a15);
-  a27=(a41*a27);
-  a46=(a46-a27);
-  a27=(a18*a35);
-  a46=(a46+a27);
+  a35=(a35+a24);
+  a39=(a39-a35);
+  a21=(a37*a21);
+  a41=(a41*a34);
+  a21=(a21-a41);
+  a21=(2.*a21);
+  a42=(a37*a42);
+  a21=(a21+a42);
+  a37=(a37*a40);
+  a21=(a21-a37);
+  a17=(a17*a21);
+  a36=(a28*a36);
+  a17=(a17-a36);
+  a17=(a09*a17);
+  a17=(a39+a17);
+  a36=(a14*a22);
+  a22=casadi_sign(a22);
+  a22=(a15*a22);
+  a36=(a36+a22);
+  a17=(a17+a36);
+  a17=(a05-a17);
+  a36=(a19*a28);
+  a36=(a10+a36);
+  a28=(a13*a28);
+  a28=(a20+a28);
+  a28=(a09*a28);
+  a28=(a36+a28);
+  a22=(a17/a28);
+  a36=(a36/a28);
+  a21=casadi_sign(a34);
+  a21=(a23*a21);
+  a37=(a15*a34);
+  a21=(a21+a37);
+  a39=(a39+a21);
+  a39=(a16-a39);
+  a21=(a36*a17);
+  a39=(a39-a21);
+  a21=casadi_sq(a36);
+  a21=(a21*a28);
+  a21=(a10-a21);
+  a37=(a39/a21);
+  a40=(a26/a28);
+  a42=(a40*a36);
+  a42=(a42*a28);
+  a42=(a26-a42);
+  a42=(a42/a21);
+  a41=(a04*a32);
+  a41=(a31+a41);
+  a35=(a30*a41);
+  a24=casadi_sign(a41);
+  a24=(a33*a24);
+  a35=(a35+a24);
+  a35=(a29-a35);
+  a17=(a40*a17);
+  a39=(a42*a39);
+  a17=(a17+a39);
+  a35=(a35-a17);
+  a17=casadi_sq(a40);
+  a17=(a17*a28);
+  a28=casadi_sq(a42);
+  a28=(a28*a21);
+  a17=(a17+a28);
+  a17=(a08-a17);
+  a35=(a35/a17);
+  a42=(a42*a35);
+  a37=(a37-a42);
+  a36=(a36*a37);
+  a40=(a40*a35);
+  a36=(a36+a40);
+  a22=(a22-a36);
+  a36=(a04*a22);
+  a36=(a03+a36);
+  a40=(2.*a36);
+  a27=(a27+a40);
+  a40=(a04*a34);
+  a40=(a07+a40);
+  a42=sin(a40);
+  a17=(a09*a36);
+  a28=(a42*a17);
+  a21=(a04*a37);
+  a21=(a12+a21);
+  a39=(a28*a21);
+  a24=(2.*a39);
+  a38=(a36+a21);
+  a43=(2.*a28);
+  a44=(a38*a43);
+  a24=(a24-a44);
+  a44=(a06*a24);
+  a39=(a18*a39);
+  a45=(a18*a38);
+  a46=(a28*a45);
+  a39=(a39-a46);
+  a46=(a06*a36);
+  a40=cos(a40);
+  a17=(a40*a17);
+  a46=(a46-a17);
+  a17=(a06*a21);
+  a46=(a46+a17);
   a47=(2.*a46);
-  a19=(a19*a47);
+  a28=(a28*a47);
   a43=(a46*a43);
-  a19=(a19-a43);
-  a42=(a42+a19);
-  a44=(a44-a42);
-  a27=(a25*a27);
-  a46=(a46*a35);
-  a27=(a27-a46);
-  a27=(2.*a27);
-  a47=(a25*a47);
-  a27=(a27+a47);
-  a25=(a25*a45);
-  a27=(a27-a25);
-  a14=(a14*a27);
-  a41=(a41*a23);
-  a14=(a14-a41);
-  a14=(a11*a14);
-  a14=(a44+a14);
-  a41=(a09*a15);
-  a15=casadi_sign(a15);
-  a15=(a20*a15);
-  a41=(a41+a15);
-  a14=(a14+a41);
-  a14=(a17-a14);
-  a41=(a33*a14);
-  a15=(a40/a39);
-  a23=casadi_sign(a35);
-  a23=(a31*a23);
-  a27=(a20*a35);
-  a23=(a23+a27);
-  a44=(a44+a23);
-  a44=(a29-a44);
-  a23=(a15*a44);
-  a41=(a41+a23);
-  a23=(a30/a39);
-  a27=(a05*a37);
-  a27=(a32+a27);
-  a25=(a26*a27);
-  a45=casadi_sign(a27);
-  a45=(a34*a45);
-  a25=(a25+a45);
-  a25=(a21-a25);
-  a45=(a23*a25);
-  a41=(a41+a45);
-  a45=(a30*a33);
-  a47=(a30*a15);
-  a45=(a45+a47);
-  a47=(a36*a23);
-  a45=(a45+a47);
-  a47=(a45*a33);
-  a47=(a30-a47);
-  a46=(a40*a33);
-  a42=(a06*a15);
-  a46=(a46+a42);
-  a42=(a30*a23);
-  a46=(a46+a42);
-  a33=(a46*a33);
-  a40=(a40-a33);
-  a33=casadi_sq(a40);
-  a42=(a46*a15);
-  a42=(a06-a42);
-  a19=casadi_sq(a42);
-  a33=(a33+a19);
-  a19=(a46*a23);
-  a19=(a30-a19);
-  a43=casadi_sq(a19);
-  a33=(a33+a43);
-  a33=sqrt(a33);
-  a40=(a40/a33);
-  a43=(a47*a40);
-  a15=(a45*a15);
-  a15=(a30-a15);
-  a42=(a42/a33);
-  a48=(a15*a42);
-  a43=(a43+a48);
-  a23=(a45*a23);
-  a23=(a36-a23);
-  a19=(a19/a33);
-  a48=(a23*a19);
-  a43=(a43+a48);
-  a48=(a43*a40);
-  a47=(a47-a48);
-  a48=casadi_sq(a47);
-  a49=(a43*a42);
-  a15=(a15-a49);
-  a49=casadi_sq(a15);
-  a48=(a48+a49);
-  a49=(a43*a19);
-  a23=(a23-a49);
-  a49=casadi_sq(a23);
-  a48=(a48+a49);
-  a48=sqrt(a48);
-  a47=(a47/a48);
-  a47=(a47*a14);
-  a15=(a15/a48);
-  a15=(a15*a44);
-  a47=(a47+a15);
-  a23=(a23/a48);
-  a23=(a23*a25);
-  a47=(a47+a23);
-  a47=(a47/a48);
-  a45=(a45*a47);
-  a41=(a41-a45);
-  a40=(a40*a14);
-  a42=(a42*a44);
-  a40=(a40+a42);
-  a19=(a19*a25);
-  a40=(a40+a19);
-  a43=(a43*a47);
-  a40=(a40-a43);
-  a40=(a40/a33);
-  a46=(a46*a40);
-  a41=(a41-a46);
-  a41=(a41/a39);
-  a39=(a05*a41);
-  a39=(a03+a39);
-  a46=(2.*a39);
-  a38=(a38+a46);
-  a46=(a05*a35);
-  a46=(a08+a46);
-  a33=cos(a46);
-  a43=(a07*a33);
-  a43=(a06+a43);
-  a19=(a13*a33);
-  a19=(a12+a19);
-  a19=(a11*a19);
-  a19=(a43+a19);
-  a25=casadi_sq(a19);
-  a42=casadi_sq(a43);
-  a25=(a25+a42);
-  a25=(a25+a16);
-  a25=sqrt(a25);
-  a19=(a19/a25);
-  a46=sin(a46);
-  a42=(a11*a39);
-  a44=(a46*a42);
-  a14=(a05*a40);
-  a14=(a22+a14);
-  a45=(a44*a14);
-  a48=(2.*a45);
-  a23=(a39+a14);
-  a15=(2.*a44);
-  a49=(a23*a15);
-  a48=(a48-a49);
-  a49=(a18*a48);
-  a45=(a28*a45);
-  a50=(a28*a23);
-  a51=(a44*a50);
-  a45=(a45-a51);
-  a51=(a18*a39);
-  a42=(a33*a42);
-  a51=(a51-a42);
-  a42=(a18*a14);
-  a51=(a51+a42);
-  a52=(2.*a51);
-  a44=(a44*a52);
-  a15=(a51*a15);
-  a44=(a44-a15);
-  a45=(a45+a44);
-  a49=(a49-a45);
-  a42=(a23*a42);
-  a51=(a51*a14);
-  a42=(a42-a51);
-  a42=(2.*a42);
-  a52=(a23*a52);
-  a42=(a42+a52);
-  a23=(a23*a50);
-  a42=(a42-a23);
-  a46=(a46*a42);
-  a33=(a33*a48);
-  a46=(a46-a33);
-  a46=(a11*a46);
-  a46=(a49+a46);
-  a33=(a09*a39);
-  a39=casadi_sign(a39);
-  a39=(a20*a39);
-  a33=(a33+a39);
-  a46=(a46+a33);
-  a46=(a17-a46);
-  a33=(a19*a46);
-  a39=(a43/a25);
-  a48=casadi_sign(a14);
-  a48=(a31*a48);
-  a42=(a20*a14);
-  a48=(a48+a42);
-  a49=(a49+a48);
-  a49=(a29-a49);
-  a48=(a39*a49);
-  a33=(a33+a48);
-  a48=(a30/a25);
-  a42=(a05*a47);
-  a42=(a32+a42);
-  a23=(a26*a42);
-  a50=casadi_sign(a42);
-  a50=(a34*a50);
-  a23=(a23+a50);
-  a23=(a21-a23);
-  a50=(a48*a23);
-  a33=(a33+a50);
-  a50=(a30*a19);
-  a52=(a30*a39);
-  a50=(a50+a52);
-  a52=(a36*a48);
-  a50=(a50+a52);
-  a52=(a50*a19);
-  a52=(a30-a52);
-  a51=(a43*a19);
-  a45=(a06*a39);
-  a51=(a51+a45);
-  a45=(a30*a48);
-  a51=(a51+a45);
-  a19=(a51*a19);
-  a43=(a43-a19);
-  a19=casadi_sq(a43);
-  a45=(a51*a39);
-  a45=(a06-a45);
-  a44=casadi_sq(a45);
-  a19=(a19+a44);
-  a44=(a51*a48);
-  a44=(a30-a44);
-  a15=casadi_sq(a44);
-  a19=(a19+a15);
-  a19=sqrt(a19);
-  a43=(a43/a19);
-  a15=(a52*a43);
-  a39=(a50*a39);
-  a39=(a30-a39);
-  a45=(a45/a19);
-  a53=(a39*a45);
-  a15=(a15+a53);
-  a48=(a50*a48);
-  a48=(a36-a48);
-  a44=(a44/a19);
-  a53=(a48*a44);
-  a15=(a15+a53);
-  a53=(a15*a43);
-  a52=(a52-a53);
-  a53=casadi_sq(a52);
-  a54=(a15*a45);
-  a39=(a39-a54);
-  a54=casadi_sq(a39);
-  a53=(a53+a54);
-  a54=(a15*a44);
-  a48=(a48-a54);
-  a54=casadi_sq(a48);
-  a53=(a53+a54);
-  a53=sqrt(a53);
-  a52=(a52/a53);
-  a52=(a52*a46);
-  a39=(a39/a53);
-  a39=(a39*a49);
-  a52=(a52+a39);
-  a48=(a48/a53);
-  a48=(a48*a23);
-  a52=(a52+a48);
-  a52=(a52/a53);
-  a50=(a50*a52);
-  a33=(a33-a50);
-  a43=(a43*a46);
-  a45=(a45*a49);
-  a43=(a43+a45);
-  a44=(a44*a23);
-  a43=(a43+a44);
-  a15=(a15*a52);
-  a43=(a43-a15);
-  a43=(a43/a19);
-  a51=(a51*a43);
-  a33=(a33-a51);
-  a33=(a33/a25);
-  a25=(a01*a33);
-  a25=(a03+a25);
-  a38=(a38+a25);
-  a38=(a02*a38);
-  a00=(a00+a38);
-  if (res[0]!=0) res[0][0]=a00;
-  a35=(2.*a35);
-  a35=(a22+a35);
-  a00=(2.*a14);
-  a35=(a35+a00);
-  a00=(a01*a43);
-  a00=(a22+a00);
-  a35=(a35+a00);
-  a35=(a02*a35);
-  a35=(a08+a35);
-  if (res[0]!=0) res[0][1]=a35;
-  a35=arg[0]? arg[0][2] : 0;
-  a38=arg[0]? arg[0][6] : 0;
-  a51=arg[1]? arg[1][2] : 0;
-  a19=-1.9620000000000001e+01;
-  a15=casadi_sign(a38);
-  a44=(2.*a38);
-  a15=(a15+a44);
-  a15=(a19+a15);
-  a15=(a51-a15);
-  a15=(a15/a04);
-  a44=(a05*a15);
-  a44=(a38+a44);
-  a23=(2.*a44);
-  a45=(a38+a23);
-  a44=casadi_sign(a44);
-  a44=(a44+a23);
-  a44=(a19+a44);
-  a44=(a51-a44);
-  a23=(a44/a04);
-  a05=(a05*a23);
-  a05=(a38+a05);
-  a23=(2.*a05);
-  a45=(a45+a23);
-  a05=casadi_sign(a05);
-  a05=(a05+a23);
-  a05=(a19+a05);
-  a05=(a51-a05);
-  a23=(a05/a04);
-  a23=(a01*a23);
-  a23=(a38+a23);
-  a45=(a45+a23);
-  a45=(a02*a45);
-  a35=(a35+a45);
-  if (res[0]!=0) res[0][2]=a35;
-  a35=arg[0]? arg[0][3] : 0;
-  a27=(2.*a27);
-  a27=(a32+a27);
-  a42=(2.*a42);
-  a27=(a27+a42);
-  a42=(a01*a52);
-  a42=(a32+a42);
-  a27=(a27+a42);
+  a28=(a28-a43);
+  a39=(a39+a28);
+  a44=(a44-a39);
+  a17=(a38*a17);
+  a46=(a46*a21);
+  a17=(a17-a46);
+  a17=(2.*a17);
+  a47=(a38*a47);
+  a17=(a17+a47);
+  a38=(a38*a45);
+  a17=(a17-a38);
+  a42=(a42*a17);
+  a24=(a40*a24);
+  a42=(a42-a24);
+  a42=(a09*a42);
+  a42=(a44+a42);
+  a24=(a14*a36);
+  a36=casadi_sign(a36);
+  a36=(a15*a36);
+  a24=(a24+a36);
+  a42=(a42+a24);
+  a42=(a05-a42);
+  a24=(a19*a40);
+  a24=(a10+a24);
+  a40=(a13*a40);
+  a40=(a20+a40);
+  a40=(a09*a40);
+  a40=(a24+a40);
+  a36=(a42/a40);
+  a24=(a24/a40);
+  a17=casadi_sign(a21);
+  a17=(a23*a17);
+  a38=(a15*a21);
+  a17=(a17+a38);
+  a44=(a44+a17);
+  a44=(a16-a44);
+  a17=(a24*a42);
+  a44=(a44-a17);
+  a17=casadi_sq(a24);
+  a17=(a17*a40);
+  a17=(a10-a17);
+  a38=(a44/a17);
+  a45=(a26/a40);
+  a47=(a45*a24);
+  a47=(a47*a40);
+  a47=(a26-a47);
+  a47=(a47/a17);
+  a46=(a04*a35);
+  a46=(a31+a46);
+  a39=(a30*a46);
+  a28=casadi_sign(a46);
+  a28=(a33*a28);
+  a39=(a39+a28);
+  a39=(a29-a39);
+  a42=(a45*a42);
+  a44=(a47*a44);
+  a42=(a42+a44);
+  a39=(a39-a42);
+  a42=casadi_sq(a45);
+  a42=(a42*a40);
+  a40=casadi_sq(a47);
+  a40=(a40*a17);
+  a42=(a42+a40);
+  a42=(a08-a42);
+  a39=(a39/a42);
+  a47=(a47*a39);
+  a38=(a38-a47);
+  a24=(a24*a38);
+  a45=(a45*a39);
+  a24=(a24+a45);
+  a36=(a36-a24);
+  a24=(a01*a36);
+  a24=(a03+a24);
+  a27=(a27+a24);
   a27=(a02*a27);
-  a35=(a35+a27);
-  if (res[0]!=0) res[0][3]=a35;
+  a00=(a00+a27);
+  if (res[0]!=0) res[0][0]=a00;
+  a34=(2.*a34);
+  a34=(a12+a34);
+  a00=(2.*a21);
+  a34=(a34+a00);
+  a00=(a01*a38);
+  a00=(a12+a00);
+  a34=(a34+a00);
+  a34=(a02*a34);
+  a34=(a07+a34);
+  if (res[0]!=0) res[0][1]=a34;
+  a34=arg[0]? arg[0][2] : 0;
+  a27=arg[0]? arg[0][6] : 0;
+  a45=arg[1]? arg[1][2] : 0;
+  a47=-1.9620000000000001e+01;
+  a42=casadi_sign(a27);
+  a40=(2.*a27);
+  a42=(a42+a40);
+  a42=(a47+a42);
+  a42=(a45-a42);
+  a42=(a14*a42);
+  a40=(a04*a42);
+  a40=(a27+a40);
+  a17=(2.*a40);
+  a44=(a27+a17);
+  a40=casadi_sign(a40);
+  a40=(a40+a17);
+  a40=(a47+a40);
+  a40=(a45-a40);
+  a17=(a14*a40);
+  a04=(a04*a17);
+  a04=(a27+a04);
+  a17=(2.*a04);
+  a44=(a44+a17);
+  a04=casadi_sign(a04);
+  a04=(a04+a17);
+  a04=(a47+a04);
+  a04=(a45-a04);
+  a17=(a14*a04);
+  a17=(a01*a17);
+  a17=(a27+a17);
+  a44=(a44+a17);
+  a44=(a02*a44);
+  a34=(a34+a44);
+  if (res[0]!=0) res[0][2]=a34;
+  a34=arg[0]? arg[0][3] : 0;
   a41=(2.*a41);
-  a24=(a24+a41);
-  a33=(2.*a33);
-  a24=(a24+a33);
-  a01=(a01*a14);
-  a08=(a08+a01);
-  a01=cos(a08);
-  a07=(a07*a01);
-  a07=(a06+a07);
-  a13=(a13*a01);
-  a12=(a12+a13);
-  a12=(a11*a12);
-  a12=(a07+a12);
-  a13=casadi_sq(a12);
-  a14=casadi_sq(a07);
-  a13=(a13+a14);
-  a13=(a13+a16);
-  a13=sqrt(a13);
-  a12=(a12/a13);
-  a08=sin(a08);
-  a16=(a11*a25);
-  a14=(a08*a16);
-  a33=(a14*a00);
-  a41=(2.*a33);
-  a35=(a25+a00);
-  a27=(2.*a14);
-  a45=(a35*a27);
-  a41=(a41-a45);
-  a45=(a18*a41);
-  a33=(a28*a33);
-  a28=(a28*a35);
-  a49=(a14*a28);
-  a33=(a33-a49);
-  a49=(a18*a25);
-  a16=(a01*a16);
-  a49=(a49-a16);
-  a18=(a18*a00);
-  a49=(a49+a18);
-  a16=(2.*a49);
-  a14=(a14*a16);
-  a27=(a49*a27);
-  a14=(a14-a27);
-  a33=(a33+a14);
-  a45=(a45-a33);
-  a18=(a35*a18);
-  a49=(a49*a00);
-  a18=(a18-a49);
-  a18=(2.*a18);
-  a16=(a35*a16);
-  a18=(a18+a16);
-  a35=(a35*a28);
-  a18=(a18-a35);
-  a08=(a08*a18);
-  a01=(a01*a41);
-  a08=(a08-a01);
-  a11=(a11*a08);
-  a11=(a45+a11);
-  a09=(a09*a25);
-  a25=casadi_sign(a25);
-  a25=(a20*a25);
-  a09=(a09+a25);
-  a11=(a11+a09);
-  a17=(a17-a11);
-  a11=(a12*a17);
-  a09=(a07/a13);
-  a25=casadi_sign(a00);
-  a31=(a31*a25);
-  a20=(a20*a00);
-  a31=(a31+a20);
-  a45=(a45+a31);
-  a29=(a29-a45);
-  a45=(a09*a29);
-  a11=(a11+a45);
-  a45=(a30/a13);
-  a26=(a26*a42);
-  a42=casadi_sign(a42);
-  a34=(a34*a42);
-  a26=(a26+a34);
-  a21=(a21-a26);
-  a26=(a45*a21);
-  a11=(a11+a26);
-  a26=(a30*a12);
-  a34=(a30*a09);
-  a26=(a26+a34);
-  a34=(a36*a45);
-  a26=(a26+a34);
-  a34=(a26*a12);
-  a34=(a30-a34);
-  a42=(a07*a12);
-  a31=(a06*a09);
-  a42=(a42+a31);
-  a31=(a30*a45);
-  a42=(a42+a31);
-  a12=(a42*a12);
-  a07=(a07-a12);
-  a12=casadi_sq(a07);
-  a31=(a42*a09);
-  a06=(a06-a31);
-  a31=casadi_sq(a06);
-  a12=(a12+a31);
-  a31=(a42*a45);
-  a31=(a30-a31);
-  a20=casadi_sq(a31);
-  a12=(a12+a20);
-  a12=sqrt(a12);
-  a07=(a07/a12);
-  a20=(a34*a07);
-  a09=(a26*a09);
-  a30=(a30-a09);
-  a06=(a06/a12);
-  a09=(a30*a06);
-  a20=(a20+a09);
-  a45=(a26*a45);
-  a36=(a36-a45);
-  a31=(a31/a12);
-  a45=(a36*a31);
-  a20=(a20+a45);
-  a45=(a20*a07);
-  a34=(a34-a45);
-  a45=casadi_sq(a34);
-  a09=(a20*a06);
-  a30=(a30-a09);
-  a09=casadi_sq(a30);
-  a45=(a45+a09);
-  a09=(a20*a31);
-  a36=(a36-a09);
-  a09=casadi_sq(a36);
-  a45=(a45+a09);
-  a45=sqrt(a45);
-  a34=(a34/a45);
-  a34=(a34*a17);
-  a30=(a30/a45);
-  a30=(a30*a29);
-  a34=(a34+a30);
-  a36=(a36/a45);
+  a41=(a31+a41);
+  a46=(2.*a46);
+  a41=(a41+a46);
+  a46=(a01*a39);
+  a46=(a31+a46);
+  a41=(a41+a46);
+  a41=(a02*a41);
+  a34=(a34+a41);
+  if (res[0]!=0) res[0][3]=a34;
+  a22=(2.*a22);
+  a11=(a11+a22);
+  a36=(2.*a36);
+  a11=(a11+a36);
+  a01=(a01*a21);
+  a07=(a07+a01);
+  a01=sin(a07);
+  a21=(a09*a24);
+  a36=(a01*a21);
+  a22=(a36*a00);
+  a34=(2.*a22);
+  a41=(a24+a00);
+  a44=(2.*a36);
+  a28=(a41*a44);
+  a34=(a34-a28);
+  a28=(a06*a34);
+  a22=(a18*a22);
+  a18=(a18*a41);
+  a43=(a36*a18);
+  a22=(a22-a43);
+  a43=(a06*a24);
+  a07=cos(a07);
+  a21=(a07*a21);
+  a43=(a43-a21);
+  a06=(a06*a00);
+  a43=(a43+a06);
+  a21=(2.*a43);
   a36=(a36*a21);
-  a34=(a34+a36);
-  a34=(a34/a45);
-  a26=(a26*a34);
-  a11=(a11-a26);
-  a07=(a07*a17);
-  a06=(a06*a29);
-  a07=(a07+a06);
-  a31=(a31*a21);
-  a07=(a07+a31);
-  a20=(a20*a34);
-  a07=(a07-a20);
-  a07=(a07/a12);
-  a42=(a42*a07);
-  a11=(a11-a42);
-  a11=(a11/a13);
-  a24=(a24+a11);
-  a24=(a02*a24);
-  a03=(a03+a24);
+  a44=(a43*a44);
+  a36=(a36-a44);
+  a22=(a22+a36);
+  a28=(a28-a22);
+  a06=(a41*a06);
+  a43=(a43*a00);
+  a06=(a06-a43);
+  a06=(2.*a06);
+  a21=(a41*a21);
+  a06=(a06+a21);
+  a41=(a41*a18);
+  a06=(a06-a41);
+  a01=(a01*a06);
+  a34=(a07*a34);
+  a01=(a01-a34);
+  a01=(a09*a01);
+  a01=(a28+a01);
+  a34=(a14*a24);
+  a24=casadi_sign(a24);
+  a24=(a15*a24);
+  a34=(a34+a24);
+  a01=(a01+a34);
+  a05=(a05-a01);
+  a19=(a19*a07);
+  a19=(a10+a19);
+  a13=(a13*a07);
+  a20=(a20+a13);
+  a09=(a09*a20);
+  a09=(a19+a09);
+  a20=(a05/a09);
+  a19=(a19/a09);
+  a13=casadi_sign(a00);
+  a23=(a23*a13);
+  a15=(a15*a00);
+  a23=(a23+a15);
+  a28=(a28+a23);
+  a16=(a16-a28);
+  a28=(a19*a05);
+  a16=(a16-a28);
+  a28=casadi_sq(a19);
+  a28=(a28*a09);
+  a10=(a10-a28);
+  a28=(a16/a10);
+  a23=(a26/a09);
+  a15=(a23*a19);
+  a15=(a15*a09);
+  a26=(a26-a15);
+  a26=(a26/a10);
+  a30=(a30*a46);
+  a46=casadi_sign(a46);
+  a33=(a33*a46);
+  a30=(a30+a33);
+  a29=(a29-a30);
+  a05=(a23*a05);
+  a16=(a26*a16);
+  a05=(a05+a16);
+  a29=(a29-a05);
+  a05=casadi_sq(a23);
+  a05=(a05*a09);
+  a09=casadi_sq(a26);
+  a09=(a09*a10);
+  a05=(a05+a09);
+  a08=(a08-a05);
+  a29=(a29/a08);
+  a26=(a26*a29);
+  a28=(a28-a26);
+  a19=(a19*a28);
+  a23=(a23*a29);
+  a19=(a19+a23);
+  a20=(a20-a19);
+  a11=(a11+a20);
+  a11=(a02*a11);
+  a03=(a03+a11);
   if (res[0]!=0) res[0][4]=a03;
-  a40=(2.*a40);
-  a10=(a10+a40);
-  a43=(2.*a43);
-  a10=(a10+a43);
-  a10=(a10+a07);
-  a10=(a02*a10);
-  a22=(a22+a10);
-  if (res[0]!=0) res[0][5]=a22;
-  a15=(a15+a44);
-  a15=(a15+a05);
-  a05=casadi_sign(a23);
-  a23=(2.*a23);
-  a05=(a05+a23);
-  a19=(a19+a05);
-  a51=(a51-a19);
-  a51=(a51/a04);
-  a15=(a15+a51);
-  a15=(a02*a15);
-  a38=(a38+a15);
-  if (res[0]!=0) res[0][6]=a38;
-  a47=(2.*a47);
-  a37=(a37+a47);
-  a52=(2.*a52);
-  a37=(a37+a52);
-  a37=(a37+a34);
-  a02=(a02*a37);
-  a32=(a32+a02);
-  if (res[0]!=0) res[0][7]=a32;
+  a37=(2.*a37);
+  a25=(a25+a37);
+  a38=(2.*a38);
+  a25=(a25+a38);
+  a25=(a25+a28);
+  a25=(a02*a25);
+  a12=(a12+a25);
+  if (res[0]!=0) res[0][5]=a12;
+  a42=(a42+a40);
+  a42=(a42+a04);
+  a04=casadi_sign(a17);
+  a17=(2.*a17);
+  a04=(a04+a17);
+  a47=(a47+a04);
+  a45=(a45-a47);
+  a14=(a14*a45);
+  a42=(a42+a14);
+  a42=(a02*a42);
+  a27=(a27+a42);
+  if (res[0]!=0) res[0][6]=a27;
+  a35=(2.*a35);
+  a32=(a32+a35);
+  a39=(2.*a39);
+  a32=(a32+a39);
+  a32=(a32+a29);
+  a02=(a02*a32);
+  a31=(a31+a02);
+  if (res[0]!=0) res[0][7]=a31;
   return 0;
 }
 
-/* fold_scara4_rk4_substep:(i0[8],i1[4x10],i2[1x10],i3[1x10])->(o0[8]) */
+/* fold_scara4_plant_substep:(state[8],tau[4x10],h[1x10],payload_delta[1x10])->(state_next[8]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real **res1=res+1, *w0=w+55, *w1=w+63, w2, w3, *w4=w+67;
+  casadi_real **res1=res+1, *w0=w+48, *w1=w+56, w2, w3, *w4=w+60;
   const casadi_real **arg1=arg+4, *wr0;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -853,7 +639,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][0] : 0;
   /* #3: @3 = input[3][0] */
   w3 = arg[3] ? arg[3][0] : 0;
-  /* #4: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
+  /* #4: @4 = scara4_plant_substep(@0, @1, @2, @3) */
   arg1[0]=wr0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -866,7 +652,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][1] : 0;
   /* #7: @3 = input[3][1] */
   w3 = arg[3] ? arg[3][1] : 0;
-  /* #8: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  /* #8: @0 = scara4_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -879,7 +665,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][2] : 0;
   /* #11: @3 = input[3][2] */
   w3 = arg[3] ? arg[3][2] : 0;
-  /* #12: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
+  /* #12: @4 = scara4_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -892,7 +678,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][3] : 0;
   /* #15: @3 = input[3][3] */
   w3 = arg[3] ? arg[3][3] : 0;
-  /* #16: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  /* #16: @0 = scara4_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -905,7 +691,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][4] : 0;
   /* #19: @3 = input[3][4] */
   w3 = arg[3] ? arg[3][4] : 0;
-  /* #20: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
+  /* #20: @4 = scara4_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -918,7 +704,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][5] : 0;
   /* #23: @3 = input[3][5] */
   w3 = arg[3] ? arg[3][5] : 0;
-  /* #24: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  /* #24: @0 = scara4_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -931,7 +717,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][6] : 0;
   /* #27: @3 = input[3][6] */
   w3 = arg[3] ? arg[3][6] : 0;
-  /* #28: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
+  /* #28: @4 = scara4_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -944,7 +730,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][7] : 0;
   /* #31: @3 = input[3][7] */
   w3 = arg[3] ? arg[3][7] : 0;
-  /* #32: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  /* #32: @0 = scara4_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -957,7 +743,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][8] : 0;
   /* #35: @3 = input[3][8] */
   w3 = arg[3] ? arg[3][8] : 0;
-  /* #36: @4 = scara4_rk4_substep(@0, @1, @2, @3) */
+  /* #36: @4 = scara4_plant_substep(@0, @1, @2, @3) */
   arg1[0]=w0;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -970,7 +756,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   w2 = arg[2] ? arg[2][9] : 0;
   /* #39: @3 = input[3][9] */
   w3 = arg[3] ? arg[3][9] : 0;
-  /* #40: @0 = scara4_rk4_substep(@4, @1, @2, @3) */
+  /* #40: @0 = scara4_plant_substep(@4, @1, @2, @3) */
   arg1[0]=w4;
   arg1[1]=w1;
   arg1[2]=(&w2);
@@ -982,7 +768,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* scara4_task_sensors:(i0[8])->(o0[3],o1[3]) */
+/* scara4_plant_sensors:(state[8])->(x[3],x_dot[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
@@ -1048,7 +834,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)w;
   (void)mem;
   casadi_int i;
-  casadi_real **res1=res+3, *w1=w+77, *w2=w+81, w3, w4, *w5=w+121, *w6=w+131, *w7=w+141, *w8=w+149, *w9=w+152;
+  casadi_real **res1=res+3, *w1=w+70, *w2=w+74, w3, w4, *w5=w+114, *w6=w+124, *w7=w+134, *w8=w+142, *w9=w+145;
   const casadi_real **arg1=arg+4, *wr0;
   /* #0: @0 = input[0][0] */
   wr0 = arg[0] ? arg[0] : casadi_zeros;
@@ -1074,7 +860,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   for (i=0;i<10;++i) {
     casadi_copy((&w3), 1, w6+ i*1);
   }
-  /* #9: @7 = fold_scara4_rk4_substep(@0, @2, @5, @6) */
+  /* #9: @7 = fold_scara4_plant_substep(@0, @2, @5, @6) */
   arg1[0]=wr0;
   arg1[1]=w2;
   arg1[2]=w5;
@@ -1083,7 +869,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
   /* #10: output[0][0] = @7 */
   casadi_copy(w7, 8, res[0]);
-  /* #11: {@8, @9} = scara4_task_sensors(@7) */
+  /* #11: {@8, @9} = scara4_plant_sensors(@7) */
   arg1[0]=w7;
   res1[0]=w8;
   res1[1]=w9;
@@ -1179,7 +965,7 @@ CASADI_SYMBOL_EXPORT int scara4_plant_step_work(casadi_int *sz_arg, casadi_int* 
   if (sz_arg) *sz_arg = 12;
   if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 155;
+  if (sz_w) *sz_w = 148;
   return 0;
 }
 
@@ -1191,7 +977,195 @@ CASADI_SYMBOL_EXPORT int scara4_plant_step_work_bytes(casadi_int *sz_arg, casadi
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 155*sizeof(casadi_real);
+  if (sz_w) *sz_w = 148*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg;
+  (void)res;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_substep_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_substep_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_substep_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_substep_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_n_in(void) { return 4;}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real scara4_plant_substep_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state";
+    case 1: return "tau";
+    case 2: return "h";
+    case 3: return "payload_delta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state_next";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    case 3: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 4;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_sensors(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  (void)arg;
+  (void)res;
+  (void)iw;
+  (void)w;
+  (void)mem;
+  return casadi_f3(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_sensors_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_sensors_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_sensors_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_sensors_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_sensors_n_in(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_sensors_n_out(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_real scara4_plant_sensors_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_sensors_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "state";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_sensors_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "x";
+    case 1: return "x_dot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_sensors_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_sensors_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s3;
+    case 1: return casadi_s3;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_sensors_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 1;
+  if (sz_res) *sz_res = 2;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_sensors_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 

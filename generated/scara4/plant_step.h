@@ -37,7 +37,49 @@ int scara4_plant_step_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w
 #define scara4_plant_step_SZ_ARG 12
 #define scara4_plant_step_SZ_RES 5
 #define scara4_plant_step_SZ_IW 0
-#define scara4_plant_step_SZ_W 155
+#define scara4_plant_step_SZ_W 148
+/* scara4_plant_substep: one RK4 step of h under a constant torque, for a loop that picks its own substep
+ *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, arg[3] payload_delta (1): kg
+ *   res[0] state_next (2n) */
+int scara4_plant_substep(const double** arg, double** res, int* iw, double* w, int mem);
+int scara4_plant_substep_checkout(void);
+void scara4_plant_substep_release(int mem);
+void scara4_plant_substep_incref(void);
+void scara4_plant_substep_decref(void);
+int scara4_plant_substep_n_in(void);
+int scara4_plant_substep_n_out(void);
+double scara4_plant_substep_default_in(int i);
+const char* scara4_plant_substep_name_in(int i);
+const char* scara4_plant_substep_name_out(int i);
+const int* scara4_plant_substep_sparsity_in(int i);
+const int* scara4_plant_substep_sparsity_out(int i);
+int scara4_plant_substep_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_plant_substep_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_plant_substep_SZ_ARG 4
+#define scara4_plant_substep_SZ_RES 1
+#define scara4_plant_substep_SZ_IW 0
+#define scara4_plant_substep_SZ_W 0
+/* scara4_plant_sensors: the task-space readings of a state
+ *   arg[0] state (2n)
+ *   res[0] x (m), res[1] x_dot (m) */
+int scara4_plant_sensors(const double** arg, double** res, int* iw, double* w, int mem);
+int scara4_plant_sensors_checkout(void);
+void scara4_plant_sensors_release(int mem);
+void scara4_plant_sensors_incref(void);
+void scara4_plant_sensors_decref(void);
+int scara4_plant_sensors_n_in(void);
+int scara4_plant_sensors_n_out(void);
+double scara4_plant_sensors_default_in(int i);
+const char* scara4_plant_sensors_name_in(int i);
+const char* scara4_plant_sensors_name_out(int i);
+const int* scara4_plant_sensors_sparsity_in(int i);
+const int* scara4_plant_sensors_sparsity_out(int i);
+int scara4_plant_sensors_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_plant_sensors_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_plant_sensors_SZ_ARG 1
+#define scara4_plant_sensors_SZ_RES 2
+#define scara4_plant_sensors_SZ_IW 0
+#define scara4_plant_sensors_SZ_W 0
 void scara4_plant_casadi_version(int* major, int* minor, int* patch);
 int scara4_plant_casadi_int_size(void);
 int scara4_plant_casadi_real_size(void);

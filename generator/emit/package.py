@@ -21,7 +21,7 @@ from contract.manifest import MARKER, SCHEMA_VERSION
 
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
-from ..numeric.plant_step import SUBSTEPS, plant_step_function
+from ..numeric.plant_step import SUBSTEPS, plant_step_functions
 from ..progress import SILENT, Progress
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
@@ -124,8 +124,11 @@ def kernel_comment(name: str, k: Kernel) -> str:
     return "\n".join(lines) + " */"
 
 
+def _work(fn: ca.Function) -> dict[str, int]:
+    return {"arg": fn.sz_arg(), "res": fn.sz_res(), "iw": fn.sz_iw(), "w": fn.sz_w()}
+
+
 def _kernel_entry(fn: ca.Function, k: Kernel, source: str, prefix: str) -> dict:
-    sz_arg, sz_res, sz_iw, sz_w = fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w()
     body = source.split(f"/* {fn.name()}:", 1)[1].split("\n}\n", 1)[0] if \
         f"/* {fn.name()}:" in source else ""
     return {
@@ -134,7 +137,7 @@ def _kernel_entry(fn: ca.Function, k: Kernel, source: str, prefix: str) -> dict:
         "doc": k.doc,
         "inputs": [{"name": n, "shape": [s.shape[0], 1]} for n, s in k.inputs],
         "outputs": [{"name": n, "shape": list(m.shape)} for n, m in k.outputs],
-        "work": {"arg": sz_arg, "res": sz_res, "iw": sz_iw, "w": sz_w},
+        "work": _work(fn),
         "ops": operation_counts_from_c(body),
     }
 
@@ -185,15 +188,24 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
             for rel, text in firmware.render_firmware(env, spec, p, version()).items():
                 files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
-    step = plant_step_function(spec.name, model.dyn.plant, model.q, fns["friction"],
-                               fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
+    step, substep, sensors = plant_step_functions(
+        spec.name, model.dyn.plant, model.q, fns["friction"], fns["fk_true"], fns["jacobian"],
+        list(model.A_K), spec.n)
     step_doc = {step.name(): (
         f"/* {step.name()}: the plant over one period Ts, RK4 in {SUBSTEPS} substeps under a "
         "constant torque\n *   arg[0] state (2n): [q; q_dot]\n *   arg[1] tau (n): joint "
         "torques\n *   arg[2] ts (1): the period, s\n *   arg[3] payload_delta (1): kg added "
         "to the spec's payload\n *   res[0] state_next (2n)\n *   res[1] x (m): task "
-        "coordinates at state_next\n *   res[2] x_dot (m) */")}
-    step_src, step_hdr = C_DOUBLE.emit([step], "plant_step", f"{spec.name}_plant", step_doc)
+        "coordinates at state_next\n *   res[2] x_dot (m) */"),
+        substep.name(): (
+        f"/* {substep.name()}: one RK4 step of h under a constant torque, for a loop that "
+        "picks its own substep\n *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, "
+        "arg[3] payload_delta (1): kg\n *   res[0] state_next (2n) */"),
+        sensors.name(): (
+        f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
+        " *   res[0] x (m), res[1] x_dot (m) */")}
+    step_src, step_hdr = C_DOUBLE.emit([step, substep, sensors], "plant_step",
+                                       f"{spec.name}_plant", step_doc)
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
     manifest = {
@@ -226,8 +238,12 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
                        "inputs": ["state", "tau", "ts", "payload_delta"],
                        "outputs": ["state_next", "x", "x_dot"],
                        "state": "[q; q_dot]",
-                       "work": {"arg": step.sz_arg(), "res": step.sz_res(),
-                                "iw": step.sz_iw(), "w": step.sz_w()}},
+                       "work": _work(step),
+                       "parts": {"substep": {"name": substep.name(), "work": _work(substep),
+                                             "inputs": ["state", "tau", "h", "payload_delta"],
+                                             "outputs": ["state_next"]},
+                                 "sensors": {"name": sensors.name(), "work": _work(sensors),
+                                             "inputs": ["state"], "outputs": ["x", "x_dot"]}}},
     }
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     files.update(_deliverable(env, model, manifest, fns, step, precision))

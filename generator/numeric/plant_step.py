@@ -21,10 +21,35 @@ from .recursion import joint_transforms_sx, recursion_sx
 SUBSTEPS = 10  # docs/controllers.md: RK4 at Ts/10
 
 
-def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
-                        fk_true: ca.Function, jacobian: ca.Function, a_k_true,
-                        n: int) -> ca.Function:
-    """``<name>_plant_step(state, tau, ts, payload_delta) -> (state_next, x, x_dot)``.
+def ldl_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
+    """x with M x = b for a symmetric positive definite M, by M = L D L^T (L unit lower
+    triangular, D diagonal): n divisions and no square root, against ~n^2/2 + n of the
+    QR that CasADi's SX solve expands (the plant's forward dynamics is RK4's inner
+    loop, four calls per substep)."""
+    L = [[None] * n for _ in range(n)]
+    D, inv = [None] * n, [None] * n
+    for j in range(n):
+        D[j] = M[j, j] - sum((L[j][k] * L[j][k] * D[k] for k in range(j)), ca.SX(0))
+        inv[j] = 1 / D[j]
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] * D[k] for k in range(j)),
+                                     ca.SX(0))) * inv[j]
+    y = [None] * n  # L y = b
+    for i in range(n):
+        y[i] = b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))
+    x = [None] * n  # D L^T x = y
+    for i in reversed(range(n)):
+        x[i] = y[i] * inv[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))
+    return ca.vertcat(*x)
+
+
+def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
+                         fk_true: ca.Function, jacobian: ca.Function, a_k_true,
+                         n: int) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """``<name>_plant_step(state, tau, ts, payload_delta) -> (state_next, x, x_dot)``,
+    and its two parts for a loop that picks its own substep count:
+    ``<name>_plant_substep(state, tau, h, payload_delta) -> state_next`` (one RK4 step
+    of h) and ``<name>_plant_sensors(state) -> (x, x_dot)``.
 
     state = [q; q_dot]; x = f(q; A_K) and x_dot = J(q; A_K) q_dot are the task-space
     sensor readings at state_next, so one call per period serves the whole loop.
@@ -39,8 +64,7 @@ def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fun
     M = mass_matrix_crba(plant.frames, inertias, q, q_symbols, transforms=transforms)
     bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
                         ca.SX.zeros(n, 1), q_symbols, transforms=transforms) + friction(q_dot)
-    # M is SPD and small: CasADi's SX solve expands a QR into plain arithmetic
-    q_ddot = ca.solve(M, tau - bias)
+    q_ddot = ldl_solve(M, tau - bias, n)
     fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau, dm], [q_ddot], {"cse": True})
 
     x = ca.SX.sym("x", 2 * n)
@@ -52,18 +76,20 @@ def plant_step_function(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fun
     k2 = f(x + h / 2 * k1)
     k3 = f(x + h / 2 * k2)
     k4 = f(x + h * k3)
-    substep = ca.Function(f"{name}_rk4_substep", [x, tau, h, dm],
-                          [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)], {"cse": True})
+    substep = ca.Function(f"{name}_plant_substep", [x, tau, h, dm],
+                          [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
+                          ["state", "tau", "h", "payload_delta"], ["state_next"], {"cse": True})
     z = ca.SX.sym("z", 2 * n)
     cs = ca.vertcat(ca.cos(z[:n]), ca.sin(z[:n]))  # the kernels' cs input
-    sensors = ca.Function(f"{name}_task_sensors", [z],
+    sensors = ca.Function(f"{name}_plant_sensors", [z],
                           [fk_true(z[:n], cs), ca.mtimes(jacobian(z[:n], cs, a_k_true), z[n:])],
-                          {"cse": True})
+                          ["state"], ["x", "x_dot"], {"cse": True})
     X, T, TS, DM = ca.MX.sym("state", 2 * n), ca.MX.sym("tau", n), ca.MX.sym("ts"), \
         ca.MX.sym("payload_delta")
     loop = substep.fold(SUBSTEPS)
     x_next = loop(X, ca.repmat(T, 1, SUBSTEPS), ca.repmat(TS / SUBSTEPS, 1, SUBSTEPS),
                   ca.repmat(DM, 1, SUBSTEPS))
     p, p_dot = sensors(x_next)
-    return ca.Function(f"{name}_plant_step", [X, T, TS, DM], [x_next, p, p_dot],
+    step = ca.Function(f"{name}_plant_step", [X, T, TS, DM], [x_next, p, p_dot],
                        ["state", "tau", "ts", "payload_delta"], ["state_next", "x", "x_dot"])
+    return step, substep, sensors

@@ -29,7 +29,7 @@ from contract.located import (
 from contract.located import load as load_yaml
 from contract.located import parse as parse_yaml
 
-CONVENTIONS = ("planar", "dh", "mdh")
+CONVENTIONS = ("planar", "dh", "mdh", "urdf")
 JOINT_TYPES = ("revolute", "prismatic")
 PLANAR_TASK = ("x", "y", "phi")
 SPATIAL_TASK = ("x", "y", "z")
@@ -39,13 +39,17 @@ MAX_MASS = 1.0e5  # kg
 MAX_INERTIA = 1.0e5  # kg m^2
 MAX_GRAVITY = 1.0e3  # m/s^2
 TOP_KEYS = ("name", "description", "source", "convention", "gravity", "links", "tool",
-            "payload", "task", "kinematics")
+            "payload", "task", "kinematics", "urdf")
 LINK_KEYS_COMMON = ("name", "joint", "mass", "com", "inertia", "friction", "limits")
 LINK_KEYS = {
     "planar": LINK_KEYS_COMMON + ("length", "offset"),
     "dh": LINK_KEYS_COMMON + ("a", "alpha", "d", "theta"),
     "mdh": LINK_KEYS_COMMON + ("a", "alpha", "d", "theta"),
+    # URDF's frames: joint i's origin (xyz, rpy) in link i-1's frame, then the motion
+    # about/along its axis; link i's frame is the joint's (docs/spec.md, "URDF")
+    "urdf": LINK_KEYS_COMMON + ("origin", "axis"),
 }
+ORIGIN_KEYS = ("xyz", "rpy")
 INERTIA_KEYS = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 
@@ -82,6 +86,10 @@ class Link:
     viscous: float
     coulomb: float
     limits: Limits
+    # convention "urdf" only: the joint origin in the previous link's frame and the axis
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[Angle, Angle, Angle] = field(default=(Angle(0.0, "0"),) * 3)
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -124,11 +132,15 @@ class RobotSpec:
 
 def kinematic_parameter_values(convention: str, links: tuple[Link, ...] | list[Link],
                                tool: tuple[float, float, float]) -> dict[str, float]:
-    """Named lengths: planar l_i; DH a_i, d_i (revolute joints only); tool_x/y/z."""
+    """Named lengths: planar l_i; DH a_i, d_i (revolute joints only); URDF o<i>_x/y/z
+    (joint i's origin); tool_x/y/z."""
     values: dict[str, float] = {}
     for i, link in enumerate(links, start=1):
         if convention == "planar":
             values[f"l{i}"] = link.a
+        elif convention == "urdf":
+            for axis, value in zip("xyz", link.xyz, strict=True):
+                values[f"o{i}_{axis}"] = value
         else:
             values[f"a{i}"] = link.a
             if link.joint == "revolute":
@@ -342,6 +354,8 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
         else:
             offset_val = chk.number(link.get("offset", 0.0), path + ("offset",),
                                     minimum=-MAX_LENGTH, maximum=MAX_LENGTH)
+    elif convention == "urdf":
+        a, alpha, d, theta, offset_val = 0.0, zero, 0.0, zero, 0.0
     else:
         a = chk.number(link.get("a", 0.0), path + ("a",), minimum=-MAX_LENGTH,
                        maximum=MAX_LENGTH)
@@ -370,13 +384,46 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
             coulomb = chk.number(fr.get("coulomb", 0.0), path + ("friction", "coulomb"),
                                  minimum=0.0) or 0.0
     limits = _validate_limits(link.get("limits", {}), path + ("limits",), chk)
+    xyz, rpy, axis = (0.0, 0.0, 0.0), (zero,) * 3, (0.0, 0.0, 1.0)
+    if convention == "urdf":
+        xyz, rpy = _validate_origin(link.get("origin", {}), path + ("origin",), chk)
+        axis = _validate_axis(link.get("axis", [0, 0, 1]), path + ("axis",), chk)
 
     if len(chk.problems) > before or None in (joint, mass, a, alpha, d, theta, offset_val,
                                                inertia, limits):
         return None
     return Link(name=name, joint=joint, a=a, alpha=alpha, d=d, theta=theta,  # type: ignore
                 offset=offset_val, mass=mass, com=com, inertia=inertia,  # type: ignore
-                viscous=viscous, coulomb=coulomb, limits=limits)  # type: ignore[arg-type]
+                viscous=viscous, coulomb=coulomb, limits=limits,  # type: ignore[arg-type]
+                xyz=xyz, rpy=rpy, axis=axis)  # type: ignore[arg-type]
+
+
+def _validate_origin(raw: Any, path: tuple, chk: Checker):
+    """A URDF joint origin: xyz (m) and rpy (roll, pitch, yaw about the fixed x, y, z)."""
+    zero = Angle(0.0, "0")
+    origin = chk.mapping(raw, path, ORIGIN_KEYS)
+    if origin is None:
+        return (0.0, 0.0, 0.0), (zero,) * 3
+    xyz = chk.vector(origin.get("xyz", [0, 0, 0]), path + ("xyz",), 3, minimum=-MAX_LENGTH,
+                     maximum=MAX_LENGTH) or (0.0, 0.0, 0.0)
+    raw_rpy = origin.get("rpy", [0, 0, 0])
+    if not isinstance(raw_rpy, list) or len(raw_rpy) != 3:
+        chk.error(path + ("rpy",), f"expected a list of 3 angles, got {describe(raw_rpy)}")
+        return xyz, (zero,) * 3
+    rpy = tuple(chk.angle(v, path + ("rpy", i)) for i, v in enumerate(raw_rpy))
+    return xyz, tuple(a if a is not None else zero for a in rpy)
+
+
+def _validate_axis(raw: Any, path: tuple, chk: Checker):
+    """A joint axis: a unit 3-vector (within 1e-6), in the joint's frame."""
+    axis = chk.vector(raw, path, 3, minimum=-1.0, maximum=1.0)
+    if axis is None:
+        return (0.0, 0.0, 1.0)
+    norm = float(np.linalg.norm(axis))
+    if abs(norm - 1.0) > 1e-6:
+        chk.error(path, f"must be a unit vector (its length is {norm:.6g})")
+        return (0.0, 0.0, 1.0)
+    return axis
 
 
 def _validate_inertia(raw: Any, path: tuple, convention: str, mass: float | None,

@@ -8,6 +8,11 @@ Conventions (``RobotSpec.convention``):
   holds alpha_{i-1}, a_{i-1}; frame i sits on joint i.
 - ``planar``: frame i sits on joint i with x along link i: T = Tx(l_{i-1}) Rz(q_i + offset)
   (revolute) or Tx(l_{i-1}) Tx(q_i + offset) (prismatic, sliding along the link).
+- ``urdf`` (URDF's frames): T = T(xyz_i) R(rpy_i) motion(q_i): joint i's origin in link
+  i-1's frame, R(rpy) = Rz(yaw) Ry(pitch) Rx(roll), then the rotation about (or
+  translation along) the joint's axis; link i's frame is the joint's. A revolute axis a
+  other than z is turned into one: pre gets R_a (z onto a) and post R_a^T, so every
+  revolute motion below is Rz(q) and the recursions keep their cheap z rotations.
 
 The joint motion is about (revolute) or along (prismatic) the ``axis`` of the joint
 frame. Uncertain lengths (a_k) are SymPy symbols; every other number is exact
@@ -43,6 +48,11 @@ def rot_x(t: sp.Expr) -> sp.Matrix:
     return sp.Matrix([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1]])
 
 
+def rot_y(t: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(t), sp.sin(t)
+    return sp.Matrix([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1]])
+
+
 def rot_z(t: sp.Expr) -> sp.Matrix:
     c, s = sp.cos(t), sp.sin(t)
     return sp.Matrix([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
@@ -50,6 +60,25 @@ def rot_z(t: sp.Expr) -> sp.Matrix:
 
 def trans(x: sp.Expr = 0, y: sp.Expr = 0, z: sp.Expr = 0) -> sp.Matrix:
     return sp.Matrix([[1, 0, 0, x], [0, 1, 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
+
+
+def rpy(roll: sp.Expr, pitch: sp.Expr, yaw: sp.Expr) -> sp.Matrix:
+    """URDF's fixed-axis roll-pitch-yaw: Rz(yaw) Ry(pitch) Rx(roll)."""
+    return rot_z(yaw) * rot_y(pitch) * rot_x(roll)
+
+
+def z_onto(axis: sp.Matrix) -> sp.Matrix:
+    """A rotation taking z onto the unit ``axis`` (Rodrigues about z x axis), exact."""
+    ax, ay, az = axis
+    if ax == 0 and ay == 0:
+        return sp.eye(4) if az > 0 else rot_x(sp.pi)
+    s = sp.sqrt(ax**2 + ay**2)  # sin of the angle from z to the axis; its cos is az
+    kx, ky = -ay / s, ax / s  # the unit rotation axis z x a / |z x a|
+    K = sp.Matrix([[0, 0, ky], [0, 0, -kx], [-ky, kx, 0]])
+    R = sp.eye(3) + s * K + (1 - az) * K * K
+    out = sp.eye(4)
+    out[:3, :3] = R.applyfunc(sp.simplify)
+    return out
 
 
 @dataclass(frozen=True)
@@ -104,6 +133,15 @@ def joint_frames(spec: RobotSpec, lengths: dict[str, sp.Expr]) -> list[JointFram
                 post = trans(a) * rot_x(alpha)
                 frames.append(JointFrame(rot_z(exact_angle(link.theta)), False, z,
                                          exact(link.offset), post))
+        elif spec.convention == "urdf":
+            origin = trans(*(lengths[f"o{i}_{c}"] for c in "xyz")) * \
+                rpy(*(exact_angle(a) for a in link.rpy))
+            axis = sp.Matrix([exact(v) for v in link.axis])
+            if rev:
+                align = z_onto(axis)
+                frames.append(JointFrame(origin * align, True, z, sp.Integer(0), align.T))
+            else:
+                frames.append(JointFrame(origin, False, axis, sp.Integer(0), eye))
         else:  # mdh
             a, alpha = lengths[f"a{i}"], exact_angle(link.alpha)
             pre = rot_x(alpha) * trans(a)

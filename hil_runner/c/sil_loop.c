@@ -10,12 +10,10 @@
 #include <stdint.h>
 
 #include CTRL_HEADER
-#include "plant_step.h"
 
 #define CAT2(a, b) a##b
 #define CAT(a, b) CAT2(a, b)
 #define R(x) CAT(ROBOT, x)
-#define PLANT_SZ(x) CAT(CAT(ROBOT, _plant_step_SZ_), x)
 
 typedef R(_real) real;
 
@@ -39,29 +37,19 @@ typedef struct {
   int32_t k;         /* next step */
   /* outputs of the step that stopped the run: its tau */
   double* tau_out;   /* n */
+  int32_t substeps;  /* RK4 steps per period (loop.plant_substeps) */
 } sil_loop_t;
 
-static const double* parg[PLANT_SZ(ARG) > 4 ? PLANT_SZ(ARG) : 4];
-static double* pres[PLANT_SZ(RES) > 3 ? PLANT_SZ(RES) : 3];
-static int piw[PLANT_SZ(IW) > 1 ? PLANT_SZ(IW) : 1];
-static double pw[PLANT_SZ(W) > 1 ? PLANT_SZ(W) : 1];
+/* c/plant.c: the plant over one period in `substeps` RK4 steps */
+int32_t sil_plant(const double* state, const double* tau, double ts, double payload_delta,
+                  int32_t substeps, int32_t n, double* next, double* x, double* x_dot);
 
 static void plant(sil_loop_t* L, const double* tau, double ts) {
-  static double next[64], xn[32], xdn[32];
+  static double next[64];
   int32_t i;
-  parg[0] = L->state;
-  parg[1] = tau;
-  parg[2] = &ts;
-  parg[3] = &L->payload_delta;
-  pres[0] = next;
-  pres[1] = xn;
-  pres[2] = xdn;
-  (void)R(_plant_step)(parg, pres, piw, pw, 0);
+  (void)sil_plant(L->state, tau, ts, L->payload_delta, L->substeps, L->n, next, L->x,
+                  L->x_dot);
   for (i = 0; i < 2 * L->n; ++i) L->state[i] = next[i];
-  for (i = 0; i < L->m; ++i) {
-    L->x[i] = xn[i];
-    L->x_dot[i] = xdn[i];
-  }
 }
 
 /* x(q0), x_dot(q0): the zero-length first step */

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT
+from conftest import ROOT, blow_up_scenario
 
 from hil_runner.cli import main
 from hil_runner.clib import Controller, PlantStep
@@ -47,9 +47,7 @@ def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, 
 
 
 def test_c_loop_stops_a_blown_up_run_like_the_python_loop(tmp_path):
-    text = (ROOT / "scenarios" / "paper.yaml").read_text().replace("ts: 0.005 ", "ts: 0.1 ")
-    path = tmp_path / "s.yaml"
-    path.write_text(text)
+    path = blow_up_scenario(tmp_path)
     pkg = load_package(ROOT / "generated" / "planar3")
     sc = load_scenario(path, pkg)
     logs = []
@@ -76,3 +74,49 @@ def test_cli_picks_the_c_loop_where_it_covers_the_run(tmp_path):
     res = CliRunner().invoke(main, ["sil", "--robot", pkg, "-q", "--duration", "1", "--plant",
                                     "python", "--loop", "c", "--out", str(tmp_path / "x")])
     assert res.exit_code == 2 and "--loop python" in res.output
+
+
+def test_the_plant_substep_rule_is_as_accurate_as_ten_substeps():
+    """At 1 kHz the plant takes 2 RK4 steps of 0.5 ms (loop.plant_substeps) where it
+    took 10 of 0.1 ms: over 0.5 s of the PUMA scenario's own torques, open loop, plant.py
+    with either count ends within 1e-9 rad in q and 1e-8 rad/s in q_dot (the light wrist
+    is the worst), far below any encoder's resolution."""
+    from hil_runner.loop import plant_substeps
+
+    pkg = load_package(ROOT / "generated" / "puma560")
+    sc = load_scenario(ROOT / "scenarios" / "puma560-circle.yaml", pkg)
+    assert plant_substeps(sc.ts) == 2 and plant_substeps(0.005) == 10
+    assert plant_substeps(1e-4) == 1 and plant_substeps(0.0051) == 11
+    ctrl = Controller(pkg, "double")
+    ctrl.init(sc.configs["rv"])
+    log = run(pkg, sc, ctrl, PlantStep(pkg), 0.5)
+    p, n = pkg.plant, pkg.n
+    a = b = np.concatenate([sc.q0, sc.q_dot0])
+    for tau in log.tau[:-1]:
+        a = p.step(a, tau, sc.ts, substeps=2)
+        b = p.step(b, tau, sc.ts, substeps=10)
+    assert np.abs(a[:n] - b[:n]).max() < 1e-9 and np.abs(a[n:] - b[n:]).max() < 1e-8
+    # and the compiled plant (LDL^T solve) is plant.py's (numpy solve) to rounding
+    compiled = np.concatenate([log.q[-1], log.q_dot[-1]])
+    assert np.abs(compiled - a).max() < 1e-10
+
+
+def test_with_coulomb_friction_the_substep_shows_only_in_the_closed_loop_error_digits():
+    """Coulomb friction (sign(q_dot)) is discontinuous, so any fixed-step integrator
+    resolves its zero crossings at the substep: the SCARA's light tool roll chatters
+    differently at 0.5 and 0.1 ms. In closed loop that moves the error by well under 5 %
+    (docs/controllers.md, "The plant")."""
+    pkg = load_package(ROOT / "generated" / "scara4")
+    sc = load_scenario(ROOT / "scenarios" / "scara4-circle.yaml", pkg)
+    p = pkg.plant
+    errors = []
+    for substeps in (2, 10):
+        def plant(state, tau, ts, substeps=substeps):
+            nxt = p.step(state, tau, ts, substeps=substeps)
+            return nxt, p.fk(nxt[:p.N]), p.jacobian(nxt[:p.N]) @ nxt[p.N:]
+
+        ctrl = Controller(pkg, "double")
+        ctrl.init(sc.configs["rv"])
+        log = run(pkg, sc, ctrl, plant, 2.0)
+        errors.append(log.stats["mean_position_error"])
+    assert errors[0] > 0 and abs(errors[0] - errors[1]) < 0.05 * errors[1]

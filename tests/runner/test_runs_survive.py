@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT
+from conftest import ROOT, blow_up_scenario
 
 from hil_runner import protocol as P
 from hil_runner.cli import main
@@ -50,10 +50,10 @@ def _no_hidden(parent):
 
 @pytest.mark.parametrize("mode", ["sil", "pil"])
 def test_non_finite_state_is_written_as_diverged(tmp_path, mode):
-    """ts: 0.1 makes the plant blow up: the run used to crash writing NaN to JSON."""
+    """K = 1e6 without torque limits makes the plant blow up in one period: the run
+    used to crash writing NaN to JSON."""
     out = tmp_path / "run"
-    res = _invoke(mode, "--scenario", _scenario(tmp_path, "ts: 0.005 ", "ts: 0.1 "),
-                  "--out", str(out))
+    res = _invoke(mode, "--scenario", str(blow_up_scenario(tmp_path)), "--out", str(out))
     assert res.exit_code == 0, res.output
     s = _summary(out)
     div = s["diverged"]
