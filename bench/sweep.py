@@ -5,11 +5,13 @@ the PUMA 560 at 1 kHz.
     python bench/sweep.py --out bench/results/sweep.json
 
 Each configuration is the whole command (a fresh `hil-run sweep` process: start-up,
-the plan, the runs, the table, the figures), timed from outside, best of two. The
-reference measured in the same run is one paper run in the C loop in this process: the
-ratio ``runs_per_second * single_run_seconds`` is the sweep's parallel efficiency
-(cores used well: close to the worker count). Targets (issue 15): 1000 paper runs in
-under 2 minutes on this machine; the 6-DOF runs are reported, not targeted.
+the plan, the runs, the table, the figures), timed from outside, best of two; the
+runs alone are timed by the sweep itself (sweep.json). The reference measured in the
+same run is the same sweep in one process: ``speedup_over_one_process`` compares the
+runs' time (diverged runs stop early, so one full paper run in the C loop,
+``single_run_seconds``, is reported beside it, not divided by). Targets (issue 15):
+1000 paper runs in under 2 minutes on this machine; the 6-DOF runs are reported, not
+targeted.
 """
 
 from __future__ import annotations
@@ -99,12 +101,13 @@ def main() -> None:
                           dashboard_address=None) as cluster:
             results["paper"]["dask_local_cluster"] = sweep(
                 [*paper, "--scheduler", cluster.scheduler_address])
+    one = results["paper"]["one_process"]["runs_seconds"]
     for cfg in results["paper"].values():
-        if isinstance(cfg, dict):
-            cfg["parallel_efficiency"] = round(cfg["runs_per_second"] * ref, 2)
+        if isinstance(cfg, dict):  # the same sweep in one process is the reference
+            cfg["speedup_over_one_process"] = round(one / cfg["runs_seconds"], 2)
     puma = ["--robot", "generated/puma560", "--scenario", "puma560-circle", "--controller",
             "rv,rvs", "--samples", "50", "--vary", "a_k_scale=0.8:1.2", "--vary",
-            "alpha=5:20"]
+            "K_scale=0.5:2:log"]
     results["puma560_1kHz_100_runs"] = sweep([*puma, "--workers", str(cores)], repeats=1)
     results["puma560_single_run_seconds"] = round(single_run_seconds("puma560",
                                                                      "puma560-circle"), 4)

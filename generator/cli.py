@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import click
@@ -53,7 +54,8 @@ def _write_spec(path: Path, text: str) -> None:
               help="URDF only: the link whose origin is the tool point (default: the only "
                    "leaf below --base).")
 @click.option("--task", default=None, metavar="COORDS",
-              help="URDF only: task coordinates, comma-separated (default: x,y,z).")
+              help="URDF only: task coordinates, comma-separated (default: x,y,z; x,y for a "
+                   "2-joint arm).")
 @click.option("--uncertain", default=None, metavar="NAMES",
               help="URDF only: kinematic parameters the controller adapts, comma-separated: "
                    "o<i>_x, o<i>_y, o<i>_z (joint i's origin) and tool_x, tool_y, tool_z.")
@@ -89,7 +91,8 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
             from .spec.urdf import spec_text
 
             text = spec_text(spec, base, tip, name, _split(task), _split(uncertain))
-            robot = parse_spec(text, f"{spec} (read as a spec)")
+            # errors point into the YAML read from it; the package names the URDF
+            robot = replace(parse_spec(text, f"{spec} (read as a spec)"), path=str(spec))
             if spec_out is not None:
                 _write_spec(spec_out, text)
         else:

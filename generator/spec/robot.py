@@ -153,13 +153,54 @@ def kinematic_parameter_values(convention: str, links: tuple[Link, ...] | list[L
 # ---------------------------------------------------------------- validation
 
 
+URDF_KEYS = ("file", "base", "tip")
+FROM_URDF = ("convention", "links", "tool", "source")  # what a URDF pointer may not set
+
+
 def load_spec(path: str | Path) -> RobotSpec:
-    """Read and validate a robot spec; raises :class:`SpecError` listing every problem."""
+    """Read and validate a robot spec; raises :class:`SpecError` listing every problem.
+    A spec with ``urdf: {file, base, tip}`` takes its links and tool from that URDF."""
     try:
         doc = load_yaml(path, "robot spec")
     except InputError as exc:
         raise SpecError(exc.problems) from None
+    if isinstance(doc.data, dict) and "urdf" in doc.data:
+        return _from_urdf(doc, Path(path))
     return _checked(doc)
+
+
+def _from_urdf(doc, path: Path) -> RobotSpec:
+    """A spec that points to a URDF: the URDF's chain, this file's other keys."""
+    from dataclasses import replace
+
+    from .urdf import spec_text
+
+    chk = Checker(doc)
+    top = chk.mapping(doc.data, (), TOP_KEYS)
+    ref = chk.mapping(doc.data.get("urdf"), ("urdf",), URDF_KEYS)
+    if top is None or ref is None:
+        raise SpecError(chk.problems)
+    for key in FROM_URDF:
+        if key in top:
+            chk.error((key,), "comes from the URDF (urdf.file): leave it out here")
+    if "file" not in ref:
+        chk.error(("urdf", "file"), "required key is missing (the URDF, relative to this "
+                                    "file)")
+    for key in URDF_KEYS:
+        if key in ref and not isinstance(ref[key], str):
+            chk.error(("urdf", key), f"expected a file or link name, got {describe(ref[key])}")
+    if chk.problems:
+        raise SpecError(chk.problems)
+    urdf = path.parent / ref["file"]
+    keys = {k: v for k, v in top.items() if k not in ("urdf", "kinematics")}
+    if "kinematics" in top:
+        keys["kinematics"] = top["kinematics"]
+    try:
+        text = spec_text(urdf, ref.get("base"), ref.get("tip"), keys=keys)
+    except InputError as exc:
+        raise SpecError(exc.problems) from None
+    spec = parse_spec(text, f"{path} with {urdf.name} (read as a spec)")
+    return replace(spec, path=str(path))
 
 
 def parse_spec(text: str, filename: str = "<spec>") -> RobotSpec:

@@ -180,7 +180,14 @@ def _body(r: _Reader, link: ET.Element, name: str) -> _Body:
 def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> dict:
     """The spec data (links, tool, name) of the serial chain base -> tip."""
     r = _Reader(path)
-    links = {el.get("name"): el for el in root.findall("link")}
+    links: dict[str, ET.Element] = {}
+    for el in root.findall("link"):
+        lname = el.get("name")
+        if not lname:
+            r.error("<link>", "a link without a name")
+        elif lname in links:
+            r.error(f"link '{lname}'", "defined twice")
+        links[lname or ""] = el
     joints = root.findall("joint")
     by_child: dict[str, ET.Element] = {}
     children: dict[str, list[str]] = {}
@@ -190,6 +197,14 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         name = j.get("name", "?")
         if parent is None or child is None or not parent.get("link") or not child.get("link"):
             r.error(f"joint '{name}'", "needs <parent link=...> and <child link=...>")
+            continue
+        missing = [x for x in (parent.get("link"), child.get("link")) if x not in links]
+        if missing:
+            r.error(f"joint '{name}'", f"names link '{missing[0]}', which is not defined")
+            continue
+        if child.get("link") in by_child:
+            r.error(f"joint '{name}'", f"link '{child.get('link')}' has two parent joints "
+                                       "(a URDF is a tree)")
             continue
         by_child[child.get("link")] = j
         children.setdefault(parent.get("link"), []).append(child.get("link"))
@@ -231,19 +246,22 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
     seq.reverse()
     on_chain = {id(j) for j in seq}
 
-    def hanging(link: str, R: np.ndarray, p: np.ndarray, depth: int = 0) -> _Body:
-        """Bodies fixed to ``link`` off the chain (a flange, a camera), at (R, p)."""
+    def hanging(link: str) -> _Body:
+        """Bodies fixed to ``link`` off the chain (a flange, a camera), in its frame."""
         total = _Body(0.0, np.zeros(3), np.zeros((3, 3)))
-        if depth > len(joints):
-            return total
-        for j in joints_of.get(link, []):
-            if id(j) in on_chain or j.get("type") != "fixed":
-                continue
-            xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
-            R2, p2 = R @ _rpy_matrix(*rpy_), p + R @ xyz
-            child = j.find("child").get("link")
-            total = total.plus(_body(r, links[child], child).moved(R2, p2))
-            total = total.plus(hanging(child, R2, p2, depth + 1))
+        stack = [(link, np.eye(3), np.zeros(3))]
+        seen = {link}
+        while stack:  # iterative: a long fixed chain must not exhaust the recursion limit
+            name, R, p = stack.pop()
+            for j in joints_of.get(name, []):
+                child = j.find("child").get("link")
+                if id(j) in on_chain or j.get("type") != "fixed" or child in seen:
+                    continue
+                seen.add(child)
+                xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
+                R2, p2 = R @ _rpy_matrix(*rpy_), p + R @ xyz
+                total = total.plus(_body(r, links[child], child).moved(R2, p2))
+                stack.append((child, R2, p2))
         return total
 
     out_links: list[dict] = []
@@ -266,12 +284,12 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         R_tot, p_tot = R_acc @ R_j, p_acc + R_acc @ xyz
         child = j.find("child").get("link")
         if kind == "fixed":
-            body = _body(r, links[child], child).plus(hanging(child, np.eye(3), np.zeros(3)))
+            body = _body(r, links[child], child).plus(hanging(child))
             R_acc, p_acc = R_tot, p_tot
             if out_links:
                 out_links[-1]["body"] = out_links[-1]["body"].plus(body.moved(R_acc, p_acc))
             continue
-        body = _body(r, links[child], child).plus(hanging(child, np.eye(3), np.zeros(3)))
+        body = _body(r, links[child], child).plus(hanging(child))
         axis = r.floats(j.find("axis"), "xyz", 3, where + " axis", (1.0, 0.0, 0.0))
         if axis is None or np.linalg.norm(axis) == 0:
             r.error(where, "axis xyz must be a non-zero vector")
@@ -326,13 +344,17 @@ def _vec(v) -> str:
 
 def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
               name: str | None = None, task: list[str] | None = None,
-              uncertain: list[str] | None = None, extra: str = "") -> str:
+              uncertain: list[str] | None = None, extra: str = "",
+              keys: dict | None = None) -> str:
     """The YAML spec (convention urdf) of the chain ``base`` -> ``tip`` of ``urdf``;
-    ``extra``: more top-level YAML (payload, gravity, description) appended as is."""
+    ``extra``: more top-level YAML (payload, gravity, description) appended as is;
+    ``keys``: top-level values (of a spec that points to the URDF) written in place of
+    the defaults, checked by the spec reader like any other."""
+    keys = dict(keys or {})
     path = Path(urdf)
     root = read_urdf(path)
     c = chain(root, path, base, tip)
-    robot_name = name or _identifier(c["name"] or path.stem)
+    robot_name = keys.pop("name", None) or name or _identifier(c["name"] or path.stem)
     where = f"URDF {path.name}, {c['base']} -> {c['tip']}"
     lines = [f"# From {path.name}: the chain {c['base']} -> {c['tip']} (codegen's URDF reader:",
              "# fixed joints merged, inertias about the COM in each link's frame).",
@@ -362,9 +384,15 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
                 parts.append(f"{k}: {_vec(v) if isinstance(v, list) else _num(v)}")
             lines.append("    limits: {" + ", ".join(parts) + "}")
     lines.append(f"tool: {{offset: {_vec(c['tool'])}}}")
-    lines.append(f"task: [{', '.join(task or ['x', 'y', 'z'])}]")
+    # default: the tool position, as many coordinates as the arm has joints up to three
+    if "task" not in keys:
+        lines.append(f"task: [{', '.join(task or ['x', 'y', 'z'][:len(c['links'])])}]")
     if uncertain:
         lines.append(f"kinematics: {{uncertain: [{', '.join(uncertain)}]}}")
+    if keys:
+        import yaml
+
+        lines.append(yaml.safe_dump(keys, default_flow_style=None, sort_keys=False).rstrip())
     text = "\n".join(lines) + "\n"
     return text + (extra if not extra or extra.endswith("\n") else extra + "\n")
 

@@ -12,7 +12,7 @@ from generator.cli import main
 GOOD = Path(__file__).resolve().parents[2] / "robots" / "planar3.yaml"
 
 CASES = [  # (what to replace, replacement, expected fragment of the message)
-    ("convention: planar", "convention: polar", "convention: got 'polar' (allowed: planar, dh, mdh)"),
+    ("convention: planar", "convention: polar", "convention: got 'polar' (allowed: planar, dh, mdh, urdf)"),
     ("    joint: revolute\n    length: 0.09", "    joint: hinge\n    length: 0.09",
      "links[0].joint: got 'hinge' (allowed: revolute, prismatic)"),
     ("    mass: 0.15", "    mass: -0.15", "links[0].mass: must be >= 0, got -0.15"),
