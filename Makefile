@@ -27,6 +27,10 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
+	@# the independent rigid-body library the URDF tests compare with (tests/verify/
+	@# test_pinocchio.py); where PyPI has no wheel for this machine those tests skip
+	$(BIN)/pip install --quiet -c constraints.txt pin example-robot-data || \
+		echo "make venv: pin/example-robot-data not installable here; the Pinocchio cross-check will skip"
 	@touch $@
 
 # 16-bit-int stand-ins for the C28x (docs/target.md) and libFuzzer, from Debian, installed

@@ -247,7 +247,8 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
     on_chain = {id(j) for j in seq}
 
     def hanging(link: str) -> _Body:
-        """Bodies fixed to ``link`` off the chain (a flange, a camera), in its frame."""
+        """Bodies fixed to ``link`` off the chain (a flange, a camera), in its frame; a
+        moving joint off the chain (a gripper's finger) is locked at its zero."""
         total = _Body(0.0, np.zeros(3), np.zeros((3, 3)))
         stack = [(link, np.eye(3), np.zeros(3))]
         seen = {link}
@@ -255,7 +256,7 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
             name, R, p = stack.pop()
             for j in joints_of.get(name, []):
                 child = j.find("child").get("link")
-                if id(j) in on_chain or j.get("type") != "fixed" or child in seen:
+                if id(j) in on_chain or child in seen:
                     continue
                 seen.add(child)
                 xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
