@@ -67,14 +67,17 @@ class BaseParameterSet:
         return tuple(p.name for p in self.parameters)
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Candidate:
-    column: sp.Matrix  # n x 1, free of uncertain lengths
     parameter: sp.Expr  # symbolic: pi_jk * mu (or a friction coefficient)
     value: float
     link: int
     pname: str
     degree: int
+    column_index: int  # of Y_full (10 j + k); -1 for friction
+    monomial: tuple[sp.Symbol, ...]  # mu as its factors
+    factor: sp.Expr  # the Taylor factor 1/mu!
+    column: sp.Matrix | None = None  # n x 1, free of uncertain lengths: kept ones only
 
 
 def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, ...], sp.Expr]]:
@@ -86,49 +89,153 @@ def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, .
     return out
 
 
-def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics) -> list[_Candidate]:
+ZERO_TOL = 1e-11  # relative to the largest coefficient column of the same parameter
+
+
+def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, dyn: Dynamics):
+    L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
+              if name in spec.uncertain}
+    return L_true, sorted(dyn.Y_full.free_symbols & set(L_true), key=lambda s: s.name)
+
+
+def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
+                         states: np.ndarray) -> dict[tuple, np.ndarray]:
+    """Every Taylor coefficient of Y_full in the lengths, sampled, without symbolic
+    differentiation: Y_full is a polynomial of degree <= 2 in them, so its values at
+    L = 0, +-e_a and e_a + e_b give each coefficient exactly (to rounding). Returns
+    {monomial: (count * n, 10 n)} for the monomials of ``_length_monomials``."""
+    n = kin.q.shape[0]
+    Lsym = sp.Matrix(L_dyn) if L_dyn else sp.zeros(0, 1)
+    fn = to_casadi_function("y_full", [("q", kin.q), ("q_dot", kin.q_dot),
+                                       ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r), ("L", Lsym)],
+                            [("Y", dyn.Y_full)])
+    count, k = states.shape[2], len(L_dyn)
+
+    def at(L: np.ndarray) -> np.ndarray:
+        args = [ca.DM(a) for a in states] + [ca.DM(np.repeat(L[:, None], count, axis=1))]
+        out = np.array(fn.map(count)(*args)).reshape(n, -1, count, order="F")
+        return out.transpose(2, 0, 1).reshape(count * n, -1)
+
+    eye = np.eye(k)
+    f0 = at(np.zeros(k))
+    coef: dict[tuple, np.ndarray] = {(): f0}
+    plus = [at(eye[a]) for a in range(k)]
+    minus = [at(-eye[a]) for a in range(k)]
+    for a, s in enumerate(L_dyn):
+        coef[(s,)] = (plus[a] - minus[a]) / 2
+        coef[(s, s)] = (plus[a] + minus[a]) / 2 - f0
+    for a, b in itertools.combinations(range(k), 2):
+        both = at(eye[a] + eye[b])
+        coef[(L_dyn[a], L_dyn[b])] = (both - f0 - coef[(L_dyn[a],)] - coef[(L_dyn[b],)]
+                                      - coef[(L_dyn[a], L_dyn[a])] - coef[(L_dyn[b], L_dyn[b])])
+    return coef
+
+
+def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndarray
+                ) -> tuple[list[_Candidate], np.ndarray]:
+    """Every candidate column with its samples (count * n values each)."""
     n = spec.n
     pi_true = standard_parameters(spec)
     pi_sym = standard_symbols(n)
-    L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
-              if name in spec.uncertain}
-    L_dyn = sorted(dyn.Y_full.free_symbols & set(L_true), key=lambda s: s.name)
-    zero_L = {s: 0 for s in L_dyn}
-    cands = []
+    L_true, L_dyn = _uncertain_lengths(spec, kin, dyn)
+    coef = _coefficient_samples(kin, dyn, L_dyn, states)
+    monos = _length_monomials(L_dyn)
+    cands, samples = [], []
     for j in range(n):
         for k, pname in enumerate(PARAM_NAMES):
             if pi_true[j, k] == 0.0:
                 continue  # a known zero of the spec, not estimated
-            # partial derivatives by monomial prefix: d/dl1 serves l1 and l1*l2 alike
-            derivs: dict[tuple, list] = {(): list(dyn.Y_full[:, 10 * j + k])}
-            for mono, factor in _length_monomials(L_dyn):
-                # Taylor coefficient of the monomial: entry-wise diff, then lengths -> 0
-                # (plain Expr.diff and xreplace: Matrix.diff and subs cost 5x more here)
-                for cut in range(1, len(mono) + 1):
-                    if mono[:cut] not in derivs:
-                        derivs[mono[:cut]] = [e.diff(mono[cut - 1])
-                                              for e in derivs[mono[:cut - 1]]]
-                part = derivs[tuple(mono)]
-                part = sp.Matrix([e.xreplace(zero_L) * factor for e in part]) if L_dyn \
-                    else sp.Matrix(part)
-                if all(e == 0 for e in part):
+            col = 10 * j + k
+            scale = max(float(np.max(np.abs(coef[m][:, col]))) for m, _ in monos)
+            for mono, factor in monos:
+                w = coef[mono][:, col]
+                if scale == 0 or float(np.max(np.abs(w))) <= ZERO_TOL * scale:
                     continue
-                mu = sp.Mul(*mono)
                 value = float(pi_true[j, k]) * float(np.prod([L_true[s] for s in mono]))
-                cands.append(_Candidate(part, pi_sym[j][k] * mu, value, j, pname, len(mono)))
+                cands.append(_Candidate(pi_sym[j][k] * sp.Mul(*mono), value, j, pname,
+                                        len(mono), col, mono, factor))
+                samples.append(w)
+    q_dot = states[1]  # (n, count)
     for i, link in enumerate(spec.links):
-        e = sp.zeros(n, 1)
-        if link.viscous > 0:
-            col = e.copy()
-            col[i] = kin.q_dot[i]
-            cands.append(_Candidate(col, sp.Symbol(f"fv_{i + 1}", real=True), link.viscous, i,
-                                    "fv", 0))
-        if link.coulomb > 0:
-            col = e.copy()
-            col[i] = sp.sign(kin.q_dot[i])
-            cands.append(_Candidate(col, sp.Symbol(f"fc_{i + 1}", real=True), link.coulomb, i,
-                                    "fc", 0))
-    return cands
+        for pname, coeff, fn_ in (("fv", link.viscous, lambda x: x),
+                                  ("fc", link.coulomb, np.sign)):
+            if coeff > 0:
+                col = sp.zeros(n, 1)
+                col[i] = kin.q_dot[i] if pname == "fv" else sp.sign(kin.q_dot[i])
+                w = np.zeros((q_dot.shape[1], n))
+                w[:, i] = fn_(q_dot[i])
+                cands.append(_Candidate(sp.Symbol(f"{pname}_{i + 1}", real=True), coeff, i,
+                                        pname, 0, -1, (), sp.Integer(1), col))
+                samples.append(w.reshape(-1))
+    return cands, np.column_stack(samples) if samples else np.zeros((0, 0))
+
+
+def _diff(expr: sp.Expr, x: sp.Symbol, memo: dict) -> sp.Expr:
+    """d expr / d x, the terms SymPy's own diff builds (the same rules and the same
+    constructors, so the same expression), without its per-node free-symbol scans: a
+    memo over the shared tree says once per node what its derivative is. Nodes of other
+    types fall back to SymPy."""
+    stack = [(expr, False)]
+    while stack:
+        node, ready = stack.pop()
+        if node in memo:
+            continue
+        if node.is_Number or isinstance(node, sp.NumberSymbol):
+            memo[node] = sp.S.Zero
+            continue
+        if node.is_Symbol:
+            memo[node] = sp.S.One if node == x else sp.S.Zero
+            continue
+        if not isinstance(node, (sp.Add, sp.Mul, sp.Pow, sp.sin, sp.cos)):
+            memo[node] = node.diff(x)
+            continue
+        if not ready:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node.args if a not in memo)
+            continue
+        args = node.args
+        if isinstance(node, sp.Add):
+            memo[node] = node.func(*[memo[a] for a in args])
+        elif isinstance(node, sp.Mul):  # Mul._eval_derivative_n_times: Leibniz, n = 1
+            memo[node] = sp.Add(*[sp.Mul(*(args[:i] + (memo[a],) + args[i + 1:]))
+                                  for i, a in enumerate(args) if memo[a]])
+        elif isinstance(node, sp.Pow):
+            base, exp = args
+            if memo[exp]:
+                memo[node] = node.diff(x)
+            else:
+                memo[node] = node * (memo[exp] * sp.log(base) + memo[base] * exp / base) \
+                    if memo[base] else sp.S.Zero
+        else:  # sin, cos: Function._eval_derivative, f'(u) du
+            d = memo[args[0]]
+            memo[node] = sp.Add(node.fdiff(1) * d) if d else sp.S.Zero
+    return memo[expr]
+
+
+def _symbolic_columns(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
+                      cands: list[_Candidate]) -> None:
+    """The length-free symbolic column of each candidate that needs one (the kept):
+    its Taylor coefficient by entry-wise diff, then lengths -> 0 (xreplace: subs costs
+    5x more). Derivatives are shared by monomial prefix: d/dl1 serves l1 and l1*l2
+    alike, and one memo per length serves every column."""
+    _, L_dyn = _uncertain_lengths(spec, kin, dyn)
+    zero_L = {s: 0 for s in L_dyn}
+    derivs: dict[tuple, list] = {}
+    memos: dict[sp.Symbol, dict] = {s: {} for s in L_dyn}
+    for c in cands:
+        if c.column is not None:
+            continue
+        base = (c.column_index,)
+        if base not in derivs:
+            derivs[base] = list(dyn.Y_full[:, c.column_index])
+        for cut in range(1, len(c.monomial) + 1):
+            key = base + c.monomial[:cut]
+            if key not in derivs:
+                x = c.monomial[cut - 1]
+                derivs[key] = [_diff(e, x, memos[x]) for e in derivs[key[:-1]]]
+        part = derivs[base + c.monomial]
+        c.column = sp.Matrix([e.xreplace(zero_L) * c.factor for e in part]) if L_dyn \
+            else sp.Matrix(part)
 
 
 RATIONAL_TOL = 1e-13  # relative: the fit's own rounding, far below any real rounding
@@ -192,28 +299,21 @@ def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -
     return kinds
 
 
-def _sample(columns: list[sp.Matrix], kin: Kinematics, dyn: Dynamics, rng: np.random.Generator,
-            count: int) -> tuple[np.ndarray, ca.Function]:
-    """Stack the columns evaluated at ``count`` random states: (count*n) x ncols."""
-    n = kin.q.shape[0]
-    mat = sp.Matrix.hstack(*columns)
-    fn = to_casadi_function("cands", [("q", kin.q), ("q_dot", kin.q_dot),
-                                      ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
-                            [("Y", mat)])
-    states = rng.uniform(-np.pi, np.pi, size=(4, n, count))
-    Y = _evaluate(fn, list(states), n)
-    return Y.transpose(2, 0, 1).reshape(count * n, len(columns)), fn
-
-
 def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
                          seed: int = 20261213) -> BaseParameterSet:
     """Base parameter set, Y_d and the map from standard parameters to a_d."""
-    cands = _candidates(spec, kin, dyn)
-    cands.sort(key=lambda c: (c.pname in ("fv", "fc"), c.degree, c.link,
-                              PARAM_ORDER.get(c.pname, 10), str(c.parameter)))
     rng = np.random.default_rng(seed)
-    samples = max(12, 3 * len(cands) // max(1, spec.n) + 8)
-    W, fn = _sample([c.column for c in cands], kin, dyn, rng, samples)
+    # the selection wants about three rows per candidate; there are at most 10 per link
+    # and monomial, plus two friction columns per link, and each state gives n rows
+    k = len(_uncertain_lengths(spec, kin, dyn)[1])
+    count = 3 * (10 * len(_length_monomials([None] * k)) + 2) + 8
+    states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
+    cands, W = _candidates(spec, kin, dyn, states)
+    order = sorted(range(len(cands)), key=lambda i: (
+        cands[i].pname in ("fv", "fc"), cands[i].degree, cands[i].link,
+        PARAM_ORDER.get(cands[i].pname, 10), str(cands[i].parameter)))
+    cands = [cands[i] for i in order]
+    W = W[:, order] if len(order) else W
     norms = np.linalg.norm(W, axis=0)
     keep: list[int] = []
     basis = np.zeros((W.shape[0], 0))
@@ -230,7 +330,12 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     beta = (np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop
             else np.zeros((len(keep), 0)))
 
-    kinds = _kinds(fn, keep, spec.n, rng)
+    _symbolic_columns(spec, kin, dyn, [cands[i] for i in keep])
+    fn = to_casadi_function("kept", [("q", kin.q), ("q_dot", kin.q_dot),
+                                     ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
+                            [("Y", sp.Matrix.hstack(*[cands[i].column for i in keep])
+                              if keep else sp.zeros(spec.n, 0))])
+    kinds = _kinds(fn, list(range(len(keep))), spec.n, rng)
     g_norm = sp.sqrt(sum(exact(x) ** 2 for x in spec.gravity))
     params = []
     for r, idx in enumerate(keep):
