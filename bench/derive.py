@@ -1,4 +1,6 @@
-"""Derivation benchmark: wall time and op counts per quantity, planar n = 2..7 and PUMA 560.
+"""Derivation benchmark: wall time and op counts per quantity, planar n = 2..7 and PUMA 560;
+and a scaling table of the whole package (codegen's model and emission) for planar and
+spatial chains n = 2..8, CPU seconds and peak memory, each in a fresh process.
 
 Writes JSON (``--out``). Op counts are of the CasADi algorithm after CSE (what the
 emitted C computes): mul, add, div, sqrt, trig and other calls.
@@ -36,6 +38,58 @@ def planar_text(n: int) -> str:
     task = "[x, y, phi]" if n >= 3 else "[x, y]"
     return (f"name: planar{n}\nconvention: planar\ngravity: [0, -9.81, 0]\nlinks:\n{links}\n"
             f"task: {task}\nkinematics: {{uncertain: [{unc}]}}\n")
+
+
+def spatial_text(n: int) -> str:
+    """A generic spatial chain (standard DH): alternating twists, full inertia tensors,
+    COMs off the axes, friction on every joint; a_i and d_i of every joint uncertain."""
+    links = []
+    for i in range(1, n + 1):
+        alpha = "pi/2" if i % 2 else "-pi/2"
+        a, d = 0.05 + 0.01 * i, 0.1 - 0.005 * i
+        links.append(f"  - {{name: j{i}, joint: revolute, a: {a:.3f}, alpha: {alpha}, "
+                     f"d: {d:.3f}, mass: {2.0 - 0.15 * i:.2f}, com: [0.01, 0.02, 0.03], "
+                     f"inertia: {{xx: 0.02, yy: 0.03, zz: 0.025, xy: 0.001, xz: -0.002, "
+                     f"yz: 0.0015}}, friction: {{viscous: 0.1, coulomb: 0.05}}}}")
+    unc = ", ".join(f"a{i}" for i in range(1, n + 1))
+    task = "[x, y, z]" if n >= 3 else "[x, y]"
+    return (f"name: chain{n}\nconvention: dh\nlinks:\n" + "\n".join(links)
+            + f"\ntask: {task}\nkinematics: {{uncertain: [{unc}]}}\n")
+
+
+def one_package(kind: str, n: int) -> dict:
+    """The whole package of one arm in this process: CPU seconds and peak RSS."""
+    import resource
+
+    from generator.emit.package import render_package
+    from generator.model import build_model
+
+    text = planar_text(n) if kind == "planar" else spatial_text(n)
+    t0 = time.process_time()
+    w0 = time.perf_counter()
+    model = build_model(parse_spec(text, f"{kind}{n}"))
+    render_package(model)
+    return {"kind": kind, "n": n, "base_parameters": len(model.A_D),
+            "cpu_s": round(time.process_time() - t0, 2),
+            "wall_s": round(time.perf_counter() - w0, 2),
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+
+
+def scaling(max_n: int, timeout: float) -> list[dict]:
+    import subprocess
+
+    rows = []
+    for kind in ("planar", "spatial"):
+        for n in range(2, max_n + 1):
+            try:
+                out = subprocess.run([sys.executable, __file__, "--one", kind, str(n)],
+                                     capture_output=True, text=True, timeout=timeout,
+                                     check=True).stdout
+                rows.append(json.loads(out.strip().splitlines()[-1]))
+            except subprocess.TimeoutExpired:
+                rows.append({"kind": kind, "n": n, "timeout_s": timeout})
+            print(f"scaling {kind} n={n}: {rows[-1]}", file=sys.stderr)
+    return rows
 
 
 def measure(spec) -> dict:
@@ -102,7 +156,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="bench/results/derive.json")
     ap.add_argument("--max-n", type=int, default=7)
+    ap.add_argument("--scaling-max-n", type=int, default=8)
+    ap.add_argument("--scaling-timeout", type=float, default=600.0)
+    ap.add_argument("--one", nargs=2, metavar=("KIND", "N"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.one:
+        print(json.dumps(one_package(args.one[0], int(args.one[1]))))
+        return
     results = []
     for n in range(2, args.max_n + 1):
         t0 = time.process_time()
@@ -122,7 +182,8 @@ def main() -> None:
            "targets": {"planar3_whole_model_s": 1.0, "puma560_whole_model_s": 15.0,
                        "puma560_regressor_id_mul_add_sympybotics": [712, 483],
                        "puma560_inverse_dynamics_mul_add_sympybotics": [503, 401]},
-           "results": results}
+           "results": results,
+           "scaling": scaling(args.scaling_max_n, args.scaling_timeout)}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(doc, indent=2) + "\n")
     print(f"wrote {args.out}", file=sys.stderr)
