@@ -225,6 +225,81 @@ class _Reader:
         return np.array(out)
 
 
+AUTO_KEYS = {"rv": ("K", "alpha", "Gamma_d", "Gamma_k"),
+             "rvs": ("K", "alpha", "Gamma_d", "Gamma_k", "W")}
+FORMS = {"K": "bandwidth", "alpha": "fraction", "Gamma_d": "rate", "Gamma_k": "rate",
+         "W": None}
+
+
+def _normalised(r: _Reader, key: str, value: Any, path: tuple, ts: float,
+                kind: str = "rv") -> tuple | None:
+    """A gain in normalised form (hil_runner.tuning), or None for a plain one:
+    ``auto`` or {bandwidth: 1/s} for K, {fraction: f} for alpha, {rate: 1/s} for the
+    Gamma's, ``auto`` for W."""
+    from . import tuning
+
+    if key not in FORMS:
+        return None
+    word = FORMS[key]
+    if value == "auto":
+        auto = {"K": tuning.AUTO_BANDWIDTH, "alpha": tuning.AUTO_ALPHA.get(kind, 1.0),
+                "Gamma_d": tuning.AUTO_RATE_D, "Gamma_k": tuning.AUTO_RATE_K, "W": None}
+        x = auto[key]
+        if key == "K" and math.isfinite(ts):  # no faster than the period allows
+            x = min(x, tuning.MAX_BANDWIDTH_TS / ts)
+        return (x, path)
+    if word is None or not isinstance(value, dict) or set(value) != {word}:
+        return None
+    upper = {"bandwidth": tuning.MAX_BANDWIDTH_TS / ts if math.isfinite(ts) else None,
+             "fraction": 100.0, "rate": 1e3}[word]
+    x = r.chk.number(value[word], path + (word,), minimum=0.0, maximum=upper,
+                     strict=word != "rate")
+    if x is None:
+        if word == "bandwidth":
+            r.error(path + (word,), f"a velocity-loop bandwidth above {tuning.MAX_BANDWIDTH_TS}"
+                                    f" / Ts = {upper:g} 1/s makes the discrete loop ring")
+        return (math.nan, path)
+    return (x, path)
+
+
+def _resolve(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
+             duration: float) -> dict:
+    """The normalised gains as matrices, from the model at q0 and along x_d(t)."""
+    from dataclasses import replace
+
+    from . import tuning
+
+    plant = pkg.plant
+    task = list(pkg.manifest["task"])
+    rows = [i for i, t in enumerate(task) if t in ("x", "y", "z")]
+    nom = tuning.nominal(plant, traj, q0, duration)
+    out = dict(configs)
+    for kind, forms in pending.items():
+        if not forms:
+            continue
+        cfg = configs[kind]
+        M = tuning.mass_matrix(plant, q0, cfg.a_d0)
+        if np.linalg.eigvalsh(M).min() <= 0:
+            r.error(("estimates", "a_d"), "M(q0) of the initial estimates is not positive "
+                                          "definite: K cannot be scaled from it")
+            raise ScenarioError(r.problems)
+        K = tuning.k_of(forms["K"][0], M) if "K" in forms else cfg.K
+        bandwidth = forms["K"][0] if "K" in forms else \
+            float(np.trace(np.linalg.solve(M, K))) / len(q0)
+        W = tuning.w_auto(plant, q0, rows, len(task)) if "W" in forms else cfg.W
+        alpha = tuning.alpha_of(kind, forms["alpha"][0], bandwidth, plant, q0, cfg.a_k0, W) \
+            if "alpha" in forms else cfg.alpha
+        change = {"K": K, "W": W, "alpha": alpha}
+        if "Gamma_d" in forms:
+            change["Gamma_d"] = tuning.gamma_d_of(forms["Gamma_d"][0], plant, nom, K,
+                                                  cfg.a_d0, pkg.a_d_kinds)
+        if "Gamma_k" in forms:
+            change["Gamma_k"] = tuning.gamma_k_of(kind, forms["Gamma_k"][0], plant, nom,
+                                                  alpha, cfg.a_k0, W)
+        out[kind] = replace(cfg, **change)
+    return out
+
+
 def _estimates(r: _Reader, key: str, truth: np.ndarray, names: list[str], kinds: list[str]
                ) -> np.ndarray:
     """Initial estimates: {scale: s | [s...]} of the truth, or {name: value, ...}."""
@@ -384,29 +459,43 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
             r.error(pp + ("torque_limits",), "torque limits must be > 0 (N m or N)")
 
     gp = ("gains",)
-    gains = r.table(gp, (*CONTROLLERS, "K", "Gamma_d"), required=True)
+    if data.get("gains") == "auto":  # every gain of RV and RVS from the model
+        gains = {"rv": {k: "auto" for k in AUTO_KEYS["rv"]},
+                 "rvs": {k: "auto" for k in AUTO_KEYS["rvs"]}}
+        gains["rv"]["beta"] = 0.5
+    else:
+        gains = r.table(gp, (*CONTROLLERS, "K", "Gamma_d"), required=True)
     configs: dict[str, ControllerConfig] = {}
+    pending: dict[str, dict[str, tuple]] = {}  # normalised gains, resolved once q0 is known
     # gains.K and gains.Gamma_d are shared defaults; gains.<controller>.* override them
     for kind in CONTROLLERS:
         if kind not in gains:
             continue
         g = gp + (kind,)
-        law = r.table(g, GAIN_KEYS)
+        law = gains[kind] if data.get("gains") == "auto" else r.table(g, GAIN_KEYS)
         if not law and not isinstance(gains[kind], dict):
             continue
+        pending[kind] = {}
 
         def gain(key: str, size: int, default, need: str, params=None, kinds_=None,
-                 law=law, g=g):
-            if key in law:
-                return r.gain(law[key], g + (key,), size, need, params, kinds_)
-            if key in gains:  # the shared value, at its own path (reported once)
-                return r.gain(gains[key], gp + (key,), size, need, params, kinds_)
-            return r.gain(default, g + (key,), size, need, params, kinds_)
+                 law=law, g=g, kind=kind):
+            value, path = (law[key], g + (key,)) if key in law else \
+                (gains[key], gp + (key,)) if key in gains else (default, g + (key,))
+            form = _normalised(r, key, value, path, ts, kind)
+            if form is not None:
+                pending[kind][key] = form
+                return np.eye(size)  # a placeholder until q0 is known
+            return r.gain(value, path, size, need, params, kinds_)
 
+        alpha_form = _normalised(r, "alpha", law.get("alpha"), g + ("alpha",), ts, kind) \
+            if kind != "baseline" else None
+        if alpha_form is not None:
+            pending[kind]["alpha"] = alpha_form
         configs[kind] = ControllerConfig(
             kind=KINDS[kind], safe_mode=SAFE_MODES[safe_mode], projection=int(projection),
             ts=ts,
-            alpha=r.number(law, "alpha", g, 1.0, minimum=0.0, strict=kind != "baseline"),
+            alpha=1.0 if alpha_form is not None else
+            r.number(law, "alpha", g, 1.0, minimum=0.0, strict=kind != "baseline"),
             beta=r.number(law, "beta", g, 0.0, minimum=0.0),
             cond_max=cond_max, damping=damping,
             K=gain("K", n, 1.0, "spd"),
@@ -465,6 +554,8 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     if q_dot0 is None:
         with np.errstate(all="ignore"):
             q_dot0 = np.linalg.lstsq(plant.jacobian(q0), x_dot_d0, rcond=None)[0]
+    if any(pending.values()):
+        configs = _resolve(r, pkg, configs, pending, traj, q0, duration)
     return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,
                     q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
                     stop_position_error=stop)

@@ -1,0 +1,108 @@
+"""Gains in normalised form (hil_runner.tuning): K from a bandwidth reproduces the
+paper's printed K; M(q; a_d) from the regressor is plant.py's M; `gains: auto` makes RV
+and RVS converge on every shipped arm, and on a UR5 read from its URDF that the
+constants were not chosen on (with an unknown 1.5 kg payload); bad forms are refused
+with a located message."""
+
+from __future__ import annotations
+
+import re
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from hil_runner import tuning
+from hil_runner.api import simulate
+from hil_runner.package import load_package
+from hil_runner.scenario import ScenarioError, load_scenario
+
+AUTO = [("planar3", "paper"), ("scara4", "scara4-circle"), ("puma560", "puma560-circle")]
+
+
+def _with_gains(name: str, gains: str, tmp_path: Path) -> Path:
+    text = (ROOT / "scenarios" / f"{name}.yaml").read_text()
+    text = text[:text.index("gains:")] + gains + "\n\n" + text[text.index("safety:"):]
+    path = tmp_path / f"{name}-auto.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_mass_matrix_from_the_regressor_is_plant_py_s():
+    for robot in ("planar3", "scara4", "puma560"):
+        plant = load_package(ROOT / "generated" / robot).plant
+        q = np.random.default_rng(1).uniform(-1, 1, plant.N)
+        np.testing.assert_allclose(tuning.mass_matrix(plant, q, np.asarray(plant.A_D)),
+                                   plant.mass_matrix(q), rtol=1e-10, atol=1e-12)
+
+
+def test_k_from_a_bandwidth_is_the_papers_k(tmp_path):
+    """paper.yaml's K is 30 M(q0; a_d), printed to 5 digits; the bandwidth form scales
+    M(q0; a_d_hat(0)) = 0.8 M(q0; a_d), so 37.5 1/s gives the same matrix."""
+    text = (ROOT / "scenarios" / "paper.yaml").read_text()
+    K_rows = re.search(r"  K: (\[\[.*?\]\])", text, re.S).group(1)
+    path = tmp_path / "bw.yaml"
+    path.write_text(text.replace(K_rows, "{bandwidth: 37.5}"))
+    pkg = load_package(ROOT / "generated" / "planar3")
+    auto, hand = load_scenario(path, pkg), load_scenario(ROOT / "scenarios" / "paper.yaml",
+                                                         pkg)
+    np.testing.assert_allclose(auto.configs["rv"].K, hand.configs["rv"].K, rtol=2e-4,
+                               atol=1e-5)
+
+
+@pytest.mark.parametrize("robot,scenario", AUTO, ids=[r for r, _ in AUTO])
+def test_gains_auto_converge_on_every_shipped_arm(robot, scenario, tmp_path):
+    path = _with_gains(scenario, "gains: auto", tmp_path)
+    for law in ("rv", "rvs"):
+        run = simulate(ROOT / "generated" / robot, path, law, build_dir=tmp_path)
+        s = run.summary
+        assert not s["diverged"]["diverged"], (law, s["diverged"])
+        assert s["final_position_error"] < 1e-3, (law, s["final_position_error"])
+
+
+def test_gains_auto_converge_on_a_ur5_from_its_urdf(tmp_path):
+    """Not one of the arms the constants were picked on: the UR5 of example-robot-data,
+    its URDF read by codegen, with 1.5 kg more payload than the controller knows."""
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
+    urdf = Path(str(dist.locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
+    from generator.emit.package import render_package, write_package
+    from generator.model import build_model
+    from generator.spec import parse_spec
+    from generator.spec.urdf import spec_text
+
+    spec = parse_spec(spec_text(urdf, "base_link", "tool0", uncertain=["o2_y", "o3_z"],
+                                extra="payload: {mass: 0.5, position: tip}"))
+    write_package(render_package(build_model(spec), "double"), tmp_path / "ur5")
+    scenario = tmp_path / "ur5.yaml"
+    scenario.write_text(
+        "name: ur5-circle\nrobot: ur5\nts: 0.002\nduration: 6.0\n"
+        "trajectory: {type: circle, axes: [x, z], center: [0.52449, 0.23788], "
+        "radius: 0.05, omega: pi, hold: {y: 0.30771}}\n"
+        "initial_state: {q: ik, q_guess: [0.3, -1.2, 1.6, -0.4, 1.2, 0.2], q_dot: track}\n"
+        "estimates: {a_d: {scale: 0.8}, a_k: {scale: [1.2, 0.8]}}\n"
+        "gains: auto\nplant: {payload: 2.0}\nstop: {position_error: 0.1}\n")
+    for law in ("rv", "rvs"):
+        s = simulate(tmp_path / "ur5", scenario, law, build_dir=tmp_path).summary
+        assert not s["diverged"]["diverged"] and s["final_position_error"] < 1e-3, (law, s)
+
+
+@pytest.mark.parametrize("gains,needle", [
+    ("gains:\n  K: {bandwidth: 1000}\n  rv: {alpha: 10}", "makes the discrete loop ring"),
+    ("gains:\n  K: {bandwidth: -3}\n  rv: {alpha: 10}", "gains.K.bandwidth"),
+    ("gains:\n  rv: {alpha: {fraction: 0}, K: auto}", "gains.rv.alpha.fraction"),
+    ("gains:\n  rv: {alpha: {fraction: many}}", "gains.rv.alpha.fraction"),
+    ("gains:\n  rv: {alpha: 3, Gamma_d: {rate: -1}}", "gains.rv.Gamma_d.rate"),
+    ("gains:\n  rv: {alpha: 3, Gamma_k: {speed: 2}}", "gains.rv.Gamma_k"),
+    ("gains: automatic", "gains"),
+])
+def test_bad_normalised_gains_are_located(gains, needle, tmp_path):
+    path = _with_gains("paper", gains, tmp_path)
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(path, load_package(ROOT / "generated" / "planar3"))
+    assert needle in str(exc.value), str(exc.value)
