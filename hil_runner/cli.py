@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import click
+import numpy as np
 
 from contract.manifest import KINDS
 
@@ -90,6 +91,7 @@ def main() -> None:
     hil      the board's firmware over a serial port, real-time pacing
     compare  side-by-side tables, figures and the paper's claims for several runs
     sweep    robustness: many SIL runs with gains, estimates, payload, noise varied
+    tune     the gains a scenario resolves to on an arm (normalised forms, gains: auto)
 
     Reads only generated/<name>/ (manifest.json, C sources, plant.py), never the
     generator's internals. Every run writes runs/<name>/: log.npz, summary.json,
@@ -451,6 +453,53 @@ def compare(runs, out, force):
         click.echo("The paper's claims:")
         click.echo(claims.as_text(checked))
     click.echo(f"hil-run: wrote {out}/ (tables.md, claims.md, compare.json, figures)", err=True)
+
+
+@main.command()
+@click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("generated/planar3"), show_default=True,
+              help="Generated package (made by codegen).")
+@click.option("--scenario", default="paper", show_default=True,
+              help="Scenario file, or the name of a shipped one; its gains may be normalised "
+                   "(gains: auto, K: {bandwidth: ...}, Gamma_d: {rate: ...}).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the scenario with every gain as plain numbers to this file (never "
+                   "over an existing one).")
+@_guard
+def tune(robot, scenario, out):
+    """Show the gains a scenario resolves to on this arm (normalised forms turned into
+    matrices from the model, docs/controllers.md "Gains that carry over"), and with
+    --out write the scenario with those numbers, to freeze or edit them."""
+    from . import tuning
+    from .scenario import load_scenario, resolve_scenario
+
+    pkg = load_package(robot)
+    path = resolve_scenario(scenario)
+    sc = load_scenario(path, pkg)
+    names = {"Gamma_d": pkg.a_d_names, "Gamma_k": pkg.a_k_names}
+    for kind, cfg in sc.configs.items():
+        click.echo(f"{kind.upper()} ({sc.name} on {pkg.name}):")
+        for name in tuning.LAW_FIELDS.get(kind, ()):
+            value = np.asarray(getattr(cfg, name), dtype=float)
+            if value.ndim == 0:
+                click.echo(f"  {name:8s} {float(value):.6g}")
+                continue
+            diag = np.diag(value) if value.size else value
+            labels = names.get(name) or [str(i + 1) for i in range(len(diag))]
+            cells = ", ".join(f"{lb} {x:.4g}" for lb, x in zip(labels, diag, strict=True))
+            off = "" if np.array_equal(value, np.diag(diag)) else " (+ off-diagonal)"
+            click.echo(f"  {name:8s} {cells}{off}")
+    if out is not None:
+        if out.exists():
+            raise RunnerError(f"{out} exists; choose another --out (nothing is overwritten)")
+        text = tuning.replace_gains(path.read_text(), tuning.gains_block(sc.configs))
+        try:
+            tmp = out.with_name(f".{out.name}.tmp")
+            tmp.write_text(text)
+            tmp.replace(out)
+        except OSError as exc:
+            raise RunnerError(f"cannot write {out}: {exc.strerror or exc}") from None
+        click.echo(f"hil-run: wrote {out} (the scenario with these gains as numbers)", err=True)
 
 
 def _controllers(text: str) -> list[str]:

@@ -166,3 +166,43 @@ def gamma_k_of(law: str, rate: float, plant, nom: Nominal, alpha: float, a_k: np
         else:
             E += np.einsum("ij,ij->j", Yk, Yk) / alpha
     return np.diag(rate * _excited(E / len(nom.q)))
+
+
+GAIN_FIELDS = ("alpha", "beta", "K", "Gamma_k", "Gamma_d", "W", "Kp", "Kd")
+LAW_FIELDS = {"rv": ("alpha", "beta", "K", "Gamma_k", "Gamma_d"),
+              "rvs": ("alpha", "K", "Gamma_k", "Gamma_d", "W"),
+              "baseline": ("K", "Kp", "Kd")}
+
+
+def _yaml_value(value) -> str:
+    """A gain as YAML: a number, the diagonal, or the rows (shortest round-trip)."""
+    a = np.asarray(value, dtype=float)
+    if a.ndim == 0:
+        return repr(float(a))
+    if a.size == 0:
+        return "0.0"
+    if np.array_equal(a, np.diag(np.diag(a))):
+        return "[" + ", ".join(repr(float(x)) for x in np.diag(a)) + "]"
+    return "[" + ", ".join("[" + ", ".join(repr(float(x)) for x in row) + "]"
+                           for row in a) + "]"
+
+
+def gains_block(configs: dict) -> str:
+    """The ``gains:`` section that gives these configs as plain numbers."""
+    lines = ["gains:   # written by hil-run tune from the model (docs/controllers.md)"]
+    for kind, cfg in configs.items():
+        lines.append(f"  {kind}:")
+        for name in LAW_FIELDS.get(kind, ()):
+            lines.append(f"    {name}: {_yaml_value(getattr(cfg, name))}")
+    return "\n".join(lines) + "\n"
+
+
+def replace_gains(text: str, block: str) -> str:
+    """The scenario text with its top-level ``gains:`` section replaced by ``block``."""
+    lines = text.splitlines(keepends=True)
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("gains:")), None)
+    if start is None:
+        return text.rstrip("\n") + "\n\n" + block
+    end = next((i for i in range(start + 1, len(lines))
+                if lines[i][:1].isalpha() and ":" in lines[i]), len(lines))
+    return "".join(lines[:start]) + block + "\n" + "".join(lines[end:]).lstrip("\n")

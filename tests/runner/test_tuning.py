@@ -106,3 +106,27 @@ def test_bad_normalised_gains_are_located(gains, needle, tmp_path):
     with pytest.raises(ScenarioError) as exc:
         load_scenario(path, load_package(ROOT / "generated" / "planar3"))
     assert needle in str(exc.value), str(exc.value)
+
+
+def test_tune_freezes_the_resolved_gains_as_numbers(tmp_path):
+    from click.testing import CliRunner
+
+    from hil_runner.cli import main
+
+    src = _with_gains("scara4-circle", "gains: auto", tmp_path)
+    robot = str(ROOT / "generated" / "scara4")
+    out = tmp_path / "tuned.yaml"
+    r = CliRunner().invoke(main, ["tune", "--robot", robot, "--scenario", str(src),
+                                  "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "Gamma_d" in r.output and "tool_z" in r.output  # per parameter, by name
+    pkg = load_package(robot)
+    auto, frozen = load_scenario(src, pkg), load_scenario(out, pkg)
+    assert "auto" not in out.read_text().split("gains:")[1].split("safety:")[0]
+    for law in ("rv", "rvs"):
+        for name in ("alpha", "K", "Gamma_k", "Gamma_d", "W"):
+            np.testing.assert_array_equal(getattr(auto.configs[law], name),
+                                          getattr(frozen.configs[law], name), err_msg=name)
+    again = CliRunner().invoke(main, ["tune", "--robot", robot, "--scenario", str(src),
+                                      "--out", str(out)])
+    assert again.exit_code == 2 and "exists" in again.output
