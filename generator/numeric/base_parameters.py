@@ -93,13 +93,15 @@ ZERO_TOL = 1e-11  # relative to the largest coefficient column of the same param
 
 
 def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, dyn: Dynamics):
+    """The uncertain lengths (true values), and those Y_full depends on (sorted): the
+    free-symbol scan of Y_full costs seconds on a 6-DOF arm, so it is done once."""
     L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
               if name in spec.uncertain}
     return L_true, sorted(dyn.Y_full.free_symbols & set(L_true), key=lambda s: s.name)
 
 
 def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
-                         states: np.ndarray) -> dict[tuple, np.ndarray]:
+                         states: np.ndarray) -> tuple[dict[tuple, np.ndarray], ca.Function]:
     """Every Taylor coefficient of Y_full in the lengths, sampled, without symbolic
     differentiation: Y_full is a polynomial of degree <= 2 in them, so its values at
     L = 0, +-e_a and e_a + e_b give each coefficient exactly (to rounding). Returns
@@ -128,17 +130,18 @@ def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
         both = at(eye[a] + eye[b])
         coef[(L_dyn[a], L_dyn[b])] = (both - f0 - coef[(L_dyn[a],)] - coef[(L_dyn[b],)]
                                       - coef[(L_dyn[a], L_dyn[a])] - coef[(L_dyn[b], L_dyn[b])])
-    return coef
+    return coef, fn
 
 
-def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndarray
-                ) -> tuple[list[_Candidate], np.ndarray]:
-    """Every candidate column with its samples (count * n values each)."""
+def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndarray,
+                lengths: tuple) -> tuple[list[_Candidate], np.ndarray, ca.Function]:
+    """Every candidate column with its samples (count * n values each), and Y_full as a
+    CasADi function of the state and the lengths."""
     n = spec.n
     pi_true = standard_parameters(spec)
     pi_sym = standard_symbols(n)
-    L_true, L_dyn = _uncertain_lengths(spec, kin, dyn)
-    coef = _coefficient_samples(kin, dyn, L_dyn, states)
+    L_true, L_dyn = lengths
+    coef, yfull = _coefficient_samples(kin, dyn, L_dyn, states)
     monos = _length_monomials(L_dyn)
     cands, samples = [], []
     for j in range(n):
@@ -167,7 +170,7 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndar
                 cands.append(_Candidate(sp.Symbol(f"{pname}_{i + 1}", real=True), coeff, i,
                                         pname, 0, -1, (), sp.Integer(1), col))
                 samples.append(w.reshape(-1))
-    return cands, np.column_stack(samples) if samples else np.zeros((0, 0))
+    return cands, (np.column_stack(samples) if samples else np.zeros((0, 0))), yfull
 
 
 def _diff(expr: sp.Expr, x: sp.Symbol, memo: dict) -> sp.Expr:
@@ -212,13 +215,12 @@ def _diff(expr: sp.Expr, x: sp.Symbol, memo: dict) -> sp.Expr:
     return memo[expr]
 
 
-def _symbolic_columns(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
-                      cands: list[_Candidate]) -> None:
+def _symbolic_columns(dyn: Dynamics, cands: list[_Candidate], L_dyn: list[sp.Symbol]
+                      ) -> None:
     """The length-free symbolic column of each candidate that needs one (the kept):
     its Taylor coefficient by entry-wise diff, then lengths -> 0 (xreplace: subs costs
     5x more). Derivatives are shared by monomial prefix: d/dl1 serves l1 and l1*l2
     alike, and one memo per length serves every column."""
-    _, L_dyn = _uncertain_lengths(spec, kin, dyn)
     zero_L = {s: 0 for s in L_dyn}
     derivs: dict[tuple, list] = {}
     memos: dict[sp.Symbol, dict] = {s: {} for s in L_dyn}
@@ -305,10 +307,10 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     rng = np.random.default_rng(seed)
     # the selection wants about three rows per candidate; there are at most 10 per link
     # and monomial, plus two friction columns per link, and each state gives n rows
-    k = len(_uncertain_lengths(spec, kin, dyn)[1])
-    count = 3 * (10 * len(_length_monomials([None] * k)) + 2) + 8
+    lengths = _uncertain_lengths(spec, kin, dyn)
+    count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + 2) + 8
     states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
-    cands, W = _candidates(spec, kin, dyn, states)
+    cands, W, yfull = _candidates(spec, kin, dyn, states, lengths)
     order = sorted(range(len(cands)), key=lambda i: (
         cands[i].pname in ("fv", "fc"), cands[i].degree, cands[i].link,
         PARAM_ORDER.get(cands[i].pname, 10), str(cands[i].parameter)))
@@ -330,7 +332,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     beta = (np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop
             else np.zeros((len(keep), 0)))
 
-    _symbolic_columns(spec, kin, dyn, [cands[i] for i in keep])
+    _symbolic_columns(dyn, [cands[i] for i in keep], lengths[1])
     fn = to_casadi_function("kept", [("q", kin.q), ("q_dot", kin.q_dot),
                                      ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
                             [("Y", sp.Matrix.hstack(*[cands[i].column for i in keep])
@@ -364,18 +366,19 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
                                formula=t[3], value=t[4])
                  for i, t in enumerate(params))
     result = BaseParameterSet(Y_d=Y_d, parameters=base)
-    _prove(spec, kin, dyn, result, cands, rng)
+    _prove(spec, kin, dyn, result, cands, rng, lengths[1], yfull)
     return result
 
 
 def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterSet,
-           cands: list[_Candidate], rng: np.random.Generator) -> None:
-    """Y_d a_d(pi, L) == sum of candidate columns * parameters, at random pi and L."""
+           cands: list[_Candidate], rng: np.random.Generator, L_dyn: list[sp.Symbol],
+           yfull: ca.Function) -> None:
+    """Y_d a_d(pi, L) == Y_full(L) pi + F, at random pi and L, numerically: the grouped
+    regressor (its own CasADi function) against the standard one (``yfull``), so the
+    check multiplies numbers, not the large symbolic matrices."""
     pi_true = standard_parameters(spec)
     pi_sym = standard_symbols(spec.n)
-    lengths = sorted(dyn.Y_full.free_symbols - set(kin.q) - set(kin.q_dot) - set(dyn.q_dot_r)
-                     - set(dyn.q_ddot_r), key=lambda s: s.name)
-    values = {s: float(rng.uniform(0.5, 2.0)) for s in lengths}
+    values = {s: float(rng.uniform(0.5, 2.0)) for s in L_dyn}
     pi_vec = []
     for j in range(spec.n):
         for k in range(10):
@@ -385,19 +388,21 @@ def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterS
     for c in cands:
         for s in c.parameter.free_symbols:
             values.setdefault(s, float(rng.uniform(0.5, 2.0)))
-    a_d = sp.Matrix([p.formula.subs(values) for p in base.parameters])
-    lhs = base.Y_d * a_d if len(a_d) else sp.zeros(spec.n, 1)
-    # the standard-parameter regressor itself, lengths at random values, plus friction
-    rhs = dyn.Y_full.xreplace({s: sp.Float(values[s]) for s in lengths}) * sp.Matrix(pi_vec)
-    for c in cands:
-        if c.pname in ("fv", "fc"):
-            rhs += c.column * c.parameter.subs(values)
-    diff = to_casadi_function("prove", [("q", kin.q), ("q_dot", kin.q_dot),
-                                        ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
-                              [("lhs", lhs), ("rhs", rhs)])
+    a_d = np.array([float(p.formula.xreplace({k: sp.Float(v) for k, v in values.items()}))
+                    for p in base.parameters])
+    ins = [("q", kin.q), ("q_dot", kin.q_dot), ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)]
+    yd = to_casadi_function("prove", ins, [("Y", base.Y_d)]) if len(a_d) else None
+    L = np.array([values[s] for s in L_dyn])
     for _ in range(5):
         args = [rng.uniform(-np.pi, np.pi, spec.n) for _ in range(4)]
-        left, right = (np.array(x).ravel() for x in diff(*args))
+        left = np.array(yd(*args)).reshape(spec.n, -1) @ a_d if yd is not None \
+            else np.zeros(spec.n)
+        right = np.array(yfull(*args, L)).reshape(spec.n, -1) @ np.array(pi_vec)
+        for c in cands:  # friction: q_dot_i or sign(q_dot_i) times its coefficient
+            if c.pname in ("fv", "fc"):
+                qd = args[1][c.link]
+                right[c.link] += values[c.parameter] * (qd if c.pname == "fv"
+                                                        else float(np.sign(qd)))
         scale = max(1.0, float(np.max(np.abs(right))))
         if np.max(np.abs(left - right)) > 1e-9 * scale:
             raise AssertionError("base parameter grouping does not reproduce the regressor; "

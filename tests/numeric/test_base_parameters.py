@@ -187,3 +187,29 @@ def test_irrational_grouping_coefficients_are_not_rounded_away():
         (tau,) = call(k["inverse_dynamics"], q, qd, v, w)
         worst = max(worst, np.abs(Y @ m.A_D - tau.ravel()).max() / max(1, np.abs(tau).max()))
     assert worst < 5e-12, worst
+
+
+def test_the_proof_catches_a_wrong_grouping():
+    """_prove (numeric: Y_d a_d against Y_full pi at random pi and L) accepts the real
+    grouping and refuses one coefficient 1e-6 off, and a column dropped."""
+    from dataclasses import replace
+
+    import sympy as sp
+
+    from generator.numeric import base_parameters as bp
+
+    m = model_of("planar3")
+    spec, kin, dyn = m.spec, m.kin, m.dyn
+    lengths = bp._uncertain_lengths(spec, kin, dyn)
+    states = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(4, spec.n, 40))
+    cands, _, yfull = bp._candidates(spec, kin, dyn, states, lengths)
+    rng = np.random.default_rng(1)
+    bp._prove(spec, kin, dyn, m.base, cands, rng, lengths[1], yfull)  # the real one
+    params = list(m.base.parameters)
+    params[3] = replace(params[3], formula=params[3].formula * sp.Rational(1000001, 1000000))
+    with pytest.raises(AssertionError, match="generator bug"):
+        bp._prove(spec, kin, dyn, replace(m.base, parameters=tuple(params)), cands, rng,
+                  lengths[1], yfull)
+    short = replace(m.base, Y_d=m.base.Y_d[:, :-1], parameters=m.base.parameters[:-1])
+    with pytest.raises(AssertionError, match="generator bug"):
+        bp._prove(spec, kin, dyn, short, cands, rng, lengths[1], yfull)
