@@ -264,10 +264,26 @@ def _normalised(r: _Reader, key: str, value: Any, path: tuple, ts: float,
 
 def _resolve(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
              duration: float) -> dict:
-    """The normalised gains as matrices, from the model at q0 and along x_d(t)."""
-    from dataclasses import replace
-
+    """The normalised gains as matrices, from the model at q0 and along x_d(t); a
+    located error where the estimates make that impossible (a singular J or M)."""
     from . import tuning
+
+    try:
+        with np.errstate(all="ignore"):
+            return _resolved(r, pkg, configs, pending, traj, q0, duration, tuning)
+    except np.linalg.LinAlgError as exc:
+        problem = f"singular matrix ({exc})"
+    except ValueError as exc:
+        problem = str(exc)
+    first = next((f[1] for forms in pending.values() for f in forms.values()), ("gains",))
+    r.error(first, f"the normalised gains cannot be derived at q0 with these estimates: "
+                   f"{problem} (a zero or singular estimate?); give the gains as numbers")
+    raise ScenarioError(r.problems)
+
+
+def _resolved(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
+              duration: float, tuning) -> dict:
+    from dataclasses import replace
 
     plant = pkg.plant
     task = list(pkg.manifest["task"])
@@ -296,6 +312,9 @@ def _resolve(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: n
         if "Gamma_k" in forms:
             change["Gamma_k"] = tuning.gamma_k_of(kind, forms["Gamma_k"][0], plant, nom,
                                                   alpha, cfg.a_k0, W)
+        for name, value in change.items():
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"{kind} {name} comes out non-finite")
         out[kind] = replace(cfg, **change)
     return out
 
