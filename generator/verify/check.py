@@ -102,6 +102,20 @@ def _plant_module(path: Path):
     return module
 
 
+def _operations(exprs: list[sp.Expr], cap: int) -> int:
+    """About sympy.count_ops of ``exprs`` (an n-ary Add or Mul counts n - 1), but
+    stopping once past ``cap``: count_ops walks a whole printed tree, 20 s of verify's
+    time on the PUMA's C and inverse dynamics, only to be compared with the cap."""
+    n = 0
+    for e in exprs:
+        for node in sp.preorder_traversal(e):
+            if not node.is_Atom:
+                n += max(1, len(node.args) - 1) if isinstance(node, (sp.Add, sp.Mul)) else 1
+                if n > cap:
+                    return n
+    return n
+
+
 def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int = 0,
                    progress=None) -> list[Row]:
     from ..model import build_model
@@ -136,7 +150,8 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             fn = fns[k.name]
             scales = output_scales(fn, k)
             lam = None
-            if sum(sp.count_ops(e) for _, m in k.outputs for e in m) <= LAMBDIFY_MAX_OPS:
+            if _operations([e for _, m in k.outputs for e in m], LAMBDIFY_MAX_OPS) \
+                    <= LAMBDIFY_MAX_OPS:
                 syms = [s for _, m in k.inputs for s in m]
                 lam = [sp.lambdify(syms, m, modules="numpy", cse=True) for _, m in k.outputs]
             worst_d = worst_f = 0.0
