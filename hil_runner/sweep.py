@@ -42,6 +42,8 @@ KEYS = {
     "Gamma_d_scale": "Gamma_d = scale * the scenario's Gamma_d",
     "W_scale": "W = scale * the scenario's W (rvs)",
 }
+UNITS = {"payload": "kg", "noise_q": "rad", "noise_q_dot": "rad/s", "noise_x": "m",
+         "noise_x_dot": "m/s", "alpha": "1/s", "beta": "1/s"}  # the scales are ratios
 NON_NEGATIVE = {"payload", "noise_q", "noise_q_dot", "noise_x", "noise_x_dot", "beta",
                 "Gamma_k_scale", "Gamma_d_scale"}
 POSITIVE = {"a_d_scale", "a_k_scale", "alpha", "K_scale", "W_scale"}

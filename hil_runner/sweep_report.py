@@ -92,6 +92,12 @@ def _edges(values: np.ndarray, log: bool) -> np.ndarray:
     return np.geomspace(lo, hi, BINS + 1) if log else np.linspace(lo, hi, BINS + 1)
 
 
+def _label(key: str) -> str:
+    from .sweep import UNITS
+
+    return f"{key} ({UNITS[key]})" if key in UNITS else key
+
+
 def _log_axis(ax, axis: str) -> None:
     """A log axis labelled at its decades only (minor labels overlap on narrow panels)."""
     from matplotlib.ticker import NullFormatter
@@ -137,7 +143,7 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
             if v.log:
                 _log_axis(ax, "x")
             ax.set_ylim(-5, 105)
-            ax.set_xlabel(v.key)
+            ax.set_xlabel(_label(v.key))
             ax.set_ylabel("converged (%)")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
@@ -146,8 +152,8 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
     # distribution of the final position error, per controller (log scale)
     fig = Figure(figsize=(6, 3.8))
     ax = fig.subplots()
-    finite = [r["final_position_error"] for r in rows
-              if math.isfinite(r["final_position_error"]) and r["final_position_error"] > 0]
+    finite = [r["final_position_error"] for r in rows if not r["diverged"] and
+              math.isfinite(r["final_position_error"]) and r["final_position_error"] > 0]
     if finite:
         e = np.geomspace(min(finite), max(finite) * 1.0001, 30) if min(finite) < max(finite) \
             else np.array([min(finite) * 0.9, min(finite) * 1.1])
@@ -181,8 +187,8 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
             for axis, k in (("x", pair[0]), ("y", pair[1])):
                 if logs[k]:
                     _log_axis(ax, axis)
-            ax.set_xlabel(pair[0])
-            ax.set_ylabel(pair[1])
+            ax.set_xlabel(_label(pair[0]))
+            ax.set_ylabel(_label(pair[1]))
             ax.set_title(c.upper())
             ax.legend(fontsize=7)
         fig.suptitle(f"Where each controller converges over {pair[0]} and {pair[1]}")
