@@ -152,6 +152,51 @@ def kane_planar(n: int) -> float:
     return time.process_time() - t0
 
 
+def kane_dh(spec) -> tuple[float, float]:
+    """The same anchor for a standard-DH arm (the PUMA 560): Kane's method on the spec's
+    links (Rz(theta + q) Tz(d) Tx(a) Rx(alpha), COM and inertia in frame i), CPU
+    seconds to form M and the forcing; and the largest difference of its M from the
+    generated plant's at one random q (the two are the same arm)."""
+    import numpy as np
+    import sympy as sp
+    from sympy.physics import mechanics as me
+
+    n = spec.n
+    t0 = time.process_time()
+    q = me.dynamicsymbols(f"q1:{n + 1}")
+    u = me.dynamicsymbols(f"u1:{n + 1}")
+    N = me.ReferenceFrame("N")
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    gravity = spec.gravity[0] * N.x + spec.gravity[1] * N.y + spec.gravity[2] * N.z
+    frame, origin, bodies, loads = N, O, [], []
+    for i, lk in enumerate(spec.links):
+        A = frame.orientnew(f"A{i}", "Axis", [q[i] + sp.nsimplify(lk.theta.value), frame.z])
+        A.set_ang_vel(frame, u[i] * frame.z)
+        P = origin.locatenew(f"P{i}", lk.d * frame.z + lk.a * A.x)
+        B = A.orientnew(f"B{i}", "Axis", [sp.nsimplify(lk.alpha.value), A.x])
+        B.set_ang_vel(A, 0)
+        P.v2pt_theory(origin, N, A)
+        com = P.locatenew(f"C{i}", lk.com[0] * B.x + lk.com[1] * B.y + lk.com[2] * B.z)
+        com.v2pt_theory(P, N, B)
+        I = lk.inertia  # noqa: N806
+        inertia = me.inertia(B, I[0][0], I[1][1], I[2][2], I[0][1], I[1][2], I[0][2])
+        bodies.append(me.RigidBody(f"b{i}", com, B, lk.mass, (inertia, com)))
+        loads.append((com, lk.mass * gravity))
+        frame, origin = B, P
+    kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui
+                                                        for qi, ui in zip(q, u, strict=True)])
+    kane.kanes_equations(bodies, loads)
+    kane.mass_matrix, kane.forcing  # noqa: B018 (what is timed: both formed)
+    cpu = time.process_time() - t0
+    from hil_runner.package import load_package
+
+    qq = np.random.default_rng(0).uniform(-1, 1, n)
+    Mk = np.array(kane.mass_matrix.subs(dict(zip(q, qq, strict=True))).evalf(), dtype=float)
+    M = load_package(ROOT / "generated" / spec.name).plant.mass_matrix(qq)
+    return cpu, float(np.abs(Mk - M).max())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="bench/results/derive.json")
@@ -175,8 +220,18 @@ def main() -> None:
                                          "and every kernel in CasADi"}
         print(f"planar{n}: {results[-1]['seconds']['whole_model']:.2f} s model; CPU ours "
               f"{ours:.2f} s vs Kane {kane:.2f} s", file=sys.stderr)
-    results.append(measure(load_spec(ROOT / "robots" / "puma560.yaml")))
-    print(f"puma560: {results[-1]['seconds']['whole_model']:.2f} s", file=sys.stderr)
+    puma = load_spec(ROOT / "robots" / "puma560.yaml")
+    t0 = time.process_time()
+    results.append(measure(puma))
+    ours = time.process_time() - t0
+    kane, m_diff = kane_dh(puma)
+    results[-1]["anchor"] = {"kane_cpu_s": kane, "ours_cpu_s": ours,
+                             "ratio_ours_over_kane": ours / kane if kane else None,
+                             "kane_M_minus_generated_M_max": m_diff,
+                             "note": "Kane: M and forcing only, unsimplified; ours: the whole "
+                                     "model and every kernel in CasADi"}
+    print(f"puma560: {results[-1]['seconds']['whole_model']:.2f} s model; CPU ours "
+          f"{ours:.2f} s vs Kane {kane:.2f} s (|M_kane - M| {m_diff:.1e})", file=sys.stderr)
     doc = {"machine": {"python": platform.python_version(), "cpu": platform.processor(),
                        "system": platform.platform()},
            "targets": {"planar3_whole_model_s": 1.0, "puma560_whole_model_s": 15.0,
