@@ -115,11 +115,10 @@ def measure(spec) -> dict:
             "ops": ops}
 
 
-def kane_planar(n: int) -> float:
-    """The in-run anchor: sympy.physics.mechanics (Kane's method) for the same planar arm
-    of rods (mass matrix and forcing, gravity along -y), seconds of CPU. A tool users
-    would otherwise pick, timed in the same process on the same machine."""
-    import sympy as sp
+def _kane(n: int, links) -> tuple[float, object, list]:
+    """Kane's method (sympy.physics.mechanics) on a serial chain: ``links(q, u, N, O)``
+    returns its bodies and loads; CPU seconds to form the mass matrix and forcing, the
+    KanesMethod and q."""
     from sympy.physics import mechanics as me
 
     t0 = time.process_time()
@@ -128,28 +127,41 @@ def kane_planar(n: int) -> float:
     N = me.ReferenceFrame("N")
     O = me.Point("O")
     O.set_vel(N, 0)
-    g = sp.Float(9.81)
-    frames, bodies, loads = [], [], []
-    parent, joint = N, O
-    for i in range(n):
-        length = sp.Float(0.3 - 0.02 * (i + 1))
-        mass = sp.Float(1.0 - 0.1 * (i + 1))
-        A = parent.orientnew(f"A{i + 1}", "Axis", [q[i], parent.z])
-        A.set_ang_vel(parent, u[i] * parent.z)
-        com = joint.locatenew(f"C{i + 1}", length / 2 * A.x)
-        com.v2pt_theory(joint, N, A)
-        inertia = me.inertia(A, 0, mass * length**2 / 12, mass * length**2 / 12)
-        bodies.append(me.RigidBody(f"B{i + 1}", com, A, mass, (inertia, com)))
-        loads.append((com, -mass * g * N.y))
-        tip = joint.locatenew(f"P{i + 2}", length * A.x)
-        tip.v2pt_theory(joint, N, A)
-        parent, joint = A, tip
-        frames.append(A)
+    bodies, loads = links(q, u, N, O)
     kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui
                                                         for qi, ui in zip(q, u, strict=True)])
     kane.kanes_equations(bodies, loads)
     kane.mass_matrix, kane.forcing  # noqa: B018 (what is timed: both formed)
-    return time.process_time() - t0
+    return time.process_time() - t0, kane, q
+
+
+def kane_planar(n: int) -> float:
+    """The in-run anchor: Kane's method for the same planar arm of rods (mass matrix and
+    forcing, gravity along -y), seconds of CPU. A tool users would otherwise pick, timed
+    in the same process on the same machine."""
+    import sympy as sp
+    from sympy.physics import mechanics as me
+
+    def links(q, u, N, O):
+        g = sp.Float(9.81)
+        bodies, loads = [], []
+        parent, joint = N, O
+        for i in range(n):
+            length = sp.Float(0.3 - 0.02 * (i + 1))
+            mass = sp.Float(1.0 - 0.1 * (i + 1))
+            A = parent.orientnew(f"A{i + 1}", "Axis", [q[i], parent.z])
+            A.set_ang_vel(parent, u[i] * parent.z)
+            com = joint.locatenew(f"C{i + 1}", length / 2 * A.x)
+            com.v2pt_theory(joint, N, A)
+            inertia = me.inertia(A, 0, mass * length**2 / 12, mass * length**2 / 12)
+            bodies.append(me.RigidBody(f"B{i + 1}", com, A, mass, (inertia, com)))
+            loads.append((com, -mass * g * N.y))
+            tip = joint.locatenew(f"P{i + 2}", length * A.x)
+            tip.v2pt_theory(joint, N, A)
+            parent, joint = A, tip
+        return bodies, loads
+
+    return _kane(n, links)[0]
 
 
 def kane_dh(spec) -> tuple[float, float]:
@@ -161,37 +173,30 @@ def kane_dh(spec) -> tuple[float, float]:
     import sympy as sp
     from sympy.physics import mechanics as me
 
-    n = spec.n
-    t0 = time.process_time()
-    q = me.dynamicsymbols(f"q1:{n + 1}")
-    u = me.dynamicsymbols(f"u1:{n + 1}")
-    N = me.ReferenceFrame("N")
-    O = me.Point("O")
-    O.set_vel(N, 0)
-    gravity = spec.gravity[0] * N.x + spec.gravity[1] * N.y + spec.gravity[2] * N.z
-    frame, origin, bodies, loads = N, O, [], []
-    for i, lk in enumerate(spec.links):
-        A = frame.orientnew(f"A{i}", "Axis", [q[i] + sp.nsimplify(lk.theta.value), frame.z])
-        A.set_ang_vel(frame, u[i] * frame.z)
-        P = origin.locatenew(f"P{i}", lk.d * frame.z + lk.a * A.x)
-        B = A.orientnew(f"B{i}", "Axis", [sp.nsimplify(lk.alpha.value), A.x])
-        B.set_ang_vel(A, 0)
-        P.v2pt_theory(origin, N, A)
-        com = P.locatenew(f"C{i}", lk.com[0] * B.x + lk.com[1] * B.y + lk.com[2] * B.z)
-        com.v2pt_theory(P, N, B)
-        I = lk.inertia  # noqa: N806
-        inertia = me.inertia(B, I[0][0], I[1][1], I[2][2], I[0][1], I[1][2], I[0][2])
-        bodies.append(me.RigidBody(f"b{i}", com, B, lk.mass, (inertia, com)))
-        loads.append((com, lk.mass * gravity))
-        frame, origin = B, P
-    kane = me.KanesMethod(N, q_ind=q, u_ind=u, kd_eqs=[qi.diff() - ui
-                                                        for qi, ui in zip(q, u, strict=True)])
-    kane.kanes_equations(bodies, loads)
-    kane.mass_matrix, kane.forcing  # noqa: B018 (what is timed: both formed)
-    cpu = time.process_time() - t0
+    def links(q, u, N, O):
+        gravity = spec.gravity[0] * N.x + spec.gravity[1] * N.y + spec.gravity[2] * N.z
+        frame, origin, bodies, loads = N, O, [], []
+        for i, lk in enumerate(spec.links):
+            A = frame.orientnew(f"A{i}", "Axis", [q[i] + sp.nsimplify(lk.theta.value),
+                                                  frame.z])
+            A.set_ang_vel(frame, u[i] * frame.z)
+            P = origin.locatenew(f"P{i}", lk.d * frame.z + lk.a * A.x)
+            B = A.orientnew(f"B{i}", "Axis", [sp.nsimplify(lk.alpha.value), A.x])
+            B.set_ang_vel(A, 0)
+            P.v2pt_theory(origin, N, A)
+            com = P.locatenew(f"C{i}", lk.com[0] * B.x + lk.com[1] * B.y + lk.com[2] * B.z)
+            com.v2pt_theory(P, N, B)
+            I = lk.inertia  # noqa: N806
+            inertia = me.inertia(B, I[0][0], I[1][1], I[2][2], I[0][1], I[1][2], I[0][2])
+            bodies.append(me.RigidBody(f"b{i}", com, B, lk.mass, (inertia, com)))
+            loads.append((com, lk.mass * gravity))
+            frame, origin = B, P
+        return bodies, loads
+
+    cpu, kane, q = _kane(spec.n, links)
     from hil_runner.package import load_package
 
-    qq = np.random.default_rng(0).uniform(-1, 1, n)
+    qq = np.random.default_rng(0).uniform(-1, 1, spec.n)
     Mk = np.array(kane.mass_matrix.subs(dict(zip(q, qq, strict=True))).evalf(), dtype=float)
     M = load_package(ROOT / "generated" / spec.name).plant.mass_matrix(qq)
     return cpu, float(np.abs(Mk - M).max())

@@ -69,3 +69,17 @@ def write_files(out: Path, files: dict[str, bytes], owned: Callable[[Path], bool
             path.write_bytes(data)
 
     write_dir(out, fill, owned, what)
+
+
+def write_file(path: Path, text: str) -> None:
+    """One text file, atomically: written beside ``path`` and renamed over it, so a
+    reader never sees half of it. Whether ``path`` may be replaced is the caller's call;
+    an OS error becomes an OutputError naming the file."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import click
 
+from contract.atomic import OutputError, write_file
 from contract.located import InputError
 
 from .emit.package import PackageError, diff_package, render_package, write_package
@@ -29,11 +30,9 @@ def _write_spec(path: Path, text: str) -> None:
                    "overwritten)", err=True)
         sys.exit(2)
     try:
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
-    except OSError as exc:
-        click.echo(f"codegen: cannot write {path}: {exc.strerror or exc}", err=True)
+        write_file(path, text)
+    except OutputError as exc:
+        click.echo(f"codegen: {exc}", err=True)
         sys.exit(2)
     click.echo(f"codegen: wrote {path} (the spec read from the URDF)", err=True)
 

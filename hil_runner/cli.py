@@ -9,13 +9,13 @@ what was simulated first).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import signal
 import sys
 from pathlib import Path
 
 import click
-import numpy as np
 
 from contract.manifest import KINDS
 
@@ -411,14 +411,16 @@ def export_config(robot, scenario, controller, out, force):
     if existing and not force:
         raise RunnerError(f"{', '.join(map(str, existing))} exist: pass --force to replace "
                           "them, or choose another --out")
+    from contract.atomic import OutputError, write_file
+
     try:
         out.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():
-            tmp = out / f".{name}.tmp"
-            tmp.write_text(text)
-            tmp.replace(out / name)
+            write_file(out / name, text)
     except OSError as exc:
         raise RunnerError(f"cannot write into {out}: {exc.strerror or exc}") from None
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
     click.echo(f"hil-run: wrote {', '.join(str(out / n) for n in files)}", err=True)
 
 
@@ -470,6 +472,8 @@ def tune(robot, scenario, out):
     """Show the gains a scenario resolves to on this arm (normalised forms turned into
     matrices from the model, docs/controllers.md "Gains that carry over"), and with
     --out write the scenario with those numbers, to freeze or edit them."""
+    import numpy as np
+
     from . import tuning
     from .scenario import load_scenario, resolve_scenario
 
@@ -492,13 +496,13 @@ def tune(robot, scenario, out):
     if out is not None:
         if out.exists():
             raise RunnerError(f"{out} exists; choose another --out (nothing is overwritten)")
-        text = tuning.replace_gains(path.read_text(), tuning.gains_block(sc.configs))
+        from contract.atomic import OutputError, write_file
+
         try:
-            tmp = out.with_name(f".{out.name}.tmp")
-            tmp.write_text(text)
-            tmp.replace(out)
-        except OSError as exc:
-            raise RunnerError(f"cannot write {out}: {exc.strerror or exc}") from None
+            write_file(out, tuning.replace_gains(path.read_text(), tuning.gains_block(
+                sc.configs)))
+        except OutputError as exc:
+            raise RunnerError(str(exc)) from None
         click.echo(f"hil-run: wrote {out} (the scenario with these gains as numbers)", err=True)
 
 
@@ -587,26 +591,25 @@ def sweep(robot, controllers, scenario, varies, mode, samples, points, seed, dur
                    duration=duration, tolerance=tolerance, build_dir=str(build))
             for i, v, s in samples_ for c in names]
     # build the libraries once here, not once per worker at the same time
-    sw._parts(jobs[0])
+    sw.prepare(jobs[0])
     rows: list[dict] = []
     interrupted, code = "", 0
     t0 = time.perf_counter()
-    where = f"Dask at {scheduler}" if scheduler else \
-        f"{workers or sw.default_workers()} process(es)"
+    workers = workers or sw.default_workers()
+    where = f"Dask at {scheduler}" if scheduler else f"{workers} process(es)"
     click.echo(f"hil-run: {len(jobs)} runs ({len(samples_)} samples x {len(names)} "
                f"controllers, {duration:g} s each) on {where}", err=True)
-    bar = None if quiet else click.progressbar(length=len(jobs), label="  sweep",
-                                               file=sys.stderr, show_eta=True)
+    bar = contextlib.nullcontext() if quiet else click.progressbar(
+        length=len(jobs), label="  sweep", file=sys.stderr, show_eta=True)
 
     def on_row(row: dict) -> None:
         rows.append(row)
-        if bar is not None:
+        if not quiet:
             bar.update(1)
 
     try:
-        if bar is not None:
-            bar.__enter__()
-        sw.execute(jobs, workers or sw.default_workers(), scheduler, on_row)
+        with bar:
+            sw.execute(jobs, workers, scheduler, on_row)
     except KeyboardInterrupt:
         interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
     except Interrupted as exc:
@@ -615,9 +618,6 @@ def sweep(robot, controllers, scenario, varies, mode, samples, points, seed, dur
         raise
     except Exception as exc:  # a worker died or the cluster went away: keep what finished
         interrupted, code = f"stopped by {type(exc).__name__}: {exc}", 1
-    finally:
-        if bar is not None:
-            bar.__exit__(None, None, None)
     wall = time.perf_counter() - t0
     rows.sort(key=lambda r: (r["sample"], names.index(r["controller"])))
     keys = [v.key for v in parsed]

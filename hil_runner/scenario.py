@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -24,6 +24,7 @@ from contract import located
 from contract.located import Checker, InputError, describe
 from contract.manifest import KINDS, SAFE_MODES
 
+from . import tuning
 from .package import Package, RunnerError
 
 CONTROLLERS = tuple(KINDS)
@@ -236,8 +237,6 @@ def _normalised(r: _Reader, key: str, value: Any, path: tuple, ts: float,
     """A gain in normalised form (hil_runner.tuning), or None for a plain one:
     ``auto`` or {bandwidth: 1/s} for K, {fraction: f} for alpha, {rate: 1/s} for the
     Gamma's, ``auto`` for W."""
-    from . import tuning
-
     if key not in FORMS:
         return None
     word = FORMS[key]
@@ -250,14 +249,16 @@ def _normalised(r: _Reader, key: str, value: Any, path: tuple, ts: float,
         return (x, path)
     if word is None or not isinstance(value, dict) or set(value) != {word}:
         return None
-    upper = {"bandwidth": tuning.MAX_BANDWIDTH_TS / ts if math.isfinite(ts) else None,
-             "fraction": 100.0, "rate": 1e3}[word]
+    upper = {"bandwidth": None, "fraction": 100.0, "rate": 1e3}[word]
     x = r.chk.number(value[word], path + (word,), minimum=0.0, maximum=upper,
                      strict=word != "rate")
     if x is None:
-        if word == "bandwidth":
-            r.error(path + (word,), f"a velocity-loop bandwidth above {tuning.MAX_BANDWIDTH_TS}"
-                                    f" / Ts = {upper:g} 1/s makes the discrete loop ring")
+        return (math.nan, path)
+    ring = tuning.MAX_BANDWIDTH_TS / ts if math.isfinite(ts) else math.inf
+    if word == "bandwidth" and x > ring:  # one message, with the reason, not two
+        r.error(path + (word,), f"{x:g} 1/s: a velocity-loop bandwidth above "
+                                f"{tuning.MAX_BANDWIDTH_TS} / Ts = {ring:g} 1/s makes the "
+                                "discrete loop ring")
         return (math.nan, path)
     return (x, path)
 
@@ -266,11 +267,9 @@ def _resolve(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: n
              duration: float) -> dict:
     """The normalised gains as matrices, from the model at q0 and along x_d(t); a
     located error where the estimates make that impossible (a singular J or M)."""
-    from . import tuning
-
     try:
         with np.errstate(all="ignore"):
-            return _resolved(r, pkg, configs, pending, traj, q0, duration, tuning)
+            return _resolved(r, pkg, configs, pending, traj, q0, duration)
     except np.linalg.LinAlgError as exc:
         problem = f"singular matrix ({exc})"
     except ValueError as exc:
@@ -282,13 +281,14 @@ def _resolve(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: n
 
 
 def _resolved(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
-              duration: float, tuning) -> dict:
-    from dataclasses import replace
+              duration: float) -> dict:
+    from .loop import position_axes  # loop imports this module
 
     plant = pkg.plant
-    task = list(pkg.manifest["task"])
-    rows = [i for i, t in enumerate(task) if t in ("x", "y", "z")]
-    nom = tuning.nominal(plant, traj, q0, duration)
+    rows, m = position_axes(pkg), pkg.m
+    # the nominal motion (64 Newton solves) only where an adaptation gain needs it
+    nom = tuning.nominal(plant, traj, q0, duration) if any(
+        k in forms for forms in pending.values() for k in ("Gamma_d", "Gamma_k")) else None
     out = dict(configs)
     for kind, forms in pending.items():
         if not forms:
@@ -302,7 +302,7 @@ def _resolved(r: _Reader, pkg: Package, configs: dict, pending: dict, traj, q0: 
         K = tuning.k_of(forms["K"][0], M) if "K" in forms else cfg.K
         bandwidth = forms["K"][0] if "K" in forms else \
             float(np.trace(np.linalg.solve(M, K))) / len(q0)
-        W = tuning.w_auto(plant, q0, rows, len(task)) if "W" in forms else cfg.W
+        W = tuning.w_auto(plant, q0, rows, m) if "W" in forms else cfg.W
         alpha = tuning.alpha_of(kind, forms["alpha"][0], bandwidth, plant, q0, cfg.a_k0, W) \
             if "alpha" in forms else cfg.alpha
         change = {"K": K, "W": W, "alpha": alpha}

@@ -222,8 +222,9 @@ def apply(pkg: Package, sc: Scenario, values: dict[str, float], seed: int) -> Sc
 _CACHE: dict[tuple, tuple] = {}
 
 
-def _parts(job: Job):
-    """Package, scenario, controller and C loop, once per worker process."""
+def prepare(job: Job):
+    """Package, scenario, controller and C loop, once per worker process (the CLI calls
+    it first, so the libraries are built before the workers start)."""
     key = (job.robot, job.scenario, job.precision, job.build_dir)
     if key not in _CACHE:
         from .clib import Controller
@@ -239,14 +240,27 @@ def _parts(job: Job):
     return _CACHE[key]
 
 
+_PLANTS: dict[tuple, object] = {}
+
+
+def _plant_step(pkg: Package, build: Path):
+    """The compiled plant step for the runs the C loop does not cover (sensor noise),
+    bound once per worker process; each run sets its own payload."""
+    key = (str(pkg.path), str(build))
+    if key not in _PLANTS:
+        from .clib import PlantStep
+
+        _PLANTS[key] = PlantStep(pkg, build)
+    return _PLANTS[key]
+
+
 def run_one(job: Job) -> dict:
     """One run of the sweep: its table row (no timings: the table is reproducible)."""
-    from .api import make_plant
     from .cloop import covers, run_c
     from .loop import position_axes, run
     from .metrics import summarise
 
-    pkg, base, ctrl, lib, build = _parts(job)
+    pkg, base, ctrl, lib, build = prepare(job)
     values = dict(job.values)
     sc = apply(pkg, base, values, job.seed)
     row = {"sample": job.sample, "controller": job.controller, **values, "seed": job.seed}
@@ -255,8 +269,10 @@ def run_one(job: Job) -> dict:
     in_c = covers(pkg, sc, job.duration, "c")
     if in_c:
         log = run_c(pkg, sc, ctrl, job.duration, lib=lib)
-    else:
-        log = run(pkg, sc, ctrl, make_plant(pkg, sc, "c", build), job.duration)
+    else:  # sensor noise: the Python loop, with the compiled plant step bound once
+        plant = _plant_step(pkg, build)
+        plant.payload_delta = sc.plant.payload_delta
+        log = run(pkg, sc, ctrl, plant, job.duration)
     s = summarise(pkg, sc, log, job.controller, "sil", job.precision, duration=job.duration)
     arr = log.arrays()
     pos = position_axes(pkg)
