@@ -293,8 +293,8 @@ def test_hostile_urdf_is_refused_with_exit_2(case, tmp_path):
     path.write_bytes(BAD[case].encode("utf-8", "surrogateescape"))
     r = CliRunner().invoke(codegen, [str(path), "--out", str(tmp_path / "out")])
     assert r.exit_code == 2, (case, r.output)
-    assert "Traceback" not in r.output and r.exception is None or \
-        isinstance(r.exception, SystemExit), r.output
+    assert "Traceback" not in r.output, r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit), r.output
     assert not (tmp_path / "out").exists()
 
 
