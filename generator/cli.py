@@ -54,7 +54,7 @@ def _write_spec(path: Path, text: str) -> None:
                    "leaf below --base).")
 @click.option("--task", default=None, metavar="COORDS",
               help="URDF only: task coordinates, comma-separated (default: x,y,z; x,y for a "
-                   "2-joint arm).")
+                   "2-joint arm; x,y,z,rx,ry,rz for position and tool orientation).")
 @click.option("--uncertain", default=None, metavar="NAMES",
               help="URDF only: kinematic parameters the controller adapts, comma-separated: "
                    "o<i>_x, o<i>_y, o<i>_z (joint i's origin) and tool_x, tool_y, tool_z.")

@@ -65,7 +65,8 @@ def common_options(fn):
         click.option("--scenario", default="paper", show_default=True,
                      help="Scenario file (trajectory, gains, estimates, plant options), or "
                           "the name of a shipped one: paper, paper-literal, scara4-circle, "
-                          "puma560-circle, scara4-auto."),
+                          "puma560-circle, scara4-auto, ur5-pose (a UR5 from its URDF, "
+                          "docs/pose.md)."),
         click.option("--duration", type=click.FloatRange(min=0, min_open=True), default=None,
                      help="Seconds to run (default: the scenario's)."),
         click.option("--out", type=click.Path(path_type=Path), default=None,

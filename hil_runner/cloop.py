@@ -56,7 +56,8 @@ def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
     """Whether the C loop runs this run (else the Python loop does)."""
     steps = int(round(duration / scenario.ts))
     return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
-            and steps <= LONG_RUN_STEPS and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM)
+            and steps <= LONG_RUN_STEPS and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
+            and scenario.trajectory.spin is None)  # sil_loop.c's x_d is a circle and holds
 
 
 def _dp(a: np.ndarray):

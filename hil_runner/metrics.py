@@ -7,6 +7,7 @@ import numpy as np
 from .loop import Log, position_axes
 from .package import Package
 from .scenario import Scenario
+from .task import orientation_rows, pose_error
 
 MEAN_DEFINITION = ("mean of the position error |p - p_d| sampled at t = 1, 2, ... s (the "
                    "paper's Table 3); mean_position_error_every_step averages every step")
@@ -39,10 +40,11 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
     counts cover every step, also where a long run's log keeps fewer rows."""
     duration = scenario.duration if duration is None else duration
     arr = log.arrays()
-    t, err = arr["t"], np.abs(arr["x"] - arr["x_d"])
+    t, err = arr["t"], np.abs(pose_error(pkg.plant, arr["x"], arr["x_d"]))
     step = log.step if log.step is not None else np.arange(len(t))
-    pos = position_axes(pkg)
+    pos, rot = position_axes(pkg), orientation_rows(pkg.manifest["task"])
     pos_err = np.linalg.norm(err[:, pos], axis=1) if pos else np.zeros(len(t))
+    rot_err = np.linalg.norm(err[:, rot], axis=1) if rot else None  # |log(R R_d^T)|, rad
     ts = scenario.ts
     planned = int(round(duration / ts))
     complete = log.steps == planned and not log.diverged and not log.interrupted
@@ -95,6 +97,10 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         # the same over every control step, for runs shorter than a second or a check
         "mean_position_error_every_step": stats.get("mean_position_error"),
         "final_position_error": float(pos_err[-1]) if len(t) else None,
+        # pose tasks: the angle between the tool's orientation and the desired one
+        **({"final_orientation_error": float(rot_err[-1]) if len(t) else None,
+            "max_orientation_error_last_second": float(rot_err[t >= t[-1] - 1.0].max())
+            if len(t) else None} if rot_err is not None else {}),
         "max_torque": stats.get("max_torque"),
         "faults": stats.get("faults", {}),
         "diverged": {"diverged": log.diverged, "time": log.diverged_time,

@@ -14,6 +14,7 @@ import numpy as np
 from contract.manifest import FAULTS, KINDS
 
 from .scenario import ControllerConfig
+from .task import task_error
 
 FAULT = {f.name: f.bit for f in FAULTS}  # the flag codes are the contract's; the maths is ours
 RV, RVS, BASELINE = KINDS["rv"], KINDS["rvs"], KINDS["baseline"]
@@ -67,7 +68,7 @@ class ReferenceController:
             flags |= FAULT["SAFE_MODE"]
             self.latched |= flags
             return self._safe(q), flags
-        dx, dx_dot = x - x_d, x_dot - x_dot_d
+        dx, dx_dot = task_error(plant, x, x_dot, x_d, x_dot_d)  # x - x_d, or eqs. P1, P2
         J = self._J(q, self.a_k_hat)
         J_inv, f = self._pinv(J)
         flags |= f

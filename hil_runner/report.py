@@ -216,7 +216,8 @@ def figures(runs: list[tuple[dict, dict]], out: Path) -> list[str]:
         save(fig, name)
 
     # Figures 5/6: task errors; Figure 7: torques
-    stacked(len(task), lambda a, i: a["x"][:, i] - a["x_d"][:, i],
+    # a pose task's log holds its error dx (the orientation rows log(R R_d^T))
+    stacked(len(task), lambda a, i: a["dx"][:, i] if "dx" in a else a["x"][:, i] - a["x_d"][:, i],
             lambda i: f"{task[i]} - {task[i]}_d ({units[i]})", "Task-space tracking errors",
             "fig5_task_errors.png", 2.2)
     stacked(runs[0][1]["tau"].shape[1], lambda a, i: a["tau"][:, i], lambda i: f"tau{i + 1} (N m)",

@@ -19,6 +19,7 @@ from .metrics import summarise
 from .output import save_json, signals_deferred, write_run
 from .package import Package
 from .scenario import Scenario
+from .task import orientation_rows, pose_error
 
 
 def truth(pkg: Package) -> dict:
@@ -68,6 +69,8 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
 
     def fill(tmp: Path) -> None:
         arrays = log.arrays()
+        if orientation_rows(pkg.manifest["task"]):  # pose: log(R R_d^T), not x - x_d
+            arrays["dx"] = pose_error(pkg.plant, arrays["x"], arrays["x_d"])
         np.savez_compressed(tmp / "log.npz", **arrays)
         summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(tmp, arrays,
                                                                             summary)
@@ -97,6 +100,8 @@ def one_line(s: dict) -> str:
                      else f"mean {s['mean_position_error_every_step'] * 1e3:.4f} mm (every "
                           "step; shorter than 1 s)")
         state = f"final position error {s['final_position_error'] * 1e3:.4f} mm, {mean_text}"
+        if s.get("final_orientation_error") is not None:
+            state += f", orientation {s['final_orientation_error'] * 1e3:.3f} mrad"
     if stop.get("interrupted"):
         state = f"INTERRUPTED after {s.get('simulated', 0):.3f} s ({stop['reason']}); " + state
     faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"

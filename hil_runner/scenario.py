@@ -26,6 +26,7 @@ from contract.manifest import KINDS, SAFE_MODES
 
 from . import tuning
 from .package import Package, RunnerError
+from .task import pose_error
 
 CONTROLLERS = tuple(KINDS)
 TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
@@ -35,7 +36,9 @@ BIG = 1e30  # "no bound" for the controller's projection box and torque limits
 
 TOP_KEYS = ("name", "description", "robot", "ts", "duration", "trajectory", "initial_state",
             "estimates", "gains", "safety", "plant", "stop")
-TRAJECTORY_KEYS = ("type", "axes", "center", "radius", "omega", "hold")
+TRAJECTORY_KEYS = ("type", "axes", "center", "radius", "omega", "hold", "spin")
+SPIN_KEYS = ("axis", "rate")
+MAX_SPIN = 10.0  # rad/s: the tool's turn rate a pose trajectory may ask for
 INITIAL_KEYS = ("q", "q_guess", "q_dot")
 SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
 PROJECTION_KEYS = ("scale_min", "scale_max")
@@ -87,6 +90,10 @@ class Circle:
     omega: float
     hold: dict[int, float]
     m: int
+    # pose tasks: the held orientation (the hold's rx, ry, rz) turning at ``rate`` rad/s
+    # about the world ``axis``: R_d(t) = exp(rate t [axis]x) R_d(0), w_d = rate axis
+    spin: tuple[np.ndarray, float] | None = None
+    rotations: Any = None  # plant.py (its rotation_matrix and rotation_vector) for spin
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x_d, x_dot_d, x_ddot_d at time t."""
@@ -98,6 +105,12 @@ class Circle:
         x[i], x[j] = cx + r * c, cy + r * s
         xd[i], xd[j] = -r * w * s, r * w * c
         xdd[i], xdd[j] = -r * w * w * c, -r * w * w * s
+        if self.spin is not None:
+            axis, rate = self.spin
+            rot, o = self.rotations, self.m - 3
+            x[o:] = rot.rotation_vector(rot.rotation_matrix(rate * t * axis)
+                                        @ rot.rotation_matrix(x[o:]))
+            xd[o:] = rate * axis
         return x, xd, xdd
 
 
@@ -339,19 +352,43 @@ def _estimates(r: _Reader, key: str, truth: np.ndarray, names: list[str], kinds:
     return np.full(len(truth), math.nan)
 
 
+def _spin(r: _Reader, tr: dict, tp: tuple, task: list[str]) -> tuple[np.ndarray, float] | None:
+    """trajectory.spin {axis: [ax, ay, az], rate: rad/s} of a pose task, or None."""
+    if "spin" not in tr:
+        return None
+    sp_ = tp + ("spin",)
+    if tuple(task[-3:]) != ("rx", "ry", "rz"):
+        r.error(sp_, f"turns the tool's orientation, which this task ({', '.join(task)}) "
+                     "does not hold: generate the arm with task [x, y, z, rx, ry, rz]")
+        return None
+    table = r.table(sp_, SPIN_KEYS)
+    if not table and isinstance(tr["spin"], dict):
+        r.error(sp_, "give axis (a world direction) and rate (rad/s)")
+        return None
+    axis = r.vector(table.get("axis"), sp_ + ("axis",), 3)
+    rate = r.number(table, "rate", sp_, required=True, minimum=-MAX_SPIN, maximum=MAX_SPIN)
+    norm = float(np.linalg.norm(axis)) if np.all(np.isfinite(axis)) else math.nan
+    if not norm > 1e-9:
+        if math.isfinite(norm):
+            r.error(sp_ + ("axis",), "the axis has no direction (its length is zero)")
+        return None
+    return axis / norm, rate
+
+
 def _inverse_kinematics(plant, x_target: np.ndarray, q: np.ndarray, iters: int = 100
                         ) -> np.ndarray | None:
     """Newton on f(q; A_K) = x_target from a guess, which picks the branch."""
     with np.errstate(all="ignore"):
         try:
             for _ in range(iters):
-                err = plant.fk(q) - x_target
+                err = pose_error(plant, plant.fk(q), x_target)
                 if not np.all(np.isfinite(err)):
                     return None
                 if np.linalg.norm(err) < 1e-13:
                     return q
                 q = q - np.linalg.lstsq(plant.jacobian(q), err, rcond=None)[0]
-            return q if np.linalg.norm(plant.fk(q) - x_target) < 1e-9 else None
+            return q if np.linalg.norm(pose_error(plant, plant.fk(q), x_target)) < 1e-9 \
+                else None
         except np.linalg.LinAlgError:
             return None
 
@@ -438,7 +475,8 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
         center = np.full(2, math.nan)
     traj = Circle(axes=(axes[0], axes[1]), center=(center[0], center[1]),
                   radius=r.number(tr, "radius", tp, required=bool(tr), minimum=0.0),
-                  omega=r.number(tr, "omega", tp, "pi"), hold=hold, m=m)
+                  omega=r.number(tr, "omega", tp, "pi"), hold=hold, m=m,
+                  spin=_spin(r, tr, tp, task), rotations=plant if "spin" in tr else None)
 
     names, kinds = pkg.a_d_names, pkg.a_d_kinds
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .task import pose_error
+
 AUTO_BANDWIDTH = 20.0  # 1/s: K = 20 M(q0), omega_v Ts = 0.1 at 5 ms
 MAX_BANDWIDTH_TS = 0.3  # omega_v Ts above this makes the discrete velocity loop ring
 # alpha as a fraction of omega_v: RV's outer loop three times slower than the inner one;
@@ -59,7 +61,7 @@ def nominal(plant, trajectory, q0: np.ndarray, duration: float) -> Nominal:
     for t in times:
         x_d, xd_d, xdd_d = trajectory(t)
         for _ in range(20):
-            err = plant.fk(q) - x_d
+            err = pose_error(plant, plant.fk(q), x_d)
             if np.linalg.norm(err) < 1e-12:
                 break
             q = q - np.linalg.lstsq(plant.jacobian(q), err, rcond=None)[0]

@@ -96,3 +96,63 @@ def blow_up_scenario(tmp_path: Path) -> Path:
     path = tmp_path / "blow-up.yaml"
     path.write_text(text + "\nplant:\n  torque_limits: [1.0e9, 1.0e9, 1.0e9]\n")
     return path
+
+
+def ur5_urdf() -> Path:
+    """The UR5 URDF shipped in PyPI's example-robot-data (skips if it is not installed)."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
+    return Path(str(dist.locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
+
+
+# Universal Robots' UR5 DH parameters (a, alpha, d: d1, a2, a3, d4, d5, d6; alpha1 =
+# alpha4 = pi/2, alpha5 = -pi/2)
+UR5_DH = [(0.0, "pi/2", 0.089159), (-0.425, "0", 0.0), (-0.39225, "0", 0.0),
+          (0.0, "pi/2", 0.10915), (0.0, "-pi/2", 0.09465), (0.0, "0", 0.0823)]
+RZ_PI = np.diag([-1.0, -1.0, 1.0])  # the URDF's base is the DH base turned by pi about z
+
+
+def ur5_dh_text(bodies: list[tuple[float, np.ndarray, np.ndarray]], task: str = "[x, y, z]",
+                extra: str = "") -> str:
+    """A standard-DH spec of the UR5 from the published table and per-link (mass, COM,
+    inertia about the COM) in the DH link frames."""
+    lines = ["name: ur5dh", "convention: dh", "links:"]
+    for i, ((a, alpha, d), (m, c, I)) in enumerate(zip(UR5_DH, bodies, strict=True), start=1):
+        I = [[float(x) for x in row] for row in I]  # noqa: N806
+        lines.append(
+            f"  - {{name: l{i}, joint: revolute, a: {a}, alpha: {alpha}, d: {d}, "
+            f"mass: {float(m)!r}, "
+            f"com: [{', '.join(repr(float(x)) for x in c)}], inertia: {{xx: {I[0][0]!r}, "
+            f"yy: {I[1][1]!r}, zz: {I[2][2]!r}, xy: {I[0][1]!r}, xz: {I[0][2]!r}, "
+            f"yz: {I[1][2]!r}}}}}")
+    return "\n".join(lines) + f"\ntask: {task}\n{extra}"
+
+
+def ur5_dh_bodies() -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """The URDF's inertials moved into the DH link frames: each link's two frames differ
+    by a constant transform, read off the two models' link poses at q = 0 (UR publish
+    no inertia tensors, so the DH spec's dynamics come from the URDF)."""
+    from generator.spec.urdf import spec_text
+    from generator.symbolic.kinematics import derive_kinematics
+
+    def poses(kin) -> list[np.ndarray]:
+        zero = {q: 0 for q in kin.q}
+        return [np.array(p.subs(zero).evalf(), dtype=float) for p in kin.link_poses]
+
+    urdf_spec = parse_spec(spec_text(ur5_urdf(), "base_link", "tool0"))
+    points = [(1.0, np.zeros(3), np.zeros((3, 3)))] * 6
+    dh_frames = poses(derive_kinematics(parse_spec(ur5_dh_text(points))))
+    base = np.eye(4)
+    base[:3, :3] = RZ_PI
+    bodies = []
+    for lk, Tu, Td in zip(urdf_spec.links, poses(derive_kinematics(urdf_spec)), dh_frames,
+                          strict=True):
+        X = np.linalg.inv(base @ Td) @ Tu  # URDF link frame in the DH link frame
+        R, p = X[:3, :3], X[:3, 3]
+        bodies.append((lk.mass, R @ np.array(lk.com) + p, R @ np.array(lk.inertia) @ R.T))
+    return bodies

@@ -40,7 +40,8 @@ def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
     """controller{suffix}.c and .h of ``target``, by file name."""
     d = dims(spec, p)
     stem = f"controller{target.suffix}"
-    used = [fns[k] for k in CONTROLLER_KERNELS]
+    # a pose task also calls its task_error kernel (docs/controllers.md, "Pose task")
+    used = [fns[k] for k in CONTROLLER_KERNELS + (("task_error",) if spec.orientation else ())]
     ctx = dict(
         robot=spec.name, P=spec.name.upper(), version=version,
         spec_file=Path(spec.path).name,
@@ -49,7 +50,7 @@ def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
         header=f"{stem}.h", kernels_header=f"kernels{target.suffix}.h",
         kp=target.kernel_prefix(spec.name),
         faults=FAULTS, kinds=KINDS, safe_modes=SAFE_MODES, safe_mode_docs=SAFE_MODE_DOCS,
-        cos=target.cos, sin=target.sin,
+        cos=target.cos, sin=target.sin, pose=spec.orientation,
         config_fields=[_c(f, spec.name) for f in config_fields(**d)],
         state_fields=[_c(f, spec.name) for f in state_fields(d["n"], p, d["nk"])],
         sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),

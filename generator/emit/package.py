@@ -81,6 +81,16 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         out = k.outputs[idx][1]
         # plant.py takes q alone and does its own trig: no cs argument
         inputs = [(_PLANT_ARG.get(n, n), s) for n, s in k.inputs if n != "cs"]
+        if pname == "fk" and spec.orientation:
+            # the template's fk joins these with its own log R (the SymPy formula of
+            # log R has no branch for the angles near pi a tool pointing down sits at)
+            funcs += [print_function("fk_position", "The position rows of x = f(q; a_k).",
+                                     inputs, out[:spec.m - 3, :], defaults={"a_k": "A_K"},
+                                     vector=True),
+                      print_function("tool_rotation", "R(q), the tool frame's orientation "
+                                     "(world <- last link).", inputs[:1], model.kin.R,
+                                     vector=False)]
+            continue
         # a_k last in every kernel signature, so it can default to the plant's truth
         funcs.append(print_function(pname, doc, inputs, out, defaults={"a_k": "A_K"},
                                     vector=out.shape[1] == 1 and kname != "regressor_d"
@@ -103,7 +113,7 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
         position_limits=[list(x.position) if x.position else None for x in lim],
         velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
-        functions=funcs, substeps=SUBSTEPS, has_payload=pay is not None,
+        functions=funcs, substeps=SUBSTEPS, has_payload=pay is not None, pose=spec.orientation,
         payload_mass=spec.payload.mass if spec.payload else 0.0)
 
 

@@ -15,7 +15,9 @@ import casadi as ca
 import sympy as sp
 
 from ..model import RobotModel
-from .casadi_bridge import to_casadi_function
+from ..symbolic.kinematics import rotation_matrix, rotation_vector
+from . import rotation
+from .casadi_bridge import SympyToCasadi, to_casadi_function
 from .composite import coriolis_composite, mass_matrix_crba
 from .recursion import recursion_sx
 
@@ -46,7 +48,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                            **dict(zip(q_ddot_r, q_ddot, strict=True))})
     kernels = [
         Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
-               (("x", kin.x),)),
+               (("x", kin.x),), build=_pose_fk(model, {})),
         Kernel("jacobian", "task Jacobian J(q; a_k)", (("q", q), ("a_k", a_k)),
                (("J", kin.J),)),
         Kernel("jacobian_dot", "time derivative J_dot(q, q_dot; a_k)",
@@ -81,11 +83,13 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                                                       ("q_ddot", q_ddot)),
                (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
         Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
-               (("x", kin.x.xreplace(true_k)),)),
+               (("x", kin.x.xreplace(true_k)),), build=_pose_fk(model, true_k)),
         Kernel("energy", "kinetic and potential energy of the plant",
                (("q", q), ("q_dot", q_dot)),
                (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
     ]
+    if model.spec.orientation:
+        kernels.append(_task_error_kernel(model.spec.m))
     # every kernel of q also takes cs = [cos q; sin q]: computed once per control step by
     # the caller, so no kernel calls libm trig (and the C28x's TMU does it once)
     cs = sp.Matrix(sp.symbols(f"cos_q1:{kin.q.shape[0] + 1}", real=True)
@@ -99,6 +103,46 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                        k.build)
         out.append(k)
     return out
+
+
+def _pose_fk(model: RobotModel, values: dict):
+    """SX builder of x = [p; log R] for a pose task (None otherwise): the position rows and
+    R are translated from SymPy, log R is numeric.rotation's branching one. ``values``
+    fixes a_k (the plant's truth for fk_true)."""
+    kin = model.kin
+    if kin.R is None:
+        return None
+    p = kin.x.shape[0] - 3
+    position, R = kin.x[:p, :].xreplace(values), kin.R.xreplace(values)
+    free = [s for s in kin.a_k if s not in values]
+
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
+        symbols = {s: args[0][i] for i, s in enumerate(kin.q)}
+        symbols.update({s: args[2][i] for i, s in enumerate(free)})
+        tr = SympyToCasadi(symbols, trig)
+        return [ca.vertcat(tr.matrix(position), rotation.rotation_vector(tr.matrix(R)))]
+    return build
+
+
+def _task_error_kernel(m: int) -> Kernel:
+    """(Delta x, d/dt Delta x) of a pose task (docs/controllers.md eqs. P1, P2); the SymPy
+    outputs are the textbook formulas (exact away from theta = 0 and pi), the C the
+    branching ones of numeric.rotation."""
+    x, x_dot, x_d, x_dot_d = (sp.Matrix(sp.symbols(f"{name}1:{m + 1}", real=True))
+                              for name in ("x", "x_dot", "x_d", "x_dot_d"))
+    p = m - 3
+    E = rotation_matrix(x[p:, :]) * rotation_matrix(x_d[p:, :]).T
+    e = rotation_vector(E)
+    w_e = x_dot[p:, :] - E * x_dot_d[p:, :]
+    t = sp.sqrt(e.dot(e))
+    K = sp.Matrix([[0, -e[2], e[1]], [e[2], 0, -e[0]], [-e[1], e[0], 0]])
+    J_l_inv = sp.eye(3) - K / 2 + (1 / t**2 - (1 + sp.cos(t)) / (2 * t * sp.sin(t))) * K * K
+    dx = (x[:p, :] - x_d[:p, :]).col_join(e)
+    dx_dot = (x_dot[:p, :] - x_dot_d[:p, :]).col_join(J_l_inv * w_e)
+    return Kernel("task_error", "pose error: Delta x = [p - p_d; log(R R_d^T)] and its time "
+                  "derivative", (("x", x), ("x_dot", x_dot), ("x_d", x_d), ("x_dot_d", x_dot_d)),
+                  (("dx", dx), ("dx_dot", dx_dot)),
+                  build=lambda args, _trig: list(rotation.task_error(*args)))
 
 
 def _recursive(model: RobotModel, slotine_li: bool):

@@ -32,7 +32,8 @@ from contract.located import parse as parse_yaml
 CONVENTIONS = ("planar", "dh", "mdh", "urdf")
 JOINT_TYPES = ("revolute", "prismatic")
 PLANAR_TASK = ("x", "y", "phi")
-SPATIAL_TASK = ("x", "y", "z")
+SPATIAL_TASK = ("x", "y", "z", "rx", "ry", "rz")
+ORIENTATION = ("rx", "ry", "rz")  # one rotation vector: all three, in order, last
 MAX_LINKS = 12  # beyond this the symbolic derivation takes too long to be useful
 MAX_LENGTH = 100.0  # m
 MAX_MASS = 1.0e5  # kg
@@ -124,6 +125,11 @@ class RobotSpec:
     @property
     def m(self) -> int:
         return len(self.task)
+
+    @property
+    def orientation(self) -> bool:
+        """The task ends in the tool's orientation (rx, ry, rz: a rotation vector)."""
+        return self.task[-3:] == ORIENTATION
 
     def kinematic_values(self) -> dict[str, float]:
         """True value of every named length (a_k candidates) of this arm."""
@@ -308,6 +314,12 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
                 chk.error(("task",), "a task coordinate is listed twice")
             if all(g is not None for g in good):
                 task = tuple(good)  # type: ignore[arg-type]
+                rot = [t for t in task if t in ORIENTATION]
+                if rot and tuple(task[-3:]) != ORIENTATION:
+                    chk.error(("task",), "the orientation is one rotation vector: list rx, ry, "
+                                         "rz together, in this order, after the position "
+                                         "coordinates (e.g. [x, y, z, rx, ry, rz])")
+                    task = ()
             if links and len(raw_task) > len(raw_links):
                 chk.error(("task",), f"{len(raw_task)} task coordinates but only "
                                      f"{len(raw_links)} joints: the task Jacobian would be rank "

@@ -29,6 +29,7 @@ class Kinematics:
     J_dot: sp.Matrix  # m x n
     Y_k: sp.Matrix  # m x p_k
     y_0: sp.Matrix  # m x 1
+    R: sp.Matrix | None = None  # 3 x 3 tool orientation (world <- last link), pose tasks
 
 
 def _planar_poses(frames: list[JointFrame], lengths: dict, q: sp.Matrix) -> list[sp.Matrix]:
@@ -71,6 +72,39 @@ def planar_orientation(frames: list[JointFrame], q: sp.Matrix) -> sp.Expr:
     return sum((q[i] + f.offset for i, f in enumerate(frames) if f.revolute), sp.Integer(0))
 
 
+def rotation_vector(R: sp.Matrix) -> sp.Matrix:
+    """log R = theta / (2 sin theta) vee(R - R^T), theta = acos((tr R - 1) / 2): the
+    textbook formula, exact for 0 < theta < pi. It is the truth the kernels are checked
+    against; the kernels themselves branch around theta = 0 and pi (numeric.rotation)."""
+    theta = sp.acos((R.trace() - 1) / 2)
+    vee = sp.Matrix([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return vee * (theta / (2 * sp.sin(theta)))
+
+
+def rotation_matrix(r: sp.Matrix) -> sp.Matrix:
+    """exp([r]x) = I + (sin t / t) [r]x + ((1 - cos t) / t^2) [r]x^2, t = |r| (Rodrigues)."""
+    t = sp.sqrt(r.dot(r))
+    K = sp.Matrix([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    return sp.eye(3) + (sp.sin(t) / t) * K + ((1 - sp.cos(t)) / t**2) * K * K
+
+
+def angular_jacobian(spec: RobotSpec, frames: list[JointFrame], poses: list[sp.Matrix]
+                     ) -> sp.Matrix:
+    """J_w (3 x n), w = J_w q_dot in world axes: column i is joint i's world axis when it
+    is revolute, zero when prismatic. The motion is about the axis of the frame after
+    ``pre`` (z for every revolute joint, frames.py), so that axis is read off the pose
+    of frame i-1 times ``pre``; no length enters it, so the orientation rows of Y_k
+    vanish and those of y_0 are J_w v."""
+    cols = []
+    for i, frame in enumerate(frames):
+        if not frame.revolute:
+            cols.append(sp.zeros(3, 1))
+            continue
+        before = (poses[i - 1] if i else sp.eye(4)) * frame.pre
+        cols.append(before[:3, :3] * frame.axis)
+    return sp.Matrix.hstack(*cols)
+
+
 def derive_kinematics(spec: RobotSpec) -> Kinematics:
     """FK, Jacobian, its time derivative and the kinematic regressor of the task."""
     n = spec.n
@@ -87,10 +121,17 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
     for coord in spec.task:
         if coord == "phi":
             coords.append(planar_orientation(frames, q))
-        else:
+        elif coord in "xyz":
             coords.append(tip["xyz".index(coord)])
     x = sp.Matrix(coords)
     J = x.jacobian(q)
+    R = None
+    if spec.orientation:
+        # x ends in log R (docs/controllers.md, "Pose task"); its rows of J are not the
+        # derivative of log R but the angular velocity's: x_dot = [p_dot; w] = J q_dot
+        R = poses[-1][:3, :3]
+        x = x.col_join(rotation_vector(R))
+        J = J.col_join(angular_jacobian(spec, frames, poses))
     # J_dot = sum_j (dJ/dq_j) q_dot_j: the total time derivative along the motion
     J_dot = sp.zeros(*J.shape)
     for j in range(n):
@@ -102,11 +143,12 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
         if Y_k.free_symbols & set(a_k):
             raise AssertionError("J is not affine in a_k: an uncertain parameter is not a length")
     else:
-        Y_k = sp.zeros(len(coords), 0)
+        Y_k = sp.zeros(x.shape[0], 0)
         y_0 = Jv
     return Kinematics(q=q, q_dot=q_dot, v=v, a_k=a_k, lengths=lengths,
                       frames=frames, link_poses=poses, x=x, J=J,
-                      J_dot=J_dot, Y_k=Y_k, y_0=y_0)
+                      J_dot=J_dot, Y_k=Y_k, y_0=y_0, R=R)
 
 
-__all__ = ["Kinematics", "derive_kinematics", "link_poses", "trans"]
+__all__ = ["Kinematics", "angular_jacobian", "derive_kinematics", "link_poses",
+           "rotation_matrix", "rotation_vector", "trans"]

@@ -48,6 +48,8 @@ def sample_inputs(kernel, rng: np.random.Generator, singular: bool = False,
             vals.append(np.abs(rng.uniform(0.05, 0.5, n)))
         elif name == "a_d":
             vals.append(rng.uniform(0, 1, n))
+        elif name in ("x", "x_d"):  # task coordinates: positions, and rotation vectors
+            vals.append(rng.uniform(-2, 2, n))
         else:
             vals.append(rng.uniform(-scale_v, scale_v, n))
     return vals
@@ -91,7 +93,8 @@ class Row:
 PLANT = {"mass_matrix": ("mass", 0), "coriolis": ("coriolis", 0), "gravity": ("gravity", 0),
          "friction": ("friction", 0), "fk": ("fk", 0), "jacobian": ("jacobian", 0),
          "jacobian_dot": ("jacobian_dot", 0), "regressor_d": ("regressor_d", 0),
-         "regressor_k": ("regressor_k", 0), "kinematic_offset": ("regressor_k", 1)}
+         "regressor_k": ("regressor_k", 0), "kinematic_offset": ("regressor_k", 1),
+         "task_error": ("task_error", None)}  # pose tasks only; None: every output
 
 
 def _plant_module(path: Path):
@@ -169,17 +172,27 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
                 if lam and i < 8:
                     flat = np.concatenate(args) if args else np.zeros(0)
                     for f_, r, scale in zip(lam, ref, scales, strict=True):
-                        val = np.array(f_(*flat), dtype=float).reshape(r.shape)
+                        with np.errstate(all="ignore"):
+                            val = np.array(f_(*flat), dtype=float).reshape(r.shape)
+                        if not np.all(np.isfinite(val)):
+                            # the textbook formula is undefined there (log R at theta = 0
+                            # or pi, on the samples rounded to multiples of pi): it cannot
+                            # judge this sample; the C rows above still do
+                            continue
                         worst_s = max(worst_s, float(np.max(np.abs(val - r), initial=0)) /
                                       max(1.0, scale))
                 if worst_p is not None:
                     named = {n: a for (n, _), a in zip(k.inputs, args, strict=True)}
                     for pname, idx in by_kernel[k.name]:
                         pargs = [named[n] for n, _ in k.inputs if n != "cs"]
-                        val = np.asarray(getattr(plant, pname)(*pargs))
-                        r = ref[idx].reshape(val.shape) if val.size == ref[idx].size else ref[idx]
-                        worst_p = max(worst_p, float(np.max(np.abs(val - r), initial=0)) /
-                                      max(1.0, scales[idx]))
+                        out = getattr(plant, pname)(*pargs)
+                        pairs = [(out, idx)] if idx is not None else \
+                            list(zip(out, range(len(ref)), strict=True))
+                        for got_p, j in pairs:
+                            val = np.asarray(got_p)
+                            r = ref[j].reshape(val.shape) if val.size == ref[j].size else ref[j]
+                            worst_p = max(worst_p, float(np.max(np.abs(val - r), initial=0)) /
+                                          max(1.0, scales[j]))
             ok = worst_d <= DOUBLE_BOUND and worst_f <= FLOAT_BOUND and \
                 (worst_s is None or worst_s <= DOUBLE_BOUND) and \
                 (worst_p is None or worst_p <= DOUBLE_BOUND)

@@ -16,6 +16,7 @@ PKG = str(ROOT / "generated" / "planar3")
 CASES = [  # (what to replace, replacement, expected fragment of the message)
     ("stop:\n  position_error: 0.1", "plant: {paylaod: 2.0}\nstop:\n  position_error: 0.1", "plant.paylaod: unknown key 'paylaod' (allowed: torque_limits, noise, encoder_counts, payload, seed)"),
     ("  type: circle\n", "  type: circle\n  speed: 2\n", "trajectory.speed: unknown key 'speed'"),
+    ("  type: circle\n", "  type: circle\n  spin: {axis: [0, 0, 1], rate: 0.1}\n", "trajectory.spin: turns the tool's orientation, which this task (x, y, phi) does not hold"),
     ("  q: ik\n", "  q: ik\n  qdot: track\n", "initial_state.qdot: unknown key 'qdot'"),
     ("  safe_mode: gravity", "  safe_mode: gravity\n  watchdog: 1", "safety.watchdog: unknown key"),
     ("  position_error: 0.1", "  position_error: 0.1\n  time: 3", "stop.time: unknown key"),

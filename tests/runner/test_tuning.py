@@ -1,13 +1,12 @@
 """Gains in normalised form (hil_runner.tuning): K from a bandwidth reproduces the
 paper's printed K; M(q; a_d) from the regressor is plant.py's M; `gains: auto` makes RV
-and RVS converge on every shipped arm, and on a UR5 read from its URDF that the
-constants were not chosen on (with an unknown 1.5 kg payload); bad forms are refused
-with a located message."""
+and RVS converge on every shipped arm (and, in tests/runner/test_pose.py, on a UR5 read
+from its URDF that the constants were not chosen on, with an unknown 1.5 kg payload, in
+the full pose task); bad forms are refused with a located message."""
 
 from __future__ import annotations
 
 import re
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -60,36 +59,6 @@ def test_gains_auto_converge_on_every_shipped_arm(robot, scenario, tmp_path):
         s = run.summary
         assert not s["diverged"]["diverged"], (law, s["diverged"])
         assert s["final_position_error"] < 1e-3, (law, s["final_position_error"])
-
-
-def test_gains_auto_converge_on_a_ur5_from_its_urdf(tmp_path):
-    """Not one of the arms the constants were picked on: the UR5 of example-robot-data,
-    its URDF read by codegen, with 1.5 kg more payload than the controller knows."""
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
-    urdf = Path(str(dist.locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
-    from generator.spec import parse_spec
-    from generator.spec.urdf import spec_text
-
-    spec = parse_spec(spec_text(urdf, "base_link", "tool0", uncertain=["o2_y", "o3_z"],
-                                extra="payload: {mass: 0.5, position: tip}"))
-    write_package(render_package(build_model(spec), "double"), tmp_path / "ur5")
-    scenario = tmp_path / "ur5.yaml"
-    scenario.write_text(
-        "name: ur5-circle\nrobot: ur5\nts: 0.002\nduration: 6.0\n"
-        "trajectory: {type: circle, axes: [x, z], center: [0.52449, 0.23788], "
-        "radius: 0.05, omega: pi, hold: {y: 0.30771}}\n"
-        "initial_state: {q: ik, q_guess: [0.3, -1.2, 1.6, -0.4, 1.2, 0.2], q_dot: track}\n"
-        "estimates: {a_d: {scale: 0.8}, a_k: {scale: [1.2, 0.8]}}\n"
-        "gains: auto\nplant: {payload: 2.0}\nstop: {position_error: 0.1}\n")
-    for law in ("rv", "rvs"):
-        s = simulate(tmp_path / "ur5", scenario, law, build_dir=tmp_path).summary
-        assert not s["diverged"]["diverged"] and s["final_position_error"] < 1e-3, (law, s)
 
 
 @pytest.mark.parametrize("gains,needle", [

@@ -137,3 +137,43 @@ def test_angle_grammar_is_one(tmp_path):
     spec = parse_spec(text, "x.yaml")
     assert math.isclose(spec.links[0].theta.value, math.pi / 2)
     assert spec.links[0].theta.text == "pi/2"  # exact for SymPy
+
+
+PUMA = GOOD.parent / "puma560.yaml"
+ORIENTATION_MSG = "the orientation is one rotation vector: list rx, ry, rz together"
+POSE_CASES = [  # a spatial arm's task: the orientation is one rotation vector, last
+    ("task: [x, y, rx, ry, rz]", None),
+    ("task: [x, y, z, rx, ry]", ORIENTATION_MSG),
+    ("task: [rx, ry, rz, x, y, z]", ORIENTATION_MSG),
+    ("task: [x, y, z, rz, ry, rx]", ORIENTATION_MSG),
+    ("task: [x, rx, y, ry, z, rz]", ORIENTATION_MSG),
+    ("task: [x, y, z, rx, ry, rz, phi]", "task[6]: got 'phi' (allowed: x, y, z, rx, ry, rz)"),
+    ("task: [x, y, z, rx, ry, rz, rx]", "a task coordinate is listed twice"),
+]
+
+
+@pytest.mark.parametrize("task,expected", POSE_CASES, ids=[c[0] for c in POSE_CASES])
+def test_pose_task_lists_are_checked(tmp_path, task, expected):
+    """A position subset then rx, ry, rz is a task; anything else that names an
+    orientation coordinate is a located error (exit 2, nothing written)."""
+    from generator.spec import parse_spec
+
+    text = PUMA.read_text()
+    old = next(ln for ln in text.splitlines() if ln.startswith("task:"))
+    if expected is None:
+        assert parse_spec(text.replace(old, task)).task[-3:] == ("rx", "ry", "rz")
+        return
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace(old, task))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(main, [str(bad), "--out", str(out)])
+    assert result.exit_code == 2, result.output
+    assert expected in result.output and f"{bad}:" in result.output
+    assert "Traceback" not in result.output and not out.exists()
+
+
+def test_a_planar_arm_has_no_rotation_vector(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(GOOD.read_text().replace("task: [x, y, phi]", "task: [x, y, rz]"))
+    result = CliRunner().invoke(main, [str(bad), "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "task[2]: got 'rz' (allowed: x, y, phi)" in result.output

@@ -11,67 +11,19 @@ Universal Robots' published standard-DH table give the same arm up to the frames
 
 from __future__ import annotations
 
-from importlib import metadata
-from pathlib import Path
-
 import numpy as np
-import pytest
+from conftest import RZ_PI, ur5_dh_bodies, ur5_dh_text, ur5_urdf
 
 from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
 from generator.spec import parse_spec
 from generator.spec.urdf import spec_text
-from generator.symbolic.kinematics import derive_kinematics
 from generator.verify.check import evaluate
-
-# Universal Robots' UR5 DH parameters (d1, a2, a3, d4, d5, d6; alpha1 = alpha4 = pi/2,
-# alpha5 = -pi/2)
-DH = [(0.0, "pi/2", 0.089159), (-0.425, "0", 0.0), (-0.39225, "0", 0.0),
-      (0.0, "pi/2", 0.10915), (0.0, "-pi/2", 0.09465), (0.0, "0", 0.0823)]
-RZ_PI = np.diag([-1.0, -1.0, 1.0])
-
-
-def _urdf() -> Path:
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
-    return Path(str(dist.locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
-
-
-def _dh_text(bodies: list[tuple[float, np.ndarray, np.ndarray]]) -> str:
-    lines = ["name: ur5dh", "convention: dh", "links:"]
-    for i, ((a, alpha, d), (m, c, I)) in enumerate(zip(DH, bodies, strict=True), start=1):
-        I = [[float(x) for x in row] for row in I]  # noqa: N806
-        lines.append(
-            f"  - {{name: l{i}, joint: revolute, a: {a}, alpha: {alpha}, d: {d}, "
-            f"mass: {float(m)!r}, "
-            f"com: [{', '.join(repr(float(x)) for x in c)}], inertia: {{xx: {I[0][0]!r}, "
-            f"yy: {I[1][1]!r}, zz: {I[2][2]!r}, xy: {I[0][1]!r}, xz: {I[0][2]!r}, "
-            f"yz: {I[1][2]!r}}}}}")
-    return "\n".join(lines) + "\ntask: [x, y, z]\n"
-
-
-def _poses(kin) -> list[np.ndarray]:
-    zero = {q: 0 for q in kin.q}
-    return [np.array(p.subs(zero).evalf(), dtype=float) for p in kin.link_poses]
 
 
 def test_the_ur5_urdf_and_its_dh_table_are_one_arm():
-    urdf_model = build_model(parse_spec(spec_text(_urdf(), "base_link", "tool0")))
-    # first the DH kinematics with point masses, to find each link's frame offset
-    points = [(1.0, np.zeros(3), np.zeros((3, 3)))] * 6
-    dh_frames = _poses(derive_kinematics(parse_spec(_dh_text(points))))
-    base = np.eye(4)
-    base[:3, :3] = RZ_PI
-    bodies = []
-    for lk, Tu, Td in zip(urdf_model.spec.links, _poses(urdf_model.kin), dh_frames,
-                          strict=True):
-        X = np.linalg.inv(base @ Td) @ Tu  # URDF link frame in the DH link frame
-        R, p = X[:3, :3], X[:3, 3]
-        bodies.append((lk.mass, R @ np.array(lk.com) + p, R @ np.array(lk.inertia) @ R.T))
-    dh_model = build_model(parse_spec(_dh_text(bodies)))
+    urdf_model = build_model(parse_spec(spec_text(ur5_urdf(), "base_link", "tool0")))
+    dh_model = build_model(parse_spec(ur5_dh_text(ur5_dh_bodies())))
     ku, kd = casadi_functions(urdf_model), casadi_functions(dh_model)
     a_u, a_d = (np.array(m.A_D, dtype=float) for m in (urdf_model, dh_model))
     rng = np.random.default_rng(5)
@@ -87,3 +39,31 @@ def test_the_ur5_urdf_and_its_dh_table_are_one_arm():
         np.testing.assert_allclose(tau_u, tau_d, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(evaluate(ku["mass"], q)[0], evaluate(kd["mass"], q)[0],
                                    rtol=1e-9, atol=1e-10)
+
+
+def test_the_two_ur5s_agree_in_pose_up_to_constant_frames():
+    """With task [x, y, z, rx, ry, rz]: R_urdf(q) = Rz(pi) R_dh(q) C for one constant C
+    (the tool frames differ: URDF tool0 against DH frame 6), and the angular rows of J,
+    world angular velocities, turn with the base alone: J_w,urdf = Rz(pi) J_w,dh."""
+    import sympy as sp
+    from scipy.spatial.transform import Rotation
+
+    from generator.symbolic.kinematics import derive_kinematics
+
+    pose = ["x", "y", "z", "rx", "ry", "rz"]
+    kins = [derive_kinematics(parse_spec(text)) for text in (
+        spec_text(ur5_urdf(), "base_link", "tool0", task=pose),
+        ur5_dh_text([(1.0, np.zeros(3), np.eye(3) * 0.01)] * 6, task=f"[{', '.join(pose)}]"))]
+    fns = [sp.lambdify([list(k.q)], [k.x, k.J], modules="numpy") for k in kins]
+    rng = np.random.default_rng(8)
+    consts = []
+    for _ in range(6):
+        q = rng.uniform(-3, 3, 6)
+        (xu, Ju), (xd, Jd) = ((np.array(x, float).ravel(), np.array(J, float))
+                              for x, J in (f(q) for f in fns))
+        np.testing.assert_allclose(xu[:3], RZ_PI @ xd[:3], atol=1e-14)
+        Ru, Rd = (Rotation.from_rotvec(x[3:]).as_matrix() for x in (xu, xd))
+        consts.append((RZ_PI @ Rd).T @ Ru)
+        np.testing.assert_allclose(Ju[3:], RZ_PI @ Jd[3:], atol=1e-14)
+    for C in consts[1:]:
+        np.testing.assert_allclose(C, consts[0], atol=1e-12)

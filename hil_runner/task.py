@@ -1,0 +1,34 @@
+"""The task error Delta x of any package: x - x_d, or for a pose task (x ends in a
+rotation vector, x_dot in an angular velocity) the package plant's own
+``task_error`` (log(R R_d^T) and its exact derivative, docs/controllers.md "Pose task")."""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import numpy as np
+
+ORIENTATION = ("rx", "ry", "rz")
+
+
+def is_pose(plant: ModuleType) -> bool:
+    return tuple(plant.TASK_NAMES[-3:]) == ORIENTATION
+
+
+def orientation_rows(task: list[str]) -> list[int]:
+    """Rows of x that are the rotation vector (none for a position task)."""
+    return [i for i, t in enumerate(task) if t in ORIENTATION]
+
+
+def task_error(plant: ModuleType, x, x_dot, x_d, x_dot_d) -> tuple[np.ndarray, np.ndarray]:
+    """(Delta x, Delta x_dot), batched over leading axes like plant.py."""
+    if is_pose(plant):
+        return plant.task_error(x, x_dot, x_d, x_dot_d)
+    return np.asarray(x, float) - x_d, np.asarray(x_dot, float) - x_dot_d
+
+
+def pose_error(plant: ModuleType, x, x_d) -> np.ndarray:
+    """Delta x alone (x_dot not needed)."""
+    x = np.asarray(x, float)
+    zero = np.zeros_like(x)
+    return task_error(plant, x, zero, x_d, zero)[0]
