@@ -50,8 +50,10 @@ toolchains:
 lint: $(STAMP)
 	$(BIN)/ruff check contract generator hil_runner tests bench
 
+# both cores: pytest-xdist, one test file per worker at a time (a file's module-scoped
+# packages are built once, in the worker that runs it)
 test: $(STAMP) toolchains lint
-	MANIPGEN_WERROR=1 $(BIN)/python -m pytest -q
+	MANIPGEN_WERROR=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done

@@ -301,10 +301,19 @@ def test_a_dead_firmware_writes_what_was_simulated(tmp_path):
     proc = subprocess.Popen([*HIL_RUN, "pil", "--robot", PKG, "--duration", "600", "-q",
                              "--timeout", "0.01", "--out", str(out)], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
-    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
-                              text=True).stdout.split()
+    # wait for the firmware itself (a slow machine may still be compiling it: killing
+    # the compiler would test a failed build instead), then let it run a while
+    compilers = {"cc", "gcc", "cc1", "as", "ld", "collect2"}
+    children: list[str] = []
+    deadline = time.monotonic() + 120.0
+    while not children and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        listed = subprocess.run(["pgrep", "-l", "-P", str(proc.pid)], capture_output=True,
+                                text=True).stdout.split("\n")
+        children = [ln.split()[0] for ln in listed
+                    if ln.strip() and ln.split()[1] not in compilers]
     assert children, "the firmware child process was not found"
+    time.sleep(1.5)
     for pid in children:
         os.kill(int(pid), signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=120)
