@@ -81,6 +81,29 @@ def robot(request) -> str:
     return request.param
 
 
+STAND_INS = {  # the 16-bit-int stand-ins for the C28x (docs/target.md)
+    "msp430": ["clang", "--target=msp430", "-ffreestanding", "-nostdinc", "-isystem",
+               str(ROOT / "tests" / "c" / "include")],
+    "avr": ["avr-gcc", "-mmcu=atmega2560"],
+}
+WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wconversion",
+        "-Wfloat-conversion", "-Wsign-conversion", "-Werror", "-c", "-o", os.devnull]
+
+
+def cross_compile(target: str, src: Path) -> None:
+    """Compile ``src`` for a stand-in (skips when it is not installed) under WARN."""
+    import subprocess
+
+    cmd = list(STAND_INS[target])
+    need_tool(cmd[0], f"the {target} 16-bit-int stand-in for the C28x")
+    if target == "msp430":
+        res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True)
+        cmd += ["-isystem", res.stdout.strip() + "/include"]
+    out = subprocess.run(cmd + WARN + ["-I", str(src.parent), str(src)], capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr[:2000]
+
+
 __all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED",
            "need_tool"]
 

@@ -8,6 +8,10 @@ passes here run on CasADi's text, line by line, and are tested on their own:
   ``casadi_real`` float, so a float build holds no double arithmetic;
 - ``unused_parameter_pass``: ``(void)p;`` for every parameter of every function
   definition, so ``-Wextra -Werror`` accepts CasADi's fixed signatures;
+- ``select_pass``: a select's condition (``if_else`` prints ``(w[8]?w[23]:0)`` and
+  ``(!w[8])`` on a real 0/1) compared with zero explicitly, ``(w[8]!=0?...)`` and
+  ``(w[8]==0)``: the same C semantics (NaN included), but a float used as a truth value
+  is an implicit float-to-bool conversion that ``-Wfloat-conversion`` refuses (clang);
 - ``prefix_pass``: CasADi's helper symbols (``CASADI_PREFIX(sq)``,
   ``<file>_casadi_version``) carry the robot's name, and its helper functions
   (``casadi_sq``, ``casadi_copy``, ...) get internal linkage (``static inline``), so
@@ -132,6 +136,16 @@ def rename_pass(text: str, prefix: str, new_prefix: str, names: Iterable[str]) -
     return pattern.sub(new_prefix, text)
 
 
+_SELECT = re.compile(r"\((w\[\d+\]|a\d+)\?")
+_NOT = re.compile(r"\(!(w\[\d+\]|a\d+)\)")
+
+
+def select_pass(text: str) -> str:
+    """``(x?a:0)`` -> ``(x!=0?a:0)`` and ``(!x)`` -> ``(x==0)`` for CasADi's work
+    variables x (module docstring)."""
+    return _NOT.sub(r"(\1==0)", _SELECT.sub(r"(\1!=0?", text))
+
+
 def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
                avoid_stack: bool = False) -> tuple[str, str]:
     """CasADi C source and header text for ``functions`` (double precision), before a
@@ -144,7 +158,7 @@ def generate_c(functions: Iterable[ca.Function], basename: str, prefix: str,
         cg.generate(str(Path(tmp)) + "/")
         source = (Path(tmp) / f"{basename}.c").read_text()
         header = (Path(tmp) / f"{basename}.h").read_text()
-    source = unused_parameter_pass(prefix_pass(source, prefix, basename))
+    source = select_pass(unused_parameter_pass(prefix_pass(source, prefix, basename)))
     header = prefix_pass(header, prefix, basename)
     return source, header
 

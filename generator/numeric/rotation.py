@@ -54,8 +54,11 @@ def rotation_vector(R: ca.SX) -> ca.SX:
     theta = ca.atan2(s, c)
     ratio = ca.if_else(s2 < 1e-8, 1 + s2 / 6, theta / ca.fmax(s, TINY))
     B = 0.5 * (R + R.T) - c * ca.SX.eye(3)
-    col = ca.if_else(ca.logic_and(B[0, 0] >= B[1, 1], B[0, 0] >= B[2, 2]), B[:, 0],
-                     ca.if_else(B[1, 1] >= B[2, 2], B[:, 1], B[:, 2]))
+    # the column of the largest diagonal entry (ties to the first), by two selects: a
+    # logical and of two comparisons would be a float used as a truth value in C
+    first = B[0, 0] >= B[1, 1]
+    col = ca.if_else(ca.if_else(first, B[0, 0], B[1, 1]) >= B[2, 2],
+                     ca.if_else(first, B[:, 0], B[:, 1]), B[:, 2])
     col = ca.if_else(ca.dot(col, v) < 0, -col, col)
     axis = col / ca.sqrt(ca.fmax(ca.dot(col, col), TINY))
     return ca.if_else(c >= 0, ratio * v, theta * axis)

@@ -19,7 +19,17 @@ import numpy as np
 import pytest
 import sympy as sp
 from click.testing import CliRunner
-from conftest import ROOT, SHIPPED, call, kernel_list_of, kernels_of, model_of, need_tool
+from conftest import (
+    ROOT,
+    SHIPPED,
+    STAND_INS,
+    WARN,
+    call,
+    cross_compile,
+    kernel_list_of,
+    kernels_of,
+    model_of,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -110,28 +120,12 @@ def test_plant_py_equals_kernels(name):
     np.testing.assert_allclose(ns["A_K"], m.A_K)
 
 
-STAND_INS = {
-    "msp430": ["clang", "--target=msp430", "-ffreestanding", "-nostdinc", "-isystem",
-               str(ROOT / "tests" / "c" / "include")],
-    "avr": ["avr-gcc", "-mmcu=atmega2560"],
-}
-WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wconversion",
-        "-Wfloat-conversion", "-Wsign-conversion", "-Werror", "-c", "-o", os.devnull]
-
-
 @pytest.mark.parametrize("stem", ["kernels_float", "controller_float", "firmware/firmware",
                                   "firmware/protocol"])
 @pytest.mark.parametrize("target", sorted(STAND_INS))
 @pytest.mark.parametrize("name", SHIPPED)
 def test_float_build_cross_compiles_for_16_bit_int_targets(name, target, stem):
-    cmd = list(STAND_INS[target])
-    need_tool(cmd[0], f"the {target} 16-bit-int stand-in for the C28x")
-    if target == "msp430":
-        res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True)
-        cmd += ["-isystem", res.stdout.strip() + "/include"]
-    src = ROOT / "generated" / name / f"{stem}.c"
-    out = subprocess.run(cmd + WARN + [str(src)], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr[:2000]
+    cross_compile(target, ROOT / "generated" / name / f"{stem}.c")
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -263,3 +257,27 @@ def test_verbose_names_each_step_with_its_time():
         line = next((ln for ln in result.output.splitlines() if ln.endswith(step)), None)
         assert line is not None, (step, result.output)
         assert float(line.split()[0]) >= 0.0  # "  0.12 s  <step>"
+
+
+def test_select_pass_keeps_the_semantics_of_cs_selects(tmp_path):
+    """select_pass compares a select's condition with zero: the same value in C for
+    0, -0, 1, 0.5, inf and NaN (gcc, both forms side by side), and a float build with
+    a select then passes -Wfloat-conversion."""
+    from generator.emit.c import select_pass
+
+    body = "  w[2]=(w[0]?w[1]:0);\n  w[3]=(!w[0]);\n  a3=(a2?a1:0);\n  a4=(!a2);\n"
+    out = select_pass(body)
+    assert out == ("  w[2]=(w[0]!=0?w[1]:0);\n  w[3]=(w[0]==0);\n  a3=(a2!=0?a1:0);\n"
+                   "  a4=(a2==0);\n")
+    assert select_pass("x = arg[0]? arg[0][1] : 0;") == "x = arg[0]? arg[0][1] : 0;"
+    src = tmp_path / "sel.c"
+    src.write_text("#include <math.h>\n#include <stdio.h>\nint main(void) {\n"
+                   "  float v[] = {0.0f, -0.0f, 1.0f, 0.5f, INFINITY, NAN}; int i, bad = 0;\n"
+                   "  for (i = 0; i < 6; ++i) { float w[4]; w[0] = v[i]; w[1] = 2.0f;\n"
+                   "    float p = (w[0]?w[1]:0), q = (w[0]!=0?w[1]:0);\n"
+                   "    float r = (!w[0]), s = (w[0]==0);\n"
+                   "    bad += (p != q) + (r != s); }\n  printf(\"%d\\n\", bad);\n"
+                   "  return bad; }\n")
+    exe = tmp_path / "sel"
+    subprocess.run(["gcc", "-std=c99", str(src), "-o", str(exe)], check=True)
+    assert subprocess.run([str(exe)], capture_output=True, text=True).stdout.strip() == "0"

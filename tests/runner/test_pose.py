@@ -17,7 +17,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT, need_tool, ur5_dh_bodies, ur5_dh_text, ur5_urdf
+from conftest import (
+    ROOT,
+    STAND_INS,
+    WARN,
+    cross_compile,
+    need_tool,
+    ur5_dh_bodies,
+    ur5_dh_text,
+    ur5_urdf,
+)
 from scipy.spatial.transform import Rotation
 
 from hil_runner.api import simulate
@@ -182,6 +191,23 @@ int main(void) {
     done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, f"a floating-point exception (signal {-done.returncode})"
     assert done.stdout.strip() == str(7 * 5 * 2 + 64)
+
+
+@pytest.mark.parametrize("stem", ["kernels_float", "controller_float"])
+@pytest.mark.parametrize("target", ["host", *sorted(STAND_INS)])
+def test_pose_float_build_is_portable_c99(ur5, target, stem):
+    """The pose package's float kernels (task_error's branches, atan2f, fmaxf) and its
+    controller compile warning-free under the C2000 warning set, on the host and for
+    the 16-bit-int stand-ins."""
+    src = ur5 / f"{stem}.c"
+    if target == "host":
+        out = subprocess.run(["gcc", *WARN, str(src)], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[:2000]
+        text = src.read_text()
+        assert "double" not in "\n".join(ln for ln in text.splitlines()
+                                         if not ln.lstrip().startswith(("/*", "*")))
+    else:
+        cross_compile(target, src)
 
 
 def _converged(s: dict, start_rot: float | None = None) -> None:
