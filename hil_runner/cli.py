@@ -212,6 +212,16 @@ def _parse_inject(text: str) -> dict[str, float]:
     return out
 
 
+def _check_on_target(sc, on_target: bool) -> None:
+    """The firmware's on-target x_d is a circle with held coordinates: a turning tool
+    (trajectory.spin) is refused before anything starts."""
+    if on_target and sc.trajectory.spin is not None:
+        _fail(RunnerError(f"{sc.path}: --on-target-trajectory computes a circle with its "
+                          "held coordinates on the target, and this scenario's "
+                          "trajectory.spin turns the orientation too: drop the flag (the "
+                          "runner then sends x_d every period) or the spin"), 2)
+
+
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
                seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
                configure=True, budget=None, telemetry_every=1, on_target=False):
@@ -297,6 +307,7 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     from .link import FdTransport, LinkError
 
     pkg, sc, out = _setup(robot, scenario, controller, "pil", out, force)
+    _check_on_target(sc, on_target_trajectory)
     faults = _parse_inject(inject)
     boot = _export_boot_config(pkg, sc, controller) if boot_config else None
     fw = hostfw.start(pkg, sc.ts, watchdog_periods, boot_config=boot)
@@ -330,6 +341,7 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     from .link import LinkError, SerialTransport
 
     pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
+    _check_on_target(sc, on_target_trajectory)
     faults = _parse_inject(inject)
     baud = baud or int(pkg.manifest["protocol"].get("default_baud", 115200))
     budget = _budget(pkg, sc.ts, baud, telemetry_every, on_target_trajectory)

@@ -323,3 +323,17 @@ def test_bad_pose_trajectories_are_located(ur5, tmp_path, spin, expected):
     with pytest.raises(ScenarioError) as exc:
         load_scenario(path, load_package(ur5))
     assert expected in str(exc.value) and f"{path}:" in str(exc.value), str(exc.value)
+
+
+def test_an_on_target_trajectory_cannot_spin(ur5, tmp_path):
+    """--on-target-trajectory has the firmware compute a circle with held coordinates; a
+    scenario that turns the tool is refused up front (exit 2), not run wrong."""
+    path = tmp_path / "spin.yaml"
+    path.write_text(SCENARIO.read_text().replace(
+        "  # spin: {axis: [0.78333, 0.62161, 0.0], rate: 0.3}",
+        "  spin: {axis: [0.78333, 0.62161, 0.0], rate: 0.3}"))
+    res = CliRunner().invoke(hil_run, ["pil", "--robot", str(ur5), "--scenario", str(path),
+                                       "--on-target-trajectory", "--out",
+                                       str(tmp_path / "r")])
+    assert res.exit_code == 2 and "trajectory.spin" in res.output, res.output
+    assert not (tmp_path / "r").exists()

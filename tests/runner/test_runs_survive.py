@@ -122,11 +122,40 @@ def test_long_runs_keep_a_decimated_log_with_the_full_rate_ends(tmp_path):
     assert len(s["per_second"]) == int(seconds)
 
 
+def _default_sigint() -> None:
+    """The child starts as from a terminal: a suite launched in the background (a CI
+    runner, `make test &`) hands its children SIGINT ignored, and Python then installs
+    no KeyboardInterrupt handler, so a Ctrl-C test would test nothing."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+COMPILERS = {"cc", "gcc", "cc1", "as", "ld", "collect2"}
+
+
+def _children(proc) -> list[tuple[str, str]]:
+    listed = subprocess.run(["pgrep", "-l", "-P", str(proc.pid)], capture_output=True,
+                            text=True).stdout.split("\n")
+    return [(ln.split()[0], ln.split()[1]) for ln in listed if ln.strip()]
+
+
+def _wait_past_build(proc, at_least: float = 4.0, limit: float = 120.0) -> None:
+    """Sleep ``at_least`` s, and on until no compiler runs under ``proc`` (a slow machine
+    may still be building the run's libraries), then a little more: the signal must
+    reach the run itself, not the build."""
+    time.sleep(at_least)
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline and proc.poll() is None and \
+            any(name in COMPILERS for _, name in _children(proc)):
+        time.sleep(0.2)
+    time.sleep(1.0)
+
+
 def _popen_run(tmp_path, out, *extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([*HIL_RUN, "sil", "--robot", PKG, "--duration", "5000", "-q",
                              "--out", str(out), *extra], cwd=tmp_path, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
@@ -135,7 +164,7 @@ def test_a_signal_writes_what_was_simulated(tmp_path, sig, code):
     .NAME.new-* folder."""
     out = tmp_path / "run"
     proc = _popen_run(tmp_path, out)
-    time.sleep(4.0)
+    _wait_past_build(proc)
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code, (stdout, stderr)
@@ -301,19 +330,10 @@ def test_a_dead_firmware_writes_what_was_simulated(tmp_path):
     proc = subprocess.Popen([*HIL_RUN, "pil", "--robot", PKG, "--duration", "600", "-q",
                              "--timeout", "0.01", "--out", str(out)], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # wait for the firmware itself (a slow machine may still be compiling it: killing
-    # the compiler would test a failed build instead), then let it run a while
-    compilers = {"cc", "gcc", "cc1", "as", "ld", "collect2"}
-    children: list[str] = []
-    deadline = time.monotonic() + 120.0
-    while not children and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-        listed = subprocess.run(["pgrep", "-l", "-P", str(proc.pid)], capture_output=True,
-                                text=True).stdout.split("\n")
-        children = [ln.split()[0] for ln in listed
-                    if ln.strip() and ln.split()[1] not in compilers]
+    # the firmware itself (killing a compiler would test a failed build instead)
+    _wait_past_build(proc, at_least=1.0)
+    children = [pid for pid, name in _children(proc) if name not in COMPILERS]
     assert children, "the firmware child process was not found"
-    time.sleep(1.5)
     for pid in children:
         os.kill(int(pid), signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=120)
