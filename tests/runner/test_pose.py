@@ -228,8 +228,9 @@ def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tm
     """The shipped ur5-pose scenario (gains: auto, 1.5 kg of unknown payload, two lengths
     wrong by 20 %): RV and RVS converge in position and orientation (double SIL, the C
     loop). Started 0.1 rad off in three wrist joints (0.2 rad of orientation error), RV
-    converges as well; RVS's transpose loop, alpha J^T W dx at the default alpha,
-    saturates the joint torques from there and diverges (docs/controllers.md, "Pose task")."""
+    converges as well, and the baseline holds the orientation; RVS's transpose loop,
+    alpha J^T W dx at the default alpha, saturates the joint torques from there and
+    diverges (docs/controllers.md, "Pose task")."""
     pkg = ur5
     plant = _plant(pkg)
     q_path = load_scenario(SCENARIO, load_package(pkg)).q0
@@ -242,6 +243,17 @@ def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tm
     for law in ("rv", "rvs"):
         _converged(simulate(pkg, SCENARIO, law, build_dir=tmp_path).summary)
     _converged(simulate(pkg, off, "rv", build_dir=tmp_path).summary, start_rot)
+    # the baseline (task PD + gravity, no adaptation) controls the orientation rows too:
+    # from the same start it holds the tool within a few mrad, its position off by the
+    # unknown payload's sag
+    base = tmp_path / "offset-baseline.yaml"
+    base.write_text(off.read_text().replace("gains: auto", "gains: {baseline: {Kp: [3000, "
+                                            "3000, 3000, 100, 100, 100], Kd: [150, 150, "
+                                            "150, 5, 5, 5]}}"))
+    s = simulate(pkg, base, "baseline", build_dir=tmp_path).summary
+    assert not s["diverged"]["diverged"] and s["final_position_error"] < 0.02
+    assert s["final_orientation_error"] < 0.05 * start_rot, (s["final_orientation_error"],
+                                                             start_rot)
 
 
 def test_ur5_from_its_dh_table_converges_in_pose_with_default_gains(ur5dh, tmp_path):
