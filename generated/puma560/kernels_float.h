@@ -318,7 +318,7 @@ int puma560_float_inverse_dynamics_work_bytes(int *sz_arg, int* sz_res, int *sz_
 #define puma560_float_inverse_dynamics_SZ_ARG 5
 #define puma560_float_inverse_dynamics_SZ_RES 1
 #define puma560_float_inverse_dynamics_SZ_IW 0
-#define puma560_float_inverse_dynamics_SZ_W 148
+#define puma560_float_inverse_dynamics_SZ_W 150
 /* puma560_float_inverse_dynamics_std: true tau = M q_ddot + C q_dot + G + F (standard recursive Newton-Euler, v = q_dot)
  *   arg[0] q (6): joint positions
  *   arg[1] cs (12): [cos q; sin q], computed once per step by the caller
@@ -342,7 +342,7 @@ int puma560_float_inverse_dynamics_std_work_bytes(int *sz_arg, int* sz_res, int 
 #define puma560_float_inverse_dynamics_std_SZ_ARG 4
 #define puma560_float_inverse_dynamics_std_SZ_RES 1
 #define puma560_float_inverse_dynamics_std_SZ_IW 0
-#define puma560_float_inverse_dynamics_std_SZ_W 99
+#define puma560_float_inverse_dynamics_std_SZ_W 100
 /* puma560_float_fk_true: task coordinates with the plant's true a_k
  *   arg[0] q (6): joint positions
  *   arg[1] cs (12): [cos q; sin q], computed once per step by the caller

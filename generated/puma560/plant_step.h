@@ -37,7 +37,7 @@ int puma560_plant_step_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_
 #define puma560_plant_step_SZ_ARG 12
 #define puma560_plant_step_SZ_RES 5
 #define puma560_plant_step_SZ_IW 0
-#define puma560_plant_step_SZ_W 299
+#define puma560_plant_step_SZ_W 298
 /* puma560_plant_substep: one RK4 step of h under a constant torque, for a loop that picks its own substep
  *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, arg[3] payload_delta (1): kg
  *   res[0] state_next (2n) */

@@ -78,7 +78,7 @@ int main(void) {
   static const double *parg[12];
   static double *pres[5];
   static int piw[1];
-  static double pw[158];
+  static double pw[157];
   const double ts = TS, payload_delta = 0.0;
   double worst = 0.0;
   int i, k;

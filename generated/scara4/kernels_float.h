@@ -318,7 +318,7 @@ int scara4_float_inverse_dynamics_work_bytes(int *sz_arg, int* sz_res, int *sz_i
 #define scara4_float_inverse_dynamics_SZ_ARG 5
 #define scara4_float_inverse_dynamics_SZ_RES 1
 #define scara4_float_inverse_dynamics_SZ_IW 0
-#define scara4_float_inverse_dynamics_SZ_W 29
+#define scara4_float_inverse_dynamics_SZ_W 25
 /* scara4_float_inverse_dynamics_std: true tau = M q_ddot + C q_dot + G + F (standard recursive Newton-Euler, v = q_dot)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
@@ -342,7 +342,7 @@ int scara4_float_inverse_dynamics_std_work_bytes(int *sz_arg, int* sz_res, int *
 #define scara4_float_inverse_dynamics_std_SZ_ARG 4
 #define scara4_float_inverse_dynamics_std_SZ_RES 1
 #define scara4_float_inverse_dynamics_std_SZ_IW 0
-#define scara4_float_inverse_dynamics_std_SZ_W 19
+#define scara4_float_inverse_dynamics_std_SZ_W 18
 /* scara4_float_fk_true: task coordinates with the plant's true a_k
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller

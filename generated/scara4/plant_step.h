@@ -37,7 +37,7 @@ int scara4_plant_step_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w
 #define scara4_plant_step_SZ_ARG 12
 #define scara4_plant_step_SZ_RES 5
 #define scara4_plant_step_SZ_IW 0
-#define scara4_plant_step_SZ_W 148
+#define scara4_plant_step_SZ_W 147
 /* scara4_plant_substep: one RK4 step of h under a constant torque, for a loop that picks its own substep
  *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, arg[3] payload_delta (1): kg
  *   res[0] state_next (2n) */

@@ -57,6 +57,23 @@ class _InverseDynamicsCost:
         return ops["mul"] + ops["add"], ops["mul"]
 
 
+def _candidate(B: np.ndarray, cols: list[int], a: np.ndarray, size: int) -> np.ndarray:
+    """pi' supported on ``cols`` with B pi' = a, for costing a choice of columns.
+
+    Rounded to 12 significant digits and snapped to zero below 1e-12 of the largest:
+    BLAS kernels differ from machine to machine in the last bits of a least-squares
+    solve, and the cost of a choice hangs on exact zeros and exact equalities (Ixx' =
+    Iyy' folds a rotation's terms away), so without the rounding two machines chose
+    different columns and printed different (equivalent) C."""
+    x = np.zeros(size)
+    x[cols] = np.linalg.lstsq(B[:, cols], a, rcond=None)[0]
+    x[np.abs(x) < 1e-12 * max(1.0, np.abs(x).max())] = 0.0
+    nonzero = x != 0.0
+    digits = 11 - np.floor(np.log10(np.abs(x[nonzero])))
+    x[nonzero] = [round(float(v), int(d)) for v, d in zip(x[nonzero], digits, strict=True)]
+    return x
+
+
 def _greedy(B: np.ndarray, order: list[int], rank: int) -> list[int]:
     cols: list[int] = []
     for c in order:
@@ -81,8 +98,7 @@ def _local_search(B, a, allowed, rank, cols, cost, cost_of, n):
                 trial = cols[:i] + [c] + cols[i + 1:]
                 if np.linalg.matrix_rank(B[:, trial], tol=tol) < rank:
                     continue
-                x = np.zeros(10 * n)
-                x[trial] = np.linalg.lstsq(B[:, trial], a, rcond=None)[0]
+                x = _candidate(B, trial, a, 10 * n)
                 evals += 1
                 c_cost = cost_of(_inertias(x, n))
                 if c_cost < cost:
@@ -112,19 +128,16 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     best_cols, best_cost = None, None
     for order in orders:
         cols = _greedy(B, order, rank)
-        trial = np.zeros(10 * n)
-        trial[cols] = np.linalg.lstsq(B[:, cols], a, rcond=None)[0]
-        cost = cost_of(_inertias(trial, n))
+        cost = cost_of(_inertias(_candidate(B, cols, a, 10 * n), n))
         if best_cost is None or cost < best_cost:
             best_cols, best_cost = cols, cost
     # and first-improvement swaps of one entry for another from the natural order (fixed
     # order, capped): it beat the shuffles on the PUMA when it was added (303 + 216
     # against 315 + 226 mul + add, before the factored joint transforms)
     start = _greedy(B, allowed, rank)
-    x = np.zeros(10 * n)
-    x[start] = np.linalg.lstsq(B[:, start], a, rcond=None)[0]
     ls_cols, ls_cost = _local_search(B, a, allowed, rank, start,
-                                     cost_of(_inertias(x, n)), cost_of, n)
+                                     cost_of(_inertias(_candidate(B, start, a, 10 * n), n)),
+                                     cost_of, n)
     if ls_cost < best_cost:
         best_cols, best_cost = ls_cols, ls_cost
     # the chosen system solved in SymPy's arithmetic: machine-independent constants;

@@ -32,6 +32,8 @@ import numpy as np
 
 from contract.located import InputError
 
+from ..floats import dot, matmul
+
 MAX_BYTES = 16 << 20  # a URDF with meshes referenced, not inlined, is far smaller
 MOVING = ("revolute", "continuous", "prismatic")
 SNAP = 1e-6  # rad: an angle this close to a multiple of pi/2 is that multiple
@@ -50,7 +52,7 @@ class _Body:
 
     def moved(self, R: np.ndarray, p: np.ndarray) -> _Body:
         """The same body seen from a frame where its own frame sits at (R, p)."""
-        return _Body(self.mass, p + R @ self.com, R @ self.inertia @ R.T)
+        return _Body(self.mass, p + matmul(R, self.com), matmul(matmul(R, self.inertia), R.T))
 
     def plus(self, other: _Body) -> _Body:
         """Two rigid bodies as one (parallel-axis theorem about the common COM)."""
@@ -61,7 +63,7 @@ class _Body:
         total = np.zeros((3, 3))
         for b in (self, other):
             d = b.com - c
-            total += b.inertia + b.mass * (d @ d * np.eye(3) - np.outer(d, d))
+            total += b.inertia + b.mass * (dot(d, d) * np.eye(3) - np.outer(d, d))
         return _Body(m, c, total)
 
 
@@ -71,7 +73,7 @@ def _rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
     Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     Ry = np.array([[cp, 0, spp], [0, 1, 0], [-spp, 0, cp]])
     Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
+    return matmul(matmul(Rz, Ry), Rx)
 
 
 def _rpy_of(R: np.ndarray) -> tuple[float, float, float]:
@@ -174,7 +176,7 @@ def _body(r: _Reader, link: ET.Element, name: str) -> _Body:
                        [comps["ixy"], comps["iyy"], comps["iyz"]],
                        [comps["ixz"], comps["iyz"], comps["izz"]]])
     R = _rpy_matrix(*rpy)
-    return _Body(float(mass[0]), xyz, R @ tensor @ R.T)
+    return _Body(float(mass[0]), xyz, matmul(matmul(R, tensor), R.T))
 
 
 def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> dict:
@@ -260,7 +262,7 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
                     continue
                 seen.add(child)
                 xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
-                R2, p2 = R @ _rpy_matrix(*rpy_), p + R @ xyz
+                R2, p2 = matmul(R, _rpy_matrix(*rpy_)), p + matmul(R, xyz)
                 total = total.plus(_body(r, links[child], child).moved(R2, p2))
                 stack.append((child, R2, p2))
         return total
@@ -282,7 +284,7 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         xyz, rpy = r.origin(j, where)
         R_j = _rpy_matrix(*rpy)
         # the joint frame in the current link's frame: the pending fixed part, then this
-        R_tot, p_tot = R_acc @ R_j, p_acc + R_acc @ xyz
+        R_tot, p_tot = matmul(R_acc, R_j), p_acc + matmul(R_acc, xyz)
         child = j.find("child").get("link")
         if kind == "fixed":
             body = _body(r, links[child], child).plus(hanging(child))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from ..floats import dot
 from ..spec import RobotSpec
 from .frames import exact
 from .kinematics import Kinematics
@@ -43,7 +44,7 @@ def standard_parameters(spec: RobotSpec) -> np.ndarray:
         for mass, c, I_c in bodies:
             m += mass
             h += mass * c
-            I_o += I_c + mass * (c @ c * np.eye(3) - np.outer(c, c))
+            I_o += I_c + mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
         out[i] = [m, *h, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
     return out
 
@@ -170,7 +171,7 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
     unit = None
     if spec.payload is not None:
         c = np.array(spec.payload.position, dtype=float)
-        I_o = c @ c * np.eye(3) - np.outer(c, c)
+        I_o = dot(c, c) * np.eye(3) - np.outer(c, c)
         unit = np.array(spatial_inertia([sp.Float(x) for x in (
             1.0, *c, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2])]),
             dtype=float)
