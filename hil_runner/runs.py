@@ -19,7 +19,7 @@ from .metrics import summarise
 from .output import save_json, signals_deferred, write_run
 from .package import Package
 from .scenario import Scenario
-from .task import orientation_rows, pose_error
+from .task import is_pose, pose_error
 
 
 def truth(pkg: Package) -> dict:
@@ -69,7 +69,7 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
 
     def fill(tmp: Path) -> None:
         arrays = log.arrays()
-        if orientation_rows(pkg.manifest["task"]):  # pose: log(R R_d^T), not x - x_d
+        if is_pose(pkg.manifest["task"]):  # pose: log(R R_d^T), not x - x_d
             arrays["dx"] = pose_error(pkg.plant, arrays["x"], arrays["x_d"])
         np.savez_compressed(tmp / "log.npz", **arrays)
         summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(tmp, arrays,

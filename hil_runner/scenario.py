@@ -26,7 +26,7 @@ from contract.manifest import KINDS, SAFE_MODES
 
 from . import tuning
 from .package import Package, RunnerError
-from .task import pose_error
+from .task import is_pose, pose_error
 
 CONTROLLERS = tuple(KINDS)
 TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
@@ -357,7 +357,7 @@ def _spin(r: _Reader, tr: dict, tp: tuple, task: list[str]) -> tuple[np.ndarray,
     if "spin" not in tr:
         return None
     sp_ = tp + ("spin",)
-    if tuple(task[-3:]) != ("rx", "ry", "rz"):
+    if not is_pose(task):
         r.error(sp_, f"turns the tool's orientation, which this task ({', '.join(task)}) "
                      "does not hold: generate the arm with task [x, y, z, rx, ry, rz]")
         return None

@@ -11,8 +11,9 @@ import numpy as np
 ORIENTATION = ("rx", "ry", "rz")
 
 
-def is_pose(plant: ModuleType) -> bool:
-    return tuple(plant.TASK_NAMES[-3:]) == ORIENTATION
+def is_pose(task: list[str]) -> bool:
+    """The task ends in the tool's rotation vector (task names, as in the manifest)."""
+    return tuple(task[-3:]) == ORIENTATION
 
 
 def orientation_rows(task: list[str]) -> list[int]:
@@ -22,7 +23,7 @@ def orientation_rows(task: list[str]) -> list[int]:
 
 def task_error(plant: ModuleType, x, x_dot, x_d, x_dot_d) -> tuple[np.ndarray, np.ndarray]:
     """(Delta x, Delta x_dot), batched over leading axes like plant.py."""
-    if is_pose(plant):
+    if is_pose(plant.TASK_NAMES):
         return plant.task_error(x, x_dot, x_d, x_dot_d)
     return np.asarray(x, float) - x_d, np.asarray(x_dot, float) - x_dot_d
 

@@ -15,7 +15,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import RobotModel
-from ..symbolic.kinematics import rotation_matrix, rotation_vector
+from ..symbolic.kinematics import rotation_matrix, rotation_vector, skew
 from . import rotation
 from .casadi_bridge import SympyToCasadi, to_casadi_function
 from .composite import coriolis_composite, mass_matrix_crba
@@ -135,7 +135,7 @@ def _task_error_kernel(m: int) -> Kernel:
     e = rotation_vector(E)
     w_e = x_dot[p:, :] - E * x_dot_d[p:, :]
     t = sp.sqrt(e.dot(e))
-    K = sp.Matrix([[0, -e[2], e[1]], [e[2], 0, -e[0]], [-e[1], e[0], 0]])
+    K = skew(e)
     J_l_inv = sp.eye(3) - K / 2 + (1 / t**2 - (1 + sp.cos(t)) / (2 * t * sp.sin(t))) * K * K
     dx = (x[:p, :] - x_d[:p, :]).col_join(e)
     dx_dot = (x_dot[:p, :] - x_dot_d[:p, :]).col_join(J_l_inv * w_e)

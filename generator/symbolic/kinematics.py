@@ -81,15 +81,19 @@ def rotation_vector(R: sp.Matrix) -> sp.Matrix:
     return vee * (theta / (2 * sp.sin(theta)))
 
 
+def skew(w: sp.Matrix) -> sp.Matrix:
+    """[w]x, the cross-product matrix: [w]x v = w x v."""
+    return sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
 def rotation_matrix(r: sp.Matrix) -> sp.Matrix:
     """exp([r]x) = I + (sin t / t) [r]x + ((1 - cos t) / t^2) [r]x^2, t = |r| (Rodrigues)."""
     t = sp.sqrt(r.dot(r))
-    K = sp.Matrix([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+    K = skew(r)
     return sp.eye(3) + (sp.sin(t) / t) * K + ((1 - sp.cos(t)) / t**2) * K * K
 
 
-def angular_jacobian(spec: RobotSpec, frames: list[JointFrame], poses: list[sp.Matrix]
-                     ) -> sp.Matrix:
+def angular_jacobian(frames: list[JointFrame], poses: list[sp.Matrix]) -> sp.Matrix:
     """J_w (3 x n), w = J_w q_dot in world axes: column i is joint i's world axis when it
     is revolute, zero when prismatic. The motion is about the axis of the frame after
     ``pre`` (z for every revolute joint, frames.py), so that axis is read off the pose
@@ -121,7 +125,7 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
     for coord in spec.task:
         if coord == "phi":
             coords.append(planar_orientation(frames, q))
-        elif coord in "xyz":
+        elif coord in ("x", "y", "z"):
             coords.append(tip["xyz".index(coord)])
     x = sp.Matrix(coords)
     J = x.jacobian(q)
@@ -131,7 +135,7 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
         # derivative of log R but the angular velocity's: x_dot = [p_dot; w] = J q_dot
         R = poses[-1][:3, :3]
         x = x.col_join(rotation_vector(R))
-        J = J.col_join(angular_jacobian(spec, frames, poses))
+        J = J.col_join(angular_jacobian(frames, poses))
     # J_dot = sum_j (dJ/dq_j) q_dot_j: the total time derivative along the motion
     J_dot = sp.zeros(*J.shape)
     for j in range(n):
@@ -151,4 +155,4 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
 
 
 __all__ = ["Kinematics", "angular_jacobian", "derive_kinematics", "link_poses",
-           "rotation_matrix", "rotation_vector", "trans"]
+           "rotation_matrix", "rotation_vector", "skew", "trans"]

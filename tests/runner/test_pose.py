@@ -9,7 +9,6 @@ double); the shipped scenario ur5-pose is the one the URDF arm runs."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 from pathlib import Path
@@ -73,10 +72,7 @@ def ur5dh(root) -> Path:
 
 
 def _plant(path: Path):
-    spec = importlib.util.spec_from_file_location(f"_pose_plant_{path.name}", path / "plant.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_package(path).plant
 
 
 def _scenario(plant, robot: str, out: Path, *, q0=None, spin: str = "", name: str = "pose",
