@@ -74,7 +74,7 @@ def build_model(spec: RobotSpec, progress: Progress = SILENT) -> RobotModel:
     with progress.step("kinematics (SymPy)"):
         kin = derive_kinematics(spec)
     progress.tick()
-    with progress.step("dynamics: regressor, M, C, G (SymPy)"):
+    with progress.step("dynamics: regressor, M, C, G (SymEngine)"):
         dyn = derive_dynamics(spec, kin)
     progress.tick()
     with progress.step("base parameters"):

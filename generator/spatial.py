@@ -1,12 +1,14 @@
 """Spatial vector algebra and the Slotine-Li Newton-Euler recursion, written once for
-any scalar: SymPy (the symbolic model, stage 2) or CasADi SX (the kernels, stage 3).
+any scalar: SymPy or SymEngine (the symbolic model, stage 2), CasADi SX (the kernels,
+stage 3) or numpy floats.
 
 Conventions (Featherstone): motion vectors [omega; v], force vectors [n; f], in link
 coordinates; X_i maps frame i-1 motion to frame i; S_i is joint i's motion subspace.
 
 The only scalar-specific parts are a handful of constructors, given by an
-:class:`Algebra` (``SYMPY`` here, ``recursion.SX`` in the numeric stage); every
-formula below is shared, so the SymPy truth and the CasADi kernels cannot drift apart.
+:class:`Algebra` (``SYMPY`` and ``NUMPY`` here, ``engine.SYMENGINE``,
+``recursion.SX``); every formula below is shared, so the SymPy truth and the CasADi
+kernels cannot drift apart.
 
 The recursion (docs/controllers.md, "Dynamics"), with reference velocities v = q_dot_r
 and accelerations w = q_ddot_r:
@@ -26,7 +28,10 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+import numpy as np
 import sympy as sp
+
+from .floats import matmul
 
 
 class Algebra:
@@ -77,6 +82,29 @@ class SympyAlgebra(Algebra):
 SYMPY = SympyAlgebra()
 
 
+class NumpyAlgebra(Algebra):
+    """Plain float arrays (numeric inertias). Products are correctly rounded sums
+    (``floats.matmul``), not BLAS: the same bits on every machine."""
+
+    def matrix(self, rows):
+        return np.array(rows, dtype=float)
+
+    def zeros(self, rows, cols):
+        return np.zeros((rows, cols))
+
+    def eye(self, size):
+        return np.eye(size)
+
+    def blocks(self, a, b, c, d):
+        return np.block([[a, b], [c, d]])
+
+    def mul(self, a, b):
+        return matmul(a, b)
+
+
+NUMPY = NumpyAlgebra()
+
+
 def skew(alg: Algebra, p) -> Any:
     """[p]x: skew(p) y = p x y."""
     return alg.matrix([[0, -p[2], p[1]], [p[2], 0, -p[0]], [-p[1], p[0], 0]])
@@ -117,22 +145,6 @@ def body_force(alg: Algebra, I, a, v, u=None) -> Any:
     Iu = alg.mul(I, u)
     return (alg.mul(I, a) + alg.half * (alg.mul(crf(alg, v), Iu) + alg.mul(crf(alg, u), Iv))
             - alg.half * alg.mul(I, alg.mul(crm(alg, v), u)))
-
-
-class MatrixTransform:
-    """A joint's X held as one matrix (the SymPy model); the numeric stage applies its
-    factors one by one instead (recursion.JointTransform), with the same two methods."""
-
-    def __init__(self, X):
-        self.X = X
-
-    def motion(self, m):
-        """X m for a motion vector."""
-        return self.X * m
-
-    def force_back(self, f):
-        """X^T f: a force in frame i carried back to frame i-1."""
-        return self.X.T * f
 
 
 def forward_pass(alg: Algebra, transforms: Sequence, Ss: Sequence, q_dot, v, w, a0

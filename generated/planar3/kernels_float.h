@@ -388,7 +388,7 @@ int planar3_float_energy_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *s
 #define planar3_float_energy_SZ_ARG 3
 #define planar3_float_energy_SZ_RES 2
 #define planar3_float_energy_SZ_IW 0
-#define planar3_float_energy_SZ_W 22
+#define planar3_float_energy_SZ_W 15
 void planar3_float_casadi_version(int* major, int* minor, int* patch);
 int planar3_float_casadi_int_size(void);
 int planar3_float_casadi_real_size(void);

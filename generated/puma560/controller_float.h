@@ -95,7 +95,7 @@ typedef struct {
   const puma560_real* arg[5];
   puma560_real* res[2];
   int iw[1];
-  puma560_real w[135];
+  puma560_real w[99];
 } puma560_ctrl_t;
 
 /* Check cfg and start from its initial estimates. Returns 0, or PUMA560_FAULT_CONFIG

@@ -243,7 +243,7 @@ int scara4_float_regressor_d_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, in
 #define scara4_float_regressor_d_SZ_ARG 5
 #define scara4_float_regressor_d_SZ_RES 1
 #define scara4_float_regressor_d_SZ_IW 0
-#define scara4_float_regressor_d_SZ_W 11
+#define scara4_float_regressor_d_SZ_W 10
 /* scara4_float_regressor_id: inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, q_dot, q_dot, q_ddot)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
@@ -267,7 +267,7 @@ int scara4_float_regressor_id_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, i
 #define scara4_float_regressor_id_SZ_ARG 4
 #define scara4_float_regressor_id_SZ_RES 1
 #define scara4_float_regressor_id_SZ_IW 0
-#define scara4_float_regressor_id_SZ_W 8
+#define scara4_float_regressor_id_SZ_W 9
 /* scara4_float_regressor_d_a: product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
@@ -293,7 +293,7 @@ int scara4_float_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, 
 #define scara4_float_regressor_d_a_SZ_ARG 6
 #define scara4_float_regressor_d_a_SZ_RES 1
 #define scara4_float_regressor_d_a_SZ_IW 0
-#define scara4_float_regressor_d_a_SZ_W 18
+#define scara4_float_regressor_d_a_SZ_W 17
 /* scara4_float_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
@@ -388,7 +388,7 @@ int scara4_float_energy_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz
 #define scara4_float_energy_SZ_ARG 3
 #define scara4_float_energy_SZ_RES 2
 #define scara4_float_energy_SZ_IW 0
-#define scara4_float_energy_SZ_W 24
+#define scara4_float_energy_SZ_W 9
 void scara4_float_casadi_version(int* major, int* minor, int* patch);
 int scara4_float_casadi_int_size(void);
 int scara4_float_casadi_real_size(void);

@@ -1,4 +1,5 @@
-"""SymPy -> numpy source for plant.py: the numpy code printer per target, with CSE.
+"""SymPy -> numpy source for plant.py: the numpy code printer per target, with CSE
+(SymEngine's, ``symbolic.engine.cse``).
 
 Each function body is batch-vectorised: inputs have shape (..., n), every symbol is
 bound to a slice ``q[..., i]``, and elementwise numpy operations broadcast over the
@@ -11,6 +12,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
+
+from ..symbolic.engine import cse
 
 
 class _Printer(NumPyPrinter):
@@ -45,7 +48,7 @@ def print_function(name: str, doc: str, inputs: list[tuple[str, sp.Matrix]],
             lines.append(f"{s} = {arg}[..., {i}]")
     first = inputs[0][0]
     entries = list(output)
-    replacements, reduced = sp.cse(entries, symbols=sp.numbered_symbols("x"))
+    replacements, reduced = cse(entries, [s for _, syms in inputs for s in syms])
     for sym, expr in replacements:
         lines.append(f"{sym} = {printer.doprint(expr)}")
     rows, cols = output.shape

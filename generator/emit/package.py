@@ -14,6 +14,7 @@ from pathlib import Path
 
 import casadi as ca
 import jinja2
+import symengine as se
 import sympy as sp
 
 from contract.atomic import OutputError, write_files
@@ -225,7 +226,8 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
         "spec_file": Path(spec.path).name,
         "spec_sha256": spec.sha256,
         "spec_copy": SPEC_COPY,
-        "versions": {"manipgen": version(), "sympy": sp.__version__, "casadi": ca.__version__},
+        "versions": {"manipgen": version(), "sympy": sp.__version__,
+                     "symengine": se.__version__, "casadi": ca.__version__},
         "precision": precision,
         "n": spec.n,
         "task": list(spec.task),

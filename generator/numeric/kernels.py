@@ -86,7 +86,8 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("x", kin.x.xreplace(true_k)),), build=_pose_fk(model, true_k)),
         Kernel("energy", "kinetic and potential energy of the plant",
                (("q", q), ("q_dot", q_dot)),
-               (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential])))),
+               (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential]))),
+               build=_energy(model)),
     ]
     if model.spec.orientation:
         kernels.append(_task_error_kernel(model.spec.m))
@@ -177,6 +178,22 @@ def _recursive_term(model: RobotModel, term: str):
             return [coriolis_composite(plant.frames, plant.inertias, q, args[2], q_sym, trig)]
         return [recursion_sx(plant.frames, plant.inertias, plant.gravity, q, zero, None, zero,
                              q_sym, trig)]
+    return build
+
+
+def _energy(model: RobotModel):
+    """SX builder of T = 1/2 q_dot^T M q_dot (M by the composite-rigid-body recursion,
+    as the mass kernel) and P (translated from SymPy: a short sum of link heights)."""
+    plant, q_sym = model.dyn.plant, model.q
+    if plant is None:
+        return None
+
+    def build(args: list[ca.SX], trig: dict | None) -> list[ca.SX]:
+        q, _cs, q_dot = args
+        M = mass_matrix_crba(plant.frames, plant.inertias, q, q_sym, trig)
+        symbols = {s: q[i] for i, s in enumerate(q_sym)}
+        P = SympyToCasadi(symbols, trig)(model.dyn.potential)
+        return [0.5 * ca.mtimes(q_dot.T, ca.mtimes(M, q_dot)), P]
     return build
 
 

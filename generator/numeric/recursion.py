@@ -111,17 +111,29 @@ def joint_transforms_sx(frames: Sequence[JointFrame], q: ca.SX, q_symbols: sp.Ma
     return Xs, Ss
 
 
+def forward_sx(frames: Sequence[JointFrame], gravity: np.ndarray, q: ca.SX, q_dot: ca.SX,
+               v: ca.SX | None, w: ca.SX, q_symbols: sp.Matrix, trig: dict | None = None,
+               transforms: tuple | None = None) -> tuple[tuple, list]:
+    """The transforms and the forward pass's (i, a_i, v_i, u_i) of ``recursion_sx``: they
+    do not depend on the inertias, so a caller trying many inertias builds them once."""
+    transforms = transforms or joint_transforms_sx(frames, q, q_symbols, trig)
+    Xs, Ss = transforms
+    a0 = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
+    return transforms, list(spatial.forward_pass(SX, Xs, Ss, q_dot, v, w, a0))
+
+
 def recursion_sx(frames: Sequence[JointFrame], inertias: Sequence[np.ndarray | ca.SX],
                  gravity: np.ndarray, q: ca.SX, q_dot: ca.SX, v: ca.SX | None, w: ca.SX,
                  q_symbols: sp.Matrix, trig: dict | None = None,
-                 transforms: tuple | None = None) -> ca.SX:
+                 transforms: tuple | None = None, forward: tuple | None = None) -> ca.SX:
     """tau = M(q) w + C(q, q_dot) v + G(q) (v None: the standard v = q_dot).
     ``trig``: q_i symbol -> (cos q_i, sin q_i) nodes (see SympyToCasadi);
-    ``transforms``: joint_transforms_sx(frames, q, ...) when the caller has them."""
-    Xs, Ss = transforms or joint_transforms_sx(frames, q, q_symbols, trig)
-    a0 = ca.vertcat(ca.SX.zeros(3, 1), -ca.DM(gravity))  # base accelerates against g
+    ``transforms``: joint_transforms_sx(frames, q, ...) when the caller has them;
+    ``forward``: forward_sx(...) of the same arguments, likewise."""
+    (Xs, Ss), passes = forward or forward_sx(frames, gravity, q, q_dot, v, w, q_symbols, trig,
+                                             transforms)
     forces = []
-    for i, a_i, v_i, u_i in spatial.forward_pass(SX, Xs, Ss, q_dot, v, w, a0):
+    for i, a_i, v_i, u_i in passes:
         I = inertias[i] if isinstance(inertias[i], ca.SX) else ca.DM(inertias[i])
         forces.append(spatial.body_force(SX, I, a_i, v_i, None if v is None else u_i))
     tau = [None] * len(forces)

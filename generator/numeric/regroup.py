@@ -23,19 +23,21 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from ..spatial import NUMPY, spatial_inertia
 from ..symbolic.dynamics import standard_parameters, standard_symbols
 from ..symbolic.frames import exact
-from ..symbolic.newton_euler import spatial_inertia
 from .casadi_bridge import operation_counts
-from .recursion import joint_transforms_sx, recursion_sx
+from .recursion import forward_sx, recursion_sx
 
 TRIALS = 6
 MAX_SWAPS = 200  # evaluations of the local search (deterministic, not timed)
 
 
 def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
-    return [np.array(spatial_inertia([sp.Float(float(x)) for x in pi[10 * j:10 * j + 10]]),
-                     dtype=float) for j in range(n)]
+    # the entries of newton_euler.spatial_inertia (no arithmetic but negation and
+    # products with 1 and 0) without SymPy Floats for every candidate; SymPy has no -0.0
+    return [spatial_inertia(NUMPY, [float(x) for x in pi[10 * j:10 * j + 10]]) + 0.0
+            for j in range(n)]
 
 
 class _InverseDynamicsCost:
@@ -45,13 +47,14 @@ class _InverseDynamicsCost:
     def __init__(self, plant, q_sym: sp.Matrix, n: int):
         self.plant = plant
         self.q, self.qd, self.w = (ca.SX.sym(s, n) for s in ("q", "qd", "w"))
-        self.transforms = joint_transforms_sx(plant.frames, self.q, q_sym)
+        self.forward = forward_sx(plant.frames, plant.gravity, self.q, self.qd, None, self.w,
+                                  q_sym)
         self.q_sym = q_sym
 
     def __call__(self, inertias: list[np.ndarray]) -> tuple[int, int]:
         p = self.plant
         tau = recursion_sx(p.frames, inertias, p.gravity, self.q, self.qd, None, self.w,
-                           self.q_sym, transforms=self.transforms)
+                           self.q_sym, forward=self.forward)
         ops = operation_counts(ca.Function("tau", [self.q, self.qd, self.w], [tau],
                                            {"cse": True}))
         return ops["mul"] + ops["add"], ops["mul"]

@@ -15,7 +15,9 @@ import numpy as np
 import sympy as sp
 
 from ..floats import dot
+from ..spatial import SYMPY
 from ..spec import RobotSpec
+from .engine import SYMENGINE, ToSympy, to_engine
 from .frames import exact
 from .kinematics import Kinematics
 from .newton_euler import (
@@ -113,16 +115,32 @@ def gravity_vector(spec: RobotSpec) -> sp.Matrix:
     return sp.Matrix([exact(g) for g in spec.gravity])
 
 
-def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
-    """Regressor of the standard parameters and the true M, C, G, F, energy."""
+def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dynamics:
+    """Regressor of the standard parameters and the true M, C, G, F, energy.
+
+    ``engine``: run the Newton-Euler recursions in SymEngine (``engine.py``: the same
+    formulas, about 200 times faster on a 6-DOF arm) and convert the results to SymPy;
+    False runs them in SymPy, the reference the tests compare against."""
     n = spec.n
     q, q_dot = kin.q, kin.q_dot
     v = sp.Matrix(sp.symbols(f"q_dot_r1:{n + 1}", real=True))
     w = sp.Matrix(sp.symbols(f"q_ddot_r1:{n + 1}", real=True))
+    q_ddot = sp.Matrix(sp.symbols(f"q_ddot1:{n + 1}", real=True))
     g = gravity_vector(spec)
+    if engine:
+        alg, into = SYMENGINE, to_engine
+        back = ToSympy([*q, *q_dot, *v, *w, *q_ddot, *kin.a_k])
+    else:
+        alg, into, back = SYMPY, (lambda m: m), None
 
-    Y_full = slotine_li_recursion(kin.frames, q, q_dot, v, w, g,
-                                  lambda i, a, vel, u: regressor_force(a, vel, u))
+    def transforms_in(frames):
+        Xs, Ss = joint_transforms(frames, q)
+        return [into(X) for X in Xs], [into(S) for S in Ss]
+
+    q_dot_in, v_in, w_in = into(q_dot), into(v), into(w)
+    Y_full = slotine_li_recursion(
+        kin.frames, q, q_dot_in, v_in, w_in, into(g),
+        lambda i, a, vel, u: regressor_force(a, vel, u, alg), transforms_in(kin.frames), alg)
 
     # The plant's true dynamics: the same recursion with numeric inertias, and the
     # uncertain lengths at their true values (the plant knows its own arm).
@@ -132,30 +150,36 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
                            f.post.subs(true_lengths)) for f in kin.frames]
     params = standard_parameters(spec)
     inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
+    inertias_in = [into(I) for I in inertias]
+    transforms = transforms_in(frames_true)
 
-    transforms = joint_transforms(frames_true, q)
-
-    def recursion(q_dot_in, v_in, w_in, g_in) -> sp.Matrix:
-        rows = slotine_li_recursion(frames_true, q, q_dot_in, v_in, w_in, g_in,
-                                    lambda i, a, vel, u: numeric_force(inertias[i], a, vel, u),
-                                    transforms)
+    def recursion(qd, vr, wr, gr):
+        rows = slotine_li_recursion(frames_true, q, qd, vr, wr, gr,
+                                    lambda i, a, vel, u: numeric_force(inertias_in[i], a, vel,
+                                                                       u, alg),
+                                    transforms, alg)
         # one column per link's contribution; the torque is their sum
-        return sp.Matrix([sum(rows[i, :]) for i in range(n)])
+        return [sum(rows[i, j] for j in range(n)) for i in range(n)]
 
     # tau is linear in (v, w, g): feeding unit vectors into the recursion gives the
     # columns of M and C and the vector G directly, each simplified as it is built,
     # instead of differentiating one large summed tree (64 s -> 3 s on the PUMA).
-    zero_n, zero_g = sp.zeros(n, 1), sp.zeros(3, 1)
-    unit = [sp.eye(n)[:, k] for k in range(n)]
-    M = sp.Matrix.hstack(*[recursion(zero_n, zero_n, e, zero_g) for e in unit])
-    C = sp.Matrix.hstack(*[recursion(q_dot, e, zero_n, zero_g) for e in unit])
-    G = recursion(zero_n, zero_n, zero_n, g)
+    zero_n, zero_g = alg.zeros(n, 1), alg.zeros(3, 1)
+    unit = [alg.eye(n)[:, k] for k in range(n)]
+    columns = {"M": [recursion(zero_n, zero_n, e, zero_g) for e in unit],
+               "C": [recursion(q_dot_in, e, zero_n, zero_g) for e in unit]}
+    M = alg.matrix([[col[i] for col in columns["M"]] for i in range(n)])
+    C = alg.matrix([[col[i] for col in columns["C"]] for i in range(n)])
+    G = alg.matrix([[x] for x in recursion(zero_n, zero_n, zero_n, into(g))])
     # tau and the standard inverse dynamics (v = q_dot, w = q_ddot) from the columns: the
     # same linear combination the recursion would build, without running it again with
     # every input symbolic (the two costliest of its 15 runs on the PUMA)
-    tau = M * w + C * v + G
-    q_ddot = sp.Matrix(sp.symbols(f"q_ddot1:{n + 1}", real=True))
-    tau_id = M * q_ddot + C * q_dot + G
+    tau = alg.mul(M, w_in) + alg.mul(C, v_in) + G
+    tau_id = alg.mul(M, into(q_ddot)) + alg.mul(C, q_dot_in) + G
+    kinetic = alg.mul(alg.mul(alg.T(q_dot_in), M), q_dot_in)[0, 0] / 2
+    if back is not None:
+        Y_full, M, C, G, tau, tau_id = (back.matrix(x) for x in (Y_full, M, C, G, tau, tau_id))
+        kinetic = back(kinetic)
 
     F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
                    * sp.sign(q_dot[i]) for i, link in enumerate(spec.links)])
@@ -167,7 +191,6 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics) -> Dynamics:
         m_j = sp.Float(float(params[j, 0]))
         h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
         potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
-    kinetic = (q_dot.T * M * q_dot)[0, 0] / 2
     unit = None
     if spec.payload is not None:
         c = np.array(spec.payload.position, dtype=float)

@@ -26,11 +26,12 @@ test suite checks this against an independent Lagrange derivation.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import sympy as sp
 
 from .. import spatial
-from ..spatial import SYMPY, MatrixTransform
+from ..spatial import SYMPY, Algebra
 from .frames import JointFrame
 
 PARAM_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
@@ -55,13 +56,13 @@ def plucker(T: sp.Matrix) -> sp.Matrix:
     return spatial.plucker(SYMPY, T[:3, :3], T[:3, 3])
 
 
-def inertia_regressor(x: sp.Matrix) -> sp.Matrix:
+def inertia_regressor(x, alg: Algebra = SYMPY):
     """K(x) with I x = K(x) pi, pi = [m, h, Ixx, Ixy, Ixz, Iyy, Iyz, Izz] about the origin.
 
     n = I_o omega + h x v,  f = m v + omega x h.
     """
-    wx, wy, wz, vx, vy, vz = x
-    return sp.Matrix([
+    wx, wy, wz, vx, vy, vz = (x[k] for k in range(6))
+    return alg.matrix([
         # m    hx    hy    hz   Ixx Ixy Ixz Iyy Iyz Izz
         [0, 0, vz, -vy, wx, wy, wz, 0, 0, 0],
         [0, -vz, 0, vx, 0, wx, 0, wy, wz, 0],
@@ -91,46 +92,57 @@ def joint_transforms(frames: Sequence[JointFrame], q: sp.Matrix
             [motion_subspace(f) for f in frames])
 
 
-def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot: sp.Matrix,
-                         v: sp.Matrix, w: sp.Matrix, gravity: sp.Matrix,
-                         body_force: Callable[[int, sp.Matrix, sp.Matrix, sp.Matrix],
-                                              sp.Matrix],
-                         transforms: tuple[list[sp.Matrix], list[sp.Matrix]] | None = None
-                         ) -> sp.Matrix:
+class _BlockTransform:
+    """A joint's X applied to a list of force blocks (one per outboard link)."""
+
+    def __init__(self, X):
+        self.X = X
+
+    def motion(self, m):
+        return self.X * m
+
+    def force_back(self, blocks):
+        Xt = self.X.T
+        return [Xt * b for b in blocks]
+
+
+def slotine_li_recursion(frames: Sequence[JointFrame], q: sp.Matrix, q_dot, v, w, gravity,
+                         body_force: Callable[[int, Any, Any, Any], Any],
+                         transforms: tuple[list, list] | None = None,
+                         alg: Algebra = SYMPY) -> Any:
     """tau-like rows: S_i^T (sum of body forces outboard of joint i, in frame i).
 
     ``body_force(i, a_i, v_i, u_i)`` returns link i's force (6 x k: a regressor block
-    or a 6 x 1 numeric force). Returns the n x K stack, K = total columns.
+    or a 6 x 1 numeric force). Returns the n x K stack, K = total columns, each link's
+    force in its own columns (a regressor keeps the links apart). ``alg`` is the scalar
+    type (SymPy, or SymEngine with every input converted by ``engine.to_engine``).
     """
     Xs, Ss = transforms if transforms is not None else joint_transforms(frames, q)
-    Ts = [MatrixTransform(X) for X in Xs]
-    a0 = sp.Matrix.vstack(sp.zeros(3, 1), -gravity)  # base accelerates against gravity
+    Ts = [_BlockTransform(X) for X in Xs]
+    a0 = alg.matrix([[0], [0], [0], [-gravity[0]], [-gravity[1]], [-gravity[2]]])
     forces = [body_force(i, a_i, v_i, u_i)
-              for i, a_i, v_i, u_i in spatial.forward_pass(SYMPY, Ts, Ss, q_dot, v, w, a0)]
+              for i, a_i, v_i, u_i in spatial.forward_pass(alg, Ts, Ss, q_dot, v, w, a0)]
     widths = [f.shape[1] for f in forces]
     offsets = [sum(widths[:i]) for i in range(len(forces))]
-    total = sum(widths)
-
-    def add(i: int, force: sp.Matrix, carried: sp.Matrix | None) -> sp.Matrix:
-        # each link's force in its own columns: a regressor keeps the links apart
-        F = sp.zeros(6, total) if carried is None else sp.Matrix(carried)
-        F[:, offsets[i]:offsets[i] + widths[i]] += force
-        return F
-
-    rows = sp.zeros(len(forces), total)
-    for i, F in spatial.backward_pass(Ts, forces, add):
-        rows[i, :] = Ss[i].T * F
+    rows = alg.zeros(len(forces), sum(widths))
+    for i, blocks in spatial.backward_pass(
+            Ts, forces, lambda i, f, carried: [f] + (carried or [])):
+        St = alg.T(Ss[i])
+        for j, block in enumerate(blocks, start=i):
+            row = St * block
+            for c in range(widths[j]):
+                rows[i, offsets[j] + c] = row[0, c]
     return rows
 
 
-def regressor_force(a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
+def regressor_force(a, v, u, alg: Algebra = SYMPY):
     """Link force as a 6x10 regressor: K(a) + B(v) u in regressor form."""
-    half = sp.Rational(1, 2)
-    return (inertia_regressor(a)
-            + half * (crf(v) * inertia_regressor(u) + crf(u) * inertia_regressor(v))
-            - half * inertia_regressor(crm(v) * u))
+    K = lambda x: inertia_regressor(x, alg)  # noqa: E731
+    return (K(a) + alg.half * (alg.mul(spatial.crf(alg, v), K(u))
+                               + alg.mul(spatial.crf(alg, u), K(v)))
+            - alg.half * K(alg.mul(spatial.crm(alg, v), u)))
 
 
-def numeric_force(I: sp.Matrix, a: sp.Matrix, v: sp.Matrix, u: sp.Matrix) -> sp.Matrix:
+def numeric_force(I, a, v, u, alg: Algebra = SYMPY):
     """Link force I a + B(v) u with a numeric spatial inertia."""
-    return spatial.body_force(SYMPY, I, a, v, u)
+    return spatial.body_force(alg, I, a, v, u)

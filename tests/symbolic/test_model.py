@@ -144,12 +144,13 @@ def test_unforced_frictionless_plant_conserves_energy(name):
 
 
 def test_energy_kernel_is_consistent_with_M_and_G(robot):
-    """T = 1/2 q_dot^T M q_dot and G = dP/dq (central differences)."""
+    """T = 1/2 q_dot^T M q_dot (M of the Lagrange oracle) and G = dP/dq (central
+    differences)."""
     m, k = model_of(robot), kernels_of(robot)
     rng = np.random.default_rng(3)
     q, q_dot = rng.uniform(-2, 2, (2, m.spec.n))
     T, _ = call(k["energy"], q, q_dot)
-    close(T[0, 0], 0.5 * q_dot @ call(k["mass"], q)[0] @ q_dot)
+    close(T[0, 0], 0.5 * q_dot @ oracle.mass_matrix(m.spec, q) @ q_dot, 1e-12)
     P = lambda qq: call(k["energy"], qq, q_dot)[1][0]  # noqa: E731
     close(call(k["gravity"], q)[0].ravel(), oracle.fd_jacobian(P, q)[0], 1e-7)
 

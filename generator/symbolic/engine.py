@@ -1,0 +1,163 @@
+"""SymEngine for the heavy symbolic algebra of stage 2, SymPy for everything around it.
+
+The Newton-Euler recursions that build Y_full, M, C and G are dense products of 6 x 6
+matrices of trigonometric polynomials. In SymPy every intermediate Add and Mul asks
+its assumptions of its whole subtree, so the cost grows with the size of what is
+already built (11 s of the PUMA 560's 28 s). SymEngine (a C++ core with SymPy's data
+model) does the same canonicalising arithmetic in 0.05 s. The recursion formulas stay
+``generator.spatial``'s, shared with SymPy and CasADi; only the scalar type differs,
+and the test suite runs the SymPy recursion as the reference (tests/symbolic).
+
+The results come back as SymPy expressions over the project's own symbols (real=True),
+through a converter that visits each shared subexpression once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+import symengine as se
+import sympy as sp
+
+from ..spatial import Algebra
+
+
+class SymEngineAlgebra(Algebra):
+    half = se.Rational(1, 2)
+
+    def matrix(self, rows):
+        return se.Matrix(rows)
+
+    def zeros(self, rows, cols):
+        return se.zeros(rows, cols)
+
+    def eye(self, size):
+        return se.eye(size)
+
+    def blocks(self, a, b, c, d):
+        return a.row_join(b).col_join(c.row_join(d))
+
+    def mul(self, a, b):
+        return a * b
+
+
+SYMENGINE = SymEngineAlgebra()
+
+
+class ToEngine:
+    """SymPy -> SymEngine (symbols keep their names, not their assumptions), memoised
+    per node: ``symengine.sympify`` walks every shared subtree again, 7 s on the PUMA's
+    plant.py where this takes a fraction of one."""
+
+    _ATOMS = {"Pi": se.pi, "Exp1": se.E}
+    _FUNCTIONS = {"sin": se.sin, "cos": se.cos, "tan": se.tan, "sign": se.sign,
+                  "Abs": se.Abs, "asin": se.asin, "acos": se.acos, "atan": se.atan,
+                  "exp": se.exp, "log": se.log}
+
+    def __init__(self):
+        self.memo: dict[sp.Basic, Any] = {}
+
+    def __call__(self, e: sp.Basic):
+        hit = self.memo.get(e)
+        if hit is not None:
+            return hit
+        if e.is_Symbol:
+            out = se.Symbol(e.name)
+        elif e.is_Integer:
+            out = se.Integer(int(e))
+        elif e.is_Rational:
+            out = se.Rational(int(e.p), int(e.q))
+        elif e.is_Float:
+            out = se.RealDouble(float(e))
+        elif e.is_Add:
+            out = se.Add(*[self(a) for a in e.args])
+        elif e.is_Mul:
+            out = se.Mul(*[self(a) for a in e.args])
+        elif e.is_Pow:
+            out = se.Pow(self(e.base), self(e.exp))
+        elif type(e).__name__ in self._ATOMS:
+            out = self._ATOMS[type(e).__name__]
+        elif type(e).__name__ in self._FUNCTIONS:
+            out = self._FUNCTIONS[type(e).__name__](*[self(a) for a in e.args])
+        else:
+            raise ValueError(f"no SymEngine form for SymPy's {type(e).__name__}: {e}")
+        self.memo[e] = out
+        return out
+
+    def matrix(self, m: sp.Matrix) -> se.DenseMatrix:
+        return se.Matrix([[self(x) for x in row] for row in m.tolist()])
+
+
+def to_engine(m: sp.Matrix) -> se.DenseMatrix:
+    """A SymPy matrix as a SymEngine one."""
+    return ToEngine().matrix(m)
+
+
+_FUNCTIONS = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sign": sp.sign, "Abs": sp.Abs,
+              "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "exp": sp.exp,
+              "log": sp.log}
+_CONSTANTS = {"Pi": sp.pi, "Exp1": sp.E, "Zero": sp.Integer(0), "One": sp.Integer(1),
+              "NegativeOne": sp.Integer(-1), "Half": sp.Rational(1, 2)}
+
+
+class ToSympy:
+    """SymEngine -> SymPy over the caller's symbols (by name), memoised per node: the
+    recursions' results share subtrees, which a plain tree walk would visit again and
+    again."""
+
+    def __init__(self, symbols: Iterable[sp.Symbol]):
+        self.symbols = {s.name: s for s in symbols}
+        self.memo: dict[Any, sp.Expr] = {}
+
+    def __call__(self, e) -> sp.Expr:
+        hit = self.memo.get(e)
+        if hit is not None:
+            return hit
+        kind = type(e).__name__
+        if kind == "Symbol":
+            out = self.symbols.get(e.name)
+            if out is None:
+                raise ValueError(f"symbol {e.name} is not one of the model's")
+        elif kind == "Integer":
+            out = sp.Integer(int(e))
+        elif kind == "Rational":
+            num, den = e.get_num_den()
+            out = sp.Rational(int(num), int(den))
+        elif kind == "RealDouble":
+            out = sp.Float(float(e))
+        elif kind in _CONSTANTS:
+            out = _CONSTANTS[kind]
+        elif kind == "Add":
+            out = sp.Add(*[self(a) for a in e.args])
+        elif kind == "Mul":
+            out = sp.Mul(*[self(a) for a in e.args])
+        elif kind == "Pow":
+            base, exp = e.args
+            out = sp.Pow(self(base), self(exp))
+        elif kind in _FUNCTIONS:
+            out = _FUNCTIONS[kind](*[self(a) for a in e.args])
+        else:
+            raise ValueError(f"no SymPy form for SymEngine's {kind}: {e}")
+        self.memo[e] = out
+        return out
+
+    def matrix(self, m) -> sp.Matrix:
+        return sp.Matrix(m.rows, m.cols, [self(m[i, j]) for i in range(m.rows)
+                                          for j in range(m.cols)])
+
+
+def cse(exprs: list[sp.Expr], symbols: Iterable[sp.Symbol]
+        ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
+    """``sympy.cse``'s result (replacements x0, x1, ... and the reduced expressions),
+    computed by SymEngine's common-subexpression elimination: on a 6-DOF plant.py it
+    is seconds in SymPy. ``symbols``: every free symbol of ``exprs``."""
+    into = ToEngine()
+    replacements, reduced = se.cse([into(e) for e in exprs])
+    back = ToSympy(symbols)
+    out = []
+    for sym, expr in replacements:
+        value = back(expr)
+        back.symbols[sym.name] = mine = sp.Symbol(sym.name)
+        out.append((mine, value))
+    return out, [back(e) for e in reduced]

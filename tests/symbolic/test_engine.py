@@ -1,0 +1,96 @@
+"""SymEngine does the heavy symbolic algebra (generator.symbolic.engine); SymPy is the
+reference. The same recursion run in both must give the same functions, the
+conversions must keep every expression, and SymEngine's CSE must rebuild what it was
+given."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+from conftest import ROOT, planar_spec_text
+
+from generator.spec import load_spec, parse_spec
+from generator.symbolic.dynamics import derive_dynamics
+from generator.symbolic.engine import ToEngine, ToSympy, cse
+from generator.symbolic.kinematics import derive_kinematics
+
+FIELDS = ("Y_full", "M", "C", "G", "tau", "tau_id")
+
+
+def _values(dyn, fields, point):
+    out = {}
+    for name in fields:
+        expr = getattr(dyn, name)
+        out[name] = np.array(expr.xreplace(point), dtype=float)
+    out["kinetic"] = float(dyn.kinetic.xreplace(point))
+    return out
+
+
+SPECS = {
+    "scara4": lambda: load_spec(ROOT / "robots" / "scara4.yaml"),
+    # prismatic joint, offsets, friction: more of the recursion's branches
+    "planar_RPR": lambda: parse_spec(planar_spec_text("RPR", [0.4, 0.3, 0.2], [2, 1.5, 1],
+                                                      friction=0.2)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SPECS))
+def test_symengine_recursion_equals_sympy(name):
+    """Y_full, M, C, G, tau, tau_id and T from the SymEngine recursion equal SymPy's
+    (the reference run of the same formulas) at random states and lengths."""
+    spec = SPECS[name]()
+    kin = derive_kinematics(spec)
+    fast, ref = derive_dynamics(spec, kin), derive_dynamics(spec, kin, engine=False)
+    symbols = sorted(set().union(*(getattr(d, f).free_symbols for f in (*FIELDS, "kinetic")
+                                   for d in (fast, ref))), key=str)
+    assert symbols, "nothing symbolic to compare"
+    rng = np.random.default_rng(7)
+    for _ in range(5):
+        point = {s: sp.Float(rng.uniform(-2, 2)) for s in symbols}
+        a, b = _values(fast, FIELDS, point), _values(ref, FIELDS, point)
+        for key in b:
+            scale = max(1.0, float(np.max(np.abs(b[key]))))
+            np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-12 * scale,
+                                       err_msg=f"{name}: {key}")
+
+
+def test_conversions_round_trip():
+    x, y = sp.symbols("x y", real=True)
+    exprs = [sp.Rational(-7, 3) * x ** 2 + sp.pi * sp.sin(x + y),
+             sp.Float(0.1) * sp.cos(y) * sp.sign(x) - sp.sqrt(2) * y / 5,
+             x ** sp.Rational(1, 2) + sp.exp(y) - sp.Abs(x), sp.Integer(0), sp.Integer(-1)]
+    into, back = ToEngine(), ToSympy([x, y])
+    for e in exprs:
+        again = back(into(e))
+        assert again == e, (e, again)
+        assert again.free_symbols <= {x, y}  # the caller's symbols, real=True kept
+        assert all(s.is_real for s in again.free_symbols)
+
+
+def test_conversion_names_what_it_cannot_convert():
+    x = sp.Symbol("x", real=True)
+    with pytest.raises(ValueError, match="symbol x is not one of the model's"):
+        ToSympy([])(ToEngine()(x))
+    with pytest.raises(ValueError, match="no SymEngine form for SymPy's"):
+        ToEngine()(sp.besselj(0, x))
+
+
+def test_cse_rebuilds_what_it_was_given():
+    """Substituting the replacements back into the reduced expressions gives the
+    originals (numerically, on the SCARA's Coriolis matrix)."""
+    spec = load_spec(ROOT / "robots" / "scara4.yaml")
+    kin = derive_kinematics(spec)
+    C = derive_dynamics(spec, kin).C
+    entries = list(C)
+    inputs = [*kin.q, *kin.q_dot]
+    replacements, reduced = cse(entries, inputs)
+    assert replacements, "nothing shared: CSE was not exercised"
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        env = {s: rng.uniform(-2, 2) for s in inputs}
+        for sym, expr in replacements:
+            env[sym] = float(expr.xreplace(env))
+        got = [float(e.xreplace(env)) for e in reduced]
+        want = [float(e.xreplace({s: env[s] for s in inputs})) for e in entries]
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
