@@ -71,10 +71,10 @@ MODEL_STEPS = 4  # named steps of build_model, for a progress bar
 
 def build_model(spec: RobotSpec, progress: Progress = SILENT) -> RobotModel:
     """Derive kinematics, dynamics and the base-parameter regressor of ``spec``."""
-    with progress.step("kinematics (SymPy)"):
+    with progress.step("kinematics"):
         kin = derive_kinematics(spec)
     progress.tick()
-    with progress.step("dynamics: regressor, M, C, G (SymEngine)"):
+    with progress.step("dynamics: regressor, M, C, G"):
         dyn = derive_dynamics(spec, kin)
     progress.tick()
     with progress.step("base parameters"):

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import symengine as se
 import sympy as sp
 
 from ..spec import RobotSpec
+from .engine import ToEngine, ToSympy
 from .frames import JointFrame, joint_frames, length_symbols, rot_z, tool_point, trans
 
 
@@ -128,27 +130,33 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
         elif coord in ("x", "y", "z"):
             coords.append(tip["xyz".index(coord)])
     x = sp.Matrix(coords)
-    J = x.jacobian(q)
+    # the derivatives in SymEngine (engine.py: SymPy's diff and subs took 9 of the 10 s
+    # of a 6-DOF chain's kinematics), back in SymPy over the same symbols
+    into, back = ToEngine(), ToSympy([*q, *q_dot, *v, *a_k])
+    q_e, qd_e, v_e = into.matrix(q), into.matrix(q_dot), into.matrix(v)
+    J_e = into.matrix(x).jacobian(q_e)
     R = None
     if spec.orientation:
         # x ends in log R (docs/controllers.md, "Pose task"); its rows of J are not the
         # derivative of log R but the angular velocity's: x_dot = [p_dot; w] = J q_dot
         R = poses[-1][:3, :3]
         x = x.col_join(rotation_vector(R))
-        J = J.col_join(angular_jacobian(frames, poses))
+        J_e = J_e.col_join(into.matrix(angular_jacobian(frames, poses)))
     # J_dot = sum_j (dJ/dq_j) q_dot_j: the total time derivative along the motion
-    J_dot = sp.zeros(*J.shape)
+    J_dot_e = se.zeros(J_e.rows, J_e.cols)
     for j in range(n):
-        J_dot += J.diff(q[j]) * q_dot[j]
-    Jv = J * v
+        J_dot_e += J_e.diff(q_e[j]) * qd_e[j]
+    Jv_e = J_e * v_e
+    J, J_dot = back.matrix(J_e), back.matrix(J_dot_e)
     if len(a_k):
-        Y_k = Jv.jacobian(a_k)
-        y_0 = Jv.subs({s: 0 for s in a_k})
+        a_k_e = into.matrix(a_k)
+        Y_k = back.matrix(Jv_e.jacobian(a_k_e))
+        y_0 = back.matrix(Jv_e.subs({s: 0 for s in a_k_e}))
         if Y_k.free_symbols & set(a_k):
             raise AssertionError("J is not affine in a_k: an uncertain parameter is not a length")
     else:
         Y_k = sp.zeros(x.shape[0], 0)
-        y_0 = Jv
+        y_0 = back.matrix(Jv_e)
     return Kinematics(q=q, q_dot=q_dot, v=v, a_k=a_k, lengths=lengths,
                       frames=frames, link_poses=poses, x=x, J=J,
                       J_dot=J_dot, Y_k=Y_k, y_0=y_0, R=R)

@@ -251,7 +251,7 @@ def test_verbose_names_each_step_with_its_time():
     result = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--check", "-v",
                                        "--out", str(ROOT / "generated" / "planar3")])
     assert result.exit_code == 0, result.output
-    for step in ("kinematics (SymPy)", "dynamics: regressor, M, C, G (SymEngine)",
+    for step in ("kinematics", "dynamics: regressor, M, C, G",
                  "base parameters", "regrouped inertias", "kernels to CasADi",
                  "plant.py (numpy printer)"):
         line = next((ln for ln in result.output.splitlines() if ln.endswith(step)), None)
