@@ -30,10 +30,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import symengine as se
 import sympy as sp
 
 from ..spec import RobotSpec
 from ..symbolic.dynamics import Dynamics, standard_parameters, standard_symbols
+from ..symbolic.engine import ToEngine, ToSympy
 from ..symbolic.frames import exact
 from ..symbolic.kinematics import Kinematics
 from ..symbolic.newton_euler import PARAM_NAMES
@@ -92,12 +94,13 @@ def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, .
 ZERO_TOL = 1e-11  # relative to the largest coefficient column of the same parameter
 
 
-def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, dyn: Dynamics):
-    """The uncertain lengths (true values), and those Y_full depends on (sorted): the
-    free-symbol scan of Y_full costs seconds on a 6-DOF arm, so it is done once."""
+def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, Y_full: se.DenseMatrix):
+    """The uncertain lengths (true values), and those Y_full depends on (sorted): SymPy's
+    free-symbol scan of Y_full cost seconds on a 6-DOF arm, SymEngine's does not."""
     L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
               if name in spec.uncertain}
-    return L_true, sorted(dyn.Y_full.free_symbols & set(L_true), key=lambda s: s.name)
+    names = {s.name for s in Y_full.free_symbols}
+    return L_true, sorted((s for s in L_true if s.name in names), key=lambda s: s.name)
 
 
 def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
@@ -173,71 +176,29 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndar
     return cands, (np.column_stack(samples) if samples else np.zeros((0, 0))), yfull
 
 
-def _diff(expr: sp.Expr, x: sp.Symbol, memo: dict) -> sp.Expr:
-    """d expr / d x, the terms SymPy's own diff builds (the same rules and the same
-    constructors, so the same expression), without its per-node free-symbol scans: a
-    memo over the shared tree says once per node what its derivative is. Nodes of other
-    types fall back to SymPy."""
-    stack = [(expr, False)]
-    while stack:
-        node, ready = stack.pop()
-        if node in memo:
-            continue
-        if node.is_Number or isinstance(node, sp.NumberSymbol):
-            memo[node] = sp.S.Zero
-            continue
-        if node.is_Symbol:
-            memo[node] = sp.S.One if node == x else sp.S.Zero
-            continue
-        if not isinstance(node, (sp.Add, sp.Mul, sp.Pow, sp.sin, sp.cos)):
-            memo[node] = node.diff(x)
-            continue
-        if not ready:
-            stack.append((node, True))
-            stack.extend((a, False) for a in node.args if a not in memo)
-            continue
-        args = node.args
-        if isinstance(node, sp.Add):
-            memo[node] = node.func(*[memo[a] for a in args])
-        elif isinstance(node, sp.Mul):  # Mul._eval_derivative_n_times: Leibniz, n = 1
-            memo[node] = sp.Add(*[sp.Mul(*(args[:i] + (memo[a],) + args[i + 1:]))
-                                  for i, a in enumerate(args) if memo[a]])
-        elif isinstance(node, sp.Pow):
-            base, exp = args
-            if memo[exp]:
-                memo[node] = node.diff(x)
-            else:
-                memo[node] = node * (memo[exp] * sp.log(base) + memo[base] * exp / base) \
-                    if memo[base] else sp.S.Zero
-        else:  # sin, cos: Function._eval_derivative, f'(u) du
-            d = memo[args[0]]
-            memo[node] = sp.Add(node.fdiff(1) * d) if d else sp.S.Zero
-    return memo[expr]
-
-
-def _symbolic_columns(dyn: Dynamics, cands: list[_Candidate], L_dyn: list[sp.Symbol]
-                      ) -> None:
+def _symbolic_columns(kin: Kinematics, dyn: Dynamics, Y_full: se.DenseMatrix,
+                      cands: list[_Candidate], L_dyn: list[sp.Symbol]) -> None:
     """The length-free symbolic column of each candidate that needs one (the kept):
-    its Taylor coefficient by entry-wise diff, then lengths -> 0 (xreplace: subs costs
-    5x more). Derivatives are shared by monomial prefix: d/dl1 serves l1 and l1*l2
-    alike, and one memo per length serves every column."""
-    zero_L = {s: 0 for s in L_dyn}
+    its Taylor coefficient by entry-wise diff, then lengths -> 0, in SymEngine (SymPy's
+    took seconds per 6-DOF arm; SymPy's canonical form of the result is the same).
+    Derivatives are shared by monomial prefix: d/dl1 serves l1 and l1*l2 alike."""
+    back = ToSympy([*kin.q, *kin.q_dot, *dyn.q_dot_r, *dyn.q_ddot_r, *L_dyn])
+    L_e = {s: se.Symbol(s.name) for s in L_dyn}
+    zero_L = {e: 0 for e in L_e.values()}
     derivs: dict[tuple, list] = {}
-    memos: dict[sp.Symbol, dict] = {s: {} for s in L_dyn}
     for c in cands:
         if c.column is not None:
             continue
         base = (c.column_index,)
         if base not in derivs:
-            derivs[base] = list(dyn.Y_full[:, c.column_index])
+            derivs[base] = [Y_full[i, c.column_index] for i in range(Y_full.rows)]
         for cut in range(1, len(c.monomial) + 1):
             key = base + c.monomial[:cut]
             if key not in derivs:
-                x = c.monomial[cut - 1]
-                derivs[key] = [_diff(e, x, memos[x]) for e in derivs[key[:-1]]]
+                x = L_e[c.monomial[cut - 1]]
+                derivs[key] = [e.diff(x) for e in derivs[key[:-1]]]
         part = derivs[base + c.monomial]
-        c.column = sp.Matrix([e.xreplace(zero_L) * c.factor for e in part]) if L_dyn \
-            else sp.Matrix(part)
+        c.column = sp.Matrix([back(e.subs(zero_L) if zero_L else e) * c.factor for e in part])
 
 
 RATIONAL_TOL = 1e-13  # relative: the fit's own rounding, far below any real rounding
@@ -307,7 +268,8 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     rng = np.random.default_rng(seed)
     # the selection wants about three rows per candidate; there are at most 10 per link
     # and monomial, plus two friction columns per link, and each state gives n rows
-    lengths = _uncertain_lengths(spec, kin, dyn)
+    Y_full = ToEngine().matrix(dyn.Y_full)
+    lengths = _uncertain_lengths(spec, kin, Y_full)
     count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + 2) + 8
     states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
     cands, W, yfull = _candidates(spec, kin, dyn, states, lengths)
@@ -332,7 +294,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     beta = (np.linalg.lstsq(W[:, keep], W[:, drop], rcond=None)[0] if drop
             else np.zeros((len(keep), 0)))
 
-    _symbolic_columns(dyn, [cands[i] for i in keep], lengths[1])
+    _symbolic_columns(kin, dyn, Y_full, [cands[i] for i in keep], lengths[1])
     fn = to_casadi_function("kept", [("q", kin.q), ("q_dot", kin.q_dot),
                                      ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r)],
                             [("Y", sp.Matrix.hstack(*[cands[i].column for i in keep])
