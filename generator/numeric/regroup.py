@@ -21,10 +21,13 @@ import random
 
 import casadi as ca
 import numpy as np
+import symengine as se
 import sympy as sp
+from sympy.polys.matrices import DomainMatrix
 
 from ..spatial import NUMPY, spatial_inertia
 from ..symbolic.dynamics import standard_parameters, standard_symbols
+from ..symbolic.engine import ToEngine, ToSympy
 from ..symbolic.frames import exact
 from .casadi_bridge import operation_counts
 from .recursion import forward_sx, recursion_sx
@@ -118,7 +121,13 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     params = [p for p in base.parameters if p.kind != "friction"]
     if not params:
         return plant.inertias
-    B_exact = sp.Matrix([[sp.diff(p.formula, s).subs(lengths) for s in syms] for p in params])
+    # d a_d / d pi at the true lengths, exact; in SymEngine (SymPy's diff and subs of
+    # every formula by every standard parameter took seconds on a 6-DOF arm)
+    into, back = ToEngine(), ToSympy([])
+    syms_e = [se.Symbol(s.name) for s in syms]
+    L_e = {se.Symbol(k.name): into(v) for k, v in lengths.items()}
+    B_exact = sp.Matrix([[back(into(p.formula).diff(s).subs(L_e)) for s in syms_e]
+                         for p in params])
     B = np.array(B_exact, dtype=float)
     pi = standard_parameters(spec).ravel()
     allowed = [i for i in range(10 * n) if pi[i] != 0.0]
@@ -143,15 +152,19 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
                                      cost_of, n)
     if ls_cost < best_cost:
         best_cols, best_cost = ls_cols, ls_cost
-    # the chosen system solved in SymPy's arithmetic: machine-independent constants;
-    # r independent rows of B make it square (the others follow: a is in B's range)
+    # the chosen system solved in exact rationals (pi's doubles are exact binary
+    # fractions), then rounded once: machine-independent constants; r independent rows
+    # of B make it square (the others follow: a is in B's range)
     rows = _greedy(B[:, best_cols].T, list(range(len(params))), rank)
-    target = B_exact[rows, :] * sp.Matrix([sp.Float(float(x), 30) for x in pi])
-    sol = B_exact[rows, best_cols].LUsolve(target)
+    QQ = sp.QQ
+    A = DomainMatrix.from_Matrix(B_exact[rows, best_cols]).convert_to(QQ)
+    b = DomainMatrix.from_Matrix(B_exact[rows, :]).convert_to(QQ) * DomainMatrix(
+        [[QQ.convert(sp.Rational(float(x)))] for x in pi], (len(pi), 1), QQ)
+    sol = A.lu_solve(b).to_Matrix()
     regrouped = np.zeros(10 * n)
     regrouped[best_cols] = [float(x) for x in sol]
-    # exact arithmetic leaves 1e-30-size residues where the float solve had exact zeros:
-    # snap them, or CasADi cannot fold the terms they multiply
+    # rounding leaves 1e-30-size residues where the float solve had exact zeros: snap
+    # them, or CasADi cannot fold the terms they multiply
     regrouped[np.abs(regrouped) < 1e-12 * max(1.0, np.abs(regrouped).max())] = 0.0
     if not np.allclose(B @ regrouped, a, rtol=1e-12, atol=1e-15):
         # an arm whose numbers span many decades (1e5 kg beside 1e-9 kg) leaves the
