@@ -147,17 +147,10 @@ class ToSympy:
                                           for j in range(m.cols)])
 
 
-def cse(exprs: list[sp.Expr], symbols: Iterable[sp.Symbol]
-        ) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
-    """``sympy.cse``'s result (replacements x0, x1, ... and the reduced expressions),
-    computed by SymEngine's common-subexpression elimination: on a 6-DOF plant.py it
-    is seconds in SymPy. ``symbols``: every free symbol of ``exprs``."""
+def cse(exprs: list[sp.Expr]) -> tuple[list[tuple[Any, Any]], list[Any]]:
+    """SymEngine's common-subexpression elimination of SymPy expressions: replacements
+    (x0, x1, ... with their SymEngine values) and the reduced SymEngine expressions, as
+    ``sympy.cse`` gives them (which took 6 of the 7 s of the PUMA's plant.py)."""
     into = ToEngine()
     replacements, reduced = se.cse([into(e) for e in exprs])
-    back = ToSympy(symbols)
-    out = []
-    for sym, expr in replacements:
-        value = back(expr)
-        back.symbols[sym.name] = mine = sp.Symbol(sym.name)
-        out.append((mine, value))
-    return out, [back(e) for e in reduced]
+    return list(replacements), list(reduced)

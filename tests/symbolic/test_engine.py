@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import symengine as se
 import sympy as sp
 from conftest import ROOT, planar_spec_text
 
+from generator.emit.numpy_printer import to_text
 from generator.spec import load_spec, parse_spec
 from generator.symbolic.dynamics import derive_dynamics
 from generator.symbolic.engine import ToEngine, ToSympy, cse
@@ -78,19 +80,40 @@ def test_conversion_names_what_it_cannot_convert():
 
 def test_cse_rebuilds_what_it_was_given():
     """Substituting the replacements back into the reduced expressions gives the
-    originals (numerically, on the SCARA's Coriolis matrix)."""
+    originals (numerically, on the SCARA's Coriolis matrix), and plant.py's printer
+    prints each piece as numpy text with the same value."""
     spec = load_spec(ROOT / "robots" / "scara4.yaml")
     kin = derive_kinematics(spec)
     C = derive_dynamics(spec, kin).C
     entries = list(C)
     inputs = [*kin.q, *kin.q_dot]
-    replacements, reduced = cse(entries, inputs)
+    replacements, reduced = cse(entries)
     assert replacements, "nothing shared: CSE was not exercised"
     rng = np.random.default_rng(1)
     for _ in range(3):
-        env = {s: rng.uniform(-2, 2) for s in inputs}
+        env = {s.name: rng.uniform(-2, 2) for s in inputs}
+        printed = dict(env)
         for sym, expr in replacements:
-            env[sym] = float(expr.xreplace(env))
-        got = [float(e.xreplace(env)) for e in reduced]
-        want = [float(e.xreplace({s: env[s] for s in inputs})) for e in entries]
+            env[sym.name] = float(expr.subs({se.Symbol(k): v for k, v in env.items()}))
+            printed[sym.name] = eval(to_text(expr)[0], {"np": np}, printed)
+        got = [float(e.subs({se.Symbol(k): v for k, v in env.items()})) for e in reduced]
+        text = [eval(to_text(e)[0], {"np": np}, printed) for e in reduced]
+        want = [float(e.xreplace({s: env[s.name] for s in inputs})) for e in entries]
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(text, want, rtol=1e-12, atol=1e-14)
+
+
+def test_numpy_text_of_tricky_expressions():
+    """Signs, quotients, powers and rationals print to numpy text of the same value."""
+    x, y, z = se.symbols("x y z")
+    exprs = [x - y, -2 * x * y, 1 / (x + y), x ** -2, se.sqrt(x), x ** se.Rational(3, 2),
+             -se.Rational(1, 3) * x, 2.5 - x, -(x + y), x / (y * z), -x / (y + z) ** 2,
+             se.Rational(2, 7) * x / (y * se.cos(z)), (-x) ** 3, 1 / se.sqrt(x + y),
+             x - se.Rational(5, 3), -1.25e-17 * x * y + 3, se.sign(x) * 0.3 - se.Abs(y),
+             se.pi * x / 2, (x + y) ** (-3) * z, x ** (y + 1), -(x - y) * (y - z) / (x + z)]
+    env = {"x": 1.3, "y": 0.7, "z": -0.4}
+    for e in exprs:
+        text, _ = to_text(e)
+        want = float(e.subs({se.Symbol(k): v for k, v in env.items()}))
+        assert abs(eval(text, {"np": np}, dict(env)) - want) <= 1e-14 * max(1, abs(want)), \
+            (str(e), text)
