@@ -69,8 +69,12 @@ class RobotModel:
 MODEL_STEPS = 4  # named steps of build_model, for a progress bar
 
 
-def build_model(spec: RobotSpec, progress: Progress = SILENT) -> RobotModel:
-    """Derive kinematics, dynamics and the base-parameter regressor of ``spec``."""
+def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = True
+                ) -> RobotModel:
+    """Derive kinematics, dynamics and the base-parameter regressor of ``spec``.
+
+    ``regroup``: give the plant's numeric recursion regrouped inertias (the same torques
+    in fewer operations, what codegen emits); False keeps the spec's own."""
     with progress.step("kinematics"):
         kin = derive_kinematics(spec)
     progress.tick()
@@ -81,7 +85,7 @@ def build_model(spec: RobotSpec, progress: Progress = SILENT) -> RobotModel:
         base = find_base_parameters(spec, kin, dyn)
     progress.tick()
     with progress.step("regrouped inertias"):
-        if dyn.plant is not None:
+        if dyn.plant is not None and regroup:
             # the plant's numeric recursion in regrouped inertias: same tau, fewer ops
             inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q)
             dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))

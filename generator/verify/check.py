@@ -19,6 +19,7 @@ import importlib.util
 import json
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -136,18 +137,23 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             f"verify the package against its own copy (`codegen verify {package}` reads "
             f"{package}/{manifest.get('spec_copy', 'spec.yaml')}), or generate a new package "
             f"from {spec_path} into another folder (`codegen {spec_path} --out NEW_FOLDER`)")
-    model = build_model(spec)
-    klist = kernel_list(model)
-    fns = casadi_functions(model, klist)
     plant = _plant_module(package / "plant.py")
     by_kernel = {}
     for pname, (kname, idx) in PLANT.items():
         by_kernel.setdefault(kname, []).append((pname, idx))
     rows = []
-    with tempfile.TemporaryDirectory() as build:
-        cdbl = CompiledKernels(package, "double", build)
-        cflt = CompiledKernels(package, "float", build) if (package / "kernels_float.c").is_file() \
-            else None
+    with tempfile.TemporaryDirectory() as build, ThreadPoolExecutor(2) as pool:
+        # the compilers run on the other core while this one derives the model
+        cdbl_job = pool.submit(CompiledKernels, package, "double", build)
+        cflt_job = pool.submit(CompiledKernels, package, "float", build) \
+            if (package / "kernels_float.c").is_file() else None
+        # the plant's own inertias, not codegen's regrouped ones: the same torques by
+        # another set of numbers, so a regrouping error shows as a C-vs-model difference
+        model = build_model(spec, regroup=False)
+        klist = kernel_list(model)
+        fns = casadi_functions(model, klist)
+        cdbl = cdbl_job.result()
+        cflt = cflt_job.result() if cflt_job else None
         rng = np.random.default_rng(seed)
         for k in klist:
             fn = fns[k.name]
