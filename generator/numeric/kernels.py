@@ -15,6 +15,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import RobotModel
+from ..symbolic.engine import matmul
 from ..symbolic.kinematics import rotation_matrix, rotation_vector, skew
 from . import rotation
 from .casadi_bridge import SympyToCasadi, to_casadi_function
@@ -55,7 +56,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("q", q), ("q_dot", q_dot), ("a_k", a_k)), (("J_dot", kin.J_dot),)),
         Kernel("jacobian_dot_v", "product J_dot(q, q_dot; a_k) v",
                (("q", q), ("q_dot", q_dot), ("a_k", a_k), ("v", v)),
-               (("J_dot_v", kin.J_dot * v),)),
+               (("J_dot_v", matmul(kin.J_dot, v)),)),
         Kernel("regressor_k", "kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)",
                (("q", q), ("v", v)), (("Y_k", kin.Y_k), ("y_0", kin.y_0))),
         Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),),
@@ -73,7 +74,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("H", tau_id),)),
         Kernel("regressor_d_a", "product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d",
                (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r),
-                ("a_d", a_d)), (("tau", Y_d * a_d),)),
+                ("a_d", a_d)), (("tau", matmul(Y_d, a_d)),)),
         Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
                "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
                                ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),),

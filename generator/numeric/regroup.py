@@ -24,6 +24,7 @@ import numpy as np
 import symengine as se
 import sympy as sp
 from sympy.polys.matrices import DomainMatrix
+from sympy.polys.polyerrors import CoercionFailed
 
 from ..spatial import NUMPY, spatial_inertia
 from ..symbolic.dynamics import standard_parameters, standard_symbols
@@ -112,6 +113,20 @@ def _local_search(B, a, allowed, rank, cols, cost, cost_of, n):
     return cols, cost
 
 
+def _solve_exact(A: sp.Matrix, B: sp.Matrix, pi: np.ndarray) -> sp.Matrix:
+    """x with A x = B pi: in exact rationals when A and B are rational (the doubles of pi
+    are exact binary fractions), else (an irrational coefficient: sqrt(g . g) of a tilted
+    gravity) by SymPy's LU in 30-digit floats."""
+    QQ = sp.QQ
+    try:
+        A_q = DomainMatrix.from_Matrix(A).convert_to(QQ)
+        B_q = DomainMatrix.from_Matrix(B).convert_to(QQ)
+    except CoercionFailed:
+        return A.LUsolve(B * sp.Matrix([sp.Float(float(x), 30) for x in pi]))
+    pi_q = DomainMatrix([[QQ.convert(sp.Rational(float(x)))] for x in pi], (len(pi), 1), QQ)
+    return A_q.lu_solve(B_q * pi_q).to_Matrix()
+
+
 def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.ndarray, ...]:
     """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops."""
     n = spec.n
@@ -156,11 +171,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     # fractions), then rounded once: machine-independent constants; r independent rows
     # of B make it square (the others follow: a is in B's range)
     rows = _greedy(B[:, best_cols].T, list(range(len(params))), rank)
-    QQ = sp.QQ
-    A = DomainMatrix.from_Matrix(B_exact[rows, best_cols]).convert_to(QQ)
-    b = DomainMatrix.from_Matrix(B_exact[rows, :]).convert_to(QQ) * DomainMatrix(
-        [[QQ.convert(sp.Rational(float(x)))] for x in pi], (len(pi), 1), QQ)
-    sol = A.lu_solve(b).to_Matrix()
+    sol = _solve_exact(B_exact[rows, best_cols], B_exact[rows, :], pi)
     regrouped = np.zeros(10 * n)
     regrouped[best_cols] = [float(x) for x in sol]
     # rounding leaves 1e-30-size residues where the float solve had exact zeros: snap

@@ -57,6 +57,7 @@ class ToEngine:
 
     def __init__(self):
         self.memo: dict[sp.Basic, Any] = {}
+        self.symbols: dict[str, sp.Symbol] = {}  # every SymPy symbol met, by name
 
     def __call__(self, e: sp.Basic):
         hit = self.memo.get(e)
@@ -64,6 +65,7 @@ class ToEngine:
             return hit
         if e.is_Symbol:
             out = se.Symbol(e.name)
+            self.symbols[e.name] = e
         elif e.is_Integer:
             out = se.Integer(int(e))
         elif e.is_Rational:
@@ -145,6 +147,14 @@ class ToSympy:
     def matrix(self, m) -> sp.Matrix:
         return sp.Matrix(m.rows, m.cols, [self(m[i, j]) for i in range(m.rows)
                                           for j in range(m.cols)])
+
+
+def matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
+    """A B of SymPy matrices, multiplied in SymEngine (SymPy's product of a regressor and
+    a parameter vector asks assumptions of every partial sum: seconds on a 7-DOF arm)."""
+    into = ToEngine()
+    product = into.matrix(A) * into.matrix(B)
+    return ToSympy(into.symbols.values()).matrix(product)
 
 
 def cse(exprs: list[sp.Expr]) -> tuple[list[tuple[Any, Any]], list[Any]]:

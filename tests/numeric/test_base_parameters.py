@@ -214,3 +214,25 @@ def test_the_proof_catches_a_wrong_grouping():
     short = replace(m.base, Y_d=m.base.Y_d[:, :-1], parameters=m.base.parameters[:-1])
     with pytest.raises(AssertionError, match="generator bug"):
         bp._prove(spec, kin, dyn, short, cands, rng, lengths[1], yfull)
+
+
+def test_tilted_gravity_regroups_and_agrees_with_the_oracle():
+    """Gravity off the axes makes |g| = sqrt(9498)/10 a factor of the gravity-kind base
+    parameters, so the regrouping's system is irrational (it is solved in exact
+    rationals otherwise): the arm still derives, its plant keeps M and G of the
+    independent Lagrange oracle, and Y_d a_d equals the plant's inverse dynamics."""
+    spec = parse_spec(MDH_ARM.replace("gravity: [0.0, 0.0, -9.81]",
+                                      "gravity: [0.8, -0.5, -9.7]"), "tilted_g.yaml")
+    m = build_model(spec)
+    k = casadi_functions(m)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q, qd, v, w = rng.uniform(-2, 2, (4, 3))
+        np.testing.assert_allclose(call(k["mass"], q)[0], oracle.mass_matrix(spec, q),
+                                   atol=1e-12)
+        np.testing.assert_allclose(call(k["gravity"], q)[0].ravel(), oracle.gravity(spec, q),
+                                   atol=1e-7)
+        (Y,) = call(k["regressor_d"], q, qd, v, w)
+        (tau,) = call(k["inverse_dynamics"], q, qd, v, w)
+        np.testing.assert_allclose(Y @ m.A_D, tau.ravel(),
+                                   atol=1e-10 * max(1, np.abs(tau).max()))
