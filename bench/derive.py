@@ -1,6 +1,14 @@
 """Derivation benchmark: wall time and op counts per quantity, planar n = 2..7 and PUMA 560;
-and a scaling table of the whole package (codegen's model and emission) for planar and
-spatial chains n = 2..8, CPU seconds and peak memory, each in a fresh process.
+the whole package (codegen's model and emission) of the issue's target arms, CPU seconds,
+best of two runs in fresh processes, beside in-run anchors (Kane's method in
+sympy.physics.mechanics, always; SymPyBotics on the PUMA 560 when it is importable); and
+a scaling table of the whole package for planar and spatial chains n = 2..8, CPU seconds
+and peak memory, each in a fresh process.
+
+SymPyBotics (github.com/cdsousa/SymPyBotics) is not on PyPI and not a dependency: put
+its source folder on PYTHONPATH to time it (``--sympybotics-path DIR`` does that for the
+child process). Its model of the PUMA 560 is what the issue timed: geometry, kinematics,
+tau, g, c, C, M, the regressor H and its base parameters, with friction.
 
 Writes JSON (``--out``). Op counts are of the CasADi algorithm after CSE (what the
 emitted C computes): mul, add, div, sqrt, trig and other calls.
@@ -38,6 +46,147 @@ def planar_text(n: int) -> str:
     task = "[x, y, phi]" if n >= 3 else "[x, y]"
     return (f"name: planar{n}\nconvention: planar\ngravity: [0, -9.81, 0]\nlinks:\n{links}\n"
             f"task: {task}\nkinematics: {{uncertain: [{unc}]}}\n")
+
+
+def heavy_text() -> str:
+    """The issue's heavy 6-DOF case: modified DH (a Panda-like geometry), full inertia
+    tensors with COMs off every axis, viscous and Coulomb friction on every joint, a tip
+    payload, gravity off the base axes, three uncertain lengths."""
+    rows = [("0deg", 0.0, 0.333), ("-pi/2", 0.0, 0.0), ("pi/2", 0.0, 0.316),
+            ("pi/2", 0.0825, 0.0), ("-pi/2", -0.0825, 0.384), ("pi/2", 0.0, 0.0)]
+    links = []
+    for i, (alpha, a, d) in enumerate(rows, start=1):
+        links.append(f"  - {{name: j{i}, joint: revolute, alpha: '{alpha}', a: {a}, d: {d}, "
+                     f"mass: {3.0 - 0.3 * i:.2f}, com: [{0.01 * i:.2f}, -0.02, "
+                     f"{0.03 + 0.01 * i:.2f}], inertia: {{xx: {0.03 - 0.002 * i:.3f}, "
+                     f"yy: {0.025 + 0.001 * i:.3f}, zz: 0.02, xy: 0.001, xz: -0.0015, "
+                     f"yz: 0.002}}, friction: {{viscous: 0.2, coulomb: 0.1}}}}")
+    return ("name: heavy6\nconvention: mdh\ngravity: [0.8, -0.5, -9.7]\nlinks:\n"
+            + "\n".join(links) + "\npayload: {mass: 0.5, position: [0.0, 0.0, 0.1]}\n"
+            "task: [x, y, z]\nkinematics: {uncertain: [a4, a5, d3]}\n")
+
+
+def panda_urdf() -> Path | None:
+    """The Franka Panda's URDF from PyPI's example-robot-data (installed by make venv)."""
+    try:
+        import importlib.metadata as md
+
+        path = Path(md.distribution("example-robot-data").locate_file(
+            "cmeel.prefix/share/example-robot-data/robots/panda_description/urdf/panda.urdf"))
+    except Exception:  # noqa: BLE001 (absent or laid out otherwise: the row says so)
+        return None
+    return path if path.is_file() else None
+
+
+def target_spec(name: str):
+    """A target arm's RobotSpec, by name (``TARGETS``)."""
+    if name == "puma560":
+        return load_spec(ROOT / "robots" / "puma560.yaml")
+    if name == "heavy6":
+        return parse_spec(heavy_text(), "heavy6")
+    if name == "planar7":
+        return parse_spec(planar_text(7), "planar7")
+    from generator.spec.urdf import spec_text
+
+    path = panda_urdf()
+    return replace(parse_spec(spec_text(path, None, "panda_hand_tcp", "panda", None, None),
+                              "panda"), path=str(path))
+
+
+# issue 12's targets on its machine, CPU seconds of the whole package
+TARGETS = {"puma560": 4.0, "panda": 20.0, "heavy6": 12.0, "planar7": 10.0}
+
+
+def whole_package(spec) -> dict:
+    """codegen's model and every file of the package, in this process."""
+    import resource
+
+    from generator.emit.package import render_package
+    from generator.model import build_model
+
+    t0 = time.process_time()
+    w0 = time.perf_counter()
+    model = build_model(spec)
+    render_package(model)
+    return {"n": spec.n, "base_parameters": len(model.A_D),
+            "cpu_s": round(time.process_time() - t0, 2),
+            "wall_s": round(time.perf_counter() - w0, 2),
+            "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+
+
+def sympybotics_puma() -> dict:
+    """SymPyBotics' full model of the PUMA 560 (the issue's reference run), from our
+    spec's DH table, in this process: CPU seconds."""
+    import numpy as np
+
+    if not hasattr(np, "mat"):  # SymPyBotics predates NumPy 2, which dropped np.mat
+        np.mat = np.asmatrix
+    import sympybotics
+
+    spec = load_spec(ROOT / "robots" / "puma560.yaml")
+    t0 = time.process_time()
+    rows = [(lk.alpha.text, lk.a, lk.d, "q") for lk in spec.links]
+    rbtdef = sympybotics.RobotDef("puma560", rows, dh_convention="standard")
+    rbtdef.frictionmodel = {"Coulomb", "viscous"}
+    rbt = sympybotics.RobotDynCode(rbtdef, verbose=False)
+    rbt.calc_base_parms()
+    return {"cpu_s": round(time.process_time() - t0, 2), "base_parameters": rbt.dyn.n_base}
+
+
+def _child(args: list[str], timeout: float, env: dict | None = None) -> dict:
+    import subprocess
+
+    try:
+        out = subprocess.run([sys.executable, __file__, *args], capture_output=True,
+                             text=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return {"timeout_s": timeout}
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else
+                f"exit {out.returncode}"}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def targets(timeout: float, sympybotics_path: str | None) -> dict:
+    """Each target arm's whole package, best of two fresh processes; the PUMA's runs
+    alternate with SymPyBotics' when it is importable (the ratio is the measure: both
+    ran on this machine, in turn)."""
+    import os
+
+    env = dict(os.environ)
+    if sympybotics_path:
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [sympybotics_path,
+                                                          env.get("PYTHONPATH")]))
+    probe = _child(["--probe-sympybotics"], 60, env)
+    have_spb = probe.get("available", False)
+    out: dict = {}
+    for name, target in TARGETS.items():
+        if name == "panda" and panda_urdf() is None:
+            out[name] = {"skipped": "example-robot-data is not installed (make venv)"}
+            continue
+        runs, spb = [], []
+        for _ in range(2):
+            runs.append(_child(["--target", name], timeout))
+            if name == "puma560" and have_spb:
+                spb.append(_child(["--sympybotics-puma"], timeout, env))
+        good = [r for r in runs if "cpu_s" in r]
+        row = dict(min(good, key=lambda r: r["cpu_s"])) if good else {"runs": runs}
+        row["issue_target_cpu_s"] = target
+        if name == "puma560":
+            good_spb = [r for r in spb if "cpu_s" in r]
+            if good_spb and good:
+                best = min(r["cpu_s"] for r in good_spb)
+                row["sympybotics"] = {"cpu_s": best, "runs": spb,
+                                      "ratio_ours_over_sympybotics": round(
+                                          row["cpu_s"] / best, 3),
+                                      "target_ratio": round(4.0 / 11.7, 3)}
+            else:
+                row["sympybotics"] = {"available": False, "probe": probe, "runs": spb,
+                                      "how": "--sympybotics-path DIR (a SymPyBotics "
+                                             "checkout) or PYTHONPATH"}
+        out[name] = row
+        print(f"target {name}: {row}", file=sys.stderr)
+    return out
 
 
 def spatial_text(n: int) -> str:
@@ -208,10 +357,38 @@ def main() -> None:
     ap.add_argument("--max-n", type=int, default=7)
     ap.add_argument("--scaling-max-n", type=int, default=8)
     ap.add_argument("--scaling-timeout", type=float, default=600.0)
+    ap.add_argument("--sympybotics-path", default=None,
+                    help="a SymPyBotics source folder, for the PUMA 560 anchor")
+    ap.add_argument("--only-targets", action="store_true",
+                    help="the target arms and anchors only (no per-quantity runs, no "
+                         "scaling table)")
     ap.add_argument("--one", nargs=2, metavar=("KIND", "N"), help=argparse.SUPPRESS)
+    ap.add_argument("--target", help=argparse.SUPPRESS)
+    ap.add_argument("--sympybotics-puma", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--probe-sympybotics", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         print(json.dumps(one_package(args.one[0], int(args.one[1]))))
+        return
+    if args.target:
+        print(json.dumps(whole_package(target_spec(args.target))))
+        return
+    if args.sympybotics_puma:
+        print(json.dumps(sympybotics_puma()))
+        return
+    if args.probe_sympybotics:
+        import importlib.util
+
+        print(json.dumps({"available": importlib.util.find_spec("sympybotics") is not None}))
+        return
+    machine = {"python": platform.python_version(), "cpu": platform.processor(),
+               "system": platform.platform()}
+    if args.only_targets:
+        doc = {"machine": machine,
+               "targets": targets(args.scaling_timeout, args.sympybotics_path)}
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(doc, indent=2) + "\n")
+        print(f"wrote {args.out}", file=sys.stderr)
         return
     results = []
     for n in range(2, args.max_n + 1):
@@ -237,11 +414,10 @@ def main() -> None:
                                      "model and every kernel in CasADi"}
     print(f"puma560: {results[-1]['seconds']['whole_model']:.2f} s model; CPU ours "
           f"{ours:.2f} s vs Kane {kane:.2f} s (|M_kane - M| {m_diff:.1e})", file=sys.stderr)
-    doc = {"machine": {"python": platform.python_version(), "cpu": platform.processor(),
-                       "system": platform.platform()},
-           "targets": {"planar3_whole_model_s": 1.0, "puma560_whole_model_s": 15.0,
-                       "puma560_regressor_id_mul_add_sympybotics": [712, 483],
-                       "puma560_inverse_dynamics_mul_add_sympybotics": [503, 401]},
+    doc = {"machine": machine,
+           "op_count_references": {"puma560_regressor_id_mul_add_sympybotics": [712, 483],
+                                   "puma560_inverse_dynamics_mul_add_sympybotics": [503, 401]},
+           "targets": targets(args.scaling_timeout, args.sympybotics_path),
            "results": results,
            "scaling": scaling(args.scaling_max_n, args.scaling_timeout)}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

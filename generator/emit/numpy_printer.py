@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import symengine as se
 import sympy as sp
 
-from ..symbolic.engine import cse
+from ..symbolic.engine import LazyMatrix, cse
 
 _FUNCTIONS = {"sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "sign": "np.sign",
               "Abs": "np.abs", "asin": "np.arcsin", "acos": "np.arccos",
@@ -137,7 +137,7 @@ def print_function(name: str, doc: str, inputs: list[tuple[str, sp.Matrix]],
         for i, s in enumerate(syms):
             lines.append(f"{s} = {arg}[..., {i}]")
     first = inputs[0][0]
-    entries = list(output)
+    entries = output.entries() if isinstance(output, LazyMatrix) else list(output)
     replacements, reduced = cse(entries)
     for sym, expr in replacements:
         lines.append(f"{sym} = {to_text(expr)[0]}")

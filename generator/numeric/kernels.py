@@ -15,7 +15,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import RobotModel
-from ..symbolic.engine import matmul
+from ..symbolic.engine import LazyMatrix, matmul
 from ..symbolic.kinematics import rotation_matrix, rotation_vector, skew
 from . import rotation
 from .casadi_bridge import SympyToCasadi, to_casadi_function
@@ -28,7 +28,8 @@ class Kernel:
     name: str  # without the robot prefix
     doc: str
     inputs: tuple[tuple[str, sp.Matrix], ...]
-    outputs: tuple[tuple[str, sp.Matrix], ...]  # SymPy: the truth tests evaluate
+    # SymPy (or engine.LazyMatrix, SymPy when read): the truth tests evaluate
+    outputs: tuple[tuple[str, sp.Matrix | LazyMatrix], ...]
     # optional: build the CasADi outputs directly from the SX inputs (and the trig map
     # of the cs input) instead of translating ``outputs`` (same values, cheaper)
     build: Callable[[list[ca.SX], dict | None], list[ca.SX]] | None = None
@@ -59,10 +60,11 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                (("J_dot_v", matmul(kin.J_dot, v)),)),
         Kernel("regressor_k", "kinematic regressor: J v = Y_k(q, v) a_k + y_0(q, v)",
                (("q", q), ("v", v)), (("Y_k", kin.Y_k), ("y_0", kin.y_0))),
-        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.M),),
+        Kernel("mass", "mass matrix M(q)", (("q", q),), (("M", dyn.terms["M"]),),
                build=_recursive_term(model, "M")),
         Kernel("coriolis", "Coriolis matrix C(q, q_dot) (Christoffel)",
-               (("q", q), ("q_dot", q_dot)), (("C", dyn.C),), build=_recursive_term(model, "C")),
+               (("q", q), ("q_dot", q_dot)), (("C", dyn.terms["C"]),),
+               build=_recursive_term(model, "C")),
         Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),),
                build=_recursive_term(model, "G")),
         Kernel("friction", "friction torque F(q_dot)", (("q_dot", q_dot),), (("F", dyn.F),)),

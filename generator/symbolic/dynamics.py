@@ -17,7 +17,7 @@ import sympy as sp
 from ..floats import dot
 from ..spatial import SYMPY
 from ..spec import RobotSpec
-from .engine import SYMENGINE, ToSympy, to_engine
+from .engine import SYMENGINE, LazyMatrix, ToSympy, to_engine
 from .frames import exact
 from .kinematics import Kinematics
 from .newton_euler import (
@@ -98,8 +98,7 @@ class Dynamics:
     q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
     q_ddot_r: sp.Matrix  # n x 1 reference acceleration (w)
     Y_full: sp.Matrix  # n x 10n regressor of the standard parameters (lengths symbolic)
-    M: sp.Matrix
-    C: sp.Matrix
+    terms: dict  # "M", "C": LazyMatrix (SymEngine; SymPy when read, see M and C)
     G: sp.Matrix
     F: sp.Matrix  # friction F(q_dot)
     tau: sp.Matrix  # M q_ddot_r + C q_dot_r + G (no friction), true parameters
@@ -109,6 +108,14 @@ class Dynamics:
     kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
     plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
     payload: PayloadTerms | None = None  # per kg of payload (plant option)
+
+    @property
+    def M(self) -> sp.Matrix:
+        return self.terms["M"].sympy()
+
+    @property
+    def C(self) -> sp.Matrix:
+        return self.terms["C"].sympy()
 
 
 def gravity_vector(spec: RobotSpec) -> sp.Matrix:
@@ -177,8 +184,9 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     tau = alg.mul(M, w_in) + alg.mul(C, v_in) + G
     tau_id = alg.mul(M, into(q_ddot)) + alg.mul(C, q_dot_in) + G
     kinetic = alg.mul(alg.mul(alg.T(q_dot_in), M), q_dot_in)[0, 0] / 2
+    terms = {"M": LazyMatrix(M, back), "C": LazyMatrix(C, back)}
     if back is not None:
-        Y_full, M, C, G, tau, tau_id = (back.matrix(x) for x in (Y_full, M, C, G, tau, tau_id))
+        Y_full, G, tau, tau_id = (back.matrix(x) for x in (Y_full, G, tau, tau_id))
         kinetic = back(kinetic)
 
     F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
@@ -202,7 +210,7 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
                            inertias=tuple(np.array(I, dtype=float) for I in inertias),
                            gravity=np.array([float(x) for x in g]), payload_unit=unit,
                            payload_mass=spec.payload.mass if spec.payload else 0.0)
-    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, M=M, C=C, G=G, F=F, tau=tau,
+    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, terms=terms, G=G, F=F, tau=tau,
                     q_ddot=q_ddot, tau_id=tau_id,
                     potential=potential, kinetic=kinetic, plant=plant,
                     payload=payload_terms(spec, kin, true_lengths))

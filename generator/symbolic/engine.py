@@ -149,6 +149,47 @@ class ToSympy:
                                           for j in range(m.cols)])
 
 
+class LazyMatrix:
+    """A matrix derived in SymEngine whose SymPy form is built only when it is first read:
+    the PUMA's C takes 0.8 s to convert (a 7-DOF arm's 2.2 s), and codegen itself never
+    reads it (its kernel is built in SX, plant.py is printed from SymEngine); tests and
+    ``codegen verify`` do. Reads like the SymPy matrix where the pipeline reads it: its
+    shape, entries, iteration."""
+
+    def __init__(self, engine, back: ToSympy | None):
+        self.engine = engine  # SymEngine DenseMatrix (or SymPy when back is None)
+        self._back = back
+        self._sympy: sp.Matrix | None = None if back is not None else engine
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.engine.rows, self.engine.cols) if self._back is not None \
+            else self.engine.shape
+
+    def sympy(self) -> sp.Matrix:
+        if self._sympy is None:
+            self._sympy = self._back.matrix(self.engine)
+        return self._sympy
+
+    def entries(self) -> list:
+        """Row-major entries in SymEngine (or SymPy for a SymPy-built matrix)."""
+        if self._back is None:
+            return list(self.engine)
+        return [self.engine[i, j] for i in range(self.engine.rows)
+                for j in range(self.engine.cols)]
+
+    def __getitem__(self, key):
+        return self.sympy()[key]
+
+    def __iter__(self):
+        return iter(self.sympy())
+
+
+def as_sympy(m) -> sp.Matrix:
+    """The SymPy matrix of ``m`` (a SymPy matrix or a LazyMatrix)."""
+    return m.sympy() if isinstance(m, LazyMatrix) else m
+
+
 def matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
     """A B of SymPy matrices, multiplied in SymEngine (SymPy's product of a regressor and
     a parameter vector asks assumptions of every partial sum: seconds on a 7-DOF arm)."""
@@ -157,10 +198,11 @@ def matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
     return ToSympy(into.symbols.values()).matrix(product)
 
 
-def cse(exprs: list[sp.Expr]) -> tuple[list[tuple[Any, Any]], list[Any]]:
-    """SymEngine's common-subexpression elimination of SymPy expressions: replacements
+def cse(exprs: list) -> tuple[list[tuple[Any, Any]], list[Any]]:
+    """SymEngine's common-subexpression elimination of SymPy (or SymEngine) expressions:
+    replacements
     (x0, x1, ... with their SymEngine values) and the reduced SymEngine expressions, as
     ``sympy.cse`` gives them (which took 6 of the 7 s of the PUMA's plant.py)."""
     into = ToEngine()
-    replacements, reduced = se.cse([into(e) for e in exprs])
+    replacements, reduced = se.cse([e if isinstance(e, se.Basic) else into(e) for e in exprs])
     return list(replacements), list(reduced)

@@ -24,7 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import symengine as se
 import sympy as sp
+
+from ..symbolic.engine import LazyMatrix, as_sympy
 
 FLOAT_BOUND = 1e-5
 DOUBLE_BOUND = 1e-12
@@ -106,11 +109,18 @@ def _plant_module(path: Path):
     return module
 
 
-def _operations(exprs: list[sp.Expr], cap: int) -> int:
-    """About sympy.count_ops of ``exprs`` (an n-ary Add or Mul counts n - 1), but
-    stopping once past ``cap``: count_ops walks a whole printed tree, 20 s of verify's
-    time on the PUMA's C and inverse dynamics, only to be compared with the cap."""
+def _operations(outputs, cap: int) -> int:
+    """About sympy.count_ops of a kernel's outputs (an n-ary Add or Mul counts n - 1),
+    but stopping once past ``cap``: count_ops walks a whole printed tree, 20 s of
+    verify's time on the PUMA's C and inverse dynamics, only to be compared with the
+    cap. A matrix still in SymEngine is counted there (not converted to be counted)."""
     n = 0
+    exprs = []
+    for _, m in outputs:
+        if isinstance(m, LazyMatrix):
+            n += sum(int(se.count_ops(e)) for e in m.entries())
+        else:
+            exprs += list(m)
     for e in exprs:
         for node in sp.preorder_traversal(e):
             if not node.is_Atom:
@@ -159,10 +169,10 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             fn = fns[k.name]
             scales = output_scales(fn, k)
             lam = None
-            if _operations([e for _, m in k.outputs for e in m], LAMBDIFY_MAX_OPS) \
-                    <= LAMBDIFY_MAX_OPS:
+            if _operations(k.outputs, LAMBDIFY_MAX_OPS) <= LAMBDIFY_MAX_OPS:
                 syms = [s for _, m in k.inputs for s in m]
-                lam = [sp.lambdify(syms, m, modules="numpy", cse=True) for _, m in k.outputs]
+                lam = [sp.lambdify(syms, as_sympy(m), modules="numpy", cse=True)
+                       for _, m in k.outputs]
             worst_d = worst_f = 0.0
             worst_s = 0.0 if lam else None
             worst_p = 0.0 if k.name in by_kernel else None

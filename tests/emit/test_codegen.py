@@ -35,6 +35,7 @@ from hypothesis import strategies as st
 
 from generator.cli import main
 from generator.emit.package import PackageError, render_package, write_package
+from generator.symbolic.engine import as_sympy
 from generator.verify.check import FLOAT_BOUND, output_scales, sample_inputs
 from generator.verify.compiled import CompiledKernels
 
@@ -82,7 +83,7 @@ def test_sympy_numeric_equals_casadi(name):
         flat = np.concatenate([a for a in args]) if args else np.zeros(0)
         for (oname, expr), ref in zip(k.outputs, call(kernels_of(name)[k.name], *args),
                                       strict=True):
-            f = sp.lambdify(syms, expr, modules="numpy", cse=True)
+            f = sp.lambdify(syms, as_sympy(expr), modules="numpy", cse=True)
             val = np.array(f(*flat), dtype=float).reshape(ref.shape)
             np.testing.assert_allclose(val, ref, rtol=0,
                                        atol=1e-12 * max(1.0, np.abs(ref).max()), err_msg=oname)
