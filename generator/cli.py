@@ -111,15 +111,16 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
                err=True)
     from .emit.package import RENDER_STEPS
     from .model import (
-        MODEL_STEPS,
+        MODEL_TICKS,
         build_model,  # heavy imports after the cheap validation
     )
     from .progress import Progress
 
     t0 = time.perf_counter()
     done: list[tuple[str, float]] = []
-    # one bar over the named steps and, within the kernel step, one tick per kernel
-    with click.progressbar(length=MODEL_STEPS + RENDER_STEPS + 16, label="  deriving",
+    # one bar over the named steps and, within the regrouping's search and the kernel
+    # step, ticks as their pieces are done
+    with click.progressbar(length=MODEL_TICKS + RENDER_STEPS + 16, label="  deriving",
                            file=sys.stderr, show_eta=False) as bar:
         live = sys.stderr.isatty()  # a log gets the bar's label once, not every step
 

@@ -11,7 +11,7 @@ import numpy as np
 import sympy as sp
 
 from .numeric.base_parameters import BaseParameterSet, find_base_parameters
-from .numeric.regroup import regrouped_inertias
+from .numeric.regroup import SEARCH_EVALUATIONS, regrouped_inertias
 from .progress import SILENT, Progress
 from .spec import RobotSpec
 from .symbolic.dynamics import Dynamics, derive_dynamics, standard_parameters
@@ -67,6 +67,8 @@ class RobotModel:
 
 
 MODEL_STEPS = 4  # named steps of build_model, for a progress bar
+REGROUP_TICKS = 20  # and the ticks within the regrouping's search, its longest step
+MODEL_TICKS = MODEL_STEPS + REGROUP_TICKS
 
 
 def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = True
@@ -85,9 +87,11 @@ def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = Tr
         base = find_base_parameters(spec, kin, dyn)
     progress.tick()
     with progress.step("regrouped inertias"):
+        share = progress.share(REGROUP_TICKS, SEARCH_EVALUATIONS)
         if dyn.plant is not None and regroup:
             # the plant's numeric recursion in regrouped inertias: same tau, fewer ops
-            inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q)
+            inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q, share.advance)
             dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))
+        share.finish()
     progress.tick()
     return RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)

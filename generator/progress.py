@@ -28,4 +28,28 @@ class Progress:
             self.on_tick(count)
 
 
+    def share(self, units: int, events: int) -> Share:
+        """``units`` ticks spread over ``events`` calls of Share.advance (at most: the
+        rest is ticked by Share.finish), for a step whose work comes in counted pieces."""
+        return Share(self, units, events)
+
+
+class Share:
+    def __init__(self, progress: Progress, units: int, events: int):
+        self.progress, self.units, self.events = progress, units, max(1, events)
+        self.done = self.ticked = 0
+
+    def advance(self) -> None:
+        self.done += 1
+        due = min(self.units, self.units * self.done // self.events)
+        if due > self.ticked:
+            self.progress.tick(due - self.ticked)
+            self.ticked = due
+
+    def finish(self) -> None:
+        if self.ticked < self.units:
+            self.progress.tick(self.units - self.ticked)
+            self.ticked = self.units
+
+
 SILENT = Progress()

@@ -18,6 +18,7 @@ on every machine.
 from __future__ import annotations
 
 import random
+from collections.abc import Callable
 
 import casadi as ca
 import numpy as np
@@ -35,6 +36,7 @@ from .recursion import forward_sx, recursion_sx
 
 TRIALS = 6
 MAX_SWAPS = 200  # evaluations of the local search (deterministic, not timed)
+SEARCH_EVALUATIONS = TRIALS + 1 + MAX_SWAPS  # at most, for a progress bar
 
 
 def _inertias(pi: np.ndarray, n: int) -> list[np.ndarray]:
@@ -48,8 +50,9 @@ class _InverseDynamicsCost:
     """(mul + add, mul) of the inverse dynamics in given inertias: fewer operations,
     then fewer products. The joint transforms are built once for every evaluation."""
 
-    def __init__(self, plant, q_sym: sp.Matrix, n: int):
-        self.plant = plant
+    def __init__(self, plant, q_sym: sp.Matrix, n: int,
+                 advance: Callable[[], None] | None = None):
+        self.plant, self.advance = plant, advance
         self.q, self.qd, self.w = (ca.SX.sym(s, n) for s in ("q", "qd", "w"))
         self.forward = forward_sx(plant.frames, plant.gravity, self.q, self.qd, None, self.w,
                                   q_sym)
@@ -61,6 +64,8 @@ class _InverseDynamicsCost:
                            self.q_sym, forward=self.forward)
         ops = operation_counts(ca.Function("tau", [self.q, self.qd, self.w], [tau],
                                            {"cse": True}))
+        if self.advance:
+            self.advance()
         return ops["mul"] + ops["add"], ops["mul"]
 
 
@@ -127,8 +132,10 @@ def _solve_exact(A: sp.Matrix, B: sp.Matrix, pi: np.ndarray) -> sp.Matrix:
     return A_q.lu_solve(B_q * pi_q).to_Matrix()
 
 
-def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.ndarray, ...]:
-    """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops."""
+def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix,
+                       advance: Callable[[], None] | None = None) -> tuple[np.ndarray, ...]:
+    """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops;
+    ``advance`` is called after each candidate is costed (for a progress bar)."""
     n = spec.n
     syms = [s for row in standard_symbols(n) for s in row]
     lengths = {kin.lengths[k]: exact(v) for k, v in spec.kinematic_values().items()
@@ -149,7 +156,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix) -> tuple[np.nda
     # with the lengths numeric the rank can be below p (planar3: 6 of 9): r entries do
     rank = np.linalg.matrix_rank(B[:, allowed], tol=1e-9 * max(1.0, np.abs(B).max()))
     a = B @ pi
-    cost_of = _InverseDynamicsCost(plant, q_sym, n)
+    cost_of = _InverseDynamicsCost(plant, q_sym, n, advance)
     rng = random.Random(0)
     orders = [allowed] + [rng.sample(allowed, len(allowed)) for _ in range(TRIALS - 1)]
     best_cols, best_cost = None, None
