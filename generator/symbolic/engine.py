@@ -171,6 +171,10 @@ class LazyMatrix:
             self._sympy = self._back.matrix(self.engine)
         return self._sympy
 
+    def engine_matrix(self) -> se.DenseMatrix:
+        """The matrix in SymEngine (converted when it was built in SymPy)."""
+        return self.engine if self._back is not None else ToEngine().matrix(self.engine)
+
     def entries(self) -> list:
         """Row-major entries in SymEngine (or SymPy for a SymPy-built matrix)."""
         if self._back is None:

@@ -3,8 +3,9 @@
 For every kernel, on random states (large velocities, and near-singular poses with
 joints at multiples of pi), compare: the CasADi Function built from the spec now,
 the package's compiled C as double (1e-12 of max(1, output scale)) and as float
-(FLOAT_BOUND of the output scale), SymPy's own numeric evaluation (lambdify, for the
-kernels small enough to lambdify quickly), and plant.py for the functions it has.
+(FLOAT_BOUND of the output scale), the symbolic model's own numeric evaluation
+(SymEngine's Lambdify of the SymPy/SymEngine expressions, every kernel), and plant.py
+for the functions it has.
 Prints a table of worst errors; exit 0 all within bounds, 1 a mismatch, 2 bad input.
 
 Float bound: each kernel is a sum of products of O(1) trig values and parameters;
@@ -27,11 +28,10 @@ import numpy as np
 import symengine as se
 import sympy as sp
 
-from ..symbolic.engine import LazyMatrix, as_sympy
+from ..symbolic.engine import LazyMatrix, ToEngine
 
 FLOAT_BOUND = 1e-5
 DOUBLE_BOUND = 1e-12
-LAMBDIFY_MAX_OPS = 4000  # larger trees take minutes to lambdify; the C path covers them
 
 
 def sample_inputs(kernel, rng: np.random.Generator, singular: bool = False,
@@ -109,25 +109,22 @@ def _plant_module(path: Path):
     return module
 
 
-def _operations(outputs, cap: int) -> int:
-    """About sympy.count_ops of a kernel's outputs (an n-ary Add or Mul counts n - 1),
-    but stopping once past ``cap``: count_ops walks a whole printed tree, 20 s of
-    verify's time on the PUMA's C and inverse dynamics, only to be compared with the
-    cap. A matrix still in SymEngine is counted there (not converted to be counted)."""
-    n = 0
-    exprs = []
-    for _, m in outputs:
-        if isinstance(m, LazyMatrix):
-            n += sum(int(se.count_ops(e)) for e in m.entries())
-        else:
-            exprs += list(m)
-    for e in exprs:
-        for node in sp.preorder_traversal(e):
-            if not node.is_Atom:
-                n += max(1, len(node.args) - 1) if isinstance(node, (sp.Add, sp.Mul)) else 1
-                if n > cap:
-                    return n
-    return n
+def _symbolic_truth(kernel) -> list:
+    """The kernel's symbolic outputs (the model's, not CasADi's) as functions of the
+    flat inputs, evaluated by SymEngine's Lambdify with its own CSE: a third evaluator
+    beside CasADi and the compiled C. SymPy's lambdify took minutes on a 6-DOF arm's
+    Coriolis tree, so those kernels used to go unchecked here."""
+    args = [se.Symbol(s.name) for _, m in kernel.inputs for s in m]
+    into = ToEngine()
+    out = []
+    for _, m in kernel.outputs:
+        mat = m.engine_matrix() if isinstance(m, LazyMatrix) else into.matrix(m)
+        if mat.rows * mat.cols == 0:
+            out.append(lambda *_a, shape=(mat.rows, mat.cols): np.zeros(shape))
+            continue
+        fn = se.Lambdify(args, mat, cse=True)
+        out.append(lambda *flat, fn=fn: fn(np.array(flat, dtype=float)))
+    return out
 
 
 def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int = 0,
@@ -168,11 +165,7 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
         for k in klist:
             fn = fns[k.name]
             scales = output_scales(fn, k)
-            lam = None
-            if _operations(k.outputs, LAMBDIFY_MAX_OPS) <= LAMBDIFY_MAX_OPS:
-                syms = [s for _, m in k.inputs for s in m]
-                lam = [sp.lambdify(syms, as_sympy(m), modules="numpy", cse=True)
-                       for _, m in k.outputs]
+            lam = _symbolic_truth(k)
             worst_d = worst_f = 0.0
             worst_s = 0.0 if lam else None
             worst_p = 0.0 if k.name in by_kernel else None
@@ -262,7 +255,7 @@ def table(rows: list[Row]) -> str:
         return "-" if v is None else f"{v:.2e}"
     # the last row: Y_d a_d against the spec's own Newton-Euler (bound INDEPENDENT_BOUND)
     out = [f"| kernel | C double (bound {DOUBLE_BOUND:g}) | C float (bound {FLOAT_BOUND:g}) "
-           f"| SymPy numeric | plant.py | ok |", "|---|---|---|---|---|---|"]
+           f"| symbolic | plant.py | ok |", "|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r.kernel} | {cell(r.double)} | {cell(r.float_)} | {cell(r.sympy)} | "
                    f"{cell(r.plant)} | {'yes' if r.ok else '**NO**'} |")
