@@ -160,7 +160,7 @@ def render_package(model: RobotModel, precision: str = "both",
                    progress: Progress = SILENT) -> dict[str, bytes]:
     """Every file of the package, in memory. ``precision``: double | float | both."""
     spec = model.spec
-    with progress.step("kernel list (SymPy)"):
+    with progress.step("kernel list"):
         klist = kernel_list(model)
     progress.tick()
     kernels = {k.name: k for k in klist}

@@ -115,11 +115,22 @@ def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
                                        ("v", dyn.q_dot_r), ("w", dyn.q_ddot_r), ("L", Lsym)],
                             [("Y", dyn.Y_full)])
     count, k = states.shape[2], len(L_dyn)
+    # one mapped call per L, through CasADi's buffer interface: numpy memory in and out
+    # (a DM result's conversion to numpy cost more than the evaluation itself)
+    buffer, evaluate = fn.map(count).buffer()
+    inputs = [np.asfortranarray(a, dtype=float).ravel(order="F") for a in states]
+    L_in = np.zeros(max(k, 1) * count)
+    result = np.zeros(n * 10 * n * count)
+    for i, a in enumerate(inputs):
+        buffer.set_arg(i, memoryview(a))
+    buffer.set_arg(len(inputs), memoryview(L_in))
+    buffer.set_res(0, memoryview(result))
 
     def at(L: np.ndarray) -> np.ndarray:
-        args = [ca.DM(a) for a in states] + [ca.DM(np.repeat(L[:, None], count, axis=1))]
-        out = np.array(fn.map(count)(*args)).reshape(n, -1, count, order="F")
-        return out.transpose(2, 0, 1).reshape(count * n, -1)
+        L_in[:k * count] = np.repeat(L[:, None], count, axis=1).ravel(order="F")
+        evaluate()
+        out = result.reshape(n, -1, count, order="F")
+        return out.transpose(2, 0, 1).reshape(count * n, -1).copy()
 
     eye = np.eye(k)
     f0 = at(np.zeros(k))

@@ -15,7 +15,7 @@ import casadi as ca
 import sympy as sp
 
 from ..model import RobotModel
-from ..symbolic.engine import LazyMatrix, matmul
+from ..symbolic.engine import LazyMatrix, matmul, substitute
 from ..symbolic.kinematics import rotation_matrix, rotation_vector, skew
 from . import rotation
 from .casadi_bridge import SympyToCasadi, to_casadi_function
@@ -44,10 +44,10 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
     Y_d = model.Y_d
     a_d = sp.Matrix(sp.symbols(f"a_d1:{len(model.A_D) + 1}", real=True))
     q_ddot = dyn.q_ddot
-    # symbol for symbol: xreplace rebuilds the tree once; subs would try to match every
-    # subexpression (it took 60 % of the PUMA's codegen time)
-    tau_id = Y_d.xreplace({**dict(zip(q_dot_r, q_dot, strict=True)),
-                           **dict(zip(q_ddot_r, q_ddot, strict=True))})
+    # symbol for symbol, in SymEngine (SymPy's subs tried to match every subexpression:
+    # 60 % of the PUMA's codegen time once; its xreplace still took 10 s on a 7-chain)
+    tau_id = substitute(Y_d, {**dict(zip(q_dot_r, q_dot, strict=True)),
+                              **dict(zip(q_ddot_r, q_ddot, strict=True))})
     kernels = [
         Kernel("fk", "task coordinates x = f(q; a_k)", (("q", q), ("a_k", a_k)),
                (("x", kin.x),), build=_pose_fk(model, {})),
@@ -86,7 +86,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                                                       ("q_ddot", q_ddot)),
                (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
         Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
-               (("x", kin.x.xreplace(true_k)),), build=_pose_fk(model, true_k)),
+               (("x", substitute(kin.x, true_k)),), build=_pose_fk(model, true_k)),
         Kernel("energy", "kinetic and potential energy of the plant",
                (("q", q), ("q_dot", q_dot)),
                (("T", sp.Matrix([dyn.kinetic])), ("P", sp.Matrix([dyn.potential]))),

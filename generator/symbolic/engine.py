@@ -202,6 +202,17 @@ def matmul(A: sp.Matrix, B: sp.Matrix) -> sp.Matrix:
     return ToSympy(into.symbols.values()).matrix(product)
 
 
+def substitute(m: sp.Matrix, values: dict) -> sp.Matrix:
+    """``m.xreplace(values)`` (symbols to symbols or numbers), in SymEngine: SymPy's
+    xreplace walks the tree without sharing, 10 s for a 7-DOF chain's regressor."""
+    if not values:
+        return m
+    into = ToEngine()
+    engine = into.matrix(m)
+    subs = {into(k): into(v) for k, v in values.items()}
+    return ToSympy(into.symbols.values()).matrix(engine.subs(subs))
+
+
 def cse(exprs: list) -> tuple[list[tuple[Any, Any]], list[Any]]:
     """SymEngine's common-subexpression elimination of SymPy (or SymEngine) expressions:
     replacements
