@@ -79,12 +79,13 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
                 ("a_d", a_d)), (("tau", matmul(Y_d, a_d)),)),
         Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
                "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
-                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.tau + dyn.F),),
+                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.terms["tau"].plus(dyn.F)),),
                build=_recursive(model, slotine_li=True)),
         Kernel("inverse_dynamics_std", "true tau = M q_ddot + C q_dot + G + F (standard "
                "recursive Newton-Euler, v = q_dot)", (("q", q), ("q_dot", q_dot),
                                                       ("q_ddot", q_ddot)),
-               (("tau", dyn.tau_id + dyn.F),), build=_recursive(model, slotine_li=False)),
+               (("tau", dyn.terms["tau_id"].plus(dyn.F)),),
+               build=_recursive(model, slotine_li=False)),
         Kernel("fk_true", "task coordinates with the plant's true a_k", (("q", q),),
                (("x", substitute(kin.x, true_k)),), build=_pose_fk(model, true_k)),
         Kernel("energy", "kinetic and potential energy of the plant",

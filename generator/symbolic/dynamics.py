@@ -83,7 +83,7 @@ class PayloadTerms:
 def payload_terms(spec: RobotSpec, kin: Kinematics, true_lengths: dict) -> PayloadTerms | None:
     if spec.payload is None:
         return None
-    pose = kin.link_poses[-1].subs(true_lengths)
+    pose = kin.link_poses[-1].xreplace(true_lengths)
     c = sp.Matrix([sp.Float(x) for x in spec.payload.position])
     p = pose[:3, :3] * c + pose[:3, 3]
     J_p = p.jacobian(kin.q)
@@ -98,12 +98,11 @@ class Dynamics:
     q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
     q_ddot_r: sp.Matrix  # n x 1 reference acceleration (w)
     Y_full: sp.Matrix  # n x 10n regressor of the standard parameters (lengths symbolic)
-    terms: dict  # "M", "C": LazyMatrix (SymEngine; SymPy when read, see M and C)
+    # "M", "C", "tau", "tau_id": LazyMatrix (SymEngine; SymPy when read, see the properties)
+    terms: dict
     G: sp.Matrix
     F: sp.Matrix  # friction F(q_dot)
-    tau: sp.Matrix  # M q_ddot_r + C q_dot_r + G (no friction), true parameters
     q_ddot: sp.Matrix  # n x 1 joint accelerations
-    tau_id: sp.Matrix  # M q_ddot + C q_dot + G (no friction), true parameters
     potential: sp.Expr  # P(q), true parameters: G = dP/dq
     kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
     plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
@@ -116,6 +115,16 @@ class Dynamics:
     @property
     def C(self) -> sp.Matrix:
         return self.terms["C"].sympy()
+
+    @property
+    def tau(self) -> sp.Matrix:
+        """M q_ddot_r + C q_dot_r + G (no friction), true parameters."""
+        return self.terms["tau"].sympy()
+
+    @property
+    def tau_id(self) -> sp.Matrix:
+        """M q_ddot + C q_dot + G (no friction), true parameters."""
+        return self.terms["tau_id"].sympy()
 
 
 def gravity_vector(spec: RobotSpec) -> sp.Matrix:
@@ -153,8 +162,8 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     # uncertain lengths at their true values (the plant knows its own arm).
     true_lengths = {kin.lengths[name]: exact(val) for name, val in
                     spec.kinematic_values().items() if name in spec.uncertain}
-    frames_true = [type(f)(f.pre.subs(true_lengths), f.revolute, f.axis, f.offset,
-                           f.post.subs(true_lengths)) for f in kin.frames]
+    frames_true = [type(f)(f.pre.xreplace(true_lengths), f.revolute, f.axis, f.offset,
+                           f.post.xreplace(true_lengths)) for f in kin.frames]
     params = standard_parameters(spec)
     inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
     inertias_in = [into(I) for I in inertias]
@@ -184,9 +193,10 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     tau = alg.mul(M, w_in) + alg.mul(C, v_in) + G
     tau_id = alg.mul(M, into(q_ddot)) + alg.mul(C, q_dot_in) + G
     kinetic = alg.mul(alg.mul(alg.T(q_dot_in), M), q_dot_in)[0, 0] / 2
-    terms = {"M": LazyMatrix(M, back), "C": LazyMatrix(C, back)}
+    terms = {"M": LazyMatrix(M, back), "C": LazyMatrix(C, back),
+             "tau": LazyMatrix(tau, back), "tau_id": LazyMatrix(tau_id, back)}
     if back is not None:
-        Y_full, G, tau, tau_id = (back.matrix(x) for x in (Y_full, G, tau, tau_id))
+        Y_full, G = (back.matrix(x) for x in (Y_full, G))
         kinetic = back(kinetic)
 
     F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
@@ -195,7 +205,7 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     # P(q) = -g^T sum_j (m_j p_j + R_j h_j): the work gravity does on every link's COM
     potential = sp.Integer(0)
     for j, pose in enumerate(kin.link_poses):
-        pose = pose.subs(true_lengths)
+        pose = pose.xreplace(true_lengths)
         m_j = sp.Float(float(params[j, 0]))
         h_j = sp.Matrix([sp.Float(float(x)) for x in params[j, 1:4]])
         potential -= (g.T * (m_j * pose[:3, 3] + pose[:3, :3] * h_j))[0, 0]
@@ -210,7 +220,7 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
                            inertias=tuple(np.array(I, dtype=float) for I in inertias),
                            gravity=np.array([float(x) for x in g]), payload_unit=unit,
                            payload_mass=spec.payload.mass if spec.payload else 0.0)
-    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, terms=terms, G=G, F=F, tau=tau,
-                    q_ddot=q_ddot, tau_id=tau_id,
+    return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, terms=terms, G=G, F=F,
+                    q_ddot=q_ddot,
                     potential=potential, kinetic=kinetic, plant=plant,
                     payload=payload_terms(spec, kin, true_lengths))

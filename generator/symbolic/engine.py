@@ -171,6 +171,15 @@ class LazyMatrix:
             self._sympy = self._back.matrix(self.engine)
         return self._sympy
 
+    def plus(self, other: sp.Matrix) -> LazyMatrix:
+        """self + other (a small SymPy matrix), still unconverted."""
+        if self._back is None:
+            return LazyMatrix(self.engine + other, None)
+        into = ToEngine()
+        total = self.engine + into.matrix(other)
+        self._back.symbols.update(into.symbols)
+        return LazyMatrix(total, self._back)
+
     def engine_matrix(self) -> se.DenseMatrix:
         """The matrix in SymEngine (converted when it was built in SymPy)."""
         return self.engine if self._back is not None else ToEngine().matrix(self.engine)
