@@ -286,6 +286,8 @@ def run_one(job: Job) -> dict:
     return {**row, "status": status, "converged": converged, "diverged": diverged,
             "diverged_time": s["diverged"]["time"] if diverged else math.nan,
             "final_position_error": math.nan if final is None else final,
+            # pose packages: the angle of log(R R_d^T) at the end (NaN for position tasks)
+            "final_orientation_error": _nan(s.get("final_orientation_error")),
             "mean_position_error": _nan(s["mean_position_error"]),
             "max_position_error": float(pos_err.max()) if len(pos_err) else math.nan,
             "max_torque": float(max(max_torque)) if max_torque else math.nan,
@@ -299,7 +301,8 @@ def _nan(x) -> float:
 
 def _empty() -> dict:
     return {"converged": False, "diverged": False, "diverged_time": math.nan,
-            "final_position_error": math.nan, "mean_position_error": math.nan,
+            "final_position_error": math.nan, "final_orientation_error": math.nan,
+            "mean_position_error": math.nan,
             "max_position_error": math.nan, "max_torque": math.nan, "fault_steps": 0,
             "loop": ""}
 
@@ -387,7 +390,8 @@ def _execute_dask(jobs: list[Job], address: str, on_row) -> None:
 
 def columns(keys: list[str]) -> list[str]:
     return ["sample", "controller", *keys, "seed", "status", "converged", "diverged",
-            "diverged_time", "final_position_error", "mean_position_error",
+            "diverged_time", "final_position_error", "final_orientation_error",
+            "mean_position_error",
             "max_position_error", "max_torque", "fault_steps", "loop"]
 
 

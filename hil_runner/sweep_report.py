@@ -50,6 +50,8 @@ def rates(rows: list[dict], controllers: list[str]) -> dict:
     for c in controllers:
         mine = [r for r in rows if r["controller"] == c]
         conv = [r["final_position_error"] for r in mine if r["converged"]]
+        turn = [r["final_orientation_error"] for r in mine if r["converged"]
+                and math.isfinite(r.get("final_orientation_error", math.nan))]
         out[c] = {"runs": len(mine),
                   "converged": len(conv),
                   "diverged": sum(r["status"] == "diverged" for r in mine),
@@ -59,26 +61,39 @@ def rates(rows: list[dict], controllers: list[str]) -> dict:
                   "final_error_quantiles": dict(zip(
                       ("p05", "p50", "p95"),
                       (float(x) for x in np.quantile(conv, [0.05, 0.5, 0.95])),
-                      strict=True)) if conv else {}}
+                      strict=True)) if conv else {},
+                  # pose packages only: the orientation error of the same converged runs
+                  "final_orientation_quantiles": dict(zip(
+                      ("p05", "p50", "p95"),
+                      (float(x) for x in np.quantile(turn, [0.05, 0.5, 0.95])),
+                      strict=True)) if turn else {}}
     return out
 
 
 def tables(meta: dict) -> str:
+    # a pose package's converged runs carry an orientation error: one more column
+    pose = any(s.get("final_orientation_quantiles") for s in meta["rates"].values())
+    head = " orientation p05 / p50 / p95 (mrad) |" if pose else ""
     lines = [f"# Sweep {meta['name']}: {meta['scenario']} on {meta['robot']}", "",
              f"{meta['completed']} of {meta['planned']} runs, mode {meta['mode']}, seed "
              f"{meta['seed']}, {meta['duration']:g} s each; converged: final position error "
              f"< {meta['tolerance'] * 1e3:g} mm and no divergence.", "",
              "Varied: " + ", ".join(f"`{v}`" for v in meta["vary"]), "",
              "| controller | runs | converged | rate | diverged | not converged | rejected "
-             "| final error p05 / p50 / p95 (mm) |",
-             "|---|---:|---:|---:|---:|---:|---:|---|"]
+             "| final error p05 / p50 / p95 (mm) |" + head,
+             "|---|---:|---:|---:|---:|---:|---:|---|" + ("---|" if pose else "")]
     for c, s in meta["rates"].items():
         q = s["final_error_quantiles"]
         qs = " / ".join(f"{q[k] * 1e3:.4g}" for k in ("p05", "p50", "p95")) if q else "-"
         rate = f"{100 * s['convergence_rate']:.1f} %" if s["convergence_rate"] is not None \
             else "-"
-        lines.append(f"| {c.upper()} | {s['runs']} | {s['converged']} | {rate} | "
-                     f"{s['diverged']} | {s['not_converged']} | {s['rejected']} | {qs} |")
+        row = (f"| {c.upper()} | {s['runs']} | {s['converged']} | {rate} | "
+               f"{s['diverged']} | {s['not_converged']} | {s['rejected']} | {qs} |")
+        if pose:
+            o = s.get("final_orientation_quantiles") or {}
+            row += (" " + " / ".join(f"{o[k] * 1e3:.4g}" for k in ("p05", "p50", "p95"))
+                    if o else " -") + " |"
+        lines.append(row)
     if meta.get("interrupted"):
         lines += ["", f"INTERRUPTED: {meta['interrupted']}; the table holds the runs that "
                       "finished."]

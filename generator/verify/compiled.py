@@ -19,13 +19,14 @@ class CompiledKernels:
     """The kernels of ``package`` compiled as ``precision`` (double | float)."""
 
     def __init__(self, package: str | Path, precision: str = "double",
-                 build_dir: str | Path | None = None):
+                 build_dir: str | Path | None = None, flags: tuple[str, ...] = ()):
         self.package = Path(package)
         self.manifest = json.loads((self.package / "manifest.json").read_text())
         self.precision = precision
         stem = "kernels" if precision == "double" else "kernels_float"
         out = Path(build_dir) if build_dir else self.package.parent.parent / "build"
-        lib = build([self.package / f"{stem}.c"], out, f"{self.manifest['robot']}_{stem}")
+        lib = build([self.package / f"{stem}.c"], out, f"{self.manifest['robot']}_{stem}",
+                    flags=flags)
         self.lib = ctypes.CDLL(str(lib))
         self.kernels = {k["name"]: k for k in self.manifest["kernels"]}
         self._fns: dict[str, CasadiKernel] = {}

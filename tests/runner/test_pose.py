@@ -345,3 +345,31 @@ def test_an_on_target_trajectory_cannot_spin(ur5, tmp_path):
                                        str(tmp_path / "r")])
     assert res.exit_code == 2 and "trajectory.spin" in res.output, res.output
     assert not (tmp_path / "r").exists()
+
+
+def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path):
+    """A sweep row of a pose package carries its run's final orientation error, the
+    number a single run of the scenario written with the row's values reports (bit for
+    bit), and tables.md gives its quantiles beside the position's."""
+    from hil_runner import sweep as sw
+    from hil_runner.sweep_report import rates, tables
+
+    path = tmp_path / "payload.yaml"
+    path.write_text(SCENARIO.read_text().replace("  payload: 2.0", "  payload: 1.0"))
+    direct = simulate(ur5, path, "rv", duration=1.0, build_dir=tmp_path).summary
+    rows = [sw.run_one(sw.Job(sample=0, controller="rv", values=(("payload", value),),
+                              seed=0, robot=str(ur5), scenario=str(SCENARIO),
+                              precision="double", duration=1.0, tolerance=1e-2,
+                              build_dir=str(tmp_path)))
+            for value in (1.0, 1.5)]
+    assert rows[0]["final_orientation_error"] == direct["final_orientation_error"]
+    assert rows[0]["final_position_error"] == direct["final_position_error"]
+    assert all(0 < r["final_orientation_error"] < 0.05 for r in rows), rows
+    meta = {"name": "t", "scenario": "ur5-pose", "robot": "ur5", "completed": 2,
+            "planned": 2, "mode": "mc", "seed": 0, "duration": 1.0, "tolerance": 1e-2,
+            "vary": ["payload=1:1.5"], "rates": rates(rows, ["rv"])}
+    assert meta["rates"]["rv"]["converged"] == 2
+    table = tables(meta)
+    assert "orientation p05 / p50 / p95 (mrad)" in table
+    median = np.median([r["final_orientation_error"] for r in rows]) * 1e3
+    assert f"{median:.4g}" in table.splitlines()[-1]
