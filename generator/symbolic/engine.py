@@ -9,7 +9,8 @@ model) does the same canonicalising arithmetic in 0.05 s. The recursion formulas
 and the test suite runs the SymPy recursion as the reference (tests/symbolic).
 
 The results come back as SymPy expressions over the project's own symbols (real=True),
-through a converter that visits each shared subexpression once.
+through a converter that visits each shared subexpression once, and only when they are
+read as SymPy (``LazyMatrix``): codegen itself prints and compiles from SymEngine and SX.
 """
 
 from __future__ import annotations
@@ -44,16 +45,19 @@ class SymEngineAlgebra(Algebra):
 
 SYMENGINE = SymEngineAlgebra()
 
+# the functions and constants the model uses, by class name: (SymPy's, SymEngine's)
+FUNCTIONS = {name: (getattr(sp, name), getattr(se, name))
+             for name in ("sin", "cos", "tan", "sign", "Abs", "asin", "acos", "atan", "exp",
+                          "log")}
+CONSTANTS = {"Pi": (sp.pi, se.pi), "Exp1": (sp.E, se.E)}
+_NUMBERS = {"Zero": sp.Integer(0), "One": sp.Integer(1), "NegativeOne": sp.Integer(-1),
+            "Half": sp.Rational(1, 2)}  # SymEngine's singleton numbers
+
 
 class ToEngine:
     """SymPy -> SymEngine (symbols keep their names, not their assumptions), memoised
     per node: ``symengine.sympify`` walks every shared subtree again, 7 s on the PUMA's
     plant.py where this takes a fraction of one."""
-
-    _ATOMS = {"Pi": se.pi, "Exp1": se.E}
-    _FUNCTIONS = {"sin": se.sin, "cos": se.cos, "tan": se.tan, "sign": se.sign,
-                  "Abs": se.Abs, "asin": se.asin, "acos": se.acos, "atan": se.atan,
-                  "exp": se.exp, "log": se.log}
 
     def __init__(self):
         self.memo: dict[sp.Basic, Any] = {}
@@ -78,10 +82,10 @@ class ToEngine:
             out = se.Mul(*[self(a) for a in e.args])
         elif e.is_Pow:
             out = se.Pow(self(e.base), self(e.exp))
-        elif type(e).__name__ in self._ATOMS:
-            out = self._ATOMS[type(e).__name__]
-        elif type(e).__name__ in self._FUNCTIONS:
-            out = self._FUNCTIONS[type(e).__name__](*[self(a) for a in e.args])
+        elif type(e).__name__ in CONSTANTS:
+            out = CONSTANTS[type(e).__name__][1]
+        elif type(e).__name__ in FUNCTIONS:
+            out = FUNCTIONS[type(e).__name__][1](*[self(a) for a in e.args])
         else:
             raise ValueError(f"no SymEngine form for SymPy's {type(e).__name__}: {e}")
         self.memo[e] = out
@@ -94,13 +98,6 @@ class ToEngine:
 def to_engine(m: sp.Matrix) -> se.DenseMatrix:
     """A SymPy matrix as a SymEngine one."""
     return ToEngine().matrix(m)
-
-
-_FUNCTIONS = {"sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "sign": sp.sign, "Abs": sp.Abs,
-              "asin": sp.asin, "acos": sp.acos, "atan": sp.atan, "exp": sp.exp,
-              "log": sp.log}
-_CONSTANTS = {"Pi": sp.pi, "Exp1": sp.E, "Zero": sp.Integer(0), "One": sp.Integer(1),
-              "NegativeOne": sp.Integer(-1), "Half": sp.Rational(1, 2)}
 
 
 class ToSympy:
@@ -128,8 +125,10 @@ class ToSympy:
             out = sp.Rational(int(num), int(den))
         elif kind == "RealDouble":
             out = sp.Float(float(e))
-        elif kind in _CONSTANTS:
-            out = _CONSTANTS[kind]
+        elif kind in CONSTANTS:
+            out = CONSTANTS[kind][0]
+        elif kind in _NUMBERS:
+            out = _NUMBERS[kind]
         elif kind == "Add":
             out = sp.Add(*[self(a) for a in e.args])
         elif kind == "Mul":
@@ -137,8 +136,8 @@ class ToSympy:
         elif kind == "Pow":
             base, exp = e.args
             out = sp.Pow(self(base), self(exp))
-        elif kind in _FUNCTIONS:
-            out = _FUNCTIONS[kind](*[self(a) for a in e.args])
+        elif kind in FUNCTIONS:
+            out = FUNCTIONS[kind][0](*[self(a) for a in e.args])
         else:
             raise ValueError(f"no SymPy form for SymEngine's {kind}: {e}")
         self.memo[e] = out
