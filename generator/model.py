@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import sympy as sp
 
-from .numeric.base_parameters import BaseParameterSet, find_base_parameters
+from .numeric.base_parameters import BaseParameterSet, find_base_parameters, work_units
 from .numeric.regroup import SEARCH_EVALUATIONS, regrouped_inertias
 from .progress import SILENT, Progress
 from .spec import RobotSpec
@@ -67,8 +67,9 @@ class RobotModel:
 
 
 MODEL_STEPS = 4  # named steps of build_model, for a progress bar
-REGROUP_TICKS = 20  # and the ticks within the regrouping's search, its longest step
-MODEL_TICKS = MODEL_STEPS + REGROUP_TICKS
+BASE_TICKS = 20  # and the ticks within the base parameters' sampling and selection
+REGROUP_TICKS = 20  # and within the regrouping's search (the two longest steps)
+MODEL_TICKS = MODEL_STEPS + BASE_TICKS + REGROUP_TICKS
 
 
 def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = True
@@ -84,7 +85,9 @@ def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = Tr
         dyn = derive_dynamics(spec, kin)
     progress.tick()
     with progress.step("base parameters"):
-        base = find_base_parameters(spec, kin, dyn)
+        share = progress.share(BASE_TICKS, work_units(spec))
+        base = find_base_parameters(spec, kin, dyn, advance=share.advance)
+        share.finish()
     progress.tick()
     with progress.step("regrouped inertias"):
         share = progress.share(REGROUP_TICKS, SEARCH_EVALUATIONS)

@@ -26,6 +26,7 @@ parameter multiplied by |g|, so a7 = g (m1 lc1 + (m2 + m3) l1) as in docs/contro
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -104,7 +105,8 @@ def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, Y_full: se.DenseMatrix)
 
 
 def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
-                         states: np.ndarray) -> tuple[dict[tuple, np.ndarray], ca.Function]:
+                         states: np.ndarray, advance: Callable[[], None] = lambda: None
+                         ) -> tuple[dict[tuple, np.ndarray], ca.Function]:
     """Every Taylor coefficient of Y_full in the lengths, sampled, without symbolic
     differentiation: Y_full is a polynomial of degree <= 2 in them, so its values at
     L = 0, +-e_a and e_a + e_b give each coefficient exactly (to rounding). Returns
@@ -129,6 +131,7 @@ def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
     def at(L: np.ndarray) -> np.ndarray:
         L_in[:k * count] = np.repeat(L[:, None], count, axis=1).ravel(order="F")
         evaluate()
+        advance()
         out = result.reshape(n, -1, count, order="F")
         return out.transpose(2, 0, 1).reshape(count * n, -1).copy()
 
@@ -148,14 +151,15 @@ def _coefficient_samples(kin: Kinematics, dyn: Dynamics, L_dyn: list[sp.Symbol],
 
 
 def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndarray,
-                lengths: tuple) -> tuple[list[_Candidate], np.ndarray, ca.Function]:
+                lengths: tuple, advance: Callable[[], None] = lambda: None
+                ) -> tuple[list[_Candidate], np.ndarray, ca.Function]:
     """Every candidate column with its samples (count * n values each), and Y_full as a
     CasADi function of the state and the lengths."""
     n = spec.n
     pi_true = standard_parameters(spec)
     pi_sym = standard_symbols(n)
     L_true, L_dyn = lengths
-    coef, yfull = _coefficient_samples(kin, dyn, L_dyn, states)
+    coef, yfull = _coefficient_samples(kin, dyn, L_dyn, states, advance)
     monos = _length_monomials(L_dyn)
     cands, samples = [], []
     for j in range(n):
@@ -273,9 +277,20 @@ def _kinds(fn: ca.Function, keep: list[int], n: int, rng: np.random.Generator) -
     return kinds
 
 
+def work_units(spec: RobotSpec) -> int:
+    """About how many times find_base_parameters calls ``advance`` (at most this): one
+    per sampling of Y_full, one per candidate column it selects from."""
+    k = len(spec.uncertain)
+    samplings = 1 + 2 * k + k * (k - 1) // 2
+    monomials = 1 + k + k * (k + 1) // 2
+    return samplings + 10 * spec.n * monomials + 2 * spec.n
+
+
 def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
-                         seed: int = 20261213) -> BaseParameterSet:
-    """Base parameter set, Y_d and the map from standard parameters to a_d."""
+                         seed: int = 20261213,
+                         advance: Callable[[], None] = lambda: None) -> BaseParameterSet:
+    """Base parameter set, Y_d and the map from standard parameters to a_d; ``advance``
+    is called as the work goes (``work_units``: how often), for a progress bar."""
     rng = np.random.default_rng(seed)
     # the selection wants about three rows per candidate; there are at most 10 per link
     # and monomial, plus two friction columns per link, and each state gives n rows
@@ -283,7 +298,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     lengths = _uncertain_lengths(spec, kin, Y_full)
     count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + 2) + 8
     states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
-    cands, W, yfull = _candidates(spec, kin, dyn, states, lengths)
+    cands, W, yfull = _candidates(spec, kin, dyn, states, lengths, advance)
     order = sorted(range(len(cands)), key=lambda i: (
         cands[i].pname in ("fv", "fc"), cands[i].degree, cands[i].link,
         PARAM_ORDER.get(cands[i].pname, 10), str(cands[i].parameter)))
@@ -293,6 +308,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     keep: list[int] = []
     basis = np.zeros((W.shape[0], 0))
     for idx in range(len(cands)):
+        advance()
         if norms[idx] == 0:
             continue
         col = W[:, idx] / norms[idx]

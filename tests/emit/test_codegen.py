@@ -284,10 +284,11 @@ def test_select_pass_keeps_the_semantics_of_cs_selects(tmp_path):
     assert subprocess.run([str(exe)], capture_output=True, text=True).stdout.strip() == "0"
 
 
-def test_the_progress_bar_moves_within_the_regrouping():
-    """build_model ticks MODEL_TICKS in all, REGROUP_TICKS of them while the regrouping
-    searches (its longest step), spread over the search rather than all at its end."""
-    from generator.model import MODEL_TICKS, REGROUP_TICKS, build_model
+def test_the_progress_bar_moves_within_the_long_steps():
+    """build_model ticks MODEL_TICKS in all: BASE_TICKS while the base parameters are
+    sampled and selected, REGROUP_TICKS while the regrouping searches (the two longest
+    steps), each spread over its step rather than all at its end."""
+    from generator.model import BASE_TICKS, MODEL_TICKS, REGROUP_TICKS, build_model
     from generator.progress import Progress
     from generator.spec import load_spec
 
@@ -296,11 +297,13 @@ def test_the_progress_bar_moves_within_the_regrouping():
                         on_tick=lambda n: events.append(("tick", n)))
     build_model(load_spec(ROOT / "robots" / "scara4.yaml"), progress)
     assert sum(n for kind, n in events if kind == "tick") == MODEL_TICKS
-    steps = [i for i, (kind, _) in enumerate(events) if kind == "step"]
-    names = [events[i][1] for i in steps]
-    start, end = steps[names.index("base parameters")], steps[names.index("regrouped inertias")]
-    # after the base-parameter step's own tick, up to the regrouping's end
-    inside = [n for kind, n in events[start + 2:end] if kind == "tick"]
-    assert events[start + 1] == ("tick", 1)
-    assert sum(inside) == REGROUP_TICKS
-    assert len(inside) > 1, "every tick came at once"
+    steps = {events[i][1]: i for i, (kind, _) in enumerate(events) if kind == "step"}
+    # each step's ticks lie between the previous step's own tick and its end
+    for step, before, units in (("base parameters", "dynamics: regressor, M, C, G",
+                                 BASE_TICKS),
+                                ("regrouped inertias", "base parameters", REGROUP_TICKS)):
+        start, end = steps[before], steps[step]
+        assert events[start + 1] == ("tick", 1)
+        inside = [n for kind, n in events[start + 2:end] if kind == "tick"]
+        assert sum(inside) == units, step
+        assert len(inside) > 1, f"{step}: every tick came at once"
