@@ -135,8 +135,9 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     """Regressor of the standard parameters and the true M, C, G, F, energy.
 
     ``engine``: run the Newton-Euler recursions in SymEngine (``engine.py``: the same
-    formulas, about 200 times faster on a 6-DOF arm) and convert the results to SymPy;
-    False runs them in SymPy, the reference the tests compare against."""
+    formulas, about 200 times faster on a 6-DOF arm); Y_full, G and T come back as
+    SymPy, M, C, tau and tau_id when first read (``terms``). False runs them in SymPy,
+    the reference the tests compare against."""
     n = spec.n
     q, q_dot = kin.q, kin.q_dot
     v = sp.Matrix(sp.symbols(f"q_dot_r1:{n + 1}", real=True))
