@@ -117,3 +117,56 @@ def test_numpy_text_of_tricky_expressions():
         want = float(e.subs({se.Symbol(k): v for k, v in env.items()}))
         assert abs(eval(text, {"np": np}, dict(env)) - want) <= 1e-14 * max(1, abs(want)), \
             (str(e), text)
+
+
+def _expressions():
+    """Random SymEngine expressions over x, y, z: sums, products, quotients, integer and
+    half powers, trigonometry, signs, with integer, rational and float constants of
+    either sign (what the model's expressions are made of)."""
+    from hypothesis import strategies as st
+
+    x, y, z = se.symbols("x y z")
+    leaves = st.one_of(
+        st.sampled_from([x, y, z]),
+        st.integers(-7, 7).map(se.Integer),
+        st.tuples(st.integers(-9, 9), st.integers(1, 9)).map(lambda t: se.Rational(*t)),
+        st.floats(-3, 3, allow_nan=False).map(se.RealDouble))
+
+    def extend(inner):
+        return st.one_of(
+            st.tuples(inner, inner).map(lambda t: t[0] + t[1]),
+            st.tuples(inner, inner).map(lambda t: t[0] - t[1]),
+            st.tuples(inner, inner).map(lambda t: t[0] * t[1]),
+            st.tuples(inner, inner).map(lambda t: t[0] / (t[1] ** 2 + 1)),
+            st.tuples(inner, st.integers(-3, 3)).map(lambda t: (t[0] ** 2 + 1) ** t[1]),
+            inner.map(lambda e: se.sqrt(e ** 2 + 1)),
+            inner.map(se.sin), inner.map(se.cos), inner.map(se.sign), inner.map(lambda e: -e))
+    return st.recursive(leaves, extend, max_leaves=10)
+
+
+# hypothesis warns that the recursive strategy's repr is large: it is, and harmless
+@pytest.mark.filterwarnings("ignore::hypothesis.errors.HypothesisWarning")
+def test_numpy_text_of_random_expressions():
+    """Whatever SymEngine builds from the model's node kinds, plant.py's printer writes
+    numpy text of the same value (hypothesis, 300 expressions)."""
+    from hypothesis import HealthCheck, given, settings
+
+    env = {"x": 0.7, "y": -1.3, "z": 2.1}
+    args = [se.Symbol(k) for k in env]
+
+    @settings(max_examples=300, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow])
+    @given(_expressions())
+    def check(base):
+        # each expression also negated and scaled, so signed coefficients stand alone too
+        for e in (base, -base, se.Rational(-2, 3) * base, -3 * base):
+            # the truth: SymEngine's own numeric evaluation of the expression
+            want = float(se.Lambdify(args, [e])(list(env.values()))[0])
+            if not np.isfinite(want) or abs(want) > 1e12:
+                continue  # not a number the model would print
+            text, _ = to_text(e)
+            with np.errstate(all="ignore"):
+                got = eval(text, {"np": np}, dict(env))  # noqa: S307 (our own printed text)
+            assert abs(got - want) <= 1e-12 * max(1.0, abs(want)), (str(e), text)
+
+    check()
