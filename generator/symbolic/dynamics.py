@@ -93,6 +93,11 @@ def payload_terms(spec: RobotSpec, kin: Kinematics, true_lengths: dict) -> Paylo
     return PayloadTerms(M=J_p.T * J_p, C=J_p.T * J_p_dot, G=-J_p.T * gravity_vector(spec))
 
 
+def _term(name: str, doc: str) -> property:
+    """A Dynamics term kept in ``terms`` (SymEngine), read as SymPy."""
+    return property(lambda self: self.terms[name].sympy(), doc=doc)
+
+
 @dataclass(frozen=True)
 class Dynamics:
     q_dot_r: sp.Matrix  # n x 1 reference velocity (v in the regressor)
@@ -108,23 +113,10 @@ class Dynamics:
     plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
     payload: PayloadTerms | None = None  # per kg of payload (plant option)
 
-    @property
-    def M(self) -> sp.Matrix:
-        return self.terms["M"].sympy()
-
-    @property
-    def C(self) -> sp.Matrix:
-        return self.terms["C"].sympy()
-
-    @property
-    def tau(self) -> sp.Matrix:
-        """M q_ddot_r + C q_dot_r + G (no friction), true parameters."""
-        return self.terms["tau"].sympy()
-
-    @property
-    def tau_id(self) -> sp.Matrix:
-        """M q_ddot + C q_dot + G (no friction), true parameters."""
-        return self.terms["tau_id"].sympy()
+    M = _term("M", "the mass matrix M(q), true parameters")
+    C = _term("C", "the Coriolis matrix C(q, q_dot) (Christoffel), true parameters")
+    tau = _term("tau", "M q_ddot_r + C q_dot_r + G (no friction), true parameters")
+    tau_id = _term("tau_id", "M q_ddot + C q_dot + G (no friction), true parameters")
 
 
 def gravity_vector(spec: RobotSpec) -> sp.Matrix:
