@@ -118,8 +118,8 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 
     t0 = time.perf_counter()
     done: list[tuple[str, float]] = []
-    # one bar over the named steps and, within the regrouping's search and the kernel
-    # step, ticks as their pieces are done
+    # one bar over the named steps and, within the base parameters, the regrouping and
+    # the kernel step, ticks as their pieces are done
     with click.progressbar(length=MODEL_TICKS + RENDER_STEPS + 16, label="  deriving",
                            file=sys.stderr, show_eta=False) as bar:
         live = sys.stderr.isatty()  # a log gets the bar's label once, not every step

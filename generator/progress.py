@@ -27,7 +27,6 @@ class Progress:
         if self.on_tick:
             self.on_tick(count)
 
-
     def share(self, units: int, events: int) -> Share:
         """``units`` ticks spread over ``events`` calls of Share.advance (at most: the
         rest is ticked by Share.finish), for a step whose work comes in counted pieces."""

@@ -58,16 +58,26 @@ def rates(rows: list[dict], controllers: list[str]) -> dict:
                   "not_converged": sum(r["status"] == "not converged" for r in mine),
                   "rejected": sum(r["status"] == "rejected" for r in mine),
                   "convergence_rate": len(conv) / len(mine) if mine else None,
-                  "final_error_quantiles": dict(zip(
-                      ("p05", "p50", "p95"),
-                      (float(x) for x in np.quantile(conv, [0.05, 0.5, 0.95])),
-                      strict=True)) if conv else {},
+                  "final_error_quantiles": _quantiles(conv),
                   # pose packages only: the orientation error of the same converged runs
-                  "final_orientation_quantiles": dict(zip(
-                      ("p05", "p50", "p95"),
-                      (float(x) for x in np.quantile(turn, [0.05, 0.5, 0.95])),
-                      strict=True)) if turn else {}}
+                  "final_orientation_quantiles": _quantiles(turn)}
     return out
+
+
+QUANTILES = ("p05", "p50", "p95")
+
+
+def _quantiles(values: list[float]) -> dict:
+    """p05, p50, p95 of ``values`` ({} when there are none)."""
+    if not values:
+        return {}
+    return dict(zip(QUANTILES, (float(x) for x in np.quantile(values, [0.05, 0.5, 0.95])),
+                    strict=True))
+
+
+def _milli(q: dict) -> str:
+    """'p05 / p50 / p95' in thousandths (mm of m, mrad of rad), or '-'."""
+    return " / ".join(f"{q[k] * 1e3:.4g}" for k in QUANTILES) if q else "-"
 
 
 def tables(meta: dict) -> str:
@@ -83,16 +93,13 @@ def tables(meta: dict) -> str:
              "| final error p05 / p50 / p95 (mm) |" + head,
              "|---|---:|---:|---:|---:|---:|---:|---|" + ("---|" if pose else "")]
     for c, s in meta["rates"].items():
-        q = s["final_error_quantiles"]
-        qs = " / ".join(f"{q[k] * 1e3:.4g}" for k in ("p05", "p50", "p95")) if q else "-"
+        qs = _milli(s["final_error_quantiles"])
         rate = f"{100 * s['convergence_rate']:.1f} %" if s["convergence_rate"] is not None \
             else "-"
         row = (f"| {c.upper()} | {s['runs']} | {s['converged']} | {rate} | "
                f"{s['diverged']} | {s['not_converged']} | {s['rejected']} | {qs} |")
         if pose:
-            o = s.get("final_orientation_quantiles") or {}
-            row += (" " + " / ".join(f"{o[k] * 1e3:.4g}" for k in ("p05", "p50", "p95"))
-                    if o else " -") + " |"
+            row += f" {_milli(s.get('final_orientation_quantiles') or {})} |"
         lines.append(row)
     if meta.get("interrupted"):
         lines += ["", f"INTERRUPTED: {meta['interrupted']}; the table holds the runs that "

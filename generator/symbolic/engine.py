@@ -144,8 +144,7 @@ class ToSympy:
         return out
 
     def matrix(self, m) -> sp.Matrix:
-        return sp.Matrix(m.rows, m.cols, [self(m[i, j]) for i in range(m.rows)
-                                          for j in range(m.cols)])
+        return sp.Matrix(*m.shape, [self(e) for e in m])  # row-major, as both iterate
 
 
 class LazyMatrix:
@@ -162,8 +161,7 @@ class LazyMatrix:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return (self.engine.rows, self.engine.cols) if self._back is not None \
-            else self.engine.shape
+        return self.engine.shape
 
     def sympy(self) -> sp.Matrix:
         if self._sympy is None:
@@ -185,10 +183,7 @@ class LazyMatrix:
 
     def entries(self) -> list:
         """Row-major entries in SymEngine (or SymPy for a SymPy-built matrix)."""
-        if self._back is None:
-            return list(self.engine)
-        return [self.engine[i, j] for i in range(self.engine.rows)
-                for j in range(self.engine.cols)]
+        return list(self.engine)
 
     def __getitem__(self, key):
         return self.sympy()[key]
@@ -223,9 +218,9 @@ def substitute(m: sp.Matrix, values: dict) -> sp.Matrix:
 
 def cse(exprs: list) -> tuple[list[tuple[Any, Any]], list[Any]]:
     """SymEngine's common-subexpression elimination of SymPy (or SymEngine) expressions:
-    replacements
-    (x0, x1, ... with their SymEngine values) and the reduced SymEngine expressions, as
-    ``sympy.cse`` gives them (which took 6 of the 7 s of the PUMA's plant.py)."""
+    replacements (x0, x1, ... with their SymEngine values) and the reduced SymEngine
+    expressions, as ``sympy.cse`` gives them (which took 6 of the 7 s of the PUMA's
+    plant.py)."""
     into = ToEngine()
     replacements, reduced = se.cse([e if isinstance(e, se.Basic) else into(e) for e in exprs])
     return list(replacements), list(reduced)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import symengine as se
 import sympy as sp
 
+from .. import spatial
+from ..spatial import SYMPY
 from ..spec import RobotSpec
 from .engine import ToEngine, ToSympy
 from .frames import JointFrame, joint_frames, length_symbols, rot_z, tool_point, trans
@@ -84,8 +86,8 @@ def rotation_vector(R: sp.Matrix) -> sp.Matrix:
 
 
 def skew(w: sp.Matrix) -> sp.Matrix:
-    """[w]x, the cross-product matrix: [w]x v = w x v."""
-    return sp.Matrix([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+    """[w]x, the cross-product matrix: [w]x v = w x v (generator.spatial's, in SymPy)."""
+    return spatial.skew(SYMPY, w)
 
 
 def rotation_matrix(r: sp.Matrix) -> sp.Matrix:

@@ -37,20 +37,6 @@ from .frames import JointFrame
 PARAM_NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 
 
-def skew(p: sp.Matrix) -> sp.Matrix:
-    return spatial.skew(SYMPY, p)
-
-
-def crm(m: sp.Matrix) -> sp.Matrix:
-    """Spatial motion cross product matrix: crm(m) y = m x y."""
-    return spatial.crm(SYMPY, m)
-
-
-def crf(m: sp.Matrix) -> sp.Matrix:
-    """Spatial force cross product: crf(m) f = m x* f = -crm(m)^T f."""
-    return spatial.crf(SYMPY, m)
-
-
 def plucker(T: sp.Matrix) -> sp.Matrix:
     """Motion transform X_{B<-A} from B's pose T (4x4) expressed in A."""
     return spatial.plucker(SYMPY, T[:3, :3], T[:3, 3])
