@@ -153,7 +153,7 @@ def main() -> None:
             for _ in range(3):  # best of three: the machine is shared
                 ctrl = Controller(pkg, "double")
                 ctrl.init(scenario.configs[law])
-                plant = PlantStep(pkg) if plant_kind == "c" else PythonPlant(pkg.plant)
+                plant = PlantStep(pkg) if plant_kind == "c" else PythonPlant(pkg)
                 t0 = time.perf_counter()
                 log = run(pkg, scenario, ctrl, plant, scenario.duration)
                 wall = time.perf_counter() - t0

@@ -44,7 +44,7 @@ def make_plant(pkg: Package, sc: Scenario, plant: str = "c", build_dir: Path | N
 
     dm = sc.plant.payload_delta
     return PlantStep(pkg, build_dir, payload_delta=dm) if plant == "c" else \
-        PythonPlant(pkg.plant, payload_delta=dm)
+        PythonPlant(pkg, payload_delta=dm)
 
 
 def sil_parts(pkg: Package, sc: Scenario, controller: str, precision: str = "double",

@@ -141,7 +141,7 @@ def _guard(fn):
 def _plant_option(fn):
     return click.option("--plant", "plant_kind", type=click.Choice(["c", "python"]), default="c",
                         show_default=True,
-                        help="Compiled RK4 plant step (fast) or plant.py (readable).")(fn)
+                        help="Compiled plant step (fast) or plant.py (readable).")(fn)
 
 
 @main.command(epilog=EXIT_CODES)

@@ -14,7 +14,7 @@ import numpy as np
 
 from contract.native import BuildError, build
 
-from .loop import plant_substeps
+from .loop import plant_integration
 from .package import Package, RunnerError
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
@@ -151,17 +151,26 @@ class Controller:
         return view
 
 
+def plant_cflags(pkg: Package) -> list[str]:
+    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK6 when
+    the package has the sixth-order substep kernel."""
+    parts = pkg.manifest["plant_step"].get("parts", {})
+    return [f"-DROBOT={pkg.name}"] + (["-DPLANT_RK6"] if "substep_rk6" in parts else [])
+
+
 class PlantStep:
-    """The plant over one period (c/plant.c: ``plant_substeps(ts)`` RK4 steps of the
-    package's ``<robot>_plant_substep``, then ``<robot>_plant_sensors``), bound by ctypes;
-    ``payload_delta``: kg added to the spec's payload."""
+    """The plant over one period (c/plant.c: the steps ``plant_integration`` picks, of
+    the package's ``<robot>_plant_substep`` or ``_plant_substep_rk6``, then
+    ``<robot>_plant_sensors``), bound by ctypes; ``payload_delta``: kg added to the
+    spec's payload."""
 
     def __init__(self, pkg: Package, build_dir: Path | None = None, payload_delta: float = 0.0):
         if "parts" not in pkg.manifest["plant_step"]:
             raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
                               "an older codegen): regenerate it")
+        self.pkg = pkg
         self.lib = ctypes.CDLL(str(build_library(
-            pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=[f"-DROBOT={pkg.name}"],
+            pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=plant_cflags(pkg),
             extra_sources=[PLANT_SOURCE])))
         self.fn = self.lib.sil_plant
         self.fn.restype = ctypes.c_int32
@@ -177,8 +186,10 @@ class PlantStep:
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after ts under constant tau, and the task x, x_dot there."""
         self.state[:], self.tau[:] = state, tau
+        order, substeps = plant_integration(self.pkg, ts)
         if self.fn(*self._ptrs, ctypes.c_double(ts), ctypes.c_double(self.payload_delta),
-                   ctypes.c_int32(plant_substeps(ts)), ctypes.c_int32(self.n),
+                   ctypes.c_int32(order), ctypes.c_int32(substeps), ctypes.c_int32(self.n),
                    *self._outs):
-            raise RunnerError(f"plant: {self.n} joints is more than c/plant.c holds (32)")
+            raise RunnerError(f"plant: c/plant.c refused {self.n} joints (it holds 32) or "
+                              f"the order-{order} method (regenerate the package)")
         return self.next.copy(), self.x.copy(), self.x_dot.copy()

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .clib import PLANT_SOURCE, Controller, build_library
+from .clib import PLANT_SOURCE, Controller, build_library, plant_cflags
 from .loop import (
     LONG_RUN_STEPS,
     Interrupted,
@@ -22,7 +22,7 @@ from .loop import (
     growth_reason,
     make_log,
     non_finite_reason,
-    plant_substeps,
+    plant_integration,
     position_axes,
 )
 from .package import Package, RunnerError
@@ -48,7 +48,7 @@ class _Params(ctypes.Structure):
                 ("x_dot", ctypes.POINTER(ctypes.c_double)),
                 ("err0", ctypes.c_double), ("have_err0", ctypes.c_int32),
                 ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double)),
-                ("substeps", ctypes.c_int32)]
+                ("substeps", ctypes.c_int32), ("order", ctypes.c_int32)]
 
 
 def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
@@ -71,7 +71,9 @@ def load(pkg: Package, precision: str, build_dir: Path | None = None) -> ctypes.
     return ctypes.CDLL(str(build_library(
         pkg, [f"controller{suffix}.c", f"kernels{suffix}.c", "plant_step.c"],
         f"sil_loop_{precision}", build_dir,
-        extra_cflags=[f"-DROBOT={pkg.name}", f"-DCTRL_HEADER={header}"],
+        # -O3 (about 8 % faster here): GCC keeps IEEE semantics at any -O without
+        # -ffast-math, and the bit-for-bit test against the -O2 builds holds it to that
+        extra_cflags=[*plant_cflags(pkg), f"-DCTRL_HEADER={header}", "-O3"],
         extra_sources=[SOURCE, PLANT_SOURCE])))
 
 
@@ -91,6 +93,7 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
     lim = np.asarray(limits, dtype=float) if limits is not None else None
     state = np.concatenate([scenario.q0, scenario.q_dot0]).astype(float)
     x, x_dot, tau_out = np.zeros(m), np.zeros(m), np.zeros(n)
+    order, substeps = plant_integration(pkg, scenario.ts)
     P = _Params(n=n, m=m, p=p, nk=nk, axis_i=tr.axes[0], axis_j=tr.axes[1],
                 cx=tr.center[0], cy=tr.center[1], radius=tr.radius, omega=tr.omega,
                 hold=_dp(hold), ts=scenario.ts, stop_position_error=scenario.stop_position_error,
@@ -99,9 +102,10 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 position_axes=pos.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                 n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
                 err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
-                substeps=plant_substeps(scenario.ts))
+                substeps=substeps, order=order)
     if lib.sil_loop_start(ctypes.byref(P)) != 0:
-        raise RunnerError("the C loop supports at most 32 joints and task coordinates")
+        raise RunnerError("the C loop supports at most 32 joints and task coordinates, and "
+                          "the plant methods its package has (regenerate it)")
     logs = {"t": np.zeros(steps), "q": np.zeros((steps, n)), "q_dot": np.zeros((steps, n)),
             "x": np.zeros((steps, m)), "x_dot": np.zeros((steps, m)),
             "x_d": np.zeros((steps, m)), "tau": np.zeros((steps, n)),

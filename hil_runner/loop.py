@@ -182,25 +182,47 @@ def position_axes(pkg: Package) -> list[int]:
     return [i for i, t in enumerate(pkg.manifest["task"]) if t in ("x", "y", "z")]
 
 
-MAX_SUBSTEP = 5e-4  # s: the plant's RK4 step, Ts/10 at the paper's 5 ms
+# The plant's explicit Runge-Kutta methods by order: the longest step each may take and
+# its forward-dynamics evaluations per step (docs/controllers.md, "The plant")
+MAX_STEP = {4: 5e-4, 6: 2.5e-3}  # s
+STAGES = {4: 4, 6: 7}
 
 
-def plant_substeps(ts: float) -> int:
-    """RK4 steps per period: the fewest with h = ts / N <= MAX_SUBSTEP (10 at 5 ms, 2 at
-    1 kHz, 1 from 2 kHz up); the period is split evenly so the torque stays held."""
-    return max(1, math.ceil(ts / MAX_SUBSTEP - 1e-9))
+def plant_substeps(ts: float, order: int = 4) -> int:
+    """Steps per period of the method of ``order``: the fewest with h = ts / N within its
+    MAX_STEP (RK4: 10 at 5 ms, 2 at 1 kHz, 1 from 2 kHz up); the period is split evenly
+    so the torque stays held."""
+    return max(1, math.ceil(ts / MAX_STEP[order] - 1e-9))
+
+
+def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
+    """(order, substeps) of the plant over one period: of RK4 in steps <= 0.5 ms and
+    Butcher's sixth-order method in steps <= 2.5 ms (each at least as accurate as the
+    other's rule; tests/runner/test_cloop.py), the one with fewer forward-dynamics
+    evaluations per period, RK4 on a tie. The sixth-order method only for a package that
+    has its kernel and a plant without Coulomb friction: sign(q_dot) is discontinuous, so
+    a high order buys nothing and the shorter step resolves the velocity's sign changes
+    more finely."""
+    plant = pkg.manifest["plant_step"]
+    orders = [4]
+    if "substep_rk6" in plant.get("parts", {}) and plant.get("coulomb_friction") is False:
+        orders.append(6)
+    order = min(orders, key=lambda o: (STAGES[o] * plant_substeps(ts, o), o))
+    return order, plant_substeps(ts, order)
 
 
 class PythonPlant:
-    """plant.py's RK4 step and sensors: the readable reference path."""
+    """plant.py's step and sensors: the readable reference path, with the method and
+    substeps of ``plant_integration``."""
 
-    def __init__(self, plant, payload_delta: float = 0.0):
-        self.plant, self.payload_delta = plant, payload_delta
+    def __init__(self, pkg: Package, payload_delta: float = 0.0):
+        self.pkg, self.plant, self.payload_delta = pkg, pkg.plant, payload_delta
 
     def __call__(self, state, tau, ts):
         p = self.plant
-        nxt = p.step(state, tau, ts, substeps=plant_substeps(ts),
-                     payload_delta=self.payload_delta)
+        order, substeps = plant_integration(self.pkg, ts)
+        nxt = p.step(state, tau, ts, substeps=substeps, payload_delta=self.payload_delta,
+                     order=order)
         q, qd = nxt[: p.N], nxt[p.N:]
         return nxt, p.fk(q), p.jacobian(q) @ qd
 

@@ -1977,14 +1977,36 @@ def derivative(x, tau, payload_delta=0.0):
     return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta)], axis=-1)
 
 
-def step(x, tau, ts, substeps=10, payload_delta=0.0):
-    """x = [q, qd] after ts seconds of constant tau (zero-order hold): RK4 at ts/substeps.
+# Butcher's seven-stage Runge-Kutta method of order 6: rows of A (a_ij, j < i), weights b
+BUTCHER6_A = (
+    (),
+    (1/3,),
+    (0, 2/3),
+    (1/12, 1/3, -1/12),
+    (-1/16, 9/8, -3/16, -3/8),
+    (0, 9/8, -3/8, -3/4, 1/2),
+    (9/44, -9/11, 63/44, 18/11, 0, -16/11),
+)
+BUTCHER6_B = (11/120, 0, 27/40, 27/40, -4/15, -4/15, 11/120)
 
-    The compiled plant_step kernel integrates the same way; the two agree to rounding.
+
+def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4):
+    """x = [q, qd] after ts seconds of constant tau (zero-order hold), in ``substeps``
+    equal steps of RK4 (order 4) or of Butcher's sixth-order method (order 6).
+
+    The compiled plant_substep and plant_substep_rk6 kernels integrate the same way; the
+    two agree to rounding.
     """
     x = np.asarray(x, dtype=float)
     h = ts / substeps
     for _ in range(substeps):
+        if order == 6:
+            k = []
+            for row in BUTCHER6_A:
+                inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
+                k.append(derivative(x + h * inc, tau, payload_delta))
+            x = x + h * sum(b * ki for b, ki in zip(BUTCHER6_B, k) if b)
+            continue
         k1 = derivative(x, tau, payload_delta)
         k2 = derivative(x + 0.5 * h * k1, tau, payload_delta)
         k3 = derivative(x + 0.5 * h * k2, tau, payload_delta)

@@ -59,6 +59,26 @@ int puma560_plant_substep_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *
 #define puma560_plant_substep_SZ_RES 1
 #define puma560_plant_substep_SZ_IW 0
 #define puma560_plant_substep_SZ_W 0
+/* puma560_plant_substep_rk6: one step of h of Butcher's sixth-order Runge-Kutta method under a constant torque, for a smooth plant (no Coulomb friction)
+ *   arguments and result as puma560_plant_substep */
+int puma560_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem);
+int puma560_plant_substep_rk6_checkout(void);
+void puma560_plant_substep_rk6_release(int mem);
+void puma560_plant_substep_rk6_incref(void);
+void puma560_plant_substep_rk6_decref(void);
+int puma560_plant_substep_rk6_n_in(void);
+int puma560_plant_substep_rk6_n_out(void);
+double puma560_plant_substep_rk6_default_in(int i);
+const char* puma560_plant_substep_rk6_name_in(int i);
+const char* puma560_plant_substep_rk6_name_out(int i);
+const int* puma560_plant_substep_rk6_sparsity_in(int i);
+const int* puma560_plant_substep_rk6_sparsity_out(int i);
+int puma560_plant_substep_rk6_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int puma560_plant_substep_rk6_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define puma560_plant_substep_rk6_SZ_ARG 4
+#define puma560_plant_substep_rk6_SZ_RES 1
+#define puma560_plant_substep_rk6_SZ_IW 0
+#define puma560_plant_substep_rk6_SZ_W 0
 /* puma560_plant_sensors: the task-space readings of a state
  *   arg[0] state (2n)
  *   res[0] x (m), res[1] x_dot (m) */

@@ -22,7 +22,7 @@ from contract.manifest import MARKER, SCHEMA_VERSION
 
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
-from ..numeric.plant_step import SUBSTEPS, plant_step_functions
+from ..numeric.plant_step import BUTCHER6_A, BUTCHER6_B, SUBSTEPS, plant_step_functions
 from ..progress import SILENT, Progress
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
@@ -114,8 +114,16 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
         position_limits=[list(x.position) if x.position else None for x in lim],
         velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
-        functions=funcs, substeps=SUBSTEPS, has_payload=pay is not None, pose=spec.orientation,
-        payload_mass=spec.payload.mass if spec.payload else 0.0)
+        functions=funcs, substeps=SUBSTEPS,
+        butcher6_a=[[_fraction(a) for a in row] for row in BUTCHER6_A],
+        butcher6_b=[_fraction(b) for b in BUTCHER6_B], has_payload=pay is not None,
+        pose=spec.orientation, payload_mass=spec.payload.mass if spec.payload else 0.0)
+
+
+def _fraction(value) -> str:
+    """A rational as Python text that evaluates to its nearest double ("-3/16", "0")."""
+    return str(value.numerator) if value.denominator == 1 else \
+        f"{value.numerator}/{value.denominator}"
 
 
 ARG_DOCS = {"q": "joint positions", "cs": "[cos q; sin q], computed once per step by the "
@@ -199,7 +207,7 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
             for rel, text in firmware.render_firmware(env, spec, p, version()).items():
                 files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
-    step, substep, sensors = plant_step_functions(
+    step, substep, substep6, sensors = plant_step_functions(
         spec.name, model.dyn.plant, model.q, fns["friction"], fns["fk_true"], fns["jacobian"],
         list(model.A_K), spec.n)
     step_doc = {step.name(): (
@@ -212,10 +220,14 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
         f"/* {substep.name()}: one RK4 step of h under a constant torque, for a loop that "
         "picks its own substep\n *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, "
         "arg[3] payload_delta (1): kg\n *   res[0] state_next (2n) */"),
+        substep6.name(): (
+        f"/* {substep6.name()}: one step of h of Butcher's sixth-order Runge-Kutta method "
+        "under a constant torque, for a smooth plant (no Coulomb friction)\n *   arguments "
+        f"and result as {substep.name()} */"),
         sensors.name(): (
         f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
         " *   res[0] x (m), res[1] x_dot (m) */")}
-    step_src, step_hdr = C_DOUBLE.emit([step, substep, sensors], "plant_step",
+    step_src, step_hdr = C_DOUBLE.emit([step, substep, substep6, sensors], "plant_step",
                                        f"{spec.name}_plant", step_doc)
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
@@ -250,10 +262,17 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
                        "inputs": ["state", "tau", "ts", "payload_delta"],
                        "outputs": ["state_next", "x", "x_dot"],
                        "state": "[q; q_dot]",
+                       # sign(q_dot) is discontinuous: a high-order step buys nothing
+                       "coulomb_friction": any(lk.coulomb != 0 for lk in spec.links),
                        "work": _work(step),
                        "parts": {"substep": {"name": substep.name(), "work": _work(substep),
                                              "inputs": ["state", "tau", "h", "payload_delta"],
-                                             "outputs": ["state_next"]},
+                                             "outputs": ["state_next"], "order": 4},
+                                 "substep_rk6": {"name": substep6.name(),
+                                                 "work": _work(substep6),
+                                                 "inputs": ["state", "tau", "h",
+                                                            "payload_delta"],
+                                                 "outputs": ["state_next"], "order": 6},
                                  "sensors": {"name": sensors.name(), "work": _work(sensors),
                                              "inputs": ["state"], "outputs": ["x", "x_dot"]}}},
     }

@@ -8,9 +8,16 @@ h = tau(q, q_dot, 0) + F(q_dot). The last link's inertia carries the plant optio
 ``payload_delta`` (kg added to the spec's payload at its point), so a scenario can
 give the plant another payload without regenerating. CasADi's ``fold`` keeps the
 substep loop a C loop instead of unrolling it tenfold.
+
+A second one-step kernel takes Butcher's sixth-order Runge-Kutta step (``BUTCHER6``):
+for a smooth plant it is more accurate in steps five times as long as RK4's, so a runner
+can take the period in fewer forward-dynamics evaluations (docs/controllers.md, "The
+plant").
 """
 
 from __future__ import annotations
+
+from fractions import Fraction as Fr
 
 import casadi as ca
 import sympy as sp
@@ -19,6 +26,36 @@ from .composite import mass_matrix_crba
 from .recursion import joint_transforms_sx, recursion_sx
 
 SUBSTEPS = 10  # docs/controllers.md: RK4 at Ts/10
+
+# Butcher's seven-stage explicit Runge-Kutta method of order 6 (J. C. Butcher, "On
+# Runge-Kutta processes of high order", J. Austral. Math. Soc. 4, 1964; the tableau as in
+# his "Numerical Methods for Ordinary Differential Equations", 2008, sec. 32): rows of A
+# (a_ij, j < i) and the weights b. Exact fractions, so plant.py and the C kernel print
+# the same numbers; tests/numeric/test_plant_step.py checks the order conditions and the
+# sixth-order convergence.
+BUTCHER6_A: tuple[tuple[Fr, ...], ...] = (
+    (),
+    (Fr(1, 3),),
+    (Fr(0), Fr(2, 3)),
+    (Fr(1, 12), Fr(1, 3), Fr(-1, 12)),
+    (Fr(-1, 16), Fr(9, 8), Fr(-3, 16), Fr(-3, 8)),
+    (Fr(0), Fr(9, 8), Fr(-3, 8), Fr(-3, 4), Fr(1, 2)),
+    (Fr(9, 44), Fr(-9, 11), Fr(63, 44), Fr(18, 11), Fr(0), Fr(-16, 11)),
+)
+BUTCHER6_B: tuple[Fr, ...] = (Fr(11, 120), Fr(0), Fr(27, 40), Fr(27, 40), Fr(-4, 15),
+                              Fr(-4, 15), Fr(11, 120))
+
+
+def explicit_rk_step(f, x, h, A, b):
+    """x + h sum_i b_i k_i with k_i = f(x + h sum_{j<i} a_ij k_j): one step of the explicit
+    Runge-Kutta method (A, b), for any scalar type f and x support; zero coefficients
+    add no term."""
+    k = []
+    for row in A:
+        inc = [float(a) * kj for a, kj in zip(row, k, strict=False) if a != 0]
+        k.append(f(x + h * sum(inc[1:], inc[0]) if inc else x))
+    terms = [float(bi) * ki for bi, ki in zip(b, k, strict=True) if bi != 0]
+    return x + h * sum(terms[1:], terms[0])
 
 
 def ldl_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
@@ -45,11 +82,12 @@ def ldl_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
 
 def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
                          fk_true: ca.Function, jacobian: ca.Function, a_k_true,
-                         n: int) -> tuple[ca.Function, ca.Function, ca.Function]:
+                         n: int) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
     """``<name>_plant_step(state, tau, ts, payload_delta) -> (state_next, x, x_dot)``,
-    and its two parts for a loop that picks its own substep count:
+    and its parts for a loop that picks its own method and substep count:
     ``<name>_plant_substep(state, tau, h, payload_delta) -> state_next`` (one RK4 step
-    of h) and ``<name>_plant_sensors(state) -> (x, x_dot)``.
+    of h), ``<name>_plant_substep_rk6`` (one step of Butcher's sixth-order method, same
+    arguments) and ``<name>_plant_sensors(state) -> (x, x_dot)``.
 
     state = [q; q_dot]; x = f(q; A_K) and x_dot = J(q; A_K) q_dot are the task-space
     sensor readings at state_next, so one call per period serves the whole loop.
@@ -79,6 +117,10 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
     substep = ca.Function(f"{name}_plant_substep", [x, tau, h, dm],
                           [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
                           ["state", "tau", "h", "payload_delta"], ["state_next"], {"cse": True})
+    substep6 = ca.Function(f"{name}_plant_substep_rk6", [x, tau, h, dm],
+                           [explicit_rk_step(f, x, h, BUTCHER6_A, BUTCHER6_B)],
+                           ["state", "tau", "h", "payload_delta"], ["state_next"],
+                           {"cse": True})
     z = ca.SX.sym("z", 2 * n)
     cs = ca.vertcat(ca.cos(z[:n]), ca.sin(z[:n]))  # the kernels' cs input
     sensors = ca.Function(f"{name}_plant_sensors", [z],
@@ -92,4 +134,4 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
     p, p_dot = sensors(x_next)
     step = ca.Function(f"{name}_plant_step", [X, T, TS, DM], [x_next, p, p_dot],
                        ["state", "tau", "ts", "payload_delta"], ["state_next", "x", "x_dot"])
-    return step, substep, sensors
+    return step, substep, substep6, sensors

@@ -1,11 +1,12 @@
-/* The SIL plant over one period: `substeps` RK4 steps of h = ts / substeps under a
- * constant torque, then the task-space readings, from the package's plant_substep and
- * plant_sensors kernels. The runner picks substeps so that h <= 0.5 ms (hil_runner/loop.py,
- * plant_substeps): Ts/10 at the paper's 5 ms, the same arithmetic as the package's own
- * plant_step there. Both the per-period binding (clib.PlantStep) and the C loop
+/* The SIL plant over one period: `substeps` steps of h = ts / substeps under a constant
+ * torque, of RK4 (order 4: the package's plant_substep kernel) or of Butcher's
+ * sixth-order method (order 6: plant_substep_rk6), then the task-space readings from
+ * plant_sensors. The runner picks the method and the count (hil_runner/loop.py,
+ * plant_integration). Both the per-period binding (clib.PlantStep) and the C loop
  * (sil_loop.c) step the plant through this one function.
  *
- * Built with -DROBOT=<name> and the package on the include path. */
+ * Built with -DROBOT=<name> and the package on the include path; -DPLANT_RK6 when the
+ * package has the sixth-order kernel (packages of older codegens do not). */
 #include <stdint.h>
 
 #include "plant_step.h"
@@ -14,23 +15,44 @@
 #define CAT(a, b) CAT2(a, b)
 #define R(x) CAT(ROBOT, x)
 #define SUB_SZ(x) CAT(CAT(ROBOT, _plant_substep_SZ_), x)
+#ifdef PLANT_RK6
+#define SUB6_SZ(x) CAT(CAT(ROBOT, _plant_substep_rk6_SZ_), x)
+#else
+#define SUB6_SZ(x) 1
+#endif
 #define SEN_SZ(x) CAT(CAT(ROBOT, _plant_sensors_SZ_), x)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 
 #define STATE_MAX 64
 
-static const double* sarg[MAX2(SUB_SZ(ARG), MAX2(SEN_SZ(ARG), 4))];
-static double* sres[MAX2(SUB_SZ(RES), MAX2(SEN_SZ(RES), 2))];
-static int siw[MAX2(SUB_SZ(IW), MAX2(SEN_SZ(IW), 1))];
-static double sw[MAX2(SUB_SZ(W), MAX2(SEN_SZ(W), 1))];
+#define MAX3(a, b, c) MAX2(a, MAX2(b, c))
 
-/* state (2n) -> next (2n), x (m), x_dot (m); returns 0, or -1 for a bad size or count */
+static const double* sarg[MAX3(SUB_SZ(ARG), SUB6_SZ(ARG), MAX2(SEN_SZ(ARG), 4))];
+static double* sres[MAX3(SUB_SZ(RES), SUB6_SZ(RES), MAX2(SEN_SZ(RES), 2))];
+static int siw[MAX3(SUB_SZ(IW), SUB6_SZ(IW), MAX2(SEN_SZ(IW), 1))];
+static double sw[MAX3(SUB_SZ(W), SUB6_SZ(W), MAX2(SEN_SZ(W), 1))];
+
+typedef int (*substep_fn)(const double** arg, double** res, int* iw, double* w, int mem);
+
+/* state (2n) -> next (2n), x (m), x_dot (m); returns 0, or -1 for a bad size, count or
+ * order (6 without the kernel) */
 int32_t sil_plant(const double* state, const double* tau, double ts, double payload_delta,
-                  int32_t substeps, int32_t n, double* next, double* x, double* x_dot) {
+                  int32_t order, int32_t substeps, int32_t n, double* next, double* x,
+                  double* x_dot) {
   static double a[STATE_MAX], b[STATE_MAX];
+  substep_fn substep = R(_plant_substep);
   double h;
   int32_t i, s;
   if (substeps < 1 || n < 1 || 2 * n > STATE_MAX) return -1;
+  if (order == 6) {
+#ifdef PLANT_RK6
+    substep = R(_plant_substep_rk6);
+#else
+    return -1;
+#endif
+  } else if (order != 4) {
+    return -1;
+  }
   h = ts / (double)substeps;
   for (i = 0; i < 2 * n; ++i) a[i] = state[i];
   for (s = 0; s < substeps; ++s) {
@@ -39,7 +61,7 @@ int32_t sil_plant(const double* state, const double* tau, double ts, double payl
     sarg[2] = &h;
     sarg[3] = &payload_delta;
     sres[0] = b;
-    (void)R(_plant_substep)(sarg, sres, siw, sw, 0);
+    (void)substep(sarg, sres, siw, sw, 0);
     for (i = 0; i < 2 * n; ++i) a[i] = b[i];
   }
   for (i = 0; i < 2 * n; ++i) next[i] = a[i];

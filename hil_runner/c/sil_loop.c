@@ -37,27 +37,31 @@ typedef struct {
   int32_t k;         /* next step */
   /* outputs of the step that stopped the run: its tau */
   double* tau_out;   /* n */
-  int32_t substeps;  /* RK4 steps per period (loop.plant_substeps) */
+  int32_t substeps;  /* steps per period and */
+  int32_t order;     /* their method, 4 or 6 (loop.plant_integration) */
 } sil_loop_t;
 
-/* c/plant.c: the plant over one period in `substeps` RK4 steps */
+/* c/plant.c: the plant over one period in `substeps` steps of the method of `order` */
 int32_t sil_plant(const double* state, const double* tau, double ts, double payload_delta,
-                  int32_t substeps, int32_t n, double* next, double* x, double* x_dot);
+                  int32_t order, int32_t substeps, int32_t n, double* next, double* x,
+                  double* x_dot);
 
-static void plant(sil_loop_t* L, const double* tau, double ts) {
+static int32_t plant(sil_loop_t* L, const double* tau, double ts) {
   static double next[64];
   int32_t i;
-  (void)sil_plant(L->state, tau, ts, L->payload_delta, L->substeps, L->n, next, L->x,
-                  L->x_dot);
+  if (sil_plant(L->state, tau, ts, L->payload_delta, L->order, L->substeps, L->n, next,
+                L->x, L->x_dot) != 0)
+    return -1;
   for (i = 0; i < 2 * L->n; ++i) L->state[i] = next[i];
+  return 0;
 }
 
-/* x(q0), x_dot(q0): the zero-length first step */
+/* x(q0), x_dot(q0): the zero-length first step; -1 for sizes or a method the build
+ * lacks */
 int sil_loop_start(sil_loop_t* L) {
   static double zero[32];
   if (L->n > 32 || 2 * L->n > 64 || L->m > 32) return -1;
-  plant(L, zero, 0.0);
-  return 0;
+  return plant(L, zero, 0.0);
 }
 
 /* Run up to `count` steps; rows go to the logs at row L->k. Returns 0 (count steps
@@ -148,7 +152,7 @@ int sil_loop_run(sil_loop_t* L, R(_ctrl_t)* ctrl, int32_t count, double* t_log,
       L->have_err0 = 1;
     }
     if (err - L->err0 > L->stop_position_error) return 2;
-    plant(L, tau, L->ts);
+    (void)plant(L, tau, L->ts); /* checked by sil_loop_start */
   }
   return 0;
 }

@@ -76,12 +76,12 @@ def test_cli_picks_the_c_loop_where_it_covers_the_run(tmp_path):
     assert res.exit_code == 2 and "--loop python" in res.output
 
 
-def test_the_plant_substep_rule_is_as_accurate_as_ten_substeps():
-    """At 1 kHz the plant takes 2 RK4 steps of 0.5 ms (loop.plant_substeps) where it
-    took 10 of 0.1 ms: over 0.5 s of the PUMA scenario's own torques, open loop, plant.py
-    with either count ends within 1e-9 rad in q and 1e-8 rad/s in q_dot (the light wrist
-    is the worst), far below any encoder's resolution."""
-    from hil_runner.loop import plant_substeps
+def test_the_rk4_substep_rule_is_as_accurate_as_ten_substeps():
+    """RK4 in steps of at most 0.5 ms (loop.plant_substeps) against 10 steps per period:
+    over 0.5 s of the PUMA scenario's own torques at 1 kHz, open loop, plant.py with 2 or
+    10 RK4 steps ends within 1e-9 rad in q and 1e-8 rad/s in q_dot (the light wrist is
+    the worst), far below any encoder's resolution."""
+    from hil_runner.loop import plant_integration, plant_substeps
 
     pkg = load_package(ROOT / "generated" / "puma560")
     sc = load_scenario(ROOT / "scenarios" / "puma560-circle.yaml", pkg)
@@ -91,14 +91,18 @@ def test_the_plant_substep_rule_is_as_accurate_as_ten_substeps():
     ctrl.init(sc.configs["rv"])
     log = run(pkg, sc, ctrl, PlantStep(pkg), 0.5)
     p, n = pkg.plant, pkg.n
-    a = b = np.concatenate([sc.q0, sc.q_dot0])
+    a = b = c = np.concatenate([sc.q0, sc.q_dot0])
+    order, substeps = plant_integration(pkg, sc.ts)
     for tau in log.tau[:-1]:
         a = p.step(a, tau, sc.ts, substeps=2)
         b = p.step(b, tau, sc.ts, substeps=10)
+        c = p.step(c, tau, sc.ts, substeps=substeps, order=order)
     assert np.abs(a[:n] - b[:n]).max() < 1e-9 and np.abs(a[n:] - b[n:]).max() < 1e-8
+    # the rule's own method (Butcher's sixth order here) is as close to 10 RK4 steps
+    assert np.abs(c[:n] - b[:n]).max() < 1e-9 and np.abs(c[n:] - b[n:]).max() < 1e-8
     # and the compiled plant (LDL^T solve) is plant.py's (numpy solve) to rounding
     compiled = np.concatenate([log.q[-1], log.q_dot[-1]])
-    assert np.abs(compiled - a).max() < 1e-10
+    assert np.abs(compiled - c).max() < 1e-10
 
 
 def test_with_coulomb_friction_the_substep_shows_only_in_the_closed_loop_error_digits():

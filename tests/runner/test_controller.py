@@ -78,7 +78,7 @@ def test_c_double_equals_numpy_oracle_over_the_paper_run(pkg, scenario, build, k
 
 def test_compiled_plant_step_equals_plant_py(pkg, build):
     """One Ts of RK4 at Ts/10: C kernel vs plant.step, random states up to 10 rad/s."""
-    c, py = PlantStep(pkg, build), PythonPlant(pkg.plant)
+    c, py = PlantStep(pkg, build), PythonPlant(pkg)
     rng = np.random.default_rng(3)
     for _ in range(300):
         state = np.concatenate([rng.uniform(-np.pi, np.pi, 3), rng.uniform(-10, 10, 3)])
@@ -101,7 +101,7 @@ def test_payload_option_agrees_between_plant_paths_and_with_a_spec_without_paylo
     p = pkg.plant
     rng = np.random.default_rng(4)
     for dm in (0.25, -p.PAYLOAD_MASS):
-        c, py = PlantStep(pkg, build, payload_delta=dm), PythonPlant(p, payload_delta=dm)
+        c, py = PlantStep(pkg, build, payload_delta=dm), PythonPlant(pkg, payload_delta=dm)
         for _ in range(50):
             state = np.concatenate([rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3)])
             tau = rng.uniform(-1, 1, 3)
