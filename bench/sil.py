@@ -51,7 +51,8 @@ def own_ops(law: str, n: int, m: int, p: int, nk: int) -> dict[str, int]:
     # trig: cos q and sin q once per step, shared by every kernel (the cs input)
     ops = {"mul": gj + m * m * n, "add": gj + m * m * n + 2 * m * m, "div": 2 * m * m,
            "sqrt": 0, "trig": 2 * n}
-    matvec = 2 * n * m + m * nk + nk * nk + m * nk + n * n + 2 * n * p + p * p
+    # Gamma_k and Gamma_d diagonal, as every shipped tuning is (the controller's gain_vec)
+    matvec = 2 * n * m + m * nk + nk + m * nk + n * n + 2 * n * p + p
     if law == "rvs":
         matvec += 3 * m * m + 3 * n * m + 2 * m * n
     ops["mul"] += matvec

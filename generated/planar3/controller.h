@@ -92,6 +92,7 @@ typedef struct {
   planar3_real a_d_dot[9], a_k_dot[3], zk[3], zd[9];
   planar3_real zero_n[3], zero_k[3];
   planar3_real cs[6];   /* [cos q; sin q] of this step */
+  int Gamma_d_diagonal, Gamma_k_diagonal;  /* set by init: the gains' cheap product */
   const planar3_real* arg[5];
   planar3_real* res[2];
   int iw[1];

@@ -45,6 +45,28 @@ static void mat_vec(real* y, const real* A, int rows, int cols, const real* x) {
   }
 }
 
+/* y = G x for a square gain G (rows x rows). A diagonal G (every tuning we ship gives
+ * one) costs `rows` products instead of rows^2: the off-diagonal products are exact zeros,
+ * so the values are the full product's (but for the sign of a zero). */
+static void gain_vec(real* y, const real* G, int diagonal, int rows, const real* x) {
+  int r;
+  if (!diagonal) {
+    mat_vec(y, G, rows, rows, x);
+    return;
+  }
+  for (r = 0; r < rows; ++r) y[r] = AT(G, r, r, rows) * x[r];
+}
+
+static int is_diagonal(const real* G, int rows) {
+  int r, c;
+  for (c = 0; c < rows; ++c) {
+    for (r = 0; r < rows; ++r) {
+      if (r != c && AT(G, r, c, rows) != (real)0) return 0;
+    }
+  }
+  return 1;
+}
+
 /* y = A^T x, A rows x cols */
 static void mat_t_vec(real* y, const real* A, int rows, int cols, const real* x) {
   int r, c;
@@ -287,7 +309,7 @@ static void law_rv(planar3_ctrl_t* c, const real* q, const real* q_dot,
   k_regressor_k(c, q, c->q_dot_r);
   for (i = 0; i < M; ++i) c->e[i] = c->dx[i] + (c->cfg.beta / alpha) * c->dx_dot[i];
   mat_t_vec(c->zk, c->Y_k, M, NK, c->e);
-  mat_vec(c->a_k_dot, c->cfg.Gamma_k, NK, NK, c->zk);
+  gain_vec(c->a_k_dot, c->cfg.Gamma_k, c->Gamma_k_diagonal, NK, c->zk);
   k_jacobian_dot_v(c, q, q_dot, c->a_k_hat, c->q_dot_r, c->e2);
   mat_vec(c->e, c->Y_k, M, NK, c->a_k_dot);
   for (i = 0; i < M; ++i) c->e[i] = x_ddot_d[i] - alpha * c->dx_dot[i] - (c->e2[i] + c->e[i]);
@@ -309,7 +331,7 @@ static void law_rvs(planar3_ctrl_t* c, const real* q, const real* q_dot,
   for (i = 0; i < N; ++i) c->q_dot_r[i] = c->v[i] - alpha * c->u[i];
   k_regressor_k(c, q, q_dot);
   mat_t_vec(c->zk, c->Y_k, M, NK, c->dx);
-  mat_vec(c->a_k_dot, c->cfg.Gamma_k, NK, NK, c->zk);
+  gain_vec(c->a_k_dot, c->cfg.Gamma_k, c->Gamma_k_diagonal, NK, c->zk);
   /* dJ_hat/dt into J_dot */
   k_jacobian_dot(c, q, q_dot, c->a_k_hat, c->J_dot);
   k_jacobian(c, q, c->a_k_dot, c->J0);
@@ -369,6 +391,8 @@ static int config_ok(const planar3_ctrl_config_t* cfg) {
 uint16_t planar3_ctrl_init(planar3_ctrl_t* c, const planar3_ctrl_config_t* cfg) {
   if (!config_ok(cfg)) return PLANAR3_FAULT_CONFIG;
   c->cfg = *cfg;
+  c->Gamma_d_diagonal = is_diagonal(cfg->Gamma_d, NA);
+  c->Gamma_k_diagonal = is_diagonal(cfg->Gamma_k, NK);
   planar3_ctrl_reset(c);
   return 0;
 }
@@ -445,7 +469,7 @@ uint16_t planar3_ctrl_step(planar3_ctrl_t* c, real t, const real* q, const real*
     mat_vec(tau, c->Y, N, NA, c->a_d_hat);
     for (i = 0; i < N; ++i) tau[i] -= c->u[i];
     mat_t_vec(c->zd, c->Y, N, NA, c->s);
-    mat_vec(c->a_d_dot, c->cfg.Gamma_d, NA, NA, c->zd);
+    gain_vec(c->a_d_dot, c->cfg.Gamma_d, c->Gamma_d_diagonal, NA, c->zd);
     for (i = 0; i < NA; ++i) c->a_d_dot[i] = -c->a_d_dot[i];
   }
 

@@ -92,6 +92,7 @@ typedef struct {
   puma560_real a_d_dot[22], a_k_dot[1], zk[1], zd[22];
   puma560_real zero_n[6], zero_k[1];
   puma560_real cs[12];   /* [cos q; sin q] of this step */
+  int Gamma_d_diagonal, Gamma_k_diagonal;  /* set by init: the gains' cheap product */
   const puma560_real* arg[5];
   puma560_real* res[2];
   int iw[1];

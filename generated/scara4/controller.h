@@ -92,6 +92,7 @@ typedef struct {
   scara4_real a_d_dot[13], a_k_dot[3], zk[3], zd[13];
   scara4_real zero_n[4], zero_k[3];
   scara4_real cs[8];   /* [cos q; sin q] of this step */
+  int Gamma_d_diagonal, Gamma_k_diagonal;  /* set by init: the gains' cheap product */
   const scara4_real* arg[5];
   scara4_real* res[2];
   int iw[1];

@@ -255,6 +255,31 @@ def test_a_k_driven_through_zero_is_flagged(pkg, scenario, build):
     assert flags & FAULT["SINGULAR"] and np.all(np.isfinite(tau))
 
 
+@pytest.mark.parametrize("kind", ["rv", "rvs"])
+def test_full_adaptation_gains_take_the_full_product(pkg, scenario, build, kind):
+    """The controller multiplies a diagonal Gamma_d or Gamma_k as a diagonal (every shipped
+    tuning is one); full symmetric gains, with every entry non-zero, must still take the
+    whole matrix product: C and the numpy oracle in lockstep over 1 s."""
+    base = scenario.configs[kind]
+    rng = np.random.default_rng(11)
+    v = rng.uniform(0.5, 1.0, len(base.a_d0)) * np.sqrt(np.diag(base.Gamma_d))
+    w = rng.uniform(0.5, 1.0, len(base.a_k0))
+    Gd = base.Gamma_d + 0.3 * np.outer(v, v)
+    Gk = base.Gamma_k + 30.0 * np.outer(w, w)
+    assert np.all(Gd != 0) and np.all(Gk != 0)
+    cfg = dataclasses.replace(base, Gamma_d=Gd, Gamma_k=Gk)
+    c = Controller(pkg, "double", build)
+    assert c.init(cfg) == 0
+    both = Lockstep(c, ReferenceController(pkg.plant, cfg))
+    log = run(pkg, scenario, both, PlantStep(pkg, build), 1.0)
+    assert log.steps == 200 and not log.diverged
+    assert both.tau_err < 1e-9 and both.est_err < 1e-9, (both.tau_err, both.est_err)
+    # and the run differs from the diagonal gains' (the off-diagonal terms did act)
+    c.init(base)
+    diag = run(pkg, scenario, c, PlantStep(pkg, build), 1.0)
+    assert np.abs(diag.a_d_hat - log.a_d_hat).max() > 1e-9
+
+
 def test_saturation_holds_the_limits(pkg, scenario, build):
     cfg = dataclasses.replace(scenario.configs["rv"], tau_max=np.array([0.05, 0.04, 0.03]))
     c = Controller(pkg, "double", build)
