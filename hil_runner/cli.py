@@ -152,7 +152,7 @@ def _plant_option(fn):
 @click.option("--loop", type=click.Choice(["auto", "c", "python"]), default="auto",
               show_default=True, help="The closed loop in C (no Python per period, the same "
               "numbers) or in Python; auto: C where it covers the run (compiled plant, no "
-              "sensor noise or encoder, up to 10 min at 5 ms).")
+              "sensor noise or encoder, no turning tool).")
 @_guard
 def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, precision,
         plant_kind, loop):
@@ -167,8 +167,9 @@ def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     duration = duration or sc.duration
     in_c = loop == "c" or (loop == "auto" and covers(pkg, sc, duration, plant_kind))
     if loop == "c" and not covers(pkg, sc, duration, plant_kind):
-        raise RunnerError("--loop c runs the compiled plant without sensor noise or encoder "
-                          "quantisation, up to 10 minutes at 5 ms: use --loop python")
+        raise RunnerError("--loop c runs the compiled plant without sensor noise, encoder "
+                          "quantisation or a turning tool (trajectory.spin): use --loop "
+                          "python")
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet, c_loop=in_c)
     summary = finish(pkg, sc, log, wall, controller, "sil", precision, out, force,

@@ -1,22 +1,23 @@
 """The SIL loop in C (``c/sil_loop.c``): the same closed loop as ``loop.run`` with no
 Python call per period, for runs it covers (compiled plant, no sensor noise or encoder,
-not longer than LONG_RUN_STEPS); the numbers are the Python loop's bit for bit
-(tests/runner/test_cloop.py). Anything else runs in the Python loop.
+a circle or a hold); the numbers are the Python loop's bit for bit, long runs' decimated
+logs and whole-run statistics included (tests/runner/test_cloop.py). Anything else runs
+in the Python loop.
 """
 
 from __future__ import annotations
 
 import ctypes
-import math
 from pathlib import Path
 
 import numpy as np
 
+from . import loop
 from .clib import PLANT_SOURCE, Controller, build_library, plant_cflags
 from .loop import (
-    LONG_RUN_STEPS,
     Interrupted,
     Log,
+    Recorder,
     RunStats,
     Sensors,
     growth_reason,
@@ -48,15 +49,17 @@ class _Params(ctypes.Structure):
                 ("x_dot", ctypes.POINTER(ctypes.c_double)),
                 ("err0", ctypes.c_double), ("have_err0", ctypes.c_int32),
                 ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double)),
-                ("substeps", ctypes.c_int32), ("order", ctypes.c_int32)]
+                ("substeps", ctypes.c_int32), ("order", ctypes.c_int32),
+                ("row0", ctypes.c_int32)]
 
 
 def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
            measurement_hook=None) -> bool:
-    """Whether the C loop runs this run (else the Python loop does)."""
-    steps = int(round(duration / scenario.ts))
+    """Whether the C loop runs this run (else the Python loop does); of any ``duration``:
+    a long run's log is decimated as the Python loop's is."""
+    del duration
     return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
-            and steps <= LONG_RUN_STEPS and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
+            and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
             and scenario.trajectory.spin is None)  # sil_loop.c's x_d is a circle and holds
 
 
@@ -102,24 +105,46 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 position_axes=pos.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                 n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
                 err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
-                substeps=substeps, order=order)
+                substeps=substeps, order=order, row0=0)
     if lib.sil_loop_start(ctypes.byref(P)) != 0:
         raise RunnerError("the C loop supports at most 32 joints and task coordinates, and "
                           "the plant methods its package has (regenerate it)")
-    logs = {"t": np.zeros(steps), "q": np.zeros((steps, n)), "q_dot": np.zeros((steps, n)),
-            "x": np.zeros((steps, m)), "x_dot": np.zeros((steps, m)),
-            "x_d": np.zeros((steps, m)), "tau": np.zeros((steps, n)),
-            "flags": np.zeros(steps, np.uint16), "est": np.zeros((steps, p + nk + n))}
+    # a long run logs as loop.run does (head, every stride-th step, a ring of the tail):
+    # the C fills one chunk's rows at a time and the recorder keeps what it keeps
+    long_run = steps > loop.LONG_RUN_STEPS
+    rows = CHUNK if long_run else steps
+    logs = {"t": np.zeros(rows), "q": np.zeros((rows, n)), "q_dot": np.zeros((rows, n)),
+            "x": np.zeros((rows, m)), "x_dot": np.zeros((rows, m)),
+            "x_d": np.zeros((rows, m)), "tau": np.zeros((rows, n)),
+            "flags": np.zeros(rows, np.uint16), "est": np.zeros((rows, p + nk + n))}
+    err_log = np.zeros(rows)
+    rec = Recorder(steps, scenario.ts, {k: (v.shape[1:], v.dtype) for k, v in logs.items()}) \
+        if long_run else None
     order = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau")
+    args = [*[_dp(logs[k]) for k in order],
+            logs["flags"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint16)), _dp(logs["est"]),
+            _dp(err_log)]
     run = lib.sil_loop_run
     run.restype = ctypes.c_int
+    stats = RunStats.of(pkg)
+    recorded = 0  # steps handed to the recorder and the statistics (a long run)
+
+    def flush() -> None:
+        nonlocal recorded
+        if rec is None or P.k == recorded:
+            return
+        a, b = recorded - P.row0, P.k - P.row0
+        rec.add_rows(np.arange(recorded, P.k), {k: v[a:b] for k, v in logs.items()})
+        stats.add_rows(logs["t"][a:b], err_log[a:b], logs["tau"][a:b], logs["flags"][a:b])
+        recorded = P.k
+
     diverged, div_time, reason, interrupted, code = False, None, "", "", 0
     try:
         while P.k < steps:
-            status = run(ctypes.byref(P), controller._ref, min(CHUNK, steps - P.k),
-                         *[_dp(logs[k]) for k in order],
-                         logs["flags"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint16)),
-                         _dp(logs["est"]))
+            if rec is not None:
+                P.row0 = P.k
+            status = run(ctypes.byref(P), controller._ref, min(CHUNK, steps - P.k), *args)
+            flush()
             if progress is not None:
                 progress(min(CHUNK, steps))
             if status == 1:
@@ -127,20 +152,23 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 reason = non_finite_reason(state[:n], state[n:], x, x_dot, tau_out)
                 break
             if status == 2:
-                k = P.k - 1
-                err = math.sqrt(sum((logs["x"][k, i] - logs["x_d"][k, i]) ** 2 for i in pos))
-                diverged, div_time = True, k * scenario.ts
-                reason = growth_reason(err, P.err0, scenario.stop_position_error)
+                diverged, div_time = True, (P.k - 1) * scenario.ts
+                reason = growth_reason(float(err_log[P.k - 1 - P.row0]), P.err0,
+                                       scenario.stop_position_error)
                 break
     except KeyboardInterrupt:
         interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
     except Interrupted as exc:
         interrupted, code = exc.reason, exc.exit_code
+    flush()  # a chunk the interruption arrived after
     done = P.k
-    arrays = {k: v[:done] for k, v in logs.items()}
-    stats = RunStats.of(pkg)
-    stats.add_log_rows(arrays, pos)
+    if rec is not None:
+        arrays, kept = rec.merged()
+        stride = rec.stride
+    else:
+        arrays, kept, stride = {k: v[:done] for k, v in logs.items()}, np.arange(done), 1
+        stats.add_log_rows(arrays, pos)
     return make_log(arrays, p, nk, steps=done, diverged=diverged, diverged_time=div_time,
                     diverged_reason=reason, interrupted=interrupted, exit_code=code,
-                    step=np.arange(done), stride=1, stats=stats.as_dict())
+                    step=kept, stride=stride, stats=stats.as_dict())
 

@@ -91,7 +91,8 @@ class RunStats:
         if not len(t):
             return
         self.count += len(t)
-        self.sum_pos_err += float(np.sum(pos_err))
+        for e in np.asarray(pos_err, float).tolist():  # in order, as ``add`` sums
+            self.sum_pos_err += e
         np.maximum(self.max_tau, np.abs(tau).max(axis=0), out=self.max_tau)
         for _, bit in self.bits:
             hit = (flags & bit) != 0
@@ -125,7 +126,7 @@ class Interrupted(Exception):
         super().__init__(reason)
 
 
-class _Recorder:
+class Recorder:
     """Rows into a Log: kept rows (head, then every stride-th step) and a ring of the
     last steps at full rate, merged in step order when the run ends."""
 
@@ -155,6 +156,22 @@ class _Recorder:
             self.main_step[i] = k
             return self.main, i
         return None
+
+    def add_rows(self, ks: np.ndarray, rows: dict[str, np.ndarray]) -> None:
+        """``slot`` and ``ring_slot`` for consecutive steps ``ks`` at once (the C loop's
+        chunks): the same rows end up in the same places."""
+        keep = (ks < self.head) | ((ks - self.head) % self.stride == 0)
+        i = self.rows + np.arange(int(keep.sum()))
+        self.main_step[i] = ks[keep]
+        for k, v in rows.items():
+            self.main[k][i] = v[keep]
+        self.rows += len(i)
+        if self.tail:
+            last = slice(max(0, len(ks) - self.tail), len(ks))  # later steps overwrite
+            j = ks[last] % self.tail
+            self.ring_step[j] = ks[last]
+            for k, v in rows.items():
+                self.ring[k][j] = v[last]
 
     def ring_slot(self, k: int) -> tuple[dict, int] | None:
         if not self.tail:
@@ -294,7 +311,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
              "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
              "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
-    rec = _Recorder(steps, ts, sizes)
+    rec = Recorder(steps, ts, sizes)
     stats = RunStats.of(pkg)
     pos = position_axes(pkg)
     sensors = Sensors(scenario)

@@ -39,6 +39,7 @@ typedef struct {
   double* tau_out;   /* n */
   int32_t substeps;  /* steps per period and */
   int32_t order;     /* their method, 4 or 6 (loop.plant_integration) */
+  int32_t row0;      /* step L->k goes to log row L->k - row0 (a long run's chunk) */
 } sil_loop_t;
 
 /* c/plant.c: the plant over one period in `substeps` steps of the method of `order` */
@@ -64,18 +65,20 @@ int sil_loop_start(sil_loop_t* L) {
   return plant(L, zero, 0.0);
 }
 
-/* Run up to `count` steps; rows go to the logs at row L->k. Returns 0 (count steps
- * done), 1 (non-finite state or torque at step L->k: not logged), 2 (position error
- * grown past the bound at step L->k - 1: logged). */
+/* Run up to `count` steps; rows go to the logs at row L->k - L->row0, err_log gets
+ * each step's position error (the whole-run statistics of a long run come from it).
+ * Returns 0 (count steps done), 1 (non-finite state or torque at step L->k: not logged),
+ * 2 (position error grown past the bound at step L->k - 1: logged). */
 int sil_loop_run(sil_loop_t* L, R(_ctrl_t)* ctrl, int32_t count, double* t_log,
                  double* q_log, double* qd_log, double* x_log, double* xd_log,
-                 double* xdes_log, double* tau_log, uint16_t* flags_log, double* est_log) {
+                 double* xdes_log, double* tau_log, uint16_t* flags_log, double* est_log,
+                 double* err_log) {
   const int32_t n = L->n, m = L->m, est = L->p + L->nk + L->n;
   static real qr[32], qdr[32], xr[32], xdr[32], xd_r[32], xdd_r[32], xddd_r[32], taur[32];
   static double tau[32], x_d[32], x_dot_d[32], x_ddot_d[32];
   int32_t c, i;
   for (c = 0; c < count; ++c) {
-    const int32_t k = L->k;
+    const int32_t k = L->k, row = L->k - L->row0;
     const double t = (double)k * L->ts;
     double cw, sw, total, err;
     uint16_t flags;
@@ -131,21 +134,22 @@ int sil_loop_run(sil_loop_t* L, R(_ctrl_t)* ctrl, int32_t count, double* t_log,
       err += d * d;
     }
     err = sqrt(err);
-    t_log[k] = t;
+    t_log[row] = t;
+    err_log[row] = err;
     for (i = 0; i < n; ++i) {
-      q_log[(long)k * n + i] = L->state[i];
-      qd_log[(long)k * n + i] = L->state[n + i];
-      tau_log[(long)k * n + i] = tau[i];
+      q_log[(long)row * n + i] = L->state[i];
+      qd_log[(long)row * n + i] = L->state[n + i];
+      tau_log[(long)row * n + i] = tau[i];
     }
     for (i = 0; i < m; ++i) {
-      x_log[(long)k * m + i] = L->x[i];
-      xd_log[(long)k * m + i] = L->x_dot[i];
-      xdes_log[(long)k * m + i] = x_d[i];
+      x_log[(long)row * m + i] = L->x[i];
+      xd_log[(long)row * m + i] = L->x_dot[i];
+      xdes_log[(long)row * m + i] = x_d[i];
     }
-    flags_log[k] = flags;
-    for (i = 0; i < L->p; ++i) est_log[(long)k * est + i] = (double)ctrl->a_d_hat[i];
-    for (i = 0; i < L->nk; ++i) est_log[(long)k * est + L->p + i] = (double)ctrl->a_k_hat[i];
-    for (i = 0; i < n; ++i) est_log[(long)k * est + L->p + L->nk + i] = (double)ctrl->s[i];
+    flags_log[row] = flags;
+    for (i = 0; i < L->p; ++i) est_log[(long)row * est + i] = (double)ctrl->a_d_hat[i];
+    for (i = 0; i < L->nk; ++i) est_log[(long)row * est + L->p + i] = (double)ctrl->a_k_hat[i];
+    for (i = 0; i < n; ++i) est_log[(long)row * est + L->p + L->nk + i] = (double)ctrl->s[i];
     L->k = k + 1;
     if (!L->have_err0) {
       L->err0 = err;

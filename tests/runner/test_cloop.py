@@ -46,6 +46,44 @@ def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, 
     assert a.stats == b.stats
 
 
+LONG = [("paper", "rv", "double", 30.0, 3000), ("paper", "rvs", "float", 30.0, 3000),
+        ("paper-literal", "rv", "double", 5.0, 10)]
+
+
+@pytest.mark.parametrize("scenario,law,precision,duration,long_steps", LONG,
+                         ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in LONG])
+def test_a_long_run_in_c_logs_and_counts_as_the_python_loop(scenario, law, precision,
+                                                            duration, long_steps, tmp_path,
+                                                            monkeypatch):
+    """Past LONG_RUN_STEPS the log keeps a head, every stride-th step and a ring of the
+    tail, and the whole-run statistics are summed step by step; the C loop hands its
+    chunks of rows to the same recorder, so its log and statistics are the Python loop's
+    bit for bit (here with the limit and the head/tail lowered, so the run crosses every
+    boundary: head, chunks, ring; and a run that diverges inside the head)."""
+    from hil_runner import loop
+
+    monkeypatch.setattr(loop, "LONG_RUN_STEPS", long_steps)
+    monkeypatch.setattr(loop, "HEAD_SECONDS", 1.0)
+    monkeypatch.setattr(loop, "TAIL_SECONDS", 1.3)
+    pkg = load_package(ROOT / "generated" / "planar3")
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
+    logs = []
+    for use_c in (False, True):
+        ctrl = Controller(pkg, precision, tmp_path)
+        assert ctrl.init(sc.configs[law]) == 0
+        logs.append(run_c(pkg, sc, ctrl, duration, build_dir=tmp_path) if use_c else
+                    run(pkg, sc, ctrl, PlantStep(pkg, tmp_path, sc.plant.payload_delta),
+                        duration))
+    a, b = logs
+    assert a.steps == b.steps and a.diverged == b.diverged
+    assert a.diverged_reason == b.diverged_reason and a.stride == b.stride
+    for key, value in a.arrays().items():
+        np.testing.assert_array_equal(value, b.arrays()[key], err_msg=key)
+    assert a.stats == b.stats
+    if not a.diverged:  # decimated: far fewer rows than steps, the last step kept
+        assert a.stride > 1 and len(a.t) < a.steps / 5 and a.step[-1] == a.steps - 1
+
+
 def test_c_loop_stops_a_blown_up_run_like_the_python_loop(tmp_path):
     path = blow_up_scenario(tmp_path)
     pkg = load_package(ROOT / "generated" / "planar3")
