@@ -108,7 +108,7 @@ def host_step_time(pkg, scenario, law: str, precision: str, inputs: np.ndarray,
     return out
 
 
-def c_loop_rtf(robot: str, scenario_name: str, repeats: int = 5) -> dict:
+def c_loop_rtf(robot: str, scenario_name: str, repeats: int = 10) -> dict:
     """Real-time factor of the closed loop in C (best of ``repeats``), and of the Python
     loop with the compiled plant on the same run (one repeat): their ratio is what the C
     loop buys, measured in the same process."""

@@ -155,7 +155,11 @@ def plant_cflags(pkg: Package) -> list[str]:
     """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK6 when
     the package has the sixth-order substep kernel."""
     parts = pkg.manifest["plant_step"].get("parts", {})
-    return [f"-DROBOT={pkg.name}"] + (["-DPLANT_RK6"] if "substep_rk6" in parts else [])
+    flags = [f"-DROBOT={pkg.name}"] + (["-DPLANT_RK6"] if "substep_rk6" in parts else [])
+    inc = parts.get("substep_rk6_inc")
+    if inc is not None and "substep_rk6" in parts:
+        flags.append(f"-DPLANT_INCREMENT_MAX={float(inc['increment_max'])!r}")
+    return flags
 
 
 class PlantStep:

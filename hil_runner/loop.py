@@ -91,8 +91,9 @@ class RunStats:
         if not len(t):
             return
         self.count += len(t)
-        for e in np.asarray(pos_err, float).tolist():  # in order, as ``add`` sums
-            self.sum_pos_err += e
+        # in step order, as ``add`` sums (accumulate is a running sum, not pairwise)
+        self.sum_pos_err = float(np.add.accumulate(
+            np.concatenate(([self.sum_pos_err], np.asarray(pos_err, float))))[-1])
         np.maximum(self.max_tau, np.abs(tau).max(axis=0), out=self.max_tau)
         for _, bit in self.bits:
             hit = (flags & bit) != 0

@@ -79,6 +79,26 @@ int scara4_plant_substep_rk6_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, in
 #define scara4_plant_substep_rk6_SZ_RES 1
 #define scara4_plant_substep_rk6_SZ_IW 0
 #define scara4_plant_substep_rk6_SZ_W 0
+/* scara4_plant_substep_rk6_inc: scara4_plant_substep_rk6 with each stage's cos and sin from the step's start by angle addition (one libm cos and sin per joint and step)
+ *   arguments as above; res[0] state_next (2n), res[1] max_increment (1): the largest stage increment |dq|; beyond 0.0625 rad take scara4_plant_substep_rk6 instead */
+int scara4_plant_substep_rk6_inc(const double** arg, double** res, int* iw, double* w, int mem);
+int scara4_plant_substep_rk6_inc_checkout(void);
+void scara4_plant_substep_rk6_inc_release(int mem);
+void scara4_plant_substep_rk6_inc_incref(void);
+void scara4_plant_substep_rk6_inc_decref(void);
+int scara4_plant_substep_rk6_inc_n_in(void);
+int scara4_plant_substep_rk6_inc_n_out(void);
+double scara4_plant_substep_rk6_inc_default_in(int i);
+const char* scara4_plant_substep_rk6_inc_name_in(int i);
+const char* scara4_plant_substep_rk6_inc_name_out(int i);
+const int* scara4_plant_substep_rk6_inc_sparsity_in(int i);
+const int* scara4_plant_substep_rk6_inc_sparsity_out(int i);
+int scara4_plant_substep_rk6_inc_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int scara4_plant_substep_rk6_inc_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define scara4_plant_substep_rk6_inc_SZ_ARG 4
+#define scara4_plant_substep_rk6_inc_SZ_RES 2
+#define scara4_plant_substep_rk6_inc_SZ_IW 0
+#define scara4_plant_substep_rk6_inc_SZ_W 0
 /* scara4_plant_sensors: the task-space readings of a state
  *   arg[0] state (2n)
  *   res[0] x (m), res[1] x_dot (m) */

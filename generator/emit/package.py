@@ -22,7 +22,13 @@ from contract.manifest import MARKER, SCHEMA_VERSION
 
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
-from ..numeric.plant_step import BUTCHER6_A, BUTCHER6_B, SUBSTEPS, plant_step_functions
+from ..numeric.plant_step import (
+    BUTCHER6_A,
+    BUTCHER6_B,
+    INCREMENT_MAX,
+    SUBSTEPS,
+    plant_step_functions,
+)
 from ..progress import SILENT, Progress
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
@@ -207,7 +213,7 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
             for rel, text in firmware.render_firmware(env, spec, p, version()).items():
                 files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
-    step, substep, substep6, sensors = plant_step_functions(
+    step, substep, substep6, substep6_inc, sensors = plant_step_functions(
         spec.name, model.dyn.plant, model.q, fns["friction"], fns["fk_true"], fns["jacobian"],
         list(model.A_K), spec.n)
     step_doc = {step.name(): (
@@ -224,11 +230,17 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
         f"/* {substep6.name()}: one step of h of Butcher's sixth-order Runge-Kutta method "
         "under a constant torque, for a smooth plant (no Coulomb friction)\n *   arguments "
         f"and result as {substep.name()} */"),
+        substep6_inc.name(): (
+        f"/* {substep6_inc.name()}: {substep6.name()} with each stage's cos and sin from "
+        "the step's start by angle addition (one libm cos and sin per joint and step)\n"
+        " *   arguments as above; res[0] state_next (2n), res[1] max_increment (1): the "
+        f"largest stage increment |dq|; beyond {INCREMENT_MAX!r} rad take "
+        f"{substep6.name()} instead */"),
         sensors.name(): (
         f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
         " *   res[0] x (m), res[1] x_dot (m) */")}
-    step_src, step_hdr = C_DOUBLE.emit([step, substep, substep6, sensors], "plant_step",
-                                       f"{spec.name}_plant", step_doc)
+    step_src, step_hdr = C_DOUBLE.emit([step, substep, substep6, substep6_inc, sensors],
+                                       "plant_step", f"{spec.name}_plant", step_doc)
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
     manifest = {
@@ -273,6 +285,11 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
                                                  "inputs": ["state", "tau", "h",
                                                             "payload_delta"],
                                                  "outputs": ["state_next"], "order": 6},
+                                 "substep_rk6_inc": {
+                                     "name": substep6_inc.name(), "work": _work(substep6_inc),
+                                     "inputs": ["state", "tau", "h", "payload_delta"],
+                                     "outputs": ["state_next", "max_increment"], "order": 6,
+                                     "increment_max": INCREMENT_MAX},
                                  "sensors": {"name": sensors.name(), "work": _work(sensors),
                                              "inputs": ["state"], "outputs": ["x", "x_dot"]}}},
     }

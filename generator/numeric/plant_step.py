@@ -80,6 +80,55 @@ def ldl_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
     return ca.vertcat(*x)
 
 
+INCREMENT_MAX = 1 / 16  # rad: |dq| up to which the increment series below are exact
+
+
+def _cos_sin_small(d: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """cos d and sin d for |d| <= INCREMENT_MAX by their Taylor series to d^8 and d^9:
+    the first terms left out, d^10/10! and d^11/11! (relative to sin d), are below
+    3e-19 there, far under a double's rounding."""
+    d2 = d * d
+    c = 1 + d2 * (-1 / 2 + d2 * (1 / 24 + d2 * (-1 / 720 + d2 * (1 / 40320))))
+    s = d * (1 + d2 * (-1 / 6 + d2 * (1 / 120 + d2 * (-1 / 5040 + d2 * (1 / 362880)))))
+    return c, s
+
+
+def _rk6_by_increments(x: ca.SX, h: ca.SX, n: int, forward_dynamics, frames, q_symbols
+                       ) -> tuple[ca.SX, ca.SX]:
+    """Butcher's sixth-order step as ``explicit_rk_step``, but each stage's cos and sin of
+    a revolute joint from the step's start by the angle-addition formulas:
+    cos(q0 + d) = cos q0 cos d - sin q0 sin d, sin(q0 + d) = sin q0 cos d + cos q0 sin d,
+    with the stage's increment d = h sum_j a_ij q_dot_j and cos d, sin d from their
+    series (``_cos_sin_small``). So a step calls cos and sin once per joint instead of
+    once per joint and stage. Also returns max |d| over stages and joints: the series are
+    exact only up to INCREMENT_MAX, so a caller takes the plain step beyond it."""
+    q0 = x[:n]
+    c0, s0 = ca.cos(q0), ca.sin(q0)
+    revolute = [f.revolute for f in frames]
+    k: list[ca.SX] = []
+    increments = []
+    for row in BUTCHER6_A:
+        terms = [float(a) * kj for a, kj in zip(row, k, strict=False) if a != 0]
+        dx = h * sum(terms[1:], terms[0]) if terms else ca.SX.zeros(2 * n, 1)
+        xi = x + dx
+        trig = {}
+        for i in range(n):
+            if not revolute[i]:
+                continue
+            if not terms:
+                trig[q_symbols[i]] = (c0[i], s0[i])
+                continue
+            cd, sd = _cos_sin_small(dx[i])
+            trig[q_symbols[i]] = (c0[i] * cd - s0[i] * sd, s0[i] * cd + c0[i] * sd)
+            increments.append(ca.fabs(dx[i]))
+        k.append(ca.vertcat(xi[n:], forward_dynamics(xi[:n], xi[n:], trig)))
+    terms = [float(b) * ki for b, ki in zip(BUTCHER6_B, k, strict=True) if b != 0]
+    biggest = increments[0] if increments else ca.SX(0)
+    for d in increments[1:]:
+        biggest = ca.fmax(biggest, d)
+    return x + h * sum(terms[1:], terms[0]), biggest
+
+
 def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
                          fk_true: ca.Function, jacobian: ca.Function, a_k_true,
                          n: int) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
@@ -98,12 +147,16 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
     inertias = list(plant.inertias)
     if plant.payload_unit is not None:
         inertias[-1] = ca.DM(plant.inertias[-1]) + dm * ca.DM(plant.payload_unit)
-    transforms = joint_transforms_sx(plant.frames, q, q_symbols)
-    M = mass_matrix_crba(plant.frames, inertias, q, q_symbols, transforms=transforms)
-    bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
-                        ca.SX.zeros(n, 1), q_symbols, transforms=transforms) + friction(q_dot)
-    q_ddot = ldl_solve(M, tau - bias, n)
-    fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau, dm], [q_ddot], {"cse": True})
+    def forward_dynamics(q, q_dot, trig=None):
+        transforms = joint_transforms_sx(plant.frames, q, q_symbols, trig)
+        M = mass_matrix_crba(plant.frames, inertias, q, q_symbols, transforms=transforms)
+        bias = recursion_sx(plant.frames, inertias, plant.gravity, q, q_dot, None,
+                            ca.SX.zeros(n, 1), q_symbols, transforms=transforms) + \
+            friction(q_dot)
+        return ldl_solve(M, tau - bias, n)
+
+    fd = ca.Function(f"{name}_forward_dynamics", [q, q_dot, tau, dm],
+                     [forward_dynamics(q, q_dot)], {"cse": True})
 
     x = ca.SX.sym("x", 2 * n)
 
@@ -121,6 +174,11 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
                            [explicit_rk_step(f, x, h, BUTCHER6_A, BUTCHER6_B)],
                            ["state", "tau", "h", "payload_delta"], ["state_next"],
                            {"cse": True})
+    substep6_inc = ca.Function(
+        f"{name}_plant_substep_rk6_inc", [x, tau, h, dm],
+        list(_rk6_by_increments(x, h, n, forward_dynamics, plant.frames, q_symbols)),
+        ["state", "tau", "h", "payload_delta"], ["state_next", "max_increment"],
+        {"cse": True})
     z = ca.SX.sym("z", 2 * n)
     cs = ca.vertcat(ca.cos(z[:n]), ca.sin(z[:n]))  # the kernels' cs input
     sensors = ca.Function(f"{name}_plant_sensors", [z],
@@ -134,4 +192,4 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
     p, p_dot = sensors(x_next)
     step = ca.Function(f"{name}_plant_step", [X, T, TS, DM], [x_next, p, p_dot],
                        ["state", "tau", "ts", "payload_delta"], ["state_next", "x", "x_dot"])
-    return step, substep, substep6, sensors
+    return step, substep, substep6, substep6_inc, sensors

@@ -6,7 +6,10 @@
  * (sil_loop.c) step the plant through this one function.
  *
  * Built with -DROBOT=<name> and the package on the include path; -DPLANT_RK6 when the
- * package has the sixth-order kernel (packages of older codegens do not). */
+ * package has the sixth-order kernel (packages of older codegens do not), and
+ * -DPLANT_INCREMENT_MAX=<rad> when it also has plant_substep_rk6_inc: that kernel is
+ * tried first (one libm cos and sin per joint and step) and the plain one runs when it
+ * reports a stage increment past the bound. */
 #include <stdint.h>
 
 #include "plant_step.h"
@@ -20,6 +23,11 @@
 #else
 #define SUB6_SZ(x) 1
 #endif
+#ifdef PLANT_INCREMENT_MAX
+#define INC_SZ(x) CAT(CAT(ROBOT, _plant_substep_rk6_inc_SZ_), x)
+#else
+#define INC_SZ(x) 1
+#endif
 #define SEN_SZ(x) CAT(CAT(ROBOT, _plant_sensors_SZ_), x)
 #define MAX2(a, b) ((a) > (b) ? (a) : (b))
 
@@ -27,10 +35,10 @@
 
 #define MAX3(a, b, c) MAX2(a, MAX2(b, c))
 
-static const double* sarg[MAX3(SUB_SZ(ARG), SUB6_SZ(ARG), MAX2(SEN_SZ(ARG), 4))];
-static double* sres[MAX3(SUB_SZ(RES), SUB6_SZ(RES), MAX2(SEN_SZ(RES), 2))];
-static int siw[MAX3(SUB_SZ(IW), SUB6_SZ(IW), MAX2(SEN_SZ(IW), 1))];
-static double sw[MAX3(SUB_SZ(W), SUB6_SZ(W), MAX2(SEN_SZ(W), 1))];
+static const double* sarg[MAX3(SUB_SZ(ARG), MAX2(SUB6_SZ(ARG), INC_SZ(ARG)), MAX2(SEN_SZ(ARG), 4))];
+static double* sres[MAX3(SUB_SZ(RES), MAX2(SUB6_SZ(RES), INC_SZ(RES)), MAX2(SEN_SZ(RES), 2))];
+static int siw[MAX3(SUB_SZ(IW), MAX2(SUB6_SZ(IW), INC_SZ(IW)), MAX2(SEN_SZ(IW), 1))];
+static double sw[MAX3(SUB_SZ(W), MAX2(SUB6_SZ(W), INC_SZ(W)), MAX2(SEN_SZ(W), 1))];
 
 typedef int (*substep_fn)(const double** arg, double** res, int* iw, double* w, int mem);
 
@@ -61,7 +69,19 @@ int32_t sil_plant(const double* state, const double* tau, double ts, double payl
     sarg[2] = &h;
     sarg[3] = &payload_delta;
     sres[0] = b;
+#ifdef PLANT_INCREMENT_MAX
+    if (order == 6) {
+      double biggest;
+      sres[1] = &biggest;
+      (void)R(_plant_substep_rk6_inc)(sarg, sres, siw, sw, 0);
+      /* the series are exact only for small increments (and NaN fails this test) */
+      if (!(biggest <= PLANT_INCREMENT_MAX)) (void)substep(sarg, sres, siw, sw, 0);
+    } else {
+      (void)substep(sarg, sres, siw, sw, 0);
+    }
+#else
     (void)substep(sarg, sres, siw, sw, 0);
+#endif
     for (i = 0; i < 2 * n; ++i) a[i] = b[i];
   }
   for (i = 0; i < 2 * n; ++i) next[i] = a[i];

@@ -104,3 +104,56 @@ def test_the_rule_takes_the_cheaper_method_and_rk4_for_coulomb_friction():
     old = _with(smooth, parts=parts)
     del old.manifest["plant_step"]["coulomb_friction"]
     assert plant_integration(old, 0.005) == (4, 10)
+
+
+def test_the_increment_series_are_cos_and_sin_to_rounding():
+    """The series behind the sixth-order kernel's angle addition, on |d| <= 1/16."""
+    import casadi as ca
+
+    from generator.numeric.plant_step import INCREMENT_MAX, _cos_sin_small
+
+    d = ca.SX.sym("d")
+    f = ca.Function("f", [d], list(_cos_sin_small(d)))
+    for v in np.linspace(-INCREMENT_MAX, INCREMENT_MAX, 2001):
+        c, s = (float(o) for o in f(v))
+        # within one unit in the last place of libm's values
+        assert abs(c - np.cos(v)) <= np.spacing(np.cos(v)), v
+        assert abs(s - np.sin(v)) <= np.spacing(abs(np.sin(v))) or v == 0, v
+
+
+def _without_increment_kernel(pkg):
+    parts = {k: v for k, v in pkg.manifest["plant_step"]["parts"].items()
+             if k != "substep_rk6_inc"}
+    return _with(pkg, parts=parts)
+
+
+def test_the_compiled_plant_takes_the_increment_kernel_only_for_small_increments(tmp_path):
+    """The compiled plant's sixth-order step gets its stage cos and sin by angle addition
+    while every stage increment is at most INCREMENT_MAX, else the plain kernel: on fast
+    states (100-200 rad/s, increments far beyond 1/16 rad) its result is the plain
+    kernel's bit for bit; at the paper's speeds it is the plain kernel's and plant.py's
+    sixth-order step to rounding, and not bit for bit the plain kernel's (so the
+    increment kernel did run)."""
+    from hil_runner.clib import PlantStep
+
+    pkg = load_package(ROOT / "generated" / "planar3")
+    assert plant_integration(pkg, 0.005) == (6, 2)
+    fast, plain = PlantStep(pkg, tmp_path / "a"), PlantStep(_without_increment_kernel(pkg),
+                                                           tmp_path / "b")
+    rng = np.random.default_rng(5)
+    differ = 0
+    for speed, same in ((200.0, True), (1.0, False)):
+        for _ in range(40):
+            signs = rng.choice([-1.0, 1.0], 3)
+            state = np.concatenate([rng.uniform(-np.pi, np.pi, 3),
+                                    signs * rng.uniform(0.5, 1.0, 3) * speed])
+            tau = rng.uniform(-0.3, 0.3, 3)
+            a, b = fast(state, tau, 0.005)[0], plain(state, tau, 0.005)[0]
+            if same:
+                np.testing.assert_array_equal(a, b)
+            else:
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * max(1.0, np.abs(b).max()))
+                ref = pkg.plant.step(state, tau, 0.005, substeps=2, order=6)
+                np.testing.assert_allclose(a, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+                differ += not np.array_equal(a, b)
+    assert differ > 20
