@@ -24,13 +24,9 @@ CASES = [("planar3", "paper", "rv", "double"), ("planar3", "paper", "rvs", "floa
          ("puma560", "puma560-circle", "rv", "double")]
 
 
-@pytest.mark.parametrize("robot,scenario,law,precision", CASES,
-                         ids=["-".join(c) for c in CASES])
-def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, tmp_path):
-    pkg = load_package(ROOT / "generated" / robot)
-    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
-    duration = min(sc.duration, 3.0)
-    assert covers(pkg, sc, duration, "c")
+def _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path):
+    """Runs the scenario in the Python loop and in the C loop and checks that the two
+    logs, their decimation and statistics included, are equal bit for bit; the C log."""
     logs = []
     for use_c in (False, True):
         ctrl = Controller(pkg, precision, tmp_path)
@@ -38,12 +34,23 @@ def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, 
         logs.append(run_c(pkg, sc, ctrl, duration, build_dir=tmp_path) if use_c else
                     run(pkg, sc, ctrl, PlantStep(pkg, tmp_path, sc.plant.payload_delta),
                         duration))
-    a, b = logs
+    b, a = logs
     assert a.steps == b.steps and a.diverged == b.diverged
-    assert a.diverged_reason == b.diverged_reason
+    assert a.diverged_reason == b.diverged_reason and a.stride == b.stride
     for key, value in a.arrays().items():
         np.testing.assert_array_equal(value, b.arrays()[key], err_msg=key)
     assert a.stats == b.stats
+    return a
+
+
+@pytest.mark.parametrize("robot,scenario,law,precision", CASES,
+                         ids=["-".join(c) for c in CASES])
+def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, tmp_path):
+    pkg = load_package(ROOT / "generated" / robot)
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
+    duration = min(sc.duration, 3.0)
+    assert covers(pkg, sc, duration, "c")
+    _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path)
 
 
 LONG = [("paper", "rv", "double", 30.0, 3000), ("paper", "rvs", "float", 30.0, 3000),
@@ -67,19 +74,7 @@ def test_a_long_run_in_c_logs_and_counts_as_the_python_loop(scenario, law, preci
     monkeypatch.setattr(loop, "TAIL_SECONDS", 1.3)
     pkg = load_package(ROOT / "generated" / "planar3")
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
-    logs = []
-    for use_c in (False, True):
-        ctrl = Controller(pkg, precision, tmp_path)
-        assert ctrl.init(sc.configs[law]) == 0
-        logs.append(run_c(pkg, sc, ctrl, duration, build_dir=tmp_path) if use_c else
-                    run(pkg, sc, ctrl, PlantStep(pkg, tmp_path, sc.plant.payload_delta),
-                        duration))
-    a, b = logs
-    assert a.steps == b.steps and a.diverged == b.diverged
-    assert a.diverged_reason == b.diverged_reason and a.stride == b.stride
-    for key, value in a.arrays().items():
-        np.testing.assert_array_equal(value, b.arrays()[key], err_msg=key)
-    assert a.stats == b.stats
+    a = _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path)
     if not a.diverged:  # decimated: far fewer rows than steps, the last step kept
         assert a.stride > 1 and len(a.t) < a.steps / 5 and a.step[-1] == a.steps - 1
 
