@@ -55,9 +55,8 @@ class _Params(ctypes.Structure):
 
 def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
            measurement_hook=None) -> bool:
-    """Whether the C loop runs this run (else the Python loop does); of any ``duration``:
-    a long run's log is decimated as the Python loop's is."""
-    del duration
+    """Whether the C loop runs this run (else the Python loop does). Any ``duration``
+    is covered: a long run's log is decimated as the Python loop's is."""
     return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
             and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
             and scenario.trajectory.spin is None)  # sil_loop.c's x_d is a circle and holds

@@ -52,7 +52,7 @@ def explicit_rk_step(f, x, h, A, b):
     add no term."""
     k = []
     for row in A:
-        inc = [float(a) * kj for a, kj in zip(row, k, strict=False) if a != 0]
+        inc = [float(a) * kj for a, kj in zip(row, k, strict=True) if a != 0]
         k.append(f(x + h * sum(inc[1:], inc[0]) if inc else x))
     terms = [float(bi) * ki for bi, ki in zip(b, k, strict=True) if bi != 0]
     return x + h * sum(terms[1:], terms[0])
@@ -108,7 +108,7 @@ def _rk6_by_increments(x: ca.SX, h: ca.SX, n: int, forward_dynamics, frames, q_s
     k: list[ca.SX] = []
     increments = []
     for row in BUTCHER6_A:
-        terms = [float(a) * kj for a, kj in zip(row, k, strict=False) if a != 0]
+        terms = [float(a) * kj for a, kj in zip(row, k, strict=True) if a != 0]
         dx = h * sum(terms[1:], terms[0]) if terms else ca.SX.zeros(2 * n, 1)
         xi = x + dx
         trig = {}
