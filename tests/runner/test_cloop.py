@@ -24,15 +24,22 @@ CASES = [("planar3", "paper", "rv", "double"), ("planar3", "paper", "rvs", "floa
          ("puma560", "puma560-circle", "rv", "double")]
 
 
-def _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path):
+@pytest.fixture(scope="module")
+def build(tmp_path_factory):
+    """One build folder for the module: the libraries are cached by their sources and
+    flags, so each is compiled once, not once per test (the PUMA's plant takes seconds)."""
+    return tmp_path_factory.mktemp("build")
+
+
+def _same_in_both_loops(pkg, sc, law, precision, duration, build_dir):
     """Runs the scenario in the Python loop and in the C loop and checks that the two
     logs, their decimation and statistics included, are equal bit for bit; the C log."""
     logs = []
     for use_c in (False, True):
-        ctrl = Controller(pkg, precision, tmp_path)
+        ctrl = Controller(pkg, precision, build_dir)
         assert ctrl.init(sc.configs[law]) == 0
-        logs.append(run_c(pkg, sc, ctrl, duration, build_dir=tmp_path) if use_c else
-                    run(pkg, sc, ctrl, PlantStep(pkg, tmp_path, sc.plant.payload_delta),
+        logs.append(run_c(pkg, sc, ctrl, duration, build_dir=build_dir) if use_c else
+                    run(pkg, sc, ctrl, PlantStep(pkg, build_dir, sc.plant.payload_delta),
                         duration))
     b, a = logs
     assert a.steps == b.steps and a.diverged == b.diverged
@@ -45,12 +52,12 @@ def _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path):
 
 @pytest.mark.parametrize("robot,scenario,law,precision", CASES,
                          ids=["-".join(c) for c in CASES])
-def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, tmp_path):
+def test_c_loop_equals_python_loop_bit_for_bit(robot, scenario, law, precision, build):
     pkg = load_package(ROOT / "generated" / robot)
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
     duration = min(sc.duration, 3.0)
     assert covers(pkg, sc, duration, "c")
-    _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path)
+    _same_in_both_loops(pkg, sc, law, precision, duration, build)
 
 
 LONG = [("paper", "rv", "double", 30.0, 3000), ("paper", "rvs", "float", 30.0, 3000),
@@ -60,7 +67,7 @@ LONG = [("paper", "rv", "double", 30.0, 3000), ("paper", "rvs", "float", 30.0, 3
 @pytest.mark.parametrize("scenario,law,precision,duration,long_steps", LONG,
                          ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in LONG])
 def test_a_long_run_in_c_logs_and_counts_as_the_python_loop(scenario, law, precision,
-                                                            duration, long_steps, tmp_path,
+                                                            duration, long_steps, build,
                                                             monkeypatch):
     """Past LONG_RUN_STEPS the log keeps a head, every stride-th step and a ring of the
     tail, and the whole-run statistics are summed step by step; the C loop hands its
@@ -74,21 +81,21 @@ def test_a_long_run_in_c_logs_and_counts_as_the_python_loop(scenario, law, preci
     monkeypatch.setattr(loop, "TAIL_SECONDS", 1.3)
     pkg = load_package(ROOT / "generated" / "planar3")
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
-    a = _same_in_both_loops(pkg, sc, law, precision, duration, tmp_path)
+    a = _same_in_both_loops(pkg, sc, law, precision, duration, build)
     if not a.diverged:  # decimated: far fewer rows than steps, the last step kept
         assert a.stride > 1 and len(a.t) < a.steps / 5 and a.step[-1] == a.steps - 1
 
 
-def test_c_loop_stops_a_blown_up_run_like_the_python_loop(tmp_path):
+def test_c_loop_stops_a_blown_up_run_like_the_python_loop(tmp_path, build):
     path = blow_up_scenario(tmp_path)
     pkg = load_package(ROOT / "generated" / "planar3")
     sc = load_scenario(path, pkg)
     logs = []
     for use_c in (False, True):
-        ctrl = Controller(pkg, "double", tmp_path)
+        ctrl = Controller(pkg, "double", build)
         ctrl.init(sc.configs["rv"])
-        logs.append(run_c(pkg, sc, ctrl, sc.duration, build_dir=tmp_path) if use_c else
-                    run(pkg, sc, ctrl, PlantStep(pkg, tmp_path), sc.duration))
+        logs.append(run_c(pkg, sc, ctrl, sc.duration, build_dir=build) if use_c else
+                    run(pkg, sc, ctrl, PlantStep(pkg, build), sc.duration))
     a, b = logs
     assert a.diverged and b.diverged and "non-finite" in b.diverged_reason
     assert a.diverged_reason == b.diverged_reason and a.steps == b.steps
