@@ -37,19 +37,23 @@ class SilRun:
         return self.log.arrays()
 
 
-def make_plant(pkg: Package, sc: Scenario, plant: str = "c", build_dir: Path | None = None):
-    """The compiled RK4 plant step (``c``) or plant.py's (``python``), with the
-    scenario's payload change."""
+def make_plant(pkg: Package, sc: Scenario, plant: str | None = "c",
+               build_dir: Path | None = None):
+    """The compiled plant step (``c``) or plant.py's (``python``), with the scenario's
+    payload change; None for None (a run in the C loop, which steps its own plant)."""
     from .clib import PlantStep
 
     dm = sc.plant.payload_delta
+    if plant is None:
+        return None
     return PlantStep(pkg, build_dir, payload_delta=dm) if plant == "c" else \
         PythonPlant(pkg, payload_delta=dm)
 
 
 def sil_parts(pkg: Package, sc: Scenario, controller: str, precision: str = "double",
-              plant: str = "c", build_dir: Path | None = None):
-    """The compiled controller, initialised from the scenario, and the plant."""
+              plant: str | None = "c", build_dir: Path | None = None):
+    """The compiled controller, initialised from the scenario, and the plant
+    (``make_plant``)."""
     from .clib import Controller
 
     if controller not in sc.configs:

@@ -163,13 +163,15 @@ def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     pkg, sc, out = _setup(robot, scenario, controller, "sil", out, force)
     from .cloop import covers
 
-    ctrl, plant = sil_parts(pkg, sc, controller, precision, plant_kind)
     duration = duration or sc.duration
     in_c = loop == "c" or (loop == "auto" and covers(pkg, sc, duration, plant_kind))
     if loop == "c" and not covers(pkg, sc, duration, plant_kind):
         raise RunnerError("--loop c runs the compiled plant without sensor noise, encoder "
                           "quantisation or a turning tool (trajectory.spin): use --loop "
                           "python")
+    # the C loop steps its own plant: the per-period binding is not compiled for it (a
+    # big arm's plant_step.c takes seconds)
+    ctrl, plant = sil_parts(pkg, sc, controller, precision, None if in_c else plant_kind)
     log, wall = closed_loop(pkg, sc, ctrl, plant, duration, f"SIL {controller} {sc.name}",
                             quiet, c_loop=in_c)
     summary = finish(pkg, sc, log, wall, controller, "sil", precision, out, force,
@@ -224,10 +226,12 @@ def _check_on_target(sc, on_target: bool) -> None:
 
 
 def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode, inject,
-               seed, timeout, pace, fw_stop=None, plant_kind="c", fail_on_diverge=False,
-               configure=True, budget=None, telemetry_every=1, on_target=False):
-    """Shared by pil and hil: hello, config, the loop, counters from both ends."""
-    from .api import make_plant
+               seed, timeout, pace, fw_stop=None, plant=None, plant_kind="c",
+               fail_on_diverge=False, configure=True, budget=None, telemetry_every=1,
+               on_target=False):
+    """Shared by pil and hil: hello, config, the loop, counters from both ends. ``plant``
+    is built by the caller before the firmware or the port is started, so nothing is
+    compiled while the other end waits."""
     from .link import FaultInjector, LinkError, RemoteController
     from .runs import closed_loop, finish, one_line
 
@@ -252,7 +256,7 @@ def _over_link(pkg, sc, controller, duration, out, force, quiet, transport, mode
         if configure:  # else the firmware booted from a compiled-in config
             remote.configure(sc.configs[controller])
         remote.link()
-        log, wall = closed_loop(pkg, sc, remote, make_plant(pkg, sc, plant_kind), duration,
+        log, wall = closed_loop(pkg, sc, remote, plant, duration,
                                 f"{mode.upper()} {controller} {sc.name}", quiet)
         fw_stats = None
         if not log.interrupted:  # after a lost link there is nobody to ask
@@ -305,17 +309,19 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
     from . import hostfw
+    from .api import make_plant
     from .link import FdTransport, LinkError
 
     pkg, sc, out = _setup(robot, scenario, controller, "pil", out, force)
     _check_on_target(sc, on_target_trajectory)
     faults = _parse_inject(inject)
     boot = _export_boot_config(pkg, sc, controller) if boot_config else None
+    plant = make_plant(pkg, sc, plant_kind)
     fw = hostfw.start(pkg, sc.ts, watchdog_periods, boot_config=boot)
     try:
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           FdTransport(fw.fd), "pil", faults, seed, timeout, None, fw.stop,
-                          plant_kind, fail_on_diverge, configure=not boot_config,
+                          plant, plant_kind, fail_on_diverge, configure=not boot_config,
                           telemetry_every=telemetry_every, on_target=on_target_trajectory)
     except LinkError as exc:
         _fail(exc, 1)
@@ -339,6 +345,7 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
     missing port, no permission, no answer, a wrong protocol version or robot."""
+    from .api import make_plant
     from .link import LinkError, SerialTransport
 
     pkg, sc, out = _setup(robot, scenario, controller, "hil", out, force)
@@ -356,11 +363,12 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
                 f"use --baud {use} and build the firmware with it (make firmware "
                 f"ROBOT={pkg.name} BAUD={use} ...)" if use else
                 "no standard rate is fast enough: raise Ts in the scenario"))
+    plant = make_plant(pkg, sc, plant_kind)
     try:
         transport = SerialTransport(port, baud)
         code = _over_link(pkg, sc, controller, duration or sc.duration, out, force, quiet,
                           transport, "hil", faults, seed, timeout, None if no_pace else sc.ts,
-                          None, plant_kind, fail_on_diverge, budget=budget,
+                          None, plant, plant_kind, fail_on_diverge, budget=budget,
                           telemetry_every=telemetry_every, on_target=on_target_trajectory)
     except LinkError as exc:
         _fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)

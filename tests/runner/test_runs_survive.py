@@ -330,8 +330,11 @@ def test_a_dead_firmware_writes_what_was_simulated(tmp_path):
     proc = subprocess.Popen([*HIL_RUN, "pil", "--robot", PKG, "--duration", "600", "-q",
                              "--timeout", "0.01", "--out", str(out)], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # the firmware itself (killing a compiler would test a failed build instead)
+    # the firmware itself (killing a compiler would test a failed build instead), once
+    # the run is stepping: the plant is built before the firmware starts, so the loop
+    # follows the firmware's build within a moment, longer on a loaded machine
     _wait_past_build(proc, at_least=1.0)
+    time.sleep(2.0)
     children = [pid for pid, name in _children(proc) if name not in COMPILERS]
     assert children, "the firmware child process was not found"
     for pid in children:
