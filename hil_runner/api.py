@@ -41,11 +41,11 @@ def make_plant(pkg: Package, sc: Scenario, plant: str | None = "c",
                build_dir: Path | None = None):
     """The compiled plant step (``c``) or plant.py's (``python``), with the scenario's
     payload change; None for None (a run in the C loop, which steps its own plant)."""
+    if plant is None:
+        return None
     from .clib import PlantStep
 
     dm = sc.plant.payload_delta
-    if plant is None:
-        return None
     return PlantStep(pkg, build_dir, payload_delta=dm) if plant == "c" else \
         PythonPlant(pkg, payload_delta=dm)
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from contract.native import BuildError, build
 
-from .loop import plant_integration
+from .loop import Integration
 from .package import Package, RunnerError
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
@@ -172,7 +172,7 @@ class PlantStep:
         if "parts" not in pkg.manifest["plant_step"]:
             raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
                               "an older codegen): regenerate it")
-        self.pkg = pkg
+        self.integration = Integration(pkg)
         self.lib = ctypes.CDLL(str(build_library(
             pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=plant_cflags(pkg),
             extra_sources=[PLANT_SOURCE])))
@@ -190,7 +190,7 @@ class PlantStep:
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after ts under constant tau, and the task x, x_dot there."""
         self.state[:], self.tau[:] = state, tau
-        order, substeps = plant_integration(self.pkg, ts)
+        order, substeps = self.integration(ts)
         if self.fn(*self._ptrs, ctypes.c_double(ts), ctypes.c_double(self.payload_delta),
                    ctypes.c_int32(order), ctypes.c_int32(substeps), ctypes.c_int32(self.n),
                    *self._outs):

@@ -119,21 +119,24 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
     err_log = np.zeros(rows)
     rec = Recorder(steps, scenario.ts, {k: (v.shape[1:], v.dtype) for k, v in logs.items()}) \
         if long_run else None
-    order = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau")
-    args = [*[_dp(logs[k]) for k in order],
+    columns = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau")
+    args = [*[_dp(logs[k]) for k in columns],
             logs["flags"].ctypes.data_as(ctypes.POINTER(ctypes.c_uint16)), _dp(logs["est"]),
             _dp(err_log)]
     run = lib.sil_loop_run
     run.restype = ctypes.c_int
     stats = RunStats.of(pkg)
-    recorded = 0  # steps handed to the recorder and the statistics (a long run)
+    recorded = 0  # steps counted in the statistics (and, in a long run, recorded)
 
     def flush() -> None:
+        """The whole-run statistics of the steps since the last flush, from the C's own
+        position errors; in a long run the recorder keeps what it keeps of their rows."""
         nonlocal recorded
-        if rec is None or P.k == recorded:
+        if P.k == recorded:
             return
         a, b = recorded - P.row0, P.k - P.row0
-        rec.add_rows(np.arange(recorded, P.k), {k: v[a:b] for k, v in logs.items()})
+        if rec is not None:
+            rec.add_rows(np.arange(recorded, P.k), {k: v[a:b] for k, v in logs.items()})
         stats.add_rows(logs["t"][a:b], err_log[a:b], logs["tau"][a:b], logs["flags"][a:b])
         recorded = P.k
 
@@ -166,7 +169,6 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
         stride = rec.stride
     else:
         arrays, kept, stride = {k: v[:done] for k, v in logs.items()}, np.arange(done), 1
-        stats.add_log_rows(arrays, pos)
     return make_log(arrays, p, nk, steps=done, diverged=diverged, diverged_time=div_time,
                     diverged_reason=reason, interrupted=interrupted, exit_code=code,
                     step=kept, stride=stride, stats=stats.as_dict())

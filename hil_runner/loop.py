@@ -216,7 +216,7 @@ def plant_substeps(ts: float, order: int = 4) -> int:
 def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
     """(order, substeps) of the plant over one period: of RK4 in steps <= 0.5 ms and
     Butcher's sixth-order method in steps <= 2.5 ms (each at least as accurate as the
-    other's rule; tests/runner/test_cloop.py), the one with fewer forward-dynamics
+    other's rule; tests/runner/test_plant_integration.py), the one with fewer forward-dynamics
     evaluations per period, RK4 on a tie. The sixth-order method only for a package that
     has its kernel and a plant without Coulomb friction: sign(q_dot) is discontinuous, so
     a high order buys nothing and the shorter step resolves the velocity's sign changes
@@ -229,16 +229,30 @@ def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
     return order, plant_substeps(ts, order)
 
 
+class Integration:
+    """``plant_integration`` of one package, remembered per period: a loop asks every
+    period, and the rule takes a few microseconds against a Python period's tens."""
+
+    def __init__(self, pkg: Package):
+        self.pkg, self.known = pkg, {}
+
+    def __call__(self, ts: float) -> tuple[int, int]:
+        if ts not in self.known:
+            self.known[ts] = plant_integration(self.pkg, ts)
+        return self.known[ts]
+
+
 class PythonPlant:
     """plant.py's step and sensors: the readable reference path, with the method and
     substeps of ``plant_integration``."""
 
     def __init__(self, pkg: Package, payload_delta: float = 0.0):
-        self.pkg, self.plant, self.payload_delta = pkg, pkg.plant, payload_delta
+        self.plant, self.payload_delta = pkg.plant, payload_delta
+        self.integration = Integration(pkg)
 
     def __call__(self, state, tau, ts):
         p = self.plant
-        order, substeps = plant_integration(self.pkg, ts)
+        order, substeps = self.integration(ts)
         nxt = p.step(state, tau, ts, substeps=substeps, payload_delta=self.payload_delta,
                      order=order)
         q, qd = nxt[: p.N], nxt[p.N:]

@@ -31,8 +31,8 @@ SUBSTEPS = 10  # docs/controllers.md: RK4 at Ts/10
 # Runge-Kutta processes of high order", J. Austral. Math. Soc. 4, 1964; the tableau as in
 # his "Numerical Methods for Ordinary Differential Equations", 2008, sec. 32): rows of A
 # (a_ij, j < i) and the weights b. Exact fractions, so plant.py and the C kernel print
-# the same numbers; tests/numeric/test_plant_step.py checks the order conditions and the
-# sixth-order convergence.
+# the same numbers; tests/runner/test_plant_integration.py checks the order conditions
+# and the sixth-order convergence.
 BUTCHER6_A: tuple[tuple[Fr, ...], ...] = (
     (),
     (Fr(1, 3),),
@@ -47,13 +47,15 @@ BUTCHER6_B: tuple[Fr, ...] = (Fr(11, 120), Fr(0), Fr(27, 40), Fr(27, 40), Fr(-4,
 
 
 def explicit_rk_step(f, x, h, A, b):
-    """x + h sum_i b_i k_i with k_i = f(x + h sum_{j<i} a_ij k_j): one step of the explicit
-    Runge-Kutta method (A, b), for any scalar type f and x support; zero coefficients
-    add no term."""
+    """x + h sum_i b_i k_i with k_i = f(x_i, d_i), x_i = x + d_i and the stage's increment
+    d_i = h sum_{j<i} a_ij k_j (None for a stage with no terms): one step of the explicit
+    Runge-Kutta method (A, b), for any scalar type f and x support; zero coefficients add
+    no term. f gets the increment too, so a stage can build on the step's start."""
     k = []
     for row in A:
         inc = [float(a) * kj for a, kj in zip(row, k, strict=True) if a != 0]
-        k.append(f(x + h * sum(inc[1:], inc[0]) if inc else x))
+        d = h * sum(inc[1:], inc[0]) if inc else None
+        k.append(f(x if d is None else x + d, d))
     terms = [float(bi) * ki for bi, ki in zip(b, k, strict=True) if bi != 0]
     return x + h * sum(terms[1:], terms[0])
 
@@ -95,48 +97,45 @@ def _cos_sin_small(d: ca.SX) -> tuple[ca.SX, ca.SX]:
 
 def _rk6_by_increments(x: ca.SX, h: ca.SX, n: int, forward_dynamics, frames, q_symbols
                        ) -> tuple[ca.SX, ca.SX]:
-    """Butcher's sixth-order step as ``explicit_rk_step``, but each stage's cos and sin of
+    """Butcher's sixth-order step (``explicit_rk_step``) with each stage's cos and sin of
     a revolute joint from the step's start by the angle-addition formulas:
     cos(q0 + d) = cos q0 cos d - sin q0 sin d, sin(q0 + d) = sin q0 cos d + cos q0 sin d,
     with the stage's increment d = h sum_j a_ij q_dot_j and cos d, sin d from their
     series (``_cos_sin_small``). So a step calls cos and sin once per joint instead of
     once per joint and stage. Also returns max |d| over stages and joints: the series are
     exact only up to INCREMENT_MAX, so a caller takes the plain step beyond it."""
-    q0 = x[:n]
-    c0, s0 = ca.cos(q0), ca.sin(q0)
-    revolute = [f.revolute for f in frames]
-    k: list[ca.SX] = []
+    c0, s0 = ca.cos(x[:n]), ca.sin(x[:n])
+    revolute = [i for i, f in enumerate(frames) if f.revolute]
     increments = []
-    for row in BUTCHER6_A:
-        terms = [float(a) * kj for a, kj in zip(row, k, strict=True) if a != 0]
-        dx = h * sum(terms[1:], terms[0]) if terms else ca.SX.zeros(2 * n, 1)
-        xi = x + dx
+
+    def stage(xi: ca.SX, dx: ca.SX | None) -> ca.SX:
         trig = {}
-        for i in range(n):
-            if not revolute[i]:
-                continue
-            if not terms:
+        for i in revolute:
+            if dx is None:
                 trig[q_symbols[i]] = (c0[i], s0[i])
                 continue
             cd, sd = _cos_sin_small(dx[i])
             trig[q_symbols[i]] = (c0[i] * cd - s0[i] * sd, s0[i] * cd + c0[i] * sd)
             increments.append(ca.fabs(dx[i]))
-        k.append(ca.vertcat(xi[n:], forward_dynamics(xi[:n], xi[n:], trig)))
-    terms = [float(b) * ki for b, ki in zip(BUTCHER6_B, k, strict=True) if b != 0]
+        return ca.vertcat(xi[n:], forward_dynamics(xi[:n], xi[n:], trig))
+
+    x_next = explicit_rk_step(stage, x, h, BUTCHER6_A, BUTCHER6_B)
     biggest = increments[0] if increments else ca.SX(0)
     for d in increments[1:]:
         biggest = ca.fmax(biggest, d)
-    return x + h * sum(terms[1:], terms[0]), biggest
+    return x_next, biggest
 
 
 def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Function,
                          fk_true: ca.Function, jacobian: ca.Function, a_k_true,
-                         n: int) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+                         n: int) -> tuple[ca.Function, ...]:
     """``<name>_plant_step(state, tau, ts, payload_delta) -> (state_next, x, x_dot)``,
     and its parts for a loop that picks its own method and substep count:
     ``<name>_plant_substep(state, tau, h, payload_delta) -> state_next`` (one RK4 step
     of h), ``<name>_plant_substep_rk6`` (one step of Butcher's sixth-order method, same
-    arguments) and ``<name>_plant_sensors(state) -> (x, x_dot)``.
+    arguments), ``<name>_plant_substep_rk6_inc`` (the same step with the stages' trig by
+    angle addition, and the largest stage increment) and
+    ``<name>_plant_sensors(state) -> (x, x_dot)``.
 
     state = [q; q_dot]; x = f(q; A_K) and x_dot = J(q; A_K) q_dot are the task-space
     sensor readings at state_next, so one call per period serves the whole loop.
@@ -171,7 +170,8 @@ def plant_step_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Fu
                           [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)],
                           ["state", "tau", "h", "payload_delta"], ["state_next"], {"cse": True})
     substep6 = ca.Function(f"{name}_plant_substep_rk6", [x, tau, h, dm],
-                           [explicit_rk_step(f, x, h, BUTCHER6_A, BUTCHER6_B)],
+                           [explicit_rk_step(lambda xi, _: f(xi), x, h, BUTCHER6_A,
+                                             BUTCHER6_B)],
                            ["state", "tau", "h", "payload_delta"], ["state_next"],
                            {"cse": True})
     substep6_inc = ca.Function(

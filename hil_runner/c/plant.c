@@ -42,6 +42,19 @@ static double sw[MAX3(SUB_SZ(W), MAX2(SUB6_SZ(W), INC_SZ(W)), MAX2(SEN_SZ(W), 1)
 
 typedef int (*substep_fn)(const double** arg, double** res, int* iw, double* w, int mem);
 
+/* The sixth-order step by angle addition on sarg, into sres[0]; 0 when a stage increment
+ * passed the bound of its series (or is NaN), so the caller takes the plain step. */
+static int32_t by_increments(void) {
+#ifdef PLANT_INCREMENT_MAX
+  double biggest;
+  sres[1] = &biggest;
+  (void)R(_plant_substep_rk6_inc)(sarg, sres, siw, sw, 0);
+  return biggest <= PLANT_INCREMENT_MAX;
+#else
+  return 0;
+#endif
+}
+
 /* state (2n) -> next (2n), x (m), x_dot (m); returns 0, or -1 for a bad size, count or
  * order (6 without the kernel) */
 int32_t sil_plant(const double* state, const double* tau, double ts, double payload_delta,
@@ -69,19 +82,7 @@ int32_t sil_plant(const double* state, const double* tau, double ts, double payl
     sarg[2] = &h;
     sarg[3] = &payload_delta;
     sres[0] = b;
-#ifdef PLANT_INCREMENT_MAX
-    if (order == 6) {
-      double biggest;
-      sres[1] = &biggest;
-      (void)R(_plant_substep_rk6_inc)(sarg, sres, siw, sw, 0);
-      /* the series are exact only for small increments (and NaN fails this test) */
-      if (!(biggest <= PLANT_INCREMENT_MAX)) (void)substep(sarg, sres, siw, sw, 0);
-    } else {
-      (void)substep(sarg, sres, siw, sw, 0);
-    }
-#else
-    (void)substep(sarg, sres, siw, sw, 0);
-#endif
+    if (order != 6 || !by_increments()) (void)substep(sarg, sres, siw, sw, 0);
     for (i = 0; i < 2 * n; ++i) a[i] = b[i];
   }
   for (i = 0; i < 2 * n; ++i) next[i] = a[i];
