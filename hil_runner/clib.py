@@ -152,19 +152,17 @@ class Controller:
 
 
 def plant_cflags(pkg: Package) -> list[str]:
-    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK6 when
-    the package has the sixth-order substep kernel."""
+    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK5 and
+    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels (packages
+    of earlier codegens lack one or both)."""
     parts = pkg.manifest["plant_step"].get("parts", {})
-    flags = [f"-DROBOT={pkg.name}"] + (["-DPLANT_RK6"] if "substep_rk6" in parts else [])
-    inc = parts.get("substep_rk6_inc")
-    if inc is not None and "substep_rk6" in parts:
-        flags.append(f"-DPLANT_INCREMENT_MAX={float(inc['increment_max'])!r}")
-    return flags
+    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in (5, 6)
+                                      if f"substep_rk{o}" in parts]
 
 
 class PlantStep:
     """The plant over one period (c/plant.c: the steps ``plant_integration`` picks, of
-    the package's ``<robot>_plant_substep`` or ``_plant_substep_rk6``, then
+    the package's ``<robot>_plant_substep``, ``_plant_substep_rk5`` or ``_rk6``, then
     ``<robot>_plant_sensors``), bound by ctypes; ``payload_delta``: kg added to the
     spec's payload."""
 

@@ -200,10 +200,12 @@ def position_axes(pkg: Package) -> list[int]:
     return [i for i, t in enumerate(pkg.manifest["task"]) if t in ("x", "y", "z")]
 
 
-# The plant's explicit Runge-Kutta methods by order: the longest step each may take and
-# its forward-dynamics evaluations per step (docs/controllers.md, "The plant")
-MAX_STEP = {4: 5e-4, 6: 2.5e-3}  # s
-STAGES = {4: 4, 6: 7}
+# The plant's explicit Runge-Kutta methods by order: the manifest part that holds each,
+# the longest step each may take and its forward-dynamics evaluations per step
+# (docs/controllers.md, "The plant")
+PART = {4: "substep", 5: "substep_rk5", 6: "substep_rk6"}
+MAX_STEP = {4: 5e-4, 5: 1.25e-3, 6: 2.5e-3}  # s
+STAGES = {4: 4, 5: 6, 6: 7}
 
 
 def plant_substeps(ts: float, order: int = 4) -> int:
@@ -214,17 +216,19 @@ def plant_substeps(ts: float, order: int = 4) -> int:
 
 
 def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
-    """(order, substeps) of the plant over one period: of RK4 in steps <= 0.5 ms and
-    Butcher's sixth-order method in steps <= 2.5 ms (each at least as accurate as the
-    other's rule; tests/runner/test_plant_integration.py), the one with fewer forward-dynamics
-    evaluations per period, RK4 on a tie. The sixth-order method only for a package that
-    has its kernel and a plant without Coulomb friction: sign(q_dot) is discontinuous, so
-    a high order buys nothing and the shorter step resolves the velocity's sign changes
-    more finely."""
+    """(order, substeps) of the plant over one period: of RK4 in steps <= 0.5 ms,
+    Dormand and Prince's fifth-order method in steps <= 1.25 ms and Butcher's sixth-order
+    method in steps <= 2.5 ms (each at least as accurate as RK4 at its rule;
+    tests/runner/test_plant_integration.py), the one with the fewest forward-dynamics
+    evaluations per period, the lower order on a tie. The higher orders only for a
+    package that has their kernels and a plant without Coulomb friction: sign(q_dot) is
+    discontinuous, so a high order buys nothing and the shorter step resolves the
+    velocity's sign changes more finely."""
     plant = pkg.manifest["plant_step"]
+    parts = plant.get("parts", {})
     orders = [4]
-    if "substep_rk6" in plant.get("parts", {}) and plant.get("coulomb_friction") is False:
-        orders.append(6)
+    if plant.get("coulomb_friction") is False:
+        orders += [o for o in (5, 6) if PART[o] in parts]
     order = min(orders, key=lambda o: (STAGES[o] * plant_substeps(ts, o), o))
     return order, plant_substeps(ts, order)
 

@@ -485,39 +485,51 @@ def derivative(x, tau, payload_delta=0.0):
     return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta)], axis=-1)
 
 
-# Butcher's seven-stage Runge-Kutta method of order 6: rows of A (a_ij, j < i), weights b
-BUTCHER6_A = (
-    (),
-    (1/3,),
-    (0, 2/3),
-    (1/12, 1/3, -1/12),
-    (-1/16, 9/8, -3/16, -3/8),
-    (0, 9/8, -3/8, -3/4, 1/2),
-    (9/44, -9/11, 63/44, 18/11, 0, -16/11),
-)
-BUTCHER6_B = (11/120, 0, 27/40, 27/40, -4/15, -4/15, 11/120)
+# The explicit Runge-Kutta methods by order: (rows of A (a_ij, j < i), weights b)
+METHODS = {
+    # the classical fourth-order method
+    4: ((
+        (),
+        (1/2,),
+        (0, 1/2),
+        (0, 0, 1),
+    ), (1/6, 1/3, 1/3, 1/6)),
+    # Dormand and Prince's fifth-order solution (1980)
+    5: ((
+        (),
+        (1/5,),
+        (3/40, 9/40),
+        (44/45, -56/15, 32/9),
+        (19372/6561, -25360/2187, 64448/6561, -212/729),
+        (9017/3168, -355/33, 46732/5247, 49/176, -5103/18656),
+    ), (35/384, 0, 500/1113, 125/192, -2187/6784, 11/84)),
+    # Butcher's sixth-order method (1964)
+    6: ((
+        (),
+        (1/3,),
+        (0, 2/3),
+        (1/12, 1/3, -1/12),
+        (-1/16, 9/8, -3/16, -3/8),
+        (0, 9/8, -3/8, -3/4, 1/2),
+        (9/44, -9/11, 63/44, 18/11, 0, -16/11),
+    ), (11/120, 0, 27/40, 27/40, -4/15, -4/15, 11/120)),
+}
 
 
 def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold), in ``substeps``
-    equal steps of RK4 (order 4) or of Butcher's sixth-order method (order 6).
+    equal steps of the explicit Runge-Kutta method of ``order`` (METHODS).
 
-    The compiled plant_substep and plant_substep_rk6 kernels integrate the same way; the
-    two agree to rounding.
+    The compiled plant_substep kernels of plant_step.c integrate the same way; the two
+    agree to rounding.
     """
+    A, b = METHODS[order]
     x = np.asarray(x, dtype=float)
     h = ts / substeps
     for _ in range(substeps):
-        if order == 6:
-            k = []
-            for row in BUTCHER6_A:
-                inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
-                k.append(derivative(x + h * inc, tau, payload_delta))
-            x = x + h * sum(b * ki for b, ki in zip(BUTCHER6_B, k) if b)
-            continue
-        k1 = derivative(x, tau, payload_delta)
-        k2 = derivative(x + 0.5 * h * k1, tau, payload_delta)
-        k3 = derivative(x + 0.5 * h * k2, tau, payload_delta)
-        k4 = derivative(x + h * k3, tau, payload_delta)
-        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        k = []
+        for row in A:
+            inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
+            k.append(derivative(x + h * inc, tau, payload_delta))
+        x = x + h * sum(bi * ki for bi, ki in zip(b, k) if bi)
     return x

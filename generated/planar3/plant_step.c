@@ -29,19 +29,11 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_f2 CASADI_PREFIX(f2)
-#define casadi_f3 CASADI_PREFIX(f3)
-#define casadi_f4 CASADI_PREFIX(f4)
-#define casadi_f5 CASADI_PREFIX(f5)
-#define casadi_fabs CASADI_PREFIX(fabs)
-#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
-#define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -58,43 +50,6 @@ extern "C" {
   #endif
 #endif
 
-static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-static inline void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
-  (void)x;
-  (void)n;
-  (void)y;
-  casadi_int i;
-  if (y) {
-    if (x) {
-      for (i=0; i<n; ++i) *y++ = *x++;
-    } else {
-      for (i=0; i<n; ++i) *y++ = 0.;
-    }
-  }
-}
-
-static inline casadi_real casadi_fabs(casadi_real x) {
-  (void)x;
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x>0 ? x : -x;
-#else
-  return fabs(x);
-#endif
-}
-
-static inline casadi_real casadi_fmax(casadi_real x, casadi_real y) {
-  (void)x;
-  (void)y;
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
-#else
-  return fmax(x, y);
-#endif
-}
-
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void planar3_plant_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
@@ -107,12 +62,12 @@ CASADI_SYMBOL_EXPORT void planar3_plant_casadi_version(int* major, int* minor, i
 CASADI_SYMBOL_EXPORT int planar3_plant_casadi_int_size(void) { return (int) sizeof(casadi_int); }
 CASADI_SYMBOL_EXPORT int planar3_plant_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
-static const casadi_int casadi_s0[3] = {6, 1, 1};
-static const casadi_int casadi_s1[3] = {3, 1, 1};
+static const casadi_int casadi_s0[3] = {3, 1, 1};
+static const casadi_int casadi_s1[3] = {6, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 
-/* planar3_plant_substep:(state[6],tau[3],h,payload_delta)->(state_next[6]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* planar3_plant_forward_dynamics:(q[3],cs[6],q_dot[3],tau[3],payload_delta)->(q_ddot[3]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
@@ -120,814 +75,272 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=6.;
-  a02=(a01/a02);
-  a03=arg[0]? arg[0][3] : 0;
-  a04=2.;
-  a04=(a01/a04);
-  a05=arg[1]? arg[1][0] : 0;
-  a06=4.9000950000000004e-01;
-  a07=cos(a00);
-  a08=(a06*a07);
-  a09=2.7089999999999999e-02;
-  a10=arg[0]? arg[0][1] : 0;
-  a11=cos(a10);
-  a12=9.8100000000000005e+00;
-  a07=(a12*a07);
-  a13=(a11*a07);
-  a14=sin(a10);
-  a15=sin(a00);
-  a15=(a12*a15);
-  a16=(a14*a15);
-  a13=(a13-a16);
-  a16=8.9999999999999997e-02;
-  a17=(a16*a03);
-  a18=(a14*a17);
-  a19=arg[0]? arg[0][4] : 0;
-  a20=(a18*a19);
-  a13=(a13-a20);
-  a20=(a09*a13);
-  a21=(a03+a19);
-  a22=(a09*a21);
-  a23=(a18*a22);
-  a20=(a20+a23);
-  a23=2.7600000000000006e-02;
-  a24=1.1500000000000000e-01;
-  a25=arg[3]? arg[3][0] : 0;
-  a24=(a24*a25);
-  a23=(a23+a24);
-  a24=arg[0]? arg[0][2] : 0;
-  a26=cos(a24);
-  a27=(a26*a13);
-  a28=sin(a24);
-  a15=(a11*a15);
-  a07=(a14*a07);
-  a15=(a15+a07);
-  a17=(a11*a17);
-  a07=(a17*a19);
-  a15=(a15+a07);
-  a07=(a28*a15);
-  a27=(a27-a07);
-  a07=(a26*a18);
-  a29=6.3000000000000000e-02;
-  a30=(a29*a21);
-  a30=(a30+a17);
-  a17=(a28*a30);
-  a07=(a07+a17);
-  a17=arg[0]? arg[0][5] : 0;
-  a31=(a07*a17);
-  a27=(a27-a31);
-  a31=(a23*a27);
-  a32=(a21+a17);
-  a33=(a23*a32);
-  a30=(a26*a30);
-  a18=(a28*a18);
-  a30=(a30-a18);
-  a18=(a25*a30);
-  a33=(a33+a18);
-  a18=(a07*a33);
-  a07=(a25*a07);
-  a34=(a30*a07);
-  a18=(a18-a34);
-  a31=(a31+a18);
-  a15=(a26*a15);
-  a13=(a28*a13);
-  a15=(a15+a13);
-  a30=(a30*a17);
-  a15=(a15+a30);
-  a15=(a25*a15);
-  a33=(a32*a33);
-  a15=(a15-a33);
-  a33=(a28*a15);
-  a27=(a25*a27);
-  a32=(a32*a07);
-  a27=(a27+a32);
-  a32=(a26*a27);
-  a33=(a33+a32);
-  a32=(a29*a33);
-  a32=(a31+a32);
-  a20=(a20+a32);
-  a15=(a26*a15);
-  a27=(a28*a27);
-  a15=(a15-a27);
-  a21=(a21*a22);
-  a15=(a15-a21);
-  a15=(a14*a15);
-  a33=(a11*a33);
-  a15=(a15+a33);
-  a15=(a16*a15);
-  a15=(a20+a15);
-  a08=(a08+a15);
-  a08=(a05-a08);
-  a15=4.2929999999999999e-03;
-  a33=1.6405200000000001e-03;
-  a21=2.5568333333333337e-03;
-  a22=1.3225000000000001e-02;
-  a22=(a22*a25);
-  a21=(a21+a22);
-  a22=3.9690000000000003e-03;
-  a22=(a22*a25);
-  a22=(a21+a22);
-  a27=1.2600000000000000e-01;
-  a26=(a26*a23);
-  a32=(a27*a26);
-  a32=(a22+a32);
-  a32=(a33+a32);
-  a07=8.0999999999999996e-03;
-  a07=(a07*a25);
-  a30=(a32+a07);
-  a13=1.7999999999999999e-01;
-  a18=(a29*a25);
-  a34=(a26+a18);
-  a34=(a09+a34);
-  a34=(a11*a34);
-  a28=(a28*a23);
-  a14=(a14*a28);
-  a34=(a34-a14);
-  a28=(a13*a34);
-  a30=(a30+a28);
-  a30=(a15+a30);
-  a28=(a08/a30);
-  a34=(a16*a34);
-  a34=(a32+a34);
-  a34=(a34/a30);
-  a35=arg[1]? arg[1][1] : 0;
-  a20=(a35-a20);
-  a36=(a34*a08);
-  a20=(a20-a36);
-  a36=casadi_sq(a34);
-  a36=(a36*a30);
-  a32=(a32-a36);
-  a36=(a20/a32);
-  a37=(a29*a26);
-  a37=(a21+a37);
-  a11=(a11*a26);
-  a11=(a11-a14);
-  a11=(a16*a11);
-  a11=(a37+a11);
-  a11=(a11/a30);
-  a14=(a11*a34);
-  a14=(a14*a30);
-  a37=(a37-a14);
-  a37=(a37/a32);
-  a14=arg[1]? arg[1][2] : 0;
-  a31=(a14-a31);
-  a08=(a11*a08);
-  a20=(a37*a20);
-  a08=(a08+a20);
-  a31=(a31-a08);
-  a08=casadi_sq(a11);
-  a08=(a08*a30);
-  a30=casadi_sq(a37);
-  a30=(a30*a32);
-  a08=(a08+a30);
-  a08=(a21-a08);
-  a31=(a31/a08);
-  a37=(a37*a31);
-  a36=(a36-a37);
-  a34=(a34*a36);
-  a11=(a11*a31);
-  a34=(a34+a11);
-  a28=(a28-a34);
-  a34=(a04*a28);
-  a34=(a03+a34);
-  a11=(2.*a34);
-  a11=(a03+a11);
-  a37=(a04*a03);
-  a37=(a00+a37);
-  a08=cos(a37);
-  a30=(a06*a08);
-  a32=(a04*a19);
-  a32=(a10+a32);
-  a20=cos(a32);
-  a08=(a12*a08);
-  a26=(a20*a08);
-  a32=sin(a32);
-  a37=sin(a37);
-  a37=(a12*a37);
-  a38=(a32*a37);
-  a26=(a26-a38);
-  a38=(a16*a34);
-  a39=(a32*a38);
-  a40=(a04*a36);
-  a40=(a19+a40);
-  a41=(a39*a40);
-  a26=(a26-a41);
-  a41=(a09*a26);
-  a42=(a34+a40);
-  a43=(a09*a42);
-  a44=(a39*a43);
-  a41=(a41+a44);
-  a44=(a04*a17);
-  a44=(a24+a44);
-  a45=cos(a44);
-  a46=(a45*a26);
-  a44=sin(a44);
-  a37=(a20*a37);
-  a08=(a32*a08);
-  a37=(a37+a08);
-  a38=(a20*a38);
-  a08=(a38*a40);
-  a37=(a37+a08);
-  a08=(a44*a37);
-  a46=(a46-a08);
-  a08=(a45*a39);
-  a47=(a29*a42);
-  a47=(a47+a38);
-  a38=(a44*a47);
-  a08=(a08+a38);
-  a38=(a04*a31);
-  a38=(a17+a38);
-  a48=(a08*a38);
-  a46=(a46-a48);
-  a48=(a23*a46);
-  a49=(a42+a38);
-  a50=(a23*a49);
-  a47=(a45*a47);
-  a39=(a44*a39);
-  a47=(a47-a39);
-  a39=(a25*a47);
-  a50=(a50+a39);
-  a39=(a08*a50);
-  a08=(a25*a08);
-  a51=(a47*a08);
-  a39=(a39-a51);
-  a48=(a48+a39);
-  a37=(a45*a37);
-  a26=(a44*a26);
-  a37=(a37+a26);
-  a47=(a47*a38);
-  a37=(a37+a47);
-  a37=(a25*a37);
-  a50=(a49*a50);
-  a37=(a37-a50);
-  a50=(a44*a37);
-  a46=(a25*a46);
-  a49=(a49*a08);
-  a46=(a46+a49);
-  a49=(a45*a46);
-  a50=(a50+a49);
-  a49=(a29*a50);
-  a49=(a48+a49);
-  a41=(a41+a49);
-  a37=(a45*a37);
-  a46=(a44*a46);
-  a37=(a37-a46);
-  a42=(a42*a43);
-  a37=(a37-a42);
-  a37=(a32*a37);
-  a50=(a20*a50);
-  a37=(a37+a50);
-  a37=(a16*a37);
-  a37=(a41+a37);
-  a30=(a30+a37);
-  a30=(a05-a30);
-  a45=(a45*a23);
-  a37=(a27*a45);
-  a37=(a22+a37);
-  a37=(a33+a37);
-  a50=(a37+a07);
-  a42=(a45+a18);
-  a42=(a09+a42);
-  a42=(a20*a42);
-  a44=(a44*a23);
-  a32=(a32*a44);
-  a42=(a42-a32);
-  a44=(a13*a42);
-  a50=(a50+a44);
-  a50=(a15+a50);
-  a44=(a30/a50);
-  a42=(a16*a42);
-  a42=(a37+a42);
-  a42=(a42/a50);
-  a41=(a35-a41);
-  a43=(a42*a30);
-  a41=(a41-a43);
-  a43=casadi_sq(a42);
-  a43=(a43*a50);
-  a37=(a37-a43);
-  a43=(a41/a37);
-  a46=(a29*a45);
-  a46=(a21+a46);
-  a20=(a20*a45);
-  a20=(a20-a32);
-  a20=(a16*a20);
-  a20=(a46+a20);
-  a20=(a20/a50);
-  a32=(a20*a42);
-  a32=(a32*a50);
-  a46=(a46-a32);
-  a46=(a46/a37);
-  a48=(a14-a48);
-  a30=(a20*a30);
-  a41=(a46*a41);
-  a30=(a30+a41);
-  a48=(a48-a30);
-  a30=casadi_sq(a20);
-  a30=(a30*a50);
-  a50=casadi_sq(a46);
-  a50=(a50*a37);
-  a30=(a30+a50);
-  a30=(a21-a30);
-  a48=(a48/a30);
-  a46=(a46*a48);
-  a43=(a43-a46);
-  a42=(a42*a43);
-  a20=(a20*a48);
-  a42=(a42+a20);
-  a44=(a44-a42);
-  a42=(a04*a44);
-  a42=(a03+a42);
-  a20=(2.*a42);
-  a11=(a11+a20);
-  a34=(a04*a34);
-  a34=(a00+a34);
-  a20=cos(a34);
-  a46=(a06*a20);
-  a30=(a04*a40);
-  a30=(a10+a30);
-  a50=cos(a30);
-  a20=(a12*a20);
-  a37=(a50*a20);
-  a30=sin(a30);
-  a34=sin(a34);
-  a34=(a12*a34);
-  a41=(a30*a34);
-  a37=(a37-a41);
-  a41=(a16*a42);
-  a32=(a30*a41);
-  a45=(a04*a43);
-  a45=(a19+a45);
-  a49=(a32*a45);
-  a37=(a37-a49);
-  a49=(a09*a37);
-  a08=(a42+a45);
-  a47=(a09*a08);
-  a26=(a32*a47);
-  a49=(a49+a26);
-  a26=(a04*a38);
-  a26=(a24+a26);
-  a39=cos(a26);
-  a51=(a39*a37);
-  a26=sin(a26);
-  a34=(a50*a34);
-  a20=(a30*a20);
-  a34=(a34+a20);
-  a41=(a50*a41);
-  a20=(a41*a45);
-  a34=(a34+a20);
-  a20=(a26*a34);
-  a51=(a51-a20);
-  a20=(a39*a32);
-  a52=(a29*a08);
-  a52=(a52+a41);
-  a41=(a26*a52);
-  a20=(a20+a41);
-  a04=(a04*a48);
-  a04=(a17+a04);
-  a41=(a20*a04);
-  a51=(a51-a41);
-  a41=(a23*a51);
-  a53=(a08+a04);
-  a54=(a23*a53);
-  a52=(a39*a52);
-  a32=(a26*a32);
-  a52=(a52-a32);
-  a32=(a25*a52);
-  a54=(a54+a32);
-  a32=(a20*a54);
-  a20=(a25*a20);
-  a55=(a52*a20);
-  a32=(a32-a55);
-  a41=(a41+a32);
-  a34=(a39*a34);
-  a37=(a26*a37);
-  a34=(a34+a37);
-  a52=(a52*a04);
-  a34=(a34+a52);
-  a34=(a25*a34);
-  a54=(a53*a54);
-  a34=(a34-a54);
-  a54=(a26*a34);
-  a51=(a25*a51);
-  a53=(a53*a20);
-  a51=(a51+a53);
-  a53=(a39*a51);
-  a54=(a54+a53);
-  a53=(a29*a54);
-  a53=(a41+a53);
-  a49=(a49+a53);
-  a34=(a39*a34);
-  a51=(a26*a51);
-  a34=(a34-a51);
-  a08=(a08*a47);
-  a34=(a34-a08);
-  a34=(a30*a34);
-  a54=(a50*a54);
-  a34=(a34+a54);
-  a34=(a16*a34);
-  a34=(a49+a34);
-  a46=(a46+a34);
-  a46=(a05-a46);
-  a39=(a39*a23);
-  a34=(a27*a39);
-  a34=(a22+a34);
-  a34=(a33+a34);
-  a54=(a34+a07);
-  a08=(a39+a18);
-  a08=(a09+a08);
-  a08=(a50*a08);
-  a26=(a26*a23);
-  a30=(a30*a26);
-  a08=(a08-a30);
-  a26=(a13*a08);
-  a54=(a54+a26);
-  a54=(a15+a54);
-  a26=(a46/a54);
-  a08=(a16*a08);
-  a08=(a34+a08);
-  a08=(a08/a54);
-  a49=(a35-a49);
-  a47=(a08*a46);
-  a49=(a49-a47);
-  a47=casadi_sq(a08);
-  a47=(a47*a54);
-  a34=(a34-a47);
-  a47=(a49/a34);
-  a51=(a29*a39);
-  a51=(a21+a51);
-  a50=(a50*a39);
-  a50=(a50-a30);
-  a50=(a16*a50);
-  a50=(a51+a50);
-  a50=(a50/a54);
-  a30=(a50*a08);
-  a30=(a30*a54);
-  a51=(a51-a30);
-  a51=(a51/a34);
-  a41=(a14-a41);
-  a46=(a50*a46);
-  a49=(a51*a49);
-  a46=(a46+a49);
-  a41=(a41-a46);
-  a46=casadi_sq(a50);
-  a46=(a46*a54);
-  a54=casadi_sq(a51);
-  a54=(a54*a34);
-  a46=(a46+a54);
-  a46=(a21-a46);
-  a41=(a41/a46);
-  a51=(a51*a41);
-  a47=(a47-a51);
-  a08=(a08*a47);
-  a50=(a50*a41);
-  a08=(a08+a50);
-  a26=(a26-a08);
-  a08=(a01*a26);
-  a08=(a03+a08);
-  a11=(a11+a08);
-  a11=(a02*a11);
-  a11=(a00+a11);
-  if (res[0]!=0) res[0][0]=a11;
-  a40=(2.*a40);
-  a40=(a19+a40);
-  a11=(2.*a45);
-  a40=(a40+a11);
-  a11=(a01*a47);
-  a11=(a19+a11);
-  a40=(a40+a11);
-  a40=(a02*a40);
-  a40=(a10+a40);
-  if (res[0]!=0) res[0][1]=a40;
-  a38=(2.*a38);
-  a38=(a17+a38);
-  a40=(2.*a04);
-  a38=(a38+a40);
-  a40=(a01*a41);
-  a40=(a17+a40);
-  a38=(a38+a40);
-  a38=(a02*a38);
-  a38=(a24+a38);
-  if (res[0]!=0) res[0][2]=a38;
-  a44=(2.*a44);
-  a28=(a28+a44);
-  a26=(2.*a26);
-  a28=(a28+a26);
-  a42=(a01*a42);
-  a00=(a00+a42);
-  a42=cos(a00);
-  a06=(a06*a42);
-  a45=(a01*a45);
-  a10=(a10+a45);
-  a45=cos(a10);
-  a42=(a12*a42);
-  a26=(a45*a42);
-  a10=sin(a10);
-  a00=sin(a00);
-  a12=(a12*a00);
-  a00=(a10*a12);
-  a26=(a26-a00);
-  a00=(a16*a08);
-  a44=(a10*a00);
-  a38=(a44*a11);
-  a26=(a26-a38);
-  a38=(a09*a26);
-  a08=(a08+a11);
-  a50=(a09*a08);
-  a51=(a44*a50);
-  a38=(a38+a51);
-  a01=(a01*a04);
-  a24=(a24+a01);
-  a01=cos(a24);
-  a04=(a01*a26);
-  a24=sin(a24);
-  a12=(a45*a12);
-  a42=(a10*a42);
-  a12=(a12+a42);
-  a00=(a45*a00);
-  a11=(a00*a11);
-  a12=(a12+a11);
-  a11=(a24*a12);
-  a04=(a04-a11);
-  a11=(a01*a44);
-  a42=(a29*a08);
-  a42=(a42+a00);
-  a00=(a24*a42);
-  a11=(a11+a00);
-  a00=(a11*a40);
-  a04=(a04-a00);
-  a00=(a23*a04);
-  a51=(a08+a40);
-  a46=(a23*a51);
-  a42=(a01*a42);
-  a44=(a24*a44);
-  a42=(a42-a44);
-  a44=(a25*a42);
-  a46=(a46+a44);
-  a44=(a11*a46);
-  a11=(a25*a11);
-  a54=(a42*a11);
-  a44=(a44-a54);
-  a00=(a00+a44);
-  a12=(a01*a12);
-  a26=(a24*a26);
-  a12=(a12+a26);
-  a42=(a42*a40);
-  a12=(a12+a42);
-  a12=(a25*a12);
-  a46=(a51*a46);
-  a12=(a12-a46);
-  a46=(a24*a12);
-  a25=(a25*a04);
-  a51=(a51*a11);
-  a25=(a25+a51);
-  a51=(a01*a25);
-  a46=(a46+a51);
-  a51=(a29*a46);
-  a51=(a00+a51);
-  a38=(a38+a51);
-  a12=(a01*a12);
-  a25=(a24*a25);
-  a12=(a12-a25);
-  a08=(a08*a50);
-  a12=(a12-a08);
+  casadi_real a24;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=4.9000950000000004e-01;
+  a02=arg[1]? arg[1][0] : 0;
+  a01=(a01*a02);
+  a03=2.7089999999999999e-02;
+  a04=arg[1]? arg[1][1] : 0;
+  a05=9.8100000000000005e+00;
+  a02=(a05*a02);
+  a06=(a04*a02);
+  a07=arg[1]? arg[1][4] : 0;
+  a08=arg[1]? arg[1][3] : 0;
+  a05=(a05*a08);
+  a08=(a07*a05);
+  a06=(a06-a08);
+  a08=8.9999999999999997e-02;
+  a09=arg[2]? arg[2][0] : 0;
+  a10=(a08*a09);
+  a11=(a07*a10);
+  a12=arg[2]? arg[2][1] : 0;
+  a13=(a11*a12);
+  a06=(a06-a13);
+  a13=(a03*a06);
+  a09=(a09+a12);
+  a14=(a03*a09);
+  a15=(a11*a14);
+  a13=(a13+a15);
+  a15=2.7600000000000006e-02;
+  a16=1.1500000000000000e-01;
+  a17=arg[4]? arg[4][0] : 0;
+  a16=(a16*a17);
+  a15=(a15+a16);
+  a16=arg[1]? arg[1][2] : 0;
+  a18=(a16*a06);
+  a19=arg[1]? arg[1][5] : 0;
+  a05=(a04*a05);
+  a02=(a07*a02);
+  a05=(a05+a02);
+  a10=(a04*a10);
   a12=(a10*a12);
-  a46=(a45*a46);
-  a12=(a12+a46);
-  a12=(a16*a12);
-  a12=(a38+a12);
-  a06=(a06+a12);
-  a05=(a05-a06);
-  a01=(a01*a23);
-  a27=(a27*a01);
-  a22=(a22+a27);
-  a33=(a33+a22);
-  a07=(a33+a07);
-  a18=(a01+a18);
-  a09=(a09+a18);
-  a09=(a45*a09);
-  a24=(a24*a23);
-  a10=(a10*a24);
-  a09=(a09-a10);
-  a13=(a13*a09);
-  a07=(a07+a13);
-  a15=(a15+a07);
-  a07=(a05/a15);
-  a09=(a16*a09);
-  a09=(a33+a09);
-  a09=(a09/a15);
-  a35=(a35-a38);
-  a38=(a09*a05);
-  a35=(a35-a38);
-  a38=casadi_sq(a09);
-  a38=(a38*a15);
-  a33=(a33-a38);
-  a38=(a35/a33);
-  a29=(a29*a01);
-  a29=(a21+a29);
-  a45=(a45*a01);
-  a45=(a45-a10);
-  a16=(a16*a45);
-  a16=(a29+a16);
-  a16=(a16/a15);
-  a45=(a16*a09);
-  a45=(a45*a15);
-  a29=(a29-a45);
-  a29=(a29/a33);
-  a14=(a14-a00);
+  a05=(a05+a12);
+  a12=(a19*a05);
+  a18=(a18-a12);
+  a12=(a16*a11);
+  a02=6.3000000000000000e-02;
+  a20=(a02*a09);
+  a20=(a20+a10);
+  a10=(a19*a20);
+  a12=(a12+a10);
+  a10=arg[2]? arg[2][2] : 0;
+  a21=(a12*a10);
+  a18=(a18-a21);
+  a21=(a15*a18);
+  a22=(a09+a10);
+  a23=(a15*a22);
+  a20=(a16*a20);
+  a11=(a19*a11);
+  a20=(a20-a11);
+  a11=(a17*a20);
+  a23=(a23+a11);
+  a11=(a12*a23);
+  a12=(a17*a12);
+  a24=(a20*a12);
+  a11=(a11-a24);
+  a21=(a21+a11);
   a05=(a16*a05);
-  a35=(a29*a35);
-  a05=(a05+a35);
-  a14=(a14-a05);
-  a05=casadi_sq(a16);
-  a05=(a05*a15);
-  a15=casadi_sq(a29);
-  a15=(a15*a33);
-  a05=(a05+a15);
-  a21=(a21-a05);
-  a14=(a14/a21);
-  a29=(a29*a14);
-  a38=(a38-a29);
-  a09=(a09*a38);
-  a16=(a16*a14);
-  a09=(a09+a16);
-  a07=(a07-a09);
-  a28=(a28+a07);
-  a28=(a02*a28);
-  a03=(a03+a28);
-  if (res[0]!=0) res[0][3]=a03;
-  a43=(2.*a43);
-  a36=(a36+a43);
-  a47=(2.*a47);
-  a36=(a36+a47);
-  a36=(a36+a38);
-  a36=(a02*a36);
-  a19=(a19+a36);
-  if (res[0]!=0) res[0][4]=a19;
-  a48=(2.*a48);
-  a31=(a31+a48);
-  a41=(2.*a41);
-  a31=(a31+a41);
-  a31=(a31+a14);
-  a02=(a02*a31);
-  a17=(a17+a02);
-  if (res[0]!=0) res[0][5]=a17;
+  a06=(a19*a06);
+  a05=(a05+a06);
+  a20=(a20*a10);
+  a05=(a05+a20);
+  a05=(a17*a05);
+  a23=(a22*a23);
+  a05=(a05-a23);
+  a23=(a19*a05);
+  a18=(a17*a18);
+  a22=(a22*a12);
+  a18=(a18+a22);
+  a22=(a16*a18);
+  a23=(a23+a22);
+  a22=(a02*a23);
+  a22=(a21+a22);
+  a13=(a13+a22);
+  a05=(a16*a05);
+  a18=(a19*a18);
+  a05=(a05-a18);
+  a09=(a09*a14);
+  a05=(a05-a09);
+  a05=(a07*a05);
+  a23=(a04*a23);
+  a05=(a05+a23);
+  a05=(a08*a05);
+  a05=(a13+a05);
+  a01=(a01+a05);
+  a00=(a00-a01);
+  a01=4.2929999999999999e-03;
+  a05=1.6405200000000001e-03;
+  a23=2.5568333333333337e-03;
+  a09=1.3225000000000001e-02;
+  a09=(a09*a17);
+  a23=(a23+a09);
+  a09=3.9690000000000003e-03;
+  a09=(a09*a17);
+  a09=(a23+a09);
+  a14=1.2600000000000000e-01;
+  a16=(a16*a15);
+  a14=(a14*a16);
+  a09=(a09+a14);
+  a05=(a05+a09);
+  a09=8.0999999999999996e-03;
+  a09=(a09*a17);
+  a09=(a05+a09);
+  a14=1.7999999999999999e-01;
+  a17=(a02*a17);
+  a17=(a16+a17);
+  a03=(a03+a17);
+  a03=(a04*a03);
+  a19=(a19*a15);
+  a07=(a07*a19);
+  a03=(a03-a07);
+  a14=(a14*a03);
+  a09=(a09+a14);
+  a01=(a01+a09);
+  a09=(a00/a01);
+  a03=(a08*a03);
+  a03=(a05+a03);
+  a14=(a03/a01);
+  a19=arg[3]? arg[3][1] : 0;
+  a19=(a19-a13);
+  a13=(a14*a00);
+  a19=(a19-a13);
+  a13=(a14*a03);
+  a05=(a05-a13);
+  a13=(a19/a05);
+  a02=(a02*a16);
+  a02=(a23+a02);
+  a04=(a04*a16);
+  a04=(a04-a07);
+  a08=(a08*a04);
+  a08=(a02+a08);
+  a01=(a08/a01);
+  a03=(a01*a03);
+  a02=(a02-a03);
+  a05=(a02/a05);
+  a03=arg[3]? arg[3][2] : 0;
+  a03=(a03-a21);
+  a00=(a01*a00);
+  a19=(a05*a19);
+  a00=(a00+a19);
+  a03=(a03-a00);
+  a08=(a01*a08);
+  a02=(a05*a02);
+  a08=(a08+a02);
+  a23=(a23-a08);
+  a03=(a03/a23);
+  a05=(a05*a03);
+  a13=(a13-a05);
+  a14=(a14*a13);
+  a01=(a01*a03);
+  a14=(a14+a01);
+  a09=(a09-a14);
+  if (res[0]!=0) res[0][0]=a09;
+  if (res[0]!=0) res[0][1]=a13;
+  if (res[0]!=0) res[0][2]=a03;
   return 0;
 }
 
-/* fold_planar3_plant_substep:(state[6],tau[3x10],h[1x10],payload_delta[1x10])->(state_next[6]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+CASADI_SYMBOL_EXPORT int planar3_plant_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real **res1=res+1, *w0=w+56, *w1=w+62, w2, w3, *w4=w+65;
-  const casadi_real **arg1=arg+4;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w0);
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 3, w1);
-  /* #2: @2 = input[2][0] */
-  w2 = arg[2] ? arg[2][0] : 0;
-  /* #3: @3 = input[3][0] */
-  w3 = arg[3] ? arg[3][0] : 0;
-  /* #4: @4 = planar3_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #5: @1 = input[1][1] */
-  casadi_copy(arg[1] ? arg[1]+3 : 0, 3, w1);
-  /* #6: @2 = input[2][1] */
-  w2 = arg[2] ? arg[2][1] : 0;
-  /* #7: @3 = input[3][1] */
-  w3 = arg[3] ? arg[3][1] : 0;
-  /* #8: @0 = planar3_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #9: @1 = input[1][2] */
-  casadi_copy(arg[1] ? arg[1]+6 : 0, 3, w1);
-  /* #10: @2 = input[2][2] */
-  w2 = arg[2] ? arg[2][2] : 0;
-  /* #11: @3 = input[3][2] */
-  w3 = arg[3] ? arg[3][2] : 0;
-  /* #12: @4 = planar3_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @1 = input[1][3] */
-  casadi_copy(arg[1] ? arg[1]+9 : 0, 3, w1);
-  /* #14: @2 = input[2][3] */
-  w2 = arg[2] ? arg[2][3] : 0;
-  /* #15: @3 = input[3][3] */
-  w3 = arg[3] ? arg[3][3] : 0;
-  /* #16: @0 = planar3_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #17: @1 = input[1][4] */
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 3, w1);
-  /* #18: @2 = input[2][4] */
-  w2 = arg[2] ? arg[2][4] : 0;
-  /* #19: @3 = input[3][4] */
-  w3 = arg[3] ? arg[3][4] : 0;
-  /* #20: @4 = planar3_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #21: @1 = input[1][5] */
-  casadi_copy(arg[1] ? arg[1]+15 : 0, 3, w1);
-  /* #22: @2 = input[2][5] */
-  w2 = arg[2] ? arg[2][5] : 0;
-  /* #23: @3 = input[3][5] */
-  w3 = arg[3] ? arg[3][5] : 0;
-  /* #24: @0 = planar3_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #25: @1 = input[1][6] */
-  casadi_copy(arg[1] ? arg[1]+18 : 0, 3, w1);
-  /* #26: @2 = input[2][6] */
-  w2 = arg[2] ? arg[2][6] : 0;
-  /* #27: @3 = input[3][6] */
-  w3 = arg[3] ? arg[3][6] : 0;
-  /* #28: @4 = planar3_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #29: @1 = input[1][7] */
-  casadi_copy(arg[1] ? arg[1]+21 : 0, 3, w1);
-  /* #30: @2 = input[2][7] */
-  w2 = arg[2] ? arg[2][7] : 0;
-  /* #31: @3 = input[3][7] */
-  w3 = arg[3] ? arg[3][7] : 0;
-  /* #32: @0 = planar3_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #33: @1 = input[1][8] */
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 3, w1);
-  /* #34: @2 = input[2][8] */
-  w2 = arg[2] ? arg[2][8] : 0;
-  /* #35: @3 = input[3][8] */
-  w3 = arg[3] ? arg[3][8] : 0;
-  /* #36: @4 = planar3_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #37: @1 = input[1][9] */
-  casadi_copy(arg[1] ? arg[1]+27 : 0, 3, w1);
-  /* #38: @2 = input[2][9] */
-  w2 = arg[2] ? arg[2][9] : 0;
-  /* #39: @3 = input[3][9] */
-  w3 = arg[3] ? arg[3][9] : 0;
-  /* #40: @0 = planar3_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #41: output[0][0] = @0 */
-  casadi_copy(w0, 6, res[0]);
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_forward_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_forward_dynamics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_forward_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void planar3_plant_forward_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_forward_dynamics_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int planar3_plant_forward_dynamics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real planar3_plant_forward_dynamics_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_forward_dynamics_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "tau";
+    case 4: return "payload_delta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* planar3_plant_forward_dynamics_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "q_ddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_forward_dynamics_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_forward_dynamics_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int planar3_plant_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* planar3_plant_sensors:(state[6])->(x[3],x_dot[3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
@@ -1002,3544 +415,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* planar3_plant_step:(state[6],tau[3],ts,payload_delta)->(state_next[6],x[3],x_dot[3]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_int i;
-  casadi_real **res1=res+3, *w0=w+73, *w1=w+79, *w2=w+82, w3, w4, *w5=w+112, *w6=w+122, *w7=w+132, *w8=w+138;
-  const casadi_real **arg1=arg+4;
-  /* #0: @0 = input[0][0] */
-  casadi_copy(arg[0], 6, w0);
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 3, w1);
-  /* #2: @2 = repmat(@1, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy(w1, 3, w2+ i*3);
-  }
-  /* #3: @3 = input[2][0] */
-  w3 = arg[2] ? arg[2][0] : 0;
-  /* #4: @4 = 10 */
-  w4 = 10.;
-  /* #5: @3 = (@3/@4) */
-  w3 /= w4;
-  /* #6: @5 = repmat(@3, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy((&w3), 1, w5+ i*1);
-  }
-  /* #7: @3 = input[3][0] */
-  w3 = arg[3] ? arg[3][0] : 0;
-  /* #8: @6 = repmat(@3, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy((&w3), 1, w6+ i*1);
-  }
-  /* #9: @7 = fold_planar3_plant_substep(@0, @2, @5, @6) */
-  arg1[0]=w0;
-  arg1[1]=w2;
-  arg1[2]=w5;
-  arg1[3]=w6;
-  res1[0]=w7;
-  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][0] = @7 */
-  casadi_copy(w7, 6, res[0]);
-  /* #11: {@1, @8} = planar3_plant_sensors(@7) */
-  arg1[0]=w7;
-  res1[0]=w1;
-  res1[1]=w8;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[1][0] = @1 */
-  casadi_copy(w1, 3, res[1]);
-  /* #13: output[2][0] = @8 */
-  casadi_copy(w8, 3, res[2]);
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_step_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_step_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_step_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_step_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_step_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_step_n_out(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_real planar3_plant_step_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_step_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "ts";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_step_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    case 1: return "x";
-    case 2: return "x_dot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_step_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_step_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s1;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 5;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 141;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 141*sizeof(casadi_real);
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real planar3_plant_substep_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* planar3_plant_substep_rk6:(state[6],tau[3],h,payload_delta)->(state_next[6]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=9.1666666666666660e-02;
-  a03=arg[0]? arg[0][3] : 0;
-  a04=(a02*a03);
-  a05=6.7500000000000004e-01;
-  a06=6.6666666666666663e-01;
-  a07=arg[1]? arg[1][0] : 0;
-  a08=4.9000950000000004e-01;
-  a09=3.3333333333333331e-01;
-  a10=(a09*a03);
-  a10=(a01*a10);
-  a10=(a00+a10);
-  a11=cos(a10);
-  a12=(a08*a11);
-  a13=2.7089999999999999e-02;
-  a14=arg[0]? arg[0][1] : 0;
-  a15=arg[0]? arg[0][4] : 0;
-  a16=(a09*a15);
-  a16=(a01*a16);
-  a16=(a14+a16);
-  a17=cos(a16);
-  a18=9.8100000000000005e+00;
-  a11=(a18*a11);
-  a19=(a17*a11);
-  a16=sin(a16);
-  a10=sin(a10);
-  a10=(a18*a10);
-  a20=(a16*a10);
-  a19=(a19-a20);
-  a20=8.9999999999999997e-02;
-  a21=cos(a00);
-  a22=(a08*a21);
-  a23=cos(a14);
-  a21=(a18*a21);
-  a24=(a23*a21);
-  a25=sin(a14);
-  a26=sin(a00);
-  a26=(a18*a26);
-  a27=(a25*a26);
-  a24=(a24-a27);
-  a27=(a20*a03);
-  a28=(a25*a27);
-  a29=(a28*a15);
-  a24=(a24-a29);
-  a29=(a13*a24);
-  a30=(a03+a15);
-  a31=(a13*a30);
-  a32=(a28*a31);
-  a29=(a29+a32);
-  a32=2.7600000000000006e-02;
-  a33=1.1500000000000000e-01;
-  a34=arg[3]? arg[3][0] : 0;
-  a33=(a33*a34);
-  a32=(a32+a33);
-  a33=arg[0]? arg[0][2] : 0;
-  a35=cos(a33);
-  a36=(a35*a24);
-  a37=sin(a33);
-  a26=(a23*a26);
-  a21=(a25*a21);
-  a26=(a26+a21);
-  a27=(a23*a27);
-  a21=(a27*a15);
-  a26=(a26+a21);
-  a21=(a37*a26);
-  a36=(a36-a21);
-  a21=(a35*a28);
-  a38=6.3000000000000000e-02;
-  a39=(a38*a30);
-  a39=(a39+a27);
-  a27=(a37*a39);
-  a21=(a21+a27);
-  a27=arg[0]? arg[0][5] : 0;
-  a40=(a21*a27);
-  a36=(a36-a40);
-  a40=(a32*a36);
-  a41=(a30+a27);
-  a42=(a32*a41);
-  a39=(a35*a39);
-  a28=(a37*a28);
-  a39=(a39-a28);
-  a28=(a34*a39);
-  a42=(a42+a28);
-  a28=(a21*a42);
-  a21=(a34*a21);
-  a43=(a39*a21);
-  a28=(a28-a43);
-  a40=(a40+a28);
-  a26=(a35*a26);
-  a24=(a37*a24);
-  a26=(a26+a24);
-  a39=(a39*a27);
-  a26=(a26+a39);
-  a26=(a34*a26);
-  a42=(a41*a42);
-  a26=(a26-a42);
-  a42=(a37*a26);
-  a36=(a34*a36);
-  a41=(a41*a21);
-  a36=(a36+a41);
-  a41=(a35*a36);
-  a42=(a42+a41);
-  a41=(a38*a42);
-  a41=(a40+a41);
-  a29=(a29+a41);
-  a26=(a35*a26);
-  a36=(a37*a36);
-  a26=(a26-a36);
-  a30=(a30*a31);
-  a26=(a26-a30);
-  a26=(a25*a26);
-  a42=(a23*a42);
-  a26=(a26+a42);
-  a26=(a20*a26);
-  a26=(a29+a26);
-  a22=(a22+a26);
-  a22=(a07-a22);
-  a26=4.2929999999999999e-03;
-  a42=1.6405200000000001e-03;
-  a30=2.5568333333333337e-03;
-  a31=1.3225000000000001e-02;
-  a31=(a31*a34);
-  a30=(a30+a31);
-  a31=3.9690000000000003e-03;
-  a31=(a31*a34);
-  a31=(a30+a31);
-  a36=1.2600000000000000e-01;
-  a35=(a35*a32);
-  a41=(a36*a35);
-  a41=(a31+a41);
-  a41=(a42+a41);
-  a21=8.0999999999999996e-03;
-  a21=(a21*a34);
-  a39=(a41+a21);
-  a24=1.7999999999999999e-01;
-  a28=(a38*a34);
-  a43=(a35+a28);
-  a43=(a13+a43);
-  a43=(a23*a43);
-  a37=(a37*a32);
-  a25=(a25*a37);
-  a43=(a43-a25);
-  a37=(a24*a43);
-  a39=(a39+a37);
-  a39=(a26+a39);
-  a37=(a22/a39);
-  a43=(a20*a43);
-  a43=(a41+a43);
-  a43=(a43/a39);
-  a44=arg[1]? arg[1][1] : 0;
-  a29=(a44-a29);
-  a45=(a43*a22);
-  a29=(a29-a45);
-  a45=casadi_sq(a43);
-  a45=(a45*a39);
-  a41=(a41-a45);
-  a45=(a29/a41);
-  a46=(a38*a35);
-  a46=(a30+a46);
-  a23=(a23*a35);
-  a23=(a23-a25);
-  a23=(a20*a23);
-  a23=(a46+a23);
-  a23=(a23/a39);
-  a25=(a23*a43);
-  a25=(a25*a39);
-  a46=(a46-a25);
-  a46=(a46/a41);
-  a25=arg[1]? arg[1][2] : 0;
-  a40=(a25-a40);
-  a22=(a23*a22);
-  a29=(a46*a29);
-  a22=(a22+a29);
-  a40=(a40-a22);
-  a22=casadi_sq(a23);
-  a22=(a22*a39);
-  a39=casadi_sq(a46);
-  a39=(a39*a41);
-  a22=(a22+a39);
-  a22=(a30-a22);
-  a40=(a40/a22);
-  a46=(a46*a40);
-  a45=(a45-a46);
-  a43=(a43*a45);
-  a23=(a23*a40);
-  a43=(a43+a23);
-  a37=(a37-a43);
-  a43=(a09*a37);
-  a43=(a01*a43);
-  a43=(a03+a43);
-  a23=(a20*a43);
-  a46=(a16*a23);
-  a22=(a09*a45);
-  a22=(a01*a22);
-  a22=(a15+a22);
-  a39=(a46*a22);
-  a19=(a19-a39);
-  a39=(a13*a19);
-  a41=(a43+a22);
-  a29=(a13*a41);
-  a35=(a46*a29);
-  a39=(a39+a35);
-  a35=(a09*a27);
-  a35=(a01*a35);
-  a35=(a33+a35);
-  a47=cos(a35);
-  a48=(a47*a19);
-  a35=sin(a35);
-  a10=(a17*a10);
-  a11=(a16*a11);
-  a10=(a10+a11);
-  a23=(a17*a23);
-  a11=(a23*a22);
-  a10=(a10+a11);
-  a11=(a35*a10);
-  a48=(a48-a11);
-  a11=(a47*a46);
-  a49=(a38*a41);
-  a49=(a49+a23);
-  a23=(a35*a49);
-  a11=(a11+a23);
-  a23=(a09*a40);
-  a23=(a01*a23);
-  a23=(a27+a23);
-  a50=(a11*a23);
-  a48=(a48-a50);
-  a50=(a32*a48);
-  a51=(a41+a23);
-  a52=(a32*a51);
-  a49=(a47*a49);
-  a46=(a35*a46);
-  a49=(a49-a46);
-  a46=(a34*a49);
-  a52=(a52+a46);
-  a46=(a11*a52);
-  a11=(a34*a11);
-  a53=(a49*a11);
-  a46=(a46-a53);
-  a50=(a50+a46);
-  a10=(a47*a10);
-  a19=(a35*a19);
-  a10=(a10+a19);
-  a49=(a49*a23);
-  a10=(a10+a49);
-  a10=(a34*a10);
-  a52=(a51*a52);
-  a10=(a10-a52);
-  a52=(a35*a10);
-  a48=(a34*a48);
-  a51=(a51*a11);
-  a48=(a48+a51);
-  a51=(a47*a48);
-  a52=(a52+a51);
-  a51=(a38*a52);
-  a51=(a50+a51);
-  a39=(a39+a51);
-  a10=(a47*a10);
-  a48=(a35*a48);
-  a10=(a10-a48);
-  a41=(a41*a29);
-  a10=(a10-a41);
-  a10=(a16*a10);
-  a52=(a17*a52);
-  a10=(a10+a52);
-  a10=(a20*a10);
-  a10=(a39+a10);
-  a12=(a12+a10);
-  a12=(a07-a12);
-  a47=(a47*a32);
-  a10=(a36*a47);
-  a10=(a31+a10);
-  a10=(a42+a10);
-  a52=(a10+a21);
-  a41=(a47+a28);
-  a41=(a13+a41);
-  a41=(a17*a41);
-  a35=(a35*a32);
-  a16=(a16*a35);
-  a41=(a41-a16);
-  a35=(a24*a41);
-  a52=(a52+a35);
-  a52=(a26+a52);
-  a35=(a12/a52);
-  a41=(a20*a41);
-  a41=(a10+a41);
-  a41=(a41/a52);
-  a39=(a44-a39);
-  a29=(a41*a12);
-  a39=(a39-a29);
-  a29=casadi_sq(a41);
-  a29=(a29*a52);
-  a10=(a10-a29);
-  a29=(a39/a10);
-  a48=(a38*a47);
-  a48=(a30+a48);
-  a17=(a17*a47);
-  a17=(a17-a16);
-  a17=(a20*a17);
-  a17=(a48+a17);
-  a17=(a17/a52);
-  a16=(a17*a41);
-  a16=(a16*a52);
-  a48=(a48-a16);
-  a48=(a48/a10);
-  a50=(a25-a50);
-  a12=(a17*a12);
-  a39=(a48*a39);
-  a12=(a12+a39);
-  a50=(a50-a12);
-  a12=casadi_sq(a17);
-  a12=(a12*a52);
-  a52=casadi_sq(a48);
-  a52=(a52*a10);
-  a12=(a12+a52);
-  a12=(a30-a12);
-  a50=(a50/a12);
-  a48=(a48*a50);
-  a29=(a29-a48);
-  a41=(a41*a29);
-  a17=(a17*a50);
-  a41=(a41+a17);
-  a35=(a35-a41);
-  a41=(a06*a35);
-  a41=(a01*a41);
-  a41=(a03+a41);
-  a17=(a05*a41);
-  a04=(a04+a17);
-  a17=8.3333333333333329e-02;
-  a48=(a17*a37);
-  a12=(a09*a35);
-  a48=(a48+a12);
-  a12=-8.3333333333333329e-02;
-  a52=(a06*a43);
-  a52=(a01*a52);
-  a52=(a00+a52);
-  a10=cos(a52);
-  a39=(a08*a10);
-  a16=(a06*a22);
-  a16=(a01*a16);
-  a16=(a14+a16);
-  a47=cos(a16);
-  a10=(a18*a10);
-  a51=(a47*a10);
-  a16=sin(a16);
-  a52=sin(a52);
-  a52=(a18*a52);
-  a11=(a16*a52);
-  a51=(a51-a11);
-  a11=(a20*a41);
-  a49=(a16*a11);
-  a19=(a06*a29);
-  a19=(a01*a19);
-  a19=(a15+a19);
-  a46=(a49*a19);
-  a51=(a51-a46);
-  a46=(a13*a51);
-  a53=(a41+a19);
-  a54=(a13*a53);
-  a55=(a49*a54);
-  a46=(a46+a55);
-  a55=(a06*a23);
-  a55=(a01*a55);
-  a55=(a33+a55);
-  a56=cos(a55);
-  a57=(a56*a51);
-  a55=sin(a55);
-  a52=(a47*a52);
-  a10=(a16*a10);
-  a52=(a52+a10);
-  a11=(a47*a11);
-  a10=(a11*a19);
-  a52=(a52+a10);
-  a10=(a55*a52);
-  a57=(a57-a10);
-  a10=(a56*a49);
-  a58=(a38*a53);
-  a58=(a58+a11);
-  a11=(a55*a58);
-  a10=(a10+a11);
-  a06=(a06*a50);
-  a06=(a01*a06);
-  a06=(a27+a06);
-  a11=(a10*a06);
-  a57=(a57-a11);
-  a11=(a32*a57);
-  a59=(a53+a06);
-  a60=(a32*a59);
-  a58=(a56*a58);
-  a49=(a55*a49);
-  a58=(a58-a49);
-  a49=(a34*a58);
-  a60=(a60+a49);
-  a49=(a10*a60);
-  a10=(a34*a10);
-  a61=(a58*a10);
-  a49=(a49-a61);
-  a11=(a11+a49);
-  a52=(a56*a52);
-  a51=(a55*a51);
-  a52=(a52+a51);
-  a58=(a58*a06);
-  a52=(a52+a58);
-  a52=(a34*a52);
-  a60=(a59*a60);
-  a52=(a52-a60);
-  a60=(a55*a52);
-  a57=(a34*a57);
-  a59=(a59*a10);
-  a57=(a57+a59);
-  a59=(a56*a57);
-  a60=(a60+a59);
-  a59=(a38*a60);
-  a59=(a11+a59);
-  a46=(a46+a59);
-  a52=(a56*a52);
-  a57=(a55*a57);
-  a52=(a52-a57);
-  a53=(a53*a54);
-  a52=(a52-a53);
-  a52=(a16*a52);
-  a60=(a47*a60);
-  a52=(a52+a60);
-  a52=(a20*a52);
-  a52=(a46+a52);
-  a39=(a39+a52);
-  a39=(a07-a39);
-  a56=(a56*a32);
-  a52=(a36*a56);
-  a52=(a31+a52);
-  a52=(a42+a52);
-  a60=(a52+a21);
-  a53=(a56+a28);
-  a53=(a13+a53);
-  a53=(a47*a53);
-  a55=(a55*a32);
-  a16=(a16*a55);
-  a53=(a53-a16);
-  a55=(a24*a53);
-  a60=(a60+a55);
-  a60=(a26+a60);
-  a55=(a39/a60);
-  a53=(a20*a53);
-  a53=(a52+a53);
-  a53=(a53/a60);
-  a46=(a44-a46);
-  a54=(a53*a39);
-  a46=(a46-a54);
-  a54=casadi_sq(a53);
-  a54=(a54*a60);
-  a52=(a52-a54);
-  a54=(a46/a52);
-  a57=(a38*a56);
-  a57=(a30+a57);
-  a47=(a47*a56);
-  a47=(a47-a16);
-  a47=(a20*a47);
-  a47=(a57+a47);
-  a47=(a47/a60);
-  a16=(a47*a53);
-  a16=(a16*a60);
-  a57=(a57-a16);
-  a57=(a57/a52);
-  a11=(a25-a11);
-  a39=(a47*a39);
-  a46=(a57*a46);
-  a39=(a39+a46);
-  a11=(a11-a39);
-  a39=casadi_sq(a47);
-  a39=(a39*a60);
-  a60=casadi_sq(a57);
-  a60=(a60*a52);
-  a39=(a39+a60);
-  a39=(a30-a39);
-  a11=(a11/a39);
-  a57=(a57*a11);
-  a54=(a54-a57);
-  a53=(a53*a54);
-  a47=(a47*a11);
-  a53=(a53+a47);
-  a55=(a55-a53);
-  a53=(a12*a55);
-  a48=(a48+a53);
-  a48=(a01*a48);
-  a48=(a03+a48);
-  a53=(a05*a48);
-  a04=(a04+a53);
-  a53=-2.6666666666666666e-01;
-  a47=-6.2500000000000000e-02;
-  a57=(a47*a37);
-  a39=1.1250000000000000e+00;
-  a60=(a39*a35);
-  a57=(a57+a60);
-  a52=-1.8750000000000000e-01;
-  a46=(a52*a55);
-  a57=(a57+a46);
-  a46=-3.7500000000000000e-01;
-  a16=(a17*a03);
-  a56=(a09*a43);
-  a16=(a16+a56);
-  a56=(a12*a41);
-  a16=(a16+a56);
-  a16=(a01*a16);
-  a16=(a00+a16);
-  a56=cos(a16);
-  a59=(a08*a56);
-  a10=(a17*a15);
-  a58=(a09*a22);
-  a10=(a10+a58);
-  a58=(a12*a19);
-  a10=(a10+a58);
-  a10=(a01*a10);
-  a10=(a14+a10);
-  a58=cos(a10);
-  a56=(a18*a56);
-  a51=(a58*a56);
-  a10=sin(a10);
-  a16=sin(a16);
-  a16=(a18*a16);
-  a49=(a10*a16);
-  a51=(a51-a49);
-  a49=(a20*a48);
-  a61=(a10*a49);
-  a62=(a17*a45);
-  a63=(a09*a29);
-  a62=(a62+a63);
-  a63=(a12*a54);
-  a62=(a62+a63);
-  a62=(a01*a62);
-  a62=(a15+a62);
-  a63=(a61*a62);
-  a51=(a51-a63);
-  a63=(a13*a51);
-  a64=(a48+a62);
-  a65=(a13*a64);
-  a66=(a61*a65);
-  a63=(a63+a66);
-  a66=(a17*a27);
-  a67=(a09*a23);
-  a66=(a66+a67);
-  a67=(a12*a06);
-  a66=(a66+a67);
-  a66=(a01*a66);
-  a66=(a33+a66);
-  a67=cos(a66);
-  a68=(a67*a51);
-  a66=sin(a66);
-  a16=(a58*a16);
-  a56=(a10*a56);
-  a16=(a16+a56);
-  a49=(a58*a49);
-  a56=(a49*a62);
-  a16=(a16+a56);
-  a56=(a66*a16);
-  a68=(a68-a56);
-  a56=(a67*a61);
-  a69=(a38*a64);
-  a69=(a69+a49);
-  a49=(a66*a69);
-  a56=(a56+a49);
-  a17=(a17*a40);
-  a09=(a09*a50);
-  a17=(a17+a09);
-  a12=(a12*a11);
-  a17=(a17+a12);
-  a17=(a01*a17);
-  a17=(a27+a17);
-  a12=(a56*a17);
-  a68=(a68-a12);
-  a12=(a32*a68);
-  a09=(a64+a17);
-  a49=(a32*a09);
-  a69=(a67*a69);
-  a61=(a66*a61);
-  a69=(a69-a61);
-  a61=(a34*a69);
-  a49=(a49+a61);
-  a61=(a56*a49);
-  a56=(a34*a56);
-  a70=(a69*a56);
-  a61=(a61-a70);
-  a12=(a12+a61);
-  a16=(a67*a16);
-  a51=(a66*a51);
-  a16=(a16+a51);
-  a69=(a69*a17);
-  a16=(a16+a69);
-  a16=(a34*a16);
-  a49=(a09*a49);
-  a16=(a16-a49);
-  a49=(a66*a16);
-  a68=(a34*a68);
-  a09=(a09*a56);
-  a68=(a68+a09);
-  a09=(a67*a68);
-  a49=(a49+a09);
-  a09=(a38*a49);
-  a09=(a12+a09);
-  a63=(a63+a09);
-  a16=(a67*a16);
-  a68=(a66*a68);
-  a16=(a16-a68);
-  a64=(a64*a65);
-  a16=(a16-a64);
-  a16=(a10*a16);
-  a49=(a58*a49);
-  a16=(a16+a49);
-  a16=(a20*a16);
-  a16=(a63+a16);
-  a59=(a59+a16);
-  a59=(a07-a59);
-  a67=(a67*a32);
-  a16=(a36*a67);
-  a16=(a31+a16);
-  a16=(a42+a16);
-  a49=(a16+a21);
-  a64=(a67+a28);
-  a64=(a13+a64);
-  a64=(a58*a64);
-  a66=(a66*a32);
-  a10=(a10*a66);
-  a64=(a64-a10);
-  a66=(a24*a64);
-  a49=(a49+a66);
-  a49=(a26+a49);
-  a66=(a59/a49);
-  a64=(a20*a64);
-  a64=(a16+a64);
-  a64=(a64/a49);
-  a63=(a44-a63);
-  a65=(a64*a59);
-  a63=(a63-a65);
-  a65=casadi_sq(a64);
-  a65=(a65*a49);
-  a16=(a16-a65);
-  a65=(a63/a16);
-  a68=(a38*a67);
-  a68=(a30+a68);
-  a58=(a58*a67);
-  a58=(a58-a10);
-  a58=(a20*a58);
-  a58=(a68+a58);
-  a58=(a58/a49);
-  a10=(a58*a64);
-  a10=(a10*a49);
-  a68=(a68-a10);
-  a68=(a68/a16);
-  a12=(a25-a12);
-  a59=(a58*a59);
-  a63=(a68*a63);
-  a59=(a59+a63);
-  a12=(a12-a59);
-  a59=casadi_sq(a58);
-  a59=(a59*a49);
-  a49=casadi_sq(a68);
-  a49=(a49*a16);
-  a59=(a59+a49);
-  a59=(a30-a59);
-  a12=(a12/a59);
-  a68=(a68*a12);
-  a65=(a65-a68);
-  a64=(a64*a65);
-  a58=(a58*a12);
-  a64=(a64+a58);
-  a66=(a66-a64);
-  a64=(a46*a66);
-  a57=(a57+a64);
-  a57=(a01*a57);
-  a57=(a03+a57);
-  a64=(a53*a57);
-  a04=(a04+a64);
-  a64=(a46*a55);
-  a60=(a60+a64);
-  a64=-7.5000000000000000e-01;
-  a58=(a64*a66);
-  a60=(a60+a58);
-  a58=5.0000000000000000e-01;
-  a68=(a47*a03);
-  a59=(a39*a43);
-  a68=(a68+a59);
-  a49=(a52*a41);
-  a68=(a68+a49);
-  a49=(a46*a48);
-  a68=(a68+a49);
-  a68=(a01*a68);
-  a68=(a00+a68);
-  a49=cos(a68);
-  a16=(a08*a49);
-  a63=(a47*a15);
-  a10=(a39*a22);
-  a63=(a63+a10);
-  a67=(a52*a19);
-  a63=(a63+a67);
-  a67=(a46*a62);
-  a63=(a63+a67);
-  a63=(a01*a63);
-  a63=(a14+a63);
-  a67=cos(a63);
-  a49=(a18*a49);
-  a09=(a67*a49);
-  a63=sin(a63);
-  a68=sin(a68);
-  a68=(a18*a68);
-  a56=(a63*a68);
-  a09=(a09-a56);
-  a56=(a20*a57);
-  a69=(a63*a56);
-  a51=(a47*a45);
-  a61=(a39*a29);
-  a51=(a51+a61);
-  a70=(a52*a54);
-  a51=(a51+a70);
-  a70=(a46*a65);
-  a51=(a51+a70);
-  a51=(a01*a51);
-  a51=(a15+a51);
-  a70=(a69*a51);
-  a09=(a09-a70);
-  a70=(a13*a09);
-  a71=(a57+a51);
-  a72=(a13*a71);
-  a73=(a69*a72);
-  a70=(a70+a73);
-  a73=(a47*a27);
-  a74=(a39*a23);
-  a73=(a73+a74);
-  a75=(a52*a06);
-  a73=(a73+a75);
-  a75=(a46*a17);
-  a73=(a73+a75);
-  a73=(a01*a73);
-  a73=(a33+a73);
-  a75=cos(a73);
-  a76=(a75*a09);
-  a73=sin(a73);
-  a68=(a67*a68);
-  a49=(a63*a49);
-  a68=(a68+a49);
-  a56=(a67*a56);
-  a49=(a56*a51);
-  a68=(a68+a49);
-  a49=(a73*a68);
-  a76=(a76-a49);
-  a49=(a75*a69);
-  a77=(a38*a71);
-  a77=(a77+a56);
-  a56=(a73*a77);
-  a49=(a49+a56);
-  a47=(a47*a40);
-  a39=(a39*a50);
-  a47=(a47+a39);
-  a52=(a52*a11);
-  a47=(a47+a52);
-  a52=(a46*a12);
-  a47=(a47+a52);
-  a47=(a01*a47);
-  a47=(a27+a47);
-  a52=(a49*a47);
-  a76=(a76-a52);
-  a52=(a32*a76);
-  a56=(a71+a47);
-  a78=(a32*a56);
-  a77=(a75*a77);
-  a69=(a73*a69);
-  a77=(a77-a69);
-  a69=(a34*a77);
-  a78=(a78+a69);
-  a69=(a49*a78);
-  a49=(a34*a49);
-  a79=(a77*a49);
-  a69=(a69-a79);
-  a52=(a52+a69);
-  a68=(a75*a68);
-  a09=(a73*a09);
-  a68=(a68+a09);
-  a77=(a77*a47);
-  a68=(a68+a77);
-  a68=(a34*a68);
-  a78=(a56*a78);
-  a68=(a68-a78);
-  a78=(a73*a68);
-  a76=(a34*a76);
-  a56=(a56*a49);
-  a76=(a76+a56);
-  a56=(a75*a76);
-  a78=(a78+a56);
-  a56=(a38*a78);
-  a56=(a52+a56);
-  a70=(a70+a56);
-  a68=(a75*a68);
-  a76=(a73*a76);
-  a68=(a68-a76);
-  a71=(a71*a72);
-  a68=(a68-a71);
-  a68=(a63*a68);
-  a78=(a67*a78);
-  a68=(a68+a78);
-  a68=(a20*a68);
-  a68=(a70+a68);
-  a16=(a16+a68);
-  a16=(a07-a16);
-  a75=(a75*a32);
-  a68=(a36*a75);
-  a68=(a31+a68);
-  a68=(a42+a68);
-  a78=(a68+a21);
-  a71=(a75+a28);
-  a71=(a13+a71);
-  a71=(a67*a71);
-  a73=(a73*a32);
-  a63=(a63*a73);
-  a71=(a71-a63);
-  a73=(a24*a71);
-  a78=(a78+a73);
-  a78=(a26+a78);
-  a73=(a16/a78);
-  a71=(a20*a71);
-  a71=(a68+a71);
-  a71=(a71/a78);
-  a70=(a44-a70);
-  a72=(a71*a16);
-  a70=(a70-a72);
-  a72=casadi_sq(a71);
-  a72=(a72*a78);
-  a68=(a68-a72);
-  a72=(a70/a68);
-  a76=(a38*a75);
-  a76=(a30+a76);
-  a67=(a67*a75);
-  a67=(a67-a63);
-  a67=(a20*a67);
-  a67=(a76+a67);
-  a67=(a67/a78);
-  a63=(a67*a71);
-  a63=(a63*a78);
-  a76=(a76-a63);
-  a76=(a76/a68);
-  a52=(a25-a52);
-  a16=(a67*a16);
-  a70=(a76*a70);
-  a16=(a16+a70);
-  a52=(a52-a16);
-  a16=casadi_sq(a67);
-  a16=(a16*a78);
-  a78=casadi_sq(a76);
-  a78=(a78*a68);
-  a16=(a16+a78);
-  a16=(a30-a16);
-  a52=(a52/a16);
-  a76=(a76*a52);
-  a72=(a72-a76);
-  a71=(a71*a72);
-  a67=(a67*a52);
-  a71=(a71+a67);
-  a73=(a73-a71);
-  a71=(a58*a73);
-  a60=(a60+a71);
-  a60=(a01*a60);
-  a60=(a03+a60);
-  a71=(a53*a60);
-  a04=(a04+a71);
-  a71=2.0454545454545456e-01;
-  a67=(a71*a37);
-  a76=-8.1818181818181823e-01;
-  a35=(a76*a35);
-  a67=(a67+a35);
-  a35=1.4318181818181819e+00;
-  a16=(a35*a55);
-  a67=(a67+a16);
-  a16=1.6363636363636365e+00;
-  a78=(a16*a66);
-  a67=(a67+a78);
-  a78=-1.4545454545454546e+00;
-  a68=(a46*a41);
-  a59=(a59+a68);
-  a68=(a64*a48);
-  a59=(a59+a68);
-  a57=(a58*a57);
-  a59=(a59+a57);
-  a59=(a01*a59);
-  a59=(a00+a59);
-  a57=cos(a59);
-  a68=(a08*a57);
-  a70=(a46*a19);
-  a10=(a10+a70);
-  a70=(a64*a62);
-  a10=(a10+a70);
-  a70=(a58*a51);
-  a10=(a10+a70);
-  a10=(a01*a10);
-  a10=(a14+a10);
-  a70=cos(a10);
-  a57=(a18*a57);
-  a63=(a70*a57);
-  a10=sin(a10);
-  a59=sin(a59);
-  a59=(a18*a59);
-  a75=(a10*a59);
-  a63=(a63-a75);
-  a75=(a20*a60);
-  a56=(a10*a75);
-  a49=(a46*a54);
-  a61=(a61+a49);
-  a49=(a64*a65);
-  a61=(a61+a49);
-  a49=(a58*a72);
-  a61=(a61+a49);
-  a61=(a01*a61);
-  a61=(a15+a61);
-  a49=(a56*a61);
-  a63=(a63-a49);
-  a49=(a13*a63);
-  a77=(a60+a61);
-  a09=(a13*a77);
-  a69=(a56*a09);
-  a49=(a49+a69);
-  a69=(a46*a06);
-  a74=(a74+a69);
-  a69=(a64*a17);
-  a74=(a74+a69);
-  a69=(a58*a47);
-  a74=(a74+a69);
-  a74=(a01*a74);
-  a74=(a33+a74);
-  a69=cos(a74);
-  a79=(a69*a63);
-  a74=sin(a74);
-  a59=(a70*a59);
-  a57=(a10*a57);
-  a59=(a59+a57);
-  a75=(a70*a75);
-  a57=(a75*a61);
-  a59=(a59+a57);
-  a57=(a74*a59);
-  a79=(a79-a57);
-  a57=(a69*a56);
-  a80=(a38*a77);
-  a80=(a80+a75);
-  a75=(a74*a80);
-  a57=(a57+a75);
-  a46=(a46*a11);
-  a39=(a39+a46);
-  a64=(a64*a12);
-  a39=(a39+a64);
-  a58=(a58*a52);
-  a39=(a39+a58);
-  a39=(a01*a39);
-  a39=(a27+a39);
-  a58=(a57*a39);
-  a79=(a79-a58);
-  a58=(a32*a79);
-  a64=(a77+a39);
-  a46=(a32*a64);
-  a80=(a69*a80);
-  a56=(a74*a56);
-  a80=(a80-a56);
-  a56=(a34*a80);
-  a46=(a46+a56);
-  a56=(a57*a46);
-  a57=(a34*a57);
-  a75=(a80*a57);
-  a56=(a56-a75);
-  a58=(a58+a56);
-  a59=(a69*a59);
-  a63=(a74*a63);
-  a59=(a59+a63);
-  a80=(a80*a39);
-  a59=(a59+a80);
-  a59=(a34*a59);
-  a46=(a64*a46);
-  a59=(a59-a46);
-  a46=(a74*a59);
-  a79=(a34*a79);
-  a64=(a64*a57);
-  a79=(a79+a64);
-  a64=(a69*a79);
-  a46=(a46+a64);
-  a64=(a38*a46);
-  a64=(a58+a64);
-  a49=(a49+a64);
-  a59=(a69*a59);
-  a79=(a74*a79);
-  a59=(a59-a79);
-  a77=(a77*a09);
-  a59=(a59-a77);
-  a59=(a10*a59);
-  a46=(a70*a46);
-  a59=(a59+a46);
-  a59=(a20*a59);
-  a59=(a49+a59);
-  a68=(a68+a59);
-  a68=(a07-a68);
-  a69=(a69*a32);
-  a59=(a36*a69);
-  a59=(a31+a59);
-  a59=(a42+a59);
-  a46=(a59+a21);
-  a77=(a69+a28);
-  a77=(a13+a77);
-  a77=(a70*a77);
-  a74=(a74*a32);
-  a10=(a10*a74);
-  a77=(a77-a10);
-  a74=(a24*a77);
-  a46=(a46+a74);
-  a46=(a26+a46);
-  a74=(a68/a46);
-  a77=(a20*a77);
-  a77=(a59+a77);
-  a77=(a77/a46);
-  a49=(a44-a49);
-  a09=(a77*a68);
-  a49=(a49-a09);
-  a09=casadi_sq(a77);
-  a09=(a09*a46);
-  a59=(a59-a09);
-  a09=(a49/a59);
-  a79=(a38*a69);
-  a79=(a30+a79);
-  a70=(a70*a69);
-  a70=(a70-a10);
-  a70=(a20*a70);
-  a70=(a79+a70);
-  a70=(a70/a46);
-  a10=(a70*a77);
-  a10=(a10*a46);
-  a79=(a79-a10);
-  a79=(a79/a59);
-  a58=(a25-a58);
-  a68=(a70*a68);
-  a49=(a79*a49);
-  a68=(a68+a49);
-  a58=(a58-a68);
-  a68=casadi_sq(a70);
-  a68=(a68*a46);
-  a46=casadi_sq(a79);
-  a46=(a46*a59);
-  a68=(a68+a46);
-  a68=(a30-a68);
-  a58=(a58/a68);
-  a79=(a79*a58);
-  a09=(a09-a79);
-  a77=(a77*a09);
-  a70=(a70*a58);
-  a77=(a77+a70);
-  a74=(a74-a77);
-  a77=(a78*a74);
-  a67=(a67+a77);
-  a67=(a01*a67);
-  a67=(a03+a67);
-  a77=(a02*a67);
-  a04=(a04+a77);
-  a04=(a01*a04);
-  a04=(a00+a04);
-  if (res[0]!=0) res[0][0]=a04;
-  a04=(a02*a15);
-  a77=(a05*a19);
-  a04=(a04+a77);
-  a77=(a05*a62);
-  a04=(a04+a77);
-  a51=(a53*a51);
-  a04=(a04+a51);
-  a51=(a53*a61);
-  a04=(a04+a51);
-  a51=(a71*a45);
-  a29=(a76*a29);
-  a51=(a51+a29);
-  a29=(a35*a54);
-  a51=(a51+a29);
-  a29=(a16*a65);
-  a51=(a51+a29);
-  a29=(a78*a09);
-  a51=(a51+a29);
-  a51=(a01*a51);
-  a51=(a15+a51);
-  a29=(a02*a51);
-  a04=(a04+a29);
-  a04=(a01*a04);
-  a04=(a14+a04);
-  if (res[0]!=0) res[0][1]=a04;
-  a04=(a02*a27);
-  a29=(a05*a06);
-  a04=(a04+a29);
-  a29=(a05*a17);
-  a04=(a04+a29);
-  a47=(a53*a47);
-  a04=(a04+a47);
-  a47=(a53*a39);
-  a04=(a04+a47);
-  a47=(a71*a40);
-  a50=(a76*a50);
-  a47=(a47+a50);
-  a50=(a35*a11);
-  a47=(a47+a50);
-  a50=(a16*a12);
-  a47=(a47+a50);
-  a50=(a78*a58);
-  a47=(a47+a50);
-  a47=(a01*a47);
-  a47=(a27+a47);
-  a50=(a02*a47);
-  a04=(a04+a50);
-  a04=(a01*a04);
-  a04=(a33+a04);
-  if (res[0]!=0) res[0][2]=a04;
-  a37=(a02*a37);
-  a55=(a05*a55);
-  a37=(a37+a55);
-  a66=(a05*a66);
-  a37=(a37+a66);
-  a73=(a53*a73);
-  a37=(a37+a73);
-  a74=(a53*a74);
-  a37=(a37+a74);
-  a74=(a71*a03);
-  a43=(a76*a43);
-  a74=(a74+a43);
-  a41=(a35*a41);
-  a74=(a74+a41);
-  a48=(a16*a48);
-  a74=(a74+a48);
-  a60=(a78*a60);
-  a74=(a74+a60);
-  a74=(a01*a74);
-  a00=(a00+a74);
-  a74=cos(a00);
-  a08=(a08*a74);
-  a60=(a71*a15);
-  a22=(a76*a22);
-  a60=(a60+a22);
-  a19=(a35*a19);
-  a60=(a60+a19);
-  a62=(a16*a62);
-  a60=(a60+a62);
-  a61=(a78*a61);
-  a60=(a60+a61);
-  a60=(a01*a60);
-  a14=(a14+a60);
-  a60=cos(a14);
-  a74=(a18*a74);
-  a61=(a60*a74);
-  a14=sin(a14);
-  a00=sin(a00);
-  a18=(a18*a00);
-  a00=(a14*a18);
-  a61=(a61-a00);
-  a00=(a20*a67);
-  a62=(a14*a00);
-  a19=(a62*a51);
-  a61=(a61-a19);
-  a19=(a13*a61);
-  a67=(a67+a51);
-  a22=(a13*a67);
-  a48=(a62*a22);
-  a19=(a19+a48);
-  a71=(a71*a27);
-  a76=(a76*a23);
-  a71=(a71+a76);
-  a35=(a35*a06);
-  a71=(a71+a35);
-  a16=(a16*a17);
-  a71=(a71+a16);
-  a78=(a78*a39);
-  a71=(a71+a78);
-  a71=(a01*a71);
-  a33=(a33+a71);
-  a71=cos(a33);
-  a78=(a71*a61);
-  a33=sin(a33);
-  a18=(a60*a18);
-  a74=(a14*a74);
-  a18=(a18+a74);
-  a00=(a60*a00);
-  a51=(a00*a51);
-  a18=(a18+a51);
-  a51=(a33*a18);
-  a78=(a78-a51);
-  a51=(a71*a62);
-  a74=(a38*a67);
-  a74=(a74+a00);
-  a00=(a33*a74);
-  a51=(a51+a00);
-  a00=(a51*a47);
-  a78=(a78-a00);
-  a00=(a32*a78);
-  a39=(a67+a47);
-  a16=(a32*a39);
-  a74=(a71*a74);
-  a62=(a33*a62);
-  a74=(a74-a62);
-  a62=(a34*a74);
-  a16=(a16+a62);
-  a62=(a51*a16);
-  a51=(a34*a51);
-  a17=(a74*a51);
-  a62=(a62-a17);
-  a00=(a00+a62);
-  a18=(a71*a18);
-  a61=(a33*a61);
-  a18=(a18+a61);
-  a74=(a74*a47);
-  a18=(a18+a74);
-  a18=(a34*a18);
-  a16=(a39*a16);
-  a18=(a18-a16);
-  a16=(a33*a18);
-  a34=(a34*a78);
-  a39=(a39*a51);
-  a34=(a34+a39);
-  a39=(a71*a34);
-  a16=(a16+a39);
-  a39=(a38*a16);
-  a39=(a00+a39);
-  a19=(a19+a39);
-  a18=(a71*a18);
-  a34=(a33*a34);
-  a18=(a18-a34);
-  a67=(a67*a22);
-  a18=(a18-a67);
-  a18=(a14*a18);
-  a16=(a60*a16);
-  a18=(a18+a16);
-  a18=(a20*a18);
-  a18=(a19+a18);
-  a08=(a08+a18);
-  a07=(a07-a08);
-  a71=(a71*a32);
-  a36=(a36*a71);
-  a31=(a31+a36);
-  a42=(a42+a31);
-  a21=(a42+a21);
-  a28=(a71+a28);
-  a13=(a13+a28);
-  a13=(a60*a13);
-  a33=(a33*a32);
-  a14=(a14*a33);
-  a13=(a13-a14);
-  a24=(a24*a13);
-  a21=(a21+a24);
-  a26=(a26+a21);
-  a21=(a07/a26);
-  a13=(a20*a13);
-  a13=(a42+a13);
-  a13=(a13/a26);
-  a44=(a44-a19);
-  a19=(a13*a07);
-  a44=(a44-a19);
-  a19=casadi_sq(a13);
-  a19=(a19*a26);
-  a42=(a42-a19);
-  a19=(a44/a42);
-  a38=(a38*a71);
-  a38=(a30+a38);
-  a60=(a60*a71);
-  a60=(a60-a14);
-  a20=(a20*a60);
-  a20=(a38+a20);
-  a20=(a20/a26);
-  a60=(a20*a13);
-  a60=(a60*a26);
-  a38=(a38-a60);
-  a38=(a38/a42);
-  a25=(a25-a00);
-  a07=(a20*a07);
-  a44=(a38*a44);
-  a07=(a07+a44);
-  a25=(a25-a07);
-  a07=casadi_sq(a20);
-  a07=(a07*a26);
-  a26=casadi_sq(a38);
-  a26=(a26*a42);
-  a07=(a07+a26);
-  a30=(a30-a07);
-  a25=(a25/a30);
-  a38=(a38*a25);
-  a19=(a19-a38);
-  a13=(a13*a19);
-  a20=(a20*a25);
-  a13=(a13+a20);
-  a21=(a21-a13);
-  a21=(a02*a21);
-  a37=(a37+a21);
-  a37=(a01*a37);
-  a03=(a03+a37);
-  if (res[0]!=0) res[0][3]=a03;
-  a45=(a02*a45);
-  a54=(a05*a54);
-  a45=(a45+a54);
-  a65=(a05*a65);
-  a45=(a45+a65);
-  a72=(a53*a72);
-  a45=(a45+a72);
-  a09=(a53*a09);
-  a45=(a45+a09);
-  a19=(a02*a19);
-  a45=(a45+a19);
-  a45=(a01*a45);
-  a15=(a15+a45);
-  if (res[0]!=0) res[0][4]=a15;
-  a40=(a02*a40);
-  a11=(a05*a11);
-  a40=(a40+a11);
-  a05=(a05*a12);
-  a40=(a40+a05);
-  a52=(a53*a52);
-  a40=(a40+a52);
-  a53=(a53*a58);
-  a40=(a40+a53);
-  a02=(a02*a25);
-  a40=(a40+a02);
-  a01=(a01*a40);
-  a27=(a27+a01);
-  if (res[0]!=0) res[0][5]=a27;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_rk6_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_rk6_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real planar3_plant_substep_rk6_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_rk6_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_rk6_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_rk6_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_rk6_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* planar3_plant_substep_rk6_inc:(state[6],tau[3],h,payload_delta)->(state_next[6],max_increment) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  casadi_real a108, a109, a110;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[2]? arg[2][0] : 0;
-  a002=9.1666666666666660e-02;
-  a003=arg[0]? arg[0][3] : 0;
-  a004=(a002*a003);
-  a005=6.7500000000000004e-01;
-  a006=6.6666666666666663e-01;
-  a007=arg[1]? arg[1][0] : 0;
-  a008=4.9000950000000004e-01;
-  a009=cos(a000);
-  a010=1.;
-  a011=3.3333333333333331e-01;
-  a012=(a011*a003);
-  a012=(a001*a012);
-  a013=casadi_sq(a012);
-  a014=-5.0000000000000000e-01;
-  a015=4.1666666666666664e-02;
-  a016=-1.3888888888888889e-03;
-  a017=2.4801587301587302e-05;
-  a018=(a017*a013);
-  a018=(a016+a018);
-  a018=(a013*a018);
-  a018=(a015+a018);
-  a018=(a013*a018);
-  a018=(a014+a018);
-  a018=(a013*a018);
-  a018=(a010+a018);
-  a019=(a009*a018);
-  a020=sin(a000);
-  a021=-1.6666666666666666e-01;
-  a022=8.3333333333333332e-03;
-  a023=-1.9841269841269841e-04;
-  a024=2.7557319223985893e-06;
-  a025=(a024*a013);
-  a025=(a023+a025);
-  a025=(a013*a025);
-  a025=(a022+a025);
-  a025=(a013*a025);
-  a025=(a021+a025);
-  a013=(a013*a025);
-  a013=(a010+a013);
-  a013=(a012*a013);
-  a025=(a020*a013);
-  a019=(a019-a025);
-  a025=(a008*a019);
-  a026=2.7089999999999999e-02;
-  a027=arg[0]? arg[0][1] : 0;
-  a028=cos(a027);
-  a029=arg[0]? arg[0][4] : 0;
-  a030=(a011*a029);
-  a030=(a001*a030);
-  a031=casadi_sq(a030);
-  a032=(a017*a031);
-  a032=(a016+a032);
-  a032=(a031*a032);
-  a032=(a015+a032);
-  a032=(a031*a032);
-  a032=(a014+a032);
-  a032=(a031*a032);
-  a032=(a010+a032);
-  a033=(a028*a032);
-  a034=sin(a027);
-  a035=(a024*a031);
-  a035=(a023+a035);
-  a035=(a031*a035);
-  a035=(a022+a035);
-  a035=(a031*a035);
-  a035=(a021+a035);
-  a031=(a031*a035);
-  a031=(a010+a031);
-  a031=(a030*a031);
-  a035=(a034*a031);
-  a033=(a033-a035);
-  a035=9.8100000000000005e+00;
-  a019=(a035*a019);
-  a036=(a033*a019);
-  a032=(a034*a032);
-  a031=(a028*a031);
-  a032=(a032+a031);
-  a018=(a020*a018);
-  a013=(a009*a013);
-  a018=(a018+a013);
-  a018=(a035*a018);
-  a013=(a032*a018);
-  a036=(a036-a013);
-  a013=8.9999999999999997e-02;
-  a031=(a008*a009);
-  a037=(a035*a009);
-  a038=(a028*a037);
-  a039=(a035*a020);
-  a040=(a034*a039);
-  a038=(a038-a040);
-  a040=(a013*a003);
-  a041=(a034*a040);
-  a042=(a041*a029);
-  a038=(a038-a042);
-  a042=(a026*a038);
-  a043=(a003+a029);
-  a044=(a026*a043);
-  a045=(a041*a044);
-  a042=(a042+a045);
-  a045=2.7600000000000006e-02;
-  a046=1.1500000000000000e-01;
-  a047=arg[3]? arg[3][0] : 0;
-  a046=(a046*a047);
-  a045=(a045+a046);
-  a046=arg[0]? arg[0][2] : 0;
-  a048=cos(a046);
-  a049=(a048*a038);
-  a050=sin(a046);
-  a039=(a028*a039);
-  a037=(a034*a037);
-  a039=(a039+a037);
-  a040=(a028*a040);
-  a037=(a040*a029);
-  a039=(a039+a037);
-  a037=(a050*a039);
-  a049=(a049-a037);
-  a037=(a048*a041);
-  a051=6.3000000000000000e-02;
-  a052=(a051*a043);
-  a052=(a052+a040);
-  a040=(a050*a052);
-  a037=(a037+a040);
-  a040=arg[0]? arg[0][5] : 0;
-  a053=(a037*a040);
-  a049=(a049-a053);
-  a053=(a045*a049);
-  a054=(a043+a040);
-  a055=(a045*a054);
-  a052=(a048*a052);
-  a041=(a050*a041);
-  a052=(a052-a041);
-  a041=(a047*a052);
-  a055=(a055+a041);
-  a041=(a037*a055);
-  a037=(a047*a037);
-  a056=(a052*a037);
-  a041=(a041-a056);
-  a053=(a053+a041);
-  a039=(a048*a039);
-  a038=(a050*a038);
-  a039=(a039+a038);
-  a052=(a052*a040);
-  a039=(a039+a052);
-  a039=(a047*a039);
-  a055=(a054*a055);
-  a039=(a039-a055);
-  a055=(a050*a039);
-  a049=(a047*a049);
-  a054=(a054*a037);
-  a049=(a049+a054);
-  a054=(a048*a049);
-  a055=(a055+a054);
-  a054=(a051*a055);
-  a054=(a053+a054);
-  a042=(a042+a054);
-  a039=(a048*a039);
-  a049=(a050*a049);
-  a039=(a039-a049);
-  a043=(a043*a044);
-  a039=(a039-a043);
-  a039=(a034*a039);
-  a055=(a028*a055);
-  a039=(a039+a055);
-  a039=(a013*a039);
-  a039=(a042+a039);
-  a031=(a031+a039);
-  a031=(a007-a031);
-  a039=4.2929999999999999e-03;
-  a055=1.6405200000000001e-03;
-  a043=2.5568333333333337e-03;
-  a044=1.3225000000000001e-02;
-  a044=(a044*a047);
-  a043=(a043+a044);
-  a044=3.9690000000000003e-03;
-  a044=(a044*a047);
-  a044=(a043+a044);
-  a049=1.2600000000000000e-01;
-  a054=(a048*a045);
-  a037=(a049*a054);
-  a037=(a044+a037);
-  a037=(a055+a037);
-  a052=8.0999999999999996e-03;
-  a052=(a052*a047);
-  a038=(a037+a052);
-  a041=1.7999999999999999e-01;
-  a056=(a051*a047);
-  a057=(a054+a056);
-  a057=(a026+a057);
-  a057=(a028*a057);
-  a058=(a050*a045);
-  a058=(a034*a058);
-  a057=(a057-a058);
-  a059=(a041*a057);
-  a038=(a038+a059);
-  a038=(a039+a038);
-  a059=(a031/a038);
-  a057=(a013*a057);
-  a057=(a037+a057);
-  a057=(a057/a038);
-  a060=arg[1]? arg[1][1] : 0;
-  a042=(a060-a042);
-  a061=(a057*a031);
-  a042=(a042-a061);
-  a061=casadi_sq(a057);
-  a061=(a061*a038);
-  a037=(a037-a061);
-  a061=(a042/a037);
-  a062=(a051*a054);
-  a062=(a043+a062);
-  a054=(a028*a054);
-  a054=(a054-a058);
-  a054=(a013*a054);
-  a054=(a062+a054);
-  a054=(a054/a038);
-  a058=(a054*a057);
-  a058=(a058*a038);
-  a062=(a062-a058);
-  a062=(a062/a037);
-  a058=arg[1]? arg[1][2] : 0;
-  a053=(a058-a053);
-  a031=(a054*a031);
-  a042=(a062*a042);
-  a031=(a031+a042);
-  a053=(a053-a031);
-  a031=casadi_sq(a054);
-  a031=(a031*a038);
-  a038=casadi_sq(a062);
-  a038=(a038*a037);
-  a031=(a031+a038);
-  a031=(a043-a031);
-  a053=(a053/a031);
-  a062=(a062*a053);
-  a061=(a061-a062);
-  a057=(a057*a061);
-  a054=(a054*a053);
-  a057=(a057+a054);
-  a059=(a059-a057);
-  a057=(a011*a059);
-  a057=(a001*a057);
-  a057=(a003+a057);
-  a054=(a013*a057);
-  a062=(a032*a054);
-  a031=(a011*a061);
-  a031=(a001*a031);
-  a031=(a029+a031);
-  a038=(a062*a031);
-  a036=(a036-a038);
-  a038=(a026*a036);
-  a037=(a057+a031);
-  a042=(a026*a037);
-  a063=(a062*a042);
-  a038=(a038+a063);
-  a063=(a011*a040);
-  a063=(a001*a063);
-  a064=casadi_sq(a063);
-  a065=(a017*a064);
-  a065=(a016+a065);
-  a065=(a064*a065);
-  a065=(a015+a065);
-  a065=(a064*a065);
-  a065=(a014+a065);
-  a065=(a064*a065);
-  a065=(a010+a065);
-  a066=(a048*a065);
-  a067=(a024*a064);
-  a067=(a023+a067);
-  a067=(a064*a067);
-  a067=(a022+a067);
-  a067=(a064*a067);
-  a067=(a021+a067);
-  a064=(a064*a067);
-  a064=(a010+a064);
-  a064=(a063*a064);
-  a067=(a050*a064);
-  a066=(a066-a067);
-  a067=(a066*a036);
-  a065=(a050*a065);
-  a064=(a048*a064);
-  a065=(a065+a064);
-  a018=(a033*a018);
-  a019=(a032*a019);
-  a018=(a018+a019);
-  a054=(a033*a054);
-  a019=(a054*a031);
-  a018=(a018+a019);
-  a019=(a065*a018);
-  a067=(a067-a019);
-  a019=(a066*a062);
-  a064=(a051*a037);
-  a064=(a064+a054);
-  a054=(a065*a064);
-  a019=(a019+a054);
-  a054=(a011*a053);
-  a054=(a001*a054);
-  a054=(a040+a054);
-  a068=(a019*a054);
-  a067=(a067-a068);
-  a068=(a045*a067);
-  a069=(a037+a054);
-  a070=(a045*a069);
-  a064=(a066*a064);
-  a062=(a065*a062);
-  a064=(a064-a062);
-  a062=(a047*a064);
-  a070=(a070+a062);
-  a062=(a019*a070);
-  a019=(a047*a019);
-  a071=(a064*a019);
-  a062=(a062-a071);
-  a068=(a068+a062);
-  a018=(a066*a018);
-  a036=(a065*a036);
-  a018=(a018+a036);
-  a064=(a064*a054);
-  a018=(a018+a064);
-  a018=(a047*a018);
-  a070=(a069*a070);
-  a018=(a018-a070);
-  a070=(a065*a018);
-  a067=(a047*a067);
-  a069=(a069*a019);
-  a067=(a067+a069);
-  a069=(a066*a067);
-  a070=(a070+a069);
-  a069=(a051*a070);
-  a069=(a068+a069);
-  a038=(a038+a069);
-  a018=(a066*a018);
-  a067=(a065*a067);
-  a018=(a018-a067);
-  a037=(a037*a042);
-  a018=(a018-a037);
-  a018=(a032*a018);
-  a070=(a033*a070);
-  a018=(a018+a070);
-  a018=(a013*a018);
-  a018=(a038+a018);
-  a025=(a025+a018);
-  a025=(a007-a025);
-  a066=(a066*a045);
-  a018=(a049*a066);
-  a018=(a044+a018);
-  a018=(a055+a018);
-  a070=(a018+a052);
-  a037=(a066+a056);
-  a037=(a026+a037);
-  a037=(a033*a037);
-  a065=(a065*a045);
-  a032=(a032*a065);
-  a037=(a037-a032);
-  a065=(a041*a037);
-  a070=(a070+a065);
-  a070=(a039+a070);
-  a065=(a025/a070);
-  a037=(a013*a037);
-  a037=(a018+a037);
-  a037=(a037/a070);
-  a038=(a060-a038);
-  a042=(a037*a025);
-  a038=(a038-a042);
-  a042=casadi_sq(a037);
-  a042=(a042*a070);
-  a018=(a018-a042);
-  a042=(a038/a018);
-  a067=(a051*a066);
-  a067=(a043+a067);
-  a033=(a033*a066);
-  a033=(a033-a032);
-  a033=(a013*a033);
-  a033=(a067+a033);
-  a033=(a033/a070);
-  a032=(a033*a037);
-  a032=(a032*a070);
-  a067=(a067-a032);
-  a067=(a067/a018);
-  a068=(a058-a068);
-  a025=(a033*a025);
-  a038=(a067*a038);
-  a025=(a025+a038);
-  a068=(a068-a025);
-  a025=casadi_sq(a033);
-  a025=(a025*a070);
-  a070=casadi_sq(a067);
-  a070=(a070*a018);
-  a025=(a025+a070);
-  a025=(a043-a025);
-  a068=(a068/a025);
-  a067=(a067*a068);
-  a042=(a042-a067);
-  a037=(a037*a042);
-  a033=(a033*a068);
-  a037=(a037+a033);
-  a065=(a065-a037);
-  a037=(a006*a065);
-  a037=(a001*a037);
-  a037=(a003+a037);
-  a033=(a005*a037);
-  a004=(a004+a033);
-  a033=8.3333333333333329e-02;
-  a067=(a033*a059);
-  a025=(a011*a065);
-  a067=(a067+a025);
-  a025=-8.3333333333333329e-02;
-  a070=(a006*a057);
-  a070=(a001*a070);
-  a018=casadi_sq(a070);
-  a038=(a017*a018);
-  a038=(a016+a038);
-  a038=(a018*a038);
-  a038=(a015+a038);
-  a038=(a018*a038);
-  a038=(a014+a038);
-  a038=(a018*a038);
-  a038=(a010+a038);
-  a032=(a009*a038);
-  a066=(a024*a018);
-  a066=(a023+a066);
-  a066=(a018*a066);
-  a066=(a022+a066);
-  a066=(a018*a066);
-  a066=(a021+a066);
-  a018=(a018*a066);
-  a018=(a010+a018);
-  a018=(a070*a018);
-  a066=(a020*a018);
-  a032=(a032-a066);
-  a066=(a008*a032);
-  a069=(a006*a031);
-  a069=(a001*a069);
-  a019=casadi_sq(a069);
-  a064=(a017*a019);
-  a064=(a016+a064);
-  a064=(a019*a064);
-  a064=(a015+a064);
-  a064=(a019*a064);
-  a064=(a014+a064);
-  a064=(a019*a064);
-  a064=(a010+a064);
-  a036=(a028*a064);
-  a062=(a024*a019);
-  a062=(a023+a062);
-  a062=(a019*a062);
-  a062=(a022+a062);
-  a062=(a019*a062);
-  a062=(a021+a062);
-  a019=(a019*a062);
-  a019=(a010+a019);
-  a019=(a069*a019);
-  a062=(a034*a019);
-  a036=(a036-a062);
-  a032=(a035*a032);
-  a062=(a036*a032);
-  a064=(a034*a064);
-  a019=(a028*a019);
-  a064=(a064+a019);
-  a038=(a020*a038);
-  a018=(a009*a018);
-  a038=(a038+a018);
-  a038=(a035*a038);
-  a018=(a064*a038);
-  a062=(a062-a018);
-  a018=(a013*a037);
-  a019=(a064*a018);
-  a071=(a006*a042);
-  a071=(a001*a071);
-  a071=(a029+a071);
-  a072=(a019*a071);
-  a062=(a062-a072);
-  a072=(a026*a062);
-  a073=(a037+a071);
-  a074=(a026*a073);
-  a075=(a019*a074);
-  a072=(a072+a075);
-  a075=(a006*a054);
-  a075=(a001*a075);
-  a076=casadi_sq(a075);
-  a077=(a017*a076);
-  a077=(a016+a077);
-  a077=(a076*a077);
-  a077=(a015+a077);
-  a077=(a076*a077);
-  a077=(a014+a077);
-  a077=(a076*a077);
-  a077=(a010+a077);
-  a078=(a048*a077);
-  a079=(a024*a076);
-  a079=(a023+a079);
-  a079=(a076*a079);
-  a079=(a022+a079);
-  a079=(a076*a079);
-  a079=(a021+a079);
-  a076=(a076*a079);
-  a076=(a010+a076);
-  a076=(a075*a076);
-  a079=(a050*a076);
-  a078=(a078-a079);
-  a079=(a078*a062);
-  a077=(a050*a077);
-  a076=(a048*a076);
-  a077=(a077+a076);
-  a038=(a036*a038);
-  a032=(a064*a032);
-  a038=(a038+a032);
-  a018=(a036*a018);
-  a032=(a018*a071);
-  a038=(a038+a032);
-  a032=(a077*a038);
-  a079=(a079-a032);
-  a032=(a078*a019);
-  a076=(a051*a073);
-  a076=(a076+a018);
-  a018=(a077*a076);
-  a032=(a032+a018);
-  a006=(a006*a068);
-  a006=(a001*a006);
-  a006=(a040+a006);
-  a018=(a032*a006);
-  a079=(a079-a018);
-  a018=(a045*a079);
-  a080=(a073+a006);
-  a081=(a045*a080);
-  a076=(a078*a076);
-  a019=(a077*a019);
-  a076=(a076-a019);
-  a019=(a047*a076);
-  a081=(a081+a019);
-  a019=(a032*a081);
-  a032=(a047*a032);
-  a082=(a076*a032);
-  a019=(a019-a082);
-  a018=(a018+a019);
-  a038=(a078*a038);
-  a062=(a077*a062);
-  a038=(a038+a062);
-  a076=(a076*a006);
-  a038=(a038+a076);
-  a038=(a047*a038);
-  a081=(a080*a081);
-  a038=(a038-a081);
-  a081=(a077*a038);
-  a079=(a047*a079);
-  a080=(a080*a032);
-  a079=(a079+a080);
-  a080=(a078*a079);
-  a081=(a081+a080);
-  a080=(a051*a081);
-  a080=(a018+a080);
-  a072=(a072+a080);
-  a038=(a078*a038);
-  a079=(a077*a079);
-  a038=(a038-a079);
-  a073=(a073*a074);
-  a038=(a038-a073);
-  a038=(a064*a038);
-  a081=(a036*a081);
-  a038=(a038+a081);
-  a038=(a013*a038);
-  a038=(a072+a038);
-  a066=(a066+a038);
-  a066=(a007-a066);
-  a078=(a078*a045);
-  a038=(a049*a078);
-  a038=(a044+a038);
-  a038=(a055+a038);
-  a081=(a038+a052);
-  a073=(a078+a056);
-  a073=(a026+a073);
-  a073=(a036*a073);
-  a077=(a077*a045);
-  a064=(a064*a077);
-  a073=(a073-a064);
-  a077=(a041*a073);
-  a081=(a081+a077);
-  a081=(a039+a081);
-  a077=(a066/a081);
-  a073=(a013*a073);
-  a073=(a038+a073);
-  a073=(a073/a081);
-  a072=(a060-a072);
-  a074=(a073*a066);
-  a072=(a072-a074);
-  a074=casadi_sq(a073);
-  a074=(a074*a081);
-  a038=(a038-a074);
-  a074=(a072/a038);
-  a079=(a051*a078);
-  a079=(a043+a079);
-  a036=(a036*a078);
-  a036=(a036-a064);
-  a036=(a013*a036);
-  a036=(a079+a036);
-  a036=(a036/a081);
-  a064=(a036*a073);
-  a064=(a064*a081);
-  a079=(a079-a064);
-  a079=(a079/a038);
-  a018=(a058-a018);
-  a066=(a036*a066);
-  a072=(a079*a072);
-  a066=(a066+a072);
-  a018=(a018-a066);
-  a066=casadi_sq(a036);
-  a066=(a066*a081);
-  a081=casadi_sq(a079);
-  a081=(a081*a038);
-  a066=(a066+a081);
-  a066=(a043-a066);
-  a018=(a018/a066);
-  a079=(a079*a018);
-  a074=(a074-a079);
-  a073=(a073*a074);
-  a036=(a036*a018);
-  a073=(a073+a036);
-  a077=(a077-a073);
-  a073=(a025*a077);
-  a067=(a067+a073);
-  a067=(a001*a067);
-  a067=(a003+a067);
-  a073=(a005*a067);
-  a004=(a004+a073);
-  a073=-2.6666666666666666e-01;
-  a036=-6.2500000000000000e-02;
-  a079=(a036*a059);
-  a066=1.1250000000000000e+00;
-  a081=(a066*a065);
-  a079=(a079+a081);
-  a038=-1.8750000000000000e-01;
-  a072=(a038*a077);
-  a079=(a079+a072);
-  a072=-3.7500000000000000e-01;
-  a064=(a033*a003);
-  a078=(a011*a057);
-  a064=(a064+a078);
-  a078=(a025*a037);
-  a064=(a064+a078);
-  a064=(a001*a064);
-  a078=casadi_sq(a064);
-  a080=(a017*a078);
-  a080=(a016+a080);
-  a080=(a078*a080);
-  a080=(a015+a080);
-  a080=(a078*a080);
-  a080=(a014+a080);
-  a080=(a078*a080);
-  a080=(a010+a080);
-  a032=(a009*a080);
-  a076=(a024*a078);
-  a076=(a023+a076);
-  a076=(a078*a076);
-  a076=(a022+a076);
-  a076=(a078*a076);
-  a076=(a021+a076);
-  a078=(a078*a076);
-  a078=(a010+a078);
-  a078=(a064*a078);
-  a076=(a020*a078);
-  a032=(a032-a076);
-  a076=(a008*a032);
-  a062=(a033*a029);
-  a019=(a011*a031);
-  a062=(a062+a019);
-  a019=(a025*a071);
-  a062=(a062+a019);
-  a062=(a001*a062);
-  a019=casadi_sq(a062);
-  a082=(a017*a019);
-  a082=(a016+a082);
-  a082=(a019*a082);
-  a082=(a015+a082);
-  a082=(a019*a082);
-  a082=(a014+a082);
-  a082=(a019*a082);
-  a082=(a010+a082);
-  a083=(a028*a082);
-  a084=(a024*a019);
-  a084=(a023+a084);
-  a084=(a019*a084);
-  a084=(a022+a084);
-  a084=(a019*a084);
-  a084=(a021+a084);
-  a019=(a019*a084);
-  a019=(a010+a019);
-  a019=(a062*a019);
-  a084=(a034*a019);
-  a083=(a083-a084);
-  a032=(a035*a032);
-  a084=(a083*a032);
-  a082=(a034*a082);
-  a019=(a028*a019);
-  a082=(a082+a019);
-  a080=(a020*a080);
-  a078=(a009*a078);
-  a080=(a080+a078);
-  a080=(a035*a080);
-  a078=(a082*a080);
-  a084=(a084-a078);
-  a078=(a013*a067);
-  a019=(a082*a078);
-  a085=(a033*a061);
-  a086=(a011*a042);
-  a085=(a085+a086);
-  a086=(a025*a074);
-  a085=(a085+a086);
-  a085=(a001*a085);
-  a085=(a029+a085);
-  a086=(a019*a085);
-  a084=(a084-a086);
-  a086=(a026*a084);
-  a087=(a067+a085);
-  a088=(a026*a087);
-  a089=(a019*a088);
-  a086=(a086+a089);
-  a089=(a033*a040);
-  a090=(a011*a054);
-  a089=(a089+a090);
-  a090=(a025*a006);
-  a089=(a089+a090);
-  a089=(a001*a089);
-  a090=casadi_sq(a089);
-  a091=(a017*a090);
-  a091=(a016+a091);
-  a091=(a090*a091);
-  a091=(a015+a091);
-  a091=(a090*a091);
-  a091=(a014+a091);
-  a091=(a090*a091);
-  a091=(a010+a091);
-  a092=(a048*a091);
-  a093=(a024*a090);
-  a093=(a023+a093);
-  a093=(a090*a093);
-  a093=(a022+a093);
-  a093=(a090*a093);
-  a093=(a021+a093);
-  a090=(a090*a093);
-  a090=(a010+a090);
-  a090=(a089*a090);
-  a093=(a050*a090);
-  a092=(a092-a093);
-  a093=(a092*a084);
-  a091=(a050*a091);
-  a090=(a048*a090);
-  a091=(a091+a090);
-  a080=(a083*a080);
-  a032=(a082*a032);
-  a080=(a080+a032);
-  a078=(a083*a078);
-  a032=(a078*a085);
-  a080=(a080+a032);
-  a032=(a091*a080);
-  a093=(a093-a032);
-  a032=(a092*a019);
-  a090=(a051*a087);
-  a090=(a090+a078);
-  a078=(a091*a090);
-  a032=(a032+a078);
-  a033=(a033*a053);
-  a011=(a011*a068);
-  a033=(a033+a011);
-  a025=(a025*a018);
-  a033=(a033+a025);
-  a033=(a001*a033);
-  a033=(a040+a033);
-  a025=(a032*a033);
-  a093=(a093-a025);
-  a025=(a045*a093);
-  a011=(a087+a033);
-  a078=(a045*a011);
-  a090=(a092*a090);
-  a019=(a091*a019);
-  a090=(a090-a019);
-  a019=(a047*a090);
-  a078=(a078+a019);
-  a019=(a032*a078);
-  a032=(a047*a032);
-  a094=(a090*a032);
-  a019=(a019-a094);
-  a025=(a025+a019);
-  a080=(a092*a080);
-  a084=(a091*a084);
-  a080=(a080+a084);
-  a090=(a090*a033);
-  a080=(a080+a090);
-  a080=(a047*a080);
-  a078=(a011*a078);
-  a080=(a080-a078);
-  a078=(a091*a080);
-  a093=(a047*a093);
-  a011=(a011*a032);
-  a093=(a093+a011);
-  a011=(a092*a093);
-  a078=(a078+a011);
-  a011=(a051*a078);
-  a011=(a025+a011);
-  a086=(a086+a011);
-  a080=(a092*a080);
-  a093=(a091*a093);
-  a080=(a080-a093);
-  a087=(a087*a088);
-  a080=(a080-a087);
-  a080=(a082*a080);
-  a078=(a083*a078);
-  a080=(a080+a078);
-  a080=(a013*a080);
-  a080=(a086+a080);
-  a076=(a076+a080);
-  a076=(a007-a076);
-  a092=(a092*a045);
-  a080=(a049*a092);
-  a080=(a044+a080);
-  a080=(a055+a080);
-  a078=(a080+a052);
-  a087=(a092+a056);
-  a087=(a026+a087);
-  a087=(a083*a087);
-  a091=(a091*a045);
-  a082=(a082*a091);
-  a087=(a087-a082);
-  a091=(a041*a087);
-  a078=(a078+a091);
-  a078=(a039+a078);
-  a091=(a076/a078);
-  a087=(a013*a087);
-  a087=(a080+a087);
-  a087=(a087/a078);
-  a086=(a060-a086);
-  a088=(a087*a076);
-  a086=(a086-a088);
-  a088=casadi_sq(a087);
-  a088=(a088*a078);
-  a080=(a080-a088);
-  a088=(a086/a080);
-  a093=(a051*a092);
-  a093=(a043+a093);
-  a083=(a083*a092);
-  a083=(a083-a082);
-  a083=(a013*a083);
-  a083=(a093+a083);
-  a083=(a083/a078);
-  a082=(a083*a087);
-  a082=(a082*a078);
-  a093=(a093-a082);
-  a093=(a093/a080);
-  a025=(a058-a025);
-  a076=(a083*a076);
-  a086=(a093*a086);
-  a076=(a076+a086);
-  a025=(a025-a076);
-  a076=casadi_sq(a083);
-  a076=(a076*a078);
-  a078=casadi_sq(a093);
-  a078=(a078*a080);
-  a076=(a076+a078);
-  a076=(a043-a076);
-  a025=(a025/a076);
-  a093=(a093*a025);
-  a088=(a088-a093);
-  a087=(a087*a088);
-  a083=(a083*a025);
-  a087=(a087+a083);
-  a091=(a091-a087);
-  a087=(a072*a091);
-  a079=(a079+a087);
-  a079=(a001*a079);
-  a079=(a003+a079);
-  a087=(a073*a079);
-  a004=(a004+a087);
-  a087=(a072*a077);
-  a081=(a081+a087);
-  a087=-7.5000000000000000e-01;
-  a083=(a087*a091);
-  a081=(a081+a083);
-  a083=5.0000000000000000e-01;
-  a093=(a036*a003);
-  a076=(a066*a057);
-  a093=(a093+a076);
-  a078=(a038*a037);
-  a093=(a093+a078);
-  a078=(a072*a067);
-  a093=(a093+a078);
-  a093=(a001*a093);
-  a078=casadi_sq(a093);
-  a080=(a017*a078);
-  a080=(a016+a080);
-  a080=(a078*a080);
-  a080=(a015+a080);
-  a080=(a078*a080);
-  a080=(a014+a080);
-  a080=(a078*a080);
-  a080=(a010+a080);
-  a086=(a009*a080);
-  a082=(a024*a078);
-  a082=(a023+a082);
-  a082=(a078*a082);
-  a082=(a022+a082);
-  a082=(a078*a082);
-  a082=(a021+a082);
-  a078=(a078*a082);
-  a078=(a010+a078);
-  a078=(a093*a078);
-  a082=(a020*a078);
-  a086=(a086-a082);
-  a082=(a008*a086);
-  a092=(a036*a029);
-  a011=(a066*a031);
-  a092=(a092+a011);
-  a032=(a038*a071);
-  a092=(a092+a032);
-  a032=(a072*a085);
-  a092=(a092+a032);
-  a092=(a001*a092);
-  a032=casadi_sq(a092);
-  a090=(a017*a032);
-  a090=(a016+a090);
-  a090=(a032*a090);
-  a090=(a015+a090);
-  a090=(a032*a090);
-  a090=(a014+a090);
-  a090=(a032*a090);
-  a090=(a010+a090);
-  a084=(a028*a090);
-  a019=(a024*a032);
-  a019=(a023+a019);
-  a019=(a032*a019);
-  a019=(a022+a019);
-  a019=(a032*a019);
-  a019=(a021+a019);
-  a032=(a032*a019);
-  a032=(a010+a032);
-  a032=(a092*a032);
-  a019=(a034*a032);
-  a084=(a084-a019);
-  a086=(a035*a086);
-  a019=(a084*a086);
-  a090=(a034*a090);
-  a032=(a028*a032);
-  a090=(a090+a032);
-  a080=(a020*a080);
-  a078=(a009*a078);
-  a080=(a080+a078);
-  a080=(a035*a080);
-  a078=(a090*a080);
-  a019=(a019-a078);
-  a078=(a013*a079);
-  a032=(a090*a078);
-  a094=(a036*a061);
-  a095=(a066*a042);
-  a094=(a094+a095);
-  a096=(a038*a074);
-  a094=(a094+a096);
-  a096=(a072*a088);
-  a094=(a094+a096);
-  a094=(a001*a094);
-  a094=(a029+a094);
-  a096=(a032*a094);
-  a019=(a019-a096);
-  a096=(a026*a019);
-  a097=(a079+a094);
-  a098=(a026*a097);
-  a099=(a032*a098);
-  a096=(a096+a099);
-  a099=(a036*a040);
-  a100=(a066*a054);
-  a099=(a099+a100);
-  a101=(a038*a006);
-  a099=(a099+a101);
-  a101=(a072*a033);
-  a099=(a099+a101);
-  a099=(a001*a099);
-  a101=casadi_sq(a099);
-  a102=(a017*a101);
-  a102=(a016+a102);
-  a102=(a101*a102);
-  a102=(a015+a102);
-  a102=(a101*a102);
-  a102=(a014+a102);
-  a102=(a101*a102);
-  a102=(a010+a102);
-  a103=(a048*a102);
-  a104=(a024*a101);
-  a104=(a023+a104);
-  a104=(a101*a104);
-  a104=(a022+a104);
-  a104=(a101*a104);
-  a104=(a021+a104);
-  a101=(a101*a104);
-  a101=(a010+a101);
-  a101=(a099*a101);
-  a104=(a050*a101);
-  a103=(a103-a104);
-  a104=(a103*a019);
-  a102=(a050*a102);
-  a101=(a048*a101);
-  a102=(a102+a101);
-  a080=(a084*a080);
-  a086=(a090*a086);
-  a080=(a080+a086);
-  a078=(a084*a078);
-  a086=(a078*a094);
-  a080=(a080+a086);
-  a086=(a102*a080);
-  a104=(a104-a086);
-  a086=(a103*a032);
-  a101=(a051*a097);
-  a101=(a101+a078);
-  a078=(a102*a101);
-  a086=(a086+a078);
-  a036=(a036*a053);
-  a066=(a066*a068);
-  a036=(a036+a066);
-  a038=(a038*a018);
-  a036=(a036+a038);
-  a038=(a072*a025);
-  a036=(a036+a038);
-  a036=(a001*a036);
-  a036=(a040+a036);
-  a038=(a086*a036);
-  a104=(a104-a038);
-  a038=(a045*a104);
-  a078=(a097+a036);
-  a105=(a045*a078);
-  a101=(a103*a101);
-  a032=(a102*a032);
-  a101=(a101-a032);
-  a032=(a047*a101);
-  a105=(a105+a032);
-  a032=(a086*a105);
-  a086=(a047*a086);
-  a106=(a101*a086);
-  a032=(a032-a106);
-  a038=(a038+a032);
-  a080=(a103*a080);
-  a019=(a102*a019);
-  a080=(a080+a019);
-  a101=(a101*a036);
-  a080=(a080+a101);
-  a080=(a047*a080);
-  a105=(a078*a105);
-  a080=(a080-a105);
-  a105=(a102*a080);
-  a104=(a047*a104);
-  a078=(a078*a086);
-  a104=(a104+a078);
-  a078=(a103*a104);
-  a105=(a105+a078);
-  a078=(a051*a105);
-  a078=(a038+a078);
-  a096=(a096+a078);
-  a080=(a103*a080);
-  a104=(a102*a104);
-  a080=(a080-a104);
-  a097=(a097*a098);
-  a080=(a080-a097);
-  a080=(a090*a080);
-  a105=(a084*a105);
-  a080=(a080+a105);
-  a080=(a013*a080);
-  a080=(a096+a080);
-  a082=(a082+a080);
-  a082=(a007-a082);
-  a103=(a103*a045);
-  a080=(a049*a103);
-  a080=(a044+a080);
-  a080=(a055+a080);
-  a105=(a080+a052);
-  a097=(a103+a056);
-  a097=(a026+a097);
-  a097=(a084*a097);
-  a102=(a102*a045);
-  a090=(a090*a102);
-  a097=(a097-a090);
-  a102=(a041*a097);
-  a105=(a105+a102);
-  a105=(a039+a105);
-  a102=(a082/a105);
-  a097=(a013*a097);
-  a097=(a080+a097);
-  a097=(a097/a105);
-  a096=(a060-a096);
-  a098=(a097*a082);
-  a096=(a096-a098);
-  a098=casadi_sq(a097);
-  a098=(a098*a105);
-  a080=(a080-a098);
-  a098=(a096/a080);
-  a104=(a051*a103);
-  a104=(a043+a104);
-  a084=(a084*a103);
-  a084=(a084-a090);
-  a084=(a013*a084);
-  a084=(a104+a084);
-  a084=(a084/a105);
-  a090=(a084*a097);
-  a090=(a090*a105);
-  a104=(a104-a090);
-  a104=(a104/a080);
-  a038=(a058-a038);
-  a082=(a084*a082);
-  a096=(a104*a096);
-  a082=(a082+a096);
-  a038=(a038-a082);
-  a082=casadi_sq(a084);
-  a082=(a082*a105);
-  a105=casadi_sq(a104);
-  a105=(a105*a080);
-  a082=(a082+a105);
-  a082=(a043-a082);
-  a038=(a038/a082);
-  a104=(a104*a038);
-  a098=(a098-a104);
-  a097=(a097*a098);
-  a084=(a084*a038);
-  a097=(a097+a084);
-  a102=(a102-a097);
-  a097=(a083*a102);
-  a081=(a081+a097);
-  a081=(a001*a081);
-  a081=(a003+a081);
-  a097=(a073*a081);
-  a004=(a004+a097);
-  a097=2.0454545454545456e-01;
-  a084=(a097*a059);
-  a104=-8.1818181818181823e-01;
-  a065=(a104*a065);
-  a084=(a084+a065);
-  a065=1.4318181818181819e+00;
-  a082=(a065*a077);
-  a084=(a084+a082);
-  a082=1.6363636363636365e+00;
-  a105=(a082*a091);
-  a084=(a084+a105);
-  a105=-1.4545454545454546e+00;
-  a080=(a072*a037);
-  a076=(a076+a080);
-  a080=(a087*a067);
-  a076=(a076+a080);
-  a079=(a083*a079);
-  a076=(a076+a079);
-  a076=(a001*a076);
-  a079=casadi_sq(a076);
-  a080=(a017*a079);
-  a080=(a016+a080);
-  a080=(a079*a080);
-  a080=(a015+a080);
-  a080=(a079*a080);
-  a080=(a014+a080);
-  a080=(a079*a080);
-  a080=(a010+a080);
-  a096=(a009*a080);
-  a090=(a024*a079);
-  a090=(a023+a090);
-  a090=(a079*a090);
-  a090=(a022+a090);
-  a090=(a079*a090);
-  a090=(a021+a090);
-  a079=(a079*a090);
-  a079=(a010+a079);
-  a079=(a076*a079);
-  a090=(a020*a079);
-  a096=(a096-a090);
-  a090=(a008*a096);
-  a103=(a072*a071);
-  a011=(a011+a103);
-  a103=(a087*a085);
-  a011=(a011+a103);
-  a103=(a083*a094);
-  a011=(a011+a103);
-  a011=(a001*a011);
-  a103=casadi_sq(a011);
-  a078=(a017*a103);
-  a078=(a016+a078);
-  a078=(a103*a078);
-  a078=(a015+a078);
-  a078=(a103*a078);
-  a078=(a014+a078);
-  a078=(a103*a078);
-  a078=(a010+a078);
-  a086=(a028*a078);
-  a101=(a024*a103);
-  a101=(a023+a101);
-  a101=(a103*a101);
-  a101=(a022+a101);
-  a101=(a103*a101);
-  a101=(a021+a101);
-  a103=(a103*a101);
-  a103=(a010+a103);
-  a103=(a011*a103);
-  a101=(a034*a103);
-  a086=(a086-a101);
-  a096=(a035*a096);
-  a101=(a086*a096);
-  a078=(a034*a078);
-  a103=(a028*a103);
-  a078=(a078+a103);
-  a080=(a020*a080);
-  a079=(a009*a079);
-  a080=(a080+a079);
-  a080=(a035*a080);
-  a079=(a078*a080);
-  a101=(a101-a079);
-  a079=(a013*a081);
-  a103=(a078*a079);
-  a019=(a072*a074);
-  a095=(a095+a019);
-  a019=(a087*a088);
-  a095=(a095+a019);
-  a019=(a083*a098);
-  a095=(a095+a019);
-  a095=(a001*a095);
-  a095=(a029+a095);
-  a019=(a103*a095);
-  a101=(a101-a019);
-  a019=(a026*a101);
-  a032=(a081+a095);
-  a106=(a026*a032);
-  a107=(a103*a106);
-  a019=(a019+a107);
-  a107=(a072*a006);
-  a100=(a100+a107);
-  a107=(a087*a033);
-  a100=(a100+a107);
-  a107=(a083*a036);
-  a100=(a100+a107);
-  a100=(a001*a100);
-  a107=casadi_sq(a100);
-  a108=(a017*a107);
-  a108=(a016+a108);
-  a108=(a107*a108);
-  a108=(a015+a108);
-  a108=(a107*a108);
-  a108=(a014+a108);
-  a108=(a107*a108);
-  a108=(a010+a108);
-  a109=(a048*a108);
-  a110=(a024*a107);
-  a110=(a023+a110);
-  a110=(a107*a110);
-  a110=(a022+a110);
-  a110=(a107*a110);
-  a110=(a021+a110);
-  a107=(a107*a110);
-  a107=(a010+a107);
-  a107=(a100*a107);
-  a110=(a050*a107);
-  a109=(a109-a110);
-  a110=(a109*a101);
-  a108=(a050*a108);
-  a107=(a048*a107);
-  a108=(a108+a107);
-  a080=(a086*a080);
-  a096=(a078*a096);
-  a080=(a080+a096);
-  a079=(a086*a079);
-  a096=(a079*a095);
-  a080=(a080+a096);
-  a096=(a108*a080);
-  a110=(a110-a096);
-  a096=(a109*a103);
-  a107=(a051*a032);
-  a107=(a107+a079);
-  a079=(a108*a107);
-  a096=(a096+a079);
-  a072=(a072*a018);
-  a066=(a066+a072);
-  a087=(a087*a025);
-  a066=(a066+a087);
-  a083=(a083*a038);
-  a066=(a066+a083);
-  a066=(a001*a066);
-  a066=(a040+a066);
-  a083=(a096*a066);
-  a110=(a110-a083);
-  a083=(a045*a110);
-  a087=(a032+a066);
-  a072=(a045*a087);
-  a107=(a109*a107);
-  a103=(a108*a103);
-  a107=(a107-a103);
-  a103=(a047*a107);
-  a072=(a072+a103);
-  a103=(a096*a072);
-  a096=(a047*a096);
-  a079=(a107*a096);
-  a103=(a103-a079);
-  a083=(a083+a103);
-  a080=(a109*a080);
-  a101=(a108*a101);
-  a080=(a080+a101);
-  a107=(a107*a066);
-  a080=(a080+a107);
-  a080=(a047*a080);
-  a072=(a087*a072);
-  a080=(a080-a072);
-  a072=(a108*a080);
-  a110=(a047*a110);
-  a087=(a087*a096);
-  a110=(a110+a087);
-  a087=(a109*a110);
-  a072=(a072+a087);
-  a087=(a051*a072);
-  a087=(a083+a087);
-  a019=(a019+a087);
-  a080=(a109*a080);
-  a110=(a108*a110);
-  a080=(a080-a110);
-  a032=(a032*a106);
-  a080=(a080-a032);
-  a080=(a078*a080);
-  a072=(a086*a072);
-  a080=(a080+a072);
-  a080=(a013*a080);
-  a080=(a019+a080);
-  a090=(a090+a080);
-  a090=(a007-a090);
-  a109=(a109*a045);
-  a080=(a049*a109);
-  a080=(a044+a080);
-  a080=(a055+a080);
-  a072=(a080+a052);
-  a032=(a109+a056);
-  a032=(a026+a032);
-  a032=(a086*a032);
-  a108=(a108*a045);
-  a078=(a078*a108);
-  a032=(a032-a078);
-  a108=(a041*a032);
-  a072=(a072+a108);
-  a072=(a039+a072);
-  a108=(a090/a072);
-  a032=(a013*a032);
-  a032=(a080+a032);
-  a032=(a032/a072);
-  a019=(a060-a019);
-  a106=(a032*a090);
-  a019=(a019-a106);
-  a106=casadi_sq(a032);
-  a106=(a106*a072);
-  a080=(a080-a106);
-  a106=(a019/a080);
-  a110=(a051*a109);
-  a110=(a043+a110);
-  a086=(a086*a109);
-  a086=(a086-a078);
-  a086=(a013*a086);
-  a086=(a110+a086);
-  a086=(a086/a072);
-  a078=(a086*a032);
-  a078=(a078*a072);
-  a110=(a110-a078);
-  a110=(a110/a080);
-  a083=(a058-a083);
-  a090=(a086*a090);
-  a019=(a110*a019);
-  a090=(a090+a019);
-  a083=(a083-a090);
-  a090=casadi_sq(a086);
-  a090=(a090*a072);
-  a072=casadi_sq(a110);
-  a072=(a072*a080);
-  a090=(a090+a072);
-  a090=(a043-a090);
-  a083=(a083/a090);
-  a110=(a110*a083);
-  a106=(a106-a110);
-  a032=(a032*a106);
-  a086=(a086*a083);
-  a032=(a032+a086);
-  a108=(a108-a032);
-  a032=(a105*a108);
-  a084=(a084+a032);
-  a084=(a001*a084);
-  a084=(a003+a084);
-  a032=(a002*a084);
-  a004=(a004+a032);
-  a004=(a001*a004);
-  a000=(a000+a004);
-  if (res[0]!=0) res[0][0]=a000;
-  a000=(a002*a029);
-  a004=(a005*a071);
-  a000=(a000+a004);
-  a004=(a005*a085);
-  a000=(a000+a004);
-  a094=(a073*a094);
-  a000=(a000+a094);
-  a094=(a073*a095);
-  a000=(a000+a094);
-  a094=(a097*a061);
-  a042=(a104*a042);
-  a094=(a094+a042);
-  a042=(a065*a074);
-  a094=(a094+a042);
-  a042=(a082*a088);
-  a094=(a094+a042);
-  a042=(a105*a106);
-  a094=(a094+a042);
-  a094=(a001*a094);
-  a094=(a029+a094);
-  a042=(a002*a094);
-  a000=(a000+a042);
-  a000=(a001*a000);
-  a027=(a027+a000);
-  if (res[0]!=0) res[0][1]=a027;
-  a027=(a002*a040);
-  a000=(a005*a006);
-  a027=(a027+a000);
-  a000=(a005*a033);
-  a027=(a027+a000);
-  a036=(a073*a036);
-  a027=(a027+a036);
-  a036=(a073*a066);
-  a027=(a027+a036);
-  a036=(a097*a053);
-  a068=(a104*a068);
-  a036=(a036+a068);
-  a068=(a065*a018);
-  a036=(a036+a068);
-  a068=(a082*a025);
-  a036=(a036+a068);
-  a068=(a105*a083);
-  a036=(a036+a068);
-  a036=(a001*a036);
-  a036=(a040+a036);
-  a068=(a002*a036);
-  a027=(a027+a068);
-  a027=(a001*a027);
-  a046=(a046+a027);
-  if (res[0]!=0) res[0][2]=a046;
-  a059=(a002*a059);
-  a077=(a005*a077);
-  a059=(a059+a077);
-  a091=(a005*a091);
-  a059=(a059+a091);
-  a102=(a073*a102);
-  a059=(a059+a102);
-  a108=(a073*a108);
-  a059=(a059+a108);
-  a108=(a097*a003);
-  a057=(a104*a057);
-  a108=(a108+a057);
-  a037=(a065*a037);
-  a108=(a108+a037);
-  a067=(a082*a067);
-  a108=(a108+a067);
-  a081=(a105*a081);
-  a108=(a108+a081);
-  a108=(a001*a108);
-  a081=casadi_sq(a108);
-  a067=(a017*a081);
-  a067=(a016+a067);
-  a067=(a081*a067);
-  a067=(a015+a067);
-  a067=(a081*a067);
-  a067=(a014+a067);
-  a067=(a081*a067);
-  a067=(a010+a067);
-  a037=(a009*a067);
-  a057=(a024*a081);
-  a057=(a023+a057);
-  a057=(a081*a057);
-  a057=(a022+a057);
-  a057=(a081*a057);
-  a057=(a021+a057);
-  a081=(a081*a057);
-  a081=(a010+a081);
-  a081=(a108*a081);
-  a057=(a020*a081);
-  a037=(a037-a057);
-  a008=(a008*a037);
-  a057=(a097*a029);
-  a031=(a104*a031);
-  a057=(a057+a031);
-  a071=(a065*a071);
-  a057=(a057+a071);
-  a085=(a082*a085);
-  a057=(a057+a085);
-  a095=(a105*a095);
-  a057=(a057+a095);
-  a057=(a001*a057);
-  a095=casadi_sq(a057);
-  a085=(a017*a095);
-  a085=(a016+a085);
-  a085=(a095*a085);
-  a085=(a015+a085);
-  a085=(a095*a085);
-  a085=(a014+a085);
-  a085=(a095*a085);
-  a085=(a010+a085);
-  a071=(a028*a085);
-  a031=(a024*a095);
-  a031=(a023+a031);
-  a031=(a095*a031);
-  a031=(a022+a031);
-  a031=(a095*a031);
-  a031=(a021+a031);
-  a095=(a095*a031);
-  a095=(a010+a095);
-  a095=(a057*a095);
-  a031=(a034*a095);
-  a071=(a071-a031);
-  a037=(a035*a037);
-  a031=(a071*a037);
-  a034=(a034*a085);
-  a028=(a028*a095);
-  a034=(a034+a028);
-  a020=(a020*a067);
-  a009=(a009*a081);
-  a020=(a020+a009);
-  a035=(a035*a020);
-  a020=(a034*a035);
-  a031=(a031-a020);
-  a020=(a013*a084);
-  a009=(a034*a020);
-  a081=(a009*a094);
-  a031=(a031-a081);
-  a081=(a026*a031);
-  a084=(a084+a094);
-  a067=(a026*a084);
-  a028=(a009*a067);
-  a081=(a081+a028);
-  a097=(a097*a040);
-  a104=(a104*a054);
-  a097=(a097+a104);
-  a065=(a065*a006);
-  a097=(a097+a065);
-  a082=(a082*a033);
-  a097=(a097+a082);
-  a105=(a105*a066);
-  a097=(a097+a105);
-  a097=(a001*a097);
-  a105=casadi_sq(a097);
-  a017=(a017*a105);
-  a016=(a016+a017);
-  a016=(a105*a016);
-  a015=(a015+a016);
-  a015=(a105*a015);
-  a014=(a014+a015);
-  a014=(a105*a014);
-  a014=(a010+a014);
-  a015=(a048*a014);
-  a024=(a024*a105);
-  a023=(a023+a024);
-  a023=(a105*a023);
-  a022=(a022+a023);
-  a022=(a105*a022);
-  a021=(a021+a022);
-  a105=(a105*a021);
-  a010=(a010+a105);
-  a010=(a097*a010);
-  a105=(a050*a010);
-  a015=(a015-a105);
-  a105=(a015*a031);
-  a050=(a050*a014);
-  a048=(a048*a010);
-  a050=(a050+a048);
-  a035=(a071*a035);
-  a037=(a034*a037);
-  a035=(a035+a037);
-  a020=(a071*a020);
-  a094=(a020*a094);
-  a035=(a035+a094);
-  a094=(a050*a035);
-  a105=(a105-a094);
-  a094=(a015*a009);
-  a037=(a051*a084);
-  a037=(a037+a020);
-  a020=(a050*a037);
-  a094=(a094+a020);
-  a020=(a094*a036);
-  a105=(a105-a020);
-  a020=(a045*a105);
-  a048=(a084+a036);
-  a010=(a045*a048);
-  a037=(a015*a037);
-  a009=(a050*a009);
-  a037=(a037-a009);
-  a009=(a047*a037);
-  a010=(a010+a009);
-  a009=(a094*a010);
-  a094=(a047*a094);
-  a014=(a037*a094);
-  a009=(a009-a014);
-  a020=(a020+a009);
-  a035=(a015*a035);
-  a031=(a050*a031);
-  a035=(a035+a031);
-  a037=(a037*a036);
-  a035=(a035+a037);
-  a035=(a047*a035);
-  a010=(a048*a010);
-  a035=(a035-a010);
-  a010=(a050*a035);
-  a047=(a047*a105);
-  a048=(a048*a094);
-  a047=(a047+a048);
-  a048=(a015*a047);
-  a010=(a010+a048);
-  a048=(a051*a010);
-  a048=(a020+a048);
-  a081=(a081+a048);
-  a035=(a015*a035);
-  a047=(a050*a047);
-  a035=(a035-a047);
-  a084=(a084*a067);
-  a035=(a035-a084);
-  a035=(a034*a035);
-  a010=(a071*a010);
-  a035=(a035+a010);
-  a035=(a013*a035);
-  a035=(a081+a035);
-  a008=(a008+a035);
-  a007=(a007-a008);
-  a015=(a015*a045);
-  a049=(a049*a015);
-  a044=(a044+a049);
-  a055=(a055+a044);
-  a052=(a055+a052);
-  a056=(a015+a056);
-  a026=(a026+a056);
-  a026=(a071*a026);
-  a050=(a050*a045);
-  a034=(a034*a050);
-  a026=(a026-a034);
-  a041=(a041*a026);
-  a052=(a052+a041);
-  a039=(a039+a052);
-  a052=(a007/a039);
-  a026=(a013*a026);
-  a026=(a055+a026);
-  a026=(a026/a039);
-  a060=(a060-a081);
-  a081=(a026*a007);
-  a060=(a060-a081);
-  a081=casadi_sq(a026);
-  a081=(a081*a039);
-  a055=(a055-a081);
-  a081=(a060/a055);
-  a051=(a051*a015);
-  a051=(a043+a051);
-  a071=(a071*a015);
-  a071=(a071-a034);
-  a013=(a013*a071);
-  a013=(a051+a013);
-  a013=(a013/a039);
-  a071=(a013*a026);
-  a071=(a071*a039);
-  a051=(a051-a071);
-  a051=(a051/a055);
-  a058=(a058-a020);
-  a007=(a013*a007);
-  a060=(a051*a060);
-  a007=(a007+a060);
-  a058=(a058-a007);
-  a007=casadi_sq(a013);
-  a007=(a007*a039);
-  a039=casadi_sq(a051);
-  a039=(a039*a055);
-  a007=(a007+a039);
-  a043=(a043-a007);
-  a058=(a058/a043);
-  a051=(a051*a058);
-  a081=(a081-a051);
-  a026=(a026*a081);
-  a013=(a013*a058);
-  a026=(a026+a013);
-  a052=(a052-a026);
-  a052=(a002*a052);
-  a059=(a059+a052);
-  a059=(a001*a059);
-  a003=(a003+a059);
-  if (res[0]!=0) res[0][3]=a003;
-  a061=(a002*a061);
-  a074=(a005*a074);
-  a061=(a061+a074);
-  a088=(a005*a088);
-  a061=(a061+a088);
-  a098=(a073*a098);
-  a061=(a061+a098);
-  a106=(a073*a106);
-  a061=(a061+a106);
-  a081=(a002*a081);
-  a061=(a061+a081);
-  a061=(a001*a061);
-  a029=(a029+a061);
-  if (res[0]!=0) res[0][4]=a029;
-  a053=(a002*a053);
-  a018=(a005*a018);
-  a053=(a053+a018);
-  a005=(a005*a025);
-  a053=(a053+a005);
-  a038=(a073*a038);
-  a053=(a053+a038);
-  a073=(a073*a083);
-  a053=(a053+a073);
-  a002=(a002*a058);
-  a053=(a053+a002);
-  a001=(a001*a053);
-  a040=(a040+a001);
-  if (res[0]!=0) res[0][5]=a040;
-  a012=casadi_fabs(a012);
-  a030=casadi_fabs(a030);
-  a012=casadi_fmax(a012,a030);
-  a063=casadi_fabs(a063);
-  a012=casadi_fmax(a012,a063);
-  a070=casadi_fabs(a070);
-  a012=casadi_fmax(a012,a070);
-  a069=casadi_fabs(a069);
-  a012=casadi_fmax(a012,a069);
-  a075=casadi_fabs(a075);
-  a012=casadi_fmax(a012,a075);
-  a064=casadi_fabs(a064);
-  a012=casadi_fmax(a012,a064);
-  a062=casadi_fabs(a062);
-  a012=casadi_fmax(a012,a062);
-  a089=casadi_fabs(a089);
-  a012=casadi_fmax(a012,a089);
-  a093=casadi_fabs(a093);
-  a012=casadi_fmax(a012,a093);
-  a092=casadi_fabs(a092);
-  a012=casadi_fmax(a012,a092);
-  a099=casadi_fabs(a099);
-  a012=casadi_fmax(a012,a099);
-  a076=casadi_fabs(a076);
-  a012=casadi_fmax(a012,a076);
-  a011=casadi_fabs(a011);
-  a012=casadi_fmax(a012,a011);
-  a100=casadi_fabs(a100);
-  a012=casadi_fmax(a012,a100);
-  a108=casadi_fabs(a108);
-  a012=casadi_fmax(a012,a108);
-  a057=casadi_fabs(a057);
-  a012=casadi_fmax(a012,a057);
-  a097=casadi_fabs(a097);
-  a012=casadi_fmax(a012,a097);
-  if (res[1]!=0) res[1][0]=a012;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_inc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f5(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_inc_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_inc_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_inc_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void planar3_plant_substep_rk6_inc_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_rk6_inc_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int planar3_plant_substep_rk6_inc_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real planar3_plant_substep_rk6_inc_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_rk6_inc_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* planar3_plant_substep_rk6_inc_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    case 1: return "max_increment";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_rk6_inc_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_substep_rk6_inc_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_inc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int planar3_plant_substep_rk6_inc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int planar3_plant_sensors(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int planar3_plant_sensors_checkout(void) {
@@ -4587,7 +469,7 @@ CASADI_SYMBOL_EXPORT const char* planar3_plant_sensors_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_sensors_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -4595,8 +477,8 @@ CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_sensors_sparsity_in(casadi_
 CASADI_SYMBOL_EXPORT const casadi_int* planar3_plant_sensors_sparsity_out(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s1;
-    case 1: return casadi_s1;
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
     default: return 0;
   }
 }
@@ -4625,6 +507,202 @@ CASADI_SYMBOL_EXPORT int planar3_plant_sensors_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
+
+
+/* ---- The plant's explicit Runge-Kutta steps, over planar3_plant_forward_dynamics ----
+ * Written by codegen's template (not by CasADi): one stage loop for every method, so the
+ * forward dynamics is compiled once instead of once per stage. Each stage's cos and sin
+ * of a revolute joint come from the step's start by angle addition,
+ * cos(q0 + d) = cos q0 cos d - sin q0 sin d, sin(q0 + d) = sin q0 cos d + cos q0 sin d,
+ * with cos d and sin d from their series while |d| <= 0.0625 rad (exact to
+ * rounding there) and from libm beyond it (or for a NaN). */
+
+#define RK_N 3
+#ifndef PLANT_INCREMENT_MAX /* a test may build with another bound */
+#define PLANT_INCREMENT_MAX 0.0625 /* rad */
+#endif
+#define RK_STAGES_MAX 7
+
+typedef struct {
+  int stages;
+  const double* a; /* stages x RK_STAGES_MAX, row i: a_ij for j < i */
+  const double* b;
+} planar3_plant_rk_method;
+
+/* the classical fourth-order method: order 4, 4 stages */
+static const double planar3_plant_substep_a[4 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0};
+static const double planar3_plant_substep_b[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
+static const planar3_plant_rk_method planar3_plant_substep_method = {
+  4, planar3_plant_substep_a, planar3_plant_substep_b};
+
+/* Dormand and Prince's fifth-order solution (1980): order 5, 6 stages */
+static const double planar3_plant_substep_rk5_a[6 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0, 0.0,
+  19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0, 0.0,
+  9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0, 0.0};
+static const double planar3_plant_substep_rk5_b[6] = {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0};
+static const planar3_plant_rk_method planar3_plant_substep_rk5_method = {
+  6, planar3_plant_substep_rk5_a, planar3_plant_substep_rk5_b};
+
+/* Butcher's sixth-order method (1964): order 6, 7 stages */
+static const double planar3_plant_substep_rk6_a[7 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0, 0.0,
+  -1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0, 0.0,
+  0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0, 0.0, 0.0,
+  9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0, 0.0};
+static const double planar3_plant_substep_rk6_b[7] = {11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0, 11.0 / 120.0};
+static const planar3_plant_rk_method planar3_plant_substep_rk6_method = {
+  7, planar3_plant_substep_rk6_a, planar3_plant_substep_rk6_b};
+
+/* 1 for a revolute joint: its cos and sin are the kernel's cs input */
+static const int planar3_plant_rk_revolute[RK_N] = {1, 1, 1};
+
+/* the series of cos d and sin d, Horner in d^2 */
+static void planar3_plant_rk_cos_sin_small(double d, double* c, double* s) {
+  const double d2 = d * d;
+  *c = (1.0) + d2 * ((-1.0 / 2.0) + d2 * ((1.0 / 24.0) + d2 * ((-1.0 / 720.0) + d2 * ((1.0 / 40320.0)))));
+  *s = d * ((1.0) + d2 * ((-1.0 / 6.0) + d2 * ((1.0 / 120.0) + d2 * ((-1.0 / 5040.0) + d2 * ((1.0 / 362880.0))))));
+}
+
+/* out = x + h sum_i b_i k_i, k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the
+ * held torque tau; iw, w: the forward-dynamics kernel's work */
+static void planar3_plant_rk_step(const planar3_plant_rk_method* m, const double* x,
+                              const double* tau, double h, double payload_delta,
+                              double* out, int* iw, double* w) {
+  double k[RK_STAGES_MAX][2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
+  const double* arg[5];
+  double* res[1];
+  int i, j, r, terms;
+  for (r = 0; r < RK_N; ++r) {
+    c0[r] = planar3_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
+    s0[r] = planar3_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+  }
+  arg[0] = xi;
+  arg[1] = cs;
+  arg[2] = xi + RK_N;
+  arg[3] = tau;
+  arg[4] = &payload_delta;
+  for (i = 0; i < m->stages; ++i) {
+    for (r = 0; r < 2 * RK_N; ++r) {
+      double acc = 0.0, d;
+      terms = 0;
+      for (j = 0; j < i; ++j) {
+        const double a = m->a[i * RK_STAGES_MAX + j];
+        if (a != 0.0) {
+          acc = terms ? acc + a * k[j][r] : a * k[j][r];
+          ++terms;
+        }
+      }
+      d = h * acc;
+      xi[r] = terms ? x[r] + d : x[r];
+      if (r >= RK_N) continue;
+      if (!terms) {
+        cs[r] = c0[r];
+        cs[RK_N + r] = s0[r];
+      } else if (fabs(d) <= PLANT_INCREMENT_MAX) {
+        double cd, sd;
+        planar3_plant_rk_cos_sin_small(d, &cd, &sd);
+        cs[r] = c0[r] * cd - s0[r] * sd;
+        cs[RK_N + r] = s0[r] * cd + c0[r] * sd;
+      } else {
+        cs[r] = cos(xi[r]);
+        cs[RK_N + r] = sin(xi[r]);
+      }
+    }
+    for (r = 0; r < RK_N; ++r) k[i][r] = xi[RK_N + r];
+    res[0] = k[i] + RK_N;
+    (void)planar3_plant_forward_dynamics(arg, res, iw, w, 0);
+  }
+  for (r = 0; r < 2 * RK_N; ++r) {
+    double acc = 0.0;
+    terms = 0;
+    for (i = 0; i < m->stages; ++i) {
+      if (m->b[i] != 0.0) {
+        acc = terms ? acc + m->b[i] * k[i][r] : m->b[i] * k[i][r];
+        ++terms;
+      }
+    }
+    out[r] = x[r] + h * acc;
+  }
+}
+
+/* CasADi's convention: a NULL argument is zeros, a NULL result is not wanted */
+static const double* planar3_plant_rk_in(const double* a, const double* zeros) {
+  return a ? a : zeros;
+}
+
+int planar3_plant_substep(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  planar3_plant_rk_step(&planar3_plant_substep_method, planar3_plant_rk_in(arg[0], zeros),
+                    planar3_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+int planar3_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  planar3_plant_rk_step(&planar3_plant_substep_rk5_method, planar3_plant_rk_in(arg[0], zeros),
+                    planar3_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+int planar3_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  planar3_plant_rk_step(&planar3_plant_substep_rk6_method, planar3_plant_rk_in(arg[0], zeros),
+                    planar3_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+
+int planar3_plant_step(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double a[2 * RK_N], b[2 * RK_N];
+  const double* tau = planar3_plant_rk_in(arg[1], zeros);
+  const double h = (arg[2] ? *arg[2] : 0.0) / 10.0;
+  const double payload_delta = arg[3] ? *arg[3] : 0.0;
+  const double* sarg[1];
+  double* sres[2];
+  int s, r;
+  (void)mem;
+  for (r = 0; r < 2 * RK_N; ++r) a[r] = planar3_plant_rk_in(arg[0], zeros)[r];
+  for (s = 0; s < 10; ++s) {
+    planar3_plant_rk_step(&planar3_plant_substep_method, a, tau, h, payload_delta, b, iw, w);
+    for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];
+  }
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = a[r];
+  sarg[0] = a;
+  sres[0] = res[1];
+  sres[1] = res[2];
+  return planar3_plant_sensors(sarg, sres, iw, w, 0);
+}
 
 #ifdef __cplusplus
 } /* extern "C" */

@@ -12,93 +12,28 @@
 extern "C" {
 #endif
 
-/* planar3_plant_step: the plant over one period Ts, RK4 in 10 substeps under a constant torque
- *   arg[0] state (2n): [q; q_dot]
- *   arg[1] tau (n): joint torques
- *   arg[2] ts (1): the period, s
- *   arg[3] payload_delta (1): kg added to the spec's payload
- *   res[0] state_next (2n)
- *   res[1] x (m): task coordinates at state_next
- *   res[2] x_dot (m) */
-int planar3_plant_step(const double** arg, double** res, int* iw, double* w, int mem);
-int planar3_plant_step_checkout(void);
-void planar3_plant_step_release(int mem);
-void planar3_plant_step_incref(void);
-void planar3_plant_step_decref(void);
-int planar3_plant_step_n_in(void);
-int planar3_plant_step_n_out(void);
-double planar3_plant_step_default_in(int i);
-const char* planar3_plant_step_name_in(int i);
-const char* planar3_plant_step_name_out(int i);
-const int* planar3_plant_step_sparsity_in(int i);
-const int* planar3_plant_step_sparsity_out(int i);
-int planar3_plant_step_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-int planar3_plant_step_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-#define planar3_plant_step_SZ_ARG 12
-#define planar3_plant_step_SZ_RES 5
-#define planar3_plant_step_SZ_IW 0
-#define planar3_plant_step_SZ_W 141
-/* planar3_plant_substep: one RK4 step of h under a constant torque, for a loop that picks its own substep
- *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, arg[3] payload_delta (1): kg
- *   res[0] state_next (2n) */
-int planar3_plant_substep(const double** arg, double** res, int* iw, double* w, int mem);
-int planar3_plant_substep_checkout(void);
-void planar3_plant_substep_release(int mem);
-void planar3_plant_substep_incref(void);
-void planar3_plant_substep_decref(void);
-int planar3_plant_substep_n_in(void);
-int planar3_plant_substep_n_out(void);
-double planar3_plant_substep_default_in(int i);
-const char* planar3_plant_substep_name_in(int i);
-const char* planar3_plant_substep_name_out(int i);
-const int* planar3_plant_substep_sparsity_in(int i);
-const int* planar3_plant_substep_sparsity_out(int i);
-int planar3_plant_substep_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-int planar3_plant_substep_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-#define planar3_plant_substep_SZ_ARG 4
-#define planar3_plant_substep_SZ_RES 1
-#define planar3_plant_substep_SZ_IW 0
-#define planar3_plant_substep_SZ_W 0
-/* planar3_plant_substep_rk6: one step of h of Butcher's sixth-order Runge-Kutta method under a constant torque, for a smooth plant (no Coulomb friction)
- *   arguments and result as planar3_plant_substep */
-int planar3_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem);
-int planar3_plant_substep_rk6_checkout(void);
-void planar3_plant_substep_rk6_release(int mem);
-void planar3_plant_substep_rk6_incref(void);
-void planar3_plant_substep_rk6_decref(void);
-int planar3_plant_substep_rk6_n_in(void);
-int planar3_plant_substep_rk6_n_out(void);
-double planar3_plant_substep_rk6_default_in(int i);
-const char* planar3_plant_substep_rk6_name_in(int i);
-const char* planar3_plant_substep_rk6_name_out(int i);
-const int* planar3_plant_substep_rk6_sparsity_in(int i);
-const int* planar3_plant_substep_rk6_sparsity_out(int i);
-int planar3_plant_substep_rk6_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-int planar3_plant_substep_rk6_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-#define planar3_plant_substep_rk6_SZ_ARG 4
-#define planar3_plant_substep_rk6_SZ_RES 1
-#define planar3_plant_substep_rk6_SZ_IW 0
-#define planar3_plant_substep_rk6_SZ_W 0
-/* planar3_plant_substep_rk6_inc: planar3_plant_substep_rk6 with each stage's cos and sin from the step's start by angle addition (one libm cos and sin per joint and step)
- *   arguments as above; res[0] state_next (2n), res[1] max_increment (1): the largest stage increment |dq|; beyond 0.0625 rad take planar3_plant_substep_rk6 instead */
-int planar3_plant_substep_rk6_inc(const double** arg, double** res, int* iw, double* w, int mem);
-int planar3_plant_substep_rk6_inc_checkout(void);
-void planar3_plant_substep_rk6_inc_release(int mem);
-void planar3_plant_substep_rk6_inc_incref(void);
-void planar3_plant_substep_rk6_inc_decref(void);
-int planar3_plant_substep_rk6_inc_n_in(void);
-int planar3_plant_substep_rk6_inc_n_out(void);
-double planar3_plant_substep_rk6_inc_default_in(int i);
-const char* planar3_plant_substep_rk6_inc_name_in(int i);
-const char* planar3_plant_substep_rk6_inc_name_out(int i);
-const int* planar3_plant_substep_rk6_inc_sparsity_in(int i);
-const int* planar3_plant_substep_rk6_inc_sparsity_out(int i);
-int planar3_plant_substep_rk6_inc_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-int planar3_plant_substep_rk6_inc_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
-#define planar3_plant_substep_rk6_inc_SZ_ARG 4
-#define planar3_plant_substep_rk6_inc_SZ_RES 2
-#define planar3_plant_substep_rk6_inc_SZ_IW 0
-#define planar3_plant_substep_rk6_inc_SZ_W 0
+/* planar3_plant_forward_dynamics: q_ddot = M(q)^-1 (tau - C(q, q_dot) q_dot - G(q) - F(q_dot))
+ *   arg[0] q (n), arg[1] cs (2n): [cos q; sin q] (a prismatic joint's entries are unused),
+ *   arg[2] q_dot (n), arg[3] tau (n), arg[4] payload_delta (1): kg
+ *   res[0] q_ddot (n) */
+int planar3_plant_forward_dynamics(const double** arg, double** res, int* iw, double* w, int mem);
+int planar3_plant_forward_dynamics_checkout(void);
+void planar3_plant_forward_dynamics_release(int mem);
+void planar3_plant_forward_dynamics_incref(void);
+void planar3_plant_forward_dynamics_decref(void);
+int planar3_plant_forward_dynamics_n_in(void);
+int planar3_plant_forward_dynamics_n_out(void);
+double planar3_plant_forward_dynamics_default_in(int i);
+const char* planar3_plant_forward_dynamics_name_in(int i);
+const char* planar3_plant_forward_dynamics_name_out(int i);
+const int* planar3_plant_forward_dynamics_sparsity_in(int i);
+const int* planar3_plant_forward_dynamics_sparsity_out(int i);
+int planar3_plant_forward_dynamics_work(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+int planar3_plant_forward_dynamics_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
+#define planar3_plant_forward_dynamics_SZ_ARG 5
+#define planar3_plant_forward_dynamics_SZ_RES 1
+#define planar3_plant_forward_dynamics_SZ_IW 0
+#define planar3_plant_forward_dynamics_SZ_W 0
 /* planar3_plant_sensors: the task-space readings of a state
  *   arg[0] state (2n)
  *   res[0] x (m), res[1] x_dot (m) */
@@ -123,6 +58,46 @@ int planar3_plant_sensors_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *
 void planar3_plant_casadi_version(int* major, int* minor, int* patch);
 int planar3_plant_casadi_int_size(void);
 int planar3_plant_casadi_real_size(void);
+
+/* ---- the plant's explicit Runge-Kutta steps (codegen's template, not CasADi), in
+ * CasADi's calling convention; work sizes as the forward-dynamics kernel's ---- */
+
+/* planar3_plant_substep: one step of h of the classical fourth-order method (order 4, 4 forward dynamics) under a constant torque
+ *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] h (1): s, arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n) */
+int planar3_plant_substep(const double** arg, double** res, int* iw, double* w, int mem);
+#define planar3_plant_substep_SZ_ARG 4
+#define planar3_plant_substep_SZ_RES 1
+#define planar3_plant_substep_SZ_IW 0
+#define planar3_plant_substep_SZ_W 25
+
+/* planar3_plant_substep_rk5: one step of h of Dormand and Prince's fifth-order solution (1980) (order 5, 6 forward dynamics) under a constant torque
+ *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] h (1): s, arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n) */
+int planar3_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem);
+#define planar3_plant_substep_rk5_SZ_ARG 4
+#define planar3_plant_substep_rk5_SZ_RES 1
+#define planar3_plant_substep_rk5_SZ_IW 0
+#define planar3_plant_substep_rk5_SZ_W 25
+
+/* planar3_plant_substep_rk6: one step of h of Butcher's sixth-order method (1964) (order 6, 7 forward dynamics) under a constant torque
+ *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] h (1): s, arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n) */
+int planar3_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem);
+#define planar3_plant_substep_rk6_SZ_ARG 4
+#define planar3_plant_substep_rk6_SZ_RES 1
+#define planar3_plant_substep_rk6_SZ_IW 0
+#define planar3_plant_substep_rk6_SZ_W 25
+
+/* planar3_plant_step: the plant over one period, RK4 in 10 substeps under a constant torque
+ *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] ts (1): s, arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n), res[1] x (m): task coordinates at state_next, res[2] x_dot (m) */
+int planar3_plant_step(const double** arg, double** res, int* iw, double* w, int mem);
+#define planar3_plant_step_SZ_ARG 4
+#define planar3_plant_step_SZ_RES 3
+#define planar3_plant_step_SZ_IW 0
+#define planar3_plant_step_SZ_W 25
+
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

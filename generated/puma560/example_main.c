@@ -75,10 +75,10 @@ int main(void) {
   static real q[N], cs[2 * N], Mq[N * N], x[M], x_dot[M], x_d[M], x_dot_d[M], x_ddot_d[M];
   static real qr[N], qdr[N], tau[N];
   static double state[2 * N], state_next[2 * N], xp[M], xp_dot[M], tau_d[N];
-  static const double *parg[12];
-  static double *pres[5];
+  static const double *parg[4];
+  static double *pres[3];
   static int piw[1];
-  static double pw[312];
+  static double pw[96];
   const double ts = TS, payload_delta = 0.0;
   double worst = 0.0;
   int i, k;

@@ -29,22 +29,13 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
-#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_f2 CASADI_PREFIX(f2)
-#define casadi_f3 CASADI_PREFIX(f3)
-#define casadi_f4 CASADI_PREFIX(f4)
-#define casadi_f5 CASADI_PREFIX(f5)
-#define casadi_fabs CASADI_PREFIX(fabs)
-#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_sign CASADI_PREFIX(sign)
-#define casadi_sq CASADI_PREFIX(sq)
-#define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -63,43 +54,6 @@ extern "C" {
 
 static inline casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
-static inline casadi_real casadi_sq(casadi_real x) { return x*x;}
-
-static inline void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
-  (void)x;
-  (void)n;
-  (void)y;
-  casadi_int i;
-  if (y) {
-    if (x) {
-      for (i=0; i<n; ++i) *y++ = *x++;
-    } else {
-      for (i=0; i<n; ++i) *y++ = 0.;
-    }
-  }
-}
-
-static inline casadi_real casadi_fabs(casadi_real x) {
-  (void)x;
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x>0 ? x : -x;
-#else
-  return fabs(x);
-#endif
-}
-
-static inline casadi_real casadi_fmax(casadi_real x, casadi_real y) {
-  (void)x;
-  (void)y;
-/* Pre-c99 compatibility */
-#if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
-#else
-  return fmax(x, y);
-#endif
-}
-
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void scara4_plant_casadi_version(int* major, int* minor, int* patch) {
   (void)major;
@@ -112,673 +66,241 @@ CASADI_SYMBOL_EXPORT void scara4_plant_casadi_version(int* major, int* minor, in
 CASADI_SYMBOL_EXPORT int scara4_plant_casadi_int_size(void) { return (int) sizeof(casadi_int); }
 CASADI_SYMBOL_EXPORT int scara4_plant_casadi_real_size(void) { return (int) sizeof(casadi_real); }
 
-static const casadi_int casadi_s0[3] = {8, 1, 1};
-static const casadi_int casadi_s1[3] = {4, 1, 1};
+static const casadi_int casadi_s0[3] = {4, 1, 1};
+static const casadi_int casadi_s1[3] = {8, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 1, 1};
 
-static const casadi_real casadi_zeros[8] = {0.};
-
-/* scara4_plant_substep:(state[8],tau[4],h,payload_delta)->(state_next[8]) */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* scara4_plant_forward_dynamics:(q[4],cs[8],q_dot[4],tau[4],payload_delta)->(q_ddot[4]) */
+static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=6.;
-  a02=(a01/a02);
-  a03=arg[0]? arg[0][4] : 0;
-  a04=2.;
-  a04=(a01/a04);
-  a05=arg[1]? arg[1][0] : 0;
-  a06=-5.9999999999999998e-01;
-  a07=arg[0]? arg[0][1] : 0;
-  a08=sin(a07);
-  a09=3.4999999999999998e-01;
-  a10=(a09*a03);
-  a11=(a08*a10);
-  a12=arg[0]? arg[0][5] : 0;
-  a13=(a11*a12);
-  a13=(2.*a13);
-  a14=(a03+a12);
-  a15=(2.*a11);
-  a16=(a14*a15);
-  a13=(a13-a16);
-  a16=(a06*a13);
-  a17=-2.9999999999999999e-01;
-  a18=(a17*a03);
-  a19=cos(a07);
-  a10=(a19*a10);
-  a18=(a18-a10);
-  a10=(a17*a12);
-  a18=(a18+a10);
-  a20=(2.*a18);
-  a11=(a11*a20);
-  a15=(a18*a15);
-  a11=(a11-a15);
+  casadi_real a12, a13;
+  a00=arg[3]? arg[3][0] : 0;
+  a01=-5.9999999999999998e-01;
+  a02=arg[1]? arg[1][5] : 0;
+  a03=3.4999999999999998e-01;
+  a04=arg[2]? arg[2][0] : 0;
+  a05=(a03*a04);
+  a06=(a02*a05);
+  a07=arg[2]? arg[2][1] : 0;
+  a08=(a06*a07);
+  a08=(2.*a08);
+  a09=(a04+a07);
+  a10=(2.*a06);
+  a11=(a09*a10);
+  a08=(a08-a11);
+  a01=(a01*a08);
+  a11=-2.9999999999999999e-01;
+  a12=(a11*a04);
+  a13=arg[1]? arg[1][1] : 0;
+  a05=(a13*a05);
+  a12=(a12-a05);
+  a11=(a11*a07);
+  a12=(a12+a11);
+  a05=(2.*a12);
+  a06=(a06*a05);
+  a10=(a12*a10);
+  a06=(a06-a10);
+  a06=(2.*a06);
+  a01=(a01-a06);
+  a11=(a09*a11);
+  a12=(a12*a07);
+  a11=(a11-a12);
   a11=(2.*a11);
-  a16=(a16-a11);
-  a10=(a14*a10);
-  a18=(a18*a12);
-  a10=(a10-a18);
-  a10=(2.*a10);
-  a14=(a14*a20);
-  a10=(a10+a14);
-  a10=(2.*a10);
-  a08=(a08*a10);
-  a13=(2.*a13);
-  a13=(a19*a13);
-  a08=(a08-a13);
-  a08=(a09*a08);
-  a08=(a16+a08);
-  a13=5.0000000000000000e-01;
-  a10=(a13*a03);
-  a14=2.9999999999999999e-01;
-  a20=casadi_sign(a03);
-  a20=(a14*a20);
-  a10=(a10+a20);
-  a08=(a08+a10);
-  a08=(a05-a08);
-  a10=3.0580000000000002e-01;
-  a20=4.1999999999999998e-01;
-  a18=(a20*a19);
-  a18=(a10+a18);
-  a11=2.8250000000000002e+00;
-  a15=1.2000000000000000e+00;
-  a19=(a15*a19);
-  a19=(a11+a19);
-  a19=(a09*a19);
-  a19=(a18+a19);
-  a21=(a08/a19);
-  a18=(a18/a19);
-  a22=arg[1]? arg[1][1] : 0;
-  a23=2.0000000000000001e-01;
-  a24=casadi_sign(a12);
-  a24=(a23*a24);
-  a25=(a14*a12);
-  a24=(a24+a25);
-  a16=(a16+a24);
-  a16=(a22-a16);
-  a24=(a18*a08);
-  a16=(a16-a24);
-  a24=casadi_sq(a18);
-  a24=(a24*a19);
-  a24=(a10-a24);
-  a25=(a16/a24);
-  a26=-2.9999999999999997e-04;
-  a27=(a26/a19);
-  a28=(a27*a18);
-  a28=(a28*a19);
-  a28=(a26-a28);
-  a28=(a28/a24);
-  a29=arg[1]? arg[1][3] : 0;
-  a30=5.0000000000000003e-02;
-  a31=arg[0]? arg[0][7] : 0;
-  a32=(a30*a31);
-  a33=2.0000000000000000e-02;
-  a34=casadi_sign(a31);
-  a34=(a33*a34);
-  a32=(a32+a34);
-  a32=(a29-a32);
-  a08=(a27*a08);
-  a16=(a28*a16);
-  a08=(a08+a16);
-  a32=(a32-a08);
-  a08=2.9999999999999997e-04;
-  a16=casadi_sq(a27);
-  a16=(a16*a19);
-  a19=casadi_sq(a28);
-  a19=(a19*a24);
-  a16=(a16+a19);
-  a16=(a08-a16);
-  a32=(a32/a16);
-  a28=(a28*a32);
-  a25=(a25-a28);
-  a18=(a18*a25);
-  a27=(a27*a32);
-  a18=(a18+a27);
-  a21=(a21-a18);
-  a18=(a04*a21);
-  a18=(a03+a18);
-  a27=(2.*a18);
-  a27=(a03+a27);
-  a28=(a04*a12);
-  a28=(a07+a28);
-  a16=sin(a28);
-  a19=(a09*a18);
-  a24=(a16*a19);
-  a34=(a04*a25);
-  a34=(a12+a34);
-  a35=(a24*a34);
-  a35=(2.*a35);
-  a36=(a18+a34);
-  a37=(2.*a24);
-  a38=(a36*a37);
-  a35=(a35-a38);
-  a38=(a06*a35);
-  a39=(a17*a18);
-  a28=cos(a28);
-  a19=(a28*a19);
-  a39=(a39-a19);
-  a19=(a17*a34);
-  a39=(a39+a19);
-  a40=(2.*a39);
-  a24=(a24*a40);
-  a37=(a39*a37);
-  a24=(a24-a37);
-  a24=(2.*a24);
-  a38=(a38-a24);
-  a19=(a36*a19);
-  a39=(a39*a34);
-  a19=(a19-a39);
-  a19=(2.*a19);
-  a36=(a36*a40);
-  a19=(a19+a36);
-  a19=(2.*a19);
-  a16=(a16*a19);
-  a35=(2.*a35);
-  a35=(a28*a35);
-  a16=(a16-a35);
-  a16=(a09*a16);
-  a16=(a38+a16);
-  a35=(a13*a18);
-  a18=casadi_sign(a18);
-  a18=(a14*a18);
-  a35=(a35+a18);
-  a16=(a16+a35);
-  a16=(a05-a16);
-  a35=(a20*a28);
-  a35=(a10+a35);
-  a28=(a15*a28);
-  a28=(a11+a28);
-  a28=(a09*a28);
-  a28=(a35+a28);
-  a18=(a16/a28);
-  a35=(a35/a28);
-  a19=casadi_sign(a34);
-  a19=(a23*a19);
-  a36=(a14*a34);
-  a19=(a19+a36);
-  a38=(a38+a19);
-  a38=(a22-a38);
-  a19=(a35*a16);
-  a38=(a38-a19);
-  a19=casadi_sq(a35);
-  a19=(a19*a28);
-  a19=(a10-a19);
-  a36=(a38/a19);
-  a40=(a26/a28);
-  a39=(a40*a35);
-  a39=(a39*a28);
-  a39=(a26-a39);
-  a39=(a39/a19);
-  a24=(a04*a32);
-  a24=(a31+a24);
-  a37=(a30*a24);
-  a41=casadi_sign(a24);
-  a41=(a33*a41);
-  a37=(a37+a41);
-  a37=(a29-a37);
-  a16=(a40*a16);
-  a38=(a39*a38);
-  a16=(a16+a38);
-  a37=(a37-a16);
-  a16=casadi_sq(a40);
-  a16=(a16*a28);
-  a28=casadi_sq(a39);
-  a28=(a28*a19);
-  a16=(a16+a28);
-  a16=(a08-a16);
-  a37=(a37/a16);
-  a39=(a39*a37);
-  a36=(a36-a39);
-  a35=(a35*a36);
-  a40=(a40*a37);
-  a35=(a35+a40);
-  a18=(a18-a35);
-  a35=(a04*a18);
-  a35=(a03+a35);
-  a40=(2.*a35);
-  a27=(a27+a40);
-  a40=(a04*a34);
-  a40=(a07+a40);
-  a39=sin(a40);
-  a16=(a09*a35);
-  a28=(a39*a16);
-  a19=(a04*a36);
-  a19=(a12+a19);
-  a38=(a28*a19);
-  a38=(2.*a38);
-  a41=(a35+a19);
-  a42=(2.*a28);
-  a43=(a41*a42);
-  a38=(a38-a43);
-  a43=(a06*a38);
-  a44=(a17*a35);
-  a40=cos(a40);
-  a16=(a40*a16);
-  a44=(a44-a16);
-  a16=(a17*a19);
-  a44=(a44+a16);
-  a45=(2.*a44);
-  a28=(a28*a45);
-  a42=(a44*a42);
-  a28=(a28-a42);
-  a28=(2.*a28);
-  a43=(a43-a28);
-  a16=(a41*a16);
-  a44=(a44*a19);
-  a16=(a16-a44);
-  a16=(2.*a16);
-  a41=(a41*a45);
-  a16=(a16+a41);
-  a16=(2.*a16);
-  a39=(a39*a16);
-  a38=(2.*a38);
-  a38=(a40*a38);
-  a39=(a39-a38);
-  a39=(a09*a39);
-  a39=(a43+a39);
-  a38=(a13*a35);
-  a35=casadi_sign(a35);
-  a35=(a14*a35);
-  a38=(a38+a35);
-  a39=(a39+a38);
-  a39=(a05-a39);
-  a38=(a20*a40);
-  a38=(a10+a38);
-  a40=(a15*a40);
-  a40=(a11+a40);
-  a40=(a09*a40);
-  a40=(a38+a40);
-  a35=(a39/a40);
-  a38=(a38/a40);
-  a16=casadi_sign(a19);
-  a16=(a23*a16);
-  a41=(a14*a19);
-  a16=(a16+a41);
-  a43=(a43+a16);
-  a43=(a22-a43);
-  a16=(a38*a39);
-  a43=(a43-a16);
-  a16=casadi_sq(a38);
-  a16=(a16*a40);
-  a16=(a10-a16);
-  a41=(a43/a16);
-  a45=(a26/a40);
-  a44=(a45*a38);
-  a44=(a44*a40);
-  a44=(a26-a44);
-  a44=(a44/a16);
-  a28=(a04*a37);
-  a28=(a31+a28);
-  a42=(a30*a28);
-  a46=casadi_sign(a28);
-  a46=(a33*a46);
-  a42=(a42+a46);
-  a42=(a29-a42);
-  a39=(a45*a39);
-  a43=(a44*a43);
-  a39=(a39+a43);
-  a42=(a42-a39);
-  a39=casadi_sq(a45);
-  a39=(a39*a40);
-  a40=casadi_sq(a44);
-  a40=(a40*a16);
-  a39=(a39+a40);
-  a39=(a08-a39);
-  a42=(a42/a39);
-  a44=(a44*a42);
-  a41=(a41-a44);
-  a38=(a38*a41);
-  a45=(a45*a42);
-  a38=(a38+a45);
-  a35=(a35-a38);
-  a38=(a01*a35);
-  a38=(a03+a38);
-  a27=(a27+a38);
-  a27=(a02*a27);
-  a00=(a00+a27);
-  if (res[0]!=0) res[0][0]=a00;
-  a34=(2.*a34);
-  a34=(a12+a34);
-  a00=(2.*a19);
-  a34=(a34+a00);
-  a00=(a01*a41);
-  a00=(a12+a00);
-  a34=(a34+a00);
-  a34=(a02*a34);
-  a34=(a07+a34);
-  if (res[0]!=0) res[0][1]=a34;
-  a34=arg[0]? arg[0][2] : 0;
-  a27=arg[0]? arg[0][6] : 0;
-  a45=arg[1]? arg[1][2] : 0;
-  a44=-1.9620000000000001e+01;
-  a39=casadi_sign(a27);
-  a40=(2.*a27);
-  a39=(a39+a40);
-  a39=(a44+a39);
-  a39=(a45-a39);
-  a39=(a13*a39);
-  a40=(a04*a39);
-  a40=(a27+a40);
-  a16=(2.*a40);
-  a43=(a27+a16);
-  a40=casadi_sign(a40);
-  a40=(a40+a16);
-  a40=(a44+a40);
-  a40=(a45-a40);
-  a16=(a13*a40);
-  a04=(a04*a16);
-  a04=(a27+a04);
-  a16=(2.*a04);
-  a43=(a43+a16);
+  a09=(a09*a05);
+  a11=(a11+a09);
+  a11=(2.*a11);
+  a02=(a02*a11);
+  a08=(2.*a08);
+  a08=(a13*a08);
+  a02=(a02-a08);
+  a02=(a03*a02);
+  a02=(a01+a02);
+  a08=5.0000000000000000e-01;
+  a08=(a08*a04);
+  a11=2.9999999999999999e-01;
   a04=casadi_sign(a04);
-  a04=(a04+a16);
-  a04=(a44+a04);
-  a04=(a45-a04);
-  a16=(a13*a04);
-  a16=(a01*a16);
-  a16=(a27+a16);
-  a43=(a43+a16);
-  a43=(a02*a43);
-  a34=(a34+a43);
-  if (res[0]!=0) res[0][2]=a34;
-  a34=arg[0]? arg[0][3] : 0;
-  a24=(2.*a24);
-  a24=(a31+a24);
-  a28=(2.*a28);
-  a24=(a24+a28);
-  a28=(a01*a42);
-  a28=(a31+a28);
-  a24=(a24+a28);
-  a24=(a02*a24);
-  a34=(a34+a24);
-  if (res[0]!=0) res[0][3]=a34;
-  a18=(2.*a18);
-  a21=(a21+a18);
-  a35=(2.*a35);
-  a21=(a21+a35);
-  a01=(a01*a19);
-  a07=(a07+a01);
-  a01=sin(a07);
-  a19=(a09*a38);
-  a35=(a01*a19);
-  a18=(a35*a00);
-  a18=(2.*a18);
-  a34=(a38+a00);
-  a24=(2.*a35);
-  a43=(a34*a24);
-  a18=(a18-a43);
-  a06=(a06*a18);
-  a43=(a17*a38);
-  a07=cos(a07);
-  a19=(a07*a19);
-  a43=(a43-a19);
-  a17=(a17*a00);
-  a43=(a43+a17);
-  a19=(2.*a43);
-  a35=(a35*a19);
-  a24=(a43*a24);
-  a35=(a35-a24);
-  a35=(2.*a35);
-  a06=(a06-a35);
-  a17=(a34*a17);
-  a43=(a43*a00);
-  a17=(a17-a43);
-  a17=(2.*a17);
-  a34=(a34*a19);
-  a17=(a17+a34);
-  a17=(2.*a17);
-  a01=(a01*a17);
-  a18=(2.*a18);
-  a18=(a07*a18);
-  a01=(a01-a18);
-  a01=(a09*a01);
-  a01=(a06+a01);
-  a18=(a13*a38);
-  a38=casadi_sign(a38);
-  a38=(a14*a38);
-  a18=(a18+a38);
-  a01=(a01+a18);
-  a05=(a05-a01);
-  a20=(a20*a07);
-  a20=(a10+a20);
-  a15=(a15*a07);
-  a11=(a11+a15);
-  a09=(a09*a11);
-  a09=(a20+a09);
-  a11=(a05/a09);
-  a20=(a20/a09);
-  a15=casadi_sign(a00);
-  a23=(a23*a15);
-  a14=(a14*a00);
-  a23=(a23+a14);
-  a06=(a06+a23);
-  a22=(a22-a06);
-  a06=(a20*a05);
-  a22=(a22-a06);
-  a06=casadi_sq(a20);
-  a06=(a06*a09);
-  a10=(a10-a06);
-  a06=(a22/a10);
-  a23=(a26/a09);
-  a14=(a23*a20);
-  a14=(a14*a09);
-  a26=(a26-a14);
-  a26=(a26/a10);
-  a30=(a30*a28);
-  a28=casadi_sign(a28);
-  a33=(a33*a28);
-  a30=(a30+a33);
-  a29=(a29-a30);
-  a05=(a23*a05);
-  a22=(a26*a22);
-  a05=(a05+a22);
-  a29=(a29-a05);
-  a05=casadi_sq(a23);
-  a05=(a05*a09);
-  a09=casadi_sq(a26);
-  a09=(a09*a10);
-  a05=(a05+a09);
-  a08=(a08-a05);
-  a29=(a29/a08);
-  a26=(a26*a29);
-  a06=(a06-a26);
-  a20=(a20*a06);
-  a23=(a23*a29);
-  a20=(a20+a23);
-  a11=(a11-a20);
-  a21=(a21+a11);
-  a21=(a02*a21);
-  a03=(a03+a21);
-  if (res[0]!=0) res[0][4]=a03;
-  a36=(2.*a36);
-  a25=(a25+a36);
-  a41=(2.*a41);
-  a25=(a25+a41);
-  a25=(a25+a06);
-  a25=(a02*a25);
-  a12=(a12+a25);
-  if (res[0]!=0) res[0][5]=a12;
-  a39=(a39+a40);
-  a39=(a39+a04);
-  a04=casadi_sign(a16);
-  a16=(2.*a16);
-  a04=(a04+a16);
-  a44=(a44+a04);
-  a45=(a45-a44);
-  a13=(a13*a45);
-  a39=(a39+a13);
-  a39=(a02*a39);
-  a27=(a27+a39);
-  if (res[0]!=0) res[0][6]=a27;
-  a37=(2.*a37);
-  a32=(a32+a37);
-  a42=(2.*a42);
-  a32=(a32+a42);
-  a32=(a32+a29);
-  a02=(a02*a32);
-  a31=(a31+a02);
-  if (res[0]!=0) res[0][7]=a31;
+  a04=(a11*a04);
+  a08=(a08+a04);
+  a02=(a02+a08);
+  a00=(a00-a02);
+  a02=3.0580000000000002e-01;
+  a08=4.1999999999999998e-01;
+  a08=(a08*a13);
+  a08=(a02+a08);
+  a04=2.8250000000000002e+00;
+  a09=1.2000000000000000e+00;
+  a09=(a09*a13);
+  a04=(a04+a09);
+  a03=(a03*a04);
+  a03=(a08+a03);
+  a04=(a00/a03);
+  a09=(a08/a03);
+  a13=arg[3]? arg[3][1] : 0;
+  a05=2.0000000000000001e-01;
+  a12=casadi_sign(a07);
+  a05=(a05*a12);
+  a11=(a11*a07);
+  a05=(a05+a11);
+  a01=(a01+a05);
+  a13=(a13-a01);
+  a01=(a09*a00);
+  a13=(a13-a01);
+  a01=(a09*a08);
+  a02=(a02-a01);
+  a01=(a13/a02);
+  a05=-2.9999999999999997e-04;
+  a03=(a05/a03);
+  a08=(a03*a08);
+  a08=(a05-a08);
+  a02=(a08/a02);
+  a11=arg[3]? arg[3][3] : 0;
+  a07=5.0000000000000003e-02;
+  a12=arg[2]? arg[2][3] : 0;
+  a07=(a07*a12);
+  a06=2.0000000000000000e-02;
+  a12=casadi_sign(a12);
+  a06=(a06*a12);
+  a07=(a07+a06);
+  a11=(a11-a07);
+  a00=(a03*a00);
+  a13=(a02*a13);
+  a00=(a00+a13);
+  a11=(a11-a00);
+  a00=2.9999999999999997e-04;
+  a05=(a05*a03);
+  a08=(a02*a08);
+  a05=(a05+a08);
+  a00=(a00-a05);
+  a11=(a11/a00);
+  a02=(a02*a11);
+  a01=(a01-a02);
+  a09=(a09*a01);
+  a03=(a03*a11);
+  a09=(a09+a03);
+  a04=(a04-a09);
+  if (res[0]!=0) res[0][0]=a04;
+  if (res[0]!=0) res[0][1]=a01;
+  a01=arg[3]? arg[3][2] : 0;
+  a04=-1.9620000000000001e+01;
+  a09=arg[2]? arg[2][2] : 0;
+  a03=casadi_sign(a09);
+  a09=(2.*a09);
+  a03=(a03+a09);
+  a04=(a04+a03);
+  a01=(a01-a04);
+  a04=2.;
+  a01=(a01/a04);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[0]!=0) res[0][3]=a11;
   return 0;
 }
 
-/* fold_scara4_plant_substep:(state[8],tau[4x10],h[1x10],payload_delta[1x10])->(state_next[8]) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+CASADI_SYMBOL_EXPORT int scara4_plant_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  casadi_real **res1=res+1, *w0=w+47, *w1=w+55, w2, w3, *w4=w+59;
-  const casadi_real **arg1=arg+4, *wr0;
-  /* #0: @0 = input[0][0] */
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 4, w1);
-  /* #2: @2 = input[2][0] */
-  w2 = arg[2] ? arg[2][0] : 0;
-  /* #3: @3 = input[3][0] */
-  w3 = arg[3] ? arg[3][0] : 0;
-  /* #4: @4 = scara4_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=wr0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #5: @1 = input[1][1] */
-  casadi_copy(arg[1] ? arg[1]+4 : 0, 4, w1);
-  /* #6: @2 = input[2][1] */
-  w2 = arg[2] ? arg[2][1] : 0;
-  /* #7: @3 = input[3][1] */
-  w3 = arg[3] ? arg[3][1] : 0;
-  /* #8: @0 = scara4_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #9: @1 = input[1][2] */
-  casadi_copy(arg[1] ? arg[1]+8 : 0, 4, w1);
-  /* #10: @2 = input[2][2] */
-  w2 = arg[2] ? arg[2][2] : 0;
-  /* #11: @3 = input[3][2] */
-  w3 = arg[3] ? arg[3][2] : 0;
-  /* #12: @4 = scara4_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #13: @1 = input[1][3] */
-  casadi_copy(arg[1] ? arg[1]+12 : 0, 4, w1);
-  /* #14: @2 = input[2][3] */
-  w2 = arg[2] ? arg[2][3] : 0;
-  /* #15: @3 = input[3][3] */
-  w3 = arg[3] ? arg[3][3] : 0;
-  /* #16: @0 = scara4_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #17: @1 = input[1][4] */
-  casadi_copy(arg[1] ? arg[1]+16 : 0, 4, w1);
-  /* #18: @2 = input[2][4] */
-  w2 = arg[2] ? arg[2][4] : 0;
-  /* #19: @3 = input[3][4] */
-  w3 = arg[3] ? arg[3][4] : 0;
-  /* #20: @4 = scara4_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #21: @1 = input[1][5] */
-  casadi_copy(arg[1] ? arg[1]+20 : 0, 4, w1);
-  /* #22: @2 = input[2][5] */
-  w2 = arg[2] ? arg[2][5] : 0;
-  /* #23: @3 = input[3][5] */
-  w3 = arg[3] ? arg[3][5] : 0;
-  /* #24: @0 = scara4_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #25: @1 = input[1][6] */
-  casadi_copy(arg[1] ? arg[1]+24 : 0, 4, w1);
-  /* #26: @2 = input[2][6] */
-  w2 = arg[2] ? arg[2][6] : 0;
-  /* #27: @3 = input[3][6] */
-  w3 = arg[3] ? arg[3][6] : 0;
-  /* #28: @4 = scara4_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #29: @1 = input[1][7] */
-  casadi_copy(arg[1] ? arg[1]+28 : 0, 4, w1);
-  /* #30: @2 = input[2][7] */
-  w2 = arg[2] ? arg[2][7] : 0;
-  /* #31: @3 = input[3][7] */
-  w3 = arg[3] ? arg[3][7] : 0;
-  /* #32: @0 = scara4_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #33: @1 = input[1][8] */
-  casadi_copy(arg[1] ? arg[1]+32 : 0, 4, w1);
-  /* #34: @2 = input[2][8] */
-  w2 = arg[2] ? arg[2][8] : 0;
-  /* #35: @3 = input[3][8] */
-  w3 = arg[3] ? arg[3][8] : 0;
-  /* #36: @4 = scara4_plant_substep(@0, @1, @2, @3) */
-  arg1[0]=w0;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w4;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #37: @1 = input[1][9] */
-  casadi_copy(arg[1] ? arg[1]+36 : 0, 4, w1);
-  /* #38: @2 = input[2][9] */
-  w2 = arg[2] ? arg[2][9] : 0;
-  /* #39: @3 = input[3][9] */
-  w3 = arg[3] ? arg[3][9] : 0;
-  /* #40: @0 = scara4_plant_substep(@4, @1, @2, @3) */
-  arg1[0]=w4;
-  arg1[1]=w1;
-  arg1[2]=(&w2);
-  arg1[3]=(&w3);
-  res1[0]=w0;
-  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
-  /* #41: output[0][0] = @0 */
-  casadi_copy(w0, 8, res[0]);
+  return casadi_f0(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_forward_dynamics_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_forward_dynamics_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_forward_dynamics_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void scara4_plant_forward_dynamics_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_forward_dynamics_n_in(void) { return 5;}
+
+CASADI_SYMBOL_EXPORT casadi_int scara4_plant_forward_dynamics_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real scara4_plant_forward_dynamics_default_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_forward_dynamics_name_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "q";
+    case 1: return "cs";
+    case 2: return "q_dot";
+    case 3: return "tau";
+    case 4: return "payload_delta";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* scara4_plant_forward_dynamics_name_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return "q_ddot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_forward_dynamics_sparsity_in(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_forward_dynamics_sparsity_out(casadi_int i) {
+  (void)i;
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int scara4_plant_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  (void)sz_arg;
+  (void)sz_res;
+  (void)sz_iw;
+  (void)sz_w;
+  if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
 }
 
 /* scara4_plant_sensors:(state[8])->(x[3],x_dot[3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg;
   (void)res;
   (void)iw;
@@ -835,2788 +357,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-/* scara4_plant_step:(state[8],tau[4],ts,payload_delta)->(state_next[8],x[3],x_dot[3]) */
-static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_int i;
-  casadi_real **res1=res+3, *w1=w+69, *w2=w+73, w3, w4, *w5=w+113, *w6=w+123, *w7=w+133, *w8=w+141, *w9=w+144;
-  const casadi_real **arg1=arg+4, *wr0;
-  /* #0: @0 = input[0][0] */
-  wr0 = arg[0] ? arg[0] : casadi_zeros;
-  /* #1: @1 = input[1][0] */
-  casadi_copy(arg[1], 4, w1);
-  /* #2: @2 = repmat(@1, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy(w1, 4, w2+ i*4);
-  }
-  /* #3: @3 = input[2][0] */
-  w3 = arg[2] ? arg[2][0] : 0;
-  /* #4: @4 = 10 */
-  w4 = 10.;
-  /* #5: @3 = (@3/@4) */
-  w3 /= w4;
-  /* #6: @5 = repmat(@3, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy((&w3), 1, w5+ i*1);
-  }
-  /* #7: @3 = input[3][0] */
-  w3 = arg[3] ? arg[3][0] : 0;
-  /* #8: @6 = repmat(@3, 10) */
-  for (i=0;i<10;++i) {
-    casadi_copy((&w3), 1, w6+ i*1);
-  }
-  /* #9: @7 = fold_scara4_plant_substep(@0, @2, @5, @6) */
-  arg1[0]=wr0;
-  arg1[1]=w2;
-  arg1[2]=w5;
-  arg1[3]=w6;
-  res1[0]=w7;
-  if (casadi_f1(arg1, res1, iw, w, 0)) return 1;
-  /* #10: output[0][0] = @7 */
-  casadi_copy(w7, 8, res[0]);
-  /* #11: {@8, @9} = scara4_plant_sensors(@7) */
-  arg1[0]=w7;
-  res1[0]=w8;
-  res1[1]=w9;
-  if (casadi_f3(arg1, res1, iw, w, 0)) return 1;
-  /* #12: output[1][0] = @8 */
-  casadi_copy(w8, 3, res[1]);
-  /* #13: output[2][0] = @9 */
-  casadi_copy(w9, 3, res[2]);
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f0(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_step_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_step_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_step_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_step_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_step_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_step_n_out(void) { return 3;}
-
-CASADI_SYMBOL_EXPORT casadi_real scara4_plant_step_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_step_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "ts";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_step_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    case 1: return "x";
-    case 2: return "x_dot";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_step_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_step_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
-    case 2: return casadi_s3;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 5;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 147;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 147*sizeof(casadi_real);
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f2(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real scara4_plant_substep_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* scara4_plant_substep_rk6:(state[8],tau[4],h,payload_delta)->(state_next[8]) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=9.1666666666666660e-02;
-  a03=arg[0]? arg[0][4] : 0;
-  a04=(a02*a03);
-  a05=6.7500000000000004e-01;
-  a06=6.6666666666666663e-01;
-  a07=arg[1]? arg[1][0] : 0;
-  a08=-5.9999999999999998e-01;
-  a09=arg[0]? arg[0][1] : 0;
-  a10=3.3333333333333331e-01;
-  a11=arg[0]? arg[0][5] : 0;
-  a12=(a10*a11);
-  a12=(a01*a12);
-  a12=(a09+a12);
-  a13=sin(a12);
-  a14=3.4999999999999998e-01;
-  a15=sin(a09);
-  a16=(a14*a03);
-  a17=(a15*a16);
-  a18=(a17*a11);
-  a18=(2.*a18);
-  a19=(a03+a11);
-  a20=(2.*a17);
-  a21=(a19*a20);
-  a18=(a18-a21);
-  a21=(a08*a18);
-  a22=-2.9999999999999999e-01;
-  a23=(a22*a03);
-  a24=cos(a09);
-  a16=(a24*a16);
-  a23=(a23-a16);
-  a16=(a22*a11);
-  a23=(a23+a16);
-  a25=(2.*a23);
-  a17=(a17*a25);
-  a20=(a23*a20);
-  a17=(a17-a20);
-  a17=(2.*a17);
-  a21=(a21-a17);
-  a16=(a19*a16);
-  a23=(a23*a11);
-  a16=(a16-a23);
-  a16=(2.*a16);
-  a19=(a19*a25);
-  a16=(a16+a19);
-  a16=(2.*a16);
-  a15=(a15*a16);
-  a18=(2.*a18);
-  a18=(a24*a18);
-  a15=(a15-a18);
-  a15=(a14*a15);
-  a15=(a21+a15);
-  a18=5.0000000000000000e-01;
-  a16=(a18*a03);
-  a19=2.9999999999999999e-01;
-  a25=casadi_sign(a03);
-  a25=(a19*a25);
-  a16=(a16+a25);
-  a15=(a15+a16);
-  a15=(a07-a15);
-  a16=3.0580000000000002e-01;
-  a25=4.1999999999999998e-01;
-  a23=(a25*a24);
-  a23=(a16+a23);
-  a17=2.8250000000000002e+00;
-  a20=1.2000000000000000e+00;
-  a24=(a20*a24);
-  a24=(a17+a24);
-  a24=(a14*a24);
-  a24=(a23+a24);
-  a26=(a15/a24);
-  a23=(a23/a24);
-  a27=arg[1]? arg[1][1] : 0;
-  a28=2.0000000000000001e-01;
-  a29=casadi_sign(a11);
-  a29=(a28*a29);
-  a30=(a19*a11);
-  a29=(a29+a30);
-  a21=(a21+a29);
-  a21=(a27-a21);
-  a29=(a23*a15);
-  a21=(a21-a29);
-  a29=casadi_sq(a23);
-  a29=(a29*a24);
-  a29=(a16-a29);
-  a30=(a21/a29);
-  a31=-2.9999999999999997e-04;
-  a32=(a31/a24);
-  a33=(a32*a23);
-  a33=(a33*a24);
-  a33=(a31-a33);
-  a33=(a33/a29);
-  a34=arg[1]? arg[1][3] : 0;
-  a35=5.0000000000000003e-02;
-  a36=arg[0]? arg[0][7] : 0;
-  a37=(a35*a36);
-  a38=2.0000000000000000e-02;
-  a39=casadi_sign(a36);
-  a39=(a38*a39);
-  a37=(a37+a39);
-  a37=(a34-a37);
-  a15=(a32*a15);
-  a21=(a33*a21);
-  a15=(a15+a21);
-  a37=(a37-a15);
-  a15=2.9999999999999997e-04;
-  a21=casadi_sq(a32);
-  a21=(a21*a24);
-  a24=casadi_sq(a33);
-  a24=(a24*a29);
-  a21=(a21+a24);
-  a21=(a15-a21);
-  a37=(a37/a21);
-  a33=(a33*a37);
-  a30=(a30-a33);
-  a23=(a23*a30);
-  a32=(a32*a37);
-  a23=(a23+a32);
-  a26=(a26-a23);
-  a23=(a10*a26);
-  a23=(a01*a23);
-  a23=(a03+a23);
-  a32=(a14*a23);
-  a33=(a13*a32);
-  a21=(a10*a30);
-  a21=(a01*a21);
-  a21=(a11+a21);
-  a24=(a33*a21);
-  a24=(2.*a24);
-  a29=(a23+a21);
-  a39=(2.*a33);
-  a40=(a29*a39);
-  a24=(a24-a40);
-  a40=(a08*a24);
-  a41=(a22*a23);
-  a12=cos(a12);
-  a32=(a12*a32);
-  a41=(a41-a32);
-  a32=(a22*a21);
-  a41=(a41+a32);
-  a42=(2.*a41);
-  a33=(a33*a42);
-  a39=(a41*a39);
-  a33=(a33-a39);
-  a33=(2.*a33);
-  a40=(a40-a33);
-  a32=(a29*a32);
-  a41=(a41*a21);
-  a32=(a32-a41);
-  a32=(2.*a32);
-  a29=(a29*a42);
-  a32=(a32+a29);
-  a32=(2.*a32);
-  a13=(a13*a32);
-  a24=(2.*a24);
-  a24=(a12*a24);
-  a13=(a13-a24);
-  a13=(a14*a13);
-  a13=(a40+a13);
-  a24=(a18*a23);
-  a23=casadi_sign(a23);
-  a23=(a19*a23);
-  a24=(a24+a23);
-  a13=(a13+a24);
-  a13=(a07-a13);
-  a24=(a25*a12);
-  a24=(a16+a24);
-  a12=(a20*a12);
-  a12=(a17+a12);
-  a12=(a14*a12);
-  a12=(a24+a12);
-  a23=(a13/a12);
-  a24=(a24/a12);
-  a32=casadi_sign(a21);
-  a32=(a28*a32);
-  a29=(a19*a21);
-  a32=(a32+a29);
-  a40=(a40+a32);
-  a40=(a27-a40);
-  a32=(a24*a13);
-  a40=(a40-a32);
-  a32=casadi_sq(a24);
-  a32=(a32*a12);
-  a32=(a16-a32);
-  a29=(a40/a32);
-  a42=(a31/a12);
-  a41=(a42*a24);
-  a41=(a41*a12);
-  a41=(a31-a41);
-  a41=(a41/a32);
-  a33=(a10*a37);
-  a33=(a01*a33);
-  a33=(a36+a33);
-  a39=(a35*a33);
-  a33=casadi_sign(a33);
-  a33=(a38*a33);
-  a39=(a39+a33);
-  a39=(a34-a39);
-  a13=(a42*a13);
-  a40=(a41*a40);
-  a13=(a13+a40);
-  a39=(a39-a13);
-  a13=casadi_sq(a42);
-  a13=(a13*a12);
-  a12=casadi_sq(a41);
-  a12=(a12*a32);
-  a13=(a13+a12);
-  a13=(a15-a13);
-  a39=(a39/a13);
-  a41=(a41*a39);
-  a29=(a29-a41);
-  a24=(a24*a29);
-  a42=(a42*a39);
-  a24=(a24+a42);
-  a23=(a23-a24);
-  a24=(a06*a23);
-  a24=(a01*a24);
-  a24=(a03+a24);
-  a42=(a05*a24);
-  a04=(a04+a42);
-  a42=8.3333333333333329e-02;
-  a41=(a42*a26);
-  a13=(a10*a23);
-  a41=(a41+a13);
-  a13=-8.3333333333333329e-02;
-  a12=(a06*a21);
-  a12=(a01*a12);
-  a12=(a09+a12);
-  a32=sin(a12);
-  a40=(a14*a24);
-  a33=(a32*a40);
-  a43=(a06*a29);
-  a43=(a01*a43);
-  a43=(a11+a43);
-  a44=(a33*a43);
-  a44=(2.*a44);
-  a45=(a24+a43);
-  a46=(2.*a33);
-  a47=(a45*a46);
-  a44=(a44-a47);
-  a47=(a08*a44);
-  a48=(a22*a24);
-  a12=cos(a12);
-  a40=(a12*a40);
-  a48=(a48-a40);
-  a40=(a22*a43);
-  a48=(a48+a40);
-  a49=(2.*a48);
-  a33=(a33*a49);
-  a46=(a48*a46);
-  a33=(a33-a46);
-  a33=(2.*a33);
-  a47=(a47-a33);
-  a40=(a45*a40);
-  a48=(a48*a43);
-  a40=(a40-a48);
-  a40=(2.*a40);
-  a45=(a45*a49);
-  a40=(a40+a45);
-  a40=(2.*a40);
-  a32=(a32*a40);
-  a44=(2.*a44);
-  a44=(a12*a44);
-  a32=(a32-a44);
-  a32=(a14*a32);
-  a32=(a47+a32);
-  a44=(a18*a24);
-  a24=casadi_sign(a24);
-  a24=(a19*a24);
-  a44=(a44+a24);
-  a32=(a32+a44);
-  a32=(a07-a32);
-  a44=(a25*a12);
-  a44=(a16+a44);
-  a12=(a20*a12);
-  a12=(a17+a12);
-  a12=(a14*a12);
-  a12=(a44+a12);
-  a24=(a32/a12);
-  a44=(a44/a12);
-  a40=casadi_sign(a43);
-  a40=(a28*a40);
-  a45=(a19*a43);
-  a40=(a40+a45);
-  a47=(a47+a40);
-  a47=(a27-a47);
-  a40=(a44*a32);
-  a47=(a47-a40);
-  a40=casadi_sq(a44);
-  a40=(a40*a12);
-  a40=(a16-a40);
-  a45=(a47/a40);
-  a49=(a31/a12);
-  a48=(a49*a44);
-  a48=(a48*a12);
-  a48=(a31-a48);
-  a48=(a48/a40);
-  a06=(a06*a39);
-  a06=(a01*a06);
-  a06=(a36+a06);
-  a33=(a35*a06);
-  a46=casadi_sign(a06);
-  a46=(a38*a46);
-  a33=(a33+a46);
-  a33=(a34-a33);
-  a32=(a49*a32);
-  a47=(a48*a47);
-  a32=(a32+a47);
-  a33=(a33-a32);
-  a32=casadi_sq(a49);
-  a32=(a32*a12);
-  a12=casadi_sq(a48);
-  a12=(a12*a40);
-  a32=(a32+a12);
-  a32=(a15-a32);
-  a33=(a33/a32);
-  a48=(a48*a33);
-  a45=(a45-a48);
-  a44=(a44*a45);
-  a49=(a49*a33);
-  a44=(a44+a49);
-  a24=(a24-a44);
-  a44=(a13*a24);
-  a41=(a41+a44);
-  a41=(a01*a41);
-  a41=(a03+a41);
-  a44=(a05*a41);
-  a04=(a04+a44);
-  a44=-2.6666666666666666e-01;
-  a49=-6.2500000000000000e-02;
-  a48=(a49*a26);
-  a32=1.1250000000000000e+00;
-  a12=(a32*a23);
-  a48=(a48+a12);
-  a40=-1.8750000000000000e-01;
-  a47=(a40*a24);
-  a48=(a48+a47);
-  a47=-3.7500000000000000e-01;
-  a46=(a42*a11);
-  a50=(a10*a21);
-  a46=(a46+a50);
-  a50=(a13*a43);
-  a46=(a46+a50);
-  a46=(a01*a46);
-  a46=(a09+a46);
-  a50=sin(a46);
-  a51=(a14*a41);
-  a52=(a50*a51);
-  a53=(a42*a30);
-  a54=(a10*a29);
-  a53=(a53+a54);
-  a54=(a13*a45);
-  a53=(a53+a54);
-  a53=(a01*a53);
-  a53=(a11+a53);
-  a54=(a52*a53);
-  a54=(2.*a54);
-  a55=(a41+a53);
-  a56=(2.*a52);
-  a57=(a55*a56);
-  a54=(a54-a57);
-  a57=(a08*a54);
-  a58=(a22*a41);
-  a46=cos(a46);
-  a51=(a46*a51);
-  a58=(a58-a51);
-  a51=(a22*a53);
-  a58=(a58+a51);
-  a59=(2.*a58);
-  a52=(a52*a59);
-  a56=(a58*a56);
-  a52=(a52-a56);
-  a52=(2.*a52);
-  a57=(a57-a52);
-  a51=(a55*a51);
-  a58=(a58*a53);
-  a51=(a51-a58);
-  a51=(2.*a51);
-  a55=(a55*a59);
-  a51=(a51+a55);
-  a51=(2.*a51);
-  a50=(a50*a51);
-  a54=(2.*a54);
-  a54=(a46*a54);
-  a50=(a50-a54);
-  a50=(a14*a50);
-  a50=(a57+a50);
-  a54=(a18*a41);
-  a41=casadi_sign(a41);
-  a41=(a19*a41);
-  a54=(a54+a41);
-  a50=(a50+a54);
-  a50=(a07-a50);
-  a54=(a25*a46);
-  a54=(a16+a54);
-  a46=(a20*a46);
-  a46=(a17+a46);
-  a46=(a14*a46);
-  a46=(a54+a46);
-  a41=(a50/a46);
-  a54=(a54/a46);
-  a51=casadi_sign(a53);
-  a51=(a28*a51);
-  a55=(a19*a53);
-  a51=(a51+a55);
-  a57=(a57+a51);
-  a57=(a27-a57);
-  a51=(a54*a50);
-  a57=(a57-a51);
-  a51=casadi_sq(a54);
-  a51=(a51*a46);
-  a51=(a16-a51);
-  a55=(a57/a51);
-  a59=(a31/a46);
-  a58=(a59*a54);
-  a58=(a58*a46);
-  a58=(a31-a58);
-  a58=(a58/a51);
-  a42=(a42*a37);
-  a52=(a10*a39);
-  a42=(a42+a52);
-  a13=(a13*a33);
-  a42=(a42+a13);
-  a42=(a01*a42);
-  a42=(a36+a42);
-  a13=(a35*a42);
-  a52=casadi_sign(a42);
-  a52=(a38*a52);
-  a13=(a13+a52);
-  a13=(a34-a13);
-  a50=(a59*a50);
-  a57=(a58*a57);
-  a50=(a50+a57);
-  a13=(a13-a50);
-  a50=casadi_sq(a59);
-  a50=(a50*a46);
-  a46=casadi_sq(a58);
-  a46=(a46*a51);
-  a50=(a50+a46);
-  a50=(a15-a50);
-  a13=(a13/a50);
-  a58=(a58*a13);
-  a55=(a55-a58);
-  a54=(a54*a55);
-  a59=(a59*a13);
-  a54=(a54+a59);
-  a41=(a41-a54);
-  a54=(a47*a41);
-  a48=(a48+a54);
-  a48=(a01*a48);
-  a48=(a03+a48);
-  a54=(a44*a48);
-  a04=(a04+a54);
-  a54=(a47*a24);
-  a12=(a12+a54);
-  a54=-7.5000000000000000e-01;
-  a59=(a54*a41);
-  a12=(a12+a59);
-  a59=(a49*a11);
-  a58=(a32*a21);
-  a59=(a59+a58);
-  a50=(a40*a43);
-  a59=(a59+a50);
-  a50=(a47*a53);
-  a59=(a59+a50);
-  a59=(a01*a59);
-  a59=(a09+a59);
-  a50=sin(a59);
-  a46=(a14*a48);
-  a51=(a50*a46);
-  a57=(a49*a30);
-  a52=(a32*a29);
-  a57=(a57+a52);
-  a56=(a40*a45);
-  a57=(a57+a56);
-  a56=(a47*a55);
-  a57=(a57+a56);
-  a57=(a01*a57);
-  a57=(a11+a57);
-  a56=(a51*a57);
-  a56=(2.*a56);
-  a60=(a48+a57);
-  a61=(2.*a51);
-  a62=(a60*a61);
-  a56=(a56-a62);
-  a62=(a08*a56);
-  a63=(a22*a48);
-  a59=cos(a59);
-  a46=(a59*a46);
-  a63=(a63-a46);
-  a46=(a22*a57);
-  a63=(a63+a46);
-  a64=(2.*a63);
-  a51=(a51*a64);
-  a61=(a63*a61);
-  a51=(a51-a61);
-  a51=(2.*a51);
-  a62=(a62-a51);
-  a46=(a60*a46);
-  a63=(a63*a57);
-  a46=(a46-a63);
-  a46=(2.*a46);
-  a60=(a60*a64);
-  a46=(a46+a60);
-  a46=(2.*a46);
-  a50=(a50*a46);
-  a56=(2.*a56);
-  a56=(a59*a56);
-  a50=(a50-a56);
-  a50=(a14*a50);
-  a50=(a62+a50);
-  a56=(a18*a48);
-  a48=casadi_sign(a48);
-  a48=(a19*a48);
-  a56=(a56+a48);
-  a50=(a50+a56);
-  a50=(a07-a50);
-  a56=(a25*a59);
-  a56=(a16+a56);
-  a59=(a20*a59);
-  a59=(a17+a59);
-  a59=(a14*a59);
-  a59=(a56+a59);
-  a48=(a50/a59);
-  a56=(a56/a59);
-  a46=casadi_sign(a57);
-  a46=(a28*a46);
-  a60=(a19*a57);
-  a46=(a46+a60);
-  a62=(a62+a46);
-  a62=(a27-a62);
-  a46=(a56*a50);
-  a62=(a62-a46);
-  a46=casadi_sq(a56);
-  a46=(a46*a59);
-  a46=(a16-a46);
-  a60=(a62/a46);
-  a64=(a31/a59);
-  a63=(a64*a56);
-  a63=(a63*a59);
-  a63=(a31-a63);
-  a63=(a63/a46);
-  a49=(a49*a37);
-  a32=(a32*a39);
-  a49=(a49+a32);
-  a51=(a40*a33);
-  a49=(a49+a51);
-  a51=(a47*a13);
-  a49=(a49+a51);
-  a49=(a01*a49);
-  a49=(a36+a49);
-  a51=(a35*a49);
-  a61=casadi_sign(a49);
-  a61=(a38*a61);
-  a51=(a51+a61);
-  a51=(a34-a51);
-  a50=(a64*a50);
-  a62=(a63*a62);
-  a50=(a50+a62);
-  a51=(a51-a50);
-  a50=casadi_sq(a64);
-  a50=(a50*a59);
-  a59=casadi_sq(a63);
-  a59=(a59*a46);
-  a50=(a50+a59);
-  a50=(a15-a50);
-  a51=(a51/a50);
-  a63=(a63*a51);
-  a60=(a60-a63);
-  a56=(a56*a60);
-  a64=(a64*a51);
-  a56=(a56+a64);
-  a48=(a48-a56);
-  a56=(a18*a48);
-  a12=(a12+a56);
-  a12=(a01*a12);
-  a12=(a03+a12);
-  a56=(a44*a12);
-  a04=(a04+a56);
-  a56=2.0454545454545456e-01;
-  a64=(a56*a26);
-  a63=-8.1818181818181823e-01;
-  a23=(a63*a23);
-  a64=(a64+a23);
-  a23=1.4318181818181819e+00;
-  a50=(a23*a24);
-  a64=(a64+a50);
-  a50=1.6363636363636365e+00;
-  a59=(a50*a41);
-  a64=(a64+a59);
-  a59=-1.4545454545454546e+00;
-  a46=(a47*a43);
-  a58=(a58+a46);
-  a46=(a54*a53);
-  a58=(a58+a46);
-  a46=(a18*a57);
-  a58=(a58+a46);
-  a58=(a01*a58);
-  a58=(a09+a58);
-  a46=sin(a58);
-  a62=(a14*a12);
-  a61=(a46*a62);
-  a65=(a47*a45);
-  a52=(a52+a65);
-  a65=(a54*a55);
-  a52=(a52+a65);
-  a65=(a18*a60);
-  a52=(a52+a65);
-  a52=(a01*a52);
-  a52=(a11+a52);
-  a65=(a61*a52);
-  a65=(2.*a65);
-  a66=(a12+a52);
-  a67=(2.*a61);
-  a68=(a66*a67);
-  a65=(a65-a68);
-  a68=(a08*a65);
-  a69=(a22*a12);
-  a58=cos(a58);
-  a62=(a58*a62);
-  a69=(a69-a62);
-  a62=(a22*a52);
-  a69=(a69+a62);
-  a70=(2.*a69);
-  a61=(a61*a70);
-  a67=(a69*a67);
-  a61=(a61-a67);
-  a61=(2.*a61);
-  a68=(a68-a61);
-  a62=(a66*a62);
-  a69=(a69*a52);
-  a62=(a62-a69);
-  a62=(2.*a62);
-  a66=(a66*a70);
-  a62=(a62+a66);
-  a62=(2.*a62);
-  a46=(a46*a62);
-  a65=(2.*a65);
-  a65=(a58*a65);
-  a46=(a46-a65);
-  a46=(a14*a46);
-  a46=(a68+a46);
-  a65=(a18*a12);
-  a12=casadi_sign(a12);
-  a12=(a19*a12);
-  a65=(a65+a12);
-  a46=(a46+a65);
-  a46=(a07-a46);
-  a65=(a25*a58);
-  a65=(a16+a65);
-  a58=(a20*a58);
-  a58=(a17+a58);
-  a58=(a14*a58);
-  a58=(a65+a58);
-  a12=(a46/a58);
-  a65=(a65/a58);
-  a62=casadi_sign(a52);
-  a62=(a28*a62);
-  a66=(a19*a52);
-  a62=(a62+a66);
-  a68=(a68+a62);
-  a68=(a27-a68);
-  a62=(a65*a46);
-  a68=(a68-a62);
-  a62=casadi_sq(a65);
-  a62=(a62*a58);
-  a62=(a16-a62);
-  a66=(a68/a62);
-  a70=(a31/a58);
-  a69=(a70*a65);
-  a69=(a69*a58);
-  a69=(a31-a69);
-  a69=(a69/a62);
-  a61=(a47*a33);
-  a32=(a32+a61);
-  a54=(a54*a13);
-  a32=(a32+a54);
-  a54=(a18*a51);
-  a32=(a32+a54);
-  a32=(a01*a32);
-  a32=(a36+a32);
-  a54=(a35*a32);
-  a61=casadi_sign(a32);
-  a61=(a38*a61);
-  a54=(a54+a61);
-  a54=(a34-a54);
-  a46=(a70*a46);
-  a68=(a69*a68);
-  a46=(a46+a68);
-  a54=(a54-a46);
-  a46=casadi_sq(a70);
-  a46=(a46*a58);
-  a58=casadi_sq(a69);
-  a58=(a58*a62);
-  a46=(a46+a58);
-  a46=(a15-a46);
-  a54=(a54/a46);
-  a69=(a69*a54);
-  a66=(a66-a69);
-  a65=(a65*a66);
-  a70=(a70*a54);
-  a65=(a65+a70);
-  a12=(a12-a65);
-  a65=(a59*a12);
-  a64=(a64+a65);
-  a64=(a01*a64);
-  a64=(a03+a64);
-  a65=(a02*a64);
-  a04=(a04+a65);
-  a04=(a01*a04);
-  a00=(a00+a04);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=(a02*a11);
-  a04=(a05*a43);
-  a00=(a00+a04);
-  a04=(a05*a53);
-  a00=(a00+a04);
-  a57=(a44*a57);
-  a00=(a00+a57);
-  a57=(a44*a52);
-  a00=(a00+a57);
-  a57=(a56*a30);
-  a29=(a63*a29);
-  a57=(a57+a29);
-  a29=(a23*a45);
-  a57=(a57+a29);
-  a29=(a50*a55);
-  a57=(a57+a29);
-  a29=(a59*a66);
-  a57=(a57+a29);
-  a57=(a01*a57);
-  a57=(a11+a57);
-  a29=(a02*a57);
-  a00=(a00+a29);
-  a00=(a01*a00);
-  a00=(a09+a00);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[0]? arg[0][2] : 0;
-  a29=arg[0]? arg[0][6] : 0;
-  a04=(a02*a29);
-  a65=arg[1]? arg[1][2] : 0;
-  a70=-1.9620000000000001e+01;
-  a69=1.6666666666666666e-01;
-  a46=casadi_sign(a29);
-  a58=(2.*a29);
-  a46=(a46+a58);
-  a46=(a70+a46);
-  a46=(a65-a46);
-  a58=(a69*a46);
-  a58=(a01*a58);
-  a58=(a29+a58);
-  a62=casadi_sign(a58);
-  a58=(2.*a58);
-  a62=(a62+a58);
-  a62=(a70+a62);
-  a62=(a65-a62);
-  a10=(a10*a62);
-  a10=(a01*a10);
-  a10=(a29+a10);
-  a58=(a05*a10);
-  a04=(a04+a58);
-  a58=4.1666666666666664e-02;
-  a58=(a58*a46);
-  a69=(a69*a62);
-  a58=(a58+a69);
-  a69=-4.1666666666666664e-02;
-  a68=casadi_sign(a10);
-  a10=(2.*a10);
-  a68=(a68+a10);
-  a68=(a70+a68);
-  a68=(a65-a68);
-  a69=(a69*a68);
-  a58=(a58+a69);
-  a58=(a01*a58);
-  a58=(a29+a58);
-  a69=(a05*a58);
-  a04=(a04+a69);
-  a69=-3.1250000000000000e-02;
-  a69=(a69*a46);
-  a10=5.6250000000000000e-01;
-  a10=(a10*a62);
-  a69=(a69+a10);
-  a61=-9.3750000000000000e-02;
-  a61=(a61*a68);
-  a69=(a69+a61);
-  a61=casadi_sign(a58);
-  a58=(2.*a58);
-  a61=(a61+a58);
-  a61=(a70+a61);
-  a61=(a65-a61);
-  a58=(a40*a61);
-  a69=(a69+a58);
-  a69=(a01*a69);
-  a69=(a29+a69);
-  a58=(a44*a69);
-  a04=(a04+a58);
-  a40=(a40*a68);
-  a10=(a10+a40);
-  a47=(a47*a61);
-  a10=(a10+a47);
-  a47=2.5000000000000000e-01;
-  a40=casadi_sign(a69);
-  a69=(2.*a69);
-  a40=(a40+a69);
-  a40=(a70+a40);
-  a40=(a65-a40);
-  a47=(a47*a40);
-  a10=(a10+a47);
-  a10=(a01*a10);
-  a10=(a29+a10);
-  a47=(a44*a10);
-  a04=(a04+a47);
-  a47=1.0227272727272728e-01;
-  a47=(a47*a46);
-  a69=-4.0909090909090912e-01;
-  a69=(a69*a62);
-  a47=(a47+a69);
-  a69=7.1590909090909094e-01;
-  a69=(a69*a68);
-  a47=(a47+a69);
-  a69=8.1818181818181823e-01;
-  a69=(a69*a61);
-  a47=(a47+a69);
-  a69=-7.2727272727272729e-01;
-  a62=casadi_sign(a10);
-  a10=(2.*a10);
-  a62=(a62+a10);
-  a62=(a70+a62);
-  a62=(a65-a62);
-  a69=(a69*a62);
-  a47=(a47+a69);
-  a47=(a01*a47);
-  a47=(a29+a47);
-  a69=(a02*a47);
-  a04=(a04+a69);
-  a04=(a01*a04);
-  a00=(a00+a04);
-  if (res[0]!=0) res[0][2]=a00;
-  a00=arg[0]? arg[0][3] : 0;
-  a04=(a02*a36);
-  a06=(a05*a06);
-  a04=(a04+a06);
-  a42=(a05*a42);
-  a04=(a04+a42);
-  a49=(a44*a49);
-  a04=(a04+a49);
-  a32=(a44*a32);
-  a04=(a04+a32);
-  a32=(a56*a37);
-  a39=(a63*a39);
-  a32=(a32+a39);
-  a39=(a23*a33);
-  a32=(a32+a39);
-  a39=(a50*a13);
-  a32=(a32+a39);
-  a39=(a59*a54);
-  a32=(a32+a39);
-  a32=(a01*a32);
-  a32=(a36+a32);
-  a39=(a02*a32);
-  a04=(a04+a39);
-  a04=(a01*a04);
-  a00=(a00+a04);
-  if (res[0]!=0) res[0][3]=a00;
-  a26=(a02*a26);
-  a24=(a05*a24);
-  a26=(a26+a24);
-  a41=(a05*a41);
-  a26=(a26+a41);
-  a48=(a44*a48);
-  a26=(a26+a48);
-  a12=(a44*a12);
-  a26=(a26+a12);
-  a56=(a56*a11);
-  a63=(a63*a21);
-  a56=(a56+a63);
-  a23=(a23*a43);
-  a56=(a56+a23);
-  a50=(a50*a53);
-  a56=(a56+a50);
-  a59=(a59*a52);
-  a56=(a56+a59);
-  a56=(a01*a56);
-  a09=(a09+a56);
-  a56=sin(a09);
-  a59=(a14*a64);
-  a52=(a56*a59);
-  a50=(a52*a57);
-  a50=(2.*a50);
-  a53=(a64+a57);
-  a23=(2.*a52);
-  a43=(a53*a23);
-  a50=(a50-a43);
-  a08=(a08*a50);
-  a43=(a22*a64);
-  a09=cos(a09);
-  a59=(a09*a59);
-  a43=(a43-a59);
-  a22=(a22*a57);
-  a43=(a43+a22);
-  a59=(2.*a43);
-  a52=(a52*a59);
-  a23=(a43*a23);
-  a52=(a52-a23);
-  a52=(2.*a52);
-  a08=(a08-a52);
-  a22=(a53*a22);
-  a43=(a43*a57);
-  a22=(a22-a43);
-  a22=(2.*a22);
-  a53=(a53*a59);
-  a22=(a22+a53);
-  a22=(2.*a22);
-  a56=(a56*a22);
-  a50=(2.*a50);
-  a50=(a09*a50);
-  a56=(a56-a50);
-  a56=(a14*a56);
-  a56=(a08+a56);
-  a18=(a18*a64);
-  a64=casadi_sign(a64);
-  a64=(a19*a64);
-  a18=(a18+a64);
-  a56=(a56+a18);
-  a07=(a07-a56);
-  a25=(a25*a09);
-  a25=(a16+a25);
-  a20=(a20*a09);
-  a17=(a17+a20);
-  a14=(a14*a17);
-  a14=(a25+a14);
-  a17=(a07/a14);
-  a25=(a25/a14);
-  a20=casadi_sign(a57);
-  a28=(a28*a20);
-  a19=(a19*a57);
-  a28=(a28+a19);
-  a08=(a08+a28);
-  a27=(a27-a08);
-  a08=(a25*a07);
-  a27=(a27-a08);
-  a08=casadi_sq(a25);
-  a08=(a08*a14);
-  a16=(a16-a08);
-  a08=(a27/a16);
-  a28=(a31/a14);
-  a19=(a28*a25);
-  a19=(a19*a14);
-  a31=(a31-a19);
-  a31=(a31/a16);
-  a35=(a35*a32);
-  a32=casadi_sign(a32);
-  a38=(a38*a32);
-  a35=(a35+a38);
-  a34=(a34-a35);
-  a07=(a28*a07);
-  a27=(a31*a27);
-  a07=(a07+a27);
-  a34=(a34-a07);
-  a07=casadi_sq(a28);
-  a07=(a07*a14);
-  a14=casadi_sq(a31);
-  a14=(a14*a16);
-  a07=(a07+a14);
-  a15=(a15-a07);
-  a34=(a34/a15);
-  a31=(a31*a34);
-  a08=(a08-a31);
-  a25=(a25*a08);
-  a28=(a28*a34);
-  a25=(a25+a28);
-  a17=(a17-a25);
-  a17=(a02*a17);
-  a26=(a26+a17);
-  a26=(a01*a26);
-  a03=(a03+a26);
-  if (res[0]!=0) res[0][4]=a03;
-  a30=(a02*a30);
-  a45=(a05*a45);
-  a30=(a30+a45);
-  a55=(a05*a55);
-  a30=(a30+a55);
-  a60=(a44*a60);
-  a30=(a30+a60);
-  a66=(a44*a66);
-  a30=(a30+a66);
-  a08=(a02*a08);
-  a30=(a30+a08);
-  a30=(a01*a30);
-  a11=(a11+a30);
-  if (res[0]!=0) res[0][5]=a11;
-  a11=4.5833333333333330e-02;
-  a46=(a11*a46);
-  a30=3.3750000000000002e-01;
-  a68=(a30*a68);
-  a46=(a46+a68);
-  a30=(a30*a61);
-  a46=(a46+a30);
-  a30=-1.3333333333333333e-01;
-  a40=(a30*a40);
-  a46=(a46+a40);
-  a30=(a30*a62);
-  a46=(a46+a30);
-  a30=casadi_sign(a47);
-  a47=(2.*a47);
-  a30=(a30+a47);
-  a70=(a70+a30);
-  a65=(a65-a70);
-  a11=(a11*a65);
-  a46=(a46+a11);
-  a46=(a01*a46);
-  a29=(a29+a46);
-  if (res[0]!=0) res[0][6]=a29;
-  a37=(a02*a37);
-  a33=(a05*a33);
-  a37=(a37+a33);
-  a05=(a05*a13);
-  a37=(a37+a05);
-  a51=(a44*a51);
-  a37=(a37+a51);
-  a44=(a44*a54);
-  a37=(a37+a44);
-  a02=(a02*a34);
-  a37=(a37+a02);
-  a01=(a01*a37);
-  a36=(a36+a01);
-  if (res[0]!=0) res[0][7]=a36;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f4(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_rk6_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_rk6_n_out(void) { return 1;}
-
-CASADI_SYMBOL_EXPORT casadi_real scara4_plant_substep_rk6_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_rk6_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_rk6_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_rk6_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_rk6_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 1;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* scara4_plant_substep_rk6_inc:(state[8],tau[4],h,payload_delta)->(state_next[8],max_increment) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
-  casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
-  casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
-  casadi_real a96, a97, a98;
-  a00=arg[0]? arg[0][0] : 0;
-  a01=arg[2]? arg[2][0] : 0;
-  a02=9.1666666666666660e-02;
-  a03=arg[0]? arg[0][4] : 0;
-  a04=(a02*a03);
-  a05=6.7500000000000004e-01;
-  a06=6.6666666666666663e-01;
-  a07=arg[1]? arg[1][0] : 0;
-  a08=-5.9999999999999998e-01;
-  a09=arg[0]? arg[0][1] : 0;
-  a10=sin(a09);
-  a11=1.;
-  a12=3.3333333333333331e-01;
-  a13=arg[0]? arg[0][5] : 0;
-  a14=(a12*a13);
-  a14=(a01*a14);
-  a15=casadi_sq(a14);
-  a16=-5.0000000000000000e-01;
-  a17=4.1666666666666664e-02;
-  a18=-1.3888888888888889e-03;
-  a19=2.4801587301587302e-05;
-  a20=(a19*a15);
-  a20=(a18+a20);
-  a20=(a15*a20);
-  a20=(a17+a20);
-  a20=(a15*a20);
-  a20=(a16+a20);
-  a20=(a15*a20);
-  a20=(a11+a20);
-  a21=(a10*a20);
-  a22=cos(a09);
-  a23=-1.6666666666666666e-01;
-  a24=8.3333333333333332e-03;
-  a25=-1.9841269841269841e-04;
-  a26=2.7557319223985893e-06;
-  a27=(a26*a15);
-  a27=(a25+a27);
-  a27=(a15*a27);
-  a27=(a24+a27);
-  a27=(a15*a27);
-  a27=(a23+a27);
-  a15=(a15*a27);
-  a15=(a11+a15);
-  a15=(a14*a15);
-  a27=(a22*a15);
-  a21=(a21+a27);
-  a27=3.4999999999999998e-01;
-  a28=(a27*a03);
-  a29=(a10*a28);
-  a30=(a29*a13);
-  a30=(2.*a30);
-  a31=(a03+a13);
-  a32=(2.*a29);
-  a33=(a31*a32);
-  a30=(a30-a33);
-  a33=(a08*a30);
-  a34=-2.9999999999999999e-01;
-  a35=(a34*a03);
-  a28=(a22*a28);
-  a35=(a35-a28);
-  a28=(a34*a13);
-  a35=(a35+a28);
-  a36=(2.*a35);
-  a29=(a29*a36);
-  a32=(a35*a32);
-  a29=(a29-a32);
-  a29=(2.*a29);
-  a33=(a33-a29);
-  a28=(a31*a28);
-  a35=(a35*a13);
-  a28=(a28-a35);
-  a28=(2.*a28);
-  a31=(a31*a36);
-  a28=(a28+a31);
-  a28=(2.*a28);
-  a28=(a10*a28);
-  a30=(2.*a30);
-  a30=(a22*a30);
-  a28=(a28-a30);
-  a28=(a27*a28);
-  a28=(a33+a28);
-  a30=5.0000000000000000e-01;
-  a31=(a30*a03);
-  a36=2.9999999999999999e-01;
-  a35=casadi_sign(a03);
-  a35=(a36*a35);
-  a31=(a31+a35);
-  a28=(a28+a31);
-  a28=(a07-a28);
-  a31=3.0580000000000002e-01;
-  a35=4.1999999999999998e-01;
-  a29=(a35*a22);
-  a29=(a31+a29);
-  a32=2.8250000000000002e+00;
-  a37=1.2000000000000000e+00;
-  a38=(a37*a22);
-  a38=(a32+a38);
-  a38=(a27*a38);
-  a38=(a29+a38);
-  a39=(a28/a38);
-  a29=(a29/a38);
-  a40=arg[1]? arg[1][1] : 0;
-  a41=2.0000000000000001e-01;
-  a42=casadi_sign(a13);
-  a42=(a41*a42);
-  a43=(a36*a13);
-  a42=(a42+a43);
-  a33=(a33+a42);
-  a33=(a40-a33);
-  a42=(a29*a28);
-  a33=(a33-a42);
-  a42=casadi_sq(a29);
-  a42=(a42*a38);
-  a42=(a31-a42);
-  a43=(a33/a42);
-  a44=-2.9999999999999997e-04;
-  a45=(a44/a38);
-  a46=(a45*a29);
-  a46=(a46*a38);
-  a46=(a44-a46);
-  a46=(a46/a42);
-  a47=arg[1]? arg[1][3] : 0;
-  a48=5.0000000000000003e-02;
-  a49=arg[0]? arg[0][7] : 0;
-  a50=(a48*a49);
-  a51=2.0000000000000000e-02;
-  a52=casadi_sign(a49);
-  a52=(a51*a52);
-  a50=(a50+a52);
-  a50=(a47-a50);
-  a28=(a45*a28);
-  a33=(a46*a33);
-  a28=(a28+a33);
-  a50=(a50-a28);
-  a28=2.9999999999999997e-04;
-  a33=casadi_sq(a45);
-  a33=(a33*a38);
-  a38=casadi_sq(a46);
-  a38=(a38*a42);
-  a33=(a33+a38);
-  a33=(a28-a33);
-  a50=(a50/a33);
-  a46=(a46*a50);
-  a43=(a43-a46);
-  a29=(a29*a43);
-  a45=(a45*a50);
-  a29=(a29+a45);
-  a39=(a39-a29);
-  a29=(a12*a39);
-  a29=(a01*a29);
-  a29=(a03+a29);
-  a45=(a27*a29);
-  a46=(a21*a45);
-  a33=(a12*a43);
-  a33=(a01*a33);
-  a33=(a13+a33);
-  a38=(a46*a33);
-  a38=(2.*a38);
-  a42=(a29+a33);
-  a52=(2.*a46);
-  a53=(a42*a52);
-  a38=(a38-a53);
-  a53=(a08*a38);
-  a54=(a34*a29);
-  a20=(a22*a20);
-  a15=(a10*a15);
-  a20=(a20-a15);
-  a45=(a20*a45);
-  a54=(a54-a45);
-  a45=(a34*a33);
-  a54=(a54+a45);
-  a15=(2.*a54);
-  a46=(a46*a15);
-  a52=(a54*a52);
-  a46=(a46-a52);
-  a46=(2.*a46);
-  a53=(a53-a46);
-  a45=(a42*a45);
-  a54=(a54*a33);
-  a45=(a45-a54);
-  a45=(2.*a45);
-  a42=(a42*a15);
-  a45=(a45+a42);
-  a45=(2.*a45);
-  a21=(a21*a45);
-  a38=(2.*a38);
-  a38=(a20*a38);
-  a21=(a21-a38);
-  a21=(a27*a21);
-  a21=(a53+a21);
-  a38=(a30*a29);
-  a45=casadi_sign(a29);
-  a45=(a36*a45);
-  a38=(a38+a45);
-  a21=(a21+a38);
-  a21=(a07-a21);
-  a38=(a35*a20);
-  a38=(a31+a38);
-  a20=(a37*a20);
-  a20=(a32+a20);
-  a20=(a27*a20);
-  a20=(a38+a20);
-  a45=(a21/a20);
-  a38=(a38/a20);
-  a42=casadi_sign(a33);
-  a42=(a41*a42);
-  a15=(a36*a33);
-  a42=(a42+a15);
-  a53=(a53+a42);
-  a53=(a40-a53);
-  a42=(a38*a21);
-  a53=(a53-a42);
-  a42=casadi_sq(a38);
-  a42=(a42*a20);
-  a42=(a31-a42);
-  a15=(a53/a42);
-  a54=(a44/a20);
-  a46=(a54*a38);
-  a46=(a46*a20);
-  a46=(a44-a46);
-  a46=(a46/a42);
-  a52=(a12*a50);
-  a52=(a01*a52);
-  a52=(a49+a52);
-  a55=(a48*a52);
-  a56=casadi_sign(a52);
-  a56=(a51*a56);
-  a55=(a55+a56);
-  a55=(a47-a55);
-  a21=(a54*a21);
-  a53=(a46*a53);
-  a21=(a21+a53);
-  a55=(a55-a21);
-  a21=casadi_sq(a54);
-  a21=(a21*a20);
-  a20=casadi_sq(a46);
-  a20=(a20*a42);
-  a21=(a21+a20);
-  a21=(a28-a21);
-  a55=(a55/a21);
-  a46=(a46*a55);
-  a15=(a15-a46);
-  a38=(a38*a15);
-  a54=(a54*a55);
-  a38=(a38+a54);
-  a45=(a45-a38);
-  a38=(a06*a45);
-  a38=(a01*a38);
-  a38=(a03+a38);
-  a54=(a05*a38);
-  a04=(a04+a54);
-  a54=8.3333333333333329e-02;
-  a46=(a54*a39);
-  a21=(a12*a45);
-  a46=(a46+a21);
-  a21=-8.3333333333333329e-02;
-  a20=(a06*a33);
-  a20=(a01*a20);
-  a42=casadi_sq(a20);
-  a53=(a19*a42);
-  a53=(a18+a53);
-  a53=(a42*a53);
-  a53=(a17+a53);
-  a53=(a42*a53);
-  a53=(a16+a53);
-  a53=(a42*a53);
-  a53=(a11+a53);
-  a56=(a10*a53);
-  a57=(a26*a42);
-  a57=(a25+a57);
-  a57=(a42*a57);
-  a57=(a24+a57);
-  a57=(a42*a57);
-  a57=(a23+a57);
-  a42=(a42*a57);
-  a42=(a11+a42);
-  a42=(a20*a42);
-  a57=(a22*a42);
-  a56=(a56+a57);
-  a57=(a27*a38);
-  a58=(a56*a57);
-  a59=(a06*a15);
-  a59=(a01*a59);
-  a59=(a13+a59);
-  a60=(a58*a59);
-  a60=(2.*a60);
-  a61=(a38+a59);
-  a62=(2.*a58);
-  a63=(a61*a62);
-  a60=(a60-a63);
-  a63=(a08*a60);
-  a64=(a34*a38);
-  a53=(a22*a53);
-  a42=(a10*a42);
-  a53=(a53-a42);
-  a57=(a53*a57);
-  a64=(a64-a57);
-  a57=(a34*a59);
-  a64=(a64+a57);
-  a42=(2.*a64);
-  a58=(a58*a42);
-  a62=(a64*a62);
-  a58=(a58-a62);
-  a58=(2.*a58);
-  a63=(a63-a58);
-  a57=(a61*a57);
-  a64=(a64*a59);
-  a57=(a57-a64);
-  a57=(2.*a57);
-  a61=(a61*a42);
-  a57=(a57+a61);
-  a57=(2.*a57);
-  a56=(a56*a57);
-  a60=(2.*a60);
-  a60=(a53*a60);
-  a56=(a56-a60);
-  a56=(a27*a56);
-  a56=(a63+a56);
-  a60=(a30*a38);
-  a57=casadi_sign(a38);
-  a57=(a36*a57);
-  a60=(a60+a57);
-  a56=(a56+a60);
-  a56=(a07-a56);
-  a60=(a35*a53);
-  a60=(a31+a60);
-  a53=(a37*a53);
-  a53=(a32+a53);
-  a53=(a27*a53);
-  a53=(a60+a53);
-  a57=(a56/a53);
-  a60=(a60/a53);
-  a61=casadi_sign(a59);
-  a61=(a41*a61);
-  a42=(a36*a59);
-  a61=(a61+a42);
-  a63=(a63+a61);
-  a63=(a40-a63);
-  a61=(a60*a56);
-  a63=(a63-a61);
-  a61=casadi_sq(a60);
-  a61=(a61*a53);
-  a61=(a31-a61);
-  a42=(a63/a61);
-  a64=(a44/a53);
-  a58=(a64*a60);
-  a58=(a58*a53);
-  a58=(a44-a58);
-  a58=(a58/a61);
-  a62=(a06*a55);
-  a62=(a01*a62);
-  a62=(a49+a62);
-  a65=(a48*a62);
-  a66=casadi_sign(a62);
-  a66=(a51*a66);
-  a65=(a65+a66);
-  a65=(a47-a65);
-  a56=(a64*a56);
-  a63=(a58*a63);
-  a56=(a56+a63);
-  a65=(a65-a56);
-  a56=casadi_sq(a64);
-  a56=(a56*a53);
-  a53=casadi_sq(a58);
-  a53=(a53*a61);
-  a56=(a56+a53);
-  a56=(a28-a56);
-  a65=(a65/a56);
-  a58=(a58*a65);
-  a42=(a42-a58);
-  a60=(a60*a42);
-  a64=(a64*a65);
-  a60=(a60+a64);
-  a57=(a57-a60);
-  a60=(a21*a57);
-  a46=(a46+a60);
-  a46=(a01*a46);
-  a46=(a03+a46);
-  a60=(a05*a46);
-  a04=(a04+a60);
-  a60=-2.6666666666666666e-01;
-  a64=-6.2500000000000000e-02;
-  a58=(a64*a39);
-  a56=1.1250000000000000e+00;
-  a53=(a56*a45);
-  a58=(a58+a53);
-  a61=-1.8750000000000000e-01;
-  a63=(a61*a57);
-  a58=(a58+a63);
-  a63=-3.7500000000000000e-01;
-  a66=(a54*a13);
-  a67=(a12*a33);
-  a66=(a66+a67);
-  a67=(a21*a59);
-  a66=(a66+a67);
-  a66=(a01*a66);
-  a67=casadi_sq(a66);
-  a68=(a19*a67);
-  a68=(a18+a68);
-  a68=(a67*a68);
-  a68=(a17+a68);
-  a68=(a67*a68);
-  a68=(a16+a68);
-  a68=(a67*a68);
-  a68=(a11+a68);
-  a69=(a10*a68);
-  a70=(a26*a67);
-  a70=(a25+a70);
-  a70=(a67*a70);
-  a70=(a24+a70);
-  a70=(a67*a70);
-  a70=(a23+a70);
-  a67=(a67*a70);
-  a67=(a11+a67);
-  a67=(a66*a67);
-  a70=(a22*a67);
-  a69=(a69+a70);
-  a70=(a27*a46);
-  a71=(a69*a70);
-  a72=(a54*a43);
-  a73=(a12*a15);
-  a72=(a72+a73);
-  a73=(a21*a42);
-  a72=(a72+a73);
-  a72=(a01*a72);
-  a72=(a13+a72);
-  a73=(a71*a72);
-  a73=(2.*a73);
-  a74=(a46+a72);
-  a75=(2.*a71);
-  a76=(a74*a75);
-  a73=(a73-a76);
-  a76=(a08*a73);
-  a77=(a34*a46);
-  a68=(a22*a68);
-  a67=(a10*a67);
-  a68=(a68-a67);
-  a70=(a68*a70);
-  a77=(a77-a70);
-  a70=(a34*a72);
-  a77=(a77+a70);
-  a67=(2.*a77);
-  a71=(a71*a67);
-  a75=(a77*a75);
-  a71=(a71-a75);
-  a71=(2.*a71);
-  a76=(a76-a71);
-  a70=(a74*a70);
-  a77=(a77*a72);
-  a70=(a70-a77);
-  a70=(2.*a70);
-  a74=(a74*a67);
-  a70=(a70+a74);
-  a70=(2.*a70);
-  a69=(a69*a70);
-  a73=(2.*a73);
-  a73=(a68*a73);
-  a69=(a69-a73);
-  a69=(a27*a69);
-  a69=(a76+a69);
-  a73=(a30*a46);
-  a70=casadi_sign(a46);
-  a70=(a36*a70);
-  a73=(a73+a70);
-  a69=(a69+a73);
-  a69=(a07-a69);
-  a73=(a35*a68);
-  a73=(a31+a73);
-  a68=(a37*a68);
-  a68=(a32+a68);
-  a68=(a27*a68);
-  a68=(a73+a68);
-  a70=(a69/a68);
-  a73=(a73/a68);
-  a74=casadi_sign(a72);
-  a74=(a41*a74);
-  a67=(a36*a72);
-  a74=(a74+a67);
-  a76=(a76+a74);
-  a76=(a40-a76);
-  a74=(a73*a69);
-  a76=(a76-a74);
-  a74=casadi_sq(a73);
-  a74=(a74*a68);
-  a74=(a31-a74);
-  a67=(a76/a74);
-  a77=(a44/a68);
-  a71=(a77*a73);
-  a71=(a71*a68);
-  a71=(a44-a71);
-  a71=(a71/a74);
-  a75=(a54*a50);
-  a78=(a12*a55);
-  a75=(a75+a78);
-  a78=(a21*a65);
-  a75=(a75+a78);
-  a75=(a01*a75);
-  a75=(a49+a75);
-  a78=(a48*a75);
-  a79=casadi_sign(a75);
-  a79=(a51*a79);
-  a78=(a78+a79);
-  a78=(a47-a78);
-  a69=(a77*a69);
-  a76=(a71*a76);
-  a69=(a69+a76);
-  a78=(a78-a69);
-  a69=casadi_sq(a77);
-  a69=(a69*a68);
-  a68=casadi_sq(a71);
-  a68=(a68*a74);
-  a69=(a69+a68);
-  a69=(a28-a69);
-  a78=(a78/a69);
-  a71=(a71*a78);
-  a67=(a67-a71);
-  a73=(a73*a67);
-  a77=(a77*a78);
-  a73=(a73+a77);
-  a70=(a70-a73);
-  a73=(a63*a70);
-  a58=(a58+a73);
-  a58=(a01*a58);
-  a58=(a03+a58);
-  a73=(a60*a58);
-  a04=(a04+a73);
-  a73=(a63*a57);
-  a53=(a53+a73);
-  a73=-7.5000000000000000e-01;
-  a77=(a73*a70);
-  a53=(a53+a77);
-  a77=(a64*a13);
-  a71=(a56*a33);
-  a77=(a77+a71);
-  a69=(a61*a59);
-  a77=(a77+a69);
-  a69=(a63*a72);
-  a77=(a77+a69);
-  a77=(a01*a77);
-  a69=casadi_sq(a77);
-  a68=(a19*a69);
-  a68=(a18+a68);
-  a68=(a69*a68);
-  a68=(a17+a68);
-  a68=(a69*a68);
-  a68=(a16+a68);
-  a68=(a69*a68);
-  a68=(a11+a68);
-  a74=(a10*a68);
-  a76=(a26*a69);
-  a76=(a25+a76);
-  a76=(a69*a76);
-  a76=(a24+a76);
-  a76=(a69*a76);
-  a76=(a23+a76);
-  a69=(a69*a76);
-  a69=(a11+a69);
-  a69=(a77*a69);
-  a76=(a22*a69);
-  a74=(a74+a76);
-  a76=(a27*a58);
-  a79=(a74*a76);
-  a80=(a64*a43);
-  a81=(a56*a15);
-  a80=(a80+a81);
-  a82=(a61*a42);
-  a80=(a80+a82);
-  a82=(a63*a67);
-  a80=(a80+a82);
-  a80=(a01*a80);
-  a80=(a13+a80);
-  a82=(a79*a80);
-  a82=(2.*a82);
-  a83=(a58+a80);
-  a84=(2.*a79);
-  a85=(a83*a84);
-  a82=(a82-a85);
-  a85=(a08*a82);
-  a86=(a34*a58);
-  a68=(a22*a68);
-  a69=(a10*a69);
-  a68=(a68-a69);
-  a76=(a68*a76);
-  a86=(a86-a76);
-  a76=(a34*a80);
-  a86=(a86+a76);
-  a69=(2.*a86);
-  a79=(a79*a69);
-  a84=(a86*a84);
-  a79=(a79-a84);
-  a79=(2.*a79);
-  a85=(a85-a79);
-  a76=(a83*a76);
-  a86=(a86*a80);
-  a76=(a76-a86);
-  a76=(2.*a76);
-  a83=(a83*a69);
-  a76=(a76+a83);
-  a76=(2.*a76);
-  a74=(a74*a76);
-  a82=(2.*a82);
-  a82=(a68*a82);
-  a74=(a74-a82);
-  a74=(a27*a74);
-  a74=(a85+a74);
-  a82=(a30*a58);
-  a58=casadi_sign(a58);
-  a58=(a36*a58);
-  a58=(a82+a58);
-  a74=(a74+a58);
-  a74=(a07-a74);
-  a58=(a35*a68);
-  a58=(a31+a58);
-  a68=(a37*a68);
-  a68=(a32+a68);
-  a68=(a27*a68);
-  a68=(a58+a68);
-  a76=(a74/a68);
-  a58=(a58/a68);
-  a83=casadi_sign(a80);
-  a83=(a41*a83);
-  a69=(a36*a80);
-  a83=(a83+a69);
-  a85=(a85+a83);
-  a85=(a40-a85);
-  a83=(a58*a74);
-  a85=(a85-a83);
-  a83=casadi_sq(a58);
-  a83=(a83*a68);
-  a83=(a31-a83);
-  a69=(a85/a83);
-  a86=(a44/a68);
-  a79=(a86*a58);
-  a79=(a79*a68);
-  a79=(a44-a79);
-  a79=(a79/a83);
-  a84=(a64*a50);
-  a87=(a56*a55);
-  a84=(a84+a87);
-  a88=(a61*a65);
-  a84=(a84+a88);
-  a88=(a63*a78);
-  a84=(a84+a88);
-  a84=(a01*a84);
-  a84=(a49+a84);
-  a88=(a48*a84);
-  a89=casadi_sign(a84);
-  a89=(a51*a89);
-  a88=(a88+a89);
-  a88=(a47-a88);
-  a74=(a86*a74);
-  a85=(a79*a85);
-  a74=(a74+a85);
-  a88=(a88-a74);
-  a74=casadi_sq(a86);
-  a74=(a74*a68);
-  a68=casadi_sq(a79);
-  a68=(a68*a83);
-  a74=(a74+a68);
-  a74=(a28-a74);
-  a88=(a88/a74);
-  a79=(a79*a88);
-  a69=(a69-a79);
-  a58=(a58*a69);
-  a86=(a86*a88);
-  a58=(a58+a86);
-  a76=(a76-a58);
-  a58=(a30*a76);
-  a53=(a53+a58);
-  a53=(a01*a53);
-  a53=(a03+a53);
-  a58=(a60*a53);
-  a04=(a04+a58);
-  a58=2.0454545454545456e-01;
-  a86=(a58*a39);
-  a79=-8.1818181818181823e-01;
-  a45=(a79*a45);
-  a86=(a86+a45);
-  a45=1.4318181818181819e+00;
-  a74=(a45*a57);
-  a86=(a86+a74);
-  a74=1.6363636363636365e+00;
-  a68=(a74*a70);
-  a86=(a86+a68);
-  a68=-1.4545454545454546e+00;
-  a83=(a63*a59);
-  a71=(a71+a83);
-  a83=(a73*a72);
-  a71=(a71+a83);
-  a83=(a30*a80);
-  a71=(a71+a83);
-  a71=(a01*a71);
-  a83=casadi_sq(a71);
-  a85=(a19*a83);
-  a85=(a18+a85);
-  a85=(a83*a85);
-  a85=(a17+a85);
-  a85=(a83*a85);
-  a85=(a16+a85);
-  a85=(a83*a85);
-  a85=(a11+a85);
-  a89=(a10*a85);
-  a90=(a26*a83);
-  a90=(a25+a90);
-  a90=(a83*a90);
-  a90=(a24+a90);
-  a90=(a83*a90);
-  a90=(a23+a90);
-  a83=(a83*a90);
-  a83=(a11+a83);
-  a83=(a71*a83);
-  a90=(a22*a83);
-  a89=(a89+a90);
-  a90=(a27*a53);
-  a91=(a89*a90);
-  a92=(a63*a42);
-  a81=(a81+a92);
-  a92=(a73*a67);
-  a81=(a81+a92);
-  a92=(a30*a69);
-  a81=(a81+a92);
-  a81=(a01*a81);
-  a81=(a13+a81);
-  a92=(a91*a81);
-  a92=(2.*a92);
-  a93=(a53+a81);
-  a94=(2.*a91);
-  a95=(a93*a94);
-  a92=(a92-a95);
-  a95=(a08*a92);
-  a96=(a34*a53);
-  a85=(a22*a85);
-  a83=(a10*a83);
-  a85=(a85-a83);
-  a90=(a85*a90);
-  a96=(a96-a90);
-  a90=(a34*a81);
-  a96=(a96+a90);
-  a83=(2.*a96);
-  a91=(a91*a83);
-  a94=(a96*a94);
-  a91=(a91-a94);
-  a91=(2.*a91);
-  a95=(a95-a91);
-  a90=(a93*a90);
-  a96=(a96*a81);
-  a90=(a90-a96);
-  a90=(2.*a90);
-  a93=(a93*a83);
-  a90=(a90+a93);
-  a90=(2.*a90);
-  a89=(a89*a90);
-  a92=(2.*a92);
-  a92=(a85*a92);
-  a89=(a89-a92);
-  a89=(a27*a89);
-  a89=(a95+a89);
-  a92=(a30*a53);
-  a90=casadi_sign(a53);
-  a90=(a36*a90);
-  a92=(a92+a90);
-  a89=(a89+a92);
-  a89=(a07-a89);
-  a92=(a35*a85);
-  a92=(a31+a92);
-  a85=(a37*a85);
-  a85=(a32+a85);
-  a85=(a27*a85);
-  a85=(a92+a85);
-  a90=(a89/a85);
-  a92=(a92/a85);
-  a93=casadi_sign(a81);
-  a93=(a41*a93);
-  a83=(a36*a81);
-  a93=(a93+a83);
-  a95=(a95+a93);
-  a95=(a40-a95);
-  a93=(a92*a89);
-  a95=(a95-a93);
-  a93=casadi_sq(a92);
-  a93=(a93*a85);
-  a93=(a31-a93);
-  a83=(a95/a93);
-  a96=(a44/a85);
-  a91=(a96*a92);
-  a91=(a91*a85);
-  a91=(a44-a91);
-  a91=(a91/a93);
-  a94=(a63*a65);
-  a87=(a87+a94);
-  a94=(a73*a78);
-  a87=(a87+a94);
-  a94=(a30*a88);
-  a87=(a87+a94);
-  a87=(a01*a87);
-  a87=(a49+a87);
-  a94=(a48*a87);
-  a97=casadi_sign(a87);
-  a97=(a51*a97);
-  a94=(a94+a97);
-  a94=(a47-a94);
-  a89=(a96*a89);
-  a95=(a91*a95);
-  a89=(a89+a95);
-  a94=(a94-a89);
-  a89=casadi_sq(a96);
-  a89=(a89*a85);
-  a85=casadi_sq(a91);
-  a85=(a85*a93);
-  a89=(a89+a85);
-  a89=(a28-a89);
-  a94=(a94/a89);
-  a91=(a91*a94);
-  a83=(a83-a91);
-  a92=(a92*a83);
-  a96=(a96*a94);
-  a92=(a92+a96);
-  a90=(a90-a92);
-  a92=(a68*a90);
-  a86=(a86+a92);
-  a86=(a01*a86);
-  a86=(a03+a86);
-  a92=(a02*a86);
-  a04=(a04+a92);
-  a04=(a01*a04);
-  a00=(a00+a04);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=(a02*a13);
-  a04=(a05*a59);
-  a00=(a00+a04);
-  a04=(a05*a72);
-  a00=(a00+a04);
-  a80=(a60*a80);
-  a00=(a00+a80);
-  a80=(a60*a81);
-  a00=(a00+a80);
-  a80=(a58*a43);
-  a15=(a79*a15);
-  a80=(a80+a15);
-  a15=(a45*a42);
-  a80=(a80+a15);
-  a15=(a74*a67);
-  a80=(a80+a15);
-  a15=(a68*a83);
-  a80=(a80+a15);
-  a80=(a01*a80);
-  a80=(a13+a80);
-  a15=(a02*a80);
-  a00=(a00+a15);
-  a00=(a01*a00);
-  a09=(a09+a00);
-  if (res[0]!=0) res[0][1]=a09;
-  a09=arg[0]? arg[0][2] : 0;
-  a00=arg[0]? arg[0][6] : 0;
-  a15=(a02*a00);
-  a04=arg[1]? arg[1][2] : 0;
-  a92=-1.9620000000000001e+01;
-  a96=1.6666666666666666e-01;
-  a91=casadi_sign(a00);
-  a89=(2.*a00);
-  a91=(a91+a89);
-  a91=(a92+a91);
-  a91=(a04-a91);
-  a89=(a96*a91);
-  a89=(a01*a89);
-  a89=(a00+a89);
-  a85=casadi_sign(a89);
-  a89=(2.*a89);
-  a85=(a85+a89);
-  a85=(a92+a85);
-  a85=(a04-a85);
-  a89=(a12*a85);
-  a89=(a01*a89);
-  a89=(a00+a89);
-  a93=(a05*a89);
-  a15=(a15+a93);
-  a93=(a17*a91);
-  a96=(a96*a85);
-  a93=(a93+a96);
-  a96=-4.1666666666666664e-02;
-  a95=casadi_sign(a89);
-  a89=(2.*a89);
-  a95=(a95+a89);
-  a95=(a92+a95);
-  a95=(a04-a95);
-  a96=(a96*a95);
-  a93=(a93+a96);
-  a93=(a01*a93);
-  a93=(a00+a93);
-  a96=(a05*a93);
-  a15=(a15+a96);
-  a96=-3.1250000000000000e-02;
-  a96=(a96*a91);
-  a89=5.6250000000000000e-01;
-  a89=(a89*a85);
-  a96=(a96+a89);
-  a97=-9.3750000000000000e-02;
-  a97=(a97*a95);
-  a96=(a96+a97);
-  a97=casadi_sign(a93);
-  a93=(2.*a93);
-  a97=(a97+a93);
-  a97=(a92+a97);
-  a97=(a04-a97);
-  a93=(a61*a97);
-  a96=(a96+a93);
-  a96=(a01*a96);
-  a96=(a00+a96);
-  a93=(a60*a96);
-  a15=(a15+a93);
-  a93=(a61*a95);
-  a89=(a89+a93);
-  a93=(a63*a97);
-  a89=(a89+a93);
-  a93=2.5000000000000000e-01;
-  a98=casadi_sign(a96);
-  a96=(2.*a96);
-  a98=(a98+a96);
-  a98=(a92+a98);
-  a98=(a04-a98);
-  a93=(a93*a98);
-  a89=(a89+a93);
-  a89=(a01*a89);
-  a89=(a00+a89);
-  a93=(a60*a89);
-  a15=(a15+a93);
-  a93=1.0227272727272728e-01;
-  a93=(a93*a91);
-  a96=-4.0909090909090912e-01;
-  a96=(a96*a85);
-  a93=(a93+a96);
-  a96=7.1590909090909094e-01;
-  a96=(a96*a95);
-  a93=(a93+a96);
-  a96=8.1818181818181823e-01;
-  a96=(a96*a97);
-  a93=(a93+a96);
-  a96=-7.2727272727272729e-01;
-  a85=casadi_sign(a89);
-  a89=(2.*a89);
-  a85=(a85+a89);
-  a85=(a92+a85);
-  a85=(a04-a85);
-  a96=(a96*a85);
-  a93=(a93+a96);
-  a93=(a01*a93);
-  a93=(a00+a93);
-  a96=(a02*a93);
-  a15=(a15+a96);
-  a15=(a01*a15);
-  a09=(a09+a15);
-  if (res[0]!=0) res[0][2]=a09;
-  a09=arg[0]? arg[0][3] : 0;
-  a15=(a02*a49);
-  a96=(a05*a62);
-  a15=(a15+a96);
-  a96=(a05*a75);
-  a15=(a15+a96);
-  a96=(a60*a84);
-  a15=(a15+a96);
-  a96=(a60*a87);
-  a15=(a15+a96);
-  a96=(a58*a50);
-  a55=(a79*a55);
-  a96=(a96+a55);
-  a55=(a45*a65);
-  a96=(a96+a55);
-  a55=(a74*a78);
-  a96=(a96+a55);
-  a55=(a68*a94);
-  a96=(a96+a55);
-  a96=(a01*a96);
-  a96=(a49+a96);
-  a55=(a02*a96);
-  a15=(a15+a55);
-  a15=(a01*a15);
-  a09=(a09+a15);
-  if (res[0]!=0) res[0][3]=a09;
-  a39=(a02*a39);
-  a57=(a05*a57);
-  a39=(a39+a57);
-  a70=(a05*a70);
-  a39=(a39+a70);
-  a76=(a60*a76);
-  a39=(a39+a76);
-  a90=(a60*a90);
-  a39=(a39+a90);
-  a90=(a58*a13);
-  a33=(a79*a33);
-  a90=(a90+a33);
-  a59=(a45*a59);
-  a90=(a90+a59);
-  a72=(a74*a72);
-  a90=(a90+a72);
-  a81=(a68*a81);
-  a90=(a90+a81);
-  a90=(a01*a90);
-  a81=casadi_sq(a90);
-  a19=(a19*a81);
-  a18=(a18+a19);
-  a18=(a81*a18);
-  a17=(a17+a18);
-  a17=(a81*a17);
-  a16=(a16+a17);
-  a16=(a81*a16);
-  a16=(a11+a16);
-  a17=(a10*a16);
-  a26=(a26*a81);
-  a25=(a25+a26);
-  a25=(a81*a25);
-  a24=(a24+a25);
-  a24=(a81*a24);
-  a23=(a23+a24);
-  a81=(a81*a23);
-  a11=(a11+a81);
-  a11=(a90*a11);
-  a81=(a22*a11);
-  a17=(a17+a81);
-  a81=(a27*a86);
-  a23=(a17*a81);
-  a24=(a23*a80);
-  a24=(2.*a24);
-  a25=(a86+a80);
-  a26=(2.*a23);
-  a18=(a25*a26);
-  a24=(a24-a18);
-  a08=(a08*a24);
-  a18=(a34*a86);
-  a22=(a22*a16);
-  a10=(a10*a11);
-  a22=(a22-a10);
-  a81=(a22*a81);
-  a18=(a18-a81);
-  a34=(a34*a80);
-  a18=(a18+a34);
-  a81=(2.*a18);
-  a23=(a23*a81);
-  a26=(a18*a26);
-  a23=(a23-a26);
-  a23=(2.*a23);
-  a08=(a08-a23);
-  a34=(a25*a34);
-  a18=(a18*a80);
-  a34=(a34-a18);
-  a34=(2.*a34);
-  a25=(a25*a81);
-  a34=(a34+a25);
-  a34=(2.*a34);
-  a17=(a17*a34);
-  a24=(2.*a24);
-  a24=(a22*a24);
-  a17=(a17-a24);
-  a17=(a27*a17);
-  a17=(a08+a17);
-  a24=(a30*a86);
-  a86=casadi_sign(a86);
-  a86=(a36*a86);
-  a24=(a24+a86);
-  a17=(a17+a24);
-  a07=(a07-a17);
-  a35=(a35*a22);
-  a35=(a31+a35);
-  a37=(a37*a22);
-  a32=(a32+a37);
-  a27=(a27*a32);
-  a27=(a35+a27);
-  a32=(a07/a27);
-  a35=(a35/a27);
-  a37=casadi_sign(a80);
-  a41=(a41*a37);
-  a36=(a36*a80);
-  a41=(a41+a36);
-  a08=(a08+a41);
-  a40=(a40-a08);
-  a08=(a35*a07);
-  a40=(a40-a08);
-  a08=casadi_sq(a35);
-  a08=(a08*a27);
-  a31=(a31-a08);
-  a08=(a40/a31);
-  a41=(a44/a27);
-  a36=(a41*a35);
-  a36=(a36*a27);
-  a44=(a44-a36);
-  a44=(a44/a31);
-  a48=(a48*a96);
-  a96=casadi_sign(a96);
-  a51=(a51*a96);
-  a48=(a48+a51);
-  a47=(a47-a48);
-  a07=(a41*a07);
-  a40=(a44*a40);
-  a07=(a07+a40);
-  a47=(a47-a07);
-  a07=casadi_sq(a41);
-  a07=(a07*a27);
-  a27=casadi_sq(a44);
-  a27=(a27*a31);
-  a07=(a07+a27);
-  a28=(a28-a07);
-  a47=(a47/a28);
-  a44=(a44*a47);
-  a08=(a08-a44);
-  a35=(a35*a08);
-  a41=(a41*a47);
-  a35=(a35+a41);
-  a32=(a32-a35);
-  a32=(a02*a32);
-  a39=(a39+a32);
-  a39=(a01*a39);
-  a39=(a03+a39);
-  if (res[0]!=0) res[0][4]=a39;
-  a43=(a02*a43);
-  a42=(a05*a42);
-  a43=(a43+a42);
-  a67=(a05*a67);
-  a43=(a43+a67);
-  a69=(a60*a69);
-  a43=(a43+a69);
-  a83=(a60*a83);
-  a43=(a43+a83);
-  a08=(a02*a08);
-  a43=(a43+a08);
-  a43=(a01*a43);
-  a13=(a13+a43);
-  if (res[0]!=0) res[0][5]=a13;
-  a13=4.5833333333333330e-02;
-  a91=(a13*a91);
-  a43=3.3750000000000002e-01;
-  a95=(a43*a95);
-  a91=(a91+a95);
-  a43=(a43*a97);
-  a91=(a91+a43);
-  a43=-1.3333333333333333e-01;
-  a98=(a43*a98);
-  a91=(a91+a98);
-  a43=(a43*a85);
-  a91=(a91+a43);
-  a43=casadi_sign(a93);
-  a93=(2.*a93);
-  a43=(a43+a93);
-  a92=(a92+a43);
-  a04=(a04-a92);
-  a13=(a13*a04);
-  a91=(a91+a13);
-  a91=(a01*a91);
-  a00=(a00+a91);
-  if (res[0]!=0) res[0][6]=a00;
-  a50=(a02*a50);
-  a65=(a05*a65);
-  a50=(a50+a65);
-  a05=(a05*a78);
-  a50=(a50+a05);
-  a88=(a60*a88);
-  a50=(a50+a88);
-  a60=(a60*a94);
-  a50=(a50+a60);
-  a02=(a02*a47);
-  a50=(a50+a02);
-  a50=(a01*a50);
-  a50=(a49+a50);
-  if (res[0]!=0) res[0][7]=a50;
-  a50=(a12*a03);
-  a50=(a01*a50);
-  a50=casadi_fabs(a50);
-  a14=casadi_fabs(a14);
-  a50=casadi_fmax(a50,a14);
-  a14=(a12*a49);
-  a14=(a01*a14);
-  a14=casadi_fabs(a14);
-  a50=casadi_fmax(a50,a14);
-  a14=(a06*a29);
-  a14=(a01*a14);
-  a14=casadi_fabs(a14);
-  a50=casadi_fmax(a50,a14);
-  a20=casadi_fabs(a20);
-  a50=casadi_fmax(a50,a20);
-  a06=(a06*a52);
-  a06=(a01*a06);
-  a06=casadi_fabs(a06);
-  a50=casadi_fmax(a50,a06);
-  a06=(a54*a03);
-  a20=(a12*a29);
-  a06=(a06+a20);
-  a20=(a21*a38);
-  a06=(a06+a20);
-  a06=(a01*a06);
-  a06=casadi_fabs(a06);
-  a50=casadi_fmax(a50,a06);
-  a66=casadi_fabs(a66);
-  a50=casadi_fmax(a50,a66);
-  a54=(a54*a49);
-  a12=(a12*a52);
-  a54=(a54+a12);
-  a21=(a21*a62);
-  a54=(a54+a21);
-  a54=(a01*a54);
-  a54=casadi_fabs(a54);
-  a50=casadi_fmax(a50,a54);
-  a54=(a64*a03);
-  a21=(a56*a29);
-  a54=(a54+a21);
-  a12=(a61*a38);
-  a54=(a54+a12);
-  a12=(a63*a46);
-  a54=(a54+a12);
-  a54=(a01*a54);
-  a54=casadi_fabs(a54);
-  a50=casadi_fmax(a50,a54);
-  a77=casadi_fabs(a77);
-  a50=casadi_fmax(a50,a77);
-  a64=(a64*a49);
-  a56=(a56*a52);
-  a64=(a64+a56);
-  a61=(a61*a62);
-  a64=(a64+a61);
-  a61=(a63*a75);
-  a64=(a64+a61);
-  a64=(a01*a64);
-  a64=casadi_fabs(a64);
-  a50=casadi_fmax(a50,a64);
-  a64=(a63*a38);
-  a21=(a21+a64);
-  a64=(a73*a46);
-  a21=(a21+a64);
-  a21=(a21+a82);
-  a21=(a01*a21);
-  a21=casadi_fabs(a21);
-  a50=casadi_fmax(a50,a21);
-  a71=casadi_fabs(a71);
-  a50=casadi_fmax(a50,a71);
-  a63=(a63*a62);
-  a56=(a56+a63);
-  a73=(a73*a75);
-  a56=(a56+a73);
-  a30=(a30*a84);
-  a56=(a56+a30);
-  a56=(a01*a56);
-  a56=casadi_fabs(a56);
-  a50=casadi_fmax(a50,a56);
-  a03=(a58*a03);
-  a29=(a79*a29);
-  a03=(a03+a29);
-  a38=(a45*a38);
-  a03=(a03+a38);
-  a46=(a74*a46);
-  a03=(a03+a46);
-  a53=(a68*a53);
-  a03=(a03+a53);
-  a03=(a01*a03);
-  a03=casadi_fabs(a03);
-  a50=casadi_fmax(a50,a03);
-  a90=casadi_fabs(a90);
-  a50=casadi_fmax(a50,a90);
-  a58=(a58*a49);
-  a79=(a79*a52);
-  a58=(a58+a79);
-  a45=(a45*a62);
-  a58=(a58+a45);
-  a74=(a74*a75);
-  a58=(a58+a74);
-  a68=(a68*a87);
-  a58=(a58+a68);
-  a01=(a01*a58);
-  a01=casadi_fabs(a01);
-  a50=casadi_fmax(a50,a01);
-  if (res[1]!=0) res[1][0]=a50;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_inc(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  (void)arg;
-  (void)res;
-  (void)iw;
-  (void)w;
-  (void)mem;
-  return casadi_f5(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_inc_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_inc_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_inc_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void scara4_plant_substep_rk6_inc_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_rk6_inc_n_in(void) { return 4;}
-
-CASADI_SYMBOL_EXPORT casadi_int scara4_plant_substep_rk6_inc_n_out(void) { return 2;}
-
-CASADI_SYMBOL_EXPORT casadi_real scara4_plant_substep_rk6_inc_default_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_rk6_inc_name_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state";
-    case 1: return "tau";
-    case 2: return "h";
-    case 3: return "payload_delta";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* scara4_plant_substep_rk6_inc_name_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return "state_next";
-    case 1: return "max_increment";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_rk6_inc_sparsity_in(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s1;
-    case 2: return casadi_s2;
-    case 3: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_substep_rk6_inc_sparsity_out(casadi_int i) {
-  (void)i;
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_inc_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4;
-  if (sz_res) *sz_res = 2;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int scara4_plant_substep_rk6_inc_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  (void)sz_arg;
-  (void)sz_res;
-  (void)sz_iw;
-  (void)sz_w;
-  if (sz_arg) *sz_arg = 4*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 CASADI_SYMBOL_EXPORT int scara4_plant_sensors(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   (void)arg;
   (void)res;
   (void)iw;
   (void)w;
   (void)mem;
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f1(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int scara4_plant_sensors_checkout(void) {
@@ -3664,7 +411,7 @@ CASADI_SYMBOL_EXPORT const char* scara4_plant_sensors_name_out(casadi_int i) {
 CASADI_SYMBOL_EXPORT const casadi_int* scara4_plant_sensors_sparsity_in(casadi_int i) {
   (void)i;
   switch (i) {
-    case 0: return casadi_s0;
+    case 0: return casadi_s1;
     default: return 0;
   }
 }
@@ -3702,6 +449,202 @@ CASADI_SYMBOL_EXPORT int scara4_plant_sensors_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
+
+
+/* ---- The plant's explicit Runge-Kutta steps, over scara4_plant_forward_dynamics ----
+ * Written by codegen's template (not by CasADi): one stage loop for every method, so the
+ * forward dynamics is compiled once instead of once per stage. Each stage's cos and sin
+ * of a revolute joint come from the step's start by angle addition,
+ * cos(q0 + d) = cos q0 cos d - sin q0 sin d, sin(q0 + d) = sin q0 cos d + cos q0 sin d,
+ * with cos d and sin d from their series while |d| <= 0.0625 rad (exact to
+ * rounding there) and from libm beyond it (or for a NaN). */
+
+#define RK_N 4
+#ifndef PLANT_INCREMENT_MAX /* a test may build with another bound */
+#define PLANT_INCREMENT_MAX 0.0625 /* rad */
+#endif
+#define RK_STAGES_MAX 7
+
+typedef struct {
+  int stages;
+  const double* a; /* stages x RK_STAGES_MAX, row i: a_ij for j < i */
+  const double* b;
+} scara4_plant_rk_method;
+
+/* the classical fourth-order method: order 4, 4 stages */
+static const double scara4_plant_substep_a[4 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0};
+static const double scara4_plant_substep_b[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
+static const scara4_plant_rk_method scara4_plant_substep_method = {
+  4, scara4_plant_substep_a, scara4_plant_substep_b};
+
+/* Dormand and Prince's fifth-order solution (1980): order 5, 6 stages */
+static const double scara4_plant_substep_rk5_a[6 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0, 0.0,
+  19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0, 0.0,
+  9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0, 0.0};
+static const double scara4_plant_substep_rk5_b[6] = {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0};
+static const scara4_plant_rk_method scara4_plant_substep_rk5_method = {
+  6, scara4_plant_substep_rk5_a, scara4_plant_substep_rk5_b};
+
+/* Butcher's sixth-order method (1964): order 6, 7 stages */
+static const double scara4_plant_substep_rk6_a[7 * RK_STAGES_MAX] = {
+  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+  1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0, 0.0,
+  -1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0, 0.0,
+  0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0, 0.0, 0.0,
+  9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0, 0.0};
+static const double scara4_plant_substep_rk6_b[7] = {11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0, 11.0 / 120.0};
+static const scara4_plant_rk_method scara4_plant_substep_rk6_method = {
+  7, scara4_plant_substep_rk6_a, scara4_plant_substep_rk6_b};
+
+/* 1 for a revolute joint: its cos and sin are the kernel's cs input */
+static const int scara4_plant_rk_revolute[RK_N] = {1, 1, 0, 1};
+
+/* the series of cos d and sin d, Horner in d^2 */
+static void scara4_plant_rk_cos_sin_small(double d, double* c, double* s) {
+  const double d2 = d * d;
+  *c = (1.0) + d2 * ((-1.0 / 2.0) + d2 * ((1.0 / 24.0) + d2 * ((-1.0 / 720.0) + d2 * ((1.0 / 40320.0)))));
+  *s = d * ((1.0) + d2 * ((-1.0 / 6.0) + d2 * ((1.0 / 120.0) + d2 * ((-1.0 / 5040.0) + d2 * ((1.0 / 362880.0))))));
+}
+
+/* out = x + h sum_i b_i k_i, k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the
+ * held torque tau; iw, w: the forward-dynamics kernel's work */
+static void scara4_plant_rk_step(const scara4_plant_rk_method* m, const double* x,
+                              const double* tau, double h, double payload_delta,
+                              double* out, int* iw, double* w) {
+  double k[RK_STAGES_MAX][2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
+  const double* arg[5];
+  double* res[1];
+  int i, j, r, terms;
+  for (r = 0; r < RK_N; ++r) {
+    c0[r] = scara4_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
+    s0[r] = scara4_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+  }
+  arg[0] = xi;
+  arg[1] = cs;
+  arg[2] = xi + RK_N;
+  arg[3] = tau;
+  arg[4] = &payload_delta;
+  for (i = 0; i < m->stages; ++i) {
+    for (r = 0; r < 2 * RK_N; ++r) {
+      double acc = 0.0, d;
+      terms = 0;
+      for (j = 0; j < i; ++j) {
+        const double a = m->a[i * RK_STAGES_MAX + j];
+        if (a != 0.0) {
+          acc = terms ? acc + a * k[j][r] : a * k[j][r];
+          ++terms;
+        }
+      }
+      d = h * acc;
+      xi[r] = terms ? x[r] + d : x[r];
+      if (r >= RK_N) continue;
+      if (!terms) {
+        cs[r] = c0[r];
+        cs[RK_N + r] = s0[r];
+      } else if (fabs(d) <= PLANT_INCREMENT_MAX) {
+        double cd, sd;
+        scara4_plant_rk_cos_sin_small(d, &cd, &sd);
+        cs[r] = c0[r] * cd - s0[r] * sd;
+        cs[RK_N + r] = s0[r] * cd + c0[r] * sd;
+      } else {
+        cs[r] = cos(xi[r]);
+        cs[RK_N + r] = sin(xi[r]);
+      }
+    }
+    for (r = 0; r < RK_N; ++r) k[i][r] = xi[RK_N + r];
+    res[0] = k[i] + RK_N;
+    (void)scara4_plant_forward_dynamics(arg, res, iw, w, 0);
+  }
+  for (r = 0; r < 2 * RK_N; ++r) {
+    double acc = 0.0;
+    terms = 0;
+    for (i = 0; i < m->stages; ++i) {
+      if (m->b[i] != 0.0) {
+        acc = terms ? acc + m->b[i] * k[i][r] : m->b[i] * k[i][r];
+        ++terms;
+      }
+    }
+    out[r] = x[r] + h * acc;
+  }
+}
+
+/* CasADi's convention: a NULL argument is zeros, a NULL result is not wanted */
+static const double* scara4_plant_rk_in(const double* a, const double* zeros) {
+  return a ? a : zeros;
+}
+
+int scara4_plant_substep(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  scara4_plant_rk_step(&scara4_plant_substep_method, scara4_plant_rk_in(arg[0], zeros),
+                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+int scara4_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  scara4_plant_rk_step(&scara4_plant_substep_rk5_method, scara4_plant_rk_in(arg[0], zeros),
+                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+int scara4_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double next[2 * RK_N];
+  int r;
+  (void)mem;
+  scara4_plant_rk_step(&scara4_plant_substep_rk6_method, scara4_plant_rk_in(arg[0], zeros),
+                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
+                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
+}
+
+
+int scara4_plant_step(const double** arg, double** res, int* iw, double* w, int mem) {
+  static const double zeros[2 * RK_N];
+  double a[2 * RK_N], b[2 * RK_N];
+  const double* tau = scara4_plant_rk_in(arg[1], zeros);
+  const double h = (arg[2] ? *arg[2] : 0.0) / 10.0;
+  const double payload_delta = arg[3] ? *arg[3] : 0.0;
+  const double* sarg[1];
+  double* sres[2];
+  int s, r;
+  (void)mem;
+  for (r = 0; r < 2 * RK_N; ++r) a[r] = scara4_plant_rk_in(arg[0], zeros)[r];
+  for (s = 0; s < 10; ++s) {
+    scara4_plant_rk_step(&scara4_plant_substep_method, a, tau, h, payload_delta, b, iw, w);
+    for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];
+  }
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = a[r];
+  sarg[0] = a;
+  sres[0] = res[1];
+  sres[1] = res[2];
+  return scara4_plant_sensors(sarg, sres, iw, w, 0);
+}
 
 #ifdef __cplusplus
 } /* extern "C" */

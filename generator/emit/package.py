@@ -23,11 +23,13 @@ from contract.manifest import MARKER, SCHEMA_VERSION
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.plant_step import (
-    BUTCHER6_A,
-    BUTCHER6_B,
+    COS_TAYLOR,
     INCREMENT_MAX,
+    METHODS,
+    SIN_TAYLOR,
     SUBSTEPS,
-    plant_step_functions,
+    Method,
+    plant_functions,
 )
 from ..progress import SILENT, Progress
 from . import controller, firmware
@@ -121,8 +123,10 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
         position_limits=[list(x.position) if x.position else None for x in lim],
         velocity_limits=[x.velocity for x in lim], torque_limits=[x.torque for x in lim],
         functions=funcs, substeps=SUBSTEPS,
-        butcher6_a=[[_fraction(a) for a in row] for row in BUTCHER6_A],
-        butcher6_b=[_fraction(b) for b in BUTCHER6_B], has_payload=pay is not None,
+        methods=[{"order": m.order, "source": m.source,
+                  "a": [[_fraction(a) for a in row] for row in m.A],
+                  "b": [_fraction(b) for b in m.b]} for m in METHODS],
+        has_payload=pay is not None,
         pose=spec.orientation, payload_mass=spec.payload.mass if spec.payload else 0.0)
 
 
@@ -213,34 +217,7 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
             for rel, text in firmware.render_firmware(env, spec, p, version()).items():
                 files[rel] = text.encode()
     # the host plant: double only, it never runs on the target
-    step, substep, substep6, substep6_inc, sensors = plant_step_functions(
-        spec.name, model.dyn.plant, model.q, fns["friction"], fns["fk_true"], fns["jacobian"],
-        list(model.A_K), spec.n)
-    step_doc = {step.name(): (
-        f"/* {step.name()}: the plant over one period Ts, RK4 in {SUBSTEPS} substeps under a "
-        "constant torque\n *   arg[0] state (2n): [q; q_dot]\n *   arg[1] tau (n): joint "
-        "torques\n *   arg[2] ts (1): the period, s\n *   arg[3] payload_delta (1): kg added "
-        "to the spec's payload\n *   res[0] state_next (2n)\n *   res[1] x (m): task "
-        "coordinates at state_next\n *   res[2] x_dot (m) */"),
-        substep.name(): (
-        f"/* {substep.name()}: one RK4 step of h under a constant torque, for a loop that "
-        "picks its own substep\n *   arg[0] state (2n), arg[1] tau (n), arg[2] h (1): s, "
-        "arg[3] payload_delta (1): kg\n *   res[0] state_next (2n) */"),
-        substep6.name(): (
-        f"/* {substep6.name()}: one step of h of Butcher's sixth-order Runge-Kutta method "
-        "under a constant torque, for a smooth plant (no Coulomb friction)\n *   arguments "
-        f"and result as {substep.name()} */"),
-        substep6_inc.name(): (
-        f"/* {substep6_inc.name()}: {substep6.name()} with each stage's cos and sin from "
-        "the step's start by angle addition (one libm cos and sin per joint and step)\n"
-        " *   arguments as above; res[0] state_next (2n), res[1] max_increment (1): the "
-        f"largest stage increment |dq|; beyond {INCREMENT_MAX!r} rad take "
-        f"{substep6.name()} instead */"),
-        sensors.name(): (
-        f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
-        " *   res[0] x (m), res[1] x_dot (m) */")}
-    step_src, step_hdr = C_DOUBLE.emit([step, substep, substep6, substep6_inc, sensors],
-                                       "plant_step", f"{spec.name}_plant", step_doc)
+    step_src, step_hdr, plant_entry = _plant_step(env, model, fns)
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
     manifest = {
@@ -270,31 +247,10 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
                     if spec.payload else None),
         "controller": controller.manifest_entry(spec, p),
         "protocol": firmware.manifest_entry(spec, p),
-        "plant_step": {"name": step.name(), "substeps": SUBSTEPS,
-                       "inputs": ["state", "tau", "ts", "payload_delta"],
-                       "outputs": ["state_next", "x", "x_dot"],
-                       "state": "[q; q_dot]",
-                       # sign(q_dot) is discontinuous: a high-order step buys nothing
-                       "coulomb_friction": any(lk.coulomb != 0 for lk in spec.links),
-                       "work": _work(step),
-                       "parts": {"substep": {"name": substep.name(), "work": _work(substep),
-                                             "inputs": ["state", "tau", "h", "payload_delta"],
-                                             "outputs": ["state_next"], "order": 4},
-                                 "substep_rk6": {"name": substep6.name(),
-                                                 "work": _work(substep6),
-                                                 "inputs": ["state", "tau", "h",
-                                                            "payload_delta"],
-                                                 "outputs": ["state_next"], "order": 6},
-                                 "substep_rk6_inc": {
-                                     "name": substep6_inc.name(), "work": _work(substep6_inc),
-                                     "inputs": ["state", "tau", "h", "payload_delta"],
-                                     "outputs": ["state_next", "max_increment"], "order": 6,
-                                     "increment_max": INCREMENT_MAX},
-                                 "sensors": {"name": sensors.name(), "work": _work(sensors),
-                                             "inputs": ["state"], "outputs": ["x", "x_dot"]}}},
+        "plant_step": plant_entry,
     }
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
-    files.update(_deliverable(env, model, manifest, fns, step, precision))
+    files.update(_deliverable(env, model, manifest, fns, plant_entry["work"], precision))
     # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
     # what it was made from, wherever it is copied
     files[SPEC_COPY] = spec.text.encode("utf-8")
@@ -338,7 +294,95 @@ def _example_start(spec) -> tuple[list[float], list[float]]:
     return q0, amp
 
 
-def _deliverable(env, model: RobotModel, manifest: dict, fns: dict, step: ca.Function,
+def _c_fraction(value) -> str:
+    """A rational as a C double constant expression ("-3.0 / 16.0"): the compiler folds
+    it to the nearest double, as Python's float(Fraction) does."""
+    if value.denominator == 1:
+        return f"{value.numerator}.0"
+    return f"{value.numerator}.0 / {value.denominator}.0"
+
+
+def _c_horner(coefficients, z: str) -> str:
+    """plant_step.horner's evaluation order as C text."""
+    text = f"({_c_fraction(coefficients[-1])})"
+    for c in reversed(coefficients[:-1]):
+        text = f"({_c_fraction(c)}) + {z} * ({text})"
+    return text
+
+
+def _method_entry(m: Method, prefix: str, work: dict) -> dict:
+    return {"name": f"{prefix}_{m.part}", "work": work, "order": m.order,
+            "stages": m.stages, "inputs": ["state", "tau", "h", "payload_delta"],
+            "outputs": ["state_next"]}
+
+
+def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
+    """plant_step.c/.h: the forward-dynamics and sensor kernels (CasADi) and the
+    Runge-Kutta steps over them (templates/plant_step_rk.c.j2), and the manifest's
+    plant_step entry."""
+    spec = model.spec
+    prefix = f"{spec.name}_plant"
+    fd, sensors = plant_functions(spec.name, model.dyn.plant, model.q, fns["friction"],
+                                  fns["fk_true"], fns["jacobian"], list(model.A_K), spec.n)
+    fd_work, sensors_work = _work(fd), _work(sensors)
+    step_work = {"arg": 4, "res": 3, "iw": max(fd_work["iw"], sensors_work["iw"]),
+                 "w": max(fd_work["w"], sensors_work["w"])}
+    method_work = {"arg": 4, "res": 1, "iw": fd_work["iw"], "w": fd_work["w"]}
+    step_args = ("arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] "
+                 "{h} (1): s, arg[3] payload_delta (1): kg added to the spec's payload")
+    docs = {fd.name(): (
+        f"/* {fd.name()}: q_ddot = M(q)^-1 (tau - C(q, q_dot) q_dot - G(q) - F(q_dot))\n"
+        " *   arg[0] q (n), arg[1] cs (2n): [cos q; sin q] (a prismatic joint's entries "
+        "are unused),\n *   arg[2] q_dot (n), arg[3] tau (n), arg[4] payload_delta (1): "
+        "kg\n *   res[0] q_ddot (n) */"),
+        sensors.name(): (
+        f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
+        " *   res[0] x (m), res[1] x_dot (m) */")}
+    src, hdr = C_DOUBLE.emit([fd, sensors], "plant_step", prefix, docs)
+    stages_max = max(m.stages for m in METHODS)
+    methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,
+                "rows": [", ".join([_c_fraction(a) for a in row]
+                                   + ["0.0"] * (stages_max - len(row))) for row in m.A],
+                "b": [_c_fraction(b) for b in m.b]} for m in METHODS]
+    ctx = dict(prefix=prefix, fd=fd.name(), sensors=sensors.name(), n=spec.n,
+               stages_max=stages_max, methods=methods,
+               revolute=[int(f.revolute) for f in model.dyn.plant.frames],
+               increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS,
+               cos_series=_c_horner(COS_TAYLOR, "d2"), sin_series=_c_horner(SIN_TAYLOR, "d2"))
+    functions = [{"name": f"{prefix}_{m.part}", **{k: method_work[k] for k in method_work},
+                  "doc": (f"/* {prefix}_{m.part}: one step of h of {m.source} (order "
+                          f"{m.order}, {m.stages} forward dynamics) under a constant "
+                          f"torque\n *   {step_args.format(h='h')}\n *   res[0] "
+                          "state_next (2n) */")} for m in METHODS]
+    functions.append({"name": f"{prefix}_step", **step_work, "doc": (
+        f"/* {prefix}_step: the plant over one period, RK4 in {SUBSTEPS} substeps under a "
+        f"constant torque\n *   {step_args.format(h='ts')}\n *   res[0] state_next (2n), "
+        "res[1] x (m): task coordinates at state_next, res[2] x_dot (m) */")})
+    closing = '#ifdef __cplusplus\n} /* extern "C" */\n#endif\n'
+    body = env.get_template("plant_step_rk.c.j2").render(**ctx)
+    decl = env.get_template("plant_step_rk.h.j2").render(functions=functions)
+    if not src.rstrip().endswith(closing.rstrip()) or closing not in hdr:
+        raise RuntimeError("CasADi's plant_step.c/.h no longer end as codegen expects")
+    src = src[:src.rindex(closing)] + body + "\n" + closing
+    at = hdr.rindex(closing)
+    hdr = hdr[:at] + decl + closing + hdr[at + len(closing):]
+    entry = {
+        "name": f"{prefix}_step", "substeps": SUBSTEPS,
+        "inputs": ["state", "tau", "ts", "payload_delta"],
+        "outputs": ["state_next", "x", "x_dot"], "state": "[q; q_dot]",
+        # sign(q_dot) is discontinuous: a high-order step buys nothing
+        "coulomb_friction": any(lk.coulomb != 0 for lk in spec.links),
+        "increment_max": INCREMENT_MAX, "work": step_work,
+        "parts": {**{m.part: _method_entry(m, prefix, method_work) for m in METHODS},
+                  "forward_dynamics": {"name": fd.name(), "work": fd_work,
+                                       "inputs": ["q", "cs", "q_dot", "tau", "payload_delta"],
+                                       "outputs": ["q_ddot"]},
+                  "sensors": {"name": sensors.name(), "work": sensors_work,
+                              "inputs": ["state"], "outputs": ["x", "x_dot"]}}}
+    return src, hdr, entry
+
+
+def _deliverable(env, model: RobotModel, manifest: dict, fns: dict, plant_work: dict,
                  precision: str) -> dict[str, bytes]:
     """What makes the package stand alone: README, build files and an example."""
     spec = model.spec
@@ -361,8 +405,8 @@ def _deliverable(env, model: RobotModel, manifest: dict, fns: dict, step: ca.Fun
                  for lk in spec.links],
         sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
         sz_iw=max(1, max(f.sz_iw() for f in used)), sz_w=max(1, max(f.sz_w() for f in used)),
-        plant_sz_iw=max(1, step.sz_iw()), plant_sz_w=max(1, step.sz_w()),
-        plant_sz_arg=max(4, step.sz_arg()), plant_sz_res=max(3, step.sz_res()),
+        plant_sz_iw=max(1, plant_work["iw"]), plant_sz_w=max(1, plant_work["w"]),
+        plant_sz_arg=max(4, plant_work["arg"]), plant_sz_res=max(3, plant_work["res"]),
         ref_calls=ref_calls)
     builds = ", ".join(t.name for t in c_targets(precision))
     readme = env.get_template("package/README.md.j2").render(

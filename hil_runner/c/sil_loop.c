@@ -38,7 +38,7 @@ typedef struct {
   /* outputs of the step that stopped the run: its tau */
   double* tau_out;   /* n */
   int32_t substeps;  /* steps per period and */
-  int32_t order;     /* their method, 4 or 6 (loop.plant_integration) */
+  int32_t order;     /* their method, 4, 5 or 6 (loop.plant_integration) */
   int32_t row0;      /* step L->k goes to log row L->k - row0 (a long run's chunk) */
 } sil_loop_t;
 

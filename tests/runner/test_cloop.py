@@ -138,7 +138,8 @@ def test_the_rk4_substep_rule_is_as_accurate_as_ten_substeps():
         b = p.step(b, tau, sc.ts, substeps=10)
         c = p.step(c, tau, sc.ts, substeps=substeps, order=order)
     assert np.abs(a[:n] - b[:n]).max() < 1e-9 and np.abs(a[n:] - b[n:]).max() < 1e-8
-    # the rule's own method (Butcher's sixth order here) is as close to 10 RK4 steps
+    # the rule's own method (Dormand and Prince's fifth order here) is as close to 10
+    # RK4 steps
     assert np.abs(c[:n] - b[:n]).max() < 1e-9 and np.abs(c[n:] - b[n:]).max() < 1e-8
     # and the compiled plant (LDL^T solve) is plant.py's (numpy solve) to rounding
     compiled = np.concatenate([log.q[-1], log.q_dot[-1]])

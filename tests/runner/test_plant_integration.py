@@ -1,8 +1,8 @@
-"""The plant's integrator (hil_runner.loop.plant_integration, docs/controllers.md "The
-plant"): Butcher's sixth-order tableau satisfies the order conditions and converges at
-order 6; in its steps of up to 2.5 ms it is at least as accurate as RK4 in steps of
-0.5 ms, on the arms and scenarios we ship; and the rule picks it only where it costs
-fewer forward dynamics and the plant is smooth."""
+"""The plant's integrators (hil_runner.loop.plant_integration, docs/controllers.md "The
+plant"): the tableaus satisfy their order conditions and converge at their orders; the
+fifth- and sixth-order methods in their steps (<= 1.25 ms, <= 2.5 ms) are at least as
+accurate as RK4 in steps of 0.5 ms, on the arms and scenarios we ship; and the rule picks
+a method only where it costs the fewest forward dynamics and the plant is smooth."""
 
 from __future__ import annotations
 
@@ -13,38 +13,69 @@ import numpy as np
 import pytest
 from conftest import ROOT
 
-from generator.numeric.plant_step import BUTCHER6_A, BUTCHER6_B
+from generator.numeric.plant_step import METHODS
 from hil_runner.clib import Controller
 from hil_runner.cloop import run_c
-from hil_runner.loop import MAX_STEP, plant_integration
+from hil_runner.loop import MAX_STEP, PART, STAGES, plant_integration
 from hil_runner.package import load_package
 from hil_runner.scenario import load_scenario
 
-
-def test_butcher6_satisfies_the_order_conditions_of_its_quadrature_and_rows():
-    """Exact fractions: the rows sum to the nodes c (the usual simplifying assumption),
-    and b integrates t^k exactly up to k = 5 (the bushy trees' conditions
-    sum b c^k = 1/(k+1)); with sum b_i a_ij c_j = 1/6 and sum b c a c = 1/8 (two of
-    the deeper trees). The rest of order 6 is checked by convergence below."""
-    c = [sum(row, Fr(0)) for row in BUTCHER6_A]
-    assert c == [0, Fr(1, 3), Fr(2, 3), Fr(1, 3), Fr(1, 2), Fr(1, 2), 1]
-    for k in range(6):
-        assert sum(b * ci ** k for b, ci in zip(BUTCHER6_B, c, strict=True)) == Fr(1, k + 1)
-    ac = [sum((a * c[j] for j, a in enumerate(row)), Fr(0)) for row in BUTCHER6_A]
-    assert sum(b * x for b, x in zip(BUTCHER6_B, ac, strict=True)) == Fr(1, 6)
-    assert sum(b * ci * x for b, ci, x in zip(BUTCHER6_B, c, ac, strict=True)) == Fr(1, 8)
+# Butcher's rooted trees up to order 5 that the tests below check beyond the bushy ones,
+# as (order, sum over b_i x_i, exact value) with x from the nodes c and A
+_TREES = {
+    3: [("b a c", Fr(1, 6))],
+    4: [("b c a c", Fr(1, 8)), ("b a c2", Fr(1, 12)), ("b a a c", Fr(1, 24))],
+    5: [("b c2 a c", Fr(1, 10)), ("b c a c2", Fr(1, 15)), ("b c a a c", Fr(1, 30)),
+        ("b (a c)2", Fr(1, 20)), ("b a c3", Fr(1, 20)), ("b a c a c", Fr(1, 40)),
+        ("b a a c2", Fr(1, 60)), ("b a a a c", Fr(1, 120))],
+}
 
 
-def test_plant_py_sixth_order_step_converges_at_order_six():
+@pytest.mark.parametrize("method", METHODS, ids=[m.part for m in METHODS])
+def test_each_tableau_satisfies_its_order_conditions(method):
+    """Exact fractions: the rows sum to the nodes c, b integrates t^k exactly for
+    k < order (the bushy trees, sum b c^k = 1/(k+1)), and every other tree of order
+    <= min(order, 5) holds (Butcher's conditions). Order 6's remaining trees are
+    checked by the convergence rate below."""
+    A = [list(row) + [Fr(0)] * (method.stages - len(row)) for row in method.A]
+    b, s = list(method.b), method.stages
+    c = [sum(row, Fr(0)) for row in A]
+
+    def a(x):  # (A x)_i
+        return [sum((A[i][j] * x[j] for j in range(s)), Fr(0)) for i in range(s)]
+
+    def dot(x):
+        return sum((bi * xi for bi, xi in zip(b, x, strict=True)), Fr(0))
+
+    def times(x, y):
+        return [xi * yi for xi, yi in zip(x, y, strict=True)]
+
+    c2, c3 = times(c, c), times(times(c, c), c)
+    ac, ac2 = a(c), a(c2)
+    terms = {"b a c": ac, "b c a c": times(c, ac), "b a c2": ac2, "b a a c": a(ac),
+             "b c2 a c": times(c2, ac), "b c a c2": times(c, ac2), "b c a a c": times(c, a(ac)),
+             "b (a c)2": times(ac, ac), "b a c3": a(c3), "b a c a c": a(times(c, ac)),
+             "b a a c2": a(ac2), "b a a a c": a(a(ac))}
+    for k in range(method.order):
+        assert dot([ci ** k for ci in c]) == Fr(1, k + 1), (method.part, k)
+    for order, trees in _TREES.items():
+        if order <= method.order:
+            for name, value in trees:
+                assert dot(terms[name]) == value, (method.part, name)
+    assert STAGES[method.order] == method.stages and PART[method.order] == method.part
+
+
+def test_plant_py_steps_converge_at_their_orders():
     """Halving the step divides the error of one period (planar3, a fast swing from a
-    state) by about 2^6 = 64 in RK6 and 2^4 = 16 in RK4: the tableau, as printed
-    into plant.py, is the sixth-order method."""
+    state) by about 2^p for the method of order p: the tableaus, as printed into
+    plant.py, are the methods of orders 4, 5 and 6."""
     p = load_package(ROOT / "generated" / "planar3").plant
     x0 = np.array([0.3, -1.1, 0.7, 4.0, -6.0, 5.0])
     tau = np.array([0.2, -0.1, 0.05])
     ts = 0.01
     ref = p.step(x0, tau, ts, substeps=128, order=6)
-    for order, rate in ((6, 64), (4, 16)):  # order 5 or 7 would give 32 or 128
+    for order in (4, 5, 6):  # the next order up or down would be off by a factor of 2
+        rate = 2 ** order
         e = [np.abs(p.step(x0, tau, ts, substeps=s, order=order) - ref).max() for s in (4, 8)]
         assert 0.75 * rate < e[0] / e[1] < 1.25 * rate, (order, e)
 
@@ -56,11 +87,12 @@ CASES = [("planar3", "paper", "rv", 0.005), ("planar3", "paper", "rvs", 0.005),
 
 @pytest.mark.parametrize("robot,scenario,law,h", CASES,
                          ids=[f"{c[0]}-{c[2]}-{c[3]}" for c in CASES])
-def test_rk6_at_its_step_is_at_least_as_accurate_as_rk4_at_half_a_millisecond(
+def test_the_higher_orders_at_their_steps_are_at_least_as_accurate_as_rk4_at_half_a_ms(
         robot, scenario, law, h):
     """From every state of a closed-loop run, under that period's torque, over h: one
-    interval in RK6 steps of <= 2.5 ms and in RK4 steps of <= 0.5 ms, against 64 RK6
-    steps (converged to rounding). RK6's error is no larger in q and in q_dot."""
+    interval in steps of each method's MAX_STEP, against 64 RK6 steps (converged to
+    rounding). The fifth- and sixth-order methods' errors are no larger than RK4's in
+    steps of <= 0.5 ms, in q and in q_dot."""
     pkg = load_package(ROOT / "generated" / robot)
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
     ctrl = Controller(pkg, "double")
@@ -71,11 +103,12 @@ def test_rk6_at_its_step_is_at_least_as_accurate_as_rk4_at_half_a_millisecond(
     T, dm = log.tau[::4], sc.plant.payload_delta
     ref = p.step(X, T, h, substeps=64, order=6, payload_delta=dm)
     err = {}
-    for order in (4, 6):
+    for order in (4, 5, 6):
         steps = int(np.ceil(h / MAX_STEP[order] - 1e-9))
         d = np.abs(p.step(X, T, h, substeps=steps, order=order, payload_delta=dm) - ref)
         err[order] = (d[:, :n].max(), d[:, n:].max())
-    assert err[6][0] <= err[4][0] + 1e-15 and err[6][1] <= err[4][1] + 1e-15, err
+    for order in (5, 6):
+        assert err[order][0] <= err[4][0] + 1e-15 and err[order][1] <= err[4][1] + 1e-15, err
 
 
 def _with(pkg, **plant_step):
@@ -84,76 +117,82 @@ def _with(pkg, **plant_step):
     return other
 
 
-def test_the_rule_takes_the_cheaper_method_and_rk4_for_coulomb_friction():
+def _without(pkg, *parts):
+    kept = {k: v for k, v in pkg.manifest["plant_step"]["parts"].items() if k not in parts}
+    return _with(pkg, parts=kept)
+
+
+def test_the_rule_takes_the_cheapest_method_and_rk4_for_coulomb_friction():
     smooth = load_package(ROOT / "generated" / "planar3")
     coulomb = load_package(ROOT / "generated" / "scara4")
     assert smooth.manifest["plant_step"]["coulomb_friction"] is False
     assert coulomb.manifest["plant_step"]["coulomb_friction"] is True
-    # 7 evaluations per RK6 step, 4 per RK4 step
-    assert plant_integration(smooth, 0.005) == (6, 2)      # 14 against 40
-    assert plant_integration(smooth, 0.001) == (6, 1)      # 7 against 8
-    assert plant_integration(smooth, 0.002) == (6, 1)      # 7 against 16
-    assert plant_integration(smooth, 0.0005) == (4, 1)     # 4 against 7
-    assert plant_integration(smooth, 0.0051) == (6, 3)
+    # forward dynamics per period: 4 per RK4 step, 6 per fifth-order, 7 per sixth-order
+    assert plant_integration(smooth, 0.005) == (6, 2)      # 14 against 24 and 40
+    assert plant_integration(smooth, 0.001) == (5, 1)      # 6 against 7 and 8
+    assert plant_integration(smooth, 0.00125) == (5, 1)    # 6 against 7 and 12
+    assert plant_integration(smooth, 0.002) == (6, 1)      # 7 against 12 and 16
+    assert plant_integration(smooth, 0.0005) == (4, 1)     # 4 against 6 and 7
+    assert plant_integration(smooth, 0.0051) == (6, 3)     # 21 against 30 and 44
     assert plant_integration(smooth, 1e-4) == (4, 1)
     for ts in (0.005, 0.001, 0.0005):
         assert plant_integration(coulomb, ts) == (4, int(np.ceil(ts / 5e-4 - 1e-9)))
-    # a package of an older codegen (no sixth-order kernel, no friction flag): RK4
-    parts = {k: v for k, v in smooth.manifest["plant_step"]["parts"].items()
-             if k != "substep_rk6"}
-    old = _with(smooth, parts=parts)
+    # packages of earlier codegens: no fifth-order kernel; neither high order nor the
+    # friction flag (RK4 only)
+    assert plant_integration(_without(smooth, "substep_rk5"), 0.001) == (6, 1)
+    old = _without(smooth, "substep_rk5", "substep_rk6")
     del old.manifest["plant_step"]["coulomb_friction"]
     assert plant_integration(old, 0.005) == (4, 10)
 
 
 def test_the_increment_series_are_cos_and_sin_to_rounding():
-    """The series behind the sixth-order kernel's angle addition, on |d| <= 1/16."""
-    import casadi as ca
+    """The series behind the stage loop's angle addition (plant_step.cos_sin_small, in
+    the order of operations the C prints), on |d| <= 1/16."""
+    from generator.numeric.plant_step import INCREMENT_MAX, cos_sin_small
 
-    from generator.numeric.plant_step import INCREMENT_MAX, _cos_sin_small
-
-    d = ca.SX.sym("d")
-    f = ca.Function("f", [d], list(_cos_sin_small(d)))
     for v in np.linspace(-INCREMENT_MAX, INCREMENT_MAX, 2001):
-        c, s = (float(o) for o in f(v))
+        c, s = cos_sin_small(float(v))
         # within one unit in the last place of libm's values
         assert abs(c - np.cos(v)) <= np.spacing(np.cos(v)), v
         assert abs(s - np.sin(v)) <= np.spacing(abs(np.sin(v))) or v == 0, v
 
 
-def _without_increment_kernel(pkg):
-    parts = {k: v for k, v in pkg.manifest["plant_step"]["parts"].items()
-             if k != "substep_rk6_inc"}
-    return _with(pkg, parts=parts)
-
-
-def test_the_compiled_plant_takes_the_increment_kernel_only_for_small_increments(tmp_path):
-    """The compiled plant's sixth-order step gets its stage cos and sin by angle addition
-    while every stage increment is at most INCREMENT_MAX, else the plain kernel: on fast
-    states (100-200 rad/s, increments far beyond 1/16 rad) its result is the plain
-    kernel's bit for bit; at the paper's speeds it is the plain kernel's and plant.py's
-    sixth-order step to rounding, and not bit for bit the plain kernel's (so the
-    increment kernel did run)."""
-    from hil_runner.clib import PlantStep
+def test_the_compiled_plant_takes_the_series_only_for_small_increments(tmp_path, monkeypatch):
+    """The compiled plant's stage cos and sin come by angle addition while a stage
+    increment is at most the bound, else from libm. Against builds with the bound at 0
+    (libm at every stage) and at 1e300 (the series at every stage): at the paper's
+    speeds it equals the libm build and plant.py to rounding, and not bit for bit (so
+    the series ran); on fast states (100-200 rad/s, increments far beyond 1/16 rad) it
+    still equals the libm build to rounding, where the series everywhere is off by
+    far more (so libm ran)."""
+    import hil_runner.clib as clib
 
     pkg = load_package(ROOT / "generated" / "planar3")
     assert plant_integration(pkg, 0.005) == (6, 2)
-    fast, plain = PlantStep(pkg, tmp_path / "a"), PlantStep(_without_increment_kernel(pkg),
-                                                           tmp_path / "b")
+    standard = clib.plant_cflags
+    plants = {"default": clib.PlantStep(pkg, tmp_path / "default")}
+    for name, bound in (("libm", "0.0"), ("series", "1e300")):
+        monkeypatch.setattr(clib, "plant_cflags",
+                            lambda p, b=bound: [*standard(p), f"-DPLANT_INCREMENT_MAX={b}"])
+        plants[name] = clib.PlantStep(pkg, tmp_path / name)
     rng = np.random.default_rng(5)
-    differ = 0
-    for speed, same in ((200.0, True), (1.0, False)):
+    differ, series_off = 0, 0.0
+    for speed in (200.0, 1.0):
         for _ in range(40):
             signs = rng.choice([-1.0, 1.0], 3)
             state = np.concatenate([rng.uniform(-np.pi, np.pi, 3),
                                     signs * rng.uniform(0.5, 1.0, 3) * speed])
             tau = rng.uniform(-0.3, 0.3, 3)
-            a, b = fast(state, tau, 0.005)[0], plain(state, tau, 0.005)[0]
-            if same:
-                np.testing.assert_array_equal(a, b)
-            else:
-                np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * max(1.0, np.abs(b).max()))
-                ref = pkg.plant.step(state, tau, 0.005, substeps=2, order=6)
-                np.testing.assert_allclose(a, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
-                differ += not np.array_equal(a, b)
+            out = {k: p(state, tau, 0.005)[0] for k, p in plants.items()}
+            scale = max(1.0, np.abs(out["libm"]).max())
+            np.testing.assert_allclose(out["default"], out["libm"], rtol=0, atol=1e-13 * scale)
+            if speed > 1.0:
+                series_off = max(series_off,
+                                 np.abs(out["series"] - out["libm"]).max() / scale)
+                continue
+            ref = pkg.plant.step(state, tau, 0.005, substeps=2, order=6)
+            np.testing.assert_allclose(out["default"], ref, rtol=0,
+                                       atol=1e-12 * max(1.0, np.abs(ref).max()))
+            differ += not np.array_equal(out["default"], out["libm"])
     assert differ > 20
+    assert series_off > 1e-10, series_off
