@@ -452,8 +452,9 @@ CASADI_SYMBOL_EXPORT int scara4_plant_sensors_work_bytes(casadi_int *sz_arg, cas
 
 
 /* ---- The plant's explicit Runge-Kutta steps, over scara4_plant_forward_dynamics ----
- * Written by codegen's template (not by CasADi): one stage loop for every method, so the
- * forward dynamics is compiled once instead of once per stage. Each stage's cos and sin
+ * Written by codegen's template (not by CasADi): each method's stages call the one
+ * forward-dynamics kernel, so it is compiled once instead of once per stage (a
+ * seven-stage CasADi expression inlines it seven times). Each stage's cos and sin
  * of a revolute joint come from the step's start by angle addition,
  * cos(q0 + d) = cos q0 cos d - sin q0 sin d, sin(q0 + d) = sin q0 cos d + cos q0 sin d,
  * with cos d and sin d from their series while |d| <= 0.0625 rad (exact to
@@ -463,49 +464,6 @@ CASADI_SYMBOL_EXPORT int scara4_plant_sensors_work_bytes(casadi_int *sz_arg, cas
 #ifndef PLANT_INCREMENT_MAX /* a test may build with another bound */
 #define PLANT_INCREMENT_MAX 0.0625 /* rad */
 #endif
-#define RK_STAGES_MAX 7
-
-typedef struct {
-  int stages;
-  const double* a; /* stages x RK_STAGES_MAX, row i: a_ij for j < i */
-  const double* b;
-} scara4_plant_rk_method;
-
-/* the classical fourth-order method: order 4, 4 stages */
-static const double scara4_plant_substep_a[4 * RK_STAGES_MAX] = {
-  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  0.0, 1.0 / 2.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0};
-static const double scara4_plant_substep_b[4] = {1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0};
-static const scara4_plant_rk_method scara4_plant_substep_method = {
-  4, scara4_plant_substep_a, scara4_plant_substep_b};
-
-/* Dormand and Prince's fifth-order solution (1980): order 5, 6 stages */
-static const double scara4_plant_substep_rk5_a[6 * RK_STAGES_MAX] = {
-  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0, 0.0,
-  19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0, 0.0,
-  9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0, 0.0};
-static const double scara4_plant_substep_rk5_b[6] = {35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0};
-static const scara4_plant_rk_method scara4_plant_substep_rk5_method = {
-  6, scara4_plant_substep_rk5_a, scara4_plant_substep_rk5_b};
-
-/* Butcher's sixth-order method (1964): order 6, 7 stages */
-static const double scara4_plant_substep_rk6_a[7 * RK_STAGES_MAX] = {
-  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  1.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  0.0, 2.0 / 3.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-  1.0 / 12.0, 1.0 / 3.0, -1.0 / 12.0, 0.0, 0.0, 0.0, 0.0,
-  -1.0 / 16.0, 9.0 / 8.0, -3.0 / 16.0, -3.0 / 8.0, 0.0, 0.0, 0.0,
-  0.0, 9.0 / 8.0, -3.0 / 8.0, -3.0 / 4.0, 1.0 / 2.0, 0.0, 0.0,
-  9.0 / 44.0, -9.0 / 11.0, 63.0 / 44.0, 18.0 / 11.0, 0.0, -16.0 / 11.0, 0.0};
-static const double scara4_plant_substep_rk6_b[7] = {11.0 / 120.0, 0.0, 27.0 / 40.0, 27.0 / 40.0, -4.0 / 15.0, -4.0 / 15.0, 11.0 / 120.0};
-static const scara4_plant_rk_method scara4_plant_substep_rk6_method = {
-  7, scara4_plant_substep_rk6_a, scara4_plant_substep_rk6_b};
-
 /* 1 for a revolute joint: its cos and sin are the kernel's cs input */
 static const int scara4_plant_rk_revolute[RK_N] = {1, 1, 0, 1};
 
@@ -516,67 +474,188 @@ static void scara4_plant_rk_cos_sin_small(double d, double* c, double* s) {
   *s = d * ((1.0) + d2 * ((-1.0 / 6.0) + d2 * ((1.0 / 120.0) + d2 * ((-1.0 / 5040.0) + d2 * ((1.0 / 362880.0))))));
 }
 
-/* out = x + h sum_i b_i k_i, k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the
- * held torque tau; iw, w: the forward-dynamics kernel's work */
-static void scara4_plant_rk_step(const scara4_plant_rk_method* m, const double* x,
-                              const double* tau, double h, double payload_delta,
-                              double* out, int* iw, double* w) {
-  double k[RK_STAGES_MAX][2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
-  const double* arg[5];
-  double* res[1];
-  int i, j, r, terms;
+/* cs = [cos q; sin q] at the stage q = q0 + d, from c0, s0 at q0: the series for every
+ * joint first (no branch, so the compiler can vectorise it), then libm where |d| is past
+ * the bound (or NaN) */
+static void scara4_plant_rk_trig(const double* d, const double* q, const double* c0,
+                              const double* s0, double* cs) {
+  int r;
   for (r = 0; r < RK_N; ++r) {
-    c0[r] = scara4_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
-    s0[r] = scara4_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+    double cd, sd;
+    scara4_plant_rk_cos_sin_small(d[r], &cd, &sd);
+    cs[r] = c0[r] * cd - s0[r] * sd;
+    cs[RK_N + r] = s0[r] * cd + c0[r] * sd;
   }
-  arg[0] = xi;
-  arg[1] = cs;
-  arg[2] = xi + RK_N;
-  arg[3] = tau;
-  arg[4] = &payload_delta;
-  for (i = 0; i < m->stages; ++i) {
-    for (r = 0; r < 2 * RK_N; ++r) {
-      double acc = 0.0, d;
-      terms = 0;
-      for (j = 0; j < i; ++j) {
-        const double a = m->a[i * RK_STAGES_MAX + j];
-        if (a != 0.0) {
-          acc = terms ? acc + a * k[j][r] : a * k[j][r];
-          ++terms;
-        }
-      }
-      d = h * acc;
-      xi[r] = terms ? x[r] + d : x[r];
-      if (r >= RK_N) continue;
-      if (!terms) {
-        cs[r] = c0[r];
-        cs[RK_N + r] = s0[r];
-      } else if (fabs(d) <= PLANT_INCREMENT_MAX) {
-        double cd, sd;
-        scara4_plant_rk_cos_sin_small(d, &cd, &sd);
-        cs[r] = c0[r] * cd - s0[r] * sd;
-        cs[RK_N + r] = s0[r] * cd + c0[r] * sd;
-      } else {
-        cs[r] = cos(xi[r]);
-        cs[RK_N + r] = sin(xi[r]);
-      }
+  for (r = 0; r < RK_N; ++r) {
+    if (scara4_plant_rk_revolute[r] && !(fabs(d[r]) <= PLANT_INCREMENT_MAX)) {
+      cs[r] = cos(q[r]);
+      cs[RK_N + r] = sin(q[r]);
     }
-    for (r = 0; r < RK_N; ++r) k[i][r] = xi[RK_N + r];
-    res[0] = k[i] + RK_N;
-    (void)scara4_plant_forward_dynamics(arg, res, iw, w, 0);
-  }
-  for (r = 0; r < 2 * RK_N; ++r) {
-    double acc = 0.0;
-    terms = 0;
-    for (i = 0; i < m->stages; ++i) {
-      if (m->b[i] != 0.0) {
-        acc = terms ? acc + m->b[i] * k[i][r] : m->b[i] * k[i][r];
-        ++terms;
-      }
-    }
-    out[r] = x[r] + h * acc;
   }
 }
+
+/* k = f(x) = [q_dot; q_ddot] at the stage state x, cs its trig */
+static void scara4_plant_rk_eval(const double* x, const double* cs, const double* tau,
+                              const double* payload_delta, double* k, int* iw, double* w) {
+  const double* arg[5];
+  double* res[1];
+  int r;
+  for (r = 0; r < RK_N; ++r) k[r] = x[RK_N + r];
+  arg[0] = x;
+  arg[1] = cs;
+  arg[2] = x + RK_N;
+  arg[3] = tau;
+  arg[4] = payload_delta;
+  res[0] = k + RK_N;
+  (void)scara4_plant_forward_dynamics(arg, res, iw, w, 0);
+}
+
+
+/* the classical fourth-order method (order 4, 4 stages): out = x + h sum_i b_i k_i,
+ * k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the held torque tau */
+static void scara4_plant_substep_run(const double* x, const double* tau, double h,
+    const double* payload_delta, double* out, int* iw, double* w) {
+  double k[4][2 * RK_N], d[2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
+  int r;
+  for (r = 0; r < RK_N; ++r) {
+    c0[r] = cs[r] = scara4_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
+    s0[r] = cs[RK_N + r] = scara4_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+  }
+  scara4_plant_rk_eval(x, cs, tau, payload_delta, k[0], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0 / 2.0) * k[0][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[1], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0 / 2.0) * k[1][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[2], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0) * k[2][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[3], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) out[r] = x[r] + h * ((1.0 / 6.0) * k[0][r] + (1.0 / 3.0) * k[1][r] + (1.0 / 3.0) * k[2][r] + (1.0 / 6.0) * k[3][r]);
+}
+
+
+/* Dormand and Prince's fifth-order solution (1980) (order 5, 6 stages): out = x + h sum_i b_i k_i,
+ * k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the held torque tau */
+static void scara4_plant_substep_rk5_run(const double* x, const double* tau, double h,
+    const double* payload_delta, double* out, int* iw, double* w) {
+  double k[6][2 * RK_N], d[2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
+  int r;
+  for (r = 0; r < RK_N; ++r) {
+    c0[r] = cs[r] = scara4_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
+    s0[r] = cs[RK_N + r] = scara4_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+  }
+  scara4_plant_rk_eval(x, cs, tau, payload_delta, k[0], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0 / 5.0) * k[0][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[1], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((3.0 / 40.0) * k[0][r] + (9.0 / 40.0) * k[1][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[2], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((44.0 / 45.0) * k[0][r] + (-56.0 / 15.0) * k[1][r] + (32.0 / 9.0) * k[2][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[3], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((19372.0 / 6561.0) * k[0][r] + (-25360.0 / 2187.0) * k[1][r] + (64448.0 / 6561.0) * k[2][r] + (-212.0 / 729.0) * k[3][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[4], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((9017.0 / 3168.0) * k[0][r] + (-355.0 / 33.0) * k[1][r] + (46732.0 / 5247.0) * k[2][r] + (49.0 / 176.0) * k[3][r] + (-5103.0 / 18656.0) * k[4][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[5], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) out[r] = x[r] + h * ((35.0 / 384.0) * k[0][r] + (500.0 / 1113.0) * k[2][r] + (125.0 / 192.0) * k[3][r] + (-2187.0 / 6784.0) * k[4][r] + (11.0 / 84.0) * k[5][r]);
+}
+
+
+/* Butcher's sixth-order method (1964) (order 6, 7 stages): out = x + h sum_i b_i k_i,
+ * k_i = f(x + d_i), d_i = h sum_{j<i} a_ij k_j, under the held torque tau */
+static void scara4_plant_substep_rk6_run(const double* x, const double* tau, double h,
+    const double* payload_delta, double* out, int* iw, double* w) {
+  double k[7][2 * RK_N], d[2 * RK_N], xi[2 * RK_N], cs[2 * RK_N], c0[RK_N], s0[RK_N];
+  int r;
+  for (r = 0; r < RK_N; ++r) {
+    c0[r] = cs[r] = scara4_plant_rk_revolute[r] ? cos(x[r]) : 1.0;
+    s0[r] = cs[RK_N + r] = scara4_plant_rk_revolute[r] ? sin(x[r]) : 0.0;
+  }
+  scara4_plant_rk_eval(x, cs, tau, payload_delta, k[0], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0 / 3.0) * k[0][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[1], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((2.0 / 3.0) * k[1][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[2], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((1.0 / 12.0) * k[0][r] + (1.0 / 3.0) * k[1][r] + (-1.0 / 12.0) * k[2][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[3], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((-1.0 / 16.0) * k[0][r] + (9.0 / 8.0) * k[1][r] + (-3.0 / 16.0) * k[2][r] + (-3.0 / 8.0) * k[3][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[4], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((9.0 / 8.0) * k[1][r] + (-3.0 / 8.0) * k[2][r] + (-3.0 / 4.0) * k[3][r] + (1.0 / 2.0) * k[4][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[5], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) {
+    d[r] = h * ((9.0 / 44.0) * k[0][r] + (-9.0 / 11.0) * k[1][r] + (63.0 / 44.0) * k[2][r] + (18.0 / 11.0) * k[3][r] + (-16.0 / 11.0) * k[5][r]);
+    xi[r] = x[r] + d[r];
+  }
+  scara4_plant_rk_trig(d, xi, c0, s0, cs);
+  scara4_plant_rk_eval(xi, cs, tau, payload_delta, k[6], iw, w);
+
+  for (r = 0; r < 2 * RK_N; ++r) out[r] = x[r] + h * ((11.0 / 120.0) * k[0][r] + (27.0 / 40.0) * k[2][r] + (27.0 / 40.0) * k[3][r] + (-4.0 / 15.0) * k[4][r] + (-4.0 / 15.0) * k[5][r] + (11.0 / 120.0) * k[6][r]);
+}
+
 
 /* CasADi's convention: a NULL argument is zeros, a NULL result is not wanted */
 static const double* scara4_plant_rk_in(const double* a, const double* zeros) {
@@ -586,11 +665,11 @@ static const double* scara4_plant_rk_in(const double* a, const double* zeros) {
 int scara4_plant_substep(const double** arg, double** res, int* iw, double* w, int mem) {
   static const double zeros[2 * RK_N];
   double next[2 * RK_N];
+  const double h = arg[2] ? *arg[2] : 0.0;
   int r;
   (void)mem;
-  scara4_plant_rk_step(&scara4_plant_substep_method, scara4_plant_rk_in(arg[0], zeros),
-                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
-                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  scara4_plant_substep_run(scara4_plant_rk_in(arg[0], zeros), scara4_plant_rk_in(arg[1], zeros), h,
+                    scara4_plant_rk_in(arg[3], zeros), next, iw, w);
   if (res[0])
     for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
   return 0;
@@ -599,11 +678,11 @@ int scara4_plant_substep(const double** arg, double** res, int* iw, double* w, i
 int scara4_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem) {
   static const double zeros[2 * RK_N];
   double next[2 * RK_N];
+  const double h = arg[2] ? *arg[2] : 0.0;
   int r;
   (void)mem;
-  scara4_plant_rk_step(&scara4_plant_substep_rk5_method, scara4_plant_rk_in(arg[0], zeros),
-                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
-                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  scara4_plant_substep_rk5_run(scara4_plant_rk_in(arg[0], zeros), scara4_plant_rk_in(arg[1], zeros), h,
+                    scara4_plant_rk_in(arg[3], zeros), next, iw, w);
   if (res[0])
     for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
   return 0;
@@ -612,11 +691,11 @@ int scara4_plant_substep_rk5(const double** arg, double** res, int* iw, double* 
 int scara4_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem) {
   static const double zeros[2 * RK_N];
   double next[2 * RK_N];
+  const double h = arg[2] ? *arg[2] : 0.0;
   int r;
   (void)mem;
-  scara4_plant_rk_step(&scara4_plant_substep_rk6_method, scara4_plant_rk_in(arg[0], zeros),
-                    scara4_plant_rk_in(arg[1], zeros), arg[2] ? *arg[2] : 0.0,
-                    arg[3] ? *arg[3] : 0.0, next, iw, w);
+  scara4_plant_substep_rk6_run(scara4_plant_rk_in(arg[0], zeros), scara4_plant_rk_in(arg[1], zeros), h,
+                    scara4_plant_rk_in(arg[3], zeros), next, iw, w);
   if (res[0])
     for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
   return 0;
@@ -628,14 +707,14 @@ int scara4_plant_step(const double** arg, double** res, int* iw, double* w, int 
   double a[2 * RK_N], b[2 * RK_N];
   const double* tau = scara4_plant_rk_in(arg[1], zeros);
   const double h = (arg[2] ? *arg[2] : 0.0) / 10.0;
-  const double payload_delta = arg[3] ? *arg[3] : 0.0;
+  const double* payload_delta = scara4_plant_rk_in(arg[3], zeros);
   const double* sarg[1];
   double* sres[2];
   int s, r;
   (void)mem;
   for (r = 0; r < 2 * RK_N; ++r) a[r] = scara4_plant_rk_in(arg[0], zeros)[r];
   for (s = 0; s < 10; ++s) {
-    scara4_plant_rk_step(&scara4_plant_substep_method, a, tau, h, payload_delta, b, iw, w);
+    scara4_plant_substep_run(a, tau, h, payload_delta, b, iw, w);
     for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];
   }
   if (res[0])

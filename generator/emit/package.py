@@ -339,13 +339,14 @@ def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
         f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
         " *   res[0] x (m), res[1] x_dot (m) */")}
     src, hdr = C_DOUBLE.emit([fd, sensors], "plant_step", prefix, docs)
-    stages_max = max(m.stages for m in METHODS)
+    def weighted(coefficients) -> str:  # sum_j c_j k_j[r] in the stage order, zeros left out
+        return " + ".join(f"({_c_fraction(c)}) * k[{j}][r]"
+                          for j, c in enumerate(coefficients) if c != 0)
+
     methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,
-                "rows": [", ".join([_c_fraction(a) for a in row]
-                                   + ["0.0"] * (stages_max - len(row))) for row in m.A],
-                "b": [_c_fraction(b) for b in m.b]} for m in METHODS]
-    ctx = dict(prefix=prefix, fd=fd.name(), sensors=sensors.name(), n=spec.n,
-               stages_max=stages_max, methods=methods,
+                "stage_sums": [weighted(row) for row in m.A[1:]],
+                "weight_sum": weighted(m.b)} for m in METHODS]
+    ctx = dict(prefix=prefix, fd=fd.name(), sensors=sensors.name(), n=spec.n, methods=methods,
                revolute=[int(f.revolute) for f in model.dyn.plant.frames],
                increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS,
                cos_series=_c_horner(COS_TAYLOR, "d2"), sin_series=_c_horner(SIN_TAYLOR, "d2"))
