@@ -73,7 +73,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 
     The package holds kernels.c/.h (double) and kernels_float.c/.h (float, no double
     arithmetic), controller.c/.h and controller_float.c/.h (RV, RVS, baseline),
-    plant_step.c/.h (compiled RK4/RK6 plant), firmware/ (protocol, POSIX and C2000 HALs,
+    plant_step.c/.h (compiled plant: RK4/5/6 steps), firmware/ (protocol, POSIX and C2000 HALs,
     Makefile), plant.py (numpy plant) and manifest.json. Output is written
     atomically: a failed run leaves any existing package untouched.
     """
