@@ -716,61 +716,53 @@ static void planar3_plant_substep_rk6_run(const double* x, const double* tau, do
 
 
 /* CasADi's convention: a NULL argument is zeros, a NULL result is not wanted */
-static const double* planar3_plant_rk_in(const double* a, const double* zeros) {
-  return a ? a : zeros;
+static const double planar3_plant_rk_zeros[2 * RK_N];
+
+static const double* planar3_plant_rk_in(const double* a) {
+  return a ? a : planar3_plant_rk_zeros;
+}
+
+typedef void (*planar3_plant_rk_run)(const double* x, const double* tau, double h,
+                                 const double* payload_delta, double* out, int* iw, double* w);
+
+/* one step of `run` on CasADi-convention arguments */
+static int planar3_plant_rk_call(planar3_plant_rk_run run, const double** arg, double** res,
+                             int* iw, double* w) {
+  double next[2 * RK_N];
+  int r;
+  run(planar3_plant_rk_in(arg[0]), planar3_plant_rk_in(arg[1]), arg[2] ? *arg[2] : 0.0,
+      planar3_plant_rk_in(arg[3]), next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
 }
 
 int planar3_plant_substep(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  planar3_plant_substep_run(planar3_plant_rk_in(arg[0], zeros), planar3_plant_rk_in(arg[1], zeros), h,
-                    planar3_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return planar3_plant_rk_call(planar3_plant_substep_run, arg, res, iw, w);
 }
 
 int planar3_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  planar3_plant_substep_rk5_run(planar3_plant_rk_in(arg[0], zeros), planar3_plant_rk_in(arg[1], zeros), h,
-                    planar3_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return planar3_plant_rk_call(planar3_plant_substep_rk5_run, arg, res, iw, w);
 }
 
 int planar3_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  planar3_plant_substep_rk6_run(planar3_plant_rk_in(arg[0], zeros), planar3_plant_rk_in(arg[1], zeros), h,
-                    planar3_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return planar3_plant_rk_call(planar3_plant_substep_rk6_run, arg, res, iw, w);
 }
 
 
 int planar3_plant_step(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
   double a[2 * RK_N], b[2 * RK_N];
-  const double* tau = planar3_plant_rk_in(arg[1], zeros);
+  const double* tau = planar3_plant_rk_in(arg[1]);
   const double h = (arg[2] ? *arg[2] : 0.0) / 10.0;
-  const double* payload_delta = planar3_plant_rk_in(arg[3], zeros);
+  const double* payload_delta = planar3_plant_rk_in(arg[3]);
   const double* sarg[1];
   double* sres[2];
   int s, r;
   (void)mem;
-  for (r = 0; r < 2 * RK_N; ++r) a[r] = planar3_plant_rk_in(arg[0], zeros)[r];
+  for (r = 0; r < 2 * RK_N; ++r) a[r] = planar3_plant_rk_in(arg[0])[r];
   for (s = 0; s < 10; ++s) {
     planar3_plant_substep_run(a, tau, h, payload_delta, b, iw, w);
     for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];

@@ -1639,61 +1639,53 @@ static void puma560_plant_substep_rk6_run(const double* x, const double* tau, do
 
 
 /* CasADi's convention: a NULL argument is zeros, a NULL result is not wanted */
-static const double* puma560_plant_rk_in(const double* a, const double* zeros) {
-  return a ? a : zeros;
+static const double puma560_plant_rk_zeros[2 * RK_N];
+
+static const double* puma560_plant_rk_in(const double* a) {
+  return a ? a : puma560_plant_rk_zeros;
+}
+
+typedef void (*puma560_plant_rk_run)(const double* x, const double* tau, double h,
+                                 const double* payload_delta, double* out, int* iw, double* w);
+
+/* one step of `run` on CasADi-convention arguments */
+static int puma560_plant_rk_call(puma560_plant_rk_run run, const double** arg, double** res,
+                             int* iw, double* w) {
+  double next[2 * RK_N];
+  int r;
+  run(puma560_plant_rk_in(arg[0]), puma560_plant_rk_in(arg[1]), arg[2] ? *arg[2] : 0.0,
+      puma560_plant_rk_in(arg[3]), next, iw, w);
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
+  return 0;
 }
 
 int puma560_plant_substep(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  puma560_plant_substep_run(puma560_plant_rk_in(arg[0], zeros), puma560_plant_rk_in(arg[1], zeros), h,
-                    puma560_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return puma560_plant_rk_call(puma560_plant_substep_run, arg, res, iw, w);
 }
 
 int puma560_plant_substep_rk5(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  puma560_plant_substep_rk5_run(puma560_plant_rk_in(arg[0], zeros), puma560_plant_rk_in(arg[1], zeros), h,
-                    puma560_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return puma560_plant_rk_call(puma560_plant_substep_rk5_run, arg, res, iw, w);
 }
 
 int puma560_plant_substep_rk6(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
-  double next[2 * RK_N];
-  const double h = arg[2] ? *arg[2] : 0.0;
-  int r;
   (void)mem;
-  puma560_plant_substep_rk6_run(puma560_plant_rk_in(arg[0], zeros), puma560_plant_rk_in(arg[1], zeros), h,
-                    puma560_plant_rk_in(arg[3], zeros), next, iw, w);
-  if (res[0])
-    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = next[r];
-  return 0;
+  return puma560_plant_rk_call(puma560_plant_substep_rk6_run, arg, res, iw, w);
 }
 
 
 int puma560_plant_step(const double** arg, double** res, int* iw, double* w, int mem) {
-  static const double zeros[2 * RK_N];
   double a[2 * RK_N], b[2 * RK_N];
-  const double* tau = puma560_plant_rk_in(arg[1], zeros);
+  const double* tau = puma560_plant_rk_in(arg[1]);
   const double h = (arg[2] ? *arg[2] : 0.0) / 10.0;
-  const double* payload_delta = puma560_plant_rk_in(arg[3], zeros);
+  const double* payload_delta = puma560_plant_rk_in(arg[3]);
   const double* sarg[1];
   double* sres[2];
   int s, r;
   (void)mem;
-  for (r = 0; r < 2 * RK_N; ++r) a[r] = puma560_plant_rk_in(arg[0], zeros)[r];
+  for (r = 0; r < 2 * RK_N; ++r) a[r] = puma560_plant_rk_in(arg[0])[r];
   for (s = 0; s < 10; ++s) {
     puma560_plant_substep_run(a, tau, h, payload_delta, b, iw, w);
     for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];
