@@ -188,6 +188,11 @@ def main() -> None:
         "puma560_1kHz_c_loop_ge_300x": min(cl["puma560_circle_1kHz"][k]["c_loop_rtf"]
                                            for k in ("rv", "rvs")) >= 300
         if "puma560_circle_1kHz" in cl else None,
+        # the same targets as ratios to the Python loop in the same run (the issue's
+        # machine ran that loop at about 200x on planar3 and 25-36x on a 6-DOF arm, so
+        # 2000x and 300x are about 10x it); a ratio holds on a slower or busier machine
+        "c_loop_ge_10x_python_loop": all(
+            cl[case][k]["c_over_python"] >= 10 for case in cl for k in ("rv", "rvs")),
         "rtf_c_plant_ge_200": results["real_time_factor"]["rv_c_plant"] >= 200,
         "planar3_rv_under_2pct_of_5ms": results["c28x_estimate"]["planar3_rv"][
             "fraction_of_5ms_period"] < 0.02,
