@@ -14,7 +14,7 @@ import numpy as np
 
 from contract.native import BuildError, build
 
-from .loop import Integration
+from .loop import PART, Integration
 from .package import Package, RunnerError
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
@@ -156,8 +156,7 @@ def plant_cflags(pkg: Package) -> list[str]:
     PLANT_RK6 when the package has the fifth- and sixth-order substep kernels (packages
     of earlier codegens lack one or both)."""
     parts = pkg.manifest["plant_step"].get("parts", {})
-    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in (5, 6)
-                                      if f"substep_rk{o}" in parts]
+    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in (5, 6) if PART[o] in parts]
 
 
 class PlantStep:

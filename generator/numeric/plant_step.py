@@ -31,8 +31,6 @@ from .recursion import joint_transforms_sx, recursion_sx
 
 SUBSTEPS = 10  # the one-call plant_step kernel: RK4 at Ts/10 (docs/controllers.md)
 
-Tableau = tuple[tuple[tuple[Fr, ...], ...], tuple[Fr, ...]]  # rows of A (a_ij, j < i), b
-
 
 @dataclass(frozen=True)
 class Method:
@@ -78,18 +76,6 @@ BUTCHER6 = Method(
     "Butcher's sixth-order method (1964)")
 
 METHODS: tuple[Method, ...] = (RK4, DORMAND_PRINCE5, BUTCHER6)
-
-
-def explicit_rk_step(f, x, h, method: Method):
-    """x + h sum_i b_i k_i with k_i = f(x + h sum_{j<i} a_ij k_j): one step of
-    ``method``, for any scalar type f and x support, in the order of operations of the
-    C stage loop (a stage with no terms takes x itself; zero coefficients add no term)."""
-    k = []
-    for row in method.A:
-        inc = [float(a) * kj for a, kj in zip(row, k, strict=True) if a != 0]
-        k.append(f(x + h * sum(inc[1:], inc[0]) if inc else x))
-    terms = [float(bi) * ki for bi, ki in zip(method.b, k, strict=True) if bi != 0]
-    return x + h * sum(terms[1:], terms[0])
 
 
 def ldl_solve(M: ca.SX, b: ca.SX, n: int) -> ca.SX:
