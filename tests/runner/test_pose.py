@@ -44,6 +44,13 @@ def root(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
+def build(root) -> Path:
+    """One build folder for the module: its runs share the packages' compiled libraries
+    (cached by content, as a user's build/ folder is)."""
+    return root / "build"
+
+
+@pytest.fixture(scope="module")
 def ur5(root) -> Path:
     """The UR5 from its URDF, pose task, two uncertain lengths, double and float."""
     from generator.emit.package import render_package, write_package
@@ -220,7 +227,7 @@ def _converged(s: dict, start_rot: float | None = None) -> None:
         assert s["final_orientation_error"] < 0.05 * start_rot
 
 
-def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tmp_path):
+def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tmp_path, build):
     """The shipped ur5-pose scenario (gains: auto, 1.5 kg of unknown payload, two lengths
     wrong by 20 %): RV and RVS converge in position and orientation (double SIL, the C
     loop). Started 0.1 rad off in three wrist joints (0.2 rad of orientation error), RV
@@ -237,8 +244,8 @@ def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tm
                                                       np.zeros(6))[0][3:]))
     assert start_rot > 0.1
     for law in ("rv", "rvs"):
-        _converged(simulate(pkg, SCENARIO, law, build_dir=tmp_path).summary)
-    _converged(simulate(pkg, off, "rv", build_dir=tmp_path).summary, start_rot)
+        _converged(simulate(pkg, SCENARIO, law, build_dir=build).summary)
+    _converged(simulate(pkg, off, "rv", build_dir=build).summary, start_rot)
     # the baseline (task PD + gravity, no adaptation) controls the orientation rows too:
     # from the same start it holds the tool within a few mrad, its position off by the
     # unknown payload's sag
@@ -246,22 +253,22 @@ def test_ur5_from_its_urdf_holds_its_tool_orientation_with_default_gains(ur5, tm
     base.write_text(off.read_text().replace("gains: auto", "gains: {baseline: {Kp: [3000, "
                                             "3000, 3000, 100, 100, 100], Kd: [150, 150, "
                                             "150, 5, 5, 5]}}"))
-    s = simulate(pkg, base, "baseline", build_dir=tmp_path).summary
+    s = simulate(pkg, base, "baseline", build_dir=build).summary
     assert not s["diverged"]["diverged"] and s["final_position_error"] < 0.02
     assert s["final_orientation_error"] < 0.05 * start_rot, (s["final_orientation_error"],
                                                              start_rot)
 
 
-def test_ur5_from_its_dh_table_converges_in_pose_with_default_gains(ur5dh, tmp_path):
+def test_ur5_from_its_dh_table_converges_in_pose_with_default_gains(ur5dh, tmp_path, build):
     """The same arm from Universal Robots' DH table (its lengths known here: the URDF
     arm above carries the uncertain ones; a DH arm's a_i adapt like the PUMA's)."""
     pkg = ur5dh
     path = _scenario(_plant(pkg), "ur5dh", tmp_path)
     for law in ("rv", "rvs"):
-        _converged(simulate(pkg, path, law, build_dir=tmp_path).summary)
+        _converged(simulate(pkg, path, law, build_dir=build).summary)
 
 
-def test_float_pil_converges_in_pose_like_double_sil(ur5, tmp_path):
+def test_float_pil_converges_in_pose_like_double_sil(ur5, tmp_path, build):
     """The host-built float firmware over the pseudo-terminal, the real wire protocol,
     m = 6: the same run as double SIL to float rounding. The run folder keeps the pose
     error dx = [p - p_d; log(R R_d^T)] (not x - x_d) for its figures, the summary the
@@ -275,7 +282,7 @@ def test_float_pil_converges_in_pose_like_double_sil(ur5, tmp_path):
     assert "orientation" in res.output and "mrad" in res.output
     pil = json.loads((out / "summary.json").read_text())
     assert pil["mode"] == "pil" and pil["precision"] == "float" and pil["task"] == POSE
-    sil = simulate(pkg, SCENARIO, "rvs", duration=2.0, build_dir=tmp_path).summary
+    sil = simulate(pkg, SCENARIO, "rvs", duration=2.0, build_dir=build).summary
     assert not pil["diverged"]["diverged"]
     for key in ("final_position_error", "final_orientation_error"):
         assert abs(pil[key] - sil[key]) < 0.02 * sil[key] + 1e-6, (key, pil[key], sil[key])
@@ -284,7 +291,7 @@ def test_float_pil_converges_in_pose_like_double_sil(ur5, tmp_path):
     assert (out / "fig5_task_errors.png").stat().st_size > 0
 
 
-def test_a_turning_tool_is_tracked(ur5, tmp_path):
+def test_a_turning_tool_is_tracked(ur5, tmp_path, build):
     """trajectory.spin: R_d(t) = exp(0.3 t [a]x) R_d(0), 1.8 rad over the run, with
     w_d = 0.3 a fed forward: both converge as with the orientation held."""
     pkg = ur5
@@ -303,7 +310,7 @@ def test_a_turning_tool_is_tracked(ur5, tmp_path):
     np.testing.assert_allclose(turn.as_rotvec(), 0.15 * axis, atol=1e-12)
     # RV alone: a spin keeps the run in the per-period loop (the C loop's x_d is a circle
     # with a held orientation), and RVS behaves as with the orientation held
-    _converged(simulate(pkg, path, "rv", build_dir=tmp_path).summary)
+    _converged(simulate(pkg, path, "rv", build_dir=build).summary)
 
 
 @pytest.mark.parametrize("spin,expected", [
@@ -347,7 +354,7 @@ def test_an_on_target_trajectory_cannot_spin(ur5, tmp_path):
     assert not (tmp_path / "r").exists()
 
 
-def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path):
+def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path, build):
     """A sweep row of a pose package carries its run's final orientation error, the
     number a single run of the scenario written with the row's values reports (bit for
     bit), and tables.md gives its quantiles beside the position's."""
@@ -356,11 +363,11 @@ def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path):
 
     path = tmp_path / "payload.yaml"
     path.write_text(SCENARIO.read_text().replace("  payload: 2.0", "  payload: 1.0"))
-    direct = simulate(ur5, path, "rv", duration=1.0, build_dir=tmp_path).summary
+    direct = simulate(ur5, path, "rv", duration=1.0, build_dir=build).summary
     rows = [sw.run_one(sw.Job(sample=0, controller="rv", values=(("payload", value),),
                               seed=0, robot=str(ur5), scenario=str(SCENARIO),
                               precision="double", duration=1.0, tolerance=1e-2,
-                              build_dir=str(tmp_path)))
+                              build_dir=str(build)))
             for value in (1.0, 1.5)]
     assert rows[0]["final_orientation_error"] == direct["final_orientation_error"]
     assert rows[0]["final_position_error"] == direct["final_position_error"]
