@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import os
 import shutil
+import site
 import subprocess
 import sys
 import venv
+from pathlib import Path
 
 import pytest
 from conftest import ROOT
@@ -44,8 +46,16 @@ def installed(tmp_path_factory):
     env_dir = base / "venv"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"
-    _run([str(py), "-m", "pip", "install", "--quiet", "-c", str(ROOT / "constraints.txt"),
-          str(wheels[0])], base, env)
+    # the wheel alone; its dependencies (pinned by constraints.txt, resolved from the same
+    # pyproject by `make venv`) come from this run's environment through a .pth path
+    # line, which adds their folder but runs none of its .pth files, so the source
+    # tree's editable finder stays out. What is under test is the wheel's package data
+    # and entry points, not pip installing numpy and CasADi once more (~40-60 s here).
+    _run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheels[0])], base, env)
+    purelib = _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                   base, env).stdout.strip()
+    (Path(purelib) / "_manipgen_test_dependencies.pth").write_text(
+        "\n".join(site.getsitepackages()) + "\n")
     empty = base / "user"
     empty.mkdir()
     return env_dir / "bin", empty, env
