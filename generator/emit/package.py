@@ -339,6 +339,7 @@ def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
         f"/* {sensors.name()}: the task-space readings of a state\n *   arg[0] state (2n)\n"
         " *   res[0] x (m), res[1] x_dot (m) */")}
     src, hdr = C_DOUBLE.emit([fd, sensors], "plant_step", prefix, docs)
+
     def weighted(coefficients) -> str:  # sum_j c_j k_j[r] in the stage order, zeros left out
         return " + ".join(f"({_c_fraction(c)}) * k[{j}][r]"
                           for j, c in enumerate(coefficients) if c != 0)
@@ -350,7 +351,7 @@ def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
                revolute=[int(f.revolute) for f in model.dyn.plant.frames],
                increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS,
                cos_series=_c_horner(COS_TAYLOR, "d2"), sin_series=_c_horner(SIN_TAYLOR, "d2"))
-    functions = [{"name": f"{prefix}_{m.part}", **{k: method_work[k] for k in method_work},
+    functions = [{"name": f"{prefix}_{m.part}", **method_work,
                   "doc": (f"/* {prefix}_{m.part}: one step of h of {m.source} (order "
                           f"{m.order}, {m.stages} forward dynamics) under a constant "
                           f"torque\n *   {step_args.format(h='h')}\n *   res[0] "
