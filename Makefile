@@ -100,7 +100,7 @@ firmware: $(STAMP)
 FUZZ_SECONDS ?= 300
 FUZZ_EXAMPLES ?= 20000
 fuzz: $(STAMP) toolchains
-	$(BIN)/python -m hil_runner.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
+	$(BIN)/python -m hil_runner.link.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
 	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/runner/test_protocol.py \
 	  -k python_
 	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/spec/test_spec_fuzz.py \

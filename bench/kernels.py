@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from harness import instruction_profile, run_json  # noqa: E402
 
-from hil_runner.clib import build_library  # noqa: E402
+from hil_runner.loop.clib import build_library  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 
 # issue 3: a native C++ rigid-body library (-O3, AVX2), instructions per call

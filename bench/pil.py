@@ -18,10 +18,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from hil_runner import hostfw  # noqa: E402
-from hil_runner.clib import PlantStep  # noqa: E402
-from hil_runner.link import FaultInjector, FdTransport, LinkError, RemoteController  # noqa: E402
-from hil_runner.loop import run  # noqa: E402
+from hil_runner.link import hostfw  # noqa: E402
+from hil_runner.link.remote import FaultInjector, FdTransport, LinkError, RemoteController  # noqa: E402
+from hil_runner.loop.clib import PlantStep  # noqa: E402
+from hil_runner.loop.pyloop import run  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402
 
@@ -43,7 +43,7 @@ def one(pkg, sc, inject: dict | None, seed: int = 1, duration: float | None = No
         except LinkError as exc:
             return {"completed": False, "steps": 0, "error": str(exc),
                     "wall": time.perf_counter() - t0, "runner_counts": dict(remote.counts)}
-        log = run(pkg, sc, remote, PlantStep(pkg), duration)
+        log = run(pkg, sc, remote, PlantStep(pkg, sc.ts), duration)
         wall = time.perf_counter() - t0
         planned = int(round(duration / sc.ts))
         out = {"completed": log.steps == planned and not log.interrupted,

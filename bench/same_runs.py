@@ -49,7 +49,10 @@ RUNS = [
                "--vary", "a_d_scale=0.5:1.5", "--vary", "noise_q=0:1e-5", "--samples", "6",
                "--duration", "2", "--workers", "2", "--seed", "4"]),
 ]
-TIMINGS = {"wall_time", "real_time_factor", "round_trip_us", "firmware_step_us",
+# the link's counters: a retry follows a timeout, so how many there are depends on the
+# machine's scheduling (and the injector draws per frame sent), even between two runs of
+# one tree; the trajectory does not (the log is compared bit for bit)
+TIMINGS = {"runner_counts", "firmware_counts", "injected", "wall_time", "real_time_factor", "round_trip_us", "firmware_step_us",
            "runs_per_second",
            "executor", "firmware_log", "package", "scenario_file", "name", "files",
            "figures"}
@@ -83,6 +86,14 @@ def strip(doc):
     return doc
 
 
+def _where(a, b, path: str = "") -> list[str]:
+    """The key paths at which two JSON documents differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [w for k in sorted(set(a) | set(b)) for w in
+                _where(a.get(k), b.get(k), f"{path}.{k}" if path else k)]
+    return [] if a == b else [path or "(document)"]
+
+
 def compare(a: Path, b: Path) -> list[str]:
     """Differences between two run (or sweep) folders."""
     diffs = []
@@ -100,8 +111,7 @@ def compare(a: Path, b: Path) -> list[str]:
         if (a / doc).is_file():
             ja, jb = (strip(json.loads((p / doc).read_text())) for p in (a, b))
             if ja != jb:
-                keys = sorted(k for k in set(ja) | set(jb) if ja.get(k) != jb.get(k))
-                diffs.append(f"{doc} differs in {keys}")
+                diffs.append(f"{doc} differs in {_where(ja, jb)}")
     if (a / "runs.csv").is_file() and \
             (a / "runs.csv").read_bytes() != (b / "runs.csv").read_bytes():
         diffs.append("runs.csv differs")
@@ -112,14 +122,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--base", required=True, help="git revision to compare with")
     ap.add_argument("--out", type=Path, default=None, help="JSON report")
+    ap.add_argument("--against", default=None,
+                    help="a second revision instead of this checkout (base against base "
+                         "shows what differs between two runs of the same code)")
+    ap.add_argument("--only", default="", help="comma-separated run names (default: all)")
     args = ap.parse_args()
     result = {"base": args.base, "runs": {}}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         base = unpack(args.base, tmp / "base")
+        head = unpack(args.against, tmp / "head") if args.against else ROOT
+        only = set(filter(None, args.only.split(",")))
         for name, cmd in RUNS:
+            if only and name not in only:
+                continue
             codes, errs = [], []
-            for tree, where in ((base, tmp / "out-base"), (ROOT, tmp / "out-head")):
+            for tree, where in ((base, tmp / "out-base"), (head, tmp / "out-head")):
                 code, err = run_tree(tree, where, name, cmd)
                 codes.append(code)
                 errs.append(err)

@@ -30,10 +30,10 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from harness import instructions, run_json  # noqa: E402
 
-from hil_runner.clib import Controller, PlantStep, build_library  # noqa: E402
-from hil_runner.cloop import load as load_c_loop  # noqa: E402
-from hil_runner.cloop import run_c  # noqa: E402
-from hil_runner.loop import PythonPlant, run  # noqa: E402
+from hil_runner.loop.clib import Controller, PlantStep, build_library  # noqa: E402
+from hil_runner.loop.cloop import load as load_c_loop  # noqa: E402
+from hil_runner.loop.cloop import run_c  # noqa: E402
+from hil_runner.loop.pyloop import PythonPlant, run  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402
 
@@ -125,7 +125,7 @@ def c_loop_rtf(robot: str, scenario_name: str, repeats: int = 10) -> dict:
             run_c(pkg, sc, ctrl, sc.duration, lib=lib)
             best = min(best, time.perf_counter() - t0)
         ctrl.init(sc.configs[law])
-        plant = PlantStep(pkg)
+        plant = PlantStep(pkg, sc.ts)
         t0 = time.perf_counter()
         run(pkg, sc, ctrl, plant, sc.duration)
         py = time.perf_counter() - t0
@@ -154,7 +154,8 @@ def main() -> None:
             for _ in range(3):  # best of three: the machine is shared
                 ctrl = Controller(pkg, "double")
                 ctrl.init(scenario.configs[law])
-                plant = PlantStep(pkg) if plant_kind == "c" else PythonPlant(pkg)
+                plant = PlantStep(pkg, scenario.ts) if plant_kind == "c" else \
+                    PythonPlant(pkg, scenario.ts)
                 t0 = time.perf_counter()
                 log = run(pkg, scenario, ctrl, plant, scenario.duration)
                 wall = time.perf_counter() - t0

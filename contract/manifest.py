@@ -56,6 +56,7 @@ class Field:
     count: int  # logical length (0 allowed)
     array: bool
     doc: str
+    unit: str = "-"
 
     @property
     def size(self) -> int:  # C has no zero-length arrays
@@ -63,31 +64,43 @@ class Field:
 
 
 def config_fields(n: int, m: int, p: int, nk: int) -> list[Field]:
-    """The controller's config struct, in C order. Matrices are column-major."""
+    """The controller's config struct, in C order, each field with its unit
+    (docs/controllers.md). Matrices are column-major."""
     F = Field
     return [
         F("kind", "int32_t", 1, False, "0 RV, 1 RVS, 2 baseline"),
         F("safe_mode", "int32_t", 1, False, "0 zero torque, 1 gravity compensation"),
         F("projection", "int32_t", 1, False, "nonzero: clamp estimates into [min, max]"),
-        F("ts", "real", 1, False, "control period Ts [s]"),
-        F("alpha", "real", 1, False, "alpha of eq. 5 (RV) or eq. 14 (RVS)"),
+        F("ts", "real", 1, False, "control period Ts [s]", "s"),
+        F("alpha", "real", 1, False, "alpha of eq. 5 (RV) or eq. 14 (RVS)", "1/s"),
         F("beta", "real", 1, False, "beta of eq. 12 (RV)"),
         F("cond_max", "real", 1, False, "singularity bound on cond_1(J_hat)"),
-        F("damping", "real", 1, False, "mu of the damped inverse"),
-        F("K", "real", n * n, True, "N x N gain of eq. 10"),
-        F("Gamma_k", "real", nk * nk, True, "NK x NK kinematic adaptation gain"),
-        F("Gamma_d", "real", p * p, True, "NA x NA dynamic adaptation gain"),
-        F("W", "real", m * m, True, "M x M task weight (RVS)"),
-        F("Kp", "real", m * m, True, "M x M task stiffness (baseline)"),
-        F("Kd", "real", m * m, True, "M x M task damping (baseline)"),
-        F("a_d0", "real", p, True, "initial a_d_hat"),
-        F("a_k0", "real", nk, True, "initial a_k_hat"),
-        F("a_d_min", "real", p, True, "projection box"),
-        F("a_d_max", "real", p, True, "projection box"),
-        F("a_k_min", "real", nk, True, "projection box"),
-        F("a_k_max", "real", nk, True, "projection box"),
-        F("tau_max", "real", n, True, "symmetric torque limits"),
+        F("damping", "real", 1, False, "mu of the damped inverse", "m/rad (units of J)"),
+        F("K", "real", n * n, True, "N x N gain of eq. 10", "N m s/rad"),
+        F("Gamma_k", "real", nk * nk, True, "NK x NK kinematic adaptation gain",
+          "- (lengths)"),
+        F("Gamma_d", "real", p * p, True, "NA x NA dynamic adaptation gain",
+          "(unit of a_j)^2 / J"),
+        F("W", "real", m * m, True, "M x M task weight (RVS)", "1/m^2 (position rows)"),
+        F("Kp", "real", m * m, True, "M x M task stiffness (baseline)", "N/m"),
+        F("Kd", "real", m * m, True, "M x M task damping (baseline)", "N s/m"),
+        F("a_d0", "real", p, True, "initial a_d_hat", "units of each a_d"),
+        F("a_k0", "real", nk, True, "initial a_k_hat", "m"),
+        F("a_d_min", "real", p, True, "projection box", "units of each a_d"),
+        F("a_d_max", "real", p, True, "projection box", "units of each a_d"),
+        F("a_k_min", "real", nk, True, "projection box", "m"),
+        F("a_k_max", "real", nk, True, "projection box", "m"),
+        F("tau_max", "real", n, True, "symmetric torque limits", "N m"),
     ]
+
+
+CONFIG_NAMES = tuple(f.name for f in config_fields(0, 0, 0, 0))
+CONFIG_UNITS = {f.name: f.unit for f in config_fields(0, 0, 0, 0)}
+# the gains each law reads (docs/controllers.md); a law ignores the others in its config
+GAIN_FIELDS = ("alpha", "beta", "K", "Gamma_k", "Gamma_d", "W", "Kp", "Kd")
+LAW_GAINS = {"rv": ("alpha", "beta", "K", "Gamma_k", "Gamma_d"),
+             "rvs": ("alpha", "K", "Gamma_k", "Gamma_d", "W"),
+             "baseline": ("K", "Kp", "Kd")}
 
 
 def state_fields(n: int, p: int, nk: int) -> list[Field]:

@@ -53,6 +53,11 @@ class Package:
         return [j["torque_limit"] for j in self.manifest["joints"]]
 
     @property
+    def default_baud(self) -> int:
+        """The firmware's baud rate (packages of early codegens state none: 115200)."""
+        return int(self.manifest["protocol"].get("default_baud", 115200))
+
+    @property
     def plant(self) -> ModuleType:
         """plant.py imported as a module (once)."""
         if self._plant is None:

@@ -1,25 +1,37 @@
-"""One closed-loop run end to end: loop, summary, log, tables, figures into runs/NAME/.
+"""One closed-loop run, whoever asks for it: ``run`` decides the loop (C or Python),
+builds what it needs once and steps it; ``finish`` writes the run folder.
 
-Shared by ``sil``, ``pil`` and ``hil``: they differ only in the controller object.
+``hil-run sil``, ``pil`` and ``hil``, ``api.simulate`` and every sweep worker call
+``run``, so a run is the same run whichever way it was asked for: the C loop wherever it
+covers the run (a compiled controller and plant, no sensor noise or encoder, no turning
+tool; the same numbers as the Python loop bit for bit), the Python loop otherwise (and
+for a controller behind a link).
 """
 
 from __future__ import annotations
 
 import signal
-import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import click
 import numpy as np
 
-from . import exports, report
-from .loop import Log, run
-from .metrics import summarise
-from .output import save_json, signals_deferred, write_run
-from .package import Package
+from contract.task import is_pose
+
+from .loop import cloop, pyloop
+from .loop.clib import Controller, PlantStep
+from .loop.record import Log
+from .package import Package, RunnerError
+from .report import exports, figures, tables
+from .report.metrics import summarise
+from .report.output import save_json, signals_deferred, write_run
 from .scenario import Scenario
-from .task import is_pose, pose_error
+from .task import pose_error
+
+LOOPS = ("auto", "c", "python")
+PLANTS = ("c", "python")
 
 
 def truth(pkg: Package) -> dict:
@@ -27,45 +39,125 @@ def truth(pkg: Package) -> dict:
             "a_d_names": pkg.a_d_names, "a_k_names": pkg.a_k_names}
 
 
-def closed_loop(pkg: Package, scenario: Scenario, controller, plant, duration: float,
-                label: str, quiet: bool = False, measurement_hook=None,
-                c_loop: bool = False) -> tuple[Log, float]:
-    """Run with a progress bar on stderr; returns the log and the wall time.
-    ``c_loop``: the whole loop in C (cloop.run_c: same numbers, no Python per period)."""
-    steps = int(round(duration / scenario.ts))
-    if c_loop:  # built before the clock starts: the real-time factor is the loop's
-        from .cloop import load, run_c
+@dataclass
+class Builds:
+    """The compiled pieces of runs, built on first use and kept: controllers and C loops
+    per precision, plant steps per (kind, period). A sweep's worker keeps one for all
+    its runs; ``hil-run pil`` fills it before the firmware starts, so nothing compiles
+    while the other end waits."""
 
-        lib = load(pkg, controller.precision)
+    build_dir: Path | None = None
+    _items: dict = field(default_factory=dict, repr=False)
 
-    def go(progress):
-        if c_loop:
-            return run_c(pkg, scenario, controller, duration, progress=progress, lib=lib)
-        return run(pkg, scenario, controller, plant, duration, progress=progress,
-                   measurement_hook=measurement_hook)
+    def _get(self, key: tuple, make: Callable):
+        if key not in self._items:
+            self._items[key] = make()
+        return self._items[key]
 
-    t0 = time.perf_counter()
-    if quiet:
-        log = go(None)
+    def controller(self, pkg: Package, precision: str) -> Controller:
+        return self._get(("controller", str(pkg.path), precision),
+                         lambda: Controller(pkg, precision, self.build_dir))
+
+    def c_loop(self, pkg: Package, precision: str):
+        return self._get(("c_loop", str(pkg.path), precision),
+                         lambda: cloop.load(pkg, precision, self.build_dir))
+
+    def plant(self, pkg: Package, sc: Scenario, kind: str):
+        """The plant step over ``sc.ts`` with the scenario's payload change (set on the
+        kept step at every call: runs of one sweep differ in it)."""
+        if kind not in PLANTS:
+            raise RunnerError(f"plant {kind!r}: choose one of {', '.join(PLANTS)}")
+        if kind == "python" and not pkg.has("plant.py"):
+            raise RunnerError(f"{pkg.path} has no plant.py: regenerate the package, or "
+                              "run the compiled plant (--plant c)")
+        step = self._get(("plant", str(pkg.path), kind, sc.ts),
+                         lambda: PlantStep(pkg, sc.ts, self.build_dir) if kind == "c" else
+                         pyloop.PythonPlant(pkg, sc.ts))
+        step.payload_delta = sc.plant.payload_delta
+        return step
+
+
+def controller(pkg: Package, sc: Scenario, kind: str, precision: str = "double",
+               builds: Builds | None = None) -> Controller:
+    """The compiled controller of ``kind``, initialised from the scenario's config."""
+    if kind not in sc.configs:
+        raise RunnerError(f"{sc.path} has no gains for {kind} (gains.{kind}): add them, or "
+                          f"pick one of {', '.join(sc.configs)}")
+    ctrl = (builds or Builds()).controller(pkg, precision)
+    if ctrl.init(sc.configs[kind]):
+        raise RunnerError(f"the controller rejected the config of {sc.path} (a gain, period "
+                          "or bound is non-finite or out of range)")
+    return ctrl
+
+
+def choose_loop(pkg: Package, sc: Scenario, ctrl, duration: float, loop: str = "auto",
+                plant: str = "c", measurement_hook: Callable | None = None) -> str:
+    """"c" or "python": the C loop where it covers the run and ``loop`` allows it;
+    RunnerError for ``loop="c"`` on a run it does not cover."""
+    if loop not in LOOPS:
+        raise RunnerError(f"loop {loop!r}: choose one of {', '.join(LOOPS)}")
+    covered = isinstance(ctrl, Controller) and \
+        cloop.covers(pkg, sc, duration, plant, measurement_hook)
+    if loop == "c" and not covered:
+        raise RunnerError("--loop c runs a compiled controller and plant without sensor "
+                          "noise, encoder quantisation or a turning tool (trajectory.spin): "
+                          "use --loop python")
+    return "c" if covered and loop != "python" else "python"
+
+
+@dataclass
+class Ran:
+    """A run's log, its wall time (the loop's alone: nothing compiled inside it) and the
+    loop that ran it."""
+
+    log: Log
+    wall: float
+    loop: str
+
+
+def run(pkg: Package, sc: Scenario, ctrl, duration: float | None = None, *,
+        loop: str = "auto", plant: str = "c", builds: Builds | None = None,
+        progress: Callable[[int], None] | None = None,
+        measurement_hook: Callable | None = None) -> Ran:
+    """Run ``ctrl`` (a compiled ``Controller``, or any controller object, e.g. the
+    firmware behind a link) on ``sc`` for ``duration`` s (the scenario's by default)."""
+    duration = sc.duration if duration is None else duration
+    builds = builds or Builds()
+    kind = choose_loop(pkg, sc, ctrl, duration, loop, plant, measurement_hook)
+    if kind == "c":  # built before the clock starts: the real-time factor is the loop's
+        lib = builds.c_loop(pkg, ctrl.precision)
+        t0 = time.perf_counter()
+        log = cloop.run_c(pkg, sc, ctrl, duration, progress=progress, lib=lib)
     else:
-        with click.progressbar(length=steps, label=f"  {label}", file=sys.stderr,
-                               show_eta=False) as bar:
-            log = go(bar.update)
-            bar.update(steps - bar.pos)
-    return log, time.perf_counter() - t0
+        step = builds.plant(pkg, sc, plant)
+        t0 = time.perf_counter()
+        log = pyloop.run(pkg, sc, ctrl, step, duration, progress=progress,
+                         measurement_hook=measurement_hook)
+    return Ran(log, time.perf_counter() - t0, kind)
 
 
-def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: str,
-           mode: str, precision: str, out: Path, force: bool, extra: dict,
-           duration: float | None = None) -> dict:
+@dataclass
+class RunInfo:
+    """What a run folder says of how the run was made."""
+
+    controller: str
+    mode: str  # sil | pil | hil
+    precision: str
+    duration: float | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force: bool
+           ) -> dict:
     """Summarise and write the run folder atomically (signals wait until it is written);
     returns the summary. A run that diverged or was interrupted is written as well."""
-    summary = summarise(pkg, scenario, log, controller, mode, precision, duration=duration,
-                        extra={
-        "wall_time": wall, "real_time_factor": (log.steps * scenario.ts) / wall if wall else None,
+    log, wall = ran.log, ran.wall
+    summary = summarise(pkg, sc, log, info.controller, info.mode, info.precision,
+                        duration=info.duration, extra={
+        "wall_time": wall, "real_time_factor": (log.steps * sc.ts) / wall if wall else None,
         "truth": truth(pkg),
-        "plant_payload_kg": (float(pkg.manifest["payload"]["mass"]) + scenario.plant.payload_delta
-                             if pkg.manifest.get("payload") else None), **extra})
+        "plant_payload_kg": (float(pkg.manifest["payload"]["mass"]) + sc.plant.payload_delta
+                             if pkg.manifest.get("payload") else None), **info.extra})
 
     def fill(tmp: Path) -> None:
         arrays = log.arrays()
@@ -75,9 +167,9 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
         summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(tmp, arrays,
                                                                             summary)
         exports.write_per_second_csv(tmp / "per_second.csv", summary)
-        summary["figures"] = report.figures([(summary, arrays)], tmp)
+        summary["figures"] = figures.figures([(summary, arrays)], tmp)
         save_json(tmp / "summary.json", summary)
-        (tmp / "tables.md").write_text(report.tables([summary]))
+        (tmp / "tables.md").write_text(tables.tables([summary]))
 
     with signals_deferred() as came:
         write_run(out, force, fill)
@@ -85,27 +177,3 @@ def finish(pkg: Package, scenario: Scenario, log: Log, wall: float, controller: 
         log.interrupted = "interrupted while writing (the run folder is complete)"
         log.exit_code = 130 if came[0] == signal.SIGINT else 143
     return summary
-
-
-def one_line(s: dict) -> str:
-    div = s["diverged"]
-    stop = s.get("interrupted") or {}
-    if div["diverged"]:
-        state = f"DIVERGED at t = {div['time']:.3f} s ({div['reason']})"
-    elif s.get("final_position_error") is None:
-        state = "no step simulated"
-    else:
-        mean = s.get("mean_position_error")
-        mean_text = (f"mean {mean * 1e3:.4f} mm (per-second samples)" if mean is not None
-                     else f"mean {s['mean_position_error_every_step'] * 1e3:.4f} mm (every "
-                          "step; shorter than 1 s)")
-        state = f"final position error {s['final_position_error'] * 1e3:.4f} mm, {mean_text}"
-        if s.get("final_orientation_error") is not None:
-            state += f", orientation {s['final_orientation_error'] * 1e3:.3f} mrad"
-    if stop.get("interrupted"):
-        state = f"INTERRUPTED after {s.get('simulated', 0):.3f} s ({stop['reason']}); " + state
-    faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"
-    rtf = s.get("real_time_factor")
-    speed = f", {rtf:.0f}x real time" if rtf else ""
-    return f"{s['controller'].upper()} {s['scenario']} ({s['mode']}, {s['precision']}): " \
-           f"{state}; {faults}{speed}"

@@ -1,6 +1,7 @@
 """The task error Delta x of any package: x - x_d, or for a pose task (x ends in a
 rotation vector, x_dot in an angular velocity) the package plant's own
-``task_error`` (log(R R_d^T) and its exact derivative, docs/controllers.md "Pose task")."""
+``task_error`` (log(R R_d^T) and its exact derivative, docs/controllers.md "Pose task").
+The task words themselves are the contract's (``contract.task``)."""
 
 from __future__ import annotations
 
@@ -8,17 +9,7 @@ from types import ModuleType
 
 import numpy as np
 
-ORIENTATION = ("rx", "ry", "rz")
-
-
-def is_pose(task: list[str]) -> bool:
-    """The task ends in the tool's rotation vector (task names, as in the manifest)."""
-    return tuple(task[-3:]) == ORIENTATION
-
-
-def orientation_rows(task: list[str]) -> list[int]:
-    """Rows of x that are the rotation vector (none for a position task)."""
-    return [i for i, t in enumerate(task) if t in ORIENTATION]
+from contract.task import is_pose
 
 
 def task_error(plant: ModuleType, x, x_dot, x_d, x_dot_d) -> tuple[np.ndarray, np.ndarray]:

@@ -18,6 +18,7 @@ import symengine as se
 import sympy as sp
 
 from contract.atomic import OutputError, write_files
+from contract.integration import METHODS, Method
 from contract.manifest import MARKER, SCHEMA_VERSION
 
 from ..model import RobotModel
@@ -25,10 +26,8 @@ from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.plant_step import (
     COS_TAYLOR,
     INCREMENT_MAX,
-    METHODS,
     SIN_TAYLOR,
     SUBSTEPS,
-    Method,
     plant_functions,
 )
 from ..progress import SILENT, Progress

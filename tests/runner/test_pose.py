@@ -358,8 +358,8 @@ def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path, build):
     """A sweep row of a pose package carries its run's final orientation error, the
     number a single run of the scenario written with the row's values reports (bit for
     bit), and tables.md gives its quantiles beside the position's."""
-    from hil_runner import sweep as sw
-    from hil_runner.sweep_report import rates, tables
+    from hil_runner.sweep import execute as sw
+    from hil_runner.sweep.report import rates, tables
 
     path = tmp_path / "payload.yaml"
     path.write_text(SCENARIO.read_text().replace("  payload: 2.0", "  payload: 1.0"))

@@ -17,9 +17,9 @@ import pytest
 from click.testing import CliRunner
 from conftest import ROOT, blow_up_scenario
 
-from hil_runner import protocol as P
 from hil_runner.cli import main
-from hil_runner.link import LinkError, RemoteController
+from hil_runner.link import protocol as P
+from hil_runner.link.remote import LinkError, RemoteController
 from hil_runner.package import load_package
 
 PKG = str(ROOT / "generated" / "planar3")
@@ -105,7 +105,7 @@ def test_duration_longer_than_the_scenario_is_summarised_in_full(tmp_path):
 def test_long_runs_keep_a_decimated_log_with_the_full_rate_ends(tmp_path):
     """Past LONG_RUN_STEPS the log keeps 10 rows per second in the middle, every step of
     the first and last 10 s; means and fault counts still cover every step."""
-    from hil_runner.loop import LONG_RUN_STEPS
+    from hil_runner.loop.record import LONG_RUN_STEPS
 
     seconds = LONG_RUN_STEPS * 0.005 + 100
     out = tmp_path / "run"

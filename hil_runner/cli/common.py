@@ -1,0 +1,216 @@
+"""What every ``hil-run`` command shares: the exit codes, the guard that turns the
+runner's errors into a message and an exit code (never a traceback), option decorators
+declared once, checked number types, and the one helper that resolves a package, a
+scenario and an output folder."""
+
+from __future__ import annotations
+
+import functools
+import math
+import signal
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import click
+
+from contract.manifest import KINDS
+
+from ..loop import Interrupted
+from ..package import Package, RunnerError, load_package
+
+CONTROLLER = click.Choice(list(KINDS))
+EXIT_DIVERGED = 3
+EXIT_CODES = """\b
+Exit codes:
+  0    done (a diverged run is a finding, still 0 without --fail-on-diverge)
+  1    the run could not be completed: link lost, firmware died, build failed
+       (what was simulated is written, marked interrupted)
+  2    bad input: package, scenario, paths, ports, options
+  3    the run diverged and --fail-on-diverge was given
+  130  SIGINT (Ctrl-C), 143 SIGTERM: what was simulated is written first"""
+SHIPPED = ("paper, paper-literal, scara4-circle, puma560-circle, scara4-auto, ur5-pose (a "
+           "UR5 from its URDF, docs/pose.md)")
+
+
+class Number(click.ParamType):
+    """A finite float in [low, high] (``low_open``: > low): nan, inf and numbers out of
+    range are refused with exit 2 before anything runs."""
+
+    name = "number"
+
+    def __init__(self, low: float | None = None, high: float | None = None,
+                 low_open: bool = False):
+        self.low, self.high, self.low_open = low, high, low_open
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float):
+            x = value
+        else:
+            try:
+                x = float(str(value).strip())
+            except ValueError:
+                self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r}: give a finite number", param, ctx)
+        if self.low is not None and (x < self.low or (self.low_open and x == self.low)):
+            self.fail(f"{x:g} must be {'>' if self.low_open else '>='} {self.low:g}", param,
+                      ctx)
+        if self.high is not None and x > self.high:
+            self.fail(f"{x:g} must be <= {self.high:g}", param, ctx)
+        return x
+
+
+SECONDS = Number(0.0, 1e8, low_open=True)
+
+
+def _on_sigterm(signum, frame):  # noqa: ARG001
+    raise Interrupted("terminated by SIGTERM", 143)
+
+
+def fail(exc: Exception | str, code: int = 2) -> None:
+    click.echo(f"hil-run: {exc}", err=True)
+    sys.exit(code)
+
+
+def guard(fn):
+    """Turn the runner's own errors into a message and exit 2, never a traceback; a
+    SIGTERM ends a run like Ctrl-C does (what was simulated is written, exit 143)."""
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:  # not the main thread (tests): leave SIGTERM alone
+            pass
+        try:
+            return fn(*args, **kwargs)
+        except RunnerError as exc:
+            fail(exc, 2)
+        except Interrupted as exc:  # before the loop started: nothing to write
+            fail(exc, exc.exit_code)
+        except KeyboardInterrupt:
+            fail("interrupted by SIGINT (Ctrl-C) before the run started", 130)
+    return wrapper
+
+
+def exit_code(log, summary: dict, fail_on_diverge: bool) -> int:
+    if log.interrupted:
+        return log.exit_code or 1
+    if fail_on_diverge and summary["diverged"]["diverged"]:
+        return EXIT_DIVERGED
+    return 0
+
+
+def _stack(*opts):
+    def apply(fn):
+        for opt in reversed(opts):
+            fn = opt(fn)
+        return fn
+    return apply
+
+
+def robot_option(fn):
+    return click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
+                        default=Path("generated/planar3"), show_default=True,
+                        help="Generated package (made by codegen).")(fn)
+
+
+def scenario_option(extra: str = ""):
+    return click.option("--scenario", default="paper", show_default=True,
+                        help="Scenario file, or the name of a shipped one: " + SHIPPED
+                        + "." + (" " + extra if extra else ""))
+
+
+def controller_option(fn):
+    return click.option("--controller", type=CONTROLLER, default="rv", show_default=True,
+                        help="rv: reference velocity; rvs: reference velocity with "
+                             "separation; baseline: task-space PD + gravity "
+                             "(docs/controllers.md).")(fn)
+
+
+def duration_option(help_: str = "Seconds to run (default: the scenario's)."):
+    return click.option("--duration", type=SECONDS, default=None, help=help_)
+
+
+def precision_option(fn):
+    return click.option("--precision", type=click.Choice(["double", "float"]),
+                        default="double", show_default=True,
+                        help="Controller build: double (host) or float (C2000's).")(fn)
+
+
+def plant_option(fn):
+    return click.option("--plant", "plant_kind", type=click.Choice(["c", "python"]),
+                        default="c", show_default=True,
+                        help="Compiled plant step (fast) or plant.py (readable).")(fn)
+
+
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
+
+
+def run_options(fn):
+    """Options shared by sil, pil and hil."""
+    return _stack(
+        robot_option, controller_option, scenario_option(
+            "It gives the trajectory, gains, estimates and plant options."),
+        duration_option(),
+        click.option("--out", type=click.Path(path_type=Path), default=None,
+                     help="Run folder (default: runs/<scenario>-<controller>-<mode>)."),
+        click.option("--force", is_flag=True, help="Replace an earlier run in --out."),
+        quiet_option,
+        click.option("--fail-on-diverge", is_flag=True,
+                     help=f"Exit {EXIT_DIVERGED} when the run diverges (for CI gates)."),
+    )(fn)
+
+
+def need_gains(sc, kinds: list[str]) -> None:
+    """RunnerError naming the laws the scenario has no gains for."""
+    missing = [k for k in kinds if k not in sc.configs]
+    if missing:
+        raise RunnerError(f"{sc.path} has no gains for {', '.join(missing)} (gains."
+                          f"{missing[0]}): add them, or pick one of {', '.join(sc.configs)}")
+
+
+@dataclass
+class Setup:
+    """A command's resolved inputs: the package, the scenario and the output folder."""
+
+    pkg: Package
+    scenario: object
+    out: Path | None
+    duration: float
+
+
+def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
+          default_out: str | None = None, out: Path | None = None, force: bool = False,
+          duration: float | None = None) -> Setup:
+    """The package and scenario of a command (every gain law in ``kinds`` checked), the
+    duration (the scenario's unless given; at most its step limit) and, with
+    ``default_out`` (a name under runs/, formatted with the scenario's name), the
+    output folder, checked to be writable and not an earlier result without --force."""
+    from ..report.output import check_target
+    from ..scenario import load_scenario, resolve_scenario
+    from ..scenario.model import MAX_STEPS
+
+    pkg = load_package(robot)
+    sc = load_scenario(resolve_scenario(scenario), pkg)
+    need_gains(sc, kinds or [])
+    duration = duration or sc.duration
+    if duration / sc.ts > MAX_STEPS:
+        raise RunnerError(f"--duration {duration:g} s at ts = {sc.ts:g} s is "
+                          f"{duration / sc.ts:.3g} steps (at most {MAX_STEPS:.3g}): shorten "
+                          "it or raise the scenario's ts")
+    if default_out is not None:
+        out = out or Path("runs") / default_out.format(name=sc.name)
+        check_target(out, force)
+    return Setup(pkg, sc, out, duration)
+
+
+def progress_run(label: str, quiet: bool, steps: int, go):
+    """``go(progress)`` with a progress bar of ``steps`` on stderr (none with quiet)."""
+    if quiet:
+        return go(None)
+    with click.progressbar(length=steps, label=f"  {label}", file=sys.stderr,
+                           show_eta=False) as bar:
+        result = go(bar.update)
+        bar.update(steps - bar.pos)
+    return result

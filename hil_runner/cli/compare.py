@@ -1,0 +1,41 @@
+"""``hil-run compare``: side-by-side tables, figures and the paper's claims of runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from .common import guard
+
+
+@click.command()
+@click.argument("runs", nargs=-1, required=True,
+                type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), required=True,
+              help="Folder for the comparison (tables.md, figures, claims.md).")
+@click.option("--force", is_flag=True, help="Replace an earlier comparison in --out.")
+@guard
+def compare(runs, out, force):
+    """Side-by-side tables and figures of RUNS (run folders), and the paper's claims."""
+    from ..report import claims, figures, tables
+    from ..report.output import load_run, save_json, write_run
+
+    loaded = [load_run(r) for r in runs]
+    checked = claims.check(loaded)
+
+    def fill(tmp: Path) -> None:
+        names = figures.figures(loaded, tmp)
+        (tmp / "tables.md").write_text(tables.tables([s for s, _ in loaded]))
+        text = claims.as_text(checked)
+        (tmp / "claims.md").write_text("# The paper's claims against our runs\n\n" + text + "\n")
+        save_json(tmp / "compare.json", {"generator": "hil-run", "runs": [str(r) for r in runs],
+                                         "claims": checked, "figures": names})
+
+    write_run(out, force, fill)
+    for s, _ in loaded:
+        click.echo(tables.one_line(s))
+    if checked:
+        click.echo("The paper's claims:")
+        click.echo(claims.as_text(checked))
+    click.echo(f"hil-run: wrote {out}/ (tables.md, claims.md, compare.json, figures)", err=True)

@@ -1,0 +1,272 @@
+"""``hil-run pil`` and ``hil``: the controller's firmware behind the real wire protocol,
+on a pseudo-terminal (the host build) or a serial port (the board)."""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import click
+
+from ..package import Package, RunnerError
+from .common import EXIT_CODES, Number, exit_code, fail, guard, plant_option, run_options, setup
+
+INJECT_KINDS = ("drop", "corrupt", "duplicate", "reorder", "garbage")
+
+
+def link_options(fn):
+    """Options shared by pil and hil: fault injection, retries, the link's load."""
+    fn = click.option("--inject", default="", metavar="KIND=P,...",
+                      help="Fault injection on the link, both ways: drop, corrupt, duplicate, "
+                           "reorder, garbage (fractions of frames), e.g. drop=0.01,corrupt=0.01."
+                      )(fn)
+    fn = click.option("--seed", type=int, default=0, show_default=True,
+                      help="Seed of the fault injection.")(fn)
+    fn = click.option("--timeout", type=Number(0.001, 3600.0), default=0.05,
+                      show_default=True, help="Seconds to wait for each answer before a retry.")(fn)
+    fn = click.option("--telemetry-every", type=click.IntRange(1, 1_000_000), default=1,
+                      show_default=True, help="The firmware sends TELEMETRY (the estimates) "
+                      "every K-th period only; the log holds them in between.")(fn)
+    fn = click.option("--on-target-trajectory", is_flag=True,
+                      help="The firmware computes the reference (the scenario's circle): "
+                           "MEASUREMENT carries only t, q, q_dot, x, x_dot.")(fn)
+    return fn
+
+
+def parse_inject(text: str) -> dict[str, float]:
+    """``--inject drop=0.01,corrupt=0.01``: each kind once, 0 <= P <= 0.5."""
+    out: dict[str, float] = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, _, value = item.partition("=")
+        try:
+            p = float(value)
+        except ValueError:
+            p = -1.0
+        if key not in INJECT_KINDS or not 0.0 <= p <= 0.5:
+            raise RunnerError(f"--inject {item!r}: expected KIND=P with KIND one of "
+                              f"{', '.join(INJECT_KINDS)} and 0 <= P <= 0.5")
+        if key in out:
+            raise RunnerError(f"--inject: {key} given more than once")
+        out[key] = p
+    return out
+
+
+def _check_on_target(sc, on_target: bool) -> None:
+    """The firmware's on-target x_d is a circle with held coordinates: a turning tool
+    (trajectory.spin) is refused before anything starts."""
+    if on_target and sc.trajectory.spin is not None:
+        raise RunnerError(f"{sc.path}: --on-target-trajectory computes a circle with its "
+                          "held coordinates on the target, and this scenario's "
+                          "trajectory.spin turns the orientation too: drop the flag (the "
+                          "runner then sends x_d every period) or the spin")
+
+
+def _budget(pkg: Package, ts: float, baud: int, telemetry_every: int = 1,
+            on_target: bool = False) -> dict:
+    from contract.manifest import link_budget
+
+    return link_budget(pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names), ts, baud,
+                       telemetry_every, on_target)
+
+
+def _ms(octets: int, baud: int) -> str:
+    from contract.manifest import BITS_PER_OCTET
+
+    return f"{octets * BITS_PER_OCTET / baud * 1e3:.2f} ms ({octets} octets)"
+
+
+@dataclass
+class LinkRun:
+    """One run over a link: what the command resolved, and how the link behaves."""
+
+    controller: str
+    mode: str  # pil | hil
+    plant_kind: str
+    faults: dict[str, float]
+    seed: int
+    timeout: float
+    telemetry_every: int
+    on_target: bool
+    pace: float | None = None  # s per step in real time (hil), None: lock-step
+    configure: bool = True  # else the firmware booted from a compiled-in config
+    budget: dict | None = None
+    fw_stop: Callable[[], str] | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
+    from ..link.remote import LinkError
+
+    try:
+        return remote.hello()
+    except LinkError as exc:
+        if lr.mode == "hil" and "no answer" in str(exc) and lr.budget:
+            raise LinkError(
+                f"{exc} Nothing answered at {lr.budget['baud']} baud: the board must run "
+                f"the firmware of {pkg.path} (make firmware ROBOT={pkg.name} ...), built "
+                f"for this rate (FW_BAUD, default {pkg.default_baud}), and be reset after "
+                "flashing") from None
+        raise
+
+
+def over_link(s, transport, lr: LinkRun, builds, out: Path, force: bool, quiet: bool,
+              fail_on_diverge: bool) -> int:
+    """Shared by pil and hil: hello, config, the loop, counters from both ends. The plant
+    is in ``builds`` before the firmware or the port is started, so nothing is compiled
+    while the other end waits."""
+    from ..link.remote import FaultInjector, RemoteController
+    from ..report.tables import one_line
+    from ..runs import RunInfo, finish, run
+    from .common import progress_run
+
+    pkg, sc = s.pkg, s.scenario
+    link = FaultInjector(transport, seed=lr.seed, **lr.faults) if lr.faults else transport
+    remote = RemoteController(pkg, link, timeout=lr.timeout, pace=lr.pace,
+                              telemetry_every=lr.telemetry_every,
+                              trajectory=sc.trajectory if lr.on_target else None)
+    fw_log = ""
+    try:
+        info = _hello(remote, pkg, lr)
+        if lr.configure:
+            remote.configure(sc.configs[lr.controller])
+        remote.link()
+        steps = int(round(s.duration / sc.ts))
+        ran = progress_run(f"{lr.mode.upper()} {lr.controller} {sc.name}", quiet, steps,
+                           lambda progress: run(pkg, sc, remote, s.duration, loop="python",
+                                                plant=lr.plant_kind, builds=builds,
+                                                progress=progress))
+        log = ran.log
+        fw_stats = None
+        if not log.interrupted:  # after a lost link there is nobody to ask
+            try:
+                fw_stats = remote.stats()
+            except (RunnerError, KeyboardInterrupt) as exc:
+                log.interrupted = f"no STATS after the run: {exc}"
+                log.exit_code = 130 if isinstance(exc, KeyboardInterrupt) else 1
+    finally:  # whatever happened: close the link, stop the firmware, no orphan process
+        transport.close()
+        if lr.fw_stop:
+            fw_log = lr.fw_stop()
+    budget = lr.budget or _budget(pkg, sc.ts, pkg.default_baud, lr.telemetry_every,
+                                  lr.on_target)
+    extra = {"plant": lr.plant_kind, "link": {
+        "firmware": info, "runner_counts": dict(remote.counts), "budget": budget,
+        "firmware_counts": fw_stats, "injected": dict(getattr(link, "injected", {})),
+        "requested_faults": lr.faults, **remote.latency_summary()}}
+    if fw_log.strip():
+        extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
+    summary = finish(pkg, sc, ran, RunInfo(lr.controller, lr.mode, "float", s.duration, extra),
+                     out, force)
+    click.echo(one_line(summary))
+    lat = extra["link"].get("round_trip_us")
+    if lat and fw_stats:
+        click.echo(f"  round trip: mean {lat['mean']:.0f} us, p99 {lat['p99']:.0f} us; "
+                   f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
+                   f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
+                   f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
+    click.echo(f"hil-run: wrote {out}/", err=True)
+    return exit_code(log, summary, fail_on_diverge)
+
+
+def export_boot_config(pkg: Package, sc, controller: str) -> Path:
+    """The scenario's config as C in a build folder keyed by its content."""
+    from ..link.config_export import config_sources
+
+    files = config_sources(pkg, sc.configs[controller], sc.name, controller)
+    key = hashlib.sha256("".join(files.values()).encode()).hexdigest()[:16]
+    folder = Path("build") / f"boot-{pkg.name}-{key}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    return folder / f"{pkg.name}_config.c"
+
+
+@click.command(epilog=EXIT_CODES)
+@run_options
+@link_options
+@plant_option
+@click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=40,
+              show_default=True, help="Firmware watchdog: periods without a valid "
+              "measurement before the safe torque (0: off).")
+@click.option("--boot-config", is_flag=True,
+              help="Build the firmware with the scenario's config compiled in (as "
+                   "export-config writes it) and send no CONFIG frame.")
+@guard
+def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
+        timeout, on_target_trajectory, telemetry_every, plant_kind, watchdog_periods,
+        boot_config):
+    """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
+    with the real wire protocol. Results equal the float SIL run (same float controller,
+    float32 on the wire)."""
+    from ..link import hostfw
+    from ..link.remote import FdTransport, LinkError
+    from ..runs import Builds
+
+    s = setup(robot, scenario, [controller], "{name}-" + f"{controller}-pil", out, force,
+              duration)
+    _check_on_target(s.scenario, on_target_trajectory)
+    faults = parse_inject(inject)
+    boot = export_boot_config(s.pkg, s.scenario, controller) if boot_config else None
+    builds = Builds()
+    builds.plant(s.pkg, s.scenario, plant_kind)
+    fw = hostfw.start(s.pkg, s.scenario.ts, watchdog_periods, boot_config=boot)
+    lr = LinkRun(controller, "pil", plant_kind, faults, seed, timeout, telemetry_every,
+                 on_target_trajectory, configure=not boot_config, fw_stop=fw.stop)
+    try:
+        code = over_link(s, FdTransport(fw.fd), lr, builds, s.out, force, quiet,
+                         fail_on_diverge)
+    except LinkError as exc:
+        fail(exc, 1)
+    sys.exit(code)
+
+
+@click.command(epilog=EXIT_CODES)
+@run_options
+@link_options
+@plant_option
+@click.option("--port", required=True, help="Serial device of the board, e.g. /dev/ttyACM0.")
+@click.option("--baud", type=click.IntRange(min=300), default=None,
+              help="Baud rate (default: the package's firmware default, the least standard "
+                   "rate whose traffic fits the period). Refused up front when one period's "
+                   "frames do not fit 80 % of Ts at this rate.")
+@click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
+@guard
+def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
+        timeout, on_target_trajectory, telemetry_every, plant_kind, port, baud, no_pace):
+    """Hardware in the loop: the board's firmware over a serial port, paced in real time.
+
+    The runner is the plant; the board runs the controller. Errors name the fix: a
+    missing port, no permission, no answer, a wrong protocol version or robot."""
+    from ..link.remote import LinkError, SerialTransport
+    from ..runs import Builds
+
+    s = setup(robot, scenario, [controller], "{name}-" + f"{controller}-hil", out, force,
+              duration)
+    pkg, sc = s.pkg, s.scenario
+    _check_on_target(sc, on_target_trajectory)
+    faults = parse_inject(inject)
+    baud = baud or pkg.default_baud
+    budget = _budget(pkg, sc.ts, baud, telemetry_every, on_target_trajectory)
+    if not budget["fits"]:
+        use = budget["least_standard_baud"]
+        octets = budget["octets_per_period"]
+        raise RunnerError(
+            f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} "
+            f"to the board and {_ms(octets['from_firmware'], baud)} back, more than 80 % of "
+            f"Ts = {sc.ts * 1e3:g} ms: " + (
+                f"use --baud {use} and build the firmware with it (make firmware "
+                f"ROBOT={pkg.name} BAUD={use} ...)" if use else
+                "no standard rate is fast enough: raise Ts in the scenario"))
+    builds = Builds()
+    builds.plant(pkg, sc, plant_kind)
+    lr = LinkRun(controller, "hil", plant_kind, faults, seed, timeout, telemetry_every,
+                 on_target_trajectory, pace=None if no_pace else sc.ts, budget=budget)
+    try:
+        code = over_link(s, SerialTransport(port, baud), lr, builds, s.out, force, quiet,
+                         fail_on_diverge)
+    except LinkError as exc:
+        fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
+    sys.exit(code)

@@ -1,0 +1,359 @@
+"""The controller behind a link: host firmware on a pty (PIL) or a board on a serial port
+(HIL), spoken to with the wire protocol; timeouts, retries, resynchronisation, and
+fault injection for the tests.
+
+``RemoteController`` has the same ``step``/``snapshot`` as the ctypes controller, so the
+closed loop does not know which one it drives.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import select
+import struct
+import time
+from collections import Counter
+
+import numpy as np
+
+from ..package import Package, RunnerError
+from . import protocol as P
+
+
+class LinkError(RunnerError):
+    """The link failed in a way retries cannot fix (no answer, refused, wrong peer)."""
+
+
+class FdTransport:
+    """A pty master (or any fd): non-blocking reads with a timeout."""
+
+    def __init__(self, fd: int):
+        self.fd = fd
+
+    def write(self, data: bytes) -> None:
+        view = memoryview(data)
+        try:
+            while view:
+                n = os.write(self.fd, view)
+                view = view[n:]
+        except OSError as exc:  # EIO: the firmware is gone
+            raise LinkError(f"the firmware closed the link ({exc.strerror})") from exc
+
+    def read(self, timeout: float) -> bytes:
+        ready, _, _ = select.select([self.fd], [], [], max(0.0, timeout))
+        if not ready:
+            return b""
+        try:
+            return os.read(self.fd, 65536)
+        except OSError as exc:  # EIO: the firmware closed its end
+            raise LinkError(f"the firmware closed the link ({exc.strerror})") from exc
+
+    def close(self) -> None:
+        try:
+            os.close(self.fd)
+        except OSError:
+            pass
+
+
+class SerialTransport:
+    """A serial port through pyserial (a board, or a pty slave in the tests)."""
+
+    def __init__(self, port: str, baud: int):
+        import serial
+
+        try:
+            self.port = serial.Serial(port, baud, timeout=0)
+        except serial.SerialException as exc:
+            errno_ = getattr(exc, "errno", None)
+            text = str(exc)
+            if errno_ == 2 or "No such file" in text:
+                raise LinkError(f"no serial port {port}: is the board plugged in? (look for "
+                                "/dev/ttyACM* or /dev/ttyUSB*)") from exc
+            if errno_ == 13 or "Permission denied" in text:
+                raise LinkError(f"permission denied on {port}: add yourself to the dialout "
+                                "group (sudo usermod -aG dialout $USER) and log in again") \
+                    from exc
+            raise LinkError(f"cannot open {port}: {text}") from exc
+
+    def write(self, data: bytes) -> None:
+        self.port.write(data)
+
+    def read(self, timeout: float) -> bytes:
+        deadline = time.monotonic() + timeout
+        while True:
+            data = self.port.read(self.port.in_waiting or 1)
+            if data or time.monotonic() >= deadline:
+                return data
+            time.sleep(0.0002)
+
+    def close(self) -> None:
+        self.port.close()
+
+
+class FaultInjector:
+    """Wraps a transport and damages whole frames both ways, with seeded randomness:
+    drop, corrupt one octet, duplicate, reorder (replay the previous frame after this
+    one), and bursts of random garbage. Every injected fault is counted."""
+
+    def __init__(self, inner, drop=0.0, corrupt=0.0, duplicate=0.0, reorder=0.0,
+                 garbage=0.0, seed=0):
+        self.inner = inner
+        self.p = {"drop": drop, "corrupt": corrupt, "duplicate": duplicate,
+                  "reorder": reorder, "garbage": garbage}
+        self.rng = random.Random(seed)
+        self.injected: Counter = Counter()
+        self.previous: bytes | None = None
+        self.rx = P.Deframer()
+
+    def _hit(self, kind: str) -> bool:
+        return self.p[kind] > 0 and self.rng.random() < self.p[kind]
+
+    def _corrupt(self, frame: bytes) -> bytes:
+        b = bytearray(frame)
+        i = self.rng.randrange(len(b) - 1)  # keep the delimiter: damage, not desync
+        b[i] ^= 1 << self.rng.randrange(8)
+        return bytes(b)
+
+    def write(self, data: bytes) -> None:
+        out = b""
+        if self._hit("garbage"):
+            out += bytes(self.rng.randrange(256) for _ in range(self.rng.randrange(1, 64)))
+            self.injected["tx_garbage"] += 1
+        if self._hit("drop"):
+            self.injected["tx_drop"] += 1
+        else:
+            frame = data
+            if self._hit("corrupt"):
+                frame = self._corrupt(frame)
+                self.injected["tx_corrupt"] += 1
+            out += frame
+            if self._hit("duplicate"):
+                out += frame
+                self.injected["tx_duplicate"] += 1
+            if self.previous is not None and self._hit("reorder"):
+                out += self.previous  # an old frame arriving late
+                self.injected["tx_reorder"] += 1
+        self.previous = data
+        self.inner.write(out)
+
+    def read(self, timeout: float) -> bytes:
+        data = self.inner.read(timeout)
+        if not data:
+            return data
+        out = b""
+        for chunk in self.rx.feed(data):
+            frame = chunk + b"\x00"
+            if self._hit("drop"):
+                self.injected["rx_drop"] += 1
+                continue
+            if self._hit("corrupt"):
+                frame = self._corrupt(frame)
+                self.injected["rx_corrupt"] += 1
+            out += frame
+        return out
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+class RemoteController:
+    """The controller on the other end of a link, lock-step: one MEASUREMENT out, one
+    COMMAND and one TELEMETRY back per period, matched by sequence number."""
+
+    def __init__(self, pkg: Package, transport, timeout: float = 0.05, retries: int = 20,
+                 pace: float | None = None, telemetry_every: int = 1, trajectory=None):
+        self.pkg, self.t = pkg, transport
+        self.timeout, self.retries, self.pace = timeout, retries, pace
+        self.rx = P.Deframer()
+        self.seq = 0
+        self.counts: Counter = Counter()
+        self.latency: list[float] = []
+        self.step_time_us: list[float] = []
+        self._snap = np.zeros(len(pkg.a_d_names) + len(pkg.a_k_names) + pkg.n)
+        self.watchdog_bit = next(f["bit"] for f in pkg.manifest["controller"]["faults"]
+                                 if f["name"] == "WATCHDOG")
+        self._next = None
+        self.telemetry_every = max(1, int(telemetry_every))
+        self.trajectory = trajectory  # a scenario Circle: the firmware computes x_d
+        self._k = 0  # steps since LINK (the firmware counts the same)
+        self.rtt: float | None = None  # running mean of the round trip, s
+        sizes = pkg.manifest["protocol"]["payload_octets"]
+        # shortest payload each answer must have to be read (shorter: damaged or echoed)
+        self._min_payload = {P.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "TELEMETRY",
+                                                           "STATS", "ACK")}
+
+    # -- framing
+    def _send(self, type_: int, payload: bytes = b"") -> int:
+        self.seq = (self.seq + 1) & 0xFFFF
+        self._frame = P.encode(type_, self.seq, payload)
+        self.t.write(self._frame)
+        return self.seq
+
+    def _frames(self, timeout: float):
+        data = self.t.read(timeout)
+        for chunk in self.rx.feed(data):
+            try:
+                yield P.decode(chunk)
+            except P.FrameError as exc:
+                self.counts[f"rx_{exc.kind}_errors"] += 1
+
+    def _request(self, type_: int, payload: bytes, want: set[int], what: str) -> dict:
+        """Send and collect one frame of each type in ``want`` with our seq; retry.
+
+        What arrived is kept across attempts (COMMAND of one attempt and TELEMETRY of
+        the next make a whole answer: the firmware answers a retried seq from its
+        cache). The wait per attempt follows the measured round trip (4x its running
+        mean, at least 2 ms, at most --timeout) and doubles on each retry."""
+        seq = self._send(type_, payload)
+        sent = self._frame
+        got: dict[int, P.Frame] = {}
+        echoes = 0
+        wait = self.timeout if self.rtt is None else min(self.timeout, max(0.002, 4 * self.rtt))
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.counts["retries"] += 1
+                self.t.write(sent)  # same seq: the firmware answers from its cache
+                wait = min(self.timeout, 2 * wait)
+            t_send = time.monotonic()
+            deadline = t_send + wait
+            while time.monotonic() < deadline:
+                for f in self._frames(deadline - time.monotonic()):
+                    if f.type == type_ and f.seq == seq and f.payload == payload and \
+                            type_ not in want:
+                        echoes += 1  # our own frame came back: a loopback, not a board
+                        continue
+                    if f.type == P.TYPES["NACK"]:
+                        if len(f.payload) < 8:
+                            self.counts["rx_bad_payload"] += 1
+                            continue
+                        reason, about = struct.unpack("<II", f.payload[:8])
+                        if reason == 4:
+                            raise LinkError(f"the firmware speaks another protocol version "
+                                            f"(it got v{about} from us and refused it): build "
+                                            f"and flash the firmware of {self.pkg.path}")
+                        raise LinkError(f"the firmware refused {P.NAMES.get(about, about)}: "
+                                        f"{P.NACK_REASONS.get(reason, reason)}")
+                    if f.seq == seq and f.type in want:
+                        if len(f.payload) < self._min_payload.get(f.type, 0):
+                            if f.type == type_ and f.payload == payload:
+                                echoes += 1
+                            else:
+                                self.counts["rx_bad_payload"] += 1
+                            continue
+                        if f.type in got:
+                            self.counts["rx_duplicates"] += 1
+                        got[f.type] = f
+                    elif f.type == P.TYPES["COMMAND"] and len(f.payload) >= 4 * \
+                            (self.pkg.n + 1) and struct.unpack_from(
+                                "<I", f.payload, 4 * self.pkg.n)[0] & self.watchdog_bit:
+                        self.counts["watchdog_commands"] += 1
+                    else:
+                        self.counts["rx_stale"] += 1  # an answer to an earlier request
+                if want <= set(got):
+                    rtt = time.monotonic() - t_send
+                    self.rtt = rtt if self.rtt is None else 0.9 * self.rtt + 0.1 * rtt
+                    return got
+            self.counts["timeouts"] += 1
+        if echoes:
+            raise LinkError(f"the port sends back what we write ({echoes} of our own frames "
+                            f"came back to {what}): it is a loopback or echo, not the "
+                            "firmware: check the port name and the cable")
+        raise LinkError(f"no answer to {what} after {self.retries + 1} tries (last wait "
+                        f"{wait * 1e3:.0f} ms): is the firmware running, the port and baud "
+                        "rate right?")
+
+    # -- session
+    def hello(self) -> dict:
+        got = self._request(P.TYPES["HELLO"], b"", {P.TYPES["HELLO"]}, "HELLO")
+        vals = struct.unpack("<8I", got[P.TYPES["HELLO"]].payload[:32])
+        info = dict(zip(("version", "n", "m", "p", "nk", "bits", "spec_hash", "max_payload"),
+                        vals, strict=True))
+        proto = self.pkg.manifest["protocol"]
+        if info["version"] != P.VERSION:
+            raise LinkError(f"the firmware speaks protocol v{info['version']}, this runner "
+                            f"v{P.VERSION}: rebuild the firmware from this package")
+        want = {"n": self.pkg.n, "m": self.pkg.m, "p": len(self.pkg.a_d_names),
+                "nk": len(self.pkg.a_k_names), "spec_hash": proto["spec_hash32"]}
+        wrong = [k for k, v in want.items() if info[k] != v]
+        if wrong:
+            raise LinkError(f"the firmware was built for another robot or spec ({', '.join(wrong)}"
+                            f" differ): build and flash the firmware of {self.pkg.path}")
+        return info
+
+    def configure(self, config) -> None:
+        payload = P.pack_config(config, self.pkg.manifest["controller"]["config_fields"])
+        got = self._request(P.TYPES["CONFIG"], payload, {P.TYPES["ACK"]}, "CONFIG")
+        status = struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]
+        if status:
+            raise LinkError("the firmware's controller rejected the config (a gain, period "
+                            "or bound is non-finite or out of range)")
+
+    def link(self) -> None:
+        """LINK: TELEMETRY every k-th step and/or the on-target reference. Sent after
+        CONFIG only when either differs from the default (the firmware's own)."""
+        if self.telemetry_every == 1 and self.trajectory is None:
+            return
+        m, tr = self.pkg.m, self.trajectory
+        hold = [0.0] * m
+        if tr is not None:
+            for i, v in tr.hold.items():
+                hold[i] = float(v)
+        head = struct.pack("<4I", self.telemetry_every, int(tr is not None),
+                           *(tr.axes if tr is not None else (0, 1)))
+        vals = [*(tr.center if tr is not None else (0.0, 0.0)),
+                tr.radius if tr is not None else 0.0, tr.omega if tr is not None else 0.0,
+                *hold]
+        got = self._request(P.TYPES["LINK"], head + P.pack_f32(vals), {P.TYPES["ACK"]}, "LINK")
+        if struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]:
+            raise LinkError("the firmware refused the LINK settings")
+        self._k = 0
+
+    def stats(self) -> dict:
+        got = self._request(P.TYPES["STATS"], b"", {P.TYPES["STATS"]}, "STATS")
+        payload = got[P.TYPES["STATS"]].payload
+        names = self.pkg.manifest["protocol"]["counters"]
+        return dict(zip(names, struct.unpack(f"<{len(names)}I", payload[:4 * len(names)]),
+                        strict=True))
+
+    # -- the controller interface of the loop
+    def step(self, t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d):
+        if self.pace is not None:  # real time: one period per step
+            now = time.monotonic()
+            if self._next is None:
+                self._next = now
+            if now < self._next:
+                time.sleep(self._next - now)
+            else:
+                self.counts["late_periods"] += now - self._next > self.pace
+            self._next += self.pace
+        if self.trajectory is not None:  # the firmware computes the reference itself
+            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot])
+        else:
+            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
+        telemetry = self._k % self.telemetry_every == 0
+        want = {P.TYPES["COMMAND"], P.TYPES["TELEMETRY"]} if telemetry else {P.TYPES["COMMAND"]}
+        t0 = time.perf_counter()
+        got = self._request(P.TYPES["MEASUREMENT"], payload, want, "MEASUREMENT")
+        self._k += 1
+        self.latency.append(time.perf_counter() - t0)
+        n = self.pkg.n
+        cmd = got[P.TYPES["COMMAND"]].payload
+        tau = np.array(P.unpack_f32(cmd[:4 * n]), dtype=np.float64)
+        word = struct.unpack_from("<I", cmd, 4 * n)[0]
+        self.step_time_us.append(struct.unpack_from("<f", cmd, 4 * n + 4)[0])
+        if telemetry:  # between telemetry steps the estimates hold their last value
+            self._snap[:] = P.unpack_f32(got[P.TYPES["TELEMETRY"]].payload)
+        return tau, word & 0xFFFF
+
+    def snapshot(self) -> np.ndarray:
+        return self._snap
+
+    def latency_summary(self) -> dict:
+        if not self.latency:
+            return {}
+        us = np.array(self.latency) * 1e6
+        return {"round_trip_us": {"mean": float(us.mean()), "p50": float(np.median(us)),
+                                  "p99": float(np.percentile(us, 99)), "max": float(us.max())},
+                "firmware_step_us": {"mean": float(np.mean(self.step_time_us)),
+                                     "max": float(np.max(self.step_time_us))}}

@@ -1,0 +1,193 @@
+"""Build a generated package's C as shared libraries and call it through ctypes.
+
+Two bindings, both laid out from ``manifest.json`` and checked against the C's own
+``sizeof``: ``Controller`` (the ``<robot>_ctrl_*`` API of controller.h) and
+``PlantStep`` (the CasADi-convention ``<robot>_plant_step`` kernel).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from contract.native import BuildError, build
+
+from ..package import Package, RunnerError
+from .integration import ZERO_STEP, plant_integration, stated_methods
+
+PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
+
+_CTYPE = {"int32_t": ctypes.c_int32, "uint16_t": ctypes.c_uint16, "uint32_t": ctypes.c_uint32}
+
+
+def build_library(pkg: Package, sources: list[str], tag: str,
+                  build_dir: Path | None = None, executable: bool = False,
+                  extra_cflags: list[str] | None = None,
+                  extra_sources: list[Path] | None = None) -> Path:
+    """Compile ``sources`` (package-relative) into one .so (or an executable), cached by
+    their content and flags (contract.native), so an edited or regenerated package is
+    always rebuilt. ``extra_cflags`` go after the standard flags (the benchmarks' -O3
+    -mavx2 build)."""
+    missing = [s for s in sources if not (pkg.path / s).is_file()]
+    if missing:
+        raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
+                          f"`codegen --precision both`")
+    try:
+        extra = [Path(s) for s in extra_sources or ()]
+        return build([pkg.path / s for s in sources] + extra, Path(build_dir or "build"),
+                     f"{pkg.name}_{tag}", flags=extra_cflags or (),
+                     include=[pkg.path, *{s.parent for s in extra}], executable=executable)
+    except BuildError as exc:
+        raise RunnerError(str(exc)) from None
+
+
+def _struct(name: str, fields: list[dict], real, head: list | None = None):
+    layout = list(head or [])
+    for f in fields:
+        base = real if f["ctype"] == "real" else _CTYPE[f["ctype"]]
+        layout.append((f["name"], base * max(1, f["count"]) if f["array"] else base))
+    return type(name, (ctypes.Structure,), {"_fields_": layout})
+
+
+class Controller:
+    """ctypes binding of ``<robot>_ctrl_*`` in the ``precision`` build."""
+
+    def __init__(self, pkg: Package, precision: str = "double", build_dir: Path | None = None):
+        stem = "controller" if precision == "double" else "controller_float"
+        kern = "kernels" if precision == "double" else "kernels_float"
+        self.pkg, self.precision = pkg, precision
+        self.lib = ctypes.CDLL(str(build_library(pkg, [f"{stem}.c", f"{kern}.c"],
+                                                 f"ctrl_{precision}", build_dir)))
+        self.real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self.dtype = np.float64 if precision == "double" else np.float32
+        layout = pkg.manifest["controller"]
+        self.Config = _struct("Config", layout["config_fields"], self.real)
+        self.State = _struct("State", layout["state_fields"], self.real,
+                             head=[("cfg", self.Config)])
+        lib, r = self.lib, self.name
+        getattr(lib, f"{r}_ctrl_sizeof_config").restype = ctypes.c_uint32
+        getattr(lib, f"{r}_ctrl_sizeof_state").restype = ctypes.c_uint32
+        size_cfg = getattr(lib, f"{r}_ctrl_sizeof_config")()
+        if size_cfg != ctypes.sizeof(self.Config):
+            raise RunnerError(f"controller config layout mismatch ({size_cfg} vs "
+                              f"{ctypes.sizeof(self.Config)} bytes): regenerate the package")
+        self._buf = ctypes.create_string_buffer(getattr(lib, f"{r}_ctrl_sizeof_state")())
+        self.state = self.State.from_buffer(self._buf)
+        real_p = ctypes.POINTER(self.real)
+        self._init = getattr(lib, f"{r}_ctrl_init")
+        self._init.restype = ctypes.c_uint16
+        self._step = getattr(lib, f"{r}_ctrl_step")
+        self._step.restype = ctypes.c_uint16
+        self._step.argtypes = [ctypes.c_void_p, self.real] + [real_p] * 8
+        self._reset = getattr(lib, f"{r}_ctrl_reset")
+        self._io = [np.zeros(k, self.dtype) for k in (pkg.n, pkg.n, pkg.m, pkg.m, pkg.m, pkg.m,
+                                                      pkg.m, pkg.n)]
+        self._ptrs = [a.ctypes.data_as(real_p) for a in self._io]
+        self._views: dict[str, np.ndarray] = {}
+        self._snap: np.ndarray | None = None
+        self._ref = ctypes.byref(self._buf)
+
+    @property
+    def name(self) -> str:
+        return self.pkg.name
+
+    def init(self, config) -> int:
+        """Load a ``ControllerConfig``; returns the C's flags (0, or FAULT_CONFIG)."""
+        cfg = self.Config()
+        for fname, _ in self.Config._fields_:
+            value = getattr(config, fname)
+            slot = getattr(cfg, fname)
+            if isinstance(slot, ctypes.Array):
+                flat = np.asarray(value, dtype=float).ravel(order="F")
+                for i, v in enumerate(flat):
+                    slot[i] = v
+            else:
+                setattr(cfg, fname, type(slot)(value) if isinstance(slot, int) else float(value))
+        return int(self._init(ctypes.byref(self._buf), ctypes.byref(cfg)))
+
+    def reset(self) -> None:
+        self._reset(ctypes.byref(self._buf))
+
+    def step(self, t: float, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d) -> tuple[np.ndarray,
+                                                                                   int]:
+        """tau and the flags of this step."""
+        io = self._io
+        io[0][:], io[1][:], io[2][:], io[3][:] = q, q_dot, x, x_dot
+        io[4][:], io[5][:], io[6][:] = x_d, x_dot_d, x_ddot_d
+        flags = self._step(self._ref, t, *self._ptrs)
+        return io[7].astype(np.float64), int(flags)
+
+    def snapshot(self) -> np.ndarray:
+        """[a_d_hat, a_k_hat, s]: adjacent in the state struct, so one view serves."""
+        if self._snap is None:
+            p, nk, n = len(self.pkg.a_d_names), len(self.pkg.a_k_names), self.pkg.n
+            start = ctypes.addressof(self.state) + self.State.a_d_hat.offset
+            self._snap = np.ctypeslib.as_array((self.real * (p + nk + n)).from_address(start))
+        return self._snap
+
+    def read(self, name: str) -> np.ndarray:
+        """A readable state field (a_d_hat, a_k_hat, s, q_dot_r, ...), a live view."""
+        view = self._views.get(name)
+        if view is None:
+            field = getattr(self.state, name)
+            if not isinstance(field, ctypes.Array):
+                return field  # int for the integer fields, float for cond
+            view = self._views[name] = np.ctypeslib.as_array(field)
+        return view
+
+
+def plant_cflags(pkg: Package) -> list[str]:
+    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK5 and
+    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels (packages
+    of earlier codegens lack one or both)."""
+    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in sorted(stated_methods(pkg))
+                                      if o != 4]
+
+
+class PlantStep:
+    """The plant over one period ``ts``, bound when built (c/plant.c: the steps
+    ``plant_integration`` picks, of the package's ``<robot>_plant_substep``,
+    ``_plant_substep_rk5`` or ``_rk6``, then ``<robot>_plant_sensors``), by ctypes;
+    ``payload_delta``: kg added to the spec's payload (a sweep sets it per run)."""
+
+    def __init__(self, pkg: Package, ts: float, build_dir: Path | None = None,
+                 payload_delta: float = 0.0):
+        if "parts" not in pkg.manifest["plant_step"]:
+            raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
+                              "an older codegen): regenerate it")
+        self.ts = float(ts)
+        self.integration = plant_integration(pkg, ts)
+        self.lib = ctypes.CDLL(str(build_library(
+            pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=plant_cflags(pkg),
+            extra_sources=[PLANT_SOURCE])))
+        self.fn = self.lib.sil_plant
+        self.fn.restype = ctypes.c_int32
+        self.n, m = pkg.n, pkg.m
+        self.payload_delta = float(payload_delta)
+        self.next, self.x, self.x_dot = np.zeros(2 * self.n), np.zeros(m), np.zeros(m)
+        self.state, self.tau = np.zeros(2 * self.n), np.zeros(self.n)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._ptrs = [a.ctypes.data_as(dp) for a in (self.state, self.tau)]
+        self._outs = [a.ctypes.data_as(dp) for a in (self.next, self.x, self.x_dot)]
+
+    def _step(self, state: np.ndarray, tau, h: float, integration: tuple[int, int]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self.state[:], self.tau[:] = state, tau
+        order, substeps = integration
+        if self.fn(*self._ptrs, ctypes.c_double(h), ctypes.c_double(self.payload_delta),
+                   ctypes.c_int32(order), ctypes.c_int32(substeps), ctypes.c_int32(self.n),
+                   *self._outs):
+            raise RunnerError(f"plant: c/plant.c refused {self.n} joints (it holds 32) or "
+                              f"the order-{order} method (regenerate the package)")
+        return self.next.copy(), self.x.copy(), self.x_dot.copy()
+
+    def __call__(self, state: np.ndarray, tau: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """state after one period under constant tau, and the task x, x_dot there."""
+        return self._step(state, tau, self.ts, self.integration)
+
+    def sense(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x, x_dot of ``state`` (a step of length zero)."""
+        return self._step(state, 0.0, 0.0, ZERO_STEP)

@@ -1,0 +1,169 @@
+"""The closed loop in Python: a controller stepped every Ts against a plant under a
+zero-order hold.
+
+One loop serves SIL (controller via ctypes), PIL and HIL (controller behind a link):
+anything with ``step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d) -> (tau, flags)``
+and ``snapshot() -> [a_d_hat, a_k_hat, s]`` is a controller; anything with
+``plant(state, tau) -> (state_next, x, x_dot)`` over the period it was built for, and
+``plant.sense(state) -> (state, x, x_dot)``, is a plant. The loop stops cleanly on
+divergence (non-finite state, or the position error grown past the scenario's bound)
+and on interruptions (SIGINT, SIGTERM, a lost link), and returns what it simulated.
+``hil_runner.runs.run`` chooses between this loop and the C loop (``cloop``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from contract.task import position_axes
+
+from ..package import Package, RunnerError
+from ..scenario import Scenario
+from .integration import ZERO_STEP, plant_integration
+from .record import (
+    Interrupted,
+    Log,
+    Recorder,
+    RunStats,
+    growth_reason,
+    make_log,
+    non_finite_reason,
+)
+
+
+class PythonPlant:
+    """plant.py's step and sensors over one period ``ts`` (bound when built): the
+    readable reference path, with the method and substeps of ``plant_integration``."""
+
+    def __init__(self, pkg: Package, ts: float, payload_delta: float = 0.0):
+        self.plant, self.ts, self.payload_delta = pkg.plant, ts, payload_delta
+        self.integration = plant_integration(pkg, ts)
+
+    def _step(self, state, tau, h: float, integration: tuple[int, int]):
+        p = self.plant
+        order, substeps = integration
+        nxt = p.step(state, tau, h, substeps=substeps, payload_delta=self.payload_delta,
+                     order=order)
+        q, qd = nxt[: p.N], nxt[p.N:]
+        return nxt, p.fk(q), p.jacobian(q) @ qd
+
+    def __call__(self, state, tau):
+        """state after one period under constant tau, and the task x, x_dot there."""
+        return self._step(state, tau, self.ts, self.integration)
+
+    def sense(self, state):
+        """x, x_dot of ``state`` (through a step of length zero, as the C plant)."""
+        return self._step(state, np.zeros(self.plant.N), 0.0, ZERO_STEP)
+
+
+class Sensors:
+    """Measurement model: true values, plus Gaussian noise and encoder quantisation."""
+
+    def __init__(self, scenario: Scenario):
+        opts = scenario.plant
+        self.noise = opts.noise
+        self.rng = np.random.default_rng(opts.seed)
+        self.quantum = 2 * math.pi / opts.encoder_counts if opts.encoder_counts else None
+        self.active = bool(self.quantum or any(self.noise.values()))
+
+    def __call__(self, q, q_dot, x, x_dot):
+        if self.quantum:
+            q = np.round(q / self.quantum) * self.quantum
+        if self.noise:
+            out = []
+            for name, v in (("q", q), ("q_dot", q_dot), ("x", x), ("x_dot", x_dot)):
+                std = self.noise.get(name, 0.0)
+                out.append(v + self.rng.normal(0.0, std, v.shape) if std else v)
+            return tuple(out)
+        return q, q_dot, x, x_dot
+
+
+def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration: float,
+        progress: Callable[[int], None] | None = None,
+        measurement_hook: Callable | None = None) -> Log:
+    """Run ``duration`` seconds; ``measurement_hook(k, signals) -> signals`` injects faults.
+
+    The run ends early, and the log keeps everything up to there, on divergence (a
+    non-finite state or torque: the last row is then the last finite state; or the
+    position error grown past ``stop.position_error`` beyond its value at t = 0), and on
+    an interruption (SIGINT, SIGTERM, a lost link: ``Interrupted``)."""
+    n, m = pkg.n, pkg.m
+    ts = scenario.ts
+    steps = int(round(duration / ts))
+    nk, p = len(pkg.a_k_names), len(pkg.a_d_names)
+    sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
+             "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
+             "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
+    rec = Recorder(steps, ts, sizes)
+    stats = RunStats.of(pkg)
+    pos = position_axes(pkg.manifest["task"])
+    sensors = Sensors(scenario)
+    state = np.concatenate([scenario.q0, scenario.q_dot0])
+    _, x, x_dot = plant.sense(state)  # the sensors at t = 0
+    torque_limits = scenario.plant.torque_limits
+    diverged, div_time, reason, interrupted, code = False, None, "", "", 0
+    err0 = None
+    done = 0
+    full = rec.stride == 1 and not rec.tail  # every step kept: write rows in place
+    main = rec.main
+    T, Q, QD, X, XD, XDES = main["t"], main["q"], main["q_dot"], main["x"], main["x_dot"], \
+        main["x_d"]
+    TAU, FLAGS, EST = main["tau"], main["flags"], main["est"]
+    try:
+        for k in range(steps):
+            t = k * ts
+            q, q_dot = state[:n], state[n:]
+            x_d, x_dot_d, x_ddot_d = scenario.trajectory(t)
+            meas = sensors(q, q_dot, x, x_dot) if sensors.active else (q, q_dot, x, x_dot)
+            signals = (t, *meas, x_d, x_dot_d, x_ddot_d)
+            if measurement_hook is not None:
+                signals = measurement_hook(k, signals)
+            tau, flags = controller.step(*signals)
+            if torque_limits is not None:  # the actuator's own limit, whatever the controller
+                tau = np.clip(tau, -torque_limits, torque_limits)
+            # one scalar test per step: a sum is finite only if every term is
+            if not math.isfinite(float(state.sum()) + float(x_dot.sum()) + float(tau.sum())):
+                diverged, div_time = True, t
+                reason = non_finite_reason(q, q_dot, x, x_dot, tau)
+                break
+            err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
+            if full:
+                T[k], Q[k], QD[k], X[k], XD[k], XDES[k] = t, q, q_dot, x, x_dot, x_d
+                TAU[k], FLAGS[k], EST[k] = tau, flags, controller.snapshot()
+                rec.rows = k + 1
+            else:
+                est = controller.snapshot()
+                for where in (rec.slot(k), rec.ring_slot(k)):
+                    if where is not None:
+                        arr, i = where
+                        arr["t"][i], arr["q"][i], arr["q_dot"][i] = t, q, q_dot
+                        arr["x"][i], arr["x_dot"][i], arr["x_d"][i] = x, x_dot, x_d
+                        arr["tau"][i], arr["flags"][i], arr["est"][i] = tau, flags, est
+                stats.add(t, err, tau, flags)
+            done = k + 1
+            err0 = err if err0 is None else err0
+            # growth from the start: a start far from the path is not a divergence
+            if err - err0 > scenario.stop_position_error:
+                diverged, div_time = True, t
+                reason = growth_reason(err, err0, scenario.stop_position_error)
+                break
+            state, x, x_dot = plant(state, np.asarray(tau, float))
+            if progress is not None and (k + 1) % 100 == 0:
+                progress(100)
+    except KeyboardInterrupt:
+        interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
+    except Interrupted as exc:
+        interrupted, code = exc.reason, exc.exit_code
+    except RunnerError as exc:  # a lost link, a dead firmware: keep what was simulated
+        interrupted, code = f"stopped: {exc}", 1
+    if full:
+        rec.main_step[:rec.rows] = np.arange(rec.rows)
+    arrays, kept = rec.merged()
+    if full:  # every row is there: the whole-run statistics from them at once
+        stats.add_log_rows(arrays, pos)
+    return make_log(arrays, p, nk, steps=done, diverged=diverged, diverged_time=div_time,
+                    diverged_reason=reason, interrupted=interrupted, exit_code=code,
+                    step=kept, stride=rec.stride, stats=stats.as_dict())

@@ -1,0 +1,121 @@
+"""summary.json from a closed-loop log: the paper's per-second samples (Tables 1-3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from contract.task import orientation_rows, position_axes
+
+from ..loop.record import Log
+from ..package import Package
+from ..scenario import Scenario
+from ..task import pose_error
+
+MEAN_DEFINITION = ("mean of the position error |p - p_d| sampled at t = 1, 2, ... s (the "
+                   "paper's Table 3); mean_position_error_every_step averages every step")
+WINDOWS = 10  # a run longer than TABLE_ROWS seconds is summarised in this many windows
+TABLE_ROWS = 20
+
+
+def windows(per_second: list[dict], count: int = WINDOWS) -> list[dict]:
+    """The per-second samples in ``count`` equal windows: mean and max of each."""
+    if not per_second:
+        return []
+    edges = np.linspace(0, len(per_second), min(count, len(per_second)) + 1).round().astype(int)
+    out = []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        rows = per_second[lo:hi]
+        pos = [r["position_error"] for r in rows]
+        out.append({"from": rows[0]["t"] - 1, "to": rows[-1]["t"],
+                    "mean_position_error": float(np.mean(pos)),
+                    "max_position_error": float(np.max(pos)),
+                    "mean_task_error": np.mean([r["task_error"] for r in rows], axis=0).tolist(),
+                    "mean_torque": np.mean([r["torque"] for r in rows], axis=0).tolist()})
+    return out
+
+
+def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode: str,
+              precision: str, extra: dict | None = None, duration: float | None = None
+              ) -> dict:
+    """summary.json of a run of ``duration`` s (default: the scenario's). Per-second
+    samples are the logged values at t = 1, 2, ... s; means, peak torques and fault
+    counts cover every step, also where a long run's log keeps fewer rows."""
+    duration = scenario.duration if duration is None else duration
+    arr = log.arrays()
+    t, err = arr["t"], np.abs(pose_error(pkg.plant, arr["x"], arr["x_d"]))
+    step = log.step if log.step is not None else np.arange(len(t))
+    pos, rot = position_axes(pkg.manifest["task"]), orientation_rows(pkg.manifest["task"])
+    pos_err = np.linalg.norm(err[:, pos], axis=1) if pos else np.zeros(len(t))
+    rot_err = np.linalg.norm(err[:, rot], axis=1) if rot else None  # |log(R R_d^T)|, rad
+    ts = scenario.ts
+    planned = int(round(duration / ts))
+    complete = log.steps == planned and not log.diverged and not log.interrupted
+    per_second = []
+    for sec in range(1, int(np.floor(duration + 1e-9)) + 1):
+        k = int(round(sec / ts))
+        if k >= planned and complete:  # the final sample of a full run: the last step
+            k = planned - 1
+        i = int(np.searchsorted(step, k))
+        if i >= len(step) or step[i] != k:
+            break  # not simulated (diverged or interrupted before)
+        per_second.append({"t": sec, "task_error": err[i].tolist(),
+                           "position_error": float(pos_err[i]),
+                           "torque": np.abs(arr["tau"][i]).tolist()})
+    average = {}
+    if per_second:
+        average = {
+            "task_error": np.mean([s["task_error"] for s in per_second], axis=0).tolist(),
+            "position_error": float(np.mean([s["position_error"] for s in per_second])),
+            "torque": np.mean([s["torque"] for s in per_second], axis=0).tolist(),
+        }
+    window = (t >= 5.0) & (t <= 10.0)
+    stats = log.stats or {}
+    last = {"t": float(t[-1]), "q": arr["q"][-1].tolist(), "q_dot": arr["q_dot"][-1].tolist()} \
+        if len(t) else None
+    summary = {
+        "generator": "hil-run",
+        "controller": controller,
+        "mode": mode,
+        "precision": precision,
+        "robot": pkg.name,
+        "scenario": scenario.name,
+        "scenario_file": str(scenario.path),
+        "ts": ts,
+        "duration": duration,
+        "simulated": log.steps * ts,
+        "steps": log.steps,
+        "logged_rows": len(t),
+        "log_stride": log.stride,
+        "task": list(pkg.manifest["task"]),
+        "per_second": per_second,
+        "windows": windows(per_second) if len(per_second) > TABLE_ROWS else [],
+        "average": average,
+        "rms_position_error_5_10": float(np.sqrt(np.mean(pos_err[window] ** 2)))
+        if window.any() else None,
+        # THE mean error (console, summary, tables and claims alike): the mean of the
+        # per-second samples at t = 1, 2, ... s, the paper's Table 3 definition
+        "mean_position_error": average.get("position_error"),
+        "mean_position_error_definition": MEAN_DEFINITION,
+        # the same over every control step, for runs shorter than a second or a check
+        "mean_position_error_every_step": stats.get("mean_position_error"),
+        "final_position_error": float(pos_err[-1]) if len(t) else None,
+        # pose tasks: the angle between the tool's orientation and the desired one
+        **({"final_orientation_error": float(rot_err[-1]) if len(t) else None,
+            "max_orientation_error_last_second": float(rot_err[t >= t[-1] - 1.0].max())
+            if len(t) else None} if rot_err is not None else {}),
+        "max_torque": stats.get("max_torque"),
+        "faults": stats.get("faults", {}),
+        "diverged": {"diverged": log.diverged, "time": log.diverged_time,
+                     "reason": log.diverged_reason,
+                     "last_finite_state": last if log.diverged else None},
+        "interrupted": {"interrupted": bool(log.interrupted), "reason": log.interrupted,
+                        "exit_code": log.exit_code},
+        "final_estimates": {
+            "a_d_hat": dict(zip(pkg.a_d_names, arr["a_d_hat"][-1].tolist(), strict=True))
+            if len(t) else {},
+            "a_k_hat": dict(zip(pkg.a_k_names, arr["a_k_hat"][-1].tolist(), strict=True))
+            if len(t) else {},
+        },
+    }
+    summary.update(extra or {})
+    return summary

@@ -1,0 +1,105 @@
+"""What a loaded scenario is: the trajectory, the initial state, one controller config
+per law and the plant's options, as the loops read them."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, make_dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from contract.manifest import CONFIG_NAMES, GAIN_FIELDS, KINDS
+
+from ..package import RunnerError
+
+CONTROLLERS = tuple(KINDS)
+TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
+MAX_STEPS = 20_000_000  # duration / ts: the log of a longer run does not fit in memory
+RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
+BIG = 1e30  # "no bound" for the controller's projection box and torque limits
+
+TOP_KEYS = ("name", "description", "robot", "ts", "duration", "trajectory", "initial_state",
+            "estimates", "gains", "safety", "plant", "stop")
+TRAJECTORY_KEYS = ("type", "axes", "center", "radius", "omega", "hold", "spin")
+SPIN_KEYS = ("axis", "rate")
+MAX_SPIN = 10.0  # rad/s: the tool's turn rate a pose trajectory may ask for
+INITIAL_KEYS = ("q", "q_guess", "q_dot")
+SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
+PROJECTION_KEYS = ("scale_min", "scale_max")
+PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed")
+NOISE_KEYS = ("q", "q_dot", "x", "x_dot")
+GAIN_KEYS = GAIN_FIELDS
+
+
+class ScenarioError(RunnerError):
+    def __init__(self, problems: list[str]):
+        self.problems = list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+# The mirror of ``<robot>_ctrl_config_t`` (controller.h), one attribute per field of the
+# contract's config struct, in its order; matrices are numpy arrays
+ControllerConfig = make_dataclass("ControllerConfig", [(name, Any) for name in CONFIG_NAMES])
+ControllerConfig.__doc__ = ("A controller config: the fields of contract.manifest."
+                            "config_fields, by name (matrices as numpy arrays).")
+ControllerConfig.__module__ = __name__
+
+
+@dataclass
+class Circle:
+    """x_d(t): a circle in two task coordinates, the others held (docs/controllers.md)."""
+
+    axes: tuple[int, int]
+    center: tuple[float, float]
+    radius: float
+    omega: float
+    hold: dict[int, float]
+    m: int
+    # pose tasks: the held orientation (the hold's rx, ry, rz) turning at ``rate`` rad/s
+    # about the world ``axis``: R_d(t) = exp(rate t [axis]x) R_d(0), w_d = rate axis
+    spin: tuple[np.ndarray, float] | None = None
+    rotations: Any = None  # plant.py (its rotation_matrix and rotation_vector) for spin
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x_d, x_dot_d, x_ddot_d at time t."""
+        x, xd, xdd = np.zeros(self.m), np.zeros(self.m), np.zeros(self.m)
+        for i, v in self.hold.items():
+            x[i] = v
+        (i, j), (cx, cy), r, w = self.axes, self.center, self.radius, self.omega
+        c, s = math.cos(w * t), math.sin(w * t)
+        x[i], x[j] = cx + r * c, cy + r * s
+        xd[i], xd[j] = -r * w * s, r * w * c
+        xdd[i], xdd[j] = -r * w * w * c, -r * w * w * s
+        if self.spin is not None:
+            axis, rate = self.spin
+            rot, o = self.rotations, self.m - 3
+            x[o:] = rot.rotation_vector(rot.rotation_matrix(rate * t * axis)
+                                        @ rot.rotation_matrix(x[o:]))
+            xd[o:] = rate * axis
+        return x, xd, xdd
+
+
+@dataclass
+class PlantOptions:
+    noise: dict[str, float] = field(default_factory=dict)  # std of q, q_dot, x, x_dot
+    encoder_counts: int | None = None  # counts per revolution (quantises q)
+    torque_limits: np.ndarray | None = None
+    seed: int = 0
+    payload_delta: float = 0.0  # kg added to the spec's payload (the controller is not told)
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: Path
+    ts: float
+    duration: float
+    trajectory: Circle
+    q0: np.ndarray
+    q_dot0: np.ndarray
+    configs: dict[str, ControllerConfig]  # per controller kind
+    plant: PlantOptions
+    stop_position_error: float

@@ -1,0 +1,187 @@
+"""A sweep's runs, executed: one job per (sample, controller), in this process, a pool
+of local processes or on a Dask cluster, each a call of ``hil_runner.runs.run`` (the C
+loop where it covers the run) whose table row holds no timing.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from contract.task import position_axes
+
+from ..package import RunnerError, load_package
+from ..report.metrics import summarise
+from ..runs import Builds, run
+from ..scenario import load_scenario
+from .plan import apply
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a sweep: everything a worker needs, picklable (paths are absolute)."""
+
+    sample: int
+    controller: str
+    values: tuple[tuple[str, float], ...]
+    seed: int
+    robot: str
+    scenario: str
+    precision: str
+    duration: float
+    tolerance: float
+    build_dir: str
+
+
+_CACHE: dict[tuple, tuple] = {}
+
+
+def prepare(job: Job):
+    """Package, scenario and the compiled pieces (controller, C loop), once per worker
+    process (the CLI calls it first, so the libraries are built before the workers
+    start)."""
+    key = (job.robot, job.scenario, job.precision, job.build_dir)
+    if key not in _CACHE:
+        pkg = load_package(job.robot)
+        sc = load_scenario(job.scenario, pkg)
+        builds = Builds(Path(job.build_dir))
+        builds.controller(pkg, job.precision)
+        builds.c_loop(pkg, job.precision)
+        _CACHE[key] = (pkg, sc, builds)
+    return _CACHE[key]
+
+
+def run_one(job: Job) -> dict:
+    """One run of the sweep: its table row (no timings: the table is reproducible)."""
+    pkg, base, builds = prepare(job)
+    values = dict(job.values)
+    sc = apply(pkg, base, values, job.seed)
+    row = {"sample": job.sample, "controller": job.controller, **values, "seed": job.seed}
+    ctrl = builds.controller(pkg, job.precision)
+    if ctrl.init(sc.configs[job.controller]):
+        return {**row, **_empty(), "status": "rejected"}
+    ran = run(pkg, sc, ctrl, job.duration, builds=builds)
+    log = ran.log
+    s = summarise(pkg, sc, log, job.controller, "sil", job.precision, duration=job.duration)
+    arr = log.arrays()
+    pos = position_axes(pkg.manifest["task"])
+    pos_err = np.linalg.norm((arr["x"] - arr["x_d"])[:, pos], axis=1) if len(arr["t"]) \
+        else np.zeros(0)
+    final = s["final_position_error"]
+    diverged = bool(s["diverged"]["diverged"])
+    converged = not diverged and final is not None and final < job.tolerance
+    status = "diverged" if diverged else "converged" if converged else "not converged"
+    max_torque = s["max_torque"]
+    return {**row, "status": status, "converged": converged, "diverged": diverged,
+            "diverged_time": s["diverged"]["time"] if diverged else math.nan,
+            "final_position_error": math.nan if final is None else final,
+            # pose packages: the angle of log(R R_d^T) at the end (NaN for position tasks)
+            "final_orientation_error": _nan(s.get("final_orientation_error")),
+            "mean_position_error": _nan(s["mean_position_error"]),
+            "max_position_error": float(pos_err.max()) if len(pos_err) else math.nan,
+            "max_torque": float(max(max_torque)) if max_torque else math.nan,
+            "fault_steps": int(sum(f["steps"] for f in s["faults"].values())),
+            "loop": ran.loop}
+
+
+def _nan(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _empty() -> dict:
+    return {"converged": False, "diverged": False, "diverged_time": math.nan,
+            "final_position_error": math.nan, "final_orientation_error": math.nan,
+            "mean_position_error": math.nan,
+            "max_position_error": math.nan, "max_torque": math.nan, "fault_steps": 0,
+            "loop": ""}
+
+
+def _quiet_worker() -> None:
+    """Ctrl-C is the parent's to handle: it cancels what is left and writes the rest."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def execute(jobs: list[Job], workers: int, scheduler: str | None, on_row) -> None:
+    """Run every job, calling ``on_row(row)`` as each finishes (in completion order).
+
+    ``scheduler``: a Dask scheduler address (``tcp://host:8786``, or a
+    ``distributed.LocalCluster``'s); else ``workers`` local processes (1: this one)."""
+    if scheduler:
+        _execute_dask(jobs, scheduler, on_row)
+    elif workers <= 1 or len(jobs) <= 1:
+        for job in jobs:
+            on_row(run_one(job))
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn: a fresh interpreter per worker, not a fork of one holding ctypes handles
+        # and BLAS threads; chunks of jobs amortise the inter-process round trip
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
+                                 initializer=_quiet_worker) as pool:
+            size = max(1, min(64, len(jobs) // (8 * workers)))
+            chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+            futures = [pool.submit(run_many, c) for c in chunks]
+            try:
+                for fut in as_completed(futures):
+                    for row in fut.result():
+                        on_row(row)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+
+
+def run_many(jobs: list[Job]) -> list[dict]:
+    return [run_one(j) for j in jobs]
+
+
+SCHEDULER = re.compile(r"((tcp|tls|ws|wss|ucx)://)?[A-Za-z0-9_.\-\[\]:]+:\d{1,5}", re.ASCII)
+
+
+def check_scheduler(address: str) -> None:
+    """A Dask scheduler address: [tcp|tls|ws|wss|ucx://]host:port."""
+    if not SCHEDULER.fullmatch(address) or int(address.rsplit(":", 1)[1]) > 65535:
+        shown = address if len(address) <= 80 and address.isprintable() else repr(address[:80])
+        raise RunnerError(f"--scheduler {shown}: expected a Dask scheduler address such as "
+                          "tcp://10.0.0.5:8786 (what `dask scheduler` prints)")
+
+
+def _execute_dask(jobs: list[Job], address: str, on_row) -> None:
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise RunnerError("--scheduler needs Dask distributed: pip install "
+                          "'manipgen[sweep]'") from None
+    try:
+        client = Client(address, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise RunnerError(f"cannot reach the Dask scheduler at {address} ({exc}): start one "
+                          "with `dask scheduler` and workers with `dask worker ADDRESS`, or "
+                          "leave out --scheduler to run in local processes") from None
+    futures = []
+    try:
+        size = max(1, min(64, len(jobs) // 64))
+        chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
+        futures = client.map(run_many, chunks, pure=False)
+        with client.as_current():
+            for fut in as_completed(futures):
+                for row in fut.result():
+                    on_row(row)
+    finally:
+        for f in futures:
+            f.cancel()
+        client.close()
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)

@@ -1,0 +1,331 @@
+"""PIL and HIL: the host firmware on a pseudo-terminal, the real protocol, faults.
+
+Truths: the float SIL run (the same float controller, the same float32 rounding of
+inputs), the firmware's own counters against what was injected, and the protocol spec.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT
+
+from hil_runner.cli import main
+from hil_runner.link import hostfw
+from hil_runner.link import protocol as P
+from hil_runner.link.remote import FdTransport, LinkError, RemoteController
+from hil_runner.package import load_package
+from hil_runner.scenario import load_scenario
+
+PKG = ROOT / "generated" / "planar3"
+PAPER = ROOT / "scenarios" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def pkg():
+    return load_package(PKG)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("linkruns")
+    cli = CliRunner()
+    out = {}
+    for name, args in {
+        "sil": ["sil", "--precision", "float"],
+        "pil": ["pil"],
+        "pil_boot": ["pil", "--boot-config"],
+        "pil_faults": ["pil", "--inject", "drop=0.01,corrupt=0.01,duplicate=0.01,reorder=0.01,"
+                       "garbage=0.01", "--seed", "5", "--timeout", "0.02"],
+    }.items():
+        res = cli.invoke(main, [*args, "--robot", str(PKG), "-q", "--out", str(base / name)])
+        assert res.exit_code == 0, res.output
+        out[name] = base / name
+    return out
+
+
+def _load(d):
+    with np.load(d / "log.npz") as log:
+        return json.loads((d / "summary.json").read_text()), {k: log[k] for k in log.files}
+
+
+def test_pil_equals_float_sil(runs):
+    """Stated bound: 1e-6 N m on tau and 1e-9 m on x over the 10 s run. Both sides run the
+    same float controller on the same float32-rounded inputs, so the bound is met with
+    room (measured: identical)."""
+    (s_sil, a), (s_pil, b) = _load(runs["sil"]), _load(runs["pil"])
+    assert s_pil["mode"] == "pil" and s_pil["steps"] == s_sil["steps"] == 2000
+    assert np.abs(a["tau"] - b["tau"]).max() <= 1e-6
+    assert np.abs(a["x"] - b["x"]).max() <= 1e-9
+    lat = s_pil["link"]["round_trip_us"]
+    assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
+    assert s_pil["link"]["firmware_counts"]["steps"] == 2000
+
+
+def test_firmware_booted_from_an_exported_config_equals_float_sil(runs):
+    """The firmware built with the scenario's config compiled in (hil-run export-config)
+    runs without any CONFIG frame (a MEASUREMENT before a config is NACKed, so the run
+    would stop) and gives the float SIL run exactly."""
+    (s_sil, a), (s_boot, b) = _load(runs["sil"]), _load(runs["pil_boot"])
+    assert s_boot["steps"] == s_sil["steps"] == 2000
+    np.testing.assert_array_equal(a["tau"].astype(np.float32), b["tau"].astype(np.float32))
+    assert np.abs(a["x"] - b["x"]).max() <= 1e-9
+
+
+def test_export_config_writes_commented_c(tmp_path):
+    res = CliRunner().invoke(main, ["export-config", "--robot", str(PKG), "--out",
+                                    str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "planar3_config.c").read_text()
+    assert "const planar3_ctrl_config_t planar3_boot_config" in text
+    for unit in ("[N m s/rad]", "[1/s]", "[s]", "(unit of a_j)^2 / J"):
+        assert unit in text, unit
+    assert "#ifndef PLANAR3_CONFIG_H" in (tmp_path / "planar3_config.h").read_text()
+    again = CliRunner().invoke(main, ["export-config", "--robot", str(PKG), "--out",
+                                      str(tmp_path)])
+    assert again.exit_code == 2 and "--force" in again.output
+
+
+def test_pil_survives_injected_faults_and_counts_them(runs):
+    s, log = _load(runs["pil_faults"])
+    (_, clean) = _load(runs["pil"])
+    link = s["link"]
+    inj, rc, fc = link["injected"], link["runner_counts"], link["firmware_counts"]
+    for kind in ("tx_drop", "tx_corrupt", "tx_duplicate", "tx_reorder", "tx_garbage",
+                 "rx_drop", "rx_corrupt"):
+        assert inj.get(kind, 0) > 0, kind
+    # the controller stepped exactly once per period: retries were answered from the cache
+    assert fc["steps"] == 2000 and not s["diverged"]["diverged"]
+    assert fc["rx_duplicates"] >= inj["tx_duplicate"]
+    assert fc["rx_crc_errors"] + fc["rx_cobs_errors"] + fc["rx_length_errors"] > 0
+    assert fc["rx_stale"] > 0
+    assert rc["timeouts"] == rc["retries"] > 0
+    assert rc.get("rx_crc_errors", 0) + rc.get("rx_cobs_errors", 0) > 0
+    # and the run is the fault-free run: faults cost time, never a wrong step
+    np.testing.assert_array_equal(log["tau"], clean["tau"])
+    assert s["final_position_error"] < 1e-3
+
+
+@pytest.fixture
+def firmware(pkg):
+    fw = hostfw.start(pkg, 0.005, watchdog_periods=4)
+    yield fw
+    fw.stop()
+
+
+def _raw(fw, data: bytes, wait: float = 0.2) -> list[P.Frame]:
+    os.write(fw.fd, data)
+    t = FdTransport(fw.fd)
+    d = P.Deframer()
+    frames, end = [], time.monotonic() + wait
+    while time.monotonic() < end:
+        for chunk in d.feed(t.read(0.02)):
+            frames.append(P.decode(chunk))
+    return frames
+
+
+def test_firmware_resyncs_after_garbage_and_answers(firmware):
+    rng = np.random.default_rng(1)
+    garbage = bytes(rng.integers(0, 256, 3000, dtype=np.uint8))  # includes zeros and junk
+    frames = _raw(firmware, garbage + b"\x00" + P.encode(P.TYPES["HELLO"], 9))
+    hello = [f for f in frames if f.type == P.TYPES["HELLO"]]
+    assert hello and hello[-1].seq == 9
+
+
+def test_firmware_nacks_wrong_version_unknown_type_and_early_measurement(firmware, pkg):
+    frames = _raw(firmware, P.encode(P.TYPES["HELLO"], 1, version=2)
+                  + P.encode(0x55, 2) + P.encode(P.TYPES["MEASUREMENT"], 3,
+                                                   P.pack_f32([0.0] * (1 + 6 + 15))))
+    nacks = [struct.unpack("<II", f.payload) for f in frames if f.type == P.TYPES["NACK"]]
+    assert (4, 2) in nacks  # wrong version; the second word names the version it got
+    assert (3, 0x55) in nacks
+    assert (1, P.TYPES["MEASUREMENT"]) in nacks
+    remote = RemoteController(pkg, FdTransport(firmware.fd))
+    stats = remote.stats()
+    assert stats["rx_version_errors"] == 1 and stats["rx_unknown"] == 1
+
+
+def test_overlong_frame_is_dropped_and_counted(firmware, pkg):
+    junk = b"\x01" * (pkg.manifest["protocol"]["max_payload"] * 3)
+    _raw(firmware, junk + b"\x00", 0.1)
+    remote = RemoteController(pkg, FdTransport(firmware.fd))
+    assert remote.stats()["rx_overflows"] == 1
+
+
+def test_watchdog_gives_safe_torque_and_a_flag(firmware, pkg):
+    sc = load_scenario(PAPER, pkg)
+    remote = RemoteController(pkg, FdTransport(firmware.fd))
+    remote.hello()
+    remote.configure(sc.configs["rv"])
+    x_d, xd, xdd = sc.trajectory(0.0)
+    p = pkg.plant
+    tau, flags = remote.step(0.0, sc.q0, sc.q_dot0, p.fk(sc.q0), p.jacobian(sc.q0) @ sc.q_dot0,
+                             x_d, xd, xdd)
+    assert flags == 0 and np.abs(tau).max() > 0
+    frames = _raw(firmware, b"", 0.2)  # silence: 4 periods of 5 ms pass many times over
+    cmds = [f for f in frames if f.type == P.TYPES["COMMAND"]]
+    assert len(cmds) == 1  # once per outage
+    vals = struct.unpack("<3fIf", cmds[0].payload)
+    assert vals[:3] == (0.0, 0.0, 0.0) and vals[3] & 0x80
+    assert remote.stats()["watchdog_trips"] == 1
+    # stepping resumes, the flag shows once more and stays latched
+    _, flags = remote.step(0.005, sc.q0, sc.q_dot0, p.fk(sc.q0),
+                           p.jacobian(sc.q0) @ sc.q_dot0, x_d, xd, xdd)
+    assert flags & 0x80
+
+
+def test_wrong_robot_firmware_is_refused(tmp_path):
+    other = load_package(ROOT / "generated" / "scara4")
+    fw = hostfw.start(other, 0.005)
+    try:
+        remote = RemoteController(load_package(PKG), FdTransport(fw.fd))
+        with pytest.raises(LinkError, match="another robot"):
+            remote.hello()
+    finally:
+        fw.stop()
+
+
+def test_hil_command_over_a_pty_serial_port(pkg, runs, tmp_path):
+    """CI's HIL path: pyserial on a pty whose other end is the host firmware in real-time
+    mode (the step runs on its Ts tick, as on the board), the runner paced at Ts. The
+    runner waits for each command before it integrates, so the loop is the float SIL
+    loop: same numbers, only later in wall time."""
+    fw = hostfw.start(pkg, 0.005, realtime=True, give_port=True)
+    try:
+        res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", fw.port,
+                                        "--duration", "0.3", "-q", "--out", str(tmp_path / "h")])
+    finally:
+        fw.stop()
+    assert res.exit_code == 0, res.output
+    s, log = _load(tmp_path / "h")
+    assert s["mode"] == "hil" and s["steps"] == 60
+    assert 0.25 < s["wall_time"] < 3.0  # paced at Ts: about 0.3 s of real time
+    _, sil = _load(runs["sil"])
+    np.testing.assert_array_equal(log["tau"], sil["tau"][:60])
+
+
+def test_hil_missing_port_is_a_clear_error(tmp_path):
+    res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", "/dev/ttyNOPE9",
+                                    "-q", "--out", str(tmp_path / "h")])
+    assert res.exit_code == 2 and "no serial port /dev/ttyNOPE9" in res.output
+    assert "Traceback" not in res.output and not (tmp_path / "h").exists()
+
+
+def test_hil_no_answer_is_a_clear_error(tmp_path):
+    master, slave = os.openpty()  # a port with nobody behind it
+    try:
+        res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port",
+                                        os.ttyname(slave), "--timeout", "0.01", "-q",
+                                        "--out", str(tmp_path / "h")])
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert res.exit_code == 1 and "no answer to HELLO" in res.output
+    assert not (tmp_path / "h").exists()
+
+
+def test_bad_inject_option_is_a_clear_error(tmp_path):
+    res = CliRunner().invoke(main, ["pil", "--robot", str(PKG), "--inject", "explode=0.1",
+                                    "-q", "--out", str(tmp_path / "p")])
+    assert res.exit_code == 2 and "--inject" in res.output
+
+
+def test_firmware_of_another_protocol_version_is_named(tmp_path):
+    """A peer that NACKs our version (as a v2 firmware would): the message says to
+    rebuild and flash, and hil exits 2 without writing a run."""
+    import threading
+
+    master, slave = os.openpty()
+    stop = threading.Event()
+
+    def peer():
+        d = P.Deframer()
+        while not stop.is_set():
+            for chunk in d.feed(FdTransport(master).read(0.05)):
+                f = P.decode(chunk)
+                os.write(master, P.encode(P.TYPES["NACK"], f.seq, struct.pack("<II", 4, 1)))
+
+    th = threading.Thread(target=peer, daemon=True)
+    th.start()
+    try:
+        res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", os.ttyname(slave),
+                                        "-q", "--out", str(tmp_path / "h")])
+    finally:
+        stop.set()
+        th.join()
+        os.close(master)
+        os.close(slave)
+    assert res.exit_code == 2 and "another protocol version" in res.output
+    assert not (tmp_path / "h").exists()
+
+
+def test_hil_refuses_a_baud_rate_too_slow_for_the_period(tmp_path):
+    """At 115200 baud one 5 ms period of planar3 needs 98 octets out and 100 back
+    (8.5 and 8.7 ms): refused before the port is opened, naming the rate that fits."""
+    res = CliRunner().invoke(main, ["hil", "--robot", str(PKG), "--port", "/dev/nonexistent",
+                                    "--baud", "115200", "-q", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2, res.output
+    assert "98 octets" in res.output and "100 octets" in res.output
+    assert "--baud 460800" in res.output and "BAUD=460800" in res.output
+    assert not (tmp_path / "r").exists()
+
+
+def test_link_budget_of_the_default_baud_fits_every_shipped_package():
+    from contract.manifest import LINK_SHARE, link_budget
+
+    for name in ("planar3", "scara4", "puma560"):
+        man = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+        n, m = man["n"], len(man["task"])
+        b = link_budget(n, m, len(man["a_d"]), len(man["a_k"]), 0.005,
+                        man["protocol"]["default_baud"])
+        assert b["fits"] and max(b["utilisation"].values()) <= LINK_SHARE, (name, b)
+        slower = link_budget(n, m, len(man["a_d"]), len(man["a_k"]), 0.005,
+                             man["protocol"]["default_baud"] // 2)
+        assert not slower["fits"] or man["protocol"]["default_baud"] == 115200, name
+
+
+def test_run_summary_reports_link_utilisation(runs):
+    s, _ = _load(runs["pil"])
+    budget = s["link"]["budget"]
+    assert budget["octets_per_period"] == {"to_firmware": 98, "from_firmware": 100}
+    assert 0 < budget["utilisation"]["to_firmware"] < 0.8
+
+
+def test_on_target_trajectory_and_sparse_telemetry(runs, tmp_path):
+    """LINK: the firmware computes the reference (MEASUREMENT shrinks from 98 to 62
+    octets) and sends TELEMETRY every 5th period; the run tracks the float SIL run to
+    float rounding (the reference is computed in float on the target), and the logged
+    estimates hold between telemetry periods."""
+    out = tmp_path / "k5"
+    res = CliRunner().invoke(main, ["pil", "--robot", str(PKG), "-q", "--out", str(out),
+                                    "--telemetry-every", "5", "--on-target-trajectory"])
+    assert res.exit_code == 0, res.output
+    (_, a), (s, b) = _load(runs["sil"]), _load(out)
+    assert s["steps"] == 2000
+    assert np.abs(a["tau"] - b["tau"]).max() <= 1e-5
+    assert np.abs(a["x"] - b["x"]).max() <= 1e-6
+    assert np.all(b["a_d_hat"][1:5] == b["a_d_hat"][0])
+    np.testing.assert_allclose(b["a_d_hat"][::5], a["a_d_hat"][::5], rtol=1e-5, atol=1e-9)
+    budget = s["link"]["budget"]
+    assert budget["octets_per_period"]["to_firmware"] == 62
+    assert budget["mean_utilisation"]["from_firmware"] < budget["utilisation"]["from_firmware"]
+
+
+def test_link_settings_out_of_range_are_refused(pkg):
+    from hil_runner.scenario import Circle
+
+    fw = hostfw.start(pkg, 0.005)
+    try:
+        bad = Circle(axes=(0, 7), center=(0.0, 0.0), radius=0.01, omega=1.0, hold={}, m=3)
+        remote = RemoteController(pkg, FdTransport(fw.fd), timeout=0.05, trajectory=bad)
+        remote.hello()
+        with pytest.raises(LinkError, match="refused LINK"):
+            remote.link()
+    finally:
+        fw.stop()

@@ -1,0 +1,204 @@
+"""The plant's integrators (hil_runner.loop.plant_integration, docs/controllers.md "The
+plant"): the tableaus satisfy their order conditions and converge at their orders; the
+fifth- and sixth-order methods in their steps (<= 1.25 ms, <= 2.5 ms) are at least as
+accurate as RK4 in steps of 0.5 ms, on the arms and scenarios we ship; and the rule picks
+a method only where it costs the fewest forward dynamics and the plant is smooth."""
+
+from __future__ import annotations
+
+import copy
+from fractions import Fraction as Fr
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from contract.integration import BY_ORDER, METHODS
+from hil_runner.loop.clib import Controller
+from hil_runner.loop.cloop import run_c
+from hil_runner.loop.integration import plant_integration, stated_methods
+from hil_runner.package import load_package
+from hil_runner.scenario import load_scenario
+
+# Butcher's rooted trees up to order 5 that the tests below check beyond the bushy ones,
+# as (order, sum over b_i x_i, exact value) with x from the nodes c and A
+_TREES = {
+    3: [("b a c", Fr(1, 6))],
+    4: [("b c a c", Fr(1, 8)), ("b a c2", Fr(1, 12)), ("b a a c", Fr(1, 24))],
+    5: [("b c2 a c", Fr(1, 10)), ("b c a c2", Fr(1, 15)), ("b c a a c", Fr(1, 30)),
+        ("b (a c)2", Fr(1, 20)), ("b a c3", Fr(1, 20)), ("b a c a c", Fr(1, 40)),
+        ("b a a c2", Fr(1, 60)), ("b a a a c", Fr(1, 120))],
+}
+
+
+@pytest.mark.parametrize("method", METHODS, ids=[m.part for m in METHODS])
+def test_each_tableau_satisfies_its_order_conditions(method):
+    """Exact fractions: the rows sum to the nodes c, b integrates t^k exactly for
+    k < order (the bushy trees, sum b c^k = 1/(k+1)), and every other tree of order
+    <= min(order, 5) holds (Butcher's conditions). Order 6's remaining trees are
+    checked by the convergence rate below."""
+    A = [list(row) + [Fr(0)] * (method.stages - len(row)) for row in method.A]
+    b, s = list(method.b), method.stages
+    c = [sum(row, Fr(0)) for row in A]
+
+    def a(x):  # (A x)_i
+        return [sum((A[i][j] * x[j] for j in range(s)), Fr(0)) for i in range(s)]
+
+    def dot(x):
+        return sum((bi * xi for bi, xi in zip(b, x, strict=True)), Fr(0))
+
+    def times(x, y):
+        return [xi * yi for xi, yi in zip(x, y, strict=True)]
+
+    c2, c3 = times(c, c), times(times(c, c), c)
+    ac, ac2 = a(c), a(c2)
+    terms = {"b a c": ac, "b c a c": times(c, ac), "b a c2": ac2, "b a a c": a(ac),
+             "b c2 a c": times(c2, ac), "b c a c2": times(c, ac2), "b c a a c": times(c, a(ac)),
+             "b (a c)2": times(ac, ac), "b a c3": a(c3), "b a c a c": a(times(c, ac)),
+             "b a a c2": a(ac2), "b a a a c": a(a(ac))}
+    for k in range(method.order):
+        assert dot([ci ** k for ci in c]) == Fr(1, k + 1), (method.part, k)
+    for order, trees in _TREES.items():
+        if order <= method.order:
+            for name, value in trees:
+                assert dot(terms[name]) == value, (method.part, name)
+    # every shipped package states this method as the table has it, and the runner
+    # reads it from there
+    for robot in ("planar3", "puma560", "scara4"):
+        pkg = load_package(ROOT / "generated" / robot)
+        entry = pkg.manifest["plant_step"]["parts"][method.part]
+        assert (entry["order"], entry["stages"]) == (method.order, method.stages)
+        assert stated_methods(pkg)[method.order] == method.stages
+
+
+def test_plant_py_steps_converge_at_their_orders():
+    """Halving the step divides the error of one period (planar3, a fast swing from a
+    state) by about 2^p for the method of order p: the tableaus, as printed into
+    plant.py, are the methods of orders 4, 5 and 6."""
+    p = load_package(ROOT / "generated" / "planar3").plant
+    x0 = np.array([0.3, -1.1, 0.7, 4.0, -6.0, 5.0])
+    tau = np.array([0.2, -0.1, 0.05])
+    ts = 0.01
+    ref = p.step(x0, tau, ts, substeps=128, order=6)
+    for order in (4, 5, 6):  # the next order up or down would be off by a factor of 2
+        rate = 2 ** order
+        e = [np.abs(p.step(x0, tau, ts, substeps=s, order=order) - ref).max() for s in (4, 8)]
+        assert 0.75 * rate < e[0] / e[1] < 1.25 * rate, (order, e)
+
+
+CASES = [("planar3", "paper", "rv", 0.005), ("planar3", "paper", "rvs", 0.005),
+         ("puma560", "puma560-circle", "rv", 0.001), ("puma560", "puma560-circle", "rv", 0.0025),
+         ("puma560", "puma560-circle", "rvs", 0.0025)]
+
+
+@pytest.mark.parametrize("robot,scenario,law,h", CASES,
+                         ids=[f"{c[0]}-{c[2]}-{c[3]}" for c in CASES])
+def test_the_higher_orders_at_their_steps_are_at_least_as_accurate_as_rk4_at_half_a_ms(
+        robot, scenario, law, h):
+    """From every state of a closed-loop run, under that period's torque, over h: one
+    interval in steps of each method's max_step, against 64 RK6 steps (converged to
+    rounding). The fifth- and sixth-order methods' errors are no larger than RK4's in
+    steps of <= 0.5 ms, in q and in q_dot."""
+    pkg = load_package(ROOT / "generated" / robot)
+    sc = load_scenario(ROOT / "scenarios" / f"{scenario}.yaml", pkg)
+    ctrl = Controller(pkg, "double")
+    ctrl.init(sc.configs[law])
+    log = run_c(pkg, sc, ctrl, min(sc.duration, 3.0))
+    p, n = pkg.plant, pkg.n
+    X = np.concatenate([log.q, log.q_dot], axis=1)[::4]
+    T, dm = log.tau[::4], sc.plant.payload_delta
+    ref = p.step(X, T, h, substeps=64, order=6, payload_delta=dm)
+    err = {}
+    for order in (4, 5, 6):
+        steps = int(np.ceil(h / BY_ORDER[order].max_step - 1e-9))
+        d = np.abs(p.step(X, T, h, substeps=steps, order=order, payload_delta=dm) - ref)
+        err[order] = (d[:, :n].max(), d[:, n:].max())
+    for order in (5, 6):
+        assert err[order][0] <= err[4][0] + 1e-15 and err[order][1] <= err[4][1] + 1e-15, err
+
+
+def _with(pkg, **plant_step):
+    other = copy.copy(pkg)
+    other.manifest = {**pkg.manifest, "plant_step": {**pkg.manifest["plant_step"], **plant_step}}
+    return other
+
+
+def _without(pkg, *parts):
+    kept = {k: v for k, v in pkg.manifest["plant_step"]["parts"].items() if k not in parts}
+    return _with(pkg, parts=kept)
+
+
+def test_the_rule_takes_the_cheapest_method_and_rk4_for_coulomb_friction():
+    smooth = load_package(ROOT / "generated" / "planar3")
+    coulomb = load_package(ROOT / "generated" / "scara4")
+    assert smooth.manifest["plant_step"]["coulomb_friction"] is False
+    assert coulomb.manifest["plant_step"]["coulomb_friction"] is True
+    # forward dynamics per period: 4 per RK4 step, 6 per fifth-order, 7 per sixth-order
+    assert plant_integration(smooth, 0.005) == (6, 2)      # 14 against 24 and 40
+    assert plant_integration(smooth, 0.001) == (5, 1)      # 6 against 7 and 8
+    assert plant_integration(smooth, 0.00125) == (5, 1)    # 6 against 7 and 12
+    assert plant_integration(smooth, 0.002) == (6, 1)      # 7 against 12 and 16
+    assert plant_integration(smooth, 0.0005) == (4, 1)     # 4 against 6 and 7
+    assert plant_integration(smooth, 0.0051) == (6, 3)     # 21 against 30 and 44
+    assert plant_integration(smooth, 1e-4) == (4, 1)
+    for ts in (0.005, 0.001, 0.0005):
+        assert plant_integration(coulomb, ts) == (4, int(np.ceil(ts / 5e-4 - 1e-9)))
+    # packages of earlier codegens: no fifth-order kernel; neither high order nor the
+    # friction flag (RK4 only)
+    assert plant_integration(_without(smooth, "substep_rk5"), 0.001) == (6, 1)
+    old = _without(smooth, "substep_rk5", "substep_rk6")
+    del old.manifest["plant_step"]["coulomb_friction"]
+    assert plant_integration(old, 0.005) == (4, 10)
+
+
+def test_the_increment_series_are_cos_and_sin_to_rounding():
+    """The series behind the stage loop's angle addition (plant_step.cos_sin_small, in
+    the order of operations the C prints), on |d| <= 1/16."""
+    from generator.numeric.plant_step import INCREMENT_MAX, cos_sin_small
+
+    for v in np.linspace(-INCREMENT_MAX, INCREMENT_MAX, 2001):
+        c, s = cos_sin_small(float(v))
+        # within one unit in the last place of libm's values
+        assert abs(c - np.cos(v)) <= np.spacing(np.cos(v)), v
+        assert abs(s - np.sin(v)) <= np.spacing(abs(np.sin(v))) or v == 0, v
+
+
+def test_the_compiled_plant_takes_the_series_only_for_small_increments(tmp_path, monkeypatch):
+    """The compiled plant's stage cos and sin come by angle addition while a stage
+    increment is at most the bound, else from libm. Against builds with the bound at 0
+    (libm at every stage) and at 1e300 (the series at every stage): at the paper's
+    speeds it equals the libm build and plant.py to rounding, and not bit for bit (so
+    the series ran); on fast states (100-200 rad/s, increments far beyond 1/16 rad) it
+    still equals the libm build to rounding, where the series everywhere is off by
+    far more (so libm ran)."""
+    import hil_runner.loop.clib as clib
+
+    pkg = load_package(ROOT / "generated" / "planar3")
+    assert plant_integration(pkg, 0.005) == (6, 2)
+    standard = clib.plant_cflags
+    plants = {"default": clib.PlantStep(pkg, 0.005, tmp_path / "default")}
+    for name, bound in (("libm", "0.0"), ("series", "1e300")):
+        monkeypatch.setattr(clib, "plant_cflags",
+                            lambda p, b=bound: [*standard(p), f"-DPLANT_INCREMENT_MAX={b}"])
+        plants[name] = clib.PlantStep(pkg, 0.005, tmp_path / name)
+    rng = np.random.default_rng(5)
+    differ, series_off = 0, 0.0
+    for speed in (200.0, 1.0):
+        for _ in range(40):
+            signs = rng.choice([-1.0, 1.0], 3)
+            state = np.concatenate([rng.uniform(-np.pi, np.pi, 3),
+                                    signs * rng.uniform(0.5, 1.0, 3) * speed])
+            tau = rng.uniform(-0.3, 0.3, 3)
+            out = {k: p(state, tau)[0] for k, p in plants.items()}
+            scale = max(1.0, np.abs(out["libm"]).max())
+            np.testing.assert_allclose(out["default"], out["libm"], rtol=0, atol=1e-13 * scale)
+            if speed > 1.0:
+                series_off = max(series_off,
+                                 np.abs(out["series"] - out["libm"]).max() / scale)
+                continue
+            ref = pkg.plant.step(state, tau, 0.005, substeps=2, order=6)
+            np.testing.assert_allclose(out["default"], ref, rtol=0,
+                                       atol=1e-12 * max(1.0, np.abs(ref).max()))
+            differ += not np.array_equal(out["default"], out["libm"])
+    assert differ > 20
+    assert series_off > 1e-10, series_off

@@ -1,0 +1,223 @@
+"""hil-run sweep: the plan is reproducible and stays in its ranges, a sweep row is the
+run of a scenario file written with the same values (an independent path through the
+scenario reader), the table is the same in one process, two processes and on a Dask
+LocalCluster, hostile --vary/--scheduler text is refused, and an interrupted sweep
+writes the runs that finished."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hil_runner.api import simulate
+from hil_runner.cli import main
+from hil_runner.package import RunnerError, load_package
+from hil_runner.sweep import execute as sw
+from hil_runner.sweep import plan as pl
+
+PLANAR3 = ROOT / "generated" / "planar3"
+SMALL = ["--vary", "payload=0:0.3", "--vary", "alpha=2:20:log", "--samples", "5",
+         "--duration", "2", "--seed", "7", "-q"]
+
+
+def test_the_plan_is_reproducible_and_stays_in_its_ranges():
+    varies = [pl.parse_vary("payload=0.05:0.3"), pl.parse_vary("alpha=1:30:log"),
+              pl.parse_vary("K_scale=0.5,1,2")]
+    a = pl.plan(varies, "mc", 400, 5, 11, ["rv", "rvs"])
+    assert a == pl.plan(varies, "mc", 400, 5, 11, ["rv", "rvs"])
+    assert a != pl.plan(varies, "mc", 400, 5, 12, ["rv", "rvs"])
+    pay = np.array([v["payload"] for _, v, _ in a])
+    alpha = np.array([v["alpha"] for _, v, _ in a])
+    assert pay.min() >= 0.05 and pay.max() <= 0.3
+    assert alpha.min() >= 1 and alpha.max() <= 30
+    # log-uniform: about half the draws below the geometric mean sqrt(30)
+    assert 0.4 < np.mean(alpha < math.sqrt(30)) < 0.6
+    assert {v["K_scale"] for _, v, _ in a} == {0.5, 1.0, 2.0}
+    assert len({s for _, _, s in a}) == 400  # a noise seed per sample
+
+    grid = pl.plan([pl.parse_vary("alpha=1:9"), pl.parse_vary("K_scale=0.5,2")], "grid", 0,
+                   5, 0, ["rv"])
+    assert len(grid) == 10
+    assert sorted({v["alpha"] for _, v, _ in grid}) == [1.0, 3.0, 5.0, 7.0, 9.0]
+    with pytest.raises(RunnerError, match="more than once"):
+        pl.plan([pl.parse_vary("alpha=1:2"), pl.parse_vary("alpha=3:4")], "mc", 2, 2, 0,
+                ["rv"])
+
+
+BAD_VARY = ["alpha", "alpha=", "=1:2", "foo=1:2", "alpha=2:1", "alpha=0:1", "alpha=1:nan",
+            "alpha=1:inf", "alpha=1:2:lin", "alpha=1:2:3:4", "alpha=-1:1:log", "payload=-1:1",
+            "alpha=1e999", "alpha=1,,2", "alpha=0x10", "alpha=1_0", "alpha=\u0661",
+            "noise_q=-0.1", "alpha=" + ",".join(["1"] * 1001), "alpha=1:2\n", "a\x00=1"]
+
+
+@pytest.mark.parametrize("text", BAD_VARY, ids=range(len(BAD_VARY)))
+def test_bad_vary_is_refused_with_what_to_write(text):
+    with pytest.raises(RunnerError, match="--vary"):
+        pl.parse_vary(text)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.text(max_size=40))
+def test_any_vary_text_parses_or_is_refused(text):
+    try:
+        v = pl.parse_vary(text)
+    except RunnerError:
+        return
+    assert v.key in pl.KEYS
+    assert all(math.isfinite(x) for x in (v.values or (v.lo, v.hi)))
+
+
+@pytest.mark.parametrize("address", ["garbage!!", "tcp://h:99999", "", "tcp://h:1/x",
+                                     "tcp://h", "h:1\n"])
+def test_bad_scheduler_addresses_are_refused(address):
+    with pytest.raises(RunnerError, match="--scheduler"):
+        sw.check_scheduler(address)
+
+
+def test_a_sweep_row_is_the_run_of_a_scenario_written_with_its_values(tmp_path):
+    """The sweep's own edit of the scenario (sweep.apply) against the scenario reader fed
+    a file with the same values: payload, both alphas, the a_d estimate and K (x2, exact
+    in binary), bit for bit."""
+    text = (ROOT / "scenarios" / "paper.yaml").read_text()
+    K_rows = re.search(r"  K: (\[\[.*?\]\])", text, re.S).group(1)
+    K = np.array(json.loads(K_rows.replace("\n", " ")))
+    edited = text.replace(K_rows, json.dumps((2 * K).tolist()))
+    edited = edited.replace("alpha: 10,", "alpha: 5.0,").replace("alpha: 1.5,", "alpha: 5.0,")
+    edited = edited.replace("a_d: {scale: 0.8}", "a_d: {scale: 0.9}")
+    edited += "\nplant:\n  payload: 0.2\n"
+    path = tmp_path / "edited.yaml"
+    path.write_text(edited)
+    values = (("payload", 0.2), ("alpha", 5.0), ("a_d_scale", 0.9), ("K_scale", 2.0))
+    for law in ("rv", "rvs"):
+        direct = simulate(PLANAR3, path, law, duration=3.0, build_dir=tmp_path)
+        job = sw.Job(sample=0, controller=law, values=values, seed=0, robot=str(PLANAR3),
+                     scenario=str(ROOT / "scenarios" / "paper.yaml"), precision="double",
+                     duration=3.0, tolerance=1e-3, build_dir=str(tmp_path))
+        row = sw.run_one(job)
+        s = direct.summary
+        assert row["final_position_error"] == s["final_position_error"]
+        assert row["mean_position_error"] == s["mean_position_error"]
+        assert row["diverged"] == s["diverged"]["diverged"]
+        assert row["max_torque"] == max(s["max_torque"])
+        err = np.linalg.norm(direct.arrays["x"][:, :2] - direct.arrays["x_d"][:, :2], axis=1)
+        assert row["max_position_error"] == err.max()
+        assert row["loop"] == "c"
+
+
+def _table(folder):
+    with open(folder / "runs.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def test_the_same_seed_gives_the_same_table_everywhere(tmp_path):
+    """One process, two processes and a Dask LocalCluster (two worker processes)."""
+    distributed = pytest.importorskip("distributed", reason="needs manipgen[sweep]")
+    runner = CliRunner()
+    outs = {}
+    for name, extra in (("one", ["--workers", "1"]), ("two", ["--workers", "2"])):
+        outs[name] = tmp_path / name
+        r = runner.invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, *extra,
+                                 "--out", str(outs[name])])
+        assert r.exit_code == 0, r.output
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        outs["dask"] = tmp_path / "dask"
+        r = runner.invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--scheduler",
+                                 cluster.scheduler_address, "--out", str(outs["dask"])])
+        assert r.exit_code == 0, r.output
+    first = (outs["one"] / "runs.csv").read_bytes()
+    assert (outs["two"] / "runs.csv").read_bytes() == first
+    assert (outs["dask"] / "runs.csv").read_bytes() == first
+    rows = _table(outs["one"])
+    assert len(rows) == 10 and [r["controller"] for r in rows[:2]] == ["rv", "rvs"]
+    assert rows[0]["payload"] == rows[1]["payload"]  # RV and RVS see the same sample
+    meta = json.loads((outs["dask"] / "sweep.json").read_text())
+    assert meta["completed"] == meta["planned"] == 10 and not meta["interrupted"]
+    assert {"convergence.png", "errors.png", "stability.png"} <= set(meta["figures"])
+    assert sum(s["runs"] for s in meta["rates"].values()) == 10
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(outs["one"] / "runs.parquet").to_pylist()
+    for a, b in zip(table, rows, strict=True):
+        assert a["final_position_error"] == float(b["final_position_error"])
+        assert a["status"] == b["status"]
+
+
+def test_noise_runs_take_the_python_loop_and_their_seed(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "noise"
+    r = runner.invoke(main, ["sweep", "--robot", str(PLANAR3), "--controller", "rv",
+                             "--vary", "noise_x=1e-5,1e-4", "--samples", "3", "--duration", "1",
+                             "--workers", "1", "-q", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    rows = _table(out)
+    assert {r["loop"] for r in rows} == {"python"}
+    # the same value with another noise seed gives another run
+    pkg = load_package(PLANAR3)
+    job = sw.Job(sample=0, controller="rv", values=(("noise_x", 1e-4),), seed=1,
+                 robot=str(PLANAR3), scenario=str(ROOT / "scenarios" / "paper.yaml"),
+                 precision="double", duration=1.0, tolerance=1e-3, build_dir=str(tmp_path))
+    a = sw.run_one(job)
+    b = sw.run_one(sw.Job(**{**job.__dict__, "seed": 2}))
+    assert a["final_position_error"] != b["final_position_error"]
+    assert sw.run_one(job)["final_position_error"] == a["final_position_error"]
+    assert pkg.name == "planar3"
+
+
+def test_an_interrupted_sweep_writes_the_runs_that_finished(tmp_path, monkeypatch):
+    real = sw.run_one
+    done = []
+
+    def flaky(job):
+        if len(done) == 3:
+            raise KeyboardInterrupt
+        done.append(job)
+        return real(job)
+
+    monkeypatch.setattr(sw, "run_one", flaky)
+    out = tmp_path / "cut"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--out", str(out)])
+    assert r.exit_code == 130, r.output
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["completed"] == 3 and meta["planned"] == 10
+    assert "SIGINT" in meta["interrupted"]
+    assert len(_table(out)) == 3
+    assert "INTERRUPTED" in (out / "tables.md").read_text()
+
+
+def test_a_sweep_never_replaces_what_is_not_its_own(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--out", str(mine), "--force"])
+    assert r.exit_code == 2 and (mine / "notes.txt").read_text() == "keep me"
+    out = tmp_path / "sweep"
+    args = ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1", "--out", str(out)]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2 and "--force" in r.output
+    assert CliRunner().invoke(main, [*args, "--force"]).exit_code == 0
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--controller", "rv,xx"], "--controller"),
+    (["--vary", "payload=0:1", "--robot", str(ROOT / "generated" / "puma560"), "--scenario",
+      "puma560-circle"], "payload"),
+    (["--vary", "W_scale=1:2", "--controller", "rv"], "W_scale"),
+    (["--scheduler", "nowhere"], "--scheduler"),
+])
+def test_bad_options_exit_2_with_a_reason(args, needle, tmp_path):
+    r = CliRunner().invoke(main, ["sweep", "--samples", "2", "-q", "--out",
+                                  str(tmp_path / "x"), *args])
+    assert r.exit_code == 2 and needle in r.output, r.output
+    assert not (tmp_path / "x").exists()
