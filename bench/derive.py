@@ -250,7 +250,7 @@ def measure(spec) -> dict:
     base = find_base_parameters(spec, kin, dyn)
     # as build_model does: the plant recursion in regrouped inertias
     dyn = replace(dyn, plant=replace(dyn.plant, inertias=regrouped_inertias(
-        spec, kin, base, dyn.plant, kin.q)))
+        spec.n, dyn.truth, base, dyn.plant, kin.q)))
     t3 = time.perf_counter()
     model = RobotModel(spec=spec, kin=kin, dyn=dyn, base=base)
     ops = {}

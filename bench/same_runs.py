@@ -52,10 +52,9 @@ RUNS = [
 # the link's counters: a retry follows a timeout, so how many there are depends on the
 # machine's scheduling (and the injector draws per frame sent), even between two runs of
 # one tree; the trajectory does not (the log is compared bit for bit)
-TIMINGS = {"runner_counts", "firmware_counts", "injected", "wall_time", "real_time_factor", "round_trip_us", "firmware_step_us",
-           "runs_per_second",
-           "executor", "firmware_log", "package", "scenario_file", "name", "files",
-           "figures"}
+TIMINGS = {"runner_counts", "firmware_counts", "injected", "wall_time", "real_time_factor",
+           "round_trip_us", "firmware_step_us", "runs_per_second", "executor",
+           "firmware_log", "package", "scenario_file", "name", "files", "figures"}
 
 
 def unpack(rev: str, into: Path) -> Path:

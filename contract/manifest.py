@@ -107,12 +107,13 @@ def state_fields(n: int, p: int, nk: int) -> list[Field]:
     """The readable head of the controller's state struct (after ``cfg``), in C order."""
     F = Field
     return [
-        F("a_d_hat", "real", p, True, "dynamic estimate"),
-        F("a_k_hat", "real", nk, True, "kinematic estimate"),
-        F("s", "real", n, True, "s = q_dot - q_dot_r"),
-        F("q_dot_r", "real", n, True, "reference joint velocity"),
-        F("q_ddot_r", "real", n, True, "its exact time derivative"),
-        F("tau", "real", n, True, "last torque"),
+        F("a_d_hat", "real", p, True, "dynamic estimate", "units of each a_d"),
+        F("a_k_hat", "real", nk, True, "kinematic estimate", "m"),
+        F("s", "real", n, True, "s = q_dot - q_dot_r", "rad/s (m/s prismatic)"),
+        F("q_dot_r", "real", n, True, "reference joint velocity", "rad/s (m/s prismatic)"),
+        F("q_ddot_r", "real", n, True, "its exact time derivative",
+          "rad/s^2 (m/s^2 prismatic)"),
+        F("tau", "real", n, True, "last torque", "N m (N prismatic)"),
         F("cond", "real", 1, False, "cond_1 of J_hat (M = N) or J_hat J_hat^T (M < N)"),
         F("steps", "uint32_t", 1, False, "steps since init/reset"),
         F("flags", "uint16_t", 1, False, "flags raised by the last step"),

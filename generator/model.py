@@ -14,8 +14,9 @@ from .numeric.base_parameters import BaseParameterSet, find_base_parameters, wor
 from .numeric.regroup import SEARCH_EVALUATIONS, regrouped_inertias
 from .progress import SILENT, Progress
 from .spec import RobotSpec
-from .symbolic.dynamics import Dynamics, derive_dynamics, standard_parameters
+from .symbolic.dynamics import Dynamics, derive_dynamics
 from .symbolic.kinematics import Kinematics, derive_kinematics
+from .symbolic.truth import Truth
 
 
 @dataclass(frozen=True)
@@ -47,10 +48,15 @@ class RobotModel:
         return self.kin.a_k
 
     @property
+    def truth(self) -> Truth:
+        """The arm's true values (standard parameters, uncertain lengths), computed once
+        when the dynamics were derived."""
+        return self.dyn.truth
+
+    @property
     def A_K(self) -> np.ndarray:
         """True values of the uncertain kinematic parameters."""
-        values = self.spec.kinematic_values()
-        return np.array([values[name] for name in self.spec.uncertain])
+        return self.truth.A_K
 
     @property
     def A_D(self) -> np.ndarray:
@@ -63,7 +69,8 @@ class RobotModel:
 
     @property
     def standard_parameters(self) -> np.ndarray:
-        return standard_parameters(self.spec)
+        """n x 10 true standard parameters [m, h, I_o] per link."""
+        return self.truth.standard
 
 
 MODEL_STEPS = 4  # named steps of build_model, for a progress bar
@@ -93,7 +100,8 @@ def build_model(spec: RobotSpec, progress: Progress = SILENT, regroup: bool = Tr
         share = progress.share(REGROUP_TICKS, SEARCH_EVALUATIONS)
         if dyn.plant is not None and regroup:
             # the plant's numeric recursion in regrouped inertias: same tau, fewer ops
-            inertias = regrouped_inertias(spec, kin, base, dyn.plant, kin.q, share.advance)
+            inertias = regrouped_inertias(spec.n, dyn.truth, base, dyn.plant, kin.q,
+                                          share.advance)
             dyn = replace(dyn, plant=replace(dyn.plant, inertias=inertias))
         share.finish()
     progress.tick()

@@ -1,29 +1,18 @@
-"""The controller sources: RV, RVS and the baseline as C, from Jinja templates.
+"""The controller sources: RV, RVS and the baseline as C, from Jinja templates that
+render from the package's manifest.
 
 The struct layouts are data in ``contract.manifest`` (``config_fields``,
-``state_fields``): the header template prints them, the manifest records them, and
-host bindings (ctypes, the wire protocol) rebuild the same layout from the manifest,
-checked against the C's own ``sizeof``. So the three can never drift apart silently.
+``state_fields``): the manifest records them, the header template prints them from the
+manifest, and host bindings (ctypes, the wire protocol) rebuild the same layout from
+the manifest, checked against the C's own ``sizeof``. So the three can never drift apart
+silently.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from contract.manifest import SAFE_MODE_DOCS
+from contract.task import is_pose
 
-import casadi as ca
-
-from contract.manifest import (
-    FAULTS,
-    KINDS,
-    SAFE_MODE_DOCS,
-    SAFE_MODES,
-    Field,
-    config_fields,
-    controller_entry,
-    state_fields,
-)
-
-from ..spec import RobotSpec
 from .targets import CTarget
 
 # kernels the control laws call (their work sizes set the controller's workspace)
@@ -31,39 +20,45 @@ CONTROLLER_KERNELS = ("jacobian", "jacobian_dot", "jacobian_dot_v", "regressor_k
                       "regressor_d")
 
 
-def dims(spec: RobotSpec, p: int) -> dict[str, int]:
-    return {"n": spec.n, "m": spec.m, "p": p, "nk": len(spec.uncertain)}
+def dims(manifest: dict) -> dict[str, int]:
+    """n, m, p, nk of a package."""
+    return {"n": manifest["n"], "m": len(manifest["task"]), "p": len(manifest["a_d"]),
+            "nk": len(manifest["a_k"])}
 
 
-def render_controller(env, spec: RobotSpec, p: int, fns: dict[str, ca.Function],
-                      version: str, target: CTarget) -> dict[str, str]:
+def kernel_work(manifest: dict, kernels: tuple[str, ...]) -> dict[str, int]:
+    """The largest work sizes (arg, res, iw, w) of the named kernels, from the manifest."""
+    entries = {k["name"]: k["work"] for k in manifest["kernels"]}
+    used = [entries[f"{manifest['robot']}_{k}"] for k in kernels]
+    return {key: max(w[key] for w in used) for key in ("arg", "res", "iw", "w")}
+
+
+def render_controller(env, manifest: dict, target: CTarget) -> dict[str, str]:
     """controller{suffix}.c and .h of ``target``, by file name."""
-    d = dims(spec, p)
+    robot, ctrl = manifest["robot"], manifest["controller"]
+    d = dims(manifest)
     stem = f"controller{target.suffix}"
+    pose = is_pose(manifest["task"])
     # a pose task also calls its task_error kernel (docs/controllers.md, "Pose task")
-    used = [fns[k] for k in CONTROLLER_KERNELS + (("task_error",) if spec.orientation else ())]
+    work = kernel_work(manifest, CONTROLLER_KERNELS + (("task_error",) if pose else ()))
     ctx = dict(
-        robot=spec.name, P=spec.name.upper(), version=version,
-        spec_file=Path(spec.path).name,
+        robot=robot, P=robot.upper(), version=manifest["versions"]["manipgen"],
+        spec_file=manifest["spec_file"],
         real=target.real,
-        GUARD=f"{spec.name.upper()}_{stem.upper()}_H",
+        GUARD=f"{robot.upper()}_{stem.upper()}_H",
         header=f"{stem}.h", kernels_header=f"kernels{target.suffix}.h",
-        kp=target.kernel_prefix(spec.name),
-        faults=FAULTS, kinds=KINDS, safe_modes=SAFE_MODES, safe_mode_docs=SAFE_MODE_DOCS,
-        cos=target.cos, sin=target.sin, pose=spec.orientation,
-        config_fields=[_c(f, spec.name) for f in config_fields(**d)],
-        state_fields=[_c(f, spec.name) for f in state_fields(d["n"], p, d["nk"])],
-        sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
-        sz_iw=max(f.sz_iw() for f in used), sz_w=max(f.sz_w() for f in used), **d)
+        kp=target.kernel_prefix(robot),
+        faults=ctrl["faults"], kinds=ctrl["kinds"], safe_modes=ctrl["safe_modes"],
+        safe_mode_docs=SAFE_MODE_DOCS, cos=target.cos, sin=target.sin, pose=pose,
+        config_fields=[_c(f, robot) for f in ctrl["config_fields"]],
+        state_fields=[_c(f, robot) for f in ctrl["state_fields"]],
+        sz_arg=work["arg"], sz_res=work["res"], sz_iw=work["iw"], sz_w=work["w"], **d)
     return {f"{stem}.{t.split('.')[1]}": env.get_template(t).render(**ctx)
             for t in target.templates}
 
 
-def _c(f: Field, robot: str) -> Field:
-    """The field with its C type spelled for the robot's real type."""
-    return Field(f.name, f"{robot}_real" if f.ctype == "real" else f.ctype, f.count, f.array,
-                 f.doc)
-
-
-def manifest_entry(spec: RobotSpec, p: int) -> dict:
-    return controller_entry(**dims(spec, p))
+def _c(f: dict, robot: str) -> dict:
+    """A manifest field with its C type spelled for the robot's real type, and its
+    C size (no zero-length arrays)."""
+    return {**f, "ctype": f"{robot}_real" if f["ctype"] == "real" else f["ctype"],
+            "size": max(1, f["count"])}

@@ -8,40 +8,26 @@ docs/protocol.md is the spec.
 
 from __future__ import annotations
 
-from pathlib import Path
+from contract.manifest import MESSAGE_TYPES, NACK_REASONS
 
-from contract.manifest import (
-    COUNTERS,
-    DEFAULT_TS,
-    MESSAGE_TYPES,
-    NACK_REASONS,
-    PROTOCOL_VERSION,
-    config_fields,
-    default_baud,
-    payload_sizes,
-    protocol_entry,
-)
-
-from ..spec import RobotSpec
+from .controller import dims
 
 TEMPLATES = ("protocol.h", "protocol.c", "firmware.h", "firmware.c", "hal_posix.c",
              "hal_c2000.c", "fuzz_receive.c", "F2837xD_RAM.cmd", "Makefile")
 
 
-def render_firmware(env, spec: RobotSpec, p: int, version: str) -> dict[str, str]:
-    n, m, nk = spec.n, spec.m, len(spec.uncertain)
-    sizes = payload_sizes(n, m, p, nk)
-    ctx = dict(robot=spec.name, P=spec.name.upper(), n=n, m=m, p=p, nk=nk,
-               version=PROTOCOL_VERSION, codegen_version=version, types=MESSAGE_TYPES,
-               nack_reasons=NACK_REASONS,
-               counters=COUNTERS, max_payload=max(sizes.values()),
-               config_fields=config_fields(n, m, p, nk),
-               config_words=sizes["CONFIG"] // 4, spec_hash=int(spec.sha256[:8], 16),
-               ts=repr(DEFAULT_TS), ts_us=int(round(DEFAULT_TS * 1e6)),
-               spec_file=Path(spec.path).name, baud=default_baud(n, m, p, nk))
+def render_firmware(env, manifest: dict) -> dict[str, str]:
+    """firmware/*, by file name, from the manifest (its protocol and controller entries);
+    the message and NACK tables' texts are the contract's."""
+    robot, proto = manifest["robot"], manifest["protocol"]
+    ts = proto["default_ts"]
+    ctx = dict(robot=robot, P=robot.upper(), **dims(manifest),
+               version=proto["version"], codegen_version=manifest["versions"]["manipgen"],
+               types=MESSAGE_TYPES, nack_reasons=NACK_REASONS,
+               counters=proto["counters"], max_payload=proto["max_payload"],
+               config_fields=manifest["controller"]["config_fields"],
+               config_words=proto["payload_octets"]["CONFIG"] // 4,
+               spec_hash=proto["spec_hash32"], ts=repr(ts), ts_us=int(round(ts * 1e6)),
+               spec_file=manifest["spec_file"], baud=proto["default_baud"])
     return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
             for name in TEMPLATES}
-
-
-def manifest_entry(spec: RobotSpec, p: int) -> dict:
-    return protocol_entry(spec.n, spec.m, p, len(spec.uncertain), int(spec.sha256[:8], 16))

@@ -19,7 +19,7 @@ import sympy as sp
 
 from contract.atomic import OutputError, write_files
 from contract.integration import METHODS, Method
-from contract.manifest import MARKER, SCHEMA_VERSION
+from contract.manifest import MARKER, SCHEMA_VERSION, controller_entry, protocol_entry
 
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
@@ -183,7 +183,7 @@ def render_package(model: RobotModel, precision: str = "both",
     kernels = {k.name: k for k in klist}
     with progress.step(f"{len(klist)} kernels to CasADi"):
         fns = casadi_functions(model, klist, tick=progress.tick)
-    env, p = _env(), len(model.A_D)
+    env = _env()
     docs = {fns[k.name].name(): kernel_comment(fns[k.name].name(), k) for k in klist}
     with progress.step("C kernels (" + ", ".join(t.name for t in c_targets(precision)) + ")"):
         # the double build's text is always made: the manifest's op counts come from it
@@ -199,27 +199,18 @@ def render_package(model: RobotModel, precision: str = "both",
         files["plant.py"] = _plant(model, kernels).encode()
     progress.tick()
     with progress.step("controllers, firmware, plant step, manifest"):
-        files.update(_rest(model, precision, env, p, fns, klist, source))
+        files.update(_rest(model, precision, env, fns, klist, source))
     progress.tick()
     return files
 
 
-def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list,
-          source: str) -> dict[str, bytes]:
+def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source: str,
+              plant_entry: dict) -> dict:
+    """The package's manifest document: every fact of the package, built first; the
+    controller, firmware and deliverable templates render from it."""
     spec = model.spec
-    files: dict[str, bytes] = {}
-    for target in c_targets(precision):
-        for rel, text in controller.render_controller(env, spec, p, fns, version(),
-                                                      target).items():
-            files[rel] = text.encode()
-        if target.firmware:
-            for rel, text in firmware.render_firmware(env, spec, p, version()).items():
-                files[rel] = text.encode()
-    # the host plant: double only, it never runs on the target
-    step_src, step_hdr, plant_entry = _plant_step(env, model, fns)
-    files["plant_step.c"] = step_src.encode()
-    files["plant_step.h"] = step_hdr.encode()
-    manifest = {
+    p = len(model.A_D)
+    return {
         "generator": MARKER,
         "schema": SCHEMA_VERSION,
         "robot": spec.name,
@@ -239,20 +230,41 @@ def _rest(model: RobotModel, precision: str, env, p: int, fns: dict, klist: list
                             for name, t in C_TARGETS.items()},
         "a_k": [{"name": nm, "value": float(v)} for nm, v in zip(spec.uncertain, model.A_K,
                                                                  strict=True)],
-        "a_d": [{"name": p.name, "label": p.label, "kind": p.kind, "formula": str(p.formula),
-                 "value": p.value} for p in model.base.parameters],
+        "a_d": [{"name": bp.name, "label": bp.label, "kind": bp.kind,
+                 "formula": str(bp.formula), "value": bp.value}
+                for bp in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
                     if spec.payload else None),
-        "controller": controller.manifest_entry(spec, p),
-        "protocol": firmware.manifest_entry(spec, p),
+        "controller": controller_entry(spec.n, spec.m, p, len(spec.uncertain)),
+        "protocol": protocol_entry(spec.n, spec.m, p, len(spec.uncertain),
+                                   int(spec.sha256[:8], 16)),
         "plant_step": plant_entry,
     }
+
+
+def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
+          source: str) -> dict[str, bytes]:
+    """The host plant step (its CasADi kernels give the manifest's plant_step entry),
+    the manifest, and everything rendered from the manifest: controllers, firmware, the
+    deliverable's README, build files and example."""
+    files: dict[str, bytes] = {}
+    # the host plant: double only, it never runs on the target
+    step_src, step_hdr, plant_entry = _plant_step(env, model, fns)
+    manifest = _manifest(model, precision, fns, klist, source, plant_entry)
+    for target in c_targets(precision):
+        for rel, text in controller.render_controller(env, manifest, target).items():
+            files[rel] = text.encode()
+        if target.firmware:
+            for rel, text in firmware.render_firmware(env, manifest).items():
+                files[rel] = text.encode()
+    files["plant_step.c"] = step_src.encode()
+    files["plant_step.h"] = step_hdr.encode()
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
-    files.update(_deliverable(env, model, manifest, fns, plant_entry["work"], precision))
+    files.update(_deliverable(env, manifest, precision))
     # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
     # what it was made from, wherever it is copied
-    files[SPEC_COPY] = spec.text.encode("utf-8")
+    files[SPEC_COPY] = model.spec.text.encode("utf-8")
     return files
 
 
@@ -278,14 +290,14 @@ def write_package(files: dict[str, bytes], out: Path) -> None:
         raise PackageError(f"cannot write {out}: {exc.strerror or exc}") from None
 
 
-def _example_start(spec) -> tuple[list[float], list[float]]:
+def _example_start(joints: list[dict]) -> tuple[list[float], list[float]]:
     """A pose away from the straight-arm singularity, inside the limits, and the
-    amplitude of the example's joint path about it."""
+    amplitude of the example's joint path about it (the manifest's joints)."""
     q0, amp = [], []
-    for i, lk in enumerate(spec.links):
-        rev = lk.joint == "revolute"
+    for i, joint in enumerate(joints):
+        rev = joint["type"] == "revolute"
         q = (0.5 + 0.1 * i) * (-1) ** i if rev else 0.1
-        lim = lk.limits.position
+        lim = joint["position_limits"]
         if lim is not None and not lim[0] < q < lim[1]:
             q = 0.5 * (lim[0] + lim[1])
         q0.append(q)
@@ -383,29 +395,32 @@ def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
     return src, hdr, entry
 
 
-def _deliverable(env, model: RobotModel, manifest: dict, fns: dict, plant_work: dict,
-                 precision: str) -> dict[str, bytes]:
-    """What makes the package stand alone: README, build files and an example."""
-    spec = model.spec
+def _deliverable(env, manifest: dict, precision: str) -> dict[str, bytes]:
+    """What makes the package stand alone: README, build files and an example, from the
+    manifest."""
+    robot = manifest["robot"]
     target = C_FLOAT if precision in ("float", "both") else C_DOUBLE
-    kp = target.kernel_prefix(spec.name)
-    used = [fns[k] for k in ("mass", "fk", "jacobian", "jacobian_dot")]
+    kp = target.kernel_prefix(robot)
+    work = controller.kernel_work(manifest, ("mass", "fk", "jacobian", "jacobian_dot"))
+    plant_work = manifest["plant_step"]["work"]
     c_name = {"q": "q", "cs": "cs", "q_dot": "qd", "a_k": "a_k"}
     entries = {k["name"]: k for k in manifest["kernels"]}
     ref_calls = [{"name": f"{kp}{kname}", "out": out,
-                  "args": [c_name[i["name"]] for i in entries[f"{spec.name}_{kname}"]["inputs"]]}
+                  "args": [c_name[i["name"]] for i in entries[f"{robot}_{kname}"]["inputs"]]}
                  for kname, out in (("fk", "x_d"), ("jacobian", "J"), ("jacobian_dot", "Jd"))]
-    q0, amplitude = _example_start(spec)
+    q0, amplitude = _example_start(manifest["joints"])
+    a_d = [float(p["value"]) for p in manifest["a_d"]]
+    a_k = [float(a["value"]) for a in manifest["a_k"]]
     ctx = dict(
-        robot=spec.name, P=spec.name.upper(), version=version(), precision=target.name,
-        suffix=target.suffix, kp=kp, cos=target.cos, sin=target.sin, p=len(model.A_D),
-        nk=len(model.A_K), a_d=[repr(float(x)) for x in model.A_D] or ["0.0"],
-        a_k=[repr(float(x)) for x in model.A_K] or ["0.0"], q0=[repr(x) for x in q0],
+        robot=robot, P=robot.upper(), version=manifest["versions"]["manipgen"],
+        precision=target.name, suffix=target.suffix, kp=kp, cos=target.cos, sin=target.sin,
+        p=len(a_d), nk=len(a_k), a_d=[repr(x) for x in a_d] or ["0.0"],
+        a_k=[repr(x) for x in a_k] or ["0.0"], q0=[repr(x) for x in q0],
         amplitude=[repr(x) for x in amplitude],
-        tau_max=[repr(float(lk.limits.torque)) if lk.limits.torque else "1e30"
-                 for lk in spec.links],
-        sz_arg=max(f.sz_arg() for f in used), sz_res=max(f.sz_res() for f in used),
-        sz_iw=max(1, max(f.sz_iw() for f in used)), sz_w=max(1, max(f.sz_w() for f in used)),
+        tau_max=[repr(float(j["torque_limit"])) if j["torque_limit"] else "1e30"
+                 for j in manifest["joints"]],
+        sz_arg=work["arg"], sz_res=work["res"], sz_iw=max(1, work["iw"]),
+        sz_w=max(1, work["w"]),
         plant_sz_iw=max(1, plant_work["iw"]), plant_sz_w=max(1, plant_work["w"]),
         plant_sz_arg=max(4, plant_work["arg"]), plant_sz_res=max(3, plant_work["res"]),
         ref_calls=ref_calls)

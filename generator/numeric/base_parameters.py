@@ -35,7 +35,7 @@ import symengine as se
 import sympy as sp
 
 from ..spec import RobotSpec
-from ..symbolic.dynamics import Dynamics, standard_parameters, standard_symbols
+from ..symbolic.dynamics import Dynamics, standard_symbols
 from ..symbolic.engine import ToEngine, ToSympy
 from ..symbolic.frames import exact
 from ..symbolic.kinematics import Kinematics
@@ -95,11 +95,10 @@ def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, .
 ZERO_TOL = 1e-11  # relative to the largest coefficient column of the same parameter
 
 
-def _uncertain_lengths(spec: RobotSpec, kin: Kinematics, Y_full: se.DenseMatrix):
+def _uncertain_lengths(dyn: Dynamics, Y_full: se.DenseMatrix):
     """The uncertain lengths (true values), and those Y_full depends on (sorted): SymPy's
     free-symbol scan of Y_full cost seconds on a 6-DOF arm, SymEngine's does not."""
-    L_true = {kin.lengths[name]: val for name, val in spec.kinematic_values().items()
-              if name in spec.uncertain}
+    L_true = dyn.truth.lengths
     names = {s.name for s in Y_full.free_symbols}
     return L_true, sorted((s for s in L_true if s.name in names), key=lambda s: s.name)
 
@@ -156,7 +155,7 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndar
     """Every candidate column with its samples (count * n values each), and Y_full as a
     CasADi function of the state and the lengths."""
     n = spec.n
-    pi_true = standard_parameters(spec)
+    pi_true = dyn.truth.standard
     pi_sym = standard_symbols(n)
     L_true, L_dyn = lengths
     coef, yfull = _coefficient_samples(kin, dyn, L_dyn, states, advance)
@@ -295,7 +294,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     # the selection wants about three rows per candidate; there are at most 10 per link
     # and monomial, plus two friction columns per link, and each state gives n rows
     Y_full = ToEngine().matrix(dyn.Y_full)
-    lengths = _uncertain_lengths(spec, kin, Y_full)
+    lengths = _uncertain_lengths(dyn, Y_full)
     count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + 2) + 8
     states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
     cands, W, yfull = _candidates(spec, kin, dyn, states, lengths, advance)
@@ -365,7 +364,7 @@ def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterS
     """Y_d a_d(pi, L) == Y_full(L) pi + F, at random pi and L, numerically: the grouped
     regressor (its own CasADi function) against the standard one (``yfull``), so the
     check multiplies numbers, not the large symbolic matrices."""
-    pi_true = standard_parameters(spec)
+    pi_true = dyn.truth.standard
     pi_sym = standard_symbols(spec.n)
     values = {s: float(rng.uniform(0.5, 2.0)) for s in L_dyn}
     pi_vec = []

@@ -28,9 +28,9 @@ from sympy.polys.matrices import DomainMatrix
 from sympy.polys.polyerrors import CoercionFailed
 
 from ..spatial import NUMPY, spatial_inertia
-from ..symbolic.dynamics import standard_parameters, standard_symbols
+from ..symbolic.dynamics import standard_symbols
 from ..symbolic.engine import ToEngine, ToSympy
-from ..symbolic.frames import exact
+from ..symbolic.truth import Truth
 from .casadi_bridge import operation_counts
 from .recursion import forward_sx, recursion_sx
 
@@ -132,14 +132,12 @@ def _solve_exact(A: sp.Matrix, B: sp.Matrix, pi: np.ndarray) -> sp.Matrix:
     return A_q.lu_solve(B_q * pi_q).to_Matrix()
 
 
-def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix,
+def regrouped_inertias(n: int, truth: Truth, base, plant, q_sym: sp.Matrix,
                        advance: Callable[[], None] | None = None) -> tuple[np.ndarray, ...]:
     """Spatial inertias (6 x 6 per link) with the plant's tau and the fewest ops;
     ``advance`` is called after each candidate is costed (for a progress bar)."""
-    n = spec.n
     syms = [s for row in standard_symbols(n) for s in row]
-    lengths = {kin.lengths[k]: exact(v) for k, v in spec.kinematic_values().items()
-               if k in spec.uncertain}
+    lengths = truth.exact_lengths
     params = [p for p in base.parameters if p.kind != "friction"]
     if not params:
         return plant.inertias
@@ -151,7 +149,7 @@ def regrouped_inertias(spec, kin, base, plant, q_sym: sp.Matrix,
     B_exact = sp.Matrix([[back(into(p.formula).diff(s).subs(L_e)) for s in syms_e]
                          for p in params])
     B = np.array(B_exact, dtype=float)
-    pi = standard_parameters(spec).ravel()
+    pi = truth.standard.ravel()
     allowed = [i for i in range(10 * n) if pi[i] != 0.0]
     # with the lengths numeric the rank can be below p (planar3: 6 of 9): r entries do
     rank = np.linalg.matrix_rank(B[:, allowed], tol=1e-9 * max(1.0, np.abs(B).max()))

@@ -28,12 +28,10 @@ from contract.located import (
 )
 from contract.located import load as load_yaml
 from contract.located import parse as parse_yaml
+from contract.task import ORIENTATION, PLANAR_TASK, SPATIAL_TASK
 
 CONVENTIONS = ("planar", "dh", "mdh", "urdf")
 JOINT_TYPES = ("revolute", "prismatic")
-PLANAR_TASK = ("x", "y", "phi")
-SPATIAL_TASK = ("x", "y", "z", "rx", "ry", "rz")
-ORIENTATION = ("rx", "ry", "rz")  # one rotation vector: all three, in order, last
 MAX_LINKS = 12  # beyond this the symbolic derivation takes too long to be useful
 MAX_LENGTH = 100.0  # m
 MAX_MASS = 1.0e5  # kg

@@ -28,27 +28,7 @@ from .newton_euler import (
     slotine_li_recursion,
     spatial_inertia,
 )
-
-
-def standard_parameters(spec: RobotSpec) -> np.ndarray:
-    """n x 10 true standard parameters [m, h, I_o] about each link frame's origin.
-
-    h = m c; I_o = I_c + m (c^T c 1 - c c^T) (parallel axis). The payload, a point
-    mass known to the plant, is lumped into the last link (docs/controllers.md: m3, I3,
-    lc3 include the payload).
-    """
-    out = np.zeros((spec.n, 10))
-    for i, link in enumerate(spec.links):
-        bodies = [(link.mass, np.array(link.com), np.array(link.inertia))]
-        if spec.payload is not None and i == spec.n - 1 and spec.payload.mass > 0:
-            bodies.append((spec.payload.mass, np.array(spec.payload.position), np.zeros((3, 3))))
-        m, h, I_o = 0.0, np.zeros(3), np.zeros((3, 3))
-        for mass, c, I_c in bodies:
-            m += mass
-            h += mass * c
-            I_o += I_c + mass * (dot(c, c) * np.eye(3) - np.outer(c, c))
-        out[i] = [m, *h, I_o[0, 0], I_o[0, 1], I_o[0, 2], I_o[1, 1], I_o[1, 2], I_o[2, 2]]
-    return out
+from .truth import Truth, true_values
 
 
 def standard_symbols(n: int) -> list[list[sp.Symbol]]:
@@ -112,6 +92,7 @@ class Dynamics:
     kinetic: sp.Expr  # T = 1/2 q_dot^T M q_dot
     plant: PlantRecursion | None = None  # the same dynamics for a numeric recursion
     payload: PayloadTerms | None = None  # per kg of payload (plant option)
+    truth: Truth | None = None  # the true values the plant's terms are made of
 
     M = _term("M", "the mass matrix M(q), true parameters")
     C = _term("C", "the Coriolis matrix C(q, q_dot) (Christoffel), true parameters")
@@ -153,11 +134,11 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
 
     # The plant's true dynamics: the same recursion with numeric inertias, and the
     # uncertain lengths at their true values (the plant knows its own arm).
-    true_lengths = {kin.lengths[name]: exact(val) for name, val in
-                    spec.kinematic_values().items() if name in spec.uncertain}
+    truth = true_values(spec, kin)
+    true_lengths = truth.exact_lengths
     frames_true = [type(f)(f.pre.xreplace(true_lengths), f.revolute, f.axis, f.offset,
                            f.post.xreplace(true_lengths)) for f in kin.frames]
-    params = standard_parameters(spec)
+    params = truth.standard
     inertias = [spatial_inertia([sp.Float(float(p)) for p in params[i]]) for i in range(n)]
     inertias_in = [into(I) for I in inertias]
     transforms = transforms_in(frames_true)
@@ -216,4 +197,4 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
     return Dynamics(q_dot_r=v, q_ddot_r=w, Y_full=Y_full, terms=terms, G=G, F=F,
                     q_ddot=q_ddot,
                     potential=potential, kinetic=kinetic, plant=plant,
-                    payload=payload_terms(spec, kin, true_lengths))
+                    payload=payload_terms(spec, kin, true_lengths), truth=truth)

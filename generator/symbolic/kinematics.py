@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import symengine as se
 import sympy as sp
 
+from contract.task import POSITION
+
 from .. import spatial
 from ..spatial import SYMPY
 from ..spec import RobotSpec
@@ -129,7 +131,7 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
     for coord in spec.task:
         if coord == "phi":
             coords.append(planar_orientation(frames, q))
-        elif coord in ("x", "y", "z"):
+        elif coord in POSITION:
             coords.append(tip["xyz".index(coord)])
     x = sp.Matrix(coords)
     # the derivatives in SymEngine (engine.py: SymPy's diff and subs took 9 of the 10 s

@@ -228,12 +228,11 @@ def _independent_row(model, manifest: dict, cdbl, rng: np.random.Generator,
     import casadi as ca
 
     from ..numeric.recursion import recursion_sx
-    from ..symbolic.dynamics import standard_parameters
     from ..symbolic.newton_euler import spatial_inertia
 
     spec, plant = model.spec, model.dyn.plant
     n = spec.n
-    pi = standard_parameters(spec)
+    pi = model.standard_parameters
     inertias = [np.array(spatial_inertia([sp.Float(float(x)) for x in pi[j]]), dtype=float)
                 for j in range(n)]
     q, qd, v, w = (ca.SX.sym(s, n) for s in ("q", "qd", "v", "w"))
