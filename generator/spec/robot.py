@@ -224,14 +224,11 @@ def _checked(doc) -> RobotSpec:
     return spec
 
 
-def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
-    top = chk.mapping(data, (), TOP_KEYS)
-    if top is None:
-        return None
+def _header(top: dict, chk: Checker) -> tuple[str | None, str | None]:
+    """name (a C identifier) and convention; the required keys."""
     for key in ("name", "convention", "links", "task"):
         if key not in top:
             chk.error((key,), "required key is missing")
-
     name = top.get("name")
     if "name" in top and not is_identifier(name):
         chk.error(("name",), f"got {describe(name)}; must be a C identifier: a letter, then "
@@ -239,7 +236,11 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
         name = None
     convention = chk.choice(top.get("convention"), ("convention",), CONVENTIONS) \
         if "convention" in top else None
+    return name, convention
 
+
+def _gravity(top: dict, chk: Checker, convention: str | None) -> tuple[float, ...]:
+    """gravity: -y for a planar arm, -z otherwise, unless given."""
     gravity = (0.0, -9.81, 0.0) if convention == "planar" else (0.0, 0.0, -9.81)
     if "gravity" in top:
         g = chk.vector(top["gravity"], ("gravity",), 3, minimum=-MAX_GRAVITY,
@@ -249,27 +250,36 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
             if convention == "planar" and g[2] != 0.0:
                 chk.error(("gravity",), "a planar arm moves in the x-y plane: gravity's z "
                                         "component must be 0")
+    return gravity
 
+
+def _links(top: dict, chk: Checker, convention: str | None) -> list[Link]:
+    """links: each link checked (``_validate_link``), names unique."""
     links: list[Link] = []
     raw_links = top.get("links")
-    if "links" in top:
-        if not isinstance(raw_links, list) or not raw_links:
-            chk.error(("links",), f"expected a non-empty list of links, got "
-                                  f"{describe(raw_links)}")
-        elif len(raw_links) > MAX_LINKS:
-            chk.error(("links",), f"{len(raw_links)} links: this version derives arms of at "
-                                  f"most {MAX_LINKS} joints (the symbolic model grows too "
-                                  "large beyond that)")
-        elif convention is not None:
-            for i, raw in enumerate(raw_links):
-                link = _validate_link(raw, ("links", i), i, convention, chk)
-                if link is not None:
-                    links.append(link)
-            names = [lk.name for lk in links]
-            for i, nm in enumerate(names):
-                if nm in names[:i]:
-                    chk.error(("links", i, "name"), f"link name '{nm}' is used twice")
+    if "links" not in top:
+        return links
+    if not isinstance(raw_links, list) or not raw_links:
+        chk.error(("links",), f"expected a non-empty list of links, got "
+                              f"{describe(raw_links)}")
+    elif len(raw_links) > MAX_LINKS:
+        chk.error(("links",), f"{len(raw_links)} links: this version derives arms of at "
+                              f"most {MAX_LINKS} joints (the symbolic model grows too "
+                              "large beyond that)")
+    elif convention is not None:
+        for i, raw in enumerate(raw_links):
+            link = _validate_link(raw, ("links", i), i, convention, chk)
+            if link is not None:
+                links.append(link)
+        names = [lk.name for lk in links]
+        for i, nm in enumerate(names):
+            if nm in names[:i]:
+                chk.error(("links", i, "name"), f"link name '{nm}' is used twice")
+    return links
 
+
+def _tool(top: dict, chk: Checker, convention: str | None) -> tuple[float, ...]:
+    """tool.offset: the tool point in the last link's frame."""
     tool = (0.0, 0.0, 0.0)
     if "tool" in top:
         raw_tool = chk.mapping(top["tool"], ("tool",), ("offset",))
@@ -280,68 +290,97 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
                 tool = t
                 if convention == "planar" and t[2] != 0.0:
                     chk.error(("tool", "offset"), "a planar arm's tool offset must have z = 0")
+    return tool
 
-    payload = None
-    if "payload" in top:
-        raw_p = chk.mapping(top["payload"], ("payload",), ("mass", "position"))
-        if raw_p is not None:
-            mass = chk.number(raw_p.get("mass"), ("payload", "mass"), minimum=0.0,
-                              maximum=MAX_MASS)
-            pos_raw = raw_p.get("position", "tip")
-            pos = None
-            if pos_raw == "tip":
-                pos = ("tip",)
-            else:
-                pos = chk.vector(pos_raw, ("payload", "position"), 3, minimum=-MAX_LENGTH,
-                                 maximum=MAX_LENGTH)
-                if pos is None and not isinstance(pos_raw, list):
-                    chk.error(("payload", "position"), "or the word 'tip' (the tool point)")
-            if mass is not None and pos is not None:
-                payload = (mass, pos)
 
+def _payload(top: dict, chk: Checker) -> tuple | None:
+    """payload: (mass, position or ("tip",)), placed once the links are known."""
+    if "payload" not in top:
+        return None
+    raw_p = chk.mapping(top["payload"], ("payload",), ("mass", "position"))
+    if raw_p is None:
+        return None
+    mass = chk.number(raw_p.get("mass"), ("payload", "mass"), minimum=0.0, maximum=MAX_MASS)
+    pos_raw = raw_p.get("position", "tip")
+    if pos_raw == "tip":
+        pos = ("tip",)
+    else:
+        pos = chk.vector(pos_raw, ("payload", "position"), 3, minimum=-MAX_LENGTH,
+                         maximum=MAX_LENGTH)
+        if pos is None and not isinstance(pos_raw, list):
+            chk.error(("payload", "position"), "or the word 'tip' (the tool point)")
+    return (mass, pos) if mass is not None and pos is not None else None
+
+
+def _task(top: dict, chk: Checker, convention: str | None, links: list[Link]
+          ) -> tuple[str, ...]:
+    """task: coordinates from the convention's words (contract.task), each once, the
+    orientation's three together and last, no more than the joints."""
+    if "task" not in top or convention is None:
+        return ()
+    allowed = PLANAR_TASK if convention == "planar" else SPATIAL_TASK
+    raw_task, raw_links = top["task"], top.get("links")
+    if not isinstance(raw_task, list) or not raw_task:
+        chk.error(("task",), f"expected a list of task coordinates from "
+                             f"{', '.join(allowed)}, got {describe(raw_task)}")
+        return ()
     task: tuple[str, ...] = ()
-    if "task" in top and convention is not None:
-        allowed = PLANAR_TASK if convention == "planar" else SPATIAL_TASK
-        raw_task = top["task"]
-        if not isinstance(raw_task, list) or not raw_task:
-            chk.error(("task",), f"expected a list of task coordinates from "
-                                 f"{', '.join(allowed)}, got {describe(raw_task)}")
-        else:
-            good = [chk.choice(t, ("task", i), allowed) for i, t in enumerate(raw_task)]
-            if all(isinstance(t, str) for t in raw_task) and len(set(raw_task)) != len(raw_task):
-                chk.error(("task",), "a task coordinate is listed twice")
-            if all(g is not None for g in good):
-                task = tuple(good)  # type: ignore[arg-type]
-                rot = [t for t in task if t in ORIENTATION]
-                if rot and tuple(task[-3:]) != ORIENTATION:
-                    chk.error(("task",), "the orientation is one rotation vector: list rx, ry, "
-                                         "rz together, in this order, after the position "
-                                         "coordinates (e.g. [x, y, z, rx, ry, rz])")
-                    task = ()
-            if links and len(raw_task) > len(raw_links):
-                chk.error(("task",), f"{len(raw_task)} task coordinates but only "
-                                     f"{len(raw_links)} joints: the task Jacobian would be rank "
-                                     "deficient")
+    good = [chk.choice(t, ("task", i), allowed) for i, t in enumerate(raw_task)]
+    if all(isinstance(t, str) for t in raw_task) and len(set(raw_task)) != len(raw_task):
+        chk.error(("task",), "a task coordinate is listed twice")
+    if all(g is not None for g in good):
+        task = tuple(good)  # type: ignore[arg-type]
+        rot = [t for t in task if t in ORIENTATION]
+        if rot and tuple(task[-3:]) != ORIENTATION:
+            chk.error(("task",), "the orientation is one rotation vector: list rx, ry, "
+                                 "rz together, in this order, after the position "
+                                 "coordinates (e.g. [x, y, z, rx, ry, rz])")
+            task = ()
+    if links and len(raw_task) > len(raw_links):
+        chk.error(("task",), f"{len(raw_task)} task coordinates but only "
+                             f"{len(raw_links)} joints: the task Jacobian would be rank "
+                             "deficient")
+    return task
 
-    uncertain: tuple[str, ...] = ()
+
+def _uncertain(top: dict, chk: Checker, known: dict, links: list[Link]) -> tuple[str, ...]:
+    """kinematics.uncertain: the lengths the controller estimates (a_k), each known."""
+    if "kinematics" not in top:
+        return ()
+    raw_k = chk.mapping(top["kinematics"], ("kinematics",), ("uncertain",))
+    if raw_k is None or "uncertain" not in raw_k:
+        return ()
+    raw_u = raw_k["uncertain"]
+    if not isinstance(raw_u, list):
+        chk.error(("kinematics", "uncertain"), f"expected a list of kinematic parameter "
+                                               f"names, got {describe(raw_u)}")
+        return ()
+    if not (known and len(links) == len(top.get("links") or ())):
+        return ()
+    for i, nm in enumerate(raw_u):
+        if not isinstance(nm, str) or nm not in known:
+            chk.error(("kinematics", "uncertain", i),
+                      f"unknown kinematic parameter {describe(nm)} (allowed: "
+                      f"{', '.join(known)})")
+        elif nm in raw_u[:i]:
+            chk.error(("kinematics", "uncertain", i), f"'{nm}' is listed twice")
+    return tuple(u for u in raw_u if isinstance(u, str))
+
+
+def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
+    """The spec of a loaded document, one section at a time; None with every problem
+    reported to ``chk``."""
+    top = chk.mapping(data, (), TOP_KEYS)
+    if top is None:
+        return None
+    name, convention = _header(top, chk)
+    gravity = _gravity(top, chk, convention)
+    links = _links(top, chk, convention)
+    tool = _tool(top, chk, convention)
+    payload = _payload(top, chk)
+    task = _task(top, chk, convention, links)
     known = kinematic_parameter_values(convention, links, tool) if convention and links else {}
-    if "kinematics" in top:
-        raw_k = chk.mapping(top["kinematics"], ("kinematics",), ("uncertain",))
-        if raw_k is not None and "uncertain" in raw_k:
-            raw_u = raw_k["uncertain"]
-            if not isinstance(raw_u, list):
-                chk.error(("kinematics", "uncertain"), f"expected a list of kinematic parameter "
-                                                       f"names, got {describe(raw_u)}")
-            elif known and len(links) == len(raw_links):
-                for i, nm in enumerate(raw_u):
-                    if not isinstance(nm, str) or nm not in known:
-                        chk.error(("kinematics", "uncertain", i),
-                                  f"unknown kinematic parameter {describe(nm)} (allowed: "
-                                  f"{', '.join(known)})")
-                    elif nm in raw_u[:i]:
-                        chk.error(("kinematics", "uncertain", i), f"'{nm}' is listed twice")
-                uncertain = tuple(u for u in raw_u if isinstance(u, str))
-
+    uncertain = _uncertain(top, chk, known, links)
     description = chk.text(top.get("description"), ("description",))
     source = chk.text(top.get("source"), ("source",))
 

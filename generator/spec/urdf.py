@@ -179,9 +179,20 @@ def _body(r: _Reader, link: ET.Element, name: str) -> _Body:
     return _Body(float(mass[0]), xyz, matmul(matmul(R, tensor), R.T))
 
 
-def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> dict:
-    """The spec data (links, tool, name) of the serial chain base -> tip."""
-    r = _Reader(path)
+@dataclass
+class _Tree:
+    """A URDF's links and joints, indexed for walking: by name, each child link's joint,
+    each link's children and the joints below it."""
+
+    links: dict[str, ET.Element]
+    joints: list[ET.Element]
+    by_child: dict[str, ET.Element]
+    children: dict[str, list[str]]
+    joints_of: dict[str, list[ET.Element]]
+
+
+def _tree(r: _Reader, root: ET.Element) -> _Tree:
+    """Step 1: every link and joint, checked to form a tree."""
     links: dict[str, ET.Element] = {}
     for el in root.findall("link"):
         lname = el.get("name")
@@ -190,11 +201,8 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         elif lname in links:
             r.error(f"link '{lname}'", "defined twice")
         links[lname or ""] = el
-    joints = root.findall("joint")
-    by_child: dict[str, ET.Element] = {}
-    children: dict[str, list[str]] = {}
-    joints_of: dict[str, list[ET.Element]] = {}
-    for j in joints:
+    tree = _Tree(links, root.findall("joint"), {}, {}, {})
+    for j in tree.joints:
         parent, child = j.find("parent"), j.find("child")
         name = j.get("name", "?")
         if parent is None or child is None or not parent.get("link") or not child.get("link"):
@@ -204,25 +212,32 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         if missing:
             r.error(f"joint '{name}'", f"names link '{missing[0]}', which is not defined")
             continue
-        if child.get("link") in by_child:
+        if child.get("link") in tree.by_child:
             r.error(f"joint '{name}'", f"link '{child.get('link')}' has two parent joints "
                                        "(a URDF is a tree)")
             continue
-        by_child[child.get("link")] = j
-        children.setdefault(parent.get("link"), []).append(child.get("link"))
-        joints_of.setdefault(parent.get("link"), []).append(j)
+        tree.by_child[child.get("link")] = j
+        tree.children.setdefault(parent.get("link"), []).append(child.get("link"))
+        tree.joints_of.setdefault(parent.get("link"), []).append(j)
     if r.problems:
         raise URDFError(r.problems)
-    roots = [n for n in links if n not in by_child]
+    return tree
+
+
+def _ends(tree: _Tree, path: Path, base: str | None, tip: str | None) -> tuple[str, str]:
+    """Step 2: the base (the one root unless given) and the tip (the one leaf below the
+    base unless given)."""
+    roots = [n for n in tree.links if n not in tree.by_child]
     base = base or (roots[0] if len(roots) == 1 else None)
     if base is None:
-        raise URDFError([f"{path}: {len(roots)} root links ({', '.join(roots[:5])}): name "
-                         "the base with --base"])
+        shown = f" ({', '.join(roots[:5])})" if roots else ""
+        raise URDFError([f"{path}: {len(roots)} root links{shown}: name the base with "
+                         "--base" if roots else f"{path}: the robot has no links"])
     if tip is None:
         leaves, stack = [], [base]
         while stack:
             n = stack.pop()
-            kids = children.get(n, [])
+            kids = tree.children.get(n, [])
             stack.extend(kids)
             if not kids:
                 leaves.append(n)
@@ -231,42 +246,98 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
                              f"({', '.join(sorted(leaves)[:6])}): name the tip with --tip"])
         tip = leaves[0]
     for which, name in (("base", base), ("tip", tip)):
-        if name not in links:
-            near = ", ".join(sorted(links)[:12])
+        if name not in tree.links:
+            near = ", ".join(sorted(tree.links)[:12])
             raise URDFError([f"{path}: no link '{name}' for the {which} (links: {near})"])
-    seq: list[ET.Element] = []  # joints from base to tip
+    return base, tip
+
+
+def _path(tree: _Tree, path: Path, base: str, tip: str) -> list[ET.Element]:
+    """Step 3: the joints from base to tip."""
+    seq: list[ET.Element] = []
     n = tip
     while n != base:
-        j = by_child.get(n)
+        j = tree.by_child.get(n)
         if j is None:
             raise URDFError([f"{path}: '{tip}' is not below '{base}' (the chain up from "
                              f"'{tip}' ends at '{n}')"])
         seq.append(j)
         n = j.find("parent").get("link")
-        if len(seq) > len(joints):
+        if len(seq) > len(tree.joints):
             raise URDFError([f"{path}: the joints form a loop"])
     seq.reverse()
+    return seq
+
+
+def _hanging(r: _Reader, tree: _Tree, on_chain: set[int], link: str) -> _Body:
+    """Bodies fixed to ``link`` off the chain (a flange, a camera), in its frame; a
+    moving joint off the chain (a gripper's finger) is locked at its zero."""
+    total = _Body(0.0, np.zeros(3), np.zeros((3, 3)))
+    stack = [(link, np.eye(3), np.zeros(3))]
+    seen = {link}
+    while stack:  # iterative: a long fixed chain must not exhaust the recursion limit
+        name, R, p = stack.pop()
+        for j in tree.joints_of.get(name, []):
+            child = j.find("child").get("link")
+            if id(j) in on_chain or child in seen:
+                continue
+            seen.add(child)
+            xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
+            R2, p2 = matmul(R, _rpy_matrix(*rpy_)), p + matmul(R, xyz)
+            total = total.plus(_body(r, tree.links[child], child).moved(R2, p2))
+            stack.append((child, R2, p2))
+    return total
+
+
+def _axis(r: _Reader, j: ET.Element, where: str) -> np.ndarray:
+    """A moving joint's unit axis, snapped to the frame's axes within AXIS_SNAP."""
+    axis = r.floats(j.find("axis"), "xyz", 3, where + " axis", (1.0, 0.0, 0.0))
+    if axis is None or np.linalg.norm(axis) == 0:
+        r.error(where, "axis xyz must be a non-zero vector")
+        axis = np.array([0.0, 0.0, 1.0])
+    axis = axis / np.linalg.norm(axis)
+    axis = np.array([_snap(v, AXIS_SNAP) for v in axis])
+    return axis / np.linalg.norm(axis)
+
+
+def _limits(r: _Reader, j: ET.Element, kind: str, where: str) -> dict:
+    """<limit>: position (revolute, prismatic), velocity and effort (torque)."""
+    limit = j.find("limit")
+    limits: dict = {}
+    if kind in ("revolute", "prismatic"):
+        lo = r.floats(limit, "lower", 1, where + " limit", (0.0,))
+        hi = r.floats(limit, "upper", 1, where + " limit", (0.0,))
+        if lo is not None and hi is not None and lo[0] > hi[0]:
+            r.error(where + " limit", f"lower {lo[0]:g} is above upper {hi[0]:g}")
+        elif lo is not None and hi is not None and lo[0] < hi[0]:
+            limits["position"] = [float(lo[0]), float(hi[0])]
+    for attr, key in (("velocity", "velocity"), ("effort", "torque")):
+        v = r.floats(limit, attr, 1, where + " limit", (0.0,))
+        if v is not None and v[0] > 0:
+            limits[key] = float(v[0])
+    return limits
+
+
+def _friction(r: _Reader, j: ET.Element, where: str) -> dict:
+    """<dynamics>: damping (viscous) and friction (Coulomb)."""
+    dyn = j.find("dynamics")
+    friction = {}
+    for attr, key in (("damping", "viscous"), ("friction", "coulomb")):
+        v = r.floats(dyn, attr, 1, where + " dynamics", (0.0,))
+        if v is not None and v[0] > 0:
+            friction[key] = float(v[0])
+    return friction
+
+
+def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> dict:
+    """The spec data (links, tool, name) of the serial chain base -> tip: the tree, its
+    ends, the path between them, then each joint on it, fixed joints merged into the
+    moving link before them."""
+    r = _Reader(path)
+    tree = _tree(r, root)
+    base, tip = _ends(tree, path, base, tip)
+    seq = _path(tree, path, base, tip)
     on_chain = {id(j) for j in seq}
-
-    def hanging(link: str) -> _Body:
-        """Bodies fixed to ``link`` off the chain (a flange, a camera), in its frame; a
-        moving joint off the chain (a gripper's finger) is locked at its zero."""
-        total = _Body(0.0, np.zeros(3), np.zeros((3, 3)))
-        stack = [(link, np.eye(3), np.zeros(3))]
-        seen = {link}
-        while stack:  # iterative: a long fixed chain must not exhaust the recursion limit
-            name, R, p = stack.pop()
-            for j in joints_of.get(name, []):
-                child = j.find("child").get("link")
-                if id(j) in on_chain or child in seen:
-                    continue
-                seen.add(child)
-                xyz, rpy_ = r.origin(j, f"joint '{j.get('name', '?')}'")
-                R2, p2 = matmul(R, _rpy_matrix(*rpy_)), p + matmul(R, xyz)
-                total = total.plus(_body(r, links[child], child).moved(R2, p2))
-                stack.append((child, R2, p2))
-        return total
-
     out_links: list[dict] = []
     # the pending fixed transform since the last moving joint, and the body rigidly
     # attached to the current moving link, both in that link's frame
@@ -286,41 +357,17 @@ def chain(root: ET.Element, path: Path, base: str | None, tip: str | None) -> di
         # the joint frame in the current link's frame: the pending fixed part, then this
         R_tot, p_tot = matmul(R_acc, R_j), p_acc + matmul(R_acc, xyz)
         child = j.find("child").get("link")
+        body = _body(r, tree.links[child], child).plus(_hanging(r, tree, on_chain, child))
         if kind == "fixed":
-            body = _body(r, links[child], child).plus(hanging(child))
             R_acc, p_acc = R_tot, p_tot
             if out_links:
                 out_links[-1]["body"] = out_links[-1]["body"].plus(body.moved(R_acc, p_acc))
             continue
-        body = _body(r, links[child], child).plus(hanging(child))
-        axis = r.floats(j.find("axis"), "xyz", 3, where + " axis", (1.0, 0.0, 0.0))
-        if axis is None or np.linalg.norm(axis) == 0:
-            r.error(where, "axis xyz must be a non-zero vector")
-            axis = np.array([0.0, 0.0, 1.0])
-        axis = axis / np.linalg.norm(axis)
-        axis = np.array([_snap(v, AXIS_SNAP) for v in axis])
-        axis = axis / np.linalg.norm(axis)
-        limit = j.find("limit")
-        limits: dict = {}
-        if kind in ("revolute", "prismatic"):
-            lo = r.floats(limit, "lower", 1, where + " limit", (0.0,))
-            hi = r.floats(limit, "upper", 1, where + " limit", (0.0,))
-            if lo is not None and hi is not None and lo[0] < hi[0]:
-                limits["position"] = [float(lo[0]), float(hi[0])]
-        for attr, key in (("velocity", "velocity"), ("effort", "torque")):
-            v = r.floats(limit, attr, 1, where + " limit", (0.0,))
-            if v is not None and v[0] > 0:
-                limits[key] = float(v[0])
-        dyn = j.find("dynamics")
-        friction = {}
-        for attr, key in (("damping", "viscous"), ("friction", "coulomb")):
-            v = r.floats(dyn, attr, 1, where + " dynamics", (0.0,))
-            if v is not None and v[0] > 0:
-                friction[key] = float(v[0])
         out_links.append({"name": _identifier(child), "joint": "prismatic" if kind ==
                           "prismatic" else "revolute", "xyz": p_tot, "rpy": _rpy_of(R_tot),
-                          "axis": axis, "body": body, "limits": limits, "friction": friction,
-                          "urdf_joint": jname})
+                          "axis": _axis(r, j, where), "body": body,
+                          "limits": _limits(r, j, kind, where),
+                          "friction": _friction(r, j, where), "urdf_joint": jname})
         R_acc, p_acc = np.eye(3), np.zeros(3)
     if r.problems:
         raise URDFError(r.problems)
