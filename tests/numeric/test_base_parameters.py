@@ -201,7 +201,7 @@ def test_the_proof_catches_a_wrong_grouping():
 
     m = model_of("planar3")
     spec, kin, dyn = m.spec, m.kin, m.dyn
-    lengths = bp._uncertain_lengths(spec, kin, ToEngine().matrix(dyn.Y_full))
+    lengths = bp._uncertain_lengths(dyn, ToEngine().matrix(dyn.Y_full))
     states = np.random.default_rng(0).uniform(-np.pi, np.pi, size=(4, spec.n, 40))
     cands, _, yfull = bp._candidates(spec, kin, dyn, states, lengths)
     rng = np.random.default_rng(1)
