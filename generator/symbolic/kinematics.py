@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import symengine as se
 import sympy as sp
 
-from contract.task import POSITION
+from contract.task import PLANAR_ANGLE, POSITION
 
 from .. import spatial
 from ..spatial import SYMPY
@@ -129,7 +129,7 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
 
     coords = []
     for coord in spec.task:
-        if coord == "phi":
+        if coord == PLANAR_ANGLE:
             coords.append(planar_orientation(frames, q))
         elif coord in POSITION:
             coords.append(tip["xyz".index(coord)])

@@ -9,7 +9,7 @@ import functools
 import math
 import signal
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import click
@@ -147,9 +147,39 @@ def plant_option(fn):
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bar.")
 
 
+def gather(cls, name: str, *opts):
+    """Declare the options ``opts`` and hand them to the command as one ``cls``
+    instance, keyword ``name`` (a dataclass whose fields are the options' names): a
+    command takes a few grouped arguments, not one per option."""
+    def deco(fn):
+        keys = [f.name for f in fields(cls)]
+
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            values = {k: kwargs.pop(k) for k in keys}
+            return fn(*args, **{name: cls(**values)}, **kwargs)
+        return _stack(*opts)(wrapper)
+    return deco
+
+
+@dataclass
+class RunArgs:
+    """The options shared by sil, pil and hil."""
+
+    robot: Path
+    controller: str
+    scenario: str
+    duration: float | None
+    out: Path | None
+    force: bool
+    quiet: bool
+    fail_on_diverge: bool
+
+
 def run_options(fn):
-    """Options shared by sil, pil and hil."""
-    return _stack(
+    """Options shared by sil, pil and hil, as ``run: RunArgs``."""
+    return gather(
+        RunArgs, "run",
         robot_option, controller_option, scenario_option(
             "It gives the trajectory, gains, estimates and plant options."),
         duration_option(),
@@ -203,6 +233,13 @@ def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
         out = out or Path("runs") / default_out.format(name=sc.name)
         check_target(out, force)
     return Setup(pkg, sc, out, duration)
+
+
+def setup_run(run: RunArgs, mode: str) -> Setup:
+    """``setup`` of a sil, pil or hil run: runs/<scenario>-<controller>-<mode> unless
+    --out is given."""
+    return setup(run.robot, run.scenario, [run.controller],
+                 "{name}-" + f"{run.controller}-{mode}", run.out, run.force, run.duration)
 
 
 def progress_run(label: str, quiet: bool, steps: int, go):

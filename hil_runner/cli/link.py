@@ -6,34 +6,60 @@ from __future__ import annotations
 import hashlib
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
 
 from ..package import Package, RunnerError
-from .common import EXIT_CODES, Number, exit_code, fail, guard, plant_option, run_options, setup
+from .common import (
+    EXIT_CODES,
+    Number,
+    RunArgs,
+    exit_code,
+    fail,
+    gather,
+    guard,
+    plant_option,
+    run_options,
+    setup_run,
+)
 
 INJECT_KINDS = ("drop", "corrupt", "duplicate", "reorder", "garbage")
 
 
+@dataclass
+class LinkArgs:
+    """The options shared by pil and hil: fault injection, retries, the link's load."""
+
+    inject: str
+    seed: int
+    timeout: float
+    telemetry_every: int
+    on_target_trajectory: bool
+    plant_kind: str
+
+
 def link_options(fn):
-    """Options shared by pil and hil: fault injection, retries, the link's load."""
-    fn = click.option("--inject", default="", metavar="KIND=P,...",
-                      help="Fault injection on the link, both ways: drop, corrupt, duplicate, "
-                           "reorder, garbage (fractions of frames), e.g. drop=0.01,corrupt=0.01."
-                      )(fn)
-    fn = click.option("--seed", type=int, default=0, show_default=True,
-                      help="Seed of the fault injection.")(fn)
-    fn = click.option("--timeout", type=Number(0.001, 3600.0), default=0.05,
-                      show_default=True, help="Seconds to wait for each answer before a retry.")(fn)
-    fn = click.option("--telemetry-every", type=click.IntRange(1, 1_000_000), default=1,
-                      show_default=True, help="The firmware sends TELEMETRY (the estimates) "
-                      "every K-th period only; the log holds them in between.")(fn)
-    fn = click.option("--on-target-trajectory", is_flag=True,
-                      help="The firmware computes the reference (the scenario's circle): "
-                           "MEASUREMENT carries only t, q, q_dot, x, x_dot.")(fn)
-    return fn
+    """Options shared by pil and hil, as ``link: LinkArgs``."""
+    return gather(
+        LinkArgs, "link",
+        click.option("--inject", default="", metavar="KIND=P,...",
+                     help="Fault injection on the link, both ways: drop, corrupt, duplicate, "
+                          "reorder, garbage (fractions of frames, each kind once), e.g. "
+                          "drop=0.01,corrupt=0.01."),
+        click.option("--seed", type=int, default=0, show_default=True,
+                     help="Seed of the fault injection."),
+        click.option("--timeout", type=Number(0.001, 3600.0), default=0.05,
+                     show_default=True, help="Seconds to wait for each answer before a retry."),
+        click.option("--telemetry-every", type=click.IntRange(1, 1_000_000), default=1,
+                     show_default=True, help="The firmware sends TELEMETRY (the estimates) "
+                     "every K-th period only; the log holds them in between."),
+        click.option("--on-target-trajectory", is_flag=True,
+                     help="The firmware computes the reference (the scenario's circle): "
+                          "MEASUREMENT carries only t, q, q_dot, x, x_dot."),
+        plant_option,
+    )(fn)
 
 
 def parse_inject(text: str) -> dict[str, float]:
@@ -94,7 +120,12 @@ class LinkRun:
     configure: bool = True  # else the firmware booted from a compiled-in config
     budget: dict | None = None
     fw_stop: Callable[[], str] | None = None
-    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, run: RunArgs, link: LinkArgs, mode: str, **more) -> LinkRun:
+        return cls(run.controller, mode, link.plant_kind, parse_inject(link.inject),
+                   link.seed, link.timeout, link.telemetry_every, link.on_target_trajectory,
+                   **more)
 
 
 def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
@@ -112,14 +143,13 @@ def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
         raise
 
 
-def over_link(s, transport, lr: LinkRun, builds, out: Path, force: bool, quiet: bool,
-              fail_on_diverge: bool) -> int:
+def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     """Shared by pil and hil: hello, config, the loop, counters from both ends. The plant
     is in ``builds`` before the firmware or the port is started, so nothing is compiled
     while the other end waits."""
+    from .. import runs
     from ..link.remote import FaultInjector, RemoteController
     from ..report.tables import one_line
-    from ..runs import RunInfo, finish, run
     from .common import progress_run
 
     pkg, sc = s.pkg, s.scenario
@@ -134,10 +164,10 @@ def over_link(s, transport, lr: LinkRun, builds, out: Path, force: bool, quiet: 
             remote.configure(sc.configs[lr.controller])
         remote.link()
         steps = int(round(s.duration / sc.ts))
-        ran = progress_run(f"{lr.mode.upper()} {lr.controller} {sc.name}", quiet, steps,
-                           lambda progress: run(pkg, sc, remote, s.duration, loop="python",
-                                                plant=lr.plant_kind, builds=builds,
-                                                progress=progress))
+        ran = progress_run(f"{lr.mode.upper()} {lr.controller} {sc.name}", run.quiet, steps,
+                           lambda progress: runs.run(pkg, sc, remote, s.duration,
+                                                     loop="python", plant=lr.plant_kind,
+                                                     builds=builds, progress=progress))
         log = ran.log
         fw_stats = None
         if not log.interrupted:  # after a lost link there is nobody to ask
@@ -158,8 +188,8 @@ def over_link(s, transport, lr: LinkRun, builds, out: Path, force: bool, quiet: 
         "requested_faults": lr.faults, **remote.latency_summary()}}
     if fw_log.strip():
         extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
-    summary = finish(pkg, sc, ran, RunInfo(lr.controller, lr.mode, "float", s.duration, extra),
-                     out, force)
+    summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
+                                                     s.duration, extra), s.out, run.force)
     click.echo(one_line(summary))
     lat = extra["link"].get("round_trip_us")
     if lat and fw_stats:
@@ -167,8 +197,8 @@ def over_link(s, transport, lr: LinkRun, builds, out: Path, force: bool, quiet: 
                    f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
-    click.echo(f"hil-run: wrote {out}/", err=True)
-    return exit_code(log, summary, fail_on_diverge)
+    click.echo(f"hil-run: wrote {s.out}/", err=True)
+    return exit_code(log, summary, run.fail_on_diverge)
 
 
 def export_boot_config(pkg: Package, sc, controller: str) -> Path:
@@ -187,7 +217,6 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @click.command(epilog=EXIT_CODES)
 @run_options
 @link_options
-@plant_option
 @click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=40,
               show_default=True, help="Firmware watchdog: periods without a valid "
               "measurement before the safe torque (0: off).")
@@ -195,9 +224,7 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
               help="Build the firmware with the scenario's config compiled in (as "
                    "export-config writes it) and send no CONFIG frame.")
 @guard
-def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
-        timeout, on_target_trajectory, telemetry_every, plant_kind, watchdog_periods,
-        boot_config):
+def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -205,19 +232,16 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     from ..link.remote import FdTransport, LinkError
     from ..runs import Builds
 
-    s = setup(robot, scenario, [controller], "{name}-" + f"{controller}-pil", out, force,
-              duration)
-    _check_on_target(s.scenario, on_target_trajectory)
-    faults = parse_inject(inject)
-    boot = export_boot_config(s.pkg, s.scenario, controller) if boot_config else None
+    s = setup_run(run, "pil")
+    _check_on_target(s.scenario, link.on_target_trajectory)
+    lr = LinkRun.of(run, link, "pil", configure=not boot_config)
+    boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
     builds = Builds()
-    builds.plant(s.pkg, s.scenario, plant_kind)
+    builds.plant(s.pkg, s.scenario, link.plant_kind)
     fw = hostfw.start(s.pkg, s.scenario.ts, watchdog_periods, boot_config=boot)
-    lr = LinkRun(controller, "pil", plant_kind, faults, seed, timeout, telemetry_every,
-                 on_target_trajectory, configure=not boot_config, fw_stop=fw.stop)
+    lr.fw_stop = fw.stop
     try:
-        code = over_link(s, FdTransport(fw.fd), lr, builds, s.out, force, quiet,
-                         fail_on_diverge)
+        code = over_link(s, FdTransport(fw.fd), lr, builds, run)
     except LinkError as exc:
         fail(exc, 1)
     sys.exit(code)
@@ -226,7 +250,6 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
 @click.command(epilog=EXIT_CODES)
 @run_options
 @link_options
-@plant_option
 @click.option("--port", required=True, help="Serial device of the board, e.g. /dev/ttyACM0.")
 @click.option("--baud", type=click.IntRange(min=300), default=None,
               help="Baud rate (default: the package's firmware default, the least standard "
@@ -234,8 +257,7 @@ def pil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
                    "frames do not fit 80 % of Ts at this rate.")
 @click.option("--no-pace", is_flag=True, help="Do not wait for real time between steps.")
 @guard
-def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, inject, seed,
-        timeout, on_target_trajectory, telemetry_every, plant_kind, port, baud, no_pace):
+def hil(run: RunArgs, link: LinkArgs, port, baud, no_pace):
     """Hardware in the loop: the board's firmware over a serial port, paced in real time.
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
@@ -243,13 +265,11 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
     from ..link.remote import LinkError, SerialTransport
     from ..runs import Builds
 
-    s = setup(robot, scenario, [controller], "{name}-" + f"{controller}-hil", out, force,
-              duration)
+    s = setup_run(run, "hil")
     pkg, sc = s.pkg, s.scenario
-    _check_on_target(sc, on_target_trajectory)
-    faults = parse_inject(inject)
+    _check_on_target(sc, link.on_target_trajectory)
     baud = baud or pkg.default_baud
-    budget = _budget(pkg, sc.ts, baud, telemetry_every, on_target_trajectory)
+    budget = _budget(pkg, sc.ts, baud, link.telemetry_every, link.on_target_trajectory)
     if not budget["fits"]:
         use = budget["least_standard_baud"]
         octets = budget["octets_per_period"]
@@ -260,13 +280,11 @@ def hil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverg
                 f"use --baud {use} and build the firmware with it (make firmware "
                 f"ROBOT={pkg.name} BAUD={use} ...)" if use else
                 "no standard rate is fast enough: raise Ts in the scenario"))
+    lr = LinkRun.of(run, link, "hil", pace=None if no_pace else sc.ts, budget=budget)
     builds = Builds()
-    builds.plant(pkg, sc, plant_kind)
-    lr = LinkRun(controller, "hil", plant_kind, faults, seed, timeout, telemetry_every,
-                 on_target_trajectory, pace=None if no_pace else sc.ts, budget=budget)
+    builds.plant(pkg, sc, link.plant_kind)
     try:
-        code = over_link(s, SerialTransport(port, baud), lr, builds, s.out, force, quiet,
-                         fail_on_diverge)
+        code = over_link(s, SerialTransport(port, baud), lr, builds, run)
     except LinkError as exc:
         fail(exc, 1 if "no answer" in str(exc) or "closed" in str(exc) else 2)
     sys.exit(code)

@@ -8,13 +8,14 @@ import click
 
 from .common import (
     EXIT_CODES,
+    RunArgs,
     exit_code,
     guard,
     plant_option,
     precision_option,
     progress_run,
     run_options,
-    setup,
+    setup_run,
 )
 
 
@@ -27,25 +28,23 @@ from .common import (
               "numbers) or in Python; auto: C where it covers the run (compiled plant, no "
               "sensor noise or encoder, no turning tool).")
 @guard
-def sil(robot, controller, scenario, duration, out, force, quiet, fail_on_diverge, precision,
-        plant_kind, loop):
+def sil(run: RunArgs, precision, plant_kind, loop):
     """Software in the loop: the generated controller via ctypes against the plant."""
+    from .. import runs
     from ..report.tables import one_line
-    from ..runs import Builds, RunInfo, choose_loop, finish, run
-    from ..runs import controller as make_controller
 
-    s = setup(robot, scenario, [controller], "{name}-" + f"{controller}-sil", out, force,
-              duration)
-    builds = Builds()
-    ctrl = make_controller(s.pkg, s.scenario, controller, precision, builds)
-    kind = choose_loop(s.pkg, s.scenario, ctrl, s.duration, loop, plant_kind)
+    s = setup_run(run, "sil")
+    builds = runs.Builds()
+    ctrl = runs.controller(s.pkg, s.scenario, run.controller, precision, builds)
+    kind = runs.choose_loop(s.pkg, s.scenario, ctrl, s.duration, loop, plant_kind)
     steps = int(round(s.duration / s.scenario.ts))
-    ran = progress_run(f"SIL {controller} {s.scenario.name}", quiet, steps, lambda progress: run(
-        s.pkg, s.scenario, ctrl, s.duration, loop=kind, plant=plant_kind, builds=builds,
-        progress=progress))
-    summary = finish(s.pkg, s.scenario, ran, RunInfo(controller, "sil", precision, s.duration,
-                                                     {"plant": plant_kind, "loop": ran.loop}),
-                     s.out, force)
+    ran = progress_run(f"SIL {run.controller} {s.scenario.name}", run.quiet, steps,
+                       lambda progress: runs.run(s.pkg, s.scenario, ctrl, s.duration, loop=kind,
+                                                 plant=plant_kind, builds=builds,
+                                                 progress=progress))
+    info = runs.RunInfo(run.controller, "sil", precision, s.duration,
+                        {"plant": plant_kind, "loop": ran.loop})
+    summary = runs.finish(s.pkg, s.scenario, ran, info, s.out, run.force)
     click.echo(one_line(summary))
     click.echo(f"hil-run: wrote {s.out}/ (summary.json, log.npz, tables.md, figures)", err=True)
-    sys.exit(exit_code(ran.log, summary, fail_on_diverge))
+    sys.exit(exit_code(ran.log, summary, run.fail_on_diverge))

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
@@ -17,6 +19,7 @@ from .common import (
     EXIT_CODES,
     SECONDS,
     Number,
+    gather,
     guard,
     precision_option,
     quiet_option,
@@ -81,44 +84,72 @@ def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[s
         write_run(out, force, fill)
 
 
+@dataclass
+class SweepArgs:
+    """sweep's options."""
+
+    robot: Path
+    controllers: str
+    scenario: str
+    varies: tuple[str, ...]
+    mode: str
+    samples: int
+    points: int
+    seed: int
+    duration: float | None
+    tolerance: float
+    precision: str
+    workers: int | None
+    scheduler: str | None
+    out: Path | None
+    force: bool
+    quiet: bool
+
+
+sweep_options = functools.partial(
+    gather, SweepArgs, "a",
+    robot_option,
+    click.option("--controller", "controllers", default="rv,rvs", show_default=True,
+                 metavar="NAMES", help="Controllers to run on every sample, comma-separated "
+                 "(rv, rvs, baseline); each sees the same values."),
+    scenario_option("The sweep varies its values."),
+    click.option("--vary", "varies", multiple=True, metavar="KEY=RANGE",
+                 help="A value to vary (repeatable): KEY=LO:HI (uniform; a grid of --points), "
+                      "KEY=LO:HI:log (log-uniform), KEY=V1,V2,... (these values). KEY: "
+                      "payload, a_d_scale, a_k_scale, noise_q, noise_q_dot, noise_x, "
+                      "noise_x_dot, alpha, beta, K_scale, Gamma_k_scale, Gamma_d_scale, "
+                      "W_scale (docs/sweeps.md)."),
+    click.option("--mode", type=click.Choice(["mc", "grid"]), default="mc", show_default=True,
+                 help="mc: --samples random draws; grid: every combination."),
+    click.option("--samples", type=click.IntRange(1, 1_000_000), default=100,
+                 show_default=True, help="Monte Carlo samples (mc mode)."),
+    click.option("--points", type=click.IntRange(1, 1000), default=5, show_default=True,
+                 help="Grid values per LO:HI range (grid mode)."),
+    click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True,
+                 help="Seed of the draws and of each run's sensor noise: the same seed gives "
+                      "the same table."),
+    click.option("--duration", type=SECONDS, default=None,
+                 help="Seconds per run (default: the scenario's)."),
+    click.option("--tolerance", type=Number(0.0, 1e6, low_open=True), default=1e-3,
+                 show_default=True, help="A run converged: final position error below this "
+                 "(m) and no divergence."),
+    precision_option,
+    click.option("--workers", type=click.IntRange(1, 1024), default=None,
+                 help="Local processes (default: one per core; 1 runs in this process)."),
+    click.option("--scheduler", default=None, metavar="ADDRESS",
+                 help="Run on a Dask distributed cluster (tcp://host:8786); its workers need "
+                      "manipgen installed and the package folder at the same path."),
+    click.option("--out", type=click.Path(path_type=Path), default=None,
+                 help="Sweep folder (default: runs/sweep-<scenario>)."),
+    click.option("--force", is_flag=True, help="Replace an earlier sweep in --out."),
+    quiet_option,
+)
+
+
 @click.command(epilog=EXIT_CODES)
-@robot_option
-@click.option("--controller", "controllers", default="rv,rvs", show_default=True,
-              metavar="NAMES", help="Controllers to run on every sample, comma-separated "
-              "(rv, rvs, baseline); each sees the same values.")
-@scenario_option("The sweep varies its values.")
-@click.option("--vary", "varies", multiple=True, metavar="KEY=RANGE",
-              help="A value to vary (repeatable): KEY=LO:HI (uniform; a grid of --points), "
-                   "KEY=LO:HI:log (log-uniform), KEY=V1,V2,... (these values). KEY: payload, "
-                   "a_d_scale, a_k_scale, noise_q, noise_q_dot, noise_x, noise_x_dot, alpha, "
-                   "beta, K_scale, Gamma_k_scale, Gamma_d_scale, W_scale (docs/sweeps.md).")
-@click.option("--mode", type=click.Choice(["mc", "grid"]), default="mc", show_default=True,
-              help="mc: --samples random draws; grid: every combination.")
-@click.option("--samples", type=click.IntRange(1, 1_000_000), default=100, show_default=True,
-              help="Monte Carlo samples (mc mode).")
-@click.option("--points", type=click.IntRange(1, 1000), default=5, show_default=True,
-              help="Grid values per LO:HI range (grid mode).")
-@click.option("--seed", type=click.IntRange(0, 2**32 - 1), default=0, show_default=True,
-              help="Seed of the draws and of each run's sensor noise: the same seed gives "
-                   "the same table.")
-@click.option("--duration", type=SECONDS, default=None,
-              help="Seconds per run (default: the scenario's).")
-@click.option("--tolerance", type=Number(0.0, 1e6, low_open=True), default=1e-3,
-              show_default=True, help="A run converged: final position error below this (m) "
-              "and no divergence.")
-@precision_option
-@click.option("--workers", type=click.IntRange(1, 1024), default=None,
-              help="Local processes (default: one per core; 1 runs in this process).")
-@click.option("--scheduler", default=None, metavar="ADDRESS",
-              help="Run on a Dask distributed cluster (tcp://host:8786); its workers need "
-                   "manipgen installed and the package folder at the same path.")
-@click.option("--out", type=click.Path(path_type=Path), default=None,
-              help="Sweep folder (default: runs/sweep-<scenario>).")
-@click.option("--force", is_flag=True, help="Replace an earlier sweep in --out.")
-@quiet_option
+@sweep_options()
 @guard
-def sweep(robot, controllers, scenario, varies, mode, samples, points, seed, duration,
-          tolerance, precision, workers, scheduler, out, force, quiet):
+def sweep(a: SweepArgs):
     """Robustness sweep: many SIL runs with the scenario's values varied, in local
     processes or on a Dask cluster. Writes runs.csv and runs.parquet (one row per run),
     sweep.json, tables.md (convergence rates) and figures (convergence.png, errors.png,
@@ -127,37 +158,38 @@ def sweep(robot, controllers, scenario, varies, mode, samples, points, seed, dur
     from ..sweep import plan as pl
     from ..sweep import report
 
-    names = _controllers(controllers)
-    parsed = [pl.parse_vary(v) for v in varies]
-    if scheduler is not None:
-        ex.check_scheduler(scheduler)
-    s = setup(robot, scenario, names, "sweep-{name}", out, force, duration)
+    names = _controllers(a.controllers)
+    parsed = [pl.parse_vary(v) for v in a.varies]
+    if a.scheduler is not None:
+        ex.check_scheduler(a.scheduler)
+    s = setup(a.robot, a.scenario, names, "sweep-{name}", a.out, a.force, a.duration)
     pkg, sc, out = s.pkg, s.scenario, s.out
     sc_path = sc.path.resolve()
     pl.check_keys(pkg, parsed, names)
-    samples_ = pl.plan(parsed, mode, samples, points, seed, names)
+    samples_ = pl.plan(parsed, a.mode, a.samples, a.points, a.seed, names)
     build = Path("build").resolve()
     jobs = [ex.Job(sample=i, controller=c, values=tuple(v.items()), seed=sd,
-                   robot=str(pkg.path.resolve()), scenario=str(sc_path), precision=precision,
-                   duration=s.duration, tolerance=tolerance, build_dir=str(build))
+                   robot=str(pkg.path.resolve()), scenario=str(sc_path),
+                   precision=a.precision, duration=s.duration, tolerance=a.tolerance,
+                   build_dir=str(build))
             for i, v, sd in samples_ for c in names]
     ex.prepare(jobs[0])  # build the libraries once here, not once per worker at once
-    workers = workers or ex.default_workers()
-    where = f"Dask at {scheduler}" if scheduler else f"{workers} process(es)"
+    workers = a.workers or ex.default_workers()
+    where = f"Dask at {a.scheduler}" if a.scheduler else f"{workers} process(es)"
     click.echo(f"hil-run: {len(jobs)} runs ({len(samples_)} samples x {len(names)} "
                f"controllers, {s.duration:g} s each) on {where}", err=True)
-    rows, interrupted, code, wall = _execute(jobs, workers, scheduler, quiet)
+    rows, interrupted, code, wall = _execute(jobs, workers, a.scheduler, a.quiet)
     rows.sort(key=lambda r: (r["sample"], names.index(r["controller"])))
     meta = {"generator": "hil-run", "kind": "sweep", "name": out.name, "robot": pkg.name,
             "package": str(pkg.path), "scenario": sc.name, "scenario_file": str(sc_path),
-            "controllers": names, "vary": [v.text() for v in parsed], "mode": mode,
-            "samples": len(samples_), "points": points if mode == "grid" else None,
-            "seed": seed, "duration": s.duration, "tolerance": tolerance,
-            "precision": precision, "planned": len(jobs), "completed": len(rows),
+            "controllers": names, "vary": [v.text() for v in parsed], "mode": a.mode,
+            "samples": len(samples_), "points": a.points if a.mode == "grid" else None,
+            "seed": a.seed, "duration": s.duration, "tolerance": a.tolerance,
+            "precision": a.precision, "planned": len(jobs), "completed": len(rows),
             "interrupted": interrupted, "executor": where, "wall_time": wall,
             "runs_per_second": len(rows) / wall if wall else None,
             "rates": report.rates(rows, names), "columns": pl.columns([v.key for v in parsed])}
-    _write(out, force, rows, parsed, names, meta)
+    _write(out, a.force, rows, parsed, names, meta)
     for c, r in meta["rates"].items():
         rate = "-" if r["convergence_rate"] is None else f"{100 * r['convergence_rate']:.1f} %"
         click.echo(f"{c.upper()}: {r['converged']}/{r['runs']} converged ({rate}), "
