@@ -61,6 +61,10 @@ class Package:
     def plant(self) -> ModuleType:
         """plant.py imported as a module (once)."""
         if self._plant is None:
+            if not self.has("plant.py"):
+                raise RunnerError(f"{self.path} has no plant.py (the runner reads the "
+                                  "model's true values and kinematics from it): regenerate "
+                                  "the package with codegen, or copy it whole")
             spec = importlib.util.spec_from_file_location(f"_plant_{self.name}",
                                                           self.path / "plant.py")
             module = importlib.util.module_from_spec(spec)
