@@ -164,7 +164,12 @@ NACK_REASONS = (  # first u32 of a NACK payload; the C names them PROTO_NACK_<na
 )
 COUNTERS = ("rx_frames", "rx_crc_errors", "rx_cobs_errors", "rx_length_errors",
             "rx_version_errors", "rx_unknown", "rx_duplicates", "rx_stale", "rx_overflows",
-            "watchdog_trips", "steps", "tx_frames")
+            "watchdog_trips", "steps", "tx_frames",
+            # the control step on the target, in the HAL's timer ticks (tick_hz of them a
+            # second): the last, the longest and their sum (64 bits in two words); and the
+            # stack's high-water mark in octets (0: the HAL does not measure it)
+            "step_ticks_last", "step_ticks_max", "step_ticks_sum_lo", "step_ticks_sum_hi",
+            "tick_hz", "stack_used")
 
 
 def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:

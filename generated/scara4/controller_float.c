@@ -138,13 +138,60 @@ static int invert(real* A_inv, const real* A, real* lu, int k) {
 
 /* ---- generated kernels, called with the workspace kept in the controller state ---- */
 
+/* sin x and cos x with the same bits on every IEEE-754 float target (no libm, whose
+ * rounding differs between the host, newlib and the C2000's TMU): x = k pi/2 + r with
+ * pi/2 in four parts (k P1, k P2, k P3 exact for |k| < 2^12), |r| <= pi/4, the
+ * Taylor series of sin r to r^9 and cos r to r^10, and the quadrant k mod 4. Within
+ * 2 ulp for |x| < 6434 rad; NaN for a non-finite x or |x| >= 1e9. Every constant is
+ * a binary fraction, exact in any evaluation; built without fused multiply-adds
+ * (-ffp-contract=off). */
+static const real TRIG_2_PI = (real)10680707 / ((real)65536 * (real)256); /* 2/pi */
+static const real TRIG_P1 = (real)201 / (real)128; /* pi/2 = P1 + P2 + P3 + P4 */
+static const real TRIG_P2 = (real)2029 / ((real)65536 * (real)64);
+static const real TRIG_P3 = (real)1297 / ((real)65536 * (real)65536 * (real)4);
+static const real TRIG_P4 = (real)5910669 / ((real)65536 * (real)65536 * (real)65536 * (real)8192);
+static const real TRIG_S3 = -(real)11184811 / ((real)65536 * (real)1024); /* (-1)^1 / 3! */
+static const real TRIG_S5 = (real)8947849 / ((real)65536 * (real)16384); /* (-1)^2 / 5! */
+static const real TRIG_S7 = -(real)13634817 / ((real)65536 * (real)65536 * (real)16); /* (-1)^3 / 7! */
+static const real TRIG_S9 = (real)12119837 / ((real)65536 * (real)65536 * (real)1024); /* (-1)^4 / 9! */
+static const real TRIG_C2 = -(real)1 / (real)2; /* (-1)^1 / 2! */
+static const real TRIG_C4 = (real)11184811 / ((real)65536 * (real)4096); /* (-1)^2 / 4! */
+static const real TRIG_C6 = -(real)11930465 / ((real)65536 * (real)65536 * (real)2); /* (-1)^3 / 6! */
+static const real TRIG_C8 = (real)13634817 / ((real)65536 * (real)65536 * (real)128); /* (-1)^4 / 8! */
+static const real TRIG_C10 = -(real)4847935 / ((real)65536 * (real)65536 * (real)4096); /* (-1)^5 / 10! */
+
+static void sincos_(real x, real* s, real* c) {
+  real k, r, r2, sr, cr;
+  int32_t q;
+  if (!(abs_(x) < (real)1000000000)) {
+    *s = *c = (x - x) / (x - x); /* NaN: inf - inf, or 0 / 0 for a huge finite x */
+    return;
+  }
+  k = (real)(int32_t)(x * TRIG_2_PI + (x < (real)0 ? -(real)1 : (real)1) / (real)2);
+  r = (((x - k * TRIG_P1) - k * TRIG_P2) - k * TRIG_P3) - k * TRIG_P4;
+  r2 = r * r;
+  sr = r + (r * r2) * (TRIG_S3 + r2 * (TRIG_S5 + r2 * (TRIG_S7 + r2 * (TRIG_S9))));
+  cr = (real)1 + r2 * (TRIG_C2 + r2 * (TRIG_C4 + r2 * (TRIG_C6 + r2 * (TRIG_C8 + r2 * (TRIG_C10)))));
+  q = (int32_t)k & 3;
+  if (q == 0) {
+    *s = sr;
+    *c = cr;
+  } else if (q == 1) {
+    *s = cr;
+    *c = -sr;
+  } else if (q == 2) {
+    *s = -sr;
+    *c = -cr;
+  } else {
+    *s = -cr;
+    *c = sr;
+  }
+}
+
 /* cs = [cos q; sin q], once per step: every kernel reads it instead of calling trig */
 static void trig(real* cs, const real* q) {
   int i;
-  for (i = 0; i < N; ++i) {
-    cs[i] = cosf(q[i]);
-    cs[N + i] = sinf(q[i]);
-  }
+  for (i = 0; i < N; ++i) sincos_(q[i], &cs[N + i], &cs[i]);
 }
 
 static void k_jacobian(scara4_ctrl_t* c, const real* q, const real* a_k, real* J) {

@@ -14,6 +14,7 @@ from contract.manifest import SAFE_MODE_DOCS
 from contract.task import is_pose
 
 from .targets import CTarget
+from .trig import sincos_c
 
 # kernels the control laws call (their work sizes set the controller's workspace)
 CONTROLLER_KERNELS = ("jacobian", "jacobian_dot", "jacobian_dot_v", "regressor_k",
@@ -50,6 +51,7 @@ def render_controller(env, manifest: dict, target: CTarget) -> dict[str, str]:
         kp=target.kernel_prefix(robot),
         faults=ctrl["faults"], kinds=ctrl["kinds"], safe_modes=ctrl["safe_modes"],
         safe_mode_docs=SAFE_MODE_DOCS, cos=target.cos, sin=target.sin, pose=pose,
+        portable_trig=target.portable_trig, sincos=sincos_c() if target.portable_trig else "",
         config_fields=[_c(f, robot) for f in ctrl["config_fields"]],
         state_fields=[_c(f, robot) for f in ctrl["state_fields"]],
         sz_arg=work["arg"], sz_res=work["res"], sz_iw=work["iw"], sz_w=work["w"], **d)

@@ -13,7 +13,8 @@ from contract.manifest import MESSAGE_TYPES, NACK_REASONS
 from .controller import dims
 
 TEMPLATES = ("protocol.h", "protocol.c", "firmware.h", "firmware.c", "hal_posix.c",
-             "hal_c2000.c", "fuzz_receive.c", "F2837xD_RAM.cmd", "Makefile")
+             "hal_c2000.c", "hal_cortex_m.c", "cortex_m4.ld", "fuzz_receive.c",
+             "F2837xD_RAM.cmd", "Makefile")
 
 
 def render_firmware(env, manifest: dict) -> dict[str, str]:

@@ -31,6 +31,9 @@ class CTarget:
     templates: tuple[str, ...]  # filled per target
     firmware: bool  # the firmware is built on this target
     symbol: str  # inserted after the robot's prefix in exported names: "" or "float_"
+    # cos/sin from the controller's own routine (generator/emit/trig.py), the same bits on
+    # every target, instead of the platform's libm
+    portable_trig: bool = False
 
     def kernel_prefix(self, robot: str) -> str:
         """What this build's kernel functions are called: <robot>_mass, <robot>_float_mass."""
@@ -63,7 +66,7 @@ class CTarget:
 C_DOUBLE = CTarget("double", "double", "", False, (), "cos", "sin",
                    ("controller.c.j2", "controller.h.j2"), False, "")
 C_FLOAT = CTarget("float", "float", "_float", True, (float_pass,), "cosf", "sinf",
-                  ("controller.c.j2", "controller.h.j2"), True, "float_")
+                  ("controller.c.j2", "controller.h.j2"), True, "float_", portable_trig=True)
 C_TARGETS = {t.name: t for t in (C_DOUBLE, C_FLOAT)}
 
 

@@ -120,6 +120,7 @@ class LinkRun:
     configure: bool = True  # else the firmware booted from a compiled-in config
     budget: dict | None = None
     fw_stop: Callable[[], str] | None = None
+    target: dict | None = None  # what the firmware ran on (an emulated board's image)
 
     @classmethod
     def of(cls, run: RunArgs, link: LinkArgs, mode: str, **more) -> LinkRun:
@@ -188,6 +189,8 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
         "requested_faults": lr.faults, **remote.latency_summary()}}
     if fw_log.strip():
         extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
+    if lr.target is not None:
+        extra["target"] = {**lr.target, **target_profile(fw_stats, lr.target)}
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra), s.out, run.force)
     click.echo(one_line(summary))
@@ -199,6 +202,20 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
     click.echo(f"hil-run: wrote {s.out}/", err=True)
     return exit_code(log, summary, run.fail_on_diverge)
+
+
+def target_profile(fw_stats: dict | None, target: dict) -> dict:
+    """The control step's cost on the target, from the firmware's STATS: instructions
+    per step (mean and worst) under QEMU's icount, and the stack's high-water mark."""
+    if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
+        return {}
+    steps = fw_stats["steps"]
+    total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
+    per_tick = target.get("instructions_per_tick", 1.0)
+    return {"steps": steps, "tick_hz": fw_stats["tick_hz"],
+            "instructions_per_step_mean": total / steps * per_tick,
+            "instructions_per_step_max": fw_stats["step_ticks_max"] * per_tick,
+            "stack_used_octets": fw_stats["stack_used"]}
 
 
 def export_boot_config(pkg: Package, sc, controller: str) -> Path:
@@ -223,8 +240,13 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @click.option("--boot-config", is_flag=True,
               help="Build the firmware with the scenario's config compiled in (as "
                    "export-config writes it) and send no CONFIG frame.")
+@click.option("--target", type=click.Choice(["host", "cortex-m4-qemu"]), default="host",
+              show_default=True, help="host: the firmware built for this machine, on a "
+              "pseudo-terminal; cortex-m4-qemu: cross-compiled for an Arm Cortex-M4F "
+              "(arm-none-eabi-gcc) and run on an emulated board (qemu-system-arm -M "
+              "mps2-an386), instructions per step measured (docs/target.md).")
 @guard
-def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config):
+def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire)."""
@@ -238,10 +260,17 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config):
     boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
     builds = Builds()
     builds.plant(s.pkg, s.scenario, link.plant_kind)
-    fw = hostfw.start(s.pkg, s.scenario.ts, watchdog_periods, boot_config=boot)
-    lr.fw_stop = fw.stop
+    if target == "host":
+        fw = hostfw.start(s.pkg, s.scenario.ts, watchdog_periods, boot_config=boot)
+        transport, lr.fw_stop = FdTransport(fw.fd), fw.stop
+    else:
+        from ..link import qemu
+
+        image = qemu.build_image(s.pkg, s.scenario.ts, watchdog_periods, boot)
+        emulator = qemu.start(image)
+        transport, lr.fw_stop, lr.target = emulator.transport, emulator.stop, image.summary()
     try:
-        code = over_link(s, FdTransport(fw.fd), lr, builds, run)
+        code = over_link(s, transport, lr, builds, run)
     except LinkError as exc:
         fail(exc, 1)
     sys.exit(code)

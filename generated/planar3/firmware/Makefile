@@ -4,6 +4,9 @@
 #   make c2000       F2837xD image with TI's cl2000, when CGT and C2000WARE are set:
 #                    CGT=/opt/ti/ti-cgt-c2000_22.6.1.LTS  C2000WARE=/opt/ti/C2000Ware_5_02_00_00
 #   make fuzz        libFuzzer + ASan + UBSan build of the receive path (clang)
+#   make cortex-m4   Arm Cortex-M4F image (arm-none-eabi-gcc, newlib):
+#                    $(OUT)/cortex-m4/firmware.elf, .map and size.txt; it runs under
+#                    qemu-system-arm -M mps2-an386 (hil-run pil --target cortex-m4-qemu)
 OUT      ?= build
 CC       ?= cc
 CLANG    ?= clang
@@ -12,7 +15,7 @@ CORE     := firmware.c protocol.c ../controller_float.c ../kernels_float.c
 CGT      ?=
 C2000WARE ?=
 
-.PHONY: host c2000 fuzz
+.PHONY: host c2000 fuzz cortex-m4
 
 host: $(OUT)/firmware_host
 
@@ -52,3 +55,25 @@ c2000:
 	  -z -m$(OUT)/c2000/planar3.map -o $(OUT)/c2000/planar3.out \
 	  -i$(CGT)/lib -l$$DL/ccs/Debug/driverlib.lib -llibc.a F2837xD_RAM.cmd && \
 	echo "c2000: built $(OUT)/c2000/planar3.out"
+
+# Cortex-M4F: hardware single precision, no fused multiply-adds (the same float bits as the
+# host's float build), every warning an error; M4_DEFS=-DFW_TS_US=1000 -DFW_WATCHDOG_PERIODS=40
+# -DFW_TICK_DRIVEN=1 -DFW_BAUD=... -DFW_CORE_HZ=... for another period, board or clock
+ARM_CC   ?= arm-none-eabi-gcc
+M4_DEFS  ?=
+M4_FLAGS := -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard \
+  -ffp-contract=off -ffunction-sections -fdata-sections -Wall -Wextra -Wpedantic -Wconversion \
+  -Wdouble-promotion -Werror
+M4_OUT   := $(OUT)/cortex-m4
+
+cortex-m4: $(M4_OUT)/firmware.elf
+
+$(M4_OUT)/firmware.elf: $(CORE) hal_cortex_m.c cortex_m4.ld firmware.h protocol.h $(BOOT_CONFIG)
+	@mkdir -p $(M4_OUT)
+	@command -v $(ARM_CC) >/dev/null || { echo "cortex-m4: $(ARM_CC) not found: install the" \
+	  "Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi (make toolchains does)"; exit 2; }
+	$(ARM_CC) $(M4_FLAGS) $(M4_DEFS) -nostartfiles -T cortex_m4.ld --specs=nano.specs \
+	  -Wl,--gc-sections -Wl,-Map=$(M4_OUT)/firmware.map -Wl,--print-memory-usage \
+	  -o $@ $(CORE) hal_cortex_m.c $(BOOT) -lm > $(M4_OUT)/size.txt || \
+	  { cat $(M4_OUT)/size.txt; rm -f $@; exit 1; }
+	@cat $(M4_OUT)/size.txt

@@ -37,6 +37,13 @@ uint32_t hal_time_us(void) {
          (uint32_t)(DEVICE_SYSCLK_FREQ / 1000000UL);
 }
 
+/* the step's cost in SYSCLK cycles: Timer 1 runs free at SYSCLK */
+uint32_t hal_ticks(void) { return 0xFFFFFFFFUL - CPUTimer_getTimerCount(CPUTIMER1_BASE); }
+
+uint32_t hal_tick_hz(void) { return (uint32_t)DEVICE_SYSCLK_FREQ; }
+
+uint32_t hal_stack_used(void) { return 0u; /* not measured here: see the .map file */ }
+
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
   for (i = 0; i < len; ++i) SCI_writeCharBlockingFIFO(SCIA_BASE, octets[i] & 0xFFu);

@@ -163,14 +163,21 @@ static void send_command(const real* tau, uint16_t flags, float step_us, uint16_
 static void control_step(void) {
   real tau[N];
   uint16_t i, flags, k = 0;
-  uint32_t t0, t1;
+  uint32_t t0, t1, c0, c1;
   t0 = hal_time_us();
+  c0 = hal_ticks();
   flags = puma560_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
                           in + 1 + 2 * N + M, in + 1 + 2 * N + 2 * M, in + 1 + 2 * N + 3 * M,
                           in + 1 + 2 * N + 4 * M, tau);
+  c1 = hal_ticks();
   t1 = hal_time_us();
   hal_apply_torque(tau, N);
   stats[FW_STAT_STEPS]++;
+  c1 -= c0;
+  stats[FW_STAT_STEP_TICKS_LAST] = c1;
+  if (c1 > stats[FW_STAT_STEP_TICKS_MAX]) stats[FW_STAT_STEP_TICKS_MAX] = c1;
+  stats[FW_STAT_STEP_TICKS_SUM_LO] += c1;
+  if (stats[FW_STAT_STEP_TICKS_SUM_LO] < c1) stats[FW_STAT_STEP_TICKS_SUM_HI]++;
   if (watchdog_tripped) flags = (uint16_t)(flags | PUMA560_FAULT_WATCHDOG);
   watchdog_tripped = 0;
   in_pending = 0;
@@ -279,6 +286,8 @@ static void measurement(const proto_frame_t* f) {
 
 static void stats_reply(uint16_t seq) {
   uint16_t i;
+  stats[FW_STAT_TICK_HZ] = hal_tick_hz();
+  stats[FW_STAT_STACK_USED] = hal_stack_used();
   for (i = 0; i < FW_N_STATS; ++i) proto_put_u32(payload + 4u * i, stats[i]);
   send_frame(PROTO_STATS, seq, (uint16_t)(4u * FW_N_STATS), -1);
 }

@@ -51,6 +51,17 @@ void hal_apply_torque(const float* tau, uint16_t n) {
 
 void hal_heartbeat(void) {}
 
+/* the step's cost in nanoseconds (the wall clock: a host has no cycle-exact timer) */
+uint32_t hal_ticks(void) {
+  struct timespec t;
+  clock_gettime(CLOCK_MONOTONIC, &t);
+  return (uint32_t)((uint64_t)t.tv_sec * 1000000000u + (uint64_t)t.tv_nsec);
+}
+
+uint32_t hal_tick_hz(void) { return 1000000000u; }
+
+uint32_t hal_stack_used(void) { return 0u; /* not measured on a host */ }
+
 static unsigned next_random(void) {
   rng_state = rng_state * 1103515245u + 12345u;
   return (rng_state >> 16) & 0x7FFFu;

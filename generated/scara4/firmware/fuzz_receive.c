@@ -19,6 +19,9 @@ void hal_apply_torque(const float* tau, uint16_t n) {
   (void)n;
 }
 void hal_heartbeat(void) {}
+uint32_t hal_ticks(void) { return clock_us; }
+uint32_t hal_tick_hz(void) { return 1000000u; }
+uint32_t hal_stack_used(void) { return 0u; }
 
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 

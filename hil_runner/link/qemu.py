@@ -1,0 +1,220 @@
+"""The firmware cross-compiled for an Arm Cortex-M4F and run under QEMU (``qemu-system-arm
+-M mps2-an386``): the embedded target of ``hil-run pil --target cortex-m4-qemu``.
+
+The image is the package's own firmware/Makefile target ``cortex-m4`` (arm-none-eabi-gcc,
+newlib, the package's linker script), built once per period, watchdog and boot config
+into a build folder keyed by its inputs. QEMU runs it with ``-icount shift=0``: virtual
+time advances one nanosecond per instruction, so the firmware's timer (SysTick at the
+board's 25 MHz) measures each control step in instructions, the same on every host. The
+board's UART0 is a Unix socket QEMU listens on; the runner connects before the guest
+starts, so no octet is lost. The emulator is stopped when the run ends, fails or is
+interrupted: no orphan process.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import os
+import re
+import select
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..package import Package, RunnerError
+from .remote import LinkError
+
+TARGET = "cortex-m4-qemu"
+MACHINE = "mps2-an386"
+CORE_HZ = 25_000_000  # the MPS2's system clock: SysTick's, and so the step timer's
+ICOUNT_SHIFT = 0  # 2^0 ns of virtual time per instruction
+INSTRUCTIONS_PER_TICK = 1e9 / 2**ICOUNT_SHIFT / CORE_HZ  # 40
+DEBIAN = "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+START_TIMEOUT = 20.0  # s for QEMU to open its socket
+
+
+def tools() -> dict[str, str | None]:
+    """Where the cross compiler and the emulator are (None: not installed)."""
+    return {"arm-none-eabi-gcc": shutil.which("arm-none-eabi-gcc"),
+            "qemu-system-arm": shutil.which("qemu-system-arm")}
+
+
+def _need(tool: str) -> str:
+    path = tools()[tool]
+    if path is None:
+        raise RunnerError(f"--target {TARGET} needs {tool}, which is not installed: install "
+                          f"the Debian packages {DEBIAN} (`make toolchains` does, as root or "
+                          "with sudo)")
+    return path
+
+
+@dataclass
+class Image:
+    """A built firmware image and what the run folder says of it."""
+
+    elf: Path
+    sha256: str
+    size: dict[str, dict[str, int]]  # region: {"used", "size"} octets (the link's report)
+
+    def summary(self) -> dict:
+        return {"target": TARGET, "machine": MACHINE, "image": str(self.elf),
+                "image_sha256": self.sha256, "memory": self.size,
+                "instructions_per_tick": INSTRUCTIONS_PER_TICK}
+
+
+_UNITS = {"B": 1, "KB": 1024, "MB": 1024**2, "GB": 1024**3}
+
+
+def parse_memory_usage(text: str) -> dict[str, dict[str, int]]:
+    """ld --print-memory-usage's table: {region: {"used": octets, "size": octets}}."""
+    out = {}
+    for m in re.finditer(r"^\s*(\w+):\s+(\d+)\s*(B|KB|MB|GB)\s+(\d+)\s*(B|KB|MB|GB)", text,
+                         re.MULTILINE):
+        out[m.group(1)] = {"used": int(m.group(2)) * _UNITS[m.group(3)],
+                           "size": int(m.group(4)) * _UNITS[m.group(5)]}
+    return out
+
+
+def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
+                boot_config: Path | None = None, build_dir: Path | None = None) -> Image:
+    """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile."""
+    _need("arm-none-eabi-gcc")
+    fw = pkg.path / "firmware"
+    if not (fw / "hal_cortex_m.c").is_file() or not (fw / "cortex_m4.ld").is_file():
+        raise RunnerError(f"{pkg.path} has no Cortex-M HAL (made by an older codegen): "
+                          "regenerate it with codegen")
+    ts_us = int(round(ts * 1e6))
+    if abs(ts_us - ts * 1e6) > 1e-6 or ts_us < 1:
+        raise RunnerError(f"--target {TARGET} runs whole microseconds of period: Ts = {ts:g} s "
+                          "is not")
+    defs = f"-DFW_TS_US={ts_us}u -DFW_WATCHDOG_PERIODS={watchdog_periods}u"
+    digest = hashlib.sha256(defs.encode())
+    sources = sorted(fw.glob("*")) + [pkg.path / "controller_float.c",
+                                      pkg.path / "controller_float.h",
+                                      pkg.path / "kernels_float.c", pkg.path / "kernels_float.h"]
+    for p in sources + ([boot_config] if boot_config else []):
+        if p.is_file():
+            digest.update(p.name.encode() + p.read_bytes())
+    out = (Path(build_dir or "build") / f"{pkg.name}_cortex-m4_{digest.hexdigest()[:16]}"
+           ).resolve()
+    elf = out / "cortex-m4" / "firmware.elf"
+    if not elf.is_file():
+        args = ["make", "--no-print-directory", "-C", str(fw), "cortex-m4", f"OUT={out}",
+                f"M4_DEFS={defs}"]
+        if boot_config is not None:
+            args.append(f"BOOT_CONFIG={Path(boot_config).resolve()}")
+        res = subprocess.run(args, capture_output=True, text=True)
+        if res.returncode != 0 or not elf.is_file():
+            raise RunnerError(f"building the {TARGET} image failed:\n"
+                              f"{(res.stdout + res.stderr).strip()[-3000:]}")
+    size = parse_memory_usage((out / "cortex-m4" / "size.txt").read_text())
+    return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)
+
+
+class SocketTransport:
+    """The emulated board's UART as a Unix socket (reads with a timeout; the emulator
+    closing it is a lost link, as a dead host firmware's pty is)."""
+
+    def __init__(self, sock: socket.socket):
+        self.sock = sock
+        sock.setblocking(False)
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._send(data)
+        except OSError as exc:
+            raise LinkError(f"the emulated board closed the link ({exc})") from exc
+
+    def _send(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            _, ready, _ = select.select([], [self.sock], [], 5.0)
+            if not ready:
+                raise LinkError("the emulated board does not take octets (QEMU stopped?)")
+            view = view[self.sock.send(view):]
+
+    def read(self, timeout: float) -> bytes:
+        ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+        if not ready:
+            return b""
+        try:
+            data = self.sock.recv(65536)
+        except BlockingIOError:
+            return b""
+        except OSError as exc:
+            raise LinkError(f"the emulated board closed the link ({exc})") from exc
+        if not data:
+            raise LinkError("the emulated board closed the link (QEMU exited)")
+        return data
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.sock.close()
+
+
+@dataclass
+class Emulator:
+    """A running QEMU and our end of its board's UART."""
+
+    proc: subprocess.Popen
+    transport: SocketTransport
+    folder: tempfile.TemporaryDirectory = field(repr=False)
+
+    def stop(self) -> str:
+        """Close the link, end QEMU (terminate, then kill), return what it printed."""
+        self.transport.close()
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        try:
+            _, err = self.proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            _, err = self.proc.communicate()
+        self.folder.cleanup()
+        return err or ""
+
+
+def start(image: Image, icount: bool = True) -> Emulator:
+    """QEMU running ``image``, its UART0 connected to us before the guest starts."""
+    qemu = _need("qemu-system-arm")
+    folder = tempfile.TemporaryDirectory(prefix="manipgen-qemu-")
+    path = os.path.join(folder.name, "uart0")
+    args = [qemu, "-M", MACHINE, "-nographic", "-monitor", "none", "-nodefaults",
+            "-chardev", f"socket,id=uart0,path={path},server=on,wait=on",
+            "-serial", "chardev:uart0", "-kernel", str(image.elf)]
+    if icount:
+        args += ["-icount", f"shift={ICOUNT_SHIFT},align=off,sleep=on"]
+    try:
+        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, text=True)
+    except OSError as exc:
+        folder.cleanup()
+        raise RunnerError(f"cannot start {qemu}: {exc}") from exc
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    deadline = time.monotonic() + START_TIMEOUT
+    while True:
+        try:
+            sock.connect(path)
+            break
+        except (FileNotFoundError, ConnectionRefusedError):
+            if proc.poll() is not None or time.monotonic() > deadline:
+                sock.close()
+                err = proc.communicate()[1] if proc.poll() is not None else ""
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.communicate()
+                folder.cleanup()
+                raise RunnerError(f"QEMU ({MACHINE}) did not start: "
+                                  f"{(err or 'no socket after 20 s').strip()[-800:]}") from None
+            time.sleep(0.02)
+    return Emulator(proc, SocketTransport(sock), folder)
+
+
+def instructions(ticks: float) -> float:
+    """Instructions of a step measured as ``ticks`` of the 25 MHz timer under icount."""
+    return ticks * INSTRUCTIONS_PER_TICK
