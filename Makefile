@@ -15,7 +15,8 @@ help:
 	@echo "               target, pil with the fault-rate table, a 1 h soak)"
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
-	@echo "make firmware ROBOT=name host firmware (C2000 image when CGT and C2000WARE are set)"
+	@echo "make firmware ROBOT=name host firmware and the Cortex-M4F image (C2000 image when"
+	@echo "                         CGT and C2000WARE are set)"
 	@echo "make fuzz ROBOT=name     libFuzzer on the firmware decoder (FUZZ_SECONDS=300), then"
 	@echo "                         long hypothesis passes over the Python decoder and loaders"
 	@echo "make clean     remove the venv, build products and runs/"
@@ -33,19 +34,23 @@ $(STAMP): pyproject.toml constraints.txt
 		echo "make venv: pin/example-robot-data not installable here; the Pinocchio cross-check will skip"
 	@touch $@
 
-# 16-bit-int stand-ins for the C28x (docs/target.md) and libFuzzer, from Debian, installed
+# 16-bit-int stand-ins for the C28x (docs/target.md), libFuzzer, and the Cortex-M4F
+# target (arm-none-eabi-gcc with newlib, and QEMU to run it), from Debian, installed
 # when missing and when we may (root, or sudo without a password); otherwise the tests
 # that need them are skipped with the reason (and fail under CI=true, which can install)
+TOOLCHAIN_PACKAGES := clang libclang-rt-dev gcc-avr avr-libc gcc-arm-none-eabi \
+  libnewlib-arm-none-eabi qemu-system-arm
 toolchains:
 	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null || \
+	    ! command -v arm-none-eabi-gcc >/dev/null || ! command -v qemu-system-arm >/dev/null || \
 	    ! ls "$$(clang -print-resource-dir 2>/dev/null)"/lib/linux/libclang_rt.fuzzer-*.a >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO="sudo -n"; \
-	  else echo "toolchains: not root and no sudo: clang, gcc-avr not installed; the tests" \
-	    "that need them will be skipped (install clang libclang-rt-dev gcc-avr avr-libc)"; exit 0; fi; \
-	  echo "installing clang, libFuzzer runtime, gcc-avr, avr-libc (stand-ins, fuzzing) ..."; \
+	  else echo "toolchains: not root and no sudo: the stand-ins and the Cortex-M4F tools are" \
+	    "not installed; the tests that need them will be skipped (install $(TOOLCHAIN_PACKAGES))"; exit 0; fi; \
+	  echo "installing $(TOOLCHAIN_PACKAGES) ..."; \
 	  ( $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq \
-	    clang libclang-rt-dev gcc-avr avr-libc >/dev/null ) || \
-	    echo "toolchains: apt-get failed; the tests that need clang or gcc-avr will be skipped"; fi
+	    $(TOOLCHAIN_PACKAGES) >/dev/null ) || \
+	    echo "toolchains: apt-get failed; the tests that need these tools will be skipped"; fi
 
 lint: $(STAMP)
 	$(BIN)/ruff check contract generator hil_runner tests bench
@@ -92,6 +97,9 @@ firmware: $(STAMP)
 	  if [ -f robots/$(ROBOT).yaml ]; then $(BIN)/codegen robots/$(ROBOT).yaml; \
 	  else echo "firmware: no generated/$(ROBOT)/ and no robots/$(ROBOT).yaml: run codegen on your spec first"; exit 2; fi; fi
 	$(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware host OUT=$(FW_OUT)
+	@if command -v arm-none-eabi-gcc >/dev/null; then \
+	  $(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware cortex-m4 OUT=$(FW_OUT); \
+	else echo "firmware: no arm-none-eabi-gcc: the Cortex-M4F image is skipped (make toolchains)"; fi
 	@$(MAKE) --no-print-directory -C generated/$(ROBOT)/firmware c2000 OUT=$(FW_OUT) CGT=$(CGT) C2000WARE=$(C2000WARE)
 	@echo "firmware: host build $(FW_OUT)/firmware_host"
 

@@ -1,11 +1,19 @@
 """Target checks: stack use per function (-fstack-usage) and code size of the float
 firmware core, kernels and controller, on the 16-bit-int stand-ins (avr-gcc, and clang
-for msp430), for every generated package.
+for msp430), for every generated package; and the firmware on an emulated Arm
+Cortex-M4F (hil-run pil --target cortex-m4-qemu), per shipped arm and controller: image
+size, stack high-water mark, instructions per control step (mean and worst, QEMU's
+icount), the share of the period at a stated clock, the distance from float SIL, and
+beside it the C28x estimate of bench/sil.py.
 
-    python bench/target.py --out bench/results/target.json
+    python bench/target.py --out bench/results/target.json [--seconds 2]
 
 The C28x itself (cl2000) is not available here; avr-gcc -Os is a 16-bit-int, 32-bit
-double (COFF-like) model. Sizes are bytes of .text/.data/.bss of each object.
+double (COFF-like) model. Sizes are bytes of .text/.data/.bss of each object. The
+Cortex-M4F's share of a period assumes M4_CLOCK_HZ (an STM32F405's 168 MHz) and
+M4_CPI cycles per instruction (1: the M4 issues most instructions in one cycle; flash
+wait states, VDIV/VSQRT (14 cycles) and taken branches make a real part slower, so the
+share is a lower bound at that clock).
 """
 
 from __future__ import annotations
@@ -14,10 +22,17 @@ import argparse
 import json
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+M4_CLOCK_HZ = 168e6
+M4_CPI = 1.0
+SCENARIOS = {"planar3": "paper", "puma560": "puma560-circle", "scara4": "scara4-circle"}
 FILES = ["kernels_float.c", "controller_float.c", "firmware/firmware.c", "firmware/protocol.c"]
 WARN = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wdouble-promotion", "-Wconversion",
         "-Wfloat-conversion", "-Wsign-conversion", "-Werror"]
@@ -57,11 +72,55 @@ def msp430(pkg: Path) -> dict:
     return {"warning_free": ok}
 
 
+def _hil_run(*args: str) -> None:
+    subprocess.run([sys.executable, "-m", "hil_runner.cli", *args, "-q"], check=True,
+                   cwd=ROOT, stdout=subprocess.DEVNULL)
+
+
+def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
+    """One run of ``law`` on the emulated Cortex-M4F and its float SIL twin."""
+    from sil import cycle_estimate
+
+    from hil_runner.package import load_package
+    from hil_runner.scenario import load_scenario, resolve_scenario
+
+    scenario = SCENARIOS[pkg.name]
+    board, sil = tmp / f"{pkg.name}-{law}-m4", tmp / f"{pkg.name}-{law}-sil"
+    common = ["--robot", str(pkg), "--scenario", scenario, "--controller", law,
+              "--duration", repr(seconds)]
+    _hil_run("pil", "--target", "cortex-m4-qemu", *common, "--out", str(board))
+    _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
+    target = json.loads((board / "summary.json").read_text())["target"]
+    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
+        distance = {k: float(np.abs(a[k].astype(float) - b[k]).max())
+                    for k in ("tau", "x", "a_d_hat", "a_k_hat")}
+        equal = all(np.array_equal(a[k], b[k]) for k in b.files)
+    p = load_package(pkg)
+    ts = load_scenario(resolve_scenario(scenario), p).ts
+    mean, worst = target["instructions_per_step_mean"], target["instructions_per_step_max"]
+    c28x = cycle_estimate(p, law)
+    return {"scenario": scenario, "ts": ts, "seconds": seconds,
+            "flash_octets": target["memory"]["FLASH"]["used"],
+            "ram_octets": target["memory"]["RAM"]["used"],
+            "stack_used_octets": target["stack_used_octets"],
+            "instructions_per_step_mean": round(mean, 1),
+            "instructions_per_step_max": round(worst, 1),
+            "share_of_period_mean": mean * M4_CPI / M4_CLOCK_HZ / ts,
+            "share_of_period_worst": worst * M4_CPI / M4_CLOCK_HZ / ts,
+            "float_sil_bit_for_bit": equal, "max_abs_distance_from_float_sil": distance,
+            "c28x_estimate": {"cycles": c28x["cycles"], "us_at_200MHz": c28x["us_at_200MHz"],
+                              "share_of_period": c28x["us_at_200MHz"] * 1e-6 / ts}}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "target.json")
+    ap.add_argument("--seconds", type=float, default=2.0,
+                    help="seconds of each Cortex-M4F run (QEMU: about 100 steps a second)")
     args = ap.parse_args()
-    results = {}
+    results: dict = {"cortex_m4_assumptions": {"clock_hz": M4_CLOCK_HZ, "cpi": M4_CPI,
+                                               "machine": "qemu-system-arm -M mps2-an386",
+                                               "icount": "shift=0 (1 instruction = 1 ns)"}}
     for pkg in sorted((ROOT / "generated").iterdir()):
         if not (pkg / "manifest.json").is_file():
             continue
@@ -71,6 +130,19 @@ def main() -> None:
                 entry["avr_gcc_Os"] = avr(pkg, Path(tmp))
         if shutil.which("clang"):
             entry["clang_msp430"] = msp430(pkg)
+        if shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm") and \
+                pkg.name in SCENARIOS:
+            with tempfile.TemporaryDirectory() as tmp:
+                entry["cortex_m4_qemu"] = {law: cortex_m4(pkg, law, args.seconds, Path(tmp))
+                                           for law in ("rv", "rvs")}
+            for law, r in entry["cortex_m4_qemu"].items():
+                print(f"{pkg.name:8s} {law:3s} M4F: {r['flash_octets']:6d} B flash, "
+                      f"{r['ram_octets']:6d} B RAM, stack {r['stack_used_octets']} B, "
+                      f"{r['instructions_per_step_mean']:.0f} (max "
+                      f"{r['instructions_per_step_max']:.0f}) instructions/step = "
+                      f"{100 * r['share_of_period_mean']:.2f} % of Ts at 168 MHz; C28x "
+                      f"estimate {100 * r['c28x_estimate']['share_of_period']:.2f} %; "
+                      f"{'bit for bit' if r['float_sil_bit_for_bit'] else 'not bit for bit'}")
         results[pkg.name] = entry
         for rel, f in entry.get("avr_gcc_Os", {}).get("files", {}).items():
             print(f"{pkg.name:8s} {rel:24s} text {f['text']:7d} B  bss {f['bss']:6d} B  max "

@@ -34,7 +34,7 @@ class LinkArgs:
 
     inject: str
     seed: int
-    timeout: float
+    timeout: float | None
     telemetry_every: int
     on_target_trajectory: bool
     plant_kind: str
@@ -50,8 +50,10 @@ def link_options(fn):
                           "drop=0.01,corrupt=0.01."),
         click.option("--seed", type=int, default=0, show_default=True,
                      help="Seed of the fault injection."),
-        click.option("--timeout", type=Number(0.001, 3600.0), default=0.05,
-                     show_default=True, help="Seconds to wait for each answer before a retry."),
+        click.option("--timeout", type=Number(0.001, 3600.0), default=None,
+                     help="The longest wait for an answer before a retry, s (default 0.05; "
+                          "1 on an emulated board, whose first steps wait for QEMU to "
+                          "translate the code)."),
         click.option("--telemetry-every", type=click.IntRange(1, 1_000_000), default=1,
                      show_default=True, help="The firmware sends TELEMETRY (the estimates) "
                      "every K-th period only; the log holds them in between."),
@@ -124,8 +126,10 @@ class LinkRun:
 
     @classmethod
     def of(cls, run: RunArgs, link: LinkArgs, mode: str, **more) -> LinkRun:
+        emulated = more.pop("emulated", False)
+        timeout = link.timeout if link.timeout is not None else 1.0 if emulated else 0.05
         return cls(run.controller, mode, link.plant_kind, parse_inject(link.inject),
-                   link.seed, link.timeout, link.telemetry_every, link.on_target_trajectory,
+                   link.seed, timeout, link.telemetry_every, link.on_target_trajectory,
                    **more)
 
 
@@ -256,7 +260,8 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
 
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
-    lr = LinkRun.of(run, link, "pil", configure=not boot_config)
+    lr = LinkRun.of(run, link, "pil", configure=not boot_config,
+                    emulated=target != "host")
     boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
     builds = Builds()
     builds.plant(s.pkg, s.scenario, link.plant_kind)
@@ -272,7 +277,8 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     try:
         code = over_link(s, transport, lr, builds, run)
     except LinkError as exc:
-        fail(exc, 1)
+        fail(exc if target == "host" else f"{exc} (target {target}: the image "
+             f"{lr.target['image']} on QEMU's {lr.target['machine']})", 1)
     sys.exit(code)
 
 

@@ -1,0 +1,206 @@
+"""The firmware on an embedded processor: cross-compiled for an Arm Cortex-M4F
+(arm-none-eabi-gcc, newlib, the package's linker script) and run under QEMU's mps2-an386
+in closed loop with the real wire protocol (hil-run pil --target cortex-m4-qemu).
+
+The float controller's arithmetic is IEEE single precision on both the host and the
+M4F (no fused multiply-adds: -ffp-contract=off; cos/sin from the controller's own
+routine, not either libm), so the emulated board's logs equal float SIL bit for bit."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT, need_tool, ur5_urdf
+
+from hil_runner.cli import main
+from hil_runner.link import qemu
+from hil_runner.package import load_package
+
+PLANAR3 = ROOT / "generated" / "planar3"
+PUMA = ROOT / "generated" / "puma560"
+PAPER = ROOT / "scenarios" / "paper.yaml"
+PUMA_CIRCLE = ROOT / "scenarios" / "puma560-circle.yaml"
+UR5_POSE = ROOT / "scenarios" / "ur5-pose.yaml"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def toolchain():
+    need_tool("arm-none-eabi-gcc", "the Cortex-M4F cross compiler (gcc-arm-none-eabi)")
+    need_tool("qemu-system-arm", "the emulated Cortex-M4F board (qemu-system-arm)")
+
+
+def _run(*args) -> tuple[int, str]:
+    r = CliRunner().invoke(main, [*map(str, args), "-q"])
+    return r.exit_code, r.output
+
+
+def _same_as_float_sil(robot, scenario, law, duration, tmp_path, extra=(),
+                       exact: bool = True) -> dict:
+    """PIL on the emulated board and float SIL of the same run: their logs bit for bit
+    (``exact``), else within POSE_BOUND; returns the board run's summary."""
+    board, sil = tmp_path / f"{law}-m4", tmp_path / f"{law}-sil"
+    code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", robot, "--scenario",
+                     scenario, "--controller", law, "--duration", duration, "--out", board,
+                     *extra)
+    assert code == 0, out
+    code, out = _run("sil", "--precision", "float", "--robot", robot, "--scenario", scenario,
+                     "--controller", law, "--duration", duration, "--out", sil)
+    assert code == 0, out
+    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for key in b.files:
+            if exact:
+                assert np.array_equal(a[key], b[key]), (law, key)
+            else:
+                scale = max(1.0, float(np.abs(b[key]).max()))
+                bound = POSE_BOUND.get(key, 0.0) * scale
+                assert np.abs(a[key].astype(float) - b[key]).max() <= bound, (law, key)
+    return json.loads((board / "summary.json").read_text())
+
+
+# A pose task's float kernels take log R with sinf and atan2f, which newlib (the board)
+# and glibc (the host) round differently in the last bit on some arguments: the runs then
+# part at float rounding and stay together (measured over the UR5's 2 s: q 1.1e-8 rad,
+# x 5.7e-9 m, tau 3.4e-5 N m of ~50, a_d_hat 7.6e-6); the bound is 30x that, relative to
+# each signal's largest value (docs/target.md)
+POSE_BOUND = {"t": 0.0, "x_d": 0.0, "flags": 0.0, "q": 3e-7, "q_dot": 6e-6, "x": 3e-7,
+              "x_dot": 3e-6, "dx": 3e-7, "tau": 3e-5, "a_d_hat": 3e-5, "a_k_hat": 3e-6,
+              "s": 1e-4}
+
+
+def test_the_paper_runs_on_the_emulated_board_equal_float_sil(tmp_path):
+    """RV over the paper's 10 s and RVS over 3 s on the Cortex-M4F equal float SIL bit
+    for bit; the run folder names the target, its image (sha256) and what it cost."""
+    s = _same_as_float_sil(PLANAR3, PAPER, "rv", 10.0, tmp_path)
+    _same_as_float_sil(PLANAR3, PAPER, "rvs", 3.0, tmp_path)
+    t = s["target"]
+    assert t["target"] == "cortex-m4-qemu" and t["machine"] == "mps2-an386"
+    assert len(t["image_sha256"]) == 64 and t["memory"]["FLASH"]["used"] > 1000
+    assert t["memory"]["RAM"]["size"] == 128 * 1024
+    # a planar3 step takes thousands of instructions, never more than a period's worth
+    assert 1000 < t["instructions_per_step_mean"] <= t["instructions_per_step_max"] < 1e6
+    assert 0 < t["stack_used_octets"] < 16 * 1024
+    assert t["steps"] == 2000
+
+
+def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
+    s = _same_as_float_sil(PUMA, PUMA_CIRCLE, "rvs", 0.4, tmp_path)
+    assert s["target"]["instructions_per_step_mean"] > 5000
+
+
+def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path):
+    """The UR5 from its URDF for 2 s: within POSE_BOUND of float SIL (its log R kernel
+    calls each platform's sinf and atan2f), and not bit for bit."""
+    from generator.emit.package import render_package, write_package
+    from generator.model import build_model
+    from generator.spec import parse_spec
+    from generator.spec.urdf import spec_text
+
+    spec = parse_spec(spec_text(ur5_urdf(), "base_link", "tool0", name="ur5",
+                                task=["x", "y", "z", "rx", "ry", "rz"],
+                                uncertain=["o2_y", "o3_z"],
+                                extra="payload: {mass: 0.5, position: tip}"))
+    write_package(render_package(build_model(spec), "both"), tmp_path / "ur5")
+    _same_as_float_sil(tmp_path / "ur5", UR5_POSE, "rv", 2.0, tmp_path, exact=False)
+
+
+def test_injected_faults_through_the_emulated_uart(tmp_path):
+    """5 % of frames dropped and 5 % corrupted both ways: the retries and the duplicate
+    cache carry the run to its end, and it converges as the clean run does."""
+    out = tmp_path / "faults"
+    code, text = _run("pil", "--target", "cortex-m4-qemu", "--robot", PLANAR3, "--scenario",
+                      PAPER, "--controller", "rv", "--duration", 4, "--out", out,
+                      "--inject", "drop=0.05,corrupt=0.05", "--seed", 7)
+    assert code == 0, text
+    s = json.loads((out / "summary.json").read_text())
+    assert not s["interrupted"]["interrupted"] and not s["diverged"]["diverged"]
+    assert s["steps"] == 800 and s["final_position_error"] < 1e-3
+    injected = s["link"]["injected"]
+    assert injected.get("tx_drop", 0) + injected.get("rx_drop", 0) > 10
+    assert s["link"]["runner_counts"].get("retries", 0) > 10
+
+
+def test_an_image_of_another_package_is_refused(tmp_path):
+    """The firmware's HELLO carries its spec's hash: a scara4 image answering for
+    planar3 is refused by the manifest, with the fix."""
+    from hil_runner.link.remote import LinkError, RemoteController
+
+    image = qemu.build_image(load_package(ROOT / "generated" / "scara4"), 0.005,
+                             build_dir=tmp_path)
+    emulator = qemu.start(image)
+    try:
+        with pytest.raises(LinkError, match="scara4|spec|another"):
+            RemoteController(load_package(PLANAR3), emulator.transport, timeout=0.5).hello()
+    finally:
+        emulator.stop()
+    assert emulator.proc.poll() is not None
+
+
+def test_a_silent_firmware_times_out_naming_the_target(tmp_path, monkeypatch):
+    """An image that never answers (its UART disabled) ends in "no answer" naming the
+    target, exit 1; QEMU is stopped."""
+    bad = tmp_path / "silent"
+    bad.mkdir()
+    for f in PLANAR3.rglob("*"):
+        if f.is_file() and "__pycache__" not in f.parts:
+            dest = bad / f.relative_to(PLANAR3)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            dest.write_bytes(f.read_bytes())
+    hal = bad / "firmware" / "hal_cortex_m.c"
+    hal.write_text(hal.read_text().replace("UART_CTRL = 1u | 2u | 8u;", "UART_CTRL = 0u;"))
+    code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", bad, "--scenario",
+                     PAPER, "--timeout", 0.05, "--out", tmp_path / "run")
+    assert code == 1, out
+    assert "cortex-m4-qemu" in out and "no answer" in out
+    assert not _qemu_children()
+
+
+def test_qemu_dying_mid_run_saves_the_partial_run(tmp_path):
+    """Kill the emulator a second into the run: the run stops as interrupted, exit 1,
+    and what was simulated is written."""
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "hil_runner.cli", "pil", "--target",
+                             "cortex-m4-qemu", "--robot", str(PLANAR3), "--scenario",
+                             str(PAPER), "--out", str(out), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT)
+    deadline = time.monotonic() + 60
+    while not _qemu_children(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.5)
+    for pid in _qemu_children(proc.pid):
+        os.kill(pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 1, stdout + stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["interrupted"]["interrupted"] and 0 < s["steps"] < 2000
+    assert "closed the link" in s["interrupted"]["reason"]
+
+
+def test_a_missing_emulator_names_the_debian_packages(tmp_path, monkeypatch):
+    monkeypatch.setattr(qemu, "tools", lambda: {"arm-none-eabi-gcc": None,
+                                                "qemu-system-arm": None})
+    code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", PLANAR3, "--out",
+                     tmp_path / "x")
+    assert code == 2 and "qemu-system-arm" in out and "gcc-arm-none-eabi" in out, out
+
+
+def _qemu_children(parent: int | None = None) -> list[int]:
+    """PIDs of qemu-system-arm processes (below ``parent``, or of this test process)."""
+    parent = os.getpid() if parent is None else parent
+    out = subprocess.run(["ps", "-eo", "pid,ppid,comm"], capture_output=True, text=True).stdout
+    rows = [line.split() for line in out.splitlines()[1:]]
+    kids, frontier = set(), {parent}
+    while frontier:
+        nxt = {int(p) for p, pp, *_ in rows if int(pp) in frontier}
+        frontier = nxt - kids
+        kids |= nxt
+    return [int(p) for p, _, comm in rows if int(p) in kids and comm.startswith("qemu")]
