@@ -82,6 +82,8 @@ def guard(fn):
             signal.signal(signal.SIGTERM, _on_sigterm)
         except ValueError:  # not the main thread (tests): leave SIGTERM alone
             pass
+        from ..report.output import release_locks
+
         try:
             return fn(*args, **kwargs)
         except RunnerError as exc:
@@ -90,6 +92,8 @@ def guard(fn):
             fail(exc, exc.exit_code)
         except KeyboardInterrupt:
             fail("interrupted by SIGINT (Ctrl-C) before the run started", 130)
+        finally:
+            release_locks()
     return wrapper
 
 
@@ -212,7 +216,7 @@ class Setup:
 
 def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
           default_out: str | None = None, out: Path | None = None, force: bool = False,
-          duration: float | None = None) -> Setup:
+          duration: float | None = None, kind: str = "run") -> Setup:
     """The package and scenario of a command (every gain law in ``kinds`` checked), the
     duration (the scenario's unless given; at most its step limit) and, with
     ``default_out`` (a name under runs/, formatted with the scenario's name), the
@@ -231,7 +235,7 @@ def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
                           "it or raise the scenario's ts")
     if default_out is not None:
         out = out or Path("runs") / default_out.format(name=sc.name)
-        check_target(out, force)
+        check_target(out, force, kind=kind)
     return Setup(pkg, sc, out, duration)
 
 

@@ -19,8 +19,9 @@ from .common import guard
 def compare(runs, out, force):
     """Side-by-side tables and figures of RUNS (run folders), and the paper's claims."""
     from ..report import claims, figures, tables
-    from ..report.output import load_run, save_json, write_run
+    from ..report.output import check_target, load_run, save_json, write_run
 
+    check_target(out, force, kind="comparison", inputs=runs)
     loaded = [load_run(r) for r in runs]
     checked = claims.check(loaded)
 
@@ -32,7 +33,7 @@ def compare(runs, out, force):
         save_json(tmp / "compare.json", {"generator": "hil-run", "runs": [str(r) for r in runs],
                                          "claims": checked, "figures": names})
 
-    write_run(out, force, fill)
+    write_run(out, force, fill, kind="comparison", inputs=runs)
     for s, _ in loaded:
         click.echo(tables.one_line(s))
     if checked:

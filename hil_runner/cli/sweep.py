@@ -81,7 +81,7 @@ def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[s
         save_json(tmp / "sweep.json", meta)
 
     with signals_deferred():
-        write_run(out, force, fill)
+        write_run(out, force, fill, kind="sweep")
 
 
 @dataclass
@@ -162,7 +162,8 @@ def sweep(a: SweepArgs):
     parsed = [pl.parse_vary(v) for v in a.varies]
     if a.scheduler is not None:
         ex.check_scheduler(a.scheduler)
-    s = setup(a.robot, a.scenario, names, "sweep-{name}", a.out, a.force, a.duration)
+    s = setup(a.robot, a.scenario, names, "sweep-{name}", a.out, a.force, a.duration,
+              kind="sweep")
     pkg, sc, out = s.pkg, s.scenario, s.out
     sc_path = sc.path.resolve()
     pl.check_keys(pkg, parsed, names)

@@ -9,6 +9,19 @@ import click
 from ..package import RunnerError
 from .common import controller_option, guard, robot_option, scenario_option, setup
 
+EXPORT_MARK = "written by hil-run export-config"
+
+
+def _ours(path: Path) -> bool:
+    """A config file export-config wrote (its first comment says so)."""
+    try:
+        if path.is_symlink() or not path.is_file():
+            return False
+        with path.open("rb") as f:
+            return EXPORT_MARK.encode() in f.read(400)
+    except OSError:
+        return False
+
 
 def _write(path: Path, text: str) -> None:
     from contract.atomic import OutputError, write_file
@@ -76,10 +89,15 @@ def export_config(robot, scenario, controller, out, force):
 
     s = setup(robot, scenario, [controller])
     files = config_sources(s.pkg, s.scenario.configs[controller], s.scenario.name, controller)
-    existing = [out / n for n in files if (out / n).exists()]
+    existing = [out / n for n in files if (out / n).exists() or (out / n).is_symlink()]
     if existing and not force:
         raise RunnerError(f"{', '.join(map(str, existing))} exist: pass --force to replace "
                           "them, or choose another --out")
+    foreign = [p for p in existing if not _ours(p)]
+    if foreign:
+        raise RunnerError(f"{', '.join(map(str, foreign))} was not written by hil-run "
+                          "export-config (a hand-written file?): it is never replaced, even "
+                          "with --force; choose another --out or move it away")
     try:
         out.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():

@@ -28,6 +28,23 @@ def _pos_err(summary: dict, log: dict) -> np.ndarray:
     return np.linalg.norm((log["x"] - log["x_d"])[:, pos], axis=1)
 
 
+def _mm(metres: float | None) -> str:
+    return "-" if metres is None else f"{metres * 1e3:.3f} mm"
+
+
+PAPER_SECONDS = 10.0  # the paper's runs: its tables sample t = 1..10 s
+
+
+def _whole(summary: dict) -> bool:
+    """A run of the paper's whole 10 s (or one that diverged: a finding at any length),
+    with the samples the claims read."""
+    if summary["diverged"]["diverged"]:
+        return summary.get("final_position_error") is not None
+    return summary.get("duration", 0) >= PAPER_SECONDS - 1e-9 and bool(summary["average"]) \
+        and summary.get("rms_position_error_5_10") is not None and \
+        summary.get("final_position_error") is not None
+
+
 def check(runs: list[tuple[dict, dict]]) -> list[dict]:
     """Claims as {claim, holds (True/False/None), evidence}."""
     by = {(s["controller"], s["scenario"]): (s, a) for s, a in runs}
@@ -37,14 +54,22 @@ def check(runs: list[tuple[dict, dict]]) -> list[dict]:
         out.append({"claim": claim, "holds": holds, "evidence": evidence})
 
     rv, rvs = by.get(("rv", "paper")), by.get(("rvs", "paper"))
+    short = [(name, run[0]) for name, run in (("RV", rv), ("RVS", rvs))
+             if run and not _whole(run[0])]
+    for name, s in short:
+        add(f"{name} converges on the paper scenario", None,
+            f"the run covers {s.get('simulated', 0):g} s: the paper's claims are checked on "
+            f"its whole {PAPER_SECONDS:g} s")
+    rv = rv if rv and _whole(rv[0]) else None
+    rvs = rvs if rvs and _whole(rvs[0]) else None
     for name, run in (("RV", rv), ("RVS", rvs)):
         if run:
             s = run[0]
             ok = (not s["diverged"]["diverged"]) and s["final_position_error"] < POSITION_OK
             add(f"{name} converges on the paper scenario", ok,
-                f"final position error {s['final_position_error'] * 1e3:.3f} mm, mean "
-                f"{s['mean_position_error'] * 1e3:.3f} mm (per-second samples), RMS 5-10 s "
-                f"{s['rms_position_error_5_10'] * 1e3:.3f} mm")
+                f"final position error {_mm(s['final_position_error'])}, mean "
+                f"{_mm(s['mean_position_error'])} (per-second samples), RMS 5-10 s "
+                f"{_mm(s['rms_position_error_5_10'])}")
     if rv and rvs:
         a, b = rv[0]["average"], rvs[0]["average"]
         add("RV tracks better than RVS (lower mean error, Tables 1 and 3)",

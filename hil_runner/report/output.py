@@ -1,55 +1,193 @@
 """Run folders (runs/NAME/): written atomically, never over something the user made.
 
-A folder is replaced only when it is a run folder written by hil-run and the user said
-``--force``; anything else is refused with a message that says what to do.
+Every folder hil-run writes holds a marker, ``.hil-run``, naming its kind (a run, a
+sweep, a comparison) and every file hil-run put in it. A folder is replaced only when
+the user said ``--force`` and its marker says it is of the same kind and holds nothing
+else, and never when it is one of the command's inputs. While a command runs it holds a
+lock beside its output folder (``.NAME.lock``, with its pid), so two runs given one
+``--out`` cannot both write it; what a killed run left (a hidden ``.NAME.new-*`` folder,
+or an earlier run moved aside) is cleaned up or put back by the next one, saying so.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import json
 import math
 import os
 import shutil
 import signal
+import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from contract.atomic import OutputError, may_write, write_dir
+from contract.atomic import OutputError, write_dir
 
 from ..package import RunnerError
 
 MARKER = "hil-run"
-WHAT = "a hil-run output folder"
+MARKER_FILE = ".hil-run"
+KINDS = ("run", "sweep", "comparison")
 
 
-def _is_run(directory: Path) -> bool:
-    for name in ("summary.json", "compare.json", "sweep.json"):
+def _marker(directory: Path) -> dict | None:
+    try:
+        data = json.loads((directory / MARKER_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("generator") != MARKER or \
+            not isinstance(data.get("files"), list):
+        return None
+    return data
+
+
+def _files(directory: Path) -> set[str]:
+    return {str(p.relative_to(directory)) for p in directory.rglob("*")
+            if not p.is_dir() and p.name != MARKER_FILE}
+
+
+def why_not_replaceable(directory: Path, kind: str) -> str | None:
+    """None when ``directory`` is a ``kind`` folder hil-run wrote and holds nothing
+    else; otherwise why it may not be replaced."""
+    marker = _marker(directory)
+    if marker is None:
+        return "was not written by hil-run (it has no .hil-run marker)"
+    if marker.get("kind") != kind:
+        return f"holds a {marker.get('kind')}, not a {kind}"
+    foreign = sorted(_files(directory) - set(map(str, marker["files"])))
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        return f"holds files hil-run did not write ({shown})"
+    return None
+
+
+_LOCKS: dict[Path, Path] = {}
+STALE_LOCK = 30.0  # s: a lock without a readable pid older than this was left by a crash
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def release_locks() -> None:
+    """Let go of every output this process holds (a command's end)."""
+    _release_all()
+
+
+def _release_all() -> None:
+    for lock in list(_LOCKS.values()):
+        shutil.rmtree(lock, ignore_errors=True)
+    _LOCKS.clear()
+
+
+atexit.register(_release_all)
+
+
+def lock(out: Path) -> None:
+    """Hold ``out`` for this process (re-entrant); RunnerError naming the other process
+    when another hil-run holds it."""
+    out = Path(os.path.abspath(out))
+    if out in _LOCKS:
+        return
+    path = out.parent / f".{out.name}.lock"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunnerError(f"cannot write into {out.parent}: {exc.strerror or exc}") from None
+    for _ in range(3):
         try:
-            if json.loads((directory / name).read_text()).get("generator") == MARKER:
-                return True
-        except (OSError, ValueError, AttributeError):
-            continue
-    return False
+            path.mkdir()
+        except FileExistsError:
+            try:
+                pid = int((path / "pid").read_text())
+            except (OSError, ValueError):
+                pid = None
+            age = time.time() - path.stat().st_mtime if path.exists() else 0.0
+            if pid == os.getpid() or (pid is not None and not _alive(pid)) or \
+                    (pid is None and age > STALE_LOCK):
+                shutil.rmtree(path, ignore_errors=True)  # ours from before, or stale
+                continue
+            raise RunnerError(f"{out} is being written by another hil-run"
+                              + (f" (pid {pid})" if pid else "") + ": wait for it to end, "
+                              "or choose another --out") from None
+        except OSError as exc:
+            raise RunnerError(f"cannot write into {out.parent}: {exc.strerror or exc}") \
+                from None
+        (path / "pid").write_text(str(os.getpid()))
+        _LOCKS[out] = path
+        _clean_leftovers(out)
+        return
+    raise RunnerError(f"cannot lock {out}: {path} keeps coming back; remove it and rerun")
+
+
+def unlock(out: Path) -> None:
+    path = _LOCKS.pop(Path(os.path.abspath(out)), None)
+    if path is not None:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+def _clean_leftovers(out: Path) -> None:
+    """What a killed write left beside ``out`` (we hold its lock, so nobody else is
+    writing it): hidden new folders are removed, an earlier run moved aside is put back
+    when ``out`` itself is gone."""
+    for tmp in sorted(out.parent.glob(f".{out.name}.new-*")):
+        shutil.rmtree(tmp, ignore_errors=True)
+        print(f"hil-run: removed {tmp}, left by an interrupted write", file=sys.stderr)
+    for old in sorted(out.parent.glob(f".{out.name}.old-*")):
+        if not out.exists():
+            os.rename(old, out)
+            print(f"hil-run: put back {out}, moved aside by an interrupted write",
+                  file=sys.stderr)
+        else:
+            shutil.rmtree(old, ignore_errors=True)
+            print(f"hil-run: removed {old}, left by an interrupted write", file=sys.stderr)
 
 
 MIN_FREE = 64 << 20  # bytes: a run folder (log, figures) of even a long run fits
 
 
-def check_target(out: Path, force: bool, need: int = MIN_FREE) -> None:
-    """Refuse early (before minutes of work) if ``out`` may not be written: not ours,
-    an earlier run without --force, a folder we cannot write into, or a full disk."""
-    out = Path(out)
+def _same(a: Path, b: Path) -> bool:
     try:
-        may_write(out, _is_run, WHAT)
-    except OutputError as exc:
-        raise RunnerError(str(exc)) from None
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise RunnerError(f"{out} holds an earlier run; pass --force to replace it, or choose "
-                          "another --out")
+        return Path(a).resolve() == Path(b).resolve()
+    except OSError:
+        return False
+
+
+def check_target(out: Path, force: bool, need: int = MIN_FREE, kind: str = "run",
+                 inputs: tuple[Path, ...] = ()) -> None:
+    """Refuse early (before minutes of work) if ``out`` may not be written: one of the
+    command's inputs, another process's output, not ours or of another kind, an
+    earlier result without --force, a folder we cannot write into, or a full disk; and
+    take its lock."""
+    out = Path(out)
+    for source in inputs:
+        if _same(out, source):
+            raise RunnerError(f"--out {out} is one of this command's inputs: choose another "
+                              "--out (an input is never replaced)")
+    lock(out)  # first: what a killed write left is cleaned up before out is judged
+    if out.exists() or out.is_symlink():
+        if not out.is_dir() or out.is_symlink():
+            raise RunnerError(f"{out} exists and is not a folder hil-run wrote; refusing to "
+                              "overwrite it: choose another --out or move it away")
+        if any(out.iterdir()):
+            why = why_not_replaceable(out, kind)
+            if why is not None:
+                raise RunnerError(f"{out} {why}; refusing to replace it: choose another "
+                                  "--out or move it away")
+            if not force:
+                raise RunnerError(f"{out} holds an earlier {kind}; pass --force to replace "
+                                  "it, or choose another --out")
     parent = out.parent.resolve()
     while not parent.exists():
         parent = parent.parent
@@ -83,12 +221,22 @@ def signals_deferred() -> Iterator[list[int]]:
             signal.signal(sig, handler)
 
 
-def write_run(out: Path, force: bool, fill: Callable[[Path], None]) -> None:
+def write_run(out: Path, force: bool, fill: Callable[[Path], None], kind: str = "run",
+              inputs: tuple[Path, ...] = ()) -> None:
     """``fill(tmp)`` writes every file into a temp dir, which then replaces ``out``
-    (contract.atomic: a failed write puts the earlier run back)."""
-    check_target(out, force, need=0)
+    (contract.atomic: a failed write puts the earlier run back); the marker lists what
+    was written."""
+    check_target(out, force, need=0, kind=kind, inputs=inputs)
+
+    def fill_marked(tmp: Path) -> None:
+        fill(tmp)
+        (tmp / MARKER_FILE).write_text(json.dumps(
+            {"generator": MARKER, "kind": kind, "files": sorted(_files(tmp))}, indent=1)
+            + "\n")
+
     try:
-        write_dir(out, fill, _is_run, WHAT)
+        write_dir(out, fill_marked, lambda d: why_not_replaceable(d, kind) is None,
+                  f"a hil-run {kind} folder")
     except OutputError as exc:
         raise RunnerError(str(exc)) from None
     except OSError as exc:
@@ -96,13 +244,15 @@ def write_run(out: Path, force: bool, fill: Callable[[Path], None]) -> None:
         # to a fresh temp folder instead of being lost
         spare = Path(tempfile.mkdtemp(prefix=f"hil-run-{out.name}-"))
         try:
-            fill(spare)
+            fill_marked(spare)
         except OSError:
             shutil.rmtree(spare, ignore_errors=True)
             raise RunnerError(f"cannot write {out} ({exc.strerror or exc}), nor a temp "
                               "folder: free some space and rerun") from None
         raise RunnerError(f"cannot write {out} ({exc.strerror or exc}); the run was written "
                           f"to {spare} instead") from None
+    finally:
+        unlock(out)
 
 
 def _finite(value):

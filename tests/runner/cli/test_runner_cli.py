@@ -92,7 +92,7 @@ def test_folder_not_made_by_us_is_refused_even_with_force(tmp_path):
     mine.mkdir()
     (mine / "notes.txt").write_text("keep me")
     res = sil("--out", str(mine), "--force", "--duration", "0.1")
-    assert res.exit_code == 2 and "not a hil-run output" in res.output
+    assert res.exit_code == 2 and "not written by hil-run" in res.output
     assert (mine / "notes.txt").read_text() == "keep me"
 
 
