@@ -17,7 +17,9 @@ Numbers follow YAML 1.2 (``1e-3`` is a number, not the string PyYAML 1.1 makes o
 from __future__ import annotations
 
 import math
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,15 +99,49 @@ def describe(value: Any) -> str:
     return type(value).__name__
 
 
-def read_text(path: str | Path, what: str) -> str:
-    """The file's text; InputError (not a traceback) for missing, huge or binary files."""
+def read_bounded(path: str | Path, limit: int, what: str) -> bytes:
+    """At most ``limit`` bytes of a regular file; InputError for anything else: a device
+    (/dev/zero, /dev/urandom: endless), a FIFO (blocks forever), a socket, or a file
+    over the limit, whatever ``stat`` says of its size (a /proc file says 0)."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise InputError([f"{path}: {size} bytes is too large for a {what} "
-                              f"(limit {MAX_BYTES} bytes)"])
-        raw = path.read_bytes()
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise InputError([f"{path}: no such file"]) from None
+    except IsADirectoryError:
+        raise InputError([f"{path}: is a directory, expected a {what} file"]) from None
+    except OSError as exc:
+        raise InputError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputError([f"{path}: is a directory, expected a {what} file"])
+        if not stat.S_ISREG(info.st_mode):
+            raise InputError([f"{path}: is not a regular file (a device, FIFO or socket?): "
+                              f"a {what} is a file on disk"])
+        chunks, total = [], 0
+        while total <= limit:
+            chunk = os.read(fd, min(1 << 16, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+    except OSError as exc:
+        raise InputError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    finally:
+        os.close(fd)
+    if total > limit:
+        raise InputError([f"{path}: more than {limit} bytes is too large for a {what} "
+                          f"(limit {limit} bytes)"])
+    return b"".join(chunks)
+
+
+def read_text(path: str | Path, what: str) -> str:
+    """The file's text; InputError (not a traceback) for missing, huge, binary or
+    non-regular files."""
+    path = Path(path)
+    try:
+        raw = read_bounded(path, MAX_BYTES, what)
     except FileNotFoundError:
         raise InputError([f"{path}: no such file"]) from None
     except IsADirectoryError:
@@ -441,6 +477,28 @@ class Checker:
 
 
 IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
+
+
+# a robot's name prefixes every C symbol of its package, joined with "_" (planar3_fk):
+# CasADi refuses names with "__", so neither a double underscore nor a trailing one
+ROBOT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9]*(?:_[A-Za-z0-9]+)*")
+ROBOT_NAME_RULE = ("a letter, then letters, digits and single underscores, not ending in "
+                   "'_', at most 32 characters (it prefixes every C symbol: planar3_fk)")
+
+
+def is_robot_name(value: Any) -> bool:
+    """A robot name: a C identifier of at most 32 characters with no '__' and no
+    trailing '_' (``ROBOT_NAME_RULE``)."""
+    return isinstance(value, str) and len(value) <= 32 and \
+        ROBOT_NAME.fullmatch(value) is not None
+
+
+def robot_name_from(text: str) -> str:
+    """The nearest robot name to ``text`` (a URDF's robot or file name): other
+    characters become '_', runs of '_' one, none at either end, a letter first."""
+    s = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", text)).strip("_")
+    s = s if s[:1].isalpha() else f"r{s}" if s else "robot"
+    return s[:32].rstrip("_")
 
 
 def is_identifier(value: Any) -> bool:

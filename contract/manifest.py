@@ -15,6 +15,8 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from .located import InputError, read_bounded
+
 SCHEMA_VERSION = 1
 MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's to replace
 
@@ -238,6 +240,7 @@ class ManifestError(Exception):
     """A folder is not a package this version can use; the message says what to do."""
 
 
+MAX_MANIFEST = 64 << 20  # bytes: a 12-joint arm's manifest is well under 1 MiB
 REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller", "protocol",
             "plant_step", "spec_sha256")
 
@@ -247,11 +250,14 @@ def read_manifest(package: str | Path) -> dict:
     package = Path(package)
     path = package / "manifest.json"
     remake = "make one with `codegen SPEC --out <folder>`"
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise ManifestError(f"{package} is not a generated package (no manifest.json): "
                             f"{remake}")
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
+        manifest = json.loads(read_bounded(path, MAX_MANIFEST, "manifest").decode("utf-8"))
+    except InputError as exc:
+        raise ManifestError(f"{exc.problems[0]}: regenerate the package with codegen") \
+            from None
     except (OSError, ValueError) as exc:
         raise ManifestError(f"{path} is not readable JSON ({exc}): regenerate the package "
                             "with codegen") from None

@@ -20,11 +20,13 @@ from typing import Any
 import numpy as np
 
 from contract.located import (
+    ROBOT_NAME_RULE,
     Angle,
     Checker,
     InputError,
     describe,
     is_identifier,
+    is_robot_name,
 )
 from contract.located import load as load_yaml
 from contract.located import parse as parse_yaml
@@ -230,9 +232,8 @@ def _header(top: dict, chk: Checker) -> tuple[str | None, str | None]:
         if key not in top:
             chk.error((key,), "required key is missing")
     name = top.get("name")
-    if "name" in top and not is_identifier(name):
-        chk.error(("name",), f"got {describe(name)}; must be a C identifier: a letter, then "
-                             "letters, digits or '_', at most 32 characters")
+    if "name" in top and not is_robot_name(name):
+        chk.error(("name",), f"got {describe(name)}; a robot name is {ROBOT_NAME_RULE}")
         name = None
     convention = chk.choice(top.get("convention"), ("convention",), CONVENTIONS) \
         if "convention" in top else None

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contract.located import InputError
+from contract.located import InputError, read_bounded, robot_name_from
 
 from ..floats import dot, matmul
 
@@ -137,12 +137,10 @@ class _Reader:
 def read_urdf(path: str | Path) -> ET.Element:
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise URDFError([f"{path}: cannot read ({exc.strerror or exc})"]) from None
-    if len(data) > MAX_BYTES:
-        raise URDFError([f"{path}: {len(data)} bytes, more than {MAX_BYTES} (a URDF "
-                         "references its meshes, it does not hold them)"])
+        data = read_bounded(path, MAX_BYTES, "URDF")
+    except InputError as exc:
+        raise URDFError([p + (" (a URDF references its meshes, it does not hold them)"
+                              if "too large" in p else "") for p in exc.problems]) from None
     if re.search(rb"<!(DOCTYPE|ENTITY)", data):
         raise URDFError([f"{path}: has a DOCTYPE or ENTITY declaration; a URDF needs "
                          "neither (remove it)"])
@@ -404,7 +402,7 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
     path = Path(urdf)
     root = read_urdf(path)
     c = chain(root, path, base, tip)
-    robot_name = keys.pop("name", None) or name or _identifier(c["name"] or path.stem)
+    robot_name = keys.pop("name", None) or name or robot_name_from(c["name"] or path.stem)
     where = f"URDF {path.name}, {c['base']} -> {c['tip']}"
     lines = [f"# From {path.name}: the chain {c['base']} -> {c['tip']} (codegen's URDF reader:",
              "# fixed joints merged, inertias about the COM in each link's frame).",

@@ -124,8 +124,8 @@ def shipped_scenarios() -> dict[str, Path]:
 def resolve_scenario(text: str | Path) -> Path:
     """A scenario file: a path that exists, or the name of a shipped one (``paper``)."""
     path = Path(text)
-    if path.is_file():
-        return path
+    if path.is_file() or (path.exists() and not path.is_dir()):
+        return path  # a device or FIFO: the loader says it is not a regular file
     shipped = shipped_scenarios()
     name = path.name[:-5] if path.name.endswith(".yaml") else path.name
     if name in shipped and (not path.exists()) and (len(path.parts) == 1 or
