@@ -53,6 +53,9 @@ from .model import (
 )
 from .reader import Reader
 
+MAX_TURN_PER_PERIOD = 0.5  # rad of the circle per control period
+PATH_CHECKS = 16  # points of the circle checked to be within reach
+
 
 def _estimates(r: Reader, key: str, truth: np.ndarray, names: list[str], kinds: list[str]
                ) -> np.ndarray:
@@ -66,8 +69,15 @@ def _estimates(r: Reader, key: str, truth: np.ndarray, names: list[str], kinds: 
             return np.full(len(truth), math.nan)
         s = v["scale"]
         if isinstance(s, list):
-            return truth * r.vector(s, path + ("scale",), len(truth))
-        return truth * r.number(v, "scale", path)
+            scales = r.vector(s, path + ("scale",), len(truth))
+        else:
+            scales = np.full(len(truth), r.number(v, "scale", path))
+        if np.any(scales <= 0):
+            # an estimate of zero (or of the wrong sign) is no estimate: the laws divide
+            # by the estimated mass matrix and Jacobian
+            r.error(path + ("scale",), "a scale of the truth must be > 0 (the sweep's "
+                                       f"{key}_scale must be too)")
+        return truth * scales
     if isinstance(v, dict):
         return r.per_parameter(path, names, kinds or names, v)
     r.error(path, f"expected {{scale: s}} or a mapping of names to values, got {describe(v)}")
@@ -174,7 +184,7 @@ def _axes(r: Reader, tr: dict, tp: tuple, task: list[str]) -> list[int]:
     return axes if len(axes) == 2 else [0, min(1, len(task) - 1)]
 
 
-def _trajectory(r: Reader, pkg: Package) -> Circle:
+def _trajectory(r: Reader, pkg: Package, ts: float) -> Circle:
     """trajectory: a circle in two task coordinates, the others held, a pose task's
     orientation possibly turning (spin)."""
     task, m = list(pkg.manifest["task"]), pkg.m
@@ -188,15 +198,25 @@ def _trajectory(r: Reader, pkg: Package) -> Circle:
     hold_table = r.table(tp + ("hold",), tuple(task))
     for k in hold_table:
         if k in task:
+            if task.index(k) in axes:
+                r.error(tp + ("hold", k), f"{k} is one of the circle's axes: it moves, it "
+                                          "cannot be held too")
+                continue
             hold[task.index(k)] = r.number(hold_table, k, tp + ("hold",))
     center = r.vector(tr.get("center"), tp + ("center",), 2) if "center" in tr else None
     if center is None:
         if tr or "trajectory" in r.data:
             r.error(tp + ("center",), "required key is missing")
         center = np.full(2, math.nan)
+    omega = r.number(tr, "omega", tp, "pi")
+    if math.isfinite(omega) and math.isfinite(ts) and abs(omega) * ts > MAX_TURN_PER_PERIOD:
+        r.error(tp + ("omega",), f"{omega:g} rad/s at ts = {ts:g} s turns {abs(omega) * ts:.3g} "
+                                 f"rad a period: at most {MAX_TURN_PER_PERIOD} rad (about "
+                                 f"{2 * math.pi / MAX_TURN_PER_PERIOD:.0f} periods a turn), or "
+                                 "the controller sees a sampled polygon")
     return Circle(axes=(axes[0], axes[1]), center=(center[0], center[1]),
                   radius=r.number(tr, "radius", tp, required=bool(tr), minimum=0.0),
-                  omega=r.number(tr, "omega", tp, "pi"), hold=hold, m=m,
+                  omega=omega, hold=hold, m=m,
                   spin=_spin(r, tr, tp, task), rotations=pkg.plant if "spin" in tr else None)
 
 
@@ -392,6 +412,52 @@ def _start(r: Reader, plant, traj: Circle, init: _Initial) -> tuple[np.ndarray, 
     return q0, q_dot0
 
 
+def _within_limits(r: Reader, pkg: Package, q0: np.ndarray) -> None:
+    """q0 inside the spec's joint limits (a start 2 pi away is another pose to the
+    limits, and the run would leave them at once)."""
+    for i, joint in enumerate(pkg.manifest["joints"]):
+        lim = joint.get("position_limits")
+        if lim and not lim[0] - 1e-9 <= q0[i] <= lim[1] + 1e-9:
+            r.error(("initial_state", "q"), f"q[{i}] = {q0[i]:.6g} is outside joint "
+                                            f"{joint['name']}'s limits [{lim[0]:g}, "
+                                            f"{lim[1]:g}] (the spec's): start inside them")
+
+
+def _path_in_reach(r: Reader, plant, traj: Circle, q0: np.ndarray, duration: float) -> None:
+    """x_d(t) within reach along the circle (one turn, or the run if shorter), each
+    point by inverse kinematics from the last: only x_d(0) is met by the start."""
+    if not traj.omega or not traj.radius:
+        return
+    turn = 2 * math.pi / abs(traj.omega)
+    q = q0
+    for t in np.linspace(0.0, min(turn, duration), PATH_CHECKS + 1)[1:]:
+        x_d = traj(float(t))[0]
+        q = _inverse_kinematics(plant, x_d, q)
+        if q is None:
+            r.error(("trajectory",), f"x_d(t = {t:.3g} s) = {np.round(x_d, 6).tolist()} is "
+                                     "out of the arm's reach: the circle leaves its "
+                                     "workspace (move the center or shrink the radius)")
+            return
+
+
+def _box_holds_estimates(r: Reader, configs: dict) -> None:
+    """The projection box contains the initial estimates (else the first step clamps
+    them and the controller's config is refused)."""
+    for cfg in configs.values():
+        if not cfg.projection:
+            continue
+        for key, lo, hi in (("a_d", cfg.a_d_min, cfg.a_d_max), ("a_k", cfg.a_k_min, cfg.a_k_max)):
+            start = cfg.a_d0 if key == "a_d" else cfg.a_k0
+            out = np.flatnonzero((start < lo) | (start > hi))
+            if out.size:
+                r.error(("safety", "projection"), f"the box excludes the initial estimate "
+                                                  f"{key}[{out[0]}] = {start[out[0]]:.6g} "
+                                                  f"(box [{lo[out[0]]:.6g}, {hi[out[0]]:.6g}]):"
+                                                  " widen scale_min/scale_max or change "
+                                                  f"estimates.{key}")
+                return
+
+
 def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     """Read and check a scenario for ``pkg``; ScenarioError lists every problem."""
     path = Path(path)
@@ -404,7 +470,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
         raise ScenarioError(r.problems)
     plant = pkg.plant
     name, ts, duration = _header(r, path, pkg)
-    traj = _trajectory(r, pkg)
+    traj = _trajectory(r, pkg, ts)
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
     r.table(("estimates",), ("a_d", "a_k"))  # checked for unknown keys; read below
     a_d0 = _estimates(r, "a_d", A_D, pkg.a_d_names, pkg.a_d_kinds)
@@ -420,6 +486,11 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     if r.problems:
         raise ScenarioError(r.problems)
     q0, q_dot0 = _start(r, plant, traj, init)
+    _within_limits(r, pkg, q0)
+    _path_in_reach(r, plant, traj, q0, duration)
+    _box_holds_estimates(r, configs)
+    if r.problems:
+        raise ScenarioError(r.problems)
     if any(pending.values()):
         configs = resolve(r, pkg, configs, pending, traj, q0, duration)
     return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,

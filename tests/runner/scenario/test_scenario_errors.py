@@ -14,6 +14,14 @@ PAPER = (ROOT / "scenarios" / "paper.yaml").read_text()
 PKG = str(ROOT / "generated" / "planar3")
 
 CASES = [  # (what to replace, replacement, expected fragment of the message)
+    # accepted silently before, and diverging or meaningless (issue 24)
+    ("  center: [0.072593, 0.173098]   # m = lambda * (1.6755, 3.9952)\n  radius: 0.012998", "  center: [-0.15, 0.173098]\n  radius: 0.222593", "trajectory: x_d(t = 0.125 s) = "),
+    ("  hold: {phi: pi/2}", "  hold: {phi: pi/2, x: 0.1}", "trajectory.hold.x: x is one of the circle's axes"),
+    ("  omega: pi ", "  omega: 1e6 ", "trajectory.omega: 1e+06 rad/s at ts = 0.005 s turns 5e+03 rad a period"),
+    ("  a_d: {scale: 0.8}", "  a_d: {scale: 0}", "estimates.a_d.scale: a scale of the truth must be > 0"),
+    ("  a_k: {scale: [1.2, 0.8, 1.2]}", "  a_k: {scale: [1.2, -1, 1.2]}", "estimates.a_k.scale: a scale of the truth must be > 0"),
+    ("  q: ik\n", "  q: [7.52874, -1.69170, 2.01694]\n", "initial_state.q: q[0] = 7.52874 is outside joint"),
+    ("  safe_mode: gravity   #", "  projection: {scale_min: 0.9, scale_max: 1.1}\n  safe_mode: gravity   #", "safety.projection: the box excludes the initial estimate a_d[0]"),
     ("stop:\n  position_error: 0.1", "plant: {paylaod: 2.0}\nstop:\n  position_error: 0.1", "plant.paylaod: unknown key 'paylaod' (allowed: torque_limits, noise, encoder_counts, payload, seed)"),
     ("  type: circle\n", "  type: circle\n  speed: 2\n", "trajectory.speed: unknown key 'speed'"),
     ("  type: circle\n", "  type: circle\n  spin: {axis: [0, 0, 1], rate: 0.1}\n", "trajectory.spin: turns the tool's orientation, which this task (x, y, phi) does not hold"),
