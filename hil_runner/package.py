@@ -15,7 +15,16 @@ from contract.manifest import ManifestError, read_manifest
 
 
 class RunnerError(Exception):
-    """A problem the user can fix; the message says what and how."""
+    """A problem the user can fix; the message says what and how (exit 2: bad input)."""
+
+    exit_code = 2
+
+
+class BuildFailure(RunnerError):
+    """The package's C did not compile or link here: the run could not be made (exit 1,
+    as the README's exit codes say), not a mistake in the input."""
+
+    exit_code = 1
 
 
 @dataclass
@@ -77,11 +86,37 @@ class Package:
         return all((self.path / f).is_file() for f in files)
 
 
+def _inconsistent(m: dict) -> str:
+    """What in a manifest contradicts the rest of it ("" if nothing)."""
+    try:
+        n, task = int(m["n"]), m["task"]
+        if len(m["joints"]) != n:
+            return f"n = {n} but {len(m['joints'])} joints"
+        if not task or len(task) > n:
+            return f"{len(task)} task coordinates for {n} joints"
+        sizes = {"K": n * n, "W": len(task) ** 2, "a_d0": len(m["a_d"]),
+                 "a_k0": len(m["a_k"]), "tau_max": n}
+        fields = {f["name"]: f["count"] for f in m["controller"]["config_fields"]}
+        wrong = [k for k, v in sizes.items() if fields.get(k) != v]
+        if wrong:
+            return f"the controller's config field {wrong[0]} holds {fields.get(wrong[0])} " \
+                   f"values, the arm needs {sizes[wrong[0]]}"
+    except (KeyError, TypeError, ValueError) as exc:
+        return f"an entry is missing or of the wrong type ({exc})"
+    return ""
+
+
 def load_package(path: str | Path) -> Package:
-    """The package at ``path``; RunnerError naming the fix if it is not one we can run."""
+    """The package at ``path``; RunnerError naming the fix if it is not one we can run
+    (its manifest checked for consistency here, so that no error later blames the
+    scenario for a damaged package)."""
     path = Path(path)
     try:
         manifest = read_manifest(path)
     except ManifestError as exc:
         raise RunnerError(str(exc)) from None
+    why = _inconsistent(manifest)
+    if why:
+        raise RunnerError(f"{path}/manifest.json is inconsistent ({why}): regenerate the "
+                          "package with codegen")
     return Package(path=path, manifest=manifest)

@@ -176,4 +176,8 @@ def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force
     if came and not log.interrupted:  # a signal while writing: the run is complete, say so
         log.interrupted = "interrupted while writing (the run folder is complete)"
         log.exit_code = 130 if came[0] == signal.SIGINT else 143
+        # and so does its summary, whose exit code is the process's
+        summary["interrupted"] = {"interrupted": True, "reason": log.interrupted,
+                                  "exit_code": log.exit_code}
+        save_json(out / "summary.json", summary)
     return summary

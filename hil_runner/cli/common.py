@@ -87,7 +87,7 @@ def guard(fn):
         try:
             return fn(*args, **kwargs)
         except RunnerError as exc:
-            fail(exc, 2)
+            fail(exc, exc.exit_code)
         except Interrupted as exc:  # before the loop started: nothing to write
             fail(exc, exc.exit_code)
         except KeyboardInterrupt:

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from ..package import RunnerError
 from .common import guard
 
 
@@ -23,6 +24,11 @@ def compare(runs, out, force):
 
     check_target(out, force, kind="comparison", inputs=runs)
     loaded = [load_run(r) for r in runs]
+    tasks = {tuple(s["task"]) for s, _ in loaded}
+    if len(tasks) > 1:
+        raise RunnerError("compare puts runs side by side coordinate by coordinate: these "
+                          f"track different tasks ({'; '.join(', '.join(t) for t in tasks)}); "
+                          "compare runs of one arm and task")
     checked = claims.check(loaded)
 
     def fill(tmp: Path) -> None:

@@ -175,7 +175,13 @@ def sweep(a: SweepArgs):
                    build_dir=str(build))
             for i, v, sd in samples_ for c in names]
     ex.prepare(jobs[0])  # build the libraries once here, not once per worker at once
-    workers = a.workers or ex.default_workers()
+    cores = ex.default_workers()
+    workers = a.workers or cores
+    if workers > cores and not a.scheduler:
+        click.echo(f"hil-run: --workers {workers} on {cores} core(s): running {cores} "
+                   "processes (more only wait for a core and start more interpreters)",
+                   err=True)
+        workers = cores
     where = f"Dask at {a.scheduler}" if a.scheduler else f"{workers} process(es)"
     click.echo(f"hil-run: {len(jobs)} runs ({len(samples_)} samples x {len(names)} "
                f"controllers, {s.duration:g} s each) on {where}", err=True)

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..package import Package, RunnerError
+from ..package import BuildFailure, Package, RunnerError
 from .remote import LinkError
 
 TARGET = "cortex-m4-qemu"
@@ -110,7 +110,7 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
             args.append(f"BOOT_CONFIG={Path(boot_config).resolve()}")
         res = subprocess.run(args, capture_output=True, text=True)
         if res.returncode != 0 or not elf.is_file():
-            raise RunnerError(f"building the {TARGET} image failed:\n"
+            raise BuildFailure(f"building the {TARGET} image failed:\n"
                               f"{(res.stdout + res.stderr).strip()[-3000:]}")
     size = parse_memory_usage((out / "cortex-m4" / "size.txt").read_text())
     return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)

@@ -14,7 +14,7 @@ import numpy as np
 
 from contract.native import BuildError, build
 
-from ..package import Package, RunnerError
+from ..package import BuildFailure, Package, RunnerError
 from .integration import ZERO_STEP, plant_integration, stated_methods
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
@@ -40,7 +40,7 @@ def build_library(pkg: Package, sources: list[str], tag: str,
                      f"{pkg.name}_{tag}", flags=extra_cflags or (),
                      include=[pkg.path, *{s.parent for s in extra}], executable=executable)
     except BuildError as exc:
-        raise RunnerError(str(exc)) from None
+        raise BuildFailure(str(exc)) from None
 
 
 def _struct(name: str, fields: list[dict], real, head: list | None = None):

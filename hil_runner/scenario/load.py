@@ -141,7 +141,8 @@ def resolve_scenario(text: str | Path) -> Path:
     if name in shipped and (not path.exists()) and (len(path.parts) == 1 or
                                                     path.parent.name == "scenarios"):
         return shipped[name]
-    raise ScenarioError([f"{text}: no such scenario file (shipped scenarios: "
+    shown = str(text) if str(text).isprintable() else repr(str(text))
+    raise ScenarioError([f"{shown}: no such scenario file (shipped scenarios: "
                          f"{', '.join(sorted(shipped))})"])
 
 
