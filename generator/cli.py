@@ -15,7 +15,7 @@ import click
 from contract.atomic import OutputError, write_file
 from contract.located import InputError
 
-from .emit.package import PackageError, diff_package, render_package, write_package
+from .emit.package import ModelError, PackageError, diff_package, render_package, write_package
 from .spec import SpecError, load_spec, parse_spec
 
 
@@ -109,11 +109,31 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     out = out if out is not None else Path("generated") / robot.name
     click.echo(f"codegen: {robot.name} ({robot.n} joints, task {', '.join(robot.task)})",
                err=True)
+
+    model, files = _derive(robot, spec, precision, verbose)
+    if check:
+        stale = diff_package(files, out)
+        if stale:
+            click.echo(f"codegen --check: {out} is stale; these files differ:", err=True)
+            for rel in stale:
+                click.echo(f"  {out / rel}", err=True)
+            click.echo(f"  regenerate with: codegen {spec} --out {out}", err=True)
+            sys.exit(1)
+        click.echo(f"codegen --check: {out} is up to date ({len(files)} files)", err=True)
+        return
+    try:
+        write_package(files, out)
+    except PackageError as exc:
+        click.echo(f"codegen: {exc}", err=True)
+        sys.exit(2)
+    click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
+
+
+def _derive(robot, spec: Path, precision: str, verbose: bool):
+    """The model and the package's files, with a progress bar; exit 2 (nothing written)
+    for an arm that is not well posed."""
     from .emit.package import RENDER_STEPS
-    from .model import (
-        MODEL_TICKS,
-        build_model,  # heavy imports after the cheap validation
-    )
+    from .model import MODEL_TICKS, build_model
     from .progress import Progress
 
     t0 = time.perf_counter()
@@ -133,29 +153,22 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
         model = build_model(robot, progress)
         if live:
             bar.label = "  emitting"
-        files = render_package(model, precision, progress)
+        try:
+            files = render_package(model, precision, progress)
+        except ModelError as exc:
+            bar.render_finish()
+            click.echo(f"\ncodegen: {spec}: nothing written, the arm is not well posed:",
+                       err=True)
+            for problem in exc.problems:
+                click.echo(f"  {problem}", err=True)
+            sys.exit(2)
         bar.update(bar.length - bar.pos)
     if verbose:
         for name, seconds in done:
             click.echo(f"  {seconds:7.2f} s  {name}", err=True)
         click.echo(f"  {len(model.A_D)} base parameters, {len(model.A_K)} kinematic "
                    f"parameters; {time.perf_counter() - t0:.1f} s in all", err=True)
-    if check:
-        stale = diff_package(files, out)
-        if stale:
-            click.echo(f"codegen --check: {out} is stale; these files differ:", err=True)
-            for rel in stale:
-                click.echo(f"  {out / rel}", err=True)
-            click.echo(f"  regenerate with: codegen {spec} --out {out}", err=True)
-            sys.exit(1)
-        click.echo(f"codegen --check: {out} is up to date ({len(files)} files)", err=True)
-        return
-    try:
-        write_package(files, out)
-    except PackageError as exc:
-        click.echo(f"codegen: {exc}", err=True)
-        sys.exit(2)
-    click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
+    return model, files
 
 
 def entry() -> None:

@@ -30,6 +30,7 @@ from ..numeric.plant_step import (
     SUBSTEPS,
     plant_functions,
 )
+from ..numeric.posed import ill_posed
 from ..progress import SILENT, Progress
 from . import controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
@@ -183,6 +184,9 @@ def render_package(model: RobotModel, precision: str = "both",
     kernels = {k.name: k for k in klist}
     with progress.step(f"{len(klist)} kernels to CasADi"):
         fns = casadi_functions(model, klist, tick=progress.tick)
+    problems = ill_posed(model, fns)
+    if problems:
+        raise ModelError(problems)
     env = _env()
     docs = {fns[k.name].name(): kernel_comment(fns[k.name].name(), k) for k in klist}
     with progress.step("C kernels (" + ", ".join(t.name for t in c_targets(precision)) + ")"):
@@ -266,6 +270,15 @@ def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
     # what it was made from, wherever it is copied
     files[SPEC_COPY] = model.spec.text.encode("utf-8")
     return files
+
+
+class ModelError(Exception):
+    """The arm cannot be controlled in its task space; ``problems`` say why and what to
+    change in the spec."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("; ".join(problems))
 
 
 class PackageError(Exception):
