@@ -162,6 +162,7 @@ def sweep(a: SweepArgs):
     parsed = [pl.parse_vary(v) for v in a.varies]
     if a.scheduler is not None:
         ex.check_scheduler(a.scheduler)
+        ex.check_is_scheduler(a.scheduler)  # before any library is built
     s = setup(a.robot, a.scenario, names, "sweep-{name}", a.out, a.force, a.duration,
               kind="sweep")
     pkg, sc, out = s.pkg, s.scenario, s.out

@@ -155,12 +155,57 @@ def check_scheduler(address: str) -> None:
                           "tcp://10.0.0.5:8786 (what `dask scheduler` prints)")
 
 
+HANDSHAKE_TIMEOUT = 10.0  # s for the scheduler to say who it is
+
+
+def _identity(address: str, timeout: float = HANDSHAKE_TIMEOUT) -> dict:
+    """The scheduler's answer to Dask's ``identity`` request, within ``timeout``: what
+    listens at ``address`` must speak Dask's protocol (an HTTP server, or one sending
+    bytes of its own, never answers in it, and a Client would wait on it forever)."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> dict:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    return asyncio.run(ask())
+
+
+def check_is_scheduler(address: str) -> None:
+    """RunnerError unless a Dask scheduler answers at ``address``."""
+    fix = ("start one with `dask scheduler` and workers with `dask worker ADDRESS`, or "
+           "leave out --scheduler to run in local processes")
+    try:
+        reply = _identity(address)
+    except ImportError:
+        raise RunnerError("--scheduler needs Dask distributed: pip install "
+                          "'manipgen[sweep]'") from None
+    except (OSError, TimeoutError, ConnectionError) as exc:
+        why = str(exc) or f"nothing answered Dask's handshake in {HANDSHAKE_TIMEOUT:g} s: " \
+            "not a Dask scheduler?"
+        raise RunnerError(f"cannot reach a Dask scheduler at {address} ({why}): {fix}") \
+            from None
+    except Exception as exc:  # noqa: BLE001 - whatever garbage came back: not Dask
+        raise RunnerError(f"{address} is not a Dask scheduler (its answer: "
+                          f"{type(exc).__name__}): {fix}") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise RunnerError(f"{address} is not a Dask scheduler (it answered "
+                          f"{str(reply)[:80]!r}): {fix}")
+
+
 def _execute_dask(jobs: list[Job], address: str, on_row) -> None:
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise RunnerError("--scheduler needs Dask distributed: pip install "
                           "'manipgen[sweep]'") from None
+    check_is_scheduler(address)
     try:
         client = Client(address, timeout=10, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:

@@ -221,3 +221,55 @@ def test_bad_options_exit_2_with_a_reason(args, needle, tmp_path):
                                   str(tmp_path / "x"), *args])
     assert r.exit_code == 2 and needle in r.output, r.output
     assert not (tmp_path / "x").exists()
+
+
+def _server(reply: bytes):
+    """A TCP server on localhost that answers every connection with ``reply`` (nothing:
+    it reads and stays silent), for 30 s at most; its address."""
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    srv.settimeout(30)
+
+    def serve():
+        try:
+            while True:
+                conn, _ = srv.accept()
+                conn.settimeout(15)
+                try:
+                    conn.recv(4096)
+                    if reply:
+                        conn.sendall(reply)
+                    conn.recv(4096)
+                except OSError:
+                    pass
+                finally:
+                    conn.close()
+        except OSError:
+            pass
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{srv.getsockname()[1]}", srv
+
+
+@pytest.mark.parametrize("reply,expected", [
+    (b"HTTP/1.0 200 OK\r\nContent-Length: 5\r\n\r\nhello", "not a Dask scheduler"),
+    (bytes(range(256)) * 8, "not a Dask scheduler"),
+    (b"", "not a Dask scheduler?"),
+])
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused(tmp_path, reply, expected):
+    """An HTTP server, one sending random bytes, one that never answers: exit 2 within
+    the handshake's timeout, naming the problem, nothing written."""
+    pytest.importorskip("distributed")
+    address, srv = _server(reply)
+    try:
+        r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), "--controller", "rv",
+                                      "--samples", "2", "--duration", "0.2", "--scheduler",
+                                      address, "--out", str(tmp_path / "s"), "-q"])
+    finally:
+        srv.close()
+    assert r.exit_code == 2 and expected in r.output, r.output
+    assert not (tmp_path / "s").exists()
