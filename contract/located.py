@@ -140,14 +140,7 @@ def read_text(path: str | Path, what: str) -> str:
     """The file's text; InputError (not a traceback) for missing, huge, binary or
     non-regular files."""
     path = Path(path)
-    try:
-        raw = read_bounded(path, MAX_BYTES, what)
-    except FileNotFoundError:
-        raise InputError([f"{path}: no such file"]) from None
-    except IsADirectoryError:
-        raise InputError([f"{path}: is a directory, expected a {what} file"]) from None
-    except OSError as exc:
-        raise InputError([f"{path}: cannot read: {exc.strerror or exc}"]) from None
+    raw = read_bounded(path, MAX_BYTES, what)
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:

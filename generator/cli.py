@@ -29,12 +29,18 @@ def _write_spec(path: Path, text: str) -> None:
         click.echo(f"codegen: {path} exists; choose another --spec-out (nothing is "
                    "overwritten)", err=True)
         sys.exit(2)
+    _written(lambda: write_file(path, text), OutputError,
+             f"{path} (the spec read from the URDF)")
+
+
+def _written(write, error: type[Exception], what: str) -> None:
+    """``write()``; its ``error`` is a message and exit 2, else say what was written."""
     try:
-        write_file(path, text)
-    except OutputError as exc:
+        write()
+    except error as exc:
         click.echo(f"codegen: {exc}", err=True)
         sys.exit(2)
-    click.echo(f"codegen: wrote {path} (the spec read from the URDF)", err=True)
+    click.echo(f"codegen: wrote {what}", err=True)
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -121,12 +127,8 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
             sys.exit(1)
         click.echo(f"codegen --check: {out} is up to date ({len(files)} files)", err=True)
         return
-    try:
-        write_package(files, out)
-    except PackageError as exc:
-        click.echo(f"codegen: {exc}", err=True)
-        sys.exit(2)
-    click.echo(f"codegen: wrote {out}/ ({', '.join(sorted(files))})", err=True)
+    _written(lambda: write_package(files, out), PackageError,
+             f"{out}/ ({', '.join(sorted(files))})")
 
 
 def _derive(robot, spec: Path, precision: str, verbose: bool):
