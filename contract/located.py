@@ -30,6 +30,9 @@ MAX_BYTES = 1 << 20  # 1 MiB: a 40-link spec is ~10 kB
 MAX_DEPTH = 32
 MAX_VALUES = 100_000
 MAX_MAGNITUDE = 1e9  # beyond this no SI quantity of a manipulator makes sense
+# a non-zero number below this is no quantity of a manipulator either, and its products
+# underflow in the float build (FLT_MIN is 1.2e-38: 1e-300 kg or m would be 0 there)
+MIN_MAGNITUDE = 1e-15
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")  # but tab and newline
 _KEY_BAD = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 _WORD = re.compile(r"[A-Za-z0-9_]+")
@@ -404,6 +407,11 @@ class Checker:
         if abs(x) > MAX_MAGNITUDE:
             self.error(path, f"{x:.3g} is out of range (|value| <= {MAX_MAGNITUDE:g}; SI "
                              "units: m, kg, s, rad)")
+            return None
+        if x != 0 and abs(x) < MIN_MAGNITUDE:
+            self.error(path, f"{x:.3g} is too small to be a quantity (0, or |value| >= "
+                             f"{MIN_MAGNITUDE:g}; SI units: m, kg, s, rad): it would be 0 in "
+                             "the float build")
             return None
         return x
 

@@ -18,7 +18,9 @@ CASES = [  # (what to replace, replacement, expected fragment of the message)
     ("    mass: 0.15", "    mass: -0.15", "links[0].mass: must be >= 0, got -0.15"),
     ("    mass: 0.15", "    mass: heavy", "links[0].mass: expected a number, got 'heavy'"),
     ("    length: 0.063", "    lenght: 0.063", "links[1].lenght: unknown key 'lenght'"),
-    ("name: planar3", "name: 3arm", "name: got '3arm'; must be a C identifier"),
+    ("name: planar3", "name: 3arm", "name: got '3arm'; a robot name is a letter, then"),
+    ("    length: 0.063", "    length: 1.0e-300", "links[1].length: 1e-300 is too small to be a quantity"),
+    ("    mass: 0.15", "    mass: 1.0e-300", "links[0].mass: 1e-300 is too small to be a quantity"),
     ("    inertia: rod\n    limits: {position: [-3.1416, 3.1416], velocity: 20.0, torque: 2.0}\n  - name: link2",
      "    inertia: {xx: 1.0, yy: 0.1, zz: 0.1}\n    limits: {position: [-3.1416, 3.1416], velocity: 20.0, torque: 2.0}\n  - name: link2",
      "links[0].inertia: violates the triangle inequality"),
@@ -84,8 +86,8 @@ def test_missing_file_is_a_clear_error(tmp_path):
 
 # Inputs that once escaped the located error (a bare exception, or a crash later on)
 ESCAPES = [
-    ("name: planar3", "name:", "name: got nothing; must be a C identifier"),
-    ("name: planar3", 'name: "planar3\\n"', "name: got 'planar3\\n'; must be a C identifier"),
+    ("name: planar3", "name:", "name: got nothing; a robot name is"),
+    ("name: planar3", 'name: "planar3\\n"', "name: got 'planar3\\n'; a robot name is"),
     ("    mass: 0.15", "    mass: 1e400", "links[0].mass: expected a finite number"),
     ("    mass: 0.15", "    mass: " + "9" * 400, "links[0].mass: expected a finite number"),
     ("    mass: 0.15", "    mass: 1e308", "links[0].mass: must be <= 100000, got 1e+308"),
