@@ -341,7 +341,7 @@ def test_a_spec_that_points_to_a_urdf(tmp_path):
     assert again.links == spec.links and again.tool == spec.tool
     for text, needle in (("urdf: {file: arm.urdf}\nlinks: []\n", "comes from the URDF"),
                          ("urdf: {base: base}\n", "urdf.file: required key"),
-                         ("urdf: {file: none.urdf}\n", "cannot read"),
+                         ("urdf: {file: none.urdf}\n", "none.urdf: no such file"),
                          ("urdf: {file: arm.urdf, tip: 3}\n", "expected a file or link"),
                          ("urdf: {file: arm.urdf, wheels: 2}\n", "unknown key")):
         (tmp_path / "bad.yaml").write_text(text)
