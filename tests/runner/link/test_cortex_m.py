@@ -204,3 +204,16 @@ def _qemu_children(parent: int | None = None) -> list[int]:
         frontier = nxt - kids
         kids |= nxt
     return [int(p) for p, _, comm in rows if int(p) in kids and comm.startswith("qemu")]
+
+
+def test_an_image_that_does_not_fit_fails_to_link_with_both_numbers(tmp_path):
+    """A 200 KiB stack does not fit the board's 128 KiB of RAM: make fails, saying how
+    much is used of how much, and by how many octets the region overflows."""
+    res = subprocess.run(["make", "--no-print-directory", "-C", str(PLANAR3 / "firmware"),
+                          "cortex-m4", f"OUT={tmp_path}",
+                          "M4_DEFS=-Wl,--defsym=STACK_SIZE=200K"],
+                         capture_output=True, text=True)
+    out = res.stdout + res.stderr
+    assert res.returncode != 0
+    assert "region `RAM' overflowed by" in out and "128 KB" in out, out
+    assert not (tmp_path / "cortex-m4" / "firmware.elf").exists()
