@@ -31,6 +31,7 @@ import sympy as sp
 from ..symbolic.engine import LazyMatrix, ToEngine
 
 FLOAT_BOUND = 1e-5
+RELATIVE_FLOOR = 1e-9  # of a kernel's largest output: the scale of an output of rounding
 VERIFY_CFLAGS = ("-O0",)
 DOUBLE_BOUND = 1e-12
 
@@ -78,10 +79,16 @@ def evaluate(fn, *args) -> list[np.ndarray]:
 
 
 def output_scales(fn, kernel, samples: int = 32) -> list[float]:
+    """Each output's largest magnitude over random samples: the float check is relative
+    to it (an arm whose values are all tiny is measured at its own scale, so float
+    results that underflow to 0 fail), floored at RELATIVE_FLOOR of the kernel's largest
+    output (an output that is zero but for rounding is not divided by its rounding)."""
     rng = np.random.default_rng(0)
     outs = [evaluate(fn, *sample_inputs(kernel, rng)) for _ in range(samples)]
-    return [max(1e-12, max(float(np.max(np.abs(o[i]), initial=0.0)) for o in outs))
-            for i in range(len(kernel.outputs))]
+    scales = [max(float(np.max(np.abs(o[i]), initial=0.0)) for o in outs)
+              for i in range(len(kernel.outputs))]
+    floor = max(RELATIVE_FLOOR * max(scales, default=0.0), np.finfo(float).tiny)
+    return [max(s, floor) for s in scales]
 
 
 @dataclass
