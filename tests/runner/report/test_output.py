@@ -136,3 +136,26 @@ def test_what_a_killed_write_left_is_cleaned_up_or_put_back(tmp_path):
     assert "removed" in text and ".r.new-abc123" in text and "put back" in text, text
     assert _tree(out) == earlier
     assert not list(tmp_path.glob(".r.*"))
+
+
+def test_a_signal_while_the_folder_is_written_is_in_its_summary(tmp_path, monkeypatch):
+    """SIGINT during the write: the folder is written whole, the process exits 130, and
+    summary.json says so too (it said exit code 0 before)."""
+    import signal
+
+    from hil_runner.report import figures
+
+    real = figures.figures
+
+    def interrupted(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # deferred until the folder is written
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(figures, "figures", interrupted)
+    code, text = _sil(tmp_path / "r")
+    assert code == 130, text
+    s = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert s["interrupted"] == {"interrupted": True, "exit_code": 130,
+                                "reason": "interrupted while writing (the run folder is "
+                                          "complete)"}
+    assert (tmp_path / "r" / "log.npz").is_file()
