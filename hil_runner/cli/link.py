@@ -4,7 +4,6 @@ on a pseudo-terminal (the host build) or a serial port (the board)."""
 from __future__ import annotations
 
 import hashlib
-import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -27,7 +26,6 @@ from .common import (
 )
 
 INJECT_KINDS = ("drop", "corrupt", "duplicate", "reorder", "garbage")
-EMULATED_WATCHDOG = 2.0  # s: an emulated board's default watchdog (see --watchdog-periods)
 
 
 @dataclass
@@ -242,8 +240,8 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @link_options
 @click.option("--watchdog-periods", type=click.IntRange(0, 65535), default=None,
               help="Firmware watchdog: periods without a valid measurement before the safe "
-              "torque (0: off; default 40, and 2 s of periods on an emulated board, whose "
-              "clock runs at the host's pace while it waits for the runner).")
+              "torque (0: off; default 40 on the host, off on an emulated board, whose "
+              "clock jumps ahead when a loaded host stalls QEMU).")
 @click.option("--boot-config", is_flag=True,
               help="Build the firmware with the scenario's config compiled in (as "
                    "export-config writes it) and send no CONFIG frame.")
@@ -266,8 +264,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     lr = LinkRun.of(run, link, "pil", configure=not boot_config,
                     emulated=target != "host")
     if watchdog_periods is None:
-        watchdog_periods = 40 if target == "host" else \
-            min(65535, math.ceil(EMULATED_WATCHDOG / s.scenario.ts))
+        watchdog_periods = 40 if target == "host" else 0
     boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
     builds = Builds()
     builds.plant(s.pkg, s.scenario, link.plant_kind)

@@ -234,15 +234,20 @@ class RemoteController:
                                             f"and flash the firmware of {self.pkg.path}")
                         raise LinkError(f"the firmware refused {P.NAMES.get(about, about)}: "
                                         f"{P.NACK_REASONS.get(reason, reason)}")
-                    if f.seq == seq and f.type in want:
+                    if f.type == P.TYPES["COMMAND"] and self._unsolicited(f):
+                        # the watchdog's own COMMAND (step time -1) is never an answer,
+                        # whatever its seq: it carries zero torque, not a step's
+                        self.counts["watchdog_commands"] += 1
+                    elif f.seq == seq and f.type in want:
                         if len(f.payload) < self._min_payload.get(f.type, 0):
                             if f.type == type_ and f.payload == payload:
                                 echoes += 1
                             else:
                                 self.counts["rx_bad_payload"] += 1
                             continue
-                        if f.type in got:
+                        if f.type in got:  # a resent answer: the first one stands
                             self.counts["rx_duplicates"] += 1
+                            continue
                         got[f.type] = f
                     elif f.type == P.TYPES["COMMAND"] and len(f.payload) >= 4 * \
                             (self.pkg.n + 1) and struct.unpack_from(
@@ -308,6 +313,11 @@ class RemoteController:
         if struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]:
             raise LinkError("the firmware refused the LINK settings")
         self._k = 0
+
+    def _unsolicited(self, f) -> bool:
+        """A COMMAND the watchdog sent on its own: its step time is -1 (firmware.c)."""
+        at = 4 * (self.pkg.n + 1)
+        return len(f.payload) >= at + 4 and struct.unpack_from("<f", f.payload, at)[0] < 0
 
     def stats(self) -> dict:
         got = self._request(P.TYPES["STATS"], b"", {P.TYPES["STATS"]}, "STATS")

@@ -411,6 +411,7 @@ void fw_tick(uint32_t now_us) {
     watchdog_tripped = 1;
     stats[FW_STAT_WATCHDOG_TRIPS]++;
     ctrl.latched = (uint16_t)(ctrl.latched | SCARA4_FAULT_WATCHDOG);
-    send_command(zero, SCARA4_FAULT_WATCHDOG, 0.0f, last_seq, -1);
+    /* step time -1: no step made it, so the runner never takes it for an answer */
+    send_command(zero, SCARA4_FAULT_WATCHDOG, -1.0f, last_seq, -1);
   }
 }

@@ -54,11 +54,13 @@ def _same_as_float_sil(robot, scenario, law, duration, tmp_path, extra=(),
     code, out = _run("sil", "--precision", "float", "--robot", robot, "--scenario", scenario,
                      "--controller", law, "--duration", duration, "--out", sil)
     assert code == 0, out
+    link = json.loads((board / "summary.json").read_text())["link"]
     with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
         assert sorted(a.files) == sorted(b.files)
+        assert np.array_equal(a["flags"], b["flags"]), (np.unique(a["flags"]), link)
         for key in b.files:
             if exact:
-                assert np.array_equal(a[key], b[key]), (law, key)
+                assert np.array_equal(a[key], b[key]), (law, key, link)
             else:
                 scale = max(1.0, float(np.abs(b[key]).max()))
                 bound = POSE_BOUND.get(key, 0.0) * scale
