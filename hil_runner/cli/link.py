@@ -125,8 +125,8 @@ class LinkRun:
     target: dict | None = None  # what the firmware ran on (an emulated board's image)
 
     @classmethod
-    def of(cls, run: RunArgs, link: LinkArgs, mode: str, **more) -> LinkRun:
-        emulated = more.pop("emulated", False)
+    def of(cls, run: RunArgs, link: LinkArgs, mode: str, emulated: bool = False,
+           **more) -> LinkRun:
         timeout = link.timeout if link.timeout is not None else 1.0 if emulated else 0.05
         return cls(run.controller, mode, link.plant_kind, parse_inject(link.inject),
                    link.seed, timeout, link.telemetry_every, link.on_target_trajectory,
@@ -194,7 +194,9 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     if fw_log.strip():
         extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
     if lr.target is not None:
-        extra["target"] = {**lr.target, **target_profile(fw_stats, lr.target)}
+        from ..link import qemu
+
+        extra["target"] = {**lr.target, **qemu.profile(fw_stats)}
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra), s.out, run.force)
     click.echo(one_line(summary))
@@ -206,20 +208,6 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
     click.echo(f"hil-run: wrote {s.out}/", err=True)
     return exit_code(log, summary, run.fail_on_diverge)
-
-
-def target_profile(fw_stats: dict | None, target: dict) -> dict:
-    """The control step's cost on the target, from the firmware's STATS: instructions
-    per step (mean and worst) under QEMU's icount, and the stack's high-water mark."""
-    if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
-        return {}
-    steps = fw_stats["steps"]
-    total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
-    per_tick = target.get("instructions_per_tick", 1.0)
-    return {"steps": steps, "tick_hz": fw_stats["tick_hz"],
-            "instructions_per_step_mean": total / steps * per_tick,
-            "instructions_per_step_max": fw_stats["step_ticks_max"] * per_tick,
-            "stack_used_octets": fw_stats["stack_used"]}
 
 
 def export_boot_config(pkg: Package, sc, controller: str) -> Path:

@@ -9,16 +9,16 @@ import click
 from ..package import RunnerError
 from .common import controller_option, guard, robot_option, scenario_option, setup
 
-EXPORT_MARK = "written by hil-run export-config"
-
 
 def _ours(path: Path) -> bool:
     """A config file export-config wrote (its first comment says so)."""
+    from ..link.config_export import MARK
+
     try:
         if path.is_symlink() or not path.is_file():
             return False
         with path.open("rb") as f:
-            return EXPORT_MARK.encode() in f.read(400)
+            return MARK.encode() in f.read(400)
     except OSError:
         return False
 

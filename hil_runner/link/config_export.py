@@ -28,11 +28,15 @@ def _f32(x: float) -> str:
     return (text + "0" if text.endswith(".") else text) + "f"
 
 
+# in each file's first comment: export-config never replaces a file without it
+MARK = "written by hil-run export-config"
+
+
 def config_sources(pkg: Package, config, scenario: str, controller: str) -> dict[str, str]:
     """{``<robot>_config.h``: text, ``<robot>_config.c``: text}."""
     r, P = pkg.name, pkg.name.upper()
     head = (f"/* Controller config of `{r}` from scenario `{scenario}`, controller "
-            f"{controller}, written by hil-run export-config. */\n")
+            f"{controller}, {MARK}. */\n")
     header = (head + f"#ifndef {P}_CONFIG_H\n#define {P}_CONFIG_H\n\n"
               f'#include "controller_float.h"\n\n'
               f"extern const {r}_ctrl_config_t {r}_boot_config;\n\n#endif /* {P}_CONFIG_H */\n")

@@ -215,6 +215,15 @@ def start(image: Image, icount: bool = True) -> Emulator:
     return Emulator(proc, SocketTransport(sock), folder)
 
 
-def instructions(ticks: float) -> float:
-    """Instructions of a step measured as ``ticks`` of the 25 MHz timer under icount."""
-    return ticks * INSTRUCTIONS_PER_TICK
+def profile(fw_stats: dict | None) -> dict:
+    """The control step's cost on the emulated board, from the firmware's STATS:
+    instructions per step (mean and worst; one tick of the 25 MHz timer is
+    INSTRUCTIONS_PER_TICK instructions under icount) and the stack's high-water mark."""
+    if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
+        return {}
+    steps = fw_stats["steps"]
+    total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
+    return {"steps": steps, "tick_hz": fw_stats["tick_hz"],
+            "instructions_per_step_mean": total / steps * INSTRUCTIONS_PER_TICK,
+            "instructions_per_step_max": fw_stats["step_ticks_max"] * INSTRUCTIONS_PER_TICK,
+            "stack_used_octets": fw_stats["stack_used"]}

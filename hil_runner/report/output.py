@@ -81,17 +81,13 @@ def _alive(pid: int) -> bool:
 
 
 def release_locks() -> None:
-    """Let go of every output this process holds (a command's end)."""
-    _release_all()
-
-
-def _release_all() -> None:
+    """Let go of every output this process holds (a command's end, and its exit)."""
     for lock in list(_LOCKS.values()):
         shutil.rmtree(lock, ignore_errors=True)
     _LOCKS.clear()
 
 
-atexit.register(_release_all)
+atexit.register(release_locks)
 
 
 def lock(out: Path) -> None:
