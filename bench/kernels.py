@@ -9,7 +9,7 @@ minus that of N/10 calls, divided by 0.9 N, so set-up cancels out; split into th
 kernel's own code and libm (sin/cos/sincos/atan2), and compared with the issue's
 reference numbers for a native C++ rigid-body library (ratio = reference / ours).
 
-Two builds of the same C: the runner's flags (clib.CFLAGS, -std=c99 -O2) and the
+Two builds of the same C: the runner's flags (contract.native, -std=c99 -O2) and the
 reference library's, -O3 with AVX2 (and its FMA; -std=c99 turns contraction off, so
 -ffp-contract=fast puts it back). The 10x target is judged on the like-for-like
 build; the -O2 ratio is reported beside it.
@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from harness import instruction_profile, run_json  # noqa: E402
 
-from hil_runner.loop.clib import build_library  # noqa: E402
+from hil_runner.bind import build_library  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 
 # issue 3: a native C++ rigid-body library (-O3, AVX2), instructions per call

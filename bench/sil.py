@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from harness import instructions, run_json  # noqa: E402
 
-from hil_runner.loop.clib import Controller, PlantStep, build_library  # noqa: E402
+from hil_runner.bind import Controller, PlantStep, build_library  # noqa: E402
 from hil_runner.loop.cloop import load as load_c_loop  # noqa: E402
 from hil_runner.loop.cloop import run_c  # noqa: E402
 from hil_runner.loop.pyloop import PythonPlant, run  # noqa: E402

@@ -58,7 +58,7 @@ def sweep(args: list[str], repeats: int = 2) -> dict:
 
 def single_run_seconds(robot: str, scenario: str) -> float:
     """One run in the C loop in this process (libraries built first), best of five."""
-    from hil_runner.loop.clib import Controller
+    from hil_runner.bind import Controller
     from hil_runner.loop.cloop import load, run_c
     from hil_runner.package import load_package
     from hil_runner.scenario import load_scenario, resolve_scenario

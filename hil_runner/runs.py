@@ -20,8 +20,8 @@ import numpy as np
 
 from contract.task import is_pose
 
+from .bind import Controller, PlantStep
 from .loop import cloop, pyloop
-from .loop.clib import Controller, PlantStep
 from .loop.record import Log
 from .package import Package, RunnerError
 from .report import exports, figures, tables

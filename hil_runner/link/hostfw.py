@@ -8,7 +8,7 @@ import tty
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..loop.clib import build_library
+from ..bind import build_library
 from ..package import Package, RunnerError
 
 FIRMWARE_SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/hal_posix.c",

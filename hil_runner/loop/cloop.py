@@ -14,11 +14,11 @@ import numpy as np
 
 from contract.task import position_axes
 
+from ..bind import PLANT_SOURCE, Controller, build_library, plant_cflags
+from ..bind.integration import plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 from . import record
-from .clib import PLANT_SOURCE, Controller, build_library, plant_cflags
-from .integration import plant_integration
 from .pyloop import Sensors
 from .record import Interrupted, Log, Recorder, RunStats, growth_reason, make_log, non_finite_reason
 

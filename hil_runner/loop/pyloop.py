@@ -20,9 +20,9 @@ import numpy as np
 
 from contract.task import position_axes
 
+from ..bind.integration import ZERO_STEP, plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
-from .integration import ZERO_STEP, plant_integration
 from .record import (
     Interrupted,
     Log,

@@ -3,7 +3,7 @@
 - neither side imports the other, and the contract imports neither;
 - no import circle inside a package (module A imports B and B, directly or through
   others, imports A), counting the imports inside functions too;
-- the runner's stages import only downwards: package and task < scenario < loop < link
+- the runner's stages import only downwards: package and task < bind < scenario < loop < link
   < report < runs < sweep < api < cli; the generator's stages likewise: spec <
   symbolic < numeric (and the model it completes) < emit < verify < cli.
 """
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-RUNNER_STAGES = (("package", "task"), ("scenario",), ("loop",), ("link",), ("report",),
+RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("link",), ("report",),
                  ("runs",), ("sweep",), ("api",), ("cli",))
 # the model (generator/model.py) is the numeric stage's product: its base parameters are
 # found numerically, and the numeric stage's kernel list reads it

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, call
 
-from hil_runner.loop.clib import Controller, PlantStep
+from hil_runner.bind import Controller, PlantStep
 from hil_runner.loop.pyloop import PythonPlant, run
 from hil_runner.loop.reference import FAULT, ReferenceController
 from hil_runner.package import load_package

@@ -14,9 +14,9 @@ import pytest
 from conftest import ROOT
 
 from contract.integration import BY_ORDER, METHODS
-from hil_runner.loop.clib import Controller
+from hil_runner.bind import Controller
+from hil_runner.bind.integration import plant_integration, stated_methods
 from hil_runner.loop.cloop import run_c
-from hil_runner.loop.integration import plant_integration, stated_methods
 from hil_runner.package import load_package
 from hil_runner.scenario import load_scenario
 
@@ -171,7 +171,7 @@ def test_the_compiled_plant_takes_the_series_only_for_small_increments(tmp_path,
     the series ran); on fast states (100-200 rad/s, increments far beyond 1/16 rad) it
     still equals the libm build to rounding, where the series everywhere is off by
     far more (so libm ran)."""
-    import hil_runner.loop.clib as clib
+    import hil_runner.bind.plant as clib
 
     pkg = load_package(ROOT / "generated" / "planar3")
     assert plant_integration(pkg, 0.005) == (6, 2)

@@ -1,0 +1,71 @@
+"""The package's plant step over one control period through ctypes (c/plant.c over the
+package's plant_step.c): the one binding of the compiled plant, for SIL, the PIL/HIL
+plant and ``hil_runner.model``."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from ..package import Package, RunnerError
+from .build import build_library
+from .integration import ZERO_STEP, plant_integration, stated_methods
+
+PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
+
+
+def plant_cflags(pkg: Package) -> list[str]:
+    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK5 and
+    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels (packages
+    of earlier codegens lack one or both)."""
+    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in sorted(stated_methods(pkg))
+                                      if o != 4]
+
+
+class PlantStep:
+    """The plant over one period ``ts``, bound when built (c/plant.c: the steps
+    ``plant_integration`` picks, of the package's ``<robot>_plant_substep``,
+    ``_plant_substep_rk5`` or ``_rk6``, then ``<robot>_plant_sensors``), by ctypes;
+    ``payload_delta``: kg added to the spec's payload (a sweep sets it per run)."""
+
+    def __init__(self, pkg: Package, ts: float, build_dir: Path | None = None,
+                 payload_delta: float = 0.0):
+        if "parts" not in pkg.manifest["plant_step"]:
+            raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
+                              "an older codegen): regenerate it")
+        self.ts = float(ts)
+        self.integration = plant_integration(pkg, ts)
+        self.lib = ctypes.CDLL(str(build_library(
+            pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=plant_cflags(pkg),
+            extra_sources=[PLANT_SOURCE])))
+        self.fn = self.lib.sil_plant
+        self.fn.restype = ctypes.c_int32
+        self.n, m = pkg.n, pkg.m
+        self.payload_delta = float(payload_delta)
+        self.next, self.x, self.x_dot = np.zeros(2 * self.n), np.zeros(m), np.zeros(m)
+        self.state, self.tau = np.zeros(2 * self.n), np.zeros(self.n)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._ptrs = [a.ctypes.data_as(dp) for a in (self.state, self.tau)]
+        self._outs = [a.ctypes.data_as(dp) for a in (self.next, self.x, self.x_dot)]
+
+    def _step(self, state: np.ndarray, tau, h: float, integration: tuple[int, int]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self.state[:], self.tau[:] = state, tau
+        order, substeps = integration
+        if self.fn(*self._ptrs, ctypes.c_double(h), ctypes.c_double(self.payload_delta),
+                   ctypes.c_int32(order), ctypes.c_int32(substeps), ctypes.c_int32(self.n),
+                   *self._outs):
+            raise RunnerError(f"plant: c/plant.c refused {self.n} joints (it holds 32) or "
+                              f"the order-{order} method (regenerate the package)")
+        return self.next.copy(), self.x.copy(), self.x_dot.copy()
+
+    def __call__(self, state: np.ndarray, tau: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """state after one period under constant tau, and the task x, x_dot there."""
+        return self._step(state, tau, self.ts, self.integration)
+
+    def sense(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x, x_dot of ``state`` (a step of length zero)."""
+        return self._step(state, 0.0, 0.0, ZERO_STEP)
