@@ -7,6 +7,8 @@ or a batch per call), all built by ``build_library``. The runner's loops and
 
 from .build import build_library
 from .controller import Controller
+from .kernels import Kernel, Kernels, ShapeError
 from .plant import PLANT_SOURCE, PlantStep, plant_cflags
 
-__all__ = ["PLANT_SOURCE", "Controller", "PlantStep", "build_library", "plant_cflags"]
+__all__ = ["PLANT_SOURCE", "Controller", "Kernel", "Kernels", "PlantStep", "ShapeError",
+           "build_library", "plant_cflags"]

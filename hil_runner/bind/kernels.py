@@ -1,0 +1,217 @@
+"""The package's double kernels (kernels.c, and the plant's forward dynamics of
+plant_step.c) through ctypes, each on one state or on a batch of states in one call.
+
+Every kernel the manifest lists is a ``Kernel``: its inputs in the manifest's order
+without ``cs`` (c/batch.c computes cs = [cos q; sin q] from q, row by row, in C), each
+either one vector of its length or an (N, length) array; a one-state input beside
+batched ones is broadcast. Outputs are (rows,) or (rows, cols) for one state and
+(N, rows) or (N, rows, cols) for a batch. The loop over the batch is C's.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..package import Package, RunnerError
+from .build import build_library
+
+BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "batch.c"
+_IO = 16  # BATCH_IO of c/batch.c
+_P = ctypes.c_void_p
+_F64 = np.dtype(np.float64)
+
+
+class ShapeError(RunnerError, ValueError):
+    """An argument of a kernel that is not a real array of the shape it takes."""
+
+
+class _Call(ctypes.Structure):
+    """batch_call of c/batch.c."""
+
+    _fields_ = [("f", _P), ("n_in", ctypes.c_int32), ("n_out", ctypes.c_int32),
+                ("cs_slot", ctypes.c_int32), ("q_slot", ctypes.c_int32), ("nq", ctypes.c_int32),
+                ("inp", _P * _IO), ("in_stride", ctypes.c_int64 * _IO),
+                ("out", _P * _IO), ("out_stride", ctypes.c_int64 * _IO),
+                ("arg", _P), ("res", _P), ("iw", _P), ("w", _P), ("cs", _P)]
+
+
+@dataclass(frozen=True)
+class Port:
+    name: str
+    rows: int
+    cols: int
+
+    @property
+    def size(self) -> int:
+        return self.rows * self.cols
+
+
+def _ports(entries: list) -> list[Port]:
+    out = []
+    for e in entries:
+        if isinstance(e, str):  # plant_step parts list names only; shapes come from C
+            raise RunnerError("internal: a kernel entry without shapes")
+        rows, cols = (list(e["shape"]) + [1])[:2]
+        out.append(Port(e["name"], int(rows), int(cols)))
+    return out
+
+
+def _as_real(kernel: str, port: Port, value) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1 \
+            and value.shape[0] == port.size:
+        return value  # the common case of one state, without a conversion
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ShapeError(f"{kernel}: {port.name} must be real numbers, not "
+                         f"{type(value).__name__}") from None
+    if a.ndim == 0 and port.size == 1:
+        a = a.reshape(1)
+    if a.ndim == 1 and a.shape[0] == port.size or a.ndim == 2 and a.shape[1] == port.size:
+        return a
+    raise ShapeError(f"{kernel}: {port.name} has shape {a.shape}; it takes ({port.size},) "
+                     f"for one state or (N, {port.size}) for N states")
+
+
+class Kernel:
+    """One kernel of the package: ``kernel(*inputs)`` -> its output, or a tuple of its
+    outputs when it has several. Not thread-safe: each Kernel keeps its own work arrays."""
+
+    def __init__(self, run, fn, name: str, inputs: list[Port], outputs: list[Port],
+                 work: dict[str, int]):
+        names = [p.name for p in inputs]
+        if len(inputs) > _IO or len(outputs) > _IO:
+            raise RunnerError(f"{name}: more than {_IO} inputs or outputs")
+        self.name, self._run = name, run
+        self.outputs = outputs
+        cs = names.index("cs") if "cs" in names else -1
+        self.inputs = [p for p in inputs if p.name != "cs"]
+        self._slots = [i for i, p in enumerate(inputs) if p.name != "cs"]
+        nq = inputs[names.index("q")].size if cs >= 0 else 0
+        self._keep = [(_P * max(1, work.get("arg", 0), len(inputs)))(),
+                      (_P * max(1, work.get("res", 0), len(outputs)))(),
+                      (ctypes.c_int * max(1, work.get("iw", 0)))(),
+                      (ctypes.c_double * max(1, work.get("w", 0)))(),
+                      (ctypes.c_double * max(1, 2 * nq))()]
+        self._one_in = [np.zeros(p.size) for p in self.inputs]
+        self._one_out = [np.zeros(p.size) for p in outputs]
+        c = self._c = _Call()
+        c.f = ctypes.cast(fn, _P).value
+        c.n_in, c.n_out, c.cs_slot = len(inputs), len(outputs), cs
+        c.q_slot, c.nq = (names.index("q") if cs >= 0 else -1), nq
+        c.arg, c.res, c.iw, c.w, c.cs = (ctypes.addressof(k) for k in self._keep)
+        self._point(self._one_in, [0] * len(self.inputs), self._one_out, [0] * len(outputs))
+        self._one_views = self._views(self._one_out, None)
+        self._ref, self._one_row = ctypes.byref(c), ctypes.c_int64(1)
+
+    def _point(self, ins, in_strides, outs, out_strides) -> None:
+        c = self._c
+        for slot, a, s in zip(self._slots, ins, in_strides, strict=True):
+            c.inp[slot], c.in_stride[slot] = a.ctypes.data, s
+        for o, (a, s) in enumerate(zip(outs, out_strides, strict=True)):
+            c.out[o], c.out_stride[o] = a.ctypes.data, s
+
+    def _shape(self, port: Port, batch: int | None) -> tuple[int, ...]:
+        lead = () if batch is None else (batch,)
+        return lead + ((port.rows,) if port.cols == 1 else (port.cols, port.rows))
+
+    def __call__(self, *args):
+        # one state of float64 vectors: straight into the kept buffers (the per-call cost
+        # is what a controller loop or an optimiser pays)
+        one = self._one_in
+        if len(args) == len(one):
+            for buf, a in zip(one, args):  # noqa: B905 (equal lengths checked)
+                if type(a) is not np.ndarray or a.shape != buf.shape or a.dtype is not _F64:
+                    break
+                buf[:] = a
+            else:
+                if self._run(self._ref, self._one_row):
+                    raise RunnerError(f"{self.name} refused the state")
+                views = self._one_views
+                return views[0].copy() if len(views) == 1 else tuple(v.copy() for v in views)
+        return self._general(args)
+
+    def _general(self, args: tuple):
+        if len(args) != len(self.inputs):
+            raise ShapeError(f"{self.name} takes {len(self.inputs)} inputs "
+                             f"({', '.join(p.name for p in self.inputs)}), not {len(args)}")
+        arrays = [_as_real(self.name, p, a) for p, a in zip(self.inputs, args, strict=True)]
+        batches = {a.shape[0] for a in arrays if a.ndim == 2}
+        if len(batches) > 1:
+            raise ShapeError(f"{self.name}: the batched inputs have different numbers of "
+                             f"states ({', '.join(str(b) for b in sorted(batches))})")
+        if not batches:
+            for buf, a in zip(self._one_in, arrays, strict=True):
+                buf[:] = a
+            self._go(1)
+            out = [v.copy() for v in self._one_views]
+            return out[0] if len(out) == 1 else tuple(out)
+        n = batches.pop()
+        ins = [np.ascontiguousarray(a) for a in arrays]
+        outs = [np.empty(self._shape(p, n)) for p in self.outputs]
+        self._point(ins, [a.shape[1] if a.ndim == 2 else 0 for a in ins], outs,
+                    [p.size for p in self.outputs])
+        try:
+            self._go(n)
+        finally:
+            self._point(self._one_in, [0] * len(ins), self._one_out, [0] * len(outs))
+        out = self._views(outs, n)
+        return out[0] if len(out) == 1 else tuple(out)
+
+    def _go(self, rows: int) -> None:
+        bad = self._run(self._ref, ctypes.c_int64(rows))
+        if bad:
+            raise RunnerError(f"{self.name} refused state {bad - 1}")
+
+    def _views(self, outs: list[np.ndarray], batch: int | None) -> list[np.ndarray]:
+        # CasADi's outputs are column-major: a (cols, rows) block, transposed as a view
+        shaped = []
+        for p, o in zip(self.outputs, outs, strict=True):
+            o = o.reshape(self._shape(p, batch))
+            shaped.append(o if p.cols == 1 else np.swapaxes(o, -1, -2))
+        return shaped
+
+
+class Kernels:
+    """Every double kernel of ``pkg`` by its short name (``mass``, ``fk_true``, ...,
+    ``plant_forward_dynamics`` when the package has a plant step), from one library."""
+
+    def __init__(self, pkg: Package, build_dir: Path | None = None):
+        sources = ["kernels.c"] + (["plant_step.c"] if pkg.has("plant_step.c") else [])
+        self.pkg = pkg
+        self.lib = ctypes.CDLL(str(build_library(pkg, sources, "kernels", build_dir,
+                                                 extra_sources=[BATCH_SOURCE])))
+        run = self.lib.batch_run
+        run.restype = ctypes.c_int64  # no argtypes: the arguments are ctypes objects already
+        self.entries = {k["name"].removeprefix(f"{pkg.name}_"): k
+                        for k in pkg.manifest["kernels"]}
+        fd = pkg.manifest.get("plant_step", {}).get("parts", {}).get("forward_dynamics")
+        if isinstance(fd, dict) and "inputs" in fd:
+            n = pkg.n
+            shapes = {"q": n, "cs": 2 * n, "q_dot": n, "tau": n, "payload_delta": 1,
+                      "q_ddot": n}
+            self.entries["plant_forward_dynamics"] = {
+                "name": fd["name"], "work": fd.get("work", {}),
+                "inputs": [{"name": s, "shape": [shapes[s], 1]} for s in fd["inputs"]],
+                "outputs": [{"name": s, "shape": [shapes[s], 1]} for s in fd["outputs"]]}
+        self._run = run
+        self._made: dict[str, Kernel] = {}
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.entries
+
+    def __getitem__(self, name: str) -> Kernel:
+        k = self._made.get(name)
+        if k is None:
+            e = self.entries.get(name)
+            if e is None:
+                raise RunnerError(f"{self.pkg.path} has no kernel {name!r}; it has "
+                                  f"{', '.join(sorted(self.entries))}")
+            k = self._made[name] = Kernel(self._run, getattr(self.lib, e["name"]), name,
+                                          _ports(e["inputs"]), _ports(e["outputs"]),
+                                          e.get("work", {}))
+        return k
