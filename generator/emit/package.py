@@ -32,7 +32,7 @@ from ..numeric.plant_step import (
 )
 from ..numeric.posed import ill_posed
 from ..progress import SILENT, Progress
-from . import controller, firmware
+from . import casadi_file, controller, firmware
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
 from .targets import C_DOUBLE, C_FLOAT, C_TARGETS, NUMPY, c_targets
@@ -209,7 +209,7 @@ def render_package(model: RobotModel, precision: str = "both",
 
 
 def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source: str,
-              plant_entry: dict) -> dict:
+              plant_entry: dict, casadi_names: list[str]) -> dict:
     """The package's manifest document: every fact of the package, built first; the
     controller, firmware and deliverable templates render from it."""
     spec = model.spec
@@ -238,6 +238,8 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
                  "formula": str(bp.formula), "value": bp.value}
                 for bp in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
+        # the same functions of q alone, with their derivatives (emit/casadi_file.py)
+        "casadi_functions": {"file": casadi_file.FILE, "names": casadi_names},
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
                     if spec.payload else None),
         "controller": controller_entry(spec.n, spec.m, p, len(spec.uncertain)),
@@ -254,8 +256,10 @@ def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
     deliverable's README, build files and example."""
     files: dict[str, bytes] = {}
     # the host plant: double only, it never runs on the target
-    step_src, step_hdr, plant_entry = _plant_step(env, model, fns)
-    manifest = _manifest(model, precision, fns, klist, source, plant_entry)
+    step_src, step_hdr, plant_entry, plant_fns = _plant_step(env, model, fns)
+    casadi_text, casadi_names = casadi_file.serialised([fns[k.name] for k in klist]
+                                                       + plant_fns)
+    manifest = _manifest(model, precision, fns, klist, source, plant_entry, casadi_names)
     for target in c_targets(precision):
         for rel, text in controller.render_controller(env, manifest, target).items():
             files[rel] = text.encode()
@@ -264,6 +268,7 @@ def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
                 files[rel] = text.encode()
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
+    files[casadi_file.FILE] = casadi_text.encode()
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     files.update(_deliverable(env, manifest, precision))
     # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
@@ -405,7 +410,7 @@ def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
                                        "outputs": ["q_ddot"]},
                   "sensors": {"name": sensors.name(), "work": sensors_work,
                               "inputs": ["state"], "outputs": ["x", "x_dot"]}}}
-    return src, hdr, entry
+    return src, hdr, entry, [fd, sensors]
 
 
 def _deliverable(env, manifest: dict, precision: str) -> dict[str, bytes]:

@@ -65,6 +65,8 @@ def _as_real(kernel: str, port: Port, value) -> np.ndarray:
             and value.shape[0] == port.size:
         return value  # the common case of one state, without a conversion
     try:
+        if np.iscomplexobj(value):
+            raise TypeError  # float64 would drop the imaginary part with a warning
         a = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):
         raise ShapeError(f"{kernel}: {port.name} must be real numbers, not "

@@ -4,7 +4,7 @@
 - no import circle inside a package (module A imports B and B, directly or through
   others, imports A), counting the imports inside functions too;
 - the runner's stages import only downwards: package and task < bind < scenario < loop < link
-  < report < runs < sweep < api < cli; the generator's stages likewise: spec <
+  < report < runs < sweep < api and model < cli; the generator's stages likewise: spec <
   symbolic < numeric (and the model it completes) < emit < verify < cli.
 """
 
@@ -19,7 +19,7 @@ import pytest
 from conftest import ROOT
 
 RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("link",), ("report",),
-                 ("runs",), ("sweep",), ("api",), ("cli",))
+                 ("runs",), ("sweep",), ("api", "model"), ("cli",))
 # the model (generator/model.py) is the numeric stage's product: its base parameters are
 # found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),

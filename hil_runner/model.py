@@ -1,0 +1,241 @@
+"""A generated package as a model object: numpy arrays in and out, over the package's
+compiled double C (``hil_runner.bind``), one state or a batch of states per call.
+
+    from hil_runner.model import load_model
+    m = load_model("generated/puma560")
+    M = m.mass(q)                           # (n, n); q of shape (N, n) gives (N, n, n)
+    tau = m.inverse_dynamics(q, q_dot, q_ddot)
+    c = m.controller("rv", "my_scenario.yaml")
+    tau = c.step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d)
+    f = m.casadi("forward_dynamics")        # a casadi.Function of (q, q_dot, tau, ...)
+
+The notation is docs/controllers.md's: M(q) q_ddot + C(q, q_dot) q_dot + G(q) + F(q_dot)
+= tau, Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d = M q_ddot_r + C q_dot_r + G + F, every
+value the plant's true one unless an argument says otherwise. The controller object
+steps the same compiled controller as ``hil-run sil``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .bind import Controller, Kernels, PlantStep
+from .package import Package, RunnerError, load_package
+from .scenario import ControllerConfig, load_scenario, resolve_scenario
+
+CASADI_FILE = "functions.casadi"
+
+
+@dataclass(frozen=True)
+class BaseParameter:
+    """One entry of the base-parameter vector a_d: its name, the plant's true value,
+    the formula in the standard link parameters, and its kind (inertia, gravity,
+    friction)."""
+
+    name: str
+    value: float
+    formula: str
+    kind: str
+    label: str
+
+
+class Model:
+    """The package at ``pkg`` (see ``load_model``)."""
+
+    def __init__(self, pkg: Package, build_dir: str | Path | None = None):
+        self.package = pkg
+        self._build = Path(build_dir) if build_dir else None
+        self.kernels = Kernels(pkg, self._build)
+        man = pkg.manifest
+        self.name, self.n, self.m = pkg.name, pkg.n, pkg.m
+        self.joint_names = [j["name"] for j in man["joints"]]
+        self.task = list(man["task"])
+        self.base_parameters = tuple(BaseParameter(e["name"], float(e["value"]),
+                                                   e["formula"], e["kind"], e["label"])
+                                     for e in man["a_d"])
+        self.a_d = np.array([p.value for p in self.base_parameters])
+        self.a_k_names = [e["name"] for e in man["a_k"]]
+        self.a_k = np.array([float(e["value"]) for e in man["a_k"]])
+        self._casadi: dict | None = None
+
+    def __repr__(self) -> str:
+        return (f"Model({self.name!r}: {self.n} joints, task {','.join(self.task)}, "
+                f"{len(self.a_d)} base parameters)")
+
+    # --- dynamics (docs/controllers.md, "Notation") -------------------------------
+    def mass(self, q) -> np.ndarray:
+        """M(q), the joint-space inertia matrix: (n, n), or (N, n, n)."""
+        return self.kernels["mass"](q)
+
+    def coriolis(self, q, q_dot) -> np.ndarray:
+        """C(q, q_dot) of the Christoffel symbols (M_dot - 2C is skew): (n, n)."""
+        return self.kernels["coriolis"](q, q_dot)
+
+    def gravity(self, q) -> np.ndarray:
+        """G(q): the joint torques that hold the arm still against gravity."""
+        return self.kernels["gravity"](q)
+
+    def friction(self, q_dot) -> np.ndarray:
+        """F(q_dot): viscous and Coulomb friction torque of the spec (zero without)."""
+        return self.kernels["friction"](q_dot)
+
+    def inverse_dynamics(self, q, q_dot, q_ddot) -> np.ndarray:
+        """tau = M q_ddot + C q_dot + G + F (recursive Newton-Euler)."""
+        return self.kernels["inverse_dynamics_std"](q, q_dot, q_ddot)
+
+    def forward_dynamics(self, q, q_dot, tau, payload_delta=0.0) -> np.ndarray:
+        """q_ddot = M^-1 (tau - C q_dot - G - F), the plant's own (its LDL solve);
+        ``payload_delta``: kg added to the spec's payload."""
+        if "plant_forward_dynamics" not in self.kernels:
+            raise RunnerError(f"{self.package.path} has no plant step: regenerate it")
+        return self.kernels["plant_forward_dynamics"](q, q_dot, tau, payload_delta)
+
+    def regressor(self, q, q_dot, q_dot_r, q_ddot_r) -> np.ndarray:
+        """Y_d(q, q_dot, q_dot_r, q_ddot_r), the Slotine-Li regressor (eq. 10's Y):
+        Y_d a_d = M q_ddot_r + C q_dot_r + G + F; (n, p), or (N, n, p)."""
+        return self.kernels["regressor_d"](q, q_dot, q_dot_r, q_ddot_r)
+
+    def energy(self, q, q_dot) -> tuple[np.ndarray, np.ndarray]:
+        """(kinetic, potential) energy of the plant, J."""
+        return self.kernels["energy"](q, q_dot)
+
+    # --- kinematics -------------------------------------------------------------------
+    def fk(self, q, a_k=None) -> np.ndarray:
+        """x = f(q; a_k), the task coordinates; the plant's true lengths unless ``a_k``."""
+        if a_k is None:
+            return self.kernels["fk_true"](q)
+        return self.kernels["fk"](q, a_k)
+
+    def jacobian(self, q, a_k=None) -> np.ndarray:
+        """J(q; a_k) = dx/dq: (m, n), or (N, m, n)."""
+        return self.kernels["jacobian"](q, self.a_k if a_k is None else a_k)
+
+    def kernel(self, name: str):
+        """Any kernel of the manifest by its short name (``jacobian_dot_v``,
+        ``regressor_k``, ``regressor_id``, ...), called with its inputs but cs."""
+        return self.kernels[name]
+
+    # --- the closed loop's parts ------------------------------------------------------
+    def controller(self, kind: str = "rv", config: ControllerConfig | str | Path | None = None,
+                   precision: str = "double") -> AdaptiveController:
+        """The compiled ``kind`` controller (rv, rvs, baseline) in ``precision``,
+        initialised from ``config``: a ``ControllerConfig``, or a scenario (a file or a
+        shipped name) whose gains.<kind> it takes."""
+        kinds = self.package.manifest["controller"]["kinds"]
+        if kind not in kinds:
+            raise RunnerError(f"controller {kind!r}: choose one of {', '.join(kinds)}")
+        if config is None:
+            raise RunnerError("controller: give a config, or a scenario file whose "
+                              f"gains.{kind} to take")
+        if not isinstance(config, ControllerConfig):
+            sc = load_scenario(resolve_scenario(config), self.package)
+            if kind not in sc.configs:
+                raise RunnerError(f"{sc.path} has no gains for {kind}: pick one of "
+                                  f"{', '.join(sc.configs)}")
+            config = sc.configs[kind]
+        return AdaptiveController(self.package, kind, config, precision, self._build)
+
+    def plant(self, ts: float, payload_delta: float = 0.0) -> PlantStep:
+        """The plant over one period ``ts`` (the SIL's): ``plant(state, tau)`` ->
+        (state_next, x, x_dot), ``plant.sense(state)`` -> (state, x, x_dot)."""
+        if not (np.isfinite(ts) and ts > 0):
+            raise RunnerError(f"plant: ts must be a positive number of seconds, not {ts}")
+        return PlantStep(self.package, ts, self._build, payload_delta)
+
+    # --- CasADi -----------------------------------------------------------------------
+    def casadi(self, name: str):
+        """The package's CasADi function ``name`` of q (no cs input), with its
+        derivatives: every kernel of the manifest by its short name (mass, coriolis,
+        gravity, inverse_dynamics_std, regressor_d, fk_true, jacobian, ...; note that
+        ``inverse_dynamics`` is the Slotine-Li form of (q, q_dot, q_dot_r, q_ddot_r)),
+        and the plant's forward_dynamics and sensors. Read from the package's
+        functions.casadi, written by codegen with the CasADi of its manifest."""
+        return self._casadi_functions().get(name) or self._no_casadi(name)
+
+    def casadi_names(self) -> list[str]:
+        return sorted(self._casadi_functions())
+
+    def _no_casadi(self, name: str):
+        raise RunnerError(f"{self.package.path} has no CasADi function {name!r}; it has "
+                          f"{', '.join(self.casadi_names())}")
+
+    def _casadi_functions(self) -> dict:
+        if self._casadi is None:
+            import casadi as ca
+
+            path = self.package.path / CASADI_FILE
+            made = self.package.manifest.get("versions", {}).get("casadi", "?")
+            if not path.is_file():
+                raise RunnerError(f"{self.package.path} has no {CASADI_FILE} (made by an "
+                                  "older codegen): regenerate it")
+            try:
+                fns = ca.StringDeserializer(path.read_text()).unpack()
+            except Exception as exc:  # CasADi raises RuntimeError with its own text
+                raise RunnerError(f"{path}: CasADi {ca.__version__} cannot read it (written "
+                                  f"by CasADi {made}): regenerate the package "
+                                  f"({str(exc).splitlines()[0][:200]})") from None
+            prefix = f"{self.name}_"
+            self._casadi = {f.name().removeprefix(prefix).removeprefix("plant_"): f
+                            for f in fns}
+        return self._casadi
+
+
+class AdaptiveController:
+    """The compiled controller as an object (``Model.controller``):
+    ``step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d)`` -> tau, one control period;
+    ``flags`` of the last step and their names; ``estimates`` (a_d_hat, a_k_hat)."""
+
+    def __init__(self, pkg: Package, kind: str, config: ControllerConfig, precision: str,
+                 build_dir: Path | None = None):
+        kinds = pkg.manifest["controller"]["kinds"]
+        if kind not in kinds:
+            raise RunnerError(f"controller {kind!r}: choose one of {', '.join(kinds)}")
+        if precision not in ("double", "float"):
+            raise RunnerError(f"precision {precision!r}: choose double or float")
+        if int(config.kind) != kinds[kind]:
+            raise RunnerError(f"the config is of controller kind {config.kind}, not {kind}")
+        self.kind, self.precision, self.config = kind, precision, config
+        self._faults = pkg.manifest["controller"]["faults"]
+        self._c = Controller(pkg, precision, build_dir)
+        self.flags = self._c.init(config)
+        if self.flags:
+            raise RunnerError("the controller rejected the config (a gain, period or bound "
+                              f"is non-finite or out of range): flags {self.flag_names}")
+
+    def step(self, t: float, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d) -> np.ndarray:
+        """tau of this period (eq. 10 with the kind's q_dot_r); ``flags`` says what
+        happened (saturation, a singular J_hat, safe mode, ...)."""
+        tau, self.flags = self._c.step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d)
+        return tau
+
+    def reset(self) -> None:
+        """Back to the config's initial estimates and no latched fault."""
+        self._c.reset()
+        self.flags = 0
+
+    @property
+    def flag_names(self) -> list[str]:
+        return [f["name"] for f in self._faults if self.flags & f["bit"]]
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        """{"a_d": a_d_hat, "a_k": a_k_hat}, copies (float64)."""
+        return {"a_d": np.array(self._c.read("a_d_hat"), dtype=float),
+                "a_k": np.array(self._c.read("a_k_hat"), dtype=float)}
+
+    def read(self, name: str):
+        """A field of the controller's state (s, q_dot_r, q_ddot_r, tau, cond, steps)."""
+        return self._c.read(name)
+
+    def snapshot(self) -> np.ndarray:
+        """[a_d_hat, a_k_hat, s], what a run logs each period (a live view)."""
+        return self._c.snapshot()
+
+
+def load_model(path: str | Path, build_dir: str | Path | None = None) -> Model:
+    """The model of the generated package at ``path``; its C is compiled once into
+    ``build_dir`` (default ./build), cached by content."""
+    return Model(load_package(path), build_dir)

@@ -1,0 +1,196 @@
+"""The model API over a package's compiled C (hil_runner.model) against truths it did not
+make: Pinocchio (PyPI ``pin``, reading the same URDF by itself) on the UR5 and the
+Panda, the package's numpy plant.py, a batch against one state at a time, and the
+errors of arguments of the wrong shape or type."""
+
+from __future__ import annotations
+
+import re
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT
+
+from generator.cli import main as codegen
+from generator.spec.urdf import chain, read_urdf
+from hil_runner.bind import ShapeError
+from hil_runner.model import load_model
+from hil_runner.package import RunnerError
+
+ROBOTS = "cmeel.prefix/share/example-robot-data/robots"
+ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
+        "panda": ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp")}
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a), np.asarray(b)
+    return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
+
+
+def _snapped(urdf: str) -> str:
+    """The URDF with every rpy angle within 1e-6 rad of a multiple of pi/2 written as
+    that multiple to the last bit, as codegen's reader takes it (docs/spec.md): the UR5
+    writes pi/2 as 1.57079632679, 5e-12 rad off, which Pinocchio would keep."""
+    def snap(match: re.Match) -> str:
+        out = []
+        for word in match.group(1).split():
+            v = float(word)
+            k = round(v / (np.pi / 2))
+            out.append(repr(k * (np.pi / 2)) if abs(v - k * np.pi / 2) < 1e-6 else word)
+        return f'rpy="{" ".join(out)}"'
+
+    return re.sub(r'rpy="([^"]*)"', snap, urdf)
+
+
+@pytest.fixture(scope="module", params=sorted(ARMS))
+def urdf_arm(request, tmp_path_factory):
+    """(model, Pinocchio model, its data, URDF path) of a PyPI URDF arm."""
+    pin = pytest.importorskip("pinocchio", reason="pin (Pinocchio) is not installed")
+    rel, base, tip = ARMS[request.param]
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    path = Path(str(dist.locate_file(f"{ROBOTS}/{rel}")))
+    out = tmp_path_factory.mktemp(request.param) / "pkg"
+    res = CliRunner().invoke(codegen, [str(path), "--base", base, "--tip", tip,
+                                       "--precision", "double", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    model = load_model(out, tmp_path_factory.mktemp("build"))
+    # the joints off the chain (the Panda's fingers) locked at zero, as ours merges them
+    names = [lk["urdf_joint"] for lk in chain(read_urdf(path), path, base, tip)["links"]]
+    full = pin.buildModelFromXML(_snapped(path.read_text()))
+    lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
+    pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    assert list(pm.names[1:]) == names
+    return model, pm, pm.createData(), pin
+
+
+def test_the_model_equals_pinocchio_on_a_batch(urdf_arm):
+    """M, C q_dot, G, tau and the forward dynamics (ABA) of one batch call each, against
+    Pinocchio's crba, rnea and aba state by state, to 1e-12 relative."""
+    m, pm, data, pin = urdf_arm
+    n = m.n
+    assert pm.nq == n
+    rng = np.random.default_rng(3)
+    N = 40
+    Q, QD, QDD = (rng.uniform(-1.5, 1.5, (N, n)) for _ in range(3))
+    F = m.friction(QD)
+    M, G = m.mass(Q), m.gravity(Q)
+    Cqd = np.einsum("kij,kj->ki", m.coriolis(Q, QD), QD)
+    TAU = m.inverse_dynamics(Q, QD, QDD)
+    QDD_fd = m.forward_dynamics(Q, QD, TAU)
+    assert M.shape == (N, n, n) and G.shape == (N, n) and TAU.shape == (N, n)
+    worst = {"M": 0.0, "C q_dot": 0.0, "G": 0.0, "tau": 0.0, "aba": 0.0}
+    for k in range(N):
+        q, qd, qdd = Q[k], QD[k], QDD[k]
+        M_ref = pin.crba(pm, data, q)
+        M_ref = np.triu(M_ref) + np.triu(M_ref, 1).T
+        G_ref = pin.computeGeneralizedGravity(pm, data, q)
+        worst["M"] = max(worst["M"], _rel(M[k], M_ref))
+        worst["G"] = max(worst["G"], _rel(G[k], G_ref))
+        worst["C q_dot"] = max(worst["C q_dot"],
+                               _rel(Cqd[k], pin.rnea(pm, data, q, qd, np.zeros(n)) - G_ref))
+        worst["tau"] = max(worst["tau"], _rel(TAU[k], pin.rnea(pm, data, q, qd, qdd) + F[k]))
+        # ABA (Featherstone's articulated bodies, not an LDL of M) under the same torque
+        aba = pin.aba(pm, data, q, qd, TAU[k] - F[k])
+        worst["aba"] = max(worst["aba"], _rel(QDD_fd[k], aba))
+    assert max(worst.values()) < 1e-12, worst
+
+
+def test_the_model_equals_the_numpy_plant(urdf_arm):
+    """plant.py, the package's readable numpy plant, gives the same M, C, G, F,
+    forward dynamics, fk and J on the same states."""
+    m, *_ = urdf_arm
+    plant = m.package.plant
+    rng = np.random.default_rng(4)
+    Q, QD, TAU = (rng.uniform(-1.2, 1.2, (8, m.n)) for _ in range(3))
+    for k in range(len(Q)):
+        q, qd, tau = Q[k], QD[k], TAU[k]
+        assert _rel(m.mass(q), plant.mass_matrix(q)) < 1e-12
+        assert _rel(m.coriolis(q, qd), plant.coriolis(q, qd)) < 1e-12
+        assert _rel(m.gravity(q), plant.gravity(q)) < 1e-12
+        assert _rel(m.forward_dynamics(q, qd, tau), plant.forward_dynamics(q, qd, tau)) < 1e-10
+        assert _rel(m.fk(q), plant.fk(q)) < 1e-12
+        assert _rel(m.jacobian(q), plant.jacobian(q)) < 1e-12
+
+
+@pytest.fixture(scope="module")
+def puma(tmp_path_factory):
+    return load_model(ROOT / "generated" / "puma560", tmp_path_factory.mktemp("build"))
+
+
+@pytest.fixture(scope="module")
+def planar3(tmp_path_factory):
+    return load_model(ROOT / "generated" / "planar3", tmp_path_factory.mktemp("build"))
+
+
+def test_a_batch_equals_one_state_at_a_time(puma):
+    """Every kernel's batch result equals its one-state result bit for bit, a one-state
+    input beside a batched one is broadcast, and matrices come out row by row (J's
+    (m, n) layout, not CasADi's column-major)."""
+    m = puma
+    rng = np.random.default_rng(6)
+    Q, QD, V, W = (rng.uniform(-1, 1, (7, m.n)) for _ in range(4))
+    Yb = m.regressor(Q, QD, V, W)
+    Jb = m.jacobian(Q)
+    for k in range(len(Q)):
+        assert np.array_equal(Yb[k], m.regressor(Q[k], QD[k], V[k], W[k]))
+        assert np.array_equal(Jb[k], m.jacobian(Q[k]))
+        # J row-major: J q_dot by finite differences of fk along q_dot
+        h = 1e-6
+        fd = (m.fk(Q[k] + h * QD[k]) - m.fk(Q[k] - h * QD[k])) / (2 * h)
+        assert np.max(np.abs(Jb[k] @ QD[k] - fd)) < 1e-8
+    # a_k given once for all states
+    assert np.array_equal(m.jacobian(Q, m.a_k), Jb)
+    assert _rel(m.fk(Q, m.a_k), m.fk(Q)) < 1e-14  # two kernels: a_k folded in or not
+    # Y_d a_d is the inverse dynamics at q_dot_r = q_dot (docs/controllers.md)
+    Yid = m.regressor(Q, QD, QD, W)
+    assert _rel(Yid @ m.a_d, m.inverse_dynamics(Q, QD, W)) < 1e-12
+    T, P = m.energy(Q, QD)
+    assert T.shape == P.shape == (len(Q), 1)
+    half = 0.5 * np.einsum("ki,kij,kj->k", QD, m.mass(Q), QD)
+    assert _rel(T[:, 0], half) < 1e-12
+
+
+@pytest.mark.parametrize("call,needle", [
+    (lambda m: m.mass(np.zeros(5)), "q has shape (5,); it takes (6,)"),
+    (lambda m: m.mass(np.zeros((3, 2, 6))), "q has shape (3, 2, 6)"),
+    (lambda m: m.mass("abc"), "q must be real numbers"),
+    (lambda m: m.mass(np.zeros(6, complex)), "q must be real numbers"),
+    (lambda m: m.kernel("coriolis")(np.zeros(6)), "takes 2 inputs (q, q_dot), not 1"),
+    (lambda m: m.coriolis(np.zeros((4, 6)), np.zeros((5, 6))), "different numbers of states"),
+    (lambda m: m.kernel("nonsense"), "has no kernel 'nonsense'"),
+    (lambda m: m.controller("rv"), "give a config"),
+    (lambda m: m.controller("nonsense", "paper"), "nonsense"),
+    (lambda m: m.plant(-1.0), "ts must be a positive"),
+])
+def test_bad_arguments_get_a_clear_error(puma, call, needle):
+    with pytest.raises(RunnerError) as err:
+        call(puma)
+    assert needle in str(err.value)
+
+
+def test_shape_errors_are_value_errors(puma):
+    """numpy users catch ValueError for a bad shape; ShapeError is one."""
+    with pytest.raises(ValueError):
+        puma.gravity(np.zeros(2))
+    assert issubclass(ShapeError, ValueError)
+
+
+def test_lists_and_scalars_are_taken(puma, planar3):
+    q = [0.1, -0.2, 0.3, 0.0, 0.5, -0.6]
+    assert np.array_equal(puma.mass(q), puma.mass(np.array(q)))
+    assert np.array_equal(puma.mass(np.array(q, dtype=np.float32)),
+                          puma.mass(np.array(q, dtype=np.float32).astype(float)))
+    q, qd = np.array([0.3, -0.5, 0.8]), np.zeros(3)
+    assert np.array_equal(planar3.forward_dynamics(q, qd, qd, 0),
+                          planar3.forward_dynamics(q, qd, qd, [0.0]))
+    # planar3 carries a payload: its change moves the forward dynamics (not ignored), as
+    # the numpy plant's
+    fd = planar3.forward_dynamics(q, qd, qd, 0.05)
+    assert _rel(fd, planar3.package.plant.forward_dynamics(q, qd, qd, 0.05)) < 1e-12
+    assert not np.array_equal(fd, planar3.forward_dynamics(q, qd, qd, 0.0))
