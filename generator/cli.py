@@ -174,11 +174,16 @@ def _derive(robot, spec: Path, precision: str, verbose: bool):
 
 
 def entry() -> None:
-    """Console script: ``codegen verify DIR ...`` or ``codegen SPEC ...``."""
+    """Console script: ``codegen verify DIR ...``, ``codegen fmu DIR ...`` or
+    ``codegen SPEC ...``."""
     if len(sys.argv) > 1 and sys.argv[1] == "verify":
         from .verify.check import main as verify_main
 
         verify_main(sys.argv[2:])
+    elif len(sys.argv) > 1 and sys.argv[1] == "fmu":
+        from .fmu.cli import fmu
+
+        fmu.main(sys.argv[2:], prog_name="codegen fmu")
     else:
         main()
 

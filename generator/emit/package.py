@@ -72,7 +72,7 @@ def _template(name: str) -> str:
         raise jinja2.TemplateNotFound(name) from None
 
 
-def _env() -> jinja2.Environment:
+def template_env() -> jinja2.Environment:
     # StrictUndefined: a missing variable is an error, never an empty string
     env = jinja2.Environment(loader=jinja2.FunctionLoader(_template),
                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
@@ -115,7 +115,7 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
             print_function("payload_gravity", "G_u(q) of 1 kg at the payload point.",
                            [("q", model.q)], pay.G, vector=True)]
     lim = [lk.limits for lk in spec.links]
-    return _env().get_template(NUMPY.template).render(
+    return template_env().get_template(NUMPY.template).render(
         robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
         m=spec.m, joint_names=[lk.name for lk in spec.links], task_names=list(spec.task),
         a_d_names=list(model.base.names), a_k_names=list(spec.uncertain),
@@ -187,7 +187,7 @@ def render_package(model: RobotModel, precision: str = "both",
     problems = ill_posed(model, fns)
     if problems:
         raise ModelError(problems)
-    env = _env()
+    env = template_env()
     docs = {fns[k.name].name(): kernel_comment(fns[k.name].name(), k) for k in klist}
     with progress.step("C kernels (" + ", ".join(t.name for t in c_targets(precision)) + ")"):
         # the double build's text is always made: the manifest's op counts come from it

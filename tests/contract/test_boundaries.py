@@ -5,7 +5,7 @@
   others, imports A), counting the imports inside functions too;
 - the runner's stages import only downwards: package and task < bind < scenario < loop < link
   < report < runs < sweep < api and model < cli; the generator's stages likewise: spec <
-  symbolic < numeric (and the model it completes) < emit < verify < cli.
+  symbolic < numeric (and the model it completes) < emit < verify < fmu < cli.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("lin
 # the model (generator/model.py) is the numeric stage's product: its base parameters are
 # found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),
-                    ("numeric", "model"), ("emit",), ("verify",), ("cli",))
+                    ("numeric", "model"), ("emit",), ("verify",), ("fmu",), ("cli",))
 
 
 def _module(path: Path) -> str:
