@@ -75,13 +75,22 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     """Derive the model of SPEC (a robots/*.yaml file, or a URDF with --base/--tip)
     and emit its package.
 
-    `codegen verify DIR` checks a generated package against its spec instead.
+    \b
+    Other commands (each has its own --help):
+      codegen verify DIR    check a generated package against its spec
+      codegen fmu DIR ...   its plant or controller as an FMI 2.0 FMU
 
     The package holds kernels.c/.h (double) and kernels_float.c/.h (float, no double
     arithmetic), controller.c/.h and controller_float.c/.h (RV, RVS, baseline),
     plant_step.c/.h (compiled plant: RK4/5/6 steps), firmware/ (protocol, POSIX and C2000 HALs,
-    Makefile), plant.py (numpy plant) and manifest.json. Output is written
-    atomically: a failed run leaves any existing package untouched.
+    Makefile), plant.py (numpy plant), functions.casadi (CasADi functions of q) and
+    manifest.json. Output is written atomically: a failed run leaves any existing package
+    untouched.
+
+    \b
+    Examples:
+      codegen robots/planar3.yaml
+      codegen arm.urdf --base base_link --tip tool0 --out generated/arm
     """
     urdf_only = {"--base": base, "--tip": tip, "--task": task, "--uncertain": uncertain,
                  "--name": name, "--spec-out": spec_out}

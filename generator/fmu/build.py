@@ -76,6 +76,11 @@ def read_config(path: Path, man: dict) -> dict:
         raise FmuError(f"{path}: not a readable JSON config ({exc})") from None
     if not isinstance(data, dict):
         raise FmuError(f"{path}: a config is a JSON object of fields, not {type(data).__name__}")
+    if isinstance(data.get("config"), dict):  # hil-run export-config --format json
+        if data.get("robot") not in (None, man["robot"]):
+            raise FmuError(f"{path} is a config of {data['robot']!r}, the package is "
+                           f"{man['robot']!r}")
+        data = data["config"]
     fields = {f["name"]: f for f in man["controller"]["config_fields"]}
     unknown = sorted(set(data) - set(fields))
     if unknown:

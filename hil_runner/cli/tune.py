@@ -77,18 +77,30 @@ def tune(robot, scenario, out):
 @scenario_option()
 @controller_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
-              show_default=True, help="Folder for <robot>_config.c and .h.")
+              show_default=True, help="Folder for the files written.")
+@click.option("--format", "fmt", type=click.Choice(["c", "json"]), default="c",
+              show_default=True,
+              help="c: <robot>_config.c/.h for the firmware; json: "
+                   "<robot>_<controller>_config.json for codegen fmu --config.")
 @click.option("--force", is_flag=True, help="Replace config files written before.")
 @guard
-def export_config(robot, scenario, controller, out, force):
+def export_config(robot, scenario, controller, out, fmt, force):
     """Write the scenario's controller config as C (<robot>_config.c/.h): a const
     <robot>_ctrl_config_t with every gain commented with its unit. Build the firmware
     with it (make -C <package>/firmware host BOOT_CONFIG=<out>/<robot>_config.c) and it
-    boots configured; a CONFIG frame still overrides it."""
-    from ..link.config_export import config_sources
+    boots configured; a CONFIG frame still overrides it. With --format json, the same
+    config as JSON, for the controller FMU (codegen fmu --config).
+
+    \b
+    Examples:
+      hil-run export-config --robot generated/planar3 --scenario paper --out cfg/
+      hil-run export-config --robot generated/planar3 --format json --controller rvs
+    """
+    from ..link.config_export import config_json, config_sources
 
     s = setup(robot, scenario, [controller])
-    files = config_sources(s.pkg, s.scenario.configs[controller], s.scenario.name, controller)
+    make = config_json if fmt == "json" else config_sources
+    files = make(s.pkg, s.scenario.configs[controller], s.scenario.name, controller)
     existing = [out / n for n in files if (out / n).exists() or (out / n).is_symlink()]
     if existing and not force:
         raise RunnerError(f"{', '.join(map(str, existing))} exist: pass --force to replace "

@@ -60,3 +60,25 @@ def config_sources(pkg: Package, config, scenario: str, controller: str) -> dict
         lines.append(f"  /* {f['name']}: {doc}{order} */\n  {{\n    {body}\n  }},")
     lines.append("};\n")
     return {f"{r}_config.h": header, f"{r}_config.c": "\n".join(lines)}
+
+
+def config_json(pkg: Package, config, scenario: str, controller: str) -> dict[str, str]:
+    """{``<robot>_<controller>_config.json``: text}: the same config as JSON, in double
+    (the host's numbers), each matrix flat in the controller's column-major order; what
+    ``codegen fmu --config`` reads for the controller FMU's start values."""
+    import json
+
+    fields = {}
+    for f in pkg.manifest["controller"]["config_fields"]:
+        value = getattr(config, f["name"])
+        if f["ctype"] == "int32_t":
+            fields[f["name"]] = int(value)
+        elif f["array"]:
+            fields[f["name"]] = [float(v) for v in np.asarray(value, dtype=float)
+                                 .ravel(order="F")]
+        else:
+            fields[f["name"]] = float(value)
+    doc = {"written_by": MARK, "robot": pkg.name, "scenario": scenario,
+           "controller": controller, "units": {k: CONFIG_UNITS.get(k, "-") for k in fields},
+           "config": fields}
+    return {f"{pkg.name}_{controller}_config.json": json.dumps(doc, indent=1) + "\n"}

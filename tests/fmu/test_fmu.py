@@ -247,3 +247,36 @@ def test_a_folder_that_is_not_a_package_or_has_no_plant(tmp_path):
     code, text = _make(tmp_path, pkg, "--part", "plant", "--out", tmp_path / "p.fmu")
     assert code == 2 and "has no plant step" in text
     assert not (tmp_path / "p.fmu").exists()
+
+
+def test_export_config_json_feeds_the_controller_fmu(tmp_path):
+    """hil-run export-config --format json writes what codegen fmu --config reads: the
+    FMU's start values are the scenario's config, entry for entry (doubles)."""
+    from hil_runner.cli import main as hil_run
+
+    res = CliRunner().invoke(hil_run, ["export-config", "--robot", str(PLANAR3),
+                                       "--scenario", "paper", "--controller", "rvs",
+                                       "--format", "json", "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    cfg = tmp_path / "planar3_rvs_config.json"
+    out = tmp_path / "rvs.fmu"
+    code, text = _make(tmp_path, PLANAR3, "--part", "controller", "--config", cfg,
+                       "--out", out)
+    assert code == 0, text
+    pkg = load_package(PLANAR3)
+    want = load_scenario(resolve_scenario("paper"), pkg).configs["rvs"]
+    by = {v.name: v for v in read_model_description(str(out)).modelVariables}
+    assert int(by["kind"].start) == pkg.manifest["controller"]["kinds"]["rvs"]
+    K = np.asarray(want.K, dtype=float)
+    Gd = np.asarray(want.Gamma_d, dtype=float)
+    for i in range(3):
+        for j in range(3):
+            assert float(by[f"K[{i + 1},{j + 1}]"].start) == K[i, j]
+    assert float(by["Gamma_d[2,2]"].start) == Gd[1, 1]
+    assert float(by["alpha"].start) == float(want.alpha)
+    # a config of another robot is refused
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"robot": "puma560", "config": {}}))
+    code, text = _make(tmp_path, PLANAR3, "--part", "controller", "--config", other,
+                       "--out", tmp_path / "o.fmu")
+    assert code == 2 and "config of 'puma560'" in text
