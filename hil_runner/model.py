@@ -60,6 +60,10 @@ class Model:
         self.a_k_names = [e["name"] for e in man["a_k"]]
         self.a_k = np.array([float(e["value"]) for e in man["a_k"]])
         self._casadi: dict | None = None
+        # the kernels a loop calls most, bound once (a call's cost is what a loop pays)
+        k = self.kernels
+        self._M, self._C, self._G = k["mass"], k["coriolis"], k["gravity"]
+        self._id, self._Y = k["inverse_dynamics_std"], k["regressor_d"]
 
     def __repr__(self) -> str:
         return (f"Model({self.name!r}: {self.n} joints, task {','.join(self.task)}, "
@@ -68,15 +72,15 @@ class Model:
     # --- dynamics (docs/controllers.md, "Notation") -------------------------------
     def mass(self, q) -> np.ndarray:
         """M(q), the joint-space inertia matrix: (n, n), or (N, n, n)."""
-        return self.kernels["mass"](q)
+        return self._M(q)
 
     def coriolis(self, q, q_dot) -> np.ndarray:
         """C(q, q_dot) of the Christoffel symbols (M_dot - 2C is skew): (n, n)."""
-        return self.kernels["coriolis"](q, q_dot)
+        return self._C(q, q_dot)
 
     def gravity(self, q) -> np.ndarray:
         """G(q): the joint torques that hold the arm still against gravity."""
-        return self.kernels["gravity"](q)
+        return self._G(q)
 
     def friction(self, q_dot) -> np.ndarray:
         """F(q_dot): viscous and Coulomb friction torque of the spec (zero without)."""
@@ -84,7 +88,7 @@ class Model:
 
     def inverse_dynamics(self, q, q_dot, q_ddot) -> np.ndarray:
         """tau = M q_ddot + C q_dot + G + F (recursive Newton-Euler)."""
-        return self.kernels["inverse_dynamics_std"](q, q_dot, q_ddot)
+        return self._id(q, q_dot, q_ddot)
 
     def forward_dynamics(self, q, q_dot, tau, payload_delta=0.0) -> np.ndarray:
         """q_ddot = M^-1 (tau - C q_dot - G - F), the plant's own (its LDL solve);
@@ -96,7 +100,7 @@ class Model:
     def regressor(self, q, q_dot, q_dot_r, q_ddot_r) -> np.ndarray:
         """Y_d(q, q_dot, q_dot_r, q_ddot_r), the Slotine-Li regressor (eq. 10's Y):
         Y_d a_d = M q_ddot_r + C q_dot_r + G + F; (n, p), or (N, n, p)."""
-        return self.kernels["regressor_d"](q, q_dot, q_dot_r, q_ddot_r)
+        return self._Y(q, q_dot, q_dot_r, q_ddot_r)
 
     def energy(self, q, q_dot) -> tuple[np.ndarray, np.ndarray]:
         """(kinetic, potential) energy of the plant, J."""

@@ -11,6 +11,7 @@ batched ones is broadcast. Outputs are (rows,) or (rows, cols) for one state and
 from __future__ import annotations
 
 import ctypes
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from .build import build_library
 
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "batch.c"
 _IO = 16  # BATCH_IO of c/batch.c
+THREAD_ROWS = 4096  # rows per thread below which a batch stays in the calling thread
 _P = ctypes.c_void_p
 _F64 = np.dtype(np.float64)
 
@@ -84,7 +86,7 @@ class Kernel:
     outputs when it has several. Not thread-safe: each Kernel keeps its own work arrays."""
 
     def __init__(self, run, fn, name: str, inputs: list[Port], outputs: list[Port],
-                 work: dict[str, int]):
+                 work: dict[str, int], run_threads=None):
         names = [p.name for p in inputs]
         if len(inputs) > _IO or len(outputs) > _IO:
             raise RunnerError(f"{name}: more than {_IO} inputs or outputs")
@@ -94,11 +96,13 @@ class Kernel:
         self.inputs = [p for p in inputs if p.name != "cs"]
         self._slots = [i for i, p in enumerate(inputs) if p.name != "cs"]
         nq = inputs[names.index("q")].size if cs >= 0 else 0
-        self._keep = [(_P * max(1, work.get("arg", 0), len(inputs)))(),
-                      (_P * max(1, work.get("res", 0), len(outputs)))(),
-                      (ctypes.c_int * max(1, work.get("iw", 0)))(),
-                      (ctypes.c_double * max(1, work.get("w", 0)))(),
-                      (ctypes.c_double * max(1, 2 * nq))()]
+        sizes = (max(1, work.get("arg", 0), len(inputs)), max(1, work.get("res", 0),
+                                                               len(outputs)),
+                 max(1, work.get("iw", 0)), max(1, work.get("w", 0)))
+        self._sizes = (ctypes.c_int32 * 4)(*sizes)
+        self._run_threads = run_threads
+        self._keep = [(_P * sizes[0])(), (_P * sizes[1])(), (ctypes.c_int * sizes[2])(),
+                      (ctypes.c_double * sizes[3])(), (ctypes.c_double * max(1, 2 * nq))()]
         self._one_in = [np.zeros(p.size) for p in self.inputs]
         self._one_out = [np.zeros(p.size) for p in outputs]
         c = self._c = _Call()
@@ -165,7 +169,13 @@ class Kernel:
         return out[0] if len(out) == 1 else tuple(out)
 
     def _go(self, rows: int) -> None:
-        bad = self._run(self._ref, ctypes.c_int64(rows))
+        # big batches over the cores (the rows are independent: the same bits either way)
+        threads = min(os.cpu_count() or 1, rows // THREAD_ROWS, 64)
+        if threads > 1 and self._run_threads is not None:
+            bad = self._run_threads(self._ref, ctypes.c_int64(rows), ctypes.c_int32(threads),
+                                    self._sizes)
+        else:
+            bad = self._run(self._ref, ctypes.c_int64(rows))
         if bad:
             raise RunnerError(f"{self.name} refused state {bad - 1}")
 
@@ -189,6 +199,8 @@ class Kernels:
                                                  extra_sources=[BATCH_SOURCE])))
         run = self.lib.batch_run
         run.restype = ctypes.c_int64  # no argtypes: the arguments are ctypes objects already
+        self._run_threads = self.lib.batch_run_threads
+        self._run_threads.restype = ctypes.c_int64
         self.entries = {k["name"].removeprefix(f"{pkg.name}_"): k
                         for k in pkg.manifest["kernels"]}
         fd = pkg.manifest.get("plant_step", {}).get("parts", {}).get("forward_dynamics")
@@ -215,5 +227,5 @@ class Kernels:
                                   f"{', '.join(sorted(self.entries))}")
             k = self._made[name] = Kernel(self._run, getattr(self.lib, e["name"]), name,
                                           _ports(e["inputs"]), _ports(e["outputs"]),
-                                          e.get("work", {}))
+                                          e.get("work", {}), self._run_threads)
         return k
