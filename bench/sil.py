@@ -98,7 +98,7 @@ def host_step_time(pkg, scenario, law: str, precision: str, inputs: np.ndarray,
         cfg_file, in_file = Path(tmp) / "cfg.bin", Path(tmp) / "in.bin"
         cfg_file.write_bytes(bytes(cfg))
         in_file.write_bytes(inputs.astype(np.float64).tobytes())
-        args = ["ctrl", str(lib), pkg.name, str(cfg_file), str(in_file)]
+        args = ["ctrl", str(lib), ctrl.prefix, str(cfg_file), str(in_file)]
         res = run_json([*args, "50", real], env)
         out = {"ns_per_step": res["ns_per_step"], "steps_timed": res["steps"]}
         if callgrind:

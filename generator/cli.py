@@ -12,11 +12,8 @@ from pathlib import Path
 
 import click
 
-from contract.atomic import OutputError, write_file
-from contract.located import InputError
-
-from .emit.package import ModelError, PackageError, diff_package, render_package, write_package
-from .spec import SpecError, load_spec, parse_spec
+# the heavy stages (SymPy, CasADi) are imported where they are used, so that --help
+# and a bad option answer at once
 
 
 def _split(text: str | None) -> list[str] | None:
@@ -25,6 +22,8 @@ def _split(text: str | None) -> list[str] | None:
 
 def _write_spec(path: Path, text: str) -> None:
     """--spec-out: never over a file of the user's; atomically."""
+    from contract.atomic import OutputError, write_file
+
     if path.exists():
         click.echo(f"codegen: {path} exists; choose another --spec-out (nothing is "
                    "overwritten)", err=True)
@@ -79,6 +78,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     Other commands (each has its own --help):
       codegen verify DIR    check a generated package against its spec
       codegen fmu DIR ...   its plant or controller as an FMI 2.0 FMU
+      codegen examples      the example arms shipped; codegen example NAME prints one
 
     The package holds kernels.c/.h (double) and kernels_float.c/.h (float, no double
     arithmetic), controller.c/.h and controller_float.c/.h (RV, RVS, baseline),
@@ -89,9 +89,15 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 
     \b
     Examples:
+      codegen example planar3 > myarm.yaml && codegen myarm.yaml
       codegen robots/planar3.yaml
       codegen arm.urdf --base base_link --tip tool0 --out generated/arm
     """
+    from contract.located import InputError
+
+    from .emit.package import PackageError, diff_package, write_package
+    from .spec import SpecError, load_spec, parse_spec
+
     urdf_only = {"--base": base, "--tip": tip, "--task": task, "--uncertain": uncertain,
                  "--name": name, "--spec-out": spec_out}
     is_urdf = spec.suffix.lower() == ".urdf"
@@ -143,7 +149,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 def _derive(robot, spec: Path, precision: str, verbose: bool):
     """The model and the package's files, with a progress bar; exit 2 (nothing written)
     for an arm that is not well posed."""
-    from .emit.package import RENDER_STEPS
+    from .emit.package import RENDER_STEPS, ModelError, render_package
     from .model import MODEL_TICKS, build_model
     from .progress import Progress
 
@@ -174,6 +180,12 @@ def _derive(robot, spec: Path, precision: str, verbose: bool):
                 click.echo(f"  {problem}", err=True)
             sys.exit(2)
         bar.update(bar.length - bar.pos)
+    for name, value in zip(model.spec.uncertain, model.A_K, strict=True):
+        if float(value) == 0.0:
+            click.echo(f"codegen: warning: the uncertain length {name} is 0 in the spec: "
+                       "estimates given as a scale of the truth (estimates.a_k.scale) leave "
+                       "it at 0, and its adaptation starts from nothing to scale; give its "
+                       "true value, or leave it out of `uncertain`", err=True)
     if verbose:
         for name, seconds in done:
             click.echo(f"  {seconds:7.2f} s  {name}", err=True)
@@ -183,8 +195,8 @@ def _derive(robot, spec: Path, precision: str, verbose: bool):
 
 
 def entry() -> None:
-    """Console script: ``codegen verify DIR ...``, ``codegen fmu DIR ...`` or
-    ``codegen SPEC ...``."""
+    """Console script: ``codegen verify DIR ...``, ``codegen fmu DIR ...``, ``codegen
+    examples``, ``codegen example NAME`` or ``codegen SPEC ...``."""
     if len(sys.argv) > 1 and sys.argv[1] == "verify":
         from .verify.check import main as verify_main
 
@@ -193,6 +205,11 @@ def entry() -> None:
         from .fmu.cli import fmu
 
         fmu.main(sys.argv[2:], prog_name="codegen fmu")
+    elif len(sys.argv) > 1 and sys.argv[1] in ("examples", "example"):
+        from . import examples
+
+        command = examples.examples if sys.argv[1] == "examples" else examples.example
+        command.main(sys.argv[2:], prog_name=f"codegen {sys.argv[1]}")
     else:
         main()
 

@@ -145,6 +145,7 @@ class RunInfo:
     precision: str
     duration: float | None = None
     extra: dict = field(default_factory=dict)
+    figures: bool = True  # --figures none: a script's or a loop's run, without PNGs
 
 
 def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force: bool
@@ -164,10 +165,10 @@ def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force
         if is_pose(pkg.manifest["task"]):  # pose: log(R R_d^T), not x - x_d
             arrays["dx"] = pose_error(pkg.plant, arrays["x"], arrays["x_d"])
         np.savez_compressed(tmp / "log.npz", **arrays)
-        summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(tmp, arrays,
-                                                                            summary)
+        summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(
+            tmp, {**arrays, **reference_rates(sc, arrays["t"])}, summary)
         exports.write_per_second_csv(tmp / "per_second.csv", summary)
-        summary["figures"] = figures.figures([(summary, arrays)], tmp)
+        summary["figures"] = figures.figures([(summary, arrays)], tmp) if info.figures else []
         save_json(tmp / "summary.json", summary)
         (tmp / "tables.md").write_text(tables.tables([summary]))
 
@@ -181,3 +182,21 @@ def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force
                                   "exit_code": log.exit_code}
         save_json(out / "summary.json", summary)
     return summary
+
+
+def reference_rates(sc: Scenario, t: np.ndarray) -> dict[str, np.ndarray]:
+    """x_dot_d and x_ddot_d at the logged times (the log keeps x_d only)."""
+    m = len(sc.trajectory(0.0)[0])
+    rates = np.empty((len(t), m)), np.empty((len(t), m))
+    for i, ti in enumerate(t):
+        _, rates[0][i], rates[1][i] = sc.trajectory(float(ti))
+    return {"x_dot_d": rates[0], "x_ddot_d": rates[1]}
+
+
+def written(summary: dict) -> str:
+    """What a run folder holds, for the console: every file, and why log.mat is not
+    there when it is not."""
+    files = ["summary.json", "tables.md", *summary.get("files", []),
+             *summary.get("figures", [])]
+    note = f"; log.mat {summary['log_mat']}" if summary.get("log_mat") else ""
+    return ", ".join(files) + note

@@ -3,7 +3,7 @@
  * manipgen docs/controllers.md.
  *
  * Portability (manipgen docs/target.md): C99, no malloc, no VLAs, no recursion; every constant is an
- * integer converted to planar3_real, so a float build holds no double arithmetic;
+ * integer converted to planar3_float_real, so a float build holds no double arithmetic;
  * no assumption on CHAR_BIT (the C28x has 16-bit chars).
  */
 #include <math.h>
@@ -16,7 +16,7 @@
 #define NK PLANAR3_NK
 #define AT(A, r, c, rows) ((A)[(r) + (c) * (rows)])
 
-typedef planar3_real real;
+typedef planar3_float_real real;
 
 /* sizes must fit the 16-bit ints of the C28x (the kernels' int work arrays) */
 typedef char planar3_check_sizes[(N * NA < 32767 && M * N < 32767) ? 1 : -1];
@@ -194,7 +194,7 @@ static void trig(real* cs, const real* q) {
   for (i = 0; i < N; ++i) sincos_(q[i], &cs[N + i], &cs[i]);
 }
 
-static void k_jacobian(planar3_ctrl_t* c, const real* q, const real* a_k, real* J) {
+static void k_jacobian(planar3_float_ctrl_t* c, const real* q, const real* a_k, real* J) {
   c->arg[0] = q;
   c->arg[1] = c->cs;
   c->arg[2] = a_k;
@@ -202,7 +202,7 @@ static void k_jacobian(planar3_ctrl_t* c, const real* q, const real* a_k, real* 
   (void)planar3_float_jacobian(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static void k_jacobian_dot(planar3_ctrl_t* c, const real* q, const real* q_dot,
+static void k_jacobian_dot(planar3_float_ctrl_t* c, const real* q, const real* q_dot,
                            const real* a_k, real* J_dot) {
   c->arg[0] = q;
   c->arg[1] = c->cs;
@@ -212,7 +212,7 @@ static void k_jacobian_dot(planar3_ctrl_t* c, const real* q, const real* q_dot,
   (void)planar3_float_jacobian_dot(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static void k_jacobian_dot_v(planar3_ctrl_t* c, const real* q, const real* q_dot,
+static void k_jacobian_dot_v(planar3_float_ctrl_t* c, const real* q, const real* q_dot,
                              const real* a_k, const real* v, real* out) {
   c->arg[0] = q;
   c->arg[1] = c->cs;
@@ -223,7 +223,7 @@ static void k_jacobian_dot_v(planar3_ctrl_t* c, const real* q, const real* q_dot
   (void)planar3_float_jacobian_dot_v(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static void k_regressor_k(planar3_ctrl_t* c, const real* q, const real* v) {
+static void k_regressor_k(planar3_float_ctrl_t* c, const real* q, const real* v) {
   c->arg[0] = q;
   c->arg[1] = c->cs;
   c->arg[2] = v;
@@ -232,7 +232,7 @@ static void k_regressor_k(planar3_ctrl_t* c, const real* q, const real* v) {
   (void)planar3_float_regressor_k(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static void k_regressor_d(planar3_ctrl_t* c, const real* q, const real* q_dot,
+static void k_regressor_d(planar3_float_ctrl_t* c, const real* q, const real* q_dot,
                           const real* q_dot_r, const real* q_ddot_r) {
   c->arg[0] = q;
   c->arg[1] = c->cs;
@@ -269,7 +269,7 @@ static void transpose_times(real* Jinv, const real* J, const real* A_inv) {
     }
 }
 
-static uint16_t jhat_inverse(planar3_ctrl_t* c) {
+static uint16_t jhat_inverse(planar3_float_ctrl_t* c) {
   int ok, i;
   real cond;
   if (M == N) {
@@ -294,7 +294,7 @@ static uint16_t jhat_inverse(planar3_ctrl_t* c) {
   return PLANAR3_FAULT_SINGULAR;
 }
 
-static uint16_t saturate(planar3_ctrl_t* c, real* tau) {
+static uint16_t saturate(planar3_float_ctrl_t* c, real* tau) {
   int i;
   uint16_t flags = 0;
   for (i = 0; i < N; ++i) {
@@ -311,7 +311,7 @@ static uint16_t saturate(planar3_ctrl_t* c, real* tau) {
 }
 
 /* the configured safe torque: zero, or gravity compensation Y_d(q, 0, 0, 0) a_d_good */
-static void safe_torque(planar3_ctrl_t* c, const real* q, real* tau) {
+static void safe_torque(planar3_float_ctrl_t* c, const real* q, real* tau) {
   int i;
   if (c->cfg.safe_mode == PLANAR3_SAFE_GRAVITY && all_finite(q, N)) {
     trig(c->cs, q);
@@ -347,7 +347,7 @@ static uint16_t project(real* a, const real* lo, const real* hi, int len) {
  *     q_ddot_r = Jinv (x_ddot_d - alpha dx_dot - (dJ_hat/dt) q_dot_r)         (eq. 6)
  * with (dJ_hat/dt) v = J_dot(q, q_dot; a_k_hat) v + Y_k(q, v) a_k_dot, the exact
  * derivative because J is affine in a_k. */
-static void law_rv(planar3_ctrl_t* c, const real* q, const real* q_dot,
+static void law_rv(planar3_float_ctrl_t* c, const real* q, const real* q_dot,
                    const real* x_dot_d, const real* x_ddot_d) {
   int i;
   const real alpha = c->cfg.alpha;
@@ -368,7 +368,7 @@ static void law_rv(planar3_ctrl_t* c, const real* q, const real* q_dot,
  *      q_ddot_r = Jinv (x_ddot_d - (dJ_hat/dt) v) - alpha (dJ_hat/dt)^T W dx
  *                 - alpha J_hat^T W dx_dot
  * with dJ_hat/dt = J_dot(q, q_dot; a_k_hat) + J(q; a_k_dot) - J(q; 0). */
-static void law_rvs(planar3_ctrl_t* c, const real* q, const real* q_dot,
+static void law_rvs(planar3_float_ctrl_t* c, const real* q, const real* q_dot,
                     const real* x_dot_d, const real* x_ddot_d) {
   int i;
   const real alpha = c->cfg.alpha;
@@ -397,7 +397,7 @@ static void law_rvs(planar3_ctrl_t* c, const real* q, const real* q_dot,
 
 /* ---- public API ---- */
 
-static int config_ok(const planar3_ctrl_config_t* cfg) {
+static int config_ok(const planar3_float_ctrl_config_t* cfg) {
   int i;
   if (!all_finite(&cfg->ts, 1)) return 0;
   if (!all_finite(&cfg->alpha, 1)) return 0;
@@ -435,16 +435,16 @@ static int config_ok(const planar3_ctrl_config_t* cfg) {
   return 1;
 }
 
-uint16_t planar3_ctrl_init(planar3_ctrl_t* c, const planar3_ctrl_config_t* cfg) {
+uint16_t planar3_float_ctrl_init(planar3_float_ctrl_t* c, const planar3_float_ctrl_config_t* cfg) {
   if (!config_ok(cfg)) return PLANAR3_FAULT_CONFIG;
   c->cfg = *cfg;
   c->Gamma_d_diagonal = is_diagonal(cfg->Gamma_d, NA);
   c->Gamma_k_diagonal = is_diagonal(cfg->Gamma_k, NK);
-  planar3_ctrl_reset(c);
+  planar3_float_ctrl_reset(c);
   return 0;
 }
 
-void planar3_ctrl_reset(planar3_ctrl_t* c) {
+void planar3_float_ctrl_reset(planar3_float_ctrl_t* c) {
   int i;
   for (i = 0; i < NA; ++i) c->a_d_hat[i] = c->a_d_good[i] = c->cfg.a_d0[i];
   for (i = 0; i < NK; ++i) {
@@ -461,7 +461,7 @@ void planar3_ctrl_reset(planar3_ctrl_t* c) {
   c->latched = 0;
 }
 
-uint16_t planar3_ctrl_step(planar3_ctrl_t* c, real t, const real* q, const real* q_dot,
+uint16_t planar3_float_ctrl_step(planar3_float_ctrl_t* c, real t, const real* q, const real* q_dot,
                         const real* x, const real* x_dot, const real* x_d,
                         const real* x_dot_d, const real* x_ddot_d, real* tau) {
   int i;
@@ -542,5 +542,5 @@ done:
   return flags;
 }
 
-uint32_t planar3_ctrl_sizeof_config(void) { return (uint32_t)sizeof(planar3_ctrl_config_t); }
-uint32_t planar3_ctrl_sizeof_state(void) { return (uint32_t)sizeof(planar3_ctrl_t); }
+uint32_t planar3_float_ctrl_sizeof_config(void) { return (uint32_t)sizeof(planar3_float_ctrl_config_t); }
+uint32_t planar3_float_ctrl_sizeof_state(void) { return (uint32_t)sizeof(planar3_float_ctrl_t); }

@@ -17,7 +17,7 @@
 #define NK PLANAR3_NK
 #define TS 0.001
 #define STEPS 1000
-typedef planar3_real real;
+typedef planar3_float_real real;
 
 static const double A_D[9] = { 0.004293, 0.0016405200000000003, 0.0025568333333333337, 0.0024381, 0.0024840000000000005, 0.0017388000000000004, 0.49000950000000004, 0.2657529, 0.27075600000000005 };
 static const double A_K[3] = { 0.09, 0.063, 0.115 };
@@ -25,8 +25,8 @@ static const double Q0[N] = { 0.5, -0.6, 0.7 };
 static const double AMPLITUDE[N] = { 0.1, 0.1, 0.1 };
 static const double TAU_MAX[N] = { 2.0, 2.0, 2.0 };
 
-static planar3_ctrl_t ctrl; /* static: the controller state is large for a stack */
-static planar3_ctrl_config_t cfg;
+static planar3_float_ctrl_t ctrl; /* static: the controller state is large for a stack */
+static planar3_float_ctrl_config_t cfg;
 
 /* CasADi-convention kernel calls share these (sized for the largest of them) */
 static const real* arg[4];
@@ -110,7 +110,7 @@ int main(void) {
     cfg.a_k_max[i] = (real)1e30;
   }
   for (i = 0; i < N; ++i) cfg.tau_max[i] = (real)TAU_MAX[i];
-  if (planar3_ctrl_init(&ctrl, &cfg) != 0) {
+  if (planar3_float_ctrl_init(&ctrl, &cfg) != 0) {
     printf("planar3: the controller rejected the example's config\n");
     return 1;
   }
@@ -143,7 +143,7 @@ int main(void) {
       err += ((double)x[i] - (double)x_d[i]) * ((double)x[i] - (double)x_d[i]);
     }
     if (sqrt(err) > worst) worst = sqrt(err);
-    (void)planar3_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
+    (void)planar3_float_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
     for (i = 0; i < N; ++i) tau_d[i] = (double)tau[i];
     (void)planar3_plant_step(parg, pres, piw, pw, 0);
     for (i = 0; i < 2 * N; ++i) state[i] = state_next[i];

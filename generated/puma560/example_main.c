@@ -17,7 +17,7 @@
 #define NK PUMA560_NK
 #define TS 0.001
 #define STEPS 1000
-typedef puma560_real real;
+typedef puma560_float_real real;
 
 static const double A_D[22] = { -1.5297575219999993, -0.3191922305, -0.00054216, -0.00024216, 4e-05, 1.6760103219999998, 0.0, 0.2013327671250001, 0.35816200550000005, 0.0018421599999999998, 0.00064216, 0.037980719999999996, 0.0, -0.6903913435000002, 0.006820799999999999, -0.023751, 0.0047376, 3.7955899999999994, 0.025374999999999998, 0.10439999999999999, 0.8913300000000001, 0.0028799999999999997 };
 static const double A_K[1] = { 0.1 };
@@ -25,8 +25,8 @@ static const double Q0[N] = { 0.5, -0.6, 0.7, -0.8, 0.9, -1.0 };
 static const double AMPLITUDE[N] = { 0.1, 0.1, 0.1, 0.1, 0.1, 0.1 };
 static const double TAU_MAX[N] = { 1e30, 1e30, 1e30, 1e30, 1e30, 1e30 };
 
-static puma560_ctrl_t ctrl; /* static: the controller state is large for a stack */
-static puma560_ctrl_config_t cfg;
+static puma560_float_ctrl_t ctrl; /* static: the controller state is large for a stack */
+static puma560_float_ctrl_config_t cfg;
 
 /* CasADi-convention kernel calls share these (sized for the largest of them) */
 static const real* arg[4];
@@ -110,7 +110,7 @@ int main(void) {
     cfg.a_k_max[i] = (real)1e30;
   }
   for (i = 0; i < N; ++i) cfg.tau_max[i] = (real)TAU_MAX[i];
-  if (puma560_ctrl_init(&ctrl, &cfg) != 0) {
+  if (puma560_float_ctrl_init(&ctrl, &cfg) != 0) {
     printf("puma560: the controller rejected the example's config\n");
     return 1;
   }
@@ -143,7 +143,7 @@ int main(void) {
       err += ((double)x[i] - (double)x_d[i]) * ((double)x[i] - (double)x_d[i]);
     }
     if (sqrt(err) > worst) worst = sqrt(err);
-    (void)puma560_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
+    (void)puma560_float_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
     for (i = 0; i < N; ++i) tau_d[i] = (double)tau[i];
     (void)puma560_plant_step(parg, pres, piw, pw, 0);
     for (i = 0; i < 2 * N; ++i) state[i] = state_next[i];

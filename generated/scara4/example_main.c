@@ -17,7 +17,7 @@
 #define NK SCARA4_NK
 #define TS 0.001
 #define STEPS 1000
-typedef scara4_real real;
+typedef scara4_float_real real;
 
 static const double A_D[13] = { 0.9887499999999999, 0.3055, 0.0003, 0.42, 2.0, 0.3, 0.5, 0.2, 0.3, 1.0, 2.0, 0.02, 0.05 };
 static const double A_K[3] = { 0.35, 0.3, 0.05 };
@@ -25,8 +25,8 @@ static const double Q0[N] = { 0.5, -0.6, 0.1, -0.8 };
 static const double AMPLITUDE[N] = { 0.1, 0.1, 0.01, 0.1 };
 static const double TAU_MAX[N] = { 40.0, 20.0, 100.0, 2.0 };
 
-static scara4_ctrl_t ctrl; /* static: the controller state is large for a stack */
-static scara4_ctrl_config_t cfg;
+static scara4_float_ctrl_t ctrl; /* static: the controller state is large for a stack */
+static scara4_float_ctrl_config_t cfg;
 
 /* CasADi-convention kernel calls share these (sized for the largest of them) */
 static const real* arg[4];
@@ -110,7 +110,7 @@ int main(void) {
     cfg.a_k_max[i] = (real)1e30;
   }
   for (i = 0; i < N; ++i) cfg.tau_max[i] = (real)TAU_MAX[i];
-  if (scara4_ctrl_init(&ctrl, &cfg) != 0) {
+  if (scara4_float_ctrl_init(&ctrl, &cfg) != 0) {
     printf("scara4: the controller rejected the example's config\n");
     return 1;
   }
@@ -143,7 +143,7 @@ int main(void) {
       err += ((double)x[i] - (double)x_d[i]) * ((double)x[i] - (double)x_d[i]);
     }
     if (sqrt(err) > worst) worst = sqrt(err);
-    (void)scara4_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
+    (void)scara4_float_ctrl_step(&ctrl, (real)t, qr, qdr, x, x_dot, x_d, x_dot_d, x_ddot_d, tau);
     for (i = 0; i < N; ++i) tau_d[i] = (double)tau[i];
     (void)scara4_plant_step(parg, pres, piw, pw, 0);
     for (i = 0; i < 2 * N; ++i) state[i] = state_next[i];

@@ -48,19 +48,19 @@ def render_controller(env, manifest: dict, target: CTarget) -> dict[str, str]:
         real=target.real,
         GUARD=f"{robot.upper()}_{stem.upper()}_H",
         header=f"{stem}.h", kernels_header=f"kernels{target.suffix}.h",
-        kp=target.kernel_prefix(robot),
+        kp=target.kernel_prefix(robot), cp=target.controller_prefix(robot),
         faults=ctrl["faults"], kinds=ctrl["kinds"], safe_modes=ctrl["safe_modes"],
         safe_mode_docs=SAFE_MODE_DOCS, cos=target.cos, sin=target.sin, pose=pose,
         portable_trig=target.portable_trig, sincos=sincos_c() if target.portable_trig else "",
-        config_fields=[_c(f, robot) for f in ctrl["config_fields"]],
-        state_fields=[_c(f, robot) for f in ctrl["state_fields"]],
+        config_fields=[_c(f, target.controller_prefix(robot)) for f in ctrl["config_fields"]],
+        state_fields=[_c(f, target.controller_prefix(robot)) for f in ctrl["state_fields"]],
         sz_arg=work["arg"], sz_res=work["res"], sz_iw=work["iw"], sz_w=work["w"], **d)
     return {f"{stem}.{t.split('.')[1]}": env.get_template(t).render(**ctx)
             for t in target.templates}
 
 
-def _c(f: dict, robot: str) -> dict:
-    """A manifest field with its C type spelled for the robot's real type, and its
-    C size (no zero-length arrays)."""
-    return {**f, "ctype": f"{robot}_real" if f["ctype"] == "real" else f["ctype"],
+def _c(f: dict, cp: str) -> dict:
+    """A manifest field with its C type spelled for the build's real type (``cp``: the
+    controller prefix), and its C size (no zero-length arrays)."""
+    return {**f, "ctype": f"{cp}_real" if f["ctype"] == "real" else f["ctype"],
             "size": max(1, f["count"])}

@@ -23,6 +23,7 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
     robot, proto = manifest["robot"], manifest["protocol"]
     ts = proto["default_ts"]
     ctx = dict(robot=robot, P=robot.upper(), **dims(manifest),
+               cp=manifest["controller"]["prefix"]["float"],
                version=proto["version"], codegen_version=manifest["versions"]["manipgen"],
                types=MESSAGE_TYPES, nack_reasons=NACK_REASONS,
                counters=proto["counters"], max_payload=proto["max_payload"],

@@ -242,7 +242,10 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
         "casadi_functions": {"file": casadi_file.FILE, "names": casadi_names},
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
                     if spec.payload else None),
-        "controller": controller_entry(spec.n, spec.m, p, len(spec.uncertain)),
+        # the C names of each build's controller API (<prefix>_ctrl_init, <prefix>_real)
+        "controller": {**controller_entry(spec.n, spec.m, p, len(spec.uncertain)),
+                       "prefix": {t.name: t.controller_prefix(spec.name)
+                                  for t in (C_DOUBLE, C_FLOAT)}},
         "protocol": protocol_entry(spec.n, spec.m, p, len(spec.uncertain),
                                    int(spec.sha256[:8], 16)),
         "plant_step": plant_entry,
@@ -432,6 +435,7 @@ def _deliverable(env, manifest: dict, precision: str) -> dict[str, bytes]:
     ctx = dict(
         robot=robot, P=robot.upper(), version=manifest["versions"]["manipgen"],
         precision=target.name, suffix=target.suffix, kp=kp, cos=target.cos, sin=target.sin,
+        cp=target.controller_prefix(robot),
         p=len(a_d), nk=len(a_k), a_d=[repr(x) for x in a_d] or ["0.0"],
         a_k=[repr(x) for x in a_k] or ["0.0"], q0=[repr(x) for x in q0],
         amplitude=[repr(x) for x in amplitude],

@@ -39,6 +39,11 @@ class CTarget:
         """What this build's kernel functions are called: <robot>_mass, <robot>_float_mass."""
         return f"{robot}_{self.symbol}"
 
+    def controller_prefix(self, robot: str) -> str:
+        """What this build's controller API is called: <robot>_ctrl_init and <robot>_real,
+        <robot>_float_ctrl_init and <robot>_float_real (both builds fit one program)."""
+        return f"{robot}_{self.symbol}".rstrip("_")
+
     def emit(self, functions: Iterable[ca.Function], basename: str, prefix: str,
              docs: dict[str, str] | None = None) -> tuple[str, str]:
         """CasADi C (source, header) for ``functions``, through this target's passes;

@@ -179,7 +179,9 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
                                         [(v.name, v.start) for v in table.vars]],
                                        sort_keys=True).encode())
     guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
-    ctx = dict(identifier=identifier, prefix=robot, part=part, precision=precision, n=n,
+    ctx = dict(identifier=identifier, prefix=robot, part=part,
+               cp=man["controller"].get("prefix", {}).get(precision, robot),
+               precision=precision, n=n,
                nr=table.count["Real"], ni=table.count["Integer"], guid=guid, off=off,
                r_kind=_kinds(table, "Real"), i_kind=_kinds(table, "Integer"),
                r_start=_starts(table, "Real", 0.0), i_start=_starts(table, "Integer", 0),

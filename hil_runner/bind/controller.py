@@ -24,6 +24,12 @@ def _struct(name: str, fields: list[dict], real, head: list | None = None):
     return type(name, (ctypes.Structure,), {"_fields_": layout})
 
 
+def controller_prefix(pkg: Package, precision: str) -> str:
+    """<prefix>_ctrl_init, <prefix>_real of the ``precision`` build (manifest
+    controller.prefix; the robot's name in packages made before it)."""
+    return pkg.manifest["controller"].get("prefix", {}).get(precision, pkg.name)
+
+
 class Controller:
     """ctypes binding of ``<robot>_ctrl_*`` in the ``precision`` build."""
 
@@ -39,7 +45,7 @@ class Controller:
         self.Config = _struct("Config", layout["config_fields"], self.real)
         self.State = _struct("State", layout["state_fields"], self.real,
                              head=[("cfg", self.Config)])
-        lib, r = self.lib, self.name
+        lib, r = self.lib, self.prefix
         getattr(lib, f"{r}_ctrl_sizeof_config").restype = ctypes.c_uint32
         getattr(lib, f"{r}_ctrl_sizeof_state").restype = ctypes.c_uint32
         size_cfg = getattr(lib, f"{r}_ctrl_sizeof_config")()
@@ -65,6 +71,12 @@ class Controller:
     @property
     def name(self) -> str:
         return self.pkg.name
+
+    @property
+    def prefix(self) -> str:
+        """The C names of this build's API: <robot> (double), <robot>_float (float); a
+        package of an earlier codegen names both <robot>."""
+        return controller_prefix(self.pkg, self.precision)
 
     def init(self, config) -> int:
         """Load a ``ControllerConfig``; returns the C's flags (0, or FAULT_CONFIG)."""

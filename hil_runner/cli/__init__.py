@@ -16,6 +16,7 @@ import click
 from .common import EXIT_CODES
 from .compare import compare
 from .link import hil, pil
+from .scenarios import scenario, scenarios
 from .sil import sil
 from .sweep import sweep
 from .tune import export_config, tune
@@ -33,6 +34,13 @@ def main() -> None:
     compare  side-by-side tables, figures and the paper's claims for several runs
     sweep    robustness: many SIL runs with gains, estimates, payload, noise varied
     tune     the gains a scenario resolves to on an arm (normalised forms, gains: auto)
+    export-config  a scenario's controller config as C (firmware) or JSON (FMU)
+    scenarios      the shipped scenarios; `scenario show NAME` prints one
+
+    \b
+    Examples:
+      hil-run sil --robot generated/planar3 --scenario paper --controller rv
+      hil-run scenario show scara4-circle > mine.yaml
 
     Reads only generated/<name>/ (manifest.json, C sources, plant.py), never the
     generator's internals. Every run writes runs/<name>/: log.npz, summary.json,
@@ -40,7 +48,7 @@ def main() -> None:
     """
 
 
-for command in (sil, pil, hil, compare, export_config, tune, sweep):
+for command in (sil, pil, hil, compare, export_config, tune, sweep, scenarios, scenario):
     main.add_command(command)
 
 

@@ -115,8 +115,39 @@ def _stack(*opts):
 
 def robot_option(fn):
     return click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
-                        default=Path("generated/planar3"), show_default=True,
-                        help="Generated package (made by codegen).")(fn)
+                        default=None,
+                        help="Generated package (made by codegen). Default: "
+                             "generated/<robot> under the working folder, for the robot the "
+                             "scenario names.")(fn)
+
+
+def find_robot(scenario_file: Path) -> Path:
+    """--robot left out: generated/<robot> of the scenario's ``robot:``, here."""
+    from ..scenario.load import scenario_robot
+
+    name = scenario_robot(scenario_file)
+    if name is None:
+        raise RunnerError(f"{scenario_file} names no robot: pass --robot DIR (a package "
+                          "made by codegen)")
+    folder = Path("generated") / name
+    if (folder / "manifest.json").is_file():
+        return folder
+    from_example = (f"`codegen example {name} > {name}.yaml && codegen {name}.yaml`"
+                    if _is_example(name) else f"`codegen <{name}'s spec or URDF>`")
+    raise RunnerError(f"the scenario is for robot {name!r} and there is no {folder}/ here: "
+                      f"make it with {from_example} (it writes {folder}/), or pass --robot "
+                      "DIR")
+
+
+def _is_example(name: str) -> bool:
+    """Whether codegen ships an example spec of this name (read from the installed
+    package data, without importing the generator)."""
+    from importlib import resources
+
+    try:
+        return resources.files("generator.robots").joinpath(f"{name}.yaml").is_file()
+    except ModuleNotFoundError:
+        return False
 
 
 def scenario_option(extra: str = ""):
@@ -178,6 +209,7 @@ class RunArgs:
     force: bool
     quiet: bool
     fail_on_diverge: bool
+    figures: str
 
 
 def run_options(fn):
@@ -193,6 +225,10 @@ def run_options(fn):
         quiet_option,
         click.option("--fail-on-diverge", is_flag=True,
                      help=f"Exit {EXIT_DIVERGED} when the run diverges (for CI gates)."),
+        click.option("--figures", type=click.Choice(["png", "none"]), default="png",
+                     show_default=True,
+                     help="none: no figures (most of a short run's time; for scripts and "
+                          "loops). `hil-run compare` draws them later from the folder."),
     )(fn)
 
 
@@ -214,7 +250,7 @@ class Setup:
     duration: float
 
 
-def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
+def setup(robot: Path | None, scenario: str, kinds: list[str] | None = None,
           default_out: str | None = None, out: Path | None = None, force: bool = False,
           duration: float | None = None, kind: str = "run") -> Setup:
     """The package and scenario of a command (every gain law in ``kinds`` checked), the
@@ -225,8 +261,9 @@ def setup(robot: Path, scenario: str, kinds: list[str] | None = None,
     from ..scenario import load_scenario, resolve_scenario
     from ..scenario.model import MAX_STEPS
 
-    pkg = load_package(robot)
-    sc = load_scenario(resolve_scenario(scenario), pkg)
+    scenario_file = resolve_scenario(scenario)
+    pkg = load_package(robot if robot is not None else find_robot(scenario_file))
+    sc = load_scenario(scenario_file, pkg)
     need_gains(sc, kinds or [])
     duration = duration or sc.duration
     if duration / sc.ts > MAX_STEPS:

@@ -18,7 +18,12 @@ from .common import guard
 @click.option("--force", is_flag=True, help="Replace an earlier comparison in --out.")
 @guard
 def compare(runs, out, force):
-    """Side-by-side tables and figures of RUNS (run folders), and the paper's claims."""
+    """Side-by-side tables and figures of RUNS (run folders), and the paper's claims.
+
+    \b
+    Example:
+      hil-run compare runs/paper-rv-sil runs/paper-rvs-sil --out runs/compare
+    """
     from ..report import claims, figures, tables
     from ..report.output import check_target, load_run, save_json, write_run
 

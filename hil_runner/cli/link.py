@@ -198,7 +198,8 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
 
         extra["target"] = {**lr.target, **qemu.profile(fw_stats)}
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
-                                                     s.duration, extra), s.out, run.force)
+                                                     s.duration, extra,
+                                                     run.figures == "png"), s.out, run.force)
     click.echo(one_line(summary))
     lat = extra["link"].get("round_trip_us")
     if lat and fw_stats:
@@ -206,7 +207,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
-    click.echo(f"hil-run: wrote {s.out}/", err=True)
+    click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)
     return exit_code(log, summary, run.fail_on_diverge)
 
 
@@ -242,7 +243,14 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
-    float32 on the wire)."""
+    float32 on the wire).
+
+    \b
+    Examples:
+      hil-run pil --scenario paper --controller rv
+      hil-run pil --scenario paper --inject drop=0.01,corrupt=0.01
+      hil-run pil --scenario paper --target cortex-m4-qemu
+    """
     from ..link import hostfw
     from ..link.remote import FdTransport, LinkError
     from ..runs import Builds
@@ -287,7 +295,12 @@ def hil(run: RunArgs, link: LinkArgs, port, baud, no_pace):
     """Hardware in the loop: the board's firmware over a serial port, paced in real time.
 
     The runner is the plant; the board runs the controller. Errors name the fix: a
-    missing port, no permission, no answer, a wrong protocol version or robot."""
+    missing port, no permission, no answer, a wrong protocol version or robot.
+
+    \b
+    Example:
+      hil-run hil --scenario paper --port /dev/ttyUSB0 --baud 921600
+    """
     from ..link.remote import LinkError, SerialTransport
     from ..runs import Builds
 

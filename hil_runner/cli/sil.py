@@ -29,7 +29,13 @@ from .common import (
               "sensor noise or encoder, no turning tool).")
 @guard
 def sil(run: RunArgs, precision, plant_kind, loop):
-    """Software in the loop: the generated controller via ctypes against the plant."""
+    """Software in the loop: the generated controller via ctypes against the plant.
+
+    \b
+    Examples:
+      hil-run sil --scenario paper --controller rvs
+      hil-run sil --robot generated/myarm --scenario mine.yaml --precision float
+    """
     from .. import runs
     from ..report.tables import one_line
 
@@ -43,8 +49,8 @@ def sil(run: RunArgs, precision, plant_kind, loop):
                                                  plant=plant_kind, builds=builds,
                                                  progress=progress))
     info = runs.RunInfo(run.controller, "sil", precision, s.duration,
-                        {"plant": plant_kind, "loop": ran.loop})
+                        {"plant": plant_kind, "loop": ran.loop}, run.figures == "png")
     summary = runs.finish(s.pkg, s.scenario, ran, info, s.out, run.force)
     click.echo(one_line(summary))
-    click.echo(f"hil-run: wrote {s.out}/ (summary.json, log.npz, tables.md, figures)", err=True)
+    click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)
     sys.exit(exit_code(ran.log, summary, run.fail_on_diverge))

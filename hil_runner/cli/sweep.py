@@ -17,6 +17,7 @@ from ..loop import Interrupted
 from ..package import RunnerError
 from .common import (
     EXIT_CODES,
+    EXIT_DIVERGED,
     SECONDS,
     Number,
     gather,
@@ -104,6 +105,7 @@ class SweepArgs:
     out: Path | None
     force: bool
     quiet: bool
+    fail_on_diverge: bool
 
 
 sweep_options = functools.partial(
@@ -143,6 +145,9 @@ sweep_options = functools.partial(
                  help="Sweep folder (default: runs/sweep-<scenario>)."),
     click.option("--force", is_flag=True, help="Replace an earlier sweep in --out."),
     quiet_option,
+    click.option("--fail-on-diverge", is_flag=True,
+                 help=f"Exit {EXIT_DIVERGED} when any run diverged (for CI gates); the "
+                      "sweep's files are written first."),
 )
 
 
@@ -153,7 +158,15 @@ def sweep(a: SweepArgs):
     """Robustness sweep: many SIL runs with the scenario's values varied, in local
     processes or on a Dask cluster. Writes runs.csv and runs.parquet (one row per run),
     sweep.json, tables.md (convergence rates) and figures (convergence.png, errors.png,
-    stability.png). Interrupted, it writes the runs that finished."""
+    stability.png). Interrupted, it writes the runs that finished.
+
+    \b
+    Examples:
+      hil-run sweep --robot generated/planar3 --scenario paper --vary payload=0:0.3 \\
+          --samples 50
+      hil-run sweep --scenario paper --mode grid --vary alpha=5:40 --points 8 \\
+          --controller rv --fail-on-diverge
+    """
     from ..sweep import execute as ex
     from ..sweep import plan as pl
     from ..sweep import report
@@ -207,4 +220,8 @@ def sweep(a: SweepArgs):
         click.echo(f"hil-run: INTERRUPTED ({interrupted}) after {done}", err=True)
     click.echo(f"hil-run: {done}; wrote {out}/ ({', '.join(meta['files'])}, sweep.json, "
                "tables.md, figures)", err=True)
+    diverged = sum(1 for r in rows if r.get("diverged"))
+    if code == 0 and a.fail_on_diverge and diverged:
+        click.echo(f"hil-run: {diverged} run(s) diverged (--fail-on-diverge)", err=True)
+        code = EXIT_DIVERGED
     sys.exit(code)

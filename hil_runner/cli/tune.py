@@ -43,7 +43,12 @@ def _write(path: Path, text: str) -> None:
 def tune(robot, scenario, out):
     """Show the gains a scenario resolves to on this arm (normalised forms turned into
     matrices from the model, docs/controllers.md "Gains that carry over"), and with
-    --out write the scenario with those numbers, to freeze or edit them."""
+    --out write the scenario with those numbers, to freeze or edit them.
+
+    \b
+    Example:
+      hil-run tune --scenario scara4-auto --out scara4-frozen.yaml
+    """
     import numpy as np
 
     from contract.manifest import LAW_GAINS

@@ -15,6 +15,7 @@ import numpy as np
 from contract.task import position_axes
 
 from ..bind import PLANT_SOURCE, Controller, build_library, plant_cflags
+from ..bind.controller import controller_prefix
 from ..bind.integration import plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
@@ -68,7 +69,8 @@ def load(pkg: Package, precision: str, build_dir: Path | None = None) -> ctypes.
         f"sil_loop_{precision}", build_dir,
         # -O3 (about 8 % faster here): GCC keeps IEEE semantics at any -O without
         # -ffast-math, and the bit-for-bit test against the -O2 builds holds it to that
-        extra_cflags=[*plant_cflags(pkg), f"-DCTRL_HEADER={header}", "-O3"],
+        extra_cflags=[*plant_cflags(pkg), f"-DCTRL_HEADER={header}",
+                      f"-DCTRL={controller_prefix(pkg, precision)}", "-O3"],
         extra_sources=[SOURCE, PLANT_SOURCE])))
 
 

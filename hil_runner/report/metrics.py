@@ -42,7 +42,8 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
     counts cover every step, also where a long run's log keeps fewer rows."""
     duration = scenario.duration if duration is None else duration
     arr = log.arrays()
-    t, err = arr["t"], np.abs(pose_error(pkg.plant, arr["x"], arr["x_d"]))
+    signed = pose_error(pkg.plant, arr["x"], arr["x_d"])
+    t, err = arr["t"], np.abs(signed)
     step = log.step if log.step is not None else np.arange(len(t))
     pos, rot = position_axes(pkg.manifest["task"]), orientation_rows(pkg.manifest["task"])
     pos_err = np.linalg.norm(err[:, pos], axis=1) if pos else np.zeros(len(t))
@@ -60,7 +61,9 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
             break  # not simulated (diverged or interrupted before)
         per_second.append({"t": sec, "task_error": err[i].tolist(),
                            "position_error": float(pos_err[i]),
-                           "torque": np.abs(arr["tau"][i]).tolist()})
+                           "torque": np.abs(arr["tau"][i]).tolist(),
+                           "task_error_signed": signed[i].tolist(),
+                           "tau": arr["tau"][i].tolist()})
     average = {}
     if per_second:
         average = {
@@ -87,6 +90,7 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "logged_rows": len(t),
         "log_stride": log.stride,
         "task": list(pkg.manifest["task"]),
+        "joint_types": [j["type"] for j in pkg.manifest["joints"]],
         "per_second": per_second,
         "windows": windows(per_second) if len(per_second) > TABLE_ROWS else [],
         "average": average,

@@ -32,6 +32,7 @@ from .gains import AUTO_KEYS, normalised, resolve
 from .model import (
     BIG,
     CONTROLLERS,
+    ESTIMATE_KEYS,
     GAIN_KEYS,
     INITIAL_KEYS,
     MAX_SPIN,
@@ -42,6 +43,7 @@ from .model import (
     RUN_NAME,
     SAFETY_KEYS,
     SPIN_KEYS,
+    STOP_KEYS,
     TOP_KEYS,
     TRAJECTORY_KEYS,
     TS_RANGE,
@@ -144,6 +146,18 @@ def resolve_scenario(text: str | Path) -> Path:
     shown = str(text) if str(text).isprintable() else repr(str(text))
     raise ScenarioError([f"{shown}: no such scenario file (shipped scenarios: "
                          f"{', '.join(sorted(shipped))})"])
+
+
+def scenario_robot(path: str | Path) -> str | None:
+    """The ``robot:`` a scenario file names (None without one, or for a file that does
+    not read: load_scenario then says why)."""
+    try:
+        doc = located.load(Path(path), "scenario")
+    except InputError:
+        return None
+    data = doc.data
+    robot = data.get("robot") if isinstance(data, dict) else None
+    return str(robot) if isinstance(robot, str) else None
 
 
 def _header(r: Reader, path: Path, pkg: Package) -> tuple[str, float, float]:
@@ -424,6 +438,23 @@ def _within_limits(r: Reader, pkg: Package, q0: np.ndarray) -> None:
                                             f"{lim[1]:g}] (the spec's): start inside them")
 
 
+def _holds_against_gravity(r: Reader, pkg: Package, plant, q0: np.ndarray,
+                           tau_max: np.ndarray, payload_delta: float) -> None:
+    """The start pose can be held: gravity's torque alone, G(q0), within the torque
+    limits on every joint (a start that needs more falls at once, and the run diverges
+    without a word why)."""
+    G = np.asarray(plant.gravity(q0), dtype=float).ravel()
+    if payload_delta and hasattr(plant, "payload_gravity"):
+        G = G + payload_delta * np.asarray(plant.payload_gravity(q0), dtype=float).ravel()
+    for i, joint in enumerate(pkg.manifest["joints"]):
+        if np.isfinite(tau_max[i]) and abs(G[i]) > tau_max[i] * (1 + 1e-9):
+            r.error(("initial_state", "q"), f"at the start pose gravity alone needs "
+                                            f"{abs(G[i]):.4g} N m on joint {joint['name']}, over "
+                                            f"its {tau_max[i]:.4g} N m limit: the arm cannot "
+                                            "be held there; start in another pose, or raise "
+                                            "plant.torque_limits")
+
+
 def _path_in_reach(r: Reader, plant, traj: Circle, q0: np.ndarray, duration: float) -> None:
     """x_d(t) within reach along the circle (one turn, or the run if shorter), each
     point by inverse kinematics from the last: only x_d(0) is met by the start."""
@@ -473,7 +504,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     name, ts, duration = _header(r, path, pkg)
     traj = _trajectory(r, pkg, ts)
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
-    r.table(("estimates",), ("a_d", "a_k"))  # checked for unknown keys; read below
+    r.table(("estimates",), ESTIMATE_KEYS)  # checked for unknown keys; read below
     a_d0 = _estimates(r, "a_d", A_D, pkg.a_d_names, pkg.a_d_kinds)
     a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [])
     safety = _safety(r, A_D, A_K)
@@ -482,12 +513,13 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     configs, pending = _gains(r, pkg, _Common(ts, a_d0, a_k0, safety, tau_max))
     opts = _plant_options(r, pkg, popts, tau_max, given)
     init = _initial_state(r, pkg.n)
-    stop = r.number(r.table(("stop",), ("position_error",)), "position_error", ("stop",), 0.5,
+    stop = r.number(r.table(("stop",), STOP_KEYS), "position_error", ("stop",), 0.5,
                     minimum=0.0, strict=True)
     if r.problems:
         raise ScenarioError(r.problems)
     q0, q_dot0 = _start(r, plant, traj, init)
     _within_limits(r, pkg, q0)
+    _holds_against_gravity(r, pkg, plant, q0, tau_max, opts.payload_delta)
     _path_in_reach(r, plant, traj, q0, duration)
     _box_holds_estimates(r, configs)
     if r.problems:

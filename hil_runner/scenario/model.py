@@ -32,6 +32,8 @@ PROJECTION_KEYS = ("scale_min", "scale_max")
 PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed")
 NOISE_KEYS = ("q", "q_dot", "x", "x_dot")
 GAIN_KEYS = GAIN_FIELDS
+ESTIMATE_KEYS = ("a_d", "a_k")
+STOP_KEYS = ("position_error",)
 
 
 class ScenarioError(RunnerError):

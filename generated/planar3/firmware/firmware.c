@@ -12,10 +12,10 @@
 #define NA 9
 #define NK 3
 
-typedef planar3_real real;
+typedef planar3_float_real real;
 
-static planar3_ctrl_t ctrl;
-static planar3_ctrl_config_t cfg;
+static planar3_float_ctrl_t ctrl;
+static planar3_float_ctrl_config_t cfg;
 static proto_rx_t rx;
 static uint16_t frame[PROTO_MAX_FRAME];
 static uint16_t payload[PROTO_MAX_PAYLOAD];
@@ -166,7 +166,7 @@ static void control_step(void) {
   uint32_t t0, t1, c0, c1;
   t0 = hal_time_us();
   c0 = hal_ticks();
-  flags = planar3_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
+  flags = planar3_float_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
                           in + 1 + 2 * N + M, in + 1 + 2 * N + 2 * M, in + 1 + 2 * N + 3 * M,
                           in + 1 + 2 * N + 4 * M, tau);
   c1 = hal_ticks();
@@ -331,7 +331,7 @@ static void handle(const uint16_t* buf, uint16_t len) {
         stats[FW_STAT_RX_LENGTH_ERRORS]++;
         reply_status(PROTO_NACK, f.seq, PROTO_NACK_LENGTH, PROTO_CONFIG);
       } else {
-        uint16_t status = planar3_ctrl_init(&ctrl, &cfg);
+        uint16_t status = planar3_float_ctrl_init(&ctrl, &cfg);
         configured = status == 0;
         have_last = in_pending = 0;
         link_steps = 0u;
@@ -342,7 +342,7 @@ static void handle(const uint16_t* buf, uint16_t len) {
       measurement(&f);
       break;
     case PROTO_RESET:
-      if (configured) planar3_ctrl_reset(&ctrl);
+      if (configured) planar3_float_ctrl_reset(&ctrl);
       have_last = in_pending = 0;
       link_steps = 0u;
       reply_status(PROTO_ACK, f.seq, configured ? 0u : PROTO_NACK_NOT_CONFIGURED, PROTO_RESET);
@@ -379,8 +379,8 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   last_rx_us = hal_time_us();
 }
 
-uint16_t fw_boot_config(const planar3_ctrl_config_t* cfg) {
-  uint16_t status = planar3_ctrl_init(&ctrl, cfg);
+uint16_t fw_boot_config(const planar3_float_ctrl_config_t* cfg) {
+  uint16_t status = planar3_float_ctrl_init(&ctrl, cfg);
   configured = status == 0;
   return status;
 }

@@ -42,7 +42,7 @@ uint32_t hal_stack_used(void); /* octets of stack ever used (0: not measured) */
 void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps);
 /* start configured from a compiled-in config (hil-run export-config writes one); a
  * CONFIG frame still replaces it. Returns the controller's init status (0: accepted) */
-uint16_t fw_boot_config(const scara4_ctrl_config_t* cfg);
+uint16_t fw_boot_config(const scara4_float_ctrl_config_t* cfg);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
 void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
                                       heartbeat */

@@ -4,7 +4,8 @@
  * quantisation or a Python plant), so the two give the same numbers bit for bit.
  *
  * Built by hil_runner.cloop with -DROBOT=<name> and the package's headers on the path;
- * CTRL_HEADER names controller.h or controller_float.h. */
+ * CTRL_HEADER names controller.h or controller_float.h, CTRL its API's prefix (<name> or
+ * <name>_float). */
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -14,8 +15,12 @@
 #define CAT2(a, b) a##b
 #define CAT(a, b) CAT2(a, b)
 #define R(x) CAT(ROBOT, x)
+#ifndef CTRL
+#define CTRL ROBOT
+#endif
+#define C(x) CAT(CTRL, x)
 
-typedef R(_real) real;
+typedef C(_real) real;
 
 typedef struct {
   /* sizes */
@@ -69,7 +74,7 @@ int sil_loop_start(sil_loop_t* L) {
  * each step's position error (the whole-run statistics of a long run come from it).
  * Returns 0 (count steps done), 1 (non-finite state or torque at step L->k: not logged),
  * 2 (position error grown past the bound at step L->k - 1: logged). */
-int sil_loop_run(sil_loop_t* L, R(_ctrl_t)* ctrl, int32_t count, double* t_log,
+int sil_loop_run(sil_loop_t* L, C(_ctrl_t)* ctrl, int32_t count, double* t_log,
                  double* q_log, double* qd_log, double* x_log, double* xd_log,
                  double* xdes_log, double* tau_log, uint16_t* flags_log, double* est_log,
                  double* err_log) {
@@ -107,7 +112,7 @@ int sil_loop_run(sil_loop_t* L, R(_ctrl_t)* ctrl, int32_t count, double* t_log,
       xdd_r[i] = (real)x_dot_d[i];
       xddd_r[i] = (real)x_ddot_d[i];
     }
-    flags = R(_ctrl_step)(ctrl, (real)t, qr, qdr, xr, xdr, xd_r, xdd_r, xddd_r, taur);
+    flags = C(_ctrl_step)(ctrl, (real)t, qr, qdr, xr, xdr, xd_r, xdd_r, xddd_r, taur);
     for (i = 0; i < n; ++i) {
       double v = (double)taur[i];
       if (L->torque_limits) {

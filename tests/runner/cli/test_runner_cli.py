@@ -159,6 +159,9 @@ def test_regenerated_package_in_another_place_runs(tmp_path):
 
 
 def test_run_writes_csv_and_mat_beside_the_npz(runs):
+    """per_second.csv: absolute and signed errors and torques, with units; log.mat: a
+    struct per signal with its time, data, units and name, x_dot_d beside x_d (their
+    derivative, by finite differences of x_d), flags as integers."""
     import csv
 
     from scipy.io import loadmat
@@ -167,13 +170,29 @@ def test_run_writes_csv_and_mat_beside_the_npz(runs):
     s = json.loads((d / "summary.json").read_text())
     with open(d / "per_second.csv") as f:
         rows = list(csv.reader(f))
-    assert rows[0][:2] == ["t_s", "abs_err_x_m"] and len(rows) == 1 + len(s["per_second"])
+    head = rows[0]
+    assert head[:2] == ["t_s", "abs_err_x_m"] and len(rows) == 1 + len(s["per_second"])
     assert float(rows[3][4]) == pytest.approx(s["per_second"][2]["position_error"], rel=1e-8)
-    mat = loadmat(d / "log.mat")
+    signed = [head.index(c) for c in ("err_x_m", "err_y_m", "tau1_Nm", "tau2_Nm")]
+    absolute = [head.index(c) for c in ("abs_err_x_m", "abs_err_y_m", "abs_tau1_Nm",
+                                        "abs_tau2_Nm")]
+    values = np.array([[float(r[i]) for i in signed] for r in rows[1:]])
+    np.testing.assert_allclose(np.abs(values),
+                               [[float(r[i]) for i in absolute] for r in rows[1:]], rtol=1e-8)
+    assert (values < 0).any()  # signed: not the absolute values again
+    mat = loadmat(d / "log.mat", simplify_cells=True)
     with np.load(d / "log.npz") as log:
-        np.testing.assert_array_equal(mat["x"], log["x"])
-        np.testing.assert_array_equal(mat["tau"], log["tau"])
-    assert float(mat["ts"].ravel()[0]) == s["ts"]
+        np.testing.assert_array_equal(mat["x"]["data"], log["x"])
+        np.testing.assert_array_equal(mat["tau"]["data"], log["tau"])
+        np.testing.assert_array_equal(mat["q"]["time"], log["t"])
+        assert mat["flags"]["data"].dtype == np.uint16
+        t, x_d = log["t"], log["x_d"]
+    assert list(mat["x"]["units"]) == ["m", "m", "rad"]
+    assert list(mat["tau"]["units"]) == ["N m"] * 3
+    assert list(mat["x_dot_d"]["units"]) == ["m/s", "m/s", "rad/s"]
+    fd = np.gradient(x_d, t, axis=0)
+    assert np.max(np.abs(fd[5:-5] - mat["x_dot_d"]["data"][5:-5])) < 1e-3
+    assert float(np.ravel(mat["ts"])[0]) == s["ts"]
     assert {"log.mat", "per_second.csv", "log.npz"} <= set(s["files"])
 
 

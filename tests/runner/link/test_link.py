@@ -83,7 +83,7 @@ def test_export_config_writes_commented_c(tmp_path):
                                     str(tmp_path)])
     assert res.exit_code == 0, res.output
     text = (tmp_path / "planar3_config.c").read_text()
-    assert "const planar3_ctrl_config_t planar3_boot_config" in text
+    assert "const planar3_float_ctrl_config_t planar3_boot_config" in text
     for unit in ("[N m s/rad]", "[1/s]", "[s]", "(unit of a_j)^2 / J"):
         assert unit in text, unit
     assert "#ifndef PLANAR3_CONFIG_H" in (tmp_path / "planar3_config.h").read_text()

@@ -1,0 +1,1 @@
+"""The example arms shipped with codegen (``codegen examples``)."""
