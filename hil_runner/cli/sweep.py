@@ -77,7 +77,7 @@ def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[s
 
     def fill(tmp: Path) -> None:
         meta["files"] = report.write_table(tmp, rows, meta["columns"])
-        meta["figures"] = report.figures(rows, parsed, names, tmp)
+        meta["figures"] = report.figures(rows, parsed, names, tmp, meta.get("tolerance"))
         (tmp / "tables.md").write_text(report.tables(meta))
         save_json(tmp / "sweep.json", meta)
 

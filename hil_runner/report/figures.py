@@ -61,33 +61,69 @@ class _Runs:
         self.names.append(name)
 
 
+def _plane(R: _Runs) -> tuple[int, int]:
+    """The two task coordinates the circle moves in (trajectory.axes; runs written
+    before the summary said so: the first two)."""
+    axes = R.runs[0][0].get("trajectory_axes") or [0, 1]
+    return int(axes[0]), int(axes[1])
+
+
 def _tracking(R: _Runs) -> None:
-    """Figure 4: the path in the task plane."""
+    """Figure 4: the path in the trajectory's own plane; for a spatial arm also the path
+    in 3-D, and for a pose task the orientation error over time."""
     from matplotlib.figure import Figure
 
     runs, task, units = R.runs, R.task, R.units
-    fig = Figure(figsize=(5.5, 5))
-    ax = fig.subplots()
+    i, j = _plane(R)
+    xyz = [task.index(c) for c in ("x", "y", "z") if c in task]
+    spatial = len(xyz) == 3
+    pose = "rx" in task
+    panels = 1 + spatial + pose
+    fig = Figure(figsize=(5.5 * panels, 5))
+    ax = fig.add_subplot(1, panels, 1)
     s0, a0 = runs[0]
-    ax.plot(a0["x_d"][:, 0], a0["x_d"][:, 1], "k--", lw=1.5, label="desired x_d")
-    for i, (_, a) in enumerate(runs):
-        line, = ax.plot(a["x"][:, 0], a["x"][:, 1], lw=1, label=R.label(i))
-        if R.diverged[i] and len(a["x"]):
-            ax.plot(a["x"][-1, 0], a["x"][-1, 1], "x", color=line.get_color(), ms=8)
+    ax.plot(a0["x_d"][:, i], a0["x_d"][:, j], "k--", lw=1.5, label="desired x_d")
+    for r, (_, a) in enumerate(runs):
+        line, = ax.plot(a["x"][:, i], a["x"][:, j], lw=1, label=R.label(r))
+        if R.diverged[r] and len(a["x"]):
+            ax.plot(a["x"][-1, i], a["x"][-1, j], "x", color=line.get_color(), ms=8)
     if R.rescaled:
-        xs = [runs[i][1]["x"][:, 0] for i in R.scaled] + [a0["x_d"][:, 0]]
-        ys = [runs[i][1]["x"][:, 1] for i in R.scaled] + [a0["x_d"][:, 1]]
+        xs = [runs[r][1]["x"][:, i] for r in R.scaled] + [a0["x_d"][:, i]]
+        ys = [runs[r][1]["x"][:, j] for r in R.scaled] + [a0["x_d"][:, j]]
         lo_x, hi_x = min(v.min() for v in xs), max(v.max() for v in xs)
         pad = 0.1 * max(hi_x - lo_x, 1e-9)
         ax.set_xlim(lo_x - pad, hi_x + pad)
         _fit(ax, ys)
-    ax.set_xlabel(f"{task[0]} ({units[0]})")
-    ax.set_ylabel(f"{task[1]} ({units[1]})")
+    ax.set_xlabel(f"{task[i]} ({units[i]})")
+    ax.set_ylabel(f"{task[j]} ({units[j]})")
     # fixed limits (a diverged run left out of the scale) keep their box; else the data
     # limits adapt to the equal aspect
     ax.set_aspect("equal", adjustable="box" if R.rescaled else "datalim")
-    ax.set_title("End-effector path in the task plane")
+    ax.set_title(f"End-effector path in the {task[i]}-{task[j]} plane")
     ax.legend(fontsize=8)
+    at = 2
+    if spatial:
+        ax3 = fig.add_subplot(1, panels, at, projection="3d")
+        at += 1
+        ax3.plot(*(a0["x_d"][:, k] for k in xyz), "k--", lw=1.2, label="desired x_d")
+        for r in R.scaled:
+            a = runs[r][1]
+            ax3.plot(*(a["x"][:, k] for k in xyz), lw=1, label=R.label(r))
+        ax3.set_xlabel("x (m)")
+        ax3.set_ylabel("y (m)")
+        ax3.set_zlabel("z (m)")
+        ax3.set_title("Path in space")
+    if pose:
+        rot = [task.index(c) for c in ("rx", "ry", "rz")]
+        axo = fig.add_subplot(1, panels, at)
+        for r, (_, a) in enumerate(runs):
+            dx = a["dx"] if "dx" in a else a["x"] - a["x_d"]
+            axo.semilogy(a["t"], np.maximum(np.linalg.norm(dx[:, rot], axis=1), 1e-12),
+                         lw=1, label=R.label(r))
+        axo.set_xlabel("t (s)")
+        axo.set_ylabel("|log(R R_d^T)| (rad)")
+        axo.set_title("Orientation error")
+        axo.grid(alpha=0.3, which="both")
     R.save(fig, "fig4_tracking.png")
 
 
@@ -124,47 +160,133 @@ def _task_errors(R: _Runs) -> None:
 
 
 def _torques(R: _Runs) -> None:
-    """Figure 6: the joint torques."""
-    _stacked(R, R.runs[0][1]["tau"].shape[1], lambda a, i: a["tau"][:, i],
-             lambda i: f"tau{i + 1} (N m)", "Joint torques", "fig6_torques.png", 2.0)
+    """Figure 6: the joint torques, the controller's limits as dashed lines and the
+    steps it saturated at as marks on them."""
+    from matplotlib.figure import Figure
+
+    n = R.runs[0][1]["tau"].shape[1]
+    fig = Figure(figsize=(7, 2.0 * n))
+    axes = np.atleast_1d(fig.subplots(n, 1, sharex=True))
+    limits = R.runs[0][0].get("torque_limits")
+    kinds = R.runs[0][0].get("joint_types") or ["revolute"] * n
+    drawn = False
+    for k, axi in enumerate(axes):
+        for r, (s, a) in enumerate(R.runs):
+            line, = axi.plot(a["t"], a["tau"][:, k], lw=1, label=R.label(r))
+            if R.diverged[r] and len(a["t"]):
+                axi.plot(a["t"][-1], a["tau"][-1, k], "x", color=line.get_color(), ms=7)
+            bit = s.get("saturated_bit")
+            if bit and "flags" in a and limits and limits[k] < 1e29:
+                # the flag says a step clipped; the joint at its limit is the one clipped
+                hit = (a["flags"].astype(np.int64) & bit).astype(bool) & \
+                    (np.abs(a["tau"][:, k]) >= limits[k] * (1 - 1e-6))
+                if hit.any():
+                    axi.plot(a["t"][hit], a["tau"][hit, k], "|", color=line.get_color(),
+                             ms=6, label="saturated" if k == 0 and r == 0 else None)
+        if R.rescaled:
+            _fit(axi, [R.runs[r][1]["tau"][:, k] for r in R.scaled])
+        if limits and limits[k] < 1e29:
+            lim = limits[k]
+            lo, hi = axi.get_ylim()
+            if hi > 0.5 * lim or lo < -0.5 * lim:  # draw the limits where they are near
+                drawn = True
+                for sign in (1, -1):
+                    axi.axhline(sign * lim, color="0.4", ls="--", lw=0.8,
+                                label="limit" if k == 0 and sign == 1 else None)
+                axi.set_ylim(min(lo, -1.05 * lim), max(hi, 1.05 * lim))
+        unit_ = "N" if kinds[k] == "prismatic" else "N m"
+        axi.set_ylabel(f"tau{k + 1} ({unit_})")
+        axi.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Joint torques" + (" (dashed: the limits)" if drawn else ""))
+    R.save(fig, "fig6_torques.png")
+
+
+SMALL_MULTIPLES = 10  # more estimates than this: one small panel each
+WORST = 3  # the worst-estimated parameters, named in red
+
+
+def _ratios(s: dict, a: dict, key: str) -> np.ndarray:
+    truth = np.array(s["truth"][key[:3]])
+    return a[f"{key}_hat"] / np.where(truth == 0, 1, truth)
 
 
 def _estimates(R: _Runs) -> None:
-    """Figure 7: the parameter estimates relative to the truth."""
+    """Figure 7: the parameter estimates relative to the truth. With many of them
+    (a 6-joint arm has 20 to 50), one small panel per parameter, the worst-estimated
+    (final ratio farthest from 1) named in red; else one panel for a_d and one for a_k.
+    One run: a colour per parameter; several: a colour per run, in every panel."""
+    p = len(R.runs[0][0]["truth"]["a_d"])
+    nk = len(R.runs[0][0]["truth"]["a_k"])
+    if p + nk > SMALL_MULTIPLES:
+        _estimates_grid(R, p, nk)
+    else:
+        _estimates_two(R)
+
+
+def _estimates_two(R: _Runs) -> None:
     from matplotlib.figure import Figure
 
     runs = R.runs
     fig = Figure(figsize=(7, 6))
     ad, ak = fig.subplots(2, 1, sharex=True)
-    fit_d, fit_k = [], []
+    fits: dict[str, list] = {"a_d": [], "a_k": []}
     for r, (s, a) in enumerate(runs):
-        truth_d = np.array(s["truth"]["a_d"])
-        truth_k = np.array(s["truth"]["a_k"])
-        ratio_d = a["a_d_hat"] / np.where(truth_d == 0, 1, truth_d)
-        ratio_k = a["a_k_hat"] / np.where(truth_k == 0, 1, truth_k)
-        if r in R.scaled:
-            fit_d.append(ratio_d.ravel())
-            fit_k.append(ratio_k.ravel())
-        # one run: a colour per parameter; several: a colour per run, so runs compare
-        colour = None if len(runs) == 1 else f"C{r % 10}"
-        for j in range(ratio_d.shape[1]):
-            ad.plot(a["t"], ratio_d[:, j], lw=0.8, color=colour,
-                    label=f"{short(s)} {s['truth']['a_d_names'][j]}" if len(runs) == 1 else
-                    (short(s) if j == 0 else None))
-        for j in range(ratio_k.shape[1]):
-            ak.plot(a["t"], ratio_k[:, j], lw=1, label=f"{short(s)} "
-                    f"{s['truth']['a_k_names'][j]}")
+        for key, axi in (("a_d", ad), ("a_k", ak)):
+            ratio = _ratios(s, a, key)
+            if r in R.scaled:
+                fits[key].append(ratio.ravel())
+            for j in range(ratio.shape[1]):
+                one = len(runs) == 1
+                axi.plot(a["t"], ratio[:, j], lw=0.9, color=None if one else f"C{r % 10}",
+                         label=s["truth"][f"{key}_names"][j] if one else
+                         (short(s) if j == 0 else None))
     if R.rescaled:
-        _fit(ad, fit_d)
-        _fit(ak, fit_k)
+        _fit(ad, fits["a_d"])
+        _fit(ak, fits["a_k"])
     ad.set_ylabel("a_d_hat / a_d (-)")
     ak.set_ylabel("a_k_hat / a_k (-)")
     ak.set_xlabel("t (s)")
-    ad.legend(fontsize=7, ncol=3)
-    ak.legend(fontsize=7, ncol=2)
-    ad.grid(alpha=0.3)
-    ak.grid(alpha=0.3)
+    for axi in (ad, ak):
+        axi.axhline(1.0, color="k", lw=0.6)
+        axi.legend(fontsize=7, ncol=3)
+        axi.grid(alpha=0.3)
     fig.suptitle("Parameter estimates (1 = true value)")
+    R.save(fig, "fig7_estimates.png")
+
+
+def _estimates_grid(R: _Runs, p: int, nk: int) -> None:
+    from matplotlib.figure import Figure
+
+    s0 = R.runs[0][0]
+    names = list(s0["truth"]["a_d_names"]) + list(s0["truth"]["a_k_names"])
+    cols = 6
+    rows = -(-len(names) // cols)
+    fig = Figure(figsize=(2.2 * cols, 1.6 * rows + 0.8))
+    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True)).ravel()
+    final_off = np.zeros(len(names))
+    for r, (s, a) in enumerate(R.runs):
+        ratio = np.hstack([_ratios(s, a, "a_d"), _ratios(s, a, "a_k")])
+        if len(ratio) and r in R.scaled:
+            final_off = np.maximum(final_off, np.abs(ratio[-1] - 1.0))
+        for k in range(len(names)):
+            axes[k].plot(a["t"], ratio[:, k], lw=0.8, color=f"C{r % 10}",
+                         label=short(s) if k == 0 else None)
+    worst = set(np.argsort(-final_off)[:WORST]) if np.any(final_off > 0) else set()
+    for k, axi in enumerate(axes):
+        if k >= len(names):
+            axi.set_visible(False)
+            continue
+        axi.axhline(1.0, color="k", lw=0.5)
+        axi.set_title(f"{names[k]}: {final_off[k]:.2g} off" if k in worst else names[k],
+                      fontsize=8, color="C3" if k in worst else "k")
+        axi.tick_params(labelsize=6)
+        axi.grid(alpha=0.3)
+    if len(R.runs) > 1:
+        axes[0].legend(fontsize=6)
+    fig.suptitle(f"Parameter estimates / true values ({p} base, {nk} kinematic; red: the "
+                 f"{min(WORST, len(worst))} farthest from 1 at the end)")
     R.save(fig, "fig7_estimates.png")
 
 

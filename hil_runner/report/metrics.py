@@ -34,6 +34,11 @@ def windows(per_second: list[dict], count: int = WINDOWS) -> list[dict]:
     return out
 
 
+def _bit(pkg: Package, name: str) -> int | None:
+    return next((f["bit"] for f in pkg.manifest["controller"]["faults"] if f["name"] == name),
+                None)
+
+
 def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode: str,
               precision: str, extra: dict | None = None, duration: float | None = None
               ) -> dict:
@@ -91,6 +96,12 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "log_stride": log.stride,
         "task": list(pkg.manifest["task"]),
         "joint_types": [j["type"] for j in pkg.manifest["joints"]],
+        # what the figures draw against: the circle's plane (trajectory.axes), the
+        # controller's torque limits (tau_max; 1e30 for none) and the saturation bit
+        "trajectory_axes": list(scenario.trajectory.axes),
+        "torque_limits": [float(v) for v in scenario.configs[controller].tau_max]
+        if controller in scenario.configs else None,
+        "saturated_bit": _bit(pkg, "SATURATED"),
         "per_second": per_second,
         "windows": windows(per_second) if len(per_second) > TABLE_ROWS else [],
         "average": average,

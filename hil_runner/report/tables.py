@@ -15,7 +15,12 @@ def label(s: dict) -> str:
 
 
 def short(s: dict) -> str:
-    return s.get("label") or f"{s['controller'].upper()} {s['scenario']}"
+    """A run's name in legends and tables: controller, scenario, and the mode and
+    precision (a SIL double and a PIL float run of one scenario must not look alike)."""
+    if s.get("label"):
+        return s["label"]
+    how = " ".join(x for x in (s.get("mode", "").upper(), s.get("precision", "")) if x)
+    return f"{s['controller'].upper()} {s['scenario']}" + (f" ({how})" if how else "")
 
 
 def tables(runs: list[dict]) -> str:

@@ -120,6 +120,19 @@ def _label(key: str) -> str:
     return f"{key} ({UNITS[key]})" if key in UNITS else key
 
 
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
+    """The rate k/n and its Wilson score interval (95 % at z = 1.96): well behaved at
+    0 and n successes and for the few runs a bin holds, where the normal interval is
+    not (E. B. Wilson, J. Am. Stat. Assoc. 22, 1927)."""
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    p = k / n
+    d = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / d
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return p, max(0.0, centre - half), min(1.0, centre + half)
+
+
 def _log_axis(ax, axis: str) -> None:
     """A log axis labelled at its decades only (minor labels overlap on narrow panels)."""
     from matplotlib.ticker import NullFormatter
@@ -128,7 +141,8 @@ def _log_axis(ax, axis: str) -> None:
     getattr(ax, f"{axis}axis").set_minor_formatter(NullFormatter())
 
 
-def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -> list[str]:
+def figures(rows: list[dict], varies: list, controllers: list[str], out: Path,
+            tolerance: float | None = None) -> list[str]:
     """convergence.png, errors.png and (two or more keys) stability.png."""
     from matplotlib.figure import Figure
 
@@ -137,7 +151,8 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
         return names
 
     def save(fig, name: str) -> None:
-        fig.tight_layout()
+        if fig.get_layout_engine() is None:
+            fig.tight_layout()
         fig.savefig(out / name, dpi=110)
         names.append(name)
 
@@ -149,27 +164,35 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
         for ax, v in zip(axes, varies, strict=True):
             allv = np.array([r[v.key] for r in rows])
             discrete = bool(v.values) or len(np.unique(allv)) <= BINS
-            for c in controllers:
+            for ci, c in enumerate(controllers):
                 x = np.array([r[v.key] for r in by[c]])
-                ok = np.array([r["converged"] for r in by[c]], float)
+                ok = np.array([r["converged"] for r in by[c]], bool)
                 if discrete:
                     centers = np.unique(allv)
-                    rate = [ok[x == u].mean() if (x == u).any() else np.nan for u in centers]
+                    members = [x == u for u in centers]
                 else:
                     e = _edges(allv, v.log)
                     idx = np.clip(np.searchsorted(e, x, side="right") - 1, 0, len(e) - 2)
                     centers = np.sqrt(e[:-1] * e[1:]) if v.log else 0.5 * (e[:-1] + e[1:])
-                    rate = [ok[idx == i].mean() if (idx == i).any() else np.nan
-                            for i in range(len(e) - 1)]
-                ax.plot(centers, 100 * np.asarray(rate), "o-", label=c.upper())
+                    members = [idx == i for i in range(len(e) - 1)]
+                counts = [int(m.sum()) for m in members]
+                stats = np.array([wilson(int(ok[m].sum()), int(m.sum())) for m in members])
+                rate, lo, hi = 100 * stats[:, 0], 100 * stats[:, 1], 100 * stats[:, 2]
+                line = ax.errorbar(centers, rate, yerr=[rate - lo, hi - rate], fmt="o-",
+                                   capsize=3, label=f"{c.upper()} (95 % Wilson interval)")
+                for xc, yc, nc in zip(centers, rate, counts, strict=True):
+                    if nc and math.isfinite(yc):  # the runs each point stands on
+                        ax.annotate(f"{nc}", (xc, yc), textcoords="offset points",
+                                    xytext=(4, 6 - 14 * ci), fontsize=6,
+                                    color=line[0].get_color())
             if v.log:
                 _log_axis(ax, "x")
             ax.set_ylim(-5, 105)
             ax.set_xlabel(_label(v.key))
             ax.set_ylabel("converged (%)")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8)
-        fig.suptitle("Convergence rate against the varied values")
+            ax.legend(fontsize=7)
+        fig.suptitle("Convergence rate against the varied values (numbers: runs per point)")
         save(fig, "convergence.png")
     # distribution of the final position error, per controller (log scale)
     fig = Figure(figsize=(6, 3.8))
@@ -186,6 +209,9 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
             nd = sum(r["diverged"] for r in by[c])
             ax.hist(vals, bins=e, alpha=0.55, label=f"{c.upper()} ({nd} diverged, not shown)")
         ax.set_xscale("log")
+    if tolerance:
+        ax.axvline(tolerance, color="k", ls="--", lw=1,
+                   label=f"tolerance {tolerance * 1e3:g} mm: converged left of it")
     ax.set_xlabel("final position error (m)")
     ax.set_ylabel("runs")
     ax.set_title("Final position error of the runs that did not diverge")
@@ -196,7 +222,7 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
     pair = ["alpha", "K_scale"] if {"alpha", "K_scale"} <= set(keys) else keys[:2]
     if len(pair) == 2:
         logs = {v.key: v.log for v in varies}
-        fig = Figure(figsize=(4.6 * len(controllers), 4.2))
+        fig = Figure(figsize=(4.6 * len(controllers) + 1.4, 4.2), layout="constrained")
         axes = np.atleast_1d(fig.subplots(1, len(controllers)))
         marks = {"converged": ("o", "tab:green"), "not converged": ("s", "tab:orange"),
                  "diverged": ("x", "tab:red"), "rejected": ("^", "tab:gray")}
@@ -212,7 +238,9 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path) -
             ax.set_xlabel(_label(pair[0]))
             ax.set_ylabel(_label(pair[1]))
             ax.set_title(c.upper())
-            ax.legend(fontsize=7)
+        # one legend for the panels, beside them: inside, it hid points
+        handles = {h.get_label(): h for ax in axes for h in ax.collections}
+        fig.legend(list(handles.values()), list(handles), fontsize=7, loc="outside right")
         fig.suptitle(f"Where each controller converges over {pair[0]} and {pair[1]}")
         save(fig, "stability.png")
     return names

@@ -273,3 +273,37 @@ def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused(tmp_path, repl
         srv.close()
     assert r.exit_code == 2 and expected in r.output, r.output
     assert not (tmp_path / "s").exists()
+
+
+def test_fail_on_diverge_exits_3_after_writing_the_sweep(tmp_path):
+    """--fail-on-diverge: exit 3 when any run diverged (RVS at alpha = 40 1/s on the
+    paper's arm diverges; at 1.5, the paper's, it does not), with every file written;
+    0 without the flag."""
+    args = ["sweep", "--robot", str(PLANAR3), "--controller", "rvs", "--vary",
+            "alpha=1.5,40", "--mode", "grid", "--duration", "2", "-q", "--workers", "1"]
+    plain = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "a")])
+    assert plain.exit_code == 0, plain.output
+    with open(tmp_path / "a" / "runs.csv") as f:
+        status = {float(r["alpha"]): r["status"] for r in csv.DictReader(f)}
+    assert status[40.0] == "diverged" and status[1.5] != "diverged"
+    gate = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "b"),
+                                     "--fail-on-diverge"])
+    assert gate.exit_code == 3, gate.output
+    assert "diverged (--fail-on-diverge)" in gate.output
+    assert (tmp_path / "b" / "sweep.json").is_file()
+
+
+def test_wilson_interval_against_its_closed_forms():
+    """At k = 0 the upper bound is z^2 / (n + z^2), at k = n the lower bound is
+    n / (n + z^2) (Wilson's interval at the ends); in between, it holds the rate."""
+    from hil_runner.sweep.report import wilson
+
+    z = 1.96
+    for n in (1, 4, 30):
+        p, lo, hi = wilson(0, n)
+        assert p == 0 and lo == 0 and abs(hi - z * z / (n + z * z)) < 1e-12
+        p, lo, hi = wilson(n, n)
+        assert p == 1 and hi == 1 and abs(lo - n / (n + z * z)) < 1e-12
+    p, lo, hi = wilson(7, 10)
+    assert lo < p < hi and abs(p - 0.7) < 1e-15
+    assert all(np.isnan(wilson(0, 0)))

@@ -1,0 +1,91 @@
+"""The figures hold for any arm, not only the paper's: fig4 plots the trajectory's own
+plane (read back from the figure's lines), a spatial arm gets a 3-D path, a pose task an
+orientation-error panel; fig6 draws the torque limits; fig7 has a small panel per
+parameter when there are many, the worst named."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+from hil_runner.api import simulate
+from hil_runner.report import figures
+
+
+@pytest.fixture(scope="module")
+def puma(tmp_path_factory):
+    return simulate(ROOT / "generated" / "puma560", "puma560-circle", "rv", duration=0.6,
+                    build_dir=tmp_path_factory.mktemp("build"))
+
+
+def _drawn(monkeypatch, runs, tmp_path) -> dict:
+    """Each figure by file name, as drawn (captured before it is saved)."""
+    got = {}
+    real = figures._Runs.save
+
+    def keep(self, fig, name):
+        got[name] = fig
+        real(self, fig, name)
+
+    monkeypatch.setattr(figures._Runs, "save", keep)
+    figures.figures(runs, tmp_path)
+    return got
+
+
+def test_fig4_follows_trajectory_axes(puma, monkeypatch, tmp_path):
+    s, a = puma.summary, puma.arrays
+    assert s["trajectory_axes"] == [1, 2]  # puma560-circle: axes [y, z]
+    fig = _drawn(monkeypatch, [(s, a)], tmp_path)["fig4_tracking.png"]
+    plane = fig.axes[0]
+    xd, yd = plane.lines[0].get_data()
+    np.testing.assert_array_equal(xd, a["x_d"][:, 1])
+    np.testing.assert_array_equal(yd, a["x_d"][:, 2])
+    xs, ys = plane.lines[1].get_data()
+    np.testing.assert_array_equal(xs, a["x"][:, 1])
+    assert plane.get_xlabel() == "y (m)" and plane.get_ylabel() == "z (m)"
+    # the circle moves in both plotted coordinates; x, the held one, would be a line
+    assert np.ptp(xd) > 1e-3 and np.ptp(yd) > 1e-3 and np.ptp(a["x_d"][:, 0]) < 1e-12
+    assert any(ax.name == "3d" for ax in fig.axes)
+
+
+def test_fig6_draws_the_limits_and_fig7_a_panel_per_parameter(puma, monkeypatch, tmp_path):
+    s, a = puma.summary, puma.arrays
+    drawn = _drawn(monkeypatch, [(s, a)], tmp_path)
+    p, nk = len(s["truth"]["a_d"]), len(s["truth"]["a_k"])
+    panels = [ax for ax in drawn["fig7_estimates.png"].axes if ax.get_visible()]
+    assert len(panels) == p + nk > figures.SMALL_MULTIPLES
+    red = [ax for ax in panels if ax.title.get_color() == "C3"]
+    assert 1 <= len(red) <= figures.WORST
+    assert {ax.get_title().split(":")[0] for ax in panels} >= set(s["truth"]["a_d_names"][:3])
+    tau_axes = drawn["fig6_torques.png"].axes
+    limits = s["torque_limits"]
+    for k, axi in enumerate(tau_axes):
+        dashed = [ln for ln in axi.lines if ln.get_linestyle() == "--"]
+        lo, hi = axi.get_ylim()
+        if hi > 0.5 * limits[k] or lo < -0.5 * limits[k]:
+            assert sorted(float(ln.get_ydata()[0]) for ln in dashed) == [-limits[k],
+                                                                         limits[k]]
+
+
+def test_a_pose_task_gets_an_orientation_panel(puma, monkeypatch, tmp_path):
+    """A pose summary (made from the PUMA run's numbers: the figure code reads only
+    the task words and arrays) draws |log(R R_d^T)| over time."""
+    s, a = dict(puma.summary), dict(puma.arrays)
+    s["task"] = ["x", "y", "z", "rx", "ry", "rz"]
+    rng = np.random.default_rng(0)
+    for key in ("x", "x_d"):
+        a[key] = np.hstack([a[key], rng.normal(0, 1e-3, (len(a["t"]), 3))])
+    fig = _drawn(monkeypatch, [(s, a)], tmp_path)["fig4_tracking.png"]
+    assert fig.axes[-1].get_ylabel() == "|log(R R_d^T)| (rad)"
+    t, err = fig.axes[-1].lines[0].get_data()
+    np.testing.assert_allclose(err, np.maximum(np.linalg.norm(a["x"][:, 3:] - a["x_d"][:, 3:],
+                                                              axis=1), 1e-12))
+
+
+def test_compare_labels_carry_mode_and_precision():
+    from hil_runner.report.tables import short
+
+    a = {"controller": "rv", "scenario": "paper", "mode": "sil", "precision": "double"}
+    b = {**a, "mode": "pil", "precision": "float"}
+    assert short(a) != short(b) and "PIL float" in short(b)
