@@ -451,7 +451,7 @@ def _deliverable(env, manifest: dict, precision: str) -> dict[str, bytes]:
         m=manifest, joints=", ".join(f"{j['name']} ({j['type']})" for j in manifest["joints"]),
         a_k_names=", ".join(a["name"] for a in manifest["a_k"]), builds=builds,
         has_double=precision in ("double", "both"), has_float=precision in ("float", "both"),
-        suffix=target.suffix)
+        suffix=target.suffix, cp=target.controller_prefix(manifest["robot"]))
     return {"README.md": readme.encode(),
             "example_main.c": env.get_template("package/example_main.c.j2").render(**ctx).encode(),
             "CMakeLists.txt": env.get_template("package/CMakeLists.txt.j2").render(**ctx).encode(),

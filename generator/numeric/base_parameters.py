@@ -350,7 +350,8 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     params.sort(key=lambda t: (KIND_ORDER[t[0]], t[1].degree, PARAM_ORDER.get(t[1].pname, 10),
                                t[1].link, str(t[1].parameter)))
     Y_d = sp.Matrix.hstack(*[t[2] for t in params]) if params else sp.zeros(spec.n, 0)
-    base = tuple(BaseParameter(name=f"a{i + 1}", label=str(t[1].parameter), kind=t[0],
+    # p1..pN: distinct from every length name (a DH table's a3, an MDH's a4)
+    base = tuple(BaseParameter(name=f"p{i + 1}", label=str(t[1].parameter), kind=t[0],
                                formula=t[3], value=t[4])
                  for i, t in enumerate(params))
     result = BaseParameterSet(Y_d=Y_d, parameters=base)

@@ -14,7 +14,8 @@ from .common import guard
 @click.argument("runs", nargs=-1, required=True,
                 type=click.Path(file_okay=False, exists=True, path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), required=True,
-              help="Folder for the comparison (tables.md, figures, claims.md).")
+              help="Folder for the comparison (tables.md, figures; claims.md when the "
+                   "paper's scenarios are among the runs).")
 @click.option("--force", is_flag=True, help="Replace an earlier comparison in --out.")
 @guard
 def compare(runs, out, force):
@@ -39,8 +40,10 @@ def compare(runs, out, force):
     def fill(tmp: Path) -> None:
         names = figures.figures(loaded, tmp)
         (tmp / "tables.md").write_text(tables.tables([s for s, _ in loaded]))
-        text = claims.as_text(checked)
-        (tmp / "claims.md").write_text("# The paper's claims against our runs\n\n" + text + "\n")
+        if checked:  # the paper's claims are about its scenarios: only where they are run
+            text = claims.as_text(checked)
+            (tmp / "claims.md").write_text("# The paper's claims against our runs\n\n" + text
+                                           + "\n")
         save_json(tmp / "compare.json", {"generator": "hil-run", "runs": [str(r) for r in runs],
                                          "claims": checked, "figures": names})
 
@@ -50,4 +53,5 @@ def compare(runs, out, force):
     if checked:
         click.echo("The paper's claims:")
         click.echo(claims.as_text(checked))
-    click.echo(f"hil-run: wrote {out}/ (tables.md, claims.md, compare.json, figures)", err=True)
+    wrote = "tables.md, claims.md" if checked else "tables.md (no paper scenario: no claims.md)"
+    click.echo(f"hil-run: wrote {out}/ ({wrote}, compare.json, figures)", err=True)

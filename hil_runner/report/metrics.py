@@ -77,6 +77,10 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
             "torque": np.mean([s["torque"] for s in per_second], axis=0).tolist(),
         }
     window = (t >= 5.0) & (t <= 10.0)
+    # the RMS window of any run: the paper's 5-10 s where the run covers it, else its
+    # second half
+    w_from, w_to = (5.0, 10.0) if duration >= 10.0 - 1e-9 else (duration / 2, duration)
+    own = (t >= w_from - 1e-9) & (t <= w_to + 1e-9)
     stats = log.stats or {}
     last = {"t": float(t[-1]), "q": arr["q"][-1].tolist(), "q_dot": arr["q_dot"][-1].tolist()} \
         if len(t) else None
@@ -107,6 +111,9 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "average": average,
         "rms_position_error_5_10": float(np.sqrt(np.mean(pos_err[window] ** 2)))
         if window.any() else None,
+        "rms_position_error_window": {
+            "from": w_from, "to": w_to,
+            "value": float(np.sqrt(np.mean(pos_err[own] ** 2))) if own.any() else None},
         # THE mean error (console, summary, tables and claims alike): the mean of the
         # per-second samples at t = 1, 2, ... s, the paper's Table 3 definition
         "mean_position_error": average.get("position_error"),

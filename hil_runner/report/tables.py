@@ -60,30 +60,39 @@ def tables(runs: list[dict]) -> str:
             out.append("")
 
     units = [unit(t) for t in task]
+    # the paper's framing (Table 1-3, beside its printed numbers) for the paper's
+    # scenarios only; any other run gets plain titles
+    framed = any(has for _, has in papers)
+    t1, t2, t3 = ("Table 1: ", "Table 2: ", "Table 3: ") if framed else ("", "", "")
     longest = max(len(s["per_second"]) for s in runs)
     if longest > TABLE_ROWS:  # longer than a screen: windows instead of every second
         out.extend(_window_tables(runs, task, units))
         return "\n".join(out)
-    table("Table 1: absolute task error |x - x_d| at each second", "task_error",
+    table(f"{t1}absolute task error |x - x_d| at each second", "task_error",
           [f"{t} ({u})" for t, u in zip(task, units, strict=True)], "m", paper.TABLE1_ERROR)
-    table("Table 2: torque magnitude |tau| at each second", "torque",
+    table(f"{t2}torque magnitude |tau| at each second", "torque",
           [f"joint {i + 1} (N m)" for i in range(len(runs[0]["per_second"][0]["torque"]))]
           if runs[0]["per_second"] else [], "N m", paper.TABLE2_TORQUE)
-    out.extend(["## Table 3: means of the per-second samples", ""])
+    out.extend([f"## {t3}means of the per-second samples", ""])
+    windows = {_rms_window(s)[1] for s, _ in papers}
+    rms_head = f"RMS pos err {windows.pop()} (m)" if len(windows) == 1 else "RMS pos err (m)"
     head = ["run"] + [f"{t} err" for t in task] + ["position err (m)"] + \
         [f"J{i + 1} torque" for i in range(len(runs[0]["average"].get("torque", [])))] + \
-        ["RMS pos err 5-10 s (m)", "final pos err (m)", "faults"]
+        [rms_head, "final pos err (m)", "faults"]
     out.append("| " + " | ".join(head) + " |")
     out.append("|" + "---|" * len(head))
     for s, has_paper in papers:
         a = s["average"]
         faults = ", ".join(f"{k} {v['steps']}" for k, v in s["faults"].items()) or "none"
         if a:
-            rms = s["rms_position_error_5_10"]
+            rms, span = _rms_window(s)
+            rms_cell = "-" if rms is None else (f"{rms:.6f}" if rms_head.endswith(
+                f"{span} (m)") else f"{rms:.6f} ({span})")
             out.append("| " + " | ".join(
-                [f"ours: {short(s)}"] + [f"{v:.6f}" for v in a["task_error"]]
+                [f"ours: {short(s)}" if framed else short(s)]
+                + [f"{v:.6f}" for v in a["task_error"]]
                 + [f"{a['position_error']:.6f}"] + [f"{v:.4f}" for v in a["torque"]]
-                + [f"{rms:.6f}" if rms is not None else "-",
+                + [rms_cell,
                    f"{s['final_position_error']:.6f}", faults]) + " |")
         else:
             why = (f"diverged at t = {s['diverged']['time']:.3f} s" if s["diverged"]["diverged"]
@@ -98,6 +107,15 @@ def tables(runs: list[dict]) -> str:
                 + ["-"] + [f"{v:.4f}" for v in p3["torque"]] + ["-", "-", "-"]) + " |")
     out.append("")
     return "\n".join(out)
+
+
+def _rms_window(s: dict) -> tuple[float | None, str]:
+    """A run's RMS position error and its window's text (the paper's 5-10 s, or the
+    run's second half; summaries written before windows were per run: 5-10 s)."""
+    w = s.get("rms_position_error_window")
+    if not w:
+        return s.get("rms_position_error_5_10"), "5-10 s"
+    return w["value"], f"{w['from']:g}-{w['to']:g} s"
 
 
 def _window_tables(runs: list[dict], task: list[str], units: list[str]) -> list[str]:

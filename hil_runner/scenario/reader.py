@@ -5,6 +5,7 @@ every problem is collected."""
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -98,9 +99,13 @@ class Reader:
         known = set(names) | set(kinds) | {"default"}
         for k in table:
             if k not in known:
+                old = isinstance(k, str) and re.fullmatch(r"a([0-9]+)", k) and \
+                    f"p{k[1:]}" in names
+                hint = f"; base parameters are named p1, p2, ... now: a{k[1:]} is p{k[1:]}" \
+                    if old else ""
                 self.error(path + (k,), f"unknown parameter or kind (allowed: "
                                         f"{', '.join(sorted(set(names) | set(kinds)))}, "
-                                        "default)")
+                                        f"default){hint}")
         out = []
         for name, kind in zip(names, kinds, strict=True):
             key = name if name in table else kind if kind in table else "default"

@@ -110,7 +110,7 @@ def test_missing_package_is_a_clear_error(tmp_path):
 BAD = [
     ("ts: -1\n", "ts: must be >= 1e-05, got -1"),
     ("gains:\n  rv: {alpha: 10, gamma: 3}\n", "gains.rv.gamma: unknown key 'gamma'"),
-    ("gains:\n  Gamma_d: {inertia: 1.0e-4}\n", "no value for a7"),
+    ("gains:\n  Gamma_d: {inertia: 1.0e-4}\n", "no value for p7"),
     ("gains:\n  K: [[1, 2], [3, 4]]\n", "expected a 3x3 gain"),
     ("gains:\n  K: [[1, 2, 0], [3, 4, 0], [0, 0, 1]]\n", "gains.K: must be symmetric"),
     ("trajectory:\n  center: [0.5, 0.5]\n  radius: 0.01\n", "out of reach"),

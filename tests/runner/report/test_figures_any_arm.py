@@ -89,3 +89,34 @@ def test_compare_labels_carry_mode_and_precision():
     a = {"controller": "rv", "scenario": "paper", "mode": "sil", "precision": "double"}
     b = {**a, "mode": "pil", "precision": "float"}
     assert short(a) != short(b) and "PIL float" in short(b)
+
+
+def test_tables_of_another_arm_have_no_paper_framing(puma):
+    """A 0.6 s PUMA run: no "Table 1/2/3" (that is the paper's numbering, beside its
+    printed values), and the RMS window is the run's own second half, not 5-10 s."""
+    from hil_runner.report.tables import tables
+
+    s = puma.summary
+    assert s["rms_position_error_window"]["from"] == pytest.approx(0.3)
+    assert s["rms_position_error_window"]["to"] == pytest.approx(0.6)
+    text = tables([s])
+    assert "Table 1" not in text and "Table 3" not in text and "5-10 s" not in text
+    assert "RMS pos err 0.3-0.6 s (m)" in text
+
+
+def test_compare_of_another_arm_writes_no_empty_claims(puma, tmp_path):
+    from click.testing import CliRunner
+
+    from hil_runner.cli import main
+
+    res = CliRunner().invoke(main, ["sil", "--robot", str(ROOT / "generated" / "puma560"),
+                                    "--scenario", "puma560-circle", "--duration", "0.3",
+                                    "--figures", "none", "-q", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    assert not list((tmp_path / "r").glob("*.png"))  # --figures none
+    assert "fig4" not in res.output
+    res = CliRunner().invoke(main, ["compare", str(tmp_path / "r"), "--out",
+                                    str(tmp_path / "c")])
+    assert res.exit_code == 0, res.output
+    assert not (tmp_path / "c" / "claims.md").exists()
+    assert "no claims.md" in res.output
