@@ -117,7 +117,7 @@ def _plant(model: RobotModel, kernels: dict[str, Kernel]) -> str:
     lim = [lk.limits for lk in spec.links]
     return template_env().get_template(NUMPY.template).render(
         robot=spec.name, version=version(), spec_file=Path(spec.path).name, n=spec.n,
-        m=spec.m, joint_names=[lk.name for lk in spec.links], task_names=list(spec.task),
+        m=spec.m, joint_names=[lk.joint_label for lk in spec.links], task_names=list(spec.task),
         a_d_names=list(model.base.names), a_k_names=list(spec.uncertain),
         a_d=[float(x) for x in model.A_D], a_k=[float(x) for x in model.A_K],
         position_limits=[list(x.position) if x.position else None for x in lim],
@@ -226,7 +226,7 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
         "precision": precision,
         "n": spec.n,
         "task": list(spec.task),
-        "joints": [{"name": lk.name, "type": lk.joint,
+        "joints": [{"name": lk.joint_label, "link": lk.name, "type": lk.joint,
                     "position_limits": list(lk.limits.position) if lk.limits.position else None,
                     "velocity_limit": lk.limits.velocity, "torque_limit": lk.limits.torque}
                    for lk in spec.links],

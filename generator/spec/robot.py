@@ -41,7 +41,8 @@ MAX_INERTIA = 1.0e5  # kg m^2
 MAX_GRAVITY = 1.0e3  # m/s^2
 TOP_KEYS = ("name", "description", "source", "convention", "gravity", "links", "tool",
             "payload", "task", "kinematics", "urdf")
-LINK_KEYS_COMMON = ("name", "joint", "mass", "com", "inertia", "friction", "limits")
+LINK_KEYS_COMMON = ("name", "joint_name", "joint", "mass", "com", "inertia", "friction",
+                    "limits")
 LINK_KEYS = {
     "planar": LINK_KEYS_COMMON + ("length", "offset"),
     "dh": LINK_KEYS_COMMON + ("a", "alpha", "d", "theta"),
@@ -91,6 +92,13 @@ class Link:
     xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy: tuple[Angle, Angle, Angle] = field(default=(Angle(0.0, "0"),) * 3)
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    # the joint's own name where it has one (a URDF's <joint name>); else the link's
+    joint_name: str | None = None
+
+    @property
+    def joint_label(self) -> str:
+        """What the joint is called in the manifest, plant.py and messages."""
+        return self.joint_name or self.name
 
 
 @dataclass(frozen=True)
@@ -428,6 +436,8 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
     name = link.get("name", f"link{index + 1}")
     if not is_identifier(name):
         chk.error(path + ("name",), f"got {describe(name)}; must be an identifier")
+    joint_name = chk.text(link.get("joint_name"), path + ("joint_name",), max_length=128) \
+        if "joint_name" in link else None
     mass = chk.number(link.get("mass"), path + ("mass",), minimum=0.0, maximum=MAX_MASS) \
         if "mass" in link else None
 
@@ -486,7 +496,8 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
     return Link(name=name, joint=joint, a=a, alpha=alpha, d=d, theta=theta,  # type: ignore
                 offset=offset_val, mass=mass, com=com, inertia=inertia,  # type: ignore
                 viscous=viscous, coulomb=coulomb, limits=limits,  # type: ignore[arg-type]
-                xyz=xyz, rpy=rpy, axis=axis)  # type: ignore[arg-type]
+                xyz=xyz, rpy=rpy, axis=axis,  # type: ignore[arg-type]
+                joint_name=joint_name or None)
 
 
 def _validate_origin(raw: Any, path: tuple, chk: Checker):

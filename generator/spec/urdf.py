@@ -413,7 +413,8 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
     for lk in c["links"]:
         b: _Body = lk["body"]
         I = b.inertia
-        lines += [f"  - name: {lk['name']}   # URDF joint {_quote(lk['urdf_joint'])}",
+        lines += [f"  - name: {lk['name']}",
+                  f"    joint_name: {_quote(lk['urdf_joint'])}   # the URDF's joint",
                   f"    joint: {lk['joint']}",
                   f"    origin: {{xyz: {_vec(lk['xyz'])}, rpy: "
                   f"[{', '.join(angle_text(a) for a in lk['rpy'])}]}}",

@@ -264,6 +264,8 @@ def setup(robot: Path | None, scenario: str, kinds: list[str] | None = None,
     scenario_file = resolve_scenario(scenario)
     pkg = load_package(robot if robot is not None else find_robot(scenario_file))
     sc = load_scenario(scenario_file, pkg)
+    for warning in sc.warnings:
+        click.echo(f"hil-run: warning: {sc.path}: {warning}", err=True)
     need_gains(sc, kinds or [])
     duration = duration or sc.duration
     if duration / sc.ts > MAX_STEPS:

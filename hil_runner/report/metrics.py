@@ -103,6 +103,7 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         # what the figures draw against: the circle's plane (trajectory.axes), the
         # controller's torque limits (tau_max; 1e30 for none) and the saturation bit
         "trajectory_axes": list(scenario.trajectory.axes),
+        "warnings": list(getattr(scenario, "warnings", [])),
         "torque_limits": [float(v) for v in scenario.configs[controller].tau_max]
         if controller in scenario.configs else None,
         "saturated_bit": _bit(pkg, "SATURATED"),

@@ -438,21 +438,22 @@ def _within_limits(r: Reader, pkg: Package, q0: np.ndarray) -> None:
                                             f"{lim[1]:g}] (the spec's): start inside them")
 
 
-def _holds_against_gravity(r: Reader, pkg: Package, plant, q0: np.ndarray,
-                           tau_max: np.ndarray, payload_delta: float) -> None:
-    """The start pose can be held: gravity's torque alone, G(q0), within the torque
-    limits on every joint (a start that needs more falls at once, and the run diverges
+def _holds_against_gravity(pkg: Package, plant, q0: np.ndarray, tau_max: np.ndarray,
+                           payload_delta: float) -> list[str]:
+    """Warnings where the start pose cannot be held: gravity's torque alone, G(q0),
+    beyond a joint's torque limit (the arm falls at once, and the run would diverge
     without a word why)."""
+    out = []
     G = np.asarray(plant.gravity(q0), dtype=float).ravel()
     if payload_delta and hasattr(plant, "payload_gravity"):
         G = G + payload_delta * np.asarray(plant.payload_gravity(q0), dtype=float).ravel()
     for i, joint in enumerate(pkg.manifest["joints"]):
         if np.isfinite(tau_max[i]) and abs(G[i]) > tau_max[i] * (1 + 1e-9):
-            r.error(("initial_state", "q"), f"at the start pose gravity alone needs "
-                                            f"{abs(G[i]):.4g} N m on joint {joint['name']}, over "
-                                            f"its {tau_max[i]:.4g} N m limit: the arm cannot "
-                                            "be held there; start in another pose, or raise "
-                                            "plant.torque_limits")
+            out.append(f"initial_state.q: at the start pose gravity alone needs "
+                       f"{abs(G[i]):.4g} N m on joint {joint['name']}, over its "
+                       f"{tau_max[i]:.4g} N m limit: the arm cannot be held there and will "
+                       "fall; start in another pose, or raise the torque limits")
+    return out
 
 
 def _path_in_reach(r: Reader, plant, traj: Circle, q0: np.ndarray, duration: float) -> None:
@@ -519,7 +520,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
         raise ScenarioError(r.problems)
     q0, q_dot0 = _start(r, plant, traj, init)
     _within_limits(r, pkg, q0)
-    _holds_against_gravity(r, pkg, plant, q0, tau_max, opts.payload_delta)
+    warnings = _holds_against_gravity(pkg, plant, q0, tau_max, opts.payload_delta)
     _path_in_reach(r, plant, traj, q0, duration)
     _box_holds_estimates(r, configs)
     if r.problems:
@@ -528,4 +529,4 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
         configs = resolve(r, pkg, configs, pending, traj, q0, duration)
     return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,
                     q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
-                    stop_position_error=stop)
+                    stop_position_error=stop, warnings=warnings)

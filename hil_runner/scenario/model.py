@@ -105,3 +105,6 @@ class Scenario:
     configs: dict[str, ControllerConfig]  # per controller kind
     plant: PlantOptions
     stop_position_error: float
+    # what the run may stumble on, said before it starts (a start pose gravity alone
+    # holds beyond the torque limits)
+    warnings: list[str] = field(default_factory=list)

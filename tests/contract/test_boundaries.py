@@ -23,7 +23,7 @@ RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("lin
 # the model (generator/model.py) is the numeric stage's product: its base parameters are
 # found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),
-                    ("numeric", "model"), ("emit",), ("verify",), ("fmu",), ("cli",))
+                    ("numeric", "model"), ("emit",), ("verify",), ("fmu",), ("cli", "examples"))
 
 
 def _module(path: Path) -> str:

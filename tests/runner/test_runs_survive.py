@@ -71,7 +71,11 @@ def test_a_heavy_payload_without_limits_is_written(tmp_path):
     heavy = _scenario(tmp_path, "stop:\n", "plant: {payload: 1.0e5}\nstop:\n")
     res = _invoke("sil", "--scenario", heavy, "--out", str(out))
     assert res.exit_code == 0, res.output
-    assert _summary(out)["diverged"]["diverged"]
+    s = _summary(out)
+    assert s["diverged"]["diverged"]
+    # and it was said before the run why it would: gravity beyond the torque limits
+    assert "warning" in res.output and "cannot be held" in res.output
+    assert any("gravity alone needs" in w for w in s["warnings"])
 
 
 def test_a_start_far_from_the_path_is_not_a_divergence_at_t0(tmp_path):
