@@ -6,8 +6,8 @@
 #           --uncertain o2_y,o3_z --name ur5
 # Two link lengths are uncertain, the payload (1.5 kg more than the controller knows)
 # and every dynamic parameter are estimated; every gain comes from the model
-# (gains: auto). The held orientation is the tool's at q_guess: about 170 degrees
-# from the base frame's, where log R needs its branch near pi.
+# (gains: auto). The held orientation is the tool0 frame's at q_guess (the --tip frame,
+# as Pinocchio and MoveIt give it), about 152 degrees from the base frame's.
 name: ur5-pose
 description: RV/RVS on a UR5 from its URDF, pose task (tool orientation held), 500 Hz
 robot: ur5
@@ -20,7 +20,7 @@ trajectory:
   center: [0.52449, 0.23788]
   radius: 0.05
   omega: pi
-  hold: {y: 0.30771, rx: -1.28695, ry: -2.66419, rz: -0.12913}
+  hold: {y: 0.30771, rx: 1.01023, ry: 1.64773, rz: 1.81559}
   # a slowly turning tool instead: R_d(t) = exp(0.3 t [a]x) R_d(0), a = joint 6's axis
   # spin: {axis: [0.78333, 0.62161, 0.0], rate: 0.3}
 

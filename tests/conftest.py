@@ -179,3 +179,20 @@ def ur5_dh_bodies() -> list[tuple[float, np.ndarray, np.ndarray]]:
         R, p = X[:3, :3], X[:3, 3]
         bodies.append((lk.mass, R @ np.array(lk.com) + p, R @ np.array(lk.inertia) @ R.T))
     return bodies
+
+
+def snapped_urdf(urdf: str) -> str:
+    """A URDF's text with every rpy angle within 1e-6 rad of a multiple of pi/2 written
+    as that multiple to the last bit, as codegen's reader takes it (docs/spec.md): the
+    UR5 writes pi/2 as 1.57079632679, 5e-12 rad off, which Pinocchio would keep."""
+    import re
+
+    def snap(match: re.Match) -> str:
+        out = []
+        for word in match.group(1).split():
+            k = round(float(word) / (np.pi / 2))
+            out.append(repr(k * (np.pi / 2)) if abs(float(word) - k * np.pi / 2) < 1e-6
+                       else word)
+        return f'rpy="{" ".join(out)}"'
+
+    return re.sub(r'rpy="([^"]*)"', snap, urdf)

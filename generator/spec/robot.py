@@ -125,6 +125,9 @@ class RobotSpec:
     sha256: str = ""
     kinematic_names: tuple[str, ...] = field(default=())
     text: str = field(default="", repr=False, compare=False)  # the file as read
+    # tool.rpy: the tool frame's constant rotation from the last link's (a URDF's fixed
+    # joints up to --tip); a pose task tracks the tool frame
+    tool_rpy: tuple[Angle, Angle, Angle] = field(default=(Angle(0.0, "0"),) * 3)
 
     @property
     def n(self) -> int:
@@ -287,11 +290,15 @@ def _links(top: dict, chk: Checker, convention: str | None) -> list[Link]:
     return links
 
 
-def _tool(top: dict, chk: Checker, convention: str | None) -> tuple[float, ...]:
-    """tool.offset: the tool point in the last link's frame."""
+def _tool(top: dict, chk: Checker, convention: str | None
+          ) -> tuple[tuple[float, ...], tuple[Angle, ...]]:
+    """tool.offset: the tool point in the last link's frame; tool.rpy: the tool frame's
+    rotation from the last link's (roll, pitch, yaw about the fixed x, y, z)."""
     tool = (0.0, 0.0, 0.0)
+    zero = Angle(0.0, "0")
+    rpy: tuple[Angle, ...] = (zero,) * 3
     if "tool" in top:
-        raw_tool = chk.mapping(top["tool"], ("tool",), ("offset",))
+        raw_tool = chk.mapping(top["tool"], ("tool",), ("offset", "rpy"))
         if raw_tool is not None and "offset" in raw_tool:
             t = chk.vector(raw_tool["offset"], ("tool", "offset"), 3, minimum=-MAX_LENGTH,
                            maximum=MAX_LENGTH)
@@ -299,7 +306,18 @@ def _tool(top: dict, chk: Checker, convention: str | None) -> tuple[float, ...]:
                 tool = t
                 if convention == "planar" and t[2] != 0.0:
                     chk.error(("tool", "offset"), "a planar arm's tool offset must have z = 0")
-    return tool
+        if raw_tool is not None and "rpy" in raw_tool:
+            raw = raw_tool["rpy"]
+            if not isinstance(raw, list) or len(raw) != 3:
+                chk.error(("tool", "rpy"), f"expected [roll, pitch, yaw], got {describe(raw)}")
+            else:
+                got = [chk.angle(a, ("tool", "rpy", i)) for i, a in enumerate(raw)]
+                if all(a is not None for a in got):
+                    rpy = tuple(got)  # type: ignore[assignment]
+                if convention == "planar" and any(a is not None and a.value for a in got):
+                    chk.error(("tool", "rpy"), "a planar arm's tool frame is its last link's "
+                                               "(its angle is the task's phi)")
+    return tool, rpy
 
 
 def _payload(top: dict, chk: Checker) -> tuple | None:
@@ -385,7 +403,7 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
     name, convention = _header(top, chk)
     gravity = _gravity(top, chk, convention)
     links = _links(top, chk, convention)
-    tool = _tool(top, chk, convention)
+    tool, tool_rpy = _tool(top, chk, convention)
     payload = _payload(top, chk)
     task = _task(top, chk, convention, links)
     known = kinematic_parameter_values(convention, links, tool) if convention and links else {}
@@ -412,6 +430,7 @@ def _validate(data: Any, chk: Checker, text: str) -> RobotSpec | None:
         gravity=gravity,  # type: ignore[arg-type]
         links=tuple(links),
         tool=tool,  # type: ignore[arg-type]
+        tool_rpy=tool_rpy,  # type: ignore[arg-type]
         payload=payload,
         task=task,
         uncertain=uncertain,

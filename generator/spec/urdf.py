@@ -432,7 +432,12 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
             for k, v in lk["limits"].items():
                 parts.append(f"{k}: {_vec(v) if isinstance(v, list) else _num(v)}")
             lines.append("    limits: {" + ", ".join(parts) + "}")
-    lines.append(f"tool: {{offset: {_vec(c['tool'])}}}")
+    R_tool = np.asarray(c["tool_rotation"], dtype=float)
+    if np.allclose(R_tool, np.eye(3), atol=1e-12):
+        lines.append(f"tool: {{offset: {_vec(c['tool'])}}}")
+    else:  # the --tip frame's rotation from the last moving link's: a pose task tracks it
+        lines.append(f"tool: {{offset: {_vec(c['tool'])}, rpy: "
+                     f"[{', '.join(angle_text(a) for a in _rpy_of(R_tool))}]}}")
     # default: the tool position, as many coordinates as the arm has joints up to three
     if "task" not in keys:
         lines.append(f"task: [{', '.join(task or ['x', 'y', 'z'][:len(c['links'])])}]")

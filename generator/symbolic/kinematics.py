@@ -18,7 +18,16 @@ from .. import spatial
 from ..spatial import SYMPY
 from ..spec import RobotSpec
 from .engine import ToEngine, ToSympy
-from .frames import JointFrame, joint_frames, length_symbols, rot_z, tool_point, trans
+from .frames import (
+    JointFrame,
+    exact_angle,
+    joint_frames,
+    length_symbols,
+    rot_z,
+    rpy,
+    tool_point,
+    trans,
+)
 
 
 @dataclass(frozen=True)
@@ -144,6 +153,8 @@ def derive_kinematics(spec: RobotSpec) -> Kinematics:
         # x ends in log R (docs/controllers.md, "Pose task"); its rows of J are not the
         # derivative of log R but the angular velocity's: x_dot = [p_dot; w] = J q_dot
         R = poses[-1][:3, :3]
+        if any(a.value for a in spec.tool_rpy):  # the tool frame's, not the last link's
+            R = R * rpy(*(exact_angle(a) for a in spec.tool_rpy))[:3, :3]
         x = x.col_join(rotation_vector(R))
         J_e = J_e.col_join(into.matrix(angular_jacobian(frames, poses)))
     # J_dot = sum_j (dJ/dq_j) q_dot_j: the total time derivative along the motion

@@ -5,14 +5,13 @@ errors of arguments of the wrong shape or type."""
 
 from __future__ import annotations
 
-import re
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT
+from conftest import ROOT, snapped_urdf
 
 from generator.cli import main as codegen
 from generator.spec.urdf import chain, read_urdf
@@ -28,21 +27,6 @@ ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
 def _rel(a, b) -> float:
     a, b = np.asarray(a), np.asarray(b)
     return float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b)))))
-
-
-def _snapped(urdf: str) -> str:
-    """The URDF with every rpy angle within 1e-6 rad of a multiple of pi/2 written as
-    that multiple to the last bit, as codegen's reader takes it (docs/spec.md): the UR5
-    writes pi/2 as 1.57079632679, 5e-12 rad off, which Pinocchio would keep."""
-    def snap(match: re.Match) -> str:
-        out = []
-        for word in match.group(1).split():
-            v = float(word)
-            k = round(v / (np.pi / 2))
-            out.append(repr(k * (np.pi / 2)) if abs(v - k * np.pi / 2) < 1e-6 else word)
-        return f'rpy="{" ".join(out)}"'
-
-    return re.sub(r'rpy="([^"]*)"', snap, urdf)
 
 
 @pytest.fixture(scope="module", params=sorted(ARMS))
@@ -62,7 +46,7 @@ def urdf_arm(request, tmp_path_factory):
     model = load_model(out, tmp_path_factory.mktemp("build"))
     # the joints off the chain (the Panda's fingers) locked at zero, as ours merges them
     names = [lk["urdf_joint"] for lk in chain(read_urdf(path), path, base, tip)["links"]]
-    full = pin.buildModelFromXML(_snapped(path.read_text()))
+    full = pin.buildModelFromXML(snapped_urdf(path.read_text()))
     lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
     pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     assert list(pm.names[1:]) == names

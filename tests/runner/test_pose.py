@@ -329,7 +329,7 @@ def test_bad_pose_trajectories_are_located(ur5, tmp_path, spin, expected):
 
     text = SCENARIO.read_text()
     if spin.startswith("hold"):
-        text = text.replace("  hold: {y: 0.30771, rx: -1.28695, ry: -2.66419, rz: -0.12913}",
+        text = text.replace("  hold: {y: 0.30771, rx: 1.01023, ry: 1.64773, rz: 1.81559}",
                             "  " + spin)
     else:
         text = text.replace("  # spin: {axis: [0.78333, 0.62161, 0.0], rate: 0.3}", "  " + spin)
@@ -380,3 +380,26 @@ def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path, build):
     assert "orientation p05 / p50 / p95 (mrad)" in table
     median = np.median([r["final_orientation_error"] for r in rows]) * 1e3
     assert f"{median:.4g}" in table.splitlines()[-1]
+
+
+def test_the_pose_is_the_tip_frames_as_pinocchio_gives_it(ur5):
+    """The pose task tracks --tip's frame (tool0), with the fixed joints' rotation from
+    the last moving link (wrist_3_link, a quarter turn about x on the UR5) folded in:
+    position and orientation equal Pinocchio's tool0 frame on random poses (the URDF
+    read by Pinocchio with its pi/2 written to the last bit, as codegen reads it)."""
+    pin = pytest.importorskip("pinocchio", reason="pin (Pinocchio) is not installed")
+    from conftest import snapped_urdf
+
+    model = pin.buildModelFromXML(snapped_urdf(ur5_urdf().read_text()))
+    data = model.createData()
+    frame = model.getFrameId("tool0")
+    plant = _plant(ur5)
+    spec = (ur5 / "spec.yaml").read_text()
+    assert "rpy: [-pi/2, 0, 0]" in spec  # the tool frame's rotation, written by the reader
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = rng.uniform(-2, 2, 6)
+        pin.framesForwardKinematics(model, data, q)
+        ref = data.oMf[frame]
+        assert np.max(np.abs(plant.tool_rotation(q) - ref.rotation)) < 1e-12
+        assert np.max(np.abs(plant.fk(q)[:3] - ref.translation)) < 1e-12
