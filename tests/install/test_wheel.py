@@ -88,3 +88,40 @@ def test_codegen_verify_and_sil_from_an_empty_folder(installed):
                 "--duration", "0.5", "-q", "--out", "runs/first"], cwd, env)
     assert "RV paper (sil, double)" in sil.stdout, sil.stdout
     assert (cwd / "runs" / "first" / "summary.json").is_file()
+
+
+def test_a_first_hour_from_the_shipped_examples(installed):
+    """What a new user does with nothing but the wheel: list and copy an example spec
+    and a scenario, make the package where the scenario looks for it, run SIL without
+    naming --robot, a small sweep, and the model API; each file comes from the wheel."""
+    bin_, cwd, env = installed
+    work = cwd / "hour"
+    work.mkdir()
+    listed = _run([str(bin_ / "codegen"), "examples"], work, env).stdout
+    assert "scara4" in listed and "example_arm" in listed
+    spec = _run([str(bin_ / "codegen"), "example", "scara4"], work, env).stdout
+    assert spec == (ROOT / "robots" / "scara4.yaml").read_text()
+    (work / "myarm.yaml").write_text(spec)
+    scenarios = _run([str(bin_ / "hil-run"), "scenarios"], work, env).stdout
+    assert "scara4-circle" in scenarios and "scara4" in scenarios
+    text = _run([str(bin_ / "hil-run"), "scenario", "show", "scara4-circle"], work, env).stdout
+    (work / "mine.yaml").write_text(text.replace("duration: 6.0", "duration: 1.0"))
+    # no package yet: the runner says what to run
+    proc = subprocess.run([str(bin_ / "hil-run"), "sil", "--scenario", "mine.yaml", "-q"],
+                          cwd=work, env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "codegen example scara4" in proc.stderr, proc.stderr
+    _run([str(bin_ / "codegen"), "myarm.yaml", "--out", "generated/scara4"], work, env)
+    sil = _run([str(bin_ / "hil-run"), "sil", "--scenario", "mine.yaml", "-q",
+                "--figures", "none"], work, env)
+    assert "scara4-circle (sil, double)" in sil.stdout, sil.stdout
+    assert (work / "runs" / "scara4-circle-rv-sil" / "summary.json").is_file()
+    _run([str(bin_ / "hil-run"), "sweep", "--scenario", "mine.yaml", "--vary",
+          "a_d_scale=0.7:1.3", "--samples", "2", "--controller", "rv", "--workers", "1",
+          "-q"],
+         work, env)
+    assert (work / "runs" / "sweep-scara4-circle" / "runs.csv").is_file()
+    api = _run([str(bin_ / "python"), "-c",
+                "from hil_runner.model import load_model; import numpy as np;"
+                "m = load_model('generated/scara4'); print(m.mass(np.zeros((3, 4))).shape)"],
+               work, env).stdout
+    assert "(3, 4, 4)" in api
