@@ -17,6 +17,7 @@ from contract.task import unit
 from .tables import short
 
 MAX_POINTS = 5000
+DPI = 100
 
 
 def _thin(arrays: dict) -> dict:
@@ -55,9 +56,12 @@ class _Runs:
         return short(s) + (f" (diverged at {s['diverged']['time']:.3f} s)"
                            if self.diverged[i] else "")
 
-    def save(self, fig, name: str) -> None:
-        fig.tight_layout()
-        fig.savefig(self.out / name, dpi=110)
+    def save(self, fig, name: str, fixed: bool = False) -> None:
+        """Write ``fig``; ``fixed``: its margins are set (tight_layout measures every
+        tick label, most of a stacked figure's cost)."""
+        if not fixed:
+            fig.tight_layout()
+        fig.savefig(self.out / name, dpi=DPI)
         self.names.append(name)
 
 
@@ -127,6 +131,14 @@ def _tracking(R: _Runs) -> None:
     R.save(fig, "fig4_tracking.png")
 
 
+def _margins(fig, rows: int) -> None:
+    """Fixed margins of a stacked figure, in inches turned into fractions, so that a
+    tall figure of many joints keeps the same room for its labels."""
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.13, right=0.97, top=1 - 0.45 / h, bottom=0.5 / h,
+                        hspace=0.12 + 0.02 * rows)
+
+
 def _stacked(R: _Runs, rows: int, series, ylabel, title: str, name: str, height: float
              ) -> None:
     """One panel per coordinate (or joint), every run in each panel."""
@@ -142,11 +154,13 @@ def _stacked(R: _Runs, rows: int, series, ylabel, title: str, name: str, height:
         if R.rescaled:
             _fit(axi, [series(R.runs[r][1], i) for r in R.scaled])
         axi.set_ylabel(ylabel(i))
+        axi.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))  # short labels
         axi.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle(title)
-    R.save(fig, name)
+    _margins(fig, rows)
+    R.save(fig, name, fixed=True)
 
 
 def _task_errors(R: _Runs) -> None:
@@ -196,14 +210,16 @@ def _torques(R: _Runs) -> None:
                 axi.set_ylim(min(lo, -1.05 * lim), max(hi, 1.05 * lim))
         unit_ = "N" if kinds[k] == "prismatic" else "N m"
         axi.set_ylabel(f"tau{k + 1} ({unit_})")
+        axi.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))  # short labels
         axi.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("t (s)")
     fig.suptitle("Joint torques" + (" (dashed: the limits)" if drawn else ""))
-    R.save(fig, "fig6_torques.png")
+    _margins(fig, n)
+    R.save(fig, "fig6_torques.png", fixed=True)
 
 
-SMALL_MULTIPLES = 10  # more estimates than this: one small panel each
+SMALL_MULTIPLES = 16  # more estimates than this: one small panel each (a 6-joint arm)
 WORST = 3  # the worst-estimated parameters, named in red
 
 
@@ -253,11 +269,13 @@ def _estimates_two(R: _Runs) -> None:
         axi.legend(fontsize=7, ncol=3)
         axi.grid(alpha=0.3)
     fig.suptitle("Parameter estimates (1 = true value)")
-    R.save(fig, "fig7_estimates.png")
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.92, bottom=0.09, hspace=0.1)
+    R.save(fig, "fig7_estimates.png", fixed=True)
 
 
 def _estimates_grid(R: _Runs, p: int, nk: int) -> None:
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     s0 = R.runs[0][0]
     names = list(s0["truth"]["a_d_names"]) + list(s0["truth"]["a_k_names"])
@@ -282,12 +300,16 @@ def _estimates_grid(R: _Runs, p: int, nk: int) -> None:
         axi.set_title(f"{names[k]}: {final_off[k]:.2g} off" if k in worst else names[k],
                       fontsize=8, color="C3" if k in worst else "k")
         axi.tick_params(labelsize=6)
+        axi.yaxis.set_major_locator(MaxNLocator(4))
         axi.grid(alpha=0.3)
     if len(R.runs) > 1:
         axes[0].legend(fontsize=6)
     fig.suptitle(f"Parameter estimates / true values ({p} base, {nk} kinematic; red: the "
                  f"{min(WORST, len(worst))} farthest from 1 at the end)")
-    R.save(fig, "fig7_estimates.png")
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.04, right=0.99, top=1 - 0.6 / h, bottom=0.3 / h,
+                        wspace=0.35, hspace=0.45)
+    R.save(fig, "fig7_estimates.png", fixed=True)
 
 
 FIGURES = (_tracking, _task_errors, _torques, _estimates)

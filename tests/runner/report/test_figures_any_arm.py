@@ -24,9 +24,9 @@ def _drawn(monkeypatch, runs, tmp_path) -> dict:
     got = {}
     real = figures._Runs.save
 
-    def keep(self, fig, name):
+    def keep(self, fig, name, **kw):
         got[name] = fig
-        real(self, fig, name)
+        real(self, fig, name, **kw)
 
     monkeypatch.setattr(figures._Runs, "save", keep)
     figures.figures(runs, tmp_path)
