@@ -10,9 +10,10 @@ Method: numerical grouping on random samples (Gautier's approach, made exact).
    (docs/controllers.md: a4..a9 carry lengths). Standard parameters whose true value is
    exactly zero (a COM on the link axis, a rod's axial inertia) are taken as known
    zeros and not estimated; friction adds q_dot_i and sign(q_dot_i) columns.
-2. Selection. All candidate columns are sampled at random states; walking them in a
-   fixed preference order (fewest lengths first, then by link), a column is kept when
-   it is not in the span of those already kept (relative residual > 1e-8).
+2. Selection. All candidate columns are sampled at random states; a column under 1e-12
+   of the largest is rounding noise of an exact zero and is not kept. Walking the rest
+   in a fixed preference order (fewest lengths first, then by link), a column is kept
+   when it is not in the span of those already kept (relative residual > 1e-8).
 3. Grouping. Each dropped column is a combination of kept ones, Y_drop = Y_keep beta;
    beta is fitted on the samples and rationalised (limit_denominator 1e12). The base
    parameter of a kept column is its own parameter plus sum beta * (dropped parameters).
@@ -93,6 +94,10 @@ def _length_monomials(lengths: list[sp.Symbol]) -> list[tuple[tuple[sp.Symbol, .
 
 
 ZERO_TOL = 1e-11  # relative to the largest coefficient column of the same parameter
+# relative to the largest candidate column of all: below it a sampled column is zero. Far
+# below any ratio of real columns' scales (lengths^2 of the arm, 1e-4 to 1e4) and far
+# above double rounding of a sum that cancels exactly (1e-17 to 1e-15)
+ZERO_COLUMN = 1e-12
 
 
 def _uncertain_lengths(dyn: Dynamics, Y_full: se.DenseMatrix):
@@ -304,11 +309,15 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     cands = [cands[i] for i in order]
     W = W[:, order] if len(order) else W
     norms = np.linalg.norm(W, axis=0)
+    # a column this far below the largest is rounding noise of an exact zero (the
+    # Baxter's hz_2: 2.5e-15 against 169, 1.5e-17 relative); normalised, noise would
+    # pass the span test below as a new direction
+    zero = ZERO_COLUMN * (float(norms.max()) if len(norms) else 0.0)
     keep: list[int] = []
     basis = np.zeros((W.shape[0], 0))
     for idx in range(len(cands)):
         advance()
-        if norms[idx] == 0:
+        if norms[idx] <= zero:
             continue
         col = W[:, idx] / norms[idx]
         resid = col - basis @ (basis.T @ col)

@@ -94,7 +94,7 @@ def output_scales(fn, kernel, samples: int = 32) -> list[float]:
 @dataclass
 class Row:
     kernel: str
-    double: float  # worst |C double - CasADi| / max(1, scale)
+    double: float | None  # worst |C double - CasADi| / max(1, scale); None: not a kernel
     float_: float | None  # worst |C float - CasADi| / scale
     sympy: float | None
     plant: float | None
@@ -219,7 +219,40 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             if progress:
                 progress(1)
         rows.append(_independent_row(model, manifest, cdbl, rng, samples))
+        rows.append(identifiability_row(manifest, cdbl, rng))
     return rows
+
+
+IDENTIFIABLE_COND = 1e10  # column-scaled: past this a base parameter is not one
+
+
+def identifiability(manifest: dict, cdbl, rng: np.random.Generator, states: int = 0
+                    ) -> tuple[int, int, float]:
+    """(rank, p, condition number) of the inverse-dynamics regressor Y_d(q, q_dot, q_dot,
+    q_ddot) stacked over random states, each column scaled to unit norm (so the
+    condition measures dependence, not units). A true base-parameter set has rank p."""
+    n, p = manifest["n"], len(manifest["a_d"])
+    if p == 0:
+        return 0, 0, 1.0
+    count = states or max(60, 4 * p)
+    rows = []
+    for _ in range(count):
+        q = rng.uniform(-np.pi, np.pi, n)
+        qd, qdd = rng.uniform(-3, 3, n), rng.uniform(-10, 10, n)
+        cs = np.concatenate([np.cos(q), np.sin(q)])
+        rows.append(cdbl("regressor_d", q, cs, qd, qd, qdd)[0])
+    Y = np.vstack(rows)
+    norms = np.linalg.norm(Y, axis=0)
+    s = np.linalg.svd(Y / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    rank = int(np.sum(s > s[0] * 1e-12)) if norms.all() else int(np.sum(norms > 0))
+    return rank, p, float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
+
+
+def identifiability_row(manifest: dict, cdbl, rng: np.random.Generator) -> Row:
+    rank, p, cond = identifiability(manifest, cdbl, rng)
+    ok = rank == p and cond < IDENTIFIABLE_COND
+    return Row(f"Y_d identifiable: rank {rank} of {p}, condition {cond:.3g} (column-scaled, "
+               f"bound {IDENTIFIABLE_COND:g})", None, None, None, None, ok)
 
 
 INDEPENDENT_BOUND = 1e-11

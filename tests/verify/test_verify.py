@@ -23,6 +23,9 @@ def test_verify_passes_on_a_shipped_package():
     assert res.returncode == 0, res.stderr
     rows = [ln for ln in res.stdout.splitlines() if ln.startswith("| planar3_")]
     assert len(rows) == 16 and all(ln.endswith("| yes |") for ln in rows)
+    # the identifiability row: the 9 base parameters, full rank, well conditioned
+    ident = [ln for ln in res.stdout.splitlines() if "Y_d identifiable" in ln]
+    assert len(ident) == 1 and "rank 9 of 9" in ident[0] and ident[0].endswith("| yes |")
 
 
 def test_verify_catches_a_wrong_constant_in_the_c(tmp_path):
