@@ -39,6 +39,27 @@ def _bit(pkg: Package, name: str) -> int | None:
                 None)
 
 
+def _per_second(log: Log, arr: dict, step: np.ndarray, signed: np.ndarray,
+                pos_err: np.ndarray, ts: float, duration: float) -> list[dict]:
+    """The logged values at t = 1, 2, ... s (the last step for a complete run's last
+    second), up to where the run was simulated."""
+    planned = int(round(duration / ts))
+    complete = log.steps == planned and not log.diverged and not log.interrupted
+    out = []
+    for sec in range(1, int(np.floor(duration + 1e-9)) + 1):
+        k = int(round(sec / ts))
+        if k >= planned and complete:  # the final sample of a full run: the last step
+            k = planned - 1
+        i = int(np.searchsorted(step, k))
+        if i >= len(step) or step[i] != k:
+            break  # not simulated (diverged or interrupted before)
+        out.append({"t": sec, "task_error": np.abs(signed[i]).tolist(),
+                    "position_error": float(pos_err[i]),
+                    "torque": np.abs(arr["tau"][i]).tolist(),
+                    "task_error_signed": signed[i].tolist(), "tau": arr["tau"][i].tolist()})
+    return out
+
+
 def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode: str,
               precision: str, extra: dict | None = None, duration: float | None = None
               ) -> dict:
@@ -54,21 +75,7 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
     pos_err = np.linalg.norm(err[:, pos], axis=1) if pos else np.zeros(len(t))
     rot_err = np.linalg.norm(err[:, rot], axis=1) if rot else None  # |log(R R_d^T)|, rad
     ts = scenario.ts
-    planned = int(round(duration / ts))
-    complete = log.steps == planned and not log.diverged and not log.interrupted
-    per_second = []
-    for sec in range(1, int(np.floor(duration + 1e-9)) + 1):
-        k = int(round(sec / ts))
-        if k >= planned and complete:  # the final sample of a full run: the last step
-            k = planned - 1
-        i = int(np.searchsorted(step, k))
-        if i >= len(step) or step[i] != k:
-            break  # not simulated (diverged or interrupted before)
-        per_second.append({"t": sec, "task_error": err[i].tolist(),
-                           "position_error": float(pos_err[i]),
-                           "torque": np.abs(arr["tau"][i]).tolist(),
-                           "task_error_signed": signed[i].tolist(),
-                           "tau": arr["tau"][i].tolist()})
+    per_second = _per_second(log, arr, step, signed, pos_err, ts, duration)
     average = {}
     if per_second:
         average = {

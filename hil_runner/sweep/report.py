@@ -141,6 +141,49 @@ def _log_axis(ax, axis: str) -> None:
     getattr(ax, f"{axis}axis").set_minor_formatter(NullFormatter())
 
 
+def _convergence(save, rows: list[dict], by: dict, varies: list, controllers: list[str]
+                 ) -> None:
+    """convergence.png: the convergence rate against each varied key (binned), one panel
+    per key, with its 95 % Wilson interval and the runs each point stands on."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.2 * len(varies), 3.6))
+    axes = np.atleast_1d(fig.subplots(1, len(varies)))
+    for ax, v in zip(axes, varies, strict=True):
+        allv = np.array([r[v.key] for r in rows])
+        discrete = bool(v.values) or len(np.unique(allv)) <= BINS
+        for ci, c in enumerate(controllers):
+            x = np.array([r[v.key] for r in by[c]])
+            ok = np.array([r["converged"] for r in by[c]], bool)
+            if discrete:
+                centers = np.unique(allv)
+                members = [x == u for u in centers]
+            else:
+                e = _edges(allv, v.log)
+                idx = np.clip(np.searchsorted(e, x, side="right") - 1, 0, len(e) - 2)
+                centers = np.sqrt(e[:-1] * e[1:]) if v.log else 0.5 * (e[:-1] + e[1:])
+                members = [idx == i for i in range(len(e) - 1)]
+            counts = [int(m.sum()) for m in members]
+            stats = np.array([wilson(int(ok[m].sum()), int(m.sum())) for m in members])
+            rate, lo, hi = 100 * stats[:, 0], 100 * stats[:, 1], 100 * stats[:, 2]
+            line = ax.errorbar(centers, rate, yerr=[rate - lo, hi - rate], fmt="o-",
+                               capsize=3, label=f"{c.upper()} (95 % Wilson interval)")
+            for xc, yc, nc in zip(centers, rate, counts, strict=True):
+                if nc and math.isfinite(yc):  # the runs each point stands on
+                    ax.annotate(f"{nc}", (xc, yc), textcoords="offset points",
+                                xytext=(4, 6 - 14 * ci), fontsize=6,
+                                color=line[0].get_color())
+        if v.log:
+            _log_axis(ax, "x")
+        ax.set_ylim(-5, 105)
+        ax.set_xlabel(_label(v.key))
+        ax.set_ylabel("converged (%)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Convergence rate against the varied values (numbers: runs per point)")
+    save(fig, "convergence.png")
+
+
 def figures(rows: list[dict], varies: list, controllers: list[str], out: Path,
             tolerance: float | None = None) -> list[str]:
     """convergence.png, errors.png and (two or more keys) stability.png."""
@@ -157,43 +200,8 @@ def figures(rows: list[dict], varies: list, controllers: list[str], out: Path,
         names.append(name)
 
     by = {c: [r for r in rows if r["controller"] == c] for c in controllers}
-    # convergence rate against each varied key (binned), one panel per key
     if varies:
-        fig = Figure(figsize=(4.2 * len(varies), 3.6))
-        axes = np.atleast_1d(fig.subplots(1, len(varies)))
-        for ax, v in zip(axes, varies, strict=True):
-            allv = np.array([r[v.key] for r in rows])
-            discrete = bool(v.values) or len(np.unique(allv)) <= BINS
-            for ci, c in enumerate(controllers):
-                x = np.array([r[v.key] for r in by[c]])
-                ok = np.array([r["converged"] for r in by[c]], bool)
-                if discrete:
-                    centers = np.unique(allv)
-                    members = [x == u for u in centers]
-                else:
-                    e = _edges(allv, v.log)
-                    idx = np.clip(np.searchsorted(e, x, side="right") - 1, 0, len(e) - 2)
-                    centers = np.sqrt(e[:-1] * e[1:]) if v.log else 0.5 * (e[:-1] + e[1:])
-                    members = [idx == i for i in range(len(e) - 1)]
-                counts = [int(m.sum()) for m in members]
-                stats = np.array([wilson(int(ok[m].sum()), int(m.sum())) for m in members])
-                rate, lo, hi = 100 * stats[:, 0], 100 * stats[:, 1], 100 * stats[:, 2]
-                line = ax.errorbar(centers, rate, yerr=[rate - lo, hi - rate], fmt="o-",
-                                   capsize=3, label=f"{c.upper()} (95 % Wilson interval)")
-                for xc, yc, nc in zip(centers, rate, counts, strict=True):
-                    if nc and math.isfinite(yc):  # the runs each point stands on
-                        ax.annotate(f"{nc}", (xc, yc), textcoords="offset points",
-                                    xytext=(4, 6 - 14 * ci), fontsize=6,
-                                    color=line[0].get_color())
-            if v.log:
-                _log_axis(ax, "x")
-            ax.set_ylim(-5, 105)
-            ax.set_xlabel(_label(v.key))
-            ax.set_ylabel("converged (%)")
-            ax.grid(alpha=0.3)
-            ax.legend(fontsize=7)
-        fig.suptitle("Convergence rate against the varied values (numbers: runs per point)")
-        save(fig, "convergence.png")
+        _convergence(save, rows, by, varies, controllers)
     # distribution of the final position error, per controller (log scale)
     fig = Figure(figsize=(6, 3.8))
     ax = fig.subplots()
