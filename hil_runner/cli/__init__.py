@@ -15,6 +15,7 @@ import click
 
 from .common import EXIT_CODES
 from .compare import compare
+from .identify import identify
 from .link import hil, pil
 from .scenarios import scenario, scenarios
 from .sil import sil
@@ -36,6 +37,7 @@ def main() -> None:
     tune     the gains a scenario resolves to on an arm (normalised forms, gains: auto)
     export-config  a scenario's controller config as C (firmware) or JSON (FMU)
     scenarios      the shipped scenarios; `scenario show NAME` prints one
+    identify       the arm's base parameters from logged runs or a CSV (least squares)
 
     \b
     Examples:
@@ -48,7 +50,8 @@ def main() -> None:
     """
 
 
-for command in (sil, pil, hil, compare, export_config, tune, sweep, scenarios, scenario):
+for command in (sil, pil, hil, compare, export_config, tune, sweep, scenarios, scenario,
+                identify):
     main.add_command(command)
 
 

@@ -26,9 +26,10 @@ from contract.located import InputError, describe
 from contract.manifest import KINDS, SAFE_MODES
 from contract.task import is_pose
 
-from ..package import Package
+from ..package import Package, RunnerError
 from ..task import pose_error
 from .gains import AUTO_KEYS, normalised, resolve
+from .identified import read_identified
 from .model import (
     BIG,
     CONTROLLERS,
@@ -59,12 +60,24 @@ MAX_TURN_PER_PERIOD = 0.5  # rad of the circle per control period
 PATH_CHECKS = 16  # points of the circle checked to be within reach
 
 
-def _estimates(r: Reader, key: str, truth: np.ndarray, names: list[str], kinds: list[str]
-               ) -> np.ndarray:
-    """Initial estimates: {scale: s | [s...]} of the truth, or {name: value, ...}."""
+def _estimates(r: Reader, key: str, truth: np.ndarray, names: list[str], kinds: list[str],
+               pkg: Package | None = None) -> np.ndarray:
+    """Initial estimates: {scale: s | [s...]} of the truth, {name: value, ...}, or for
+    a_d {file: identified.yaml} (hil-run identify's)."""
     path = ("estimates", key)
     table = r.data.get("estimates")
     v = table.get(key, {"scale": 1.0}) if isinstance(table, dict) else {"scale": 1.0}
+    if isinstance(v, dict) and "file" in v and key == "a_d":
+        if set(v) != {"file"} or not isinstance(v["file"], str):
+            r.error(path, "give {file: identified.yaml} alone (a path, relative to the "
+                          "scenario)")
+            return np.full(len(truth), math.nan)
+        where = Path(r.chk.filename).parent / v["file"] if r.chk.filename else Path(v["file"])
+        try:
+            return read_identified(where, pkg)
+        except RunnerError as exc:
+            r.error(path + ("file",), str(exc))
+            return np.full(len(truth), math.nan)
     if isinstance(v, dict) and "scale" in v:
         if set(v) != {"scale"}:
             r.error(path, "give either {scale: s} or values per parameter, not both")
@@ -506,7 +519,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     traj = _trajectory(r, pkg, ts)
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
     r.table(("estimates",), ESTIMATE_KEYS)  # checked for unknown keys; read below
-    a_d0 = _estimates(r, "a_d", A_D, pkg.a_d_names, pkg.a_d_kinds)
+    a_d0 = _estimates(r, "a_d", A_D, pkg.a_d_names, pkg.a_d_kinds, pkg)
     a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [])
     safety = _safety(r, A_D, A_K)
     popts = r.table(("plant",), PLANT_KEYS)

@@ -19,7 +19,7 @@ import pytest
 from conftest import ROOT
 
 RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("link",), ("report",),
-                 ("runs",), ("sweep",), ("api", "model"), ("cli",))
+                 ("runs",), ("sweep", "identify"), ("api", "model"), ("cli",))
 # the model (generator/model.py) is the numeric stage's product: its base parameters are
 # found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),

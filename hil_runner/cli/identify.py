@@ -1,0 +1,67 @@
+"""``hil-run identify``: the arm's base parameters from logged runs or a CSV."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ..package import RunnerError, load_package
+from .common import guard
+
+
+@click.command("identify")
+@click.argument("sources", nargs=-1, required=True,
+                type=click.Path(exists=True, path_type=Path))
+@click.option("--robot", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="The arm's generated package (its inverse-dynamics regressor).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("identified.yaml"), show_default=True,
+              help="The parameters file to write (never over a file without --force).")
+@click.option("--method", type=click.Choice(["ols", "wls"]), default="wls",
+              show_default=True,
+              help="ols: ordinary least squares; wls: each joint weighted by its own "
+                   "noise (estimated from the OLS residuals).")
+@click.option("--cutoff", type=float, default=None, metavar="HZ",
+              help="Low-pass cutoff of the zero-phase filter before differentiating "
+                   "(default: a tenth of the sampling rate).")
+@click.option("--decimate", type=click.IntRange(1, 1000), default=None, metavar="K",
+              help="Keep every K-th sample after filtering (default: sampling rate / (2 "
+                   "cutoff), so that the kept samples' noise is uncorrelated).")
+@click.option("--force", is_flag=True, help="Replace --out if it exists.")
+@guard
+def identify(sources, robot, out, method, cutoff, decimate, force):
+    """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
+    their q, q_dot, tau) or CSV files of a real arm with a header row naming columns t,
+    q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N). Writes
+    identified.yaml (values, standard deviations, condition, residuals); a scenario
+    starts from it with `estimates: {a_d: {file: identified.yaml}}`.
+
+    \b
+    Examples:
+      hil-run identify runs/exc-rv-sil --robot generated/planar3 --out planar3-id.yaml
+      hil-run identify arm_log.csv --robot generated/myarm --method ols --cutoff 20
+    """
+    from contract.atomic import OutputError, write_file
+
+    from ..identify import identify as solve
+    from ..identify import load_samples
+    from ..identify.solve import to_yaml
+
+    if (out.exists() or out.is_symlink()) and not force:
+        raise RunnerError(f"{out} exists; choose another --out or pass --force")
+    pkg = load_package(robot)
+    samples = load_samples(list(sources), pkg, cutoff, decimate)
+    result = solve(pkg, samples, method)
+    truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_d"]}
+    click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
+               f"{result.condition:.3g}, residual RMS "
+               + ", ".join(f"{v:.3g}" for v in result.residual_rms) + " N m")
+    click.echo(f"{'param':8s} {'value':>14s} {'std':>11s} {'spec value':>14s}")
+    for name, v, sd in zip(result.names, result.values, result.std, strict=True):
+        click.echo(f"{name:8s} {v:14.6g} {sd:11.3g} {truth[name]:14.6g}")
+    try:
+        write_file(out, to_yaml(pkg, result, samples.sources))
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
+    click.echo(f"hil-run: wrote {out}", err=True)

@@ -1,0 +1,122 @@
+"""Least squares on the stacked inverse-dynamics regressor, tau = H(q, q_dot, q_ddot) a_d
+(H = Y_d with q_dot_r = q_dot, q_ddot_r = q_ddot: docs/controllers.md, "Notation").
+
+- OLS: a = argmin |H a - tau|^2; cov(a) = s^2 (H^T H)^-1 with s^2 the residual variance.
+- WLS: each joint's noise sigma_j from the OLS residuals, rows weighted by 1/sigma_j;
+  cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
+
+A parameter that the data does not excite (a zero column, or a direction of H's null
+space) is refused by name: its estimate would be any number.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..bind import Kernels
+from ..package import Package, RunnerError
+from .data import Samples
+
+METHODS = ("ols", "wls")
+UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
+EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
+
+
+@dataclass
+class Identified:
+    method: str
+    names: list[str]
+    values: np.ndarray
+    std: np.ndarray
+    condition: float
+    residual_rms: np.ndarray  # per joint, N m
+    samples: int
+
+    def relative_error(self, truth: np.ndarray) -> np.ndarray:
+        return np.abs(self.values - truth) / np.maximum(np.abs(truth), 1e-12)
+
+
+def regressor(pkg: Package, s: Samples, build_dir: Path | None = None) -> np.ndarray:
+    """H stacked: (count * n, p), one joint's row after another per sample."""
+    H = Kernels(pkg, build_dir)["regressor_id"](s.q, s.q_dot, s.q_ddot)
+    return H.reshape(-1, H.shape[-1])
+
+
+def _excited(H: np.ndarray, tau: np.ndarray, names: list[str], nominal: np.ndarray
+             ) -> float:
+    """The column-scaled condition number; a RunnerError naming the parameters that the
+    data leaves undetermined: a column whose torque at the spec's nominal value is under
+    1e-6 of the measured torque's (a joint held still: its inertia columns are the
+    filters' rounding, 1e-10, not zero), or a combination the data cannot separate."""
+    p = H.shape[1]
+    norms = np.linalg.norm(H, axis=0)
+    scale = np.maximum(np.abs(nominal), 1e-3 * np.max(np.abs(nominal), initial=1.0))
+    seen = norms * scale
+    dead = [names[j] for j in range(p) if seen[j] <= EXCITED * np.linalg.norm(tau)]
+    if dead:
+        raise RunnerError(f"the data does not excite {', '.join(dead)} (their columns carry "
+                          "no torque): move every joint, with accelerations and velocities "
+                          "that vary")
+    _, sv, vt = np.linalg.svd(H / norms, full_matrices=False)
+    weak = sv < UNEXCITED * sv[0]
+    if weak.any():
+        null = np.abs(vt[weak]).max(axis=0)
+        named = [names[j] for j in np.argsort(-null)[:6] if null[j] > 0.1]
+        raise RunnerError(f"the data does not separate {', '.join(named)} (a combination of "
+                          f"them is unexcited; condition {sv[0] / sv[-1]:.3g}): use a richer "
+                          "motion")
+    return float(sv[0] / sv[-1])
+
+
+def identify(pkg: Package, s: Samples, method: str = "wls",
+             build_dir: Path | None = None) -> Identified:
+    """a_d and its standard deviations from ``s`` by ``method`` (ols | wls)."""
+    if method not in METHODS:
+        raise RunnerError(f"--method {method!r}: choose one of {', '.join(METHODS)}")
+    names = list(pkg.a_d_names)
+    n, p = pkg.n, len(names)
+    H = regressor(pkg, s, build_dir)
+    tau = s.tau.reshape(-1)
+    if len(tau) < p:
+        raise RunnerError(f"{s.count} samples of {n} joints give {len(tau)} equations for "
+                          f"{p} parameters: identification needs more samples")
+    nominal = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    cond = _excited(H, tau, names, nominal)
+    a, *_ = np.linalg.lstsq(H, tau, rcond=None)
+    r = (tau - H @ a).reshape(-1, n)
+    dof = max(1, len(tau) - p)
+    if method == "ols":
+        s2 = float(np.sum(r ** 2)) / dof
+        cov = s2 * np.linalg.inv(H.T @ H)
+    else:
+        sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, s.count - p / n))
+        sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
+        w = np.tile(1.0 / sigma, s.count)
+        Hw, tw = H * w[:, None], tau * w
+        a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
+        r = (tau - H @ a).reshape(-1, n)
+        cov = np.linalg.inv(Hw.T @ Hw)
+    std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count)
+
+
+def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:
+    """identified.yaml: every base parameter with its value, standard deviation and
+    formula, the fit's condition and residuals; what a scenario's estimates read."""
+    formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
+    lines = [f"# Base parameters of {pkg.name} identified by hil-run identify "
+             f"({result.method.upper()}, {result.samples} samples)",
+             f"robot: {pkg.name}", f"spec_sha256: {pkg.manifest['spec_sha256']}",
+             f"method: {result.method}", f"samples: {result.samples}",
+             f"condition_number: {result.condition:.6g}   # column-scaled H",
+             "residual_rms:     # N m (N for a prismatic joint), per joint",
+             *[f"  {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
+                                                      result.residual_rms, strict=True)],
+             "sources:", *[f"  - {s!r}" for s in sources], "a_d:"]
+    for name, v, sd in zip(result.names, result.values, result.std, strict=True):
+        lines.append(f"  {name}: {{value: {float(v)!r}, std: {float(sd):.6g}}}   "
+                     f"# {formulas[name]}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,147 @@
+"""hil-run identify against truths it did not make: torques of a known arm computed by
+the model API (its Newton-Euler), along an exciting multi-sine motion, written as a
+user's CSV (t, q, tau; q_dot and q_ddot left to the identifier's filters). Noise-free,
+the spec's a_d comes back; with torque noise, the spread of the estimates over repeated
+draws is what the reported standard deviations say; bad data gets a clear error."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT
+
+from hil_runner.cli import main
+from hil_runner.identify import identify, load_samples
+from hil_runner.model import load_model
+from hil_runner.package import RunnerError, load_package
+from hil_runner.scenario import load_scenario
+
+PLANAR3 = ROOT / "generated" / "planar3"
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory):
+    build = tmp_path_factory.mktemp("build")
+    return load_package(PLANAR3), load_model(PLANAR3, build), build
+
+
+def _motion(m, seconds=4.0, rate=500.0, seed=0):
+    """A multi-sine per joint (Swevers' kind of excitation): three harmonics of 0.25 Hz
+    with random phases, and its exact derivatives."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, seconds, 1 / rate)
+    q, qd, qdd = (np.zeros((len(t), m.n)) for _ in range(3))
+    for j in range(m.n):
+        for k, amp in zip((1, 2, 3), (0.8, 0.4, 0.2), strict=True):
+            w, ph = 2 * np.pi * 0.25 * k, rng.uniform(0, 2 * np.pi)
+            q[:, j] += amp * np.sin(w * t + ph)
+            qd[:, j] += amp * w * np.cos(w * t + ph)
+            qdd[:, j] -= amp * w * w * np.sin(w * t + ph)
+    return t, q, qd, qdd
+
+
+def _csv(path, t, q, tau):
+    n = q.shape[1]
+    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+    rows = np.column_stack([t, q, tau])
+    path.write_text(",".join(head) + "\n" + "\n".join(",".join(repr(float(v)) for v in r)
+                                                      for r in rows) + "\n")
+    return path
+
+
+def test_noise_free_torques_give_back_the_spec_parameters(arm, tmp_path):
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m)
+    tau = m.inverse_dynamics(q, qd, qdd)
+    src = _csv(tmp_path / "log.csv", t, q, tau)
+    s = load_samples([src], pkg, cutoff=50.0)
+    for method in ("ols", "wls"):
+        got = identify(pkg, s, method, build)
+        assert np.max(got.relative_error(m.a_d)) < 2e-3, (method, got.relative_error(m.a_d))
+        assert got.condition < 1e4
+
+
+def test_the_reported_spread_is_the_spread_over_noise_draws(arm, tmp_path):
+    """30 draws of 2 % torque noise (per joint, of its RMS torque): each parameter's
+    standard deviation over the draws is within [0.6, 1.6] of the one the fit reports
+    (30 draws: the sample deviation itself is known to about 13 %), and its mean within
+    4 standard errors of the truth."""
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m, seed=1)
+    tau0 = m.inverse_dynamics(q, qd, qdd)
+    noise = 0.02 * np.sqrt(np.mean(tau0 ** 2, axis=0))
+    rng = np.random.default_rng(7)
+    est, std = [], []
+    for k in range(30):
+        tau = tau0 + rng.normal(0.0, noise, tau0.shape)
+        src = _csv(tmp_path / f"d{k}.csv", t, q, tau)
+        got = identify(pkg, load_samples([src], pkg, cutoff=50.0), "wls", build)
+        est.append(got.values)
+        std.append(got.std)
+    est, std = np.array(est), np.mean(std, axis=0)
+    spread = est.std(axis=0, ddof=1)
+    ratio = spread / std
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    bias = np.abs(est.mean(axis=0) - m.a_d)
+    assert np.all(bias < 4 * spread / np.sqrt(len(est)) + 2e-3 * np.abs(m.a_d)), bias
+
+
+def test_the_cli_writes_identified_yaml_a_scenario_starts_from(arm, tmp_path):
+    pkg, m, _ = arm
+    t, q, qd, qdd = _motion(m)
+    src = _csv(tmp_path / "log.csv", t, q, m.inverse_dynamics(q, qd, qdd))
+    out = tmp_path / "id.yaml"
+    res = CliRunner().invoke(main, ["identify", str(src), "--robot", str(PLANAR3), "--out",
+                                    str(out), "--cutoff", "50"])
+    assert res.exit_code == 0, res.output
+    assert "WLS on" in res.output and out.is_file()
+    again = CliRunner().invoke(main, ["identify", str(src), "--robot", str(PLANAR3),
+                                      "--out", str(out)])
+    assert again.exit_code == 2 and "exists" in again.output  # never over a file
+    scenario = (ROOT / "scenarios" / "paper.yaml").read_text().replace(
+        "  a_d: {scale: 0.8}", f"  a_d: {{file: {out.name}}}")
+    (tmp_path / "s.yaml").write_text(scenario)
+    sc = load_scenario(tmp_path / "s.yaml", pkg)
+    a_d0 = sc.configs["rv"].a_d0
+    assert np.max(np.abs(a_d0 - m.a_d) / np.abs(m.a_d)) < 2e-3
+
+
+@pytest.mark.parametrize("damage,needle", [
+    ("nan", "non-finite values"),
+    ("backwards", "t does not increase"),
+    ("missing", "missing columns tau3"),
+    ("short", "identification needs many more"),
+    ("still", "does not excite"),
+])
+def test_bad_data_gets_a_clear_error(arm, tmp_path, damage, needle):
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m, seconds=2.0)
+    tau = m.inverse_dynamics(q, qd, qdd)
+    if damage == "nan":
+        tau[100, 1] = np.nan
+    elif damage == "backwards":
+        t = t.copy()
+        t[50], t[51] = t[51], t[50]
+    elif damage == "short":
+        t, q, tau = t[:5], q[:5], tau[:5]
+    elif damage == "still":  # held still: only gravity's parameters are seen
+        q = np.tile(q[:1], (len(t), 1))
+        tau = m.inverse_dynamics(q, 0 * q, 0 * q)
+    src = _csv(tmp_path / "bad.csv", t, q, tau)
+    if damage == "missing":
+        text = src.read_text().splitlines()
+        src.write_text("\n".join(",".join(r.split(",")[:-1]) for r in text) + "\n")
+    with pytest.raises(RunnerError) as err:
+        identify(pkg, load_samples([src], pkg, cutoff=50.0), "wls", build)
+    assert needle in str(err.value), str(err.value)
+
+
+def test_a_run_of_another_robot_is_refused(tmp_path):
+    res = CliRunner().invoke(main, ["sil", "--robot", str(ROOT / "generated" / "scara4"),
+                                    "--scenario", "scara4-circle", "--duration", "0.2",
+                                    "--figures", "none", "-q", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    res = CliRunner().invoke(main, ["identify", str(tmp_path / "r"), "--robot", str(PLANAR3),
+                                    "--out", str(tmp_path / "id.yaml")])
+    assert res.exit_code == 2 and "is a run of 'scara4', not of 'planar3'" in res.output
