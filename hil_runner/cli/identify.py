@@ -18,10 +18,11 @@ from .common import guard
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("identified.yaml"), show_default=True,
               help="The parameters file to write (never over a file without --force).")
-@click.option("--method", type=click.Choice(["ols", "wls"]), default="wls",
+@click.option("--method", type=click.Choice(["ols", "wls", "pc-wls"]), default="wls",
               show_default=True,
               help="ols: ordinary least squares; wls: each joint weighted by its own "
-                   "noise (estimated from the OLS residuals).")
+                   "noise (estimated from the OLS residuals); pc-wls: WLS over physically "
+                   "consistent link parameters (a semidefinite program, cvxpy).")
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
                    "(default: a tenth of the sampling rate).")

@@ -4,6 +4,8 @@
 - OLS: a = argmin |H a - tau|^2; cov(a) = s^2 (H^T H)^-1 with s^2 the residual variance.
 - WLS: each joint's noise sigma_j from the OLS residuals, rows weighted by 1/sigma_j;
   cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
+- PC-WLS: the WLS fit over standard link parameters a rigid body can have (each link's
+  pseudo-inertia positive semidefinite, friction >= 0): consistent.py.
 
 A parameter that the data does not excite (a zero column, or a direction of H's null
 space) is refused by name: its estimate would be any number.
@@ -20,7 +22,7 @@ from ..bind import Kernels
 from ..package import Package, RunnerError
 from .data import Samples
 
-METHODS = ("ols", "wls")
+METHODS = ("ols", "wls", "pc-wls")
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
 
@@ -34,6 +36,8 @@ class Identified:
     condition: float
     residual_rms: np.ndarray  # per joint, N m
     samples: int
+    # pc-wls: one physically consistent set of standard link parameters, by name
+    standard: dict[str, float] | None = None
 
     def relative_error(self, truth: np.ndarray) -> np.ndarray:
         return np.abs(self.values - truth) / np.maximum(np.abs(truth), 1e-12)
@@ -91,7 +95,7 @@ def identify(pkg: Package, s: Samples, method: str = "wls",
     if method == "ols":
         s2 = float(np.sum(r ** 2)) / dof
         cov = s2 * np.linalg.inv(H.T @ H)
-    else:
+    else:  # wls, and pc-wls's weights
         sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, s.count - p / n))
         sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
         w = np.tile(1.0 / sigma, s.count)
@@ -99,8 +103,17 @@ def identify(pkg: Package, s: Samples, method: str = "wls",
         a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
         r = (tau - H @ a).reshape(-1, n)
         cov = np.linalg.inv(Hw.T @ Hw)
+    standard = None
+    if method == "pc-wls":  # the WLS fit over physically consistent parameters only
+        from .consistent import solve
+
+        a, pi, pi_names = solve(pkg, Hw, tw)
+        r = (tau - H @ a).reshape(-1, n)
+        standard = dict(zip(pi_names, (float(v) for v in pi), strict=True))
+    # the deviations are the unconstrained fit's (a bound where a constraint is active)
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count)
+    return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count,
+                      standard)
 
 
 def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:
@@ -116,6 +129,10 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:
              *[f"  {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
                                                       result.residual_rms, strict=True)],
              "sources:", *[f"  - {s!r}" for s in sources], "a_d:"]
+    if result.standard:
+        lines.insert(-1, "standard:   # one physically consistent set (pc-wls), link frames")
+        for k, v in result.standard.items():
+            lines.insert(-1, f"  {k}: {v!r}")
     for name, v, sd in zip(result.names, result.values, result.std, strict=True):
         lines.append(f"  {name}: {{value: {float(v)!r}, std: {float(sd):.6g}}}   "
                      f"# {formulas[name]}")

@@ -240,7 +240,7 @@ def test_manifest_describes_kernels_and_parameters():
     assert man["spec_sha256"] == hashlib.sha256(spec_bytes).hexdigest()
     names = {k["name"] for k in man["kernels"]}
     assert {"planar3_fk", "planar3_jacobian", "planar3_mass", "planar3_regressor_d"} <= names
-    assert [p["name"] for p in man["a_d"]] == [f"a{i}" for i in range(1, 10)]
+    assert [p["name"] for p in man["a_d"]] == [f"p{i}" for i in range(1, 10)]
     reg = next(k for k in man["kernels"] if k["name"] == "planar3_regressor_d")
     assert reg["outputs"][0]["shape"] == [3, 9]
     assert reg["ops"]["mul"] > 0 and reg["work"]["w"] > 0

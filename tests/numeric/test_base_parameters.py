@@ -15,7 +15,8 @@ from generator.spec import load_spec, parse_spec
 
 
 def controllers_md_a_d() -> np.ndarray:
-    """a1..a9 typed from docs/controllers.md's formulas with the paper's numbers."""
+    """p1..p9 (the paper's a1..a9) typed from docs/controllers.md's formulas with the
+    paper's numbers."""
     l1, l2, l3 = 0.09, 0.063, 0.115
     m1, m2, m3, mp = 0.15, 0.10, 0.28, 0.10
     lc1, lc2, lc3 = l1 / 2, l2 / 2, l3 / 2
@@ -33,7 +34,7 @@ def controllers_md_a_d() -> np.ndarray:
 
 def test_planar3_has_the_nine_base_parameters_of_controllers_md():
     m = model_of("planar3")
-    assert m.base.names == tuple(f"a{i}" for i in range(1, 10))
+    assert m.base.names == tuple(f"p{i}" for i in range(1, 10))
     np.testing.assert_allclose(m.A_D, controllers_md_a_d(), rtol=1e-12)
     kinds = [p.kind for p in m.base.parameters]
     assert kinds == ["inertia"] * 6 + ["gravity"] * 3

@@ -145,3 +145,37 @@ def test_a_run_of_another_robot_is_refused(tmp_path):
     res = CliRunner().invoke(main, ["identify", str(tmp_path / "r"), "--robot", str(PLANAR3),
                                     "--out", str(tmp_path / "id.yaml")])
     assert res.exit_code == 2 and "is a run of 'scara4', not of 'planar3'" in res.output
+
+
+def test_physically_consistent_wls_is_a_rigid_body(arm, tmp_path):
+    """Torques of an arm that cannot exist (link 3's rotational inertia p3 = Izz_3 made
+    negative): WLS follows the data to the negative value; PC-WLS returns link
+    parameters whose pseudo-inertias have eigenvalues >= 0 (checked here with numpy,
+    not by the solver), whose a_d reproduce p3 >= 0, and on the real arm's data it
+    agrees with WLS."""
+    pytest.importorskip("cvxpy", reason="cvxpy is not installed")
+    from hil_runner.identify.consistent import pseudo_inertia, standard_map
+
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m, seed=3)
+    names = list(pkg.a_d_names)
+    fake = m.a_d.copy()
+    fake[names.index("p3")] *= -1.0
+    tau = np.einsum("kij,j->ki", m.regressor(q, qd, qd, qdd), fake)
+    s = load_samples([_csv(tmp_path / "fake.csv", t, q, tau)], pkg, cutoff=50.0)
+    wls = identify(pkg, s, "wls", build)
+    pc = identify(pkg, s, "pc-wls", build)
+    assert wls.values[names.index("p3")] < 0
+    A, pi_names = standard_map(pkg)
+    pi = np.array([pc.standard[k] for k in pi_names])
+    np.testing.assert_allclose(A @ pi, pc.values, rtol=1e-9, atol=1e-12)
+    for j in range(pkg.n):
+        J = pseudo_inertia(pi[10 * j:10 * j + 10])
+        assert np.linalg.eigvalsh(J).min() >= -1e-9 * max(1.0, np.abs(J).max()), (j, J)
+    assert pc.values[names.index("p3")] >= -1e-9
+    # on data of the real arm the constraints are not active: the same fit as WLS
+    real = m.inverse_dynamics(q, qd, qdd)
+    s = load_samples([_csv(tmp_path / "real.csv", t, q, real)], pkg, cutoff=50.0)
+    a_pc = identify(pkg, s, "pc-wls", build).values
+    a_w = identify(pkg, s, "wls", build).values
+    assert np.max(np.abs(a_pc - a_w) / np.abs(a_w)) < 1e-3

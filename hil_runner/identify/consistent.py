@@ -1,0 +1,103 @@
+"""Physically consistent WLS: the base parameters a_d = A pi of standard link parameters
+pi that a rigid body can have, each link's 4 x 4 pseudo-inertia positive semidefinite
+(P. M. Wensing, S. Kim, J.-J. E. Slotine, "Linear matrix inequalities for physically
+consistent inertial parameter identification", IEEE RA-L 3(1), 2018), friction >= 0,
+solved as a semidefinite program with cvxpy and Clarabel (SCS if Clarabel is missing).
+
+pi per link j, about its frame's origin: m, h = m c (hx, hy, hz) and the inertia
+I (Ixx, Ixy, Ixz, Iyy, Iyz, Izz); its pseudo-inertia is
+    J = [[tr(I)/2 1 - I, h], [h^T, m]],
+and J >= 0 holds exactly when some mass density has these moments (which implies the
+triangle inequalities of I's principal moments). A comes from the manifest's formulas
+of a_d in the standard parameters, with the uncertain lengths at their spec values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..package import Package, RunnerError
+
+NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
+
+
+def standard_map(pkg: Package) -> tuple[np.ndarray, list[str]]:
+    """A (p x (10 n + friction)) with a_d = A pi, and pi's names (m_1, ..., fv_1, ...)."""
+    import sympy as sp
+
+    n = pkg.n
+    names = [f"{k}_{j + 1}" for j in range(n) for k in NAMES]
+    names += [f"{f}_{j + 1}" for f in ("fv", "fc") for j in range(n)]
+    syms = {nm: sp.Symbol(nm, real=True) for nm in names}
+    lengths = {e["name"]: sp.Float(e["value"]) for e in pkg.manifest["a_k"]}
+    A = np.zeros((len(pkg.manifest["a_d"]), len(names)))
+    for r, e in enumerate(pkg.manifest["a_d"]):
+        local = {**{k: sp.Symbol(k, real=True) for k in lengths}, **syms}
+        expr = sp.expand(sp.sympify(e["formula"], locals=local).subs(
+            {sp.Symbol(k, real=True): v for k, v in lengths.items()}))
+        for c, nm in enumerate(names):
+            A[r, c] = float(expr.coeff(syms[nm]))
+        rest = sp.expand(expr - sum(sp.Float(A[r, c]) * syms[nm]
+                                    for c, nm in enumerate(names)))
+        if rest.free_symbols or abs(float(rest)) > 1e-12 * max(1.0, np.abs(A[r]).max()):
+            raise RunnerError(f"{e['name']} = {e['formula']} is not linear in the standard "
+                              "parameters: regenerate the package")
+    used = np.abs(A).max(axis=0) > 0
+    # the friction columns no formula uses (a joint without friction) stay out
+    keep = [c for c, nm in enumerate(names) if used[c] or not nm.startswith(("fv", "fc"))]
+    return A[:, keep], [names[c] for c in keep]
+
+
+def pseudo_inertia(p: np.ndarray) -> np.ndarray:
+    """J of one link's 10 standard parameters (numpy)."""
+    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = p
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    J = np.zeros((4, 4))
+    J[:3, :3] = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    J[:3, 3] = J[3, :3] = (hx, hy, hz)
+    J[3, 3] = m
+    return J
+
+
+def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                  list[str]]:
+    """(a_d, pi, pi's names) minimising |Hw a_d - tw|^2 over physically consistent pi."""
+    try:
+        import cvxpy as cp
+    except ImportError:
+        raise RunnerError("--method pc-wls solves a semidefinite program with cvxpy: pip "
+                          "install cvxpy clarabel (or manipgen[identify])") from None
+    A, names = standard_map(pkg)
+    n = pkg.n
+    pi = cp.Variable(len(names))
+    # scale: the torques' and the regressor's, so the solver sees numbers near 1
+    G = Hw @ A
+    g_scale = max(float(np.abs(G).max()), 1e-300)
+    t_scale = max(float(np.linalg.norm(tw)), 1e-300)
+    resid = (G / g_scale) @ pi - tw / (g_scale)
+    cons = []
+    idx = {nm: i for i, nm in enumerate(names)}
+    for j in range(n):
+        e = [pi[idx[f"{k}_{j + 1}"]] for k in NAMES]
+        m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = e
+        half = 0.5 * (ixx + iyy + izz)
+        J = cp.bmat([[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
+                     [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]])
+        cons.append(0.5 * (J + J.T) >> 0)
+    cons += [pi[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
+    # a vanishing ridge picks one feasible set where the data leaves pi free
+    ridge = 1e-10 * (t_scale / g_scale) ** -2 if t_scale else 0.0
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(resid) + ridge * cp.sum_squares(pi)),
+                         cons)
+    for solver in ("CLARABEL", "SCS"):
+        if solver in cp.installed_solvers():
+            try:
+                problem.solve(solver=solver)
+            except cp.error.SolverError:
+                continue
+            if problem.status in ("optimal", "optimal_inaccurate"):
+                break
+    if pi.value is None:
+        raise RunnerError(f"the semidefinite program did not solve ({problem.status})")
+    value = np.asarray(pi.value, dtype=float)
+    return A @ value, value, names
