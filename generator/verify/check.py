@@ -332,7 +332,14 @@ def main(argv: list[str] | None = None) -> None:
                   help="Random states per kernel (every fourth near-singular).")
     @click.option("--seed", type=int, default=0, show_default=True)
     def verify(package: Path, spec: Path | None, samples: int, seed: int) -> None:
-        """Check every kernel of PACKAGE against its symbolic model; print worst errors."""
+        """Check every kernel of PACKAGE against its symbolic model; print worst errors,
+        and the rank and condition of its Y_d (the base parameters identifiable).
+
+        \b
+        Examples:
+          codegen verify generated/planar3
+          codegen verify generated/myarm --spec myarm.yaml --samples 256
+        """
         from ..spec import SpecError
 
         try:

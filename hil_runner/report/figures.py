@@ -128,7 +128,9 @@ def _tracking(R: _Runs) -> None:
         axo.set_ylabel("|log(R R_d^T)| (rad)")
         axo.set_title("Orientation error")
         axo.grid(alpha=0.3, which="both")
-    R.save(fig, "fig4_tracking.png")
+    if panels == 1:  # one plane: fixed margins (tight_layout measures every label)
+        fig.subplots_adjust(left=0.17, right=0.97, top=0.93, bottom=0.1)
+    R.save(fig, "fig4_tracking.png", fixed=panels == 1)
 
 
 def _margins(fig, rows: int) -> None:

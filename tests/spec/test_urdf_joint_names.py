@@ -41,3 +41,18 @@ def test_a_spec_may_name_its_joints_and_a_bad_name_is_refused():
         assert "joint_name" in str(exc)
     else:
         raise AssertionError("a joint_name that is not text was accepted")
+
+
+def test_codegen_warns_of_an_uncertain_length_that_is_zero(tmp_path):
+    """An uncertain length of 0 in the spec: its scale-based estimates stay 0. codegen
+    says so (and still writes the package: the arm is valid)."""
+    base = (ROOT / "robots" / "scara4.yaml").read_text()
+    assert "uncertain: [a1, a2, tool_z]" in base
+    text = base.replace("tool: {offset: [0.0, 0.0, 0.05]}", "tool: {offset: [0.0, 0.0, 0.0]}")
+    assert text != base
+    path = tmp_path / "zero.yaml"
+    path.write_text(text)
+    res = CliRunner().invoke(codegen, [str(path), "--precision", "double", "--out",
+                                       str(tmp_path / "p")])
+    assert res.exit_code == 0, res.output
+    assert "warning: the uncertain length tool_z is 0" in res.output
