@@ -15,7 +15,7 @@ import click
 
 from .common import EXIT_CODES
 from .compare import compare
-from .identify import identify
+from .identify import calibrate, identify
 from .link import hil, pil
 from .scenarios import scenario, scenarios
 from .sil import sil
@@ -38,6 +38,7 @@ def main() -> None:
     export-config  a scenario's controller config as C (firmware) or JSON (FMU)
     scenarios      the shipped scenarios; `scenario show NAME` prints one
     identify       the arm's base parameters from logged runs or a CSV (least squares)
+    calibrate      its uncertain lengths from joint angles and measured tool positions
 
     \b
     Examples:
@@ -51,7 +52,7 @@ def main() -> None:
 
 
 for command in (sil, pil, hil, compare, export_config, tune, sweep, scenarios, scenario,
-                identify):
+                identify, calibrate):
     main.add_command(command)
 
 

@@ -66,3 +66,46 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
     except OutputError as exc:
         raise RunnerError(str(exc)) from None
     click.echo(f"hil-run: wrote {out}", err=True)
+
+
+@click.command("calibrate")
+@click.argument("sources", nargs=-1, required=True,
+                type=click.Path(exists=True, path_type=Path))
+@click.option("--robot", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="The arm's generated package (its forward kinematics in a_k).")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("calibrated.yaml"), show_default=True,
+              help="The lengths file to write (never over a file without --force).")
+@click.option("--force", is_flag=True, help="Replace --out if it exists.")
+@guard
+def calibrate(sources, robot, out, force):
+    """Calibrate ROBOT's uncertain lengths a_k from SOURCES: run folders (their q and x)
+    or CSV files of joint angles and measured tool positions (a laser tracker's), with a
+    header row naming q1..qn and the task's position coordinates (x, y, z; m). Writes
+    calibrated.yaml (values, standard deviations); a scenario starts from it with
+    `estimates: {a_k: {file: calibrated.yaml}}`.
+
+    \b
+    Example:
+      hil-run calibrate tracker.csv --robot generated/scara4 --out scara4-lengths.yaml
+    """
+    from contract.atomic import OutputError, write_file
+
+    from ..identify.calibrate import calibrate as fit
+    from ..identify.calibrate import load_poses, to_yaml
+
+    if (out.exists() or out.is_symlink()) and not force:
+        raise RunnerError(f"{out} exists; choose another --out or pass --force")
+    pkg = load_package(robot)
+    q, x = load_poses(list(sources), pkg)
+    c = fit(pkg, q, x)
+    truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_k"]}
+    click.echo(f"{c.samples} poses of {pkg.name}: residual RMS {c.residual_rms:.3g} m, "
+               f"condition {c.condition:.3g}")
+    for name, v, sd in zip(c.names, c.values, c.std, strict=True):
+        click.echo(f"{name:10s} {v:14.8g} +- {sd:.3g} m (spec {truth[name]:.8g})")
+    try:
+        write_file(out, to_yaml(pkg, c, [str(s) for s in sources]))
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
+    click.echo(f"hil-run: wrote {out}", err=True)

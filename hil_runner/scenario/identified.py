@@ -1,5 +1,6 @@
-"""identified.yaml (written by ``hil-run identify``) as a scenario's initial a_d:
-``estimates: {a_d: {file: identified.yaml}}``, the path relative to the scenario."""
+"""identified.yaml (``hil-run identify``) and calibrated.yaml (``hil-run calibrate``) as
+a scenario's initial estimates: ``estimates: {a_d: {file: identified.yaml}, a_k: {file:
+calibrated.yaml}}``, the paths relative to the scenario."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ import numpy as np
 from ..package import Package, RunnerError
 
 
-def read_identified(path: Path, pkg: Package) -> np.ndarray:
-    """a_d of an identified.yaml written for ``pkg`` (a RunnerError otherwise)."""
+def read_identified(path: Path, pkg: Package, key: str = "a_d") -> np.ndarray:
+    """``key`` (a_d of hil-run identify's file, a_k of hil-run calibrate's) of a file
+    written for ``pkg`` (a RunnerError otherwise)."""
     from contract import located
     from contract.located import InputError
 
@@ -19,17 +21,17 @@ def read_identified(path: Path, pkg: Package) -> np.ndarray:
         data = located.load(Path(path), "identified parameters").data
     except InputError as exc:
         raise RunnerError("; ".join(exc.problems)) from None
-    if not isinstance(data, dict) or not isinstance(data.get("a_d"), dict):
-        raise RunnerError(f"{path}: not an identified.yaml (no a_d mapping): write one with "
-                          "hil-run identify")
+    tool = "hil-run identify" if key == "a_d" else "hil-run calibrate"
+    if not isinstance(data, dict) or not isinstance(data.get(key), dict):
+        raise RunnerError(f"{path}: no {key} mapping: write one with {tool}")
     if data.get("robot") != pkg.name or data.get("spec_sha256") != pkg.manifest["spec_sha256"]:
         raise RunnerError(f"{path} was identified for {data.get('robot')!r} of another spec, "
                           f"not this {pkg.name}: identify this arm")
     values = []
-    for name in pkg.a_d_names:
-        entry = data["a_d"].get(name)
+    for name in (pkg.a_d_names if key == "a_d" else pkg.a_k_names):
+        entry = data[key].get(name)
         v = entry.get("value") if isinstance(entry, dict) else entry
         if not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v):
-            raise RunnerError(f"{path}: a_d.{name}: no finite value")
+            raise RunnerError(f"{path}: {key}.{name}: no finite value")
         values.append(float(v))
     return np.array(values)

@@ -67,14 +67,13 @@ def _estimates(r: Reader, key: str, truth: np.ndarray, names: list[str], kinds: 
     path = ("estimates", key)
     table = r.data.get("estimates")
     v = table.get(key, {"scale": 1.0}) if isinstance(table, dict) else {"scale": 1.0}
-    if isinstance(v, dict) and "file" in v and key == "a_d":
+    if isinstance(v, dict) and "file" in v and pkg is not None:
         if set(v) != {"file"} or not isinstance(v["file"], str):
-            r.error(path, "give {file: identified.yaml} alone (a path, relative to the "
-                          "scenario)")
+            r.error(path, "give {file: FILE} alone (a path, relative to the scenario)")
             return np.full(len(truth), math.nan)
         where = Path(r.chk.filename).parent / v["file"] if r.chk.filename else Path(v["file"])
         try:
-            return read_identified(where, pkg)
+            return read_identified(where, pkg, key)
         except RunnerError as exc:
             r.error(path + ("file",), str(exc))
             return np.full(len(truth), math.nan)
@@ -520,7 +519,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     A_D, A_K = np.asarray(plant.A_D, float), np.asarray(plant.A_K, float)
     r.table(("estimates",), ESTIMATE_KEYS)  # checked for unknown keys; read below
     a_d0 = _estimates(r, "a_d", A_D, pkg.a_d_names, pkg.a_d_kinds, pkg)
-    a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [])
+    a_k0 = _estimates(r, "a_k", A_K, pkg.a_k_names, [], pkg)
     safety = _safety(r, A_D, A_K)
     popts = r.table(("plant",), PLANT_KEYS)
     tau_max, given = _torque_limits(r, pkg, popts)

@@ -179,3 +179,42 @@ def test_physically_consistent_wls_is_a_rigid_body(arm, tmp_path):
     a_pc = identify(pkg, s, "pc-wls", build).values
     a_w = identify(pkg, s, "wls", build).values
     assert np.max(np.abs(a_pc - a_w) / np.abs(a_w)) < 1e-3
+
+
+def test_calibration_recovers_the_lengths_and_their_spread(tmp_path):
+    """The SCARA's uncertain lengths (a1, a2, tool_z) from 60 joint poses and tool
+    positions measured with 0.1 mm noise (a laser tracker's CSV), against the plant's
+    true forward kinematics: back within 4 of their reported standard deviations, which
+    match the spread over 30 draws within [0.6, 1.6]; a scenario starts from the file."""
+    from hil_runner.identify.calibrate import calibrate, load_poses
+
+    scara = ROOT / "generated" / "scara4"
+    pkg = load_package(scara)
+    m = load_model(scara, tmp_path / "b")
+    rng = np.random.default_rng(4)
+    q = np.column_stack([rng.uniform(-2, 2, 60), rng.uniform(-2, 2, 60),
+                         rng.uniform(0.0, 0.2, 60), rng.uniform(-3, 3, 60)])
+    x_true = m.fk(q)[:, :3]
+    est, std = [], []
+    for k in range(30):
+        x = x_true + rng.normal(0, 1e-4, x_true.shape)
+        path = tmp_path / f"tracker{k}.csv"
+        path.write_text("q1,q2,q3,q4,x,y,z\n" + "\n".join(
+            ",".join(repr(float(v)) for v in row) for row in np.column_stack([q, x])) + "\n")
+        c = calibrate(pkg, *load_poses([path], pkg), tmp_path / "b")
+        est.append(c.values)
+        std.append(c.std)
+    est, std = np.array(est), np.mean(std, axis=0)
+    assert np.all(np.abs(est[0] - m.a_k) < 4 * std), (est[0], m.a_k, std)
+    ratio = est.std(axis=0, ddof=1) / std
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    out = tmp_path / "lengths.yaml"
+    res = CliRunner().invoke(main, ["calibrate", str(tmp_path / "tracker0.csv"), "--robot",
+                                    str(scara), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    text = (ROOT / "scenarios" / "scara4-circle.yaml").read_text()
+    assert "  a_k: {scale: [1.1, 0.9, 1.2]}" in text
+    (tmp_path / "s.yaml").write_text(text.replace("  a_k: {scale: [1.1, 0.9, 1.2]}",
+                                                  f"  a_k: {{file: {out.name}}}"))
+    sc = load_scenario(tmp_path / "s.yaml", pkg)
+    assert np.allclose(sc.configs["rv"].a_k0, est[0])
