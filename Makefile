@@ -112,10 +112,10 @@ FUZZ_SECONDS ?= 300
 FUZZ_EXAMPLES ?= 20000
 fuzz: $(STAMP) toolchains
 	$(BIN)/python -m hil_runner.link.fuzz generated/$(ROBOT) --seconds $(FUZZ_SECONDS)
-	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/runner/test_protocol.py \
+	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/runner/link/test_protocol.py \
 	  -k python_
 	FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/python -m pytest -q -s tests/spec/test_spec_fuzz.py \
-	  tests/runner/test_scenario_fuzz.py
+	  tests/runner/scenario/test_scenario_fuzz.py tests/runner/test_identify_fuzz.py
 
 clean:
 	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis

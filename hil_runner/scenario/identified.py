@@ -31,7 +31,12 @@ def read_identified(path: Path, pkg: Package, key: str = "a_d") -> np.ndarray:
     for name in (pkg.a_d_names if key == "a_d" else pkg.a_k_names):
         entry = data[key].get(name)
         v = entry.get("value") if isinstance(entry, dict) else entry
-        if not isinstance(v, int | float) or isinstance(v, bool) or not np.isfinite(v):
+        try:
+            finite = isinstance(v, int | float) and not isinstance(v, bool) and \
+                bool(np.isfinite(float(v)))
+        except OverflowError:  # an integer past a double's range
+            finite = False
+        if not finite:
             raise RunnerError(f"{path}: {key}.{name}: no finite value")
         values.append(float(v))
     return np.array(values)

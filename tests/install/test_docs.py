@@ -41,3 +41,13 @@ def test_nothing_users_read_points_outside_the_repository():
             if re.search(pattern, text):
                 bad.append(f"{rel}: {pattern}")
     assert not bad, bad
+
+
+def test_every_path_the_makefile_names_exists():
+    """make fuzz named two test files by paths they left when the runner was split into
+    stages; every tests/, bench/ or robots/ path in the Makefile must exist."""
+    text = (ROOT / "Makefile").read_text()
+    paths = set(re.findall(r"\b((?:tests|bench|robots|scenarios)/[\w./-]+\.(?:py|yaml))", text))
+    assert paths, "the check found no paths: it would pass on anything"
+    missing = sorted(p for p in paths if not (ROOT / p).exists())
+    assert not missing, missing

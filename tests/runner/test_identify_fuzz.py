@@ -1,0 +1,137 @@
+"""Hostile input at the new boundaries: the identification and calibration CSVs, the
+identified/calibrated YAML a scenario reads, codegen fmu's JSON config, and the model
+API's arguments. Each gives a RunnerError (or, for the model API, a ValueError) with a
+message, or a result; never another exception."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from conftest import ROOT
+from fuzz_yaml import FUZZ, mutated
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hil_runner.identify import identify, load_samples
+from hil_runner.identify.calibrate import calibrate, load_poses
+from hil_runner.model import load_model
+from hil_runner.package import RunnerError, load_package
+from hil_runner.scenario.identified import read_identified
+
+PLANAR3 = ROOT / "generated" / "planar3"
+PKG = load_package(PLANAR3)
+GOOD_CSV = "t,q1,q2,q3,tau1,tau2,tau3\n" + "\n".join(
+    f"{k * 0.01!r},{np.sin(k * 0.1)!r},{np.cos(k * 0.07)!r},{np.sin(k * 0.05)!r},"
+    f"{np.cos(k * 0.1)!r},0.1,0.2" for k in range(120)) + "\n"
+cells = st.one_of(st.just(""), st.just("nan"), st.just("inf"), st.just("-1e400"),
+                  st.just("1e308"), st.text(max_size=6), st.floats().map(repr))
+
+
+@st.composite
+def hostile_csv(draw) -> str:
+    lines = GOOD_CSV.splitlines()
+    how = draw(st.sampled_from(["cell", "row", "header", "bytes", "truncate"]))
+    if how == "cell":
+        for _ in range(draw(st.integers(1, 5))):
+            i = draw(st.integers(0, len(lines) - 1))
+            row = lines[i].split(",")
+            row[draw(st.integers(0, len(row) - 1))] = draw(cells)
+            lines[i] = ",".join(row)
+    elif how == "row":
+        lines.insert(draw(st.integers(0, len(lines))), draw(st.text(max_size=40)))
+    elif how == "header":
+        lines[0] = ",".join(draw(st.permutations(lines[0].split(",")))[:draw(
+            st.integers(0, 7))])
+    elif how == "bytes":
+        return draw(st.text(max_size=300))
+    else:
+        lines = lines[:draw(st.integers(0, 12))]
+    return "\n".join(lines) + "\n"
+
+
+# each example filters, builds the regressor and solves: fewer of them (make fuzz runs
+# more: FUZZ_EXAMPLES)
+HEAVY = settings(FUZZ, max_examples=max(40, FUZZ.max_examples // 25))
+MEDIUM = settings(FUZZ, max_examples=max(100, FUZZ.max_examples // 3))
+
+
+@HEAVY
+@given(text=hostile_csv())
+def test_hostile_identification_csv(text, tmp_path_factory):
+    path = tmp_path_factory.mktemp("csv") / "log.csv"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    try:
+        s = load_samples([path], PKG, cutoff=5.0)
+        identify(PKG, s, "wls")
+    except RunnerError as exc:
+        assert str(exc)
+
+
+@HEAVY
+@given(text=hostile_csv())
+def test_hostile_calibration_csv(text, tmp_path_factory):
+    path = tmp_path_factory.mktemp("csv") / "tracker.csv"
+    path.write_bytes(text.replace("tau1", "x").replace("tau2", "y").replace(
+        "tau3", "phi").encode("utf-8", "surrogatepass"))
+    try:
+        calibrate(PKG, *load_poses([path], PKG))
+    except RunnerError as exc:
+        assert str(exc)
+
+
+IDENTIFIED = ("robot: planar3\nspec_sha256: " + PKG.manifest["spec_sha256"] + "\na_d:\n"
+              + "".join(f"  {e['name']}: {{value: {e['value']!r}, std: 0.1}}\n"
+                        for e in PKG.manifest["a_d"]))
+
+
+@MEDIUM
+@given(data=st.data())
+def test_hostile_identified_yaml(data, tmp_path_factory):
+    path = tmp_path_factory.mktemp("y") / "id.yaml"
+    path.write_bytes(data.draw(mutated(IDENTIFIED)).encode("utf-8", "surrogatepass"))
+    try:
+        values = read_identified(path, PKG)
+    except RunnerError as exc:
+        assert str(exc)
+        return
+    assert values.shape == (len(PKG.a_d_names),) and np.all(np.isfinite(values))
+
+
+@MEDIUM
+@given(doc=st.recursive(st.one_of(st.none(), st.booleans(), st.integers(), st.floats(),
+                                  st.text(max_size=5)),
+                        lambda kids: st.one_of(st.lists(kids, max_size=4),
+                                               st.dictionaries(st.sampled_from(
+                                                   ["K", "alpha", "ts", "kind", "W", "x",
+                                                    "config", "robot"]), kids, max_size=4)),
+                        max_leaves=12))
+def test_hostile_fmu_config(doc, tmp_path_factory):
+    from generator.fmu.build import FmuError, read_config
+
+    path = tmp_path_factory.mktemp("c") / "cfg.json"
+    path.write_text(json.dumps(doc))
+    try:
+        read_config(path, PKG.manifest)
+    except FmuError as exc:
+        assert str(exc)
+
+
+MODEL = load_model(PLANAR3)
+values = st.one_of(st.none(), st.text(max_size=3), st.integers(-3, 3), st.floats(),
+                   st.lists(st.floats(), max_size=5),
+                   st.lists(st.lists(st.floats(), min_size=3, max_size=3), max_size=3),
+                   st.just(np.zeros((2, 3, 3))), st.just(np.zeros(3, complex)),
+                   st.just(np.array(["a", "b", "c"])))
+
+
+@FUZZ
+@given(args=st.lists(values, min_size=0, max_size=4))
+def test_hostile_model_arguments(args):
+    for method in (MODEL.mass, MODEL.coriolis, MODEL.forward_dynamics):
+        try:
+            out = method(*args)
+        except (ValueError, TypeError) as exc:  # ShapeError is a ValueError
+            assert str(exc)
+            continue
+        assert isinstance(out, np.ndarray)
