@@ -13,7 +13,8 @@ help:
 	@echo "make test      lint + the whole test suite (+ generated/ freshness check)"
 	@echo "make bench     benchmarks, JSON into bench/results/ (derive, kernels, sil, sweep,"
 	@echo "               target, pil with the fault-rate table, a 1 h soak, the model API"
-	@echo "               against Pinocchio, a whole hil-run process with and without figures)"
+	@echo "               against Pinocchio, a whole hil-run process with and without figures,"
+	@echo "               identification against the Cramer-Rao bound)"
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
 	@echo "make firmware ROBOT=name host firmware and the Cortex-M4F image (C2000 image when"
@@ -85,6 +86,7 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/soak.py --out bench/results/soak.json
 	$(BIN)/python bench/model_api.py --out bench/results/model_api.json
 	$(BIN)/python bench/process_time.py --out bench/results/process_time.json
+	$(BIN)/python bench/identify.py --out bench/results/identify.json
 
 # Per-kernel worst errors of a generated package against its spec (exit 1 on a mismatch)
 verify: $(STAMP)
