@@ -121,16 +121,40 @@ def blow_up_scenario(tmp_path: Path) -> Path:
     return path
 
 
-def ur5_urdf() -> Path:
-    """The UR5 URDF shipped in PyPI's example-robot-data (skips if it is not installed)."""
+def example_robot_urdf(rel: str) -> Path:
+    """A URDF shipped in PyPI's example-robot-data, by its path under robots/ (skips if
+    the package, or that file, is not installed)."""
     from importlib import metadata
 
     try:
         dist = metadata.distribution("example-robot-data")
     except metadata.PackageNotFoundError:
         pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
-    return Path(str(dist.locate_file(
-        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
+    path = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
+    if not path.is_file():
+        pytest.skip(f"example-robot-data has no {rel}")
+    return path
+
+
+def ur5_urdf() -> Path:
+    """The UR5 URDF shipped in PyPI's example-robot-data (skips if it is not installed)."""
+    return example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+
+
+def pinocchio_chain(pin, path: Path, base: str, tip: str, snapped: bool = True):
+    """Pinocchio's model of the URDF's chain base -> tip: the joints off it (the Panda's
+    fingers) locked at zero, as codegen's reader merges their links; checked to hold the
+    same joints in the same order. ``snapped``: the URDF read with its near-multiples of
+    pi/2 written to the last bit (snapped_urdf), as codegen reads them."""
+    from generator.spec.urdf import chain, read_urdf
+
+    names = [lk["urdf_joint"] for lk in chain(read_urdf(path), path, base, tip)["links"]]
+    full = pin.buildModelFromXML(snapped_urdf(path.read_text())) if snapped else \
+        pin.buildModelFromUrdf(str(path))
+    lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
+    pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
+    assert list(pm.names[1:]) == names  # the same joints, in the same order
+    return pm
 
 
 # Universal Robots' UR5 DH parameters (a, alpha, d: d1, a2, a3, d4, d5, d6; alpha1 =

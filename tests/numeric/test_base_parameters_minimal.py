@@ -5,30 +5,14 @@ reports the rank and condition of Y_d."""
 
 from __future__ import annotations
 
-from importlib import metadata
-from pathlib import Path
-
 import numpy as np
 import pytest
-from conftest import ROOT, snapped_urdf
+from conftest import ROOT, example_robot_urdf, pinocchio_chain
 
 import generator.numeric.base_parameters as bp
 from generator.model import build_model
 from generator.spec import parse_spec
-from generator.spec.urdf import chain, read_urdf, spec_text
-
-ROBOTS = "cmeel.prefix/share/example-robot-data/robots"
-
-
-def _baxter() -> Path:
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    path = Path(str(dist.locate_file(f"{ROBOTS}/baxter_description/urdf/baxter.urdf")))
-    if not path.is_file():
-        pytest.skip("example-robot-data has no Baxter")
-    return path
+from generator.spec.urdf import spec_text
 
 
 def test_the_baxter_left_arm_has_as_many_base_parameters_as_pinocchio_finds_rank():
@@ -36,14 +20,11 @@ def test_the_baxter_left_arm_has_as_many_base_parameters_as_pinocchio_finds_rank
     URDF), stacked over 200 random states, has rank 43; the URDF's damping adds one
     viscous column per joint: 50, which ours must be (it was 51)."""
     pin = pytest.importorskip("pinocchio", reason="pin (Pinocchio) is not installed")
-    path = _baxter()
+    path = example_robot_urdf("baxter_description/urdf/baxter.urdf")
     base, tip = "left_arm_mount", "left_gripper"
     spec = parse_spec(spec_text(path, base, tip, name="baxter"))
     model = build_model(spec)
-    names = [lk["urdf_joint"] for lk in chain(read_urdf(path), path, base, tip)["links"]]
-    full = pin.buildModelFromXML(snapped_urdf(path.read_text()))
-    lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
-    pm = pin.buildReducedModel(full, lock, pin.neutral(full))
+    pm = pinocchio_chain(pin, path, base, tip)
     data = pm.createData()
     rng = np.random.default_rng(0)
     Y = np.vstack([pin.computeJointTorqueRegressor(pm, data, *(rng.uniform(-3, 3, 7)

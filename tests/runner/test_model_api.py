@@ -5,21 +5,16 @@ errors of arguments of the wrong shape or type."""
 
 from __future__ import annotations
 
-from importlib import metadata
-from pathlib import Path
-
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT, snapped_urdf
+from conftest import ROOT, example_robot_urdf, pinocchio_chain
 
 from generator.cli import main as codegen
-from generator.spec.urdf import chain, read_urdf
 from hil_runner.bind import ShapeError
 from hil_runner.model import load_model
 from hil_runner.package import RunnerError
 
-ROBOTS = "cmeel.prefix/share/example-robot-data/robots"
 ARMS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
         "panda": ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp")}
 
@@ -34,22 +29,13 @@ def urdf_arm(request, tmp_path_factory):
     """(model, Pinocchio model, its data, URDF path) of a PyPI URDF arm."""
     pin = pytest.importorskip("pinocchio", reason="pin (Pinocchio) is not installed")
     rel, base, tip = ARMS[request.param]
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data is not installed")
-    path = Path(str(dist.locate_file(f"{ROBOTS}/{rel}")))
+    path = example_robot_urdf(rel)
     out = tmp_path_factory.mktemp(request.param) / "pkg"
     res = CliRunner().invoke(codegen, [str(path), "--base", base, "--tip", tip,
                                        "--precision", "double", "--out", str(out)])
     assert res.exit_code == 0, res.output
     model = load_model(out, tmp_path_factory.mktemp("build"))
-    # the joints off the chain (the Panda's fingers) locked at zero, as ours merges them
-    names = [lk["urdf_joint"] for lk in chain(read_urdf(path), path, base, tip)["links"]]
-    full = pin.buildModelFromXML(snapped_urdf(path.read_text()))
-    lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
-    pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
-    assert list(pm.names[1:]) == names
+    pm = pinocchio_chain(pin, path, base, tip)
     return model, pm, pm.createData(), pin
 
 

@@ -12,35 +12,21 @@ the same. Skips, saying why, where pin or example-robot-data cannot be installed
 
 from __future__ import annotations
 
-from importlib import metadata
-from pathlib import Path
-
 import numpy as np
 import pytest
+from conftest import example_robot_urdf, pinocchio_chain
 
 from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
 from generator.spec import parse_spec
-from generator.spec.urdf import chain, read_urdf, spec_text
+from generator.spec.urdf import spec_text
 from generator.verify.check import evaluate
 
 pin = pytest.importorskip("pinocchio", reason="pin (Pinocchio) is not installed: make venv "
                                              "installs it where PyPI has a wheel for this "
                                              "machine")
-ROBOTS = "cmeel.prefix/share/example-robot-data/robots"
 ARMS = [("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp"),
         ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0")]
-
-
-def _urdf(rel: str) -> Path:
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        pytest.skip("example-robot-data (URDFs on PyPI) is not installed")
-    path = Path(str(dist.locate_file(f"{ROBOTS}/{rel}")))
-    if not path.is_file():
-        pytest.skip(f"example-robot-data has no {rel}")
-    return path
 
 
 def _rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -49,9 +35,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.parametrize("rel,base,tip", ARMS, ids=["panda", "ur5"])
 def test_generated_dynamics_equal_pinocchio_on_a_pypi_urdf(rel, base, tip):
-    path = _urdf(rel)
-    ours = chain(read_urdf(path), path, base, tip)
-    names = [lk["urdf_joint"] for lk in ours["links"]]
+    path = example_robot_urdf(rel)
     spec = parse_spec(spec_text(path, base, tip))
     model = build_model(spec)
     # the URDF's <dynamics damping friction>: ours adapts them, Pinocchio's RNEA has none
@@ -60,11 +44,8 @@ def test_generated_dynamics_equal_pinocchio_on_a_pypi_urdf(rel, base, tip):
     k = casadi_functions(model)
     a_d = np.array(model.A_D, dtype=float)
 
-    full = pin.buildModelFromUrdf(str(path))
-    lock = [full.getJointId(nm) for nm in full.names[1:] if nm not in names]
-    pm = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
-    assert list(pm.names[1:]) == names  # the same joints, in the same order
-    assert pm.nq == pm.nv == len(names)
+    pm = pinocchio_chain(pin, path, base, tip, snapped=False)
+    assert pm.nq == pm.nv == spec.n
     data = pm.createData()
     tip_frame = pm.getFrameId(tip)
     # the root: Pinocchio's world is the URDF root; ours is the base link
@@ -73,7 +54,7 @@ def test_generated_dynamics_equal_pinocchio_on_a_pypi_urdf(rel, base, tip):
     assert np.allclose(base_pose.rotation, np.eye(3)) and np.allclose(base_pose.translation, 0)
 
     rng = np.random.default_rng(11)
-    n = len(names)
+    n = spec.n
     for _ in range(6):
         q, q_dot, q_ddot_r = (rng.uniform(-1.5, 1.5, n) for _ in range(3))
         M_ref = pin.crba(pm, data, q)
