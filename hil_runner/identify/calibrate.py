@@ -10,7 +10,6 @@ task names them), in m, for example a laser tracker's.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from contract.task import position_axes
 
 from ..bind import Kernels
 from ..package import Package, RunnerError
+from .data import read_columns
 
 
 @dataclass
@@ -33,27 +33,10 @@ class Calibrated:
 
 
 def _from_csv(path: Path, pkg: Package, axes: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeError, csv.Error) as exc:
-        raise RunnerError(f"{path}: not a readable CSV ({exc})") from None
-    if not rows:
-        raise RunnerError(f"{path}: empty")
-    head = [h.strip() for h in rows[0]]
-    need = [f"q{i + 1}" for i in range(pkg.n)] + axes
-    missing = [c for c in need if c not in head]
-    if missing:
-        raise RunnerError(f"{path}: missing columns {', '.join(missing)} (a header row with "
-                          f"{', '.join(need)})")
-    try:
-        data = np.array([[float(r[head.index(c)]) for c in need] for r in rows[1:]
-                         if any(cell.strip() for cell in r)])
-    except (ValueError, IndexError) as exc:
-        raise RunnerError(f"{path}: a row that is not numbers or is short ({exc})") from None
-    if data.ndim != 2 or not len(data):
-        raise RunnerError(f"{path}: no data rows under the header")
-    return data[:, :pkg.n], data[:, pkg.n:]
+    joints = [f"q{i + 1}" for i in range(pkg.n)]
+    col = read_columns(path, joints + axes)
+    return (np.column_stack([col[c] for c in joints]),
+            np.column_stack([col[c] for c in axes]))
 
 
 def load_poses(sources: list[Path], pkg: Package) -> tuple[np.ndarray, np.ndarray]:

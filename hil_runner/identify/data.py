@@ -71,7 +71,11 @@ def _from_run(path: Path, pkg: Package) -> tuple[np.ndarray, ...]:
     return log["t"], log["q"], log["q_dot"], log["tau"]
 
 
-def _from_csv(path: Path, n: int) -> tuple[np.ndarray, ...]:
+def read_columns(path: Path, need: list[str], optional: list[str] = (),
+                 header: str = "") -> dict[str, np.ndarray]:
+    """The named columns of a CSV with a header row (identification's and calibration's
+    input): every one of ``need``, and those of ``optional`` the header has; other
+    columns are not read. ``header``: what the header should name, for the message."""
     try:
         if path.stat().st_size > MAX_CSV:
             raise RunnerError(f"{path}: larger than {MAX_CSV >> 20} MiB")
@@ -82,26 +86,32 @@ def _from_csv(path: Path, n: int) -> tuple[np.ndarray, ...]:
     if not rows:
         raise RunnerError(f"{path}: empty")
     head = [h.strip() for h in rows[0]]
-    need = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
     missing = [c for c in need if c not in head]
     if missing:
         raise RunnerError(f"{path}: missing columns {', '.join(missing)} (a header row with "
-                          f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n})")
-    idx = {c: head.index(c) for c in head}
+                          f"{header or ', '.join(need)})")
+    names = list(need) + [c for c in optional if c in head]
+    idx = [head.index(c) for c in names]
     try:
-        data = np.array([[float(r[idx[c]]) for c in head if c in idx] for r in rows[1:]
+        data = np.array([[float(r[i]) for i in idx] for r in rows[1:]
                          if any(cell.strip() for cell in r)], dtype=float)
     except (ValueError, IndexError) as exc:
         raise RunnerError(f"{path}: a row that is not numbers or is short ({exc})") from None
     if data.ndim != 2 or not len(data):
         raise RunnerError(f"{path}: no data rows under the header")
-    col = {c: data[:, i] for i, c in enumerate(head)}
-    t = col["t"]
-    q = np.column_stack([col[f"q{i + 1}"] for i in range(n)])
-    tau = np.column_stack([col[f"tau{i + 1}"] for i in range(n)])
-    has_qd = all(f"q_dot{i + 1}" in col for i in range(n))
-    q_dot = np.column_stack([col[f"q_dot{i + 1}"] for i in range(n)]) if has_qd else None
-    return t, q, q_dot, tau
+    return {c: data[:, i] for i, c in enumerate(names)}
+
+
+def _from_csv(path: Path, n: int) -> tuple[np.ndarray, ...]:
+    def names(stem: str) -> list[str]:
+        return [f"{stem}{i + 1}" for i in range(n)]
+
+    col = read_columns(path, ["t", *names("q"), *names("tau")], names("q_dot"),
+                       f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}")
+    q_dot = np.column_stack([col[c] for c in names("q_dot")]) \
+        if all(c in col for c in names("q_dot")) else None
+    return (col["t"], np.column_stack([col[c] for c in names("q")]), q_dot,
+            np.column_stack([col[c] for c in names("tau")]))
 
 
 def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
