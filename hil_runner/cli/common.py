@@ -294,3 +294,20 @@ def progress_run(label: str, quiet: bool, steps: int, go):
         result = go(bar.update)
         bar.update(steps - bar.pos)
     return result
+
+
+def write_text(path: Path, text: str) -> None:
+    """One text file, atomically (contract.atomic); a failure is a RunnerError naming it.
+    Whether ``path`` may be replaced is the caller's check, made before the work."""
+    from contract.atomic import OutputError, write_file
+
+    try:
+        write_file(path, text)
+    except OutputError as exc:
+        raise RunnerError(str(exc)) from None
+
+
+def refuse_existing(out: Path, force: bool) -> None:
+    """--out names a file written before: refused without --force (before any work)."""
+    if (out.exists() or out.is_symlink()) and not force:
+        raise RunnerError(f"{out} exists; choose another --out or pass --force")

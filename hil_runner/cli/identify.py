@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from ..package import RunnerError, load_package
-from .common import guard
+from ..package import load_package
+from .common import guard, refuse_existing, write_text
 
 
 @click.command("identify")
@@ -43,14 +43,11 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
       hil-run identify runs/exc-rv-sil --robot generated/planar3 --out planar3-id.yaml
       hil-run identify arm_log.csv --robot generated/myarm --method ols --cutoff 20
     """
-    from contract.atomic import OutputError, write_file
-
     from ..identify import identify as solve
     from ..identify import load_samples
     from ..identify.solve import to_yaml
 
-    if (out.exists() or out.is_symlink()) and not force:
-        raise RunnerError(f"{out} exists; choose another --out or pass --force")
+    refuse_existing(out, force)
     pkg = load_package(robot)
     samples = load_samples(list(sources), pkg, cutoff, decimate)
     result = solve(pkg, samples, method)
@@ -61,10 +58,7 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
     click.echo(f"{'param':8s} {'value':>14s} {'std':>11s} {'spec value':>14s}")
     for name, v, sd in zip(result.names, result.values, result.std, strict=True):
         click.echo(f"{name:8s} {v:14.6g} {sd:11.3g} {truth[name]:14.6g}")
-    try:
-        write_file(out, to_yaml(pkg, result, samples.sources))
-    except OutputError as exc:
-        raise RunnerError(str(exc)) from None
+    write_text(out, to_yaml(pkg, result, samples.sources))
     click.echo(f"hil-run: wrote {out}", err=True)
 
 
@@ -89,13 +83,10 @@ def calibrate(sources, robot, out, force):
     Example:
       hil-run calibrate tracker.csv --robot generated/scara4 --out scara4-lengths.yaml
     """
-    from contract.atomic import OutputError, write_file
-
     from ..identify.calibrate import calibrate as fit
     from ..identify.calibrate import load_poses, to_yaml
 
-    if (out.exists() or out.is_symlink()) and not force:
-        raise RunnerError(f"{out} exists; choose another --out or pass --force")
+    refuse_existing(out, force)
     pkg = load_package(robot)
     q, x = load_poses(list(sources), pkg)
     c = fit(pkg, q, x)
@@ -104,8 +95,5 @@ def calibrate(sources, robot, out, force):
                f"condition {c.condition:.3g}")
     for name, v, sd in zip(c.names, c.values, c.std, strict=True):
         click.echo(f"{name:10s} {v:14.8g} +- {sd:.3g} m (spec {truth[name]:.8g})")
-    try:
-        write_file(out, to_yaml(pkg, c, [str(s) for s in sources]))
-    except OutputError as exc:
-        raise RunnerError(str(exc)) from None
+    write_text(out, to_yaml(pkg, c, [str(s) for s in sources]))
     click.echo(f"hil-run: wrote {out}", err=True)

@@ -7,7 +7,14 @@ from pathlib import Path
 import click
 
 from ..package import RunnerError
-from .common import controller_option, guard, robot_option, scenario_option, setup
+from .common import (
+    controller_option,
+    guard,
+    robot_option,
+    scenario_option,
+    setup,
+    write_text,
+)
 
 
 def _ours(path: Path) -> bool:
@@ -21,15 +28,6 @@ def _ours(path: Path) -> bool:
             return MARK.encode() in f.read(400)
     except OSError:
         return False
-
-
-def _write(path: Path, text: str) -> None:
-    from contract.atomic import OutputError, write_file
-
-    try:
-        write_file(path, text)
-    except OutputError as exc:
-        raise RunnerError(str(exc)) from None
 
 
 @click.command()
@@ -73,7 +71,7 @@ def tune(robot, scenario, out):
     if out is not None:
         if out.exists():
             raise RunnerError(f"{out} exists; choose another --out (nothing is overwritten)")
-        _write(out, tuning.replace_gains(sc.path.read_text(), tuning.gains_block(sc.configs)))
+        write_text(out, tuning.replace_gains(sc.path.read_text(), tuning.gains_block(sc.configs)))
         click.echo(f"hil-run: wrote {out} (the scenario with these gains as numbers)", err=True)
 
 
@@ -118,7 +116,7 @@ def export_config(robot, scenario, controller, out, fmt, force):
     try:
         out.mkdir(parents=True, exist_ok=True)
         for name, text in files.items():
-            _write(out / name, text)
+            write_text(out / name, text)
     except OSError as exc:
         raise RunnerError(f"cannot write into {out}: {exc.strerror or exc}") from None
     click.echo(f"hil-run: wrote {', '.join(str(out / n) for n in files)}", err=True)
