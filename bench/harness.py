@@ -1,4 +1,5 @@
-"""Shared helpers of the C benchmarks: build bench/c/bench.c, run it, count instructions."""
+"""Shared helpers of the benchmarks: build bench/c/bench.c, run it, count instructions;
+write a result."""
 
 from __future__ import annotations
 
@@ -12,6 +13,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build" / "bench"
+
+
+def write_result(doc: dict, out: Path | None) -> None:
+    """A benchmark's JSON: to ``out`` (its folder made) when given, and to stdout."""
+    text = json.dumps(doc, indent=2)
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text + "\n")
+    print(text)
 
 
 def harness() -> Path:

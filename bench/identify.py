@@ -26,7 +26,6 @@ accelerations carry the quantisation, so the bound is approached, not met exactl
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import tempfile
 from pathlib import Path
@@ -34,7 +33,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
+
+from harness import write_result  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.solve import regressor  # noqa: E402
@@ -126,11 +128,7 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-identify-") as tmp:
         doc = {r: bench_robot(r, args.draws, Path(tmp)) for r in args.robots.split(",")}
-    text = json.dumps(doc, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    print(text)
+    write_result(doc, args.out)
 
 
 if __name__ == "__main__":

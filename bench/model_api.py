@@ -19,7 +19,6 @@ loaded machine moves both sides. The agreement of the two sides is checked on th
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -32,9 +31,11 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from click.testing import CliRunner  # noqa: E402
+from harness import write_result  # noqa: E402
 
 from generator.cli import main as codegen  # noqa: E402
 from generator.spec.urdf import chain, read_urdf  # noqa: E402
@@ -148,11 +149,7 @@ def main() -> None:
            "all_targets_met": all(v["meets_target"] for a in arms.values()
                                   for part in ("batch", "one_state")
                                   for v in a[part].values())}
-    text = json.dumps(doc, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    print(text)
+    write_result(doc, args.out)
 
 
 if __name__ == "__main__":

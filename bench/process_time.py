@@ -23,6 +23,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+from harness import write_result  # noqa: E402
+
 TARGETS = {"none": 1.5, "png": 3.0}
 
 
@@ -65,11 +68,7 @@ def main() -> None:
            "meets": {k: med[k] < t for k, t in TARGETS.items()},
            "figures_cost_s": med["png"] - med["none"],
            "startup_and_imports_s": med["import"]}
-    text = json.dumps(doc, indent=2)
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
-    print(text)
+    write_result(doc, args.out)
 
 
 if __name__ == "__main__":
