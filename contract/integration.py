@@ -63,3 +63,22 @@ METHODS: tuple[Method, ...] = (RK4, DORMAND_PRINCE5, BUTCHER6)
 
 BY_ORDER = {m.order: m for m in METHODS}
 BY_PART = {m.part: m for m in METHODS}
+
+
+def stated_methods(plant_step: dict) -> dict[int, int]:
+    """{order: stages} of the methods a package's plant step (its manifest entry) states
+    (RK4 always: packages of earlier codegens state nothing)."""
+    out = {4: RK4.stages}
+    for part, entry in plant_step.get("parts", {}).items():
+        method = BY_PART.get(part)
+        if method is not None and isinstance(entry, dict) and entry.get("order") == method.order:
+            out[method.order] = int(entry.get("stages", method.stages))
+    return out
+
+
+def usable_methods(plant_step: dict) -> dict[int, int]:
+    """The stated methods a closed loop may use: the higher orders only for a plant
+    without Coulomb friction (sign(q_dot) is discontinuous: a high order buys nothing,
+    and the shorter step resolves the velocity's sign changes more finely)."""
+    methods = stated_methods(plant_step)
+    return methods if plant_step.get("coulomb_friction") is False else {4: methods[4]}

@@ -21,7 +21,7 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from contract.integration import BY_PART
+from contract.integration import BY_ORDER, usable_methods
 from contract.manifest import ManifestError, read_manifest
 from contract.native import BuildError, build
 
@@ -142,11 +142,10 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
             raise FmuError("the plant runs on the host: its FMU is double only")
         table = plant_variables(man)
         identifier = f"{robot}_plant"
-        coulomb = man["plant_step"].get("coulomb_friction") is not False
-        methods = [{"order": meth.order, "stages": parts[name].get("stages", meth.stages),
-                    "max_step": meth.max_step, "part": name}
-                   for name, meth in sorted(BY_PART.items(), key=lambda kv: kv[1].order)
-                   if name in parts and (meth.order == 4 or not coulomb)]
+        # the methods the runner's rule chooses from (contract.integration)
+        methods = [{"order": o, "stages": stages, "max_step": BY_ORDER[o].max_step,
+                    "part": BY_ORDER[o].part}
+                   for o, stages in sorted(usable_methods(man["plant_step"]).items())]
         work = {k: max(parts[nm]["work"][k] for nm in [*(x["part"] for x in methods), "sensors"])
                 for k in ("arg", "res", "iw", "w")}
         sources = ["plant_step.c", "plant_step.h"]

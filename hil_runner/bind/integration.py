@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import math
 
-from contract.integration import BY_ORDER, BY_PART
+from contract.integration import BY_ORDER, usable_methods
+from contract.integration import stated_methods as contract_stated
 
 from ..package import Package
 
-RK4 = BY_ORDER[4]
 # the sensors at t = 0: a step of length zero (RK4, once), which leaves the state as it is
 ZERO_STEP = (4, 1)
 
@@ -29,13 +29,7 @@ def plant_substeps(ts: float, order: int = 4) -> int:
 
 def stated_methods(pkg: Package) -> dict[int, int]:
     """{order: stages} of the methods the package's plant step has (RK4 always)."""
-    parts = pkg.manifest["plant_step"].get("parts", {})
-    out = {4: RK4.stages}
-    for part, entry in parts.items():
-        method = BY_PART.get(part)
-        if method is not None and isinstance(entry, dict) and entry.get("order") == method.order:
-            out[method.order] = int(entry.get("stages", method.stages))
-    return out
+    return contract_stated(pkg.manifest["plant_step"])
 
 
 def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
@@ -47,9 +41,6 @@ def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
     package that has their kernels and a plant without Coulomb friction: sign(q_dot) is
     discontinuous, so a high order buys nothing and the shorter step resolves the
     velocity's sign changes more finely."""
-    methods = stated_methods(pkg)
-    orders = [4]
-    if pkg.manifest["plant_step"].get("coulomb_friction") is False:
-        orders += sorted(o for o in methods if o != 4)
-    order = min(orders, key=lambda o: (methods[o] * plant_substeps(ts, o), o))
+    methods = usable_methods(pkg.manifest["plant_step"])
+    order = min(methods, key=lambda o: (methods[o] * plant_substeps(ts, o), o))
     return order, plant_substeps(ts, order)

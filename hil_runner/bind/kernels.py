@@ -55,8 +55,6 @@ class Port:
 def _ports(entries: list) -> list[Port]:
     out = []
     for e in entries:
-        if isinstance(e, str):  # plant_step parts list names only; shapes come from C
-            raise RunnerError("internal: a kernel entry without shapes")
         rows, cols = (list(e["shape"]) + [1])[:2]
         out.append(Port(e["name"], int(rows), int(cols)))
     return out
