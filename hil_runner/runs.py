@@ -166,7 +166,7 @@ def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force
             arrays["dx"] = pose_error(pkg.plant, arrays["x"], arrays["x_d"])
         np.savez_compressed(tmp / "log.npz", **arrays)
         summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(
-            tmp, {**arrays, **reference_rates(sc, arrays["t"])}, summary)
+            tmp, arrays, summary, lambda: reference_rates(sc, arrays["t"]))
         exports.write_per_second_csv(tmp / "per_second.csv", summary)
         summary["figures"] = figures.figures([(summary, arrays)], tmp) if info.figures else []
         save_json(tmp / "summary.json", summary)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -69,15 +70,19 @@ def signals(arrays: dict[str, np.ndarray], summary: dict) -> dict[str, tuple[str
     return {k: v for k, v in out.items() if k in arrays}
 
 
-def write_mat(folder: Path, arrays: dict[str, np.ndarray], summary: dict) -> list[str]:
+def write_mat(folder: Path, arrays: dict[str, np.ndarray], summary: dict,
+              more: Callable[[], dict[str, np.ndarray]] | None = None) -> list[str]:
     """``log.mat``: one struct per signal (``q.time``, ``q.data`` one row per kept step,
     ``q.units`` one per column, ``q.name``), the flags as uint16, plus the truth, Ts and
-    the parameter names; returns the files written ([] without SciPy)."""
+    the parameter names; returns the files written ([] without SciPy). ``more``: signals
+    that only log.mat carries (the reference's rates), computed only when it is written."""
     try:
         from scipy.io import savemat
     except ImportError:
         summary["log_mat"] = "not written: install scipy (pip install manipgen[mat])"
         return []
+    if more is not None:
+        arrays = {**arrays, **more()}
     t = np.asarray(arrays["t"], dtype=float).reshape(-1, 1)
     data: dict = {}
     for name, (what, units) in signals(arrays, summary).items():
