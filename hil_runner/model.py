@@ -128,9 +128,7 @@ class Model:
         """The compiled ``kind`` controller (rv, rvs, baseline) in ``precision``,
         initialised from ``config``: a ``ControllerConfig``, or a scenario (a file or a
         shipped name) whose gains.<kind> it takes."""
-        kinds = self.package.manifest["controller"]["kinds"]
-        if kind not in kinds:
-            raise RunnerError(f"controller {kind!r}: choose one of {', '.join(kinds)}")
+        _kind_code(self.package, kind)  # before a scenario is read for it
         if config is None:
             raise RunnerError("controller: give a config, or a scenario file whose "
                               f"gains.{kind} to take")
@@ -187,6 +185,14 @@ class Model:
         return self._casadi
 
 
+def _kind_code(pkg: Package, kind: str) -> int:
+    """The manifest's code of controller ``kind``; a RunnerError naming the kinds."""
+    kinds = pkg.manifest["controller"]["kinds"]
+    if kind not in kinds:
+        raise RunnerError(f"controller {kind!r}: choose one of {', '.join(kinds)}")
+    return kinds[kind]
+
+
 class AdaptiveController:
     """The compiled controller as an object (``Model.controller``):
     ``step(t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d)`` -> tau, one control period;
@@ -194,12 +200,10 @@ class AdaptiveController:
 
     def __init__(self, pkg: Package, kind: str, config: ControllerConfig, precision: str,
                  build_dir: Path | None = None):
-        kinds = pkg.manifest["controller"]["kinds"]
-        if kind not in kinds:
-            raise RunnerError(f"controller {kind!r}: choose one of {', '.join(kinds)}")
+        code = _kind_code(pkg, kind)
         if precision not in ("double", "float"):
             raise RunnerError(f"precision {precision!r}: choose double or float")
-        if int(config.kind) != kinds[kind]:
+        if int(config.kind) != code:
             raise RunnerError(f"the config is of controller kind {config.kind}, not {kind}")
         self.kind, self.precision, self.config = kind, precision, config
         self._faults = pkg.manifest["controller"]["faults"]
