@@ -15,7 +15,7 @@ import click
 
 from .common import EXIT_CODES
 from .compare import compare
-from .identify import calibrate, identify
+from .identify import calibrate, excite, identify
 from .link import hil, pil
 from .scenarios import scenario, scenarios
 from .sil import sil
@@ -39,6 +39,7 @@ def main() -> None:
     scenarios      the shipped scenarios; `scenario show NAME` prints one
     identify       the arm's base parameters from logged runs or a CSV (least squares)
     calibrate      its uncertain lengths from joint angles and measured tool positions
+    excite         a scenario whose motion excites every base parameter (Fourier series)
 
     \b
     Examples:
@@ -52,7 +53,7 @@ def main() -> None:
 
 
 for command in (sil, pil, hil, compare, export_config, tune, sweep, scenarios, scenario,
-                identify, calibrate):
+                identify, calibrate, excite):
     main.add_command(command)
 
 

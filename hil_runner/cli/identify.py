@@ -1,13 +1,24 @@
-"""``hil-run identify``: the arm's base parameters from logged runs or a CSV."""
+"""``hil-run identify``: the arm's base parameters from logged runs or a CSV;
+``calibrate``: its uncertain lengths; ``excite``: a motion that excites them."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
 
-from ..package import load_package
-from .common import guard, refuse_existing, write_text
+from ..package import RunnerError, load_package
+from .common import (
+    Number,
+    controller_option,
+    guard,
+    refuse_existing,
+    robot_option,
+    scenario_option,
+    setup,
+    write_text,
+)
 
 
 @click.command("identify")
@@ -97,3 +108,103 @@ def calibrate(sources, robot, out, force):
         click.echo(f"{name:10s} {v:14.8g} +- {sd:.3g} m (spec {truth[name]:.8g})")
     write_text(out, to_yaml(pkg, c, [str(s) for s in sources]))
     click.echo(f"hil-run: wrote {out}", err=True)
+
+
+@click.command("excite")
+@robot_option
+@scenario_option("Its circle is what the excitation is compared with; its start pose is "
+                 "the excitation's centre, its gains, estimates, safety and plant carry "
+                 "over.")
+@controller_option
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+              default=Path("excite.yaml"), show_default=True,
+              help="The scenario to write; beside it NAME-report.md and NAME.png (never "
+                   "over a file without --force).")
+@click.option("--harmonics", type=click.IntRange(1, 32), default=5, show_default=True,
+              help="Harmonics K of the Fourier series per joint.")
+@click.option("--period", type=Number(0.1, 3600.0), default=10.0, show_default=True,
+              metavar="S", help="Fundamental period T (s): the harmonics are k / T Hz.")
+@click.option("--periods", type=click.IntRange(1, 1000), default=2, show_default=True,
+              help="Periods the written scenario runs (its duration).")
+@click.option("--criterion", type=click.Choice(["cond", "logdet"]), default="cond",
+              show_default=True,
+              help="cond: the condition number of the stacked, column-scaled regressor "
+                   "(Swevers); logdet: minus log det of its information matrix (D-optimal).")
+@click.option("--share", type=Number(0.01, 1.0), default=0.5, show_default=True,
+              help="Of each velocity and torque limit, the share the motion may take (the "
+                   "rest is the controller's, to track).")
+@click.option("--seed", type=click.IntRange(0, 2 ** 31 - 1), default=0, show_default=True,
+              help="Seed of the first guess's phases (another seed, another local optimum).")
+@click.option("--max-iterations", type=click.IntRange(1, 10000), default=200,
+              show_default=True, help="SLSQP iterations at most.")
+@click.option("--force", is_flag=True, help="Replace --out and its report if they exist.")
+@guard
+def excite(robot, scenario, controller, out, harmonics, period, periods, criterion, share,
+           seed, max_iterations, force):
+    """Design an excitation for identification: each joint a finite Fourier series
+    (Swevers et al.) optimised for the condition of the stacked inverse-dynamics
+    regressor within the spec's position, velocity and torque limits, starting and
+    ending at rest. The written scenario (trajectory type fourier) is run once with
+    CONTROLLER in SIL; where it diverges, the amplitudes are shrunk until it tracks.
+    Writes the scenario, which sil, pil and hil run, a report of each base parameter's
+    bound against the scenario's own circle, and a figure of the motion.
+
+    \b
+    Examples:
+      hil-run excite --scenario paper --out exc.yaml
+      hil-run sil --scenario exc.yaml --controller rv --out runs/exc
+      hil-run identify runs/exc --robot generated/planar3 --out planar3-id.yaml
+    """
+    from ..identify.excite import SHRINK, TRIES, design, rated, scenario_text, track
+    from ..identify.excite_report import figure, report
+    from ..scenario.model import MAX_TURN_PER_PERIOD as MAX_TURN
+    from ..scenario.model import RUN_NAME
+
+    report_path = out.with_name(out.stem + "-report.md")
+    png = out.with_name(out.stem + ".png")
+    for path in (out, report_path, png):
+        refuse_existing(path, force)
+    name = out.stem if RUN_NAME.fullmatch(out.stem) else "excite"
+    s = setup(robot, scenario, [controller])
+    pkg, base = s.pkg, s.scenario
+    turn = 2 * math.pi * harmonics / period * base.ts
+    if turn > MAX_TURN:
+        raise RunnerError(f"{harmonics} harmonics of a {period:g} s period turn {turn:.3g} "
+                          f"rad per control period ({base.ts:g} s), over {MAX_TURN}: "
+                          "lengthen --period or lower --harmonics")
+
+    def progress(i: int, f: float) -> None:
+        if i == 1 or i % 10 == 0:
+            click.echo(f"  iteration {i:4d}: criterion {f:.6g}", err=True)
+
+    click.echo(f"hil-run: designing a {harmonics}-harmonic excitation of {pkg.name} "
+               f"({criterion})", err=True)
+    d = design(pkg, base, harmonics, period, criterion, seed, max_iterations, progress,
+               (share, share))
+    # what is written is what the loader accepts and CONTROLLER tracks, both checked on
+    # a file beside --out (its relative estimate files resolve as the final one's will)
+    tmp = out.with_name(f".{out.name}.check")
+    try:
+        for _ in range(TRIES):
+            text = scenario_text(base, d, name, periods)
+            write_text(tmp, text)
+            tracked = track(pkg, tmp, controller)
+            if not tracked.diverged:
+                break
+            click.echo(f"  {controller.upper()} diverged on it in SIL ({tracked.reason}): "
+                       f"amplitudes x {SHRINK}", err=True)
+            d = rated(pkg, d, base.ts, SHRINK)
+        else:
+            raise RunnerError(f"{controller.upper()} with {base.name}'s gains diverged on "
+                              f"the excitation even at {d.shrunk:.2g} of its amplitudes: "
+                              "lower --share, lengthen --period, or tune the gains")
+    finally:
+        tmp.unlink(missing_ok=True)
+    write_text(out, text)
+    write_text(report_path, report(pkg, base.name, d, tracked))
+    figure(pkg, d, png)
+    click.echo(f"condition of the column-scaled regressor: {d.base.condition:.3g} on "
+               f"{base.name}'s circle, {d.realised.condition:.3g} on the excitation as "
+               f"tracked; {controller.upper()} in SIL: mean position error "
+               f"{1e3 * tracked.mean_error:.3g} mm, {tracked.saturated} steps saturated")
+    click.echo(f"hil-run: wrote {out}, {report_path}, {png}", err=True)

@@ -28,6 +28,7 @@ from contract.task import is_pose
 
 from ..package import Package, RunnerError
 from ..task import pose_error
+from .fourier import FOURIER_KEYS, Fourier, fourier_limits, read_fourier
 from .gains import AUTO_KEYS, normalised, resolve
 from .identified import read_identified
 from .model import (
@@ -38,6 +39,7 @@ from .model import (
     INITIAL_KEYS,
     MAX_SPIN,
     MAX_STEPS,
+    MAX_TURN_PER_PERIOD,
     NOISE_KEYS,
     PLANT_KEYS,
     PROJECTION_KEYS,
@@ -56,7 +58,6 @@ from .model import (
 )
 from .reader import Reader
 
-MAX_TURN_PER_PERIOD = 0.5  # rad of the circle per control period
 PATH_CHECKS = 16  # points of the circle checked to be within reach
 
 
@@ -211,15 +212,21 @@ def _axes(r: Reader, tr: dict, tp: tuple, task: list[str]) -> list[int]:
     return axes if len(axes) == 2 else [0, min(1, len(task) - 1)]
 
 
-def _trajectory(r: Reader, pkg: Package, ts: float) -> Circle:
+def _trajectory(r: Reader, pkg: Package, ts: float) -> Circle | Fourier:
     """trajectory: a circle in two task coordinates, the others held, a pose task's
-    orientation possibly turning (spin)."""
+    orientation possibly turning (spin); or a joint-space Fourier series (fourier.py)."""
     task, m = list(pkg.manifest["task"]), pkg.m
     tp = ("trajectory",)
+    raw = r.data.get("trajectory")
+    kind = raw.get("type", "circle") if isinstance(raw, dict) else "circle"
+    if kind == "fourier":
+        tr = r.table(tp, FOURIER_KEYS, required=True)
+        return read_fourier(r, tr, tp, pkg.plant, pkg.n, m, _axes(r, tr, tp, task), ts,
+                            MAX_TURN_PER_PERIOD)
     tr = r.table(tp, TRAJECTORY_KEYS, required=True)
-    if tr.get("type", "circle") != "circle":
+    if kind != "circle":
         r.error(tp + ("type",), f"unknown trajectory type {describe(tr.get('type'))} "
-                                "(allowed: circle)")
+                                "(allowed: circle, fourier)")
     axes = _axes(r, tr, tp, task)
     hold = {}
     hold_table = r.table(tp + ("hold",), tuple(task))
@@ -427,7 +434,9 @@ def _start(r: Reader, plant, traj: Circle, init: _Initial) -> tuple[np.ndarray, 
     x_d0, x_dot_d0, _ = traj(0.0)
     q0, q_dot0 = init.q0, init.q_dot0
     if q0 is None:
-        q0 = _inverse_kinematics(plant, x_d0, init.q_guess)
+        # a Fourier trajectory starts on its own q_d(0), whatever branch q_guess is on
+        guess = traj.joints(0.0)[0] if isinstance(traj, Fourier) else init.q_guess
+        q0 = _inverse_kinematics(plant, x_d0, guess)
         if q0 is None:
             r.error(("initial_state", "q"), f"x_d(0) = {np.round(x_d0, 6).tolist()} is out "
                                             "of reach from q_guess: move the trajectory or "
@@ -468,9 +477,15 @@ def _holds_against_gravity(pkg: Package, plant, q0: np.ndarray, tau_max: np.ndar
     return out
 
 
-def _path_in_reach(r: Reader, plant, traj: Circle, q0: np.ndarray, duration: float) -> None:
+def _path_in_reach(r: Reader, plant, traj: Circle | Fourier, q0: np.ndarray,
+                   duration: float, joints: list[dict]) -> None:
     """x_d(t) within reach along the circle (one turn, or the run if shorter), each
-    point by inverse kinematics from the last: only x_d(0) is met by the start."""
+    point by inverse kinematics from the last: only x_d(0) is met by the start. A
+    Fourier trajectory is in reach by construction; its q_d within the joint limits."""
+    if isinstance(traj, Fourier):
+        for problem in fourier_limits(traj, joints):
+            r.error(("trajectory",), problem)
+        return
     if not traj.omega or not traj.radius:
         return
     turn = 2 * math.pi / abs(traj.omega)
@@ -533,7 +548,7 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     q0, q_dot0 = _start(r, plant, traj, init)
     _within_limits(r, pkg, q0)
     warnings = _holds_against_gravity(pkg, plant, q0, tau_max, opts.payload_delta)
-    _path_in_reach(r, plant, traj, q0, duration)
+    _path_in_reach(r, plant, traj, q0, duration, pkg.manifest["joints"])
     _box_holds_estimates(r, configs)
     if r.problems:
         raise ScenarioError(r.problems)

@@ -14,6 +14,7 @@ import numpy as np
 from contract.manifest import CONFIG_NAMES, GAIN_FIELDS, KINDS
 
 from ..package import RunnerError
+from .fourier import Fourier
 
 CONTROLLERS = tuple(KINDS)
 TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
@@ -25,6 +26,7 @@ TOP_KEYS = ("name", "description", "robot", "ts", "duration", "trajectory", "ini
             "estimates", "gains", "safety", "plant", "stop")
 TRAJECTORY_KEYS = ("type", "axes", "center", "radius", "omega", "hold", "spin")
 SPIN_KEYS = ("axis", "rate")
+MAX_TURN_PER_PERIOD = 0.5  # rad a trajectory's (highest) frequency turns per control period
 MAX_SPIN = 10.0  # rad/s: the tool's turn rate a pose trajectory may ask for
 INITIAL_KEYS = ("q", "q_guess", "q_dot")
 SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
@@ -99,7 +101,7 @@ class Scenario:
     path: Path
     ts: float
     duration: float
-    trajectory: Circle
+    trajectory: Circle | Fourier
     q0: np.ndarray
     q_dot0: np.ndarray
     configs: dict[str, ControllerConfig]  # per controller kind

@@ -58,10 +58,18 @@ def nominal(plant, trajectory, q0: np.ndarray, duration: float) -> Nominal:
     run, if shorter)."""
     period = 2 * np.pi / abs(trajectory.omega) if trajectory.omega else duration
     times = np.linspace(0.0, min(duration, period), SAMPLES, endpoint=False)
+    return Nominal(*tracking_motion(plant, trajectory, q0, times))
+
+
+def tracking_motion(plant, trajectory, q0: np.ndarray, times: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q, q_dot, q_ddot at ``times`` that follow x_d(t) exactly from q0: q by Newton
+    from the last sample, q_dot = J^+ x_dot_d, q_ddot = J^+ (x_ddot_d - J_dot q_dot)
+    (minimum-norm rates): what a task-space controller makes of a trajectory."""
     qs, qds, qdds = [], [], []
     q = np.array(q0, dtype=float)
     for t in times:
-        x_d, xd_d, xdd_d = trajectory(t)
+        x_d, xd_d, xdd_d = trajectory(float(t))
         for _ in range(20):
             err = pose_error(plant, plant.fk(q), x_d)
             if np.linalg.norm(err) < 1e-12:
@@ -74,7 +82,7 @@ def nominal(plant, trajectory, q0: np.ndarray, duration: float) -> Nominal:
         qs.append(q.copy())
         qds.append(q_dot)
         qdds.append(q_ddot)
-    return Nominal(np.array(qs), np.array(qds), np.array(qdds))
+    return np.array(qs), np.array(qds), np.array(qdds)
 
 
 def mass_matrix(plant, q: np.ndarray, a_d: np.ndarray) -> np.ndarray:
@@ -197,10 +205,18 @@ def gains_block(configs: dict) -> str:
 
 def replace_gains(text: str, block: str) -> str:
     """The scenario text with its top-level ``gains:`` section replaced by ``block``."""
+    return replace_section(text, "gains", block)
+
+
+def replace_section(text: str, key: str, block: str) -> str:
+    """The scenario text with its top-level ``key:`` section (to the next top-level
+    key) replaced by ``block``, or ``block`` appended where there is none; comments
+    and the other sections stay as they were."""
     lines = text.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.startswith("gains:")), None)
+    start = next((i for i, ln in enumerate(lines) if ln.startswith(f"{key}:")), None)
     if start is None:
         return text.rstrip("\n") + "\n\n" + block
     end = next((i for i in range(start + 1, len(lines))
                 if lines[i][:1].isalpha() and ":" in lines[i]), len(lines))
-    return "".join(lines[:start]) + block + "\n" + "".join(lines[end:]).lstrip("\n")
+    gap = "\n" if block.count("\n") > 1 else ""  # a one-line key keeps its neighbours
+    return "".join(lines[:start]) + block + gap + "".join(lines[end:]).lstrip("\n")

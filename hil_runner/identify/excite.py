@@ -1,0 +1,369 @@
+"""Excitation design (``hil-run excite``): a joint-space finite Fourier series (Swevers et
+al. 1997; scenario/fourier.py) whose stacked inverse-dynamics regressor is as well
+conditioned as the arm's limits allow.
+
+The design variables are each joint's centre and the amplitudes of K harmonics of a
+fundamental period T. Over samples of one period, H = Y_d(q_d, q_dot_d, q_dot_d,
+q_ddot_d) is stacked and its columns scaled by the spec's nominal values (so that the
+criterion speaks of relative precision, whatever each parameter's unit):
+
+- ``cond``: log cond(H_s), Swevers' criterion;
+- ``logdet``: -log det(H_s^T H_s / N), D-optimality.
+
+Each is minimised by SLSQP (SciPy) within the spec's limits on the samples: q inside
+the position limits less a margin, |q_dot| and |tau| = |H a_d| below a fraction of the
+velocity and torque limits, and J(q_d) no worse conditioned than KAPPA times the base
+scenario's worst pose along its own path (the task-space controllers divide by J).
+The result is checked on a fine grid afterwards and, where a sample between the design
+points crossed a limit, its amplitudes shrunk until none does.
+
+What the controllers make of it: they track x_d = fk(q_d); an arm with as many joints
+as task coordinates moves along q_d, a redundant one along the minimum-norm motion of
+the task. ``assess`` therefore rates a trajectory on the motion that tracks its x_d
+exactly (tuning.nominal's), for the base circle and the design alike.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..bind import Kernels
+from ..package import Package, RunnerError
+from ..scenario import Circle, Fourier, Scenario
+from ..scenario.tuning import tracking_motion
+
+CRITERIA = ("cond", "logdet")
+POSITION_MARGIN = 0.05  # of each joint's range, kept clear at both ends
+# the shares of the velocity and torque limits the motion may take by default: the
+# rest is the controller's, to track from estimates that are off (planar3's paper
+# gains, at 0.9 and 0.8, saturate within 0.1 s and diverge; at 0.5 they track)
+VELOCITY_SHARE = 0.5
+TORQUE_SHARE = 0.5
+KAPPA = 3.0  # cond(J) along the design at most this times the base path's worst
+SAMPLES_PER_HARMONIC = 16  # design points per period per harmonic
+FINE = 2000  # points per period of the final check
+TRIES, SHRINK = 6, 0.7  # closed-loop checks, and the amplitude factor between them
+SLACK = 1e-3  # of a limit: an iterate this close counts (the fine check then shrinks it)
+
+
+@dataclass
+class Assessment:
+    """How well a motion determines a_d: over samples at the scenario's period."""
+
+    condition: float  # cond of the column-scaled H
+    bound: np.ndarray  # per parameter: sqrt((H^T H)^-1)_jj / |a_j| for unit torque noise
+    samples: int
+
+    @property
+    def worst(self) -> float:
+        return float(np.max(self.bound))
+
+
+@dataclass
+class Design:
+    trajectory: Fourier
+    criterion: str
+    iterations: int
+    status: str
+    designed: Assessment  # on q_d itself
+    realised: Assessment  # on the motion that tracks x_d = fk(q_d) exactly
+    base: Assessment  # the base scenario's circle, on its own tracking motion
+    shrunk: float  # amplitude factor the final check applied (1: none)
+    times: np.ndarray  # one period at the scenario's ts
+    tau: np.ndarray  # the torque q_d takes (inverse dynamics), at ``times``
+
+
+def _scale(pkg: Package) -> np.ndarray:
+    """Each parameter's size: |nominal|, floored at 1e-3 of the largest (a zero base
+    parameter still has a precision to speak of)."""
+    a = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    return np.maximum(np.abs(a), 1e-3 * max(float(np.max(np.abs(a), initial=0.0)), 1e-12))
+
+
+def assess(kernels: Kernels, pkg: Package, q, q_dot, q_ddot) -> Assessment:
+    """cond and per-parameter bounds of the motion (q, q_dot, q_ddot): (N, n) each."""
+    H = kernels["regressor_id"](q, q_dot, q_ddot).reshape(-1, len(pkg.a_d_names))
+    _, sv, vt = np.linalg.svd(H * _scale(pkg), full_matrices=False)
+    rank = int(np.sum(sv > 1e-10 * sv[0])) if sv[0] > 0 else 0
+    cond = float(sv[0] / sv[-1]) if rank == len(sv) else math.inf
+    # a parameter the motion determines has no share in H's null space; its bound is
+    # the pseudo-inverse's (the bound of that one parameter, the others free)
+    V, s = vt[:rank].T, sv[:rank]
+    null = np.linalg.norm(vt[rank:], axis=0) if rank < len(sv) else np.zeros(len(sv))
+    bound = np.sqrt(np.sum((V / s) ** 2, axis=1))
+    bound = np.where(null > 1e-6, math.inf, bound)
+    return Assessment(cond, bound, len(q))
+
+
+class _Problem:
+    """The design's variables z = [c, S.ravel(), C.ravel()], its criterion and its
+    constraints (each >= 0), on ``times``; one regressor evaluation per z."""
+
+    def __init__(self, pkg: Package, kernels: Kernels, base: Scenario, harmonics: int,
+                 period: float, criterion: str, kappa_max: float,
+                 shares: tuple[float, float] = (VELOCITY_SHARE, TORQUE_SHARE)):
+        self.pkg, self.k, self.n, self.K = pkg, kernels, pkg.n, harmonics
+        self.shares = shares
+        self.period, self.criterion, self.kappa_max = period, criterion, kappa_max
+        self.times = np.linspace(0.0, period, SAMPLES_PER_HARMONIC * harmonics,
+                                 endpoint=False)
+        self.scale = _scale(pkg)
+        self.a_d = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+        self.a_k = np.array([float(e["value"]) for e in pkg.manifest["a_k"]])
+        joints = pkg.manifest["joints"]
+        self.pos = [(i, j["position_limits"]) for i, j in enumerate(joints)
+                    if j.get("position_limits")]
+        self.vel = np.array([j.get("velocity_limit") or math.inf for j in joints], float)
+        tau_max = next(iter(base.configs.values())).tau_max
+        self.tau = np.where(np.asarray(tau_max, float) < 1e29, tau_max, math.inf)
+        self._z: np.ndarray | None = None
+        self._eval: tuple | None = None
+
+    def trajectory(self, z: np.ndarray) -> Fourier:
+        n, K = self.n, self.K
+        return Fourier(period=self.period, center=z[:n].copy(),
+                       sine=z[n:n + n * K].reshape(n, K).copy(),
+                       cosine=z[n + n * K:].reshape(n, K).copy(),
+                       plant=self.pkg.plant, m=self.pkg.m)
+
+    def _evaluate(self, z: np.ndarray) -> tuple:
+        if self._z is not None and np.array_equal(z, self._z):
+            return self._eval
+        q, qd, qdd = self.trajectory(z).joints(self.times)
+        H = self.k["regressor_id"](q, qd, qdd)  # (N, n, p)
+        tau = H @ self.a_d
+        Hs = H.reshape(-1, H.shape[-1]) * self.scale
+        sv = np.linalg.svd(Hs, compute_uv=False)
+        if self.criterion == "cond":
+            f = math.log(sv[0] / sv[-1]) if sv[-1] > 0 else 1e3
+        else:
+            f = -float(np.sum(np.log(np.maximum(sv, 1e-300) ** 2 / len(self.times))))
+        J = self.k["jacobian"](q, self.a_k)
+        jsv = np.linalg.svd(J, compute_uv=False)
+        kappa = jsv[:, 0] / np.maximum(jsv[:, -1], 1e-300)
+        # one constraint per sample (smooth in z, which SLSQP's linearisation needs),
+        # each relative to its limit
+        g = []
+        for i, (lo, hi) in self.pos:
+            pad = POSITION_MARGIN * (hi - lo)
+            g += [((hi - pad) - q[:, i]) / (hi - lo), (q[:, i] - (lo + pad)) / (hi - lo)]
+        for lim, v in ((self.shares[0] * self.vel, qd), (self.shares[1] * self.tau, tau)):
+            for i in np.flatnonzero(np.isfinite(lim)):
+                g.append(1.0 - (v[:, i] / lim[i]) ** 2)
+        g.append(math.log(self.kappa_max) - np.log(kappa))
+        g = np.concatenate(g)
+        self._z, self._eval = z.copy(), (f, g)
+        return self._eval
+
+    def at_rest(self, z: np.ndarray) -> np.ndarray:
+        """q_dot_d(0) and q_ddot_d(0), zero for a start (and so, periodic, an end) at
+        rest: sum_k k S_jk = 0 and sum_k k^2 C_jk = 0, linear in z."""
+        n, K = self.n, self.K
+        k = np.arange(1, K + 1)
+        S, C = z[n:n + n * K].reshape(n, K), z[n + n * K:].reshape(n, K)
+        return np.concatenate([S @ k, C @ k ** 2])
+
+    def rest_projected(self, z: np.ndarray) -> np.ndarray:
+        """z with its first harmonics set so that ``at_rest`` is zero to the last bit
+        (SLSQP meets equalities to its tolerance only)."""
+        n, K = self.n, self.K
+        if K == 1:
+            return z
+        k = np.arange(2, K + 1)
+        S = z[n:n + n * K].reshape(n, K).copy()
+        C = z[n + n * K:].reshape(n, K).copy()
+        S[:, 0], C[:, 0] = -S[:, 1:] @ k, -C[:, 1:] @ k ** 2
+        return np.concatenate([z[:n], S.ravel(), C.ravel()])
+
+    def objective(self, z: np.ndarray) -> float:
+        return self._evaluate(z)[0]
+
+    def constraints(self, z: np.ndarray) -> np.ndarray:
+        return self._evaluate(z)[1]
+
+
+def _start(problem: _Problem, base: Scenario, seed: int) -> np.ndarray:
+    """A feasible first guess: centred on the base scenario's start pose, harmonics of
+    random phase with amplitudes falling as 1/k, halved until every constraint holds."""
+    n, K = problem.n, problem.K
+    rng = np.random.default_rng(seed)
+    ranges = np.array([(lim[1] - lim[0]) if lim else 2.0 for lim in
+                       (j.get("position_limits") for j in problem.pkg.manifest["joints"])])
+    amp = 0.1 * np.minimum(ranges, 2.0)[:, None] / np.arange(1, K + 1)[None, :]
+    center = np.array(base.q0, float)
+    for i, (lo, hi) in problem.pos:  # inside the margins, where the start pose is not
+        pad = 2 * POSITION_MARGIN * (hi - lo)
+        center[i] = min(max(center[i], lo + pad), hi - pad)
+    S = amp * rng.uniform(-1, 1, (n, K))
+    C = amp * rng.uniform(-1, 1, (n, K))
+    if K > 1:  # at rest at t = 0: the first harmonic balances the others
+        k = np.arange(2, K + 1)
+        S[:, 0] = -S[:, 1:] @ k
+        C[:, 0] = -C[:, 1:] @ k ** 2
+        S, C = S / K, C / K ** 2
+    for _ in range(30):
+        z = np.concatenate([center, S.ravel(), C.ravel()])
+        if np.all(problem.constraints(z) >= 0):
+            return z
+        S, C = S / 2, C / 2
+    raise RunnerError("no small motion about the base scenario's start pose keeps within "
+                      "the joint, velocity and torque limits (does gravity alone exceed a "
+                      "torque limit there?): start the base scenario elsewhere")
+
+
+def _kappa_max(pkg: Package, base: Scenario, kernels: Kernels) -> float:
+    times = np.linspace(0.0, _period_of(base), 32, endpoint=False)
+    q, _, _ = tracking_motion(pkg.plant, base.trajectory, base.q0, times)
+    a_k = np.array([float(e["value"]) for e in pkg.manifest["a_k"]])
+    jsv = np.linalg.svd(kernels["jacobian"](q, a_k), compute_uv=False)
+    return KAPPA * float(np.max(jsv[:, 0] / np.maximum(jsv[:, -1], 1e-300)))
+
+
+def _period_of(sc: Scenario) -> float:
+    w = sc.trajectory.omega
+    return min(sc.duration, 2 * math.pi / abs(w)) if w else sc.duration
+
+
+def _shrink_to_limits(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """z with its amplitudes scaled down until the fine grid is within every limit."""
+    n = problem.n
+    fine = _Problem.__new__(_Problem)
+    fine.__dict__.update(problem.__dict__)
+    fine.times = np.linspace(0.0, problem.period, FINE, endpoint=False)
+    fine._z = None
+    factor = 1.0
+    for _ in range(60):
+        zz = np.concatenate([z[:n], factor * z[n:]])
+        if np.all(fine.constraints(zz) >= -1e-12):
+            return zz, factor
+        factor *= 0.97
+    raise RunnerError("the design could not be brought within the limits on a fine grid: "
+                      "use fewer harmonics or a longer period")
+
+
+def design(pkg: Package, base: Scenario, harmonics: int = 5, period: float = 10.0,
+           criterion: str = "cond", seed: int = 0, max_iterations: int = 200,
+           progress: Callable[[int, float], None] | None = None,
+           shares: tuple[float, float] = (VELOCITY_SHARE, TORQUE_SHARE),
+           build_dir=None) -> Design:
+    """The excitation of ``pkg`` about ``base``'s start pose (module docstring)."""
+    from scipy.optimize import minimize
+
+    if criterion not in CRITERIA:
+        raise RunnerError(f"--criterion {criterion!r}: choose one of {', '.join(CRITERIA)}")
+    if not isinstance(base.trajectory, Circle):
+        raise RunnerError(f"{base.path}: the base scenario's trajectory is already a "
+                          "Fourier series: excite from a scenario with a circle")
+    kernels = Kernels(pkg, build_dir)
+    problem = _Problem(pkg, kernels, base, harmonics, period, criterion,
+                       _kappa_max(pkg, base, kernels), shares)
+    z0 = _start(problem, base, seed)
+    count, best = [0], [problem.objective(z0), z0]
+
+    def step(z: np.ndarray) -> None:
+        """Keeps the best feasible iterate: SLSQP may end on an infeasible one."""
+        count[0] += 1
+        z = problem.rest_projected(z)
+        f = problem.objective(z)
+        if f < best[0] and np.all(problem.constraints(z) >= -SLACK):
+            best[:] = [f, z.copy()]
+        if progress:
+            progress(count[0], best[0])
+
+    cons = [{"type": "ineq", "fun": problem.constraints}]
+    if harmonics > 1:
+        cons.append({"type": "eq", "fun": problem.at_rest})
+    res = minimize(problem.objective, z0, method="SLSQP", constraints=cons,
+                   options={"maxiter": max_iterations, "ftol": 1e-6}, callback=step)
+    step(res.x)
+    z = best[1]
+    z, factor = _shrink_to_limits(problem, z)
+    base_times = np.arange(0.0, _period_of(base), base.ts)
+    reps = max(1, int(round(period / _period_of(base))))
+    bq = tracking_motion(pkg.plant, base.trajectory, base.q0, base_times)
+    base_a = assess(kernels, pkg, *(np.tile(v, (reps, 1)) for v in bq))
+    d = Design(problem.trajectory(z), criterion, int(res.nit), str(res.message), base_a,
+               base_a, base_a, factor, np.zeros(0), np.zeros((0, pkg.n)))
+    return rated(pkg, d, base.ts, kernels=kernels)
+
+
+def rated(pkg: Package, d: Design, ts: float, factor: float = 1.0,
+          kernels: Kernels | None = None) -> Design:
+    """``d`` with its amplitudes times ``factor`` (about its centre), assessed on q_d
+    and on the motion that tracks its x_d; the torque q_d takes, at ``ts``."""
+    kernels = kernels or Kernels(pkg)
+    tr = d.trajectory
+    traj = Fourier(period=tr.period, center=tr.center, sine=factor * tr.sine,
+                   cosine=factor * tr.cosine, plant=tr.plant, m=tr.m, axes=tr.axes)
+    times = np.arange(0.0, traj.period, ts)
+    q, q_dot, q_ddot = traj.joints(times)
+    designed = assess(kernels, pkg, q, q_dot, q_ddot)
+    a_d = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    tau = kernels["regressor_id"](q, q_dot, q_ddot) @ a_d
+    realised = assess(kernels, pkg, *tracking_motion(pkg.plant, traj, q[0], times))
+    return Design(traj, d.criterion, d.iterations, d.status, designed, realised, d.base,
+                  d.shrunk * factor, times, tau)
+
+
+def scenario_text(base: Scenario, d: Design, name: str, periods: int) -> str:
+    """The base scenario's text with the design as its trajectory, started on q_d(0),
+    running ``periods`` periods, and the base's gains frozen as numbers: normalised
+    gains (``gains: auto``) would be resolved again on the new motion, and the base's
+    are the ones known to track on this arm."""
+    from ..scenario.tuning import gains_block, replace_section
+
+    tr = d.trajectory
+    text = base.path.read_text(encoding="utf-8")
+    blocks = {
+        "name": f"name: {name}\n",
+        "description": f"description: identification excitation about {base.name}'s start "
+                       f"({tr.harmonics} harmonics of {1 / tr.period:g} Hz, criterion "
+                       f"{d.criterion})\n",
+        "duration": f"duration: {periods * tr.period!r}   # s: {periods} periods\n",
+        "trajectory": "trajectory:   # q_d(t) = center + sum_k sine_k sin(k w t) + cosine_k "
+                      "cos(k w t), x_d = fk(q_d)\n" + "\n".join(tr.as_yaml()) + "\n",
+        "initial_state": "initial_state:   # on q_d(0), moving with it\n  q: ik\n"
+                         "  q_dot: track\n",
+        "gains": gains_block(base.configs),
+    }
+    for key, block in blocks.items():
+        text = replace_section(text, key, block)
+    head = (f"# Written by hil-run excite from {base.path.name} (base parameters' "
+            f"condition {d.base.condition:.3g} on its circle, {d.realised.condition:.3g} "
+            "here)\n")
+    return head + text
+
+
+@dataclass
+class Tracked:
+    """How a controller followed a written excitation in SIL."""
+
+    controller: str
+    diverged: bool
+    reason: str
+    mean_error: float  # m, of the position rows over the run
+    saturated: int  # steps the torque limits clipped
+
+
+def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
+    """Run the scenario at ``path`` with ``controller`` in SIL (double)."""
+    from contract.manifest import FAULTS
+    from contract.task import position_axes
+
+    from ..runs import controller as make
+    from ..runs import run
+    from ..scenario import load_scenario
+
+    sc = load_scenario(path, pkg)
+    log = run(pkg, sc, make(pkg, sc, controller), duration).log
+    rows = position_axes(pkg.manifest["task"])
+    n = len(log.t)
+    err = np.linalg.norm((log.x[:n] - log.x_d[:n])[:, rows], axis=1) if rows else np.zeros(n)
+    bit = next(f.bit for f in FAULTS if f.name == "SATURATED")
+    return Tracked(controller, log.diverged, log.diverged_reason,
+                   float(np.mean(err)) if n else math.nan,
+                   int(np.count_nonzero(log.flags[:n] & bit)))
