@@ -68,7 +68,12 @@ def _from_run(path: Path, pkg: Package) -> tuple[np.ndarray, ...]:
         raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
                           f"{sha[:12]} against the package's "
                           f"{pkg.manifest['spec_sha256'][:12]})")
-    return log["t"], log["q"], log["q_dot"], log["tau"]
+    # a run's tau_k is held over [t_k, t_k + ts] (zero-order hold): what acts about
+    # t_k is the mean of the torques either side, (tau_{k-1} + tau_k) / 2; taking
+    # tau_k for it is a half-period lag (4 % bias on planar3's p4, 0.03 % without it)
+    tau = np.array(log["tau"], dtype=float)
+    tau[1:] = 0.5 * (tau[1:] + tau[:-1])
+    return log["t"], log["q"], log["q_dot"], tau
 
 
 def read_columns(path: Path, need: list[str], optional: list[str] = (),

@@ -330,11 +330,15 @@ def scenario_text(base: Scenario, d: Design, name: str, periods: int) -> str:
                          "  q_dot: track\n",
         "gains": gains_block(base.configs),
     }
+    # the base's opening comments describe the base: dropped
+    lines = text.splitlines(keepends=True)
+    first = next((i for i, ln in enumerate(lines) if ln[:1].isalpha()), len(lines))
+    text = "".join(lines[first:])
     for key, block in blocks.items():
         text = replace_section(text, key, block)
-    head = (f"# Written by hil-run excite from {base.path.name} (base parameters' "
-            f"condition {d.base.condition:.3g} on its circle, {d.realised.condition:.3g} "
-            "here)\n")
+    head = (f"# An excitation for identification about {base.name}'s start pose, written "
+            f"by hil-run excite\n# (the base parameters' condition: {d.base.condition:.3g} "
+            f"on {base.name}'s circle, {d.realised.condition:.3g} here)\n")
     return head + text
 
 

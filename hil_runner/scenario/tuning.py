@@ -210,13 +210,15 @@ def replace_gains(text: str, block: str) -> str:
 
 def replace_section(text: str, key: str, block: str) -> str:
     """The scenario text with its top-level ``key:`` section (to the next top-level
-    key) replaced by ``block``, or ``block`` appended where there is none; comments
-    and the other sections stay as they were."""
+    key) replaced by ``block``, or ``block`` appended where there is none; comments,
+    blank lines between sections and the other sections stay as they were."""
     lines = text.splitlines(keepends=True)
     start = next((i for i, ln in enumerate(lines) if ln.startswith(f"{key}:")), None)
     if start is None:
         return text.rstrip("\n") + "\n\n" + block
     end = next((i for i in range(start + 1, len(lines))
                 if lines[i][:1].isalpha() and ":" in lines[i]), len(lines))
-    gap = "\n" if block.count("\n") > 1 else ""  # a one-line key keeps its neighbours
-    return "".join(lines[:start]) + block + gap + "".join(lines[end:]).lstrip("\n")
+    # what follows the section's last indented line (blank lines, a column-0 comment
+    # on the next key) is the next section's
+    last = max([start] + [i for i in range(start + 1, end) if lines[i][:1] in (" ", "\t")])
+    return "".join(lines[:start]) + block + "".join(lines[last + 1:])

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from conftest import ROOT
 
-from hil_runner.scenario import gains, model
+from hil_runner.scenario import fourier, gains, model
 from hil_runner.scenario.load import shipped_scenarios
 
 PAGE = (ROOT / "docs" / "scenario.md").read_text()
@@ -21,6 +21,7 @@ DOCUMENTED = {w for block in re.findall(r"`([^`\n]+)`", PROSE)
               for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", block)}
 KEYS = {
     "top": model.TOP_KEYS, "trajectory": model.TRAJECTORY_KEYS, "spin": model.SPIN_KEYS,
+    "fourier": fourier.FOURIER_KEYS,
     "initial_state": model.INITIAL_KEYS, "safety": model.SAFETY_KEYS,
     "projection": model.PROJECTION_KEYS, "plant": model.PLANT_KEYS,
     "noise": model.NOISE_KEYS, "gains": (*model.CONTROLLERS, *model.GAIN_KEYS),

@@ -1,0 +1,181 @@
+"""The fourier trajectory and hil-run excite: x_d and its rates against finite
+differences, the loader's refusals, and the whole way from a designed excitation to
+identified parameters (which the base circle cannot give)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import ROOT
+
+from hil_runner.cli import main
+from hil_runner.identify import identify, load_samples
+from hil_runner.package import load_package
+from hil_runner.scenario import Fourier, ScenarioError, load_scenario
+
+PLANAR3 = ROOT / "generated" / "planar3"
+PUMA = ROOT / "generated" / "puma560"
+
+FOURIER = """name: f
+robot: {robot}
+ts: 0.005
+duration: 2.0
+trajectory:
+  type: fourier
+  period: 4.0
+  center: {center}
+  sine: {sine}
+  cosine: {cosine}
+gains: auto
+"""
+
+
+def _write(tmp_path, robot: str, center, sine, cosine, name: str = "f.yaml"):
+    path = tmp_path / name
+    path.write_text(FOURIER.format(robot=robot, center=list(center), sine=sine,
+                                   cosine=cosine))
+    return path
+
+
+@pytest.mark.parametrize("robot,center", [
+    ("planar3", [1.2, -1.7, 2.0]),          # task x, y, phi: as many joints as coordinates
+    ("puma560", [0.1, 0.6, -1.2, 0.2, 0.5, 0.1]),  # a position task: redundant
+])
+def test_x_d_and_its_rates_are_finite_differences_of_each_other(tmp_path, robot, center):
+    pkg = load_package(ROOT / "generated" / robot)
+    rng = np.random.default_rng(3)
+    n = len(center)
+    sine, cosine = (np.round(0.1 * rng.uniform(-1, 1, (n, 3)), 4).tolist() for _ in "sc")
+    sc = load_scenario(_write(tmp_path, robot, center, sine, cosine), pkg)
+    tr = sc.trajectory
+    assert isinstance(tr, Fourier)
+    h = 1e-5
+    for t in (0.0, 0.37, 1.9, 3.3):
+        q, q_dot, q_ddot = tr.joints(t)
+        x, x_dot, x_ddot = tr(t)
+        qp, qm = tr.joints(t + h), tr.joints(t - h)
+        np.testing.assert_allclose((qp[0] - qm[0]) / (2 * h), q_dot, atol=1e-8)
+        np.testing.assert_allclose((qp[1] - qm[1]) / (2 * h), q_ddot, atol=1e-8)
+        xp, xm = tr(t + h), tr(t - h)
+        np.testing.assert_allclose((xp[0] - xm[0]) / (2 * h), x_dot, atol=1e-8)
+        np.testing.assert_allclose((xp[1] - xm[1]) / (2 * h), x_ddot, atol=1e-7)
+        # the task path is the plant's forward kinematics of q_d
+        np.testing.assert_allclose(x, np.ravel(pkg.plant.fk(q)), atol=1e-15)
+    # the run starts on q_d(0), moving with it
+    np.testing.assert_allclose(sc.q0, tr.joints(0.0)[0], atol=1e-12)
+    J = np.asarray(pkg.plant.jacobian(sc.q0))
+    np.testing.assert_allclose(J @ sc.q_dot0, tr(0.0)[1], atol=1e-10)
+    # batched joints() equal one time at a time
+    times = np.array([0.0, 0.37, 1.9])
+    np.testing.assert_allclose(tr.joints(times)[2][1], tr.joints(0.37)[2], rtol=1e-14)
+
+
+S = "sine: [[0.1], [0.1], [0.1]]"
+C = "cosine: [[0.0], [0.05], [0.0]]"
+FAST = "[" + "0.0, " * 19 + "0.7]"  # the 20th harmonic of 0.25 Hz: 22 rad/s at 0.7 rad
+BAD = [
+    (S, "sine: [[0.1], [0.1]]", "expected 3 rows"),
+    (S, "sine: [[0.1, 0.2], [0.1], [0.1, 0.2]]", "sine[1]"),
+    (C, "cosine: [[0.1, 0.2], [0.1, 0.2], [0.1, 0.2]]", "2 harmonics, but sine has 1"),
+    ("period: 4.0", "period: 0.0", "period"),
+    ("period: 4.0", "period: 0.01", "turns"),
+    ("center: [1.2, -1.7, 2.0]", "center: [3.1, -1.7, 2.0]", "outside its limits"),
+    (S + "\n  " + C, f"sine: [{FAST}, {FAST}, {FAST}]\n  cosine: [{FAST}, {FAST}, {FAST}]",
+     "velocity limit"),
+    ("type: fourier", "type: fourier\n  radius: 0.1", "radius"),
+    (S, "sine: [[nan], [0.1], [0.1]]", "sine"),
+    (S, "sine: []", "expected 3 rows"),
+    (S, "sine: 0.1", "expected 3 rows"),
+    (S, "sine: [[0.1], [0.1], [0.1]]\n  sine: [[0.2], [0.1], [0.1]]", "sine"),
+    ("  center: [1.2, -1.7, 2.0]\n", "", "center: required"),
+]
+
+
+@pytest.mark.parametrize("old,new,words", BAD, ids=range(len(BAD)))
+def test_a_bad_fourier_trajectory_is_refused_with_where_and_why(tmp_path, old, new, words):
+    pkg = load_package(PLANAR3)
+    text = FOURIER.format(robot="planar3", center=[1.2, -1.7, 2.0],
+                          sine=[[0.1], [0.1], [0.1]], cosine=[[0.0], [0.05], [0.0]])
+    assert old in text
+    path = tmp_path / "bad.yaml"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path, pkg)
+    message = "\n".join(info.value.problems)
+    assert words in message and "trajectory" in message, message
+    assert all(p.startswith(str(path)) for p in info.value.problems), message
+
+
+def _identify(run, pkg, tmp_path, noise: float = 0.0):
+    s = load_samples([run], pkg)
+    s.tau = s.tau + np.random.default_rng(1).normal(0.0, noise, s.tau.shape) if noise \
+        else s.tau
+    return identify(pkg, s, "wls", tmp_path / "build")
+
+
+def test_excite_gives_a_scenario_from_which_identify_recovers_every_parameter(tmp_path):
+    """The paper's circle holds phi, so the nominal motion leaves Izz_3 and hx_3
+    undetermined (the report says so); the excitation excite designs about the same
+    start, run in SIL by the same controller and gains, gives every base parameter
+    back, and with torque noise with standard deviations well under the circle run's."""
+    r = CliRunner()
+    out = tmp_path / "exc.yaml"
+    res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                          "--out", str(out), "--harmonics", "3", "--period", "4",
+                          "--periods", "2", "--max-iterations", "60"])
+    assert res.exit_code == 0, res.output
+    report = (tmp_path / "exc-report.md").read_text()
+    assert (tmp_path / "exc.png").stat().st_size > 10_000
+    rows = {ln.split("|")[1].strip(): ln for ln in report.splitlines() if ln.startswith("| p")}
+    assert "unexcited" in rows["p3"] and "unexcited" in rows["p9"], report
+    pkg = load_package(PLANAR3)
+    sc = load_scenario(out, pkg)
+    assert isinstance(sc.trajectory, Fourier) and sc.duration == 8.0
+    np.testing.assert_allclose(sc.q_dot0, 0.0, atol=1e-9)  # starts at rest
+    base = load_scenario(ROOT / "scenarios" / "paper.yaml", pkg)
+    for kind in ("rv", "rvs"):  # the base's gains, frozen
+        for name in ("K", "alpha", "Gamma_d", "Gamma_k"):
+            np.testing.assert_allclose(getattr(sc.configs[kind], name),
+                                       getattr(base.configs[kind], name), rtol=1e-15)
+    runs = {}
+    for name in ("exc", "paper"):
+        runs[name] = tmp_path / f"run-{name}"
+        res = r.invoke(main, ["sil", "--robot", str(PLANAR3), "--scenario",
+                              str(out) if name == "exc" else "paper", "--controller", "rv",
+                              "--out", str(runs[name]), "--figures", "none", "-q"])
+        assert res.exit_code == 0, res.output
+    truth = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    got = _identify(runs["exc"], pkg, tmp_path)
+    # noise-free data: what is left is the filters' and the differentiation's error
+    assert np.max(np.abs(got.values - truth) / np.abs(truth)) < 5e-3, got.values / truth
+    # the same torque noise on both runs (the circle's is the longer, 10 s against 8 s)
+    std = {k: _identify(v, pkg, tmp_path, 0.005).std / np.abs(truth) for k, v in runs.items()}
+    # the worst-determined parameter, and those the circle's own motion leaves out
+    # (its run's transients excite them a little), each three times better
+    assert np.max(std["paper"]) > 3 * np.max(std["exc"]), std
+    for j in (2, 8):  # p3, p9
+        assert std["paper"][j] > 3 * std["exc"][j], (j, std)
+
+
+def test_excite_refuses_before_writing(tmp_path):
+    r = CliRunner()
+    out = tmp_path / "exc.yaml"
+    out.write_text("mine\n")
+    res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                          "--out", str(out)])
+    assert res.exit_code == 2 and "exists" in res.output
+    assert out.read_text() == "mine\n"
+    fresh = tmp_path / "fresh.yaml"
+    res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                          "--out", str(fresh), "--harmonics", "32", "--period", "0.5"])
+    assert res.exit_code == 2 and "lengthen --period" in res.output, res.output
+    res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario",
+                          str(ROOT / "scenarios" / "planar3-excite.yaml"), "--out", str(fresh)])
+    assert res.exit_code == 2 and "already a Fourier series" in res.output, res.output
+    assert not fresh.exists() and not (tmp_path / "fresh-report.md").exists()
+    for bad in (["--share", "0"], ["--harmonics", "0"], ["--criterion", "max"]):
+        res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                              "--out", str(fresh), *bad])
+        assert res.exit_code == 2, (bad, res.output)
+    assert not any(p.name.startswith("fresh") for p in tmp_path.iterdir())
