@@ -29,11 +29,13 @@ from .common import (
 @click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
               default=Path("identified.yaml"), show_default=True,
               help="The parameters file to write (never over a file without --force).")
-@click.option("--method", type=click.Choice(["ols", "wls", "pc-wls"]), default="wls",
+@click.option("--method", type=click.Choice(["ols", "wls", "pc-wls", "iv"]), default="wls",
               show_default=True,
               help="ols: ordinary least squares; wls: each joint weighted by its own "
                    "noise (estimated from the OLS residuals); pc-wls: WLS over physically "
-                   "consistent link parameters (a semidefinite program, cvxpy).")
+                   "consistent link parameters (a semidefinite program, cvxpy); iv: "
+                   "instrumental variables from a noise-free reference motion (a run's "
+                   "scenario, or a CSV's q_ref1..q_refn), for noisy q.")
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
                    "(default: a tenth of the sampling rate).")
@@ -47,7 +49,9 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
     their q, q_dot, tau) or CSV files of a real arm with a header row naming columns t,
     q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N). Writes
     identified.yaml (values, standard deviations, condition, residuals); a scenario
-    starts from it with `estimates: {a_d: {file: identified.yaml}}`.
+    starts from it with `estimates: {a_d: {file: identified.yaml}}`. For --method iv a
+    CSV also names q_ref1..q_refn (the reference motion); a run folder's is its
+    scenario's.
 
     \b
     Examples:
@@ -60,7 +64,7 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
 
     refuse_existing(out, force)
     pkg = load_package(robot)
-    samples = load_samples(list(sources), pkg, cutoff, decimate)
+    samples = load_samples(list(sources), pkg, cutoff, decimate, reference=method == "iv")
     result = solve(pkg, samples, method)
     truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_d"]}
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "

@@ -4,7 +4,13 @@ q_dot and q_ddot, and decimated.
 
 A CSV has a header row naming its columns: ``t`` (s), ``q1`` ... ``qn`` (rad, m for a
 prismatic joint), ``tau1`` ... ``taun`` (N m, N) and optionally ``q_dot1`` ...
-``q_dotn``; other columns are ignored.
+``q_dotn`` and, for instrumental variables, the reference motion ``q_ref1`` ...
+``q_refn``; other columns are ignored.
+
+The reference (``reference=True``) is a noise-free motion close to the measured one,
+the instruments of IV: a run's is the motion that tracks its scenario's x_d exactly
+(q_d itself for a Fourier trajectory on an arm with as many joints as task
+coordinates), a CSV's its q_ref columns, filtered and differentiated as q is.
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ class Samples:
     q_ddot: np.ndarray
     tau: np.ndarray
     sources: list[str]
+    # the reference motion (q, q_dot, q_ddot) at the same times, for IV; None unless asked
+    reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     @property
     def count(self) -> int:
@@ -107,16 +115,43 @@ def read_columns(path: Path, need: list[str], optional: list[str] = (),
     return {c: data[:, i] for i, c in enumerate(names)}
 
 
-def _from_csv(path: Path, n: int) -> tuple[np.ndarray, ...]:
+def _from_csv(path: Path, n: int, reference: bool) -> tuple:
+    """t, q, q_dot (or None), tau and q_ref (or None) of a CSV."""
     def names(stem: str) -> list[str]:
         return [f"{stem}{i + 1}" for i in range(n)]
 
-    col = read_columns(path, ["t", *names("q"), *names("tau")], names("q_dot"),
-                       f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}")
+    need = ["t", *names("q"), *names("tau"), *(names("q_ref") if reference else [])]
+    col = read_columns(path, need, names("q_dot"),
+                       f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}"
+                       + (f"; and for --method iv q_ref1..q_ref{n}" if reference else ""))
     q_dot = np.column_stack([col[c] for c in names("q_dot")]) \
         if all(c in col for c in names("q_dot")) else None
+    q_ref = np.column_stack([col[c] for c in names("q_ref")]) if reference else None
     return (col["t"], np.column_stack([col[c] for c in names("q")]), q_dot,
-            np.column_stack([col[c] for c in names("tau")]))
+            np.column_stack([col[c] for c in names("tau")]), q_ref)
+
+
+def _run_reference(path: Path, pkg: Package, times: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The motion that tracks the run's scenario's x_d exactly, at ``times``."""
+    from ..report.output import load_run
+    from ..scenario import Fourier, ScenarioError, load_scenario
+    from ..scenario.tuning import tracking_motion
+
+    summary, _ = load_run(path)
+    file = summary.get("scenario_file")
+    if not file or not Path(file).is_file():
+        raise RunnerError(f"{path}: --method iv takes its instruments from the run's "
+                          f"scenario, and its file ({file}) is not there: give the run's "
+                          "reference as a CSV's q_ref columns instead")
+    try:
+        sc = load_scenario(Path(file), pkg)
+    except ScenarioError as exc:
+        raise RunnerError(f"{path}: its scenario {file} no longer loads ({exc.problems[0]})"
+                          ) from None
+    if isinstance(sc.trajectory, Fourier) and pkg.n == pkg.m:
+        return sc.trajectory.joints(times)
+    return tracking_motion(pkg.plant, sc.trajectory, sc.q0, times)
 
 
 def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
@@ -129,7 +164,7 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
 
 
 def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
-                 decimate: int | None = None) -> Samples:
+                 decimate: int | None = None, reference: bool = False) -> Samples:
     """The samples of every source, each filtered (cutoff Hz; default a tenth of the
     sampling rate) and differentiated on its own, then decimated and stacked.
 
@@ -146,13 +181,15 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     parts = []
     for src in sources:
         src = Path(src)
+        q_ref = None
         if src.is_dir():
             t, q, q_dot, tau = _from_run(src, pkg)
         elif src.is_file():
-            t, q, q_dot, tau = _from_csv(src, pkg.n)
+            t, q, q_dot, tau, q_ref = _from_csv(src, pkg.n, reference)
         else:
             raise RunnerError(f"{src}: no such run folder or CSV file")
-        cols = {"q": q, "tau": tau, **({"q_dot": q_dot} if q_dot is not None else {})}
+        cols = {"q": q, "tau": tau, **({"q_dot": q_dot} if q_dot is not None else {}),
+                **({"q_ref": q_ref} if q_ref is not None else {})}
         _checked(str(src), np.asarray(t, float), cols)
         fs = 1.0 / float(np.median(np.diff(t)))
         fc = cutoff or fs / 10
@@ -167,6 +204,15 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         edge = min(len(t) // 4, int(math.ceil(2 * fs / fc)))
         step = decimate or max(1, int(round(fs / (2 * fc))))
         keep = slice(edge, len(t) - edge, step)
-        parts.append((t[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep]))
+        ref = ()
+        if reference and q_ref is not None:
+            rf = _lowpass(q_ref, fs, fc)
+            rdf = np.gradient(rf, t, axis=0)
+            ref = (rf[keep], rdf[keep], np.gradient(rdf, t, axis=0)[keep])
+        elif reference:
+            ref = _run_reference(src, pkg, t[keep])
+        parts.append((t[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep], *ref))
     t, q, qd, qdd, tau = (np.concatenate([p[i] for p in parts]) for i in range(5))
-    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources])
+    ref = tuple(np.concatenate([p[i] for p in parts]) for i in range(5, 8)) \
+        if reference else None
+    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref)

@@ -6,6 +6,16 @@
   cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
 - PC-WLS: the WLS fit over standard link parameters a rigid body can have (each link's
   pseudo-inertia positive semidefinite, friction >= 0): consistent.py.
+- IV: instrumental variables (Janot, Vandanjon and Gautier 2014), for data whose q is
+  noisy: the regressor of noisy, differentiated q is correlated with its own errors
+  (and, in closed loop, with the torque's), which biases least squares towards zero; Z
+  = H at a noise-free reference motion close to the measured one is not, so a =
+  (Z^T W H)^-1 Z^T W tau is unbiased. W per joint from the IV residuals; cov(a) by the
+  delete-a-block jackknife over JACKKNIFE_BLOCKS runs of consecutive samples: the
+  regressor's errors are differentiated noise, strongly anti-correlated from sample to
+  sample, which the smooth instruments mostly average out, and a formula that takes the
+  residuals as white (sigma^2 A^-1 Z^T Z A^-T) overstated the spread 30 times on planar3
+  (Newey-West with 40 lags still 3 times).
 
 A parameter that the data does not excite (a zero column, or a direction of H's null
 space) is refused by name: its estimate would be any number.
@@ -22,7 +32,8 @@ from ..bind import Kernels
 from ..package import Package, RunnerError
 from .data import Samples
 
-METHODS = ("ols", "wls", "pc-wls")
+METHODS = ("ols", "wls", "pc-wls", "iv")
+JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
 
@@ -77,7 +88,7 @@ def _excited(H: np.ndarray, tau: np.ndarray, names: list[str], nominal: np.ndarr
 
 def identify(pkg: Package, s: Samples, method: str = "wls",
              build_dir: Path | None = None) -> Identified:
-    """a_d and its standard deviations from ``s`` by ``method`` (ols | wls)."""
+    """a_d and its standard deviations from ``s`` by ``method`` (METHODS)."""
     if method not in METHODS:
         raise RunnerError(f"--method {method!r}: choose one of {', '.join(METHODS)}")
     names = list(pkg.a_d_names)
@@ -96,13 +107,13 @@ def identify(pkg: Package, s: Samples, method: str = "wls",
         s2 = float(np.sum(r ** 2)) / dof
         cov = s2 * np.linalg.inv(H.T @ H)
     else:  # wls, and pc-wls's weights
-        sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, s.count - p / n))
-        sigma = np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
-        w = np.tile(1.0 / sigma, s.count)
+        w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
         Hw, tw = H * w[:, None], tau * w
         a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
         r = (tau - H @ a).reshape(-1, n)
         cov = np.linalg.inv(Hw.T @ Hw)
+    if method == "iv":
+        a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     standard = None
     if method == "pc-wls":  # the WLS fit over physically consistent parameters only
         from .consistent import solve
@@ -114,6 +125,46 @@ def identify(pkg: Package, s: Samples, method: str = "wls",
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
     return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count,
                       standard)
+
+
+def _joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
+    """Each joint's noise from residuals r (count, n), p parameters shared by n joints."""
+    sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, count - p / n))
+    return np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
+
+
+def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
+                  build_dir: Path | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """a, cov(a) and residuals by IV (module docstring), the weights from the IV
+    residuals of the unweighted fit, then once more from the weighted one's."""
+    if s.reference is None:
+        raise RunnerError("--method iv needs a reference motion (load_samples(..., "
+                          "reference=True))")
+    n, p = pkg.n, H.shape[1]
+    Z = regressor(pkg, Samples(s.t, *s.reference, s.tau, s.sources), build_dir)
+    w = np.ones(len(tau))
+    for _ in range(2):
+        Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
+        A = Zw.T @ Hw
+        if np.linalg.cond(A) > 1e12:
+            raise RunnerError("the reference motion's regressor does not determine the "
+                              "parameters (Z^T H singular): use a reference that moves as "
+                              "the data does")
+        a = np.linalg.solve(A, Zw.T @ tw)
+        r = (tau - H @ a).reshape(-1, n)
+        w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
+    # Z^T W H and Z^T W tau per sample, summed per block: each jackknife fit is the
+    # whole sum less one block's
+    Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
+    blocks = np.array_split(np.arange(s.count), min(JACKKNIFE_BLOCKS, s.count))
+    parts = [(Zw[rows].T @ Hw[rows], Zw[rows].T @ tw[rows])
+             for rows in (np.concatenate([np.arange(b[0] * n, (b[-1] + 1) * n)])
+                          for b in blocks)]
+    A_all, b_all = sum(P[0] for P in parts), sum(P[1] for P in parts)
+    drops = np.array([np.linalg.solve(A_all - A, b_all - b) for A, b in parts])
+    B = len(parts)
+    dev = drops - drops.mean(axis=0)
+    return a, (B - 1) / B * dev.T @ dev, r
 
 
 def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:

@@ -149,6 +149,11 @@ def test_excite_gives_a_scenario_from_which_identify_recovers_every_parameter(tm
     got = _identify(runs["exc"], pkg, tmp_path)
     # noise-free data: what is left is the filters' and the differentiation's error
     assert np.max(np.abs(got.values - truth) / np.abs(truth)) < 5e-3, got.values / truth
+    # IV takes its instruments from the run's scenario: q_d itself here
+    s = load_samples([runs["exc"]], pkg, reference=True)
+    np.testing.assert_allclose(s.reference[0], sc.trajectory.joints(s.t)[0], rtol=0, atol=0)
+    got = identify(pkg, s, "iv", tmp_path / "build")
+    assert np.max(np.abs(got.values - truth) / np.abs(truth)) < 5e-3, got.values / truth
     # the same torque noise on both runs (the circle's is the longer, 10 s against 8 s)
     std = {k: _identify(v, pkg, tmp_path, 0.005).std / np.abs(truth) for k, v in runs.items()}
     # the worst-determined parameter, and those the circle's own motion leaves out

@@ -218,3 +218,55 @@ def test_calibration_recovers_the_lengths_and_their_spread(tmp_path):
                                                   f"  a_k: {{file: {out.name}}}"))
     sc = load_scenario(tmp_path / "s.yaml", pkg)
     assert np.allclose(sc.configs["rv"].a_k0, est[0])
+
+
+def _iv_draws(pkg, m, build, tmp_path, q_noise: float, draws: int = 12):
+    """WLS and IV estimates (and IV's reported deviations) over noise draws: q with
+    white noise of q_noise rad, tau with 5 mN m; q_ref the exact motion (a CSV's
+    q_ref columns)."""
+    t, q, qd, qdd = _motion(m, seed=2)
+    tau0 = m.inverse_dynamics(q, qd, qdd)
+    rng = np.random.default_rng(11)
+    est, stds = {"wls": [], "iv": []}, []
+    n = m.n
+    head = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+            + [f"q_ref{i + 1}" for i in range(n)])
+    for k in range(draws):
+        qm = q + rng.normal(0.0, q_noise, q.shape) if q_noise else q
+        tau = tau0 + rng.normal(0.0, 0.005, tau0.shape)
+        src = tmp_path / f"n{k}.csv"
+        np.savetxt(src, np.column_stack([t, qm, tau, q]), delimiter=",",
+                   header=",".join(head), comments="", fmt="%.17g")
+        for method in est:
+            got = identify(pkg, load_samples([src], pkg, cutoff=50.0,
+                                             reference=method == "iv"), method, build)
+            est[method].append(got.values)
+            if method == "iv":
+                stds.append(got.std)
+    bias = {k: np.abs(np.mean(v, axis=0) - m.a_d) / (np.std(v, axis=0, ddof=1)
+                                                     / np.sqrt(len(v)))
+            for k, v in est.items()}
+    return bias, np.std(est["iv"], axis=0, ddof=1) / np.mean(stds, axis=0)
+
+
+def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_path):
+    """q measured with 1 mrad of white noise: differentiated twice, its noise inflates
+    the regressor, and least squares shrinks the inertia parameters towards zero (by
+    tens of standard errors); IV with the exact motion as the reference is unbiased:
+    over 12 draws its mean is within 4 standard errors of the truth for every
+    parameter. Its reported deviations are then conservative (differentiated noise
+    cancels over the record more than blocks of it show); with torque noise alone they
+    are the spread."""
+    pkg, m, build = arm
+    bias, spread_over_reported = _iv_draws(pkg, m, build, tmp_path, 1e-3)
+    assert np.max(bias["wls"]) > 20, bias["wls"]
+    assert np.max(bias["iv"]) < 4, bias["iv"]
+    assert np.all(spread_over_reported < 1.5), spread_over_reported
+    _, spread_over_reported = _iv_draws(pkg, m, build, tmp_path, 0.0)
+    assert np.all((spread_over_reported > 0.5) & (spread_over_reported < 2.0)), \
+        spread_over_reported
+    # without a reference there is nothing to take instruments from
+    t, q, qd, qdd = _motion(m, seed=2)
+    with pytest.raises(RunnerError, match="q_ref"):
+        load_samples([_csv(tmp_path / "plain.csv", t, q, m.inverse_dynamics(q, qd, qdd))],
+                     pkg, reference=True)
