@@ -20,7 +20,7 @@ def _split(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
 
-def _write_spec(path: Path, text: str) -> None:
+def _write_spec(path: Path, text: str, what: str = "") -> None:
     """--spec-out: never over a file of the user's; atomically."""
     from contract.atomic import OutputError, write_file
 
@@ -29,7 +29,7 @@ def _write_spec(path: Path, text: str) -> None:
                    "overwritten)", err=True)
         sys.exit(2)
     _written(lambda: write_file(path, text), OutputError,
-             f"{path} (the spec read from the URDF)")
+             what or f"{path} (the spec read from the URDF)")
 
 
 def _written(write, error: type[Exception], what: str) -> None:
@@ -66,11 +66,17 @@ def _written(write, error: type[Exception], what: str) -> None:
 @click.option("--name", default=None, help="URDF only: the robot's name (a C identifier; "
                                            "default: the URDF's, made one).")
 @click.option("--spec-out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="URDF only: also write the YAML spec read from it (edit it and pass it to "
-                   "codegen instead of the URDF).")
+              help="Write a YAML spec: of a URDF, the spec read from it (edit it and pass it "
+                   "to codegen instead of the URDF); with --identified, SPEC with the "
+                   "identified link parameters (and no package is made).")
+@click.option("--identified", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              metavar="FILE",
+              help="An identified.yaml of hil-run identify --method pc-wls for this spec: "
+                   "--spec-out gets its physically consistent link parameters (mass, COM, "
+                   "inertia, friction).")
 def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: bool,
          base: str | None, tip: str | None, task: str | None, uncertain: str | None,
-         name: str | None, spec_out: Path | None) -> None:
+         name: str | None, spec_out: Path | None, identified: Path | None) -> None:
     """Derive the model of SPEC (a robots/*.yaml file, or a URDF with --base/--tip)
     and emit its package.
 
@@ -92,6 +98,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
       codegen example planar3 > myarm.yaml && codegen myarm.yaml
       codegen robots/planar3.yaml
       codegen arm.urdf --base base_link --tip tool0 --out generated/arm
+      codegen myarm.yaml --identified myarm-id.yaml --spec-out myarm-identified.yaml
     """
     from contract.located import InputError
 
@@ -99,8 +106,12 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     from .spec import SpecError, load_spec, parse_spec
 
     urdf_only = {"--base": base, "--tip": tip, "--task": task, "--uncertain": uncertain,
-                 "--name": name, "--spec-out": spec_out}
+                 "--name": name, "--spec-out": spec_out if identified is None else None}
     is_urdf = spec.suffix.lower() == ".urdf"
+    if identified is not None and (spec_out is None or check):
+        click.echo("codegen: --identified writes a spec: give --spec-out NEW.yaml (and not "
+                   "--check)", err=True)
+        sys.exit(2)
     given = [k for k, v in urdf_only.items() if v is not None]
     if given and not is_urdf:
         click.echo(f"codegen: {', '.join(given)} apply to a URDF input only; {spec} is a "
@@ -113,10 +124,17 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
             text = spec_text(spec, base, tip, name, _split(task), _split(uncertain))
             # errors point into the YAML read from it; the package names the URDF
             robot = replace(parse_spec(text, f"{spec} (read as a spec)"), path=str(spec))
-            if spec_out is not None:
+            if spec_out is not None and identified is None:
                 _write_spec(spec_out, text)
         else:
             robot = load_spec(spec)
+            text = spec.read_text(encoding="utf-8") if identified is not None else ""
+        if identified is not None:
+            from .spec.identified import identified_spec
+
+            _write_spec(spec_out, identified_spec(text, robot, identified, str(spec)),
+                        f"{spec_out} ({robot.name} with {identified.name}'s parameters)")
+            return
     except SpecError as exc:
         click.echo(f"codegen: {spec} is not a valid robot spec:", err=True)
         for problem in exc.problems:

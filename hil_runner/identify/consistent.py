@@ -73,31 +73,64 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
     # scale: the torques' and the regressor's, so the solver sees numbers near 1
     G = Hw @ A
     g_scale = max(float(np.abs(G).max()), 1e-300)
-    t_scale = max(float(np.linalg.norm(tw)), 1e-300)
     resid = (G / g_scale) @ pi - tw / (g_scale)
-    cons = []
     idx = {nm: i for i, nm in enumerate(names)}
+
+    def consistent(x) -> list:
+        """Each link's pseudo-inertia >= 0, friction >= 0, of the expression x."""
+        cons = []
+        for j in range(n):
+            m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = (x[idx[f"{k}_{j + 1}"]]
+                                                           for k in NAMES)
+            half = 0.5 * (ixx + iyy + izz)
+            J = cp.bmat([[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
+                         [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]])
+            cons.append(0.5 * (J + J.T) >> 0)
+        return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
+
+    _solved(cp.Problem(cp.Minimize(cp.sum_squares(resid)), consistent(pi)), pi)
+    first = np.asarray(pi.value, dtype=float)
+    # where the base parameters leave pi free (a planar link's Ixx; a mass seen only
+    # through m c) the solver stops anywhere (4.9 kg for planar3's 0.15 kg link1): move
+    # it, within A's null space (a_d = A pi exactly unchanged), to the smallest
+    # consistent set
+    _, sv, vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size else 0
+    null = vt[rank:].T
+    value = first
+    if null.shape[1]:
+        z = cp.Variable(null.shape[1])
+        moved = first + null @ z
+        try:
+            _solved(cp.Problem(cp.Minimize(cp.sum_squares(moved)), consistent(moved)), z)
+            smallest = first + null @ np.asarray(z.value, dtype=float)
+            # a refinement only: kept where numpy, not the solver, finds it a rigid body
+            if _rigid(smallest, n):
+                value = smallest
+        except RunnerError:
+            pass
+    return A @ value, value, names
+
+
+def _rigid(pi: np.ndarray, n: int, tol: float = 1e-9) -> bool:
+    """Every link's pseudo-inertia positive semidefinite (to tol of its size)."""
     for j in range(n):
-        e = [pi[idx[f"{k}_{j + 1}"]] for k in NAMES]
-        m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = e
-        half = 0.5 * (ixx + iyy + izz)
-        J = cp.bmat([[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
-                     [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]])
-        cons.append(0.5 * (J + J.T) >> 0)
-    cons += [pi[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
-    # a vanishing ridge picks one feasible set where the data leaves pi free
-    ridge = 1e-10 * (t_scale / g_scale) ** -2 if t_scale else 0.0
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(resid) + ridge * cp.sum_squares(pi)),
-                         cons)
+        J = pseudo_inertia(pi[10 * j:10 * j + 10])
+        if np.linalg.eigvalsh(J).min() < -tol * max(1.0, float(np.abs(J).max())):
+            return False
+    return True
+
+
+def _solved(problem, var) -> None:
+    """Solve with Clarabel (SCS if it fails or is missing); RunnerError if neither does."""
+    import cvxpy as cp
+
     for solver in ("CLARABEL", "SCS"):
         if solver in cp.installed_solvers():
             try:
                 problem.solve(solver=solver)
             except cp.error.SolverError:
                 continue
-            if problem.status in ("optimal", "optimal_inaccurate"):
-                break
-    if pi.value is None:
-        raise RunnerError(f"the semidefinite program did not solve ({problem.status})")
-    value = np.asarray(pi.value, dtype=float)
-    return A @ value, value, names
+            if problem.status in ("optimal", "optimal_inaccurate") and var.value is not None:
+                return
+    raise RunnerError(f"the semidefinite program did not solve ({problem.status})")

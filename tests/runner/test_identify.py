@@ -270,3 +270,59 @@ def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_p
     with pytest.raises(RunnerError, match="q_ref"):
         load_samples([_csv(tmp_path / "plain.csv", t, q, m.inverse_dynamics(q, qd, qdd))],
                      pkg, reference=True)
+
+
+def test_codegen_writes_the_identified_spec_and_its_package_has_those_parameters(arm,
+                                                                                  tmp_path):
+    """codegen --identified: the spec with PC-WLS's link parameters (the payload folded
+    into them), which codegen then derives again from scratch: the new package's base
+    parameters are the identified ones (a second derivation, 1e-8). Its masses are a
+    rigid body's near the spec's, not the solver's arbitrary choice where the data says
+    nothing. Files of the wrong kind or spec, and outputs that exist, are refused."""
+    pytest.importorskip("cvxpy", reason="cvxpy is not installed")
+    import json
+
+    import yaml
+
+    from generator.cli import main as codegen
+
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m, seed=4)
+    src = _csv(tmp_path / "log.csv", t, q, m.inverse_dynamics(q, qd, qdd))
+    r = CliRunner()
+    ident = tmp_path / "id.yaml"
+    res = r.invoke(main, ["identify", str(src), "--robot", str(PLANAR3), "--method",
+                          "pc-wls", "--cutoff", "50", "--out", str(ident)])
+    assert res.exit_code == 0, res.output
+    spec = ROOT / "robots" / "planar3.yaml"
+    new = tmp_path / "planar3-id.yaml"
+    res = r.invoke(codegen, [str(spec), "--identified", str(ident), "--spec-out", str(new)])
+    assert res.exit_code == 0, res.output
+    doc = yaml.safe_load(new.read_text())
+    assert "payload" not in doc
+    for link, true_mass in zip(doc["links"], (0.15, 0.10, 0.28 + 0.10), strict=True):
+        assert 0.5 * true_mass < link["mass"] < 2 * true_mass, doc["links"]
+    out = tmp_path / "pkg"
+    res = r.invoke(codegen, [str(new), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    again = {e["name"]: e["value"] for e in json.loads((out / "manifest.json").read_text())["a_d"]}
+    identified = yaml.safe_load(ident.read_text())["a_d"]
+    for name, v in again.items():
+        assert abs(v - identified[name]["value"]) <= 1e-8 * abs(identified[name]["value"]), \
+            (name, v, identified[name])
+    # refusals: an existing --spec-out, no --spec-out, a WLS file, another spec's file
+    before = new.read_text()
+    res = r.invoke(codegen, [str(spec), "--identified", str(ident), "--spec-out", str(new)])
+    assert res.exit_code == 2 and new.read_text() == before
+    res = r.invoke(codegen, [str(spec), "--identified", str(ident)])
+    assert res.exit_code == 2 and "--spec-out" in res.output
+    wls = tmp_path / "wls.yaml"
+    assert r.invoke(main, ["identify", str(src), "--robot", str(PLANAR3), "--cutoff", "50",
+                           "--out", str(wls)]).exit_code == 0
+    res = r.invoke(codegen, [str(spec), "--identified", str(wls), "--spec-out",
+                             str(tmp_path / "x.yaml")])
+    assert res.exit_code == 2 and "pc-wls" in res.output, res.output
+    res = r.invoke(codegen, [str(ROOT / "robots" / "scara4.yaml"), "--identified", str(ident),
+                             "--spec-out", str(tmp_path / "y.yaml")])
+    assert res.exit_code == 2 and "another spec" in res.output, res.output
+    assert not (tmp_path / "x.yaml").exists() and not (tmp_path / "y.yaml").exists()
