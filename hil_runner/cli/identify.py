@@ -42,9 +42,14 @@ from .common import (
 @click.option("--decimate", type=click.IntRange(1, 1000), default=None, metavar="K",
               help="Keep every K-th sample after filtering (default: sampling rate / (2 "
                    "cutoff), so that the kept samples' noise is uncorrelated).")
-@click.option("--force", is_flag=True, help="Replace --out if it exists.")
+@click.option("--validate", "validate", multiple=True,
+              type=click.Path(exists=True, path_type=Path), metavar="RUN|CSV",
+              help="A run or CSV not fitted: its torque predicted by the identified "
+                   "parameters against the measured one (RMS per joint in --out, a figure "
+                   "beside it). Repeatable.")
+@click.option("--force", is_flag=True, help="Replace --out (and its figure) if they exist.")
 @guard
-def identify(sources, robot, out, method, cutoff, decimate, force):
+def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
     their q, q_dot, tau) or CSV files of a real arm with a header row naming columns t,
     q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N). Writes
@@ -61,11 +66,19 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
     from ..identify import identify as solve
     from ..identify import load_samples
     from ..identify.solve import to_yaml
+    from ..identify.validate import figure, predicted
 
+    png = out.with_name(out.stem + "-validation.png")
     refuse_existing(out, force)
+    if validate:
+        refuse_existing(png, force)
     pkg = load_package(robot)
     samples = load_samples(list(sources), pkg, cutoff, decimate, reference=method == "iv")
     result = solve(pkg, samples, method)
+    check = None
+    if validate:
+        # the same filters as the fit's, every sample kept (the figure's)
+        check = predicted(pkg, load_samples(list(validate), pkg, cutoff, 1), result)
     truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_d"]}
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
                f"{result.condition:.3g}, residual RMS "
@@ -73,8 +86,15 @@ def identify(sources, robot, out, method, cutoff, decimate, force):
     click.echo(f"{'param':8s} {'value':>14s} {'std':>11s} {'spec value':>14s}")
     for name, v, sd in zip(result.names, result.values, result.std, strict=True):
         click.echo(f"{name:8s} {v:14.6g} {sd:11.3g} {truth[name]:14.6g}")
-    write_text(out, to_yaml(pkg, result, samples.sources))
-    click.echo(f"hil-run: wrote {out}", err=True)
+    if check is not None:
+        click.echo("validation (not fitted): torque prediction error RMS "
+                   + ", ".join(f"{v:.3g}" for v in check.rms) + " N m, "
+                   + ", ".join(f"{100 * v:.2g} %" for v in check.relative) + " of each "
+                   "joint's RMS torque")
+    write_text(out, to_yaml(pkg, result, samples.sources, check))
+    if check is not None:
+        figure(pkg, check, png)
+    click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
 
 
 @click.command("calibrate")

@@ -167,7 +167,7 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     return a, (B - 1) / B * dev.T @ dev, r
 
 
-def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:
+def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None) -> str:
     """identified.yaml: every base parameter with its value, standard deviation and
     formula, the fit's condition and residuals; what a scenario's estimates read."""
     formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
@@ -179,7 +179,17 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str]) -> str:
              "residual_rms:     # N m (N for a prismatic joint), per joint",
              *[f"  {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
                                                       result.residual_rms, strict=True)],
-             "sources:", *[f"  - {s!r}" for s in sources], "a_d:"]
+             "sources:", *[f"  - {s!r}" for s in sources]]
+    if check is not None:  # validate.Prediction
+        lines += ["validation:   # torque predicted on data not fitted",
+                  "  sources:", *[f"    - {s!r}" for s in check.sources],
+                  "  rms_error:   # N m (N), per joint",
+                  *[f"    {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
+                                                           check.rms, strict=True)],
+                  "  relative:    # of each joint's RMS torque",
+                  *[f"    {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
+                                                           check.relative, strict=True)]]
+    lines.append("a_d:")
     if result.standard:
         lines.insert(-1, "standard:   # one physically consistent set (pc-wls), link frames")
         for k, v in result.standard.items():

@@ -149,6 +149,16 @@ def test_excite_gives_a_scenario_from_which_identify_recovers_every_parameter(tm
     got = _identify(runs["exc"], pkg, tmp_path)
     # noise-free data: what is left is the filters' and the differentiation's error
     assert np.max(np.abs(got.values - truth) / np.abs(truth)) < 5e-3, got.values / truth
+    # validated on the circle run, which was not fitted: the torque it predicts there
+    ident = tmp_path / "id.yaml"
+    res = r.invoke(main, ["identify", str(runs["exc"]), "--robot", str(PLANAR3), "--out",
+                          str(ident), "--validate", str(runs["paper"])])
+    assert res.exit_code == 0, res.output
+    import yaml
+
+    check = yaml.safe_load(ident.read_text())["validation"]
+    assert max(check["relative"].values()) < 1e-3, check
+    assert (tmp_path / "id-validation.png").stat().st_size > 10_000
     # IV takes its instruments from the run's scenario: q_d itself here
     s = load_samples([runs["exc"]], pkg, reference=True)
     np.testing.assert_allclose(s.reference[0], sc.trajectory.joints(s.t)[0], rtol=0, atol=0)
