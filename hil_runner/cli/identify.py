@@ -179,7 +179,7 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
       hil-run sil --scenario exc.yaml --controller rv --out runs/exc
       hil-run identify runs/exc --robot generated/planar3 --out planar3-id.yaml
     """
-    from ..identify.excite import SHRINK, TRIES, design, rated, scenario_text, track
+    from ..identify.excite import SHRINK, design, tracked_design
     from ..identify.excite_report import figure, report
     from ..scenario.model import MAX_TURN_PER_PERIOD as MAX_TURN
     from ..scenario.model import RUN_NAME
@@ -205,25 +205,12 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
                f"({criterion})", err=True)
     d = design(pkg, base, harmonics, period, criterion, seed, max_iterations, progress,
                (share, share))
-    # what is written is what the loader accepts and CONTROLLER tracks, both checked on
-    # a file beside --out (its relative estimate files resolve as the final one's will)
-    tmp = out.with_name(f".{out.name}.check")
-    try:
-        for _ in range(TRIES):
-            text = scenario_text(base, d, name, periods)
-            write_text(tmp, text)
-            tracked = track(pkg, tmp, controller)
-            if not tracked.diverged:
-                break
-            click.echo(f"  {controller.upper()} diverged on it in SIL ({tracked.reason}): "
-                       f"amplitudes x {SHRINK}", err=True)
-            d = rated(pkg, d, base.ts, SHRINK)
-        else:
-            raise RunnerError(f"{controller.upper()} with {base.name}'s gains diverged on "
-                              f"the excitation even at {d.shrunk:.2g} of its amplitudes: "
-                              "lower --share, lengthen --period, or tune the gains")
-    finally:
-        tmp.unlink(missing_ok=True)
+    # checked on a file beside --out (its relative estimate files resolve as the final
+    # one's will)
+    d, text, tracked = tracked_design(
+        pkg, base, d, name, periods, controller, out.with_name(f".{out.name}.check"),
+        lambda why: click.echo(f"  {controller.upper()} diverged on it in SIL ({why}): "
+                               f"amplitudes x {SHRINK}", err=True))
     write_text(out, text)
     write_text(report_path, report(pkg, base.name, d, tracked))
     figure(pkg, d, png)

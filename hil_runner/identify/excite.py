@@ -371,3 +371,34 @@ def track(pkg: Package, path, controller: str, duration: float | None = None) ->
     return Tracked(controller, log.diverged, log.diverged_reason,
                    float(np.mean(err)) if n else math.nan,
                    int(np.count_nonzero(log.flags[:n] & bit)))
+
+
+def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
+                   controller: str, scratch, on_diverged=None
+                   ) -> tuple[Design, str, Tracked]:
+    """The design, its scenario text and how ``controller`` tracked it in SIL: what is
+    written is what the loader accepts and the controller follows, both checked on the
+    file ``scratch`` (removed after); where it diverges, the amplitudes are shrunk by
+    SHRINK, up to TRIES times (``on_diverged(reason)`` told each time)."""
+    from pathlib import Path
+
+    scratch = Path(scratch)
+    try:
+        for _ in range(TRIES):
+            text = scenario_text(base, d, name, periods)
+            try:
+                scratch.write_text(text, encoding="utf-8")
+            except OSError as exc:
+                raise RunnerError(f"{scratch}: cannot write the scenario to check ({exc})"
+                                  ) from None
+            tracked = track(pkg, scratch, controller)
+            if not tracked.diverged:
+                return d, text, tracked
+            if on_diverged:
+                on_diverged(tracked.reason)
+            d = rated(pkg, d, base.ts, SHRINK)
+    finally:
+        scratch.unlink(missing_ok=True)
+    raise RunnerError(f"{controller.upper()} with {base.name}'s gains diverged on the "
+                      f"excitation even at {d.shrunk:.2g} of its amplitudes: lower --share, "
+                      "lengthen --period, or tune the gains")
