@@ -87,6 +87,7 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/model_api.py --out bench/results/model_api.json
 	$(BIN)/python bench/process_time.py --out bench/results/process_time.json
 	$(BIN)/python bench/identify.py --out bench/results/identify.json
+	$(BIN)/python bench/identify_loop.py --out bench/results/identify_loop.json
 
 # Per-kernel worst errors of a generated package against its spec (exit 1 on a mismatch)
 verify: $(STAMP)

@@ -7,7 +7,8 @@ Three kinds of input, drawn by hypothesis:
 - the shipped text with characters inserted, deleted or replaced (broken YAML);
 - a random YAML document, and a few classics (alias bombs, deep nesting, binary).
 
-``FUZZ_EXAMPLES`` sets the number of examples (make fuzz runs a longer pass).
+``FUZZ_EXAMPLES`` sets the number of examples: 600 in make test (a smoke pass, each
+loader's fuzz about 15 s of the 10-minute budget), 20000 in make fuzz.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import yaml
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "1000"))
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "600"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=list(HealthCheck))
 

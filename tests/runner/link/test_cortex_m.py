@@ -99,8 +99,9 @@ def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
 
 
 def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path):
-    """The UR5 from its URDF for 2 s: within POSE_BOUND of float SIL (its log R kernel
-    calls each platform's sinf and atan2f), and not bit for bit."""
+    """The UR5 from its URDF for 1 s: within POSE_BOUND of float SIL (its log R kernel
+    calls each platform's sinf and atan2f), and not bit for bit. (POSE_BOUND was
+    measured over 2 s; a second of it is what the test budget holds.)"""
     from generator.emit.package import render_package, write_package
     from generator.model import build_model
     from generator.spec import parse_spec
@@ -111,7 +112,7 @@ def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path):
                                 uncertain=["o2_y", "o3_z"],
                                 extra="payload: {mass: 0.5, position: tip}"))
     write_package(render_package(build_model(spec), "both"), tmp_path / "ur5")
-    _same_as_float_sil(tmp_path / "ur5", UR5_POSE, "rv", 2.0, tmp_path, exact=False)
+    _same_as_float_sil(tmp_path / "ur5", UR5_POSE, "rv", 1.0, tmp_path, exact=False)
 
 
 def test_injected_faults_through_the_emulated_uart(tmp_path):

@@ -1,0 +1,256 @@
+"""Identification in the closed loop, on SIL data: the designed excitation against the
+scenario's circle, the spread of the estimates against the Cramér-Rao bound, the
+torque predicted on a run not fitted, the adaptive run started from identified
+estimates, and the physical consistency of PC-WLS.
+
+    python bench/identify_loop.py --out bench/results/identify_loop.json \
+        [--robots planar3,puma560,ur5] [--draws 30]
+
+Per robot (planar3: scenario paper; puma560: puma560-circle; ur5: ur5-pose, its package
+generated from example-robot-data's URDF):
+
+1. ``hil-run excite``'s design about the base scenario (5 harmonics of 0.1 Hz, cond),
+   checked in SIL with RV: each base parameter's Cramér-Rao bound (relative, unit
+   torque noise, over one period) on the circle's motion and on the excitation's, as a
+   controller tracks them; target: the worst parameter's bound at least 10x lower.
+2. The excitation scenario run in SIL (RV, its base's gains); its log given realistic
+   noise: q quantised like a 2^16-count encoder, 1 % torque noise per joint (of its RMS
+   torque, fresh per draw), at the scenario's rate. Identified by WLS and IV over the
+   draws: each parameter's spread against the bound sigma (H^T S^-1 H)^-1 at the run's
+   exact states, and its bias against its spread; the anchor OLS on raw central
+   differences (no filter, no weights).
+3. Validation: one draw's WLS estimate predicts the torque of the base circle's SIL run
+   (with its own noise): the prediction error's RMS against the noise floor (the same
+   filter's output of the noise alone); target 1.1.
+4. Closed loop (RV and RVS): the base scenario started from the identified a_d (its
+   file, as a user would) against its own start (0.8 a_d): time until the position
+   error stays under 1 mm, and the mean error.
+5. PC-WLS on a draw: every link's pseudo-inertia eigenvalues, by numpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+sys.path.insert(0, str(ROOT))
+
+from harness import write_result  # noqa: E402
+
+from hil_runner.identify import identify, load_samples  # noqa: E402
+from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
+from hil_runner.identify.data import Samples  # noqa: E402
+from hil_runner.identify.excite import design, tracked_design  # noqa: E402
+from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
+from hil_runner.package import load_package  # noqa: E402
+from hil_runner.runs import controller as make_controller  # noqa: E402
+from hil_runner.runs import run  # noqa: E402
+from hil_runner.scenario import load_scenario  # noqa: E402
+from hil_runner.scenario.tuning import replace_section, tracking_motion  # noqa: E402
+
+BASES = {"planar3": "paper", "puma560": "puma560-circle", "ur5": "ur5-pose"}
+COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
+
+
+def package(robot: str, work: Path):
+    """The robot's package: shipped, or for the UR5 generated from example-robot-data's
+    URDF as scenarios/ur5-pose.yaml says."""
+    if robot != "ur5":
+        return load_package(ROOT / "generated" / robot)
+    import subprocess
+    from importlib import metadata
+
+    dist = metadata.distribution("example-robot-data")
+    urdf = Path(str(dist.locate_file(
+        "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
+    out = work / "ur5"
+    subprocess.run([sys.executable, "-m", "generator.cli", str(urdf), "--base", "base_link",
+                    "--tip", "tool0", "--task", "x,y,z,rx,ry,rz", "--uncertain",
+                    "o2_y,o3_z", "--name", "ur5", "--out", str(out)], check=True, cwd=ROOT,
+                   capture_output=True)
+    return load_package(out)
+
+
+def sil(pkg, path: Path, kind: str = "rv"):
+    sc = load_scenario(path, pkg)
+    return sc, run(pkg, sc, make_controller(pkg, sc, kind)).log
+
+
+def write_csv(path: Path, t, q, tau) -> Path:
+    n = q.shape[1]
+    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+    np.savetxt(path, np.column_stack([t, q, tau]), delimiter=",", header=",".join(head),
+               comments="", fmt="%.17g")
+    return path
+
+
+def held(tau: np.ndarray) -> np.ndarray:
+    """The torque acting about each sample of a zero-order-held log (identify's own
+    reading of a run folder, applied here to the CSVs written from one)."""
+    out = np.array(tau, float)
+    out[1:] = 0.5 * (tau[1:] + tau[:-1])
+    return out
+
+
+def noisy(rng, q, tau, sigma):
+    """q through the encoder (quantised), tau with its noise (fresh each draw)."""
+    quantum = 2 * np.pi / COUNTS
+    return np.round(q / quantum) * quantum, tau + rng.normal(0.0, sigma, tau.shape)
+
+
+def time_to(log, limit: float, rows) -> float:
+    err = np.linalg.norm((log.x - log.x_d)[:, rows], axis=1)
+    above = np.flatnonzero(err >= limit)
+    if not len(above):
+        return 0.0
+    return math.inf if above[-1] == len(err) - 1 else float(log.t[above[-1] + 1])
+
+
+def bench_robot(robot: str, draws: int, work: Path) -> dict:
+    from contract.task import position_axes
+
+    pkg = package(robot, work)
+    base_path = ROOT / "scenarios" / f"{BASES[robot]}.yaml"
+    base = load_scenario(base_path, pkg)
+    out: dict = {"n": pkg.n, "p": len(pkg.a_d_names), "base_scenario": base.name}
+    # 1. the excitation
+    d = design(pkg, base, 5, 10.0, "cond", 0, 200)
+    d, text, tracked = tracked_design(pkg, base, d, "exc", 2, "rv", work / "check.yaml")
+    exc = work / f"{robot}-exc.yaml"
+    exc.write_text(text)
+    worst_base, worst_exc = d.base.worst, d.realised.worst
+    out["excitation"] = {
+        "condition_circle": d.base.condition, "condition_excitation": d.realised.condition,
+        "worst_bound_circle": worst_base, "worst_bound_excitation": worst_exc,
+        "worst_ratio": worst_base / worst_exc, "meets_10x": bool(worst_base >= 10 * worst_exc),
+        "unexcited_on_circle": [nm for nm, b in zip(pkg.a_d_names, d.base.bound, strict=True)
+                                if not np.isfinite(b)],
+        "amplitude_factor": d.shrunk, "rv_mean_error_m": tracked.mean_error}
+    # 2. SIL data with noise, over draws
+    sc, log = sil(pkg, exc)
+    t, q, tau = log.t, log.q, held(log.tau)
+    sigma = TORQUE_NOISE * np.sqrt(np.mean(tau ** 2, axis=0))
+    exact = Samples(t, q, log.q_dot, np.gradient(log.q_dot, t, axis=0), tau, [])
+    H = regressor(pkg, exact, work / "build")
+    w = np.tile(1.0 / sigma, len(t))
+    bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    truth = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    rng = np.random.default_rng(3)
+    est = {"wls": [], "iv": [], "raw_ols": []}
+    first = None
+    for _ in range(draws):
+        qm, tm = noisy(rng, q, tau, sigma)
+        src = write_csv(work / "d.csv", t, qm, tm)
+        s = load_samples([src], pkg)
+        est["wls"].append(identify(pkg, s, "wls", work / "build").values)
+        first = first or s
+        # IV's reference: the run's scenario tracked exactly (identify's own for a run)
+        s.reference = sc.trajectory.joints(s.t) if pkg.n == pkg.m else \
+            tracking_motion(pkg.plant, sc.trajectory, sc.q0, s.t)
+        est["iv"].append(identify(pkg, s, "iv", work / "build").values)
+        qd_raw = np.gradient(qm, t, axis=0)
+        H_a = regressor(pkg, Samples(t, qm, qd_raw, np.gradient(qd_raw, t, axis=0), tm, []),
+                        work / "build")
+        est["raw_ols"].append(np.linalg.lstsq(H_a, tm.reshape(-1), rcond=None)[0])
+    out["sil_noise"] = {"draws": draws, "encoder_counts": COUNTS, "torque_noise": TORQUE_NOISE,
+                        "rate_hz": 1 / sc.ts, "methods": {}}
+    for method, values in est.items():
+        if not values:
+            continue
+        v = np.array(values)
+        spread = v.std(axis=0, ddof=1)
+        bias = np.abs(v.mean(axis=0) - truth)
+        out["sil_noise"]["methods"][method] = {
+            "spread_over_bound": dict(zip(pkg.a_d_names, (spread / bound).round(3).tolist(),
+                                          strict=True)),
+            "bias_over_spread": dict(zip(pkg.a_d_names, (bias / spread).round(3).tolist(),
+                                         strict=True)),
+            "worst_spread_over_bound": float((spread / bound).max()),
+            "median_spread_over_bound": float(np.median(spread / bound)),
+            "worst_bias_over_spread": float((bias / spread).max()),
+            "meets_1_2x_bound": bool((spread / bound).max() <= 1.2),
+            "meets_bias_1_std": bool((bias / spread).max() <= 1.0),
+            "rms_relative_error": float(np.sqrt(np.mean(((v - truth) / np.maximum(
+                np.abs(truth), 1e-3 * np.abs(truth).max())) ** 2)))}
+    ours = out["sil_noise"]["methods"]["wls"]["rms_relative_error"]
+    out["sil_noise"]["anchor_raw_ols_error_over_wls"] = \
+        out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error"] / ours
+    # 3. validation on the circle run, with noise of its own
+    qm, tm = noisy(rng, q, tau, sigma)
+    fitted = identify(pkg, load_samples([write_csv(work / "fit.csv", t, qm, tm)], pkg),
+                      "wls", work / "build")
+    _, clog = sil(pkg, base_path)
+    ct, ctau = clog.t, held(clog.tau)
+    noise = rng.normal(0.0, sigma, ctau.shape)
+    cq = noisy(rng, clog.q, ctau, sigma)[0]
+    check = load_samples([write_csv(work / "val.csv", ct, cq, ctau + noise)], pkg,
+                         decimate=1)
+    floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, noise)], pkg,
+                         decimate=1).tau  # the filter's output of the noise alone
+    pred = (regressor(pkg, check, work / "build") @ fitted.values).reshape(-1, pkg.n)
+    rms = np.sqrt(np.mean((pred - check.tau) ** 2, axis=0))
+    floor_rms = np.sqrt(np.mean(floor ** 2, axis=0))
+    out["validation"] = {"rms_error": rms.tolist(), "noise_floor": floor_rms.tolist(),
+                         "ratio": (rms / floor_rms).tolist(),
+                         "meets_1_1x": bool(np.all(rms <= 1.1 * floor_rms))}
+    # 4. the closed loop from the identified estimates (the file a user would write)
+    ident = work / f"{robot}-id.yaml"
+    ident.write_text(to_yaml(pkg, fitted, ["bench"]))
+    started = work / f"{robot}-from-id.yaml"
+    block = f"estimates:\n  a_d: {{file: {ident}}}\n"
+    a_k = "\n".join(ln for ln in base_path.read_text().splitlines()
+                    if ln.strip().startswith("a_k:"))
+    started.write_text(replace_section(base_path.read_text(), "estimates",
+                                       block + (a_k + "\n" if a_k else "")))
+    rows = position_axes(pkg.manifest["task"])
+    out["closed_loop"] = {}
+    for kind in ("rv", "rvs"):
+        res = {}
+        for label, path in (("spec_0.8x", base_path), ("identified", started)):
+            _, lg = sil(pkg, path, kind)
+            err = np.linalg.norm((lg.x - lg.x_d)[:, rows], axis=1)
+            res[label] = {"time_to_1mm_s": time_to(lg, 1e-3, rows),
+                          "mean_error_mm": 1e3 * float(np.mean(err)),
+                          "diverged": bool(lg.diverged)}
+        out["closed_loop"][kind] = res
+    # 5. physical consistency, checked by numpy
+    try:
+        pc = identify(pkg, first, "pc-wls", work / "build")
+        A, names = standard_map(pkg)
+        pi = np.array([pc.standard[k] for k in names])
+        eig = [float(np.linalg.eigvalsh(pseudo_inertia(pi[10 * j:10 * j + 10])).min())
+               for j in range(pkg.n)]
+        out["physical_consistency"] = {"min_pseudo_inertia_eigenvalue_per_link": eig,
+                                       "all_nonnegative": bool(min(eig) >= -1e-9)}
+    except Exception as exc:  # noqa: BLE001  (a solver failure is a result to report)
+        out["physical_consistency"] = {"error": str(exc)}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--draws", type=int, default=30)
+    ap.add_argument("--robots", default="planar3,puma560,ur5")
+    args = ap.parse_args()
+    doc = {}
+    with tempfile.TemporaryDirectory(prefix="bench-identify-loop-") as tmp:
+        for r in args.robots.split(","):
+            try:
+                doc[r] = bench_robot(r, args.draws, Path(tmp))
+            except Exception as exc:  # noqa: BLE001  (one arm's failure is reported)
+                doc[r] = {"error": f"{type(exc).__name__}: {exc}"}
+            print(json.dumps({r: doc[r]}, default=str)[:400], file=sys.stderr)
+    write_result(doc, args.out)
+
+
+if __name__ == "__main__":
+    main()
