@@ -65,17 +65,23 @@ def package(robot: str, work: Path):
     URDF as scenarios/ur5-pose.yaml says."""
     if robot != "ur5":
         return load_package(ROOT / "generated" / robot)
-    import subprocess
     from importlib import metadata
 
     dist = metadata.distribution("example-robot-data")
     urdf = Path(str(dist.locate_file(
         "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
+    from generator.emit.package import render_package, write_package
+    from generator.model import build_model
+    from generator.spec import parse_spec
+    from generator.spec.urdf import spec_text
+
+    # scenarios/ur5-pose.yaml's arm: the pose task, two uncertain lengths, a tip payload
+    spec = parse_spec(spec_text(urdf, "base_link", "tool0", name="ur5",
+                                task=["x", "y", "z", "rx", "ry", "rz"],
+                                uncertain=["o2_y", "o3_z"],
+                                extra="payload: {mass: 0.5, position: tip}"))
     out = work / "ur5"
-    subprocess.run([sys.executable, "-m", "generator.cli", str(urdf), "--base", "base_link",
-                    "--tip", "tool0", "--task", "x,y,z,rx,ry,rz", "--uncertain",
-                    "o2_y,o3_z", "--name", "ur5", "--out", str(out)], check=True, cwd=ROOT,
-                   capture_output=True)
+    write_package(render_package(build_model(spec), "both"), out)
     return load_package(out)
 
 

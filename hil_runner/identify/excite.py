@@ -238,7 +238,9 @@ def _shrink_to_limits(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, flo
     factor = 1.0
     for _ in range(60):
         zz = np.concatenate([z[:n], factor * z[n:]])
-        if np.all(fine.constraints(zz) >= -1e-12):
+        # the design points' own tolerance: what shrinking cannot move (the centre) was
+        # accepted there, and the margins (5 % of a range, half a limit) absorb it
+        if np.all(fine.constraints(zz) >= -SLACK):
             return zz, factor
         factor *= 0.97
     raise RunnerError("the design could not be brought within the limits on a fine grid: "
