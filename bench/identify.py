@@ -37,6 +37,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
+from idstats import draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.solve import regressor  # noqa: E402
@@ -57,14 +58,6 @@ def motion(n: int, seed: int):
             qd[:, j] += amp * w * np.cos(w * t + ph)
             qdd[:, j] -= amp * w * w * np.sin(w * t + ph)
     return t, q, qd, qdd
-
-
-def write_csv(path: Path, t, q, tau) -> Path:
-    n = q.shape[1]
-    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
-    np.savetxt(path, np.column_stack([t, q, tau]), delimiter=",", header=",".join(head),
-               comments="", fmt="%.17g")
-    return path
 
 
 def bench_robot(robot: str, draws: int, work: Path) -> dict:
@@ -99,20 +92,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
            "noise_rel": NOISE, "encoder_counts": COUNTS, "cutoff_hz": CUTOFF,
            "rate_hz": RATE, "methods": {}}
     for method, values in est.items():
-        v = np.array(values)
-        spread = v.std(axis=0, ddof=1)
-        bias = np.abs(v.mean(axis=0) - truth)
-        rel = np.sqrt(np.mean(((v - truth) / np.where(truth == 0, 1, truth)) ** 2, axis=0))
-        out["methods"][method] = {
-            "spread_over_bound": dict(zip(pkg.a_d_names, (spread / bound).round(3).tolist(),
-                                          strict=True)),
-            "bias_over_spread": dict(zip(pkg.a_d_names, (bias / spread).round(3).tolist(),
-                                         strict=True)),
-            "rms_relative_error": dict(zip(pkg.a_d_names, rel.tolist(), strict=True)),
-            "worst_spread_over_bound": float((spread / bound).max()),
-            "worst_bias_over_spread": float((bias / spread).max()),
-            "meets_1_2x_bound": bool((spread / bound).max() <= 1.2),
-            "meets_bias_1_std": bool((bias / spread).max() <= 1.0)}
+        out["methods"][method] = draw_stats(pkg.a_d_names, values, truth, bound)
     ours = np.array(list(out["methods"]["wls"]["rms_relative_error"].values()))
     anchor = np.array(list(out["methods"]["raw_ols"]["rms_relative_error"].values()))
     out["anchor_error_over_ours"] = {

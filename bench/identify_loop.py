@@ -44,6 +44,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
+from idstats import draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
@@ -88,14 +89,6 @@ def package(robot: str, work: Path):
 def sil(pkg, path: Path, kind: str = "rv"):
     sc = load_scenario(path, pkg)
     return sc, run(pkg, sc, make_controller(pkg, sc, kind)).log
-
-
-def write_csv(path: Path, t, q, tau) -> Path:
-    n = q.shape[1]
-    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
-    np.savetxt(path, np.column_stack([t, q, tau]), delimiter=",", header=",".join(head),
-               comments="", fmt="%.17g")
-    return path
 
 
 def held(tau: np.ndarray) -> np.ndarray:
@@ -169,26 +162,13 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     out["sil_noise"] = {"draws": draws, "encoder_counts": COUNTS, "torque_noise": TORQUE_NOISE,
                         "rate_hz": 1 / sc.ts, "methods": {}}
     for method, values in est.items():
-        if not values:
-            continue
-        v = np.array(values)
-        spread = v.std(axis=0, ddof=1)
-        bias = np.abs(v.mean(axis=0) - truth)
-        out["sil_noise"]["methods"][method] = {
-            "spread_over_bound": dict(zip(pkg.a_d_names, (spread / bound).round(3).tolist(),
-                                          strict=True)),
-            "bias_over_spread": dict(zip(pkg.a_d_names, (bias / spread).round(3).tolist(),
-                                         strict=True)),
-            "worst_spread_over_bound": float((spread / bound).max()),
-            "median_spread_over_bound": float(np.median(spread / bound)),
-            "worst_bias_over_spread": float((bias / spread).max()),
-            "meets_1_2x_bound": bool((spread / bound).max() <= 1.2),
-            "meets_bias_1_std": bool((bias / spread).max() <= 1.0),
-            "rms_relative_error": float(np.sqrt(np.mean(((v - truth) / np.maximum(
-                np.abs(truth), 1e-3 * np.abs(truth).max())) ** 2)))}
-    ours = out["sil_noise"]["methods"]["wls"]["rms_relative_error"]
+        stats = draw_stats(pkg.a_d_names, values, truth, bound)
+        rel = np.array(list(stats["rms_relative_error"].values()))
+        stats["rms_relative_error_all"] = float(np.sqrt(np.mean(rel ** 2)))
+        out["sil_noise"]["methods"][method] = stats
+    ours = out["sil_noise"]["methods"]["wls"]["rms_relative_error_all"]
     out["sil_noise"]["anchor_raw_ols_error_over_wls"] = \
-        out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error"] / ours
+        out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error_all"] / ours
     # 3. validation on the circle run, with noise of its own
     qm, tm = noisy(rng, q, tau, sigma)
     fitted = identify(pkg, load_samples([write_csv(work / "fit.csv", t, qm, tm)], pkg),

@@ -1,0 +1,36 @@
+"""What the identification benchmarks share: their data as a CSV (identify's input) and
+the statistics of estimates over noise draws against the Cramér-Rao bound."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def write_csv(path: Path, t, q, tau) -> Path:
+    """t, q1..qn, tau1..taun: a user's CSV, to the last bit."""
+    n = q.shape[1]
+    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+    np.savetxt(path, np.column_stack([t, q, tau]), delimiter=",", header=",".join(head),
+               comments="", fmt="%.17g")
+    return path
+
+
+def draw_stats(names: list[str], values, truth: np.ndarray, bound: np.ndarray) -> dict:
+    """Per parameter over the draws: spread / bound, |bias| / spread, RMS relative error
+    (a zero-valued parameter relative to 1); the worst of each, and the issue's targets
+    (spread within 1.2 of the bound, bias within one spread)."""
+    v = np.array(values)
+    spread = v.std(axis=0, ddof=1)
+    bias = np.abs(v.mean(axis=0) - truth)
+    rel = np.sqrt(np.mean(((v - truth) / np.where(truth == 0, 1, truth)) ** 2, axis=0))
+    return {
+        "spread_over_bound": dict(zip(names, (spread / bound).round(3).tolist(), strict=True)),
+        "bias_over_spread": dict(zip(names, (bias / spread).round(3).tolist(), strict=True)),
+        "rms_relative_error": dict(zip(names, rel.tolist(), strict=True)),
+        "worst_spread_over_bound": float((spread / bound).max()),
+        "median_spread_over_bound": float(np.median(spread / bound)),
+        "worst_bias_over_spread": float((bias / spread).max()),
+        "meets_1_2x_bound": bool((spread / bound).max() <= 1.2),
+        "meets_bias_1_std": bool((bias / spread).max() <= 1.0)}
