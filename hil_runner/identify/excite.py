@@ -15,7 +15,8 @@ the position limits less a margin, |q_dot| and |tau| = |H a_d| below a fraction 
 velocity and torque limits, and J(q_d) no worse conditioned than KAPPA times the base
 scenario's worst pose along its own path (the task-space controllers divide by J).
 The result is checked on a fine grid afterwards and, where a sample between the design
-points crossed a limit, its amplitudes shrunk until none does.
+points crossed a limit, moved back towards the (small, feasible) first guess until none
+does. A joint without a velocity limit in the spec moves at most DEFAULT_SPEED.
 
 What the controllers make of it: they track x_d = fk(q_d); an arm with as many joints
 as task coordinates moves along q_d, a redundant one along the minimum-norm motion of
@@ -46,6 +47,7 @@ TORQUE_SHARE = 0.5
 KAPPA = 3.0  # cond(J) along the design at most this times the base path's worst
 SAMPLES_PER_HARMONIC = 16  # design points per period per harmonic
 FINE = 2000  # points per period of the final check
+DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}  # rad/s, m/s: where the spec has none
 TRIES, SHRINK = 6, 0.7  # closed-loop checks, and the amplitude factor between them
 SLACK = 1e-3  # of a limit: an iterate this close counts (the fine check then shrinks it)
 
@@ -72,7 +74,7 @@ class Design:
     designed: Assessment  # on q_d itself
     realised: Assessment  # on the motion that tracks x_d = fk(q_d) exactly
     base: Assessment  # the base scenario's circle, on its own tracking motion
-    shrunk: float  # amplitude factor the final check applied (1: none)
+    shrunk: float  # how far the optimum was pulled back to keep within limits (1: not)
     times: np.ndarray  # one period at the scenario's ts
     tau: np.ndarray  # the torque q_d takes (inverse dynamics), at ``times``
 
@@ -117,7 +119,11 @@ class _Problem:
         joints = pkg.manifest["joints"]
         self.pos = [(i, j["position_limits"]) for i, j in enumerate(joints)
                     if j.get("position_limits")]
-        self.vel = np.array([j.get("velocity_limit") or math.inf for j in joints], float)
+        # a joint the spec gives no velocity limit moves at most DEFAULT_SPEED: without
+        # one the optimum races through the range (and past singular poses between the
+        # design points)
+        self.vel = np.array([j.get("velocity_limit") or DEFAULT_SPEED[j["type"]]
+                             for j in joints], float)
         tau_max = next(iter(base.configs.values())).tau_max
         self.tau = np.where(np.asarray(tau_max, float) < 1e29, tau_max, math.inf)
         self._z: np.ndarray | None = None
@@ -228,21 +234,26 @@ def _period_of(sc: Scenario) -> float:
     return min(sc.duration, 2 * math.pi / abs(w)) if w else sc.duration
 
 
-def _shrink_to_limits(problem: _Problem, z: np.ndarray) -> tuple[np.ndarray, float]:
-    """z with its amplitudes scaled down until the fine grid is within every limit."""
-    n = problem.n
+def _within_limits(problem: _Problem, z: np.ndarray, z0: np.ndarray
+                   ) -> tuple[np.ndarray, float]:
+    """z, or the point nearest it on the way back to the first guess z0, where a fine
+    grid is within every limit (between the design points a fast motion can cross a
+    limit or pass a singular pose; shrinking about the centre alone does not help with
+    the latter); and how far along the way it is (1: z itself)."""
     fine = _Problem.__new__(_Problem)
     fine.__dict__.update(problem.__dict__)
     fine.times = np.linspace(0.0, problem.period, FINE, endpoint=False)
     fine._z = None
-    factor = 1.0
-    for _ in range(60):
-        zz = np.concatenate([z[:n], factor * z[n:]])
-        # the design points' own tolerance: what shrinking cannot move (the centre) was
-        # accepted there, and the margins (5 % of a range, half a limit) absorb it
+    step = 1.0
+    for _ in range(80):
+        zz = z0 + step * (z - z0)
+        # the design points' own tolerance (the margins, 5 % of a range and half a
+        # limit, absorb it)
         if np.all(fine.constraints(zz) >= -SLACK):
-            return zz, factor
-        factor *= 0.97
+            return zz, step
+        step *= 0.95
+    if np.all(fine.constraints(z0) >= -SLACK):
+        return z0, 0.0
     raise RunnerError("the design could not be brought within the limits on a fine grid: "
                       "use fewer harmonics or a longer period")
 
@@ -283,7 +294,7 @@ def design(pkg: Package, base: Scenario, harmonics: int = 5, period: float = 10.
                    options={"maxiter": max_iterations, "ftol": 1e-6}, callback=step)
     step(res.x)
     z = best[1]
-    z, factor = _shrink_to_limits(problem, z)
+    z, factor = _within_limits(problem, z, z0)
     base_times = np.arange(0.0, _period_of(base), base.ts)
     reps = max(1, int(round(period / _period_of(base))))
     bq = tracking_motion(pkg.plant, base.trajectory, base.q0, base_times)

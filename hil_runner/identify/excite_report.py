@@ -22,8 +22,9 @@ def report(pkg: Package, base_name: str, d: Design, tracked: Tracked) -> str:
             f"A joint-space Fourier series of {tr.harmonics} harmonics of {1 / tr.period:g} "
             f"Hz (period {tr.period:g} s), criterion `{d.criterion}`, SLSQP: "
             f"{d.iterations} iterations ({d.status})"
-            + (f"; amplitudes scaled by {d.shrunk:.3g} to keep within the limits between "
-               "design points and for the controller to track" if d.shrunk < 1 else "")
+            + (f"; pulled back to {d.shrunk:.3g} of the optimum's motion to keep within the "
+               "limits between design points and for the controller to track"
+               if d.shrunk < 1 else "")
             + ".", "",
             f"{tracked.controller.upper()} with the base scenario's gains, in SIL: mean "
             f"position error {1e3 * tracked.mean_error:.3g} mm, {tracked.saturated} steps "
