@@ -13,7 +13,7 @@ from hil_runner.package import load_package
 from hil_runner.scenario import Scenario, ScenarioError, load_scenario
 
 SCENARIOS = {"paper": "planar3", "paper-literal": "planar3", "scara4-circle": "scara4",
-             "puma560-circle": "puma560", "scara4-auto": "scara4"}
+             "puma560-circle": "puma560", "scara4-auto": "scara4", "planar3-excite": "planar3"}
 TEXTS = {s: (ROOT / "scenarios" / f"{s}.yaml").read_text() for s in SCENARIOS}
 PACKAGES = {r: load_package(ROOT / "generated" / r) for r in set(SCENARIOS.values())}
 counts = {"accepted": 0, "refused": 0}
