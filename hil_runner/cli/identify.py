@@ -51,12 +51,13 @@ from .common import (
 @guard
 def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
-    their q, q_dot, tau) or CSV files of a real arm with a header row naming columns t,
-    q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N). Writes
+    their q, q_dot, tau), CSV files of a real arm with a header row naming columns t,
+    q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N), or .mat
+    files with variables t (N), q and tau (N x n), optionally q_dot. Writes
     identified.yaml (values, standard deviations, condition, residuals); a scenario
     starts from it with `estimates: {a_d: {file: identified.yaml}}`. For --method iv a
     CSV also names q_ref1..q_refn (the reference motion); a run folder's is its
-    scenario's.
+    scenario's; a .mat file's its q_ref variable.
 
     \b
     Examples:

@@ -1,6 +1,6 @@
-"""Identification data: t, q, tau (q_dot if measured) from run folders (log.npz) or a
-CSV, checked, then filtered forwards and backwards (zero phase) and differentiated for
-q_dot and q_ddot, and decimated.
+"""Identification data: t, q, tau (q_dot if measured) from run folders (log.npz), a
+CSV or a MATLAB .mat file, checked, then filtered forwards and backwards (zero phase)
+and differentiated for q_dot and q_ddot, and decimated.
 
 A CSV has a header row naming its columns: ``t`` (s), ``q1`` ... ``qn`` (rad, m for a
 prismatic joint), ``tau1`` ... ``taun`` (N m, N) and optionally ``q_dot1`` ...
@@ -131,6 +131,62 @@ def _from_csv(path: Path, n: int, reference: bool) -> tuple:
             np.column_stack([col[c] for c in names("tau")]), q_ref)
 
 
+def _mat_variable(data: dict, name: str, path: Path):
+    """A variable of a .mat file: a plain matrix, or a struct's ``data`` field (the
+    layout of a run's log.mat: q.data, with q.time)."""
+    v = data.get(name)
+    if v is None:
+        return None
+    if isinstance(v, np.ndarray) and v.dtype.names and "data" in v.dtype.names:
+        v = v["data"].ravel()[0]
+    try:
+        return np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise RunnerError(f"{path}: variable {name} is not numeric") from None
+
+
+def _from_mat(path: Path, n: int, reference: bool) -> tuple:
+    """t, q, q_dot (or None), tau and q_ref (or None) of a MATLAB file: variables t
+    (N), q and tau (N x n), optionally q_dot and q_ref (N x n); or structs of them with
+    a data field (q.data, and t from q.time where there is no t)."""
+    try:
+        from scipy.io import loadmat
+        from scipy.io.matlab import MatReadError
+    except ImportError:
+        raise RunnerError("reading .mat files takes SciPy: pip install scipy") from None
+    try:
+        if path.stat().st_size > MAX_CSV:
+            raise RunnerError(f"{path}: larger than {MAX_CSV >> 20} MiB")
+        data = loadmat(path)
+    except (OSError, ValueError, MatReadError, NotImplementedError) as exc:
+        raise RunnerError(f"{path}: not a readable .mat file ({exc})") from None
+    need = ["q", "tau", *(["q_ref"] if reference else [])]
+    missing = [k for k in need if k not in data]
+    t = _mat_variable(data, "t", path)
+    if t is None and "q" in data and isinstance(data["q"], np.ndarray) \
+            and data["q"].dtype.names and "time" in data["q"].dtype.names:
+        t = np.asarray(data["q"]["time"].ravel()[0], dtype=float)
+    if t is None:
+        missing.insert(0, "t")
+    if missing:
+        raise RunnerError(f"{path}: missing variables {', '.join(missing)} (t: N samples; "
+                          f"q, tau{', q_ref' if reference else ''}: N x {n}; optionally "
+                          "q_dot)")
+    out = {"t": t.ravel()}
+    for k in ("q", "tau", "q_dot", "q_ref"):
+        v = _mat_variable(data, k, path)
+        if v is None:
+            continue
+        if v.ndim != 2 or n not in v.shape:
+            raise RunnerError(f"{path}: {k} is {'x'.join(map(str, v.shape))}, not N x {n}")
+        out[k] = v if v.shape[1] == n and v.shape[0] == len(out["t"]) else v.T
+        if out[k].shape != (len(out["t"]), n):
+            raise RunnerError(f"{path}: {k} has {out[k].shape[0]} rows for {len(out['t'])} "
+                              "times in t")
+    return (out["t"], out["q"], out.get("q_dot"), out["tau"],
+            out.get("q_ref") if reference else None)
+
+
 def _run_reference(path: Path, pkg: Package, times: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The motion that tracks the run's scenario's x_d exactly, at ``times``."""
@@ -184,6 +240,8 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         q_ref = None
         if src.is_dir():
             t, q, q_dot, tau = _from_run(src, pkg)
+        elif src.is_file() and src.suffix.lower() == ".mat":
+            t, q, q_dot, tau, q_ref = _from_mat(src, pkg.n, reference)
         elif src.is_file():
             t, q, q_dot, tau, q_ref = _from_csv(src, pkg.n, reference)
         else:

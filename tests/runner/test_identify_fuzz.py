@@ -135,3 +135,67 @@ def test_hostile_model_arguments(args):
             assert str(exc)
             continue
         assert isinstance(out, np.ndarray)
+
+
+GOOD = {"t": np.arange(120) * 0.01,
+        "q": np.column_stack([np.sin(np.arange(120) * c) for c in (0.1, 0.07, 0.05)]),
+        "tau": np.column_stack([np.cos(np.arange(120) * 0.1), np.full(120, 0.1),
+                                np.full(120, 0.2)])}
+mat_values = st.one_of(
+    st.just(np.zeros((0, 3))), st.just(np.full((120, 3), np.nan)), st.just(np.ones((5, 2))),
+    st.just(np.ones((120, 4))), st.just(np.ones(120)), st.just("text"),
+    st.just(np.array([1, 2], dtype=object)), st.just({"data": np.ones((120, 3))}),
+    st.just({"nodata": 1.0}), st.just(np.arange(120.0)[::-1]),
+    st.floats(allow_nan=True).map(lambda x: np.full((120, 3), x)))
+
+
+@HEAVY
+@given(data=st.data())
+def test_hostile_identification_mat(data, tmp_path_factory):
+    """A .mat file with a variable missing, of another shape or type, non-finite, or
+    bytes that are no .mat at all: a RunnerError with a message, or a result."""
+    from scipy.io import savemat
+
+    path = tmp_path_factory.mktemp("mat") / "log.mat"
+    how = data.draw(st.sampled_from(["value", "drop", "bytes"]))
+    if how == "bytes":
+        path.write_bytes(data.draw(st.binary(max_size=400)))
+    else:
+        doc = dict(GOOD)
+        key = data.draw(st.sampled_from(sorted(doc)))
+        if how == "drop":
+            del doc[key]
+        else:
+            doc[key] = data.draw(mat_values)
+        try:
+            savemat(path, doc)
+        except (ValueError, TypeError):
+            return  # savemat itself would not write it
+    try:
+        identify(PKG, load_samples([path], PKG, cutoff=5.0), "wls")
+    except RunnerError as exc:
+        assert str(exc)
+
+
+def test_a_mat_file_identifies_as_its_csv_does(tmp_path):
+    """The same samples as a CSV and as a .mat (plain variables, or log.mat's structs
+    with q.time): the same parameters to the last bit."""
+    from scipy.io import savemat
+
+    m = load_model(PLANAR3)
+    t = np.arange(0.0, 4.0, 0.002)
+    q = np.column_stack([0.8 * np.sin(2 * np.pi * f * t + p)
+                         for f, p in ((0.25, 0.0), (0.5, 1.0), (0.75, 2.0))])
+    qd = np.gradient(q, t, axis=0)
+    tau = m.inverse_dynamics(q, qd, np.gradient(qd, t, axis=0))
+    csv_path = tmp_path / "log.csv"
+    head = ["t", "q1", "q2", "q3", "tau1", "tau2", "tau3"]
+    np.savetxt(csv_path, np.column_stack([t, q, tau]), delimiter=",",
+               header=",".join(head), comments="", fmt="%.17g")
+    savemat(tmp_path / "plain.mat", {"t": t, "q": q, "tau": tau})
+    savemat(tmp_path / "structs.mat", {"q": {"time": t[:, None], "data": q},
+                                       "tau": {"time": t[:, None], "data": tau.T}})
+    want = identify(PKG, load_samples([csv_path], PKG), "wls").values
+    for name in ("plain.mat", "structs.mat"):
+        got = identify(PKG, load_samples([tmp_path / name], PKG), "wls").values
+        np.testing.assert_array_equal(got, want)
