@@ -25,6 +25,7 @@ import numpy as np
 from ..package import Package, RunnerError
 
 MAX_CSV = 512 << 20  # bytes
+PAD_CONSTANTS = 6  # the filters' padding, in samples per cutoff period (fs / cutoff)
 
 
 @dataclass
@@ -215,7 +216,10 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     from scipy.signal import butter, filtfilt
 
     b, a = butter(4, cutoff / (fs / 2))
-    pad = min(3 * max(len(a), len(b)), len(x) - 1)
+    # padded by odd extension over PAD_CONSTANTS of the filter's time constants (SciPy's
+    # default, 15 samples, left transients of 0.1 rad/s^2 in the first and last kept
+    # accelerations, which cost the PUMA's wrist parameters 60-80x their bound)
+    pad = min(int(math.ceil(PAD_CONSTANTS * fs / cutoff)), len(x) - 1)
     return filtfilt(b, a, x, axis=0, padlen=pad)
 
 

@@ -2,8 +2,9 @@
 (H = Y_d with q_dot_r = q_dot, q_ddot_r = q_ddot: docs/controllers.md, "Notation").
 
 - OLS: a = argmin |H a - tau|^2; cov(a) = s^2 (H^T H)^-1 with s^2 the residual variance.
-- WLS: each joint's noise sigma_j from the OLS residuals, rows weighted by 1/sigma_j;
-  cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
+- WLS: each joint's noise sigma_j from the residuals, rows weighted by 1/sigma_j, the
+  weights re-estimated from the weighted fit's residuals (WLS_PASSES fits, starting
+  from OLS's); cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
 - PC-WLS: the WLS fit over standard link parameters a rigid body can have (each link's
   pseudo-inertia positive semidefinite, friction >= 0): consistent.py.
 - IV: instrumental variables (Janot, Vandanjon and Gautier 2014), for data whose q is
@@ -33,6 +34,7 @@ from ..package import Package, RunnerError
 from .data import Samples
 
 METHODS = ("ols", "wls", "pc-wls", "iv")
+WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
@@ -107,10 +109,15 @@ def identify(pkg: Package, s: Samples, method: str = "wls",
         s2 = float(np.sum(r ** 2)) / dof
         cov = s2 * np.linalg.inv(H.T @ H)
     else:  # wls, and pc-wls's weights
-        w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
-        Hw, tw = H * w[:, None], tau * w
-        a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
-        r = (tau - H @ a).reshape(-1, n)
+        # each joint's noise from the residuals of the last fit, WLS_PASSES times: OLS's
+        # residuals carry its misfit of the strong joints into the weak ones (the PUMA's
+        # wrist, 1e-4 of the shoulder's torque), whose rows one pass then weighs 10-100x
+        # too little (its wrist parameters came out 60-80x their Cramér-Rao bound)
+        for _ in range(WLS_PASSES):
+            w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
+            Hw, tw = H * w[:, None], tau * w
+            a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
+            r = (tau - H @ a).reshape(-1, n)
         cov = np.linalg.inv(Hw.T @ Hw)
     if method == "iv":
         a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
