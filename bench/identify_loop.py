@@ -59,6 +59,10 @@ from hil_runner.scenario.tuning import replace_section, tracking_motion  # noqa:
 
 BASES = {"planar3": "paper", "puma560": "puma560-circle", "ur5": "ur5-pose"}
 COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
+# the filters' cutoff: ten times the excitation's highest harmonic (5 harmonics of
+# 0.1 Hz); identify's default, a tenth of the sampling rate, is 100 Hz at 1 kHz, where a
+# 2^16-count encoder's steps differentiated twice swamp the accelerations
+CUTOFF = 5.0
 
 
 def package(robot: str, work: Path):
@@ -148,7 +152,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     for _ in range(draws):
         qm, tm = noisy(rng, q, tau, sigma)
         src = write_csv(work / "d.csv", t, qm, tm)
-        s = load_samples([src], pkg)
+        s = load_samples([src], pkg, CUTOFF)
         est["wls"].append(identify(pkg, s, "wls", work / "build").values)
         first = first or s
         # IV's reference: the run's scenario tracked exactly (identify's own for a run)
@@ -171,15 +175,16 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error_all"] / ours
     # 3. validation on the circle run, with noise of its own
     qm, tm = noisy(rng, q, tau, sigma)
-    fitted = identify(pkg, load_samples([write_csv(work / "fit.csv", t, qm, tm)], pkg),
+    fitted = identify(pkg, load_samples([write_csv(work / "fit.csv", t, qm, tm)], pkg,
+                                        CUTOFF),
                       "wls", work / "build")
     _, clog = sil(pkg, base_path)
     ct, ctau = clog.t, held(clog.tau)
     noise = rng.normal(0.0, sigma, ctau.shape)
     cq = noisy(rng, clog.q, ctau, sigma)[0]
-    check = load_samples([write_csv(work / "val.csv", ct, cq, ctau + noise)], pkg,
+    check = load_samples([write_csv(work / "val.csv", ct, cq, ctau + noise)], pkg, CUTOFF,
                          decimate=1)
-    floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, noise)], pkg,
+    floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, noise)], pkg, CUTOFF,
                          decimate=1).tau  # the filter's output of the noise alone
     pred = (regressor(pkg, check, work / "build") @ fitted.values).reshape(-1, pkg.n)
     rms = np.sqrt(np.mean((pred - check.tau) ** 2, axis=0))
