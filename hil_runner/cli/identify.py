@@ -38,7 +38,8 @@ from .common import (
                    "scenario, or a CSV's q_ref1..q_refn), for noisy q.")
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
-                   "(default: a tenth of the sampling rate).")
+                   "(default: ten times the motion's bandwidth, where 99.9 % of q's power "
+                   "lies, at most a tenth of the sampling rate).")
 @click.option("--decimate", type=click.IntRange(1, 1000), default=None, metavar="K",
               help="Keep every K-th sample after filtering (default: sampling rate / (2 "
                    "cutoff), so that the kept samples' noise is uncorrelated).")

@@ -25,6 +25,7 @@ import numpy as np
 from ..package import Package, RunnerError
 
 MAX_CSV = 512 << 20  # bytes
+BAND_POWER, BAND_FACTOR = 0.999, 10.0  # the default cutoff: 10x where 99.9 % of q's power is
 PAD_CONSTANTS = 6  # the filters' padding, in samples per cutoff period (fs / cutoff)
 
 
@@ -159,8 +160,14 @@ def _from_mat(path: Path, n: int, reference: bool) -> tuple:
         if path.stat().st_size > MAX_CSV:
             raise RunnerError(f"{path}: larger than {MAX_CSV >> 20} MiB")
         data = loadmat(path)
-    except (OSError, ValueError, MatReadError, NotImplementedError) as exc:
+    except RunnerError:
+        raise
+    except (OSError, MatReadError) as exc:
         raise RunnerError(f"{path}: not a readable .mat file ({exc})") from None
+    except Exception as exc:  # noqa: BLE001  (SciPy's reader raises what it meets in
+        # broken bytes: IndexError, ValueError, TypeError, ...; each is "not a .mat")
+        raise RunnerError(f"{path}: not a readable .mat file ({type(exc).__name__}: "
+                          f"{exc})") from None
     need = ["q", "tau", *(["q_ref"] if reference else [])]
     missing = [k for k in need if k not in data]
     t = _mat_variable(data, "t", path)
@@ -223,10 +230,36 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     return filtfilt(b, a, x, axis=0, padlen=pad)
 
 
+def motion_bandwidth(q: np.ndarray, fs: float) -> float:
+    """The frequency (Hz) under which BAND_POWER of the motion's power lies: q less its
+    mean and linear trend, over every joint (the noise of an encoder or a sensor is
+    white and weak, the motion strong and slow)."""
+    n = len(q)
+    x = np.arange(n) - (n - 1) / 2
+    with np.errstate(all="ignore"):
+        q = q - q.mean(axis=0)
+        q = q - np.outer(x, (x @ q) / max(float(x @ x), 1e-300))
+    with np.errstate(all="ignore"):
+        power = np.sum(np.abs(np.fft.rfft(q, axis=0)) ** 2, axis=1)[1:]
+    if not power.size or not np.isfinite(power.sum()) or power.sum() <= 0:
+        return fs / 2
+    k = int(np.searchsorted(np.cumsum(power) / power.sum(), BAND_POWER)) + 1
+    return k * fs / n
+
+
+def default_cutoff(q: np.ndarray, fs: float) -> float:
+    """BAND_FACTOR times the motion's bandwidth, at most a tenth of the sampling rate: a
+    cutoff tied to the sampling rate alone (100 Hz at 1 kHz) lets a 2^16-count encoder's
+    steps, differentiated twice, swamp a slow motion's accelerations (on the PUMA's SIL
+    excitation: its torque predicted 144x off the noise floor, 1.0-1.9x at 5 Hz)."""
+    return float(min(fs / 10, max(BAND_FACTOR * motion_bandwidth(q, fs), 50 * fs / len(q))))
+
+
 def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
                  decimate: int | None = None, reference: bool = False) -> Samples:
-    """The samples of every source, each filtered (cutoff Hz; default a tenth of the
-    sampling rate) and differentiated on its own, then decimated and stacked.
+    """The samples of every source, each filtered (cutoff Hz; default ten times the
+    motion's bandwidth, at most a tenth of the sampling rate: default_cutoff) and
+    differentiated on its own, then decimated and stacked.
 
     Decimation (default: by fs / (2 cutoff), Gautier's parallel decimation) keeps about
     one sample per filter correlation time: the filtered noise of neighbouring samples
@@ -254,7 +287,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
                 **({"q_ref": q_ref} if q_ref is not None else {})}
         _checked(str(src), np.asarray(t, float), cols)
         fs = 1.0 / float(np.median(np.diff(t)))
-        fc = cutoff or fs / 10
+        fc = cutoff or default_cutoff(q, fs)
         if not 0 < fc < fs / 2:
             raise RunnerError(f"--cutoff {fc:g} Hz: between 0 and half the sampling rate "
                               f"({fs / 2:g} Hz) of {src}")
@@ -262,6 +295,9 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         qdf = _lowpass(q_dot, fs, fc) if q_dot is not None else np.gradient(qf, t, axis=0)
         qddf = np.gradient(qdf, t, axis=0)
         tauf = _lowpass(tau, fs, fc)  # the same filter on both sides of tau = H a
+        if not all(np.all(np.isfinite(v)) for v in (qf, qdf, qddf, tauf)):
+            raise RunnerError(f"{src}: q or tau overflow when filtered and differentiated "
+                              "(values near 1e308?): give them in SI units (rad, m, N m)")
         # the filters' edges ring: drop a few time constants at each end
         edge = min(len(t) // 4, int(math.ceil(2 * fs / fc)))
         step = decimate or max(1, int(round(fs / (2 * fc))))

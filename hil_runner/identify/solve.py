@@ -91,6 +91,15 @@ def _excited(H: np.ndarray, tau: np.ndarray, names: list[str], nominal: np.ndarr
 def identify(pkg: Package, s: Samples, method: str = "wls",
              build_dir: Path | None = None) -> Identified:
     """a_d and its standard deviations from ``s`` by ``method`` (METHODS)."""
+    try:
+        with np.errstate(all="ignore"):
+            return _identify(pkg, s, method, build_dir)
+    except np.linalg.LinAlgError as exc:
+        raise RunnerError(f"the least-squares problem cannot be solved ({exc}): the data's "
+                          "values are out of any arm's range, or it barely moves") from None
+
+
+def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> Identified:
     if method not in METHODS:
         raise RunnerError(f"--method {method!r}: choose one of {', '.join(METHODS)}")
     names = list(pkg.a_d_names)
