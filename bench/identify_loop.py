@@ -18,7 +18,10 @@ generated from example-robot-data's URDF):
    torque, fresh per draw), at the scenario's rate. Identified by WLS and IV over the
    draws: each parameter's spread against the bound sigma (H^T S^-1 H)^-1 at the run's
    exact states, and its bias against its spread; the anchor OLS on raw central
-   differences (no filter, no weights).
+   differences (no filter, no weights). The exact states' accelerations are the plant's
+   own forward dynamics under the torque it held, where tau = H a_true holds exactly:
+   a_true is that fit (the spec's a_d plus any payload the scenario adds, ur5-pose's
+   1.5 kg).
 3. Validation: one draw's WLS estimate predicts the torque of the base circle's SIL run
    (with its own noise): the prediction error's RMS against the noise floor (the same
    filter's output of the noise alone); target 1.1.
@@ -141,11 +144,16 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     sc, log = sil(pkg, exc)
     t, q, tau = log.t, log.q, held(log.tau)
     sigma = TORQUE_NOISE * np.sqrt(np.mean(tau ** 2, axis=0))
-    exact = Samples(t, q, log.q_dot, np.gradient(log.q_dot, t, axis=0), tau, [])
-    H = regressor(pkg, exact, work / "build")
+    # the plant's own acceleration at each logged state under the torque it then held
+    # (its forward dynamics, with the scenario's extra payload): there tau_k = H a_true
+    # holds exactly, which gives the truth (the spec's a_d unless the scenario adds a
+    # payload the spec does not know: ur5-pose's 1.5 kg) and the bound's regressor
+    q_ddot = pkg.plant.forward_dynamics(q, log.q_dot, log.tau, sc.plant.payload_delta)
+    H = regressor(pkg, Samples(t, q, log.q_dot, q_ddot, log.tau, []), work / "build")
+    truth = np.linalg.lstsq(H, log.tau.reshape(-1), rcond=None)[0]
+    spec = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
     w = np.tile(1.0 / sigma, len(t))
     bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
-    truth = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
     rng = np.random.default_rng(3)
     est = {"wls": [], "iv": [], "raw_ols": []}
     first = None
@@ -164,7 +172,10 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
                         work / "build")
         est["raw_ols"].append(np.linalg.lstsq(H_a, tm.reshape(-1), rcond=None)[0])
     out["sil_noise"] = {"draws": draws, "encoder_counts": COUNTS, "torque_noise": TORQUE_NOISE,
-                        "rate_hz": 1 / sc.ts, "methods": {}}
+                        "rate_hz": 1 / sc.ts, "cutoff_hz": CUTOFF, "methods": {},
+                        "payload_delta_kg": sc.plant.payload_delta,
+                        "truth_over_spec_max_rel": float(np.max(np.abs(truth - spec) / np.maximum(
+                            np.abs(spec), 1e-3 * np.abs(spec).max())))}
     for method, values in est.items():
         stats = draw_stats(pkg.a_d_names, values, truth, bound)
         rel = np.array(list(stats["rms_relative_error"].values()))
