@@ -105,6 +105,7 @@ def cross_compile(target: str, src: Path) -> None:
 
 
 __all__ = ["model_of", "kernels_of", "call", "planar_spec_text", "parse_spec", "SHIPPED",
+           "ur5_pose_package",
            "need_tool"]
 
 
@@ -139,6 +140,32 @@ def example_robot_urdf(rel: str) -> Path:
 def ur5_urdf() -> Path:
     """The UR5 URDF shipped in PyPI's example-robot-data (skips if it is not installed)."""
     return example_robot_urdf("ur_description/urdf/ur5_robot.urdf")
+
+
+def ur5_pose_package(tmp_path_factory) -> Path:
+    """scenarios/ur5-pose.yaml's arm (the UR5 from its URDF, pose task, o2_y and o3_z
+    uncertain, a 0.5 kg tip payload; double and float), generated once per test session
+    and shared by the xdist workers (a file lock beside their temporary folders): its
+    derivation is 8 s that test_pose and test_cortex_m paid each."""
+    import fcntl
+
+    from generator.emit.package import render_package, write_package
+    from generator.model import build_model
+    from generator.spec import parse_spec
+    from generator.spec.urdf import spec_text
+
+    urdf = ur5_urdf()
+    shared = tmp_path_factory.getbasetemp().parent
+    out = shared / "ur5-pose-package"
+    with open(shared / "ur5-pose-package.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (out / "manifest.json").is_file():
+            spec = parse_spec(spec_text(urdf, "base_link", "tool0", name="ur5",
+                                        task=["x", "y", "z", "rx", "ry", "rz"],
+                                        uncertain=["o2_y", "o3_z"],
+                                        extra="payload: {mass: 0.5, position: tip}"))
+            write_package(render_package(build_model(spec), "both"), out)
+    return out
 
 
 def pinocchio_chain(pin, path: Path, base: str, tip: str, snapped: bool = True):

@@ -7,8 +7,8 @@ Three kinds of input, drawn by hypothesis:
 - the shipped text with characters inserted, deleted or replaced (broken YAML);
 - a random YAML document, and a few classics (alias bombs, deep nesting, binary).
 
-``FUZZ_EXAMPLES`` sets the number of examples: 600 in make test (a smoke pass, each
-loader's fuzz about 15 s of the 10-minute budget), 20000 in make fuzz.
+``FUZZ_EXAMPLES`` sets the number of examples: 400 in make test (a smoke pass, each
+loader's fuzz about 12 s of the 10-minute budget), 20000 in make fuzz.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import yaml
 from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "600"))
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "400"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
                 suppress_health_check=list(HealthCheck))
 

@@ -24,6 +24,7 @@ from conftest import (
     need_tool,
     ur5_dh_bodies,
     ur5_dh_text,
+    ur5_pose_package,
     ur5_urdf,
 )
 from scipy.spatial.transform import Rotation
@@ -51,18 +52,9 @@ def build(root) -> Path:
 
 
 @pytest.fixture(scope="module")
-def ur5(root) -> Path:
+def ur5(tmp_path_factory) -> Path:
     """The UR5 from its URDF, pose task, two uncertain lengths, double and float."""
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
-    from generator.spec import parse_spec
-    from generator.spec.urdf import spec_text
-
-    spec = parse_spec(spec_text(ur5_urdf(), "base_link", "tool0", name="ur5", task=POSE,
-                                uncertain=["o2_y", "o3_z"],
-                                extra="payload: {mass: 0.5, position: tip}"))
-    write_package(render_package(build_model(spec), "both"), root / "ur5")
-    return root / "ur5"
+    return ur5_pose_package(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ import time
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import ROOT, need_tool, ur5_urdf
+from conftest import ROOT, need_tool, ur5_pose_package
 
 from hil_runner.cli import main
 from hil_runner.link import qemu
@@ -79,9 +79,10 @@ POSE_BOUND = {"t": 0.0, "x_d": 0.0, "flags": 0.0, "q": 3e-7, "q_dot": 6e-6, "x":
 
 
 def test_the_paper_runs_on_the_emulated_board_equal_float_sil(tmp_path):
-    """RV over the paper's 10 s and RVS over 3 s on the Cortex-M4F equal float SIL bit
-    for bit; the run folder names the target, its image (sha256) and what it cost."""
-    s = _same_as_float_sil(PLANAR3, PAPER, "rv", 10.0, tmp_path)
+    """RV over 5 s of the paper's run and RVS over 3 s on the Cortex-M4F equal float SIL
+    bit for bit (the host firmware runs the whole 10 s in test_link.py); the run folder
+    names the target, its image (sha256) and what it cost."""
+    s = _same_as_float_sil(PLANAR3, PAPER, "rv", 5.0, tmp_path)
     _same_as_float_sil(PLANAR3, PAPER, "rvs", 3.0, tmp_path)
     t = s["target"]
     assert t["target"] == "cortex-m4-qemu" and t["machine"] == "mps2-an386"
@@ -90,7 +91,7 @@ def test_the_paper_runs_on_the_emulated_board_equal_float_sil(tmp_path):
     # a planar3 step takes thousands of instructions, never more than a period's worth
     assert 1000 < t["instructions_per_step_mean"] <= t["instructions_per_step_max"] < 1e6
     assert 0 < t["stack_used_octets"] < 16 * 1024
-    assert t["steps"] == 2000
+    assert t["steps"] == 1000
 
 
 def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
@@ -98,21 +99,12 @@ def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
     assert s["target"]["instructions_per_step_mean"] > 5000
 
 
-def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path):
+def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path, tmp_path_factory):
     """The UR5 from its URDF for 1 s: within POSE_BOUND of float SIL (its log R kernel
     calls each platform's sinf and atan2f), and not bit for bit. (POSE_BOUND was
     measured over 2 s; a second of it is what the test budget holds.)"""
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
-    from generator.spec import parse_spec
-    from generator.spec.urdf import spec_text
-
-    spec = parse_spec(spec_text(ur5_urdf(), "base_link", "tool0", name="ur5",
-                                task=["x", "y", "z", "rx", "ry", "rz"],
-                                uncertain=["o2_y", "o3_z"],
-                                extra="payload: {mass: 0.5, position: tip}"))
-    write_package(render_package(build_model(spec), "both"), tmp_path / "ur5")
-    _same_as_float_sil(tmp_path / "ur5", UR5_POSE, "rv", 1.0, tmp_path, exact=False)
+    _same_as_float_sil(ur5_pose_package(tmp_path_factory), UR5_POSE, "rv", 1.0, tmp_path,
+                       exact=False)
 
 
 def test_injected_faults_through_the_emulated_uart(tmp_path):

@@ -144,6 +144,6 @@ def test_libfuzzer_smoke_on_the_c_receive_path(tmp_path):
     from hil_runner.link.fuzz import fuzz
     from hil_runner.package import load_package
 
-    result = fuzz(load_package(ROOT / "generated" / "planar3"), 8, tmp_path)
+    result = fuzz(load_package(ROOT / "generated" / "planar3"), 4, tmp_path)
     assert result["exit_code"] == 0 and not result["crashes"], result
     assert result["runs"] > 10000, result

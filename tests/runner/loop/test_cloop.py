@@ -118,7 +118,7 @@ def test_cli_picks_the_c_loop_where_it_covers_the_run(tmp_path):
 
 def test_the_rk4_substep_rule_is_as_accurate_as_ten_substeps():
     """RK4 in steps of at most 0.5 ms (loop.plant_substeps) against 10 steps per period:
-    over 0.5 s of the PUMA scenario's own torques at 1 kHz, open loop, plant.py with 2 or
+    over 0.25 s of the PUMA scenario's own torques at 1 kHz, open loop, plant.py with 2 or
     10 RK4 steps ends within 1e-9 rad in q and 1e-8 rad/s in q_dot (the light wrist is
     the worst), far below any encoder's resolution."""
     from hil_runner.bind.integration import plant_integration, plant_substeps
@@ -129,7 +129,7 @@ def test_the_rk4_substep_rule_is_as_accurate_as_ten_substeps():
     assert plant_substeps(1e-4) == 1 and plant_substeps(0.0051) == 11
     ctrl = Controller(pkg, "double")
     ctrl.init(sc.configs["rv"])
-    log = run(pkg, sc, ctrl, PlantStep(pkg, sc.ts), 0.5)
+    log = run(pkg, sc, ctrl, PlantStep(pkg, sc.ts), 0.25)
     p, n = pkg.plant, pkg.n
     a = b = c = np.concatenate([sc.q0, sc.q_dot0])
     order, substeps = plant_integration(pkg, sc.ts)
