@@ -194,3 +194,24 @@ def test_excite_refuses_before_writing(tmp_path):
                               "--out", str(fresh), *bad])
         assert res.exit_code == 2, (bad, res.output)
     assert not any(p.name.startswith("fresh") for p in tmp_path.iterdir())
+
+
+def test_the_shipped_excitation_runs_on_the_host_firmware_as_in_float_sil(tmp_path):
+    """PIL sends x_d every period, whatever the trajectory: over 1 s of planar3-excite
+    the host firmware's run equals float SIL bit for bit; the board cannot compute a
+    Fourier x_d itself, and --on-target-trajectory says so before anything starts."""
+    r = CliRunner()
+    runs = {}
+    for mode, extra in (("pil", []), ("sil", ["--precision", "float"])):
+        runs[mode] = tmp_path / mode
+        res = r.invoke(main, [mode, "--robot", str(PLANAR3), "--scenario", "planar3-excite",
+                              "--controller", "rv", "--duration", "1", "--out",
+                              str(runs[mode]), "--figures", "none", "-q", *extra])
+        assert res.exit_code == 0, res.output
+    with np.load(runs["pil"] / "log.npz") as a, np.load(runs["sil"] / "log.npz") as b:
+        for key in b.files:
+            assert np.array_equal(a[key], b[key]), key
+    res = r.invoke(main, ["pil", "--robot", str(PLANAR3), "--scenario", "planar3-excite",
+                          "--on-target-trajectory", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "not one" in res.output, res.output
+    assert not (tmp_path / "x").exists()
