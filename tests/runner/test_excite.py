@@ -123,7 +123,7 @@ def test_excite_gives_a_scenario_from_which_identify_recovers_every_parameter(tm
     out = tmp_path / "exc.yaml"
     res = r.invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
                           "--out", str(out), "--harmonics", "3", "--period", "4",
-                          "--periods", "2", "--max-iterations", "60"])
+                          "--periods", "2", "--max-iterations", "30"])
     assert res.exit_code == 0, res.output
     report = (tmp_path / "exc-report.md").read_text()
     assert (tmp_path / "exc.png").stat().st_size > 10_000

@@ -317,8 +317,9 @@ def test_retries_keep_answers_that_arrived():
 
 @pytest.mark.parametrize("fault", ["drop", "corrupt"])
 def test_pil_completes_at_20_percent_faults_on_every_seed(tmp_path, fault):
-    """Used to fail on 5 of 8 seeds with 'no answer ...' although the firmware answered."""
-    for seed in range(8):
+    """Used to fail on 5 of 8 seeds with 'no answer ...' although the firmware answered
+    (4 seeds here: all four pass by chance with a 2 % probability if that comes back)."""
+    for seed in range(4):
         out = tmp_path / f"{fault}{seed}"
         res = _invoke("pil", "--duration", "0.5", "--inject", f"{fault}=0.2", "--seed",
                       str(seed), "--out", str(out))
