@@ -54,7 +54,7 @@ from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa:
 from hil_runner.identify.data import Samples  # noqa: E402
 from hil_runner.identify.excite import design, tracked_design  # noqa: E402
 from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
-from hil_runner.package import load_package  # noqa: E402
+from hil_runner.package import RunnerError, load_package  # noqa: E402
 from hil_runner.runs import controller as make_controller  # noqa: E402
 from hil_runner.runs import run  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402
@@ -156,7 +156,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
     rng = np.random.default_rng(3)
     est = {"wls": [], "iv": [], "raw_ols": []}
-    first = None
+    first, iv_refused = None, None
     for _ in range(draws):
         qm, tm = noisy(rng, q, tau, sigma)
         src = write_csv(work / "d.csv", t, qm, tm)
@@ -166,7 +166,10 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         # IV's reference: the run's scenario tracked exactly (identify's own for a run)
         s.reference = sc.trajectory.joints(s.t) if pkg.n == pkg.m else \
             tracking_motion(pkg.plant, sc.trajectory, sc.q0, s.t)
-        est["iv"].append(identify(pkg, s, "iv", work / "build").values)
+        try:
+            est["iv"].append(identify(pkg, s, "iv", work / "build").values)
+        except RunnerError as exc:  # a reference too far from the motion: refused
+            iv_refused = str(exc)
         qd_raw = np.gradient(qm, t, axis=0)
         H_a = regressor(pkg, Samples(t, qm, qd_raw, np.gradient(qd_raw, t, axis=0), tm, []),
                         work / "build")
@@ -176,7 +179,11 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
                         "payload_delta_kg": sc.plant.payload_delta,
                         "truth_over_spec_max_rel": float(np.max(np.abs(truth - spec) / np.maximum(
                             np.abs(spec), 1e-3 * np.abs(spec).max())))}
+    if iv_refused:
+        out["sil_noise"]["iv_refused"] = iv_refused
     for method, values in est.items():
+        if not values:
+            continue
         stats = draw_stats(pkg.a_d_names, values, truth, bound)
         rel = np.array(list(stats["rms_relative_error"].values()))
         stats["rms_relative_error_all"] = float(np.sqrt(np.mean(rel ** 2)))

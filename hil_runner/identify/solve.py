@@ -35,6 +35,7 @@ from .data import Samples
 
 METHODS = ("ols", "wls", "pc-wls", "iv")
 WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
+WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q: IV refused
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
@@ -158,6 +159,20 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
                           "reference=True))")
     n, p = pkg.n, H.shape[1]
     Z = regressor(pkg, Samples(s.t, *s.reference, s.tau, s.sources), build_dir)
+    # a reference far from the measured motion gives weak instruments, and IV's spread
+    # then grows without bound (a redundant arm's run moves its null space its own way:
+    # the PUMA's wrist went 0.9 rad from the scenario's tracked motion, its estimates
+    # thousands of bounds off); measured in joint space, where q's own noise is small
+    moved = np.sqrt(np.mean((s.q - s.q.mean(axis=0)) ** 2, axis=0))
+    apart = np.sqrt(np.mean((s.reference[0] - s.q) ** 2, axis=0)) / np.maximum(moved, 1e-12)
+    far = [(pkg.manifest["joints"][j]["name"], apart[j]) for j in range(n)
+           if apart[j] > WEAK_INSTRUMENT]
+    if far:
+        raise RunnerError("the reference motion does not follow the measured one on joint "
+                          + ", ".join(f"{nm} ({100 * v:.0f} % of its motion apart)"
+                                      for nm, v in far)
+                          + ": IV's instruments would be weak; use --method wls, or give a "
+                          "reference closer to the motion (a CSV's q_ref columns)")
     w = np.ones(len(tau))
     for _ in range(2):
         Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w

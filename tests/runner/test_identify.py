@@ -265,8 +265,18 @@ def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_p
     _, spread_over_reported = _iv_draws(pkg, m, build, tmp_path, 0.0)
     assert np.all((spread_over_reported > 0.5) & (spread_over_reported < 2.0)), \
         spread_over_reported
-    # without a reference there is nothing to take instruments from
+    # a reference that does not follow the motion (another motion altogether) is refused,
+    # naming the joints, before it gives weak instruments
     t, q, qd, qdd = _motion(m, seed=2)
+    n = m.n
+    head = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+            + [f"q_ref{i + 1}" for i in range(n)])
+    other = tmp_path / "other.csv"
+    np.savetxt(other, np.column_stack([t, q, m.inverse_dynamics(q, qd, qdd), q[::-1]]),
+               delimiter=",", header=",".join(head), comments="", fmt="%.17g")
+    with pytest.raises(RunnerError, match="does not follow the measured one on joint link1"):
+        identify(pkg, load_samples([other], pkg, cutoff=50.0, reference=True), "iv", build)
+    # without a reference there is nothing to take instruments from
     with pytest.raises(RunnerError, match="q_ref"):
         load_samples([_csv(tmp_path / "plain.csv", t, q, m.inverse_dynamics(q, qd, qdd))],
                      pkg, reference=True)
