@@ -81,7 +81,14 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     if validate:
         # the same filters as the fit's, every sample kept (the figure's)
         check = predicted(pkg, load_samples(list(validate), pkg, cutoff, 1), result)
+    # the files first: a console that goes away (| head) must not cost what was computed
+    write_text(out, to_yaml(pkg, result, samples.sources, check, samples.filtering))
+    if check is not None:
+        figure(pkg, check, png)
     truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_d"]}
+    cuts = sorted({f"{fc:.3g} Hz, every {k}{'st' if k == 1 else 'th'} sample kept"
+                   for fc, k in samples.filtering})
+    click.echo(f"filtered at {'; '.join(cuts)} (--cutoff, --decimate)", err=True)
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
                f"{result.condition:.3g}, residual RMS "
                + ", ".join(f"{v:.3g}" for v in result.residual_rms) + " N m")
@@ -93,9 +100,6 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
                    + ", ".join(f"{v:.3g}" for v in check.rms) + " N m, "
                    + ", ".join(f"{100 * v:.2g} %" for v in check.relative) + " of each "
                    "joint's RMS torque")
-    write_text(out, to_yaml(pkg, result, samples.sources, check))
-    if check is not None:
-        figure(pkg, check, png)
     click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
 
 
@@ -128,11 +132,11 @@ def calibrate(sources, robot, out, force):
     q, x = load_poses(list(sources), pkg)
     c = fit(pkg, q, x)
     truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_k"]}
+    write_text(out, to_yaml(pkg, c, [str(s) for s in sources]))  # first: see identify
     click.echo(f"{c.samples} poses of {pkg.name}: residual RMS {c.residual_rms:.3g} m, "
                f"condition {c.condition:.3g}")
     for name, v, sd in zip(c.names, c.values, c.std, strict=True):
         click.echo(f"{name:10s} {v:14.8g} +- {sd:.3g} m (spec {truth[name]:.8g})")
-    write_text(out, to_yaml(pkg, c, [str(s) for s in sources]))
     click.echo(f"hil-run: wrote {out}", err=True)
 
 

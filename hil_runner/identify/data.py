@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,8 @@ class Samples:
     sources: list[str]
     # the reference motion (q, q_dot, q_ddot) at the same times, for IV; None unless asked
     reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    # per source: the cutoff (Hz) and decimation step it was read with
+    filtering: list[tuple[float, int]] = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -271,7 +273,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         import scipy.signal  # noqa: F401
     except ImportError:
         raise RunnerError("identify filters with SciPy: pip install scipy") from None
-    parts = []
+    parts, filtering = [], []
     for src in sources:
         src = Path(src)
         q_ref = None
@@ -301,6 +303,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         # the filters' edges ring: drop a few time constants at each end
         edge = min(len(t) // 4, int(math.ceil(2 * fs / fc)))
         step = decimate or max(1, int(round(fs / (2 * fc))))
+        filtering.append((float(fc), int(step)))
         keep = slice(edge, len(t) - edge, step)
         ref = ()
         if reference and q_ref is not None:
@@ -313,4 +316,4 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     t, q, qd, qdd, tau = (np.concatenate([p[i] for p in parts]) for i in range(5))
     ref = tuple(np.concatenate([p[i] for p in parts]) for i in range(5, 8)) \
         if reference else None
-    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref)
+    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref, filtering)

@@ -198,7 +198,8 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     return a, (B - 1) / B * dev.T @ dev, r
 
 
-def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None) -> str:
+def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
+            filtering: list[tuple[float, int]] | None = None) -> str:
     """identified.yaml: every base parameter with its value, standard deviation and
     formula, the fit's condition and residuals; what a scenario's estimates read."""
     formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
@@ -211,6 +212,9 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None) ->
              *[f"  {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
                                                       result.residual_rms, strict=True)],
              "sources:", *[f"  - {s!r}" for s in sources]]
+    if filtering:
+        lines += ["filtering:   # per source: the zero-phase cutoff, every k-th sample kept",
+                  *[f"  - {{cutoff_hz: {fc:.6g}, decimate: {k}}}" for fc, k in filtering]]
     if check is not None:  # validate.Prediction
         lines += ["validation:   # torque predicted on data not fitted",
                   "  sources:", *[f"    - {s!r}" for s in check.sources],

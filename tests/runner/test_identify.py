@@ -336,3 +336,19 @@ def test_codegen_writes_the_identified_spec_and_its_package_has_those_parameters
                              "--spec-out", str(tmp_path / "y.yaml")])
     assert res.exit_code == 2 and "another spec" in res.output, res.output
     assert not (tmp_path / "x.yaml").exists() and not (tmp_path / "y.yaml").exists()
+
+
+def test_a_console_that_goes_away_does_not_cost_the_file(arm, tmp_path):
+    """`hil-run identify ... | head -c 0`: the pipe closes before the table is printed,
+    and identified.yaml is written all the same (the files come before the console)."""
+    import subprocess
+    import sys
+
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m)
+    src = _csv(tmp_path / "log.csv", t, q, m.inverse_dynamics(q, qd, qdd))
+    out = tmp_path / "id.yaml"
+    cmd = (f"{sys.executable} -c 'from hil_runner.cli import main; main()' identify {src} "
+           f"--robot {PLANAR3} --cutoff 50 --out {out} | head -c 0")
+    subprocess.run(cmd, shell=True, cwd=ROOT, check=False, capture_output=True)
+    assert "a_d:" in out.read_text()
