@@ -29,8 +29,11 @@ Exit codes:
   2    bad input: package, scenario, paths, ports, options
   3    the run diverged and --fail-on-diverge was given
   130  SIGINT (Ctrl-C), 143 SIGTERM: what was simulated is written first"""
+# written out (not read from the package data) so that --help answers at once; the CLI
+# tests check it names every shipped scenario
 SHIPPED = ("paper, paper-literal, scara4-circle, puma560-circle, scara4-auto, ur5-pose (a "
-           "UR5 from its URDF, docs/pose.md)")
+           "UR5 from its URDF, docs/pose.md), planar3-excite (an identification "
+           "excitation, hil-run excite)")
 
 
 class Number(click.ParamType):

@@ -211,3 +211,14 @@ def test_one_mean_error_everywhere(runs, tmp_path):
     assert res.exit_code == 0, res.output
     claims = (tmp_path / "cmp" / "claims.md").read_text()
     assert f"mean {mean * 1e3:.3f} mm (per-second samples)" in claims, claims
+
+
+def test_the_scenario_help_names_every_shipped_scenario():
+    import re
+
+    from hil_runner.cli.common import SHIPPED
+    from hil_runner.scenario import shipped_scenarios
+
+    named = set(re.findall(r"[a-z0-9][a-z0-9-]*", SHIPPED))
+    missing = sorted(set(shipped_scenarios()) - named)
+    assert not missing, f"--scenario's help does not name {missing}"
