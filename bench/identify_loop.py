@@ -51,7 +51,7 @@ from idstats import draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
-from hil_runner.identify.data import Samples  # noqa: E402
+from hil_runner.identify.data import Samples, held_mean  # noqa: E402
 from hil_runner.identify.excite import design, tracked_design  # noqa: E402
 from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
 from hil_runner.package import RunnerError, load_package  # noqa: E402
@@ -98,14 +98,6 @@ def sil(pkg, path: Path, kind: str = "rv"):
     return sc, run(pkg, sc, make_controller(pkg, sc, kind)).log
 
 
-def held(tau: np.ndarray) -> np.ndarray:
-    """The torque acting about each sample of a zero-order-held log (identify's own
-    reading of a run folder, applied here to the CSVs written from one)."""
-    out = np.array(tau, float)
-    out[1:] = 0.5 * (tau[1:] + tau[:-1])
-    return out
-
-
 def noisy(rng, q, tau, sigma):
     """q through the encoder (quantised), tau with its noise (fresh each draw)."""
     quantum = 2 * np.pi / COUNTS
@@ -142,7 +134,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         "amplitude_factor": d.shrunk, "rv_mean_error_m": tracked.mean_error}
     # 2. SIL data with noise, over draws
     sc, log = sil(pkg, exc)
-    t, q, tau = log.t, log.q, held(log.tau)
+    t, q, tau = log.t, log.q, held_mean(log.tau)
     sigma = TORQUE_NOISE * np.sqrt(np.mean(tau ** 2, axis=0))
     # the plant's own acceleration at each logged state under the torque it then held
     # (its forward dynamics, with the scenario's extra payload): there tau_k = H a_true
@@ -151,7 +143,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     q_ddot = pkg.plant.forward_dynamics(q, log.q_dot, log.tau, sc.plant.payload_delta)
     H = regressor(pkg, Samples(t, q, log.q_dot, q_ddot, log.tau, []), work / "build")
     truth = np.linalg.lstsq(H, log.tau.reshape(-1), rcond=None)[0]
-    spec = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    spec = pkg.a_d_values
     w = np.tile(1.0 / sigma, len(t))
     bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
     rng = np.random.default_rng(3)
@@ -197,7 +189,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
                                         CUTOFF),
                       "wls", work / "build")
     _, clog = sil(pkg, base_path)
-    ct, ctau = clog.t, held(clog.tau)
+    ct, ctau = clog.t, held_mean(clog.tau)
     noise = rng.normal(0.0, sigma, ctau.shape)
     cq = noisy(rng, clog.q, ctau, sigma)[0]
     check = load_samples([write_csv(work / "val.csv", ct, cq, ctau + noise)], pkg, CUTOFF,

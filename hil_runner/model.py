@@ -58,7 +58,7 @@ class Model:
                                      for e in man["a_d"])
         self.a_d = np.array([p.value for p in self.base_parameters])
         self.a_k_names = [e["name"] for e in man["a_k"]]
-        self.a_k = np.array([float(e["value"]) for e in man["a_k"]])
+        self.a_k = pkg.a_k_values
         self._casadi: dict | None = None
         # the kernels a loop calls most, bound once (a call's cost is what a loop pays)
         k = self.kernels

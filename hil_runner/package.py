@@ -10,8 +10,12 @@ import importlib.util
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from contract.manifest import ManifestError, read_manifest
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class RunnerError(Exception):
@@ -56,6 +60,20 @@ class Package:
     @property
     def a_k_names(self) -> list[str]:
         return [p["name"] for p in self.manifest["a_k"]]
+
+    @property
+    def a_d_values(self) -> np.ndarray:
+        """The spec's base parameters a_d (the manifest's values)."""
+        import numpy as np  # here: the command line's --help loads this module
+
+        return np.array([float(p["value"]) for p in self.manifest["a_d"]])
+
+    @property
+    def a_k_values(self) -> np.ndarray:
+        """The spec's uncertain lengths a_k."""
+        import numpy as np
+
+        return np.array([float(p["value"]) for p in self.manifest["a_k"]])
 
     @property
     def torque_limits(self) -> list[float | None]:

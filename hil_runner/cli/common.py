@@ -108,7 +108,8 @@ def exit_code(log, summary: dict, fail_on_diverge: bool) -> int:
     return 0
 
 
-def _stack(*opts):
+def stack_options(*opts):
+    """Click decorators applied as one, in the order given."""
     def apply(fn):
         for opt in reversed(opts):
             fn = opt(fn)
@@ -196,7 +197,7 @@ def gather(cls, name: str, *opts):
         def wrapper(*args, **kwargs):
             values = {k: kwargs.pop(k) for k in keys}
             return fn(*args, **{name: cls(**values)}, **kwargs)
-        return _stack(*opts)(wrapper)
+        return stack_options(*opts)(wrapper)
     return deco
 
 

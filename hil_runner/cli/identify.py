@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import click
@@ -17,18 +16,27 @@ from .common import (
     robot_option,
     scenario_option,
     setup,
+    stack_options,
     write_text,
 )
 
 
+def _fit_inputs(uses: str, default_out: str, writes: str):
+    """SOURCES, --robot and --out of the commands that fit an arm's parameters to data
+    (identify, calibrate)."""
+    return stack_options(
+        click.argument("sources", nargs=-1, required=True,
+                       type=click.Path(exists=True, path_type=Path)),
+        click.option("--robot", type=click.Path(file_okay=False, path_type=Path),
+                     required=True, help=f"The arm's generated package ({uses})."),
+        click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
+                     default=Path(default_out), show_default=True,
+                     help=f"The {writes} file to write (never over a file without "
+                          "--force)."))
+
+
 @click.command("identify")
-@click.argument("sources", nargs=-1, required=True,
-                type=click.Path(exists=True, path_type=Path))
-@click.option("--robot", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="The arm's generated package (its inverse-dynamics regressor).")
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
-              default=Path("identified.yaml"), show_default=True,
-              help="The parameters file to write (never over a file without --force).")
+@_fit_inputs("its inverse-dynamics regressor", "identified.yaml", "parameters")
 @click.option("--method", type=click.Choice(["ols", "wls", "pc-wls", "iv"]), default="wls",
               show_default=True,
               help="ols: ordinary least squares; wls: each joint weighted by its own "
@@ -85,7 +93,7 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     write_text(out, to_yaml(pkg, result, samples.sources, check, samples.filtering))
     if check is not None:
         figure(pkg, check, png)
-    truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_d"]}
+    truth = dict(zip(pkg.a_d_names, pkg.a_d_values, strict=True))
     cuts = sorted({f"{fc:.3g} Hz, every {k}{'st' if k == 1 else 'th'} sample kept"
                    for fc, k in samples.filtering})
     click.echo(f"filtered at {'; '.join(cuts)} (--cutoff, --decimate)", err=True)
@@ -104,13 +112,7 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
 
 
 @click.command("calibrate")
-@click.argument("sources", nargs=-1, required=True,
-                type=click.Path(exists=True, path_type=Path))
-@click.option("--robot", type=click.Path(file_okay=False, path_type=Path), required=True,
-              help="The arm's generated package (its forward kinematics in a_k).")
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path),
-              default=Path("calibrated.yaml"), show_default=True,
-              help="The lengths file to write (never over a file without --force).")
+@_fit_inputs("its forward kinematics in a_k", "calibrated.yaml", "lengths")
 @click.option("--force", is_flag=True, help="Replace --out if it exists.")
 @guard
 def calibrate(sources, robot, out, force):
@@ -131,7 +133,7 @@ def calibrate(sources, robot, out, force):
     pkg = load_package(robot)
     q, x = load_poses(list(sources), pkg)
     c = fit(pkg, q, x)
-    truth = {e["name"]: float(e["value"]) for e in pkg.manifest["a_k"]}
+    truth = dict(zip(pkg.a_k_names, pkg.a_k_values, strict=True))
     write_text(out, to_yaml(pkg, c, [str(s) for s in sources]))  # first: see identify
     click.echo(f"{c.samples} poses of {pkg.name}: residual RMS {c.residual_rms:.3g} m, "
                f"condition {c.condition:.3g}")
@@ -187,6 +189,7 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
     """
     from ..identify.excite import SHRINK, design, tracked_design
     from ..identify.excite_report import figure, report
+    from ..scenario.fourier import highest_turn
     from ..scenario.model import MAX_TURN_PER_PERIOD as MAX_TURN
     from ..scenario.model import RUN_NAME
 
@@ -197,7 +200,8 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
     name = out.stem if RUN_NAME.fullmatch(out.stem) else "excite"
     s = setup(robot, scenario, [controller])
     pkg, base = s.pkg, s.scenario
-    turn = 2 * math.pi * harmonics / period * base.ts
+    # the loader's own bound, said before the optimisation rather than after it
+    turn = highest_turn(harmonics, period, base.ts)
     if turn > MAX_TURN:
         raise RunnerError(f"{harmonics} harmonics of a {period:g} s period turn {turn:.3g} "
                           f"rad per control period ({base.ts:g} s), over {MAX_TURN}: "

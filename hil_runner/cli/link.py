@@ -13,6 +13,7 @@ import click
 
 from ..package import Package, RunnerError
 from ..scenario import Circle
+from ..scenario.model import computed_in_c
 from .common import (
     EXIT_CODES,
     Number,
@@ -86,15 +87,16 @@ def parse_inject(text: str) -> dict[str, float]:
 def _check_on_target(sc, on_target: bool) -> None:
     """The firmware's on-target x_d is a circle with held coordinates: a turning tool
     (trajectory.spin) or another trajectory type is refused before anything starts."""
-    if on_target and not isinstance(sc.trajectory, Circle):
+    if not on_target or computed_in_c(sc.trajectory):
+        return
+    if not isinstance(sc.trajectory, Circle):
         raise RunnerError(f"{sc.path}: --on-target-trajectory computes a circle on the "
                           "target, and this scenario's trajectory is not one: drop the "
                           "flag (the runner then sends x_d every period)")
-    if on_target and sc.trajectory.spin is not None:
-        raise RunnerError(f"{sc.path}: --on-target-trajectory computes a circle with its "
-                          "held coordinates on the target, and this scenario's "
-                          "trajectory.spin turns the orientation too: drop the flag (the "
-                          "runner then sends x_d every period) or the spin")
+    raise RunnerError(f"{sc.path}: --on-target-trajectory computes a circle with its "
+                      "held coordinates on the target, and this scenario's "
+                      "trajectory.spin turns the orientation too: drop the flag (the "
+                      "runner then sends x_d every period) or the spin")
 
 
 def _budget(pkg: Package, ts: float, baud: int, telemetry_every: int = 1,

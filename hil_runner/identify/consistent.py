@@ -48,15 +48,19 @@ def standard_map(pkg: Package) -> tuple[np.ndarray, list[str]]:
     return A[:, keep], [names[c] for c in keep]
 
 
+def pseudo_rows(p) -> list[list]:
+    """The rows of J = [[tr(I)/2 1 - I, h], [h^T, m]] of one link's 10 standard
+    parameters (m, hx, hy, hz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz): numbers, or the solver's
+    expressions (one layout for the constraint and for numpy's check of it)."""
+    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = p
+    half = 0.5 * (ixx + iyy + izz)
+    return [[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
+            [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]]
+
+
 def pseudo_inertia(p: np.ndarray) -> np.ndarray:
     """J of one link's 10 standard parameters (numpy)."""
-    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = p
-    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    J = np.zeros((4, 4))
-    J[:3, :3] = 0.5 * np.trace(inertia) * np.eye(3) - inertia
-    J[:3, 3] = J[3, :3] = (hx, hy, hz)
-    J[3, 3] = m
-    return J
+    return np.array(pseudo_rows(p), dtype=float)
 
 
 def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.ndarray,
@@ -80,11 +84,7 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
         """Each link's pseudo-inertia >= 0, friction >= 0, of the expression x."""
         cons = []
         for j in range(n):
-            m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = (x[idx[f"{k}_{j + 1}"]]
-                                                           for k in NAMES)
-            half = 0.5 * (ixx + iyy + izz)
-            J = cp.bmat([[half - ixx, -ixy, -ixz, hx], [-ixy, half - iyy, -iyz, hy],
-                         [-ixz, -iyz, half - izz, hz], [hx, hy, hz, m]])
+            J = cp.bmat(pseudo_rows([x[idx[f"{k}_{j + 1}"]] for k in NAMES]))
             cons.append(0.5 * (J + J.T) >> 0)
         return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
 

@@ -68,7 +68,17 @@ def _checked(name: str, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
                           f"{np.max(dt):g} s): the filters need a fixed rate; resample it")
 
 
-def _from_run(path: Path, pkg: Package) -> tuple[np.ndarray, ...]:
+def held_mean(tau: np.ndarray) -> np.ndarray:
+    """The torque acting about each sample of a log whose tau_k is held over [t_k,
+    t_k + ts] (zero-order hold, a run's): (tau_{k-1} + tau_k) / 2; taking tau_k for it
+    is a half-period lag (4 % bias on planar3's p4, 0.03 % with the mean)."""
+    out = np.array(tau, dtype=float)
+    out[1:] = 0.5 * (out[1:] + out[:-1])
+    return out
+
+
+def _from_run(path: Path, pkg: Package) -> tuple:
+    """t, q, q_dot, the held torque's mean and the run's summary."""
     from ..report.output import load_run
 
     summary, log = load_run(path)
@@ -80,12 +90,7 @@ def _from_run(path: Path, pkg: Package) -> tuple[np.ndarray, ...]:
         raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
                           f"{sha[:12]} against the package's "
                           f"{pkg.manifest['spec_sha256'][:12]})")
-    # a run's tau_k is held over [t_k, t_k + ts] (zero-order hold): what acts about
-    # t_k is the mean of the torques either side, (tau_{k-1} + tau_k) / 2; taking
-    # tau_k for it is a half-period lag (4 % bias on planar3's p4, 0.03 % without it)
-    tau = np.array(log["tau"], dtype=float)
-    tau[1:] = 0.5 * (tau[1:] + tau[:-1])
-    return log["t"], log["q"], log["q_dot"], tau
+    return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary
 
 
 def read_columns(path: Path, need: list[str], optional: list[str] = (),
@@ -197,14 +202,12 @@ def _from_mat(path: Path, n: int, reference: bool) -> tuple:
             out.get("q_ref") if reference else None)
 
 
-def _run_reference(path: Path, pkg: Package, times: np.ndarray
+def _run_reference(path: Path, summary: dict, pkg: Package, times: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The motion that tracks the run's scenario's x_d exactly, at ``times``."""
-    from ..report.output import load_run
     from ..scenario import Fourier, ScenarioError, load_scenario
     from ..scenario.tuning import tracking_motion
 
-    summary, _ = load_run(path)
     file = summary.get("scenario_file")
     if not file or not Path(file).is_file():
         raise RunnerError(f"{path}: --method iv takes its instruments from the run's "
@@ -232,16 +235,24 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     return filtfilt(b, a, x, axis=0, padlen=pad)
 
 
+def _rates(q: np.ndarray, t: np.ndarray, fs: float, cutoff: float,
+           q_dot: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """q filtered, and q_dot (filtered where measured, else differentiated) and q_ddot
+    differentiated from it."""
+    qf = _lowpass(q, fs, cutoff)
+    qdf = _lowpass(q_dot, fs, cutoff) if q_dot is not None else np.gradient(qf, t, axis=0)
+    return qf, qdf, np.gradient(qdf, t, axis=0)
+
+
 def motion_bandwidth(q: np.ndarray, fs: float) -> float:
     """The frequency (Hz) under which BAND_POWER of the motion's power lies: q less its
     mean and linear trend, over every joint (the noise of an encoder or a sensor is
     white and weak, the motion strong and slow)."""
     n = len(q)
     x = np.arange(n) - (n - 1) / 2
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"):  # values near 1e308 overflow: reported as no band
         q = q - q.mean(axis=0)
         q = q - np.outer(x, (x @ q) / max(float(x @ x), 1e-300))
-    with np.errstate(all="ignore"):
         power = np.sum(np.abs(np.fft.rfft(q, axis=0)) ** 2, axis=1)[1:]
     if not power.size or not np.isfinite(power.sum()) or power.sum() <= 0:
         return fs / 2
@@ -276,15 +287,15 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     parts, filtering = [], []
     for src in sources:
         src = Path(src)
-        q_ref = None
+        q_ref = summary = None
         if src.is_dir():
-            t, q, q_dot, tau = _from_run(src, pkg)
+            t, q, q_dot, tau, summary = _from_run(src, pkg)
         elif src.is_file() and src.suffix.lower() == ".mat":
             t, q, q_dot, tau, q_ref = _from_mat(src, pkg.n, reference)
         elif src.is_file():
             t, q, q_dot, tau, q_ref = _from_csv(src, pkg.n, reference)
         else:
-            raise RunnerError(f"{src}: no such run folder or CSV file")
+            raise RunnerError(f"{src}: no such run folder, CSV or .mat file")
         cols = {"q": q, "tau": tau, **({"q_dot": q_dot} if q_dot is not None else {}),
                 **({"q_ref": q_ref} if q_ref is not None else {})}
         _checked(str(src), np.asarray(t, float), cols)
@@ -293,9 +304,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         if not 0 < fc < fs / 2:
             raise RunnerError(f"--cutoff {fc:g} Hz: between 0 and half the sampling rate "
                               f"({fs / 2:g} Hz) of {src}")
-        qf = _lowpass(q, fs, fc)
-        qdf = _lowpass(q_dot, fs, fc) if q_dot is not None else np.gradient(qf, t, axis=0)
-        qddf = np.gradient(qdf, t, axis=0)
+        qf, qdf, qddf = _rates(q, t, fs, fc, q_dot)
         tauf = _lowpass(tau, fs, fc)  # the same filter on both sides of tau = H a
         if not all(np.all(np.isfinite(v)) for v in (qf, qdf, qddf, tauf)):
             raise RunnerError(f"{src}: q or tau overflow when filtered and differentiated "
@@ -307,11 +316,9 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         keep = slice(edge, len(t) - edge, step)
         ref = ()
         if reference and q_ref is not None:
-            rf = _lowpass(q_ref, fs, fc)
-            rdf = np.gradient(rf, t, axis=0)
-            ref = (rf[keep], rdf[keep], np.gradient(rdf, t, axis=0)[keep])
+            ref = tuple(v[keep] for v in _rates(q_ref, t, fs, fc))
         elif reference:
-            ref = _run_reference(src, pkg, t[keep])
+            ref = _run_reference(src, summary, pkg, t[keep])
         parts.append((t[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep], *ref))
     t, q, qd, qdd, tau = (np.concatenate([p[i] for p in parts]) for i in range(5))
     ref = tuple(np.concatenate([p[i] for p in parts]) for i in range(5, 8)) \

@@ -26,6 +26,7 @@ exactly (tuning.nominal's), for the base circle and the design alike.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -82,7 +83,7 @@ class Design:
 def _scale(pkg: Package) -> np.ndarray:
     """Each parameter's size: |nominal|, floored at 1e-3 of the largest (a zero base
     parameter still has a precision to speak of)."""
-    a = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
+    a = pkg.a_d_values
     return np.maximum(np.abs(a), 1e-3 * max(float(np.max(np.abs(a), initial=0.0)), 1e-12))
 
 
@@ -114,8 +115,7 @@ class _Problem:
         self.times = np.linspace(0.0, period, SAMPLES_PER_HARMONIC * harmonics,
                                  endpoint=False)
         self.scale = _scale(pkg)
-        self.a_d = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
-        self.a_k = np.array([float(e["value"]) for e in pkg.manifest["a_k"]])
+        self.a_d, self.a_k = pkg.a_d_values, pkg.a_k_values
         joints = pkg.manifest["joints"]
         self.pos = [(i, j["position_limits"]) for i, j in enumerate(joints)
                     if j.get("position_limits")]
@@ -148,9 +148,7 @@ class _Problem:
             f = math.log(sv[0] / sv[-1]) if sv[-1] > 0 else 1e3
         else:
             f = -float(np.sum(np.log(np.maximum(sv, 1e-300) ** 2 / len(self.times))))
-        J = self.k["jacobian"](q, self.a_k)
-        jsv = np.linalg.svd(J, compute_uv=False)
-        kappa = jsv[:, 0] / np.maximum(jsv[:, -1], 1e-300)
+        kappa = _kappa(self.k, q, self.a_k)
         # one constraint per sample (smooth in z, which SLSQP's linearisation needs),
         # each relative to its limit
         g = []
@@ -221,12 +219,16 @@ def _start(problem: _Problem, base: Scenario, seed: int) -> np.ndarray:
                       "torque limit there?): start the base scenario elsewhere")
 
 
+def _kappa(kernels: Kernels, q: np.ndarray, a_k: np.ndarray) -> np.ndarray:
+    """cond_2 J(q; a_k) at each row of q."""
+    jsv = np.linalg.svd(kernels["jacobian"](q, a_k), compute_uv=False)
+    return jsv[:, 0] / np.maximum(jsv[:, -1], 1e-300)
+
+
 def _kappa_max(pkg: Package, base: Scenario, kernels: Kernels) -> float:
     times = np.linspace(0.0, _period_of(base), 32, endpoint=False)
     q, _, _ = tracking_motion(pkg.plant, base.trajectory, base.q0, times)
-    a_k = np.array([float(e["value"]) for e in pkg.manifest["a_k"]])
-    jsv = np.linalg.svd(kernels["jacobian"](q, a_k), compute_uv=False)
-    return KAPPA * float(np.max(jsv[:, 0] / np.maximum(jsv[:, -1], 1e-300)))
+    return KAPPA * float(np.max(_kappa(kernels, q, pkg.a_k_values)))
 
 
 def _period_of(sc: Scenario) -> float:
@@ -240,10 +242,9 @@ def _within_limits(problem: _Problem, z: np.ndarray, z0: np.ndarray
     grid is within every limit (between the design points a fast motion can cross a
     limit or pass a singular pose; shrinking about the centre alone does not help with
     the latter); and how far along the way it is (1: z itself)."""
-    fine = _Problem.__new__(_Problem)
-    fine.__dict__.update(problem.__dict__)
+    fine = copy.copy(problem)
     fine.times = np.linspace(0.0, problem.period, FINE, endpoint=False)
-    fine._z = None
+    fine._z = None  # its cache is of the design points
     step = 1.0
     for _ in range(80):
         zz = z0 + step * (z - z0)
@@ -315,8 +316,7 @@ def rated(pkg: Package, d: Design, ts: float, factor: float = 1.0,
     times = np.arange(0.0, traj.period, ts)
     q, q_dot, q_ddot = traj.joints(times)
     designed = assess(kernels, pkg, q, q_dot, q_ddot)
-    a_d = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
-    tau = kernels["regressor_id"](q, q_dot, q_ddot) @ a_d
+    tau = kernels["regressor_id"](q, q_dot, q_ddot) @ pkg.a_d_values
     realised = assess(kernels, pkg, *tracking_motion(pkg.plant, traj, q[0], times))
     return Design(traj, d.criterion, d.iterations, d.status, designed, realised, d.base,
                   d.shrunk * factor, times, tau)
@@ -367,23 +367,18 @@ class Tracked:
 
 
 def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
-    """Run the scenario at ``path`` with ``controller`` in SIL (double)."""
-    from contract.manifest import FAULTS
-    from contract.task import position_axes
-
+    """Run the scenario at ``path`` with ``controller`` in SIL (double); its figures are
+    the loop's own statistics over every step."""
     from ..runs import controller as make
     from ..runs import run
     from ..scenario import load_scenario
 
     sc = load_scenario(path, pkg)
     log = run(pkg, sc, make(pkg, sc, controller), duration).log
-    rows = position_axes(pkg.manifest["task"])
-    n = len(log.t)
-    err = np.linalg.norm((log.x[:n] - log.x_d[:n])[:, rows], axis=1) if rows else np.zeros(n)
-    bit = next(f.bit for f in FAULTS if f.name == "SATURATED")
+    mean = log.stats.get("mean_position_error")
     return Tracked(controller, log.diverged, log.diverged_reason,
-                   float(np.mean(err)) if n else math.nan,
-                   int(np.count_nonzero(log.flags[:n] & bit)))
+                   math.nan if mean is None else float(mean),
+                   int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)))
 
 
 def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,

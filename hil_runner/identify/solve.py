@@ -110,14 +110,15 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     if len(tau) < p:
         raise RunnerError(f"{s.count} samples of {n} joints give {len(tau)} equations for "
                           f"{p} parameters: identification needs more samples")
-    nominal = np.array([float(e["value"]) for e in pkg.manifest["a_d"]])
-    cond = _excited(H, tau, names, nominal)
+    cond = _excited(H, tau, names, pkg.a_d_values)
     a, *_ = np.linalg.lstsq(H, tau, rcond=None)
     r = (tau - H @ a).reshape(-1, n)
     dof = max(1, len(tau) - p)
     if method == "ols":
         s2 = float(np.sum(r ** 2)) / dof
         cov = s2 * np.linalg.inv(H.T @ H)
+    elif method == "iv":
+        a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     else:  # wls, and pc-wls's weights
         # each joint's noise from the residuals of the last fit, WLS_PASSES times: OLS's
         # residuals carry its misfit of the strong joints into the weak ones (the PUMA's
@@ -129,8 +130,6 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
             a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
             r = (tau - H @ a).reshape(-1, n)
         cov = np.linalg.inv(Hw.T @ Hw)
-    if method == "iv":
-        a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     standard = None
     if method == "pc-wls":  # the WLS fit over physically consistent parameters only
         from .consistent import solve
@@ -189,8 +188,7 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
     blocks = np.array_split(np.arange(s.count), min(JACKKNIFE_BLOCKS, s.count))
     parts = [(Zw[rows].T @ Hw[rows], Zw[rows].T @ tw[rows])
-             for rows in (np.concatenate([np.arange(b[0] * n, (b[-1] + 1) * n)])
-                          for b in blocks)]
+             for rows in (slice(b[0] * n, (b[-1] + 1) * n) for b in blocks)]
     A_all, b_all = sum(P[0] for P in parts), sum(P[1] for P in parts)
     drops = np.array([np.linalg.solve(A_all - A, b_all - b) for A, b in parts])
     B = len(parts)

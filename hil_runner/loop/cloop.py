@@ -18,7 +18,8 @@ from ..bind import PLANT_SOURCE, Controller, build_library, plant_cflags
 from ..bind.controller import controller_prefix
 from ..bind.integration import plant_integration
 from ..package import Package, RunnerError
-from ..scenario import Circle, Scenario
+from ..scenario import Scenario
+from ..scenario.model import computed_in_c
 from . import record
 from .pyloop import Sensors
 from .record import Interrupted, Log, Recorder, RunStats, growth_reason, make_log, non_finite_reason
@@ -53,8 +54,7 @@ def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
     is covered: a long run's log is decimated as the Python loop's is."""
     return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
             and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
-            # sil_loop.c's x_d is a circle and holds
-            and isinstance(scenario.trajectory, Circle) and scenario.trajectory.spin is None)
+            and computed_in_c(scenario.trajectory))
 
 
 def _dp(a: np.ndarray):

@@ -87,6 +87,12 @@ class Fourier:
                 f"{indent}cosine:", *[f"{indent}  - {row(r)}" for r in self.cosine]]
 
 
+def highest_turn(harmonics: int, period: float, ts: float) -> float:
+    """rad the highest harmonic turns in a control period (the loader bounds it, as it
+    does a circle's omega ts)."""
+    return 2 * math.pi * harmonics / period * ts
+
+
 def _matrix(r: Reader, tr: dict, key: str, tp: tuple, n: int) -> np.ndarray | None:
     """A list of n rows (one per joint) of K amplitudes, the same K in every row."""
     value = tr.get(key)
@@ -126,9 +132,9 @@ def read_fourier(r: Reader, tr: dict, tp: tuple, plant: Any, n: int, m: int,
     cosine = cosine if cosine is not None and cosine.shape == sine.shape \
         else np.full((n, k), math.nan)
     if math.isfinite(period) and period > 0 and math.isfinite(ts) and \
-            2 * math.pi * k / period * ts > max_turn:
+            highest_turn(k, period, ts) > max_turn:
         r.error(tp + ("period",), f"its highest harmonic ({k} per {period:g} s) turns "
-                                  f"{2 * math.pi * k / period * ts:.3g} rad a control "
+                                  f"{highest_turn(k, period, ts):.3g} rad a control "
                                   f"period: at most {max_turn} rad (lengthen the period or "
                                   "use fewer harmonics)")
     return Fourier(period=period, center=center, sine=sine, cosine=cosine, plant=plant,

@@ -86,6 +86,12 @@ class Circle:
         return x, xd, xdd
 
 
+def computed_in_c(trajectory) -> bool:
+    """Whether the C loop (sil_loop.c) and the firmware (--on-target-trajectory) can
+    compute this x_d themselves: a circle with held coordinates, its tool not turning."""
+    return isinstance(trajectory, Circle) and trajectory.spin is None
+
+
 @dataclass
 class PlantOptions:
     noise: dict[str, float] = field(default_factory=dict)  # std of q, q_dot, x, x_dot
