@@ -154,9 +154,33 @@ def _wait_past_build(proc, at_least: float = 4.0, limit: float = 120.0) -> None:
     time.sleep(1.0)
 
 
+def _wait_for_library(proc, stem: str, limit: float = 180.0) -> None:
+    """Until ``proc`` has mapped a library whose name starts with ``stem`` (the C loop
+    is loaded just before it steps), then a moment more. A fixed sleep past the
+    compilers was not enough on a loaded CI machine: the signal came while the run was
+    still loading and it exited, rightly, with nothing simulated to write."""
+    maps = f"/proc/{proc.pid}/maps"
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            with open(maps) as f:
+                if any(f"/{stem}" in line for line in f):
+                    break
+        except OSError:
+            pass
+        time.sleep(0.05)
+    else:
+        pytest.fail(f"the run never loaded {stem}* (exit {proc.poll()})")
+    time.sleep(0.5)
+
+
+RUN_SECONDS = 20000  # several seconds of C loop even on an idle machine
+
+
 def _popen_run(tmp_path, out, *extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([*HIL_RUN, "sil", "--robot", PKG, "--duration", "5000", "-q",
+    return subprocess.Popen([*HIL_RUN, "sil", "--robot", PKG, "--duration", str(RUN_SECONDS),
+                             "-q",
                              "--out", str(out), *extra], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=_default_sigint)
@@ -168,13 +192,13 @@ def test_a_signal_writes_what_was_simulated(tmp_path, sig, code):
     .NAME.new-* folder."""
     out = tmp_path / "run"
     proc = _popen_run(tmp_path, out)
-    _wait_past_build(proc)
+    _wait_for_library(proc, "libplanar3_sil_loop_")
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code, (stdout, stderr)
     s = _summary(out)
     assert s["interrupted"]["interrupted"] and s["interrupted"]["exit_code"] == code
-    assert 0 < s["simulated"] < 5000 and s["steps"] > 0
+    assert 0 < s["simulated"] < RUN_SECONDS and s["steps"] > 0
     assert "INTERRUPTED" in stdout and "Traceback" not in stderr
     _no_hidden(tmp_path)
 
