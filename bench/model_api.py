@@ -6,8 +6,13 @@ from their URDFs).
 
 - batch: N random states through ``m.mass(Q)`` and ``m.inverse_dynamics(Q, QD, QDD)``,
   one call each (over the machine's cores), against ``pin.crba`` and ``pin.rnea`` in a
-  Python loop over the same states (what a Pinocchio user writes); best of several
-  runs each; target: at least 20x Pinocchio's throughput;
+  Python loop over the same states (what a Pinocchio user writes), the sides
+  alternating over 7 rounds; the speedup is the median of the rounds' ratios (their
+  range beside it); target: at least 20x Pinocchio's throughput;
+- the same batch written into the last call's result arrays (``out=``): a fresh
+  (N, 7, 7) float64 result is 39 MB, past glibc malloc's 32 MiB mmap threshold, so each
+  fresh call page-faults it in (about 4 ms here, 40 ns a state); reported beside the
+  fresh call, which is what the target is judged on;
 - one state: the cost of one call of each (``m.mass(q)`` against ``pin.crba(model,
   data, q)``), median of repeated timings; target: within 3x of Pinocchio's.
 
@@ -55,6 +60,17 @@ def _best(fn, repeats: int = 3) -> float:
     return min(times)
 
 
+def _batch_rounds(sides: dict, rounds: int = 7) -> dict[str, list[float]]:
+    """Seconds of each side's batch per round, the sides timed one after another in
+    every round (ours, being short, best of 3 within it): a ratio of one round's times
+    is of the same minute of a noisy machine."""
+    times: dict[str, list[float]] = {k: [] for k in sides}
+    for _ in range(rounds):
+        for k, fn in sides.items():
+            times[k].append(_best(fn, 1 if k.startswith("pinocchio") else 3))
+    return times
+
+
 def _per_call(ours, theirs, calls: int = 20000, rounds: int = 9) -> tuple[float, float]:
     """Seconds per call of each, timed in alternating rounds (a noisy neighbour slows
     both alike); the medians over the rounds."""
@@ -96,9 +112,13 @@ def bench_arm(name: str, states: int, work: Path) -> dict:
         for q, qd, qdd in zip(Q, QD, QDD, strict=True):
             pin.rnea(pm, data, q, qd, qdd)
 
-    ours_mass = _best(lambda: m.mass(Q), 7)
-    ours_id = _best(lambda: m.inverse_dynamics(Q, QD, QDD), 7)
-    theirs_mass, theirs_id = _best(pin_mass, 3), _best(pin_id, 3)
+    M_out, tau_out = m.mass(Q), m.inverse_dynamics(Q, QD, QDD)
+    rounds = _batch_rounds({
+        "mass": lambda: m.mass(Q), "mass_out": lambda: m.mass(Q, out=M_out),
+        "pinocchio_mass": pin_mass,
+        "inverse_dynamics": lambda: m.inverse_dynamics(Q, QD, QDD),
+        "inverse_dynamics_out": lambda: m.inverse_dynamics(Q, QD, QDD, out=tau_out),
+        "pinocchio_inverse_dynamics": pin_id})
     # the same numbers on both sides (friction-free arms: rnea is the whole tau)
     k = states // 2
     M_ref = pin.crba(pm, data, Q[k])
@@ -111,15 +131,21 @@ def bench_arm(name: str, states: int, work: Path) -> dict:
     one = {"mass": _per_call(lambda: m.mass(q), lambda: pin.crba(pm, data, q)),
            "inverse_dynamics": _per_call(lambda: m.inverse_dynamics(q, qd, qdd),
                                          lambda: pin.rnea(pm, data, q, qd, qdd))}
-    batch = {"mass": (ours_mass, theirs_mass), "inverse_dynamics": (ours_id, theirs_id)}
     result = {"n": m.n, "states": states, "agreement_max_abs": agree, "batch": {},
               "one_state": {}}
-    for what, (ours, theirs) in batch.items():
-        speedup = theirs / ours
+    for what in ("mass", "inverse_dynamics"):
+        theirs = rounds[f"pinocchio_{what}"]
+        fresh = [t / o for t, o in zip(theirs, rounds[what], strict=True)]
+        into = [t / o for t, o in zip(theirs, rounds[f"{what}_out"], strict=True)]
+        speedup = statistics.median(fresh)
+        ours, pin_s = statistics.median(rounds[what]), statistics.median(theirs)
         result["batch"][what] = {
-            "ours_s": ours, "pinocchio_loop_s": theirs,
-            "ours_states_per_s": states / ours, "pinocchio_states_per_s": states / theirs,
-            "speedup": speedup, "target": BATCH_TARGET, "meets_target": speedup >= BATCH_TARGET}
+            "ours_s": ours, "pinocchio_loop_s": pin_s,
+            "ours_states_per_s": states / ours, "pinocchio_states_per_s": states / pin_s,
+            "speedup": speedup, "speedup_rounds": [min(fresh), max(fresh)],
+            "target": BATCH_TARGET, "meets_target": speedup >= BATCH_TARGET,
+            "into_out_s": statistics.median(rounds[f"{what}_out"]),
+            "speedup_into_out": statistics.median(into)}
     for what, (ours, theirs) in one.items():
         ratio = ours / theirs
         result["one_state"][what] = {

@@ -70,52 +70,52 @@ class Model:
                 f"{len(self.a_d)} base parameters)")
 
     # --- dynamics (docs/controllers.md, "Notation") -------------------------------
-    def mass(self, q) -> np.ndarray:
+    def mass(self, q, *, out=None) -> np.ndarray:
         """M(q), the joint-space inertia matrix: (n, n), or (N, n, n)."""
-        return self._M(q)
+        return self._M(q, out=out)
 
-    def coriolis(self, q, q_dot) -> np.ndarray:
+    def coriolis(self, q, q_dot, *, out=None) -> np.ndarray:
         """C(q, q_dot) of the Christoffel symbols (M_dot - 2C is skew): (n, n)."""
-        return self._C(q, q_dot)
+        return self._C(q, q_dot, out=out)
 
-    def gravity(self, q) -> np.ndarray:
+    def gravity(self, q, *, out=None) -> np.ndarray:
         """G(q): the joint torques that hold the arm still against gravity."""
-        return self._G(q)
+        return self._G(q, out=out)
 
-    def friction(self, q_dot) -> np.ndarray:
+    def friction(self, q_dot, *, out=None) -> np.ndarray:
         """F(q_dot): viscous and Coulomb friction torque of the spec (zero without)."""
-        return self.kernels["friction"](q_dot)
+        return self.kernels["friction"](q_dot, out=out)
 
-    def inverse_dynamics(self, q, q_dot, q_ddot) -> np.ndarray:
+    def inverse_dynamics(self, q, q_dot, q_ddot, *, out=None) -> np.ndarray:
         """tau = M q_ddot + C q_dot + G + F (recursive Newton-Euler)."""
-        return self._id(q, q_dot, q_ddot)
+        return self._id(q, q_dot, q_ddot, out=out)
 
-    def forward_dynamics(self, q, q_dot, tau, payload_delta=0.0) -> np.ndarray:
+    def forward_dynamics(self, q, q_dot, tau, payload_delta=0.0, *, out=None) -> np.ndarray:
         """q_ddot = M^-1 (tau - C q_dot - G - F), the plant's own (its LDL solve);
         ``payload_delta``: kg added to the spec's payload."""
         if "plant_forward_dynamics" not in self.kernels:
             raise RunnerError(f"{self.package.path} has no plant step: regenerate it")
-        return self.kernels["plant_forward_dynamics"](q, q_dot, tau, payload_delta)
+        return self.kernels["plant_forward_dynamics"](q, q_dot, tau, payload_delta, out=out)
 
-    def regressor(self, q, q_dot, q_dot_r, q_ddot_r) -> np.ndarray:
+    def regressor(self, q, q_dot, q_dot_r, q_ddot_r, *, out=None) -> np.ndarray:
         """Y_d(q, q_dot, q_dot_r, q_ddot_r), the Slotine-Li regressor (eq. 10's Y):
         Y_d a_d = M q_ddot_r + C q_dot_r + G + F; (n, p), or (N, n, p)."""
-        return self._Y(q, q_dot, q_dot_r, q_ddot_r)
+        return self._Y(q, q_dot, q_dot_r, q_ddot_r, out=out)
 
-    def energy(self, q, q_dot) -> tuple[np.ndarray, np.ndarray]:
+    def energy(self, q, q_dot, *, out=None) -> tuple[np.ndarray, np.ndarray]:
         """(kinetic, potential) energy of the plant, J."""
-        return self.kernels["energy"](q, q_dot)
+        return self.kernels["energy"](q, q_dot, out=out)
 
     # --- kinematics -------------------------------------------------------------------
-    def fk(self, q, a_k=None) -> np.ndarray:
+    def fk(self, q, a_k=None, *, out=None) -> np.ndarray:
         """x = f(q; a_k), the task coordinates; the plant's true lengths unless ``a_k``."""
         if a_k is None:
-            return self.kernels["fk_true"](q)
-        return self.kernels["fk"](q, a_k)
+            return self.kernels["fk_true"](q, out=out)
+        return self.kernels["fk"](q, a_k, out=out)
 
-    def jacobian(self, q, a_k=None) -> np.ndarray:
+    def jacobian(self, q, a_k=None, *, out=None) -> np.ndarray:
         """J(q; a_k) = dx/dq: (m, n), or (N, m, n)."""
-        return self.kernels["jacobian"](q, self.a_k if a_k is None else a_k)
+        return self.kernels["jacobian"](q, self.a_k if a_k is None else a_k, out=out)
 
     def kernel(self, name: str):
         """Any kernel of the manifest by its short name (``jacobian_dot_v``,

@@ -123,7 +123,14 @@ class Kernel:
         lead = () if batch is None else (batch,)
         return lead + ((port.rows,) if port.cols == 1 else (port.cols, port.rows))
 
-    def __call__(self, *args):
+    def __call__(self, *args, out=None):
+        """``out``: arrays to write the results into (one, or a tuple for several
+        outputs), each of the result's shape and laid out as a result is: an earlier
+        result does. A batch's fresh result arrays cost page faults once they pass
+        malloc's mmap threshold (32 MiB); a loop over batches saves them by passing
+        the last results back."""
+        if out is not None:
+            return self._general(args, out)
         # one state of float64 vectors: straight into the kept buffers (the per-call cost
         # is what a controller loop or an optimiser pays)
         one = self._one_in
@@ -139,7 +146,7 @@ class Kernel:
                 return views[0].copy() if len(views) == 1 else tuple(v.copy() for v in views)
         return self._general(args)
 
-    def _general(self, args: tuple):
+    def _general(self, args: tuple, out=None):
         if len(args) != len(self.inputs):
             raise ShapeError(f"{self.name} takes {len(self.inputs)} inputs "
                              f"({', '.join(p.name for p in self.inputs)}), not {len(args)}")
@@ -149,22 +156,69 @@ class Kernel:
             raise ShapeError(f"{self.name}: the batched inputs have different numbers of "
                              f"states ({', '.join(str(b) for b in sorted(batches))})")
         if not batches:
+            given = self._given(out, None, arrays)
             for buf, a in zip(self._one_in, arrays, strict=True):
                 buf[:] = a
             self._go(1)
-            out = [v.copy() for v in self._one_views]
-            return out[0] if len(out) == 1 else tuple(out)
+            if given is None:
+                res = [v.copy() for v in self._one_views]
+            else:
+                for g, v in zip(given, self._one_views, strict=True):
+                    g[...] = v
+                res = given
+            return res[0] if len(res) == 1 else tuple(res)
         n = batches.pop()
         ins = [np.ascontiguousarray(a) for a in arrays]
-        outs = [np.empty(self._shape(p, n)) for p in self.outputs]
+        given = self._given(out, n, ins)
+        if given is None:
+            outs = [np.empty(self._shape(p, n)) for p in self.outputs]
+        else:  # the buffers under the results' (row-by-row) views
+            outs = [g if p.cols == 1 else np.swapaxes(g, -1, -2)
+                    for p, g in zip(self.outputs, given, strict=True)]
         self._point(ins, [a.shape[1] if a.ndim == 2 else 0 for a in ins], outs,
                     [p.size for p in self.outputs])
         try:
             self._go(n)
         finally:
             self._point(self._one_in, [0] * len(ins), self._one_out, [0] * len(outs))
-        out = self._views(outs, n)
-        return out[0] if len(out) == 1 else tuple(out)
+        if given is not None:
+            return given[0] if len(given) == 1 else tuple(given)
+        res = self._views(outs, n)
+        return res[0] if len(res) == 1 else tuple(res)
+
+    def _given(self, out, batch: int | None, ins: list[np.ndarray]) -> list | None:
+        """``out`` checked: one array per output, float64, writeable, of the result's
+        shape and layout (what a batch writes into directly), apart from the inputs."""
+        if out is None:
+            return None
+        given = list(out) if isinstance(out, tuple | list) else [out]
+        if len(given) != len(self.outputs):
+            raise ShapeError(f"{self.name}: out takes {len(self.outputs)} arrays "
+                             f"({', '.join(p.name for p in self.outputs)}), not {len(given)}")
+        for p, g in zip(self.outputs, given, strict=True):
+            lead = () if batch is None else (batch,)
+            shape = lead + ((p.rows,) if p.cols == 1 else (p.rows, p.cols))
+            if type(g) is not np.ndarray or g.dtype != _F64 or g.shape != shape:
+                got = (f"{g.dtype} of shape {g.shape}" if isinstance(g, np.ndarray)
+                       else type(g).__name__)
+                raise ShapeError(f"{self.name}: out {p.name} must be a float64 array of "
+                                 f"shape {shape}, not {got}")
+            if not g.flags.writeable:
+                raise ShapeError(f"{self.name}: out {p.name} is read-only")
+            if batch is not None and not (g if p.cols == 1 else np.swapaxes(g, -1, -2)
+                                          ).flags.c_contiguous:
+                alloc = (f"np.empty({shape})" if p.cols == 1 else
+                         f"np.empty({(batch, p.cols, p.rows)}).transpose(0, 2, 1)")
+                raise ShapeError(f"{self.name}: out {p.name} is not laid out as its results "
+                                 f"are (CasADi's column-major matrices, row by row as "
+                                 f"views): pass an earlier result, or {alloc}")
+            if any(np.may_share_memory(g, a) for a in ins):
+                raise ShapeError(f"{self.name}: out {p.name} overlaps an input: the kernel "
+                                 "reads its inputs while it writes")
+        if len(given) > 1 and any(np.may_share_memory(a, b) for i, a in enumerate(given)
+                                  for b in given[i + 1:]):
+            raise ShapeError(f"{self.name}: the out arrays overlap one another")
+        return given
 
     def _go(self, rows: int) -> None:
         # big batches over the cores (the rows are independent: the same bits either way)

@@ -126,6 +126,70 @@ def test_a_batch_equals_one_state_at_a_time(puma):
     assert _rel(T[:, 0], half) < 1e-12
 
 
+def test_a_batch_over_threads_equals_one_thread(puma, monkeypatch):
+    """Rows shared out over 4 threads in chunks (c/batch.c's queue) give the bits of one
+    thread, for matrices, vectors and two-output kernels, with a batch that does not
+    fill its last chunk."""
+    import hil_runner.bind.kernels as kernels
+
+    m = puma
+    rng = np.random.default_rng(12)
+    Q, QD, QDD = (rng.uniform(-2, 2, (5 * 1024 + 37, m.n)) for _ in range(3))
+
+    def results():
+        return (m.mass(Q), m.inverse_dynamics(Q, QD, QDD), *m.energy(Q, QD),
+                m.forward_dynamics(Q, QD, QDD))
+    monkeypatch.setattr(kernels, "THREAD_ROWS", 10**9)
+    one = results()
+    monkeypatch.setattr(kernels, "THREAD_ROWS", 1000)
+    monkeypatch.setattr(kernels.os, "cpu_count", lambda: 4)
+    for a, b in zip(one, results(), strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_results_written_into_out_equal_fresh_ones(puma):
+    """out= (a batch's or one state's) gives the fresh result's bits in the caller's
+    arrays, and returns them; an earlier result is a valid out."""
+    m = puma
+    rng = np.random.default_rng(8)
+    Q, QD, QDD = (rng.uniform(-1, 1, (9, m.n)) for _ in range(3))
+    M = m.mass(Q)
+    again = m.mass(QD, out=M)
+    assert again is M and np.array_equal(M, m.mass(QD))
+    tau = np.empty((9, m.n))
+    assert m.inverse_dynamics(Q, QD, QDD, out=tau) is tau
+    assert np.array_equal(tau, m.inverse_dynamics(Q, QD, QDD))
+    J = np.empty((9, m.n, len(m.task))).transpose(0, 2, 1)  # the layout the message names
+    m.jacobian(Q, out=J)
+    assert np.array_equal(J, m.jacobian(Q))
+    T, P = np.empty((9, 1)), np.empty((9, 1))
+    assert m.energy(Q, QD, out=(T, P)) == (T, P)
+    assert np.array_equal(np.hstack([T, P]), np.hstack(m.energy(Q, QD)))
+    one = np.empty((m.n, m.n))
+    assert m.mass(Q[2], out=one) is one and np.array_equal(one, m.mass(Q[2]))
+
+
+@pytest.mark.parametrize("call,needle", [
+    (lambda m, Q: m.mass(Q, out=np.empty((9, 6, 5))), "shape (9, 6, 6), not float64 of "),
+    (lambda m, Q: m.mass(Q, out=np.empty((9, 6, 6), dtype=np.float32)), "must be a float64"),
+    (lambda m, Q: m.mass(Q, out=[[0.0]]), "not list"),
+    (lambda m, Q: m.jacobian(Q, out=np.empty((9, 3, 6))), "np.empty((9, 6, 3)).transpose"),
+    (lambda m, Q: m.gravity(Q, out=Q), "overlaps an input"),
+    (lambda m, Q: m.gravity(Q, out=np.empty((9, 6))[:, ::-1]), "not laid out"),
+    (lambda m, Q: m.energy(Q, Q, out=np.empty((9, 1))), "out takes 2 arrays"),
+    (lambda m, Q: m.energy(Q, Q, out=(np.empty((9, 1)),) * 2), "overlap one another"),
+])
+def test_a_bad_out_gets_a_clear_error(puma, call, needle):
+    Q = np.random.default_rng(9).uniform(-1, 1, (9, 6))
+    ro = np.empty((9, 6))
+    ro.flags.writeable = False
+    with pytest.raises(ShapeError, match="read-only"):
+        puma.gravity(Q, out=ro)
+    with pytest.raises(ShapeError) as exc:
+        call(puma, Q)
+    assert needle in str(exc.value), str(exc.value)
+
+
 @pytest.mark.parametrize("call,needle", [
     (lambda m: m.mass(np.zeros(5)), "q has shape (5,); it takes (6,)"),
     (lambda m: m.mass(np.zeros((3, 2, 6))), "q has shape (3, 2, 6)"),
@@ -164,3 +228,65 @@ def test_lists_and_scalars_are_taken(puma, planar3):
     fd = planar3.forward_dynamics(q, qd, qd, 0.05)
     assert _rel(fd, planar3.package.plant.forward_dynamics(q, qd, qd, 0.05)) < 1e-12
     assert not np.array_equal(fd, planar3.forward_dynamics(q, qd, qd, 0.0))
+
+
+def _batch_cs(tmp_path, *flags: str):
+    """bind/c/batch.c's own cos and sin (cs_of), built with ``flags``."""
+    import ctypes
+
+    from contract.native import build
+    from hil_runner.bind.kernels import BATCH_SOURCE
+
+    lib = ctypes.CDLL(str(build([BATCH_SOURCE], tmp_path, "batch_cs", flags=flags)))
+    ptr = ctypes.POINTER(ctypes.c_double)
+
+    def cs(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        c, s = np.empty_like(x), np.empty_like(x)
+        lib.batch_cs(x.ctypes.data_as(ptr), ctypes.c_int64(len(x)), c.ctypes.data_as(ptr),
+                     s.ctypes.data_as(ptr))
+        return c, s
+    return cs
+
+
+def _hard_angles() -> np.ndarray:
+    """Joint angles, large angles, the points next to multiples of pi/2 (where the
+    reduction cancels most), the limits of the fast path and the special values."""
+    rng = np.random.default_rng(11)
+    k = np.arange(-3000, 3001) * (np.pi / 2)
+    return np.concatenate([
+        rng.uniform(-7, 7, 20000), rng.uniform(-1e5, 1e5, 5000), k, np.nextafter(k, np.inf),
+        np.nextafter(k, -np.inf), [0.0, -0.0, 5e-324, -5e-324, 1e-300, 1e5, -1e5,
+                                   np.nextafter(1e5, np.inf), 1e300, np.inf, -np.inf, np.nan]])
+
+
+def test_the_batch_cos_and_sin_are_within_2_5_ulp(tmp_path):
+    """batch.c's cos and sin (8 lanes at a time) against mpmath at 120 bits, on joint
+    angles, angles up to 1e5 and next to every multiple of pi/2 up to 4700; NaN and inf
+    give NaN as libm's do, -0.0 keeps its sign."""
+    mp = pytest.importorskip("mpmath")
+    mp.mp.prec = 120
+    x = _hard_angles()
+    c, s = _batch_cs(tmp_path)(x)
+    worst = {"cos": 0.0, "sin": 0.0}
+    for xi, ci, si in zip(x, c, s, strict=True):
+        if not np.isfinite(xi):
+            assert np.isnan(ci) and np.isnan(si), xi
+            continue
+        for name, got, f in (("cos", ci, mp.cos), ("sin", si, mp.sin)):
+            exact = f(mp.mpf(float(xi)))
+            ulp = float(np.spacing(abs(float(exact)))) if float(exact) else 5e-324
+            worst[name] = max(worst[name], float(abs(mp.mpf(float(got)) - exact)) / ulp)
+    assert max(worst.values()) <= 2.5, worst
+    assert np.signbit(s[np.flatnonzero((x == 0) & np.signbit(x))]).all()
+
+
+def test_the_avx2_and_baseline_cos_and_sin_agree_bit_for_bit(tmp_path):
+    """The library picks an AVX2 build of cs_of where the processor has AVX2; the
+    baseline build (SSE2) must give the same bits, or a batch's results would depend
+    on the machine. (On a machine without AVX2 both are the baseline.)"""
+    x = _hard_angles()
+    cloned = _batch_cs(tmp_path / "cloned")(x)
+    baseline = _batch_cs(tmp_path / "baseline", "-DBATCH_NO_CLONES")(x)
+    for a, b in zip(cloned, baseline, strict=True):
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
