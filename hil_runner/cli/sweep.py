@@ -202,7 +202,8 @@ def sweep(a: SweepArgs):
     rows, interrupted, code, wall = _execute(jobs, workers, a.scheduler, a.quiet)
     rows.sort(key=lambda r: (r["sample"], names.index(r["controller"])))
     meta = {"generator": "hil-run", "kind": "sweep", "name": out.name, "robot": pkg.name,
-            "package": str(pkg.path), "scenario": sc.name, "scenario_file": str(sc_path),
+            "package": str(pkg.path), "scenario": sc.name,
+            "scenario_file": str(Path(sc_path).resolve()),
             "controllers": names, "vary": [v.text() for v in parsed], "mode": a.mode,
             "samples": len(samples_), "points": a.points if a.mode == "grid" else None,
             "seed": a.seed, "duration": s.duration, "tolerance": a.tolerance,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from contract.task import orientation_rows, position_axes
@@ -98,7 +100,8 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "precision": precision,
         "robot": pkg.name,
         "scenario": scenario.name,
-        "scenario_file": str(scenario.path),
+        # absolute: identify --method iv reads the scenario back from wherever it runs
+        "scenario_file": str(Path(scenario.path).resolve()),
         "ts": ts,
         "duration": duration,
         "simulated": log.steps * ts,

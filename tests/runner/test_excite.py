@@ -215,3 +215,23 @@ def test_the_shipped_excitation_runs_on_the_host_firmware_as_in_float_sil(tmp_pa
                           "--on-target-trajectory", "--out", str(tmp_path / "x")])
     assert res.exit_code == 2 and "not one" in res.output, res.output
     assert not (tmp_path / "x").exists()
+
+
+def test_iv_finds_the_scenario_of_a_run_made_from_another_folder(tmp_path, monkeypatch):
+    """summary.json used to keep --scenario as typed (relative to where sil ran), so IV
+    run from any other folder could not find the scenario it takes its instruments
+    from."""
+    made, elsewhere = tmp_path / "made", tmp_path / "elsewhere"
+    made.mkdir()
+    elsewhere.mkdir()
+    (made / "s.yaml").write_text((ROOT / "scenarios" / "planar3-excite.yaml").read_text())
+    monkeypatch.chdir(made)
+    res = CliRunner().invoke(main, ["sil", "--robot", str(PLANAR3), "--scenario", "s.yaml",
+                                    "--duration", "3", "--out", "run", "--figures", "none",
+                                    "-q"])
+    assert res.exit_code == 0, res.output
+    monkeypatch.chdir(elsewhere)
+    pkg = load_package(PLANAR3)
+    s = load_samples([tmp_path / "made" / "run"], pkg, reference=True)
+    sc = load_scenario(made / "s.yaml", pkg)
+    np.testing.assert_array_equal(s.reference[0], sc.trajectory.joints(s.t)[0])
