@@ -13,18 +13,20 @@ generated from example-robot-data's URDF):
    checked in SIL with RV: each base parameter's Cramér-Rao bound (relative, unit
    torque noise, over one period) on the circle's motion and on the excitation's, as a
    controller tracks them; target: the worst parameter's bound at least 10x lower.
-2. The excitation scenario run in SIL (RV, its base's gains); its log given realistic
-   noise: q quantised like a 2^16-count encoder, 1 % torque noise per joint (of its RMS
-   torque, fresh per draw), at the scenario's rate. Identified by WLS and IV over the
-   draws: each parameter's spread against the bound sigma (H^T S^-1 H)^-1 at the run's
+2. The excitation scenario with sensors (a 2^16-count encoder in the loop, a torque
+   sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by
+   ``hil-run sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at
+   the scenario's rate; each kept run identified from what its sensors read, by WLS and
+   IV: each parameter's spread against the bound sigma (H^T S^-1 H)^-1 at the run's
    exact states, and its bias against its spread; the anchor OLS on raw central
    differences (no filter, no weights). The exact states' accelerations are the plant's
    own forward dynamics under the torque it held, where tau = H a_true holds exactly:
    a_true is that fit (the spec's a_d plus any payload the scenario adds, ur5-pose's
    1.5 kg).
-3. Validation: one draw's WLS estimate predicts the torque of the base circle's SIL run
-   (with its own noise): the prediction error's RMS against the noise floor (the same
-   filter's output of the noise alone); target 1.1.
+3. Validation: the first draw's WLS estimate predicts the torque sensor's reading on
+   the base circle's SIL run with the same sensors (another seed): the prediction
+   error's RMS against the noise floor (the same filter's output of the sensor's noise
+   alone); target 1.1.
 4. Closed loop (RV and RVS): the base scenario started from the identified a_d (its
    file, as a user would) against its own start (0.8 a_d): time until the position
    error stays under 1 mm, and the mean error.
@@ -58,7 +60,7 @@ from hil_runner.package import RunnerError, load_package  # noqa: E402
 from hil_runner.runs import controller as make_controller  # noqa: E402
 from hil_runner.runs import run  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402
-from hil_runner.scenario.tuning import replace_section, tracking_motion  # noqa: E402
+from hil_runner.scenario.tuning import replace_section  # noqa: E402
 
 BASES = {"planar3": "paper", "puma560": "puma560-circle", "ur5": "ur5-pose"}
 COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
@@ -98,10 +100,37 @@ def sil(pkg, path: Path, kind: str = "rv"):
     return sc, run(pkg, sc, make_controller(pkg, sc, kind)).log
 
 
-def noisy(rng, q, tau, sigma):
-    """q through the encoder (quantised), tau with its noise (fresh each draw)."""
-    quantum = 2 * np.pi / COUNTS
-    return np.round(q / quantum) * quantum, tau + rng.normal(0.0, sigma, tau.shape)
+def with_sensors(scenario: Path, out: Path, sigma: np.ndarray, seed: int = 0) -> Path:
+    """``scenario`` with a COUNTS-count encoder and a torque sensor of noise ``sigma``
+    (its plant's other keys, a payload, kept)."""
+    import yaml
+
+    data = yaml.safe_load(scenario.read_text())
+    data["plant"] = {**(data.get("plant") or {}), "encoder_counts": COUNTS,
+                     "noise": {"tau": [float(v) for v in sigma]}, "seed": seed}
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
+
+
+def swept(pkg, scenario: Path, draws: int, out: Path) -> list[tuple[Path, dict]]:
+    """``draws`` SIL runs of ``scenario`` under fresh noise seeds, by ``hil-run sweep
+    --keep-runs``: each kept run's folder and its log's arrays."""
+    from click.testing import CliRunner
+
+    from hil_runner.cli import main as hil_run
+
+    res = CliRunner().invoke(hil_run, ["sweep", "--robot", str(pkg.path), "--scenario",
+                                       str(scenario), "--controller", "rv", "--samples",
+                                       str(draws), "--seed", "3", "--keep-runs", "-q",
+                                       "--out", str(out)])
+    if res.exit_code:
+        raise RuntimeError(f"the sweep failed ({res.exit_code}): {res.output[-400:]}")
+    folders = sorted((out / "runs").iterdir())
+    arrays = []
+    for f in folders:
+        with np.load(f / "log.npz") as log:
+            arrays.append({k: log[k] for k in log.files})
+    return list(zip(folders, arrays, strict=True))
 
 
 def time_to(log, limit: float, rows) -> float:
@@ -132,41 +161,45 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         "unexcited_on_circle": [nm for nm, b in zip(pkg.a_d_names, d.base.bound, strict=True)
                                 if not np.isfinite(b)],
         "amplitude_factor": d.shrunk, "rv_mean_error_m": tracked.mean_error}
-    # 2. SIL data with noise, over draws
+    # 2. SIL data with noise, over draws: a sweep of the excitation under fresh noise
+    #    seeds, the encoder in the loop and a torque sensor's noise of 1 % of each
+    #    joint's RMS torque (of a noise-free run), every run kept and identified on its own
     sc, log = sil(pkg, exc)
-    t, q, tau = log.t, log.q, held_mean(log.tau)
-    sigma = TORQUE_NOISE * np.sqrt(np.mean(tau ** 2, axis=0))
+    sigma = TORQUE_NOISE * np.sqrt(np.mean(held_mean(log.tau) ** 2, axis=0))
+    noisy_sc = with_sensors(exc, work / f"{robot}-exc-noisy.yaml", sigma)
+    runs = swept(pkg, noisy_sc, draws, work / f"{robot}-mc")
+    t, q, q_dot, tau = (runs[0][1][k] for k in ("t", "q", "q_dot", "tau"))
     # the plant's own acceleration at each logged state under the torque it then held
     # (its forward dynamics, with the scenario's extra payload): there tau_k = H a_true
     # holds exactly, which gives the truth (the spec's a_d unless the scenario adds a
     # payload the spec does not know: ur5-pose's 1.5 kg) and the bound's regressor
-    q_ddot = pkg.plant.forward_dynamics(q, log.q_dot, log.tau, sc.plant.payload_delta)
-    H = regressor(pkg, Samples(t, q, log.q_dot, q_ddot, log.tau, []), work / "build")
-    truth = np.linalg.lstsq(H, log.tau.reshape(-1), rcond=None)[0]
+    q_ddot = pkg.plant.forward_dynamics(q, q_dot, tau, sc.plant.payload_delta)
+    H = regressor(pkg, Samples(t, q, q_dot, q_ddot, tau, []), work / "build")
+    truth = np.linalg.lstsq(H, tau.reshape(-1), rcond=None)[0]
     spec = pkg.a_d_values
     w = np.tile(1.0 / sigma, len(t))
     bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
-    rng = np.random.default_rng(3)
     est = {"wls": [], "iv": [], "raw_ols": []}
     first, iv_refused = None, None
-    for _ in range(draws):
-        qm, tm = noisy(rng, q, tau, sigma)
-        src = write_csv(work / "d.csv", t, qm, tm)
-        s = load_samples([src], pkg, CUTOFF)
+    for folder, arrays in runs:
+        s = load_samples([folder], pkg, CUTOFF)
         est["wls"].append(identify(pkg, s, "wls", work / "build").values)
         first = first or s
-        # IV's reference: the run's scenario tracked exactly (identify's own for a run)
-        s.reference = sc.trajectory.joints(s.t) if pkg.n == pkg.m else \
-            tracking_motion(pkg.plant, sc.trajectory, sc.q0, s.t)
-        try:
-            est["iv"].append(identify(pkg, s, "iv", work / "build").values)
+        try:  # IV's reference: identify's own, the run's scenario tracked exactly
+            s_iv = load_samples([folder], pkg, CUTOFF, reference=True)
+            est["iv"].append(identify(pkg, s_iv, "iv", work / "build").values)
         except RunnerError as exc:  # a reference too far from the motion: refused
             iv_refused = str(exc)
+        qm, tm = arrays["q_sensed"], held_mean(arrays["tau_sensed"])
         qd_raw = np.gradient(qm, t, axis=0)
         H_a = regressor(pkg, Samples(t, qm, qd_raw, np.gradient(qd_raw, t, axis=0), tm, []),
                         work / "build")
         est["raw_ols"].append(np.linalg.lstsq(H_a, tm.reshape(-1), rcond=None)[0])
-    out["sil_noise"] = {"draws": draws, "encoder_counts": COUNTS, "torque_noise": TORQUE_NOISE,
+    out["sil_noise"] = {"draws": len(runs), "through": "hil-run sweep --keep-runs",
+                        "encoder_counts": COUNTS, "torque_noise": TORQUE_NOISE,
+                        "torque_sigma": sigma.tolist(),
+                        "runs_share_true_motion": all(np.array_equal(a["q"], q)
+                                                      for _, a in runs),
                         "rate_hz": 1 / sc.ts, "cutoff_hz": CUTOFF, "methods": {},
                         "payload_delta_kg": sc.plant.payload_delta,
                         "truth_over_spec_max_rel": float(np.max(np.abs(truth - spec) / np.maximum(
@@ -183,19 +216,17 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     ours = out["sil_noise"]["methods"]["wls"]["rms_relative_error_all"]
     out["sil_noise"]["anchor_raw_ols_error_over_wls"] = \
         out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error_all"] / ours
-    # 3. validation on the circle run, with noise of its own
-    qm, tm = noisy(rng, q, tau, sigma)
-    fitted = identify(pkg, load_samples([write_csv(work / "fit.csv", t, qm, tm)], pkg,
-                                        CUTOFF),
-                      "wls", work / "build")
-    _, clog = sil(pkg, base_path)
-    ct, ctau = clog.t, held_mean(clog.tau)
-    noise = rng.normal(0.0, sigma, ctau.shape)
-    cq = noisy(rng, clog.q, ctau, sigma)[0]
-    check = load_samples([write_csv(work / "val.csv", ct, cq, ctau + noise)], pkg, CUTOFF,
+    # 3. validation: the first draw's WLS estimate predicts the torque sensor's reading
+    #    on the base circle run with the same sensors, which was not fitted
+    fitted = identify(pkg, first, "wls", work / "build")
+    _, clog = sil(pkg, with_sensors(base_path, work / f"{robot}-circle-noisy.yaml", sigma,
+                                    seed=99))
+    ct, cq = clog.t, clog.sensed["q_sensed"]
+    ctau, ctrue = held_mean(clog.sensed["tau_sensed"]), held_mean(clog.tau)
+    check = load_samples([write_csv(work / "val.csv", ct, cq, ctau)], pkg, CUTOFF,
                          decimate=1)
-    floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, noise)], pkg, CUTOFF,
-                         decimate=1).tau  # the filter's output of the noise alone
+    floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, ctau - ctrue)], pkg,
+                         CUTOFF, decimate=1).tau  # the filter's output of the noise alone
     pred = (regressor(pkg, check, work / "build") @ fitted.values).reshape(-1, pkg.n)
     rms = np.sqrt(np.mean((pred - check.tau) ** 2, axis=0))
     floor_rms = np.sqrt(np.mean(floor ** 2, axis=0))

@@ -95,8 +95,11 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
         figure(pkg, check, png)
     truth = dict(zip(pkg.a_d_names, pkg.a_d_values, strict=True))
     cuts = sorted({f"{fc:.3g} Hz, every {k}{'st' if k == 1 else 'th'} sample kept"
-                   for fc, k in samples.filtering})
+                   for fc, k, _ in samples.filtering})
     click.echo(f"filtered at {'; '.join(cuts)} (--cutoff, --decimate)", err=True)
+    if any(read == "sensed" for *_, read in samples.filtering):
+        click.echo("read what the runs' sensors read (q_sensed, q_dot_sensed, tau_sensed of "
+                   "log.npz), not the simulated truth", err=True)
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
                f"{result.condition:.3g}, residual RMS "
                + ", ".join(f"{v:.3g}" for v in result.residual_rms) + " N m")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -71,11 +73,13 @@ def _execute(jobs: list, workers: int, scheduler: str | None, quiet: bool
 
 
 def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[str],
-           meta: dict) -> None:
+           meta: dict, kept: Path | None = None) -> None:
     from ..report.output import save_json, signals_deferred, write_run
     from ..sweep import report
 
     def fill(tmp: Path) -> None:
+        if kept is not None and kept.is_dir():  # the runs' own folders (--keep-runs)
+            os.replace(kept, tmp / "runs")
         meta["files"] = report.write_table(tmp, rows, meta["columns"])
         meta["figures"] = report.figures(rows, parsed, names, tmp, meta.get("tolerance"))
         (tmp / "tables.md").write_text(report.tables(meta))
@@ -104,6 +108,7 @@ class SweepArgs:
     scheduler: str | None
     out: Path | None
     force: bool
+    keep_runs: bool
     quiet: bool
     fail_on_diverge: bool
 
@@ -144,6 +149,10 @@ sweep_options = functools.partial(
     click.option("--out", type=click.Path(path_type=Path), default=None,
                  help="Sweep folder (default: runs/sweep-<scenario>)."),
     click.option("--force", is_flag=True, help="Replace an earlier sweep in --out."),
+    click.option("--keep-runs", is_flag=True,
+                 help="Keep every run's folder (summary.json, log.npz) in OUT/runs/"
+                      "SAMPLE-CONTROLLER, which hil-run identify and the other readers of "
+                      "run folders take (a Monte Carlo of identification: docs/sweeps.md)."),
     quiet_option,
     click.option("--fail-on-diverge", is_flag=True,
                  help=f"Exit {EXIT_DIVERGED} when any run diverged (for CI gates); the "
@@ -169,7 +178,6 @@ def sweep(a: SweepArgs):
     """
     from ..sweep import execute as ex
     from ..sweep import plan as pl
-    from ..sweep import report
 
     names = _controllers(a.controllers)
     parsed = [pl.parse_vary(v) for v in a.varies]
@@ -183,11 +191,31 @@ def sweep(a: SweepArgs):
     pl.check_keys(pkg, parsed, names)
     samples_ = pl.plan(parsed, a.mode, a.samples, a.points, a.seed, names)
     build = Path("build").resolve()
+    # kept runs are written beside --out while the sweep runs, moved into it at the end
+    kept = Path(os.path.abspath(out.parent / f".{out.name}.runs-{os.getpid()}")) \
+        if a.keep_runs else None
     jobs = [ex.Job(sample=i, controller=c, values=tuple(v.items()), seed=sd,
                    robot=str(pkg.path.resolve()), scenario=str(sc_path),
                    precision=a.precision, duration=s.duration, tolerance=a.tolerance,
-                   build_dir=str(build))
+                   build_dir=str(build), keep=str(kept) if kept else "")
             for i, v, sd in samples_ for c in names]
+    try:
+        _run_and_write(a, s, names, parsed, samples_, jobs, kept)
+    finally:
+        if kept is not None:
+            shutil.rmtree(kept, ignore_errors=True)
+
+
+def _run_and_write(a: SweepArgs, s, names: list[str], parsed: list, samples_: list,
+                   jobs: list, kept: Path | None) -> None:
+    """Run the jobs, write the sweep's folder, say what came of it and exit."""
+    from ..sweep import execute as ex
+    from ..sweep import plan as pl
+    from ..sweep import report
+
+    pkg, sc, out = s.pkg, s.scenario, s.out
+    if kept is not None:
+        kept.mkdir(parents=True, exist_ok=True)
     ex.prepare(jobs[0])  # build the libraries once here, not once per worker at once
     cores = ex.default_workers()
     workers = a.workers or cores
@@ -203,15 +231,16 @@ def sweep(a: SweepArgs):
     rows.sort(key=lambda r: (r["sample"], names.index(r["controller"])))
     meta = {"generator": "hil-run", "kind": "sweep", "name": out.name, "robot": pkg.name,
             "package": str(pkg.path), "scenario": sc.name,
-            "scenario_file": str(Path(sc_path).resolve()),
+            "scenario_file": jobs[0].scenario,
             "controllers": names, "vary": [v.text() for v in parsed], "mode": a.mode,
             "samples": len(samples_), "points": a.points if a.mode == "grid" else None,
             "seed": a.seed, "duration": s.duration, "tolerance": a.tolerance,
             "precision": a.precision, "planned": len(jobs), "completed": len(rows),
             "interrupted": interrupted, "executor": where, "wall_time": wall,
             "runs_per_second": len(rows) / wall if wall else None,
-            "rates": report.rates(rows, names), "columns": pl.columns([v.key for v in parsed])}
-    _write(out, a.force, rows, parsed, names, meta)
+            "rates": report.rates(rows, names), "columns": pl.columns([v.key for v in parsed]),
+            "runs": "runs/SAMPLE-CONTROLLER (summary.json, log.npz)" if kept else None}
+    _write(out, a.force, rows, parsed, names, meta, kept)
     for c, r in meta["rates"].items():
         rate = "-" if r["convergence_rate"] is None else f"{100 * r['convergence_rate']:.1f} %"
         click.echo(f"{c.upper()}: {r['converged']}/{r['runs']} converged ({rate}), "
@@ -220,7 +249,7 @@ def sweep(a: SweepArgs):
     if interrupted:
         click.echo(f"hil-run: INTERRUPTED ({interrupted}) after {done}", err=True)
     click.echo(f"hil-run: {done}; wrote {out}/ ({', '.join(meta['files'])}, sweep.json, "
-               "tables.md, figures)", err=True)
+               f"tables.md, figures{', runs/' if kept else ''})", err=True)
     diverged = sum(1 for r in rows if r.get("diverged"))
     if code == 0 and a.fail_on_diverge and diverged:
         click.echo(f"hil-run: {diverged} run(s) diverged (--fail-on-diverge)", err=True)

@@ -41,8 +41,10 @@ class Samples:
     sources: list[str]
     # the reference motion (q, q_dot, q_ddot) at the same times, for IV; None unless asked
     reference: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-    # per source: the cutoff (Hz) and decimation step it was read with
-    filtering: list[tuple[float, int]] = field(default_factory=list)
+    # per source: the cutoff (Hz) and decimation step it was read with, and which
+    # signals: "sensed" (a run's sensors), "simulated" (a run without sensor models:
+    # the plant's exact state) or "file"
+    filtering: list[tuple[float, int, str]] = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -78,10 +80,16 @@ def held_mean(tau: np.ndarray) -> np.ndarray:
 
 
 def _from_run(path: Path, pkg: Package) -> tuple:
-    """t, q, q_dot, the held torque's mean and the run's summary."""
+    """t, q, q_dot, the held torque's mean and the run's summary: what the sensors read
+    where the run's scenario has sensor noise or encoders (q_sensed, q_dot_sensed,
+    tau_sensed), as a real arm's log would hold, else the simulated truth."""
     from ..report.output import load_run
 
     summary, log = load_run(path)
+    if "q_sensed" in log:
+        tau = log.get("tau_sensed", log["tau"])
+        return log["t"], log["q_sensed"], log["q_dot_sensed"], held_mean(tau), summary, \
+            "sensed"
     if summary.get("robot") != pkg.name:
         raise RunnerError(f"{path} is a run of {summary.get('robot')!r}, not of "
                           f"{pkg.name!r}: identify each arm from its own runs")
@@ -90,7 +98,7 @@ def _from_run(path: Path, pkg: Package) -> tuple:
         raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
                           f"{sha[:12]} against the package's "
                           f"{pkg.manifest['spec_sha256'][:12]})")
-    return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary
+    return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary, "simulated"
 
 
 def read_columns(path: Path, need: list[str], optional: list[str] = (),
@@ -288,8 +296,9 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     for src in sources:
         src = Path(src)
         q_ref = summary = None
+        read = "file"
         if src.is_dir():
-            t, q, q_dot, tau, summary = _from_run(src, pkg)
+            t, q, q_dot, tau, summary, read = _from_run(src, pkg)
         elif src.is_file() and src.suffix.lower() == ".mat":
             t, q, q_dot, tau, q_ref = _from_mat(src, pkg.n, reference)
         elif src.is_file():
@@ -312,7 +321,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         # the filters' edges ring: drop a few time constants at each end
         edge = min(len(t) // 4, int(math.ceil(2 * fs / fc)))
         step = decimate or max(1, int(round(fs / (2 * fc))))
-        filtering.append((float(fc), int(step)))
+        filtering.append((float(fc), int(step), read))
         keep = slice(edge, len(t) - edge, step)
         ref = ()
         if reference and q_ref is not None:

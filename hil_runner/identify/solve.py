@@ -197,7 +197,7 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
 
 
 def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
-            filtering: list[tuple[float, int]] | None = None) -> str:
+            filtering: list[tuple[float, int, str]] | None = None) -> str:
     """identified.yaml: every base parameter with its value, standard deviation and
     formula, the fit's condition and residuals; what a scenario's estimates read."""
     formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
@@ -211,8 +211,10 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
                                                       result.residual_rms, strict=True)],
              "sources:", *[f"  - {s!r}" for s in sources]]
     if filtering:
-        lines += ["filtering:   # per source: the zero-phase cutoff, every k-th sample kept",
-                  *[f"  - {{cutoff_hz: {fc:.6g}, decimate: {k}}}" for fc, k in filtering]]
+        lines += ["filtering:   # per source: the zero-phase cutoff, every k-th sample kept, "
+                  "and the signals read (a run's sensors, its exact simulated state, a file)",
+                  *[f"  - {{cutoff_hz: {fc:.6g}, decimate: {k}, signals: {read}}}"
+                    for fc, k, read in filtering]]
     if check is not None:  # validate.Prediction
         lines += ["validation:   # torque predicted on data not fitted",
                   "  sources:", *[f"    - {s!r}" for s in check.sources],

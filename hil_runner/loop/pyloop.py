@@ -24,6 +24,7 @@ from ..bind.integration import ZERO_STEP, plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 from .record import (
+    SENSED,
     Interrupted,
     Log,
     Recorder,
@@ -67,7 +68,16 @@ class Sensors:
         self.noise = opts.noise
         self.rng = np.random.default_rng(opts.seed)
         self.quantum = 2 * math.pi / opts.encoder_counts if opts.encoder_counts else None
-        self.active = bool(self.quantum or any(self.noise.values()))
+        self.tau_noise = opts.tau_noise if opts.tau_noise is not None and \
+            np.any(opts.tau_noise > 0) else None
+        self.active = bool(self.quantum or any(self.noise.values())
+                           or self.tau_noise is not None)
+
+    def torque(self, tau: np.ndarray) -> np.ndarray:
+        """What a torque sensor reads of the applied ``tau``."""
+        if self.tau_noise is None:
+            return tau
+        return tau + self.rng.normal(0.0, 1.0, tau.shape) * self.tau_noise
 
     def __call__(self, q, q_dot, x, x_dot):
         if self.quantum:
@@ -97,10 +107,12 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
              "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
              "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
+    sensors = Sensors(scenario)
+    if sensors.active:  # what the sensors read beside the truth (identify reads these)
+        sizes.update({f"{k}_sensed": ((n,), float) for k in SENSED})
     rec = Recorder(steps, ts, sizes)
     stats = RunStats.of(pkg)
     pos = position_axes(pkg.manifest["task"])
-    sensors = Sensors(scenario)
     state = np.concatenate([scenario.q0, scenario.q_dot0])
     _, x, x_dot = plant.sense(state)  # the sensors at t = 0
     torque_limits = scenario.plant.torque_limits
@@ -112,6 +124,7 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     T, Q, QD, X, XD, XDES = main["t"], main["q"], main["q_dot"], main["x"], main["x_dot"], \
         main["x_d"]
     TAU, FLAGS, EST = main["tau"], main["flags"], main["est"]
+    sensed = sensors.active
     try:
         for k in range(steps):
             t = k * ts
@@ -130,9 +143,14 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
                 reason = non_finite_reason(q, q_dot, x, x_dot, tau)
                 break
             err = math.sqrt(sum((x[i] - x_d[i]) ** 2 for i in pos))
+            if sensed:
+                read = (signals[1], signals[2], sensors.torque(tau))
             if full:
                 T[k], Q[k], QD[k], X[k], XD[k], XDES[k] = t, q, q_dot, x, x_dot, x_d
                 TAU[k], FLAGS[k], EST[k] = tau, flags, controller.snapshot()
+                if sensed:
+                    for name, v in zip(SENSED, read, strict=True):
+                        main[f"{name}_sensed"][k] = v
                 rec.rows = k + 1
             else:
                 est = controller.snapshot()
@@ -142,6 +160,9 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
                         arr["t"][i], arr["q"][i], arr["q_dot"][i] = t, q, q_dot
                         arr["x"][i], arr["x_dot"][i], arr["x_d"][i] = x, x_dot, x_d
                         arr["tau"][i], arr["flags"][i], arr["est"][i] = tau, flags, est
+                        if sensed:
+                            for name, v in zip(SENSED, read, strict=True):
+                                arr[f"{name}_sensed"][i] = v
                 stats.add(t, err, tau, flags)
             done = k + 1
             err0 = err if err0 is None else err0

@@ -11,6 +11,10 @@ import numpy as np
 from ..package import Package
 
 FIELDS = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau", "flags", "a_d_hat", "a_k_hat", "s")
+# with sensor noise or encoders, the log keeps what the sensors read beside the truth:
+# q_sensed and q_dot_sensed (what the controller was given), tau_sensed (the applied
+# torque through the scenario's torque-sensor noise)
+SENSED = ("q", "q_dot", "tau")
 LONG_RUN_STEPS = 120_000  # beyond this (10 min at 5 ms) the log keeps a decimated middle
 HEAD_SECONDS = TAIL_SECONDS = 10.0  # kept at full rate at both ends of a long run
 
@@ -45,10 +49,12 @@ class Log:
     stride: int = 1
     stats: dict = field(default_factory=dict)  # over every step (see RunStats)
     extra: dict = field(default_factory=dict)
+    sensed: dict = field(default_factory=dict)  # q_sensed, q_dot_sensed, tau_sensed
 
     def arrays(self) -> dict[str, np.ndarray]:
         k = len(self.t) if self.step is not None else self.steps
         out = {name: getattr(self, name)[:k] for name in FIELDS}
+        out.update({name: v[:k] for name, v in self.sensed.items()})
         if self.step is not None and self.stride > 1:
             out["step"] = self.step[:k]
         return out
@@ -203,8 +209,10 @@ def make_log(arrays: dict[str, np.ndarray], p: int, nk: int, **status) -> Log:
     """A Log from the recorded rows; ``est`` holds [a_d_hat, a_k_hat, s] per row."""
     arrays = dict(arrays)
     est = arrays.pop("est")
+    sensed = {f"{k}_sensed": arrays.pop(f"{k}_sensed") for k in SENSED
+              if f"{k}_sensed" in arrays}
     return Log(**arrays, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk], s=est[:, p + nk:],
-               **status)
+               sensed=sensed, **status)
 
 
 def non_finite_reason(q, q_dot, x, x_dot, tau) -> str:

@@ -66,7 +66,12 @@ def signals(arrays: dict[str, np.ndarray], summary: dict) -> dict[str, tuple[str
            "a_d_hat": ("dynamic estimate (base parameters)", ["(unit of a_d_j)"] * p),
            "a_k_hat": ("kinematic estimate", ["m"] * nk),
            "s": ("s = q_dot - q_dot_r", _joint_units(summary, 1)[:n]),
-           "dx": ("pose error log(R R_d^T) and x - x_d", tu)}
+           "dx": ("pose error log(R R_d^T) and x - x_d", tu),
+           "q_sensed": ("joint position as the sensors read it", _joint_units(summary, 0)),
+           "q_dot_sensed": ("joint velocity as the sensors read it",
+                            _joint_units(summary, 1)),
+           "tau_sensed": ("joint torque as a torque sensor reads it",
+                          _joint_units(summary, 2))}
     return {k: v for k, v in out.items() if k in arrays}
 
 

@@ -137,7 +137,8 @@ def _clean_leftovers(out: Path) -> None:
     """What a killed write left beside ``out`` (we hold its lock, so nobody else is
     writing it): hidden new folders are removed, an earlier run moved aside is put back
     when ``out`` itself is gone."""
-    for tmp in sorted(out.parent.glob(f".{out.name}.new-*")):
+    for tmp in sorted([*out.parent.glob(f".{out.name}.new-*"),
+                       *out.parent.glob(f".{out.name}.runs-*")]):  # a sweep's kept runs
         shutil.rmtree(tmp, ignore_errors=True)
         print(f"hil-run: removed {tmp}, left by an interrupted write", file=sys.stderr)
     for old in sorted(out.parent.glob(f".{out.name}.old-*")):

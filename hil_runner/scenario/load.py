@@ -387,9 +387,16 @@ def _plant_options(r: Reader, pkg: Package, popts: dict, tau_max: np.ndarray, gi
     """plant: sensor noise, encoder counts, the payload's mass, the noise seed."""
     pp = ("plant",)
     noise = {}
+    tau_noise = None
     noise_table = r.table(pp + ("noise",), NOISE_KEYS)
     for k in noise_table:
-        if k in NOISE_KEYS:
+        if k == "tau":  # one number for every joint, or one per joint
+            value, at = noise_table[k], pp + ("noise", "tau")
+            tau_noise = r.vector(value, at, pkg.n) if isinstance(value, list) else \
+                np.full(pkg.n, r.number(noise_table, k, pp + ("noise",), minimum=0.0))
+            if np.any(tau_noise < 0):
+                r.error(at, "a standard deviation must be >= 0")
+        elif k in NOISE_KEYS:
             noise[k] = r.number(noise_table, k, pp + ("noise",), minimum=0.0)
     counts = popts.get("encoder_counts")
     if counts is not None:
@@ -405,7 +412,7 @@ def _plant_options(r: Reader, pkg: Package, popts: dict, tau_max: np.ndarray, gi
             payload_delta = mass - float(spec_payload["mass"])
     seed = popts.get("seed", 0)
     seed = r.chk.integer(seed, pp + ("seed",), minimum=0, maximum=2**32 - 1) or 0
-    return PlantOptions(noise=noise, encoder_counts=counts,
+    return PlantOptions(noise=noise, encoder_counts=counts, tau_noise=tau_noise,
                         torque_limits=tau_max if given else None,
                         seed=seed, payload_delta=payload_delta)
 

@@ -32,7 +32,7 @@ INITIAL_KEYS = ("q", "q_guess", "q_dot")
 SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
 PROJECTION_KEYS = ("scale_min", "scale_max")
 PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed")
-NOISE_KEYS = ("q", "q_dot", "x", "x_dot")
+NOISE_KEYS = ("q", "q_dot", "x", "x_dot", "tau")
 GAIN_KEYS = GAIN_FIELDS
 ESTIMATE_KEYS = ("a_d", "a_k")
 STOP_KEYS = ("position_error",)
@@ -95,6 +95,9 @@ def computed_in_c(trajectory) -> bool:
 @dataclass
 class PlantOptions:
     noise: dict[str, float] = field(default_factory=dict)  # std of q, q_dot, x, x_dot
+    # std of a torque sensor's noise, per joint: what the log's tau_sensed reads (the
+    # plant gets the commanded torque, the controller never reads it)
+    tau_noise: np.ndarray | None = None
     encoder_counts: int | None = None  # counts per revolution (quantises q)
     torque_limits: np.ndarray | None = None
     seed: int = 0

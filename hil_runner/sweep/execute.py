@@ -17,7 +17,7 @@ from contract.task import position_axes
 
 from ..package import RunnerError, load_package
 from ..report.metrics import summarise
-from ..runs import Builds, run
+from ..runs import Builds, run, truth
 from ..scenario import load_scenario
 from .plan import apply
 
@@ -36,6 +36,7 @@ class Job:
     duration: float
     tolerance: float
     build_dir: str
+    keep: str = ""  # a folder to keep the run's own folder in (--keep-runs), or ""
 
 
 _CACHE: dict[tuple, tuple] = {}
@@ -69,6 +70,8 @@ def run_one(job: Job) -> dict:
     log = ran.log
     s = summarise(pkg, sc, log, job.controller, "sil", job.precision, duration=job.duration)
     arr = log.arrays()
+    if job.keep:
+        keep_run(Path(job.keep) / run_name(job), {**s, "truth": truth(pkg)}, arr, row)
     pos = position_axes(pkg.manifest["task"])
     pos_err = np.linalg.norm((arr["x"] - arr["x_d"])[:, pos], axis=1) if len(arr["t"]) \
         else np.zeros(0)
@@ -87,6 +90,25 @@ def run_one(job: Job) -> dict:
             "max_torque": float(max(max_torque)) if max_torque else math.nan,
             "fault_steps": int(sum(f["steps"] for f in s["faults"].values())),
             "loop": ran.loop}
+
+
+def run_name(job: Job) -> str:
+    """A kept run's folder under the sweep's runs/: its sample and controller."""
+    return f"{job.sample:05d}-{job.controller}"
+
+
+def keep_run(folder: Path, summary: dict, arrays: dict[str, np.ndarray], row: dict) -> None:
+    """One run's folder as ``hil-run sil`` writes it, less the tables and figures:
+    summary.json (with the sweep's values and seed) and log.npz, which identify and
+    the other readers of run folders take. Written beside and renamed into place, so
+    a folder there is whole."""
+    from ..report.output import save_json
+
+    tmp = folder.with_name(f".{folder.name}.tmp-{os.getpid()}")
+    tmp.mkdir(parents=True)
+    np.savez_compressed(tmp / "log.npz", **arrays)
+    save_json(tmp / "summary.json", {**summary, "sweep": row})
+    os.replace(tmp, folder)
 
 
 def _nan(x) -> float:

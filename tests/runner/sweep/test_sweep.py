@@ -307,3 +307,84 @@ def test_wilson_interval_against_its_closed_forms():
     p, lo, hi = wilson(7, 10)
     assert lo < p < hi and abs(p - 0.7) < 1e-15
     assert all(np.isnan(wilson(0, 0)))
+
+
+def _noisy_excitation(tmp_path) -> str:
+    """planar3-excite with a 2^16-count encoder and a torque sensor's noise."""
+    path = tmp_path / "exc-noisy.yaml"
+    path.write_text((ROOT / "scenarios" / "planar3-excite.yaml").read_text()
+                    + "plant:\n  encoder_counts: 65536\n  noise: {tau: [0.02, 0.01, 0.005]}\n")
+    return str(path)
+
+
+def test_kept_runs_are_run_folders_that_identify_reads_sensed(tmp_path):
+    """--keep-runs: each run's folder under runs/, its sensors' q and tau logged beside
+    the truth (q on the encoder's grid, tau off by the torque sensor's noise), and
+    identify fits what the sensors read; the runs' noise seeds differ, so their
+    estimates do, each close to the truth; nothing hidden is left beside --out."""
+    from hil_runner.identify import identify, load_samples
+
+    out = tmp_path / "mc"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), "--scenario",
+                                  _noisy_excitation(tmp_path), "--controller", "rv",
+                                  "--samples", "2", "--duration", "12", "--keep-runs",
+                                  "--workers", "1", "-q", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "runs/" in r.output
+    rows = _table(out)
+    pkg = load_package(PLANAR3)
+    truth = pkg.a_d_values
+    estimates = []
+    for row in rows:
+        run_dir = out / "runs" / f"{int(row['sample']):05d}-rv"
+        summary = json.loads((run_dir / "summary.json").read_text())
+        assert summary["sweep"]["seed"] == int(row["seed"])
+        with np.load(run_dir / "log.npz") as log:
+            quantum = 2 * np.pi / 65536
+            steps = log["q_sensed"] / quantum
+            assert np.max(np.abs(steps - np.round(steps))) < 1e-6
+            assert 0 < np.max(np.abs(log["q_sensed"] - log["q"])) <= quantum / 2 + 1e-12
+            spread = np.std(log["tau_sensed"] - log["tau"], axis=0)
+            np.testing.assert_allclose(spread, [0.02, 0.01, 0.005], rtol=0.1)
+        s = load_samples([run_dir], pkg)
+        assert [read for *_, read in s.filtering] == ["sensed"]
+        got = identify(pkg, s, "wls", tmp_path / "build")
+        assert np.all(np.abs(got.values - truth) < 6 * got.std + 1e-3 * np.abs(truth)), \
+            (got.values - truth) / got.std
+        estimates.append(got.values)
+    assert not np.array_equal(*estimates)
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_an_interrupted_sweep_keeps_the_runs_that_finished(tmp_path, monkeypatch):
+    real = sw.run_one
+    done = []
+
+    def flaky(job):
+        if len(done) == 3:
+            raise KeyboardInterrupt
+        done.append(job)
+        return real(job)
+
+    monkeypatch.setattr(sw, "run_one", flaky)
+    out = tmp_path / "cut"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--keep-runs", "--out", str(out)])
+    assert r.exit_code == 130, r.output
+    kept = sorted(p.name for p in (out / "runs").iterdir())
+    assert kept == [sw.run_name(j) for j in done]
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_run_with_sensors_writes_their_readings_to_log_mat(tmp_path):
+    scipy_io = pytest.importorskip("scipy.io")
+    out = tmp_path / "run"
+    r = CliRunner().invoke(main, ["sil", "--robot", str(PLANAR3), "--scenario",
+                                  _noisy_excitation(tmp_path), "--duration", "1", "-q",
+                                  "--figures", "none", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    mat = scipy_io.loadmat(out / "log.mat", squeeze_me=True, struct_as_record=False)
+    with np.load(out / "log.npz") as log:
+        for name in ("q_sensed", "q_dot_sensed", "tau_sensed"):
+            np.testing.assert_array_equal(mat[name].data, log[name])
+    assert "torque sensor" in mat["tau_sensed"].name
