@@ -15,6 +15,11 @@ from hil_runner.scenario import Scenario, ScenarioError, load_scenario
 SCENARIOS = {"paper": "planar3", "paper-literal": "planar3", "scara4-circle": "scara4",
              "puma560-circle": "puma560", "scara4-auto": "scara4", "planar3-excite": "planar3"}
 TEXTS = {s: (ROOT / "scenarios" / f"{s}.yaml").read_text() for s in SCENARIOS}
+# and one with every sensor model (noise of each signal, a torque sensor, an encoder)
+SCENARIOS["planar3-sensors"] = "planar3"
+TEXTS["planar3-sensors"] = TEXTS["planar3-excite"] + (
+    "plant:\n  encoder_counts: 65536\n  seed: 3\n  noise: {q: 1e-4, q_dot: 1e-3, x: 1e-4, "
+    "x_dot: 1e-3, tau: [0.05, 0.02, 0.01]}\n")
 PACKAGES = {r: load_package(ROOT / "generated" / r) for r in set(SCENARIOS.values())}
 counts = {"accepted": 0, "refused": 0}
 
