@@ -172,17 +172,23 @@ def test_noise_runs_take_the_python_loop_and_their_seed(tmp_path):
     assert pkg.name == "planar3"
 
 
-def test_an_interrupted_sweep_writes_the_runs_that_finished(tmp_path, monkeypatch):
+def _ctrl_c_after(monkeypatch, runs: int) -> list:
+    """Ctrl-C once ``runs`` runs have finished; the jobs that did."""
     real = sw.run_one
     done = []
 
     def flaky(job):
-        if len(done) == 3:
+        if len(done) == runs:
             raise KeyboardInterrupt
         done.append(job)
         return real(job)
 
     monkeypatch.setattr(sw, "run_one", flaky)
+    return done
+
+
+def test_an_interrupted_sweep_writes_the_runs_that_finished(tmp_path, monkeypatch):
+    _ctrl_c_after(monkeypatch, 3)
     out = tmp_path / "cut"
     r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
                                   "--out", str(out)])
@@ -357,16 +363,7 @@ def test_kept_runs_are_run_folders_that_identify_reads_sensed(tmp_path):
 
 
 def test_an_interrupted_sweep_keeps_the_runs_that_finished(tmp_path, monkeypatch):
-    real = sw.run_one
-    done = []
-
-    def flaky(job):
-        if len(done) == 3:
-            raise KeyboardInterrupt
-        done.append(job)
-        return real(job)
-
-    monkeypatch.setattr(sw, "run_one", flaky)
+    done = _ctrl_c_after(monkeypatch, 3)
     out = tmp_path / "cut"
     r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
                                   "--keep-runs", "--out", str(out)])
