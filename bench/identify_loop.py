@@ -4,7 +4,7 @@ torque predicted on a run not fitted, the adaptive run started from identified
 estimates, and the physical consistency of PC-WLS.
 
     python bench/identify_loop.py --out bench/results/identify_loop.json \
-        [--robots planar3,puma560,ur5] [--draws 30]
+        [--robots planar3,puma560,ur5] [--draws 100]
 
 Per robot (planar3: scenario paper; puma560: puma560-circle; ur5: ur5-pose, its package
 generated from example-robot-data's URDF):
@@ -17,12 +17,16 @@ generated from example-robot-data's URDF):
    sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by
    ``hil-run sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at
    the scenario's rate; each kept run identified from what its sensors read, by WLS and
-   IV: each parameter's spread against the bound sigma (H^T S^-1 H)^-1 at the run's
-   exact states, and its bias against its spread; the anchor OLS on raw central
-   differences (no filter, no weights). The exact states' accelerations are the plant's
-   own forward dynamics under the torque it held, where tau = H a_true holds exactly:
-   a_true is that fit (the spec's a_d plus any payload the scenario adds, ur5-pose's
-   1.5 kg).
+   IV: each parameter's spread against the Cramér-Rao bound of the same regressor,
+   sigma_f^2 (H^T H)^-1 with H of the run's exact states through identify's own filter
+   and decimation and sigma_f the filtered sensor noise per joint (the target's bound),
+   and against the bound of the exact states at the full rate (reported beside: with
+   the encoder in the loop the controller's quantisation jitter puts information above
+   the filter's band there, which no band-limited fit can use); and its bias against its
+   spread; the anchor OLS on raw central differences (no filter, no weights). The exact
+   states' accelerations are the plant's own forward dynamics under the torque it held,
+   where tau = H a_true holds exactly: a_true is that fit (the spec's a_d plus any
+   payload the scenario adds, ur5-pose's 1.5 kg).
 3. Validation: the first draw's WLS estimate predicts the torque sensor's reading on
    the base circle's SIL run with the same sensors (another seed): the prediction
    error's RMS against the noise floor (the same filter's output of the sensor's noise
@@ -112,6 +116,19 @@ def with_sensors(scenario: Path, out: Path, sigma: np.ndarray, seed: int = 0) ->
     return out
 
 
+def band_bound(pkg, t, q, tau, sigma: np.ndarray, work: Path) -> np.ndarray:
+    """The Cramér-Rao bound of the regressor identify fits: the exact states (q, and
+    the torque held) through its filter and decimation, the sensor's noise through the
+    same filter for each joint's sigma_f."""
+    exact = load_samples([write_csv(work / "exact.csv", t, q, held_mean(tau))], pkg, CUTOFF)
+    noise = held_mean(np.random.default_rng(5).normal(0.0, 1.0, tau.shape) * sigma)
+    sigma_f = load_samples([write_csv(work / "noise.csv", t, q, noise)], pkg, CUTOFF
+                           ).tau.std(axis=0)
+    H = regressor(pkg, exact, work / "build")
+    w = np.tile(1.0 / sigma_f, exact.count)
+    return np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+
+
 def swept(pkg, scenario: Path, draws: int, out: Path) -> list[tuple[Path, dict]]:
     """``draws`` SIL runs of ``scenario`` under fresh noise seeds, by ``hil-run sweep
     --keep-runs``: each kept run's folder and its log's arrays."""
@@ -178,7 +195,8 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     truth = np.linalg.lstsq(H, tau.reshape(-1), rcond=None)[0]
     spec = pkg.a_d_values
     w = np.tile(1.0 / sigma, len(t))
-    bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    bound_full = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    bound = band_bound(pkg, t, q, tau, sigma, work)
     est = {"wls": [], "iv": [], "raw_ols": []}
     first, iv_refused = None, None
     for folder, arrays in runs:
@@ -210,6 +228,9 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         if not values:
             continue
         stats = draw_stats(pkg.a_d_names, values, truth, bound)
+        full = draw_stats(pkg.a_d_names, values, truth, bound_full)
+        stats["full_rate_exact_states"] = {k: full[k] for k in (
+            "spread_over_bound", "worst_spread_over_bound", "median_spread_over_bound")}
         rel = np.array(list(stats["rms_relative_error"].values()))
         stats["rms_relative_error_all"] = float(np.sqrt(np.mean(rel ** 2)))
         out["sil_noise"]["methods"][method] = stats
@@ -270,7 +291,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--draws", type=int, default=30)
+    ap.add_argument("--draws", type=int, default=100)
     ap.add_argument("--robots", default="planar3,puma560,ur5")
     args = ap.parse_args()
     doc = {}

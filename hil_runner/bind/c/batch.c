@@ -36,8 +36,9 @@
  * an ulp (the first terms left out, r^17/17! and r^18/18!, are below 1e-16). The
  * quadrant swaps and negates by bit masks, without branches, so the compiler
  * vectorises the lanes (2 vectors of 4 with AVX2, 4 of 2 with SSE2, whose dependency
- * chains the processor overlaps: the same IEEE operations, the same
- * bits; -std=c99 contracts nothing into FMAs). Beyond 1e5 rad, NaN, inf and 0: libm. */
+ * chains the processor overlaps: the same IEEE operations, so the same bits; neither
+ * build may use FMA instructions, so nothing is contracted into one). Beyond 1e5 rad,
+ * NaN, inf and 0: libm. */
 #define CS_LANES 8
 #define CS_LIMIT 1.0e5
 #define CS_BUF 512 /* q values whose cs one chunk of rows computes together */
