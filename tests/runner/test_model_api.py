@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import ROOT, example_robot_urdf, pinocchio_chain
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
 
 from generator.cli import main as codegen
 from hil_runner.bind import ShapeError
@@ -290,3 +292,40 @@ def test_the_avx2_and_baseline_cos_and_sin_agree_bit_for_bit(tmp_path):
     baseline = _batch_cs(tmp_path / "baseline", "-DBATCH_NO_CLONES")(x)
     for a, b in zip(cloned, baseline, strict=True):
         assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@settings(max_examples=150, deadline=None)
+@given(shape=st.lists(st.integers(0, 8), min_size=0, max_size=4),
+       dtype=st.sampled_from([np.float64, np.float32, np.int64, np.complex128]),
+       order=st.sampled_from(["C", "F"]), step=st.sampled_from([1, 2, -1]),
+       which=st.sampled_from(["mass", "gravity", "jacobian", "energy"]),
+       batch=st.booleans(), tupled=st.booleans(), exact=st.booleans())
+def test_any_out_is_used_or_refused_with_a_shape_error(puma, shape, dtype, order, step,
+                                                        which, batch, tupled, exact):
+    """Hostile out= arrays (any shape, dtype, memory order, stride; one where a tuple
+    is due and the reverse): a ShapeError or the fresh result's bits, nothing else."""
+    m = puma
+    Q = np.random.default_rng(13).uniform(-1, 1, (4, m.n))
+    q = Q if batch else Q[0]
+    if exact:  # the result's own shape, so that dtype, order and stride decide
+        shape = [*([4] if batch else []), *{"mass": [6, 6], "gravity": [6],
+                                            "jacobian": [3, 6], "energy": [1]}[which]]
+    base = np.zeros([abs(step) * d if i == len(shape) - 1 else d
+                     for i, d in enumerate(shape)] or [1], dtype=dtype, order=order)
+    out = base[..., ::step] if shape else base.reshape(())
+    if which == "energy" and tupled:
+        out = (out, out.copy())
+    fn = {"mass": lambda o: m.mass(q, out=o), "gravity": lambda o: m.gravity(q, out=o),
+          "jacobian": lambda o: m.jacobian(q, out=o),
+          "energy": lambda o: m.energy(q, q, out=o)}[which]
+    fresh = {"mass": lambda: m.mass(q), "gravity": lambda: m.gravity(q),
+             "jacobian": lambda: m.jacobian(q), "energy": lambda: m.energy(q, q)}[which]()
+    try:
+        got = fn(out)
+    except ShapeError:
+        event("refused")
+        return
+    event("used")
+    for g, f in zip(got if isinstance(got, tuple) else (got,),
+                    fresh if isinstance(fresh, tuple) else (fresh,), strict=True):
+        assert np.array_equal(g, f)

@@ -119,11 +119,13 @@ def _table(folder):
 
 
 def test_the_same_seed_gives_the_same_table_everywhere(tmp_path):
-    """One process, two processes and a Dask LocalCluster (two worker processes)."""
+    """One process, two processes and a Dask LocalCluster (two worker processes); the
+    runs a Dask worker keeps (--keep-runs) are those the calling process keeps."""
     distributed = pytest.importorskip("distributed", reason="needs manipgen[sweep]")
     runner = CliRunner()
     outs = {}
-    for name, extra in (("one", ["--workers", "1"]), ("two", ["--workers", "2"])):
+    for name, extra in (("one", ["--workers", "1", "--keep-runs"]),
+                        ("two", ["--workers", "2"])):
         outs[name] = tmp_path / name
         r = runner.invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, *extra,
                                  "--out", str(outs[name])])
@@ -132,8 +134,15 @@ def test_the_same_seed_gives_the_same_table_everywhere(tmp_path):
                                   dashboard_address=None) as cluster:
         outs["dask"] = tmp_path / "dask"
         r = runner.invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--scheduler",
-                                 cluster.scheduler_address, "--out", str(outs["dask"])])
+                                 cluster.scheduler_address, "--keep-runs",
+                                 "--out", str(outs["dask"])])
         assert r.exit_code == 0, r.output
+    kept = sorted(p.name for p in (outs["one"] / "runs").iterdir())
+    assert len(kept) == 10 and kept == sorted(p.name for p in (outs["dask"] / "runs").iterdir())
+    for name in kept:
+        with np.load(outs["one"] / "runs" / name / "log.npz") as a, \
+                np.load(outs["dask"] / "runs" / name / "log.npz") as b:
+            assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
     first = (outs["one"] / "runs.csv").read_bytes()
     assert (outs["two"] / "runs.csv").read_bytes() == first
     assert (outs["dask"] / "runs.csv").read_bytes() == first
