@@ -68,8 +68,21 @@ def _execute(jobs: list, workers: int, scheduler: str | None, quiet: bool
     except RunnerError:
         raise
     except Exception as exc:  # a worker died or the cluster went away: keep what finished
-        interrupted, code = f"stopped by {type(exc).__name__}: {exc}", 1
+        interrupted, code = stopped_by(exc), 1
     return rows, interrupted, code, time.perf_counter() - t0
+
+
+def stopped_by(exc: Exception) -> str:
+    """Why the sweep stopped early, for sweep.json and the console: what went wrong and,
+    for a dead local worker, the usual causes."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    why = f"stopped by {type(exc).__name__}: {exc}"
+    if isinstance(exc, BrokenProcessPool):
+        why += (" (a worker process died: out of memory, killed, or a Python script that "
+                "starts the sweep without `if __name__ == '__main__':`, which each "
+                "worker then runs again; --workers 1 runs in this process)")
+    return why
 
 
 def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[str],

@@ -394,3 +394,13 @@ def test_a_run_with_sensors_writes_their_readings_to_log_mat(tmp_path):
         for name in ("q_sensed", "q_dot_sensed", "tau_sensed"):
             np.testing.assert_array_equal(mat[name].data, log[name])
     assert "torque sensor" in mat["tau_sensed"].name
+
+
+def test_a_dead_worker_pool_is_explained():
+    from concurrent.futures.process import BrokenProcessPool
+
+    from hil_runner.cli.sweep import stopped_by
+
+    why = stopped_by(BrokenProcessPool("A process in the process pool was terminated"))
+    assert why.startswith("stopped by BrokenProcessPool") and "__main__" in why
+    assert stopped_by(OSError("gone")) == "stopped by OSError: gone"
