@@ -180,7 +180,7 @@ RUN_SECONDS = 20000  # several seconds of C loop even on an idle machine
 def _popen_run(tmp_path, out, *extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([*HIL_RUN, "sil", "--robot", PKG, "--duration", str(RUN_SECONDS),
-                             "-q",
+                             "-q", "--figures", "none",
                              "--out", str(out), *extra], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=_default_sigint)
