@@ -180,13 +180,15 @@ def check_scheduler(address: str) -> None:
 HANDSHAKE_TIMEOUT = 10.0  # s for the scheduler to say who it is
 
 
-def _identity(address: str, timeout: float = HANDSHAKE_TIMEOUT) -> dict:
+def _identity(address: str, timeout: float | None = None) -> dict:
     """The scheduler's answer to Dask's ``identity`` request, within ``timeout``: what
     listens at ``address`` must speak Dask's protocol (an HTTP server, or one sending
     bytes of its own, never answers in it, and a Client would wait on it forever)."""
     import asyncio
 
     from distributed.comm import connect
+
+    timeout = HANDSHAKE_TIMEOUT if timeout is None else timeout
 
     async def ask() -> dict:
         comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)

@@ -275,10 +275,12 @@ def _server(reply: bytes):
     (bytes(range(256)) * 8, "not a Dask scheduler"),
     (b"", "not a Dask scheduler?"),
 ])
-def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused(tmp_path, reply, expected):
+def test_a_scheduler_address_that_is_no_dask_scheduler_is_refused(tmp_path, monkeypatch, reply,
+                                                                  expected):
     """An HTTP server, one sending random bytes, one that never answers: exit 2 within
-    the handshake's timeout, naming the problem, nothing written."""
+    the handshake's timeout (2 s here, 10 s in use), naming the problem, nothing written."""
     pytest.importorskip("distributed")
+    monkeypatch.setattr(sw, "HANDSHAKE_TIMEOUT", 2.0)
     address, srv = _server(reply)
     try:
         r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), "--controller", "rv",
