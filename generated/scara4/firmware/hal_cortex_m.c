@@ -51,6 +51,8 @@
 #define SYST_CSR REG(0xE000E010u)
 #define SYST_RVR REG(0xE000E014u)
 #define SYST_CVR REG(0xE000E018u)
+#define SCB_ICSR REG(0xE000ED04u)
+#define ICSR_PENDSTSET (1u << 26)
 #define NVIC_ISER0 REG(0xE000E100u)
 #define SCB_CPACR REG(0xE000ED88u)
 
@@ -119,15 +121,20 @@ void hal_send(const uint16_t* octets, uint16_t len) {
   }
 }
 
-/* periods of SysTick and its count within this one, read consistently: a wrap between
- * the two reads runs the SysTick handler at once, which changes `periods` */
+/* periods of SysTick and its count within this one, read consistently. A wrap between
+ * the reads runs the SysTick handler, which changes `periods`, or reloads the count
+ * (the second read above the first): read again. A wrap just before the first read
+ * whose handler has not run yet leaves SysTick pending: that period is counted here
+ * (without it the clock went back a period, and a step measured 2^32 ticks) */
 static void clock_now(uint32_t* p, uint32_t* within) {
-  uint32_t before, value;
+  uint32_t before, value, again, pending;
   do {
     before = periods;
     value = SYST_CVR;
-  } while (before != periods);
-  *p = before;
+    pending = SCB_ICSR & ICSR_PENDSTSET;
+    again = SYST_CVR;
+  } while (before != periods || again > value);
+  *p = before + (pending ? 1u : 0u);
   *within = reload - value;
 }
 
