@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
-from idstats import draw_stats, write_csv  # noqa: E402
+from idstats import crb, draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.solve import regressor  # noqa: E402
@@ -72,7 +72,7 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     clean = load_samples([write_csv(work / "clean.csv", t, q, tau0)], pkg, CUTOFF)
     H = regressor(pkg, type(clean)(t, q, qd, qdd, tau0, []), work / "build")
     w = np.tile(1.0 / sigma, len(t))
-    bound = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    bound = crb(H, w)
     rng = np.random.default_rng(5)
     est = {"ols": [], "wls": [], "raw_ols": []}
     for _ in range(draws):

@@ -53,7 +53,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
-from idstats import draw_stats, write_csv  # noqa: E402
+from idstats import crb, draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
@@ -124,9 +124,7 @@ def band_bound(pkg, t, q, tau, sigma: np.ndarray, work: Path) -> np.ndarray:
     noise = held_mean(np.random.default_rng(5).normal(0.0, 1.0, tau.shape) * sigma)
     sigma_f = load_samples([write_csv(work / "noise.csv", t, q, noise)], pkg, CUTOFF
                            ).tau.std(axis=0)
-    H = regressor(pkg, exact, work / "build")
-    w = np.tile(1.0 / sigma_f, exact.count)
-    return np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    return crb(regressor(pkg, exact, work / "build"), np.tile(1.0 / sigma_f, exact.count))
 
 
 def swept(pkg, scenario: Path, draws: int, out: Path) -> list[tuple[Path, dict]]:
@@ -194,18 +192,18 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     H = regressor(pkg, Samples(t, q, q_dot, q_ddot, tau, []), work / "build")
     truth = np.linalg.lstsq(H, tau.reshape(-1), rcond=None)[0]
     spec = pkg.a_d_values
-    w = np.tile(1.0 / sigma, len(t))
-    bound_full = np.sqrt(np.diag(np.linalg.inv((H * w[:, None]).T @ (H * w[:, None]))))
+    bound_full = crb(H, np.tile(1.0 / sigma, len(t)))
     bound = band_bound(pkg, t, q, tau, sigma, work)
     est = {"wls": [], "iv": [], "raw_ols": []}
-    first, iv_refused = None, None
+    first, fitted, iv_refused = None, None, None
     for folder, arrays in runs:
-        s = load_samples([folder], pkg, CUTOFF)
-        est["wls"].append(identify(pkg, s, "wls", work / "build").values)
-        first = first or s
-        try:  # IV's reference: identify's own, the run's scenario tracked exactly
-            s_iv = load_samples([folder], pkg, CUTOFF, reference=True)
-            est["iv"].append(identify(pkg, s_iv, "iv", work / "build").values)
+        # with IV's reference: identify's own, the run's scenario tracked exactly
+        s = load_samples([folder], pkg, CUTOFF, reference=True)
+        wls = identify(pkg, s, "wls", work / "build")
+        est["wls"].append(wls.values)
+        first, fitted = first or s, fitted or wls
+        try:
+            est["iv"].append(identify(pkg, s, "iv", work / "build").values)
         except RunnerError as exc:  # a reference too far from the motion: refused
             iv_refused = str(exc)
         qm, tm = arrays["q_sensed"], held_mean(arrays["tau_sensed"])
@@ -239,7 +237,6 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         out["sil_noise"]["methods"]["raw_ols"]["rms_relative_error_all"] / ours
     # 3. validation: the first draw's WLS estimate predicts the torque sensor's reading
     #    on the base circle run with the same sensors, which was not fitted
-    fitted = identify(pkg, first, "wls", work / "build")
     _, clog = sil(pkg, with_sensors(base_path, work / f"{robot}-circle-noisy.yaml", sigma,
                                     seed=99))
     ct, cq = clog.t, clog.sensed["q_sensed"]

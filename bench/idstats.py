@@ -17,6 +17,13 @@ def write_csv(path: Path, t, q, tau) -> Path:
     return path
 
 
+def crb(H: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Each parameter's Cramér-Rao bound, sqrt(diag((W H)^T (W H))^-1), of the stacked
+    regressor H whose rows have noise of standard deviation 1 / w."""
+    Hw = H * w[:, None]
+    return np.sqrt(np.diag(np.linalg.inv(Hw.T @ Hw)))
+
+
 def draw_stats(names: list[str], values, truth: np.ndarray, bound: np.ndarray) -> dict:
     """Per parameter over the draws: spread / bound, |bias| / spread, RMS relative error
     (a zero-valued parameter relative to 1); the worst of each, and the issue's targets
