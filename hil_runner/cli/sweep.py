@@ -92,6 +92,8 @@ def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[s
 
     def fill(tmp: Path) -> None:
         if kept is not None and kept.is_dir():  # the runs' own folders (--keep-runs)
+            for half in kept.glob(".*"):  # a run cut while its folder was being written
+                shutil.rmtree(half, ignore_errors=True)
             os.replace(kept, tmp / "runs")
         meta["files"] = report.write_table(tmp, rows, meta["columns"])
         meta["figures"] = report.figures(rows, parsed, names, tmp, meta.get("tolerance"))

@@ -384,6 +384,26 @@ def test_an_interrupted_sweep_keeps_the_runs_that_finished(tmp_path, monkeypatch
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
+def test_a_run_cut_while_kept_leaves_no_half_folder(tmp_path, monkeypatch):
+    """Ctrl-C while a run's folder is being written (its hidden temp folder made, not yet
+    renamed): the sweep keeps the whole runs and nothing half written."""
+    real, calls = sw.keep_run, []
+
+    def cut(folder, summary, arrays, row):
+        calls.append(folder)
+        if len(calls) == 3:
+            folder.with_name(f".{folder.name}.tmp-1").mkdir()
+            raise KeyboardInterrupt
+        real(folder, summary, arrays, row)
+
+    monkeypatch.setattr(sw, "keep_run", cut)
+    out = tmp_path / "cut"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--keep-runs", "--out", str(out)])
+    assert r.exit_code == 130, r.output
+    assert sorted(p.name for p in (out / "runs").iterdir()) == [f.name for f in calls[:2]]
+
+
 def test_a_run_with_sensors_writes_their_readings_to_log_mat(tmp_path):
     scipy_io = pytest.importorskip("scipy.io")
     out = tmp_path / "run"
