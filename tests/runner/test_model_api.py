@@ -315,11 +315,11 @@ def test_any_out_is_used_or_refused_with_a_shape_error(puma, shape, dtype, order
     out = base[..., ::step] if shape else base.reshape(())
     if which == "energy" and tupled:
         out = (out, out.copy())
-    fn = {"mass": lambda o: m.mass(q, out=o), "gravity": lambda o: m.gravity(q, out=o),
-          "jacobian": lambda o: m.jacobian(q, out=o),
-          "energy": lambda o: m.energy(q, q, out=o)}[which]
-    fresh = {"mass": lambda: m.mass(q), "gravity": lambda: m.gravity(q),
-             "jacobian": lambda: m.jacobian(q), "energy": lambda: m.energy(q, q)}[which]()
+    fn = {"mass": lambda o=None: m.mass(q, out=o),
+          "gravity": lambda o=None: m.gravity(q, out=o),
+          "jacobian": lambda o=None: m.jacobian(q, out=o),
+          "energy": lambda o=None: m.energy(q, q, out=o)}[which]
+    fresh = fn()
     try:
         got = fn(out)
     except ShapeError:
