@@ -172,15 +172,21 @@ def calibrate(sources, robot, out, force):
               help="Seed of the first guess's phases (another seed, another local optimum).")
 @click.option("--max-iterations", type=click.IntRange(1, 10000), default=200,
               show_default=True, help="SLSQP iterations at most.")
+@click.option("--hold-estimates", "hold", is_flag=True,
+              help="Hold the dynamic estimates in the written scenario (Gamma_d 0): a fixed "
+                   "controller while the data is logged. Adapting over a long, wide motion "
+                   "can ruin a light link's loop (a PUMA 560's wrist); an arm whose "
+                   "feedback gains are weak against gravity needs the adaptation to track.")
 @click.option("--force", is_flag=True, help="Replace --out and its report if they exist.")
 @guard
 def excite(robot, scenario, controller, out, harmonics, period, periods, criterion, share,
-           seed, max_iterations, force):
+           seed, max_iterations, hold, force):
     """Design an excitation for identification: each joint a finite Fourier series
     (Swevers et al.) optimised for the condition of the stacked inverse-dynamics
     regressor within the spec's position, velocity and torque limits, starting and
     ending at rest. The written scenario (trajectory type fourier) is run once with
-    CONTROLLER in SIL; where it diverges, the amplitudes are shrunk until it tracks.
+    CONTROLLER in SIL; where it diverges or a joint outruns its velocity limit, the
+    amplitudes are shrunk until it tracks.
     Writes the scenario, which sil, pil and hil run, a report of each base parameter's
     bound against the scenario's own circle, and a figure of the motion.
 
@@ -222,10 +228,10 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
     # one's will)
     d, text, tracked = tracked_design(
         pkg, base, d, name, periods, controller, out.with_name(f".{out.name}.check"),
-        lambda why: click.echo(f"  {controller.upper()} diverged on it in SIL ({why}): "
-                               f"amplitudes x {SHRINK}", err=True))
+        lambda why: click.echo(f"  {controller.upper()} did not track it in SIL ({why}): "
+                               f"amplitudes x {SHRINK}", err=True), hold)
     write_text(out, text)
-    write_text(report_path, report(pkg, base.name, d, tracked))
+    write_text(report_path, report(pkg, base.name, d, tracked, hold))
     figure(pkg, d, png)
     click.echo(f"condition of the column-scaled regressor: {d.base.condition:.3g} on "
                f"{base.name}'s circle, {d.realised.condition:.3g} on the excitation as "

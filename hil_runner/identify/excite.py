@@ -22,6 +22,15 @@ What the controllers make of it: they track x_d = fk(q_d); an arm with as many j
 as task coordinates moves along q_d, a redundant one along the minimum-norm motion of
 the task. ``assess`` therefore rates a trajectory on the motion that tracks its x_d
 exactly (tuning.nominal's), for the base circle and the design alike.
+
+The written scenario keeps the base's gains, adaptation included, or on request holds
+the dynamic estimates (Gamma_d = 0), a fixed controller while identification's data is
+logged: adapting over a long, wide motion can ruin a light link's loop (the PUMA 560's
+wrist under puma560-circle's Gamma_d reached 31 rad/s in SIL on its excitation, 0.2
+rad/s with Gamma_d = 0), where an arm whose feedback is weak against its gravity
+(planar3's paper gains) needs the adaptation to track at all. The closed-loop check
+therefore holds the tracked run to each joint's velocity limit, not only to staying
+bounded.
 """
 
 from __future__ import annotations
@@ -102,6 +111,14 @@ def assess(kernels: Kernels, pkg: Package, q, q_dot, q_ddot) -> Assessment:
     return Assessment(cond, bound, len(q))
 
 
+def speed_limits(pkg: Package) -> np.ndarray:
+    """Each joint's velocity limit; DEFAULT_SPEED where the spec gives none: without one
+    the optimum races through the range (and past singular poses between the design
+    points)."""
+    return np.array([j.get("velocity_limit") or DEFAULT_SPEED[j["type"]]
+                     for j in pkg.manifest["joints"]], float)
+
+
 class _Problem:
     """The design's variables z = [c, S.ravel(), C.ravel()], its criterion and its
     constraints (each >= 0), on ``times``; one regressor evaluation per z."""
@@ -119,11 +136,7 @@ class _Problem:
         joints = pkg.manifest["joints"]
         self.pos = [(i, j["position_limits"]) for i, j in enumerate(joints)
                     if j.get("position_limits")]
-        # a joint the spec gives no velocity limit moves at most DEFAULT_SPEED: without
-        # one the optimum races through the range (and past singular poses between the
-        # design points)
-        self.vel = np.array([j.get("velocity_limit") or DEFAULT_SPEED[j["type"]]
-                             for j in joints], float)
+        self.vel = speed_limits(pkg)
         tau_max = next(iter(base.configs.values())).tau_max
         self.tau = np.where(np.asarray(tau_max, float) < 1e29, tau_max, math.inf)
         self._z: np.ndarray | None = None
@@ -322,13 +335,22 @@ def rated(pkg: Package, d: Design, ts: float, factor: float = 1.0,
                   d.shrunk * factor, times, tau)
 
 
-def scenario_text(base: Scenario, d: Design, name: str, periods: int) -> str:
+def scenario_text(base: Scenario, d: Design, name: str, periods: int,
+                  hold: bool = False) -> str:
     """The base scenario's text with the design as its trajectory, started on q_d(0),
     running ``periods`` periods, and the base's gains frozen as numbers: normalised
     gains (``gains: auto``) would be resolved again on the new motion, and the base's
-    are the ones known to track on this arm."""
+    are the ones known to track on this arm; Gamma_d 0 if ``hold`` (module
+    docstring)."""
+    from dataclasses import replace
+
     from ..scenario.tuning import gains_block, replace_section
 
+    configs, heading = base.configs, f"{base.name}'s, as numbers"
+    if hold:
+        configs = {k: replace(c, Gamma_d=np.zeros_like(np.asarray(c.Gamma_d, float)))
+                   if c.Gamma_d is not None else c for k, c in configs.items()}
+        heading += "; Gamma_d 0 (--hold-estimates): the dynamic estimates held"
     tr = d.trajectory
     text = base.path.read_text(encoding="utf-8")
     blocks = {
@@ -341,7 +363,7 @@ def scenario_text(base: Scenario, d: Design, name: str, periods: int) -> str:
                       "cos(k w t), x_d = fk(q_d)\n" + "\n".join(tr.as_yaml()) + "\n",
         "initial_state": "initial_state:   # on q_d(0), moving with it\n  q: ik\n"
                          "  q_dot: track\n",
-        "gains": gains_block(base.configs),
+        "gains": gains_block(configs, heading),
     }
     # the base's opening comments describe the base: dropped
     lines = text.splitlines(keepends=True)
@@ -364,6 +386,13 @@ class Tracked:
     reason: str
     mean_error: float  # m, of the position rows over the run
     saturated: int  # steps the torque limits clipped
+    top_speed: np.ndarray  # per joint, the largest |q_dot| over the run
+
+    def too_fast(self, limits: np.ndarray, names: list[str]) -> str:
+        """Which joints outran their velocity limit, said; '' if none did."""
+        over = [f"{names[i]} {self.top_speed[i]:.3g} (limit {limits[i]:.3g})"
+                for i in np.flatnonzero(self.top_speed > limits)]
+        return ("joint speeds over their limits: " + ", ".join(over)) if over else ""
 
 
 def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
@@ -378,35 +407,40 @@ def track(pkg: Package, path, controller: str, duration: float | None = None) ->
     mean = log.stats.get("mean_position_error")
     return Tracked(controller, log.diverged, log.diverged_reason,
                    math.nan if mean is None else float(mean),
-                   int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)))
+                   int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)),
+                   np.max(np.abs(log.q_dot), axis=0))
 
 
 def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
-                   controller: str, scratch, on_diverged=None
+                   controller: str, scratch, on_diverged=None, hold: bool = False
                    ) -> tuple[Design, str, Tracked]:
     """The design, its scenario text and how ``controller`` tracked it in SIL: what is
     written is what the loader accepts and the controller follows, both checked on the
-    file ``scratch`` (removed after); where it diverges, the amplitudes are shrunk by
-    SHRINK, up to TRIES times (``on_diverged(reason)`` told each time)."""
+    file ``scratch`` (removed after); where it diverges or a joint outruns its velocity
+    limit, the amplitudes are shrunk by SHRINK, up to TRIES times (``on_diverged(why)``
+    told each time)."""
     from pathlib import Path
 
     scratch = Path(scratch)
+    limits, names = speed_limits(pkg), [j["name"] for j in pkg.manifest["joints"]]
     try:
         for _ in range(TRIES):
-            text = scenario_text(base, d, name, periods)
+            text = scenario_text(base, d, name, periods, hold)
             try:
                 scratch.write_text(text, encoding="utf-8")
             except OSError as exc:
                 raise RunnerError(f"{scratch}: cannot write the scenario to check ({exc})"
                                   ) from None
             tracked = track(pkg, scratch, controller)
-            if not tracked.diverged:
+            why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
+            if not why:
                 return d, text, tracked
             if on_diverged:
-                on_diverged(tracked.reason)
+                on_diverged(why)
             d = rated(pkg, d, base.ts, SHRINK)
     finally:
         scratch.unlink(missing_ok=True)
-    raise RunnerError(f"{controller.upper()} with {base.name}'s gains diverged on the "
-                      f"excitation even at {d.shrunk:.2g} of its amplitudes: lower --share, "
-                      "lengthen --period, or tune the gains")
+    hint = "" if hold else ", hold the estimates (--hold-estimates)"
+    raise RunnerError(f"{controller.upper()} with {base.name}'s gains did not track the "
+                      f"excitation even at {d.shrunk:.2g} of its amplitudes ({why}): lower "
+                      f"--share, lengthen --period{hint}, or tune the gains")

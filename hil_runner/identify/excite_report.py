@@ -9,15 +9,18 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package
-from .excite import Design, Tracked
+from .excite import Design, Tracked, speed_limits
 
 
 def _num(x: float) -> str:
     return "unexcited" if not np.isfinite(x) else f"{x:.3g}"
 
 
-def report(pkg: Package, base_name: str, d: Design, tracked: Tracked) -> str:
+def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
+           held: bool = False) -> str:
     tr = d.trajectory
+    limits, names = speed_limits(pkg), [j["name"] for j in pkg.manifest["joints"]]
+    fast = int(np.argmax(tracked.top_speed / limits))
     rows = [f"# Excitation of {pkg.name} about scenario {base_name}", "",
             f"A joint-space Fourier series of {tr.harmonics} harmonics of {1 / tr.period:g} "
             f"Hz (period {tr.period:g} s), criterion `{d.criterion}`, SLSQP: "
@@ -26,9 +29,12 @@ def report(pkg: Package, base_name: str, d: Design, tracked: Tracked) -> str:
                "limits between design points and for the controller to track"
                if d.shrunk < 1 else "")
             + ".", "",
-            f"{tracked.controller.upper()} with the base scenario's gains, in SIL: mean "
-            f"position error {1e3 * tracked.mean_error:.3g} mm, {tracked.saturated} steps "
-            "at a torque limit.", "",
+            f"{tracked.controller.upper()} with the base scenario's gains"
+            + (", its dynamic estimates held (Gamma_d 0)" if held else "")
+            + f", in SIL: mean position error {1e3 * tracked.mean_error:.3g} mm, "
+            f"{tracked.saturated} steps at a torque limit; nearest its velocity limit: "
+            f"{names[fast]}, at most {tracked.top_speed[fast]:.3g} (limit "
+            f"{limits[fast]:.3g}).", "",
             "Bounds are the Cramér-Rao bound of each base parameter relative to its spec "
             "value, for unit torque noise (1 N m per joint and sample) at the scenario's "
             "period over one excitation period; for another noise level multiply by it. "

@@ -193,9 +193,11 @@ def _yaml_value(value) -> str:
                            for row in a) + "]"
 
 
-def gains_block(configs: dict) -> str:
+def gains_block(configs: dict,
+                heading: str = "written by hil-run tune from the model (docs/controllers.md)"
+                ) -> str:
     """The ``gains:`` section that gives these configs as plain numbers."""
-    lines = ["gains:   # written by hil-run tune from the model (docs/controllers.md)"]
+    lines = [f"gains:   # {heading}"]
     for kind, cfg in configs.items():
         lines.append(f"  {kind}:")
         for name in LAW_GAINS.get(kind, ()):

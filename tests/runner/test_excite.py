@@ -16,6 +16,7 @@ from hil_runner.scenario import Fourier, ScenarioError, load_scenario
 
 PLANAR3 = ROOT / "generated" / "planar3"
 PUMA = ROOT / "generated" / "puma560"
+SCARA4 = ROOT / "generated" / "scara4"
 
 FOURIER = """name: f
 robot: {robot}
@@ -194,6 +195,62 @@ def test_excite_refuses_before_writing(tmp_path):
                               "--out", str(fresh), *bad])
         assert res.exit_code == 2, (bad, res.output)
     assert not any(p.name.startswith("fresh") for p in tmp_path.iterdir())
+
+
+def test_hold_estimates_writes_gamma_d_zero_and_the_rest_of_the_base(tmp_path):
+    """--hold-estimates: the written scenario's dynamic adaptation rates are zero, every
+    other gain the base's; the report says so, and its fastest joint is the SIL run's."""
+    out = tmp_path / "exc.yaml"
+    res = CliRunner().invoke(main, ["excite", "--robot", str(SCARA4), "--scenario",
+                                    "scara4-circle", "--out", str(out), "--harmonics", "3",
+                                    "--period", "4", "--max-iterations", "30",
+                                    "--hold-estimates"])
+    assert res.exit_code == 0, res.output
+    pkg = load_package(SCARA4)
+    sc = load_scenario(out, pkg)
+    base = load_scenario(ROOT / "scenarios" / "scara4-circle.yaml", pkg)
+    for kind in ("rv", "rvs"):
+        assert not np.any(sc.configs[kind].Gamma_d) and np.any(base.configs[kind].Gamma_d)
+        for name in ("K", "alpha", "Gamma_k"):
+            np.testing.assert_array_equal(getattr(sc.configs[kind], name),
+                                          getattr(base.configs[kind], name))
+    report = (tmp_path / "exc-report.md").read_text()
+    assert "its dynamic estimates held (Gamma_d 0)" in report, report
+    from hil_runner.runs import controller, run
+
+    log = run(pkg, sc, controller(pkg, sc, "rv")).log
+    fastest = np.max(np.abs(log.q_dot), axis=0)
+    limits = np.array([j["velocity_limit"] for j in pkg.manifest["joints"]])
+    i = int(np.argmax(fastest / limits))
+    name = pkg.manifest["joints"][i]["name"]
+    assert f"nearest its velocity limit: {name}, at most {fastest[i]:.3g}" in report, report
+
+
+def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, monkeypatch):
+    """The closed-loop check holds the tracked run to the velocity limits, not only to
+    staying bounded: with limits under what any SIL run reaches, every try is shrunk,
+    each told why, and at the end a refusal names the joints and the ways out."""
+    from hil_runner.identify import excite as ex
+    from hil_runner.package import RunnerError
+
+    pkg = load_package(PLANAR3)
+    base = load_scenario(ROOT / "scenarios" / "paper.yaml", pkg)
+    d = ex.design(pkg, base, 3, 4.0, "cond", 0, 30)
+    told: list[str] = []
+    # the design kept its own limits; only the loop's check sees these
+    monkeypatch.setattr(ex, "speed_limits", lambda p: np.full(p.n, 1e-3))
+    with pytest.raises(RunnerError) as err:
+        ex.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", told.append)
+    # (the full design diverges first: a position error over the stop's)
+    assert len(told) == ex.TRIES and "joint speeds over their limits" in told[-1], told
+    assert "link1" in told[-1] and "(limit 0.001)" in told[-1], told[-1]
+    msg = str(err.value)
+    assert "did not track" in msg and told[-1] in msg and "--hold-estimates" in msg, msg
+    assert not (tmp_path / "check.yaml").exists()
+    # held, the hint is not repeated
+    with pytest.raises(RunnerError) as err:
+        ex.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", hold=True)
+    assert "--hold-estimates" not in str(err.value), err.value
 
 
 def test_the_shipped_excitation_runs_on_the_host_firmware_as_in_float_sil(tmp_path):
