@@ -4,7 +4,7 @@ torque predicted on a run not fitted, the adaptive run started from identified
 estimates, and the physical consistency of PC-WLS.
 
     python bench/identify_loop.py --out bench/results/identify_loop.json \
-        [--robots planar3,puma560,ur5] [--draws 100]
+        [--robots planar3,puma560,ur5] [--draws 100] [--seed 3] [--hold puma560]
 
 Per robot (planar3: scenario paper; puma560: puma560-circle; ur5: ur5-pose, its package
 generated from example-robot-data's URDF):
@@ -17,20 +17,25 @@ generated from example-robot-data's URDF):
    sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by
    ``hil-run sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at
    the scenario's rate; each kept run identified from what its sensors read, by WLS and
-   IV: each parameter's spread against the Cramér-Rao bound of the same regressor,
-   sigma_f^2 (H^T H)^-1 with H of the run's exact states through identify's own filter
-   and decimation and sigma_f the filtered sensor noise per joint (the target's bound),
-   and against the bound of the exact states at the full rate (reported beside: with
-   the encoder in the loop the controller's quantisation jitter puts information above
-   the filter's band there, which no band-limited fit can use); and its bias against its
-   spread; the anchor OLS on raw central differences (no filter, no weights). The exact
-   states' accelerations are the plant's own forward dynamics under the torque it held,
-   where tau = H a_true holds exactly: a_true is that fit (the spec's a_d plus any
-   payload the scenario adds, ur5-pose's 1.5 kg).
+   IV: each parameter's spread against the Cramér-Rao bound of the same regressor (the
+   target's bound): H of the run's exact states through identify's own filter and
+   decimation, and the noise's covariance as the same filter leaves it (each joint's
+   variance, and the correlation of kept samples: measured here on 40 draws of the
+   sensor's noise alone; the bound that takes it as white, about 5 % lower, is
+   reported beside); against the bound of the exact states at the full rate (with the
+   encoder in the loop the controller's quantisation jitter puts information above the
+   filter's band there, which no band-limited fit can use); its bias against its
+   spread; identify's reported deviations against the spread; the anchor OLS on raw
+   central differences (no filter, no weights). The exact states' accelerations are
+   the plant's own forward dynamics under the torque it held, where tau = H a_true
+   holds exactly: a_true is that fit (the spec's a_d plus any payload the scenario
+   adds, ur5-pose's 1.5 kg). The PUMA's excitation holds the dynamic estimates
+   (``--hold``: hil-run excite --hold-estimates), the others adapt as their base does.
 3. Validation: the first draw's WLS estimate predicts the torque sensor's reading on
-   the base circle's SIL run with the same sensors (another seed): the prediction
-   error's RMS against the noise floor (the same filter's output of the sensor's noise
-   alone); target 1.1.
+   the base circle's SIL run with the same sensors (another seed); the noise floor is
+   the error the true parameters make there through the same filter (the encoder's
+   quantisation, differentiated twice, costs some joints more than their torque
+   noise); target 1.1. The torque noise's share alone is reported beside.
 4. Closed loop (RV and RVS): the base scenario started from the identified a_d (its
    file, as a user would) against its own start (0.8 a_d): time until the position
    error stays under 1 mm, and the mean error.
@@ -53,12 +58,12 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
-from idstats import crb, draw_stats, write_csv  # noqa: E402
+from idstats import crb, crb_correlated, draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
 from hil_runner.identify.data import Samples, held_mean  # noqa: E402
-from hil_runner.identify.excite import design, tracked_design  # noqa: E402
+from hil_runner.identify.excite import design, speed_limits, tracked_design  # noqa: E402
 from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
 from hil_runner.package import RunnerError, load_package  # noqa: E402
 from hil_runner.runs import controller as make_controller  # noqa: E402
@@ -67,6 +72,10 @@ from hil_runner.scenario import load_scenario  # noqa: E402
 from hil_runner.scenario.tuning import replace_section  # noqa: E402
 
 BASES = {"planar3": "paper", "puma560": "puma560-circle", "ur5": "ur5-pose"}
+# the arms whose excitation holds the dynamic estimates (hil-run excite
+# --hold-estimates): under puma560-circle's Gamma_d the PUMA's light wrist flails on the
+# long excitation (31 rad/s); planar3's paper gains need the adaptation to track at all
+HOLD = "puma560"
 COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
 # the filters' cutoff: ten times the excitation's highest harmonic (5 harmonics of
 # 0.1 Hz); identify's default, a tenth of the sampling rate, is 100 Hz at 1 kHz, where a
@@ -116,18 +125,25 @@ def with_sensors(scenario: Path, out: Path, sigma: np.ndarray, seed: int = 0) ->
     return out
 
 
-def band_bound(pkg, t, q, tau, sigma: np.ndarray, work: Path) -> np.ndarray:
+def band_bound(pkg, t, q, tau, sigma: np.ndarray, work: Path, draws: int = 40
+               ) -> tuple[np.ndarray, np.ndarray]:
     """The Cramér-Rao bound of the regressor identify fits: the exact states (q, and
-    the torque held) through its filter and decimation, the sensor's noise through the
-    same filter for each joint's sigma_f."""
+    the torque held) through its filter and decimation, and the sensor's noise through
+    the same filter, ``draws`` times, for its covariance: each joint's variance and the
+    correlation the filter leaves between kept samples (about 0.1 between neighbours at
+    identify's decimation, measured here, not taken from identify). Also the bound that
+    takes the filtered noise as white, beside it (5 % lower on the UR5)."""
     exact = load_samples([write_csv(work / "exact.csv", t, q, held_mean(tau))], pkg, CUTOFF)
-    noise = held_mean(np.random.default_rng(5).normal(0.0, 1.0, tau.shape) * sigma)
-    sigma_f = load_samples([write_csv(work / "noise.csv", t, q, noise)], pkg, CUTOFF
-                           ).tau.std(axis=0)
-    return crb(regressor(pkg, exact, work / "build"), np.tile(1.0 / sigma_f, exact.count))
+    rng = np.random.default_rng(5)
+    noise = np.array([load_samples([write_csv(work / "noise.csv", t, q, held_mean(
+        rng.normal(0.0, 1.0, tau.shape) * sigma))], pkg, CUTOFF).tau for _ in range(draws)])
+    H = regressor(pkg, exact, work / "build")
+    white = crb(H, np.tile(1.0 / noise.reshape(-1, pkg.n).std(axis=0), exact.count))
+    return crb_correlated(H, noise), white
 
 
-def swept(pkg, scenario: Path, draws: int, out: Path) -> list[tuple[Path, dict]]:
+def swept(pkg, scenario: Path, draws: int, out: Path, seed: int = 3
+          ) -> list[tuple[Path, dict]]:
     """``draws`` SIL runs of ``scenario`` under fresh noise seeds, by ``hil-run sweep
     --keep-runs``: each kept run's folder and its log's arrays."""
     from click.testing import CliRunner
@@ -136,7 +152,7 @@ def swept(pkg, scenario: Path, draws: int, out: Path) -> list[tuple[Path, dict]]
 
     res = CliRunner().invoke(hil_run, ["sweep", "--robot", str(pkg.path), "--scenario",
                                        str(scenario), "--controller", "rv", "--samples",
-                                       str(draws), "--seed", "3", "--keep-runs", "-q",
+                                       str(draws), "--seed", str(seed), "--keep-runs", "-q",
                                        "--out", str(out)])
     if res.exit_code:
         raise RuntimeError(f"the sweep failed ({res.exit_code}): {res.output[-400:]}")
@@ -156,7 +172,7 @@ def time_to(log, limit: float, rows) -> float:
     return math.inf if above[-1] == len(err) - 1 else float(log.t[above[-1] + 1])
 
 
-def bench_robot(robot: str, draws: int, work: Path) -> dict:
+def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -> dict:
     from contract.task import position_axes
 
     pkg = package(robot, work)
@@ -165,7 +181,8 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     out: dict = {"n": pkg.n, "p": len(pkg.a_d_names), "base_scenario": base.name}
     # 1. the excitation
     d = design(pkg, base, 5, 10.0, "cond", 0, 200)
-    d, text, tracked = tracked_design(pkg, base, d, "exc", 2, "rv", work / "check.yaml")
+    d, text, tracked = tracked_design(pkg, base, d, "exc", 2, "rv", work / "check.yaml",
+                                      hold=hold)
     exc = work / f"{robot}-exc.yaml"
     exc.write_text(text)
     worst_base, worst_exc = d.base.worst, d.realised.worst
@@ -175,14 +192,16 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
         "worst_ratio": worst_base / worst_exc, "meets_10x": bool(worst_base >= 10 * worst_exc),
         "unexcited_on_circle": [nm for nm, b in zip(pkg.a_d_names, d.base.bound, strict=True)
                                 if not np.isfinite(b)],
-        "amplitude_factor": d.shrunk, "rv_mean_error_m": tracked.mean_error}
+        "amplitude_factor": d.shrunk, "rv_mean_error_m": tracked.mean_error,
+        "estimates_held": hold,
+        "top_speed_over_limit": float(np.max(tracked.top_speed / speed_limits(pkg)))}
     # 2. SIL data with noise, over draws: a sweep of the excitation under fresh noise
     #    seeds, the encoder in the loop and a torque sensor's noise of 1 % of each
     #    joint's RMS torque (of a noise-free run), every run kept and identified on its own
     sc, log = sil(pkg, exc)
     sigma = TORQUE_NOISE * np.sqrt(np.mean(held_mean(log.tau) ** 2, axis=0))
     noisy_sc = with_sensors(exc, work / f"{robot}-exc-noisy.yaml", sigma)
-    runs = swept(pkg, noisy_sc, draws, work / f"{robot}-mc")
+    runs = swept(pkg, noisy_sc, draws, work / f"{robot}-mc", seed)
     t, q, q_dot, tau = (runs[0][1][k] for k in ("t", "q", "q_dot", "tau"))
     # the plant's own acceleration at each logged state under the torque it then held
     # (its forward dynamics, with the scenario's extra payload): there tau_k = H a_true
@@ -193,14 +212,15 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
     truth = np.linalg.lstsq(H, tau.reshape(-1), rcond=None)[0]
     spec = pkg.a_d_values
     bound_full = crb(H, np.tile(1.0 / sigma, len(t)))
-    bound = band_bound(pkg, t, q, tau, sigma, work)
-    est = {"wls": [], "iv": [], "raw_ols": []}
+    bound, bound_white = band_bound(pkg, t, q, tau, sigma, work)
+    est, reported = {"wls": [], "iv": [], "raw_ols": []}, []
     first, fitted, iv_refused = None, None, None
     for folder, arrays in runs:
         # with IV's reference: identify's own, the run's scenario tracked exactly
         s = load_samples([folder], pkg, CUTOFF, reference=True)
         wls = identify(pkg, s, "wls", work / "build")
         est["wls"].append(wls.values)
+        reported.append(wls.std)
         first, fitted = first or s, fitted or wls
         try:
             est["iv"].append(identify(pkg, s, "iv", work / "build").values)
@@ -222,6 +242,14 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
                             np.abs(spec), 1e-3 * np.abs(spec).max())))}
     if iv_refused:
         out["sil_noise"]["iv_refused"] = iv_refused
+    ratio = bound / bound_white
+    out["sil_noise"]["bound_over_white_noise_bound"] = {"median": float(np.median(ratio)),
+                                                        "max": float(ratio.max())}
+    # what identify says of its own precision, against what the draws show
+    honest = np.mean(reported, axis=0) / np.array(est["wls"]).std(axis=0, ddof=1)
+    out["sil_noise"]["wls_reported_std_over_spread"] = {
+        "median": float(np.median(honest)), "min": float(honest.min()),
+        "max": float(honest.max())}
     for method, values in est.items():
         if not values:
             continue
@@ -245,12 +273,19 @@ def bench_robot(robot: str, draws: int, work: Path) -> dict:
                          decimate=1)
     floor = load_samples([write_csv(work / "floor.csv", ct, clog.q, ctau - ctrue)], pkg,
                          CUTOFF, decimate=1).tau  # the filter's output of the noise alone
-    pred = (regressor(pkg, check, work / "build") @ fitted.values).reshape(-1, pkg.n)
-    rms = np.sqrt(np.mean((pred - check.tau) ** 2, axis=0))
+    H_check = regressor(pkg, check, work / "build")
+    rms, truth_rms = (np.sqrt(np.mean(((H_check @ a).reshape(-1, pkg.n) - check.tau) ** 2,
+                                      axis=0)) for a in (fitted.values, truth))
     floor_rms = np.sqrt(np.mean(floor ** 2, axis=0))
-    out["validation"] = {"rms_error": rms.tolist(), "noise_floor": floor_rms.tolist(),
-                         "ratio": (rms / floor_rms).tolist(),
-                         "meets_1_1x": bool(np.all(rms <= 1.1 * floor_rms))}
+    # the noise floor is the error the true parameters make on the same data through the
+    # same filter: what all of the sensors' noise costs, the encoder's as well as the
+    # torque sensor's (on the PUMA's circle the 2^16-count encoder differentiated twice
+    # costs joint 1 and wrist3 more than their torque noise: 1.4x and 3.4x it)
+    out["validation"] = {"rms_error": rms.tolist(), "noise_floor": truth_rms.tolist(),
+                         "ratio": (rms / truth_rms).tolist(),
+                         "meets_1_1x": bool(np.all(rms <= 1.1 * truth_rms)),
+                         "torque_noise_alone": floor_rms.tolist(),
+                         "ratio_to_torque_noise_alone": (rms / floor_rms).tolist()}
     # 4. the closed loop from the identified estimates (the file a user would write)
     ident = work / f"{robot}-id.yaml"
     ident.write_text(to_yaml(pkg, fitted, ["bench"]))
@@ -290,12 +325,16 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--draws", type=int, default=100)
     ap.add_argument("--robots", default="planar3,puma560,ur5")
+    ap.add_argument("--seed", type=int, default=3, help="the sweep's seed of the draws")
+    ap.add_argument("--hold", default=HOLD,
+                    help="the arms whose excitation holds the dynamic estimates")
     args = ap.parse_args()
     doc = {}
     with tempfile.TemporaryDirectory(prefix="bench-identify-loop-") as tmp:
         for r in args.robots.split(","):
             try:
-                doc[r] = bench_robot(r, args.draws, Path(tmp))
+                doc[r] = bench_robot(r, args.draws, Path(tmp), r in args.hold.split(","),
+                                     args.seed)
             except Exception as exc:  # noqa: BLE001  (one arm's failure is reported)
                 doc[r] = {"error": f"{type(exc).__name__}: {exc}"}
             print(json.dumps({r: doc[r]}, default=str)[:400], file=sys.stderr)

@@ -24,6 +24,25 @@ def crb(H: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.sqrt(np.diag(np.linalg.inv(Hw.T @ Hw)))
 
 
+def crb_correlated(H: np.ndarray, noise: np.ndarray, lags: int = 8) -> np.ndarray:
+    """The Cramér-Rao bound of each parameter of the stacked regressor H (one joint's row
+    after another per sample) under Gaussian noise whose covariance is measured from
+    ``noise`` (draws, samples, joints): per joint, its autocovariance over the draws up
+    to ``lags`` samples apart (further it is the estimate's own scatter), as a Toeplitz
+    matrix S_j; independent across joints. sqrt(diag((sum_j H_j^T S_j^-1 H_j)^-1))."""
+    from scipy.linalg import toeplitz
+
+    draws, m, n = noise.shape
+    Hj = H.reshape(m, n, -1)
+    info = np.zeros((H.shape[1], H.shape[1]))
+    for j in range(n):
+        x = noise[:, :, j]
+        r = np.zeros(m)
+        r[:lags + 1] = [np.mean(x[:, :m - k] * x[:, k:]) for k in range(lags + 1)]
+        info += Hj[:, j, :].T @ np.linalg.solve(toeplitz(r), Hj[:, j, :])
+    return np.sqrt(np.diag(np.linalg.inv(info)))
+
+
 def draw_stats(names: list[str], values, truth: np.ndarray, bound: np.ndarray) -> dict:
     """Per parameter over the draws: spread / bound, |bias| / spread, RMS relative error
     (a zero-valued parameter relative to 1); the worst of each, and the issue's targets

@@ -45,6 +45,10 @@ class Samples:
     # signals: "sensed" (a run's sensors), "simulated" (a run without sensor models:
     # the plant's exact state) or "file"
     filtering: list[tuple[float, int, str]] = field(default_factory=list)
+    # per source: its number of kept samples and the correlation of white noise, once
+    # filtered, from one kept sample to the k-th next (noise_correlation; [1.0] when
+    # unknown: taken as white)
+    correlation: list[tuple[int, np.ndarray]] = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -243,6 +247,28 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     return filtfilt(b, a, x, axis=0, padlen=pad)
 
 
+def noise_correlation(fs: float, cutoff: float, step: int) -> np.ndarray:
+    """rho_k, k = 0, 1, ...: the correlation between white noise's filtered values (the
+    filter of _lowpass) k kept samples apart, decimated by ``step``, until it falls under
+    1e-6. Zero-phase, the filter's impulse response h is symmetric and the filtered
+    noise's autocorrelation is sum_i h_i h_(i+m); decimating by fs / (2 cutoff) leaves
+    rho_1 = 0.1 (a fit's deviations that take the samples as independent came out 5 %
+    small on the UR5's excitation), by 1 rho_1 = 1 - 1e-3."""
+    span = int(math.ceil(40 * fs / cutoff)) + 1  # the response's tail is under 1e-9 there
+    impulse = np.zeros(2 * span + 1)
+    impulse[span] = 1.0
+    h = _lowpass(impulse, fs, cutoff)
+    r0 = float(h @ h)
+    rho = [1.0]
+    for k in range(1, 2 * span // step + 1):
+        m = k * step
+        r = float(h[:-m] @ h[m:]) / r0
+        if abs(r) < 1e-6:
+            break
+        rho.append(r)
+    return np.array(rho)
+
+
 def _rates(q: np.ndarray, t: np.ndarray, fs: float, cutoff: float,
            q_dot: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q filtered, and q_dot (filtered where measured, else differentiated) and q_ddot
@@ -283,16 +309,17 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     differentiated on its own, then decimated and stacked.
 
     Decimation (default: by fs / (2 cutoff), Gautier's parallel decimation) keeps about
-    one sample per filter correlation time: the filtered noise of neighbouring samples
-    is correlated, and least squares' standard deviations assume it is not (without
-    decimating they came out 2.2 times too small at fs / cutoff = 10)."""
+    one sample per filter correlation time; what correlation of the filtered noise is
+    left between kept samples (noise_correlation) the fits' standard deviations take
+    into account (ignored, they came out 2.2 times too small without decimating at fs /
+    cutoff = 10, 5 % small with it)."""
     if decimate is not None and decimate < 1:
         raise RunnerError("--decimate must be at least 1")
     try:
         import scipy.signal  # noqa: F401
     except ImportError:
         raise RunnerError("identify filters with SciPy: pip install scipy") from None
-    parts, filtering = [], []
+    parts, filtering, correlation = [], [], []
     for src in sources:
         src = Path(src)
         q_ref = summary = None
@@ -323,6 +350,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         step = decimate or max(1, int(round(fs / (2 * fc))))
         filtering.append((float(fc), int(step), read))
         keep = slice(edge, len(t) - edge, step)
+        correlation.append((len(t[keep]), noise_correlation(fs, fc, step)))
         ref = ()
         if reference and q_ref is not None:
             ref = tuple(v[keep] for v in _rates(q_ref, t, fs, fc))
@@ -332,4 +360,5 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
     t, q, qd, qdd, tau = (np.concatenate([p[i] for p in parts]) for i in range(5))
     ref = tuple(np.concatenate([p[i] for p in parts]) for i in range(5, 8)) \
         if reference else None
-    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref, filtering)
+    return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref, filtering,
+                   correlation)

@@ -116,7 +116,7 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     dof = max(1, len(tau) - p)
     if method == "ols":
         s2 = float(np.sum(r ** 2)) / dof
-        cov = s2 * np.linalg.inv(H.T @ H)
+        cov = s2 * _correlated_cov(H, s, n)
     elif method == "iv":
         a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     else:  # wls, and pc-wls's weights
@@ -129,7 +129,7 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
             Hw, tw = H * w[:, None], tau * w
             a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
             r = (tau - H @ a).reshape(-1, n)
-        cov = np.linalg.inv(Hw.T @ Hw)
+        cov = _correlated_cov(Hw, s, n)
     standard = None
     if method == "pc-wls":  # the WLS fit over physically consistent parameters only
         from .consistent import solve
@@ -141,6 +141,28 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
     return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count,
                       standard)
+
+
+def _correlated_cov(Hw: np.ndarray, s: Samples, n: int) -> np.ndarray:
+    """cov(a) of the least-squares fit to Hw (rows weighted to unit noise) where each
+    joint's noise is correlated from one kept sample to the next as the filter makes it
+    (s.correlation, per source; independent across joints and sources): the sandwich
+    A^-1 B A^-1, A = Hw^T Hw, B = Hw^T R Hw with R the noise's correlation matrix, which
+    is A itself for white noise."""
+    A_inv = np.linalg.inv(Hw.T @ Hw)
+    blocks = s.correlation or [(s.count, np.ones(1))]
+    if all(len(rho) == 1 for _, rho in blocks):
+        return A_inv
+    B, row = np.zeros_like(A_inv), 0
+    for count, rho in blocks:
+        blk = Hw[row * n:(row + count) * n]
+        for k in range(min(len(rho), count)):
+            # sum over joints and samples t of Hw[t]^T Hw[t + k] (rows n apart per
+            # sample), both ways round for k > 0
+            c = blk[:(count - k) * n].T @ blk[k * n:]
+            B += rho[k] * (c if k == 0 else c + c.T)
+        row += count
+    return A_inv @ B @ A_inv
 
 
 def _joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:

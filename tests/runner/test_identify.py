@@ -62,11 +62,14 @@ def test_noise_free_torques_give_back_the_spec_parameters(arm, tmp_path):
         assert got.condition < 1e4
 
 
-def test_the_reported_spread_is_the_spread_over_noise_draws(arm, tmp_path):
+@pytest.mark.parametrize("decimate", [None, 1])
+def test_the_reported_spread_is_the_spread_over_noise_draws(arm, tmp_path, decimate):
     """30 draws of 2 % torque noise (per joint, of its RMS torque): each parameter's
     standard deviation over the draws is within [0.6, 1.6] of the one the fit reports
     (30 draws: the sample deviation itself is known to about 13 %), and its mean within
-    4 standard errors of the truth."""
+    4 standard errors of the truth; also with every sample kept (decimate 1), where
+    neighbouring samples' filtered noise is nearly the same (rho_1 = 0.98) and
+    deviations that took it as white came out 2.2 times too small."""
     pkg, m, build = arm
     t, q, qd, qdd = _motion(m, seed=1)
     tau0 = m.inverse_dynamics(q, qd, qdd)
@@ -76,13 +79,15 @@ def test_the_reported_spread_is_the_spread_over_noise_draws(arm, tmp_path):
     for k in range(30):
         tau = tau0 + rng.normal(0.0, noise, tau0.shape)
         src = _csv(tmp_path / f"d{k}.csv", t, q, tau)
-        got = identify(pkg, load_samples([src], pkg, cutoff=50.0), "wls", build)
+        got = identify(pkg, load_samples([src], pkg, cutoff=50.0, decimate=decimate),
+                       "wls", build)
         est.append(got.values)
         std.append(got.std)
     est, std = np.array(est), np.mean(std, axis=0)
     spread = est.std(axis=0, ddof=1)
     ratio = spread / std
     assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+    assert 0.8 < np.median(ratio) < 1.25, ratio
     bias = np.abs(est.mean(axis=0) - m.a_d)
     assert np.all(bias < 4 * spread / np.sqrt(len(est)) + 2e-3 * np.abs(m.a_d)), bias
 
