@@ -9,10 +9,11 @@ from their URDFs).
   Python loop over the same states (what a Pinocchio user writes), the sides
   alternating over 7 rounds; the speedup is the median of the rounds' ratios (their
   range beside it); target: at least 20x Pinocchio's throughput;
-- the same batch written into the last call's result arrays (``out=``): a fresh
-  (N, 7, 7) float64 result is 39 MB, past glibc malloc's 32 MiB mmap threshold, so each
-  fresh call page-faults it in (about 4 ms here, 40 ns a state); reported beside the
-  fresh call, which is what the target is judged on;
+- the same batch written into the last call's result arrays (``out=``), beside the
+  fresh call, which is what the target is judged on: a fresh (N, 7, 7) float64 result
+  is 39 MB, past glibc malloc's 32 MiB mmap threshold, and page-faulting it in cost
+  about 4 ms a call here (40 ns a state) until the model kept such buffers for the
+  next call (bind/recycle.py); the two now time alike;
 - one state: the cost of one call of each (``m.mass(q)`` against ``pin.crba(model,
   data, q)``), median of repeated timings; target: within 3x of Pinocchio's.
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..package import Package, RunnerError
 from .build import build_library
+from .recycle import Recycler
 
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "batch.c"
 _IO = 16  # BATCH_IO of c/batch.c
@@ -84,8 +85,9 @@ class Kernel:
     outputs when it has several. Not thread-safe: each Kernel keeps its own work arrays."""
 
     def __init__(self, run, fn, name: str, inputs: list[Port], outputs: list[Port],
-                 work: dict[str, int], run_threads=None):
+                 work: dict[str, int], run_threads=None, recycler: Recycler | None = None):
         names = [p.name for p in inputs]
+        self._recycler = recycler or Recycler()
         if len(inputs) > _IO or len(outputs) > _IO:
             raise RunnerError(f"{name}: more than {_IO} inputs or outputs")
         self.name, self._run = name, run
@@ -126,9 +128,8 @@ class Kernel:
     def __call__(self, *args, out=None):
         """``out``: arrays to write the results into (one, or a tuple for several
         outputs), each of the result's shape and laid out as a result is: an earlier
-        result does. A batch's fresh result arrays cost page faults once they pass
-        malloc's mmap threshold (32 MiB); a loop over batches saves them by passing
-        the last results back."""
+        result does. A batch's fresh results past malloc's mmap threshold (32 MiB)
+        reuse the memory of earlier ones nothing refers to any more (recycle.py)."""
         if out is not None:
             return self._general(args, out)
         # one state of float64 vectors: straight into the kept buffers (the per-call cost
@@ -171,7 +172,7 @@ class Kernel:
         ins = [np.ascontiguousarray(a) for a in arrays]
         given = self._given(out, n, ins)
         if given is None:
-            outs = [np.empty(self._shape(p, n)) for p in self.outputs]
+            outs = [self._recycler.empty(self._shape(p, n)) for p in self.outputs]
         else:  # the buffers under the results' (row-by-row) views
             outs = [g if p.cols == 1 else np.swapaxes(g, -1, -2)
                     for p, g in zip(self.outputs, given, strict=True)]
@@ -266,6 +267,7 @@ class Kernels:
                 "outputs": [{"name": s, "shape": [shapes[s], 1]} for s in fd["outputs"]]}
         self._run = run
         self._made: dict[str, Kernel] = {}
+        self.recycler = Recycler()  # the big results' buffers, shared by the kernels
 
     def __contains__(self, name: str) -> bool:
         return name in self.entries
@@ -279,5 +281,6 @@ class Kernels:
                                   f"{', '.join(sorted(self.entries))}")
             k = self._made[name] = Kernel(self._run, getattr(self.lib, e["name"]), name,
                                           _ports(e["inputs"]), _ports(e["outputs"]),
-                                          e.get("work", {}), self._run_threads)
+                                          e.get("work", {}), self._run_threads,
+                                          self.recycler)
         return k

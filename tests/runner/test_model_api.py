@@ -171,6 +171,53 @@ def test_results_written_into_out_equal_fresh_ones(puma):
     assert m.mass(Q[2], out=one) is one and np.array_equal(one, m.mass(Q[2]))
 
 
+def test_a_big_result_reuses_memory_only_once_nothing_refers_to_it(puma, monkeypatch):
+    """recycle.py: with the threshold lowered to every batch, a result's buffer comes
+    back for the next batch of its size once its arrays are gone, never while the
+    result, a view of it, a view of that view or a memoryview is alive; a reused
+    buffer carries the new batch's values (every element written: compared with the
+    results of a fresh recycler); the free buffers kept stay bounded."""
+    import hil_runner.bind.recycle as recycle
+
+    m = puma
+    monkeypatch.setattr(recycle, "MIN_BYTES", 0)
+    rng = np.random.default_rng(21)
+    Qs = [rng.uniform(-2, 2, (300, m.n)) for _ in range(6)]
+    mass = m.kernels["mass"]
+
+    def address(a):
+        return a.__array_interface__["data"][0]
+
+    fresh_kernels = type(m.kernels)(m.package, m._build)
+    views = (lambda r: r, lambda r: r[3], lambda r: r[3][1:], lambda r: memoryview(r[5]))
+    for k, view in enumerate(views):  # each alone keeps the buffer from being reused
+        result = m.mass(Qs[k])
+        where, hold, kept = address(result), view(result), result.copy()
+        del result
+        other = m.mass(Qs[k + 1])
+        assert address(other) != where
+        del other
+        assert np.array_equal(np.asarray(hold), np.asarray(view(kept)))  # untouched
+        del hold
+        again = m.mass(Qs[k + 2])
+        assert address(again) == where  # nothing referred to it: reused
+        assert np.array_equal(again, fresh_kernels["mass"](Qs[k + 2]))
+        size = again.nbytes
+        del again
+        assert mass._recycler.kept_bytes >= size  # kept for the next, not freed
+    # two results alive at once, then each freed in turn: no aliasing
+    a, b = m.mass(Qs[3]), m.inverse_dynamics(Qs[4], Qs[4], Qs[4])
+    assert np.array_equal(a, fresh_kernels["mass"](Qs[3]))
+    assert np.array_equal(b, [m.inverse_dynamics(q, q, q) for q in Qs[4]])
+    assert not np.may_share_memory(a, b)
+    monkeypatch.setattr(recycle, "KEEP_BYTES", 3 * a.nbytes)
+    for k in range(10):  # ten sizes, each freed at once
+        mass(rng.uniform(-1, 1, (300 + k, m.n)))
+    assert mass._recycler.kept_bytes <= 4 * a.nbytes
+    mass._recycler.release()
+    assert mass._recycler.kept_bytes == 0
+
+
 @pytest.mark.parametrize("call,needle", [
     (lambda m, Q: m.mass(Q, out=np.empty((9, 6, 5))), "shape (9, 6, 6), not float64 of "),
     (lambda m, Q: m.mass(Q, out=np.empty((9, 6, 6), dtype=np.float32)), "must be a float64"),
