@@ -39,7 +39,8 @@ generated from example-robot-data's URDF):
 4. Closed loop (RV and RVS): the base scenario started from the identified a_d (its
    file, as a user would) against its own start (0.8 a_d): time until the position
    error stays under 1 mm, and the mean error.
-5. PC-WLS on a draw: every link's pseudo-inertia eigenvalues, by numpy.
+5. PC-WLS on every draw: every link's pseudo-inertia eigenvalues, by numpy. (OLS and
+   PC-WLS are in 2.'s statistics beside WLS and IV.)
 """
 
 from __future__ import annotations
@@ -164,6 +165,21 @@ def swept(pkg, scenario: Path, draws: int, out: Path, seed: int = 3
     return list(zip(folders, arrays, strict=True))
 
 
+def _pc_wls(pkg, s: Samples, work: Path) -> dict:
+    """PC-WLS on one draw: its base parameters and each link's least pseudo-inertia
+    eigenvalue, by numpy from the standard parameters it returns (not the solver's
+    word); or the solver's error, a result to report."""
+    try:
+        pc = identify(pkg, s, "pc-wls", work / "build")
+    except Exception as exc:  # noqa: BLE001
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    _, names = standard_map(pkg)
+    pi = np.array([pc.standard[k] for k in names])
+    return {"values": pc.values,
+            "eigenvalues": [float(np.linalg.eigvalsh(pseudo_inertia(pi[10 * j:10 * j + 10])
+                                                     ).min()) for j in range(pkg.n)]}
+
+
 def time_to(log, limit: float, rows) -> float:
     err = np.linalg.norm((log.x - log.x_d)[:, rows], axis=1)
     above = np.flatnonzero(err >= limit)
@@ -213,15 +229,19 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
     spec = pkg.a_d_values
     bound_full = crb(H, np.tile(1.0 / sigma, len(t)))
     bound, bound_white = band_bound(pkg, t, q, tau, sigma, work)
-    est, reported = {"wls": [], "iv": [], "raw_ols": []}, []
-    first, fitted, iv_refused = None, None, None
+    est, reported = {"wls": [], "ols": [], "pc_wls": [], "iv": [], "raw_ols": []}, []
+    fitted, iv_refused, consistent = None, None, []
     for folder, arrays in runs:
         # with IV's reference: identify's own, the run's scenario tracked exactly
         s = load_samples([folder], pkg, CUTOFF, reference=True)
         wls = identify(pkg, s, "wls", work / "build")
         est["wls"].append(wls.values)
         reported.append(wls.std)
-        first, fitted = first or s, fitted or wls
+        fitted = fitted or wls
+        est["ols"].append(identify(pkg, s, "ols", work / "build").values)
+        consistent.append(_pc_wls(pkg, s, work))
+        if "values" in consistent[-1]:
+            est["pc_wls"].append(consistent[-1]["values"])
         try:
             est["iv"].append(identify(pkg, s, "iv", work / "build").values)
         except RunnerError as exc:  # a reference too far from the motion: refused
@@ -306,17 +326,12 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
                           "mean_error_mm": 1e3 * float(np.mean(err)),
                           "diverged": bool(lg.diverged)}
         out["closed_loop"][kind] = res
-    # 5. physical consistency, checked by numpy
-    try:
-        pc = identify(pkg, first, "pc-wls", work / "build")
-        A, names = standard_map(pkg)
-        pi = np.array([pc.standard[k] for k in names])
-        eig = [float(np.linalg.eigvalsh(pseudo_inertia(pi[10 * j:10 * j + 10])).min())
-               for j in range(pkg.n)]
-        out["physical_consistency"] = {"min_pseudo_inertia_eigenvalue_per_link": eig,
-                                       "all_nonnegative": bool(min(eig) >= -1e-9)}
-    except Exception as exc:  # noqa: BLE001  (a solver failure is a result to report)
-        out["physical_consistency"] = {"error": str(exc)}
+    # 5. physical consistency of every draw's PC-WLS result, checked by numpy
+    eig = np.array([c["eigenvalues"] for c in consistent if "eigenvalues" in c])
+    out["physical_consistency"] = {
+        "draws": len(eig), "failed": [c["error"] for c in consistent if "error" in c][:3],
+        "min_pseudo_inertia_eigenvalue_per_link": eig.min(axis=0).tolist() if len(eig)
+        else [], "all_nonnegative": bool(len(eig) and eig.min() >= -1e-9)}
     return out
 
 

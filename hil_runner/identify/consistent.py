@@ -73,23 +73,33 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
                           "install cvxpy clarabel (or manipgen[identify])") from None
     A, names = standard_map(pkg)
     n = pkg.n
-    pi = cp.Variable(len(names))
-    # scale: the torques' and the regressor's, so the solver sees numbers near 1
+    # scaled so that the solver sees numbers near 1 (its tolerances are absolute): pi =
+    # D y with D each standard parameter's size as the data sees it (1 / its column's
+    # norm in Hw A, scaled by the torques'), each link's pseudo-inertia divided by its
+    # largest D; unscaled, a PUMA's wrist (inertias 1e-4 of the shoulder's) came out
+    # 13-70 times its Cramér-Rao bound and biased by 11 standard deviations
     G = Hw @ A
-    g_scale = max(float(np.abs(G).max()), 1e-300)
-    resid = (G / g_scale) @ pi - tw / (g_scale)
+    cols = np.linalg.norm(G, axis=0)
+    t_scale = max(float(np.linalg.norm(tw)), 1e-300)
+    D = np.where(cols > 1e-12 * max(float(cols.max()), 1e-300), t_scale / np.maximum(
+        cols, 1e-300), t_scale / max(float(cols.max()), 1e-300))
+    y = cp.Variable(len(names))
+    resid = (G * D / t_scale) @ y - tw / t_scale
     idx = {nm: i for i, nm in enumerate(names)}
+    link_scale = [max(D[idx[f"{k}_{j + 1}"]] for k in NAMES) for j in range(n)]
 
     def consistent(x) -> list:
-        """Each link's pseudo-inertia >= 0, friction >= 0, of the expression x."""
+        """Each link's pseudo-inertia >= 0, friction >= 0, of the expression x (pi)."""
         cons = []
         for j in range(n):
-            J = cp.bmat(pseudo_rows([x[idx[f"{k}_{j + 1}"]] for k in NAMES]))
+            J = cp.bmat(pseudo_rows([x[idx[f"{k}_{j + 1}"]] / link_scale[j]
+                                     for k in NAMES]))
             cons.append(0.5 * (J + J.T) >> 0)
         return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
 
-    _solved(cp.Problem(cp.Minimize(cp.sum_squares(resid)), consistent(pi)), pi)
-    first = np.asarray(pi.value, dtype=float)
+    _solved(cp.Problem(cp.Minimize(cp.sum_squares(resid)), consistent(cp.multiply(D, y))),
+            y)
+    first = D * np.asarray(y.value, dtype=float)
     # where the base parameters leave pi free (a planar link's Ixx; a mass seen only
     # through m c) the solver stops anywhere (4.9 kg for planar3's 0.15 kg link1): move
     # it, within A's null space (a_d = A pi exactly unchanged), to the smallest
@@ -99,11 +109,15 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
     null = vt[rank:].T
     value = first
     if null.shape[1]:
+        # in units of first's largest value (the smallest set in pi's own norm, as the
+        # solver sees numbers near 1)
+        size = max(float(np.abs(first).max()), 1e-300)
         z = cp.Variable(null.shape[1])
-        moved = first + null @ z
+        moved = first + size * (null @ z)
         try:
-            _solved(cp.Problem(cp.Minimize(cp.sum_squares(moved)), consistent(moved)), z)
-            smallest = first + null @ np.asarray(z.value, dtype=float)
+            _solved(cp.Problem(cp.Minimize(cp.sum_squares(moved / size)),
+                               consistent(moved)), z)
+            smallest = first + size * (null @ np.asarray(z.value, dtype=float))
             # a refinement only: kept where numpy, not the solver, finds it a rigid body
             if _rigid(smallest, n):
                 value = smallest

@@ -26,7 +26,7 @@ exactly (tuning.nominal's), for the base circle and the design alike.
 The written scenario keeps the base's gains, adaptation included, or on request holds
 the dynamic estimates (Gamma_d = 0), a fixed controller while identification's data is
 logged: adapting over a long, wide motion can ruin a light link's loop (the PUMA 560's
-wrist under puma560-circle's Gamma_d reached 31 rad/s in SIL on its excitation, 0.2
+wrist under puma560-circle's Gamma_d reached 31 rad/s in SIL on its excitation, under 0.3
 rad/s with Gamma_d = 0), where an arm whose feedback is weak against its gravity
 (planar3's paper gains) needs the adaptation to track at all. The closed-loop check
 therefore holds the tracked run to each joint's velocity limit, not only to staying

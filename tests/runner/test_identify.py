@@ -18,6 +18,7 @@ from hil_runner.package import RunnerError, load_package
 from hil_runner.scenario import load_scenario
 
 PLANAR3 = ROOT / "generated" / "planar3"
+PUMA = ROOT / "generated" / "puma560"
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +185,26 @@ def test_physically_consistent_wls_is_a_rigid_body(arm, tmp_path):
     a_pc = identify(pkg, s, "pc-wls", build).values
     a_w = identify(pkg, s, "wls", build).values
     assert np.max(np.abs(a_pc - a_w) / np.abs(a_w)) < 1e-3
+
+
+def test_physically_consistent_wls_equals_wls_on_an_arm_of_mixed_scales(tmp_path):
+    """The PUMA 560's wrist inertias are 1e-4 of its shoulder's: on its noisy torques
+    (1 % per joint, a multi-sine motion) PC-WLS, whose constraints the real arm does not
+    meet, gives WLS's estimate within a tenth of WLS's standard deviation for every
+    parameter (unscaled, the solver's absolute tolerances put the wrist 13-70 standard
+    deviations off)."""
+    pytest.importorskip("cvxpy", reason="cvxpy is not installed")
+    build = tmp_path / "build"
+    pkg, m = load_package(PUMA), load_model(PUMA, build)
+    t, q, qd, qdd = _motion(m, seconds=8.0, seed=4)
+    tau = m.inverse_dynamics(q, qd, qdd)
+    tau = tau + np.random.default_rng(2).normal(0.0, 0.01 * np.sqrt(np.mean(tau ** 2, 0)),
+                                                tau.shape)
+    s = load_samples([_csv(tmp_path / "puma.csv", t, q, tau)], pkg, cutoff=10.0)
+    wls = identify(pkg, s, "wls", build)
+    pc = identify(pkg, s, "pc-wls", build)
+    off = np.abs(pc.values - wls.values) / wls.std
+    assert off.max() < 0.1, dict(zip(pkg.a_d_names, off.round(2), strict=True))
 
 
 def test_calibration_recovers_the_lengths_and_their_spread(tmp_path):
