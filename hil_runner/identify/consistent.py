@@ -14,6 +14,8 @@ of a_d in the standard parameters, with the uncertain lengths at their spec valu
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..package import Package, RunnerError
@@ -23,29 +25,39 @@ NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
 
 def standard_map(pkg: Package) -> tuple[np.ndarray, list[str]]:
     """A (p x (10 n + friction)) with a_d = A pi, and pi's names (m_1, ..., fv_1, ...)."""
+    A, names = _standard_map(pkg.n, tuple((e["name"], e["formula"])
+                                          for e in pkg.manifest["a_d"]),
+                             tuple((e["name"], e["value"]) for e in pkg.manifest["a_k"]))
+    return A.copy(), list(names)
+
+
+@functools.lru_cache(maxsize=8)
+def _standard_map(n: int, formulas: tuple[tuple[str, str], ...],
+                  a_k: tuple[tuple[str, float], ...]) -> tuple[np.ndarray, tuple[str, ...]]:
+    """standard_map of the manifest's formulas, once per arm: SymPy takes 0.4 s for a
+    PUMA's, which every PC-WLS fit (a Monte Carlo's hundred) would pay again."""
     import sympy as sp
 
-    n = pkg.n
     names = [f"{k}_{j + 1}" for j in range(n) for k in NAMES]
     names += [f"{f}_{j + 1}" for f in ("fv", "fc") for j in range(n)]
     syms = {nm: sp.Symbol(nm, real=True) for nm in names}
-    lengths = {e["name"]: sp.Float(e["value"]) for e in pkg.manifest["a_k"]}
-    A = np.zeros((len(pkg.manifest["a_d"]), len(names)))
-    for r, e in enumerate(pkg.manifest["a_d"]):
+    lengths = {name: sp.Float(value) for name, value in a_k}
+    A = np.zeros((len(formulas), len(names)))
+    for r, (name, formula) in enumerate(formulas):
         local = {**{k: sp.Symbol(k, real=True) for k in lengths}, **syms}
-        expr = sp.expand(sp.sympify(e["formula"], locals=local).subs(
+        expr = sp.expand(sp.sympify(formula, locals=local).subs(
             {sp.Symbol(k, real=True): v for k, v in lengths.items()}))
         for c, nm in enumerate(names):
             A[r, c] = float(expr.coeff(syms[nm]))
         rest = sp.expand(expr - sum(sp.Float(A[r, c]) * syms[nm]
                                     for c, nm in enumerate(names)))
         if rest.free_symbols or abs(float(rest)) > 1e-12 * max(1.0, np.abs(A[r]).max()):
-            raise RunnerError(f"{e['name']} = {e['formula']} is not linear in the standard "
+            raise RunnerError(f"{name} = {formula} is not linear in the standard "
                               "parameters: regenerate the package")
     used = np.abs(A).max(axis=0) > 0
     # the friction columns no formula uses (a joint without friction) stay out
     keep = [c for c, nm in enumerate(names) if used[c] or not nm.startswith(("fv", "fc"))]
-    return A[:, keep], [names[c] for c in keep]
+    return A[:, keep], tuple(names[c] for c in keep)
 
 
 def pseudo_rows(p) -> list[list]:
