@@ -51,7 +51,7 @@ class Model:
         self.kernels = Kernels(pkg, self._build)
         man = pkg.manifest
         self.name, self.n, self.m = pkg.name, pkg.n, pkg.m
-        self.joint_names = [j["name"] for j in man["joints"]]
+        self.joint_names = pkg.joint_names
         self.task = list(man["task"])
         self.base_parameters = tuple(BaseParameter(e["name"], float(e["value"]),
                                                    e["formula"], e["kind"], e["label"])

@@ -50,6 +50,10 @@ class Package:
         return len(self.manifest["task"])
 
     @property
+    def joint_names(self) -> list[str]:
+        return [j["name"] for j in self.manifest["joints"]]
+
+    @property
     def a_d_names(self) -> list[str]:
         return [p["name"] for p in self.manifest["a_d"]]
 

@@ -422,7 +422,7 @@ def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: 
     from pathlib import Path
 
     scratch = Path(scratch)
-    limits, names = speed_limits(pkg), [j["name"] for j in pkg.manifest["joints"]]
+    limits, names = speed_limits(pkg), pkg.joint_names
     try:
         for _ in range(TRIES):
             text = scenario_text(base, d, name, periods, hold)

@@ -19,7 +19,7 @@ def _num(x: float) -> str:
 def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
            held: bool = False) -> str:
     tr = d.trajectory
-    limits, names = speed_limits(pkg), [j["name"] for j in pkg.manifest["joints"]]
+    limits, names = speed_limits(pkg), pkg.joint_names
     fast = int(np.argmax(tracked.top_speed / limits))
     rows = [f"# Excitation of {pkg.name} about scenario {base_name}", "",
             f"A joint-space Fourier series of {tr.harmonics} harmonics of {1 / tr.period:g} "
