@@ -15,6 +15,7 @@ says whether any is alive (CPython's counting; nothing is reused while one is).
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -32,9 +33,7 @@ class Recycler:
 
     def empty(self, shape: tuple[int, ...]) -> np.ndarray:
         """An uninitialised float64 array of ``shape``, as np.empty's."""
-        size = 1
-        for d in shape:
-            size *= d
+        size = math.prod(shape)
         if size * 8 < MIN_BYTES:
             return np.empty(shape)
         bufs, buf = self._buffers, None

@@ -93,8 +93,8 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
     G = Hw @ A
     cols = np.linalg.norm(G, axis=0)
     t_scale = max(float(np.linalg.norm(tw)), 1e-300)
-    D = np.where(cols > 1e-12 * max(float(cols.max()), 1e-300), t_scale / np.maximum(
-        cols, 1e-300), t_scale / max(float(cols.max()), 1e-300))
+    big = max(float(cols.max()), 1e-300)
+    D = t_scale / np.where(cols > 1e-12 * big, cols, big)  # unseen: the best-seen one's
     y = cp.Variable(len(names))
     resid = (G * D / t_scale) @ y - tw / t_scale
     idx = {nm: i for i, nm in enumerate(names)}
