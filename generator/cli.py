@@ -86,7 +86,8 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
       codegen fmu DIR ...   its plant or controller as an FMI 2.0 FMU
       codegen examples      the example arms shipped; codegen example NAME prints one
 
-    The package holds kernels.c/.h (double) and kernels_float.c/.h (float, no double
+    The package holds kernels.c/.h (double), kernels_lanes.c (the double kernels four
+    states at a time, for batches on the host) and kernels_float.c/.h (float, no double
     arithmetic), controller.c/.h and controller_float.c/.h (RV, RVS, baseline),
     plant_step.c/.h (compiled plant: RK4/5/6 steps), firmware/ (protocol, POSIX and C2000 HALs,
     Makefile), plant.py (numpy plant), functions.casadi (CasADi functions of q) and

@@ -32,7 +32,7 @@ from ..numeric.plant_step import (
 )
 from ..numeric.posed import ill_posed
 from ..progress import SILENT, Progress
-from . import casadi_file, controller, firmware
+from . import casadi_file, controller, firmware, lanes
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
 from .targets import C_DOUBLE, C_FLOAT, C_TARGETS, NUMPY, c_targets
@@ -198,18 +198,22 @@ def render_package(model: RobotModel, precision: str = "both",
                 target.emit(fns.values(), "kernels", spec.name, docs)
             files[f"kernels{target.suffix}.c"] = src.encode()
             files[f"kernels{target.suffix}.h"] = hdr.encode()
+        lane_names: list[str] = []
+        if precision in ("double", "both"):  # the host's batches (emit/lanes.py)
+            text, lane_names = lanes.lanes_source(list(fns.values()), spec.name, version())
+            files[lanes.FILE] = text.encode()
     progress.tick()
     with progress.step("plant.py (numpy printer)"):
         files["plant.py"] = _plant(model, kernels).encode()
     progress.tick()
     with progress.step("controllers, firmware, plant step, manifest"):
-        files.update(_rest(model, precision, env, fns, klist, source))
+        files.update(_rest(model, precision, env, fns, klist, source, lane_names))
     progress.tick()
     return files
 
 
 def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source: str,
-              plant_entry: dict, casadi_names: list[str]) -> dict:
+              plant_entry: dict, casadi_names: list[str], lane_names: list[str]) -> dict:
     """The package's manifest document: every fact of the package, built first; the
     controller, firmware and deliverable templates render from it."""
     spec = model.spec
@@ -238,6 +242,9 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
                  "formula": str(bp.formula), "value": bp.value}
                 for bp in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
+        # the kernels kernels_lanes.c has four states at a time (<name>_lanes)
+        "lanes": {"file": lanes.FILE, "width": lanes.LANES, "kernels": lane_names}
+        if lane_names else None,
         # the same functions of q alone, with their derivatives (emit/casadi_file.py)
         "casadi_functions": {"file": casadi_file.FILE, "names": casadi_names},
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
@@ -253,7 +260,7 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
 
 
 def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
-          source: str) -> dict[str, bytes]:
+          source: str, lane_names: list[str]) -> dict[str, bytes]:
     """The host plant step (its CasADi kernels give the manifest's plant_step entry),
     the manifest, and everything rendered from the manifest: controllers, firmware, the
     deliverable's README, build files and example."""
@@ -262,7 +269,8 @@ def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
     step_src, step_hdr, plant_entry, plant_fns = _plant_step(env, model, fns)
     casadi_text, casadi_names = casadi_file.serialised([fns[k.name] for k in klist]
                                                        + plant_fns)
-    manifest = _manifest(model, precision, fns, klist, source, plant_entry, casadi_names)
+    manifest = _manifest(model, precision, fns, klist, source, plant_entry, casadi_names,
+                         lane_names)
     for target in c_targets(precision):
         for rel, text in controller.render_controller(env, manifest, target).items():
             files[rel] = text.encode()

@@ -23,6 +23,7 @@ from .recycle import Recycler
 
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "batch.c"
 _IO = 16  # BATCH_IO of c/batch.c
+LANES_FILE, LANE_WIDTH = "kernels_lanes.c", 4  # BATCH_LANES of c/batch.c
 THREAD_ROWS = 4096  # rows per thread below which a batch stays in the calling thread
 _P = ctypes.c_void_p
 _F64 = np.dtype(np.float64)
@@ -39,7 +40,9 @@ class _Call(ctypes.Structure):
                 ("cs_slot", ctypes.c_int32), ("q_slot", ctypes.c_int32), ("nq", ctypes.c_int32),
                 ("inp", _P * _IO), ("in_stride", ctypes.c_int64 * _IO),
                 ("out", _P * _IO), ("out_stride", ctypes.c_int64 * _IO),
-                ("arg", _P), ("res", _P), ("iw", _P), ("w", _P), ("cs", _P)]
+                ("arg", _P), ("res", _P), ("iw", _P), ("w", _P), ("cs", _P),
+                ("lanes", _P), ("in_size", ctypes.c_int32 * _IO),
+                ("out_size", ctypes.c_int32 * _IO)]
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,8 @@ class Kernel:
     outputs when it has several. Not thread-safe: each Kernel keeps its own work arrays."""
 
     def __init__(self, run, fn, name: str, inputs: list[Port], outputs: list[Port],
-                 work: dict[str, int], run_threads=None, recycler: Recycler | None = None):
+                 work: dict[str, int], run_threads=None, recycler: Recycler | None = None,
+                 lanes=None):
         names = [p.name for p in inputs]
         self._recycler = recycler or Recycler()
         if len(inputs) > _IO or len(outputs) > _IO:
@@ -110,6 +114,12 @@ class Kernel:
         c.n_in, c.n_out, c.cs_slot = len(inputs), len(outputs), cs
         c.q_slot, c.nq = (names.index("q") if cs >= 0 else -1), nq
         c.arg, c.res, c.iw, c.w, c.cs = (ctypes.addressof(k) for k in self._keep)
+        # the kernel four states at a time, for batches (kernels_lanes.c), or none
+        c.lanes = ctypes.cast(lanes, _P).value if lanes is not None else None
+        for i, p in enumerate(inputs):
+            c.in_size[i] = p.size
+        for o, p in enumerate(outputs):
+            c.out_size[o] = p.size
         self._point(self._one_in, [0] * len(self.inputs), self._one_out, [0] * len(outputs))
         self._one_views = self._views(self._one_out, None)
         self._ref, self._one_row = ctypes.byref(c), ctypes.c_int64(1)
@@ -246,7 +256,7 @@ class Kernels:
     ``plant_forward_dynamics`` when the package has a plant step), from one library."""
 
     def __init__(self, pkg: Package, build_dir: Path | None = None):
-        sources = ["kernels.c"] + (["plant_step.c"] if pkg.has("plant_step.c") else [])
+        sources = ["kernels.c"] + [f for f in (LANES_FILE, "plant_step.c") if pkg.has(f)]
         self.pkg = pkg
         self.lib = ctypes.CDLL(str(build_library(pkg, sources, "kernels", build_dir,
                                                  extra_sources=[BATCH_SOURCE])))
@@ -267,6 +277,7 @@ class Kernels:
                 "outputs": [{"name": s, "shape": [shapes[s], 1]} for s in fd["outputs"]]}
         self._run = run
         self._made: dict[str, Kernel] = {}
+        self._lanes = self._lane_kernels(pkg)
         self.recycler = Recycler()  # the big results' buffers, shared by the kernels
 
     def __contains__(self, name: str) -> bool:
@@ -282,5 +293,17 @@ class Kernels:
             k = self._made[name] = Kernel(self._run, getattr(self.lib, e["name"]), name,
                                           _ports(e["inputs"]), _ports(e["outputs"]),
                                           e.get("work", {}), self._run_threads,
-                                          self.recycler)
+                                          self.recycler, self._lanes.get(e["name"]))
         return k
+
+    def _lane_kernels(self, pkg: Package) -> dict:
+        """The package's kernels four states at a time by C name, when it has them and
+        they are as wide as c/batch.c's blocks (none where the compiler had no GNU C
+        vectors: the width function says 0)."""
+        lanes = pkg.manifest.get("lanes")
+        if not isinstance(lanes, dict) or not pkg.has(LANES_FILE):
+            return {}
+        width = getattr(self.lib, f"{pkg.name}_lanes_width", None)
+        if width is None or width() != LANE_WIDTH or lanes.get("width") != LANE_WIDTH:
+            return {}
+        return {name: getattr(self.lib, f"{name}_lanes") for name in lanes.get("kernels", ())}

@@ -128,6 +128,31 @@ def test_a_batch_equals_one_state_at_a_time(puma):
     assert _rel(T[:, 0], half) < 1e-12
 
 
+def test_every_kernel_four_states_at_a_time_equals_one_state(urdf_arm):
+    """The package's lane kernels (kernels_lanes.c: four states per call, GNU C vectors)
+    are what a batch runs, and every kernel's batch equals its one-state results (the
+    scalar kernels.c) bit for bit, with a batch that leaves rows past the last block of
+    four and an input given once for every state."""
+    m = urdf_arm[0]
+    lanes = m.kernels.pkg.manifest["lanes"]
+    assert {"mass", "inverse_dynamics_std", "regressor_d", "coriolis"} <= {
+        n.removeprefix(f"{m.kernels.pkg.name}_") for n in lanes["kernels"]}
+    rng = np.random.default_rng(21)
+    for name in sorted(m.kernels.entries):
+        k = m.kernels[name]
+        in_lanes = m.kernels.entries[name]["name"] in lanes["kernels"]
+        assert bool(k._c.lanes) == in_lanes, name
+        args = [rng.uniform(-2, 2, (4 * 3 + 3, p.size)) for p in k.inputs]
+        if len(args) > 1:
+            args[-1] = args[-1][0]  # one value for every state
+        batch = k(*args)
+        batch = batch if isinstance(batch, tuple) else (batch,)
+        for r in range(len(args[0])):
+            one = k(*[a[r] if a.ndim == 2 else a for a in args])
+            for b, o in zip(batch, one if isinstance(one, tuple) else (one,), strict=True):
+                assert np.array_equal(b[r].view(np.int64), o.view(np.int64)), (name, r)
+
+
 def test_a_batch_over_threads_equals_one_thread(puma, monkeypatch):
     """Rows shared out over 4 threads in chunks (c/batch.c's queue) give the bits of one
     thread, for matrices, vectors and two-output kernels, with a batch that does not

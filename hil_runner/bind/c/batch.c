@@ -8,6 +8,11 @@
  * slots past n_in and n_out as scratch); `iw`, `w` its integer and real work; `cs` holds
  * 2 nq reals.
  *
+ * Where the package has the kernel four states at a time (kernels_lanes.c, `lanes`),
+ * rows go through it BATCH_LANES at a time, transposed into its blocks and back (the
+ * last rows, fewer than BATCH_LANES, one at a time): the same bits as the scalar
+ * kernel, about 3x faster on the Panda's inverse dynamics with AVX2.
+ *
  * Returns 0, or 1 + the first row the kernel refused.
  *
  * batch_run_threads shares the rows out over `threads` POSIX threads, each with work
@@ -112,6 +117,13 @@ static void cs_of(const double* x, int64_t n, double* c, double* s) {
 void batch_cs(const double* x, int64_t n, double* c, double* s) { cs_of(x, n, c, s); }
 
 typedef int (*kernel_fn)(const double** arg, double** res, int* iw, double* w, int mem);
+/* <kernel>_lanes of the package's kernels_lanes.c: BATCH_LANES states at a time, each
+ * input and output a block of BATCH_LANES values per nonzero (block[k * BATCH_LANES +
+ * lane]); every lane the scalar kernel's bits */
+typedef void (*lanes_fn)(const double* const* arg, double* const* res);
+
+#define BATCH_LANES 4
+#define LANE_BUF 16384 /* doubles of one lane block's inputs and outputs (128 KiB) */
 
 typedef struct {
   kernel_fn f;
@@ -125,33 +137,132 @@ typedef struct {
   int* iw;
   double* w;
   double* cs;
+  lanes_fn lanes; /* 0: one row at a time */
+  int32_t in_size[BATCH_IO], out_size[BATCH_IO]; /* nonzeros of each, cs's 2 nq */
 } batch_call;
 
-/* Rows whose q lie one after another (a batch) have their cs computed CS_BUF values at
- * a time, so the lane blocks run back to back; other rows, one at a time. */
-int64_t batch_run(const batch_call* c, int64_t rows) {
+/* cs of a run of rows: rows whose q lie one after another (a batch) have theirs
+ * computed CS_BUF values at a time, so the lane blocks of cs_of run back to back */
+typedef struct {
   double cos_q[CS_BUF], sin_q[CS_BUF];
-  int64_t r, chunk = 1, first = 0;
-  int32_t i;
+  int64_t first, chunk;
+} cs_rows;
+
+static void cs_rows_init(const batch_call* c, cs_rows* k) {
+  k->first = 0;
+  k->chunk = 1;
+  if (c->cs_slot >= 0 && c->in[c->q_slot] && c->in_stride[c->q_slot] == c->nq &&
+      c->nq <= CS_BUF)
+    k->chunk = CS_BUF / c->nq;
+}
+
+/* cs = [cos q; sin q] of row r of `rows` (rows asked for in increasing order) */
+static void row_cs(const batch_call* c, cs_rows* k, int64_t r, int64_t rows, double* cs) {
   const int32_t nq = c->nq;
+  const double* q = c->in[c->q_slot] ? c->in[c->q_slot] + r * c->in_stride[c->q_slot] : 0;
+  int32_t i;
+  if (k->chunk > 1) {
+    if (r == 0 || r >= k->first + k->chunk) {
+      k->first = r;
+      cs_of(q, (rows - r < k->chunk ? rows - r : k->chunk) * nq, k->cos_q, k->sin_q);
+    }
+    memcpy(cs, k->cos_q + (r - k->first) * nq, (size_t)nq * sizeof(double));
+    memcpy(cs + nq, k->sin_q + (r - k->first) * nq, (size_t)nq * sizeof(double));
+  } else if (q) {
+    cs_of(q, nq, cs, cs + nq);
+  } else {
+    for (i = 0; i < 2 * nq; ++i) cs[i] = i < nq ? 1.0 : 0.0; /* q = 0 */
+  }
+}
+
+/* Whether the lane blocks of c's inputs and outputs fit LANE_BUF */
+static int lanes_fit(const batch_call* c) {
+  int64_t total = 0;
+  int32_t i;
+  if (!c->lanes) return 0;
+  for (i = 0; i < c->n_in; ++i) total += c->in_size[i];
+  for (i = 0; i < c->n_out; ++i) total += c->out_size[i];
+  return total * BATCH_LANES <= LANE_BUF && (c->cs_slot < 0 || 2 * c->nq <= CS_BUF);
+}
+
+/* rows[0..BATCH_LANES) of `size` values each into one lane block (the four-row form
+ * is the whole of the work: a 4 x size transpose the compiler keeps in registers) */
+static void to_block(const double* const* rows, int32_t size, double* block) {
+  int32_t j;
+  for (j = 0; j < size; ++j) {
+    block[j * BATCH_LANES + 0] = rows[0][j];
+    block[j * BATCH_LANES + 1] = rows[1][j];
+    block[j * BATCH_LANES + 2] = rows[2][j];
+    block[j * BATCH_LANES + 3] = rows[3][j];
+  }
+}
+
+static void from_block(const double* block, int32_t size, double* const* rows) {
+  int32_t j;
+  for (j = 0; j < size; ++j) {
+    rows[0][j] = block[j * BATCH_LANES + 0];
+    rows[1][j] = block[j * BATCH_LANES + 1];
+    rows[2][j] = block[j * BATCH_LANES + 2];
+    rows[3][j] = block[j * BATCH_LANES + 3];
+  }
+}
+
+/* Rows r .. r + BATCH_LANES through the lane kernel: the rows' inputs transposed into
+ * blocks, the blocks' outputs back into the rows */
+static void lanes_block(const batch_call* c, cs_rows* k, int64_t r, int64_t rows,
+                        double* buf) {
+  const double* arg[BATCH_IO];
+  double* res[BATCH_IO];
+  const double* src[BATCH_LANES];
+  double* dst[BATCH_LANES];
+  double cs[BATCH_LANES][CS_BUF];
+  double* at = buf;
+  int32_t i, l;
+  for (i = 0; i < c->n_in; ++i) {
+    const int32_t size = c->in_size[i];
+    if (i == c->cs_slot) {
+      for (l = 0; l < BATCH_LANES; ++l) {
+        row_cs(c, k, r + l, rows, cs[l]);
+        src[l] = cs[l];
+      }
+      to_block(src, size, at);
+    } else if (c->in[i]) {
+      for (l = 0; l < BATCH_LANES; ++l) src[l] = c->in[i] + (r + l) * c->in_stride[i];
+      to_block(src, size, at);
+    } else {
+      memset(at, 0, (size_t)size * BATCH_LANES * sizeof(double));
+    }
+    arg[i] = at;
+    at += size * BATCH_LANES;
+  }
+  for (i = 0; i < c->n_out; ++i) {
+    res[i] = at;
+    at += c->out_size[i] * BATCH_LANES;
+  }
+  c->lanes(arg, res);
+  for (i = 0; i < c->n_out; ++i) {
+    if (!c->out[i]) continue;
+    for (l = 0; l < BATCH_LANES; ++l) dst[l] = c->out[i] + (r + l) * c->out_stride[i];
+    from_block(res[i], c->out_size[i], dst);
+  }
+}
+
+/* Rows BATCH_LANES at a time through the lane kernel where the package has one, the
+ * rest (and every row of a kernel without) one at a time. */
+int64_t batch_run(const batch_call* c, int64_t rows) {
+  cs_rows k;
+  int64_t r = 0;
+  int32_t i;
   if (c->n_in > BATCH_IO || c->n_out > BATCH_IO) return 1;
-  if (c->cs_slot >= 0 && c->in[c->q_slot] && c->in_stride[c->q_slot] == nq && nq <= CS_BUF)
-    chunk = CS_BUF / nq;
-  for (r = 0; r < rows; ++r) {
+  cs_rows_init(c, &k);
+  if (rows >= BATCH_LANES && lanes_fit(c)) {
+    double buf[LANE_BUF];
+    for (; r + BATCH_LANES <= rows; r += BATCH_LANES) lanes_block(c, &k, r, rows, buf);
+  }
+  for (; r < rows; ++r) {
     for (i = 0; i < c->n_in; ++i) c->arg[i] = c->in[i] ? c->in[i] + r * c->in_stride[i] : 0;
     if (c->cs_slot >= 0) {
-      if (chunk > 1) {
-        if (r == first + chunk || r == 0) {
-          first = r;
-          cs_of(c->arg[c->q_slot], (rows - r < chunk ? rows - r : chunk) * nq, cos_q, sin_q);
-        }
-        memcpy(c->cs, cos_q + (r - first) * nq, (size_t)nq * sizeof(double));
-        memcpy(c->cs + nq, sin_q + (r - first) * nq, (size_t)nq * sizeof(double));
-      } else if (c->arg[c->q_slot]) {
-        cs_of(c->arg[c->q_slot], nq, c->cs, c->cs + nq);
-      } else {
-        for (i = 0; i < 2 * nq; ++i) c->cs[i] = i < nq ? 1.0 : 0.0;  /* q = 0 */
-      }
+      row_cs(c, &k, r, rows, c->cs);
       c->arg[c->cs_slot] = c->cs;
     }
     for (i = 0; i < c->n_out; ++i) c->res[i] = c->out[i] + r * c->out_stride[i];
