@@ -27,6 +27,23 @@ from ..package import Package, RunnerError
 MAX_CSV = 512 << 20  # bytes
 BAND_POWER, BAND_FACTOR = 0.999, 10.0  # the default cutoff: 10x where 99.9 % of q's power is
 PAD_CONSTANTS = 6  # the filters' padding, in samples per cutoff period (fs / cutoff)
+# parallel filtering: q is filtered at Q_FACTOR times the cutoff (at most Q_LIMIT of the
+# sampling rate) for the regressor, whose columns then go through tau's filter
+Q_FACTOR, Q_LIMIT = 3.0, 0.4
+
+
+@dataclass
+class FullRate:
+    """One source's states at every sample (q filtered at its own, higher cutoff), for
+    the regressor's parallel filtering (solve.regressor): H at every sample, each column
+    through tau's filter (``cutoff``), then the kept samples."""
+
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_ddot: np.ndarray
+    fs: float
+    cutoff: float
+    keep: slice
 
 
 @dataclass
@@ -49,6 +66,9 @@ class Samples:
     # filtered, from one kept sample to the k-th next (noise_correlation; [1.0] when
     # unknown: taken as white)
     correlation: list[tuple[int, np.ndarray]] = field(default_factory=list)
+    # per source, for the regressor's parallel filtering; empty: H at the kept samples'
+    # q, q_dot, q_ddot as they are (samples made by hand)
+    full: list[FullRate] = field(default_factory=list)
 
     @property
     def count(self) -> int:
@@ -235,7 +255,7 @@ def _run_reference(path: Path, summary: dict, pkg: Package, times: np.ndarray
     return tracking_motion(pkg.plant, sc.trajectory, sc.q0, times)
 
 
-def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
+def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     """Fourth-order Butterworth forwards and backwards: no phase lag (SciPy's filtfilt)."""
     from scipy.signal import butter, filtfilt
 
@@ -249,7 +269,7 @@ def _lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
 
 def noise_correlation(fs: float, cutoff: float, step: int) -> np.ndarray:
     """rho_k, k = 0, 1, ...: the correlation between white noise's filtered values (the
-    filter of _lowpass) k kept samples apart, decimated by ``step``, until it falls under
+    filter of lowpass) k kept samples apart, decimated by ``step``, until it falls under
     1e-6. Zero-phase, the filter's impulse response h is symmetric and the filtered
     noise's autocorrelation is sum_i h_i h_(i+m); decimating by fs / (2 cutoff) leaves
     rho_1 = 0.1 (a fit's deviations that take the samples as independent came out 5 %
@@ -257,7 +277,7 @@ def noise_correlation(fs: float, cutoff: float, step: int) -> np.ndarray:
     span = int(math.ceil(40 * fs / cutoff)) + 1  # the response's tail is under 1e-9 there
     impulse = np.zeros(2 * span + 1)
     impulse[span] = 1.0
-    h = _lowpass(impulse, fs, cutoff)
+    h = lowpass(impulse, fs, cutoff)
     r0 = float(h @ h)
     rho = [1.0]
     for k in range(1, 2 * span // step + 1):
@@ -273,8 +293,8 @@ def _rates(q: np.ndarray, t: np.ndarray, fs: float, cutoff: float,
            q_dot: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """q filtered, and q_dot (filtered where measured, else differentiated) and q_ddot
     differentiated from it."""
-    qf = _lowpass(q, fs, cutoff)
-    qdf = _lowpass(q_dot, fs, cutoff) if q_dot is not None else np.gradient(qf, t, axis=0)
+    qf = lowpass(q, fs, cutoff)
+    qdf = lowpass(q_dot, fs, cutoff) if q_dot is not None else np.gradient(qf, t, axis=0)
     return qf, qdf, np.gradient(qdf, t, axis=0)
 
 
@@ -319,7 +339,7 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         import scipy.signal  # noqa: F401
     except ImportError:
         raise RunnerError("identify filters with SciPy: pip install scipy") from None
-    parts, filtering, correlation = [], [], []
+    parts, filtering, correlation, full = [], [], [], []
     for src in sources:
         src = Path(src)
         q_ref = summary = None
@@ -340,8 +360,15 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         if not 0 < fc < fs / 2:
             raise RunnerError(f"--cutoff {fc:g} Hz: between 0 and half the sampling rate "
                               f"({fs / 2:g} Hz) of {src}")
-        qf, qdf, qddf = _rates(q, t, fs, fc, q_dot)
-        tauf = _lowpass(tau, fs, fc)  # the same filter on both sides of tau = H a
+        # parallel filtering (Gautier's): the regressor of q filtered well above the
+        # cutoff, each of its columns then through tau's filter, so both sides of tau =
+        # H a go through the same linear filter. H of q filtered at the cutoff itself
+        # misses what the filter does to products of the motion (the UR5's excitation:
+        # 0.1-0.6 of the filtered torque noise per joint, which the WLS weights took for
+        # noise; 0.01-0.08 this way, exact q)
+        fq = max(fc, min(Q_FACTOR * fc, Q_LIMIT * fs))
+        qf, qdf, qddf = _rates(q, t, fs, fq, q_dot)
+        tauf = lowpass(tau, fs, fc)
         if not all(np.all(np.isfinite(v)) for v in (qf, qdf, qddf, tauf)):
             raise RunnerError(f"{src}: q or tau overflow when filtered and differentiated "
                               "(values near 1e308?): give them in SI units (rad, m, N m)")
@@ -356,9 +383,10 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
             ref = tuple(v[keep] for v in _rates(q_ref, t, fs, fc))
         elif reference:
             ref = _run_reference(src, summary, pkg, t[keep])
+        full.append(FullRate(qf, qdf, qddf, fs, float(fc), keep))
         parts.append((t[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep], *ref))
     t, q, qd, qdd, tau = (np.concatenate([p[i] for p in parts]) for i in range(5))
     ref = tuple(np.concatenate([p[i] for p in parts]) for i in range(5, 8)) \
         if reference else None
     return Samples(t, q, qd, qdd, tau, [str(s) for s in sources], ref, filtering,
-                   correlation)
+                   correlation, full)

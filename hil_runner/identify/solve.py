@@ -31,7 +31,7 @@ import numpy as np
 
 from ..bind import Kernels
 from ..package import Package, RunnerError
-from .data import Samples
+from .data import FullRate, Samples, lowpass
 
 METHODS = ("ols", "wls", "pc-wls", "iv")
 WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
@@ -39,6 +39,7 @@ WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q:
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
+FULL_BYTES, FULL_CHUNK = 256 << 20, 16384  # parallel filtering's working set (_parallel)
 
 
 @dataclass
@@ -58,9 +59,33 @@ class Identified:
 
 
 def regressor(pkg: Package, s: Samples, build_dir: Path | None = None) -> np.ndarray:
-    """H stacked: (count * n, p), one joint's row after another per sample."""
-    H = Kernels(pkg, build_dir)["regressor_id"](s.q, s.q_dot, s.q_ddot)
-    return H.reshape(-1, H.shape[-1])
+    """H stacked: (count * n, p), one joint's row after another per sample; by parallel
+    filtering where the samples were read so (data.FullRate), else at their states."""
+    kernel = Kernels(pkg, build_dir)["regressor_id"]
+    if not s.full:
+        H = kernel(s.q, s.q_dot, s.q_ddot)
+        return H.reshape(-1, H.shape[-1])
+    return np.concatenate([_parallel(kernel, src, len(pkg.a_d_names)) for src in s.full])
+
+
+def _parallel(kernel, src: FullRate, p: int) -> np.ndarray:
+    """H at one source's kept samples by parallel filtering: H at every sample, each
+    column through tau's filter, then the kept samples. At most FULL_BYTES of H at the
+    full rate at a time: a column group over every sample, the kernel run on
+    FULL_CHUNK samples at a time (a long 1 kHz log would otherwise hold gigabytes)."""
+    rows, n = src.q.shape
+    kept = np.arange(rows)[src.keep]
+    out = np.empty((len(kept), n, p))
+    group = int(max(1, min(p, FULL_BYTES // (8 * rows * n))))
+    for c0 in range(0, p, group):
+        cols = slice(c0, min(p, c0 + group))
+        block = np.empty((rows, n, cols.stop - c0))
+        for r0 in range(0, rows, FULL_CHUNK):
+            r = slice(r0, min(rows, r0 + FULL_CHUNK))
+            block[r] = kernel(src.q[r], src.q_dot[r], src.q_ddot[r])[:, :, cols]
+        out[:, :, cols] = lowpass(block.reshape(rows, -1), src.fs, src.cutoff).reshape(
+            block.shape)[kept]
+    return out.reshape(-1, p)
 
 
 def _excited(H: np.ndarray, tau: np.ndarray, names: list[str], nominal: np.ndarray

@@ -63,6 +63,46 @@ def test_noise_free_torques_give_back_the_spec_parameters(arm, tmp_path):
         assert got.condition < 1e4
 
 
+def test_a_cutoff_near_the_motion_still_gives_back_the_spec_parameters(arm, tmp_path):
+    """Parallel filtering: with the cutoff (4 Hz) just above the motion's highest
+    harmonic (2.5 Hz), where the filter already shapes the motion, tau = H a still holds
+    after filtering, since H's columns go through tau's own linear filter. (H of q
+    filtered at the cutoff, as identify did before, was 100 % off here, its residual 2-5
+    % of the torque.)"""
+    pkg, m, build = arm
+    rate, rng = 500.0, np.random.default_rng(3)
+    t = np.arange(0.0, 6.0, 1 / rate)
+    q, qd, qdd = (np.zeros((len(t), m.n)) for _ in range(3))
+    for j in range(m.n):
+        for f, amp in ((0.5, 0.6), (1.5, 0.3), (2.5, 0.15)):
+            w, ph = 2 * np.pi * f, rng.uniform(0, 2 * np.pi)
+            q[:, j] += amp * np.sin(w * t + ph)
+            qd[:, j] += amp * w * np.cos(w * t + ph)
+            qdd[:, j] -= amp * w * w * np.sin(w * t + ph)
+    tau = m.inverse_dynamics(q, qd, qdd)
+    got = identify(pkg, load_samples([_csv(tmp_path / "fast.csv", t, q, tau)], pkg,
+                                     cutoff=4.0), "ols", build)
+    assert np.max(got.relative_error(m.a_d)) < 2e-3, got.relative_error(m.a_d)
+    assert np.all(got.residual_rms < 5e-4 * np.sqrt(np.mean(tau ** 2, axis=0))), \
+        got.residual_rms
+
+
+def test_the_regressor_in_column_groups_and_chunks_is_the_same(arm, tmp_path, monkeypatch):
+    """A long log's full-rate regressor is built a column group and a chunk of samples at
+    a time (solve._parallel's memory bound): the same bits as all at once."""
+    import hil_runner.identify.solve as solve
+
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m, seed=4)
+    s = load_samples([_csv(tmp_path / "log.csv", t, q, m.inverse_dynamics(q, qd, qdd))],
+                     pkg, cutoff=20.0)
+    whole = solve.regressor(pkg, s, build)
+    monkeypatch.setattr(solve, "FULL_BYTES", 8 * len(t) * m.n * 2)  # two columns a group
+    monkeypatch.setattr(solve, "FULL_CHUNK", 333)
+    assert np.array_equal(solve.regressor(pkg, s, build), whole)
+    assert whole.shape == (s.count * m.n, len(pkg.a_d_names))
+
+
 @pytest.mark.parametrize("decimate", [None, 1])
 def test_the_reported_spread_is_the_spread_over_noise_draws(arm, tmp_path, decimate):
     """30 draws of 2 % torque noise (per joint, of its RMS torque): each parameter's
