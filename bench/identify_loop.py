@@ -41,6 +41,10 @@ generated from example-robot-data's URDF):
    error stays under 1 mm, and the mean error.
 5. PC-WLS on every draw: every link's pseudo-inertia eigenvalues, by numpy. (OLS and
    PC-WLS are in 2.'s statistics beside WLS and IV.)
+6. WLS on the first run's samples with the torque noise drawn afresh 1000 times
+   (``wls_fresh_draws``): the estimator's spread against the same bound to about 2 %,
+   and the worst parameter of each group of 100 of those draws, which shows how far
+   above its true ratio the worst of 22 parameters over 100 draws lands by chance.
 """
 
 from __future__ import annotations
@@ -82,6 +86,7 @@ COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
 # 0.1 Hz); identify's default, a tenth of the sampling rate, is 100 Hz at 1 kHz, where a
 # 2^16-count encoder's steps differentiated twice swamp the accelerations
 CUTOFF = 5.0
+FRESH = 1000  # fresh noise draws on one run's regressor (fresh_draws)
 
 
 def package(robot: str, work: Path):
@@ -163,6 +168,38 @@ def swept(pkg, scenario: Path, draws: int, out: Path, seed: int = 3
         with np.load(f / "log.npz") as log:
             arrays.append({k: log[k] for k in log.files})
     return list(zip(folders, arrays, strict=True))
+
+
+def fresh_draws(pkg, s0: Samples, tau: np.ndarray, sigma: np.ndarray, bound: np.ndarray,
+                work: Path, draws: int = FRESH) -> dict:
+    """WLS as identify runs it on one kept run's samples (its regressor: the encoder's
+    quantisation as every run of the sweep has it, the motion being the same) with the
+    torque sensor's noise drawn afresh ``draws`` times (the exact torque held, plus
+    Gaussian noise of the sensor's sigma, through identify's filter and decimation):
+    the estimator's spread against the bound known to about 2 % with 1000 draws, apart
+    from the chance of 100 draws, whose reach the worst parameter of each group of 100
+    of these draws shows."""
+    from dataclasses import replace
+
+    from hil_runner.identify.data import lowpass
+
+    src = s0.full[0]
+    rng = np.random.default_rng(17)
+    base = lowpass(held_mean(tau), src.fs, src.cutoff)[src.keep]
+    est = []
+    for _ in range(draws):
+        e = lowpass(held_mean(rng.normal(0.0, 1.0, tau.shape) * sigma), src.fs,
+                    src.cutoff)[src.keep]
+        est.append(identify(pkg, replace(s0, tau=base + e), "wls", work / "build").values)
+    est = np.array(est)
+    ratio = est.std(axis=0, ddof=1) / bound
+    groups = est[:draws // 100 * 100].reshape(-1, 100, est.shape[1])
+    worst = (groups.std(axis=1, ddof=1) / bound).max(axis=1)
+    return {"draws": draws, "spread_over_bound": dict(zip(pkg.a_d_names, ratio.round(3).tolist(),
+                                                          strict=True)),
+            "worst_spread_over_bound": float(ratio.max()),
+            "median_spread_over_bound": float(np.median(ratio)),
+            "worst_of_each_100_draws": worst.round(3).tolist()}
 
 
 def _pc_wls(pkg, s: Samples, work: Path) -> dict:
@@ -262,6 +299,8 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
                             np.abs(spec), 1e-3 * np.abs(spec).max())))}
     if iv_refused:
         out["sil_noise"]["iv_refused"] = iv_refused
+    out["sil_noise"]["wls_fresh_draws"] = fresh_draws(
+        pkg, load_samples([runs[0][0]], pkg, CUTOFF), tau, sigma, bound, work)
     ratio = bound / bound_white
     out["sil_noise"]["bound_over_white_noise_bound"] = {"median": float(np.median(ratio)),
                                                         "max": float(ratio.max())}
