@@ -123,6 +123,13 @@ def _inconsistent(m: dict) -> str:
         if wrong:
             return f"the controller's config field {wrong[0]} holds {fields.get(wrong[0])} " \
                    f"values, the arm needs {sizes[wrong[0]]}"
+        lanes = m.get("lanes")
+        if lanes is not None:
+            names = {k["name"] for k in m["kernels"]}
+            listed = lanes["kernels"]
+            if not isinstance(listed, list) or not all(
+                    isinstance(k, str) and k in names for k in listed):
+                return "its lanes entry lists kernels the package does not have"
     except (KeyError, TypeError, ValueError) as exc:
         return f"an entry is missing or of the wrong type ({exc})"
     return ""

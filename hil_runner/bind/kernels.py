@@ -306,4 +306,8 @@ class Kernels:
         width = getattr(self.lib, f"{pkg.name}_lanes_width", None)
         if width is None or width() != LANE_WIDTH or lanes.get("width") != LANE_WIDTH:
             return {}
-        return {name: getattr(self.lib, f"{name}_lanes") for name in lanes.get("kernels", ())}
+        try:
+            return {name: getattr(self.lib, f"{name}_lanes") for name in lanes["kernels"]}
+        except AttributeError as exc:  # kernels_lanes.c edited, or of another package
+            raise RunnerError(f"{pkg.path}/{LANES_FILE} lacks a kernel its manifest lists "
+                              f"({exc}): regenerate the package with codegen") from None

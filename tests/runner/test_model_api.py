@@ -401,3 +401,36 @@ def test_any_out_is_used_or_refused_with_a_shape_error(puma, shape, dtype, order
     for g, f in zip(got if isinstance(got, tuple) else (got,),
                     fresh if isinstance(fresh, tuple) else (fresh,), strict=True):
         assert np.array_equal(g, f)
+
+
+def test_a_damaged_or_missing_lanes_file_is_told_or_done_without(tmp_path):
+    """A manifest whose lanes entry names kernels the package lacks, or a kernels_lanes.c
+    without a kernel the manifest lists, is refused naming the fix; a package without
+    kernels_lanes.c (one made before it) runs its scalar kernels, with the same bits."""
+    import json
+    import shutil
+
+    src = ROOT / "generated" / "planar3"
+    Q = np.random.default_rng(2).uniform(-2, 2, (9, 3))
+    want = load_model(src, tmp_path / "b0").inverse_dynamics(Q, Q, Q)
+
+    def copy(name: str):
+        out = tmp_path / name
+        shutil.copytree(src, out, ignore=shutil.ignore_patterns("__pycache__", "build"))
+        return out
+    odd = copy("odd")
+    man = json.loads((odd / "manifest.json").read_text())
+    man["lanes"]["kernels"].append("planar3_no_such_kernel")
+    (odd / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(RunnerError, match="lanes entry lists kernels"):
+        load_model(odd, tmp_path / "b1")
+    edited = copy("edited")
+    lanes = edited / "kernels_lanes.c"
+    lanes.write_text(lanes.read_text().replace("planar3_mass_lanes(", "planar3_massx_lanes("))
+    with pytest.raises(RunnerError, match="lacks a kernel its manifest lists"):
+        load_model(edited, tmp_path / "b2")
+    bare = copy("bare")
+    (bare / "kernels_lanes.c").unlink()
+    m = load_model(bare, tmp_path / "b3")
+    assert not m.kernels["inverse_dynamics_std"]._c.lanes
+    assert np.array_equal(m.inverse_dynamics(Q, Q, Q), want)
