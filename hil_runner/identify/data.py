@@ -10,7 +10,9 @@ prismatic joint), ``tau1`` ... ``taun`` (N m, N) and optionally ``q_dot1`` ...
 The reference (``reference=True``) is a noise-free motion close to the measured one,
 the instruments of IV: a run's is the motion that tracks its scenario's x_d exactly
 (q_d itself for a Fourier trajectory on an arm with as many joints as task
-coordinates), a CSV's its q_ref columns, filtered and differentiated as q is.
+coordinates; on a redundant arm, whose joints x_d does not fix, the run's closed loop
+re-run in SIL with ideal sensors), a CSV's its q_ref columns, filtered and
+differentiated as q is.
 """
 
 from __future__ import annotations
@@ -252,7 +254,41 @@ def _run_reference(path: Path, summary: dict, pkg: Package, times: np.ndarray
                           ) from None
     if isinstance(sc.trajectory, Fourier) and pkg.n == pkg.m:
         return sc.trajectory.joints(times)
-    return tracking_motion(pkg.plant, sc.trajectory, sc.q0, times)
+    if pkg.n == pkg.m:
+        return tracking_motion(pkg.plant, sc.trajectory, sc.q0, times)
+    return _twin(path, summary, pkg, sc, times)
+
+
+def _twin(path: Path, summary: dict, pkg: Package, sc, times: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The run's closed loop again, in SIL with ideal sensors (no encoder, no noise):
+    a redundant arm's joints are not fixed by x_d, the controller moves its null space
+    its own way, and a motion of minimum-norm rates that tracks x_d exactly went 0.9
+    rad from the PUMA's wrist; this twin follows the PUMA's excitation run to 3e-6 rad
+    (with the spec's parameters: a real arm's run is followed as closely as the model
+    is right, which the weak-instrument check in IV measures)."""
+    from dataclasses import replace
+
+    from ..runs import controller, run
+
+    kind = summary.get("controller")
+    if kind not in sc.configs:
+        raise RunnerError(f"{path}: its summary names no controller of its scenario "
+                          f"({kind!r}), which IV's reference for a redundant arm re-runs: "
+                          "give the reference as a CSV's q_ref columns instead")
+    ideal = replace(sc, plant=replace(sc.plant, noise={}, tau_noise=None,
+                                      encoder_counts=None))
+    precision = summary.get("precision") if summary.get("precision") in ("double", "float") \
+        else "double"
+    log = run(pkg, ideal, controller(pkg, ideal, kind, precision),
+              float(times[-1]) + 2 * ideal.ts).log
+    if len(log.t) < 2 or log.t[-1] < times[-1]:
+        raise RunnerError(f"{path}: the run's scenario, re-run without sensor noise for "
+                          "IV's reference, stopped early (it diverged): give the reference "
+                          "as a CSV's q_ref columns instead")
+    q_ddot = np.gradient(log.q_dot, log.t, axis=0)
+    return tuple(np.column_stack([np.interp(times, log.t, v[:, j]) for j in range(pkg.n)])
+                 for v in (log.q, log.q_dot, q_ddot))
 
 
 def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:

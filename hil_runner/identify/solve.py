@@ -11,8 +11,9 @@
   noisy: the regressor of noisy, differentiated q is correlated with its own errors
   (and, in closed loop, with the torque's), which biases least squares towards zero; Z
   = H at a noise-free reference motion close to the measured one is not, so a =
-  (Z^T W H)^-1 Z^T W tau is unbiased. W per joint from the IV residuals; cov(a) by the
-  delete-a-block jackknife over JACKKNIFE_BLOCKS runs of consecutive samples: the
+  (Z^T W H)^-1 Z^T W tau is unbiased. W per joint from the IV residuals (iterated as
+  WLS's); cov(a) by the delete-a-block jackknife over JACKKNIFE_BLOCKS runs of
+  consecutive samples: the
   regressor's errors are differentiated noise, strongly anti-correlated from sample to
   sample, which the smooth instruments mostly average out, and a formula that takes the
   residuals as white (sigma^2 A^-1 Z^T Z A^-T) overstated the spread 30 times on planar3
@@ -198,8 +199,10 @@ def _joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
 
 def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
                   build_dir: Path | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """a, cov(a) and residuals by IV (module docstring), the weights from the IV
-    residuals of the unweighted fit, then once more from the weighted one's."""
+    """a, cov(a) and residuals by IV (module docstring), the joints' weights
+    re-estimated from each fit's residuals WLS_PASSES times, from the unweighted fit's
+    on, as WLS's are (one pass, as IV had, left the UR5's p6 at 2.4 times its bound,
+    its spread over 300 noise draws; 1.05 as WLS with the passes)."""
     if s.reference is None:
         raise RunnerError("--method iv needs a reference motion (load_samples(..., "
                           "reference=True))")
@@ -220,10 +223,14 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
                           + ": IV's instruments would be weak; use --method wls, or give a "
                           "reference closer to the motion (a CSV's q_ref columns)")
     w = np.ones(len(tau))
-    for _ in range(2):
+    for _ in range(1 + WLS_PASSES):
         Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
         A = Zw.T @ Hw
-        if np.linalg.cond(A) > 1e12:
+        # scaled by the columns' sizes: the PUMA's wrist columns are 1e-4 of the
+        # shoulder's, which alone puts an unscaled A's condition past 1e12
+        scale = np.outer(1.0 / np.maximum(np.linalg.norm(Zw, axis=0), 1e-300),
+                         1.0 / np.maximum(np.linalg.norm(Hw, axis=0), 1e-300))
+        if np.linalg.cond(A * scale) > 1e12:
             raise RunnerError("the reference motion's regressor does not determine the "
                               "parameters (Z^T H singular): use a reference that moves as "
                               "the data does")

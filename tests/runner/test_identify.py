@@ -348,6 +348,31 @@ def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_p
                      pkg, reference=True)
 
 
+def test_iv_on_a_redundant_arms_run_takes_its_noise_free_twin_as_reference(tmp_path):
+    """The PUMA (6 joints, a 3-coordinate task) on its circle with a 2^16-count encoder
+    in the loop and a torque sensor's noise: x_d does not fix its joints, and the motion
+    that tracks x_d with minimum-norm rates was refused as IV's reference (0.9 rad from
+    the wrist's); the run re-run with ideal sensors follows it to 1e-4 rad, and IV's
+    estimates are then the truth (the spec's, which the SIL plant is) within 4 of their
+    reported deviations, as WLS's are."""
+    import yaml
+
+    pkg = load_package(PUMA)
+    data = yaml.safe_load((ROOT / "scenarios" / "puma560-circle.yaml").read_text())
+    data["plant"] = {**(data.get("plant") or {}), "encoder_counts": 2 ** 16,
+                     "noise": {"tau": [0.5, 1.0, 0.3, 0.01, 0.01, 0.001]}, "seed": 4}
+    sc = tmp_path / "noisy.yaml"
+    sc.write_text(yaml.safe_dump(data, sort_keys=False))
+    res = CliRunner().invoke(main, ["sil", "--robot", str(PUMA), "--scenario", str(sc),
+                                    "--duration", "6", "--out", str(tmp_path / "r"), "-q"])
+    assert res.exit_code == 0, res.output
+    s = load_samples([tmp_path / "r"], pkg, cutoff=5.0, reference=True)
+    assert np.max(np.abs(s.reference[0] - s.q)) < 1e-4
+    for method in ("iv", "wls"):
+        got = identify(pkg, s, method, tmp_path / "build")
+        assert np.all(np.abs(got.values - pkg.a_d_values) < 4 * got.std), method
+
+
 def test_codegen_writes_the_identified_spec_and_its_package_has_those_parameters(arm,
                                                                                   tmp_path):
     """codegen --identified: the spec with PC-WLS's link parameters (the payload folded
