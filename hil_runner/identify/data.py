@@ -403,8 +403,9 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         # 0.1-0.6 of the filtered torque noise per joint, which the WLS weights took for
         # noise; 0.01-0.08 this way, exact q)
         fq = max(fc, min(Q_FACTOR * fc, Q_LIMIT * fs))
-        qf, qdf, qddf = _rates(q, t, fs, fq, q_dot)
-        tauf = lowpass(tau, fs, fc)
+        with np.errstate(all="ignore"):  # values near 1e308 overflow: refused just below
+            qf, qdf, qddf = _rates(q, t, fs, fq, q_dot)
+            tauf = lowpass(tau, fs, fc)
         if not all(np.all(np.isfinite(v)) for v in (qf, qdf, qddf, tauf)):
             raise RunnerError(f"{src}: q or tau overflow when filtered and differentiated "
                               "(values near 1e308?): give them in SI units (rad, m, N m)")
