@@ -40,7 +40,7 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
 @click.option("--method", type=click.Choice(["ols", "wls", "pc-wls", "iv"]), default="wls",
               show_default=True,
               help="ols: ordinary least squares; wls: each joint weighted by its own "
-                   "noise (estimated from the OLS residuals); pc-wls: WLS over physically "
+                   "noise (estimated from the residuals, iterated); pc-wls: WLS over physically "
                    "consistent link parameters (a semidefinite program, cvxpy); iv: "
                    "instrumental variables from a noise-free reference motion (a run's "
                    "scenario, or a CSV's q_ref1..q_refn), for noisy q.")
@@ -66,7 +66,8 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     identified.yaml (values, standard deviations, condition, residuals); a scenario
     starts from it with `estimates: {a_d: {file: identified.yaml}}`. For --method iv a
     CSV also names q_ref1..q_refn (the reference motion); a run folder's is its
-    scenario's; a .mat file's its q_ref variable.
+    scenario's tracked exactly, or on a redundant arm the run re-run in SIL with ideal
+    sensors; a .mat file's its q_ref variable.
 
     \b
     Examples:
