@@ -267,14 +267,14 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
     bound_full = crb(H, np.tile(1.0 / sigma, len(t)))
     bound, bound_white = band_bound(pkg, t, q, tau, sigma, work)
     est, reported = {"wls": [], "ols": [], "pc_wls": [], "iv": [], "raw_ols": []}, []
-    fitted, iv_refused, consistent = None, None, []
+    first, fitted, iv_refused, consistent = None, None, None, []
     for folder, arrays in runs:
         # with IV's reference: identify's own, the run's scenario tracked exactly
         s = load_samples([folder], pkg, CUTOFF, reference=True)
         wls = identify(pkg, s, "wls", work / "build")
         est["wls"].append(wls.values)
         reported.append(wls.std)
-        fitted = fitted or wls
+        first, fitted = first or s, fitted or wls
         est["ols"].append(identify(pkg, s, "ols", work / "build").values)
         consistent.append(_pc_wls(pkg, s, work))
         if "values" in consistent[-1]:
@@ -299,8 +299,7 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
                             np.abs(spec), 1e-3 * np.abs(spec).max())))}
     if iv_refused:
         out["sil_noise"]["iv_refused"] = iv_refused
-    out["sil_noise"]["wls_fresh_draws"] = fresh_draws(
-        pkg, load_samples([runs[0][0]], pkg, CUTOFF), tau, sigma, bound, work)
+    out["sil_noise"]["wls_fresh_draws"] = fresh_draws(pkg, first, tau, sigma, bound, work)
     ratio = bound / bound_white
     out["sil_noise"]["bound_over_white_noise_bound"] = {"median": float(np.median(ratio)),
                                                         "max": float(ratio.max())}

@@ -19,6 +19,9 @@ from .located import InputError, read_bounded
 
 SCHEMA_VERSION = 1
 MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's to replace
+# the double kernels four states at a time (generator/emit/lanes.py writes the file, the
+# runner's c/batch.c, whose BATCH_LANES this is, runs it); manifest["lanes"]
+LANES_FILE, LANES = "kernels_lanes.c", 4
 
 # -- controllers (docs/controllers.md)
 KINDS = {"rv": 0, "rvs": 1, "baseline": 2}

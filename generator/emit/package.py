@@ -19,7 +19,14 @@ import sympy as sp
 
 from contract.atomic import OutputError, write_files
 from contract.integration import METHODS, Method
-from contract.manifest import MARKER, SCHEMA_VERSION, controller_entry, protocol_entry
+from contract.manifest import (
+    LANES,
+    LANES_FILE,
+    MARKER,
+    SCHEMA_VERSION,
+    controller_entry,
+    protocol_entry,
+)
 
 from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
@@ -201,7 +208,7 @@ def render_package(model: RobotModel, precision: str = "both",
         lane_names: list[str] = []
         if precision in ("double", "both"):  # the host's batches (emit/lanes.py)
             text, lane_names = lanes.lanes_source(list(fns.values()), spec.name, version())
-            files[lanes.FILE] = text.encode()
+            files[LANES_FILE] = text.encode()
     progress.tick()
     with progress.step("plant.py (numpy printer)"):
         files["plant.py"] = _plant(model, kernels).encode()
@@ -243,7 +250,7 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
                 for bp in model.base.parameters],
         "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
         # the kernels kernels_lanes.c has four states at a time (<name>_lanes)
-        "lanes": {"file": lanes.FILE, "width": lanes.LANES, "kernels": lane_names}
+        "lanes": {"file": LANES_FILE, "width": LANES, "kernels": lane_names}
         if lane_names else None,
         # the same functions of q alone, with their derivatives (emit/casadi_file.py)
         "casadi_functions": {"file": casadi_file.FILE, "names": casadi_names},

@@ -17,13 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.manifest import LANES, LANES_FILE
+
 from ..package import Package, RunnerError
 from .build import build_library
 from .recycle import Recycler
 
 BATCH_SOURCE = Path(__file__).resolve().parent / "c" / "batch.c"
 _IO = 16  # BATCH_IO of c/batch.c
-LANES_FILE, LANE_WIDTH = "kernels_lanes.c", 4  # BATCH_LANES of c/batch.c
 THREAD_ROWS = 4096  # rows per thread below which a batch stays in the calling thread
 _P = ctypes.c_void_p
 _F64 = np.dtype(np.float64)
@@ -304,7 +305,7 @@ class Kernels:
         if not isinstance(lanes, dict) or not pkg.has(LANES_FILE):
             return {}
         width = getattr(self.lib, f"{pkg.name}_lanes_width", None)
-        if width is None or width() != LANE_WIDTH or lanes.get("width") != LANE_WIDTH:
+        if width is None or width() != LANES or lanes.get("width") != LANES:
             return {}
         try:
             return {name: getattr(self.lib, f"{name}_lanes") for name in lanes["kernels"]}

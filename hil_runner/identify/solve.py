@@ -13,11 +13,10 @@
   = H at a noise-free reference motion close to the measured one is not, so a =
   (Z^T W H)^-1 Z^T W tau is unbiased. W per joint from the IV residuals (iterated as
   WLS's); cov(a) by the delete-a-block jackknife over JACKKNIFE_BLOCKS runs of
-  consecutive samples: the
-  regressor's errors are differentiated noise, strongly anti-correlated from sample to
-  sample, which the smooth instruments mostly average out, and a formula that takes the
-  residuals as white (sigma^2 A^-1 Z^T Z A^-T) overstated the spread 30 times on planar3
-  (Newey-West with 40 lags still 3 times).
+  consecutive samples: the regressor's errors are differentiated noise, strongly
+  anti-correlated from sample to sample, which the smooth instruments mostly average
+  out, and a formula that takes the residuals as white (sigma^2 A^-1 Z^T Z A^-T)
+  overstated the spread 30 times on planar3 (Newey-West with 40 lags still 3 times).
 
 A parameter that the data does not excite (a zero column, or a direction of H's null
 space) is refused by name: its estimate would be any number.
@@ -214,7 +213,7 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     # thousands of bounds off); measured in joint space, where q's own noise is small
     moved = np.sqrt(np.mean((s.q - s.q.mean(axis=0)) ** 2, axis=0))
     apart = np.sqrt(np.mean((s.reference[0] - s.q) ** 2, axis=0)) / np.maximum(moved, 1e-12)
-    far = [(pkg.manifest["joints"][j]["name"], apart[j]) for j in range(n)
+    far = [(pkg.joint_names[j], apart[j]) for j in range(n)
            if apart[j] > WEAK_INSTRUMENT]
     if far:
         raise RunnerError("the reference motion does not follow the measured one on joint "
