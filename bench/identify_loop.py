@@ -4,7 +4,7 @@ torque predicted on a run not fitted, the adaptive run started from identified
 estimates, and the physical consistency of PC-WLS.
 
     python bench/identify_loop.py --out bench/results/identify_loop.json \
-        [--robots planar3,puma560,ur5] [--draws 100] [--seed 3] [--hold puma560]
+        [--robots planar3,puma560,ur5] [--draws 400] [--seed 3] [--hold puma560]
 
 Per robot (planar3: scenario paper; puma560: puma560-circle; ur5: ur5-pose, its package
 generated from example-robot-data's URDF):
@@ -17,7 +17,8 @@ generated from example-robot-data's URDF):
    sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by
    ``hil-run sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at
    the scenario's rate; each kept run identified from what its sensors read, by WLS and
-   IV: each parameter's spread against the Cramér-Rao bound of the same regressor (the
+   IV (PC-WLS on the first 100): each parameter's spread against the Cramér-Rao bound
+   of the same regressor (the
    target's bound): H of the run's exact states through identify's own filter and
    decimation, and the noise's covariance as the same filter leaves it (each joint's
    variance, and the correlation of kept samples: measured here on 40 draws of the
@@ -26,7 +27,13 @@ generated from example-robot-data's URDF):
    encoder in the loop the controller's quantisation jitter puts information above the
    filter's band there, which no band-limited fit can use); its bias against its
    spread; identify's reported deviations against the spread; the anchor OLS on raw
-   central differences (no filter, no weights). The exact states' accelerations are
+   central differences (no filter, no weights). The same statistics over the first 100
+   draws alone (``first_100``: the sweep's seeds do not depend on the count, so these
+   are the draws a 100-draw sweep makes), and the chance that an estimator exactly at
+   the bound fails the 1.2x test over 100 draws (``chance_100_draws_fail_at_bound``):
+   100 draws measure a spread to about 7 %, and the worst of 22 parameters lands above
+   1.2 of the bound by chance alone about one time in twenty; 400 draws measure it to
+   3.5 %. The exact states' accelerations are
    the plant's own forward dynamics under the torque it held, where tau = H a_true
    holds exactly: a_true is that fit (the spec's a_d plus any payload the scenario
    adds, ur5-pose's 1.5 kg). The PUMA's excitation holds the dynamic estimates
@@ -63,7 +70,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT))
 
 from harness import write_result  # noqa: E402
-from idstats import crb, crb_correlated, draw_stats, write_csv  # noqa: E402
+from idstats import chance_over, crb, crb_correlated, draw_stats, write_csv  # noqa: E402
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
@@ -87,6 +94,9 @@ COUNTS, TORQUE_NOISE = 2 ** 16, 0.01
 # 2^16-count encoder's steps differentiated twice swamp the accelerations
 CUTOFF = 5.0
 FRESH = 1000  # fresh noise draws on one run's regressor (fresh_draws)
+# the sweep's draws, and the count the 1.2x test is also reported over (the first ones:
+# the sweep's noise seeds do not depend on how many it draws)
+DRAWS, FIRST = 400, 100
 
 
 def package(robot: str, work: Path):
@@ -266,21 +276,25 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
     spec = pkg.a_d_values
     bound_full = crb(H, np.tile(1.0 / sigma, len(t)))
     bound, bound_white = band_bound(pkg, t, q, tau, sigma, work)
-    est, reported = {"wls": [], "ols": [], "pc_wls": [], "iv": [], "raw_ols": []}, []
+    est = {"wls": [], "ols": [], "pc_wls": [], "iv": [], "raw_ols": []}
+    reported: dict[str, list] = {"wls": [], "iv": []}
     first, fitted, iv_refused, consistent = None, None, None, []
-    for folder, arrays in runs:
+    for k, (folder, arrays) in enumerate(runs):
         # with IV's reference: identify's own, the run's scenario tracked exactly
         s = load_samples([folder], pkg, CUTOFF, reference=True)
         wls = identify(pkg, s, "wls", work / "build")
         est["wls"].append(wls.values)
-        reported.append(wls.std)
+        reported["wls"].append(wls.std)
         first, fitted = first or s, fitted or wls
         est["ols"].append(identify(pkg, s, "ols", work / "build").values)
-        consistent.append(_pc_wls(pkg, s, work))
-        if "values" in consistent[-1]:
+        if k < FIRST:  # a convex solve per draw, 2 s on the UR5
+            consistent.append(_pc_wls(pkg, s, work))
+        if k < FIRST and "values" in consistent[-1]:
             est["pc_wls"].append(consistent[-1]["values"])
         try:
-            est["iv"].append(identify(pkg, s, "iv", work / "build").values)
+            iv = identify(pkg, s, "iv", work / "build")
+            est["iv"].append(iv.values)
+            reported["iv"].append(iv.std)
         except RunnerError as exc:  # a reference too far from the motion: refused
             iv_refused = str(exc)
         qm, tm = arrays["q_sensed"], held_mean(arrays["tau_sensed"])
@@ -304,10 +318,17 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
     out["sil_noise"]["bound_over_white_noise_bound"] = {"median": float(np.median(ratio)),
                                                         "max": float(ratio.max())}
     # what identify says of its own precision, against what the draws show
-    honest = np.mean(reported, axis=0) / np.array(est["wls"]).std(axis=0, ddof=1)
-    out["sil_noise"]["wls_reported_std_over_spread"] = {
-        "median": float(np.median(honest)), "min": float(honest.min()),
-        "max": float(honest.max())}
+    # (WLS: its sandwich under the filter's correlation; IV: its delete-a-block jackknife)
+    for method, stds in reported.items():
+        if stds:
+            honest = np.mean(stds, axis=0) / np.array(est[method]).std(axis=0, ddof=1)
+            # and how far one run's deviation strays from their mean (a jackknife over
+            # 20 blocks alone would stray about 30 %)
+            stray = np.std(stds, axis=0, ddof=1) / np.mean(stds, axis=0)
+            out["sil_noise"][f"{method}_reported_std_over_spread"] = {
+                "median": float(np.median(honest)), "min": float(honest.min()),
+                "max": float(honest.max()), "one_run_scatter_median": float(np.median(stray)),
+                "one_run_scatter_max": float(stray.max())}
     for method, values in est.items():
         if not values:
             continue
@@ -315,6 +336,12 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
         full = draw_stats(pkg.a_d_names, values, truth, bound_full)
         stats["full_rate_exact_states"] = {k: full[k] for k in (
             "spread_over_bound", "worst_spread_over_bound", "median_spread_over_bound")}
+        if len(values) > FIRST:
+            first_k = draw_stats(pkg.a_d_names, values[:FIRST], truth, bound)
+            stats["first_100"] = {k: first_k[k] for k in (
+                "spread_over_bound", "worst_spread_over_bound", "median_spread_over_bound",
+                "worst_bias_over_spread", "meets_1_2x_bound", "meets_bias_1_std")}
+        stats["chance_100_draws_fail_at_bound"] = chance_over(values, bound, FIRST)
         rel = np.array(list(stats["rms_relative_error"].values()))
         stats["rms_relative_error_all"] = float(np.sqrt(np.mean(rel ** 2)))
         out["sil_noise"]["methods"][method] = stats
@@ -376,7 +403,8 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--draws", type=int, default=100)
+    ap.add_argument("--draws", type=int, default=DRAWS,
+                    help="the sweep's noise draws per arm (the first 100 also alone)")
     ap.add_argument("--robots", default="planar3,puma560,ur5")
     ap.add_argument("--seed", type=int, default=3, help="the sweep's seed of the draws")
     ap.add_argument("--hold", default=HOLD,

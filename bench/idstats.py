@@ -60,3 +60,22 @@ def draw_stats(names: list[str], values, truth: np.ndarray, bound: np.ndarray) -
         "worst_bias_over_spread": float((bias / spread).max()),
         "meets_1_2x_bound": bool((spread / bound).max() <= 1.2),
         "meets_bias_1_std": bool((bias / spread).max() <= 1.0)}
+
+
+def chance_over(values, bound: np.ndarray, draws: int, limit: float = 1.2,
+                trials: int = 4000, seed: int = 0) -> float:
+    """The chance that an estimator exactly at the bound (Gaussian, each parameter's
+    spread equal to its bound, correlated across parameters as ``values``' draws are)
+    puts some parameter's spread over ``draws`` draws above ``limit`` times its bound:
+    how often the spread-within-limit test fails by chance alone."""
+    v = np.array(values)
+    corr = np.corrcoef(v.T)
+    # the draws' correlation, made positive definite against rounding
+    w, U = np.linalg.eigh(corr)
+    root = U * np.sqrt(np.clip(w, 0.0, None))
+    rng = np.random.default_rng(seed)
+    fails = 0
+    for _ in range(trials):
+        g = rng.standard_normal((draws, len(bound))) @ root.T
+        fails += bool(g.std(axis=0, ddof=1).max() > limit)
+    return fails / trials
