@@ -32,10 +32,10 @@ generated from example-robot-data's URDF):
    are the draws a 100-draw sweep makes), and the chance that an estimator exactly at
    the bound fails the 1.2x test over 100 draws (``chance_100_draws_fail_at_bound``):
    100 draws measure a spread to about 7 %, and the worst of 22 parameters lands above
-   1.2 of the bound by chance alone about one time in twenty; 400 draws measure it to
-   3.5 %. The exact states' accelerations are
-   the plant's own forward dynamics under the torque it held, where tau = H a_true
-   holds exactly: a_true is that fit (the spec's a_d plus any payload the scenario
+   1.2 of the bound by chance alone about one time in twenty (4.5-5 % on the UR5 and
+   the PUMA); 400 draws measure it to 3.5 %. About 75 minutes here. The exact states'
+   accelerations are the plant's own forward dynamics under the torque it held, where
+   tau = H a_true holds exactly: a_true is that fit (the spec's a_d plus any payload the scenario
    adds, ur5-pose's 1.5 kg). The PUMA's excitation holds the dynamic estimates
    (``--hold``: hil-run excite --hold-estimates), the others adapt as their base does.
 3. Validation: the first draw's WLS estimate predicts the torque sensor's reading on
