@@ -12,11 +12,14 @@
   (and, in closed loop, with the torque's), which biases least squares towards zero; Z
   = H at a noise-free reference motion close to the measured one is not, so a =
   (Z^T W H)^-1 Z^T W tau is unbiased. W per joint from the IV residuals (iterated as
-  WLS's); cov(a) by the delete-a-block jackknife over JACKKNIFE_BLOCKS runs of
-  consecutive samples: the regressor's errors are differentiated noise, strongly
-  anti-correlated from sample to sample, which the smooth instruments mostly average
-  out, and a formula that takes the residuals as white (sigma^2 A^-1 Z^T Z A^-T)
-  overstated the spread 30 times on planar3 (Newey-West with 40 lags still 3 times).
+  WLS's). cov(a): where the residuals look like the torque's noise through the filter
+  (their correlation between neighbouring samples the filter's), the sandwich
+  A^-1 Z^T W R W Z A^-T as WLS's; otherwise the delete-a-block jackknife over
+  JACKKNIFE_BLOCKS runs of consecutive samples: the regressor's errors are then
+  differentiated noise, strongly anti-correlated from sample to sample, which the
+  smooth instruments mostly average out, and the sandwich overstated the spread 26
+  times on planar3 with 1 mrad on q (Newey-West 6 times, the jackknife 6 times too: an
+  upper bound there).
 
 A parameter that the data does not excite (a zero column, or a direction of H's null
 space) is refused by name: its estimate would be any number.
@@ -24,6 +27,7 @@ space) is refused by name: its estimate would be any number.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -168,26 +172,48 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
                       standard)
 
 
-def _correlated_cov(Hw: np.ndarray, s: Samples, n: int) -> np.ndarray:
+def _correlated_cov(Hw: np.ndarray, s: Samples, n: int, Zw: np.ndarray | None = None
+                    ) -> np.ndarray:
     """cov(a) of the least-squares fit to Hw (rows weighted to unit noise) where each
     joint's noise is correlated from one kept sample to the next as the filter makes it
     (s.correlation, per source; independent across joints and sources): the sandwich
-    A^-1 B A^-1, A = Hw^T Hw, B = Hw^T R Hw with R the noise's correlation matrix, which
-    is A itself for white noise."""
-    A_inv = np.linalg.inv(Hw.T @ Hw)
+    A^-1 B A^-T, A = Hw^T Hw, B = Hw^T R Hw with R the noise's correlation matrix, which
+    is A itself for white noise. With instruments Zw, IV's: A = Zw^T Hw, B = Zw^T R Zw."""
+    Zw = Hw if Zw is None else Zw
+    A_inv = np.linalg.inv(Zw.T @ Hw)
     blocks = s.correlation or [(s.count, np.ones(1))]
-    if all(len(rho) == 1 for _, rho in blocks):
+    if Zw is Hw and all(len(rho) == 1 for _, rho in blocks):
         return A_inv
     B, row = np.zeros_like(A_inv), 0
     for count, rho in blocks:
-        blk = Hw[row * n:(row + count) * n]
+        blk = Zw[row * n:(row + count) * n]
         for k in range(min(len(rho), count)):
             # sum over joints and samples t of Hw[t]^T Hw[t + k] (rows n apart per
             # sample), both ways round for k > 0
             c = blk[:(count - k) * n].T @ blk[k * n:]
             B += rho[k] * (c if k == 0 else c + c.T)
         row += count
-    return A_inv @ B @ A_inv
+    return A_inv @ B @ A_inv.T
+
+
+def _filtered_white(r: np.ndarray, s: Samples) -> bool:
+    """Whether the residuals r (count, n; each joint's own scale) look like white noise
+    through identify's filter: every source's and joint's correlation between
+    neighbouring kept samples within 4 / sqrt(count) (four of its deviations for white
+    noise) of the filter's rho_1. Differentiated noise of q is anti-correlated there
+    (about -0.7 on planar3 with 1 mrad on q, where the filter leaves 0.1), a misfit of
+    the model correlated near 1."""
+    row = 0
+    for count, rho in s.correlation or [(s.count, np.ones(1))]:
+        x = r[row:row + count] - r[row:row + count].mean(axis=0)
+        row += count
+        if count < 20:
+            return False
+        rho_1 = rho[1] if len(rho) > 1 else 0.0
+        lag = np.sum(x[:-1] * x[1:], axis=0) / np.maximum(np.sum(x * x, axis=0), 1e-300)
+        if np.any(np.abs(lag - rho_1) > 4 / math.sqrt(count)):
+            return False
+    return True
 
 
 def _joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
@@ -236,9 +262,16 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
         a = np.linalg.solve(A, Zw.T @ tw)
         r = (tau - H @ a).reshape(-1, n)
         w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
-    # Z^T W H and Z^T W tau per sample, summed per block: each jackknife fit is the
-    # whole sum less one block's
     Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
+    if _filtered_white(r, s):
+        # residuals of the torque's noise alone: the sandwich under the filter's
+        # correlation, as WLS's (one run's deviation strays 4 % from the spread; the
+        # jackknife's 21 %, over 400 of the UR5's closed-loop runs)
+        return a, _correlated_cov(Hw, s, n, Zw), r
+    # otherwise (q's differentiated noise in the residuals, which cancels over the
+    # record and a sandwich would count 26 times over on planar3's noisy-q test), the
+    # jackknife: Z^T W H and Z^T W tau per sample, summed per block, each of its fits
+    # the whole sum less one block's
     blocks = np.array_split(np.arange(s.count), min(JACKKNIFE_BLOCKS, s.count))
     parts = [(Zw[rows].T @ Hw[rows], Zw[rows].T @ tw[rows])
              for rows in (slice(b[0] * n, (b[-1] + 1) * n) for b in blocks)]

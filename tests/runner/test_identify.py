@@ -293,7 +293,7 @@ def _iv_draws(pkg, m, build, tmp_path, q_noise: float, draws: int = 12):
     t, q, qd, qdd = _motion(m, seed=2)
     tau0 = m.inverse_dynamics(q, qd, qdd)
     rng = np.random.default_rng(11)
-    est, stds = {"wls": [], "iv": []}, []
+    est, stds = {"wls": [], "iv": []}, {"wls": [], "iv": []}
     n = m.n
     head = (["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
             + [f"q_ref{i + 1}" for i in range(n)])
@@ -307,12 +307,12 @@ def _iv_draws(pkg, m, build, tmp_path, q_noise: float, draws: int = 12):
             got = identify(pkg, load_samples([src], pkg, cutoff=50.0,
                                              reference=method == "iv"), method, build)
             est[method].append(got.values)
-            if method == "iv":
-                stds.append(got.std)
+            stds[method].append(got.std)
     bias = {k: np.abs(np.mean(v, axis=0) - m.a_d) / (np.std(v, axis=0, ddof=1)
                                                      / np.sqrt(len(v)))
             for k, v in est.items()}
-    return bias, np.std(est["iv"], axis=0, ddof=1) / np.mean(stds, axis=0)
+    return (bias, np.std(est["iv"], axis=0, ddof=1) / np.mean(stds["iv"], axis=0),
+            np.array(stds["iv"]) / np.array(stds["wls"]))
 
 
 def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_path):
@@ -322,15 +322,18 @@ def test_instrumental_variables_remove_the_bias_of_noisy_joint_angles(arm, tmp_p
     over 12 draws its mean is within 4 standard errors of the truth for every
     parameter. Its reported deviations are then conservative (differentiated noise
     cancels over the record more than blocks of it show); with torque noise alone they
-    are the spread."""
+    are the spread, and, the residuals then being the filtered noise, they come from
+    the same sandwich as WLS's: every draw's within 10 % of WLS's for every parameter
+    (the jackknife's strayed about 22 % a draw)."""
     pkg, m, build = arm
-    bias, spread_over_reported = _iv_draws(pkg, m, build, tmp_path, 1e-3)
+    bias, spread_over_reported, _ = _iv_draws(pkg, m, build, tmp_path, 1e-3)
     assert np.max(bias["wls"]) > 20, bias["wls"]
     assert np.max(bias["iv"]) < 4, bias["iv"]
     assert np.all(spread_over_reported < 1.5), spread_over_reported
-    _, spread_over_reported = _iv_draws(pkg, m, build, tmp_path, 0.0)
+    _, spread_over_reported, iv_over_wls = _iv_draws(pkg, m, build, tmp_path, 0.0)
     assert np.all((spread_over_reported > 0.5) & (spread_over_reported < 2.0)), \
         spread_over_reported
+    assert np.all(np.abs(iv_over_wls - 1) < 0.1), iv_over_wls
     # a reference that does not follow the motion (another motion altogether) is refused,
     # naming the joints, before it gives weak instruments
     t, q, qd, qdd = _motion(m, seed=2)
