@@ -14,29 +14,28 @@ generated from example-robot-data's URDF):
    torque noise, over one period) on the circle's motion and on the excitation's, as a
    controller tracks them; target: the worst parameter's bound at least 10x lower.
 2. The excitation scenario with sensors (a 2^16-count encoder in the loop, a torque
-   sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by
-   ``hil-run sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at
-   the scenario's rate; each kept run identified from what its sensors read, by WLS and
-   IV (PC-WLS on the first 100): each parameter's spread against the Cramér-Rao bound
-   of the same regressor (the
-   target's bound): H of the run's exact states through identify's own filter and
-   decimation, and the noise's covariance as the same filter leaves it (each joint's
-   variance, and the correlation of kept samples: measured here on 40 draws of the
-   sensor's noise alone; the bound that takes it as white, about 5 % lower, is
-   reported beside); against the bound of the exact states at the full rate (with the
-   encoder in the loop the controller's quantisation jitter puts information above the
-   filter's band there, which no band-limited fit can use); its bias against its
-   spread; identify's reported deviations against the spread; the anchor OLS on raw
+   sensor's noise of 1 % of each joint's RMS torque), run ``--draws`` times by ``hil-run
+   sweep --keep-runs`` (RV, its base's gains, a fresh noise seed per run), at the
+   scenario's rate; each kept run identified from what its sensors read, by WLS and IV
+   (PC-WLS on the first 100): each parameter's spread against the Cramér-Rao bound of
+   the same regressor (the target's bound): H of the run's exact states through
+   identify's own filter and decimation, and the noise's covariance as the same filter
+   leaves it (each joint's variance, and the correlation of kept samples: measured here
+   on 40 draws of the sensor's noise alone; the bound that takes it as white, about 5 %
+   lower, is reported beside); against the bound of the exact states at the full rate
+   (with the encoder in the loop the controller's quantisation jitter puts information
+   above the filter's band there, which no band-limited fit can use); its bias against
+   its spread; identify's reported deviations against the spread; the anchor OLS on raw
    central differences (no filter, no weights). The same statistics over the first 100
    draws alone (``first_100``: the sweep's seeds do not depend on the count, so these
    are the draws a 100-draw sweep makes), and the chance that an estimator exactly at
    the bound fails the 1.2x test over 100 draws (``chance_100_draws_fail_at_bound``):
    100 draws measure a spread to about 7 %, and the worst of 22 parameters lands above
-   1.2 of the bound by chance alone about one time in twenty (4.5-5 % on the UR5 and
-   the PUMA); 400 draws measure it to 3.5 %. About 75 minutes here. The exact states'
+   1.2 of the bound by chance alone about one time in twenty (4.5-5 % on the UR5 and the
+   PUMA); 400 draws measure it to 3.5 %. About 75 minutes here. The exact states'
    accelerations are the plant's own forward dynamics under the torque it held, where
-   tau = H a_true holds exactly: a_true is that fit (the spec's a_d plus any payload the scenario
-   adds, ur5-pose's 1.5 kg). The PUMA's excitation holds the dynamic estimates
+   tau = H a_true holds exactly: a_true is that fit (the spec's a_d plus any payload the
+   scenario adds, ur5-pose's 1.5 kg). The PUMA's excitation holds the dynamic estimates
    (``--hold``: hil-run excite --hold-estimates), the others adapt as their base does.
 3. Validation: the first draw's WLS estimate predicts the torque sensor's reading on
    the base circle's SIL run with the same sensors (another seed); the noise floor is
@@ -46,8 +45,8 @@ generated from example-robot-data's URDF):
 4. Closed loop (RV and RVS): the base scenario started from the identified a_d (its
    file, as a user would) against its own start (0.8 a_d): time until the position
    error stays under 1 mm, and the mean error.
-5. PC-WLS on every draw: every link's pseudo-inertia eigenvalues, by numpy. (OLS and
-   PC-WLS are in 2.'s statistics beside WLS and IV.)
+5. PC-WLS on each of the first 100 draws: every link's pseudo-inertia eigenvalues, by
+   numpy. (OLS and PC-WLS are in 2.'s statistics beside WLS and IV.)
 6. WLS on the first run's samples with the torque noise drawn afresh 1000 times
    (``wls_fresh_draws``): the estimator's spread against the same bound to about 2 %,
    and the worst parameter of each group of 100 of those draws, which shows how far
@@ -74,7 +73,7 @@ from idstats import chance_over, crb, crb_correlated, draw_stats, write_csv  # n
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
-from hil_runner.identify.data import Samples, held_mean  # noqa: E402
+from hil_runner.identify.data import Samples, held_mean, lowpass  # noqa: E402
 from hil_runner.identify.excite import design, speed_limits, tracked_design  # noqa: E402
 from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
 from hil_runner.package import RunnerError, load_package  # noqa: E402
@@ -191,8 +190,6 @@ def fresh_draws(pkg, s0: Samples, tau: np.ndarray, sigma: np.ndarray, bound: np.
     of these draws shows."""
     from dataclasses import replace
 
-    from hil_runner.identify.data import lowpass
-
     src = s0.full[0]
     rng = np.random.default_rng(17)
     base = lowpass(held_mean(tau), src.fs, src.cutoff)[src.keep]
@@ -289,8 +286,8 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
         est["ols"].append(identify(pkg, s, "ols", work / "build").values)
         if k < FIRST:  # a convex solve per draw, 2 s on the UR5
             consistent.append(_pc_wls(pkg, s, work))
-        if k < FIRST and "values" in consistent[-1]:
-            est["pc_wls"].append(consistent[-1]["values"])
+            if "values" in consistent[-1]:
+                est["pc_wls"].append(consistent[-1]["values"])
         try:
             iv = identify(pkg, s, "iv", work / "build")
             est["iv"].append(iv.values)
@@ -318,12 +315,13 @@ def bench_robot(robot: str, draws: int, work: Path, hold: bool, seed: int = 3) -
     out["sil_noise"]["bound_over_white_noise_bound"] = {"median": float(np.median(ratio)),
                                                         "max": float(ratio.max())}
     # what identify says of its own precision, against what the draws show
-    # (WLS: its sandwich under the filter's correlation; IV: its delete-a-block jackknife)
+    # (WLS: its sandwich under the filter's correlation; IV: the same where its residuals
+    # look like the torque's noise, else its delete-a-block jackknife)
     for method, stds in reported.items():
         if stds:
             honest = np.mean(stds, axis=0) / np.array(est[method]).std(axis=0, ddof=1)
-            # and how far one run's deviation strays from their mean (a jackknife over
-            # 20 blocks alone would stray about 30 %)
+            # and how far one run's deviation strays from their mean (IV's jackknife
+            # over 20 blocks: about 21 %)
             stray = np.std(stds, axis=0, ddof=1) / np.mean(stds, axis=0)
             out["sil_noise"][f"{method}_reported_std_over_spread"] = {
                 "median": float(np.median(honest)), "min": float(honest.min()),

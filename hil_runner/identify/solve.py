@@ -181,19 +181,25 @@ def _correlated_cov(Hw: np.ndarray, s: Samples, n: int, Zw: np.ndarray | None = 
     is A itself for white noise. With instruments Zw, IV's: A = Zw^T Hw, B = Zw^T R Zw."""
     Zw = Hw if Zw is None else Zw
     A_inv = np.linalg.inv(Zw.T @ Hw)
-    blocks = s.correlation or [(s.count, np.ones(1))]
+    blocks = _noise_blocks(s)
     if Zw is Hw and all(len(rho) == 1 for _, rho in blocks):
         return A_inv
     B, row = np.zeros_like(A_inv), 0
     for count, rho in blocks:
         blk = Zw[row * n:(row + count) * n]
         for k in range(min(len(rho), count)):
-            # sum over joints and samples t of Hw[t]^T Hw[t + k] (rows n apart per
+            # sum over joints and samples t of Zw[t]^T Zw[t + k] (rows n apart per
             # sample), both ways round for k > 0
             c = blk[:(count - k) * n].T @ blk[k * n:]
             B += rho[k] * (c if k == 0 else c + c.T)
         row += count
     return A_inv @ B @ A_inv.T
+
+
+def _noise_blocks(s: Samples) -> list[tuple[int, np.ndarray]]:
+    """Per source, its kept samples and the filtered noise's correlation between them;
+    samples made by hand (no correlation given) are one source of white noise."""
+    return s.correlation or [(s.count, np.ones(1))]
 
 
 def _filtered_white(r: np.ndarray, s: Samples) -> bool:
@@ -204,7 +210,7 @@ def _filtered_white(r: np.ndarray, s: Samples) -> bool:
     (about -0.7 on planar3 with 1 mrad on q, where the filter leaves 0.1), a misfit of
     the model correlated near 1."""
     row = 0
-    for count, rho in s.correlation or [(s.count, np.ones(1))]:
+    for count, rho in _noise_blocks(s):
         x = r[row:row + count] - r[row:row + count].mean(axis=0)
         row += count
         if count < 20:
@@ -265,8 +271,8 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
     if _filtered_white(r, s):
         # residuals of the torque's noise alone: the sandwich under the filter's
-        # correlation, as WLS's (one run's deviation strays 4 % from the spread; the
-        # jackknife's 21 %, over 400 of the UR5's closed-loop runs)
+        # correlation, as WLS's (one run's deviation strays 4 % from the spread over
+        # the UR5's first 100 closed-loop runs; the jackknife's 21 % over 400)
         return a, _correlated_cov(Hw, s, n, Zw), r
     # otherwise (q's differentiated noise in the residuals, which cancels over the
     # record and a sandwich would count 26 times over on planar3's noisy-q test), the
