@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from harness import instructions, run_json  # noqa: E402
 
+from contract.laws import ADAPTIVE, LAW  # noqa: E402
 from hil_runner.bind import Controller, PlantStep, build_library  # noqa: E402
 from hil_runner.loop.cloop import load as load_c_loop  # noqa: E402
 from hil_runner.loop.cloop import run_c  # noqa: E402
@@ -40,9 +41,6 @@ from hil_runner.scenario import load_scenario  # noqa: E402
 CYCLES = {"add": 1, "mul": 1, "div": 5, "sqrt": 5, "trig": 4}
 LOAD_STORE = 2.0
 CLOCK_HZ = 200e6
-# kernels one step calls, per law (controller.c.j2)
-CALLS = {"rv": {"jacobian": 1, "regressor_k": 1, "jacobian_dot_v": 1, "regressor_d": 1},
-         "rvs": {"jacobian": 3, "jacobian_dot": 1, "regressor_k": 1, "regressor_d": 1}}
 
 
 def own_ops(law: str, n: int, m: int, p: int, nk: int) -> dict[str, int]:
@@ -53,7 +51,7 @@ def own_ops(law: str, n: int, m: int, p: int, nk: int) -> dict[str, int]:
            "sqrt": 0, "trig": 2 * n}
     # Gamma_k and Gamma_d diagonal, as every shipped tuning is (the controller's gain_vec)
     matvec = 2 * n * m + m * nk + nk + m * nk + n * n + 2 * n * p + p
-    if law == "rvs":
+    if LAW[law].transpose_feedback:  # eq. 14's J^T W products
         matvec += 3 * m * m + 3 * n * m + 2 * m * n
     ops["mul"] += matvec
     ops["add"] += matvec + 6 * n + 3 * m
@@ -63,7 +61,7 @@ def own_ops(law: str, n: int, m: int, p: int, nk: int) -> dict[str, int]:
 def cycle_estimate(pkg, law: str) -> dict:
     kernels = {k["name"].split(f"{pkg.name}_", 1)[1]: k["ops"] for k in pkg.manifest["kernels"]}
     total = {op: 0 for op in CYCLES}
-    for name, count in CALLS[law].items():
+    for name, count in LAW[law].kernel_calls.items():
         for op in CYCLES:
             total[op] += count * kernels[name][op]
     mine = own_ops(law, pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names))
@@ -116,7 +114,7 @@ def c_loop_rtf(robot: str, scenario_name: str, repeats: int = 10) -> dict:
     sc = load_scenario(ROOT / "scenarios" / f"{scenario_name}.yaml", pkg)
     lib = load_c_loop(pkg, "double")
     out = {"ts": sc.ts, "duration": sc.duration}
-    for law in ("rv", "rvs"):
+    for law in ADAPTIVE:
         ctrl = Controller(pkg, "double")
         best = float("inf")
         for _ in range(repeats):
@@ -148,7 +146,7 @@ def main() -> None:
                      "cost_model": {"cycles": CYCLES, "load_store_factor": LOAD_STORE,
                                     "clock_hz": CLOCK_HZ}}
     logs = {}
-    for law in ("rv", "rvs"):
+    for law in ADAPTIVE:
         for plant_kind in ("c", "python"):
             best = None
             for _ in range(3):  # best of three: the machine is shared
@@ -185,15 +183,15 @@ def main() -> None:
     results["targets"] = {
         # issue 15: the closed loop in C
         "planar3_c_loop_ge_2000x": min(cl["planar3_paper_5ms"][k]["c_loop_rtf"]
-                                       for k in ("rv", "rvs")) >= 2000,
+                                       for k in ADAPTIVE) >= 2000,
         "puma560_1kHz_c_loop_ge_300x": min(cl["puma560_circle_1kHz"][k]["c_loop_rtf"]
-                                           for k in ("rv", "rvs")) >= 300
+                                           for k in ADAPTIVE) >= 300
         if "puma560_circle_1kHz" in cl else None,
         # the same targets as ratios to the Python loop in the same run (the issue's
         # machine ran that loop at about 200x on planar3 and 25-36x on a 6-DOF arm, so
         # 2000x and 300x are about 10x it); a ratio holds on a slower or busier machine
         "c_loop_ge_10x_python_loop": all(
-            cl[case][k]["c_over_python"] >= 10 for case in cl for k in ("rv", "rvs")),
+            cl[case][k]["c_over_python"] >= 10 for case in cl for k in ADAPTIVE),
         "rtf_c_plant_ge_200": results["real_time_factor"]["rv_c_plant"] >= 200,
         "planar3_rv_under_2pct_of_5ms": results["c28x_estimate"]["planar3_rv"][
             "fraction_of_5ms_period"] < 0.02,

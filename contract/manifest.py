@@ -15,6 +15,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from .laws import LAWS
 from .located import InputError, read_bounded
 
 SCHEMA_VERSION = 1
@@ -23,11 +24,8 @@ MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's t
 # runner's c/batch.c, whose BATCH_LANES this is, runs it); manifest["lanes"]
 LANES_FILE, LANES = "kernels_lanes.c", 4
 
-# -- controllers (docs/controllers.md)
-KINDS = {"rv": 0, "rvs": 1, "baseline": 2}
-KIND_DOCS = {"rv": "reference velocity (adaptive Jacobian, eqs. 5, 6, 12)",
-             "rvs": "reference velocity with separation (J^T feedback, eqs. 14, 16)",
-             "baseline": "task-space PD + gravity, no adaptation"}
+# -- controllers (docs/controllers.md; each law's record is in contract/laws.py)
+KINDS = {law.name: law.code for law in LAWS}
 SAFE_MODES = {"zero": 0, "gravity": 1}
 SAFE_MODE_DOCS = {"zero": "tau = 0",
                   "gravity": "tau = Y_d(q, 0, 0, 0) a_d_hat with the last good a_d_hat"}
@@ -101,11 +99,8 @@ def config_fields(n: int, m: int, p: int, nk: int) -> list[Field]:
 
 CONFIG_NAMES = tuple(f.name for f in config_fields(0, 0, 0, 0))
 CONFIG_UNITS = {f.name: f.unit for f in config_fields(0, 0, 0, 0)}
-# the gains each law reads (docs/controllers.md); a law ignores the others in its config
+# the gains a config carries; which of them each law reads is its Law.gains
 GAIN_FIELDS = ("alpha", "beta", "K", "Gamma_k", "Gamma_d", "W", "Kp", "Kd")
-LAW_GAINS = {"rv": ("alpha", "beta", "K", "Gamma_k", "Gamma_d"),
-             "rvs": ("alpha", "K", "Gamma_k", "Gamma_d", "W"),
-             "baseline": ("K", "Kp", "Kd")}
 
 
 def state_fields(n: int, p: int, nk: int) -> list[Field]:

@@ -49,7 +49,7 @@ def tune(robot, scenario, out):
     """
     import numpy as np
 
-    from contract.manifest import LAW_GAINS
+    from contract.laws import LAW
 
     from ..scenario import tuning
 
@@ -58,7 +58,7 @@ def tune(robot, scenario, out):
     names = {"Gamma_d": pkg.a_d_names, "Gamma_k": pkg.a_k_names}
     for kind, cfg in sc.configs.items():
         click.echo(f"{kind.upper()} ({sc.name} on {pkg.name}):")
-        for name in LAW_GAINS.get(kind, ()):
+        for name in LAW[kind].gains if kind in LAW else ():
             value = np.asarray(getattr(cfg, name), dtype=float)
             if value.ndim == 0:
                 click.echo(f"  {name:8s} {float(value):.6g}")

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from contract.laws import LAW
 from contract.task import position_axes
 
 from ..package import Package
@@ -17,8 +18,6 @@ from . import tuning
 from .model import ScenarioError
 from .reader import Reader
 
-AUTO_KEYS = {"rv": ("K", "alpha", "Gamma_d", "Gamma_k"),
-             "rvs": ("K", "alpha", "Gamma_d", "Gamma_k", "W")}
 FORMS = {"K": "bandwidth", "alpha": "fraction", "Gamma_d": "rate", "Gamma_k": "rate",
          "W": None}
 
@@ -32,7 +31,7 @@ def normalised(r: Reader, key: str, value: Any, path: tuple, ts: float,
         return None
     word = FORMS[key]
     if value == "auto":
-        auto = {"K": tuning.AUTO_BANDWIDTH, "alpha": tuning.AUTO_ALPHA.get(kind, 1.0),
+        auto = {"K": tuning.AUTO_BANDWIDTH, "alpha": LAW[kind].auto_alpha or 1.0,
                 "Gamma_d": tuning.AUTO_RATE_D, "Gamma_k": tuning.AUTO_RATE_K, "W": None}
         x = auto[key]
         if key == "K" and math.isfinite(ts):  # no faster than the period allows

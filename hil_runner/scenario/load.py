@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from contract import located
+from contract.laws import AUTO, LAW
 from contract.located import InputError, describe
 from contract.manifest import KINDS, SAFE_MODES
 from contract.task import is_pose
@@ -29,7 +30,7 @@ from contract.task import is_pose
 from ..package import Package, RunnerError
 from ..task import pose_error
 from .fourier import FOURIER_KEYS, Fourier, fourier_limits, read_fourier
-from .gains import AUTO_KEYS, normalised, resolve
+from .gains import normalised, resolve
 from .identified import read_identified
 from .model import (
     BIG,
@@ -314,11 +315,9 @@ class _Common:
 
 def _gain_tables(r: Reader) -> dict:
     """gains: per law (and the shared defaults gains.K, gains.Gamma_d), or ``auto``."""
-    if r.data.get("gains") == "auto":  # every gain of RV and RVS from the model
-        gains = {"rv": {k: "auto" for k in AUTO_KEYS["rv"]},
-                 "rvs": {k: "auto" for k in AUTO_KEYS["rvs"]}}
-        gains["rv"]["beta"] = 0.5
-        return gains
+    if r.data.get("gains") == "auto":  # every gain of each law with an auto form
+        return {name: {**{k: "auto" for k in LAW[name].auto}, **LAW[name].fixed}
+                for name in AUTO}
     return r.table(("gains",), (*CONTROLLERS, "K", "Gamma_d"), required=True)
 
 
@@ -340,15 +339,16 @@ def _law(r: Reader, pkg: Package, kind: str, gains: dict, law: dict, common: _Co
             return np.eye(size)
         return r.gain(value, path, size, need, params, kinds_)
 
+    reads_alpha = "alpha" in LAW[kind].gains
     alpha_form = normalised(r, "alpha", law.get("alpha"), g + ("alpha",), ts, kind) \
-        if kind != "baseline" else None
+        if reads_alpha else None
     if alpha_form is not None:
         pending["alpha"] = alpha_form
     return ControllerConfig(
         kind=KINDS[kind], safe_mode=SAFE_MODES[sf.safe_mode], projection=int(sf.projection),
         ts=ts,
         alpha=1.0 if alpha_form is not None else
-        r.number(law, "alpha", g, 1.0, minimum=0.0, strict=kind != "baseline"),
+        r.number(law, "alpha", g, 1.0, minimum=0.0, strict=reads_alpha),
         beta=r.number(law, "beta", g, 0.0, minimum=0.0),
         cond_max=sf.cond_max, damping=sf.damping,
         K=gain("K", n, 1.0, "spd"),
@@ -377,8 +377,9 @@ def _gains(r: Reader, pkg: Package, common: _Common
         pending[kind] = {}
         configs[kind] = _law(r, pkg, kind, gains, law, common, pending[kind])
     if not configs and "gains" in r.data:
-        r.error(("gains",), "no controller gains: give gains.rv, gains.rvs and/or "
-                            "gains.baseline")
+        r.error(("gains",), "no controller gains: give "
+                            f"{', '.join(f'gains.{k}' for k in CONTROLLERS[:-1])} and/or "
+                            f"gains.{CONTROLLERS[-1]}")
     return configs, pending
 
 

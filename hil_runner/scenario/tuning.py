@@ -5,7 +5,7 @@ carry over").
 - K: a velocity-loop bandwidth omega_v (1/s): K = omega_v M(q0; a_d_hat(0)).
 - alpha: a fraction of omega_v: RV alpha = f omega_v; RVS alpha = f omega_v /
   lambda_max(J J^T W) at q0, so that the outer loop's fastest direction is f times the
-  inner loop (AUTO_ALPHA: 1/3 for RV, 10 for RVS).
+  inner loop (each law's auto_alpha in contract/laws.py: 1/3 for RV, 10 for RVS).
 - W (RVS): 1/L^2 on position rows, L the arm's reach at q0, 1 on angle rows.
 - Gamma_d: a rate rho (1/s). Near convergence s ~ -K^-1 Y_d a_tilde (the velocity loop
   is faster), so a_tilde_dot ~ -Gamma_d Y_d^T K^-1 Y_d a_tilde: parameter j relaxes at
@@ -28,18 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contract.manifest import LAW_GAINS
+from contract.laws import LAW
 
 from ..task import pose_error
 
 AUTO_BANDWIDTH = 20.0  # 1/s: K = 20 M(q0), omega_v Ts = 0.1 at 5 ms
 MAX_BANDWIDTH_TS = 0.3  # omega_v Ts above this makes the discrete velocity loop ring
-# alpha as a fraction of omega_v: RV's outer loop three times slower than the inner one;
-# RVS's at lambda_max(J J^T W) ten times faster, so that its slowest task direction
-# (lambda_min) still converges within the run (measured on planar3, scara4, puma560:
-# at 1/3 none of them gets below 1 mm, at 3 and 10 all do; the paper's hand-tuned RVS
-# gains sit at 14)
-AUTO_ALPHA = {"rv": 1.0 / 3.0, "rvs": 10.0}
 AUTO_RATE_D = 5.0  # 1/s: the parameters that carry the torque relax in ~0.2 s
 SHARE = 0.01  # of the torque power: a parameter below it adapts proportionally slower
 AUTO_RATE_K = 1.0  # 1/s: lengths in ~1 s
@@ -111,7 +105,7 @@ def w_auto(plant, q0: np.ndarray, position_rows: list[int], m: int) -> np.ndarra
 
 def alpha_of(law: str, fraction: float, bandwidth: float, plant, q0: np.ndarray,
              a_k: np.ndarray, W: np.ndarray) -> float:
-    if law == "rvs":
+    if LAW[law].transpose_feedback:  # eq. 14's loop runs at alpha lambda(J J^T W)
         return fraction * bandwidth / task_gain(plant, q0, a_k, W).max()
     return fraction * bandwidth
 
@@ -172,7 +166,7 @@ def gamma_k_of(law: str, rate: float, plant, nom: Nominal, alpha: float, a_k: np
     E = np.zeros(nk)
     for q, qd in zip(nom.q, nom.q_dot, strict=True):
         Yk = plant.regressor_k(q, qd)
-        if law == "rvs":
+        if LAW[law].transpose_feedback:
             J = plant.jacobian(q, a_k)
             E += np.einsum("ij,ik,kj->j", Yk, np.linalg.inv(alpha * J @ J.T @ W), Yk)
         else:
@@ -200,7 +194,7 @@ def gains_block(configs: dict,
     lines = [f"gains:   # {heading}"]
     for kind, cfg in configs.items():
         lines.append(f"  {kind}:")
-        for name in LAW_GAINS.get(kind, ()):
+        for name in LAW[kind].gains if kind in LAW else ():
             lines.append(f"    {name}: {_yaml_value(getattr(cfg, name))}")
     return "\n".join(lines) + "\n"
 

@@ -20,6 +20,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from contract.laws import LAW, laws_reading
+
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 
@@ -167,8 +169,10 @@ def check_keys(pkg: Package, varies: list[Vary], controllers: list[str]) -> None
     if any(v.key == "payload" for v in varies) and not pkg.manifest.get("payload"):
         raise RunnerError(f"--vary payload: {pkg.name}'s spec has no payload point: add "
                           "`payload:` to its spec and regenerate first")
-    if any(v.key == "W_scale" for v in varies) and "rvs" not in controllers:
-        raise RunnerError("--vary W_scale: W is a gain of rvs only; add rvs to --controller")
+    readers = laws_reading("W")
+    if any(v.key == "W_scale" for v in varies) and not set(readers) & set(controllers):
+        raise RunnerError(f"--vary W_scale: W is a gain of {', '.join(readers)} only; add "
+                          f"{readers[0]} to --controller")
 
 
 def apply(pkg: Package, sc: Scenario, values: dict[str, float], seed: int) -> Scenario:
@@ -189,10 +193,9 @@ def apply(pkg: Package, sc: Scenario, values: dict[str, float], seed: int) -> Sc
                 change["a_d0"] = A_D * v
             elif key == "a_k_scale":
                 change["a_k0"] = A_K * v
-            elif key == "alpha" and kind != "baseline":
-                change["alpha"] = v
-            elif key == "beta" and kind == "rv":
-                change["beta"] = v
+            elif key in ("alpha", "beta"):
+                if key in LAW[kind].gains:
+                    change[key] = v
             elif key.endswith("_scale") and key[:-6] in ("K", "Gamma_k", "Gamma_d", "W"):
                 name = key[:-6]
                 change[name] = getattr(cfg, name) * v
