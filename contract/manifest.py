@@ -23,6 +23,30 @@ MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's t
 # the double kernels four states at a time (generator/emit/lanes.py writes the file, the
 # runner's c/batch.c, whose BATCH_LANES this is, runs it); manifest["lanes"]
 LANES_FILE, LANES = "kernels_lanes.c", 4
+CASADI_FILE = "functions.casadi"  # the package's CasADi functions of q, serialised
+# "no bound": the projection box and torque limits of a config that has none, as the C
+# builds spell it (float's largest is 3.4e38, so the float build holds it too)
+NO_BOUND_TEXT = "1e30"
+NO_BOUND = float(NO_BOUND_TEXT)
+
+# plant.py's functions (the numpy plant, printed from SymPy): (name, the kernel whose
+# output it equals, that output's index, doc); codegen prints them, codegen verify
+# compares each with its kernel
+PLANT_FUNCTIONS = (
+    ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
+    ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
+    ("gravity", "gravity", 0, "G(q), the gravity torque."),
+    ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
+    ("fk", "fk", 0, "x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."),
+    ("jacobian", "jacobian", 0, "J(q; a_k), the task Jacobian (a_k defaults to A_K)."),
+    ("jacobian_dot", "jacobian_dot", 0,
+     "J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."),
+    ("regressor_d", "regressor_d", 0,
+     "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
+    ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
+    ("kinematic_offset", "regressor_k", 1, "y_0(q, v): the part of J v free of a_k."),
+)
+
 
 # -- controllers (docs/controllers.md; each law's record is in contract/laws.py)
 KINDS = {law.name: law.code for law in LAWS}
@@ -181,6 +205,7 @@ def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
             "MEASUREMENT_SHORT": 4 * (1 + 2 * n + 2 * m)}
 
 
+MIN_BAUD = 115200  # the firmware's rate at least: the LaunchPad's usual one
 STANDARD_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1000000,
                   1500000, 2000000, 3000000)
 BITS_PER_OCTET = 10  # 8N1: start, 8 data, stop
@@ -220,9 +245,9 @@ def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int,
 
 def default_baud(n: int, m: int, p: int, nk: int, ts: float = DEFAULT_TS) -> int:
     """The firmware's baud rate: the least standard one whose period fits at ``ts``
-    (at least 115200, the LaunchPad's usual rate)."""
-    least = link_budget(n, m, p, nk, ts, 115200)["least_standard_baud"]
-    return max(115200, least or STANDARD_BAUDS[-1])
+    (at least MIN_BAUD)."""
+    least = link_budget(n, m, p, nk, ts, MIN_BAUD)["least_standard_baud"]
+    return max(MIN_BAUD, least or STANDARD_BAUDS[-1])
 
 
 def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.manifest import CASADI_FILE
+
 from .bind import Controller, Kernels, PlantStep
 from .package import Package, RunnerError, load_package
 from .scenario import ControllerConfig, load_scenario, resolve_scenario
-
-CASADI_FILE = "functions.casadi"
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from contract.manifest import ManifestError, read_manifest
+from contract.manifest import MIN_BAUD, ManifestError, read_manifest
 
 if TYPE_CHECKING:
     import numpy as np
@@ -86,7 +86,7 @@ class Package:
     @property
     def default_baud(self) -> int:
         """The firmware's baud rate (packages of early codegens state none: 115200)."""
-        return int(self.manifest["protocol"].get("default_baud", 115200))
+        return int(self.manifest["protocol"].get("default_baud", MIN_BAUD))
 
     @property
     def plant(self) -> ModuleType:

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import casadi as ca
 
-FILE = "functions.casadi"
-
 
 def of_q(f: ca.Function) -> ca.Function:
     """``f`` with its ``cs`` input replaced by [cos q; sin q] of its ``q`` input."""

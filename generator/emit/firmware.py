@@ -8,7 +8,8 @@ docs/protocol.md is the spec.
 
 from __future__ import annotations
 
-from contract.manifest import MESSAGE_TYPES, NACK_REASONS
+from contract.firmware_targets import CORTEX_M4_QEMU
+from contract.manifest import MESSAGE_TYPES, NACK_REASONS, NO_BOUND_TEXT
 
 from .controller import dims
 
@@ -30,6 +31,20 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                config_fields=manifest["controller"]["config_fields"],
                config_words=proto["payload_octets"]["CONFIG"] // 4,
                spec_hash=proto["spec_hash32"], ts=repr(ts), ts_us=int(round(ts * 1e6)),
-               spec_file=manifest["spec_file"], baud=proto["default_baud"])
+               spec_file=manifest["spec_file"], baud=proto["default_baud"],
+               no_bound=NO_BOUND_TEXT, m4=CORTEX_M4_QEMU,
+               m4_flags=make_variable("M4_FLAGS", CORTEX_M4_QEMU.cflags))
     return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
             for name in TEMPLATES}
+
+
+def make_variable(name: str, words: tuple[str, ...], width: int = 97) -> str:
+    """``NAME := words`` for a Makefile, continued over lines of at most ``width``
+    characters before the backslash."""
+    lines, line = [], f"{name} :="
+    for word in words:
+        if len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = " "
+        line += " " + word
+    return " \\\n".join([*lines, line])

@@ -20,9 +20,12 @@ import sympy as sp
 from contract.atomic import OutputError, write_files
 from contract.integration import METHODS, Method
 from contract.manifest import (
+    CASADI_FILE,
     LANES,
     LANES_FILE,
     MARKER,
+    NO_BOUND_TEXT,
+    PLANT_FUNCTIONS,
     SCHEMA_VERSION,
     controller_entry,
     protocol_entry,
@@ -45,20 +48,6 @@ from .numpy_printer import print_function
 from .targets import C_DOUBLE, C_FLOAT, C_TARGETS, NUMPY, c_targets
 
 SPEC_COPY = "spec.yaml"
-PLANT_FUNCTIONS = (  # (plant name, kernel, output index, doc)
-    ("mass_matrix", "mass", 0, "M(q), the mass matrix."),
-    ("coriolis", "coriolis", 0, "C(q, qd) from Christoffel symbols."),
-    ("gravity", "gravity", 0, "G(q), the gravity torque."),
-    ("friction", "friction", 0, "F(qd), viscous and Coulomb friction."),
-    ("fk", "fk", 0, "x = f(q; a_k), task coordinates (a_k defaults to the true A_K)."),
-    ("jacobian", "jacobian", 0, "J(q; a_k), the task Jacobian (a_k defaults to A_K)."),
-    ("jacobian_dot", "jacobian_dot", 0,
-     "J_dot(q, qd; a_k) = sum_j dJ/dq_j qd_j (a_k defaults to A_K)."),
-    ("regressor_d", "regressor_d", 0,
-     "Y_d(q, qd, qd_r, qdd_r): Y_d A_D = M qdd_r + C qd_r + G + F."),
-    ("regressor_k", "regressor_k", 0, "Y_k(q, v): J(q; a_k) v = Y_k a_k + y_0."),
-    ("kinematic_offset", "regressor_k", 1, "y_0(q, v): the part of J v free of a_k."),
-)
 _PLANT_ARG = {"q_dot": "qd", "q_dot_r": "qd_r", "q_ddot_r": "qdd_r"}
 
 
@@ -253,7 +242,7 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
         "lanes": {"file": LANES_FILE, "width": LANES, "kernels": lane_names}
         if lane_names else None,
         # the same functions of q alone, with their derivatives (emit/casadi_file.py)
-        "casadi_functions": {"file": casadi_file.FILE, "names": casadi_names},
+        "casadi_functions": {"file": CASADI_FILE, "names": casadi_names},
         "payload": ({"mass": spec.payload.mass, "position": list(spec.payload.position)}
                     if spec.payload else None),
         # the C names of each build's controller API (<prefix>_ctrl_init, <prefix>_real)
@@ -286,7 +275,7 @@ def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
                 files[rel] = text.encode()
     files["plant_step.c"] = step_src.encode()
     files["plant_step.h"] = step_hdr.encode()
-    files[casadi_file.FILE] = casadi_text.encode()
+    files[CASADI_FILE] = casadi_text.encode()
     files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     files.update(_deliverable(env, manifest, precision))
     # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
@@ -454,8 +443,8 @@ def _deliverable(env, manifest: dict, precision: str) -> dict[str, bytes]:
         p=len(a_d), nk=len(a_k), a_d=[repr(x) for x in a_d] or ["0.0"],
         a_k=[repr(x) for x in a_k] or ["0.0"], q0=[repr(x) for x in q0],
         amplitude=[repr(x) for x in amplitude],
-        tau_max=[repr(float(j["torque_limit"])) if j["torque_limit"] else "1e30"
-                 for j in manifest["joints"]],
+        tau_max=[repr(float(j["torque_limit"])) if j["torque_limit"] else NO_BOUND_TEXT
+                 for j in manifest["joints"]], no_bound=NO_BOUND_TEXT,
         sz_arg=work["arg"], sz_res=work["res"], sz_iw=max(1, work["iw"]),
         sz_w=max(1, work["w"]),
         plant_sz_iw=max(1, plant_work["iw"]), plant_sz_w=max(1, plant_work["w"]),

@@ -22,7 +22,7 @@ import zipfile
 from pathlib import Path
 
 from contract.integration import BY_ORDER, usable_methods
-from contract.manifest import ManifestError, read_manifest
+from contract.manifest import DEFAULT_TS, ManifestError, read_manifest
 from contract.native import BuildError, build
 
 from ..emit.package import template_env
@@ -150,7 +150,7 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
                 for k in ("arg", "res", "iw", "w")}
         sources = ["plant_step.c", "plant_step.h"]
         extra = dict(methods=methods, work=work)
-        step, stop = 0.005, 10.0
+        step, stop = DEFAULT_TS, 10.0
     else:
         if not (package / f"controller{sfx}.c").is_file():
             raise FmuError(f"{package} has no controller{sfx}.c: regenerate it with "

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from contract.manifest import CONFIG_UNITS, GAIN_FIELDS
+from contract.manifest import CONFIG_UNITS, DEFAULT_TS, GAIN_FIELDS, NO_BOUND
 from contract.task import unit as task_unit
 
 # units a variable may carry, as FMI 2.0 UnitDefinitions: name -> SI base exponents
@@ -106,7 +106,7 @@ def _matrix(name: str, count: int) -> list[str]:
 def default_config(man: dict, kind: int) -> dict[str, list[float] | float | int]:
     """Start values of the controller's parameters: a config the controller accepts
     for any arm, not tuned for one: K = I, no adaptation (Gamma = 0), the true
-    parameters as estimates, W = I, the spec's torque limits (1e30 without one).
+    parameters as estimates, W = I, the spec's torque limits (NO_BOUND without one).
     Set your gains in the importing tool, or pass ``codegen fmu --config``."""
     n, m = man["n"], len(man["task"])
     p, nk = len(man["a_d"]), len(man["a_k"])
@@ -114,14 +114,14 @@ def default_config(man: dict, kind: int) -> dict[str, list[float] | float | int]
     def eye(k: int) -> list[float]:
         return [1.0 if i % (k + 1) == 0 else 0.0 for i in range(k * k)]
 
-    limits = [j.get("torque_limit") or 1e30 for j in man["joints"]]
-    return {"kind": kind, "safe_mode": 1, "projection": 0, "ts": 0.005, "alpha": 20.0,
+    limits = [j.get("torque_limit") or NO_BOUND for j in man["joints"]]
+    return {"kind": kind, "safe_mode": 1, "projection": 0, "ts": DEFAULT_TS, "alpha": 20.0,
             "beta": 0.0, "cond_max": 1e4, "damping": 0.01, "K": eye(n),
             "Gamma_k": [0.0] * (nk * nk), "Gamma_d": [0.0] * (p * p), "W": eye(m),
             "Kp": [0.0] * (m * m), "Kd": [0.0] * (m * m),
             "a_d0": [e["value"] for e in man["a_d"]], "a_k0": [e["value"] for e in man["a_k"]],
-            "a_d_min": [-1e30] * p, "a_d_max": [1e30] * p, "a_k_min": [-1e30] * nk,
-            "a_k_max": [1e30] * nk, "tau_max": limits}
+            "a_d_min": [-NO_BOUND] * p, "a_d_max": [NO_BOUND] * p,
+            "a_k_min": [-NO_BOUND] * nk, "a_k_max": [NO_BOUND] * nk, "tau_max": limits}
 
 
 def controller_variables(man: dict, config: dict) -> _Table:

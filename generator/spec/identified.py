@@ -24,7 +24,7 @@ from .robot import RobotSpec, SpecError, parse_spec
 
 MASS_FLOOR = 1e-12  # kg: a link this light has no centre of mass to speak of
 SNAP = 1e-12  # relative to the largest entry: below it an entry is the solver's rounding
-TINY = 1e-15  # the spec's smallest quantity (SI): below it a value would be 0 in float
+TINY = located.MIN_MAGNITUDE  # the spec's smallest quantity: below it a value is 0
 
 
 def _standard(path: Path, robot: RobotSpec) -> dict[str, float]:

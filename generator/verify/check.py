@@ -28,6 +28,8 @@ import numpy as np
 import symengine as se
 import sympy as sp
 
+from contract.manifest import PLANT_FUNCTIONS
+
 from ..symbolic.engine import LazyMatrix, ToEngine
 
 FLOAT_BOUND = 1e-5
@@ -101,12 +103,9 @@ class Row:
     ok: bool
 
 
-# plant.py function -> (kernel, output index, argument names in plant order)
-PLANT = {"mass_matrix": ("mass", 0), "coriolis": ("coriolis", 0), "gravity": ("gravity", 0),
-         "friction": ("friction", 0), "fk": ("fk", 0), "jacobian": ("jacobian", 0),
-         "jacobian_dot": ("jacobian_dot", 0), "regressor_d": ("regressor_d", 0),
-         "regressor_k": ("regressor_k", 0), "kinematic_offset": ("regressor_k", 1),
-         "task_error": ("task_error", None)}  # pose tasks only; None: every output
+# plant.py function -> (kernel, output index); task_error: pose tasks only, every output
+PLANT = {**{name: (kernel, idx) for name, kernel, idx, _ in PLANT_FUNCTIONS},
+         "task_error": ("task_error", None)}
 
 
 def _plant_module(path: Path):

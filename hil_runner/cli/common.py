@@ -14,6 +14,7 @@ from pathlib import Path
 
 import click
 
+from contract.laws import LAWS
 from contract.manifest import KINDS
 
 from ..loop import Interrupted
@@ -162,9 +163,8 @@ def scenario_option(extra: str = ""):
 
 def controller_option(fn):
     return click.option("--controller", type=CONTROLLER, default="rv", show_default=True,
-                        help="rv: reference velocity; rvs: reference velocity with "
-                             "separation; baseline: task-space PD + gravity "
-                             "(docs/controllers.md).")(fn)
+                        help="; ".join(f"{law.name}: {law.doc}" for law in LAWS)
+                        + " (docs/controllers.md).")(fn)
 
 
 def duration_option(help_: str = "Seconds to run (default: the scenario's)."):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from ..identify.choices import CRITERIA, METHODS, described
 from ..package import RunnerError, load_package
 from .common import (
     Number,
@@ -37,13 +38,8 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
 
 @click.command("identify")
 @_fit_inputs("its inverse-dynamics regressor", "identified.yaml", "parameters")
-@click.option("--method", type=click.Choice(["ols", "wls", "pc-wls", "iv"]), default="wls",
-              show_default=True,
-              help="ols: ordinary least squares; wls: each joint weighted by its own "
-                   "noise (estimated from the residuals, iterated); pc-wls: WLS over physically "
-                   "consistent link parameters (a semidefinite program, cvxpy); iv: "
-                   "instrumental variables from a noise-free reference motion (a run's "
-                   "scenario, or a CSV's q_ref1..q_refn), for noisy q.")
+@click.option("--method", type=click.Choice(list(METHODS)), default="wls",
+              show_default=True, help=described(METHODS))
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
                    "(default: ten times the motion's bandwidth, where 99.9 % of q's power "
@@ -162,10 +158,8 @@ def calibrate(sources, robot, out, force):
               metavar="S", help="Fundamental period T (s): the harmonics are k / T Hz.")
 @click.option("--periods", type=click.IntRange(1, 1000), default=2, show_default=True,
               help="Periods the written scenario runs (its duration).")
-@click.option("--criterion", type=click.Choice(["cond", "logdet"]), default="cond",
-              show_default=True,
-              help="cond: the condition number of the stacked, column-scaled regressor "
-                   "(Swevers); logdet: minus log det of its information matrix (D-optimal).")
+@click.option("--criterion", type=click.Choice(list(CRITERIA)), default="cond",
+              show_default=True, help=described(CRITERIA))
 @click.option("--share", type=Number(0.01, 1.0), default=0.5, show_default=True,
               help="Of each velocity and torque limit, the share the motion may take (the "
                    "rest is the controller's, to track).")

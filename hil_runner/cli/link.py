@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from contract.firmware_targets import FIRMWARE_TARGETS, HOST
+
 from ..package import Package, RunnerError
 from ..scenario import Circle
 from ..scenario.model import computed_in_c
@@ -241,11 +243,9 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @click.option("--boot-config", is_flag=True,
               help="Build the firmware with the scenario's config compiled in (as "
                    "export-config writes it) and send no CONFIG frame.")
-@click.option("--target", type=click.Choice(["host", "cortex-m4-qemu"]), default="host",
-              show_default=True, help="host: the firmware built for this machine, on a "
-              "pseudo-terminal; cortex-m4-qemu: cross-compiled for an Arm Cortex-M4F "
-              "(arm-none-eabi-gcc) and run on an emulated board (qemu-system-arm -M "
-              "mps2-an386), instructions per step measured (docs/target.md).")
+@click.option("--target", type=click.Choice(list(FIRMWARE_TARGETS)), default=HOST.name,
+              show_default=True, help="; ".join(f"{t.name}: {t.doc}"
+                                                for t in FIRMWARE_TARGETS.values()) + ".")
 @guard
 def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
@@ -265,13 +265,13 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
     lr = LinkRun.of(run, link, "pil", configure=not boot_config,
-                    emulated=target != "host")
+                    emulated=FIRMWARE_TARGETS[target].emulator is not None)
     if watchdog_periods is None:
-        watchdog_periods = 40 if target == "host" else 0
+        watchdog_periods = 40 if FIRMWARE_TARGETS[target].emulator is None else 0
     boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
     builds = Builds()
     builds.plant(s.pkg, s.scenario, link.plant_kind)
-    if target == "host":
+    if FIRMWARE_TARGETS[target].emulator is None:  # the firmware is a process here
         fw = hostfw.start(s.pkg, s.scenario.ts, watchdog_periods, boot_config=boot)
         transport, lr.fw_stop = FdTransport(fw.fd), fw.stop
     else:
@@ -283,7 +283,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     try:
         code = over_link(s, transport, lr, builds, run)
     except LinkError as exc:
-        fail(exc if target == "host" else f"{exc} (target {target}: the image "
+        fail(exc if lr.target is None else f"{exc} (target {target}: the image "
              f"{lr.target['image']} on QEMU's {lr.target['machine']})", 1)
     sys.exit(code)
 

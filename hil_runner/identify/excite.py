@@ -46,8 +46,8 @@ from ..bind import Kernels
 from ..package import Package, RunnerError
 from ..scenario import Circle, Fourier, Scenario
 from ..scenario.tuning import tracking_motion
+from .choices import CRITERIA
 
-CRITERIA = ("cond", "logdet")
 POSITION_MARGIN = 0.05  # of each joint's range, kept clear at both ends
 # the shares of the velocity and torque limits the motion may take by default: the
 # rest is the controller's, to track from estimates that are off (planar3's paper

@@ -35,9 +35,9 @@ import numpy as np
 
 from ..bind import Kernels
 from ..package import Package, RunnerError
+from .choices import METHODS
 from .data import FullRate, Samples, lowpass
 
-METHODS = ("ols", "wls", "pc-wls", "iv")
 WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
 WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q: IV refused
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn

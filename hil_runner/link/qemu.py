@@ -26,22 +26,23 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from contract.firmware_targets import CORTEX_M4_QEMU
+
 from ..package import BuildFailure, Package, RunnerError
 from .remote import LinkError
 
-TARGET = "cortex-m4-qemu"
-MACHINE = "mps2-an386"
-CORE_HZ = 25_000_000  # the MPS2's system clock: SysTick's, and so the step timer's
+BOARD = CORTEX_M4_QEMU  # what it runs on: make target, HAL, emulator, board, clock
+TARGET, MACHINE, CORE_HZ = BOARD.name, BOARD.machine, BOARD.core_hz
 ICOUNT_SHIFT = 0  # 2^0 ns of virtual time per instruction
 INSTRUCTIONS_PER_TICK = 1e9 / 2**ICOUNT_SHIFT / CORE_HZ  # 40
-DEBIAN = "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm"
+DEBIAN = " ".join(BOARD.debian)
 START_TIMEOUT = 20.0  # s for QEMU to open its socket
 
 
 def tools() -> dict[str, str | None]:
     """Where the cross compiler and the emulator are (None: not installed)."""
     return {"arm-none-eabi-gcc": shutil.which("arm-none-eabi-gcc"),
-            "qemu-system-arm": shutil.which("qemu-system-arm")}
+            BOARD.emulator: shutil.which(BOARD.emulator)}
 
 
 def _need(tool: str) -> str:
@@ -85,7 +86,7 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile."""
     _need("arm-none-eabi-gcc")
     fw = pkg.path / "firmware"
-    if not (fw / "hal_cortex_m.c").is_file() or not (fw / "cortex_m4.ld").is_file():
+    if not (fw / BOARD.hal).is_file() or not (fw / BOARD.linker_script).is_file():
         raise RunnerError(f"{pkg.path} has no Cortex-M HAL (made by an older codegen): "
                           "regenerate it with codegen")
     ts_us = int(round(ts * 1e6))
@@ -100,11 +101,11 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     for p in sources + ([boot_config] if boot_config else []):
         if p.is_file():
             digest.update(p.name.encode() + p.read_bytes())
-    out = (Path(build_dir or "build") / f"{pkg.name}_cortex-m4_{digest.hexdigest()[:16]}"
-           ).resolve()
-    elf = out / "cortex-m4" / "firmware.elf"
+    out = (Path(build_dir or "build") /
+           f"{pkg.name}_{BOARD.make_target}_{digest.hexdigest()[:16]}").resolve()
+    elf = out / BOARD.image
     if not elf.is_file():
-        args = ["make", "--no-print-directory", "-C", str(fw), "cortex-m4", f"OUT={out}",
+        args = ["make", "--no-print-directory", "-C", str(fw), BOARD.make_target, f"OUT={out}",
                 f"M4_DEFS={defs}"]
         if boot_config is not None:
             args.append(f"BOOT_CONFIG={Path(boot_config).resolve()}")
@@ -112,7 +113,7 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
         if res.returncode != 0 or not elf.is_file():
             raise BuildFailure(f"building the {TARGET} image failed:\n"
                               f"{(res.stdout + res.stderr).strip()[-3000:]}")
-    size = parse_memory_usage((out / "cortex-m4" / "size.txt").read_text())
+    size = parse_memory_usage((elf.parent / "size.txt").read_text())
     return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)
 
 
@@ -181,7 +182,7 @@ class Emulator:
 
 def start(image: Image, icount: bool = True) -> Emulator:
     """QEMU running ``image``, its UART0 connected to us before the guest starts."""
-    qemu = _need("qemu-system-arm")
+    qemu = _need(BOARD.emulator)
     folder = tempfile.TemporaryDirectory(prefix="manipgen-qemu-")
     path = os.path.join(folder.name, "uart0")
     args = [qemu, "-M", MACHINE, "-nographic", "-monitor", "none", "-nodefaults",

@@ -71,7 +71,8 @@ def load(pkg: Package, precision: str, build_dir: Path | None = None) -> ctypes.
         # -O3 (about 8 % faster here): GCC keeps IEEE semantics at any -O without
         # -ffast-math, and the bit-for-bit test against the -O2 builds holds it to that
         extra_cflags=[*plant_cflags(pkg), f"-DCTRL_HEADER={header}",
-                      f"-DCTRL={controller_prefix(pkg, precision)}", "-O3"],
+                      f"-DCTRL={controller_prefix(pkg, precision)}", f"-DMAX_DIM={MAX_DIM}",
+                      "-O3"],
         extra_sources=[SOURCE, PLANT_SOURCE])))
 
 
@@ -102,7 +103,8 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
                 substeps=substeps, order=order, row0=0)
     if lib.sil_loop_start(ctypes.byref(P)) != 0:
-        raise RunnerError("the C loop supports at most 32 joints and task coordinates, and "
+        raise RunnerError(f"the C loop supports at most {MAX_DIM} joints and task "
+                          "coordinates, and "
                           "the plant methods its package has (regenerate it)")
     # a long run logs as loop.run does (head, every stride-th step, a ring of the tail):
     # the C fills one chunk's rows at a time and the recorder keeps what it keeps

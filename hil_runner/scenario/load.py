@@ -24,7 +24,7 @@ import numpy as np
 from contract import located
 from contract.laws import AUTO, LAW
 from contract.located import InputError, describe
-from contract.manifest import KINDS, SAFE_MODES
+from contract.manifest import DEFAULT_TS, KINDS, SAFE_MODES
 from contract.task import is_pose
 
 from ..package import Package, RunnerError
@@ -186,7 +186,7 @@ def _header(r: Reader, path: Path, pkg: Package) -> tuple[str, float, float]:
     robot = data.get("robot")
     if "robot" in data and robot != pkg.name:
         r.error(("robot",), f"scenario is for {describe(robot)}, the package is '{pkg.name}'")
-    ts = r.number(data, "ts", (), 0.005, minimum=TS_RANGE[0], maximum=TS_RANGE[1])
+    ts = r.number(data, "ts", (), DEFAULT_TS, minimum=TS_RANGE[0], maximum=TS_RANGE[1])
     duration = r.number(data, "duration", (), 10.0, minimum=0.0, strict=True)
     if math.isfinite(ts) and math.isfinite(duration) and duration / ts > MAX_STEPS:
         r.error(("duration",), f"{duration:g} s at ts = {ts:g} s is {duration / ts:.3g} steps "

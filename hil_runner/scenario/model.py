@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from contract.manifest import CONFIG_NAMES, GAIN_FIELDS, KINDS
+from contract.manifest import CONFIG_NAMES, GAIN_FIELDS, KINDS, NO_BOUND
 
 from ..package import RunnerError
 from .fourier import Fourier
@@ -20,7 +20,7 @@ CONTROLLERS = tuple(KINDS)
 TS_RANGE = (1e-5, 1.0)  # s: 100 kHz to 1 Hz
 MAX_STEPS = 20_000_000  # duration / ts: the log of a longer run does not fit in memory
 RUN_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}")
-BIG = 1e30  # "no bound" for the controller's projection box and torque limits
+BIG = NO_BOUND  # for the controller's projection box and torque limits
 
 TOP_KEYS = ("name", "description", "robot", "ts", "duration", "trajectory", "initial_state",
             "estimates", "gains", "safety", "plant", "stop")

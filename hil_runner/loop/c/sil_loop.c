@@ -12,6 +12,12 @@
 
 #include CTRL_HEADER
 
+/* the largest joint and task-coordinate count the loop's buffers hold: loop/cloop.py's
+ * MAX_DIM, passed by its build */
+#ifndef MAX_DIM
+#error "build with -DMAX_DIM=<n> (loop/cloop.py does)"
+#endif
+
 #define CAT2(a, b) a##b
 #define CAT(a, b) CAT2(a, b)
 #define R(x) CAT(ROBOT, x)
@@ -53,7 +59,7 @@ int32_t sil_plant(const double* state, const double* tau, double ts, double payl
                   double* x_dot);
 
 static int32_t plant(sil_loop_t* L, const double* tau, double ts) {
-  static double next[64];
+  static double next[2 * MAX_DIM];
   int32_t i;
   if (sil_plant(L->state, tau, ts, L->payload_delta, L->order, L->substeps, L->n, next,
                 L->x, L->x_dot) != 0)
@@ -65,8 +71,8 @@ static int32_t plant(sil_loop_t* L, const double* tau, double ts) {
 /* x(q0), x_dot(q0): the zero-length first step; -1 for sizes or a method the build
  * lacks */
 int sil_loop_start(sil_loop_t* L) {
-  static double zero[32];
-  if (L->n > 32 || 2 * L->n > 64 || L->m > 32) return -1;
+  static double zero[MAX_DIM];
+  if (L->n > MAX_DIM || L->m > MAX_DIM) return -1;
   return plant(L, zero, 0.0);
 }
 
@@ -79,8 +85,9 @@ int sil_loop_run(sil_loop_t* L, C(_ctrl_t)* ctrl, int32_t count, double* t_log,
                  double* xdes_log, double* tau_log, uint16_t* flags_log, double* est_log,
                  double* err_log) {
   const int32_t n = L->n, m = L->m, est = L->p + L->nk + L->n;
-  static real qr[32], qdr[32], xr[32], xdr[32], xd_r[32], xdd_r[32], xddd_r[32], taur[32];
-  static double tau[32], x_d[32], x_dot_d[32], x_ddot_d[32];
+  static real qr[MAX_DIM], qdr[MAX_DIM], xr[MAX_DIM], xdr[MAX_DIM], xd_r[MAX_DIM],
+      xdd_r[MAX_DIM], xddd_r[MAX_DIM], taur[MAX_DIM];
+  static double tau[MAX_DIM], x_d[MAX_DIM], x_dot_d[MAX_DIM], x_ddot_d[MAX_DIM];
   int32_t c, i;
   for (c = 0; c < count; ++c) {
     const int32_t k = L->k, row = L->k - L->row0;

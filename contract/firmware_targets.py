@@ -1,0 +1,48 @@
+"""Where the firmware runs in ``hil-run pil``: one record per target (docs/target.md).
+
+The generator renders a target's compiler flags and clock into the package's firmware
+Makefile and HAL; the runner offers the targets as ``--target`` choices, builds an
+image with the record's Makefile target and starts its emulator. A new target is a row
+here, its HAL template and linker script, and its Makefile rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class FirmwareTarget:
+    name: str  # the --target word
+    doc: str  # what --help says of it
+    make_target: str  # the package's firmware/Makefile target that builds it
+    hal: str  # its HAL, firmware/<hal> in the package
+    linker_script: str | None = None  # firmware/<linker_script>, for a bare-metal image
+    image: str | None = None  # the image the make target writes, under its OUT folder
+    cflags: tuple[str, ...] = ()  # the Makefile's flags for it (rendered from here)
+    emulator: str | None = None  # the program that runs the image (None: it runs itself)
+    machine: str | None = None  # the emulator's board (-M)
+    core_hz: int | None = None  # the board's core clock: SysTick's, so the step timer's
+    debian: tuple[str, ...] = ()  # the Debian packages its tools come in
+
+
+HOST = FirmwareTarget(
+    "host", "the firmware built for this machine, on a pseudo-terminal", "host",
+    "hal_posix.c")
+CORTEX_M4_QEMU = FirmwareTarget(
+    "cortex-m4-qemu",
+    "cross-compiled for an Arm Cortex-M4F (arm-none-eabi-gcc) and run on an emulated board "
+    "(qemu-system-arm -M mps2-an386), instructions per step measured (docs/target.md)",
+    "cortex-m4", "hal_cortex_m.c", linker_script="cortex_m4.ld",
+    image="cortex-m4/firmware.elf",
+    # hardware single precision and no fused multiply-adds: the same float bits as the
+    # host's float build
+    cflags=("-std=c99", "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
+            "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
+            "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+            "-Wdouble-promotion", "-Werror"),
+    emulator="qemu-system-arm", machine="mps2-an386", core_hz=25_000_000,
+    debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
+
+FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU)}
+
