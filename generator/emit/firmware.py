@@ -1,7 +1,7 @@
 """The firmware sources (generated/<name>/firmware/): protocol, core, HALs, Makefile.
 
 Message codes, NACK reasons and counters are data in ``contract.manifest``, shared
-with the runner's end of the protocol (hil_runner.protocol); the manifest records
+with the runner's end of the protocol (hil_runner.link.protocol); the manifest records
 them and HELLO checks them, so the two ends cannot disagree silently.
 docs/protocol.md is the spec.
 """

@@ -352,10 +352,11 @@ def _method_entry(m: Method, prefix: str, work: dict) -> dict:
             "outputs": ["state_next"]}
 
 
-def _plant_step(env, model: RobotModel, fns: dict) -> tuple[str, str, dict]:
+def _plant_step(env, model: RobotModel, fns: dict
+                ) -> tuple[str, str, dict, list[ca.Function]]:
     """plant_step.c/.h: the forward-dynamics and sensor kernels (CasADi) and the
-    Runge-Kutta steps over them (templates/plant_step_rk.c.j2), and the manifest's
-    plant_step entry."""
+    Runge-Kutta steps over them (templates/plant_step_rk.c.j2), the manifest's
+    plant_step entry, and the forward-dynamics and sensor functions."""
     spec = model.spec
     prefix = f"{spec.name}_plant"
     fd, sensors = plant_functions(spec.name, model.dyn.plant, model.q, fns["friction"],

@@ -1,17 +1,18 @@
 """Print a generated package's summary as Markdown tables (base parameters, kernels).
 
-Usage: ``python -m generator.report generated/<name>``.
+Usage: ``python -m generator.emit.report generated/<name>``.
 """
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
+from contract.manifest import ManifestError, read_manifest
+
 
 def summary(package: Path) -> str:
-    man = json.loads((package / "manifest.json").read_text())
+    man = read_manifest(package)
     lines = [f"# {man['robot']}: {man['n']} joints, task [{', '.join(man['task'])}]", "",
              "| a_d | kind | value | formula (standard parameters about link origins) |",
              "|---|---|---:|---|"]
@@ -31,12 +32,20 @@ def summary(package: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1 or not (Path(args[0]) / "manifest.json").is_file():
-        print("usage: python -m generator.report generated/<name>  (a folder made by codegen)",
-              file=sys.stderr)
+    if len(args) != 1:
+        print("usage: python -m generator.emit.report generated/<name>  (a folder made by "
+              "codegen)", file=sys.stderr)
         return 2
-    print(summary(Path(args[0])), end="")
+    try:
+        print(summary(Path(args[0])), end="")
+    except ManifestError as exc:
+        print(f"generator.emit.report: {exc}", file=sys.stderr)
+        return 2
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
 
 
 if __name__ == "__main__":

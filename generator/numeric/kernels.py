@@ -151,7 +151,7 @@ def _task_error_kernel(m: int) -> Kernel:
 
 
 def _recursive(model: RobotModel, slotine_li: bool):
-    """SX builder of tau + F by the numeric recursion (generator.casadi_recursion)."""
+    """SX builder of tau + F by the numeric recursion (generator.numeric.recursion)."""
     plant, dyn, q_sym = model.dyn.plant, model.dyn, model.q
     friction = to_casadi_function("friction", (("q_dot", model.q_dot),), (("F", dyn.F),))
 

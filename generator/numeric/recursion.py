@@ -8,7 +8,7 @@ symbolic vectors entry by entry, so the translated tree of the PUMA's inverse dy
 costs 1154 mul. Built in SX, the recursion keeps its factored form (constants fold, 0
 and 1 vanish at construction, CSE shares the rest): the operation count of a
 hand-written recursive Newton-Euler. The SymPy tau stays the truth it is tested
-against (SymPy numeric == CasADi in tests/test_codegen.py and ``codegen verify``).
+against (SymPy numeric == CasADi in tests/emit/test_codegen.py and ``codegen verify``).
 
 The algebra, the body force and both passes are ``generator.spatial``'s, the same
 code the SymPy model runs (with ``SX`` below as the algebra), so the two derivations

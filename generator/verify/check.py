@@ -17,7 +17,6 @@ states (a value that cancels to ~0 at one pose still carries its terms' rounding
 from __future__ import annotations
 
 import importlib.util
-import json
 import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
@@ -28,7 +27,7 @@ import numpy as np
 import symengine as se
 import sympy as sp
 
-from contract.manifest import PLANT_FUNCTIONS
+from contract.manifest import PLANT_FUNCTIONS, ManifestError, read_manifest
 
 from ..symbolic.engine import LazyMatrix, ToEngine
 
@@ -141,7 +140,7 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
     from ..spec import load_spec
     from .compiled import CompiledKernels
 
-    manifest = json.loads((package / "manifest.json").read_text())
+    manifest = read_manifest(package)
     spec = load_spec(spec_path)
     if spec.sha256 != manifest["spec_sha256"]:
         # never advise regenerating over the package: it may be someone's own arm
@@ -342,10 +341,9 @@ def main(argv: list[str] | None = None) -> None:
         from ..spec import SpecError
 
         try:
-            manifest = json.loads((package / "manifest.json").read_text())
-        except (OSError, ValueError):
-            click.echo(f"codegen verify: {package} is not a generated package (no readable "
-                       "manifest.json): make one with `codegen robots/<name>.yaml`", err=True)
+            manifest = read_manifest(package)
+        except ManifestError as exc:
+            click.echo(f"codegen verify: {exc}", err=True)
             sys.exit(2)
         spec = spec or find_spec(package, manifest)
         if spec is None:

@@ -289,10 +289,30 @@ def setup_run(run: RunArgs, mode: str) -> Setup:
                  "{name}-" + f"{run.controller}-{mode}", run.out, run.force, run.duration)
 
 
+class _Deciles:
+    """Progress where stderr is no terminal (a CI log, a pipe): a line at each tenth of
+    the steps, where a bar would print nothing until the end."""
+
+    def __init__(self, label: str, steps: int):
+        self.label, self.steps, self.pos, self.said = label, max(1, steps), 0, 0
+
+    def update(self, n: int) -> None:
+        self.pos += n
+        tenth = min(10, self.pos * 10 // self.steps)
+        if tenth > self.said and tenth < 10:
+            self.said = tenth
+            click.echo(f"  {self.label}: {10 * tenth} % ({self.pos} of {self.steps} steps)",
+                       err=True)
+
+
 def progress_run(label: str, quiet: bool, steps: int, go):
-    """``go(progress)`` with a progress bar of ``steps`` on stderr (none with quiet)."""
+    """``go(progress)`` with a progress bar of ``steps`` on stderr (none with quiet; a
+    line each tenth where stderr is no terminal)."""
     if quiet:
         return go(None)
+    if not sys.stderr.isatty():
+        click.echo(f"  {label}", err=True)
+        return go(_Deciles(label, steps).update)
     with click.progressbar(length=steps, label=f"  {label}", file=sys.stderr,
                            show_eta=False) as bar:
         result = go(bar.update)

@@ -1,7 +1,7 @@
 """libFuzzer on the firmware's receive path (COBS, CRC, parse, dispatch, controller step),
 with AddressSanitizer and UndefinedBehaviorSanitizer, seeded with valid frames.
 
-    python -m hil_runner.fuzz generated/planar3 --seconds 300
+    python -m hil_runner.link.fuzz generated/planar3 --seconds 300
 
 Prints and returns {"runs", "crashes", "seconds"}; exit 1 if libFuzzer found a crash
 (the reproducer is left in the build folder and named in the message).
@@ -76,20 +76,24 @@ def seed_corpus(pkg: Package, corpus: Path) -> int:
     return len(frames)
 
 
-def fuzz(pkg: Package, seconds: float, out: Path) -> dict:
+def fuzz(pkg: Package, seconds: float, out: Path, runs: int | None = None) -> dict:
+    """libFuzzer for ``seconds``, or for exactly ``runs`` inputs when given (a count,
+    not a time, is what a test on a busy machine can rely on)."""
     exe = build(pkg, out)
     corpus = out / "corpus"
     seed_corpus(pkg, corpus)
-    proc = subprocess.run([str(exe), f"-max_total_time={int(max(1, seconds))}",
-                           "-max_len=4096", "-print_final_stats=1",
+    bound = [f"-runs={runs}"] if runs is not None else \
+        [f"-max_total_time={int(max(1, seconds))}"]
+    proc = subprocess.run([str(exe), *bound, "-max_len=4096", "-print_final_stats=1",
                            f"-artifact_prefix={out}/", str(corpus)],
-                          capture_output=True, text=True, timeout=seconds + 120)
+                          capture_output=True, text=True,
+                          timeout=None if runs is not None else seconds + 120)
     log = proc.stderr
-    runs = re.findall(r"Done (\d+) runs", log) or re.findall(r"stat::number_of_executed_units:"
+    done = re.findall(r"Done (\d+) runs", log) or re.findall(r"stat::number_of_executed_units:"
                                                              r"\s*(\d+)", log)
     crashes = sorted(str(p) for p in out.glob("crash-*")) + sorted(
         str(p) for p in out.glob("leak-*"))
-    result = {"robot": pkg.name, "seconds": seconds, "runs": int(runs[-1]) if runs else 0,
+    result = {"robot": pkg.name, "seconds": seconds, "runs": int(done[-1]) if done else 0,
               "crashes": crashes, "exit_code": proc.returncode}
     if proc.returncode != 0 and not crashes:
         result["log_tail"] = log[-1500:]

@@ -1,7 +1,7 @@
 """The SIL loop in C (``c/sil_loop.c``): the same closed loop as ``pyloop.run`` with no
 Python call per period, for runs it covers (compiled plant, no sensor noise or encoder,
 a circle or a hold); the numbers are the Python loop's bit for bit, long runs' decimated
-logs and whole-run statistics included (tests/runner/test_cloop.py). Anything else runs
+logs and whole-run statistics included (tests/runner/loop/test_cloop.py). Anything else runs
 in the Python loop.
 """
 

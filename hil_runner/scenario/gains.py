@@ -24,7 +24,7 @@ FORMS = {"K": "bandwidth", "alpha": "fraction", "Gamma_d": "rate", "Gamma_k": "r
 
 def normalised(r: Reader, key: str, value: Any, path: tuple, ts: float,
                 kind: str = "rv") -> tuple | None:
-    """A gain in normalised form (hil_runner.tuning), or None for a plain one:
+    """A gain in normalised form (hil_runner.scenario.tuning), or None for a plain one:
     ``auto`` or {bandwidth: 1/s} for K, {fraction: f} for alpha, {rate: 1/s} for the
     Gamma's, ``auto`` for W."""
     if key not in FORMS:

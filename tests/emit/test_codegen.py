@@ -40,7 +40,7 @@ from generator.verify.check import FLOAT_BOUND, output_scales, sample_inputs
 from generator.verify.compiled import CompiledKernels
 
 
-# FLOAT_BOUND (1e-5 of the output scale) is derived in generator/verify.py's docstring.
+# FLOAT_BOUND (1e-5 of the output scale) is derived in generator/verify/check.py's docstring.
 @pytest.fixture(scope="module", params=SHIPPED)
 def compiled(request, tmp_path_factory):
     name = request.param

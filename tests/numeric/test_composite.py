@@ -1,4 +1,4 @@
-"""The composite-rigid-body M and C (generator/composite_sx.py) against independent
+"""The composite-rigid-body M and C (generator/numeric/composite.py) against independent
 truths: the 6 x 6 congruence X^T I X for the parallel-axis rule, the Newton-Euler
 recursion's d tau/d w and d tau/d v for M and C (a second derivation), and
 M_dot = C + C^T with M_dot by central differences of M along q_dot."""

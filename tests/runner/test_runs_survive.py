@@ -11,6 +11,7 @@ import struct
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -142,36 +143,36 @@ def _children(proc) -> list[tuple[str, str]]:
     return [(ln.split()[0], ln.split()[1]) for ln in listed if ln.strip()]
 
 
-def _wait_past_build(proc, at_least: float = 4.0, limit: float = 120.0) -> None:
-    """Sleep ``at_least`` s, and on until no compiler runs under ``proc`` (a slow machine
-    may still be building the run's libraries), then a little more: the signal must
-    reach the run itself, not the build."""
-    time.sleep(at_least)
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline and proc.poll() is None and \
-            any(name in COMPILERS for _, name in _children(proc)):
-        time.sleep(0.2)
-    time.sleep(1.0)
-
-
-def _wait_for_library(proc, stem: str, limit: float = 180.0) -> None:
-    """Until ``proc`` has mapped a library whose name starts with ``stem`` (the C loop
-    is loaded just before it steps), then a moment more. A fixed sleep past the
-    compilers was not enough on a loaded CI machine: the signal came while the run was
-    still loading and it exited, rightly, with nothing simulated to write."""
-    maps = f"/proc/{proc.pid}/maps"
+def _firmware_answering(proc, writes: int = 200, limit: float = 180.0) -> int:
+    """The pid of the host firmware under ``proc`` once it has written ``writes`` times
+    (HELLO and CONFIG are two: the rest are steps' answers), read from the kernel's own
+    count of its write calls; the limit is for a run that never gets there."""
     deadline = time.monotonic() + limit
     while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            with open(maps) as f:
-                if any(f"/{stem}" in line for line in f):
-                    break
-        except OSError:
-            pass
+        for pid, name in _children(proc):
+            if "firmwar" not in name:  # <robot>_firmware_<digest>, cut to 15 characters
+                continue
+            try:
+                io = dict(line.split(": ") for line in
+                          Path(f"/proc/{pid}/io").read_text().splitlines())
+            except OSError:  # it ended between the listing and the read
+                continue
+            if int(io["syscw"]) >= writes:
+                return int(pid)
         time.sleep(0.05)
-    else:
-        pytest.fail(f"the run never loaded {stem}* (exit {proc.poll()})")
-    time.sleep(0.5)
+    pytest.fail(f"the host firmware did not answer {writes} frames within {limit:g} s "
+                f"(the run {'ended' if proc.poll() is not None else 'is still building?'})")
+
+
+def _wait_for_progress(proc) -> None:
+    """Until the run says on stderr (a pipe: a line each tenth) that it has done a
+    tenth of its steps: it is stepping, whatever the machine's load."""
+    said = []
+    for line in proc.stderr:
+        said.append(line)
+        if "10 % (" in line:
+            return
+    pytest.fail(f"the run ended before a tenth of it (exit {proc.wait()}): {''.join(said)}")
 
 
 RUN_SECONDS = 20000  # several seconds of C loop even on an idle machine
@@ -180,7 +181,7 @@ RUN_SECONDS = 20000  # several seconds of C loop even on an idle machine
 def _popen_run(tmp_path, out, *extra):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.Popen([*HIL_RUN, "sil", "--robot", PKG, "--duration", str(RUN_SECONDS),
-                             "-q", "--figures", "none",
+                             "--figures", "none",
                              "--out", str(out), *extra], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=_default_sigint)
@@ -192,7 +193,7 @@ def test_a_signal_writes_what_was_simulated(tmp_path, sig, code):
     .NAME.new-* folder."""
     out = tmp_path / "run"
     proc = _popen_run(tmp_path, out)
-    _wait_for_library(proc, "libplanar3_sil_loop_")
+    _wait_for_progress(proc)
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == code, (stdout, stderr)
@@ -221,10 +222,15 @@ def test_an_unwritable_or_full_out_is_refused_before_the_run(tmp_path, monkeypat
 
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**9, 10**9 - 10**6, 10**6))
-    t0 = time.perf_counter()
+    from hil_runner import runs
+
+    def ran(*args, **kwargs):  # refused up front: nothing is built or run
+        raise AssertionError("the run was started")
+
+    monkeypatch.setattr(runs, "run", ran)
+    monkeypatch.setattr(runs, "controller", ran)
     res = _invoke("sil", "--out", str(tmp_path / "run"))
-    assert res.exit_code == 2 and "MiB free" in res.output, res.output
-    assert time.perf_counter() - t0 < 5  # refused up front, not after the run
+    assert res.exit_code == 2 and "MiB free" in res.output, (res.output, res.exception)
 
 
 def test_three_first_runs_at_once_share_one_build(tmp_path):
@@ -360,14 +366,9 @@ def test_a_dead_firmware_writes_what_was_simulated(tmp_path):
                              "--timeout", "0.01", "--out", str(out)], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # the firmware itself (killing a compiler would test a failed build instead), once
-    # the run is stepping: the plant is built before the firmware starts, so the loop
-    # follows the firmware's build within a moment, longer on a loaded machine
-    _wait_past_build(proc, at_least=1.0)
-    time.sleep(2.0)
-    children = [pid for pid, name in _children(proc) if name not in COMPILERS]
-    assert children, "the firmware child process was not found"
-    for pid in children:
-        os.kill(int(pid), signal.SIGKILL)
+    # the run is stepping: the firmware has answered many frames
+    pid = _firmware_answering(proc)
+    os.kill(pid, signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 1, (stdout, stderr)
     s = _summary(out)

@@ -12,27 +12,34 @@ from hypothesis import strategies as st
 from generator.spec import RobotSpec, SpecError, parse_spec
 
 TEXTS = {name: (ROOT / "robots" / f"{name}.yaml").read_text() for name in SHIPPED}
-counts = {"accepted": 0, "refused": 0}
 
 
-def _check(text: str) -> None:
+def _check(text: str) -> str:
+    """"refused" (a located error) or "accepted" (a spec); anything else fails."""
     try:
         spec = parse_spec(text, "fuzz.yaml")
     except SpecError as exc:
         assert exc.problems, "a SpecError with no problem in it"
         for problem in exc.problems:
             assert located(problem, "fuzz.yaml"), problem
-        counts["refused"] += 1
-        return
+        return "refused"
     assert isinstance(spec, RobotSpec)
-    counts["accepted"] += 1
+    return "accepted"
 
 
-@FUZZ
-@given(data=st.data())
-def test_mutated_shipped_specs_give_located_errors_only(data):
-    name = data.draw(st.sampled_from(SHIPPED))
-    _check(data.draw(mutated(TEXTS[name])))
+def test_mutated_shipped_specs_give_located_errors_only():
+    """Located errors only; and the mutations are only worth their count if they made
+    both valid and invalid specs (counted by this test itself)."""
+    seen = {"accepted": 0, "refused": 0}
+
+    @FUZZ
+    @given(data=st.data())
+    def one(data):
+        name = data.draw(st.sampled_from(SHIPPED))
+        seen[_check(data.draw(mutated(TEXTS[name])))] += 1
+
+    one()
+    assert seen["refused"] > 0 and seen["accepted"] > 0, seen
 
 
 @pytest.mark.parametrize("text", CLASSICS, ids=range(len(CLASSICS)))
@@ -42,11 +49,3 @@ def test_hostile_classics_give_located_errors(text):
     for problem in info.value.problems:
         assert located(problem, "fuzz.yaml"), problem
 
-
-def test_fuzz_reached_both_outcomes():
-    """The mutation fuzz above is only worth its count if it produced both valid and
-    invalid specs (run in the same session, after it)."""
-    if sum(counts.values()) == 0:
-        pytest.skip("run together with the fuzz test")
-    print(f"spec fuzz: {counts}")
-    assert counts["refused"] > 0 and counts["accepted"] > 0, counts

@@ -1,9 +1,9 @@
 /* The SIL closed loop in C: the generated controller against the generated plant step for
  * many periods per call, logging into the caller's arrays. The same operations in the
- * same order as hil_runner/loop.py's run() (for a run without sensor noise, encoder
+ * same order as hil_runner/loop/pyloop.py's run() (for a run without sensor noise, encoder
  * quantisation or a Python plant), so the two give the same numbers bit for bit.
  *
- * Built by hil_runner.cloop with -DROBOT=<name> and the package's headers on the path;
+ * Built by hil_runner.loop.cloop with -DROBOT=<name> and the package's headers on the path;
  * CTRL_HEADER names controller.h or controller_float.h, CTRL its API's prefix (<name> or
  * <name>_float). */
 #include <math.h>

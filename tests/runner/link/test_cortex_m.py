@@ -13,7 +13,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -159,24 +158,27 @@ def test_a_silent_firmware_times_out_naming_the_target(tmp_path, monkeypatch):
 
 
 def test_qemu_dying_mid_run_saves_the_partial_run(tmp_path):
-    """Kill the emulator a second into the run: the run stops as interrupted, exit 1,
-    and what was simulated is written."""
+    """Kill the emulator once a tenth of the run is done (the run's own progress line on
+    a pipe): the run stops as interrupted, exit 1, and what was simulated is written."""
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "hil_runner.cli", "pil", "--target",
                              "cortex-m4-qemu", "--robot", str(PLANAR3), "--scenario",
-                             str(PAPER), "--out", str(out), "-q"],
+                             str(PAPER), "--duration", "30", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT)
-    deadline = time.monotonic() + 60
-    while not _qemu_children(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(1.5)
-    for pid in _qemu_children(proc.pid):
+    said = []
+    for line in proc.stderr:  # ready: the run says it has done a tenth of its 6000 steps
+        said.append(line)
+        if "10 % (" in line:
+            break
+    killed = _qemu_children(proc.pid)
+    assert killed, "".join(said)
+    for pid in killed:
         os.kill(pid, signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 1, stdout + stderr
     s = json.loads((out / "summary.json").read_text())
-    assert s["interrupted"]["interrupted"] and 0 < s["steps"] < 2000
+    assert s["interrupted"]["interrupted"] and 600 <= s["steps"] < 6000, s["steps"]
     assert "closed the link" in s["interrupted"]["reason"]
 
 

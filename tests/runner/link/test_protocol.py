@@ -139,11 +139,11 @@ def test_manifest_protocol_table_matches_the_python_end():
 
 def test_libfuzzer_smoke_on_the_c_receive_path(tmp_path):
     """A bounded run inside make test (make fuzz runs longer): no crash, no sanitizer
-    report, and a real number of inputs tried."""
+    report, and a real number of inputs tried (a count, whatever else the machine does)."""
     need_tool("clang", "libFuzzer")
     from hil_runner.link.fuzz import fuzz
     from hil_runner.package import load_package
 
-    result = fuzz(load_package(ROOT / "generated" / "planar3"), 4, tmp_path)
+    result = fuzz(load_package(ROOT / "generated" / "planar3"), 0, tmp_path, runs=20000)
     assert result["exit_code"] == 0 and not result["crashes"], result
-    assert result["runs"] > 10000, result
+    assert result["runs"] >= 20000, result

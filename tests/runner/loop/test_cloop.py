@@ -1,4 +1,4 @@
-"""The closed loop in C (hil_runner/c/sil_loop.c) against the Python loop: the same
+"""The closed loop in C (hil_runner/loop/c/sil_loop.c) against the Python loop: the same
 numbers bit for bit, for both controllers, both builds, an arm with m < n, a diverging
 and a blowing-up run; and the CLI picks it where it covers the run."""
 

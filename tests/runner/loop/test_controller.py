@@ -1,6 +1,6 @@
 """The generated controllers (C, via ctypes) against the numpy oracle, and their safety.
 
-Truths: hil_runner.reference (numpy, written from docs/controllers.md, model terms from
+Truths: hil_runner.loop.reference (numpy, written from docs/controllers.md, model terms from
 plant.py's SymPy printer rather than CasADi); plant.gravity for the safe torque;
 the closed-loop identity of eq. 13; limits and boxes checked on the outputs.
 """

@@ -1,4 +1,4 @@
-"""The plant's integrators (hil_runner.loop.plant_integration, docs/controllers.md "The
+"""The plant's integrators (hil_runner.bind.integration, docs/controllers.md "The
 plant"): the tableaus satisfy their order conditions and converge at their orders; the
 fifth- and sixth-order methods in their steps (<= 1.25 ms, <= 2.5 ms) are at least as
 accurate as RK4 in steps of 0.5 ms, on the arms and scenarios we ship; and the rule picks

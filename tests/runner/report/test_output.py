@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 from click.testing import CliRunner
 from conftest import ROOT
@@ -35,15 +37,28 @@ def _tree(folder) -> dict[str, bytes]:
 
 
 def test_two_runs_with_one_out_at_once_lose_nothing(tmp_path):
-    """Started together with one --out: one writes it, the other is refused (exit 2,
-    naming the other process) before any work; the folder is one complete run."""
+    """Two runs with one --out: while one holds the folder's lock the other is refused
+    (exit 2, naming the other process) before any work; the folder is one complete run.
+    The first is held (SIGSTOP) once its lock exists, so the second meets it whatever
+    the machine's load."""
     out = tmp_path / "same"
     cmd = [sys.executable, "-m", "hil_runner.cli", "sil", *BASE, "--duration", "3", "--out",
            str(out), "-q"]
-    procs = [subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True) for _ in range(2)]
-    results = [(p.wait(timeout=300), p.communicate()) for p in procs]
-    codes = sorted(code for code, _ in results)
+    first = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    lock, deadline = tmp_path / ".same.lock" / "pid", time.monotonic() + 300
+    while not (lock.is_file() and lock.read_text().strip()) and first.poll() is None \
+            and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert first.poll() is None, first.communicate()
+    first.send_signal(signal.SIGSTOP)
+    try:
+        second = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    finally:
+        first.send_signal(signal.SIGCONT)
+    results = [(first.wait(timeout=300), first.communicate()),
+               (second.returncode, (second.stdout, second.stderr))]
+    codes = [code for code, _ in results]
     assert codes == [0, 2], results
     refused = next(err for code, (_, err) in results if code == 2)
     assert "being written by another hil-run" in refused

@@ -21,10 +21,10 @@ TEXTS["planar3-sensors"] = TEXTS["planar3-excite"] + (
     "plant:\n  encoder_counts: 65536\n  seed: 3\n  noise: {q: 1e-4, q_dot: 1e-3, x: 1e-4, "
     "x_dot: 1e-3, tau: [0.05, 0.02, 0.01]}\n")
 PACKAGES = {r: load_package(ROOT / "generated" / r) for r in set(SCENARIOS.values())}
-counts = {"accepted": 0, "refused": 0}
 
 
-def _check(text: str, robot: str, tmp_path) -> None:
+def _check(text: str, robot: str, tmp_path) -> str:
+    """"refused" (a located error) or "accepted" (a scenario); anything else fails."""
     path = tmp_path / "fuzz.yaml"
     path.write_bytes(text.encode("utf-8", "surrogatepass"))
     try:
@@ -33,18 +33,25 @@ def _check(text: str, robot: str, tmp_path) -> None:
         assert exc.problems
         for problem in exc.problems:
             assert located(problem, str(path)), problem
-        counts["refused"] += 1
-        return
+        return "refused"
     assert isinstance(sc, Scenario)
     assert "/" not in sc.name and ".." not in sc.name
-    counts["accepted"] += 1
+    return "accepted"
 
 
-@FUZZ
-@given(data=st.data())
-def test_mutated_shipped_scenarios_give_located_errors_only(data, tmp_path_factory):
-    name = data.draw(st.sampled_from(sorted(SCENARIOS)))
-    _check(data.draw(mutated(TEXTS[name])), SCENARIOS[name], tmp_path_factory.mktemp("s"))
+def test_mutated_shipped_scenarios_give_located_errors_only(tmp_path_factory):
+    """Located errors only, and both outcomes reached (counted by this test itself)."""
+    seen = {"accepted": 0, "refused": 0}
+
+    @FUZZ
+    @given(data=st.data())
+    def one(data):
+        name = data.draw(st.sampled_from(sorted(SCENARIOS)))
+        seen[_check(data.draw(mutated(TEXTS[name])), SCENARIOS[name],
+                    tmp_path_factory.mktemp("s"))] += 1
+
+    one()
+    assert seen["refused"] > 0 and seen["accepted"] > 0, seen
 
 
 @pytest.mark.parametrize("text", CLASSICS, ids=range(len(CLASSICS)))
@@ -56,9 +63,3 @@ def test_hostile_classics_give_located_errors(text, tmp_path):
     for problem in info.value.problems:
         assert located(problem, str(path)), problem
 
-
-def test_fuzz_reached_both_outcomes():
-    if sum(counts.values()) == 0:
-        pytest.skip("run together with the fuzz test")
-    print(f"scenario fuzz: {counts}")
-    assert counts["refused"] > 0 and counts["accepted"] > 0, counts

@@ -1,4 +1,4 @@
-"""Gains in normalised form (hil_runner.tuning): K from a bandwidth reproduces the
+"""Gains in normalised form (hil_runner.scenario.tuning): K from a bandwidth reproduces the
 paper's printed K; M(q; a_d) from the regressor is plant.py's M; `gains: auto` makes RV
 and RVS converge on every shipped arm (and, in tests/runner/test_pose.py, on a UR5 read
 from its URDF that the constants were not chosen on, with an unknown 1.5 kg payload, in
