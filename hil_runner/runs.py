@@ -26,7 +26,7 @@ from .loop.record import Log
 from .package import Package, RunnerError
 from .report import exports, figures, tables
 from .report.metrics import summarise
-from .report.output import save_json, signals_deferred, write_run
+from .report.output import drawn, save_json, signals_deferred, write_run
 from .scenario import Scenario
 from .task import pose_error
 
@@ -168,7 +168,9 @@ def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force
         summary["files"] = ["log.npz", "per_second.csv"] + exports.write_mat(
             tmp, arrays, summary, lambda: reference_rates(sc, arrays["t"]))
         exports.write_per_second_csv(tmp / "per_second.csv", summary)
-        summary["figures"] = figures.figures([(summary, arrays)], tmp) if info.figures else []
+        save_json(tmp / "summary.json", summary)  # before the figures: they may fail
+        summary["figures"] = drawn(tmp, lambda: figures.figures([(summary, arrays)], tmp),
+                                   summary) if info.figures else []
         save_json(tmp / "summary.json", summary)
         (tmp / "tables.md").write_text(tables.tables([summary]))
 

@@ -26,7 +26,7 @@ def compare(runs, out, force):
       hil-run compare runs/paper-rv-sil runs/paper-rvs-sil --out runs/compare
     """
     from ..report import claims, figures, tables
-    from ..report.output import check_target, load_run, save_json, write_run
+    from ..report.output import check_target, drawn, load_run, save_json, write_run
 
     check_target(out, force, kind="comparison", inputs=runs)
     loaded = [load_run(r) for r in runs]
@@ -38,14 +38,15 @@ def compare(runs, out, force):
     checked = claims.check(loaded)
 
     def fill(tmp: Path) -> None:
-        names = figures.figures(loaded, tmp)
+        record: dict = {}
+        names = drawn(tmp, lambda: figures.figures(loaded, tmp), record)
         (tmp / "tables.md").write_text(tables.tables([s for s, _ in loaded]))
         if checked:  # the paper's claims are about its scenarios: only where they are run
             text = claims.as_text(checked)
             (tmp / "claims.md").write_text("# The paper's claims against our runs\n\n" + text
                                            + "\n")
         save_json(tmp / "compare.json", {"generator": "hil-run", "runs": [str(r) for r in runs],
-                                         "claims": checked, "figures": names})
+                                         "claims": checked, "figures": names, **record})
 
     write_run(out, force, fill, kind="comparison", inputs=runs)
     for s, _ in loaded:

@@ -86,8 +86,8 @@ def stopped_by(exc: Exception) -> str:
 
 
 def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[str],
-           meta: dict, kept: Path | None = None) -> None:
-    from ..report.output import save_json, signals_deferred, write_run
+           meta: dict, kept: Path | None = None, figures: bool = True) -> None:
+    from ..report.output import drawn, save_json, signals_deferred, write_run
     from ..sweep import report
 
     def fill(tmp: Path) -> None:
@@ -95,10 +95,15 @@ def _write(out: Path, force: bool, rows: list[dict], parsed: list, names: list[s
             for half in kept.glob(".*"):  # a run cut while its folder was being written
                 shutil.rmtree(half, ignore_errors=True)
             os.replace(kept, tmp / "runs")
+        # the data first, then the figures, which may fail without losing it
         meta["files"] = report.write_table(tmp, rows, meta["columns"])
-        meta["figures"] = report.figures(rows, parsed, names, tmp, meta.get("tolerance"))
-        (tmp / "tables.md").write_text(report.tables(meta))
+        meta["figures"] = []
         save_json(tmp / "sweep.json", meta)
+        (tmp / "tables.md").write_text(report.tables(meta))
+        if figures:
+            meta["figures"] = drawn(tmp, lambda: report.figures(
+                rows, parsed, names, tmp, meta.get("tolerance")), meta)
+            save_json(tmp / "sweep.json", meta)
 
     with signals_deferred():
         write_run(out, force, fill, kind="sweep")
@@ -126,6 +131,7 @@ class SweepArgs:
     keep_runs: bool
     quiet: bool
     fail_on_diverge: bool
+    figures: str
 
 
 sweep_options = functools.partial(
@@ -172,6 +178,9 @@ sweep_options = functools.partial(
     click.option("--fail-on-diverge", is_flag=True,
                  help=f"Exit {EXIT_DIVERGED} when any run diverged (for CI gates); the "
                       "sweep's files are written first."),
+    click.option("--figures", type=click.Choice(["png", "none"]), default="png",
+                 show_default=True, help="none: no figures (the table and sweep.json only). "
+                 "A figure that cannot be drawn is a warning: the runs are written first."),
 )
 
 
@@ -255,7 +264,7 @@ def _run_and_write(a: SweepArgs, s, names: list[str], parsed: list, samples_: li
             "runs_per_second": len(rows) / wall if wall else None,
             "rates": report.rates(rows, names), "columns": pl.columns([v.key for v in parsed]),
             "runs": "runs/SAMPLE-CONTROLLER (summary.json, log.npz)" if kept else None}
-    _write(out, a.force, rows, parsed, names, meta, kept)
+    _write(out, a.force, rows, parsed, names, meta, kept, a.figures == "png")
     for c, r in meta["rates"].items():
         rate = "-" if r["convergence_rate"] is None else f"{100 * r['convergence_rate']:.1f} %"
         click.echo(f"{c.upper()}: {r['converged']}/{r['runs']} converged ({rate}), "
@@ -263,8 +272,9 @@ def _run_and_write(a: SweepArgs, s, names: list[str], parsed: list, samples_: li
     done = f"{len(rows)}/{len(jobs)} runs in {wall:.1f} s"
     if interrupted:
         click.echo(f"hil-run: INTERRUPTED ({interrupted}) after {done}", err=True)
-    click.echo(f"hil-run: {done}; wrote {out}/ ({', '.join(meta['files'])}, sweep.json, "
-               f"tables.md, figures{', runs/' if kept else ''})", err=True)
+    written = [*meta["files"], "sweep.json", "tables.md", *meta["figures"]]
+    click.echo(f"hil-run: {done}; wrote {out}/ ({', '.join(written)}"
+               f"{', runs/' if kept else ''})", err=True)
     diverged = sum(1 for r in rows if r.get("diverged"))
     if code == 0 and a.fail_on_diverge and diverged:
         click.echo(f"hil-run: {diverged} run(s) diverged (--fail-on-diverge)", err=True)

@@ -315,3 +315,21 @@ def load_run(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         what = ", ".join(missing) + " missing" if missing else "of unequal length or type"
         raise RunnerError(f"{log_file}: damaged (fields {what}); rerun the run")
     return summary, arrays
+
+
+def drawn(folder: Path, draw: Callable[[], list[str]], record: dict) -> list[str]:
+    """``draw()``'s figure names; where drawing fails (a plotting library's refusal, a
+    full disk) a warning on stderr and in ``record["figure_error"]`` instead, and no
+    half-drawn file left: the data a run or sweep computed is never lost to a figure."""
+    before = set(folder.iterdir())
+    try:
+        return draw()
+    except Exception as exc:  # noqa: BLE001 - any failure of a figure is only a warning
+        for path in set(folder.iterdir()) - before:
+            if path.suffix == ".png":
+                path.unlink(missing_ok=True)
+        record["figure_error"] = f"{type(exc).__name__}: {exc}"
+        print(f"hil-run: warning: the figures could not be drawn ({record['figure_error']});"
+              " the data is written: `hil-run compare` draws a run's figures from its "
+              "folder", file=sys.stderr)
+        return []

@@ -130,7 +130,9 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float, float]:
     d = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / d
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return p, max(0.0, centre - half), min(1.0, centre + half)
+    # the interval holds the rate: rounding put centre + half 1e-16 below p = 1 (and a
+    # negative error bar, which matplotlib refuses)
+    return p, min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
 def _log_axis(ax, axis: str) -> None:
@@ -166,7 +168,8 @@ def _convergence(save, rows: list[dict], by: dict, varies: list, controllers: li
             counts = [int(m.sum()) for m in members]
             stats = np.array([wilson(int(ok[m].sum()), int(m.sum())) for m in members])
             rate, lo, hi = 100 * stats[:, 0], 100 * stats[:, 1], 100 * stats[:, 2]
-            line = ax.errorbar(centers, rate, yerr=[rate - lo, hi - rate], fmt="o-",
+            bars = [np.maximum(rate - lo, 0.0), np.maximum(hi - rate, 0.0)]  # NaN: empty bin
+            line = ax.errorbar(centers, rate, yerr=bars, fmt="o-",
                                capsize=3, label=f"{c.upper()} (95 % Wilson interval)")
             for xc, yc, nc in zip(centers, rate, counts, strict=True):
                 if nc and math.isfinite(yc):  # the runs each point stands on

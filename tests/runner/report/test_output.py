@@ -174,3 +174,19 @@ def test_a_signal_while_the_folder_is_written_is_in_its_summary(tmp_path, monkey
                                 "reason": "interrupted while writing (the run folder is "
                                           "complete)"}
     assert (tmp_path / "r" / "log.npz").is_file()
+
+
+def test_a_figure_that_fails_is_a_warning_and_the_run_is_written(tmp_path, monkeypatch):
+    from hil_runner.report import figures
+
+    def broken(runs, out):
+        (out / "fig4_tracking.png").write_bytes(b"half")
+        raise ValueError("a plotting library's refusal")
+
+    monkeypatch.setattr(figures, "figures", broken)
+    code, text = _sil(tmp_path / "run")
+    assert code == 0 and "warning: the figures could not be drawn" in text, text
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["figures"] == [] and "refusal" in summary["figure_error"]
+    assert (tmp_path / "run" / "log.npz").is_file() and summary["steps"] == 40
+    assert not list((tmp_path / "run").glob("*.png"))

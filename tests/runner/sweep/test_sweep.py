@@ -326,6 +326,65 @@ def test_wilson_interval_against_its_closed_forms():
     assert all(np.isnan(wilson(0, 0)))
 
 
+def test_wilson_interval_holds_the_rate_at_every_count():
+    """The bounds never cross the rate (6/6, 21/21, 0/11 put one 1e-16 past it before,
+    a negative error bar matplotlib refuses)."""
+    from hil_runner.sweep.report import wilson
+
+    for n in range(1, 400):
+        for k in range(n + 1):
+            p, lo, hi = wilson(k, n)
+            assert 0.0 <= lo <= p <= hi <= 1.0, (k, n, lo, p, hi)
+            assert 100 * p - 100 * lo >= 0 and 100 * hi - 100 * p >= 0
+
+
+def _failing_figures(monkeypatch):
+    from hil_runner.sweep import report
+
+    def broken(rows, varies, controllers, out, tolerance=None):
+        (out / "convergence.png").write_bytes(b"half a png")  # a figure cut short
+        raise ValueError("'yerr' must not contain negative values")
+
+    monkeypatch.setattr(report, "figures", broken)
+
+
+def test_a_figure_that_fails_loses_no_run(tmp_path, monkeypatch):
+    """Every finished run is written (runs.csv, sweep.json with the error, tables.md and
+    the kept run folders), the failure is a warning, the half-drawn figure is gone."""
+    _failing_figures(monkeypatch)
+    out = tmp_path / "sweep"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--keep-runs", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "warning: the figures could not be drawn" in r.output
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["completed"] == 10 and meta["figures"] == []
+    assert "negative values" in meta["figure_error"]
+    assert len(_table(out)) == 10 and (out / "tables.md").is_file()
+    assert len(list((out / "runs").iterdir())) == 10
+    assert not list(out.glob("*.png"))
+
+
+def test_figures_none_draws_nothing(tmp_path, monkeypatch):
+    _failing_figures(monkeypatch)  # would fail if called
+    out = tmp_path / "sweep"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), *SMALL, "--workers", "1",
+                                  "--figures", "none", "--out", str(out)])
+    assert r.exit_code == 0 and "warning" not in r.output, r.output
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["figures"] == [] and "figure_error" not in meta and len(_table(out)) == 10
+
+
+def test_all_or_none_converged_bins_draw(tmp_path):
+    """The issue's own case: one key of six values, every bin all or none converged."""
+    out = tmp_path / "sweep"
+    r = CliRunner().invoke(main, ["sweep", "--robot", str(PLANAR3), "--vary", "alpha=10",
+                                  "--samples", "6", "--duration", "1", "-q", "--workers",
+                                  "1", "--out", str(out)])
+    assert r.exit_code == 0 and "warning" not in r.output, r.output
+    assert "convergence.png" in json.loads((out / "sweep.json").read_text())["figures"]
+
+
 def _noisy_excitation(tmp_path) -> str:
     """planar3-excite with a 2^16-count encoder and a torque sensor's noise."""
     path = tmp_path / "exc-noisy.yaml"
