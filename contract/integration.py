@@ -3,9 +3,9 @@ each package (plant.py's ``step`` and plant_step.c's stage loops, in exact fract
 and the runner chooses from (the steps per period, docs/controllers.md "The plant").
 
 A package states which methods it has in its manifest (``plant_step.parts``, each with
-its order and stages); packages of earlier codegens lack the higher orders, and the
-runner then keeps to what they state. ``MAX_STEP`` is the longest step each method may
-take in a closed loop: at it each is at least as accurate as RK4 at 0.5 ms
+its order and stages), and the runner chooses among them. ``MAX_STEP`` is the longest
+step each method may take in a closed loop: at it each is at least as accurate as RK4
+at 0.5 ms
 (tests/runner/loop/test_plant_integration.py).
 """
 
@@ -67,9 +67,9 @@ BY_PART = {m.part: m for m in METHODS}
 
 def stated_methods(plant_step: dict) -> dict[int, int]:
     """{order: stages} of the methods a package's plant step (its manifest entry) states
-    (RK4 always: packages of earlier codegens state nothing)."""
+    (RK4 always)."""
     out = {4: RK4.stages}
-    for part, entry in plant_step.get("parts", {}).items():
+    for part, entry in plant_step["parts"].items():
         method = BY_PART.get(part)
         if method is not None and isinstance(entry, dict) and entry.get("order") == method.order:
             out[method.order] = int(entry.get("stages", method.stages))
@@ -81,4 +81,4 @@ def usable_methods(plant_step: dict) -> dict[int, int]:
     without Coulomb friction (sign(q_dot) is discontinuous: a high order buys nothing,
     and the shorter step resolves the velocity's sign changes more finely)."""
     methods = stated_methods(plant_step)
-    return methods if plant_step.get("coulomb_friction") is False else {4: methods[4]}
+    return {4: methods[4]} if plant_step["coulomb_friction"] else methods

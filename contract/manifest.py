@@ -6,7 +6,11 @@ and checks them against the C's own ``sizeof`` and HELLO. Both sides import the
 tables from here, so there is one copy of each.
 
 Schema versions: ``SCHEMA_VERSION`` changes when a field the runner reads changes
-meaning; a package with another schema is refused with the command that remakes it.
+meaning or becomes required; a package with another schema is refused with the command
+that remakes it, so no reader keeps a branch for packages of an earlier codegen.
+Schema 2 requires every field listed in REQUIRED (schema 1 let the lanes, the CasADi
+file, the controller's prefixes, the firmware's baud rate and the plant's methods be
+absent).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from pathlib import Path
 from .laws import LAWS
 from .located import InputError, read_bounded
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's to replace
 # the double kernels four states at a time (generator/emit/lanes.py writes the file, the
 # runner's c/batch.c, whose BATCH_LANES this is, runs it); manifest["lanes"]
@@ -265,7 +269,9 @@ class ManifestError(Exception):
 
 MAX_MANIFEST = 64 << 20  # bytes: a 12-joint arm's manifest is well under 1 MiB
 REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller", "protocol",
-            "plant_step", "spec_sha256")
+            "plant_step", "spec_sha256", "lanes", "casadi_functions", "versions",
+            "spec_copy", "controller.prefix", "protocol.default_baud", "plant_step.parts",
+            "plant_step.coulomb_friction")
 
 
 def read_manifest(package: str | Path) -> dict:
@@ -295,7 +301,17 @@ def read_manifest(package: str | Path) -> dict:
                             if (package / "spec.yaml").is_file() else
                             f"{package} has manifest schema {schema!r}, this version reads "
                             f"schema {SCHEMA_VERSION}: regenerate it with codegen from its spec")
-    missing = [k for k in REQUIRED if k not in manifest]
+    missing = [k for k in REQUIRED if not _has(manifest, k)]
     if missing:
         raise ManifestError(f"{path} lacks {', '.join(missing)}: regenerate the package")
     return manifest
+
+
+def _has(manifest: dict, dotted: str) -> bool:
+    """``manifest`` holds the entry ``a.b`` (a key of the dict under ``a``)."""
+    node = manifest
+    for key in dotted.split("."):
+        if not isinstance(node, dict) or key not in node:
+            return False
+        node = node[key]
+    return True

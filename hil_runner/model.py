@@ -169,10 +169,10 @@ class Model:
             import casadi as ca
 
             path = self.package.path / CASADI_FILE
-            made = self.package.manifest.get("versions", {}).get("casadi", "?")
+            made = self.package.manifest["versions"].get("casadi", "?")
             if not path.is_file():
-                raise RunnerError(f"{self.package.path} has no {CASADI_FILE} (made by an "
-                                  "older codegen): regenerate it")
+                raise RunnerError(f"{self.package.path} has no {CASADI_FILE} (deleted?): "
+                                  "regenerate the package with codegen")
             try:
                 fns = ca.StringDeserializer(path.read_text()).unpack()
             except Exception as exc:  # CasADi raises RuntimeError with its own text

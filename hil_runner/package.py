@@ -12,7 +12,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-from contract.manifest import MIN_BAUD, ManifestError, read_manifest
+from contract.manifest import ManifestError, read_manifest
 
 if TYPE_CHECKING:
     import numpy as np
@@ -85,8 +85,8 @@ class Package:
 
     @property
     def default_baud(self) -> int:
-        """The firmware's baud rate (packages of early codegens state none: 115200)."""
-        return int(self.manifest["protocol"].get("default_baud", MIN_BAUD))
+        """The firmware's baud rate: the least standard one whose period fits."""
+        return int(self.manifest["protocol"]["default_baud"])
 
     @property
     def plant(self) -> ModuleType:
@@ -123,13 +123,11 @@ def _inconsistent(m: dict) -> str:
         if wrong:
             return f"the controller's config field {wrong[0]} holds {fields.get(wrong[0])} " \
                    f"values, the arm needs {sizes[wrong[0]]}"
-        lanes = m.get("lanes")
-        if lanes is not None:
-            names = {k["name"] for k in m["kernels"]}
-            listed = lanes["kernels"]
-            if not isinstance(listed, list) or not all(
-                    isinstance(k, str) and k in names for k in listed):
-                return "its lanes entry lists kernels the package does not have"
+        names = {k["name"] for k in m["kernels"]}
+        listed = m["lanes"]["kernels"]
+        if not isinstance(listed, list) or not all(
+                isinstance(k, str) and k in names for k in listed):
+            return "its lanes entry lists kernels the package does not have"
     except (KeyError, TypeError, ValueError) as exc:
         return f"an entry is missing or of the wrong type ({exc})"
     return ""

@@ -27,9 +27,8 @@ work sizes here are small), header on, no main, no mex, and ``avoid_stack`` by b
   is a small RAM block.
 - double (the host build: SIL, tests, benchmarks): False. Intermediates are locals, so
   the compiler keeps them in registers; through ``w[]`` every one is a store and a
-  load, since ``w`` may alias the inputs and outputs (PUMA Coriolis matrix: 1162
-  instead of 1664 instructions per call at -O3 -mavx2 -mfma, 1760 instead of 2144
-  at -O2).
+  load, since ``w`` may alias the inputs and outputs (the instruction counts are in
+  docs/target.md, "CasADi's C, made portable").
 """
 
 from __future__ import annotations

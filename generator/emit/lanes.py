@@ -14,11 +14,8 @@ scalar one).
 Layout: ``arg[i]`` and ``res[o]`` point to blocks of ``LANES`` values per nonzero,
 ``block[k * LANES + lane]``; the caller (the runner's batch loop) transposes rows
 into blocks and back. Without GNU C vectors (another compiler) the file compiles to
-one width query that says 0, so nothing uses it.
-
-Measured at the time of writing on this project's 2-vCPU x86-64 VM, one thread, the
-Panda's inverse dynamics: 134 ns a state scalar, 44 ns in lanes built for AVX2 (the
-target_clones build chosen when the library loads), 116 ns in the SSE2 baseline.
+one width query that says 0, so nothing uses it. What it gains is measured by
+bench/model_api.py (docs/python-api.md).
 """
 
 from __future__ import annotations

@@ -134,8 +134,8 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
     env.filters["fmi"] = _fmi_value
     sfx = "" if precision == "double" else "_float"
     if part == "plant":
-        parts = man["plant_step"].get("parts", {})
-        if not (package / "plant_step.c").is_file() or "sensors" not in parts:
+        parts = man["plant_step"]["parts"]
+        if not (package / "plant_step.c").is_file():
             raise FmuError(f"{package} has no plant step (plant_step.c with its sensors "
                            "kernel): regenerate it with codegen")
         if precision != "double":
@@ -179,7 +179,7 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
                                        sort_keys=True).encode())
     guid = "{" + str(uuid.UUID(bytes=digest.digest()[:16])) + "}"
     ctx = dict(identifier=identifier, prefix=robot, part=part,
-               cp=man["controller"].get("prefix", {}).get(precision, robot),
+               cp=man["controller"]["prefix"][precision],
                precision=precision, n=n,
                nr=table.count["Real"], ni=table.count["Integer"], guid=guid, off=off,
                r_kind=_kinds(table, "Real"), i_kind=_kinds(table, "Integer"),

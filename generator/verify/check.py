@@ -148,7 +148,7 @@ def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int 
             f"{spec_path} is not the spec {package} was made from (sha256 "
             f"{spec.sha256[:12]} against the package's {manifest['spec_sha256'][:12]}): "
             f"verify the package against its own copy (`codegen verify {package}` reads "
-            f"{package}/{manifest.get('spec_copy', 'spec.yaml')}), or generate a new package "
+            f"{package}/{manifest['spec_copy']}), or generate a new package "
             f"from {spec_path} into another folder (`codegen {spec_path} --out NEW_FOLDER`)")
     plant = _plant_module(package / "plant.py")
     by_kernel = {}
@@ -305,7 +305,7 @@ def table(rows: list[Row]) -> str:
 def find_spec(package: Path, manifest: dict) -> Path | None:
     """The package's own copy of its spec (packages since the copy was added), else the
     shipped spec of the same name whose hash matches."""
-    own = package / manifest.get("spec_copy", "spec.yaml")
+    own = package / manifest["spec_copy"]
     if own.is_file():
         return own
     import hashlib

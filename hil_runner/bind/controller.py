@@ -26,8 +26,8 @@ def _struct(name: str, fields: list[dict], real, head: list | None = None):
 
 def controller_prefix(pkg: Package, precision: str) -> str:
     """<prefix>_ctrl_init, <prefix>_real of the ``precision`` build (manifest
-    controller.prefix; the robot's name in packages made before it)."""
-    return pkg.manifest["controller"].get("prefix", {}).get(precision, pkg.name)
+    controller.prefix)."""
+    return pkg.manifest["controller"]["prefix"][precision]
 
 
 class Controller:
@@ -74,8 +74,7 @@ class Controller:
 
     @property
     def prefix(self) -> str:
-        """The C names of this build's API: <robot> (double), <robot>_float (float); a
-        package of an earlier codegen names both <robot>."""
+        """The C names of this build's API: <robot> (double), <robot>_float (float)."""
         return controller_prefix(self.pkg, self.precision)
 
     def init(self, config) -> int:

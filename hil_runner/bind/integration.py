@@ -3,16 +3,15 @@ methods, in how many steps (docs/controllers.md, "The plant").
 
 The methods are the contract's table (``contract.integration``); which of them a
 package has is what its manifest states (``plant_step.parts``, each entry with its
-order and stages). Packages of earlier codegens lack the higher orders or say nothing
-of them, and keep to RK4.
+order and stages).
 """
 
 from __future__ import annotations
 
 import math
 
+from contract import integration
 from contract.integration import BY_ORDER, usable_methods
-from contract.integration import stated_methods as contract_stated
 
 from ..package import Package
 
@@ -29,7 +28,7 @@ def plant_substeps(ts: float, order: int = 4) -> int:
 
 def stated_methods(pkg: Package) -> dict[int, int]:
     """{order: stages} of the methods the package's plant step has (RK4 always)."""
-    return contract_stated(pkg.manifest["plant_step"])
+    return integration.stated_methods(pkg.manifest["plant_step"])
 
 
 def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:

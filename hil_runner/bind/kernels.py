@@ -267,7 +267,7 @@ class Kernels:
         self._run_threads.restype = ctypes.c_int64
         self.entries = {k["name"].removeprefix(f"{pkg.name}_"): k
                         for k in pkg.manifest["kernels"]}
-        fd = pkg.manifest.get("plant_step", {}).get("parts", {}).get("forward_dynamics")
+        fd = pkg.manifest["plant_step"]["parts"].get("forward_dynamics")
         if isinstance(fd, dict) and "inputs" in fd:
             n = pkg.n
             shapes = {"q": n, "cs": 2 * n, "q_dot": n, "tau": n, "payload_delta": 1,
@@ -301,8 +301,8 @@ class Kernels:
         """The package's kernels four states at a time by C name, when it has them and
         they are as wide as c/batch.c's blocks (none where the compiler had no GNU C
         vectors: the width function says 0)."""
-        lanes = pkg.manifest.get("lanes")
-        if not isinstance(lanes, dict) or not pkg.has(LANES_FILE):
+        lanes = pkg.manifest["lanes"]
+        if not pkg.has(LANES_FILE):  # a damaged package still runs its scalar kernels
             return {}
         width = getattr(self.lib, f"{pkg.name}_lanes_width", None)
         if width is None or width() != LANES or lanes.get("width") != LANES:

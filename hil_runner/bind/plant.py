@@ -18,8 +18,7 @@ PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
 
 def plant_cflags(pkg: Package) -> list[str]:
     """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK5 and
-    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels (packages
-    of earlier codegens lack one or both)."""
+    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels."""
     return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in sorted(stated_methods(pkg))
                                       if o != 4]
 
@@ -32,9 +31,6 @@ class PlantStep:
 
     def __init__(self, pkg: Package, ts: float, build_dir: Path | None = None,
                  payload_delta: float = 0.0):
-        if "parts" not in pkg.manifest["plant_step"]:
-            raise RunnerError(f"{pkg.path} has no plant_substep/plant_sensors kernels (made by "
-                              "an older codegen): regenerate it")
         self.ts = float(ts)
         self.integration = plant_integration(pkg, ts)
         self.lib = ctypes.CDLL(str(build_library(

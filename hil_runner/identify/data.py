@@ -296,9 +296,9 @@ def lowpass(x: np.ndarray, fs: float, cutoff: float) -> np.ndarray:
     from scipy.signal import butter, filtfilt
 
     b, a = butter(4, cutoff / (fs / 2))
-    # padded by odd extension over PAD_CONSTANTS of the filter's time constants (SciPy's
-    # default, 15 samples, left transients of 0.1 rad/s^2 in the first and last kept
-    # accelerations, which cost the PUMA's wrist parameters 60-80x their bound)
+    # padded by odd extension over PAD_CONSTANTS of the filter's time constants: SciPy's
+    # default (15 samples) leaves transients in the first and last kept accelerations
+    # (docs/identify.md, "Choices, measured")
     pad = min(int(math.ceil(PAD_CONSTANTS * fs / cutoff)), len(x) - 1)
     return filtfilt(b, a, x, axis=0, padlen=pad)
 
@@ -353,8 +353,8 @@ def motion_bandwidth(q: np.ndarray, fs: float) -> float:
 def default_cutoff(q: np.ndarray, fs: float) -> float:
     """BAND_FACTOR times the motion's bandwidth, at most a tenth of the sampling rate: a
     cutoff tied to the sampling rate alone (100 Hz at 1 kHz) lets a 2^16-count encoder's
-    steps, differentiated twice, swamp a slow motion's accelerations (on the PUMA's SIL
-    excitation: its torque predicted 144x off the noise floor, 1.0-1.9x at 5 Hz)."""
+    steps, differentiated twice, swamp a slow motion's accelerations (docs/identify.md,
+    "Choices, measured")."""
     return float(min(fs / 10, max(BAND_FACTOR * motion_bandwidth(q, fs), 50 * fs / len(q))))
 
 

@@ -50,8 +50,8 @@ from .choices import CRITERIA
 
 POSITION_MARGIN = 0.05  # of each joint's range, kept clear at both ends
 # the shares of the velocity and torque limits the motion may take by default: the
-# rest is the controller's, to track from estimates that are off (planar3's paper
-# gains, at 0.9 and 0.8, saturate within 0.1 s and diverge; at 0.5 they track)
+# rest is the controller's, to track from estimates that are off (docs/identify.md,
+# "Choices, measured")
 VELOCITY_SHARE = 0.5
 TORQUE_SHARE = 0.5
 KAPPA = 3.0  # cond(J) along the design at most this times the base path's worst

@@ -150,9 +150,8 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
         a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     else:  # wls, and pc-wls's weights
         # each joint's noise from the residuals of the last fit, WLS_PASSES times: OLS's
-        # residuals carry its misfit of the strong joints into the weak ones (the PUMA's
-        # wrist, 1e-4 of the shoulder's torque), whose rows one pass then weighs 10-100x
-        # too little (its wrist parameters came out 60-80x their Cramér-Rao bound)
+        # residuals carry its misfit of the strong joints into the weak ones, whose rows
+        # one pass then weighs far too little (docs/identify.md, "Choices, measured")
         for _ in range(WLS_PASSES):
             w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
             Hw, tw = H * w[:, None], tau * w
@@ -240,9 +239,9 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     n, p = pkg.n, H.shape[1]
     Z = regressor(pkg, Samples(s.t, *s.reference, s.tau, s.sources), build_dir)
     # a reference far from the measured motion gives weak instruments, and IV's spread
-    # then grows without bound (a redundant arm's run moves its null space its own way:
-    # the PUMA's wrist went 0.9 rad from the scenario's tracked motion, its estimates
-    # thousands of bounds off); measured in joint space, where q's own noise is small
+    # then grows without bound (a redundant arm's run moves its null space its own way;
+    # docs/identify.md, "Choices, measured"); measured in joint space, where q's own
+    # noise is small
     moved = np.sqrt(np.mean((s.q - s.q.mean(axis=0)) ** 2, axis=0))
     apart = np.sqrt(np.mean((s.reference[0] - s.q) ** 2, axis=0)) / np.maximum(moved, 1e-12)
     far = [(pkg.joint_names[j], apart[j]) for j in range(n)
@@ -271,13 +270,13 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
     Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
     if _filtered_white(r, s):
         # residuals of the torque's noise alone: the sandwich under the filter's
-        # correlation, as WLS's (one run's deviation strays 4 % from the spread over
-        # the UR5's first 100 closed-loop runs; the jackknife's 21 % over 400)
+        # correlation, as WLS's, which strays less from run to run than the jackknife
+        # (docs/identify.md, "How good the standard deviations are")
         return a, _correlated_cov(Hw, s, n, Zw), r
     # otherwise (q's differentiated noise in the residuals, which cancels over the
-    # record and a sandwich would count 26 times over on planar3's noisy-q test), the
-    # jackknife: Z^T W H and Z^T W tau per sample, summed per block, each of its fits
-    # the whole sum less one block's
+    # record and a sandwich would count many times over), the jackknife: Z^T W H and
+    # Z^T W tau per sample, summed per block, each of its fits the whole sum less one
+    # block's
     blocks = np.array_split(np.arange(s.count), min(JACKKNIFE_BLOCKS, s.count))
     parts = [(Zw[rows].T @ Hw[rows], Zw[rows].T @ tw[rows])
              for rows in (slice(b[0] * n, (b[-1] + 1) * n) for b in blocks)]

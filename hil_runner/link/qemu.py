@@ -87,8 +87,8 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     _need("arm-none-eabi-gcc")
     fw = pkg.path / "firmware"
     if not (fw / BOARD.hal).is_file() or not (fw / BOARD.linker_script).is_file():
-        raise RunnerError(f"{pkg.path} has no Cortex-M HAL (made by an older codegen): "
-                          "regenerate it with codegen")
+        raise RunnerError(f"{pkg.path} has no firmware/{BOARD.hal} or {BOARD.linker_script} "
+                          "(deleted?): regenerate it with codegen")
     ts_us = int(round(ts * 1e6))
     if abs(ts_us - ts * 1e6) > 1e-6 or ts_us < 1:
         raise RunnerError(f"--target {TARGET} runs whole microseconds of period: Ts = {ts:g} s "

@@ -143,12 +143,9 @@ def test_the_rule_takes_the_cheapest_method_and_rk4_for_coulomb_friction():
     assert plant_integration(smooth, 1e-4) == (4, 1)
     for ts in (0.005, 0.001, 0.0005):
         assert plant_integration(coulomb, ts) == (4, int(np.ceil(ts / 5e-4 - 1e-9)))
-    # packages of earlier codegens: no fifth-order kernel; neither high order nor the
-    # friction flag (RK4 only)
+    # the rule chooses among the methods a package states, RK4 always
     assert plant_integration(_without(smooth, "substep_rk5"), 0.001) == (6, 1)
-    old = _without(smooth, "substep_rk5", "substep_rk6")
-    del old.manifest["plant_step"]["coulomb_friction"]
-    assert plant_integration(old, 0.005) == (4, 10)
+    assert plant_integration(_without(smooth, "substep_rk5", "substep_rk6"), 0.005) == (4, 10)
 
 
 def test_the_increment_series_are_cos_and_sin_to_rounding():
