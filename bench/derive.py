@@ -29,11 +29,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from generator.model import RobotModel  # noqa: E402
 from generator.numeric.base_parameters import find_base_parameters  # noqa: E402
 from generator.numeric.casadi_bridge import operation_counts, to_casadi_function  # noqa: E402
 from generator.numeric.kernels import kernel_list  # noqa: E402
 from generator.numeric.regroup import regrouped_inertias  # noqa: E402
+from generator.robot_model import RobotModel  # noqa: E402
 from generator.spec import load_spec, parse_spec  # noqa: E402
 from generator.symbolic.dynamics import derive_dynamics  # noqa: E402
 from generator.symbolic.kinematics import derive_kinematics  # noqa: E402
@@ -101,8 +101,8 @@ def whole_package(spec) -> dict:
     """codegen's model and every file of the package, in this process."""
     import resource
 
-    from generator.emit.package import render_package
-    from generator.model import build_model
+    from generator.emit.package_files import render_package
+    from generator.robot_model import build_model
 
     t0 = time.process_time()
     w0 = time.perf_counter()
@@ -210,8 +210,8 @@ def one_package(kind: str, n: int) -> dict:
     """The whole package of one arm in this process: CPU seconds and peak RSS."""
     import resource
 
-    from generator.emit.package import render_package
-    from generator.model import build_model
+    from generator.emit.package_files import render_package
+    from generator.robot_model import build_model
 
     text = planar_text(n) if kind == "planar" else spatial_text(n)
     t0 = time.process_time()

@@ -108,8 +108,8 @@ def package(robot: str, work: Path):
     dist = metadata.distribution("example-robot-data")
     urdf = Path(str(dist.locate_file(
         "cmeel.prefix/share/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf")))
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
+    from generator.emit.package_files import render_package, write_package
+    from generator.robot_model import build_model
     from generator.spec import parse_spec
     from generator.spec.urdf import spec_text
 

@@ -81,7 +81,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     and emit its package.
 
     \b
-    Other commands (each has its own --help):
+    Other commands (each has its own --help; codegen --help lists them):
       codegen verify DIR    check a generated package against its spec
       codegen fmu DIR ...   its plant or controller as an FMI 2.0 FMU
       codegen examples      the example arms shipped; codegen example NAME prints one
@@ -103,7 +103,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     """
     from contract.located import InputError
 
-    from .emit.package import PackageError, diff_package, write_package
+    from .emit.package_files import PackageError, diff_package, write_package
     from .spec import SpecError, load_spec, parse_spec
 
     urdf_only = {"--base": base, "--tip": tip, "--task": task, "--uncertain": uncertain,
@@ -131,7 +131,7 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
             robot = load_spec(spec)
             text = spec.read_text(encoding="utf-8") if identified is not None else ""
         if identified is not None:
-            from .spec.identified import identified_spec
+            from .spec.from_identified import identified_spec
 
             _write_spec(spec_out, identified_spec(text, robot, identified, str(spec)),
                         f"{spec_out} ({robot.name} with {identified.name}'s parameters)")
@@ -168,9 +168,9 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
 def _derive(robot, spec: Path, precision: str, verbose: bool):
     """The model and the package's files, with a progress bar; exit 2 (nothing written)
     for an arm that is not well posed."""
-    from .emit.package import RENDER_STEPS, ModelError, render_package
-    from .model import MODEL_TICKS, build_model
+    from .emit.package_files import RENDER_STEPS, ModelError, render_package
     from .progress import Progress
+    from .robot_model import MODEL_TICKS, build_model
 
     t0 = time.perf_counter()
     done: list[tuple[str, float]] = []
@@ -213,24 +213,52 @@ def _derive(robot, spec: Path, precision: str, verbose: bool):
     return model, files
 
 
+# the commands besides generating a package, imported only when asked for (verify
+# imports SymPy and CasADi)
+COMMANDS = {"verify": ("generator.verify.check", "verify"),
+            "fmu": ("generator.fmu.cli", "fmu"),
+            "examples": ("generator.examples", "examples"),
+            "example": ("generator.examples", "example")}
+
+
+class _SpecFirst(click.Group):
+    """``codegen SPEC ...`` generates (the ``generate`` command): a first word that names
+    no command is the spec; ``codegen COMMAND ...`` runs the command."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return ["generate", *COMMANDS]
+
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
+        if name == "generate":
+            return main
+        if name not in COMMANDS:
+            return None
+        import importlib
+
+        module, attr = COMMANDS[name]
+        return getattr(importlib.import_module(module), attr)
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if args and args[0] not in (*self.list_commands(ctx), "-h", "--help", "--version"):
+            args = ["generate", *args]
+        return super().parse_args(ctx, args)
+
+
+@click.group(cls=_SpecFirst, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="manipgen", prog_name="codegen")
+def codegen() -> None:
+    """Robot spec -> verified C kernels, controllers, firmware, numpy plant and manifest.
+
+    \b
+    codegen SPEC [OPTIONS]   derive SPEC's model and write its package (the generate
+                             command: codegen generate --help)
+    codegen COMMAND ...      one of the commands below (each has its own --help)
+    """
+
+
 def entry() -> None:
-    """Console script: ``codegen verify DIR ...``, ``codegen fmu DIR ...``, ``codegen
-    examples``, ``codegen example NAME`` or ``codegen SPEC ...``."""
-    if len(sys.argv) > 1 and sys.argv[1] == "verify":
-        from .verify.check import main as verify_main
-
-        verify_main(sys.argv[2:])
-    elif len(sys.argv) > 1 and sys.argv[1] == "fmu":
-        from .fmu.cli import fmu
-
-        fmu.main(sys.argv[2:], prog_name="codegen fmu")
-    elif len(sys.argv) > 1 and sys.argv[1] in ("examples", "example"):
-        from . import examples
-
-        command = examples.examples if sys.argv[1] == "examples" else examples.example
-        command.main(sys.argv[2:], prog_name=f"codegen {sys.argv[1]}")
-    else:
-        main()
+    """Console script ``codegen``."""
+    codegen.main(prog_name="codegen")
 
 
 if __name__ == "__main__":  # pragma: no cover

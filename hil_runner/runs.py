@@ -28,7 +28,7 @@ from .report import exports, figures, tables
 from .report.metrics import summarise
 from .report.output import drawn, save_json, signals_deferred, write_run
 from .scenario import Scenario
-from .task import pose_error
+from .task_error import pose_error
 
 LOOPS = ("auto", "c", "python")
 PLANTS = ("c", "python")
@@ -106,7 +106,7 @@ def choose_loop(pkg: Package, sc: Scenario, ctrl, duration: float, loop: str = "
 
 
 @dataclass
-class Ran:
+class RunResult:
     """A run's log, its wall time (the loop's alone: nothing compiled inside it) and the
     loop that ran it."""
 
@@ -118,7 +118,7 @@ class Ran:
 def run(pkg: Package, sc: Scenario, ctrl, duration: float | None = None, *,
         loop: str = "auto", plant: str = "c", builds: Builds | None = None,
         progress: Callable[[int], None] | None = None,
-        measurement_hook: Callable | None = None) -> Ran:
+        measurement_hook: Callable | None = None) -> RunResult:
     """Run ``ctrl`` (a compiled ``Controller``, or any controller object, e.g. the
     firmware behind a link) on ``sc`` for ``duration`` s (the scenario's by default)."""
     duration = sc.duration if duration is None else duration
@@ -133,7 +133,7 @@ def run(pkg: Package, sc: Scenario, ctrl, duration: float | None = None, *,
         t0 = time.perf_counter()
         log = pyloop.run(pkg, sc, ctrl, step, duration, progress=progress,
                          measurement_hook=measurement_hook)
-    return Ran(log, time.perf_counter() - t0, kind)
+    return RunResult(log, time.perf_counter() - t0, kind)
 
 
 @dataclass
@@ -148,7 +148,7 @@ class RunInfo:
     figures: bool = True  # --figures none: a script's or a loop's run, without PNGs
 
 
-def finish(pkg: Package, sc: Scenario, ran: Ran, info: RunInfo, out: Path, force: bool
+def finish(pkg: Package, sc: Scenario, ran: RunResult, info: RunInfo, out: Path, force: bool
            ) -> dict:
     """Summarise and write the run folder atomically (signals wait until it is written);
     returns the summary. A run that diverged or was interrupted is written as well."""

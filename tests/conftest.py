@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from generator.model import RobotModel, build_model
 from generator.numeric.kernels import casadi_functions
+from generator.robot_model import RobotModel, build_model
 from generator.spec import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -149,8 +149,8 @@ def ur5_pose_package(tmp_path_factory) -> Path:
     derivation is 8 s that test_pose and test_cortex_m paid each."""
     import fcntl
 
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
+    from generator.emit.package_files import render_package, write_package
+    from generator.robot_model import build_model
     from generator.spec import parse_spec
     from generator.spec.urdf import spec_text
 

@@ -52,14 +52,14 @@ def render_controller(env, manifest: dict, target: CTarget) -> dict[str, str]:
         faults=ctrl["faults"], kinds=ctrl["kinds"], safe_modes=ctrl["safe_modes"],
         safe_mode_docs=SAFE_MODE_DOCS, cos=target.cos, sin=target.sin, pose=pose,
         portable_trig=target.portable_trig, sincos=sincos_c() if target.portable_trig else "",
-        config_fields=[_c(f, target.controller_prefix(robot)) for f in ctrl["config_fields"]],
-        state_fields=[_c(f, target.controller_prefix(robot)) for f in ctrl["state_fields"]],
+        config_fields=[_c_typed(f, target.controller_prefix(robot)) for f in ctrl["config_fields"]],
+        state_fields=[_c_typed(f, target.controller_prefix(robot)) for f in ctrl["state_fields"]],
         sz_arg=work["arg"], sz_res=work["res"], sz_iw=work["iw"], sz_w=work["w"], **d)
     return {f"{stem}.{t.split('.')[1]}": env.get_template(t).render(**ctx)
             for t in target.templates}
 
 
-def _c(f: dict, cp: str) -> dict:
+def _c_typed(f: dict, cp: str) -> dict:
     """A manifest field with its C type spelled for the build's real type (``cp``: the
     controller prefix), and its C size (no zero-length arrays)."""
     return {**f, "ctype": f"{cp}_real" if f["ctype"] == "real" else f["ctype"],

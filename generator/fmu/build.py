@@ -25,7 +25,7 @@ from contract.integration import BY_ORDER, usable_methods
 from contract.manifest import DEFAULT_TS, ManifestError, read_manifest
 from contract.native import BuildError, build
 
-from ..emit.package import template_env
+from ..emit.package_files import template_env
 from .variables import controller_variables, default_config, plant_variables, used_units
 
 PARTS = ("plant", "controller")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import sympy as sp
 
-from ..model import RobotModel
+from ..robot_model import RobotModel
 from ..symbolic.engine import LazyMatrix, matmul, substitute
 from ..symbolic.kinematics import rotation_matrix, rotation_vector, skew
 from . import rotation

@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..model import RobotModel
+from ..robot_model import RobotModel
 
 SAMPLES = 24
 RANK_TOL = 1e-9  # of the largest singular value

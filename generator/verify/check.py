@@ -23,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+import click
 import numpy as np
 import symengine as se
 import sympy as sp
@@ -135,8 +136,8 @@ def _symbolic_truth(kernel) -> list:
 
 def verify_package(package: Path, spec_path: Path, samples: int = 64, seed: int = 0,
                    progress=None) -> list[Row]:
-    from ..model import build_model
     from ..numeric.kernels import casadi_functions, kernel_list
+    from ..robot_model import build_model
     from ..spec import load_spec
     from .compiled import CompiledKernels
 
@@ -318,54 +319,54 @@ def find_spec(package: Path, manifest: dict) -> Path | None:
     return None
 
 
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("package", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--spec", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="The spec the package came from (default: the package's own copy, "
+                   "spec.yaml).")
+@click.option("--samples", type=click.IntRange(4, 100000), default=64, show_default=True,
+              help="Random states per kernel (every fourth near-singular).")
+@click.option("--seed", type=int, default=0, show_default=True)
+def verify(package: Path, spec: Path | None, samples: int, seed: int) -> None:
+    """Check every kernel of PACKAGE against its symbolic model; print worst errors,
+    and the rank and condition of its Y_d (the base parameters identifiable).
+
+    \b
+    Examples:
+      codegen verify generated/planar3
+      codegen verify generated/myarm --spec myarm.yaml --samples 256
+    """
+    from ..spec import SpecError
+
+    try:
+        manifest = read_manifest(package)
+    except ManifestError as exc:
+        click.echo(f"codegen verify: {exc}", err=True)
+        sys.exit(2)
+    spec = spec or find_spec(package, manifest)
+    if spec is None:
+        click.echo(f"codegen verify: {package} has no copy of its spec (spec.yaml) and no "
+                   f"{manifest['spec_file']} with its sha256 was found: pass --spec",
+                   err=True)
+        sys.exit(2)
+    n = len(manifest["kernels"])
+    try:
+        with click.progressbar(length=n, label=f"  verifying {n} kernels", file=sys.stderr,
+                               show_eta=False) as bar:
+            rows = verify_package(package, spec, samples, seed, bar.update)
+    except (ValueError, SpecError) as exc:
+        click.echo(f"codegen verify: {exc}", err=True)
+        sys.exit(2)
+    click.echo(table(rows))
+    bad = [r.kernel for r in rows if not r.ok]
+    if bad:
+        click.echo(f"codegen verify: MISMATCH in {', '.join(bad)}", err=True)
+        sys.exit(1)
+    click.echo(f"codegen verify: {package}: all {len(rows)} checks within bounds", err=True)
+
+
 def main(argv: list[str] | None = None) -> None:
-    import click
-
-    @click.command(context_settings={"help_option_names": ["-h", "--help"]})
-    @click.argument("package", type=click.Path(file_okay=False, path_type=Path))
-    @click.option("--spec", type=click.Path(dir_okay=False, path_type=Path), default=None,
-                  help="The spec the package came from (default: the package's own copy, "
-                       "spec.yaml).")
-    @click.option("--samples", type=click.IntRange(4, 100000), default=64, show_default=True,
-                  help="Random states per kernel (every fourth near-singular).")
-    @click.option("--seed", type=int, default=0, show_default=True)
-    def verify(package: Path, spec: Path | None, samples: int, seed: int) -> None:
-        """Check every kernel of PACKAGE against its symbolic model; print worst errors,
-        and the rank and condition of its Y_d (the base parameters identifiable).
-
-        \b
-        Examples:
-          codegen verify generated/planar3
-          codegen verify generated/myarm --spec myarm.yaml --samples 256
-        """
-        from ..spec import SpecError
-
-        try:
-            manifest = read_manifest(package)
-        except ManifestError as exc:
-            click.echo(f"codegen verify: {exc}", err=True)
-            sys.exit(2)
-        spec = spec or find_spec(package, manifest)
-        if spec is None:
-            click.echo(f"codegen verify: {package} has no copy of its spec (spec.yaml) and no "
-                       f"{manifest['spec_file']} with its sha256 was found: pass --spec",
-                       err=True)
-            sys.exit(2)
-        n = len(manifest["kernels"])
-        try:
-            with click.progressbar(length=n, label=f"  verifying {n} kernels", file=sys.stderr,
-                                   show_eta=False) as bar:
-                rows = verify_package(package, spec, samples, seed, bar.update)
-        except (ValueError, SpecError) as exc:
-            click.echo(f"codegen verify: {exc}", err=True)
-            sys.exit(2)
-        click.echo(table(rows))
-        bad = [r.kernel for r in rows if not r.ok]
-        if bad:
-            click.echo(f"codegen verify: MISMATCH in {', '.join(bad)}", err=True)
-            sys.exit(1)
-        click.echo(f"codegen verify: {package}: all {len(rows)} checks within bounds", err=True)
-
+    """``python -m generator.verify.check DIR``: the same as ``codegen verify DIR``."""
     verify.main(args=argv, prog_name="codegen verify", standalone_mode=True)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..package import Package, RunnerError
 from .build import build_library
-from .integration import ZERO_STEP, plant_integration, stated_methods
+from .substeps import ZERO_STEP, plant_integration, stated_methods
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
 

@@ -263,7 +263,7 @@ def setup(robot: Path | None, scenario: str, kinds: list[str] | None = None,
     output folder, checked to be writable and not an earlier result without --force."""
     from ..report.output import check_target
     from ..scenario import load_scenario, resolve_scenario
-    from ..scenario.model import MAX_STEPS
+    from ..scenario.definitions import MAX_STEPS
 
     scenario_file = resolve_scenario(scenario)
     pkg = load_package(robot if robot is not None else find_robot(scenario_file))

@@ -193,9 +193,9 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
     """
     from ..identify.excite import SHRINK, design, tracked_design
     from ..identify.excite_report import figure, report
+    from ..scenario.definitions import MAX_TURN_PER_PERIOD as MAX_TURN
+    from ..scenario.definitions import RUN_NAME
     from ..scenario.fourier import highest_turn
-    from ..scenario.model import MAX_TURN_PER_PERIOD as MAX_TURN
-    from ..scenario.model import RUN_NAME
 
     report_path = out.with_name(out.stem + "-report.md")
     png = out.with_name(out.stem + ".png")

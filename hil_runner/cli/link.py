@@ -15,7 +15,7 @@ from contract.firmware_targets import FIRMWARE_TARGETS, HOST
 
 from ..package import Package, RunnerError
 from ..scenario import Circle
-from ..scenario.model import computed_in_c
+from ..scenario.definitions import computed_in_c
 from .common import (
     EXIT_CODES,
     Number,

@@ -16,10 +16,10 @@ from contract.task import position_axes
 
 from ..bind import PLANT_SOURCE, Controller, build_library, plant_cflags
 from ..bind.controller import controller_prefix
-from ..bind.integration import plant_integration
+from ..bind.substeps import plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
-from ..scenario.model import computed_in_c
+from ..scenario.definitions import computed_in_c
 from . import record
 from .pyloop import Sensors
 from .record import Interrupted, Log, Recorder, RunStats, growth_reason, make_log, non_finite_reason

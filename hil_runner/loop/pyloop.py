@@ -20,7 +20,7 @@ import numpy as np
 
 from contract.task import position_axes
 
-from ..bind.integration import ZERO_STEP, plant_integration
+from ..bind.substeps import ZERO_STEP, plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 from .record import (

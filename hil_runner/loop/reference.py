@@ -14,7 +14,7 @@ import numpy as np
 from contract.manifest import FAULTS, KINDS
 
 from ..scenario import ControllerConfig
-from ..task import task_error
+from ..task_error import task_error
 
 FAULT = {f.name: f.bit for f in FAULTS}  # the flag codes are the contract's; the maths is ours
 RV, RVS, BASELINE = KINDS["rv"], KINDS["rvs"], KINDS["baseline"]

@@ -11,7 +11,7 @@ from contract.task import orientation_rows, position_axes
 from ..loop.record import Log
 from ..package import Package
 from ..scenario import Scenario
-from ..task import pose_error
+from ..task_error import pose_error
 
 MEAN_DEFINITION = ("mean of the position error |p - p_d| sampled at t = 1, 2, ... s (the "
                    "paper's Table 3); mean_position_error_every_step averages every step")

@@ -6,9 +6,9 @@ plant's options) and gains in normalised form turned into matrices from the mode
 (``gains``, ``tuning``). Reads only the package and the contract.
 """
 
+from .definitions import Circle, ControllerConfig, PlantOptions, Scenario, ScenarioError
 from .fourier import Fourier
 from .load import load_scenario, resolve_scenario, shipped_scenarios
-from .model import Circle, ControllerConfig, PlantOptions, Scenario, ScenarioError
 
 __all__ = ["Circle", "Fourier", "ControllerConfig", "PlantOptions", "Scenario", "ScenarioError",
            "load_scenario", "resolve_scenario", "shipped_scenarios"]

@@ -15,7 +15,7 @@ from contract.task import position_axes
 
 from ..package import Package
 from . import tuning
-from .model import ScenarioError
+from .definitions import ScenarioError
 from .reader import Reader
 
 FORMS = {"K": "bandwidth", "alpha": "fraction", "Gamma_d": "rate", "Gamma_k": "rate",

@@ -28,11 +28,8 @@ from contract.manifest import DEFAULT_TS, KINDS, SAFE_MODES
 from contract.task import is_pose
 
 from ..package import Package, RunnerError
-from ..task import pose_error
-from .fourier import FOURIER_KEYS, Fourier, fourier_limits, read_fourier
-from .gains import normalised, resolve
-from .identified import read_identified
-from .model import (
+from ..task_error import pose_error
+from .definitions import (
     BIG,
     CONTROLLERS,
     ESTIMATE_KEYS,
@@ -57,6 +54,9 @@ from .model import (
     Scenario,
     ScenarioError,
 )
+from .estimates_file import read_identified
+from .fourier import FOURIER_KEYS, Fourier, fourier_limits, read_fourier
+from .gains import normalised, resolve
 from .reader import Reader
 
 PATH_CHECKS = 16  # points of the circle checked to be within reach

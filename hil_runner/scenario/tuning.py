@@ -30,7 +30,7 @@ import numpy as np
 
 from contract.laws import LAW
 
-from ..task import pose_error
+from ..task_error import pose_error
 
 AUTO_BANDWIDTH = 20.0  # 1/s: K = 20 M(q0), omega_v Ts = 0.1 at 5 ms
 MAX_BANDWIDTH_TS = 0.3  # omega_v Ts above this makes the discrete velocity loop ring

@@ -18,12 +18,13 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-RUNNER_STAGES = (("package", "task"), ("bind",), ("scenario",), ("loop",), ("link",), ("report",),
-                 ("runs",), ("sweep", "identify"), ("api", "model"), ("cli",))
-# the model (generator/model.py) is the numeric stage's product: its base parameters are
-# found numerically, and the numeric stage's kernel list reads it
+RUNNER_STAGES = (("package", "task_error"), ("bind",), ("scenario",), ("loop",), ("link",),
+                 ("report",), ("runs",), ("sweep", "identify"), ("api", "model"), ("cli",))
+# the model (generator/robot_model.py) is the numeric stage's product: its base
+# parameters are found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),
-                    ("numeric", "model"), ("emit",), ("verify",), ("fmu",), ("cli", "examples"))
+                    ("numeric", "robot_model"), ("emit",), ("verify",), ("fmu",),
+                    ("cli", "examples"))
 
 
 def _module(path: Path) -> str:

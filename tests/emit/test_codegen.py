@@ -34,7 +34,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from generator.cli import main
-from generator.emit.package import PackageError, render_package, write_package
+from generator.emit.package_files import PackageError, render_package, write_package
 from generator.symbolic.engine import as_sympy
 from generator.verify.check import FLOAT_BOUND, output_scales, sample_inputs
 from generator.verify.compiled import CompiledKernels
@@ -221,8 +221,9 @@ def test_refuses_to_overwrite_a_folder_it_did_not_make(tmp_path):
 
 def test_byte_identical_under_different_hash_seeds(tmp_path):
     script = ("import hashlib,sys; from generator.spec import load_spec; "
-              "from generator.model import build_model; from generator.emit.package import "
-              "render_package; f=render_package(build_model(load_spec('robots/scara4.yaml'))); "
+              "from generator.robot_model import build_model; "
+              "from generator.emit.package_files import render_package; "
+              "f=render_package(build_model(load_spec('robots/scara4.yaml'))); "
               "print(hashlib.sha256(b''.join(k.encode()+v for k,v in "
               "sorted(f.items()))).hexdigest())")
     digests = set()
@@ -288,8 +289,8 @@ def test_the_progress_bar_moves_within_the_long_steps():
     """build_model ticks MODEL_TICKS in all: BASE_TICKS while the base parameters are
     sampled and selected, REGROUP_TICKS while the regrouping searches (the two longest
     steps), each spread over its step rather than all at its end."""
-    from generator.model import BASE_TICKS, MODEL_TICKS, REGROUP_TICKS, build_model
     from generator.progress import Progress
+    from generator.robot_model import BASE_TICKS, MODEL_TICKS, REGROUP_TICKS, build_model
     from generator.spec import load_spec
 
     events: list = []

@@ -125,3 +125,18 @@ def test_a_first_hour_from_the_shipped_examples(installed):
                 "m = load_model('generated/scara4'); print(m.mass(np.zeros((3, 4))).shape)"],
                work, env).stdout
     assert "(3, 4, 4)" in api
+
+
+def test_the_package_list_is_every_python_package_of_the_tree():
+    """pyproject.toml lists the packages by hand (setuptools' packages.find cannot also
+    map templates/, robots/ and scenarios/ into generator and hil_runner): the list is
+    exactly the tree's folders with an __init__.py, and the three mapped ones."""
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 on
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    mapped = config["package-dir"]
+    found = {".".join(p.parent.relative_to(ROOT).parts)
+             for top in ("contract", "generator", "hil_runner")
+             for p in (ROOT / top).rglob("__init__.py")}
+    assert set(config["packages"]) == found | set(mapped)
+    assert all((ROOT / d / "__init__.py").is_file() for d in mapped.values())

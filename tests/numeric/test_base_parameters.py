@@ -9,8 +9,8 @@ from conftest import call, model_of, planar_spec_text, slotine_li_rhs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
+from generator.robot_model import build_model
 from generator.spec import load_spec, parse_spec
 
 

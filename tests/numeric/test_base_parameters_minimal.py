@@ -10,7 +10,7 @@ import pytest
 from conftest import ROOT, example_robot_urdf, pinocchio_chain
 
 import generator.numeric.base_parameters as bp
-from generator.model import build_model
+from generator.robot_model import build_model
 from generator.spec import parse_spec
 from generator.spec.urdf import spec_text
 

@@ -9,9 +9,9 @@ from click.testing import CliRunner
 from conftest import ROOT, kernels_of, model_of, planar_spec_text
 
 from generator.cli import main as codegen
-from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
 from generator.numeric.posed import ill_posed
+from generator.robot_model import build_model
 from generator.spec import parse_spec
 
 LINK = ("{{name: l{i}, joint: {joint}, a: {a}, alpha: 0, d: 0.1, mass: {m}, "

@@ -17,7 +17,7 @@ from hil_runner.identify import identify, load_samples
 from hil_runner.identify.calibrate import calibrate, load_poses
 from hil_runner.model import load_model
 from hil_runner.package import RunnerError, load_package
-from hil_runner.scenario.identified import read_identified
+from hil_runner.scenario.estimates_file import read_identified
 
 PLANAR3 = ROOT / "generated" / "planar3"
 PKG = load_package(PLANAR3)

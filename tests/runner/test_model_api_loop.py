@@ -11,7 +11,7 @@ from conftest import ROOT
 
 from contract.integration import BY_ORDER
 from hil_runner.api import simulate
-from hil_runner.bind.integration import plant_integration
+from hil_runner.bind.substeps import plant_integration
 from hil_runner.model import load_model
 from hil_runner.scenario import load_scenario, resolve_scenario
 

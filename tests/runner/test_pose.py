@@ -60,8 +60,8 @@ def ur5(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def ur5dh(root) -> Path:
     """The UR5 from its DH table (inertials from the URDF), pose task, double."""
-    from generator.emit.package import render_package, write_package
-    from generator.model import build_model
+    from generator.emit.package_files import render_package, write_package
+    from generator.robot_model import build_model
     from generator.spec import parse_spec
 
     spec = parse_spec(ur5_dh_text(ur5_dh_bodies(), task="[x, y, z, rx, ry, rz]",

@@ -17,8 +17,8 @@ PLANAR3 = (ROOT / "robots" / "planar3.yaml").read_text()
 @pytest.mark.parametrize("name", ["planar3", "ur5", "my_arm_2", "A", "x" * 32, "a1_b2_c3"])
 def test_valid_names_generate(name):
     """Derived and turned into CasADi functions (the step that refused 'a__b')."""
-    from generator.model import build_model
     from generator.numeric.kernels import casadi_functions
+    from generator.robot_model import build_model
 
     spec = parse_spec(PLANAR3.replace("name: planar3", f"name: {name}"), "n.yaml")
     fns = casadi_functions(build_model(spec, regroup=False))

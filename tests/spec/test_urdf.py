@@ -27,8 +27,8 @@ from hypothesis import strategies as st
 
 from contract.located import InputError
 from generator.cli import main as codegen
-from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
+from generator.robot_model import build_model
 from generator.spec import SpecError, load_spec, parse_spec
 from generator.spec.urdf import angle_text, spec_text
 from generator.verify.check import evaluate

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 from conftest import RZ_PI, ur5_dh_bodies, ur5_dh_text, ur5_urdf
 
-from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
+from generator.robot_model import build_model
 from generator.spec import parse_spec
 from generator.spec.urdf import spec_text
 from generator.verify.check import evaluate

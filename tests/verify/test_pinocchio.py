@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from conftest import example_robot_urdf, pinocchio_chain
 
-from generator.model import build_model
 from generator.numeric.kernels import casadi_functions
+from generator.robot_model import build_model
 from generator.spec import parse_spec
 from generator.spec.urdf import spec_text
 from generator.verify.check import evaluate

@@ -2,7 +2,7 @@
  * torque, of RK4 (order 4: the package's plant_substep kernel), Dormand and Prince's
  * fifth-order method (order 5: plant_substep_rk5) or Butcher's sixth-order method
  * (order 6: plant_substep_rk6), then the task-space readings from plant_sensors. The
- * runner picks the method and the count (hil_runner/bind/integration.py). Both
+ * runner picks the method and the count (hil_runner/bind/substeps.py). Both
  * the per-period binding (bind.PlantStep) and the C loop (sil_loop.c) step the plant
  * through this one function.
  *

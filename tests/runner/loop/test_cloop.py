@@ -121,7 +121,7 @@ def test_the_rk4_substep_rule_is_as_accurate_as_ten_substeps():
     over 0.25 s of the PUMA scenario's own torques at 1 kHz, open loop, plant.py with 2 or
     10 RK4 steps ends within 1e-9 rad in q and 1e-8 rad/s in q_dot (the light wrist is
     the worst), far below any encoder's resolution."""
-    from hil_runner.bind.integration import plant_integration, plant_substeps
+    from hil_runner.bind.substeps import plant_integration, plant_substeps
 
     pkg = load_package(ROOT / "generated" / "puma560")
     sc = load_scenario(ROOT / "scenarios" / "puma560-circle.yaml", pkg)

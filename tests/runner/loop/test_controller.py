@@ -94,8 +94,8 @@ def test_payload_option_agrees_between_plant_paths_and_with_a_spec_without_paylo
     whole payload must give the dynamics of the same arm specified without one."""
     from conftest import ROOT as root
 
-    from generator.model import build_model
     from generator.numeric.kernels import casadi_functions
+    from generator.robot_model import build_model
     from generator.spec import parse_spec
 
     p = pkg.plant

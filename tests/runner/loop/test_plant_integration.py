@@ -1,4 +1,4 @@
-"""The plant's integrators (hil_runner.bind.integration, docs/controllers.md "The
+"""The plant's integrators (hil_runner.bind.substeps, docs/controllers.md "The
 plant"): the tableaus satisfy their order conditions and converge at their orders; the
 fifth- and sixth-order methods in their steps (<= 1.25 ms, <= 2.5 ms) are at least as
 accurate as RK4 in steps of 0.5 ms, on the arms and scenarios we ship; and the rule picks
@@ -15,7 +15,7 @@ from conftest import ROOT
 
 from contract.integration import BY_ORDER, METHODS
 from hil_runner.bind import Controller
-from hil_runner.bind.integration import plant_integration, stated_methods
+from hil_runner.bind.substeps import plant_integration, stated_methods
 from hil_runner.loop.cloop import run_c
 from hil_runner.package import load_package
 from hil_runner.scenario import load_scenario

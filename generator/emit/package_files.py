@@ -31,7 +31,6 @@ from contract.manifest import (
     protocol_entry,
 )
 
-from ..model import RobotModel
 from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.plant_step import (
     COS_TAYLOR,
@@ -42,6 +41,7 @@ from ..numeric.plant_step import (
 )
 from ..numeric.posed import ill_posed
 from ..progress import SILENT, Progress
+from ..robot_model import RobotModel
 from . import casadi_file, controller, firmware, lanes
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .numpy_printer import print_function
@@ -203,7 +203,7 @@ def render_package(model: RobotModel, precision: str = "both",
         files["plant.py"] = _plant(model, kernels).encode()
     progress.tick()
     with progress.step("controllers, firmware, plant step, manifest"):
-        files.update(_rest(model, precision, env, fns, klist, source, lane_names))
+        files.update(_files_from_manifest(model, precision, env, fns, klist, source, lane_names))
     progress.tick()
     return files
 
@@ -255,7 +255,7 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
     }
 
 
-def _rest(model: RobotModel, precision: str, env, fns: dict, klist: list,
+def _files_from_manifest(model: RobotModel, precision: str, env, fns: dict, klist: list,
           source: str, lane_names: list[str]) -> dict[str, bytes]:
     """The host plant step (its CasADi kernels give the manifest's plant_step entry),
     the manifest, and everything rendered from the manifest: controllers, firmware, the
