@@ -62,6 +62,9 @@ BUTCHER6 = Method(
 METHODS: tuple[Method, ...] = (RK4, DORMAND_PRINCE5, BUTCHER6)
 
 BY_ORDER = {m.order: m for m in METHODS}
+# s: the longest period one call of a package's <robot>_plant_advance takes (an FMU's
+# communication step at most; 2e6 RK4 steps)
+MAX_PERIOD = 1000.0
 BY_PART = {m.part: m for m in METHODS}
 
 

@@ -271,7 +271,7 @@ MAX_MANIFEST = 64 << 20  # bytes: a 12-joint arm's manifest is well under 1 MiB
 REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller", "protocol",
             "plant_step", "spec_sha256", "lanes", "casadi_functions", "versions",
             "spec_copy", "controller.prefix", "protocol.default_baud", "plant_step.parts",
-            "plant_step.coulomb_friction")
+            "plant_step.parts.advance", "plant_step.coulomb_friction")
 
 
 def read_manifest(package: str | Path) -> dict:

@@ -775,6 +775,59 @@ int planar3_plant_step(const double** arg, double** res, int* iw, double* w, int
   return planar3_plant_sensors(sarg, sres, iw, w, 0);
 }
 
+/* The methods planar3_plant_advance chooses from: those the runner's rule may use for this
+ * plant (every method: the plant is smooth), by order */
+static const struct {
+  int order, stages;
+  double max_step; /* s */
+  planar3_plant_rk_run run;
+} planar3_plant_rk_methods[] = {
+  { 4, 4, 0.0005, planar3_plant_substep_run },
+  { 5, 6, 0.00125, planar3_plant_substep_rk5_run },
+  { 6, 7, 0.0025, planar3_plant_substep_rk6_run },
+};
+
+int planar3_plant_advance(const double** arg, double** res, int* iw, double* w, int mem) {
+  double a[2 * RK_N], b[2 * RK_N], need, h;
+  const double ts = arg[2] ? *arg[2] : 0.0;
+  const double* tau = planar3_plant_rk_in(arg[1]);
+  const double* payload_delta = planar3_plant_rk_in(arg[3]);
+  const double* sarg[1];
+  double* sres[2];
+  long cost, best_cost = -1;
+  int k, best = 0, substeps = 1, steps, s, r;
+  (void)mem;
+  if (!(ts >= 0.0 && ts <= 1000.0)) return 1;
+  /* the fewest forward-dynamics evaluations over the period with every step within its
+   * method's max_step, the lower order on a tie (contract/integration.py) */
+  for (k = 0; k < (int)(sizeof planar3_plant_rk_methods / sizeof planar3_plant_rk_methods[0]); ++k) {
+    need = ceil(ts / planar3_plant_rk_methods[k].max_step - 1e-9);
+    steps = need < 1.0 ? 1 : (int)need;
+    cost = (long)steps * planar3_plant_rk_methods[k].stages;
+    if (best_cost < 0 || cost < best_cost) {
+      best_cost = cost;
+      best = k;
+      substeps = steps;
+    }
+  }
+  h = ts / (double)substeps;
+  for (r = 0; r < 2 * RK_N; ++r) a[r] = planar3_plant_rk_in(arg[0])[r];
+  for (s = 0; s < substeps; ++s) {
+    planar3_plant_rk_methods[best].run(a, tau, h, payload_delta, b, iw, w);
+    for (r = 0; r < 2 * RK_N; ++r) a[r] = b[r];
+  }
+  if (res[0])
+    for (r = 0; r < 2 * RK_N; ++r) res[0][r] = a[r];
+  if (res[3]) {
+    res[3][0] = (double)planar3_plant_rk_methods[best].order;
+    res[3][1] = (double)substeps;
+  }
+  sarg[0] = a;
+  sres[0] = res[1];
+  sres[1] = res[2];
+  return planar3_plant_sensors(sarg, sres, iw, w, 0);
+}
+
 #ifdef __cplusplus
 } /* extern "C" */
 #endif

@@ -89,6 +89,19 @@ int scara4_plant_substep_rk6(const double** arg, double** res, int* iw, double* 
 #define scara4_plant_substep_rk6_SZ_IW 0
 #define scara4_plant_substep_rk6_SZ_W 14
 
+/* scara4_plant_advance: the plant over one period ts under a constant torque, by the runner's rule
+ *   (the method and steps with the fewest forward dynamics, each step within its
+ *   method's longest; RK4 alone with Coulomb friction), then the readings;
+ *   returns 1 for ts outside [0, 1000] s
+ *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] ts (1): s, arg[3] payload_delta (1): kg added to the spec's payload
+ *   res[0] state_next (2n), res[1] x (m), res[2] x_dot (m), res[3] (2): the order and
+ *   the number of steps it took */
+int scara4_plant_advance(const double** arg, double** res, int* iw, double* w, int mem);
+#define scara4_plant_advance_SZ_ARG 4
+#define scara4_plant_advance_SZ_RES 4
+#define scara4_plant_advance_SZ_IW 0
+#define scara4_plant_advance_SZ_W 14
+
 /* scara4_plant_step: the plant over one period, RK4 in 10 substeps under a constant torque
  *   arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] ts (1): s, arg[3] payload_delta (1): kg added to the spec's payload
  *   res[0] state_next (2n), res[1] x (m): task coordinates at state_next, res[2] x_dot (m) */

@@ -18,7 +18,7 @@ import symengine as se
 import sympy as sp
 
 from contract.atomic import OutputError, write_files
-from contract.integration import METHODS, Method
+from contract.integration import MAX_PERIOD, METHODS, Method, usable_methods
 from contract.manifest import (
     CASADI_FILE,
     LANES,
@@ -365,6 +365,7 @@ def _plant_step(env, model: RobotModel, fns: dict
     step_work = {"arg": 4, "res": 3, "iw": max(fd_work["iw"], sensors_work["iw"]),
                  "w": max(fd_work["w"], sensors_work["w"])}
     method_work = {"arg": 4, "res": 1, "iw": fd_work["iw"], "w": fd_work["w"]}
+    advance_work = {**step_work, "res": 4}
     step_args = ("arg[0] state (2n): [q; q_dot], arg[1] tau (n): joint torques, arg[2] "
                  "{h} (1): s, arg[3] payload_delta (1): kg added to the spec's payload")
     docs = {fd.name(): (
@@ -381,18 +382,33 @@ def _plant_step(env, model: RobotModel, fns: dict
         return " + ".join(f"({_c_fraction(c)}) * k[{j}][r]"
                           for j, c in enumerate(coefficients) if c != 0)
 
+    # what the runner's rule reads of a package (contract.integration.usable_methods)
+    coulomb = any(lk.coulomb != 0 for lk in spec.links)
+    plant_rule = {"coulomb_friction": coulomb,
+                  "parts": {m.part: {"order": m.order, "stages": m.stages} for m in METHODS}}
     methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,
                 "stage_sums": [weighted(row) for row in m.A[1:]],
                 "weight_sum": weighted(m.b)} for m in METHODS]
     ctx = dict(prefix=prefix, fd=fd.name(), sensors=sensors.name(), n=spec.n, methods=methods,
                revolute=[int(f.revolute) for f in model.dyn.plant.frames],
-               increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS,
+               increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS, coulomb=coulomb,
+               usable=[{"order": m.order, "stages": m.stages, "part": m.part,
+                        "max_step": repr(m.max_step)} for m in METHODS
+                       if m.order in usable_methods(plant_rule)],
+               max_period=repr(MAX_PERIOD),
                cos_series=_c_horner(COS_TAYLOR, "d2"), sin_series=_c_horner(SIN_TAYLOR, "d2"))
     functions = [{"name": f"{prefix}_{m.part}", **method_work,
                   "doc": (f"/* {prefix}_{m.part}: one step of h of {m.source} (order "
                           f"{m.order}, {m.stages} forward dynamics) under a constant "
                           f"torque\n *   {step_args.format(h='h')}\n *   res[0] "
                           "state_next (2n) */")} for m in METHODS]
+    functions.append({"name": f"{prefix}_advance", **advance_work, "doc": (
+        f"/* {prefix}_advance: the plant over one period ts under a constant torque, by the "
+        "runner's rule\n *   (the method and steps with the fewest forward dynamics, each "
+        "step within its\n *   method's longest; RK4 alone with Coulomb friction), then "
+        f"the readings;\n *   returns 1 for ts outside [0, {MAX_PERIOD:g}] s\n *   "
+        f"{step_args.format(h='ts')}\n *   res[0] state_next (2n), res[1] x (m), res[2] "
+        "x_dot (m), res[3] (2): the order and\n *   the number of steps it took */")})
     functions.append({"name": f"{prefix}_step", **step_work, "doc": (
         f"/* {prefix}_step: the plant over one period, RK4 in {SUBSTEPS} substeps under a "
         f"constant torque\n *   {step_args.format(h='ts')}\n *   res[0] state_next (2n), "
@@ -410,14 +426,18 @@ def _plant_step(env, model: RobotModel, fns: dict
         "inputs": ["state", "tau", "ts", "payload_delta"],
         "outputs": ["state_next", "x", "x_dot"], "state": "[q; q_dot]",
         # sign(q_dot) is discontinuous: a high-order step buys nothing
-        "coulomb_friction": any(lk.coulomb != 0 for lk in spec.links),
+        "coulomb_friction": coulomb,
         "increment_max": INCREMENT_MAX, "work": step_work,
         "parts": {**{m.part: _method_entry(m, prefix, method_work) for m in METHODS},
                   "forward_dynamics": {"name": fd.name(), "work": fd_work,
                                        "inputs": ["q", "cs", "q_dot", "tau", "payload_delta"],
                                        "outputs": ["q_ddot"]},
                   "sensors": {"name": sensors.name(), "work": sensors_work,
-                              "inputs": ["state"], "outputs": ["x", "x_dot"]}}}
+                              "inputs": ["state"], "outputs": ["x", "x_dot"]},
+                  "advance": {"name": f"{prefix}_advance", "work": advance_work,
+                              "inputs": ["state", "tau", "ts", "payload_delta"],
+                              "outputs": ["state_next", "x", "x_dot", "method"],
+                              "max_period": MAX_PERIOD}}}
     return src, hdr, entry, [fd, sensors]
 
 

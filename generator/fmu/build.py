@@ -21,7 +21,6 @@ import uuid
 import zipfile
 from pathlib import Path
 
-from contract.integration import BY_ORDER, usable_methods
 from contract.manifest import DEFAULT_TS, ManifestError, read_manifest
 from contract.native import BuildError, build
 
@@ -142,14 +141,9 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
             raise FmuError("the plant runs on the host: its FMU is double only")
         table = plant_variables(man)
         identifier = f"{robot}_plant"
-        # the methods the runner's rule chooses from (contract.integration)
-        methods = [{"order": o, "stages": stages, "max_step": BY_ORDER[o].max_step,
-                    "part": BY_ORDER[o].part}
-                   for o, stages in sorted(usable_methods(man["plant_step"]).items())]
-        work = {k: max(parts[nm]["work"][k] for nm in [*(x["part"] for x in methods), "sensors"])
-                for k in ("arg", "res", "iw", "w")}
+        # the package's own plant_advance steps it, as in SIL
         sources = ["plant_step.c", "plant_step.h"]
-        extra = dict(methods=methods, work=work)
+        extra = dict(max_period=f"{parts['advance']['max_period']:g}", m=m)
         step, stop = DEFAULT_TS, 10.0
     else:
         if not (package / f"controller{sfx}.c").is_file():

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from contract import located
+from contract import identified, located
 from contract.located import InputError
 
 from .robot import RobotSpec, SpecError, parse_spec
@@ -35,12 +35,12 @@ def _standard(path: Path, robot: RobotSpec) -> dict[str, float]:
         raise SpecError(exc.problems) from None
     if not isinstance(data, dict):
         raise SpecError([f"{path}: not an identified-parameters file (hil-run identify)"])
-    if data.get("robot") != robot.name or data.get("spec_sha256") != robot.sha256:
-        raise SpecError([f"{path} was identified for {data.get('robot')!r} of another spec "
-                         f"(sha256 {str(data.get('spec_sha256'))[:12]}), not this "
+    if not identified.fitted_for(data, robot.name, robot.sha256):
+        raise SpecError([f"{path} was identified for {data.get(identified.ROBOT)!r} of "
+                         f"another spec (sha256 {str(data.get(identified.SPEC))[:12]}), not this "
                          f"{robot.name} ({robot.sha256[:12]}): identify from runs of this "
                          "spec's package"])
-    std = data.get("standard")
+    std = data.get(identified.STANDARD)
     if not isinstance(std, dict):
         raise SpecError([f"{path} has no standard link parameters: identify with --method "
                          "pc-wls, the method that finds a physically consistent set"])

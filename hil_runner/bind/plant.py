@@ -9,25 +9,25 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.integration import MAX_PERIOD
+
 from ..package import Package, RunnerError
 from .build import build_library
-from .substeps import ZERO_STEP, plant_integration, stated_methods
+from .substeps import plant_integration
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
 
 
 def plant_cflags(pkg: Package) -> list[str]:
-    """The flags c/plant.c is built with for ``pkg``: its robot name, and PLANT_RK5 and
-    PLANT_RK6 when the package has the fifth- and sixth-order substep kernels."""
-    return [f"-DROBOT={pkg.name}"] + [f"-DPLANT_RK{o}" for o in sorted(stated_methods(pkg))
-                                      if o != 4]
+    """The flags c/plant.c is built with for ``pkg``: its robot name."""
+    return [f"-DROBOT={pkg.name}"]
 
 
 class PlantStep:
-    """The plant over one period ``ts``, bound when built (c/plant.c: the steps
-    ``plant_integration`` picks, of the package's ``<robot>_plant_substep``,
-    ``_plant_substep_rk5`` or ``_rk6``, then ``<robot>_plant_sensors``), by ctypes;
-    ``payload_delta``: kg added to the spec's payload (a sweep sets it per run)."""
+    """The plant over one period ``ts``, bound when built (c/plant.c: the package's
+    ``<robot>_plant_advance``, which steps the method ``plant_integration`` names, then
+    reads x and x_dot), by ctypes; ``payload_delta``: kg added to the spec's payload (a
+    sweep sets it per run)."""
 
     def __init__(self, pkg: Package, ts: float, build_dir: Path | None = None,
                  payload_delta: float = 0.0):
@@ -41,27 +41,30 @@ class PlantStep:
         self.n, m = pkg.n, pkg.m
         self.payload_delta = float(payload_delta)
         self.next, self.x, self.x_dot = np.zeros(2 * self.n), np.zeros(m), np.zeros(m)
-        self.state, self.tau = np.zeros(2 * self.n), np.zeros(self.n)
+        self.state, self.tau, self.method = np.zeros(2 * self.n), np.zeros(self.n), np.zeros(2)
         dp = ctypes.POINTER(ctypes.c_double)
         self._ptrs = [a.ctypes.data_as(dp) for a in (self.state, self.tau)]
-        self._outs = [a.ctypes.data_as(dp) for a in (self.next, self.x, self.x_dot)]
+        self._outs = [a.ctypes.data_as(dp) for a in (self.next, self.x, self.x_dot,
+                                                     self.method)]
 
-    def _step(self, state: np.ndarray, tau, h: float, integration: tuple[int, int]
+    def _step(self, state: np.ndarray, tau, h: float
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         self.state[:], self.tau[:] = state, tau
-        order, substeps = integration
         if self.fn(*self._ptrs, ctypes.c_double(h), ctypes.c_double(self.payload_delta),
-                   ctypes.c_int32(order), ctypes.c_int32(substeps), ctypes.c_int32(self.n),
                    *self._outs):
-            raise RunnerError(f"plant: c/plant.c refused {self.n} joints (it holds 32) or "
-                              f"the order-{order} method (regenerate the package)")
+            raise RunnerError(f"plant: a period of {h:g} s is not one the plant steps "
+                              f"(0 to {MAX_PERIOD:g} s)")
         return self.next.copy(), self.x.copy(), self.x_dot.copy()
+
+    def taken(self) -> tuple[int, int]:
+        """(order, steps) of the method the last period took (the C's own choice)."""
+        return int(self.method[0]), int(self.method[1])
 
     def __call__(self, state: np.ndarray, tau: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """state after one period under constant tau, and the task x, x_dot there."""
-        return self._step(state, tau, self.ts, self.integration)
+        return self._step(state, tau, self.ts)
 
     def sense(self, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x, x_dot of ``state`` (a step of length zero)."""
-        return self._step(state, 0.0, 0.0, ZERO_STEP)
+        return self._step(state, 0.0, 0.0)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from ..identify.choices import CRITERIA, METHODS, described
+from ..identify.choices import CRITERIA, CUTOFF_RULE, METHODS, described
 from ..package import RunnerError, load_package
 from .common import (
     Number,
@@ -42,8 +42,7 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
               show_default=True, help=described(METHODS))
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
-                   "(default: ten times the motion's bandwidth, where 99.9 % of q's power "
-                   "lies, at most a tenth of the sampling rate).")
+                   f"(default: {CUTOFF_RULE}).")
 @click.option("--decimate", type=click.IntRange(1, 1000), default=None, metavar="K",
               help="Keep every K-th sample after filtering (default: sampling rate / (2 "
                    "cutoff), so that the kept samples' noise is uncorrelated).")

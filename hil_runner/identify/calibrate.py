@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract import identified
 from contract.task import position_axes
 
 from ..bind import Kernels
@@ -101,10 +102,10 @@ def calibrate(pkg: Package, q: np.ndarray, x: np.ndarray,
 
 def to_yaml(pkg: Package, c: Calibrated, sources: list[str]) -> str:
     lines = [f"# Uncertain lengths of {pkg.name} calibrated by hil-run calibrate "
-             f"({c.samples} poses)", f"robot: {pkg.name}",
-             f"spec_sha256: {pkg.manifest['spec_sha256']}", f"samples: {c.samples}",
+             f"({c.samples} poses)", *identified.header(pkg.name, pkg.manifest["spec_sha256"]),
+             f"samples: {c.samples}",
              f"condition_number: {c.condition:.6g}", f"residual_rms: {c.residual_rms:.6g}   # m",
              "sources:", *[f"  - {s!r}" for s in sources], "a_k:"]
     for name, v, sd in zip(c.names, c.values, c.std, strict=True):
-        lines.append(f"  {name}: {{value: {float(v)!r}, std: {float(sd):.6g}}}   # m")
+        lines.append(f"  {name}: {identified.entry(v, sd)}   # m")
     return "\n".join(lines) + "\n"

@@ -18,6 +18,13 @@ CRITERIA = {
 }
 
 
+# the default low-pass cutoff: BAND_FACTOR times the motion's bandwidth (the frequency
+# under which BAND_POWER of q's power lies), at most CUTOFF_SHARE of the sampling rate
+BAND_POWER, BAND_FACTOR, CUTOFF_SHARE = 0.999, 10.0, 0.1
+CUTOFF_RULE = (f"{BAND_FACTOR:g} times the motion's bandwidth, where {100 * BAND_POWER:g} % "
+               f"of q's power lies, at most {CUTOFF_SHARE:g} of the sampling rate")
+
+
 def described(table: dict[str, str]) -> str:
     """``word: meaning; ...`` for --help."""
     return "; ".join(f"{word}: {doc}" for word, doc in table.items()) + "."

@@ -25,9 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package, RunnerError
+from .choices import BAND_FACTOR, BAND_POWER, CUTOFF_SHARE
 
 MAX_CSV = 512 << 20  # bytes
-BAND_POWER, BAND_FACTOR = 0.999, 10.0  # the default cutoff: 10x where 99.9 % of q's power is
 PAD_CONSTANTS = 6  # the filters' padding, in samples per cutoff period (fs / cutoff)
 # parallel filtering: q is filtered at Q_FACTOR times the cutoff (at most Q_LIMIT of the
 # sampling rate) for the regressor, whose columns then go through tau's filter
@@ -351,17 +351,16 @@ def motion_bandwidth(q: np.ndarray, fs: float) -> float:
 
 
 def default_cutoff(q: np.ndarray, fs: float) -> float:
-    """BAND_FACTOR times the motion's bandwidth, at most a tenth of the sampling rate: a
-    cutoff tied to the sampling rate alone (100 Hz at 1 kHz) lets a 2^16-count encoder's
-    steps, differentiated twice, swamp a slow motion's accelerations (docs/identify.md,
-    "Choices, measured")."""
-    return float(min(fs / 10, max(BAND_FACTOR * motion_bandwidth(q, fs), 50 * fs / len(q))))
+    """choices.CUTOFF_RULE: a cutoff tied to the sampling rate alone (100 Hz at 1 kHz)
+    lets a 2^16-count encoder's steps, differentiated twice, swamp a slow motion's
+    accelerations (docs/identify.md, "Choices, measured")."""
+    return float(min(CUTOFF_SHARE * fs,
+                     max(BAND_FACTOR * motion_bandwidth(q, fs), 50 * fs / len(q))))
 
 
 def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
                  decimate: int | None = None, reference: bool = False) -> Samples:
-    """The samples of every source, each filtered (cutoff Hz; default ten times the
-    motion's bandwidth, at most a tenth of the sampling rate: default_cutoff) and
+    """The samples of every source, each filtered (cutoff Hz; default_cutoff's) and
     differentiated on its own, then decimated and stacked.
 
     Decimation (default: by fs / (2 cutoff), Gautier's parallel decimation) keeps about

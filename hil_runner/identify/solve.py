@@ -33,6 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
+from contract import identified
+
 from ..bind import Kernels
 from ..package import Package, RunnerError
 from .choices import METHODS
@@ -294,7 +296,7 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
     formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
     lines = [f"# Base parameters of {pkg.name} identified by hil-run identify "
              f"({result.method.upper()}, {result.samples} samples)",
-             f"robot: {pkg.name}", f"spec_sha256: {pkg.manifest['spec_sha256']}",
+             *identified.header(pkg.name, pkg.manifest["spec_sha256"]),
              f"method: {result.method}", f"samples: {result.samples}",
              f"condition_number: {result.condition:.6g}   # column-scaled H",
              "residual_rms:     # N m (N for a prismatic joint), per joint",
@@ -317,10 +319,10 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
                                                            check.relative, strict=True)]]
     lines.append("a_d:")
     if result.standard:
-        lines.insert(-1, "standard:   # one physically consistent set (pc-wls), link frames")
+        lines.insert(-1, f"{identified.STANDARD}:   # one physically consistent set (pc-wls), "
+                         "link frames")
         for k, v in result.standard.items():
             lines.insert(-1, f"  {k}: {v!r}")
     for name, v, sd in zip(result.names, result.values, result.std, strict=True):
-        lines.append(f"  {name}: {{value: {float(v)!r}, std: {float(sd):.6g}}}   "
-                     f"# {formulas[name]}")
+        lines.append(f"  {name}: {identified.entry(v, sd)}   # {formulas[name]}")
     return "\n".join(lines) + "\n"

@@ -16,7 +16,6 @@ from contract.task import position_axes
 
 from ..bind import PLANT_SOURCE, Controller, build_library, plant_cflags
 from ..bind.controller import controller_prefix
-from ..bind.substeps import plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 from ..scenario.definitions import computed_in_c
@@ -44,7 +43,6 @@ class _Params(ctypes.Structure):
                 ("x_dot", ctypes.POINTER(ctypes.c_double)),
                 ("err0", ctypes.c_double), ("have_err0", ctypes.c_int32),
                 ("k", ctypes.c_int32), ("tau_out", ctypes.POINTER(ctypes.c_double)),
-                ("substeps", ctypes.c_int32), ("order", ctypes.c_int32),
                 ("row0", ctypes.c_int32)]
 
 
@@ -92,7 +90,6 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
     lim = np.asarray(limits, dtype=float) if limits is not None else None
     state = np.concatenate([scenario.q0, scenario.q_dot0]).astype(float)
     x, x_dot, tau_out = np.zeros(m), np.zeros(m), np.zeros(n)
-    order, substeps = plant_integration(pkg, scenario.ts)
     P = _Params(n=n, m=m, p=p, nk=nk, axis_i=tr.axes[0], axis_j=tr.axes[1],
                 cx=tr.center[0], cy=tr.center[1], radius=tr.radius, omega=tr.omega,
                 hold=_dp(hold), ts=scenario.ts, stop_position_error=scenario.stop_position_error,
@@ -101,11 +98,10 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 position_axes=pos.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                 n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
                 err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
-                substeps=substeps, order=order, row0=0)
+                row0=0)
     if lib.sil_loop_start(ctypes.byref(P)) != 0:
         raise RunnerError(f"the C loop supports at most {MAX_DIM} joints and task "
-                          "coordinates, and "
-                          "the plant methods its package has (regenerate it)")
+                          "coordinates, and periods its package's plant_advance takes")
     # a long run logs as loop.run does (head, every stride-th step, a ring of the tail):
     # the C fills one chunk's rows at a time and the recorder keeps what it keeps
     long_run = steps > record.LONG_RUN_STEPS

@@ -14,29 +14,23 @@ from ..package import Package, RunnerError
 def read_identified(path: Path, pkg: Package, key: str = "a_d") -> np.ndarray:
     """``key`` (a_d of hil-run identify's file, a_k of hil-run calibrate's) of a file
     written for ``pkg`` (a RunnerError otherwise)."""
-    from contract import located
+    from contract import identified, located
     from contract.located import InputError
 
     try:
         data = located.load(Path(path), "identified parameters").data
     except InputError as exc:
         raise RunnerError("; ".join(exc.problems)) from None
-    tool = "hil-run identify" if key == "a_d" else "hil-run calibrate"
+    tool = identified.WRITERS[key]
     if not isinstance(data, dict) or not isinstance(data.get(key), dict):
         raise RunnerError(f"{path}: no {key} mapping: write one with {tool}")
-    if data.get("robot") != pkg.name or data.get("spec_sha256") != pkg.manifest["spec_sha256"]:
-        raise RunnerError(f"{path} was identified for {data.get('robot')!r} of another spec, "
-                          f"not this {pkg.name}: identify this arm")
+    if not identified.fitted_for(data, pkg.name, pkg.manifest["spec_sha256"]):
+        raise RunnerError(f"{path} was identified for {data.get(identified.ROBOT)!r} of "
+                          f"another spec, not this {pkg.name}: identify this arm")
     values = []
     for name in (pkg.a_d_names if key == "a_d" else pkg.a_k_names):
-        entry = data[key].get(name)
-        v = entry.get("value") if isinstance(entry, dict) else entry
-        try:
-            finite = isinstance(v, int | float) and not isinstance(v, bool) and \
-                bool(np.isfinite(float(v)))
-        except OverflowError:  # an integer past a double's range
-            finite = False
-        if not finite:
+        v = identified.value(data[key].get(name))
+        if v is None:
             raise RunnerError(f"{path}: {key}.{name}: no finite value")
-        values.append(float(v))
+        values.append(v)
     return np.array(values)

@@ -280,3 +280,53 @@ def test_export_config_json_feeds_the_controller_fmu(tmp_path):
     code, text = _make(tmp_path, PLANAR3, "--part", "controller", "--config", other,
                        "--out", tmp_path / "o.fmu")
     assert code == 2 and "config of 'puma560'" in text
+
+
+def test_two_plant_instances_in_two_threads_step_as_they_do_alone(fmus):
+    """One FMU binary, two instances (modelDescription allows several): stepped at once
+    in two threads, each gives the numbers it gives alone. The work arrays were
+    file-static, shared by every instance (4 of 5 threaded repeats differed)."""
+    import threading
+
+    path = fmus[("plant", "double")]
+    md = read_model_description(str(path))
+    unzipped = extract(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n = load_package(PLANAR3).n
+    tau_vr = [vr[f"tau[{i + 1}]"] for i in range(n)]
+    q_vr = [vr[f"q[{i + 1}]"] for i in range(n)]
+
+    def run(name: str, seed: int, out: dict, start: threading.Barrier | None) -> None:
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate()
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        taus = np.random.default_rng(seed).uniform(-0.1, 0.1, (300, n))
+        if start is not None:
+            start.wait()
+        qs = []
+        for k, tau in enumerate(taus):
+            fmu.setReal(tau_vr, list(tau))
+            fmu.doStep(currentCommunicationPoint=k * 0.05, communicationStepSize=0.05)
+            qs.append(fmu.getReal(q_vr))
+        fmu.terminate()
+        fmu.freeInstance()
+        out[name] = np.array(qs)
+
+    alone: dict = {}
+    run("a", 1, alone, None)
+    run("b", 2, alone, None)
+    assert not np.array_equal(alone["a"], alone["b"])  # the two runs are not the same
+    for _ in range(4):  # 0.05 s steps keep both threads in the C: shared arrays differed
+        together: dict = {}
+        start = threading.Barrier(2)
+        threads = [threading.Thread(target=run, args=(name, seed, together, start))
+                   for name, seed in (("a", 1), ("b", 2))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        for name in ("a", "b"):
+            assert np.array_equal(together[name], alone[name]), name

@@ -48,21 +48,18 @@ typedef struct {
   int32_t k;         /* next step */
   /* outputs of the step that stopped the run: its tau */
   double* tau_out;   /* n */
-  int32_t substeps;  /* steps per period and */
-  int32_t order;     /* their method, 4, 5 or 6 (loop.plant_integration) */
   int32_t row0;      /* step L->k goes to log row L->k - row0 (a long run's chunk) */
 } sil_loop_t;
 
-/* c/plant.c: the plant over one period in `substeps` steps of the method of `order` */
+/* c/plant.c: the plant over one period, by the package's plant_advance */
 int32_t sil_plant(const double* state, const double* tau, double ts, double payload_delta,
-                  int32_t order, int32_t substeps, int32_t n, double* next, double* x,
-                  double* x_dot);
+                  double* next, double* x, double* x_dot, double* method);
 
 static int32_t plant(sil_loop_t* L, const double* tau, double ts) {
   static double next[2 * MAX_DIM];
+  double method[2];
   int32_t i;
-  if (sil_plant(L->state, tau, ts, L->payload_delta, L->order, L->substeps, L->n, next,
-                L->x, L->x_dot) != 0)
+  if (sil_plant(L->state, tau, ts, L->payload_delta, next, L->x, L->x_dot, method) != 0)
     return -1;
   for (i = 0; i < 2 * L->n; ++i) L->state[i] = next[i];
   return 0;

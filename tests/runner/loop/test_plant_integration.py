@@ -199,3 +199,31 @@ def test_the_compiled_plant_takes_the_series_only_for_small_increments(tmp_path,
             differ += not np.array_equal(out["default"], out["libm"])
     assert differ > 20
     assert series_off > 1e-10, series_off
+
+
+@pytest.mark.parametrize("robot", ["planar3", "scara4", "puma560"])
+def test_the_packages_advance_takes_the_runners_rule(robot, tmp_path):
+    """<robot>_plant_advance (generated C, the one 'advance a period' the SIL loop, the
+    plant binding and the FMU call) takes the method and steps plant_integration names
+    (a step of zero length: RK4 once), and equals plant.py's step with them; a period
+    outside [0, MAX_PERIOD] s or NaN is refused, not run (5e6 s never returned)."""
+    from contract.integration import MAX_PERIOD
+    from hil_runner.bind.plant import PlantStep
+    from hil_runner.package import RunnerError
+
+    pkg = load_package(ROOT / "generated" / robot)
+    plant = PlantStep(pkg, 0.005, tmp_path)
+    rng = np.random.default_rng(8)
+    for ts in (0.0, 1e-4, 5e-4, 0.001, 0.00125, 0.002, 0.0025, 0.005, 0.0051, 0.02, 1.0):
+        state = np.concatenate([rng.uniform(-1, 1, pkg.n), rng.uniform(-0.5, 0.5, pkg.n)])
+        tau = rng.uniform(-1, 1, pkg.n)
+        nxt, x, x_dot = plant._step(state, tau, ts)
+        order, steps = plant_integration(pkg, ts) if ts > 0 else (4, 1)
+        assert plant.taken() == (order, steps), ts
+        ref = pkg.plant.step(state, tau, ts, substeps=steps, order=order)
+        np.testing.assert_allclose(nxt, ref, rtol=0, atol=1e-11 * max(1.0, np.abs(ref).max()))
+        np.testing.assert_allclose(x, pkg.plant.fk(nxt[:pkg.n]), rtol=0, atol=1e-12)
+    state, tau = np.zeros(2 * pkg.n), np.zeros(pkg.n)
+    for ts in (-1e-3, float("nan"), 2 * MAX_PERIOD, 5e6):
+        with pytest.raises(RunnerError, match="not one the plant steps"):
+            plant._step(state, tau, ts)
