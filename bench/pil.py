@@ -20,7 +20,9 @@ sys.path.insert(0, str(ROOT))
 
 from hil_runner.bind import PlantStep  # noqa: E402
 from hil_runner.link import hostfw  # noqa: E402
-from hil_runner.link.remote import FaultInjector, FdTransport, LinkError, RemoteController  # noqa: E402
+from hil_runner.link.faults import FaultInjector  # noqa: E402
+from hil_runner.link.remote import RemoteController  # noqa: E402
+from hil_runner.link.transports import FdTransport, LinkError  # noqa: E402
 from hil_runner.loop.pyloop import run  # noqa: E402
 from hil_runner.package import load_package  # noqa: E402
 from hil_runner.scenario import load_scenario  # noqa: E402

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contract.integration import MAX_PERIOD
 from contract.manifest import CASADI_FILE
 
 from .bind import Controller, Kernels, PlantStep
@@ -143,8 +144,9 @@ class Model:
     def plant(self, ts: float, payload_delta: float = 0.0) -> PlantStep:
         """The plant over one period ``ts`` (the SIL's): ``plant(state, tau)`` ->
         (state_next, x, x_dot), ``plant.sense(state)`` -> (state, x, x_dot)."""
-        if not (np.isfinite(ts) and ts > 0):
-            raise RunnerError(f"plant: ts must be a positive number of seconds, not {ts}")
+        if not (np.isfinite(ts) and 0 < ts <= MAX_PERIOD):
+            raise RunnerError(f"plant: ts must be a number of seconds in (0, {MAX_PERIOD:g}], "
+                              f"not {ts}")
         return PlantStep(self.package, ts, self._build, payload_delta)
 
     # --- CasADi -----------------------------------------------------------------------

@@ -1,7 +1,7 @@
 """A generated package's plant or controller as an FMI 2.0 co-simulation FMU: the
-package's own C and a wrapper (templates/fmu/fmu.c.j2) behind FMI's functions, a
-modelDescription.xml from the manifest, the sources and a binary for this platform,
-zipped as FMI 2.0 lays them out.
+package's own C and a wrapper (templates/fmu/plant.c.j2 or controller.c.j2, over
+fmu_common.c.j2) behind FMI's functions, a modelDescription.xml from the manifest, the
+sources and a binary for this platform, zipped as FMI 2.0 lays them out.
 
 The FMI headers are the standard's own, as FMPy (PyPI ``fmpy``) ships them; nothing of
 the standard is copied here.
@@ -179,7 +179,7 @@ def fmu_contents(package: Path, part: str, precision: str = "double",
                r_kind=_kinds(table, "Real"), i_kind=_kinds(table, "Integer"),
                r_start=_starts(table, "Real", 0.0), i_start=_starts(table, "Integer", 0),
                **extra)
-    c_text = env.get_template("fmu/fmu.c.j2").render(**ctx)
+    c_text = env.get_template(f"fmu/{part}.c.j2").render(**ctx)
     outputs = [v for v in table.vars if v.causality == "output"]
     xml = env.get_template("fmu/modelDescription.xml.j2").render(
         model_name=identifier, guid=guid, identifier=identifier,

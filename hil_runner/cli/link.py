@@ -143,7 +143,7 @@ class LinkRun:
 
 
 def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
-    from ..link.remote import LinkError
+    from ..link.transports import LinkError
 
     try:
         return remote.hello()
@@ -162,7 +162,8 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     is in ``builds`` before the firmware or the port is started, so nothing is compiled
     while the other end waits."""
     from .. import runs
-    from ..link.remote import FaultInjector, RemoteController
+    from ..link.faults import FaultInjector
+    from ..link.remote import RemoteController
     from ..report.tables import one_line
     from .common import progress_run
 
@@ -259,7 +260,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
       hil-run pil --scenario paper --target cortex-m4-qemu
     """
     from ..link import hostfw
-    from ..link.remote import FdTransport, LinkError
+    from ..link.transports import FdTransport, LinkError
     from ..runs import Builds
 
     s = setup_run(run, "pil")
@@ -308,7 +309,7 @@ def hil(run: RunArgs, link: LinkArgs, port, baud, no_pace):
     Example:
       hil-run hil --scenario paper --port /dev/ttyUSB0 --baud 921600
     """
-    from ..link.remote import LinkError, SerialTransport
+    from ..link.transports import LinkError, SerialTransport
     from ..runs import Builds
 
     s = setup_run(run, "hil")

@@ -20,7 +20,7 @@ from contract.task import position_axes
 
 from ..bind import Kernels
 from ..package import Package, RunnerError
-from .data import read_columns
+from .sources import read_columns
 
 
 @dataclass

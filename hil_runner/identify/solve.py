@@ -38,7 +38,8 @@ from contract import identified
 from ..bind import Kernels
 from ..package import Package, RunnerError
 from .choices import METHODS
-from .data import FullRate, Samples, lowpass
+from .data import FullRate, Samples
+from .filters import lowpass
 
 WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
 WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q: IV refused

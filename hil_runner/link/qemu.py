@@ -29,7 +29,7 @@ from pathlib import Path
 from contract.firmware_targets import CORTEX_M4_QEMU
 
 from ..package import BuildFailure, Package, RunnerError
-from .remote import LinkError
+from .transports import LinkError
 
 BOARD = CORTEX_M4_QEMU  # what it runs on: make target, HAL, emulator, board, clock
 TARGET, MACHINE, CORE_HZ = BOARD.name, BOARD.machine, BOARD.core_hz

@@ -1,6 +1,6 @@
 """The controller behind a link: host firmware on a pty (PIL) or a board on a serial port
-(HIL), spoken to with the wire protocol; timeouts, retries, resynchronisation, and
-fault injection for the tests.
+(HIL), spoken to with the wire protocol; timeouts, retries and resynchronisation. The
+transports are link/transports.py's, fault injection link/faults.py's.
 
 ``RemoteController`` has the same ``step``/``snapshot`` as the ctypes controller, so the
 closed loop does not know which one it drives.
@@ -8,153 +8,15 @@ closed loop does not know which one it drives.
 
 from __future__ import annotations
 
-import os
-import random
-import select
 import struct
 import time
 from collections import Counter
 
 import numpy as np
 
-from ..package import Package, RunnerError
+from ..package import Package
 from . import protocol as P
-
-
-class LinkError(RunnerError):
-    """The link failed in a way retries cannot fix (no answer, refused, wrong peer)."""
-
-
-class FdTransport:
-    """A pty master (or any fd): non-blocking reads with a timeout."""
-
-    def __init__(self, fd: int):
-        self.fd = fd
-
-    def write(self, data: bytes) -> None:
-        view = memoryview(data)
-        try:
-            while view:
-                n = os.write(self.fd, view)
-                view = view[n:]
-        except OSError as exc:  # EIO: the firmware is gone
-            raise LinkError(f"the firmware closed the link ({exc.strerror})") from exc
-
-    def read(self, timeout: float) -> bytes:
-        ready, _, _ = select.select([self.fd], [], [], max(0.0, timeout))
-        if not ready:
-            return b""
-        try:
-            return os.read(self.fd, 65536)
-        except OSError as exc:  # EIO: the firmware closed its end
-            raise LinkError(f"the firmware closed the link ({exc.strerror})") from exc
-
-    def close(self) -> None:
-        try:
-            os.close(self.fd)
-        except OSError:
-            pass
-
-
-class SerialTransport:
-    """A serial port through pyserial (a board, or a pty slave in the tests)."""
-
-    def __init__(self, port: str, baud: int):
-        import serial
-
-        try:
-            self.port = serial.Serial(port, baud, timeout=0)
-        except serial.SerialException as exc:
-            errno_ = getattr(exc, "errno", None)
-            text = str(exc)
-            if errno_ == 2 or "No such file" in text:
-                raise LinkError(f"no serial port {port}: is the board plugged in? (look for "
-                                "/dev/ttyACM* or /dev/ttyUSB*)") from exc
-            if errno_ == 13 or "Permission denied" in text:
-                raise LinkError(f"permission denied on {port}: add yourself to the dialout "
-                                "group (sudo usermod -aG dialout $USER) and log in again") \
-                    from exc
-            raise LinkError(f"cannot open {port}: {text}") from exc
-
-    def write(self, data: bytes) -> None:
-        self.port.write(data)
-
-    def read(self, timeout: float) -> bytes:
-        deadline = time.monotonic() + timeout
-        while True:
-            data = self.port.read(self.port.in_waiting or 1)
-            if data or time.monotonic() >= deadline:
-                return data
-            time.sleep(0.0002)
-
-    def close(self) -> None:
-        self.port.close()
-
-
-class FaultInjector:
-    """Wraps a transport and damages whole frames both ways, with seeded randomness:
-    drop, corrupt one octet, duplicate, reorder (replay the previous frame after this
-    one), and bursts of random garbage. Every injected fault is counted."""
-
-    def __init__(self, inner, drop=0.0, corrupt=0.0, duplicate=0.0, reorder=0.0,
-                 garbage=0.0, seed=0):
-        self.inner = inner
-        self.p = {"drop": drop, "corrupt": corrupt, "duplicate": duplicate,
-                  "reorder": reorder, "garbage": garbage}
-        self.rng = random.Random(seed)
-        self.injected: Counter = Counter()
-        self.previous: bytes | None = None
-        self.rx = P.Deframer()
-
-    def _hit(self, kind: str) -> bool:
-        return self.p[kind] > 0 and self.rng.random() < self.p[kind]
-
-    def _corrupt(self, frame: bytes) -> bytes:
-        b = bytearray(frame)
-        i = self.rng.randrange(len(b) - 1)  # keep the delimiter: damage, not desync
-        b[i] ^= 1 << self.rng.randrange(8)
-        return bytes(b)
-
-    def write(self, data: bytes) -> None:
-        out = b""
-        if self._hit("garbage"):
-            out += bytes(self.rng.randrange(256) for _ in range(self.rng.randrange(1, 64)))
-            self.injected["tx_garbage"] += 1
-        if self._hit("drop"):
-            self.injected["tx_drop"] += 1
-        else:
-            frame = data
-            if self._hit("corrupt"):
-                frame = self._corrupt(frame)
-                self.injected["tx_corrupt"] += 1
-            out += frame
-            if self._hit("duplicate"):
-                out += frame
-                self.injected["tx_duplicate"] += 1
-            if self.previous is not None and self._hit("reorder"):
-                out += self.previous  # an old frame arriving late
-                self.injected["tx_reorder"] += 1
-        self.previous = data
-        self.inner.write(out)
-
-    def read(self, timeout: float) -> bytes:
-        data = self.inner.read(timeout)
-        if not data:
-            return data
-        out = b""
-        for chunk in self.rx.feed(data):
-            frame = chunk + b"\x00"
-            if self._hit("drop"):
-                self.injected["rx_drop"] += 1
-                continue
-            if self._hit("corrupt"):
-                frame = self._corrupt(frame)
-                self.injected["rx_corrupt"] += 1
-            out += frame
-        return out
-
-    def close(self) -> None:
-        self.inner.close()
+from .transports import LinkError
 
 
 class RemoteController:

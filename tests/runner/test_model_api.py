@@ -274,7 +274,9 @@ def test_a_bad_out_gets_a_clear_error(puma, call, needle):
     (lambda m: m.kernel("nonsense"), "has no kernel 'nonsense'"),
     (lambda m: m.controller("rv"), "give a config"),
     (lambda m: m.controller("nonsense", "paper"), "nonsense"),
-    (lambda m: m.plant(-1.0), "ts must be a positive"),
+    (lambda m: m.plant(-1.0), "ts must be a number of seconds in (0, 1000]"),
+    (lambda m: m.plant(5e6), "ts must be a number of seconds in (0, 1000]"),  # it hung
+    (lambda m: m.plant(float("nan")), "ts must be a number of seconds"),
 ])
 def test_bad_arguments_get_a_clear_error(puma, call, needle):
     with pytest.raises(RunnerError) as err:

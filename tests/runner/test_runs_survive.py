@@ -20,7 +20,8 @@ from conftest import ROOT, blow_up_scenario
 
 from hil_runner.cli import main
 from hil_runner.link import protocol as P
-from hil_runner.link.remote import LinkError, RemoteController
+from hil_runner.link.remote import RemoteController
+from hil_runner.link.transports import LinkError
 from hil_runner.package import load_package
 
 PKG = str(ROOT / "generated" / "planar3")

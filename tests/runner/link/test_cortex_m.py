@@ -125,7 +125,8 @@ def test_injected_faults_through_the_emulated_uart(tmp_path):
 def test_an_image_of_another_package_is_refused(tmp_path):
     """The firmware's HELLO carries its spec's hash: a scara4 image answering for
     planar3 is refused by the manifest, with the fix."""
-    from hil_runner.link.remote import LinkError, RemoteController
+    from hil_runner.link.remote import RemoteController
+    from hil_runner.link.transports import LinkError
 
     image = qemu.build_image(load_package(ROOT / "generated" / "scara4"), 0.005,
                              build_dir=tmp_path)

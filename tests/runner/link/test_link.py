@@ -19,7 +19,8 @@ from conftest import ROOT
 from hil_runner.cli import main
 from hil_runner.link import hostfw
 from hil_runner.link import protocol as P
-from hil_runner.link.remote import FdTransport, LinkError, RemoteController
+from hil_runner.link.remote import RemoteController
+from hil_runner.link.transports import FdTransport, LinkError
 from hil_runner.package import load_package
 from hil_runner.scenario import load_scenario
 

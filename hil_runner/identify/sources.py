@@ -1,0 +1,179 @@
+"""Where identification data comes from: a run folder's log.npz (its sensors' readings
+where it had them), a CSV with a header row, or a MATLAB .mat file; each read into t,
+q, q_dot (if measured), tau, checked for shape and finiteness.
+
+A CSV names its columns: ``t`` (s), ``q1`` ... ``qn`` (rad, m for a prismatic joint),
+``tau1`` ... ``taun`` (N m, N) and optionally ``q_dot1`` ... ``q_dotn`` and, for
+instrumental variables, the reference motion ``q_ref1`` ... ``q_refn``; other columns
+are ignored.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from ..package import Package, RunnerError
+
+MAX_CSV = 512 << 20  # bytes
+
+
+def checked(name: str, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
+    if len(t) < 8:
+        raise RunnerError(f"{name}: {len(t)} samples: identification needs many more "
+                          "(thousands, over a motion that excites every parameter)")
+    bad = [k for k, v in {"t": t, **cols}.items() if not np.all(np.isfinite(v))]
+    if bad:
+        rows = np.flatnonzero(~np.isfinite(np.column_stack([t, *cols.values()])).all(axis=1))
+        raise RunnerError(f"{name}: non-finite values (NaN or Inf) in {', '.join(bad)}, "
+                          f"first at row {int(rows[0]) + 1}: remove or fill those rows")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        i = int(np.flatnonzero(dt <= 0)[0])
+        raise RunnerError(f"{name}: t does not increase at row {i + 2} ({t[i]:g} s, then "
+                          f"{t[i + 1]:g} s): sort the samples by time")
+    if np.max(dt) > 1.5 * np.median(dt) + 1e-12:
+        raise RunnerError(f"{name}: t is not evenly sampled (steps {np.min(dt):g} to "
+                          f"{np.max(dt):g} s): the filters need a fixed rate; resample it")
+
+
+def held_mean(tau: np.ndarray) -> np.ndarray:
+    """The torque acting about each sample of a log whose tau_k is held over [t_k,
+    t_k + ts] (zero-order hold, a run's): (tau_{k-1} + tau_k) / 2; taking tau_k for it
+    is a half-period lag (4 % bias on planar3's p4, 0.03 % with the mean)."""
+    out = np.array(tau, dtype=float)
+    out[1:] = 0.5 * (out[1:] + out[:-1])
+    return out
+
+
+def from_run(path: Path, pkg: Package) -> tuple:
+    """t, q, q_dot, the held torque's mean and the run's summary: what the sensors read
+    where the run's scenario has sensor noise or encoders (q_sensed, q_dot_sensed,
+    tau_sensed), as a real arm's log would hold, else the simulated truth."""
+    from ..report.output import load_run
+
+    summary, log = load_run(path)
+    if "q_sensed" in log:
+        tau = log.get("tau_sensed", log["tau"])
+        return log["t"], log["q_sensed"], log["q_dot_sensed"], held_mean(tau), summary, \
+            "sensed"
+    if summary.get("robot") != pkg.name:
+        raise RunnerError(f"{path} is a run of {summary.get('robot')!r}, not of "
+                          f"{pkg.name!r}: identify each arm from its own runs")
+    sha = summary.get("spec_sha256")
+    if sha is not None and sha != pkg.manifest["spec_sha256"]:
+        raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
+                          f"{sha[:12]} against the package's "
+                          f"{pkg.manifest['spec_sha256'][:12]})")
+    return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary, "simulated"
+
+
+def read_columns(path: Path, need: list[str], optional: list[str] = (),
+                 header: str = "") -> dict[str, np.ndarray]:
+    """The named columns of a CSV with a header row (identification's and calibration's
+    input): every one of ``need``, and those of ``optional`` the header has; other
+    columns are not read. ``header``: what the header should name, for the message."""
+    try:
+        if path.stat().st_size > MAX_CSV:
+            raise RunnerError(f"{path}: larger than {MAX_CSV >> 20} MiB")
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeError, csv.Error) as exc:
+        raise RunnerError(f"{path}: not a readable CSV ({exc})") from None
+    if not rows:
+        raise RunnerError(f"{path}: empty")
+    head = [h.strip() for h in rows[0]]
+    missing = [c for c in need if c not in head]
+    if missing:
+        raise RunnerError(f"{path}: missing columns {', '.join(missing)} (a header row with "
+                          f"{header or ', '.join(need)})")
+    names = list(need) + [c for c in optional if c in head]
+    idx = [head.index(c) for c in names]
+    try:
+        data = np.array([[float(r[i]) for i in idx] for r in rows[1:]
+                         if any(cell.strip() for cell in r)], dtype=float)
+    except (ValueError, IndexError) as exc:
+        raise RunnerError(f"{path}: a row that is not numbers or is short ({exc})") from None
+    if data.ndim != 2 or not len(data):
+        raise RunnerError(f"{path}: no data rows under the header")
+    return {c: data[:, i] for i, c in enumerate(names)}
+
+
+def from_csv(path: Path, n: int, reference: bool) -> tuple:
+    """t, q, q_dot (or None), tau and q_ref (or None) of a CSV."""
+    def names(stem: str) -> list[str]:
+        return [f"{stem}{i + 1}" for i in range(n)]
+
+    need = ["t", *names("q"), *names("tau"), *(names("q_ref") if reference else [])]
+    col = read_columns(path, need, names("q_dot"),
+                       f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}"
+                       + (f"; and for --method iv q_ref1..q_ref{n}" if reference else ""))
+    q_dot = np.column_stack([col[c] for c in names("q_dot")]) \
+        if all(c in col for c in names("q_dot")) else None
+    q_ref = np.column_stack([col[c] for c in names("q_ref")]) if reference else None
+    return (col["t"], np.column_stack([col[c] for c in names("q")]), q_dot,
+            np.column_stack([col[c] for c in names("tau")]), q_ref)
+
+
+def _mat_variable(data: dict, name: str, path: Path):
+    """A variable of a .mat file: a plain matrix, or a struct's ``data`` field (the
+    layout of a run's log.mat: q.data, with q.time)."""
+    v = data.get(name)
+    if v is None:
+        return None
+    if isinstance(v, np.ndarray) and v.dtype.names and "data" in v.dtype.names:
+        v = v["data"].ravel()[0]
+    try:
+        return np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise RunnerError(f"{path}: variable {name} is not numeric") from None
+
+
+def from_mat(path: Path, n: int, reference: bool) -> tuple:
+    """t, q, q_dot (or None), tau and q_ref (or None) of a MATLAB file: variables t
+    (N), q and tau (N x n), optionally q_dot and q_ref (N x n); or structs of them with
+    a data field (q.data, and t from q.time where there is no t)."""
+    try:
+        from scipy.io import loadmat
+        from scipy.io.matlab import MatReadError
+    except ImportError:
+        raise RunnerError("reading .mat files takes SciPy: pip install scipy") from None
+    try:
+        if path.stat().st_size > MAX_CSV:
+            raise RunnerError(f"{path}: larger than {MAX_CSV >> 20} MiB")
+        data = loadmat(path)
+    except RunnerError:
+        raise
+    except (OSError, MatReadError) as exc:
+        raise RunnerError(f"{path}: not a readable .mat file ({exc})") from None
+    except Exception as exc:  # noqa: BLE001  (SciPy's reader raises what it meets in
+        # broken bytes: IndexError, ValueError, TypeError, ...; each is "not a .mat")
+        raise RunnerError(f"{path}: not a readable .mat file ({type(exc).__name__}: "
+                          f"{exc})") from None
+    need = ["q", "tau", *(["q_ref"] if reference else [])]
+    missing = [k for k in need if k not in data]
+    t = _mat_variable(data, "t", path)
+    if t is None and "q" in data and isinstance(data["q"], np.ndarray) \
+            and data["q"].dtype.names and "time" in data["q"].dtype.names:
+        t = np.asarray(data["q"]["time"].ravel()[0], dtype=float)
+    if t is None:
+        missing.insert(0, "t")
+    if missing:
+        raise RunnerError(f"{path}: missing variables {', '.join(missing)} (t: N samples; "
+                          f"q, tau{', q_ref' if reference else ''}: N x {n}; optionally "
+                          "q_dot)")
+    out = {"t": t.ravel()}
+    for k in ("q", "tau", "q_dot", "q_ref"):
+        v = _mat_variable(data, k, path)
+        if v is None:
+            continue
+        if v.ndim != 2 or n not in v.shape:
+            raise RunnerError(f"{path}: {k} is {'x'.join(map(str, v.shape))}, not N x {n}")
+        out[k] = v if v.shape[1] == n and v.shape[0] == len(out["t"]) else v.T
+        if out[k].shape != (len(out["t"]), n):
+            raise RunnerError(f"{path}: {k} has {out[k].shape[0]} rows for {len(out['t'])} "
+                              "times in t")
+    return (out["t"], out["q"], out.get("q_dot"), out["tau"],
+            out.get("q_ref") if reference else None)
