@@ -71,11 +71,11 @@ def build(sources: Sequence[Path], out_dir: Path, stem: str, *, flags: Sequence[
         raise BuildError(f"cannot create the build folder {out_dir}: {exc.strerror}") from None
     name = f"{stem}_{digest.hexdigest()[:16]}"
     target = out_dir / (name if executable else f"lib{name}.so")
-    if target.exists():
+    if intact(target):
         return target
     with open(out_dir / f".{name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one builder per artefact; the others wait
-        if target.exists():
+        if intact(target):
             return target
         tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
         cmd = [cc, *all_flags, *link, *[a for d in include for a in ("-I", str(d))],
@@ -86,8 +86,31 @@ def build(sources: Sequence[Path], out_dir: Path, stem: str, *, flags: Sequence[
             names = ", ".join(Path(s).name for s in sources)
             raise BuildError(f"compiling {names} failed ({' '.join(cmd[:1] + all_flags)}):\n"
                              f"{proc.stderr.strip()}")
-        os.replace(tmp, target)
+        seal(tmp, target)
     return target
+
+
+def _seal_path(target: Path) -> Path:
+    return target.with_name(f".{target.name}.sha256")
+
+
+def seal(built: Path, target: Path) -> None:
+    """Move ``built`` to ``target`` with its sha256 beside it, so that a cached file
+    damaged later (truncated, overwritten) is found and built again, never reused."""
+    side = _seal_path(target)
+    tmp = side.with_name(f"{side.name}.{os.getpid()}.tmp")
+    tmp.write_text(hashlib.sha256(built.read_bytes()).hexdigest())
+    os.replace(built, target)
+    os.replace(tmp, side)
+
+
+def intact(target: Path) -> bool:
+    """``target`` exists and is what was built (its sha256 as sealed)."""
+    try:
+        return _seal_path(target).read_text().strip() == \
+            hashlib.sha256(target.read_bytes()).hexdigest()
+    except OSError:
+        return False
 
 
 class CasadiKernel:

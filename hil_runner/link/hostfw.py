@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..bind import build_library
+from ..children import parent_watch
 from ..package import Package, RunnerError
 
 FIRMWARE_SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/hal_posix.c",
@@ -64,7 +65,8 @@ def start(pkg: Package, ts: float, watchdog_periods: int = 40, realtime: bool = 
     args = [str(exe), "--fd", str(theirs), "--ts", repr(ts), "--watchdog-periods",
             str(watchdog_periods)] + (["--realtime"] if realtime else [])
     try:
-        proc = subprocess.Popen(args, pass_fds=[theirs], stdin=subprocess.DEVNULL,
+        proc = subprocess.Popen(args, pass_fds=[theirs], preexec_fn=parent_watch(),
+                                stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     except OSError as exc:
         raise RunnerError(f"cannot start the host firmware {exe}: {exc}") from exc

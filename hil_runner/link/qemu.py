@@ -27,7 +27,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from contract.firmware_targets import CORTEX_M4_QEMU
+from contract.native import intact, seal
 
+from ..children import parent_watch, temp_folder
 from ..package import BuildFailure, Package, RunnerError
 from .transports import LinkError
 
@@ -104,7 +106,8 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     out = (Path(build_dir or "build") /
            f"{pkg.name}_{BOARD.make_target}_{digest.hexdigest()[:16]}").resolve()
     elf = out / BOARD.image
-    if not elf.is_file():
+    if not intact(elf):  # never built, or damaged since (its sha256 differs): build it
+        elf.unlink(missing_ok=True)  # make would take a damaged newer file for done
         args = ["make", "--no-print-directory", "-C", str(fw), BOARD.make_target, f"OUT={out}",
                 f"M4_DEFS={defs}"]
         if boot_config is not None:
@@ -113,6 +116,7 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
         if res.returncode != 0 or not elf.is_file():
             raise BuildFailure(f"building the {TARGET} image failed:\n"
                               f"{(res.stdout + res.stderr).strip()[-3000:]}")
+        seal(elf, elf)
     size = parse_memory_usage((elf.parent / "size.txt").read_text())
     return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)
 
@@ -183,7 +187,7 @@ class Emulator:
 def start(image: Image, icount: bool = True) -> Emulator:
     """QEMU running ``image``, its UART0 connected to us before the guest starts."""
     qemu = _need(BOARD.emulator)
-    folder = tempfile.TemporaryDirectory(prefix="manipgen-qemu-")
+    folder = temp_folder("manipgen-qemu-")  # and a killed run's folders removed
     path = os.path.join(folder.name, "uart0")
     args = [qemu, "-M", MACHINE, "-nographic", "-monitor", "none", "-nodefaults",
             "-chardev", f"socket,id=uart0,path={path},server=on,wait=on",
@@ -191,7 +195,8 @@ def start(image: Image, icount: bool = True) -> Emulator:
     if icount:
         args += ["-icount", f"shift={ICOUNT_SHIFT},align=off,sleep=on"]
     try:
-        proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(args, preexec_fn=parent_watch(), stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL,
                                 stderr=subprocess.PIPE, text=True)
     except OSError as exc:
         folder.cleanup()

@@ -123,10 +123,14 @@ def _empty() -> dict:
             "loop": ""}
 
 
-def _quiet_worker() -> None:
-    """Ctrl-C is the parent's to handle: it cancels what is left and writes the rest."""
+def _quiet_worker(parent: int) -> None:
+    """Ctrl-C is the parent's to handle: it cancels what is left and writes the rest; a
+    worker whose sweep was killed dies with it (it worked through the queue, orphaned)."""
     import signal
 
+    from ..children import die_with_parent
+
+    die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
@@ -148,7 +152,8 @@ def execute(jobs: list[Job], workers: int, scheduler: str | None, on_row) -> Non
         # spawn: a fresh interpreter per worker, not a fork of one holding ctypes handles
         # and BLAS threads; chunks of jobs amortise the inter-process round trip
         with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                                 initializer=_quiet_worker) as pool:
+                                 initializer=_quiet_worker,
+                                 initargs=(os.getpid(),)) as pool:
             size = max(1, min(64, len(jobs) // (8 * workers)))
             chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
             futures = [pool.submit(run_many, c) for c in chunks]

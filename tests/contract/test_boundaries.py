@@ -3,9 +3,10 @@
 - neither side imports the other, and the contract imports neither;
 - no import circle inside a package (module A imports B and B, directly or through
   others, imports A), counting the imports inside functions too;
-- the runner's stages import only downwards: package and task < bind < scenario < loop < link
-  < report < runs < sweep < api and model < cli; the generator's stages likewise: spec <
-  symbolic < numeric (and the model it completes) < emit < verify < fmu < cli.
+- the runner's stages import only downwards: package, task_error and children < bind <
+  scenario < loop < link < report < runs < sweep < api and model < cli; the generator's
+  stages likewise: spec < symbolic < numeric (and the model it completes) < emit <
+  verify < fmu < cli.
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ from pathlib import Path
 import pytest
 from conftest import ROOT
 
-RUNNER_STAGES = (("package", "task_error"), ("bind",), ("scenario",), ("loop",), ("link",),
-                 ("report",), ("runs",), ("sweep", "identify"), ("api", "model"), ("cli",))
+RUNNER_STAGES = (("package", "task_error", "children"), ("bind",), ("scenario",), ("loop",),
+                 ("link",), ("report",), ("runs",), ("sweep", "identify"), ("api", "model"),
+                 ("cli",))
 # the model (generator/robot_model.py) is the numeric stage's product: its base
 # parameters are found numerically, and the numeric stage's kernel list reads it
 GENERATOR_STAGES = (("floats", "spatial", "progress", "spec"), ("symbolic",),

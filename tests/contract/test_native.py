@@ -4,7 +4,9 @@ builds; compiler messages are passed on; -Werror only when asked."""
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import multiprocessing as mp
+import os
 
 import numpy as np
 import pytest
@@ -82,3 +84,26 @@ def test_no_compiler_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-compiler-here")
     with pytest.raises(BuildError, match="no C compiler"):
         build([_src(tmp_path)], tmp_path / "b", "k")
+
+
+@pytest.mark.parametrize("damage", ["truncate", "garbage", "seal"])
+def test_a_damaged_cached_build_is_built_again_not_reused(tmp_path, damage):
+    """A cached library truncated or overwritten (or its seal lost) was reused forever;
+    its sha256 beside it finds it and the build is made again, and it works."""
+    src = _src(tmp_path)
+    path = build([src], tmp_path / "b", "k")
+    good = path.read_bytes()
+    seal_file = path.with_name(f".{path.name}.sha256")
+    assert seal_file.read_text() == hashlib.sha256(good).hexdigest()
+    if damage == "truncate":
+        path.write_bytes(good[:100])
+    elif damage == "garbage":
+        path.write_bytes(os.urandom(len(good)))
+    else:
+        seal_file.unlink()
+    again = build([src], tmp_path / "b", "k")
+    assert again == path and again.read_bytes() == good
+    lib = ctypes.CDLL(str(again))
+    k = CasadiKernel(lib, "twice", [2, 1], [(2, 1), (1, 1)], {"arg": 2, "res": 2, "iw": 0,
+                                                              "w": 0})
+    np.testing.assert_array_equal(k([1.5, -2.0], [3.0])[0], [[3.0], [-4.0]])

@@ -215,3 +215,16 @@ def test_an_image_that_does_not_fit_fails_to_link_with_both_numbers(tmp_path):
     assert res.returncode != 0
     assert "region `RAM' overflowed by" in out and "128 KB" in out, out
     assert not (tmp_path / "cortex-m4" / "firmware.elf").exists()
+
+
+def test_a_damaged_cached_image_is_built_again(tmp_path):
+    """A truncated firmware.elf in the build cache was reused forever (the run failed
+    21 s later with 'no answer to HELLO'); its sha256 beside it finds it, and the image
+    is built again to the same bytes."""
+    pkg = load_package(PLANAR3)
+    first = qemu.build_image(pkg, 0.005, 0, None, tmp_path)
+    first.elf.write_bytes(first.elf.read_bytes()[:1000])
+    again = qemu.build_image(pkg, 0.005, 0, None, tmp_path)
+    assert again.elf == first.elf and again.sha256 == first.sha256
+    first.elf.write_bytes(os.urandom(4096))
+    assert qemu.build_image(pkg, 0.005, 0, None, tmp_path).sha256 == first.sha256

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from conftest import ROOT
 
-from hil_runner.scenario import fourier, gains, model
+from hil_runner.scenario import definitions, fourier, gains
 from hil_runner.scenario.load import shipped_scenarios
 
 PAGE = (ROOT / "docs" / "scenario.md").read_text()
@@ -20,12 +20,12 @@ PROSE = re.sub(r"```.*?```", "", PAGE, flags=re.S)
 DOCUMENTED = {w for block in re.findall(r"`([^`\n]+)`", PROSE)
               for w in re.findall(r"[A-Za-z_][A-Za-z_0-9]*", block)}
 KEYS = {
-    "top": model.TOP_KEYS, "trajectory": model.TRAJECTORY_KEYS, "spin": model.SPIN_KEYS,
+    "top": definitions.TOP_KEYS, "trajectory": definitions.TRAJECTORY_KEYS, "spin": definitions.SPIN_KEYS,
     "fourier": fourier.FOURIER_KEYS,
-    "initial_state": model.INITIAL_KEYS, "safety": model.SAFETY_KEYS,
-    "projection": model.PROJECTION_KEYS, "plant": model.PLANT_KEYS,
-    "noise": model.NOISE_KEYS, "gains": (*model.CONTROLLERS, *model.GAIN_KEYS),
-    "estimates": model.ESTIMATE_KEYS, "stop": model.STOP_KEYS,
+    "initial_state": definitions.INITIAL_KEYS, "safety": definitions.SAFETY_KEYS,
+    "projection": definitions.PROJECTION_KEYS, "plant": definitions.PLANT_KEYS,
+    "noise": definitions.NOISE_KEYS, "gains": (*definitions.CONTROLLERS, *definitions.GAIN_KEYS),
+    "estimates": definitions.ESTIMATE_KEYS, "stop": definitions.STOP_KEYS,
     "normalised forms": tuple(w for w in gains.FORMS.values() if w) + ("auto",),
 }
 
