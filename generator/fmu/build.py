@@ -24,7 +24,7 @@ from pathlib import Path
 from contract.manifest import DEFAULT_TS, ManifestError, read_manifest
 from contract.native import BuildError, build
 
-from ..emit.package_files import template_env
+from ..emit.environment import template_env
 from .variables import controller_variables, default_config, plant_variables, used_units
 
 PARTS = ("plant", "controller")

@@ -190,7 +190,8 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
       hil-run sil --scenario exc.yaml --controller rv --out runs/exc
       hil-run identify runs/exc --robot generated/planar3 --out planar3-id.yaml
     """
-    from ..identify.excite import SHRINK, design, tracked_design
+    from ..identify.excite import SHRINK, design
+    from ..identify.excite_check import tracked_design
     from ..identify.excite_report import figure, report
     from ..scenario.definitions import MAX_TURN_PER_PERIOD as MAX_TURN
     from ..scenario.definitions import RUN_NAME

@@ -31,6 +31,9 @@ rad/s with Gamma_d = 0), where an arm whose feedback is weak against its gravity
 (planar3's paper gains) needs the adaptation to track at all. The closed-loop check
 therefore holds the tracked run to each joint's velocity limit, not only to staying
 bounded.
+
+This module designs the motion; excite_scenario.py writes the scenario file and
+excite_check.py runs the closed-loop check.
 """
 
 from __future__ import annotations
@@ -333,114 +336,3 @@ def rated(pkg: Package, d: Design, ts: float, factor: float = 1.0,
     realised = assess(kernels, pkg, *tracking_motion(pkg.plant, traj, q[0], times))
     return Design(traj, d.criterion, d.iterations, d.status, designed, realised, d.base,
                   d.shrunk * factor, times, tau)
-
-
-def scenario_text(base: Scenario, d: Design, name: str, periods: int,
-                  hold: bool = False) -> str:
-    """The base scenario's text with the design as its trajectory, started on q_d(0),
-    running ``periods`` periods, and the base's gains frozen as numbers: normalised
-    gains (``gains: auto``) would be resolved again on the new motion, and the base's
-    are the ones known to track on this arm; Gamma_d 0 if ``hold`` (module
-    docstring)."""
-    from dataclasses import replace
-
-    from ..scenario.tuning import gains_block, replace_section
-
-    configs, heading = base.configs, f"{base.name}'s, as numbers"
-    if hold:
-        configs = {k: replace(c, Gamma_d=np.zeros_like(np.asarray(c.Gamma_d, float)))
-                   if c.Gamma_d is not None else c for k, c in configs.items()}
-        heading += "; Gamma_d 0 (--hold-estimates): the dynamic estimates held"
-    tr = d.trajectory
-    text = base.path.read_text(encoding="utf-8")
-    blocks = {
-        "name": f"name: {name}\n",
-        "description": f"description: identification excitation about {base.name}'s start "
-                       f"({tr.harmonics} harmonics of {1 / tr.period:g} Hz, criterion "
-                       f"{d.criterion})\n",
-        "duration": f"duration: {periods * tr.period!r}   # s: {periods} periods\n",
-        "trajectory": "trajectory:   # q_d(t) = center + sum_k sine_k sin(k w t) + cosine_k "
-                      "cos(k w t), x_d = fk(q_d)\n" + "\n".join(tr.as_yaml()) + "\n",
-        "initial_state": "initial_state:   # on q_d(0), moving with it\n  q: ik\n"
-                         "  q_dot: track\n",
-        "gains": gains_block(configs, heading),
-    }
-    # the base's opening comments describe the base: dropped
-    lines = text.splitlines(keepends=True)
-    first = next((i for i, ln in enumerate(lines) if ln[:1].isalpha()), len(lines))
-    text = "".join(lines[first:])
-    for key, block in blocks.items():
-        text = replace_section(text, key, block)
-    head = (f"# An excitation for identification about {base.name}'s start pose, written "
-            f"by hil-run excite\n# (the base parameters' condition: {d.base.condition:.3g} "
-            f"on {base.name}'s circle, {d.realised.condition:.3g} here)\n")
-    return head + text
-
-
-@dataclass
-class Tracked:
-    """How a controller followed a written excitation in SIL."""
-
-    controller: str
-    diverged: bool
-    reason: str
-    mean_error: float  # m, of the position rows over the run
-    saturated: int  # steps the torque limits clipped
-    top_speed: np.ndarray  # per joint, the largest |q_dot| over the run
-
-    def too_fast(self, limits: np.ndarray, names: list[str]) -> str:
-        """Which joints outran their velocity limit, said; '' if none did."""
-        over = [f"{names[i]} {self.top_speed[i]:.3g} (limit {limits[i]:.3g})"
-                for i in np.flatnonzero(self.top_speed > limits)]
-        return ("joint speeds over their limits: " + ", ".join(over)) if over else ""
-
-
-def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
-    """Run the scenario at ``path`` with ``controller`` in SIL (double); its figures are
-    the loop's own statistics over every step."""
-    from ..runs import controller as make
-    from ..runs import run
-    from ..scenario import load_scenario
-
-    sc = load_scenario(path, pkg)
-    log = run(pkg, sc, make(pkg, sc, controller), duration).log
-    mean = log.stats.get("mean_position_error")
-    return Tracked(controller, log.diverged, log.diverged_reason,
-                   math.nan if mean is None else float(mean),
-                   int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)),
-                   np.max(np.abs(log.q_dot), axis=0))
-
-
-def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
-                   controller: str, scratch, on_diverged=None, hold: bool = False
-                   ) -> tuple[Design, str, Tracked]:
-    """The design, its scenario text and how ``controller`` tracked it in SIL: what is
-    written is what the loader accepts and the controller follows, both checked on the
-    file ``scratch`` (removed after); where it diverges or a joint outruns its velocity
-    limit, the amplitudes are shrunk by SHRINK, up to TRIES times (``on_diverged(why)``
-    told each time)."""
-    from pathlib import Path
-
-    scratch = Path(scratch)
-    limits, names = speed_limits(pkg), pkg.joint_names
-    try:
-        for _ in range(TRIES):
-            text = scenario_text(base, d, name, periods, hold)
-            try:
-                scratch.write_text(text, encoding="utf-8")
-            except OSError as exc:
-                raise RunnerError(f"{scratch}: cannot write the scenario to check ({exc})"
-                                  ) from None
-            tracked = track(pkg, scratch, controller)
-            why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
-            if not why:
-                return d, text, tracked
-            if on_diverged:
-                on_diverged(why)
-            d = rated(pkg, d, base.ts, SHRINK)
-    finally:
-        scratch.unlink(missing_ok=True)
-    hint = "" if hold else ", hold the estimates (--hold-estimates)"
-    raise RunnerError(f"{controller.upper()} with {base.name}'s gains did not track the "
-                      f"excitation even at {d.shrunk:.2g} of its amplitudes ({why}): lower "
-                      f"--share, lengthen --period{hint}, or tune the gains")

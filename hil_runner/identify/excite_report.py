@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package
-from .excite import Design, Tracked, speed_limits
+from .excite import Design, speed_limits
+from .excite_check import Tracked
 
 
 def _num(x: float) -> str:

@@ -308,3 +308,23 @@ def test_the_progress_bar_moves_within_the_long_steps():
         inside = [n for kind, n in events[start + 2:end] if kind == "tick"]
         assert sum(inside) == units, step
         assert len(inside) > 1, f"{step}: every tick came at once"
+
+
+def test_the_template_list_names_every_template_and_the_files_they_make():
+    """emit/package_files.TEMPLATES: every template of the package is listed once, with
+    the module that renders it; every file it says it makes is in a shipped package,
+    and every file of a package is either listed or one of CasADi's or data."""
+    from generator.emit import package_files as pf
+
+    planar3 = ROOT / "generated" / "planar3"
+    listed = {t for t, _, _ in pf.TEMPLATES}
+    on_disk = {str(p.relative_to(ROOT / "templates")) for p in (ROOT / "templates").rglob("*.j2")
+               if p.parent.name != "fmu"}
+    assert listed == on_disk and len(listed) == len(pf.TEMPLATES)
+    assert all((ROOT / "generator" / "emit" / f"{m}.py").is_file() for _, _, m in pf.TEMPLATES)
+    made = {f for _, files, _ in pf.TEMPLATES for f in files}
+    package = {str(p.relative_to(planar3)) for p in planar3.rglob("*")
+               if p.is_file() and "__pycache__" not in p.parts}
+    casadi_or_data = {"kernels.c", "kernels.h", "kernels_float.c", "kernels_float.h",
+                      "kernels_lanes.c", "functions.casadi", "manifest.json", "spec.yaml"}
+    assert made <= package and package == made | casadi_or_data

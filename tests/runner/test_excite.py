@@ -231,6 +231,7 @@ def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, m
     staying bounded: with limits under what any SIL run reaches, every try is shrunk,
     each told why, and at the end a refusal names the joints and the ways out."""
     from hil_runner.identify import excite as ex
+    from hil_runner.identify import excite_check as check
     from hil_runner.package import RunnerError
 
     pkg = load_package(PLANAR3)
@@ -238,9 +239,10 @@ def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, m
     d = ex.design(pkg, base, 3, 4.0, "cond", 0, 30)
     told: list[str] = []
     # the design kept its own limits; only the loop's check sees these
-    monkeypatch.setattr(ex, "speed_limits", lambda p: np.full(p.n, 1e-3))
+    monkeypatch.setattr(check, "speed_limits", lambda p: np.full(p.n, 1e-3))
     with pytest.raises(RunnerError) as err:
-        ex.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", told.append)
+        check.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml",
+                             told.append)
     # (the full design diverges first: a position error over the stop's)
     assert len(told) == ex.TRIES and "joint speeds over their limits" in told[-1], told
     assert "link1" in told[-1] and "(limit 0.001)" in told[-1], told[-1]
@@ -249,7 +251,7 @@ def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, m
     assert not (tmp_path / "check.yaml").exists()
     # held, the hint is not repeated
     with pytest.raises(RunnerError) as err:
-        ex.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", hold=True)
+        check.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", hold=True)
     assert "--hold-estimates" not in str(err.value), err.value
 
 

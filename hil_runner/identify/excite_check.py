@@ -1,0 +1,84 @@
+"""The closed-loop check of a designed excitation: the written scenario run in SIL with
+the base's controller, its amplitudes shrunk until the controller tracks it within the
+joints' speed limits (excite.py designs, excite_scenario.py writes)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..package import Package, RunnerError
+from ..scenario import Scenario
+from .excite import SHRINK, TRIES, Design, rated, speed_limits
+from .excite_scenario import scenario_text
+
+
+@dataclass
+class Tracked:
+    """How a controller followed a written excitation in SIL."""
+
+    controller: str
+    diverged: bool
+    reason: str
+    mean_error: float  # m, of the position rows over the run
+    saturated: int  # steps the torque limits clipped
+    top_speed: np.ndarray  # per joint, the largest |q_dot| over the run
+
+    def too_fast(self, limits: np.ndarray, names: list[str]) -> str:
+        """Which joints outran their velocity limit, said; '' if none did."""
+        over = [f"{names[i]} {self.top_speed[i]:.3g} (limit {limits[i]:.3g})"
+                for i in np.flatnonzero(self.top_speed > limits)]
+        return ("joint speeds over their limits: " + ", ".join(over)) if over else ""
+
+
+def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
+    """Run the scenario at ``path`` with ``controller`` in SIL (double); its figures are
+    the loop's own statistics over every step."""
+    from ..runs import controller as make
+    from ..runs import run
+    from ..scenario import load_scenario
+
+    sc = load_scenario(path, pkg)
+    log = run(pkg, sc, make(pkg, sc, controller), duration).log
+    mean = log.stats.get("mean_position_error")
+    return Tracked(controller, log.diverged, log.diverged_reason,
+                   math.nan if mean is None else float(mean),
+                   int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)),
+                   np.max(np.abs(log.q_dot), axis=0))
+
+
+def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
+                   controller: str, scratch, on_diverged=None, hold: bool = False
+                   ) -> tuple[Design, str, Tracked]:
+    """The design, its scenario text and how ``controller`` tracked it in SIL: what is
+    written is what the loader accepts and the controller follows, both checked on the
+    file ``scratch`` (removed after); where it diverges or a joint outruns its velocity
+    limit, the amplitudes are shrunk by SHRINK, up to TRIES times (``on_diverged(why)``
+    told each time)."""
+    from pathlib import Path
+
+    scratch = Path(scratch)
+    limits, names = speed_limits(pkg), pkg.joint_names
+    try:
+        for _ in range(TRIES):
+            text = scenario_text(base, d, name, periods, hold)
+            try:
+                scratch.write_text(text, encoding="utf-8")
+            except OSError as exc:
+                raise RunnerError(f"{scratch}: cannot write the scenario to check ({exc})"
+                                  ) from None
+            tracked = track(pkg, scratch, controller)
+            why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
+            if not why:
+                return d, text, tracked
+            if on_diverged:
+                on_diverged(why)
+            d = rated(pkg, d, base.ts, SHRINK)
+    finally:
+        scratch.unlink(missing_ok=True)
+    hint = "" if hold else ", hold the estimates (--hold-estimates)"
+    raise RunnerError(f"{controller.upper()} with {base.name}'s gains did not track the "
+                      f"excitation even at {d.shrunk:.2g} of its amplitudes ({why}): lower "
+                      f"--share, lengthen --period{hint}, or tune the gains")
