@@ -125,11 +125,15 @@ def _symbolic_truth(kernel) -> list:
     into = ToEngine()
     out = []
     for _, m in kernel.outputs:
-        mat = m.engine_matrix() if isinstance(m, LazyMatrix) else into.matrix(m)
+        lazy = isinstance(m, LazyMatrix)
+        mat = m.engine_matrix() if lazy else into.matrix(m)
         if mat.rows * mat.cols == 0:
             out.append(lambda *_a, shape=(mat.rows, mat.cols): np.zeros(shape))
             continue
-        fn = se.Lambdify(args, mat, cse=True)
+        # CSE only for the recursions' shared trees, which need it to evaluate at all:
+        # SymEngine's CSE mis-evaluates the pose error's derivative (off by up to 800 on
+        # the task_error kernel, where SymPy, CasADi and SymEngine without CSE agree)
+        fn = se.Lambdify(args, mat, cse=lazy)
         out.append(lambda *flat, fn=fn: fn(np.array(flat, dtype=float)))
     return out
 

@@ -76,3 +76,39 @@ def test_verify_checks_the_grouping_against_the_spec_itself(tmp_path):
     assert bad.returncode == 1, bad.stdout + bad.stderr
     row = next(ln for ln in bad.stdout.splitlines() if "spec's own recursion" in ln)
     assert row.rstrip().endswith("**NO** |"), row
+
+
+def test_verify_passes_on_a_pose_task_package_past_90_degrees(tmp_path_factory):
+    """A pose-task package (the UR5 from its URDF): its task_error kernel is judged on
+    rotation vectors up to |r| = 3.5 rad, most of them past 90 degrees of error, where
+    SymEngine's CSE mis-evaluated the textbook d/dt log(R R_d^T) (off by up to 800) and
+    verify called the correct C a MISMATCH. The reference now agrees to rounding."""
+    from conftest import ur5_pose_package
+
+    package = ur5_pose_package(tmp_path_factory)
+    res = _verify(str(package), "--samples", "64")
+    assert res.returncode == 0, res.stdout + res.stderr
+    row = next(ln for ln in res.stdout.splitlines() if ln.startswith("| ur5_task_error"))
+    symbolic = float(row.split("|")[4])
+    assert row.endswith("| yes |") and symbolic < 1e-12, row
+
+
+def test_the_verify_samples_reach_past_90_degrees_of_orientation_error():
+    """The state sampler itself (so that the test above exercises the branch)."""
+    import casadi as ca
+    import numpy as np
+
+    from generator.numeric.kernels import _task_error_kernel
+    from generator.numeric.rotation import rotation_matrix
+    from generator.verify.check import sample_inputs
+
+    k = _task_error_kernel(6)
+    rng = np.random.default_rng(0)
+    r, rd = ca.SX.sym("r", 3), ca.SX.sym("rd", 3)
+    E = ca.Function("E", [r, rd], [ca.mtimes(rotation_matrix(r), rotation_matrix(rd).T)])
+    angles = []
+    for _ in range(8):  # the first eight: the ones the symbolic column is judged on
+        x, _, xd, _ = sample_inputs(k, rng)
+        m = np.array(E(x[3:], xd[3:]))
+        angles.append(np.degrees(np.arccos(np.clip((np.trace(m) - 1) / 2, -1, 1))))
+    assert sum(a > 90 for a in angles) >= 3, angles
