@@ -139,6 +139,10 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     n, p = pkg.n, len(names)
     H = regressor(pkg, s, build_dir)
     tau = s.tau.reshape(-1)
+    if not np.any(tau):
+        raise RunnerError("the torque is zero in every sample: there is nothing to identify "
+                          "from (a log of an arm that was not driven, or a torque column "
+                          "left empty)")
     if len(tau) < p:
         raise RunnerError(f"{s.count} samples of {n} joints give {len(tau)} equations for "
                           f"{p} parameters: identification needs more samples")

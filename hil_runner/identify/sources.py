@@ -55,10 +55,6 @@ def from_run(path: Path, pkg: Package) -> tuple:
     from ..report.output import load_run
 
     summary, log = load_run(path)
-    if "q_sensed" in log:
-        tau = log.get("tau_sensed", log["tau"])
-        return log["t"], log["q_sensed"], log["q_dot_sensed"], held_mean(tau), summary, \
-            "sensed"
     if summary.get("robot") != pkg.name:
         raise RunnerError(f"{path} is a run of {summary.get('robot')!r}, not of "
                           f"{pkg.name!r}: identify each arm from its own runs")
@@ -67,6 +63,16 @@ def from_run(path: Path, pkg: Package) -> tuple:
         raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
                           f"{sha[:12]} against the package's "
                           f"{pkg.manifest['spec_sha256'][:12]})")
+    sensed = "q_sensed" in log
+    need = ["t", *(("q_sensed", "q_dot_sensed") if sensed else ("q", "q_dot")), "tau"]
+    missing = [k for k in need if k not in log]
+    if missing:
+        raise RunnerError(f"{path}/log.npz lacks {', '.join(missing)}: not a whole run "
+                          "folder (write it again with hil-run sil, pil or hil)")
+    if sensed:
+        tau = log.get("tau_sensed", log["tau"])
+        return log["t"], log["q_sensed"], log["q_dot_sensed"], held_mean(tau), summary, \
+            "sensed"
     return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary, "simulated"
 
 

@@ -99,6 +99,8 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "mode": mode,
         "precision": precision,
         "robot": pkg.name,
+        # the spec the package was made from: identify refuses a run of another spec
+        "spec_sha256": pkg.manifest["spec_sha256"],
         "scenario": scenario.name,
         # absolute: identify --method iv reads the scenario back from wherever it runs
         "scenario_file": str(Path(scenario.path).resolve()),

@@ -21,9 +21,12 @@ from hil_runner.scenario.estimates_file import read_identified
 
 PLANAR3 = ROOT / "generated" / "planar3"
 PKG = load_package(PLANAR3)
+# float(): numpy 2 prints a numpy scalar's repr as np.float64(...), which made every
+# row of this "good" file unreadable, so the fuzz below never reached a fit
 GOOD_CSV = "t,q1,q2,q3,tau1,tau2,tau3\n" + "\n".join(
-    f"{k * 0.01!r},{np.sin(k * 0.1)!r},{np.cos(k * 0.07)!r},{np.sin(k * 0.05)!r},"
-    f"{np.cos(k * 0.1)!r},0.1,0.2" for k in range(120)) + "\n"
+    f"{k * 0.01!r},{float(np.sin(k * 0.1))!r},{float(np.cos(k * 0.07))!r},"
+    f"{float(np.sin(k * 0.05))!r},{float(np.cos(k * 0.1))!r},0.1,0.2"
+    for k in range(120)) + "\n"
 cells = st.one_of(st.just(""), st.just("nan"), st.just("inf"), st.just("-1e400"),
                   st.just("1e308"), st.text(max_size=6), st.floats().map(repr))
 
@@ -48,6 +51,14 @@ def hostile_csv(draw) -> str:
     else:
         lines = lines[:draw(st.integers(0, 12))]
     return "\n".join(lines) + "\n"
+
+
+def test_the_good_csv_is_read(tmp_path):
+    """The fuzz below mutates a file that is read and fitted whole."""
+    path = tmp_path / "log.csv"
+    path.write_text(GOOD_CSV)
+    s = load_samples([path], PKG, cutoff=5.0)
+    assert s.count > 0 and np.all(np.isfinite(identify(PKG, s, "wls").values))
 
 
 # each example filters, builds the regressor and solves: fewer of them (make fuzz runs
@@ -199,3 +210,68 @@ def test_a_mat_file_identifies_as_its_csv_does(tmp_path):
     for name in ("plain.mat", "structs.mat"):
         got = identify(PKG, load_samples([tmp_path / name], PKG), "wls").values
         np.testing.assert_array_equal(got, want)
+
+
+def _sil(tmp_path, robot: str, scenario: str, extra: str = ""):
+    from click.testing import CliRunner
+
+    from hil_runner.cli import main
+
+    sc = tmp_path / f"{robot}.yaml"
+    sc.write_text((ROOT / "scenarios" / f"{scenario}.yaml").read_text() + extra)
+    out = tmp_path / f"run-{robot}"
+    res = CliRunner().invoke(main, ["sil", "--robot", str(ROOT / "generated" / robot),
+                                    "--scenario", str(sc), "--duration", "0.5", "-q",
+                                    "--figures", "none", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_a_run_of_another_arm_or_spec_is_refused_with_sensors_too(tmp_path):
+    """The robot and spec checks ran only for runs without sensor models: another arm's
+    noisy run was fitted, exit 0. Both now run first, and a run's summary names its
+    spec (it did not, so the spec check could never run)."""
+    noisy = "plant:\n  noise: {q: 1e-4, tau: 0.01}\n  encoder_counts: 65536\n"
+    run = _sil(tmp_path, "scara4", "scara4-circle", noisy)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["spec_sha256"] == load_package(ROOT / "generated" / "scara4") \
+        .manifest["spec_sha256"]
+    try:
+        load_samples([run], PKG)
+    except RunnerError as exc:
+        assert "is a run of 'scara4', not of 'planar3'" in str(exc)
+    else:
+        raise AssertionError("another arm's noisy run was read")
+    mine = _sil(tmp_path, "planar3", "planar3-excite", noisy)
+    summary = json.loads((mine / "summary.json").read_text())
+    summary["spec_sha256"] = "0" * 64
+    (mine / "summary.json").write_text(json.dumps(summary))
+    try:
+        load_samples([mine], PKG)
+    except RunnerError as exc:
+        assert "was run with another spec of planar3" in str(exc)
+    else:
+        raise AssertionError("a run of another spec was read")
+
+
+def test_a_log_without_its_arrays_or_a_torque_of_zeros_is_refused(tmp_path):
+    run = _sil(tmp_path, "planar3", "planar3-excite")
+    arrays = dict(np.load(run / "log.npz"))
+    for gone in ("q", "q_dot", "tau"):
+        np.savez(run / "log.npz", **{k: v for k, v in arrays.items() if k != gone})
+        try:
+            load_samples([run], PKG)
+        except RunnerError as exc:
+            assert f"lacks {gone}" in str(exc) or f"fields {gone} missing" in str(exc), exc
+        else:
+            raise AssertionError(f"a log without {gone} was read")
+    zeros = tmp_path / "zeros.csv"
+    zeros.write_text(GOOD_CSV.splitlines()[0] + "\n" + "\n".join(
+        f"{k * 0.01!r},{float(np.sin(k * 0.1))!r},{float(np.cos(k * 0.07))!r},"
+        f"{float(np.sin(k * 0.05))!r},0,0,0" for k in range(300)) + "\n")
+    try:
+        identify(PKG, load_samples([zeros], PKG))
+    except RunnerError as exc:
+        assert "the torque is zero in every sample" in str(exc)
+    else:
+        raise AssertionError("a torque of zeros was fitted")
