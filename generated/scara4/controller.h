@@ -103,6 +103,10 @@ typedef struct {
  * (state untouched) when a gain, period or bound is non-finite or out of range. */
 uint16_t scara4_ctrl_init(scara4_ctrl_t* c, const scara4_ctrl_config_t* cfg);
 
+/* Why init would refuse cfg: its first problem, naming the field ("ts is not > 0"), or
+ * a null pointer when init takes it. */
+const char* scara4_ctrl_config_problem(const scara4_ctrl_config_t* cfg);
+
 /* Back to the initial estimates; clears every flag and the latched safe mode. */
 void scara4_ctrl_reset(scara4_ctrl_t* c);
 

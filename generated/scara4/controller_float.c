@@ -397,46 +397,50 @@ static void law_rvs(scara4_float_ctrl_t* c, const real* q, const real* q_dot,
 
 /* ---- public API ---- */
 
-static int config_ok(const scara4_float_ctrl_config_t* cfg) {
+const char* scara4_float_ctrl_config_problem(const scara4_float_ctrl_config_t* cfg) {
   int i;
-  if (!all_finite(&cfg->ts, 1)) return 0;
-  if (!all_finite(&cfg->alpha, 1)) return 0;
-  if (!all_finite(&cfg->beta, 1)) return 0;
-  if (!all_finite(&cfg->cond_max, 1)) return 0;
-  if (!all_finite(&cfg->damping, 1)) return 0;
-  if (!all_finite(cfg->K, 16)) return 0;
-  if (!all_finite(cfg->Gamma_k, 9)) return 0;
-  if (!all_finite(cfg->Gamma_d, 169)) return 0;
-  if (!all_finite(cfg->W, 9)) return 0;
-  if (!all_finite(cfg->Kp, 9)) return 0;
-  if (!all_finite(cfg->Kd, 9)) return 0;
-  if (!all_finite(cfg->a_d0, 13)) return 0;
-  if (!all_finite(cfg->a_k0, 3)) return 0;
-  if (!all_finite(cfg->a_d_min, 13)) return 0;
-  if (!all_finite(cfg->a_d_max, 13)) return 0;
-  if (!all_finite(cfg->a_k_min, 3)) return 0;
-  if (!all_finite(cfg->a_k_max, 3)) return 0;
-  if (!all_finite(cfg->tau_max, 4)) return 0;
-  if (cfg->kind < SCARA4_CTRL_RV || cfg->kind > SCARA4_CTRL_BASELINE) return 0;
-  if (cfg->safe_mode != SCARA4_SAFE_ZERO && cfg->safe_mode != SCARA4_SAFE_GRAVITY) return 0;
-  if (!(cfg->ts > (real)0) || !(cfg->cond_max > (real)1) || !(cfg->damping > (real)0)) return 0;
-  if (cfg->kind != SCARA4_CTRL_BASELINE && !(cfg->alpha > (real)0)) return 0;
+  if (!all_finite(&cfg->ts, 1)) return "ts is not finite";
+  if (!all_finite(&cfg->alpha, 1)) return "alpha is not finite";
+  if (!all_finite(&cfg->beta, 1)) return "beta is not finite";
+  if (!all_finite(&cfg->cond_max, 1)) return "cond_max is not finite";
+  if (!all_finite(&cfg->damping, 1)) return "damping is not finite";
+  if (!all_finite(cfg->K, 16)) return "K is not finite";
+  if (!all_finite(cfg->Gamma_k, 9)) return "Gamma_k is not finite";
+  if (!all_finite(cfg->Gamma_d, 169)) return "Gamma_d is not finite";
+  if (!all_finite(cfg->W, 9)) return "W is not finite";
+  if (!all_finite(cfg->Kp, 9)) return "Kp is not finite";
+  if (!all_finite(cfg->Kd, 9)) return "Kd is not finite";
+  if (!all_finite(cfg->a_d0, 13)) return "a_d0 is not finite";
+  if (!all_finite(cfg->a_k0, 3)) return "a_k0 is not finite";
+  if (!all_finite(cfg->a_d_min, 13)) return "a_d_min is not finite";
+  if (!all_finite(cfg->a_d_max, 13)) return "a_d_max is not finite";
+  if (!all_finite(cfg->a_k_min, 3)) return "a_k_min is not finite";
+  if (!all_finite(cfg->a_k_max, 3)) return "a_k_max is not finite";
+  if (!all_finite(cfg->tau_max, 4)) return "tau_max is not finite";
+  if (cfg->kind < SCARA4_CTRL_RV || cfg->kind > SCARA4_CTRL_BASELINE) return "kind names no law";
+  if (cfg->safe_mode != SCARA4_SAFE_ZERO && cfg->safe_mode != SCARA4_SAFE_GRAVITY) return "safe_mode names no safe mode";
+  if (!(cfg->ts > (real)0)) return "ts is not > 0";
+  if (!(cfg->cond_max > (real)1)) return "cond_max is not > 1";
+  if (!(cfg->damping > (real)0)) return "damping is not > 0";
+  if (cfg->kind != SCARA4_CTRL_BASELINE && !(cfg->alpha > (real)0)) return "alpha is not > 0";
   for (i = 0; i < N; ++i) {
-    if (!(cfg->tau_max[i] > (real)0)) return 0;
+    if (!(cfg->tau_max[i] > (real)0)) return "tau_max is not > 0";
   }
   if (cfg->projection) {
     for (i = 0; i < NA; ++i) {
-      if (!(cfg->a_d_min[i] <= cfg->a_d0[i] && cfg->a_d0[i] <= cfg->a_d_max[i])) return 0;
+      if (!(cfg->a_d_min[i] <= cfg->a_d0[i] && cfg->a_d0[i] <= cfg->a_d_max[i]))
+        return "a_d0 is outside [a_d_min, a_d_max]";
     }
     for (i = 0; i < NK; ++i) {
-      if (!(cfg->a_k_min[i] <= cfg->a_k0[i] && cfg->a_k0[i] <= cfg->a_k_max[i])) return 0;
+      if (!(cfg->a_k_min[i] <= cfg->a_k0[i] && cfg->a_k0[i] <= cfg->a_k_max[i]))
+        return "a_k0 is outside [a_k_min, a_k_max]";
     }
   }
-  return 1;
+  return 0;
 }
 
 uint16_t scara4_float_ctrl_init(scara4_float_ctrl_t* c, const scara4_float_ctrl_config_t* cfg) {
-  if (!config_ok(cfg)) return SCARA4_FAULT_CONFIG;
+  if (scara4_float_ctrl_config_problem(cfg)) return SCARA4_FAULT_CONFIG;
   c->cfg = *cfg;
   c->Gamma_d_diagonal = is_diagonal(cfg->Gamma_d, NA);
   c->Gamma_k_diagonal = is_diagonal(cfg->Gamma_k, NK);

@@ -97,7 +97,26 @@ def read_config(path: Path, man: dict) -> dict:
                                           and abs(float(v)) < float("inf") for v in values):
             raise FmuError(f"{path}: {name} takes {want} finite numbers, got {value!r}"[:300])
         out[name] = values if f["array"] else values[0]
+    for name in ("K", "W"):  # the FMU checks these again at initialisation, in C
+        if name in out and not _positive_definite(out[name]):
+            raise FmuError(f"{path}: {name} is not symmetric positive definite (a gain the "
+                           "controller divides by: docs/scenario.md)")
     return out
+
+
+def _positive_definite(flat: list[float]) -> bool:
+    import numpy as np
+
+    k = int(round(len(flat) ** 0.5))
+    A = np.asarray(flat, dtype=float).reshape(k, k, order="F")
+    if not np.allclose(A, A.T, rtol=0, atol=1e-9 * max(1.0, float(np.abs(A).max()))):
+        return False
+    with np.errstate(all="ignore"):
+        try:
+            np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:
+            return False
+    return True
 
 
 def _blocks(table) -> dict[str, int]:

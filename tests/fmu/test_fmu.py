@@ -197,7 +197,8 @@ def test_the_controller_refuses_a_step_that_is_not_its_period(fmus):
 
 def test_a_config_file_sets_the_start_values(tmp_path):
     cfg = tmp_path / "rv.json"
-    cfg.write_text(json.dumps({"alpha": 7.5, "K": [[2, 0, 0], [0, 3, 0], [0, 1, 4]]}))
+    # Kp, not K: a K that is not symmetric is refused (the test after the next)
+    cfg.write_text(json.dumps({"alpha": 7.5, "Kp": [[2, 0, 0], [0, 3, 0], [0, 1, 4]]}))
     out = tmp_path / "c.fmu"
     code, text = _make(tmp_path, PLANAR3, "--part", "controller", "--config", cfg,
                        "--out", out)
@@ -205,7 +206,7 @@ def test_a_config_file_sets_the_start_values(tmp_path):
     by = {v.name: v for v in read_model_description(str(out)).modelVariables}
     assert float(by["alpha"].start) == 7.5
     # rows in the file, column-major in the controller: K[3,2] is row 3, column 2
-    assert float(by["K[3,2]"].start) == 1.0 and float(by["K[2,3]"].start) == 0.0
+    assert float(by["Kp[3,2]"].start) == 1.0 and float(by["Kp[2,3]"].start) == 0.0
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -215,12 +216,15 @@ def test_a_config_file_sets_the_start_values(tmp_path):
     (["--part", "controller", "--config", "{bad}"], "unknown config fields"),
     (["--part", "controller", "--config", "{short}"], "K takes 9 finite numbers"),
     (["--part", "controller", "--config", "{junk}"], "not a readable JSON config"),
+    (["--part", "controller", "--config", "{negative}"], "K is not symmetric positive definite"),
+    (["--part", "controller", "--config", "{skew}"], "K is not symmetric positive definite"),
     (["--part", "controller", "--out", "{dir}/x.zip"], "ends in .fmu"),
     (["--part", "controller", "--out", "{exists}"], "exists; choose another --out"),
 ])
 def test_bad_requests_get_a_clear_error(tmp_path, args, needle):
     files = {"cfg": "{}", "bad": '{"nonsense": 1}', "short": '{"K": [1, 2]}',
-             "junk": "{not json"}
+             "junk": "{not json", "negative": '{"K": [[-1, 0, 0], [0, -1, 0], [0, 0, -1]]}',
+             "skew": '{"K": [[1, 5, 0], [0, 1, 0], [0, 0, 1]]}'}
     for name, text in files.items():
         (tmp_path / f"{name}.json").write_text(text)
     (tmp_path / "exists.fmu").write_text("mine")
@@ -330,3 +334,41 @@ def test_two_plant_instances_in_two_threads_step_as_they_do_alone(fmus):
             t.join()
         for name in ("a", "b"):
             assert np.array_equal(together[name], alone[name]), name
+
+
+def _diagonal(k: int, value: float) -> list[float]:
+    return [value if i % (k + 1) == 0 else 0.0 for i in range(k * k)]
+
+
+@pytest.mark.parametrize(("name", "value", "needle"), [
+    ("K", _diagonal(3, -5.0), "K is not symmetric positive definite"),
+    ("K", [1.0, 2.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0], "K is not symmetric positive definite"),
+    ("kind", 7, "kind names no law"),
+    ("damping", 0.0, "damping is not > 0"),
+])
+def test_initialisation_names_what_the_controller_refuses(fmus, capsys, name, value, needle):
+    """The FMU's refusal names the field (it said 'check ts, the gains and the boxes'),
+    and K (W for RVS) must be symmetric positive definite (-K was accepted)."""
+    ctrl = Slave(fmus[("controller", "double")], "c")
+    if name == "kind":
+        ctrl.fmu.setInteger([ctrl.vr["kind"]], [value])
+    elif isinstance(value, list):
+        names = sorted((v for v in ctrl.vr if v.startswith(f"{name}[")), key=ctrl.vr.get)
+        ctrl.fmu.setReal([ctrl.vr[v] for v in names], value)
+    else:
+        ctrl.fmu.setReal([ctrl.vr[name]], [value])
+    with pytest.raises(FMICallException, match="fmi2ExitInitializationMode failed"):
+        ctrl.fmu.exitInitializationMode()
+    assert needle in capsys.readouterr().out
+
+
+def test_a_tuned_gain_that_is_not_positive_definite_is_refused_mid_run(fmus, capsys):
+    def tune(k, ctrl):
+        if k == 5:
+            names = sorted((v for v in ctrl.vr if v.startswith("K[")), key=ctrl.vr.get)
+            ctrl.fmu.setReal([ctrl.vr[v] for v in names], _diagonal(3, -5.0))
+
+    with pytest.raises(FMICallException, match="fmi2DoStep failed"):
+        _cosimulate(fmus, "double", 0.1, tune)
+    assert "the controller rejected the new gains: K is not symmetric positive definite" \
+        in capsys.readouterr().out
