@@ -123,13 +123,19 @@ def _empty() -> dict:
             "loop": ""}
 
 
-def _quiet_worker(parent: int) -> None:
+_STOP = None  # in a worker: the sweep's event "start no more runs"
+
+
+def _quiet_worker(parent: int, stop=None) -> None:
     """Ctrl-C is the parent's to handle: it cancels what is left and writes the rest; a
-    worker whose sweep was killed dies with it (it worked through the queue, orphaned)."""
+    worker whose sweep was killed dies with it (it worked through the queue, orphaned).
+    ``stop``: set by the parent when the sweep is interrupted."""
     import signal
 
     from ..children import die_with_parent
 
+    global _STOP
+    _STOP = stop
     die_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -151,24 +157,55 @@ def execute(jobs: list[Job], workers: int, scheduler: str | None, on_row) -> Non
 
         # spawn: a fresh interpreter per worker, not a fork of one holding ctypes handles
         # and BLAS threads; chunks of jobs amortise the inter-process round trip
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"),
-                                 initializer=_quiet_worker,
-                                 initargs=(os.getpid(),)) as pool:
+        ctx = mp.get_context("spawn")
+        stop = ctx.Event()
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_quiet_worker,
+                                 initargs=(os.getpid(), stop)) as pool:
             size = max(1, min(64, len(jobs) // (8 * workers)))
             chunks = [jobs[i:i + size] for i in range(0, len(jobs), size)]
             futures = [pool.submit(run_many, c) for c in chunks]
+            done = set()
             try:
                 for fut in as_completed(futures):
+                    done.add(fut)
                     for row in fut.result():
                         on_row(row)
             except BaseException:
-                for f in futures:
-                    f.cancel()
+                _wind_down(futures, done, stop, on_row)
                 raise
 
 
+def _wind_down(futures: list, done: set, stop, on_row) -> None:
+    """An interrupted sweep: no worker starts another run, the chunks not started are
+    cancelled, and the rows of the runs that finished in the running chunks are kept
+    (a chunk returns what it ran as soon as it sees ``stop``, within one run), so that
+    every finished run, and every folder --keep-runs wrote, is in the table."""
+    stop.set()
+    for f in futures:
+        f.cancel()
+    try:
+        for f in futures:
+            if f in done or f.cancelled():
+                continue
+            try:
+                rows = f.result()
+            except Exception:  # noqa: BLE001 - a chunk that failed has no rows to keep
+                continue
+            for row in rows:
+                on_row(row)
+    except KeyboardInterrupt:  # a second Ctrl-C: stop waiting, keep what came
+        pass
+
+
 def run_many(jobs: list[Job]) -> list[dict]:
-    return [run_one(j) for j in jobs]
+    """The rows of a chunk's runs, in a worker; at most the ones run before the sweep
+    was interrupted."""
+    rows = []
+    for job in jobs:
+        if _STOP is not None and _STOP.is_set():
+            break
+        rows.append(run_one(job))
+    return rows
 
 
 SCHEDULER = re.compile(r"((tcp|tls|ws|wss|ucx)://)?[A-Za-z0-9_.\-\[\]:]+:\d{1,5}", re.ASCII)

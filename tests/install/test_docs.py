@@ -51,3 +51,17 @@ def test_every_path_the_makefile_names_exists():
     assert paths, "the check found no paths: it would pass on anything"
     missing = sorted(p for p in paths if not (ROOT / p).exists())
     assert not missing, missing
+
+
+def test_the_protocol_doc_states_each_shipped_arms_baud_rate():
+    """docs/protocol.md said the PUMA's firmware runs at 921600 baud; its manifest (and
+    HAL) say 460800. The sentence names every shipped arm with its manifest's rate."""
+    import json
+    import re
+
+    text = (ROOT / "docs" / "protocol.md").read_text()
+    stated = dict(re.findall(r"(\w+): (\d{6,7})\b", text.split("protocol.default_baud", 1)[1]
+                             .split(")", 1)[0]))
+    shipped = {p.parent.name: json.loads(p.read_text())["protocol"]["default_baud"]
+               for p in (ROOT / "generated").glob("*/manifest.json")}
+    assert {k: int(v) for k, v in stated.items()} == shipped

@@ -123,3 +123,34 @@ def test_a_folder_of_a_dead_run_is_removed_and_a_live_ones_kept(tmp_path, monkey
         assert Path(mine).name.startswith(f"manipgen-qemu-{os.getpid()}-")
     assert f"manipgen-qemu-{dead}-abc" not in names
     assert f"manipgen-qemu-{os.getppid()}-def" in names and "manipgen-qemu-xyz" in names
+
+
+def test_sigterm_to_a_sweep_keeping_runs_lists_every_kept_run(tmp_path):
+    """SIGTERM to a sweep with --keep-runs: runs/ held 80 finished runs, runs.csv listed
+    65, and the workers went on starting runs. Now no run starts after the signal, and
+    every run whose folder was kept is a row of the table."""
+    import csv
+    import json
+
+    out = tmp_path / "s"
+    proc = subprocess.Popen([*HIL_RUN, "sweep", "--robot", str(PLANAR3), "--scenario",
+                             str(PAPER), "--vary", "payload=0:0.3", "--samples", "300",
+                             "--duration", "2", "--workers", "2", "--keep-runs", "-q",
+                             "--figures", "none", "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    kept = tmp_path / f".s.runs-{proc.pid}"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None and \
+            len([p for p in kept.glob("*") if not p.name.startswith(".")]) < 6:
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(15)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 143, (stdout, stderr)
+    with open(out / "runs.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    folders = sorted(p.name for p in (out / "runs").iterdir())
+    assert len(rows) == len(folders) >= 6
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["completed"] == len(rows) < meta["planned"] == 600
+    assert "SIGTERM" in meta["interrupted"]
