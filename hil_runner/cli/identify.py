@@ -71,6 +71,7 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     """
     from ..identify import identify as solve
     from ..identify import load_samples
+    from ..identify.quality import warnings
     from ..identify.solve import to_yaml
     from ..identify.validate import figure, predicted
 
@@ -107,6 +108,8 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
                    + ", ".join(f"{v:.3g}" for v in check.rms) + " N m, "
                    + ", ".join(f"{100 * v:.2g} %" for v in check.relative) + " of each "
                    "joint's RMS torque")
+    for text in warnings(pkg, result, check):
+        click.echo(f"hil-run: warning: {text}", err=True)
     click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
 
 

@@ -446,3 +446,32 @@ def test_a_console_that_goes_away_does_not_cost_the_file(arm, tmp_path):
            f"--robot {PLANAR3} --cutoff 50 --out {out} | head -c 0")
     subprocess.run(cmd, shell=True, cwd=ROOT, check=False, capture_output=True)
     assert "a_d:" in out.read_text()
+
+
+def test_a_fit_that_cannot_be_trusted_is_said_to_be_one(arm, tmp_path):
+    """A useless identification got no warning (p1 = 50.8 +- 27.6, true 0.04; 160 %
+    validation error). A motion whose outer joints barely move leaves parameters loose
+    and the fit poorly conditioned; a torque the model cannot explain shows in validation; both
+    are said with what to do. A well-excited, noise-free fit draws no warning."""
+    from hil_runner.identify.quality import warnings
+    from hil_runner.identify.validate import predicted
+
+    pkg, m, build = arm
+    t, q, qd, qdd = _motion(m)
+    good = identify(pkg, load_samples([_csv(tmp_path / "good.csv", t, q,
+                                            m.inverse_dynamics(q, qd, qdd))], pkg,
+                                      cutoff=50.0), "wls", build)
+    assert warnings(pkg, good) == []
+    # the outer joints barely move: a motion that hardly excites what they carry
+    q1, qd1, qdd1 = (np.column_stack([a[:, 0], 0.01 * a[:, 1:]]) for a in (q, qd, qdd))
+    tau = m.inverse_dynamics(q1, qd1, qdd1) + np.random.default_rng(1).normal(
+        0, 1e-2, (len(t), m.n))
+    one = identify(pkg, load_samples([_csv(tmp_path / "one.csv", t, q1, tau)], pkg,
+                                     cutoff=50.0), "ols", build)
+    said = " ".join(warnings(pkg, one))
+    assert "does not pin them down" in said and "hil-run excite" in said, said
+    other = _csv(tmp_path / "other.csv", t, q, 3.0 * m.inverse_dynamics(q, qd, qdd))
+    check = predicted(pkg, load_samples([other], pkg, 50.0, 1), good)
+    assert "the model does not describe these runs" in " ".join(warnings(pkg, good, check))
+    bad = type(good)(**{**good.__dict__, "values": -np.abs(good.values)})
+    assert "--method pc-wls" in " ".join(warnings(pkg, bad))
