@@ -92,7 +92,8 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
     plant_step.c/.h (compiled plant: RK4/5/6 steps), firmware/ (protocol, POSIX and C2000 HALs,
     Makefile), plant.py (numpy plant), functions.casadi (CasADi functions of q) and
     manifest.json. Output is written atomically: a failed run leaves any existing package
-    untouched.
+    untouched. Regenerating keeps what you added to a package (a build/ folder, notes)
+    and never overwrites a file of codegen's you edited (it refuses, naming the file).
 
     \b
     Examples:

@@ -8,14 +8,16 @@ existing package is replaced only by a complete new one; ``diff_package`` is wha
 
 from __future__ import annotations
 
+import hashlib
 import json
+import shutil
 from pathlib import Path
 
 import casadi as ca
 import symengine as se
 import sympy as sp
 
-from contract.atomic import OutputError, write_files
+from contract.atomic import OutputError, write_dir
 from contract.manifest import (
     CASADI_FILE,
     LANES,
@@ -125,6 +127,12 @@ def render_package(model: RobotModel, precision: str = "both",
     progress.tick()
     with progress.step("controllers, firmware, plant step, manifest"):
         files.update(_files_from_manifest(model, precision, env, fns, klist, source, lane_names))
+        # last: every other file's sha256, so that a later codegen can tell a file the
+        # user edited since from one it wrote (write_package keeps the user's work)
+        manifest = json.loads(files["manifest.json"])
+        manifest["files"] = {rel: hashlib.sha256(data).hexdigest()
+                             for rel, data in sorted(files.items()) if rel != "manifest.json"}
+        files["manifest.json"] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     progress.tick()
     return files
 
@@ -225,11 +233,57 @@ def is_ours(directory: Path) -> bool:
         return False
 
 
+def user_files(out: Path, files: dict[str, bytes]) -> tuple[list[str], list[str]]:
+    """Of an existing package at ``out``: the files and folders the user added (a
+    ``build/`` their make made, notes), which a new package keeps, and the files codegen
+    wrote that the user edited since (their sha256 differs from the manifest's), which
+    it would lose."""
+    try:
+        wrote = json.loads((out / "manifest.json").read_text()).get("files") or {}
+    except (OSError, ValueError, AttributeError):
+        wrote = {}
+    added, edited = [], []
+    for path in sorted(out.rglob("*")):
+        rel = path.relative_to(out).as_posix()
+        if any(rel.startswith(f"{a}/") for a in added) or path.is_dir() and any(
+                k.startswith(f"{rel}/") for k in [*files, *wrote]):
+            continue  # inside a kept folder, or a folder of codegen's (firmware/)
+        if rel in files or rel in wrote or rel == "manifest.json" or "__pycache__" in rel:
+            if rel in wrote and path.is_file() and \
+                    hashlib.sha256(path.read_bytes()).hexdigest() != wrote[rel]:
+                edited.append(rel)
+            continue
+        added.append(rel)
+    return added, edited
+
+
 def write_package(files: dict[str, bytes], out: Path) -> None:
     """Write atomically (contract.atomic): a complete temp dir is renamed into place, and
-    only over a folder codegen made."""
+    only over a folder codegen made. What the user added to it is carried into the new
+    package; a file of codegen's the user edited is never overwritten (refused, naming
+    it)."""
+    out = Path(out)
+    added, edited = user_files(out, files) if is_ours(out) else ([], [])
+    if edited:
+        raise PackageError(f"{out}: you edited {', '.join(edited)} since codegen wrote it; "
+                           "regenerating would lose the edit: copy your version elsewhere "
+                           "(or delete the file to take codegen's), then run codegen again")
+
+    def fill(tmp: Path) -> None:
+        for rel, data in sorted(files.items()):
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(data)
+        for rel in added:  # copied, not moved: a failure leaves the old package whole
+            src, dst = out / rel, tmp / rel
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            if src.is_dir() and not src.is_symlink():
+                shutil.copytree(src, dst, symlinks=True)
+            else:
+                shutil.copy2(src, dst, follow_symlinks=False)
+
     try:
-        write_files(Path(out), files, is_ours, "a package made by codegen")
+        write_dir(out, fill, is_ours, "a package made by codegen")
     except OutputError as exc:
         raise PackageError(str(exc)) from None
     except OSError as exc:

@@ -328,3 +328,34 @@ def test_the_template_list_names_every_template_and_the_files_they_make():
     casadi_or_data = {"kernels.c", "kernels.h", "kernels_float.c", "kernels_float.h",
                       "kernels_lanes.c", "functions.casadi", "manifest.json", "spec.yaml"}
     assert made <= package and package == made | casadi_or_data
+
+
+def test_regenerating_keeps_what_the_user_added_and_refuses_over_an_edit(tmp_path):
+    """Regenerating deleted the build/ folder a user's make made inside the package and
+    overwrote an edited linker script silently. The manifest records the sha256 of every
+    file codegen wrote: what the user added is carried into the new package, and a file
+    of codegen's the user edited is refused, naming it, with the package untouched."""
+    from generator.emit.package_files import user_files
+
+    pkg = tmp_path / "planar3"
+    res = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--out", str(pkg)])
+    assert res.exit_code == 0, res.output
+    manifest = json.loads((pkg / "manifest.json").read_text())
+    assert set(manifest["files"]) == {str(p.relative_to(pkg)) for p in pkg.rglob("*")
+                                      if p.is_file() and p.name != "manifest.json"}
+    (pkg / "build" / "obj").mkdir(parents=True)
+    (pkg / "build" / "obj" / "firmware.o").write_bytes(b"\x7fELF object")
+    (pkg / "firmware" / "my_notes.txt").write_text("the board's wiring")
+    res = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--out", str(pkg)])
+    assert res.exit_code == 0, res.output
+    assert (pkg / "build" / "obj" / "firmware.o").read_bytes() == b"\x7fELF object"
+    assert (pkg / "firmware" / "my_notes.txt").read_text() == "the board's wiring"
+    script = pkg / "firmware" / "cortex_m4.ld"
+    script.write_text(script.read_text().replace("128K", "192K"))
+    edited = script.read_text()
+    before = {str(p): p.read_bytes() for p in pkg.rglob("*") if p.is_file()}
+    res = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--out", str(pkg)])
+    assert res.exit_code == 2 and "you edited firmware/cortex_m4.ld" in res.output, res.output
+    assert {str(p): p.read_bytes() for p in pkg.rglob("*") if p.is_file()} == before
+    assert script.read_text() == edited
+    assert user_files(pkg, {})[1] == ["firmware/cortex_m4.ld"]
