@@ -83,6 +83,36 @@ def parse_memory_usage(text: str) -> dict[str, dict[str, int]]:
     return out
 
 
+_SECTION = re.compile(r"^ \.(bss|data)\.(\S+)\s*\n?\s+0x[0-9a-f]+\s+0x([0-9a-f]+)\s",
+                      re.MULTILINE)
+
+
+def ram_users(map_text: str, most: int = 6) -> list[tuple[str, int]]:
+    """The largest variables in RAM by the linker's map (each in its own .bss/.data
+    section: the firmware is built with -fdata-sections), largest first."""
+    sizes: dict[str, int] = {}
+    for m in _SECTION.finditer(map_text):
+        name = m.group(2).split(".")[0]
+        sizes[name] = sizes.get(name, 0) + int(m.group(3), 16)
+    return sorted(sizes.items(), key=lambda kv: -kv[1])[:most]
+
+
+def ram_hint(said: str, map_file: Path) -> str:
+    """For a link whose RAM overflowed: what uses the RAM and what to change."""
+    if "region `RAM' overflowed" not in said:
+        return ""
+    try:
+        users = ram_users(map_file.read_text(errors="replace"))
+    except OSError:
+        users = []
+    listed = ", ".join(f"{name} {size} B" for name, size in users) or "(no map written)"
+    return (f"\nthe largest variables in RAM: {listed}; and the stack (STACK_SIZE in "
+            f"{BOARD.linker_script}). The protocol's buffers hold the largest frame (a "
+            "whole CONFIG with Gamma_d); to fit: a board with more RAM (its linker "
+            "script), a smaller stack (-Wl,--defsym=STACK_SIZE=...), or fewer base "
+            "parameters (a diagonal Gamma_d sent as numbers, fewer uncertain lengths)")
+
+
 def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
                 boot_config: Path | None = None, build_dir: Path | None = None) -> Image:
     """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile."""
@@ -114,8 +144,9 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
             args.append(f"BOOT_CONFIG={Path(boot_config).resolve()}")
         res = subprocess.run(args, capture_output=True, text=True)
         if res.returncode != 0 or not elf.is_file():
-            raise BuildFailure(f"building the {TARGET} image failed:\n"
-                              f"{(res.stdout + res.stderr).strip()[-3000:]}")
+            said = (res.stdout + res.stderr).strip()
+            raise BuildFailure(f"building the {TARGET} image failed:\n{said[-3000:]}"
+                               + ram_hint(said, elf.with_suffix(".map")))
         seal(elf, elf)
     size = parse_memory_usage((elf.parent / "size.txt").read_text())
     return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)

@@ -228,3 +228,25 @@ def test_a_damaged_cached_image_is_built_again(tmp_path):
     assert again.elf == first.elf and again.sha256 == first.sha256
     first.elf.write_bytes(os.urandom(4096))
     assert qemu.build_image(pkg, 0.005, 0, None, tmp_path).sha256 == first.sha256
+
+
+def test_an_image_whose_ram_overflows_says_what_uses_it(tmp_path):
+    """A 59-parameter arm's image needed 268,744 B of 128 KB and the link error said
+    only that: now it names the largest variables in RAM (from the linker's map) and
+    what to change. Here planar3's linker script given 8 KiB of RAM."""
+    import shutil
+
+    from hil_runner.package import BuildFailure
+
+    pkg_dir = tmp_path / "planar3"
+    shutil.copytree(PLANAR3, pkg_dir, ignore=shutil.ignore_patterns("__pycache__", "build"))
+    script = pkg_dir / "firmware" / "cortex_m4.ld"
+    script.write_text(script.read_text().replace("LENGTH = 128K", "LENGTH = 8K"))
+    with pytest.raises(BuildFailure) as err:
+        qemu.build_image(load_package(pkg_dir), 0.005, 0, None, tmp_path / "b")
+    msg = str(err.value)
+    assert "region `RAM' overflowed" in msg and "the largest variables in RAM: " in msg, msg
+    listed = msg.split("the largest variables in RAM: ", 1)[1].split(";", 1)[0]
+    sizes = [int(part.rsplit(" ", 2)[1]) for part in listed.split(", ")]
+    assert len(sizes) >= 3 and sizes == sorted(sizes, reverse=True) and sizes[0] > 500, listed
+    assert "STACK_SIZE" in msg and "to fit:" in msg
