@@ -18,15 +18,39 @@ def shipped_examples() -> dict[str, Path]:
             if p.name.endswith((".yaml", ".urdf"))}
 
 
+# a period after these ends no sentence (citations, initials are one capital letter)
+_ABBREVIATIONS = ("Proc", "pp", "al", "e.g", "i.e", "vs", "Fig", "Eq", "no", "vol")
+
+
+def _leading_comment(text: str) -> str:
+    """The file's first comment block (YAML # lines, or an XML <!-- -->) as one line."""
+    lines, inside = [], False
+    for line in text.splitlines():
+        s = line.strip()
+        if inside or s.startswith("<!--"):
+            inside = "-->" not in s
+            lines.append(s.removeprefix("<!--").split("-->")[0].strip())
+            if not inside:
+                break
+        elif s.startswith("#"):
+            lines.append(s.lstrip("#").strip())
+        elif lines or (s and not s.startswith("<?xml")):
+            break
+    return " ".join(x for x in lines if x)
+
+
 def summary(path: Path) -> str:
-    """The file's first comment line: what the example is."""
-    for line in path.read_text().splitlines():
-        text = line.strip()
-        if text.startswith("#"):
-            return text.lstrip("# ").rstrip()
-        if text.startswith("<!--"):
-            return text.removeprefix("<!--").removesuffix("-->").strip()
-    return ""
+    """What the example is: the first sentence of its leading comment, whole."""
+    text = _leading_comment(path.read_text())
+    at = 0
+    while True:
+        end = text.find(". ", at)
+        if end < 0:
+            return text
+        word = text[:end].rsplit(" ", 1)[-1].lstrip("(")
+        if not (len(word) == 1 and word.isupper()) and word not in _ABBREVIATIONS:
+            return text[:end + 1]
+        at = end + 2
 
 
 @click.command(context_settings={"help_option_names": ["-h", "--help"]})
@@ -38,8 +62,15 @@ def examples() -> None:
       codegen examples
       codegen example puma560 > myarm.yaml
     """
+    import shutil
+    import textwrap
+
+    width = max(60, min(100, shutil.get_terminal_size((100, 24)).columns))
     for name, path in sorted(shipped_examples().items()):
-        click.echo(f"{name:14s} {path.suffix[1:]:5s} {summary(path)}")
+        lines = textwrap.wrap(summary(path), width - 21) or [""]
+        click.echo(f"{name:14s} {path.suffix[1:]:5s} {lines[0]}")
+        for more in lines[1:]:
+            click.echo(f"{'':21s}{more}")
     click.echo("\ncopy one with: codegen example NAME > myarm.yaml (a URDF: > myarm.urdf)")
 
 

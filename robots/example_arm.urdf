@@ -1,7 +1,8 @@
 <?xml version="1.0"?>
-<!-- A small 3-joint arm as a URDF, for `codegen robots/example_arm.urdf`: a waist about
+<!-- A small 3-joint arm as a URDF, to try codegen's URDF input on: a waist about
      z, a shoulder and an elbow about y, 0.3 m and 0.25 m links, a tool 0.1 m beyond the
-     elbow link (a fixed joint, merged). Made-up round numbers. -->
+     elbow link (a fixed joint, merged). Made-up round numbers. Try it with
+     `codegen example example_arm > arm.urdf && codegen arm.urdf`. -->
 <robot name="example_arm">
   <link name="base_link"/>
   <link name="waist">

@@ -65,3 +65,14 @@ def test_the_protocol_doc_states_each_shipped_arms_baud_rate():
     shipped = {p.parent.name: json.loads(p.read_text())["protocol"]["default_baud"]
                for p in (ROOT / "generated").glob("*/manifest.json")}
     assert {k: int(v) for k, v in stated.items()} == shipped
+
+
+def test_each_example_is_described_by_a_whole_sentence_and_no_source_path():
+    """codegen examples cut descriptions mid-sentence ('... kinematic and inertial data
+    of') and named robots/example_arm.urdf, which a wheel has no such path for."""
+    from generator.examples import shipped_examples, summary
+
+    for name, path in shipped_examples().items():
+        text = summary(path)
+        assert text.endswith((".", ").", '."')) and len(text) > 20, (name, text)
+        assert "robots/" not in path.read_text(), name
