@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import signal
 import sys
 from dataclasses import dataclass, fields
@@ -332,6 +333,16 @@ def write_text(path: Path, text: str) -> None:
 
 
 def refuse_existing(out: Path, force: bool) -> None:
-    """--out names a file written before: refused without --force (before any work)."""
+    """--out names a file written before (refused without --force), or a place no file
+    can be written: said before any work (excite said so after a 40 s design)."""
     if (out.exists() or out.is_symlink()) and not force:
         raise RunnerError(f"{out} exists; choose another --out or pass --force")
+    if out.is_dir():
+        raise RunnerError(f"{out} is a folder; --out names a file")
+    parent = out.parent
+    if not parent.is_dir():
+        what = "is a file, not a folder" if parent.exists() else "does not exist"
+        raise RunnerError(f"cannot write {out}: {parent} {what}; create the folder or "
+                          "choose another --out")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise RunnerError(f"cannot write {out}: {parent} is not writable")

@@ -294,3 +294,17 @@ def test_iv_finds_the_scenario_of_a_run_made_from_another_folder(tmp_path, monke
     s = load_samples([tmp_path / "made" / "run"], pkg, reference=True)
     sc = load_scenario(made / "s.yaml", pkg)
     np.testing.assert_array_equal(s.reference[0], sc.trajectory.joints(s.t)[0])
+
+
+@pytest.mark.parametrize("where", ["missing/exc.yaml", "a-file/exc.yaml", "."])
+def test_an_out_that_cannot_be_written_is_refused_before_the_design(tmp_path, where):
+    """excite --out into a missing folder failed only after the 40 s design."""
+    (tmp_path / "a-file").write_text("mine")
+    res = CliRunner().invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario",
+                                    str(ROOT / "scenarios" / "paper.yaml"),
+                                    "--out", str(tmp_path / where)])
+    assert res.exit_code == 2, res.output
+    assert "designing" not in res.output and "Traceback" not in res.output
+    assert ("does not exist" in res.output or "is a file" in res.output
+            or "is a folder" in res.output or "is a directory" in res.output), res.output
+    assert (tmp_path / "a-file").read_text() == "mine"
