@@ -217,6 +217,16 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
+    if not budget["fits"]:  # PIL's lock-step hides it: a board at this rate would lag
+        octets, baud = budget["octets_per_period"], budget["baud"]
+        use = budget["least_standard_baud"]
+        click.echo(f"hil-run: warning: at the firmware's {baud} baud one period's frames "
+                   f"take {_ms(octets['to_firmware'], baud)} to it and "
+                   f"{_ms(octets['from_firmware'], baud)} back, more than 80 % of Ts = "
+                   f"{sc.ts * 1e3:g} ms: on a board the link would not keep up ("
+                   + (f"{use} baud would; " if use else "no standard rate would; ")
+                   + "--telemetry-every K and --on-target-trajectory shrink the frames)",
+                   err=True)
     click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)
     return exit_code(log, summary, run.fail_on_diverge)
 

@@ -330,3 +330,24 @@ def test_link_settings_out_of_range_are_refused(pkg):
             remote.link()
     finally:
         fw.stop()
+
+
+@pytest.mark.parametrize(("robot", "scenario", "warned"), [
+    ("puma560", "puma560-circle", True),  # 1 kHz: its frames need 3 Mbaud, it runs 460800
+    ("planar3", "paper", False),
+])
+def test_pil_warns_when_the_link_would_not_keep_up_on_a_board(tmp_path, robot, scenario,
+                                                              warned):
+    """The run's own summary said the link does not fit the period and pil said
+    nothing (lock-step over a pty hides it); now it says so, with the rate that would."""
+    res = CliRunner().invoke(main, ["pil", "--robot", str(ROOT / "generated" / robot),
+                                    "--scenario", str(ROOT / "scenarios" / f"{scenario}.yaml"),
+                                    "--duration", "0.05", "-q", "--figures", "none",
+                                    "--out", str(tmp_path / "r")])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["link"]["budget"]["fits"] is not warned
+    said = "on a board the link would not keep up" in res.output
+    assert said is warned, res.output
+    if warned:
+        assert f"{summary['link']['budget']['least_standard_baud']} baud would" in res.output
