@@ -154,8 +154,45 @@ class CasadiKernel:
             raise RuntimeError(f"kernel {self.name} returned an error")
 
 
+def disagreement(lib: ctypes.CDLL, entry: dict) -> str:
+    """What one ``manifest["kernels"]``-style entry says that its compiled C does not
+    (port counts, shapes, work sizes larger than the manifest's); '' where they agree, or
+    where the C has no CasADi query functions (codegen's own stage loops). A manifest
+    edited to disagree with its C made kernels write past their buffers."""
+    name = entry["name"]
+    if not hasattr(lib, f"{name}_n_in"):
+        return ""
+    c_int = ctypes.c_int  # casadi_int is int in codegen's C (emit/c.py)
+    for side, ports in (("in", entry["inputs"]), ("out", entry["outputs"])):
+        count = getattr(lib, f"{name}_n_{side}")
+        count.restype = c_int
+        if count() != len(ports):
+            return f"{name} has {count()} {side}puts in its C, {len(ports)} in the manifest"
+        sparsity = getattr(lib, f"{name}_sparsity_{side}")
+        sparsity.restype, sparsity.argtypes = ctypes.POINTER(c_int), [c_int]
+        for i, port in enumerate(ports):
+            s = sparsity(i)
+            shape, said = (s[0], s[1]), tuple(port["shape"])
+            if (shape if side == "out" else shape[0] * shape[1]) != \
+                    (said if side == "out" else said[0] * said[1]):
+                return (f"{name}'s {side}put {i} ({port.get('name', '?')}) is {shape[0]}x"
+                        f"{shape[1]} in its C, {said[0]}x{said[1]} in the manifest")
+    sizes = [ctypes.c_int() for _ in range(4)]
+    work = getattr(lib, f"{name}_work")
+    work.argtypes = [ctypes.POINTER(c_int)] * 4
+    work(*[ctypes.byref(x) for x in sizes])
+    for key, size in zip(("arg", "res", "iw", "w"), sizes, strict=True):
+        if size.value > int(entry.get("work", {}).get(key, 0)):
+            return (f"{name} needs {size.value} {key} in its C, the manifest gives "
+                    f"{entry.get('work', {}).get(key)}")
+    return ""
+
+
 def manifest_kernel(lib: ctypes.CDLL, entry: dict, single: bool = False) -> CasadiKernel:
-    """A CasadiKernel from one ``manifest["kernels"]`` entry."""
+    """A CasadiKernel from one ``manifest["kernels"]`` entry, checked against its C."""
+    why = disagreement(lib, entry)
+    if why:
+        raise ValueError(f"the manifest disagrees with the C: {why}")
     return CasadiKernel(lib, entry["name"], [i["shape"][0] * i["shape"][1]
                                              for i in entry["inputs"]],
                         [tuple(o["shape"]) for o in entry["outputs"]], entry["work"], single)

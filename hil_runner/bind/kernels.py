@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from contract.manifest import LANES, LANES_FILE
+from contract.native import disagreement
 
 from ..package import Package, RunnerError
 from .build import build_library
@@ -291,6 +292,10 @@ class Kernels:
             if e is None:
                 raise RunnerError(f"{self.pkg.path} has no kernel {name!r}; it has "
                                   f"{', '.join(sorted(self.entries))}")
+            why = disagreement(self.lib, e)
+            if why:
+                raise RunnerError(f"{self.pkg.path}: manifest.json disagrees with its C "
+                                  f"({why}): regenerate the package with codegen")
             k = self._made[name] = Kernel(self._run, getattr(self.lib, e["name"]), name,
                                           _ports(e["inputs"]), _ports(e["outputs"]),
                                           e.get("work", {}), self._run_threads,

@@ -436,3 +436,28 @@ def test_a_damaged_or_missing_lanes_file_is_told_or_done_without(tmp_path):
     m = load_model(bare, tmp_path / "b3")
     assert not m.kernels["inverse_dynamics_std"]._c.lanes
     assert np.array_equal(m.inverse_dynamics(Q, Q, Q), want)
+
+
+@pytest.mark.parametrize("edit", ["shape", "work", "inputs"])
+def test_a_manifest_edited_to_disagree_with_its_c_is_refused(tmp_path, edit):
+    """A manifest.json edited against its C (a kernel's shape, its work sizes, a port
+    too many) was accepted: uninitialised memory in the outputs, kernels writing past
+    their buffers. The kernel's C is asked for its own ports and sizes when it is bound."""
+    import json
+    import shutil
+
+    src = ROOT / "generated" / "planar3"
+    pkg = tmp_path / "pkg"
+    shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__", "build"))
+    man = json.loads((pkg / "manifest.json").read_text())
+    mass = next(k for k in man["kernels"] if k["name"] == "planar3_mass")
+    if edit == "shape":
+        mass["outputs"][0]["shape"] = [2, 2]
+    elif edit == "work":
+        mass["work"]["w"] = 0
+        mass["work"]["arg"] = 1
+    else:
+        mass["inputs"].append({"name": "extra", "shape": [1, 1]})
+    (pkg / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(RunnerError, match="manifest.json disagrees with its C"):
+        load_model(pkg, tmp_path / "b").mass(np.zeros(3))
