@@ -25,6 +25,7 @@ from .robot import RobotSpec, SpecError, parse_spec
 MASS_FLOOR = 1e-12  # kg: a link this light has no centre of mass to speak of
 SNAP = 1e-12  # relative to the largest entry: below it an entry is the solver's rounding
 TINY = located.MIN_MAGNITUDE  # the spec's smallest quantity: below it a value is 0
+SOLVER_SLACK = 1e-6  # kg, N m s/rad, N m: a negative value within it is the solver's
 
 
 def _standard(path: Path, robot: RobotSpec) -> dict[str, float]:
@@ -61,6 +62,9 @@ def _link(std: dict[str, float], j: int, path: Path) -> dict:
         return std[key]
 
     m = get("m")
+    if m < -SOLVER_SLACK:  # an edit, not the solver's rounding: no link has it
+        raise SpecError([f"{path}: standard.m_{j} = {m!r} kg: a mass cannot be negative "
+                         "(PC-WLS finds none; an edited file?): identify again"])
     h = np.array([get("hx"), get("hy"), get("hz")])
     I_o = np.array([[get("Ixx"), get("Ixy"), get("Ixz")],
                     [get("Ixy"), get("Iyy"), get("Iyz")],
@@ -86,6 +90,10 @@ def _link(std: dict[str, float], j: int, path: Path) -> dict:
                        "xz": float(I_c[0, 2]), "yz": float(I_c[1, 2])}}
     fric = {k: std[f"{s}_{j}"] for k, s in (("viscous", "fv"), ("coulomb", "fc"))
             if f"{s}_{j}" in std}
+    bad = [k for k, v in fric.items() if v < -SOLVER_SLACK]
+    if bad:
+        raise SpecError([f"{path}: link {j}'s {bad[0]} friction {fric[bad[0]]!r} is "
+                         "negative: friction takes energy out; identify again"])
     if fric:
         out["friction"] = {k: max(v, 0.0) for k, v in fric.items()}
     return out

@@ -430,6 +430,19 @@ def test_codegen_writes_the_identified_spec_and_its_package_has_those_parameters
                              "--spec-out", str(tmp_path / "y.yaml")])
     assert res.exit_code == 2 and "another spec" in res.output, res.output
     assert not (tmp_path / "x.yaml").exists() and not (tmp_path / "y.yaml").exists()
+    # an edited negative mass (or friction) was made a massless link, silently
+    assert "m_2" in yaml.safe_load(ident.read_text())["standard"]
+    for key, value in (("m_2", -0.05), ("fv_1", -0.3)):
+        data = yaml.safe_load(ident.read_text())
+        if key not in data["standard"]:
+            continue
+        data["standard"][key] = value
+        edited = tmp_path / f"edited-{key}.yaml"
+        edited.write_text(yaml.safe_dump(data))
+        res = r.invoke(codegen, [str(spec), "--identified", str(edited), "--spec-out",
+                                 str(tmp_path / f"z-{key}.yaml")])
+        assert res.exit_code == 2 and "negative" in res.output, res.output
+        assert not (tmp_path / f"z-{key}.yaml").exists()
 
 
 def test_a_console_that_goes_away_does_not_cost_the_file(arm, tmp_path):
