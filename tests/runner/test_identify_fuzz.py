@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 from conftest import ROOT
 from fuzz_yaml import FUZZ, mutated
 from hypothesis import given, settings
@@ -236,22 +237,14 @@ def test_a_run_of_another_arm_or_spec_is_refused_with_sensors_too(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["spec_sha256"] == load_package(ROOT / "generated" / "scara4") \
         .manifest["spec_sha256"]
-    try:
+    with pytest.raises(RunnerError, match="is a run of 'scara4', not of 'planar3'"):
         load_samples([run], PKG)
-    except RunnerError as exc:
-        assert "is a run of 'scara4', not of 'planar3'" in str(exc)
-    else:
-        raise AssertionError("another arm's noisy run was read")
     mine = _sil(tmp_path, "planar3", "planar3-excite", noisy)
     summary = json.loads((mine / "summary.json").read_text())
     summary["spec_sha256"] = "0" * 64
     (mine / "summary.json").write_text(json.dumps(summary))
-    try:
+    with pytest.raises(RunnerError, match="was run with another spec of planar3"):
         load_samples([mine], PKG)
-    except RunnerError as exc:
-        assert "was run with another spec of planar3" in str(exc)
-    else:
-        raise AssertionError("a run of another spec was read")
 
 
 def test_a_log_without_its_arrays_or_a_torque_of_zeros_is_refused(tmp_path):
@@ -259,19 +252,11 @@ def test_a_log_without_its_arrays_or_a_torque_of_zeros_is_refused(tmp_path):
     arrays = dict(np.load(run / "log.npz"))
     for gone in ("q", "q_dot", "tau"):
         np.savez(run / "log.npz", **{k: v for k, v in arrays.items() if k != gone})
-        try:
+        with pytest.raises(RunnerError, match=f"lacks {gone}|fields {gone} missing"):
             load_samples([run], PKG)
-        except RunnerError as exc:
-            assert f"lacks {gone}" in str(exc) or f"fields {gone} missing" in str(exc), exc
-        else:
-            raise AssertionError(f"a log without {gone} was read")
     zeros = tmp_path / "zeros.csv"
     zeros.write_text(GOOD_CSV.splitlines()[0] + "\n" + "\n".join(
         f"{k * 0.01!r},{float(np.sin(k * 0.1))!r},{float(np.cos(k * 0.07))!r},"
         f"{float(np.sin(k * 0.05))!r},0,0,0" for k in range(300)) + "\n")
-    try:
+    with pytest.raises(RunnerError, match="the torque is zero in every sample"):
         identify(PKG, load_samples([zeros], PKG))
-    except RunnerError as exc:
-        assert "the torque is zero in every sample" in str(exc)
-    else:
-        raise AssertionError("a torque of zeros was fitted")
