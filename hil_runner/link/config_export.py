@@ -36,13 +36,14 @@ def config_sources(pkg: Package, config, scenario: str, controller: str) -> dict
     """{``<robot>_config.h``: text, ``<robot>_config.c``: text}."""
     from ..bind.controller import controller_prefix
 
-    r, P = pkg.name, pkg.name.upper()
+    r, upper = pkg.name, pkg.name.upper()
     cp = controller_prefix(pkg, "float")  # the firmware's build
     head = (f"/* Controller config of `{r}` from scenario `{scenario}`, controller "
             f"{controller}, {MARK}. */\n")
-    header = (head + f"#ifndef {P}_CONFIG_H\n#define {P}_CONFIG_H\n\n"
+    header = (head + f"#ifndef {upper}_CONFIG_H\n#define {upper}_CONFIG_H\n\n"
               f'#include "controller_float.h"\n\n'
-              f"extern const {cp}_ctrl_config_t {r}_boot_config;\n\n#endif /* {P}_CONFIG_H */\n")
+              f"extern const {cp}_ctrl_config_t {r}_boot_config;\n\n"
+              f"#endif /* {upper}_CONFIG_H */\n")
     lines = [head, f'#include "{r}_config.h"\n', f"const {cp}_ctrl_config_t {r}_boot_config = {{"]
     for f in pkg.manifest["controller"]["config_fields"]:
         value = getattr(config, f["name"])

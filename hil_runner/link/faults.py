@@ -6,7 +6,7 @@ from __future__ import annotations
 import random
 from collections import Counter
 
-from . import protocol as P
+from . import protocol as wire
 
 
 class FaultInjector:
@@ -22,7 +22,7 @@ class FaultInjector:
         self.rng = random.Random(seed)
         self.injected: Counter = Counter()
         self.previous: bytes | None = None
-        self.rx = P.Deframer()
+        self.rx = wire.Deframer()
 
     def _hit(self, kind: str) -> bool:
         return self.p[kind] > 0 and self.rng.random() < self.p[kind]

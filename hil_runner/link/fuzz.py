@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package, RunnerError, load_package
-from . import protocol as P
+from . import protocol as wire
 
 SOURCES = ["firmware/firmware.c", "firmware/protocol.c", "firmware/fuzz_receive.c",
            "controller_float.c", "kernels_float.c"]
@@ -52,25 +52,26 @@ def seed_corpus(pkg: Package, corpus: Path) -> int:
         if f["ctype"] == "int32_t":
             config += (1 if f["name"] == "safe_mode" else 0).to_bytes(4, "little")
         else:
-            config += P.pack_f32(rng.uniform(0.5, 2.0, f["count"]))
-    meas = P.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 5 * m))
+            config += wire.pack_f32(rng.uniform(0.5, 2.0, f["count"]))
+    meas = wire.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 5 * m))
     frames = {
-        "hello": P.encode(P.TYPES["HELLO"], 1),
-        "config": P.encode(P.TYPES["CONFIG"], 2, config),
-        "measure": P.encode(P.TYPES["MEASUREMENT"], 3, meas),
-        "stats": P.encode(P.TYPES["STATS"], 4),
-        "reset": P.encode(P.TYPES["RESET"], 5),
+        "hello": wire.encode(wire.TYPES["HELLO"], 1),
+        "config": wire.encode(wire.TYPES["CONFIG"], 2, config),
+        "measure": wire.encode(wire.TYPES["MEASUREMENT"], 3, meas),
+        "stats": wire.encode(wire.TYPES["STATS"], 4),
+        "reset": wire.encode(wire.TYPES["RESET"], 5),
         # LINK: telemetry every 3rd step, on-target circle in axes 0, 1
-        "link": P.encode(P.TYPES["LINK"], 6, (3).to_bytes(4, "little") + (1).to_bytes(4, "little")
-                         + (0).to_bytes(4, "little") + (1).to_bytes(4, "little")
-                         + P.pack_f32([0.1, 0.2, 0.01, 3.14] + [0.5] * m)),
+        "link": wire.encode(wire.TYPES["LINK"], 6, (3).to_bytes(4, "little")
+                            + (1).to_bytes(4, "little")
+                            + (0).to_bytes(4, "little") + (1).to_bytes(4, "little")
+                            + wire.pack_f32([0.1, 0.2, 0.01, 3.14] + [0.5] * m)),
     }
     session = frames["hello"] + frames["config"] + b"".join(
-        P.encode(P.TYPES["MEASUREMENT"], 3 + k, meas) for k in range(4)) + frames["stats"]
+        wire.encode(wire.TYPES["MEASUREMENT"], 3 + k, meas) for k in range(4)) + frames["stats"]
     frames["session"] = session
-    short = P.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 2 * m))
+    short = wire.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 2 * m))
     frames["session_link"] = frames["hello"] + frames["config"] + frames["link"] + b"".join(
-        P.encode(P.TYPES["MEASUREMENT"], 7 + k, short) for k in range(4))
+        wire.encode(wire.TYPES["MEASUREMENT"], 7 + k, short) for k in range(4))
     for name, data in frames.items():
         (corpus / name).write_bytes(data)
     return len(frames)

@@ -15,7 +15,7 @@ from collections import Counter
 import numpy as np
 
 from ..package import Package
-from . import protocol as P
+from . import protocol as wire
 from .transports import LinkError
 
 
@@ -27,7 +27,7 @@ class RemoteController:
                  pace: float | None = None, telemetry_every: int = 1, trajectory=None):
         self.pkg, self.t = pkg, transport
         self.timeout, self.retries, self.pace = timeout, retries, pace
-        self.rx = P.Deframer()
+        self.rx = wire.Deframer()
         self.seq = 0
         self.counts: Counter = Counter()
         self.latency: list[float] = []
@@ -42,13 +42,13 @@ class RemoteController:
         self.rtt: float | None = None  # running mean of the round trip, s
         sizes = pkg.manifest["protocol"]["payload_octets"]
         # shortest payload each answer must have to be read (shorter: damaged or echoed)
-        self._min_payload = {P.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "TELEMETRY",
+        self._min_payload = {wire.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "TELEMETRY",
                                                            "STATS", "ACK")}
 
     # -- framing
     def _send(self, type_: int, payload: bytes = b"") -> int:
         self.seq = (self.seq + 1) & 0xFFFF
-        self._frame = P.encode(type_, self.seq, payload)
+        self._frame = wire.encode(type_, self.seq, payload)
         self.t.write(self._frame)
         return self.seq
 
@@ -56,8 +56,8 @@ class RemoteController:
         data = self.t.read(timeout)
         for chunk in self.rx.feed(data):
             try:
-                yield P.decode(chunk)
-            except P.FrameError as exc:
+                yield wire.decode(chunk)
+            except wire.FrameError as exc:
                 self.counts[f"rx_{exc.kind}_errors"] += 1
 
     def _request(self, type_: int, payload: bytes, want: set[int], what: str) -> dict:
@@ -69,7 +69,7 @@ class RemoteController:
         mean, at least 2 ms, at most --timeout) and doubles on each retry."""
         seq = self._send(type_, payload)
         sent = self._frame
-        got: dict[int, P.Frame] = {}
+        got: dict[int, wire.Frame] = {}
         echoes = 0
         wait = self.timeout if self.rtt is None else min(self.timeout, max(0.002, 4 * self.rtt))
         for attempt in range(self.retries + 1):
@@ -85,7 +85,7 @@ class RemoteController:
                             type_ not in want:
                         echoes += 1  # our own frame came back: a loopback, not a board
                         continue
-                    if f.type == P.TYPES["NACK"]:
+                    if f.type == wire.TYPES["NACK"]:
                         if len(f.payload) < 8:
                             self.counts["rx_bad_payload"] += 1
                             continue
@@ -94,9 +94,9 @@ class RemoteController:
                             raise LinkError(f"the firmware speaks another protocol version "
                                             f"(it got v{about} from us and refused it): build "
                                             f"and flash the firmware of {self.pkg.path}")
-                        raise LinkError(f"the firmware refused {P.NAMES.get(about, about)}: "
-                                        f"{P.NACK_REASONS.get(reason, reason)}")
-                    if f.type == P.TYPES["COMMAND"] and self._unsolicited(f):
+                        raise LinkError(f"the firmware refused {wire.NAMES.get(about, about)}: "
+                                        f"{wire.NACK_REASONS.get(reason, reason)}")
+                    if f.type == wire.TYPES["COMMAND"] and self._unsolicited(f):
                         # the watchdog's own COMMAND (step time -1) is never an answer,
                         # whatever its seq: it carries zero torque, not a step's
                         self.counts["watchdog_commands"] += 1
@@ -111,7 +111,7 @@ class RemoteController:
                             self.counts["rx_duplicates"] += 1
                             continue
                         got[f.type] = f
-                    elif f.type == P.TYPES["COMMAND"] and len(f.payload) >= 4 * \
+                    elif f.type == wire.TYPES["COMMAND"] and len(f.payload) >= 4 * \
                             (self.pkg.n + 1) and struct.unpack_from(
                                 "<I", f.payload, 4 * self.pkg.n)[0] & self.watchdog_bit:
                         self.counts["watchdog_commands"] += 1
@@ -132,14 +132,14 @@ class RemoteController:
 
     # -- session
     def hello(self) -> dict:
-        got = self._request(P.TYPES["HELLO"], b"", {P.TYPES["HELLO"]}, "HELLO")
-        vals = struct.unpack("<8I", got[P.TYPES["HELLO"]].payload[:32])
+        got = self._request(wire.TYPES["HELLO"], b"", {wire.TYPES["HELLO"]}, "HELLO")
+        vals = struct.unpack("<8I", got[wire.TYPES["HELLO"]].payload[:32])
         info = dict(zip(("version", "n", "m", "p", "nk", "bits", "spec_hash", "max_payload"),
                         vals, strict=True))
         proto = self.pkg.manifest["protocol"]
-        if info["version"] != P.VERSION:
+        if info["version"] != wire.VERSION:
             raise LinkError(f"the firmware speaks protocol v{info['version']}, this runner "
-                            f"v{P.VERSION}: rebuild the firmware from this package")
+                            f"v{wire.VERSION}: rebuild the firmware from this package")
         want = {"n": self.pkg.n, "m": self.pkg.m, "p": len(self.pkg.a_d_names),
                 "nk": len(self.pkg.a_k_names), "spec_hash": proto["spec_hash32"]}
         wrong = [k for k, v in want.items() if info[k] != v]
@@ -149,9 +149,9 @@ class RemoteController:
         return info
 
     def configure(self, config) -> None:
-        payload = P.pack_config(config, self.pkg.manifest["controller"]["config_fields"])
-        got = self._request(P.TYPES["CONFIG"], payload, {P.TYPES["ACK"]}, "CONFIG")
-        status = struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]
+        payload = wire.pack_config(config, self.pkg.manifest["controller"]["config_fields"])
+        got = self._request(wire.TYPES["CONFIG"], payload, {wire.TYPES["ACK"]}, "CONFIG")
+        status = struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]
         if status:
             raise LinkError("the firmware's controller rejected the config (a gain, period "
                             "or bound is non-finite or out of range)")
@@ -171,8 +171,9 @@ class RemoteController:
         vals = [*(tr.center if tr is not None else (0.0, 0.0)),
                 tr.radius if tr is not None else 0.0, tr.omega if tr is not None else 0.0,
                 *hold]
-        got = self._request(P.TYPES["LINK"], head + P.pack_f32(vals), {P.TYPES["ACK"]}, "LINK")
-        if struct.unpack("<I", got[P.TYPES["ACK"]].payload[:4])[0]:
+        got = self._request(wire.TYPES["LINK"], head + wire.pack_f32(vals),
+                            {wire.TYPES["ACK"]}, "LINK")
+        if struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]:
             raise LinkError("the firmware refused the LINK settings")
         self._k = 0
 
@@ -182,8 +183,8 @@ class RemoteController:
         return len(f.payload) >= at + 4 and struct.unpack_from("<f", f.payload, at)[0] < 0
 
     def stats(self) -> dict:
-        got = self._request(P.TYPES["STATS"], b"", {P.TYPES["STATS"]}, "STATS")
-        payload = got[P.TYPES["STATS"]].payload
+        got = self._request(wire.TYPES["STATS"], b"", {wire.TYPES["STATS"]}, "STATS")
+        payload = got[wire.TYPES["STATS"]].payload
         names = self.pkg.manifest["protocol"]["counters"]
         return dict(zip(names, struct.unpack(f"<{len(names)}I", payload[:4 * len(names)]),
                         strict=True))
@@ -200,22 +201,23 @@ class RemoteController:
                 self.counts["late_periods"] += now - self._next > self.pace
             self._next += self.pace
         if self.trajectory is not None:  # the firmware computes the reference itself
-            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot])
+            payload = wire.pack_f32([t, *q, *q_dot, *x, *x_dot])
         else:
-            payload = P.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
+            payload = wire.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
         telemetry = self._k % self.telemetry_every == 0
-        want = {P.TYPES["COMMAND"], P.TYPES["TELEMETRY"]} if telemetry else {P.TYPES["COMMAND"]}
+        want = {wire.TYPES["COMMAND"], wire.TYPES["TELEMETRY"]} if telemetry else \
+            {wire.TYPES["COMMAND"]}
         t0 = time.perf_counter()
-        got = self._request(P.TYPES["MEASUREMENT"], payload, want, "MEASUREMENT")
+        got = self._request(wire.TYPES["MEASUREMENT"], payload, want, "MEASUREMENT")
         self._k += 1
         self.latency.append(time.perf_counter() - t0)
         n = self.pkg.n
-        cmd = got[P.TYPES["COMMAND"]].payload
-        tau = np.array(P.unpack_f32(cmd[:4 * n]), dtype=np.float64)
+        cmd = got[wire.TYPES["COMMAND"]].payload
+        tau = np.array(wire.unpack_f32(cmd[:4 * n]), dtype=np.float64)
         word = struct.unpack_from("<I", cmd, 4 * n)[0]
         self.step_time_us.append(struct.unpack_from("<f", cmd, 4 * n + 4)[0])
         if telemetry:  # between telemetry steps the estimates hold their last value
-            self._snap[:] = P.unpack_f32(got[P.TYPES["TELEMETRY"]].payload)
+            self._snap[:] = wire.unpack_f32(got[wire.TYPES["TELEMETRY"]].payload)
         return tau, word & 0xFFFF
 
     def snapshot(self) -> np.ndarray:

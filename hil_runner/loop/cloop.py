@@ -90,7 +90,7 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
     lim = np.asarray(limits, dtype=float) if limits is not None else None
     state = np.concatenate([scenario.q0, scenario.q_dot0]).astype(float)
     x, x_dot, tau_out = np.zeros(m), np.zeros(m), np.zeros(n)
-    P = _Params(n=n, m=m, p=p, nk=nk, axis_i=tr.axes[0], axis_j=tr.axes[1],
+    loop_state = _Params(n=n, m=m, p=p, nk=nk, axis_i=tr.axes[0], axis_j=tr.axes[1],
                 cx=tr.center[0], cy=tr.center[1], radius=tr.radius, omega=tr.omega,
                 hold=_dp(hold), ts=scenario.ts, stop_position_error=scenario.stop_position_error,
                 payload_delta=scenario.plant.payload_delta,
@@ -99,7 +99,7 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
                 n_position_axes=len(pos), state=_dp(state), x=_dp(x), x_dot=_dp(x_dot),
                 err0=0.0, have_err0=0, k=0, tau_out=_dp(tau_out),
                 row0=0)
-    if lib.sil_loop_start(ctypes.byref(P)) != 0:
+    if lib.sil_loop_start(ctypes.byref(loop_state)) != 0:
         raise RunnerError(f"the C loop supports at most {MAX_DIM} joints and task "
                           "coordinates, and periods its package's plant_advance takes")
     # a long run logs as loop.run does (head, every stride-th step, a ring of the tail):
@@ -126,38 +126,39 @@ def run_c(pkg: Package, scenario: Scenario, controller: Controller, duration: fl
         """The whole-run statistics of the steps since the last flush, from the C's own
         position errors; in a long run the recorder keeps what it keeps of their rows."""
         nonlocal recorded
-        if P.k == recorded:
+        if loop_state.k == recorded:
             return
-        a, b = recorded - P.row0, P.k - P.row0
+        a, b = recorded - loop_state.row0, loop_state.k - loop_state.row0
         if rec is not None:
-            rec.add_rows(np.arange(recorded, P.k), {k: v[a:b] for k, v in logs.items()})
+            rec.add_rows(np.arange(recorded, loop_state.k), {k: v[a:b] for k, v in logs.items()})
         stats.add_rows(logs["t"][a:b], err_log[a:b], logs["tau"][a:b], logs["flags"][a:b])
-        recorded = P.k
+        recorded = loop_state.k
 
     diverged, div_time, reason, interrupted, code = False, None, "", "", 0
     try:
-        while P.k < steps:
+        while loop_state.k < steps:
             if rec is not None:
-                P.row0 = P.k
-            status = run(ctypes.byref(P), controller._ref, min(CHUNK, steps - P.k), *args)
+                loop_state.row0 = loop_state.k
+            status = run(ctypes.byref(loop_state), controller._ref,
+                         min(CHUNK, steps - loop_state.k), *args)
             flush()
             if progress is not None:
                 progress(min(CHUNK, steps))
             if status == 1:
-                diverged, div_time = True, P.k * scenario.ts
+                diverged, div_time = True, loop_state.k * scenario.ts
                 reason = non_finite_reason(state[:n], state[n:], x, x_dot, tau_out)
                 break
             if status == 2:
-                diverged, div_time = True, (P.k - 1) * scenario.ts
-                reason = growth_reason(float(err_log[P.k - 1 - P.row0]), P.err0,
-                                       scenario.stop_position_error)
+                diverged, div_time = True, (loop_state.k - 1) * scenario.ts
+                reason = growth_reason(float(err_log[loop_state.k - 1 - loop_state.row0]),
+                                       loop_state.err0, scenario.stop_position_error)
                 break
     except KeyboardInterrupt:
         interrupted, code = "interrupted by SIGINT (Ctrl-C)", 130
     except Interrupted as exc:
         interrupted, code = exc.reason, exc.exit_code
     flush()  # a chunk the interruption arrived after
-    done = P.k
+    done = loop_state.k
     if rec is not None:
         arrays, kept = rec.merged()
         stride = rec.stride

@@ -19,7 +19,7 @@ from click.testing import CliRunner
 from conftest import ROOT, blow_up_scenario
 
 from hil_runner.cli import main
-from hil_runner.link import protocol as P
+from hil_runner.link import protocol as wire
 from hil_runner.link.remote import RemoteController
 from hil_runner.link.transports import LinkError
 from hil_runner.package import load_package
@@ -326,15 +326,16 @@ class _Alternating(_FakePort):
         self.pkg, self.tries = pkg, {}
 
     def write(self, data):
-        for chunk in P.Deframer().feed(data):
-            f = P.decode(chunk)
+        for chunk in wire.Deframer().feed(data):
+            f = wire.decode(chunk)
             k = self.tries[f.seq] = self.tries.get(f.seq, 0) + 1
             n, p, nk = self.pkg.n, len(self.pkg.a_d_names), len(self.pkg.a_k_names)
             if k == 1:
-                self.out += P.encode(P.TYPES["COMMAND"], f.seq,
-                                     P.pack_f32([0.5] * n) + struct.pack("<If", 0, 1.0))
+                self.out += wire.encode(wire.TYPES["COMMAND"], f.seq,
+                                     wire.pack_f32([0.5] * n) + struct.pack("<If", 0, 1.0))
             else:
-                self.out += P.encode(P.TYPES["TELEMETRY"], f.seq, P.pack_f32([0.0] * (p + nk + n)))
+                self.out += wire.encode(wire.TYPES["TELEMETRY"], f.seq,
+                                        wire.pack_f32([0.0] * (p + nk + n)))
 
 
 def test_retries_keep_answers_that_arrived():

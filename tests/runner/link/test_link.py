@@ -18,7 +18,7 @@ from conftest import ROOT
 
 from hil_runner.cli import main
 from hil_runner.link import hostfw
-from hil_runner.link import protocol as P
+from hil_runner.link import protocol as wire
 from hil_runner.link.remote import RemoteController
 from hil_runner.link.transports import FdTransport, LinkError
 from hil_runner.package import load_package
@@ -120,33 +120,33 @@ def firmware(pkg):
     fw.stop()
 
 
-def _raw(fw, data: bytes, wait: float = 0.2) -> list[P.Frame]:
+def _raw(fw, data: bytes, wait: float = 0.2) -> list[wire.Frame]:
     os.write(fw.fd, data)
     t = FdTransport(fw.fd)
-    d = P.Deframer()
+    d = wire.Deframer()
     frames, end = [], time.monotonic() + wait
     while time.monotonic() < end:
         for chunk in d.feed(t.read(0.02)):
-            frames.append(P.decode(chunk))
+            frames.append(wire.decode(chunk))
     return frames
 
 
 def test_firmware_resyncs_after_garbage_and_answers(firmware):
     rng = np.random.default_rng(1)
     garbage = bytes(rng.integers(0, 256, 3000, dtype=np.uint8))  # includes zeros and junk
-    frames = _raw(firmware, garbage + b"\x00" + P.encode(P.TYPES["HELLO"], 9))
-    hello = [f for f in frames if f.type == P.TYPES["HELLO"]]
+    frames = _raw(firmware, garbage + b"\x00" + wire.encode(wire.TYPES["HELLO"], 9))
+    hello = [f for f in frames if f.type == wire.TYPES["HELLO"]]
     assert hello and hello[-1].seq == 9
 
 
 def test_firmware_nacks_wrong_version_unknown_type_and_early_measurement(firmware, pkg):
-    frames = _raw(firmware, P.encode(P.TYPES["HELLO"], 1, version=2)
-                  + P.encode(0x55, 2) + P.encode(P.TYPES["MEASUREMENT"], 3,
-                                                   P.pack_f32([0.0] * (1 + 6 + 15))))
-    nacks = [struct.unpack("<II", f.payload) for f in frames if f.type == P.TYPES["NACK"]]
+    frames = _raw(firmware, wire.encode(wire.TYPES["HELLO"], 1, version=2)
+                  + wire.encode(0x55, 2) + wire.encode(wire.TYPES["MEASUREMENT"], 3,
+                                                   wire.pack_f32([0.0] * (1 + 6 + 15))))
+    nacks = [struct.unpack("<II", f.payload) for f in frames if f.type == wire.TYPES["NACK"]]
     assert (4, 2) in nacks  # wrong version; the second word names the version it got
     assert (3, 0x55) in nacks
-    assert (1, P.TYPES["MEASUREMENT"]) in nacks
+    assert (1, wire.TYPES["MEASUREMENT"]) in nacks
     remote = RemoteController(pkg, FdTransport(firmware.fd))
     stats = remote.stats()
     assert stats["rx_version_errors"] == 1 and stats["rx_unknown"] == 1
@@ -170,7 +170,7 @@ def test_watchdog_gives_safe_torque_and_a_flag(firmware, pkg):
                              x_d, xd, xdd)
     assert flags == 0 and np.abs(tau).max() > 0
     frames = _raw(firmware, b"", 0.2)  # silence: 4 periods of 5 ms pass many times over
-    cmds = [f for f in frames if f.type == P.TYPES["COMMAND"]]
+    cmds = [f for f in frames if f.type == wire.TYPES["COMMAND"]]
     assert len(cmds) == 1  # once per outage
     vals = struct.unpack("<3fIf", cmds[0].payload)
     assert vals[:3] == (0.0, 0.0, 0.0) and vals[3] & 0x80
@@ -246,11 +246,11 @@ def test_firmware_of_another_protocol_version_is_named(tmp_path):
     stop = threading.Event()
 
     def peer():
-        d = P.Deframer()
+        d = wire.Deframer()
         while not stop.is_set():
             for chunk in d.feed(FdTransport(master).read(0.05)):
-                f = P.decode(chunk)
-                os.write(master, P.encode(P.TYPES["NACK"], f.seq, struct.pack("<II", 4, 1)))
+                f = wire.decode(chunk)
+                os.write(master, wire.encode(wire.TYPES["NACK"], f.seq, struct.pack("<II", 4, 1)))
 
     th = threading.Thread(target=peer, daemon=True)
     th.start()

@@ -15,7 +15,7 @@ from conftest import ROOT, need_tool
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil_runner.link import protocol as P
+from hil_runner.link import protocol
 
 # make fuzz raises this for a long run; make test keeps the bounded smoke run
 EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "300"))
@@ -41,7 +41,7 @@ def c_proto(tmp_path_factory):
 def test_crc_vectors_both_ends(c_proto):
     for v in VECTORS["crc16"]:
         data = bytes.fromhex(v["data"])
-        assert P.crc16(data) == int(v["crc"], 16)
+        assert protocol.crc16(data) == int(v["crc"], 16)
         assert c_proto(f"crc {v['data'] or '-'}") == [v["crc"]]
 
 
@@ -49,7 +49,7 @@ def test_cobs_vectors_both_ends(c_proto):
     answers = c_proto(*[f"cobs {v['data']}" for v in VECTORS["cobs"]])
     for v, c in zip(VECTORS["cobs"], answers, strict=True):
         assert c == v["encoded"], v
-        assert P.Deframer().feed(bytes.fromhex(v["encoded"])) == [bytes.fromhex(
+        assert protocol.Deframer().feed(bytes.fromhex(v["encoded"])) == [bytes.fromhex(
             v["encoded"])[:-1]]
     back = c_proto(*[f"uncobs {v['encoded'][:-2]}" for v in VECTORS["cobs"]])
     assert back == [v["data"] for v in VECTORS["cobs"]]
@@ -57,7 +57,7 @@ def test_cobs_vectors_both_ends(c_proto):
 
 def test_f32_vectors_both_ends(c_proto):
     for v in VECTORS["f32"]:
-        assert P.pack_f32([v["value"]]).hex().upper() == v["octets"]
+        assert protocol.pack_f32([v["value"]]).hex().upper() == v["octets"]
         assert c_proto(f"f32 {v['value']!r}") == [v["octets"]]
 
 
@@ -72,30 +72,30 @@ def test_frames_both_ends(c_proto):
         from cobs import cobs
 
         wire = cobs.encode(frame) + b"\x00"
-        assert P.encode(v["type"], v["seq"], payload) == wire, v["doc"]
+        assert protocol.encode(v["type"], v["seq"], payload) == wire, v["doc"]
         assert c_proto(f"frame {v['type']} {v['seq']} {v['payload']}") == [wire.hex().upper()]
-        f = P.decode(wire[:-1])
+        f = protocol.decode(wire[:-1])
         assert (f.type, f.seq, f.payload) == (v["type"], v["seq"], payload)
         assert c_proto(f"parse {wire[:-1].hex()}") == [
             f"{v['type']} {v['seq']} {v['payload'].upper()}"]
 
 
 def test_c_rejects_what_python_rejects(c_proto):
-    good = P.encode(4, 2, P.pack_f32([1.0, -2.5]))[:-1]
-    bad_crc = bytearray(P.build(4, 2, P.pack_f32([1.0, -2.5])))
+    good = protocol.encode(4, 2, protocol.pack_f32([1.0, -2.5]))[:-1]
+    bad_crc = bytearray(protocol.build(4, 2, protocol.pack_f32([1.0, -2.5])))
     bad_crc[7] ^= 0x10
     from cobs import cobs
 
     cases = {
         "crc": cobs.encode(bytes(bad_crc)),
-        "version": cobs.encode(P.build(4, 2, b"", version=2)),
+        "version": cobs.encode(protocol.build(4, 2, b"", version=2)),
         "short": cobs.encode(b"\x01\x02\x03"),
         "cobs": bytes([5, 1, 2]),  # code says 4 data octets, 2 follow
     }
     codes = {"crc": "-2", "version": "-3", "short": "-1", "cobs": "-5"}
     for kind, chunk in cases.items():
-        with pytest.raises(P.FrameError) as exc:
-            P.decode(chunk)
+        with pytest.raises(protocol.FrameError) as exc:
+            protocol.decode(chunk)
         assert exc.value.kind == kind
         assert c_proto(f"parse {chunk.hex()}") == [f"ERR {codes[kind]}"]
     assert c_proto(f"parse {good.hex()}")[0].startswith("4 2 ")
@@ -105,12 +105,12 @@ def test_c_rejects_what_python_rejects(c_proto):
 @given(st.binary(max_size=2000))
 def test_python_decoder_never_fails_on_garbage(data):
     """Any byte soup: only FrameError, and chunks never contain the delimiter."""
-    d = P.Deframer(max_chunk=1500)
+    d = protocol.Deframer(max_chunk=1500)
     for chunk in d.feed(data):
         assert b"\x00" not in chunk
         try:
-            P.decode(chunk)
-        except P.FrameError:
+            protocol.decode(chunk)
+        except protocol.FrameError:
             pass
 
 
@@ -118,23 +118,23 @@ def test_python_decoder_never_fails_on_garbage(data):
 @given(st.integers(0, 255), st.integers(0, 0xFFFF), st.binary(max_size=700),
        st.binary(max_size=50))
 def test_python_round_trip_and_resync_after_garbage(type_, seq, payload, garbage):
-    wire = P.encode(type_, seq, payload)
+    wire = protocol.encode(type_, seq, payload)
     assert b"\x00" not in wire[:-1]
     assert len(wire) <= len(payload) + 8 + 2 + (len(payload) + 8) // 254 + 1
-    d = P.Deframer()
+    d = protocol.Deframer()
     frames = []
     for chunk in d.feed(garbage + b"\x00" + wire):
         try:
-            frames.append(P.decode(chunk))
-        except P.FrameError:
+            frames.append(protocol.decode(chunk))
+        except protocol.FrameError:
             pass
-    assert frames[-1] == P.Frame(type=type_, seq=seq, payload=payload)
+    assert frames[-1] == protocol.Frame(type=type_, seq=seq, payload=payload)
 
 
 def test_manifest_protocol_table_matches_the_python_end():
     m = json.loads((ROOT / "generated" / "planar3" / "manifest.json").read_text())
-    assert m["protocol"]["version"] == P.VERSION
-    assert m["protocol"]["types"] == P.TYPES
+    assert m["protocol"]["version"] == protocol.VERSION
+    assert m["protocol"]["types"] == protocol.TYPES
 
 
 def test_libfuzzer_smoke_on_the_c_receive_path(tmp_path):
