@@ -76,3 +76,11 @@ def test_each_example_is_described_by_a_whole_sentence_and_no_source_path():
         text = summary(path)
         assert text.endswith((".", ").", '."')) and len(text) > 20, (name, text)
         assert "robots/" not in path.read_text(), name
+
+
+def test_the_scenario_doc_states_the_auto_bandwidth_the_tuner_uses():
+    """docs/scenario.md said gains: auto is a 30 1/s velocity loop; the tuner's is 20."""
+    from hil_runner.scenario.tuning import AUTO_BANDWIDTH
+
+    text = (ROOT / "docs" / "scenario.md").read_text()
+    assert f"a {AUTO_BANDWIDTH:g} 1/s velocity loop" in text
