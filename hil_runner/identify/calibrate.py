@@ -41,7 +41,10 @@ def _from_csv(path: Path, pkg: Package, axes: list[str]) -> tuple[np.ndarray, np
 
 
 def load_poses(sources: list[Path], pkg: Package) -> tuple[np.ndarray, np.ndarray]:
-    """(q, x) of every source: x the task's position coordinates only."""
+    """(q, x) of every source: x the task's position coordinates only. A run folder's q
+    is what its encoders read where it had sensor models (q_sensed, as identify reads
+    it), else the simulated truth; its x is the simulated tool position (a run logs no
+    tracker of its own)."""
     from ..report.output import load_run
 
     task = list(pkg.manifest["task"])
@@ -54,7 +57,7 @@ def load_poses(sources: list[Path], pkg: Package) -> tuple[np.ndarray, np.ndarra
             if summary.get("robot") != pkg.name:
                 raise RunnerError(f"{src} is a run of {summary.get('robot')!r}, not of "
                                   f"{pkg.name!r}")
-            q, x = log["q"], log["x"][:, pos]
+            q, x = log.get("q_sensed", log["q"]), log["x"][:, pos]
         elif src.is_file():
             q, x = _from_csv(src, pkg, axes)
         else:

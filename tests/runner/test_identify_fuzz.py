@@ -260,3 +260,16 @@ def test_a_log_without_its_arrays_or_a_torque_of_zeros_is_refused(tmp_path):
         f"{float(np.sin(k * 0.05))!r},0,0,0" for k in range(300)) + "\n")
     with pytest.raises(RunnerError, match="the torque is zero in every sample"):
         identify(PKG, load_samples([zeros], PKG))
+
+
+def test_calibration_reads_what_a_runs_encoders_read(tmp_path):
+    """calibrate on a run with sensor models read the simulated truth, unlike identify:
+    it now takes q_sensed (a 2^10-count encoder's grid here) as identify does."""
+    from hil_runner.identify.calibrate import load_poses
+
+    run = _sil(tmp_path, "planar3", "planar3-excite", "plant:\n  encoder_counts: 1024\n")
+    arrays = np.load(run / "log.npz")
+    q, _ = load_poses([run], PKG)
+    assert np.array_equal(q, arrays["q_sensed"]) and not np.array_equal(q, arrays["q"])
+    step = 2 * np.pi / 1024  # every reading on the encoder's grid
+    assert np.allclose(np.round(q / step) * step, q, rtol=0, atol=1e-9)
