@@ -171,8 +171,15 @@ def from_mat(path: Path, n: int, reference: bool) -> tuple:
                           f"q, tau{', q_ref' if reference else ''}: N x {n}; optionally "
                           "q_dot)")
     out = {"t": t.ravel()}
+    # hil-run's own log.mat (it holds ts and the true a_d): read as its run folder is,
+    # what the sensors read where it has them and the held torque's mean
+    own = "ts" in data and "a_d_true" in data
+    names = {"q": "q", "tau": "tau", "q_dot": "q_dot", "q_ref": "q_ref"}
+    if own and "q_sensed" in data:
+        names.update(q="q_sensed", q_dot="q_dot_sensed",
+                     tau="tau_sensed" if "tau_sensed" in data else "tau")
     for k in ("q", "tau", "q_dot", "q_ref"):
-        v = _mat_variable(data, k, path)
+        v = _mat_variable(data, names[k], path)
         if v is None:
             continue
         if v.ndim != 2 or n not in v.shape:
@@ -181,5 +188,6 @@ def from_mat(path: Path, n: int, reference: bool) -> tuple:
         if out[k].shape != (len(out["t"]), n):
             raise RunnerError(f"{path}: {k} has {out[k].shape[0]} rows for {len(out['t'])} "
                               "times in t")
-    return (out["t"], out["q"], out.get("q_dot"), out["tau"],
+    tau = held_mean(out["tau"]) if own else out["tau"]
+    return (out["t"], out["q"], out.get("q_dot"), tau,
             out.get("q_ref") if reference else None)

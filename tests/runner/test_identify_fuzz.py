@@ -273,3 +273,17 @@ def test_calibration_reads_what_a_runs_encoders_read(tmp_path):
     assert np.array_equal(q, arrays["q_sensed"]) and not np.array_equal(q, arrays["q"])
     step = 2 * np.pi / 1024  # every reading on the encoder's grid
     assert np.allclose(np.round(q / step) * step, q, rtol=0, atol=1e-9)
+
+
+def test_a_runs_own_log_mat_identifies_as_its_folder_does(tmp_path):
+    """A run's log.mat was read without the zero-order-hold correction its folder gets
+    (the issue's p4 4 % low, 6.8 deviations off): the same parameters from either."""
+    pytest.importorskip("scipy")
+    run = _sil(tmp_path, "planar3", "planar3-excite")
+    if not (run / "log.mat").is_file():
+        pytest.skip("no log.mat written (scipy)")
+    from_folder = identify(PKG, load_samples([run], PKG), "wls").values
+    mat = tmp_path / "log.mat"
+    mat.write_bytes((run / "log.mat").read_bytes())
+    from_mat = identify(PKG, load_samples([mat], PKG), "wls").values
+    np.testing.assert_allclose(from_mat, from_folder, rtol=1e-9, atol=1e-12)
