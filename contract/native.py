@@ -52,8 +52,9 @@ def cflags(strict: bool | None = None) -> list[str]:
 
 def build(sources: Sequence[Path], out_dir: Path, stem: str, *, flags: Sequence[str] = (),
           include: Sequence[Path] = (), executable: bool = False,
-          strict: bool | None = None) -> Path:
-    """Compile ``sources`` into ``out_dir`` (cached); returns the library or program."""
+          strict: bool | None = None, depends: Sequence[Path] = ()) -> Path:
+    """Compile ``sources`` into ``out_dir`` (cached); returns the library or program.
+    ``depends``: files the sources include (headers), part of the cache's key."""
     cc = compiler()
     missing = [str(s) for s in sources if not Path(s).is_file()]
     if missing:
@@ -61,7 +62,7 @@ def build(sources: Sequence[Path], out_dir: Path, stem: str, *, flags: Sequence[
     all_flags = [*cflags(strict), *flags]
     link = [] if executable else ["-fPIC", "-shared"]
     digest = hashlib.sha256()
-    for s in sources:
+    for s in [*sources, *depends]:
         digest.update(Path(s).read_bytes())
     digest.update(" ".join([cc, *all_flags, *link]).encode())
     out_dir = Path(out_dir)

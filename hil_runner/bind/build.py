@@ -19,7 +19,11 @@ def build_library(pkg: Package, sources: list[str], tag: str,
     their content and flags (contract.native), so an edited or regenerated package is
     always rebuilt. ``extra_cflags`` go after the standard flags (the benchmarks' -O3
     -mavx2 build)."""
-    missing = [s for s in sources if not (pkg.path / s).is_file()]
+    # each C source's header beside it: a missing one was no error while a cached build
+    # of the same sources stood in for it
+    headers = [str(Path(s).with_suffix(".h")) for s in sources if s.endswith(".c")
+               and Path(s).stem != "kernels_lanes"]
+    missing = [s for s in [*sources, *headers] if not (pkg.path / s).is_file()]
     if missing:
         raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
                           f"`codegen --precision both`")
@@ -27,6 +31,7 @@ def build_library(pkg: Package, sources: list[str], tag: str,
         extra = [Path(s) for s in extra_sources or ()]
         return build([pkg.path / s for s in sources] + extra, Path(build_dir or "build"),
                      f"{pkg.name}_{tag}", flags=extra_cflags or (),
-                     include=[pkg.path, *{s.parent for s in extra}], executable=executable)
+                     include=[pkg.path, *{s.parent for s in extra}], executable=executable,
+                     depends=sorted(pkg.path.glob("*.h")))
     except BuildError as exc:
         raise BuildFailure(str(exc)) from None

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from generator.cli import main as codegen
 from hil_runner.bind import ShapeError
+from hil_runner.cli import main as hil_run
 from hil_runner.model import load_model
 from hil_runner.package import RunnerError
 
@@ -461,3 +462,20 @@ def test_a_manifest_edited_to_disagree_with_its_c_is_refused(tmp_path, edit):
     (pkg / "manifest.json").write_text(json.dumps(man))
     with pytest.raises(RunnerError, match="manifest.json disagrees with its C"):
         load_model(pkg, tmp_path / "b").mass(np.zeros(3))
+
+
+@pytest.mark.parametrize("gone", ["kernels.c", "plant_step.h", "controller.h"])
+def test_a_package_short_of_a_source_or_header_is_refused_naming_it(tmp_path, gone):
+    """A package without plant_step.h ran from a cached build of the same sources (the
+    headers were not part of the build's key), one without kernels.c was a traceback."""
+    import shutil
+
+    pkg = tmp_path / "pkg"
+    shutil.copytree(ROOT / "generated" / "planar3", pkg,
+                    ignore=shutil.ignore_patterns("__pycache__", "build"))
+    load_model(pkg, tmp_path / "b").mass(np.zeros(3))  # cached once, whole
+    (pkg / gone).unlink()
+    res = CliRunner().invoke(hil_run, ["sil", "--robot", str(pkg), "--duration", "0.1", "-q",
+                                       "--figures", "none", "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and f"lacks {gone}" in res.output, res.output
+    assert "Traceback" not in res.output
