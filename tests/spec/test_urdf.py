@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import xml.etree.ElementTree as ET
 
@@ -256,6 +257,9 @@ def test_the_yaml_read_from_a_urdf_gives_the_same_package(tmp_path):
     for rel in files:  # each names the file it was made from, and nothing else differs
         a, b = ((tmp_path / d / rel).read_bytes().replace(b"arm.urdf", b"arm.yaml")
                 for d in ("a", "b"))
+        if str(rel) == "manifest.json":  # its files' sha256s: of the files compared here
+            a, b = (json.dumps({k: v for k, v in json.loads(x).items() if k != "files"})
+                    for x in (a, b))
         assert a == b, rel
     # and it refuses to write the YAML over a file that is there
     r3 = run.invoke(codegen, [str(path), "--spec-out", str(tmp_path / "arm.yaml"), "--out",
