@@ -19,10 +19,10 @@ def build_library(pkg: Package, sources: list[str], tag: str,
     their content and flags (contract.native), so an edited or regenerated package is
     always rebuilt. ``extra_cflags`` go after the standard flags (the benchmarks' -O3
     -mavx2 build)."""
-    # each C source's header beside it: a missing one was no error while a cached build
-    # of the same sources stood in for it
-    headers = [str(Path(s).with_suffix(".h")) for s in sources if s.endswith(".c")
-               and Path(s).stem != "kernels_lanes"]
+    # each C source's header beside it where codegen wrote one (a HAL has none): a
+    # missing one was no error while a cached build of the same sources stood in for it
+    wrote = pkg.manifest.get("files", {})
+    headers = [h for h in (str(Path(s).with_suffix(".h")) for s in sources) if h in wrote]
     missing = [s for s in [*sources, *headers] if not (pkg.path / s).is_file()]
     if missing:
         raise RunnerError(f"{pkg.path} lacks {', '.join(missing)}: regenerate it with "
