@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 
@@ -60,13 +60,22 @@ def write_dir(out: Path, fill: Callable[[Path], None], owned: Callable[[Path], b
 
 
 def write_files(out: Path, files: dict[str, bytes], owned: Callable[[Path], bool],
-                what: str) -> None:
-    """``write_dir`` for a set of files known in memory (relative path -> bytes)."""
+                what: str, carry: Sequence[str] = ()) -> None:
+    """``write_dir`` for a set of files known in memory (relative path -> bytes);
+    ``carry``: paths (files or folders) of the existing ``out`` copied into the new one,
+    copied rather than moved, so that a failure leaves the old folder whole."""
     def fill(tmp: Path) -> None:
         for rel, data in sorted(files.items()):
             path = tmp / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)
+        for rel in carry:
+            src, dst = Path(out) / rel, tmp / rel
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            if src.is_dir() and not src.is_symlink():
+                shutil.copytree(src, dst, symlinks=True)
+            else:
+                shutil.copy2(src, dst, follow_symlinks=False)
 
     write_dir(out, fill, owned, what)
 

@@ -54,7 +54,8 @@ def parent_watch():
     return functools.partial(die_with_parent, os.getpid())
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (one of another user's counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -70,6 +71,6 @@ def temp_folder(prefix: str) -> tempfile.TemporaryDirectory:
     root = Path(tempfile.gettempdir())
     for old in root.glob(f"{prefix}*-*"):
         pid = old.name[len(prefix):].split("-", 1)[0]
-        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+        if pid.isdigit() and int(pid) != os.getpid() and not alive(int(pid)):
             shutil.rmtree(old, ignore_errors=True)
     return tempfile.TemporaryDirectory(prefix=f"{prefix}{os.getpid()}-")

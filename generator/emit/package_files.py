@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import shutil
 from pathlib import Path
 
 import casadi as ca
 import symengine as se
 import sympy as sp
 
-from contract.atomic import OutputError, write_dir
+from contract.atomic import OutputError, write_files
 from contract.manifest import (
     CASADI_FILE,
     LANES,
@@ -268,22 +267,8 @@ def write_package(files: dict[str, bytes], out: Path) -> None:
         raise PackageError(f"{out}: you edited {', '.join(edited)} since codegen wrote it; "
                            "regenerating would lose the edit: copy your version elsewhere "
                            "(or delete the file to take codegen's), then run codegen again")
-
-    def fill(tmp: Path) -> None:
-        for rel, data in sorted(files.items()):
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
-        for rel in added:  # copied, not moved: a failure leaves the old package whole
-            src, dst = out / rel, tmp / rel
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            if src.is_dir() and not src.is_symlink():
-                shutil.copytree(src, dst, symlinks=True)
-            else:
-                shutil.copy2(src, dst, follow_symlinks=False)
-
     try:
-        write_dir(out, fill, is_ours, "a package made by codegen")
+        write_files(out, files, is_ours, "a package made by codegen", carry=added)
     except OutputError as exc:
         raise PackageError(str(exc)) from None
     except OSError as exc:

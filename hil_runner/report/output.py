@@ -28,6 +28,7 @@ import numpy as np
 
 from contract.atomic import OutputError, write_dir
 
+from ..children import alive
 from ..package import RunnerError
 
 MARKER = "hil-run"
@@ -70,16 +71,6 @@ _LOCKS: dict[Path, Path] = {}
 STALE_LOCK = 30.0  # s: a lock without a readable pid older than this was left by a crash
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def release_locks() -> None:
     """Let go of every output this process holds (a command's end, and its exit)."""
     for lock in list(_LOCKS.values()):
@@ -110,7 +101,7 @@ def lock(out: Path) -> None:
             except (OSError, ValueError):
                 pid = None
             age = time.time() - path.stat().st_mtime if path.exists() else 0.0
-            if pid == os.getpid() or (pid is not None and not _alive(pid)) or \
+            if pid == os.getpid() or (pid is not None and not alive(pid)) or \
                     (pid is None and age > STALE_LOCK):
                 shutil.rmtree(path, ignore_errors=True)  # ours from before, or stale
                 continue
