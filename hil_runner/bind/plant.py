@@ -13,7 +13,6 @@ from contract.integration import MAX_PERIOD
 
 from ..package import Package, RunnerError
 from .build import build_library
-from .substeps import plant_integration
 
 PLANT_SOURCE = Path(__file__).resolve().parent / "c" / "plant.c"
 
@@ -32,7 +31,6 @@ class PlantStep:
     def __init__(self, pkg: Package, ts: float, build_dir: Path | None = None,
                  payload_delta: float = 0.0):
         self.ts = float(ts)
-        self.integration = plant_integration(pkg, ts)
         self.lib = ctypes.CDLL(str(build_library(
             pkg, ["plant_step.c"], "plant", build_dir, extra_cflags=plant_cflags(pkg),
             extra_sources=[PLANT_SOURCE])))
