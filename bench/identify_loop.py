@@ -73,10 +73,10 @@ from idstats import chance_over, crb, crb_correlated, draw_stats, write_csv  # n
 
 from hil_runner.identify import identify, load_samples  # noqa: E402
 from hil_runner.identify.consistent import pseudo_inertia, standard_map  # noqa: E402
-from hil_runner.identify.data import Samples  # noqa: E402
 from hil_runner.identify.excite import design, speed_limits  # noqa: E402
 from hil_runner.identify.excite_check import tracked_design  # noqa: E402
 from hil_runner.identify.filters import lowpass  # noqa: E402
+from hil_runner.identify.samples import Samples  # noqa: E402
 from hil_runner.identify.solve import regressor, to_yaml  # noqa: E402
 from hil_runner.identify.sources import held_mean  # noqa: E402
 from hil_runner.package import RunnerError, load_package  # noqa: E402

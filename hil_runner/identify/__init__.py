@@ -6,7 +6,8 @@ and solved by least squares (OLS, or WLS with each joint's noise). Writes
 identified.yaml, which a scenario's ``estimates: {a_d: {file: ...}}`` reads.
 """
 
-from .data import Samples, load_samples
+from .load import load_samples
+from .samples import Samples
 from .solve import Identified, identify
 
 __all__ = ["Identified", "Samples", "identify", "load_samples"]

@@ -56,19 +56,25 @@ def rates(q: np.ndarray, t: np.ndarray, fs: float, cutoff: float,
     return qf, qdf, np.gradient(qdf, t, axis=0)
 
 
-def motion_bandwidth(q: np.ndarray, fs: float) -> float:
-    """The frequency (Hz) under which BAND_POWER of the motion's power lies: q less its
+def motion_bandwidth(q: np.ndarray, fs: float, share: float = BAND_POWER,
+                     window: bool = False) -> float:
+    """The frequency (Hz) under which ``share`` of the motion's power lies: q less its
     mean and linear trend, over every joint (the noise of an encoder or a sensor is
-    white and weak, the motion strong and slow)."""
+    white and weak, the motion strong and slow). ``window``: through a Hann window
+    first, whose leakage falls off fast: a record that is not a whole number of the
+    motion's periods, or a short one, otherwise spreads a slow motion's power far up
+    (a 1.5 s piece of a 0.5 Hz multi-sine put 1 % of it past 30 Hz)."""
     n = len(q)
     x = np.arange(n) - (n - 1) / 2
     with np.errstate(all="ignore"):  # values near 1e308 overflow: reported as no band
         q = q - q.mean(axis=0)
         q = q - np.outer(x, (x @ q) / max(float(x @ x), 1e-300))
+        if window:
+            q = q * np.hanning(n)[:, None]
         power = np.sum(np.abs(np.fft.rfft(q, axis=0)) ** 2, axis=1)[1:]
     if not power.size or not np.isfinite(power.sum()) or power.sum() <= 0:
         return fs / 2
-    k = int(np.searchsorted(np.cumsum(power) / power.sum(), BAND_POWER)) + 1
+    k = int(np.searchsorted(np.cumsum(power) / power.sum(), share)) + 1
     return k * fs / n
 
 

@@ -38,10 +38,11 @@ from contract import identified
 from ..bind import Kernels
 from ..package import Package, RunnerError
 from .choices import METHODS
-from .data import FullRate, Samples
 from .filters import lowpass
+from .samples import FullRate, Samples
 
-WLS_PASSES = 3  # weights re-estimated from each fit's residuals (iterated WLS)
+WLS_PASSES = 3  # weights re-estimated from each fit's residuals at least this often...
+WLS_MAX, WLS_SETTLED = 40, 1e-4  # ...and on until no joint's noise moves by WLS_SETTLED
 WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q: IV refused
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
@@ -159,11 +160,7 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
         # each joint's noise from the residuals of the last fit, WLS_PASSES times: OLS's
         # residuals carry its misfit of the strong joints into the weak ones, whose rows
         # one pass then weighs far too little (docs/identify.md, "Choices, measured")
-        for _ in range(WLS_PASSES):
-            w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
-            Hw, tw = H * w[:, None], tau * w
-            a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
-            r = (tau - H @ a).reshape(-1, n)
+        a, Hw, tw, r = weighted_fit(H, tau, r, n)
         cov = _correlated_cov(Hw, s, n)
     standard = None
     if method == "pc-wls":  # the WLS fit over physically consistent parameters only
@@ -228,7 +225,29 @@ def _filtered_white(r: np.ndarray, s: Samples) -> bool:
     return True
 
 
-def _joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
+def weighted_fit(H: np.ndarray, tau: np.ndarray, r: np.ndarray, n: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Iterated WLS from the residuals r (count, n) of a first fit: each joint's noise
+    from the last fit's residuals, at least WLS_PASSES times and until no joint's
+    moves by WLS_SETTLED (three passes left the PUMA's wrist weighed 3-5x off at a 2 Hz
+    cutoff, its held-out error 1.5 % where the settled weights give 0.3 %). a, the
+    weighted H and tau, the residuals."""
+    count, p = len(r), H.shape[1]
+    sigma = joint_sigma(r, count, p, n)
+    for k in range(WLS_MAX):
+        w = np.tile(1.0 / sigma, count)
+        Hw, tw = H * w[:, None], tau * w
+        a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
+        r = (tau - H @ a).reshape(-1, n)
+        new = joint_sigma(r, count, p, n)
+        settled = np.max(np.abs(new - sigma) / sigma) < WLS_SETTLED
+        sigma = new
+        if k + 1 >= WLS_PASSES and settled:
+            break
+    return a, Hw, tw, r
+
+
+def joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
     """Each joint's noise from residuals r (count, n), p parameters shared by n joints."""
     sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, count - p / n))
     return np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
@@ -273,7 +292,7 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
                               "the data does")
         a = np.linalg.solve(A, Zw.T @ tw)
         r = (tau - H @ a).reshape(-1, n)
-        w = np.tile(1.0 / _joint_sigma(r, s.count, p, n), s.count)
+        w = np.tile(1.0 / joint_sigma(r, s.count, p, n), s.count)
     Zw, Hw, tw = Z * w[:, None], H * w[:, None], tau * w
     if _filtered_white(r, s):
         # residuals of the torque's noise alone: the sandwich under the filter's

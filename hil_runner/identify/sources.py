@@ -5,12 +5,15 @@ q, q_dot (if measured), tau, checked for shape and finiteness.
 A CSV names its columns: ``t`` (s), ``q1`` ... ``qn`` (rad, m for a prismatic joint),
 ``tau1`` ... ``taun`` (N m, N) and optionally ``q_dot1`` ... ``q_dotn`` and, for
 instrumental variables, the reference motion ``q_ref1`` ... ``q_refn``; other columns
-are ignored.
+are ignored. A CSV with other names (a ROS export's, a controller's) is read through
+``--columns`` (column_map), with the scale of its units.
 """
 
 from __future__ import annotations
 
 import csv
+import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -29,14 +32,7 @@ def checked(name: str, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
         rows = np.flatnonzero(~np.isfinite(np.column_stack([t, *cols.values()])).all(axis=1))
         raise RunnerError(f"{name}: non-finite values (NaN or Inf) in {', '.join(bad)}, "
                           f"first at row {int(rows[0]) + 1}: remove or fill those rows")
-    dt = np.diff(t)
-    if np.any(dt <= 0):
-        i = int(np.flatnonzero(dt <= 0)[0])
-        raise RunnerError(f"{name}: t does not increase at row {i + 2} ({t[i]:g} s, then "
-                          f"{t[i + 1]:g} s): sort the samples by time")
-    if np.max(dt) > 1.5 * np.median(dt) + 1e-12:
-        raise RunnerError(f"{name}: t is not evenly sampled (steps {np.min(dt):g} to "
-                          f"{np.max(dt):g} s): the filters need a fixed rate; resample it")
+    # uneven steps, repeated stamps and gaps are logs.regular's
 
 
 def held_mean(tau: np.ndarray) -> np.ndarray:
@@ -107,20 +103,81 @@ def read_columns(path: Path, need: list[str], optional: list[str] = (),
     return {c: data[:, i] for i, c in enumerate(names)}
 
 
-def from_csv(path: Path, n: int, reference: bool) -> tuple:
-    """t, q, q_dot (or None), tau and q_ref (or None) of a CSV."""
+def from_csv(path: Path, n: int, reference: bool,
+             columns: dict[str, tuple[str, float]] | None = None) -> tuple:
+    """t, q, q_dot (or None), tau and q_ref (or None) of a CSV; ``columns``: the file's
+    column for each of our names and the scale that takes it to SI units
+    (column_map)."""
     def names(stem: str) -> list[str]:
         return [f"{stem}{i + 1}" for i in range(n)]
 
-    need = ["t", *names("q"), *names("tau"), *(names("q_ref") if reference else [])]
-    col = read_columns(path, need, names("q_dot"),
-                       f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}"
+    columns = columns or {}
+
+    def theirs(ours: list[str]) -> list[str]:
+        return [columns.get(c, (c, 1.0))[0] for c in ours]
+
+    ours_need = ["t", *names("q"), *names("tau"), *(names("q_ref") if reference else [])]
+    need = theirs(ours_need)
+    optional = theirs(names("q_dot"))
+    col = read_columns(path, list(dict.fromkeys(need)), optional,
+                       (", ".join(need[:3]) + ", ..." if columns else
+                        f"t, q1..q{n}, tau1..tau{n}, optionally q_dot1..q_dot{n}")
                        + (f"; and for --method iv q_ref1..q_ref{n}" if reference else ""))
-    q_dot = np.column_stack([col[c] for c in names("q_dot")]) \
-        if all(c in col for c in names("q_dot")) else None
-    q_ref = np.column_stack([col[c] for c in names("q_ref")]) if reference else None
-    return (col["t"], np.column_stack([col[c] for c in names("q")]), q_dot,
-            np.column_stack([col[c] for c in names("tau")]), q_ref)
+
+    def get(c: str) -> np.ndarray:
+        name, scale = columns.get(c, (c, 1.0))
+        return col[name] * scale
+
+    q_dot = np.column_stack([get(c) for c in names("q_dot")]) \
+        if all(c in col for c in optional) else None
+    q_ref = np.column_stack([get(c) for c in names("q_ref")]) if reference else None
+    return (get("t"), np.column_stack([get(c) for c in names("q")]), q_dot,
+            np.column_stack([get(c) for c in names("tau")]), q_ref)
+
+
+UNITS = {"deg": math.pi / 180, "milli": 1e-3, "micro": 1e-6}
+OURS = re.compile(r"t|(q|q_dot|tau|q_ref)([1-9][0-9]*)")
+
+
+def column_map(items: list[str], n: int, joints: list[str]) -> dict[str, tuple[str, float]]:
+    """``--columns`` items (each ``OURS=THEIRS[*SCALE]``, several in one item apart by
+    commas) as {our name: (their column, scale)}. OURS: t, q<i>, q_dot<i>, tau<i> or
+    q_ref<i>; ``{i}`` (1..n) and ``{joint}`` (the spec's joint name) on both sides
+    expand to one entry per joint. SCALE: a number, or deg (degrees to radians), milli
+    (1e-3: ms, mrad, mN m), micro (1e-6); it multiplies the column."""
+    out: dict[str, tuple[str, float]] = {}
+    for item in (p.strip() for text in items for p in text.split(",")):
+        if not item:
+            continue
+        ours, eq, rest = item.partition("=")
+        ours, rest = ours.strip(), rest.strip()
+        if not eq or not ours or not rest:
+            raise RunnerError(f"--columns {item!r}: write OURS=THEIRS[*SCALE], e.g. "
+                              "t=stamp*milli or q{i}=pos_{joint}*deg")
+        scale = 1.0
+        name, star, unit = rest.rpartition("*")
+        if star:
+            try:
+                scale = UNITS[unit.strip()] if unit.strip() in UNITS else float(unit)
+            except ValueError:
+                raise RunnerError(f"--columns {item!r}: scale {unit!r} is neither a number "
+                                  f"nor one of {', '.join(UNITS)}") from None
+            if not math.isfinite(scale) or scale == 0:
+                raise RunnerError(f"--columns {item!r}: the scale must be a finite number "
+                                  "other than 0")
+            rest = name.strip()
+        per_joint = "{i}" in ours or "{joint}" in ours
+        for i in (range(1, n + 1) if per_joint else [None]):
+            o, th = ours, rest
+            if i is not None:
+                o = o.replace("{i}", str(i)).replace("{joint}", joints[i - 1])
+                th = th.replace("{i}", str(i)).replace("{joint}", joints[i - 1])
+            m = OURS.fullmatch(o)
+            if not m or (m.group(2) and int(m.group(2)) > n):
+                raise RunnerError(f"--columns {item!r}: {o!r} is none of t, q1..q{n}, "
+                                  f"q_dot1..q_dot{n}, tau1..tau{n}, q_ref1..q_ref{n}")
+            out[o] = (th, scale)
+    return out
 
 
 def _mat_variable(data: dict, name: str, path: Path):
@@ -138,7 +195,8 @@ def _mat_variable(data: dict, name: str, path: Path):
 
 
 def from_mat(path: Path, n: int, reference: bool) -> tuple:
-    """t, q, q_dot (or None), tau and q_ref (or None) of a MATLAB file: variables t
+    """t, q, q_dot (or None), tau, q_ref (or None) and the signals read (as
+    from_run's, for hil-run's own log.mat; else "file") of a MATLAB file: variables t
     (N), q and tau (N x n), optionally q_dot and q_ref (N x n); or structs of them with
     a data field (q.data, and t from q.time where there is no t)."""
     try:
@@ -189,5 +247,6 @@ def from_mat(path: Path, n: int, reference: bool) -> tuple:
             raise RunnerError(f"{path}: {k} has {out[k].shape[0]} rows for {len(out['t'])} "
                               "times in t")
     tau = held_mean(out["tau"]) if own else out["tau"]
+    read = ("sensed" if "q_sensed" in data else "simulated") if own else "file"
     return (out["t"], out["q"], out.get("q_dot"), tau,
-            out.get("q_ref") if reference else None)
+            out.get("q_ref") if reference else None, read)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package
-from .data import Samples
+from .samples import Samples
 from .solve import Identified, regressor
 
 

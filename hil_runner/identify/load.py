@@ -1,0 +1,39 @@
+"""identify's samples from its sources: each read as it is (records.py), the cutoff
+chosen from the data unless given (cutoff.py), then filtered and decimated (data.py)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..package import Package, RunnerError
+from .cutoff import Choice, choose
+from .data import filtered
+from .records import read_sources
+from .samples import Samples
+
+
+def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
+                 decimate: int | None = None, reference: bool = False,
+                 topic: str | None = None,
+                 columns: dict[str, tuple[str, float]] | None = None,
+                 progress: Callable[[float, np.ndarray], None] | None = None) -> Samples:
+    """The samples of every source, filtered at ``cutoff`` Hz (None: cutoff.choose's),
+    decimated by ``decimate`` (None: fs / (2 cutoff)). ``topic``: a bag's JointState
+    topic; ``columns``: a CSV's names (sources.column_map); ``progress``: called with
+    each candidate cutoff and its held-out error per joint while choosing."""
+    if decimate is not None and decimate < 1:
+        raise RunnerError("--decimate must be at least 1")
+    try:
+        import scipy.signal  # noqa: F401
+    except ImportError:
+        raise RunnerError("identify filters with SciPy: pip install scipy") from None
+    records = read_sources(sources, pkg, reference, topic, columns)
+    choice = Choice(float(cutoff), "given (--cutoff)") if cutoff is not None \
+        else choose(pkg, records, decimate, progress)
+    s = filtered(records, pkg, choice.cutoff, decimate, reference)
+    s.choice = choice
+    s.logs = [r.report for r in records]
+    return s
