@@ -42,25 +42,43 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
               show_default=True, help=described(METHODS))
 @click.option("--cutoff", type=float, default=None, metavar="HZ",
               help="Low-pass cutoff of the zero-phase filter before differentiating "
-                   f"(default: {CUTOFF_RULE}).")
+                   "(default: chosen from the data by blocked cross-validation, the "
+                   "held-out torque error of each candidate said; for runs without "
+                   f"sensor models, {CUTOFF_RULE}).")
 @click.option("--decimate", type=click.IntRange(1, 1000), default=None, metavar="K",
               help="Keep every K-th sample after filtering (default: sampling rate / (2 "
                    "cutoff), so that the kept samples' noise is uncorrelated).")
 @click.option("--validate", "validate", multiple=True,
-              type=click.Path(exists=True, path_type=Path), metavar="RUN|CSV",
-              help="A run or CSV not fitted: its torque predicted by the identified "
-                   "parameters against the measured one (RMS per joint in --out, a figure "
+              type=click.Path(exists=True, path_type=Path), metavar="RUN|CSV|BAG",
+              help="Data not fitted: its torque predicted by the identified parameters "
+                   "against the measured one, both through one scoring filter (twice the "
+                   "motion's band) whatever --cutoff is (RMS per joint in --out, a figure "
                    "beside it). Repeatable.")
+@click.option("--topic", default=None, metavar="TOPIC",
+              help="A bag's or MCAP file's sensor_msgs/JointState topic (default: its only "
+                   "one).")
+@click.option("--columns", "columns", multiple=True, metavar="OURS=THEIRS[*SCALE]",
+              help="A CSV's own column names: t, q<i>, q_dot<i>, tau<i>, q_ref<i> each "
+                   "from a column of the file, times SCALE (a number, or deg, milli, "
+                   "micro); {i} (1..n) and {joint} (the spec's joint names) expand per "
+                   "joint. Repeatable or comma-separated, e.g. --columns "
+                   "'t=stamp_ms*milli,q{i}=pos_{joint}*deg,tau{i}=effort_{joint}'.")
 @click.option("--force", is_flag=True, help="Replace --out (and its figure) if they exist.")
 @guard
-def identify(sources, robot, out, method, cutoff, decimate, validate, force):
+def identify(sources, robot, out, method, cutoff, decimate, validate, topic, columns,
+             force):
     """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
     their q, q_dot, tau), CSV files of a real arm with a header row naming columns t,
-    q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N), or .mat
-    files with variables t (N), q and tau (N x n), optionally q_dot. Writes
-    identified.yaml (values, standard deviations, condition, residuals); a scenario
-    starts from it with `estimates: {a_d: {file: identified.yaml}}`. For --method iv a
-    CSV also names q_ref1..q_refn (the reference motion); a run folder's is its
+    q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N; other
+    names through --columns), .mat files with variables t (N), q and tau (N x n),
+    optionally q_dot, or ROS 1 / ROS 2 bags and MCAP files of sensor_msgs/JointState
+    (joints matched by the spec's joint_name; rosbags needed). Real logs are read as
+    they are: the nominal rate detected and unevenly sampled stretches resampled onto
+    it, stale repeated torque samples taken as missing, the log split at gaps; all of
+    it said. Writes identified.yaml (values, standard deviations if the model is right
+    and over time blocks, condition, residuals, the cutoff's choice); a scenario
+    starts from it with `estimates: {a_d: {file: identified.yaml}}`. For --method iv
+    a CSV also names q_ref1..q_refn (the reference motion); a run folder's is its
     scenario's tracked exactly, or on a redundant arm the run re-run in SIL with ideal
     sensors; a .mat file's its q_ref variable.
 
@@ -68,11 +86,13 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     Examples:
       hil-run identify runs/exc-rv-sil --robot generated/planar3 --out planar3-id.yaml
       hil-run identify arm_log.csv --robot generated/myarm --method ols --cutoff 20
+      hil-run identify run.bag --topic /joint_states --robot generated/myarm
     """
     from ..identify import identify as solve
-    from ..identify import load_samples
+    from ..identify.load import load_samples, validation_samples
     from ..identify.quality import warnings
     from ..identify.solve import to_yaml
+    from ..identify.sources import column_map
     from ..identify.validate import figure, predicted
 
     png = out.with_name(out.stem + "-validation.png")
@@ -80,37 +100,64 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, force):
     if validate:
         refuse_existing(png, force)
     pkg = load_package(robot)
-    samples = load_samples(list(sources), pkg, cutoff, decimate, reference=method == "iv")
+    names = column_map(list(columns), pkg.n, list(pkg.joint_names)) if columns else None
+
+    def progress(fc: float, err) -> None:
+        click.echo(f"  cutoff {fc:8.3g} Hz: held-out torque error "
+                   + ", ".join(f"{100 * e:.3g}" for e in err) + " % per joint", err=True)
+
+    if cutoff is None:
+        click.echo("hil-run: choosing the cutoff by blocked cross-validation", err=True)
+    samples = load_samples(list(sources), pkg, cutoff, decimate, method == "iv", topic,
+                           names, progress)
     result = solve(pkg, samples, method)
     check = None
     if validate:
-        # the same filters as the fit's, every sample kept (the figure's)
-        check = predicted(pkg, load_samples(list(validate), pkg, cutoff, 1), result)
+        check = predicted(pkg, validation_samples(list(validate), pkg, topic, names), result)
     # the files first: a console that goes away (| head) must not cost what was computed
-    write_text(out, to_yaml(pkg, result, samples.sources, check, samples.filtering))
+    write_text(out, to_yaml(pkg, result, samples.sources, check, samples.filtering,
+                            samples))
     if check is not None:
         figure(pkg, check, png)
-    truth = dict(zip(pkg.a_d_names, pkg.a_d_values, strict=True))
+    _tell(pkg, method, samples, result, check)
+    for text in warnings(pkg, result, check):
+        click.echo(f"hil-run: warning: {text}", err=True)
+    click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
+
+
+def _tell(pkg, method: str, samples, result, check) -> None:
+    """identify's console: how the data was read and filtered, the fit, the table."""
+    for name, rep in zip(samples.sources, samples.logs, strict=True):
+        if not rep.clean:
+            click.echo(f"{name}: {rep.sentence()}", err=True)
     cuts = sorted({f"{fc:.3g} Hz, every {k}{'st' if k == 1 else 'th'} sample kept"
                    for fc, k, _ in samples.filtering})
-    click.echo(f"filtered at {'; '.join(cuts)} (--cutoff, --decimate)", err=True)
+    click.echo(f"filtered at {'; '.join(cuts)} ({samples.choice.why})", err=True)
     if any(read == "sensed" for *_, read in samples.filtering):
         click.echo("read what the runs' sensors read (q_sensed, q_dot_sensed, tau_sensed of "
                    "log.npz), not the simulated truth", err=True)
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
                f"{result.condition:.3g}, residual RMS "
                + ", ".join(f"{v:.3g}" for v in result.residual_rms) + " N m")
-    click.echo(f"{'param':8s} {'value':>14s} {'std':>11s} {'spec value':>14s}")
-    for name, v, sd in zip(result.names, result.values, result.std, strict=True):
-        click.echo(f"{name:8s} {v:14.6g} {sd:11.3g} {truth[name]:14.6g}")
+    held = dict(samples.choice.table).get(samples.choice.cutoff)
+    if held is not None:
+        click.echo("held-out torque error (cross-validation, not fitted): "
+                   + ", ".join(f"{100 * v:.3g}" for v in held) + " % of each joint's RMS "
+                   "torque")
+    truth = dict(zip(pkg.a_d_names, pkg.a_d_values, strict=True))
+    boot = result.boot if result.boot is not None else [float("nan")] * len(result.names)
+    click.echo(f"{'param':8s} {'value':>14s} {'std':>11s} {'std boot':>11s} "
+               f"{'spec value':>14s}")
+    for name, v, sd, b in zip(result.names, result.values, result.std, boot, strict=True):
+        click.echo(f"{name:8s} {v:14.6g} {sd:11.3g} {b:11.3g} {truth[name]:14.6g}")
+    click.echo("std: if the model is right and the residuals are the sensors' noise; std "
+               "boot: the spread over fits to time blocks drawn again (block bootstrap)",
+               err=True)
     if check is not None:
-        click.echo("validation (not fitted): torque prediction error RMS "
-                   + ", ".join(f"{v:.3g}" for v in check.rms) + " N m, "
-                   + ", ".join(f"{100 * v:.2g} %" for v in check.relative) + " of each "
-                   "joint's RMS torque")
-    for text in warnings(pkg, result, check):
-        click.echo(f"hil-run: warning: {text}", err=True)
-    click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
+        click.echo(f"validation (not fitted, scored at {check.cutoff:.3g} Hz): torque "
+                   "prediction error RMS " + ", ".join(f"{v:.3g}" for v in check.rms)
+                   + " N m, " + ", ".join(f"{100 * v:.2g} %" for v in check.relative)
+                   + " of each joint's RMS torque")
 
 
 @click.command("calibrate")

@@ -14,6 +14,7 @@ cap, six to nine times worse in held-out error than 10 Hz on the big joints.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -43,13 +44,23 @@ class Choice:
     table: list[tuple[float, np.ndarray]] = field(default_factory=list)
 
     def yaml(self, joints: list[str], indent: str = "  ") -> list[str]:
-        out = [f"{indent}chosen_hz: {self.cutoff:.6g}", f"{indent}why: {self.why!r}"]
+        out = [f"{indent}chosen_hz: {self.cutoff:.6g}", f"{indent}why: {json.dumps(self.why)}"]
         if self.table:
             out.append(f"{indent}held_out_error:   # blocked cross-validation, of each "
                        "joint's RMS torque: " + ", ".join(joints))
             out += [f"{indent}  {fc:.4g}: [" + ", ".join(f"{e:.4g}" for e in err) + "]"
                     for fc, err in self.table]
         return out
+
+
+def scoring_cutoff(records: list[Recorded]) -> float:
+    """The filter every fit is scored through, on held-out blocks and on --validate's
+    data alike: the lowest candidate, LOW_FACTOR times the motion's band, where the
+    motion is whole and the least of the torque sensor's noise is left. One filter for
+    all: a fit at 10 Hz scored on torque filtered at 10 Hz and one at 100 Hz on torque
+    at 100 Hz are not compared on the same thing (the second carries ten times the
+    noise power whatever its parameters)."""
+    return float(candidates(records)[0])
 
 
 def candidates(records: list[Recorded]) -> np.ndarray:
@@ -153,7 +164,7 @@ def choose(pkg: Package, records: list[Recorded], decimate: int | None = None,
                 progress(fc, err)
 
     grid = candidates(records)
-    goal = target(pkg, records, float(grid[0]))
+    goal = target(pkg, records, scoring_cutoff(records))
     for fc in grid:
         trial(float(fc))
     if table and len(grid) > 1:

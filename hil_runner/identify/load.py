@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..package import Package, RunnerError
-from .cutoff import Choice, choose
+from .cutoff import Choice, choose, scoring_cutoff
 from .data import filtered
 from .records import read_sources
 from .samples import Samples
@@ -35,5 +35,18 @@ def load_samples(sources: list[Path], pkg: Package, cutoff: float | None = None,
         else choose(pkg, records, decimate, progress)
     s = filtered(records, pkg, choice.cutoff, decimate, reference)
     s.choice = choice
+    s.logs = [r.report for r in records]
+    return s
+
+
+def validation_samples(sources: list[Path], pkg: Package, topic: str | None = None,
+                       columns: dict[str, tuple[str, float]] | None = None) -> Samples:
+    """--validate's data, every sample kept, through the scoring filter
+    (cutoff.scoring_cutoff) whatever cutoff the fit used, so that fits at different
+    cutoffs are compared on the same torque."""
+    records = read_sources(sources, pkg, False, topic, columns)
+    fc = scoring_cutoff(records)
+    s = filtered(records, pkg, fc, 1)
+    s.choice = Choice(fc, "the scoring filter: twice the motion's band")
     s.logs = [r.report for r in records]
     return s

@@ -1,7 +1,8 @@
 """Least squares on the stacked inverse-dynamics regressor, tau = H(q, q_dot, q_ddot) a_d
 (H = Y_d with q_dot_r = q_dot, q_ddot_r = q_ddot: docs/controllers.md, "Notation").
 
-- OLS: a = argmin |H a - tau|^2; cov(a) = s^2 (H^T H)^-1 with s^2 the residual variance.
+- OLS: a = argmin |H a - tau|^2; cov(a) = (H^T H)^-1 H^T S H (H^T H)^-1 with S each
+  joint's residual variance.
 - WLS: each joint's noise sigma_j from the residuals, rows weighted by 1/sigma_j, the
   weights re-estimated from the weighted fit's residuals (WLS_PASSES fits, starting
   from OLS's); cov(a) = (H^T S^-1 H)^-1 (the Gauss-Markov bound for that noise model).
@@ -47,6 +48,7 @@ WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q:
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
 UNEXCITED = 1e-8  # column-scaled singular values below this of the largest: no excitation
 EXCITED = 1e-6  # a column's torque at the nominal value, relative to the measured torque
+BOOT_BLOCKS, BOOT_DRAWS = 20, 400  # block_bootstrap's blocks and resampled fits
 FULL_BYTES, FULL_CHUNK = 256 << 20, 16384  # parallel filtering's working set (_parallel)
 
 
@@ -61,6 +63,8 @@ class Identified:
     samples: int
     # pc-wls: one physically consistent set of standard link parameters, by name
     standard: dict[str, float] | None = None
+    # per parameter, the moving-block bootstrap's deviation (block_bootstrap); None: IV
+    boot: np.ndarray | None = None
 
     def relative_error(self, truth: np.ndarray) -> np.ndarray:
         return np.abs(self.values - truth) / np.maximum(np.abs(truth), 1e-12)
@@ -150,10 +154,13 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     cond = _excited(H, tau, names, pkg.a_d_values)
     a, *_ = np.linalg.lstsq(H, tau, rcond=None)
     r = (tau - H @ a).reshape(-1, n)
-    dof = max(1, len(tau) - p)
+    Hw, tw = H, tau
     if method == "ols":
-        s2 = float(np.sum(r ** 2)) / dof
-        cov = s2 * _correlated_cov(H, s, n)
+        # each joint's own residual variance in the sandwich (H^T H)^-1 H^T S H
+        # (H^T H)^-1: one variance pooled over joints put the deviations 0.5-3x off
+        # per parameter where joints are unequally noisy
+        sigma = np.tile(joint_sigma(r, s.count, p, n), s.count)
+        cov = _correlated_cov(H / sigma[:, None], s, n, H * sigma[:, None])
     elif method == "iv":
         a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
     else:  # wls, and pc-wls's weights
@@ -171,8 +178,34 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
         standard = dict(zip(pi_names, (float(v) for v in pi), strict=True))
     # the deviations are the unconstrained fit's (a bound where a constraint is active)
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
+    boot = block_bootstrap(Hw, tw, s.count, n) if method != "iv" else None
     return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count,
-                      standard)
+                      standard, boot)
+
+
+def block_bootstrap(Hw: np.ndarray, tw: np.ndarray, count: int, n: int, seed: int = 0
+                    ) -> np.ndarray:
+    """Each parameter's standard deviation over fits to the samples' BOOT_BLOCKS runs
+    of consecutive samples drawn with replacement (a block bootstrap over
+    time): unlike the model-based deviations it does not assume that the model is
+    right and the residuals are the sensor's noise, so a misfit correlated over time
+    (friction the model lacks) widens it. Each block's normal equations once, each
+    draw their weighted sum; NaN where too few draws could be solved."""
+    blocks = np.array_split(np.arange(count), min(BOOT_BLOCKS, count))
+    rows = [slice(b[0] * n, (b[-1] + 1) * n) for b in blocks]
+    A = np.stack([Hw[r].T @ Hw[r] for r in rows])
+    b = np.stack([Hw[r].T @ tw[r] for r in rows])
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(BOOT_DRAWS):
+        weight = np.bincount(rng.integers(0, len(rows), len(rows)), minlength=len(rows))
+        Aw = np.tensordot(weight, A, axes=1)
+        if np.linalg.cond(Aw) > 1e14:
+            continue  # a draw that lost a block's excitation
+        draws.append(np.linalg.solve(Aw, np.tensordot(weight, b, axes=1)))
+    if len(draws) < BOOT_DRAWS // 2:
+        return np.full(Hw.shape[1], np.nan)
+    return np.std(np.array(draws), axis=0, ddof=1)
 
 
 def _correlated_cov(Hw: np.ndarray, s: Samples, n: int, Zw: np.ndarray | None = None
@@ -314,39 +347,48 @@ def _instrumental(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
 
 
 def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
-            filtering: list[tuple[float, int, str]] | None = None) -> str:
-    """identified.yaml: every base parameter with its value, standard deviation and
-    formula, the fit's condition and residuals; what a scenario's estimates read."""
+            filtering: list[tuple[float, int, str]] | None = None,
+            samples: Samples | None = None) -> str:
+    """identified.yaml: every base parameter with its value, standard deviations and
+    formula, the fit's condition and residuals, how each source was read and the cutoff
+    chosen (from ``samples``), the validation; what a scenario's estimates read."""
     formulas = {e["name"]: e["formula"] for e in pkg.manifest["a_d"]}
+    joints = [j["name"] for j in pkg.manifest["joints"]]
     lines = [f"# Base parameters of {pkg.name} identified by hil-run identify "
              f"({result.method.upper()}, {result.samples} samples)",
              *identified.header(pkg.name, pkg.manifest["spec_sha256"]),
              f"method: {result.method}", f"samples: {result.samples}",
              f"condition_number: {result.condition:.6g}   # column-scaled H",
              "residual_rms:     # N m (N for a prismatic joint), per joint",
-             *[f"  {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
-                                                      result.residual_rms, strict=True)],
+             *[f"  {j}: {v:.6g}" for j, v in zip(joints, result.residual_rms, strict=True)],
              "sources:", *[f"  - {s!r}" for s in sources]]
     if filtering:
         lines += ["filtering:   # per source: the zero-phase cutoff, every k-th sample kept, "
                   "and the signals read (a run's sensors, its exact simulated state, a file)",
                   *[f"  - {{cutoff_hz: {fc:.6g}, decimate: {k}, signals: {read}}}"
                     for fc, k, read in filtering]]
+    if samples is not None and samples.logs:
+        lines.append("logs:   # per source: its sampling as found, and what was done")
+        for rep in samples.logs:
+            body = rep.yaml("    ")
+            lines += ["  - " + body[0].lstrip(), *body[1:]]
+    if samples is not None and samples.choice is not None:
+        lines += ["cutoff:", *samples.choice.yaml(joints)]
     if check is not None:  # validate.Prediction
         lines += ["validation:   # torque predicted on data not fitted",
                   "  sources:", *[f"    - {s!r}" for s in check.sources],
+                  f"  scored_at_hz: {check.cutoff:.6g}   # the filter both sides go through",
                   "  rms_error:   # N m (N), per joint",
-                  *[f"    {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
-                                                           check.rms, strict=True)],
+                  *[f"    {j}: {v:.6g}" for j, v in zip(joints, check.rms, strict=True)],
                   "  relative:    # of each joint's RMS torque",
-                  *[f"    {j['name']}: {v:.6g}" for j, v in zip(pkg.manifest["joints"],
-                                                           check.relative, strict=True)]]
-    lines.append("a_d:")
+                  *[f"    {j}: {v:.6g}" for j, v in zip(joints, check.relative, strict=True)]]
+    lines.append("a_d:   # std: if the model is right; std_bootstrap: over time blocks")
     if result.standard:
         lines.insert(-1, f"{identified.STANDARD}:   # one physically consistent set (pc-wls), "
                          "link frames")
         for k, v in result.standard.items():
             lines.insert(-1, f"  {k}: {v!r}")
-    for name, v, sd in zip(result.names, result.values, result.std, strict=True):
-        lines.append(f"  {name}: {identified.entry(v, sd)}   # {formulas[name]}")
+    boot = result.boot if result.boot is not None else [None] * len(result.names)
+    for name, v, sd, b in zip(result.names, result.values, result.std, boot, strict=True):
+        lines.append(f"  {name}: {identified.entry(v, sd, b)}   # {formulas[name]}")
     return "\n".join(lines) + "\n"

@@ -20,6 +20,7 @@ class Prediction:
     measured: np.ndarray  # (N, n), through the same filter as the fit's
     predicted: np.ndarray
     sources: list[str]
+    cutoff: float = 0.0  # Hz: the filter measured and predicted torque both go through
 
     @property
     def rms(self) -> np.ndarray:
@@ -34,7 +35,8 @@ class Prediction:
 def predicted(pkg: Package, s: Samples, result: Identified) -> Prediction:
     H = regressor(pkg, s)
     tau = (H @ result.values).reshape(-1, pkg.n)
-    return Prediction(s.t, s.tau, tau, s.sources)
+    return Prediction(s.t, s.tau, tau, s.sources,
+                      s.filtering[0][0] if s.filtering else 0.0)
 
 
 def figure(pkg: Package, p: Prediction, path: Path) -> None:
