@@ -84,7 +84,8 @@ class Model:
         return self._G(q, out=out)
 
     def friction(self, q_dot, *, out=None) -> np.ndarray:
-        """F(q_dot): viscous and Coulomb friction torque of the spec (zero without)."""
+        """F(q_dot): the spec's friction torque, viscous, Coulomb (sign or smooth) and
+        a constant offset (zero without)."""
         return self.kernels["friction"](q_dot, out=out)
 
     def inverse_dynamics(self, q, q_dot, q_ddot, *, out=None) -> np.ndarray:

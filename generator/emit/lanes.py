@@ -44,6 +44,7 @@ _PER_LANE = {
     ca.OP_SIN: "sin({0})", ca.OP_COS: "cos({0})", ca.OP_TAN: "tan({0})",
     ca.OP_ASIN: "asin({0})", ca.OP_ACOS: "acos({0})", ca.OP_ATAN: "atan({0})",
     ca.OP_ATAN2: "atan2({0},{1})", ca.OP_EXP: "exp({0})", ca.OP_LOG: "log({0})",
+    ca.OP_TANH: "tanh({0})",  # a smooth Coulomb friction (coulomb_width)
     ca.OP_POW: "pow({0},{1})", ca.OP_CONSTPOW: "pow({0},{1})",
     ca.OP_LT: "({0}<{1}?1.:0.)", ca.OP_LE: "({0}<={1}?1.:0.)",
     ca.OP_EQ: "({0}=={1}?1.:0.)", ca.OP_NE: "({0}!={1}?1.:0.)",

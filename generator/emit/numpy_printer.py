@@ -23,7 +23,7 @@ from ..symbolic.engine import LazyMatrix, cse
 
 _FUNCTIONS = {"sin": "np.sin", "cos": "np.cos", "tan": "np.tan", "sign": "np.sign",
               "Abs": "np.abs", "asin": "np.arcsin", "acos": "np.arccos",
-              "atan": "np.arctan", "exp": "np.exp", "log": "np.log"}
+              "atan": "np.arctan", "exp": "np.exp", "log": "np.log", "tanh": "np.tanh"}
 _CONSTANTS = {"Pi": "np.pi", "Exp1": "np.e"}
 # precedence of what a text is: a sum, a negated term, a product/quotient, a power, an atom
 ADD, NEG, MUL, POW, ATOM = range(5)

@@ -134,7 +134,8 @@ def render_plant_step(env, model: RobotModel, fns: dict
                           for j, c in enumerate(coefficients) if c != 0)
 
     # what the runner's rule reads of a package (contract.integration.usable_methods)
-    coulomb = any(lk.coulomb != 0 for lk in spec.links)
+    # sign(q_dot) is discontinuous; a smooth Coulomb friction (coulomb_width) is not
+    coulomb = any(lk.coulomb != 0 and lk.coulomb_width == 0 for lk in spec.links)
     plant_rule = {"coulomb_friction": coulomb,
                   "parts": {m.part: {"order": m.order, "stages": m.stages} for m in METHODS}}
     methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,

@@ -39,6 +39,7 @@ from ..spec import RobotSpec
 from ..symbolic.dynamics import Dynamics, standard_symbols
 from ..symbolic.engine import ToEngine, ToSympy
 from ..symbolic.frames import exact
+from ..symbolic.friction import TERMS, coulomb_shape
 from ..symbolic.kinematics import Kinematics
 from ..symbolic.newton_euler import PARAM_NAMES
 from .casadi_bridge import to_casadi_function
@@ -182,13 +183,18 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndar
                 samples.append(w)
     q_dot = states[1]  # (n, count)
     for i, link in enumerate(spec.links):
-        for pname, coeff, fn_ in (("fv", link.viscous, lambda x: x),
-                                  ("fc", link.coulomb, np.sign)):
-            if coeff > 0:
+        width = link.coulomb_width
+        # friction.py's terms: viscous and Coulomb where > 0, the offset where given
+        for pname, coeff, sym, num in (
+                ("fv", link.viscous, kin.q_dot[i], q_dot[i]),
+                ("fc", link.coulomb, coulomb_shape(kin.q_dot[i], width),
+                 coulomb_shape(q_dot[i], width, np)),
+                ("fo", link.torque_offset, sp.Integer(1), np.ones_like(q_dot[i]))):
+            if (coeff or 0) > 0 or (pname == "fo" and coeff is not None):
                 col = sp.zeros(n, 1)
-                col[i] = kin.q_dot[i] if pname == "fv" else sp.sign(kin.q_dot[i])
+                col[i] = sym
                 w = np.zeros((q_dot.shape[1], n))
-                w[:, i] = fn_(q_dot[i])
+                w[:, i] = num
                 cands.append(_Candidate(sp.Symbol(f"{pname}_{i + 1}", real=True), coeff, i,
                                         pname, 0, -1, (), sp.Integer(1), col))
                 samples.append(w.reshape(-1))
@@ -297,14 +303,16 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
     is called as the work goes (``work_units``: how often), for a progress bar."""
     rng = np.random.default_rng(seed)
     # the selection wants about three rows per candidate; there are at most 10 per link
-    # and monomial, plus two friction columns per link, and each state gives n rows
+    # and monomial, plus two friction columns per link (three with an offset), and each
+    # state gives n rows
     Y_full = ToEngine().matrix(dyn.Y_full)
     lengths = _uncertain_lengths(dyn, Y_full)
-    count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + 2) + 8
+    friction = 3 if any(lk.torque_offset is not None for lk in spec.links) else 2
+    count = 3 * (10 * len(_length_monomials([None] * len(lengths[1]))) + friction) + 8
     states = rng.uniform(-np.pi, np.pi, size=(4, spec.n, count))
     cands, W, yfull = _candidates(spec, kin, dyn, states, lengths, advance)
     order = sorted(range(len(cands)), key=lambda i: (
-        cands[i].pname in ("fv", "fc"), cands[i].degree, cands[i].link,
+        cands[i].pname in TERMS, cands[i].degree, cands[i].link,
         PARAM_ORDER.get(cands[i].pname, 10), str(cands[i].parameter)))
     cands = [cands[i] for i in order]
     W = W[:, order] if len(order) else W
@@ -349,7 +357,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
             formula += coef * cands[d_idx].parameter
             value += float(coef) * cands[d_idx].value
         column = c.column
-        kind = "friction" if c.pname in ("fv", "fc") else kinds[r]
+        kind = "friction" if c.pname in TERMS else kinds[r]
         if kind == "gravity" and g_norm != 0:
             column = column / g_norm
             formula = g_norm * formula
@@ -396,11 +404,12 @@ def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterS
         left = np.array(yd(*args)).reshape(spec.n, -1) @ a_d if yd is not None \
             else np.zeros(spec.n)
         right = np.array(yfull(*args, L)).reshape(spec.n, -1) @ np.array(pi_vec)
-        for c in cands:  # friction: q_dot_i or sign(q_dot_i) times its coefficient
-            if c.pname in ("fv", "fc"):
+        for c in cands:  # friction: q_dot_i, s(q_dot_i) or 1 times its coefficient
+            if c.pname in TERMS:
                 qd = args[1][c.link]
-                right[c.link] += values[c.parameter] * (qd if c.pname == "fv"
-                                                        else float(np.sign(qd)))
+                shape = {"fv": qd, "fo": 1.0, "fc": float(coulomb_shape(
+                    qd, spec.links[c.link].coulomb_width, np))}[c.pname]
+                right[c.link] += values[c.parameter] * shape
         scale = max(1.0, float(np.max(np.abs(right))))
         if np.max(np.abs(left - right)) > 1e-9 * scale:
             raise AssertionError("base parameter grouping does not reproduce the regressor; "

@@ -90,12 +90,15 @@ def _link(std: dict[str, float], j: int, path: Path) -> dict:
                        "xz": float(I_c[0, 2]), "yz": float(I_c[1, 2])}}
     fric = {k: std[f"{s}_{j}"] for k, s in (("viscous", "fv"), ("coulomb", "fc"))
             if f"{s}_{j}" in std}
+    offset = std.get(f"fo_{j}")
     bad = [k for k, v in fric.items() if v < -SOLVER_SLACK]
     if bad:
         raise SpecError([f"{path}: link {j}'s {bad[0]} friction {fric[bad[0]]!r} is "
                          "negative: friction takes energy out; identify again"])
-    if fric:
+    if fric or offset is not None:
         out["friction"] = {k: max(v, 0.0) for k, v in fric.items()}
+        if offset is not None:  # a constant torque: either sign
+            out["friction"]["offset"] = float(offset)
     return out
 
 
@@ -111,7 +114,11 @@ def identified_spec(text: str, robot: RobotSpec, path: Path, source: str) -> str
                          "with codegen ARM.urdf --spec-out)"])
     for j, link in enumerate(data["links"], start=1):
         if isinstance(link, dict):
-            link.update(_link(std, j, path))
+            new = _link(std, j, path)
+            if isinstance(link.get("friction"), dict) and "friction" in new:
+                # the spec's fixed shape (coulomb_width) stays; the values are the data's
+                new["friction"] = {**link["friction"], **new["friction"]}
+            link.update(new)
     data.pop("payload", None)
     head = (f"# {robot.name} with the link parameters identified in {path.name} "
             f"(hil-run identify --method pc-wls), from {Path(source).name}.\n"

@@ -39,6 +39,9 @@ MAX_LENGTH = 100.0  # m
 MAX_MASS = 1.0e5  # kg
 MAX_INERTIA = 1.0e5  # kg m^2
 MAX_GRAVITY = 1.0e3  # m/s^2
+MAX_OFFSET = 1.0e5  # N m (N): a friction's constant torque
+MAX_WIDTH = 1.0e3  # rad/s (m/s): the speed over which a smooth Coulomb friction turns
+FRICTION_KEYS = ("viscous", "coulomb", "offset", "coulomb_width")
 TOP_KEYS = ("name", "description", "source", "convention", "gravity", "links", "tool",
             "payload", "task", "kinematics", "urdf")
 LINK_KEYS_COMMON = ("name", "joint_name", "joint", "mass", "com", "inertia", "friction",
@@ -94,6 +97,11 @@ class Link:
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     # the joint's own name where it has one (a URDF's <joint name>); else the link's
     joint_name: str | None = None
+    # friction: offset, a constant torque (a torque sensor's bias), a parameter where
+    # given (None: no such term); coulomb_width > 0: Coulomb's sign(q_dot) smoothed to
+    # tanh(q_dot / coulomb_width), a fixed shape, not a parameter
+    torque_offset: float | None = None
+    coulomb_width: float = 0.0
 
     @property
     def joint_label(self) -> str:
@@ -495,14 +503,21 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
 
     inertia = _validate_inertia(link.get("inertia", "point"), path + ("inertia",), convention,
                                 mass, a, chk)
-    viscous = coulomb = 0.0
+    viscous = coulomb = width = 0.0
+    torque_offset = None
     if "friction" in link:
-        fr = chk.mapping(link["friction"], path + ("friction",), ("viscous", "coulomb"))
+        fr = chk.mapping(link["friction"], path + ("friction",), FRICTION_KEYS)
         if fr is not None:
             viscous = chk.number(fr.get("viscous", 0.0), path + ("friction", "viscous"),
                                  minimum=0.0) or 0.0
             coulomb = chk.number(fr.get("coulomb", 0.0), path + ("friction", "coulomb"),
                                  minimum=0.0) or 0.0
+            width = chk.number(fr.get("coulomb_width", 0.0),
+                               path + ("friction", "coulomb_width"), minimum=0.0,
+                               maximum=MAX_WIDTH) or 0.0
+            if "offset" in fr:
+                torque_offset = chk.number(fr["offset"], path + ("friction", "offset"),
+                                           minimum=-MAX_OFFSET, maximum=MAX_OFFSET)
     limits = _validate_limits(link.get("limits", {}), path + ("limits",), chk)
     xyz, rpy, axis = (0.0, 0.0, 0.0), (zero,) * 3, (0.0, 0.0, 1.0)
     if convention == "urdf":
@@ -516,7 +531,8 @@ def _validate_link(raw: Any, path: tuple, index: int, convention: str,
                 offset=offset_val, mass=mass, com=com, inertia=inertia,  # type: ignore
                 viscous=viscous, coulomb=coulomb, limits=limits,  # type: ignore[arg-type]
                 xyz=xyz, rpy=rpy, axis=axis,  # type: ignore[arg-type]
-                joint_name=joint_name or None)
+                joint_name=joint_name or None, torque_offset=torque_offset,
+                coulomb_width=width)
 
 
 def _validate_origin(raw: Any, path: tuple, chk: Checker):

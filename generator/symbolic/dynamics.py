@@ -19,6 +19,7 @@ from ..spatial import SYMPY
 from ..spec import RobotSpec
 from .engine import SYMENGINE, LazyMatrix, ToSympy, to_engine
 from .frames import exact
+from .friction import coulomb_shape
 from .kinematics import Kinematics
 from .newton_euler import (
     PARAM_NAMES,
@@ -173,8 +174,12 @@ def derive_dynamics(spec: RobotSpec, kin: Kinematics, engine: bool = True) -> Dy
         Y_full, G = (back.matrix(x) for x in (Y_full, G))
         kinetic = back(kinetic)
 
+    # friction.py's F_i; the offset only where the spec has one (its expression, and so
+    # every package without, stays as it was)
     F = sp.Matrix([sp.Float(link.viscous) * q_dot[i] + sp.Float(link.coulomb)
-                   * sp.sign(q_dot[i]) for i, link in enumerate(spec.links)])
+                   * coulomb_shape(q_dot[i], link.coulomb_width)
+                   + (sp.Float(link.torque_offset) if link.torque_offset else 0)
+                   for i, link in enumerate(spec.links)])
 
     # P(q) = -g^T sum_j (m_j p_j + R_j h_j): the work gravity does on every link's COM
     potential = sp.Integer(0)

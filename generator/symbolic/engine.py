@@ -48,7 +48,7 @@ SYMENGINE = SymEngineAlgebra()
 # the functions and constants the model uses, by class name: (SymPy's, SymEngine's)
 FUNCTIONS = {name: (getattr(sp, name), getattr(se, name))
              for name in ("sin", "cos", "tan", "sign", "Abs", "asin", "acos", "atan", "exp",
-                          "log")}
+                          "log", "tanh")}
 CONSTANTS = {"Pi": (sp.pi, se.pi), "Exp1": (sp.E, se.E)}
 _NUMBERS = {"Zero": sp.Integer(0), "One": sp.Integer(1), "NegativeOne": sp.Integer(-1),
             "Half": sp.Rational(1, 2)}  # SymEngine's singleton numbers

@@ -271,6 +271,7 @@ def _independent_row(model, manifest: dict, cdbl, rng: np.random.Generator,
     import casadi as ca
 
     from ..numeric.recursion import recursion_sx
+    from ..symbolic.friction import coulomb_shape
     from ..symbolic.newton_euler import spatial_inertia
 
     spec, plant = model.spec, model.dyn.plant
@@ -280,9 +281,11 @@ def _independent_row(model, manifest: dict, cdbl, rng: np.random.Generator,
                 for j in range(n)]
     q, qd, v, w = (ca.SX.sym(s, n) for s in ("q", "qd", "v", "w"))
     tau = recursion_sx(plant.frames, inertias, plant.gravity, q, qd, v, w, model.q)
-    fv = ca.DM([lk.viscous for lk in spec.links])
-    fc = ca.DM([lk.coulomb for lk in spec.links])
-    truth = ca.Function("truth", [q, qd, v, w], [tau + fv * qd + fc * ca.sign(qd)])
+    # friction.py's F, written out here from the spec's numbers
+    F = ca.vertcat(*[lk.viscous * qd[i] + lk.coulomb * coulomb_shape(qd[i], lk.coulomb_width,
+                                                                     ca)
+                     + (lk.torque_offset or 0.0) for i, lk in enumerate(spec.links)])
+    truth = ca.Function("truth", [q, qd, v, w], [tau + F])
     a_d = np.array([p["value"] for p in manifest["a_d"]])
     worst = 0.0
     for _ in range(samples):

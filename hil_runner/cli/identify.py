@@ -63,10 +63,16 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
                    "micro); {i} (1..n) and {joint} (the spec's joint names) expand per "
                    "joint. Repeatable or comma-separated, e.g. --columns "
                    "'t=stamp_ms*milli,q{i}=pos_{joint}*deg,tau{i}=effort_{joint}'.")
+@click.option("--min-speed", "min_speed", default=None, metavar="V[,V...]",
+              help="Leave out each joint's samples slower than V (rad/s, m/s; one for all "
+                   "joints or one per joint), where a sign(q_dot) Coulomb friction does "
+                   "not describe a joint near rest (default: found from a first fit's "
+                   "misfit of the slow samples, on joints whose friction has a sign; 0 "
+                   "for all: keep every sample).")
 @click.option("--force", is_flag=True, help="Replace --out (and its figure) if they exist.")
 @guard
 def identify(sources, robot, out, method, cutoff, decimate, validate, topic, columns,
-             force):
+             min_speed, force):
     """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
     their q, q_dot, tau), CSV files of a real arm with a header row naming columns t,
     q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N; other
@@ -110,7 +116,7 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, topic, col
         click.echo("hil-run: choosing the cutoff by blocked cross-validation", err=True)
     samples = load_samples(list(sources), pkg, cutoff, decimate, method == "iv", topic,
                            names, progress)
-    result = solve(pkg, samples, method)
+    result = solve(pkg, samples, method, min_speed=_speeds(min_speed))
     check = None
     if validate:
         check = predicted(pkg, validation_samples(list(validate), pkg, topic, names), result)
@@ -123,6 +129,16 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, topic, col
     for text in warnings(pkg, result, check):
         click.echo(f"hil-run: warning: {text}", err=True)
     click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
+
+
+def _speeds(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise RunnerError(f"--min-speed {text!r}: a number, or one per joint apart by "
+                          "commas (rad/s, m/s)") from None
 
 
 def _tell(pkg, method: str, samples, result, check) -> None:
@@ -139,6 +155,11 @@ def _tell(pkg, method: str, samples, result, check) -> None:
     click.echo(f"{method.upper()} on {samples.count} samples of {pkg.name}: condition "
                f"{result.condition:.3g}, residual RMS "
                + ", ".join(f"{v:.3g}" for v in result.residual_rms) + " N m")
+    v, left, why = result.near_rest
+    if left.any():
+        click.echo("left out near rest (--min-speed: " + why + "): " + ", ".join(
+            f"{j} under {x:.3g} ({100 * k / result.samples:.2g} %)"
+            for j, x, k in zip(pkg.joint_names, v, left, strict=True) if k), err=True)
     held = dict(samples.choice.table).get(samples.choice.cutoff)
     if held is not None:
         click.echo("held-out torque error (cross-validation, not fitted): "

@@ -21,6 +21,7 @@ import numpy as np
 from ..package import Package, RunnerError
 
 NAMES = ("m", "hx", "hy", "hz", "Ixx", "Ixy", "Ixz", "Iyy", "Iyz", "Izz")
+FRICTION = ("fv", "fc", "fo")  # viscous, Coulomb, constant offset: the spec's friction terms
 
 
 def standard_map(pkg: Package) -> tuple[np.ndarray, list[str]]:
@@ -39,7 +40,7 @@ def _standard_map(n: int, formulas: tuple[tuple[str, str], ...],
     import sympy as sp
 
     names = [f"{k}_{j + 1}" for j in range(n) for k in NAMES]
-    names += [f"{f}_{j + 1}" for f in ("fv", "fc") for j in range(n)]
+    names += [f"{f}_{j + 1}" for f in FRICTION for j in range(n)]
     syms = {nm: sp.Symbol(nm, real=True) for nm in names}
     lengths = {name: sp.Float(value) for name, value in a_k}
     A = np.zeros((len(formulas), len(names)))
@@ -56,7 +57,7 @@ def _standard_map(n: int, formulas: tuple[tuple[str, str], ...],
                               "parameters: regenerate the package")
     used = np.abs(A).max(axis=0) > 0
     # the friction columns no formula uses (a joint without friction) stay out
-    keep = [c for c, nm in enumerate(names) if used[c] or not nm.startswith(("fv", "fc"))]
+    keep = [c for c, nm in enumerate(names) if used[c] or not nm.startswith(FRICTION)]
     return A[:, keep], tuple(names[c] for c in keep)
 
 
@@ -107,6 +108,7 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
             J = cp.bmat(pseudo_rows([x[idx[f"{k}_{j + 1}"]] / link_scale[j]
                                      for k in NAMES]))
             cons.append(0.5 * (J + J.T) >> 0)
+        # friction takes energy out; a constant offset (fo) may have either sign
         return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
 
     _solved(cp.Problem(cp.Minimize(cp.sum_squares(resid)), consistent(cp.multiply(D, y))),

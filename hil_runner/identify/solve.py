@@ -28,6 +28,7 @@ space) is refused by name: its estimate would be any number.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,9 +41,11 @@ from ..bind import Kernels
 from ..package import Package, RunnerError
 from .choices import METHODS
 from .filters import lowpass
+from .near_rest import MISFIT, at_rest, from_residuals, given_speeds, stepped_at_rest
 from .samples import FullRate, Samples
 
 WLS_PASSES = 3  # weights re-estimated from each fit's residuals at least this often...
+REST_PASSES = 6  # _min_speeds: fits at most, each without the slow samples found so far
 WLS_MAX, WLS_SETTLED = 40, 1e-4  # ...and on until no joint's noise moves by WLS_SETTLED
 WEAK_INSTRUMENT = 0.3  # a reference this far (RMS, of a joint's motion) from q: IV refused
 JACKKNIFE_BLOCKS = 20  # IV's covariance: blocks of consecutive samples left out in turn
@@ -63,8 +66,11 @@ class Identified:
     samples: int
     # pc-wls: one physically consistent set of standard link parameters, by name
     standard: dict[str, float] | None = None
-    # per parameter, the moving-block bootstrap's deviation (block_bootstrap); None: IV
+    # per parameter, the block bootstrap's deviation (block_bootstrap); None: IV
     boot: np.ndarray | None = None
+    # near rest (near_rest.py): each joint's speed under which its samples were left
+    # out, how many were, and how the speeds were set
+    near_rest: tuple[np.ndarray, np.ndarray, str] | None = None
 
     def relative_error(self, truth: np.ndarray) -> np.ndarray:
         return np.abs(self.values - truth) / np.maximum(np.abs(truth), 1e-12)
@@ -127,24 +133,35 @@ def _excited(H: np.ndarray, tau: np.ndarray, names: list[str], nominal: np.ndarr
 
 
 def identify(pkg: Package, s: Samples, method: str = "wls",
-             build_dir: Path | None = None) -> Identified:
-    """a_d and its standard deviations from ``s`` by ``method`` (METHODS)."""
+             build_dir: Path | None = None, min_speed: list[float] | None = None
+             ) -> Identified:
+    """a_d and its standard deviations from ``s`` by ``method`` (METHODS); each joint's
+    samples slower than its ``min_speed`` (near_rest.min_speeds: one number, one per
+    joint, or None for the default) left out of its rows."""
     try:
         with np.errstate(all="ignore"):
-            return _identify(pkg, s, method, build_dir)
+            return _identify(pkg, s, method, build_dir, min_speed)
     except np.linalg.LinAlgError as exc:
         raise RunnerError(f"the least-squares problem cannot be solved ({exc}): the data's "
                           "values are out of any arm's range, or it barely moves") from None
 
 
-def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> Identified:
+def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None,
+              min_speed: list[float] | None) -> Identified:
     if method not in METHODS:
         raise RunnerError(f"--method {method!r}: choose one of {', '.join(METHODS)}")
     names = list(pkg.a_d_names)
     n, p = pkg.n, len(names)
     H = regressor(pkg, s, build_dir)
     tau = s.tau.reshape(-1)
-    if not np.any(tau):
+    tau_all = tau
+    v_min, why = _min_speeds(pkg, s, H, tau, min_speed, build_dir)
+    rest = at_rest(s.q_dot, v_min).reshape(-1)
+    kept = None
+    if rest.any():  # those rows weigh nothing: every sum below skips them
+        H, tau = H * ~rest[:, None], tau * ~rest
+        kept = (~rest).reshape(-1, n).sum(axis=0)
+    if not np.any(tau_all):
         raise RunnerError("the torque is zero in every sample: there is nothing to identify "
                           "from (a log of an arm that was not driven, or a torque column "
                           "left empty)")
@@ -159,7 +176,7 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
         # each joint's own residual variance in the sandwich (H^T H)^-1 H^T S H
         # (H^T H)^-1: one variance pooled over joints put the deviations 0.5-3x off
         # per parameter where joints are unequally noisy
-        sigma = np.tile(joint_sigma(r, s.count, p, n), s.count)
+        sigma = np.tile(joint_sigma(r, s.count, p, n, kept), s.count)
         cov = _correlated_cov(H / sigma[:, None], s, n, H * sigma[:, None])
     elif method == "iv":
         a, cov, r = _instrumental(pkg, s, H, tau, build_dir)
@@ -167,7 +184,7 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
         # each joint's noise from the residuals of the last fit, WLS_PASSES times: OLS's
         # residuals carry its misfit of the strong joints into the weak ones, whose rows
         # one pass then weighs far too little (docs/identify.md, "Choices, measured")
-        a, Hw, tw, r = weighted_fit(H, tau, r, n)
+        a, Hw, tw, r = weighted_fit(H, tau, r, n, kept)
         cov = _correlated_cov(Hw, s, n)
     standard = None
     if method == "pc-wls":  # the WLS fit over physically consistent parameters only
@@ -179,8 +196,39 @@ def _identify(pkg: Package, s: Samples, method: str, build_dir: Path | None) -> 
     # the deviations are the unconstrained fit's (a bound where a constraint is active)
     std = np.sqrt(np.clip(np.diag(cov), 0, None))
     boot = block_bootstrap(Hw, tw, s.count, n) if method != "iv" else None
-    return Identified(method, names, a, std, cond, np.sqrt(np.mean(r ** 2, axis=0)), s.count,
-                      standard, boot)
+    rows = (~rest).reshape(-1, n).sum(axis=0)
+    rms = np.sqrt(np.sum(r ** 2, axis=0) / np.maximum(rows, 1))
+    return Identified(method, names, a, std, cond, rms, s.count, standard, boot,
+                      (v_min, s.count - rows, why))
+
+
+def _min_speeds(pkg: Package, s: Samples, H: np.ndarray, tau: np.ndarray,
+                min_speed: list[float] | None, build_dir: Path | None
+                ) -> tuple[np.ndarray, str]:
+    """Each joint's speed under which its samples are left out, and how it was set:
+    given, or near_rest.from_residuals of a WLS fit to every sample."""
+    n = pkg.n
+    if min_speed:
+        return given_speeds(n, list(min_speed)), "given (--min-speed)"
+    sign = stepped_at_rest(pkg, build_dir)
+    if not sign.any() or not np.any(tau):
+        return np.zeros(n), "none: the package's friction is smooth at rest"
+    # a fit biased by the slow samples spreads their misfit over every speed (a viscous
+    # term that takes up the missing Coulomb's), so the speeds are found again from
+    # each fit without them, its residuals taken on every sample, until they settle
+    v = np.zeros(n)
+    for _ in range(REST_PASSES):
+        keep = ~at_rest(s.q_dot, v).reshape(-1)
+        Hk, tk = H * keep[:, None], tau * keep
+        rows = keep.reshape(-1, n).sum(axis=0)
+        a, *_ = np.linalg.lstsq(Hk, tk, rcond=None)
+        a, *_ = weighted_fit(Hk, tk, (tk - Hk @ a).reshape(-1, n), n, rows)
+        new = from_residuals(s.q_dot, (tau - H @ a).reshape(-1, n), sign)
+        if np.allclose(new, v, rtol=0.05, atol=0):
+            break
+        v = np.maximum(v, new)
+    return v, (f"where a fit without them misfits the slowest samples {MISFIT:g}x over the "
+               "rest, on joints whose friction has a sign(q_dot)")
 
 
 def block_bootstrap(Hw: np.ndarray, tw: np.ndarray, count: int, n: int, seed: int = 0
@@ -258,21 +306,22 @@ def _filtered_white(r: np.ndarray, s: Samples) -> bool:
     return True
 
 
-def weighted_fit(H: np.ndarray, tau: np.ndarray, r: np.ndarray, n: int
+def weighted_fit(H: np.ndarray, tau: np.ndarray, r: np.ndarray, n: int,
+                 kept: np.ndarray | None = None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Iterated WLS from the residuals r (count, n) of a first fit: each joint's noise
     from the last fit's residuals, at least WLS_PASSES times and until no joint's
     moves by WLS_SETTLED (three passes left the PUMA's wrist weighed 3-5x off at a 2 Hz
     cutoff, its held-out error 1.5 % where the settled weights give 0.3 %). a, the
-    weighted H and tau, the residuals."""
+    weighted H and tau, the residuals. ``kept``: as joint_sigma's."""
     count, p = len(r), H.shape[1]
-    sigma = joint_sigma(r, count, p, n)
+    sigma = joint_sigma(r, count, p, n, kept)
     for k in range(WLS_MAX):
         w = np.tile(1.0 / sigma, count)
         Hw, tw = H * w[:, None], tau * w
         a, *_ = np.linalg.lstsq(Hw, tw, rcond=None)
         r = (tau - H @ a).reshape(-1, n)
-        new = joint_sigma(r, count, p, n)
+        new = joint_sigma(r, count, p, n, kept)
         settled = np.max(np.abs(new - sigma) / sigma) < WLS_SETTLED
         sigma = new
         if k + 1 >= WLS_PASSES and settled:
@@ -280,9 +329,12 @@ def weighted_fit(H: np.ndarray, tau: np.ndarray, r: np.ndarray, n: int
     return a, Hw, tw, r
 
 
-def joint_sigma(r: np.ndarray, count: int, p: int, n: int) -> np.ndarray:
-    """Each joint's noise from residuals r (count, n), p parameters shared by n joints."""
-    sigma = np.sqrt(np.sum(r ** 2, axis=0) / max(1, count - p / n))
+def joint_sigma(r: np.ndarray, count: int, p: int, n: int,
+                kept: np.ndarray | None = None) -> np.ndarray:
+    """Each joint's noise from residuals r (count, n), p parameters shared by n joints;
+    ``kept``: per joint, its rows in the fit where some were left out (near_rest)."""
+    rows = count if kept is None else kept
+    sigma = np.sqrt(np.sum(r ** 2, axis=0) / np.maximum(1, rows - p / n))
     return np.where(sigma > 0, sigma, max(float(sigma.max()), 1e-300))
 
 
@@ -374,6 +426,14 @@ def to_yaml(pkg: Package, result: Identified, sources: list[str], check=None,
             lines += ["  - " + body[0].lstrip(), *body[1:]]
     if samples is not None and samples.choice is not None:
         lines += ["cutoff:", *samples.choice.yaml(joints)]
+    if result.near_rest is not None:
+        v, left, why = result.near_rest
+        lines += ["near_rest:   # each joint's samples slower than min_speed left out",
+                  f"  how: {json.dumps(why)}",
+                  "  min_speed: {" + ", ".join(f"{j}: {x:.6g}" for j, x in
+                                               zip(joints, v, strict=True)) + "}",
+                  "  left_out: {" + ", ".join(f"{j}: {int(k)}" for j, k in
+                                              zip(joints, left, strict=True)) + "}"]
     if check is not None:  # validate.Prediction
         lines += ["validation:   # torque predicted on data not fitted",
                   "  sources:", *[f"    - {s!r}" for s in check.sources],
