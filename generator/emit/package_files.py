@@ -31,6 +31,7 @@ from ..numeric.kernels import Kernel, casadi_functions, kernel_list
 from ..numeric.posed import ill_posed
 from ..progress import SILENT, Progress
 from ..robot_model import RobotModel
+from ..symbolic.newton_euler import PARAM_NAMES
 from . import casadi_file, controller, firmware, lanes
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .deliverables import render_deliverables
@@ -136,6 +137,17 @@ def render_package(model: RobotModel, precision: str = "both",
     return files
 
 
+def _standard_values(model: RobotModel) -> dict[str, float]:
+    pi = model.standard_parameters
+    out = {f"{k}_{j + 1}": float(pi[j, c]) for j in range(model.spec.n)
+           for c, k in enumerate(PARAM_NAMES)}
+    for j, lk in enumerate(model.spec.links, start=1):
+        for stem, v in (("fv", lk.viscous), ("fc", lk.coulomb), ("fo", lk.torque_offset)):
+            if v is not None and (v > 0 or stem == "fo"):
+                out[f"{stem}_{j}"] = float(v)
+    return out
+
+
 def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source: str,
               plant_entry: dict, casadi_names: list[str], lane_names: list[str]) -> dict:
     """The package's manifest document: every fact of the package, built first; the
@@ -165,6 +177,10 @@ def _manifest(model: RobotModel, precision: str, fns: dict, klist: list, source:
         "a_d": [{"name": bp.name, "label": bp.label, "kind": bp.kind,
                  "formula": str(bp.formula), "value": bp.value}
                 for bp in model.base.parameters],
+        # the standard parameters the a_d formulas are in, at the spec's values (about
+        # each link frame's origin, the payload in the last link): what identification's
+        # physically consistent fit stays nearest to where the data leaves it free
+        "standard": _standard_values(model),
         "kernels": [_kernel_entry(fns[k.name], k, source, spec.name) for k in klist],
         # the kernels kernels_lanes.c has four states at a time (<name>_lanes)
         "lanes": {"file": LANES_FILE, "width": LANES, "kernels": lane_names}

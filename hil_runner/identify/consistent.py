@@ -86,6 +86,15 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
                           "install cvxpy clarabel (or manipgen[identify])") from None
     A, names = standard_map(pkg)
     n = pkg.n
+    spec = pkg.manifest.get("standard") or {}
+    prior = np.array([float(spec.get(nm, 0.0)) for nm in names])
+    # a known zero of the spec (a centre of mass on an axis by symmetry) is no base
+    # parameter's: no formula has it, and the data cannot move it; left free, the
+    # solver put 1.8e-4 kg m there, and a spec written from it had 56 base parameters
+    # where the identified package had 53
+    unseen = np.abs(A).max(axis=0) == 0
+    pinned = [i for i, nm in enumerate(names) if spec and unseen[i] and nm in spec
+              and prior[i] == 0.0]
     # scaled so that the solver sees numbers near 1 (its tolerances are absolute): pi =
     # D y with D each standard parameter's size as the data sees it (1 / its column's
     # norm in Hw A, scaled by the torques'), each link's pseudo-inertia divided by its
@@ -109,15 +118,19 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
                                      for k in NAMES]))
             cons.append(0.5 * (J + J.T) >> 0)
         # friction takes energy out; a constant offset (fo) may have either sign
-        return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))]
+        return cons + [x[i] >= 0 for nm, i in idx.items() if nm.startswith(("fv", "fc"))] \
+            + [x[i] == 0 for i in pinned]
 
     _solved(cp.Problem(cp.Minimize(cp.sum_squares(resid)), consistent(cp.multiply(D, y))),
             y)
     first = D * np.asarray(y.value, dtype=float)
+    first[pinned] = 0.0
     # where the base parameters leave pi free (a planar link's Ixx; a mass seen only
     # through m c) the solver stops anywhere (4.9 kg for planar3's 0.15 kg link1): move
-    # it, within A's null space (a_d = A pi exactly unchanged), to the smallest
-    # consistent set
+    # it, within A's null space (a_d = A pi exactly unchanged), to the consistent set
+    # nearest the spec's own values (the package's manifest "standard"; the smallest
+    # set for a package without it: its masses came out 0.003-0.67 kg against the
+    # arm's 0.67-1.19)
     _, sv, vt = np.linalg.svd(A)
     rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size else 0
     null = vt[rank:].T
@@ -129,10 +142,11 @@ def solve(pkg: Package, Hw: np.ndarray, tw: np.ndarray) -> tuple[np.ndarray, np.
         z = cp.Variable(null.shape[1])
         moved = first + size * (null @ z)
         try:
-            _solved(cp.Problem(cp.Minimize(cp.sum_squares(moved / size)),
+            _solved(cp.Problem(cp.Minimize(cp.sum_squares((moved - prior) / size)),
                                consistent(moved)), z)
             smallest = first + size * (null @ np.asarray(z.value, dtype=float))
             # a refinement only: kept where numpy, not the solver, finds it a rigid body
+            smallest[pinned] = 0.0  # the solver's 1e-12 where the constraint holds it
             if _rigid(smallest, n):
                 value = smallest
         except RunnerError:
