@@ -183,9 +183,12 @@ def _tell(pkg, method: str, samples, result, check) -> None:
 
 @click.command("calibrate")
 @_fit_inputs("its forward kinematics in a_k", "calibrated.yaml", "lengths")
+@click.option("--noise", type=Number(0.0, 1.0), default=None, metavar="M",
+              help="The tracker's noise (m, one standard deviation per coordinate): a "
+                   "residual far above it is warned about.")
 @click.option("--force", is_flag=True, help="Replace --out if it exists.")
 @guard
-def calibrate(sources, robot, out, force):
+def calibrate(sources, robot, out, noise, force):
     """Calibrate ROBOT's uncertain lengths a_k from SOURCES: run folders (their q and x)
     or CSV files of joint angles and measured tool positions (a laser tracker's), with a
     header row naming q1..qn and the task's position coordinates (x, y, z; m). Writes
@@ -197,7 +200,7 @@ def calibrate(sources, robot, out, force):
       hil-run calibrate tracker.csv --robot generated/scara4 --out scara4-lengths.yaml
     """
     from ..identify.calibrate import calibrate as fit
-    from ..identify.calibrate import load_poses, to_yaml
+    from ..identify.calibrate import load_poses, to_yaml, warnings
 
     refuse_existing(out, force)
     pkg = load_package(robot)
@@ -209,6 +212,8 @@ def calibrate(sources, robot, out, force):
                f"condition {c.condition:.3g}")
     for name, v, sd in zip(c.names, c.values, c.std, strict=True):
         click.echo(f"{name:10s} {v:14.8g} +- {sd:.3g} m (spec {truth[name]:.8g})")
+    for text in warnings(pkg, c, noise):
+        click.echo(f"hil-run: warning: {text}", err=True)
     click.echo(f"hil-run: wrote {out}", err=True)
 
 

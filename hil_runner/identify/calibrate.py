@@ -31,6 +31,11 @@ class Calibrated:
     residual_rms: float  # m
     samples: int
     condition: float
+    # the share of the residual that smooth functions of the joint angles explain
+    # (follows_joints); near 1: a length or offset the fit does not have is off
+    structured: float = 0.0
+    # per joint, the share the frame after it explains (follows_joints)
+    by_joint: np.ndarray | None = None
 
 
 def _from_csv(path: Path, pkg: Package, axes: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -100,7 +105,71 @@ def calibrate(pkg: Package, q: np.ndarray, x: np.ndarray,
     r = b - A @ a
     s2 = float(r @ r) / max(1, len(b) - nk)
     std = np.sqrt(np.diag(s2 * np.linalg.inv(A.T @ A)))
-    return Calibrated(names, a, std, float(np.sqrt(np.mean(r ** 2))), len(q), cond)
+    share, by_joint = follows_joints(q, r.reshape(len(q), -1))
+    return Calibrated(names, a, std, float(np.sqrt(np.mean(r ** 2))), len(q), cond, share,
+                      by_joint)
+
+
+def follows_joints(q: np.ndarray, r: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """How much of the position residual r (N, k) is a smooth function of the joint
+    angles: the share of its square that a least-squares fit of the cosines and sines
+    of the angles a serial chain's frames turn by explains (each run of consecutive
+    joints' sum, q_i + ... + q_j, and every pair's sum and difference: a length off by
+    d moves the tool by d along a frame that turns with the joints before it), and per
+    joint the share the frame after it explains. A tracker's noise is independent
+    from pose to pose: its share is about the basis' size over the poses. (0, None)
+    for too few poses."""
+    N, n = q.shape
+    combos = {tuple(range(i, j + 1)): 1 for i in range(n) for j in range(i, n)}
+    angles = [q[:, list(c)].sum(axis=1) for c in combos]
+    angles += [q[:, i] + s * q[:, j] for i in range(n) for j in range(i + 1, n)
+               for s in (1, -1) if not (s == 1 and j == i + 1)]
+    B = np.column_stack([np.ones(N)] + [f(a) for a in angles for f in (np.cos, np.sin)])
+    if N < 3 * B.shape[1] or not np.any(r):
+        return 0.0, None
+    total = float(np.sum(r ** 2))
+
+    def explained(basis):
+        beta, *_ = np.linalg.lstsq(basis, r, rcond=None)
+        return 1.0 - float(np.sum((r - basis @ beta) ** 2)) / total
+
+    # per joint k, the frame after it: the runs that end at k (q_1 + ... + q_k on a
+    # planar chain), which a length of link k turns with
+    per = np.array([explained(np.column_stack(
+        [np.ones(N)] + [f(q[:, i:k + 1].sum(axis=1)) for i in range(k + 1)
+                        for f in (np.cos, np.sin)])) for k in range(n)])
+    return explained(B), per
+
+
+STRUCTURED = 0.6  # of the residual's square, explained by the joint angles: a warning
+NOISY = 3.0  # residual RMS over the tracker's noise (--noise) past which it is warned
+
+
+def warnings(pkg: Package, c: Calibrated, noise: float | None = None) -> list[str]:
+    """What the fit cannot vouch for: a residual far above the tracker's noise, or
+    one that follows the joint angles; each with the likely cause and what to do."""
+    out = []
+    loud = noise is not None and noise > 0 and c.residual_rms > NOISY * noise
+    if c.structured > STRUCTURED or loud:
+        why = []
+        if loud:
+            why.append(f"{c.residual_rms / noise:.3g} times the tracker's noise "
+                       f"({1e3 * noise:.3g} mm)")
+        if c.structured > STRUCTURED:
+            why.append(f"{100 * c.structured:.0f} % of it follows the joint angles")
+        hint = ""
+        if c.by_joint is not None:
+            # the first frame that explains nearly all the best one does: later frames
+            # turn with it too
+            top = int(np.flatnonzero(c.by_joint >= 0.95 * c.by_joint.max())[0])
+            hint = (f"; it turns with the frame after {pkg.joint_names[top]} "
+                    f"({100 * c.by_joint[top]:.0f} % of it): a length of that link is "
+                    "the likely one")
+        out.append(f"the residual ({1e3 * c.residual_rms:.3g} mm RMS) is not the tracker's "
+                   f"noise: {' and '.join(why)}. A length not listed as uncertain is off, "
+                   f"and the fit pushed its error into {', '.join(c.names)}{hint}; list it "
+                   "in the spec's kinematics.uncertain and calibrate again")
+    return out
 
 
 def to_yaml(pkg: Package, c: Calibrated, sources: list[str]) -> str:
@@ -108,6 +177,8 @@ def to_yaml(pkg: Package, c: Calibrated, sources: list[str]) -> str:
              f"({c.samples} poses)", *identified.header(pkg.name, pkg.manifest["spec_sha256"]),
              f"samples: {c.samples}",
              f"condition_number: {c.condition:.6g}", f"residual_rms: {c.residual_rms:.6g}   # m",
+             f"residual_follows_joints: {c.structured:.3g}   # of its square; near 1: a "
+             "length not listed is off",
              "sources:", *[f"  - {s!r}" for s in sources], "a_k:"]
     for name, v, sd in zip(c.names, c.values, c.std, strict=True):
         lines.append(f"  {name}: {identified.entry(v, sd)}   # m")

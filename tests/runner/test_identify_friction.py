@@ -182,3 +182,40 @@ def test_min_speed_is_said_and_bad_values_refused(arms, tmp_path):
                               "--min-speed", bad, "--out", str(tmp_path / "x.yaml")])
         assert res.exit_code == 2 and needle in res.output, (bad, res.output)
         assert not (tmp_path / "x.yaml").exists()
+
+
+def test_calibrate_warns_of_a_length_it_was_not_given(tmp_path):
+    """A tracker's poses of an arm whose l3 is 5 mm longer than the spec says, calibrated
+    with only l1 and l2 uncertain: the fit pushes the error into them silently. The
+    residual follows the joint angles, and is 30x the tracker's 0.1 mm noise: both are
+    said, naming the joint it turns with; the same poses with l3 right draw no warning."""
+    from generator.emit.package_files import render_package, write_package
+    from generator.robot_model import build_model
+    from hil_runner.identify.calibrate import calibrate, load_poses, warnings
+
+    def arm(name, l3):
+        text = PLANAR3.replace("name: planar3\n", f"name: {name}\n", 1).replace(
+            "length: 0.115", f"length: {l3}").replace(
+            "uncertain: [l1, l2, l3]", "uncertain: [l1, l2]")
+        out = tmp_path / name
+        write_package(render_package(build_model(parse_spec(text)), "double"), out)
+        return out
+
+    model_pkg, truth = arm("spec", 0.115), arm("real", 0.120)
+    rng = np.random.default_rng(4)
+    q = rng.uniform(-2.5, 2.5, (200, 3))
+    rows = []
+    for name, pkg_path in (("off", truth), ("right", model_pkg)):
+        m = load_model(pkg_path, tmp_path / f"b-{name}")
+        x = m.fk(q)[:, :2] + rng.normal(0, 1e-4, (len(q), 2))
+        path = tmp_path / f"{name}.csv"
+        path.write_text("q1,q2,q3,x,y\n" + "\n".join(",".join(repr(float(v)) for v in r)
+                                                     for r in np.column_stack([q, x])))
+        pkg = load_package(model_pkg)
+        c = calibrate(pkg, *load_poses([path], pkg), tmp_path / "b")
+        rows.append((name, c, " ".join(warnings(pkg, c, 1e-4))))
+    (_, off, said), (_, right, quiet) = rows
+    assert off.structured > 0.6 and "follows the joint angles" in said, (off.structured, said)
+    assert "times the tracker's noise" in said and "kinematics.uncertain" in said, said
+    assert "link3" in said, said
+    assert right.structured < 0.3 and quiet == "", (right.structured, quiet)
