@@ -49,11 +49,12 @@ class LogReport:
     segments: int = 1
     gap_s: float = 0.0  # a step longer than this is a gap (gap_length)
     band_hz: float = 0.0  # the band of 99 % of q's power (motion_band)
+    velocity: str = "read"  # q_dot read from the source, or "differentiated" from q
 
     @property
     def clean(self) -> bool:
         return not (self.resampled or self.duplicates or self.gaps or self.dropped
-                    or any(any(c) for c in self.stale.values()))
+                    or any(any(c) for c in self.stale.values()) or self.velocity != "read")
 
     def sentence(self) -> str:
         """One line for the console."""
@@ -75,6 +76,8 @@ class LogReport:
         if self.dropped:
             parts.append(f"{len(self.dropped)} segment(s) under {MIN_SEGMENT} samples "
                          "left out")
+        if self.velocity != "read":
+            parts.append("q_dot differentiated from q (no velocity sensor)")
         return "; ".join(parts)
 
     def yaml(self, indent: str) -> list[str]:
@@ -91,7 +94,8 @@ class LogReport:
                f"{indent}gap_over_s: {self.gap_s:.6g}   # a longer step splits the log",
                f"{indent}gaps_s: [" + ", ".join(f"[{a:.6g}, {b:.6g}]" for a, b in self.gaps)
                + "]",
-               f"{indent}segments: {self.segments}"]
+               f"{indent}segments: {self.segments}",
+               f"{indent}q_dot: {self.velocity}"]
         if self.dropped:
             out.append(f"{indent}left_out_s: [" + ", ".join(f"[{a:.6g}, {b:.6g}]"
                                                          for a, b in self.dropped) + "]")

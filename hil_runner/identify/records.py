@@ -55,6 +55,8 @@ def read_source(src: Path, pkg: Package, reference: bool = False, topic: str | N
     checked(str(src), t, cols)
     # a run's own samples are on its period's grid, and its sensors never miss an update
     segments, report = regular(str(src), t, cols, () if read != "file" else ("tau",))
+    if q_dot is None:
+        report.velocity = "differentiated from q (the filtered q's gradient)"
     return Recorded(str(src), segments, read, report, summary)
 
 

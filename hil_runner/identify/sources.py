@@ -67,9 +67,25 @@ def from_run(path: Path, pkg: Package) -> tuple:
                           "folder (write it again with hil-run sil, pil or hil)")
     if sensed:
         tau = log.get("tau_sensed", log["tau"])
-        return log["t"], log["q_sensed"], log["q_dot_sensed"], held_mean(tau), summary, \
+        return log["t"], log["q_sensed"], _velocity(summary, log), held_mean(tau), summary, \
             "sensed"
     return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary, "simulated"
+
+
+def _velocity(summary: dict, log) -> np.ndarray | None:
+    """A run's q_dot as identify reads it: q_dot_sensed where the run had a velocity
+    sensor (noise.q_dot) or none on q either; None (q_sensed differentiated, as a real
+    arm's log of joint angles alone is) where its q went through an encoder or noise
+    and its q_dot did not: the controller was given the exact rate there, which no
+    real log holds, and identification from those runs never met noisy positions."""
+    sensors = summary.get("sensors")
+    if not isinstance(sensors, dict):
+        return log["q_dot_sensed"]  # a run written before the summary said its sensors
+    noise = sensors.get("noise") or {}
+    rate = np.any(np.asarray(noise.get("q_dot", 0.0), float) > 0)
+    position = sensors.get("encoder_counts") or np.any(np.asarray(noise.get("q", 0.0),
+                                                                  float) > 0)
+    return None if position and not rate else log["q_dot_sensed"]
 
 
 def read_columns(path: Path, need: list[str], optional: list[str] = (),

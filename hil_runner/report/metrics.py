@@ -36,6 +36,15 @@ def windows(per_second: list[dict], count: int = WINDOWS) -> list[dict]:
     return out
 
 
+def _sensors(scenario) -> dict:
+    plant = getattr(scenario, "plant", None)
+    noise = getattr(plant, "noise", None) or {}
+    return {"noise": {k: np.asarray(v, float).tolist() for k, v in noise.items()},
+            "encoder_counts": getattr(plant, "encoder_counts", None),
+            "tau_noise": None if getattr(plant, "tau_noise", None) is None
+            else np.asarray(plant.tau_noise, float).tolist()}
+
+
 def _bit(pkg: Package, name: str) -> int | None:
     return next((f["bit"] for f in pkg.manifest["controller"]["faults"] if f["name"] == name),
                 None)
@@ -104,6 +113,9 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         "scenario": scenario.name,
         # absolute: identify --method iv reads the scenario back from wherever it runs
         "scenario_file": str(Path(scenario.path).resolve()),
+        # the sensor models the log's *_sensed read through (identify reads q_dot from a
+        # velocity sensor only where there was one)
+        "sensors": _sensors(scenario),
         "ts": ts,
         "duration": duration,
         "simulated": log.steps * ts,

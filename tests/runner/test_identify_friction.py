@@ -219,3 +219,26 @@ def test_calibrate_warns_of_a_length_it_was_not_given(tmp_path):
     assert "times the tracker's noise" in said and "kinematics.uncertain" in said, said
     assert "link3" in said, said
     assert right.structured < 0.3 and quiet == "", (right.structured, quiet)
+
+
+def test_a_run_with_an_encoder_alone_is_identified_from_its_positions(tmp_path):
+    """A run whose q went through an encoder and whose q_dot had no sensor model gave
+    the controller the exact rate, which identify then read: no real log holds it. It
+    now differentiates the encoder's q, as a log of joint angles alone is read, and
+    says so; with a velocity sensor (noise.q_dot) the run's q_dot_sensed is read."""
+    from hil_runner.identify.records import read_source
+
+    pkg = load_package(ROOT / "generated" / "planar3")
+    for extra, velocity in (("plant:\n  encoder_counts: 4096\n", "differentiated"),
+                            ("plant:\n  encoder_counts: 4096\n  noise: {q_dot: 1.0e-3}\n",
+                             "read")):
+        sc = tmp_path / "exc.yaml"
+        sc.write_text((ROOT / "scenarios" / "planar3-excite.yaml").read_text() + extra)
+        out = tmp_path / f"run-{velocity}"
+        res = CliRunner().invoke(main, ["sil", "--robot", str(ROOT / "generated" / "planar3"),
+                                        "--scenario", str(sc), "--duration", "2", "-q",
+                                        "--figures", "none", "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        rec = read_source(out, pkg)
+        assert rec.read == "sensed" and rec.report.velocity.startswith(velocity)
+        assert ("q_dot" in rec.segments[0].cols) == (velocity == "read")
