@@ -270,14 +270,26 @@ def _correlated_cov(Hw: np.ndarray, s: Samples, n: int, Zw: np.ndarray | None = 
         return A_inv
     B, row = np.zeros_like(A_inv), 0
     for count, rho in blocks:
-        blk = Zw[row * n:(row + count) * n]
-        for k in range(min(len(rho), count)):
-            # sum over joints and samples t of Zw[t]^T Zw[t + k] (rows n apart per
-            # sample), both ways round for k > 0
-            c = blk[:(count - k) * n].T @ blk[k * n:]
-            B += rho[k] * (c if k == 0 else c + c.T)
+        blk = Zw[row * n:(row + count) * n].reshape(count, n, -1)
+        B += _toeplitz_form(blk, rho[:count])
         row += count
     return A_inv @ B @ A_inv.T
+
+
+def _toeplitz_form(Z: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """sum over joints j and samples t, s of Z[t, j]^T rho_|t-s| Z[s, j]: Z^T (R Z) with
+    R the noise's Toeplitz correlation along time, R Z each column convolved with the
+    symmetric kernel (rho_K .. rho_1, rho_0, rho_1 .. rho_K). A lag at a time (Z^T of
+    Z shifted, for each of rho's lags) took 160-233 s on a 1 kHz log kept whole
+    (--decimate 1: thousands of lags); by FFT, a second."""
+    if len(rho) == 1:
+        flat = Z.reshape(-1, Z.shape[-1])
+        return rho[0] * (flat.T @ flat)
+    from scipy.signal import fftconvolve
+
+    kernel = np.concatenate([rho[:0:-1], rho])[:, None, None]
+    RZ = fftconvolve(Z, kernel, mode="same", axes=0)
+    return np.einsum("tjp,tjq->pq", Z, RZ)
 
 
 def _noise_blocks(s: Samples) -> list[tuple[int, np.ndarray]]:
