@@ -295,3 +295,21 @@ def test_ols_deviations_hold_when_joints_are_unequally_noisy(arm, tmp_path):
     spread = np.std(est, axis=0, ddof=1)
     ratio = np.median(said, axis=0) / spread
     assert np.all((ratio > 0.7) & (ratio < 1.3)), ratio
+
+
+def test_the_correlated_sandwich_by_fft_equals_the_lag_sum():
+    """Z^T R Z with R the filter's Toeplitz correlation, by FFT, against the sum over
+    lags written out (the way it was computed, too slowly for a whole 1 kHz log)."""
+    from hil_runner.identify.solve import _toeplitz_form
+
+    rng = np.random.default_rng(0)
+    for count, n, p, lags in ((50, 3, 9, 1), (500, 3, 9, 7), (300, 6, 22, 120),
+                              (40, 2, 4, 60)):
+        Z = rng.normal(size=(count, n, p))
+        rho = np.exp(-np.arange(lags) / 10.0)[:count]
+        flat, want = Z.reshape(-1, p), np.zeros((p, p))
+        for k in range(len(rho)):
+            c = flat[:(count - k) * n].T @ flat[k * n:]
+            want += rho[k] * (c if k == 0 else c + c.T)
+        np.testing.assert_allclose(_toeplitz_form(Z, rho), want, rtol=1e-12,
+                                   atol=1e-12 * np.abs(want).max())
