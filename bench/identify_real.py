@@ -10,7 +10,10 @@ multi-sine of 5 harmonics of 0.1 Hz per joint, logged by a 1 kHz loop that runs 
 first-order sensor with white noise (``--noise``, of each joint's RMS torque), 6 % of
 the torque samples stale, q quantised like a 2^18-count encoder, q_dot with 2 mrad/s
 noise. 21 s: the first 15 s fitted, the last 6 s held out. The UR5 and the Panda are
-generated from example-robot-data's URDFs (PyPI), tool frames tool0 and panda_link8.
+generated from example-robot-data's URDFs (PyPI), tool frames tool0 and panda_link8;
+every arm's joints get what real ones have (package()): a smooth Coulomb and a viscous
+friction and a torque sensor's offset, in its plant and its model alike. ``friction``:
+those parameters' identified values against the truth.
 
 Per arm and noise level:
 - ``default``: ``identify`` with no options (WLS), the cutoff it chose and why, each
@@ -62,19 +65,37 @@ URDFS = {"ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
 
 
 def package(robot: str, work: Path) -> Path:
-    """A shipped package, or one generated from example-robot-data's URDF."""
-    if robot not in URDFS:
-        return ROOT / "generated" / robot
-    from importlib import metadata
+    """The arm with what real joints and sensors add, generated: its spec (a shipped
+    one, or example-robot-data's URDF read by codegen) with every joint given a smooth
+    Coulomb friction of 2 % of its torque limit (width 0.05 rad/s), half that in
+    viscous friction (N m s/rad), and a torque sensor offset of +-1 % of the limit."""
+    import yaml
 
-    rel, base, tip = URDFS[robot]
-    dist = metadata.distribution("example-robot-data")
-    urdf = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
-    out = work / robot
-    subprocess.run([str(Path(sys.executable).parent / "codegen"), "generate", str(urdf),
-                    "--base", base, "--tip", tip, "--task", "x,y,z", "--name", robot,
-                    "--precision", "double", "--out", str(out)], check=True,
-                   capture_output=True)
+    codegen = str(Path(sys.executable).parent / "codegen")
+    spec, out = work / f"{robot}.yaml", work / robot
+    if (out / "manifest.json").is_file():  # the second noise level: made already
+        return out
+    if robot in URDFS:
+        from importlib import metadata
+
+        rel, base, tip = URDFS[robot]
+        dist = metadata.distribution("example-robot-data")
+        urdf = Path(str(dist.locate_file(
+            f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
+        subprocess.run([codegen, "generate", str(urdf), "--base", base, "--tip", tip,
+                        "--task", "x,y,z", "--name", robot, "--precision", "double",
+                        "--out", str(work / f"{robot}-plain"), "--spec-out", str(spec)],
+                       check=True, capture_output=True)
+    else:
+        spec.write_text((ROOT / "robots" / f"{robot}.yaml").read_text())
+    doc = yaml.safe_load(spec.read_text())
+    for j, link in enumerate(doc["links"]):
+        limit = float((link.get("limits") or {}).get("torque") or 10.0)
+        link["friction"] = {"viscous": 0.01 * limit, "coulomb": 0.02 * limit,
+                            "coulomb_width": 0.05, "offset": (-1) ** j * 0.01 * limit}
+    spec.write_text(yaml.safe_dump(doc, sort_keys=False))
+    subprocess.run([codegen, "generate", str(spec), "--precision", "double", "--out",
+                    str(out)], check=True, capture_output=True)
     return out
 
 
@@ -132,7 +153,20 @@ def bench_case(robot: str, noise: float, work: Path) -> dict:
         "noise_floor": listed(floor), "over_floor": listed(default / floor),
         "truth_error": listed(truth_error),
         "target_met": bool(np.all(default <= 1.1 * fixed[best_fc])),
+        "friction": _friction(pkg, r),
     }
+
+
+def _friction(pkg, r) -> dict:
+    """Each friction and offset parameter's identified value, its truth and deviation."""
+    by = {nm: (v, sd) for nm, v, sd in zip(r.names, r.values, r.std, strict=True)}
+    out = {}
+    for e in pkg.manifest["a_d"]:
+        if e["kind"] == "friction":
+            v, sd = by[e["name"]]
+            out[e["formula"]] = {"value": round(float(v), 6), "truth": e["value"],
+                                 "off_in_std": round(float((v - e["value"]) / sd), 2)}
+    return out
 
 
 def log_rate(log) -> float:

@@ -63,6 +63,13 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
                    "micro); {i} (1..n) and {joint} (the spec's joint names) expand per "
                    "joint. Repeatable or comma-separated, e.g. --columns "
                    "'t=stamp_ms*milli,q{i}=pos_{joint}*deg,tau{i}=effort_{joint}'.")
+@click.option("--torque", "torque", type=click.Choice(["measured", "held"]),
+              default="measured", show_default=True,
+              help="What a CSV's, .mat file's or bag's torque is: a sensor's reading at "
+                   "each sample (measured), or a controller's command held over each "
+                   "period (held: the mean of each sample and the one before it is "
+                   "fitted, as for run folders, where taking the command itself lags half "
+                   "a period).")
 @click.option("--min-speed", "min_speed", default=None, metavar="V[,V...]",
               help="Leave out each joint's samples slower than V (rad/s, m/s; one for all "
                    "joints or one per joint), where a sign(q_dot) Coulomb friction does "
@@ -72,7 +79,7 @@ def _fit_inputs(uses: str, default_out: str, writes: str):
 @click.option("--force", is_flag=True, help="Replace --out (and its figure) if they exist.")
 @guard
 def identify(sources, robot, out, method, cutoff, decimate, validate, topic, columns,
-             min_speed, force):
+             torque, min_speed, force):
     """Identify the base parameters a_d of ROBOT from SOURCES: run folders (any mode:
     their q, q_dot, tau), CSV files of a real arm with a header row naming columns t,
     q1..qn, tau1..taun and optionally q_dot1..q_dotn (s, rad or m, N m or N; other
@@ -114,12 +121,14 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, topic, col
 
     if cutoff is None:
         click.echo("hil-run: choosing the cutoff by blocked cross-validation", err=True)
+    held = torque == "held"
     samples = load_samples(list(sources), pkg, cutoff, decimate, method == "iv", topic,
-                           names, progress)
+                           names, progress, held)
     result = solve(pkg, samples, method, min_speed=_speeds(min_speed))
     check = None
     if validate:
-        check = predicted(pkg, validation_samples(list(validate), pkg, topic, names), result)
+        check = predicted(pkg, validation_samples(list(validate), pkg, topic, names, held),
+                          result)
     # the files first: a console that goes away (| head) must not cost what was computed
     write_text(out, to_yaml(pkg, result, samples.sources, check, samples.filtering,
                             samples))

@@ -12,7 +12,7 @@ import numpy as np
 from ..package import Package, RunnerError
 from .bags import from_bag, is_bag
 from .logs import LogReport, Segment, regular
-from .sources import checked, from_csv, from_mat, from_run
+from .sources import checked, from_csv, from_mat, from_run, held_mean
 
 
 @dataclass
@@ -33,9 +33,12 @@ class Recorded:
 
 
 def read_source(src: Path, pkg: Package, reference: bool = False, topic: str | None = None,
-                columns: dict[str, tuple[str, float]] | None = None) -> Recorded:
+                columns: dict[str, tuple[str, float]] | None = None,
+                held: bool = False) -> Recorded:
     """One source (module docstring). ``topic``: a bag's JointState topic; ``columns``:
-    a CSV's column for each of our names, with its scale to SI units (sources.column_map)."""
+    a CSV's column for each of our names, with its scale to SI units (sources.column_map);
+    ``held``: a file's torque is a controller's command, held over each period (as a
+    run's is, whose folder and log.mat are read so anyway): its held mean is fitted."""
     src = Path(src)
     q_ref = summary = None
     read = "file"
@@ -49,6 +52,8 @@ def read_source(src: Path, pkg: Package, reference: bool = False, topic: str | N
         t, q, q_dot, tau, q_ref = from_csv(src, pkg.n, reference, columns)
     else:
         raise RunnerError(f"{src}: no such run folder, CSV, .mat file or bag")
+    if held and read == "file":
+        tau = held_mean(tau)
     cols = {"q": q, "tau": tau, **({"q_dot": q_dot} if q_dot is not None else {}),
             **({"q_ref": q_ref} if q_ref is not None else {})}
     t = np.asarray(t, float)
@@ -62,5 +67,6 @@ def read_source(src: Path, pkg: Package, reference: bool = False, topic: str | N
 
 def read_sources(sources: list[Path], pkg: Package, reference: bool = False,
                  topic: str | None = None,
-                 columns: dict[str, tuple[str, float]] | None = None) -> list[Recorded]:
-    return [read_source(Path(s), pkg, reference, topic, columns) for s in sources]
+                 columns: dict[str, tuple[str, float]] | None = None,
+                 held: bool = False) -> list[Recorded]:
+    return [read_source(Path(s), pkg, reference, topic, columns, held) for s in sources]

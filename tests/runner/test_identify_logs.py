@@ -313,3 +313,27 @@ def test_the_correlated_sandwich_by_fft_equals_the_lag_sum():
             want += rho[k] * (c if k == 0 else c + c.T)
         np.testing.assert_allclose(_toeplitz_form(Z, rho), want, rtol=1e-12,
                                    atol=1e-12 * np.abs(want).max())
+
+
+def test_a_commanded_torque_held_over_its_period_is_read_as_a_runs(tmp_path):
+    """--torque held: a CSV of a run's own commanded torque (held over each period)
+    identifies as the run folder does, which fits the held torque's mean; read as a
+    sensor's reading it lags half a period and lands elsewhere."""
+    from conftest import ROOT as root
+
+    pkg = load_package(PLANAR3)
+    run = tmp_path / "run"
+    res = CliRunner().invoke(main, ["sil", "--robot", str(PLANAR3), "--scenario",
+                                    str(root / "scenarios" / "planar3-excite.yaml"), "-q",
+                                    "--figures", "none", "--out", str(run)])
+    assert res.exit_code == 0, res.output
+    log = np.load(run / "log.npz")
+    csv = tmp_path / "commanded.csv"
+    csv.write_text("t,q1,q2,q3,q_dot1,q_dot2,q_dot3,tau1,tau2,tau3\n" + "\n".join(
+        ",".join(repr(float(v)) for v in r)
+        for r in np.column_stack([log["t"], log["q"], log["q_dot"], log["tau"]])) + "\n")
+    folder = identify(pkg, load_samples([run], pkg, 5.0), "wls").values
+    held = identify(pkg, load_samples([csv], pkg, 5.0, held=True), "wls").values
+    raw = identify(pkg, load_samples([csv], pkg, 5.0), "wls").values
+    np.testing.assert_allclose(held, folder, rtol=1e-9, atol=1e-12)
+    assert np.max(np.abs(raw - folder) / np.abs(folder)) > 1e-3
