@@ -93,6 +93,16 @@ def write_csv(path: Path, log: RealLog, rows: slice = slice(None),
     return path
 
 
+def plain_csv(path: Path, t: np.ndarray, q: np.ndarray, tau: np.ndarray) -> Path:
+    """t, q1..qn, tau1..taun as a user's CSV (every value to the last bit)."""
+    n = q.shape[1]
+    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
+    rows = np.column_stack([t, q, tau])
+    path.write_text(",".join(head) + "\n" + "\n".join(",".join(repr(float(v)) for v in r)
+                                                      for r in rows) + "\n")
+    return path
+
+
 def split(log: RealLog, fit_seconds: float) -> tuple[slice, slice]:
     """The rows fitted (the first fit_seconds) and the held-out rest."""
     k = int(np.searchsorted(log.t, fit_seconds))

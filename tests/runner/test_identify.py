@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import ROOT
+from reallog import plain_csv as _csv
 
 from hil_runner.cli import main
 from hil_runner.identify import identify, load_samples
@@ -40,15 +41,6 @@ def _motion(m, seconds=4.0, rate=500.0, seed=0):
             qd[:, j] += amp * w * np.cos(w * t + ph)
             qdd[:, j] -= amp * w * w * np.sin(w * t + ph)
     return t, q, qd, qdd
-
-
-def _csv(path, t, q, tau):
-    n = q.shape[1]
-    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
-    rows = np.column_stack([t, q, tau])
-    path.write_text(",".join(head) + "\n" + "\n".join(",".join(repr(float(v)) for v in r)
-                                                      for r in rows) + "\n")
-    return path
 
 
 def test_noise_free_torques_give_back_the_spec_parameters(arm, tmp_path):

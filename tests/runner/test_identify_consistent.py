@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import ROOT
+from reallog import plain_csv as _csv
 
 from hil_runner.cli import main
 from hil_runner.model import load_model
@@ -24,15 +25,6 @@ def _motion(m, seconds: float, seed: int):
 
     t = np.arange(0.0, seconds, 2e-3)
     return (t, *motion(m.n, t, seed, period=4.0, harmonics=3, amplitude=0.8))
-
-
-def _csv(path, t, q, tau):
-    n = q.shape[1]
-    head = ["t"] + [f"q{i + 1}" for i in range(n)] + [f"tau{i + 1}" for i in range(n)]
-    rows = np.column_stack([t, q, tau])
-    path.write_text(",".join(head) + "\n" + "\n".join(",".join(repr(float(v)) for v in r)
-                                                      for r in rows) + "\n")
-    return path
 
 
 def test_the_spec_written_from_pc_wls_keeps_the_specs_known_zeros(tmp_path):

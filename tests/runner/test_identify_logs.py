@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import ROOT
-from reallog import motion, real_log, split, write_csv
+from reallog import motion, plain_csv, real_log, split, write_csv
 
 from hil_runner.cli import main
 from hil_runner.identify import identify, load_samples
@@ -263,11 +263,7 @@ def test_the_block_bootstrap_widens_where_the_model_is_wrong(arm, tmp_path):
     wrong = noisy + 0.3 * np.tanh(qd / 0.05)
     ratios = []
     for name, torque in (("clean", noisy), ("wrong", wrong)):
-        path = tmp_path / f"{name}.csv"
-        head = ["t"] + [f"q{i + 1}" for i in range(m.n)] + [f"tau{i + 1}" for i in range(m.n)]
-        data = np.column_stack([t, q, torque])
-        path.write_text(",".join(head) + "\n" + "\n".join(
-            ",".join(repr(float(v)) for v in r) for r in data) + "\n")
+        path = plain_csv(tmp_path / f"{name}.csv", t, q, torque)
         r = identify(pkg, load_samples([path], pkg, 10.0), "wls")
         ratios.append(np.median(r.boot / r.std))
     assert 0.6 < ratios[0] < 1.6, ratios
