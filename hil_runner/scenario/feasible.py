@@ -127,3 +127,35 @@ def box_holds_estimates(r: Reader, configs: dict) -> None:
                                                   " widen scale_min/scale_max or change "
                                                   f"estimates.{key}")
                 return
+
+
+FAR = 0.1  # K_jj under this share of a joint's friction (its torque per rad/s): warned
+
+
+def gains_against_friction(pkg: Package, configs: dict, ts: float) -> list[str]:
+    """Warnings where a law's K is far under a joint's friction: any error in the
+    friction estimate then becomes a velocity error the loop hardly corrects until the
+    adaptation has learnt it (a light wrist with 1 N m s/rad of friction and K =
+    0.012 drifted 1.2 rad in orientation); said with what the period allows and what
+    to do. One warning per joint, naming the laws."""
+    from .tuning import FRICTION_TS, joint_friction
+
+    low: dict[int, list[tuple[str, float, float]]] = {}
+    for kind, cfg in configs.items():
+        K = getattr(cfg, "K", None)
+        if K is None or not np.all(np.isfinite(K)):
+            continue
+        friction = joint_friction(cfg.a_d0, pkg.manifest["a_d"], pkg.n)
+        for j in np.flatnonzero(np.diag(K) < FAR * friction):
+            low.setdefault(int(j), []).append((kind, float(K[j, j]), float(friction[j])))
+    out = []
+    for j, rows in sorted(low.items()):
+        name = pkg.manifest["joints"][j]["name"]
+        laws = ", ".join(f"{k} {v:.3g}" for k, v, _ in rows)
+        out.append(f"gains: joint {name}'s K ({laws}) is under {FAR:g} of its friction "
+                   f"{rows[0][2]:.3g} (viscous plus Coulomb per rad/s, of the initial "
+                   "estimates): its velocity follows the friction estimate's error until "
+                   "the adaptation has learnt it. Start from identified friction (hil-run "
+                   "identify), give K: auto (it raises a joint's bandwidth for its friction "
+                   f"up to {FRICTION_TS / ts:.3g} 1/s at this ts), or a shorter ts")
+    return out

@@ -54,12 +54,12 @@ def normalised(r: Reader, key: str, value: Any, path: tuple, ts: float,
 
 
 def resolve(r: Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
-            duration: float) -> dict:
+            duration: float, ts: float | None = None) -> dict:
     """The normalised gains as matrices, from the model at q0 and along x_d(t); a
     located error where the estimates make that impossible (a singular J or M)."""
     try:
         with np.errstate(all="ignore"):
-            return _resolved(r, pkg, configs, pending, traj, q0, duration)
+            return _resolved(r, pkg, configs, pending, traj, q0, duration, ts)
     except np.linalg.LinAlgError as exc:
         problem = f"singular matrix ({exc})"
     except ValueError as exc:
@@ -71,7 +71,7 @@ def resolve(r: Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.
 
 
 def _resolved(r: Reader, pkg: Package, configs: dict, pending: dict, traj, q0: np.ndarray,
-              duration: float) -> dict:
+              duration: float, ts: float | None) -> dict:
     plant = pkg.plant
     rows, m = position_axes(pkg.manifest["task"]), pkg.m
     # the nominal motion (64 Newton solves) only where an adaptation gain needs it
@@ -87,7 +87,8 @@ def _resolved(r: Reader, pkg: Package, configs: dict, pending: dict, traj, q0: n
             r.error(("estimates", "a_d"), "M(q0) of the initial estimates is not positive "
                                           "definite: K cannot be scaled from it")
             raise ScenarioError(r.problems)
-        K = tuning.k_of(forms["K"][0], M) if "K" in forms else cfg.K
+        friction = tuning.joint_friction(cfg.a_d0, pkg.manifest["a_d"], pkg.n)
+        K = tuning.k_of(forms["K"][0], M, friction, ts) if "K" in forms else cfg.K
         bandwidth = forms["K"][0] if "K" in forms else \
             float(np.trace(np.linalg.solve(M, K))) / len(q0)
         W = tuning.w_auto(plant, q0, rows, m) if "W" in forms else cfg.W

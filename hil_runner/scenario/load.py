@@ -28,6 +28,7 @@ from ..package import Package
 from .definitions import ESTIMATE_KEYS, PLANT_KEYS, STOP_KEYS, TOP_KEYS, Scenario, ScenarioError
 from .feasible import (
     box_holds_estimates,
+    gains_against_friction,
     holds_against_gravity,
     path_in_reach,
     start_state,
@@ -116,7 +117,8 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     if r.problems:
         raise ScenarioError(r.problems)
     if any(pending.values()):
-        configs = resolve(r, pkg, configs, pending, traj, q0, duration)
+        configs = resolve(r, pkg, configs, pending, traj, q0, duration, ts)
+    warnings += gains_against_friction(pkg, configs, ts)
     return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,
                     q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
                     stop_position_error=stop, warnings=warnings)

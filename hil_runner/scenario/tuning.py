@@ -88,8 +88,42 @@ def mass_matrix(plant, q: np.ndarray, a_d: np.ndarray) -> np.ndarray:
     return 0.5 * (M + M.T)
 
 
-def k_of(bandwidth: float, M: np.ndarray) -> np.ndarray:
-    return bandwidth * M
+FRICTION_FACTOR = 2.0  # K_jj at least this many times a joint's friction...
+V_REF = 1.0  # rad/s (m/s): ...its viscous coefficient plus its Coulomb over this speed
+FRICTION_TS = 0.15  # the floor's own bandwidth at most this over Ts (half the ringing)
+
+
+def joint_friction(a_d: np.ndarray, pkg_a_d: list[dict], n: int) -> np.ndarray:
+    """Per joint, fv + fc / V_REF (N m s/rad) of the estimates a_d: the torque per unit
+    velocity error the friction terms carry (a Coulomb friction's over V_REF)."""
+    out = np.zeros(n)
+    for e, v in zip(pkg_a_d, a_d, strict=True):
+        formula = e["formula"]
+        for stem, scale in (("fv_", 1.0), ("fc_", 1.0 / V_REF)):
+            if e["kind"] == "friction" and formula.startswith(stem) and \
+                    formula[len(stem):].isdigit():
+                out[int(formula[len(stem):]) - 1] += abs(float(v)) * scale
+    return out
+
+
+def k_of(bandwidth: float, M: np.ndarray, friction: np.ndarray | None = None,
+         ts: float | None = None) -> np.ndarray:
+    """K = bandwidth M(q0), each joint's bandwidth raised where its friction would
+    dwarf that K: K = S M S with S = diag(sqrt(omega_j)), omega_j = max(bandwidth,
+    FRICTION_FACTOR friction_j / M_jj), at most FRICTION_TS / ts (symmetric, positive
+    definite). A friction estimate's error dF gives a velocity error dF / (K + fv): a
+    light wrist with 1 N m s/rad of friction got K = 0.012 from 20 M(q0) and its
+    orientation drifted 1.2 rad."""
+    if friction is None or ts is None or not np.any(friction > 0):
+        return bandwidth * M
+    need = FRICTION_FACTOR * friction / np.maximum(np.diag(M), 1e-300)
+    omega = np.minimum(np.maximum(bandwidth, need), max(bandwidth, FRICTION_TS / ts))
+    if np.all(omega == bandwidth):
+        return bandwidth * M
+    S = np.sqrt(omega)
+    K = S[:, None] * M * S[None, :]
+    return 0.5 * (K + K.T)
+
 
 
 def reach(plant, q0: np.ndarray, position_rows: list[int]) -> float:

@@ -98,3 +98,74 @@ def test_tune_freezes_the_resolved_gains_as_numbers(tmp_path):
     again = CliRunner().invoke(main, ["tune", "--robot", robot, "--scenario", str(src),
                                       "--out", str(out)])
     assert again.exit_code == 2 and "exists" in again.output
+
+
+def test_auto_k_rises_for_friction_within_what_the_period_allows():
+    """K = bandwidth M(q0), but a joint whose friction (viscous plus Coulomb per rad/s)
+    would dwarf that K gets a higher bandwidth, up to FRICTION_TS / ts; K stays
+    symmetric positive definite, and without friction it is bandwidth M exactly."""
+    from hil_runner.scenario import tuning
+
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(4, 4))
+    M = 1e-4 * A @ A.T + np.diag([2.0, 1.0, 0.5, 0.002])  # a light last joint
+    assert np.array_equal(tuning.k_of(20.0, M, np.zeros(4), 1e-3), 20.0 * M)
+    friction = np.array([0.0, 0.0, 0.0, 1.0])
+    K = tuning.k_of(20.0, M, friction, 1e-3)
+    np.testing.assert_allclose(K, K.T, rtol=0, atol=0)
+    assert np.linalg.eigvalsh(K).min() > 0
+    cap = tuning.FRICTION_TS / 1e-3
+    assert K[3, 3] == pytest.approx(min(tuning.FRICTION_FACTOR * 1.0, cap * M[3, 3]))
+    np.testing.assert_allclose(K[:3, :3], 20.0 * M[:3, :3], rtol=1e-12)
+
+
+def test_a_k_far_under_a_joints_friction_is_warned_about(tmp_path):
+    """scara4-circle's tool roll with K a fiftieth of its own: under a tenth of its
+    friction, which the loader says (once per joint, naming both laws) with what to do;
+    the scenario as shipped draws no such warning."""
+    pkg = load_package(ROOT / "generated" / "scara4")
+    assert not any("friction" in w for w in
+                   load_scenario(ROOT / "scenarios" / "scara4-circle.yaml", pkg).warnings)
+    text = (ROOT / "scenarios" / "scara4-circle.yaml").read_text()
+    assert "  K: [40.0, 12.0, 60.0, 0.01]" in text
+    path = tmp_path / "weak.yaml"
+    path.write_text(text.replace("  K: [40.0, 12.0, 60.0, 0.01]",
+                                 "  K: [40.0, 12.0, 60.0, 0.0002]"))
+    said = [w for w in load_scenario(path, pkg).warnings if "friction" in w]
+    assert len(said) == 1 and "tool_roll" in said[0] and "rv " in said[0], said
+    assert "K: auto" in said[0] and "hil-run identify" in said[0], said
+
+
+def test_gains_auto_converge_on_a_ur5_with_real_joint_friction(tmp_path):
+    """The UR5 of example-robot-data with 1 N m of Coulomb and 1 N m s/rad of viscous
+    friction on every joint (the new-arm report's), pose task: 20 M(q0) gave its wrist
+    K = 0.27 against 1.6 of friction (the initial estimates'); the friction floor
+    raises it to what the 2 ms period allows, and RV and RVS converge in position and
+    orientation with gains: auto."""
+    import yaml
+    from conftest import ur5_urdf
+
+    from generator.emit.package_files import render_package, write_package
+    from generator.robot_model import build_model
+    from generator.spec import parse_spec
+    from generator.spec.urdf import spec_text
+
+    doc = yaml.safe_load(spec_text(ur5_urdf(), "base_link", "tool0", name="ur5",
+                                   task=["x", "y", "z", "rx", "ry", "rz"],
+                                   uncertain=["o2_y", "o3_z"],
+                                   extra="payload: {mass: 0.5, position: tip}"))
+    for link in doc["links"]:
+        link["friction"] = {"viscous": 1.0, "coulomb": 1.0}
+    out = tmp_path / "ur5f"
+    write_package(render_package(build_model(parse_spec(yaml.safe_dump(doc))), "double"),
+                  out)
+    pkg = load_package(out)
+    sc = load_scenario(ROOT / "scenarios" / "ur5-pose.yaml", pkg)
+    M = tuning.mass_matrix(pkg.plant, sc.q0, sc.configs["rv"].a_d0)
+    K = sc.configs["rv"].K
+    assert K[5, 5] > 3 * tuning.AUTO_BANDWIDTH * M[5, 5], (K[5, 5], M[5, 5])
+    for law in ("rv", "rvs"):
+        s = simulate(out, ROOT / "scenarios" / "ur5-pose.yaml", law, build_dir=tmp_path).summary
+        assert not s["diverged"]["diverged"], (law, s["diverged"])
+        assert s["final_position_error"] < 2e-3, (law, s["final_position_error"])
+        assert s["final_orientation_error"] < 5e-3, (law, s["final_orientation_error"])
