@@ -306,13 +306,18 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
                (share, share))
     # checked on a file beside --out (its relative estimate files resolve as the final
     # one's will)
-    d, text, tracked = tracked_design(
+    d, text, tracked, failed = tracked_design(
         pkg, base, d, name, periods, controller, out.with_name(f".{out.name}.check"),
         lambda why: click.echo(f"  {controller.upper()} did not track it in SIL ({why}): "
                                f"amplitudes x {SHRINK}", err=True), hold)
     write_text(out, text)
-    write_text(report_path, report(pkg, base.name, d, tracked, hold))
+    write_text(report_path, report(pkg, base.name, d, tracked, hold, failed))
     figure(pkg, d, png)
+    click.echo(f"criterion {d.start:.4g} at the first guess, {d.iterations} SLSQP iterations"
+               f" ({d.status})" + (f"; held back by {'; '.join(d.binding)}" if d.binding
+                                   else ""), err=True)
+    if failed:
+        raise RunnerError(f"{failed} (written all the same: {out}, {report_path}, {png})")
     click.echo(f"condition of the column-scaled regressor: {d.base.condition:.3g} on "
                f"{base.name}'s circle, {d.realised.condition:.3g} on the excitation as "
                f"tracked; {controller.upper()} in SIL: mean position error "

@@ -63,6 +63,7 @@ FINE = 2000  # points per period of the final check
 DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}  # rad/s, m/s: where the spec has none
 TRIES, SHRINK = 6, 0.7  # closed-loop checks, and the amplitude factor between them
 SLACK = 1e-3  # of a limit: an iterate this close counts (the fine check then shrinks it)
+SMOOTH = 0.05  # the design's Coulomb sign: tanh(q_dot / (SMOOTH x the speed limit))
 
 
 @dataclass
@@ -90,6 +91,8 @@ class Design:
     shrunk: float  # how far the optimum was pulled back to keep within limits (1: not)
     times: np.ndarray  # one period at the scenario's ts
     tau: np.ndarray  # the torque q_d takes (inverse dynamics), at ``times``
+    start: float = math.nan  # the criterion at the first guess
+    binding: list[str] | None = None  # the constraints that held the optimum back
 
 
 def _scale(pkg: Package) -> np.ndarray:
@@ -142,21 +145,32 @@ class _Problem:
         self.vel = speed_limits(pkg)
         tau_max = next(iter(base.configs.values())).tau_max
         self.tau = np.where(np.asarray(tau_max, float) < 1e29, tau_max, math.inf)
+        self.axes = base.trajectory.axes
+        # the Coulomb columns (fc_j alone), designed on a smooth sign: sign(q_dot) at
+        # the motion's rest start gave SLSQP gradients of 8e3 against 1.7 elsewhere,
+        # and it stopped after 2 iterations ("Inequality constraints incompatible")
+        self.coulomb = [(c, int(e["formula"][3:]) - 1) for c, e in enumerate(pkg.manifest["a_d"])
+                        if e["kind"] == "friction" and e["formula"].startswith("fc_")
+                        and e["formula"][3:].isdigit()]
+        self.width = SMOOTH * self.vel
         self._z: np.ndarray | None = None
         self._eval: tuple | None = None
+        self.labels: list[str] = []  # one per constraint block: what it limits
 
     def trajectory(self, z: np.ndarray) -> Fourier:
         n, K = self.n, self.K
         return Fourier(period=self.period, center=z[:n].copy(),
                        sine=z[n:n + n * K].reshape(n, K).copy(),
                        cosine=z[n + n * K:].reshape(n, K).copy(),
-                       plant=self.pkg.plant, m=self.pkg.m)
+                       plant=self.pkg.plant, m=self.pkg.m, axes=self.axes)
 
     def _evaluate(self, z: np.ndarray) -> tuple:
         if self._z is not None and np.array_equal(z, self._z):
             return self._eval
         q, qd, qdd = self.trajectory(z).joints(self.times)
         H = self.k["regressor_id"](q, qd, qdd)  # (N, n, p)
+        for c, j in self.coulomb:
+            H[:, j, c] = np.tanh(qd[:, j] / self.width[j])
         tau = H @ self.a_d
         Hs = H.reshape(-1, H.shape[-1]) * self.scale
         sv = np.linalg.svd(Hs, compute_uv=False)
@@ -167,14 +181,22 @@ class _Problem:
         kappa = _kappa(self.k, q, self.a_k)
         # one constraint per sample (smooth in z, which SLSQP's linearisation needs),
         # each relative to its limit
-        g = []
+        g, labels = [], []
+        names = self.pkg.joint_names
         for i, (lo, hi) in self.pos:
             pad = POSITION_MARGIN * (hi - lo)
             g += [((hi - pad) - q[:, i]) / (hi - lo), (q[:, i] - (lo + pad)) / (hi - lo)]
-        for lim, v in ((self.shares[0] * self.vel, qd), (self.shares[1] * self.tau, tau)):
+            labels += [f"{names[i]}'s upper position limit (less {100 * POSITION_MARGIN:g} "
+                       "%)", f"{names[i]}'s lower position limit"]
+        for lim, v, what in ((self.shares[0] * self.vel, qd, "velocity"),
+                             (self.shares[1] * self.tau, tau, "torque")):
             for i in np.flatnonzero(np.isfinite(lim)):
                 g.append(1.0 - (v[:, i] / lim[i]) ** 2)
+                labels.append(f"{names[i]}'s {what} at --share of its limit "
+                              f"({lim[i]:.3g})")
         g.append(math.log(self.kappa_max) - np.log(kappa))
+        labels.append(f"cond(J) at most {KAPPA:g}x the base path's worst")
+        self.labels = labels
         g = np.concatenate(g)
         self._z, self._eval = z.copy(), (f, g)
         return self._eval
@@ -202,13 +224,24 @@ class _Problem:
     def objective(self, z: np.ndarray) -> float:
         return self._evaluate(z)[0]
 
+    def binding(self, z: np.ndarray, tol: float = 1e-3) -> list[str]:
+        """The constraints that hold the design back at z: each block (a joint's limit,
+        the conditioning bound) whose tightest sample is within tol of it."""
+        g = self.constraints(z)
+        N = len(self.times)
+        return [label for b, label in enumerate(self.labels)
+                if float(np.min(g[b * N:(b + 1) * N])) <= tol]
+
     def constraints(self, z: np.ndarray) -> np.ndarray:
         return self._evaluate(z)[1]
 
 
 def _start(problem: _Problem, base: Scenario, seed: int) -> np.ndarray:
     """A feasible first guess: centred on the base scenario's start pose, harmonics of
-    random phase with amplitudes falling as 1/k, halved until every constraint holds."""
+    random phase with amplitudes falling as 1/k, halved until every constraint holds.
+    (Guesses grown to 0.7 of the largest feasible size, the best of eight, ended in
+    worse optima or none: planar3 cond 255 against 70.8 from this one, and on the UR5
+    with joint friction SLSQP stalled at the first guess.)"""
     n, K = problem.n, problem.K
     rng = np.random.default_rng(seed)
     ranges = np.array([(lim[1] - lim[0]) if lim else 2.0 for lim in
@@ -317,7 +350,8 @@ def design(pkg: Package, base: Scenario, harmonics: int = 5, period: float = 10.
     bq = tracking_motion(pkg.plant, base.trajectory, base.q0, base_times)
     base_a = assess(kernels, pkg, *(np.tile(v, (reps, 1)) for v in bq))
     d = Design(problem.trajectory(z), criterion, int(res.nit), str(res.message), base_a,
-               base_a, base_a, factor, np.zeros(0), np.zeros((0, pkg.n)))
+               base_a, base_a, factor, np.zeros(0), np.zeros((0, pkg.n)),
+               problem.objective(z0), problem.binding(best[1]))
     return rated(pkg, d, base.ts, kernels=kernels)
 
 
@@ -335,4 +369,4 @@ def rated(pkg: Package, d: Design, ts: float, factor: float = 1.0,
     tau = kernels["regressor_id"](q, q_dot, q_ddot) @ pkg.a_d_values
     realised = assess(kernels, pkg, *tracking_motion(pkg.plant, traj, q[0], times))
     return Design(traj, d.criterion, d.iterations, d.status, designed, realised, d.base,
-                  d.shrunk * factor, times, tau)
+                  d.shrunk * factor, times, tau, d.start, d.binding)

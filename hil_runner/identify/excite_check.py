@@ -51,12 +51,14 @@ def track(pkg: Package, path, controller: str, duration: float | None = None) ->
 
 def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
                    controller: str, scratch, on_diverged=None, hold: bool = False
-                   ) -> tuple[Design, str, Tracked]:
-    """The design, its scenario text and how ``controller`` tracked it in SIL: what is
-    written is what the loader accepts and the controller follows, both checked on the
-    file ``scratch`` (removed after); where it diverges or a joint outruns its velocity
-    limit, the amplitudes are shrunk by SHRINK, up to TRIES times (``on_diverged(why)``
-    told each time)."""
+                   ) -> tuple[Design, str, Tracked, str | None]:
+    """The design, its scenario text, how ``controller`` tracked it in SIL, and None,
+    or what went wrong: what is written is what the loader accepts and the controller
+    follows, both checked on the file ``scratch`` (removed after); where it diverges or
+    a joint outruns its velocity limit, the amplitudes are shrunk by SHRINK, up to
+    TRIES times (``on_diverged(why)`` told each time). Where it never tracks, the last
+    try comes back with the reason, for the caller to write all the same (a design
+    that took minutes is not thrown away)."""
     from pathlib import Path
 
     scratch = Path(scratch)
@@ -72,13 +74,14 @@ def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: 
             tracked = track(pkg, scratch, controller)
             why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
             if not why:
-                return d, text, tracked
+                return d, text, tracked, None
+            last = (d, text, tracked)
             if on_diverged:
                 on_diverged(why)
             d = rated(pkg, d, base.ts, SHRINK)
     finally:
         scratch.unlink(missing_ok=True)
     hint = "" if hold else ", hold the estimates (--hold-estimates)"
-    raise RunnerError(f"{controller.upper()} with {base.name}'s gains did not track the "
-                      f"excitation even at {d.shrunk:.2g} of its amplitudes ({why}): lower "
-                      f"--share, lengthen --period{hint}, or tune the gains")
+    return (*last, f"{controller.upper()} with {base.name}'s gains did not track the "
+                   f"excitation even at {last[0].shrunk:.2g} of its amplitudes ({why}): "
+                   f"lower --share, lengthen --period{hint}, or tune the gains")

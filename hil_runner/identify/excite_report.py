@@ -18,7 +18,7 @@ def _num(x: float) -> str:
 
 
 def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
-           held: bool = False) -> str:
+           held: bool = False, failed: str | None = None) -> str:
     tr = d.trajectory
     limits, names = speed_limits(pkg), pkg.joint_names
     fast = int(np.argmax(tracked.top_speed / limits))
@@ -29,7 +29,11 @@ def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
             + (f"; pulled back to {d.shrunk:.3g} of the optimum's motion to keep within the "
                "limits between design points and for the controller to track"
                if d.shrunk < 1 else "")
-            + ".", "",
+            + f". The criterion went from {d.start:.4g} at the first guess to the "
+            "optimum's" + (f"; the constraints that held it back: {'; '.join(d.binding)}"
+                           if d.binding else "") + ".", "",
+            *([f"**The closed-loop check failed**: {failed}. The scenario is written all "
+               "the same, at the last amplitudes tried.", ""] if failed else []),
             f"{tracked.controller.upper()} with the base scenario's gains"
             + (", its dynamic estimates held (Gamma_d 0)" if held else "")
             + f", in SIL: mean position error {1e3 * tracked.mean_error:.3g} mm, "
@@ -71,7 +75,7 @@ def figure(pkg: Package, d: Design, path: Path) -> None:
     joints = pkg.manifest["joints"]
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for ax, data, key, label in ((axes[0], q, "position_limits", "q_d (rad, m)"),
-                                 (axes[1], q_dot, "velocity_limit", "q_dot_d (1/s)"),
+                                 (axes[1], q_dot, "velocity_limit", "q_dot_d (rad/s, m/s)"),
                                  (axes[2], tau, "torque_limit", "tau (N m, N)")):
         for i, j in enumerate(joints):
             line, = ax.plot(times, data[:, i], lw=1.2, label=j["name"])

@@ -77,14 +77,18 @@ class Fourier:
 
     def as_yaml(self, indent: str = "  ") -> list[str]:
         """The trajectory's lines of a scenario file (under ``trajectory:``), every
-        number to its last bit."""
+        number to its last bit, and the figures' plane where it is not the default."""
         def row(v) -> str:
             return "[" + ", ".join(repr(float(x)) for x in v) + "]"
 
+        names = getattr(self.plant, "TASK_NAMES", None)
+        axes = [f"{indent}axes: [{names[self.axes[0]]}, {names[self.axes[1]]}]"] \
+            if names and tuple(self.axes) != (0, 1) else []
         return [f"{indent}type: fourier", f"{indent}period: {float(self.period)!r}",
                 f"{indent}center: {row(self.center)}",
                 f"{indent}sine:", *[f"{indent}  - {row(r)}" for r in self.sine],
-                f"{indent}cosine:", *[f"{indent}  - {row(r)}" for r in self.cosine]]
+                f"{indent}cosine:", *[f"{indent}  - {row(r)}" for r in self.cosine],
+                *axes]
 
 
 def highest_turn(harmonics: int, period: float, ts: float) -> float:

@@ -229,10 +229,11 @@ def test_hold_estimates_writes_gamma_d_zero_and_the_rest_of_the_base(tmp_path):
 def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, monkeypatch):
     """The closed-loop check holds the tracked run to the velocity limits, not only to
     staying bounded: with limits under what any SIL run reaches, every try is shrunk,
-    each told why, and at the end a refusal names the joints and the ways out."""
+    each told why, and at the end the reason names the joints and the ways out; the
+    command writes the scenario, its report and figure all the same (a design is not
+    thrown away) and exits 2 saying so."""
     from hil_runner.identify import excite as ex
     from hil_runner.identify import excite_check as check
-    from hil_runner.package import RunnerError
 
     pkg = load_package(PLANAR3)
     base = load_scenario(ROOT / "scenarios" / "paper.yaml", pkg)
@@ -240,19 +241,27 @@ def test_a_joint_outrunning_its_limit_in_the_loop_shrinks_the_design(tmp_path, m
     told: list[str] = []
     # the design kept its own limits; only the loop's check sees these
     monkeypatch.setattr(check, "speed_limits", lambda p: np.full(p.n, 1e-3))
-    with pytest.raises(RunnerError) as err:
-        check.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml",
-                             told.append)
+    last, text, tracked, failed = check.tracked_design(
+        pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", told.append)
     # (the full design diverges first: a position error over the stop's)
     assert len(told) == ex.TRIES and "joint speeds over their limits" in told[-1], told
     assert "link1" in told[-1] and "(limit 0.001)" in told[-1], told[-1]
-    msg = str(err.value)
-    assert "did not track" in msg and told[-1] in msg and "--hold-estimates" in msg, msg
+    assert "did not track" in failed and told[-1] in failed and "--hold-estimates" in failed
+    assert "trajectory:" in text and last.shrunk < 1
     assert not (tmp_path / "check.yaml").exists()
     # held, the hint is not repeated
-    with pytest.raises(RunnerError) as err:
-        check.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml", hold=True)
-    assert "--hold-estimates" not in str(err.value), err.value
+    *_, failed = check.tracked_design(pkg, base, d, "exc", 1, "rv", tmp_path / "check.yaml",
+                                      hold=True)
+    assert "--hold-estimates" not in failed, failed
+    # the command: files written, exit 2, the reason said
+    out = tmp_path / "exc.yaml"
+    res = CliRunner().invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                                    "--harmonics", "3", "--period", "4", "--max-iterations",
+                                    "30", "--out", str(out)])
+    assert res.exit_code == 2 and "written all the same" in res.output, res.output
+    for f in (out, tmp_path / "exc-report.md", tmp_path / "exc.png"):
+        assert f.is_file(), f
+    assert "closed-loop check failed" in (tmp_path / "exc-report.md").read_text()
 
 
 def test_the_shipped_excitation_runs_on_the_host_firmware_as_in_float_sil(tmp_path):
@@ -308,3 +317,21 @@ def test_an_out_that_cannot_be_written_is_refused_before_the_design(tmp_path, wh
     assert ("does not exist" in res.output or "is a file" in res.output
             or "is a folder" in res.output or "is a directory" in res.output), res.output
     assert (tmp_path / "a-file").read_text() == "mine"
+
+
+def test_the_excitation_keeps_the_base_scenarios_plane_and_says_what_held_it(tmp_path):
+    """puma560-circle draws its circle in the y-z plane: the written excitation keeps
+    those axes for its figures (it fell back to x-y), and the design names the limits
+    its optimum sits on."""
+    from hil_runner.identify import excite as ex
+    from hil_runner.identify.excite_scenario import scenario_text
+
+    pkg = load_package(ROOT / "generated" / "puma560")
+    base = load_scenario(ROOT / "scenarios" / "puma560-circle.yaml", pkg)
+    d = ex.design(pkg, base, 2, 4.0, "cond", 0, 15)
+    assert tuple(d.trajectory.axes) == tuple(base.trajectory.axes) == (1, 2)
+    path = tmp_path / "exc.yaml"
+    path.write_text(scenario_text(base, d, "exc", 1, hold=True))
+    assert "axes: [y, z]" in path.read_text()
+    assert tuple(load_scenario(path, pkg).trajectory.axes) == (1, 2)
+    assert isinstance(d.binding, list) and np.isfinite(d.start)
