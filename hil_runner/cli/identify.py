@@ -135,7 +135,7 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, topic, col
     if check is not None:
         figure(pkg, check, png)
     _tell(pkg, method, samples, result, check)
-    for text in warnings(pkg, result, check):
+    for text in warnings(pkg, result, check, reads=[r for *_, r in samples.filtering]):
         click.echo(f"hil-run: warning: {text}", err=True)
     click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
 

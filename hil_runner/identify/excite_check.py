@@ -14,6 +14,8 @@ from ..scenario import Scenario
 from .excite import SHRINK, TRIES, Design, rated, speed_limits
 from .excite_scenario import scenario_text
 
+CHECK_PERIODS = 3  # periods of the written scenario the closed-loop check runs at most
+
 
 @dataclass
 class Tracked:
@@ -25,6 +27,7 @@ class Tracked:
     mean_error: float  # m, of the position rows over the run
     saturated: int  # steps the torque limits clipped
     top_speed: np.ndarray  # per joint, the largest |q_dot| over the run
+    seconds: float = math.nan  # how long the checked run was
 
     def too_fast(self, limits: np.ndarray, names: list[str]) -> str:
         """Which joints outran their velocity limit, said; '' if none did."""
@@ -46,7 +49,8 @@ def track(pkg: Package, path, controller: str, duration: float | None = None) ->
     return Tracked(controller, log.diverged, log.diverged_reason,
                    math.nan if mean is None else float(mean),
                    int(log.stats.get("faults", {}).get("saturated", {}).get("steps", 0)),
-                   np.max(np.abs(log.q_dot), axis=0))
+                   np.max(np.abs(log.q_dot), axis=0),
+                   float(log.t[-1]) if len(log.t) else 0.0)
 
 
 def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: int,
@@ -71,7 +75,9 @@ def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: 
             except OSError as exc:
                 raise RunnerError(f"{scratch}: cannot write the scenario to check ({exc})"
                                   ) from None
-            tracked = track(pkg, scratch, controller)
+            # the first CHECK_PERIODS periods: --periods 1000 made it a 6-minute run
+            tracked = track(pkg, scratch, controller,
+                            min(periods, CHECK_PERIODS) * d.trajectory.period)
             why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
             if not why:
                 return d, text, tracked, None

@@ -36,7 +36,8 @@ def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
                "the same, at the last amplitudes tried.", ""] if failed else []),
             f"{tracked.controller.upper()} with the base scenario's gains"
             + (", its dynamic estimates held (Gamma_d 0)" if held else "")
-            + f", in SIL: mean position error {1e3 * tracked.mean_error:.3g} mm, "
+            + f", in SIL over its first {tracked.seconds:.4g} s: mean position error "
+            f"{1e3 * tracked.mean_error:.3g} mm, "
             f"{tracked.saturated} steps at a torque limit; nearest its velocity limit: "
             f"{names[fast]}, at most {tracked.top_speed[fast]:.3g} (limit "
             f"{limits[fast]:.3g}).", "",

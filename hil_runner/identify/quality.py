@@ -11,11 +11,21 @@ from ..package import Package
 POOR_CONDITION = 1e4  # column-scaled condition of the stacked regressor
 BAD_VALIDATION = 0.5  # of a joint's RMS torque
 POSES = 16  # random poses the identified mass matrix is checked at
+MODEL_ERROR = 3.0  # std_bootstrap over std, median: the residuals are a misfit
 
 
-def warnings(pkg: Package, result, check=None, rng_seed: int = 0) -> list[str]:
-    """Each warning a sentence with what to do; none for a fit that holds up."""
+def warnings(pkg: Package, result, check=None, rng_seed: int = 0,
+             reads: list[str] | None = None) -> list[str]:
+    """Each warning a sentence with what to do; none for a fit that holds up. ``reads``:
+    each source's signals (samples.filtering's: "sensed", "simulated", "file")."""
     out = []
+    if reads and all(r == "simulated" for r in reads):
+        out.append("the runs have no sensor models (their exact simulated states): every "
+                   "residual is the model's misfit (the period's discretisation, the "
+                   "filters), not noise, so the std column is no confidence interval (on "
+                   "planar3-excite's run p1 is 10 of its std off); for deviations that mean "
+                   "something, give the scenario sensor noise (plant.noise, encoder_counts, "
+                   "noise.tau)")
     loose = [(n, v, s) for n, v, s in zip(result.names, result.values, result.std,
                                           strict=True)
              if np.isfinite(s) and s > abs(v) > 0]
@@ -36,6 +46,16 @@ def warnings(pkg: Package, result, check=None, rng_seed: int = 0) -> list[str]:
                        + ", ".join(f"{100 * r:.0f} % off on {name}" for name, r in bad)
                        + " (of its RMS torque): the model does not describe these runs "
                        "(friction it lacks, a cutoff above the motion, other data?)")
+    boot = getattr(result, "boot", None)
+    if boot is not None:
+        ok = np.isfinite(boot) & (np.asarray(result.std) > 0)
+        ratio = float(np.median(boot[ok] / np.asarray(result.std)[ok])) if ok.any() else 0.0
+        if ratio > MODEL_ERROR:
+            out.append(f"the spread over time blocks (std_bootstrap) is {ratio:.3g} times the "
+                       "model-based deviations (median): the residuals are not the sensors' "
+                       "noise but a misfit of the model (friction or offsets it lacks, the "
+                       "filter's cutoff, a noise-free simulated run's discretisation): take "
+                       "std_bootstrap as the confidence, not std")
     if not _mass_positive(pkg, np.asarray(result.values, float), rng_seed):
         out.append("the identified parameters give a mass matrix that is not positive "
                    "definite at some poses: a scenario started from them is refused; "

@@ -335,3 +335,29 @@ def test_the_excitation_keeps_the_base_scenarios_plane_and_says_what_held_it(tmp
     assert "axes: [y, z]" in path.read_text()
     assert tuple(load_scenario(path, pkg).trajectory.axes) == (1, 2)
     assert isinstance(d.binding, list) and np.isfinite(d.start)
+
+
+def test_excite_into_a_missing_folder_is_refused_before_the_design(tmp_path):
+    """--out under a folder that does not exist failed only after the 40 s design."""
+    res = CliRunner().invoke(main, ["excite", "--robot", str(PLANAR3), "--scenario", "paper",
+                                    "--out", str(tmp_path / "nope" / "exc.yaml")])
+    assert res.exit_code == 2 and "does not exist" in res.output, res.output
+    assert "iteration" not in res.output  # refused before designing
+    assert not (tmp_path / "nope").exists()
+
+
+def test_the_closed_loop_check_runs_a_few_periods_whatever_periods_asks(tmp_path):
+    """--periods 1000 made the check a 6-minute run with no word: it runs the written
+    scenario's first CHECK_PERIODS periods, and the report says how long."""
+    from hil_runner.identify import excite as ex
+    from hil_runner.identify import excite_check as check
+    from hil_runner.identify.excite_report import report
+
+    pkg = load_package(PLANAR3)
+    base = load_scenario(ROOT / "scenarios" / "paper.yaml", pkg)
+    d = ex.design(pkg, base, 2, 4.0, "cond", 0, 10)
+    d, text, tracked, failed = check.tracked_design(pkg, base, d, "exc", 1000, "rv",
+                                                    tmp_path / "check.yaml")
+    assert "duration: 4000.0" in text
+    assert tracked.seconds <= check.CHECK_PERIODS * 4.0 + 1e-9, tracked.seconds
+    assert f"over its first {tracked.seconds:.4g} s" in report(pkg, "paper", d, tracked)

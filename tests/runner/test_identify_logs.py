@@ -333,3 +333,17 @@ def test_a_commanded_torque_held_over_its_period_is_read_as_a_runs(tmp_path):
     raw = identify(pkg, load_samples([csv], pkg, 5.0), "wls").values
     np.testing.assert_allclose(held, folder, rtol=1e-9, atol=1e-12)
     assert np.max(np.abs(raw - folder) / np.abs(folder)) > 1e-3
+
+
+def test_a_noise_free_runs_deviations_are_said_to_be_no_confidence(arm, log, tmp_path):
+    """On runs without sensor models every residual is the model's misfit: the std
+    column is no confidence interval there (p1 9.7 of its std off on the quick start's
+    run), and the warnings say so; a file's fit is not told that."""
+    from hil_runner.identify.quality import warnings
+
+    pkg, _ = arm
+    r = identify(pkg, load_samples([write_csv(tmp_path / "a.csv", log)], pkg, 8.0), "wls")
+    assert any("no sensor models" in w for w in warnings(pkg, r, reads=["simulated"]))
+    assert not any("no sensor models" in w for w in warnings(pkg, r, reads=["file"]))
+    assert not any("no sensor models" in w
+                   for w in warnings(pkg, r, reads=["simulated", "sensed"]))
