@@ -140,6 +140,14 @@ def identify(sources, robot, out, method, cutoff, decimate, validate, topic, col
     click.echo(f"hil-run: wrote {out}" + (f", {png}" if check is not None else ""), err=True)
 
 
+def _ordinal(k: int) -> str:
+    """1st, 2nd, 3rd, 4th, ... 11th, 12th, 13th, ... 21st, 22nd, 23rd ("every 23th")."""
+    if k == 1:
+        return "single"  # every single sample
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
 def _speeds(text: str | None) -> list[float] | None:
     if text is None:
         return None
@@ -155,7 +163,7 @@ def _tell(pkg, method: str, samples, result, check) -> None:
     for name, rep in zip(samples.sources, samples.logs, strict=True):
         if not rep.clean:
             click.echo(f"{name}: {rep.sentence()}", err=True)
-    cuts = sorted({f"{fc:.3g} Hz, every {k}{'st' if k == 1 else 'th'} sample kept"
+    cuts = sorted({f"{fc:.3g} Hz, every {_ordinal(k)} sample kept"
                    for fc, k, _ in samples.filtering})
     click.echo(f"filtered at {'; '.join(cuts)} ({samples.choice.why})", err=True)
     if any(read == "sensed" for *_, read in samples.filtering):

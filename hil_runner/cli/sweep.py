@@ -123,6 +123,7 @@ class SweepArgs:
     seed: int
     duration: float | None
     tolerance: float
+    orientation_tolerance: float
     precision: str
     workers: int | None
     scheduler: str | None
@@ -161,6 +162,10 @@ sweep_options = functools.partial(
     click.option("--tolerance", type=Number(0.0, 1e6, low_open=True), default=1e-3,
                  show_default=True, help="A run converged: final position error below this "
                  "(m) and no divergence."),
+    click.option("--orientation-tolerance", type=Number(0.0, 10.0, low_open=True),
+                 default=1e-2, show_default=True, metavar="RAD",
+                 help="Pose tasks: a converged run's final orientation error (the angle of "
+                      "log(R R_d^T)) is also below this (rad)."),
     precision_option,
     click.option("--workers", type=click.IntRange(1, 1024), default=None,
                  help="Local processes (default: one per core; 1 runs in this process)."),
@@ -221,7 +226,8 @@ def sweep(a: SweepArgs):
     jobs = [ex.Job(sample=i, controller=c, values=tuple(v.items()), seed=sd,
                    robot=str(pkg.path.resolve()), scenario=str(sc_path),
                    precision=a.precision, duration=s.duration, tolerance=a.tolerance,
-                   build_dir=str(build), keep=str(kept) if kept else "")
+                   build_dir=str(build), keep=str(kept) if kept else "",
+                   orientation_tolerance=a.orientation_tolerance)
             for i, v, sd in samples_ for c in names]
     try:
         _run_and_write(a, s, names, parsed, samples_, jobs, kept)
@@ -259,6 +265,7 @@ def _run_and_write(a: SweepArgs, s, names: list[str], parsed: list, samples_: li
             "controllers": names, "vary": [v.text() for v in parsed], "mode": a.mode,
             "samples": len(samples_), "points": a.points if a.mode == "grid" else None,
             "seed": a.seed, "duration": s.duration, "tolerance": a.tolerance,
+            "orientation_tolerance": a.orientation_tolerance,
             "precision": a.precision, "planned": len(jobs), "completed": len(rows),
             "interrupted": interrupted, "executor": where, "wall_time": wall,
             "runs_per_second": len(rows) / wall if wall else None,

@@ -165,7 +165,10 @@ def one_line(s: dict) -> str:
     if stop.get("interrupted"):
         state = f"INTERRUPTED after {s.get('simulated', 0):.3f} s ({stop['reason']}); " + state
     faults = ", ".join(f"{k} x{v['steps']}" for k, v in s["faults"].items()) or "no faults"
-    rtf = s.get("real_time_factor")
-    speed = f", {rtf:.0f}x real time" if rtf else ""
+    rtf, wall = s.get("real_time_factor"), s.get("wall_time")
+    # the loop's own pace (a first run's compile is outside it): "77x real time" read
+    # as the command's for a 46 s command, and ".0f" printed 0.46 as "0x"
+    speed = f", {s.get('simulated', 0):.3g} s simulated in {wall:.3g} s of the loop " \
+            f"({rtf:.3g}x real time)" if rtf and wall else ""
     return f"{s['controller'].upper()} {s['scenario']} ({s['mode']}, {s['precision']}): " \
            f"{state}; {faults}{speed}"

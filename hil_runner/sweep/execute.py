@@ -37,6 +37,9 @@ class Job:
     tolerance: float
     build_dir: str
     keep: str = ""  # a folder to keep the run's own folder in (--keep-runs), or ""
+    # a pose package's run converged only with its final orientation error under this
+    # (rad) too; position tasks have none
+    orientation_tolerance: float = math.inf
 
 
 _CACHE: dict[tuple, tuple] = {}
@@ -77,7 +80,9 @@ def run_one(job: Job) -> dict:
         else np.zeros(0)
     final = s["final_position_error"]
     diverged = bool(s["diverged"]["diverged"])
-    converged = not diverged and final is not None and final < job.tolerance
+    turn = s.get("final_orientation_error")
+    converged = not diverged and final is not None and final < job.tolerance and \
+        (turn is None or turn < job.orientation_tolerance)
     status = "diverged" if diverged else "converged" if converged else "not converged"
     max_torque = s["max_torque"]
     return {**row, "status": status, "converged": converged, "diverged": diverged,

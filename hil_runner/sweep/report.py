@@ -87,7 +87,10 @@ def tables(meta: dict) -> str:
     lines = [f"# Sweep {meta['name']}: {meta['scenario']} on {meta['robot']}", "",
              f"{meta['completed']} of {meta['planned']} runs, mode {meta['mode']}, seed "
              f"{meta['seed']}, {meta['duration']:g} s each; converged: final position error "
-             f"< {meta['tolerance'] * 1e3:g} mm and no divergence.", "",
+             f"< {meta['tolerance'] * 1e3:g} mm"
+             + (f", final orientation error < {meta['orientation_tolerance'] * 1e3:g} mrad"
+                if pose and meta.get("orientation_tolerance") is not None else "")
+             + " and no divergence.", "",
              "Varied: " + ", ".join(f"`{v}`" for v in meta["vary"]), "",
              "| controller | runs | converged | rate | diverged | not converged | rejected "
              "| final error p05 / p50 / p95 (mm) |" + head,

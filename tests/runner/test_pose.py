@@ -368,6 +368,14 @@ def test_a_pose_sweep_reports_the_orientation_error(ur5, tmp_path, build):
             "planned": 2, "mode": "mc", "seed": 0, "duration": 1.0, "tolerance": 1e-2,
             "vary": ["payload=1:1.5"], "rates": rates(rows, ["rv"])}
     assert meta["rates"]["rv"]["converged"] == 2
+    # converged asks the orientation too: under a tolerance no run meets, none is
+    strict = sw.run_one(sw.Job(sample=0, controller="rv", values=(("payload", 1.0),),
+                               seed=0, robot=str(ur5), scenario=str(SCENARIO),
+                               precision="double", duration=1.0, tolerance=1e-2,
+                               build_dir=str(build),
+                               orientation_tolerance=0.5 * rows[0]["final_orientation_error"]))
+    assert strict["status"] == "not converged" and not strict["converged"], strict
+    assert strict["final_position_error"] == rows[0]["final_position_error"]
     table = tables(meta)
     assert "orientation p05 / p50 / p95 (mrad)" in table
     median = np.median([r["final_orientation_error"] for r in rows]) * 1e3
