@@ -168,7 +168,8 @@ def one_line(s: dict) -> str:
     rtf, wall = s.get("real_time_factor"), s.get("wall_time")
     # the loop's own pace (a first run's compile is outside it): "77x real time" read
     # as the command's for a 46 s command, and ".0f" printed 0.46 as "0x"
+    factor = f"{rtf:.0f}" if rtf and rtf >= 100 else f"{rtf:.3g}" if rtf else ""
     speed = f", {s.get('simulated', 0):.3g} s simulated in {wall:.3g} s of the loop " \
-            f"({rtf:.3g}x real time)" if rtf and wall else ""
+            f"({factor}x real time)" if rtf and wall else ""
     return f"{s['controller'].upper()} {s['scenario']} ({s['mode']}, {s['precision']}): " \
            f"{state}; {faults}{speed}"
