@@ -36,7 +36,10 @@ PLANTS = ("c", "python")
 
 def truth(pkg: Package) -> dict:
     return {"a_d": [float(v) for v in pkg.plant.A_D], "a_k": [float(v) for v in pkg.plant.A_K],
-            "a_d_names": pkg.a_d_names, "a_k_names": pkg.a_k_names}
+            "a_d_names": pkg.a_d_names, "a_k_names": pkg.a_k_names,
+            # what fig7 names its panels with: each base parameter's kind and formula
+            "a_d_kinds": [e["kind"] for e in pkg.manifest["a_d"]],
+            "a_d_formulas": [e["formula"] for e in pkg.manifest["a_d"]]}
 
 
 @dataclass

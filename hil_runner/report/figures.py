@@ -222,7 +222,9 @@ def _torques(R: _Runs) -> None:
 
 
 SMALL_MULTIPLES = 16  # more estimates than this: one small panel each (a 6-joint arm)
+MAX_PANELS = 20  # at most this many panels: the estimates that moved most
 WORST = 3  # the worst-estimated parameters, named in red
+KIND_ORDER = ("inertia", "mixed", "gravity", "friction", "length")
 
 
 def _ratios(s: dict, a: dict, key: str) -> np.ndarray:
@@ -276,41 +278,64 @@ def _estimates_two(R: _Runs) -> None:
 
 
 def _estimates_grid(R: _Runs, p: int, nk: int) -> None:
+    """One small panel per estimate; above MAX_PANELS (a 59-parameter arm's 61 panels
+    had 5 pt ticks and no formula), the MAX_PANELS that moved most over the run, grouped
+    by kind, each titled with its kind and formula."""
     from matplotlib.figure import Figure
     from matplotlib.ticker import MaxNLocator
 
     s0 = R.runs[0][0]
-    names = list(s0["truth"]["a_d_names"]) + list(s0["truth"]["a_k_names"])
-    cols = 6
-    rows = -(-len(names) // cols)
-    fig = Figure(figsize=(2.2 * cols, 1.6 * rows + 0.8))
-    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True)).ravel()
-    final_off = np.zeros(len(names))
+    truth = s0["truth"]
+    names = list(truth["a_d_names"]) + list(truth["a_k_names"])
+    kinds = list(truth.get("a_d_kinds") or ["base"] * p) + ["length"] * nk
+    formulas = list(truth.get("a_d_formulas") or [""] * p) + [""] * nk
+    final_off, moved = np.zeros(len(names)), np.zeros(len(names))
+    ratios = []
     for r, (s, a) in enumerate(R.runs):
         ratio = np.hstack([_ratios(s, a, "a_d"), _ratios(s, a, "a_k")])
+        ratios.append(ratio)
         if len(ratio) and r in R.scaled:
             final_off = np.maximum(final_off, np.abs(ratio[-1] - 1.0))
-        for k in range(len(names)):
-            axes[k].plot(a["t"], ratio[:, k], lw=0.8, color=f"C{r % 10}",
-                         label=short(s) if k == 0 else None)
+            moved = np.maximum(moved, np.max(np.abs(ratio - ratio[0]), axis=0))
+    shown = list(range(len(names)))
+    if len(names) > MAX_PANELS:
+        top = np.argsort(-moved, kind="stable")[:MAX_PANELS]
+        order = {k: i for i, k in enumerate(KIND_ORDER)}
+        shown = sorted(top, key=lambda k: (order.get(kinds[k], len(order)), k))
+    cols = min(5, len(shown))
+    rows = -(-len(shown) // cols)
+    fig = Figure(figsize=(2.6 * cols, 1.9 * rows + 0.9))
+    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True)).ravel()
+    for r, ((s, a), ratio) in enumerate(zip(R.runs, ratios, strict=True)):
+        for panel, k in enumerate(shown):
+            axes[panel].plot(a["t"], ratio[:, k], lw=0.8, color=f"C{r % 10}",
+                             label=short(s) if panel == 0 else None)
     worst = set(np.argsort(-final_off)[:WORST]) if np.any(final_off > 0) else set()
-    for k, axi in enumerate(axes):
-        if k >= len(names):
+    for panel, axi in enumerate(axes):
+        if panel >= len(shown):
             axi.set_visible(False)
             continue
+        k = shown[panel]
+        head = f"{names[k]} ({kinds[k]})" + (f": {final_off[k]:.2g} off" if k in worst
+                                              else "")
+        formula = formulas[k] if len(formulas[k]) <= 34 else formulas[k][:31] + "..."
         axi.axhline(1.0, color="k", lw=0.5)
-        axi.set_title(f"{names[k]}: {final_off[k]:.2g} off" if k in worst else names[k],
-                      fontsize=8, color="C3" if k in worst else "k")
-        axi.tick_params(labelsize=6)
+        axi.set_title(head + (f"\n{formula}" if formula else ""), fontsize=7,
+                      color="C3" if k in worst else "k")
+        axi.tick_params(labelsize=7)
         axi.yaxis.set_major_locator(MaxNLocator(4))
         axi.grid(alpha=0.3)
+        if panel >= len(shown) - cols:
+            axi.set_xlabel("t (s)", fontsize=7)
     if len(R.runs) > 1:
         axes[0].legend(fontsize=6)
-    fig.suptitle(f"Parameter estimates / true values ({p} base, {nk} kinematic; red: the "
-                 f"{min(WORST, len(worst))} farthest from 1 at the end)")
+    which = (f"the {len(shown)} of {len(names)} that moved most, by kind" if
+             len(shown) < len(names) else f"{p} base, {nk} kinematic")
+    fig.suptitle(f"Parameter estimates / true values ({which}; red: the "
+                 f"{min(WORST, len(worst))} farthest from 1 at the end)", fontsize=10)
     h = fig.get_figheight()
-    fig.subplots_adjust(left=0.04, right=0.99, top=1 - 0.6 / h, bottom=0.3 / h,
-                        wspace=0.35, hspace=0.45)
+    fig.subplots_adjust(left=0.05, right=0.99, top=1 - 0.75 / h, bottom=0.45 / h,
+                        wspace=0.3, hspace=0.75)
     R.save(fig, "fig7_estimates.png", fixed=True)
 
 

@@ -54,10 +54,20 @@ def test_fig6_draws_the_limits_and_fig7_a_panel_per_parameter(puma, monkeypatch,
     drawn = _drawn(monkeypatch, [(s, a)], tmp_path)
     p, nk = len(s["truth"]["a_d"]), len(s["truth"]["a_k"])
     panels = [ax for ax in drawn["fig7_estimates.png"].axes if ax.get_visible()]
-    assert len(panels) == p + nk > figures.SMALL_MULTIPLES
+    # past MAX_PANELS, the estimates that moved most over the run (a 59-parameter arm's
+    # 61 panels were unreadable), each titled with its kind and formula
+    assert p + nk > figures.MAX_PANELS and len(panels) == figures.MAX_PANELS
     red = [ax for ax in panels if ax.title.get_color() == "C3"]
     assert 1 <= len(red) <= figures.WORST
-    assert {ax.get_title().split(":")[0] for ax in panels} >= set(s["truth"]["a_d_names"][:3])
+    names = list(s["truth"]["a_d_names"]) + list(s["truth"]["a_k_names"])
+    truth = np.concatenate([s["truth"]["a_d"], s["truth"]["a_k"]])
+    est = np.hstack([a["a_d_hat"], a["a_k_hat"]]) / np.where(truth == 0, 1, truth)
+    moved = np.max(np.abs(est - est[0]), axis=0)
+    want = {names[k] for k in np.argsort(-moved, kind="stable")[:figures.MAX_PANELS]}
+    assert {ax.get_title().split(" ")[0] for ax in panels} == want
+    kinds = dict(zip(s["truth"]["a_d_names"], s["truth"]["a_d_kinds"], strict=True))
+    assert all(f"({kinds.get(ax.get_title().split(' ')[0], 'length')})" in ax.get_title()
+               for ax in panels)
     tau_axes = drawn["fig6_torques.png"].axes
     limits = s["torque_limits"]
     for k, axi in enumerate(tau_axes):
