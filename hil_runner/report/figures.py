@@ -116,14 +116,25 @@ def _tracking(R: _Runs) -> None:
         ax3.set_xlabel("x (m)")
         ax3.set_ylabel("y (m)")
         ax3.set_zlabel("z (m)")
+        # one scale on the three axes: matplotlib's own stretched a 10 cm circle into
+        # an ellipse
+        pts = np.vstack([a0["x_d"][:, xyz]] + [runs[r][1]["x"][:, xyz] for r in R.scaled])
+        mid = 0.5 * (pts.max(axis=0) + pts.min(axis=0))
+        half = 0.5 * max(float(np.max(pts.max(axis=0) - pts.min(axis=0))), 1e-9)
+        ax3.set_xlim(mid[0] - half, mid[0] + half)
+        ax3.set_ylim(mid[1] - half, mid[1] + half)
+        ax3.set_zlim(mid[2] - half, mid[2] + half)
+        ax3.set_box_aspect((1, 1, 1))
         ax3.set_title("Path in space")
     if pose:
         rot = [task.index(c) for c in ("rx", "ry", "rz")]
         axo = fig.add_subplot(1, panels, at)
         for r, (_, a) in enumerate(runs):
             dx = a["dx"] if "dx" in a else a["x"] - a["x_d"]
-            axo.semilogy(a["t"], np.maximum(np.linalg.norm(dx[:, rot], axis=1), 1e-12),
-                         lw=1, label=R.label(r))
+            err = np.linalg.norm(dx[:, rot], axis=1)
+            # a start on the orientation held is an exact 0, which a log axis would
+            # take down to 1e-12: left out, the axis spans the error there is
+            axo.semilogy(a["t"], np.where(err > 0, err, np.nan), lw=1, label=R.label(r))
         axo.set_xlabel("t (s)")
         axo.set_ylabel("|log(R R_d^T)| (rad)")
         axo.set_title("Orientation error")
@@ -169,10 +180,18 @@ def _task_errors(R: _Runs) -> None:
     """Figure 5: the task errors (a pose task's log holds its error dx, the orientation
     rows log(R R_d^T))."""
     task, units = R.task, R.units
+    # a pose task's orientation rows are log(R R_d^T)'s components, not differences of
+    # rx and rx_d
+    rows = {"rx": "x", "ry": "y", "rz": "z"}
+
+    def label(i: int) -> str:
+        if task[i] in rows:
+            return f"log(R R_d^T)_{rows[task[i]]} ({units[i]})"
+        return f"{task[i]} - {task[i]}_d ({units[i]})"
+
     _stacked(R, len(task),
              lambda a, i: a["dx"][:, i] if "dx" in a else a["x"][:, i] - a["x_d"][:, i],
-             lambda i: f"{task[i]} - {task[i]}_d ({units[i]})", "Task-space tracking errors",
-             "fig5_task_errors.png", 2.2)
+             label, "Task-space tracking errors", "fig5_task_errors.png", 2.2)
 
 
 def _torques(R: _Runs) -> None:

@@ -80,17 +80,30 @@ def test_fig6_draws_the_limits_and_fig7_a_panel_per_parameter(puma, monkeypatch,
 
 def test_a_pose_task_gets_an_orientation_panel(puma, monkeypatch, tmp_path):
     """A pose summary (made from the PUMA run's numbers: the figure code reads only
-    the task words and arrays) draws |log(R R_d^T)| over time."""
+    the task words and arrays) draws |log(R R_d^T)| over time, its exact zero at the
+    start left out of the log axis; the 3-D path on equal axes; fig5's rows named as
+    the components of log(R R_d^T)."""
     s, a = dict(puma.summary), dict(puma.arrays)
     s["task"] = ["x", "y", "z", "rx", "ry", "rz"]
     rng = np.random.default_rng(0)
     for key in ("x", "x_d"):
         a[key] = np.hstack([a[key], rng.normal(0, 1e-3, (len(a["t"]), 3))])
-    fig = _drawn(monkeypatch, [(s, a)], tmp_path)["fig4_tracking.png"]
+    a["x"][0, 3:] = a["x_d"][0, 3:]  # a start on the orientation held: an exact zero
+    drawn = _drawn(monkeypatch, [(s, a)], tmp_path)
+    fig = drawn["fig4_tracking.png"]
     assert fig.axes[-1].get_ylabel() == "|log(R R_d^T)| (rad)"
     t, err = fig.axes[-1].lines[0].get_data()
-    np.testing.assert_allclose(err, np.maximum(np.linalg.norm(a["x"][:, 3:] - a["x_d"][:, 3:],
-                                                              axis=1), 1e-12))
+    want = np.linalg.norm(a["x"][:, 3:] - a["x_d"][:, 3:], axis=1)
+    assert np.isnan(err[0])  # left out, not drawn at 1e-12 (which set the axis' bottom)
+    np.testing.assert_allclose(err[1:], want[1:])
+    # the 3-D panel has one scale on its three axes
+    ax3 = fig.axes[1]
+    spans = [np.diff(lim)[0] for lim in (ax3.get_xlim(), ax3.get_ylim(), ax3.get_zlim())]
+    np.testing.assert_allclose(spans, spans[0], rtol=1e-9)
+    # fig5's orientation rows are log(R R_d^T)'s components
+    labels = [ax.get_ylabel() for ax in drawn["fig5_task_errors.png"].axes]
+    assert labels[3:] == [f"log(R R_d^T)_{c} (rad)" for c in "xyz"], labels
+    assert labels[0] == "x - x_d (m)", labels
 
 
 def test_compare_labels_carry_mode_and_precision():
