@@ -43,7 +43,8 @@ def tables(runs: list[dict]) -> str:
             out.extend([f"## {title}: {name}", ""])
             head = ["t (s)"]
             for s, has_paper in papers:
-                head.append(f"ours: {short(s)}")
+                # "ours" only beside the paper's numbers: a user's arm has no "theirs"
+                head.append(f"ours: {short(s)}" if has_paper else short(s))
                 if has_paper:
                     head.append(f"the paper's {s['controller'].upper()} (printed)")
             out.append("| " + " | ".join(head) + " |")

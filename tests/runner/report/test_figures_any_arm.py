@@ -115,8 +115,9 @@ def test_compare_labels_carry_mode_and_precision():
 
 
 def test_tables_of_another_arm_have_no_paper_framing(puma):
-    """A 0.6 s PUMA run: no "Table 1/2/3" (that is the paper's numbering, beside its
-    printed values), and the RMS window is the run's own second half, not 5-10 s."""
+    """A 0.6 s PUMA run: no "Table 1/2/3" and no "ours:" (the paper's numbering and
+    framing, beside its printed values), and the RMS window is the run's own second
+    half, not 5-10 s."""
     from hil_runner.report.tables import tables
 
     s = puma.summary
@@ -124,6 +125,7 @@ def test_tables_of_another_arm_have_no_paper_framing(puma):
     assert s["rms_position_error_window"]["to"] == pytest.approx(0.6)
     text = tables([s])
     assert "Table 1" not in text and "Table 3" not in text and "5-10 s" not in text
+    assert "ours:" not in text  # "ours" only beside the paper's printed numbers
     assert "RMS pos err 0.3-0.6 s (m)" in text
 
 
