@@ -31,7 +31,7 @@ from .scenario import Scenario
 from .task_error import pose_error
 
 LOOPS = ("auto", "c", "python")
-PLANTS = ("c", "python")
+PLANTS = ("c", "python", "mujoco")
 
 
 def truth(pkg: Package) -> dict:
@@ -73,11 +73,36 @@ class Builds:
         if kind == "python" and not pkg.has("plant.py"):
             raise RunnerError(f"{pkg.path} has no plant.py: regenerate the package, or "
                               "run the compiled plant (--plant c)")
-        step = self._get(("plant", str(pkg.path), kind, sc.ts),
-                         lambda: PlantStep(pkg, sc.ts, self.build_dir) if kind == "c" else
-                         pyloop.PythonPlant(pkg, sc.ts))
+        unmodeled = sc.plant.unmodeled
+        if kind == "mujoco":
+            from .loop.mujoco_plant import MujocoPlant  # the optional engine, imported on use
+
+            # a sweep's runs differ in what is unmodeled: one MuJoCo model for each
+            key = ("plant", str(pkg.path), kind, sc.ts, repr(unmodeled))
+            step = self._get(key, lambda: MujocoPlant(pkg, sc.ts, unmodeled, self.build_dir))
+        else:
+            engine_only = unmodeled.engine_only()
+            if engine_only:
+                raise RunnerError(
+                    f"{sc.path}: plant.unmodeled.{engine_only[0]} is modelled by the MuJoCo "
+                    "plant only: run with --plant mujoco (pip install 'manipgen[mujoco]'), "
+                    f"or remove {', '.join(engine_only)} from plant.unmodeled")
+            step = self._get(("plant", str(pkg.path), kind, sc.ts),
+                             lambda: PlantStep(pkg, sc.ts, self.build_dir) if kind == "c"
+                             else pyloop.PythonPlant(pkg, sc.ts))
         step.payload_delta = sc.plant.payload_delta
         return step
+
+
+def plant_facts(builds: Builds, pkg: Package, sc: Scenario, kind: str) -> dict:
+    """summary.json's account of the plant a run stepped: its kind, the MuJoCo
+    engine's version and steps where it was MuJoCo, what plant.unmodeled added."""
+    out: dict = {"plant": kind}
+    if kind == "mujoco":
+        out["mujoco"] = builds.plant(pkg, sc, kind).describe()
+    if sc.plant.unmodeled.as_dict():
+        out["unmodeled"] = sc.plant.unmodeled.as_dict()
+    return out
 
 
 def controller(pkg: Package, sc: Scenario, kind: str, precision: str = "double",

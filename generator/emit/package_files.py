@@ -36,6 +36,7 @@ from . import casadi_file, controller, firmware, lanes
 from .c import CODEGEN_OPTIONS, operation_counts_from_c
 from .deliverables import render_deliverables
 from .environment import template_env, version, work_sizes
+from .mjcf import MJCF_FILE, render_mjcf
 from .plant_files import render_plant_py, render_plant_step
 from .targets import C_DOUBLE, C_FLOAT, C_TARGETS, c_targets
 
@@ -56,6 +57,7 @@ TEMPLATES = (
     ("package/example_main.c.j2", ("example_main.c",), "deliverables"),
     ("package/CMakeLists.txt.j2", ("CMakeLists.txt",), "deliverables"),
     ("package/Makefile.j2", ("Makefile",), "deliverables"),
+    ("mujoco.xml.j2", ("mujoco.xml",), "mjcf"),
 )
 
 
@@ -225,6 +227,8 @@ def _files_from_manifest(model: RobotModel, precision: str, env, fns: dict, klis
     # the spec itself, byte for byte (its sha256 is the manifest's): a package knows
     # what it was made from, wherever it is copied
     files[SPEC_COPY] = model.spec.text.encode("utf-8")
+    # the arm for an engine the derivation did not make (hil-run sil --plant mujoco)
+    files[MJCF_FILE] = render_mjcf(model.spec).encode()
     return files
 
 

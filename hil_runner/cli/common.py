@@ -179,9 +179,11 @@ def precision_option(fn):
 
 
 def plant_option(fn):
-    return click.option("--plant", "plant_kind", type=click.Choice(["c", "python"]),
+    return click.option("--plant", "plant_kind", type=click.Choice(["c", "python", "mujoco"]),
                         default="c", show_default=True,
-                        help="Compiled plant step (fast) or plant.py (readable).")(fn)
+                        help="Compiled plant step (fast), plant.py (readable), or the arm "
+                        "in MuJoCo (an engine the derivation did not make; with the "
+                        "scenario's plant.unmodeled; pip install 'manipgen[mujoco]').")(fn)
 
 
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bar.")

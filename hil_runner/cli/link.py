@@ -197,7 +197,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
             fw_log = lr.fw_stop()
     budget = lr.budget or _budget(pkg, sc.ts, pkg.default_baud, lr.telemetry_every,
                                   lr.on_target)
-    extra = {"plant": lr.plant_kind, "link": {
+    extra = {**runs.plant_facts(builds, pkg, sc, lr.plant_kind), "link": {
         "firmware": info, "runner_counts": dict(remote.counts), "budget": budget,
         "firmware_counts": fw_stats, "injected": dict(getattr(link, "injected", {})),
         "requested_faults": lr.faults, **remote.latency_summary()}}

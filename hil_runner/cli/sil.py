@@ -49,7 +49,8 @@ def sil(run: RunArgs, precision, plant_kind, loop):
                                                  plant=plant_kind, builds=builds,
                                                  progress=progress))
     info = runs.RunInfo(run.controller, "sil", precision, s.duration,
-                        {"plant": plant_kind, "loop": ran.loop}, run.figures == "png")
+                        {**runs.plant_facts(builds, s.pkg, s.scenario, plant_kind),
+                         "loop": ran.loop}, run.figures == "png")
     summary = runs.finish(s.pkg, s.scenario, ran, info, s.out, run.force)
     click.echo(one_line(summary))
     click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)

@@ -24,6 +24,7 @@ from .common import (
     Number,
     gather,
     guard,
+    plant_option,
     precision_option,
     quiet_option,
     robot_option,
@@ -133,6 +134,7 @@ class SweepArgs:
     quiet: bool
     fail_on_diverge: bool
     figures: str
+    plant_kind: str
 
 
 sweep_options = functools.partial(
@@ -186,6 +188,7 @@ sweep_options = functools.partial(
     click.option("--figures", type=click.Choice(["png", "none"]), default="png",
                  show_default=True, help="none: no figures (the table and sweep.json only). "
                  "A figure that cannot be drawn is a warning: the runs are written first."),
+    plant_option,
 )
 
 
@@ -217,7 +220,7 @@ def sweep(a: SweepArgs):
               kind="sweep")
     pkg, sc, out = s.pkg, s.scenario, s.out
     sc_path = sc.path.resolve()
-    pl.check_keys(pkg, parsed, names)
+    pl.check_keys(pkg, parsed, names, a.plant_kind)
     samples_ = pl.plan(parsed, a.mode, a.samples, a.points, a.seed, names)
     build = Path("build").resolve()
     # kept runs are written beside --out while the sweep runs, moved into it at the end
@@ -227,7 +230,7 @@ def sweep(a: SweepArgs):
                    robot=str(pkg.path.resolve()), scenario=str(sc_path),
                    precision=a.precision, duration=s.duration, tolerance=a.tolerance,
                    build_dir=str(build), keep=str(kept) if kept else "",
-                   orientation_tolerance=a.orientation_tolerance)
+                   orientation_tolerance=a.orientation_tolerance, plant=a.plant_kind)
             for i, v, sd in samples_ for c in names]
     try:
         _run_and_write(a, s, names, parsed, samples_, jobs, kept)
@@ -266,7 +269,8 @@ def _run_and_write(a: SweepArgs, s, names: list[str], parsed: list, samples_: li
             "samples": len(samples_), "points": a.points if a.mode == "grid" else None,
             "seed": a.seed, "duration": s.duration, "tolerance": a.tolerance,
             "orientation_tolerance": a.orientation_tolerance,
-            "precision": a.precision, "planned": len(jobs), "completed": len(rows),
+            "precision": a.precision, "plant": a.plant_kind,
+            "planned": len(jobs), "completed": len(rows),
             "interrupted": interrupted, "executor": where, "wall_time": wall,
             "runs_per_second": len(rows) / wall if wall else None,
             "rates": report.rates(rows, names), "columns": pl.columns([v.key for v in parsed]),

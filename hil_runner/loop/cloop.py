@@ -51,6 +51,7 @@ def covers(pkg: Package, scenario: Scenario, duration: float, plant_kind: str,
     """Whether the C loop runs this run (else the Python loop does). Any ``duration``
     is covered: a long run's log is decimated as the Python loop's is."""
     return (plant_kind == "c" and measurement_hook is None and not Sensors(scenario).active
+            and not scenario.plant.unmodeled.engine_only()
             and pkg.n <= MAX_DIM and pkg.m <= MAX_DIM
             and computed_in_c(scenario.trajectory))
 

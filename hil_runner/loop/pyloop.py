@@ -14,6 +14,7 @@ and on interruptions (SIGINT, SIGTERM, a lost link), and returns what it simulat
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -24,6 +25,7 @@ from ..bind.substeps import ZERO_STEP, plant_integration
 from ..package import Package, RunnerError
 from ..scenario import Scenario
 from .record import (
+    PLANT_SIGNALS,
     SENSED,
     Interrupted,
     Log,
@@ -61,17 +63,21 @@ class PythonPlant:
 
 
 class Sensors:
-    """Measurement model: true values, plus Gaussian noise and encoder quantisation."""
+    """Measurement model: true values, plus Gaussian noise and encoder quantisation,
+    read ``plant.unmodeled.delay`` whole periods late (a sensing delay: the controller
+    at step k reads what was measured at step k - delay, the first sample before)."""
 
     def __init__(self, scenario: Scenario):
         opts = scenario.plant
+        self.delay = opts.unmodeled.delay
+        self.history: deque = deque(maxlen=self.delay + 1)
         self.noise = opts.noise
         self.rng = np.random.default_rng(opts.seed)
         self.quantum = 2 * math.pi / opts.encoder_counts if opts.encoder_counts else None
         self.tau_noise = opts.tau_noise if opts.tau_noise is not None and \
             np.any(opts.tau_noise > 0) else None
         self.active = bool(self.quantum or any(self.noise.values())
-                           or self.tau_noise is not None)
+                           or self.tau_noise is not None or self.delay)
 
     def torque(self, tau: np.ndarray) -> np.ndarray:
         """What a torque sensor reads of the applied ``tau``."""
@@ -82,13 +88,34 @@ class Sensors:
     def __call__(self, q, q_dot, x, x_dot):
         if self.quantum:
             q = np.round(q / self.quantum) * self.quantum
+        read = (q, q_dot, x, x_dot)
         if self.noise:
             out = []
             for name, v in (("q", q), ("q_dot", q_dot), ("x", x), ("x_dot", x_dot)):
                 std = self.noise.get(name, 0.0)
                 out.append(v + self.rng.normal(0.0, std, v.shape) if std else v)
-            return tuple(out)
-        return q, q_dot, x, x_dot
+            read = tuple(out)
+        if not self.delay:
+            return read
+        self.history.append(tuple(np.array(v, float) for v in read))
+        return self.history[0]
+
+
+def _columns(pkg: Package, sensors: Sensors, signals_of: list[str]) -> dict:
+    """The log's columns: (shape of a row, dtype) by name."""
+    n, m = pkg.n, pkg.m
+    est = len(pkg.a_d_names) + len(pkg.a_k_names) + n
+    sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
+             "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
+             "tau": ((n,), float), "flags": ((), np.uint16), "est": ((est,), float)}
+    if sensors.active:  # what the sensors read beside the truth (identify reads these)
+        sizes.update({f"{k}_sensed": ((n,), float) for k in SENSED})
+    sizes.update({k: ((), float) for k in signals_of})
+    return sizes
+
+
+def _has_contact(scenario: Scenario) -> bool:
+    return scenario.plant.unmodeled.contact is not None
 
 
 def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration: float,
@@ -100,17 +127,15 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
     non-finite state or torque: the last row is then the last finite state; or the
     position error grown past ``stop.position_error`` beyond its value at t = 0), and on
     an interruption (SIGINT, SIGTERM, a lost link: ``Interrupted``)."""
-    n, m = pkg.n, pkg.m
+    n = pkg.n
     ts = scenario.ts
     steps = int(round(duration / ts))
     nk, p = len(pkg.a_k_names), len(pkg.a_d_names)
-    sizes = {"t": ((), float), "q": ((n,), float), "q_dot": ((n,), float),
-             "x": ((m,), float), "x_dot": ((m,), float), "x_d": ((m,), float),
-             "tau": ((n,), float), "flags": ((), np.uint16), "est": ((p + nk + n,), float)}
     sensors = Sensors(scenario)
-    if sensors.active:  # what the sensors read beside the truth (identify reads these)
-        sizes.update({f"{k}_sensed": ((n,), float) for k in SENSED})
-    rec = Recorder(steps, ts, sizes)
+    # a plant's own signals (the MuJoCo plant's table contact), recorded per row
+    signals_of = [k for k in PLANT_SIGNALS if getattr(plant, k, None) is not None
+                  and _has_contact(scenario)]
+    rec = Recorder(steps, ts, _columns(pkg, sensors, signals_of))
     stats = RunStats.of(pkg)
     pos = position_axes(pkg.manifest["task"])
     state = np.concatenate([scenario.q0, scenario.q_dot0])
@@ -151,6 +176,8 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
                 if sensed:
                     for name, v in zip(SENSED, read, strict=True):
                         main[f"{name}_sensed"][k] = v
+                for name in signals_of:
+                    main[name][k] = getattr(plant, name)
                 rec.rows = k + 1
             else:
                 est = controller.snapshot()
@@ -163,6 +190,8 @@ def run(pkg: Package, scenario: Scenario, controller, plant: Callable, duration:
                         if sensed:
                             for name, v in zip(SENSED, read, strict=True):
                                 arr[f"{name}_sensed"][i] = v
+                        for name in signals_of:
+                            arr[name][i] = getattr(plant, name)
                 stats.add(t, err, tau, flags)
             done = k + 1
             err0 = err if err0 is None else err0

@@ -15,6 +15,7 @@ FIELDS = ("t", "q", "q_dot", "x", "x_dot", "x_d", "tau", "flags", "a_d_hat", "a_
 # q_sensed and q_dot_sensed (what the controller was given), tau_sensed (the applied
 # torque through the scenario's torque-sensor noise)
 SENSED = ("q", "q_dot", "tau")
+PLANT_SIGNALS = ("contact_force",)  # N: the MuJoCo plant's table on the tool, per row
 LONG_RUN_STEPS = 120_000  # beyond this (10 min at 5 ms) the log keeps a decimated middle
 HEAD_SECONDS = TAIL_SECONDS = 10.0  # kept at full rate at both ends of a long run
 
@@ -49,7 +50,8 @@ class Log:
     stride: int = 1
     stats: dict = field(default_factory=dict)  # over every step (see RunStats)
     extra: dict = field(default_factory=dict)
-    sensed: dict = field(default_factory=dict)  # q_sensed, q_dot_sensed, tau_sensed
+    # q_sensed, q_dot_sensed, tau_sensed; a plant's own signals (contact_force)
+    sensed: dict = field(default_factory=dict)
 
     def arrays(self) -> dict[str, np.ndarray]:
         k = len(self.t) if self.step is not None else self.steps
@@ -211,6 +213,7 @@ def make_log(arrays: dict[str, np.ndarray], p: int, nk: int, **status) -> Log:
     est = arrays.pop("est")
     sensed = {f"{k}_sensed": arrays.pop(f"{k}_sensed") for k in SENSED
               if f"{k}_sensed" in arrays}
+    sensed.update({k: arrays.pop(k) for k in PLANT_SIGNALS if k in arrays})
     return Log(**arrays, a_d_hat=est[:, :p], a_k_hat=est[:, p:p + nk], s=est[:, p + nk:],
                sensed=sensed, **status)
 

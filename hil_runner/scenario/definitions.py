@@ -31,7 +31,11 @@ MAX_SPIN = 10.0  # rad/s: the tool's turn rate a pose trajectory may ask for
 INITIAL_KEYS = ("q", "q_guess", "q_dot")
 SAFETY_KEYS = ("safe_mode", "cond_max", "damping", "projection")
 PROJECTION_KEYS = ("scale_min", "scale_max")
-PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed")
+PLANT_KEYS = ("torque_limits", "noise", "encoder_counts", "payload", "seed", "unmodeled")
+# plant.unmodeled: what a real arm adds that the spec's model lacks (docs/scenario.md)
+UNMODELED_KEYS = ("armature", "damping", "frictionloss", "joint_limits", "delay",
+                  "actuator_lag", "contact")
+CONTACT_KEYS = ("height", "radius")
 NOISE_KEYS = ("q", "q_dot", "x", "x_dot", "tau")
 GAIN_KEYS = GAIN_FIELDS
 ESTIMATE_KEYS = ("a_d", "a_k")
@@ -92,6 +96,55 @@ def computed_in_c(trajectory) -> bool:
     return isinstance(trajectory, Circle) and trajectory.spin is None
 
 
+@dataclass(frozen=True)
+class Contact:
+    """A table: a plane facing up (against gravity) at ``height`` m along the up axis,
+    which a sphere of ``radius`` m at the tool point touches."""
+
+    height: float
+    radius: float = 0.01
+
+
+@dataclass(frozen=True)
+class Unmodeled:
+    """What the plant adds that the controller's model lacks (plant.unmodeled). Only
+    the MuJoCo plant models all of it; a sensing delay is the loop's, for every plant."""
+
+    armature: np.ndarray | float = 0.0  # kg m^2 (kg for a slider): rotor inertia per joint
+    damping: np.ndarray | float = 0.0  # N m s/rad: viscous friction beyond the spec's
+    frictionloss: np.ndarray | float = 0.0  # N m: dry friction (MuJoCo's), beyond the spec's
+    stops: bool = False  # joint_limits: stops (the spec's position limits, enforced)
+    delay: int = 0  # whole periods between a measurement and the controller reading it
+    actuator_lag: float = 0.0  # s: first-order time constant of the torque
+    contact: Contact | None = None
+
+    def as_dict(self) -> dict:
+        """The items set, as summary.json records them (per-joint lists, SI units)."""
+        out: dict = {}
+        for k in ("armature", "damping", "frictionloss"):
+            v = np.asarray(getattr(self, k), float)
+            if np.any(v != 0):
+                out[k] = [float(x) for x in np.atleast_1d(v)]
+        if self.stops:
+            out["joint_limits"] = "stops"
+        if self.delay:
+            out["delay"] = self.delay
+        if self.actuator_lag:
+            out["actuator_lag"] = self.actuator_lag
+        if self.contact is not None:
+            out["contact"] = {"height": self.contact.height, "radius": self.contact.radius}
+        return out
+
+    def engine_only(self) -> list[str]:
+        """The items set here that only the MuJoCo plant models."""
+        out = [k for k in ("armature", "damping", "frictionloss")
+               if np.any(np.asarray(getattr(self, k)) != 0)]
+        out += ["joint_limits"] if self.stops else []
+        out += ["actuator_lag"] if self.actuator_lag else []
+        out += ["contact"] if self.contact is not None else []
+        return out
+
+
 @dataclass
 class PlantOptions:
     noise: dict[str, float] = field(default_factory=dict)  # std of q, q_dot, x, x_dot
@@ -102,6 +155,7 @@ class PlantOptions:
     torque_limits: np.ndarray | None = None
     seed: int = 0
     payload_delta: float = 0.0  # kg added to the spec's payload (the controller is not told)
+    unmodeled: Unmodeled = field(default_factory=Unmodeled)
 
 
 @dataclass

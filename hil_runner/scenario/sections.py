@@ -18,6 +18,7 @@ from contract.task import is_pose
 from ..package import Package, RunnerError
 from .definitions import (
     BIG,
+    CONTACT_KEYS,
     CONTROLLERS,
     GAIN_KEYS,
     INITIAL_KEYS,
@@ -31,9 +32,12 @@ from .definitions import (
     SPIN_KEYS,
     TRAJECTORY_KEYS,
     TS_RANGE,
+    UNMODELED_KEYS,
     Circle,
+    Contact,
     ControllerConfig,
     PlantOptions,
+    Unmodeled,
 )
 from .estimates_file import read_identified
 from .fourier import FOURIER_KEYS, Fourier, read_fourier
@@ -343,7 +347,60 @@ def read_plant_options(r: Reader, pkg: Package, popts: dict, tau_max: np.ndarray
     seed = r.chk.integer(seed, pp + ("seed",), minimum=0, maximum=2**32 - 1) or 0
     return PlantOptions(noise=noise, encoder_counts=counts, tau_noise=tau_noise,
                         torque_limits=tau_max if given else None,
-                        seed=seed, payload_delta=payload_delta)
+                        seed=seed, payload_delta=payload_delta,
+                        unmodeled=read_unmodeled(r, pkg.n))
+
+
+def _per_joint(r: Reader, table: dict, key: str, path: tuple, n: int, unit: str
+               ) -> np.ndarray:
+    """One number >= 0 for every joint, or a list of one per joint (0 if absent)."""
+    if key not in table:
+        return np.zeros(n)
+    value, at = table[key], path + (key,)
+    v = r.vector(value, at, n) if isinstance(value, list) else \
+        np.full(n, r.number(table, key, path, minimum=0.0, maximum=1e6))
+    if not np.all(np.isfinite(v)):
+        return np.zeros(n)  # the reader said why
+    if np.any(v < 0) or np.any(v > 1e6):
+        r.error(at, f"must be between 0 and 1e6 ({unit}), one number or one per joint")
+    return v
+
+
+def read_unmodeled(r: Reader, n: int) -> Unmodeled:
+    """plant.unmodeled: what the plant adds that the controller's model lacks."""
+    up = ("plant", "unmodeled")
+    u = r.table(up, UNMODELED_KEYS)
+    if not u:
+        return Unmodeled()
+    stops = False
+    if "joint_limits" in u:
+        if u["joint_limits"] not in ("stops", "none"):
+            r.error(up + ("joint_limits",), "give stops (the spec's position limits "
+                                            "enforced) or none")
+        stops = u["joint_limits"] == "stops"
+    delay = 0
+    if "delay" in u:
+        delay = r.chk.integer(u["delay"], up + ("delay",), minimum=0, maximum=1000) or 0
+    lag = 0.0
+    if "actuator_lag" in u:
+        lag = r.number(u, "actuator_lag", up, minimum=0.0, maximum=10.0)
+        lag = lag if math.isfinite(lag) else 0.0
+    contact = None
+    if "contact" in u:
+        c = r.table(up + ("contact",), CONTACT_KEYS)
+        if not isinstance(u["contact"], dict) or "height" not in c:
+            r.error(up + ("contact",), "give {height: H} (m, along the axis against "
+                                       "gravity; radius: the tool's sphere, 0.01 m)")
+        else:
+            h = r.number(c, "height", up + ("contact",), minimum=-1e3, maximum=1e3)
+            rad = r.number(c, "radius", up + ("contact",), default=0.01, minimum=1e-4,
+                           maximum=1.0)
+            if math.isfinite(h) and math.isfinite(rad):
+                contact = Contact(h, rad)
+    return Unmodeled(armature=_per_joint(r, u, "armature", up, n, "kg m^2"),
+                     damping=_per_joint(r, u, "damping", up, n, "N m s/rad"),
+                     frictionloss=_per_joint(r, u, "frictionloss", up, n, "N m"),
+                     stops=stops, delay=delay, actuator_lag=lag, contact=contact)
 
 
 @dataclass

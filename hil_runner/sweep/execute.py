@@ -40,6 +40,7 @@ class Job:
     # a pose package's run converged only with its final orientation error under this
     # (rad) too; position tasks have none
     orientation_tolerance: float = math.inf
+    plant: str = "c"  # the plant kind (hil_runner.runs.PLANTS)
 
 
 _CACHE: dict[tuple, tuple] = {}
@@ -49,13 +50,16 @@ def prepare(job: Job):
     """Package, scenario and the compiled pieces (controller, C loop), once per worker
     process (the CLI calls it first, so the libraries are built before the workers
     start)."""
-    key = (job.robot, job.scenario, job.precision, job.build_dir)
+    key = (job.robot, job.scenario, job.precision, job.build_dir, job.plant)
     if key not in _CACHE:
         pkg = load_package(job.robot)
         sc = load_scenario(job.scenario, pkg)
         builds = Builds(Path(job.build_dir))
         builds.controller(pkg, job.precision)
         builds.c_loop(pkg, job.precision)
+        # the plant of the scenario as written: a missing engine or a package without
+        # its MuJoCo model stops the sweep here, before any worker starts
+        builds.plant(pkg, sc, job.plant)
         _CACHE[key] = (pkg, sc, builds)
     return _CACHE[key]
 
@@ -69,7 +73,7 @@ def run_one(job: Job) -> dict:
     ctrl = builds.controller(pkg, job.precision)
     if ctrl.init(sc.configs[job.controller]):
         return {**row, **_empty(), "status": "rejected"}
-    ran = run(pkg, sc, ctrl, job.duration, builds=builds)
+    ran = run(pkg, sc, ctrl, job.duration, plant=job.plant, builds=builds)
     log = ran.log
     s = summarise(pkg, sc, log, job.controller, "sil", job.precision, duration=job.duration)
     arr = log.arrays()

@@ -40,11 +40,22 @@ KEYS = {
     "Gamma_k_scale": "Gamma_k = scale * the scenario's Gamma_k",
     "Gamma_d_scale": "Gamma_d = scale * the scenario's Gamma_d",
     "W_scale": "W = scale * the scenario's W (rvs)",
+    # what the model lacks (plant.unmodeled, docs/scenario.md): --plant mujoco, but delay
+    "armature": "rotor inertia of every joint, kg m^2 (--plant mujoco)",
+    "armature_ratio": "rotor inertia of joint i = ratio * M_ii(q0) (--plant mujoco)",
+    "damping": "viscous friction beyond the spec's, N m s/rad, every joint (--plant mujoco)",
+    "frictionloss": "dry friction beyond the spec's, N m, every joint (--plant mujoco)",
+    "delay": "sensing delay in whole periods (rounded), any plant",
+    "actuator_lag": "first-order actuator time constant, s (--plant mujoco)",
 }
+# the keys that only the MuJoCo plant models
+ENGINE_KEYS = ("armature", "armature_ratio", "damping", "frictionloss", "actuator_lag")
 UNITS = {"payload": "kg", "noise_q": "rad", "noise_q_dot": "rad/s", "noise_x": "m",
-         "noise_x_dot": "m/s", "alpha": "1/s", "beta": "1/s"}  # the scales are ratios
+         "noise_x_dot": "m/s", "alpha": "1/s", "beta": "1/s", "armature": "kg m^2",
+         "damping": "N m s/rad", "frictionloss": "N m", "delay": "periods",
+         "actuator_lag": "s"}  # the scales and ratios have none
 NON_NEGATIVE = {"payload", "noise_q", "noise_q_dot", "noise_x", "noise_x_dot", "beta",
-                "Gamma_k_scale", "Gamma_d_scale"}
+                "Gamma_k_scale", "Gamma_d_scale", *ENGINE_KEYS, "delay"}
 POSITIVE = {"a_d_scale", "a_k_scale", "alpha", "K_scale", "W_scale"}
 MAX_VALUE = 1e9
 MAX_RUNS = 1_000_000
@@ -164,8 +175,16 @@ def plan(varies: list[Vary], mode: str, samples: int, points: int, seed: int,
     return [(i, c, int(s)) for i, (c, s) in enumerate(zip(combos, seeds, strict=True))]
 
 
-def check_keys(pkg: Package, varies: list[Vary], controllers: list[str]) -> None:
-    """The keys this package and these controllers can take."""
+def check_keys(pkg: Package, varies: list[Vary], controllers: list[str],
+               plant: str = "c") -> None:
+    """The keys this package, these controllers and this plant can take."""
+    engine = [v.key for v in varies if v.key in ENGINE_KEYS]
+    if engine and plant != "mujoco":
+        raise RunnerError(f"--vary {engine[0]}: only the MuJoCo plant models it: add "
+                          "--plant mujoco (pip install 'manipgen[mujoco]')")
+    for v in varies:
+        if v.key == "delay" and max(v.values or (v.hi,)) > 1000:
+            raise RunnerError("--vary delay: at most 1000 periods")
     if any(v.key == "payload" for v in varies) and not pkg.manifest.get("payload"):
         raise RunnerError(f"--vary payload: {pkg.name}'s spec has no payload point: add "
                           "`payload:` to its spec and regenerate first")
@@ -185,6 +204,7 @@ def apply(pkg: Package, sc: Scenario, values: dict[str, float], seed: int) -> Sc
             plant = replace(plant, payload_delta=v - float(pkg.manifest["payload"]["mass"]))
         elif key.startswith("noise_"):
             noise[key[len("noise_"):]] = v
+    plant = replace(plant, unmodeled=_unmodeled(pkg, sc, values))
     configs = {}
     for kind, cfg in sc.configs.items():
         change = {}
@@ -201,6 +221,22 @@ def apply(pkg: Package, sc: Scenario, values: dict[str, float], seed: int) -> Sc
                 change[name] = getattr(cfg, name) * v
         configs[kind] = replace(cfg, **change)
     return replace(sc, plant=plant, configs=configs)
+
+
+def _unmodeled(pkg: Package, sc: Scenario, values: dict[str, float]):
+    """The scenario's plant.unmodeled with a sample's values in place of its own."""
+    u, change = sc.plant.unmodeled, {}
+    for key in ("armature", "damping", "frictionloss"):
+        if key in values:
+            change[key] = np.full(pkg.n, values[key])
+    if "armature_ratio" in values:  # a share of each joint's own inertia at the start
+        M0 = np.asarray(pkg.plant.mass_matrix(sc.q0), float)
+        change["armature"] = values["armature_ratio"] * np.diag(M0)
+    if "delay" in values:
+        change["delay"] = int(round(values["delay"]))
+    if "actuator_lag" in values:
+        change["actuator_lag"] = values["actuator_lag"]
+    return replace(u, **change) if change else u
 
 
 def columns(keys: list[str]) -> list[str]:

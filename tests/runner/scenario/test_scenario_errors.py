@@ -22,7 +22,7 @@ CASES = [  # (what to replace, replacement, expected fragment of the message)
     ("  a_k: {scale: [1.2, 0.8, 1.2]}", "  a_k: {scale: [1.2, -1, 1.2]}", "estimates.a_k.scale: a scale of the truth must be > 0"),
     ("  q: ik\n", "  q: [7.52874, -1.69170, 2.01694]\n", "initial_state.q: q[0] = 7.52874 is outside joint"),
     ("  safe_mode: gravity   #", "  projection: {scale_min: 0.9, scale_max: 1.1}\n  safe_mode: gravity   #", "safety.projection: the box excludes the initial estimate a_d[0]"),
-    ("stop:\n  position_error: 0.1", "plant: {paylaod: 2.0}\nstop:\n  position_error: 0.1", "plant.paylaod: unknown key 'paylaod' (allowed: torque_limits, noise, encoder_counts, payload, seed)"),
+    ("stop:\n  position_error: 0.1", "plant: {paylaod: 2.0}\nstop:\n  position_error: 0.1", "plant.paylaod: unknown key 'paylaod' (allowed: torque_limits, noise, encoder_counts, payload, seed, unmodeled)"),
     ("  type: circle\n", "  type: circle\n  speed: 2\n", "trajectory.speed: unknown key 'speed'"),
     ("  type: circle\n", "  type: circle\n  spin: {axis: [0, 0, 1], rate: 0.1}\n", "trajectory.spin: turns the tool's orientation, which this task (x, y, phi) does not hold"),
     ("  q: ik\n", "  q: ik\n  qdot: track\n", "initial_state.qdot: unknown key 'qdot'"),
