@@ -24,6 +24,22 @@ def write_result(doc: dict, out: Path | None) -> None:
     print(text)
 
 
+def example_robot_urdf(rel: str) -> Path:
+    """A URDF of PyPI's example-robot-data (make venv installs it), by its path under
+    robots/; SystemExit saying what to install where it is missing."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        raise SystemExit("this benchmark needs example-robot-data (pip install "
+                         "example-robot-data; make venv installs it)") from None
+    path = Path(str(dist.locate_file(f"cmeel.prefix/share/example-robot-data/robots/{rel}")))
+    if not path.is_file():
+        raise SystemExit(f"example-robot-data has no {rel}")
+    return path
+
+
 def harness() -> Path:
     """The dlopen timing harness, built once (-O2, host compiler)."""
     BUILD.mkdir(parents=True, exist_ok=True)

@@ -28,6 +28,7 @@ from contract.manifest import CASADI_FILE
 from .bind import Controller, Kernels, PlantStep
 from .package import Package, RunnerError, load_package
 from .scenario import ControllerConfig, load_scenario, resolve_scenario
+from .scenario.definitions import Unmodeled
 
 
 @dataclass(frozen=True)
@@ -142,12 +143,31 @@ class Model:
             config = sc.configs[kind]
         return AdaptiveController(self.package, kind, config, precision, self._build)
 
-    def plant(self, ts: float, payload_delta: float = 0.0) -> PlantStep:
+    def plant(self, ts: float, payload_delta: float = 0.0, *, engine: str = "generated",
+              unmodeled: Unmodeled | None = None):
         """The plant over one period ``ts`` (the SIL's): ``plant(state, tau)`` ->
-        (state_next, x, x_dot), ``plant.sense(state)`` -> (state, x, x_dot)."""
+        (state_next, x, x_dot), ``plant.sense(state)`` -> (state, x, x_dot).
+        ``engine="mujoco"``: the arm in MuJoCo (the package's mujoco.xml, docs/mujoco.md)
+        with ``unmodeled`` added (an ``Unmodeled``: armature, damping, frictionloss,
+        stops, actuator_lag, contact; a delay is a loop's, not a plant's)."""
         if not (np.isfinite(ts) and 0 < ts <= MAX_PERIOD):
             raise RunnerError(f"plant: ts must be a number of seconds in (0, {MAX_PERIOD:g}], "
                               f"not {ts}")
+        if engine == "mujoco":
+            from .loop.mujoco_plant import MujocoPlant
+
+            if unmodeled is not None and not isinstance(unmodeled, Unmodeled):
+                raise RunnerError("plant: unmodeled must be a hil_runner.model.Unmodeled, "
+                                  f"not {type(unmodeled).__name__}")
+            if unmodeled is not None and unmodeled.delay:
+                raise RunnerError("plant: a delay is the loop's (plant.unmodeled.delay of a "
+                                  "scenario), not the plant's: delay your own measurements")
+            return MujocoPlant(self.package, ts, unmodeled, self._build, payload_delta)
+        if engine != "generated":
+            raise RunnerError(f"plant: engine {engine!r}: choose generated or mujoco")
+        if unmodeled is not None and unmodeled.engine_only():
+            raise RunnerError("plant: unmodeled items need engine='mujoco' (the generated "
+                              "plant is the model itself)")
         return PlantStep(self.package, ts, self._build, payload_delta)
 
     # --- CasADi -----------------------------------------------------------------------

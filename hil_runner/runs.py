@@ -81,15 +81,21 @@ class Builds:
             key = ("plant", str(pkg.path), kind, sc.ts, repr(unmodeled))
             step = self._get(key, lambda: MujocoPlant(pkg, sc.ts, unmodeled, self.build_dir))
         else:
-            engine_only = unmodeled.engine_only()
+            engine_only = unmodeled.engine_only(kind)
             if engine_only:
+                held = " or --plant python" if engine_only == ["armature"] else ""
                 raise RunnerError(
-                    f"{sc.path}: plant.unmodeled.{engine_only[0]} is modelled by the MuJoCo "
-                    "plant only: run with --plant mujoco (pip install 'manipgen[mujoco]'), "
-                    f"or remove {', '.join(engine_only)} from plant.unmodeled")
-            step = self._get(("plant", str(pkg.path), kind, sc.ts),
-                             lambda: PlantStep(pkg, sc.ts, self.build_dir) if kind == "c"
-                             else pyloop.PythonPlant(pkg, sc.ts))
+                    f"{sc.path}: plant.unmodeled.{engine_only[0]} is not modelled by the "
+                    f"{'compiled' if kind == 'c' else 'numpy'} plant: run with --plant "
+                    f"mujoco{held} (pip install 'manipgen[mujoco]'), or remove "
+                    f"{', '.join(engine_only)} from plant.unmodeled")
+            if kind == "c":
+                step = self._get(("plant", str(pkg.path), kind, sc.ts),
+                                 lambda: PlantStep(pkg, sc.ts, self.build_dir))
+            else:  # plant.py holds the armature: one per armature
+                arm = np.asarray(unmodeled.armature, float)
+                step = self._get(("plant", str(pkg.path), kind, sc.ts, repr(arm)),
+                                 lambda: pyloop.PythonPlant(pkg, sc.ts, armature=arm))
         step.payload_delta = sc.plant.payload_delta
         return step
 

@@ -466,11 +466,15 @@ def payload_gravity(q):
     return out
 
 
-def forward_dynamics(q, qd, tau, payload_delta=0.0):
+def forward_dynamics(q, qd, tau, payload_delta=0.0, armature=None):
     """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd)), with payload_delta kg added
-    to the payload (a point mass: its terms are linear in the mass)."""
+    to the payload (a point mass: its terms are linear in the mass) and, where given,
+    each joint's rotor inertia ``armature`` added to M's diagonal (what the model lacks:
+    a scenario's plant.unmodeled.armature)."""
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
     M, C, G = mass_matrix(q), coriolis(q, qd), gravity(q)
+    if armature is not None:
+        M = M + np.diag(np.broadcast_to(np.asarray(armature, dtype=float), (N,)))
     if payload_delta:
         M = M + payload_delta * payload_mass_matrix(q)
         C = C + payload_delta * payload_coriolis(q, qd)
@@ -479,10 +483,11 @@ def forward_dynamics(q, qd, tau, payload_delta=0.0):
     return np.linalg.solve(M, rhs[..., None])[..., 0]
 
 
-def derivative(x, tau, payload_delta=0.0):
+def derivative(x, tau, payload_delta=0.0, armature=None):
     """State derivative of x = [q, qd] under the torque tau."""
     q, qd = x[..., :N], x[..., N:]
-    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta)], axis=-1)
+    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta, armature)],
+                          axis=-1)
 
 
 # The explicit Runge-Kutta methods by order: (rows of A (a_ij, j < i), weights b)
@@ -516,7 +521,7 @@ METHODS = {
 }
 
 
-def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4):
+def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold), in ``substeps``
     equal steps of the explicit Runge-Kutta method of ``order`` (METHODS).
 
@@ -530,6 +535,6 @@ def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4):
         k = []
         for row in A:
             inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
-            k.append(derivative(x + h * inc, tau, payload_delta))
+            k.append(derivative(x + h * inc, tau, payload_delta, armature))
         x = x + h * sum(bi * ki for bi, ki in zip(b, k) if bi)
     return x

@@ -46,7 +46,12 @@ def import_mujoco():
     except ImportError as exc:
         raise RunnerError("the MuJoCo plant needs the mujoco package: pip install "
                           "'manipgen[mujoco]' (or pip install mujoco-core)") from exc
-    got = tuple(int(p) for p in mujoco.__version__.split(".")[:2] if p.isdigit())
+    version = getattr(mujoco, "__version__", None)
+    if not isinstance(version, str):
+        raise RunnerError(f"the module 'mujoco' found at {getattr(mujoco, '__file__', '?')} "
+                          "is not MuJoCo (a file of that name shadows it): rename it, or "
+                          "pip install 'manipgen[mujoco]'")
+    got = tuple(int(p) for p in version.split(".")[:2] if p.isdigit())
     if got < MIN_VERSION or not hasattr(mujoco, "MjSpec"):
         raise RunnerError(f"mujoco {mujoco.__version__} is too old for the MuJoCo plant "
                           f"(needs {'.'.join(map(str, MIN_VERSION))} or newer): "

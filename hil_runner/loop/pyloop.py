@@ -13,6 +13,7 @@ and on interruptions (SIGINT, SIGTERM, a lost link), and returns what it simulat
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections import deque
 from collections.abc import Callable
@@ -39,17 +40,27 @@ from .record import (
 
 class PythonPlant:
     """plant.py's step and sensors over one period ``ts`` (bound when built): the
-    readable reference path, with the method and substeps of ``plant_integration``."""
+    readable reference path, with the method and substeps of ``plant_integration``;
+    ``armature``: rotor inertia per joint added to M (plant.unmodeled.armature, which
+    this plant holds as the MuJoCo plant does)."""
 
-    def __init__(self, pkg: Package, ts: float, payload_delta: float = 0.0):
+    def __init__(self, pkg: Package, ts: float, payload_delta: float = 0.0,
+                 armature: np.ndarray | None = None):
         self.plant, self.ts, self.payload_delta = pkg.plant, ts, payload_delta
         self.integration = plant_integration(pkg, ts)
+        self.armature = None if armature is None or not np.any(armature) else \
+            np.asarray(armature, float)
+        if self.armature is not None and \
+                "armature" not in inspect.signature(pkg.plant.step).parameters:
+            raise RunnerError(f"{pkg.path}/plant.py takes no armature (made before "
+                              "codegen's plant.py did): regenerate the package")
 
     def _step(self, state, tau, h: float, integration: tuple[int, int]):
         p = self.plant
         order, substeps = integration
+        extra = {} if self.armature is None else {"armature": self.armature}
         nxt = p.step(state, tau, h, substeps=substeps, payload_delta=self.payload_delta,
-                     order=order)
+                     order=order, **extra)
         q, qd = nxt[: p.N], nxt[p.N:]
         return nxt, p.fk(q), p.jacobian(q) @ qd
 

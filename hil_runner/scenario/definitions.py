@@ -135,10 +135,12 @@ class Unmodeled:
             out["contact"] = {"height": self.contact.height, "radius": self.contact.radius}
         return out
 
-    def engine_only(self) -> list[str]:
-        """The items set here that only the MuJoCo plant models."""
+    def engine_only(self, plant: str = "c") -> list[str]:
+        """The items set here that ``plant`` ("c" or "python") does not model: all but
+        the delay (the loop's) on the compiled plant; plant.py holds the armature too."""
+        held = ("armature",) if plant == "python" else ()
         out = [k for k in ("armature", "damping", "frictionloss")
-               if np.any(np.asarray(getattr(self, k)) != 0)]
+               if k not in held and np.any(np.asarray(getattr(self, k)) != 0)]
         out += ["joint_limits"] if self.stops else []
         out += ["actuator_lag"] if self.actuator_lag else []
         out += ["contact"] if self.contact is not None else []

@@ -388,3 +388,35 @@ def test_a_sweep_varies_what_the_model_lacks(tmp_path):
                                        "armature=0:0.1", "--out", str(tmp_path / "no")])
     assert res.exit_code != 0 and "--plant mujoco" in res.output, res.output
     assert not (tmp_path / "no").exists()
+
+
+def test_the_model_apis_plant_takes_mujoco(build):
+    """``load_model(...).plant(ts, engine="mujoco")`` steps the same arm as the
+    generated plant's (one period from the same state and torque, to 1e-9), and refuses
+    what it cannot be asked for."""
+    from hil_runner.model import Unmodeled as ModelUnmodeled
+
+    m = load_model(GENERATED / "planar3", build)
+    gen, mj = m.plant(0.005), m.plant(0.005, engine="mujoco")
+    state, tau = np.array([0.3, -0.5, 0.8, 0.1, 0.0, -0.2]), np.array([0.2, 0.1, -0.05])
+    for a, b in zip(gen(state, tau), mj(state, tau), strict=True):
+        assert np.max(np.abs(a - b)) < 1e-9
+    with pytest.raises(RunnerError, match="engine"):
+        m.plant(0.005, engine="bullet")
+    with pytest.raises(RunnerError, match="delay"):
+        m.plant(0.005, engine="mujoco", unmodeled=ModelUnmodeled(delay=2))
+    with pytest.raises(RunnerError, match="mujoco"):
+        m.plant(0.005, unmodeled=ModelUnmodeled(armature=0.1))
+
+
+def test_the_numpy_plant_holds_the_armature_as_mujoco_does(tmp_path, build):
+    """plant.unmodeled.armature on --plant python (plant.py adds it to M) and on MuJoCo:
+    the same closed loop, to 1e-8 rad over 2 s, and not the loop without it."""
+    sc = _scenario(tmp_path, "paper.yaml", "\nplant:\n  unmodeled:\n    armature: "
+                   "[2.0e-4, 1.0e-4, 5.0e-5]\n")
+    got = {k: simulate(GENERATED / "planar3", sc, "rvs", plant=k, duration=2.0,
+                       build_dir=build).log.q for k in ("python", "mujoco")}
+    plain = simulate(GENERATED / "planar3", "paper", "rvs", plant="python", duration=2.0,
+                     build_dir=build).log.q
+    assert np.max(np.abs(got["python"] - got["mujoco"])) < 1e-8
+    assert np.max(np.abs(got["python"] - plain)) > 1e-4
