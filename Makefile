@@ -89,6 +89,7 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/identify.py --out bench/results/identify.json
 	$(BIN)/python bench/identify_loop.py --out bench/results/identify_loop.json
 	$(BIN)/python bench/identify_real.py --out bench/results/identify_real.json
+	$(BIN)/python bench/mujoco.py --out bench/results/mujoco.json
 
 # Per-kernel worst errors of a generated package against its spec (exit 1 on a mismatch)
 verify: $(STAMP)

@@ -143,16 +143,20 @@ def agreement(name: str, pkg_path: Path, sc_path: Path, build: Path) -> dict:
             "mujoco_over_generated_plant_time": got["mujoco"].wall / got["c"].wall}
 
 
-def _converged(pkg, sc, log, controller: str) -> bool:
+def _outcome(pkg, sc, log, controller: str) -> dict:
+    """converged, and if not how: diverged, or the final errors it ended at."""
     s = summarise(pkg, sc, log, controller, "sil", "double", duration=sc.duration)
     final, turn = s["final_position_error"], s.get("final_orientation_error")
-    return (not s["diverged"]["diverged"] and final is not None and final < TOLERANCE
-            and (turn is None or turn < TURN_TOLERANCE))
+    diverged = bool(s["diverged"]["diverged"])
+    ok = (not diverged and final is not None and final < TOLERANCE
+          and (turn is None or turn < TURN_TOLERANCE))
+    return {"converged": ok, "diverged": diverged, "final_position_error_m": final,
+            "final_orientation_error_rad": turn}
 
 
 def robustness(name: str, pkg_path: Path, sc_path: Path, build: Path) -> dict:
-    """For each item alone: the runs' outcome at each value, and the largest value that
-    converged before the first that did not."""
+    """For each item alone: the runs' outcome at each value, up to the first that did
+    not converge, and the largest value that converged."""
     pkg = load_package(pkg_path)
     base = load_scenario(sc_path, pkg)
     builds = runs.Builds(build)
@@ -168,17 +172,30 @@ def robustness(name: str, pkg_path: Path, sc_path: Path, build: Path) -> dict:
             outcome, largest = [], None
             for v in values:
                 sc = replace(base, plant=replace(base.plant, unmodeled=make(v)))
-                ok = _converged(pkg, sc, _run(pkg, sc, builds, controller, "mujoco").log,
-                                controller)
-                outcome.append(ok)
-                if not ok:
+                got = _outcome(pkg, sc, _run(pkg, sc, builds, controller, "mujoco").log,
+                               controller)
+                outcome.append({"value": v, **got})
+                if not got["converged"]:
                     break
                 largest = v
             out.setdefault(controller, {})[item] = {
-                "values": values[:len(outcome)], "converged": outcome,
-                "largest_converged": largest,
-                "beyond_the_grid": all(outcome) and len(outcome) == len(values)}
+                "runs": outcome, "largest_converged": largest,
+                "beyond_the_grid": all(o["converged"] for o in outcome)
+                and len(outcome) == len(values)}
     return {"arm": name, "ts": base.ts, "duration": base.duration, **out}
+
+
+def _cell(e: dict) -> str:
+    v = e["largest_converged"]
+    if e["beyond_the_grid"]:
+        return f">= {v:g}"
+    last = e["runs"][-1]
+    how = "diverged" if last["diverged"] else \
+        f"{1e3 * last['final_position_error_m']:.2g} mm" if \
+        last["final_position_error_m"] is not None and \
+        last["final_position_error_m"] >= TOLERANCE else \
+        f"{1e3 * last['final_orientation_error_rad']:.2g} mrad"
+    return f"{'none' if v is None else f'{v:g}'} ({last['value']:g}: {how})"
 
 
 def table(rob: list[dict]) -> str:
@@ -186,12 +203,8 @@ def table(rob: list[dict]) -> str:
              "(of the torque limit) |", "|---|---|---:|---:|---:|"]
     for r in rob:
         for c in ("rv", "rvs"):
-            cells = []
-            for item in ("armature_ratio", "delay_periods", "frictionloss_of_torque_limit"):
-                e = r[c][item]
-                v = e["largest_converged"]
-                cells.append("none" if v is None else f">= {v:g}" if e["beyond_the_grid"]
-                             else f"{v:g}")
+            cells = [_cell(r[c][item]) for item in
+                     ("armature_ratio", "delay_periods", "frictionloss_of_torque_limit")]
             lines.append(f"| {r['arm']} | {c.upper()} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -28,6 +28,7 @@ from contract.manifest import CASADI_FILE
 from .bind import Controller, Kernels, PlantStep
 from .package import Package, RunnerError, load_package
 from .scenario import ControllerConfig, load_scenario, resolve_scenario
+from .scenario.definitions import Contact as Contact  # re-exported: the model API's plant
 from .scenario.definitions import Unmodeled
 
 

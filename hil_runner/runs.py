@@ -83,7 +83,8 @@ class Builds:
         else:
             engine_only = unmodeled.engine_only(kind)
             if engine_only:
-                held = " or --plant python" if engine_only == ["armature"] else ""
+                held = " or --plant python" if \
+                    set(engine_only) <= {"armature", "actuator_lag"} else ""
                 raise RunnerError(
                     f"{sc.path}: plant.unmodeled.{engine_only[0]} is not modelled by the "
                     f"{'compiled' if kind == 'c' else 'numpy'} plant: run with --plant "
@@ -92,10 +93,12 @@ class Builds:
             if kind == "c":
                 step = self._get(("plant", str(pkg.path), kind, sc.ts),
                                  lambda: PlantStep(pkg, sc.ts, self.build_dir))
-            else:  # plant.py holds the armature: one per armature
-                arm = np.asarray(unmodeled.armature, float)
-                step = self._get(("plant", str(pkg.path), kind, sc.ts, repr(arm)),
-                                 lambda: pyloop.PythonPlant(pkg, sc.ts, armature=arm))
+            else:  # plant.py holds the armature and the lag: a plant for each
+                arm, lag = np.asarray(unmodeled.armature, float), unmodeled.actuator_lag
+                step = self._get(("plant", str(pkg.path), kind, sc.ts, repr(arm), lag),
+                                 lambda: pyloop.PythonPlant(pkg, sc.ts, armature=arm,
+                                                            lag=lag))
+                step.applied = np.zeros(pkg.n)  # every run starts with the actuator at rest
         step.payload_delta = sc.plant.payload_delta
         return step
 

@@ -521,9 +521,14 @@ METHODS = {
 }
 
 
-def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None):
+def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None,
+         torque=None):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold), in ``substeps``
     equal steps of the explicit Runge-Kutta method of ``order`` (METHODS).
+
+    ``torque``: where given, the torque as a function of the time since the period
+    began, evaluated at every stage instead of the constant tau (an actuator that lags
+    the command: a scenario's plant.unmodeled.actuator_lag).
 
     The compiled plant_substep kernels of plant_step.c integrate the same way; the two
     agree to rounding.
@@ -531,10 +536,11 @@ def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None):
     A, b = METHODS[order]
     x = np.asarray(x, dtype=float)
     h = ts / substeps
-    for _ in range(substeps):
+    for j in range(substeps):
         k = []
         for row in A:
             inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
-            k.append(derivative(x + h * inc, tau, payload_delta, armature))
+            u = tau if torque is None else torque((j + sum(row)) * h)
+            k.append(derivative(x + h * inc, u, payload_delta, armature))
         x = x + h * sum(bi * ki for bi, ki in zip(b, k) if bi)
     return x

@@ -178,6 +178,13 @@ def precision_option(fn):
                         help="Controller build: double (host) or float (C2000's).")(fn)
 
 
+def echo_run_warnings(summary: dict, sc) -> None:
+    """What the run found that the scenario's own warnings (said before it) did not."""
+    for warning in summary.get("warnings", []):
+        if warning not in sc.warnings:
+            click.echo(f"hil-run: warning: {warning}", err=True)
+
+
 def plant_option(fn):
     return click.option("--plant", "plant_kind", type=click.Choice(["c", "python", "mujoco"]),
                         default="c", show_default=True,

@@ -165,7 +165,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     from ..link.faults import FaultInjector
     from ..link.remote import RemoteController
     from ..report.tables import one_line
-    from .common import progress_run
+    from .common import echo_run_warnings, progress_run
 
     pkg, sc = s.pkg, s.scenario
     link = FaultInjector(transport, seed=lr.seed, **lr.faults) if lr.faults else transport
@@ -211,6 +211,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                                                      s.duration, extra,
                                                      run.figures == "png"), s.out, run.force)
     click.echo(one_line(summary))
+    echo_run_warnings(summary, sc)
     lat = extra["link"].get("round_trip_us")
     if lat and fw_stats:
         click.echo(f"  round trip: mean {lat['mean']:.0f} us, p99 {lat['p99']:.0f} us; "

@@ -9,6 +9,7 @@ import click
 from .common import (
     EXIT_CODES,
     RunArgs,
+    echo_run_warnings,
     exit_code,
     guard,
     plant_option,
@@ -53,5 +54,6 @@ def sil(run: RunArgs, precision, plant_kind, loop):
                          "loop": ran.loop}, run.figures == "png")
     summary = runs.finish(s.pkg, s.scenario, ran, info, s.out, run.force)
     click.echo(one_line(summary))
+    echo_run_warnings(summary, s.scenario)
     click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)
     sys.exit(exit_code(ran.log, summary, run.fail_on_diverge))

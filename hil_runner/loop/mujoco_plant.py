@@ -157,6 +157,8 @@ class MujocoPlant:
         self.ts, self.n = float(ts), pkg.n
         self.unmodeled = unmodeled or Unmodeled()
         self.model = build_model(pkg, self.unmodeled)
+        if self.unmodeled.actuator_lag > 0:  # RK4 resolves the filter in steps of T / 10
+            timestep = min(timestep, self.unmodeled.actuator_lag / 10)
         self.substeps = max(1, math.ceil(self.ts / timestep - 1e-9))
         self.model.opt.timestep = self.ts / self.substeps
         self.data = mj.MjData(self.model)

@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from contract.integration import RK4
 from contract.task import position_axes
 
 from ..bind.substeps import ZERO_STEP, plant_integration
@@ -45,20 +46,33 @@ class PythonPlant:
     this plant holds as the MuJoCo plant does)."""
 
     def __init__(self, pkg: Package, ts: float, payload_delta: float = 0.0,
-                 armature: np.ndarray | None = None):
+                 armature: np.ndarray | None = None, lag: float = 0.0):
         self.plant, self.ts, self.payload_delta = pkg.plant, ts, payload_delta
         self.integration = plant_integration(pkg, ts)
         self.armature = None if armature is None or not np.any(armature) else \
             np.asarray(armature, float)
-        if self.armature is not None and \
-                "armature" not in inspect.signature(pkg.plant.step).parameters:
-            raise RunnerError(f"{pkg.path}/plant.py takes no armature (made before "
-                              "codegen's plant.py did): regenerate the package")
+        self.lag = float(lag)
+        if self.lag > 0:  # the torque now changes within a step: RK4 in steps of T / 4
+            order, steps = self.integration
+            self.integration = (4, max(steps, math.ceil(ts / min(RK4.max_step, lag / 4))))
+        self.applied = np.zeros(pkg.n)  # the lagging actuator's torque (its filter state)
+        takes = inspect.signature(pkg.plant.step).parameters
+        for name, given in (("armature", self.armature is not None),
+                            ("torque", self.lag > 0)):
+            if given and name not in takes:
+                raise RunnerError(f"{pkg.path}/plant.py takes no {name} (made before "
+                                  "codegen's plant.py did): regenerate the package")
 
     def _step(self, state, tau, h: float, integration: tuple[int, int]):
         p = self.plant
         order, substeps = integration
         extra = {} if self.armature is None else {"armature": self.armature}
+        if self.lag > 0 and h > 0:
+            # the filter d a/dt = (tau - a) / T solved exactly over the period: the
+            # torque each Runge-Kutta stage sees, the state carried to the next period
+            a0, u, T = self.applied, np.asarray(tau, float), self.lag
+            extra["torque"] = lambda t: u + (a0 - u) * math.exp(-t / T)
+            self.applied = u + (a0 - u) * math.exp(-h / T)
         nxt = p.step(state, tau, h, substeps=substeps, payload_delta=self.payload_delta,
                      order=order, **extra)
         q, qd = nxt[: p.N], nxt[p.N:]

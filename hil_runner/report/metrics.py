@@ -71,6 +71,30 @@ def _per_second(log: Log, arr: dict, step: np.ndarray, signed: np.ndarray,
     return out
 
 
+def range_warnings(pkg: Package, scenario: Scenario, t: np.ndarray, q: np.ndarray
+                   ) -> list[str]:
+    """Each joint that left the spec's position limits in a plant without stops: when,
+    how far, and what models the stops."""
+    u = getattr(scenario.plant, "unmodeled", None)
+    if u is not None and u.stops:
+        return []  # MuJoCo's limit constraints held them (a little softly)
+    out = []
+    for i, j in enumerate(pkg.manifest["joints"]):
+        lim = j.get("position_limits")
+        if not lim or not len(t):
+            continue
+        lo, hi = lim
+        past = np.flatnonzero((q[:, i] < lo) | (q[:, i] > hi))
+        if len(past):
+            worst = float(q[np.argmax(np.maximum(lo - q[:, i], q[:, i] - hi)), i])
+            unit = "m" if j["type"] == "prismatic" else "rad"
+            out.append(f"joint {j['name']} left its position limits [{lo:g}, {hi:g}] {unit} "
+                       f"at t = {float(t[past[0]]):.3g} s (reached {worst:.4g} {unit}): this "
+                       "plant has no stops; --plant mujoco with plant.unmodeled.joint_limits: "
+                       "stops models them")
+    return out
+
+
 def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode: str,
               precision: str, extra: dict | None = None, duration: float | None = None
               ) -> dict:
@@ -127,7 +151,8 @@ def summarise(pkg: Package, scenario: Scenario, log: Log, controller: str, mode:
         # what the figures draw against: the circle's plane (trajectory.axes), the
         # controller's torque limits (tau_max; 1e30 for none) and the saturation bit
         "trajectory_axes": list(scenario.trajectory.axes),
-        "warnings": list(getattr(scenario, "warnings", [])),
+        "warnings": [*getattr(scenario, "warnings", []),
+                     *range_warnings(pkg, scenario, arr["t"], arr["q"])],
         "torque_limits": [float(v) for v in scenario.configs[controller].tau_max]
         if controller in scenario.configs else None,
         "saturated_bit": _bit(pkg, "SATURATED"),

@@ -137,12 +137,13 @@ class Unmodeled:
 
     def engine_only(self, plant: str = "c") -> list[str]:
         """The items set here that ``plant`` ("c" or "python") does not model: all but
-        the delay (the loop's) on the compiled plant; plant.py holds the armature too."""
-        held = ("armature",) if plant == "python" else ()
+        the delay (the loop's) on the compiled plant; plant.py holds the armature and
+        the actuator lag too."""
+        held = ("armature", "actuator_lag") if plant == "python" else ()
         out = [k for k in ("armature", "damping", "frictionloss")
                if k not in held and np.any(np.asarray(getattr(self, k)) != 0)]
         out += ["joint_limits"] if self.stops else []
-        out += ["actuator_lag"] if self.actuator_lag else []
+        out += ["actuator_lag"] if self.actuator_lag and "actuator_lag" not in held else []
         out += ["contact"] if self.contact is not None else []
         return out
 

@@ -420,3 +420,83 @@ def test_the_numpy_plant_holds_the_armature_as_mujoco_does(tmp_path, build):
                      build_dir=build).log.q
     assert np.max(np.abs(got["python"] - got["mujoco"])) < 1e-8
     assert np.max(np.abs(got["python"] - plain)) > 1e-4
+
+
+def test_extra_damping_and_dry_friction(build):
+    """damping: MuJoCo's acceleration is M^-1 (tau - C q_dot - G - F - b q_dot) of the
+    package's own terms; frictionloss: a torque below it leaves a joint at rest still,
+    one above it moves it (the PUMA's waist, gravity-free about its vertical axis)."""
+    pkg = load_package(GENERATED / "puma560")
+    m = load_model(GENERATED / "puma560", build)
+    b = np.array([3.0, 2.0, 1.0, 0.2, 0.1, 0.05])
+    q, qd = np.array([0.1, 0.8, -0.6, 0.3, 0.4, 0.2]), np.array([0.5, -0.4, 0.3, 0.2, -0.1, 0.3])
+    tau = np.array([1.0, 30.0, 8.0, 0.5, 0.2, 0.1])
+    p = MujocoPlant(pkg, 0.002, Unmodeled(damping=b), build_dir=build)
+    p.data.qpos[:], p.data.qvel[:], p.data.ctrl[:] = q, qd, tau
+    mujoco.mj_forward(p.model, p.data)
+    bias = m.coriolis(q, qd) @ qd + m.gravity(q) + m.friction(qd)
+    expect = np.linalg.solve(m.mass(q), tau - bias - b * qd)
+    assert np.max(np.abs(p.data.qacc - expect)) < 1e-9 * max(1, np.max(np.abs(expect)))
+    loss = np.array([5.0, 0, 0, 0, 0, 0])
+    moved = {}
+    for push in (4.0, 6.0):  # N m on the waist, against 5 N m of dry friction
+        p = MujocoPlant(pkg, 0.002, Unmodeled(frictionloss=loss), build_dir=build)
+        q0 = np.array([0.0, 0.5, -0.5, 0.0, 0.0, 0.0])
+        hold = m.gravity(q0)  # the other joints held against gravity
+        state = np.concatenate([q0, np.zeros(6)])
+        for _ in range(250):  # 0.5 s
+            state, _, _ = p(state, hold + np.array([push, 0, 0, 0, 0, 0]))
+        moved[push] = abs(state[0] - q0[0])
+    # MuJoCo's dry friction is a soft constraint: below it the joint creeps, barely
+    assert moved[4.0] < 2e-3 and moved[6.0] > 20 * moved[4.0], moved
+
+
+def test_the_numpy_plant_holds_the_actuator_lag_as_mujoco_does(tmp_path, build):
+    """plant.unmodeled.actuator_lag on --plant python (the filter solved exactly over
+    each period, seen by every Runge-Kutta stage of steps of T / 4) and on MuJoCo (its
+    filter actuator, integrated by RK4 in steps of T / 10): the same closed loop over
+    2 s, a hundred times closer to each other than to the loop without the lag. (The
+    paper's arm at 5 ms takes a lag of 0.5 ms; 1 ms already diverges.)"""
+    sc = _scenario(tmp_path, "paper.yaml", "\nplant:\n  unmodeled:\n    actuator_lag: 5.0e-4\n")
+    got = {k: simulate(GENERATED / "planar3", sc, "rvs", plant=k, duration=2.0,
+                       build_dir=build).log.q for k in ("python", "mujoco")}
+    plain = simulate(GENERATED / "planar3", "paper", "rvs", plant="python", duration=2.0,
+                     build_dir=build).log.q
+    apart = float(np.max(np.abs(got["python"] - got["mujoco"])))
+    assert apart < 5e-6 and float(np.max(np.abs(got["python"] - plain))) > 100 * apart
+
+
+FALL = """name: fall
+ts: 0.005
+duration: 2.0
+trajectory: {type: circle, axes: [x, z], center: [0.5, 0.3], radius: 0.01, omega: 1.0,
+             hold: {y: 0.1}}
+initial_state: {q: [0.0, -0.5, 0.0, 0.0, 0.0, 0.0], q_dot: [0, 0, 0, 0, 0, 0]}
+estimates: {a_d: {scale: 0.01}}
+gains: {rv: {K: 1.0e-9, Gamma_k: 0, Gamma_d: 0, alpha: 1.0, beta: 1.0}}
+stop: {position_error: 100.0}
+"""
+
+
+def test_a_joint_past_its_limits_is_said_and_stops_hold_it(tmp_path):
+    """The PUMA with no gravity compensation falls: on the generated plant the elbow
+    turns far past its limit and the run says so (console and summary.json), naming the
+    joint, when and how far; on MuJoCo with stops every joint stays at its limits."""
+    import json
+
+    sc = tmp_path / "fall.yaml"
+    sc.write_text(FALL)
+    res = CliRunner().invoke(hil_run, ["sil", "--robot", str(GENERATED / "puma560"),
+                                       "--scenario", str(sc), "--controller", "rv", "--out",
+                                       str(tmp_path / "c"), "--figures", "none", "--quiet"])
+    assert res.exit_code == 0, res.output
+    said = [w for w in json.loads((tmp_path / "c" / "summary.json").read_text())["warnings"]
+            if "left its position limits" in w]
+    assert any(w.startswith("joint elbow left its position limits [-3.927, 0.7854] rad")
+               for w in said), said
+    assert all(w in res.output for w in said)
+    (tmp_path / "stops.yaml").write_text(FALL + "plant: {unmodeled: {joint_limits: stops}}\n")
+    run = simulate(GENERATED / "puma560", tmp_path / "stops.yaml", "rv", plant="mujoco")
+    lim = np.array([j["position_limits"] for j in run.package.manifest["joints"]])
+    assert np.all(run.log.q > lim[:, 0] - 0.05) and np.all(run.log.q < lim[:, 1] + 0.05)
+    assert not [w for w in run.summary["warnings"] if "left its position limits" in w]
