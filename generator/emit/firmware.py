@@ -18,6 +18,22 @@ TEMPLATES = ("protocol.h", "protocol.c", "firmware.h", "firmware.c", "hal_posix.
              "F2837xD_RAM.cmd", "Makefile")
 
 
+CRC_POLY = 0x1021  # CRC-16/CCITT-FALSE (docs/protocol.md)
+
+
+def crc_table() -> list[int]:
+    """The 256 remainders of CRC-16/CCITT-FALSE's polynomial for each leading octet:
+    protocol.c's CRC then takes one lookup an octet instead of eight shifts (about 75
+    instructions an octet bit by bit on a Cortex-M4)."""
+    out = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ CRC_POLY if crc & 0x8000 else crc << 1) & 0xFFFF
+        out.append(crc)
+    return out
+
+
 def render_firmware(env, manifest: dict) -> dict[str, str]:
     """firmware/*, by file name, from the manifest (its protocol and controller entries);
     the message and NACK tables' texts are the contract's."""
@@ -33,6 +49,8 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                spec_hash=proto["spec_hash32"], ts=repr(ts), ts_us=int(round(ts * 1e6)),
                spec_file=manifest["spec_file"], baud=proto["default_baud"],
                no_bound=NO_BOUND_TEXT, m4=CORTEX_M4_QEMU,
+               crc_rows=[", ".join(f"0x{v:04X}u" for v in crc_table()[r:r + 8])
+                         for r in range(0, 256, 8)],
                m4_flags=make_variable("M4_FLAGS", CORTEX_M4_QEMU.cflags))
     return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
             for name in TEMPLATES}
