@@ -289,7 +289,11 @@ def _estimates_two(R: _Runs) -> None:
     ak.set_xlabel("t (s)")
     for axi in (ad, ak):
         axi.axhline(1.0, color="k", lw=0.6)
-        axi.legend(fontsize=7, ncol=3)
+        if axi.get_legend_handles_labels()[1]:
+            axi.legend(fontsize=7, ncol=3)
+        else:  # an arm whose lengths are all known: no a_k to estimate
+            axi.text(0.5, 0.5, "no uncertain lengths (a_k is empty)", ha="center",
+                     va="center", transform=axi.transAxes, fontsize=8, color="0.4")
         axi.grid(alpha=0.3)
     fig.suptitle("Parameter estimates (1 = true value)")
     fig.subplots_adjust(left=0.12, right=0.97, top=0.92, bottom=0.09, hspace=0.1)

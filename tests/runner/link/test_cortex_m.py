@@ -250,3 +250,26 @@ def test_an_image_whose_ram_overflows_says_what_uses_it(tmp_path):
     sizes = [int(part.rsplit(" ", 2)[1]) for part in listed.split(", ")]
     assert len(sizes) >= 3 and sizes == sorted(sizes, reverse=True) and sizes[0] > 500, listed
     assert "STACK_SIZE" in msg and "to fit:" in msg
+
+
+def test_an_arm_with_no_uncertain_length_builds_and_runs(tmp_path):
+    """An arm whose spec leaves every length known (a_k empty, as codegen's URDF reading
+    gives without --uncertain) built with -Wextra -Werror: its firmware had loops
+    'i < 0u' that never run, which -Wtype-limits refused (found by bench/new_arms.py on
+    the UR10). Now it builds."""
+    from click.testing import CliRunner
+
+    from generator.cli import main as codegen
+
+    spec = tmp_path / "known.yaml"
+    spec.write_text("name: known\nconvention: planar\ngravity: [0, -9.81, 0]\nlinks:\n"
+                    "  - {name: l1, joint: revolute, length: 0.3, mass: 1.0, inertia: rod}\n"
+                    "  - {name: l2, joint: revolute, length: 0.25, mass: 0.8, inertia: rod}\n"
+                    "task: [x, y]\n")
+    out = tmp_path / "known"
+    res = CliRunner().invoke(codegen, [str(spec), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    pkg = load_package(out)
+    assert pkg.manifest["a_k"] == []
+    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path / "b")
+    assert image.elf.is_file() and image.size["RAM"]["used"] > 0
