@@ -25,10 +25,17 @@ help:
 
 venv: $(STAMP)
 
-# the exact versions of constraints.txt: generated/ is reproducible byte for byte
-$(STAMP): pyproject.toml constraints.txt
+# the exact versions of constraints.txt: generated/ is reproducible byte for byte.
+# The demo's venv is the package alone (what codegen and hil-run need); the tests' and
+# benchmarks' venv adds the dev tools, the optional engines and the cross-check libraries
+DEMO_STAMP := $(VENV)/.installed-demo
+$(DEMO_STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -c constraints.txt -e .
+	@touch $@
+
+$(STAMP): $(DEMO_STAMP)
 	$(BIN)/pip install --quiet -c constraints.txt -e '.[dev]'
 	@# the independent rigid-body library the URDF tests compare with (tests/verify/
 	@# test_pinocchio.py); where PyPI has no wheel for this machine those tests skip
@@ -66,7 +73,7 @@ check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done
 
 # The paper's reproduction: codegen, SIL runs of RV, RVS and the printed gains, compare.
-demo: $(STAMP)
+demo: $(DEMO_STAMP)
 	$(BIN)/codegen robots/planar3.yaml -v
 	$(BIN)/hil-run sil --controller rv  --scenario scenarios/paper.yaml --out runs/paper-rv --force
 	$(BIN)/hil-run sil --controller rvs --scenario scenarios/paper.yaml --out runs/paper-rvs --force

@@ -381,6 +381,20 @@ def _identifier(name: str) -> str:
     return s[:32]
 
 
+# rounding left by turning an inertial frame into the link's (cos(pi/2) of a URDF's
+# 1.57079632679): products of inertia of 1e-16 beside moments of 1e-3, which the spec
+# refuses as too small to be a quantity (the float build would flush them); below these
+# they are written as 0
+INERTIA_NOISE = 1e-12  # of the tensor's largest entry
+COM_NOISE = 1e-12  # m
+
+
+def _denoised(I: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
+    scale = float(np.max(np.abs(I))) if I.size else 0.0
+    I = np.where(np.abs(I) < INERTIA_NOISE * scale, 0.0, I)  # noqa: N806
+    return I, np.where(np.abs(com) < COM_NOISE, 0.0, com)
+
+
 def _num(v: float) -> str:
     v = float(v)
     return "0.0" if v == 0 else repr(v)
@@ -412,7 +426,7 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
              "links:"]
     for lk in c["links"]:
         b: _Body = lk["body"]
-        I = b.inertia
+        I, com = _denoised(b.inertia, b.com)
         lines += [f"  - name: {lk['name']}",
                   f"    joint_name: {_quote(lk['urdf_joint'])}   # the URDF's joint",
                   f"    joint: {lk['joint']}",
@@ -420,7 +434,7 @@ def spec_text(urdf: str | Path, base: str | None = None, tip: str | None = None,
                   f"[{', '.join(angle_text(a) for a in lk['rpy'])}]}}",
                   f"    axis: {_vec(lk['axis'])}",
                   f"    mass: {_num(b.mass)}",
-                  f"    com: {_vec(b.com)}",
+                  f"    com: {_vec(com)}",
                   f"    inertia: {{xx: {_num(I[0, 0])}, yy: {_num(I[1, 1])}, "
                   f"zz: {_num(I[2, 2])}, xy: {_num(I[0, 1])}, xz: {_num(I[0, 2])}, "
                   f"yz: {_num(I[1, 2])}}}"]

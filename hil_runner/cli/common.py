@@ -183,6 +183,9 @@ def echo_run_warnings(summary: dict, sc) -> None:
     for warning in summary.get("warnings", []):
         if warning not in sc.warnings:
             click.echo(f"hil-run: warning: {warning}", err=True)
+    if (summary.get("mujoco") or {}).get("model_edited_since_codegen"):
+        click.echo("hil-run: warning: the package's mujoco.xml was edited since codegen wrote "
+                   "it: the run used it as edited (summary.json has its sha256)", err=True)
 
 
 def plant_option(fn):

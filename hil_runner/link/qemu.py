@@ -136,7 +136,9 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     out = (Path(build_dir or "build") /
            f"{pkg.name}_{BOARD.make_target}_{digest.hexdigest()[:16]}").resolve()
     elf = out / BOARD.image
-    if not intact(elf):  # never built, or damaged since (its sha256 differs): build it
+    size_file = elf.parent / "size.txt"  # the link's memory report, written beside it
+    if not intact(elf) or not size_file.is_file():
+        # never built, damaged since (its sha256 differs) or its report gone: build it
         elf.unlink(missing_ok=True)  # make would take a damaged newer file for done
         args = ["make", "--no-print-directory", "-C", str(fw), BOARD.make_target, f"OUT={out}",
                 f"M4_DEFS={defs}"]
@@ -148,7 +150,12 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
             raise BuildFailure(f"building the {TARGET} image failed:\n{said[-3000:]}"
                                + ram_hint(said, elf.with_suffix(".map")))
         seal(elf, elf)
-    size = parse_memory_usage((elf.parent / "size.txt").read_text())
+    try:
+        size = parse_memory_usage(size_file.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BuildFailure(f"the {TARGET} image was built but its memory report "
+                           f"{size_file} cannot be read ({exc}): delete {out} and run "
+                           "again") from exc
     return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)
 
 

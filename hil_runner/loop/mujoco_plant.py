@@ -19,6 +19,7 @@ a plane the tool's sphere touches (``contact``). A sensing delay is the loop's.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 from pathlib import Path
@@ -79,8 +80,9 @@ def _up_axis(gravity: np.ndarray) -> int:
 def build_model(pkg: Package, unmodeled: Unmodeled | None = None):
     """The compiled MjModel of ``pkg``'s mujoco.xml with ``unmodeled`` added."""
     mujoco = import_mujoco()
+    path = mjcf_path(pkg)
     try:
-        spec = mujoco.MjSpec.from_file(str(mjcf_path(pkg)))
+        spec = mujoco.MjSpec.from_file(str(path))
     except Exception as exc:  # mujoco raises ValueError with its parser's message
         raise RunnerError(f"{pkg.path / MJCF}: MuJoCo cannot read it ({exc}): "
                           "regenerate the package") from exc
@@ -174,11 +176,16 @@ class MujocoPlant:
         self.payload_delta = payload_delta
 
     def describe(self) -> dict:
-        """What summary.json says of this plant."""
+        """What summary.json says of this plant: the engine, its steps, and whether the
+        model is the one codegen wrote (a user may edit mujoco.xml on purpose)."""
         mj = self.mujoco
+        digest = hashlib.sha256(mjcf_path(self._pkg).read_bytes()).hexdigest()
+        wrote = (self._pkg.manifest.get("files") or {}).get(MJCF)
         return {"engine": f"MuJoCo {mj.__version__}",
                 "integrator": mj.mjtIntegrator(self.model.opt.integrator).name[len("mjINT_"):],
-                "timestep": float(self.model.opt.timestep), "steps_per_period": self.substeps}
+                "timestep": float(self.model.opt.timestep), "steps_per_period": self.substeps,
+                "model": MJCF, "model_sha256": digest,
+                "model_edited_since_codegen": wrote is not None and wrote != digest}
 
     @property
     def sensors(self) -> PlantStep:

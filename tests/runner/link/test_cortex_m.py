@@ -228,6 +228,10 @@ def test_a_damaged_cached_image_is_built_again(tmp_path):
     assert again.elf == first.elf and again.sha256 == first.sha256
     first.elf.write_bytes(os.urandom(4096))
     assert qemu.build_image(pkg, 0.005, 0, None, tmp_path).sha256 == first.sha256
+    # the link's memory report deleted from the cache (a traceback before): built again
+    (first.elf.parent / "size.txt").unlink()
+    again = qemu.build_image(pkg, 0.005, 0, None, tmp_path)
+    assert again.sha256 == first.sha256 and again.size == first.size
 
 
 def test_an_image_whose_ram_overflows_says_what_uses_it(tmp_path):

@@ -20,6 +20,12 @@ SCENARIOS["planar3-sensors"] = "planar3"
 TEXTS["planar3-sensors"] = TEXTS["planar3-excite"] + (
     "plant:\n  encoder_counts: 65536\n  seed: 3\n  noise: {q: 1e-4, q_dot: 1e-3, x: 1e-4, "
     "x_dot: 1e-3, tau: [0.05, 0.02, 0.01]}\n")
+# and one with everything plant.unmodeled adds (the MuJoCo plant's items)
+SCENARIOS["planar3-unmodeled"] = "planar3"
+TEXTS["planar3-unmodeled"] = TEXTS["paper"] + (
+    "plant:\n  unmodeled:\n    armature: [1.0e-4, 1.0e-4, 5.0e-5]\n    damping: 0.01\n"
+    "    frictionloss: [0.01, 0.0, 0.02]\n    joint_limits: stops\n    delay: 2\n"
+    "    actuator_lag: 5.0e-4\n    contact: {height: 0.16, radius: 0.005}\n")
 PACKAGES = {r: load_package(ROOT / "generated" / r) for r in set(SCENARIOS.values())}
 
 
