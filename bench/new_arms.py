@@ -45,7 +45,8 @@ _spec = importlib.util.spec_from_file_location("harness", HERE / "harness.py")
 harness = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(harness)
 
-# name: (URDF under example-robot-data's robots/, base link, tip link, a start pose)
+# name: (URDF under example-robot-data's robots/, base link, tip link, a start pose[,
+# the period: 2 ms where not given])
 ARMS = {
     "ur5": ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0",
             [0.3, -1.2, 1.6, -0.4, 1.2, 0.2]),
@@ -53,8 +54,11 @@ ARMS = {
              [0.3, -1.2, 1.6, -0.4, 1.2, 0.2]),
     "kinova_j2s6s200": ("kinova_description/robots/kinova.urdf", "j2s6s200_link_base",
                         "j2s6s200_end_effector", [0.5, 2.9, 1.3, -2.1, 1.4, 1.3]),
+    # the Unitree Z1's wrist: 1.6 N m s/rad of friction on a tiny inertia, more than
+    # K: auto may give at 500 Hz (its cap 0.15 / Ts); at 2 ms the circle is lost after
+    # 3 s and the loader says "a shorter ts": at 1 kHz, as it advises, RVS converges
     "z1": ("z1_description/urdf/z1.urdf", "link00", "link06",
-           [0.2, 1.0, -1.2, 0.3, 0.3, 0.2]),
+           [0.2, 1.0, -1.2, 0.3, 0.3, 0.2], 0.001),
     "xarm7": ("xarm_description/urdf/xarm7.urdf", "link_base", "link7",
               [0.2, -0.3, 0.1, 0.8, 0.1, 1.0, 0.2]),
     "panda": ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand_tcp",
@@ -98,7 +102,8 @@ class Steps:
         return self.rows[-1]
 
 
-def _scenario(pkg: Path, q_guess: list[float], path: Path, duration: float = 6.0) -> None:
+def _scenario(pkg: Path, q_guess: list[float], path: Path, duration: float = 6.0,
+              ts: float = 0.002) -> None:
     """A 5 cm circle in the x-z plane about the tool's position at ``q_guess``."""
     sys.path.insert(0, str(ROOT))
     import numpy as np  # noqa: F401  (plant.py's)
@@ -109,7 +114,7 @@ def _scenario(pkg: Path, q_guess: list[float], path: Path, duration: float = 6.0
     x0 = plant.fk(q_guess)
     r = 0.05
     path.write_text(f"""name: {pkg.name}-circle
-ts: 0.002
+ts: {ts}
 duration: {duration}
 trajectory:
   type: circle
@@ -133,7 +138,8 @@ def _converged(summary: Path) -> dict:
 
 
 def bench_arm(name: str, bin_dir: Path, work: Path) -> dict:
-    rel, base, tip, q_guess = ARMS[name]
+    rel, base, tip, q_guess, *rest = ARMS[name]
+    ts = rest[0] if rest else 0.002
     urdf = harness.example_robot_urdf(rel)
     work.mkdir(parents=True, exist_ok=True)
     st = Steps(bin_dir, work)
@@ -145,7 +151,8 @@ def bench_arm(name: str, bin_dir: Path, work: Path) -> dict:
     result: dict = {"arm": name, "urdf": rel, "base": base, "tip": tip}
     if st.last()["status"] != "skipped" and (pkg / "plant.py").is_file():
         result["n"] = json.loads((pkg / "manifest.json").read_text())["n"]
-        _scenario(pkg, q_guess, sc)
+        _scenario(pkg, q_guess, sc, ts=ts)
+        result["ts"] = ts
     for c in ("rv", "rvs"):
         if st.run(f"sil_{c}", ["hil-run", "sil", "--robot", str(pkg), "--scenario", str(sc),
                                "--controller", c, "--out", f"runs/{c}", "--figures", "none",

@@ -132,7 +132,8 @@ def box_holds_estimates(r: Reader, configs: dict) -> None:
 FAR = 0.1  # K_jj under this share of a joint's friction (its torque per rad/s): warned
 
 
-def gains_against_friction(pkg: Package, configs: dict, ts: float) -> list[str]:
+def gains_against_friction(pkg: Package, configs: dict, ts: float,
+                           auto_k: set[str] | frozenset = frozenset()) -> list[str]:
     """Warnings where a law's K is far under a joint's friction: any error in the
     friction estimate then becomes a velocity error the loop hardly corrects until the
     adaptation has learnt it (a light wrist with 1 N m s/rad of friction and K =
@@ -152,10 +153,15 @@ def gains_against_friction(pkg: Package, configs: dict, ts: float) -> list[str]:
     for j, rows in sorted(low.items()):
         name = pkg.manifest["joints"][j]["name"]
         laws = ", ".join(f"{k} {v:.3g}" for k, v, _ in rows)
+        cap = f"{FRICTION_TS / ts:.3g} 1/s at this ts"
+        # K: auto has raised the joint's bandwidth already, as far as the period allows
+        fix = (f"a shorter ts (K: auto stops at {cap}; half the period, twice the cap)"
+               if all(k in auto_k for k, _, _ in rows) else
+               f"give K: auto (it raises a joint's bandwidth for its friction up to {cap}), "
+               "or a shorter ts")
         out.append(f"gains: joint {name}'s K ({laws}) is under {FAR:g} of its friction "
                    f"{rows[0][2]:.3g} (viscous plus Coulomb per rad/s, of the initial "
                    "estimates): its velocity follows the friction estimate's error until "
                    "the adaptation has learnt it. Start from identified friction (hil-run "
-                   "identify), give K: auto (it raises a joint's bandwidth for its friction "
-                   f"up to {FRICTION_TS / ts:.3g} 1/s at this ts), or a shorter ts")
+                   f"identify), or {fix}")
     return out

@@ -116,9 +116,10 @@ def load_scenario(path: str | Path, pkg: Package) -> Scenario:
     box_holds_estimates(r, configs)
     if r.problems:
         raise ScenarioError(r.problems)
+    auto_k = {kind for kind, forms in pending.items() if "K" in forms}
     if any(pending.values()):
         configs = resolve(r, pkg, configs, pending, traj, q0, duration, ts)
-    warnings += gains_against_friction(pkg, configs, ts)
+    warnings += gains_against_friction(pkg, configs, ts, auto_k)
     return Scenario(name=str(name), path=path, ts=ts, duration=duration, trajectory=traj,
                     q0=q0, q_dot0=q_dot0, configs=configs, plant=opts,
                     stop_position_error=stop, warnings=warnings)

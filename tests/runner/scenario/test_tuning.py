@@ -133,7 +133,15 @@ def test_a_k_far_under_a_joints_friction_is_warned_about(tmp_path):
                                  "  K: [40.0, 12.0, 60.0, 0.0002]"))
     said = [w for w in load_scenario(path, pkg).warnings if "friction" in w]
     assert len(said) == 1 and "tool_roll" in said[0] and "rv " in said[0], said
-    assert "K: auto" in said[0] and "hil-run identify" in said[0], said
+    assert "give K: auto" in said[0] and "hil-run identify" in said[0], said
+    # with K: auto already (the new-arm bench's Unitree Z1 wrist), the way out is a
+    # shorter period, not the auto K it already has
+    auto = tmp_path / "auto.yaml"
+    auto.write_text(text.replace("  K: [40.0, 12.0, 60.0, 0.01]", "  K: auto")
+                    .replace("ts: 0.001", "ts: 0.02"))
+    said = [w for w in load_scenario(auto, pkg).warnings if "friction" in w]
+    assert len(said) == 1 and "tool_roll" in said[0], said  # at 50 Hz the cap is 7.5 1/s
+    assert "give K: auto" not in said[0] and "shorter ts" in said[0], said
 
 
 def test_gains_auto_converge_on_a_ur5_with_real_joint_friction(tmp_path):
