@@ -254,11 +254,18 @@ def default_baud(n: int, m: int, p: int, nk: int, ts: float = DEFAULT_TS) -> int
     return max(MIN_BAUD, least or STANDARD_BAUDS[-1])
 
 
+# what the firmware sends (the rest it only receives): its transmit buffers are sized by
+# the largest of these, not by a CONFIG with its p x p Gamma_d
+FIRMWARE_SENDS = ("HELLO", "COMMAND", "TELEMETRY", "ACK", "NACK", "STATS")
+
+
 def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
     sizes = payload_sizes(n, m, p, nk)
     return {"version": PROTOCOL_VERSION, "types": {t.name: t.code for t in MESSAGE_TYPES},
             "counters": list(COUNTERS), "payload_octets": sizes,
-            "max_payload": max(sizes.values()), "spec_hash32": spec_hash32,
+            "max_payload": max(sizes.values()),
+            "max_tx_payload": max(sizes[t] for t in FIRMWARE_SENDS),
+            "spec_hash32": spec_hash32,
             "default_ts": DEFAULT_TS, "default_baud": default_baud(n, m, p, nk)}
 
 

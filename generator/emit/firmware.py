@@ -44,6 +44,7 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                version=proto["version"], codegen_version=manifest["versions"]["manipgen"],
                types=MESSAGE_TYPES, nack_reasons=NACK_REASONS,
                counters=proto["counters"], max_payload=proto["max_payload"],
+               max_tx_payload=proto["max_tx_payload"],
                config_fields=manifest["controller"]["config_fields"],
                config_words=proto["payload_octets"]["CONFIG"] // 4,
                spec_hash=proto["spec_hash32"], ts=repr(ts), ts_us=int(round(ts * 1e6)),

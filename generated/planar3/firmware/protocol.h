@@ -14,10 +14,15 @@
 #define PROTO_VERSION 1u
 #define PROTO_HEADER 6u            /* version, type, seq (2), length (2) */
 #define PROTO_CRC 2u
-#define PROTO_MAX_PAYLOAD 692u
+#define PROTO_MAX_PAYLOAD 692u  /* the largest frame received (a CONFIG) */
 #define PROTO_MAX_FRAME (PROTO_HEADER + PROTO_MAX_PAYLOAD + PROTO_CRC)
 /* COBS adds one octet per 254 and the 0x00 delimiter */
 #define PROTO_MAX_ENCODED (PROTO_MAX_FRAME + PROTO_MAX_FRAME / 254u + 2u)
+/* the largest frame the firmware sends (HELLO, COMMAND, TELEMETRY, ACK, NACK, STATS):
+ * its transmit buffers are this size, not a CONFIG's with its p x p Gamma_d */
+#define PROTO_MAX_TX_PAYLOAD 72u
+#define PROTO_MAX_TX_FRAME (PROTO_HEADER + PROTO_MAX_TX_PAYLOAD + PROTO_CRC)
+#define PROTO_MAX_TX_ENCODED (PROTO_MAX_TX_FRAME + PROTO_MAX_TX_FRAME / 254u + 2u)
 
 /* message types */
 #define PROTO_HELLO 0x01u /* runner: empty; firmware: version, n, m, p, nk, bits, hash */

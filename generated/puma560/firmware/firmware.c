@@ -17,11 +17,14 @@ typedef puma560_float_real real;
 static puma560_float_ctrl_t ctrl;
 static puma560_float_ctrl_config_t cfg;
 static proto_rx_t rx;
+/* a received frame, decoded (its payload is read in place: replies have their own) */
 static uint16_t frame[PROTO_MAX_FRAME];
-static uint16_t payload[PROTO_MAX_PAYLOAD];
-static uint16_t tx[PROTO_MAX_ENCODED];
+/* a reply: its payload, its frame, its encoding, each the size of the largest reply */
+static uint16_t payload[PROTO_MAX_TX_PAYLOAD];
+static uint16_t tx_frame[PROTO_MAX_TX_FRAME];
+static uint16_t tx[PROTO_MAX_TX_ENCODED];
 /* the replies to the last measurement, resent verbatim when it arrives again */
-static uint16_t cache[2][PROTO_MAX_ENCODED];
+static uint16_t cache[2][PROTO_MAX_TX_ENCODED];
 static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
 static int configured, have_last, watchdog_tripped, tick_driven;
@@ -38,8 +41,8 @@ static real traj_c[2], traj_r, traj_w, traj_hold[M];
 uint32_t fw_stat(uint16_t which) { return which < FW_N_STATS ? stats[which] : 0u; }
 
 static void send_frame(uint16_t type, uint16_t seq, uint16_t len, int slot) {
-  uint16_t flen = proto_build(type, seq, payload, len, frame);
-  uint16_t elen = proto_cobs_encode(frame, flen, tx);
+  uint16_t flen = proto_build(type, seq, payload, len, tx_frame);
+  uint16_t elen = proto_cobs_encode(tx_frame, flen, tx);
   uint16_t i;
   if (slot >= 0) {
     for (i = 0; i < elen; ++i) cache[slot][i] = tx[i];
@@ -315,13 +318,6 @@ static void handle(const uint16_t* buf, uint16_t len) {
     return;
   }
   stats[FW_STAT_RX_FRAMES]++;
-  /* copy the payload out of `frame`: replies are built in the same buffers */
-  {
-    static uint16_t body[PROTO_MAX_PAYLOAD];
-    uint16_t i;
-    for (i = 0; i < f.length; ++i) body[i] = f.payload[i];
-    f.payload = body;
-  }
   switch (f.type) {
     case PROTO_HELLO:
       hello(f.seq);

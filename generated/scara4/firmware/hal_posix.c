@@ -68,7 +68,7 @@ static unsigned next_random(void) {
 }
 
 void hal_send(const uint16_t* octets, uint16_t len) {
-  unsigned char buf[PROTO_MAX_ENCODED];
+  unsigned char buf[PROTO_MAX_TX_ENCODED];  /* replies only: the largest the firmware sends */
   uint16_t i;
   size_t done = 0;
   if (drop_fraction > 0.0 && (double)next_random() / 32768.0 < drop_fraction) return;

@@ -277,3 +277,34 @@ def test_an_arm_with_no_uncertain_length_builds_and_runs(tmp_path):
     assert pkg.manifest["a_k"] == []
     image = qemu.build_image(pkg, 0.005, 0, None, tmp_path / "b")
     assert image.elf.is_file() and image.size["RAM"]["used"] > 0
+
+
+def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
+    """The firmware's transmit buffers (the reply's payload, frame, encoding and the
+    two-reply cache) were sized for a CONFIG frame, whose p x p Gamma_d makes it the
+    largest by far: 24 KiB of the PUMA's RAM for replies of at most a few hundred octets.
+    Read from the linked image's symbols: each is the size of the largest frame the
+    firmware sends (from the manifest's payload sizes), and the receive side still holds
+    a whole CONFIG."""
+    need_tool("arm-none-eabi-nm", "the cross toolchain's nm (gcc-arm-none-eabi)")
+    pkg = load_package(PUMA)
+    sizes = pkg.manifest["protocol"]["payload_octets"]
+    sent = max(sizes[t] for t in ("HELLO", "COMMAND", "TELEMETRY", "ACK", "NACK", "STATS"))
+    assert sizes["CONFIG"] > 10 * sent  # the point of the sizing
+    frame = 6 + sent + 2
+    encoded = frame + frame // 254 + 2
+    image = qemu.build_image(pkg, 0.001, 0, None, tmp_path)
+    out = subprocess.run(["arm-none-eabi-nm", "-S", "--size-sort", str(image.elf)],
+                         capture_output=True, text=True, check=True).stdout
+    symbols = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4:
+            symbols[parts[3]] = int(parts[1], 16)
+    octet = 2  # one uint16_t an octet on every target (C28x has no 8-bit type)
+    assert symbols["payload"] == octet * sent
+    assert symbols["tx_frame"] == octet * frame
+    assert symbols["tx"] == octet * encoded
+    assert symbols["cache"] == 2 * octet * encoded
+    config_frame = 6 + sizes["CONFIG"] + 2
+    assert symbols["frame"] == octet * config_frame
