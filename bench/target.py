@@ -90,7 +90,8 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
               "--duration", repr(seconds)]
     _hil_run("pil", "--target", "cortex-m4-qemu", *common, "--out", str(board))
     _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
-    target = json.loads((board / "summary.json").read_text())["target"]
+    summary = json.loads((board / "summary.json").read_text())
+    target, budget = summary["target"], summary["link"]["budget"]
     with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
         distance = {k: float(np.abs(a[k].astype(float) - b[k]).max())
                     for k in ("tau", "x", "a_d_hat", "a_k_hat")}
@@ -107,6 +108,23 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
             "instructions_per_step_max": round(worst, 1),
             "share_of_period_mean": mean * M4_CPI / M4_CLOCK_HZ / ts,
             "share_of_period_worst": worst * M4_CPI / M4_CLOCK_HZ / ts,
+            # the whole firmware between two steps' starts: parsing, the step, the
+            # replies (transmission polls the UART), the interrupts
+            "whole_firmware_instructions_per_period_mean":
+                round(target["instructions_per_period_mean"], 1),
+            "whole_firmware_instructions_per_period_max":
+                round(target["instructions_per_period_max"], 1),
+            "whole_firmware_share_of_period_mean":
+                target["instructions_per_period_mean"] * M4_CPI / M4_CLOCK_HZ / ts,
+            "whole_firmware_share_of_period_worst":
+                target["instructions_per_period_max"] * M4_CPI / M4_CLOCK_HZ / ts,
+            # the link at the firmware's baud: one period's frames each way, 8N1
+            "link_baud": budget["baud"],
+            "link_ms_to_firmware": budget["octets_per_period"]["to_firmware"] * 10e3
+                                   / budget["baud"],
+            "link_ms_from_firmware": budget["octets_per_period"]["from_firmware"] * 10e3
+                                     / budget["baud"],
+            "link_fits": budget["fits"],
             "float_sil_bit_for_bit": equal, "max_abs_distance_from_float_sil": distance,
             "c28x_estimate": {"cycles": c28x["cycles"], "us_at_200MHz": c28x["us_at_200MHz"],
                               "share_of_period": c28x["us_at_200MHz"] * 1e-6 / ts}}
@@ -140,7 +158,11 @@ def main() -> None:
                       f"{r['ram_octets']:6d} B RAM, stack {r['stack_used_octets']} B, "
                       f"{r['instructions_per_step_mean']:.0f} (max "
                       f"{r['instructions_per_step_max']:.0f}) instructions/step = "
-                      f"{100 * r['share_of_period_mean']:.2f} % of Ts at 168 MHz; C28x "
+                      f"{100 * r['share_of_period_mean']:.2f} % of Ts at 168 MHz; whole "
+                      f"firmware {r['whole_firmware_instructions_per_period_mean']:.0f} = "
+                      f"{100 * r['whole_firmware_share_of_period_mean']:.1f} %; link "
+                      f"{r['link_ms_to_firmware']:.2f} + {r['link_ms_from_firmware']:.2f} ms "
+                      f"at {r['link_baud']}; C28x "
                       f"estimate {100 * r['c28x_estimate']['share_of_period']:.2f} %; "
                       f"{'bit for bit' if r['float_sil_bit_for_bit'] else 'not bit for bit'}")
         results[pkg.name] = entry

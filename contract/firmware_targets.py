@@ -23,6 +23,8 @@ class FirmwareTarget:
     emulator: str | None = None  # the program that runs the image (None: it runs itself)
     machine: str | None = None  # the emulator's board (-M)
     core_hz: int | None = None  # the board's core clock: SysTick's, so the step timer's
+    # the clock of the part an emulated board stands for: shares of Ts are estimated at it
+    part_hz: int | None = None
     debian: tuple[str, ...] = ()  # the Debian packages its tools come in
 
 
@@ -42,6 +44,7 @@ CORTEX_M4_QEMU = FirmwareTarget(
             "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
             "-Wdouble-promotion", "-Werror"),
     emulator="qemu-system-arm", machine="mps2-an386", core_hz=25_000_000,
+    part_hz=168_000_000,  # an STM32F405's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
 
 FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU)}

@@ -197,7 +197,14 @@ COUNTERS = ("rx_frames", "rx_crc_errors", "rx_cobs_errors", "rx_length_errors",
             # second): the last, the longest and their sum (64 bits in two words); and the
             # stack's high-water mark in octets (0: the HAL does not measure it)
             "step_ticks_last", "step_ticks_max", "step_ticks_sum_lo", "step_ticks_sum_hi",
-            "tick_hz", "stack_used")
+            "tick_hz", "stack_used",
+            # the whole firmware's work per period (from one step's start to the next, less
+            # the time the HAL waited for work: parsing, the step, the replies, the
+            # interrupts), in the same ticks: the last, the longest, their sum and the
+            # periods summed (0 where the HAL does not measure its waiting); the periods
+            # whose work exceeded Ts; octets the HAL's receive buffer lost
+            "period_ticks_last", "period_ticks_max", "period_ticks_sum_lo",
+            "period_ticks_sum_hi", "periods", "overruns", "rx_lost")
 
 
 def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:

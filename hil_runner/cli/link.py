@@ -109,6 +109,26 @@ def _budget(pkg: Package, ts: float, baud: int, telemetry_every: int = 1,
                        telemetry_every, on_target)
 
 
+def _echo_target_cost(target: dict, ts: float) -> None:
+    """The whole firmware's work a period on the emulated board, and a warning where it
+    would not fit Ts on the part the board stands for."""
+    if "instructions_per_period_mean" not in target:
+        return
+    mhz = target["part_hz"] / 1e6
+    click.echo(f"  on the target: {target['instructions_per_period_mean']:.0f} instructions "
+               f"a period for the whole firmware (worst "
+               f"{target['instructions_per_period_max']:.0f}), the step "
+               f"{target['instructions_per_step_mean']:.0f} of them; "
+               f"{100 * target['share_of_period_mean']:.1f} % of Ts at {mhz:g} MHz "
+               "(one cycle an instruction: a lower bound)")
+    if not target["fits_part"]:
+        click.echo(f"hil-run: warning: the firmware's worst period takes "
+                   f"{target['instructions_per_period_max']:.0f} instructions, more than "
+                   f"Ts = {ts * 1e3:g} ms holds at {mhz:g} MHz: on that part the steps "
+                   "would be late (a longer ts, --telemetry-every K or "
+                   "--on-target-trajectory lighten the period)", err=True)
+
+
 def _ms(octets: int, baud: int) -> str:
     from contract.manifest import BITS_PER_OCTET
 
@@ -206,7 +226,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     if lr.target is not None:
         from ..link import qemu
 
-        extra["target"] = {**lr.target, **qemu.profile(fw_stats)}
+        extra["target"] = {**lr.target, **qemu.profile(fw_stats, sc.ts)}
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra,
                                                      run.figures == "png"), s.out, run.force)
@@ -218,6 +238,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"runner {dict(remote.counts) or 'no faults'}; firmware steps "
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
+    _echo_target_cost(extra.get("target", {}), sc.ts)
     if not budget["fits"]:  # PIL's lock-step hides it: a board at this rate would lag
         octets, baud = budget["octets_per_period"], budget["baud"]
         use = budget["least_standard_baud"]

@@ -259,15 +259,33 @@ def start(image: Image, icount: bool = True) -> Emulator:
     return Emulator(proc, SocketTransport(sock), folder)
 
 
-def profile(fw_stats: dict | None) -> dict:
-    """The control step's cost on the emulated board, from the firmware's STATS:
-    instructions per step (mean and worst; one tick of the 25 MHz timer is
-    INSTRUCTIONS_PER_TICK instructions under icount) and the stack's high-water mark."""
+def profile(fw_stats: dict | None, ts: float) -> dict:
+    """The firmware's cost on the emulated board, from its STATS: instructions per
+    control step and per period of the whole firmware (mean and worst), their share of
+    Ts on the part the board stands for (BOARD.part_hz, one cycle an instruction: a lower
+    bound), and the stack's high-water mark. Under icount a nanosecond of virtual time is
+    2^ICOUNT_SHIFT instructions, so a tick of the firmware's timer (tick_hz, which it
+    reports) is 1e9 / 2^ICOUNT_SHIFT / tick_hz instructions."""
     if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
         return {}
-    steps = fw_stats["steps"]
+    steps, tick_hz = fw_stats["steps"], fw_stats["tick_hz"]
+    per_tick = 1e9 / 2**ICOUNT_SHIFT / tick_hz if tick_hz else INSTRUCTIONS_PER_TICK
     total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
-    return {"steps": steps, "tick_hz": fw_stats["tick_hz"],
-            "instructions_per_step_mean": total / steps * INSTRUCTIONS_PER_TICK,
-            "instructions_per_step_max": fw_stats["step_ticks_max"] * INSTRUCTIONS_PER_TICK,
-            "stack_used_octets": fw_stats["stack_used"]}
+    out = {"steps": steps, "tick_hz": tick_hz, "instructions_per_tick": per_tick,
+           "instructions_per_step_mean": total / steps * per_tick,
+           "instructions_per_step_max": fw_stats["step_ticks_max"] * per_tick,
+           "stack_used_octets": fw_stats["stack_used"],
+           "rx_lost_octets": fw_stats.get("rx_lost", 0)}
+    periods = fw_stats.get("periods", 0)
+    if periods:
+        whole = fw_stats["period_ticks_sum_lo"] + (fw_stats["period_ticks_sum_hi"] << 32)
+        mean, worst = whole / periods * per_tick, fw_stats["period_ticks_max"] * per_tick
+        cycles = BOARD.part_hz * ts
+        out.update({"periods_measured": periods,
+                    "instructions_per_period_mean": mean,
+                    "instructions_per_period_max": worst,
+                    "part_hz": BOARD.part_hz,
+                    "share_of_period_mean": mean / cycles,
+                    "share_of_period_max": worst / cycles,
+                    "fits_part": worst <= cycles})
+    return out

@@ -62,6 +62,11 @@ uint32_t hal_tick_hz(void) { return 1000000000u; }
 
 uint32_t hal_stack_used(void) { return 0u; /* not measured on a host */ }
 
+static uint32_t idle_ns; /* blocked in poll(): the rest is the firmware's work */
+uint32_t hal_idle_ticks(void) { return idle_ns; }
+
+uint32_t hal_rx_lost(void) { return 0u; /* the kernel's buffer: nothing is dropped here */ }
+
 static unsigned next_random(void) {
   rng_state = rng_state * 1103515245u + 12345u;
   return (rng_state >> 16) & 0x7FFFu;
@@ -199,9 +204,14 @@ int main(int argc, char** argv) {
     p.fd = link_fd;
     p.events = POLLIN;
     p.revents = 0;
-    if (poll(&p, 1, realtime ? timeout_ms : (timeout_ms > 1 ? 1 : timeout_ms)) < 0) {
-      if (errno == EINTR) continue;
-      break;
+    {
+      uint32_t t0 = hal_ticks();
+      int rc = poll(&p, 1, realtime ? timeout_ms : (timeout_ms > 1 ? 1 : timeout_ms));
+      idle_ns += hal_ticks() - t0;
+      if (rc < 0) {
+        if (errno == EINTR) continue;
+        break;
+      }
     }
     if (p.revents & POLLIN) {
       ssize_t r = read(link_fd, buf, sizeof buf);

@@ -20,7 +20,7 @@
 #define PROTO_MAX_ENCODED (PROTO_MAX_FRAME + PROTO_MAX_FRAME / 254u + 2u)
 /* the largest frame the firmware sends (HELLO, COMMAND, TELEMETRY, ACK, NACK, STATS):
  * its transmit buffers are this size, not a CONFIG's with its p x p Gamma_d */
-#define PROTO_MAX_TX_PAYLOAD 72u
+#define PROTO_MAX_TX_PAYLOAD 100u
 #define PROTO_MAX_TX_FRAME (PROTO_HEADER + PROTO_MAX_TX_PAYLOAD + PROTO_CRC)
 #define PROTO_MAX_TX_ENCODED (PROTO_MAX_TX_FRAME + PROTO_MAX_TX_FRAME / 254u + 2u)
 

@@ -27,6 +27,10 @@ static uint16_t tx[PROTO_MAX_TX_ENCODED];
 static uint16_t cache[2][PROTO_MAX_TX_ENCODED];
 static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
+/* the whole firmware's work per period: hal_ticks() from one step's start to the next
+ * less the HAL's idle ticks between them; period_ticks is Ts in those ticks */
+static uint32_t period_ticks, prev_start, prev_idle;
+static int have_prev;
 static int configured, have_last, watchdog_tripped, tick_driven;
 static uint16_t last_seq;
 static uint32_t last_rx_us, watchdog_us;
@@ -163,12 +167,34 @@ static void send_command(const real* tau, uint16_t flags, float step_us, uint16_
   send_frame(PROTO_COMMAND, seq, (uint16_t)(4u * k), slot);
 }
 
+/* the work since the last step's start (the replies, the next measurement's octets and
+ * their interrupts, anything else handled between), counted at the next step's start;
+ * a period whose work exceeds Ts is an overrun: on a board the step would be late */
+static void count_period(uint32_t start) {
+  uint32_t idle = hal_idle_ticks(), busy;
+  if (idle == HAL_IDLE_NOT_MEASURED) return;
+  /* waiting longer than the time between the steps: a timer that went back; not counted */
+  if (have_prev && (uint32_t)(idle - prev_idle) <= (uint32_t)(start - prev_start)) {
+    busy = (uint32_t)(start - prev_start) - (uint32_t)(idle - prev_idle);
+    stats[FW_STAT_PERIOD_TICKS_LAST] = busy;
+    if (busy > stats[FW_STAT_PERIOD_TICKS_MAX]) stats[FW_STAT_PERIOD_TICKS_MAX] = busy;
+    stats[FW_STAT_PERIOD_TICKS_SUM_LO] += busy;
+    if (stats[FW_STAT_PERIOD_TICKS_SUM_LO] < busy) stats[FW_STAT_PERIOD_TICKS_SUM_HI]++;
+    stats[FW_STAT_PERIODS]++;
+    if (busy > period_ticks) stats[FW_STAT_OVERRUNS]++;
+  }
+  prev_start = start;
+  prev_idle = idle;
+  have_prev = 1;
+}
+
 static void control_step(void) {
   real tau[N];
   uint16_t i, flags, k = 0;
   uint32_t t0, t1, c0, c1;
   t0 = hal_time_us();
   c0 = hal_ticks();
+  count_period(c0);
   flags = puma560_float_ctrl_step(&ctrl, in[0], in + 1, in + 1 + N, in + 1 + 2 * N,
                           in + 1 + 2 * N + M, in + 1 + 2 * N + 2 * M, in + 1 + 2 * N + 3 * M,
                           in + 1 + 2 * N + 4 * M, tau);
@@ -291,6 +317,7 @@ static void stats_reply(uint16_t seq) {
   uint16_t i;
   stats[FW_STAT_TICK_HZ] = hal_tick_hz();
   stats[FW_STAT_STACK_USED] = hal_stack_used();
+  stats[FW_STAT_RX_LOST] = hal_rx_lost();
   for (i = 0; i < FW_N_STATS; ++i) proto_put_u32(payload + 4u * i, stats[i]);
   send_frame(PROTO_STATS, seq, (uint16_t)(4u * FW_N_STATS), -1);
 }
@@ -318,6 +345,8 @@ static void handle(const uint16_t* buf, uint16_t len) {
     return;
   }
   stats[FW_STAT_RX_FRAMES]++;
+  /* a period is measurement to measurement: set-up (HELLO, CONFIG, LINK, RESET) is not */
+  if (f.type != PROTO_MEASUREMENT && f.type != PROTO_STATS) have_prev = 0;
   switch (f.type) {
     case PROTO_HELLO:
       hello(f.seq);
@@ -367,7 +396,8 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   uint16_t i;
   proto_rx_init(&rx);
   for (i = 0; i < FW_N_STATS; ++i) stats[i] = 0;
-  configured = have_last = watchdog_tripped = in_pending = traj_on = 0;
+  configured = have_last = watchdog_tripped = in_pending = traj_on = have_prev = 0;
+  period_ticks = (uint32_t)((uint64_t)ts_us * hal_tick_hz() / 1000000u);
   telemetry_every = 1u;
   link_steps = 0u;
   tick_driven = tick_driven_steps;

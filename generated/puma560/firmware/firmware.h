@@ -15,6 +15,11 @@ void hal_heartbeat(void);                            /* toggled every tick */
 uint32_t hal_ticks(void);      /* a fine free-running timer (wraps): the step's cost */
 uint32_t hal_tick_hz(void);    /* its ticks per second */
 uint32_t hal_stack_used(void); /* octets of stack ever used (0: not measured) */
+/* hal_ticks() spent waiting for work (asleep or blocked) since boot, so that the core can
+ * count the whole firmware's work per period; HAL_IDLE_NOT_MEASURED where it cannot */
+#define HAL_IDLE_NOT_MEASURED 0xFFFFFFFFu
+uint32_t hal_idle_ticks(void);
+uint32_t hal_rx_lost(void); /* octets the receive path dropped (buffer full, overrun) */
 
 /* counters, reported by the STATS message (docs/protocol.md) */
 #define FW_STAT_RX_FRAMES 0
@@ -35,7 +40,14 @@ uint32_t hal_stack_used(void); /* octets of stack ever used (0: not measured) */
 #define FW_STAT_STEP_TICKS_SUM_HI 15
 #define FW_STAT_TICK_HZ 16
 #define FW_STAT_STACK_USED 17
-#define FW_N_STATS 18
+#define FW_STAT_PERIOD_TICKS_LAST 18
+#define FW_STAT_PERIOD_TICKS_MAX 19
+#define FW_STAT_PERIOD_TICKS_SUM_LO 20
+#define FW_STAT_PERIOD_TICKS_SUM_HI 21
+#define FW_STAT_PERIODS 22
+#define FW_STAT_OVERRUNS 23
+#define FW_STAT_RX_LOST 24
+#define FW_N_STATS 25
 
 /* tick_driven_steps: 0 lock-step (PIL: a step answers each measurement at once);
  * 1 the step runs in fw_tick on the latest measurement (the board's timer interrupt) */

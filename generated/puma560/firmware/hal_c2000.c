@@ -44,6 +44,12 @@ uint32_t hal_tick_hz(void) { return (uint32_t)DEVICE_SYSCLK_FREQ; }
 
 uint32_t hal_stack_used(void) { return 0u; /* not measured here: see the .map file */ }
 
+/* the background loop polls the SCI rather than sleeping: its waiting is not timed */
+uint32_t hal_idle_ticks(void) { return HAL_IDLE_NOT_MEASURED; }
+
+static uint32_t rx_errors; /* SCI overrun or framing errors: octets lost */
+uint32_t hal_rx_lost(void) { return rx_errors; }
+
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
   for (i = 0; i < len; ++i) SCI_writeCharBlockingFIFO(SCIA_BASE, octets[i] & 0xFFu);
@@ -110,6 +116,7 @@ void main(void) {
     }
     if (SCI_getRxStatus(SCIA_BASE) & SCI_RXSTATUS_ERROR) {
       SCI_performSoftwareReset(SCIA_BASE); /* overrun or framing error: resynchronise */
+      rx_errors++;
     }
     if (tick_pending) {
       tick_pending = 0;

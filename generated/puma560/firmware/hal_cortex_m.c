@@ -65,6 +65,7 @@ int main(void);
 static volatile uint16_t ring[RING];
 static volatile uint32_t ring_head, ring_tail, ring_lost;
 static volatile uint32_t periods, tick_pending;
+static uint32_t idle; /* ticks asleep in wfi: the rest is the firmware's work */
 static const uint32_t reload = (uint32_t)((uint64_t)FW_CORE_HZ * FW_TS_US / 1000000u) - 1u;
 
 void Reset_Handler(void) {
@@ -125,16 +126,26 @@ void hal_send(const uint16_t* octets, uint16_t len) {
  * the reads runs the SysTick handler, which changes `periods`, or reloads the count
  * (the second read above the first): read again. A wrap just before the first read
  * whose handler has not run yet leaves SysTick pending: that period is counted here
- * (without it the clock went back a period, and a step measured 2^32 ticks) */
+ * (without it the clock went back a period, and a step measured 2^32 ticks). QEMU sets
+ * the pending bit when its timer callback runs, which can be a few instructions after
+ * the count has wrapped: a count below the last one read in the same period is such a
+ * wrap, and counts the period (seen as the firmware's work per period going negative).
+ * Read from the background loop only */
 static void clock_now(uint32_t* p, uint32_t* within) {
-  uint32_t before, value, again, pending;
+  static uint32_t last_p, last_within;
+  uint32_t before, value, again, pending, at;
   do {
     before = periods;
     value = SYST_CVR;
     pending = SCB_ICSR & ICSR_PENDSTSET;
     again = SYST_CVR;
   } while (before != periods || again > value);
-  *p = before + (pending ? 1u : 0u);
+  at = before + (pending ? 1u : 0u);
+  if ((int32_t)(at - last_p) < 0 || (at == last_p && reload - value < last_within))
+    at = last_p + (reload - value < last_within ? 1u : 0u);
+  last_p = at;
+  last_within = reload - value;
+  *p = at;
   *within = reload - value;
 }
 
@@ -151,6 +162,10 @@ uint32_t hal_time_us(void) {
   clock_now(&p, &within);
   return p * FW_TS_US + within / (FW_CORE_HZ / 1000000u);
 }
+
+uint32_t hal_idle_ticks(void) { return idle; }
+
+uint32_t hal_rx_lost(void) { return ring_lost; }
 
 uint32_t hal_stack_used(void) {
   const uint32_t* w = &_sstack;
@@ -181,7 +196,13 @@ int main(void) {
     /* sleep until an interrupt, unless one has left work: interrupts are masked while
      * deciding, so none is missed between the test and the wfi */
     __asm volatile("cpsid i" ::: "memory");
-    if (ring_tail == ring_head && !tick_pending) __asm volatile("wfi");
+    if (ring_tail == ring_head && !tick_pending) {
+      /* the sleep is timed with interrupts still masked: the handler that woke us runs
+       * after it, and counts as work */
+      uint32_t t0 = hal_ticks();
+      __asm volatile("wfi" ::: "memory");
+      idle += hal_ticks() - t0;
+    }
     __asm volatile("cpsie i" ::: "memory");
     while (ring_tail != ring_head) {
       fw_receive(ring[ring_tail & (RING - 1u)]);

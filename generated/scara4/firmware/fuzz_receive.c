@@ -22,6 +22,8 @@ void hal_heartbeat(void) {}
 uint32_t hal_ticks(void) { return clock_us; }
 uint32_t hal_tick_hz(void) { return 1000000u; }
 uint32_t hal_stack_used(void) { return 0u; }
+uint32_t hal_idle_ticks(void) { return clock_us / 2u; }
+uint32_t hal_rx_lost(void) { return 0u; }
 
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 

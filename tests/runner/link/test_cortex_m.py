@@ -94,8 +94,24 @@ def test_the_paper_runs_on_the_emulated_board_equal_float_sil(tmp_path):
 
 
 def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
+    """...and its whole firmware's work a period is counted: more than the step by at
+    least the octets it moved (each one through the UART, COBS and the CRC: ten
+    instructions at the very least), less than the whole period of the emulated core,
+    and its share of Ts on a 168 MHz part follows from the instruction count."""
     s = _same_as_float_sil(PUMA, PUMA_CIRCLE, "rvs", 0.4, tmp_path)
-    assert s["target"]["instructions_per_step_mean"] > 5000
+    t, link = s["target"], s["link"]
+    assert t["instructions_per_step_mean"] > 5000
+    octets = sum(link["budget"]["octets_per_period"].values())
+    assert octets > 200
+    assert t["instructions_per_period_mean"] > t["instructions_per_step_mean"] + 10 * octets
+    assert t["instructions_per_period_mean"] <= t["instructions_per_period_max"]
+    # one instruction a nanosecond under icount: a 1 ms period holds 1e6
+    assert t["instructions_per_period_max"] < 1e6
+    assert t["periods_measured"] == s["steps"] - 1
+    share = t["instructions_per_period_mean"] / (168e6 * 1e-3)
+    assert abs(t["share_of_period_mean"] - share) < 1e-12
+    counts = link["firmware_counts"]
+    assert counts["rx_lost"] == 0 and counts["overruns"] == 0
 
 
 def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path, tmp_path_factory):

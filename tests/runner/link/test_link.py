@@ -66,7 +66,14 @@ def test_pil_equals_float_sil(runs):
     assert np.abs(a["x"] - b["x"]).max() <= 1e-9
     lat = s_pil["link"]["round_trip_us"]
     assert 0 < lat["p50"] <= lat["p99"] <= lat["max"]
-    assert s_pil["link"]["firmware_counts"]["steps"] == 2000
+    fc = s_pil["link"]["firmware_counts"]
+    assert fc["steps"] == 2000
+    # the host HAL times its waiting in poll(): every period after the first is counted,
+    # and a period's work holds its step (the longest period at least the longest step)
+    assert fc["periods"] == 1999 and fc["period_ticks_max"] >= fc["step_ticks_max"] > 0
+    total = fc["period_ticks_sum_lo"] + (fc["period_ticks_sum_hi"] << 32)
+    assert total >= fc["step_ticks_sum_lo"] + (fc["step_ticks_sum_hi"] << 32) - fc[
+        "step_ticks_last"]
 
 
 def test_firmware_booted_from_an_exported_config_equals_float_sil(runs):
