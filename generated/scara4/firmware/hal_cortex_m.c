@@ -6,7 +6,9 @@
  * copied from flash, .bss zeroed, the stack painted (its high-water mark is read back
  * for STATS), the FPU enabled (CPACR CP10/CP11), then main. No dynamic memory.
  * Link: CMSDK APB UART0 at FW_BAUD, receive by interrupt (IRQ 0) into a ring buffer the
- * background loop decodes from; transmit by polling. Tick: SysTick at 1/Ts (the
+ * background loop decodes from; transmit by interrupt (IRQ 1) from a ring buffer that
+ * hal_send fills, so that a reply costs the firmware its copy, not its time on the wire
+ * (a PUMA's replies at 460800 baud are 3.65 ms, more than its 1 ms period). Tick: SysTick at 1/Ts (the
  * watchdog and heartbeat), also the fine timer of the step's cost (hal_ticks, at the
  * core clock FW_CORE_HZ). Lock-step by default (a step answers each measurement, as in
  * PIL); -DFW_TICK_DRIVEN=1 steps on the tick instead, as a board in a real loop does.
@@ -43,10 +45,11 @@
 /* CMSDK APB UART0 */
 #define UART_DATA REG(0x40004000u)
 #define UART_STATE REG(0x40004004u) /* bit 0 TX full, bit 1 RX full */
-#define UART_CTRL REG(0x40004008u)  /* bit 0 TX, bit 1 RX, bit 3 RX interrupt enable */
+#define UART_CTRL REG(0x40004008u)  /* bit 0 TX, bit 1 RX, bit 2 TX / bit 3 RX interrupt */
 #define UART_INTCLEAR REG(0x4000400Cu)
 #define UART_BAUDDIV REG(0x40004010u)
-#define UART_IRQ 0u /* UART0 receive */
+#define UART_IRQ 0u    /* UART0 receive */
+#define UART_TX_IRQ 1u /* UART0 transmit: its buffer emptied */
 /* the core's system control space */
 #define SYST_CSR REG(0xE000E010u)
 #define SYST_RVR REG(0xE000E014u)
@@ -56,7 +59,8 @@
 #define NVIC_ISER0 REG(0xE000E100u)
 #define SCB_CPACR REG(0xE000ED88u)
 
-#define RING 1024u /* octets: a CONFIG frame and more (a power of two) */
+#define RING 1024u    /* octets: a CONFIG frame and more (a power of two) */
+#define TX_RING 1024u /* octets: a period's replies and more (a power of two) */
 #define PAINT 0xA5A5A5A5u
 
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sstack, _estack;
@@ -64,6 +68,10 @@ int main(void);
 
 static volatile uint16_t ring[RING];
 static volatile uint32_t ring_head, ring_tail, ring_lost;
+/* the transmit side: hal_send appends, the TX interrupt sends; tx_busy while the UART
+ * holds an octet whose interrupt is still to come */
+static volatile uint8_t tx_ring[TX_RING];
+static volatile uint32_t tx_head, tx_tail, tx_busy;
 static volatile uint32_t periods, tick_pending;
 static uint32_t idle; /* ticks asleep in wfi: the rest is the firmware's work */
 static const uint32_t reload = (uint32_t)((uint64_t)FW_CORE_HZ * FW_TS_US / 1000000u) - 1u;
@@ -106,20 +114,49 @@ void UART0_RX_Handler(void) {
   }
 }
 
+/* the next octet to the UART, if it has room and there is one; called with the TX
+ * interrupt unable to run (from it, or with interrupts masked) */
+static void tx_next(void) {
+  if (tx_tail != tx_head && !(UART_STATE & 1u)) {
+    UART_DATA = tx_ring[tx_tail & (TX_RING - 1u)];
+    tx_tail++;
+    tx_busy = 1u;
+  } else if (tx_tail == tx_head) {
+    tx_busy = 0u;
+  }
+}
+
+void UART0_TX_Handler(void) {
+  UART_INTCLEAR = 1u;
+  tx_next();
+}
+
+/* start the transmission if the UART is idle; interrupts masked meanwhile (and left as
+ * they were: a fault handler's safe state may call this with them masked) */
+static void tx_kick(void) {
+  uint32_t primask;
+  __asm volatile("mrs %0, primask" : "=r"(primask));
+  __asm volatile("cpsid i" ::: "memory");
+  if (!tx_busy) tx_next();
+  __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
+}
+
 typedef void (*vector_t)(void);
-/* the initial stack pointer, 15 exceptions, then IRQ 0 (UART0 receive) */
-__attribute__((section(".isr_vector"), used)) static const vector_t vectors[17] = {
+/* the initial stack pointer, 15 exceptions, then IRQ 0 and 1 (UART0 receive, transmit) */
+__attribute__((section(".isr_vector"), used)) static const vector_t vectors[18] = {
     (vector_t)(uintptr_t)&_estack, Reset_Handler, Default_Handler, Default_Handler,
     Default_Handler, Default_Handler, Default_Handler, 0, 0, 0, 0, Default_Handler,
-    Default_Handler, 0, Default_Handler, SysTick_Handler, UART0_RX_Handler};
+    Default_Handler, 0, Default_Handler, SysTick_Handler, UART0_RX_Handler,
+    UART0_TX_Handler};
 
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
   for (i = 0; i < len; ++i) {
-    while (UART_STATE & 1u) {
-    }
-    UART_DATA = octets[i] & 0xFFu;
+    while (tx_head - tx_tail >= TX_RING) tx_kick(); /* full: the interrupt drains it */
+    tx_ring[tx_head & (TX_RING - 1u)] = (uint8_t)(octets[i] & 0xFFu);
+    tx_head++;
   }
+  tx_kick();
 }
 
 /* periods of SysTick and its count within this one, read consistently. A wrap between
@@ -183,8 +220,8 @@ void hal_heartbeat(void) {}
 
 int main(void) {
   UART_BAUDDIV = FW_CORE_HZ / FW_BAUD;
-  UART_CTRL = 1u | 2u | 8u;
-  NVIC_ISER0 = 1u << UART_IRQ;
+  UART_CTRL = 1u | 2u | 4u | 8u;
+  NVIC_ISER0 = (1u << UART_IRQ) | (1u << UART_TX_IRQ);
   SYST_RVR = reload;
   SYST_CVR = 0u;
   SYST_CSR = 7u; /* core clock, interrupt, enable */

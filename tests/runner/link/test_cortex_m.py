@@ -166,7 +166,9 @@ def test_a_silent_firmware_times_out_naming_the_target(tmp_path, monkeypatch):
             dest.parent.mkdir(parents=True, exist_ok=True)
             dest.write_bytes(f.read_bytes())
     hal = bad / "firmware" / "hal_cortex_m.c"
-    hal.write_text(hal.read_text().replace("UART_CTRL = 1u | 2u | 8u;", "UART_CTRL = 0u;"))
+    text = hal.read_text()
+    assert text.count("UART_CTRL = 1u | 2u | 4u | 8u;") == 1  # else the image still talks
+    hal.write_text(text.replace("UART_CTRL = 1u | 2u | 4u | 8u;", "UART_CTRL = 0u;"))
     code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", bad, "--scenario",
                      PAPER, "--timeout", 0.05, "--out", tmp_path / "run")
     assert code == 1, out
