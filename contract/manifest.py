@@ -75,7 +75,16 @@ FAULTS = (
     Fault("SAFE_MODE", 0x0020, "safe torque output (a latched INPUT or NUMERIC fault)"),
     Fault("CONFIG", 0x0040, "config rejected by init"),
     Fault("WATCHDOG", 0x0080, "firmware: no valid measurement within the timeout"),
+    Fault("CPU", 0x0100, "firmware: a processor fault or the stack guard: zero torque, reset"),
 )
+
+# HELLO's fault record (after its eight words): the last processor fault, kept across the
+# reset that follows it where the HAL can (the Cortex-M's .noinit RAM); count 0: none
+FAULT_RECORD = ("fault_count", "fault_kind", "fault_cfsr", "fault_hfsr", "fault_pc",
+                "fault_address")
+# fault_kind: the exception number, or the stack guard's
+FAULT_KINDS = {3: "HardFault", 4: "MemManage fault", 5: "BusFault", 6: "UsageFault",
+               256: "stack overflow (the guard words below the stack were overwritten)"}
 
 
 @dataclass(frozen=True)
@@ -173,7 +182,8 @@ class MessageType:
 
 
 MESSAGE_TYPES = (
-    MessageType("HELLO", 0x01, "runner: empty; firmware: version, n, m, p, nk, bits, hash"),
+    MessageType("HELLO", 0x01, "runner: empty; firmware: version, n, m, p, nk, bits, hash, "
+                "max payload, the last fault's record"),
     MessageType("CONFIG", 0x02, "runner: the controller config, 4 octets per element"),
     MessageType("MEASUREMENT", 0x03, "runner: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d"),
     MessageType("COMMAND", 0x04, "firmware: tau, flags | latched << 16, step time [us]"),
@@ -183,6 +193,7 @@ MESSAGE_TYPES = (
     MessageType("NACK", 0x08, "firmware: reason, type refused"),
     MessageType("STATS", 0x09, "runner: empty; firmware: the counters"),
     MessageType("LINK", 0x0A, "runner: telemetry every k-th step, on-target trajectory"),
+    MessageType("DEBUG", 0x0B, "runner, tests only (-DFW_TEST_HOOKS): a fault to inject"),
 )
 NACK_REASONS = (  # first u32 of a NACK payload; the C names them PROTO_NACK_<name>
     MessageType("NOT_CONFIGURED", 1, "not configured"),
@@ -211,7 +222,8 @@ def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
     """Octets of each payload (4 per element)."""
     words = sum(f.count for f in config_fields(n, m, p, nk))
     return {"CONFIG": 4 * words, "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
-            "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n), "HELLO": 32,
+            "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n),
+            "HELLO": 4 * (8 + len(FAULT_RECORD)), "DEBUG": 4,
             "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8, "LINK": 4 * (8 + m),
             "MEASUREMENT_SHORT": 4 * (1 + 2 * n + 2 * m)}
 
@@ -269,7 +281,8 @@ FIRMWARE_SENDS = ("HELLO", "COMMAND", "TELEMETRY", "ACK", "NACK", "STATS")
 def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
     sizes = payload_sizes(n, m, p, nk)
     return {"version": PROTOCOL_VERSION, "types": {t.name: t.code for t in MESSAGE_TYPES},
-            "counters": list(COUNTERS), "payload_octets": sizes,
+            "counters": list(COUNTERS), "fault_record": list(FAULT_RECORD),
+            "payload_octets": sizes,
             "max_payload": max(sizes.values()),
             "max_tx_payload": max(sizes[t] for t in FIRMWARE_SENDS),
             "spec_hash32": spec_hash32,

@@ -41,6 +41,7 @@ typedef double planar3_real;
 #define PLANAR3_FAULT_SAFE_MODE 0x0020u /* safe torque output (a latched INPUT or NUMERIC fault) */
 #define PLANAR3_FAULT_CONFIG 0x0040u /* config rejected by init */
 #define PLANAR3_FAULT_WATCHDOG 0x0080u /* firmware: no valid measurement within the timeout */
+#define PLANAR3_FAULT_CPU 0x0100u /* firmware: a processor fault or the stack guard: zero torque, reset */
 
 /* flags that put the controller in safe mode until reset */
 #define PLANAR3_SAFE_LATCH (PLANAR3_FAULT_INPUT | PLANAR3_FAULT_NUMERIC)

@@ -41,6 +41,7 @@ typedef double puma560_real;
 #define PUMA560_FAULT_SAFE_MODE 0x0020u /* safe torque output (a latched INPUT or NUMERIC fault) */
 #define PUMA560_FAULT_CONFIG 0x0040u /* config rejected by init */
 #define PUMA560_FAULT_WATCHDOG 0x0080u /* firmware: no valid measurement within the timeout */
+#define PUMA560_FAULT_CPU 0x0100u /* firmware: a processor fault or the stack guard: zero torque, reset */
 
 /* flags that put the controller in safe mode until reset */
 #define PUMA560_SAFE_LATCH (PUMA560_FAULT_INPUT | PUMA560_FAULT_NUMERIC)

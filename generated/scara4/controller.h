@@ -41,6 +41,7 @@ typedef double scara4_real;
 #define SCARA4_FAULT_SAFE_MODE 0x0020u /* safe torque output (a latched INPUT or NUMERIC fault) */
 #define SCARA4_FAULT_CONFIG 0x0040u /* config rejected by init */
 #define SCARA4_FAULT_WATCHDOG 0x0080u /* firmware: no valid measurement within the timeout */
+#define SCARA4_FAULT_CPU 0x0100u /* firmware: a processor fault or the stack guard: zero torque, reset */
 
 /* flags that put the controller in safe mode until reset */
 #define SCARA4_SAFE_LATCH (SCARA4_FAULT_INPUT | SCARA4_FAULT_NUMERIC)

@@ -44,6 +44,7 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                version=proto["version"], codegen_version=manifest["versions"]["manipgen"],
                types=MESSAGE_TYPES, nack_reasons=NACK_REASONS,
                counters=proto["counters"], max_payload=proto["max_payload"],
+               fault_record=proto["fault_record"],
                max_tx_payload=proto["max_tx_payload"],
                config_fields=manifest["controller"]["config_fields"],
                config_words=proto["payload_octets"]["CONFIG"] // 4,

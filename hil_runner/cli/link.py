@@ -163,10 +163,11 @@ class LinkRun:
 
 
 def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
+    from ..link.remote import describe_fault
     from ..link.transports import LinkError
 
     try:
-        return remote.hello()
+        info = remote.hello()
     except LinkError as exc:
         if lr.mode == "hil" and "no answer" in str(exc) and lr.budget:
             raise LinkError(
@@ -175,6 +176,11 @@ def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
                 f"for this rate (FW_BAUD, default {pkg.default_baud}), and be reset after "
                 "flashing") from None
         raise
+    if info.get("fault"):  # a board that reset after a fault, before this run
+        click.echo(f"hil-run: warning: the firmware reports a processor fault before this "
+                   f"run: {describe_fault(info['fault'])} (cleared by a power cycle)",
+                   err=True)
+    return info
 
 
 def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:

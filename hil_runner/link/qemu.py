@@ -114,8 +114,10 @@ def ram_hint(said: str, map_file: Path) -> str:
 
 
 def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
-                boot_config: Path | None = None, build_dir: Path | None = None) -> Image:
-    """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile."""
+                boot_config: Path | None = None, build_dir: Path | None = None,
+                test_hooks: bool = False) -> Image:
+    """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile
+    (``test_hooks``: with the DEBUG message that injects faults, for tests only)."""
     _need("arm-none-eabi-gcc")
     fw = pkg.path / "firmware"
     if not (fw / BOARD.hal).is_file() or not (fw / BOARD.linker_script).is_file():
@@ -126,6 +128,8 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
         raise RunnerError(f"--target {TARGET} runs whole microseconds of period: Ts = {ts:g} s "
                           "is not")
     defs = f"-DFW_TS_US={ts_us}u -DFW_WATCHDOG_PERIODS={watchdog_periods}u"
+    if test_hooks:
+        defs += " -DFW_TEST_HOOKS=1"
     digest = hashlib.sha256(defs.encode())
     sources = sorted(fw.glob("*")) + [pkg.path / "controller_float.c",
                                       pkg.path / "controller_float.h",

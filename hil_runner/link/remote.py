@@ -14,6 +14,8 @@ from collections import Counter
 
 import numpy as np
 
+from contract.manifest import FAULT_KINDS
+
 from ..package import Package
 from . import protocol as wire
 from .transports import LinkError
@@ -33,8 +35,8 @@ class RemoteController:
         self.latency: list[float] = []
         self.step_time_us: list[float] = []
         self._snap = np.zeros(len(pkg.a_d_names) + len(pkg.a_k_names) + pkg.n)
-        self.watchdog_bit = next(f["bit"] for f in pkg.manifest["controller"]["faults"]
-                                 if f["name"] == "WATCHDOG")
+        bits = {f["name"]: f["bit"] for f in pkg.manifest["controller"]["faults"]}
+        self.watchdog_bit, self.cpu_fault_bit = bits["WATCHDOG"], bits.get("CPU", 0)
         self._next = None
         self.telemetry_every = max(1, int(telemetry_every))
         self.trajectory = trajectory  # a scenario Circle: the firmware computes x_d
@@ -99,6 +101,8 @@ class RemoteController:
                     if f.type == wire.TYPES["COMMAND"] and self._unsolicited(f):
                         # the watchdog's own COMMAND (step time -1) is never an answer,
                         # whatever its seq: it carries zero torque, not a step's
+                        if self._flags(f) & self.cpu_fault_bit:
+                            raise LinkError(self._fault_report())
                         self.counts["watchdog_commands"] += 1
                     elif f.seq == seq and f.type in want:
                         if len(f.payload) < self._min_payload.get(f.type, 0):
@@ -133,9 +137,15 @@ class RemoteController:
     # -- session
     def hello(self) -> dict:
         got = self._request(wire.TYPES["HELLO"], b"", {wire.TYPES["HELLO"]}, "HELLO")
-        vals = struct.unpack("<8I", got[wire.TYPES["HELLO"]].payload[:32])
+        payload = got[wire.TYPES["HELLO"]].payload
+        vals = struct.unpack("<8I", payload[:32])
         info = dict(zip(("version", "n", "m", "p", "nk", "bits", "spec_hash", "max_payload"),
                         vals, strict=True))
+        names = self.pkg.manifest["protocol"].get("fault_record", [])
+        if names and len(payload) >= 32 + 4 * len(names):
+            record = dict(zip(names, struct.unpack_from(f"<{len(names)}I", payload, 32),
+                              strict=True))
+            info["fault"] = record if record["fault_count"] else None
         proto = self.pkg.manifest["protocol"]
         if info["version"] != wire.VERSION:
             raise LinkError(f"the firmware speaks protocol v{info['version']}, this runner "
@@ -176,6 +186,25 @@ class RemoteController:
         if struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]:
             raise LinkError("the firmware refused the LINK settings")
         self._k = 0
+
+    def _flags(self, f) -> int:
+        return struct.unpack_from("<I", f.payload, 4 * self.pkg.n)[0] & 0xFFFF
+
+    def _fault_report(self) -> str:
+        """The firmware said it stopped on a processor fault (and resets): read its
+        record from the HELLO after the reset, for the error."""
+        self.counts["fault_commands"] += 1
+        time.sleep(0.05)  # the reset
+        try:
+            fault = self.hello().get("fault")
+        except LinkError as exc:
+            fault, why = None, f" (no HELLO after it: {exc})"
+        else:
+            why = ""
+        said = describe_fault(fault) if fault else "no record of it after the reset" + why
+        return ("the firmware stopped on a processor fault: it sent zero torque and reset ("
+                f"{said}); it needs a CONFIG again. Look up the pc in the image's "
+                "firmware.map or with arm-none-eabi-addr2line -e firmware.elf")
 
     def _unsolicited(self, f) -> bool:
         """A COMMAND the watchdog sent on its own: its step time is -1 (firmware.c)."""
@@ -231,3 +260,12 @@ class RemoteController:
                                   "p99": float(np.percentile(us, 99)), "max": float(us.max())},
                 "firmware_step_us": {"mean": float(np.mean(self.step_time_us)),
                                      "max": float(np.max(self.step_time_us))}}
+
+
+def describe_fault(record: dict) -> str:
+    """One line of a HELLO's fault record (docs/target.md: reading a fault)."""
+    kind = FAULT_KINDS.get(record["fault_kind"], f"exception {record['fault_kind']}")
+    where = f" at pc 0x{record['fault_pc']:08x}" if record["fault_pc"] else ""
+    addr = f", address 0x{record['fault_address']:08x}" if record["fault_address"] else ""
+    return (f"{kind}{where}{addr}, CFSR 0x{record['fault_cfsr']:08x}, HFSR "
+            f"0x{record['fault_hfsr']:08x}; {record['fault_count']} fault(s) since power-up")

@@ -51,6 +51,14 @@ SECTIONS
     _ebss = .;
   } > RAM
 
+  /* what outlives a reset (the last fault's record): neither copied nor zeroed */
+  .noinit (NOLOAD) :
+  {
+    . = ALIGN(4);
+    *(.noinit .noinit.*)
+    . = ALIGN(4);
+  } > RAM
+
   /* the stack last, at the top of RAM: no heap (the firmware allocates nothing) */
   .stack (NOLOAD) :
   {

@@ -72,6 +72,12 @@ static void hello(uint16_t seq) {
   proto_put_u32(payload + 4u * k++, 32u); /* bits of the controller's real */
   proto_put_u32(payload + 4u * k++, 303665868u); /* first 32 bits of the spec sha256 */
   proto_put_u32(payload + 4u * k++, PROTO_MAX_PAYLOAD);
+  {
+    uint32_t record[FW_FAULT_WORDS];
+    uint16_t i;
+    hal_fault_record(record);
+    for (i = 0; i < FW_FAULT_WORDS; ++i) proto_put_u32(payload + 4u * k++, record[i]);
+  }
   send_frame(PROTO_HELLO, seq, (uint16_t)(4u * k), -1);
 }
 
@@ -386,6 +392,11 @@ static void handle(const uint16_t* buf, uint16_t len) {
       }
       break;
     }
+#ifdef FW_TEST_HOOKS
+    case PROTO_DEBUG: /* tests only: the fault handlers' test */
+      if (f.length == 4u) hal_test_fault(proto_get_u32(f.payload));
+      break;
+#endif
     default:
       stats[FW_STAT_RX_UNKNOWN]++;
       reply_status(PROTO_NACK, f.seq, PROTO_NACK_UNKNOWN_TYPE, f.type);
@@ -419,6 +430,16 @@ void fw_receive(uint16_t octet) {
     if (rx.len > 0) handle(rx.buf, rx.len);
     rx.len = 0;
   }
+}
+
+void fw_fault(void) {
+  real zero[N];
+  uint16_t i;
+  hal_safe_state();
+  for (i = 0; i < N; ++i) zero[i] = (real)0;
+  hal_apply_torque(zero, N);
+  /* step time -2: no step made it, so the runner never takes it for an answer */
+  send_command(zero, PLANAR3_FAULT_CPU, -2.0f, last_seq, -1);
 }
 
 void fw_tick(uint32_t now_us) {

@@ -20,6 +20,14 @@ uint32_t hal_stack_used(void); /* octets of stack ever used (0: not measured) */
 #define HAL_IDLE_NOT_MEASURED 0xFFFFFFFFu
 uint32_t hal_idle_ticks(void);
 uint32_t hal_rx_lost(void); /* octets the receive path dropped (buffer full, overrun) */
+/* the last processor fault, kept across the reset that follows it where the HAL can:
+ * fault_count, fault_kind, fault_cfsr, fault_hfsr, fault_pc, fault_address (all 0: none) */
+#define FW_FAULT_WORDS 6u
+void hal_fault_record(uint32_t out[FW_FAULT_WORDS]);
+void hal_safe_state(void); /* the actuators off (drivers disabled), before anything else */
+#ifdef FW_TEST_HOOKS
+void hal_test_fault(uint32_t what); /* tests only: cause fault `what` (the DEBUG message) */
+#endif
 
 /* counters, reported by the STATS message (docs/protocol.md) */
 #define FW_STAT_RX_FRAMES 0
@@ -59,5 +67,8 @@ void fw_receive(uint16_t octet);   /* one octet from the link; frames are handle
 void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
                                       heartbeat */
 uint32_t fw_stat(uint16_t which);
+/* a processor fault, from the HAL's handler (interrupts masked, sending polled): the safe
+ * state, zero torque and one unsolicited COMMAND with FAULT_CPU; the HAL then resets */
+void fw_fault(void);
 
 #endif

@@ -50,6 +50,15 @@ uint32_t hal_idle_ticks(void) { return HAL_IDLE_NOT_MEASURED; }
 static uint32_t rx_errors; /* SCI overrun or framing errors: octets lost */
 uint32_t hal_rx_lost(void) { return rx_errors; }
 
+/* not kept here: the C28x's ILLEGAL_ISR and a .noinit record are a board's to add */
+void hal_fault_record(uint32_t out[FW_FAULT_WORDS]) {
+  uint16_t i;
+  for (i = 0; i < FW_FAULT_WORDS; ++i) out[i] = 0u;
+}
+
+/* the drivers' enable or an ePWM trip zone goes here on a board with actuators */
+void hal_safe_state(void) {}
+
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
   for (i = 0; i < len; ++i) SCI_writeCharBlockingFIFO(SCIA_BASE, octets[i] & 0xFFu);

@@ -24,6 +24,11 @@ uint32_t hal_tick_hz(void) { return 1000000u; }
 uint32_t hal_stack_used(void) { return 0u; }
 uint32_t hal_idle_ticks(void) { return clock_us / 2u; }
 uint32_t hal_rx_lost(void) { return 0u; }
+void hal_fault_record(uint32_t out[FW_FAULT_WORDS]) {
+  uint16_t i;
+  for (i = 0; i < FW_FAULT_WORDS; ++i) out[i] = 0u;
+}
+void hal_safe_state(void) {}
 
 int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
 

@@ -25,7 +25,7 @@
 #define PROTO_MAX_TX_ENCODED (PROTO_MAX_TX_FRAME + PROTO_MAX_TX_FRAME / 254u + 2u)
 
 /* message types */
-#define PROTO_HELLO 0x01u /* runner: empty; firmware: version, n, m, p, nk, bits, hash */
+#define PROTO_HELLO 0x01u /* runner: empty; firmware: version, n, m, p, nk, bits, hash, max payload, the last fault's record */
 #define PROTO_CONFIG 0x02u /* runner: the controller config, 4 octets per element */
 #define PROTO_MEASUREMENT 0x03u /* runner: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d */
 #define PROTO_COMMAND 0x04u /* firmware: tau, flags | latched << 16, step time [us] */
@@ -35,6 +35,7 @@
 #define PROTO_NACK 0x08u /* firmware: reason, type refused */
 #define PROTO_STATS 0x09u /* runner: empty; firmware: the counters */
 #define PROTO_LINK 0x0Au /* runner: telemetry every k-th step, on-target trajectory */
+#define PROTO_DEBUG 0x0Bu /* runner, tests only (-DFW_TEST_HOOKS): a fault to inject */
 
 /* NACK reasons (first u32 of a NACK payload; the second is the type it refers to) */
 #define PROTO_NACK_NOT_CONFIGURED 1u

@@ -14,6 +14,11 @@
  * PIL); -DFW_TICK_DRIVEN=1 steps on the tick instead, as a board in a real loop does.
  * Build: firmware/Makefile target `cortex-m4` (arm-none-eabi-gcc -mcpu=cortex-m4
  * -mfpu=fpv4-sp-d16 -mfloat-abi=hard -ffp-contract=off), linker script cortex_m4.ld.
+ * Faults: HardFault, MemManage, BusFault and UsageFault (the last three enabled in SHCSR,
+ * divide by zero trapped) and the stack guard (the lowest GUARD_WORDS of the stack still
+ * painted, checked every tick) record what happened in .noinit RAM, put the actuators in
+ * their safe state, send one COMMAND of zero torque with FAULT_CPU (polled: interrupts
+ * are masked in a fault), and reset the core; HELLO reports the record after the reset.
  * Another Cortex-M4F board (an STM32F4, say): the UART registers and IRQ, FW_CORE_HZ and
  * the memory regions of cortex_m4.ld change (manipgen docs/target.md).
  */
@@ -58,6 +63,21 @@
 #define ICSR_PENDSTSET (1u << 26)
 #define NVIC_ISER0 REG(0xE000E100u)
 #define SCB_CPACR REG(0xE000ED88u)
+#define SCB_AIRCR REG(0xE000ED0Cu)
+#define AIRCR_SYSRESETREQ (0x05FAu << 16 | 1u << 2)
+#define SCB_CCR REG(0xE000ED14u)
+#define CCR_DIV_0_TRP (1u << 4)
+#define SCB_SHCSR REG(0xE000ED24u)
+#define SHCSR_FAULTS (1u << 16 | 1u << 17 | 1u << 18) /* MemManage, BusFault, UsageFault */
+#define SCB_CFSR REG(0xE000ED28u)
+#define CFSR_MMARVALID (1u << 7)
+#define CFSR_BFARVALID (1u << 15)
+#define SCB_HFSR REG(0xE000ED2Cu)
+#define SCB_MMFAR REG(0xE000ED34u)
+#define SCB_BFAR REG(0xE000ED38u)
+#define FAULT_STACK 256u /* the record's kind for the stack guard (the rest: IPSR) */
+#define GUARD_WORDS 8u
+#define RECORD_MAGIC 0x4D46524Bu
 
 #define RING 1024u    /* octets: a CONFIG frame and more (a power of two) */
 #define TX_RING 1024u /* octets: a period's replies and more (a power of two) */
@@ -74,6 +94,19 @@ static volatile uint8_t tx_ring[TX_RING];
 static volatile uint32_t tx_head, tx_tail, tx_busy;
 static volatile uint32_t periods, tick_pending;
 static uint32_t idle; /* ticks asleep in wfi: the rest is the firmware's work */
+static volatile uint32_t in_fault; /* a fault handler runs: hal_send polls */
+
+/* the last fault, where Reset_Handler neither copies nor zeroes: it outlives the reset.
+ * `check` tells a record from the random contents of RAM at power-up */
+typedef struct {
+  uint32_t magic, count, kind, cfsr, hfsr, pc, address, check;
+} fault_record_t;
+__attribute__((section(".noinit"))) static volatile fault_record_t record;
+
+static uint32_t record_check(void) {
+  return ~(record.magic ^ record.count ^ record.kind ^ record.cfsr ^ record.hfsr ^
+           record.pc ^ record.address);
+}
 static const uint32_t reload = (uint32_t)((uint64_t)FW_CORE_HZ * FW_TS_US / 1000000u) - 1u;
 
 void Reset_Handler(void) {
@@ -85,6 +118,8 @@ void Reset_Handler(void) {
   __asm volatile("mov %0, sp" : "=r"(sp));
   for (dst = &_sstack; dst < sp - 16; ++dst) *dst = PAINT;
   SCB_CPACR |= 0xFu << 20; /* CP10, CP11: the FPU, full access */
+  SCB_SHCSR |= SHCSR_FAULTS; /* each its own handler, not all escalated to HardFault */
+  SCB_CCR |= CCR_DIV_0_TRP;
   __asm volatile("dsb\n\tisb");
   (void)main();
   for (;;) {
@@ -92,8 +127,46 @@ void Reset_Handler(void) {
 }
 
 void Default_Handler(void) {
-  for (;;) { /* a fault: the runner's timeout reports a firmware that stopped answering */
+  for (;;) { /* an interrupt nobody enabled: the runner's timeout reports it */
   }
+}
+
+/* write the record, then the safe state and the fault's COMMAND, then reset */
+static void fault_stop(uint32_t kind, uint32_t pc) {
+  uint32_t cfsr = SCB_CFSR;
+  __asm volatile("cpsid i" ::: "memory");
+  if (record.magic != RECORD_MAGIC || record.check != record_check()) record.count = 0u;
+  record.magic = RECORD_MAGIC;
+  record.count = record.count + 1u;
+  record.kind = kind;
+  record.cfsr = cfsr;
+  record.hfsr = SCB_HFSR;
+  record.pc = pc;
+  record.address = (cfsr & CFSR_MMARVALID)   ? SCB_MMFAR
+                   : (cfsr & CFSR_BFARVALID) ? SCB_BFAR
+                                             : 0u;
+  record.check = record_check();
+  in_fault = 1u;
+  fw_fault();
+  while (UART_STATE & 1u) { /* the last octet out */
+  }
+  __asm volatile("dsb" ::: "memory");
+  SCB_AIRCR = AIRCR_SYSRESETREQ;
+  __asm volatile("dsb" ::: "memory");
+  for (;;) {
+  }
+}
+
+/* the exception's stacked frame (r0-r3, r12, lr, pc, xpsr) on the main stack: the pc
+ * that faulted is its seventh word */
+void fault_entry(const uint32_t* frame) {
+  uint32_t ipsr;
+  __asm volatile("mrs %0, ipsr" : "=r"(ipsr));
+  fault_stop(ipsr & 0x1FFu, frame[6]);
+}
+
+__attribute__((naked)) void Fault_Handler(void) {
+  __asm volatile("mrs r0, msp\n\tb fault_entry");
 }
 
 void SysTick_Handler(void) {
@@ -142,15 +215,29 @@ static void tx_kick(void) {
 }
 
 typedef void (*vector_t)(void);
-/* the initial stack pointer, 15 exceptions, then IRQ 0 and 1 (UART0 receive, transmit) */
+/* the initial stack pointer, 15 exceptions (NMI, then HardFault, MemManage, BusFault and
+ * UsageFault to the fault handler), then IRQ 0 and 1 (UART0 receive, transmit) */
 __attribute__((section(".isr_vector"), used)) static const vector_t vectors[18] = {
-    (vector_t)(uintptr_t)&_estack, Reset_Handler, Default_Handler, Default_Handler,
-    Default_Handler, Default_Handler, Default_Handler, 0, 0, 0, 0, Default_Handler,
+    (vector_t)(uintptr_t)&_estack, Reset_Handler, Default_Handler, Fault_Handler,
+    Fault_Handler, Fault_Handler, Fault_Handler, 0, 0, 0, 0, Default_Handler,
     Default_Handler, 0, Default_Handler, SysTick_Handler, UART0_RX_Handler,
     UART0_TX_Handler};
 
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
+  if (in_fault) { /* no interrupt will run: what is queued, then these, polled */
+    for (; tx_tail != tx_head; tx_tail++) {
+      while (UART_STATE & 1u) {
+      }
+      UART_DATA = tx_ring[tx_tail & (TX_RING - 1u)];
+    }
+    for (i = 0; i < len; ++i) {
+      while (UART_STATE & 1u) {
+      }
+      UART_DATA = octets[i] & 0xFFu;
+    }
+    return;
+  }
   for (i = 0; i < len; ++i) {
     while (tx_head - tx_tail >= TX_RING) tx_kick(); /* full: the interrupt drains it */
     tx_ring[tx_head & (TX_RING - 1u)] = (uint8_t)(octets[i] & 0xFFu);
@@ -218,6 +305,47 @@ void hal_apply_torque(const float* tau, uint16_t n) {
 
 void hal_heartbeat(void) {}
 
+/* the plant is on the PC: a board disables its drivers here */
+void hal_safe_state(void) {}
+
+void hal_fault_record(uint32_t out[FW_FAULT_WORDS]) {
+  int valid = record.magic == RECORD_MAGIC && record.check == record_check();
+  out[0] = valid ? record.count : 0u;
+  out[1] = valid ? record.kind : 0u;
+  out[2] = valid ? record.cfsr : 0u;
+  out[3] = valid ? record.hfsr : 0u;
+  out[4] = valid ? record.pc : 0u;
+  out[5] = valid ? record.address : 0u;
+}
+
+/* the stack guard: the lowest words of the stack still hold the paint. The linker's
+ * symbol is not a one-word C object: the empty asm hides its size from the compiler */
+static volatile uint32_t* stack_bottom(void) {
+  uint32_t* p = &_sstack;
+  __asm volatile("" : "+r"(p));
+  return p;
+}
+
+static int stack_guard_intact(void) {
+  uint32_t i;
+  for (i = 0; i < GUARD_WORDS; ++i)
+    if (stack_bottom()[i] != PAINT) return 0;
+  return 1;
+}
+
+#ifdef FW_TEST_HOOKS
+/* tests only (the DEBUG message): 1 a read where nothing is mapped (BusFault), 2 an
+ * undefined instruction (UsageFault), 3 a division by zero (UsageFault, trapped), 4 the
+ * stack guard overwritten (caught at the next tick) */
+void hal_test_fault(uint32_t what) {
+  static volatile uint32_t sink, zero;
+  if (what == 1u) sink = REG(0xA0000000u);
+  if (what == 2u) __asm volatile("udf #0");
+  if (what == 3u) sink = sink / zero;
+  if (what == 4u) stack_bottom()[1] = 0u;
+}
+#endif
+
 int main(void) {
   UART_BAUDDIV = FW_CORE_HZ / FW_BAUD;
   UART_CTRL = 1u | 2u | 4u | 8u;
@@ -247,6 +375,7 @@ int main(void) {
     }
     if (tick_pending) {
       tick_pending = 0u;
+      if (!stack_guard_intact()) fault_stop(FAULT_STACK, 0u);
       fw_tick(hal_time_us());
     }
   }

@@ -67,6 +67,14 @@ uint32_t hal_idle_ticks(void) { return idle_ns; }
 
 uint32_t hal_rx_lost(void) { return 0u; /* the kernel's buffer: nothing is dropped here */ }
 
+/* a host process that faults is ended by the kernel: no record to keep */
+void hal_fault_record(uint32_t out[FW_FAULT_WORDS]) {
+  uint16_t i;
+  for (i = 0; i < FW_FAULT_WORDS; ++i) out[i] = 0u;
+}
+
+void hal_safe_state(void) {}
+
 static unsigned next_random(void) {
   rng_state = rng_state * 1103515245u + 12345u;
   return (rng_state >> 16) & 0x7FFFu;

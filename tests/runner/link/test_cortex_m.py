@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -326,3 +327,111 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     assert symbols["cache"] == 2 * octet * encoded
     config_frame = 6 + sizes["CONFIG"] + 2
     assert symbols["frame"] == octet * config_frame
+
+
+def _symbol_range(elf, name: str) -> tuple[int, int]:
+    out = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True,
+                         text=True, check=True).stdout
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3] == name:
+            start = int(parts[0], 16) & ~1
+            return start, start + int(parts[1], 16)
+    raise AssertionError(f"{name} not in {elf}")
+
+
+@pytest.mark.parametrize("what, kind, cfsr_bit", [
+    (1, 5, 1 << 15),   # a read where nothing is mapped: BusFault, BFARVALID
+    (2, 6, 1 << 16),   # an undefined instruction: UsageFault, UNDEFINSTR
+    (3, 6, 1 << 25),   # a division by zero, trapped: UsageFault, DIVBYZERO
+    (4, 256, 0),       # the stack guard overwritten: caught at the next tick
+])
+def test_a_fault_sends_zero_torque_resets_and_is_reported_in_hello(tmp_path, what, kind,
+                                                                   cfsr_bit):
+    """Built with the test hooks, the DEBUG message makes the firmware fault. The fault
+    handler (or the stack guard) sends one COMMAND of zero torque with FAULT_CPU and a
+    negative step time, resets the core, and the HELLO after the reset carries the
+    record: the exception (IPSR's number), CFSR's bit for the cause, the faulting pc
+    inside hal_test_fault (from the image's own symbols), the bad address for the bus
+    fault. The runner's error names the fault; a cold boot has no record."""
+    import struct
+
+    from hil_runner.link import protocol as wire
+    from hil_runner.link.remote import RemoteController
+
+    pkg = load_package(PLANAR3)
+    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path, test_hooks=True)
+    cpu = next(f["bit"] for f in pkg.manifest["controller"]["faults"] if f["name"] == "CPU")
+    emulator = qemu.start(image)
+    try:
+        remote = RemoteController(pkg, emulator.transport, timeout=0.5)
+        assert remote.hello()["fault"] is None  # cold boot: RAM without a record
+        remote._send(wire.TYPES["DEBUG"], struct.pack("<I", what))
+        command = None
+        deadline = time.monotonic() + 5
+        while command is None and time.monotonic() < deadline:
+            for f in remote._frames(0.2):
+                if f.type == wire.TYPES["COMMAND"]:
+                    command = f
+        assert command is not None, "no COMMAND after the fault"
+        n = pkg.n
+        tau = struct.unpack_from(f"<{n}f", command.payload)
+        flags, step_us = struct.unpack_from("<If", command.payload, 4 * n)
+        assert tau == (0.0,) * n and flags & cpu and step_us < 0
+        time.sleep(0.1)  # the reset
+        record = remote.hello()["fault"]
+    finally:
+        emulator.stop()
+    assert record["fault_count"] == 1 and record["fault_kind"] == kind
+    if kind != 256:
+        assert record["fault_cfsr"] & cfsr_bit
+        lo, hi = _symbol_range(image.elf, "hal_test_fault")
+        assert lo <= record["fault_pc"] < hi, (hex(record["fault_pc"]), hex(lo), hex(hi))
+    if what == 1:
+        assert record["fault_address"] == 0xA0000000
+
+
+def test_the_runner_stops_on_a_fault_command_naming_it(tmp_path):
+    """The fault's COMMAND arriving while the runner waits for an answer ends the
+    request with the record read from the HELLO after the reset."""
+    import struct
+
+    from hil_runner.link import protocol as wire
+    from hil_runner.link.remote import RemoteController
+    from hil_runner.link.transports import LinkError
+
+    pkg = load_package(PLANAR3)
+    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path, test_hooks=True)
+    emulator = qemu.start(image)
+    try:
+        remote = RemoteController(pkg, emulator.transport, timeout=0.5)
+        remote.hello()
+        remote._send(wire.TYPES["DEBUG"], struct.pack("<I", 1))
+        with pytest.raises(LinkError, match="processor fault.*BusFault at pc 0x.*"
+                                            "address 0xa0000000"):
+            remote.stats()
+    finally:
+        emulator.stop()
+    assert remote.counts["fault_commands"] == 1
+
+
+def test_images_without_the_test_hooks_refuse_debug(tmp_path):
+    """The shipped image has no DEBUG message: it is an unknown type (NACK), no fault."""
+    import struct
+
+    from hil_runner.link import protocol as wire
+    from hil_runner.link.remote import RemoteController
+    from hil_runner.link.transports import LinkError
+
+    pkg = load_package(PLANAR3)
+    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path)
+    emulator = qemu.start(image)
+    try:
+        remote = RemoteController(pkg, emulator.transport, timeout=0.5)
+        remote.hello()
+        with pytest.raises(LinkError, match="refused DEBUG: unknown type"):
+            remote._request(wire.TYPES["DEBUG"], struct.pack("<I", 1), {wire.TYPES["ACK"]},
+                            "DEBUG")
+        assert remote.hello()["fault"] is None
+    finally:
+        emulator.stop()
