@@ -1,5 +1,7 @@
 /* Test driver: the firmware's protocol.c on stdin commands, for the golden vectors.
- *   crc HEX | cobs HEX | uncobs HEX | f32 VALUE | frame TYPE SEQ HEX | parse HEX
+ *   crc HEX | cobs HEX | uncobs HEX | uncobs_here HEX | f32 VALUE | frame TYPE SEQ HEX |
+ *   parse HEX
+ * (uncobs_here decodes in place, as the firmware does: output over its input)
  * One answer line per command (hex upper case, or ERR <code>). */
 #include <stdio.h>
 #include <stdlib.h>
@@ -43,6 +45,11 @@ int main(void) {
       int32_t r = proto_cobs_decode(in, n, out, PROTO_MAX_FRAME);
       if (r < 0) printf("ERR %ld\n", (long)r);
       else put_hex(out, r);
+    } else if (strcmp(cmd, "uncobs_here") == 0) {
+      uint16_t n = unhex(arg, in);
+      int32_t r = proto_cobs_decode(in, n, in, PROTO_MAX_FRAME);
+      if (r < 0) printf("ERR %ld\n", (long)r);
+      else put_hex(in, r);
     } else if (strcmp(cmd, "f32") == 0) {
       proto_put_f32(out, (float)atof(arg));
       put_hex(out, 4);

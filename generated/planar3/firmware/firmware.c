@@ -17,8 +17,6 @@ typedef planar3_float_real real;
 static planar3_float_ctrl_t ctrl;
 static planar3_float_ctrl_config_t cfg;
 static proto_rx_t rx;
-/* a received frame, decoded (its payload is read in place: replies have their own) */
-static uint16_t frame[PROTO_MAX_FRAME];
 /* a reply: its payload, its frame, its encoding, each the size of the largest reply */
 static uint16_t payload[PROTO_MAX_TX_PAYLOAD];
 static uint16_t tx_frame[PROTO_MAX_TX_FRAME];
@@ -328,9 +326,11 @@ static void stats_reply(uint16_t seq) {
   send_frame(PROTO_STATS, seq, (uint16_t)(4u * FW_N_STATS), -1);
 }
 
-static void handle(const uint16_t* buf, uint16_t len) {
+/* a received frame, decoded where it was received (rx.buf) and read there: replies are
+ * built in their own buffers */
+static void handle(uint16_t* frame, uint16_t len) {
   proto_frame_t f;
-  int32_t dlen = proto_cobs_decode(buf, len, frame, PROTO_MAX_FRAME);
+  int32_t dlen = proto_cobs_decode(frame, len, frame, PROTO_MAX_FRAME);
   int rc;
   if (dlen < 0) {
     stats[FW_STAT_RX_COBS_ERRORS]++;

@@ -65,6 +65,7 @@ typedef struct {
 
 uint16_t proto_crc16(const uint16_t* octets, uint16_t len);
 uint16_t proto_cobs_encode(const uint16_t* in, uint16_t len, uint16_t* out);
+/* out may equal in (decoding in place) */
 int32_t proto_cobs_decode(const uint16_t* in, uint16_t len, uint16_t* out, uint16_t cap);
 /* frame = header + payload + CRC, not yet COBS-encoded; returns its length */
 uint16_t proto_build(uint16_t type, uint16_t seq, const uint16_t* payload, uint16_t len,

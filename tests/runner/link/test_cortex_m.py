@@ -303,8 +303,8 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     two-reply cache) were sized for a CONFIG frame, whose p x p Gamma_d makes it the
     largest by far: 24 KiB of the PUMA's RAM for replies of at most a few hundred octets.
     Read from the linked image's symbols: each is the size of the largest frame the
-    firmware sends (from the manifest's payload sizes), and the receive side still holds
-    a whole CONFIG."""
+    firmware sends (from the manifest's payload sizes), and the receive side holds one
+    whole CONFIG, encoded, and decodes it there (no second CONFIG-sized buffer)."""
     need_tool("arm-none-eabi-nm", "the cross toolchain's nm (gcc-arm-none-eabi)")
     pkg = load_package(PUMA)
     sizes = pkg.manifest["protocol"]["payload_octets"]
@@ -315,10 +315,10 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     image = qemu.build_image(pkg, 0.001, 0, None, tmp_path)
     out = subprocess.run(["arm-none-eabi-nm", "-S", "--size-sort", str(image.elf)],
                          capture_output=True, text=True, check=True).stdout
-    symbols = {}
+    symbols = {}  # the variables in RAM (.bss, .data), by name
     for line in out.splitlines():
         parts = line.split()
-        if len(parts) == 4:
+        if len(parts) == 4 and parts[2] in "bBdD":
             symbols[parts[3]] = int(parts[1], 16)
     octet = 2  # one uint16_t an octet on every target (C28x has no 8-bit type)
     assert symbols["payload"] == octet * sent
@@ -326,7 +326,12 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     assert symbols["tx"] == octet * encoded
     assert symbols["cache"] == 2 * octet * encoded
     config_frame = 6 + sizes["CONFIG"] + 2
-    assert symbols["frame"] == octet * config_frame
+    config_encoded = config_frame + config_frame // 254 + 2
+    assert "frame" not in symbols
+    # rx: its buffer, then its length and overflow flag (uint16_t each)
+    assert symbols["rx"] == octet * config_encoded + 4
+    big = [name for name, size in symbols.items() if size >= octet * config_frame]
+    assert big == ["rx"], big
 
 
 def _symbol_range(elf, name: str) -> tuple[int, int]:

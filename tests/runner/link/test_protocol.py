@@ -53,6 +53,26 @@ def test_cobs_vectors_both_ends(c_proto):
             v["encoded"])[:-1]]
     back = c_proto(*[f"uncobs {v['encoded'][:-2]}" for v in VECTORS["cobs"]])
     assert back == [v["data"] for v in VECTORS["cobs"]]
+    here = c_proto(*[f"uncobs_here {v['encoded'][:-2]}" for v in VECTORS["cobs"]])
+    assert here == back
+
+
+def test_c_decodes_in_place_as_the_cobs_library_does(c_proto):
+    """The firmware decodes a frame over the octets it received (one CONFIG-sized buffer,
+    not two). On random octets, zero-heavy runs and 254-octet blocks, the C's in-place
+    decoding of the cobs library's encoding gives the data back."""
+    import random
+
+    from cobs import cobs
+
+    cap = json.loads((FW.parent / "manifest.json").read_text())["protocol"]["max_payload"] + 8
+    rng = random.Random(38)
+    cases = [bytes(rng.choice((0, 0, 1, 255, rng.randrange(256))) for _ in range(n))
+             for n in rng.choices(range(1, cap + 1), k=150)]
+    cases += [b"\x01" * 254, b"\x01" * 253 + b"\x00", b"\x00" * 300, b"\x07" * cap]
+    assert cap > 300
+    answers = c_proto(*[f"uncobs_here {cobs.encode(c).hex()}" for c in cases])
+    assert answers == [c.hex().upper() for c in cases]
 
 
 def test_f32_vectors_both_ends(c_proto):
