@@ -47,5 +47,21 @@ CORTEX_M4_QEMU = FirmwareTarget(
     part_hz=168_000_000,  # an STM32F405's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
 
-FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU)}
+CORTEX_M7_QEMU = FirmwareTarget(
+    "cortex-m7-qemu",
+    "the same firmware cross-compiled for an Arm Cortex-M7 (FPv5, double-precision unit "
+    "unused) and run on QEMU's mps2-an500, which has the AN386's UART, timer and memory map",
+    "cortex-m7", "hal_cortex_m.c", linker_script="cortex_m4.ld",
+    image="cortex-m7/firmware.elf",
+    cflags=("-std=c99", "-O2", "-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16",
+            "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
+            "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+            "-Wdouble-promotion", "-Werror"),
+    emulator="qemu-system-arm", machine="mps2-an500", core_hz=25_000_000,
+    part_hz=216_000_000,  # an STM32F7's
+    debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
+
+FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU, CORTEX_M7_QEMU)}
+# the bare-metal Cortex-M targets (hal_cortex_m.c, cortex_m4.ld), each a Makefile rule
+CORTEX_M_TARGETS = (CORTEX_M4_QEMU, CORTEX_M7_QEMU)
 

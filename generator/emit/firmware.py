@@ -8,7 +8,7 @@ docs/protocol.md is the spec.
 
 from __future__ import annotations
 
-from contract.firmware_targets import CORTEX_M4_QEMU
+from contract.firmware_targets import CORTEX_M4_QEMU, CORTEX_M_TARGETS
 from contract.manifest import MESSAGE_TYPES, NACK_REASONS, NO_BOUND_TEXT
 
 from .controller import dims
@@ -53,9 +53,18 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                no_bound=NO_BOUND_TEXT, m4=CORTEX_M4_QEMU,
                crc_rows=[", ".join(f"0x{v:04X}u" for v in crc_table()[r:r + 8])
                          for r in range(0, 256, 8)],
-               m4_flags=make_variable("M4_FLAGS", CORTEX_M4_QEMU.cflags))
+               cortex_m=[cortex_m_rule(t) for t in CORTEX_M_TARGETS])
     return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
             for name in TEMPLATES}
+
+
+def cortex_m_rule(target) -> dict:
+    """What the Makefile's rule for a bare-metal Cortex-M target needs: its make target,
+    the variables' prefix (M4, M7), the CPU's name and its flags."""
+    var = target.make_target.replace("cortex-", "").upper()
+    cpu = {"cortex-m4": "Cortex-M4F", "cortex-m7": "Cortex-M7"}[target.make_target]
+    return {"rule": target.make_target, "var": var, "cpu": cpu, "target": target,
+            "flags": make_variable(f"{var}_FLAGS", target.cflags)}
 
 
 def make_variable(name: str, words: tuple[str, ...], width: int = 97) -> str:

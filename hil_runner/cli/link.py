@@ -232,7 +232,8 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     if lr.target is not None:
         from ..link import qemu
 
-        extra["target"] = {**lr.target, **qemu.profile(fw_stats, sc.ts)}
+        board = FIRMWARE_TARGETS[lr.target["target"]]
+        extra["target"] = {**lr.target, **qemu.profile(fw_stats, sc.ts, board)}
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra,
                                                      run.figures == "png"), s.out, run.force)
@@ -296,6 +297,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
       hil-run pil --scenario paper --controller rv
       hil-run pil --scenario paper --inject drop=0.01,corrupt=0.01
       hil-run pil --scenario paper --target cortex-m4-qemu
+      hil-run pil --scenario paper --target cortex-m7-qemu
     """
     from ..link import hostfw
     from ..link.transports import FdTransport, LinkError
@@ -316,7 +318,8 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     else:
         from ..link import qemu
 
-        image = qemu.build_image(s.pkg, s.scenario.ts, watchdog_periods, boot)
+        image = qemu.build_image(s.pkg, s.scenario.ts, watchdog_periods, boot,
+                                 board=FIRMWARE_TARGETS[target])
         emulator = qemu.start(image)
         transport, lr.fw_stop, lr.target = emulator.transport, emulator.stop, image.summary()
     try:

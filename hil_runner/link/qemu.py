@@ -1,7 +1,8 @@
-"""The firmware cross-compiled for an Arm Cortex-M4F and run under QEMU (``qemu-system-arm
--M mps2-an386``): the embedded target of ``hil-run pil --target cortex-m4-qemu``.
+"""The firmware cross-compiled for an Arm Cortex-M and run under QEMU: the embedded
+targets of ``hil-run pil --target cortex-m4-qemu`` (``-M mps2-an386``) and
+``cortex-m7-qemu`` (``-M mps2-an500``), records in contract/firmware_targets.py.
 
-The image is the package's own firmware/Makefile target ``cortex-m4`` (arm-none-eabi-gcc,
+The image is the package's own firmware/Makefile target (``cortex-m4``, arm-none-eabi-gcc,
 newlib, the package's linker script), built once per period, watchdog and boot config
 into a build folder keyed by its inputs. QEMU runs it with ``-icount shift=0``: virtual
 time advances one nanosecond per instruction, so the firmware's timer (SysTick at the
@@ -26,33 +27,32 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from contract.firmware_targets import CORTEX_M4_QEMU
+from contract.firmware_targets import CORTEX_M4_QEMU, FirmwareTarget
 from contract.native import intact, seal
 
 from ..children import parent_watch, temp_folder
 from ..package import BuildFailure, Package, RunnerError
 from .transports import LinkError
 
-BOARD = CORTEX_M4_QEMU  # what it runs on: make target, HAL, emulator, board, clock
-TARGET, MACHINE, CORE_HZ = BOARD.name, BOARD.machine, BOARD.core_hz
+# the default board: make target, HAL, emulator, machine, clock (each call may name another)
+BOARD = CORTEX_M4_QEMU
 ICOUNT_SHIFT = 0  # 2^0 ns of virtual time per instruction
-INSTRUCTIONS_PER_TICK = 1e9 / 2**ICOUNT_SHIFT / CORE_HZ  # 40
-DEBIAN = " ".join(BOARD.debian)
+INSTRUCTIONS_PER_TICK = 1e9 / 2**ICOUNT_SHIFT / BOARD.core_hz  # 40
 START_TIMEOUT = 20.0  # s for QEMU to open its socket
 
 
-def tools() -> dict[str, str | None]:
+def tools(board: FirmwareTarget = BOARD) -> dict[str, str | None]:
     """Where the cross compiler and the emulator are (None: not installed)."""
     return {"arm-none-eabi-gcc": shutil.which("arm-none-eabi-gcc"),
-            BOARD.emulator: shutil.which(BOARD.emulator)}
+            board.emulator: shutil.which(board.emulator)}
 
 
-def _need(tool: str) -> str:
-    path = tools()[tool]
+def _need(tool: str, board: FirmwareTarget) -> str:
+    path = tools(board)[tool]
     if path is None:
-        raise RunnerError(f"--target {TARGET} needs {tool}, which is not installed: install "
-                          f"the Debian packages {DEBIAN} (`make toolchains` does, as root or "
-                          "with sudo)")
+        raise RunnerError(f"--target {board.name} needs {tool}, which is not installed: "
+                          f"install the Debian packages {' '.join(board.debian)} (`make "
+                          "toolchains` does, as root or with sudo)")
     return path
 
 
@@ -63,11 +63,12 @@ class Image:
     elf: Path
     sha256: str
     size: dict[str, dict[str, int]]  # region: {"used", "size"} octets (the link's report)
+    board: FirmwareTarget = BOARD
 
     def summary(self) -> dict:
-        return {"target": TARGET, "machine": MACHINE, "image": str(self.elf),
-                "image_sha256": self.sha256, "memory": self.size,
-                "instructions_per_tick": INSTRUCTIONS_PER_TICK}
+        return {"target": self.board.name, "machine": self.board.machine,
+                "image": str(self.elf), "image_sha256": self.sha256, "memory": self.size,
+                "instructions_per_tick": 1e9 / 2**ICOUNT_SHIFT / self.board.core_hz}
 
 
 _UNITS = {"B": 1, "KB": 1024, "MB": 1024**2, "GB": 1024**3}
@@ -97,7 +98,7 @@ def ram_users(map_text: str, most: int = 6) -> list[tuple[str, int]]:
     return sorted(sizes.items(), key=lambda kv: -kv[1])[:most]
 
 
-def ram_hint(said: str, map_file: Path) -> str:
+def ram_hint(said: str, map_file: Path, board: FirmwareTarget = BOARD) -> str:
     """For a link whose RAM overflowed: what uses the RAM and what to change."""
     if "region `RAM' overflowed" not in said:
         return ""
@@ -107,7 +108,7 @@ def ram_hint(said: str, map_file: Path) -> str:
         users = []
     listed = ", ".join(f"{name} {size} B" for name, size in users) or "(no map written)"
     return (f"\nthe largest variables in RAM: {listed}; and the stack (STACK_SIZE in "
-            f"{BOARD.linker_script}). The protocol's buffers hold the largest frame (a "
+            f"{board.linker_script}). The protocol's buffers hold the largest frame (a "
             "whole CONFIG with Gamma_d); to fit: a board with more RAM (its linker "
             "script), a smaller stack (-Wl,--defsym=STACK_SIZE=...), or fewer base "
             "parameters (a diagonal Gamma_d sent as numbers, fewer uncertain lengths)")
@@ -115,17 +116,17 @@ def ram_hint(said: str, map_file: Path) -> str:
 
 def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
                 boot_config: Path | None = None, build_dir: Path | None = None,
-                test_hooks: bool = False) -> Image:
-    """The package's Cortex-M4F image for period ``ts``, built by its firmware Makefile
-    (``test_hooks``: with the DEBUG message that injects faults, for tests only)."""
-    _need("arm-none-eabi-gcc")
+                test_hooks: bool = False, board: FirmwareTarget = BOARD) -> Image:
+    """The package's image for ``board`` and period ``ts``, built by its firmware
+    Makefile (``test_hooks``: with the DEBUG message that injects faults, tests only)."""
+    _need("arm-none-eabi-gcc", board)
     fw = pkg.path / "firmware"
-    if not (fw / BOARD.hal).is_file() or not (fw / BOARD.linker_script).is_file():
-        raise RunnerError(f"{pkg.path} has no firmware/{BOARD.hal} or {BOARD.linker_script} "
+    if not (fw / board.hal).is_file() or not (fw / board.linker_script).is_file():
+        raise RunnerError(f"{pkg.path} has no firmware/{board.hal} or {board.linker_script} "
                           "(deleted?): regenerate it with codegen")
     ts_us = int(round(ts * 1e6))
     if abs(ts_us - ts * 1e6) > 1e-6 or ts_us < 1:
-        raise RunnerError(f"--target {TARGET} runs whole microseconds of period: Ts = {ts:g} s "
+        raise RunnerError(f"--target {board.name} runs whole microseconds of period: Ts = {ts:g} s "
                           "is not")
     defs = f"-DFW_TS_US={ts_us}u -DFW_WATCHDOG_PERIODS={watchdog_periods}u"
     if test_hooks:
@@ -138,29 +139,29 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
         if p.is_file():
             digest.update(p.name.encode() + p.read_bytes())
     out = (Path(build_dir or "build") /
-           f"{pkg.name}_{BOARD.make_target}_{digest.hexdigest()[:16]}").resolve()
-    elf = out / BOARD.image
+           f"{pkg.name}_{board.make_target}_{digest.hexdigest()[:16]}").resolve()
+    elf = out / board.image
     size_file = elf.parent / "size.txt"  # the link's memory report, written beside it
     if not intact(elf) or not size_file.is_file():
         # never built, damaged since (its sha256 differs) or its report gone: build it
         elf.unlink(missing_ok=True)  # make would take a damaged newer file for done
-        args = ["make", "--no-print-directory", "-C", str(fw), BOARD.make_target, f"OUT={out}",
+        args = ["make", "--no-print-directory", "-C", str(fw), board.make_target, f"OUT={out}",
                 f"M4_DEFS={defs}"]
         if boot_config is not None:
             args.append(f"BOOT_CONFIG={Path(boot_config).resolve()}")
         res = subprocess.run(args, capture_output=True, text=True)
         if res.returncode != 0 or not elf.is_file():
             said = (res.stdout + res.stderr).strip()
-            raise BuildFailure(f"building the {TARGET} image failed:\n{said[-3000:]}"
-                               + ram_hint(said, elf.with_suffix(".map")))
+            raise BuildFailure(f"building the {board.name} image failed:\n{said[-3000:]}"
+                               + ram_hint(said, elf.with_suffix(".map"), board))
         seal(elf, elf)
     try:
         size = parse_memory_usage(size_file.read_text())
     except (OSError, UnicodeDecodeError) as exc:
-        raise BuildFailure(f"the {TARGET} image was built but its memory report "
+        raise BuildFailure(f"the {board.name} image was built but its memory report "
                            f"{size_file} cannot be read ({exc}): delete {out} and run "
                            "again") from exc
-    return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size)
+    return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size, board)
 
 
 class SocketTransport:
@@ -228,10 +229,11 @@ class Emulator:
 
 def start(image: Image, icount: bool = True) -> Emulator:
     """QEMU running ``image``, its UART0 connected to us before the guest starts."""
-    qemu = _need(BOARD.emulator)
+    board = image.board
+    qemu = _need(board.emulator, board)
     folder = temp_folder("manipgen-qemu-")  # and a killed run's folders removed
     path = os.path.join(folder.name, "uart0")
-    args = [qemu, "-M", MACHINE, "-nographic", "-monitor", "none", "-nodefaults",
+    args = [qemu, "-M", board.machine, "-nographic", "-monitor", "none", "-nodefaults",
             "-chardev", f"socket,id=uart0,path={path},server=on,wait=on",
             "-serial", "chardev:uart0", "-kernel", str(image.elf)]
     if icount:
@@ -257,16 +259,16 @@ def start(image: Image, icount: bool = True) -> Emulator:
                     proc.kill()
                     proc.communicate()
                 folder.cleanup()
-                raise RunnerError(f"QEMU ({MACHINE}) did not start: "
+                raise RunnerError(f"QEMU ({board.machine}) did not start: "
                                   f"{(err or 'no socket after 20 s').strip()[-800:]}") from None
             time.sleep(0.02)
     return Emulator(proc, SocketTransport(sock), folder)
 
 
-def profile(fw_stats: dict | None, ts: float) -> dict:
+def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> dict:
     """The firmware's cost on the emulated board, from its STATS: instructions per
     control step and per period of the whole firmware (mean and worst), their share of
-    Ts on the part the board stands for (BOARD.part_hz, one cycle an instruction: a lower
+    Ts on the part the board stands for (board.part_hz, one cycle an instruction: a lower
     bound), and the stack's high-water mark. Under icount a nanosecond of virtual time is
     2^ICOUNT_SHIFT instructions, so a tick of the firmware's timer (tick_hz, which it
     reports) is 1e9 / 2^ICOUNT_SHIFT / tick_hz instructions."""
@@ -284,11 +286,11 @@ def profile(fw_stats: dict | None, ts: float) -> dict:
     if periods:
         whole = fw_stats["period_ticks_sum_lo"] + (fw_stats["period_ticks_sum_hi"] << 32)
         mean, worst = whole / periods * per_tick, fw_stats["period_ticks_max"] * per_tick
-        cycles = BOARD.part_hz * ts
+        cycles = board.part_hz * ts
         out.update({"periods_measured": periods,
                     "instructions_per_period_mean": mean,
                     "instructions_per_period_max": worst,
-                    "part_hz": BOARD.part_hz,
+                    "part_hz": board.part_hz,
                     "share_of_period_mean": mean / cycles,
                     "share_of_period_max": worst / cycles,
                     "fits_part": worst <= cycles})

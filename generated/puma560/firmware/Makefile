@@ -7,6 +7,9 @@
 #   make cortex-m4   Arm Cortex-M4F image (arm-none-eabi-gcc, newlib):
 #                    $(OUT)/cortex-m4/firmware.elf, .map and size.txt; it runs under
 #                    qemu-system-arm -M mps2-an386 (hil-run pil --target cortex-m4-qemu)
+#   make cortex-m7   Arm Cortex-M7 image (arm-none-eabi-gcc, newlib):
+#                    $(OUT)/cortex-m7/firmware.elf, .map and size.txt; it runs under
+#                    qemu-system-arm -M mps2-an500 (hil-run pil --target cortex-m7-qemu)
 OUT      ?= build
 CC       ?= cc
 CLANG    ?= clang
@@ -15,7 +18,7 @@ CORE     := firmware.c protocol.c ../controller_float.c ../kernels_float.c
 CGT      ?=
 C2000WARE ?=
 
-.PHONY: host c2000 fuzz cortex-m4
+.PHONY: host c2000 fuzz cortex-m4 cortex-m7
 
 host: $(OUT)/firmware_host
 
@@ -56,9 +59,10 @@ c2000:
 	  -i$(CGT)/lib -l$$DL/ccs/Debug/driverlib.lib -llibc.a F2837xD_RAM.cmd && \
 	echo "c2000: built $(OUT)/c2000/puma560.out"
 
-# Cortex-M4F: hardware single precision, no fused multiply-adds (the same float bits as the
+# Cortex-M: hardware single precision, no fused multiply-adds (the same float bits as the
 # host's float build), every warning an error; M4_DEFS=-DFW_TS_US=1000 -DFW_WATCHDOG_PERIODS=40
-# -DFW_TICK_DRIVEN=1 -DFW_BAUD=... -DFW_CORE_HZ=... for another period, board or clock
+# -DFW_TICK_DRIVEN=1 -DFW_BAUD=... -DFW_CORE_HZ=... for another period, board or clock (every
+# Cortex-M rule takes it)
 ARM_CC   ?= arm-none-eabi-gcc
 M4_DEFS  ?=
 M4_FLAGS := -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard \
@@ -77,3 +81,20 @@ $(M4_OUT)/firmware.elf: $(CORE) hal_cortex_m.c cortex_m4.ld firmware.h protocol.
 	  -o $@ $(CORE) hal_cortex_m.c $(BOOT) -lm > $(M4_OUT)/size.txt || \
 	  { cat $(M4_OUT)/size.txt; rm -f $@; exit 1; }
 	@cat $(M4_OUT)/size.txt
+
+M7_FLAGS := -std=c99 -O2 -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard \
+  -ffp-contract=off -ffunction-sections -fdata-sections -Wall -Wextra -Wpedantic -Wconversion \
+  -Wdouble-promotion -Werror
+M7_OUT   := $(OUT)/cortex-m7
+
+cortex-m7: $(M7_OUT)/firmware.elf
+
+$(M7_OUT)/firmware.elf: $(CORE) hal_cortex_m.c cortex_m4.ld firmware.h protocol.h $(BOOT_CONFIG)
+	@mkdir -p $(M7_OUT)
+	@command -v $(ARM_CC) >/dev/null || { echo "cortex-m7: $(ARM_CC) not found: install the" \
+	  "Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi (make toolchains does)"; exit 2; }
+	$(ARM_CC) $(M7_FLAGS) $(M4_DEFS) -nostartfiles -T cortex_m4.ld --specs=nano.specs \
+	  -Wl,--gc-sections -Wl,-Map=$(M7_OUT)/firmware.map -Wl,--print-memory-usage \
+	  -o $@ $(CORE) hal_cortex_m.c $(BOOT) -lm > $(M7_OUT)/size.txt || \
+	  { cat $(M7_OUT)/size.txt; rm -f $@; exit 1; }
+	@cat $(M7_OUT)/size.txt

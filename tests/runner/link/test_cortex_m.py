@@ -43,11 +43,11 @@ def _run(*args) -> tuple[int, str]:
 
 
 def _same_as_float_sil(robot, scenario, law, duration, tmp_path, extra=(),
-                       exact: bool = True) -> dict:
+                       exact: bool = True, target: str = "cortex-m4-qemu") -> dict:
     """PIL on the emulated board and float SIL of the same run: their logs bit for bit
     (``exact``), else within POSE_BOUND; returns the board run's summary."""
-    board, sil = tmp_path / f"{law}-m4", tmp_path / f"{law}-sil"
-    code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", robot, "--scenario",
+    board, sil = tmp_path / f"{law}-{target}", tmp_path / f"{law}-sil"
+    code, out = _run("pil", "--target", target, "--robot", robot, "--scenario",
                      scenario, "--controller", law, "--duration", duration, "--out", board,
                      *extra)
     assert code == 0, out
@@ -92,6 +92,19 @@ def test_the_paper_runs_on_the_emulated_board_equal_float_sil(tmp_path):
     assert 1000 < t["instructions_per_step_mean"] <= t["instructions_per_step_max"] < 1e6
     assert 0 < t["stack_used_octets"] < 16 * 1024
     assert t["steps"] == 1000
+
+
+def test_the_cortex_m7_build_on_the_an500_equals_float_sil(tmp_path):
+    """The same HAL and memory map, built for a Cortex-M7 (FPv5: its double-precision
+    unit unused, the float code single precision as on the M4F) and run on QEMU's
+    mps2-an500: RVS over 2 s of the paper's run equals float SIL bit for bit."""
+    s = _same_as_float_sil(PLANAR3, PAPER, "rvs", 2.0, tmp_path, target="cortex-m7-qemu")
+    t = s["target"]
+    assert t["target"] == "cortex-m7-qemu" and t["machine"] == "mps2-an500"
+    assert t["part_hz"] == 216_000_000 and t["instructions_per_step_mean"] > 1000
+    out = subprocess.run(["arm-none-eabi-readelf", "-A", t["image"]], capture_output=True,
+                         text=True, check=True).stdout
+    assert "Tag_FP_arch: FPv5/FP-D16" in out, out  # the M4F's is VFPv4-D16
 
 
 def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
@@ -203,7 +216,7 @@ def test_qemu_dying_mid_run_saves_the_partial_run(tmp_path):
 
 
 def test_a_missing_emulator_names_the_debian_packages(tmp_path, monkeypatch):
-    monkeypatch.setattr(qemu, "tools", lambda: {"arm-none-eabi-gcc": None,
+    monkeypatch.setattr(qemu, "tools", lambda board=None: {"arm-none-eabi-gcc": None,
                                                 "qemu-system-arm": None})
     code, out = _run("pil", "--target", "cortex-m4-qemu", "--robot", PLANAR3, "--out",
                      tmp_path / "x")
