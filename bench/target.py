@@ -104,6 +104,7 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
             "flash_octets": target["memory"]["FLASH"]["used"],
             "ram_octets": target["memory"]["RAM"]["used"],
             "stack_used_octets": target["stack_used_octets"],
+            "stack_bound_octets": target.get("stack_bound_octets"),
             "instructions_per_step_mean": round(mean, 1),
             "instructions_per_step_max": round(worst, 1),
             "share_of_period_mean": mean * M4_CPI / M4_CLOCK_HZ / ts,
@@ -155,7 +156,8 @@ def main() -> None:
                                            for law in ("rv", "rvs")}
             for law, r in entry["cortex_m4_qemu"].items():
                 print(f"{pkg.name:8s} {law:3s} M4F: {r['flash_octets']:6d} B flash, "
-                      f"{r['ram_octets']:6d} B RAM, stack {r['stack_used_octets']} B, "
+                      f"{r['ram_octets']:6d} B RAM, stack {r['stack_used_octets']} B "
+                      f"(bound {r['stack_bound_octets']} B), "
                       f"{r['instructions_per_step_mean']:.0f} (max "
                       f"{r['instructions_per_step_max']:.0f}) instructions/step = "
                       f"{100 * r['share_of_period_mean']:.2f} % of Ts at 168 MHz; whole "

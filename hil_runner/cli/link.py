@@ -120,7 +120,11 @@ def _echo_target_cost(target: dict, ts: float) -> None:
                f"{target['instructions_per_period_max']:.0f}), the step "
                f"{target['instructions_per_step_mean']:.0f} of them; "
                f"{100 * target['share_of_period_mean']:.1f} % of Ts at {mhz:g} MHz "
-               "(one cycle an instruction: a lower bound)")
+               "(one cycle an instruction: a lower bound); stack "
+               f"{target['stack_used_octets']} octets used, "
+               + (f"{target['stack_bound_octets']} at most (static bound)"
+                  if target.get("stack_bound_octets") else
+                  f"no static bound ({target.get('stack_bound_unknown', 'not computed')})"))
     if not target["fits_part"]:
         click.echo(f"hil-run: warning: the firmware's worst period takes "
                    f"{target['instructions_per_period_max']:.0f} instructions, more than "

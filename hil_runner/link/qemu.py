@@ -32,6 +32,7 @@ from contract.native import intact, seal
 
 from ..children import parent_watch, temp_folder
 from ..package import BuildFailure, Package, RunnerError
+from . import stack_bound
 from .transports import LinkError
 
 # the default board: make target, HAL, emulator, machine, clock (each call may name another)
@@ -64,11 +65,13 @@ class Image:
     sha256: str
     size: dict[str, dict[str, int]]  # region: {"used", "size"} octets (the link's report)
     board: FirmwareTarget = BOARD
+    stack: dict = field(default_factory=dict)  # stack_bound.StackBound.summary()
 
     def summary(self) -> dict:
         return {"target": self.board.name, "machine": self.board.machine,
                 "image": str(self.elf), "image_sha256": self.sha256, "memory": self.size,
-                "instructions_per_tick": 1e9 / 2**ICOUNT_SHIFT / self.board.core_hz}
+                "instructions_per_tick": 1e9 / 2**ICOUNT_SHIFT / self.board.core_hz,
+                **self.stack}
 
 
 _UNITS = {"B": 1, "KB": 1024, "MB": 1024**2, "GB": 1024**3}
@@ -161,7 +164,9 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
         raise BuildFailure(f"the {board.name} image was built but its memory report "
                            f"{size_file} cannot be read ({exc}): delete {out} and run "
                            "again") from exc
-    return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size, board)
+    found = stack_bound.bound(elf)
+    return Image(elf, hashlib.sha256(elf.read_bytes()).hexdigest(), size, board,
+                 found.summary() if found else {})
 
 
 class SocketTransport:

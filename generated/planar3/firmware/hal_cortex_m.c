@@ -8,9 +8,11 @@
  * Link: CMSDK APB UART0 at FW_BAUD, receive by interrupt (IRQ 0) into a ring buffer the
  * background loop decodes from; transmit by interrupt (IRQ 1) from a ring buffer that
  * hal_send fills, so that a reply costs the firmware its copy, not its time on the wire
- * (a PUMA's replies at 460800 baud are 3.65 ms, more than its 1 ms period). Tick: SysTick at 1/Ts (the
- * watchdog and heartbeat), also the fine timer of the step's cost (hal_ticks, at the
- * core clock FW_CORE_HZ). Lock-step by default (a step answers each measurement, as in
+ * (a PUMA's replies at 460800 baud are 3.65 ms, more than its 1 ms period). Tick:
+ * SysTick at 1/Ts (the watchdog and heartbeat). The fine timer of the step's and the
+ * period's cost (hal_ticks) is the CMSDK APB TIMER0, free-running down from 2^32 - 1 at
+ * the bus clock FW_CORE_HZ: one register read, no wrap to stitch (a part with a DWT
+ * reads CYCCNT there instead). Lock-step by default (a step answers each measurement, as in
  * PIL); -DFW_TICK_DRIVEN=1 steps on the tick instead, as a board in a real loop does.
  * Build: firmware/Makefile target `cortex-m4` (arm-none-eabi-gcc -mcpu=cortex-m4
  * -mfpu=fpv4-sp-d16 -mfloat-abi=hard -ffp-contract=off), linker script cortex_m4.ld.
@@ -56,6 +58,10 @@
 #define UART_IRQ 0u    /* UART0 receive */
 #define UART_TX_IRQ 1u /* UART0 transmit: its buffer emptied */
 /* the core's system control space */
+/* CMSDK APB TIMER0: a 32-bit down counter at the bus clock */
+#define TIMER0_CTRL REG(0x40000000u)
+#define TIMER0_VALUE REG(0x40000004u)
+#define TIMER0_RELOAD REG(0x40000008u)
 #define SYST_CSR REG(0xE000E010u)
 #define SYST_RVR REG(0xE000E014u)
 #define SYST_CVR REG(0xE000E018u)
@@ -273,11 +279,7 @@ static void clock_now(uint32_t* p, uint32_t* within) {
   *within = reload - value;
 }
 
-uint32_t hal_ticks(void) {
-  uint32_t p, within;
-  clock_now(&p, &within);
-  return p * (reload + 1u) + within;
-}
+uint32_t hal_ticks(void) { return 0xFFFFFFFFu - TIMER0_VALUE; }
 
 uint32_t hal_tick_hz(void) { return FW_CORE_HZ; }
 
@@ -350,6 +352,9 @@ int main(void) {
   UART_BAUDDIV = FW_CORE_HZ / FW_BAUD;
   UART_CTRL = 1u | 2u | 4u | 8u;
   NVIC_ISER0 = (1u << UART_IRQ) | (1u << UART_TX_IRQ);
+  TIMER0_RELOAD = 0xFFFFFFFFu;
+  TIMER0_VALUE = 0xFFFFFFFFu;
+  TIMER0_CTRL = 1u; /* enable, no interrupt */
   SYST_RVR = reload;
   SYST_CVR = 0u;
   SYST_CSR = 7u; /* core clock, interrupt, enable */
