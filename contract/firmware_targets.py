@@ -42,7 +42,7 @@ CORTEX_M4_QEMU = FirmwareTarget(
     cflags=("-std=c99", "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
             "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
             "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-            "-Wdouble-promotion", "-Werror"),
+            "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror"),
     emulator="qemu-system-arm", machine="mps2-an386", core_hz=25_000_000,
     part_hz=168_000_000,  # an STM32F405's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
@@ -56,7 +56,7 @@ CORTEX_M7_QEMU = FirmwareTarget(
     cflags=("-std=c99", "-O2", "-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16",
             "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
             "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-            "-Wdouble-promotion", "-Werror"),
+            "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror"),
     emulator="qemu-system-arm", machine="mps2-an500", core_hz=25_000_000,
     part_hz=216_000_000,  # an STM32F7's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))

@@ -4,6 +4,8 @@
 #   make c2000       F2837xD image with TI's cl2000, when CGT and C2000WARE are set:
 #                    CGT=/opt/ti/ti-cgt-c2000_22.6.1.LTS  C2000WARE=/opt/ti/C2000Ware_5_02_00_00
 #   make fuzz        libFuzzer + ASan + UBSan build of the receive path (clang)
+#   make analyze     GCC's static analyser (-fanalyzer, every finding an error) over the
+#                    hand-written sources: core, protocol, the host and Cortex-M HALs
 #   make cortex-m4   Arm Cortex-M4F image (arm-none-eabi-gcc, newlib):
 #                    $(OUT)/cortex-m4/firmware.elf, .map and size.txt; it runs under
 #                    qemu-system-arm -M mps2-an386 (hil-run pil --target cortex-m4-qemu)
@@ -18,7 +20,7 @@ CORE     := firmware.c protocol.c ../controller_float.c ../kernels_float.c
 CGT      ?=
 C2000WARE ?=
 
-.PHONY: host c2000 fuzz cortex-m4 cortex-m7
+.PHONY: host c2000 fuzz analyze cortex-m4 cortex-m7
 
 host: $(OUT)/firmware_host
 
@@ -59,6 +61,22 @@ c2000:
 	  -i$(CGT)/lib -l$$DL/ccs/Debug/driverlib.lib -llibc.a F2837xD_RAM.cmd && \
 	echo "c2000: built $(OUT)/c2000/scara4.out"
 
+# GCC's analyser on what is not CasADi's: the core (with the fault tests' hooks) and the
+# protocol with the host's compiler, each HAL with its own; the kernels are generated and
+# checked against their truths instead. Its default limits give up on firmware.c part way
+# (-Wanalyzer-too-complex says so): these let it finish
+ANALYZE  := -fanalyzer -Werror -Wall -Wextra --param=analyzer-bb-explosion-factor=100 \
+  --param=analyzer-max-enodes-per-program-point=200
+ANALYZE_HOST ?= firmware.c protocol.c hal_posix.c
+ANALYZE_ARM  ?= hal_cortex_m.c
+analyze:
+	@for f in $(ANALYZE_HOST); do $(CC) -std=c99 -O2 $(ANALYZE) $(ANALYZE_EXTRA) \
+	  -DFW_TEST_HOOKS=1 -D_POSIX_C_SOURCE=200809L -c $$f -o /dev/null || exit 1; done
+	@if [ -n "$(ANALYZE_ARM)" ] && command -v $(ARM_CC) >/dev/null; then \
+	  for f in $(ANALYZE_ARM); do $(ARM_CC) $(M4_FLAGS) $(ANALYZE) $(ANALYZE_EXTRA) \
+	  -DFW_TEST_HOOKS=1 -c $$f -o /dev/null || exit 1; done; fi
+	@echo "analyze: no findings"
+
 # Cortex-M: hardware single precision, no fused multiply-adds (the same float bits as the
 # host's float build), every warning an error; M4_DEFS=-DFW_TS_US=1000 -DFW_WATCHDOG_PERIODS=40
 # -DFW_TICK_DRIVEN=1 -DFW_BAUD=... -DFW_CORE_HZ=... for another period, board or clock (every
@@ -67,7 +85,7 @@ ARM_CC   ?= arm-none-eabi-gcc
 M4_DEFS  ?=
 M4_FLAGS := -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard \
   -ffp-contract=off -ffunction-sections -fdata-sections -Wall -Wextra -Wpedantic -Wconversion \
-  -Wdouble-promotion -Werror
+  -Wdouble-promotion -Wstack-usage=2048 -Werror
 M4_OUT   := $(OUT)/cortex-m4
 
 cortex-m4: $(M4_OUT)/firmware.elf
@@ -84,7 +102,7 @@ $(M4_OUT)/firmware.elf: $(CORE) hal_cortex_m.c cortex_m4.ld firmware.h protocol.
 
 M7_FLAGS := -std=c99 -O2 -mcpu=cortex-m7 -mthumb -mfpu=fpv5-d16 -mfloat-abi=hard \
   -ffp-contract=off -ffunction-sections -fdata-sections -Wall -Wextra -Wpedantic -Wconversion \
-  -Wdouble-promotion -Werror
+  -Wdouble-promotion -Wstack-usage=2048 -Werror
 M7_OUT   := $(OUT)/cortex-m7
 
 cortex-m7: $(M7_OUT)/firmware.elf
