@@ -48,10 +48,11 @@ $(STAMP): $(DEMO_STAMP)
 # when missing and when we may (root, or sudo without a password); otherwise the tests
 # that need them are skipped with the reason (and fail under CI=true, which can install)
 TOOLCHAIN_PACKAGES := clang libclang-rt-dev gcc-avr avr-libc gcc-arm-none-eabi \
-  libnewlib-arm-none-eabi qemu-system-arm
+  libnewlib-arm-none-eabi qemu-system-arm cppcheck
 toolchains:
 	@if ! command -v clang >/dev/null || ! command -v avr-gcc >/dev/null || \
 	    ! command -v arm-none-eabi-gcc >/dev/null || ! command -v qemu-system-arm >/dev/null || \
+	    ! command -v cppcheck >/dev/null || \
 	    ! ls "$$(clang -print-resource-dir 2>/dev/null)"/lib/linux/libclang_rt.fuzzer-*.a >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; elif sudo -n true 2>/dev/null; then SUDO="sudo -n"; \
 	  else echo "toolchains: not root and no sudo: the stand-ins and the Cortex-M4F tools are" \

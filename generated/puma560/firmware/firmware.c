@@ -47,7 +47,9 @@ static void send_frame(uint16_t type, uint16_t seq, uint16_t len, int slot) {
   uint16_t elen = proto_cobs_encode(tx_frame, flen, tx);
   uint16_t i;
   if (slot >= 0) {
-    for (i = 0; i < elen; ++i) cache[slot][i] = tx[i];
+    for (i = 0; i < elen; ++i) {
+      cache[slot][i] = tx[i];
+    }
     cache_len[slot] = elen;
   }
   stats[FW_STAT_TX_FRAMES]++;
@@ -74,7 +76,9 @@ static void hello(uint16_t seq) {
     uint32_t record[FW_FAULT_WORDS];
     uint16_t i;
     hal_fault_record(record);
-    for (i = 0; i < FW_FAULT_WORDS; ++i) proto_put_u32(payload + 4u * k++, record[i]);
+    for (i = 0; i < FW_FAULT_WORDS; ++i) {
+      proto_put_u32(payload + 4u * k++, record[i]);
+    }
   }
   send_frame(PROTO_HELLO, seq, (uint16_t)(4u * k), -1);
 }
@@ -83,7 +87,9 @@ static void hello(uint16_t seq) {
  * (int32 for the integer fields, float32 for the reals) */
 static int unpack_config(const proto_frame_t* f) {
   uint16_t at = 0, i;
-  if (f->length != 631u * 4u) return 0;
+  if (f->length != 631u * 4u) {
+    return 0;
+  }
   cfg.kind = (int32_t)proto_get_u32(f->payload + at);
   at = (uint16_t)(at + 4u);
   cfg.safe_mode = (int32_t)proto_get_u32(f->payload + at);
@@ -165,7 +171,9 @@ static int in_pending;
 static void send_command(const real* tau, uint16_t flags, float step_us, uint16_t seq,
                          int slot) {
   uint16_t i, k = 0;
-  for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)tau[i]);
+  for (i = 0; i < N; ++i) {
+    proto_put_f32(payload + 4u * k++, (float)tau[i]);
+  }
   proto_put_u32(payload + 4u * k++, (uint32_t)flags | ((uint32_t)ctrl.latched << 16));
   proto_put_f32(payload + 4u * k++, step_us);
   send_frame(PROTO_COMMAND, seq, (uint16_t)(4u * k), slot);
@@ -176,16 +184,24 @@ static void send_command(const real* tau, uint16_t flags, float step_us, uint16_
  * a period whose work exceeds Ts is an overrun: on a board the step would be late */
 static void count_period(uint32_t start) {
   uint32_t idle = hal_idle_ticks(), busy;
-  if (idle == HAL_IDLE_NOT_MEASURED) return;
+  if (idle == HAL_IDLE_NOT_MEASURED) {
+    return;
+  }
   /* waiting longer than the time between the steps: a timer that went back; not counted */
   if (have_prev && (uint32_t)(idle - prev_idle) <= (uint32_t)(start - prev_start)) {
     busy = (uint32_t)(start - prev_start) - (uint32_t)(idle - prev_idle);
     stats[FW_STAT_PERIOD_TICKS_LAST] = busy;
-    if (busy > stats[FW_STAT_PERIOD_TICKS_MAX]) stats[FW_STAT_PERIOD_TICKS_MAX] = busy;
+    if (busy > stats[FW_STAT_PERIOD_TICKS_MAX]) {
+      stats[FW_STAT_PERIOD_TICKS_MAX] = busy;
+    }
     stats[FW_STAT_PERIOD_TICKS_SUM_LO] += busy;
-    if (stats[FW_STAT_PERIOD_TICKS_SUM_LO] < busy) stats[FW_STAT_PERIOD_TICKS_SUM_HI]++;
+    if (stats[FW_STAT_PERIOD_TICKS_SUM_LO] < busy) {
+      stats[FW_STAT_PERIOD_TICKS_SUM_HI]++;
+    }
     stats[FW_STAT_PERIODS]++;
-    if (busy > period_ticks) stats[FW_STAT_OVERRUNS]++;
+    if (busy > period_ticks) {
+      stats[FW_STAT_OVERRUNS]++;
+    }
   }
   prev_start = start;
   prev_idle = idle;
@@ -208,16 +224,24 @@ static void control_step(void) {
   stats[FW_STAT_STEPS]++;
   c1 -= c0;
   stats[FW_STAT_STEP_TICKS_LAST] = c1;
-  if (c1 > stats[FW_STAT_STEP_TICKS_MAX]) stats[FW_STAT_STEP_TICKS_MAX] = c1;
+  if (c1 > stats[FW_STAT_STEP_TICKS_MAX]) {
+    stats[FW_STAT_STEP_TICKS_MAX] = c1;
+  }
   stats[FW_STAT_STEP_TICKS_SUM_LO] += c1;
-  if (stats[FW_STAT_STEP_TICKS_SUM_LO] < c1) stats[FW_STAT_STEP_TICKS_SUM_HI]++;
-  if (watchdog_tripped) flags = (uint16_t)(flags | PUMA560_FAULT_WATCHDOG);
+  if (stats[FW_STAT_STEP_TICKS_SUM_LO] < c1) {
+    stats[FW_STAT_STEP_TICKS_SUM_HI]++;
+  }
+  if (watchdog_tripped) {
+    flags = (uint16_t)(flags | PUMA560_FAULT_WATCHDOG);
+  }
   watchdog_tripped = 0;
   in_pending = 0;
   send_command(tau, flags, (float)(uint32_t)(t1 - t0), in_seq, 0);
   if (telemetry_every <= 1u || link_steps % telemetry_every == 0u) {
     /* TELEMETRY: a_d_hat, a_k_hat, s */
-    for (i = 0; i < NA; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
+    for (i = 0; i < NA; ++i) {
+      proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
+    }
     for (i = 0; i < NK; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
     for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
     send_frame(PROTO_TELEMETRY, in_seq, (uint16_t)(4u * k), 1);
@@ -250,7 +274,9 @@ static uint16_t unpack_link(const proto_frame_t* f) {
   uint32_t every, traj, ai, aj;
   real vals[4 + M];
   uint16_t i;
-  if (f->length != (8u + M) * 4u) return PROTO_NACK_LENGTH;
+  if (f->length != (8u + M) * 4u) {
+    return PROTO_NACK_LENGTH;
+  }
   every = proto_get_u32(f->payload);
   traj = proto_get_u32(f->payload + 4);
   ai = proto_get_u32(f->payload + 8);
@@ -272,7 +298,9 @@ static uint16_t unpack_link(const proto_frame_t* f) {
   traj_c[1] = vals[1];
   traj_r = vals[2];
   traj_w = vals[3];
-  for (i = 0; i < M; ++i) traj_hold[i] = vals[4 + i];
+  for (i = 0; i < M; ++i) {
+    traj_hold[i] = vals[4 + i];
+  }
   link_steps = 0u;
   return 0u;
 }
@@ -297,7 +325,9 @@ static void measurement(const proto_frame_t* f) {
       stats[FW_STAT_RX_DUPLICATES]++;
       if (!in_pending) {
         hal_send(cache[0], cache_len[0]);
-        if (cache_len[1]) hal_send(cache[1], cache_len[1]);
+        if (cache_len[1]) {
+          hal_send(cache[1], cache_len[1]);
+        }
       }
       last_rx_us = hal_time_us();
       return;
@@ -307,14 +337,20 @@ static void measurement(const proto_frame_t* f) {
       return;
     }
   }
-  for (i = 0; i < words; ++i) in[i] = (real)proto_get_f32(f->payload + 4u * i);
-  if (traj_on) reference(in[0], in + 1 + 2 * N + 2 * M);
+  for (i = 0; i < words; ++i) {
+    in[i] = (real)proto_get_f32(f->payload + 4u * i);
+  }
+  if (traj_on) {
+    reference(in[0], in + 1 + 2 * N + 2 * M);
+  }
   in_seq = f->seq;
   in_pending = 1;
   have_last = 1;
   last_seq = f->seq;
   last_rx_us = hal_time_us();
-  if (!tick_driven) control_step(); /* lock-step: answer at once */
+  if (!tick_driven) { /* lock-step: answer at once */
+    control_step();
+  }
 }
 
 static void stats_reply(uint16_t seq) {
@@ -322,7 +358,9 @@ static void stats_reply(uint16_t seq) {
   stats[FW_STAT_TICK_HZ] = hal_tick_hz();
   stats[FW_STAT_STACK_USED] = hal_stack_used();
   stats[FW_STAT_RX_LOST] = hal_rx_lost();
-  for (i = 0; i < FW_N_STATS; ++i) proto_put_u32(payload + 4u * i, stats[i]);
+  for (i = 0; i < FW_N_STATS; ++i) {
+    proto_put_u32(payload + 4u * i, stats[i]);
+  }
   send_frame(PROTO_STATS, seq, (uint16_t)(4u * FW_N_STATS), -1);
 }
 
@@ -352,7 +390,9 @@ static void handle(uint16_t* frame, uint16_t len) {
   }
   stats[FW_STAT_RX_FRAMES]++;
   /* a period is measurement to measurement: set-up (HELLO, CONFIG, LINK, RESET) is not */
-  if (f.type != PROTO_MEASUREMENT && f.type != PROTO_STATS) have_prev = 0;
+  if (f.type != PROTO_MEASUREMENT && f.type != PROTO_STATS) {
+    have_prev = 0;
+  }
   switch (f.type) {
     case PROTO_HELLO:
       hello(f.seq);
@@ -394,19 +434,24 @@ static void handle(uint16_t* frame, uint16_t len) {
     }
 #ifdef FW_TEST_HOOKS
     case PROTO_DEBUG: /* tests only: the fault handlers' test */
-      if (f.length == 4u) hal_test_fault(proto_get_u32(f.payload));
+      if (f.length == 4u) {
+        hal_test_fault(proto_get_u32(f.payload));
+      }
       break;
 #endif
     default:
       stats[FW_STAT_RX_UNKNOWN]++;
       reply_status(PROTO_NACK, f.seq, PROTO_NACK_UNKNOWN_TYPE, f.type);
+      break;
   }
 }
 
 void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   uint16_t i;
   proto_rx_init(&rx);
-  for (i = 0; i < FW_N_STATS; ++i) stats[i] = 0;
+  for (i = 0; i < FW_N_STATS; ++i) {
+    stats[i] = 0;
+  }
   configured = have_last = watchdog_tripped = in_pending = traj_on = have_prev = 0;
   period_ticks = (uint32_t)((uint64_t)ts_us * hal_tick_hz() / 1000000u);
   telemetry_every = 1u;
@@ -427,8 +472,12 @@ void fw_receive(uint16_t octet) {
   if (r == -1) {
     stats[FW_STAT_RX_OVERFLOWS]++;
   } else if (r == 1) {
-    if (rx.len > 0) handle(rx.buf, rx.len);
+    if (rx.len > 0) {
+      handle(rx.buf, rx.len);
+    }
     rx.len = 0;
+  } else {
+    /* an octet of a frame still arriving */
   }
 }
 
@@ -436,7 +485,9 @@ void fw_fault(void) {
   real zero[N];
   uint16_t i;
   hal_safe_state();
-  for (i = 0; i < N; ++i) zero[i] = (real)0;
+  for (i = 0; i < N; ++i) {
+    zero[i] = (real)0;
+  }
   hal_apply_torque(zero, N);
   /* step time -2: no step made it, so the runner never takes it for an answer */
   send_command(zero, PUMA560_FAULT_CPU, -2.0f, last_seq, -1);
@@ -446,14 +497,18 @@ void fw_tick(uint32_t now_us) {
   hal_heartbeat();
   /* tick-driven (the board's timer interrupt, or --realtime): the step runs here, on
    * the latest measurement received since the last tick */
-  if (tick_driven && in_pending && configured) control_step();
+  if (tick_driven && in_pending && configured) {
+    control_step();
+  }
   /* watchdog: running, and no valid measurement for watchdog_periods periods: safe
    * (zero) torque and one unsolicited COMMAND with FAULT_WATCHDOG, once per outage */
   if (configured && have_last && !watchdog_tripped && watchdog_us > 0u &&
       (uint32_t)(now_us - last_rx_us) > watchdog_us) {
     real zero[N];
     uint16_t i;
-    for (i = 0; i < N; ++i) zero[i] = (real)0;
+    for (i = 0; i < N; ++i) {
+      zero[i] = (real)0;
+    }
     hal_apply_torque(zero, N);
     watchdog_tripped = 1;
     stats[FW_STAT_WATCHDOG_TRIPS]++;

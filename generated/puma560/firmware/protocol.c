@@ -87,15 +87,21 @@ int32_t proto_cobs_decode(const uint16_t* in, uint16_t len, uint16_t* out, uint1
   while (read < len) {
     uint16_t code = in[read] & 0xFFu;
     /* a block is its code octet and code - 1 data octets, all inside the input */
-    if (code == 0 || (uint32_t)read + code > len) return PROTO_E_COBS;
+    if (code == 0 || (uint32_t)read + code > len) {
+      return PROTO_E_COBS;
+    }
     read++;
     for (i = 1; i < code; ++i) {
       uint16_t o = in[read++] & 0xFFu;
-      if (o == 0 || write >= cap) return PROTO_E_COBS;
+      if (o == 0 || write >= cap) {
+        return PROTO_E_COBS;
+      }
       out[write++] = o;
     }
     if (code != 0xFFu && read < len) {
-      if (write >= cap) return PROTO_E_COBS;
+      if (write >= cap) {
+        return PROTO_E_COBS;
+      }
       out[write++] = 0;
     }
   }
@@ -150,7 +156,9 @@ uint16_t proto_build(uint16_t type, uint16_t seq, const uint16_t* payload, uint1
   frame[1] = (uint16_t)(type & 0xFFu);
   proto_put_u16(frame + 2, seq);
   proto_put_u16(frame + 4, len);
-  for (i = 0; i < len; ++i) frame[PROTO_HEADER + i] = (uint16_t)(payload[i] & 0xFFu);
+  for (i = 0; i < len; ++i) {
+    frame[PROTO_HEADER + i] = (uint16_t)(payload[i] & 0xFFu);
+  }
   crc = proto_crc16(frame, (uint16_t)(PROTO_HEADER + len));
   proto_put_u16(frame + PROTO_HEADER + len, crc);
   return (uint16_t)(PROTO_HEADER + len + PROTO_CRC);
@@ -158,10 +166,16 @@ uint16_t proto_build(uint16_t type, uint16_t seq, const uint16_t* payload, uint1
 
 int proto_parse(const uint16_t* frame, uint16_t len, proto_frame_t* out) {
   uint16_t body;
-  if (len < PROTO_HEADER + PROTO_CRC) return PROTO_E_SHORT;
+  if (len < PROTO_HEADER + PROTO_CRC) {
+    return PROTO_E_SHORT;
+  }
   body = (uint16_t)(len - PROTO_CRC);
-  if (proto_crc16(frame, body) != proto_get_u16(frame + body)) return PROTO_E_CRC;
-  if ((frame[0] & 0xFFu) != PROTO_VERSION) return PROTO_E_VERSION;
+  if (proto_crc16(frame, body) != proto_get_u16(frame + body)) {
+    return PROTO_E_CRC;
+  }
+  if ((frame[0] & 0xFFu) != PROTO_VERSION) {
+    return PROTO_E_VERSION;
+  }
   out->version = frame[0] & 0xFFu;
   out->type = frame[1] & 0xFFu;
   out->seq = proto_get_u16(frame + 2);

@@ -91,6 +91,14 @@
 
 extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sstack, _estack;
 int main(void);
+/* the handlers, reached from the vector table (and fault_entry from Fault_Handler) */
+void Reset_Handler(void);
+void Default_Handler(void);
+void fault_entry(const uint32_t* frame);
+void Fault_Handler(void);
+void SysTick_Handler(void);
+void UART0_RX_Handler(void);
+void UART0_TX_Handler(void);
 
 static volatile uint16_t ring[RING];
 static volatile uint32_t ring_head, ring_tail, ring_lost;
@@ -117,12 +125,18 @@ static const uint32_t reload = (uint32_t)((uint64_t)FW_CORE_HZ * FW_TS_US / 1000
 
 void Reset_Handler(void) {
   uint32_t *src = &_sidata, *dst = &_sdata, *sp;
-  while (dst < &_edata) *dst++ = *src++;
-  for (dst = &_sbss; dst < &_ebss;) *dst++ = 0u;
+  while (dst < &_edata) {
+    *dst++ = *src++;
+  }
+  for (dst = &_sbss; dst < &_ebss;) {
+    *dst++ = 0u;
+  }
   /* paint the stack below the frame we run in: the first unpainted word from the bottom
    * is the deepest the stack ever reached */
   __asm volatile("mov %0, sp" : "=r"(sp));
-  for (dst = &_sstack; dst < sp - 16; ++dst) *dst = PAINT;
+  for (dst = &_sstack; dst < sp - 16; ++dst) {
+    *dst = PAINT;
+  }
   SCB_CPACR |= 0xFu << 20; /* CP10, CP11: the FPU, full access */
   SCB_SHCSR |= SHCSR_FAULTS; /* each its own handler, not all escalated to HardFault */
   SCB_CCR |= CCR_DIV_0_TRP;
@@ -141,7 +155,9 @@ void Default_Handler(void) {
 static void fault_stop(uint32_t kind, uint32_t pc) {
   uint32_t cfsr = SCB_CFSR;
   __asm volatile("cpsid i" ::: "memory");
-  if (record.magic != RECORD_MAGIC || record.check != record_check()) record.count = 0u;
+  if (record.magic != RECORD_MAGIC || record.check != record_check()) {
+    record.count = 0u;
+  }
   record.magic = RECORD_MAGIC;
   record.count = record.count + 1u;
   record.kind = kind;
@@ -202,6 +218,8 @@ static void tx_next(void) {
     tx_busy = 1u;
   } else if (tx_tail == tx_head) {
     tx_busy = 0u;
+  } else {
+    /* the UART still holds an octet: its interrupt comes */
   }
 }
 
@@ -216,7 +234,9 @@ static void tx_kick(void) {
   uint32_t primask;
   __asm volatile("mrs %0, primask" : "=r"(primask));
   __asm volatile("cpsid i" ::: "memory");
-  if (!tx_busy) tx_next();
+  if (!tx_busy) {
+    tx_next();
+  }
   __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
 }
 
@@ -245,7 +265,9 @@ void hal_send(const uint16_t* octets, uint16_t len) {
     return;
   }
   for (i = 0; i < len; ++i) {
-    while (tx_head - tx_tail >= TX_RING) tx_kick(); /* full: the interrupt drains it */
+    while (tx_head - tx_tail >= TX_RING) { /* full: the interrupt drains it */
+      tx_kick();
+    }
     tx_ring[tx_head & (TX_RING - 1u)] = (uint8_t)(octets[i] & 0xFFu);
     tx_head++;
   }
@@ -295,7 +317,9 @@ uint32_t hal_rx_lost(void) { return ring_lost; }
 
 uint32_t hal_stack_used(void) {
   const uint32_t* w = &_sstack;
-  while (w < &_estack && *w == PAINT) ++w;
+  while (w < &_estack && *w == PAINT) {
+    ++w;
+  }
   return (uint32_t)((uintptr_t)&_estack - (uintptr_t)w);
 }
 
@@ -330,9 +354,13 @@ static volatile uint32_t* stack_bottom(void) {
 
 static int stack_guard_intact(void) {
   uint32_t i;
-  for (i = 0; i < GUARD_WORDS; ++i)
-    if (stack_bottom()[i] != PAINT) return 0;
-  return 1;
+  int intact = 1;
+  for (i = 0; i < GUARD_WORDS; ++i) {
+    if (stack_bottom()[i] != PAINT) {
+      intact = 0;
+    }
+  }
+  return intact;
 }
 
 #ifdef FW_TEST_HOOKS
@@ -341,10 +369,18 @@ static int stack_guard_intact(void) {
  * stack guard overwritten (caught at the next tick) */
 void hal_test_fault(uint32_t what) {
   static volatile uint32_t sink, zero;
-  if (what == 1u) sink = REG(0xA0000000u);
-  if (what == 2u) __asm volatile("udf #0");
-  if (what == 3u) sink = sink / zero;
-  if (what == 4u) stack_bottom()[1] = 0u;
+  if (what == 1u) {
+    sink = REG(0xA0000000u);
+  }
+  if (what == 2u) {
+    __asm volatile("udf #0");
+  }
+  if (what == 3u) {
+    sink = sink / zero;
+  }
+  if (what == 4u) {
+    stack_bottom()[1] = 0u;
+  }
 }
 #endif
 
@@ -360,7 +396,9 @@ int main(void) {
   SYST_CSR = 7u; /* core clock, interrupt, enable */
   fw_init(FW_TS_US, (uint16_t)FW_WATCHDOG_PERIODS, FW_TICK_DRIVEN);
 #ifdef FW_BOOT_CONFIG
-  if (fw_boot_config(&scara4_boot_config) != 0) Default_Handler();
+  if (fw_boot_config(&scara4_boot_config) != 0) {
+    Default_Handler();
+  }
 #endif
   for (;;) {
     /* sleep until an interrupt, unless one has left work: interrupts are masked while
@@ -380,7 +418,9 @@ int main(void) {
     }
     if (tick_pending) {
       tick_pending = 0u;
-      if (!stack_guard_intact()) fault_stop(FAULT_STACK, 0u);
+      if (!stack_guard_intact()) {
+        fault_stop(FAULT_STACK, 0u);
+      }
       fw_tick(hal_time_us());
     }
   }

@@ -51,3 +51,64 @@ def test_the_analyzer_finds_a_planted_bug(tmp_path):
 def test_cortex_m_builds_bound_each_functions_stack():
     for t in CORTEX_M_TARGETS:
         assert any(f.startswith("-Wstack-usage=") for f in t.cflags), t.name
+
+
+MISRA_DOC = ROOT / "docs" / "misra.md"
+
+
+def _documented() -> set[str]:
+    """The rules and checks docs/misra.md lists as deviations (its tables' first column)."""
+    import re
+
+    out = set()
+    for line in MISRA_DOC.read_text().splitlines():
+        m = re.match(r"^\| (\d+\.\d+|[a-zA-Z]+) \|", line)
+        if m and m.group(1) not in ("rule", "check"):
+            name = m.group(1)
+            out.add(f"misra-c2012-{name}" if name[0].isdigit() else name)
+    return out
+
+
+def _cppcheck(fw, *files: str, defines: tuple[str, ...] = ()) -> list[str]:
+    r = subprocess.run(["cppcheck", "--addon=misra", "--std=c99", "--platform=arm32-wchar_t4",
+                        "-I.", "--suppress=missingIncludeSystem",
+                        "--enable=style,warning,portability", "--quiet",
+                        "--template={file}:{line}: {id}", *defines, *files],
+                       cwd=fw, capture_output=True, text=True)
+    return [line for line in r.stderr.splitlines() if ": " in line]
+
+
+TARGET_SOURCES = ("firmware.c", "protocol.c", "hal_cortex_m.c")
+
+
+def test_misra_findings_are_the_documented_deviations():
+    """cppcheck's MISRA C:2012 addon over what runs on the target, with and without the
+    fault tests' hooks, for every shipped package: every finding's rule is a deviation
+    docs/misra.md documents, and every documented rule still occurs."""
+    need_tool("cppcheck", "cppcheck (make toolchains installs it)")
+    allowed = _documented()
+    assert {"misra-c2012-18.4", "misra-c2012-11.4", "comparePointers"} <= allowed
+    seen: set[str] = set()
+    for fw in sorted((ROOT / "generated").glob("*/firmware")):
+        for defines in ((), ("-DFW_TEST_HOOKS=1",)):
+            for finding in _cppcheck(fw, *TARGET_SOURCES, defines=defines):
+                rule = finding.rsplit(": ", 1)[1]
+                assert rule in allowed, f"{fw.parent.name}: {finding} is not in {MISRA_DOC}"
+                seen.add(rule)
+    assert seen == allowed, f"documented but not found (remove the row): {allowed - seen}"
+
+
+def test_misra_check_finds_a_planted_violation(tmp_path):
+    """A goto (rule 15.1) planted in the core is found and is not a deviation."""
+    need_tool("cppcheck", "cppcheck (make toolchains installs it)")
+    fw = tmp_path / "firmware"
+    shutil.copytree(FW, fw)
+    for f in ("controller_float.h", "kernels_float.h"):
+        shutil.copy(FW.parent / f, tmp_path / f)
+    core = fw / "firmware.c"
+    anchor = "uint32_t fw_stat(uint16_t which) {"
+    core.write_text(core.read_text().replace(
+        anchor, "int fw_planted(int x) {\n  if (x) {\n    goto out;\n  }\n  x = 2;\nout:\n"
+                "  return x;\n}\n" + anchor))
+    rules = {f.rsplit(": ", 1)[1] for f in _cppcheck(fw, *TARGET_SOURCES)}
+    assert "misra-c2012-15.1" in rules and "misra-c2012-15.1" not in _documented()
