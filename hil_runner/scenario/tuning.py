@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contract.laws import LAW
+from contract.located import MIN_MAGNITUDE
 
 from ..task_error import pose_error
 
@@ -38,6 +39,7 @@ AUTO_RATE_D = 5.0  # 1/s: the parameters that carry the torque relax in ~0.2 s
 SHARE = 0.01  # of the torque power: a parameter below it adapts proportionally slower
 AUTO_RATE_K = 1.0  # 1/s: lengths in ~1 s
 SAMPLES = 64
+NOISE = 1e-12  # of a gain's largest entry: below it, the rounding of the products it came from
 
 
 @dataclass
@@ -209,8 +211,13 @@ def gamma_k_of(law: str, rate: float, plant, nom: Nominal, alpha: float, a_k: np
 
 
 def _yaml_value(value) -> str:
-    """A gain as YAML: a number, the diagonal, or the rows (shortest round-trip)."""
-    a = np.asarray(value, dtype=float)
+    """A gain as YAML: a number, the diagonal, or the rows (shortest round-trip). The
+    rounding noise of the matrix products a gain came from (entries below 1e-12 of its
+    largest, or below what the loader takes for a quantity) is written as 0: the TIAGo
+    arm's Gamma_d had a 2.3e-17 that hil-run excite wrote and its own check refused."""
+    a = np.array(value, dtype=float)
+    if a.size:
+        a[(np.abs(a) < NOISE * np.abs(a).max()) | (np.abs(a) < MIN_MAGNITUDE)] = 0.0
     if a.ndim == 0:
         return repr(float(a))
     if a.size == 0:

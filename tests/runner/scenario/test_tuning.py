@@ -177,3 +177,27 @@ def test_gains_auto_converge_on_a_ur5_with_real_joint_friction(tmp_path):
         assert not s["diverged"]["diverged"], (law, s["diverged"])
         assert s["final_position_error"] < 2e-3, (law, s["final_position_error"])
         assert s["final_orientation_error"] < 5e-3, (law, s["final_orientation_error"])
+
+
+def test_frozen_gains_drop_rounding_noise_the_loader_would_refuse(tmp_path):
+    """hil-run excite wrote the TIAGo arm's Gamma_d with a 2.3e-17 entry (the rounding
+    of the products it came from) and then refused its own scenario ("too small to be a
+    quantity"). Frozen gains write such entries as 0, and the file loads; entries that
+    are small but real stay."""
+    from dataclasses import replace
+
+    pkg = load_package(ROOT / "generated" / "scara4")
+    base = load_scenario(ROOT / "scenarios" / "scara4-circle.yaml", pkg)
+    G = np.array(base.configs["rvs"].Gamma_d, dtype=float)
+    noisy = G.copy()
+    noisy[0, 1] = noisy[1, 0] = 2.31e-17
+    noisy[2, 3] = noisy[3, 2] = 1e-9 * np.abs(G).max()  # small, not noise: kept
+    configs = dict(base.configs, rvs=replace(base.configs["rvs"], Gamma_d=noisy))
+    block = tuning.gains_block(configs, "a test")
+    text = (ROOT / "scenarios" / "scara4-circle.yaml").read_text()
+    path = tmp_path / "frozen.yaml"
+    path.write_text(tuning.replace_gains(text, block))
+    got = np.array(load_scenario(path, pkg).configs["rvs"].Gamma_d, dtype=float)
+    assert got[0, 1] == got[1, 0] == 0.0
+    assert got[2, 3] == noisy[2, 3]
+    np.testing.assert_array_equal(np.diag(got), np.diag(G))
