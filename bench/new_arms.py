@@ -180,11 +180,18 @@ def bench_arm(name: str, bin_dir: Path, work: Path) -> dict:
                              "--controller", "rvs", "--target", "cortex-m4-qemu",
                              "--duration", "1", "--out", "runs/pil", "--figures", "none",
                              "--quiet", "--force"], needs="codegen")
+    if st.last()["status"] == "ok":  # what the board's image uses and costs
+        t = json.loads((work / "runs" / "pil" / "summary.json").read_text())["target"]
+        st.last().update({k: t.get(k) for k in (
+            "memory", "stack_used_octets", "stack_bound_octets",
+            "instructions_per_step_mean", "instructions_per_period_mean")})
     st.run("sil_mujoco", ["hil-run", "sil", "--robot", str(pkg), "--scenario", str(sc),
                           "--controller", "rvs", "--plant", "mujoco", "--out", "runs/mj",
                           "--figures", "none", "--quiet", "--force"], needs="codegen")
     if st.last()["status"] == "ok":
         st.last().update(_converged(work / "runs" / "mj" / "summary.json"))
+        if not st.last()["converged"]:
+            st.last()["status"] = "not converged"
     result["steps"] = st.rows
     result["all_ok"] = all(r["status"] == "ok" for r in st.rows)
     return result

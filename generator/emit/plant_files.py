@@ -18,6 +18,7 @@ from ..numeric.plant_step import (
     SIN_TAYLOR,
     SUBSTEPS,
     plant_functions,
+    stiff_max_step,
 )
 from ..robot_model import RobotModel
 from .environment import template_env, version, work_sizes
@@ -136,6 +137,7 @@ def render_plant_step(env, model: RobotModel, fns: dict
     # what the runner's rule reads of a package (contract.integration.usable_methods)
     # sign(q_dot) is discontinuous; a smooth Coulomb friction (coulomb_width) is not
     coulomb = any(lk.coulomb != 0 and lk.coulomb_width == 0 for lk in spec.links)
+    stiff = stiff_max_step(fd, spec.n, [lk.limits.position for lk in spec.links])
     plant_rule = {"coulomb_friction": coulomb,
                   "parts": {m.part: {"order": m.order, "stages": m.stages} for m in METHODS}}
     methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,
@@ -145,7 +147,8 @@ def render_plant_step(env, model: RobotModel, fns: dict
                revolute=[int(f.revolute) for f in model.dyn.plant.frames],
                increment_max=repr(INCREMENT_MAX), substeps=SUBSTEPS, coulomb=coulomb,
                usable=[{"order": m.order, "stages": m.stages, "part": m.part,
-                        "max_step": repr(m.max_step)} for m in METHODS
+                        "max_step": repr(m.max_step if stiff is None
+                                         else min(m.max_step, stiff))} for m in METHODS
                        if m.order in usable_methods(plant_rule)],
                max_period=repr(MAX_PERIOD),
                cos_series=_c_horner(COS_TAYLOR, "d2"), sin_series=_c_horner(SIN_TAYLOR, "d2"))
@@ -179,6 +182,8 @@ def render_plant_step(env, model: RobotModel, fns: dict
         "outputs": ["state_next", "x", "x_dot"], "state": "[q; q_dot]",
         # sign(q_dot) is discontinuous: a high-order step buys nothing
         "coulomb_friction": coulomb,
+        # s: the longest step the friction over the inertia allows (null: no limit)
+        "stiff_max_step": stiff,
         "increment_max": INCREMENT_MAX, "work": step_work,
         "parts": {**{m.part: _method_entry(m, prefix, method_work) for m in METHODS},
                   "forward_dynamics": {"name": fd.name(), "work": fd_work,

@@ -105,3 +105,35 @@ def plant_functions(name: str, plant, q_symbols: sp.Matrix, friction: ca.Functio
                                                           z[n:])],
                           ["state"], ["x", "x_dot"], {"cse": True})
     return fd, sensors
+
+
+# explicit Runge-Kutta steps stay stable for h |lambda| up to about 2.8 (RK4) on the
+# negative real axis; a step of at most STIFF_STEP / lambda_max also resolves the decay
+STIFF_STEP = 2.0
+STIFF_POSES = 64
+
+
+def stiff_max_step(fd: ca.Function, n: int, limits: list, seed: int = 0) -> float | None:
+    """The longest explicit step the plant's friction allows: STIFF_STEP over the
+    fastest decay of the velocities, the largest eigenvalue of M(q)^-1 dF/dq_dot at
+    q_dot = 0 over the zero pose and STIFF_POSES poses within the position limits (a
+    wrist's viscous friction over a small inertia: the xArm7's joint 7 decays at about
+    2e4 1/s, and RK4 in 0.25 ms steps blew up in two periods). dF/dq_dot by automatic
+    differentiation: sign(q_dot) contributes 0, a smooth Coulomb its slope. None: no
+    friction, no limit."""
+    import numpy as np
+
+    q, q_dot = ca.SX.sym("q", n), ca.SX.sym("q_dot", n)
+    cs = ca.vertcat(ca.cos(q), ca.sin(q))
+    jac = ca.Function("dqdd_dqd", [q, q_dot], [ca.jacobian(
+        fd(q, cs, q_dot, ca.SX.zeros(n), 0), q_dot)])
+    rng = np.random.default_rng(seed)
+    lo = np.array([lim[0] if lim else -np.pi for lim in limits], dtype=float)
+    hi = np.array([lim[1] if lim else np.pi for lim in limits], dtype=float)
+    poses = [np.zeros(n)] + [rng.uniform(lo, hi) for _ in range(STIFF_POSES)]
+    fastest = 0.0
+    for pose in poses:
+        A = np.array(jac(pose, np.zeros(n)), dtype=float)
+        if np.all(np.isfinite(A)):
+            fastest = max(fastest, float(np.max(-np.linalg.eigvals(A).real, initial=0.0)))
+    return STIFF_STEP / fastest if fastest > 0 else None

@@ -19,11 +19,14 @@ from ..package import Package
 ZERO_STEP = (4, 1)
 
 
-def plant_substeps(ts: float, order: int = 4) -> int:
+def plant_substeps(ts: float, order: int = 4, stiff: float | None = None) -> int:
     """Steps per period of the method of ``order``: the fewest with h = ts / N within its
-    max_step (RK4: 10 at 5 ms, 2 at 1 kHz, 1 from 2 kHz up); the period is split evenly
-    so the torque stays held."""
-    return max(1, math.ceil(ts / BY_ORDER[order].max_step - 1e-9))
+    max_step (RK4: 10 at 5 ms, 2 at 1 kHz, 1 from 2 kHz up) and within ``stiff``, the
+    longest step the package's friction allows (its manifest's plant_step.stiff_max_step,
+    as its plant_step.c holds it); the period is split evenly so the torque stays held."""
+    longest = BY_ORDER[order].max_step if stiff is None else min(BY_ORDER[order].max_step,
+                                                                 stiff)
+    return max(1, math.ceil(ts / longest - 1e-9))
 
 
 def stated_methods(pkg: Package) -> dict[int, int]:
@@ -41,5 +44,6 @@ def plant_integration(pkg: Package, ts: float) -> tuple[int, int]:
     discontinuous, so a high order buys nothing and the shorter step resolves the
     velocity's sign changes more finely."""
     methods = usable_methods(pkg.manifest["plant_step"])
-    order = min(methods, key=lambda o: (methods[o] * plant_substeps(ts, o), o))
-    return order, plant_substeps(ts, order)
+    stiff = pkg.manifest["plant_step"].get("stiff_max_step")
+    order = min(methods, key=lambda o: (methods[o] * plant_substeps(ts, o, stiff), o))
+    return order, plant_substeps(ts, order, stiff)

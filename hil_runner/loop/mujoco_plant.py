@@ -161,6 +161,10 @@ class MujocoPlant:
         self.model = build_model(pkg, self.unmodeled)
         if self.unmodeled.actuator_lag > 0:  # RK4 resolves the filter in steps of T / 10
             timestep = min(timestep, self.unmodeled.actuator_lag / 10)
+        # MuJoCo's RK4 treats joint damping explicitly: the package's stable step holds
+        stiff = pkg.manifest["plant_step"].get("stiff_max_step")
+        if stiff:
+            timestep = min(timestep, stiff)
         self.substeps = max(1, math.ceil(self.ts / timestep - 1e-9))
         self.model.opt.timestep = self.ts / self.substeps
         self.data = mj.MjData(self.model)

@@ -227,3 +227,55 @@ def test_the_packages_advance_takes_the_runners_rule(robot, tmp_path):
     for ts in (-1e-3, float("nan"), 2 * MAX_PERIOD, 5e6):
         with pytest.raises(RunnerError, match="not one the plant steps"):
             plant._step(state, tau, ts)
+
+
+STIFF_SPEC = """name: stiffwrist
+convention: planar
+gravity: [0, -9.81, 0]
+links:
+  - {name: l1, joint: revolute, length: 0.4, mass: 2.0, inertia: rod,
+     friction: {viscous: 0.1}}
+  - {name: l2, joint: revolute, length: 0.05, mass: 0.05, inertia: rod,
+     friction: {viscous: 2.0, coulomb: 0.5}}
+task: [x, y]
+"""
+
+
+def test_stiff_friction_shortens_the_plant_step(tmp_path):
+    """A wrist whose viscous friction dwarfs its inertia (2 N m s/rad on 0.05 kg at
+    5 cm: its velocity decays at thousands per second) made RK4 in 0.5 ms steps blow up
+    in two periods (found on the xArm7). The package states the longest stable step,
+    2 over the fastest decay, which numpy's eigenvalues of M(q)^-1 B from plant.py (its
+    SymPy-printed mass matrix, not the CasADi kernel the generator used) give within
+    the poses sampled; the C plant and the runner's rule both take that many steps,
+    which decay the wrist's velocity where the method's own steps make it explode."""
+    from click.testing import CliRunner
+
+    from generator.cli import main as codegen
+    from hil_runner.bind.plant import PlantStep
+
+    spec = tmp_path / "stiffwrist.yaml"
+    spec.write_text(STIFF_SPEC)
+    out = tmp_path / "stiffwrist"
+    r = CliRunner().invoke(codegen, [str(spec), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    pkg = load_package(out)
+    stiff = pkg.manifest["plant_step"]["stiff_max_step"]
+    B = np.diag([0.1, 2.0])
+    rng = np.random.default_rng(1)
+    decay = [np.max(np.linalg.eigvals(np.linalg.solve(pkg.plant.mass_matrix(q), B)).real)
+             for q in [np.zeros(2)] + [rng.uniform(-np.pi, np.pi, 2) for _ in range(200)]]
+    assert 2.0 / max(decay) <= stiff * 1.05 and stiff <= 2.0 / min(decay)
+    assert stiff < BY_ORDER[4].max_step / 2  # the point: the method's own step is unstable
+    plant = PlantStep(pkg, 0.005, tmp_path / "b")
+    order, steps = plant_integration(pkg, 0.005)
+    assert steps >= 0.005 / stiff and order == 4  # Coulomb friction: RK4
+    state = np.array([0.3, -0.2, 0.5, 4.0])
+    nxt, _, _ = plant._step(state, np.zeros(2), 0.005)
+    assert plant.taken() == (order, steps)
+    np.testing.assert_allclose(nxt, pkg.plant.step(state, np.zeros(2), 0.005, substeps=steps,
+                                                   order=order), rtol=0, atol=1e-11)
+    # the method's own step on the same state: the wrist's velocity explodes
+    wild = pkg.plant.step(state, np.zeros(2), 0.005, substeps=10, order=4)
+    assert not np.all(np.abs(wild) < 1e3)
+    assert np.all(np.isfinite(nxt)) and abs(nxt[3]) < abs(state[3])
