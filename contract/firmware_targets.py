@@ -25,6 +25,7 @@ class FirmwareTarget:
     core_hz: int | None = None  # the board's core clock: SysTick's, so the step timer's
     # the clock of the part an emulated board stands for: shares of Ts are estimated at it
     part_hz: int | None = None
+    emulator_defs: tuple[str, ...] = ()  # -D flags an image for the emulator is built with
     debian: tuple[str, ...] = ()  # the Debian packages its tools come in
 
 
@@ -61,7 +62,21 @@ CORTEX_M7_QEMU = FirmwareTarget(
     part_hz=216_000_000,  # an STM32F7's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
 
-FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU, CORTEX_M7_QEMU)}
-# the bare-metal Cortex-M targets (hal_cortex_m.c, cortex_m4.ld), each a Makefile rule
-CORTEX_M_TARGETS = (CORTEX_M4_QEMU, CORTEX_M7_QEMU)
+STM32F405_QEMU = FirmwareTarget(
+    "stm32f405-qemu",
+    "an STM32F405 (Cortex-M4F, 168 MHz): its own HAL (clock tree, USART1, TIM2, IWDG) run "
+    "on QEMU's netduinoplus2 (docs/target.md: flashing a board)",
+    "stm32f405", "hal_stm32f405.c", linker_script="stm32f405.ld",
+    image="stm32f405/firmware.elf", cflags=CORTEX_M4_QEMU.cflags,
+    emulator="qemu-system-arm", machine="netduinoplus2", core_hz=168_000_000,
+    part_hz=168_000_000,
+    # QEMU (7.2) models no RCC (its clock is 168 MHz from reset), its TIM2 counts
+    # virtual nanoseconds (measured: a step's count equals the M4F image's instructions),
+    # and its USART raises no TXE interrupt: the emulated image transmits by polling
+    emulator_defs=("-DFW_CLOCK_SETUP=0", "-DFW_TIMER_HZ=1000000000u", "-DFW_TX_POLLED=1"),
+    debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
+
+FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU, CORTEX_M7_QEMU, STM32F405_QEMU)}
+# the bare-metal Cortex-M targets, each a Makefile rule
+CORTEX_M_TARGETS = (CORTEX_M4_QEMU, CORTEX_M7_QEMU, STM32F405_QEMU)
 

@@ -8,7 +8,7 @@ docs/protocol.md is the spec.
 
 from __future__ import annotations
 
-from contract.firmware_targets import CORTEX_M4_QEMU, CORTEX_M_TARGETS
+from contract.firmware_targets import CORTEX_M4_QEMU, CORTEX_M_TARGETS, STM32F405_QEMU
 from contract.manifest import MESSAGE_TYPES, NACK_REASONS, NO_BOUND_TEXT
 
 from .controller import dims
@@ -17,6 +17,10 @@ TEMPLATES = ("protocol.h", "protocol.c", "firmware.h", "firmware.c", "hal_posix.
              "hal_c2000.c", "hal_cortex_m.c", "cortex_m4.ld", "fuzz_receive.c",
              "F2837xD_RAM.cmd", "Makefile")
 
+
+# templates that also make the STM32F405's files: its HAL and memory map are the
+# Cortex-M templates rendered with its registers
+ALSO_MAKES = {"hal_cortex_m.c": STM32F405_QEMU.hal, "cortex_m4.ld": STM32F405_QEMU.linker_script}
 
 CRC_POLY = 0x1021  # CRC-16/CCITT-FALSE (docs/protocol.md)
 
@@ -54,15 +58,21 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                crc_rows=[", ".join(f"0x{v:04X}u" for v in crc_table()[r:r + 8])
                          for r in range(0, 256, 8)],
                cortex_m=[cortex_m_rule(t) for t in CORTEX_M_TARGETS])
-    return {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(**ctx)
-            for name in TEMPLATES}
+    out = {f"firmware/{name}": env.get_template(f"firmware/{name}.j2").render(
+        **ctx, stm32=False, board=CORTEX_M4_QEMU) for name in TEMPLATES}
+    # the STM32F405's HAL and memory map: the Cortex-M templates with its registers
+    for template, name in ALSO_MAKES.items():
+        out[f"firmware/{name}"] = env.get_template(f"firmware/{template}.j2").render(
+            **ctx, stm32=True, board=STM32F405_QEMU)
+    return out
 
 
 def cortex_m_rule(target) -> dict:
     """What the Makefile's rule for a bare-metal Cortex-M target needs: its make target,
     the variables' prefix (M4, M7), the CPU's name and its flags."""
     var = target.make_target.replace("cortex-", "").upper()
-    cpu = {"cortex-m4": "Cortex-M4F", "cortex-m7": "Cortex-M7"}[target.make_target]
+    cpu = {"cortex-m4": "Cortex-M4F", "cortex-m7": "Cortex-M7",
+           "stm32f405": "STM32F405 (Cortex-M4F)"}[target.make_target]
     return {"rule": target.make_target, "var": var, "cpu": cpu, "target": target,
             "flags": make_variable(f"{var}_FLAGS", target.cflags)}
 

@@ -52,7 +52,9 @@ TEMPLATES = (
     ("plant_step_rk.h.j2", ("plant_step.h",), "plant_files"),
     ("controller.c.j2", ("controller.c", "controller_float.c"), "controller"),
     ("controller.h.j2", ("controller.h", "controller_float.h"), "controller"),
-    *((f"firmware/{name}.j2", (f"firmware/{name}",), "firmware") for name in firmware.TEMPLATES),
+    *((f"firmware/{name}.j2", (f"firmware/{name}",) + (
+        (f"firmware/{firmware.ALSO_MAKES[name]}",) if name in firmware.ALSO_MAKES else ()),
+       "firmware") for name in firmware.TEMPLATES),
     ("package/README.md.j2", ("README.md",), "deliverables"),
     ("package/example_main.c.j2", ("example_main.c",), "deliverables"),
     ("package/CMakeLists.txt.j2", ("CMakeLists.txt",), "deliverables"),

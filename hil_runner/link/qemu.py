@@ -134,6 +134,8 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     defs = f"-DFW_TS_US={ts_us}u -DFW_WATCHDOG_PERIODS={watchdog_periods}u"
     if test_hooks:
         defs += " -DFW_TEST_HOOKS=1"
+    if board.emulator_defs:
+        defs += " " + " ".join(board.emulator_defs)
     digest = hashlib.sha256(defs.encode())
     sources = sorted(fw.glob("*")) + [pkg.path / "controller_float.c",
                                       pkg.path / "controller_float.h",

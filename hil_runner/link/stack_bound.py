@@ -162,9 +162,15 @@ def deepest(funcs: dict[str, Function], root: str) -> tuple[int, list[str], str]
 
 
 def vectors(elf: Path, symbols: dict[int, str]) -> dict[int, str]:
-    """Vector slot -> handler name, read from the image's .isr_vector words."""
-    dump = _run(["arm-none-eabi-objdump", "-s", "-j", ".text", "--stop-address=0x400",
-                 str(elf)])
+    """Vector slot -> handler name, read from the image's vector table (the ``vectors``
+    object at the start of its flash: 0 on the MPS2, 0x08000000 on an STM32)."""
+    start = 0
+    for line in _run(["arm-none-eabi-nm", str(elf)]).splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == "vectors":
+            start = int(parts[0], 16)
+    dump = _run(["arm-none-eabi-objdump", "-s", "-j", ".text", f"--start-address={start:#x}",
+                 f"--stop-address={start + 0x400:#x}", str(elf)])
     words: list[int] = []
     for line in dump.splitlines():
         m = re.match(r"^\s*([0-9a-f]{4,8}) ((?:[0-9a-f]{8} ?){1,4})", line)

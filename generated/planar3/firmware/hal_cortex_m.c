@@ -44,11 +44,12 @@
 #ifndef FW_TICK_DRIVEN
 #define FW_TICK_DRIVEN 0
 #endif
-#ifndef FW_CORE_HZ /* the MPS2's system clock, SysTick's with CLKSOURCE = core */
+#ifndef FW_CORE_HZ /* the core clock, SysTick's with CLKSOURCE = core */
 #define FW_CORE_HZ 25000000u
 #endif
 
 #define REG(addr) (*(volatile uint32_t*)(addr))
+#define FW_TIMER_HZ FW_CORE_HZ
 /* CMSDK APB UART0 */
 #define UART_DATA REG(0x40004000u)
 #define UART_STATE REG(0x40004004u) /* bit 0 TX full, bit 1 RX full */
@@ -57,17 +58,23 @@
 #define UART_BAUDDIV REG(0x40004010u)
 #define UART_IRQ 0u    /* UART0 receive */
 #define UART_TX_IRQ 1u /* UART0 transmit: its buffer emptied */
-/* the core's system control space */
 /* CMSDK APB TIMER0: a 32-bit down counter at the bus clock */
 #define TIMER0_CTRL REG(0x40000000u)
 #define TIMER0_VALUE REG(0x40000004u)
 #define TIMER0_RELOAD REG(0x40000008u)
+#define UART_TX_BUSY() ((UART_STATE & 1u) != 0u)
+#define UART_PUT(o) (UART_DATA = (o))
+#define TX_IRQ_ON() ((void)0) /* the CMSDK UART interrupts once, when its buffer empties */
+#define TX_IRQ_OFF() ((void)0)
+/* the core's system control space */
 #define SYST_CSR REG(0xE000E010u)
 #define SYST_RVR REG(0xE000E014u)
 #define SYST_CVR REG(0xE000E018u)
 #define SCB_ICSR REG(0xE000ED04u)
 #define ICSR_PENDSTSET (1u << 26)
-#define NVIC_ISER0 REG(0xE000E100u)
+/* NVIC set-enable: 32 IRQs a register, so IRQ 37 is bit 5 of the second */
+#define NVIC_ISER(irq) REG(0xE000E100u + 4u * ((irq) >> 5))
+#define NVIC_BIT(irq) (1u << ((irq) & 31u))
 #define SCB_CPACR REG(0xE000ED88u)
 #define SCB_AIRCR REG(0xE000ED0Cu)
 #define AIRCR_SYSRESETREQ (0x05FAu << 16 | 1u << 2)
@@ -122,6 +129,9 @@ static uint32_t record_check(void) {
            record.pc ^ record.address);
 }
 static const uint32_t reload = (uint32_t)((uint64_t)FW_CORE_HZ * FW_TS_US / 1000000u) - 1u;
+/* SysTick's reload register has 24 bits: a period it cannot count does not build */
+typedef char systick_reload_fits[((uint64_t)FW_CORE_HZ * FW_TS_US / 1000000u - 1u) <= 0xFFFFFFu
+                                     ? 1 : -1];
 
 void Reset_Handler(void) {
   uint32_t *src = &_sidata, *dst = &_sdata, *sp;
@@ -170,7 +180,7 @@ static void fault_stop(uint32_t kind, uint32_t pc) {
   record.check = record_check();
   in_fault = 1u;
   fw_fault();
-  while (UART_STATE & 1u) { /* the last octet out */
+  while (UART_TX_BUSY()) { /* the last octet out */
   }
   __asm volatile("dsb" ::: "memory");
   SCB_AIRCR = AIRCR_SYSRESETREQ;
@@ -212,12 +222,14 @@ void UART0_RX_Handler(void) {
 /* the next octet to the UART, if it has room and there is one; called with the TX
  * interrupt unable to run (from it, or with interrupts masked) */
 static void tx_next(void) {
-  if (tx_tail != tx_head && !(UART_STATE & 1u)) {
-    UART_DATA = tx_ring[tx_tail & (TX_RING - 1u)];
+  if (tx_tail != tx_head && !UART_TX_BUSY()) {
+    UART_PUT(tx_ring[tx_tail & (TX_RING - 1u)]);
     tx_tail++;
     tx_busy = 1u;
+    TX_IRQ_ON();
   } else if (tx_tail == tx_head) {
     tx_busy = 0u;
+    TX_IRQ_OFF();
   } else {
     /* the UART still holds an octet: its interrupt comes */
   }
@@ -227,6 +239,7 @@ void UART0_TX_Handler(void) {
   UART_INTCLEAR = 1u;
   tx_next();
 }
+
 
 /* start the transmission if the UART is idle; interrupts masked meanwhile (and left as
  * they were: a fault handler's safe state may call this with them masked) */
@@ -249,18 +262,21 @@ __attribute__((section(".isr_vector"), used)) static const vector_t vectors[18] 
     Default_Handler, 0, Default_Handler, SysTick_Handler, UART0_RX_Handler,
     UART0_TX_Handler};
 
+
 void hal_send(const uint16_t* octets, uint16_t len) {
   uint16_t i;
-  if (in_fault) { /* no interrupt will run: what is queued, then these, polled */
+  /* no interrupt will run (a fault):
+   * what is queued, then these, polled */
+  if (in_fault) {
     for (; tx_tail != tx_head; tx_tail++) {
-      while (UART_STATE & 1u) {
+      while (UART_TX_BUSY()) {
       }
-      UART_DATA = tx_ring[tx_tail & (TX_RING - 1u)];
+      UART_PUT(tx_ring[tx_tail & (TX_RING - 1u)]);
     }
     for (i = 0; i < len; ++i) {
-      while (UART_STATE & 1u) {
+      while (UART_TX_BUSY()) {
       }
-      UART_DATA = octets[i] & 0xFFu;
+      UART_PUT(octets[i] & 0xFFu);
     }
     return;
   }
@@ -303,7 +319,7 @@ static void clock_now(uint32_t* p, uint32_t* within) {
 
 uint32_t hal_ticks(void) { return 0xFFFFFFFFu - TIMER0_VALUE; }
 
-uint32_t hal_tick_hz(void) { return FW_CORE_HZ; }
+uint32_t hal_tick_hz(void) { return FW_TIMER_HZ; }
 
 uint32_t hal_time_us(void) {
   uint32_t p, within;
@@ -387,10 +403,11 @@ void hal_test_fault(uint32_t what) {
 int main(void) {
   UART_BAUDDIV = FW_CORE_HZ / FW_BAUD;
   UART_CTRL = 1u | 2u | 4u | 8u;
-  NVIC_ISER0 = (1u << UART_IRQ) | (1u << UART_TX_IRQ);
+  NVIC_ISER(UART_IRQ) = NVIC_BIT(UART_IRQ) | NVIC_BIT(UART_TX_IRQ);
   TIMER0_RELOAD = 0xFFFFFFFFu;
   TIMER0_VALUE = 0xFFFFFFFFu;
   TIMER0_CTRL = 1u; /* enable, no interrupt */
+
   SYST_RVR = reload;
   SYST_CVR = 0u;
   SYST_CSR = 7u; /* core clock, interrupt, enable */

@@ -12,6 +12,9 @@
 #   make cortex-m7   Arm Cortex-M7 image (arm-none-eabi-gcc, newlib):
 #                    $(OUT)/cortex-m7/firmware.elf, .map and size.txt; it runs under
 #                    qemu-system-arm -M mps2-an500 (hil-run pil --target cortex-m7-qemu)
+#   make stm32f405   Arm STM32F405 (Cortex-M4F) image (arm-none-eabi-gcc, newlib):
+#                    $(OUT)/stm32f405/firmware.elf, .map and size.txt; it runs under
+#                    qemu-system-arm -M netduinoplus2 (hil-run pil --target stm32f405-qemu)
 OUT      ?= build
 CC       ?= cc
 CLANG    ?= clang
@@ -20,7 +23,7 @@ CORE     := firmware.c protocol.c ../controller_float.c ../kernels_float.c
 CGT      ?=
 C2000WARE ?=
 
-.PHONY: host c2000 fuzz analyze cortex-m4 cortex-m7
+.PHONY: host c2000 fuzz analyze cortex-m4 cortex-m7 stm32f405
 
 host: $(OUT)/firmware_host
 
@@ -68,7 +71,7 @@ c2000:
 ANALYZE  := -fanalyzer -Werror -Wall -Wextra --param=analyzer-bb-explosion-factor=100 \
   --param=analyzer-max-enodes-per-program-point=200
 ANALYZE_HOST ?= firmware.c protocol.c hal_posix.c
-ANALYZE_ARM  ?= hal_cortex_m.c
+ANALYZE_ARM  ?= hal_cortex_m.c hal_stm32f405.c
 analyze:
 	@for f in $(ANALYZE_HOST); do $(CC) -std=c99 -O2 $(ANALYZE) $(ANALYZE_EXTRA) \
 	  -DFW_TEST_HOOKS=1 -D_POSIX_C_SOURCE=200809L -c $$f -o /dev/null || exit 1; done
@@ -116,3 +119,20 @@ $(M7_OUT)/firmware.elf: $(CORE) hal_cortex_m.c cortex_m4.ld firmware.h protocol.
 	  -o $@ $(CORE) hal_cortex_m.c $(BOOT) -lm > $(M7_OUT)/size.txt || \
 	  { cat $(M7_OUT)/size.txt; rm -f $@; exit 1; }
 	@cat $(M7_OUT)/size.txt
+
+STM32F405_FLAGS := -std=c99 -O2 -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard \
+  -ffp-contract=off -ffunction-sections -fdata-sections -Wall -Wextra -Wpedantic -Wconversion \
+  -Wdouble-promotion -Wstack-usage=2048 -Werror
+STM32F405_OUT   := $(OUT)/stm32f405
+
+stm32f405: $(STM32F405_OUT)/firmware.elf
+
+$(STM32F405_OUT)/firmware.elf: $(CORE) hal_stm32f405.c stm32f405.ld firmware.h protocol.h $(BOOT_CONFIG)
+	@mkdir -p $(STM32F405_OUT)
+	@command -v $(ARM_CC) >/dev/null || { echo "stm32f405: $(ARM_CC) not found: install the" \
+	  "Debian packages gcc-arm-none-eabi libnewlib-arm-none-eabi (make toolchains does)"; exit 2; }
+	$(ARM_CC) $(STM32F405_FLAGS) $(M4_DEFS) -nostartfiles -T stm32f405.ld --specs=nano.specs \
+	  -Wl,--gc-sections -Wl,-Map=$(STM32F405_OUT)/firmware.map -Wl,--print-memory-usage \
+	  -o $@ $(CORE) hal_stm32f405.c $(BOOT) -lm > $(STM32F405_OUT)/size.txt || \
+	  { cat $(STM32F405_OUT)/size.txt; rm -f $@; exit 1; }
+	@cat $(STM32F405_OUT)/size.txt

@@ -107,6 +107,40 @@ def test_the_cortex_m7_build_on_the_an500_equals_float_sil(tmp_path):
     assert "Tag_FP_arch: FPv5/FP-D16" in out, out  # the M4F's is VFPv4-D16
 
 
+def test_the_stm32f405_hal_on_the_netduinoplus2_equals_float_sil(tmp_path):
+    """An STM32F405's own HAL (USART1 on IRQ 37, TIM2, its memory map at 0x08000000)
+    on QEMU's netduinoplus2: RVS over 2 s of the paper's run equals float SIL bit for
+    bit; its step costs what the MPS2 image's does (the same code: within 2 %, so the
+    emulated TIM2's rate the image assumes is right); the static stack bound is read
+    from its vector table at 0x08000000."""
+    s = _same_as_float_sil(PLANAR3, PAPER, "rvs", 2.0, tmp_path, target="stm32f405-qemu")
+    t = s["target"]
+    assert t["machine"] == "netduinoplus2" and t["part_hz"] == 168_000_000
+    m4 = _same_as_float_sil(PLANAR3, PAPER, "rvs", 0.5, tmp_path / "m4")["target"]
+    ratio = t["instructions_per_step_mean"] / m4["instructions_per_step_mean"]
+    assert 0.98 < ratio < 1.02, ratio
+    assert t["stack_used_octets"] <= t["stack_bound_octets"] < 4096
+    out = subprocess.run(["arm-none-eabi-nm", t["image"]], capture_output=True, text=True,
+                         check=True).stdout
+    vectors = next(int(line.split()[0], 16) for line in out.splitlines()
+                   if line.endswith(" vectors"))
+    assert vectors == 0x08000000
+
+
+def test_the_stm32f405_build_refuses_a_period_systick_cannot_count(tmp_path):
+    """SysTick's reload has 24 bits: at 168 MHz a 100 ms period (16.8e6 counts) does
+    not build, and the compiler names the check."""
+    fw = PLANAR3 / "firmware"
+    r = subprocess.run(["make", "--no-print-directory", "-C", str(fw), "stm32f405",
+                        f"OUT={tmp_path}", "M4_DEFS=-DFW_TS_US=100000u"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "systick_reload_fits" in r.stdout + r.stderr
+    ok = subprocess.run(["make", "--no-print-directory", "-C", str(fw), "stm32f405",
+                         f"OUT={tmp_path / 'ok'}", "M4_DEFS=-DFW_TS_US=50000u"],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+
+
 def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
     """...and its whole firmware's work a period is counted: more than the step by at
     least the octets it moved (each one through the UART, COBS and the CRC: ten
@@ -358,6 +392,7 @@ def _symbol_range(elf, name: str) -> tuple[int, int]:
     raise AssertionError(f"{name} not in {elf}")
 
 
+@pytest.mark.parametrize("board", ["cortex-m4-qemu", "stm32f405-qemu"])
 @pytest.mark.parametrize("what, kind, cfsr_bit", [
     (1, 5, 1 << 15),   # a read where nothing is mapped: BusFault, BFARVALID
     (2, 6, 1 << 16),   # an undefined instruction: UsageFault, UNDEFINSTR
@@ -365,7 +400,7 @@ def _symbol_range(elf, name: str) -> tuple[int, int]:
     (4, 256, 0),       # the stack guard overwritten: caught at the next tick
 ])
 def test_a_fault_sends_zero_torque_resets_and_is_reported_in_hello(tmp_path, what, kind,
-                                                                   cfsr_bit):
+                                                                   cfsr_bit, board):
     """Built with the test hooks, the DEBUG message makes the firmware fault. The fault
     handler (or the stack guard) sends one COMMAND of zero torque with FAULT_CPU and a
     negative step time, resets the core, and the HELLO after the reset carries the
@@ -374,11 +409,13 @@ def test_a_fault_sends_zero_torque_resets_and_is_reported_in_hello(tmp_path, wha
     fault. The runner's error names the fault; a cold boot has no record."""
     import struct
 
+    from contract.firmware_targets import FIRMWARE_TARGETS
     from hil_runner.link import protocol as wire
     from hil_runner.link.remote import RemoteController
 
     pkg = load_package(PLANAR3)
-    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path, test_hooks=True)
+    image = qemu.build_image(pkg, 0.005, 0, None, tmp_path, test_hooks=True,
+                             board=FIRMWARE_TARGETS[board])
     cpu = next(f["bit"] for f in pkg.manifest["controller"]["faults"] if f["name"] == "CPU")
     emulator = qemu.start(image)
     try:

@@ -79,22 +79,29 @@ def _cppcheck(fw, *files: str, defines: tuple[str, ...] = ()) -> list[str]:
 
 
 TARGET_SOURCES = ("firmware.c", "protocol.c", "hal_cortex_m.c")
+# each image is the core, the protocol and one HAL: checked one HAL at a time (two HALs
+# together would be two definitions of every hal_ function)
+HALS = ("hal_cortex_m.c", "hal_stm32f405.c")
 
 
 def test_misra_findings_are_the_documented_deviations():
     """cppcheck's MISRA C:2012 addon over what runs on the target, with and without the
-    fault tests' hooks, for every shipped package: every finding's rule is a deviation
+    fault tests' hooks, each HAL on its own: every finding's rule is a deviation
     docs/misra.md documents, and every documented rule still occurs."""
     need_tool("cppcheck", "cppcheck (make toolchains installs it)")
     allowed = _documented()
     assert {"misra-c2012-18.4", "misra-c2012-11.4", "comparePointers"} <= allowed
     seen: set[str] = set()
-    for fw in sorted((ROOT / "generated").glob("*/firmware")):
-        for defines in ((), ("-DFW_TEST_HOOKS=1",)):
-            for finding in _cppcheck(fw, *TARGET_SOURCES, defines=defines):
-                rule = finding.rsplit(": ", 1)[1]
-                assert rule in allowed, f"{fw.parent.name}: {finding} is not in {MISRA_DOC}"
-                seen.add(rule)
+    # every package with the MPS2 HAL; planar3 also with the STM32's and with the hooks
+    # (the packages' sources differ only in their sizes; the test budget holds six runs)
+    runs = [(fw, HALS[0], ()) for fw in sorted((ROOT / "generated").glob("*/firmware"))]
+    runs += [(FW.parent.parent / "planar3" / "firmware", h, d) for h, d in (
+        (HALS[1], ()), (HALS[0], ("-DFW_TEST_HOOKS=1",)), (HALS[1], ("-DFW_TEST_HOOKS=1",)))]
+    for fw, hal, defines in runs:
+        for finding in _cppcheck(fw, "firmware.c", "protocol.c", hal, defines=defines):
+            rule = finding.rsplit(": ", 1)[1]
+            assert rule in allowed, f"{fw.parent.name}: {finding} is not in {MISRA_DOC}"
+            seen.add(rule)
     assert seen == allowed, f"documented but not found (remove the row): {allowed - seen}"
 
 
