@@ -29,6 +29,16 @@ class FirmwareTarget:
     debian: tuple[str, ...] = ()  # the Debian packages its tools come in
 
 
+def cortex_m_flags(cpu: str, fpu: str) -> tuple[str, ...]:
+    """A bare-metal Cortex-M build's flags: hardware single precision and no fused
+    multiply-adds (the same float bits as the host's float build), every warning an
+    error, no function's frame over 2 KiB."""
+    return ("-std=c99", "-O2", f"-mcpu={cpu}", "-mthumb", f"-mfpu={fpu}",
+            "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
+            "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
+            "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror")
+
+
 HOST = FirmwareTarget(
     "host", "the firmware built for this machine, on a pseudo-terminal", "host",
     "hal_posix.c")
@@ -38,12 +48,7 @@ CORTEX_M4_QEMU = FirmwareTarget(
     "(qemu-system-arm -M mps2-an386), instructions per step measured (docs/target.md)",
     "cortex-m4", "hal_cortex_m.c", linker_script="cortex_m4.ld",
     image="cortex-m4/firmware.elf",
-    # hardware single precision and no fused multiply-adds: the same float bits as the
-    # host's float build
-    cflags=("-std=c99", "-O2", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
-            "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
-            "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-            "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror"),
+    cflags=cortex_m_flags("cortex-m4", "fpv4-sp-d16"),
     emulator="qemu-system-arm", machine="mps2-an386", core_hz=25_000_000,
     part_hz=168_000_000,  # an STM32F405's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
@@ -54,10 +59,7 @@ CORTEX_M7_QEMU = FirmwareTarget(
     "unused) and run on QEMU's mps2-an500, which has the AN386's UART, timer and memory map",
     "cortex-m7", "hal_cortex_m.c", linker_script="cortex_m4.ld",
     image="cortex-m7/firmware.elf",
-    cflags=("-std=c99", "-O2", "-mcpu=cortex-m7", "-mthumb", "-mfpu=fpv5-d16",
-            "-mfloat-abi=hard", "-ffp-contract=off", "-ffunction-sections",
-            "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
-            "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror"),
+    cflags=cortex_m_flags("cortex-m7", "fpv5-d16"),
     emulator="qemu-system-arm", machine="mps2-an500", core_hz=25_000_000,
     part_hz=216_000_000,  # an STM32F7's
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
