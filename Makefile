@@ -14,7 +14,8 @@ help:
 	@echo "make bench     benchmarks, JSON into bench/results/ (derive, kernels, sil, sweep,"
 	@echo "               target, pil with the fault-rate table, a 1 h soak, the model API"
 	@echo "               against Pinocchio, a whole hil-run process with and without figures,"
-	@echo "               identification against the Cramer-Rao bound and on real-looking logs)"
+	@echo "               identification against the Cramer-Rao bound and on real-looking logs,"
+	@echo "               every step a new user takes on seven arms nobody here tuned)"
 	@echo "make check     regenerate every shipped robot in a temp dir and diff against generated/"
 	@echo "make verify ROBOT=name   equivalence table for one generated package"
 	@echo "make firmware ROBOT=name host firmware and the Cortex-M4F image (C2000 image when"
@@ -98,6 +99,7 @@ bench: $(STAMP) toolchains
 	$(BIN)/python bench/identify_loop.py --out bench/results/identify_loop.json
 	$(BIN)/python bench/identify_real.py --out bench/results/identify_real.json
 	$(BIN)/python bench/mujoco.py --out bench/results/mujoco.json
+	$(BIN)/python bench/new_arms.py --out bench/results/new_arms.json
 
 # Per-kernel worst errors of a generated package against its spec (exit 1 on a mismatch)
 verify: $(STAMP)
