@@ -6,11 +6,12 @@ STAMP  := $(VENV)/.installed
 ROBOTS := $(basename $(notdir $(wildcard robots/*.yaml)))
 ROBOT  ?= planar3
 
-.PHONY: venv toolchains test demo bench firmware fuzz clean lint check verify help
+.PHONY: venv toolchains test test-latest demo bench firmware fuzz clean lint check verify help
 
 help:
 	@echo "make demo      generate the paper's arm, run RV and RVS, write tables and figures"
 	@echo "make test      lint + the whole test suite (+ generated/ freshness check)"
+	@echo "make test-latest  the suite in .venv-latest, on the newest dependencies allowed"
 	@echo "make bench     benchmarks, JSON into bench/results/ (derive, kernels, sil, sweep,"
 	@echo "               target, pil with the fault-rate table, a 1 h soak, the model API"
 	@echo "               against Pinocchio, a whole hil-run process with and without figures,"
@@ -70,6 +71,19 @@ lint: $(STAMP)
 # packages are built once, in the worker that runs it)
 test: $(STAMP) toolchains lint
 	MANIPGEN_WERROR=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
+
+# the suite on the newest versions pyproject.toml's ranges allow, not constraints.txt's:
+# what a user who pip-installs today gets. Its own venv; the same tests (those that compare
+# generated/ byte for byte follow the pinned SymPy and CasADi, and say so when they differ)
+LATEST := .venv-latest
+test-latest: toolchains
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/pip install --quiet --upgrade pip
+	$(LATEST)/bin/pip install --quiet --upgrade -e '.[dev]'
+	$(LATEST)/bin/pip install --quiet --upgrade pin example-robot-data || \
+		echo "make test-latest: pin/example-robot-data not installable here; the Pinocchio cross-check will skip"
+	$(LATEST)/bin/pip freeze --exclude-editable > $(LATEST)/versions.txt
+	MANIPGEN_WERROR=1 $(LATEST)/bin/python -m pytest -q -n 2 --dist loadfile
 
 check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done
@@ -133,5 +147,5 @@ fuzz: $(STAMP) toolchains
 	  tests/runner/scenario/test_scenario_fuzz.py tests/runner/test_identify_fuzz.py
 
 clean:
-	rm -rf $(VENV) build runs bench/results .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) $(LATEST) build runs bench/results .pytest_cache .ruff_cache .hypothesis
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
