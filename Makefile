@@ -73,8 +73,8 @@ test: $(STAMP) toolchains lint
 	MANIPGEN_WERROR=1 $(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 # the suite on the newest versions pyproject.toml's ranges allow, not constraints.txt's:
-# what a user who pip-installs today gets. Its own venv; the same tests (those that compare
-# generated/ byte for byte follow the pinned SymPy and CasADi, and say so when they differ)
+# what a user who pip-installs today gets. Its own venv; every test but those marked
+# pinned, which compare generated/ byte for byte (its manifests record the pinned versions)
 LATEST := .venv-latest
 test-latest: toolchains
 	$(PYTHON) -m venv $(LATEST)
@@ -83,7 +83,7 @@ test-latest: toolchains
 	$(LATEST)/bin/pip install --quiet --upgrade pin example-robot-data || \
 		echo "make test-latest: pin/example-robot-data not installable here; the Pinocchio cross-check will skip"
 	$(LATEST)/bin/pip freeze --exclude-editable > $(LATEST)/versions.txt
-	MANIPGEN_WERROR=1 $(LATEST)/bin/python -m pytest -q -n 2 --dist loadfile
+	MANIPGEN_WERROR=1 $(LATEST)/bin/python -m pytest -q -n 2 --dist loadfile -m "not pinned"
 
 check: $(STAMP)
 	@for r in $(ROBOTS); do $(BIN)/codegen robots/$$r.yaml --check || exit 1; done

@@ -173,6 +173,7 @@ def test_float_build_has_no_double_arithmetic(name, stem):
     assert not any(re.search(r"\b(sin|cos|sqrt|atan2|fabs)\(", ln) for ln in code)
 
 
+@pytest.mark.pinned
 def test_shipped_packages_are_fresh():
     """generated/ on main is never stale: what codegen makes now is what is committed."""
     for name in SHIPPED:
@@ -235,6 +236,7 @@ def test_byte_identical_under_different_hash_seeds(tmp_path):
     assert len(digests) == 1
 
 
+@pytest.mark.pinned
 def test_manifest_describes_kernels_and_parameters():
     man = json.loads((ROOT / "generated/planar3/manifest.json").read_text())
     spec_bytes = (ROOT / "robots/planar3.yaml").read_bytes()
@@ -249,6 +251,7 @@ def test_manifest_describes_kernels_and_parameters():
         (ROOT / "generated/planar3/manifest.json").read_bytes()
 
 
+@pytest.mark.pinned
 def test_verbose_names_each_step_with_its_time():
     result = CliRunner().invoke(main, [str(ROOT / "robots" / "planar3.yaml"), "--check", "-v",
                                        "--out", str(ROOT / "generated" / "planar3")])

@@ -17,6 +17,7 @@ from conftest import ROOT
 
 @pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
                     reason="OPENBLAS_CORETYPE names x86-64 kernels")
+@pytest.mark.pinned
 def test_another_blas_kernel_writes_the_same_package():
     env = {**os.environ, "OPENBLAS_CORETYPE": "Prescott"}
     res = subprocess.run([sys.executable, "-m", "generator.cli", str(ROOT / "robots" /

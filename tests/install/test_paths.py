@@ -28,7 +28,8 @@ def _sources() -> list[Path]:
     out = []
     for p in ROOT.rglob("*"):
         rel = p.relative_to(ROOT)
-        if not p.is_file() or SKIP_DIRS & set(rel.parts):
+        if not p.is_file() or SKIP_DIRS & set(rel.parts) or any(
+                part.startswith(".venv") for part in rel.parts):  # .venv-latest too
             continue
         if p.suffix in SUFFIXES or p.name == "Makefile":
             out.append(p)
