@@ -225,30 +225,13 @@ void SysTick_Handler(void) {
   tick_pending = 1u;
 }
 
-static void tx_next(void);
-
-/* USART1's one interrupt: an octet received (SR then DR clears RXNE and an overrun,
- * which lost the octet before this one), and room to send the next */
-void USART1_IRQHandler(void) {
-  uint32_t sr = UART_SR;
-  if ((sr & (UART_RXNE | UART_ORE)) != 0u) {
-    uint16_t octet = (uint16_t)(UART_DR & 0xFFu);
-    if ((sr & UART_ORE) != 0u) {
-      ring_lost++;
-    }
-    if ((sr & UART_RXNE) != 0u) {
-      if (ring_head - ring_tail < RING) {
-        ring[ring_head & (RING - 1u)] = octet;
-        ring_head++;
-      } else {
-        ring_lost++;
-      }
-    }
-  }
-  /* while the data register takes octets (on silicon one or two; QEMU's, whose writes
-   * are synchronous, takes them all) */
-  while ((UART_CR1 & UART_TXEIE) != 0u && (UART_SR & UART_TXE) != 0u) {
-    tx_next();
+/* an octet received, into the ring the background loop decodes from (full: counted lost) */
+static void ring_push(uint16_t octet) {
+  if (ring_head - ring_tail < RING) {
+    ring[ring_head & (RING - 1u)] = octet;
+    ring_head++;
+  } else {
+    ring_lost++;
   }
 }
 
@@ -268,10 +251,28 @@ static void tx_next(void) {
   }
 }
 
+/* USART1's one interrupt: an octet received (SR then DR clears RXNE and an overrun,
+ * which lost the octet before this one), and room to send the next */
+void USART1_IRQHandler(void) {
+  uint32_t sr = UART_SR;
+  if ((sr & (UART_RXNE | UART_ORE)) != 0u) {
+    uint16_t octet = (uint16_t)(UART_DR & 0xFFu);
+    if ((sr & UART_ORE) != 0u) {
+      ring_lost++;
+    }
+    if ((sr & UART_RXNE) != 0u) {
+      ring_push(octet);
+    }
+  }
+  /* while the data register takes octets (on silicon one or two; QEMU's, whose writes
+   * are synchronous, takes them all) */
+  while ((UART_CR1 & UART_TXEIE) != 0u && (UART_SR & UART_TXE) != 0u) {
+    tx_next();
+  }
+}
 
-
-/* start the transmission if the UART is idle; interrupts masked meanwhile (and left as
- * they were: a fault handler's safe state may call this with them masked) */
+/* start the transmission if the UART is idle; interrupts masked meanwhile, then left as
+ * the caller had them */
 static void tx_kick(void) {
   uint32_t primask;
   __asm volatile("mrs %0, primask" : "=r"(primask));
@@ -329,18 +330,21 @@ void hal_send(const uint16_t* octets, uint16_t len) {
   tx_kick();
 }
 
-/* periods of SysTick and its count within this one, read consistently. A wrap between
+uint32_t hal_ticks(void) { return TIM2_CNT; }
+
+uint32_t hal_tick_hz(void) { return FW_TIMER_HZ; }
+
+/* SysTick's periods and its count within this one, read consistently. A wrap between
  * the reads runs the SysTick handler, which changes `periods`, or reloads the count
  * (the second read above the first): read again. A wrap just before the first read
  * whose handler has not run yet leaves SysTick pending: that period is counted here
- * (without it the clock went back a period, and a step measured 2^32 ticks). QEMU sets
- * the pending bit when its timer callback runs, which can be a few instructions after
- * the count has wrapped: a count below the last one read in the same period is such a
- * wrap, and counts the period (seen as the firmware's work per period going negative).
+ * (without it the clock went back a period). QEMU sets the pending bit when its timer
+ * callback runs, which can be a few instructions after the count has wrapped: a count
+ * below the last one read in the same period is such a wrap, and counts the period.
  * Read from the background loop only */
-static void clock_now(uint32_t* p, uint32_t* within) {
+uint32_t hal_time_us(void) {
   static uint32_t last_p, last_within;
-  uint32_t before, value, again, pending, at;
+  uint32_t before, value, again, pending, at, within;
   do {
     before = periods;
     value = SYST_CVR;
@@ -348,22 +352,13 @@ static void clock_now(uint32_t* p, uint32_t* within) {
     again = SYST_CVR;
   } while (before != periods || again > value);
   at = before + (pending ? 1u : 0u);
-  if ((int32_t)(at - last_p) < 0 || (at == last_p && reload - value < last_within))
-    at = last_p + (reload - value < last_within ? 1u : 0u);
+  within = reload - value;
+  if ((int32_t)(at - last_p) < 0 || (at == last_p && within < last_within)) {
+    at = last_p + (within < last_within ? 1u : 0u);
+  }
   last_p = at;
-  last_within = reload - value;
-  *p = at;
-  *within = reload - value;
-}
-
-uint32_t hal_ticks(void) { return TIM2_CNT; }
-
-uint32_t hal_tick_hz(void) { return FW_TIMER_HZ; }
-
-uint32_t hal_time_us(void) {
-  uint32_t p, within;
-  clock_now(&p, &within);
-  return p * FW_TS_US + within / (FW_CORE_HZ / 1000000u);
+  last_within = within;
+  return at * FW_TS_US + within / (FW_CORE_HZ / 1000000u);
 }
 
 uint32_t hal_idle_ticks(void) { return idle; }

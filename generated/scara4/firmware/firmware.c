@@ -25,6 +25,8 @@ static uint16_t tx[PROTO_MAX_TX_ENCODED];
 static uint16_t cache[2][PROTO_MAX_TX_ENCODED];
 static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
+/* the safe torque of the watchdog and of a processor fault (static: all zero) */
+static const real zero_torque[N];
 /* the whole firmware's work per period: hal_ticks() from one step's start to the next
  * less the HAL's idle ticks between them; period_ticks is Ts in those ticks */
 static uint32_t period_ticks, prev_start, prev_idle;
@@ -242,8 +244,12 @@ static void control_step(void) {
     for (i = 0; i < NA; ++i) {
       proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
     }
-    for (i = 0; i < NK; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
-    for (i = 0; i < N; ++i) proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
+    for (i = 0; i < NK; ++i) {
+      proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
+    }
+    for (i = 0; i < N; ++i) {
+      proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
+    }
     send_frame(PROTO_TELEMETRY, in_seq, (uint16_t)(4u * k), 1);
   } else {
     cache_len[1] = 0u; /* a retry of this step is answered with COMMAND alone */
@@ -482,15 +488,10 @@ void fw_receive(uint16_t octet) {
 }
 
 void fw_fault(void) {
-  real zero[N];
-  uint16_t i;
   hal_safe_state();
-  for (i = 0; i < N; ++i) {
-    zero[i] = (real)0;
-  }
-  hal_apply_torque(zero, N);
+  hal_apply_torque(zero_torque, N);
   /* step time -2: no step made it, so the runner never takes it for an answer */
-  send_command(zero, SCARA4_FAULT_CPU, -2.0f, last_seq, -1);
+  send_command(zero_torque, SCARA4_FAULT_CPU, -2.0f, last_seq, -1);
 }
 
 void fw_tick(uint32_t now_us) {
@@ -504,16 +505,11 @@ void fw_tick(uint32_t now_us) {
    * (zero) torque and one unsolicited COMMAND with FAULT_WATCHDOG, once per outage */
   if (configured && have_last && !watchdog_tripped && watchdog_us > 0u &&
       (uint32_t)(now_us - last_rx_us) > watchdog_us) {
-    real zero[N];
-    uint16_t i;
-    for (i = 0; i < N; ++i) {
-      zero[i] = (real)0;
-    }
-    hal_apply_torque(zero, N);
+    hal_apply_torque(zero_torque, N);
     watchdog_tripped = 1;
     stats[FW_STAT_WATCHDOG_TRIPS]++;
     ctrl.latched = (uint16_t)(ctrl.latched | SCARA4_FAULT_WATCHDOG);
     /* step time -1: no step made it, so the runner never takes it for an answer */
-    send_command(zero, SCARA4_FAULT_WATCHDOG, -1.0f, last_seq, -1);
+    send_command(zero_torque, SCARA4_FAULT_WATCHDOG, -1.0f, last_seq, -1);
   }
 }
