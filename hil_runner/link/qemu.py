@@ -38,7 +38,15 @@ from .transports import LinkError
 # the default board: make target, HAL, emulator, machine, clock (each call may name another)
 BOARD = CORTEX_M4_QEMU
 ICOUNT_SHIFT = 0  # 2^0 ns of virtual time per instruction
-INSTRUCTIONS_PER_TICK = 1e9 / 2**ICOUNT_SHIFT / BOARD.core_hz  # 40
+
+
+def instructions_per_tick(tick_hz: float) -> float:
+    """Instructions a tick of a timer at ``tick_hz`` counts under icount (a nanosecond
+    of virtual time is 2^ICOUNT_SHIFT instructions): 40 at the MPS2's 25 MHz."""
+    return 1e9 / 2**ICOUNT_SHIFT / tick_hz
+
+
+INSTRUCTIONS_PER_TICK = instructions_per_tick(BOARD.core_hz)
 START_TIMEOUT = 20.0  # s for QEMU to open its socket
 
 
@@ -70,7 +78,7 @@ class Image:
     def summary(self) -> dict:
         return {"target": self.board.name, "machine": self.board.machine,
                 "image": str(self.elf), "image_sha256": self.sha256, "memory": self.size,
-                "instructions_per_tick": 1e9 / 2**ICOUNT_SHIFT / self.board.core_hz,
+                "instructions_per_tick": instructions_per_tick(self.board.core_hz),
                 **self.stack}
 
 
@@ -282,7 +290,7 @@ def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> 
     if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
         return {}
     steps, tick_hz = fw_stats["steps"], fw_stats["tick_hz"]
-    per_tick = 1e9 / 2**ICOUNT_SHIFT / tick_hz if tick_hz else INSTRUCTIONS_PER_TICK
+    per_tick = instructions_per_tick(tick_hz) if tick_hz else INSTRUCTIONS_PER_TICK
     total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
     out = {"steps": steps, "tick_hz": tick_hz, "instructions_per_tick": per_tick,
            "instructions_per_step_mean": total / steps * per_tick,

@@ -116,8 +116,7 @@ class RemoteController:
                             continue
                         got[f.type] = f
                     elif f.type == wire.TYPES["COMMAND"] and len(f.payload) >= 4 * \
-                            (self.pkg.n + 1) and struct.unpack_from(
-                                "<I", f.payload, 4 * self.pkg.n)[0] & self.watchdog_bit:
+                            (self.pkg.n + 1) and self._flags(f) & self.watchdog_bit:
                         self.counts["watchdog_commands"] += 1
                     else:
                         self.counts["rx_stale"] += 1  # an answer to an earlier request
@@ -188,6 +187,7 @@ class RemoteController:
         self._k = 0
 
     def _flags(self, f) -> int:
+        """A COMMAND's flags of this step (its latched flags are the upper half)."""
         return struct.unpack_from("<I", f.payload, 4 * self.pkg.n)[0] & 0xFFFF
 
     def _fault_report(self) -> str:

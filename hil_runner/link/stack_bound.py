@@ -161,14 +161,10 @@ def deepest(funcs: dict[str, Function], root: str) -> tuple[int, list[str], str]
     return visit(root)
 
 
-def vectors(elf: Path, symbols: dict[int, str]) -> dict[int, str]:
-    """Vector slot -> handler name, read from the image's vector table (the ``vectors``
-    object at the start of its flash: 0 on the MPS2, 0x08000000 on an STM32)."""
-    start = 0
-    for line in _run(["arm-none-eabi-nm", str(elf)]).splitlines():
-        parts = line.split()
-        if len(parts) == 3 and parts[2] == "vectors":
-            start = int(parts[0], 16)
+def vectors(elf: Path, symbols: dict[int, str], start: int) -> dict[int, str]:
+    """Vector slot -> handler name, read from the image's vector table at ``start`` (the
+    ``vectors`` object at the start of its flash: 0 on the MPS2, 0x08000000 on an
+    STM32)."""
     dump = _run(["arm-none-eabi-objdump", "-s", "-j", ".text", f"--start-address={start:#x}",
                  f"--stop-address={start + 0x400:#x}", str(elf)])
     words: list[int] = []
@@ -192,13 +188,19 @@ def _run(args: list[str]) -> str:
     return subprocess.run(args, capture_output=True, text=True, check=True).stdout
 
 
-def function_symbols(elf: Path) -> dict[int, str]:
-    out = {}
+def symbols(elf: Path) -> tuple[dict[int, str], int]:
+    """The image's functions by address (Thumb bit cleared), and where its vector table
+    is (0 where it has none by that name)."""
+    funcs, table = {}, 0
     for line in _run(["arm-none-eabi-nm", str(elf)]).splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[1] in "tTwW":
-            out.setdefault(int(parts[0], 16) & ~1, parts[2])
-    return out
+        if len(parts) != 3:
+            continue
+        if parts[2] == "vectors":  # in .text: nm marks it as code
+            table = int(parts[0], 16)
+        if parts[1] in "tTwW":
+            funcs.setdefault(int(parts[0], 16) & ~1, parts[2])
+    return funcs, table
 
 
 def bound(elf: Path) -> StackBound | None:
@@ -206,7 +208,7 @@ def bound(elf: Path) -> StackBound | None:
     if not shutil.which("arm-none-eabi-objdump") or not shutil.which("arm-none-eabi-nm"):
         return None
     funcs = parse(_run(["arm-none-eabi-objdump", "-d", "--no-show-raw-insn", str(elf)]))
-    table = vectors(elf, function_symbols(elf))
+    table = vectors(elf, *symbols(elf))
     # a naked handler's branch is in its asm: objdump shows it as a tail call, as any
     paths: dict[str, tuple[int, list[str]]] = {}
     unknown = ""
