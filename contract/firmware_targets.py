@@ -26,6 +26,8 @@ class FirmwareTarget:
     # the clock of the part an emulated board stands for: shares of Ts are estimated at it
     part_hz: int | None = None
     emulator_defs: tuple[str, ...] = ()  # -D flags an image for the emulator is built with
+    # whether hil_runner/link/cycles.py's Cortex-M4 / STM32F405 cycle model prices it
+    cycle_model: bool = False
     debian: tuple[str, ...] = ()  # the Debian packages its tools come in
 
 
@@ -51,6 +53,7 @@ CORTEX_M4_QEMU = FirmwareTarget(
     cflags=cortex_m_flags("cortex-m4", "fpv4-sp-d16"),
     emulator="qemu-system-arm", machine="mps2-an386", core_hz=25_000_000,
     part_hz=168_000_000,  # an STM32F405's
+    cycle_model=True,
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
 
 CORTEX_M7_QEMU = FirmwareTarget(
@@ -71,7 +74,7 @@ STM32F405_QEMU = FirmwareTarget(
     "stm32f405", "hal_stm32f405.c", linker_script="stm32f405.ld",
     image="stm32f405/firmware.elf", cflags=CORTEX_M4_QEMU.cflags,
     emulator="qemu-system-arm", machine="netduinoplus2", core_hz=168_000_000,
-    part_hz=168_000_000,
+    part_hz=168_000_000, cycle_model=True,
     # QEMU (7.2) models no RCC (its clock is 168 MHz from reset), its TIM2 counts
     # virtual nanoseconds (measured: a step's count equals the M4F image's instructions),
     # and its USART raises no TXE interrupt: the emulated image transmits by polling

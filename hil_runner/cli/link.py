@@ -133,6 +133,33 @@ def _echo_target_cost(target: dict, ts: float) -> None:
                    "--on-target-trajectory lighten the period)", err=True)
 
 
+CYCLES_TIMEOUT = 10.0  # s: under --cycles the board runs at the pace of its trace's reader
+
+
+def _echo_cycles(cycles: dict | None, ts: float) -> None:
+    """The cycle estimate from the instruction mix (``pil --cycles``)."""
+    if cycles is None:
+        return
+    if "whole_firmware" not in cycles:
+        click.echo(f"hil-run: warning: no cycle estimate: "
+                   f"{cycles.get('error', 'the trace held no whole period')}", err=True)
+        return
+    whole, step, mhz = cycles["whole_firmware"], cycles["step"], cycles["part_hz"] / 1e6
+    click.echo(f"  cycles at {mhz:g} MHz ({cycles['wait_states']} flash wait states, "
+               f"{cycles['periods']} periods): whole firmware "
+               f"{whole['cycles_estimate_mean']:.0f} a period (worst "
+               f"{whole['cycles_estimate_max']:.0f}, bound {whole['cycles_bound_max']:.0f}) "
+               f"= {100 * whole['share_of_period_estimate_mean']:.1f} % of Ts (worst "
+               f"{100 * whole['share_of_period_estimate_max']:.1f} %, bound "
+               f"{100 * whole['share_of_period_bound_max']:.1f} %), "
+               f"{whole['cycles_per_instruction']:.2f} cycles an instruction; the step "
+               f"{step['cycles_estimate_mean']:.0f}")
+    if whole["share_of_period_estimate_max"] > 1.0:
+        click.echo(f"hil-run: warning: by the cycle estimate the worst period takes "
+                   f"{whole['cycles_estimate_max']:.0f} cycles, more than Ts = "
+                   f"{ts * 1e3:g} ms holds at {mhz:g} MHz", err=True)
+
+
 def _ms(octets: int, baud: int) -> str:
     from contract.manifest import BITS_PER_OCTET
 
@@ -156,6 +183,7 @@ class LinkRun:
     budget: dict | None = None
     fw_stop: Callable[[], str] | None = None
     target: dict | None = None  # what the firmware ran on (an emulated board's image)
+    cycles: Callable[[], dict | None] | None = None  # the cycle estimate, after fw_stop
 
     @classmethod
     def of(cls, run: RunArgs, link: LinkArgs, mode: str, emulated: bool = False,
@@ -238,6 +266,8 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
 
         board = FIRMWARE_TARGETS[lr.target["target"]]
         extra["target"] = {**lr.target, **qemu.profile(fw_stats, sc.ts, board)}
+        if lr.cycles is not None and lr.cycles() is not None:
+            extra["target"]["cycles"] = lr.cycles()
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra,
                                                      run.figures == "png"), s.out, run.force)
@@ -250,6 +280,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
     _echo_target_cost(extra.get("target", {}), sc.ts)
+    _echo_cycles(extra.get("target", {}).get("cycles"), sc.ts)
     if not budget["fits"]:  # PIL's lock-step hides it: a board at this rate would lag
         octets, baud = budget["octets_per_period"], budget["baud"]
         use = budget["least_standard_baud"]
@@ -290,8 +321,12 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @click.option("--target", type=click.Choice(list(FIRMWARE_TARGETS)), default=HOST.name,
               show_default=True, help="; ".join(f"{t.name}: {t.doc}"
                                                 for t in FIRMWARE_TARGETS.values()) + ".")
+@click.option("--cycles", is_flag=True,
+              help="On a Cortex-M4 target: estimate the cycles of each period on the part "
+                   "(168 MHz, flash wait states) from the instructions QEMU ran, priced by "
+                   "the core's timings (docs/target.md; slower: keep --duration short).")
 @guard
-def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
+def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, cycles):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire).
@@ -307,8 +342,14 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
     from ..link.transports import FdTransport, LinkError
     from ..runs import Builds
 
+    if cycles and not FIRMWARE_TARGETS[target].cycle_model:
+        raise RunnerError("--cycles needs a target with a cycle model ("
+                          + ", ".join(t.name for t in FIRMWARE_TARGETS.values()
+                                      if t.cycle_model) + f"), not {target}")
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
+    if cycles and link.timeout is None:  # the trace's reader paces the board
+        link.timeout = CYCLES_TIMEOUT
     lr = LinkRun.of(run, link, "pil", configure=not boot_config,
                     emulated=FIRMWARE_TARGETS[target].emulator is not None)
     if watchdog_periods is None:
@@ -324,8 +365,12 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target):
 
         image = qemu.build_image(s.pkg, s.scenario.ts, watchdog_periods, boot,
                                  board=FIRMWARE_TARGETS[target])
-        emulator = qemu.start(image)
+        from ..bind.controller import controller_prefix
+
+        step = f"{controller_prefix(s.pkg, 'float')}_ctrl_step"
+        emulator = qemu.start(image, cycles=(step, s.scenario.ts) if cycles else None)
         transport, lr.fw_stop, lr.target = emulator.transport, emulator.stop, image.summary()
+        lr.cycles = lambda: emulator.cycles
     try:
         code = over_link(s, transport, lr, builds, run)
     except LinkError as exc:

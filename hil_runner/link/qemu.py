@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import json
 import os
 import re
 import select
 import shutil
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -48,6 +50,7 @@ def instructions_per_tick(tick_hz: float) -> float:
 
 INSTRUCTIONS_PER_TICK = instructions_per_tick(BOARD.core_hz)
 START_TIMEOUT = 20.0  # s for QEMU to open its socket
+READER_TIMEOUT = 120.0  # s for the trace's reader to sum up after QEMU ends
 
 
 def tools(board: FirmwareTarget = BOARD) -> dict[str, str | None]:
@@ -227,6 +230,8 @@ class Emulator:
     proc: subprocess.Popen
     transport: SocketTransport
     folder: tempfile.TemporaryDirectory = field(repr=False)
+    reader: subprocess.Popen | None = None  # the trace's reader (start(cycles=...))
+    cycles: dict | None = None  # its summary, after stop(); {"error": ...} if it failed
 
     def stop(self) -> str:
         """Close the link, end QEMU (terminate, then kill), return what it printed."""
@@ -238,14 +243,49 @@ class Emulator:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             _, err = self.proc.communicate()
+        if self.reader is not None:  # QEMU closed the FIFO: the reader sums up and ends
+            self.cycles = _reader_result(self.reader)
         self.folder.cleanup()
         return err or ""
 
 
-def start(image: Image, icount: bool = True) -> Emulator:
-    """QEMU running ``image``, its UART0 connected to us before the guest starts."""
+def _reader_result(reader: subprocess.Popen) -> dict:
+    try:
+        out, err = reader.communicate(timeout=READER_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        reader.kill()
+        reader.communicate()
+        return {"error": f"the trace's reader did not finish within {READER_TIMEOUT:g} s"}
+    if reader.returncode != 0:
+        return {"error": f"the trace's reader failed: {(err or '').strip()[-400:]}"}
+    try:
+        return json.loads(out)
+    except ValueError:
+        return {"error": "the trace's reader wrote no summary"}
+
+
+def start_reader(fifo: str, image: Image, step_symbol: str, ts: float) -> subprocess.Popen:
+    """``python -m hil_runner.link.cycles`` reading QEMU's trace from ``fifo`` as it is
+    written (a run's trace would fill a disk: about 0.6 MB a period for a 6-axis arm)."""
+    os.mkfifo(fifo)
+    return subprocess.Popen([sys.executable, "-m", "hil_runner.link.cycles", fifo,
+                             str(image.elf), step_symbol, repr(ts),
+                             repr(float(image.board.part_hz))],
+                            preexec_fn=parent_watch(), stdin=subprocess.DEVNULL,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def start(image: Image, icount: bool = True,
+          cycles: tuple[str, float] | None = None) -> Emulator:
+    """QEMU running ``image``, its UART0 connected to us before the guest starts. With
+    ``cycles = (step symbol, Ts)`` QEMU also writes each block it translates and runs
+    into a FIFO that hil_runner/link/cycles.py reads: the instruction mix, priced in
+    cycles (``Emulator.cycles`` after stop())."""
     board = image.board
     qemu = _need(board.emulator, board)
+    if cycles is not None and not board.cycle_model:
+        raise RunnerError(f"--cycles: there is no cycle model for {board.name} "
+                          "(only for the Cortex-M4 targets)")
     folder = temp_folder("manipgen-qemu-")  # and a killed run's folders removed
     path = os.path.join(folder.name, "uart0")
     args = [qemu, "-M", board.machine, "-nographic", "-monitor", "none", "-nodefaults",
@@ -253,11 +293,19 @@ def start(image: Image, icount: bool = True) -> Emulator:
             "-serial", "chardev:uart0", "-kernel", str(image.elf)]
     if icount:
         args += ["-icount", f"shift={ICOUNT_SHIFT},align=off,sleep=on"]
+    reader = None
+    if cycles is not None:  # nochain: every block's execution passes the logger
+        fifo = os.path.join(folder.name, "trace")
+        reader = start_reader(fifo, image, *cycles)
+        args += ["-d", "in_asm,exec,nochain", "-D", fifo]
     try:
         proc = subprocess.Popen(args, preexec_fn=parent_watch(), stdin=subprocess.DEVNULL,
                                 stdout=subprocess.DEVNULL,
                                 stderr=subprocess.PIPE, text=True)
     except OSError as exc:
+        if reader is not None:
+            reader.kill()
+            reader.communicate()
         folder.cleanup()
         raise RunnerError(f"cannot start {qemu}: {exc}") from exc
     sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
@@ -273,11 +321,14 @@ def start(image: Image, icount: bool = True) -> Emulator:
                 if proc.poll() is None:
                     proc.kill()
                     proc.communicate()
+                if reader is not None:  # it may wait for a FIFO nobody opened
+                    reader.kill()
+                    reader.communicate()
                 folder.cleanup()
                 raise RunnerError(f"QEMU ({board.machine}) did not start: "
                                   f"{(err or 'no socket after 20 s').strip()[-800:]}") from None
             time.sleep(0.02)
-    return Emulator(proc, SocketTransport(sock), folder)
+    return Emulator(proc, SocketTransport(sock), folder, reader)
 
 
 def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> dict:
