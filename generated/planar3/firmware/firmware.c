@@ -473,8 +473,8 @@ uint16_t fw_boot_config(const planar3_float_ctrl_config_t* cfg) {
   return status;
 }
 
-void fw_receive(uint16_t octet) {
-  int r = proto_rx_push(&rx, octet);
+/* what a received octet ended (proto_rx_push's answer) */
+static void frame_end(int r) {
   if (r == -1) {
     stats[FW_STAT_RX_OVERFLOWS]++;
   } else if (r == 1) {
@@ -485,6 +485,20 @@ void fw_receive(uint16_t octet) {
   } else {
     /* an octet of a frame still arriving */
   }
+}
+
+void fw_receive(uint16_t octet) {
+  frame_end(proto_rx_push(&rx, octet));
+}
+
+uint32_t fw_receive_ring(const volatile uint16_t* ring, uint32_t mask, uint32_t tail,
+                         uint32_t head) {
+  int r;
+  do {
+    r = proto_rx_take(&rx, ring, mask, &tail, head);
+    frame_end(r);
+  } while (r != 0);
+  return tail;
 }
 
 void fw_fault(void) {

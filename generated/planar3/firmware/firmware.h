@@ -64,6 +64,10 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps);
  * CONFIG frame still replaces it. Returns the controller's init status (0: accepted) */
 uint16_t fw_boot_config(const planar3_float_ctrl_config_t* cfg);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
+/* the octets of a ring buffer, ring[tail & mask] up to ring[head - 1], as fw_receive
+ * takes them one by one; returns the new tail (head) */
+uint32_t fw_receive_ring(const volatile uint16_t* ring, uint32_t mask, uint32_t tail,
+                         uint32_t head);
 void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
                                       heartbeat */
 uint32_t fw_stat(uint16_t which);

@@ -191,20 +191,37 @@ void proto_rx_init(proto_rx_t* rx) {
   rx->overflow = 0;
 }
 
-int proto_rx_push(proto_rx_t* rx, uint16_t octet) {
-  octet = (uint16_t)(octet & 0xFFu);
-  if (octet == 0) {
-    if (rx->overflow) {
-      rx->overflow = 0;
-      rx->len = 0;
-      return -1;
+/* one loop for a ring's octets: a board's receive path costs a few cycles an octet, not
+ * a call */
+int proto_rx_take(proto_rx_t* rx, const volatile uint16_t* ring, uint32_t mask,
+                  uint32_t* tail, uint32_t head) {
+  uint32_t t = *tail;
+  uint16_t len = rx->len;
+  int r = 0;
+  while ((t != head) && (r == 0)) {
+    uint16_t octet = (uint16_t)(ring[t & mask] & 0xFFu);
+    t++;
+    if (octet == 0u) {
+      if (rx->overflow) {
+        rx->overflow = 0;
+        len = 0;
+        r = -1;
+      } else {
+        r = 1;
+      }
+    } else if (len >= PROTO_MAX_ENCODED) {
+      rx->overflow = 1;
+    } else {
+      rx->buf[len] = octet;
+      len++;
     }
-    return 1;
   }
-  if (rx->len >= PROTO_MAX_ENCODED) {
-    rx->overflow = 1;
-    return 0;
-  }
-  rx->buf[rx->len++] = octet;
-  return 0;
+  rx->len = len;
+  *tail = t;
+  return r;
+}
+
+int proto_rx_push(proto_rx_t* rx, uint16_t octet) {
+  uint32_t tail = 0u;
+  return proto_rx_take(rx, &octet, 0u, &tail, 1u);
 }

@@ -128,6 +128,9 @@ void USART1_IRQHandler(void);
 
 static volatile uint16_t ring[RING];
 static volatile uint32_t ring_head, ring_tail, ring_lost;
+/* delimiters received, and those the loop has taken: the loop wakes for whole frames */
+static volatile uint32_t ring_frames;
+static uint32_t frames_taken;
 /* the transmit side: hal_send appends, the TX interrupt sends; tx_busy while the UART
  * holds an octet whose interrupt is still to come */
 static volatile uint8_t tx_ring[TX_RING];
@@ -230,6 +233,9 @@ static void ring_push(uint16_t octet) {
   if (ring_head - ring_tail < RING) {
     ring[ring_head & (RING - 1u)] = octet;
     ring_head++;
+    if (octet == 0u) {
+      ring_frames++;
+    }
   } else {
     ring_lost++;
   }
@@ -497,10 +503,11 @@ int main(void) {
   }
 #endif
   for (;;) {
-    /* sleep until an interrupt, unless one has left work: interrupts are masked while
-     * deciding, so none is missed between the test and the wfi */
+    /* sleep until an interrupt, unless one has left work (a whole frame, a ring half
+     * full, a tick): interrupts are masked while deciding, so none is missed between
+     * the test and the wfi */
     __asm volatile("cpsid i" ::: "memory");
-    if (ring_tail == ring_head && !tick_pending) {
+    if (frames_taken == ring_frames && ring_head - ring_tail < RING / 2u && !tick_pending) {
       /* the sleep is timed with interrupts still masked: the handler that woke us runs
        * after it, and counts as work */
       uint32_t t0 = hal_ticks();
@@ -508,9 +515,11 @@ int main(void) {
       idle += hal_ticks() - t0;
     }
     __asm volatile("cpsie i" ::: "memory");
-    while (ring_tail != ring_head) {
-      fw_receive(ring[ring_tail & (RING - 1u)]);
-      ring_tail++;
+    if (ring_tail != ring_head || frames_taken != ring_frames) {
+      /* the count first: a delimiter it holds is in the ring before head */
+      uint32_t frames = ring_frames;
+      ring_tail = fw_receive_ring(ring, RING - 1u, ring_tail, ring_head);
+      frames_taken = frames;
     }
     if (tick_pending) {
       tick_pending = 0u;

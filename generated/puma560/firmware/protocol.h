@@ -76,6 +76,11 @@ void proto_rx_init(proto_rx_t* rx);
 /* push one octet; returns 1 when a delimiter closes a candidate frame in rx->buf[0..len),
  * -1 when it closes an overflowed one (dropped), else 0. The caller resets rx->len. */
 int proto_rx_push(proto_rx_t* rx, uint16_t octet);
+/* push the octets of a ring, ring[*tail & mask] up to ring[head - 1], until a delimiter
+ * closes a frame: returns as proto_rx_push does for that delimiter, *tail just past it;
+ * 0 when the ring ran out first (*tail == head) */
+int proto_rx_take(proto_rx_t* rx, const volatile uint16_t* ring, uint32_t mask,
+                  uint32_t* tail, uint32_t head);
 
 void proto_put_u16(uint16_t* p, uint16_t v);
 uint16_t proto_get_u16(const uint16_t* p);
