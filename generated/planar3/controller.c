@@ -466,13 +466,20 @@ uint16_t planar3_ctrl_step(planar3_ctrl_t* c, real t, const real* q, const real*
       law_rvs(c, q, q_dot, x_dot_d, x_ddot_d);
     }
     /* s = q_dot - q_dot_r;  tau = -K s + Y a_d_hat (eq. 10);
-     * a_d_dot = -Gamma_d Y^T s (eq. 11), Y = Y_d(q, q_dot, q_dot_r, q_ddot_r) */
+     * a_d_dot = -Gamma_d Y^T s (eq. 11, s of the joints within their torque limits),
+     * Y = Y_d(q, q_dot, q_dot_r, q_ddot_r) */
     for (i = 0; i < N; ++i) c->s[i] = q_dot[i] - c->q_dot_r[i];
     k_regressor_d(c, q, q_dot, c->q_dot_r, c->q_ddot_r);
     mat_vec(c->u, c->cfg.K, N, N, c->s);
     mat_vec(tau, c->Y, N, NA, c->a_d_hat);
     for (i = 0; i < N; ++i) tau[i] -= c->u[i];
-    mat_t_vec(c->zd, c->Y, N, NA, c->s);
+    /* conditional integration: a joint whose torque the limit clips feeds no adaptation
+     * (u = s with those joints' entries 0), else the estimates wind up explaining the
+     * error the limit leaves (docs/controllers.md, "Saturation") */
+    for (i = 0; i < N; ++i) {
+      c->u[i] = (tau[i] > c->cfg.tau_max[i] || tau[i] < -c->cfg.tau_max[i]) ? (real)0 : c->s[i];
+    }
+    mat_t_vec(c->zd, c->Y, N, NA, c->u);
     gain_vec(c->a_d_dot, c->cfg.Gamma_d, c->Gamma_d_diagonal, NA, c->zd);
     for (i = 0; i < NA; ++i) c->a_d_dot[i] = -c->a_d_dot[i];
   }

@@ -101,7 +101,10 @@ class ReferenceController:
             s = q_dot - q_dot_r
             Y = plant.regressor_d(q, q_dot, q_dot_r, q_ddot_r)
             tau = -cfg.K @ s + Y @ self.a_d_hat          # eq. 10
-            a_d_dot = -cfg.Gamma_d @ Y.T @ s              # eq. 11
+            # eq. 11, by conditional integration: a joint the torque limit clips feeds
+            # no adaptation (docs/controllers.md, "Saturation")
+            s_free = np.where(np.abs(tau) > cfg.tau_max, 0.0, s)
+            a_d_dot = -cfg.Gamma_d @ Y.T @ s_free
             self.q_dot_r, self.q_ddot_r, self.s = q_dot_r, q_ddot_r, s
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(a_d_dot))
                 and np.all(np.isfinite(a_k_dot))):

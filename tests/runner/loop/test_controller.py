@@ -383,3 +383,29 @@ def test_redundant_arm_c_equals_oracle_and_tracks(build, kind):
     assert not both.flag_mismatch
     e = np.linalg.norm(log.x - log.x_d, axis=1)
     assert not log.diverged and e[-500:].max() < 1e-3, e[-500:].max()
+
+
+@pytest.mark.parametrize("kind", ["rv", "rvs"])
+def test_a_joint_held_at_its_torque_limit_feeds_no_adaptation(pkg, scenario, build, kind):
+    """Conditional integration (docs/controllers.md, "Saturation"): the s of a joint
+    whose torque is clipped is left out of eq. 11. Every joint clipped in every period:
+    the estimates never move, exactly. One joint clipped: the others' adaptation goes
+    on, and the C equals the oracle."""
+    cfg = dataclasses.replace(scenario.configs[kind], tau_max=np.full(pkg.n, 1e-6))
+    c = Controller(pkg, "double", build)
+    assert c.init(cfg) == 0
+    log = run(pkg, scenario, c, PlantStep(pkg, scenario.ts, build), 0.3)
+    assert np.all(log.flags & FAULT["SATURATED"])
+    assert np.array_equal(log.a_d_hat, np.broadcast_to(cfg.a_d0, log.a_d_hat.shape))
+
+    tau_max = np.array([1e3, 1e3, 0.004])
+    cfg = dataclasses.replace(scenario.configs[kind], tau_max=tau_max)
+    c = Controller(pkg, "double", build)
+    assert c.init(cfg) == 0
+    both = Lockstep(c, ReferenceController(pkg.plant, cfg))
+    log = run(pkg, scenario, both, PlantStep(pkg, scenario.ts, build), 1.0)
+    clipped = np.abs(log.tau[:, 2]) >= tau_max[2] * (1 - 1e-12)
+    assert 0.1 < clipped.mean() < 1.0, clipped.mean()  # clipped some of the time
+    assert both.tau_err < 1e-9 and both.est_err < 1e-9, (both.tau_err, both.est_err)
+    assert not both.flag_mismatch
+    assert np.abs(log.a_d_hat[-1] - cfg.a_d0).max() > 1e-6  # the rest still adapts
