@@ -178,6 +178,8 @@ def bench_arm(name: str, bin_dir: Path, work: Path) -> dict:
                      "--force", "--quiet"], needs="codegen")
     st.run("pil_cortex_m4", ["hil-run", "pil", "--robot", str(pkg), "--scenario", str(sc),
                              "--controller", "rvs", "--target", "cortex-m4-qemu",
+                             # lock-step: what the image costs, whatever the link's rate
+                             "--allow-overrun",
                              "--duration", "1", "--out", "runs/pil", "--figures", "none",
                              "--quiet", "--force"], needs="codegen")
     if st.last()["status"] == "ok":  # what the board's image uses and costs

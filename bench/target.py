@@ -88,7 +88,8 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
     board, sil = tmp / f"{pkg.name}-{law}-m4", tmp / f"{pkg.name}-{law}-sil"
     common = ["--robot", str(pkg), "--scenario", scenario, "--controller", law,
               "--duration", repr(seconds)]
-    _hil_run("pil", "--target", "cortex-m4-qemu", *common, "--out", str(board))
+    _hil_run("pil", "--target", "cortex-m4-qemu", *common, "--allow-overrun", "--out",
+             str(board))
     _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
     summary = json.loads((board / "summary.json").read_text())
     target, budget = summary["target"], summary["link"]["budget"]

@@ -23,6 +23,7 @@ from ..package import Package, RunnerError, load_package
 
 CONTROLLER = click.Choice(list(KINDS))
 EXIT_DIVERGED = 3
+EXIT_OVERRUN = 4
 EXIT_CODES = """\b
 Exit codes:
   0    done (a diverged run is a finding, still 0 without --fail-on-diverge)
@@ -30,6 +31,8 @@ Exit codes:
        (what was simulated is written, marked interrupted)
   2    bad input: package, scenario, paths, ports, options
   3    the run diverged and --fail-on-diverge was given
+  4    pil, hil: the run is written, but its firmware would not keep real time
+       on the part (worst period past Ts); --allow-overrun accepts it
   130  SIGINT (Ctrl-C), 143 SIGTERM: what was simulated is written first"""
 # written out (not read from the package data) so that --help answers at once; the CLI
 # tests check it names every shipped scenario

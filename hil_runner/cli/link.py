@@ -18,6 +18,7 @@ from ..scenario import Circle
 from ..scenario.definitions import computed_in_c
 from .common import (
     EXIT_CODES,
+    EXIT_OVERRUN,
     Number,
     RunArgs,
     exit_code,
@@ -41,6 +42,7 @@ class LinkArgs:
     timeout: float | None
     telemetry_every: int
     on_target_trajectory: bool
+    allow_overrun: bool
     plant_kind: str
 
 
@@ -64,6 +66,11 @@ def link_options(fn):
         click.option("--on-target-trajectory", is_flag=True,
                      help="The firmware computes the reference (the scenario's circle): "
                           "MEASUREMENT carries only t, q, q_dot, x, x_dot."),
+        click.option("--allow-overrun", is_flag=True,
+                     help="Run even where a period would not fit on a board: one period's "
+                          "frames longer than 80 % of Ts at the baud rate (refused up front "
+                          "otherwise), or the firmware's worst period longer than Ts on the "
+                          f"part (otherwise exit {EXIT_OVERRUN}, the run written)."),
         plant_option,
     )(fn)
 
@@ -107,6 +114,38 @@ def _budget(pkg: Package, ts: float, baud: int, telemetry_every: int = 1,
 
     return link_budget(pkg.n, pkg.m, len(pkg.a_d_names), len(pkg.a_k_names), ts, baud,
                        telemetry_every, on_target)
+
+
+def _refuse_unless_told(pkg: Package, ts: float, baud: int, link: LinkArgs,
+                        mode: str) -> dict:
+    """The link's budget at ``baud``; a period whose frames would not fit 80 % of Ts is
+    refused (exit 2) unless --allow-overrun, then it is a warning after the run."""
+    budget = _budget(pkg, ts, baud, link.telemetry_every, link.on_target_trajectory)
+    if budget["fits"] or link.allow_overrun:
+        return budget
+    use, octets = budget["least_standard_baud"], budget["octets_per_period"]
+    fix = (f"--baud {use} with the firmware built for it (make firmware ROBOT={pkg.name} "
+           f"BAUD={use} ...)" if mode == "hil" else f"the firmware built for {use} baud, FW_BAUD") \
+        if use else "no standard rate is fast enough: raise Ts in the scenario"
+    shrink = "" if link.telemetry_every > 1 and link.on_target_trajectory else \
+        "; --telemetry-every K and --on-target-trajectory shrink the frames"
+    raise RunnerError(
+        f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} to the "
+        f"firmware and {_ms(octets['from_firmware'], baud)} back, more than 80 % of Ts = "
+        f"{ts * 1e3:g} ms: a board would not keep up ({fix}{shrink}; --allow-overrun "
+        f"runs it anyway{', lock-step' if mode == 'pil' else ''})")
+
+
+def _over_the_part(target: dict) -> str:
+    """What says the firmware's worst period would not fit Ts on the part ('' if none)."""
+    cycles = target.get("cycles", {}).get("whole_firmware")
+    if cycles and cycles["share_of_period_estimate_max"] > 1.0:
+        return (f"by the cycle estimate its worst period takes "
+                f"{100 * cycles['share_of_period_estimate_max']:.0f} % of Ts")
+    if target.get("fits_part") is False:
+        return (f"its worst period runs {target['instructions_per_period_max']:.0f} "
+                "instructions, more than Ts holds")
+    return ""
 
 
 def _echo_target_cost(target: dict, ts: float) -> None:
@@ -178,6 +217,7 @@ class LinkRun:
     timeout: float
     telemetry_every: int
     on_target: bool
+    allow_overrun: bool = False
     pace: float | None = None  # s per step in real time (hil), None: lock-step
     configure: bool = True  # else the firmware booted from a compiled-in config
     budget: dict | None = None
@@ -191,7 +231,7 @@ class LinkRun:
         timeout = link.timeout if link.timeout is not None else 1.0 if emulated else 0.05
         return cls(run.controller, mode, link.plant_kind, parse_inject(link.inject),
                    link.seed, timeout, link.telemetry_every, link.on_target_trajectory,
-                   **more)
+                   link.allow_overrun, **more)
 
 
 def _hello(remote, pkg: Package, lr: LinkRun) -> dict:
@@ -292,7 +332,17 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    + "--telemetry-every K and --on-target-trajectory shrink the frames)",
                    err=True)
     click.echo(f"hil-run: wrote {s.out}/ ({runs.written(summary)})", err=True)
-    return exit_code(log, summary, run.fail_on_diverge)
+    code = exit_code(log, summary, run.fail_on_diverge)
+    over = _over_the_part(extra.get("target", {}))
+    overruns = (fw_stats or {}).get("overruns", 0) if lr.mode == "hil" else 0
+    if overruns:
+        over = over or f"the board counted {overruns} overruns (a period's work past Ts)"
+    if code == 0 and over and not lr.allow_overrun:
+        click.echo(f"hil-run: the firmware would not keep real time: {over} (the run is "
+                   f"written; a longer ts, --telemetry-every K or --on-target-trajectory "
+                   f"lighten the period; --allow-overrun accepts it)", err=True)
+        return EXIT_OVERRUN
+    return code
 
 
 def export_boot_config(pkg: Package, sc, controller: str) -> Path:
@@ -348,6 +398,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, cyc
                                       if t.cycle_model) + f"), not {target}")
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
+    _refuse_unless_told(s.pkg, s.scenario.ts, s.pkg.default_baud, link, "pil")
     if cycles and link.timeout is None:  # the trace's reader paces the board
         link.timeout = CYCLES_TIMEOUT
     lr = LinkRun.of(run, link, "pil", configure=not boot_config,
@@ -406,17 +457,7 @@ def hil(run: RunArgs, link: LinkArgs, port, baud, no_pace):
     pkg, sc = s.pkg, s.scenario
     _check_on_target(sc, link.on_target_trajectory)
     baud = baud or pkg.default_baud
-    budget = _budget(pkg, sc.ts, baud, link.telemetry_every, link.on_target_trajectory)
-    if not budget["fits"]:
-        use = budget["least_standard_baud"]
-        octets = budget["octets_per_period"]
-        raise RunnerError(
-            f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} "
-            f"to the board and {_ms(octets['from_firmware'], baud)} back, more than 80 % of "
-            f"Ts = {sc.ts * 1e3:g} ms: " + (
-                f"use --baud {use} and build the firmware with it (make firmware "
-                f"ROBOT={pkg.name} BAUD={use} ...)" if use else
-                "no standard rate is fast enough: raise Ts in the scenario"))
+    budget = _refuse_unless_told(pkg, sc.ts, baud, link, "hil")
     lr = LinkRun.of(run, link, "hil", pace=None if no_pace else sc.ts, budget=budget)
     builds = Builds()
     builds.plant(pkg, sc, link.plant_kind)

@@ -269,7 +269,7 @@ def test_float_pil_converges_in_pose_like_double_sil(ur5, tmp_path, build):
     out = tmp_path / "pil"
     res = CliRunner().invoke(hil_run, ["pil", "--robot", str(pkg), "--scenario", str(SCENARIO),
                                        "--controller", "rvs", "--duration", "2",
-                                       "--out", str(out)])
+                                       "--allow-overrun", "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert "orientation" in res.output and "mrad" in res.output
     pil = json.loads((out / "summary.json").read_text())

@@ -146,7 +146,9 @@ def test_a_puma_560_at_1_khz_on_the_emulated_board_equals_float_sil(tmp_path):
     least the octets it moved (each one through the UART, COBS and the CRC: ten
     instructions at the very least), less than the whole period of the emulated core,
     and its share of Ts on a 168 MHz part follows from the instruction count."""
-    s = _same_as_float_sil(PUMA, PUMA_CIRCLE, "rvs", 0.4, tmp_path)
+    # lock-step: its frames need more than the firmware's 460800 baud on a board
+    s = _same_as_float_sil(PUMA, PUMA_CIRCLE, "rvs", 0.4, tmp_path,
+                           extra=("--allow-overrun",))
     t, link = s["target"], s["link"]
     assert t["instructions_per_step_mean"] > 5000
     octets = sum(link["budget"]["octets_per_period"].values())
@@ -167,7 +169,7 @@ def test_the_ur5_pose_scenario_on_the_emulated_board(tmp_path, tmp_path_factory)
     calls each platform's sinf and atan2f), and not bit for bit. (POSE_BOUND was
     measured over 2 s; a second of it is what the test budget holds.)"""
     _same_as_float_sil(ur5_pose_package(tmp_path_factory), UR5_POSE, "rv", 1.0, tmp_path,
-                       exact=False)
+                       exact=False, extra=("--allow-overrun",))
 
 
 def test_injected_faults_through_the_emulated_uart(tmp_path):

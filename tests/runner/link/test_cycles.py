@@ -133,3 +133,17 @@ def test_cycles_are_refused_where_no_model_prices_them(tmp_path):
                                   "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "cortex-m4-qemu" in r.output, r.output
     assert not (tmp_path / "x").exists()
+
+
+def test_a_worst_period_past_ts_on_the_part_is_named():
+    """What ends a run with exit 4 unless --allow-overrun: the cycle estimate's worst
+    period past Ts, else the instruction count's."""
+    from hil_runner.cli.link import _over_the_part
+
+    fits = {"fits_part": True, "instructions_per_period_max": 1e4}
+    assert _over_the_part(fits) == ""
+    assert "instructions" in _over_the_part({**fits, "fits_part": False})
+    late = {"whole_firmware": {"share_of_period_estimate_max": 1.3}}
+    assert "130 % of Ts" in _over_the_part({**fits, "cycles": late})
+    early = {"whole_firmware": {"share_of_period_estimate_max": 0.3}}
+    assert _over_the_part({**fits, "cycles": early}) == ""

@@ -343,14 +343,18 @@ def test_link_settings_out_of_range_are_refused(pkg):
     ("puma560", "puma560-circle", True),  # 1 kHz: its frames need 3 Mbaud, it runs 460800
     ("planar3", "paper", False),
 ])
-def test_pil_warns_when_the_link_would_not_keep_up_on_a_board(tmp_path, robot, scenario,
-                                                              warned):
-    """The run's own summary said the link does not fit the period and pil said
-    nothing (lock-step over a pty hides it); now it says so, with the rate that would."""
-    res = CliRunner().invoke(main, ["pil", "--robot", str(ROOT / "generated" / robot),
-                                    "--scenario", str(ROOT / "scenarios" / f"{scenario}.yaml"),
-                                    "--duration", "0.05", "-q", "--figures", "none",
-                                    "--out", str(tmp_path / "r")])
+def test_pil_refuses_a_link_that_would_not_keep_up_unless_told(tmp_path, robot, scenario,
+                                                               warned):
+    """Lock-step over a pty hides a link too slow for the period: pil refuses it up front,
+    naming the rate that would do, and runs it with --allow-overrun, warning."""
+    args = ["pil", "--robot", str(ROOT / "generated" / robot), "--scenario",
+            str(ROOT / "scenarios" / f"{scenario}.yaml"), "--duration", "0.05", "-q",
+            "--figures", "none"]
+    res = CliRunner().invoke(main, [*args, "--out", str(tmp_path / "refused")])
+    assert res.exit_code == (2 if warned else 0), res.output
+    assert ("--allow-overrun" in res.output) is warned, res.output
+    assert (tmp_path / "refused").exists() is not warned  # refused before any work
+    res = CliRunner().invoke(main, [*args, "--allow-overrun", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["link"]["budget"]["fits"] is not warned

@@ -139,7 +139,8 @@ def test_the_bound_is_above_what_a_run_used(tmp_path):
     out = tmp_path / "run"
     r = CliRunner().invoke(main, ["pil", "--target", "cortex-m4-qemu", "--robot",
                                   str(pkg.path), "--scenario", "puma560-circle",
-                                  "--duration", "0.3", "--out", str(out), "-q"])
+                                  "--duration", "0.3", "--allow-overrun", "--out", str(out),
+                                  "-q"])
     assert r.exit_code == 0, r.output
     import json
 
