@@ -245,19 +245,25 @@ def encoded_octets(payload: int) -> int:
 def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int,
                 telemetry_every: int = 1, on_target: bool = False) -> dict:
     """Octets per period each way (runner -> firmware: MEASUREMENT, without the reference
-    when the firmware computes it, ``on_target``; back: COMMAND, and TELEMETRY in the
-    periods that carry it), the time they take at ``baud`` as a share of ``ts``, and the
-    least standard baud rate at which the worst period fits in LINK_SHARE of it. With
-    TELEMETRY every k-th period the worst period is unchanged; the mean is lower."""
+    when the firmware computes it, ``on_target``; back: COMMAND, and this period's piece
+    of TELEMETRY), the time they take at ``baud`` as a share of ``ts``, and the least
+    standard baud rate at which the worst period fits in LINK_SHARE of it. With
+    ``telemetry_every`` k, each period carries 1/k of the estimates (firmware.c)."""
     sizes = payload_sizes(n, m, p, nk)
     out_octets = encoded_octets(sizes["MEASUREMENT_SHORT" if on_target else "MEASUREMENT"])
-    command, telemetry = encoded_octets(sizes["COMMAND"]), encoded_octets(sizes["TELEMETRY"])
+    command = encoded_octets(sizes["COMMAND"])
+    # TELEMETRY in pieces: ceil(values / k) values a period over the k periods
+    values = p + nk + n
+    every = max(1, telemetry_every)
+    size = -(-values // every)
+    pieces = [min(size, values - j * size) for j in range(min(every, values)) if j * size < values]
+    telemetry = encoded_octets(4 * pieces[0])
     back_octets = command + telemetry
     worst = max(out_octets, back_octets) * BITS_PER_OCTET
     least = next((b for b in STANDARD_BAUDS if worst / b <= LINK_SHARE * ts), None)
     share = {"to_firmware": out_octets * BITS_PER_OCTET / baud / ts,
              "from_firmware": back_octets * BITS_PER_OCTET / baud / ts}
-    mean_back = command + telemetry / max(1, telemetry_every)
+    mean_back = command + sum(encoded_octets(4 * c) for c in pieces) / every
     return {"baud": baud, "ts": ts, "telemetry_every": telemetry_every, "on_target": on_target,
             "octets_per_period": {"to_firmware": out_octets, "from_firmware": back_octets},
             "utilisation": share,

@@ -124,9 +124,9 @@ def _refuse_unless_told(pkg: Package, ts: float, baud: int, link: LinkArgs,
     if budget["fits"] or link.allow_overrun:
         return budget
     use, octets = budget["least_standard_baud"], budget["octets_per_period"]
-    fix = (f"--baud {use} with the firmware built for it (make firmware ROBOT={pkg.name} "
-           f"BAUD={use} ...)" if mode == "hil" else f"the firmware built for {use} baud, FW_BAUD") \
-        if use else "no standard rate is fast enough: raise Ts in the scenario"
+    fix = (f"--baud {use}" + (f" with the firmware built for it (make firmware "
+                              f"ROBOT={pkg.name} BAUD={use} ...)" if mode == "hil" else "")
+           if use else "no standard rate is fast enough: raise Ts in the scenario")
     shrink = "" if link.telemetry_every > 1 and link.on_target_trajectory else \
         "; --telemetry-every K and --on-target-trajectory shrink the frames"
     raise RunnerError(
@@ -371,12 +371,16 @@ def export_boot_config(pkg: Package, sc, controller: str) -> Path:
 @click.option("--target", type=click.Choice(list(FIRMWARE_TARGETS)), default=HOST.name,
               show_default=True, help="; ".join(f"{t.name}: {t.doc}"
                                                 for t in FIRMWARE_TARGETS.values()) + ".")
+@click.option("--baud", type=click.IntRange(min=300), default=None,
+              help="The baud rate a board would run the link at (default: the package's "
+                   "firmware default): the period's frames are judged at it, and an "
+                   "emulated board's image is built for it.")
 @click.option("--cycles", is_flag=True,
               help="On a Cortex-M4 target: estimate the cycles of each period on the part "
                    "(168 MHz, flash wait states) from the instructions QEMU ran, priced by "
                    "the core's timings (docs/target.md; slower: keep --duration short).")
 @guard
-def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, cycles):
+def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, baud, cycles):
     """Processor in the loop: the host-built firmware on a pseudo-terminal, lock-step,
     with the real wire protocol. Results equal the float SIL run (same float controller,
     float32 on the wire).
@@ -398,11 +402,12 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, cyc
                                       if t.cycle_model) + f"), not {target}")
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
-    _refuse_unless_told(s.pkg, s.scenario.ts, s.pkg.default_baud, link, "pil")
+    budget = _refuse_unless_told(s.pkg, s.scenario.ts, baud or s.pkg.default_baud, link,
+                                 "pil")
     if cycles and link.timeout is None:  # the trace's reader paces the board
         link.timeout = CYCLES_TIMEOUT
     lr = LinkRun.of(run, link, "pil", configure=not boot_config,
-                    emulated=FIRMWARE_TARGETS[target].emulator is not None)
+                    emulated=FIRMWARE_TARGETS[target].emulator is not None, budget=budget)
     if watchdog_periods is None:
         watchdog_periods = 40 if FIRMWARE_TARGETS[target].emulator is None else 0
     boot = export_boot_config(s.pkg, s.scenario, run.controller) if boot_config else None
@@ -415,7 +420,7 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, cyc
         from ..link import qemu
 
         image = qemu.build_image(s.pkg, s.scenario.ts, watchdog_periods, boot,
-                                 board=FIRMWARE_TARGETS[target])
+                                 board=FIRMWARE_TARGETS[target], baud=baud)
         from ..bind.controller import controller_prefix
 
         step = f"{controller_prefix(s.pkg, 'float')}_ctrl_step"

@@ -47,7 +47,7 @@ _INSN = re.compile(r"^0x([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+(\S+)\s*(.*)$"
 _TRACE = re.compile(r"^Trace \d+: \S+ \[([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)\]")
 _REWOUND = re.compile(r"rewound execution of TB to ([0-9a-f]+)")
 _LITERAL = re.compile(r"\[pc(?:, #(-?(?:0x)?[0-9a-f]+))?\]")
-TOP_FUNCTIONS = 12  # the summary names the functions that cost most
+TOP_FUNCTIONS = 24  # the summary names the functions that cost most
 COUNT_MASK = 0x1FF  # QEMU's CF_COUNT_MASK: a block cut to this many instructions
 
 
@@ -321,6 +321,8 @@ class Profile:
             return {"instructions_mean": total.instructions / n,
                     "cycles_estimate_mean": total.estimate / n,
                     "cycles_estimate_max": max(c.estimate for c in costs),
+                    "cycles_estimate_p50": _quantile(costs, 0.5),
+                    "cycles_estimate_p99": _quantile(costs, 0.99),
                     "cycles_bound_mean": total.bound / n,
                     "cycles_bound_max": max(c.bound for c in costs),
                     "share_of_period_estimate_mean": total.estimate / n / budget,
@@ -338,6 +340,11 @@ class Profile:
                 "method": "QEMU's executed blocks priced by the Cortex-M4 TRM's timings "
                           "on an STM32F405's flash (5 wait states, ART caches); "
                           "docs/target.md"}
+
+
+def _quantile(costs: list[Cost], q: float) -> int:
+    ranked = sorted(c.estimate for c in costs)
+    return ranked[min(len(ranked) - 1, int(q * len(ranked)))]
 
 
 def blocks(lines: Iterable[str]) -> Iterator[Block | None]:

@@ -130,7 +130,8 @@ def ram_hint(said: str, map_file: Path, board: FirmwareTarget = BOARD) -> str:
 
 def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
                 boot_config: Path | None = None, build_dir: Path | None = None,
-                test_hooks: bool = False, board: FirmwareTarget = BOARD) -> Image:
+                test_hooks: bool = False, board: FirmwareTarget = BOARD,
+                baud: int | None = None) -> Image:
     """The package's image for ``board`` and period ``ts``, built by its firmware
     Makefile (``test_hooks``: with the DEBUG message that injects faults, tests only)."""
     _need("arm-none-eabi-gcc", board)
@@ -145,6 +146,8 @@ def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,
     defs = f"-DFW_TS_US={ts_us}u -DFW_WATCHDOG_PERIODS={watchdog_periods}u"
     if test_hooks:
         defs += " -DFW_TEST_HOOKS=1"
+    if baud is not None:  # the UART's rate on a board (the emulator's does not wait)
+        defs += f" -DFW_BAUD={baud}u"
     if board.emulator_defs:
         defs += " " + " ".join(board.emulator_defs)
     digest = hashlib.sha256(defs.encode())

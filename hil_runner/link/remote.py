@@ -35,6 +35,7 @@ class RemoteController:
         self.latency: list[float] = []
         self.step_time_us: list[float] = []
         self._snap = np.zeros(len(pkg.a_d_names) + len(pkg.a_k_names) + pkg.n)
+        self._pieces = np.zeros_like(self._snap)  # the snapshot being received
         bits = {f["name"]: f["bit"] for f in pkg.manifest["controller"]["faults"]}
         self.watchdog_bit, self.cpu_fault_bit = bits["WATCHDOG"], bits.get("CPU", 0)
         self._next = None
@@ -44,8 +45,10 @@ class RemoteController:
         self.rtt: float | None = None  # running mean of the round trip, s
         sizes = pkg.manifest["protocol"]["payload_octets"]
         # shortest payload each answer must have to be read (shorter: damaged or echoed)
-        self._min_payload = {wire.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "TELEMETRY",
-                                                           "STATS", "ACK")}
+        self._min_payload = {wire.TYPES[k]: sizes[k] for k in ("HELLO", "COMMAND", "STATS",
+                                                           "ACK")}
+        # TELEMETRY comes in pieces (step() checks each piece's size)
+        self._min_payload[wire.TYPES["TELEMETRY"]] = 4
 
     # -- framing
     def _send(self, type_: int, payload: bytes = b"") -> int:
@@ -158,6 +161,9 @@ class RemoteController:
         return info
 
     def configure(self, config) -> None:
+        # the log's estimates until the first TELEMETRY snapshot is whole: the initial ones
+        p, nk = len(self.pkg.a_d_names), len(self.pkg.a_k_names)
+        self._snap[:p], self._snap[p:p + nk] = config.a_d0, config.a_k0
         payload = wire.pack_config(config, self.pkg.manifest["controller"]["config_fields"])
         got = self._request(wire.TYPES["CONFIG"], payload, {wire.TYPES["ACK"]}, "CONFIG")
         status = struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]
@@ -233,7 +239,9 @@ class RemoteController:
             payload = wire.pack_f32([t, *q, *q_dot, *x, *x_dot])
         else:
             payload = wire.pack_f32([t, *q, *q_dot, *x, *x_dot, *x_d, *x_dot_d, *x_ddot_d])
-        telemetry = self._k % self.telemetry_every == 0
+        # TELEMETRY in pieces: piece j of the snapshot taken j steps ago (firmware.c)
+        first, last = telemetry_piece(self._snap.size, self.telemetry_every, self._k)
+        telemetry = first < last
         want = {wire.TYPES["COMMAND"], wire.TYPES["TELEMETRY"]} if telemetry else \
             {wire.TYPES["COMMAND"]}
         t0 = time.perf_counter()
@@ -245,8 +253,14 @@ class RemoteController:
         tau = np.array(wire.unpack_f32(cmd[:4 * n]), dtype=np.float64)
         word = struct.unpack_from("<I", cmd, 4 * n)[0]
         self.step_time_us.append(struct.unpack_from("<f", cmd, 4 * n + 4)[0])
-        if telemetry:  # between telemetry steps the estimates hold their last value
-            self._snap[:] = wire.unpack_f32(got[wire.TYPES["TELEMETRY"]].payload)
+        if telemetry:  # the estimates hold their last value until a snapshot is whole
+            piece = wire.unpack_f32(got[wire.TYPES["TELEMETRY"]].payload)
+            if len(piece) != last - first:
+                raise LinkError(f"a TELEMETRY piece of {len(piece)} values where "
+                                f"{last - first} were due: is the firmware this package's?")
+            self._pieces[first:last] = piece
+            if last == self._snap.size:
+                self._snap[:] = self._pieces
         return tau, word & 0xFFFF
 
     def snapshot(self) -> np.ndarray:
@@ -260,6 +274,15 @@ class RemoteController:
                                   "p99": float(np.percentile(us, 99)), "max": float(us.max())},
                 "firmware_step_us": {"mean": float(np.mean(self.step_time_us)),
                                      "max": float(np.max(self.step_time_us))}}
+
+
+def telemetry_piece(values: int, every: int, step: int) -> tuple[int, int]:
+    """The values [first, last) of TELEMETRY that step ``step`` carries: the snapshot of
+    every ``every``-th step goes out over the ``every`` steps from it, ceil(values /
+    every) values a step (first == last: none this step)."""
+    size = -(-values // every)
+    first = min(values, (step % every) * size)
+    return first, min(values, first + size)
 
 
 def describe_fault(record: dict) -> str:

@@ -126,15 +126,19 @@ void Fault_Handler(void);
 void SysTick_Handler(void);
 void USART1_IRQHandler(void);
 
-static volatile uint16_t ring[RING];
-static volatile uint32_t ring_head, ring_tail, ring_lost;
-/* delimiters received, and those the loop has taken: the loop wakes for whole frames */
-static volatile uint32_t ring_frames;
+/* the receive ring, and the delimiters received and taken (the loop wakes for whole
+ * frames); the transmit ring: hal_send appends, the TX interrupt sends, busy while the
+ * UART holds an octet whose interrupt is still to come. Each ring is one object, so a
+ * handler finds all of it from one address (one literal load, not five) */
+static volatile struct {
+  uint32_t head, tail, lost, frames;
+  uint16_t octets[RING];
+} rxr;
 static uint32_t frames_taken;
-/* the transmit side: hal_send appends, the TX interrupt sends; tx_busy while the UART
- * holds an octet whose interrupt is still to come */
-static volatile uint8_t tx_ring[TX_RING];
-static volatile uint32_t tx_head, tx_tail, tx_busy;
+static volatile struct {
+  uint32_t head, tail, busy;
+  uint8_t octets[TX_RING];
+} txr;
 static volatile uint32_t periods, tick_pending;
 static uint32_t idle; /* ticks asleep in wfi: the rest is the firmware's work */
 static volatile uint32_t in_fault; /* a fault handler runs: hal_send polls */
@@ -230,27 +234,29 @@ void SysTick_Handler(void) {
 
 /* an octet received, into the ring the background loop decodes from (full: counted lost) */
 static void ring_push(uint16_t octet) {
-  if (ring_head - ring_tail < RING) {
-    ring[ring_head & (RING - 1u)] = octet;
-    ring_head++;
+  uint32_t head = rxr.head; /* only the interrupt moves it */
+  if (head - rxr.tail < RING) {
+    rxr.octets[head & (RING - 1u)] = octet;
+    rxr.head = head + 1u;
     if (octet == 0u) {
-      ring_frames++;
+      rxr.frames++;
     }
   } else {
-    ring_lost++;
+    rxr.lost++;
   }
 }
 
 /* the next octet to the UART, if it has room and there is one; called with the TX
  * interrupt unable to run (from it, or with interrupts masked) */
 static void tx_next(void) {
-  if (tx_tail != tx_head && !UART_TX_BUSY()) {
-    UART_PUT(tx_ring[tx_tail & (TX_RING - 1u)]);
-    tx_tail++;
-    tx_busy = 1u;
+  uint32_t tail = txr.tail, head = txr.head; /* each read once */
+  if (tail != head && !UART_TX_BUSY()) {
+    UART_PUT(txr.octets[tail & (TX_RING - 1u)]);
+    txr.tail = tail + 1u;
+    txr.busy = 1u;
     TX_IRQ_ON();
-  } else if (tx_tail == tx_head) {
-    tx_busy = 0u;
+  } else if (tail == head) {
+    txr.busy = 0u;
     TX_IRQ_OFF();
   } else {
     /* the UART still holds an octet: its interrupt comes */
@@ -264,7 +270,7 @@ void USART1_IRQHandler(void) {
   if ((sr & (UART_RXNE | UART_ORE)) != 0u) {
     uint16_t octet = (uint16_t)(UART_DR & 0xFFu);
     if ((sr & UART_ORE) != 0u) {
-      ring_lost++;
+      rxr.lost++;
     }
     if ((sr & UART_RXNE) != 0u) {
       ring_push(octet);
@@ -283,7 +289,7 @@ static void tx_kick(void) {
   uint32_t primask;
   __asm volatile("mrs %0, primask" : "=r"(primask));
   __asm volatile("cpsid i" ::: "memory");
-  if (!tx_busy) {
+  if (!txr.busy) {
     tx_next();
   }
   __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
@@ -314,10 +320,10 @@ void hal_send(const uint16_t* octets, uint16_t len) {
   /* no interrupt will run (a fault, or the USART has no TXE interrupt):
    * what is queued, then these, polled */
   if (in_fault || FW_TX_POLLED) {
-    for (; tx_tail != tx_head; tx_tail++) {
+    for (; txr.tail != txr.head; txr.tail++) {
       while (UART_TX_BUSY()) {
       }
-      UART_PUT(tx_ring[tx_tail & (TX_RING - 1u)]);
+      UART_PUT(txr.octets[txr.tail & (TX_RING - 1u)]);
     }
     for (i = 0; i < len; ++i) {
       while (UART_TX_BUSY()) {
@@ -326,12 +332,19 @@ void hal_send(const uint16_t* octets, uint16_t len) {
     }
     return;
   }
-  for (i = 0; i < len; ++i) {
-    while (tx_head - tx_tail >= TX_RING) { /* full: the interrupt drains it */
-      tx_kick();
+  i = 0;
+  while (i < len) {
+    /* the room once, then a plain copy: only this loop moves txr.head */
+    uint32_t head = txr.head, room = TX_RING - (head - txr.tail);
+    if (room == 0u) {
+      tx_kick(); /* full: the interrupt drains it */
     }
-    tx_ring[tx_head & (TX_RING - 1u)] = (uint8_t)(octets[i] & 0xFFu);
-    tx_head++;
+    for (; room > 0u && i < len; --room) {
+      txr.octets[head & (TX_RING - 1u)] = (uint8_t)(octets[i] & 0xFFu);
+      head++;
+      i++;
+    }
+    txr.head = head;
   }
   tx_kick();
 }
@@ -369,7 +382,7 @@ uint32_t hal_time_us(void) {
 
 uint32_t hal_idle_ticks(void) { return idle; }
 
-uint32_t hal_rx_lost(void) { return ring_lost; }
+uint32_t hal_rx_lost(void) { return rxr.lost; }
 
 uint32_t hal_stack_used(void) {
   const uint32_t* w = &_sstack;
@@ -507,7 +520,7 @@ int main(void) {
      * full, a tick): interrupts are masked while deciding, so none is missed between
      * the test and the wfi */
     __asm volatile("cpsid i" ::: "memory");
-    if (frames_taken == ring_frames && ring_head - ring_tail < RING / 2u && !tick_pending) {
+    if (frames_taken == rxr.frames && rxr.head - rxr.tail < RING / 2u && !tick_pending) {
       /* the sleep is timed with interrupts still masked: the handler that woke us runs
        * after it, and counts as work */
       uint32_t t0 = hal_ticks();
@@ -515,10 +528,10 @@ int main(void) {
       idle += hal_ticks() - t0;
     }
     __asm volatile("cpsie i" ::: "memory");
-    if (ring_tail != ring_head || frames_taken != ring_frames) {
+    if (rxr.tail != rxr.head || frames_taken != rxr.frames) {
       /* the count first: a delimiter it holds is in the ring before head */
-      uint32_t frames = ring_frames;
-      ring_tail = fw_receive_ring(ring, RING - 1u, ring_tail, ring_head);
+      uint32_t frames = rxr.frames;
+      rxr.tail = fw_receive_ring(rxr.octets, RING - 1u, rxr.tail, rxr.head);
       frames_taken = frames;
     }
     if (tick_pending) {

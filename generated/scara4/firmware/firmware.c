@@ -38,6 +38,11 @@ static uint32_t last_rx_us, watchdog_us;
  * task coordinates, the others held) so that MEASUREMENT carries only t, q, q_dot, x,
  * x_dot */
 static uint32_t telemetry_every = 1u, link_steps;
+/* TELEMETRY in pieces: the estimates of each k-th step (a snapshot) go out over the k
+ * periods from it, telemetry_piece values a period, so no period carries them all */
+#define NT (NA + NK + N)
+static real telemetry[NT];
+static uint32_t telemetry_piece = NT;
 static int traj_on;
 static uint16_t traj_i, traj_j;
 static real traj_c[2], traj_r, traj_w, traj_hold[M];
@@ -210,9 +215,40 @@ static void count_period(uint32_t start) {
   have_prev = 1;
 }
 
+/* this period's piece of TELEMETRY (a_d_hat, a_k_hat, s of the last snapshot): piece j
+ * of a snapshot goes out j periods after it, its values [j c, (j + 1) c), c =
+ * telemetry_piece; the runner knows j from its own count of steps */
+static void send_telemetry_piece(void) {
+  uint32_t j = link_steps % telemetry_every, first, last, i, k = 0;
+  if (j == 0u) {
+    for (i = 0; i < NA; ++i) {
+      telemetry[k++] = ctrl.a_d_hat[i];
+    }
+    for (i = 0; i < NK; ++i) {
+      telemetry[k++] = ctrl.a_k_hat[i];
+    }
+    for (i = 0; i < N; ++i) {
+      telemetry[k++] = ctrl.s[i];
+    }
+  }
+  first = j * telemetry_piece;
+  if (first >= NT) {
+    cache_len[1] = 0u; /* no piece this period: a retry is answered with COMMAND alone */
+    return;
+  }
+  last = first + telemetry_piece;
+  if (last > NT) {
+    last = NT;
+  }
+  for (i = 0; first + i < last; ++i) {
+    proto_put_f32(payload + 4u * i, (float)telemetry[first + i]);
+  }
+  send_frame(PROTO_TELEMETRY, in_seq, (uint16_t)(4u * i), 1);
+}
+
 static void control_step(void) {
   real tau[N];
-  uint16_t i, flags, k = 0;
+  uint16_t flags;
   uint32_t t0, t1, c0, c1;
   t0 = hal_time_us();
   c0 = hal_ticks();
@@ -239,21 +275,7 @@ static void control_step(void) {
   watchdog_tripped = 0;
   in_pending = 0;
   send_command(tau, flags, (float)(uint32_t)(t1 - t0), in_seq, 0);
-  if (telemetry_every <= 1u || link_steps % telemetry_every == 0u) {
-    /* TELEMETRY: a_d_hat, a_k_hat, s */
-    for (i = 0; i < NA; ++i) {
-      proto_put_f32(payload + 4u * k++, (float)ctrl.a_d_hat[i]);
-    }
-    for (i = 0; i < NK; ++i) {
-      proto_put_f32(payload + 4u * k++, (float)ctrl.a_k_hat[i]);
-    }
-    for (i = 0; i < N; ++i) {
-      proto_put_f32(payload + 4u * k++, (float)ctrl.s[i]);
-    }
-    send_frame(PROTO_TELEMETRY, in_seq, (uint16_t)(4u * k), 1);
-  } else {
-    cache_len[1] = 0u; /* a retry of this step is answered with COMMAND alone */
-  }
+  send_telemetry_piece();
   link_steps++;
 }
 
@@ -297,6 +319,7 @@ static uint16_t unpack_link(const proto_frame_t* f) {
     return PROTO_NACK_LENGTH;
   }
   telemetry_every = every;
+  telemetry_piece = (NT + every - 1u) / every;
   traj_on = traj == 1u;
   traj_i = (uint16_t)(traj_on ? ai : 0u);
   traj_j = (uint16_t)(traj_on ? aj : 0u);
@@ -461,6 +484,7 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
   configured = have_last = watchdog_tripped = in_pending = traj_on = have_prev = 0;
   period_ticks = (uint32_t)((uint64_t)ts_us * hal_tick_hz() / 1000000u);
   telemetry_every = 1u;
+  telemetry_piece = NT;
   link_steps = 0u;
   tick_driven = tick_driven_steps;
   watchdog_us = ts_us * (uint32_t)watchdog_periods;

@@ -305,11 +305,12 @@ def test_run_summary_reports_link_utilisation(runs):
     assert 0 < budget["utilisation"]["to_firmware"] < 0.8
 
 
-def test_on_target_trajectory_and_sparse_telemetry(runs, tmp_path):
+def test_on_target_trajectory_and_telemetry_in_pieces(runs, tmp_path):
     """LINK: the firmware computes the reference (MEASUREMENT shrinks from 98 to 62
-    octets) and sends TELEMETRY every 5th period; the run tracks the float SIL run to
-    float rounding (the reference is computed in float on the target), and the logged
-    estimates hold between telemetry periods."""
+    octets) and sends the estimates of every 5th period in 5 pieces over the periods
+    from it; the run tracks the float SIL run to float rounding (the reference is
+    computed in float on the target), and the logged estimates are the snapshot's from
+    the period its last piece arrives, held until the next."""
     out = tmp_path / "k5"
     res = CliRunner().invoke(main, ["pil", "--robot", str(PKG), "-q", "--out", str(out),
                                     "--telemetry-every", "5", "--on-target-trajectory"])
@@ -318,11 +319,43 @@ def test_on_target_trajectory_and_sparse_telemetry(runs, tmp_path):
     assert s["steps"] == 2000
     assert np.abs(a["tau"] - b["tau"]).max() <= 1e-5
     assert np.abs(a["x"] - b["x"]).max() <= 1e-6
-    assert np.all(b["a_d_hat"][1:5] == b["a_d_hat"][0])
-    np.testing.assert_allclose(b["a_d_hat"][::5], a["a_d_hat"][::5], rtol=1e-5, atol=1e-9)
+    assert np.all(b["a_d_hat"][5:9] == b["a_d_hat"][4])
+    # the snapshot of period k is whole at k + 4 (the initial estimates before that)
+    np.testing.assert_allclose(b["a_d_hat"][4::5], a["a_d_hat"][0::5], rtol=1e-5, atol=1e-9)
+    from hil_runner.scenario import load_scenario
+
+    a_d0 = load_scenario(ROOT / "scenarios" / "paper.yaml", load_package(PKG)).configs[
+        "rv"].a_d0
+    np.testing.assert_allclose(b["a_d_hat"][:4], np.broadcast_to(a_d0, (4, len(a_d0))),
+                               rtol=1e-6)
     budget = s["link"]["budget"]
     assert budget["octets_per_period"]["to_firmware"] == 62
-    assert budget["mean_utilisation"]["from_firmware"] < budget["utilisation"]["from_firmware"]
+    # a piece of 3 of the 15 values a period, not all 15 every 5th
+    assert budget["octets_per_period"]["from_firmware"] < 100
+    # five equal pieces: every period carries the same, the worst is the mean
+    assert budget["mean_utilisation"]["from_firmware"] == pytest.approx(
+        budget["utilisation"]["from_firmware"])
+
+
+@pytest.mark.parametrize("every", [1, 2, 4, 5, 7, 15, 16, 1000])
+def test_telemetry_pieces_cover_every_value_once_as_the_budget_counts(every):
+    """The runner's pieces (remote.telemetry_piece) against the link budget's (contract):
+    over ``every`` steps every value goes out exactly once, the largest piece is the
+    budget's worst period and their mean its mean."""
+    from contract.manifest import encoded_octets, link_budget
+    from hil_runner.link.remote import telemetry_piece
+
+    n, m, p, nk = 3, 3, 9, 3
+    values = p + nk + n
+    pieces = [telemetry_piece(values, every, k) for k in range(every)]
+    covered = [i for first, last in pieces for i in range(first, last)]
+    assert covered == list(range(values))
+    b = link_budget(n, m, p, nk, 0.005, 460800, every)
+    command = encoded_octets(4 * (n + 2))
+    sizes = [last - first for first, last in pieces if last > first]
+    assert b["octets_per_period"]["from_firmware"] == command + encoded_octets(4 * max(sizes))
+    mean = command + sum(encoded_octets(4 * c) for c in sizes) / every
+    assert b["mean_utilisation"]["from_firmware"] == pytest.approx(mean * 10 / 460800 / 0.005)
 
 
 def test_link_settings_out_of_range_are_refused(pkg):
