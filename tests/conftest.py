@@ -37,10 +37,11 @@ def call(fn, *args) -> list[np.ndarray]:
 
 
 def slotine_li_rhs(k: dict, q, q_dot, v, w) -> np.ndarray:
-    """M(q) w + C(q, q_dot) v + G(q) + F(q_dot) from the separate M, C, G, F kernels:
-    the truth every Y_d a_d is checked against."""
+    """M(q) w + C(q, q_dot) v + G(q) + F(v) from the separate M, C, G, F kernels: the
+    truth every Y_d a_d is checked against (friction at the reference velocity v,
+    docs/controllers.md "Regressor"; with v = q_dot it is the arm's torque)."""
     return (call(k["mass"], q)[0] @ w + call(k["coriolis"], q, q_dot)[0] @ v
-            + call(k["gravity"], q)[0].ravel() + call(k["friction"], q_dot)[0].ravel())
+            + call(k["gravity"], q)[0].ravel() + call(k["friction"], v)[0].ravel())
 
 
 @functools.cache

@@ -219,7 +219,7 @@ int planar3_friction_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w)
 #define planar3_friction_SZ_RES 1
 #define planar3_friction_SZ_IW 0
 #define planar3_friction_SZ_W 0
-/* planar3_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F
+/* planar3_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F(v)
  *   arg[0] q (3): joint positions
  *   arg[1] cs (6): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (3): joint velocities
@@ -294,7 +294,7 @@ int planar3_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *
 #define planar3_regressor_d_a_SZ_RES 1
 #define planar3_regressor_d_a_SZ_IW 0
 #define planar3_regressor_d_a_SZ_W 0
-/* planar3_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
+/* planar3_inverse_dynamics: true tau = M w + C v + G + F(v) (recursive, plant parameters)
  *   arg[0] q (3): joint positions
  *   arg[1] cs (6): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (3): joint velocities

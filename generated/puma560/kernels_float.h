@@ -219,7 +219,7 @@ int puma560_float_friction_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int 
 #define puma560_float_friction_SZ_RES 1
 #define puma560_float_friction_SZ_IW 0
 #define puma560_float_friction_SZ_W 1
-/* puma560_float_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F
+/* puma560_float_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F(v)
  *   arg[0] q (6): joint positions
  *   arg[1] cs (12): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (6): joint velocities
@@ -294,7 +294,7 @@ int puma560_float_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw,
 #define puma560_float_regressor_d_a_SZ_RES 1
 #define puma560_float_regressor_d_a_SZ_IW 0
 #define puma560_float_regressor_d_a_SZ_W 151
-/* puma560_float_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
+/* puma560_float_inverse_dynamics: true tau = M w + C v + G + F(v) (recursive, plant parameters)
  *   arg[0] q (6): joint positions
  *   arg[1] cs (12): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (6): joint velocities

@@ -219,7 +219,7 @@ int scara4_friction_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *sz_w);
 #define scara4_friction_SZ_RES 1
 #define scara4_friction_SZ_IW 0
 #define scara4_friction_SZ_W 0
-/* scara4_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F
+/* scara4_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F(v)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (4): joint velocities
@@ -294,7 +294,7 @@ int scara4_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *s
 #define scara4_regressor_d_a_SZ_RES 1
 #define scara4_regressor_d_a_SZ_IW 0
 #define scara4_regressor_d_a_SZ_W 0
-/* scara4_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
+/* scara4_inverse_dynamics: true tau = M w + C v + G + F(v) (recursive, plant parameters)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (4): joint velocities

@@ -219,7 +219,7 @@ int scara4_float_friction_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, int *
 #define scara4_float_friction_SZ_RES 1
 #define scara4_float_friction_SZ_IW 0
 #define scara4_float_friction_SZ_W 4
-/* scara4_float_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F
+/* scara4_float_regressor_d: Slotine-Li regressor: Y_d a_d = M w + C v + G + F(v)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (4): joint velocities
@@ -243,7 +243,7 @@ int scara4_float_regressor_d_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, in
 #define scara4_float_regressor_d_SZ_ARG 5
 #define scara4_float_regressor_d_SZ_RES 1
 #define scara4_float_regressor_d_SZ_IW 0
-#define scara4_float_regressor_d_SZ_W 10
+#define scara4_float_regressor_d_SZ_W 11
 /* scara4_float_regressor_id: inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, q_dot, q_dot, q_ddot)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
@@ -293,8 +293,8 @@ int scara4_float_regressor_d_a_work_bytes(int *sz_arg, int* sz_res, int *sz_iw, 
 #define scara4_float_regressor_d_a_SZ_ARG 6
 #define scara4_float_regressor_d_a_SZ_RES 1
 #define scara4_float_regressor_d_a_SZ_IW 0
-#define scara4_float_regressor_d_a_SZ_W 17
-/* scara4_float_inverse_dynamics: true tau = M w + C v + G + F (recursive, plant parameters)
+#define scara4_float_regressor_d_a_SZ_W 18
+/* scara4_float_inverse_dynamics: true tau = M w + C v + G + F(v) (recursive, plant parameters)
  *   arg[0] q (4): joint positions
  *   arg[1] cs (8): [cos q; sin q], computed once per step by the caller
  *   arg[2] q_dot (4): joint velocities

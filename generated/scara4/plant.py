@@ -266,19 +266,19 @@ def regressor_d(q, qd, qd_r, qdd_r):
     out[..., 0, 1] = x0
     out[..., 0, 2] = x1
     out[..., 0, 3] = x6 - (-q_dot1 - q_dot2)*x3 - x4*x5
-    out[..., 0, 5] = np.sign(q_dot1)
-    out[..., 0, 6] = q_dot1
+    out[..., 0, 5] = np.sign(q_dot_r1)
+    out[..., 0, 6] = q_dot_r1
     out[..., 1, 1] = x0
     out[..., 1, 2] = x1
     out[..., 1, 3] = x6
-    out[..., 1, 7] = np.sign(q_dot2)
-    out[..., 1, 8] = q_dot2
+    out[..., 1, 7] = np.sign(q_dot_r2)
+    out[..., 1, 8] = q_dot_r2
     out[..., 2, 4] = q_ddot_r3 - 981/100
-    out[..., 2, 9] = np.sign(q_dot3)
-    out[..., 2, 10] = q_dot3
+    out[..., 2, 9] = np.sign(q_dot_r3)
+    out[..., 2, 10] = q_dot_r3
     out[..., 3, 2] = q_ddot_r4 + x4
-    out[..., 3, 11] = np.sign(q_dot4)
-    out[..., 3, 12] = q_dot4
+    out[..., 3, 11] = np.sign(q_dot_r4)
+    out[..., 3, 12] = q_dot_r4
     return out
 
 

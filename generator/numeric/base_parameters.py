@@ -181,19 +181,24 @@ def _candidates(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, states: np.ndar
                 cands.append(_Candidate(pi_sym[j][k] * sp.Mul(*mono), value, j, pname,
                                         len(mono), col, mono, factor))
                 samples.append(w)
-    q_dot = states[1]  # (n, count)
+    # friction.py's terms at the reference velocity v (q_dot_r in the controllers): F(v),
+    # so Y_d(q, q_dot, q_dot, q_ddot) a_d is still the arm's torque, and in the control
+    # laws the friction is fed forward from the smooth q_dot_r, not fed back through the
+    # measured q_dot (a Coulomb sign(q_dot) fed back relays: a light wrist with 1 N m of
+    # it chattered between its +-30 N m limits every period)
+    v = states[2]  # (n, count)
     for i, link in enumerate(spec.links):
         width = link.coulomb_width
-        # friction.py's terms: viscous and Coulomb where > 0, the offset where given
+        # viscous and Coulomb where > 0, the offset where given
         for pname, coeff, sym, num in (
-                ("fv", link.viscous, kin.q_dot[i], q_dot[i]),
-                ("fc", link.coulomb, coulomb_shape(kin.q_dot[i], width),
-                 coulomb_shape(q_dot[i], width, np)),
-                ("fo", link.torque_offset, sp.Integer(1), np.ones_like(q_dot[i]))):
+                ("fv", link.viscous, dyn.q_dot_r[i], v[i]),
+                ("fc", link.coulomb, coulomb_shape(dyn.q_dot_r[i], width),
+                 coulomb_shape(v[i], width, np)),
+                ("fo", link.torque_offset, sp.Integer(1), np.ones_like(v[i]))):
             if (coeff or 0) > 0 or (pname == "fo" and coeff is not None):
                 col = sp.zeros(n, 1)
                 col[i] = sym
-                w = np.zeros((q_dot.shape[1], n))
+                w = np.zeros((v.shape[1], n))
                 w[:, i] = num
                 cands.append(_Candidate(sp.Symbol(f"{pname}_{i + 1}", real=True), coeff, i,
                                         pname, 0, -1, (), sp.Integer(1), col))
@@ -379,7 +384,7 @@ def find_base_parameters(spec: RobotSpec, kin: Kinematics, dyn: Dynamics,
 def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterSet,
            cands: list[_Candidate], rng: np.random.Generator, L_dyn: list[sp.Symbol],
            yfull: ca.Function) -> None:
-    """Y_d a_d(pi, L) == Y_full(L) pi + F, at random pi and L, numerically: the grouped
+    """Y_d a_d(pi, L) == Y_full(L) pi + F(v), at random pi and L, numerically: the grouped
     regressor (its own CasADi function) against the standard one (``yfull``), so the
     check multiplies numbers, not the large symbolic matrices."""
     pi_true = dyn.truth.standard
@@ -404,9 +409,9 @@ def _prove(spec: RobotSpec, kin: Kinematics, dyn: Dynamics, base: BaseParameterS
         left = np.array(yd(*args)).reshape(spec.n, -1) @ a_d if yd is not None \
             else np.zeros(spec.n)
         right = np.array(yfull(*args, L)).reshape(spec.n, -1) @ np.array(pi_vec)
-        for c in cands:  # friction: q_dot_i, s(q_dot_i) or 1 times its coefficient
+        for c in cands:  # friction: v_i, s(v_i) or 1 times its coefficient (F(v))
             if c.pname in TERMS:
-                qd = args[1][c.link]
+                qd = args[2][c.link]
                 shape = {"fv": qd, "fo": 1.0, "fc": float(coulomb_shape(
                     qd, spec.links[c.link].coulomb_width, np))}[c.pname]
                 right[c.link] += values[c.parameter] * shape

@@ -68,7 +68,7 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
         Kernel("gravity", "gravity torque G(q)", (("q", q),), (("G", dyn.G),),
                build=_recursive_term(model, "G")),
         Kernel("friction", "friction torque F(q_dot)", (("q_dot", q_dot),), (("F", dyn.F),)),
-        Kernel("regressor_d", "Slotine-Li regressor: Y_d a_d = M w + C v + G + F",
+        Kernel("regressor_d", "Slotine-Li regressor: Y_d a_d = M w + C v + G + F(v)",
                (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r)),
                (("Y_d", Y_d),)),
         Kernel("regressor_id", "inverse-dynamics regressor H(q, q_dot, q_ddot) = Y_d(q, "
@@ -77,9 +77,11 @@ def kernel_list(model: RobotModel) -> list[Kernel]:
         Kernel("regressor_d_a", "product Y_d(q, q_dot, q_dot_r, q_ddot_r) a_d",
                (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r), ("q_ddot_r", q_ddot_r),
                 ("a_d", a_d)), (("tau", matmul(Y_d, a_d)),)),
-        Kernel("inverse_dynamics", "true tau = M w + C v + G + F (recursive, plant "
+        Kernel("inverse_dynamics", "true tau = M w + C v + G + F(v) (recursive, plant "
                "parameters)", (("q", q), ("q_dot", q_dot), ("q_dot_r", q_dot_r),
-                               ("q_ddot_r", q_ddot_r)), (("tau", dyn.terms["tau"].plus(dyn.F)),),
+                               ("q_ddot_r", q_ddot_r)),
+               (("tau", dyn.terms["tau"].plus(
+                   dyn.F.xreplace(dict(zip(q_dot, q_dot_r, strict=True))))),),
                build=_recursive(model, slotine_li=True)),
         Kernel("inverse_dynamics_std", "true tau = M q_ddot + C q_dot + G + F (standard "
                "recursive Newton-Euler, v = q_dot)", (("q", q), ("q_dot", q_dot),
@@ -151,7 +153,8 @@ def _task_error_kernel(m: int) -> Kernel:
 
 
 def _recursive(model: RobotModel, slotine_li: bool):
-    """SX builder of tau + F by the numeric recursion (generator.numeric.recursion)."""
+    """SX builder of tau + F by the numeric recursion (generator.numeric.recursion): F(v)
+    in the Slotine-Li form, F(q_dot) in the standard one."""
     plant, dyn, q_sym = model.dyn.plant, model.dyn, model.q
     friction = to_casadi_function("friction", (("q_dot", model.q_dot),), (("F", dyn.F),))
 
@@ -162,7 +165,8 @@ def _recursive(model: RobotModel, slotine_li: bool):
             (q, _cs, q_dot, w), v = args, None
         tau = recursion_sx(plant.frames, plant.inertias, plant.gravity, q, q_dot, v, w, q_sym,
                            trig)
-        return [tau + friction(q_dot)]
+        # the Slotine-Li form takes the friction at v, as Y_d does (F(v); v = q_dot else)
+        return [tau + friction(q_dot if v is None else v)]
     return build if plant is not None else None
 
 

@@ -281,9 +281,10 @@ def _independent_row(model, manifest: dict, cdbl, rng: np.random.Generator,
                 for j in range(n)]
     q, qd, v, w = (ca.SX.sym(s, n) for s in ("q", "qd", "v", "w"))
     tau = recursion_sx(plant.frames, inertias, plant.gravity, q, qd, v, w, model.q)
-    # friction.py's F, written out here from the spec's numbers
-    F = ca.vertcat(*[lk.viscous * qd[i] + lk.coulomb * coulomb_shape(qd[i], lk.coulomb_width,
-                                                                     ca)
+    # friction.py's F at the reference velocity v (docs/controllers.md, "Regressor"),
+    # written out here from the spec's numbers
+    F = ca.vertcat(*[lk.viscous * v[i] + lk.coulomb * coulomb_shape(v[i], lk.coulomb_width,
+                                                                    ca)
                      + (lk.torque_offset or 0.0) for i, lk in enumerate(spec.links)])
     truth = ca.Function("truth", [q, qd, v, w], [tau + F])
     a_d = np.array([p["value"] for p in manifest["a_d"]])
