@@ -4,7 +4,10 @@ for msp430), for every generated package; and the firmware on an emulated Arm
 Cortex-M4F (hil-run pil --target cortex-m4-qemu), per shipped arm and controller: image
 size, stack high-water mark, instructions per control step (mean and worst, QEMU's
 icount), the share of the period at a stated clock, the distance from float SIL, and
-beside it the C28x estimate of bench/sil.py.
+beside it the C28x estimate of bench/sil.py; each run's cycles a period estimated from
+the instructions it ran (pil --cycles, docs/target.md), the STM32F405 and Cortex-M7
+targets beside the M4F, and the PUMA 560 at 1 kHz as it fits a board (TELEMETRY in
+pieces every 20th period, the reference on the target, 1.5 Mbaud).
 
     python bench/target.py --out bench/results/target.json [--seconds 2]
 
@@ -132,6 +135,52 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
                               "share_of_period": c28x["us_at_200MHz"] * 1e-6 / ts}}
 
 
+CYCLES_SECONDS = 0.3  # of a --cycles run: the trace slows the emulator to its reader's pace
+# the PUMA at 1 kHz as it fits a board: the link at 1.5 Mbaud and a quarter of Ts
+FITTING = ("--telemetry-every", "20", "--on-target-trajectory", "--baud", "1500000")
+
+
+def cycles_run(pkg: Path, law: str, tmp: Path, target: str = "cortex-m4-qemu",
+               extra: tuple[str, ...] = ("--allow-overrun",), tag: str = "cycles") -> dict:
+    """A short pil --cycles run: the whole firmware's and the step's cycles a period."""
+    out = tmp / f"{pkg.name}-{law}-{target}-{tag}"
+    _hil_run("pil", "--target", target, "--robot", str(pkg), "--scenario",
+             SCENARIOS[pkg.name], "--controller", law, "--duration", repr(CYCLES_SECONDS),
+             "--cycles", "--figures", "none", *extra, "--out", str(out))
+    summary = json.loads((out / "summary.json").read_text())
+    c, budget = summary["target"].get("cycles", {}), summary["link"]["budget"]
+    if "whole_firmware" not in c:
+        return {"error": c.get("error", "no cycle estimate")}
+    keep = ("cycles_estimate_mean", "cycles_estimate_p99", "cycles_estimate_max",
+            "cycles_bound_max", "share_of_period_estimate_mean",
+            "share_of_period_estimate_max", "share_of_period_bound_max",
+            "cycles_per_instruction", "instructions_mean")
+    return {"options": list(extra), "periods": c["periods"],
+            "whole_firmware": {k: c["whole_firmware"][k] for k in keep},
+            "step": {k: c["step"][k] for k in keep},
+            "top_functions": dict(list(c["whole_firmware"]["cycles_by_function"].items())[:6]),
+            "link_baud": budget["baud"], "link_fits": budget["fits"]}
+
+
+def other_target(pkg: Path, law: str, target: str, tmp: Path) -> dict:
+    """The same run on another emulated target: its image, cost and float-SIL match."""
+    board, sil = tmp / f"{pkg.name}-{law}-{target}", tmp / f"{pkg.name}-{law}-{target}-sil"
+    common = ["--robot", str(pkg), "--scenario", SCENARIOS[pkg.name], "--controller", law,
+              "--duration", "1.0", "--figures", "none"]
+    _hil_run("pil", "--target", target, *common, "--allow-overrun", "--out", str(board))
+    _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
+    t = json.loads((board / "summary.json").read_text())["target"]
+    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
+        equal = all(np.array_equal(a[k], b[k]) for k in b.files)
+    return {"ram_octets": t["memory"]["RAM"]["used"],
+            "flash_octets": t["memory"]["FLASH"]["used"],
+            "stack_bound_octets": t.get("stack_bound_octets"),
+            "instructions_per_step_mean": t.get("instructions_per_step_mean"),
+            "instructions_per_period_mean": t.get("instructions_per_period_mean"),
+            "share_of_period_mean_cpi1": t.get("share_of_period_mean"),
+            "part_hz": t.get("part_hz"), "float_sil_bit_for_bit": equal}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "target.json")
@@ -155,6 +204,16 @@ def main() -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 entry["cortex_m4_qemu"] = {law: cortex_m4(pkg, law, args.seconds, Path(tmp))
                                            for law in ("rv", "rvs")}
+                for law in ("rv", "rvs"):
+                    entry["cortex_m4_qemu"][law]["cycles"] = cycles_run(pkg, law, Path(tmp))
+                entry["stm32f405_qemu"] = {"rvs": {
+                    **other_target(pkg, "rvs", "stm32f405-qemu", Path(tmp)),
+                    "cycles": cycles_run(pkg, "rvs", Path(tmp), "stm32f405-qemu")}}
+                entry["cortex_m7_qemu"] = {"rvs": other_target(pkg, "rvs", "cortex-m7-qemu",
+                                                               Path(tmp))}
+                if pkg.name == "puma560":
+                    entry["fits_a_board"] = {"rvs": cycles_run(pkg, "rvs", Path(tmp),
+                                                               extra=FITTING, tag="fits")}
             for law, r in entry["cortex_m4_qemu"].items():
                 print(f"{pkg.name:8s} {law:3s} M4F: {r['flash_octets']:6d} B flash, "
                       f"{r['ram_octets']:6d} B RAM, stack {r['stack_used_octets']} B "
@@ -168,6 +227,19 @@ def main() -> None:
                       f"at {r['link_baud']}; C28x "
                       f"estimate {100 * r['c28x_estimate']['share_of_period']:.2f} %; "
                       f"{'bit for bit' if r['float_sil_bit_for_bit'] else 'not bit for bit'}")
+                c = r["cycles"].get("whole_firmware")
+                if c:
+                    print(f"{pkg.name:8s} {law:3s} M4F cycles: {c['cycles_estimate_mean']:.0f} "
+                          f"a period (worst {c['cycles_estimate_max']:.0f}) = "
+                          f"{100 * c['share_of_period_estimate_mean']:.1f} % of Ts (worst "
+                          f"{100 * c['share_of_period_estimate_max']:.1f} %), CPI "
+                          f"{c['cycles_per_instruction']:.2f}")
+            fit = entry.get("fits_a_board", {}).get("rvs", {}).get("whole_firmware")
+            if fit:
+                print(f"{pkg.name:8s} rvs fitting a board ({' '.join(FITTING)}): "
+                      f"{100 * fit['share_of_period_estimate_mean']:.1f} % of Ts (worst "
+                      f"{100 * fit['share_of_period_estimate_max']:.1f} %), link fits: "
+                      f"{entry['fits_a_board']['rvs']['link_fits']}")
         results[pkg.name] = entry
         for rel, f in entry.get("avr_gcc_Os", {}).get("files", {}).items():
             print(f"{pkg.name:8s} {rel:24s} text {f['text']:7d} B  bss {f['bss']:6d} B  max "
