@@ -28,6 +28,13 @@ class FirmwareTarget:
     emulator_defs: tuple[str, ...] = ()  # -D flags an image for the emulator is built with
     # whether hil_runner/link/cycles.py's Cortex-M4 / STM32F405 cycle model prices it
     cycle_model: bool = False
+    # the rate of the fine timer the emulated image counts in (None: core_hz)
+    emulated_tick_hz: int | None = None
+
+    @property
+    def tick_hz(self) -> int | None:
+        """What one tick of the emulated image's step timer is: its rate in Hz."""
+        return self.emulated_tick_hz or self.core_hz
     debian: tuple[str, ...] = ()  # the Debian packages its tools come in
 
 
@@ -40,6 +47,8 @@ def cortex_m_flags(cpu: str, fpu: str) -> tuple[str, ...]:
             "-fdata-sections", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion",
             "-Wdouble-promotion", "-Wstack-usage=2048", "-Werror")
 
+
+QEMU_TIM2_HZ = 1_000_000_000  # QEMU 7.2's STM32 TIM2 counts virtual nanoseconds
 
 HOST = FirmwareTarget(
     "host", "the firmware built for this machine, on a pseudo-terminal", "host",
@@ -78,7 +87,8 @@ STM32F405_QEMU = FirmwareTarget(
     # QEMU (7.2) models no RCC (its clock is 168 MHz from reset), its TIM2 counts
     # virtual nanoseconds (measured: a step's count equals the M4F image's instructions),
     # and its USART raises no TXE interrupt: the emulated image transmits by polling
-    emulator_defs=("-DFW_CLOCK_SETUP=0", "-DFW_TIMER_HZ=1000000000u", "-DFW_TX_POLLED=1"),
+    emulator_defs=("-DFW_CLOCK_SETUP=0", f"-DFW_TIMER_HZ={QEMU_TIM2_HZ}u", "-DFW_TX_POLLED=1"),
+    emulated_tick_hz=QEMU_TIM2_HZ,
     debian=("gcc-arm-none-eabi", "libnewlib-arm-none-eabi", "qemu-system-arm"))
 
 FIRMWARE_TARGETS = {t.name: t for t in (HOST, CORTEX_M4_QEMU, CORTEX_M7_QEMU, STM32F405_QEMU)}

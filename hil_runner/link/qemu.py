@@ -48,7 +48,6 @@ def instructions_per_tick(tick_hz: float) -> float:
     return 1e9 / 2**ICOUNT_SHIFT / tick_hz
 
 
-INSTRUCTIONS_PER_TICK = instructions_per_tick(BOARD.core_hz)
 START_TIMEOUT = 20.0  # s for QEMU to open its socket
 READER_TIMEOUT = 120.0  # s for the trace's reader to sum up after QEMU ends
 
@@ -81,7 +80,7 @@ class Image:
     def summary(self) -> dict:
         return {"target": self.board.name, "machine": self.board.machine,
                 "image": str(self.elf), "image_sha256": self.sha256, "memory": self.size,
-                "instructions_per_tick": instructions_per_tick(self.board.core_hz),
+                "instructions_per_tick": instructions_per_tick(self.board.tick_hz),
                 **self.stack}
 
 
@@ -344,7 +343,7 @@ def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> 
     if not fw_stats or not fw_stats.get("steps") or "step_ticks_max" not in fw_stats:
         return {}
     steps, tick_hz = fw_stats["steps"], fw_stats["tick_hz"]
-    per_tick = instructions_per_tick(tick_hz) if tick_hz else INSTRUCTIONS_PER_TICK
+    per_tick = instructions_per_tick(tick_hz or board.tick_hz)
     total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
     out = {"steps": steps, "tick_hz": tick_hz, "instructions_per_tick": per_tick,
            "instructions_per_step_mean": total / steps * per_tick,

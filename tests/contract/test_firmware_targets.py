@@ -57,3 +57,20 @@ def test_the_cli_offers_each_row(command, option, words):
     assert f"{option} [{'|'.join(words)}]" in out
     bad = CliRunner().invoke(main, [*command, option, "no-such-word"])
     assert bad.exit_code == 2 and "no-such-word" in bad.output
+
+
+def test_an_emulated_images_tick_is_the_rate_it_was_built_for():
+    """The run folder's instructions a tick, before any STATS, come from the rate the
+    emulated image's timer counts at: -DFW_TIMER_HZ where its build sets one (the
+    STM32F405 on QEMU: virtual nanoseconds), else the board's core clock."""
+    import re
+
+    from contract.firmware_targets import CORTEX_M_TARGETS
+    from hil_runner.link.qemu import instructions_per_tick
+
+    for t in CORTEX_M_TARGETS:
+        said = [int(m.group(1)) for d in t.emulator_defs
+                if (m := re.fullmatch(r"-DFW_TIMER_HZ=(\d+)u", d))]
+        assert t.tick_hz == (said[0] if said else t.core_hz), t.name
+    stm32 = next(t for t in CORTEX_M_TARGETS if t.name == "stm32f405-qemu")
+    assert instructions_per_tick(stm32.tick_hz) == 1.0  # a nanosecond, an instruction
