@@ -124,9 +124,19 @@ def default_config(man: dict, kind: int) -> dict[str, list[float] | float | int]
             "a_k_min": [-NO_BOUND] * nk, "a_k_max": [NO_BOUND] * nk, "tau_max": limits}
 
 
+# the normalised gains a user tunes (the matrices stay as set): each multiplies one
+# matrix, so it scales what the matrix sets (docs/fmu.md, "Tuning")
+SCALES = (("K_scale", "multiplies K: the velocity loop's bandwidth (K = omega_v M) scales "
+           "with it (> 0)"),
+          ("Gamma_d_scale", "multiplies Gamma_d: the dynamic adaptation's rate (>= 0; 0 "
+           "holds the estimates)"),
+          ("Gamma_k_scale", "multiplies Gamma_k: the kinematic adaptation's rate (>= 0)"))
+
+
 def controller_variables(man: dict, config: dict) -> _Table:
     """q, q_dot, x, x_dot and the reference in; tau, the flags and the estimates out;
-    every config field a parameter (the gains tunable, the rest fixed)."""
+    every config field a parameter (the scalar gains tunable, the rest fixed), and the
+    matrices' scales (SCALES) tunable."""
     n, task = man["n"], man["task"]
     units = [task_unit(w) for w in task]
     rates = {"m": ("m/s", "m/s2"), "rad": ("rad/s", "rad/s2")}
@@ -171,12 +181,15 @@ def controller_variables(man: dict, config: dict) -> _Table:
         desc = f["doc"] + ("" if unit or CONFIG_UNITS.get(name, "-") == "-"
                            else f" [{CONFIG_UNITS[name]}]")
         if f["ctype"] == "real":
-            t.add(name, names, "Real", "parameter",
-                  "tunable" if name in GAIN_FIELDS else "fixed", desc, unit,
-                  [float(v) for v in values])
+            # the scalar gains tunable; a matrix is fixed and tuned by its scale below
+            tunable = name in GAIN_FIELDS and not f["array"]
+            t.add(name, names, "Real", "parameter", "tunable" if tunable else "fixed", desc,
+                  unit, [float(v) for v in values])
         else:
             t.add(name, names, "Integer", "parameter", "fixed", desc, None,
                   [int(v) for v in values])
+    for name, desc in SCALES:
+        t.add(name, [name], "Real", "parameter", "tunable", desc, None, [1.0])
     return t
 
 

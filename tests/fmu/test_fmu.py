@@ -67,8 +67,11 @@ def test_the_description_has_units_and_tunable_gains(fmus):
     assert by["q[1]"].causality == "input" and by["q[1]"].unit == "rad"
     assert by["tau[3]"].causality == "output" and by["tau[3]"].unit == "N.m"
     assert by["x_dot_d[1]"].unit == "m/s" and by["x_ddot_d[3]"].unit == "rad/s2"  # phi
-    assert by["K[2,3]"].variability == "tunable" and by["K[2,3]"].unit == "N.m.s/rad"
+    assert by["K[2,3]"].variability == "fixed" and by["K[2,3]"].unit == "N.m.s/rad"
     assert by["alpha"].variability == "tunable" and by["alpha"].unit == "1/s"
+    # the tunables are the scalars and the matrices' scales: a handful, not p^2 entries
+    tunable = sorted(v.name for v in md.modelVariables if v.variability == "tunable")
+    assert tunable == ["Gamma_d_scale", "Gamma_k_scale", "K_scale", "alpha", "beta"], tunable
     assert by["ts"].variability == "fixed" and by["ts"].unit == "s"
     assert by["kind"].type == "Integer" and by["flags"].causality == "output"
     plant = {v.name: v for v in read_model_description(str(fmus[("plant", "double")]))
@@ -127,7 +130,8 @@ def _cosimulate(fmus, precision: str, duration: float, tune=None):
     tau_c, tau_p = ctrl.vec("tau", n), plant.vec("tau", n)
     limits = sc.plant.torque_limits
     steps = int(round(duration / sc.ts))
-    log = {"q": [], "x": [], "tau": [], "flags": []}
+    log = {"q": [], "x": [], "tau": [], "flags": [], "a_d_hat": []}
+    est = ctrl.vec("a_d_hat", len(pkg.a_d_names))
     for k in range(steps):
         t = k * sc.ts
         if tune is not None:
@@ -143,6 +147,7 @@ def _cosimulate(fmus, precision: str, duration: float, tune=None):
         log["x"].append(y[2 * n:2 * n + m])
         log["tau"].append(tau)
         log["flags"].append(ctrl.fmu.getInteger([ctrl.vr["flags"]])[0])
+        log["a_d_hat"].append(ctrl.fmu.getReal(est))
         plant.fmu.setReal(tau_p, list(tau))
         plant.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=sc.ts)
     for s in (plant, ctrl):
@@ -186,6 +191,28 @@ def test_a_gain_is_tunable_between_steps_and_a_fixed_parameter_is_not(fmus):
 
     with pytest.raises(FMICallException, match="fmi2SetReal failed"):
         _cosimulate(fmus, "double", 0.05, fixed)
+
+
+def test_a_matrix_scale_tunes_the_matrix_it_multiplies(fmus):
+    """K_scale = 2 and Gamma_d_scale = 0 from 1 s on: the torques part from the run
+    without from there (not before), the estimates hold still from there, and a negative
+    scale stops the FMU with a message."""
+    def scaled(k, ctrl):
+        if k == 200:
+            ctrl.fmu.setReal([ctrl.vr["K_scale"], ctrl.vr["Gamma_d_scale"]], [2.0, 0.0])
+
+    a = _cosimulate(fmus, "double", 1.5, scaled)
+    base = _cosimulate(fmus, "double", 1.5)
+    assert np.array_equal(a["tau"][:200], base["tau"][:200])
+    assert np.max(np.abs(a["tau"][201:] - base["tau"][201:])) > 1e-6
+    assert np.all(a["a_d_hat"][201:] == a["a_d_hat"][201])
+
+    def refused(k, ctrl):
+        if k == 3:
+            ctrl.fmu.setReal([ctrl.vr["K_scale"]], [-1.0])
+
+    with pytest.raises(FMICallException, match="fmi2DoStep failed"):
+        _cosimulate(fmus, "double", 0.05, refused)
 
 
 def test_the_controller_refuses_a_step_that_is_not_its_period(fmus):
@@ -362,13 +389,14 @@ def test_initialisation_names_what_the_controller_refuses(fmus, capsys, name, va
     assert needle in capsys.readouterr().out
 
 
-def test_a_tuned_gain_that_is_not_positive_definite_is_refused_mid_run(fmus, capsys):
+def test_a_matrix_set_mid_run_is_refused_its_scale_is_not(fmus, capsys):
+    """K is fixed in step mode (a -5 I set there once ran): setting its entries mid-run
+    is refused by setReal, naming why; its scale is the tunable (tested above)."""
     def tune(k, ctrl):
         if k == 5:
             names = sorted((v for v in ctrl.vr if v.startswith("K[")), key=ctrl.vr.get)
             ctrl.fmu.setReal([ctrl.vr[v] for v in names], _diagonal(3, -5.0))
 
-    with pytest.raises(FMICallException, match="fmi2DoStep failed"):
+    with pytest.raises(FMICallException, match="fmi2SetReal failed"):
         _cosimulate(fmus, "double", 0.1, tune)
-    assert "the controller rejected the new gains: K is not symmetric positive definite" \
-        in capsys.readouterr().out
+    assert "a fixed parameter is set before initialisation only" in capsys.readouterr().out
