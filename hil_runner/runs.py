@@ -28,6 +28,7 @@ from .report import exports, figures, tables
 from .report.metrics import summarise
 from .report.output import drawn, save_json, signals_deferred, write_run
 from .scenario import Scenario
+from .scenario.definitions import PYTHON_HOLDS
 from .task_error import pose_error
 
 LOOPS = ("auto", "c", "python")
@@ -83,8 +84,7 @@ class Builds:
         else:
             engine_only = unmodeled.engine_only(kind)
             if engine_only:
-                held = " or --plant python" if \
-                    set(engine_only) <= {"armature", "actuator_lag"} else ""
+                held = " or --plant python" if set(engine_only) <= set(PYTHON_HOLDS) else ""
                 raise RunnerError(
                     f"{sc.path}: plant.unmodeled.{engine_only[0]} is not modelled by the "
                     f"{'compiled' if kind == 'c' else 'numpy'} plant: run with --plant "
@@ -93,11 +93,14 @@ class Builds:
             if kind == "c":
                 step = self._get(("plant", str(pkg.path), kind, sc.ts),
                                  lambda: PlantStep(pkg, sc.ts, self.build_dir))
-            else:  # plant.py holds the armature and the lag: a plant for each
+            else:  # plant.py holds the armature, damping, stops and lag: a plant for each
                 arm, lag = np.asarray(unmodeled.armature, float), unmodeled.actuator_lag
-                step = self._get(("plant", str(pkg.path), kind, sc.ts, repr(arm), lag),
+                damp, stops = np.asarray(unmodeled.damping, float), unmodeled.stops
+                step = self._get(("plant", str(pkg.path), kind, sc.ts, repr(arm), lag,
+                                  repr(damp), stops),
                                  lambda: pyloop.PythonPlant(pkg, sc.ts, armature=arm,
-                                                            lag=lag))
+                                                            lag=lag, damping=damp,
+                                                            stops=stops))
                 step.applied = np.zeros(pkg.n)  # every run starts with the actuator at rest
         step.payload_delta = sc.plant.payload_delta
         return step

@@ -466,15 +466,18 @@ def payload_gravity(q):
     return out
 
 
-def forward_dynamics(q, qd, tau, payload_delta=0.0, armature=None):
+def forward_dynamics(q, qd, tau, payload_delta=0.0, armature=None, external=None):
     """q_ddot = M(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd)), with payload_delta kg added
     to the payload (a point mass: its terms are linear in the mass) and, where given,
-    each joint's rotor inertia ``armature`` added to M's diagonal (what the model lacks:
-    a scenario's plant.unmodeled.armature)."""
+    each joint's rotor inertia ``armature`` added to M's diagonal and the joint torque
+    ``external(q, qd, M)`` added to tau (what the model lacks: a scenario's
+    plant.unmodeled armature, damping and joint stops)."""
     q, qd, tau = (np.asarray(a, dtype=float) for a in (q, qd, tau))
     M, C, G = mass_matrix(q), coriolis(q, qd), gravity(q)
     if armature is not None:
         M = M + np.diag(np.broadcast_to(np.asarray(armature, dtype=float), (N,)))
+    if external is not None:
+        tau = tau + external(q, qd, M)
     if payload_delta:
         M = M + payload_delta * payload_mass_matrix(q)
         C = C + payload_delta * payload_coriolis(q, qd)
@@ -483,11 +486,11 @@ def forward_dynamics(q, qd, tau, payload_delta=0.0, armature=None):
     return np.linalg.solve(M, rhs[..., None])[..., 0]
 
 
-def derivative(x, tau, payload_delta=0.0, armature=None):
+def derivative(x, tau, payload_delta=0.0, armature=None, external=None):
     """State derivative of x = [q, qd] under the torque tau."""
     q, qd = x[..., :N], x[..., N:]
-    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta, armature)],
-                          axis=-1)
+    return np.concatenate([qd, forward_dynamics(q, qd, tau, payload_delta, armature,
+                                                external)], axis=-1)
 
 
 # The explicit Runge-Kutta methods by order: (rows of A (a_ij, j < i), weights b)
@@ -522,13 +525,14 @@ METHODS = {
 
 
 def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None,
-         torque=None):
+         torque=None, external=None):
     """x = [q, qd] after ts seconds of constant tau (zero-order hold), in ``substeps``
     equal steps of the explicit Runge-Kutta method of ``order`` (METHODS).
 
     ``torque``: where given, the torque as a function of the time since the period
     began, evaluated at every stage instead of the constant tau (an actuator that lags
-    the command: a scenario's plant.unmodeled.actuator_lag).
+    the command: a scenario's plant.unmodeled.actuator_lag). ``external``: a joint torque
+    of the state added at every stage (forward_dynamics).
 
     The compiled plant_substep kernels of plant_step.c integrate the same way; the two
     agree to rounding.
@@ -541,6 +545,6 @@ def step(x, tau, ts, substeps=10, payload_delta=0.0, order=4, armature=None,
         for row in A:
             inc = sum((a * kj for a, kj in zip(row, k) if a), np.zeros_like(x))
             u = tau if torque is None else torque((j + sum(row)) * h)
-            k.append(derivative(x + h * inc, u, payload_delta, armature))
+            k.append(derivative(x + h * inc, u, payload_delta, armature, external))
         x = x + h * sum(bi * ki for bi, ki in zip(b, k) if bi)
     return x

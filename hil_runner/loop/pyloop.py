@@ -38,17 +38,28 @@ from .record import (
     non_finite_reason,
 )
 
+STOP_STIFFNESS = 0.5  # a stop's natural frequency times the substep (RK4 holds it well)
+
 
 class PythonPlant:
     """plant.py's step and sensors over one period ``ts`` (bound when built): the
-    readable reference path, with the method and substeps of ``plant_integration``;
-    ``armature``: rotor inertia per joint added to M (plant.unmodeled.armature, which
-    this plant holds as the MuJoCo plant does)."""
+    readable reference path, with the method and substeps of ``plant_integration``.
+    What the model lacks, as the MuJoCo plant holds it (plant.unmodeled): ``armature``,
+    rotor inertia per joint added to M; ``damping``, viscous friction beyond the spec's;
+    ``stops``, each limited joint held at its position limits by a critically damped
+    spring-damper (``stop_torque``); ``lag``, a first-order actuator."""
 
     def __init__(self, pkg: Package, ts: float, payload_delta: float = 0.0,
-                 armature: np.ndarray | None = None, lag: float = 0.0):
+                 armature: np.ndarray | None = None, lag: float = 0.0,
+                 damping: np.ndarray | None = None, stops: bool = False):
         self.plant, self.ts, self.payload_delta = pkg.plant, ts, payload_delta
         self.integration = plant_integration(pkg, ts)
+        self.damping = None if damping is None or not np.any(damping) else \
+            np.broadcast_to(np.asarray(damping, float), (pkg.n,)).copy()
+        limits = [j["position_limits"] for j in pkg.manifest["joints"]] if stops else []
+        self.limits = None if not any(limits) else (
+            np.array([lim[0] if lim else -np.inf for lim in limits], float),
+            np.array([lim[1] if lim else np.inf for lim in limits], float))
         self.armature = None if armature is None or not np.any(armature) else \
             np.asarray(armature, float)
         self.lag = float(lag)
@@ -56,9 +67,12 @@ class PythonPlant:
             order, steps = self.integration
             self.integration = (4, max(steps, math.ceil(ts / min(RK4.max_step, lag / 4))))
         self.applied = np.zeros(pkg.n)  # the lagging actuator's torque (its filter state)
+        order, steps = self.integration
+        self.omega_stop = STOP_STIFFNESS * steps / ts  # rad/s: the stops' frequency
         takes = inspect.signature(pkg.plant.step).parameters
         for name, given in (("armature", self.armature is not None),
-                            ("torque", self.lag > 0)):
+                            ("torque", self.lag > 0),
+                            ("external", self.damping is not None or self.limits is not None)):
             if given and name not in takes:
                 raise RunnerError(f"{pkg.path}/plant.py takes no {name} (made before "
                                   "codegen's plant.py did): regenerate the package")
@@ -67,6 +81,8 @@ class PythonPlant:
         p = self.plant
         order, substeps = integration
         extra = {} if self.armature is None else {"armature": self.armature}
+        if self.damping is not None or self.limits is not None:
+            extra["external"] = self.external
         if self.lag > 0 and h > 0:
             # the filter d a/dt = (tau - a) / T solved exactly over the period: the
             # torque each Runge-Kutta stage sees, the state carried to the next period
@@ -78,6 +94,14 @@ class PythonPlant:
         q, qd = nxt[: p.N], nxt[p.N:]
         return nxt, p.fk(q), p.jacobian(q) @ qd
 
+    def external(self, q, qd, M):
+        """The joint torque of what the model lacks: the extra damping, and the stops."""
+        out = np.zeros_like(q) if self.damping is None else -self.damping * qd
+        if self.limits is not None:
+            out = out + stop_torque(q, qd, np.diagonal(M, axis1=-2, axis2=-1),
+                                    *self.limits, self.omega_stop)
+        return out
+
     def __call__(self, state, tau):
         """state after one period under constant tau, and the task x, x_dot there."""
         return self._step(state, tau, self.ts, self.integration)
@@ -85,6 +109,20 @@ class PythonPlant:
     def sense(self, state):
         """x, x_dot of ``state`` (through a step of length zero, as the C plant)."""
         return self._step(state, np.zeros(self.plant.N), 0.0, ZERO_STEP)
+
+
+def stop_torque(q, qd, m, lo, hi, omega):
+    """A joint past a limit is pushed back by a critically damped spring-damper, one
+    sided (it pushes, never pulls): tau = -m (omega^2 e + 2 omega qd), e the depth past
+    the limit, m the joint's own inertia M_ii(q), none while it is within its limits.
+    So a stop behaves alike on a wrist and a shoulder: a second-order return at
+    ``omega`` (docs/scenario.md, plant.unmodeled.joint_limits)."""
+    above, below = q - hi, q - lo
+    past = np.where(above > 0, above, np.where(below < 0, below, 0.0))
+    push = -m * (omega * omega * past + 2.0 * omega * qd)
+    # one sided: a joint leaving the stop is not held back by the damper
+    return np.where(past > 0, np.minimum(push, 0.0), np.where(past < 0,
+                                                             np.maximum(push, 0.0), 0.0))
 
 
 class Sensors:

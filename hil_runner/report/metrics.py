@@ -77,7 +77,7 @@ def range_warnings(pkg: Package, scenario: Scenario, t: np.ndarray, q: np.ndarra
     how far, and what models the stops."""
     u = getattr(scenario.plant, "unmodeled", None)
     if u is not None and u.stops:
-        return []  # MuJoCo's limit constraints held them (a little softly)
+        return []  # the stops held them (MuJoCo's constraints or plant.py's, a little softly)
     out = []
     for i, j in enumerate(pkg.manifest["joints"]):
         lim = j.get("position_limits")
@@ -90,8 +90,8 @@ def range_warnings(pkg: Package, scenario: Scenario, t: np.ndarray, q: np.ndarra
             unit = "m" if j["type"] == "prismatic" else "rad"
             out.append(f"joint {j['name']} left its position limits [{lo:g}, {hi:g}] {unit} "
                        f"at t = {float(t[past[0]]):.3g} s (reached {worst:.4g} {unit}): this "
-                       "plant has no stops; --plant mujoco with plant.unmodeled.joint_limits: "
-                       "stops models them")
+                       "plant has no stops; plant.unmodeled.joint_limits: stops with --plant "
+                       "python or --plant mujoco models them")
     return out
 
 

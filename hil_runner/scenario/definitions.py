@@ -105,6 +105,10 @@ class Contact:
     radius: float = 0.01
 
 
+# what plant.py (--plant python) holds of plant.unmodeled, as the MuJoCo plant does
+PYTHON_HOLDS = ("armature", "actuator_lag", "damping", "joint_limits")
+
+
 @dataclass(frozen=True)
 class Unmodeled:
     """What the plant adds that the controller's model lacks (plant.unmodeled). Only
@@ -137,12 +141,12 @@ class Unmodeled:
 
     def engine_only(self, plant: str = "c") -> list[str]:
         """The items set here that ``plant`` ("c" or "python") does not model: all but
-        the delay (the loop's) on the compiled plant; plant.py holds the armature and
-        the actuator lag too."""
-        held = ("armature", "actuator_lag") if plant == "python" else ()
+        the delay (the loop's) on the compiled plant; plant.py holds the armature, the
+        extra damping, the joint stops and the actuator lag too."""
+        held = PYTHON_HOLDS if plant == "python" else ()
         out = [k for k in ("armature", "damping", "frictionloss")
                if k not in held and np.any(np.asarray(getattr(self, k)) != 0)]
-        out += ["joint_limits"] if self.stops else []
+        out += ["joint_limits"] if self.stops and "joint_limits" not in held else []
         out += ["actuator_lag"] if self.actuator_lag and "actuator_lag" not in held else []
         out += ["contact"] if self.contact is not None else []
         return out
