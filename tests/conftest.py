@@ -248,3 +248,17 @@ def snapped_urdf(urdf: str) -> str:
         return f'rpy="{" ".join(out)}"'
 
     return re.sub(r'rpy="([^"]*)"', snap, urdf)
+
+
+# the PUMA with no gravity compensation and no gains to speak of: it falls onto (or past)
+# its joints' limits (tests of joint stops on the numpy and the MuJoCo plant)
+FALLING_PUMA = """name: fall
+ts: 0.005
+duration: 2.0
+trajectory: {type: circle, axes: [x, z], center: [0.5, 0.3], radius: 0.01, omega: 1.0,
+             hold: {y: 0.1}}
+initial_state: {q: [0.0, -0.5, 0.0, 0.0, 0.0, 0.0], q_dot: [0, 0, 0, 0, 0, 0]}
+estimates: {a_d: {scale: 0.01}}
+gains: {rv: {K: 1.0e-9, Gamma_k: 0, Gamma_d: 0, alpha: 1.0, beta: 1.0}}
+stop: {position_error: 100.0}
+"""

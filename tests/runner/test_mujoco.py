@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import FALLING_PUMA as FALL
 from conftest import ROOT, example_robot_urdf, ur5_pose_package, ur5_urdf
 
 from generator.cli import main as codegen
@@ -466,16 +467,6 @@ def test_the_numpy_plant_holds_the_actuator_lag_as_mujoco_does(tmp_path, build):
     assert apart < 5e-6 and float(np.max(np.abs(got["python"] - plain))) > 100 * apart
 
 
-FALL = """name: fall
-ts: 0.005
-duration: 2.0
-trajectory: {type: circle, axes: [x, z], center: [0.5, 0.3], radius: 0.01, omega: 1.0,
-             hold: {y: 0.1}}
-initial_state: {q: [0.0, -0.5, 0.0, 0.0, 0.0, 0.0], q_dot: [0, 0, 0, 0, 0, 0]}
-estimates: {a_d: {scale: 0.01}}
-gains: {rv: {K: 1.0e-9, Gamma_k: 0, Gamma_d: 0, alpha: 1.0, beta: 1.0}}
-stop: {position_error: 100.0}
-"""
 
 
 def test_a_joint_past_its_limits_is_said_and_stops_hold_it(tmp_path):

@@ -10,6 +10,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import FALLING_PUMA as FALL
 from conftest import ROOT
 
 from hil_runner.cli import main
@@ -17,17 +18,6 @@ from hil_runner.loop.pyloop import PythonPlant, stop_torque
 from hil_runner.package import load_package
 
 PUMA = ROOT / "generated" / "puma560"
-# the PUMA without gravity compensation: it falls (as tests/runner/test_mujoco.py's FALL)
-FALL = """name: fall
-ts: 0.005
-duration: 2.0
-trajectory: {type: circle, axes: [x, z], center: [0.5, 0.3], radius: 0.01, omega: 1.0,
-             hold: {y: 0.1}}
-initial_state: {q: [0.0, -0.5, 0.0, 0.0, 0.0, 0.0], q_dot: [0, 0, 0, 0, 0, 0]}
-estimates: {a_d: {scale: 0.01}}
-gains: {rv: {K: 1.0e-9, Gamma_k: 0, Gamma_d: 0, alpha: 1.0, beta: 1.0}}
-stop: {position_error: 100.0}
-"""
 
 
 def test_the_stop_pushes_past_a_limit_and_never_pulls():
