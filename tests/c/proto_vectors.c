@@ -9,20 +9,20 @@
 
 #include "protocol.h"
 
-static uint16_t in[4 * PROTO_MAX_ENCODED], out[4 * PROTO_MAX_ENCODED];
+static proto_octet_t in[4 * PROTO_MAX_ENCODED], out[4 * PROTO_MAX_ENCODED];
 
-static uint16_t unhex(const char* s, uint16_t* dst) {
+static uint16_t unhex(const char* s, proto_octet_t* dst) {
   uint16_t n = 0;
   while (s[0] && s[1] && s[0] != '\n') {
     unsigned v;
     sscanf(s, "%2x", &v);
-    dst[n++] = (uint16_t)v;
+    dst[n++] = (proto_octet_t)v;
     s += 2;
   }
   return n;
 }
 
-static void put_hex(const uint16_t* p, long n) {
+static void put_hex(const proto_octet_t* p, long n) {
   long i;
   for (i = 0; i < n; ++i) printf("%02X", p[i] & 0xFFu);
   printf("\n");

@@ -9,7 +9,7 @@
 
 static uint32_t clock_us;
 
-void hal_send(const uint16_t* octets, uint16_t len) {
+void hal_send(const proto_octet_t* octets, uint16_t len) {
   (void)octets;
   (void)len;
 }

@@ -80,7 +80,7 @@ static unsigned next_random(void) {
   return (rng_state >> 16) & 0x7FFFu;
 }
 
-void hal_send(const uint16_t* octets, uint16_t len) {
+void hal_send(const proto_octet_t* octets, uint16_t len) {
   unsigned char buf[PROTO_MAX_TX_ENCODED];  /* replies only: the largest the firmware sends */
   uint16_t i;
   size_t done = 0;

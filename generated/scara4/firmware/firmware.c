@@ -18,11 +18,11 @@ static scara4_float_ctrl_t ctrl;
 static scara4_float_ctrl_config_t cfg;
 static proto_rx_t rx;
 /* a reply: its payload, its frame, its encoding, each the size of the largest reply */
-static uint16_t payload[PROTO_MAX_TX_PAYLOAD];
-static uint16_t tx_frame[PROTO_MAX_TX_FRAME];
-static uint16_t tx[PROTO_MAX_TX_ENCODED];
+static proto_octet_t payload[PROTO_MAX_TX_PAYLOAD];
+static proto_octet_t tx_frame[PROTO_MAX_TX_FRAME];
+static proto_octet_t tx[PROTO_MAX_TX_ENCODED];
 /* the replies to the last measurement, resent verbatim when it arrives again */
-static uint16_t cache[2][PROTO_MAX_TX_ENCODED];
+static proto_octet_t cache[2][PROTO_MAX_TX_ENCODED];
 static uint16_t cache_len[2];
 static uint32_t stats[FW_N_STATS];
 /* the safe torque of the watchdog and of a processor fault (static: all zero) */
@@ -395,7 +395,7 @@ static void stats_reply(uint16_t seq) {
 
 /* a received frame, decoded where it was received (rx.buf) and read there: replies are
  * built in their own buffers */
-static void handle(uint16_t* frame, uint16_t len) {
+static void handle(proto_octet_t* frame, uint16_t len) {
   proto_frame_t f;
   int32_t dlen = proto_cobs_decode(frame, len, frame, PROTO_MAX_FRAME);
   int rc;
@@ -515,7 +515,7 @@ void fw_receive(uint16_t octet) {
   frame_end(proto_rx_push(&rx, octet));
 }
 
-uint32_t fw_receive_ring(const volatile uint16_t* ring, uint32_t mask, uint32_t tail,
+uint32_t fw_receive_ring(const volatile proto_octet_t* ring, uint32_t mask, uint32_t tail,
                          uint32_t head) {
   int r;
   do {

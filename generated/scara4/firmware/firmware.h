@@ -6,9 +6,10 @@
 
 #include <stdint.h>
 #include "../controller_float.h"
+#include "protocol.h"
 
 /* what the HAL provides */
-void hal_send(const uint16_t* octets, uint16_t len); /* octets (0..255), one per uint16_t */
+void hal_send(const proto_octet_t* octets, uint16_t len); /* octets (0..255) */
 uint32_t hal_time_us(void);                          /* monotonic, wraps */
 void hal_apply_torque(const float* tau, uint16_t n); /* actuators (no-op on the host) */
 void hal_heartbeat(void);                            /* toggled every tick */
@@ -66,7 +67,7 @@ uint16_t fw_boot_config(const scara4_float_ctrl_config_t* cfg);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
 /* the octets of a ring buffer, ring[tail & mask] up to ring[head - 1], as fw_receive
  * takes them one by one; returns the new tail (head) */
-uint32_t fw_receive_ring(const volatile uint16_t* ring, uint32_t mask, uint32_t tail,
+uint32_t fw_receive_ring(const volatile proto_octet_t* ring, uint32_t mask, uint32_t tail,
                          uint32_t head);
 void fw_tick(uint32_t now_us);     /* every control period: step (tick-driven), watchdog,
                                       heartbeat */

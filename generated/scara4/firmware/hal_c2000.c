@@ -59,7 +59,7 @@ void hal_fault_record(uint32_t out[FW_FAULT_WORDS]) {
 /* the drivers' enable or an ePWM trip zone goes here on a board with actuators */
 void hal_safe_state(void) {}
 
-void hal_send(const uint16_t* octets, uint16_t len) {
+void hal_send(const proto_octet_t* octets, uint16_t len) {
   uint16_t i;
   for (i = 0; i < len; ++i) SCI_writeCharBlockingFIFO(SCIA_BASE, octets[i] & 0xFFu);
 }

@@ -132,7 +132,7 @@ void USART1_IRQHandler(void);
  * handler finds all of it from one address (one literal load, not five) */
 static volatile struct {
   uint32_t head, tail, lost, frames;
-  uint16_t octets[RING];
+  proto_octet_t octets[RING];
 } rxr;
 static uint32_t frames_taken;
 static volatile struct {
@@ -236,7 +236,7 @@ void SysTick_Handler(void) {
 static void ring_push(uint16_t octet) {
   uint32_t head = rxr.head; /* only the interrupt moves it */
   if (head - rxr.tail < RING) {
-    rxr.octets[head & (RING - 1u)] = octet;
+    rxr.octets[head & (RING - 1u)] = (proto_octet_t)octet;
     rxr.head = head + 1u;
     if (octet == 0u) {
       rxr.frames++;
@@ -315,7 +315,7 @@ __attribute__((section(".isr_vector"), used)) static const vector_t vectors[16 +
     USART1_IRQHandler};
 
 
-void hal_send(const uint16_t* octets, uint16_t len) {
+void hal_send(const proto_octet_t* octets, uint16_t len) {
   uint16_t i;
   /* no interrupt will run (a fault, or the USART has no TXE interrupt):
    * what is queued, then these, polled */

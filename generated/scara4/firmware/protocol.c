@@ -40,7 +40,7 @@ static const uint16_t PROTO_CRC_TABLE[256] = {
   0x6E17u, 0x7E36u, 0x4E55u, 0x5E74u, 0x2E93u, 0x3EB2u, 0x0ED1u, 0x1EF0u
 };
 
-uint16_t proto_crc16(const uint16_t* octets, uint16_t len) {
+uint16_t proto_crc16(const proto_octet_t* octets, uint16_t len) {
   uint16_t crc = 0xFFFFu, i;
   for (i = 0; i < len; ++i) {
     crc = (uint16_t)((uint16_t)(crc << 8) ^
@@ -51,19 +51,19 @@ uint16_t proto_crc16(const uint16_t* octets, uint16_t len) {
 
 /* COBS: each 0x00 is replaced by the distance to the next one; a code 0xFF marks a run of
  * 254 non-zero octets. Output ends with the 0x00 delimiter. */
-uint16_t proto_cobs_encode(const uint16_t* in, uint16_t len, uint16_t* out) {
+uint16_t proto_cobs_encode(const proto_octet_t* in, uint16_t len, proto_octet_t* out) {
   uint16_t read = 0, write = 1, code_at = 0, code = 1;
   while (read < len) {
     if ((in[read] & 0xFFu) == 0) {
-      out[code_at] = code;
+      out[code_at] = (proto_octet_t)code;
       code = 1;
       code_at = write++;
       read++;
     } else {
-      out[write++] = in[read++] & 0xFFu;
+      out[write++] = (proto_octet_t)(in[read++] & 0xFFu);
       code++;
       if (code == 0xFFu) {
-        out[code_at] = code;
+        out[code_at] = (proto_octet_t)code;
         code = 1;
         if (read == len) { /* a full block ends the input: no empty block after it */
           out[write++] = 0;
@@ -73,7 +73,7 @@ uint16_t proto_cobs_encode(const uint16_t* in, uint16_t len, uint16_t* out) {
       }
     }
   }
-  out[code_at] = code;
+  out[code_at] = (proto_octet_t)code;
   out[write++] = 0;
   return write;
 }
@@ -82,21 +82,22 @@ uint16_t proto_cobs_encode(const uint16_t* in, uint16_t len, uint16_t* out) {
  * PROTO_E_COBS; never writes past cap. out may be in itself: each block's code octet
  * is read and not written, so every octet is read before its place is overwritten (the
  * firmware decodes where it received, keeping one CONFIG-sized buffer, not two) */
-int32_t proto_cobs_decode(const uint16_t* in, uint16_t len, uint16_t* out, uint16_t cap) {
+int32_t proto_cobs_decode(const proto_octet_t* in, uint16_t len, proto_octet_t* out,
+                          uint16_t cap) {
   uint16_t read = 0, write = 0, i;
   while (read < len) {
-    uint16_t code = in[read] & 0xFFu;
+    uint16_t code = (uint16_t)(in[read] & 0xFFu);
     /* a block is its code octet and code - 1 data octets, all inside the input */
     if (code == 0 || (uint32_t)read + code > len) {
       return PROTO_E_COBS;
     }
     read++;
     for (i = 1; i < code; ++i) {
-      uint16_t o = in[read++] & 0xFFu;
+      uint16_t o = (uint16_t)(in[read++] & 0xFFu);
       if (o == 0 || write >= cap) {
         return PROTO_E_COBS;
       }
-      out[write++] = o;
+      out[write++] = (proto_octet_t)o;
     }
     if (code != 0xFFu && read < len) {
       if (write >= cap) {
@@ -108,23 +109,23 @@ int32_t proto_cobs_decode(const uint16_t* in, uint16_t len, uint16_t* out, uint1
   return (int32_t)write;
 }
 
-void proto_put_u16(uint16_t* p, uint16_t v) {
-  p[0] = (uint16_t)(v & 0xFFu);
-  p[1] = (uint16_t)((v >> 8) & 0xFFu);
+void proto_put_u16(proto_octet_t* p, uint16_t v) {
+  p[0] = (proto_octet_t)(v & 0xFFu);
+  p[1] = (proto_octet_t)((v >> 8) & 0xFFu);
 }
 
-uint16_t proto_get_u16(const uint16_t* p) {
+uint16_t proto_get_u16(const proto_octet_t* p) {
   return (uint16_t)((p[0] & 0xFFu) | (uint16_t)((p[1] & 0xFFu) << 8));
 }
 
-void proto_put_u32(uint16_t* p, uint32_t v) {
-  p[0] = (uint16_t)(v & 0xFFu);
-  p[1] = (uint16_t)((v >> 8) & 0xFFu);
-  p[2] = (uint16_t)((v >> 16) & 0xFFu);
-  p[3] = (uint16_t)((v >> 24) & 0xFFu);
+void proto_put_u32(proto_octet_t* p, uint32_t v) {
+  p[0] = (proto_octet_t)(v & 0xFFu);
+  p[1] = (proto_octet_t)((v >> 8) & 0xFFu);
+  p[2] = (proto_octet_t)((v >> 16) & 0xFFu);
+  p[3] = (proto_octet_t)((v >> 24) & 0xFFu);
 }
 
-uint32_t proto_get_u32(const uint16_t* p) {
+uint32_t proto_get_u32(const proto_octet_t* p) {
   return (uint32_t)(p[0] & 0xFFu) | ((uint32_t)(p[1] & 0xFFu) << 8) |
          ((uint32_t)(p[2] & 0xFFu) << 16) | ((uint32_t)(p[3] & 0xFFu) << 24);
 }
@@ -137,34 +138,34 @@ typedef union {
 
 typedef char proto_check_float_is_32_bits[(sizeof(float) == sizeof(uint32_t)) ? 1 : -1];
 
-void proto_put_f32(uint16_t* p, float v) {
+void proto_put_f32(proto_octet_t* p, float v) {
   proto_f32_bits_t b;
   b.f = v;
   proto_put_u32(p, b.u);
 }
 
-float proto_get_f32(const uint16_t* p) {
+float proto_get_f32(const proto_octet_t* p) {
   proto_f32_bits_t b;
   b.u = proto_get_u32(p);
   return b.f;
 }
 
-uint16_t proto_build(uint16_t type, uint16_t seq, const uint16_t* payload, uint16_t len,
-                     uint16_t* frame) {
+uint16_t proto_build(uint16_t type, uint16_t seq, const proto_octet_t* payload, uint16_t len,
+                     proto_octet_t* frame) {
   uint16_t i, crc;
   frame[0] = PROTO_VERSION;
-  frame[1] = (uint16_t)(type & 0xFFu);
+  frame[1] = (proto_octet_t)(type & 0xFFu);
   proto_put_u16(frame + 2, seq);
   proto_put_u16(frame + 4, len);
   for (i = 0; i < len; ++i) {
-    frame[PROTO_HEADER + i] = (uint16_t)(payload[i] & 0xFFu);
+    frame[PROTO_HEADER + i] = (proto_octet_t)(payload[i] & 0xFFu);
   }
   crc = proto_crc16(frame, (uint16_t)(PROTO_HEADER + len));
   proto_put_u16(frame + PROTO_HEADER + len, crc);
   return (uint16_t)(PROTO_HEADER + len + PROTO_CRC);
 }
 
-int proto_parse(const uint16_t* frame, uint16_t len, proto_frame_t* out) {
+int proto_parse(const proto_octet_t* frame, uint16_t len, proto_frame_t* out) {
   uint16_t body;
   if (len < PROTO_HEADER + PROTO_CRC) {
     return PROTO_E_SHORT;
@@ -176,8 +177,8 @@ int proto_parse(const uint16_t* frame, uint16_t len, proto_frame_t* out) {
   if ((frame[0] & 0xFFu) != PROTO_VERSION) {
     return PROTO_E_VERSION;
   }
-  out->version = frame[0] & 0xFFu;
-  out->type = frame[1] & 0xFFu;
+  out->version = (uint16_t)(frame[0] & 0xFFu);
+  out->type = (uint16_t)(frame[1] & 0xFFu);
   out->seq = proto_get_u16(frame + 2);
   out->length = proto_get_u16(frame + 4);
   if ((uint32_t)out->length + PROTO_HEADER != body || out->length > PROTO_MAX_PAYLOAD)
@@ -193,7 +194,7 @@ void proto_rx_init(proto_rx_t* rx) {
 
 /* one loop for a ring's octets: a board's receive path costs a few cycles an octet, not
  * a call */
-int proto_rx_take(proto_rx_t* rx, const volatile uint16_t* ring, uint32_t mask,
+int proto_rx_take(proto_rx_t* rx, const volatile proto_octet_t* ring, uint32_t mask,
                   uint32_t* tail, uint32_t head) {
   uint32_t t = *tail;
   uint16_t len = rx->len;
@@ -212,7 +213,7 @@ int proto_rx_take(proto_rx_t* rx, const volatile uint16_t* ring, uint32_t mask,
     } else if (len >= PROTO_MAX_ENCODED) {
       rx->overflow = 1;
     } else {
-      rx->buf[len] = octet;
+      rx->buf[len] = (proto_octet_t)octet;
       len++;
     }
   }
@@ -222,6 +223,7 @@ int proto_rx_take(proto_rx_t* rx, const volatile uint16_t* ring, uint32_t mask,
 }
 
 int proto_rx_push(proto_rx_t* rx, uint16_t octet) {
+  proto_octet_t one = (proto_octet_t)(octet & 0xFFu);
   uint32_t tail = 0u;
-  return proto_rx_take(rx, &octet, 0u, &tail, 1u);
+  return proto_rx_take(rx, &one, 0u, &tail, 1u);
 }

@@ -353,7 +353,8 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     largest by far: 24 KiB of the PUMA's RAM for replies of at most a few hundred octets.
     Read from the linked image's symbols: each is the size of the largest frame the
     firmware sends (from the manifest's payload sizes), and the receive side holds one
-    whole CONFIG, encoded, and decodes it there (no second CONFIG-sized buffer)."""
+    whole CONFIG, encoded, and decodes it there (no second CONFIG-sized buffer), each at
+    one octet a byte (proto_octet_t is uint8_t where the part has one)."""
     need_tool("arm-none-eabi-nm", "the cross toolchain's nm (gcc-arm-none-eabi)")
     pkg = load_package(PUMA)
     sizes = pkg.manifest["protocol"]["payload_octets"]
@@ -369,7 +370,7 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
         parts = line.split()
         if len(parts) == 4 and parts[2] in "bBdD":
             symbols[parts[3]] = int(parts[1], 16)
-    octet = 2  # one uint16_t an octet on every target (C28x has no 8-bit type)
+    octet = 1  # proto_octet_t: uint8_t on a byte-addressed part (uint16_t on a C28x)
     assert symbols["payload"] == octet * sent
     assert symbols["tx_frame"] == octet * frame
     assert symbols["tx"] == octet * encoded
@@ -377,10 +378,12 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
     config_frame = 6 + sizes["CONFIG"] + 2
     config_encoded = config_frame + config_frame // 254 + 2
     assert "frame" not in symbols
-    # rx: its buffer, then its length and overflow flag (uint16_t each)
-    assert symbols["rx"] == octet * config_encoded + 4
-    big = [name for name, size in symbols.items() if size >= octet * config_frame]
-    assert big == ["rx"], big
+    # rx: its buffer, then its length and overflow flag (uint16_t each, 2-aligned)
+    assert symbols["rx"] == config_encoded + config_encoded % 2 + 4
+    # no other buffer of octets holds a CONFIG frame (the controller's state may be larger)
+    big = [name for name in ("payload", "tx_frame", "tx", "cache", "rxr")
+           if symbols[name] >= octet * config_frame]
+    assert big == [], big
 
 
 def _symbol_range(elf, name: str) -> tuple[int, int]:
