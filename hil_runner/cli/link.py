@@ -199,6 +199,17 @@ def _echo_cycles(cycles: dict | None, ts: float) -> None:
                    f"{ts * 1e3:g} ms holds at {mhz:g} MHz", err=True)
 
 
+def _echo_board_time(ft: dict | None) -> None:
+    """The board's own timing of its work a period (firmware_time)."""
+    if not ft:
+        return
+    click.echo(f"  on the {'host' if ft['tick_hz'] == 1_000_000_000 else 'board'}: the "
+               f"whole firmware {ft['period_us_mean']:.1f} us a period (worst "
+               f"{ft['period_us_max']:.1f} us) = {100 * ft['share_of_period_mean']:.2f} % of "
+               f"Ts, {ft['period_ticks_mean']:.0f} ticks at {ft['tick_hz'] / 1e6:g} MHz; "
+               f"{ft['overruns']} overruns")
+
+
 def _ms(octets: int, baud: int) -> str:
     from contract.manifest import BITS_PER_OCTET
 
@@ -301,6 +312,10 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
         "requested_faults": lr.faults, **remote.latency_summary()}}
     if fw_log.strip():
         extra["link"]["firmware_log"] = fw_log.strip().splitlines()[-1]
+    if lr.target is None:  # a board (or the host): its ticks are time, or cycles
+        from ..link.remote import firmware_time
+
+        extra["link"]["firmware_time"] = firmware_time(fw_stats, sc.ts)
     if lr.target is not None:
         from ..link import qemu
 
@@ -320,6 +335,7 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
                    f"{fw_stats['steps']}, CRC errors {fw_stats['rx_crc_errors']}, duplicates "
                    f"{fw_stats['rx_duplicates']}, stale {fw_stats['rx_stale']}")
     _echo_target_cost(extra.get("target", {}), sc.ts)
+    _echo_board_time(extra["link"].get("firmware_time"))
     _echo_cycles(extra.get("target", {}).get("cycles"), sc.ts)
     if not budget["fits"]:  # PIL's lock-step hides it: a board at this rate would lag
         octets, baud = budget["octets_per_period"], budget["baud"]

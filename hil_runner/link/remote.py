@@ -276,6 +276,25 @@ class RemoteController:
                                      "max": float(np.max(self.step_time_us))}}
 
 
+def firmware_time(fw_stats: dict | None, ts: float) -> dict:
+    """A board's own account of its work (STATS), in its timer's ticks and as time: the
+    step and the whole firmware a period (mean, worst), their share of Ts, its overruns.
+    On the STM32F405 part the ticks are the core's cycles (DWT CYCCNT at 168 MHz); on the
+    host, nanoseconds. (An emulated board's ticks are instructions: qemu.profile.)"""
+    if not fw_stats or not fw_stats.get("periods") or not fw_stats.get("tick_hz"):
+        return {}
+    hz, periods, steps = fw_stats["tick_hz"], fw_stats["periods"], max(1, fw_stats["steps"])
+    whole = fw_stats["period_ticks_sum_lo"] + (fw_stats["period_ticks_sum_hi"] << 32)
+    step = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
+    mean, worst = whole / periods, fw_stats["period_ticks_max"]
+    return {"tick_hz": hz, "periods": periods,
+            "step_ticks_mean": step / steps, "step_ticks_max": fw_stats["step_ticks_max"],
+            "period_ticks_mean": mean, "period_ticks_max": worst,
+            "period_us_mean": 1e6 * mean / hz, "period_us_max": 1e6 * worst / hz,
+            "share_of_period_mean": mean / hz / ts, "share_of_period_max": worst / hz / ts,
+            "overruns": fw_stats.get("overruns", 0)}
+
+
 def telemetry_piece(values: int, every: int, step: int) -> tuple[int, int]:
     """The values [first, last) of TELEMETRY that step ``step`` carries: the snapshot of
     every ``every``-th step goes out over the ``every`` steps from it, ceil(values /

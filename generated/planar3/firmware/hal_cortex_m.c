@@ -50,6 +50,7 @@
 
 #define REG(addr) (*(volatile uint32_t*)(addr))
 #define FW_TIMER_HZ FW_CORE_HZ
+#define FW_TICK_HZ FW_TIMER_HZ
 /* CMSDK APB UART0 */
 #define UART_DATA REG(0x40004000u)
 #define UART_STATE REG(0x40004004u) /* bit 0 TX full, bit 1 RX full */
@@ -314,7 +315,7 @@ void hal_send(const proto_octet_t* octets, uint16_t len) {
 
 uint32_t hal_ticks(void) { return 0xFFFFFFFFu - TIMER0_VALUE; }
 
-uint32_t hal_tick_hz(void) { return FW_TIMER_HZ; }
+uint32_t hal_tick_hz(void) { return FW_TICK_HZ; }
 
 /* SysTick's periods and its count within this one, read consistently. A wrap between
  * the reads runs the SysTick handler, which changes `periods`, or reloads the count

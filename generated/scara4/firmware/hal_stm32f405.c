@@ -7,7 +7,8 @@
  * caches set before the switch, every wait for a ready bit bounded (QEMU has no RCC:
  * -DFW_CLOCK_SETUP=0 skips it there); USART1 on PA9/PA10 (AF7) at FW_BAUD, receive and
  * transmit by its one interrupt (IRQ 37, enabled in NVIC_ISER1), an overrun read out and
- * counted; TIM2 free-running as the fine timer at FW_TIMER_HZ; SysTick at 1/Ts, its
+ * counted; the core's DWT cycle counter as the fine timer (STATS count cycles; the
+ * emulator's image, QEMU having no DWT, uses TIM2 at FW_TIMER_HZ); SysTick at 1/Ts, its
  * 24-bit reload checked at build time; the independent watchdog (IWDG) started and fed
  * every tick. Faults, the safe state, the record, the stack guard and the main loop are
  * the MPS2 HAL's (hal_cortex_m.c), from the same template.
@@ -45,6 +46,19 @@
 #ifndef FW_CLOCK_SETUP /* 0 where there is no RCC to set (QEMU) */
 #define FW_CLOCK_SETUP 1
 #endif
+/* 1: the step and period timer is the core's own cycle counter (DWT CYCCNT at
+ * FW_CORE_HZ: STATS then count cycles); QEMU models no DWT, so its image times with TIM2 */
+#ifndef FW_CYCLE_COUNTER
+#define FW_CYCLE_COUNTER FW_CLOCK_SETUP
+#endif
+#if FW_CYCLE_COUNTER
+#define FW_TICK_HZ FW_CORE_HZ
+#else
+#define FW_TICK_HZ FW_TIMER_HZ
+#endif
+#define DEMCR REG(0xE000EDFCu)
+#define DWT_CTRL REG(0xE0001000u)
+#define DWT_CYCCNT REG(0xE0001004u)
 #ifndef FW_TX_POLLED /* 1 where the USART raises no TXE interrupt (QEMU 7.2's model) */
 #define FW_TX_POLLED 0
 #endif
@@ -349,9 +363,15 @@ void hal_send(const proto_octet_t* octets, uint16_t len) {
   tx_kick();
 }
 
-uint32_t hal_ticks(void) { return TIM2_CNT; }
+uint32_t hal_ticks(void) {
+#if FW_CYCLE_COUNTER
+  return DWT_CYCCNT;
+#else
+  return TIM2_CNT;
+#endif
+}
 
-uint32_t hal_tick_hz(void) { return FW_TIMER_HZ; }
+uint32_t hal_tick_hz(void) { return FW_TICK_HZ; }
 
 /* SysTick's periods and its count within this one, read consistently. A wrap between
  * the reads runs the SysTick handler, which changes `periods`, or reloads the count
@@ -501,6 +521,11 @@ int main(void) {
   TIM2_ARR = 0xFFFFFFFFu;
   TIM2_EGR = 1u; /* load the prescaler */
   TIM2_CR1 = 1u; /* count up, free-running */
+#if FW_CYCLE_COUNTER
+  DEMCR |= 1u << 24; /* TRCENA: the DWT on */
+  DWT_CYCCNT = 0u;
+  DWT_CTRL |= 1u; /* CYCCNTENA: the core's cycles from here */
+#endif
   IWDG_KR = 0x5555u; /* unlock PR and RLR */
   IWDG_PR = 3u;      /* LSI / 32 */
   IWDG_RLR = IWDG_MS;

@@ -298,6 +298,19 @@ def test_link_budget_of_the_default_baud_fits_every_shipped_package():
         assert not slower["fits"] or man["protocol"]["default_baud"] == 115200, name
 
 
+def test_a_boards_own_timing_is_in_the_summary(runs):
+    """The host firmware's STATS, as a board's would be read (remote.firmware_time): its
+    ticks are nanoseconds; the step is part of the period; every period of the run is
+    counted (the first has no predecessor), and their share of Ts is what the ticks say."""
+    s, _ = _load(runs["pil"])
+    ft, counts = s["link"]["firmware_time"], s["link"]["firmware_counts"]
+    assert ft["tick_hz"] == counts["tick_hz"] == 1_000_000_000
+    assert ft["periods"] == counts["steps"] - 1
+    assert 0 < ft["step_ticks_mean"] <= ft["period_ticks_mean"] <= ft["period_ticks_max"]
+    assert ft["share_of_period_mean"] == pytest.approx(
+        ft["period_ticks_mean"] / 1e9 / s["ts"])
+
+
 def test_run_summary_reports_link_utilisation(runs):
     s, _ = _load(runs["pil"])
     budget = s["link"]["budget"]
