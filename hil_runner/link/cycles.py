@@ -46,6 +46,8 @@ CONDITIONS = ("eq", "ne", "hs", "cs", "lo", "cc", "mi", "pl", "vs", "vc", "hi", 
 _INSN = re.compile(r"^0x([0-9a-f]+):\s+((?:[0-9a-f]{4} ?){1,2})\s+(\S+)\s*(.*)$")
 _TRACE = re.compile(r"^Trace \d+: \S+ \[([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)/([0-9a-f]+)\]")
 _REWOUND = re.compile(r"rewound execution of TB to ([0-9a-f]+)")
+# a block QEMU logged and then did not run (an interrupt was pending at its start)
+_STOPPED = re.compile(r"^Stopped execution of TB chain before \S+ \[([0-9a-f]+)\]")
 _LITERAL = re.compile(r"\[pc(?:, #(-?(?:0x)?[0-9a-f]+))?\]")
 TOP_FUNCTIONS = 24  # the summary names the functions that cost most
 COUNT_MASK = 0x1FF  # QEMU's CF_COUNT_MASK: a block cut to this many instructions
@@ -350,7 +352,8 @@ def _quantile(costs: list[Cost], q: float) -> int:
 def blocks(lines: Iterable[str]) -> Iterator[Block | None]:
     """The executed blocks of a QEMU ``in_asm,exec,nochain`` log, in order (None: a
     block the log never showed translated). A block rewound for an I/O access is cut
-    where it was (and left out when it ran nothing: it runs again alone)."""
+    where it was (and left out when it ran nothing: it runs again alone); a block QEMU
+    stopped before it ran (to take an interrupt) is left out."""
     translated: dict[tuple[str, ...], tuple[list[Insn], Block]] = {}
     pending: list[Insn] | None = None
     current: Block | None = None
@@ -379,6 +382,10 @@ def blocks(lines: Iterable[str]) -> Iterator[Block | None]:
                 pending.append(insn)
         elif line.startswith("IN:"):
             pending = []
+        elif line.startswith("Stopped execution") and started:
+            m = _STOPPED.match(line)
+            if m and (current is None or current.start == int(m.group(1), 16)):
+                current, started = None, False  # it never ran: the interrupt came first
         elif "rewound" in line and current is not None:
             m = _REWOUND.search(line)
             if m:

@@ -86,11 +86,13 @@ def test_the_trace_reader_cuts_rewound_and_counted_blocks():
              "\nTrace 0: 0x7f10 [00000000/00000104/00000010/ff038201] f\n"
              "Trace 0: 0x7f00 [00000000/00000100/00000010/ff020200] f\n"
              "Trace 0: 0x7f20 [00000000/00000100/00000010/ff020202] f\n"
-             "Trace 0: 0x7f30 [00000000/00000900/00000010/ff020200] g\n")
+             "Trace 0: 0x7f30 [00000000/00000900/00000010/ff020200] g\n"
+             "Trace 0: 0x7f00 [00000000/00000100/00000010/ff020200] f\n"
+             "Stopped execution of TB chain before 0x7f00 [00000100] f\n")
     got = list(cycles.blocks(trace.splitlines()))
     # the first run stopped before the I/O access at 0x104, which then ran alone; the
     # third is the whole block; the fourth (counted to 2: a translation never shown)
-    # and the fifth are unknown
+    # and the fifth are unknown; the last never ran (an interrupt was taken first)
     assert [b.instructions if b else None for b in got] == [2, 1, 5, None, None]
 
 
@@ -114,7 +116,7 @@ def test_the_trace_counts_what_the_firmware_counts(paper_run):
     whole, step = c["whole_firmware"], c["step"]
     # the firmware times with a 40-instruction tick, and its idle time once per wake
     assert whole["instructions_mean"] == pytest.approx(
-        target["instructions_per_period_mean"], rel=0.05)
+        target["instructions_per_period_mean"], rel=0.03)
     assert step["instructions_mean"] == pytest.approx(
         target["instructions_per_step_mean"], rel=0.03)
     for part in (whole, step):
