@@ -36,7 +36,7 @@ RESET, NMI, HARD_FAULT = 1, 2, 3
 
 _FUNC = re.compile(r"^([0-9a-f]+) <([^>]+)>:$")
 _INSN = re.compile(r"^\s+([0-9a-f]+):\s+(\S+)\s*(.*)$")
-_TARGET = re.compile(r"^[0-9a-f]+ <([^>+]+)(\+0x[0-9a-f]+)?>")
+_TARGET = re.compile(r"^([0-9a-f]+) <([^>+]+)(\+0x[0-9a-f]+)?>")
 _REGS = re.compile(r"\{([^}]*)\}")
 
 
@@ -100,7 +100,11 @@ def parse(disassembly: str) -> dict[str, Function]:
     """Functions, their frames and their callees from ``objdump -d`` of the image."""
     funcs: dict[str, Function] = {}
     cur: Function | None = None
-    for line in disassembly.splitlines():
+    lines = disassembly.splitlines()
+    # a branch's target by its address: objdump may name an address after an absolute
+    # symbol of the same value (STACK_SIZE = 0x4000 where a function starts at 0x4000)
+    starts = {int(m.group(1), 16): m.group(2) for m in map(_FUNC.match, lines) if m}
+    for line in lines:
         m = _FUNC.match(line)
         if m:
             cur = funcs.setdefault(m.group(2), Function(m.group(2)))
@@ -120,13 +124,14 @@ def parse(disassembly: str) -> dict[str, Function]:
         if base in ("bl", "blx"):
             t = _TARGET.match(args)
             if t:
-                cur.calls.add(t.group(1))
+                cur.calls.add(starts.get(int(t.group(1), 16), t.group(2)))
             else:
                 cur.unknown = f"an indirect call ({op} {args})"
         elif base.startswith("b") and base not in ("bic", "bics", "bfi", "bfc", "bkpt"):
             t = _TARGET.match(args)
-            if t and t.group(2) is None and t.group(1) != cur.name:
-                cur.calls.add(t.group(1))  # a tail call
+            callee = starts.get(int(t.group(1), 16)) if t else None
+            if callee is not None and callee != cur.name:
+                cur.calls.add(callee)  # a tail call: a branch to another function's start
             elif base == "bx" and args != "lr":
                 cur.unknown = f"an indirect branch ({op} {args})"
     return funcs

@@ -146,3 +146,21 @@ def test_the_bound_is_above_what_a_run_used(tmp_path):
 
     t = json.loads((out / "summary.json").read_text())["target"]
     assert 0 < t["stack_used_octets"] <= t["stack_bound_octets"] == bound
+
+
+def test_a_branch_named_after_an_absolute_symbol_is_read_by_its_address():
+    """objdump names an address after any symbol of its value: with STACK_SIZE = 0x4000
+    and a function spanning 0x4000 (the planar3 Cortex-M7 image), its own branches read
+    `<STACK_SIZE+0x10>` and one to the function at 0x4000 `<STACK_SIZE>`. Read by address:
+    the first is a branch within the function, the second a tail call to `g`."""
+    text = (
+        "00003ff0 <f>:\n"
+        "    3ff0:\tpush\t{r4, lr}\n"
+        "    3ff2:\tbcc.n\t4010 <STACK_SIZE+0x10>\n"
+        "    3ff4:\tb.n\t4000 <STACK_SIZE>\n"
+        "00004000 <g>:\n"
+        "    4000:\tsub\tsp, #8\n"
+        "    4002:\tbx\tlr\n")
+    funcs = sb.parse(text)
+    assert funcs["f"].calls == {"g"} and funcs["f"].frame == 8
+    assert sb.deepest(funcs, "f")[:2] == (16, ["f", "g"])
