@@ -242,6 +242,15 @@ def encoded_octets(payload: int) -> int:
     return frame + 1 + frame // 254 + 1
 
 
+def telemetry_piece(values: int, every: int, step: int) -> tuple[int, int]:
+    """The values [first, last) of TELEMETRY that step ``step`` carries: the snapshot of
+    every ``every``-th step goes out over the ``every`` steps from it, ceil(values /
+    every) values a step (first == last: none this step; firmware.c does the same)."""
+    size = -(-values // every)
+    first = min(values, (step % every) * size)
+    return first, min(values, first + size)
+
+
 def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int,
                 telemetry_every: int = 1, on_target: bool = False) -> dict:
     """Octets per period each way (runner -> firmware: MEASUREMENT, without the reference
@@ -252,11 +261,10 @@ def link_budget(n: int, m: int, p: int, nk: int, ts: float, baud: int,
     sizes = payload_sizes(n, m, p, nk)
     out_octets = encoded_octets(sizes["MEASUREMENT_SHORT" if on_target else "MEASUREMENT"])
     command = encoded_octets(sizes["COMMAND"])
-    # TELEMETRY in pieces: ceil(values / k) values a period over the k periods
-    values = p + nk + n
+    # TELEMETRY in pieces over the k periods from each snapshot (the first is the largest)
     every = max(1, telemetry_every)
-    size = -(-values // every)
-    pieces = [min(size, values - j * size) for j in range(min(every, values)) if j * size < values]
+    spans = (telemetry_piece(p + nk + n, every, j) for j in range(min(every, p + nk + n)))
+    pieces = [last - first for first, last in spans if last > first]
     telemetry = encoded_octets(4 * pieces[0])
     back_octets = command + telemetry
     worst = max(out_octets, back_octets) * BITS_PER_OCTET

@@ -123,17 +123,23 @@ def _refuse_unless_told(pkg: Package, ts: float, baud: int, link: LinkArgs,
     budget = _budget(pkg, ts, baud, link.telemetry_every, link.on_target_trajectory)
     if budget["fits"] or link.allow_overrun:
         return budget
-    use, octets = budget["least_standard_baud"], budget["octets_per_period"]
+    use = budget["least_standard_baud"]
     fix = (f"--baud {use}" + (f" with the firmware built for it (make firmware "
                               f"ROBOT={pkg.name} BAUD={use} ...)" if mode == "hil" else "")
            if use else "no standard rate is fast enough: raise Ts in the scenario")
     shrink = "" if link.telemetry_every > 1 and link.on_target_trajectory else \
         "; --telemetry-every K and --on-target-trajectory shrink the frames"
     raise RunnerError(
-        f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} to the "
-        f"firmware and {_ms(octets['from_firmware'], baud)} back, more than 80 % of Ts = "
-        f"{ts * 1e3:g} ms: a board would not keep up ({fix}{shrink}; --allow-overrun "
+        f"{_too_slow(budget, ts)}: a board would not keep up ({fix}{shrink}; --allow-overrun "
         f"runs it anyway{', lock-step' if mode == 'pil' else ''})")
+
+
+def _too_slow(budget: dict, ts: float) -> str:
+    """What a link budget that does not fit says of its period's frames."""
+    octets, baud = budget["octets_per_period"], budget["baud"]
+    return (f"at {baud} baud one period's frames take {_ms(octets['to_firmware'], baud)} to "
+            f"the firmware and {_ms(octets['from_firmware'], baud)} back, more than 80 % of "
+            f"Ts = {ts * 1e3:g} ms")
 
 
 def _over_the_part(target: dict) -> str:
@@ -321,8 +327,9 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
 
         board = FIRMWARE_TARGETS[lr.target["target"]]
         extra["target"] = {**lr.target, **qemu.profile(fw_stats, sc.ts, board)}
-        if lr.cycles is not None and lr.cycles() is not None:
-            extra["target"]["cycles"] = lr.cycles()
+        cycles = lr.cycles() if lr.cycles is not None else None
+        if cycles is not None:
+            extra["target"]["cycles"] = cycles
     summary = runs.finish(pkg, sc, ran, runs.RunInfo(lr.controller, lr.mode, "float",
                                                      s.duration, extra,
                                                      run.figures == "png"), s.out, run.force)
@@ -338,12 +345,9 @@ def over_link(s, transport, lr: LinkRun, builds, run: RunArgs) -> int:
     _echo_board_time(extra["link"].get("firmware_time"))
     _echo_cycles(extra.get("target", {}).get("cycles"), sc.ts)
     if not budget["fits"]:  # PIL's lock-step hides it: a board at this rate would lag
-        octets, baud = budget["octets_per_period"], budget["baud"]
         use = budget["least_standard_baud"]
-        click.echo(f"hil-run: warning: at the firmware's {baud} baud one period's frames "
-                   f"take {_ms(octets['to_firmware'], baud)} to it and "
-                   f"{_ms(octets['from_firmware'], baud)} back, more than 80 % of Ts = "
-                   f"{sc.ts * 1e3:g} ms: on a board the link would not keep up ("
+        click.echo(f"hil-run: warning: {_too_slow(budget, sc.ts)}: on a board the link "
+                   "would not keep up ("
                    + (f"{use} baud would; " if use else "no standard rate would; ")
                    + "--telemetry-every K and --on-target-trajectory shrink the frames)",
                    err=True)

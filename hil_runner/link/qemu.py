@@ -35,6 +35,7 @@ from contract.native import intact, seal
 from ..children import parent_watch, temp_folder
 from ..package import BuildFailure, Package, RunnerError
 from . import stack_bound
+from .remote import counter64
 from .transports import LinkError
 
 # the default board: make target, HAL, emulator, machine, clock (each call may name another)
@@ -344,7 +345,7 @@ def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> 
         return {}
     steps, tick_hz = fw_stats["steps"], fw_stats["tick_hz"]
     per_tick = instructions_per_tick(tick_hz or board.tick_hz)
-    total = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
+    total = counter64(fw_stats, "step_ticks_sum")
     out = {"steps": steps, "tick_hz": tick_hz, "instructions_per_tick": per_tick,
            "instructions_per_step_mean": total / steps * per_tick,
            "instructions_per_step_max": fw_stats["step_ticks_max"] * per_tick,
@@ -352,7 +353,7 @@ def profile(fw_stats: dict | None, ts: float, board: FirmwareTarget = BOARD) -> 
            "rx_lost_octets": fw_stats.get("rx_lost", 0)}
     periods = fw_stats.get("periods", 0)
     if periods:
-        whole = fw_stats["period_ticks_sum_lo"] + (fw_stats["period_ticks_sum_hi"] << 32)
+        whole = counter64(fw_stats, "period_ticks_sum")
         mean, worst = whole / periods * per_tick, fw_stats["period_ticks_max"] * per_tick
         cycles = board.part_hz * ts
         out.update({"periods_measured": periods,

@@ -14,7 +14,7 @@ from collections import Counter
 
 import numpy as np
 
-from contract.manifest import FAULT_KINDS
+from contract.manifest import FAULT_KINDS, telemetry_piece
 
 from ..package import Package
 from . import protocol as wire
@@ -276,6 +276,11 @@ class RemoteController:
                                      "max": float(np.max(self.step_time_us))}}
 
 
+def counter64(fw_stats: dict, name: str) -> int:
+    """A STATS sum sent as two 32-bit counters, ``<name>_lo`` and ``<name>_hi``."""
+    return fw_stats[f"{name}_lo"] + (fw_stats[f"{name}_hi"] << 32)
+
+
 def firmware_time(fw_stats: dict | None, ts: float) -> dict:
     """A board's own account of its work (STATS), in its timer's ticks and as time: the
     step and the whole firmware a period (mean, worst), their share of Ts, its overruns.
@@ -284,8 +289,7 @@ def firmware_time(fw_stats: dict | None, ts: float) -> dict:
     if not fw_stats or not fw_stats.get("periods") or not fw_stats.get("tick_hz"):
         return {}
     hz, periods, steps = fw_stats["tick_hz"], fw_stats["periods"], max(1, fw_stats["steps"])
-    whole = fw_stats["period_ticks_sum_lo"] + (fw_stats["period_ticks_sum_hi"] << 32)
-    step = fw_stats["step_ticks_sum_lo"] + (fw_stats["step_ticks_sum_hi"] << 32)
+    whole, step = counter64(fw_stats, "period_ticks_sum"), counter64(fw_stats, "step_ticks_sum")
     mean, worst = whole / periods, fw_stats["period_ticks_max"]
     return {"tick_hz": hz, "periods": periods,
             "step_ticks_mean": step / steps, "step_ticks_max": fw_stats["step_ticks_max"],
@@ -293,15 +297,6 @@ def firmware_time(fw_stats: dict | None, ts: float) -> dict:
             "period_us_mean": 1e6 * mean / hz, "period_us_max": 1e6 * worst / hz,
             "share_of_period_mean": mean / hz / ts, "share_of_period_max": worst / hz / ts,
             "overruns": fw_stats.get("overruns", 0)}
-
-
-def telemetry_piece(values: int, every: int, step: int) -> tuple[int, int]:
-    """The values [first, last) of TELEMETRY that step ``step`` carries: the snapshot of
-    every ``every``-th step goes out over the ``every`` steps from it, ceil(values /
-    every) values a step (first == last: none this step)."""
-    size = -(-values // every)
-    first = min(values, (step % every) * size)
-    return first, min(values, first + size)
 
 
 def describe_fault(record: dict) -> str:

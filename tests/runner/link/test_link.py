@@ -352,11 +352,10 @@ def test_on_target_trajectory_and_telemetry_in_pieces(runs, tmp_path):
 
 @pytest.mark.parametrize("every", [1, 2, 4, 5, 7, 15, 16, 1000])
 def test_telemetry_pieces_cover_every_value_once_as_the_budget_counts(every):
-    """The runner's pieces (remote.telemetry_piece) against the link budget's (contract):
-    over ``every`` steps every value goes out exactly once, the largest piece is the
-    budget's worst period and their mean its mean."""
-    from contract.manifest import encoded_octets, link_budget
-    from hil_runner.link.remote import telemetry_piece
+    """The pieces the runner expects and the budget counts (contract.manifest.
+    telemetry_piece, as firmware.c sends them): over ``every`` steps every value goes out
+    exactly once, the largest piece is the budget's worst period and their mean its mean."""
+    from contract.manifest import encoded_octets, link_budget, telemetry_piece
 
     n, m, p, nk = 3, 3, 9, 3
     values = p + nk + n
