@@ -416,10 +416,10 @@ def pil(run: RunArgs, link: LinkArgs, watchdog_periods, boot_config, target, bau
     from ..link.transports import FdTransport, LinkError
     from ..runs import Builds
 
-    if cycles and not FIRMWARE_TARGETS[target].cycle_model:
-        raise RunnerError("--cycles needs a target with a cycle model ("
-                          + ", ".join(t.name for t in FIRMWARE_TARGETS.values()
-                                      if t.cycle_model) + f"), not {target}")
+    if cycles:  # refused before anything is built
+        from ..link.qemu import require_cycle_model
+
+        require_cycle_model(FIRMWARE_TARGETS[target])
     s = setup_run(run, "pil")
     _check_on_target(s.scenario, link.on_target_trajectory)
     budget = _refuse_unless_told(s.pkg, s.scenario.ts, baud or s.pkg.default_baud, link,

@@ -278,6 +278,16 @@ def start_reader(fifo: str, image: Image, step_symbol: str, ts: float) -> subpro
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
+def require_cycle_model(board: FirmwareTarget) -> None:
+    """Refuse --cycles on a target hil_runner/link/cycles.py has no model for."""
+    if not board.cycle_model:
+        from contract.firmware_targets import FIRMWARE_TARGETS
+
+        raise RunnerError("--cycles needs a target with a cycle model ("
+                          + ", ".join(t.name for t in FIRMWARE_TARGETS.values()
+                                      if t.cycle_model) + f"), not {board.name}")
+
+
 def start(image: Image, icount: bool = True,
           cycles: tuple[str, float] | None = None) -> Emulator:
     """QEMU running ``image``, its UART0 connected to us before the guest starts. With
@@ -286,9 +296,8 @@ def start(image: Image, icount: bool = True,
     cycles (``Emulator.cycles`` after stop())."""
     board = image.board
     qemu = _need(board.emulator, board)
-    if cycles is not None and not board.cycle_model:
-        raise RunnerError(f"--cycles: there is no cycle model for {board.name} "
-                          "(only for the Cortex-M4 targets)")
+    if cycles is not None:
+        require_cycle_model(board)
     folder = temp_folder("manipgen-qemu-")  # and a killed run's folders removed
     path = os.path.join(folder.name, "uart0")
     args = [qemu, "-M", board.machine, "-nographic", "-monitor", "none", "-nodefaults",
