@@ -80,6 +80,22 @@ def _hil_run(*args: str) -> None:
                    cwd=ROOT, stdout=subprocess.DEVNULL)
 
 
+def _board_and_sil(pkg: Path, law: str, target: str, seconds: float, tmp: Path
+                   ) -> tuple[dict, bool, dict]:
+    """A PIL run of ``law`` on ``target`` beside its float SIL twin: the board's summary,
+    whether the logs are equal bit for bit, and their largest distance per signal."""
+    board, sil = tmp / f"{pkg.name}-{law}-{target}", tmp / f"{pkg.name}-{law}-{target}-sil"
+    common = ["--robot", str(pkg), "--scenario", SCENARIOS[pkg.name], "--controller", law,
+              "--duration", repr(seconds), "--figures", "none"]
+    _hil_run("pil", "--target", target, *common, "--allow-overrun", "--out", str(board))
+    _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
+    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
+        distance = {k: float(np.abs(a[k].astype(float) - b[k]).max())
+                    for k in ("tau", "x", "a_d_hat", "a_k_hat")}
+        equal = all(np.array_equal(a[k], b[k]) for k in b.files)
+    return json.loads((board / "summary.json").read_text()), equal, distance
+
+
 def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
     """One run of ``law`` on the emulated Cortex-M4F and its float SIL twin."""
     from sil import cycle_estimate
@@ -88,18 +104,8 @@ def cortex_m4(pkg: Path, law: str, seconds: float, tmp: Path) -> dict:
     from hil_runner.scenario import load_scenario, resolve_scenario
 
     scenario = SCENARIOS[pkg.name]
-    board, sil = tmp / f"{pkg.name}-{law}-m4", tmp / f"{pkg.name}-{law}-sil"
-    common = ["--robot", str(pkg), "--scenario", scenario, "--controller", law,
-              "--duration", repr(seconds)]
-    _hil_run("pil", "--target", "cortex-m4-qemu", *common, "--allow-overrun", "--out",
-             str(board))
-    _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
-    summary = json.loads((board / "summary.json").read_text())
+    summary, equal, distance = _board_and_sil(pkg, law, "cortex-m4-qemu", seconds, tmp)
     target, budget = summary["target"], summary["link"]["budget"]
-    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
-        distance = {k: float(np.abs(a[k].astype(float) - b[k]).max())
-                    for k in ("tau", "x", "a_d_hat", "a_k_hat")}
-        equal = all(np.array_equal(a[k], b[k]) for k in b.files)
     p = load_package(pkg)
     ts = load_scenario(resolve_scenario(scenario), p).ts
     mean, worst = target["instructions_per_step_mean"], target["instructions_per_step_max"]
@@ -164,14 +170,8 @@ def cycles_run(pkg: Path, law: str, tmp: Path, target: str = "cortex-m4-qemu",
 
 def other_target(pkg: Path, law: str, target: str, tmp: Path) -> dict:
     """The same run on another emulated target: its image, cost and float-SIL match."""
-    board, sil = tmp / f"{pkg.name}-{law}-{target}", tmp / f"{pkg.name}-{law}-{target}-sil"
-    common = ["--robot", str(pkg), "--scenario", SCENARIOS[pkg.name], "--controller", law,
-              "--duration", "1.0", "--figures", "none"]
-    _hil_run("pil", "--target", target, *common, "--allow-overrun", "--out", str(board))
-    _hil_run("sil", "--precision", "float", *common, "--out", str(sil))
-    t = json.loads((board / "summary.json").read_text())["target"]
-    with np.load(board / "log.npz") as a, np.load(sil / "log.npz") as b:
-        equal = all(np.array_equal(a[k], b[k]) for k in b.files)
+    summary, equal, _ = _board_and_sil(pkg, law, target, 1.0, tmp)
+    t = summary["target"]
     return {"ram_octets": t["memory"]["RAM"]["used"],
             "flash_octets": t["memory"]["FLASH"]["used"],
             "stack_bound_octets": t.get("stack_bound_octets"),
