@@ -21,6 +21,7 @@ from pathlib import Path
 
 from .laws import LAWS
 from .located import InputError, read_bounded
+from .manifest_schema import manifest_problem
 
 SCHEMA_VERSION = 2
 MARKER = "manipgen"  # manifest["generator"]: a folder holding it is codegen's to replace
@@ -345,6 +346,10 @@ def read_manifest(package: str | Path) -> dict:
     missing = [k for k in REQUIRED if not _has(manifest, k)]
     if missing:
         raise ManifestError(f"{path} lacks {', '.join(missing)}: regenerate the package")
+    wrong = manifest_problem(manifest)
+    if wrong:
+        raise ManifestError(f"{path} is damaged or was edited (at {wrong}): regenerate the "
+                            "package with codegen")
     return manifest
 
 

@@ -13,6 +13,7 @@ loader's fuzz about 12 s of the 10-minute budget), 20000 in make fuzz.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 
@@ -70,8 +71,11 @@ def _delete(root, path):
 
 
 @st.composite
-def mutated(draw, text: str) -> str:
-    """One hostile variant of ``text`` (a shipped spec or scenario)."""
+def mutated(draw, text: str, as_json: bool = False) -> str:
+    """One hostile variant of ``text`` (a shipped spec or scenario; ``as_json``: a JSON
+    file such as a package's manifest, written back as JSON)."""
+    dump = (lambda d: json.dumps(d)) if as_json else (
+        lambda d: yaml.safe_dump(d, allow_unicode=True, sort_keys=False))
     how = draw(st.sampled_from(["replace", "replace", "delete", "add", "chars", "random"]))
     if how == "chars":
         chars = list(text)
@@ -87,7 +91,7 @@ def mutated(draw, text: str) -> str:
                 chars[i] = c
         return "".join(chars)
     if how == "random":
-        return yaml.safe_dump(draw(values), allow_unicode=True)
+        return dump(draw(values))
     data = yaml.safe_load(text)
     paths = list(_paths(data))
     path = draw(st.sampled_from(paths))
@@ -101,7 +105,7 @@ def mutated(draw, text: str) -> str:
         node = _get(data, parent)
         if isinstance(node, dict):
             node[draw(st.text(min_size=1, max_size=8))] = draw(values)
-    return yaml.safe_dump(data, allow_unicode=True, sort_keys=False)
+    return dump(data)
 
 
 def _get(root, path):

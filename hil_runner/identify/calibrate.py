@@ -20,7 +20,7 @@ from contract.task import position_axes
 
 from ..bind import Kernels
 from ..package import Package, RunnerError
-from .sources import read_columns
+from .sources import read_columns, run_of
 
 
 @dataclass
@@ -50,18 +50,13 @@ def load_poses(sources: list[Path], pkg: Package) -> tuple[np.ndarray, np.ndarra
     is what its encoders read where it had sensor models (q_sensed, as identify reads
     it), else the simulated truth; its x is the simulated tool position (a run logs no
     tracker of its own)."""
-    from ..report.output import load_run
-
     task = list(pkg.manifest["task"])
     pos = position_axes(task)
     axes = [task[i] for i in pos]
     qs, xs = [], []
     for src in map(Path, sources):
         if src.is_dir():
-            summary, log = load_run(src)
-            if summary.get("robot") != pkg.name:
-                raise RunnerError(f"{src} is a run of {summary.get('robot')!r}, not of "
-                                  f"{pkg.name!r}")
+            _, log = run_of(src, pkg, "calibrate")
             q, x = log.get("q_sensed", log["q"]), log["x"][:, pos]
         elif src.is_file():
             q, x = _from_csv(src, pkg, axes)

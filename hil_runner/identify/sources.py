@@ -48,17 +48,7 @@ def from_run(path: Path, pkg: Package) -> tuple:
     """t, q, q_dot, the held torque's mean and the run's summary: what the sensors read
     where the run's scenario has sensor noise or encoders (q_sensed, q_dot_sensed,
     tau_sensed), as a real arm's log would hold, else the simulated truth."""
-    from ..report.output import load_run
-
-    summary, log = load_run(path)
-    if summary.get("robot") != pkg.name:
-        raise RunnerError(f"{path} is a run of {summary.get('robot')!r}, not of "
-                          f"{pkg.name!r}: identify each arm from its own runs")
-    sha = summary.get("spec_sha256")
-    if sha is not None and sha != pkg.manifest["spec_sha256"]:
-        raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
-                          f"{sha[:12]} against the package's "
-                          f"{pkg.manifest['spec_sha256'][:12]})")
+    summary, log = run_of(path, pkg, "identify")
     sensed = "q_sensed" in log
     need = ["t", *(("q_sensed", "q_dot_sensed") if sensed else ("q", "q_dot")), "tau"]
     missing = [k for k in need if k not in log]
@@ -70,6 +60,26 @@ def from_run(path: Path, pkg: Package) -> tuple:
         return log["t"], log["q_sensed"], _velocity(summary, log), held_mean(tau), summary, \
             "sensed"
     return log["t"], log["q"], log["q_dot"], held_mean(log["tau"]), summary, "simulated"
+
+
+def run_of(path: Path, pkg: Package, what: str) -> tuple[dict, dict[str, np.ndarray]]:
+    """A run folder's summary and log, refused unless it is a run of ``pkg``'s arm and
+    spec with one column a joint: ``what`` (identify, calibrate) says whose runs to use."""
+    from ..report.output import load_run
+
+    summary, log = load_run(path)
+    if summary.get("robot") != pkg.name:
+        raise RunnerError(f"{path} is a run of {summary.get('robot')!r}, not of "
+                          f"{pkg.name!r}: {what} each arm from its own runs")
+    sha = summary.get("spec_sha256")
+    if sha is not None and sha != pkg.manifest["spec_sha256"]:
+        raise RunnerError(f"{path} was run with another spec of {pkg.name} (sha256 "
+                          f"{str(sha)[:12]} against the package's "
+                          f"{pkg.manifest['spec_sha256'][:12]})")
+    if log["q"].shape[1] != pkg.n:
+        raise RunnerError(f"{path}/log.npz: q has {log['q'].shape[1]} columns, {pkg.name} "
+                          f"{pkg.n} joints: damaged; rerun the run")
+    return summary, log
 
 
 def _velocity(summary: dict, log) -> np.ndarray | None:

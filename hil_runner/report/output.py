@@ -30,6 +30,7 @@ from contract.atomic import OutputError, write_dir
 
 from ..children import alive
 from ..package import RunnerError
+from .summary_schema import summary_problem
 
 MARKER = "hil-run"
 MARKER_FILE = ".hil-run"
@@ -261,11 +262,7 @@ def save_json(path: Path, data: dict) -> None:
                     + "\n")
 
 
-SUMMARY_KEYS = {"generator": str, "controller": str, "mode": str, "precision": str,
-                "robot": str, "scenario": str, "ts": (int, float), "task": list,
-                "per_second": list, "average": dict, "faults": dict, "diverged": dict,
-                "truth": dict}
-LOG_FIELDS = ("t", "x", "x_d", "tau", "a_d_hat", "a_k_hat")
+LOG_FIELDS = ("t", "q", "x", "x_d", "tau", "a_d_hat", "a_k_hat")
 
 
 def load_run(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
@@ -282,16 +279,10 @@ def load_run(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise RunnerError(f"{summary_file}: damaged ({exc}); rerun the run") from None
     if not isinstance(summary, dict) or summary.get("generator") != MARKER:
         raise RunnerError(f"{summary_file}: not a hil-run summary; rerun the run")
-    wrong = [k for k, kind in SUMMARY_KEYS.items() if not isinstance(summary.get(k), kind)]
-    bad_rows = [i for i, r in enumerate(summary.get("per_second") or [])
-                if not isinstance(r, dict) or not all(
-                    isinstance(r.get(k), kind) for k, kind in
-                    (("t", int), ("task_error", list), ("torque", list),
-                     ("position_error", (int, float))))]
-    if wrong or bad_rows:
-        what = f"keys {', '.join(wrong)}" if wrong else f"per_second[{bad_rows[0]}]"
-        raise RunnerError(f"{summary_file}: damaged or from another version ({what} missing "
-                          "or of the wrong type); rerun the run")
+    wrong = summary_problem(summary)
+    if wrong:
+        raise RunnerError(f"{summary_file}: damaged or from another version (at {wrong}); "
+                          "rerun the run")
     log_file = path / "log.npz"
     try:
         with np.load(log_file, allow_pickle=False) as data:
@@ -300,12 +291,53 @@ def load_run(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
         raise RunnerError(f"{log_file}: damaged ({type(exc).__name__}: {exc}); rerun the "
                           "run") from None
     missing = [k for k in LOG_FIELDS if k not in arrays]
-    rows = {len(arrays[k]) for k in LOG_FIELDS if k in arrays}
-    if missing or len(rows) > 1 or any(arrays[k].dtype.kind not in "fiu"
-                                       for k in LOG_FIELDS if k in arrays):
-        what = ", ".join(missing) + " missing" if missing else "of unequal length or type"
-        raise RunnerError(f"{log_file}: damaged (fields {what}); rerun the run")
+    if missing:
+        raise RunnerError(f"{log_file}: damaged (fields {', '.join(missing)} missing); "
+                          "rerun the run")
+    wrong = _misshapen(arrays, summary)
+    if wrong:
+        raise RunnerError(f"{log_file}: damaged ({wrong}); rerun the run")
     return summary, arrays
+
+
+# the columns of a run's log arrays, by what the summary says of the run: every
+# reader indexes them so, and an array of other columns was an IndexError deep inside
+JOINT_ARRAYS = ("q", "q_dot", "tau", "q_sensed", "q_dot_sensed", "tau_sensed")
+TASK_ARRAYS = ("x", "x_dot", "x_d")
+
+
+def _misshapen(arrays: dict[str, np.ndarray], summary: dict) -> str:
+    """What is wrong with a log's arrays' types and shapes, or "": each real numbers;
+    t a column of N times; every per-step array N rows (s, logged at its own rate,
+    any); the joints' arrays one column a joint, the task's one a coordinate, the
+    estimates one a parameter, flags one value a row."""
+    odd = [k for k, v in arrays.items() if v.dtype.kind not in "fiu"]
+    if odd:
+        return f"{', '.join(odd)} not real numbers"
+    t = arrays["t"]
+    if t.ndim != 1:
+        return f"t has shape {t.shape}, not one column of times"
+    joints = summary.get("joint_types")
+    n = len(joints) if isinstance(joints, list) else None  # older runs: any, one for all
+    truth = summary["truth"]
+    width = {**dict.fromkeys(JOINT_ARRAYS, n), **dict.fromkeys(TASK_ARRAYS,
+                                                                len(summary["task"])),
+             "a_d_hat": len(truth.get("a_d") or []) or None,
+             "a_k_hat": len(truth.get("a_k") or []) or None}
+    for k, v in arrays.items():
+        if k in ("t", "s"):  # s is logged at its own rate
+            continue
+        if v.ndim == 0 or len(v) != len(t):
+            return f"{k} has {len(v) if v.ndim else 'no'} rows where t has {len(t)}"
+        if k == "flags" and v.ndim != 1:
+            return f"flags has shape {v.shape}, not one value a row"
+        if k in width and (v.ndim != 2 or width[k] not in (None, v.shape[1])):
+            want = f"{width[k]} columns" if width[k] else "columns"
+            return f"{k} has shape {v.shape}, not rows of {want}"
+    ns = {v.shape[1] for k, v in arrays.items() if k in JOINT_ARRAYS}
+    if len(ns) > 1:
+        return f"the joints' arrays have {' and '.join(map(str, sorted(ns)))} columns"
+    return ""
 
 
 def drawn(folder: Path, draw: Callable[[], list[str]], record: dict) -> list[str]:

@@ -14,6 +14,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import ROOT
+from fuzz_yaml import FUZZ
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from generator.fmu.cli import fmu as fmu_cli
 from hil_runner.api import simulate
@@ -80,6 +83,16 @@ def test_the_description_has_units_and_tunable_gains(fmus):
     assert plant["x[3]"].unit == "rad" and plant["q_dot0[2]"].variability == "fixed"
 
 
+_UNZIPPED: dict = {}
+
+
+def _unzipped(path) -> str:
+    """An FMU's folder, unzipped once: instances of one FMU may share it (FMI 2.0)."""
+    if str(path) not in _UNZIPPED:
+        _UNZIPPED[str(path)] = extract(str(path))
+    return _UNZIPPED[str(path)]
+
+
 class Slave:
     """One FMU through FMPy's FMI 2.0 calls, its variables by name."""
 
@@ -87,7 +100,7 @@ class Slave:
         md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.type = {v.name: v.type for v in md.modelVariables}
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=_unzipped(path),
                              modelIdentifier=md.coSimulation.modelIdentifier,
                              instanceName=name)
         self.fmu.instantiate(loggingOn=True)
@@ -400,3 +413,28 @@ def test_a_matrix_set_mid_run_is_refused_its_scale_is_not(fmus, capsys):
     with pytest.raises(FMICallException, match="fmi2SetReal failed"):
         _cosimulate(fmus, "double", 0.1, tune)
     assert "a fixed parameter is set before initialisation only" in capsys.readouterr().out
+
+
+TUNABLES = ("alpha", "beta", "K_scale", "Gamma_d_scale", "Gamma_k_scale")
+
+
+@settings(FUZZ, max_examples=max(30, FUZZ.max_examples // 12))
+@given(name=st.sampled_from(TUNABLES), precision=st.sampled_from(["double", "float"]),
+       value=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                       st.sampled_from([0.0, -0.0, -1.0, 5e-324, 1e-300, 1e38, 3.5e38, 1e308])))
+def test_any_tunable_value_mid_run_is_refused_or_stays_finite(fmus, capsys, name, precision,
+                                                               value):
+    """A tunable set to any number between steps: the FMU refuses it (setReal or the
+    next doStep fails, its log says why) or every torque stays finite (a float build
+    given 1e308 must not turn it into inf)."""
+    def tune(k, ctrl):
+        if k == 3:
+            ctrl.fmu.setReal([ctrl.vr[name]], [value])
+
+    try:
+        run = _cosimulate(fmus, precision, 0.05, tune)
+    except FMICallException as exc:
+        assert "fmi2SetReal failed" in str(exc) or "fmi2DoStep failed" in str(exc)
+        assert name in capsys.readouterr().out
+        return
+    assert np.all(np.isfinite(run["tau"])) and np.all(np.isfinite(run["a_d_hat"]))
