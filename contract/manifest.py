@@ -185,7 +185,10 @@ class MessageType:
 MESSAGE_TYPES = (
     MessageType("HELLO", 0x01, "runner: empty; firmware: version, n, m, p, nk, bits, hash, "
                 "max payload, the last fault's record"),
-    MessageType("CONFIG", 0x02, "runner: the controller config, 4 octets per element"),
+    # 0x02 was the whole config in one frame, whose p x p Gamma_d sized the receive
+    # buffer; the firmware now answers it NACK "unknown type"
+    MessageType("CONFIG", 0x0C, "runner: a piece of the controller config: the index of "
+                "its first element, then its elements, 4 octets each"),
     MessageType("MEASUREMENT", 0x03, "runner: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d"),
     MessageType("COMMAND", 0x04, "firmware: tau, flags | latched << 16, step time [us]"),
     MessageType("TELEMETRY", 0x05, "firmware: a_d_hat, a_k_hat, s"),
@@ -219,10 +222,32 @@ COUNTERS = ("rx_frames", "rx_crc_errors", "rx_cobs_errors", "rx_length_errors",
             "period_ticks_sum_hi", "periods", "overruns", "rx_lost")
 
 
+MIN_CONFIG_PIECE = 16  # elements: an arm whose MEASUREMENT is shorter still sends 16
+
+
+def config_words(n: int, m: int, p: int, nk: int) -> int:
+    """Elements (4 octets each) of the whole controller config."""
+    return sum(f.count for f in config_fields(n, m, p, nk))
+
+
+def config_piece_words(n: int, m: int, p: int, nk: int) -> int:
+    """Elements of a CONFIG frame at most: as many as make it no longer than the largest
+    frame the firmware receives each period (MEASUREMENT), so the receive buffer is
+    sized by the period, not by a whole config with its p x p Gamma_d (59 x 59 floats
+    on a 7-joint arm with friction: 14 KB)."""
+    period = 4 * (1 + 2 * n + 5 * m)
+    return min(config_words(n, m, p, nk), max(MIN_CONFIG_PIECE, (period - 4) // 4))
+
+
+def config_pieces(words: int, piece: int) -> list[tuple[int, int]]:
+    """The [first, last) elements of each CONFIG frame of a config of ``words``."""
+    return [(first, min(words, first + piece)) for first in range(0, words, piece)]
+
+
 def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
-    """Octets of each payload (4 per element)."""
-    words = sum(f.count for f in config_fields(n, m, p, nk))
-    return {"CONFIG": 4 * words, "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
+    """Octets of each payload (4 per element); CONFIG: its longest piece."""
+    return {"CONFIG": 4 + 4 * config_piece_words(n, m, p, nk),
+            "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
             "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n),
             "HELLO": 4 * (8 + len(FAULT_RECORD)), "DEBUG": 4,
             "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8, "LINK": 4 * (8 + m),
@@ -291,6 +316,9 @@ def default_baud(n: int, m: int, p: int, nk: int, ts: float = DEFAULT_TS) -> int
 # what the firmware sends (the rest it only receives): its transmit buffers are sized by
 # the largest of these, not by a CONFIG with its p x p Gamma_d
 FIRMWARE_SENDS = ("HELLO", "COMMAND", "TELEMETRY", "ACK", "NACK", "STATS")
+# what it receives with a payload (HELLO, STATS and RESET come empty): its receive buffer
+# is sized by the largest, a period's MEASUREMENT (a CONFIG comes in pieces no longer)
+FIRMWARE_RECEIVES = ("CONFIG", "MEASUREMENT", "LINK", "DEBUG")
 
 
 def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
@@ -298,8 +326,10 @@ def protocol_entry(n: int, m: int, p: int, nk: int, spec_hash32: int) -> dict:
     return {"version": PROTOCOL_VERSION, "types": {t.name: t.code for t in MESSAGE_TYPES},
             "counters": list(COUNTERS), "fault_record": list(FAULT_RECORD),
             "payload_octets": sizes,
-            "max_payload": max(sizes.values()),
+            "max_payload": max(sizes[t] for t in FIRMWARE_RECEIVES),
             "max_tx_payload": max(sizes[t] for t in FIRMWARE_SENDS),
+            "config_words": config_words(n, m, p, nk),
+            "config_piece_words": config_piece_words(n, m, p, nk),
             "spec_hash32": spec_hash32,
             "default_ts": DEFAULT_TS, "default_baud": default_baud(n, m, p, nk)}
 
@@ -313,7 +343,8 @@ MAX_MANIFEST = 64 << 20  # bytes: a 12-joint arm's manifest is well under 1 MiB
 REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller", "protocol",
             "plant_step", "spec_sha256", "lanes", "casadi_functions", "versions",
             "spec_copy", "controller.prefix", "protocol.default_baud", "plant_step.parts",
-            "plant_step.parts.advance", "plant_step.coulomb_friction")
+            "plant_step.parts.advance", "plant_step.coulomb_friction",
+            "protocol.config_words", "protocol.config_piece_words")
 
 
 def read_manifest(package: str | Path) -> dict:

@@ -77,6 +77,7 @@ MANIFEST_SCHEMA = {
             "default_baud": {"type": "integer", "minimum": 1},
             "default_ts": {"type": "number", "exclusiveMinimum": 0},
             "max_payload": COUNT, "max_tx_payload": COUNT, "version": COUNT,
+            "config_words": COUNT, "config_piece_words": {"type": "integer", "minimum": 1},
             "spec_hash32": COUNT,
             "payload_octets": {"type": "object", "additionalProperties": COUNT},
             "types": {"type": "object", "additionalProperties": COUNT},

@@ -38,6 +38,16 @@ def crc_table() -> list[int]:
     return out
 
 
+def config_spans(fields: list[dict]) -> list[dict]:
+    """The config's fields, each with the index of its first element in a CONFIG (the
+    struct's order, one element a value)."""
+    out, start = [], 0
+    for f in fields:
+        out.append({**f, "start": start})
+        start += f["count"]
+    return out
+
+
 def render_firmware(env, manifest: dict) -> dict[str, str]:
     """firmware/*, by file name, from the manifest (its protocol and controller entries);
     the message and NACK tables' texts are the contract's."""
@@ -50,8 +60,9 @@ def render_firmware(env, manifest: dict) -> dict[str, str]:
                counters=proto["counters"], max_payload=proto["max_payload"],
                fault_record=proto["fault_record"],
                max_tx_payload=proto["max_tx_payload"],
-               config_fields=manifest["controller"]["config_fields"],
-               config_words=proto["payload_octets"]["CONFIG"] // 4,
+               config_spans=config_spans(manifest["controller"]["config_fields"]),
+               config_words=proto["config_words"],
+               config_piece_words=proto["config_piece_words"],
                spec_hash=proto["spec_hash32"], ts=repr(ts), ts_us=int(round(ts * 1e6)),
                spec_file=manifest["spec_file"], baud=proto["default_baud"],
                no_bound=NO_BOUND_TEXT, m4=CORTEX_M4_QEMU,

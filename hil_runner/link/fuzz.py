@@ -56,7 +56,9 @@ def seed_corpus(pkg: Package, corpus: Path) -> int:
     meas = wire.pack_f32(rng.uniform(-1, 1, 1 + 2 * n + 5 * m))
     frames = {
         "hello": wire.encode(wire.TYPES["HELLO"], 1),
-        "config": wire.encode(wire.TYPES["CONFIG"], 2, config),
+        "config": b"".join(wire.encode(wire.TYPES["CONFIG"], 2 + k, piece) for k, piece in
+                           enumerate(wire.config_frames(
+                               config, pkg.manifest["protocol"]["config_piece_words"]))),
         "measure": wire.encode(wire.TYPES["MEASUREMENT"], 3, meas),
         "stats": wire.encode(wire.TYPES["STATS"], 4),
         "reset": wire.encode(wire.TYPES["RESET"], 5),

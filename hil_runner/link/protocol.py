@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from cobs import cobs
 
-from contract.manifest import MESSAGE_TYPES, PROTOCOL_VERSION
+from contract.manifest import MESSAGE_TYPES, PROTOCOL_VERSION, config_pieces
 from contract.manifest import NACK_REASONS as NACK
 
 VERSION = PROTOCOL_VERSION
@@ -114,6 +114,15 @@ def pack_f32(values) -> bytes:
 
 def unpack_f32(data: bytes) -> tuple[float, ...]:
     return struct.unpack(f"<{len(data) // 4}f", data)
+
+
+def config_frames(config: bytes, piece_words: int) -> list[bytes]:
+    """CONFIG payloads of a packed config (``pack_config``): pieces of at most
+    ``piece_words`` elements, each the u32 index of its first element and its elements,
+    in order (the firmware takes them so; the last one's ACK has the init status)."""
+    words = len(config) // 4
+    return [struct.pack("<I", first) + config[4 * first:4 * last]
+            for first, last in config_pieces(words, piece_words)]
 
 
 def pack_config(config, fields: list[dict]) -> bytes:

@@ -122,10 +122,11 @@ def ram_hint(said: str, map_file: Path, board: FirmwareTarget = BOARD) -> str:
         users = []
     listed = ", ".join(f"{name} {size} B" for name, size in users) or "(no map written)"
     return (f"\nthe largest variables in RAM: {listed}; and the stack (STACK_SIZE in "
-            f"{board.linker_script}). The protocol's buffers hold the largest frame (a "
-            "whole CONFIG with Gamma_d); to fit: a board with more RAM (its linker "
-            "script), a smaller stack (-Wl,--defsym=STACK_SIZE=...), or fewer base "
-            "parameters (a diagonal Gamma_d sent as numbers, fewer uncertain lengths)")
+            f"{board.linker_script}). The protocol's buffers hold a period's largest "
+            "frame (a CONFIG comes in pieces); the controller and its config (ctrl, cfg) "
+            "grow with the base parameters (Gamma_d is p x p); to fit: a board with more "
+            "RAM (its linker script), a smaller stack (-Wl,--defsym=STACK_SIZE=...), or "
+            "fewer base parameters (fewer friction terms, fewer uncertain lengths)")
 
 
 def build_image(pkg: Package, ts: float, watchdog_periods: int = 40,

@@ -99,8 +99,10 @@ class RemoteController:
                             raise LinkError(f"the firmware speaks another protocol version "
                                             f"(it got v{about} from us and refused it): build "
                                             f"and flash the firmware of {self.pkg.path}")
+                        hint = (f": it was built by another version of codegen; build and "
+                                f"flash the firmware of {self.pkg.path}" if reason == 3 else "")
                         raise LinkError(f"the firmware refused {wire.NAMES.get(about, about)}: "
-                                        f"{wire.NACK_REASONS.get(reason, reason)}")
+                                        f"{wire.NACK_REASONS.get(reason, reason)}{hint}")
                     if f.type == wire.TYPES["COMMAND"] and self._unsolicited(f):
                         # the watchdog's own COMMAND (step time -1) is never an answer,
                         # whatever its seq: it carries zero torque, not a step's
@@ -164,10 +166,14 @@ class RemoteController:
         # the log's estimates until the first TELEMETRY snapshot is whole: the initial ones
         p, nk = len(self.pkg.a_d_names), len(self.pkg.a_k_names)
         self._snap[:p], self._snap[p:p + nk] = config.a_d0, config.a_k0
-        payload = wire.pack_config(config, self.pkg.manifest["controller"]["config_fields"])
-        got = self._request(wire.TYPES["CONFIG"], payload, {wire.TYPES["ACK"]}, "CONFIG")
-        status = struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]
-        if status:
+        proto = self.pkg.manifest["protocol"]
+        status = 0
+        for piece in wire.config_frames(
+                wire.pack_config(config, self.pkg.manifest["controller"]["config_fields"]),
+                proto["config_piece_words"]):
+            got = self._request(wire.TYPES["CONFIG"], piece, {wire.TYPES["ACK"]}, "CONFIG")
+            status = struct.unpack("<I", got[wire.TYPES["ACK"]].payload[:4])[0]
+        if status:  # the last piece's ACK: the controller's init status
             raise LinkError("the firmware's controller rejected the config (a gain, period "
                             "or bound is non-finite or out of range)")
 

@@ -42,12 +42,12 @@ int main(void) {
       put_hex(out, proto_cobs_encode(in, n, out));
     } else if (strcmp(cmd, "uncobs") == 0) {
       uint16_t n = unhex(arg, in);
-      int32_t r = proto_cobs_decode(in, n, out, PROTO_MAX_FRAME);
+      int32_t r = proto_cobs_decode(in, n, out, 4u * PROTO_MAX_ENCODED);
       if (r < 0) printf("ERR %ld\n", (long)r);
       else put_hex(out, r);
     } else if (strcmp(cmd, "uncobs_here") == 0) {
       uint16_t n = unhex(arg, in);
-      int32_t r = proto_cobs_decode(in, n, in, PROTO_MAX_FRAME);
+      int32_t r = proto_cobs_decode(in, n, in, 4u * PROTO_MAX_ENCODED);
       if (r < 0) printf("ERR %ld\n", (long)r);
       else put_hex(in, r);
     } else if (strcmp(cmd, "f32") == 0) {

@@ -90,89 +90,111 @@ static void hello(uint16_t seq) {
   send_frame(PROTO_HELLO, seq, (uint16_t)(4u * k), -1);
 }
 
-/* CONFIG payload: the config struct's fields in order, 4 octets per element
- * (int32 for the integer fields, float32 for the reals) */
-static int unpack_config(const proto_frame_t* f) {
-  uint16_t at = 0, i;
-  if (f->length != 173u * 4u) {
-    return 0;
-  }
-  cfg.kind = (int32_t)proto_get_u32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.safe_mode = (int32_t)proto_get_u32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.projection = (int32_t)proto_get_u32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.ts = (real)proto_get_f32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.alpha = (real)proto_get_f32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.beta = (real)proto_get_f32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.cond_max = (real)proto_get_f32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  cfg.damping = (real)proto_get_f32(f->payload + at);
-  at = (uint16_t)(at + 4u);
-  for (i = 0; i < 9u; ++i) {
-    cfg.K[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.Gamma_k[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 81u; ++i) {
-    cfg.Gamma_d[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.W[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.Kp[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.Kd[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.a_d0[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 3u; ++i) {
-    cfg.a_k0[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.a_d_min[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 9u; ++i) {
-    cfg.a_d_max[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 3u; ++i) {
-    cfg.a_k_min[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 3u; ++i) {
-    cfg.a_k_max[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  for (i = 0; i < 3u; ++i) {
-    cfg.tau_max[i] = (real)proto_get_f32(f->payload + at);
-    at = (uint16_t)(at + 4u);
-  }
-  (void)i;
-  return 1;
-}
-
 /* the control step on the latest measurement `in`, and its two replies */
 static real in[1 + 2 * N + 5 * M];
 static uint16_t in_seq;
 static int in_pending;
+
+/* CONFIG in pieces: u32 the index of the piece's first element, then its elements (4
+ * octets each: int32 for the integer fields, float32 for the reals; the config struct's
+ * fields in order, matrices column-major). The pieces fill `cfg` (the controller keeps
+ * its own copy, so the running law is untouched) in order from a piece at 0; the one
+ * that completes it initialises the controller, and its ACK carries the status. A piece
+ * sent again (its ACK lost) is written again; one past the filled part is refused */
+#define CONFIG_WORDS 173u
+#define CONFIG_PIECE 21u
+static uint16_t config_filled;  /* elements in order from 0 of the config being sent */
+static int config_whole;        /* the last one was completed: status config_status */
+static uint16_t config_status;
+
+/* element e of the config, from its 4 octets */
+static void config_element(uint16_t e, const proto_octet_t* at) {
+  if (e < 1u) {
+    cfg.kind = (int32_t)proto_get_u32(at);
+  } else if (e < 2u) {
+    cfg.safe_mode = (int32_t)proto_get_u32(at);
+  } else if (e < 3u) {
+    cfg.projection = (int32_t)proto_get_u32(at);
+  } else if (e < 4u) {
+    cfg.ts = (real)proto_get_f32(at);
+  } else if (e < 5u) {
+    cfg.alpha = (real)proto_get_f32(at);
+  } else if (e < 6u) {
+    cfg.beta = (real)proto_get_f32(at);
+  } else if (e < 7u) {
+    cfg.cond_max = (real)proto_get_f32(at);
+  } else if (e < 8u) {
+    cfg.damping = (real)proto_get_f32(at);
+  } else if (e < 17u) {
+    cfg.K[e - 8u] = (real)proto_get_f32(at);
+  } else if (e < 26u) {
+    cfg.Gamma_k[e - 17u] = (real)proto_get_f32(at);
+  } else if (e < 107u) {
+    cfg.Gamma_d[e - 26u] = (real)proto_get_f32(at);
+  } else if (e < 116u) {
+    cfg.W[e - 107u] = (real)proto_get_f32(at);
+  } else if (e < 125u) {
+    cfg.Kp[e - 116u] = (real)proto_get_f32(at);
+  } else if (e < 134u) {
+    cfg.Kd[e - 125u] = (real)proto_get_f32(at);
+  } else if (e < 143u) {
+    cfg.a_d0[e - 134u] = (real)proto_get_f32(at);
+  } else if (e < 146u) {
+    cfg.a_k0[e - 143u] = (real)proto_get_f32(at);
+  } else if (e < 155u) {
+    cfg.a_d_min[e - 146u] = (real)proto_get_f32(at);
+  } else if (e < 164u) {
+    cfg.a_d_max[e - 155u] = (real)proto_get_f32(at);
+  } else if (e < 167u) {
+    cfg.a_k_min[e - 164u] = (real)proto_get_f32(at);
+  } else if (e < 170u) {
+    cfg.a_k_max[e - 167u] = (real)proto_get_f32(at);
+  } else if (e < 173u) {
+    cfg.tau_max[e - 170u] = (real)proto_get_f32(at);
+  } else {
+    /* past the config: config_piece never asks */
+  }
+}
+
+/* one CONFIG piece: 0 when taken (*done set when it completed the config), else the
+ * NACK reason */
+static uint16_t config_piece(const proto_frame_t* f, int* done) {
+  uint32_t first, count, e;
+  *done = 0;
+  if (f->length < 8u || (f->length - 4u) % 4u != 0u) {
+    return PROTO_NACK_LENGTH;
+  }
+  first = proto_get_u32(f->payload);
+  count = (f->length - 4u) / 4u;
+  if (count > CONFIG_PIECE || first > CONFIG_WORDS || count > CONFIG_WORDS - first) {
+    return PROTO_NACK_LENGTH;
+  }
+  if (first == 0u) {
+    config_filled = 0u;
+    config_whole = 0;
+  } else if (config_whole) {
+    *done = 1; /* a completed config's piece again: its status again, nothing written */
+    return 0u;
+  } else if (first > config_filled) {
+    return PROTO_NACK_LENGTH; /* a gap: the pieces between were not received */
+  } else {
+    /* the next piece, or one sent again (its ACK lost): written (again) */
+  }
+  for (e = 0u; e < count; ++e) {
+    config_element((uint16_t)(first + e), f->payload + 4u + 4u * e);
+  }
+  if (first + count > config_filled) {
+    config_filled = (uint16_t)(first + count);
+  }
+  if (config_filled == CONFIG_WORDS) {
+    config_status = planar3_float_ctrl_init(&ctrl, &cfg);
+    configured = config_status == 0u;
+    config_whole = *done = 1;
+    have_last = in_pending = 0;
+    link_steps = 0u;
+  }
+  return 0u;
+}
 
 /* COMMAND: tau, flags | latched << 16, step time [us]; slot 0 caches it for retries */
 static void send_command(const real* tau, uint16_t flags, float step_us, uint16_t seq,
@@ -426,18 +448,17 @@ static void handle(proto_octet_t* frame, uint16_t len) {
     case PROTO_HELLO:
       hello(f.seq);
       break;
-    case PROTO_CONFIG:
-      if (!unpack_config(&f)) {
+    case PROTO_CONFIG: {
+      int done;
+      uint16_t why = config_piece(&f, &done);
+      if (why) {
         stats[FW_STAT_RX_LENGTH_ERRORS]++;
-        reply_status(PROTO_NACK, f.seq, PROTO_NACK_LENGTH, PROTO_CONFIG);
+        reply_status(PROTO_NACK, f.seq, why, PROTO_CONFIG);
       } else {
-        uint16_t status = planar3_float_ctrl_init(&ctrl, &cfg);
-        configured = status == 0;
-        have_last = in_pending = 0;
-        link_steps = 0u;
-        reply_status(PROTO_ACK, f.seq, status, PROTO_CONFIG);
+        reply_status(PROTO_ACK, f.seq, done ? config_status : 0u, PROTO_CONFIG);
       }
       break;
+    }
     case PROTO_MEASUREMENT:
       measurement(&f);
       break;
@@ -482,6 +503,8 @@ void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps) {
     stats[i] = 0;
   }
   configured = have_last = watchdog_tripped = in_pending = traj_on = have_prev = 0;
+  config_filled = 0u;
+  config_whole = 0;
   period_ticks = (uint32_t)((uint64_t)ts_us * hal_tick_hz() / 1000000u);
   telemetry_every = 1u;
   telemetry_piece = NT;

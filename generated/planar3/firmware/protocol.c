@@ -81,7 +81,7 @@ uint16_t proto_cobs_encode(const proto_octet_t* in, uint16_t len, proto_octet_t*
 /* in: the octets between delimiters (no 0x00). Returns the decoded length or
  * PROTO_E_COBS; never writes past cap. out may be in itself: each block's code octet
  * is read and not written, so every octet is read before its place is overwritten (the
- * firmware decodes where it received, keeping one CONFIG-sized buffer, not two) */
+ * firmware decodes where it received, keeping one frame-sized buffer, not two) */
 int32_t proto_cobs_decode(const proto_octet_t* in, uint16_t len, proto_octet_t* out,
                           uint16_t cap) {
   uint16_t read = 0, write = 0, i;

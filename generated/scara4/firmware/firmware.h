@@ -62,7 +62,7 @@ void hal_test_fault(uint32_t what); /* tests only: cause fault `what` (the DEBUG
  * 1 the step runs in fw_tick on the latest measurement (the board's timer interrupt) */
 void fw_init(uint32_t ts_us, uint16_t watchdog_periods, int tick_driven_steps);
 /* start configured from a compiled-in config (hil-run export-config writes one); a
- * CONFIG frame still replaces it. Returns the controller's init status (0: accepted) */
+ * CONFIG (its pieces) still replaces it. Returns the controller's init status (0: accepted) */
 uint16_t fw_boot_config(const scara4_float_ctrl_config_t* cfg);
 void fw_receive(uint16_t octet);   /* one octet from the link; frames are handled at once */
 /* the octets of a ring buffer, ring[tail & mask] up to ring[head - 1], as fw_receive

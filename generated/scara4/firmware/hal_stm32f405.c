@@ -126,7 +126,7 @@ typedef char iwdg_reload_fits[IWDG_MS <= 4095u ? 1 : -1];
 #define GUARD_WORDS 8u
 #define RECORD_MAGIC 0x4D46524Bu
 
-#define RING 1024u    /* octets: a CONFIG frame and more (a power of two) */
+#define RING 512u     /* octets: a few frames of the largest a period (a power of two) */
 #define TX_RING 1024u /* octets: a period's replies and more (a power of two) */
 #define PAINT 0xA5A5A5A5u
 

@@ -23,7 +23,8 @@ typedef uint16_t proto_octet_t;
 #define PROTO_VERSION 1u
 #define PROTO_HEADER 6u            /* version, type, seq (2), length (2) */
 #define PROTO_CRC 2u
-#define PROTO_MAX_PAYLOAD 1124u  /* the largest frame received (a CONFIG) */
+/* the largest frame received: a MEASUREMENT, or a CONFIG piece (at most as long) */
+#define PROTO_MAX_PAYLOAD 96u
 #define PROTO_MAX_FRAME (PROTO_HEADER + PROTO_MAX_PAYLOAD + PROTO_CRC)
 /* COBS adds one octet per 254 and the 0x00 delimiter */
 #define PROTO_MAX_ENCODED (PROTO_MAX_FRAME + PROTO_MAX_FRAME / 254u + 2u)
@@ -35,7 +36,7 @@ typedef uint16_t proto_octet_t;
 
 /* message types */
 #define PROTO_HELLO 0x01u /* runner: empty; firmware: version, n, m, p, nk, bits, hash, max payload, the last fault's record */
-#define PROTO_CONFIG 0x02u /* runner: the controller config, 4 octets per element */
+#define PROTO_CONFIG 0x0Cu /* runner: a piece of the controller config: the index of its first element, then its elements, 4 octets each */
 #define PROTO_MEASUREMENT 0x03u /* runner: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d */
 #define PROTO_COMMAND 0x04u /* firmware: tau, flags | latched << 16, step time [us] */
 #define PROTO_TELEMETRY 0x05u /* firmware: a_d_hat, a_k_hat, s */

@@ -347,21 +347,29 @@ def test_an_arm_with_no_uncertain_length_builds_and_runs(tmp_path):
     assert image.elf.is_file() and image.size["RAM"]["used"] > 0
 
 
-def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
-    """The firmware's transmit buffers (the reply's payload, frame, encoding and the
-    two-reply cache) were sized for a CONFIG frame, whose p x p Gamma_d makes it the
-    largest by far: 24 KiB of the PUMA's RAM for replies of at most a few hundred octets.
-    Read from the linked image's symbols: each is the size of the largest frame the
-    firmware sends (from the manifest's payload sizes), and the receive side holds one
-    whole CONFIG, encoded, and decodes it there (no second CONFIG-sized buffer), each at
-    one octet a byte (proto_octet_t is uint8_t where the part has one)."""
+def test_buffers_are_sized_by_the_largest_frame_of_a_period(tmp_path):
+    """The firmware's buffers were sized for a CONFIG frame, whose p x p Gamma_d makes it
+    the largest by far (24 KiB of the PUMA's RAM for the replies, a whole encoded CONFIG
+    for the receiver). Read from the linked image's symbols: the transmit buffers (the
+    reply's payload, frame, encoding and the two-reply cache) are the size of the
+    largest frame the firmware sends; the receiver (one buffer, decoded in place) that
+    of the largest it receives in a period, a MEASUREMENT, since a CONFIG comes in pieces
+    no longer; no buffer of octets holds a whole config; each at one octet a byte
+    (proto_octet_t is uint8_t where the part has one)."""
     need_tool("arm-none-eabi-nm", "the cross toolchain's nm (gcc-arm-none-eabi)")
     pkg = load_package(PUMA)
-    sizes = pkg.manifest["protocol"]["payload_octets"]
+    proto = pkg.manifest["protocol"]
+    sizes = proto["payload_octets"]
     sent = max(sizes[t] for t in ("HELLO", "COMMAND", "TELEMETRY", "ACK", "NACK", "STATS"))
-    assert sizes["CONFIG"] > 10 * sent  # the point of the sizing
-    frame = 6 + sent + 2
-    encoded = frame + frame // 254 + 2
+    whole_config = 4 * proto["config_words"]
+    assert whole_config > 10 * sent  # the point of the sizing
+    received = max(sizes["MEASUREMENT"], sizes["LINK"], sizes["DEBUG"])
+    assert sizes["CONFIG"] <= received == proto["max_payload"]
+
+    def encoded(payload: int) -> int:
+        frame = 6 + payload + 2
+        return frame + frame // 254 + 2
+
     image = qemu.build_image(pkg, 0.001, 0, None, tmp_path)
     out = subprocess.run(["arm-none-eabi-nm", "-S", "--size-sort", str(image.elf)],
                          capture_output=True, text=True, check=True).stdout
@@ -372,17 +380,15 @@ def test_transmit_buffers_are_sized_by_the_largest_reply(tmp_path):
             symbols[parts[3]] = int(parts[1], 16)
     octet = 1  # proto_octet_t: uint8_t on a byte-addressed part (uint16_t on a C28x)
     assert symbols["payload"] == octet * sent
-    assert symbols["tx_frame"] == octet * frame
-    assert symbols["tx"] == octet * encoded
-    assert symbols["cache"] == 2 * octet * encoded
-    config_frame = 6 + sizes["CONFIG"] + 2
-    config_encoded = config_frame + config_frame // 254 + 2
+    assert symbols["tx_frame"] == octet * (6 + sent + 2)
+    assert symbols["tx"] == octet * encoded(sent)
+    assert symbols["cache"] == 2 * octet * encoded(sent)
     assert "frame" not in symbols
     # rx: its buffer, then its length and overflow flag (uint16_t each, 2-aligned)
-    assert symbols["rx"] == config_encoded + config_encoded % 2 + 4
-    # no other buffer of octets holds a CONFIG frame (the controller's state may be larger)
-    big = [name for name in ("payload", "tx_frame", "tx", "cache", "rxr")
-           if symbols[name] >= octet * config_frame]
+    rx = octet * encoded(received)
+    assert symbols["rx"] == rx + rx % 2 + 4
+    big = [name for name in ("payload", "tx_frame", "tx", "cache", "rx", "rxr")
+           if symbols[name] >= octet * whole_config]
     assert big == [], big
 
 

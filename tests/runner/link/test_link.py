@@ -159,6 +159,58 @@ def test_firmware_nacks_wrong_version_unknown_type_and_early_measurement(firmwar
     assert stats["rx_version_errors"] == 1 and stats["rx_unknown"] == 1
 
 
+def test_config_comes_in_pieces_in_order(firmware, pkg):
+    """A CONFIG is pieces no longer than a MEASUREMENT (the receive buffer is sized by a
+    period's frame, not by the p x p Gamma_d): each piece is ACKed, the one that completes
+    the config carries the controller's status; a gap, an overlong piece and the old
+    whole-config type (0x02) are refused; a rejected config leaves it unconfigured, and a
+    good one sent again configures it."""
+    sc = load_scenario(PAPER, pkg)
+    proto = pkg.manifest["protocol"]
+    fields = pkg.manifest["controller"]["config_fields"]
+    assert 4 + 4 * proto["config_piece_words"] <= proto["payload_octets"]["MEASUREMENT"]
+    good = wire.pack_config(sc.configs["rv"], fields)
+    pieces = wire.config_frames(good, proto["config_piece_words"])
+    assert len(pieces) == -(-len(good) // (4 * proto["config_piece_words"])) > 1
+    assert b"".join(p[4:] for p in pieces) == good
+
+    def answers(frames: list[bytes], first_seq: int) -> list[tuple]:
+        got = _raw(firmware, b"".join(wire.encode(wire.TYPES["CONFIG"], first_seq + k, f)
+                                      for k, f in enumerate(frames)), 0.15)
+        return [(f.type, f.seq, struct.unpack("<II", f.payload)) for f in got]
+
+    gap = answers([pieces[0], pieces[2]], 10)
+    assert gap == [(wire.TYPES["ACK"], 10, (0, wire.TYPES["CONFIG"])),
+                   (wire.TYPES["NACK"], 11, (2, wire.TYPES["CONFIG"]))]
+    # a piece longer than the receive buffer (a MEASUREMENT's): dropped and counted
+    remote = RemoteController(pkg, FdTransport(firmware.fd))
+    before = remote.stats()["rx_overflows"]
+    too_long = struct.pack("<I", 0) + good[:4 * (proto["config_piece_words"] + 1)]
+    assert answers([too_long], 20) == []
+    assert remote.stats()["rx_overflows"] == before + 1
+    # the old whole-config type: unknown (one as long as this arm's config is overlong)
+    old = _raw(firmware, wire.encode(0x02, 30, good[:40]), 0.1)
+    assert [struct.unpack("<II", f.payload) for f in old] == [(3, 0x02)]
+    # ts (element 3) negative: the completing piece's ACK says FAULT_CONFIG (0x40)
+    bad = bytearray(good)
+    bad[12:16] = struct.pack("<f", -1.0)
+    done = answers(wire.config_frames(bytes(bad), proto["config_piece_words"]), 40)
+    assert [a[2] for a in done[:-1]] == [(0, wire.TYPES["CONFIG"])] * (len(pieces) - 1)
+    assert done[-1][2] == (0x40, wire.TYPES["CONFIG"])
+    meas = wire.pack_f32([0.0] * (1 + 2 * pkg.n + 5 * pkg.m))
+    refused = _raw(firmware, wire.encode(wire.TYPES["MEASUREMENT"], 60, meas), 0.1)
+    assert [struct.unpack("<II", f.payload) for f in refused] == [(1, wire.TYPES["MEASUREMENT"])]
+    # the last piece once more (its ACK lost): the same status, nothing else changes
+    again = answers([wire.config_frames(bytes(bad), proto["config_piece_words"])[-1]], 70)
+    assert again == [(wire.TYPES["ACK"], 70, (0x40, wire.TYPES["CONFIG"]))]
+    remote.configure(sc.configs["rv"])  # every piece in order: configured
+    x_d, xd, xdd = sc.trajectory(0.0)
+    p = pkg.plant
+    tau, flags = remote.step(0.0, sc.q0, sc.q_dot0, p.fk(sc.q0), p.jacobian(sc.q0) @ sc.q_dot0,
+                             x_d, xd, xdd)
+    assert flags == 0 and np.abs(tau).max() > 0
+
+
 def test_overlong_frame_is_dropped_and_counted(firmware, pkg):
     junk = b"\x01" * (pkg.manifest["protocol"]["max_payload"] * 3)
     _raw(firmware, junk + b"\x00", 0.1)

@@ -58,14 +58,16 @@ def test_cobs_vectors_both_ends(c_proto):
 
 
 def test_c_decodes_in_place_as_the_cobs_library_does(c_proto):
-    """The firmware decodes a frame over the octets it received (one CONFIG-sized buffer,
+    """The firmware decodes a frame over the octets it received (one frame-sized buffer,
     not two). On random octets, zero-heavy runs and 254-octet blocks, the C's in-place
-    decoding of the cobs library's encoding gives the data back."""
+    decoding of the cobs library's encoding gives the data back (the harness's buffers
+    are four frames long: the longest cases pass a block of 254)."""
     import random
 
     from cobs import cobs
 
-    cap = json.loads((FW.parent / "manifest.json").read_text())["protocol"]["max_payload"] + 8
+    cap = 4 * (json.loads((FW.parent / "manifest.json").read_text())["protocol"]
+               ["max_payload"] + 8)
     rng = random.Random(38)
     cases = [bytes(rng.choice((0, 0, 1, 255, rng.randrange(256))) for _ in range(n))
              for n in rng.choices(range(1, cap + 1), k=150)]
