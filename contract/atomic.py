@@ -31,6 +31,16 @@ def may_write(out: Path, owned: Callable[[Path], bool], what: str) -> None:
                       "another --out or move it away")
 
 
+def cannot_write(parent: Path, exc: OSError) -> str:
+    """Why ``parent`` (an output's folder) could not be made or written, and the fix: a
+    file where a folder of the path should be is named as such ("File exists" said
+    nothing of it)."""
+    for p in (parent, *parent.parents):
+        if p.exists() and not p.is_dir():
+            return f"cannot write into {parent}: {p} is a file, not a folder; choose another --out"
+    return f"cannot write into {parent}: {exc.strerror or exc}"
+
+
 def write_dir(out: Path, fill: Callable[[Path], None], owned: Callable[[Path], bool],
               what: str) -> None:
     """``fill(tmp)`` writes every file into a temp folder, which then replaces ``out``."""
@@ -40,7 +50,7 @@ def write_dir(out: Path, fill: Callable[[Path], None], owned: Callable[[Path], b
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     except OSError as exc:
-        raise OutputError(f"cannot write into {out.parent}: {exc.strerror or exc}") from None
+        raise OutputError(cannot_write(out.parent, exc)) from None
     tmp.chmod(0o755)  # mkdtemp makes 0700; outputs are ordinary readable folders
     old: Path | None = None
     try:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from contract.atomic import OutputError, write_dir
+from contract.atomic import OutputError, cannot_write, write_dir
 
 from ..children import alive
 from ..package import RunnerError
@@ -92,7 +92,7 @@ def lock(out: Path) -> None:
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise RunnerError(f"cannot write into {out.parent}: {exc.strerror or exc}") from None
+        raise RunnerError(cannot_write(out.parent, exc)) from None
     for _ in range(3):
         try:
             path.mkdir()
@@ -110,8 +110,7 @@ def lock(out: Path) -> None:
                               + (f" (pid {pid})" if pid else "") + ": wait for it to end, "
                               "or choose another --out") from None
         except OSError as exc:
-            raise RunnerError(f"cannot write into {out.parent}: {exc.strerror or exc}") \
-                from None
+            raise RunnerError(cannot_write(out.parent, exc)) from None
         (path / "pid").write_text(str(os.getpid()))
         _LOCKS[out] = path
         _clean_leftovers(out)

@@ -86,3 +86,18 @@ def test_unwritable_parent_is_a_clear_error(tmp_path):
         target = parent / "out"
     with pytest.raises(OutputError, match="cannot write into"):
         write_files(target, {"MINE": b""}, _ours, "ours")
+
+
+def test_an_out_under_a_file_says_which_is_the_file(tmp_path):
+    """--out a/b where a is a file: "cannot write into a: File exists" said nothing of
+    why; now the file is named (codegen's write, and hil-run's lock before a run)."""
+    from hil_runner.package import RunnerError
+    from hil_runner.report.output import lock
+
+    f = tmp_path / "afile"
+    f.write_text("mine\n")
+    with pytest.raises(OutputError, match=f"{f} is a file, not a folder"):
+        write_dir(f / "pkg", lambda d: None, lambda d: True, "a package")
+    with pytest.raises(RunnerError, match=f"{f} is a file, not a folder"):
+        lock(f / "deeper" / "run")
+    assert f.read_text() == "mine\n"
