@@ -166,6 +166,23 @@ def main(spec: Path, out: Path | None, precision: str, check: bool, verbose: boo
              f"{out}/ ({', '.join(sorted(files))})")
 
 
+def _warn_unresolved(files: dict[str, bytes]) -> None:
+    """Say which joints' Coulomb friction the generated plant cannot hold at rest."""
+    import json
+
+    said = json.loads(files["manifest.json"])["plant_step"].get("coulomb_unresolved") or {}
+    for joint, jump in said.items():
+        click.echo(f"codegen: warning: {joint}'s Coulomb friction over its inertia changes "
+                   f"its speed by up to {jump:.3g} (rad/s, m/s sliding) in one step of "
+                   "the plant's explicit integration: the generated plant cannot hold it "
+                   "at rest (it settles at a spurious speed of about that size; runs of it, "
+                   "and identification from them, are wrong on that joint). Give the joint "
+                   "its rotor inertia (the motor's, through the gear: a heavier link "
+                   "inertia in the spec), a smooth Coulomb friction (friction."
+                   "coulomb_width), or simulate it with --plant mujoco, whose friction is a "
+                   "constraint", err=True)
+
+
 def _derive(robot, spec: Path, precision: str, verbose: bool):
     """The model and the package's files, with a progress bar; exit 2 (nothing written)
     for an arm that is not well posed."""
@@ -200,6 +217,7 @@ def _derive(robot, spec: Path, precision: str, verbose: bool):
                 click.echo(f"  {problem}", err=True)
             sys.exit(2)
         bar.update(bar.length - bar.pos)
+    _warn_unresolved(files)
     for name, value in zip(model.spec.uncertain, model.A_K, strict=True):
         if float(value) == 0.0:
             click.echo(f"codegen: warning: the uncertain length {name} is 0 in the spec: "

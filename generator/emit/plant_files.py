@@ -17,6 +17,7 @@ from ..numeric.plant_step import (
     INCREMENT_MAX,
     SIN_TAYLOR,
     SUBSTEPS,
+    coulomb_jumps,
     plant_functions,
     stiff_max_step,
 )
@@ -104,6 +105,26 @@ def _method_entry(m: Method, prefix: str, work: dict) -> dict:
             "outputs": ["state_next"]}
 
 
+# a joint's one-step Coulomb change of speed over this share of its speed limit (where
+# the spec has none: 2 rad/s, 0.5 m/s): the explicit plant cannot hold it at rest
+UNRESOLVED = 0.1
+DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}
+
+
+def _unresolved_coulomb(fd: ca.Function, spec, stiff: float | None) -> dict[str, float]:
+    """The joints whose Coulomb friction the plant's longest explicit step (RK4's, or
+    the stiff step) cannot resolve at rest, each with its one-step change of speed."""
+    rk4 = next(m for m in METHODS if m.order == 4)
+    h = rk4.max_step if stiff is None else min(rk4.max_step, stiff)
+    jumps = coulomb_jumps(fd, spec.n, [lk.limits.position for lk in spec.links], h)
+    out = {}
+    for lk, jump in zip(spec.links, jumps, strict=True):
+        speed = lk.limits.velocity or DEFAULT_SPEED[lk.joint]
+        if lk.coulomb != 0 and lk.coulomb_width == 0 and jump > UNRESOLVED * speed:
+            out[lk.joint_label] = round(jump, 6)
+    return out
+
+
 def render_plant_step(env, model: RobotModel, fns: dict
                 ) -> tuple[str, str, dict, list[ca.Function]]:
     """plant_step.c/.h: the forward-dynamics and sensor kernels (CasADi) and the
@@ -138,6 +159,7 @@ def render_plant_step(env, model: RobotModel, fns: dict
     # sign(q_dot) is discontinuous; a smooth Coulomb friction (coulomb_width) is not
     coulomb = any(lk.coulomb != 0 and lk.coulomb_width == 0 for lk in spec.links)
     stiff = stiff_max_step(fd, spec.n, [lk.limits.position for lk in spec.links])
+    unresolved = _unresolved_coulomb(fd, spec, stiff) if coulomb else {}
     plant_rule = {"coulomb_friction": coulomb,
                   "parts": {m.part: {"order": m.order, "stages": m.stages} for m in METHODS}}
     methods = [{"part": m.part, "order": m.order, "stages": m.stages, "source": m.source,
@@ -184,6 +206,9 @@ def render_plant_step(env, model: RobotModel, fns: dict
         "coulomb_friction": coulomb,
         # s: the longest step the friction over the inertia allows (null: no limit)
         "stiff_max_step": stiff,
+        # rad/s, by joint: where one step's Coulomb change of speed from rest is over
+        # UNRESOLVED of the joint's speeds, the plant cannot hold it at rest
+        "coulomb_unresolved": unresolved,
         "increment_max": INCREMENT_MAX, "work": step_work,
         "parts": {**{m.part: _method_entry(m, prefix, method_work) for m in METHODS},
                   "forward_dynamics": {"name": fd.name(), "work": fd_work,

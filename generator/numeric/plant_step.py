@@ -127,13 +127,42 @@ def stiff_max_step(fd: ca.Function, n: int, limits: list, seed: int = 0) -> floa
     cs = ca.vertcat(ca.cos(q), ca.sin(q))
     jac = ca.Function("dqdd_dqd", [q, q_dot], [ca.jacobian(
         fd(q, cs, q_dot, ca.SX.zeros(n), 0), q_dot)])
-    rng = np.random.default_rng(seed)
-    lo = np.array([lim[0] if lim else -np.pi for lim in limits], dtype=float)
-    hi = np.array([lim[1] if lim else np.pi for lim in limits], dtype=float)
-    poses = [np.zeros(n)] + [rng.uniform(lo, hi) for _ in range(STIFF_POSES)]
     fastest = 0.0
-    for pose in poses:
+    for pose in _poses(n, limits, seed):
         A = np.array(jac(pose, np.zeros(n)), dtype=float)
         if np.all(np.isfinite(A)):
             fastest = max(fastest, float(np.max(-np.linalg.eigvals(A).real, initial=0.0)))
     return STIFF_STEP / fastest if fastest > 0 else None
+
+
+def _poses(n: int, limits: list, seed: int = 0) -> list:
+    """The zero pose and STIFF_POSES poses drawn within the position limits."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    lo = np.array([lim[0] if lim else -np.pi for lim in limits], dtype=float)
+    hi = np.array([lim[1] if lim else np.pi for lim in limits], dtype=float)
+    return [np.zeros(n)] + [rng.uniform(lo, hi) for _ in range(STIFF_POSES)]
+
+
+def coulomb_jumps(fd: ca.Function, n: int, limits: list, h: float) -> list[float]:
+    """Per joint, the most its speed changes in one explicit step of ``h`` from rest by
+    its Coulomb friction alone: h times half the jump of q_ddot_j across q_dot_j = 0
+    (c_j (M^-1)_jj), the largest over the poses of ``stiff_max_step``. Where it is not
+    small against the joint's speeds, an explicit Runge-Kutta step cannot hold the joint
+    at rest: sign(q_dot) flips within the stages and the step settles at a spurious
+    speed of about this size (the TIAGo's arm_7_joint, 1 N m over 4e-6 kg m^2 at a
+    7.9 us step: a wrist spinning at 1.98 rad/s under no torque)."""
+    import numpy as np
+
+    out = np.zeros(n)
+    for pose in _poses(n, limits):
+        cs = np.concatenate([np.cos(pose), np.sin(pose)])
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = 1e-9
+            up = np.array(fd(pose, cs, e, np.zeros(n), 0.0), dtype=float).ravel()[j]
+            down = np.array(fd(pose, cs, -e, np.zeros(n), 0.0), dtype=float).ravel()[j]
+            if np.isfinite(up) and np.isfinite(down):
+                out[j] = max(out[j], h * 0.5 * (down - up))
+    return [float(v) for v in out]

@@ -329,5 +329,6 @@ def excite(robot, scenario, controller, out, harmonics, period, periods, criteri
     click.echo(f"condition of the column-scaled regressor: {d.base.condition:.3g} on "
                f"{base.name}'s circle, {d.realised.condition:.3g} on the excitation as "
                f"tracked; {controller.upper()} in SIL: mean position error "
-               f"{1e3 * tracked.mean_error:.3g} mm, {tracked.saturated} steps saturated")
+               f"{1e3 * tracked.mean_error:.3g} mm, {tracked.saturated} steps saturated"
+               + (f"; {tracked.note}" if tracked.note else ""))
     click.echo(f"hil-run: wrote {out}, {report_path}, {png}", err=True)

@@ -28,12 +28,27 @@ class Tracked:
     saturated: int  # steps the torque limits clipped
     top_speed: np.ndarray  # per joint, the largest |q_dot| over the run
     seconds: float = math.nan  # how long the checked run was
+    note: str = ""  # joints whose speed was not checked, and why
 
-    def too_fast(self, limits: np.ndarray, names: list[str]) -> str:
-        """Which joints outran their velocity limit, said; '' if none did."""
+    def too_fast(self, limits: np.ndarray, names: list[str],
+                 unheld: dict[str, float] | None = None) -> str:
+        """Which joints outran their velocity limit, said; '' if none did. The joints of
+        ``unheld`` (the package's plant_step.coulomb_unresolved) are left out: their
+        speed in the generated plant is its explicit step's, not the motion's."""
         over = [f"{names[i]} {self.top_speed[i]:.3g} (limit {limits[i]:.3g})"
-                for i in np.flatnonzero(self.top_speed > limits)]
+                for i in np.flatnonzero(self.top_speed > limits)
+                if names[i] not in (unheld or {})]
         return ("joint speeds over their limits: " + ", ".join(over)) if over else ""
+
+    def unchecked(self, limits: np.ndarray, names: list[str],
+                  unheld: dict[str, float]) -> str:
+        """The joints of ``unheld`` over their limit, and why they were not held to it;
+        '' if none."""
+        over = [f"{names[i]} {self.top_speed[i]:.3g} (limit {limits[i]:.3g}; one plant "
+                f"step's Coulomb change of speed {unheld[names[i]]:.3g})"
+                for i in np.flatnonzero(self.top_speed > limits) if names[i] in unheld]
+        return ("not held to their speed limits, the generated plant cannot hold them at "
+                "rest (codegen's warning): " + ", ".join(over)) if over else ""
 
 
 def track(pkg: Package, path, controller: str, duration: float | None = None) -> Tracked:
@@ -67,6 +82,7 @@ def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: 
 
     scratch = Path(scratch)
     limits, names = speed_limits(pkg), pkg.joint_names
+    unheld = pkg.manifest["plant_step"].get("coulomb_unresolved") or {}
     try:
         for _ in range(TRIES):
             text = scenario_text(base, d, name, periods, hold)
@@ -78,7 +94,9 @@ def tracked_design(pkg: Package, base: Scenario, d: Design, name: str, periods: 
             # the first CHECK_PERIODS periods: --periods 1000 made it a 6-minute run
             tracked = track(pkg, scratch, controller,
                             min(periods, CHECK_PERIODS) * d.trajectory.period)
-            why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names)
+            why = tracked.reason if tracked.diverged else tracked.too_fast(limits, names,
+                                                                           unheld)
+            tracked.note = tracked.unchecked(limits, names, unheld)
             if not why:
                 return d, text, tracked, None
             last = (d, text, tracked)

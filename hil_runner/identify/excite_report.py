@@ -40,7 +40,7 @@ def report(pkg: Package, base_name: str, d: Design, tracked: Tracked,
             f"{1e3 * tracked.mean_error:.3g} mm, "
             f"{tracked.saturated} steps at a torque limit; nearest its velocity limit: "
             f"{names[fast]}, at most {tracked.top_speed[fast]:.3g} (limit "
-            f"{limits[fast]:.3g}).", "",
+            f"{limits[fast]:.3g})" + (f"; {tracked.note}" if tracked.note else "") + ".", "",
             "Bounds are the Cramér-Rao bound of each base parameter relative to its spec "
             "value, for unit torque noise (1 N m per joint and sample) at the scenario's "
             "period over one excitation period; for another noise level multiply by it. "

@@ -279,3 +279,61 @@ def test_stiff_friction_shortens_the_plant_step(tmp_path):
     wild = pkg.plant.step(state, np.zeros(2), 0.005, substeps=10, order=4)
     assert not np.all(np.abs(wild) < 1e3)
     assert np.all(np.isfinite(nxt)) and abs(nxt[3]) < abs(state[3])
+
+
+TINY_WRIST = """name: tinywrist
+convention: planar
+gravity: [0, 0, 0]
+links:
+  - {name: l1, joint: revolute, length: 0.4, mass: 2.0, inertia: rod,
+     friction: {viscous: 0.1}}
+  - {name: l2, joint: revolute, length: 0.02, mass: 0.005, inertia: rod,
+     friction: {viscous: 0.01, coulomb: 0.5}}
+task: [x, y]
+"""
+
+
+def test_a_coulomb_friction_the_plant_cannot_hold_at_rest_is_said(tmp_path):
+    """The TIAGo's arm_7_joint (1 N m of Coulomb friction on 4e-6 kg m^2) spun at 1.98
+    rad/s under no torque in the generated plant: one explicit step's Coulomb change of
+    speed from rest, h c (M^-1)_jj, was 2 rad/s, and RK4's stages, flipping sign(q_dot),
+    settle at a spurious speed of that size. codegen now states that change per joint
+    where it is over a tenth of the joint's speeds (here l2's, checked against numpy's
+    inverse of plant.py's own mass matrix over many poses) and warns; what it warns of
+    holds: from 0.01 rad/s with no torque (it should stop) and under 0.2 N m from rest
+    (under the 0.5 N m of Coulomb: it should stay) the wrist spins near that speed. The
+    shipped SCARA's Coulomb friction is resolved: nothing said. The excitation's
+    closed-loop check leaves such a joint's speed out, saying so."""
+    from click.testing import CliRunner
+
+    from generator.cli import main as codegen
+    from hil_runner.bind.plant import PlantStep
+    from hil_runner.identify.excite_check import Tracked
+
+    spec = tmp_path / "tinywrist.yaml"
+    spec.write_text(TINY_WRIST)
+    out = tmp_path / "tinywrist"
+    r = CliRunner().invoke(codegen, [str(spec), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "warning: l2's Coulomb friction over its inertia" in r.output
+    pkg = load_package(out)
+    ps = pkg.manifest["plant_step"]
+    h = min(BY_ORDER[4].max_step, ps["stiff_max_step"])
+    rng = np.random.default_rng(2)
+    coulomb = 0.5  # l2's, N m
+    jumps = [h * coulomb * np.linalg.inv(pkg.plant.mass_matrix(q))[1, 1]
+             for q in [np.zeros(2)] + [rng.uniform(-np.pi, np.pi, 2) for _ in range(300)]]
+    said = ps["coulomb_unresolved"]["l2"]
+    assert list(ps["coulomb_unresolved"]) == ["l2"]
+    assert jumps[0] <= said * (1 + 1e-6) and said <= max(jumps) * (1 + 1e-6)
+    plant = PlantStep(pkg, 0.005, tmp_path / "b")
+    drift, _, _ = plant._step(np.array([0.3, -0.2, 0.0, 0.01]), np.zeros(2), 0.005)
+    stuck, _, _ = plant._step(np.array([0.3, -0.2, 0.0, 0.0]), np.array([0.0, 0.2]), 0.005)
+    assert abs(drift[3]) > 0.3 * said and abs(stuck[3]) > 0.3 * said
+    shipped = load_package(ROOT / "generated" / "scara4").manifest["plant_step"]
+    assert shipped["coulomb_friction"] and shipped["coulomb_unresolved"] == {}
+    tracked = Tracked("rv", False, "", 1e-3, 0, np.array([0.5, drift[3]]))
+    limits, names = np.array([2.0, 2.0]), pkg.joint_names
+    assert tracked.too_fast(limits, names) != ""
+    assert tracked.too_fast(limits, names, ps["coulomb_unresolved"]) == ""
+    assert "l2" in tracked.unchecked(limits, names, ps["coulomb_unresolved"])
