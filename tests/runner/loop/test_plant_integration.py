@@ -229,16 +229,21 @@ def test_the_packages_advance_takes_the_runners_rule(robot, tmp_path):
             plant._step(state, tau, ts)
 
 
-STIFF_SPEC = """name: stiffwrist
+def _wrist_spec(name: str, gravity: str, wrist: str) -> str:
+    """A planar two-link arm: a 0.4 m upper link and the wrist ``wrist`` (a flow map)."""
+    return f"""name: {name}
 convention: planar
-gravity: [0, -9.81, 0]
+gravity: {gravity}
 links:
-  - {name: l1, joint: revolute, length: 0.4, mass: 2.0, inertia: rod,
-     friction: {viscous: 0.1}}
-  - {name: l2, joint: revolute, length: 0.05, mass: 0.05, inertia: rod,
-     friction: {viscous: 2.0, coulomb: 0.5}}
+  - {{name: l1, joint: revolute, length: 0.4, mass: 2.0, inertia: rod,
+     friction: {{viscous: 0.1}}}}
+  - {{name: l2, joint: revolute, {wrist}}}
 task: [x, y]
 """
+
+
+STIFF_SPEC = _wrist_spec("stiffwrist", "[0, -9.81, 0]", "length: 0.05, mass: 0.05, inertia: "
+                         "rod, friction: {viscous: 2.0, coulomb: 0.5}")
 
 
 def test_stiff_friction_shortens_the_plant_step(tmp_path):
@@ -281,16 +286,8 @@ def test_stiff_friction_shortens_the_plant_step(tmp_path):
     assert np.all(np.isfinite(nxt)) and abs(nxt[3]) < abs(state[3])
 
 
-TINY_WRIST = """name: tinywrist
-convention: planar
-gravity: [0, 0, 0]
-links:
-  - {name: l1, joint: revolute, length: 0.4, mass: 2.0, inertia: rod,
-     friction: {viscous: 0.1}}
-  - {name: l2, joint: revolute, length: 0.02, mass: 0.005, inertia: rod,
-     friction: {viscous: 0.01, coulomb: 0.5}}
-task: [x, y]
-"""
+TINY_WRIST = _wrist_spec("tinywrist", "[0, 0, 0]", "length: 0.02, mass: 0.005, inertia: rod, "
+                        "friction: {viscous: 0.01, coulomb: 0.5}")
 
 
 def test_a_coulomb_friction_the_plant_cannot_hold_at_rest_is_said(tmp_path):
