@@ -15,6 +15,7 @@ absent).
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -356,7 +357,8 @@ def read_manifest(package: str | Path) -> dict:
         raise ManifestError(f"{package} is not a generated package (no manifest.json): "
                             f"{remake}")
     try:
-        manifest = json.loads(read_bounded(path, MAX_MANIFEST, "manifest").decode("utf-8"))
+        raw = read_bounded(path, MAX_MANIFEST, "manifest")
+        manifest = json.loads(raw.decode("utf-8"))
     except InputError as exc:
         raise ManifestError(f"{exc.problems[0]}: regenerate the package with codegen") \
             from None
@@ -377,11 +379,18 @@ def read_manifest(package: str | Path) -> dict:
     missing = [k for k in REQUIRED if not _has(manifest, k)]
     if missing:
         raise ManifestError(f"{path} lacks {', '.join(missing)}: regenerate the package")
-    wrong = manifest_problem(manifest)
-    if wrong:
-        raise ManifestError(f"{path} is damaged or was edited (at {wrong}): regenerate the "
-                            "package with codegen")
+    key = hashlib.sha256(raw).digest()
+    if key not in _CONFORMING:  # the schema check costs ~15 ms a PUMA's manifest
+        wrong = manifest_problem(manifest)
+        if wrong:
+            raise ManifestError(f"{path} is damaged or was edited (at {wrong}): regenerate "
+                                "the package with codegen")
+        _CONFORMING.add(key)
     return manifest
+
+
+# the sha256 of every manifest text this process found conforming to the schema
+_CONFORMING: set[bytes] = set()
 
 
 def _has(manifest: dict, dotted: str) -> bool:

@@ -155,14 +155,19 @@ def coulomb_jumps(fd: ca.Function, n: int, limits: list, h: float) -> list[float
     7.9 us step: a wrist spinning at 1.98 rad/s under no torque)."""
     import numpy as np
 
+    poses = np.array(_poses(n, limits)).T  # (n, P)
+    P = poses.shape[1]
+    # every (pose, joint, side) in one mapped call: column (p, j, side) at p * 2n + 2j + side
+    q = np.repeat(poses, 2 * n, axis=1)
+    q_dot = np.zeros((n, P * 2 * n))
+    for j in range(n):
+        q_dot[j, 2 * j::2 * n] = 1e-9
+        q_dot[j, 2 * j + 1::2 * n] = -1e-9
+    cs = np.vstack([np.cos(q), np.sin(q)])
+    q_ddot = np.array(fd.map(P * 2 * n)(q, cs, q_dot, np.zeros_like(q_dot), 0.0), dtype=float)
     out = np.zeros(n)
-    for pose in _poses(n, limits):
-        cs = np.concatenate([np.cos(pose), np.sin(pose)])
-        for j in range(n):
-            e = np.zeros(n)
-            e[j] = 1e-9
-            up = np.array(fd(pose, cs, e, np.zeros(n), 0.0), dtype=float).ravel()[j]
-            down = np.array(fd(pose, cs, -e, np.zeros(n), 0.0), dtype=float).ravel()[j]
-            if np.isfinite(up) and np.isfinite(down):
-                out[j] = max(out[j], h * 0.5 * (down - up))
+    for j in range(n):
+        up, down = q_ddot[j, 2 * j::2 * n], q_ddot[j, 2 * j + 1::2 * n]
+        ok = np.isfinite(up) & np.isfinite(down)
+        out[j] = max(0.0, float(np.max(h * 0.5 * (down - up)[ok], initial=0.0)))
     return [float(v) for v in out]

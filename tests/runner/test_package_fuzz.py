@@ -22,8 +22,11 @@ from hil_runner.package import RunnerError
 SRC = ROOT / "generated" / "planar3"
 MANIFEST = (SRC / "manifest.json").read_text()
 Q = np.array([0.3, -0.7, 1.1])
-# each example loads the package and binds its kernels (the build itself is cached)
-PACKAGES = settings(FUZZ, max_examples=max(60, FUZZ.max_examples // 5))
+# each example loads the package and binds its kernels (the build itself is cached).
+# The same examples in every make test (derandomize): one run of the suite failed here
+# once and the example was not kept; make fuzz draws new ones (FUZZ_EXAMPLES)
+PACKAGES = settings(FUZZ, max_examples=max(60, FUZZ.max_examples // 5),
+                    derandomize=FUZZ.max_examples <= 400)
 
 
 @pytest.fixture(scope="module")

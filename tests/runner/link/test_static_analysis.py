@@ -31,21 +31,24 @@ def test_the_shipped_firmware_has_no_analyzer_findings():
 
 
 def test_the_analyzer_finds_a_planted_bug(tmp_path):
-    """A read through a null pointer planted in the core: `make analyze` fails naming
-    it (so the pass above is the analyser's, not a target that checks nothing)."""
+    """A read through a null pointer planted in the protocol: `make analyze` fails naming
+    it (so the pass above is the analyser's, not a target that checks nothing). Planted
+    in protocol.c and only that file analysed: the analyser takes 30 s on firmware.c,
+    0.1 s here, and the target and flags are the same."""
     fw = tmp_path / "firmware"
     shutil.copytree(FW, fw)
-    for f in ("controller_float.c", "controller_float.h", "kernels_float.c",
-              "kernels_float.h"):
-        shutil.copy(FW.parent / f, tmp_path / f)
-    core = fw / "firmware.c"
-    text = core.read_text()
-    anchor = "uint32_t fw_stat(uint16_t which) {"
+    source = fw / "protocol.c"
+    text = source.read_text()
+    anchor = "uint16_t proto_build("
     assert anchor in text
-    core.write_text(text.replace(anchor, "int fw_planted(void) { const uint32_t* q = 0; "
-                                 "return (int)*q; }\n" + anchor))
-    r = _analyze(fw, "ANALYZE_HOST=firmware.c", "ANALYZE_ARM=")
+    source.write_text(text.replace(anchor, "int proto_planted(void) { const uint32_t* q = 0; "
+                                   "return (int)*q; }\n" + anchor, 1))
+    r = _analyze(fw, "ANALYZE_HOST=protocol.c", "ANALYZE_ARM=")
     assert r.returncode != 0 and "null" in (r.stdout + r.stderr).lower(), r.stdout + r.stderr
+    clean = tmp_path / "clean"
+    shutil.copytree(FW, clean)
+    ok = _analyze(clean, "ANALYZE_HOST=protocol.c", "ANALYZE_ARM=")
+    assert ok.returncode == 0 and "analyze: no findings" in ok.stdout, ok.stdout + ok.stderr
 
 
 def test_cortex_m_builds_bound_each_functions_stack():
