@@ -36,8 +36,9 @@ def copy(tmp_path_factory):
     base = tmp_path_factory.mktemp("pkg")
     pkg = base / "planar3"
     shutil.copytree(SRC, pkg, ignore=shutil.ignore_patterns("__pycache__", "build"))
-    m = load_model(pkg, base / "build")
-    return pkg, base / "build", {"mass": m.mass(Q), "gravity": m.gravity(Q),
+    build = ROOT / "build"  # the suite's shared cache, keyed by content: no compile here
+    m = load_model(pkg, build)
+    return pkg, build, {"mass": m.mass(Q), "gravity": m.gravity(Q),
                                  "inverse_dynamics": m.inverse_dynamics(Q, Q, Q), "fk": m.fk(Q)}
 
 

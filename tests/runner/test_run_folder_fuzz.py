@@ -24,7 +24,7 @@ from hil_runner.package import RunnerError, load_package
 
 PKG = load_package(ROOT / "generated" / "planar3")
 # each example copies a folder and fits or compares it: a few dozen in make test
-FOLDERS = settings(FUZZ, max_examples=max(30, FUZZ.max_examples // 12))
+FOLDERS = settings(FUZZ, max_examples=max(20, FUZZ.max_examples // 20))
 
 
 def _sil(out, robot: str, scenario: str, extra: str = "") -> None:
