@@ -224,6 +224,14 @@ COUNTERS = ("rx_frames", "rx_crc_errors", "rx_cobs_errors", "rx_length_errors",
 
 
 MIN_CONFIG_PIECE = 16  # elements: an arm whose MEASUREMENT is shorter still sends 16
+# rad/s, m/s: a joint's speed where the spec gives it no velocity limit (excite's motions,
+# codegen's Coulomb check)
+DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}
+
+
+def _measurement_octets(n: int, m: int) -> int:
+    """MEASUREMENT's payload: t, q, q_dot, x, x_dot, x_d, x_dot_d, x_ddot_d."""
+    return 4 * (1 + 2 * n + 5 * m)
 
 
 def config_words(n: int, m: int, p: int, nk: int) -> int:
@@ -236,7 +244,7 @@ def config_piece_words(n: int, m: int, p: int, nk: int) -> int:
     frame the firmware receives each period (MEASUREMENT), so the receive buffer is
     sized by the period, not by a whole config with its p x p Gamma_d (59 x 59 floats
     on a 7-joint arm with friction: 14 KB)."""
-    period = 4 * (1 + 2 * n + 5 * m)
+    period = _measurement_octets(n, m)
     return min(config_words(n, m, p, nk), max(MIN_CONFIG_PIECE, (period - 4) // 4))
 
 
@@ -248,7 +256,7 @@ def config_pieces(words: int, piece: int) -> list[tuple[int, int]]:
 def payload_sizes(n: int, m: int, p: int, nk: int) -> dict[str, int]:
     """Octets of each payload (4 per element); CONFIG: its longest piece."""
     return {"CONFIG": 4 + 4 * config_piece_words(n, m, p, nk),
-            "MEASUREMENT": 4 * (1 + 2 * n + 5 * m),
+            "MEASUREMENT": _measurement_octets(n, m),
             "COMMAND": 4 * (n + 2), "TELEMETRY": 4 * (p + nk + n),
             "HELLO": 4 * (8 + len(FAULT_RECORD)), "DEBUG": 4,
             "STATS": 4 * len(COUNTERS), "ACK": 8, "NACK": 8, "LINK": 4 * (8 + m),
@@ -348,6 +356,10 @@ REQUIRED = ("robot", "n", "task", "joints", "a_d", "a_k", "kernels", "controller
             "protocol.config_words", "protocol.config_piece_words")
 
 
+# the sha256 of every manifest text this process found conforming to the schema
+_CONFORMING: set[bytes] = set()
+
+
 def read_manifest(package: str | Path) -> dict:
     """manifest.json of ``package``, checked for the marker, schema and required keys."""
     package = Path(package)
@@ -388,9 +400,6 @@ def read_manifest(package: str | Path) -> dict:
         _CONFORMING.add(key)
     return manifest
 
-
-# the sha256 of every manifest text this process found conforming to the schema
-_CONFORMING: set[bytes] = set()
 
 
 def _has(manifest: dict, dotted: str) -> bool:

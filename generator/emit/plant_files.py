@@ -9,7 +9,7 @@ from pathlib import Path
 import casadi as ca
 
 from contract.integration import MAX_PERIOD, METHODS, Method, usable_methods
-from contract.manifest import PLANT_FUNCTIONS
+from contract.manifest import DEFAULT_SPEED, PLANT_FUNCTIONS
 
 from ..numeric.kernels import Kernel
 from ..numeric.plant_step import (
@@ -108,7 +108,6 @@ def _method_entry(m: Method, prefix: str, work: dict) -> dict:
 # a joint's one-step Coulomb change of speed over this share of its speed limit (where
 # the spec has none: 2 rad/s, 0.5 m/s): the explicit plant cannot hold it at rest
 UNRESOLVED = 0.1
-DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}
 
 
 def _unresolved_coulomb(fd: ca.Function, spec, stiff: float | None) -> dict[str, float]:

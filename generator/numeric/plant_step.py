@@ -169,5 +169,5 @@ def coulomb_jumps(fd: ca.Function, n: int, limits: list, h: float) -> list[float
     for j in range(n):
         up, down = q_ddot[j, 2 * j::2 * n], q_ddot[j, 2 * j + 1::2 * n]
         ok = np.isfinite(up) & np.isfinite(down)
-        out[j] = max(0.0, float(np.max(h * 0.5 * (down - up)[ok], initial=0.0)))
+        out[j] = float(np.max(h * 0.5 * (down - up)[ok], initial=0.0))
     return [float(v) for v in out]

@@ -45,6 +45,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contract.manifest import DEFAULT_SPEED
+
 from ..bind import Kernels
 from ..package import Package, RunnerError
 from ..scenario import Circle, Fourier, Scenario
@@ -60,7 +62,6 @@ TORQUE_SHARE = 0.5
 KAPPA = 3.0  # cond(J) along the design at most this times the base path's worst
 SAMPLES_PER_HARMONIC = 16  # design points per period per harmonic
 FINE = 2000  # points per period of the final check
-DEFAULT_SPEED = {"revolute": 2.0, "prismatic": 0.5}  # rad/s, m/s: where the spec has none
 TRIES, SHRINK = 6, 0.7  # closed-loop checks, and the amplitude factor between them
 SLACK = 1e-3  # of a limit: an iterate this close counts (the fine check then shrinks it)
 SMOOTH = 0.05  # the design's Coulomb sign: tanh(q_dot / (SMOOTH x the speed limit))
